@@ -34,7 +34,7 @@ setup(
     description="Digital twins of the Aeromovel people mover and a jet-engine anti-stall valve system",
     license="Apache-2.0",
     python_requires=">=3.10",
-    packages=find_packages(include=["twin_runtime*", "twin_numerics*", "aeromovel_twin*",
+    packages=find_packages(include=["twin_runtime*", "twin_numerics*", "twin_spec*", "aeromovel_twin*",
                                     "antistall_twin*"]),
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),

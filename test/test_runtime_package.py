@@ -29,7 +29,7 @@ MODULE_TO_KEY = {
     "rosbags": "python3-rosbags-pip",
     "catkin_pkg": "python3-catkin-pkg",
 }
-OWN = {"twin_runtime", "twin_numerics", "aeromovel_twin", "antistall_twin"}
+OWN = {"twin_runtime", "twin_numerics", "twin_spec", "aeromovel_twin", "antistall_twin"}
 # packaging only (setup.py): colcon/ament_python provide it, no exec dependency
 BUILD_ONLY = {"setuptools"}
 

@@ -16,87 +16,15 @@ always the Gasometro side of the vehicle, chamber 2 the Fazenda side (docs/model
 """
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
+
+from twin_spec import ParameterError, Section as _Section, param as _p  # noqa: F401 (re-exported)
 
 __all__ = [
     "ParameterError", "AeromovelParams", "VehicleParams", "AdhesionParams", "BrakeParams",
     "ChamberParams", "PpuParams", "BlowerParams", "ValveParams", "LeakageParams", "LineParams",
     "GasParams", "SUBSYSTEMS",
 ]
-
-
-class ParameterError(ValueError):
-    """A bad model parameter: ``key`` (dotted name), ``value``, ``accepted`` (text with unit)."""
-
-    def __init__(self, key, value, accepted):
-        self.key = str(key)
-        self.value = value
-        self.accepted = str(accepted)
-        super().__init__(f"key '{self.key}' = {value!r}: accepted {self.accepted}")
-
-
-def _p(default, lo=None, hi=None, *, lo_open=True, hi_open=False, unit="", integer=False):
-    """A float (or int) field with its accepted range; lo/hi None = unbounded."""
-    return field(default=default, metadata={"lo": lo, "hi": hi, "lo_open": lo_open,
-                                            "hi_open": hi_open, "unit": unit, "integer": integer})
-
-
-def _accepted(md):
-    u = (" " + md["unit"]) if md["unit"] else ""
-    parts = []
-    if md["lo"] is not None:
-        parts.append(("> " if md["lo_open"] else ">= ") + f"{md['lo']:g}{u}")
-    if md["hi"] is not None:
-        parts.append(("< " if md["hi_open"] else "<= ") + f"{md['hi']:g}{u}")
-    kind = "an integer" if md["integer"] else "a finite number"
-    return " and ".join(parts) if parts else kind + (u and f" in{u}")
-
-
-class _Section:
-    """Mixin: range validation in __post_init__, from_dict/to_dict."""
-
-    _name = ""
-
-    def __post_init__(self):
-        for f in fields(self):
-            md = f.metadata
-            v = getattr(self, f.name)
-            key = f"{self._name}.{f.name}"
-            if isinstance(v, bool) or not isinstance(v, (int, float)):
-                raise ParameterError(key, v, _accepted(md) if md else "a number")
-            if md.get("integer"):
-                if isinstance(v, float):
-                    if not v.is_integer():
-                        raise ParameterError(key, v, _accepted(md))
-                    v = int(v)
-            else:
-                v = float(v)
-            if not math.isfinite(v):
-                raise ParameterError(key, v, _accepted(md))
-            lo, hi = md.get("lo"), md.get("hi")
-            if lo is not None and (v <= lo if md["lo_open"] else v < lo):
-                raise ParameterError(key, v, _accepted(md))
-            if hi is not None and (v >= hi if md["hi_open"] else v > hi):
-                raise ParameterError(key, v, _accepted(md))
-            object.__setattr__(self, f.name, v)
-        self._check()
-
-    def _check(self):
-        """Cross-field checks (override)."""
-
-    @classmethod
-    def from_dict(cls, d):
-        d = dict(d or {})
-        known = [f.name for f in fields(cls)]
-        for k in d:
-            if k not in known:
-                raise ParameterError(f"{cls._name}.{k}", d[k],
-                                     f"a known key of '{cls._name}': " + ", ".join(known))
-        return cls(**d)
-
-    def to_dict(self):
-        return {f.name: getattr(self, f.name) for f in fields(self)}
 
 
 @dataclass(frozen=True)

@@ -11,17 +11,9 @@ The paper gives no numbers; the defaults are the calibrated set of docs/model-no
 from dataclasses import dataclass, fields, asdict, replace
 import math
 
+from twin_spec import ParameterError
+
 __all__ = ["AntistallParams", "ParameterError", "GROUPS", "DEFAULTS", "nested_defaults"]
-
-
-class ParameterError(ValueError):
-    """Bad model parameter: ``key`` (dotted name), ``value`` and ``accepted`` (text with unit)."""
-
-    def __init__(self, key, value, accepted):
-        self.key = key
-        self.value = value
-        self.accepted = accepted
-        super().__init__(f"key '{key}' = {value!r}: accepted {accepted}")
 
 
 # flat field -> (YAML group, unit, constraint kind). Constraint kinds:

@@ -1,0 +1,123 @@
+"""Declarative parameter specifications, shared by the models, the controllers and the runtime.
+
+Pure Python (no numpy, no ROS, no files): ``model/`` and ``control/`` import it; the runtime turns the
+same metadata into its one-line errors and into ROS 2 ``ParameterDescriptor``s.
+
+A parameter section is a frozen dataclass that mixes in :class:`Section`; each numeric field is made
+with :func:`param` (default, accepted range, unit, integer or float, read-only or live-tunable, and
+an optional one-line description):
+
+    @dataclass(frozen=True)
+    class BrakeGains(Section):
+        _name = "brake"
+        kp: float = param(2.0, 0.0, 100.0, lo_open=False, unit="1/s", tunable=True,
+                          description="proportional gain on the speed error")
+
+Building one with a bad value raises :class:`ParameterError` (a ``ValueError`` with ``key`` dotted
+as ``<section>.<field>``, ``value`` and ``accepted``: human text with the unit), which the runtime
+turns into its one-line error naming file and node.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import field, fields
+
+__all__ = ["ParameterError", "param", "accepted_text", "Section", "spec_of"]
+
+
+class ParameterError(ValueError):
+    """A bad model or controller parameter: ``key`` (dotted name), ``value``, ``accepted`` (text
+    with unit)."""
+
+    def __init__(self, key, value, accepted):
+        self.key = str(key)
+        self.value = value
+        self.accepted = str(accepted)
+        super().__init__(f"key '{self.key}' = {value!r}: accepted {self.accepted}")
+
+
+def param(default, lo=None, hi=None, *, lo_open=True, hi_open=False, unit="", integer=False,
+          tunable=False, description=""):
+    """A float (or int) dataclass field with its accepted range; lo/hi None = unbounded.
+
+    lo_open/hi_open: whether the bound itself is excluded (default: lo excluded, hi included);
+    unit: SI unit text ('' = dimensionless); integer: an int parameter; tunable: may be changed on a
+    running node (a gain, a set-point), otherwise read only at start-up; description: one line.
+    """
+    return field(default=default, metadata={"lo": lo, "hi": hi, "lo_open": lo_open,
+                                            "hi_open": hi_open, "unit": unit, "integer": integer,
+                                            "tunable": tunable, "description": description})
+
+
+def accepted_text(md) -> str:
+    """The accepted range of a ``param`` metadata mapping as text with its unit ('> 0 m')."""
+    unit = md.get("unit", "")
+    u = (" " + unit) if unit else ""
+    parts = []
+    if md.get("lo") is not None:
+        parts.append(("> " if md.get("lo_open", True) else ">= ") + f"{md['lo']:g}{u}")
+    if md.get("hi") is not None:
+        parts.append(("< " if md.get("hi_open", False) else "<= ") + f"{md['hi']:g}{u}")
+    kind = "an integer" if md.get("integer") else "a finite number"
+    return " and ".join(parts) if parts else kind + (u and f" in{u}")
+
+
+def check_value(key, v, md):
+    """``v`` converted to the field's kind (int or float) if it is inside the range of ``md``;
+    else ParameterError(key, v, accepted)."""
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise ParameterError(key, v, accepted_text(md) if md else "a number")
+    if md.get("integer"):
+        if isinstance(v, float):
+            if not v.is_integer():
+                raise ParameterError(key, v, accepted_text(md))
+            v = int(v)
+    else:
+        v = float(v)
+    if not math.isfinite(v):
+        raise ParameterError(key, v, accepted_text(md))
+    lo, hi = md.get("lo"), md.get("hi")
+    if lo is not None and (v <= lo if md.get("lo_open", True) else v < lo):
+        raise ParameterError(key, v, accepted_text(md))
+    if hi is not None and (v >= hi if md.get("hi_open", False) else v > hi):
+        raise ParameterError(key, v, accepted_text(md))
+    return v
+
+
+class Section:
+    """Mixin for a frozen dataclass of ``param`` fields: range validation in __post_init__,
+    from_dict/to_dict. ``_name`` is the section's key prefix (``vehicle``); cross-field checks go in
+    ``_check``."""
+
+    _name = ""
+
+    def _key(self, name):
+        return f"{self._name}.{name}" if self._name else name
+
+    def __post_init__(self):
+        for f in fields(self):
+            v = check_value(self._key(f.name), getattr(self, f.name), f.metadata)
+            object.__setattr__(self, f.name, v)
+        self._check()
+
+    def _check(self):
+        """Cross-field checks (override)."""
+
+    @classmethod
+    def from_dict(cls, d):
+        d = dict(d or {})
+        known = [f.name for f in fields(cls)]
+        for k in d:
+            if k not in known:
+                where = f" of '{cls._name}'" if cls._name else ""
+                raise ParameterError(f"{cls._name}.{k}" if cls._name else k, d[k],
+                                     f"a known key{where}: " + ", ".join(known))
+        return cls(**d)
+
+    def to_dict(self):
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+
+def spec_of(cls) -> dict:
+    """{field name: metadata dict} of a Section dataclass (the fields made with ``param``)."""
+    return {f.name: dict(f.metadata) for f in fields(cls) if f.metadata}
