@@ -310,3 +310,16 @@ def test_cli_wildcard_typo_is_one_line(tmp_path):
     proc = cli("run", DEMO, "--params", f, "--duration", "0.1")
     assert_one_line_error(proc, str(f), "node '/**'", "key 'gian' = 2.0",
                           "declared by no node of graph 'runtime_demo'", "did you mean 'gain'")
+
+
+def test_flatten_specs_reads_the_ranges_and_units_of_dataclass_sections():
+    from aeromovel_twin.model.params import AeromovelParams
+    from twin_runtime.params import flatten, flatten_specs
+    p = AeromovelParams()
+    values, specs = flatten_specs({"plant": p, "tick_s": 0.05})
+    assert values["plant.vehicle.mass_kg"] == p.vehicle.mass_kg
+    assert values["tick_s"] == 0.05 and "tick_s" not in specs
+    assert specs["plant.vehicle.mass_kg"]["unit"] == "kg"
+    assert specs["plant.vehicle.mass_kg"]["lo"] == 0.0
+    # the same leaves as the nested dict the dataclasses give
+    assert flatten({"plant": p.to_dict()}) == {k: v for k, v in values.items() if k != "tick_s"}

@@ -28,6 +28,7 @@ the node executables print before exiting with status 2 (docs/architecture.md)::
 from __future__ import annotations
 
 import array
+import dataclasses
 import difflib
 import math
 import os
@@ -147,18 +148,41 @@ class GraphError(ParameterError):
 
 # --------------------------------------------------------------------------- flatten / unflatten
 
-def flatten(tree: dict, prefix: str = "") -> Dict[str, Any]:
-    """Nested mapping -> {dotted.name: value} (the names rclpy gives nested YAML parameters)."""
+def _items(tree):
+    """(key, value, spec metadata or None) of a mapping or of a dataclass instance (its fields)."""
+    if dataclasses.is_dataclass(tree) and not isinstance(tree, type):
+        return [(f.name, getattr(tree, f.name), dict(f.metadata) or None)
+                for f in dataclasses.fields(tree)]
+    return [(k, v, None) for k, v in tree.items()]
+
+
+def _is_tree(v) -> bool:
+    return isinstance(v, dict) or (dataclasses.is_dataclass(v) and not isinstance(v, type))
+
+
+def flatten_specs(tree, prefix: str = "") -> Tuple[Dict[str, Any], Dict[str, dict]]:
+    """Like :func:`flatten`, and also {dotted.name: twin_spec metadata} for the leaves that are
+    ``twin_spec.param`` fields of a dataclass in ``tree`` (a nested mapping whose values may be
+    dataclass instances, e.g. ``{**AeromovelParams().sections(), "tick_s": 0.05}``)."""
     out: Dict[str, Any] = {}
-    for k, v in tree.items():
+    specs: Dict[str, dict] = {}
+    for k, v, md in _items(tree):
         name = f"{prefix}{k}"
-        if isinstance(v, dict):
-            if not v:
-                continue
-            out.update(flatten(v, name + "."))
+        if _is_tree(v):
+            sub, sub_specs = flatten_specs(v, name + ".")
+            out.update(sub)
+            specs.update(sub_specs)
         else:
             out[name] = v
-    return out
+            if md:
+                specs[name] = md
+    return out, specs
+
+
+def flatten(tree, prefix: str = "") -> Dict[str, Any]:
+    """Nested mapping (or dataclass instance) -> {dotted.name: value} (the names rclpy gives nested
+    YAML parameters)."""
+    return flatten_specs(tree, prefix)[0]
 
 
 def unflatten(flat: Dict[str, Any]) -> dict:
@@ -453,13 +477,16 @@ def check_parameter_name(name: str) -> None:
 
 # --------------------------------------------------------------------------- helpers for nodes
 
-def declare_params(node, defaults: dict, prefix: str = "") -> dict:
+def declare_params(node, defaults, prefix: str = "") -> dict:
     """Declare every key of a (nested) defaults dict as a dotted parameter; return nested values.
 
+    ``defaults`` may hold dataclass instances (``twin_spec.Section``s): their fields are the keys,
+    and their ``twin_spec.param`` metadata (range, unit, tunable, description) is the parameter's
+    spec (``flatten_specs``).
     Works on both handles (``rclpy.node.Node`` and ``LocalNode``). Tuples become lists, arrays
     coming back from rclpy (``array.array``) become lists, so the result is plain Python data.
     """
-    flat = flatten(defaults, prefix)
+    flat, _specs = flatten_specs(defaults, prefix)
     values = {}
     for name, default in flat.items():
         if isinstance(default, tuple):
