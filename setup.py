@@ -15,6 +15,7 @@ NODES = {
     "aeromovel_plant": "aeromovel_twin.nodes.plant:AeromovelPlantNode",
     "aeromovel_sensors": "aeromovel_twin.nodes.sensors:AeromovelSensorsNode",
     "aeromovel_trip_sequencer": "aeromovel_twin.nodes.trip_sequencer:TripSequencerNode",
+    "aeromovel_trajectory_controller": "aeromovel_twin.nodes.trajectory_controller:TrajectoryControllerNode",
     "antistall_compressor": "antistall_twin.nodes.compressor:CompressorNode",
     "antistall_plant": "antistall_twin.nodes.plant:AntistallPlantNode",
     "antistall_valve": "antistall_twin.nodes.valve:AntistallValveNode",

@@ -129,7 +129,7 @@ def test_round_trip_dict_and_dotted_keys():
 def test_sequencer_bad_values():
     with pytest.raises(ParameterError) as ei:
         TripSequencerParams(vp1_opening=2.0)
-    assert ei.value.key == "vp1_opening" and "0..1" in ei.value.accepted
+    assert ei.value.key == "vp1_opening" and ei.value.accepted == ">= 0 and <= 1"
     with pytest.raises(ParameterError):
         TripSequencerParams(round_trip=3)
 

@@ -26,12 +26,15 @@ replace the fixed Vp1 opening: room for the closed-loop trip control.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
-from typing import Protocol
+from dataclasses import dataclass
 
-from aeromovel_twin.model.params import LineParams, ParameterError
+from twin_spec import ParameterError, Section, param
+
+from aeromovel_twin.control.protocols import BrakeController, PropulsionController
+from aeromovel_twin.model.params import LineParams
 
 __all__ = ["TripSequencerParams", "TripSequencer", "OpenLoopBrake", "BrakeController",
+           "ClosedLoopParams", "ClosedLoopSequencer", "STOP_REQUESTS", "CLOSED_LOOP_PHASES",
            "PropulsionController", "PHASES", "LINE_KEYS"]
 
 #: the sequencer's fields that are line positions: always taken from a LineParams (``from_line``)
@@ -43,96 +46,64 @@ PHASES = ("waiting", "gf_pull", "gf_push", "gf_braking", "stopped_fazenda", "fg_
 
 
 @dataclass(frozen=True)
-class TripSequencerParams:
-    """Parameters of the trip procedure (SI units).
+class TripSequencerParams(Section):
+    """Parameters of the trip procedure (SI units; a ``twin_spec`` section without a key prefix:
+    the node's keys are the field names).
 
-    start_s: time Vp1 opens [s]. blower_speed_radps: blower speed for the whole trip [rad/s] (126).
-    vp1_opening: Vp1 opening while propelling [0..1] (1 = the paper's "1 m^2").
     ppu_m, gasometro_m, fazenda_m: line positions the sequencer uses [m]. They are the plant's
         ``LineParams`` values, not parameters of their own: build with ``from_line(line, ...)`` (the
         node does so from the ``line.*`` parameters every node shares, the ``/**`` section);
         the defaults are those of ``LineParams()``.
-    inversion_after_ppu_m: distance past the PPU junction at which the PPU inverts pull -> push [m].
-    brake_distance_m: Vp1 closes and braking starts this far before Fazenda (GF leg) [m] (paper: 90).
-    brake_distance_fg_m: the same before Gasometro (FG leg) [m] (calibrated, see the notes).
-    vent_speed_mps: in a braking phase, once |v| falls below this, the atmospheric valve behind the
-        vehicle opens: it releases the vacuum of the closed chamber (the "air brake" after Vp1
-        closes), so the vehicle is not sucked back, and the wheel brakes hold it [m/s].
-    brake_delay_s: delay of the brake ramp after Vp1 closes [s].
-    brake_ramp_s: duration of the brake pressure ramp [s].
-    brake_pressure_pa: open-loop brake pressure level [Pa].
-    hold_pressure_pa: brake pressure while waiting or stopped [Pa].
-    stop_speed_mps: |v| below which the vehicle counts as stopped [m/s].
-    stop_hold_s: time |v| must stay below stop_speed_mps [s].
-    dwell_s: stop at Fazenda before the return [s].
-    final_dwell_s: time stopped at Gasometro before ``done`` [s].
-    round_trip: 1 = return to Gasometro, 0 = stop after the GF leg (done at Fazenda).
+    The others: see each field's description.
     """
 
-    start_s: float = 0.0
-    blower_speed_radps: float = 126.0
-    vp1_opening: float = 1.0
-    ppu_m: float = _LINE.ppu_m
-    gasometro_m: float = _LINE.gasometro_m
-    fazenda_m: float = _LINE.fazenda_m
-    inversion_after_ppu_m: float = 40.0
-    brake_distance_m: float = 90.0
-    brake_distance_fg_m: float = 125.0
-    vent_speed_mps: float = 0.5
-    brake_delay_s: float = 2.5
-    brake_ramp_s: float = 2.0
-    brake_pressure_pa: float = 9.4e6
-    hold_pressure_pa: float = 9.4e6
-    stop_speed_mps: float = 0.05
-    stop_hold_s: float = 1.0
-    dwell_s: float = 78.0
-    final_dwell_s: float = 2.0
-    round_trip: int = 1
-
-    _RANGES = {
-        "start_s": (0.0, 1e6, ">= 0 s"), "blower_speed_radps": (0.0, 1e4, ">= 0 rad/s"),
-        "vp1_opening": (0.0, 1.0, "0..1"), "inversion_after_ppu_m": (-200.0, 200.0, "-200..200 m"),
-        "brake_distance_m": (0.0, 1000.0, "0..1000 m"),
-        "brake_distance_fg_m": (0.0, 1000.0, "0..1000 m"), "vent_speed_mps": (0.0, 50.0, "0..50 m/s"), "brake_delay_s": (0.0, 600.0, "0..600 s"),
-        "brake_ramp_s": (0.0, 600.0, "0..600 s"), "brake_pressure_pa": (0.0, 1e9, "0..1e9 Pa"),
-        "hold_pressure_pa": (0.0, 1e9, "0..1e9 Pa"), "stop_speed_mps": (1e-6, 10.0, "> 0 m/s"),
-        "stop_hold_s": (0.0, 600.0, "0..600 s"), "dwell_s": (0.0, 1e5, ">= 0 s"),
-        "final_dwell_s": (0.0, 1e5, ">= 0 s"),
-    }
+    _name = ""
+    start_s: float = param(0.0, 0.0, 1e6, lo_open=False, unit="s",
+                           description="time Vp1 opens (departure) [s]")
+    blower_speed_radps: float = param(126.0, 0.0, 1e4, lo_open=False, unit="rad/s",
+                                      description="blower speed for the whole trip [rad/s]")
+    vp1_opening: float = param(1.0, 0.0, 1.0, lo_open=False,
+                               description="Vp1 opening while propelling, open loop [0..1]")
+    ppu_m: float = param(_LINE.ppu_m, None, unit="m", description="PPU junction (from line.ppu_m) [m]")
+    gasometro_m: float = param(_LINE.gasometro_m, None, unit="m",
+                               description="Gasometro station (from line.gasometro_m) [m]")
+    fazenda_m: float = param(_LINE.fazenda_m, None, unit="m",
+                             description="Fazenda station (from line.fazenda_m) [m]")
+    inversion_after_ppu_m: float = param(40.0, -200.0, 200.0, lo_open=False, unit="m",
+                                         description="distance past the PPU junction at which the PPU inverts pull -> push [m]")
+    brake_distance_m: float = param(90.0, 0.0, 1000.0, lo_open=False, unit="m",
+                                    description="open loop: Vp1 closes this far before Fazenda [m] (paper: 90)")
+    brake_distance_fg_m: float = param(125.0, 0.0, 1000.0, lo_open=False, unit="m",
+                                       description="open loop: the same before Gasometro [m] (calibrated)")
+    vent_speed_mps: float = param(0.5, 0.0, 50.0, lo_open=False, unit="m/s",
+                                  description="open loop: below this |v| the atmospheric valve behind opens while braking [m/s]")
+    brake_delay_s: float = param(2.5, 0.0, 600.0, lo_open=False, unit="s",
+                                 description="open loop: delay of the brake ramp after Vp1 closes [s]")
+    brake_ramp_s: float = param(2.0, 0.0, 600.0, lo_open=False, unit="s",
+                                description="open loop: duration of the brake pressure ramp [s]")
+    brake_pressure_pa: float = param(9.4e6, 0.0, 1e9, lo_open=False, unit="Pa",
+                                     description="open loop: brake pressure level [Pa]")
+    hold_pressure_pa: float = param(9.4e6, 0.0, 1e9, lo_open=False, unit="Pa",
+                                    description="brake pressure while waiting or stopped [Pa]")
+    stop_speed_mps: float = param(0.05, 0.0, 10.0, unit="m/s",
+                                  description="|v| below which the vehicle counts as stopped [m/s]")
+    stop_hold_s: float = param(1.0, 0.0, 600.0, lo_open=False, unit="s",
+                               description="time |v| must stay below stop_speed_mps [s]")
+    dwell_s: float = param(78.0, 0.0, 1e5, lo_open=False, unit="s",
+                           description="stop at Fazenda before the return [s]")
+    final_dwell_s: float = param(2.0, 0.0, 1e5, lo_open=False, unit="s",
+                                 description="time stopped at Gasometro before done [s]")
+    round_trip: int = param(1, 0, 1, lo_open=False, integer=True,
+                            description="1 = return to Gasometro, 0 = stop after the GF leg")
 
     def __post_init__(self):
-        for f in fields(self):
-            v = getattr(self, f.name)
-            if f.name == "round_trip":
-                if isinstance(v, bool):
-                    v = int(v)
-                if isinstance(v, float) and v.is_integer():
-                    v = int(v)
-                if v not in (0, 1):
-                    raise ParameterError("round_trip", getattr(self, f.name), "0 or 1 (or a bool)")
-                object.__setattr__(self, f.name, v)
-                continue
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-                raise ParameterError(f.name, v, "a finite number")
-            v = float(v)
-            r = self._RANGES.get(f.name)
-            if r is not None and not (r[0] <= v <= r[1]):
-                raise ParameterError(f.name, v, r[2])
-            object.__setattr__(self, f.name, v)
+        if isinstance(self.round_trip, bool):
+            object.__setattr__(self, "round_trip", int(self.round_trip))
+        super().__post_init__()
+
+    def _check(self):
         if not self.gasometro_m < self.ppu_m < self.fazenda_m:
             raise ParameterError("ppu_m", self.ppu_m, "between gasometro_m and fazenda_m (m)")
-
-    @classmethod
-    def from_dict(cls, d=None) -> "TripSequencerParams":
-        d = dict(d or {})
-        known = [f.name for f in fields(cls)]
-        for k in d:
-            if k not in known:
-                raise ParameterError(k, d[k], "a known key: " + ", ".join(known))
-        return cls(**d)
-
-    def to_dict(self) -> dict:
-        return {f.name: getattr(self, f.name) for f in fields(self)}
 
     def procedure_dict(self) -> dict:
         """``to_dict()`` without the line positions (LINE_KEYS): the node's own parameters."""
@@ -154,23 +125,6 @@ class TripSequencerParams:
     def for_line(cls, plant_params, **kw) -> "TripSequencerParams":
         """``from_line`` with the line of a plant's ``AeromovelParams`` (or a ``LineParams``)."""
         return cls.from_line(getattr(plant_params, "line", plant_params), **kw)
-
-
-class BrakeController(Protocol):
-    """Brake pressure law used in the braking phases (the later closed-loop / ABS controller)."""
-
-    def reset(self, t_s: float, position_m: float, speed_mps: float, target_m: float) -> None:
-        """Called when a braking phase starts (target_m: the station position)."""
-
-    def brake_pressure(self, t_s: float, position_m: float, speed_mps: float) -> float:
-        """Brake pressure command [Pa]."""
-
-
-class PropulsionController(Protocol):
-    """Vp1 opening law while propelling (default: the fixed ``vp1_opening``)."""
-
-    def vp1_opening(self, phase: str, t_s: float, position_m: float, speed_mps: float) -> float:
-        """Vp1 opening [0..1]."""
 
 
 class OpenLoopBrake:
@@ -301,3 +255,155 @@ class TripSequencer:
             if self._vent(v):
                 c["va2"] = 1.0
         return c
+
+
+# ---------------------------------------------------------------------------------------------
+# Closed-loop mode (issue 7, item 3)
+
+STOP_REQUESTS = ("next_station", "immediate", "cancel")
+#: phases in which the trajectory controller propels (it owns vp1, va1, va2 and the brake)
+PROPEL_PHASES = ("gf_pull", "gf_push", "fg_pull", "fg_push")
+BRAKE_PHASES = ("gf_braking", "fg_braking")
+CLOSED_LOOP_PHASES = PHASES + ("stopped_line", "safe_stop")
+
+
+@dataclass(frozen=True)
+class ClosedLoopParams(Section):
+    """Closed-loop mode of the sequencer (keys ``closed_loop.*``)."""
+
+    _name = "closed_loop"
+    inversion_after_ppu_m: float = param(1.5, -50.0, 50.0, lo_open=False, unit="m",
+                                         description="distance past the PPU junction at which the PPU inverts pull -> push [m] (closed loop: just past the junction band)")
+    rearm_after_s: float = param(1.0, 0.0, 600.0, lo_open=False, unit="s",
+                                 description="after a plant fault: time at rest with the controllers alive before the sequencer re-arms the plant [s]")
+    alive_timeout_s: float = param(0.5, 0.0, 60.0, unit="s",
+                                   description="a controller whose reference is older than this counts as absent [s]")
+
+
+class ClosedLoopSequencer:
+    """The trip's mode logic in closed loop: phases and the set-points handed to the loops.
+
+    The loops themselves run in the controller nodes; this keeps the phases of the open-loop
+    procedure (``PHASES``) plus ``stopped_line`` (stopped between stations after an ``immediate``
+    stop request) and ``safe_stop`` (the plant reported a fault: it holds its safe state). Each
+    ``step(t_s, x_m, v_mps, segment, ref_age_s)`` returns (phase, setpoint, rearm) where setpoint =
+    (target_m, stop_now) for the trajectory controller (stop_now = 1: re-plan a comfortable stop
+    from the current reference) and rearm is True on the one tick at which the plant is re-armed.
+
+    * waiting -> gf_pull at ``start_s``; ``*_pull`` -> ``*_push`` once past the PPU junction by
+      ``closed_loop.inversion_after_ppu_m``; propelling -> ``*_braking`` when the reference's
+      segment becomes 2 (decelerate); braking -> stopped when |v| < stop_speed_mps for stop_hold_s;
+      at the station the dwell, then the return leg (``round_trip``) or ``done``.
+    * stop requests (``request(kind)``): ``next_station``: the vehicle stops at the station it is
+      going to and stays there (no further departure) until ``cancel``; ``immediate``: stop_now is
+      set, the trajectory controller plans a comfort stop, the brake controller takes it to rest
+      (``stopped_line``); ``cancel`` clears a request and, stopped between stations, resumes the leg.
+    * ``fault(reason)`` (the plant's status): -> safe_stop. Once the vehicle is at rest for
+      ``rearm_after_s`` and a controller reference is fresh again (ref_age_s <= alive_timeout_s),
+      the sequencer re-arms the plant and resumes the leg from where the vehicle stands (a
+      controller that comes back never resumes silently: the phase only leaves safe_stop here).
+    """
+
+    def __init__(self, params: TripSequencerParams | None = None,
+                 closed: ClosedLoopParams | None = None):
+        self.p = params if params is not None else TripSequencerParams()
+        self.c = closed if closed is not None else ClosedLoopParams()
+        self.phase = "waiting"
+        self.phase_t0 = 0.0
+        self.transitions = []
+        self.leg = "gf"                 # the leg in progress or the next one
+        self.hold_at_station = False    # next_station request pending/served
+        self.stop_now = False
+        self.faulted = False
+        self.fault_reason = ""
+        self._slow_since = None
+        self._rearm_pending = False
+
+    # -- events -----------------------------------------------------------------------------
+    def request(self, kind: str) -> bool:
+        """A stop request (``STOP_REQUESTS``); returns False (ignored) for anything else."""
+        if kind not in STOP_REQUESTS:
+            return False
+        if kind == "next_station":
+            self.hold_at_station = True
+        elif kind == "immediate":
+            if self.phase in PROPEL_PHASES:
+                self.stop_now = True
+        else:
+            self.hold_at_station = False
+            self.stop_now = False
+        return True
+
+    def fault(self, reason: str) -> None:
+        """The plant reported ``fault: ...``: it applies its safe state; the sequencer stops."""
+        if not self.faulted:
+            self.faulted = True
+            self.fault_reason = str(reason)
+
+    def target_m(self) -> float:
+        return self.p.fazenda_m if self.leg == "gf" else self.p.gasometro_m
+
+    # -- state machine ----------------------------------------------------------------------
+    def _enter(self, phase, t):
+        self.phase = phase
+        self.phase_t0 = t
+        self._slow_since = None
+        self.transitions.append((t, phase))
+
+    def _stopped(self, t, v):
+        if abs(v) < self.p.stop_speed_mps:
+            if self._slow_since is None:
+                self._slow_since = t
+            return t - self._slow_since >= self.p.stop_hold_s
+        self._slow_since = None
+        return False
+
+    def _propel_phase(self, x):
+        """pull before the PPU junction (in the direction of the leg), push after it."""
+        d = self.p.ppu_m + (self.c.inversion_after_ppu_m if self.leg == "gf"
+                            else -self.c.inversion_after_ppu_m)
+        past = x >= d if self.leg == "gf" else x <= d
+        return f"{self.leg}_{'push' if past else 'pull'}"
+
+    def step(self, t_s, x_m, v_mps, segment=None, ref_age_s=math.inf):
+        p, c = self.p, self.c
+        t, x, v = float(t_s), float(x_m), float(v_mps)
+        rearm = False
+        if not (math.isfinite(t) and math.isfinite(x) and math.isfinite(v)):
+            return self.phase, (self.target_m(), 1.0 if self.stop_now else 0.0), False
+        ph = self.phase
+        seg = None if segment is None or not math.isfinite(segment) else int(round(segment))
+        if self.faulted and ph not in ("safe_stop", "done"):
+            self.stop_now = False
+            self._enter("safe_stop", t)
+        elif ph == "safe_stop":
+            if self._stopped(t, v) and t - self.phase_t0 >= c.rearm_after_s \
+                    and ref_age_s <= c.alive_timeout_s:
+                rearm = True
+                self.faulted = False
+                self._enter(self._propel_phase(x), t)
+        elif ph == "waiting" and t >= p.start_s and not self.hold_at_station:
+            self.leg = "gf"
+            self._enter(self._propel_phase(x), t)
+        elif ph in PROPEL_PHASES:
+            if seg == 2:
+                self._enter(f"{self.leg}_braking", t)
+            elif ph.endswith("pull") and self._propel_phase(x).endswith("push"):
+                self._enter(self._propel_phase(x), t)
+        elif ph in BRAKE_PHASES and self._stopped(t, v):
+            if self.stop_now:        # stays set until ``cancel``
+                self._enter("stopped_line", t)
+            else:
+                self._enter("stopped_fazenda" if self.leg == "gf" else "stopped_gasometro", t)
+        elif ph == "stopped_line" and not self.stop_now and not self.hold_at_station:
+            self._enter(self._propel_phase(x), t)
+        elif ph == "stopped_fazenda" and not self.hold_at_station:
+            if p.round_trip and t - self.phase_t0 >= p.dwell_s:
+                self.leg = "fg"
+                self._enter(self._propel_phase(x), t)
+            elif not p.round_trip and t - self.phase_t0 >= p.final_dwell_s:
+                self._enter("done", t)
+        elif ph == "stopped_gasometro" and t - self.phase_t0 >= p.final_dwell_s \
+                and not self.hold_at_station:
+            self._enter("done", t)
+        return self.phase, (self.target_m(), 1.0 if self.stop_now else 0.0), rearm

@@ -1,52 +1,71 @@
-"""aeromovel_trip_sequencer: the paper's open-loop trip procedure (section 4.2) as a node."""
+"""aeromovel_trip_sequencer: the trip procedure as a node, open loop (the paper's section 4.2) or closed loop (issue 7)."""
 from __future__ import annotations
 
 import math
 
-from twin_runtime.msg import Float64, String
+from twin_runtime.msg import Bool, Float64, Float64MultiArray, String
 from twin_runtime.node import run_node
 from twin_runtime.params import declare_params, require_number
 
-from aeromovel_twin.control.trip_sequencer import TripSequencer, TripSequencerParams
+from aeromovel_twin.control.trip_sequencer import (ClosedLoopParams, ClosedLoopSequencer,
+                                                   STOP_REQUESTS, TripSequencer, TripSequencerParams)
 from aeromovel_twin.model.params import LineParams
 from aeromovel_twin import topics as T
 
-__all__ = ["TripSequencerNode", "main", "COMMAND_TOPICS", "MEASURED_TOPICS", "PHASE_TOPIC"]
+__all__ = ["TripSequencerNode", "main", "COMMAND_TOPICS", "MEASURED_TOPICS", "PHASE_TOPIC", "MODES"]
 
 #: command key (the fields of aeromovel_twin.model.plant.Inputs) -> (topic, message class)
 COMMAND_TOPICS = {key: (topic, String if key in T.STRING_COMMANDS else Float64)
                   for key, topic in T.COMMANDS.items()}
 MEASURED_TOPICS = {"position": T.MEASURED_POSITION, "speed": T.MEASURED_SPEED}
 PHASE_TOPIC = T.PHASE
+#: the ``mode`` parameter: which controllers the trip runs with
+MODES = ("open_loop", "closed_loop")
 
-NODE_DEFAULTS = {"tick_s": 0.05, "republish_period_s": 1.0}
+NODE_DEFAULTS = {"tick_s": 0.05, "republish_period_s": 1.0, "mode": "open_loop"}
 
 
 class TripSequencerNode:
-    """Aeromovel trip sequencer: pull, PPU inversion to push, Vp1 closed 90 m before the station, brake, stop, return.
+    """Aeromovel trip sequencer: pull, PPU inversion to push, braking, stop, return; open loop (paper) or closed loop (mode).
 
-    Wraps ``aeromovel_twin.control.trip_sequencer.TripSequencer`` on a timer of ``tick_s`` [s]
-    (parameters: the procedure's, in the ``aeromovel_trip_sequencer`` section of
-    config/porto_alegre.yaml, and the line geometry ``line.*``, every key of ``LineParams``, from the
-    ``/**`` section that the plant and the run summary read too: the PPU and station positions it
-    acts on are the plant's, ``TripSequencerParams.from_line``),
-    driven by the MEASURED position and speed (``/aeromovel/measured/...``; it waits for the first
-    measurement). Publishes ``/aeromovel/trip/phase`` and the commands only when they change, plus once
-    at the start, and every ``republish_period_s`` [s] (0 = never) so that a subscriber that joined late
-    (ROS 2 discovery) still gets them.
+    Parameters: ``mode`` (``open_loop``: the paper's procedure, this node commands every valve and
+    the brake itself (``TripSequencer`` with ``OpenLoopBrake``); ``closed_loop``: the mode logic
+    only (``ClosedLoopSequencer``): it publishes the phase and the set-point for the controller
+    nodes every tick and commands nothing itself), the procedure's keys
+    (``TripSequencerParams``, section ``aeromovel_trip_sequencer`` of config/porto_alegre.yaml),
+    ``closed_loop.*`` (``ClosedLoopParams``), the line geometry ``line.*`` (the ``/**`` section the
+    plant and the run summary read too), ``tick_s`` [s] and ``republish_period_s`` [s].
+
+    Open loop: driven by the MEASURED position and speed; publishes ``/aeromovel/trip/phase`` and the
+    commands when they change, once at the start and every ``republish_period_s`` (0 = never).
+
+    Closed loop: also subscribes ``/aeromovel/trajectory/reference`` (segment 2 starts the braking
+    phase), ``/aeromovel/plant/status`` (``fault: ...`` -> ``safe_stop``) and
+    ``/aeromovel/trip/stop_request`` (``next_station`` | ``immediate`` | ``cancel``; anything else is
+    rejected with a throttled warning); publishes the phase and ``/aeromovel/trip/setpoint``
+    [target_m, stop_now] every tick and ``/aeromovel/plant/rearm`` True when it re-arms the plant
+    after a fault (at rest, controllers alive again).
     """
 
     def __init__(self, node):
         self.node = node
+        self._log = node.get_logger()
         values = declare_params(node, {**TripSequencerParams().procedure_dict(), **NODE_DEFAULTS,
+                                       "closed_loop": ClosedLoopParams(),
                                        "line": LineParams().to_dict()})
         tick = values.pop("tick_s")
         rep = values.pop("republish_period_s")
+        mode = values.pop("mode")
+        closed = values.pop("closed_loop")
         require_number("tick_s", tick, lambda v: 0.001 <= v <= 1.0, ">= 0.001 s and <= 1 s")
         require_number("republish_period_s", rep, lambda v: 0.0 <= v <= 3600.0,
                        ">= 0 s and <= 3600 s (0 = never)")
+        if mode not in MODES:
+            from twin_spec import ParameterError
+            raise ParameterError("mode", mode, " or ".join(MODES))
+        self.mode = mode
         self.line = LineParams.from_dict(values.pop("line"))
-        self.sequencer = TripSequencer(TripSequencerParams.from_line(self.line, values))
+        params = TripSequencerParams.from_line(self.line, values)
         self.tick_s = float(tick)
         self._rep_ns = int(round(float(rep) * 1e9))
         self._clock = node.get_clock()
@@ -54,12 +73,25 @@ class TripSequencerNode:
         self._v = 0.0
         self._last = {}          # key -> last published value
         self._last_pub_ns = None
-        self._pubs = {k: (node.create_publisher(cls, topic, 10), cls)
-                      for k, (topic, cls) in COMMAND_TOPICS.items()}
         self._phase_pub = node.create_publisher(String, PHASE_TOPIC, 10)
         node.create_subscription(Float64, MEASURED_TOPICS["position"], self._on_position, 10)
         node.create_subscription(Float64, MEASURED_TOPICS["speed"], self._on_speed, 10)
-        node.create_timer(self.tick_s, self._tick)
+        if mode == "open_loop":
+            self.sequencer = TripSequencer(params)
+            self._pubs = {k: (node.create_publisher(cls, topic, 10), cls)
+                          for k, (topic, cls) in COMMAND_TOPICS.items()}
+            node.create_timer(self.tick_s, self._tick)
+        else:
+            self.sequencer = ClosedLoopSequencer(params, ClosedLoopParams.from_dict(closed))
+            self._segment = None
+            self._ref_ns = None
+            self._rejected = 0
+            self._setpoint_pub = node.create_publisher(Float64MultiArray, T.TRIP_SETPOINT, 10)
+            self._rearm_pub = node.create_publisher(Bool, T.PLANT_REARM, 10)
+            node.create_subscription(Float64MultiArray, T.TRAJECTORY_REFERENCE, self._on_ref, 10)
+            node.create_subscription(String, T.PLANT_STATUS, self._on_status, 10)
+            node.create_subscription(String, T.STOP_REQUEST, self._on_request, 10)
+            node.create_timer(self.tick_s, self._tick_closed)
 
     def _on_position(self, msg):
         if math.isfinite(msg.data):
@@ -69,6 +101,44 @@ class TripSequencerNode:
         if math.isfinite(msg.data):
             self._v = msg.data
 
+    # -- closed loop ------------------------------------------------------------------------
+    def _on_ref(self, msg):
+        d = list(msg.data)
+        if len(d) >= 5 and math.isfinite(d[4]):
+            self._segment = d[4]
+            self._ref_ns = self._clock.now().nanoseconds
+
+    def _on_status(self, msg):
+        s = str(msg.data)
+        if s.startswith("fault"):
+            if not self.sequencer.faulted and self.sequencer.phase != "safe_stop":
+                self._log.warning(f"plant {s}: safe stop")
+            self.sequencer.fault(s)
+
+    def _on_request(self, msg):
+        kind = str(msg.data).strip()
+        if not self.sequencer.request(kind):
+            self._rejected += 1
+            if self._rejected <= 3 or self._rejected % 100 == 0:
+                self._log.warning(f"{T.STOP_REQUEST}: {msg.data!r} rejected (accepted "
+                                  f"{', '.join(STOP_REQUESTS)}; {self._rejected} so far)")
+        else:
+            self._log.info(f"stop request: {kind}")
+
+    def _tick_closed(self):
+        if self._x is None:
+            return
+        now_ns = self._clock.now().nanoseconds
+        age = (now_ns - self._ref_ns) * 1e-9 if self._ref_ns is not None else math.inf
+        phase, setpoint, rearm = self.sequencer.step(now_ns * 1e-9, self._x, self._v,
+                                                     self._segment, age)
+        if rearm:
+            self._log.info("plant re-armed after the fault; resuming the leg")
+            self._rearm_pub.publish(Bool(data=True))
+        self._phase_pub.publish(String(data=str(phase)))
+        self._setpoint_pub.publish(Float64MultiArray(data=[float(setpoint[0]), float(setpoint[1])]))
+
+    # -- open loop --------------------------------------------------------------------------
     def _tick(self):
         if self._x is None:          # no measurement yet
             return

@@ -1,0 +1,181 @@
+"""Station-to-station motion profile limited in speed, acceleration and jerk (issue 7, item 1).
+
+A profile is a chain of constant-jerk pieces starting from a state (x0, v0, a0); inside a piece of
+jerk j the motion is the exact cubic
+
+    a(t) = a_i + j t,  v(t) = v_i + a_i t + j t^2 / 2,  x(t) = x_i + v_i t + a_i t^2 / 2 + j t^3 / 6,
+
+so x, v and a are continuous and |jerk| <= j_max everywhere. Each piece carries a segment label
+(the contract's ``segment`` of ``/aeromovel/trajectory/reference``): 0 accelerate, 1 cruise,
+2 decelerate (to the target, ending at v = 0 on target_m), 3 hold (at rest on target_m, after the
+profile's end).
+
+``plan_rest_to_rest(x0, target, limits)``: the time-optimal symmetric S-curve (jerk-limited
+trapezoid) between two rest states: jerk +J, constant +A, jerk -J (accelerate), cruise at the peak
+speed, jerk -J, constant -A, jerk +J (decelerate). The peak speed is v_max when the distance allows
+(2 d_acc(v_max) <= D, with d_acc(v) = v T_acc(v) / 2 the distance of a symmetric speed change); else
+the largest v with 2 d_acc(v) = D (found by bisection: d_acc is increasing in v).
+
+``plan_stop(x0, v0, a0, limits)``: the shortest comfortable stop from a moving state (a re-plan on
+an ``immediate`` stop request): jerk -J to -A_p, constant -A_p, jerk +J to a = 0 exactly at v = 0.
+
+Signed along the line: a target below x0 gives a mirrored profile (negative speeds, FG legs).
+Pure: no ROS, no I/O.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from twin_spec import ParameterError, Section, param
+
+__all__ = ["ProfileLimits", "Profile", "plan_rest_to_rest", "plan_stop", "ACCELERATE", "CRUISE",
+           "DECELERATE", "HOLD"]
+
+ACCELERATE, CRUISE, DECELERATE, HOLD = 0, 1, 2, 3
+
+
+@dataclass(frozen=True)
+class ProfileLimits(Section):
+    """Passenger-comfort limits of the motion profile (issue 7 defaults)."""
+
+    _name = "profile"
+    v_max_mps: float = param(12.0, 0.0, 30.0, unit="m/s", tunable=True,
+                             description="cruise speed limit [m/s]")
+    a_max_mps2: float = param(1.0, 0.0, 5.0, unit="m/s^2", tunable=True,
+                              description="acceleration limit |a| [m/s^2]")
+    j_max_mps3: float = param(1.0, 0.0, 20.0, unit="m/s^3", tunable=True,
+                              description="jerk limit |da/dt| [m/s^3]")
+
+
+def _t_change(dv, A, J):
+    """(t_jerk, t_const) of a symmetric rest-acceleration speed change of size dv >= 0."""
+    if dv <= 0.0:
+        return 0.0, 0.0
+    if dv >= A * A / J:
+        return A / J, dv / A - A / J
+    return math.sqrt(dv / J), 0.0
+
+
+def _d_change(dv, A, J):
+    tj, ta = _t_change(dv, A, J)
+    return 0.5 * dv * (2.0 * tj + ta)
+
+
+class Profile:
+    """Constant-jerk pieces from (x0, v0, a0) at t0; ``sample(t)`` -> (x, v, a, segment)."""
+
+    def __init__(self, t0_s, x0_m, v0_mps, a0_mps2, pieces, target_m):
+        self.t0_s = float(t0_s)
+        self.target_m = float(target_m)
+        self.pieces = [(float(d), float(j), int(s)) for d, j, s in pieces if d > 0.0]
+        # the state at the start of each piece
+        self._starts = []
+        t, x, v, a = 0.0, float(x0_m), float(v0_mps), float(a0_mps2)
+        for d, j, s in self.pieces:
+            self._starts.append((t, x, v, a))
+            x, v, a = self._advance(x, v, a, j, d)
+            t += d
+        self.duration_s = t
+        # end exactly at rest on the target (removes the rounding of the closed forms)
+        self.end_m = x
+        self._end = (x, v, a)
+
+    @staticmethod
+    def _advance(x, v, a, j, d):
+        return (x + v * d + 0.5 * a * d * d + j * d ** 3 / 6.0, v + a * d + 0.5 * j * d * d,
+                a + j * d)
+
+    def sample(self, t_s):
+        """(x_ref [m], v_ref [m/s], a_ref [m/s^2], segment) at time t_s [s]."""
+        tau = float(t_s) - self.t0_s
+        if not self.pieces or tau >= self.duration_s:
+            return self.end_m, 0.0, 0.0, HOLD
+        if tau <= 0.0:
+            tau = 0.0
+        # pieces are few (<= 7): a linear scan
+        k = 0
+        while k + 1 < len(self._starts) and self._starts[k + 1][0] <= tau:
+            k += 1
+        ts, x, v, a = self._starts[k]
+        d, j, seg = self.pieces[k]
+        x, v, a = self._advance(x, v, a, j, tau - ts)
+        return x, v, a, seg
+
+    def segment_start_s(self, segment):
+        """Time [s] at which the first piece of ``segment`` starts (None if absent)."""
+        for (ts, *_), (_, _, s) in zip(self._starts, self.pieces):
+            if s == segment:
+                return self.t0_s + ts
+        return None
+
+
+def _check_limits(lim):
+    if not isinstance(lim, ProfileLimits):
+        raise ParameterError("profile", lim, "a ProfileLimits")
+    return lim.v_max_mps, lim.a_max_mps2, lim.j_max_mps3
+
+
+def plan_rest_to_rest(t0_s, x0_m, target_m, limits: ProfileLimits | None = None) -> Profile:
+    """Time-optimal jerk-limited rest-to-rest profile from x0_m to target_m starting at t0_s."""
+    V, A, J = _check_limits(limits if limits is not None else ProfileLimits())
+    for k, val in (("x0_m", x0_m), ("target_m", target_m), ("t0_s", t0_s)):
+        if not math.isfinite(float(val)):
+            raise ParameterError(k, val, "a finite number")
+    D = abs(float(target_m) - float(x0_m))
+    sgn = 1.0 if target_m >= x0_m else -1.0
+    if D <= 1e-9:
+        return Profile(t0_s, target_m, 0.0, 0.0, [], target_m)
+    if 2.0 * _d_change(V, A, J) <= D:
+        vp = V
+    else:
+        lo, hi = 0.0, V
+        for _ in range(100):
+            mid = 0.5 * (lo + hi)
+            if 2.0 * _d_change(mid, A, J) <= D:
+                lo = mid
+            else:
+                hi = mid
+        vp = lo
+    tj, ta = _t_change(vp, A, J)
+    cruise = (D - 2.0 * _d_change(vp, A, J)) / vp if vp > 0.0 else 0.0
+    s = sgn * J
+    pieces = [(tj, s, ACCELERATE), (ta, 0.0, ACCELERATE), (tj, -s, ACCELERATE),
+              (max(cruise, 0.0), 0.0, CRUISE),
+              (tj, -s, DECELERATE), (ta, 0.0, DECELERATE), (tj, s, DECELERATE)]
+    return Profile(t0_s, x0_m, 0.0, 0.0, pieces, target_m)
+
+
+def plan_stop(t0_s, x0_m, v0_mps, a0_mps2=0.0, limits: ProfileLimits | None = None) -> Profile:
+    """Shortest jerk- and acceleration-limited stop from (x0, v0, a0); ends at rest at its
+    ``target_m`` (= ``end_m``). a0 is clipped to the limits. All pieces are DECELERATE."""
+    _, A, J = _check_limits(limits if limits is not None else ProfileLimits())
+    for k, val in (("x0_m", x0_m), ("v0_mps", v0_mps), ("a0_mps2", a0_mps2), ("t0_s", t0_s)):
+        if not math.isfinite(float(val)):
+            raise ParameterError(k, val, "a finite number")
+    sgn = 1.0 if v0_mps >= 0.0 else -1.0
+    v0 = abs(float(v0_mps))
+    a0 = max(-A, min(A, sgn * float(a0_mps2)))   # along the motion
+    if v0 <= 1e-9 and abs(a0) <= 1e-9:
+        return Profile(t0_s, x0_m, 0.0, 0.0, [], x0_m)
+    pieces = []
+    # if already decelerating harder than needed to stop with the final jerk-up, ease off first
+    # (speed left after a ramp from a0 < 0 to 0 at jerk J: v0 - a0^2 / (2J))
+    if a0 < 0.0 and v0 <= a0 * a0 / (2.0 * J):
+        # a plain jerk-up from a0 overshoots (stops before a = 0): the jerk needed is a0^2/(2 v0)
+        jj = a0 * a0 / (2.0 * v0) if v0 > 0.0 else J
+        pieces.append((-a0 / jj, sgn * jj, DECELERATE))
+    else:
+        # peak deceleration: a0^2 - 2 ap^2 = -2 J v0 when the constant part is empty
+        ap = math.sqrt(max((a0 * a0 + 2.0 * J * v0) / 2.0, 0.0))
+        t2 = 0.0
+        if ap > A:
+            ap = A
+            t2 = (v0 + (a0 * a0 - 2.0 * A * A) / (2.0 * J)) / A
+        if ap < -a0:   # (cannot happen after the branch above; guard)
+            ap = -a0
+        pieces += [((a0 + ap) / J, -sgn * J, DECELERATE), (max(t2, 0.0), 0.0, DECELERATE),
+                   (ap / J, sgn * J, DECELERATE)]
+    prof = Profile(t0_s, x0_m, sgn * v0, sgn * a0, pieces, 0.0)
+    prof.target_m = prof.end_m
+    return prof

@@ -1,0 +1,327 @@
+"""Cascade trajectory-tracking controller of the Aeromovel vehicle (issue 7, item 1).
+
+The approach of Sobczyk et al. (2008) that the paper cites (sec. 2): a nonlinear cascade in which
+
+* the OUTER loop (position/velocity) turns the reference (x_ref, v_ref, a_ref) and the measured
+  position and speed into a desired propulsive force, with the known resistances of eq. (1) as a
+  feedforward:
+
+      a_cmd = a_ref + k_v (v_ref - v) + k_x (x_ref - x) + k_i * integral(v_ref - v)
+      F_des = m a_cmd + F_seal + B_seal v + 1/2 c_D A_eq rho v|v| + m g sin(phi_z(x)) + mu m v^2 / r_cv
+
+  (eq. (1) solved for the pressure force; m is the mass estimate when one is published, else the
+  nominal mass), so the desired pressure difference over the pistons is dp_des = F_des / A_al;
+
+* the INNER loop (pressure difference) makes the driving chamber follow it: the measured
+  difference dp = d (p1al - p2al) (d = +1 on GF legs, -1 on FG legs) gives a desired rate
+  r = dp_des' + k_p (dp_des - dp) of the driving chamber's pressure, and eq. (12) (resp. (14))
+  solved for the mass flow gives the flow Vp1 must pass,
+
+      m_des = (V r + k p A |v|) / (R k T)        (+: into the chamber behind the vehicle in push,
+                                                     out of the chamber ahead of it in pull)
+
+  and the valve law (19) INVERTED gives the Vp1 aperture,
+
+      u_Vp1 = m_des / (K_qm sqrt(|p_0-1 - p_chamber|))   clipped to [0, 1].
+
+With ``mode = "blower_speed"`` (Boulter, 1999: "control the vehicle trajectory by varying the angular
+velocity of the fan") Vp1 stays fully open and the same m_des is produced by the blower speed: the
+blower law (18) is inverted for the speed at which the fan passes m_des against the pressure rise it
+sees (dp_des plus the drops of Vp1 and of the PPU valves, eq. (19)), by bisection on omega.
+
+PPU inversion: the pull phase evacuates the chamber AHEAD of the vehicle (the atmospheric valve
+behind open); once the vehicle has passed the PPU junction, Vp1 feeds the chamber BEHIND it, so the
+sequencer switches to push (``*_push``). The pressure jump there is handled by (a) inverting at the
+junction itself (the sequencer's ``inversion_after_ppu_m`` ~ the junction band), (b) keeping the
+ahead valve closed while the chamber ahead is still below the atmosphere (its vacuum keeps pulling:
+it only opens when the measured pressure ahead reaches ``vent_margin_pa`` below p_atm), (c) the
+inner loop's model-based flow, which refills the chamber behind at the PPU's full capacity from the
+first tick. Pure: no ROS, no I/O.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from twin_spec import ParameterError, Section, param
+
+from aeromovel_twin.model.blower import blower_flow
+from aeromovel_twin.model.line import LineShape
+from aeromovel_twin.model.params import AeromovelParams
+
+__all__ = ["CascadeParams", "CascadeController", "MODES", "PROPULSION_KEYS"]
+
+MODES = ("vp1", "blower_speed")
+#: the command keys this controller produces (keys of model.plant.Inputs)
+PROPULSION_KEYS = ("vp1", "va1", "va2", "ppu_mode", "blower_speed_radps", "brake_pressure_pa")
+
+
+@dataclass(frozen=True)
+class CascadeParams(Section):
+    """Gains and settings of the cascade (outer position/velocity loop, inner pressure loop)."""
+
+    _name = "cascade"
+    mode: int = param(0, 0, 1, lo_open=False, integer=True,
+                      description="inner actuator: 0 = Vp1 aperture (Sobczyk), 1 = blower speed (Boulter)")
+    k_x_1ps2: float = param(0.1, 0.0, 100.0, lo_open=False, unit="1/s^2", tunable=True,
+                            description="outer loop: position error gain [1/s^2]")
+    k_v_1ps: float = param(0.6, 0.0, 100.0, lo_open=False, unit="1/s", tunable=True,
+                           description="outer loop: speed error gain [1/s]")
+    k_i_1ps2: float = param(0.15, 0.0, 100.0, lo_open=False, unit="1/s^2", tunable=True,
+                            description="outer loop: integral gain on the speed error [1/s^2]")
+    a_cmd_max_mps2: float = param(1.0, 0.0, 10.0, unit="m/s^2", tunable=True,
+                                  description="limit of the outer loop's commanded acceleration [m/s^2]")
+    k_p_1ps: float = param(4.0, 0.0, 1000.0, lo_open=False, unit="1/s", tunable=True,
+                           description="inner loop: pressure-difference error gain [1/s]")
+    nominal_mass_kg: float = param(10922.0, 0.0, 1e6, unit="kg", tunable=True,
+                                   description="mass used until a mass estimate arrives [kg]")
+    blower_speed_radps: float = param(180.0, 0.0, 1e4, unit="rad/s", tunable=True,
+                                      description="blower speed in mode 0 (Vp1 control) [rad/s]")
+    vent_margin_pa: float = param(50.0, 0.0, 1e5, lo_open=False, unit="Pa", tunable=True,
+                                  description="after the inversion the valve ahead opens when the pressure ahead is within this of p_atm [Pa]")
+    hold_pressure_pa: float = param(9.4e6, 0.0, 1e9, lo_open=False, unit="Pa",
+                                    description="brake pressure while waiting [Pa]")
+
+
+def _dp_floor(dp):
+    return dp if dp > 200.0 else 200.0
+
+
+class CascadeController:
+    """Cascade tracking controller; ``step`` once per tick returns the propulsion commands.
+
+    plant: the AeromovelParams the controller's model knows (the line, the valve gains, the PPU and
+    blower data, the seal and drag constants; NOT the mass, which comes from ``nominal_mass_kg`` or
+    the estimate).
+    """
+
+    def __init__(self, params: CascadeParams | None = None, plant: AeromovelParams | None = None):
+        self.p = params if params is not None else CascadeParams()
+        self.plant = plant if plant is not None else AeromovelParams()
+        if not isinstance(self.p, CascadeParams):
+            raise ParameterError("cascade", self.p, "a CascadeParams")
+        pl = self.plant
+        self.shape = LineShape(pl.line)
+        gs = pl.gas
+        self.patm = gs.atmospheric_pressure_pa
+        self.RT = gs.gas_constant_jpkgk * gs.temperature_k
+        self.RkT = self.RT * gs.heat_capacity_ratio
+        self.k = gs.heat_capacity_ratio
+        self.mass_kg = self.p.nominal_mass_kg
+        self.reset()
+
+    # -- state ------------------------------------------------------------------------------
+    def reset(self):
+        self._int = 0.0
+        self._t = None
+        self._dp_des_prev = None
+        self._vented = False
+        self._phase = None
+        self.last = {}
+
+    def set_mass(self, m_kg):
+        """Mass estimate [kg] (ignored unless finite and within 0.3x..3x the nominal mass)."""
+        m = float(m_kg)
+        if math.isfinite(m) and 0.3 * self.p.nominal_mass_kg <= m <= 3.0 * self.p.nominal_mass_kg:
+            self.mass_kg = m
+
+    # -- the loops --------------------------------------------------------------------------
+    def desired_force(self, t_s, ref, x, v):
+        """Outer loop: desired pressure force along the line (+x) [N] and the commanded accel."""
+        p, pl = self.p, self.plant
+        x_ref, v_ref, a_ref = ref
+        dt = 0.0 if self._t is None else max(0.0, t_s - self._t)
+        ev = v_ref - v
+        a_fb = p.k_v_1ps * ev + p.k_x_1ps2 * (x_ref - x) + p.k_i_1ps2 * self._int
+        a_cmd = a_ref + a_fb
+        lim = p.a_cmd_max_mps2
+        if -lim < a_cmd < lim:          # integrate only while not saturated (anti-windup)
+            self._int += ev * dt
+        a_cmd = min(max(a_cmd, -lim), lim)
+        vh = pl.vehicle
+        m = self.mass_kg
+        # the wheels' rotational inertia rides along (eq. (5) at rolling): n J / r^2
+        m_eff = m + vh.n_wheels * vh.wheel_inertia_kgm2 / vh.wheel_radius_m ** 2
+        th = math.tanh(v_ref / 0.05)
+        seal = vh.seal_coulomb_gf_n * th + vh.seal_viscous_nspm * v
+        drag = 0.5 * vh.drag_coefficient * vh.frontal_area_m2 * pl.gas.air_density_kgpm3 * v * abs(v)
+        grav = m * pl.gas.gravity_mps2 * self.shape.sin_phi(x)
+        curve = pl.adhesion.friction_coefficient * m * v * abs(v) * self.shape.kappa(x)
+        self._t = t_s
+        return m_eff * a_cmd + seal + drag + grav + curve, a_cmd
+
+    def step(self, t_s, phase, ref, x, v, p1al, p2al, p_dist=None):
+        """Commands for one tick.
+
+        phase: the trip phase (``*_pull`` / ``*_push`` / other: hold); ref: (x_ref, v_ref, a_ref)
+        [m, m/s, m/s^2]; x, v: measured position [m] and speed [m/s]; p1al, p2al: measured
+        piston-face pressures [Pa]; p_dist: measured PPU distribution pressure p_0-1 [Pa] (None:
+        the blower's static estimate). Returns a dict with PROPULSION_KEYS.
+        """
+        p, pl = self.p, self.plant
+        blower_mode = p.mode == 1
+        omega_fixed = min(p.blower_speed_radps, pl.blower.omega_max_radps)
+        vals = (t_s, x, v, p1al, p2al) + tuple(ref)
+        if not all(math.isfinite(float(a)) for a in vals):
+            return dict(self.last) if self.last else self._idle(phase, omega_fixed)
+        if phase != self._phase:
+            if phase in ("gf_pull", "fg_pull") or self._phase not in (
+                    "gf_pull", "gf_push", "fg_pull", "fg_push"):
+                self._int = 0.0
+                self._t = None
+            self._vented = False
+            self._phase = phase
+        if phase not in ("gf_pull", "gf_push", "fg_pull", "fg_push"):
+            self._t = None
+            self.last = self._idle(phase, omega_fixed)
+            return dict(self.last)
+        d = 1.0 if phase.startswith("gf") else -1.0
+        push = phase.endswith("push")
+        F_des, _ = self.desired_force(t_s, ref, x, v)
+        A_al = pl.vehicle.piston_area_m2
+        dp_des = d * F_des / A_al                       # desired d * (p1al - p2al) [Pa]
+        dp = d * (p1al - p2al)
+        dt = 0.05 if self._dp_des_prev is None else max(1e-3, t_s - self._dp_des_prev[0])
+        ddp_ff = 0.0 if self._dp_des_prev is None else (dp_des - self._dp_des_prev[1]) / dt
+        self._dp_des_prev = (t_s, dp_des)
+        r = ddp_ff + p.k_p_1ps * (dp_des - dp)          # wanted d(dp)/dt [Pa/s]
+        ln = pl.line
+        A = pl.chambers.pipe_area_m2
+        lmin = pl.chambers.min_length_m
+        L1 = max(x - ln.pipe_end_gasometro_m, lmin)
+        L2 = max(ln.pipe_end_fazenda_m - x, lmin)
+        behind_is_1 = d > 0.0
+        L_b, p_b = (L1, p1al) if behind_is_1 else (L2, p2al)
+        L_a, p_a = (L2, p2al) if behind_is_1 else (L1, p1al)
+        va_behind, va_ahead = ("va1", "va2") if behind_is_1 else ("va2", "va1")
+        s = max(d * v, 0.0)                             # speed along the direction of travel
+        cmd = {"vp1": 0.0, "va1": 0.0, "va2": 0.0, "ppu_mode": "push" if push else "pull",
+               "blower_speed_radps": omega_fixed, "brake_pressure_pa": 0.0}
+        if push:
+            # eq. (12)/(14) for the chamber behind (it grows at A s): inflow that gives d p_b/dt = r
+            m_des = (A * L_b * r + self.k * p_b * A * s) / self.RkT
+            dp_valve = (p_dist if p_dist is not None else p_b + 5000.0) - p_b
+            if not self._vented and p_a >= self.patm - p.vent_margin_pa:
+                self._vented = True
+            cmd[va_ahead] = 1.0 if self._vented else 0.0
+            p_chamber = p_b
+            # m_des < 0: the pressure behind must fall faster than the growing volume makes it:
+            # vent through the atmospheric valve behind, valve law (19) inverted
+            dp_vent = p_b - self.patm
+            vent_key = va_behind
+        else:
+            # pull: outflow from the chamber ahead (it shrinks at A s) that gives d p_a/dt = -r
+            m_des = (A * L_a * r + self.k * p_a * A * s) / self.RkT
+            dp_valve = p_a - (p_dist if p_dist is not None else p_a - 5000.0)
+            cmd[va_behind] = 1.0
+            p_chamber = p_a
+            # m_des < 0: the vacuum ahead must fall: admit air through the valve ahead
+            dp_vent = self.patm - p_a
+            vent_key = va_ahead
+        if m_des < 0.0 and dp_vent > 0.0:
+            u = -m_des / (pl.valves.va_k_qm * math.sqrt(_dp_floor(dp_vent)))
+            cmd[vent_key] = max(cmd[vent_key], min(u, 1.0))
+        if blower_mode:
+            cmd["vp1"] = 1.0 if m_des > 0.0 else 0.0
+            cmd["blower_speed_radps"] = self._blower_speed(max(m_des, 0.0), dp_des, p_chamber,
+                                                           push)
+        else:
+            # valve law (19) inverted: u = m / (K_qm sqrt(|dp|))
+            k_vp = pl.valves.vp_k_qm
+            if m_des <= 0.0:
+                u = 0.0
+            elif dp_valve <= 0.0:
+                u = 1.0
+            else:
+                u = m_des / (k_vp * math.sqrt(_dp_floor(dp_valve)))
+            cmd["vp1"] = min(max(u, 0.0), 1.0)
+        self.last = cmd
+        return dict(cmd)
+
+    def _idle(self, phase, omega):
+        c = {"vp1": 0.0, "va1": 1.0, "va2": 0.0, "ppu_mode": "pull",
+             "blower_speed_radps": omega, "brake_pressure_pa": self.p.hold_pressure_pa}
+        if phase and phase.startswith("fg"):
+            c.update(va1=0.0, va2=1.0)
+        return c
+
+    def _blower_speed(self, m_des, dp_des, p_chamber, push):
+        """Eq. (18) inverted: the blower speed that passes m_des against the rise it sees."""
+        pl = self.plant
+        bl, va = pl.blower, pl.valves
+        # drops of Vp1 (fully open) and of two PPU valves at m_des, eq. (19): dp = (m/K)^2
+        drops = (m_des / va.vp_k_qm) ** 2 + 2.0 * (m_des / va.ppu_k_qm) ** 2
+        rise = max(abs(p_chamber - self.patm), 0.0) + drops
+        rho = (self.patm + (rise if push else 0.0)) / self.RT
+        lo, hi = 0.0, bl.omega_max_radps
+        if blower_flow(rise, rho, hi, bl.mass_flow_max_kgps, bl.pressure_max_pa,
+                       bl.omega_max_radps, bl.reference_density_kgpm3) <= m_des:
+            return hi
+        for _ in range(40):
+            mid = 0.5 * (lo + hi)
+            f = blower_flow(rise, rho, mid, bl.mass_flow_max_kgps, bl.pressure_max_pa,
+                            bl.omega_max_radps, bl.reference_density_kgpm3)
+            if f < m_des:
+                lo = mid
+            else:
+                hi = mid
+        return hi
+
+
+class AirBrakeStandIn:
+    """Stand-in for the brake controller in the braking phases (until/unless the brake helper's
+    ``aeromovel_brake_controller`` runs): the same cascade mirrored onto the air cushion AHEAD of
+    the piston. Vp1 closed, the valve behind open (the chamber behind vents); the chamber ahead,
+    compressed as the vehicle moves into it, is the brake: the outer loop gives F_des < 0, the
+    inner loop the outflow through the atmospheric valve ahead that makes p_ahead - p_behind follow
+    -F_des / A_al (eq. (12)/(14) for the shrinking chamber, valve law (19) inverted for Va), and the
+    disc brakes add what the air does not give (no ABS: the stand-in stays below the adhesion
+    limit). At the end of the profile the brake holds ``hold_pressure_pa``.
+    """
+
+    def __init__(self, cascade: CascadeController, hold_pressure_pa=9.4e6, disc_max_pa=4.0e6):
+        self.c = cascade
+        self.hold = float(hold_pressure_pa)
+        self.disc_max = float(disc_max_pa)
+        self._int = 0.0
+
+    def step(self, t_s, phase, ref, segment, x, v, p1al, p2al):
+        c = self.c
+        pl = c.plant
+        d = 1.0 if phase.startswith("gf") else -1.0
+        stopped = not phase.endswith("braking")
+        va_behind, va_ahead = ("va1", "va2") if d > 0 else ("va2", "va1")
+        cmd = {"vp1": 0.0, va_behind: 1.0, va_ahead: 1.0, "brake_pressure_pa": self.hold}
+        if stopped or (segment >= 3 and abs(v) < 0.3):
+            return cmd
+        F_des, _ = c.desired_force(t_s, ref, x, v)
+        A_al = pl.vehicle.piston_area_m2
+        dp_des = d * F_des / A_al            # desired d (p1al - p2al): negative = braking
+        dp = d * (p1al - p2al)
+        r = c.p.k_p_1ps * (dp_des - dp)      # wanted d(dp)/dt; dp = p_b - p_a with p_b ~ p_atm
+        ln = pl.line
+        A = pl.chambers.pipe_area_m2
+        L_a = max((ln.pipe_end_fazenda_m - x) if d > 0 else (x - ln.pipe_end_gasometro_m),
+                  pl.chambers.min_length_m)
+        p_a = p2al if d > 0 else p1al
+        s = max(d * v, 0.0)
+        # d p_a/dt = (p_a k A s - RkT m_out) / V_a = -r  ->  m_out
+        m_out = (c.k * p_a * A * s + A * L_a * r) / c.RkT
+        if m_out <= 0.0:
+            u = 0.0
+        elif p_a <= c.patm + 200.0:
+            u = 1.0
+        else:
+            u = m_out / (pl.valves.va_k_qm * math.sqrt(p_a - c.patm))
+        cmd[va_ahead] = min(max(u, 0.0), 1.0)
+        # discs: the part of the braking force the air cushion does not give
+        br = pl.brake
+        n = pl.vehicle.n_wheels
+        f_per_pa = br.disc_coulomb_coefficient * br.piston_area_m2 * br.calliper_radius_m \
+            / pl.vehicle.wheel_radius_m * n
+        deficit = -(dp_des - min(dp, 0.0)) * A_al if dp_des < 0.0 else 0.0
+        pb = max(0.0, deficit - 0.0) / f_per_pa if dp > dp_des + 300.0 else 0.0
+        if segment >= 3 or abs(ref[1]) < 0.05:
+            pb = self.hold if abs(v) < 0.3 else max(pb, 0.5 * self.disc_max)
+        cmd["brake_pressure_pa"] = min(pb, self.disc_max) if pb < self.hold else self.hold
+        return cmd

@@ -1,0 +1,111 @@
+"""The trajectory controller's pure logic: the leg's motion profile plus the cascade tracking law.
+
+``TrajectoryController.update(t_s, phase, setpoint, meas)`` is called once per tick with the
+phase and the set-point (target_m, stop_now) the closed-loop sequencer hands out and the MEASURED
+signals; it returns (reference, commands):
+
+* reference = [x_ref_m, v_ref_mps, a_ref_mps2, target_m, segment] (the contract's
+  ``/aeromovel/trajectory/reference``): the profile (``control.profile``) planned rest-to-rest from
+  the measured position to the target when a propelling phase starts (departure, resume after a
+  stop or a re-arm), re-planned as a comfort stop from the current reference state when stop_now
+  rises (``immediate`` stop request); segment 3 (hold) at the target when no leg is in progress;
+* commands: the keys this controller owns in that phase (contract): in waiting and the propelling
+  phases vp1, va1, va2, ppu_mode, blower_speed_radps, brake_pressure_pa (from the cascade,
+  ``control.propulsion.CascadeController``); in the braking/stopped/done phases only ppu_mode and
+  blower_speed_radps (the brake controller owns the rest); in safe_stop nothing (the plant holds
+  its safe state).
+"""
+from __future__ import annotations
+
+import math
+
+from aeromovel_twin.control.profile import HOLD, ProfileLimits, plan_rest_to_rest, plan_stop
+from aeromovel_twin.control.propulsion import CascadeController, CascadeParams
+from aeromovel_twin.control.trip_sequencer import PROPEL_PHASES
+
+__all__ = ["TrajectoryController", "OWNED_ALWAYS", "OWNED_PROPELLING"]
+
+OWNED_PROPELLING = ("vp1", "va1", "va2", "ppu_mode", "blower_speed_radps", "brake_pressure_pa")
+OWNED_ALWAYS = ("ppu_mode", "blower_speed_radps")
+
+
+class TrajectoryController:
+    """Profile + cascade. limits: ProfileLimits; cascade: CascadeParams; plant: AeromovelParams
+    (what the controller's model knows of the line and the pneumatics)."""
+
+    def __init__(self, limits: ProfileLimits | None = None, cascade: CascadeParams | None = None,
+                 plant=None, governor_m=(0.5, 1.5)):
+        self.limits = limits if limits is not None else ProfileLimits()
+        self.governor_m = (float(governor_m[0]), float(governor_m[1]))
+        self._tau = 0.0
+        self._t_prev = None
+        self.cascade = CascadeController(cascade, plant)
+        self.profile = None
+        self._phase = None
+        self._stop_now = False
+        self._last_ppu = "pull"
+        self._hold_x = None
+
+    def set_mass(self, m_kg):
+        self.cascade.set_mass(m_kg)
+
+    def _plan(self, t, x, target):
+        self.profile = plan_rest_to_rest(0.0, x, target, self.limits)
+        self._tau = 0.0
+
+    def _advance_clock(self, t, x):
+        """Profile time: advances with t, slowed while the vehicle lags the reference by more
+        than governor_m[0] and frozen at governor_m[0] + governor_m[1] (a reference governor: the
+        pneumatic chambers need seconds to build the pressure, so a reference that ran away at
+        departure would make the position loop overshoot)."""
+        dt = 0.0 if self._t_prev is None else max(0.0, t - self._t_prev)
+        self._t_prev = t
+        if self.profile is None:
+            return
+        xr, vr, _, _ = self.profile.sample(self._tau)
+        d = 1.0 if self.profile.target_m >= self.profile.sample(0.0)[0] else -1.0
+        lag = d * (xr - x)
+        e0, e1 = self.governor_m
+        rate = 1.0 if lag <= e0 else max(0.0, 1.0 - (lag - e0) / e1)
+        self._tau += rate * dt
+
+    def update(self, t_s, phase, setpoint, meas):
+        """meas: dict with position_m, speed_mps, p1al_pa, p2al_pa and optionally
+        ppu_distribution_pa. Returns (reference list of 5 floats, commands dict)."""
+        t = float(t_s)
+        target, stop_now = float(setpoint[0]), bool(setpoint[1])
+        x = float(meas["position_m"])
+        v = float(meas["speed_mps"])
+        entering = phase != self._phase
+        if phase in PROPEL_PHASES:
+            replan = (entering and self._phase not in PROPEL_PHASES) or self.profile is None \
+                or abs(self.profile.target_m - target) > 1e-6 and not self._stop_now
+            if replan and not stop_now:
+                self._plan(t, x, target)
+            if stop_now and not self._stop_now and self.profile is not None:
+                xr, vr, ar, _ = self.profile.sample(self._tau)
+                self.profile = plan_stop(0.0, xr, vr, ar, self.limits)
+                self._tau = 0.0
+        self._stop_now = stop_now
+        self._phase = phase
+        self._advance_clock(t, x)
+        if self.profile is not None:
+            xr, vr, ar, seg = self.profile.sample(self._tau)
+            tgt = self.profile.target_m
+        else:
+            xr, vr, ar, seg, tgt = x, 0.0, 0.0, HOLD, target
+        ref = [xr, vr, ar, tgt, float(seg)]
+        cmd = self.cascade.step(t, phase, (xr, vr, ar), x, v, meas["p1al_pa"], meas["p2al_pa"],
+                                meas.get("ppu_distribution_pa"))
+        if phase in PROPEL_PHASES:
+            self._last_ppu = cmd["ppu_mode"]
+            return ref, {k: cmd[k] for k in OWNED_PROPELLING}
+        if phase == "waiting":
+            return ref, {k: cmd[k] for k in OWNED_PROPELLING}
+        if phase == "safe_stop":
+            return ref, {}
+        # braking / stopped / done: the PPU as it was at the end of the propulsion (push), the
+        # blower at its speed; the brake controller owns the valves and the brake
+        return ref, {"ppu_mode": self._last_ppu,
+                     "blower_speed_radps": self.cascade.p.blower_speed_radps
+                     if self.cascade.p.mode == 0 else cmd["blower_speed_radps"]}

@@ -1,0 +1,119 @@
+"""aeromovel_trajectory_controller: the leg's jerk-limited profile tracked by the cascade controller."""
+from __future__ import annotations
+
+import math
+
+from twin_runtime.msg import Float64, Float64MultiArray, String
+from twin_runtime.node import run_node
+from twin_runtime.params import declare_params, require_number
+
+from aeromovel_twin.control.profile import ProfileLimits
+from aeromovel_twin.control.propulsion import AirBrakeStandIn, CascadeParams
+from aeromovel_twin.control.trajectory import TrajectoryController
+from aeromovel_twin.control.trip_sequencer import BRAKE_PHASES
+from aeromovel_twin.model.params import AeromovelParams, LineParams
+from aeromovel_twin import topics as T
+
+__all__ = ["TrajectoryControllerNode", "main"]
+
+COMMAND_TOPICS = {key: (topic, String if key in T.STRING_COMMANDS else Float64)
+                  for key, topic in T.COMMANDS.items()}
+NODE_DEFAULTS = {"tick_s": 0.05, "air_brake_stand_in": 0}
+
+
+class TrajectoryControllerNode:
+    """Aeromovel trajectory controller: jerk-limited station-to-station profile, cascade tracking on Vp1 (or the blower speed).
+
+    Parameters: ``profile.*`` (``control.profile.ProfileLimits``: v_max_mps 12, a_max_mps2 1,
+    j_max_mps3 1), ``cascade.*`` (``control.propulsion.CascadeParams``: mode 0 = Vp1 aperture,
+    1 = blower speed; the gains), ``tick_s`` [s] and ``air_brake_stand_in`` (1 = also brake in the
+    braking phases with ``AirBrakeStandIn``, for a graph without the brake controller), the line
+    ``line.*`` (the ``/**`` section). The controller's model of the pneumatics is the default
+    ``AeromovelParams`` on that line (a design model: it never reads the plant's parameters or its
+    mass; the mass comes from ``cascade.nominal_mass_kg`` until ``/aeromovel/control/mass_estimate``
+    arrives).
+
+    Subscribes the phase and set-point of the sequencer (``/aeromovel/trip/phase``,
+    ``/aeromovel/trip/setpoint``), the measured position, speed and piston-face pressures
+    (``/aeromovel/measured/...``), the PPU distribution pressure and the mass estimate. Every tick
+    (once a phase, a set-point and a measurement have arrived) publishes
+    ``/aeromovel/trajectory/reference`` [x_ref, v_ref, a_ref, target, segment] and the commands it
+    owns in that phase (contract7.md: vp1, va1, va2, ppu_mode, blower speed, brake in waiting and
+    propelling; ppu_mode and blower speed only in braking/stopped/done; nothing in safe_stop).
+    """
+
+    def __init__(self, node):
+        self.node = node
+        self._log = node.get_logger()
+        values = declare_params(node, {"profile": ProfileLimits(), "cascade": CascadeParams(),
+                                       **NODE_DEFAULTS, "line": LineParams().to_dict()})
+        tick = require_number("tick_s", values.pop("tick_s"), lambda v: 0.001 <= v <= 1.0,
+                              ">= 0.001 s and <= 1 s")
+        stand_in = values.pop("air_brake_stand_in")
+        if stand_in not in (0, 1) or isinstance(stand_in, float) and not stand_in.is_integer():
+            from twin_spec import ParameterError
+            raise ParameterError("air_brake_stand_in", stand_in, "0 or 1")
+        line = LineParams.from_dict(values["line"])
+        self.model_params = AeromovelParams(line=line)
+        self.ctl = TrajectoryController(ProfileLimits.from_dict(values["profile"]),
+                                        CascadeParams.from_dict(values["cascade"]), self.model_params)
+        self.brake = AirBrakeStandIn(self.ctl.cascade) if int(stand_in) else None
+        self._clock = node.get_clock()
+        self._phase = None
+        self._setpoint = None
+        self._meas = {}
+        self._warned = 0
+        self._ref_pub = node.create_publisher(Float64MultiArray, T.TRAJECTORY_REFERENCE, 10)
+        self._pubs = {k: (node.create_publisher(cls, topic, 10), cls)
+                      for k, (topic, cls) in COMMAND_TOPICS.items()}
+        node.create_subscription(String, T.PHASE, self._on_phase, 10)
+        node.create_subscription(Float64MultiArray, T.TRIP_SETPOINT, self._on_setpoint, 10)
+        for key, topic in (("position_m", T.MEASURED_POSITION), ("speed_mps", T.MEASURED_SPEED),
+                           ("p1al_pa", T.MEASURED_P1AL), ("p2al_pa", T.MEASURED_P2AL),
+                           ("ppu_distribution_pa", T.PPU_DISTRIBUTION)):
+            node.create_subscription(Float64, topic, self._on_meas(key), 10)
+        node.create_subscription(Float64, T.MASS_ESTIMATE, self._on_mass, 10)
+        node.create_timer(float(tick), self._tick)
+
+    def _on_phase(self, msg):
+        self._phase = str(msg.data)
+
+    def _on_setpoint(self, msg):
+        d = list(msg.data)
+        if len(d) >= 2 and all(math.isfinite(v) for v in d[:2]):
+            self._setpoint = (d[0], d[1])
+        elif self._warned < 3 or self._warned % 100 == 0:
+            self._warned += 1
+            self._log.warning(f"{T.TRIP_SETPOINT}: malformed set-point {d!r} rejected "
+                              "(accepted [target_m, stop_now] finite)")
+
+    def _on_meas(self, key):
+        def cb(msg):
+            if math.isfinite(msg.data):
+                self._meas[key] = msg.data
+        return cb
+
+    def _on_mass(self, msg):
+        self.ctl.set_mass(msg.data)
+
+    def _tick(self):
+        meas = self._meas
+        if self._phase is None or self._setpoint is None or "position_m" not in meas \
+                or "p1al_pa" not in meas or "p2al_pa" not in meas:
+            return
+        meas.setdefault("speed_mps", 0.0)
+        t = self._clock.now().nanoseconds * 1e-9
+        phase = self._phase
+        ref, cmd = self.ctl.update(t, phase, self._setpoint, meas)
+        if self.brake is not None and (phase in BRAKE_PHASES or phase.startswith("stopped")
+                                       or phase == "done"):
+            cmd.update(self.brake.step(t, phase, ref[:3], ref[4], meas["position_m"],
+                                       meas["speed_mps"], meas["p1al_pa"], meas["p2al_pa"]))
+        self._ref_pub.publish(Float64MultiArray(data=[float(v) for v in ref]))
+        for key, value in cmd.items():
+            pub, cls = self._pubs[key]
+            pub.publish(cls(data=str(value)) if cls is String else cls(data=float(value)))
+
+
+def main(args=None):
+    run_node(TrajectoryControllerNode, "aeromovel_trajectory_controller", args)

@@ -1,0 +1,26 @@
+# The Aeromovel twin in closed loop (issue 7): the plant and sensors of the paper graph, the trip
+# sequencer in its closed-loop mode (phases and set-points only), the trajectory controller
+# (jerk-limited profile + cascade on Vp1) and the brake controller (station stop, ABS, mass
+# estimate). Read by `pneumatic-twins run aeromovel_closed_loop` and by
+# launch/aeromovel_closed_loop.launch.py. docs/control.md describes the loops.
+graph: aeromovel_closed_loop
+description: Aeromovel Porto Alegre test line, closed-loop round trip (trajectory tracking, brake control, watchdog)
+duration_s: 200.0                  # the round trip with a 30 s dwell at Fazenda
+summary: aeromovel_twin.analysis.summary:TripSummary
+nodes:
+  - name: aeromovel_plant
+    executable: aeromovel_plant
+    params: [porto_alegre.yaml, aeromovel_closed_loop.yaml]
+    remaps: {}
+  - name: aeromovel_sensors
+    executable: aeromovel_sensors
+    params: [porto_alegre.yaml, aeromovel_closed_loop.yaml]
+    remaps: {}
+  - name: aeromovel_trip_sequencer  # mode: closed_loop (aeromovel_closed_loop.yaml)
+    executable: aeromovel_trip_sequencer
+    params: [porto_alegre.yaml, aeromovel_closed_loop.yaml]
+    remaps: {}
+  - name: aeromovel_trajectory_controller
+    executable: aeromovel_trajectory_controller
+    params: [porto_alegre.yaml, aeromovel_closed_loop.yaml]
+    remaps: {}

@@ -1,0 +1,30 @@
+# Closed-loop Aeromovel graph (config/aeromovel_closed_loop.graph.yaml): the values that differ from
+# config/porto_alegre.yaml (read after it) and the controllers' parameters. SI units; every key is
+# described in docs/control.md and in the parameter specs (aeromovel_twin/control/*.py).
+aeromovel_trip_sequencer:
+  ros__parameters:
+    mode: closed_loop
+    dwell_s: 30.0
+    closed_loop:
+      inversion_after_ppu_m: 1.5
+      rearm_after_s: 1.0
+      alive_timeout_s: 0.5
+aeromovel_trajectory_controller:
+  ros__parameters:
+    tick_s: 0.05
+    air_brake_stand_in: 1          # 1 until the brake controller node is in the graph
+    profile:
+      v_max_mps: 12.0
+      a_max_mps2: 1.0
+      j_max_mps3: 1.0
+    cascade:
+      mode: 0                      # 0: Vp1 aperture (Sobczyk et al.), 1: blower speed (Boulter)
+      k_x_1ps2: 0.1
+      k_v_1ps: 0.6
+      k_i_1ps2: 0.15
+      a_cmd_max_mps2: 1.0
+      k_p_1ps: 4.0
+      nominal_mass_kg: 10922.0
+      blower_speed_radps: 180.0
+      vent_margin_pa: 50.0
+      hold_pressure_pa: 9400000.0
