@@ -21,6 +21,8 @@ BLOWER_MASS_FLOW = "/aeromovel/blower/mass_flow"            # kg/s
 BLOWER_POWER = "/aeromovel/blower/shaft_power"              # W
 BRAKE_PRESSURE = "/aeromovel/brake/pressure"                # Pa, applied
 WHEEL_SPEEDS = "/aeromovel/wheels/angular_speed"            # Float64MultiArray, rad/s per truck
+PLANT_STATUS = "/aeromovel/plant/status"                    # String: ok | fault: <reason>
+PLANT_REARM = "/aeromovel/plant/rearm"                      # Bool (subscribed): True re-arms
 
 #: what the line measures (aeromovel_sensors)
 MEASURED_POSITION = "/aeromovel/measured/position"

@@ -35,6 +35,12 @@
 aeromovel_plant:
   ros__parameters:
     tick_s: 0.05
+    # command watchdog (aeromovel_twin/model/watchdog.py): a command topic silent for longer than
+    # command_timeout_s [s] (0 = off) latches the safe state (Vp1 closed, valve ahead open, brake at
+    # safe_brake_pressure_pa [Pa]); /aeromovel/plant/rearm (Bool True) clears it
+    command_timeout_s: 0.5
+    safe_brake_pressure_pa: 9400000.0
+    safe_vent_speed_mps: 0.5
     vehicle:
       mass_kg: 10922.0
       piston_area_m2: 0.98
@@ -102,6 +108,9 @@ aeromovel_plant:
 aeromovel_trip_sequencer:
   ros__parameters:
     tick_s: 0.05
+    # every command again every 0.25 s (besides on change): below the plant's command_timeout_s
+    # (0.5 s), so the paper's open-loop procedure keeps the watchdog fed (docs/model-notes.md §10)
+    republish_period_s: 0.25
     start_s: 0.0
     blower_speed_radps: 126.0
     vp1_opening: 1.0

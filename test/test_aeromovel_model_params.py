@@ -32,7 +32,8 @@ def test_yaml_equals_dataclass_defaults():
             assert type(y) is type(v), f"{sect}.{k}: YAML {y!r} ({type(y).__name__}) vs {v!r}"
             assert y == pytest.approx(v, rel=1e-12), f"{sect}.{k}"
     plant_keys = {k for k in d if k not in defaults}
-    assert plant_keys <= {"tick_s", "aux_publish_period_s", "real_time_factor", "use_sim_time"}
+    assert plant_keys <= {"tick_s", "aux_publish_period_s", "real_time_factor", "use_sim_time",
+                          "command_timeout_s", "safe_brake_pressure_pa", "safe_vent_speed_mps"}
     # every plant value builds the dataclass
     AeromovelParams.from_dict({k: v for k, v in d.items() if k in defaults})
 
@@ -44,7 +45,8 @@ def test_yaml_sequencer_section_equals_defaults_without_line_positions():
         assert s[k] == pytest.approx(v) and type(s[k]) is type(v), k
     # no duplicate of the line: the positions are line.* of the /** section
     assert not set(s) & set(LINE_KEYS) and "line" not in s
-    assert set(s) == set(defaults) | {"tick_s"}
+    # republish_period_s: below the plant's command timeout, so the watchdog stays fed
+    assert set(s) == set(defaults) | {"tick_s", "republish_period_s"}
 
 
 def test_sequencer_positions_come_from_the_line():

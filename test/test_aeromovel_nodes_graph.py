@@ -38,8 +38,10 @@ def test_short_run_publishes_every_topic_at_its_rate():
     b, times, values = _build()
     b.run(5.0)
     tick_ns = 50_000_000
-    for topics, period_ns in ((list(plant_node.MAIN_TOPICS.values()) + ["/clock"], tick_ns),
-                              (list(plant_node.AUX_TOPICS.values()) + [plant_node.WHEELS_TOPIC],
+    # the wheel speeds every tick (the ABS loop's signal, issue 7); the status every aux period
+    for topics, period_ns in ((list(plant_node.MAIN_TOPICS.values())
+                               + ["/clock", plant_node.WHEELS_TOPIC], tick_ns),
+                              (list(plant_node.AUX_TOPICS.values()) + [plant_node.STATUS_TOPIC],
                                4 * tick_ns)):
         for topic in topics:
             ts = times[topic]
@@ -54,6 +56,7 @@ def test_short_run_publishes_every_topic_at_its_rate():
         assert 1 <= len(times[topic]) <= 5 / 0.05, topic             # on change (+ republish)
     assert values[seq_node.PHASE_TOPIC][0] in ("waiting", "gf_pull")
     assert len(values["/aeromovel/wheels/angular_speed"][0]) >= 1
+    assert set(values[plant_node.STATUS_TOPIC]) == {"ok"}       # the sequencer feeds the watchdog
     for topic in plant_node.OUTPUT_TOPICS.values():
         assert all(math.isfinite(v) for v in values[topic]), topic
     # the pressures are absolute (near 1 atm) and the vehicle has started to move towards Fazenda
@@ -87,10 +90,12 @@ class _Injector:
             self.k += 1
 
 
-def _plant_only(script):
+def _plant_only(script, command_timeout_s=0.0):
+    """The plant and an injector; the watchdog off unless asked (the injector sends once)."""
     from twin_runtime.local import LocalGraph
     g = LocalGraph(log_stream=open(os.devnull, "w"))
-    plant = plant_node.AeromovelPlantNode(g.create_node("aeromovel_plant"))
+    plant = plant_node.AeromovelPlantNode(g.create_node(
+        "aeromovel_plant", parameters={"command_timeout_s": command_timeout_s}))
     _Injector(g.create_node("injector"), script)
     seen = defaultdict(list)
     g.add_listener(lambda topic, msg, t: seen[topic].append(getattr(msg, "data", None)))
@@ -295,3 +300,72 @@ def test_ros2_launch_gives_every_node_the_file_and_no_node_rejects_the_shared_li
         resolve_executable(node.executable)(handle)
         check_unknown_keys(entry["name"], sources, handle.declared_parameter_names())
         assert handle.has_parameter("line.ppu_m") == (entry["name"] != "aeromovel_sensors")
+
+
+class _Streamer:
+    """Test-only controller: publishes the given commands every tick while t is in [t_on, t_off]
+    (or t >= t_back), and True on the re-arm topic at t_rearm."""
+
+    def __init__(self, node, commands, t_off, t_back=None, t_rearm=None):
+        self.pubs = {topic: (node.create_publisher(cls, topic, 10), cls, v)
+                     for topic, (cls, v) in commands.items()}
+        from twin_runtime.msg import Bool
+        self.rearm = node.create_publisher(Bool, plant_node.REARM_TOPIC, 10)
+        self.Bool = Bool
+        self.t_off, self.t_back, self.t_rearm = t_off, t_back, t_rearm
+        self.clock = node.get_clock()
+        node.create_timer(0.05, self._tick)
+
+    def _tick(self):
+        t = self.clock.now().nanoseconds * 1e-9
+        if t <= self.t_off + 1e-9 or (self.t_back is not None and t >= self.t_back - 1e-9):
+            for pub, cls, v in self.pubs.values():
+                pub.publish(cls(data=v))
+        if self.t_rearm is not None and abs(t - self.t_rearm) < 1e-9:
+            self.rearm.publish(self.Bool(data=True))
+
+
+def test_watchdog_latches_the_safe_state_and_only_a_rearm_clears_it():
+    from twin_runtime.local import LocalGraph
+    g = LocalGraph(log_stream=open(os.devnull, "w"))
+    plant = plant_node.AeromovelPlantNode(g.create_node("aeromovel_plant"))   # default 0.5 s
+    cmds = {"/aeromovel/valves/vp1/command": (Float64, 1.0),
+            "/aeromovel/valves/va1/command": (Float64, 1.0),
+            "/aeromovel/valves/va2/command": (Float64, 0.0),
+            "/aeromovel/ppu/mode": (String, "pull"),
+            "/aeromovel/blower/speed_command": (Float64, 126.0),
+            "/aeromovel/brake/pressure_command": (Float64, 0.0)}
+    _Streamer(g.create_node("controller"), cmds, t_off=8.0, t_back=16.0, t_rearm=17.0)
+    status = []
+    g.add_listener(lambda topic, msg, t: status.append((t, msg.data)),
+                   topics=[plant_node.STATUS_TOPIC])
+    g.run(int(8.0e9))
+    assert plant.u.vp1 == 1.0 and plant._x[1] > 2.0 and plant.safe is None
+    assert {s for _, s in status} == {"ok"}
+    g.run(int(8.55e9))
+    faults = [(t, s) for t, s in status if s != "ok"]
+    t_fault = faults[0][0] * 1e-9
+    assert faults[0][1] == "fault: command timeout /aeromovel/valves/vp1/command (0.50 s)"
+    assert 8.5 < t_fault <= 8.5 + 0.05 + 1e-9                  # within one tick of the timeout
+    u = plant.u
+    assert (u.vp1, u.va1, u.va2, u.brake_pressure_pa) == (0.0, 0.0, 1.0, 9.4e6)   # moving to +x
+    assert (u.ppu_mode, u.blower_speed_radps) == ("pull", 126.0)
+    g.run(int(15.0e9))
+    assert abs(plant._x[1]) < 0.5 and (plant.u.va1, plant.u.va2) == (1.0, 1.0)   # stopped: vented
+    g.run(int(16.9e9))                                         # the controller is back at 16 s
+    assert plant.u.vp1 == 0.0 and plant.u_cmd.vp1 == 1.0       # ... but does not resume silently
+    assert status[-1][1].startswith("fault")
+    g.run(int(17.2e9))                                         # re-armed at 17 s
+    assert plant.safe is None and plant.u.vp1 == 1.0 and status[-1][1] == "ok"
+    logs = [r for r in g.logs if r[2] == "aeromovel_plant"]
+    assert len([r for r in logs if r[1] == "ERROR" and "safe state" in r[3]]) == 1   # logged once
+    assert len([r for r in logs if r[1] == "WARN" and "ignored" in r[3]]) == 1       # throttled
+
+
+def test_bad_watchdog_parameters_give_one_line_errors():
+    for setting, key in (("aeromovel_plant.command_timeout_s=-0.5", "command_timeout_s"),
+                         ("aeromovel_plant.safe_brake_pressure_pa=-1.0", "safe_brake_pressure_pa")):
+        with pytest.raises(ParameterError) as e:
+            _build(sets=[setting])
+        line = e.value.line()
+        assert "\n" not in line and key in line and "aeromovel_plant" in line, line

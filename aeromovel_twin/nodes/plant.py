@@ -4,13 +4,14 @@ from __future__ import annotations
 import math
 
 from numpy.linalg import LinAlgError
-from twin_runtime.msg import Clock, Float64, Float64MultiArray, String, Time
+from twin_runtime.msg import Bool, Clock, Float64, Float64MultiArray, String, Time
 from twin_runtime.node import run_node
 from twin_runtime.params import declare_params, require_number
 
 from aeromovel_twin.model import plant as plant_model
 from aeromovel_twin.model.params import AeromovelParams
 from aeromovel_twin.model.simulator import PlantSimulator
+from aeromovel_twin.model.watchdog import CommandWatchdog, SafeState, WatchdogParams
 from aeromovel_twin import topics as T
 
 __all__ = ["AeromovelPlantNode", "main", "OUTPUT_TOPICS", "COMMAND_TOPICS"]
@@ -36,8 +37,10 @@ AUX_TOPICS = {
     "brake_pressure_pa": T.BRAKE_PRESSURE,
 }
 OUTPUT_TOPICS = {**MAIN_TOPICS, **AUX_TOPICS}
-WHEELS_TOPIC = T.WHEEL_SPEEDS      # std_msgs/Float64MultiArray [rad/s]
+WHEELS_TOPIC = T.WHEEL_SPEEDS      # std_msgs/Float64MultiArray [rad/s], every tick
 CLOCK_TOPIC = T.CLOCK
+STATUS_TOPIC = T.PLANT_STATUS      # std_msgs/String: ok | fault: <reason>
+REARM_TOPIC = T.PLANT_REARM        # std_msgs/Bool: True clears a latched safe state
 
 #: Inputs field -> (topic, message class)
 COMMAND_TOPICS = {key: (topic, String if key in T.STRING_COMMANDS else Float64)
@@ -60,11 +63,23 @@ class AeromovelPlantNode:
     t + tick_s with the commands held (zero-order hold), then publishes /clock and every output.
     Commands go through ``model.plant.sanitize_inputs``: out of range is clamped, non-finite or an
     unknown PPU mode is rejected (previous value kept), with a warning each time.
+
+    Command watchdog (``model.watchdog``; parameters ``command_timeout_s`` [s], default 0.5, 0 =
+    off; ``safe_brake_pressure_pa`` [Pa], default 9.4e6; ``safe_vent_speed_mps`` [m/s], 0.5): a
+    command topic silent for longer than the timeout (each topic armed by its first message;
+    checked at every tick against the end of the tick to come) latches the safe state (Vp1 closed,
+    the atmospheric valve ahead open and the one behind closed until |v| < 0.5 m/s, then both
+    open, the brake at the hold pressure, PPU and blower as they were), logs one error and
+    publishes ``fault: command timeout <topic> (<timeout> s)`` on /aeromovel/plant/status in that
+    tick. The status is published on every change and every aux period (``ok`` otherwise).
+    Commands that arrive while latched are kept, not applied (one throttled warning); ``True`` on
+    /aeromovel/plant/rearm clears the latch and the commands received last apply again.
     """
 
     def __init__(self, node):
         self.node = node
         self._log = node.get_logger()
+        wd = WatchdogParams.from_dict(declare_params(node, WatchdogParams()))
         values = declare_params(node, {**AeromovelParams().to_dict(), **NODE_DEFAULTS})
         tick = require_number("tick_s", values.pop("tick_s"), lambda v: 1e-4 <= v <= 1.0,
                               ">= 0.0001 s and <= 1 s")
@@ -80,7 +95,14 @@ class AeromovelPlantNode:
         self.aux_every = int(round(aux / tick))
         self.t_ns = 0
         self._k = 0
-        self.u = plant_model.Inputs()
+        self.u_cmd = plant_model.Inputs()  # the commands as received (sanitized)
+        self.u = self.u_cmd                # the inputs applied (u_cmd, or the safe state)
+        self.watchdog = CommandWatchdog([COMMAND_TOPICS[k][0] for k in COMMAND_TOPICS],
+                                        int(round(wd.command_timeout_s * 1e9)))
+        self._safe_brake_pa = min(wd.safe_brake_pressure_pa, self.params.brake.max_pressure_pa)
+        self._vent_speed = wd.safe_vent_speed_mps
+        self.safe = None                   # SafeState while the fault is latched
+        self._status = None                # last published status text
         self._failures = 0
         self._good = self.sim.outputs(self.u)
         self._x = self.sim.x               # last good state
@@ -92,26 +114,66 @@ class AeromovelPlantNode:
         self._main = [(key, node.create_publisher(Float64, topic, 10)) for key, topic in MAIN_TOPICS.items()]
         self._aux = [(key, node.create_publisher(Float64, topic, 10)) for key, topic in AUX_TOPICS.items()]
         self._wheels_pub = node.create_publisher(Float64MultiArray, WHEELS_TOPIC, 10)
+        self._status_pub = node.create_publisher(String, STATUS_TOPIC, 10)
         for key, (topic, cls) in COMMAND_TOPICS.items():
             node.create_subscription(cls, topic, self._command_callback(key), 10)
+        node.create_subscription(Bool, REARM_TOPIC, self._on_rearm, 10)
         period = tick if use_sim_time else tick / rtf
         node.create_timer(period, self._tick)
 
     # -- commands ---------------------------------------------------------------------------
     def _command_callback(self, key):
+        topic = COMMAND_TOPICS[key][0]
+        watchdog = self.watchdog
+
         def cb(msg):
+            watchdog.received(topic, self.t_ns)
             self._set_input(key, msg.data)
         return cb
 
     def _set_input(self, key, value):
-        new, warnings = plant_model.sanitize_inputs({key: value}, self.params, previous=self.u)
+        new, warnings = plant_model.sanitize_inputs({key: value}, self.params, previous=self.u_cmd)
         for w in warnings:
             self._log.warning(f"{COMMAND_TOPICS[key][0]}: {w}")
-        self.u = new
+        if new != self.u_cmd:              # an unchanged command keeps the object (stepper cache)
+            self.u_cmd = new
+        if self.safe is None:
+            self.u = self.u_cmd
+        else:
+            self._log.warning("safe state latched (" + self.watchdog.reason + "): commands are "
+                              f"ignored until {REARM_TOPIC} is True", throttle_duration_sec=5.0)
+
+    def _on_rearm(self, msg):
+        if not msg.data:
+            return
+        was = self.watchdog.rearm(self.t_ns)
+        if was or self.safe is not None:
+            self.safe = None
+            self.u = self.u_cmd
+            self._log.info(f"re-armed at t = {self.t_ns * 1e-9:.3f} s: commands apply again")
+            self._publish_status()
+
+    def _publish_status(self):
+        text = self.watchdog.status
+        self._status = text
+        self._status_pub.publish(String(data=text))
+
+    def _check_watchdog(self, t_next):
+        """Latch the safe state if a command topic will have been silent for longer than the
+        timeout at the end of the tick to come (t_next); the inputs of the safe state follow v."""
+        reason = self.watchdog.check(t_next)
+        if reason is not None:
+            self.safe = SafeState(self.u, self._safe_brake_pa, self._vent_speed)
+            self._log.error(f"safe state at t = {self.t_ns * 1e-9:.3f} s: {reason} (Vp1 closed, "
+                            f"brake {self._safe_brake_pa:g} Pa); re-arm on {REARM_TOPIC}")
+        if self.safe is not None:
+            self.u = self.safe.inputs(self._x[1])
+        return reason is not None
 
     # -- integration ------------------------------------------------------------------------
     def _tick(self):
         t_next = self.t_ns + self.tick_ns
+        faulted = self._check_watchdog(t_next) if self.watchdog.timeout_ns else False
         sim = self.sim
         x_before = self._x
         try:
@@ -137,12 +199,16 @@ class AeromovelPlantNode:
         self._clock_pub.publish(Clock(clock=Time(sec=sec, nanosec=nsec)))
         for key, pub in self._main:
             pub.publish(Float64(data=float(out[key])))
+        self._wheels_pub.publish(Float64MultiArray(data=[float(w) for w in out["wheel_speed_radps"]]))
+        if faulted:
+            self._publish_status()
         self._k += 1
         if self._k >= self.aux_every:
             self._k = 0
             for key, pub in self._aux:
                 pub.publish(Float64(data=float(out[key])))
-            self._wheels_pub.publish(Float64MultiArray(data=[float(w) for w in out["wheel_speed_radps"]]))
+            if not faulted:
+                self._publish_status()
 
 
 def main(args=None):
