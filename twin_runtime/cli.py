@@ -2,6 +2,7 @@
 
     pneumatic-twins run GRAPH [--params FILE]... [--set node.key=value]... [--duration S]
                         [--record DIR] [--topics T...] [--rate-factor X] [--json] [--quiet]
+                        [--stop-node NAME@T_S]...
     pneumatic-twins bag info DIR
     pneumatic-twins nodes
 
@@ -72,6 +73,11 @@ def _add_run(sub) -> None:
                    help="print one JSON summary object as the last line of stdout")
     p.add_argument("--quiet", action="store_true",
                    help="only warnings and errors from nodes; no progress bar")
+    p.add_argument("--stop-node", metavar="NAME@T_S", action="append", default=[],
+                   dest="stop_nodes",
+                   help="remove node NAME from the graph at sim time T_S seconds (its timers, "
+                        "subscriptions and publishers stop; e.g. a controller failing mid-trip: "
+                        "--stop-node aeromovel_trip_sequencer@30); repeatable")
     p.set_defaults(func=cmd_run)
 
 
@@ -117,6 +123,25 @@ def _open_recorder(path: str, topics):
         raise ParameterError(text, file=None if path in text else path) from None
 
 
+def parse_stop_node(text: str, nodes) -> tuple:
+    """``NAME@T_S`` -> (name, t_s); ParameterError (one line) for a bad form, name or time."""
+    name, sep, t_text = str(text).rpartition("@")
+    if not sep or not name:
+        raise ParameterError(f"--stop-node {text!r}: accepted NAME@T_S (a node of the graph and "
+                             "a sim time in s, e.g. aeromovel_trip_sequencer@30)")
+    if name not in nodes:
+        raise ParameterError(f"--stop-node {text!r}: no node named {name!r} in the graph "
+                             f"(nodes: {', '.join(nodes)})")
+    try:
+        t_s = float(t_text)
+    except ValueError:
+        t_s = math.nan
+    if not (math.isfinite(t_s) and t_s >= 0.0):
+        raise ParameterError(f"--stop-node {text!r}: time {t_text!r}: accepted a finite number "
+                             ">= 0 (s)")
+    return name, t_s
+
+
 def run_graph(args, out=None, err=None) -> int:
     """The body of ``pneumatic-twins run``; returns the exit status."""
     from .graph import build_local, load_graph
@@ -139,6 +164,8 @@ def run_graph(args, out=None, err=None) -> int:
     built = build_local(spec, params_files=args.params, sets=args.sets, log_stream=log_stream,
                         log_level="WARN" if args.quiet else "INFO")
     g = built.graph
+    for text in getattr(args, "stop_nodes", None) or []:
+        g.remove_node_at(*parse_stop_node(text, list(g.nodes)))
     recorder = None
     bag_path = None
     if args.record:
@@ -177,6 +204,8 @@ def run_graph(args, out=None, err=None) -> int:
         "bag": bag_path,
         "interrupted": status != 0,
     }
+    if getattr(g, "removed_nodes", None):
+        result["removed_nodes"] = {n: t / 1e9 for n, t in g.removed_nodes.items()}
     try:
         extra = built.summary_result()
     except ParameterError:

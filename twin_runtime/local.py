@@ -21,6 +21,7 @@ lists (and a few more with the same names and signatures). Python API::
     node = g.create_node("talker", parameters={"rate_hz": (10.0, "talker.yaml")})
     MyNode(node)                      # a node class wires itself in its constructor
     g.add_listener(lambda topic, msg, t_ns: ..., topics=None)   # sees every message
+    g.remove_node_at("talker", 5.0)   # at sim time 5 s: its timers, subscriptions, publishers stop
     g.run(until_ns=10 * 10**9)
 """
 from __future__ import annotations
@@ -625,6 +626,42 @@ class LocalNode:
         for timer in self._timers:
             timer.cancel()
 
+    def _remove(self) -> None:
+        """Take the node out of the graph (``LocalGraph.remove_node``): its timers stop, its
+        subscriptions receive nothing more, its publishers publish nothing more."""
+        self.destroy_node()
+        for sub in list(self._subscriptions):
+            self.destroy_subscription(sub)
+        for pub in self._publishers:
+            pub._append = _discard
+        self.removed = True
+
+
+def _discard(_item) -> None:
+    """The queue of a removed node's publishers."""
+
+
+class _NodeRemoval:
+    """A one-shot executor event: removes a node at a given sim time, before the timers due then."""
+
+    __slots__ = ("_graph", "callback", "_period", "_next", "_seq", "_serial", "_canceled",
+                 "node_name", "_last")
+
+    def __init__(self, graph, name: str):
+        self._graph = graph
+        self.callback = self._fire
+        self.node_name = name
+        self._period = 1
+        self._seq = -1                  # before every timer due at the same instant
+        self._canceled = False
+        self._serial = -1
+        self._next = 0
+        self._last = 0
+
+    def _fire(self) -> None:
+        self._canceled = True
+        self._graph.remove_node(self.node_name)
+
 
 def _depth(qos_profile) -> int:
     if isinstance(qos_profile, int):
@@ -653,6 +690,8 @@ class LocalGraph:
         self._keep_logs = keep_logs
         self.timer_callbacks = 0
         self.stopped_early = False
+        #: {node name: sim time [ns] it was removed at} (remove_node, remove_node_at)
+        self.removed_nodes: Dict[str, int] = {}
 
     # -- construction
     def create_node(self, name: str, *, parameters=None, remaps=None, namespace="/") -> LocalNode:
@@ -660,6 +699,37 @@ class LocalGraph:
             raise GraphError(f"two nodes named '{name}' in one graph")
         node = LocalNode(self, name, parameters=parameters, remaps=remaps, namespace=namespace)
         self.nodes[name] = node
+        return node
+
+    def remove_node(self, name: str) -> None:
+        """Remove node ``name`` now: its timers stop, its subscriptions and publishers go quiet
+        (its topics stay, with whatever other nodes publish or subscribe on them)."""
+        node = self._node_named(name)
+        if name in self.removed_nodes:
+            return
+        node._remove()
+        self.removed_nodes[name] = self.now_ns
+        self._log("INFO", name, f"node removed at t = {self.now_ns / S_TO_NS:.9g} s")
+
+    def remove_node_at(self, name: str, t_s: float) -> None:
+        """Remove node ``name`` at sim time ``t_s`` [s] (>= the current time), before any timer
+        due at that instant fires (so a node removed at t publishes nothing at t)."""
+        self._node_named(name)
+        try:
+            t = float(t_s)
+        except (TypeError, ValueError):
+            raise GraphError(f"remove node '{name}' at {t_s!r}: accepted a time in s") from None
+        t_ns = int(round(t * S_TO_NS)) if math.isfinite(t) else -1
+        if t_ns < self.now_ns:
+            raise GraphError(f"remove node '{name}' at t = {t_s!r} s: accepted a finite time "
+                             f">= the current sim time {self.now_ns / S_TO_NS:g} s")
+        self._schedule(_NodeRemoval(self, name), t_ns)
+
+    def _node_named(self, name: str) -> LocalNode:
+        node = self.nodes.get(name)
+        if node is None:
+            raise GraphError(f"no node named {name!r} in this graph (nodes: "
+                             f"{', '.join(self.nodes) or 'none'})")
         return node
 
     def _topic(self, name: str, msg_type, owner: str) -> _Topic:
