@@ -48,7 +48,5 @@ PHASE = "/aeromovel/trip/phase"                             # String
 TRAJECTORY_REFERENCE = "/aeromovel/trajectory/reference"    # Float64MultiArray [x_ref_m, v_ref_mps, a_ref_mps2, target_m, segment]
 TRIP_SETPOINT = "/aeromovel/trip/setpoint"                  # Float64MultiArray [target_m, stop_now (0|1)]
 STOP_REQUEST = "/aeromovel/trip/stop_request"               # String: next_station | immediate | cancel
-PLANT_STATUS = "/aeromovel/plant/status"                    # String: ok | fault: <reason>
-PLANT_REARM = "/aeromovel/plant/rearm"                      # Bool
 MASS_ESTIMATE = "/aeromovel/control/mass_estimate"          # Float64, kg
 MEASURED_WHEEL_SPEEDS = "/aeromovel/measured/wheel_speeds"  # Float64MultiArray, rad/s per truck
