@@ -27,4 +27,7 @@ aeromovel_trajectory_controller:
       nominal_mass_kg: 10922.0
       blower_speed_radps: 180.0
       vent_margin_pa: 50.0
+      vent_deadband_kgps: 1.0
+      valve_step: 0.02
+      blower_margin_pa: 0.0
       hold_pressure_pa: 9400000.0

@@ -199,8 +199,11 @@ def test_run_aeromovel_json_gives_events_and_legs(tmp_path):
         assert set(e) == {"name", "t_s", "x_m"}
     assert res["legs"], res
     leg = res["legs"][0]
-    assert set(leg) == {"from", "to", "departure_s", "arrival_s", "stop_position_m", "max_speed_mps",
-                        "blower_energy_kwh"}
+    assert set(leg) == {"from", "to", "target_m", "departure_s", "arrival_s", "trip_time_s",
+                        "stop_position_m", "stop_error_m", "reached", "max_speed_mps",
+                        "max_abs_acceleration_mps2", "max_abs_jerk_mps3", "speed_tracking_rms_mps",
+                        "speed_tracking_max_mps", "blower_energy_kwh", "abs_active_s",
+                        "max_wheel_slip"}
     assert leg["from"] == "Gasometro" and leg["to"] == "Fazenda"
     assert leg["max_speed_mps"] > 1.0 and leg["blower_energy_kwh"] > 0.0
     # the events come in the order of the procedure on the way out

@@ -92,7 +92,11 @@ def test_an_unfinished_leg_has_no_arrival():
     res = det.result()
     assert len(res["legs"]) == 1
     leg = res["legs"][0]
-    assert leg["arrival_s"] is None and leg["to"] is None and leg["from"] == "Gasometro"
+    # the target station is known at the departure (the next one in the direction of travel);
+    # without an arrival there is no stop position, error or verdict
+    assert leg["arrival_s"] is None and leg["to"] == "Fazenda" and leg["from"] == "Gasometro"
+    assert leg["stop_position_m"] is None and leg["stop_error_m"] is None and leg["reached"] is None
+    assert "warnings" not in res
     assert leg["blower_energy_kwh"] == pytest.approx(1000.0 * 99 * DT / 3.6e6)
     assert not [e for e in res["events"] if e["name"] == "stopped"]
 

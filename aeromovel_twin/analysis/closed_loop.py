@@ -24,7 +24,7 @@ from aeromovel_twin.model.simulator import PlantSimulator
 __all__ = ["simulate_closed_loop"]
 
 _OUT = ("position_m", "speed_mps", "acceleration_mps2", "p1al_pa", "p2al_pa", "ppu_distribution_pa",
-        "blower_power_w", "brake_pressure_pa", "buffer_force_n")
+        "blower_power_w", "brake_pressure_pa", "buffer_force_n", "wheel_speed_radps")
 
 
 def simulate_closed_loop(p: AeromovelParams | None = None, seq_params: TripSequencerParams | None = None,
@@ -93,6 +93,8 @@ def simulate_closed_loop(p: AeromovelParams | None = None, seq_params: TripSeque
            "reference": np.array(refs), "phases": phases, "commands": commands}
     from aeromovel_twin.analysis.trip import trip_events
     ev = trip_events(p, res["t"], res["outputs"]["position_m"], res["outputs"]["speed_mps"],
-                     res["outputs"]["blower_power_w"], phases, commands)
+                     res["outputs"]["blower_power_w"], phases, commands,
+                     acceleration=res["outputs"]["acceleration_mps2"],
+                     wheels=res["outputs"]["wheel_speed_radps"], reference=res["reference"])
     res["events"], res["legs"] = ev["events"], ev["legs"]
     return res

@@ -17,11 +17,27 @@ Events (each ``{"name", "t_s", "x_m"}``, x_m the true vehicle position at that t
   ``V_MOVING_MPS`` without falling back below ``V_STOP_MPS`` (opens a leg; a brake or buffer wobble
   after a stop is not a departure).
 
-Legs (one per departure): ``from`` / ``to`` (the station nearest to the departure / stop position),
-``departure_s``, ``arrival_s`` (the ``stopped`` event; None if the run ended first),
-``stop_position_m``, ``max_speed_mps`` (largest |v| between departure and arrival) and
-``blower_energy_kwh``: the blower shaft power integrated (trapezoidal rule) from the end of the previous
-leg (the run start for the first leg) to the arrival, so that the legs add up to the energy of the trip.
+Legs (one per departure; issue 7 item 5, the same keys in the open-loop and the closed-loop graph):
+
+* ``from``: the station nearest to the departure position; ``to``: the TARGET station: the station
+  nearest to the trajectory reference's ``target_m`` when a reference (``/aeromovel/trajectory/
+  reference``) is published during the leg (closed loop), else the next station in the direction of
+  travel (open loop); ``target_m`` its position;
+* ``departure_s``, ``arrival_s`` (the ``stopped`` event; None if the run ended first),
+  ``trip_time_s`` (arrival - departure), ``stop_position_m`` (true position at the stop),
+  ``stop_error_m`` (signed, reached - target), ``reached`` (|stop_error_m| <= ``REACHED_TOL_M``);
+  a leg that stops farther than that from its station is NOT reported as reached: ``reached`` is
+  False and ``result()["warnings"]`` has a line with the target and the reached position;
+* ``max_speed_mps`` (largest |v|); ``max_abs_acceleration_mps2`` and ``max_abs_jerk_mps3``: the
+  comfort figures from the TRUE plant acceleration, filtered over ``COMFORT_WINDOW_S`` (0.5 s) by a
+  moving mean, the jerk as the time derivative of that mean ((a(t) - a(t - 0.5 s)) / 0.5 s);
+* ``speed_tracking_rms_mps`` / ``speed_tracking_max_mps``: v_ref - v (true speed) over the leg
+  while a reference is published (None without one);
+* ``blower_energy_kwh``: the blower shaft power integrated (trapezoidal rule) from the end of the
+  previous leg (the run start for the first leg) to the arrival, so that the legs add up;
+* ``abs_active_s``: time with the ABS active (``/aeromovel/brake/abs_active``, any truthy sample
+  held until the next; 0 when nothing publishes it); ``max_wheel_slip``: largest |creep| of eq. (4),
+  (v - w r) / max(|v|, |w r|), over the trucks from the TRUE wheel speeds while |v| >= 0.3 m/s.
 """
 from __future__ import annotations
 
@@ -29,11 +45,15 @@ import math
 from aeromovel_twin import topics as T
 
 __all__ = ["TripEvents", "TripSummary", "line_geometry", "TOPICS",
-           "V_MOVING_MPS", "V_STOP_MPS", "V_DEPART_MPS"]
+           "V_MOVING_MPS", "V_STOP_MPS", "V_DEPART_MPS", "REACHED_TOL_M", "COMFORT_WINDOW_S"]
 
 V_MOVING_MPS = 0.2    # a vehicle faster than this is "moving" [m/s]
 V_STOP_MPS = 0.01     # a moving vehicle slower than this has "stopped" [m/s]
 V_DEPART_MPS = 0.05   # a vehicle at rest faster than this has "departed" [m/s]
+REACHED_TOL_M = 2.0   # a leg stopping farther than this from its station has not reached it [m]
+COMFORT_WINDOW_S = 0.5   # moving-mean window of the comfort figures [s]
+SLIP_MIN_SPEED_MPS = 0.3  # slip is reported while |v| >= this [m/s]
+REF_FRESH_S = 0.25    # a reference older than this is not used for the tracking figures [s]
 
 TOPICS = {
     "position": T.POSITION,
@@ -42,7 +62,19 @@ TOPICS = {
     "phase": T.PHASE,
     "ppu_mode": T.COMMANDS["ppu_mode"],
     "vp1": T.COMMANDS["vp1"],
+    "acceleration": T.ACCELERATION,
+    "reference": T.TRAJECTORY_REFERENCE,
+    "wheels": T.WHEEL_SPEEDS,
+    "abs": T.ABS_ACTIVE,
 }
+#: message type per key (the others are Float64)
+_STRING_KEYS = ("phase", "ppu_mode")
+_ARRAY_KEYS = ("reference", "wheels")
+
+
+def _wheel_radius_m():
+    from aeromovel_twin.model.params import VehicleParams
+    return VehicleParams().wheel_radius_m
 
 
 def line_geometry(params=None) -> dict:
@@ -66,7 +98,13 @@ def line_geometry(params=None) -> dict:
 class TripEvents:
     """Pure event and leg detector; feed it (topic, t_s, value) in time order."""
 
-    def __init__(self, geometry: dict):
+    def __init__(self, geometry: dict, wheel_radius_m: float | None = None):
+        self.wheel_radius_m = float(wheel_radius_m) if wheel_radius_m is not None else _wheel_radius_m()
+        self._acc = []          # (t, a) samples in the comfort window
+        self._acc_sum = 0.0
+        self._acc_mean = None   # (t, filtered a) of the previous sample
+        self._ref = None        # (t, v_ref, target_m)
+        self._abs = None        # (t, active) last ABS sample
         self.ppu_m = float(geometry["ppu_m"])
         self.ramp_m = tuple(float(v) for v in geometry["ramp_m"])
         self.stations = dict(geometry["stations"])
@@ -84,6 +122,7 @@ class TripEvents:
         self._t_p = None        # last power sample (t, P)
         self._p = None
         self._energy_j = 0.0    # blower energy since the last arrival [J]
+        self._v = None          # last true speed [m/s]
 
     # -- helpers ----------------------------------------------------------------------------
     def _event(self, name, t_s, x_m=None):
@@ -124,6 +163,54 @@ class TripEvents:
             if self._vp1 is not None and self._vp1 > 0.0 and u <= 0.0:
                 self._event("vp1_closed", t_s)
             self._vp1 = u
+        elif topic == TOPICS["acceleration"]:
+            self._acceleration(float(t_s), float(value))
+        elif topic == TOPICS["reference"]:
+            d = list(value)
+            if len(d) >= 4 and math.isfinite(d[1]) and math.isfinite(d[3]):
+                self._ref = (float(t_s), float(d[1]), float(d[3]))
+                if self._leg is not None and self._leg["arrival_s"] is None:
+                    self._leg["_target_ref"] = float(d[3])
+        elif topic == TOPICS["wheels"]:
+            self._wheels(list(value))
+        elif topic == TOPICS["abs"]:
+            t_s = float(t_s)
+            on = bool(value) if not isinstance(value, float) else (math.isfinite(value) and value > 0.5)
+            if self._abs is not None and self._abs[1] and self._leg is not None:
+                self._leg["abs_active_s"] += max(0.0, t_s - self._abs[0])
+            self._abs = (t_s, on)
+
+    def _acceleration(self, t_s, a):
+        if not math.isfinite(a):
+            return
+        buf = self._acc
+        buf.append((t_s, a))
+        self._acc_sum += a
+        while buf and buf[0][0] <= t_s - COMFORT_WINDOW_S + 1e-9:
+            self._acc_sum -= buf.pop(0)[1]
+        mean = self._acc_sum / len(buf)
+        leg = self._leg
+        full = buf and t_s - buf[0][0] >= COMFORT_WINDOW_S - 0.1 - 1e-9
+        if leg is not None and leg["arrival_s"] is None:
+            leg["max_abs_acceleration_mps2"] = max(leg["max_abs_acceleration_mps2"], abs(mean))
+            if self._acc_mean is not None and t_s > self._acc_mean[0] and full:
+                j = (mean - self._acc_mean[1]) / (t_s - self._acc_mean[0])
+                leg["max_abs_jerk_mps3"] = max(leg["max_abs_jerk_mps3"], abs(j))
+        self._acc_mean = (t_s, mean)
+
+    def _wheels(self, w):
+        leg = self._leg
+        v = self._v
+        if leg is None or leg["arrival_s"] is not None or v is None or abs(v) < SLIP_MIN_SPEED_MPS:
+            return
+        r = self.wheel_radius_m
+        for wi in w:
+            if not math.isfinite(wi):
+                continue
+            u = wi * r
+            den = max(abs(v), abs(u))
+            if den > 0.0:
+                leg["max_wheel_slip"] = max(leg["max_wheel_slip"], abs(v - u) / den)
 
     def _position(self, t_s, x):
         if not math.isfinite(x):
@@ -137,9 +224,17 @@ class TripEvents:
                 self._event("ramp", t_s, x)
         self._x, self._t_x = x, t_s
 
+    def _target_station(self, x0, v):
+        """The next station in the direction of travel from x0 (the nearest one if none)."""
+        ahead = {k: xs for k, xs in self.stations.items() if (xs - x0) * v > 0.0 and abs(xs - x0) > 1e-6}
+        if x0 is None or not ahead:
+            return self._nearest_station(x0)
+        return min(ahead, key=lambda k: abs(ahead[k] - x0))
+
     def _speed(self, t_s, v):
         if not math.isfinite(v):
             return
+        self._v = v
         s = abs(v)
         if self._at_rest:
             if self._pending is None and s > V_DEPART_MPS:
@@ -151,12 +246,26 @@ class TripEvents:
                 self._pending = None
                 self._at_rest = False
                 self._event("departure", t0, x0)
-                self._leg = {"from": self._nearest_station(x0), "to": None,
+                to = self._target_station(x0, v)
+                self._leg = {"from": self._nearest_station(x0), "to": to,
+                             "target_m": self.stations.get(to),
                              "departure_s": round(float(t0), 4), "arrival_s": None,
-                             "stop_position_m": None, "max_speed_mps": 0.0, "blower_energy_kwh": None}
+                             "trip_time_s": None, "stop_position_m": None, "stop_error_m": None,
+                             "reached": None, "max_speed_mps": 0.0,
+                             "max_abs_acceleration_mps2": 0.0, "max_abs_jerk_mps3": 0.0,
+                             "speed_tracking_rms_mps": None, "speed_tracking_max_mps": None,
+                             "blower_energy_kwh": None, "abs_active_s": 0.0, "max_wheel_slip": 0.0,
+                             "_se2": 0.0, "_n": 0, "_emax": 0.0}
                 self.legs.append(self._leg)
-        if self._leg is not None and self._leg["arrival_s"] is None:
-            self._leg["max_speed_mps"] = max(self._leg["max_speed_mps"], round(s, 4))
+        leg = self._leg
+        if leg is not None and leg["arrival_s"] is None:
+            leg["max_speed_mps"] = max(leg["max_speed_mps"], round(s, 4))
+            ref = self._ref
+            if ref is not None and t_s - ref[0] <= REF_FRESH_S:
+                e = ref[1] - v
+                leg["_se2"] += e * e
+                leg["_n"] += 1
+                leg["_emax"] = max(leg["_emax"], abs(e))
         if s > V_MOVING_MPS:
             self._moving = True
         elif self._moving and s < V_STOP_MPS:
@@ -167,7 +276,8 @@ class TripEvents:
                 if self._t_p is not None and t_s > self._t_p:   # power held up to the arrival
                     self._energy_j += self._p * (t_s - self._t_p)
                     self._t_p = t_s
-                self._leg.update(to=self._nearest_station(self._x), arrival_s=round(float(t_s), 4),
+                self._leg.update(arrival_s=round(float(t_s), 4),
+                                 trip_time_s=round(float(t_s) - self._leg["departure_s"], 4),
                                  stop_position_m=None if self._x is None else round(self._x, 4),
                                  blower_energy_kwh=round(self._energy_j / 3.6e6, 6))
                 self._energy_j = 0.0
@@ -175,14 +285,42 @@ class TripEvents:
 
     # -- output -----------------------------------------------------------------------------
     def result(self) -> dict:
-        """{"events": [...], "legs": [...]} (plain JSON data)."""
+        """{"events": [...], "legs": [...], "warnings": [...]} (plain JSON data; "warnings" only
+        when a leg stopped farther than REACHED_TOL_M from its target station)."""
         legs = []
-        for leg in self.legs:
+        warnings = []
+        for i, leg in enumerate(self.legs):
             leg = dict(leg)
             if leg["blower_energy_kwh"] is None:     # run ended before the arrival
                 leg["blower_energy_kwh"] = round(self._energy_j / 3.6e6, 6)
+            tref = leg.pop("_target_ref", None)
+            if tref is not None:                     # closed loop: the reference's target
+                leg["to"] = self._nearest_station(tref)
+                leg["target_m"] = tref
+            n, se2, emax = leg.pop("_n"), leg.pop("_se2"), leg.pop("_emax")
+            if n:
+                leg["speed_tracking_rms_mps"] = round(math.sqrt(se2 / n), 4)
+                leg["speed_tracking_max_mps"] = round(emax, 4)
+            for k in ("max_abs_acceleration_mps2", "max_abs_jerk_mps3", "abs_active_s",
+                      "max_wheel_slip"):
+                leg[k] = round(leg[k], 4)
+            if leg["target_m"] is not None:
+                leg["target_m"] = round(float(leg["target_m"]), 4)
+            if leg["stop_position_m"] is not None and leg["target_m"] is not None:
+                err = leg["stop_position_m"] - leg["target_m"]
+                leg["stop_error_m"] = round(err, 4)
+                leg["reached"] = abs(err) <= REACHED_TOL_M
+                if not leg["reached"]:
+                    warnings.append(
+                        f"leg {i + 1} {leg['from']} -> {leg['to']} stopped {abs(err):.2f} m "
+                        f"{'short of' if err * (leg['target_m'] - (self.stations.get(leg['from']) or 0.0)) < 0 else 'past'} "
+                        f"{leg['to']}: target {leg['target_m']:.2f} m, reached {leg['stop_position_m']:.2f} m "
+                        f"(tolerance {REACHED_TOL_M:g} m)")
             legs.append(leg)
-        return {"events": list(self.events), "legs": legs}
+        out = {"events": list(self.events), "legs": legs}
+        if warnings:
+            out["warnings"] = warnings
+        return out
 
 
 class TripSummary:
@@ -199,7 +337,7 @@ class TripSummary:
     """
 
     def __init__(self, node):
-        from twin_runtime.msg import Float64, String
+        from twin_runtime.msg import Bool, Float64, Float64MultiArray, String
         from twin_runtime.params import declare_params
 
         from aeromovel_twin.model.params import LineParams
@@ -210,7 +348,8 @@ class TripSummary:
         self.line = LineParams.from_dict(values["line"])
         self.events = TripEvents(line_geometry(self.line))
         for key, topic in TOPICS.items():
-            msg_type = String if key in ("phase", "ppu_mode") else Float64
+            msg_type = (String if key in _STRING_KEYS else Float64MultiArray if key in _ARRAY_KEYS
+                        else Bool if key == "abs" else Float64)
             node.create_subscription(msg_type, topic, self._callback(topic), 100)
 
     def _callback(self, topic):
@@ -222,4 +361,8 @@ class TripSummary:
         return cb
 
     def result(self) -> dict:
-        return self.events.result()
+        res = self.events.result()
+        log = self._node.get_logger()
+        for w in res.get("warnings", []):
+            log.warning(w)
+        return res

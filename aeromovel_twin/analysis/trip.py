@@ -27,11 +27,13 @@ SCALAR_OUTPUTS = ("position_m", "speed_mps", "acceleration_mps2", "p1al_pa", "p2
                   "adhesion_force_n")
 
 
-def trip_events(p: AeromovelParams, t, x, v, power, phases, commands):
-    """Events and legs with the summary's detector, from arrays t, x, v, power and the timelines."""
+def trip_events(p: AeromovelParams, t, x, v, power, phases, commands, acceleration=None,
+                wheels=None, reference=None):
+    """Events and legs with the summary's detector, from arrays t, x, v, power and the timelines
+    (optional arrays: acceleration [m/s^2], wheels (n x trucks) [rad/s], reference (n x 5))."""
     from aeromovel_twin.analysis.summary import TOPICS, TripEvents, line_geometry
 
-    ev = TripEvents(line_geometry(p.line))
+    ev = TripEvents(line_geometry(p.line), wheel_radius_m=p.vehicle.wheel_radius_m)
     ci = 0
     pi = 0
     for i in range(len(t)):
@@ -45,7 +47,13 @@ def trip_events(p: AeromovelParams, t, x, v, power, phases, commands):
             ev.feed(TOPICS["vp1"], tc, cmd["vp1"])
             ci += 1
         ev.feed(TOPICS["position"], ti, float(x[i]))
+        if reference is not None:
+            ev.feed(TOPICS["reference"], ti, [float(r) for r in reference[i]])
         ev.feed(TOPICS["speed"], ti, float(v[i]))
+        if acceleration is not None:
+            ev.feed(TOPICS["acceleration"], ti, float(acceleration[i]))
+        if wheels is not None:
+            ev.feed(TOPICS["wheels"], ti, [float(w) for w in wheels[i]])
         ev.feed(TOPICS["power"], ti, float(power[i]))
     res = ev.result() if hasattr(ev, "result") else {"events": ev.events, "legs": ev.legs}
     return res
@@ -116,7 +124,9 @@ def simulate_trip(p: AeromovelParams | None = None, sequencer_params: TripSequen
     res["outputs"]["wheel_speed_radps"] = np.array(wheels)
     if events:
         ev = trip_events(p, res["t"], res["outputs"]["position_m"], res["outputs"]["speed_mps"],
-                         res["outputs"]["blower_power_w"], phases, commands)
+                         res["outputs"]["blower_power_w"], phases, commands,
+                         acceleration=res["outputs"]["acceleration_mps2"],
+                         wheels=res["outputs"]["wheel_speed_radps"])
         res["events"] = ev.get("events", [])
         res["legs"] = ev.get("legs", [])
     return res

@@ -81,6 +81,12 @@ class CascadeParams(Section):
                                   description="after the inversion the valve ahead opens when the pressure ahead is within this of p_atm [Pa]")
     hold_pressure_pa: float = param(9.4e6, 0.0, 1e9, lo_open=False, unit="Pa",
                                     description="brake pressure while waiting [Pa]")
+    blower_margin_pa: float = param(0.0, 0.0, 1e5, lo_open=False, unit="Pa", tunable=True,
+                                    description="mode 0: the blower runs as fast as the flow needs against the pressure rise plus this margin (0 = always at blower_speed_radps) [Pa]")
+    vent_deadband_kgps: float = param(1.0, 0.0, 100.0, lo_open=False, unit="kg/s", tunable=True,
+                                      description="an atmospheric valve vents only for a wanted outflow beyond this [kg/s]")
+    valve_step: float = param(0.02, 0.0, 0.5, lo_open=False, tunable=True,
+                              description="valve positioner resolution: smaller changes of an opening are not commanded [-]")
 
 
 def _dp_floor(dp):
@@ -181,9 +187,17 @@ class CascadeController:
         A_al = pl.vehicle.piston_area_m2
         dp_des = d * F_des / A_al                       # desired d * (p1al - p2al) [Pa]
         dp = d * (p1al - p2al)
-        dt = 0.05 if self._dp_des_prev is None else max(1e-3, t_s - self._dp_des_prev[0])
-        ddp_ff = 0.0 if self._dp_des_prev is None else (dp_des - self._dp_des_prev[1]) / dt
-        self._dp_des_prev = (t_s, dp_des)
+        # feedforward of the wanted rate: the reference's jerk (smooth), not the derivative of
+        # dp_des (that would differentiate the speed sensor's 0.16 m/s quantisation)
+        a_ref = float(ref[2])
+        if self._dp_des_prev is None:
+            ddp_ff = 0.0
+        else:
+            dt = max(1e-3, t_s - self._dp_des_prev[0])
+            m_eff = self.mass_kg + pl.vehicle.n_wheels * pl.vehicle.wheel_inertia_kgm2 \
+                / pl.vehicle.wheel_radius_m ** 2
+            ddp_ff = d * m_eff * (a_ref - self._dp_des_prev[1]) / dt / A_al
+        self._dp_des_prev = (t_s, a_ref)
         r = ddp_ff + p.k_p_1ps * (dp_des - dp)          # wanted d(dp)/dt [Pa/s]
         ln = pl.line
         A = pl.chambers.pipe_area_m2
@@ -218,8 +232,8 @@ class CascadeController:
             # m_des < 0: the vacuum ahead must fall: admit air through the valve ahead
             dp_vent = self.patm - p_a
             vent_key = va_ahead
-        if m_des < 0.0 and dp_vent > 0.0:
-            u = -m_des / (pl.valves.va_k_qm * math.sqrt(_dp_floor(dp_vent)))
+        if m_des < -p.vent_deadband_kgps and dp_vent > 0.0:
+            u = (-m_des - p.vent_deadband_kgps) / (pl.valves.va_k_qm * math.sqrt(_dp_floor(dp_vent)))
             cmd[vent_key] = max(cmd[vent_key], min(u, 1.0))
         if blower_mode:
             cmd["vp1"] = 1.0 if m_des > 0.0 else 0.0
@@ -228,13 +242,29 @@ class CascadeController:
         else:
             # valve law (19) inverted: u = m / (K_qm sqrt(|dp|))
             k_vp = pl.valves.vp_k_qm
-            if m_des <= 0.0:
+            if m_des <= 0.0 or dp_valve <= 0.0:   # (no flow the right way through Vp1 yet)
                 u = 0.0
-            elif dp_valve <= 0.0:
-                u = 1.0
             else:
                 u = m_des / (k_vp * math.sqrt(_dp_floor(dp_valve)))
             cmd["vp1"] = min(max(u, 0.0), 1.0)
+            if p.blower_margin_pa > 0.0:
+                # blower speed scheduled on the demand: as fast as m_des needs against the rise
+                # plus a margin (Vp1 keeps the authority), never above blower_speed_radps
+                need = self._blower_speed(max(m_des, 0.0) + 2.0, dp_des, p_chamber, push,
+                                          extra_pa=p.blower_margin_pa)
+                cmd["blower_speed_radps"] = min(omega_fixed, max(need, 0.3 * omega_fixed))
+        # valve positioner resolution: an opening moves only by more than ``valve_step`` (or to
+        # fully shut/open); fewer input changes, far fewer integration steps of the plant
+        q = p.valve_step
+        if q > 0.0 and self.last:
+            for key in ("vp1", "va1", "va2"):
+                old = self.last.get(key)
+                new = cmd[key]
+                if old is not None and abs(new - old) < q and new not in (0.0, 1.0):
+                    cmd[key] = old
+            old = self.last.get("blower_speed_radps")
+            if old is not None and abs(cmd["blower_speed_radps"] - old) < q * pl.blower.omega_max_radps:
+                cmd["blower_speed_radps"] = old
         self.last = cmd
         return dict(cmd)
 
@@ -245,13 +275,13 @@ class CascadeController:
             c.update(va1=0.0, va2=1.0)
         return c
 
-    def _blower_speed(self, m_des, dp_des, p_chamber, push):
+    def _blower_speed(self, m_des, dp_des, p_chamber, push, extra_pa=0.0):
         """Eq. (18) inverted: the blower speed that passes m_des against the rise it sees."""
         pl = self.plant
         bl, va = pl.blower, pl.valves
         # drops of Vp1 (fully open) and of two PPU valves at m_des, eq. (19): dp = (m/K)^2
         drops = (m_des / va.vp_k_qm) ** 2 + 2.0 * (m_des / va.ppu_k_qm) ** 2
-        rise = max(abs(p_chamber - self.patm), 0.0) + drops
+        rise = max(abs(p_chamber - self.patm), abs(dp_des), 0.0) + drops + extra_pa
         rho = (self.patm + (rise if push else 0.0)) / self.RT
         lo, hi = 0.0, bl.omega_max_radps
         if blower_flow(rise, rho, hi, bl.mass_flow_max_kgps, bl.pressure_max_pa,

@@ -1,0 +1,101 @@
+"""The run summary's per-leg fields of issue 7 item 5 (both graphs): stop error and verdict with a
+warning line, comfort figures filtered over 0.5 s, speed tracking, wheel slip, ABS time."""
+import math
+
+import numpy as np
+import pytest
+
+from aeromovel_twin.analysis.summary import TOPICS, TripEvents, line_geometry
+from aeromovel_twin.analysis.trip import simulate_trip
+from aeromovel_twin.model.params import AeromovelParams
+
+GEO = line_geometry()
+DT = 0.05
+
+
+def _leg(stop_x, a_of_t=None, v_ref_offset=None, wheel_ratio=None, abs_window=None):
+    """A synthetic GF leg: accelerate, cruise, decelerate to rest at stop_x (true signals)."""
+    det = TripEvents(GEO, wheel_radius_m=0.25)
+    T_end = 60.0
+    x0 = 0.0
+    n = int(T_end / DT)
+    # speed: smooth bump 0 -> vmax -> 0 whose integral is stop_x
+    t = np.arange(n + 1) * DT
+    shape = np.sin(np.pi * t / T_end) ** 2
+    vmax = stop_x / (T_end / 2)
+    v = vmax * shape
+    x = x0 + np.concatenate([[0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * DT)])
+    a = np.gradient(v, DT) if a_of_t is None else a_of_t(t)
+    for i in range(n + 1):
+        ti = float(t[i])
+        det.feed(TOPICS["position"], ti, float(x[i]))
+        if v_ref_offset is not None:
+            det.feed(TOPICS["reference"], ti, [float(x[i]), float(v[i] + v_ref_offset), 0.0, 655.0, 1.0])
+        det.feed(TOPICS["speed"], ti, float(v[i]))
+        det.feed(TOPICS["acceleration"], ti, float(a[i]))
+        if wheel_ratio is not None:
+            det.feed(TOPICS["wheels"], ti, [float(v[i] * wheel_ratio / 0.25)] * 2)
+        if abs_window is not None:
+            det.feed(TOPICS["abs"], ti, abs_window[0] <= ti < abs_window[1])
+        det.feed(TOPICS["power"], ti, 1000.0)
+    for k in range(1, 40):   # at rest after the stop
+        ti = T_end + k * DT
+        det.feed(TOPICS["position"], ti, float(x[-1]))
+        det.feed(TOPICS["speed"], ti, 0.0)
+    return det.result()
+
+
+def test_a_leg_that_stops_short_is_not_reported_as_reached():
+    res = _leg(627.0)
+    leg = res["legs"][0]
+    assert leg["to"] == "Fazenda" and leg["target_m"] == 655.0
+    assert leg["stop_error_m"] == pytest.approx(leg["stop_position_m"] - 655.0)
+    assert leg["stop_error_m"] == pytest.approx(-28.0, abs=0.05) and leg["reached"] is False
+    (w,) = res["warnings"]
+    assert "short of Fazenda" in w and "target 655.00 m" in w and "reached 627.0" in w
+
+
+def test_a_leg_within_two_metres_is_reached_without_warning():
+    res = _leg(654.0)
+    leg = res["legs"][0]
+    assert leg["reached"] is True and "warnings" not in res
+    assert leg["trip_time_s"] == pytest.approx(leg["arrival_s"] - leg["departure_s"])
+
+
+def test_comfort_figures_are_the_half_second_moving_mean_and_its_slope():
+    # a = 1.5 m/s^2 for one tick only (a spike): the 0.5 s mean sees 1.5 * DT / 0.5 = 0.15 m/s^2
+    # and the jerk of that mean is 0.15 / DT... the spike enters and leaves the window
+    def spike(t):
+        a = np.zeros_like(t)
+        a[int(round(20.0 / DT))] = 1.5
+        return a
+    leg = _leg(654.0, a_of_t=spike)["legs"][0]
+    assert leg["max_abs_acceleration_mps2"] == pytest.approx(1.5 * DT / 0.5, rel=1e-6)
+    assert leg["max_abs_jerk_mps3"] == pytest.approx(1.5 / 0.5, rel=1e-6)
+    # a linear ramp of slope 0.4 m/s^3: the filtered jerk is the slope itself
+    leg = _leg(654.0, a_of_t=lambda t: 0.4 * np.clip(t - 5.0, 0.0, 2.0))["legs"][0]
+    assert leg["max_abs_jerk_mps3"] == pytest.approx(0.4, rel=1e-6)
+    assert leg["max_abs_acceleration_mps2"] == pytest.approx(0.8, rel=1e-6)
+
+
+def test_speed_tracking_slip_and_abs_time():
+    leg = _leg(654.0, v_ref_offset=0.1, wheel_ratio=0.9, abs_window=(40.0, 42.5))["legs"][0]
+    assert leg["speed_tracking_rms_mps"] == pytest.approx(0.1, rel=1e-6)
+    assert leg["speed_tracking_max_mps"] == pytest.approx(0.1, rel=1e-6)
+    assert leg["max_wheel_slip"] == pytest.approx(0.1, rel=1e-6)      # eq. (4): (v - 0.9 v) / v
+    assert leg["abs_active_s"] == pytest.approx(2.5, abs=DT + 1e-9)
+    # no reference: no tracking figures (the open-loop graph)
+    leg = _leg(654.0)["legs"][0]
+    assert leg["speed_tracking_rms_mps"] is None and leg["speed_tracking_max_mps"] is None
+
+
+def test_open_loop_empty_vehicle_is_reported_short_of_fazenda():
+    """Issue 7: the paper's brake ramp, calibrated for the loaded vehicle, stops the empty one well
+    short of Fazenda; the summary says so instead of "to Fazenda" as reached."""
+    p = AeromovelParams().replace(vehicle__mass_kg=5620.0)
+    from aeromovel_twin.control.trip_sequencer import TripSequencerParams
+    trip = simulate_trip(p, TripSequencerParams.from_line(p.line, round_trip=0), max_duration_s=120.0)
+    gf = trip["legs"][0]
+    assert gf["to"] == "Fazenda" and gf["reached"] is False
+    assert gf["stop_error_m"] < -2.0
+    print(f"open loop, 5620 kg: stop {gf['stop_position_m']} m, error {gf['stop_error_m']} m")
