@@ -26,6 +26,20 @@ What the real line measures, as the paper describes it:
   observations) plus white Gaussian noise of standard deviation ``pressure_noise_std_pa`` drawn from a
   seeded ``numpy.random.Generator`` so that runs are deterministic.
 
+* **Wheel speeds** (one per truck, ``PhonicWheelSensor``): a phonic (tone) wheel of ``teeth`` teeth
+  on one axle of each truck, read by an active (Hall) sensor with direction detection. The
+  electronics time-stamp every tooth edge with a free-running timer of ``timer_resolution_s``
+  (plus a Gaussian jitter ``edge_jitter_std_s``, seeded), and at every sample publish
+  ``(n - 1) * (2 pi / teeth) / (t_last_edge - t_first_edge)`` over the n >= 2 edges of the last
+  sample period (edge counting with period timing, the usual ABS wheel-speed method). With fewer
+  than two edges in the period it uses the last two edges seen, but never more than
+  ``pitch / (t - t_last_edge)`` (the wheel cannot be faster than that without having shown an
+  edge); with no edge for ``timeout_s`` it reads 0 (a wheel slower than ``pitch / timeout_s``,
+  0.126 rad/s = 3 cm/s at the rim with the defaults, reads as stopped). Resolution: at the default
+  100 teeth and 1 us timer, 48 rad/s (12 m/s) gives ~38 edges per 0.05 s, a timing quantum of
+  ~2e-5 relative (0.001 rad/s) and a jitter error of ~1e-3 rad/s (1 sigma, 10 us); below ~0.6 rad/s
+  (fewer than one edge per period) the reading lags by up to one tooth period.
+
 Pure: no ROS, no files. The node (``aeromovel_twin.nodes.sensors``) feeds the true signals with
 ``observe_position`` / ``observe_pressures`` as they arrive and calls ``sample`` on its timer.
 """
@@ -37,9 +51,12 @@ from dataclasses import asdict, dataclass, fields
 
 import numpy as np
 
+from twin_spec import Section, param
+
 from .params import ParameterError
 
-__all__ = ["SensorParams", "Measurement", "AeromovelSensors", "measure_arrays", "ParameterError"]
+__all__ = ["SensorParams", "Measurement", "AeromovelSensors", "measure_arrays", "ParameterError",
+           "WheelSensorParams", "PhonicWheelSensor"]
 
 
 @dataclass(frozen=True)
@@ -235,3 +252,119 @@ def measure_arrays(t_s, x_m, p1al_pa, p2al_pa, params: SensorParams | None = Non
                 out[k].append(getattr(m, k))
             k_next += 1
     return {k: np.asarray(v) for k, v in out.items()}
+
+
+@dataclass(frozen=True)
+class WheelSensorParams(Section):
+    """Phonic-wheel speed sensor, one per truck (ours: the paper has no wheel-speed sensor).
+
+    teeth: teeth of the tone wheel [-]; timer_resolution_s: tick of the edge timer [s];
+    edge_jitter_std_s: standard deviation of the edge time-stamp jitter [s] (0 = none);
+    timeout_s: no edge for this long reads 0 rad/s [s]; seed: noise seed [-].
+    """
+
+    _name = "wheel_sensor"
+    enabled: int = param(1, 0, 1, lo_open=False, integer=True,
+                         description="1 = publish /aeromovel/measured/wheel_speeds (0/1)")
+    teeth: int = param(100, 1, 10000, lo_open=False, integer=True, unit="teeth",
+                       description="teeth of the phonic wheel per revolution")
+    timer_resolution_s: float = param(1e-6, 0.0, 1e-2, lo_open=False, unit="s",
+                                      description="resolution of the edge time stamps [s] (0 = exact)")
+    edge_jitter_std_s: float = param(1e-5, 0.0, 1e-2, lo_open=False, unit="s",
+                                     description="std of the Gaussian edge-time jitter [s]")
+    timeout_s: float = param(0.5, 0.0, 10.0, unit="s",
+                             description="no tooth edge for this long reads 0 rad/s [s]")
+    seed: int = param(1, 0, 2**31 - 1, lo_open=False, integer=True,
+                      description="seed of the jitter generator")
+
+
+class PhonicWheelSensor:
+    """Per-truck tone-wheel sensors: edges from the true wheel angle, speed from edge timing.
+
+    ``observe(t_s, speeds_radps)`` with the true wheel speeds (the plant's
+    /aeromovel/wheels/angular_speed, every tick); the angle is integrated with the trapezoidal rule
+    between observations and each tooth edge is time-stamped by linear interpolation inside the
+    interval, then jittered and quantised to the timer. ``sample(t_s)`` -> list of measured speeds
+    [rad/s] (signed: the sensor detects the direction).
+    """
+
+    def __init__(self, params: WheelSensorParams | None = None, n: int = 2):
+        self.p = params if params is not None else WheelSensorParams()
+        self.pitch = 2.0 * math.pi / self.p.teeth
+        self._rng = np.random.default_rng(self.p.seed)
+        self.n = int(n)
+        self._t = None                       # time of the last observation [s]
+        self._w = [0.0] * self.n             # last true speeds [rad/s]
+        self._theta = [0.0] * self.n         # angle since the start, in pitches [-]
+        self._edges = [deque(maxlen=4096) for _ in range(self.n)]   # (t_edge, direction)
+        self._last_sample_t = None
+        self._last_w = [0.0] * self.n
+
+    def _stamp(self, te):
+        sd = self.p.edge_jitter_std_s
+        if sd > 0.0:
+            te += float(self._rng.standard_normal()) * sd
+        q = self.p.timer_resolution_s
+        if q > 0.0:
+            te = math.floor(te / q + 0.5) * q
+        return te
+
+    def observe(self, t_s: float, speeds_radps) -> None:
+        t = float(t_s)
+        if not math.isfinite(t):
+            return
+        try:
+            ws = [float(w) for w in speeds_radps]
+        except (TypeError, ValueError):
+            return
+        if len(ws) < self.n:
+            return
+        if self._t is None:
+            self._t = t
+            self._w = [w if math.isfinite(w) else 0.0 for w in ws[:self.n]]
+            return
+        dt = t - self._t
+        if dt <= 0.0:
+            return
+        for i in range(self.n):
+            w1 = ws[i] if math.isfinite(ws[i]) else self._w[i]
+            w0 = self._w[i]
+            th0 = self._theta[i]
+            th1 = th0 + 0.5 * (w0 + w1) * dt / self.pitch       # trapezoidal angle [pitches]
+            k0, k1 = math.floor(th0), math.floor(th1)
+            if k1 != k0:
+                step = 1 if k1 > k0 else -1
+                k = k0 + 1 if step > 0 else k0
+                last = k1 if step > 0 else k1 + 1
+                while (k <= last) if step > 0 else (k >= last):
+                    frac = (k - th0) / (th1 - th0)
+                    self._edges[i].append((self._stamp(self._t + frac * dt), step))
+                    k += step
+            self._theta[i] = th1
+            self._w[i] = w1
+        self._t = t
+
+    def sample(self, t_s: float):
+        """Measured wheel speeds [rad/s], one per truck."""
+        t = float(t_s)
+        t_prev = self._last_sample_t if self._last_sample_t is not None else t - 0.05
+        out = []
+        for i in range(self.n):
+            e = self._edges[i]
+            recent = [(te, d) for te, d in e if t_prev < te <= t + 1e-12] if e else []
+            w = 0.0
+            if len(recent) >= 2 and recent[-1][0] > recent[0][0]:
+                d = recent[-1][1]
+                w = d * (len(recent) - 1) * self.pitch / (recent[-1][0] - recent[0][0])
+            elif len(e) >= 2 and t - e[-1][0] < self.p.timeout_s:
+                (ta, _), (tb, d) = e[-2], e[-1]
+                w = d * self.pitch / max(tb - ta, 1e-9)
+                bound = self.pitch / max(t - tb, 1e-9)
+                if abs(w) > bound:
+                    w = math.copysign(bound, w)
+            out.append(w if math.isfinite(w) else 0.0)
+            while len(e) > 2 and e[0][0] <= t_prev:   # keep only what the next sample may need
+                e.popleft()
+        self._last_sample_t = t
+        self._last_w = out
+        return out

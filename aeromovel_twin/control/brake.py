@@ -1,0 +1,475 @@
+"""Closed-loop station stop: air brake + disc brakes, PID on distance-to-go and speed, gain scheduling
+on an online mass estimate, ABS per truck (paper sec. 2: Freitag & Detoni; Sarmanho et al.).
+
+What brakes this vehicle (docs/control.md, "Brake control"): with mu = 0.025 the disc brakes can
+give at most mu g = 0.245 m/s^2 (the adhesion (2)-(4) saturates at mu W per wheel), so the stop is an
+**air brake** on the piston, F_air = A_al (p_front - p_rear) against the travel, with Vp1 CLOSED
+(the PPU, in push during braking, could only pressurise the chamber behind = propel) and the two
+atmospheric valves modulated:
+
+* the chamber BEHIND the piston, sealed, expands as the vehicle moves on (eqs. (12)/(14): dp/dt =
+  -p k A |v| / V): a vacuum. Opening its valve Va lets air in and lowers it (less braking);
+* the chamber AHEAD, sealed, is compressed: an air cushion. Opening its valve vents it.
+
+The inner loop inverts these chamber equations and the valve law (19) for the opening that makes
+each chamber pressure follow its target with a first-order time constant ``air_time_constant_s``:
+the rear chamber gets the whole pressure difference demanded (p_r* = p_atm - dp*), the front one
+what the rear has not reached yet (p_f* = max(p_atm, p_r + dp*)). The disc brakes, fast and exactly
+known through (6), close the force gap between the demand and the MEASURED air force at every tick,
+within ``disc_capacity_fraction`` of the adhesion limit mu m g of the estimated mass, behind the ABS.
+
+Outer loop, along the direction of travel s (+1 GF, -1 FG), on the reference (x_ref, v_ref, a_ref):
+
+    d*  = -s a_ref - kx e_x - kv e_v - ki int(e_x),  e_x = s (x_ref - x), e_v = s v_ref - s v
+    B*  = (m_hat + n J / r^2) d* - F_seal(v) - F_drag(v) - m_hat g s sin(phi_z) - m_hat mu v^2 kappa
+
+(gains in acceleration units: the force gains scale with the mass estimate m_hat, the gain
+scheduling of Sarmanho et al.; with the estimator off m_hat is the loaded mass). Anti-windup: the
+integrator stops when the actuators saturate in the direction it would push (conditional
+integration) and is clamped to +-``integral_limit_mps2``. x and v are the measured position and the
+wheel-speed odometry (phonic wheels, rolling) blended with the 3.2 cm encoder (complementary filter);
+with the ABS active the encoder speed alone.
+
+The stand-in reference (``StopReference``, until the trajectory helper's profile publishes
+/aeromovel/trajectory/reference) is a jerk-limited deceleration from the entry state to the
+target: d ramps at ``jerk_mps3`` to ``decel_mps2``, holds, ramps back to 0 as v reaches 0 at target.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Protocol, Sequence
+
+from twin_spec import ParameterError, Section, param
+
+from aeromovel_twin.model.line import LineShape
+from aeromovel_twin.model.params import LineParams
+
+from .abs import AbsController, AbsParams
+from .mass_estimator import MassEstimator, MassEstimatorParams, NominalVehicle
+
+__all__ = ["BrakeControlParams", "StopReference", "BrakeMeasurements", "BrakeCommands",
+           "BrakeControl", "StationStopController", "BRAKING_PHASES", "HOLD_PHASES"]
+
+BRAKING_PHASES = ("gf_braking", "fg_braking", "safe_stop")
+HOLD_PHASES = ("stopped_fazenda", "stopped_gasometro", "done")
+
+
+@dataclass(frozen=True)
+class BrakeControlParams(Section):
+    """Station-stop controller (gains tunable on a running node)."""
+
+    _name = "brake_control"
+    kx_1ps2: float = param(0.35, 0.0, 100.0, lo_open=False, unit="1/s^2", tunable=True,
+                           description="position-error gain (deceleration per m) [1/s^2]")
+    kv_1ps: float = param(1.2, 0.0, 100.0, lo_open=False, unit="1/s", tunable=True,
+                          description="speed-error gain (deceleration per m/s) [1/s]")
+    ki_1ps3: float = param(0.05, 0.0, 100.0, lo_open=False, unit="1/s^3", tunable=True,
+                           description="integral gain on the position error [1/s^3]")
+    integral_limit_mps2: float = param(0.3, 0.0, 10.0, lo_open=False, unit="m/s^2", tunable=True,
+                                       description="clamp of the integral term [m/s^2]")
+    air_time_constant_s: float = param(0.3, 0.0, 10.0, unit="s", tunable=True,
+                                       description="chamber-pressure time constant of the inner loop [s]")
+    max_pressure_difference_pa: float = param(3.0e4, 0.0, 1e5, unit="Pa", tunable=True,
+                                              description="largest air-brake pressure difference demanded [Pa]")
+    disc_capacity_fraction: float = param(0.8, 0.0, 1.0, unit="", tunable=True,
+                                          description="disc force limit as a share of mu m_hat g [-]")
+    disc_share: float = param(0.5, 0.0, 1.0, lo_open=False, unit="", tunable=True,
+                              description="share of the disc limit left to the discs; the air brake takes the rest [-]")
+    hold_pressure_pa: float = param(9.4e6, 0.0, 1e9, lo_open=False, unit="Pa", tunable=True,
+                                    description="brake pressure once stopped [Pa]")
+    stop_speed_mps: float = param(0.02, 0.0, 5.0, unit="m/s", tunable=True,
+                                  description="|v| below which the stop is held [m/s]")
+    position_blend_1ps: float = param(1.0, 0.0, 100.0, lo_open=False, unit="1/s", tunable=True,
+                                      description="encoder correction rate of the odometry position [1/s]")
+    decel_mps2: float = param(0.7, 0.0, 5.0, unit="m/s^2", tunable=True,
+                              description="stand-in reference: deceleration [m/s^2]")
+    jerk_mps3: float = param(0.7, 0.0, 50.0, unit="m/s^3", tunable=True,
+                             description="stand-in reference: jerk [m/s^3]")
+    decel_max_mps2: float = param(1.0, 0.0, 5.0, unit="m/s^2", tunable=True,
+                                  description="stand-in reference: largest deceleration when the target is close [m/s^2]")
+    reference_timeout_s: float = param(0.5, 0.0, 100.0, unit="s",
+                                       description="an external reference older than this is replaced by the stand-in [s]")
+
+    def _check(self):
+        if self.decel_max_mps2 < self.decel_mps2:
+            raise ParameterError("brake_control.decel_max_mps2", self.decel_max_mps2,
+                                 f">= decel_mps2 = {self.decel_mps2:g} m/s^2")
+
+
+class StopReference:
+    """Jerk-limited stop from speed u0 > 0 to rest after distance D (along the travel).
+
+    Decel ramps with jerk j to a, holds, ramps down to 0 as the speed reaches 0; a is the
+    deceleration in [decel_min, decel_max] that ends exactly at D (the brake cannot propel, so
+    there is no cruise unless even decel_min stops short: then it coasts first at u0).
+    ``at(tau)`` -> (s, u, d): distance, speed and deceleration along the travel at time tau.
+    """
+
+    def __init__(self, u0: float, distance_m: float, decel: float = 0.7, jerk: float = 0.7,
+                 decel_max: float = 1.0, decel_min: float = 0.15):
+        self.u0 = max(float(u0), 0.0)
+        self.j = float(jerk)
+        D = max(float(distance_m), 0.0)
+        a = float(decel)
+        self.cruise_s = 0.0
+        if self.u0 <= 0.0:
+            self.a = a
+            self.t1 = self.t2 = 0.0
+            self.total = 0.0
+            return
+        a_lo = min(float(decel_min), a)
+        if self.stopping_distance(self.u0, a_lo, self.j) <= D:      # far: coast first, then brake
+            a = a_lo
+            self.cruise_s = (D - self.stopping_distance(self.u0, a, self.j)) / self.u0
+        else:       # the deceleration in [a_lo, a_max] that ends at the target (a brake cannot propel)
+            lo, hi = a_lo, max(a, float(decel_max))
+            if self.stopping_distance(self.u0, hi, self.j) >= D:
+                a = hi
+            else:
+                for _ in range(60):
+                    mid = 0.5 * (lo + hi)
+                    if self.stopping_distance(self.u0, mid, self.j) > D:
+                        lo = mid
+                    else:
+                        hi = mid
+                a = 0.5 * (lo + hi)
+        self.a = min(a, math.sqrt(self.u0 * self.j))     # triangular profile if u0 is small
+        self.t1 = self.a / self.j
+        self.t2 = max((self.u0 - self.a * self.a / self.j) / self.a, 0.0)
+        self.total = self.cruise_s + 2.0 * self.t1 + self.t2
+
+    @staticmethod
+    def stopping_distance(u0: float, a: float, j: float) -> float:
+        """Distance of the jerk-limited stop from u0 with decel a and jerk j [m]."""
+        a = min(a, math.sqrt(u0 * j))
+        t1 = a / j
+        t2 = max((u0 - a * a / j) / a, 0.0)
+        s1 = u0 * t1 - j * t1 ** 3 / 6.0
+        u1 = u0 - a * t1 / 2.0
+        s2 = u1 * t2 - a * t2 * t2 / 2.0
+        u2 = u1 - a * t2
+        s3 = u2 * t1 - a * t1 * t1 / 2.0 + j * t1 ** 3 / 6.0
+        return s1 + s2 + s3
+
+    def at(self, tau: float):
+        u0, a, j, t1, t2 = self.u0, self.a, self.j, self.t1, self.t2
+        if u0 <= 0.0:
+            return 0.0, 0.0, 0.0
+        t = max(float(tau), 0.0)
+        if t <= self.cruise_s:
+            return u0 * t, u0, 0.0
+        s = u0 * self.cruise_s
+        t -= self.cruise_s
+        if t <= t1:
+            return s + u0 * t - j * t ** 3 / 6.0, u0 - j * t * t / 2.0, j * t
+        s += u0 * t1 - j * t1 ** 3 / 6.0
+        u1 = u0 - a * t1 / 2.0
+        t -= t1
+        if t <= t2:
+            return s + u1 * t - a * t * t / 2.0, u1 - a * t, a
+        s += u1 * t2 - a * t2 * t2 / 2.0
+        u2 = u1 - a * t2
+        t -= t2
+        if t <= t1:
+            return (s + u2 * t - a * t * t / 2.0 + j * t ** 3 / 6.0,
+                    max(u2 - a * t + j * t * t / 2.0, 0.0), a - j * t)
+        s += u2 * t1 - a * t1 * t1 / 2.0 + j * t1 ** 3 / 6.0
+        return s, 0.0, 0.0
+
+
+@dataclass
+class BrakeMeasurements:
+    """What the brake controller may read (measured signals, the reference, the phase, commands).
+
+    reference: (x_ref_m, v_ref_mps, a_ref_mps2, target_m, segment) of /aeromovel/trajectory/reference
+    (line signs) or None; reference_age_s: its age [s]; brake_command_pa: the brake pressure
+    commanded on the topic (whoever commands it), for the mass estimate.
+    """
+
+    t_s: float = 0.0
+    phase: str = "waiting"
+    position_m: float = math.nan
+    speed_mps: float = math.nan
+    acceleration_mps2: float = math.nan
+    p1al_pa: float = math.nan
+    p2al_pa: float = math.nan
+    wheel_speeds_radps: Sequence[float] | None = None
+    reference: Sequence[float] | None = None
+    reference_age_s: float = 0.0
+    brake_command_pa: float = 0.0
+
+
+@dataclass
+class BrakeCommands:
+    """Commands (keys of plant.Inputs) and what the controller reports.
+
+    owned: the controller commands vp1/va1/va2/brake_pressure_pa in this phase (publish them);
+    mass_estimate_kg; abs_active; slips (per truck, measured); air_dp_demand_pa; force_demand_n."""
+
+    vp1: float = 0.0
+    va1: float = 1.0
+    va2: float = 1.0
+    brake_pressure_pa: float = 0.0
+    owned: bool = False
+    mass_estimate_kg: float = math.nan
+    abs_active: bool = False
+    slips: tuple = (0.0, 0.0)
+    air_dp_demand_pa: float = 0.0
+    force_demand_n: float = 0.0
+    diagnostics: dict = field(default_factory=dict)
+
+    def as_inputs(self) -> dict:
+        """The plant-input keys this controller commands."""
+        return {"vp1": self.vp1, "va1": self.va1, "va2": self.va2,
+                "brake_pressure_pa": self.brake_pressure_pa}
+
+
+class BrakeControl(Protocol):
+    """A brake controller: ``step(dt, measurements) -> commands`` once per tick."""
+
+    def reset(self) -> None:
+        """Forget the current stop (the next braking phase starts a new one)."""
+
+    def step(self, dt: float, m: BrakeMeasurements) -> BrakeCommands:
+        """Commands for this tick [SI units]."""
+
+
+def _finite(v, default=0.0):
+    try:
+        f = float(v)
+    except (TypeError, ValueError):
+        return default
+    return f if math.isfinite(f) else default
+
+
+class StationStopController:
+    """The brake controller: station stop (PID + air/disc allocation), mass estimate, ABS."""
+
+    def __init__(self, params: BrakeControlParams | None = None, abs_params: AbsParams | None = None,
+                 estimator_params: MassEstimatorParams | None = None,
+                 vehicle: NominalVehicle | None = None, line: LineParams | None = None,
+                 tick_s: float = 0.05):
+        self.p = params if params is not None else BrakeControlParams()
+        self.veh = vehicle if vehicle is not None else NominalVehicle.from_plant()
+        self.line = line if line is not None else LineParams()
+        self.shape = LineShape(self.line)
+        self.estimator = MassEstimator(estimator_params, self.veh, self.line, tick_s)
+        self.abs = AbsController(abs_params, 2, self.veh.max_brake_pressure_pa, self.veh.wheel_radius_m)
+        self._phase = None
+        self._last = BrakeCommands()
+        self._w_prev = None
+        self.reset()
+
+    # -- tuning -----------------------------------------------------------------------------
+    def set_params(self, params: BrakeControlParams | None = None, abs_params: AbsParams | None = None,
+                   estimator_params: MassEstimatorParams | None = None) -> None:
+        if params is not None:
+            self.p = params
+        if abs_params is not None:
+            self.abs.set_params(abs_params)
+        if estimator_params is not None:
+            self.estimator.set_params(estimator_params)
+
+    def reset(self) -> None:
+        self.active = False
+        self.direction = 1.0
+        self.target_m = math.nan
+        self.standin = None
+        self._t_entry = 0.0
+        self._x0 = 0.0
+        self.integral = 0.0
+        self.x_est = math.nan
+        self.held = False
+        self.abs.reset()
+
+    @property
+    def mass_kg(self) -> float:
+        return self.estimator.mass_kg
+
+    # -- helpers ----------------------------------------------------------------------------
+    def _volumes(self, x):
+        """Chamber volumes behind / ahead of the piston [m^3] (chamber 1 = Gasometro side)."""
+        ln, A = self.line, self.veh.pipe_area_m2
+        v1 = A * max(x - ln.pipe_end_gasometro_m, 1.0)
+        v2 = A * max(ln.pipe_end_fazenda_m - x, 1.0)
+        if x > ln.maintenance_m:
+            v1 += ln.maintenance_volume_m3
+        else:
+            v2 += ln.maintenance_volume_m3
+        return v1, v2
+
+    def _enter(self, m: BrakeMeasurements, x, v):
+        self.reset()
+        self.active = True
+        ph = m.phase
+        ref = m.reference if (m.reference is not None and m.reference_age_s <= self.p.reference_timeout_s) else None
+        if ref is not None and len(ref) >= 4 and math.isfinite(_finite(ref[3], math.nan)):
+            self.target_m = float(ref[3])
+        elif ph == "gf_braking":
+            self.target_m = self.line.fazenda_m
+        elif ph == "fg_braking":
+            self.target_m = self.line.gasometro_m
+        else:                        # safe_stop without a reference: stop where the stand-in can
+            self.target_m = math.nan
+        if ph == "gf_braking":
+            self.direction = 1.0
+        elif ph == "fg_braking":
+            self.direction = -1.0
+        elif math.isfinite(self.target_m) and self.target_m != x:
+            self.direction = 1.0 if self.target_m > x else -1.0
+        else:
+            self.direction = 1.0 if v >= 0.0 else -1.0
+        s = self.direction
+        u0 = max(s * v, 0.0)
+        p = self.p
+        if not math.isfinite(self.target_m):
+            dist = StopReference.stopping_distance(max(u0, 1e-3), p.decel_mps2, p.jerk_mps3)
+            self.target_m = x + s * dist
+        self.standin = StopReference(u0, s * (self.target_m - x), p.decel_mps2, p.jerk_mps3,
+                                     p.decel_max_mps2)
+        self._t_entry = m.t_s
+        self._x0 = x
+        self.x_est = x
+
+    def _reference(self, m: BrakeMeasurements):
+        ref = m.reference
+        if ref is not None and m.reference_age_s <= self.p.reference_timeout_s and len(ref) >= 3:
+            r = [_finite(q, math.nan) for q in ref[:3]]
+            if all(math.isfinite(q) for q in r):
+                return r[0], r[1], r[2]
+        s = self.direction
+        dist, u, d = self.standin.at(m.t_s - self._t_entry)
+        return self._x0 + s * dist, s * u, -s * d
+
+    # -- the tick ---------------------------------------------------------------------------
+    def step(self, dt: float, m: BrakeMeasurements) -> BrakeCommands:
+        p, veh = self.p, self.veh
+        dt = _finite(dt, 0.0)
+        if dt <= 0.0:
+            dt = self.estimator.tick_s
+        x_m = _finite(m.position_m, math.nan)
+        v_m = _finite(m.speed_mps, math.nan)
+        if not math.isfinite(x_m) or not math.isfinite(v_m):
+            # no usable measurement: keep the last commands (never NaN)
+            return self._last
+        a_m = _finite(m.acceleration_mps2, 0.0)
+        p1 = _finite(m.p1al_pa, veh.atmospheric_pressure_pa)
+        p2 = _finite(m.p2al_pa, veh.atmospheric_pressure_pa)
+        ws = None
+        if m.wheel_speeds_radps is not None:
+            try:
+                ws = [float(w) for w in m.wheel_speeds_radps]
+            except (TypeError, ValueError):
+                ws = None
+            if ws is not None and (len(ws) != 2 or not all(math.isfinite(w) for w in ws)):
+                ws = None
+        # ---- the mass estimate runs the whole trip
+        rolling = not self.abs.active and (ws is None or all(
+            abs(v_m - w * veh.wheel_radius_m) <= max(0.05 * abs(v_m), 0.3) for w in ws))
+        self.estimator.update(dt, x_m, v_m, a_m, p1, p2, _finite(m.brake_command_pa, 0.0), ws,
+                              wheels_rolling=rolling)
+        m_hat = self.estimator.mass_kg
+        ph = m.phase
+        if ph in BRAKING_PHASES:
+            if not self.active or ph != self._phase:
+                self._enter(m, x_m, v_m)
+            cmd = self._brake(dt, m, x_m, v_m, a_m, p1, p2, ws, m_hat)
+        elif ph in HOLD_PHASES:
+            self.active = False
+            cmd = BrakeCommands(vp1=0.0, va1=1.0, va2=1.0, brake_pressure_pa=p.hold_pressure_pa, owned=True)
+        else:
+            self.active = False
+            cmd = BrakeCommands(owned=False, brake_pressure_pa=0.0)
+        self._phase = ph
+        cmd.mass_estimate_kg = m_hat
+        self._last = cmd
+        return cmd
+
+    def _brake(self, dt, m, x_m, v_m, a_m, p1, p2, ws, m_hat) -> BrakeCommands:
+        p, veh = self.p, self.veh
+        s = self.direction
+        r = veh.wheel_radius_m
+        patm = veh.atmospheric_pressure_pa
+        # ---- speed and position: wheel odometry while the wheels roll, blended with the encoder
+        # (the discs stay below the adhesion limit, so without an ABS event the wheels roll with a
+        # creep of ~1e-4: their rim speed is the vehicle speed, without the encoder's lag and quantum)
+        released = any(getattr(t, "released", False) for t in self.abs.trucks)
+        v = 0.5 * (ws[0] + ws[1]) * r if (ws is not None and not released) else v_m
+        if not math.isfinite(self.x_est) or m.t_s <= self._t_entry:
+            self.x_est = x_m                        # entry tick: the reference starts here
+        else:
+            self.x_est += v * dt + min(p.position_blend_1ps * dt, 1.0) * (x_m - self.x_est)
+        x = self.x_est
+        u = s * v                                   # speed along the travel
+        # ---- reference and the PID on distance-to-go / speed (gains scheduled on m_hat)
+        x_ref, v_ref, a_ref = self._reference(m)
+        e_x = s * (x_ref - x)
+        e_v = s * v_ref - u
+        d_ref = -s * a_ref
+        d = d_ref - p.kx_1ps2 * e_x - p.kv_1ps * e_v - self.integral
+        m_eff = m_hat + veh.wheel_mass_kg
+        f_res = s * veh.resistance_n(v)             # seal + drag against the travel [N]
+        f_grav = m_hat * veh.gravity_mps2 * s * self.shape.sin_phi(x)
+        f_curve = m_hat * veh.friction_coefficient * v * v * self.shape.kappa(x)
+        B = m_eff * d - f_res - f_grav - f_curve    # braking force demanded against the travel [N]
+        # ---- allocation: air brake (slow, strong) + discs (fast, <= adhesion)
+        w_abs = abs(0.5 * (ws[0] + ws[1])) if ws is not None else abs(v) / r
+        k_disc = veh.disc_force_per_pa(w_abs)
+        f_disc_max = min(p.disc_capacity_fraction * veh.friction_coefficient * m_hat * veh.gravity_mps2,
+                         k_disc * veh.max_brake_pressure_pa)
+        p_front, p_rear = (p2, p1) if s > 0 else (p1, p2)
+        f_air = veh.piston_area_m2 * (p_front - p_rear)
+        # stopped at the end of the reference (or past it), or pulled backwards by the air cushion:
+        # the discs hold; the air brake is vented (both valves open)
+        at_end = abs(v_ref) < p.stop_speed_mps or e_x <= 0.0
+        stopped = (abs(v) < p.stop_speed_mps and at_end) or (u < -p.stop_speed_mps and at_end)
+        if stopped or self.held:
+            self.held = True
+            va_f = va_r = 1.0
+            dp_star = 0.0
+            pbr = p.hold_pressure_pa
+            B = 0.0
+        else:
+            dp_star = min(max((B - p.disc_share * f_disc_max) / veh.piston_area_m2, 0.0),
+                          p.max_pressure_difference_pa)
+            f_disc = min(max(B - f_air, 0.0), f_disc_max)
+            pbr = f_disc / k_disc if k_disc > 0.0 else 0.0
+            # anti-windup: integrate only when the demand is not saturated in that direction
+            sat_hi = B > f_air + f_disc_max + 1.0
+            sat_lo = B < 0.0 and f_disc <= 0.0
+            di = p.ki_1ps3 * e_x * dt
+            if not ((sat_hi and di < 0.0) or (sat_lo and di > 0.0)):
+                self.integral = min(max(self.integral + di, -p.integral_limit_mps2), p.integral_limit_mps2)
+            # ---- inner loop: chamber pressures through the inverted chamber + valve laws
+            V1, V2 = self._volumes(x)
+            V_f, V_r = (V2, V1) if s > 0 else (V1, V2)
+            tau = p.air_time_constant_s
+            RkT = veh.gas_rt * veh.heat_capacity_ratio
+            kA = veh.heat_capacity_ratio * veh.pipe_area_m2
+            ua = max(u, 0.0)
+            pr_star = patm - dp_star
+            pf_star = max(patm, p_rear + dp_star)
+            m_in_r = (V_r * (pr_star - p_rear) / tau + p_rear * kA * ua) / RkT      # (12)/(14) inverted
+            m_in_f = (V_f * (pf_star - p_front) / tau - p_front * kA * ua) / RkT
+            va_r = self._valve(m_in_r, patm - p_rear)                                  # (19) inverted
+            va_f = self._valve(m_in_f, patm - p_front)
+        # ---- ABS per truck on the measured slip (encoder speed vs phonic wheels)
+        p_cmd = pbr if self.held else self.abs.step(dt, s, v_m, ws, pbr)
+        p_cmd = min(max(p_cmd, 0.0), veh.max_brake_pressure_pa) if math.isfinite(p_cmd) else 0.0
+        va1, va2 = (va_r, va_f) if s > 0 else (va_f, va_r)
+        return BrakeCommands(
+            vp1=0.0, va1=va1, va2=va2, brake_pressure_pa=p_cmd, owned=True,
+            abs_active=self.abs.active and not self.held, slips=tuple(self.abs.slips),
+            air_dp_demand_pa=dp_star, force_demand_n=B,
+            diagnostics={"x_ref_m": x_ref, "v_ref_mps": v_ref, "a_ref_mps2": a_ref, "x_est_m": x,
+                         "v_est_mps": v, "integral_mps2": self.integral, "air_force_n": f_air})
+
+    def _valve(self, m_in_kgps, dp_in_pa):
+        """Opening of an atmospheric valve for an inflow m_in (< 0: outflow) under p_atm - p [0..1]."""
+        k = self.veh.va_k_qm
+        root = math.copysign(math.sqrt(max(abs(dp_in_pa), 300.0)), dp_in_pa if dp_in_pa != 0.0 else 1.0)
+        u = m_in_kgps / (k * root)
+        if not math.isfinite(u):
+            return 1.0
+        return min(max(u, 0.0), 1.0)
