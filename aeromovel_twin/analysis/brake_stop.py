@@ -124,6 +124,7 @@ def simulate_brake_trip(p: AeromovelParams | None = None, mass_kg: float | None 
                            "abs_active", "buffer")}
     u = Inputs()
     last_brake_cmd = 0.0
+    last_vp1 = 0.0
     n = int(round(max_duration_s / tick_s))
     done_k = None
     for k in range(n + 1):
@@ -136,11 +137,12 @@ def simulate_brake_trip(p: AeromovelParams | None = None, mass_kg: float | None 
         wm = wheel.sample(t)
         phase, cmd = seq.step(t, mm.position_m, mm.speed_mps)
         bm = BrakeMeasurements(t, phase, mm.position_m, mm.speed_mps, mm.acceleration_mps2,
-                               mm.p1al_pa, mm.p2al_pa, wm, None, 0.0, last_brake_cmd)
+                               mm.p1al_pa, mm.p2al_pa, wm, None, 0.0, last_brake_cmd, last_vp1)
         bc = ctrl.step(tick_s, bm)
         if bc.owned:
             cmd.update(bc.as_inputs())
         last_brake_cmd = cmd["brake_pressure_pa"]
+        last_vp1 = cmd["vp1"]
         u = Inputs(**cmd)
         for key, val in (("t", t), ("x", o["position_m"]), ("v", o["speed_mps"]),
                          ("a", o["acceleration_mps2"]), ("w", list(o["wheel_speed_radps"])),

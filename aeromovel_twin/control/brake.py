@@ -60,11 +60,11 @@ class BrakeControlParams(Section):
     """Station-stop controller (gains tunable on a running node)."""
 
     _name = "brake_control"
-    kx_1ps2: float = param(0.35, 0.0, 100.0, lo_open=False, unit="1/s^2", tunable=True,
+    kx_1ps2: float = param(0.8, 0.0, 100.0, lo_open=False, unit="1/s^2", tunable=True,
                            description="position-error gain (deceleration per m) [1/s^2]")
-    kv_1ps: float = param(1.2, 0.0, 100.0, lo_open=False, unit="1/s", tunable=True,
+    kv_1ps: float = param(1.8, 0.0, 100.0, lo_open=False, unit="1/s", tunable=True,
                           description="speed-error gain (deceleration per m/s) [1/s]")
-    ki_1ps3: float = param(0.05, 0.0, 100.0, lo_open=False, unit="1/s^3", tunable=True,
+    ki_1ps3: float = param(0.2, 0.0, 100.0, lo_open=False, unit="1/s^3", tunable=True,
                            description="integral gain on the position error [1/s^3]")
     integral_limit_mps2: float = param(0.3, 0.0, 10.0, lo_open=False, unit="m/s^2", tunable=True,
                                        description="clamp of the integral term [m/s^2]")
@@ -88,6 +88,14 @@ class BrakeControlParams(Section):
                              description="stand-in reference: jerk [m/s^3]")
     decel_max_mps2: float = param(1.0, 0.0, 5.0, unit="m/s^2", tunable=True,
                                   description="stand-in reference: largest deceleration when the target is close [m/s^2]")
+    comfort_decel_mps2: float = param(0.95, 0.0, 10.0, unit="m/s^2", tunable=True,
+                                      description="largest deceleration the PID may demand [m/s^2]")
+    jerk_limit_mps3: float = param(0.8, 0.0, 100.0, unit="m/s^3", tunable=True,
+                                   description="rate limit of the braking-force demand and of the air-brake target, per m_hat [m/s^3]")
+    vp1_close_rate_1ps: float = param(1.0, 0.0, 1000.0, unit="1/s", tunable=True,
+                                      description="rate at which Vp1 closes at the braking entry [1/s]")
+    preview_s: float = param(0.35, 0.0, 10.0, lo_open=False, unit="s", tunable=True,
+                             description="the air brake follows the reference deceleration this far ahead [s]")
     reference_timeout_s: float = param(0.5, 0.0, 100.0, unit="s",
                                        description="an external reference older than this is replaced by the stand-in [s]")
 
@@ -198,6 +206,7 @@ class BrakeMeasurements:
     reference: Sequence[float] | None = None
     reference_age_s: float = 0.0
     brake_command_pa: float = 0.0
+    vp1_command: float = 0.0
 
 
 @dataclass
@@ -281,6 +290,8 @@ class StationStopController:
         self.integral = 0.0
         self.x_est = math.nan
         self.held = False
+        self.vp1 = 0.0
+        self._a_ref_prev = None
         self.abs.reset()
 
     @property
@@ -331,16 +342,29 @@ class StationStopController:
         self._t_entry = m.t_s
         self._x0 = x
         self.x_est = x
+        self.vp1 = min(max(_finite(m.vp1_command, 0.0), 0.0), 1.0)
+        self._a_ref_prev = None
+        self._B = None            # rate-limited braking force [N] and air target [Pa]: set from the
+        self._dp = None           # measured air force at the first braking tick
 
-    def _reference(self, m: BrakeMeasurements):
+    def _reference(self, m: BrakeMeasurements, dt: float):
+        """(x_ref, v_ref, a_ref, a_ref at preview_s ahead) in line signs."""
         ref = m.reference
         if ref is not None and m.reference_age_s <= self.p.reference_timeout_s and len(ref) >= 3:
             r = [_finite(q, math.nan) for q in ref[:3]]
             if all(math.isfinite(q) for q in r):
-                return r[0], r[1], r[2]
+                prev = self._a_ref_prev if self._a_ref_prev is not None else r[2]
+                self._a_ref_prev = r[2]
+                jerk = (r[2] - prev) / dt if dt > 0.0 else 0.0
+                ahead = r[2] + self.p.preview_s * jerk
+                if r[1] == 0.0 or (r[2] != 0.0 and ahead * r[2] < 0.0):
+                    ahead = 0.0 if r[1] == 0.0 else ahead
+                return r[0], r[1], r[2], ahead
         s = self.direction
-        dist, u, d = self.standin.at(m.t_s - self._t_entry)
-        return self._x0 + s * dist, s * u, -s * d
+        tau = m.t_s - self._t_entry
+        dist, u, d = self.standin.at(tau)
+        d_ahead = self.standin.at(tau + self.p.preview_s)[2]
+        return self._x0 + s * dist, s * u, -s * d, -s * d_ahead
 
     # -- the tick ---------------------------------------------------------------------------
     def step(self, dt: float, m: BrakeMeasurements) -> BrakeCommands:
@@ -403,16 +427,18 @@ class StationStopController:
         x = self.x_est
         u = s * v                                   # speed along the travel
         # ---- reference and the PID on distance-to-go / speed (gains scheduled on m_hat)
-        x_ref, v_ref, a_ref = self._reference(m)
+        x_ref, v_ref, a_ref, a_ahead = self._reference(m, dt)
         e_x = s * (x_ref - x)
         e_v = s * v_ref - u
         d_ref = -s * a_ref
-        d = d_ref - p.kx_1ps2 * e_x - p.kv_1ps * e_v - self.integral
+        d_pid = d_ref - p.kx_1ps2 * e_x - p.kv_1ps * e_v - self.integral
+        d = min(d_pid, p.comfort_decel_mps2)       # passenger comfort: never more than this
+        clamped = d < d_pid
         m_eff = m_hat + veh.wheel_mass_kg
         f_res = s * veh.resistance_n(v)             # seal + drag against the travel [N]
         f_grav = m_hat * veh.gravity_mps2 * s * self.shape.sin_phi(x)
         f_curve = m_hat * veh.friction_coefficient * v * v * self.shape.kappa(x)
-        B = m_eff * d - f_res - f_grav - f_curve    # braking force demanded against the travel [N]
+        B_raw = m_eff * d - f_res - f_grav - f_curve    # braking force demanded against the travel [N]
         # ---- allocation: air brake (slow, strong) + discs (fast, <= adhesion)
         w_abs = abs(0.5 * (ws[0] + ws[1])) if ws is not None else abs(v) / r
         k_disc = veh.disc_force_per_pa(w_abs)
@@ -420,6 +446,15 @@ class StationStopController:
                          k_disc * veh.max_brake_pressure_pa)
         p_front, p_rear = (p2, p1) if s > 0 else (p1, p2)
         f_air = veh.piston_area_m2 * (p_front - p_rear)
+        # jerk limit: the demand moves at most jerk_limit * m_eff per second, from the force that
+        # acts at the entry (e.g. the propulsion still in the chamber behind)
+        step_n = p.jerk_limit_mps3 * m_eff * dt if p.jerk_limit_mps3 > 0.0 else math.inf
+        if self._B is None:
+            self._B = f_air
+            self._dp = f_air / veh.piston_area_m2
+        B = min(max(B_raw, self._B - step_n), self._B + step_n)
+        limited_hi, limited_lo = B < B_raw, B > B_raw
+        self._B = B
         # stopped at the end of the reference (or past it), or pulled backwards by the air cushion:
         # the discs hold; the air brake is vented (both valves open)
         at_end = abs(v_ref) < p.stop_speed_mps or e_x <= 0.0
@@ -431,13 +466,19 @@ class StationStopController:
             pbr = p.hold_pressure_pa
             B = 0.0
         else:
-            dp_star = min(max((B - p.disc_share * f_disc_max) / veh.piston_area_m2, 0.0),
+            # the air brake is slow (chamber time constants): it follows the demand of preview_s
+            # ahead, so that its force has gone when the reference's deceleration ends at the stop
+            B_air = B + m_eff * s * (a_ref - a_ahead)
+            dp_goal = min(max((B_air - p.disc_share * f_disc_max) / veh.piston_area_m2, 0.0),
                           p.max_pressure_difference_pa)
+            step_pa = step_n / veh.piston_area_m2
+            dp_star = min(max(dp_goal, self._dp - step_pa), self._dp + step_pa)
+            self._dp = dp_star
             f_disc = min(max(B - f_air, 0.0), f_disc_max)
             pbr = f_disc / k_disc if k_disc > 0.0 else 0.0
             # anti-windup: integrate only when the demand is not saturated in that direction
-            sat_hi = B > f_air + f_disc_max + 1.0
-            sat_lo = B < 0.0 and f_disc <= 0.0
+            sat_hi = B > f_air + f_disc_max + 1.0 or limited_hi or clamped
+            sat_lo = (B < 0.0 and f_disc <= 0.0) or limited_lo
             di = p.ki_1ps3 * e_x * dt
             if not ((sat_hi and di < 0.0) or (sat_lo and di > 0.0)):
                 self.integral = min(max(self.integral + di, -p.integral_limit_mps2), p.integral_limit_mps2)
@@ -448,7 +489,7 @@ class StationStopController:
             RkT = veh.gas_rt * veh.heat_capacity_ratio
             kA = veh.heat_capacity_ratio * veh.pipe_area_m2
             ua = max(u, 0.0)
-            pr_star = patm - dp_star
+            pr_star = patm - dp_star                # < 0: the rear keeps (part of) its push pressure
             pf_star = max(patm, p_rear + dp_star)
             m_in_r = (V_r * (pr_star - p_rear) / tau + p_rear * kA * ua) / RkT      # (12)/(14) inverted
             m_in_f = (V_f * (pf_star - p_front) / tau - p_front * kA * ua) / RkT
@@ -458,8 +499,9 @@ class StationStopController:
         p_cmd = pbr if self.held else self.abs.step(dt, s, v_m, ws, pbr)
         p_cmd = min(max(p_cmd, 0.0), veh.max_brake_pressure_pa) if math.isfinite(p_cmd) else 0.0
         va1, va2 = (va_r, va_f) if s > 0 else (va_f, va_r)
+        self.vp1 = max(0.0, self.vp1 - p.vp1_close_rate_1ps * dt) if p.vp1_close_rate_1ps > 0.0 else 0.0
         return BrakeCommands(
-            vp1=0.0, va1=va1, va2=va2, brake_pressure_pa=p_cmd, owned=True,
+            vp1=self.vp1, va1=va1, va2=va2, brake_pressure_pa=p_cmd, owned=True,
             abs_active=self.abs.active and not self.held, slips=tuple(self.abs.slips),
             air_dp_demand_pa=dp_star, force_demand_n=B,
             diagnostics={"x_ref_m": x_ref, "v_ref_mps": v_ref, "a_ref_mps2": a_ref, "x_est_m": x,

@@ -3,14 +3,19 @@ from __future__ import annotations
 
 import math
 
-from twin_runtime.msg import Float64
+from twin_runtime.msg import Float64, Float64MultiArray
 from twin_runtime.node import run_node
 from twin_runtime.params import declare_params
 
-from aeromovel_twin.model.sensors import AeromovelSensors, SensorParams
+from aeromovel_twin.model.sensors import AeromovelSensors, PhonicWheelSensor, SensorParams, WheelSensorParams
 from aeromovel_twin import topics as T
 
-__all__ = ["AeromovelSensorsNode", "main", "TRUE_TOPICS", "MEASURED_TOPICS"]
+__all__ = ["AeromovelSensorsNode", "main", "TRUE_TOPICS", "MEASURED_TOPICS", "TRUE_WHEEL_SPEEDS",
+           "MEASURED_WHEEL_SPEEDS"]
+
+#: the plant's true wheel speeds (Float64MultiArray, rad/s per truck) and the phonic-wheel reading
+TRUE_WHEEL_SPEEDS = T.WHEEL_SPEEDS
+MEASURED_WHEEL_SPEEDS = getattr(T, "MEASURED_WHEEL_SPEEDS", "/aeromovel/measured/wheel_speeds")
 
 TRUE_TOPICS = {
     "position": T.POSITION,
@@ -29,16 +34,23 @@ MEASURED_TOPICS = {
 class AeromovelSensorsNode:
     """Aeromovel sensors: 3.2 cm pulse encoder speed, integrated position, differentiated acceleration, noisy membrane pressures.
 
-    Parameters (``aeromovel_sensors`` in config/porto_alegre.yaml): see ``SensorParams``. Subscribes the
-    true position and the piston-face pressures p1al, p2al; every ``sample_period_s`` publishes the
-    measured values under ``/aeromovel/measured/...`` (nothing before the first true position arrives,
-    no pressure before the first true pressure).
+    Parameters (``aeromovel_sensors`` in config/porto_alegre.yaml): see ``SensorParams``, and the
+    phonic-wheel sensor's ``wheel_sensor.*`` (``WheelSensorParams``: teeth, edge timer, jitter,
+    timeout; ``wheel_sensor.enabled`` 1 by default). Subscribes the true position, the piston-face
+    pressures p1al, p2al and the true wheel speeds (/aeromovel/wheels/angular_speed); every
+    ``sample_period_s`` publishes the measured values under ``/aeromovel/measured/...`` (nothing
+    before the first true position arrives, no pressure before the first true pressure, no wheel
+    speeds before the first true wheel speeds), the wheel speeds as
+    /aeromovel/measured/wheel_speeds (Float64MultiArray, rad/s per truck).
     """
 
     def __init__(self, node):
         self.node = node
-        values = declare_params(node, SensorParams().to_dict())
+        values = declare_params(node, {**SensorParams().to_dict(), "wheel_sensor": WheelSensorParams()})
+        self.wheel_params = WheelSensorParams.from_dict(values.pop("wheel_sensor"))
         self.params = SensorParams.from_dict(values)
+        self.wheels = PhonicWheelSensor(self.wheel_params) if self.wheel_params.enabled else None
+        self._have_w = False
         self.model = AeromovelSensors(self.params)
         self._clock = node.get_clock()
         self._lag = self.params.pressure_lag_s > 0.0   # only the lag needs the arrival times
@@ -48,6 +60,9 @@ class AeromovelSensorsNode:
         node.create_subscription(Float64, TRUE_TOPICS["p1al"], self._on_p1, 10)
         node.create_subscription(Float64, TRUE_TOPICS["p2al"], self._on_p2, 10)
         self._pubs = {k: node.create_publisher(Float64, topic, 10) for k, topic in MEASURED_TOPICS.items()}
+        if self.wheels is not None:
+            node.create_subscription(Float64MultiArray, TRUE_WHEEL_SPEEDS, self._on_wheels, 10)
+            self._wheel_pub = node.create_publisher(Float64MultiArray, MEASURED_WHEEL_SPEEDS, 10)
         node.create_timer(self.params.sample_period_s, self._sample)
 
     def _now(self) -> float:
@@ -65,6 +80,11 @@ class AeromovelSensorsNode:
     def _on_p2(self, msg):
         self.model.observe_pressures(self._now() if self._lag else 0.0, None, msg.data)
 
+    def _on_wheels(self, msg):
+        # the edges are time-stamped on the sim clock (the true speeds arrive every plant tick)
+        self.wheels.observe(self._now(), msg.data)
+        self._have_w = True
+
     def _sample(self):
         if not self._have_x:
             return
@@ -77,6 +97,8 @@ class AeromovelSensorsNode:
             pubs["p1al_pa"].publish(Float64(data=m.p1al_pa))
         if math.isfinite(m.p2al_pa):
             pubs["p2al_pa"].publish(Float64(data=m.p2al_pa))
+        if self._have_w:
+            self._wheel_pub.publish(Float64MultiArray(data=self.wheels.sample(m.t_s)))
 
 
 def main(args=None):
