@@ -12,10 +12,11 @@ PACKAGE = "pneumatic_twins"
 
 # executable name -> "module:NodeClass"; the module also has main() for ros2 run.
 NODES = {
+    "aeromovel_brake_controller": "aeromovel_twin.nodes.brake_controller:BrakeControllerNode",
     "aeromovel_plant": "aeromovel_twin.nodes.plant:AeromovelPlantNode",
     "aeromovel_sensors": "aeromovel_twin.nodes.sensors:AeromovelSensorsNode",
-    "aeromovel_trip_sequencer": "aeromovel_twin.nodes.trip_sequencer:TripSequencerNode",
     "aeromovel_trajectory_controller": "aeromovel_twin.nodes.trajectory_controller:TrajectoryControllerNode",
+    "aeromovel_trip_sequencer": "aeromovel_twin.nodes.trip_sequencer:TripSequencerNode",
     "antistall_compressor": "antistall_twin.nodes.compressor:CompressorNode",
     "antistall_plant": "antistall_twin.nodes.plant:AntistallPlantNode",
     "antistall_valve": "antistall_twin.nodes.valve:AntistallValveNode",
