@@ -50,4 +50,4 @@ TRIP_SETPOINT = "/aeromovel/trip/setpoint"                  # Float64MultiArray 
 STOP_REQUEST = "/aeromovel/trip/stop_request"               # String: next_station | immediate | cancel
 MASS_ESTIMATE = "/aeromovel/control/mass_estimate"          # Float64, kg
 MEASURED_WHEEL_SPEEDS = "/aeromovel/measured/wheel_speeds"  # Float64MultiArray, rad/s per truck
-ABS_ACTIVE = "/aeromovel/brake/abs_active"                # Bool: the ABS is releasing a truck
+ABS_ACTIVE = "/aeromovel/control/abs_active"              # Bool: the ABS is releasing a truck (brake controller)

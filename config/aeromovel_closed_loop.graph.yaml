@@ -24,3 +24,7 @@ nodes:
     executable: aeromovel_trajectory_controller
     params: [porto_alegre.yaml, aeromovel_closed_loop.yaml]
     remaps: {}
+  - name: aeromovel_brake_controller
+    executable: aeromovel_brake_controller
+    params: [porto_alegre.yaml, aeromovel_closed_loop.yaml]
+    remaps: {}

@@ -12,11 +12,13 @@ aeromovel_trip_sequencer:
 aeromovel_trajectory_controller:
   ros__parameters:
     tick_s: 0.05
-    air_brake_stand_in: 1          # 1 until the brake controller node is in the graph
+    air_brake_stand_in: 0          # 1: the trajectory controller also brakes (a graph without the brake controller)
     profile:
       v_max_mps: 12.0
       a_max_mps2: 1.0
       j_max_mps3: 1.0
+      d_max_mps2: 0.7              # the station approach, flown by the brake controller
+      jd_max_mps3: 0.7
     cascade:
       mode: 0                      # 0: Vp1 aperture (Sobczyk et al.), 1: blower speed (Boulter)
       k_x_1ps2: 0.1

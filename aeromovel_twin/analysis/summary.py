@@ -35,7 +35,7 @@ Legs (one per departure; issue 7 item 5, the same keys in the open-loop and the 
   while a reference is published (None without one);
 * ``blower_energy_kwh``: the blower shaft power integrated (trapezoidal rule) from the end of the
   previous leg (the run start for the first leg) to the arrival, so that the legs add up;
-* ``abs_active_s``: time with the ABS active (``/aeromovel/brake/abs_active``, any truthy sample
+* ``abs_active_s``: time with the ABS active (``/aeromovel/control/abs_active``, any truthy sample
   held until the next; 0 when nothing publishes it); ``max_wheel_slip``: largest |creep| of eq. (4),
   (v - w r) / max(|v|, |w r|), over the trucks from the TRUE wheel speeds while |v| >= 0.3 m/s.
 """

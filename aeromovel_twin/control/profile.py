@@ -14,7 +14,9 @@ profile's end).
 trapezoid) between two rest states: jerk +J, constant +A, jerk -J (accelerate), cruise at the peak
 speed, jerk -J, constant -A, jerk +J (decelerate). The peak speed is v_max when the distance allows
 (2 d_acc(v_max) <= D, with d_acc(v) = v T_acc(v) / 2 the distance of a symmetric speed change); else
-the largest v with 2 d_acc(v) = D (found by bisection: d_acc is increasing in v).
+the largest v with d_acc(v) + d_dec(v) = D (bisection: both increase with v). The approach to
+the station (segment 2) may have its own, gentler limits d_max/jd_max: it is flown by the brake
+controller with the air cushion and the discs.
 
 ``plan_stop(x0, v0, a0, limits)``: the shortest comfortable stop from a moving state (a re-plan on
 an ``immediate`` stop request): jerk -J to -A_p, constant -A_p, jerk +J to a = 0 exactly at v = 0.
@@ -46,6 +48,18 @@ class ProfileLimits(Section):
                               description="acceleration limit |a| [m/s^2]")
     j_max_mps3: float = param(1.0, 0.0, 20.0, unit="m/s^3", tunable=True,
                               description="jerk limit |da/dt| [m/s^3]")
+    d_max_mps2: float = param(1.0, 0.0, 5.0, unit="m/s^2", tunable=True,
+                              description="deceleration limit of the station approach (segment 2) [m/s^2], <= a_max_mps2")
+    jd_max_mps3: float = param(1.0, 0.0, 20.0, unit="m/s^3", tunable=True,
+                               description="jerk limit of the station approach (segment 2) [m/s^3], <= j_max_mps3")
+
+    def _check(self):
+        if self.d_max_mps2 > self.a_max_mps2:
+            raise ParameterError("profile.d_max_mps2", self.d_max_mps2,
+                                 f"<= a_max_mps2 = {self.a_max_mps2:g} m/s^2")
+        if self.jd_max_mps3 > self.j_max_mps3:
+            raise ParameterError("profile.jd_max_mps3", self.jd_max_mps3,
+                                 f"<= j_max_mps3 = {self.j_max_mps3:g} m/s^3")
 
 
 def _t_change(dv, A, J):
@@ -116,9 +130,16 @@ def _check_limits(lim):
     return lim.v_max_mps, lim.a_max_mps2, lim.j_max_mps3
 
 
+def _decel_limits(lim):
+    return lim.d_max_mps2, lim.jd_max_mps3
+
+
 def plan_rest_to_rest(t0_s, x0_m, target_m, limits: ProfileLimits | None = None) -> Profile:
-    """Time-optimal jerk-limited rest-to-rest profile from x0_m to target_m starting at t0_s."""
-    V, A, J = _check_limits(limits if limits is not None else ProfileLimits())
+    """Time-optimal jerk-limited rest-to-rest profile from x0_m to target_m starting at t0_s
+    (accelerating within a_max/j_max, decelerating within d_max/jd_max)."""
+    lim = limits if limits is not None else ProfileLimits()
+    V, A, J = _check_limits(lim)
+    Ad, Jd = _decel_limits(lim)
     for k, val in (("x0_m", x0_m), ("target_m", target_m), ("t0_s", t0_s)):
         if not math.isfinite(float(val)):
             raise ParameterError(k, val, "a finite number")
@@ -126,30 +147,38 @@ def plan_rest_to_rest(t0_s, x0_m, target_m, limits: ProfileLimits | None = None)
     sgn = 1.0 if target_m >= x0_m else -1.0
     if D <= 1e-9:
         return Profile(t0_s, target_m, 0.0, 0.0, [], target_m)
-    if 2.0 * _d_change(V, A, J) <= D:
+    def dist(v):
+        return _d_change(v, A, J) + _d_change(v, Ad, Jd)
+
+    if dist(V) <= D:
         vp = V
     else:
         lo, hi = 0.0, V
         for _ in range(100):
             mid = 0.5 * (lo + hi)
-            if 2.0 * _d_change(mid, A, J) <= D:
+            if dist(mid) <= D:
                 lo = mid
             else:
                 hi = mid
         vp = lo
     tj, ta = _t_change(vp, A, J)
-    cruise = (D - 2.0 * _d_change(vp, A, J)) / vp if vp > 0.0 else 0.0
+    tjd, tad = _t_change(vp, Ad, Jd)
+    cruise = (D - dist(vp)) / vp if vp > 0.0 else 0.0
     s = sgn * J
+    sd = sgn * Jd
     pieces = [(tj, s, ACCELERATE), (ta, 0.0, ACCELERATE), (tj, -s, ACCELERATE),
               (max(cruise, 0.0), 0.0, CRUISE),
-              (tj, -s, DECELERATE), (ta, 0.0, DECELERATE), (tj, s, DECELERATE)]
+              (tjd, -sd, DECELERATE), (tad, 0.0, DECELERATE), (tjd, sd, DECELERATE)]
     return Profile(t0_s, x0_m, 0.0, 0.0, pieces, target_m)
 
 
 def plan_stop(t0_s, x0_m, v0_mps, a0_mps2=0.0, limits: ProfileLimits | None = None) -> Profile:
     """Shortest jerk- and acceleration-limited stop from (x0, v0, a0); ends at rest at its
-    ``target_m`` (= ``end_m``). a0 is clipped to the limits. All pieces are DECELERATE."""
-    _, A, J = _check_limits(limits if limits is not None else ProfileLimits())
+    ``target_m`` (= ``end_m``). a0 is clipped to the limits. All pieces are DECELERATE (within
+    d_max/jd_max)."""
+    lim = limits if limits is not None else ProfileLimits()
+    _check_limits(lim)
+    A, J = _decel_limits(lim)
     for k, val in (("x0_m", x0_m), ("v0_mps", v0_mps), ("a0_mps2", a0_mps2), ("t0_s", t0_s)):
         if not math.isfinite(float(val)):
             raise ParameterError(k, val, "a finite number")
