@@ -10,6 +10,8 @@ summary's detector).
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from aeromovel_twin.control.profile import ProfileLimits
@@ -98,3 +100,76 @@ def simulate_closed_loop(p: AeromovelParams | None = None, seq_params: TripSeque
                      wheels=res["outputs"]["wheel_speed_radps"], reference=res["reference"])
     res["events"], res["legs"] = ev["events"], ev["legs"]
     return res
+
+
+# ---------------------------------------------------------------------------------------------
+# The closed-loop GRAPH on the local backend, with the true plant signals of every tick
+
+def run_graph(graph="aeromovel_closed_loop", sets=(), stop_nodes=(), duration_s=None, log_stream=None):
+    """Run a graph in-process (local backend, deterministic) and collect per tick the TRUE plant
+    outputs (position, speed, acceleration, buffer force, wheel speeds), the phase, the last
+    trajectory reference and the plant status changes. ``sets``: ``--set`` strings;
+    ``stop_nodes``: [(node, t_s)] removed at t_s. Returns (summary dict, recording dict of arrays)."""
+    import io
+
+    from twin_runtime.graph import build_local
+
+    from aeromovel_twin import topics as T
+
+    b = build_local(graph, sets=list(sets), log_stream=log_stream if log_stream is not None else io.StringIO())
+    for name, t in stop_nodes:
+        b.graph.remove_node_at(name, float(t))
+    plant = b.instances["aeromovel_plant"]
+    rec = {"t": [], "x": [], "v": [], "a": [], "buffer": [], "w": [], "phase": [], "ref": [],
+           "brake": []}
+    state = {"phase": "", "ref": [math.nan] * 5}
+    faults = []
+
+    def on(topic, msg, t_ns):
+        if topic == T.CLOCK:
+            o = plant._good
+            rec["t"].append(t_ns * 1e-9)
+            rec["x"].append(o["position_m"])
+            rec["v"].append(o["speed_mps"])
+            rec["a"].append(o["acceleration_mps2"])
+            rec["buffer"].append(o["buffer_force_n"])
+            rec["w"].append(list(o["wheel_speed_radps"]))
+            rec["brake"].append(o["brake_pressure_pa"])
+            rec["phase"].append(state["phase"])
+            rec["ref"].append(list(state["ref"]))
+        elif topic == T.PHASE:
+            state["phase"] = str(msg.data)
+        elif topic == T.TRAJECTORY_REFERENCE:
+            state["ref"] = list(msg.data)
+        elif topic == T.PLANT_STATUS:
+            if not faults or faults[-1][1] != msg.data:
+                faults.append((t_ns * 1e-9, str(msg.data)))
+
+    b.graph.add_listener(on, topics=[T.CLOCK, T.PHASE, T.TRAJECTORY_REFERENCE, T.PLANT_STATUS])
+    b.run(duration_s)
+    summary = b.summary_result()
+    out = {k: np.array(v) if k != "phase" else v for k, v in rec.items()}
+    out["status"] = faults
+    out["logs"] = list(b.graph.logs)
+    return summary, out
+
+
+def ppu_inversion_dips(rec, ppu_m, window_s=10.0):
+    """Per PPU crossing: |v| at the crossing minus the lowest |v| in the window_s after it [m/s]
+    (the speed dip of the inversion; 0 if the speed does not fall). With a trajectory reference the
+    window ends where the reference leaves the cruise (segment 1): the planned deceleration to the
+    station is not a dip."""
+    t, x, v = rec["t"], rec["x"], rec["v"]
+    seg = rec["ref"][:, 4] if len(rec.get("ref", [])) else None
+    dips = []
+    for i in range(1, len(t)):
+        if (x[i - 1] - ppu_m) * (x[i] - ppu_m) < 0.0:
+            m = (t >= t[i]) & (t <= t[i] + window_s)
+            if seg is not None and np.isfinite(seg[i]):
+                j = i
+                while j < len(t) and seg[j] == seg[i]:
+                    j += 1
+                m &= t < t[min(j, len(t) - 1)]
+            dips.append({"t_s": float(t[i]), "speed_mps": float(abs(v[i])),
+                         "dip_mps": float(max(0.0, abs(v[i]) - np.min(np.abs(v[m]))))})
+    return dips

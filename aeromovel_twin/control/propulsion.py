@@ -69,12 +69,18 @@ class CascadeParams(Section):
                            description="outer loop: speed error gain [1/s]")
     k_i_1ps2: float = param(0.15, 0.0, 100.0, lo_open=False, unit="1/s^2", tunable=True,
                             description="outer loop: integral gain on the speed error [1/s^2]")
-    a_cmd_max_mps2: float = param(1.0, 0.0, 10.0, unit="m/s^2", tunable=True,
+    a_cmd_max_mps2: float = param(0.95, 0.0, 10.0, unit="m/s^2", tunable=True,
                                   description="limit of the outer loop's commanded acceleration [m/s^2]")
+    j_cmd_max_mps3: float = param(0.9, 0.0, 100.0, lo_open=False, unit="m/s^3", tunable=True,
+                                  description="rate limit of the commanded acceleration (comfort; 0 = none) [m/s^3]")
+    grade_preview_s: float = param(0.4, 0.0, 10.0, lo_open=False, unit="s", tunable=True,
+                                   description="the slope feedforward uses the grade at x + v * this [s]")
     k_p_1ps: float = param(4.0, 0.0, 1000.0, lo_open=False, unit="1/s", tunable=True,
                            description="inner loop: pressure-difference error gain [1/s]")
-    nominal_mass_kg: float = param(10922.0, 0.0, 1e6, unit="kg", tunable=True,
-                                   description="mass used until a mass estimate arrives [kg]")
+    nominal_mass_kg: float = param(5620.0, 0.0, 1e6, unit="kg", tunable=True,
+                                   description="mass used until a mass estimate is taken (the empty vehicle: a heavier one is under-, never over-accelerated) [kg]")
+    mass_estimate_after_mps: float = param(4.0, 0.0, 50.0, lo_open=False, unit="m/s", tunable=True,
+                                           description="the mass estimate is taken once the vehicle has been faster than this [m/s]")
     blower_speed_radps: float = param(180.0, 0.0, 1e4, unit="rad/s", tunable=True,
                                       description="blower speed in mode 0 (Vp1 control) [rad/s]")
     vent_margin_pa: float = param(50.0, 0.0, 1e5, lo_open=False, unit="Pa", tunable=True,
@@ -114,10 +120,13 @@ class CascadeController:
         self.RkT = self.RT * gs.heat_capacity_ratio
         self.k = gs.heat_capacity_ratio
         self.mass_kg = self.p.nominal_mass_kg
+        self._m_est = math.nan
+        self._est_ok = False
         self.reset()
 
     # -- state ------------------------------------------------------------------------------
     def reset(self):
+        self._a_cmd = None
         self._int = 0.0
         self._t = None
         self._dp_des_prev = None
@@ -126,9 +135,13 @@ class CascadeController:
         self.last = {}
 
     def set_mass(self, m_kg):
-        """Mass estimate [kg] (ignored unless finite and within 0.3x..3x the nominal mass)."""
+        """Mass estimate [kg]: used once the vehicle has been faster than
+        ``mass_estimate_after_mps`` (the estimator has then seen the departure's acceleration; its
+        value before that is its prior), ignored unless finite and within 0.3x..3x the nominal."""
         m = float(m_kg)
-        if math.isfinite(m) and 0.3 * self.p.nominal_mass_kg <= m <= 3.0 * self.p.nominal_mass_kg:
+        self._m_est = m
+        if self._est_ok and math.isfinite(m) and \
+                0.3 * self.p.nominal_mass_kg <= m <= 3.0 * self.p.nominal_mass_kg:
             self.mass_kg = m
 
     # -- the loops --------------------------------------------------------------------------
@@ -144,6 +157,11 @@ class CascadeController:
         if -lim < a_cmd < lim:          # integrate only while not saturated (anti-windup)
             self._int += ev * dt
         a_cmd = min(max(a_cmd, -lim), lim)
+        # passenger comfort: the commanded acceleration itself is jerk-limited
+        jl = p.j_cmd_max_mps3
+        if jl > 0.0 and self._a_cmd is not None and dt > 0.0:
+            a_cmd = min(max(a_cmd, self._a_cmd - jl * dt), self._a_cmd + jl * dt)
+        self._a_cmd = a_cmd
         vh = pl.vehicle
         m = self.mass_kg
         # the wheels' rotational inertia rides along (eq. (5) at rolling): n J / r^2
@@ -151,7 +169,10 @@ class CascadeController:
         th = math.tanh(v_ref / 0.05)
         seal = vh.seal_coulomb_gf_n * th + vh.seal_viscous_nspm * v
         drag = 0.5 * vh.drag_coefficient * vh.frontal_area_m2 * pl.gas.air_density_kgpm3 * v * abs(v)
-        grav = m * pl.gas.gravity_mps2 * self.shape.sin_phi(x)
+        # the slope ahead: the chambers take ~ preview_s to build a pressure change, so the grade
+        # feedforward looks that far ahead along the line (the ramp's 4 m transitions pass in
+        # 0.33 s at 12 m/s)
+        grav = m * pl.gas.gravity_mps2 * self.shape.sin_phi(x + v * p.grade_preview_s)
         curve = pl.adhesion.friction_coefficient * m * v * abs(v) * self.shape.kappa(x)
         self._t = t_s
         return m_eff * a_cmd + seal + drag + grav + curve, a_cmd
@@ -175,6 +196,7 @@ class CascadeController:
                     "gf_pull", "gf_push", "fg_pull", "fg_push"):
                 self._int = 0.0
                 self._t = None
+                self._a_cmd = None
             self._vented = False
             self._phase = phase
         if phase not in ("gf_pull", "gf_push", "fg_pull", "fg_push"):
@@ -183,6 +205,10 @@ class CascadeController:
             return dict(self.last)
         d = 1.0 if phase.startswith("gf") else -1.0
         push = phase.endswith("push")
+        if not self._est_ok and abs(v) > p.mass_estimate_after_mps:
+            self._est_ok = True
+            if math.isfinite(self._m_est):
+                self.set_mass(self._m_est)
         F_des, _ = self.desired_force(t_s, ref, x, v)
         A_al = pl.vehicle.piston_area_m2
         dp_des = d * F_des / A_al                       # desired d * (p1al - p2al) [Pa]
