@@ -25,11 +25,11 @@ aeromovel_trajectory_controller:
       k_v_1ps: 0.6
       k_i_1ps2: 0.15
       a_cmd_max_mps2: 0.95
-      j_cmd_max_mps3: 0.9
+      j_cmd_max_mps3: 0.8
       grade_preview_s: 0.4
       k_p_1ps: 4.0
       nominal_mass_kg: 5620.0
-      mass_estimate_after_mps: 4.0
+      mass_estimate_after_mps: 2.0
       blower_speed_radps: 180.0
       vent_margin_pa: 50.0
       vent_deadband_kgps: 1.0

@@ -105,11 +105,13 @@ def simulate_closed_loop(p: AeromovelParams | None = None, seq_params: TripSeque
 # ---------------------------------------------------------------------------------------------
 # The closed-loop GRAPH on the local backend, with the true plant signals of every tick
 
-def run_graph(graph="aeromovel_closed_loop", sets=(), stop_nodes=(), duration_s=None, log_stream=None):
+def run_graph(graph="aeromovel_closed_loop", sets=(), stop_nodes=(), duration_s=None, log_stream=None,
+              requests=()):
     """Run a graph in-process (local backend, deterministic) and collect per tick the TRUE plant
     outputs (position, speed, acceleration, buffer force, wheel speeds), the phase, the last
     trajectory reference and the plant status changes. ``sets``: ``--set`` strings;
-    ``stop_nodes``: [(node, t_s)] removed at t_s. Returns (summary dict, recording dict of arrays)."""
+    ``stop_nodes``: [(node, t_s)] removed at t_s; ``requests``: [(t_s, text)] published on the
+    stop-request topic by an operator node. Returns (summary dict, recording dict of arrays)."""
     import io
 
     from twin_runtime.graph import build_local
@@ -120,6 +122,18 @@ def run_graph(graph="aeromovel_closed_loop", sets=(), stop_nodes=(), duration_s=
     for name, t in stop_nodes:
         b.graph.remove_node_at(name, float(t))
     plant = b.instances["aeromovel_plant"]
+    if requests:
+        from twin_runtime.msg import String
+        op = b.graph.create_node("operator")
+        pub = op.create_publisher(String, T.STOP_REQUEST, 10)
+        pending = sorted((float(t), str(text)) for t, text in requests)
+        clk = op.get_clock()
+
+        def send():
+            now = clk.now().nanoseconds * 1e-9
+            while pending and pending[0][0] <= now + 1e-9:
+                pub.publish(String(data=pending.pop(0)[1]))
+        op.create_timer(0.05, send)
     rec = {"t": [], "x": [], "v": [], "a": [], "buffer": [], "w": [], "phase": [], "ref": [],
            "brake": []}
     state = {"phase": "", "ref": [math.nan] * 5}

@@ -71,7 +71,7 @@ class CascadeParams(Section):
                             description="outer loop: integral gain on the speed error [1/s^2]")
     a_cmd_max_mps2: float = param(0.95, 0.0, 10.0, unit="m/s^2", tunable=True,
                                   description="limit of the outer loop's commanded acceleration [m/s^2]")
-    j_cmd_max_mps3: float = param(0.9, 0.0, 100.0, lo_open=False, unit="m/s^3", tunable=True,
+    j_cmd_max_mps3: float = param(0.8, 0.0, 100.0, lo_open=False, unit="m/s^3", tunable=True,
                                   description="rate limit of the commanded acceleration (comfort; 0 = none) [m/s^3]")
     grade_preview_s: float = param(0.4, 0.0, 10.0, lo_open=False, unit="s", tunable=True,
                                    description="the slope feedforward uses the grade at x + v * this [s]")
@@ -79,7 +79,7 @@ class CascadeParams(Section):
                            description="inner loop: pressure-difference error gain [1/s]")
     nominal_mass_kg: float = param(5620.0, 0.0, 1e6, unit="kg", tunable=True,
                                    description="mass used until a mass estimate is taken (the empty vehicle: a heavier one is under-, never over-accelerated) [kg]")
-    mass_estimate_after_mps: float = param(4.0, 0.0, 50.0, lo_open=False, unit="m/s", tunable=True,
+    mass_estimate_after_mps: float = param(2.0, 0.0, 50.0, lo_open=False, unit="m/s", tunable=True,
                                            description="the mass estimate is taken once the vehicle has been faster than this [m/s]")
     blower_speed_radps: float = param(180.0, 0.0, 1e4, unit="rad/s", tunable=True,
                                       description="blower speed in mode 0 (Vp1 control) [rad/s]")

@@ -317,7 +317,7 @@ class ClosedLoopSequencer:
         self.faulted = False
         self.fault_reason = ""
         self._slow_since = None
-        self._rearm_pending = False
+        self._line_stop = False         # the braking in progress is an immediate stop
 
     # -- events -----------------------------------------------------------------------------
     def request(self, kind: str) -> bool:
@@ -329,6 +329,7 @@ class ClosedLoopSequencer:
         elif kind == "immediate":
             if self.phase in PROPEL_PHASES:
                 self.stop_now = True
+                self._line_stop = True
         else:
             self.hold_at_station = False
             self.stop_now = False
@@ -375,6 +376,7 @@ class ClosedLoopSequencer:
         seg = None if segment is None or not math.isfinite(segment) else int(round(segment))
         if self.faulted and ph not in ("safe_stop", "done"):
             self.stop_now = False
+            self._line_stop = False
             self._enter("safe_stop", t)
         elif ph == "safe_stop":
             if self._stopped(t, v) and t - self.phase_t0 >= c.rearm_after_s \
@@ -391,7 +393,8 @@ class ClosedLoopSequencer:
             elif ph.endswith("pull") and self._propel_phase(x).endswith("push"):
                 self._enter(self._propel_phase(x), t)
         elif ph in BRAKE_PHASES and self._stopped(t, v):
-            if self.stop_now:        # stays set until ``cancel``
+            if self._line_stop:      # an immediate stop: rests until ``cancel`` (at once if given)
+                self._line_stop = False
                 self._enter("stopped_line", t)
             else:
                 self._enter("stopped_fazenda" if self.leg == "gf" else "stopped_gasometro", t)

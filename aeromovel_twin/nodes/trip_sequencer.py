@@ -44,7 +44,8 @@ class TripSequencerNode:
     ``/aeromovel/trip/stop_request`` (``next_station`` | ``immediate`` | ``cancel``; anything else is
     rejected with a throttled warning); publishes the phase and ``/aeromovel/trip/setpoint``
     [target_m, stop_now] every tick and ``/aeromovel/plant/rearm`` True when it re-arms the plant
-    after a fault (at rest, controllers alive again).
+    after a fault (at rest for ``closed_loop.rearm_after_s``, both controllers alive again: a
+    reference and a mass estimate younger than ``closed_loop.alive_timeout_s``).
     """
 
     def __init__(self, node):
@@ -85,10 +86,13 @@ class TripSequencerNode:
             self.sequencer = ClosedLoopSequencer(params, ClosedLoopParams.from_dict(closed))
             self._segment = None
             self._ref_ns = None
+            self._brake_ns = None
             self._rejected = 0
             self._setpoint_pub = node.create_publisher(Float64MultiArray, T.TRIP_SETPOINT, 10)
             self._rearm_pub = node.create_publisher(Bool, T.PLANT_REARM, 10)
             node.create_subscription(Float64MultiArray, T.TRAJECTORY_REFERENCE, self._on_ref, 10)
+            # the brake controller's heartbeat: its mass estimate, published every tick
+            node.create_subscription(Float64, T.MASS_ESTIMATE, self._on_brake_alive, 10)
             node.create_subscription(String, T.PLANT_STATUS, self._on_status, 10)
             node.create_subscription(String, T.STOP_REQUEST, self._on_request, 10)
             node.create_timer(self.tick_s, self._tick_closed)
@@ -107,6 +111,9 @@ class TripSequencerNode:
         if len(d) >= 5 and math.isfinite(d[4]):
             self._segment = d[4]
             self._ref_ns = self._clock.now().nanoseconds
+
+    def _on_brake_alive(self, msg):
+        self._brake_ns = self._clock.now().nanoseconds
 
     def _on_status(self, msg):
         s = str(msg.data)
@@ -129,7 +136,9 @@ class TripSequencerNode:
         if self._x is None:
             return
         now_ns = self._clock.now().nanoseconds
-        age = (now_ns - self._ref_ns) * 1e-9 if self._ref_ns is not None else math.inf
+        # both controllers must be alive (fresh reference AND fresh brake heartbeat) to re-arm
+        age = (max(now_ns - self._ref_ns, now_ns - self._brake_ns) * 1e-9
+               if self._ref_ns is not None and self._brake_ns is not None else math.inf)
         phase, setpoint, rearm = self.sequencer.step(now_ns * 1e-9, self._x, self._v,
                                                      self._segment, age)
         if rearm:

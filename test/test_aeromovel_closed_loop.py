@@ -1,0 +1,112 @@
+"""Issue 7 targets on the CLOSED-LOOP graph (config/aeromovel_closed_loop.graph.yaml), run on the
+local backend (deterministic: each scenario runs once, module-scoped): stop error <= 0.05 m at both
+stations with sensor noise on for the empty, an intermediate and the loaded vehicle without
+retuning; the PPU-inversion speed dip <= 0.5 m/s; the comfort limits (|a| <= 1 m/s^2,
+|jerk| <= 1 m/s^3 of the TRUE acceleration filtered over 0.5 s); the summary's leg fields; the
+watchdog with a controller removed mid-trip; stop requests. benchmarks/aeromovel_control.py prints
+the same figures (docs/performance.md)."""
+import numpy as np
+import pytest
+
+from aeromovel_twin.analysis.closed_loop import ppu_inversion_dips, run_graph
+from aeromovel_twin.model.params import LineParams
+
+LINE = LineParams()
+TICK_S = 0.05
+MASSES = (5620.0, 8271.0, 10922.0)
+
+
+@pytest.fixture(scope="module")
+def runs():
+    return {m: run_graph(sets=[f"aeromovel_plant.vehicle.mass_kg={m}"]) for m in MASSES}
+
+
+def comfort(rec, i0, i1, window_s=0.5):
+    """(max |a_f|, max |j_f|) of the true acceleration over [i0, i1]: trailing 0.5 s mean and its
+    slope (computed here independently of the summary)."""
+    n = int(round(window_s / TICK_S))
+    a = rec["a"]
+    af = np.array([a[max(0, k - n + 1):k + 1].mean() for k in range(len(a))])
+    j = np.diff(af) / TICK_S
+    return np.abs(af[i0:i1 + 1]).max(), np.abs(j[i0 + n:i1]).max()
+
+
+@pytest.mark.parametrize("mass", MASSES)
+def test_stop_error_within_5_cm_at_both_stations_without_retuning(runs, mass):
+    summary, rec = runs[mass]
+    legs = summary["legs"]
+    assert [(l["from"], l["to"]) for l in legs] == [("Gasometro", "Fazenda"), ("Fazenda", "Gasometro")]
+    for leg in legs:
+        print(f"{mass:.0f} kg -> {leg['to']}: stop error {leg['stop_error_m']:+.4f} m")
+        assert abs(leg["stop_error_m"]) <= 0.05 and leg["reached"] is True
+    assert "warnings" not in summary
+    # at rest afterwards, and never on a buffer
+    assert np.abs(rec["buffer"]).max() == 0.0
+
+
+@pytest.mark.parametrize("mass", MASSES)
+def test_comfort_limits_on_the_true_acceleration(runs, mass):
+    summary, rec = runs[mass]
+    t = rec["t"]
+    for leg in summary["legs"]:
+        i0 = int(np.searchsorted(t, leg["departure_s"]))
+        i1 = int(np.searchsorted(t, leg["arrival_s"]))
+        a_max, j_max = comfort(rec, i0, i1)
+        print(f"{mass:.0f} kg -> {leg['to']}: |a| {a_max:.3f} m/s^2, |jerk| {j_max:.3f} m/s^3")
+        assert a_max <= 1.0 and j_max <= 1.0
+        assert leg["max_abs_acceleration_mps2"] <= 1.0 and leg["max_abs_jerk_mps3"] <= 1.0
+        assert leg["max_abs_acceleration_mps2"] == pytest.approx(a_max, abs=0.02)
+
+
+@pytest.mark.parametrize("mass", MASSES)
+def test_ppu_inversion_speed_dip_below_half_a_metre_per_second(runs, mass):
+    _, rec = runs[mass]
+    dips = ppu_inversion_dips(rec, LINE.ppu_m)
+    assert len(dips) == 2                                   # once each way, at cruise
+    for d in dips:
+        print(f"{mass:.0f} kg: PPU crossing at {d['t_s']:.2f} s, {d['speed_mps']:.2f} m/s, dip {d['dip_mps']:.3f} m/s")
+        assert d["speed_mps"] > 11.0 and d["dip_mps"] <= 0.5
+
+
+def test_summary_leg_fields_of_the_closed_loop(runs):
+    summary, _ = runs[10922.0]
+    keys = {"from", "to", "target_m", "departure_s", "arrival_s", "trip_time_s", "stop_position_m",
+            "stop_error_m", "reached", "max_speed_mps", "max_abs_acceleration_mps2",
+            "max_abs_jerk_mps3", "speed_tracking_rms_mps", "speed_tracking_max_mps",
+            "blower_energy_kwh", "abs_active_s", "max_wheel_slip"}
+    for leg, target in zip(summary["legs"], (LINE.fazenda_m, LINE.gasometro_m)):
+        assert set(leg) == keys
+        assert leg["target_m"] == target
+        assert leg["stop_error_m"] == pytest.approx(leg["stop_position_m"] - target, abs=1e-4)
+        assert 0.0 < leg["speed_tracking_rms_mps"] < 0.5 and leg["speed_tracking_max_mps"] < 1.5
+        assert leg["max_speed_mps"] < 12.5                  # v_max 12 m/s, tracked
+        assert 60.0 < leg["trip_time_s"] < 80.0 and leg["blower_energy_kwh"] > 0.0
+        assert leg["abs_active_s"] == 0.0 and leg["max_wheel_slip"] < 0.05   # no wheel slides
+
+
+def test_trajectory_controller_removed_mid_trip_gives_a_safe_stop():
+    t_rm = 40.0                                              # cruising at 12 m/s
+    summary, rec = run_graph(stop_nodes=[("aeromovel_trajectory_controller", t_rm)], duration_s=80.0)
+    (t_ok, ok), (t_fault, text) = rec["status"][:2]
+    assert ok == "ok" and text.startswith("fault: command timeout /aeromovel/")
+    assert t_rm < t_fault <= t_rm + 0.5 + TICK_S + 1e-9
+    v_rm = rec["v"][int(np.searchsorted(rec["t"], t_rm))]
+    assert v_rm > 11.0
+    assert np.abs(rec["buffer"]).max() == 0.0
+    assert LINE.pipe_end_gasometro_m < rec["x"].min() and rec["x"].max() < LINE.pipe_end_fazenda_m
+    assert abs(rec["v"][-1]) < 1e-3 and rec["phase"][-1] == "safe_stop"   # no silent resume
+
+
+def test_stop_requests_immediate_then_cancel_and_a_malformed_one():
+    summary, rec = run_graph(requests=[(30.0, "immediate"), (31.0, "halt!"), (45.0, "cancel")],
+                             duration_s=110.0)
+    phases = [p for k, p in enumerate(rec["phase"]) if k == 0 or rec["phase"][k - 1] != p]
+    assert phases[:6] == ["", "gf_pull", "gf_braking", "stopped_line", "gf_pull", "gf_push"]
+    first, resumed = summary["legs"][:2]
+    # the comfort stop from cruise, where the re-planned profile ended (no station)
+    assert 250.0 < first["stop_position_m"] < 450.0
+    assert abs(first["stop_position_m"] - first["target_m"]) <= 0.05
+    assert first["max_abs_acceleration_mps2"] <= 1.0 and first["max_abs_jerk_mps3"] <= 1.0
+    assert resumed["to"] == "Fazenda" and abs(resumed["stop_error_m"]) <= 0.05
+    warns = [r for r in rec["logs"] if r[1] == "WARN" and "stop_request" in r[3]]
+    assert len(warns) == 1 and "'halt!' rejected" in warns[0][3]
