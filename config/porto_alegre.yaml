@@ -82,7 +82,7 @@ aeromovel_plant:
       inlet_volume_m3: 4.0
       distribution_volume_m3: 8.0
     blower:
-      mass_flow_max_kgps: 30.0
+      mass_flow_max_kgps: 29.3
       pressure_max_pa: 24000.0
       omega_max_radps: 186.4
       reference_density_kgpm3: 1.2

@@ -20,8 +20,14 @@ def reference_rhs(x, u, p):
     A = ch.pipe_area_m2
     L1, L2 = xp - ln.pipe_end_gasometro_m, ln.pipe_end_fazenda_m - xp
     V1, V2 = A * L1, A * L2
-    p1 = chambers.entrance_pressure(p1al, L1, v, ch.friction_factor, ch.hydraulic_diameter_m, R * T, +1)
-    p2 = chambers.entrance_pressure(p2al, L2, v, ch.friction_factor, ch.hydraulic_diameter_m, R * T, -1)
+    # (11), (13) over the moving air between each port and the piston: the PPU junction on its
+    # side (the piston face on the other), Va1 in chamber 1, Va2 in chamber 2
+    ep = chambers.entrance_pressure
+    f_, D_, RT_ = ch.friction_factor, ch.hydraulic_diameter_m, R * T
+    p1 = ep(p1al, max(xp - ln.ppu_m, 0.0), v, f_, D_, RT_, +1)
+    p2 = ep(p2al, max(ln.ppu_m - xp, 0.0), v, f_, D_, RT_, -1)
+    pa1 = ep(p1al, max(xp - ln.va1_m, 0.0), v, f_, D_, RT_, +1)
+    pa2 = ep(p2al, max(ln.va2_m - xp, 0.0), v, f_, D_, RT_, -1)
 
     def share(xj):
         s = (xp - xj) / ln.junction_band_m + 0.5
@@ -32,8 +38,8 @@ def reference_rhs(x, u, p):
     s_ppu, s_mt = share(ln.ppu_m), share(ln.maintenance_m)
     vp1_1 = valves.valve_flow(va.vp_k_qm, u.vp1 * s_ppu, pd, p1, d)
     vp1_2 = valves.valve_flow(va.vp_k_qm, u.vp1 * (1 - s_ppu), pd, p2, d)
-    va1 = valves.valve_flow(va.va_k_qm, u.va1, p1, pa, d)
-    va2 = valves.valve_flow(va.va_k_qm, u.va2, p2, pa, d)
+    va1 = valves.valve_flow(va.va_k_qm, u.va1, pa1, pa, d)
+    va2 = valves.valve_flow(va.va_k_qm, u.va2, pa2, pa, d)
     o1, o2, o3, o4 = ppu.ppu_valve_openings(u.ppu_mode)
     m1v = valves.valve_flow(va.ppu_k_qm, o1, pa, pin, d)
     m2v = valves.valve_flow(va.ppu_k_qm, o2, pd, pin, d)

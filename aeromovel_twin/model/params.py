@@ -159,7 +159,7 @@ class BlowerParams(_Section):
     """
 
     _name = "blower"
-    mass_flow_max_kgps: float = _p(30.0, 0.0, unit="kg/s")
+    mass_flow_max_kgps: float = _p(29.3, 0.0, unit="kg/s")
     pressure_max_pa: float = _p(24000.0, 0.0, unit="Pa")
     omega_max_radps: float = _p(186.4, 0.0, unit="rad/s")
     reference_density_kgpm3: float = _p(1.2, 0.0, unit="kg/m^3")

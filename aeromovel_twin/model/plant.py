@@ -170,6 +170,7 @@ def compile_constants(p: AeromovelParams):
         c_sub, c_ch, r_crit, inv_k, lk.regularisation,
         ln.ramp_start_m, ln.ramp_end_m, ln.transition_m, shape.sin_max,
         ln.curve_start_m, ln.curve_end_m, shape.kappa_max,
+        ln.va1_m, ln.va2_m,
     )
     _CACHE.clear()
     _CACHE[key] = (p, c)
@@ -197,7 +198,8 @@ def _core(x, U, c, detail):
      m_max, p_max, w_max, rho_blow, eta,
      k_vp, k_va, k_ppu, k_j, dlt,
      a_leak, gap, c_sub, c_ch, r_crit, inv_k, dlt_lk,
-     r0, r1, tr, sin_max, cv0, cv1, kappa_max) = c
+     r0, r1, tr, sin_max, cv0, cv1, kappa_max,
+     x_va1, x_va2) = c
     xp, v, w1, w2, p1al, p2al, pmt, p0, pin, pdist = x
     vp1, vp2, va1, va2, u1, u2, u3, u4, omega, pbr = U
 
@@ -216,8 +218,21 @@ def _core(x, U, c, detail):
     V1 = A * L1
     V2 = A * L2
     vv = v * abs(v)
-    p1 = p1al * (1.0 + hl_k * L1 * vv)          # (11)
-    p2 = p2al * (1.0 - hl_k * L2 * vv)          # (13)
+    # (11), (13) over the length of moving air between a port and the piston (docs/model-notes.md,
+    # Aeromovel §2): the PPU junction's distance to the piston on its own side (0 on the other side:
+    # there the point of the chamber closest to the PPU is the piston face), and each atmospheric
+    # valve's distance to the piston for Va1 (chamber 1) and Va2 (chamber 2).
+    d_ppu = xp - x_ppu
+    if d_ppu > 0.0:
+        p1 = p1al * (1.0 + hl_k * d_ppu * vv)    # (11) junction behind the piston, chamber 1
+        p2 = p2al
+    else:
+        p1 = p1al
+        p2 = p2al * (1.0 + hl_k * d_ppu * vv)    # (13) junction ahead, chamber 2 (d_ppu <= 0)
+    d_va = xp - x_va1
+    pa1 = p1al * (1.0 + hl_k * d_va * vv) if d_va > 0.0 else p1al      # (11) at Va1
+    d_va = xp - x_va2
+    pa2 = p2al * (1.0 + hl_k * d_va * vv) if d_va < 0.0 else p2al      # (13) at Va2
 
     # --- valves (19): Vp1 into whichever chamber holds the PPU junction, Va1 (ch. 1), Va2 (ch. 2).
     s_ppu = _weight(xp - x_ppu, band)
@@ -234,8 +249,8 @@ def _core(x, U, c, detail):
             m_vp1_2 = 0.0
     else:
         m_vp1_1 = m_vp1_2 = 0.0
-    m_va1 = valve_flow(k_va, va1, p1, patm, dlt)
-    m_va2 = valve_flow(k_va, va2, p2, patm, dlt)
+    m_va1 = valve_flow(k_va, va1, pa1, patm, dlt)
+    m_va2 = valve_flow(k_va, va2, pa2, patm, dlt)
 
     # --- PPU directional valves (19) and blower (18)
     m_v1 = valve_flow(k_ppu, u1, patm, pin, dlt)
@@ -302,6 +317,7 @@ def _core(x, U, c, detail):
     return d, {
         "position_m": xp, "speed_mps": v, "acceleration_mps2": acc,
         "p1al_pa": p1al, "p2al_pa": p2al, "p1_pa": p1, "p2_pa": p2,
+        "p_va1_pa": pa1, "p_va2_pa": pa2,
         "maintenance_pa": pmt,
         "ppu_outlet_pa": p0, "ppu_inlet_pa": pin, "ppu_distribution_pa": pdist,
         "blower_mass_flow_kgps": m_bl,
