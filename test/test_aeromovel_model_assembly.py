@@ -1,14 +1,22 @@
-"""The inlined plant rhs equals the equations assembled from the subsystem modules (a second,
-independent assembly of (1)-(22) written with the per-subsystem functions)."""
+"""The plant rhs equals a second assembly of (1)-(22) written here (the equations written out, or the
+per-subsystem functions called with the parameters directly), and the restructured plant (issue 7:
+state table, PlantConstants, every subsystem function called) is bit-identical to the plant before
+the restructure (test/data/aeromovel_rhs_golden.json, made at commit 20e3d84)."""
+import json
+import os
 import math
 import random
 
 import pytest
 
-from aeromovel_twin.model import adhesion, blower, brake, chambers, leakage, ppu, valves, vehicle
+from aeromovel_twin.model import adhesion, blower, brake, leakage, ppu, valves, vehicle
 from aeromovel_twin.model.line import LineShape
 from aeromovel_twin.model.params import AeromovelParams
-from aeromovel_twin.model.plant import STATE_NAMES, Inputs, rhs
+from aeromovel_twin.model.plant import STATE_NAMES, Inputs, compile_constants, outputs, rhs
+from aeromovel_twin.model.simulator import DEFAULT_ATOL
+from aeromovel_twin.model.state import STATE, S, initial_state
+
+GOLDEN = os.path.join(os.path.dirname(os.path.abspath(__file__)), "data", "aeromovel_rhs_golden.json")
 
 
 def reference_rhs(x, u, p):
@@ -22,12 +30,13 @@ def reference_rhs(x, u, p):
     V1, V2 = A * L1, A * L2
     # (11), (13) over the moving air between each port and the piston: the PPU junction on its
     # side (the piston face on the other), Va1 in chamber 1, Va2 in chamber 2
-    ep = chambers.entrance_pressure
-    f_, D_, RT_ = ch.friction_factor, ch.hydraulic_diameter_m, R * T
-    p1 = ep(p1al, max(xp - ln.ppu_m, 0.0), v, f_, D_, RT_, +1)
-    p2 = ep(p2al, max(ln.ppu_m - xp, 0.0), v, f_, D_, RT_, -1)
-    pa1 = ep(p1al, max(xp - ln.va1_m, 0.0), v, f_, D_, RT_, +1)
-    pa2 = ep(p2al, max(ln.va2_m - xp, 0.0), v, f_, D_, RT_, -1)
+    def ep(p_al, length, sign):         # (11), (13) written out
+        return p_al + sign * ch.friction_factor * length * v * abs(v) * p_al / (
+            2.0 * ch.hydraulic_diameter_m * R * T)
+    p1 = ep(p1al, max(xp - ln.ppu_m, 0.0), +1)
+    p2 = ep(p2al, max(ln.ppu_m - xp, 0.0), -1)
+    pa1 = ep(p1al, max(xp - ln.va1_m, 0.0), +1)
+    pa2 = ep(p2al, max(ln.va2_m - xp, 0.0), -1)
 
     def share(xj):
         s = (xp - xj) / ln.junction_band_m + 0.5
@@ -58,12 +67,12 @@ def reference_rhs(x, u, p):
     m1 = vp1_1 - va1 - m12 - ma1 + mb1                    # (21)
     m2 = vp1_2 - va2 + m12 - ma2 + mb2                    # (22)
     RkT = R * k * T
-    dp1 = chambers.chamber_dpdt(p1al, V1, A * v, m1, RkT, k)
-    dp2 = chambers.chamber_dpdt(p2al, V2, -A * v, m2, RkT, k)
-    dpmt = ppu.fixed_volume_dpdt(-(mb1 + mb2), RkT, ln.maintenance_volume_m3)
-    dp0 = ppu.fixed_volume_dpdt(mbl - m3v - m4v, RkT, pu.outlet_volume_m3)
-    dpin = ppu.fixed_volume_dpdt(m1v + m2v - mbl, RkT, pu.inlet_volume_m3)
-    dpd = ppu.fixed_volume_dpdt(m4v - m2v - vp1_1 - vp1_2, RkT, pu.distribution_volume_m3)
+    dp1 = (-p1al * k * A * v + RkT * m1) / V1                   # (12) written out
+    dp2 = (p2al * k * A * v + RkT * m2) / V2                    # (14)
+    dpmt = -RkT * (mb1 + mb2) / ln.maintenance_volume_m3
+    dp0 = RkT * (mbl - m3v - m4v) / pu.outlet_volume_m3         # (15)
+    dpin = RkT * (m1v + m2v - mbl) / pu.inlet_volume_m3         # (16)
+    dpd = RkT * (m4v - m2v - vp1_1 - vp1_2) / pu.distribution_volume_m3   # (17)
     W = v_.mass_kg * g / v_.n_wheels
     ke = adhesion.eps_gain(ad.shear_modulus_pa, ad.half_axis_a_m, ad.half_axis_b_m, ad.kalker_c11, W,
                            ad.friction_coefficient)
@@ -72,9 +81,9 @@ def reference_rhs(x, u, p):
     for w in (w1, w2):
         F = adhesion.adhesion_force(adhesion.creep(v, w, r, ad.slip_speed_reg_mps), W,
                                     ad.friction_coefficient, ke)
-        G = brake.brake_torque(w, u.brake_pressure_pa, br.disc_coulomb_coefficient,
-                               br.disc_viscous_coefficient_spr, br.piston_area_m2, br.calliper_radius_m,
-                               br.stiction_speed_radps)
+        G = ((br.disc_coulomb_coefficient + br.disc_viscous_coefficient_spr * abs(w))   # (6)
+             * br.piston_area_m2 * u.brake_pressure_pa * br.calliper_radius_m
+             * math.tanh(w / br.stiction_speed_radps))
         dws.append(brake.wheel_accel(w, G, v_.wheel_viscous_nmspr, 0.0, F, r, v_.wheel_inertia_kgm2))
         Fs.append(F)
     shape = LineShape(ln)
@@ -84,8 +93,8 @@ def reference_rhs(x, u, p):
     F_drag = vehicle.drag_force(v, v_.wind_speed_mps, v_.drag_coefficient, v_.frontal_area_m2,
                                 gs.air_density_kgpm3)
     F_ext = vehicle.curve_force(v, v_.mass_kg, ad.friction_coefficient, shape.kappa(xp))
-    acc = vehicle.vehicle_accel(p1al, p2al, v_.piston_area_m2, F_seal, F_drag, F_adh, F_ext,
-                                v_.mass_kg, g, shape.sin_phi(xp))
+    acc = ((v_.piston_area_m2 * (p1al - p2al) - F_seal - F_drag - F_adh - F_ext) / v_.mass_kg
+           - g * shape.sin_phi(xp))                                                    # (1)
     return [v, acc, dws[0], dws[1], dp1, dp2, dpmt, dp0, dpin, dpd]
 
 
@@ -106,3 +115,67 @@ def test_plant_rhs_equals_the_subsystem_assembly(seed):
         got, ref = rhs(0.0, x, u, p), reference_rhs(x, u, p)
         for name, a, b in zip(STATE_NAMES, got, ref):
             assert a == pytest.approx(b, rel=1e-9, abs=1e-9), (name, x, u)
+
+
+def test_restructured_plant_is_bit_identical_to_the_plant_before_the_restructure():
+    """100 states (junction bands, buffers, ramp, curve, standstill; loaded and empty vehicle):
+    every derivative and every scalar output equal to the last bit."""
+    golden = json.load(open(GOLDEN))
+    p = AeromovelParams()
+    empty = p.replace(**{"vehicle.mass_kg": 5620.0})
+    cp, ce = compile_constants(p), compile_constants(empty)
+    for case in golden["cases"]:
+        c = ce if case["empty"] else cp
+        u = Inputs(**case["u"])
+        assert rhs(0.0, case["x"], u, c) == case["rhs"], case["x"]
+        o = outputs(case["x"], u, c)
+        assert {k: o[k] for k in case["outputs"]} == case["outputs"]
+
+
+def test_the_state_table_is_the_one_source_of_order_names_tolerances_and_start():
+    assert [int(s) for s in S] == list(range(len(STATE)))
+    assert STATE_NAMES == tuple(s.name for s in STATE) and DEFAULT_ATOL == tuple(s.atol for s in STATE)
+    p = AeromovelParams()
+    x0 = initial_state(p, 12.5)
+    assert x0[S.X] == 12.5 and x0[S.V] == x0[S.W1] == 0.0
+    assert x0[S.P01] == p.gas.atmospheric_pressure_pa
+    # _core reads and writes the state by S: the derivative of x is v, wherever x sits
+    x = list(x0)
+    x[S.V] = 3.25
+    assert rhs(0.0, x, Inputs(), p)[S.X] == 3.25
+
+
+def test_constants_are_named_and_not_cached_by_identity():
+    p = AeromovelParams()
+    c = compile_constants(p)
+    assert c.m == p.vehicle.mass_kg and c.x_ppu == p.line.ppu_m and c.k_vp == p.valves.vp_k_qm
+    heavier = p.replace(**{"vehicle.mass_kg": 20000.0})
+    assert compile_constants(heavier).m == 20000.0                 # a new set, a new compile
+    assert compile_constants(p) == c and compile_constants(p) is not c
+
+
+def test_every_subsystem_function_is_called_by_the_plant(monkeypatch):
+    """Editing a subsystem function changes the plant (no inlined copies left)."""
+    from aeromovel_twin.model import chambers, line, plant
+    called = set()
+    for mod, names in ((vehicle, vehicle.__all__), (brake, brake.__all__),
+                       (chambers, [n for n in chambers.__all__ if n != "head_loss_gain"]),
+                       (valves, ["valve_flow", "shared_valve_flow"]),
+                       (ppu, ["fixed_volume_dpdt"]), (adhesion, ["creep", "adhesion_force"]),
+                       (leakage, ["orifice_flow"]), (blower, blower.__all__[:2]),
+                       (line, ["profile", "junction_share"])):
+        for n in names:
+            if hasattr(plant, n):
+                f = getattr(plant, n)
+                monkeypatch.setattr(plant, n, lambda *a, _f=f, _n=n: (called.add(_n), _f(*a))[1])
+            else:
+                raise AssertionError(f"{mod.__name__}.{n} is not used by the plant")
+    x = initial_state(AeromovelParams(), 300.0)
+    x[S.V] = 5.0
+    outputs(x, Inputs(vp1=1.0, ppu_mode="pull", blower_speed_radps=126.0, brake_pressure_pa=1e6),
+            AeromovelParams())
+    expected = {n for n in vehicle.__all__ + brake.__all__} | {
+        "chamber_dpdt", "chamber_lengths", "entrance_pressure", "valve_flow", "shared_valve_flow",
+        "fixed_volume_dpdt", "creep", "adhesion_force", "orifice_flow", "blower_flow",
+        "blower_power", "profile", "junction_share"}
+    assert expected <= called, expected - called

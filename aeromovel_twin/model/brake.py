@@ -11,11 +11,12 @@ import math
 __all__ = ["brake_torque", "wheel_accel"]
 
 
-def brake_torque(w, p_br, mu_e, mu_v, area, r_br, w_s):
-    """Eq. (6) with the regularised sign: signed torque opposing w [N m] (positive for w > 0)."""
+def brake_torque(w, p_br, mu_e, mu_v, area_radius, w_s):
+    """Eq. (6) with the regularised sign: signed torque opposing w [N m] (positive for w > 0);
+    area_radius = A_br r_br [m^3], p_br [Pa], w, w_s [rad/s]."""
     if p_br <= 0.0:
         return 0.0
-    return (mu_e + mu_v * abs(w)) * area * p_br * r_br * math.tanh(w / w_s)
+    return (mu_e + mu_v * abs(w)) * (area_radius * p_br) * math.tanh(w / w_s)
 
 
 def wheel_accel(w, gamma_br_signed, c_wh, gamma_wh, f_adh, r, J):

@@ -5,22 +5,44 @@ travel: V1 = A (x - x_end,G) = V_o1 + A x, V2 = A (x_end,F - x) = V_o2 + A (L - 
 
     (12) dp1al/dt = -p1al k A x' / V1 + R k T m1 / V1
     (14) dp2al/dt = +p2al k A x' / V2 + R k T m2 / V2
-    (11) p1 = p1al + f L1 x'|x'| p1al / (2 D R T)      (entrance pressure, head loss)
-    (13) p2 = p2al - f L2 x'|x'| p2al / (2 D R T)
+    (11) p1 = p1al + f L x'|x'| p1al / (2 D R T)      (entrance pressure, head loss)
+    (13) p2 = p2al - f L x'|x'| p2al / (2 D R T)
 
-(10)'s heat term is dropped as the paper does (adiabatic chambers). x'|x'| replaces x'^2 so that
-the head loss always follows the air's direction (it moves with the vehicle).
+L is the length of moving air between the port (the PPU junction, an atmospheric valve) and the
+piston, not the chamber length (issue 7; docs/model-notes.md Aeromovel §2). (10)'s heat term is
+dropped as the paper does (adiabatic chambers). x'|x'| replaces x'^2 so that the head loss always
+follows the air's direction (it moves with the vehicle).
 """
 
-__all__ = ["chamber_dpdt", "entrance_pressure"]
+__all__ = ["chamber_dpdt", "entrance_pressure", "head_loss_gain", "chamber_lengths"]
 
 
-def chamber_dpdt(p, V, dVdt, m_in, RkT, k):
-    """Eqs. (12)/(14): dp/dt [Pa/s] of a chamber of volume V [m^3] changing at dVdt [m^3/s]
-    with net inflow m_in [kg/s]."""
-    return (-p * k * dVdt + RkT * m_in) / V
+def chamber_lengths(x, x_end_g, x_end_f, min_length):
+    """(L1, L2) [m]: the chambers' lengths behind and ahead of the vehicle at x, each floored at
+    min_length (keeps V = A L > 0 if a buffer is overrun)."""
+    L1 = x - x_end_g
+    if L1 < min_length:
+        L1 = min_length
+    L2 = x_end_f - x
+    if L2 < min_length:
+        L2 = min_length
+    return L1, L2
 
 
-def entrance_pressure(p_al, length, v, f, D, RT, sign):
-    """Eqs. (11)/(13): pressure at the chamber's entrance [Pa]; sign +1 for chamber 1, -1 for 2."""
-    return p_al + sign * f * length * v * abs(v) * p_al / (2.0 * D * RT)
+def chamber_dpdt(p, V, area, dLdt, m_in, RkT, k):
+    """Eqs. (12)/(14): dp/dt [Pa/s] of a chamber of volume V [m^3] and cross-section ``area``
+    [m^2] whose length grows at dLdt [m/s] (+x' for chamber 1, -x' for chamber 2), with net
+    inflow m_in [kg/s]."""
+    return (-p * k * area * dLdt + RkT * m_in) / V
+
+
+def head_loss_gain(f, D, R, T):
+    """The factor f / (2 D R T) of (11), (13) [s^2/m^3]: friction factor f, diameter D [m]."""
+    return f / (2.0 * D * R * T)
+
+
+def entrance_pressure(p_al, signed_length, vv, gain):
+    """Eqs. (11)/(13): pressure [Pa] at a port ``signed_length`` [m] from the piston: + for a port
+    behind the piston in x (chamber 1, (11)), - for a port ahead (chamber 2, (13)); vv = x'|x'|
+    [m^2/s^2]; gain = head_loss_gain(...)."""
+    return p_al * (1.0 + gain * signed_length * vv)

@@ -1,14 +1,16 @@
-"""The Porto Alegre test line as data (section 4.1): slope phi_z(x), curvature 1/r_cv(x), heights.
+"""The Porto Alegre test line as data (section 4.1): slope phi_z(x), curvature 1/r_cv(x), junctions.
 
 Positions come from ``LineParams`` (x from Gasometro towards Fazenda). The ramp and the curve are
 smooth trapezoids in x: the slope (curvature) rises with a smoothstep over ``transition_m``, stays at
-its value, and falls back, so phi_z and r_cv are C1 functions of x. The ramp's sign follows the
-heights: Gasometro 6.5 m and the main line 5.5 m above the soil, so the line descends from Gasometro
-(phi_z < 0 for increasing x).
+its value, and falls back, so phi_z and r_cv are C1 functions of x (``profile``). The ramp's sign
+follows the heights: Gasometro 6.5 m and the main line 5.5 m above the soil, so the line descends
+from Gasometro (phi_z < 0 for increasing x). A pipe junction (the PPU's Vp1, the maintenance branch)
+passes from one chamber to the other over ``junction_band_m`` as the pistons cross it
+(``junction_share``; docs/model-notes.md Aeromovel §6).
 """
 import math
 
-__all__ = ["LineShape", "smooth_box"]
+__all__ = ["LineShape", "smooth_box", "profile", "junction_share", "slope_sin_max", "curvature_max"]
 
 
 def smooth_box(x, x0, x1, tr):
@@ -24,35 +26,48 @@ def smooth_box(x, x0, x1, tr):
     return 1.0
 
 
+def profile(x, x0, x1, tr, peak):
+    """peak * smooth_box(x, x0, x1, tr): sin(phi_z) of the ramp, 1/r_cv of the curve at x."""
+    return peak * smooth_box(x, x0, x1, tr) if x0 < x < x1 else 0.0
+
+
+def junction_share(dx, band):
+    """Share [0..1] of a junction at dx = x_vehicle - x_junction that belongs to chamber 1 (the
+    Gasometro side): 0 ahead of the vehicle, 1 behind it, a smoothstep over ``band`` [m]."""
+    s = dx / band + 0.5
+    if s <= 0.0:
+        return 0.0
+    if s >= 1.0:
+        return 1.0
+    return s * s * (3.0 - 2.0 * s)
+
+
+def slope_sin_max(line):
+    """sin(phi_z) on the ramp [-], signed by the heights (negative: descends towards +x)."""
+    dz = line.main_line_height_m - line.gasometro_height_m
+    sgn = 0.0 if dz == 0 else math.copysign(1.0, dz)
+    return sgn * math.sin(math.radians(line.ramp_slope_deg))
+
+
+def curvature_max(line):
+    """1 / r_cv on the curve [1/m]."""
+    return 1.0 / line.curve_radius_m
+
+
 class LineShape:
-    """Slope and curvature of the line along x; built from LineParams."""
+    """Slope and curvature of the line along x (the functions the plant calls), from LineParams."""
 
     def __init__(self, line):
         self.p = line
-        dz = line.main_line_height_m - line.gasometro_height_m
-        sgn = 0.0 if dz == 0 else math.copysign(1.0, dz)
-        self.sin_max = sgn * math.sin(math.radians(line.ramp_slope_deg))
-        self.kappa_max = 1.0 / line.curve_radius_m
+        self.sin_max = slope_sin_max(line)
+        self.kappa_max = curvature_max(line)
 
     def sin_phi(self, x):
         """sin(phi_z(x)) [-], positive when the line rises towards +x."""
         p = self.p
-        return self.sin_max * smooth_box(x, p.ramp_start_m, p.ramp_end_m, p.transition_m)
+        return profile(x, p.ramp_start_m, p.ramp_end_m, p.transition_m, self.sin_max)
 
     def kappa(self, x):
         """1 / r_cv(x) [1/m] (0 on straight track)."""
         p = self.p
-        return self.kappa_max * smooth_box(x, p.curve_start_m, p.curve_end_m, p.transition_m)
-
-    def height(self, x, n=200):
-        """Height above soil [m] at x, integrating the slope from Gasometro (for plots/docs)."""
-        p = self.p
-        x0 = p.gasometro_m
-        if x == x0:
-            return p.gasometro_height_m
-        h = (x - x0) / n
-        acc = 0.0
-        for i in range(n):
-            s = self.sin_phi(x0 + (i + 0.5) * h)
-            acc += s / math.sqrt(max(1e-12, 1.0 - s * s)) * h
-        return p.gasometro_height_m + acc
+        return profile(x, p.curve_start_m, p.curve_end_m, p.transition_m, self.kappa_max)

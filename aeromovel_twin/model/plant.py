@@ -1,17 +1,8 @@
 """The assembled Aeromovel plant: eqs. (1)-(7) and (10)-(22) of the paper on the Porto Alegre line.
 
-State (``STATE_NAMES``, SI units):
-
-    0 x_m           vehicle position on the line, from Gasometro towards Fazenda [m]
-    1 v_mps         vehicle speed dx/dt [m/s]
-    2 w_truck1_radps  wheel angular speed, truck 1 (4 wheels lumped) [rad/s]
-    3 w_truck2_radps  wheel angular speed, truck 2 [rad/s]
-    4 p1al_pa       pressure on the piston, chamber 1 (Gasometro side) [Pa]
-    5 p2al_pa       pressure on the piston, chamber 2 (Fazenda side) [Pa]
-    6 p_maint_pa    pressure in the maintenance branch V_odesv [Pa]
-    7 p0_pa         PPU blower outlet p_0 [Pa]
-    8 pm1_pa        PPU blower inlet p_-1 [Pa]
-    9 p01_pa        PPU distribution volume p_0-1 (valves 2, 4, Vp1) [Pa]
+State: ``state.STATE`` (the one table of order, names, units, tolerances and initial values;
+``S`` indexes it: x_m, v_mps, w_truck1_radps, w_truck2_radps, p1al_pa, p2al_pa, p_maint_pa, p0_pa,
+pm1_pa, p01_pa).
 
 Chamber 1 is the Gasometro side of the vehicle in both directions; the PPU junction (Vp1) and the
 maintenance branch belong to the chamber on their side of the vehicle, passing from one to the other
@@ -22,33 +13,35 @@ Inputs (``Inputs``): vp1, vp2, va1, va2 openings 0..1; ppu_mode; blower_speed_ra
 brake_pressure_pa (same pressure on all callipers). vp2 has no effect on the Porto Alegre line
 (one PPU, one power valve Vp1).
 
-Speed: ``rhs`` is pure Python floats and the math module; the parameters are compiled once into a
-flat tuple (``compile_constants``) and the inputs into a tuple (``input_tuple``); ``rhs`` accepts the
-dataclasses too (compiling them on the fly, slower).
+Assembly: ``_core`` calls one module per subsystem (vehicle, adhesion, brake, chambers, valves, ppu,
+blower, leakage, line), each function with its equation number; editing a subsystem function changes
+the plant. Speed: ``rhs`` is pure Python floats and the math module; the parameters are compiled
+once into a ``PlantConstants`` NamedTuple (``compile_constants``, every constant named once) and the
+inputs into a tuple (``input_tuple``); ``rhs`` accepts the dataclasses too (compiling them on the
+fly, slower: no cache).
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-
-
-from twin_numerics.regroot import reg_root
+from typing import NamedTuple
 
 from .adhesion import adhesion_force, creep, eps_gain
-from .brake import wheel_accel
 from .blower import blower_flow, blower_power
+from .brake import brake_torque, wheel_accel
+from .chambers import chamber_dpdt, chamber_lengths, entrance_pressure, head_loss_gain
 from .leakage import orifice_constants, orifice_flow
-from .line import LineShape, smooth_box
+from .line import curvature_max, junction_share, profile, slope_sin_max
 from .params import AeromovelParams
-from .ppu import MODES, ppu_valve_openings
-from .valves import valve_flow
+from .ppu import MODES, fixed_volume_dpdt, ppu_valve_openings
+from .state import STATE_NAMES, S, initial_state
+from .valves import shared_valve_flow, valve_flow
+from .vehicle import (buffer_force, curve_force, drag_force, pressure_force, seal_friction,
+                      vehicle_accel)
 
-__all__ = ["STATE_NAMES", "Inputs", "sanitize_inputs", "initial_state", "rhs", "outputs",
-           "rhs_and_outputs",
+__all__ = ["STATE_NAMES", "S", "Inputs", "sanitize_inputs", "initial_state", "rhs", "outputs",
+           "rhs_and_outputs", "PlantConstants",
            "compile_constants", "input_tuple", "flows", "OUTPUT_NAMES"]
-
-STATE_NAMES = ("x_m", "v_mps", "w_truck1_radps", "w_truck2_radps", "p1al_pa", "p2al_pa",
-               "p_maint_pa", "p0_pa", "pm1_pa", "p01_pa")
 
 
 @dataclass(frozen=True)
@@ -131,187 +124,253 @@ def input_tuple(u: Inputs):
             float(u.blower_speed_radps), float(u.brake_pressure_pa))
 
 
-_CACHE: dict = {}
+class PlantConstants(NamedTuple):
+    """Every constant ``_core`` uses, named once (SI units; built by ``compile_constants`` from the
+    parameters by keyword, read by ``_core`` by name). Adding a constant: a field here and its
+    value in ``compile_constants``."""
+
+    # vehicle (1), (7), end buffers
+    A: float            # pipe cross-section [m^2]
+    A_al: float         # piston area [m^2]
+    A_eq: float         # frontal area for the drag [m^2]
+    m: float            # vehicle mass [kg]
+    c_drag: float       # drag coefficient [-]
+    v_air: float        # wind speed along -x [m/s]
+    rho_air: float      # outside air density [kg/m^3]
+    f_seal_gf: float    # seal Coulomb friction, x' > 0 [N]
+    f_seal_fg: float    # seal Coulomb friction, x' < 0 [N]
+    b_seal: float       # seal viscous friction [N s/m]
+    v_stiction: float   # band of the regularised Coulomb sign [m/s]
+    buf_len: float      # end buffer length [m]
+    buf_k: float        # end buffer stiffness [N/m]
+    buf_c: float        # end buffer damping per metre of penetration [N s/m^2]
+    # wheels (2)-(5)
+    r_w: float          # wheel radius [m]
+    J_w: float          # wheel inertia [kg m^2]
+    c_wh: float         # wheel viscous friction [N m s/rad]
+    n_half: int         # wheels per truck [-]
+    W: float            # load per wheel [N]
+    mu: float           # wheel-rail friction coefficient [-]
+    k_eps: float        # creep gain of (3) [-]
+    v_reg: float        # floor of the creep denominator [m/s]
+    # brake (6)
+    br_mu_e: float      # disc Coulomb coefficient [-]
+    br_mu_v: float      # disc viscous coefficient [s/rad]
+    br_Ar: float        # A_br r_br [m^3]
+    w_stiction: float   # band of the regularised sgn(w) [rad/s]
+    # chambers (10)-(14) and gas
+    hl_k: float         # f / (2 D R T) of (11), (13) [s^2/m^3]
+    L_min: float        # floor of a chamber length [m]
+    RT: float           # R T [J/kg]
+    RkT: float          # R k T [J/kg]
+    k: float            # heat capacity ratio [-]
+    p_atm: float        # atmospheric pressure [Pa]
+    g: float            # gravity [m/s^2]
+    # line
+    x_end_g: float      # closed pipe end, Gasometro side [m]
+    x_end_f: float      # closed pipe end, Fazenda side [m]
+    x_ppu: float        # PPU junction (Vp1) [m]
+    x_mt: float         # maintenance junction [m]
+    band: float         # junction band [m]
+    V_mt: float         # maintenance volume [m^3]
+    x_va1: float        # atmospheric valve Va1 [m]
+    x_va2: float        # atmospheric valve Va2 [m]
+    ramp0: float        # ramp start [m]
+    ramp1: float        # ramp end [m]
+    tr: float           # transition length of ramp and curve [m]
+    sin_max: float      # sin(phi_z) on the ramp [-]
+    curve0: float       # curve start [m]
+    curve1: float       # curve end [m]
+    kappa_max: float    # 1 / r_cv on the curve [1/m]
+    # PPU (15)-(17)
+    V0: float           # blower outlet volume [m^3]
+    Vm1: float          # blower inlet volume [m^3]
+    V01: float          # distribution volume [m^3]
+    # blower (18)
+    m_max: float        # free delivery at w_max [kg/s]
+    p_max: float        # largest pressure rise at w_max [Pa]
+    w_max: float        # blower speed of the curve [rad/s]
+    rho_blow: float     # reference density [kg/m^3]
+    eta: float          # efficiency [-]
+    # valves (19)
+    k_vp: float         # Vp1 full-open gain [kg/(s Pa^0.5)]
+    k_va: float         # Va1, Va2 [kg/(s Pa^0.5)]
+    k_ppu: float        # PPU directional valves [kg/(s Pa^0.5)]
+    k_j: float          # open junctions [kg/(s Pa^0.5)]
+    dlt: float          # reg_root band [Pa]
+    # leakages (3.4)
+    a_leak: float       # Cd A_leak between the chambers [m^2]
+    gap: float          # Cd esp_seal, per metre of chamber [m]
+    c_sub: float        # orifice constants (leakage.orifice_constants)
+    c_ch: float
+    r_crit: float
+    inv_k: float
+    dlt_lk: float       # band of the orifice root [-]
 
 
-def compile_constants(p: AeromovelParams):
-    """The flat tuple of constants for rhs (units as in the dataclasses)."""
-    key = id(p)
-    hit = _CACHE.get(key)
-    if hit is not None and hit[0] is p:
-        return hit[1]
+def compile_constants(p: AeromovelParams) -> PlantConstants:
+    """The constants for rhs (a PlantConstants; units as in the dataclasses). Compile once and
+    pass the result to rhs/outputs in a loop (PlantSimulator does); there is no cache."""
     v, ad, br, ch, pu, bl, va, lk, ln, gs = (p.vehicle, p.adhesion, p.brake, p.chambers, p.ppu,
                                              p.blower, p.valves, p.leakage, p.line, p.gas)
     R, k, T = gs.gas_constant_jpkgk, gs.heat_capacity_ratio, gs.temperature_k
     g = gs.gravity_mps2
     W = v.mass_kg * g / v.n_wheels                       # load per wheel as a force [N] (2), (3)
     mu = ad.friction_coefficient
-    k_eps = eps_gain(ad.shear_modulus_pa, ad.half_axis_a_m, ad.half_axis_b_m, ad.kalker_c11, W, mu)
-    shape = LineShape(ln)
     c_sub, c_ch, r_crit, inv_k = orifice_constants(R, k, T)
-    c = (
-        ch.pipe_area_m2, v.piston_area_m2, v.frontal_area_m2, v.mass_kg, v.drag_coefficient,
-        v.wind_speed_mps, gs.air_density_kgpm3, v.seal_coulomb_gf_n, v.seal_coulomb_fg_n,
-        v.seal_viscous_nspm, v.stiction_speed_mps,
-        v.buffer_length_m, v.buffer_stiffness_npm, v.buffer_damping_nspm / v.buffer_length_m,
-        v.wheel_radius_m, v.wheel_inertia_kgm2, v.wheel_viscous_nmspr, v.n_wheels // 2, W, mu, k_eps,
-        ad.slip_speed_reg_mps,
-        br.disc_coulomb_coefficient, br.disc_viscous_coefficient_spr,
-        br.piston_area_m2 * br.calliper_radius_m, br.stiction_speed_radps,
-        ch.friction_factor / (2.0 * ch.hydraulic_diameter_m * R * T), ch.min_length_m,
-        R * T, R * k * T, k, gs.atmospheric_pressure_pa, g,
-        ln.pipe_end_gasometro_m, ln.pipe_end_fazenda_m, ln.ppu_m, ln.maintenance_m,
-        ln.junction_band_m, ln.maintenance_volume_m3,
-        pu.outlet_volume_m3, pu.inlet_volume_m3, pu.distribution_volume_m3,
-        bl.mass_flow_max_kgps, bl.pressure_max_pa, bl.omega_max_radps, bl.reference_density_kgpm3,
-        bl.efficiency,
-        va.vp_k_qm, va.va_k_qm, va.ppu_k_qm, va.junction_k_qm, va.regularisation_pa,
-        lk.discharge_coefficient * lk.piston_leak_area_m2, lk.discharge_coefficient * lk.seal_gap_m,
-        c_sub, c_ch, r_crit, inv_k, lk.regularisation,
-        ln.ramp_start_m, ln.ramp_end_m, ln.transition_m, shape.sin_max,
-        ln.curve_start_m, ln.curve_end_m, shape.kappa_max,
-        ln.va1_m, ln.va2_m,
+    return PlantConstants(
+        A=ch.pipe_area_m2, A_al=v.piston_area_m2, A_eq=v.frontal_area_m2, m=v.mass_kg,
+        c_drag=v.drag_coefficient, v_air=v.wind_speed_mps, rho_air=gs.air_density_kgpm3,
+        f_seal_gf=v.seal_coulomb_gf_n, f_seal_fg=v.seal_coulomb_fg_n, b_seal=v.seal_viscous_nspm,
+        v_stiction=v.stiction_speed_mps,
+        buf_len=v.buffer_length_m, buf_k=v.buffer_stiffness_npm,
+        buf_c=v.buffer_damping_nspm / v.buffer_length_m,
+        r_w=v.wheel_radius_m, J_w=v.wheel_inertia_kgm2, c_wh=v.wheel_viscous_nmspr,
+        n_half=v.n_wheels // 2, W=W, mu=mu,
+        k_eps=eps_gain(ad.shear_modulus_pa, ad.half_axis_a_m, ad.half_axis_b_m, ad.kalker_c11, W, mu),
+        v_reg=ad.slip_speed_reg_mps,
+        br_mu_e=br.disc_coulomb_coefficient, br_mu_v=br.disc_viscous_coefficient_spr,
+        br_Ar=br.piston_area_m2 * br.calliper_radius_m, w_stiction=br.stiction_speed_radps,
+        hl_k=head_loss_gain(ch.friction_factor, ch.hydraulic_diameter_m, R, T),
+        L_min=ch.min_length_m, RT=R * T, RkT=R * k * T, k=k,
+        p_atm=gs.atmospheric_pressure_pa, g=g,
+        x_end_g=ln.pipe_end_gasometro_m, x_end_f=ln.pipe_end_fazenda_m, x_ppu=ln.ppu_m,
+        x_mt=ln.maintenance_m, band=ln.junction_band_m, V_mt=ln.maintenance_volume_m3,
+        x_va1=ln.va1_m, x_va2=ln.va2_m,
+        ramp0=ln.ramp_start_m, ramp1=ln.ramp_end_m, tr=ln.transition_m, sin_max=slope_sin_max(ln),
+        curve0=ln.curve_start_m, curve1=ln.curve_end_m, kappa_max=curvature_max(ln),
+        V0=pu.outlet_volume_m3, Vm1=pu.inlet_volume_m3, V01=pu.distribution_volume_m3,
+        m_max=bl.mass_flow_max_kgps, p_max=bl.pressure_max_pa, w_max=bl.omega_max_radps,
+        rho_blow=bl.reference_density_kgpm3, eta=bl.efficiency,
+        k_vp=va.vp_k_qm, k_va=va.va_k_qm, k_ppu=va.ppu_k_qm, k_j=va.junction_k_qm,
+        dlt=va.regularisation_pa,
+        a_leak=lk.discharge_coefficient * lk.piston_leak_area_m2,
+        gap=lk.discharge_coefficient * lk.seal_gap_m,
+        c_sub=c_sub, c_ch=c_ch, r_crit=r_crit, inv_k=inv_k, dlt_lk=lk.regularisation,
     )
-    _CACHE.clear()
-    _CACHE[key] = (p, c)
-    return c
 
 
-def _weight(dx, band):
-    """Share of a junction at distance dx = x_vehicle - x_junction belonging to chamber 1 [0..1]."""
-    s = dx / band + 0.5
-    if s <= 0.0:
-        return 0.0
-    if s >= 1.0:
-        return 1.0
-    return s * s * (3.0 - 2.0 * s)
+_X, _V, _W1, _W2, _P1AL, _P2AL, _PMT, _P0, _PM1, _P01 = (
+    int(S.X), int(S.V), int(S.W1), int(S.W2), int(S.P1AL), int(S.P2AL), int(S.PMT), int(S.P0),
+    int(S.PM1), int(S.P01))
+_N = len(S)
 
 
 def _core(x, U, c, detail):
-    (A, A_al, A_eq, m, cdrag, v_air, rho_air, f_gf, f_fg, b_seal, v_s,
-     b_len, b_k, b_c,
-     r_w, J_w, c_wh, n_half, W, mu, k_eps, v_reg,
-     br_mue, br_muv, br_Ar, w_s,
-     hl_k, Lmin, RT, RkT, k, patm, g,
-     xeG, xeF, x_ppu, x_mt, band, V_mt,
-     V0, Vm1, V01,
-     m_max, p_max, w_max, rho_blow, eta,
-     k_vp, k_va, k_ppu, k_j, dlt,
-     a_leak, gap, c_sub, c_ch, r_crit, inv_k, dlt_lk,
-     r0, r1, tr, sin_max, cv0, cv1, kappa_max,
-     x_va1, x_va2) = c
-    xp, v, w1, w2, p1al, p2al, pmt, p0, pin, pdist = x
+    """The plant assembled from its subsystems (one module each), eqs. (1)-(7), (10)-(22)."""
+    xp = x[_X]
+    v = x[_V]
+    w1 = x[_W1]
+    w2 = x[_W2]
+    p1al = x[_P1AL]
+    p2al = x[_P2AL]
+    pmt = x[_PMT]
+    p0 = x[_P0]
+    pin = x[_PM1]
+    pdist = x[_P01]
     vp1, vp2, va1, va2, u1, u2, u3, u4, omega, pbr = U
+    dlt = c.dlt
+    patm = c.p_atm
+    RkT = c.RkT
+    k = c.k
 
-    # --- chambers: geometry, (11), (13) entrance pressures
-    L1 = xp - xeG
-    F_buf = 0.0
-    if L1 < b_len:      # end buffer at the Gasometro pipe end (ours)
-        F_buf = (b_len - L1) * (b_k - b_c * v)
-    if xeF - xp < b_len:
-        F_buf -= (b_len - (xeF - xp)) * (b_k + b_c * v)
-    if L1 < Lmin:
-        L1 = Lmin
-    L2 = xeF - xp
-    if L2 < Lmin:
-        L2 = Lmin
-    V1 = A * L1
-    V2 = A * L2
+    # --- chambers (vehicle.py: end buffers; chambers.py: lengths, (11), (13) entrance pressures)
+    F_buf = buffer_force(xp, v, c.x_end_g, c.x_end_f, c.buf_len, c.buf_k, c.buf_c)
+    L1, L2 = chamber_lengths(xp, c.x_end_g, c.x_end_f, c.L_min)
+    V1 = c.A * L1
+    V2 = c.A * L2
     vv = v * abs(v)
+    hl_k = c.hl_k
     # (11), (13) over the length of moving air between a port and the piston (docs/model-notes.md,
     # Aeromovel §2): the PPU junction's distance to the piston on its own side (0 on the other side:
     # there the point of the chamber closest to the PPU is the piston face), and each atmospheric
     # valve's distance to the piston for Va1 (chamber 1) and Va2 (chamber 2).
-    d_ppu = xp - x_ppu
+    d_ppu = xp - c.x_ppu
     if d_ppu > 0.0:
-        p1 = p1al * (1.0 + hl_k * d_ppu * vv)    # (11) junction behind the piston, chamber 1
+        p1 = entrance_pressure(p1al, d_ppu, vv, hl_k)    # (11) junction behind, chamber 1
         p2 = p2al
     else:
         p1 = p1al
-        p2 = p2al * (1.0 + hl_k * d_ppu * vv)    # (13) junction ahead, chamber 2 (d_ppu <= 0)
-    d_va = xp - x_va1
-    pa1 = p1al * (1.0 + hl_k * d_va * vv) if d_va > 0.0 else p1al      # (11) at Va1
-    d_va = xp - x_va2
-    pa2 = p2al * (1.0 + hl_k * d_va * vv) if d_va < 0.0 else p2al      # (13) at Va2
+        p2 = entrance_pressure(p2al, d_ppu, vv, hl_k)    # (13) junction ahead (d_ppu <= 0)
+    d_va = xp - c.x_va1
+    pa1 = entrance_pressure(p1al, d_va, vv, hl_k) if d_va > 0.0 else p1al   # (11) at Va1
+    d_va = xp - c.x_va2
+    pa2 = entrance_pressure(p2al, d_va, vv, hl_k) if d_va < 0.0 else p2al   # (13) at Va2
 
     # --- valves (19): Vp1 into whichever chamber holds the PPU junction, Va1 (ch. 1), Va2 (ch. 2).
-    s_ppu = _weight(xp - x_ppu, band)
-    if vp1 > 0.0:
-        if s_ppu > 0.0:
-            d = pdist - p1
-            m_vp1_1 = k_vp * vp1 * s_ppu * reg_root(d, dlt)
-        else:
-            m_vp1_1 = 0.0
-        if s_ppu < 1.0:
-            d = pdist - p2
-            m_vp1_2 = k_vp * vp1 * (1.0 - s_ppu) * reg_root(d, dlt)
-        else:
-            m_vp1_2 = 0.0
-    else:
-        m_vp1_1 = m_vp1_2 = 0.0
-    m_va1 = valve_flow(k_va, va1, pa1, patm, dlt)
-    m_va2 = valve_flow(k_va, va2, pa2, patm, dlt)
+    k_vp = c.k_vp
+    s_ppu = junction_share(d_ppu, c.band)
+    m_vp1_1 = shared_valve_flow(k_vp, vp1, s_ppu, pdist, p1, dlt)
+    m_vp1_2 = shared_valve_flow(k_vp, vp1, 1.0 - s_ppu, pdist, p2, dlt)
+    m_va1 = valve_flow(c.k_va, va1, pa1, patm, dlt)
+    m_va2 = valve_flow(c.k_va, va2, pa2, patm, dlt)
 
     # --- PPU directional valves (19) and blower (18)
+    k_ppu = c.k_ppu
     m_v1 = valve_flow(k_ppu, u1, patm, pin, dlt)
     m_v2 = valve_flow(k_ppu, u2, pdist, pin, dlt)
     m_v3 = valve_flow(k_ppu, u3, p0, patm, dlt)
     m_v4 = valve_flow(k_ppu, u4, p0, pdist, dlt)
-    rho_d = (p0 if p0 > 1.0 else 1.0) / RT
-    m_bl = blower_flow(p0 - pin, rho_d, omega, m_max, p_max, w_max, rho_blow)
+    rho_d = (p0 if p0 > 1.0 else 1.0) / c.RT
+    m_bl = blower_flow(p0 - pin, rho_d, omega, c.m_max, c.p_max, c.w_max, c.rho_blow)
 
     # --- leakages (section 3.4)
-    m_12 = orifice_flow(a_leak, p1al, p2al, c_sub, c_ch, r_crit, inv_k, dlt_lk)
+    c_sub, c_ch, r_crit, inv_k, dlt_lk = c.c_sub, c.c_ch, c.r_crit, c.inv_k, c.dlt_lk
+    m_12 = orifice_flow(c.a_leak, p1al, p2al, c_sub, c_ch, r_crit, inv_k, dlt_lk)
+    gap = c.gap
     m_atm1 = orifice_flow(gap * L1, p1al, patm, c_sub, c_ch, r_crit, inv_k, dlt_lk)
     m_atm2 = orifice_flow(gap * L2, p2al, patm, c_sub, c_ch, r_crit, inv_k, dlt_lk)
 
     # --- maintenance branch V_odesv (section 4.3), attached to the chamber on its side
-    s_mt = _weight(xp - x_mt, band)
-    m_b1 = valve_flow(k_j, s_mt, pmt, p1al, dlt)     # the junction as a valve opened by s_mt
-    if s_mt < 1.0:
-        d = pmt - p2al
-        m_b2 = k_j * (1.0 - s_mt) * reg_root(d, dlt)
-    else:
-        m_b2 = 0.0
+    s_mt = junction_share(xp - c.x_mt, c.band)
+    m_b1 = valve_flow(c.k_j, s_mt, pmt, p1al, dlt)     # the junction as a valve opened by s_mt
+    m_b2 = valve_flow(c.k_j, 1.0 - s_mt, pmt, p2al, dlt)
 
     # --- (21), (22) net chamber flows; (12), (14) chamber pressures
     m1 = m_vp1_1 - m_va1 - m_12 - m_atm1 + m_b1
     m2 = m_vp1_2 - m_va2 + m_12 - m_atm2 + m_b2
-    dp1 = (-p1al * k * A * v + RkT * m1) / V1
-    dp2 = (p2al * k * A * v + RkT * m2) / V2
-    dpmt = -RkT * (m_b1 + m_b2) / V_mt
+    A = c.A
+    dp1 = chamber_dpdt(p1al, V1, A, v, m1, RkT, k)        # (12): L1 grows at +x'
+    dp2 = chamber_dpdt(p2al, V2, A, -v, m2, RkT, k)       # (14): L2 grows at -x'
+    dpmt = fixed_volume_dpdt(-(m_b1 + m_b2), RkT, c.V_mt)
     # (15)-(17) PPU volumes
-    dp0 = RkT * (m_bl - m_v3 - m_v4) / V0
-    dpin = RkT * (m_v1 + m_v2 - m_bl) / Vm1
-    dpdist = RkT * (m_v4 - m_v2 - m_vp1_1 - m_vp1_2) / V01
+    dp0 = fixed_volume_dpdt(m_bl - m_v3 - m_v4, RkT, c.V0)
+    dpin = fixed_volume_dpdt(m_v1 + m_v2 - m_bl, RkT, c.Vm1)
+    dpdist = fixed_volume_dpdt(m_v4 - m_v2 - m_vp1_1 - m_vp1_2, RkT, c.V01)
 
     # --- wheels: (4) creep, (2)-(3) adhesion, (6) brake torque, (5) wheel dynamics (signs corrected)
+    r_w, W, mu, k_eps, v_reg = c.r_w, c.W, c.mu, c.k_eps, c.v_reg
     slip1 = creep(v, w1, r_w, v_reg)
     slip2 = creep(v, w2, r_w, v_reg)
     F1 = adhesion_force(slip1, W, mu, k_eps)
     F2 = adhesion_force(slip2, W, mu, k_eps)
-    if pbr > 0.0:
-        gb = br_Ar * pbr                                 # A_br r_br p_br of (6)
-        G1 = (br_mue + br_muv * abs(w1)) * gb * math.tanh(w1 / w_s)
-        G2 = (br_mue + br_muv * abs(w2)) * gb * math.tanh(w2 / w_s)
-    else:
-        G1 = G2 = 0.0
-    dw1 = wheel_accel(w1, G1, c_wh, 0.0, F1, r_w, J_w)
-    dw2 = wheel_accel(w2, G2, c_wh, 0.0, F2, r_w, J_w)
-    F_adh = n_half * (F1 + F2)
+    G1 = brake_torque(w1, pbr, c.br_mu_e, c.br_mu_v, c.br_Ar, c.w_stiction)
+    G2 = brake_torque(w2, pbr, c.br_mu_e, c.br_mu_v, c.br_Ar, c.w_stiction)
+    dw1 = wheel_accel(w1, G1, c.c_wh, 0.0, F1, r_w, c.J_w)
+    dw2 = wheel_accel(w2, G2, c.c_wh, 0.0, F2, r_w, c.J_w)
+    F_adh = c.n_half * (F1 + F2)
 
-    # --- vehicle (1) with (7)
-    th = math.tanh(v / v_s)
-    F_seal = (f_gf if th > 0.0 else f_fg) * th + b_seal * v
-    vr = v_air + v
-    F_drag = 0.5 * cdrag * A_eq * rho_air * vr * abs(vr)
-    kap = kappa_max * smooth_box(xp, cv0, cv1, tr) if cv0 < xp < cv1 else 0.0
-    F_ext = mu * m * vv * kap
-    sphi = sin_max * smooth_box(xp, r0, r1, tr) if r0 < xp < r1 else 0.0
-    F_p = A_al * (p1al - p2al)
-    acc = (F_p - F_seal - F_drag - F_adh - F_ext + F_buf) / m - g * sphi
+    # --- vehicle (1) with (7); the line's slope and curvature
+    m = c.m
+    F_seal = seal_friction(v, c.f_seal_gf, c.f_seal_fg, c.b_seal, c.v_stiction)
+    F_drag = drag_force(v, c.v_air, c.c_drag, c.A_eq, c.rho_air)
+    kap = profile(xp, c.curve0, c.curve1, c.tr, c.kappa_max)
+    F_ext = curve_force(v, m, mu, kap)
+    sphi = profile(xp, c.ramp0, c.ramp1, c.tr, c.sin_max)
+    F_p = pressure_force(p1al, p2al, c.A_al)
+    acc = vehicle_accel(F_p, F_seal, F_drag, F_adh, F_ext, F_buf, m, c.g, sphi)
 
-    d = [v, acc, dw1, dw2, dp1, dp2, dpmt, dp0, dpin, dpdist]
+    d = [0.0] * _N
+    d[_X] = v
+    d[_V] = acc
+    d[_W1] = dw1
+    d[_W2] = dw2
+    d[_P1AL] = dp1
+    d[_P2AL] = dp2
+    d[_PMT] = dpmt
+    d[_P0] = dp0
+    d[_PM1] = dpin
+    d[_P01] = dpdist
     if not detail:
         return d
     return d, {
@@ -321,7 +380,7 @@ def _core(x, U, c, detail):
         "maintenance_pa": pmt,
         "ppu_outlet_pa": p0, "ppu_inlet_pa": pin, "ppu_distribution_pa": pdist,
         "blower_mass_flow_kgps": m_bl,
-        "blower_power_w": blower_power(p0 - pin, m_bl, rho_d, eta),
+        "blower_power_w": blower_power(p0 - pin, m_bl, rho_d, c.eta),
         "wheel_speed_radps": [w1, w2],
         "slip": [slip1, slip2],
         "brake_pressure_pa": pbr,
@@ -336,13 +395,13 @@ def _core(x, U, c, detail):
         # forces [N]
         "pressure_force_n": F_p, "seal_force_n": F_seal, "drag_force_n": F_drag,
         "adhesion_force_n": F_adh, "curve_force_n": F_ext, "buffer_force_n": F_buf,
-        "gravity_force_n": m * g * sphi, "brake_torque_nm": [G1, G2],
+        "gravity_force_n": m * c.g * sphi, "brake_torque_nm": [G1, G2],
         "sin_slope": sphi, "curvature_1pm": kap,
     }
 
 
 def _c_u(u, p):
-    c = p if type(p) is tuple else compile_constants(p)
+    c = p if type(p) is PlantConstants else compile_constants(p)
     U = u if type(u) is tuple else input_tuple(u)
     return c, U
 
@@ -350,7 +409,7 @@ def _c_u(u, p):
 def rhs(t, x, u, p):
     """dx/dt [state units/s] (list of floats). u: Inputs or input_tuple; p: AeromovelParams or
     compile_constants(p)."""
-    c = p if type(p) is tuple else compile_constants(p)
+    c = p if type(p) is PlantConstants else compile_constants(p)
     U = u if type(u) is tuple else input_tuple(u)
     return _core(x, U, c, False)
 
@@ -373,22 +432,9 @@ def flows(x, u, p) -> dict:
     return outputs(x, u, p)
 
 
-def initial_state(p: AeromovelParams, x0_m=None):
-    """Vehicle at rest at x0_m (default Gasometro), wheels still, every volume at p_atm."""
-    pa = p.gas.atmospheric_pressure_pa
-    x0 = p.line.gasometro_m if x0_m is None else float(x0_m)
-    if not (p.line.pipe_end_gasometro_m < x0 < p.line.pipe_end_fazenda_m) or not math.isfinite(x0):
-        from .params import ParameterError
-        raise ParameterError("x0_m", x0_m, f"inside the pipe ({p.line.pipe_end_gasometro_m:g} m, "
-                                           f"{p.line.pipe_end_fazenda_m:g} m)")
-    return [x0, 0.0, 0.0, 0.0, pa, pa, pa, pa, pa, pa]
-
-
 def _output_names():
     p = AeromovelParams()
-    names = tuple(_core(initial_state(p), input_tuple(Inputs()), compile_constants(p), True)[1])
-    _CACHE.clear()
-    return names
+    return tuple(_core(initial_state(p), input_tuple(Inputs()), compile_constants(p), True)[1])
 
 
 #: the keys of ``outputs()`` (computed once at import)

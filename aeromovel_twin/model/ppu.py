@@ -28,5 +28,6 @@ def ppu_valve_openings(mode):
 
 
 def fixed_volume_dpdt(m_net, RkT, V):
-    """Eqs. (15)-(17): dp/dt [Pa/s] of a fixed volume V [m^3] with net inflow m_net [kg/s]."""
+    """Eqs. (15)-(17) (and the maintenance branch V_odesv): dp/dt [Pa/s] of a fixed volume V [m^3]
+    with net inflow m_net [kg/s]."""
     return RkT * m_net / V

@@ -4,9 +4,10 @@
     sim.advance(0.05, Inputs(vp1=1.0, va1=1.0, ppu_mode="pull", blower_speed_radps=126.0))
     sim.t, sim.x, sim.outputs(u)
 
-The parameters are compiled once into a flat tuple and inputs into a tuple (cached per Inputs
+The parameters are compiled once into a ``PlantConstants`` and inputs into a tuple (cached per Inputs
 object), so the hot path is pure-float Python. Default tolerances: rtol 1e-6 and a per-state atol
-(1e-4 m, 1e-6 m/s: below the 1e-4 m/s stiction band of the seals, 1e-4 rad/s, 1 Pa).
+(``state.DEFAULT_ATOL``: 1e-4 m, 1e-6 m/s: below the 1e-4 m/s stiction band of the seals,
+1e-4 rad/s, 1 Pa).
 """
 from __future__ import annotations
 
@@ -15,13 +16,10 @@ import math
 from twin_numerics.stepper import ZohStepper
 
 from .params import AeromovelParams, ParameterError
-from .plant import (STATE_NAMES, Inputs, compile_constants, initial_state, input_tuple, rhs,
-                    rhs_and_outputs)
+from .plant import Inputs, compile_constants, input_tuple, rhs, rhs_and_outputs
+from .state import DEFAULT_ATOL, STATE_NAMES, initial_state
 
 __all__ = ["PlantSimulator", "DEFAULT_ATOL"]
-
-#: per-state absolute tolerance, in the order of STATE_NAMES
-DEFAULT_ATOL = (1e-4, 1e-6, 1e-4, 1e-4, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0)
 
 
 class PlantSimulator:

@@ -7,7 +7,7 @@ reg_root(dp, delta): exact for |dp| >= delta, a C2 odd quintic below, finite slo
 """
 from twin_numerics.regroot import reg_root
 
-__all__ = ["valve_flow", "reg_root"]
+__all__ = ["valve_flow", "shared_valve_flow", "reg_root"]
 
 
 def valve_flow(k_qm, u, p_u, p_d, delta):
@@ -18,3 +18,11 @@ def valve_flow(k_qm, u, p_u, p_d, delta):
     if u <= 0.0:
         return 0.0
     return k_qm * u * reg_root(p_u - p_d, delta)
+
+
+def shared_valve_flow(k_qm, u, share, p_u, p_d, delta):
+    """Eq. (19) for the part ``share`` [0..1] of a valve's opening that feeds one side of a junction
+    (Vp1 while the pistons cross the PPU junction, docs/model-notes.md Aeromovel §6) [kg/s]."""
+    if u <= 0.0 or share <= 0.0:
+        return 0.0
+    return k_qm * u * share * reg_root(p_u - p_d, delta)

@@ -1,7 +1,7 @@
-"""Vehicle longitudinal dynamics, eq. (1), and the curve force, eq. (7).
+"""Vehicle longitudinal dynamics, eq. (1), the curve force, eq. (7), and the end buffers (ours).
 
     (1) m x'' = A_al (p1al - p2al) - (F_seal + B_seal x') - 1/2 c_D A_eq rho (v_air + x')|v_air + x'|
-                - F_adh - F_ext - m g sin(phi_z(x))
+                - F_adh - F_ext - m g sin(phi_z(x))     (+ F_buf, the end buffers)
     (7) F_ext = mu m x'^2 / r_cv(x)   (against the motion: mu m x'|x'| kappa(x), kappa = 1/r_cv)
 
 F_seal is Coulomb: F_seal11 (GF, x' > 0) or F_seal12 (FG, x' < 0), regularised as
@@ -11,7 +11,8 @@ speed (the paper writes a square).
 """
 import math
 
-__all__ = ["seal_friction", "drag_force", "curve_force", "vehicle_accel"]
+__all__ = ["seal_friction", "drag_force", "curve_force", "buffer_force", "pressure_force",
+           "vehicle_accel"]
 
 
 def seal_friction(v, f_gf, f_fg, b_seal, v_s):
@@ -28,9 +29,27 @@ def drag_force(v, v_air, cd, a_eq, rho):
 
 def curve_force(v, m, mu, kappa):
     """Eq. (7): curve friction [N], kappa = 1/r_cv [1/m]."""
-    return mu * m * v * abs(v) * kappa
+    return mu * m * (v * abs(v)) * kappa
 
 
-def vehicle_accel(p1al, p2al, a_al, f_seal, f_drag, f_adh, f_ext, m, g, sin_phi):
-    """Eq. (1): x'' [m/s^2]."""
-    return (a_al * (p1al - p2al) - f_seal - f_drag - f_adh - f_ext) / m - g * sin_phi
+def buffer_force(x, v, x_end_g, x_end_f, length, k, c_per_m):
+    """End buffers (ours) [N]: in the last ``length`` m before a closed pipe end, a spring k [N/m]
+    and a damper c_per_m * d [N s/m] for the penetration d; pushes the vehicle back inside."""
+    f = 0.0
+    d = x - x_end_g
+    if d < length:
+        f = (length - d) * (k - c_per_m * v)
+    d = x_end_f - x
+    if d < length:
+        f -= (length - d) * (k + c_per_m * v)
+    return f
+
+
+def pressure_force(p1al, p2al, a_al):
+    """A_al (p1al - p2al) [N], the propulsive force of (1)."""
+    return a_al * (p1al - p2al)
+
+
+def vehicle_accel(f_p, f_seal, f_drag, f_adh, f_ext, f_buf, m, g, sin_phi):
+    """Eq. (1): x'' [m/s^2] from the forces [N], mass m [kg], g [m/s^2], sin(phi_z)."""
+    return (f_p - f_seal - f_drag - f_adh - f_ext + f_buf) / m - g * sin_phi

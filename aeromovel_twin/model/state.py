@@ -1,0 +1,59 @@
+"""The plant's state vector: ONE table (``STATE``) gives the order, names, units, integrator
+tolerances and initial values; ``S`` (an IntEnum), ``STATE_NAMES``, ``DEFAULT_ATOL``,
+``initial_state`` and the plant's ``_core`` (which reads ``x[S.X]`` ... through the ``IX_*`` ints)
+are all derived from it. Adding a state is one row here plus its equation in ``plant._core``.
+"""
+from __future__ import annotations
+
+import math
+from enum import IntEnum
+from typing import NamedTuple
+
+from .params import AeromovelParams, ParameterError
+
+__all__ = ["StateVar", "STATE", "S", "STATE_NAMES", "DEFAULT_ATOL", "initial_state"]
+
+
+class StateVar(NamedTuple):
+    """One state: enum ``key``, published ``name`` (with its unit), ``atol`` for the integrator
+    (in the state's unit), ``start``: 'x0' (the start position), 'zero' or 'p_atm'; ``doc``."""
+
+    key: str
+    name: str
+    atol: float
+    start: str
+    doc: str
+
+
+#: the state, in order (SI units)
+STATE = (
+    StateVar("X", "x_m", 1e-4, "x0", "vehicle position on the line, from Gasometro towards Fazenda [m]"),
+    # 1e-6 m/s: below the 1e-4 m/s stiction band of the seals (docs/model-notes.md Aeromovel §9)
+    StateVar("V", "v_mps", 1e-6, "zero", "vehicle speed dx/dt [m/s]"),
+    StateVar("W1", "w_truck1_radps", 1e-4, "zero", "wheel angular speed, truck 1 (4 wheels lumped) [rad/s]"),
+    StateVar("W2", "w_truck2_radps", 1e-4, "zero", "wheel angular speed, truck 2 [rad/s]"),
+    StateVar("P1AL", "p1al_pa", 1.0, "p_atm", "pressure on the piston, chamber 1 (Gasometro side) [Pa]"),
+    StateVar("P2AL", "p2al_pa", 1.0, "p_atm", "pressure on the piston, chamber 2 (Fazenda side) [Pa]"),
+    StateVar("PMT", "p_maint_pa", 1.0, "p_atm", "pressure in the maintenance branch V_odesv [Pa]"),
+    StateVar("P0", "p0_pa", 1.0, "p_atm", "PPU blower outlet p_0 [Pa]"),
+    StateVar("PM1", "pm1_pa", 1.0, "p_atm", "PPU blower inlet p_-1 [Pa]"),
+    StateVar("P01", "p01_pa", 1.0, "p_atm", "PPU distribution volume p_0-1 (valves 2, 4, Vp1) [Pa]"),
+)
+
+#: state index by key: S.X == 0, S.V == 1, ...
+S = IntEnum("S", [(s.key, i) for i, s in enumerate(STATE)])
+S.__doc__ = "Index of each state in the state vector (order of ``STATE``)."
+STATE_NAMES = tuple(s.name for s in STATE)
+#: per-state absolute tolerance of PlantSimulator, in the order of STATE_NAMES
+DEFAULT_ATOL = tuple(s.atol for s in STATE)
+
+
+def initial_state(p: AeromovelParams, x0_m=None):
+    """Vehicle at rest at x0_m (default Gasometro), wheels still, every volume at p_atm."""
+    pa = p.gas.atmospheric_pressure_pa
+    x0 = p.line.gasometro_m if x0_m is None else float(x0_m)
+    if not (p.line.pipe_end_gasometro_m < x0 < p.line.pipe_end_fazenda_m) or not math.isfinite(x0):
+        raise ParameterError("x0_m", x0_m, f"inside the pipe ({p.line.pipe_end_gasometro_m:g} m, "
+                                           f"{p.line.pipe_end_fazenda_m:g} m)")
+    start = {"x0": x0, "zero": 0.0, "p_atm": pa}
+    return [start[s.start] for s in STATE]
