@@ -10,7 +10,7 @@ import random
 import pytest
 
 from aeromovel_twin.model import adhesion, blower, brake, leakage, ppu, valves, vehicle
-from aeromovel_twin.model.line import LineShape
+from aeromovel_twin.model.line import curvature_max, slope_sin_max, smooth_box
 from aeromovel_twin.model.params import AeromovelParams
 from aeromovel_twin.model.plant import STATE_NAMES, Inputs, compile_constants, outputs, rhs
 from aeromovel_twin.model.simulator import DEFAULT_ATOL
@@ -86,15 +86,17 @@ def reference_rhs(x, u, p):
              * math.tanh(w / br.stiction_speed_radps))
         dws.append(brake.wheel_accel(w, G, v_.wheel_viscous_nmspr, 0.0, F, r, v_.wheel_inertia_kgm2))
         Fs.append(F)
-    shape = LineShape(ln)
+    tr = ln.transition_m
+    sin_phi = slope_sin_max(ln) * smooth_box(xp, ln.ramp_start_m, ln.ramp_end_m, tr)
+    kappa = curvature_max(ln) * smooth_box(xp, ln.curve_start_m, ln.curve_end_m, tr)
     F_adh = v_.n_wheels // 2 * sum(Fs)
     F_seal = vehicle.seal_friction(v, v_.seal_coulomb_gf_n, v_.seal_coulomb_fg_n, v_.seal_viscous_nspm,
                                    v_.stiction_speed_mps)
     F_drag = vehicle.drag_force(v, v_.wind_speed_mps, v_.drag_coefficient, v_.frontal_area_m2,
                                 gs.air_density_kgpm3)
-    F_ext = vehicle.curve_force(v, v_.mass_kg, ad.friction_coefficient, shape.kappa(xp))
+    F_ext = vehicle.curve_force(v, v_.mass_kg, ad.friction_coefficient, kappa)
     acc = ((v_.piston_area_m2 * (p1al - p2al) - F_seal - F_drag - F_adh - F_ext) / v_.mass_kg
-           - g * shape.sin_phi(xp))                                                    # (1)
+           - g * sin_phi)                                                              # (1)
     return [v, acc, dws[0], dws[1], dp1, dp2, dpmt, dp0, dpin, dpd]
 
 
@@ -149,33 +151,35 @@ def test_constants_are_named_and_not_cached_by_identity():
     p = AeromovelParams()
     c = compile_constants(p)
     assert c.m == p.vehicle.mass_kg and c.x_ppu == p.line.ppu_m and c.k_vp == p.valves.vp_k_qm
+    assert c.constants._fields[0] == "A" and len(c.constants) == len(c.constants._fields)
     heavier = p.replace(**{"vehicle.mass_kg": 20000.0})
     assert compile_constants(heavier).m == 20000.0                 # a new set, a new compile
     assert compile_constants(p) == c and compile_constants(p) is not c
+    x = initial_state(p, 300.0)
+    x[S.V] = 5.0                                                    # the mass acts: lower accel
+    assert rhs(0.0, x, Inputs(), compile_constants(heavier))[S.V] != rhs(0.0, x, Inputs(), c)[S.V]
 
 
 def test_every_subsystem_function_is_called_by_the_plant(monkeypatch):
     """Editing a subsystem function changes the plant (no inlined copies left)."""
     from aeromovel_twin.model import chambers, line, plant
+    wanted = {vehicle: vehicle.__all__, brake: brake.__all__, chambers: ["entrance_pressure"],
+              valves: ["valve_flow", "shared_valve_flow"], adhesion: ["creep", "adhesion_force"],
+              leakage: ["orifice_flow"], blower: ["blower_flow", "blower_power"],
+              line: ["smooth_box", "junction_share"]}
     called = set()
-    for mod, names in ((vehicle, vehicle.__all__), (brake, brake.__all__),
-                       (chambers, [n for n in chambers.__all__ if n != "head_loss_gain"]),
-                       (valves, ["valve_flow", "shared_valve_flow"]),
-                       (ppu, ["fixed_volume_dpdt"]), (adhesion, ["creep", "adhesion_force"]),
-                       (leakage, ["orifice_flow"]), (blower, blower.__all__[:2]),
-                       (line, ["profile", "junction_share"])):
+    for mod, names in wanted.items():
         for n in names:
-            if hasattr(plant, n):
-                f = getattr(plant, n)
-                monkeypatch.setattr(plant, n, lambda *a, _f=f, _n=n: (called.add(_n), _f(*a))[1])
-            else:
-                raise AssertionError(f"{mod.__name__}.{n} is not used by the plant")
-    x = initial_state(AeromovelParams(), 300.0)
-    x[S.V] = 5.0
-    outputs(x, Inputs(vp1=1.0, ppu_mode="pull", blower_speed_radps=126.0, brake_pressure_pa=1e6),
-            AeromovelParams())
-    expected = {n for n in vehicle.__all__ + brake.__all__} | {
-        "chamber_dpdt", "chamber_lengths", "entrance_pressure", "valve_flow", "shared_valve_flow",
-        "fixed_volume_dpdt", "creep", "adhesion_force", "orifice_flow", "blower_flow",
-        "blower_power", "profile", "junction_share"}
-    assert expected <= called, expected - called
+            assert getattr(plant, n) is getattr(mod, n), f"{mod.__name__}.{n} is not the plant's"
+            monkeypatch.setattr(plant, n, lambda *a, _f=getattr(mod, n), _n=n: (called.add(_n), _f(*a))[1])
+    # the set-up-time functions are the plant's too
+    for mod, n in ((chambers, "head_loss_gain"), (adhesion, "eps_gain"), (leakage, "orifice_constants"),
+                   (line, "slope_sin_max"), (line, "curvature_max"), (ppu, "ppu_valve_openings")):
+        assert getattr(plant, n) is getattr(mod, n)
+    p = AeromovelParams()
+    for xp, v in ((300.0, 5.0), (150.0, 5.0), (600.0, -5.0), (-3.0, -1.0)):   # curve, ramp, buffer
+        x = initial_state(p, 300.0)
+        x[S.X], x[S.V] = xp, v
+        outputs(x, Inputs(vp1=1.0, va1=1.0, va2=1.0, ppu_mode="pull", blower_speed_radps=126.0,
+                          brake_pressure_pa=1e6), compile_constants(p))
+    assert called == {n for names in wanted.values() for n in names}

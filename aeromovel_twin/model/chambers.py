@@ -11,29 +11,12 @@ travel: V1 = A (x - x_end,G) = V_o1 + A x, V2 = A (x_end,F - x) = V_o2 + A (L - 
 L is the length of moving air between the port (the PPU junction, an atmospheric valve) and the
 piston, not the chamber length (issue 7; docs/model-notes.md Aeromovel §2). (10)'s heat term is
 dropped as the paper does (adiabatic chambers). x'|x'| replaces x'^2 so that the head loss always
-follows the air's direction (it moves with the vehicle).
+follows the air's direction (it moves with the vehicle). (12), (14) are one line each in the
+plant's assembly (``plant._make_core``), with the chamber lengths floored at
+``chambers.min_length_m``.
 """
 
-__all__ = ["chamber_dpdt", "entrance_pressure", "head_loss_gain", "chamber_lengths"]
-
-
-def chamber_lengths(x, x_end_g, x_end_f, min_length):
-    """(L1, L2) [m]: the chambers' lengths behind and ahead of the vehicle at x, each floored at
-    min_length (keeps V = A L > 0 if a buffer is overrun)."""
-    L1 = x - x_end_g
-    if L1 < min_length:
-        L1 = min_length
-    L2 = x_end_f - x
-    if L2 < min_length:
-        L2 = min_length
-    return L1, L2
-
-
-def chamber_dpdt(p, V, area, dLdt, m_in, RkT, k):
-    """Eqs. (12)/(14): dp/dt [Pa/s] of a chamber of volume V [m^3] and cross-section ``area``
-    [m^2] whose length grows at dLdt [m/s] (+x' for chamber 1, -x' for chamber 2), with net
-    inflow m_in [kg/s]."""
-    return (-p * k * area * dLdt + RkT * m_in) / V
+__all__ = ["entrance_pressure", "head_loss_gain"]
 
 
 def head_loss_gain(f, D, R, T):

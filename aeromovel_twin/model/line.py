@@ -1,16 +1,17 @@
 """The Porto Alegre test line as data (section 4.1): slope phi_z(x), curvature 1/r_cv(x), junctions.
 
 Positions come from ``LineParams`` (x from Gasometro towards Fazenda). The ramp and the curve are
-smooth trapezoids in x: the slope (curvature) rises with a smoothstep over ``transition_m``, stays at
-its value, and falls back, so phi_z and r_cv are C1 functions of x (``profile``). The ramp's sign
-follows the heights: Gasometro 6.5 m and the main line 5.5 m above the soil, so the line descends
-from Gasometro (phi_z < 0 for increasing x). A pipe junction (the PPU's Vp1, the maintenance branch)
-passes from one chamber to the other over ``junction_band_m`` as the pistons cross it
-(``junction_share``; docs/model-notes.md Aeromovel §6).
+smooth trapezoids in x: the slope (curvature) rises with a smoothstep over ``transition_m``, stays
+at its value, and falls back, so phi_z and r_cv are C1 functions of x: sin(phi_z(x)) =
+``slope_sin_max * smooth_box(x, ramp_start, ramp_end, transition)``, 1/r_cv(x) likewise. The ramp's
+sign follows the heights: Gasometro 6.5 m and the main line 5.5 m above the soil, so the line
+descends from Gasometro (phi_z < 0 for increasing x). A pipe junction (the PPU's Vp1, the
+maintenance branch) passes from one chamber to the other over ``junction_band_m`` as the pistons
+cross it (``junction_share``; docs/model-notes.md Aeromovel §6).
 """
 import math
 
-__all__ = ["LineShape", "smooth_box", "profile", "junction_share", "slope_sin_max", "curvature_max"]
+__all__ = ["smooth_box", "junction_share", "slope_sin_max", "curvature_max"]
 
 
 def smooth_box(x, x0, x1, tr):
@@ -24,11 +25,6 @@ def smooth_box(x, x0, x1, tr):
         s = (x1 - x) / tr
         return s * s * (3.0 - 2.0 * s)
     return 1.0
-
-
-def profile(x, x0, x1, tr, peak):
-    """peak * smooth_box(x, x0, x1, tr): sin(phi_z) of the ramp, 1/r_cv of the curve at x."""
-    return peak * smooth_box(x, x0, x1, tr) if x0 < x < x1 else 0.0
 
 
 def junction_share(dx, band):
@@ -52,22 +48,3 @@ def slope_sin_max(line):
 def curvature_max(line):
     """1 / r_cv on the curve [1/m]."""
     return 1.0 / line.curve_radius_m
-
-
-class LineShape:
-    """Slope and curvature of the line along x (the functions the plant calls), from LineParams."""
-
-    def __init__(self, line):
-        self.p = line
-        self.sin_max = slope_sin_max(line)
-        self.kappa_max = curvature_max(line)
-
-    def sin_phi(self, x):
-        """sin(phi_z(x)) [-], positive when the line rises towards +x."""
-        p = self.p
-        return profile(x, p.ramp_start_m, p.ramp_end_m, p.transition_m, self.sin_max)
-
-    def kappa(self, x):
-        """1 / r_cv(x) [1/m] (0 on straight track)."""
-        p = self.p
-        return profile(x, p.curve_start_m, p.curve_end_m, p.transition_m, self.kappa_max)

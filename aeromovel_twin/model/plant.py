@@ -13,12 +13,13 @@ Inputs (``Inputs``): vp1, vp2, va1, va2 openings 0..1; ppu_mode; blower_speed_ra
 brake_pressure_pa (same pressure on all callipers). vp2 has no effect on the Porto Alegre line
 (one PPU, one power valve Vp1).
 
-Assembly: ``_core`` calls one module per subsystem (vehicle, adhesion, brake, chambers, valves, ppu,
-blower, leakage, line), each function with its equation number; editing a subsystem function changes
-the plant. Speed: ``rhs`` is pure Python floats and the math module; the parameters are compiled
-once into a ``PlantConstants`` NamedTuple (``compile_constants``, every constant named once) and the
-inputs into a tuple (``input_tuple``); ``rhs`` accepts the dataclasses too (compiling them on the
-fly, slower: no cache).
+Assembly: the model (``_make_core``) calls one module per subsystem (vehicle, adhesion, brake,
+chambers, valves, ppu, blower, leakage, line), each function with its equation number; editing a
+subsystem function changes the plant (the one-line balances (1), (12), (14)-(17) are written there). Speed: ``rhs`` is pure Python floats and the math module; the parameters are compiled
+once into a ``CompiledPlant`` (``compile_constants``: the ``PlantConstants`` NamedTuple, every
+constant named once, and the equations with them bound by name) and the inputs into a tuple
+(``input_tuple``); ``rhs`` accepts the dataclasses too (compiling them on the fly, slower: no
+cache). The state order is ``state.STATE``'s; the equations read and write x by ``state.S``.
 """
 from __future__ import annotations
 
@@ -29,18 +30,17 @@ from typing import NamedTuple
 from .adhesion import adhesion_force, creep, eps_gain
 from .blower import blower_flow, blower_power
 from .brake import brake_torque, wheel_accel
-from .chambers import chamber_dpdt, chamber_lengths, entrance_pressure, head_loss_gain
+from .chambers import entrance_pressure, head_loss_gain
 from .leakage import orifice_constants, orifice_flow
-from .line import curvature_max, junction_share, profile, slope_sin_max
+from .line import curvature_max, junction_share, slope_sin_max, smooth_box
 from .params import AeromovelParams
-from .ppu import MODES, fixed_volume_dpdt, ppu_valve_openings
+from .ppu import MODES, ppu_valve_openings
 from .state import STATE_NAMES, S, initial_state
 from .valves import shared_valve_flow, valve_flow
-from .vehicle import (buffer_force, curve_force, drag_force, pressure_force, seal_friction,
-                      vehicle_accel)
+from .vehicle import buffer_force, curve_force, drag_force, seal_friction
 
 __all__ = ["STATE_NAMES", "S", "Inputs", "sanitize_inputs", "initial_state", "rhs", "outputs",
-           "rhs_and_outputs", "PlantConstants",
+           "rhs_and_outputs", "PlantConstants", "CompiledPlant",
            "compile_constants", "input_tuple", "flows", "OUTPUT_NAMES"]
 
 
@@ -125,9 +125,9 @@ def input_tuple(u: Inputs):
 
 
 class PlantConstants(NamedTuple):
-    """Every constant ``_core`` uses, named once (SI units; built by ``compile_constants`` from the
-    parameters by keyword, read by ``_core`` by name). Adding a constant: a field here and its
-    value in ``compile_constants``."""
+    """Every constant the plant's equations use, named once (SI units; built by
+    ``compile_constants`` from the parameters by keyword, bound by name in ``_make_core``). Adding
+    a constant: a field here, its value in ``compile_constants``, its use in ``_make_core``."""
 
     # vehicle (1), (7), end buffers
     A: float            # pipe cross-section [m^2]
@@ -208,9 +208,10 @@ class PlantConstants(NamedTuple):
     dlt_lk: float       # band of the orifice root [-]
 
 
-def compile_constants(p: AeromovelParams) -> PlantConstants:
-    """The constants for rhs (a PlantConstants; units as in the dataclasses). Compile once and
-    pass the result to rhs/outputs in a loop (PlantSimulator does); there is no cache."""
+def compile_constants(p: AeromovelParams) -> "CompiledPlant":
+    """The compiled plant for rhs/outputs: the PlantConstants of ``p`` (units as in the
+    dataclasses) and the model bound to them. Compile once and pass the result to rhs/outputs in a
+    loop (PlantSimulator does); there is no cache."""
     v, ad, br, ch, pu, bl, va, lk, ln, gs = (p.vehicle, p.adhesion, p.brake, p.chambers, p.ppu,
                                              p.blower, p.valves, p.leakage, p.line, p.gas)
     R, k, T = gs.gas_constant_jpkgk, gs.heat_capacity_ratio, gs.temperature_k
@@ -218,7 +219,7 @@ def compile_constants(p: AeromovelParams) -> PlantConstants:
     W = v.mass_kg * g / v.n_wheels                       # load per wheel as a force [N] (2), (3)
     mu = ad.friction_coefficient
     c_sub, c_ch, r_crit, inv_k = orifice_constants(R, k, T)
-    return PlantConstants(
+    return CompiledPlant(PlantConstants(
         A=ch.pipe_area_m2, A_al=v.piston_area_m2, A_eq=v.frontal_area_m2, m=v.mass_kg,
         c_drag=v.drag_coefficient, v_air=v.wind_speed_mps, rho_air=gs.air_density_kgpm3,
         f_seal_gf=v.seal_coulomb_gf_n, f_seal_fg=v.seal_coulomb_fg_n, b_seal=v.seal_viscous_nspm,
@@ -247,161 +248,252 @@ def compile_constants(p: AeromovelParams) -> PlantConstants:
         a_leak=lk.discharge_coefficient * lk.piston_leak_area_m2,
         gap=lk.discharge_coefficient * lk.seal_gap_m,
         c_sub=c_sub, c_ch=c_ch, r_crit=r_crit, inv_k=inv_k, dlt_lk=lk.regularisation,
-    )
+    ))
 
 
-_X, _V, _W1, _W2, _P1AL, _P2AL, _PMT, _P0, _PM1, _P01 = (
-    int(S.X), int(S.V), int(S.W1), int(S.W2), int(S.P1AL), int(S.P2AL), int(S.PMT), int(S.P0),
-    int(S.PM1), int(S.P01))
-_N = len(S)
+class CompiledPlant:
+    """The compiled plant: ``constants`` (PlantConstants, also readable as attributes: ``c.m``) and
+    ``core``, the model with those constants bound (``_make_core``). What ``compile_constants``
+    returns and rhs/outputs take in a loop; equal when the constants are."""
+
+    __slots__ = ("constants", "core")
+
+    def __init__(self, constants: PlantConstants):
+        self.constants = constants
+        self.core = _make_core(constants)
+
+    def __getattr__(self, name):
+        return getattr(self.constants, name)
+
+    def __eq__(self, other):
+        return isinstance(other, CompiledPlant) and other.constants == self.constants
+
+    __hash__ = None
+
+    def __repr__(self):
+        return f"CompiledPlant({self.constants!r})"
 
 
-def _core(x, U, c, detail):
-    """The plant assembled from its subsystems (one module each), eqs. (1)-(7), (10)-(22)."""
-    xp = x[_X]
-    v = x[_V]
-    w1 = x[_W1]
-    w2 = x[_W2]
-    p1al = x[_P1AL]
-    p2al = x[_P2AL]
-    pmt = x[_PMT]
-    p0 = x[_P0]
-    pin = x[_PM1]
-    pdist = x[_P01]
-    vp1, vp2, va1, va2, u1, u2, u3, u4, omega, pbr = U
-    dlt = c.dlt
-    patm = c.p_atm
+def _make_core(c: PlantConstants):
+    """The plant's equations with the constants of ``c`` bound by name (closure variables are as
+    fast as locals: no per-call unpacking, and no positional order to keep in step)."""
+    # state indices (state.S), bound for speed
+    iX, iV, iW1, iW2, iP1AL, iP2AL, iPMT, iP0, iPM1, iP01 = (
+        int(S.X), int(S.V), int(S.W1), int(S.W2), int(S.P1AL), int(S.P2AL), int(S.PMT),
+        int(S.P0), int(S.PM1), int(S.P01))
+    N = len(S)
+    A = c.A
+    A_al = c.A_al
+    A_eq = c.A_eq
+    m = c.m
+    c_drag = c.c_drag
+    v_air = c.v_air
+    rho_air = c.rho_air
+    f_seal_gf = c.f_seal_gf
+    f_seal_fg = c.f_seal_fg
+    b_seal = c.b_seal
+    v_stiction = c.v_stiction
+    buf_len = c.buf_len
+    buf_k = c.buf_k
+    buf_c = c.buf_c
+    r_w = c.r_w
+    J_w = c.J_w
+    c_wh = c.c_wh
+    n_half = c.n_half
+    W = c.W
+    mu = c.mu
+    k_eps = c.k_eps
+    v_reg = c.v_reg
+    br_mu_e = c.br_mu_e
+    br_mu_v = c.br_mu_v
+    br_Ar = c.br_Ar
+    w_stiction = c.w_stiction
+    hl_k = c.hl_k
+    L_min = c.L_min
+    RT = c.RT
     RkT = c.RkT
     k = c.k
-
-    # --- chambers (vehicle.py: end buffers; chambers.py: lengths, (11), (13) entrance pressures)
-    F_buf = buffer_force(xp, v, c.x_end_g, c.x_end_f, c.buf_len, c.buf_k, c.buf_c)
-    L1, L2 = chamber_lengths(xp, c.x_end_g, c.x_end_f, c.L_min)
-    V1 = c.A * L1
-    V2 = c.A * L2
-    vv = v * abs(v)
-    hl_k = c.hl_k
-    # (11), (13) over the length of moving air between a port and the piston (docs/model-notes.md,
-    # Aeromovel §2): the PPU junction's distance to the piston on its own side (0 on the other side:
-    # there the point of the chamber closest to the PPU is the piston face), and each atmospheric
-    # valve's distance to the piston for Va1 (chamber 1) and Va2 (chamber 2).
-    d_ppu = xp - c.x_ppu
-    if d_ppu > 0.0:
-        p1 = entrance_pressure(p1al, d_ppu, vv, hl_k)    # (11) junction behind, chamber 1
-        p2 = p2al
-    else:
-        p1 = p1al
-        p2 = entrance_pressure(p2al, d_ppu, vv, hl_k)    # (13) junction ahead (d_ppu <= 0)
-    d_va = xp - c.x_va1
-    pa1 = entrance_pressure(p1al, d_va, vv, hl_k) if d_va > 0.0 else p1al   # (11) at Va1
-    d_va = xp - c.x_va2
-    pa2 = entrance_pressure(p2al, d_va, vv, hl_k) if d_va < 0.0 else p2al   # (13) at Va2
-
-    # --- valves (19): Vp1 into whichever chamber holds the PPU junction, Va1 (ch. 1), Va2 (ch. 2).
+    patm = c.p_atm
+    g = c.g
+    x_end_g = c.x_end_g
+    x_end_f = c.x_end_f
+    x_ppu = c.x_ppu
+    x_mt = c.x_mt
+    band = c.band
+    V_mt = c.V_mt
+    x_va1 = c.x_va1
+    x_va2 = c.x_va2
+    ramp0 = c.ramp0
+    ramp1 = c.ramp1
+    tr = c.tr
+    sin_max = c.sin_max
+    curve0 = c.curve0
+    curve1 = c.curve1
+    kappa_max = c.kappa_max
+    V0 = c.V0
+    Vm1 = c.Vm1
+    V01 = c.V01
+    m_max = c.m_max
+    p_max = c.p_max
+    w_max = c.w_max
+    rho_blow = c.rho_blow
+    eta = c.eta
     k_vp = c.k_vp
-    s_ppu = junction_share(d_ppu, c.band)
-    m_vp1_1 = shared_valve_flow(k_vp, vp1, s_ppu, pdist, p1, dlt)
-    m_vp1_2 = shared_valve_flow(k_vp, vp1, 1.0 - s_ppu, pdist, p2, dlt)
-    m_va1 = valve_flow(c.k_va, va1, pa1, patm, dlt)
-    m_va2 = valve_flow(c.k_va, va2, pa2, patm, dlt)
-
-    # --- PPU directional valves (19) and blower (18)
+    k_va = c.k_va
     k_ppu = c.k_ppu
-    m_v1 = valve_flow(k_ppu, u1, patm, pin, dlt)
-    m_v2 = valve_flow(k_ppu, u2, pdist, pin, dlt)
-    m_v3 = valve_flow(k_ppu, u3, p0, patm, dlt)
-    m_v4 = valve_flow(k_ppu, u4, p0, pdist, dlt)
-    rho_d = (p0 if p0 > 1.0 else 1.0) / c.RT
-    m_bl = blower_flow(p0 - pin, rho_d, omega, c.m_max, c.p_max, c.w_max, c.rho_blow)
-
-    # --- leakages (section 3.4)
-    c_sub, c_ch, r_crit, inv_k, dlt_lk = c.c_sub, c.c_ch, c.r_crit, c.inv_k, c.dlt_lk
-    m_12 = orifice_flow(c.a_leak, p1al, p2al, c_sub, c_ch, r_crit, inv_k, dlt_lk)
+    k_j = c.k_j
+    dlt = c.dlt
+    a_leak = c.a_leak
     gap = c.gap
-    m_atm1 = orifice_flow(gap * L1, p1al, patm, c_sub, c_ch, r_crit, inv_k, dlt_lk)
-    m_atm2 = orifice_flow(gap * L2, p2al, patm, c_sub, c_ch, r_crit, inv_k, dlt_lk)
+    c_sub = c.c_sub
+    c_ch = c.c_ch
+    r_crit = c.r_crit
+    inv_k = c.inv_k
+    dlt_lk = c.dlt_lk
 
-    # --- maintenance branch V_odesv (section 4.3), attached to the chamber on its side
-    s_mt = junction_share(xp - c.x_mt, c.band)
-    m_b1 = valve_flow(c.k_j, s_mt, pmt, p1al, dlt)     # the junction as a valve opened by s_mt
-    m_b2 = valve_flow(c.k_j, 1.0 - s_mt, pmt, p2al, dlt)
+    def core(x, U, detail):
+        """dx/dt (list, state order) and, if ``detail``, the outputs dict; x in state order, U the
+        input tuple. One module per subsystem, equations by number."""
+        xp = x[iX]
+        v = x[iV]
+        w1 = x[iW1]
+        w2 = x[iW2]
+        p1al = x[iP1AL]
+        p2al = x[iP2AL]
+        pmt = x[iPMT]
+        p0 = x[iP0]
+        pin = x[iPM1]
+        pdist = x[iP01]
+        vp1, vp2, va1, va2, u1, u2, u3, u4, omega, pbr = U
 
-    # --- (21), (22) net chamber flows; (12), (14) chamber pressures
-    m1 = m_vp1_1 - m_va1 - m_12 - m_atm1 + m_b1
-    m2 = m_vp1_2 - m_va2 + m_12 - m_atm2 + m_b2
-    A = c.A
-    dp1 = chamber_dpdt(p1al, V1, A, v, m1, RkT, k)        # (12): L1 grows at +x'
-    dp2 = chamber_dpdt(p2al, V2, A, -v, m2, RkT, k)       # (14): L2 grows at -x'
-    dpmt = fixed_volume_dpdt(-(m_b1 + m_b2), RkT, c.V_mt)
-    # (15)-(17) PPU volumes
-    dp0 = fixed_volume_dpdt(m_bl - m_v3 - m_v4, RkT, c.V0)
-    dpin = fixed_volume_dpdt(m_v1 + m_v2 - m_bl, RkT, c.Vm1)
-    dpdist = fixed_volume_dpdt(m_v4 - m_v2 - m_vp1_1 - m_vp1_2, RkT, c.V01)
+        # --- chambers: lengths (floored, V > 0), end buffers (vehicle.py), (11), (13) entrance
+        F_buf = buffer_force(xp, v, x_end_g, x_end_f, buf_len, buf_k, buf_c)
+        L1 = xp - x_end_g
+        if L1 < L_min:
+            L1 = L_min
+        L2 = x_end_f - xp
+        if L2 < L_min:
+            L2 = L_min
+        V1 = A * L1
+        V2 = A * L2
+        vv = v * abs(v)
+        # (11), (13) over the length of moving air between a port and the piston
+        # (docs/model-notes.md, Aeromovel §2): the PPU junction's distance to the piston on its own
+        # side (0 on the other side: there the point of the chamber closest to the PPU is the
+        # piston face), and each atmospheric valve's distance to the piston (Va1 chamber 1, Va2 2).
+        d_ppu = xp - x_ppu
+        if d_ppu > 0.0:
+            p1 = entrance_pressure(p1al, d_ppu, vv, hl_k)    # (11) junction behind, chamber 1
+            p2 = p2al
+        else:
+            p1 = p1al
+            p2 = entrance_pressure(p2al, d_ppu, vv, hl_k)    # (13) junction ahead (d_ppu <= 0)
+        d_va = xp - x_va1
+        pa1 = entrance_pressure(p1al, d_va, vv, hl_k) if d_va > 0.0 else p1al   # (11) at Va1
+        d_va = xp - x_va2
+        pa2 = entrance_pressure(p2al, d_va, vv, hl_k) if d_va < 0.0 else p2al   # (13) at Va2
 
-    # --- wheels: (4) creep, (2)-(3) adhesion, (6) brake torque, (5) wheel dynamics (signs corrected)
-    r_w, W, mu, k_eps, v_reg = c.r_w, c.W, c.mu, c.k_eps, c.v_reg
-    slip1 = creep(v, w1, r_w, v_reg)
-    slip2 = creep(v, w2, r_w, v_reg)
-    F1 = adhesion_force(slip1, W, mu, k_eps)
-    F2 = adhesion_force(slip2, W, mu, k_eps)
-    G1 = brake_torque(w1, pbr, c.br_mu_e, c.br_mu_v, c.br_Ar, c.w_stiction)
-    G2 = brake_torque(w2, pbr, c.br_mu_e, c.br_mu_v, c.br_Ar, c.w_stiction)
-    dw1 = wheel_accel(w1, G1, c.c_wh, 0.0, F1, r_w, c.J_w)
-    dw2 = wheel_accel(w2, G2, c.c_wh, 0.0, F2, r_w, c.J_w)
-    F_adh = c.n_half * (F1 + F2)
+        # --- valves (19): Vp1 into whichever chamber holds the PPU junction (shared over the
+        # band, line.junction_share), Va1 (chamber 1), Va2 (chamber 2)
+        s_ppu = junction_share(d_ppu, band)
+        m_vp1_1 = shared_valve_flow(k_vp, vp1, s_ppu, pdist, p1, dlt)
+        m_vp1_2 = shared_valve_flow(k_vp, vp1, 1.0 - s_ppu, pdist, p2, dlt)
+        m_va1 = valve_flow(k_va, va1, pa1, patm, dlt)
+        m_va2 = valve_flow(k_va, va2, pa2, patm, dlt)
 
-    # --- vehicle (1) with (7); the line's slope and curvature
-    m = c.m
-    F_seal = seal_friction(v, c.f_seal_gf, c.f_seal_fg, c.b_seal, c.v_stiction)
-    F_drag = drag_force(v, c.v_air, c.c_drag, c.A_eq, c.rho_air)
-    kap = profile(xp, c.curve0, c.curve1, c.tr, c.kappa_max)
-    F_ext = curve_force(v, m, mu, kap)
-    sphi = profile(xp, c.ramp0, c.ramp1, c.tr, c.sin_max)
-    F_p = pressure_force(p1al, p2al, c.A_al)
-    acc = vehicle_accel(F_p, F_seal, F_drag, F_adh, F_ext, F_buf, m, c.g, sphi)
+        # --- PPU directional valves (19) and blower (18)
+        m_v1 = valve_flow(k_ppu, u1, patm, pin, dlt)
+        m_v2 = valve_flow(k_ppu, u2, pdist, pin, dlt)
+        m_v3 = valve_flow(k_ppu, u3, p0, patm, dlt)
+        m_v4 = valve_flow(k_ppu, u4, p0, pdist, dlt)
+        rho_d = (p0 if p0 > 1.0 else 1.0) / RT
+        m_bl = blower_flow(p0 - pin, rho_d, omega, m_max, p_max, w_max, rho_blow)
 
-    d = [0.0] * _N
-    d[_X] = v
-    d[_V] = acc
-    d[_W1] = dw1
-    d[_W2] = dw2
-    d[_P1AL] = dp1
-    d[_P2AL] = dp2
-    d[_PMT] = dpmt
-    d[_P0] = dp0
-    d[_PM1] = dpin
-    d[_P01] = dpdist
-    if not detail:
-        return d
-    return d, {
-        "position_m": xp, "speed_mps": v, "acceleration_mps2": acc,
-        "p1al_pa": p1al, "p2al_pa": p2al, "p1_pa": p1, "p2_pa": p2,
-        "p_va1_pa": pa1, "p_va2_pa": pa2,
-        "maintenance_pa": pmt,
-        "ppu_outlet_pa": p0, "ppu_inlet_pa": pin, "ppu_distribution_pa": pdist,
-        "blower_mass_flow_kgps": m_bl,
-        "blower_power_w": blower_power(p0 - pin, m_bl, rho_d, c.eta),
-        "wheel_speed_radps": [w1, w2],
-        "slip": [slip1, slip2],
-        "brake_pressure_pa": pbr,
-        "chamber1_volume_m3": V1, "chamber2_volume_m3": V2,
-        # flows [kg/s], signs as in (15)-(17), (21)-(22)
-        "m_vp1_kgps": m_vp1_1 + m_vp1_2, "m_vp1_ch1_kgps": m_vp1_1, "m_vp1_ch2_kgps": m_vp1_2,
-        "m_va1_kgps": m_va1, "m_va2_kgps": m_va2,
-        "m_v1_kgps": m_v1, "m_v2_kgps": m_v2, "m_v3_kgps": m_v3, "m_v4_kgps": m_v4,
-        "m_leak12_kgps": m_12, "m_atm1_kgps": m_atm1, "m_atm2_kgps": m_atm2,
-        "m_maint_ch1_kgps": m_b1, "m_maint_ch2_kgps": m_b2,
-        "m1_kgps": m1, "m2_kgps": m2,
-        # forces [N]
-        "pressure_force_n": F_p, "seal_force_n": F_seal, "drag_force_n": F_drag,
-        "adhesion_force_n": F_adh, "curve_force_n": F_ext, "buffer_force_n": F_buf,
-        "gravity_force_n": m * c.g * sphi, "brake_torque_nm": [G1, G2],
-        "sin_slope": sphi, "curvature_1pm": kap,
-    }
+        # --- leakages (section 3.4)
+        m_12 = orifice_flow(a_leak, p1al, p2al, c_sub, c_ch, r_crit, inv_k, dlt_lk)
+        m_atm1 = orifice_flow(gap * L1, p1al, patm, c_sub, c_ch, r_crit, inv_k, dlt_lk)
+        m_atm2 = orifice_flow(gap * L2, p2al, patm, c_sub, c_ch, r_crit, inv_k, dlt_lk)
+
+        # --- maintenance branch V_odesv (section 4.3), attached to the chamber on its side
+        s_mt = junction_share(xp - x_mt, band)
+        m_b1 = valve_flow(k_j, s_mt, pmt, p1al, dlt)     # the junction as a valve opened by s_mt
+        m_b2 = valve_flow(k_j, 1.0 - s_mt, pmt, p2al, dlt)
+
+        # --- (21), (22) net chamber flows; (12), (14) chamber pressures (chambers.py)
+        m1 = m_vp1_1 - m_va1 - m_12 - m_atm1 + m_b1
+        m2 = m_vp1_2 - m_va2 + m_12 - m_atm2 + m_b2
+        dp1 = (-p1al * k * A * v + RkT * m1) / V1            # (12)
+        dp2 = (p2al * k * A * v + RkT * m2) / V2             # (14)
+        dpmt = -RkT * (m_b1 + m_b2) / V_mt                   # V_odesv, a fixed volume as (15)
+        # (15)-(17) PPU volumes (ppu.py)
+        dp0 = RkT * (m_bl - m_v3 - m_v4) / V0
+        dpin = RkT * (m_v1 + m_v2 - m_bl) / Vm1
+        dpdist = RkT * (m_v4 - m_v2 - m_vp1_1 - m_vp1_2) / V01
+
+        # --- wheels: (4) creep, (2)-(3) adhesion, (6) brake torque, (5) wheel dynamics
+        slip1 = creep(v, w1, r_w, v_reg)
+        slip2 = creep(v, w2, r_w, v_reg)
+        F1 = adhesion_force(slip1, W, mu, k_eps)
+        F2 = adhesion_force(slip2, W, mu, k_eps)
+        G1 = brake_torque(w1, pbr, br_mu_e, br_mu_v, br_Ar, w_stiction)
+        G2 = brake_torque(w2, pbr, br_mu_e, br_mu_v, br_Ar, w_stiction)
+        dw1 = wheel_accel(w1, G1, c_wh, 0.0, F1, r_w, J_w)
+        dw2 = wheel_accel(w2, G2, c_wh, 0.0, F2, r_w, J_w)
+        F_adh = n_half * (F1 + F2)
+
+        # --- vehicle (1) with (7) (vehicle.py); the line's slope and curvature (line.py)
+        F_seal = seal_friction(v, f_seal_gf, f_seal_fg, b_seal, v_stiction)
+        F_drag = drag_force(v, v_air, c_drag, A_eq, rho_air)
+        kap = kappa_max * smooth_box(xp, curve0, curve1, tr) if curve0 < xp < curve1 else 0.0
+        F_ext = curve_force(v, m, mu, kap)
+        sphi = sin_max * smooth_box(xp, ramp0, ramp1, tr) if ramp0 < xp < ramp1 else 0.0
+        F_p = A_al * (p1al - p2al)
+        acc = (F_p - F_seal - F_drag - F_adh - F_ext + F_buf) / m - g * sphi     # (1)
+
+        d = [0.0] * N
+        d[iX] = v
+        d[iV] = acc
+        d[iW1] = dw1
+        d[iW2] = dw2
+        d[iP1AL] = dp1
+        d[iP2AL] = dp2
+        d[iPMT] = dpmt
+        d[iP0] = dp0
+        d[iPM1] = dpin
+        d[iP01] = dpdist
+        if not detail:
+            return d
+        return d, {
+            "position_m": xp, "speed_mps": v, "acceleration_mps2": acc,
+            "p1al_pa": p1al, "p2al_pa": p2al, "p1_pa": p1, "p2_pa": p2,
+            "p_va1_pa": pa1, "p_va2_pa": pa2,
+            "maintenance_pa": pmt,
+            "ppu_outlet_pa": p0, "ppu_inlet_pa": pin, "ppu_distribution_pa": pdist,
+            "blower_mass_flow_kgps": m_bl,
+            "blower_power_w": blower_power(p0 - pin, m_bl, rho_d, eta),
+            "wheel_speed_radps": [w1, w2],
+            "slip": [slip1, slip2],
+            "brake_pressure_pa": pbr,
+            "chamber1_volume_m3": V1, "chamber2_volume_m3": V2,
+            # flows [kg/s], signs as in (15)-(17), (21)-(22)
+            "m_vp1_kgps": m_vp1_1 + m_vp1_2, "m_vp1_ch1_kgps": m_vp1_1, "m_vp1_ch2_kgps": m_vp1_2,
+            "m_va1_kgps": m_va1, "m_va2_kgps": m_va2,
+            "m_v1_kgps": m_v1, "m_v2_kgps": m_v2, "m_v3_kgps": m_v3, "m_v4_kgps": m_v4,
+            "m_leak12_kgps": m_12, "m_atm1_kgps": m_atm1, "m_atm2_kgps": m_atm2,
+            "m_maint_ch1_kgps": m_b1, "m_maint_ch2_kgps": m_b2,
+            "m1_kgps": m1, "m2_kgps": m2,
+            # forces [N]
+            "pressure_force_n": F_p, "seal_force_n": F_seal, "drag_force_n": F_drag,
+            "adhesion_force_n": F_adh, "curve_force_n": F_ext, "buffer_force_n": F_buf,
+            "gravity_force_n": m * g * sphi, "brake_torque_nm": [G1, G2],
+            "sin_slope": sphi, "curvature_1pm": kap,
+        }
+
+    return core
 
 
 def _c_u(u, p):
-    c = p if type(p) is PlantConstants else compile_constants(p)
+    c = p if type(p) is CompiledPlant else compile_constants(p)
     U = u if type(u) is tuple else input_tuple(u)
     return c, U
 
@@ -409,22 +501,22 @@ def _c_u(u, p):
 def rhs(t, x, u, p):
     """dx/dt [state units/s] (list of floats). u: Inputs or input_tuple; p: AeromovelParams or
     compile_constants(p)."""
-    c = p if type(p) is PlantConstants else compile_constants(p)
+    c = p if type(p) is CompiledPlant else compile_constants(p)
     U = u if type(u) is tuple else input_tuple(u)
-    return _core(x, U, c, False)
+    return c.core(x, U, False)
 
 
 def outputs(x, u, p) -> dict:
     """Named outputs (SI units: m, m/s, m/s^2, Pa, kg/s, W, rad/s, N) at state x with input u."""
     c, U = _c_u(u, p)
-    return _core([float(v) for v in x], U, c, True)[1]
+    return c.core([float(v) for v in x], U, True)[1]
 
 
 def rhs_and_outputs(x, u, p):
     """(dx/dt as in ``rhs``, the ``outputs`` dict) from one evaluation of the model at x, u.
     x: list of floats (STATE_NAMES order)."""
     c, U = _c_u(u, p)
-    return _core(x, U, c, True)
+    return c.core(x, U, True)
 
 
 def flows(x, u, p) -> dict:
@@ -434,7 +526,7 @@ def flows(x, u, p) -> dict:
 
 def _output_names():
     p = AeromovelParams()
-    return tuple(_core(initial_state(p), input_tuple(Inputs()), compile_constants(p), True)[1])
+    return tuple(compile_constants(p).core(initial_state(p), input_tuple(Inputs()), True)[1])
 
 
 #: the keys of ``outputs()`` (computed once at import)

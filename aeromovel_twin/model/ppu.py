@@ -8,10 +8,11 @@ Valves (fig. 5, read from the signs of (15)-(17)): 1: atmosphere -> inlet, 2: di
 inlet, 3: outlet -> atmosphere, 4: outlet -> distribution. Push: 1 and 4 open, 2 and 3 closed
 (atmosphere -> blower -> Vp1 -> pipe); pull: 2 and 3 open (pipe -> Vp1 -> blower -> atmosphere);
 off: all four closed. push_pull needs two PPUs: the Porto Alegre line has one, so the plant rejects
-it (sanitize_inputs keeps the previous mode with a warning).
+it (sanitize_inputs keeps the previous mode with a warning). (15)-(17) are one line each in the
+plant's assembly (``plant._make_core``).
 """
 
-__all__ = ["MODES", "ppu_valve_openings", "fixed_volume_dpdt"]
+__all__ = ["MODES", "ppu_valve_openings"]
 
 MODES = ("push", "pull", "push_pull", "off")
 
@@ -25,9 +26,3 @@ _OPENINGS = {
 def ppu_valve_openings(mode):
     """Openings (u1, u2, u3, u4) of the four directional valves for a PPU mode."""
     return _OPENINGS[mode]
-
-
-def fixed_volume_dpdt(m_net, RkT, V):
-    """Eqs. (15)-(17) (and the maintenance branch V_odesv): dp/dt [Pa/s] of a fixed volume V [m^3]
-    with net inflow m_net [kg/s]."""
-    return RkT * m_net / V

@@ -7,12 +7,12 @@
 F_seal is Coulomb: F_seal11 (GF, x' > 0) or F_seal12 (FG, x' < 0), regularised as
 F_c * tanh(x'/v_s) (documented velocity band v_s; a net force below F_c creeps at
 v = v_s atanh(F/F_c), e.g. 0.55 v_s at half of F_c). The drag keeps the sign of the relative air
-speed (the paper writes a square).
+speed (the paper writes a square). The sum (1) itself is one line of the plant's assembly
+(``plant._make_core``).
 """
 import math
 
-__all__ = ["seal_friction", "drag_force", "curve_force", "buffer_force", "pressure_force",
-           "vehicle_accel"]
+__all__ = ["seal_friction", "drag_force", "curve_force", "buffer_force"]
 
 
 def seal_friction(v, f_gf, f_fg, b_seal, v_s):
@@ -43,13 +43,3 @@ def buffer_force(x, v, x_end_g, x_end_f, length, k, c_per_m):
     if d < length:
         f -= (length - d) * (k + c_per_m * v)
     return f
-
-
-def pressure_force(p1al, p2al, a_al):
-    """A_al (p1al - p2al) [N], the propulsive force of (1)."""
-    return a_al * (p1al - p2al)
-
-
-def vehicle_accel(f_p, f_seal, f_drag, f_adh, f_ext, f_buf, m, g, sin_phi):
-    """Eq. (1): x'' [m/s^2] from the forces [N], mass m [kg], g [m/s^2], sin(phi_z)."""
-    return (f_p - f_seal - f_drag - f_adh - f_ext + f_buf) / m - g * sin_phi
