@@ -101,6 +101,35 @@ def test_field_commands_replace_the_sequencer_and_reproduce_the_run(runs):
     assert rep["signals"]["p1al"]["measured"]["rms"] < 1e-6    # and the same sensor seed
 
 
+def test_field_commands_logged_only_on_change_replay_without_tripping_the_watchdog(runs, tmp_path):
+    """A logger that writes a command only when it changes: the plant's watchdog (0.5 s) is off
+    during a command replay, so the held commands drive the same run."""
+    src = runs["commands_csv"]
+    dst = str(tmp_path / "on_change.csv")
+    with open(src, newline="") as f:
+        rows = list(csv.reader(f))
+    cols = [rows[0].index(c) for c in compare.COMMAND_COLUMNS]
+    last = {}
+    for r in rows[1:]:
+        for j in cols:
+            if r[j] != "" and last.get(j) == r[j]:
+                r[j] = ""                                   # a repeat: not logged
+            elif r[j] != "":
+                last[j] = r[j]
+    with open(dst, "w", newline="") as f:
+        csv.writer(f).writerows(rows)
+    rep = _replay(runs, dst, "r_on_change", sets=["aeromovel_sensors.seed=7"])
+    assert rep["mode"] == "field_commands"
+    assert any("command_timeout_s=0.0" in n for n in rep["notes"])
+    from twin_runtime.bag import read_messages
+    status = [m["data"] if isinstance(m, dict) else m.data
+              for *_, m in read_messages(rep["twin_bag"], [T.PLANT_STATUS])]
+    assert len(status) > 0 and set(status) == {"ok"}
+    twin = read_topics(rep["twin_bag"], [T.POSITION])[T.POSITION][1]
+    orig = read_topics(runs["nominal_run"], [T.POSITION])[T.POSITION][1]
+    np.testing.assert_allclose(twin, orig, rtol=0, atol=1e-9)
+
+
 def test_field_commands_that_never_open_vp1_leave_the_vehicle_standing(runs, tmp_path):
     src = runs["commands_csv"]
     dst = str(tmp_path / "vp1_closed.csv")

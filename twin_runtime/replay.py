@@ -75,6 +75,10 @@ class ReplaySpec:
     prefix: str = "/field"
     field_only_note: str = ("the field bag has no command topics: the twin ran its own command "
                             "source (the graph as it is), not the field run's inputs")
+    #: ``--set`` values applied (before the user's) when the field commands replace the command
+    #: source: e.g. a plant's command watchdog off, since a recording is no live controller and
+    #: may hold a command for longer than the watchdog's timeout
+    command_replay_sets: Sequence[str] = ()
 
 
 # ---------------------------------------------------------------------------------------- stats
@@ -278,7 +282,9 @@ def replay(graph, field_bag, out_dir, params_files: Sequence[str] = (), sets: Se
                              "field commands")
             else:
                 kept_sets.append(s)
-        sets = kept_sets
+        sets = list(spec.command_replay_sets) + kept_sets
+        for s in spec.command_replay_sets:
+            notes.append(f"--set {s}: the field commands are a recording, not a live controller")
         mode = "field_commands"
         notes.insert(0, f"replaced {', '.join(removed) or '(no node)'} by {PLAYER_NODE} playing "
                         f"{len(commands)} field command topic(s)")
