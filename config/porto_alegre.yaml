@@ -109,7 +109,7 @@ aeromovel_trip_sequencer:
   ros__parameters:
     tick_s: 0.05
     # every command again every 0.25 s (besides on change): below the plant's command_timeout_s
-    # (0.5 s), so the paper's open-loop procedure keeps the watchdog fed (docs/model-notes.md §10)
+    # (0.5 s), so the paper's open-loop procedure keeps the watchdog fed (docs/model-notes.md Aeromovel §11)
     republish_period_s: 0.25
     start_s: 0.0
     blower_speed_radps: 126.0

@@ -1,7 +1,7 @@
 """Issue 7 watchdog target on the OPEN-LOOP graph: the trip sequencer removed mid-trip at full speed
 (50 s, ~12.3 m/s towards Fazenda, just after the PPU inversion) -> the plant's safe state stops the
 vehicle inside the pipe with no buffer contact, and the fault is published within 0.5 s + one tick
-of the removal. docs/model-notes.md (Aeromovel §10) and docs/performance.md report the figures."""
+of the removal. docs/model-notes.md (Aeromovel §11) and docs/performance.md report the figures."""
 import os
 
 from twin_runtime.graph import build_local
