@@ -82,7 +82,7 @@ aeromovel_plant:
       inlet_volume_m3: 4.0
       distribution_volume_m3: 8.0
     blower:
-      mass_flow_max_kgps: 30.0
+      mass_flow_max_kgps: 29.3
       pressure_max_pa: 24000.0
       omega_max_radps: 186.4
       reference_density_kgpm3: 1.2
@@ -109,7 +109,7 @@ aeromovel_trip_sequencer:
   ros__parameters:
     tick_s: 0.05
     # every command again every 0.25 s (besides on change): below the plant's command_timeout_s
-    # (0.5 s), so the paper's open-loop procedure keeps the watchdog fed (docs/model-notes.md §10)
+    # (0.5 s), so the paper's open-loop procedure keeps the watchdog fed (docs/model-notes.md Aeromovel §11)
     republish_period_s: 0.25
     start_s: 0.0
     blower_speed_radps: 126.0

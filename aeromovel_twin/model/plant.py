@@ -1,17 +1,8 @@
 """The assembled Aeromovel plant: eqs. (1)-(7) and (10)-(22) of the paper on the Porto Alegre line.
 
-State (``STATE_NAMES``, SI units):
-
-    0 x_m           vehicle position on the line, from Gasometro towards Fazenda [m]
-    1 v_mps         vehicle speed dx/dt [m/s]
-    2 w_truck1_radps  wheel angular speed, truck 1 (4 wheels lumped) [rad/s]
-    3 w_truck2_radps  wheel angular speed, truck 2 [rad/s]
-    4 p1al_pa       pressure on the piston, chamber 1 (Gasometro side) [Pa]
-    5 p2al_pa       pressure on the piston, chamber 2 (Fazenda side) [Pa]
-    6 p_maint_pa    pressure in the maintenance branch V_odesv [Pa]
-    7 p0_pa         PPU blower outlet p_0 [Pa]
-    8 pm1_pa        PPU blower inlet p_-1 [Pa]
-    9 p01_pa        PPU distribution volume p_0-1 (valves 2, 4, Vp1) [Pa]
+State: ``state.STATE`` (the one table of order, names, units, tolerances and initial values;
+``S`` indexes it: x_m, v_mps, w_truck1_radps, w_truck2_radps, p1al_pa, p2al_pa, p_maint_pa, p0_pa,
+pm1_pa, p01_pa).
 
 Chamber 1 is the Gasometro side of the vehicle in both directions; the PPU junction (Vp1) and the
 maintenance branch belong to the chamber on their side of the vehicle, passing from one to the other
@@ -22,33 +13,35 @@ Inputs (``Inputs``): vp1, vp2, va1, va2 openings 0..1; ppu_mode; blower_speed_ra
 brake_pressure_pa (same pressure on all callipers). vp2 has no effect on the Porto Alegre line
 (one PPU, one power valve Vp1).
 
-Speed: ``rhs`` is pure Python floats and the math module; the parameters are compiled once into a
-flat tuple (``compile_constants``) and the inputs into a tuple (``input_tuple``); ``rhs`` accepts the
-dataclasses too (compiling them on the fly, slower).
+Assembly: the model (``_make_core``) calls one module per subsystem (vehicle, adhesion, brake,
+chambers, valves, ppu, blower, leakage, line), each function with its equation number; editing a
+subsystem function changes the plant (the one-line balances (1), (12), (14)-(17) are written there). Speed: ``rhs`` is pure Python floats and the math module; the parameters are compiled
+once into a ``CompiledPlant`` (``compile_constants``: the ``PlantConstants`` NamedTuple, every
+constant named once, and the equations with them bound by name) and the inputs into a tuple
+(``input_tuple``); ``rhs`` accepts the dataclasses too (compiling them on the fly, slower: no
+cache). The state order is ``state.STATE``'s; the equations read and write x by ``state.S``.
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-
-
-from twin_numerics.regroot import reg_root
+from typing import NamedTuple
 
 from .adhesion import adhesion_force, creep, eps_gain
-from .brake import wheel_accel
 from .blower import blower_flow, blower_power
+from .brake import brake_torque, wheel_accel
+from .chambers import entrance_pressure, head_loss_gain
 from .leakage import orifice_constants, orifice_flow
-from .line import LineShape, smooth_box
+from .line import curvature_max, junction_share, slope_sin_max, smooth_box
 from .params import AeromovelParams
 from .ppu import MODES, ppu_valve_openings
-from .valves import valve_flow
+from .state import STATE_NAMES, S, initial_state
+from .valves import shared_valve_flow, valve_flow
+from .vehicle import buffer_force, curve_force, drag_force, seal_friction
 
-__all__ = ["STATE_NAMES", "Inputs", "sanitize_inputs", "initial_state", "rhs", "outputs",
-           "rhs_and_outputs",
+__all__ = ["STATE_NAMES", "S", "Inputs", "sanitize_inputs", "initial_state", "rhs", "outputs",
+           "rhs_and_outputs", "PlantConstants", "CompiledPlant",
            "compile_constants", "input_tuple", "flows", "OUTPUT_NAMES"]
-
-STATE_NAMES = ("x_m", "v_mps", "w_truck1_radps", "w_truck2_radps", "p1al_pa", "p2al_pa",
-               "p_maint_pa", "p0_pa", "pm1_pa", "p01_pa")
 
 
 @dataclass(frozen=True)
@@ -131,202 +124,376 @@ def input_tuple(u: Inputs):
             float(u.blower_speed_radps), float(u.brake_pressure_pa))
 
 
-_CACHE: dict = {}
+class PlantConstants(NamedTuple):
+    """Every constant the plant's equations use, named once (SI units; built by
+    ``compile_constants`` from the parameters by keyword, bound by name in ``_make_core``). Adding
+    a constant: a field here, its value in ``compile_constants``, its use in ``_make_core``."""
+
+    # vehicle (1), (7), end buffers
+    A: float            # pipe cross-section [m^2]
+    A_al: float         # piston area [m^2]
+    A_eq: float         # frontal area for the drag [m^2]
+    m: float            # vehicle mass [kg]
+    c_drag: float       # drag coefficient [-]
+    v_air: float        # wind speed along -x [m/s]
+    rho_air: float      # outside air density [kg/m^3]
+    f_seal_gf: float    # seal Coulomb friction, x' > 0 [N]
+    f_seal_fg: float    # seal Coulomb friction, x' < 0 [N]
+    b_seal: float       # seal viscous friction [N s/m]
+    v_stiction: float   # band of the regularised Coulomb sign [m/s]
+    buf_len: float      # end buffer length [m]
+    buf_k: float        # end buffer stiffness [N/m]
+    buf_c: float        # end buffer damping per metre of penetration [N s/m^2]
+    # wheels (2)-(5)
+    r_w: float          # wheel radius [m]
+    J_w: float          # wheel inertia [kg m^2]
+    c_wh: float         # wheel viscous friction [N m s/rad]
+    n_half: int         # wheels per truck [-]
+    W: float            # load per wheel [N]
+    mu: float           # wheel-rail friction coefficient [-]
+    k_eps: float        # creep gain of (3) [-]
+    v_reg: float        # floor of the creep denominator [m/s]
+    # brake (6)
+    br_mu_e: float      # disc Coulomb coefficient [-]
+    br_mu_v: float      # disc viscous coefficient [s/rad]
+    br_Ar: float        # A_br r_br [m^3]
+    w_stiction: float   # band of the regularised sgn(w) [rad/s]
+    # chambers (10)-(14) and gas
+    hl_k: float         # f / (2 D R T) of (11), (13) [s^2/m^3]
+    L_min: float        # floor of a chamber length [m]
+    RT: float           # R T [J/kg]
+    RkT: float          # R k T [J/kg]
+    k: float            # heat capacity ratio [-]
+    p_atm: float        # atmospheric pressure [Pa]
+    g: float            # gravity [m/s^2]
+    # line
+    x_end_g: float      # closed pipe end, Gasometro side [m]
+    x_end_f: float      # closed pipe end, Fazenda side [m]
+    x_ppu: float        # PPU junction (Vp1) [m]
+    x_mt: float         # maintenance junction [m]
+    band: float         # junction band [m]
+    V_mt: float         # maintenance volume [m^3]
+    x_va1: float        # atmospheric valve Va1 [m]
+    x_va2: float        # atmospheric valve Va2 [m]
+    ramp0: float        # ramp start [m]
+    ramp1: float        # ramp end [m]
+    tr: float           # transition length of ramp and curve [m]
+    sin_max: float      # sin(phi_z) on the ramp [-]
+    curve0: float       # curve start [m]
+    curve1: float       # curve end [m]
+    kappa_max: float    # 1 / r_cv on the curve [1/m]
+    # PPU (15)-(17)
+    V0: float           # blower outlet volume [m^3]
+    Vm1: float          # blower inlet volume [m^3]
+    V01: float          # distribution volume [m^3]
+    # blower (18)
+    m_max: float        # free delivery at w_max [kg/s]
+    p_max: float        # largest pressure rise at w_max [Pa]
+    w_max: float        # blower speed of the curve [rad/s]
+    rho_blow: float     # reference density [kg/m^3]
+    eta: float          # efficiency [-]
+    # valves (19)
+    k_vp: float         # Vp1 full-open gain [kg/(s Pa^0.5)]
+    k_va: float         # Va1, Va2 [kg/(s Pa^0.5)]
+    k_ppu: float        # PPU directional valves [kg/(s Pa^0.5)]
+    k_j: float          # open junctions [kg/(s Pa^0.5)]
+    dlt: float          # reg_root band [Pa]
+    # leakages (3.4)
+    a_leak: float       # Cd A_leak between the chambers [m^2]
+    gap: float          # Cd esp_seal, per metre of chamber [m]
+    c_sub: float        # orifice constants (leakage.orifice_constants)
+    c_ch: float
+    r_crit: float
+    inv_k: float
+    dlt_lk: float       # band of the orifice root [-]
 
 
-def compile_constants(p: AeromovelParams):
-    """The flat tuple of constants for rhs (units as in the dataclasses)."""
-    key = id(p)
-    hit = _CACHE.get(key)
-    if hit is not None and hit[0] is p:
-        return hit[1]
+def compile_constants(p: AeromovelParams) -> "CompiledPlant":
+    """The compiled plant for rhs/outputs: the PlantConstants of ``p`` (units as in the
+    dataclasses) and the model bound to them. Compile once and pass the result to rhs/outputs in a
+    loop (PlantSimulator does); there is no cache."""
     v, ad, br, ch, pu, bl, va, lk, ln, gs = (p.vehicle, p.adhesion, p.brake, p.chambers, p.ppu,
                                              p.blower, p.valves, p.leakage, p.line, p.gas)
     R, k, T = gs.gas_constant_jpkgk, gs.heat_capacity_ratio, gs.temperature_k
     g = gs.gravity_mps2
     W = v.mass_kg * g / v.n_wheels                       # load per wheel as a force [N] (2), (3)
     mu = ad.friction_coefficient
-    k_eps = eps_gain(ad.shear_modulus_pa, ad.half_axis_a_m, ad.half_axis_b_m, ad.kalker_c11, W, mu)
-    shape = LineShape(ln)
     c_sub, c_ch, r_crit, inv_k = orifice_constants(R, k, T)
-    c = (
-        ch.pipe_area_m2, v.piston_area_m2, v.frontal_area_m2, v.mass_kg, v.drag_coefficient,
-        v.wind_speed_mps, gs.air_density_kgpm3, v.seal_coulomb_gf_n, v.seal_coulomb_fg_n,
-        v.seal_viscous_nspm, v.stiction_speed_mps,
-        v.buffer_length_m, v.buffer_stiffness_npm, v.buffer_damping_nspm / v.buffer_length_m,
-        v.wheel_radius_m, v.wheel_inertia_kgm2, v.wheel_viscous_nmspr, v.n_wheels // 2, W, mu, k_eps,
-        ad.slip_speed_reg_mps,
-        br.disc_coulomb_coefficient, br.disc_viscous_coefficient_spr,
-        br.piston_area_m2 * br.calliper_radius_m, br.stiction_speed_radps,
-        ch.friction_factor / (2.0 * ch.hydraulic_diameter_m * R * T), ch.min_length_m,
-        R * T, R * k * T, k, gs.atmospheric_pressure_pa, g,
-        ln.pipe_end_gasometro_m, ln.pipe_end_fazenda_m, ln.ppu_m, ln.maintenance_m,
-        ln.junction_band_m, ln.maintenance_volume_m3,
-        pu.outlet_volume_m3, pu.inlet_volume_m3, pu.distribution_volume_m3,
-        bl.mass_flow_max_kgps, bl.pressure_max_pa, bl.omega_max_radps, bl.reference_density_kgpm3,
-        bl.efficiency,
-        va.vp_k_qm, va.va_k_qm, va.ppu_k_qm, va.junction_k_qm, va.regularisation_pa,
-        lk.discharge_coefficient * lk.piston_leak_area_m2, lk.discharge_coefficient * lk.seal_gap_m,
-        c_sub, c_ch, r_crit, inv_k, lk.regularisation,
-        ln.ramp_start_m, ln.ramp_end_m, ln.transition_m, shape.sin_max,
-        ln.curve_start_m, ln.curve_end_m, shape.kappa_max,
-    )
-    _CACHE.clear()
-    _CACHE[key] = (p, c)
-    return c
+    return CompiledPlant(PlantConstants(
+        A=ch.pipe_area_m2, A_al=v.piston_area_m2, A_eq=v.frontal_area_m2, m=v.mass_kg,
+        c_drag=v.drag_coefficient, v_air=v.wind_speed_mps, rho_air=gs.air_density_kgpm3,
+        f_seal_gf=v.seal_coulomb_gf_n, f_seal_fg=v.seal_coulomb_fg_n, b_seal=v.seal_viscous_nspm,
+        v_stiction=v.stiction_speed_mps,
+        buf_len=v.buffer_length_m, buf_k=v.buffer_stiffness_npm,
+        buf_c=v.buffer_damping_nspm / v.buffer_length_m,
+        r_w=v.wheel_radius_m, J_w=v.wheel_inertia_kgm2, c_wh=v.wheel_viscous_nmspr,
+        n_half=v.n_wheels // 2, W=W, mu=mu,
+        k_eps=eps_gain(ad.shear_modulus_pa, ad.half_axis_a_m, ad.half_axis_b_m, ad.kalker_c11, W, mu),
+        v_reg=ad.slip_speed_reg_mps,
+        br_mu_e=br.disc_coulomb_coefficient, br_mu_v=br.disc_viscous_coefficient_spr,
+        br_Ar=br.piston_area_m2 * br.calliper_radius_m, w_stiction=br.stiction_speed_radps,
+        hl_k=head_loss_gain(ch.friction_factor, ch.hydraulic_diameter_m, R, T),
+        L_min=ch.min_length_m, RT=R * T, RkT=R * k * T, k=k,
+        p_atm=gs.atmospheric_pressure_pa, g=g,
+        x_end_g=ln.pipe_end_gasometro_m, x_end_f=ln.pipe_end_fazenda_m, x_ppu=ln.ppu_m,
+        x_mt=ln.maintenance_m, band=ln.junction_band_m, V_mt=ln.maintenance_volume_m3,
+        x_va1=ln.va1_m, x_va2=ln.va2_m,
+        ramp0=ln.ramp_start_m, ramp1=ln.ramp_end_m, tr=ln.transition_m, sin_max=slope_sin_max(ln),
+        curve0=ln.curve_start_m, curve1=ln.curve_end_m, kappa_max=curvature_max(ln),
+        V0=pu.outlet_volume_m3, Vm1=pu.inlet_volume_m3, V01=pu.distribution_volume_m3,
+        m_max=bl.mass_flow_max_kgps, p_max=bl.pressure_max_pa, w_max=bl.omega_max_radps,
+        rho_blow=bl.reference_density_kgpm3, eta=bl.efficiency,
+        k_vp=va.vp_k_qm, k_va=va.va_k_qm, k_ppu=va.ppu_k_qm, k_j=va.junction_k_qm,
+        dlt=va.regularisation_pa,
+        a_leak=lk.discharge_coefficient * lk.piston_leak_area_m2,
+        gap=lk.discharge_coefficient * lk.seal_gap_m,
+        c_sub=c_sub, c_ch=c_ch, r_crit=r_crit, inv_k=inv_k, dlt_lk=lk.regularisation,
+    ))
 
 
-def _weight(dx, band):
-    """Share of a junction at distance dx = x_vehicle - x_junction belonging to chamber 1 [0..1]."""
-    s = dx / band + 0.5
-    if s <= 0.0:
-        return 0.0
-    if s >= 1.0:
-        return 1.0
-    return s * s * (3.0 - 2.0 * s)
+class CompiledPlant:
+    """The compiled plant: ``constants`` (PlantConstants, also readable as attributes: ``c.m``) and
+    ``core``, the model with those constants bound (``_make_core``). What ``compile_constants``
+    returns and rhs/outputs take in a loop; equal when the constants are."""
+
+    __slots__ = ("constants", "core")
+
+    def __init__(self, constants: PlantConstants):
+        self.constants = constants
+        self.core = _make_core(constants)
+
+    def __getattr__(self, name):
+        return getattr(self.constants, name)
+
+    def __eq__(self, other):
+        return isinstance(other, CompiledPlant) and other.constants == self.constants
+
+    __hash__ = None
+
+    def __repr__(self):
+        return f"CompiledPlant({self.constants!r})"
 
 
-def _core(x, U, c, detail):
-    (A, A_al, A_eq, m, cdrag, v_air, rho_air, f_gf, f_fg, b_seal, v_s,
-     b_len, b_k, b_c,
-     r_w, J_w, c_wh, n_half, W, mu, k_eps, v_reg,
-     br_mue, br_muv, br_Ar, w_s,
-     hl_k, Lmin, RT, RkT, k, patm, g,
-     xeG, xeF, x_ppu, x_mt, band, V_mt,
-     V0, Vm1, V01,
-     m_max, p_max, w_max, rho_blow, eta,
-     k_vp, k_va, k_ppu, k_j, dlt,
-     a_leak, gap, c_sub, c_ch, r_crit, inv_k, dlt_lk,
-     r0, r1, tr, sin_max, cv0, cv1, kappa_max) = c
-    xp, v, w1, w2, p1al, p2al, pmt, p0, pin, pdist = x
-    vp1, vp2, va1, va2, u1, u2, u3, u4, omega, pbr = U
+def _make_core(c: PlantConstants):
+    """The plant's equations with the constants of ``c`` bound by name (closure variables are as
+    fast as locals: no per-call unpacking, and no positional order to keep in step)."""
+    # state indices (state.S), bound for speed
+    iX, iV, iW1, iW2, iP1AL, iP2AL, iPMT, iP0, iPM1, iP01 = (
+        int(S.X), int(S.V), int(S.W1), int(S.W2), int(S.P1AL), int(S.P2AL), int(S.PMT),
+        int(S.P0), int(S.PM1), int(S.P01))
+    N = len(S)
+    A = c.A
+    A_al = c.A_al
+    A_eq = c.A_eq
+    m = c.m
+    c_drag = c.c_drag
+    v_air = c.v_air
+    rho_air = c.rho_air
+    f_seal_gf = c.f_seal_gf
+    f_seal_fg = c.f_seal_fg
+    b_seal = c.b_seal
+    v_stiction = c.v_stiction
+    buf_len = c.buf_len
+    buf_k = c.buf_k
+    buf_c = c.buf_c
+    r_w = c.r_w
+    J_w = c.J_w
+    c_wh = c.c_wh
+    n_half = c.n_half
+    W = c.W
+    mu = c.mu
+    k_eps = c.k_eps
+    v_reg = c.v_reg
+    br_mu_e = c.br_mu_e
+    br_mu_v = c.br_mu_v
+    br_Ar = c.br_Ar
+    w_stiction = c.w_stiction
+    hl_k = c.hl_k
+    L_min = c.L_min
+    RT = c.RT
+    RkT = c.RkT
+    k = c.k
+    patm = c.p_atm
+    g = c.g
+    x_end_g = c.x_end_g
+    x_end_f = c.x_end_f
+    x_ppu = c.x_ppu
+    x_mt = c.x_mt
+    band = c.band
+    V_mt = c.V_mt
+    x_va1 = c.x_va1
+    x_va2 = c.x_va2
+    ramp0 = c.ramp0
+    ramp1 = c.ramp1
+    tr = c.tr
+    sin_max = c.sin_max
+    curve0 = c.curve0
+    curve1 = c.curve1
+    kappa_max = c.kappa_max
+    V0 = c.V0
+    Vm1 = c.Vm1
+    V01 = c.V01
+    m_max = c.m_max
+    p_max = c.p_max
+    w_max = c.w_max
+    rho_blow = c.rho_blow
+    eta = c.eta
+    k_vp = c.k_vp
+    k_va = c.k_va
+    k_ppu = c.k_ppu
+    k_j = c.k_j
+    dlt = c.dlt
+    a_leak = c.a_leak
+    gap = c.gap
+    c_sub = c.c_sub
+    c_ch = c.c_ch
+    r_crit = c.r_crit
+    inv_k = c.inv_k
+    dlt_lk = c.dlt_lk
 
-    # --- chambers: geometry, (11), (13) entrance pressures
-    L1 = xp - xeG
-    F_buf = 0.0
-    if L1 < b_len:      # end buffer at the Gasometro pipe end (ours)
-        F_buf = (b_len - L1) * (b_k - b_c * v)
-    if xeF - xp < b_len:
-        F_buf -= (b_len - (xeF - xp)) * (b_k + b_c * v)
-    if L1 < Lmin:
-        L1 = Lmin
-    L2 = xeF - xp
-    if L2 < Lmin:
-        L2 = Lmin
-    V1 = A * L1
-    V2 = A * L2
-    vv = v * abs(v)
-    p1 = p1al * (1.0 + hl_k * L1 * vv)          # (11)
-    p2 = p2al * (1.0 - hl_k * L2 * vv)          # (13)
+    def core(x, U, detail):
+        """dx/dt (list, state order) and, if ``detail``, the outputs dict; x in state order, U the
+        input tuple. One module per subsystem, equations by number."""
+        xp = x[iX]
+        v = x[iV]
+        w1 = x[iW1]
+        w2 = x[iW2]
+        p1al = x[iP1AL]
+        p2al = x[iP2AL]
+        pmt = x[iPMT]
+        p0 = x[iP0]
+        pin = x[iPM1]
+        pdist = x[iP01]
+        vp1, vp2, va1, va2, u1, u2, u3, u4, omega, pbr = U
 
-    # --- valves (19): Vp1 into whichever chamber holds the PPU junction, Va1 (ch. 1), Va2 (ch. 2).
-    s_ppu = _weight(xp - x_ppu, band)
-    if vp1 > 0.0:
-        if s_ppu > 0.0:
-            d = pdist - p1
-            m_vp1_1 = k_vp * vp1 * s_ppu * reg_root(d, dlt)
+        # --- chambers: lengths (floored, V > 0), end buffers (vehicle.py), (11), (13) entrance
+        F_buf = buffer_force(xp, v, x_end_g, x_end_f, buf_len, buf_k, buf_c)
+        L1 = xp - x_end_g
+        if L1 < L_min:
+            L1 = L_min
+        L2 = x_end_f - xp
+        if L2 < L_min:
+            L2 = L_min
+        V1 = A * L1
+        V2 = A * L2
+        vv = v * abs(v)
+        # (11), (13) over the length of moving air between a port and the piston
+        # (docs/model-notes.md, Aeromovel §2): the PPU junction's distance to the piston on its own
+        # side (0 on the other side: there the point of the chamber closest to the PPU is the
+        # piston face), and each atmospheric valve's distance to the piston (Va1 chamber 1, Va2 2).
+        d_ppu = xp - x_ppu
+        if d_ppu > 0.0:
+            p1 = entrance_pressure(p1al, d_ppu, vv, hl_k)    # (11) junction behind, chamber 1
+            p2 = p2al
         else:
-            m_vp1_1 = 0.0
-        if s_ppu < 1.0:
-            d = pdist - p2
-            m_vp1_2 = k_vp * vp1 * (1.0 - s_ppu) * reg_root(d, dlt)
-        else:
-            m_vp1_2 = 0.0
-    else:
-        m_vp1_1 = m_vp1_2 = 0.0
-    m_va1 = valve_flow(k_va, va1, p1, patm, dlt)
-    m_va2 = valve_flow(k_va, va2, p2, patm, dlt)
+            p1 = p1al
+            p2 = entrance_pressure(p2al, d_ppu, vv, hl_k)    # (13) junction ahead (d_ppu <= 0)
+        d_va = xp - x_va1
+        pa1 = entrance_pressure(p1al, d_va, vv, hl_k) if d_va > 0.0 else p1al   # (11) at Va1
+        d_va = xp - x_va2
+        pa2 = entrance_pressure(p2al, d_va, vv, hl_k) if d_va < 0.0 else p2al   # (13) at Va2
 
-    # --- PPU directional valves (19) and blower (18)
-    m_v1 = valve_flow(k_ppu, u1, patm, pin, dlt)
-    m_v2 = valve_flow(k_ppu, u2, pdist, pin, dlt)
-    m_v3 = valve_flow(k_ppu, u3, p0, patm, dlt)
-    m_v4 = valve_flow(k_ppu, u4, p0, pdist, dlt)
-    rho_d = (p0 if p0 > 1.0 else 1.0) / RT
-    m_bl = blower_flow(p0 - pin, rho_d, omega, m_max, p_max, w_max, rho_blow)
+        # --- valves (19): Vp1 into whichever chamber holds the PPU junction (shared over the
+        # band, line.junction_share), Va1 (chamber 1), Va2 (chamber 2)
+        s_ppu = junction_share(d_ppu, band)
+        m_vp1_1 = shared_valve_flow(k_vp, vp1, s_ppu, pdist, p1, dlt)
+        m_vp1_2 = shared_valve_flow(k_vp, vp1, 1.0 - s_ppu, pdist, p2, dlt)
+        m_va1 = valve_flow(k_va, va1, pa1, patm, dlt)
+        m_va2 = valve_flow(k_va, va2, pa2, patm, dlt)
 
-    # --- leakages (section 3.4)
-    m_12 = orifice_flow(a_leak, p1al, p2al, c_sub, c_ch, r_crit, inv_k, dlt_lk)
-    m_atm1 = orifice_flow(gap * L1, p1al, patm, c_sub, c_ch, r_crit, inv_k, dlt_lk)
-    m_atm2 = orifice_flow(gap * L2, p2al, patm, c_sub, c_ch, r_crit, inv_k, dlt_lk)
+        # --- PPU directional valves (19) and blower (18)
+        m_v1 = valve_flow(k_ppu, u1, patm, pin, dlt)
+        m_v2 = valve_flow(k_ppu, u2, pdist, pin, dlt)
+        m_v3 = valve_flow(k_ppu, u3, p0, patm, dlt)
+        m_v4 = valve_flow(k_ppu, u4, p0, pdist, dlt)
+        rho_d = (p0 if p0 > 1.0 else 1.0) / RT
+        m_bl = blower_flow(p0 - pin, rho_d, omega, m_max, p_max, w_max, rho_blow)
 
-    # --- maintenance branch V_odesv (section 4.3), attached to the chamber on its side
-    s_mt = _weight(xp - x_mt, band)
-    m_b1 = valve_flow(k_j, s_mt, pmt, p1al, dlt)     # the junction as a valve opened by s_mt
-    if s_mt < 1.0:
-        d = pmt - p2al
-        m_b2 = k_j * (1.0 - s_mt) * reg_root(d, dlt)
-    else:
-        m_b2 = 0.0
+        # --- leakages (section 3.4)
+        m_12 = orifice_flow(a_leak, p1al, p2al, c_sub, c_ch, r_crit, inv_k, dlt_lk)
+        m_atm1 = orifice_flow(gap * L1, p1al, patm, c_sub, c_ch, r_crit, inv_k, dlt_lk)
+        m_atm2 = orifice_flow(gap * L2, p2al, patm, c_sub, c_ch, r_crit, inv_k, dlt_lk)
 
-    # --- (21), (22) net chamber flows; (12), (14) chamber pressures
-    m1 = m_vp1_1 - m_va1 - m_12 - m_atm1 + m_b1
-    m2 = m_vp1_2 - m_va2 + m_12 - m_atm2 + m_b2
-    dp1 = (-p1al * k * A * v + RkT * m1) / V1
-    dp2 = (p2al * k * A * v + RkT * m2) / V2
-    dpmt = -RkT * (m_b1 + m_b2) / V_mt
-    # (15)-(17) PPU volumes
-    dp0 = RkT * (m_bl - m_v3 - m_v4) / V0
-    dpin = RkT * (m_v1 + m_v2 - m_bl) / Vm1
-    dpdist = RkT * (m_v4 - m_v2 - m_vp1_1 - m_vp1_2) / V01
+        # --- maintenance branch V_odesv (section 4.3), attached to the chamber on its side
+        s_mt = junction_share(xp - x_mt, band)
+        m_b1 = valve_flow(k_j, s_mt, pmt, p1al, dlt)     # the junction as a valve opened by s_mt
+        m_b2 = valve_flow(k_j, 1.0 - s_mt, pmt, p2al, dlt)
 
-    # --- wheels: (4) creep, (2)-(3) adhesion, (6) brake torque, (5) wheel dynamics (signs corrected)
-    slip1 = creep(v, w1, r_w, v_reg)
-    slip2 = creep(v, w2, r_w, v_reg)
-    F1 = adhesion_force(slip1, W, mu, k_eps)
-    F2 = adhesion_force(slip2, W, mu, k_eps)
-    if pbr > 0.0:
-        gb = br_Ar * pbr                                 # A_br r_br p_br of (6)
-        G1 = (br_mue + br_muv * abs(w1)) * gb * math.tanh(w1 / w_s)
-        G2 = (br_mue + br_muv * abs(w2)) * gb * math.tanh(w2 / w_s)
-    else:
-        G1 = G2 = 0.0
-    dw1 = wheel_accel(w1, G1, c_wh, 0.0, F1, r_w, J_w)
-    dw2 = wheel_accel(w2, G2, c_wh, 0.0, F2, r_w, J_w)
-    F_adh = n_half * (F1 + F2)
+        # --- (21), (22) net chamber flows; (12), (14) chamber pressures (chambers.py)
+        m1 = m_vp1_1 - m_va1 - m_12 - m_atm1 + m_b1
+        m2 = m_vp1_2 - m_va2 + m_12 - m_atm2 + m_b2
+        dp1 = (-p1al * k * A * v + RkT * m1) / V1            # (12)
+        dp2 = (p2al * k * A * v + RkT * m2) / V2             # (14)
+        dpmt = -RkT * (m_b1 + m_b2) / V_mt                   # V_odesv, a fixed volume as (15)
+        # (15)-(17) PPU volumes (ppu.py)
+        dp0 = RkT * (m_bl - m_v3 - m_v4) / V0
+        dpin = RkT * (m_v1 + m_v2 - m_bl) / Vm1
+        dpdist = RkT * (m_v4 - m_v2 - m_vp1_1 - m_vp1_2) / V01
 
-    # --- vehicle (1) with (7)
-    th = math.tanh(v / v_s)
-    F_seal = (f_gf if th > 0.0 else f_fg) * th + b_seal * v
-    vr = v_air + v
-    F_drag = 0.5 * cdrag * A_eq * rho_air * vr * abs(vr)
-    kap = kappa_max * smooth_box(xp, cv0, cv1, tr) if cv0 < xp < cv1 else 0.0
-    F_ext = mu * m * vv * kap
-    sphi = sin_max * smooth_box(xp, r0, r1, tr) if r0 < xp < r1 else 0.0
-    F_p = A_al * (p1al - p2al)
-    acc = (F_p - F_seal - F_drag - F_adh - F_ext + F_buf) / m - g * sphi
+        # --- wheels: (4) creep, (2)-(3) adhesion, (6) brake torque, (5) wheel dynamics
+        slip1 = creep(v, w1, r_w, v_reg)
+        slip2 = creep(v, w2, r_w, v_reg)
+        F1 = adhesion_force(slip1, W, mu, k_eps)
+        F2 = adhesion_force(slip2, W, mu, k_eps)
+        G1 = brake_torque(w1, pbr, br_mu_e, br_mu_v, br_Ar, w_stiction)
+        G2 = brake_torque(w2, pbr, br_mu_e, br_mu_v, br_Ar, w_stiction)
+        dw1 = wheel_accel(w1, G1, c_wh, 0.0, F1, r_w, J_w)
+        dw2 = wheel_accel(w2, G2, c_wh, 0.0, F2, r_w, J_w)
+        F_adh = n_half * (F1 + F2)
 
-    d = [v, acc, dw1, dw2, dp1, dp2, dpmt, dp0, dpin, dpdist]
-    if not detail:
-        return d
-    return d, {
-        "position_m": xp, "speed_mps": v, "acceleration_mps2": acc,
-        "p1al_pa": p1al, "p2al_pa": p2al, "p1_pa": p1, "p2_pa": p2,
-        "maintenance_pa": pmt,
-        "ppu_outlet_pa": p0, "ppu_inlet_pa": pin, "ppu_distribution_pa": pdist,
-        "blower_mass_flow_kgps": m_bl,
-        "blower_power_w": blower_power(p0 - pin, m_bl, rho_d, eta),
-        "wheel_speed_radps": [w1, w2],
-        "slip": [slip1, slip2],
-        "brake_pressure_pa": pbr,
-        "chamber1_volume_m3": V1, "chamber2_volume_m3": V2,
-        # flows [kg/s], signs as in (15)-(17), (21)-(22)
-        "m_vp1_kgps": m_vp1_1 + m_vp1_2, "m_vp1_ch1_kgps": m_vp1_1, "m_vp1_ch2_kgps": m_vp1_2,
-        "m_va1_kgps": m_va1, "m_va2_kgps": m_va2,
-        "m_v1_kgps": m_v1, "m_v2_kgps": m_v2, "m_v3_kgps": m_v3, "m_v4_kgps": m_v4,
-        "m_leak12_kgps": m_12, "m_atm1_kgps": m_atm1, "m_atm2_kgps": m_atm2,
-        "m_maint_ch1_kgps": m_b1, "m_maint_ch2_kgps": m_b2,
-        "m1_kgps": m1, "m2_kgps": m2,
-        # forces [N]
-        "pressure_force_n": F_p, "seal_force_n": F_seal, "drag_force_n": F_drag,
-        "adhesion_force_n": F_adh, "curve_force_n": F_ext, "buffer_force_n": F_buf,
-        "gravity_force_n": m * g * sphi, "brake_torque_nm": [G1, G2],
-        "sin_slope": sphi, "curvature_1pm": kap,
-    }
+        # --- vehicle (1) with (7) (vehicle.py); the line's slope and curvature (line.py)
+        F_seal = seal_friction(v, f_seal_gf, f_seal_fg, b_seal, v_stiction)
+        F_drag = drag_force(v, v_air, c_drag, A_eq, rho_air)
+        kap = kappa_max * smooth_box(xp, curve0, curve1, tr) if curve0 < xp < curve1 else 0.0
+        F_ext = curve_force(v, m, mu, kap)
+        sphi = sin_max * smooth_box(xp, ramp0, ramp1, tr) if ramp0 < xp < ramp1 else 0.0
+        F_p = A_al * (p1al - p2al)
+        acc = (F_p - F_seal - F_drag - F_adh - F_ext + F_buf) / m - g * sphi     # (1)
+
+        d = [0.0] * N
+        d[iX] = v
+        d[iV] = acc
+        d[iW1] = dw1
+        d[iW2] = dw2
+        d[iP1AL] = dp1
+        d[iP2AL] = dp2
+        d[iPMT] = dpmt
+        d[iP0] = dp0
+        d[iPM1] = dpin
+        d[iP01] = dpdist
+        if not detail:
+            return d
+        return d, {
+            "position_m": xp, "speed_mps": v, "acceleration_mps2": acc,
+            "p1al_pa": p1al, "p2al_pa": p2al, "p1_pa": p1, "p2_pa": p2,
+            "p_va1_pa": pa1, "p_va2_pa": pa2,
+            "maintenance_pa": pmt,
+            "ppu_outlet_pa": p0, "ppu_inlet_pa": pin, "ppu_distribution_pa": pdist,
+            "blower_mass_flow_kgps": m_bl,
+            "blower_power_w": blower_power(p0 - pin, m_bl, rho_d, eta),
+            "wheel_speed_radps": [w1, w2],
+            "slip": [slip1, slip2],
+            "brake_pressure_pa": pbr,
+            "chamber1_volume_m3": V1, "chamber2_volume_m3": V2,
+            # flows [kg/s], signs as in (15)-(17), (21)-(22)
+            "m_vp1_kgps": m_vp1_1 + m_vp1_2, "m_vp1_ch1_kgps": m_vp1_1, "m_vp1_ch2_kgps": m_vp1_2,
+            "m_va1_kgps": m_va1, "m_va2_kgps": m_va2,
+            "m_v1_kgps": m_v1, "m_v2_kgps": m_v2, "m_v3_kgps": m_v3, "m_v4_kgps": m_v4,
+            "m_leak12_kgps": m_12, "m_atm1_kgps": m_atm1, "m_atm2_kgps": m_atm2,
+            "m_maint_ch1_kgps": m_b1, "m_maint_ch2_kgps": m_b2,
+            "m1_kgps": m1, "m2_kgps": m2,
+            # forces [N]
+            "pressure_force_n": F_p, "seal_force_n": F_seal, "drag_force_n": F_drag,
+            "adhesion_force_n": F_adh, "curve_force_n": F_ext, "buffer_force_n": F_buf,
+            "gravity_force_n": m * g * sphi, "brake_torque_nm": [G1, G2],
+            "sin_slope": sphi, "curvature_1pm": kap,
+        }
+
+    return core
 
 
 def _c_u(u, p):
-    c = p if type(p) is tuple else compile_constants(p)
+    c = p if type(p) is CompiledPlant else compile_constants(p)
     U = u if type(u) is tuple else input_tuple(u)
     return c, U
 
@@ -334,22 +501,22 @@ def _c_u(u, p):
 def rhs(t, x, u, p):
     """dx/dt [state units/s] (list of floats). u: Inputs or input_tuple; p: AeromovelParams or
     compile_constants(p)."""
-    c = p if type(p) is tuple else compile_constants(p)
+    c = p if type(p) is CompiledPlant else compile_constants(p)
     U = u if type(u) is tuple else input_tuple(u)
-    return _core(x, U, c, False)
+    return c.core(x, U, False)
 
 
 def outputs(x, u, p) -> dict:
     """Named outputs (SI units: m, m/s, m/s^2, Pa, kg/s, W, rad/s, N) at state x with input u."""
     c, U = _c_u(u, p)
-    return _core([float(v) for v in x], U, c, True)[1]
+    return c.core([float(v) for v in x], U, True)[1]
 
 
 def rhs_and_outputs(x, u, p):
     """(dx/dt as in ``rhs``, the ``outputs`` dict) from one evaluation of the model at x, u.
     x: list of floats (STATE_NAMES order)."""
     c, U = _c_u(u, p)
-    return _core(x, U, c, True)
+    return c.core(x, U, True)
 
 
 def flows(x, u, p) -> dict:
@@ -357,22 +524,9 @@ def flows(x, u, p) -> dict:
     return outputs(x, u, p)
 
 
-def initial_state(p: AeromovelParams, x0_m=None):
-    """Vehicle at rest at x0_m (default Gasometro), wheels still, every volume at p_atm."""
-    pa = p.gas.atmospheric_pressure_pa
-    x0 = p.line.gasometro_m if x0_m is None else float(x0_m)
-    if not (p.line.pipe_end_gasometro_m < x0 < p.line.pipe_end_fazenda_m) or not math.isfinite(x0):
-        from .params import ParameterError
-        raise ParameterError("x0_m", x0_m, f"inside the pipe ({p.line.pipe_end_gasometro_m:g} m, "
-                                           f"{p.line.pipe_end_fazenda_m:g} m)")
-    return [x0, 0.0, 0.0, 0.0, pa, pa, pa, pa, pa, pa]
-
-
 def _output_names():
     p = AeromovelParams()
-    names = tuple(_core(initial_state(p), input_tuple(Inputs()), compile_constants(p), True)[1])
-    _CACHE.clear()
-    return names
+    return tuple(compile_constants(p).core(initial_state(p), input_tuple(Inputs()), True)[1])
 
 
 #: the keys of ``outputs()`` (computed once at import)
