@@ -175,3 +175,72 @@ def test_shipped_yaml_section_matches_the_defaults():
     assert set(section) == set(SensorParams().to_dict())
     for key, value in section.items():     # floats written as floats (rclpy's parameter types)
         assert type(value) is type(getattr(SensorParams(), key)), key
+
+
+# ---------------------------------------------------------------- phonic-wheel speed sensor
+from aeromovel_twin.model.sensors import PhonicWheelSensor, WheelSensorParams   # noqa: E402
+
+
+def _wheel_run(w_of_t, T=5.0, dt=0.05, **kw):
+    s = PhonicWheelSensor(WheelSensorParams(**kw))
+    out = []
+    for k in range(int(round(T / dt)) + 1):
+        t = k * dt
+        w = w_of_t(t)
+        s.observe(t, [w, 0.5 * w])
+        out.append((t, w, s.sample(t)))
+    return out
+
+
+def test_phonic_wheel_reads_a_constant_speed_to_its_timing_resolution():
+    for w in (48.0, 10.0, 2.0):
+        out = _wheel_run(lambda t: w, edge_jitter_std_s=0.0)
+        for t, _, (m1, m2) in out[20:]:
+            assert m1 == pytest.approx(w, rel=1e-3) and m2 == pytest.approx(0.5 * w, rel=1e-3)
+
+
+def test_phonic_wheel_jitter_is_the_stated_resolution_and_seeded():
+    w = 48.0
+    a = [m[0] for _, _, m in _wheel_run(lambda t: w, edge_jitter_std_s=1e-5, seed=3)[20:]]
+    b = [m[0] for _, _, m in _wheel_run(lambda t: w, edge_jitter_std_s=1e-5, seed=3)[20:]]
+    assert a == b
+    err = np.array(a) - w
+    span = 0.05                                   # edges over one sample period
+    expected = w * math.sqrt(2) * 1e-5 / span     # two jittered end stamps
+    assert 0.3 * expected < np.std(err) < 3 * expected
+    assert abs(np.mean(err)) < 3 * expected
+
+
+def test_phonic_wheel_mean_speed_over_the_period_under_deceleration():
+    out = _wheel_run(lambda t: 48.0 - 4.0 * t, edge_jitter_std_s=0.0)
+    for t, w, (m1, _) in out[20:]:
+        assert m1 == pytest.approx(48.0 - 4.0 * (t - 0.025), abs=0.05)   # mean over the last tick
+
+
+def test_phonic_wheel_locked_reads_zero_after_the_timeout_and_slow_speeds_are_bounded():
+    out = _wheel_run(lambda t: 5.0 if t < 1.0 else 0.0, T=3.0, edge_jitter_std_s=0.0)
+    after = [m[0] for t, _, m in out if t >= 1.0 + 0.5 + 0.05]
+    assert after and all(v == 0.0 for v in after)
+    decay = [m[0] for t, _, m in out if 1.05 <= t < 1.5]
+    assert all(b <= a + 1e-12 for a, b in zip(decay, decay[1:]))       # bounded by pitch / age
+    slow = _wheel_run(lambda t: 0.3, T=4.0, edge_jitter_std_s=0.0)      # < 1 edge per tick
+    assert slow[-1][2][0] == pytest.approx(0.3, rel=0.05)
+
+
+def test_phonic_wheel_is_signed_and_ignores_bad_input():
+    out = _wheel_run(lambda t: -20.0, edge_jitter_std_s=0.0)
+    assert out[-1][2][0] == pytest.approx(-20.0, rel=1e-3)
+    s = PhonicWheelSensor()
+    s.observe(0.0, [10.0, 10.0])
+    s.observe(0.05, [math.nan, math.inf])
+    s.observe(0.1, "garbage")
+    s.observe(0.1, [1.0])
+    assert all(math.isfinite(v) for v in s.sample(0.1))
+
+
+def test_phonic_wheel_bad_parameters():
+    with pytest.raises(ParameterError) as e:
+        WheelSensorParams(teeth=0)
+    assert e.value.key == "wheel_sensor.teeth"
+    with pytest.raises(ParameterError):
+        WheelSensorParams(edge_jitter_std_s=-1.0)

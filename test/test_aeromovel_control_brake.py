@@ -1,0 +1,119 @@
+"""The closed-loop station stop (aeromovel_twin.control.brake) on the real plant model with the
+sensor models and their noise: stop error, comfort, mass scheduling, the stand-in reference, and
+malformed measurements."""
+import math
+
+import numpy as np
+import pytest
+
+from aeromovel_twin.analysis.brake_stop import comfort, simulate_brake_trip
+from aeromovel_twin.control.brake import (BrakeControlParams, BrakeMeasurements, StationStopController,
+                                          StopReference)
+from aeromovel_twin.model.params import ParameterError
+
+
+@pytest.fixture(scope="module")
+def trips():
+    """Round trips (GF then FG) with the estimator on, noise on, default gains: one per mass."""
+    return {m: simulate_brake_trip(mass_kg=m) for m in (5620.0, 8000.0, 10922.0)}
+
+
+@pytest.mark.parametrize("mass", [5620.0, 8000.0, 10922.0])
+def test_stop_error_within_5_cm_at_both_stations_for_any_load_without_retuning(trips, mass):
+    legs = trips[mass]["legs"]
+    assert [round(L["station_m"]) for L in legs] == [655, 0]
+    for L in legs:
+        assert abs(L["entry_speed_mps"]) > 10.0          # a realistic braking entry (~12 m/s)
+        assert abs(L["stop_error_m"]) <= 0.05, L
+    assert np.max(np.abs(trips[mass]["buffer"])) == 0.0   # never near the pipe ends
+
+
+@pytest.mark.parametrize("mass", [5620.0, 8000.0, 10922.0])
+def test_comfort_limits_hold_on_the_true_acceleration_filtered_over_half_a_second(trips, mass):
+    for L in trips[mass]["legs"]:
+        assert L["max_abs_acceleration_mps2"] <= 1.0, L
+        assert L["max_abs_jerk_mps3"] <= 1.0, L
+        assert L["max_abs_acceleration_mps2"] >= 0.6     # it really brakes (the reference's 0.7)
+
+
+@pytest.mark.parametrize("mass", [5620.0, 10922.0])
+def test_mass_estimate_before_braking_is_within_3_percent(trips, mass):
+    for L in trips[mass]["legs"]:
+        assert abs(L["mass_estimate_kg"] / mass - 1.0) < 0.03, L
+
+
+def test_fixed_gains_for_the_loaded_vehicle_overbrake_the_empty_one(trips):
+    """Estimator off (m_hat = 10 922 kg): the empty vehicle gets twice the force per unit error."""
+    fixed = simulate_brake_trip(mass_kg=5620.0, estimator=False)
+    adaptive = trips[5620.0]
+    assert fixed["final_mass_estimate_kg"] == 10922.0
+    j_fixed = max(L["max_abs_jerk_mps3"] for L in fixed["legs"])
+    j_adapt = max(L["max_abs_jerk_mps3"] for L in adaptive["legs"])
+    a_fixed = max(L["max_abs_acceleration_mps2"] for L in fixed["legs"])
+    assert j_fixed > 1.0 and j_fixed > 1.2 * j_adapt     # comfort lost without the estimate
+    assert a_fixed > 1.0
+
+
+def test_stand_in_reference_stops_at_the_target_within_its_limits():
+    for u0, D in ((12.0, 110.0), (12.0, 150.0), (9.0, 110.0), (12.0, 80.0)):
+        ref = StopReference(u0, D, decel=0.7, jerk=0.7, decel_max=1.0)
+        t = np.arange(0.0, ref.total + 1.0, 0.001)
+        s, u, d = np.array([ref.at(x) for x in t]).T
+        assert s[-1] == pytest.approx(D if D >= StopReference.stopping_distance(u0, 1.0, 0.7) else
+                                      StopReference.stopping_distance(u0, 1.0, 0.7), abs=1e-6)
+        assert u[-1] == 0.0 and u[0] == pytest.approx(u0)
+        # the state is consistent: s' = u, u' = -d (numerical derivatives)
+        assert np.max(np.abs(np.gradient(s, t) - u)) < 1e-2
+        assert np.max(np.abs(np.gradient(u, t)[1:-1] + d[1:-1])) < 1e-2
+        assert np.max(d) <= 1.0 + 1e-12 and np.min(d) >= 0.0
+        assert np.max(np.abs(np.diff(d) / 0.001)) <= 0.7 + 1e-6       # jerk-limited
+
+
+def test_comfort_filter_of_a_known_signal():
+    t = np.arange(0, 10, 0.05)
+    a = 0.5 * np.sin(t)                                  # jerk 0.5 cos t
+    amax, jmax = comfort(t, a, 0.5)
+    assert amax == pytest.approx(0.5, rel=0.02) and jmax == pytest.approx(0.5, rel=0.02)
+
+
+def _meas(**kw):
+    base = dict(t_s=1.0, phase="gf_braking", position_m=560.0, speed_mps=12.0, acceleration_mps2=0.0,
+                p1al_pa=101325.0, p2al_pa=101325.0, wheel_speeds_radps=[48.0, 48.0])
+    base.update(kw)
+    return BrakeMeasurements(**base)
+
+
+@pytest.mark.parametrize("bad", [
+    dict(position_m=math.nan), dict(speed_mps=math.inf), dict(acceleration_mps2=math.nan),
+    dict(p1al_pa=math.nan, p2al_pa=-math.inf), dict(wheel_speeds_radps=[math.nan, 1.0]),
+    dict(wheel_speeds_radps=[1.0]), dict(wheel_speeds_radps="xx"), dict(reference=[math.nan] * 5),
+    dict(reference=[1.0, 2.0]), dict(brake_command_pa=math.nan), dict(vp1_command=math.inf),
+])
+def test_malformed_measurements_never_give_nan_commands(bad):
+    c = StationStopController()
+    for k in range(40):
+        cmd = c.step(0.05, _meas(t_s=1.0 + 0.05 * k, position_m=560.0 + 0.6 * k, **bad) if "position_m" not in bad
+                     else _meas(t_s=1.0 + 0.05 * k, **bad))
+        for v in cmd.as_inputs().values():
+            assert math.isfinite(v)
+        assert 0.0 <= cmd.vp1 <= 1.0 and 0.0 <= cmd.va1 <= 1.0 and 0.0 <= cmd.va2 <= 1.0
+        assert 0.0 <= cmd.brake_pressure_pa <= 9.4e6
+    assert c.step(math.nan, _meas()).brake_pressure_pa >= 0.0
+
+
+def test_ownership_follows_the_phase():
+    c = StationStopController()
+    assert not c.step(0.05, _meas(phase="gf_push")).owned
+    cmd = c.step(0.05, _meas(phase="gf_braking"))
+    assert cmd.owned and cmd.vp1 == 0.0
+    held = c.step(0.05, _meas(phase="stopped_fazenda", speed_mps=0.0))
+    assert held.owned and held.brake_pressure_pa == 9.4e6 and held.va1 == held.va2 == 1.0
+
+
+def test_bad_gains_are_rejected_with_key_and_range():
+    with pytest.raises(ParameterError) as e:
+        BrakeControlParams(kx_1ps2=-1.0)
+    assert e.value.key == "brake_control.kx_1ps2" and "1/s^2" in e.value.accepted
+    with pytest.raises(ParameterError) as e:
+        BrakeControlParams(decel_mps2=0.9, decel_max_mps2=0.8)
+    assert e.value.key == "brake_control.decel_max_mps2"

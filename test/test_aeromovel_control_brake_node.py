@@ -1,0 +1,94 @@
+"""The aeromovel_brake_controller node on the local backend with the real plant and sensors nodes:
+ownership by phase, a command stream every tick, the mass estimate, malformed messages, parameters."""
+import math
+import os
+from collections import defaultdict
+
+import pytest
+
+from twin_runtime.local import LocalGraph, Parameter
+from twin_runtime.msg import Float64MultiArray, String
+
+from aeromovel_twin import topics as T
+from aeromovel_twin.model.params import ParameterError
+from aeromovel_twin.nodes import brake_controller as bn
+from aeromovel_twin.nodes import plant as plant_node
+from aeromovel_twin.nodes import sensors as sensors_node
+
+
+class _Script:
+    """Publishes (t_s, topic, cls, data) items at their times (ticks of 0.05 s)."""
+
+    def __init__(self, node, script):
+        self.script = sorted(script, key=lambda s: s[0])
+        self.k = 0
+        self.clock = node.get_clock()
+        self.pubs = {topic: node.create_publisher(cls, topic, 10) for _, topic, cls, _ in script}
+        node.create_timer(0.05, self._tick)
+
+    def _tick(self):
+        t = self.clock.now().nanoseconds * 1e-9
+        while self.k < len(self.script) and self.script[self.k][0] <= t + 1e-9:
+            _, topic, cls, value = self.script[self.k]
+            self.pubs[topic].publish(cls(data=value))
+            self.k += 1
+
+
+def _graph(script, parameters=None):
+    g = LocalGraph(log_stream=open(os.devnull, "w"))
+    plant_node.AeromovelPlantNode(g.create_node("aeromovel_plant"))
+    sensors_node.AeromovelSensorsNode(g.create_node("aeromovel_sensors"))
+    brake = bn.BrakeControllerNode(g.create_node("aeromovel_brake_controller", parameters=parameters))
+    _Script(g.create_node("script"), script)
+    seen = defaultdict(list)
+    g.add_listener(lambda topic, msg, t: seen[topic].append((t * 1e-9, getattr(msg, "data", None))))
+    return g, brake, seen
+
+
+def test_commands_only_while_owning_every_tick_and_finite():
+    ref_good = [0.0, 0.0, 0.0, 655.0, 3.0]
+    script = [(0.05, T.PHASE, String, "gf_pull"), (1.0, T.PHASE, String, "gf_braking"),
+              (1.5, bn.REFERENCE, Float64MultiArray, [math.nan, 0.0, 0.0, 655.0, 2.0]),
+              (1.55, bn.REFERENCE, Float64MultiArray, [1.0, 2.0]),
+              (1.6, bn.REFERENCE, Float64MultiArray, ref_good),
+              (2.5, T.PHASE, String, "stopped_fazenda")]
+    g, brake, seen = _graph(script)
+    g.run(int(3.0e9))
+    vp1 = seen[T.COMMANDS["vp1"]]
+    times = [t for t, _ in vp1]
+    assert times and min(times) >= 1.0                 # nothing before the braking phase
+    n_owned = round((3.0 - 1.05) / 0.05) + 1
+    for key in bn.OWNED_COMMANDS:
+        vals = seen[T.COMMANDS[key]]
+        assert abs(len(vals) - n_owned) <= 1, key       # every tick while owning
+        assert all(math.isfinite(v) for _, v in vals)
+    assert seen[T.COMMANDS["brake_pressure_pa"]][-1][1] == 9.4e6      # held at the station
+    mass = seen[bn.MASS_ESTIMATE]
+    assert len(mass) >= 55 and all(v == 10922.0 for _, v in mass)     # at rest: no excitation
+    wheels = seen[sensors_node.MEASURED_WHEEL_SPEEDS]
+    assert wheels and all(len(w) == 2 for _, w in wheels)
+    assert len(seen[bn.ABS_ACTIVE]) == len(mass)
+    warns = [r for r in g.logs if r[1] == "WARN" and r[2] == "aeromovel_brake_controller"]
+    assert len(warns) == 1 and bn.REFERENCE in warns[0][3]            # throttled: one line
+    assert brake.m.reference == ref_good
+
+
+def test_gains_are_tunable_on_the_running_node_and_structure_is_not():
+    g, brake, _ = _graph([])
+    node = g.nodes["aeromovel_brake_controller"]
+    ok = node.set_parameters([Parameter("brake_control.kx_1ps2", value=0.5)])[0]
+    assert ok.successful and brake.ctrl.p.kx_1ps2 == 0.5
+    bad = node.set_parameters([Parameter("brake_control.kx_1ps2", value=-2.0)])[0]
+    assert not bad.successful and brake.ctrl.p.kx_1ps2 == 0.5
+    ro = node.set_parameters([Parameter("mass_estimator.window_s", value=2.0)])[0]
+    assert not ro.successful
+
+
+@pytest.mark.parametrize("key,value", [("brake_control.kv_1ps", -1.0), ("abs.target_slip", 0.9),
+                                       ("mass_estimator.forgetting", 2.0), ("tick_s", 0.0)])
+def test_bad_start_up_parameter_names_key_and_range(key, value):
+    g = LocalGraph(log_stream=open(os.devnull, "w"))
+    with pytest.raises(ValueError) as e:       # ParameterError / NodeParameterValueError: one line
+        bn.BrakeControllerNode(g.create_node("aeromovel_brake_controller", parameters={key: value}))
+    assert getattr(e.value, "key", None) == key
+    assert isinstance(e.value, ParameterError) or type(e.value).__name__ == "NodeParameterValueError"
