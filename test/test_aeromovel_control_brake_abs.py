@@ -28,13 +28,14 @@ def test_without_abs_full_pressure_locks_the_empty_vehicle(stops):
 
 
 @pytest.mark.parametrize("mass", [5620.0, 10922.0])
-def test_abs_stopping_distance_is_within_2_percent_of_the_locked_wheel(stops, mass):
+def test_abs_stopping_distance_equals_the_locked_wheel_within_half_a_percent(stops, mass):
     """(2) has no falling branch: a sliding wheel already gives mu W, so the ABS cannot beat it on
-    distance (issue 7's target "shorter than without ABS" is not reachable on this law); it must not
-    lose more than the release cycles cost."""
+    distance (issue 7's target "shorter than without ABS" is not reachable on this law); holding the
+    slip on the plateau it must not lose more than 0.5 % (measured: 0.01 m empty, 0.5 m loaded, where
+    at the end the discs cannot keep the re-synchronised wheel on the plateau)."""
     d_abs = stops[(mass, True)]["stopping_distance_m"]
     d_lock = stops[(mass, False)]["stopping_distance_m"]
-    assert d_lock <= d_abs <= 1.02 * d_lock
+    assert abs(d_abs / d_lock - 1.0) <= 0.005
 
 
 def test_adhesion_law_has_no_peak_only_a_plateau():

@@ -58,6 +58,8 @@ class AbsParams(Section):
                                   description="time constant of the pressure release [s]")
     gain_pa_per_s: float = param(4e6, 0.0, 1e9, lo_open=False, unit="Pa/s", tunable=True,
                                  description="integral gain on the relative slip error [Pa/s]")
+    proportional_pa: float = param(1e6, 0.0, 1e8, lo_open=False, unit="Pa", tunable=True,
+                                   description="proportional gain on the relative slip error [Pa]")
     reapply_margin_pa: float = param(5e5, 0.0, 1e8, lo_open=False, unit="Pa",
                                      description="the ceiling may exceed the demand by this [Pa]")
     slip_floor_mps: float = param(1.0, 0.0, 10.0, unit="m/s",
@@ -87,6 +89,7 @@ class TruckAbs:
         self.ceiling = self.p_max
         self.active = False
         self.released = False
+        self.integral = self.p_max
         self.slip = 0.0
 
     def reset(self):
@@ -111,10 +114,14 @@ class TruckAbs:
                 self.ceiling = min(self.ceiling, demand)
             self.released = True
             self.ceiling *= math.exp(-dt / p.release_time_s) if p.release_time_s > 0.0 else 0.0
-        elif self.released:
-            self.ceiling += dt * p.gain_pa_per_s * (target - slip) / max(target, 1e-3)
+            self.integral = self.ceiling
+        elif self.released:                # PI on the relative slip error (the wheel integrates torque)
+            e = (target - slip) / max(target, 1e-3)
+            self.integral = min(max(self.integral + dt * p.gain_pa_per_s * e, 0.0), self.p_max)
+            self.ceiling = self.integral + p.proportional_pa * e
         else:                              # no slip event: the ceiling stands aside
             self.ceiling = demand + p.reapply_margin_pa
+            self.integral = min(self.ceiling, self.p_max)
         self.ceiling = min(max(self.ceiling, 0.0), self.p_max, demand + p.reapply_margin_pa)
         if self.released and self.ceiling >= demand + p.reapply_margin_pa - 1.0:
             self.released = False          # reapplied up to the demand: the event is over

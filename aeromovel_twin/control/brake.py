@@ -52,7 +52,7 @@ __all__ = ["BrakeControlParams", "StopReference", "BrakeMeasurements", "BrakeCom
            "BrakeControl", "StationStopController", "BRAKING_PHASES", "HOLD_PHASES"]
 
 BRAKING_PHASES = ("gf_braking", "fg_braking", "safe_stop")
-HOLD_PHASES = ("stopped_fazenda", "stopped_gasometro", "done")
+HOLD_PHASES = ("stopped_fazenda", "stopped_gasometro", "stopped_line", "done")
 
 
 @dataclass(frozen=True)
