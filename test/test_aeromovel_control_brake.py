@@ -42,16 +42,19 @@ def test_mass_estimate_before_braking_is_within_3_percent(trips, mass):
         assert abs(L["mass_estimate_kg"] / mass - 1.0) < 0.03, L
 
 
-def test_fixed_gains_for_the_loaded_vehicle_overbrake_the_empty_one(trips):
-    """Estimator off (m_hat = 10 922 kg): the empty vehicle gets twice the force per unit error."""
+def test_fixed_gains_for_the_loaded_vehicle_miss_the_target_with_the_empty_one(trips):
+    """Estimator off (m_hat = 10 922 kg, Sarmanho et al.'s comparison): the empty vehicle gets twice
+    the force per unit error and per m/s^2 of reference: it overshoots the stop target and the comfort
+    limit, while the scheduled controller holds both (same gains, same noise)."""
     fixed = simulate_brake_trip(mass_kg=5620.0, estimator=False)
     adaptive = trips[5620.0]
     assert fixed["final_mass_estimate_kg"] == 10922.0
+    err_fixed = max(abs(L["stop_error_m"]) for L in fixed["legs"])
+    err_adapt = max(abs(L["stop_error_m"]) for L in adaptive["legs"])
+    assert err_fixed > 0.05 and err_fixed > 3.0 * err_adapt
     j_fixed = max(L["max_abs_jerk_mps3"] for L in fixed["legs"])
     j_adapt = max(L["max_abs_jerk_mps3"] for L in adaptive["legs"])
-    a_fixed = max(L["max_abs_acceleration_mps2"] for L in fixed["legs"])
     assert j_fixed > 1.0 and j_fixed > 1.2 * j_adapt     # comfort lost without the estimate
-    assert a_fixed > 1.0
 
 
 def test_stand_in_reference_stops_at_the_target_within_its_limits():

@@ -84,7 +84,7 @@ class BrakeControlParams(Section):
                                       description="encoder correction rate of the odometry position [1/s]")
     decel_mps2: float = param(0.7, 0.0, 5.0, unit="m/s^2", tunable=True,
                               description="stand-in reference: deceleration [m/s^2]")
-    jerk_mps3: float = param(0.7, 0.0, 50.0, unit="m/s^3", tunable=True,
+    jerk_mps3: float = param(0.6, 0.0, 50.0, unit="m/s^3", tunable=True,
                              description="stand-in reference: jerk [m/s^3]")
     decel_max_mps2: float = param(1.0, 0.0, 5.0, unit="m/s^2", tunable=True,
                                   description="stand-in reference: largest deceleration when the target is close [m/s^2]")
@@ -94,6 +94,8 @@ class BrakeControlParams(Section):
                                    description="rate limit of the braking-force demand and of the air-brake target, per m_hat [m/s^3]")
     vp1_close_rate_1ps: float = param(1.0, 0.0, 1000.0, unit="1/s", tunable=True,
                                       description="rate at which Vp1 closes at the braking entry [1/s]")
+    observer_speed_mps: float = param(3.0, 0.0, 50.0, lo_open=False, unit="m/s", tunable=True,
+                                      description="speed above which the wheel-speed reading is trusted fully (0 = always) [m/s]")
     preview_s: float = param(0.35, 0.0, 10.0, lo_open=False, unit="s", tunable=True,
                              description="the air brake follows the reference deceleration this far ahead [s]")
     reference_timeout_s: float = param(0.5, 0.0, 100.0, unit="s",
@@ -292,6 +294,8 @@ class StationStopController:
         self.held = False
         self.vp1 = 0.0
         self._a_ref_prev = None
+        self._u_hat = None
+        self._f_disc_last = 0.0
         self.abs.reset()
 
     @property
@@ -344,6 +348,8 @@ class StationStopController:
         self.x_est = x
         self.vp1 = min(max(_finite(m.vp1_command, 0.0), 0.0), 1.0)
         self._a_ref_prev = None
+        self._u_hat = None
+        self._f_disc_last = 0.0
         self._B = None            # rate-limited braking force [N] and air target [Pa]: set from the
         self._dp = None           # measured air force at the first braking tick
 
@@ -419,11 +425,30 @@ class StationStopController:
         # (the discs stay below the adhesion limit, so without an ABS event the wheels roll with a
         # creep of ~1e-4: their rim speed is the vehicle speed, without the encoder's lag and quantum)
         released = any(getattr(t, "released", False) for t in self.abs.trucks)
-        v = 0.5 * (ws[0] + ws[1]) * r if (ws is not None and not released) else v_m
+        v_meas = 0.5 * (ws[0] + ws[1]) * r if (ws is not None and not released) else v_m
+        # below ~1 m/s the tone wheel shows an edge only every few ticks and its reading lags (up to
+        # 1.5 tooth periods): an observer predicts the speed from the forces (the measured air force,
+        # the disc force of (6) commanded last tick, seal + drag) and trusts the reading with a gain
+        # growing with the speed (1 above ``observer_speed_mps``)
+        u_meas = s * v_meas
+        if self._u_hat is None:
+            self._u_hat = u_meas
+        else:
+            m_eff0 = m_hat + veh.wheel_mass_kg
+            p_front0, p_rear0 = (p2, p1) if s > 0 else (p1, p2)
+            f_brk = (veh.piston_area_m2 * (p_front0 - p_rear0) + self._f_disc_last
+                     + s * veh.resistance_n(s * max(self._u_hat, 0.0)))
+            d_pred = f_brk / m_eff0
+            self._u_hat = max(self._u_hat - d_pred * dt, 0.0) if self._u_hat > 0.0 else self._u_hat
+            gain = min(max(abs(u_meas) / p.observer_speed_mps, 0.05), 1.0) if p.observer_speed_mps > 0 else 1.0
+            # the reading is the mean over the last tick: it lags by dt / 2
+            self._u_hat += gain * (u_meas - 0.5 * d_pred * dt - self._u_hat)
+        v = s * self._u_hat
         if not math.isfinite(self.x_est) or m.t_s <= self._t_entry:
             self.x_est = x_m                        # entry tick: the reference starts here
         else:
-            self.x_est += v * dt + min(p.position_blend_1ps * dt, 1.0) * (x_m - self.x_est)
+            x_pred = self.x_est + v * dt                                   # odometry
+            self.x_est = x_pred + min(p.position_blend_1ps * dt, 1.0) * (x_m - x_pred)   # encoder
         x = self.x_est
         u = s * v                                   # speed along the travel
         # ---- reference and the PID on distance-to-go / speed (gains scheduled on m_hat)
@@ -498,6 +523,8 @@ class StationStopController:
         # ---- ABS per truck on the measured slip (encoder speed vs phonic wheels)
         p_cmd = pbr if self.held else self.abs.step(dt, s, v_m, ws, pbr)
         p_cmd = min(max(p_cmd, 0.0), veh.max_brake_pressure_pa) if math.isfinite(p_cmd) else 0.0
+        self._f_disc_last = 0.0 if self.held else min(p_cmd * k_disc, veh.friction_coefficient * m_hat
+                                                      * veh.gravity_mps2)
         va1, va2 = (va_r, va_f) if s > 0 else (va_f, va_r)
         self.vp1 = max(0.0, self.vp1 - p.vp1_close_rate_1ps * dt) if p.vp1_close_rate_1ps > 0.0 else 0.0
         return BrakeCommands(
