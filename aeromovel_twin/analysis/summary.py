@@ -225,9 +225,13 @@ class TripEvents:
         self._x, self._t_x = x, t_s
 
     def _target_station(self, x0, v):
-        """The next station in the direction of travel from x0 (the nearest one if none)."""
-        ahead = {k: xs for k, xs in self.stations.items() if (xs - x0) * v > 0.0 and abs(xs - x0) > 1e-6}
-        if x0 is None or not ahead:
+        """The next station in the direction of travel from x0, not the one it departs from
+        (farther than REACHED_TOL_M); the nearest one if none."""
+        if x0 is None:
+            return self._nearest_station(x0)
+        ahead = {k: xs for k, xs in self.stations.items()
+                 if (xs - x0) * v > 0.0 and abs(xs - x0) > REACHED_TOL_M}
+        if not ahead:
             return self._nearest_station(x0)
         return min(ahead, key=lambda k: abs(ahead[k] - x0))
 

@@ -42,7 +42,7 @@ from typing import Protocol, Sequence
 
 from twin_spec import ParameterError, Section, param
 
-from aeromovel_twin.model.line import LineShape
+from aeromovel_twin.control.line_model import LineShape
 from aeromovel_twin.model.params import LineParams
 
 from .abs import AbsController, AbsParams

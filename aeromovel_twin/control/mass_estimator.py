@@ -35,7 +35,7 @@ from dataclasses import dataclass
 
 from twin_spec import ParameterError, Section, param
 
-from aeromovel_twin.model.line import LineShape
+from aeromovel_twin.control.line_model import LineShape
 from aeromovel_twin.model.params import AeromovelParams, LineParams
 
 __all__ = ["MassEstimatorParams", "NominalVehicle", "MassEstimator"]

@@ -46,7 +46,7 @@ from dataclasses import dataclass
 from twin_spec import ParameterError, Section, param
 
 from aeromovel_twin.model.blower import blower_flow
-from aeromovel_twin.model.line import LineShape
+from aeromovel_twin.control.line_model import LineShape
 from aeromovel_twin.model.params import AeromovelParams
 
 __all__ = ["CascadeParams", "CascadeController", "MODES", "PROPULSION_KEYS"]
