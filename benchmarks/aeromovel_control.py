@@ -1,0 +1,239 @@
+"""Benchmark of the Aeromovel closed loop (issue 7): every target measured and printed (not a test).
+
+Runs config/aeromovel_closed_loop.graph.yaml on the local backend (deterministic, sensor noise on:
+30 Pa on the membrane pressures, the 3.2 cm encoder, the phonic wheels' edge jitter):
+
+* stop error at both stations for 5 620 / 7 000 / 8 271 / 9 500 / 10 922 kg, one set of gains;
+  the same with the brake controller's mass estimator off (fixed gains for the loaded vehicle);
+* comfort: max |a| and |jerk| of the TRUE plant acceleration filtered over 0.5 s (the run
+  summary's figures, departure to arrival), and the jolt in the 1 s after the arrival;
+* PPU inversion: the speed dip after each PPU crossing at cruise;
+* ABS at full brake demand on mu = 0.025 (the brake helper's ``simulate_abs_stop``): the lowest
+  rim-speed ratio w r / |v| while |v| >= 0.3 m/s and the stopping distance, with and without ABS;
+* watchdog: the trajectory controller removed at 40 s (cruise) and the brake controller at 62 s
+  (braking): fault latency, buffer force, position range, final state;
+* speed: the round trip with every topic recorded (`pneumatic-twins run aeromovel_closed_loop
+  --record DIR --json` in-process, the method of benchmarks/aeromovel.py), real-time factor by wall
+  and by CPU time; the CPU share of the controller nodes' ticks (trajectory controller, brake
+  controller, closed-loop sequencer) in the run without recording.
+
+The last line is one JSON object with every figure.
+
+    python benchmarks/aeromovel_control.py            # everything (~1-2 min)
+    python benchmarks/aeromovel_control.py --quick    # the loaded/empty stops and the speed only
+"""
+from __future__ import annotations
+
+import argparse
+import contextlib
+import io
+import json
+import os
+import platform
+import shutil
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+if ROOT not in sys.path:
+    sys.path.insert(0, ROOT)
+os.environ.setdefault("PNEUMATIC_TWINS_PURE_MSGS", "1")
+
+from aeromovel_twin.analysis.closed_loop import ppu_inversion_dips, run_graph  # noqa: E402
+from aeromovel_twin.model.params import LineParams  # noqa: E402
+
+LINE = LineParams()
+TICK_S = 0.05
+MASSES = (5620.0, 7000.0, 8271.0, 9500.0, 10922.0)
+
+
+def mass_set(m):
+    return f"aeromovel_plant.vehicle.mass_kg={m}"
+
+
+def stop_jolt(rec, arrival_s, window_s=0.5, after_s=1.0):
+    """Max |jerk| of the 0.5 s-filtered true acceleration in the after_s following the arrival."""
+    n = int(round(window_s / TICK_S))
+    a = rec["a"]
+    af = np.convolve(a, np.ones(n) / n, mode="full")[:len(a)]
+    j = np.r_[0.0, np.diff(af) / TICK_S]
+    t = rec["t"]
+    m = (t > arrival_s) & (t <= arrival_s + after_s)
+    return float(np.abs(j[m]).max()) if m.any() else 0.0
+
+
+def stops(sets_extra=(), masses=MASSES, label="estimator on"):
+    out = []
+    for m in masses:
+        s, rec = run_graph(sets=[mass_set(m), *sets_extra])
+        dips = ppu_inversion_dips(rec, LINE.ppu_m)
+        for leg, dip in zip(s["legs"], dips + [None] * 2):
+            row = {"mass_kg": m, "to": leg["to"], "stop_error_m": leg["stop_error_m"],
+                   "max_abs_acceleration_mps2": leg["max_abs_acceleration_mps2"],
+                   "max_abs_jerk_mps3": leg["max_abs_jerk_mps3"],
+                   "stop_jolt_jerk_mps3": round(stop_jolt(rec, leg["arrival_s"]), 4),
+                   "speed_tracking_rms_mps": leg["speed_tracking_rms_mps"],
+                   "speed_tracking_max_mps": leg["speed_tracking_max_mps"],
+                   "trip_time_s": leg["trip_time_s"], "blower_energy_kwh": leg["blower_energy_kwh"],
+                   "abs_active_s": leg["abs_active_s"], "max_wheel_slip": leg["max_wheel_slip"],
+                   "ppu_dip_mps": None if dip is None else round(dip["dip_mps"], 4)}
+            out.append(row)
+            print(f"  [{label}] {m:7.0f} kg -> {leg['to']:9s}: stop error {leg['stop_error_m']:+.4f} m, "
+                  f"|a| {leg['max_abs_acceleration_mps2']:.3f} m/s^2, |jerk| {leg['max_abs_jerk_mps3']:.3f} "
+                  f"m/s^3 (stop jolt {row['stop_jolt_jerk_mps3']:.3f}), tracking rms "
+                  f"{leg['speed_tracking_rms_mps']} / max {leg['speed_tracking_max_mps']} m/s, PPU dip "
+                  f"{row['ppu_dip_mps']} m/s, trip {leg['trip_time_s']} s, {leg['blower_energy_kwh']} kWh")
+    return out
+
+
+def abs_figures():
+    from aeromovel_twin.analysis.brake_stop import simulate_abs_stop
+
+    res = {}
+    for m in (5620.0, 10922.0):
+        for on in (True, False):
+            r = simulate_abs_stop(mass_kg=m, abs_on=on)
+            moving = np.abs(r["v"]) >= 0.3
+            w_min = float(np.min(r["w"][moving])) if moving.any() else float("nan")
+            key = f"{int(m)}_{'abs' if on else 'no_abs'}"
+            res[key] = {"stopping_distance_m": round(r["stopping_distance_m"], 4),
+                        "min_rim_speed_ratio": round(r["min_rim_speed_ratio"], 4),
+                        "min_wheel_speed_radps_while_v_ge_0p3": round(w_min, 4),
+                        "abs_active_s": round(float(np.sum(r["abs_active"]) * TICK_S), 3)}
+            print(f"  ABS {'on ' if on else 'off'} {m:7.0f} kg, full demand from 12 m/s: stopping distance "
+                  f"{r['stopping_distance_m']:.3f} m, min w r/|v| (|v| >= 0.3) {r['min_rim_speed_ratio']:.4f}, "
+                  f"min wheel speed {w_min:.3f} rad/s")
+    return res
+
+
+def watchdog(node, t_rm, duration):
+    s, rec = run_graph(stop_nodes=[(node, t_rm)], duration_s=duration)
+    faults = [(t, txt) for t, txt in rec["status"] if txt != "ok"]
+    t_f = faults[0][0] if faults else None
+    i = int(np.searchsorted(rec["t"], t_rm))
+    row = {"node": node, "removed_at_s": t_rm, "speed_at_removal_mps": round(float(rec["v"][i]), 3),
+           "fault_latency_s": None if t_f is None else round(t_f - t_rm, 4),
+           "fault": faults[0][1] if faults else None,
+           "max_abs_buffer_force_n": float(np.abs(rec["buffer"]).max()),
+           "x_min_m": round(float(rec["x"].min()), 3), "x_max_m": round(float(rec["x"].max()), 3),
+           "final_speed_mps": round(float(rec["v"][-1]), 5), "final_phase": rec["phase"][-1]}
+    print(f"  watchdog: {node} removed at {t_rm} s ({row['speed_at_removal_mps']} m/s): fault after "
+          f"{row['fault_latency_s']} s (limit 0.5 s + one tick), buffer force max "
+          f"{row['max_abs_buffer_force_n']} N, x in [{row['x_min_m']}, {row['x_max_m']}] m (pipe "
+          f"{LINE.pipe_end_gasometro_m}..{LINE.pipe_end_fazenda_m}), final v {row['final_speed_mps']} m/s, "
+          f"phase {row['final_phase']}")
+    return row
+
+
+def speed(repeats=2):
+    sys.path.insert(0, os.path.join(ROOT, "benchmarks"))
+    import aeromovel as bm  # benchmarks/aeromovel.py: the same run_graph as issue 4's figures
+
+    best = None
+    for _ in range(repeats):
+        bag = tempfile.mkdtemp(prefix="aeromovel_cl_bench_")
+        try:
+            shutil.rmtree(bag)
+            summary, wall = bm.run_graph(None, bag, graph="aeromovel_closed_loop")
+        finally:
+            shutil.rmtree(bag, ignore_errors=True)
+        row = {"sim_time_s": summary["sim_time_s"], "wall_s": wall, "cpu_s": summary["_cpu_s"],
+               "rtf_wall": summary["sim_time_s"] / wall, "rtf_cpu": summary["sim_time_s"] / summary["_cpu_s"],
+               "messages": sum(summary["messages"].values())}
+        if best is None or row["cpu_s"] < best["cpu_s"]:
+            best = row
+    print(f"  closed loop + recording: {best['sim_time_s']} s sim in {best['wall_s']:.2f} s wall / "
+          f"{best['cpu_s']:.2f} CPU-s: {best['rtf_wall']:.1f}x wall, {best['rtf_cpu']:.1f}x CPU "
+          f"({best['messages']} messages)")
+    return best
+
+
+def controller_share(repeats=2):
+    """CPU seconds inside the controller nodes' ticks vs the whole graph run (no recording)."""
+    from aeromovel_twin.nodes.brake_controller import BrakeControllerNode
+    from aeromovel_twin.nodes.trajectory_controller import TrajectoryControllerNode
+    from aeromovel_twin.nodes.trip_sequencer import TripSequencerNode
+    from twin_runtime.graph import build_local
+
+    spent = {"t": 0.0}
+
+    def wrap(cls, name):
+        orig = getattr(cls, name)
+
+        def timed(self, *a, **k):
+            c0 = time.process_time()
+            try:
+                return orig(self, *a, **k)
+            finally:
+                spent["t"] += time.process_time() - c0
+        setattr(cls, name, timed)
+        return orig
+
+    best = None
+    for _ in range(repeats):
+        saved = [(TrajectoryControllerNode, "_tick", wrap(TrajectoryControllerNode, "_tick")),
+                 (BrakeControllerNode, "_tick", wrap(BrakeControllerNode, "_tick")),
+                 (TripSequencerNode, "_tick_closed", wrap(TripSequencerNode, "_tick_closed"))]
+        spent["t"] = 0.0
+        try:
+            c0 = time.process_time()
+            b = build_local("aeromovel_closed_loop", log_stream=io.StringIO())
+            b.run()
+            total = time.process_time() - c0
+        finally:
+            for cls, name, orig in saved:
+                setattr(cls, name, orig)
+        row = {"total_cpu_s": total, "controllers_cpu_s": spent["t"],
+               "controllers_share_of_rest": spent["t"] / (total - spent["t"])}
+        if best is None or total < best["total_cpu_s"]:
+            best = row
+    # the open-loop graph, same local backend, for comparison
+    c0 = time.process_time()
+    b = build_local("aeromovel", log_stream=io.StringIO())
+    b.run(best and 200.0)
+    best["open_loop_cpu_s_200s"] = time.process_time() - c0
+    print(f"  controllers' ticks: {best['controllers_cpu_s']:.3f} CPU-s of {best['total_cpu_s']:.3f} "
+          f"(= {100 * best['controllers_share_of_rest']:.1f} % on top of the rest of the graph); the "
+          f"open-loop graph over the same 200 s: {best['open_loop_cpu_s_200s']:.3f} CPU-s")
+    return best
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true")
+    args = ap.parse_args(argv)
+    print(f"machine: {os.cpu_count()} CPUs, {platform.processor() or platform.machine()}, "
+          f"Python {platform.python_version()}, {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}")
+    res = {}
+    print("stop error, comfort, tracking, PPU dip (one set of gains, sensor noise on):")
+    res["stops"] = stops(masses=(5620.0, 10922.0) if args.quick else MASSES)
+    print("the same controller with the mass estimator off (fixed gains for the loaded vehicle):")
+    res["stops_estimator_off"] = stops(["aeromovel_brake_controller.mass_estimator.enabled=0"],
+                                       masses=(5620.0, 10922.0), label="estimator off")
+    if not args.quick:
+        print("ABS at full brake demand, mu = 0.025:")
+        res["abs"] = abs_figures()
+        print("watchdog:")
+        res["watchdog"] = [watchdog("aeromovel_trajectory_controller", 40.0, 80.0),
+                           watchdog("aeromovel_brake_controller", 62.0, 100.0)]
+    print("speed:")
+    res["speed"] = speed()
+    res["controllers"] = controller_share()
+    errs = [abs(r["stop_error_m"]) for r in res["stops"]]
+    res["max_abs_stop_error_m"] = max(errs)
+    res["max_abs_acceleration_mps2"] = max(r["max_abs_acceleration_mps2"] for r in res["stops"])
+    res["max_abs_jerk_mps3"] = max(r["max_abs_jerk_mps3"] for r in res["stops"])
+    res["max_ppu_dip_mps"] = max(r["ppu_dip_mps"] for r in res["stops"] if r["ppu_dip_mps"] is not None)
+    print(f"summary: max |stop error| {res['max_abs_stop_error_m']:.4f} m (<= 0.05), max |a| "
+          f"{res['max_abs_acceleration_mps2']:.3f} (<= 1), max |jerk| {res['max_abs_jerk_mps3']:.3f} (<= 1), "
+          f"max PPU dip {res['max_ppu_dip_mps']:.3f} m/s (<= 0.5), rtf with recording "
+          f"{res['speed']['rtf_wall']:.1f}x wall / {res['speed']['rtf_cpu']:.1f}x CPU (>= 200), controllers "
+          f"+{100 * res['controllers']['controllers_share_of_rest']:.1f} % (< 15 %)")
+    print(json.dumps(res))
+
+
+if __name__ == "__main__":
+    main()
