@@ -14,6 +14,7 @@ from twin_runtime.msg import Float64, String
 from twin_runtime.params import ParameterError
 
 from aeromovel_twin.model.sensors import SensorParams
+from aeromovel_twin.model.state import S
 from aeromovel_twin.nodes import plant as plant_node
 from aeromovel_twin.nodes import sensors as sensors_node
 from aeromovel_twin.nodes import trip_sequencer as seq_node
@@ -340,7 +341,7 @@ def test_watchdog_latches_the_safe_state_and_only_a_rearm_clears_it():
     g.add_listener(lambda topic, msg, t: status.append((t, msg.data)),
                    topics=[plant_node.STATUS_TOPIC])
     g.run(int(8.0e9))
-    assert plant.u.vp1 == 1.0 and plant._x[1] > 2.0 and plant.safe is None
+    assert plant.u.vp1 == 1.0 and plant._x[S.V] > 2.0 and plant.safe is None
     assert {s for _, s in status} == {"ok"}
     g.run(int(8.55e9))
     faults = [(t, s) for t, s in status if s != "ok"]
@@ -351,7 +352,7 @@ def test_watchdog_latches_the_safe_state_and_only_a_rearm_clears_it():
     assert (u.vp1, u.va1, u.va2, u.brake_pressure_pa) == (0.0, 0.0, 1.0, 9.4e6)   # moving to +x
     assert (u.ppu_mode, u.blower_speed_radps) == ("pull", 126.0)
     g.run(int(15.0e9))
-    assert abs(plant._x[1]) < 0.5 and (plant.u.va1, plant.u.va2) == (1.0, 1.0)   # stopped: vented
+    assert abs(plant._x[S.V]) < 0.5 and (plant.u.va1, plant.u.va2) == (1.0, 1.0)   # stopped: vented
     g.run(int(16.9e9))                                         # the controller is back at 16 s
     assert plant.u.vp1 == 0.0 and plant.u_cmd.vp1 == 1.0       # ... but does not resume silently
     assert status[-1][1].startswith("fault")

@@ -11,6 +11,7 @@ from twin_runtime.params import declare_params, require_number
 from aeromovel_twin.model import plant as plant_model
 from aeromovel_twin.model.params import AeromovelParams
 from aeromovel_twin.model.simulator import PlantSimulator
+from aeromovel_twin.model.state import S
 from aeromovel_twin.model.watchdog import CommandWatchdog, SafeState, WatchdogParams
 from aeromovel_twin import topics as T
 
@@ -128,7 +129,13 @@ class AeromovelPlantNode:
 
         def cb(msg):
             watchdog.received(topic, self.t_ns)
-            self._set_input(key, msg.data)
+            if self.safe is not None:
+                self._log.warning("safe state latched (" + watchdog.reason + "): commands are "
+                                  f"ignored until {REARM_TOPIC} is True", throttle_duration_sec=5.0)
+            value = msg.data
+            if value == getattr(self.u_cmd, key):   # the same command again (a live stream):
+                return                               # nothing to check or change (NaN != NaN)
+            self._set_input(key, value)
         return cb
 
     def _set_input(self, key, value):
@@ -139,9 +146,6 @@ class AeromovelPlantNode:
             self.u_cmd = new
         if self.safe is None:
             self.u = self.u_cmd
-        else:
-            self._log.warning("safe state latched (" + self.watchdog.reason + "): commands are "
-                              f"ignored until {REARM_TOPIC} is True", throttle_duration_sec=5.0)
 
     def _on_rearm(self, msg):
         if not msg.data:
@@ -167,7 +171,7 @@ class AeromovelPlantNode:
             self._log.error(f"safe state at t = {self.t_ns * 1e-9:.3f} s: {reason} (Vp1 closed, "
                             f"brake {self._safe_brake_pa:g} Pa); re-arm on {REARM_TOPIC}")
         if self.safe is not None:
-            self.u = self.safe.inputs(self._x[1])
+            self.u = self.safe.inputs(self._x[S.V])
         return reason is not None
 
     # -- integration ------------------------------------------------------------------------
