@@ -68,7 +68,7 @@ class BrakeControlParams(Section):
                            description="integral gain on the position error [1/s^3]")
     integral_limit_mps2: float = param(0.3, 0.0, 10.0, lo_open=False, unit="m/s^2", tunable=True,
                                        description="clamp of the integral term [m/s^2]")
-    air_time_constant_s: float = param(0.3, 0.0, 10.0, unit="s", tunable=True,
+    air_time_constant_s: float = param(0.2, 0.0, 10.0, unit="s", tunable=True,
                                        description="chamber-pressure time constant of the inner loop [s]")
     max_pressure_difference_pa: float = param(3.0e4, 0.0, 1e5, unit="Pa", tunable=True,
                                               description="largest air-brake pressure difference demanded [Pa]")
