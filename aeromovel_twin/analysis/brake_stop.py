@@ -211,3 +211,35 @@ def simulate_abs_stop(p: AeromovelParams | None = None, mass_kg: float | None = 
     return {"t": np.array(ts), "x": np.array(xs), "v": v, "w": w, "pbr": np.array(pc),
             "abs_active": np.array(act), "stopping_distance_m": float(xs[-1] - x0_m),
             "stop_time_s": float(ts[-1]), "min_rim_speed_ratio": float(ratio)}
+
+
+def brake_figures(masses=(5620.0, 8000.0, 10922.0), seed: int = 0) -> dict:
+    """The issue-7 brake figures (standalone, noise on): per mass and leg the stop error and comfort
+    maxima with the estimator on; the empty and loaded vehicle with it off; the ABS stop distances."""
+    out = {"scheduled": {}, "fixed_gains": {}, "abs": {}}
+    for m in masses:
+        out["scheduled"][m] = simulate_brake_trip(mass_kg=m, seed=seed)["legs"]
+    for m in (5620.0, 10922.0):
+        out["fixed_gains"][m] = simulate_brake_trip(mass_kg=m, seed=seed, estimator=False)["legs"]
+        out["abs"][m] = {k: simulate_abs_stop(mass_kg=m, abs_on=on, seed=seed)
+                         for k, on in (("abs", True), ("locked", False))}
+    return out
+
+
+def main():   # python -m aeromovel_twin.analysis.brake_stop
+    f = brake_figures()
+    keys = ("stop_error_m", "max_abs_acceleration_mps2", "max_abs_jerk_mps3", "mass_estimate_kg",
+            "entry_speed_mps")
+    for label in ("scheduled", "fixed_gains"):
+        for m, legs in f[label].items():
+            for L in legs:
+                print(f"{label:12s} {m:8.0f} kg to {L['station_m']:5.0f} m: "
+                      + "  ".join(f"{k} {L[k]:.4f}" for k in keys))
+    for m, r in f["abs"].items():
+        print(f"ABS {m:.0f} kg: with ABS {r['abs']['stopping_distance_m']:.2f} m (min w r/v "
+              f"{r['abs']['min_rim_speed_ratio']:.3f}), held at full pressure "
+              f"{r['locked']['stopping_distance_m']:.2f} m (min w r/v {r['locked']['min_rim_speed_ratio']:.3f})")
+
+
+if __name__ == "__main__":
+    main()
