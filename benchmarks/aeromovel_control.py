@@ -129,8 +129,12 @@ def watchdog(node, t_rm, duration):
 
 
 def speed(repeats=2):
-    sys.path.insert(0, os.path.join(ROOT, "benchmarks"))
-    import aeromovel as bm  # benchmarks/aeromovel.py: the same run_graph as issue 4's figures
+    import importlib.util
+
+    # benchmarks/aeromovel.py: the same run_graph as issue 4's figures
+    spec = importlib.util.spec_from_file_location("bench_aeromovel", os.path.join(ROOT, "benchmarks", "aeromovel.py"))
+    bm = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bm)
 
     best = None
     for _ in range(repeats):

@@ -26,13 +26,13 @@ aeromovel_trajectory_controller:
       k_i_1ps2: 0.15
       a_cmd_max_mps2: 0.95
       j_cmd_max_mps3: 0.8
-      grade_preview_s: 0.4
+      grade_preview_s: 0.5
       k_p_1ps: 4.0
       nominal_mass_kg: 5620.0
       mass_estimate_after_mps: 2.0
       blower_speed_radps: 180.0
       vent_margin_pa: 50.0
-      vent_deadband_kgps: 1.0
+      vent_deadband_kgps: 0.3
       valve_step: 0.02
       blower_margin_pa: 0.0
       hold_pressure_pa: 9400000.0

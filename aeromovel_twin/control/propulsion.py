@@ -73,7 +73,7 @@ class CascadeParams(Section):
                                   description="limit of the outer loop's commanded acceleration [m/s^2]")
     j_cmd_max_mps3: float = param(0.8, 0.0, 100.0, lo_open=False, unit="m/s^3", tunable=True,
                                   description="rate limit of the commanded acceleration (comfort; 0 = none) [m/s^3]")
-    grade_preview_s: float = param(0.4, 0.0, 10.0, lo_open=False, unit="s", tunable=True,
+    grade_preview_s: float = param(0.5, 0.0, 10.0, lo_open=False, unit="s", tunable=True,
                                    description="the slope feedforward uses the grade at x + v * this [s]")
     k_p_1ps: float = param(4.0, 0.0, 1000.0, lo_open=False, unit="1/s", tunable=True,
                            description="inner loop: pressure-difference error gain [1/s]")
@@ -89,7 +89,7 @@ class CascadeParams(Section):
                                     description="brake pressure while waiting [Pa]")
     blower_margin_pa: float = param(0.0, 0.0, 1e5, lo_open=False, unit="Pa", tunable=True,
                                     description="mode 0: the blower runs as fast as the flow needs against the pressure rise plus this margin (0 = always at blower_speed_radps) [Pa]")
-    vent_deadband_kgps: float = param(1.0, 0.0, 100.0, lo_open=False, unit="kg/s", tunable=True,
+    vent_deadband_kgps: float = param(0.3, 0.0, 100.0, lo_open=False, unit="kg/s", tunable=True,
                                       description="an atmospheric valve vents only for a wanted outflow beyond this [kg/s]")
     valve_step: float = param(0.02, 0.0, 0.5, lo_open=False, tunable=True,
                               description="valve positioner resolution: smaller changes of an opening are not commanded [-]")
