@@ -82,10 +82,11 @@ class TrajectoryControllerNode:
         d = list(msg.data)
         if len(d) >= 2 and all(math.isfinite(v) for v in d[:2]):
             self._setpoint = (d[0], d[1])
-        elif self._warned < 3 or self._warned % 100 == 0:
+        else:
             self._warned += 1
-            self._log.warning(f"{T.TRIP_SETPOINT}: malformed set-point {d!r} rejected "
-                              "(accepted [target_m, stop_now] finite)")
+            if self._warned <= 3 or self._warned % 100 == 0:
+                self._log.warning(f"{T.TRIP_SETPOINT}: malformed set-point {d!r} rejected "
+                                  f"(accepted [target_m, stop_now] finite; {self._warned} so far)")
 
     def _on_meas(self, key):
         def cb(msg):
