@@ -36,7 +36,7 @@ def test_a_malformed_setpoint_is_rejected_with_a_throttled_warning():
     op.create_timer(0.05, lambda: pub.publish(Float64MultiArray(data=[math.nan, 0.0])))
     b.run(20.0)
     warns = [r for r in b.graph.logs if r[1] == "WARN" and "/aeromovel/trip/setpoint" in r[3]]
-    assert 1 <= len(warns) <= 6                      # 400 bad messages, a handful of lines
+    assert 1 <= len(warns) <= 8                      # ~400 bad messages: 3 lines, then one per 100
     assert "malformed set-point" in warns[0][3]
     assert commands and all(math.isfinite(c) for c in commands)
     # the sequencer's own set-points still drive the leg: the vehicle is on its way
