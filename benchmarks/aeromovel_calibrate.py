@@ -42,6 +42,13 @@ def main():
                 ev = _events(r)
                 print(f"blower m_max={mm:g} kg/s p_max={pm:g} Pa: crossing {ev.get('ppu_crossing')}, "
                       f"max speed {r['legs'][0]['max_speed_mps']:.2f} m/s")
+        # issue 7: after the head-loss fix (L = junction/valve-piston distance), m_max sets both
+        # stops with the sequencer's values unchanged (docs/model-notes.md Aeromovel §7)
+        for mm in (29.0, 29.3, 29.5, 30.0):
+            r = run({"blower.mass_flow_max_kgps": mm})
+            ev = _events(r)
+            print(f"blower m_max={mm:g} kg/s: crossings {ev.get('ppu_crossing')}, stops "
+                  f"{ev.get('stopped')}")
         for bd in (0.0, 2.5, 4.0):
             ev = _events(run(None, {"brake_delay_s": bd, "round_trip": 0}))
             print(f"brake delay {bd:g} s: GF stop {ev.get('stopped')}")
