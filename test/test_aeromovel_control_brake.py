@@ -37,9 +37,9 @@ def test_comfort_limits_hold_on_the_true_acceleration_filtered_over_half_a_secon
 
 
 @pytest.mark.parametrize("mass", [5620.0, 10922.0])
-def test_mass_estimate_before_braking_is_within_3_percent(trips, mass):
+def test_mass_estimate_before_braking_is_within_1_percent(trips, mass):
     for L in trips[mass]["legs"]:
-        assert abs(L["mass_estimate_kg"] / mass - 1.0) < 0.03, L
+        assert abs(L["mass_estimate_kg"] / mass - 1.0) < 0.01, L
 
 
 def test_fixed_gains_for_the_loaded_vehicle_miss_the_target_with_the_empty_one(trips):

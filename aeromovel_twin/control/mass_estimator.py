@@ -17,8 +17,10 @@ inertia n J / r^2 (1 331 kg with the Porto Alegre data) is known and kept out of
 The measured acceleration is quantised (0.8 m/s^2 with the paper's 3.2 cm encoder and a 0.2 s
 window) and lags the truth by the speed window: both sides of the regression are averaged over
 ``window_s`` (the sum of forward differences telescopes, so the average is exact up to two
-quanta over the window) and y is delayed by ``acceleration_lag_s``. Scalar RLS with forgetting
-factor lambda per sample:
+quanta over the window) and y is delayed by ``acceleration_lag_s``. The noise left in the averaged
+regressor biases least squares towards zero (errors in variables: m_hat/m ~ 1 - var(noise)/var(phi)):
+-1.8 % with a 1 s window, -0.2 % with the default 2 s (measured on the trip, 5 620-10 922 kg).
+Scalar RLS with forgetting factor lambda per sample:
 
     K = P phi / (lambda + phi P phi);  m += K (y - m phi);  P = (P - K phi P) / lambda
 
@@ -54,7 +56,7 @@ class MassEstimatorParams(Section):
                                   description="standard deviation of the prior [kg] (P0 = its square)")
     forgetting: float = param(0.998, 0.9, 1.0, unit="", tunable=True,
                               description="RLS forgetting factor per sample (memory T / (1 - lambda))")
-    window_s: float = param(1.0, 0.0, 10.0, lo_open=False, unit="s",
+    window_s: float = param(2.0, 0.0, 10.0, lo_open=False, unit="s",
                             description="averaging window of both sides of the regression [s]")
     acceleration_lag_s: float = param(0.2, 0.0, 5.0, lo_open=False, unit="s",
                                       description="lag of the measured acceleration behind the forces [s]")
