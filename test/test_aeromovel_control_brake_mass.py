@@ -80,3 +80,11 @@ def test_bad_estimator_parameters_are_rejected():
     with pytest.raises(ParameterError) as e:
         MassEstimatorParams(mass_min_kg=9000.0, mass_max_kg=8000.0)
     assert e.value.key == "mass_estimator.mass_max_kg"
+
+
+def test_estimate_is_available_soon_after_departure():
+    """The trajectory controller scales its force with the estimate: from rest at 0.8 m/s^2 the first
+    update comes once a quarter of the window (0.5 s) is past 0.1 m/s, and lands within 3 %."""
+    est = MassEstimator(MassEstimatorParams(initial_mass_kg=10922.0))
+    _drive(est, 5620.0, lambda t: 0.8, T=1.5, v0=0.0)
+    assert est.updates > 0 and est.mass_kg == pytest.approx(5620.0, rel=0.03)

@@ -62,7 +62,7 @@ class MassEstimatorParams(Section):
                                       description="lag of the measured acceleration behind the forces [s]")
     min_excitation_mps2: float = param(0.15, 0.0, 10.0, lo_open=False, unit="m/s^2", tunable=True,
                                        description="update only when |phi| is at least this [m/s^2]")
-    min_speed_mps: float = param(0.5, 0.0, 50.0, lo_open=False, unit="m/s",
+    min_speed_mps: float = param(0.1, 0.0, 50.0, lo_open=False, unit="m/s",
                                  description="update only above this measured speed [m/s]")
     mass_min_kg: float = param(3000.0, 0.0, 1e6, unit="kg", description="lower clamp of the estimate [kg]")
     mass_max_kg: float = param(20000.0, 0.0, 1e6, unit="kg", description="upper clamp of the estimate [kg]")
@@ -154,7 +154,8 @@ class MassEstimator:
         self._phi = deque(maxlen=nw)
         self._y = deque(maxlen=nw)
         self._yraw = deque(maxlen=nl + 1)
-        self._ok = deque(maxlen=nw + nl + 1)
+        self._run = 0                   # consecutive valid samples
+        self._lag_n = nl
 
     def set_params(self, params: MassEstimatorParams) -> None:
         """New tunable values (forgetting, excitation, prior) on a running estimator."""
@@ -168,7 +169,9 @@ class MassEstimator:
         """One sample; returns the estimate [kg]. Non-finite inputs skip the update."""
         vals = (position_m, speed_mps, acceleration_mps2, p1al_pa, p2al_pa, brake_pressure_pa)
         if not all(isinstance(v, (int, float)) and math.isfinite(v) for v in vals):
-            self._ok.append(False)
+            self._run = 0
+            self._phi.clear()           # a gap: the window starts again
+            self._y.clear()
             return self.mass_kg
         veh = self.veh
         x, v, a = float(position_m), float(speed_mps), float(acceleration_mps2)
@@ -189,13 +192,21 @@ class MassEstimator:
                     - f_brake - f_wheel_visc)
         self._yraw.append(y_forces)
         y = self._yraw[0] - veh.wheel_mass_kg * a          # forces at the time the acceleration refers to
-        self._phi.append(phi)
-        self._y.append(y)
-        self._ok.append(bool(wheels_rolling) and abs(v) >= self.p.min_speed_mps)
+        ok = bool(wheels_rolling) and abs(v) >= self.p.min_speed_mps
+        self._run = self._run + 1 if ok else 0
+        if not ok:                      # the window restarts after an invalid sample
+            self._phi.clear()
+            self._y.clear()
+            return self.mass_kg
+        if self._run > self._lag_n:     # the delayed forces are valid too
+            self._phi.append(phi)
+            self._y.append(y)
         if not self.p.enabled:
             self.mass_kg = self.p.initial_mass_kg
             return self.mass_kg
-        if len(self._phi) < self._phi.maxlen or not all(self._ok):
+        # the window may still be filling (departure): a quarter of it is enough to start, all of
+        # its samples (and the forces' lag before them) must be valid
+        if len(self._phi) < max(1, self._phi.maxlen // 4):
             return self.mass_kg
         phi_m = sum(self._phi) / len(self._phi)
         y_m = sum(self._y) / len(self._y)
