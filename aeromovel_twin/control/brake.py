@@ -94,6 +94,10 @@ class BrakeControlParams(Section):
                                    description="rate limit of the braking-force demand and of the air-brake target, per m_hat [m/s^3]")
     vp1_close_rate_1ps: float = param(1.0, 0.0, 1000.0, unit="1/s", tunable=True,
                                       description="rate at which Vp1 closes at the braking entry [1/s]")
+    end_time_constant_s: float = param(0.3, 0.0, 10.0, lo_open=False, unit="s", tunable=True,
+                                       description="below end_speed_mps the deceleration is at most v / this (0 = off) [s]")
+    end_speed_mps: float = param(0.5, 0.0, 10.0, lo_open=False, unit="m/s", tunable=True,
+                                 description="speed below which the end fade applies [m/s]")
     observer_speed_mps: float = param(3.0, 0.0, 50.0, lo_open=False, unit="m/s", tunable=True,
                                       description="speed above which the wheel-speed reading is trusted fully (0 = always) [m/s]")
     preview_s: float = param(0.35, 0.0, 10.0, lo_open=False, unit="s", tunable=True,
@@ -458,6 +462,10 @@ class StationStopController:
         d_ref = -s * a_ref
         d_pid = d_ref - p.kx_1ps2 * e_x - p.kv_1ps * e_v - self.integral
         d = min(d_pid, p.comfort_decel_mps2)       # passenger comfort: never more than this
+        if p.end_time_constant_s > 0.0 and u < p.end_speed_mps:
+            # last centimetres: the deceleration fades with the speed (d <= u / tau_end), so that it
+            # is ~0 when the vehicle comes to rest (no step in a at the stop: jerk)
+            d = min(d, max(u, 0.0) / p.end_time_constant_s)
         clamped = d < d_pid
         m_eff = m_hat + veh.wheel_mass_kg
         f_res = s * veh.resistance_n(v)             # seal + drag against the travel [N]
