@@ -286,24 +286,36 @@ class PhonicWheelSensor:
     between observations and each tooth edge is time-stamped by linear interpolation inside the
     interval, then jittered and quantised to the timer. ``sample(t_s)`` -> list of measured speeds
     [rad/s] (signed: the sensor detects the direction).
+
+    Only the edges the estimate uses are time-stamped (the first and the last of each sample period
+    and the one before the last): O(1) per observation whatever the speed; the jitter is drawn in
+    seeded blocks.
     """
 
     def __init__(self, params: WheelSensorParams | None = None, n: int = 2):
         self.p = params if params is not None else WheelSensorParams()
         self.pitch = 2.0 * math.pi / self.p.teeth
         self._rng = np.random.default_rng(self.p.seed)
+        self._jit = []
+        self._jit_i = 0
         self.n = int(n)
         self._t = None                       # time of the last observation [s]
         self._w = [0.0] * self.n             # last true speeds [rad/s]
         self._theta = [0.0] * self.n         # angle since the start, in pitches [-]
-        self._edges = [deque(maxlen=4096) for _ in range(self.n)]   # (t_edge, direction)
-        self._last_sample_t = None
-        self._last_w = [0.0] * self.n
+        self._count = [0] * self.n           # edges since the last sample
+        self._t_first = [0.0] * self.n       # first edge since the last sample [s]
+        self._t_last = [None] * self.n       # last edge [s]
+        self._t_prev = [None] * self.n       # the edge before the last [s]
+        self._dir = [1] * self.n             # direction of the last edge
 
     def _stamp(self, te):
         sd = self.p.edge_jitter_std_s
         if sd > 0.0:
-            te += float(self._rng.standard_normal()) * sd
+            if self._jit_i >= len(self._jit):
+                self._jit = (self._rng.standard_normal(256) * sd).tolist()
+                self._jit_i = 0
+            te += self._jit[self._jit_i]
+            self._jit_i += 1
         q = self.p.timer_resolution_s
         if q > 0.0:
             te = math.floor(te / q + 0.5) * q
@@ -326,20 +338,33 @@ class PhonicWheelSensor:
         dt = t - self._t
         if dt <= 0.0:
             return
+        t0 = self._t
         for i in range(self.n):
             w1 = ws[i] if math.isfinite(ws[i]) else self._w[i]
-            w0 = self._w[i]
             th0 = self._theta[i]
-            th1 = th0 + 0.5 * (w0 + w1) * dt / self.pitch       # trapezoidal angle [pitches]
+            th1 = th0 + 0.5 * (self._w[i] + w1) * dt / self.pitch       # trapezoidal angle [pitches]
             k0, k1 = math.floor(th0), math.floor(th1)
             if k1 != k0:
-                step = 1 if k1 > k0 else -1
-                k = k0 + 1 if step > 0 else k0
-                last = k1 if step > 0 else k1 + 1
-                while (k <= last) if step > 0 else (k >= last):
-                    frac = (k - th0) / (th1 - th0)
-                    self._edges[i].append((self._stamp(self._t + frac * dt), step))
-                    k += step
+                if k1 > k0:
+                    d, first, last = 1, k0 + 1, k1
+                else:
+                    d, first, last = -1, k0, k1 + 1
+                m = abs(k1 - k0)
+                span = th1 - th0
+
+                def at(k):
+                    return self._stamp(t0 + (k - th0) / span * dt)
+
+                t_last = at(last)
+                if m >= 2:
+                    t_prev = at(last - d)
+                else:
+                    t_prev = self._t_last[i]
+                if self._count[i] == 0:
+                    self._t_first[i] = at(first) if m >= 2 else t_last
+                self._count[i] += m
+                self._t_prev[i], self._t_last[i] = t_prev, t_last
+                self._dir[i] = d
             self._theta[i] = th1
             self._w[i] = w1
         self._t = t
@@ -347,24 +372,17 @@ class PhonicWheelSensor:
     def sample(self, t_s: float):
         """Measured wheel speeds [rad/s], one per truck."""
         t = float(t_s)
-        t_prev = self._last_sample_t if self._last_sample_t is not None else t - 0.05
         out = []
         for i in range(self.n):
-            e = self._edges[i]
-            recent = [(te, d) for te, d in e if t_prev < te <= t + 1e-12] if e else []
             w = 0.0
-            if len(recent) >= 2 and recent[-1][0] > recent[0][0]:
-                d = recent[-1][1]
-                w = d * (len(recent) - 1) * self.pitch / (recent[-1][0] - recent[0][0])
-            elif len(e) >= 2 and t - e[-1][0] < self.p.timeout_s:
-                (ta, _), (tb, d) = e[-2], e[-1]
-                w = d * self.pitch / max(tb - ta, 1e-9)
-                bound = self.pitch / max(t - tb, 1e-9)
+            tl, tp, c = self._t_last[i], self._t_prev[i], self._count[i]
+            if c >= 2 and tl > self._t_first[i]:
+                w = self._dir[i] * (c - 1) * self.pitch / (tl - self._t_first[i])
+            elif tl is not None and tp is not None and t - tl < self.p.timeout_s and tl > tp:
+                w = self._dir[i] * self.pitch / (tl - tp)
+                bound = self.pitch / max(t - tl, 1e-9)
                 if abs(w) > bound:
                     w = math.copysign(bound, w)
             out.append(w if math.isfinite(w) else 0.0)
-            while len(e) > 2 and e[0][0] <= t_prev:   # keep only what the next sample may need
-                e.popleft()
-        self._last_sample_t = t
-        self._last_w = out
+            self._count[i] = 0
         return out
