@@ -162,7 +162,7 @@ def controller_share(repeats=2):
     from aeromovel_twin.nodes.trip_sequencer import TripSequencerNode
     from twin_runtime.graph import build_local
 
-    spent = {"t": 0.0}
+    spent = {"t": 0.0, "n": 0}
 
     def wrap(cls, name):
         orig = getattr(cls, name)
@@ -173,8 +173,22 @@ def controller_share(repeats=2):
                 return orig(self, *a, **k)
             finally:
                 spent["t"] += time.process_time() - c0
+                spent["n"] += 1
         setattr(cls, name, timed)
         return orig
+
+    # the timing itself costs: measure the wrapper around an empty method and subtract it per call
+    class _Empty:
+        def tick(self):
+            pass
+    wrap(_Empty, "tick")
+    e = _Empty()
+    c0 = time.process_time()
+    for _ in range(20000):
+        e.tick()
+    overhead_total = time.process_time() - c0
+    per_call_inside = spent["t"] / 20000     # what the wrapper counts for an empty callee
+    per_call_outside = (overhead_total - spent["t"]) / 20000
 
     best = None
     for _ in range(repeats):
@@ -182,6 +196,7 @@ def controller_share(repeats=2):
                  (BrakeControllerNode, "_tick", wrap(BrakeControllerNode, "_tick")),
                  (TripSequencerNode, "_tick_closed", wrap(TripSequencerNode, "_tick_closed"))]
         spent["t"] = 0.0
+        spent["n"] = 0
         try:
             c0 = time.process_time()
             b = build_local("aeromovel_closed_loop", log_stream=io.StringIO())
@@ -190,8 +205,13 @@ def controller_share(repeats=2):
         finally:
             for cls, name, orig in saved:
                 setattr(cls, name, orig)
-        row = {"total_cpu_s": total, "controllers_cpu_s": spent["t"],
-               "controllers_share_of_rest": spent["t"] / (total - spent["t"])}
+        # the controllers' own time (minus what the timer counts of itself) against the rest of
+        # the graph (minus the wrapper's cost outside the timed part)
+        ctl = spent["t"] - spent["n"] * per_call_inside
+        rest = total - spent["t"] - spent["n"] * per_call_outside
+        row = {"total_cpu_s": total, "controllers_cpu_s": ctl, "calls": spent["n"],
+               "timer_overhead_us_per_call": 1e6 * (per_call_inside + per_call_outside),
+               "controllers_share_of_rest": ctl / rest}
         if best is None or total < best["total_cpu_s"]:
             best = row
     # the open-loop graph, same local backend, for comparison
@@ -200,7 +220,9 @@ def controller_share(repeats=2):
     b.run(best and 200.0)
     best["open_loop_cpu_s_200s"] = time.process_time() - c0
     print(f"  controllers' ticks: {best['controllers_cpu_s']:.3f} CPU-s of {best['total_cpu_s']:.3f} "
-          f"(= {100 * best['controllers_share_of_rest']:.1f} % on top of the rest of the graph); the "
+          f"(= {100 * best['controllers_share_of_rest']:.1f} % on top of the rest of the graph; "
+          f"{best['calls']} calls, timing overhead {best['timer_overhead_us_per_call']:.2f} us per call "
+          f"subtracted); the "
           f"open-loop graph over the same 200 s: {best['open_loop_cpu_s_200s']:.3f} CPU-s")
     return best
 

@@ -188,8 +188,12 @@ class CascadeController:
         p, pl = self.p, self.plant
         blower_mode = p.mode == 1
         omega_fixed = min(p.blower_speed_radps, pl.blower.omega_max_radps)
-        vals = (t_s, x, v, p1al, p2al) + tuple(ref)
-        if not all(math.isfinite(float(a)) for a in vals):
+        try:   # one test for all: a sum of finite floats is finite (inf - inf is nan)
+            ok = math.isfinite(float(t_s) + float(x) + float(v) + float(p1al) + float(p2al)
+                               + float(ref[0]) + float(ref[1]) + float(ref[2]))
+        except (TypeError, ValueError, OverflowError):
+            ok = False
+        if not ok:
             return dict(self.last) if self.last else self._idle(phase, omega_fixed)
         if phase != self._phase:
             if phase in ("gf_pull", "fg_pull") or self._phase not in (

@@ -39,6 +39,8 @@ class TrajectoryController:
         self.governor_m = (float(governor_m[0]), float(governor_m[1]))
         self._tau = 0.0
         self._t_prev = None
+        self._dir = 1.0
+        self._xr = 0.0
         self.cascade = CascadeController(cascade, plant)
         self.profile = None
         self._phase = None
@@ -52,6 +54,8 @@ class TrajectoryController:
     def _plan(self, t, x, target):
         self.profile = plan_rest_to_rest(0.0, x, target, self.limits)
         self._tau = 0.0
+        self._dir = 1.0 if target >= x else -1.0
+        self._xr = x
 
     def _advance_clock(self, t, x):
         """Profile time: advances with t, slowed while the vehicle lags the reference by more
@@ -62,9 +66,7 @@ class TrajectoryController:
         self._t_prev = t
         if self.profile is None:
             return
-        xr, vr, _, _ = self.profile.sample(self._tau)
-        d = 1.0 if self.profile.target_m >= self.profile.sample(0.0)[0] else -1.0
-        lag = d * (xr - x)
+        lag = self._dir * (self._xr - x)        # the reference of the previous tick
         e0, e1 = self.governor_m
         rate = 1.0 if lag <= e0 else max(0.0, 1.0 - (lag - e0) / e1)
         self._tau += rate * dt
@@ -86,11 +88,14 @@ class TrajectoryController:
                 xr, vr, ar, _ = self.profile.sample(self._tau)
                 self.profile = plan_stop(0.0, xr, vr, ar, self.limits)
                 self._tau = 0.0
+                self._dir = 1.0 if vr >= 0.0 else -1.0
+                self._xr = xr
         self._stop_now = stop_now
         self._phase = phase
         self._advance_clock(t, x)
         if self.profile is not None:
             xr, vr, ar, seg = self.profile.sample(self._tau)
+            self._xr = xr
             tgt = self.profile.target_m
         else:
             xr, vr, ar, seg, tgt = x, 0.0, 0.0, HOLD, target

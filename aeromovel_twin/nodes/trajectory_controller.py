@@ -110,10 +110,11 @@ class TrajectoryControllerNode:
                                        or phase == "done"):
             cmd.update(self.brake.step(t, phase, ref[:3], ref[4], meas["position_m"],
                                        meas["speed_mps"], meas["p1al_pa"], meas["p2al_pa"]))
-        self._ref_pub.publish(Float64MultiArray(data=[float(v) for v in ref]))
+        self._ref_pub.publish(Float64MultiArray(data=ref))
+        pubs = self._pubs
         for key, value in cmd.items():
-            pub, cls = self._pubs[key]
-            pub.publish(cls(data=str(value)) if cls is String else cls(data=float(value)))
+            pub, cls = pubs[key]
+            pub.publish(cls(data=value if cls is String else float(value)))
 
 
 def main(args=None):

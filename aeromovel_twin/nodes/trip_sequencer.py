@@ -31,7 +31,7 @@ class TripSequencerNode:
     Parameters: ``mode`` (``open_loop``: the paper's procedure, this node commands every valve and
     the brake itself (``TripSequencer`` with ``OpenLoopBrake``); ``closed_loop``: the mode logic
     only (``ClosedLoopSequencer``): it publishes the phase and the set-point for the controller
-    nodes every tick and commands nothing itself), the procedure's keys
+    nodes (on change and every ``republish_period_s``) and commands nothing itself), the procedure's keys
     (``TripSequencerParams``, section ``aeromovel_trip_sequencer`` of config/porto_alegre.yaml),
     ``closed_loop.*`` (``ClosedLoopParams``), the line geometry ``line.*`` (the ``/**`` section the
     plant and the run summary read too), ``tick_s`` [s] and ``republish_period_s`` [s].
@@ -43,7 +43,7 @@ class TripSequencerNode:
     phase), ``/aeromovel/plant/status`` (``fault: ...`` -> ``safe_stop``) and
     ``/aeromovel/trip/stop_request`` (``next_station`` | ``immediate`` | ``cancel``; anything else is
     rejected with a throttled warning); publishes the phase and ``/aeromovel/trip/setpoint``
-    [target_m, stop_now] every tick and ``/aeromovel/plant/rearm`` True when it re-arms the plant
+    [target_m, stop_now] on change and every ``republish_period_s``, and ``/aeromovel/plant/rearm`` True when it re-arms the plant
     after a fault (at rest for ``closed_loop.rearm_after_s``, both controllers alive again: a
     reference and a mass estimate younger than ``closed_loop.alive_timeout_s``).
     """
@@ -144,8 +144,20 @@ class TripSequencerNode:
         if rearm:
             self._log.info("plant re-armed after the fault; resuming the leg")
             self._rearm_pub.publish(Bool(data=True))
-        self._phase_pub.publish(String(data=str(phase)))
-        self._setpoint_pub.publish(Float64MultiArray(data=[float(setpoint[0]), float(setpoint[1])]))
+        # on change, and every republish_period_s for late joiners (the controllers keep the last
+        # value; only the command topics must be live every tick, for the plant's watchdog)
+        last = self._last
+        everything = (self._last_pub_ns is None
+                      or (self._rep_ns and now_ns - self._last_pub_ns >= self._rep_ns))
+        if everything or last.get("phase") != phase:
+            self._phase_pub.publish(String(data=str(phase)))
+            last["phase"] = phase
+        sp = (float(setpoint[0]), float(setpoint[1]))
+        if everything or last.get("setpoint") != sp:
+            self._setpoint_pub.publish(Float64MultiArray(data=list(sp)))
+            last["setpoint"] = sp
+        if everything:
+            self._last_pub_ns = now_ns
 
     # -- open loop --------------------------------------------------------------------------
     def _tick(self):
