@@ -35,7 +35,9 @@ def simulate_closed_loop(p: AeromovelParams | None = None, seq_params: TripSeque
                          brake_factory=None, tick_s=0.05, max_duration_s=400.0, requests=(),
                          controller_plant=None):
     """requests: [(t_s, 'next_station'|'immediate'|'cancel')]. brake_factory(traj) -> an object with
-    ``step(t, phase, ref, segment, x, v, p1al, p2al) -> commands`` (default: AirBrakeStandIn).
+    ``step(t, phase, ref, segment, x, v, p1al, p2al) -> commands`` (default: the trajectory side's
+    ``AirBrakeStandIn``, a few metres off at the stations: this loop is for tuning the propulsion;
+    the station-stop figures come from the graph with the brake controller, ``run_graph``).
     controller_plant: the AeromovelParams the controllers' model knows (default: p with the
     nominal mass; the mass is never read from it)."""
     p = p if p is not None else AeromovelParams()
