@@ -110,3 +110,14 @@ def test_stop_requests_immediate_then_cancel_and_a_malformed_one():
     assert resumed["to"] == "Fazenda" and abs(resumed["stop_error_m"]) <= 0.05
     warns = [r for r in rec["logs"] if r[1] == "WARN" and "stop_request" in r[3]]
     assert len(warns) == 1 and "'halt!' rejected" in warns[0][3]
+
+
+def test_blower_speed_mode_meets_the_same_targets():
+    """cascade.mode = 1 (Boulter): Vp1 fully open, the blower speed from eq. (18) inverted."""
+    summary, rec = run_graph(sets=["aeromovel_trajectory_controller.cascade.mode=1"])
+    for leg in summary["legs"]:
+        print(f"blower mode -> {leg['to']}: stop error {leg['stop_error_m']:+.4f} m, "
+              f"|a| {leg['max_abs_acceleration_mps2']}, |jerk| {leg['max_abs_jerk_mps3']}")
+        assert abs(leg["stop_error_m"]) <= 0.05
+        assert leg["max_abs_acceleration_mps2"] <= 1.0 and leg["max_abs_jerk_mps3"] <= 1.0
+    assert max(d["dip_mps"] for d in ppu_inversion_dips(rec, LINE.ppu_m)) <= 0.5
