@@ -22,6 +22,7 @@ MODULE_TO_KEY = {
     "std_msgs": "std_msgs",
     "rosgraph_msgs": "rosgraph_msgs",
     "builtin_interfaces": "builtin_interfaces",
+    "rcl_interfaces": "rcl_interfaces",
     "launch": "launch",
     "launch_ros": "launch_ros",
     "ament_index_python": "ament_index_python",

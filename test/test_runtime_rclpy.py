@@ -120,6 +120,9 @@ class _FakeRclpy:
             def get_parameter(self, name):
                 return self._parameters[name]
 
+            def add_on_set_parameters_callback(self, callback):
+                fake.calls.append(("add_on_set_parameters_callback",))
+
             def create_publisher(self, *a, **k):
                 return types.SimpleNamespace(publish=lambda m: None)
 
@@ -168,8 +171,8 @@ def test_spin_node_flow_and_clean_shutdown(monkeypatch):
     fake, status = _spin_with_fake(monkeypatch, DemoGainNode, {"gain": 2.0})
     assert status == 0
     names = [c[0] for c in fake.calls]
-    assert names == ["init", "Node", "add_node", "spin", "executor.shutdown", "destroy_node",
-                     "try_shutdown"]
+    assert names == ["init", "Node", "add_on_set_parameters_callback", "add_node", "spin",
+                     "executor.shutdown", "destroy_node", "try_shutdown"]
     fake, status = _spin_with_fake(monkeypatch, DemoGainNode, {}, spin_exc="external")
     assert status == 0 and ("try_shutdown",) in fake.calls
 
@@ -190,10 +193,10 @@ def test_spin_node_parameter_errors_exit_2(monkeypatch, capsys, tmp_path):
     fake, status = _spin_with_fake(monkeypatch, DemoGainNode, {"gain": 2.0, "gian": 1.0}, argv)
     assert status == 2
     assert "key 'gian' = 1.0: unknown key" in capsys.readouterr().err
-    # wrong type: rclpy's InvalidParameterTypeException
+    # wrong type: declare_params checks it before rclpy does, with the local backend's words
     fake, status = _spin_with_fake(monkeypatch, DemoGainNode, {"gain": "big"})
     assert status == 2
-    assert "key 'gain' = 'big': accepted type DOUBLE, got STRING" in capsys.readouterr().err
+    assert "key 'gain' = 'big': accepted a float, got a string" in capsys.readouterr().err
 
 
 @pytest.mark.skipif(not HAVE_RCLPY, reason="rclpy not importable (source ROS 2 Jazzy to run)")

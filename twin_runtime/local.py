@@ -434,6 +434,7 @@ class LocalNode:
         self._subscriptions: List[LocalSubscription] = []
         self._timers: List[LocalTimer] = []
         self._on_set_callbacks: List[Callable] = []
+        self._descriptors: Dict[str, Any] = {}
         # what rclpy's TimeSource does; on the local backend sim time is always on
         self._parameters["use_sim_time"] = Parameter("use_sim_time", value=True)
 
@@ -475,7 +476,16 @@ class LocalNode:
                                      accepted=str(exc), has_value=True) from None
         param = Parameter(name, value=value)
         self._parameters[name] = param
+        self._descriptors[name] = descriptor
         return param
+
+    def describe_parameter(self, name: str):
+        """The descriptor given at declaration (a ``twin_runtime.params.Descriptor``) or None."""
+        self.get_parameter(name)
+        return self._descriptors.get(name)
+
+    def describe_parameters(self, names: Iterable[str]) -> list:
+        return [self.describe_parameter(n) for n in names]
 
     def declare_parameters(self, namespace: str, parameters, ignore_override: bool = False):
         out = []
@@ -510,25 +520,50 @@ class LocalNode:
         return {k[len(p):]: v for k, v in self._parameters.items() if k.startswith(p)}
 
     def set_parameters(self, parameter_list) -> List[SetParametersResult]:
+        """rclpy's checks, in rclpy's order and with its messages: declared, read-only, type
+        (static typing: an int for a DOUBLE is refused, as ``ros2 param set`` is), the
+        descriptor's range, then the on-set callbacks (twin_runtime.params: the spec)."""
         results = []
         for p in parameter_list:
             if p.name not in self._parameters:
                 results.append(SetParametersResult(False, "parameter not declared"))
                 continue
-            try:
-                value = coerce_value(self._parameters[p.name].value, p.value)
-            except TypeError as exc:
-                results.append(SetParametersResult(False, f"Wrong parameter type: {exc}"))
-                continue
-            ok = SetParametersResult(True)
-            for cb in self._on_set_callbacks:
-                ok = cb([Parameter(p.name, value=value)])
-                if not ok.successful:
-                    break
+            ok = self._apply_descriptor(p)
             if ok.successful:
+                for cb in self._on_set_callbacks:
+                    ok = cb([Parameter(p.name, value=p.value)])
+                    if not ok.successful:
+                        break
+            if ok.successful:
+                value = list(p.value) if isinstance(p.value, tuple) else p.value
                 self._parameters[p.name] = Parameter(p.name, value=value)
             results.append(ok)
         return results
+
+    def _apply_descriptor(self, p) -> SetParametersResult:
+        d = self._descriptors.get(p.name)
+        if d is None:
+            return SetParametersResult(True)
+        if d.read_only:
+            return SetParametersResult(False, f"Trying to set a read-only parameter: {p.name}.")
+        got = Parameter(p.name, value=p.value).type_
+        if got != d.type:
+            return SetParametersResult(False, f"Wrong parameter type, expected 'Type.{d.type}' "
+                                              f"got 'Type.{got}'")
+        rng = d.integer_range if got == "INTEGER" else (d.floating_point_range
+                                                        if got == "DOUBLE" else [])
+        if rng:
+            lo, hi = rng[0]
+            v = p.value
+            if got == "INTEGER":
+                if v != lo and v != hi and not lo < v < hi:
+                    return SetParametersResult(False, f"Parameter {p.name} out of range. "
+                                                      f"Min: {lo}, Max: {hi}, value: {v}")
+            elif not (math.isclose(v, lo, rel_tol=1e-6) or math.isclose(v, hi, rel_tol=1e-6)) \
+                    and not lo < v < hi:
+                return SetParametersResult(False, f"Parameter {p.name} out of range "
+                                                  f"Min: {lo}, Max: {hi}, value: {v}")
+        return SetParametersResult(True)
 
     def add_on_set_parameters_callback(self, callback):
         self._on_set_callbacks.append(callback)

@@ -33,7 +33,7 @@ import difflib
 import math
 import os
 import re
-from typing import Any, Dict, Iterable, List, Optional, Tuple
+from typing import Any, Callable, Dict, Iterable, List, Optional, Tuple
 
 import yaml
 
@@ -43,6 +43,8 @@ __all__ = [
     "model_error_to_parameter_error", "check_unknown_keys", "require_number",
     "NodeParameterValueError", "node_section", "BUILTIN_DEFAULT", "ParamSource",
     "is_wildcard_pattern", "WILDCARD_PATTERNS", "check_wildcard_keys_declared",
+    "Descriptor", "make_descriptor", "describe", "docstring_descriptions", "flatten_specs",
+    "SET_PARAMETER",
 ]
 
 #: the source label used when a bad value is a node's built-in default (in no file)
@@ -167,7 +169,8 @@ def flatten_specs(tree, prefix: str = "") -> Tuple[Dict[str, Any], Dict[str, dic
     out: Dict[str, Any] = {}
     specs: Dict[str, dict] = {}
     for k, v, md in _items(tree):
-        name = f"{prefix}{k}"
+        group = md.get("group") if md else None
+        name = f"{prefix}{group}.{k}" if group else f"{prefix}{k}"
         if _is_tree(v):
             sub, sub_specs = flatten_specs(v, name + ".")
             out.update(sub)
@@ -477,23 +480,294 @@ def check_parameter_name(name: str) -> None:
 
 # --------------------------------------------------------------------------- helpers for nodes
 
-def declare_params(node, defaults, prefix: str = "") -> dict:
-    """Declare every key of a (nested) defaults dict as a dotted parameter; return nested values.
+def docstring_descriptions(cls) -> Dict[str, str]:
+    """{field: one-line text} from a dataclass docstring's ``name: text [unit]`` lines.
 
-    ``defaults`` may hold dataclass instances (``twin_spec.Section``s): their fields are the keys,
-    and their ``twin_spec.param`` metadata (range, unit, tunable, description) is the parameter's
-    spec (``flatten_specs``).
+    A line ``    name: text`` (or ``a, b, c: text`` for several fields) starts an entry; deeper
+    indented lines continue it. The text is collapsed to one line."""
+    doc = getattr(cls, "__doc__", None) or ""
+    out: Dict[str, str] = {}
+    names: List[str] = []
+    indent = None
+    for raw in doc.splitlines():
+        m = re.match(r"^(\s*)([A-Za-z_][A-Za-z0-9_]*(?:,\s*[A-Za-z_][A-Za-z0-9_]*)*):\s+(\S.*)$", raw)
+        if m and (indent is None or len(m.group(1)) <= indent):
+            indent = len(m.group(1))
+            names = [n.strip() for n in m.group(2).split(",")]
+            for n in names:
+                out[n] = m.group(3).strip()
+            continue
+        lead = len(raw) - len(raw.lstrip())
+        if names and raw.strip() and indent is not None and lead > indent:
+            for n in names:
+                out[n] += " " + raw.strip()
+        else:
+            names = []
+    return out
+
+
+def _docstring_tree(tree, prefix: str = "") -> Dict[str, str]:
+    """{dotted name: docstring text} for the fields of the dataclasses in a defaults tree."""
+    out: Dict[str, str] = {}
+    if dataclasses.is_dataclass(tree) and not isinstance(tree, type):
+        docs = docstring_descriptions(type(tree))
+        for f in dataclasses.fields(tree):
+            v = getattr(tree, f.name)
+            if _is_tree(v):
+                out.update(_docstring_tree(v, f"{prefix}{f.name}."))
+            elif f.name in docs:
+                out[f"{prefix}{f.name}"] = docs[f.name]
+    elif isinstance(tree, dict):
+        for k, v in tree.items():
+            if _is_tree(v):
+                out.update(_docstring_tree(v, f"{prefix}{k}."))
+    return out
+
+
+def describe(md: Optional[dict], text: str = "") -> str:
+    """The one-line description of a parameter: its text (the spec's ``description``, else the
+    docstring's), then ``[unit]`` when the text does not end with it, then the accepted range."""
+    from twin_spec import accepted_text
+    md = md or {}
+    desc = " ".join((md.get("description") or text or "").split())
+    unit = md.get("unit") or ""
+    if unit and f"[{unit}]" not in desc:
+        desc = (desc + " " if desc else "") + f"[{unit}]"
+    if md and (md.get("lo") is not None or md.get("hi") is not None):
+        desc += f" (accepted {accepted_text(md)})"
+    if md.get("tunable"):
+        desc += " (tunable on a running node)"
+    return desc
+
+
+#: bounds of a ROS 2 integer_range when the spec leaves a side open
+INT64_MIN, INT64_MAX = -(2 ** 63), 2 ** 63 - 1
+
+
+@dataclasses.dataclass
+class Descriptor:
+    """A ParameterDescriptor as plain data (rcl_interfaces/msg/ParameterDescriptor's fields).
+
+    ``floating_point_range`` / ``integer_range``: [(from_value, to_value)] or []. The local
+    backend enforces it as rclpy does; on rclpy :meth:`to_ros` makes the message."""
+
+    name: str
+    type: str                      # BOOL INTEGER DOUBLE STRING ..._ARRAY (rclpy Parameter.Type names)
+    description: str = ""
+    additional_constraints: str = ""
+    read_only: bool = True
+    floating_point_range: List[Tuple[float, float]] = dataclasses.field(default_factory=list)
+    integer_range: List[Tuple[int, int]] = dataclasses.field(default_factory=list)
+
+    def to_ros(self):
+        from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+        from rclpy.parameter import Parameter as RosParameter
+        d = ParameterDescriptor(name=self.name, type=int(RosParameter.Type[self.type].value),
+                                description=self.description,
+                                additional_constraints=self.additional_constraints,
+                                read_only=self.read_only)
+        if self.floating_point_range:
+            lo, hi = self.floating_point_range[0]
+            d.floating_point_range = [FloatingPointRange(from_value=float(lo), to_value=float(hi),
+                                                         step=0.0)]
+        if self.integer_range:
+            lo, hi = self.integer_range[0]
+            d.integer_range = [IntegerRange(from_value=int(lo), to_value=int(hi), step=0)]
+        return d
+
+
+def type_word(value) -> str:
+    """rclpy's Parameter.Type name of a Python value (as ``ros2 param describe`` prints it)."""
+    if isinstance(value, bool):
+        return "BOOL"
+    if isinstance(value, int):
+        return "INTEGER"
+    if isinstance(value, float):
+        return "DOUBLE"
+    if isinstance(value, str):
+        return "STRING"
+    if isinstance(value, (bytes, bytearray)):
+        return "BYTE_ARRAY"
+    if isinstance(value, (list, tuple, array.array)):
+        v = list(value)
+        if v and isinstance(v[0], bool):
+            return "BOOL_ARRAY"
+        if v and isinstance(v[0], int):
+            return "INTEGER_ARRAY"
+        if v and isinstance(v[0], str):
+            return "STRING_ARRAY"
+        return "DOUBLE_ARRAY"
+    return "NOT_SET"
+
+
+def make_descriptor(name: str, default, md: Optional[dict], text: str = "") -> Descriptor:
+    """The descriptor of one parameter from its twin_spec metadata (None: no spec)."""
+    from twin_spec import accepted_text
+    md = md or {}
+    d = Descriptor(name=name, type=type_word(default), description=describe(md, text),
+                   read_only=not md.get("tunable", False))
+    lo, hi = md.get("lo"), md.get("hi")
+    if md and (lo is not None or hi is not None):
+        d.additional_constraints = f"accepted {accepted_text(md)}"
+        if md.get("integer"):
+            ilo = INT64_MIN if lo is None else int(math.floor(lo)) + (1 if md.get("lo_open", True)
+                                                                     and float(lo).is_integer() else 0)
+            ihi = INT64_MAX if hi is None else int(math.ceil(hi)) - (1 if md.get("hi_open", False)
+                                                                    and float(hi).is_integer() else 0)
+            d.integer_range = [(ilo, ihi)]
+        else:
+            d.floating_point_range = [(-math.inf if lo is None else float(lo),
+                                       math.inf if hi is None else float(hi))]
+    return d
+
+
+def _is_rclpy_node(node) -> bool:
+    return any(c.__module__.startswith("rclpy") for c in type(node).__mro__)
+
+
+def _override_of(node, name):
+    """(True, raw value, source or None) if a params file / -p / --set gives ``name``."""
+    ov = getattr(node, "_overrides", None)          # LocalNode: {name: (value, source)}
+    if isinstance(ov, dict) and name in ov:
+        raw, source = ov[name]
+        return True, raw, source
+    ov = getattr(node, "_parameter_overrides", None)  # rclpy.node.Node: {name: Parameter}
+    if isinstance(ov, dict) and name in ov:
+        return True, ov[name].value, None
+    return False, None, None
+
+
+class _TunableRegistry:
+    """Per node: the spec of every parameter declared through declare_params and the on-change
+    hooks; one on-set callback that validates tunable values with the same spec on both backends."""
+
+    def __init__(self, node):
+        self.node = node
+        self.specs: Dict[str, Tuple[Any, Optional[dict]]] = {}   # name -> (default, md)
+        self.hooks: Dict[str, Callable] = {}
+        node.add_on_set_parameters_callback(self.on_set)
+
+    def check(self, name, value):
+        """The value as the node gets it, or ParameterError (runtime one-line form)."""
+        from twin_spec import check_value, ParameterError as SpecError
+        default, md = self.specs[name]
+        try:
+            value = coerce_value(default, value)
+        except TypeError as exc:
+            raise ParameterError(file=SET_PARAMETER, node=self.node.get_name(), key=name,
+                                 value=value, accepted=str(exc), has_value=True) from None
+        if md:
+            try:
+                value = check_value(name, value, md)
+            except SpecError as exc:
+                raise ParameterError(file=SET_PARAMETER, node=self.node.get_name(), key=name,
+                                     value=value, accepted=exc.accepted, has_value=True) from None
+        return value
+
+    def on_set(self, parameters):
+        changes = []
+        for p in parameters:
+            if p.name not in self.specs:
+                continue
+            try:
+                value = self.check(p.name, p.value)
+            except ParameterError as exc:
+                return _set_result(self.node, False, str(exc))
+            changes.append((p.name, value))
+        for name, value in changes:
+            hook = self.hooks.get(name)
+            if hook is None:
+                continue
+            try:
+                hook(name, value)
+            except ValueError as exc:     # a cross-field check: twin_spec.ParameterError
+                key = getattr(exc, "key", name)
+                acc = getattr(exc, "accepted", str(exc))
+                err = ParameterError(file=SET_PARAMETER, node=self.node.get_name(), key=key,
+                                     value=value, accepted=acc, has_value=True)
+                return _set_result(self.node, False, str(err))
+        return _set_result(self.node, True, "")
+
+
+#: the source label of a value set on a running node (``ros2 param set``)
+SET_PARAMETER = "(set on the running node)"
+
+
+def _set_result(node, ok: bool, reason: str):
+    if _is_rclpy_node(node):
+        from rcl_interfaces.msg import SetParametersResult
+        return SetParametersResult(successful=ok, reason=reason)
+    from .local import SetParametersResult
+    return SetParametersResult(ok, reason)
+
+
+def declare_params(node, defaults, prefix: str = "", on_change: Optional[Callable] = None) -> dict:
+    """Declare every key of a (nested) defaults tree as a dotted parameter; return nested values.
+
+    ``defaults``: a mapping, a dataclass instance (``twin_spec.Section``, or a dataclass of them
+    such as ``AeromovelParams()``), or a list of those (merged). The ``twin_spec.param`` metadata
+    of dataclass fields (``flatten_specs``) becomes each parameter's descriptor (:func:`make_descriptor`:
+    description with the unit, ``floating_point_range``/``integer_range``, ``read_only`` unless
+    ``tunable``), on both backends; a field without a ``description`` takes its line of the
+    dataclass docstring (``name: text [unit]``, :func:`docstring_descriptions`). Parameters of
+    plain mappings get a read-only descriptor without a range.
+
+    Overrides (params files, ``-p``, ``--set``) are checked here, the same way on both backends:
+    an int where a float is declared is converted; another type, or a value outside the spec's
+    range, raises :class:`ParameterError` naming the node, key, value and accepted range.
+
+    Tunable parameters: ``on_change(name, value)`` is the node's hook, called from the on-set
+    callback (``ros2 param set``, ``set_parameters``) with the validated new value before it is
+    stored; raising ``twin_spec.ParameterError`` (cross-field check) refuses the change with its
+    text. Values set on a running node are checked with the same spec as at start-up.
+
     Works on both handles (``rclpy.node.Node`` and ``LocalNode``). Tuples become lists, arrays
     coming back from rclpy (``array.array``) become lists, so the result is plain Python data.
     """
-    flat, _specs = flatten_specs(defaults, prefix)
+    from twin_spec import check_value, ParameterError as SpecError
+    trees = defaults if isinstance(defaults, list) else [defaults]
+    flat: Dict[str, Any] = {}
+    specs: Dict[str, dict] = {}
+    docs: Dict[str, str] = {}
+    for tree in trees:
+        f, s = flatten_specs(tree, prefix)
+        flat.update(f)
+        specs.update(s)
+        docs.update(_docstring_tree(tree, prefix))
+    reg = getattr(node, "_twin_params", None)
+    if reg is None:
+        reg = _TunableRegistry(node)
+        node._twin_params = reg
+    rclpy_node = _is_rclpy_node(node)
+    node_name = node.get_name()
     values = {}
     for name, default in flat.items():
         if isinstance(default, tuple):
             default = list(default)
         if default is None:
             raise ValueError(f"declare_params: default of {name!r} is None; give a typed default")
-        value = node.declare_parameter(name, default).value
+        md = specs.get(name)
+        value = default
+        has, raw, source = _override_of(node, name)
+        if has:
+            try:
+                value = coerce_value(default, raw)
+            except TypeError as exc:
+                raise ParameterError(file=source, node=node_name, key=name, value=raw,
+                                     accepted=str(exc), has_value=True) from None
+        if md:
+            try:
+                value = check_value(name, value, md)
+            except SpecError as exc:
+                raise ParameterError(file=source if has else BUILTIN_DEFAULT, node=node_name,
+                                     key=name, value=value, accepted=exc.accepted,
+                                     has_value=True) from None
+        desc = make_descriptor(name, value, md, docs.get(name, ""))
+        reg.specs[name] = (default, md)
+        if on_change is not None and md and md.get("tunable"):
+            reg.hooks[name] = on_change
+        ros_desc = desc.to_ros() if rclpy_node else desc
+        value = node.declare_parameter(name, value, ros_desc, ignore_override=True).value
         if isinstance(value, (array.array, tuple)):
             value = list(value)
         values[name[len(prefix):] if prefix else name] = value

@@ -107,6 +107,29 @@ def translate_parameter_exception(exc: BaseException, node_name: str,
     return None
 
 
+def _with_source(exc: ParameterError, node_name: str,
+                 sources: Dict[str, Tuple[Any, str]]) -> ParameterError:
+    """The error with the node and, when the node code did not know it, the file that set the key
+    (our attribution of the command line's params files)."""
+    if exc.node is not None and exc.file is not None:
+        return exc
+    file = exc.file
+    if file is None and exc.key is not None:
+        file = sources.get(exc.key, (None, "(ros-args)"))[1]
+    return ParameterError(exc.detail, file=file, node=exc.node or node_name, key=exc.key,
+                          value=exc.value, accepted=exc.accepted, has_value=exc.has_value)
+
+
+def _log_fatal(node, line: str) -> None:
+    """A fatal start-up problem: the one line on stderr, and through the node's logger (so that
+    /rosout and the launch log see it too)."""
+    print(line, file=sys.stderr)
+    try:
+        node.get_logger().fatal(line)
+    except Exception:  # noqa: BLE001 - a handle without a logger: stderr said it
+        pass
+
+
 def spin_node(cls, name: str, args=None) -> int:
     """Run one node class on rclpy until Ctrl-C or shutdown. Returns the exit status."""
     try:
@@ -141,24 +164,21 @@ def spin_node(cls, name: str, args=None) -> int:
         try:
             instance = cls(node)
         except ParameterError as exc:
-            if exc.node is None:
-                exc = ParameterError(exc.detail, file=exc.file, node=node_name, key=exc.key,
-                                     value=exc.value, accepted=exc.accepted,
-                                     has_value=exc.has_value)
-            print(exc.line(), file=sys.stderr)
+            exc = _with_source(exc, node_name, sources)
+            _log_fatal(node, exc.line())
             return 2
         except ParameterException as exc:
             err = translate_parameter_exception(exc, node_name, sources)
             if err is None:
                 raise
-            print(err.line(), file=sys.stderr)
+            _log_fatal(node, err.line())
             return 2
         except ValueError as exc:
             current = {k: p.value for k, p in getattr(node, "_parameters", {}).items()}
             err = model_error_to_parameter_error(exc, node_name, sources, current)
             if err is None:
                 raise
-            print(err.line(), file=sys.stderr)
+            _log_fatal(node, err.line())
             return 2
         # keys in the params files for this node that it never declared (rclpy ignores them)
         overrides = getattr(node, "_parameter_overrides", {}) or {}
@@ -169,7 +189,7 @@ def spin_node(cls, name: str, args=None) -> int:
         try:
             check_unknown_keys(node_name, merged, declared)
         except ParameterError as exc:
-            print(exc.line(), file=sys.stderr)
+            _log_fatal(node, exc.line())
             return 2
         executor = SingleThreadedExecutor()
         executor.add_node(node)

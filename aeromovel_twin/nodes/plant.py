@@ -4,9 +4,13 @@ from __future__ import annotations
 import math
 
 from numpy.linalg import LinAlgError
-from twin_runtime.msg import Clock, Float64, Float64MultiArray, String, Time
+from dataclasses import dataclass
+
+from twin_runtime.clock import ClockParams, ClockSource
+from twin_runtime.msg import Float64, Float64MultiArray, String
 from twin_runtime.node import run_node
-from twin_runtime.params import declare_params, require_number
+from twin_runtime.params import declare_params
+from twin_spec import ParameterError, param
 
 from aeromovel_twin.model import plant as plant_model
 from aeromovel_twin.model.params import AeromovelParams
@@ -37,13 +41,34 @@ AUX_TOPICS = {
 }
 OUTPUT_TOPICS = {**MAIN_TOPICS, **AUX_TOPICS}
 WHEELS_TOPIC = T.WHEEL_SPEEDS      # std_msgs/Float64MultiArray [rad/s]
-CLOCK_TOPIC = T.CLOCK
+CLOCK_TOPIC = T.CLOCK   # published by twin_runtime.clock.ClockSource
 
 #: Inputs field -> (topic, message class)
 COMMAND_TOPICS = {key: (topic, String if key in T.STRING_COMMANDS else Float64)
                   for key, topic in T.COMMANDS.items()}
 
-NODE_DEFAULTS = {"tick_s": 0.05, "aux_publish_period_s": 0.2, "real_time_factor": 1.0}
+
+
+@dataclass(frozen=True)
+class PlantNodeParams(ClockParams):
+    """The node's own parameters: the clock source's (tick_s, real_time_factor) and
+
+    aux_publish_period_s: period of the auxiliary outputs, a whole multiple of tick_s [s].
+    """
+
+    aux_publish_period_s: float = param(0.2, 1e-4, 3600.0, lo_open=False, unit="s",
+                                        description="period of the auxiliary outputs (pressures, "
+                                                    "blower, wheels, brake), a whole multiple of "
+                                                    "tick_s [s]")
+
+    def _check(self):
+        n = self.aux_publish_period_s / self.tick_s
+        if n < 1 - 1e-9 or abs(n - round(n)) >= 1e-6:
+            raise ParameterError("aux_publish_period_s", self.aux_publish_period_s,
+                                 f"a whole multiple of tick_s = {self.tick_s:g} s")
+
+
+NODE_DEFAULTS = PlantNodeParams().to_dict()
 
 
 class AeromovelPlantNode:
@@ -55,9 +80,10 @@ class AeromovelPlantNode:
     position, speed, acceleration and the piston-face pressures; default 0.05),
     ``aux_publish_period_s`` [s] (a whole multiple of tick_s, default 0.2: entrance and PPU pressures,
     blower flow and power, wheel speeds, brake pressure; keeps the bag and the run lean) and
-    ``real_time_factor`` [-] (wall pacing when ``use_sim_time`` is false, as the rclpy launch
-    sets it for this node). The node keeps its own sim time t: each tick advances the simulator to
-    t + tick_s with the commands held (zero-order hold), then publishes /clock and every output.
+    ``real_time_factor`` [-] (tunable: wall pacing on rclpy, 0 = as fast as possible in lockstep;
+    twin_runtime.clock). The node keeps its own sim time t: each tick advances the simulator to
+    t + tick_s with the commands held (zero-order hold), publishes every output, then
+    twin_runtime.clock.ClockSource publishes /clock.
     Commands go through ``model.plant.sanitize_inputs``: out of range is clamped, non-finite or an
     unknown PPU mode is rejected (previous value kept), with a warning each time.
     """
@@ -65,15 +91,10 @@ class AeromovelPlantNode:
     def __init__(self, node):
         self.node = node
         self._log = node.get_logger()
-        values = declare_params(node, {**AeromovelParams().to_dict(), **NODE_DEFAULTS})
-        tick = require_number("tick_s", values.pop("tick_s"), lambda v: 1e-4 <= v <= 1.0,
-                              ">= 0.0001 s and <= 1 s")
-        aux = require_number(
-            "aux_publish_period_s", values.pop("aux_publish_period_s"),
-            lambda v: v >= tick * (1 - 1e-9) and abs(v / tick - round(v / tick)) < 1e-6,
-            f"a whole multiple of tick_s = {tick:g} s")
-        rtf = require_number("real_time_factor", values.pop("real_time_factor"),
-                             lambda v: 1e-3 <= v <= 1e6, ">= 0.001 and <= 1e6")
+        values = declare_params(node, [AeromovelParams(), PlantNodeParams()],
+                                on_change=self._on_parameter)
+        own = PlantNodeParams(**{k: values.pop(k) for k in NODE_DEFAULTS})
+        tick, aux = own.tick_s, own.aux_publish_period_s
         self.params = AeromovelParams.from_dict(values)
         self.sim = PlantSimulator(self.params)
         self.tick_ns = int(round(tick * 1e9))
@@ -84,18 +105,18 @@ class AeromovelPlantNode:
         self._failures = 0
         self._good = self.sim.outputs(self.u)
         self._x = self.sim.x               # last good state
-        try:
-            use_sim_time = bool(node.get_parameter("use_sim_time").value)
-        except Exception:  # a handle without the implicit parameter: the twin's own sim time
-            use_sim_time = True
-        self._clock_pub = node.create_publisher(Clock, CLOCK_TOPIC, 10)
         self._main = [(key, node.create_publisher(Float64, topic, 10)) for key, topic in MAIN_TOPICS.items()]
         self._aux = [(key, node.create_publisher(Float64, topic, 10)) for key, topic in AUX_TOPICS.items()]
         self._wheels_pub = node.create_publisher(Float64MultiArray, WHEELS_TOPIC, 10)
         for key, (topic, cls) in COMMAND_TOPICS.items():
             node.create_subscription(cls, topic, self._command_callback(key), 10)
-        period = tick if use_sim_time else tick / rtf
-        node.create_timer(period, self._tick)
+        # last: /clock, the pacing and (under ros2 launch) the lockstep handshake
+        self.clock = ClockSource(node, tick, self._step, own.real_time_factor)
+
+    def _on_parameter(self, name, value):
+        """Tunable parameters on a running node (twin_runtime.params.declare_params' hook)."""
+        if name == "real_time_factor":
+            self.clock.set_real_time_factor(value)
 
     # -- commands ---------------------------------------------------------------------------
     def _command_callback(self, key):
@@ -110,8 +131,8 @@ class AeromovelPlantNode:
         self.u = new
 
     # -- integration ------------------------------------------------------------------------
-    def _tick(self):
-        t_next = self.t_ns + self.tick_ns
+    def _step(self, t_next):
+        """One tick (ClockSource): integrate to t_next [ns], publish the outputs."""
         sim = self.sim
         x_before = self._x
         try:
@@ -133,8 +154,6 @@ class AeromovelPlantNode:
             self.sim = PlantSimulator(self.params, x0=x_before, t0=t_next * 1e-9)
         self.t_ns = t_next
         out = self._good
-        sec, nsec = divmod(t_next, 1_000_000_000)
-        self._clock_pub.publish(Clock(clock=Time(sec=sec, nanosec=nsec)))
         for key, pub in self._main:
             pub.publish(Float64(data=float(out[key])))
         self._k += 1

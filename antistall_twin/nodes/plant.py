@@ -1,10 +1,13 @@
 """antistall_plant: the non-linear command-system model (1)-(13) in sim time; the twin's clock source."""
 import math
+from dataclasses import dataclass
 
 from numpy.linalg import LinAlgError
-from twin_runtime.msg import Clock, Float64, Time
+from twin_runtime.clock import ClockParams, ClockSource
+from twin_runtime.msg import Float64
 from twin_runtime.node import run_node
-from twin_runtime.params import declare_params, require_number
+from twin_runtime.params import declare_params
+from twin_spec import param
 
 from antistall_twin.model.nonlinear import rhs, outputs
 from antistall_twin.model.params import AntistallParams, ParameterError
@@ -14,7 +17,22 @@ from . import topics
 
 __all__ = ["AntistallPlantNode", "main", "NODE_DEFAULTS", "INPUT_LIMITS"]
 
-NODE_DEFAULTS = {"tick_s": 0.01, "real_time_factor": 1.0, "rtol": 1e-6}
+
+
+@dataclass(frozen=True)
+class PlantNodeParams(ClockParams):
+    """The node's own parameters: the clock source's (tick_s, real_time_factor) and
+
+    rtol: relative tolerance of the ZohStepper [-].
+    """
+
+    tick_s: float = param(0.01, 1e-4, 1.0, lo_open=False, unit="s",
+                          description="integration period and period of /clock [s]")
+    rtol: float = param(1e-6, 1e-10, 1e-2, lo_open=False,
+                        description="relative tolerance of the ZohStepper [-]")
+
+
+NODE_DEFAULTS = PlantNodeParams().to_dict()
 #: accepted input ranges [Pa abs]: values outside are clamped (warning), non-finite ones rejected
 INPUT_LIMITS = {"p2": (2.0e4, 5.0e6), "p_H": (1.0e4, 2.0e5)}
 ATOL = [1.0, 1.0, 1.0, 1e-7, 1e-6]       # Pa, Pa, Pa, m, m/s
@@ -34,13 +52,11 @@ class AntistallPlantNode:
     def __init__(self, node):
         self.node = node
         self._log = node.get_logger()
-        values = declare_params(node, {**AntistallParams().to_dict(nested=True), **NODE_DEFAULTS})
-        tick = require_number("tick_s", values.pop("tick_s"), lambda v: 1e-4 <= v <= 1.0,
-                              ">= 0.0001 s and <= 1 s")
-        rtf = require_number("real_time_factor", values.pop("real_time_factor"),
-                             lambda v: 1e-3 <= v <= 1e6, ">= 0.001 and <= 1e6")
-        self.rtol = require_number("rtol", values.pop("rtol"), lambda v: 1e-10 <= v <= 1e-2,
-                                   ">= 1e-10 and <= 0.01")
+        values = declare_params(node, [AntistallParams(), PlantNodeParams()],
+                                on_change=self._on_parameter)
+        own = PlantNodeParams(**{k: values.pop(k) for k in NODE_DEFAULTS})
+        tick = own.tick_s
+        self.rtol = own.rtol
         self.p = AntistallParams.from_dict(values)
         try:
             ss = steady_state(self.p)
@@ -53,16 +69,17 @@ class AntistallPlantNode:
         self._new_stepper(list(ss.x0), 0.0)
         self._good = list(ss.x0)
         self._failures = 0
-        try:
-            use_sim_time = bool(node.get_parameter("use_sim_time").value)
-        except Exception:  # noqa: BLE001 - a handle without the implicit parameter
-            use_sim_time = True
-        self._clock_pub = node.create_publisher(Clock, topics.CLOCK, 10)
         self._pubs = {k: node.create_publisher(Float64, t, 10) for k, t in topics.PLANT_OUTPUTS.items()}
         node.create_subscription(Float64, topics.P2_TOTAL, lambda m: self._set_input(0, "p2", m), 10)
         node.create_subscription(Float64, topics.AMBIENT_PRESSURE,
                                  lambda m: self._set_input(1, "p_H", m), 10)
-        node.create_timer(tick if use_sim_time else tick / rtf, self._tick)
+        # last: /clock, the pacing and (under ros2 launch) the lockstep handshake
+        self.clock = ClockSource(node, tick, self._step, own.real_time_factor)
+
+    def _on_parameter(self, name, value):
+        """Tunable parameters on a running node (twin_runtime.params.declare_params' hook)."""
+        if name == "real_time_factor":
+            self.clock.set_real_time_factor(value)
 
     def _new_stepper(self, x0, t0):
         self.stepper = ZohStepper(rhs, t0, x0, self.p, rtol=self.rtol, atol=ATOL, autonomous=True,
@@ -81,8 +98,8 @@ class AntistallPlantNode:
             v = c
         self.u[i] = float(v)
 
-    def _tick(self):
-        t_next = self.t_ns + self.tick_ns
+    def _step(self, t_next):
+        """One tick (ClockSource): integrate to t_next [ns], publish the outputs."""
         u = (self.u[0], self.u[1])
         try:
             x = self.stepper.advance(t_next * 1e-9, u)
@@ -96,8 +113,6 @@ class AntistallPlantNode:
             self._failures += 1
             self._new_stepper(self._good, t_next * 1e-9)
         self.t_ns = t_next
-        sec, nsec = divmod(t_next, 1_000_000_000)
-        self._clock_pub.publish(Clock(clock=Time(sec=sec, nanosec=nsec)))
         x = self._good
         pC, pA, pB, xf, y = outputs(x, u, self.p)
         for key, val in (("p_C", pC), ("p_A", pA), ("p_B", pB), ("x", xf), ("y", y), ("v", x[4])):

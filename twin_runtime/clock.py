@@ -1,0 +1,381 @@
+"""The clock source of a graph (the plant node): ``/clock`` with the clock QoS, steady-clock pacing,
+and the lockstep handshake under ROS.
+
+One helper for both plant nodes::
+
+    self.clock = ClockSource(node, tick_s, self._step, real_time_factor)
+
+``step(t_ns)`` advances the model to ``t_ns`` (the end of the tick) and publishes its outputs; the
+clock source then publishes ``/clock = t_ns``. Outputs go out before the clock, so that a node whose
+sim-time timer fires on that ``/clock`` already has the tick's outputs.
+
+Local backend: a timer of ``tick_s`` in sim time (the executor paces the run itself).
+
+rclpy backend (docs/architecture.md, "Time"):
+
+* ``/clock`` has the clock QoS of rclcpp's ``ClockQoS`` and Gazebo: keep last 1, best effort;
+* the ticks are paced on a STEADY clock at ``tick_s / real_time_factor`` wall seconds, never on the
+  clock the node publishes (``use_sim_time:=true`` on the plant is harmless);
+  ``real_time_factor = 0`` is "as fast as possible" (lockstep only);
+* lockstep (launch argument ``lockstep:=true``, the default of the launch files): the launch file
+  gives the clock source the participants the graph file declares (``lockstep_role: clock``,
+  ``lockstep_peers``). Tick k+1 is published only after every participant has acknowledged tick k on
+  ``/twin_lockstep/<node>`` (:class:`LockstepGate`, run by the backend in each participant, sends
+  that acknowledgement after the node's callbacks for tick k have run), or after
+  ``lockstep_timeout_s`` of wall time (logged as a warning and counted in ``timeouts``). The clock
+  source starts only when every participant is ready (its subscriptions matched) and its own
+  subscriptions have matched publishers, or after ``lockstep_start_timeout_s`` (an error naming
+  what did not match). ``/clock`` is re-sent every 50 ms while a tick waits (best effort may drop it).
+"""
+from __future__ import annotations
+
+import time as _time
+from dataclasses import dataclass
+from typing import Callable, Dict, List, Optional
+
+from twin_spec import Section, param
+
+from .msg import Clock, Time
+
+__all__ = ["ClockSource", "ClockParams", "LockstepConfig", "LockstepGate", "clock_qos",
+           "ACK_PREFIX", "lockstep_config_of"]
+
+CLOCK_TOPIC = "/clock"
+#: participants acknowledge tick k on ACK_PREFIX + node name (rosgraph_msgs/Clock = tick time)
+ACK_PREFIX = "/twin_lockstep/"
+RESEND_S = 0.05
+
+
+@dataclass(frozen=True)
+class ClockParams(Section):
+    """The clock source's own parameters (the plant nodes' ``tick_s`` and ``real_time_factor``).
+
+    tick_s: integration period and period of /clock [s].
+    real_time_factor: simulated seconds per wall second when the node paces the run on rclpy
+        (0 = as fast as possible, lockstep only; ignored on the local backend) [-].
+    """
+
+    tick_s: float = param(0.05, 1e-4, 1.0, lo_open=False, unit="s",
+                          description="integration period and period of /clock [s]")
+    real_time_factor: float = param(1.0, 0.0, 1e6, lo_open=False, tunable=True,
+                                    description="simulated seconds per wall second on rclpy, "
+                                                "0 = as fast as possible (lockstep only) [-]")
+
+
+@dataclass
+class LockstepConfig:
+    """What the launch file tells a node about lockstep (parameters ``lockstep_role``,
+    ``lockstep_peers``, ``lockstep_timeout_s``, ``lockstep_start_timeout_s``)."""
+
+    role: str = ""                 # "clock", "participant" or "" (off)
+    peers: List[str] = None        # clock: every participant; participant: those before it
+    timeout_s: float = 5.0
+    start_timeout_s: float = 60.0
+
+    @property
+    def enabled(self) -> bool:
+        return self.role in ("clock", "participant")
+
+
+#: the lockstep parameters a launch file passes (never reported as unknown keys)
+LOCKSTEP_PARAMETERS = ("lockstep_role", "lockstep_peers", "lockstep_timeout_s",
+                       "lockstep_start_timeout_s")
+
+
+def lockstep_config_of(node) -> LockstepConfig:
+    """The node's lockstep configuration from its parameter overrides (rclpy), or off."""
+    ov = getattr(node, "_parameter_overrides", None)
+    if not isinstance(ov, dict):
+        return LockstepConfig()
+
+    def get(name, default):
+        p = ov.get(name)
+        return default if p is None else p.value
+
+    peers = get("lockstep_peers", "")
+    peers = [p for p in (peers.split(",") if isinstance(peers, str) else list(peers)) if p]
+    return LockstepConfig(role=str(get("lockstep_role", "")), peers=peers,
+                          timeout_s=float(get("lockstep_timeout_s", 5.0)),
+                          start_timeout_s=float(get("lockstep_start_timeout_s", 60.0)))
+
+
+def clock_qos():
+    """rclcpp's ClockQoS: keep last 1, best effort, volatile."""
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+    return QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
+                      reliability=ReliabilityPolicy.BEST_EFFORT)
+
+
+def _is_rclpy(node) -> bool:
+    return any(c.__module__.startswith("rclpy") for c in type(node).__mro__)
+
+
+def _clock_msg(t_ns: int) -> Clock:
+    sec, nsec = divmod(int(t_ns), 1_000_000_000)
+    return Clock(clock=Time(sec=sec, nanosec=nsec))
+
+
+def _msg_ns(msg) -> int:
+    return int(msg.clock.sec) * 1_000_000_000 + int(msg.clock.nanosec)
+
+
+class ClockSource:
+    """Drives ``step(t_ns)`` every tick and publishes ``/clock``; see the module docstring.
+
+    Attributes: ``t_ns`` (sim time reached), ``ticks``, ``timeouts`` (lockstep ticks that went on
+    without every acknowledgement), ``real_time_factor`` (tunable: :meth:`set_real_time_factor`).
+    """
+
+    def __init__(self, node, tick_s: float, step: Callable[[int], None],
+                 real_time_factor: float = 1.0):
+        self.node = node
+        self.tick_ns = int(round(float(tick_s) * 1e9))
+        self.step = step
+        self.t_ns = 0
+        self.ticks = 0
+        self.timeouts = 0
+        self.real_time_factor = float(real_time_factor)
+        self._log = node.get_logger()
+        self._rclpy = _is_rclpy(node)
+        if not self._rclpy:
+            self._pub = node.create_publisher(Clock, CLOCK_TOPIC, 1)
+            node.create_timer(tick_s, self._tick)
+            return
+        from rclpy.clock import Clock as RosClock, ClockType
+        self._steady = RosClock(clock_type=ClockType.STEADY_TIME)
+        self._pub = node.create_publisher(Clock, CLOCK_TOPIC, clock_qos())
+        self.lockstep = lockstep_config_of(node)
+        if self.lockstep.role == "clock" and self.lockstep.peers:
+            self._acked: Dict[str, int] = {p: -1 for p in self.lockstep.peers}
+            for p in self.lockstep.peers:
+                node.create_subscription(Clock, ACK_PREFIX + p, self._ack_callback(p), 10)
+            self._started = False
+            self._waiting = False
+            self._due = False
+            self._t_wait0 = self._t_sent = 0.0
+            self._start_wall = _time.monotonic()
+            self._guard = node.create_guard_condition(self._advance)
+            self._poll = node.create_timer(0.01, self._lockstep_poll, clock=self._steady)
+            self._pace = None
+            if self.real_time_factor > 0:
+                self._pace = node.create_timer(self.tick_ns * 1e-9 / self.real_time_factor,
+                                               self._lockstep_paced, clock=self._steady)
+        else:
+            self.lockstep = LockstepConfig()
+            if self.real_time_factor <= 0:
+                from .params import ParameterError
+                raise ParameterError(node=node.get_name(), key="real_time_factor",
+                                     value=self.real_time_factor,
+                                     accepted="> 0 without lockstep (0 = as fast as possible "
+                                              "needs lockstep:=true)", has_value=True)
+            self._pace = node.create_timer(self.tick_ns * 1e-9 / self.real_time_factor,
+                                           self._tick, clock=self._steady)
+
+    # -- one tick ---------------------------------------------------------------------------
+    def _tick(self) -> None:
+        t_next = self.t_ns + self.tick_ns
+        self.step(t_next)
+        self.t_ns = t_next
+        self.ticks += 1
+        self._pub.publish(_clock_msg(t_next))
+
+    def set_real_time_factor(self, rtf: float) -> None:
+        """The tunable ``real_time_factor`` (rclpy: re-times the steady pacing timer)."""
+        rtf = float(rtf)
+        if self._rclpy and rtf <= 0 and not self.lockstep.enabled:
+            raise ValueError("real_time_factor 0 (as fast as possible) needs lockstep")
+        self.real_time_factor = rtf
+        if not self._rclpy:
+            return
+        if self._pace is not None:
+            self._pace.cancel()
+            self.node.destroy_timer(self._pace)
+            self._pace = None
+        cb = self._lockstep_paced if self.lockstep.enabled else self._tick
+        if rtf > 0:
+            self._pace = self.node.create_timer(self.tick_ns * 1e-9 / rtf, cb, clock=self._steady)
+        elif self.lockstep.enabled and not self._waiting and self._started:
+            self._guard.trigger()
+
+    # -- lockstep (rclpy) -------------------------------------------------------------------
+    def _ack_callback(self, name):
+        def cb(msg):
+            t = _msg_ns(msg)
+            if t > self._acked[name]:
+                self._acked[name] = t
+            if self._waiting and all(v >= self.t_ns for v in self._acked.values()):
+                self._waiting = False
+                if self.real_time_factor <= 0 or self._due:
+                    self._due = False
+                    self._guard.trigger()   # the step runs in a later executor pass
+        return cb
+
+    def _unmatched(self) -> List[str]:
+        out = [f"participant '{p}' not ready" for p, v in self._acked.items() if v < 0]
+        for sub in self.node.subscriptions:
+            if sub.topic_name.startswith(ACK_PREFIX):
+                continue
+            if sub.get_publisher_count() == 0:
+                out.append(f"no publisher on {sub.topic_name}")
+        if self._pub.get_subscription_count() < len(self._acked):
+            out.append(f"{CLOCK_TOPIC} has {self._pub.get_subscription_count()} subscribers, "
+                       f"expected >= {len(self._acked)}")
+        return out
+
+    def _lockstep_poll(self) -> None:
+        now = _time.monotonic()
+        if not self._started:
+            missing = self._unmatched()
+            waited = now - self._start_wall
+            if missing and waited < self.lockstep.start_timeout_s:
+                return
+            if missing:
+                self._log.error(f"lockstep: starting after {waited:.1f} s without: "
+                                + "; ".join(missing))
+            else:
+                self._log.info(f"lockstep: {len(self._acked)} participants matched after "
+                               f"{waited:.2f} s; starting")
+            self._started = True
+            self._advance()
+            return
+        if not self._waiting:
+            return
+        if now - self._t_wait0 > self.lockstep.timeout_s:
+            late = [p for p, v in self._acked.items() if v < self.t_ns]
+            self.timeouts += 1
+            self._log.warning(f"lockstep: tick t = {self.t_ns * 1e-9:.3f} s: no acknowledgement "
+                              f"from {', '.join(late)} within {self.lockstep.timeout_s:g} s; "
+                              f"going on ({self.timeouts} timeouts so far)",
+                              throttle_duration_sec=1.0)
+            self._waiting = False
+            if self.real_time_factor <= 0 or self._due:
+                self._due = False
+                self._advance()
+        elif now - self._t_sent > RESEND_S:
+            self._t_sent = now
+            self._pub.publish(_clock_msg(self.t_ns))
+
+    def _lockstep_paced(self) -> None:
+        if not self._started:
+            return
+        if self._waiting:
+            self._due = True
+        else:
+            self._advance()
+
+    def _advance(self) -> None:
+        if not self._started or self._waiting:
+            return
+        self._tick()
+        self._waiting = True
+        self._t_wait0 = self._t_sent = _time.monotonic()
+
+
+class LockstepGate:
+    """The participant side of lockstep, run by the rclpy backend around a node (not node code).
+
+    The node's own ``/clock`` subscription (rclpy's TimeSource) is replaced by the gate's: a tick's
+    ``/clock`` is applied to the node's clock only once the participants before it in the graph
+    have acknowledged that tick; then the backend runs every callback that became ready (the
+    node's sim-time timers, and what they publish to itself) and the gate acknowledges the tick on
+    ``/twin_lockstep/<node>``. Before the first tick it announces readiness (an acknowledgement of
+    t = 0) every 0.1 s once its subscriptions have matched publishers (or after
+    ``start_timeout_s``, with a warning naming what did not match).
+    """
+
+    def __init__(self, node, cfg: LockstepConfig):
+        from rclpy.clock import Clock as RosClock, ClockType
+        self.node = node
+        self.cfg = cfg
+        self._log = node.get_logger()
+        ts = getattr(node, "_time_source", None)
+        self._time_source = ts
+        if ts is not None and ts._clock_sub is not None:
+            node.destroy_subscription(ts._clock_sub)
+            ts._clock_sub = None
+        self._pending: Optional[object] = None
+        self._done_ns = 0
+        self._acked = {p: -1 for p in cfg.peers}
+        node.create_subscription(Clock, CLOCK_TOPIC, self._on_clock, clock_qos())
+        for p in cfg.peers:
+            node.create_subscription(Clock, ACK_PREFIX + p, self._ack_callback(p), 10)
+        self._ack = node.create_publisher(Clock, ACK_PREFIX + node.get_name(), 10)
+        self._steady = RosClock(clock_type=ClockType.STEADY_TIME)
+        self._t0 = _time.monotonic()
+        self._ready = False
+        self._ready_timer = node.create_timer(0.1, self._announce, clock=self._steady)
+
+    def _on_clock(self, msg) -> None:
+        t = _msg_ns(msg)
+        if t <= self._done_ns:          # a re-sent tick we did already: acknowledge again
+            self._ack.publish(_clock_msg(self._done_ns))
+            return
+        self._pending = msg
+        if self._ready_timer is not None:
+            self._ready_timer.cancel()
+            self.node.destroy_timer(self._ready_timer)
+            self._ready_timer = None
+
+    def _ack_callback(self, name):
+        def cb(msg):
+            t = _msg_ns(msg)
+            if t > self._acked[name]:
+                self._acked[name] = t
+        return cb
+
+    def _announce(self) -> None:
+        if not self._ready:
+            missing = [s.topic_name for s in self.node.subscriptions
+                       if s.get_publisher_count() == 0 and s.topic_name != CLOCK_TOPIC]
+            waited = _time.monotonic() - self._t0
+            if missing and waited < self.cfg.start_timeout_s:
+                return
+            if missing:
+                self._log.warning(f"lockstep: ready after {waited:.1f} s without a publisher on "
+                                  + ", ".join(missing))
+            self._ready = True
+        self._ack.publish(_clock_msg(0))
+
+    def ready_tick(self) -> Optional[object]:
+        """The pending /clock message if the participants before us acknowledged it, else None."""
+        msg = self._pending
+        if msg is None:
+            return None
+        t = _msg_ns(msg)
+        if all(v >= t for v in self._acked.values()):
+            return msg
+        return None
+
+    def apply(self, msg) -> None:
+        """Set the node's ROS time to the tick (what TimeSource.clock_callback does)."""
+        if self._time_source is not None:
+            self._time_source.clock_callback(msg)
+
+    def acknowledge(self, msg) -> None:
+        self._done_ns = _msg_ns(msg)
+        self._pending = None
+        self._ack.publish(_clock_msg(self._done_ns))
+
+
+def spin_lockstep(executor, gate: LockstepGate, is_ok: Callable[[], bool]) -> None:
+    """The participant's executor loop: callbacks as usual; a tick the gate lets through is
+    applied, then every callback that became ready runs, then the tick is acknowledged."""
+    from rclpy.executors import TimeoutException
+
+    def drain():
+        while True:
+            try:
+                handler, _, _ = executor.wait_for_ready_callbacks(timeout_sec=0.0)
+            except TimeoutException:
+                return
+            handler()
+            if handler.exception() is not None:
+                raise handler.exception()
+
+    while is_ok():
+        executor.spin_once(timeout_sec=0.05)
+        msg = gate.ready_tick()
+        if msg is not None:
+            gate.apply(msg)
+            drain()
+            gate.acknowledge(msg)
