@@ -19,6 +19,7 @@ NODES = {
     "antistall_plant": "antistall_twin.nodes.plant:AntistallPlantNode",
     "antistall_valve": "antistall_twin.nodes.valve:AntistallValveNode",
     "field_player": "twin_runtime.player:BagPlayerNode",
+    "recorder": "twin_runtime.recorder_node:RecorderNode",
 }
 
 # CLI plugins: name -> "module:register", register(subparsers) adds the twin's own subcommands.

@@ -13,7 +13,9 @@ nodes:
     executable: aeromovel_sensors
     params: [porto_alegre.yaml]
     remaps: {}
+    lockstep: true                 # under ros2 launch: the plant waits for it every tick
   - name: aeromovel_trip_sequencer # the procedure of section 4.2 on the measured position and speed
     executable: aeromovel_trip_sequencer
     params: [porto_alegre.yaml]
     remaps: {}
+    lockstep: true                 # acts after the sensors, as on the local backend

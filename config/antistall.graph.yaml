@@ -8,6 +8,7 @@ nodes:
     executable: antistall_compressor
     params: [antistall.yaml]
     remaps: {}
+    lockstep: true                 # under ros2 launch: the plant waits for it every tick
   - name: antistall_plant          # the clock source: /clock and p_C, p_A, p_B, x, y
     executable: antistall_plant
     params: [antistall.yaml]
@@ -16,3 +17,4 @@ nodes:
     executable: antistall_valve
     params: [antistall.yaml]
     remaps: {}
+    lockstep: true

@@ -14,7 +14,7 @@ from twin_runtime.graph import build_local, load_graph
 HERE = Path(__file__).resolve().parent
 DEMO = HERE / "data" / "demo.graph.yaml"
 EXECUTABLES = ["aeromovel_plant", "aeromovel_sensors", "aeromovel_trip_sequencer",
-               "antistall_compressor", "antistall_plant", "antistall_valve", "field_player"]
+               "antistall_compressor", "antistall_plant", "antistall_valve", "field_player", "recorder"]
 
 try:
     import twin_runtime.recorder  # noqa: F401

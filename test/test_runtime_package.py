@@ -150,9 +150,17 @@ def _fake_launch_modules(monkeypatch):
         def __init__(self, variable_name, *, default=None):
             super().__init__(variable_name)
 
+        def perform(self, context):
+            return context[self.args[0]]
+
+    class OpaqueFunction(Rec):
+        def __init__(self, *, function, args=None, kwargs=None):
+            super().__init__(function=function)
+
     mods = {
         "launch": types.SimpleNamespace(LaunchDescription=Rec),
-        "launch.actions": types.SimpleNamespace(DeclareLaunchArgument=DeclareLaunchArgument),
+        "launch.actions": types.SimpleNamespace(DeclareLaunchArgument=DeclareLaunchArgument,
+                                                OpaqueFunction=OpaqueFunction),
         "launch.substitutions": types.SimpleNamespace(LaunchConfiguration=LaunchConfiguration),
         "launch_ros": types.SimpleNamespace(),
         "launch_ros.actions": types.SimpleNamespace(Node=Node),
@@ -172,18 +180,37 @@ def test_launch_description_uses_launch_ros_api(monkeypatch, tmp_path):
                  "  - {name: plant, executable: t_plant, params: [p.yaml]}\n"
                  "  - {name: ctl, executable: t_ctl, remaps: {/a: /b}}\n")
     ld = twin_launch_description("t", graph_file=str(g))
-    actions = ld.args[0]
-    arg, plant, ctl = actions
+    arg, lockstep_arg, record_arg, opaque = ld.args[0]
+    assert record_arg.args == ("record",) and record_arg.kwargs["default_value"] == ""
     assert arg.args == ("real_time_factor",) and arg.kwargs["default_value"] == "1.0"
+    assert lockstep_arg.args == ("lockstep",) and lockstep_arg.kwargs["default_value"] == "true"
+    # the nodes are made once the launch arguments are known (OpaqueFunction)
+    plant, ctl = opaque.kwargs["function"]({"real_time_factor": "10", "lockstep": "true",
+                                            "record": ""})
     assert plant.kwargs["package"] == "pneumatic_twins"
     assert plant.kwargs["executable"] == "t_plant" and plant.kwargs["name"] == "plant"
     p_file, p_dict = plant.kwargs["parameters"]
     assert p_file == str((tmp_path / "p.yaml").resolve())
-    assert p_dict["use_sim_time"] is False                        # the clock source (_plant)
-    rtf = p_dict["real_time_factor"]
-    assert rtf.kwargs["value_type"] is float and rtf.args[0].args == ("real_time_factor",)
+    assert p_dict == {"use_sim_time": False, "real_time_factor": 10.0}  # no participant declared
     assert ctl.kwargs["parameters"] == [{"use_sim_time": True}]
     assert ctl.kwargs["remappings"] == [("/a", "/b")]
+    g.write_text("graph: t\nnodes:\n"
+                 "  - {name: plant, executable: t_plant, params: [p.yaml]}\n"
+                 "  - {name: a, executable: t_a, lockstep: true}\n"
+                 "  - {name: b, executable: t_b, lockstep: true}\n")
+    ld = twin_launch_description("t", graph_file=str(g))
+    fn = ld.args[0][3].kwargs["function"]
+    plant, a, b = fn({"real_time_factor": "0", "lockstep": "true", "record": ""})
+    assert plant.kwargs["parameters"][1] == {"use_sim_time": False, "real_time_factor": 0.0,
+                                             "lockstep_role": "clock", "lockstep_peers": "a,b"}
+    assert a.kwargs["parameters"] == [{"use_sim_time": True, "lockstep_role": "participant",
+                                       "lockstep_peers": ""}]
+    assert b.kwargs["parameters"][0]["lockstep_peers"] == "a"
+    plant, a, b = fn({"real_time_factor": "1", "lockstep": "false", "record": ""})
+    assert "lockstep_role" not in plant.kwargs["parameters"][1]
+    assert a.kwargs["parameters"] == [{"use_sim_time": True}]
+    with pytest.raises(ValueError, match="lockstep"):
+        fn({"real_time_factor": "1", "lockstep": "maybe", "record": ""})
 
 
 def test_launch_files_are_shims():
@@ -212,3 +239,24 @@ def test_shipped_twin_graphs_launch_plans():
         assert len(clock) == 1, (g.name, clock)
         assert "real_time_factor" in plan[[p["name"] for p in plan].index(clock[0])]["parameters"][-1]
         assert (ROOT / "launch" / f"{spec.name}.launch.py").is_file(), spec.name
+
+
+def test_launch_plan_recorder_is_the_last_lockstep_participant():
+    """record:=DIR adds the project's recorder node; in lockstep the clock source waits for it
+    and it comes after every participant of the graph file (it stamps what they published)."""
+    from twin_runtime.graph import load_graph
+    from twin_runtime.launch_support import launch_plan, graph_topics
+    spec = load_graph("aeromovel")
+    topics = graph_topics(spec)
+    assert "/clock=rosgraph_msgs/msg/Clock" in topics
+    assert "/aeromovel/trip/phase=std_msgs/msg/String" in topics
+    plan = launch_plan(spec, 0.0, lockstep=True, record="/tmp/x", record_topics=topics)
+    assert [p["name"] for p in plan] == ["aeromovel_plant", "aeromovel_sensors",
+                                        "aeromovel_trip_sequencer", "recorder"]
+    assert plan[0]["parameters"][-1]["lockstep_peers"] == \
+        "aeromovel_sensors,aeromovel_trip_sequencer,recorder"
+    rec = plan[-1]
+    assert rec["executable"] == "recorder" and rec["parameters"][0]["bag"] == "/tmp/x"
+    assert rec["parameters"][0]["lockstep_peers"] == "aeromovel_sensors,aeromovel_trip_sequencer"
+    assert rec["parameters"][0]["topics"] == topics
+    assert "recorder" not in [p["name"] for p in launch_plan(spec, 1.0, lockstep=True)]

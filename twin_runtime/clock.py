@@ -374,8 +374,9 @@ def spin_lockstep(executor, gate: LockstepGate, is_ok: Callable[[], bool]) -> No
 
     while is_ok():
         executor.spin_once(timeout_sec=0.05)
-        msg = gate.ready_tick()
-        if msg is not None:
+        if gate.ready_tick() is not None:
+            drain()                  # what arrived for the tick before it, at the old time
+            msg = gate.ready_tick()
             gate.apply(msg)
-            drain()
+            drain()                  # the node's timers of this tick and what they cause
             gate.acknowledge(msg)

@@ -14,6 +14,10 @@ Schema (docs/architecture.md)::
         clock_source: true            # optional: the node that publishes /clock (the plant); the
                                       # launch file gives it use_sim_time false + real_time_factor.
                                       # Default: the node whose executable ends in "_plant".
+        lockstep: true                # optional: a lockstep participant under ros2 launch
+                                      # (twin_runtime.clock): the clock source waits for its
+                                      # acknowledgement of every tick; participants act in the
+                                      # order of this list, as on the local backend.
 
 Summary hook: ``summary: module:Class`` is an observer that ``pneumatic-twins run`` builds (ros2 launch
 does not) after the nodes, as ``Class(handle)`` on a node handle named ``<graph>_summary``. The handle
@@ -51,7 +55,7 @@ CLI_GROUP = "pneumatic_twins.cli"
 GRAPH_SUFFIX = ".graph.yaml"
 
 _TOP_KEYS = {"graph", "description", "duration_s", "summary", "nodes"}
-_NODE_KEYS = {"name", "executable", "params", "remaps", "clock_source"}
+_NODE_KEYS = {"name", "executable", "params", "remaps", "clock_source", "lockstep"}
 _NODE_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 
 
@@ -64,6 +68,7 @@ class NodeSpec:
     params: List[str] = field(default_factory=list)
     remaps: Dict[str, str] = field(default_factory=dict)
     clock_source: bool = False
+    lockstep: bool = False
 
 
 @dataclass
@@ -204,8 +209,12 @@ def load_graph(name_or_path: str) -> GraphSpec:
         clock = n.get("clock_source", False)
         if not isinstance(clock, bool):
             raise GraphError(f"node '{nname}': 'clock_source' must be true or false", file=path)
+        lockstep = n.get("lockstep", False)
+        if not isinstance(lockstep, bool):
+            raise GraphError(f"node '{nname}': 'lockstep' must be true or false", file=path)
         nodes.append(NodeSpec(nname, exe, [str((base / x).resolve()) if not os.path.isabs(x)
-                                           else x for x in params], dict(remaps), clock))
+                                           else x for x in params], dict(remaps), clock,
+                              lockstep))
     if not any(n.clock_source for n in nodes):
         for n in nodes:
             if n.executable.endswith("_plant") or n.executable.split(":")[-1].endswith("PlantNode"):

@@ -17,7 +17,7 @@ argument>}`` so that its timer paces the run in wall time (docs/architecture.md,
 from __future__ import annotations
 
 import os
-from typing import Any, Dict, List
+from typing import Any, Dict, List, Optional
 
 from .graph import GraphSpec, load_graph
 
@@ -32,8 +32,21 @@ def share_graph_file(twin: str) -> str:
     return os.path.join(get_package_share_directory(PACKAGE), "config", f"{twin}.graph.yaml")
 
 
-def launch_plan(spec: GraphSpec, real_time_factor: Any = RTF_DEFAULT) -> List[Dict[str, Any]]:
-    """[{package, executable, name, parameters, remappings}] for each node of the graph."""
+def launch_plan(spec: GraphSpec, real_time_factor: Any = RTF_DEFAULT,
+                lockstep: bool = False, record: str = "",
+                record_topics: Optional[List[str]] = None) -> List[Dict[str, Any]]:
+    """[{package, executable, name, parameters, remappings}] for each node of the graph.
+
+    ``lockstep``: the clock source gets ``lockstep_role: clock`` and ``lockstep_peers`` (every
+    node the graph file marks ``lockstep: true``, in file order); each participant gets
+    ``lockstep_role: participant`` and, as ``lockstep_peers``, the participants before it
+    (twin_runtime.clock). Peers are a comma-separated string ('' for none).
+
+    ``record``: a bag directory: the ``recorder`` node (twin_runtime.recorder_node) is added, last,
+    recording ``record_topics`` (``name=type`` strings); in lockstep it is the last participant."""
+    participants = [n.name for n in spec.nodes if n.lockstep and not n.clock_source]
+    if record:
+        participants.append(RECORDER_NAME)
     plan = []
     for n in spec.nodes:
         if ":" in n.executable:
@@ -41,8 +54,13 @@ def launch_plan(spec: GraphSpec, real_time_factor: Any = RTF_DEFAULT) -> List[Di
                              "which ros2 launch cannot start (use a setup.py NODES name)")
         if n.clock_source:
             extra = {"use_sim_time": False, RTF_ARGUMENT: real_time_factor}
+            if lockstep and participants:
+                extra.update({"lockstep_role": "clock", "lockstep_peers": ",".join(participants)})
         else:
             extra = {"use_sim_time": True}
+            if lockstep and n.name in participants:
+                before = participants[:participants.index(n.name)]
+                extra.update({"lockstep_role": "participant", "lockstep_peers": ",".join(before)})
         plan.append({
             "package": PACKAGE,
             "executable": n.executable,
@@ -50,24 +68,79 @@ def launch_plan(spec: GraphSpec, real_time_factor: Any = RTF_DEFAULT) -> List[Di
             "parameters": list(n.params) + [extra],
             "remappings": list(n.remaps.items()),
         })
+    if record:
+        extra = {"use_sim_time": True, "bag": record, "topics": list(record_topics or [""])}
+        if lockstep:
+            extra.update({"lockstep_role": "participant",
+                          "lockstep_peers": ",".join(participants[:-1])})
+        plan.append({"package": PACKAGE, "executable": "recorder", "name": RECORDER_NAME,
+                     "parameters": [extra], "remappings": []})
     return plan
 
 
+RECORDER_NAME = "recorder"
+RECORD_ARGUMENT = "record"
+
+
+def graph_topics(spec: GraphSpec) -> List[str]:
+    """``name=type`` of every topic the graph publishes, as ``pneumatic-twins run --record`` records
+    them (the graph built on the local backend, nothing run)."""
+    from .graph import build_local
+    from .msg import type_name
+    built = build_local(spec, with_summary=False)
+    return [f"{n}={type_name(t.msg_type)}" for n, t in sorted(built.graph.topics.items())
+            if t.n_publishers]
+
+
+LOCKSTEP_ARGUMENT = "lockstep"
+LOCKSTEP_DEFAULT = "true"
+
+
+def _truthy(text: str) -> bool:
+    t = str(text).strip().lower()
+    if t in ("true", "1", "yes", "on"):
+        return True
+    if t in ("false", "0", "no", "off"):
+        return False
+    raise ValueError(f"launch argument lockstep:={text!r}: accepted true or false")
+
+
 def twin_launch_description(twin: str, graph_file: str = None):
-    """The LaunchDescription of a twin (imports launch, launch_ros: a sourced ROS 2 only)."""
+    """The LaunchDescription of a twin (imports launch, launch_ros: a sourced ROS 2 only).
+
+    Launch arguments: ``real_time_factor`` (the clock source's pacing; 0 = as fast as possible,
+    with lockstep) and ``lockstep`` (default true: every tick waits for the graph's participants).
+    """
     from launch import LaunchDescription
-    from launch.actions import DeclareLaunchArgument
+    from launch.actions import DeclareLaunchArgument, OpaqueFunction
     from launch.substitutions import LaunchConfiguration
     from launch_ros.actions import Node
-    from launch_ros.parameter_descriptions import ParameterValue
 
     spec = load_graph(graph_file or share_graph_file(twin))
-    rtf = ParameterValue(LaunchConfiguration(RTF_ARGUMENT), value_type=float)
-    actions = [DeclareLaunchArgument(
-        RTF_ARGUMENT, default_value=RTF_DEFAULT,
-        description="simulated seconds per wall second, applied by the clock source (plant)")]
-    for entry in launch_plan(spec, rtf):
-        actions.append(Node(package=entry["package"], executable=entry["executable"],
-                            name=entry["name"], parameters=entry["parameters"],
-                            remappings=entry["remappings"], output="screen"))
-    return LaunchDescription(actions)
+
+    def nodes(context):
+        rtf = float(LaunchConfiguration(RTF_ARGUMENT).perform(context))
+        lockstep = _truthy(LaunchConfiguration(LOCKSTEP_ARGUMENT).perform(context))
+        record = LaunchConfiguration(RECORD_ARGUMENT).perform(context)
+        if record:
+            record = os.path.abspath(record)
+        topics = graph_topics(spec) if record else None
+        return [Node(package=e["package"], executable=e["executable"], name=e["name"],
+                     parameters=e["parameters"], remappings=e["remappings"], output="screen")
+                for e in launch_plan(spec, rtf, lockstep, record, topics)]
+
+    return LaunchDescription([
+        DeclareLaunchArgument(
+            RTF_ARGUMENT, default_value=RTF_DEFAULT,
+            description="simulated seconds per wall second, applied by the clock source (plant); "
+                        "0 = as fast as possible (lockstep only)"),
+        DeclareLaunchArgument(
+            LOCKSTEP_ARGUMENT, default_value=LOCKSTEP_DEFAULT,
+            description="true: the clock source advances a tick only after every participant of "
+                        "the graph acknowledged the previous one (same trip as the local backend)"),
+        DeclareLaunchArgument(
+            RECORD_ARGUMENT, default_value="",
+            description="a bag directory: add the project's recorder node (twin_runtime."
+                        "recorder_node), the same bag format as pneumatic-twins run --record"),
+        OpaqueFunction(function=nodes),
+    ])

@@ -645,6 +645,7 @@ class _TunableRegistry:
         self.node = node
         self.specs: Dict[str, Tuple[Any, Optional[dict]]] = {}   # name -> (default, md)
         self.hooks: Dict[str, Callable] = {}
+        self.declared = set()     # rclpy calls on-set callbacks while declaring too: skip those
         node.add_on_set_parameters_callback(self.on_set)
 
     def check(self, name, value):
@@ -667,7 +668,7 @@ class _TunableRegistry:
     def on_set(self, parameters):
         changes = []
         for p in parameters:
-            if p.name not in self.specs:
+            if p.name not in self.declared:
                 continue
             try:
                 value = self.check(p.name, p.value)
@@ -768,6 +769,7 @@ def declare_params(node, defaults, prefix: str = "", on_change: Optional[Callabl
             reg.hooks[name] = on_change
         ros_desc = desc.to_ros() if rclpy_node else desc
         value = node.declare_parameter(name, value, ros_desc, ignore_override=True).value
+        reg.declared.add(name)
         if isinstance(value, (array.array, tuple)):
             value = list(value)
         values[name[len(prefix):] if prefix else name] = value

@@ -25,7 +25,8 @@ RCLPY_MISSING = ("rclpy not found: source ROS 2 Jazzy (source /opt/ros/jazzy/set
                  "or use `pneumatic-twins run`")
 ROS_ARGS_P = "--ros-args -p"
 #: parameters the launch files pass (launch_support): never reported as unknown on rclpy
-LAUNCH_PARAMETERS = ("use_sim_time", "real_time_factor")
+LAUNCH_PARAMETERS = ("use_sim_time", "real_time_factor", "lockstep_role", "lockstep_peers",
+                     "lockstep_timeout_s", "lockstep_start_timeout_s")
 
 _TYPE_EXC = re.compile(r"Trying to set parameter '(?P<key>[^']+)' to '(?P<value>.*)' of type "
                        r"'(?P<got>[A-Z_]+)', expecting type '(?:Type\.)?(?P<want>[A-Z_]+)'")
@@ -193,8 +194,15 @@ def spin_node(cls, name: str, args=None) -> int:
             return 2
         executor = SingleThreadedExecutor()
         executor.add_node(node)
+        from .clock import lockstep_config_of
+        cfg = lockstep_config_of(node)
         try:
-            executor.spin()
+            if cfg.role == "participant":
+                # lockstep (twin_runtime.clock): the backend gates the node's clock per tick
+                from .clock import LockstepGate, spin_lockstep
+                spin_lockstep(executor, LockstepGate(node, cfg), rclpy.ok)
+            else:
+                executor.spin()
         finally:
             executor.shutdown()
         del instance

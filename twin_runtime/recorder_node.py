@@ -1,0 +1,101 @@
+"""``recorder``: the project's bag recorder (twin_runtime.recorder) as a ROS 2 node, so that one bag
+format serves both backends.
+
+``ros2 launch pneumatic_twins aeromovel.launch.py record:=runs/trip1`` adds it (off by default):
+it subscribes to every topic the graph publishes (``topics``: ``name=type`` strings, the topics
+``pneumatic-twins run --record`` records, computed by the launch file from the same graph) with
+serialized (raw) subscriptions, and writes each message's CDR bytes at the node's ROS time (sim
+time, ``use_sim_time``). In lockstep it is the last participant: the messages of a tick arrive
+before it lets the tick through, so they are stamped with the time of the tick that caused them,
+as the local backend stamps them. The bag is closed on shutdown.
+
+Parameters: ``bag`` (the rosbag2 directory to create; required), ``topics`` (``name=type`` list).
+The local backend has its recorder already (``pneumatic-twins run --record``): this node refuses to
+run there.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from .msg import class_for
+from .node import run_node
+from .params import ParameterError, declare_params
+
+__all__ = ["RecorderNode", "main"]
+
+
+@dataclass
+class _Topic:
+    name: str
+    type_name: str
+
+
+class RecorderNode:
+    """Recorder: writes the graph's topics to a rosbag2 bag (MCAP) in sim time, with the project's recorder."""
+
+    def __init__(self, node):
+        self.node = node
+        v = declare_params(node, {"bag": "", "topics": [""]})
+        if not v["bag"]:
+            raise ParameterError(node=node.get_name(), key="bag", value="",
+                                 accepted="the path of a new rosbag2 directory", has_value=True)
+        if not any(c.__module__.startswith("rclpy") for c in type(node).__mro__):
+            raise ParameterError("the recorder node runs under ROS 2; on the local backend use "
+                                 "`pneumatic-twins run GRAPH --record DIR`", node=node.get_name())
+        topics = []
+        for item in v["topics"]:
+            if not item:
+                continue
+            if "=" not in item:
+                raise ParameterError(node=node.get_name(), key="topics", value=item,
+                                     accepted="'name=type' items (std_msgs/msg/Float64)",
+                                     has_value=True)
+            name, type_ = item.split("=", 1)
+            topics.append(_Topic(name, type_))
+        from .recorder import Recorder
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        try:
+            self.recorder = Recorder(v["bag"])
+        except (ValueError, OSError) as exc:
+            raise ParameterError(str(exc), node=node.get_name(), key="bag", value=v["bag"],
+                                 has_value=True) from None
+        self._clock = node.get_clock()
+        self.messages = 0
+        for t in topics:
+            cls = _ros_class(t.type_name)
+            self.recorder.add_topic(t.name, t.type_name)
+            qos = QoSProfile(depth=1000, reliability=(ReliabilityPolicy.BEST_EFFORT
+                                                      if t.name == "/clock"
+                                                      else ReliabilityPolicy.RELIABLE))
+            node.create_subscription(cls, t.name, self._writer(t.name), qos, raw=True)
+        try:
+            import rclpy
+            rclpy.get_default_context().on_shutdown(self.close)
+        except Exception:  # noqa: BLE001 - closed by close() / destroy anyway
+            pass
+
+    def _writer(self, topic):
+        write = self.recorder.write_serialized
+        clock = self._clock
+
+        def cb(data):
+            write(topic, bytes(data), clock.now().nanoseconds)
+            self.messages += 1
+        return cb
+
+    def close(self):
+        self.recorder.close()
+
+
+def _ros_class(type_name: str):
+    """The rclpy message class of ``pkg/msg/Name`` (our twin_runtime.msg class on ROS is it)."""
+    pkg, _, name = type_name.split("/")
+    import importlib
+    try:
+        return getattr(importlib.import_module(f"{pkg}.msg"), name)
+    except (ImportError, AttributeError):
+        return class_for(type_name)
+
+
+def main(args=None):
+    run_node(RecorderNode, "recorder", args)
