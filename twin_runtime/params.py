@@ -75,6 +75,12 @@ RosSafeLoader.add_implicit_resolver(
     list("-+0123456789."))
 
 
+# launch_ros writes list parameters of a launch file to its temporary params file as Python
+# tuples (yaml.dump: ``!!python/tuple [a, b]``); rcl reads them as sequences, and so do we.
+RosSafeLoader.add_constructor("tag:yaml.org,2002:python/tuple",
+                              lambda loader, node: loader.construct_sequence(node))
+
+
 def safe_load(stream):
     """``yaml.load`` with :class:`RosSafeLoader` (a SafeLoader: no Python objects)."""
     return yaml.load(stream, Loader=RosSafeLoader)  # noqa: S506 - SafeLoader subclass

@@ -1,0 +1,237 @@
+"""End to end under a real ROS 2 (Jazzy): every launch file of launch/, the single nodes with
+``ros2 run``, checked with the real ``ros2`` CLI and an rclpy subscriber; the lockstep trip against
+the local backend's.
+
+Skipped (one reason line) when rclpy, the ros2 command or the built package is missing: run it in
+a sourced workspace (README, "In a ROS 2 Jazzy workspace"; .ci/run's Jazzy stage does).
+"""
+import os
+import re
+import time
+
+import pytest
+
+import ros_helpers as h
+
+REASON = h.ros_skip_reason()
+pytestmark = pytest.mark.skipif(REASON is not None, reason=REASON or "")
+
+if REASON is None:
+    os.environ["ROS_DOMAIN_ID"] = str(h.domain_id())   # for this process's own rclpy
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _daemon_stopped():
+    yield
+    h.stop_daemon()
+
+
+def graph_of(launch_file):
+    from twin_runtime.graph import load_graph
+    return load_graph(launch_file.replace(".launch.py", ""))
+
+
+def wait_for(pred, timeout_s, what):
+    """Poll ``pred()`` (a ros2 CLI query) until true; no timing is asserted, only the outcome."""
+    deadline = time.monotonic() + timeout_s
+    last = None
+    while time.monotonic() < deadline:
+        last = pred()
+        if last:
+            return last
+        time.sleep(0.3)
+    raise AssertionError(f"{what}: not seen within {timeout_s} s")
+
+
+class ClockWatcher:
+    """An rclpy node of the test process: /clock (clock QoS) and any Float64/String topic."""
+
+    def __init__(self):
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        self.rclpy = rclpy
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context)
+        self.node = rclpy.create_node("test_watcher", context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.clock_ns = -1
+        self.first_wall = None
+        self.values = {}
+        from rosgraph_msgs.msg import Clock
+        from twin_runtime.clock import clock_qos
+        self.node.create_subscription(Clock, "/clock", self._on_clock, clock_qos())
+
+    def _on_clock(self, msg):
+        if self.first_wall is None:
+            self.first_wall = time.monotonic()
+        self.clock_ns = msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
+
+    def watch(self, msg_type, topic):
+        def cb(msg, topic=topic):
+            self.values.setdefault(topic, []).append(msg.data)
+        self.node.create_subscription(msg_type, topic, cb, 100)
+
+    def spin_until(self, pred, timeout_s):
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            self.executor.spin_once(timeout_sec=0.1)
+            if pred():
+                return True
+        return False
+
+    def close(self):
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self.rclpy.shutdown(context=self.context)
+
+
+@pytest.mark.parametrize("launch_file", h.launch_files())
+def test_launch_file_topics_nodes_and_parameters_via_ros2_cli(launch_file, tmp_path):
+    """ros2 launch <file>: every node is listed, every topic the graph publishes is there with its
+    type, /clock is echoed and has a rate; the clock source's parameters have descriptors
+    (description with the unit, range, read-only), a read-only one is refused by
+    ``ros2 param set``, the tunable real_time_factor is accepted and reads back."""
+    from twin_runtime.launch_support import graph_topics
+    spec = graph_of(launch_file)
+    clock_node = "/" + next(n.name for n in spec.nodes if n.clock_source)
+    expected = dict(t.split("=", 1) for t in graph_topics(spec))
+    with h.running(["ros2", "launch", "pneumatic_twins", launch_file],
+                   tmp_path / "launch.log"):
+        wanted = {"/" + n.name for n in spec.nodes}
+        nodes = wait_for(lambda: wanted <= set(h.ros2("node", "list", "--no-daemon",
+                                                      check=False).stdout.split()) or None,
+                         60, f"nodes {sorted(wanted)}")
+        assert nodes
+        listed = wait_for(lambda: (lambda out: out if set(expected) <= set(out) else None)(
+            dict(re.findall(r"^(\S+) \[(\S+)\]$", h.ros2("topic", "list", "-t", "--no-daemon")
+                            .stdout, re.M))), 60, "every topic of the graph")
+        for topic, type_name in expected.items():
+            assert listed[topic] == type_name, topic
+        echo = h.ros2("topic", "echo", "--once", "--no-daemon", "/clock", timeout=60)
+        assert re.search(r"clock:\s+sec: \d+\s+nanosec: \d+", echo.stdout)
+        hz = h.start(["ros2", "topic", "hz", "/clock", "--window", "20"], tmp_path / "hz.log")
+        try:
+            wait_for(lambda: "average rate" in (tmp_path / "hz.log").read_text(), 60,
+                     "ros2 topic hz /clock")
+        finally:
+            h.stop(hz, 5.0)
+        rate = float(re.search(r"average rate: ([0-9.]+)", (tmp_path / "hz.log").read_text())
+                     .group(1))
+        assert rate > 0
+        names = h.ros2("param", "list", "--no-daemon", clock_node).stdout.split()
+        assert "tick_s" in names and "real_time_factor" in names
+        desc = h.ros2("param", "describe", "--no-daemon", clock_node, "tick_s").stdout
+        assert "Type: double" in desc
+        assert "[s]" in desc and "Read only: True" in desc
+        assert re.search(r"Min value: 0\.0001\s+Max value: 1\.0", desc), desc
+        refused = h.ros2("param", "set", "--no-daemon", clock_node, "tick_s", "0.02",
+                         check=False)
+        assert "read-only" in (refused.stdout + refused.stderr)
+        ok = h.ros2("param", "set", "--no-daemon", clock_node, "real_time_factor", "2.0")
+        assert "Set parameter successful" in ok.stdout
+        got = h.ros2("param", "get", "--no-daemon", clock_node, "real_time_factor").stdout
+        assert "Double value is: 2.0" in got
+        bad = h.ros2("param", "set", "--no-daemon", clock_node, "real_time_factor", "-1.0",
+                     check=False)
+        assert "Setting parameter failed" in bad.stdout
+
+
+def test_tunable_parameter_takes_effect_on_the_running_node(tmp_path):
+    """ros2 param set /antistall_compressor p_H 90000.0: the next ambient pressure published is
+    90000 Pa (the on-set callback validated it and handed it to the node); out of range refused
+    with the spec's text."""
+    watcher = ClockWatcher()
+    from std_msgs.msg import Float64
+    watcher.watch(Float64, "/antistall/ambient/pressure")
+    try:
+        with h.running(["ros2", "launch", "pneumatic_twins", "antistall.launch.py"],
+                       tmp_path / "launch.log"):
+            vals = watcher.values
+            assert watcher.spin_until(lambda: vals.get("/antistall/ambient/pressure"), 60)
+            assert vals["/antistall/ambient/pressure"][-1] == 101325.0
+            ok = h.ros2("param", "set", "--no-daemon", "/antistall_compressor", "p_H", "90000.0")
+            assert "Set parameter successful" in ok.stdout
+            assert watcher.spin_until(
+                lambda: vals["/antistall/ambient/pressure"][-1] == 90000.0, 60)
+            bad = h.ros2("param", "set", "--no-daemon", "/antistall_compressor", "p_H", "0.0",
+                         check=False)
+            assert "Setting parameter failed" in bad.stdout
+            assert "key 'p_H' = 0.0: accepted > 0 Pa abs" in bad.stdout
+    finally:
+        watcher.close()
+
+
+@pytest.mark.parametrize("executable", ["antistall_plant", "aeromovel_plant"])
+def test_ros2_run_single_plant_publishes_clock(executable, tmp_path):
+    """ros2 run pneumatic_twins <plant>: the node is listed, /clock is echoed (rclpy
+    subscriber with the clock QoS too); the process group is stopped at the end."""
+    watcher = ClockWatcher()
+    try:
+        with h.running(["ros2", "run", "pneumatic_twins", executable], tmp_path / "run.log"):
+            assert watcher.spin_until(lambda: watcher.clock_ns > 0, 60), \
+                (tmp_path / "run.log").read_text()
+            assert "/" + executable in h.ros2("node", "list", "--no-daemon").stdout.split()
+            echo = h.ros2("topic", "echo", "--once", "--no-daemon", "/clock", timeout=60)
+            assert "nanosec:" in echo.stdout
+    finally:
+        watcher.close()
+
+
+def test_ros2_run_bad_parameter_one_line_exit_2(tmp_path):
+    """A bad -p value on ros2 run: the one-line error naming node, key, value, accepted range."""
+    proc = h.start(["ros2", "run", "pneumatic_twins", "antistall_plant", "--ros-args", "-p",
+                    "actuator.S_C:=-1.0"], tmp_path / "run.log")
+    try:
+        rc = proc.wait(60)
+    finally:
+        h.stop(proc, 2.0)
+    text = (tmp_path / "run.log").read_text()
+    assert rc == 2
+    assert ("error: --ros-args -p: node 'antistall_plant': key 'actuator.S_C' = -1.0: "
+            "accepted > 0 m^2") in text
+    assert "Traceback" not in text
+
+
+def _trip_events(bag):
+    from twin_runtime.bag import read_messages
+    from aeromovel_twin.analysis.summary import TOPICS, TripEvents, line_geometry
+    ev = TripEvents(line_geometry())
+    for topic, t_ns, msg in read_messages(bag, list(TOPICS.values())):
+        ev.feed(topic, t_ns * 1e-9, msg["data"])
+    return ev.result()
+
+
+def test_lockstep_trip_under_ros2_launch_matches_the_local_backend(tmp_path):
+    """ros2 launch aeromovel.launch.py real_time_factor:=0.0 (as fast as possible, lockstep on by
+    default) record:=BAG: the events of the round trip are those of pneumatic-twins run aeromovel
+    within one tick (0.05 s), the two stops within 0.01 m. Prints the real-time factor reached."""
+    from twin_runtime.cli import main as cli_main
+    local_bag = tmp_path / "local"
+    assert cli_main(["run", "aeromovel", "--record", str(local_bag), "--quiet"]) == 0
+    ros_bag = tmp_path / "ros"
+    watcher = ClockWatcher()
+    try:
+        with h.running(["ros2", "launch", "pneumatic_twins", "aeromovel.launch.py",
+                        "real_time_factor:=0.0", f"record:={ros_bag}"],
+                       tmp_path / "launch.log"):
+            end_ns = 240 * 1_000_000_000
+            done = watcher.spin_until(lambda: watcher.clock_ns >= end_ns, 900)
+            wall = time.monotonic() - watcher.first_wall if watcher.first_wall else None
+            assert done, (tmp_path / "launch.log").read_text()[-3000:]
+    finally:
+        watcher.close()
+    log = (tmp_path / "launch.log").read_text()
+    print(f"\nlockstep as fast as possible: 240 s of trip in {wall:.2f} s wall "
+          f"(real-time factor {240.0 / wall:.1f})")
+    assert "no acknowledgement" not in log          # no lockstep timeout
+    local, ros = _trip_events(local_bag), _trip_events(ros_bag)
+    names = [e["name"] for e in local["events"]]
+    assert [e["name"] for e in ros["events"]] == names
+    dt = [abs(a["t_s"] - b["t_s"]) for a, b in zip(local["events"], ros["events"])]
+    print("events |dt| max", max(dt), "s")
+    assert max(dt) <= 0.05 + 1e-9
+    for a, b in zip(local["legs"], ros["legs"]):
+        print(f"stop {a['to']}: local {a['stop_position_m']} m, ros {b['stop_position_m']} m")
+        assert abs(a["stop_position_m"] - b["stop_position_m"]) <= 0.01
+    assert len(ros["legs"]) == len(local["legs"]) == 2
