@@ -123,7 +123,8 @@ def test_launch_file_topics_nodes_and_parameters_via_ros2_cli(launch_file, tmp_p
         assert "tick_s" in names and "real_time_factor" in names
         desc = h.ros2("param", "describe", "--no-daemon", clock_node, "tick_s").stdout
         assert "Type: double" in desc
-        assert "[s]" in desc and "Read only: True" in desc
+        assert "[s]" in desc and "Read only: true" in desc
+        assert "Additional constraints: accepted >= 0.0001 s and <= 1 s" in desc
         assert re.search(r"Min value: 0\.0001\s+Max value: 1\.0", desc), desc
         refused = h.ros2("param", "set", "--no-daemon", clock_node, "tick_s", "0.02",
                          check=False)
@@ -134,7 +135,7 @@ def test_launch_file_topics_nodes_and_parameters_via_ros2_cli(launch_file, tmp_p
         assert "Double value is: 2.0" in got
         bad = h.ros2("param", "set", "--no-daemon", clock_node, "real_time_factor", "-1.0",
                      check=False)
-        assert "Setting parameter failed" in bad.stdout
+        assert "Setting parameter failed: Parameter real_time_factor out of range" in bad.stderr
 
 
 def test_tunable_parameter_takes_effect_on_the_running_node(tmp_path):
@@ -156,8 +157,9 @@ def test_tunable_parameter_takes_effect_on_the_running_node(tmp_path):
                 lambda: vals["/antistall/ambient/pressure"][-1] == 90000.0, 60)
             bad = h.ros2("param", "set", "--no-daemon", "/antistall_compressor", "p_H", "0.0",
                          check=False)
-            assert "Setting parameter failed" in bad.stdout
-            assert "key 'p_H' = 0.0: accepted > 0 Pa abs" in bad.stdout
+            # the descriptor's range is [0, inf]: 0 passes it, the spec's open bound refuses it
+            assert "Setting parameter failed" in bad.stderr
+            assert "key 'p_H' = 0.0: accepted > 0 Pa abs" in bad.stderr
     finally:
         watcher.close()
 

@@ -532,15 +532,13 @@ def _docstring_tree(tree, prefix: str = "") -> Dict[str, str]:
 
 def describe(md: Optional[dict], text: str = "") -> str:
     """The one-line description of a parameter: its text (the spec's ``description``, else the
-    docstring's), then ``[unit]`` when the text does not end with it, then the accepted range."""
-    from twin_spec import accepted_text
+    docstring's), then ``[unit]`` when the text does not say it; the accepted range goes to the
+    descriptor's ``additional_constraints``."""
     md = md or {}
     desc = " ".join((md.get("description") or text or "").split())
     unit = md.get("unit") or ""
     if unit and f"[{unit}]" not in desc:
         desc = (desc + " " if desc else "") + f"[{unit}]"
-    if md and (md.get("lo") is not None or md.get("hi") is not None):
-        desc += f" (accepted {accepted_text(md)})"
     if md.get("tunable"):
         desc += " (tunable on a running node)"
     return desc

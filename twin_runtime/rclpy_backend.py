@@ -122,13 +122,15 @@ def _with_source(exc: ParameterError, node_name: str,
 
 
 def _log_fatal(node, line: str) -> None:
-    """A fatal start-up problem: the one line on stderr, and through the node's logger (so that
-    /rosout and the launch log see it too)."""
-    print(line, file=sys.stderr)
+    """A fatal start-up problem: through the node's logger (so that /rosout and the launch log see
+    it; on the console that is the logger's ``[FATAL] [...] [node]: ...`` line), then the one
+    line itself on stderr, last."""
     try:
         node.get_logger().fatal(line)
-    except Exception:  # noqa: BLE001 - a handle without a logger: stderr said it
+    except Exception:  # noqa: BLE001 - a handle without a logger: stderr says it
         pass
+    sys.stderr.flush()
+    print(line, file=sys.stderr)   # last: the line a script reads
 
 
 def spin_node(cls, name: str, args=None) -> int:

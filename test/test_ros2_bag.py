@@ -1,0 +1,137 @@
+"""Bags under a real ROS 2 (Jazzy): rosbag2 reads the project's bags, ``ros2 bag record`` of the
+launched graph has the project recorder's topics and types, and recorded commands replayed into a
+plant (``ros2 bag play``, and the field_player node on rclpy) drive it.
+
+Skipped (one reason line) without rclpy / ros2 / the built package; every process is stopped by
+its process group (ros_helpers).
+"""
+import os
+import re
+
+import pytest
+
+import ros_helpers as h
+
+REASON = h.ros_skip_reason()
+pytestmark = pytest.mark.skipif(REASON is not None, reason=REASON or "")
+
+if REASON is None:
+    os.environ["ROS_DOMAIN_ID"] = str(h.domain_id())
+
+from test_ros2_launch import ClockWatcher  # noqa: E402
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _daemon_stopped():
+    yield
+    h.stop_daemon()
+
+
+@pytest.fixture(scope="module")
+def aeromovel_bag(tmp_path_factory):
+    """pneumatic-twins run aeromovel --duration 30 --record (the local backend's bag)."""
+    from twin_runtime.cli import main as cli_main
+    bag = tmp_path_factory.mktemp("bags") / "trip30"
+    assert cli_main(["run", "aeromovel", "--duration", "30", "--record", str(bag),
+                     "--quiet"]) == 0
+    return bag
+
+
+def _ros2_bag_info(bag):
+    out = h.ros2("bag", "info", str(bag)).stdout
+    topics = {m.group(1): (m.group(2), int(m.group(3))) for m in re.finditer(
+        r"Topic: (\S+) \| Type: (\S+) \| Count: (\d+)", out)}
+    total = int(re.search(r"Messages:\s+(\d+)", out).group(1))
+    return topics, total
+
+
+def test_ros2_bag_info_reads_the_projects_bag_as_pneumatic_twins_bag_info(aeromovel_bag):
+    from twin_runtime.bag import info
+    ours = info(aeromovel_bag)
+    topics, total = _ros2_bag_info(aeromovel_bag)
+    assert total == ours["message_count"]
+    assert topics == {t["name"]: (t["type"], t["count"]) for t in ours["topics"]}
+    assert len(topics) == 28
+
+
+def test_ros2_bag_record_of_the_launched_graph_has_the_recorders_topics(tmp_path):
+    """ros2 bag record -a while ros2 launch runs antistall: the graph's topics with the types our
+    recorder gives them (graph_topics), plus only ROS's own (/rosout, /parameter_events, rosbag2's
+    /events/write_split) and the lockstep acknowledgements."""
+    from twin_runtime.graph import load_graph
+    from twin_runtime.launch_support import graph_topics
+    from twin_runtime.bag import info
+    expected = dict(t.split("=", 1) for t in graph_topics(load_graph("antistall")))
+    bag = tmp_path / "rosbag"
+    watcher = ClockWatcher()
+    try:
+        with h.running(["ros2", "launch", "pneumatic_twins", "antistall.launch.py",
+                        "real_time_factor:=2.0"], tmp_path / "launch.log"):
+            rec = h.start(["ros2", "bag", "record", "-a", "-s", "mcap", "-o", str(bag)],
+                          tmp_path / "record.log")
+            try:
+                assert watcher.spin_until(lambda: watcher.clock_ns > 6_000_000_000, 120)
+            finally:
+                assert h.stop(rec) is not None
+    finally:
+        watcher.close()
+    got = {t["name"]: t["type"] for t in info(bag)["topics"]}
+    for topic, type_name in expected.items():
+        assert got.get(topic) == type_name, topic
+    extra = set(got) - set(expected)
+    assert all(t in ("/rosout", "/parameter_events", "/events/write_split")
+               or t.startswith("/twin_lockstep/")
+               for t in extra), extra
+
+
+def _commands():
+    from aeromovel_twin import topics as T
+    return sorted(T.COMMANDS.values())
+
+
+COMMANDS = _commands() if REASON is None else []
+
+
+def _position_watcher():
+    from std_msgs.msg import Float64
+    w = ClockWatcher()
+    w.watch(Float64, "/aeromovel/vehicle/position")
+    return w
+
+
+def test_ros2_bag_play_of_recorded_commands_drives_the_plant(aeromovel_bag, tmp_path):
+    """ros2 run aeromovel_plant alone does not move the vehicle; ros2 bag play of the bag's
+    command topics (recorded by pneumatic-twins run) into it makes it depart: > 5 m."""
+    from twin_runtime.bag import info
+    assert set(COMMANDS) <= {t["name"] for t in info(aeromovel_bag)["topics"]}
+    w = _position_watcher()
+    pos = w.values.setdefault("/aeromovel/vehicle/position", [])
+    try:
+        with h.running(["ros2", "run", "pneumatic_twins", "aeromovel_plant"],
+                       tmp_path / "plant.log"):
+            assert w.spin_until(lambda: w.clock_ns > 2_000_000_000, 60)
+            assert abs(pos[-1]) < 0.01                     # no command yet: at rest
+            with h.running(["ros2", "bag", "play", str(aeromovel_bag), "--topics", *COMMANDS],
+                           tmp_path / "play.log"):
+                assert w.spin_until(lambda: pos and pos[-1] > 5.0, 120), \
+                    (tmp_path / "play.log").read_text()
+    finally:
+        w.close()
+
+
+def test_field_player_node_replays_a_bag_into_the_plant_on_rclpy(aeromovel_bag, tmp_path):
+    """The replay path on rclpy: ros2 run field_player (use_sim_time, the plant's /clock) with the
+    bag's command topics drives ros2 run aeromovel_plant: the vehicle departs (> 5 m)."""
+    w = _position_watcher()
+    pos = w.values.setdefault("/aeromovel/vehicle/position", [])
+    topics = "[" + ", ".join(f"'{t}'" for t in COMMANDS) + "]"
+    try:
+        with h.running(["ros2", "run", "pneumatic_twins", "aeromovel_plant", "--ros-args",
+                        "-p", "real_time_factor:=4.0"], tmp_path / "plant.log"), \
+                h.running(["ros2", "run", "pneumatic_twins", "field_player", "--ros-args",
+                           "-p", "use_sim_time:=true", "-p", f"bag:={aeromovel_bag}",
+                           "-p", f"topics:={topics}"], tmp_path / "player.log"):
+            assert w.spin_until(lambda: pos and pos[-1] > 5.0, 120), \
+                (tmp_path / "player.log").read_text()
+    finally:
+        w.close()
