@@ -13,10 +13,10 @@ import pytest
 import ros_helpers as h
 
 REASON = h.ros_skip_reason()
-pytestmark = pytest.mark.skipif(REASON is not None, reason=REASON or "")
+if REASON is not None:      # one line for the whole file, the plain suite passes anywhere
+    pytest.skip(REASON, allow_module_level=True)
 
-if REASON is None:
-    os.environ["ROS_DOMAIN_ID"] = str(h.domain_id())
+os.environ["ROS_DOMAIN_ID"] = str(h.domain_id())
 
 from test_ros2_launch import ClockWatcher  # noqa: E402
 
@@ -89,7 +89,7 @@ def _commands():
     return sorted(T.COMMANDS.values())
 
 
-COMMANDS = _commands() if REASON is None else []
+COMMANDS = _commands()
 
 
 def _position_watcher():

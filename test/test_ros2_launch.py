@@ -14,10 +14,10 @@ import pytest
 import ros_helpers as h
 
 REASON = h.ros_skip_reason()
-pytestmark = pytest.mark.skipif(REASON is not None, reason=REASON or "")
+if REASON is not None:      # one line for the whole file, the plain suite passes anywhere
+    pytest.skip(REASON, allow_module_level=True)
 
-if REASON is None:
-    os.environ["ROS_DOMAIN_ID"] = str(h.domain_id())   # for this process's own rclpy
+os.environ["ROS_DOMAIN_ID"] = str(h.domain_id())   # for this process's own rclpy
 
 
 @pytest.fixture(scope="module", autouse=True)
