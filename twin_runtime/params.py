@@ -37,6 +37,8 @@ from typing import Any, Callable, Dict, Iterable, List, Optional, Tuple
 
 import yaml
 
+from twin_spec import ParameterError as _SpecParameterError
+
 __all__ = [
     "ParameterError", "GraphError", "ParamSet", "load_params_file", "parse_set", "flatten", "unflatten",
     "declare_params", "coerce_value", "format_value", "display_path", "node_patterns_match",
@@ -824,18 +826,18 @@ def model_error_to_parameter_error(exc: BaseException, node_name: str,
 
 
 
-class NodeParameterValueError(ValueError):
-    """A node's own parameter out of range; like a model's error (``key``, ``value``, ``accepted``),
-    so that the runtime adds the file and node the same way (``model_error_to_parameter_error``)."""
-
-    def __init__(self, key: str, value: Any, accepted: str):
-        self.key, self.value, self.accepted = key, value, accepted
-        super().__init__(f"{key} = {value!r}: accepted {accepted}")
+#: a node's own parameter out of range: the one model/controller parameter error class,
+#: ``twin_spec.ParameterError(key, value, accepted)`` (kept under this name for node code)
+NodeParameterValueError = _SpecParameterError
 
 
 def require_number(key: str, value: Any, ok, accepted: str) -> float:
     """``float(value)`` for a node parameter that must be a finite number (not a bool) with
-    ``ok(value)`` true; else NodeParameterValueError naming ``accepted`` (text with unit)."""
+    ``ok(value)`` true; else twin_spec.ParameterError naming ``accepted`` (text with unit).
+
+    Prefer a ``twin_spec.Section`` of ``param`` fields passed to :func:`declare_params` (the one
+    way to state a parameter: it also gives the ROS descriptor); no shipped node uses this any
+    more."""
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
             or not ok(value):
         raise NodeParameterValueError(key, value, accepted)

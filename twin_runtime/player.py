@@ -5,17 +5,27 @@ sequencer) with the commands of a field run, but any Float64 / String topic of a
 """
 from __future__ import annotations
 
-import math
 import os
+from dataclasses import dataclass
+
+from twin_spec import Section, param
 
 from .msg import Float64, String
 from .node import run_node
-from .params import NodeParameterValueError
+from .params import NodeParameterValueError, declare_params
 
 __all__ = ["BagPlayerNode", "main", "load_schedule", "PLAYABLE_TYPES"]
 
 PLAYABLE_TYPES = {"std_msgs/msg/Float64": Float64, "std_msgs/msg/String": String}
 S_TO_NS = 1_000_000_000
+
+
+@dataclass(frozen=True)
+class PlayerParams(Section):
+    """The player's numeric parameter."""
+
+    start_s: float = param(0.0, 0.0, lo_open=False, unit="s",
+                           description="the recorded time played at sim time 0 [s]")
 
 
 def _strip(topic: str, prefix: str) -> str:
@@ -99,13 +109,8 @@ class BagPlayerNode:
 
     def __init__(self, node):
         self.node = node
-        bag = node.declare_parameter("bag", "").value
-        topics = node.declare_parameter("topics", [""]).value
-        prefix = node.declare_parameter("strip_prefix", "").value
-        start = node.declare_parameter("start_s", 0.0).value
-        if isinstance(start, bool) or not isinstance(start, (int, float)) or not math.isfinite(start) \
-                or start < 0:
-            raise NodeParameterValueError("start_s", start, ">= 0 s")
+        v = declare_params(node, [{"bag": "", "topics": [""], "strip_prefix": ""}, PlayerParams()])
+        bag, topics, prefix, start = v["bag"], v["topics"], v["strip_prefix"], v["start_s"]
         self.schedule, out_topics = load_schedule(str(bag), list(topics or []), str(prefix),
                                                   float(start))
         self._pubs = {t: node.create_publisher(cls, t, 10) for t, cls in out_topics.items()}

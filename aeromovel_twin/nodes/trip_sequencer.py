@@ -5,7 +5,10 @@ import math
 
 from twin_runtime.msg import Float64, String
 from twin_runtime.node import run_node
-from twin_runtime.params import declare_params, require_number
+from dataclasses import dataclass
+
+from twin_runtime.params import declare_params
+from twin_spec import Section, param
 
 from aeromovel_twin.control.trip_sequencer import TripSequencer, TripSequencerParams
 from aeromovel_twin.model.params import LineParams
@@ -19,7 +22,20 @@ COMMAND_TOPICS = {key: (topic, String if key in T.STRING_COMMANDS else Float64)
 MEASURED_TOPICS = {"position": T.MEASURED_POSITION, "speed": T.MEASURED_SPEED}
 PHASE_TOPIC = T.PHASE
 
-NODE_DEFAULTS = {"tick_s": 0.05, "republish_period_s": 1.0}
+
+
+@dataclass(frozen=True)
+class SequencerNodeParams(Section):
+    """The node's own parameters (the procedure's are TripSequencerParams')."""
+
+    tick_s: float = param(0.05, 0.001, 1.0, lo_open=False, unit="s",
+                          description="period of the sequencer's timer [s]")
+    republish_period_s: float = param(1.0, 0.0, 3600.0, lo_open=False, unit="s",
+                                      description="period of the re-publication of the commands, "
+                                                  "0 = never [s]")
+
+
+NODE_DEFAULTS = SequencerNodeParams().to_dict()
 
 
 class TripSequencerNode:
@@ -38,13 +54,10 @@ class TripSequencerNode:
 
     def __init__(self, node):
         self.node = node
-        values = declare_params(node, {**TripSequencerParams().procedure_dict(), **NODE_DEFAULTS,
-                                       "line": LineParams().to_dict()})
+        values = declare_params(node, [TripSequencerParams().procedure_dict(),
+                                       SequencerNodeParams(), {"line": LineParams()}])
         tick = values.pop("tick_s")
         rep = values.pop("republish_period_s")
-        require_number("tick_s", tick, lambda v: 0.001 <= v <= 1.0, ">= 0.001 s and <= 1 s")
-        require_number("republish_period_s", rep, lambda v: 0.0 <= v <= 3600.0,
-                       ">= 0 s and <= 3600 s (0 = never)")
         self.line = LineParams.from_dict(values.pop("line"))
         self.sequencer = TripSequencer(TripSequencerParams.from_line(self.line, values))
         self.tick_s = float(tick)
