@@ -15,7 +15,8 @@ HERE = Path(__file__).resolve().parent
 DEMO = HERE / "data" / "demo.graph.yaml"
 EXECUTABLES = ["aeromovel_brake_controller", "aeromovel_plant", "aeromovel_sensors",
                "aeromovel_trajectory_controller", "aeromovel_trip_sequencer",
-               "antistall_compressor", "antistall_plant", "antistall_valve", "field_player"]
+               "antistall_compressor", "antistall_plant", "antistall_valve", "field_player",
+               "recorder"]
 
 try:
     import twin_runtime.recorder  # noqa: F401

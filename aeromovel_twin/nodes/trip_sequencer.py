@@ -2,10 +2,12 @@
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 from twin_runtime.msg import Bool, Float64, Float64MultiArray, String
 from twin_runtime.node import run_node
-from twin_runtime.params import declare_params, require_number
+from twin_runtime.params import declare_params
+from twin_spec import ParameterError, Section, param
 
 from aeromovel_twin.control.trip_sequencer import (ClosedLoopParams, ClosedLoopSequencer,
                                                    STOP_REQUESTS, TripSequencer, TripSequencerParams)
@@ -22,7 +24,19 @@ PHASE_TOPIC = T.PHASE
 #: the ``mode`` parameter: which controllers the trip runs with
 MODES = ("open_loop", "closed_loop")
 
-NODE_DEFAULTS = {"tick_s": 0.05, "republish_period_s": 1.0, "mode": "open_loop"}
+
+@dataclass(frozen=True)
+class SequencerNodeParams(Section):
+    """The node's own parameters (the procedure's are TripSequencerParams')."""
+
+    tick_s: float = param(0.05, 0.001, 1.0, lo_open=False, unit="s",
+                          description="period of the sequencer's timer [s]")
+    republish_period_s: float = param(1.0, 0.0, 3600.0, lo_open=False, unit="s",
+                                      description="period of the re-publication of the commands, "
+                                                  "0 = never [s]")
+
+
+NODE_DEFAULTS = {**SequencerNodeParams().to_dict(), "mode": "open_loop"}
 
 
 class TripSequencerNode:
@@ -51,18 +65,15 @@ class TripSequencerNode:
     def __init__(self, node):
         self.node = node
         self._log = node.get_logger()
-        values = declare_params(node, {**TripSequencerParams().procedure_dict(), **NODE_DEFAULTS,
-                                       "closed_loop": ClosedLoopParams(),
-                                       "line": LineParams().to_dict()})
+        values = declare_params(node, [TripSequencerParams().procedure_dict(),
+                                       SequencerNodeParams(),
+                                       {"mode": "open_loop", "closed_loop": ClosedLoopParams(),
+                                        "line": LineParams()}])
         tick = values.pop("tick_s")
         rep = values.pop("republish_period_s")
         mode = values.pop("mode")
         closed = values.pop("closed_loop")
-        require_number("tick_s", tick, lambda v: 0.001 <= v <= 1.0, ">= 0.001 s and <= 1 s")
-        require_number("republish_period_s", rep, lambda v: 0.0 <= v <= 3600.0,
-                       ">= 0 s and <= 3600 s (0 = never)")
         if mode not in MODES:
-            from twin_spec import ParameterError
             raise ParameterError("mode", mode, " or ".join(MODES))
         self.mode = mode
         self.line = LineParams.from_dict(values.pop("line"))
