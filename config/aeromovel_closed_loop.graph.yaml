@@ -16,15 +16,19 @@ nodes:
     executable: aeromovel_sensors
     params: [porto_alegre.yaml, aeromovel_closed_loop.yaml]
     remaps: {}
+    lockstep: true                 # under ros2 launch: the plant waits for it every tick
   - name: aeromovel_trip_sequencer  # mode: closed_loop (aeromovel_closed_loop.yaml)
     executable: aeromovel_trip_sequencer
     params: [porto_alegre.yaml, aeromovel_closed_loop.yaml]
     remaps: {}
+    lockstep: true                 # acts after the sensors, as on the local backend
   - name: aeromovel_trajectory_controller
     executable: aeromovel_trajectory_controller
     params: [porto_alegre.yaml, aeromovel_closed_loop.yaml]
     remaps: {}
+    lockstep: true                 # after the sequencer (timers in graph-file order)
   - name: aeromovel_brake_controller
     executable: aeromovel_brake_controller
     params: [porto_alegre.yaml, aeromovel_closed_loop.yaml]
     remaps: {}
+    lockstep: true                 # last: after the trajectory controller's reference

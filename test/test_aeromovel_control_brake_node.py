@@ -8,6 +8,7 @@ import pytest
 
 from twin_runtime.local import LocalGraph, Parameter
 from twin_runtime.msg import Float64MultiArray, String
+from twin_runtime.params import ParameterError as RuntimeParameterError
 
 from aeromovel_twin import topics as T
 from aeromovel_twin.model.params import ParameterError
@@ -88,7 +89,8 @@ def test_gains_are_tunable_on_the_running_node_and_structure_is_not():
                                        ("mass_estimator.forgetting", 2.0), ("tick_s", 0.0)])
 def test_bad_start_up_parameter_names_key_and_range(key, value):
     g = LocalGraph(log_stream=open(os.devnull, "w"))
-    with pytest.raises(ValueError) as e:       # ParameterError / NodeParameterValueError: one line
+    # declare_params checks the spec (the runtime's one-line error, file and node named); a
+    # cross-field check of the model raises twin_spec's ParameterError
+    with pytest.raises((ParameterError, RuntimeParameterError)) as e:
         bn.BrakeControllerNode(g.create_node("aeromovel_brake_controller", parameters={key: value}))
     assert getattr(e.value, "key", None) == key
-    assert isinstance(e.value, ParameterError) or type(e.value).__name__ == "NodeParameterValueError"

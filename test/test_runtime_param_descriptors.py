@@ -114,7 +114,7 @@ def test_overrides_checked_at_declaration_same_rules_both_backends():
     node = _node({"n_steps": (0, "ctl.yaml")})
     with pytest.raises(ParameterError) as e:
         declare_params(node, Gains())
-    assert e.value.line() == ("error: ctl.yaml: node 'ctl': key 'n_steps' = 0: accepted >= 1 "
+    assert e.value.line() == ("error: ctl.yaml: node 'ctl': key 'n_steps' = 0: accepted an integer >= 1 "
                               "and <= 10")
 
 

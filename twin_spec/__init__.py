@@ -58,8 +58,9 @@ def accepted_text(md) -> str:
         parts.append(("> " if md.get("lo_open", True) else ">= ") + f"{md['lo']:g}{u}")
     if md.get("hi") is not None:
         parts.append(("< " if md.get("hi_open", False) else "<= ") + f"{md['hi']:g}{u}")
-    kind = "an integer" if md.get("integer") else "a finite number"
-    return " and ".join(parts) if parts else kind + (u and f" in{u}")
+    if md.get("integer"):
+        return "an integer " + " and ".join(parts) if parts else "an integer"
+    return " and ".join(parts) if parts else "a finite number" + (u and f" in{u}")
 
 
 def check_value(key, v, md):

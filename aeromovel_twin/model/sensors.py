@@ -47,7 +47,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from dataclasses import asdict, dataclass, fields
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -60,7 +60,7 @@ __all__ = ["SensorParams", "Measurement", "AeromovelSensors", "measure_arrays", 
 
 
 @dataclass(frozen=True)
-class SensorParams:
+class SensorParams(Section):
     """Parameters of the measurement chain (section 5 of the paper; values it does not give are ours).
 
     sample_period_s: sample period T of the acquisition [s] (ours: 0.05 s, the controller tick).
@@ -72,54 +72,18 @@ class SensorParams:
     seed: seed of the noise generator [-] (integer >= 0).
     """
 
-    sample_period_s: float = 0.05
-    speed_window_s: float = 0.2
-    pulse_resolution_m: float = 0.032
-    pressure_noise_std_pa: float = 30.0
-    pressure_lag_s: float = 0.0
-    seed: int = 0
+    sample_period_s: float = param(0.05, 0.0, 10.0, unit="s")
+    speed_window_s: float = param(0.2, 0.0, 100.0, unit="s")
+    pulse_resolution_m: float = param(0.032, 0.0, 1.0, unit="m")
+    pressure_noise_std_pa: float = param(30.0, 0.0, 1e5, lo_open=False, unit="Pa")
+    pressure_lag_s: float = param(0.0, 0.0, 100.0, lo_open=False, unit="s")
+    seed: int = param(0, 0, None, lo_open=False, integer=True)
 
-    def __post_init__(self):
-        def _num(name):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)):
-                raise ParameterError(name, v, "a number")
-            return float(v)
-
-        for name, ok, accepted in (
-            ("sample_period_s", lambda v: 0.0 < v <= 10.0, "> 0 s and <= 10 s"),
-            ("speed_window_s", lambda v: 0.0 < v <= 100.0, "> 0 s and <= 100 s"),
-            ("pulse_resolution_m", lambda v: 0.0 < v <= 1.0, "> 0 m and <= 1 m"),
-            ("pressure_noise_std_pa", lambda v: 0.0 <= v <= 1e5, ">= 0 Pa and <= 1e5 Pa"),
-            ("pressure_lag_s", lambda v: 0.0 <= v <= 100.0, ">= 0 s and <= 100 s"),
-        ):
-            v = _num(name)
-            if not (math.isfinite(v) and ok(v)):
-                raise ParameterError(name, getattr(self, name), accepted)
-            object.__setattr__(self, name, v)
+    def _check(self):
         m = self.speed_window_s / self.sample_period_s
         if m < 1.0 - 1e-9 or abs(m - round(m)) > 1e-6:
             raise ParameterError("speed_window_s", self.speed_window_s,
                                  f"a whole multiple of sample_period_s = {self.sample_period_s:g} s")
-        s = self.seed
-        if isinstance(s, float) and s.is_integer():
-            s = int(s)
-        if isinstance(s, bool) or not isinstance(s, int) or s < 0:
-            raise ParameterError("seed", self.seed, "an integer >= 0")
-        object.__setattr__(self, "seed", s)
-
-    @classmethod
-    def from_dict(cls, d: dict | None) -> "SensorParams":
-        """Build from a flat dict (the node's parameters); unknown keys raise ParameterError."""
-        d = dict(d or {})
-        known = {f.name for f in fields(cls)}
-        for k in d:
-            if k not in known:
-                raise ParameterError(k, d[k], "one of " + ", ".join(sorted(known)))
-        return cls(**d)
-
-    def to_dict(self) -> dict:
-        return asdict(self)
 
     @property
     def window_samples(self) -> int:

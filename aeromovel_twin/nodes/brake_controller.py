@@ -24,12 +24,13 @@ commands are never NaN.
 """
 from __future__ import annotations
 
-import dataclasses
 import math
+from dataclasses import dataclass
 
 from twin_runtime.msg import Bool, Float64, Float64MultiArray, String
 from twin_runtime.node import run_node
-from twin_runtime.params import declare_params, require_number
+from twin_runtime.params import declare_params
+from twin_spec import Section, param
 
 from aeromovel_twin import topics as T
 from aeromovel_twin.control.abs import AbsParams
@@ -48,7 +49,17 @@ ABS_ACTIVE = getattr(T, "ABS_ACTIVE", "/aeromovel/control/abs_active")
 WHEEL_SLIP = getattr(T, "WHEEL_SLIP", "/aeromovel/control/wheel_slip")
 OWNED_COMMANDS = ("vp1", "va1", "va2", "brake_pressure_pa")
 
-NODE_DEFAULTS = {"tick_s": 0.05}
+
+
+@dataclass(frozen=True)
+class BrakeNodeParams(Section):
+    """The node's own parameters."""
+
+    tick_s: float = param(0.05, 0.001, 1.0, lo_open=False, unit="s",
+                          description="period of the controller's timer [s]")
+
+
+NODE_DEFAULTS = BrakeNodeParams().to_dict()
 _SECTIONS = {"brake_control": BrakeControlParams, "abs": AbsParams, "mass_estimator": MassEstimatorParams}
 
 
@@ -58,12 +69,12 @@ class BrakeControllerNode:
     def __init__(self, node):
         self.node = node
         self._log = node.get_logger()
-        values = declare_params(node, {**NODE_DEFAULTS, "brake_control": BrakeControlParams(),
-                                       "abs": AbsParams(), "mass_estimator": MassEstimatorParams(),
-                                       "line": LineParams().to_dict()})
-        tick = require_number("tick_s", values.pop("tick_s"), lambda v: 0.001 <= v <= 1.0,
-                              ">= 0.001 s and <= 1 s")
-        self.tick_s = float(tick)
+        values = declare_params(node, [BrakeNodeParams(),
+                                       {"brake_control": BrakeControlParams(), "abs": AbsParams(),
+                                        "mass_estimator": MassEstimatorParams(),
+                                        "line": LineParams()}],
+                                on_change=self._on_parameter)
+        self.tick_s = float(values.pop("tick_s"))
         self.line = LineParams.from_dict(values.pop("line"))
         self._sections = {k: cls.from_dict(values[k]) for k, cls in _SECTIONS.items()}
         self.ctrl = StationStopController(self._sections["brake_control"], self._sections["abs"],
@@ -89,8 +100,6 @@ class BrakeControllerNode:
         self._mass_pub = node.create_publisher(Float64, MASS_ESTIMATE, 10)
         self._abs_pub = node.create_publisher(Bool, ABS_ACTIVE, 10)
         self._slip_pub = node.create_publisher(Float64MultiArray, WHEEL_SLIP, 10)
-        if hasattr(node, "add_on_set_parameters_callback"):
-            node.add_on_set_parameters_callback(self._on_set_parameters)
         node.create_timer(self.tick_s, self._tick)
 
     # -- inputs -----------------------------------------------------------------------------
@@ -135,26 +144,15 @@ class BrakeControllerNode:
     def _on_phase(self, msg):
         self.m.phase = str(msg.data)
 
-    def _on_set_parameters(self, params):
-        """Live tuning of the tunable fields of the three sections (others: read at start-up)."""
-        from twin_spec import ParameterError
-
-        new = {k: s.to_dict() for k, s in self._sections.items()}
-        for prm in params:
-            sec, _, key = prm.name.partition(".")
-            if sec not in new or key not in new[sec]:
-                continue
-            spec = {f.name: f.metadata for f in dataclasses.fields(_SECTIONS[sec])}
-            if not spec[key].get("tunable"):
-                return _result(False, f"{prm.name} is read at start-up only")
-            new[sec][key] = prm.value
-        try:
-            built = {k: _SECTIONS[k].from_dict(v) for k, v in new.items()}
-        except ParameterError as e:
-            return _result(False, str(e))
+    def _on_parameter(self, name, value):
+        """Live tuning (declare_params' hook, called for the tunable fields of the three sections
+        with a value already checked against its spec): the section is rebuilt with it, so a
+        cross-field check of the section refuses the change with its ParameterError."""
+        sec, _, key = name.partition(".")
+        built = dict(self._sections)
+        built[sec] = _SECTIONS[sec].from_dict({**self._sections[sec].to_dict(), key: value})
         self._sections = built
         self.ctrl.set_params(built["brake_control"], built["abs"], built["mass_estimator"])
-        return _result(True, "")
 
     # -- the tick ---------------------------------------------------------------------------
     def _tick(self):
@@ -177,15 +175,6 @@ class BrakeControllerNode:
         self._abs_pub.publish(Bool(data=bool(cmd.abs_active)))
         self._slip_pub.publish(Float64MultiArray(data=[float(s) if math.isfinite(s) else 0.0
                                                        for s in cmd.slips]))
-
-
-def _result(ok, reason):
-    try:
-        from rcl_interfaces.msg import SetParametersResult
-        return SetParametersResult(successful=ok, reason=reason)
-    except ImportError:
-        from types import SimpleNamespace
-        return SimpleNamespace(successful=ok, reason=reason)
 
 
 def main(args=None):

@@ -46,7 +46,7 @@ class AeromovelSensorsNode:
 
     def __init__(self, node):
         self.node = node
-        values = declare_params(node, {**SensorParams().to_dict(), "wheel_sensor": WheelSensorParams()})
+        values = declare_params(node, [SensorParams(), {"wheel_sensor": WheelSensorParams()}])
         self.wheel_params = WheelSensorParams.from_dict(values.pop("wheel_sensor"))
         self.params = SensorParams.from_dict(values)
         self.wheels = PhonicWheelSensor(self.wheel_params) if self.wheel_params.enabled else None

@@ -2,10 +2,12 @@
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 from twin_runtime.msg import Float64, Float64MultiArray, String
 from twin_runtime.node import run_node
-from twin_runtime.params import declare_params, require_number
+from twin_runtime.params import declare_params
+from twin_spec import Section, param
 
 from aeromovel_twin.control.profile import ProfileLimits
 from aeromovel_twin.control.propulsion import AirBrakeStandIn, CascadeParams
@@ -18,7 +20,21 @@ __all__ = ["TrajectoryControllerNode", "main"]
 
 COMMAND_TOPICS = {key: (topic, String if key in T.STRING_COMMANDS else Float64)
                   for key, topic in T.COMMANDS.items()}
-NODE_DEFAULTS = {"tick_s": 0.05, "air_brake_stand_in": 0}
+
+
+@dataclass(frozen=True)
+class TrajectoryNodeParams(Section):
+    """The node's own parameters."""
+
+    tick_s: float = param(0.05, 0.001, 1.0, lo_open=False, unit="s",
+                          description="period of the controller's timer [s]")
+    air_brake_stand_in: int = param(0, 0, 1, lo_open=False, integer=True,
+                                    description="1 = also brake in the braking phases (a graph "
+                                                "without the brake controller), 0 = no")
+
+
+NODE_DEFAULTS = TrajectoryNodeParams().to_dict()
+_SECTIONS = {"profile": ProfileLimits, "cascade": CascadeParams}
 
 
 class TrajectoryControllerNode:
@@ -45,14 +61,11 @@ class TrajectoryControllerNode:
     def __init__(self, node):
         self.node = node
         self._log = node.get_logger()
-        values = declare_params(node, {"profile": ProfileLimits(), "cascade": CascadeParams(),
-                                       **NODE_DEFAULTS, "line": LineParams().to_dict()})
-        tick = require_number("tick_s", values.pop("tick_s"), lambda v: 0.001 <= v <= 1.0,
-                              ">= 0.001 s and <= 1 s")
+        values = declare_params(node, [{"profile": ProfileLimits(), "cascade": CascadeParams()},
+                                       TrajectoryNodeParams(), {"line": LineParams()}],
+                                on_change=self._on_parameter)
+        tick = values.pop("tick_s")
         stand_in = values.pop("air_brake_stand_in")
-        if stand_in not in (0, 1) or isinstance(stand_in, float) and not stand_in.is_integer():
-            from twin_spec import ParameterError
-            raise ParameterError("air_brake_stand_in", stand_in, "0 or 1")
         line = LineParams.from_dict(values["line"])
         self.model_params = AeromovelParams(line=line)
         self.ctl = TrajectoryController(ProfileLimits.from_dict(values["profile"]),
@@ -74,6 +87,20 @@ class TrajectoryControllerNode:
             node.create_subscription(Float64, topic, self._on_meas(key), 10)
         node.create_subscription(Float64, T.MASS_ESTIMATE, self._on_mass, 10)
         node.create_timer(float(tick), self._tick)
+
+    def _on_parameter(self, name, value):
+        """Live tuning (declare_params' hook, for the tunable fields of ``profile`` and ``cascade``,
+        the value already checked against its spec): the section is rebuilt with it (its
+        cross-field checks may refuse it); the cascade uses it from the next tick, the profile
+        limits from the next planned leg."""
+        sec, _, key = name.partition(".")
+        cls = _SECTIONS[sec]
+        current = self.ctl.limits if sec == "profile" else self.ctl.cascade.p
+        new = cls.from_dict({**current.to_dict(), key: value})
+        if sec == "profile":
+            self.ctl.limits = new
+        else:
+            self.ctl.cascade.p = new
 
     def _on_phase(self, msg):
         self._phase = str(msg.data)
