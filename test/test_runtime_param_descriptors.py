@@ -140,3 +140,15 @@ def test_plants_real_time_factor_is_tunable_and_applied():
     assert res.successful and plant.clock.real_time_factor == 7.5
     (ro,) = node.set_parameters([Parameter("tick_s", value=0.02)])
     assert not ro.successful and "read-only" in ro.reason
+
+
+def test_fields_of_declares_a_dataclass_minus_the_excluded_keys_with_their_ranges():
+    from aeromovel_twin.control.trip_sequencer import LINE_KEYS, TripSequencerParams
+    from twin_runtime.params import FieldsOf
+    node = _node()
+    values = declare_params(node, FieldsOf(TripSequencerParams(), exclude=LINE_KEYS))
+    assert not set(LINE_KEYS) & set(values)
+    assert values["brake_distance_m"] == TripSequencerParams().brake_distance_m
+    d = node.describe_parameter("brake_distance_m")
+    assert d.floating_point_range == [(0.0, 1000.0)] and d.read_only
+    assert "[m]" in d.description

@@ -46,7 +46,7 @@ __all__ = [
     "NodeParameterValueError", "node_section", "BUILTIN_DEFAULT", "ParamSource",
     "is_wildcard_pattern", "WILDCARD_PATTERNS", "check_wildcard_keys_declared",
     "Descriptor", "make_descriptor", "describe", "docstring_descriptions", "flatten_specs",
-    "SET_PARAMETER",
+    "SET_PARAMETER", "FieldsOf",
 ]
 
 #: the source label used when a bad value is a node's built-in default (in no file)
@@ -158,8 +158,24 @@ class GraphError(ParameterError):
 
 # --------------------------------------------------------------------------- flatten / unflatten
 
+class FieldsOf:
+    """Some fields of a dataclass instance, with their specs: ``declare_params(node,
+    FieldsOf(TripSequencerParams(), exclude=LINE_KEYS))`` declares the others' values with their
+    descriptors (fields the node takes from elsewhere, e.g. the line, stay out)."""
+
+    def __init__(self, instance, exclude=()):
+        self.instance = instance
+        self.exclude = frozenset(exclude)
+
+    def fields(self):
+        return [f for f in dataclasses.fields(self.instance) if f.name not in self.exclude]
+
+
 def _items(tree):
     """(key, value, spec metadata or None) of a mapping or of a dataclass instance (its fields)."""
+    if isinstance(tree, FieldsOf):
+        return [(f.name, getattr(tree.instance, f.name), dict(f.metadata) or None)
+                for f in tree.fields()]
     if dataclasses.is_dataclass(tree) and not isinstance(tree, type):
         return [(f.name, getattr(tree, f.name), dict(f.metadata) or None)
                 for f in dataclasses.fields(tree)]
@@ -167,7 +183,8 @@ def _items(tree):
 
 
 def _is_tree(v) -> bool:
-    return isinstance(v, dict) or (dataclasses.is_dataclass(v) and not isinstance(v, type))
+    return isinstance(v, (dict, FieldsOf)) or (dataclasses.is_dataclass(v)
+                                                and not isinstance(v, type))
 
 
 def flatten_specs(tree, prefix: str = "") -> Tuple[Dict[str, Any], Dict[str, dict]]:
@@ -517,10 +534,11 @@ def docstring_descriptions(cls) -> Dict[str, str]:
 def _docstring_tree(tree, prefix: str = "") -> Dict[str, str]:
     """{dotted name: docstring text} for the fields of the dataclasses in a defaults tree."""
     out: Dict[str, str] = {}
-    if dataclasses.is_dataclass(tree) and not isinstance(tree, type):
-        docs = docstring_descriptions(type(tree))
-        for f in dataclasses.fields(tree):
-            v = getattr(tree, f.name)
+    if isinstance(tree, FieldsOf) or (dataclasses.is_dataclass(tree) and not isinstance(tree, type)):
+        inst = tree.instance if isinstance(tree, FieldsOf) else tree
+        docs = docstring_descriptions(type(inst))
+        for f in (tree.fields() if isinstance(tree, FieldsOf) else dataclasses.fields(tree)):
+            v = getattr(inst, f.name)
             if _is_tree(v):
                 out.update(_docstring_tree(v, f"{prefix}{f.name}."))
             elif f.name in docs:

@@ -6,10 +6,10 @@ from dataclasses import dataclass
 
 from twin_runtime.msg import Bool, Float64, Float64MultiArray, String
 from twin_runtime.node import run_node
-from twin_runtime.params import declare_params
+from twin_runtime.params import FieldsOf, declare_params
 from twin_spec import ParameterError, Section, param
 
-from aeromovel_twin.control.trip_sequencer import (ClosedLoopParams, ClosedLoopSequencer,
+from aeromovel_twin.control.trip_sequencer import (LINE_KEYS, ClosedLoopParams, ClosedLoopSequencer,
                                                    STOP_REQUESTS, TripSequencer, TripSequencerParams)
 from aeromovel_twin.model.params import LineParams
 from aeromovel_twin import topics as T
@@ -65,7 +65,7 @@ class TripSequencerNode:
     def __init__(self, node):
         self.node = node
         self._log = node.get_logger()
-        values = declare_params(node, [TripSequencerParams().procedure_dict(),
+        values = declare_params(node, [FieldsOf(TripSequencerParams(), exclude=LINE_KEYS),
                                        SequencerNodeParams(),
                                        {"mode": "open_loop", "closed_loop": ClosedLoopParams(),
                                         "line": LineParams()}])
