@@ -26,6 +26,13 @@ CLI_PLUGINS = {
     "antistall": "antistall_twin.cli:register",
     "aeromovel": "aeromovel_twin.cli:register",
     "replay": "aeromovel_twin.cli_replay:register",
+    "sweep": "twin_runtime.sweep.cli:register",
+}
+
+# Sweep hooks: graph name -> "module:Class"; Class(built_graph) before a sweep run, .result() -> dict
+# merged into the run's row (twin_runtime.sweep; the anti-stall stability verdicts).
+SWEEP_HOOKS = {
+    "antistall": "antistall_twin.analysis.sweep_summary:AntistallSweepSummary",
 }
 
 setup(
@@ -51,7 +58,8 @@ setup(
         "control>=0.9.4",
         "matplotlib>=3.6",
     ],
-    extras_require={"test": ["pytest>=7", "rosbags>=0.9.20", "catkin_pkg>=1.0"]},
+    extras_require={"test": ["pytest>=7", "rosbags>=0.9.20", "catkin_pkg>=1.0"],
+                    "sweep": ["dask[distributed]>=2023.1", "pyarrow>=12"]},
     zip_safe=True,
     maintainer="pneumatic_twins developers",
     maintainer_email="pneumatic-twins@example.org",
@@ -61,5 +69,6 @@ setup(
         + ["pneumatic-twins = twin_runtime.cli:main"],
         "pneumatic_twins.nodes": [f"{name} = {target}" for name, target in NODES.items()],
         "pneumatic_twins.cli": [f"{name} = {target}" for name, target in CLI_PLUGINS.items()],
+        "pneumatic_twins.sweep": [f"{name} = {target}" for name, target in SWEEP_HOOKS.items()],
     },
 )

@@ -1,0 +1,205 @@
+"""``pneumatic-twins sweep`` and ``pneumatic-twins sweep-plot`` (CLI plugin ``sweep``, setup.py).
+
+    pneumatic-twins sweep GRAPH --out DIR [SPEC.yaml] [--vary KEY=SPEC]... [--runs N] [--seed S]
+                          [--lhs] [--duration S] [--set KEY=VALUE]... [--params FILE]...
+                          [--collect FIELD...] [--engine local|dask|serial] [--workers N]
+                          [--scheduler ADDRESS] [--resume] [--record-failed] [--record-every K]
+                          [--json] [--quiet]
+    pneumatic-twins sweep-plot TABLE [--hist FIELD...] [--scatter FIELD...]
+                          [--map X Y FIELD] [--analytic] [--out PNG]
+
+Exit status: 0 the sweep ran (failed runs are rows, counted in the summary); 2 a user error before
+the first run (one line); 130 interrupted (the table holds what finished: ``--resume`` runs the rest).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+
+from ..cli import positive_float
+from ..params import ParameterError
+from ..progress import ProgressBar
+
+EXIT_USER = 2
+
+
+def _positive_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"{text!r}: accepted an integer >= 1")
+    return v
+
+
+def _nonneg_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"{text!r}: accepted an integer >= 0")
+    return v
+
+
+class SweepProgress(ProgressBar):
+    """The runtime's progress bar counting runs instead of sim time, with an ETA."""
+
+    def __init__(self, total: int, stream=None, **kw):
+        super().__init__(total, stream, **kw)
+        self.failed = 0
+
+    def runs(self, done: int, total: int, failed: int) -> None:
+        self.failed = failed
+        self.update(done)
+
+    def _draw(self, now: float) -> None:
+        frac = min(max(self._last_ns / self.total_ns, 0.0), 1.0)
+        filled = int(round(frac * self.width))
+        wall = now - self._t0
+        eta = (wall / frac - wall) if frac > 0 else float("nan")
+        eta_text = "--:--" if eta != eta else f"{int(eta // 60):d}:{int(eta % 60):02d}"
+        line = (f"\r[{'#' * filled}{'.' * (self.width - filled)}] {self._last_ns}/{self.total_ns} "
+                f"runs, {self.failed} failed, ETA {eta_text} ")
+        self.out.write(line)
+        self.out.flush()
+        self._shown = True
+
+
+def _add_sweep(sub) -> None:
+    p = sub.add_parser(
+        "sweep", help="run a graph many times over varied parameters (grid / Monte Carlo)",
+        description="Run GRAPH once per combination of the varied parameters on the local backend, "
+                    "spread over a process pool or a Dask cluster; one row per run in "
+                    "DIR/results.parquet and DIR/results.csv. docs/sweeps.md")
+    p.add_argument("graph", metavar="GRAPH", help="twin name or path of a <name>.graph.yaml")
+    p.add_argument("spec", metavar="SPEC.yaml", nargs="?",
+                   help="sweep spec file (vary, runs, seed, set, collect ...); options add to it")
+    p.add_argument("--out", metavar="DIR", required=True, help="output directory of the sweep")
+    p.add_argument("--vary", metavar="KEY=SPEC", action="append", default=[],
+                   help="list:a,b,c | linspace:LO:HI:N | uniform:LO:HI | normal:MEAN:SD | "
+                        "truncnormal:MEAN:SD:LO:HI (KEY as in --set; repeatable)")
+    p.add_argument("--runs", metavar="N", type=_positive_int,
+                   help="runs per grid point (random draws; default 1)")
+    p.add_argument("--seed", metavar="S", type=_nonneg_int,
+                   help="sweep seed: run i gets a seed from (S, i), also for the sensor noise")
+    p.add_argument("--lhs", action="store_true", help="draw the random keys as a Latin hypercube")
+    p.add_argument("--duration", metavar="S", type=positive_float,
+                   help="simulated seconds per run (default: the graph's duration_s)")
+    p.add_argument("--set", metavar="NODE.KEY=VALUE", action="append", default=[], dest="sets",
+                   help="fixed override for every run (as in `run`)")
+    p.add_argument("--params", metavar="FILE", action="append", default=[],
+                   help="extra ROS 2 params YAML for every run (as in `run`)")
+    p.add_argument("--collect", metavar="FIELD", nargs="+",
+                   help="summary fields to keep (dotted names or prefixes; default all scalars)")
+    p.add_argument("--engine", choices=("local", "dask", "serial"), default="local",
+                   help="local: process pool (default); dask: a Dask cluster (--scheduler, or a "
+                        "LocalCluster); serial: this process")
+    p.add_argument("--workers", metavar="N", type=_positive_int,
+                   help="processes of the local pool / LocalCluster workers (default: the cores)")
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="Dask scheduler address (tcp://host:8786) for --engine dask")
+    p.add_argument("--resume", action="store_true",
+                   help="continue the sweep in DIR: run only what is not in its table")
+    p.add_argument("--record-failed", action="store_true",
+                   help="keep a bag (DIR/bags/run_NNNNNN) of every failed run")
+    p.add_argument("--record-every", metavar="K", type=_positive_int,
+                   help="keep a bag of every K-th run (run % K == 0)")
+    p.add_argument("--json", action="store_true",
+                   help="print one JSON summary line (runs, failed, wall time, table paths)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar, no summary text")
+    p.set_defaults(func=cmd_sweep)
+
+
+def build_spec(args):
+    from .spec import SweepSpec, load_spec_file, parse_vary
+    spec = load_spec_file(args.spec) if args.spec else SweepSpec()
+    spec.graph = args.graph
+    vary = [parse_vary(t) for t in args.vary]
+    keys = {v.key for v in vary}
+    spec.vary = [v for v in spec.vary if v.key not in keys] + vary
+    if args.runs is not None:
+        spec.runs = args.runs
+    if args.seed is not None:
+        spec.seed = args.seed
+    spec.lhs = spec.lhs or args.lhs
+    if args.duration is not None:
+        spec.duration_s = args.duration
+    spec.sets = list(spec.sets) + list(args.sets)
+    spec.params = [os.path.abspath(p) for p in list(spec.params) + list(args.params)]
+    if args.collect:
+        spec.collect = list(args.collect)
+    return spec.check()
+
+
+def cmd_sweep(args) -> int:
+    from .driver import print_summary, run_sweep
+    try:
+        spec = build_spec(args)
+        if args.scheduler and args.engine != "dask":
+            raise ParameterError("--scheduler is for --engine dask")
+        err = sys.stderr
+        show = not args.json and not args.quiet and hasattr(err, "isatty") and err.isatty()
+        bar = None
+        if show:
+            from .spec import plan_runs
+            bar = SweepProgress(len(plan_runs(spec)), err, delay_s=0.5)
+        try:
+            result = run_sweep(spec, args.out, engine=args.engine, workers=args.workers,
+                               scheduler=args.scheduler, resume=args.resume,
+                               record_failed=args.record_failed, record_every=args.record_every,
+                               progress=None if bar is None else bar.runs)
+        finally:
+            if bar is not None:
+                bar.finish()
+    except ParameterError as exc:
+        print(exc.line(), file=sys.stderr)
+        return EXIT_USER
+    if args.json:
+        sys.stdout.write(json.dumps(result) + "\n")
+    elif not args.quiet:
+        print_summary(result)
+    sys.stdout.flush()
+    return 130 if result["interrupted"] and result["runs"] < result["planned"] else 0
+
+
+# --------------------------------------------------------------------------- sweep-plot
+
+def _add_plot(sub) -> None:
+    p = sub.add_parser(
+        "sweep-plot", help="histograms, scatter matrix or a 2-D map of a sweep's table",
+        description="Plot a sweep table (DIR, DIR/results.parquet or DIR/results.csv): "
+                    "histograms of fields, a scatter matrix, or the map of one field over two "
+                    "swept keys (with --analytic, next to the twin's analytic map when it has one, "
+                    "e.g. the anti-stall fig. 4 maps).")
+    p.add_argument("table", metavar="TABLE", help="sweep directory or results table")
+    p.add_argument("--hist", metavar="FIELD", nargs="+", help="histogram of each field")
+    p.add_argument("--scatter", metavar="FIELD", nargs="+",
+                   help="scatter matrix of these columns (keys and fields)")
+    p.add_argument("--map", metavar=("X", "Y", "FIELD"), nargs=3,
+                   help="FIELD over the swept keys X and Y (a bool field: two regions)")
+    p.add_argument("--analytic", action="store_true",
+                   help="with --map: the twin's analytic map of the same plane beside it")
+    p.add_argument("--out", metavar="PNG", help="image file (default: next to the table)")
+    p.set_defaults(func=cmd_plot)
+
+
+def cmd_plot(args) -> int:
+    from .plot import plot_table
+    try:
+        path = plot_table(args.table, hist=args.hist, scatter=args.scatter, map_=args.map,
+                          analytic=args.analytic, out=args.out)
+    except ParameterError as exc:
+        print(exc.line(), file=sys.stderr)
+        return EXIT_USER
+    print(path)
+    return 0
+
+
+def register(sub) -> None:
+    _add_sweep(sub)
+    _add_plot(sub)
+

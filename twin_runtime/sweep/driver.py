@@ -1,0 +1,189 @@
+"""The sweep driver: validate, plan, run on an engine, journal the rows, write the tables.
+
+    result = run_sweep(spec, out_dir, engine="local")      # SweepSpec (spec.py) with spec.graph set
+
+Validation happens before the first run: the graph is built once with the fixed ``--params`` /
+``--set`` (a bad file, key or value there is the usual one-line ParameterError) and every varied key
+must be a parameter some node of the graph (or its summary hook) declares; a varied key no node
+declares fails the whole sweep with the same kind of line (``--vary: node 'N': key 'K' ...``). A bad
+VALUE of a varied key is a property of one run: that run is a failed row with the message.
+"""
+from __future__ import annotations
+
+import difflib
+import json
+import os
+import signal
+import sys
+import time
+from typing import Dict, List, Optional
+
+from ..params import ParameterError, node_patterns_match, parse_set
+from . import table as tbl
+from .engine import _Null, iter_rows, make_task
+from .spec import SweepSpec, plan_runs
+
+__all__ = ["run_sweep", "validate", "MANIFEST"]
+
+MANIFEST = "sweep.json"
+SEED_PARAM = "seed"
+
+
+def validate(spec: SweepSpec):
+    """Build the graph once (fixed overrides only); check the varied keys; return
+    (GraphSpec, duration_s, seed_keys): the ``node.key`` of every parameter named ``seed``."""
+    from ..graph import build_local, load_graph
+    gspec = load_graph(spec.graph)
+    duration = spec.duration_s if spec.duration_s is not None else gspec.duration_s
+    if duration is None:
+        raise ParameterError(f"graph '{gspec.name}' has no duration_s: give --duration S",
+                             file=gspec.path)
+    built = build_local(gspec, params_files=spec.params, sets=spec.sets, log_stream=_Null(),
+                        log_level="FATAL")
+    declared = {name: set(node.declared_parameter_names())
+                for name, node in built.graph.nodes.items()}
+    for v in spec.vary:
+        node, key, _ = parse_set(f"{v.key}=0")
+        targets = [n for n in declared if node_patterns_match(node, n)]
+        if not targets:
+            raise ParameterError(f"--vary {v.key}: node '{node}' is not in graph '{gspec.name}' "
+                                 f"(nodes: {', '.join(gspec.node_names)})")
+        if not any(key in declared[n] for n in targets):
+            names = sorted(set().union(*[declared[n] for n in targets]))
+            close = difflib.get_close_matches(key, names, n=1)
+            hint = f"; did you mean '{close[0]}'?" if close else ""
+            raise ParameterError(f"unknown key, not declared by this node{hint}", file="--vary",
+                                 node=node, key=key, value=v.text, has_value=True)
+    fixed = {parse_set(s)[0] + "." + parse_set(s)[1] for s in spec.sets}
+    varied = {v.key for v in spec.vary}
+    seed_keys = []
+    for name in gspec.node_names:
+        for k in sorted(declared.get(name, ())):
+            if k.split(".")[-1] == SEED_PARAM:
+                full = f"{name}.{k}"
+                if full not in fixed and full not in varied:
+                    seed_keys.append(full)
+    return gspec, float(duration), seed_keys
+
+
+def _check_resume(out_dir: str, manifest: dict, resume: bool) -> Dict[int, dict]:
+    path = os.path.join(out_dir, MANIFEST)
+    if not os.path.exists(path):
+        if resume and os.path.exists(os.path.join(out_dir, tbl.JOURNAL)):
+            raise ParameterError(f"--resume: {path} is missing", file=out_dir)
+        return {}
+    if not resume:
+        raise ParameterError("holds a sweep already: --resume to run the rest, or another --out",
+                             file=out_dir)
+    with open(path, encoding="utf-8") as f:
+        old = json.load(f)
+    for k in ("graph", "vary", "runs", "seed", "lhs", "duration_s", "sets", "params", "collect"):
+        if old.get("spec", {}).get(k) != manifest["spec"].get(k):
+            raise ParameterError(f"--resume: the sweep there has a different '{k}' "
+                                 f"({old.get('spec', {}).get(k)!r}, now "
+                                 f"{manifest['spec'].get(k)!r})", file=out_dir)
+    return tbl.read_rows(out_dir)
+
+
+class _Stop:
+    """SIGTERM -> KeyboardInterrupt in the driver (SIGINT already is one)."""
+
+    def __enter__(self):
+        self._old = None
+        try:
+            self._old = signal.signal(signal.SIGTERM, self._handler)
+        except (ValueError, OSError):
+            pass
+        return self
+
+    def _handler(self, signum, frame):
+        raise KeyboardInterrupt
+
+    def __exit__(self, *exc):
+        if self._old is not None:
+            signal.signal(signal.SIGTERM, self._old)
+        return False
+
+
+def run_sweep(spec: SweepSpec, out_dir: str, *, engine: str = "local",
+              workers: Optional[int] = None, scheduler: Optional[str] = None,
+              resume: bool = False, record_failed: bool = False,
+              record_every: Optional[int] = None, progress=None,
+              flush_every_s: float = 5.0, limit: Optional[int] = None) -> dict:
+    """Run the sweep; returns {"graph", "runs", "ok", "failed", "resumed", "wall_time_s",
+    "interrupted", "table": {"csv", "parquet"}, "out", "engine"}. ``limit``: stop after that many
+    new runs (for tests of --resume). ``progress(done, total, failed)`` is called after each row."""
+    spec.check()
+    gspec, duration, seed_keys = validate(spec)
+    plan = plan_runs(spec)
+    keys = [v.key for v in spec.vary]
+    os.makedirs(out_dir, exist_ok=True)
+    manifest = {"spec": {**spec.to_json(), "graph": spec.graph, "duration_s": duration},
+                "graph_name": gspec.name, "graph_path": gspec.path, "keys": keys,
+                "seed_keys": seed_keys, "n_runs": len(plan)}
+    done = _check_resume(out_dir, manifest, resume)
+    with open(os.path.join(out_dir, MANIFEST), "w", encoding="utf-8") as f:
+        json.dump(manifest, f, indent=1)
+    bags = os.path.join(out_dir, "bags")
+
+    def task_of(run):
+        rec = None
+        every = record_every is not None and run["run"] % record_every == 0
+        if record_failed or every:
+            rec = os.path.join(bags, f"run_{run['run']:06d}")
+            os.makedirs(bags, exist_ok=True)
+        t = make_task(run, graph=gspec.path, params=spec.params, sets=spec.sets,
+                      seed_keys=seed_keys, duration_s=duration, collect=spec.collect,
+                      record=rec, record_failed=record_failed and not every)
+        t["keep_bag"] = every
+        return t
+
+    todo = [r for r in plan if r["run"] not in done]
+    if limit is not None:
+        todo = todo[:limit]
+    overrides = {r["run"]: r["overrides"] for r in plan}
+    rows = dict(done)
+    journal = tbl.Journal(out_dir)
+    total = len(plan)
+    n_failed = sum(1 for r in rows.values() if r.get("status") != "ok")
+    t0 = time.perf_counter()
+    last_flush = t0
+    interrupted = False
+    paths = None
+    try:
+        with _Stop():
+            for row in iter_rows((task_of(r) for r in todo), engine, workers=workers,
+                                 scheduler=scheduler):
+                row["overrides"] = overrides[row["run"]]
+                journal.append(row)
+                rows[row["run"]] = row
+                if row["status"] != "ok":
+                    n_failed += 1
+                if progress is not None:
+                    progress(len(rows), total, n_failed)
+                now = time.perf_counter()
+                if now - last_flush >= flush_every_s:
+                    tbl.write_tables(out_dir, rows, keys)
+                    last_flush = now
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        journal.close()
+        paths = tbl.write_tables(out_dir, rows, keys)
+    wall = time.perf_counter() - t0
+    return {"graph": gspec.name, "runs": len(rows), "planned": total,
+            "ok": sum(1 for r in rows.values() if r.get("status") == "ok"),
+            "failed": n_failed, "resumed": len(done), "wall_time_s": round(wall, 6),
+            "interrupted": interrupted or len(rows) < total, "table": paths,
+            "out": os.path.abspath(out_dir), "engine": engine}
+
+
+def print_summary(result: dict, out=None) -> None:
+    out = sys.stdout if out is None else out
+    state = "interrupted" if result["interrupted"] else "done"
+    out.write(f"{result['graph']}: sweep {state}: {result['runs']} / {result['planned']} runs, "
+              f"{result['failed']} failed, {result['wall_time_s']:.1f} s wall"
+              + (f" ({result['resumed']} from before)" if result["resumed"] else "") + "\n")
+    for k, v in result["table"].items():
+        if v:
+            out.write(f"{k}: {v}\n")

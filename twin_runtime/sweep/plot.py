@@ -1,0 +1,235 @@
+"""``pneumatic-twins sweep-plot``: histograms, a scatter matrix, or a 2-D map of one field.
+
+The map (``--map X Y FIELD``) shows FIELD of every ok run at its (X, Y) point; a grid sweep over X
+and Y draws it as cells (pcolormesh), a random one as coloured points. A bool FIELD (``run.stable``)
+gives two regions; two bool fields joined by ``+`` (``run.stable+run.periodic``) give the three
+regions of the paper's fig. 4 (unstable / stable periodic / stable aperiodic). Failed runs are drawn
+as crosses. ``--analytic`` adds, beside it, the twin's analytic map of the same plane, asked from the
+graph's sweep hook (``analytic_map(x_key, y_key, xs, ys, params_files, sets)``; the anti-stall hook
+draws fig. 4b over (S_C, xi) and fig. 4a over (d6, d8)).
+"""
+from __future__ import annotations
+
+import json
+import os
+from typing import List, Optional, Sequence
+
+import numpy as np
+
+from ..params import ParameterError
+from .table import is_number, read_table
+
+__all__ = ["plot_table", "region_codes", "REGIONS"]
+
+REGIONS = ["unstable", "stable, periodic", "stable, aperiodic"]
+_REGION_COLOURS = ["#d62728", "#ff7f0e", "#2ca02c"]
+
+
+def region_codes(stable, periodic) -> np.ndarray:
+    """0 unstable, 1 stable periodic, 2 stable aperiodic (NaN where unknown)."""
+    s = np.asarray([np.nan if v is None else float(bool(v)) for v in stable], float)
+    p = np.asarray([np.nan if v is None else float(bool(v)) for v in periodic], float)
+    out = np.where(s == 0, 0.0, np.where(p == 1, 1.0, 2.0))
+    return np.where(np.isnan(s) | ((s == 1) & np.isnan(p)), np.nan, out)
+
+
+def _column(cols, name, what="column"):
+    if name not in cols:
+        known = ", ".join(c for c in cols if c not in ("error",))
+        raise ParameterError(f"{what} '{name}' is not in the table (columns: {known})")
+    return cols[name]
+
+
+def _manifest(table_path: str) -> Optional[dict]:
+    d = table_path if os.path.isdir(table_path) else os.path.dirname(os.path.abspath(table_path))
+    path = os.path.join(d, "sweep.json")
+    if os.path.exists(path):
+        with open(path, encoding="utf-8") as f:
+            return json.load(f)
+    return None
+
+
+def _grid(xs, ys, zs):
+    """(ux, uy, Z) if the points fill a full grid (each (x, y) once), else None."""
+    ux, uy = np.unique(xs), np.unique(ys)
+    if ux.size * uy.size != len(xs) or ux.size < 2 or uy.size < 2:
+        return None
+    Z = np.full((uy.size, ux.size), np.nan)
+    for x, y, z in zip(xs, ys, zs):
+        Z[np.searchsorted(uy, y), np.searchsorted(ux, x)] = z
+    return ux, uy, Z
+
+
+def _edges(u):
+    u = np.asarray(u, float)
+    mid = (u[1:] + u[:-1]) / 2
+    return np.concatenate([[u[0] - (mid[0] - u[0])], mid, [u[-1] + (u[-1] - mid[-1])]])
+
+
+def _draw_map(ax, xs, ys, z, regions: bool, label: str, fail_xy=None):
+    from matplotlib.colors import BoundaryNorm, ListedColormap
+    cmap = norm = None
+    if regions:
+        cmap = ListedColormap(_REGION_COLOURS)
+        norm = BoundaryNorm([-0.5, 0.5, 1.5, 2.5], 3)
+    g = _grid(xs, ys, z)
+    if g is not None:
+        ux, uy, Z = g
+        m = ax.pcolormesh(_edges(ux), _edges(uy), np.ma.masked_invalid(Z), cmap=cmap, norm=norm,
+                          shading="flat")
+    else:
+        m = ax.scatter(xs, ys, c=z, cmap=cmap, norm=norm, s=18)
+    if fail_xy is not None and len(fail_xy[0]):
+        ax.scatter(fail_xy[0], fail_xy[1], marker="x", c="k", s=20, label="failed")
+        ax.legend(loc="upper right", fontsize=7)
+    if regions:
+        import matplotlib.patches as mpatches
+        ax.legend(handles=[mpatches.Patch(color=c, label=r)
+                           for c, r in zip(_REGION_COLOURS, REGIONS)], fontsize=7,
+                  loc="lower right")
+        return None
+    return m
+
+
+def plot_table(table: str, *, hist: Optional[Sequence[str]] = None,
+               scatter: Optional[Sequence[str]] = None, map_: Optional[Sequence[str]] = None,
+               analytic: bool = False, out: Optional[str] = None) -> str:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    table = os.fspath(table)
+    if not os.path.exists(table):
+        raise ParameterError("no such sweep table or directory", file=table)
+    cols = read_table(table)
+    n = len(cols.get("run", []))
+    ok = [s == "ok" for s in cols.get("status", ["ok"] * n)]
+    man = _manifest(table)
+    base = table if os.path.isdir(table) else os.path.dirname(os.path.abspath(table))
+    if not (hist or scatter or map_):
+        keys = (man or {}).get("keys") or []
+        if len(keys) >= 2:
+            raise ParameterError("give --hist FIELD..., --scatter FIELD... or --map X Y FIELD")
+        hist = [c for c in cols if c not in ("run", "seed", "status", "error")
+                and any(is_number(v) for v in cols[c])][:6]
+    if map_:
+        xk, yk, fk = map_
+        X = _column(cols, xk, "key")
+        Y = _column(cols, yk, "key")
+        if "+" in fk:
+            sk, pk = fk.split("+", 1)
+            z = region_codes(_column(cols, sk, "field"), _column(cols, pk, "field"))
+            regions = True
+        else:
+            raw = _column(cols, fk, "field")
+            regions = False
+            z = np.asarray([np.nan if v is None or isinstance(v, str) else float(v) for v in raw])
+        sel = [i for i in range(n) if ok[i] and is_number(X[i]) and is_number(Y[i])]
+        fails = [i for i in range(n) if not ok[i] and is_number(X[i]) and is_number(Y[i])]
+        xs = np.asarray([X[i] for i in sel], float)
+        ys = np.asarray([Y[i] for i in sel], float)
+        ref = None
+        if analytic:
+            if man is None:
+                raise ParameterError("--analytic needs the sweep's sweep.json next to the table",
+                                     file=table)
+            from .engine import sweep_hook
+            hook = sweep_hook(man.get("graph_name", ""))
+            fn = getattr(hook, "analytic_map", None) if hook is not None else None
+            if fn is None:
+                import importlib
+                mod = importlib.import_module(hook.__module__) if hook is not None else None
+                fn = getattr(mod, "analytic_map", None) if mod is not None else None
+            if fn is not None:
+                spec = man.get("spec", {})
+                ref = fn(xk, yk, np.unique(X), np.unique(Y),
+                         _graph_params(man) + list(spec.get("params") or []),
+                         list(spec.get("sets") or []))
+            if ref is None:
+                raise ParameterError(f"--analytic: graph '{man.get('graph_name')}' has no "
+                                     f"analytic map over ({xk}, {yk})")
+        ncol = 2 if ref is not None else 1
+        fig, axes = plt.subplots(1, ncol, figsize=(6.0 * ncol, 4.8), squeeze=False)
+        ax = axes[0, 0]
+        m = _draw_map(ax, xs, ys, z[sel], regions, fk,
+                      ([X[i] for i in fails], [Y[i] for i in fails]))
+        if m is not None:
+            fig.colorbar(m, ax=ax, label=fk)
+        ax.set_xlabel(xk)
+        ax.set_ylabel(yk)
+        ax.set_title(f"sweep runs ({len(sel)} ok, {len(fails)} failed): {fk}", fontsize=9)
+        if ref is not None:
+            ax2 = axes[0, 1]
+            rx, ry = np.asarray(ref["x"]), np.asarray(ref["y"])
+            RX, RY = np.meshgrid(rx, ry)
+            if ref.get("periodic") is not None:
+                rz = region_codes(ref["stable"].ravel(), ref["periodic"].ravel())
+                _draw_map(ax2, RX.ravel(), RY.ravel(), rz, True, "analytic")
+            else:
+                rz = ref["stable"].ravel().astype(float)
+                mm = _draw_map(ax2, RX.ravel(), RY.ravel(), rz, False, "stable")
+                fig.colorbar(mm, ax=ax2, label="stable (1) / unstable (0)")
+            ax2.set_xlabel(xk)
+            ax2.set_ylabel(yk)
+            ax2.set_title(ref.get("title", "analytic"), fontsize=9)
+            ax2.set_xlim(ax.get_xlim())
+            ax2.set_ylim(ax.get_ylim())
+        default = "map.png"
+    elif scatter:
+        names = list(scatter)
+        data = [np.asarray([np.nan if not is_number(v) else v for v in _column(cols, c)], float)
+                for c in names]
+        k = len(names)
+        fig, axes = plt.subplots(k, k, figsize=(2.4 * k + 1, 2.4 * k + 1), squeeze=False)
+        for i in range(k):
+            for j in range(k):
+                ax = axes[i, j]
+                if i == j:
+                    v = data[i][np.isfinite(data[i])]
+                    ax.hist(v, bins=min(30, max(5, int(np.sqrt(max(v.size, 1))))), color="C0")
+                else:
+                    ax.scatter(data[j], data[i], s=6, alpha=0.7)
+                if i == k - 1:
+                    ax.set_xlabel(names[j], fontsize=7)
+                if j == 0:
+                    ax.set_ylabel(names[i], fontsize=7)
+                ax.tick_params(labelsize=6)
+        default = "scatter.png"
+    else:
+        names = list(hist)
+        k = len(names)
+        ncol = min(k, 3)
+        nrow = (k + ncol - 1) // ncol
+        fig, axes = plt.subplots(nrow, ncol, figsize=(4.2 * ncol, 3.2 * nrow), squeeze=False)
+        for idx, c in enumerate(names):
+            ax = axes[idx // ncol, idx % ncol]
+            raw = _column(cols, c, "field")
+            v = np.asarray([float(x) for x, o in zip(raw, ok) if o and is_number(x)], float)
+            if v.size:
+                ax.hist(v, bins=min(40, max(5, int(np.sqrt(v.size)) * 2)), color="C0")
+                ax.set_title(f"{c}\nmean {np.mean(v):.5g}, sd {np.std(v, ddof=1) if v.size > 1 else 0:.3g}, "
+                             f"n {v.size}", fontsize=8)
+            ax.set_xlabel(c, fontsize=8)
+        for idx in range(k, nrow * ncol):
+            axes[idx // ncol, idx % ncol].axis("off")
+        default = "hist.png"
+    fig.tight_layout()
+    path = out or os.path.join(base, default)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _graph_params(man: dict) -> List[str]:
+    """The params files the graph's nodes read (what every run started from)."""
+    path = man.get("graph_path")
+    if not path:
+        return []
+    from ..graph import load_graph
+    spec = load_graph(path)
+    files: List[str] = []
+    for nd in spec.nodes:
+        for f in nd.params:
+            if f not in files:
+                files.append(f)
+    return files
