@@ -32,6 +32,8 @@ MODULE_TO_KEY = {
 OWN = {"twin_runtime", "twin_numerics", "twin_spec", "aeromovel_twin", "antistall_twin"}
 # packaging only (setup.py): colcon/ament_python provide it, no exec dependency
 BUILD_ONLY = {"setuptools"}
+# optional: imported lazily by one feature, installed with a pip extra of setup.py (not package.xml)
+OPTIONAL_EXTRAS = {"distributed": "sweep", "pyarrow": "sweep"}
 
 
 def python_files():
@@ -88,6 +90,14 @@ def test_every_third_party_import_is_a_declared_dependency():
             if rel.parts[0] == "test" and mod in tests_local:
                 continue
             if rel.name == "setup.py" and mod in BUILD_ONLY:
+                continue
+            if mod in OPTIONAL_EXTRAS:
+                extra = OPTIONAL_EXTRAS[mod]
+                line_of_extra = [t for t in (ROOT / "setup.py").read_text().splitlines()
+                                 if f'"{extra}":' in t]
+                if not any(mod in t or (mod == "distributed" and "dask[distributed]" in t)
+                           for t in line_of_extra):
+                    problems.append(f"{rel}:{line}: import {mod}: not in setup.py extra '{extra}'")
                 continue
             key = MODULE_TO_KEY.get(mod)
             if key is None:

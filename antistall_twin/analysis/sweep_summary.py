@@ -30,7 +30,7 @@ Two independent verdicts per run, both in the row:
 * ``linear.*`` -- from the plant's parameters in that run (after every override), independent of the
   simulation: the 5-state linearised model (15)-(28) at the steady state of the final p2*:
   ``linear.stable`` (all eigenvalues in the left half plane), ``linear.periodic`` (a complex pair
-  among the stable eigenvalues' dominant pair, i.e. the slowest mode is oscillatory), and the
+  among the eigenvalues: an oscillatory mode; ``linear.slowest_pole_re`` the slowest mode's decay), and the
   simplified model's fig. 4b verdicts (``simplified.stable``, ``simplified.periodic``, convention
   ``derived``: ``maps.stability_map_sc_xi`` at the run's point).
 
@@ -111,7 +111,7 @@ def _linear_verdicts(p, p2: float, pH: float) -> dict:
     slow = ev[np.argmax(ev.real)]
     out["linear.stable"] = stable
     out["linear.slowest_pole_re"] = float(slow.real)
-    out["linear.periodic"] = bool(abs(slow.imag) > 1e-9 * max(1.0, abs(slow)))
+    out["linear.periodic"] = bool(np.any(np.abs(ev.imag) > 1e-9 * np.maximum(1.0, np.abs(ev))))
     try:
         m = stability_map_sc_xi(p, [p.S_C], [p.xi])
         out["simplified.stable"] = bool(m["stable"][0, 0])

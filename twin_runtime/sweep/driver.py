@@ -153,7 +153,8 @@ def run_sweep(spec: SweepSpec, out_dir: str, *, engine: str = "local",
     try:
         with _Stop():
             for row in iter_rows((task_of(r) for r in todo), engine, workers=workers,
-                                 scheduler=scheduler):
+                                 scheduler=scheduler,
+                                 warm=(gspec.path, list(spec.params), list(spec.sets))):
                 row["overrides"] = overrides[row["run"]]
                 journal.append(row)
                 rows[row["run"]] = row

@@ -17,7 +17,7 @@ from __future__ import annotations
 import os
 import shutil
 import time
-from typing import Any, Callable, Dict, Iterable, Iterator, List, Optional
+from typing import Any, Callable, Dict, Iterable, Iterator, List, Optional, Sequence
 
 __all__ = ["run_one", "flatten_summary", "select_fields", "iter_rows", "make_task",
            "SweepHookError"]
@@ -206,12 +206,19 @@ def _serial(tasks: Iterable[dict], **_kw) -> Iterator[dict]:
         yield run_one(t)
 
 
-def _warm(_=None):
-    """Worker initializer: import the runtime and the numerics before the first task."""
+def _warm(graph: Optional[str] = None, params: Sequence[str] = (), sets: Sequence[str] = ()):
+    """Worker start-up: import the runtime and, given the graph, build it once (no run) so that the
+    node modules are imported before the first task (that cost is the engine's, not a run's)."""
     import numpy  # noqa: F401
     import scipy.integrate  # noqa: F401
 
-    from .. import graph  # noqa: F401
+    from ..graph import build_local
+    if graph:
+        try:
+            build_local(_spec(graph), params_files=params, sets=sets, log_stream=_Null(),
+                        log_level="FATAL")
+        except Exception:  # noqa: BLE001 - the runs report it
+            pass
 
 
 def _windowed(submit: Callable, wait_one: Callable, tasks: Iterable[dict], window: int):
@@ -239,7 +246,8 @@ def _windowed(submit: Callable, wait_one: Callable, tasks: Iterable[dict], windo
                    "bag": None}
 
 
-def _local(tasks: Iterable[dict], workers: Optional[int] = None, **_kw) -> Iterator[dict]:
+def _local(tasks: Iterable[dict], workers: Optional[int] = None, warm: tuple = (),
+           **_kw) -> Iterator[dict]:
     import concurrent.futures as cf
     import multiprocessing as mp
     n = workers or os.cpu_count() or 1
@@ -250,7 +258,8 @@ def _local(tasks: Iterable[dict], workers: Optional[int] = None, **_kw) -> Itera
     ctx = mp.get_context(method)
     if method == "forkserver":
         ctx.set_forkserver_preload(["twin_runtime.sweep.engine", "numpy", "scipy.integrate"])
-    with cf.ProcessPoolExecutor(max_workers=n, mp_context=ctx, initializer=_warm) as pool:
+    with cf.ProcessPoolExecutor(max_workers=n, mp_context=ctx, initializer=_warm,
+                                initargs=tuple(warm)) as pool:
         def wait_one(pending):
             done, _ = cf.wait(list(pending), return_when=cf.FIRST_COMPLETED)
             return next(iter(done))
@@ -264,7 +273,7 @@ def _local(tasks: Iterable[dict], workers: Optional[int] = None, **_kw) -> Itera
 
 
 def _dask(tasks: Iterable[dict], workers: Optional[int] = None, scheduler: Optional[str] = None,
-          **_kw) -> Iterator[dict]:
+          warm: tuple = (), **_kw) -> Iterator[dict]:
     try:
         import logging
 
@@ -281,7 +290,7 @@ def _dask(tasks: Iterable[dict], workers: Optional[int] = None, scheduler: Optio
                                dashboard_address=None, silence_logs=logging.ERROR)
         client = Client(cluster)
     try:
-        client.run(_warm)
+        client.run(_warm, *warm)
         n = sum(w.get("nthreads", 1) for w in client.scheduler_info()["workers"].values()) or 1
 
         def submit(t):

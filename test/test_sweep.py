@@ -1,0 +1,300 @@
+"""pneumatic-twins sweep (issue 10): specs and plans, reproducibility, the seed reaching the sensor
+noise, failure rows, --resume, the local pool and a Dask LocalCluster giving the serial table, bags on
+request, the bad-key error before any run, the anti-stall verdicts, sweep-plot."""
+import json
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from twin_runtime import cli as cli_mod
+from twin_runtime.params import ParameterError, parse_set
+from twin_runtime.sweep import table as tbl
+from twin_runtime.sweep.driver import run_sweep, validate
+from twin_runtime.sweep.engine import flatten_summary, select_fields
+from twin_runtime.sweep.spec import (SweepSpec, format_set, load_spec_file, parse_vary, plan_runs,
+                                     run_seed)
+
+HERE = Path(__file__).resolve().parent
+CONFIG = HERE.parent / "config"
+
+STEP = ["antistall_compressor.mode=step"]
+
+
+def antistall_spec(vary, runs=1, seed=0, duration=0.3, **kw):
+    return SweepSpec(graph="antistall", vary=[parse_vary(v) for v in vary], runs=runs, seed=seed,
+                     duration_s=duration, sets=list(STEP), **kw)
+
+
+def table_wo_wall(out):
+    t = tbl.read_table(os.path.join(out, "results.parquet"))
+    t.pop("wall_time_s")
+    return t
+
+
+# --------------------------------------------------------------------------- specs, plans
+
+def test_vary_kinds_and_grid_product_first_key_slowest():
+    spec = SweepSpec(vary=[parse_vary("a.x=list:1,2"), parse_vary("a.y=linspace:0:1:3"),
+                           parse_vary("a.z=uniform:10:20")], runs=2, seed=4)
+    plan = plan_runs(spec)
+    assert len(plan) == 2 * 3 * 2
+    assert [p["overrides"]["a.x"] for p in plan] == [1] * 6 + [2] * 6
+    assert [p["overrides"]["a.y"] for p in plan[:6]] == [0.0, 0.0, 0.5, 0.5, 1.0, 1.0]
+    z = [p["overrides"]["a.z"] for p in plan]
+    assert all(10 <= v < 20 for v in z) and len(set(z)) == len(z)
+    assert [p["run"] for p in plan] == list(range(12))
+    assert plan == plan_runs(spec)                       # a pure function of the spec
+    assert [p["seed"] for p in plan] == [run_seed(4, i) for i in range(12)]
+    assert len({p["seed"] for p in plan}) == 12
+
+
+def test_lhs_puts_one_draw_in_each_stratum():
+    n = 20
+    spec = SweepSpec(vary=[parse_vary("a.u=uniform:0:1"), parse_vary("a.n=normal:5:2"),
+                           parse_vary("a.t=truncnormal:0:1:-0.5:2")], runs=n, seed=1, lhs=True)
+    plan = plan_runs(spec)
+    from scipy import stats
+    u = np.array([p["overrides"]["a.u"] for p in plan])
+    nn = stats.norm.cdf([p["overrides"]["a.n"] for p in plan], 5, 2)
+    t = np.array([p["overrides"]["a.t"] for p in plan])
+    tt = stats.truncnorm.cdf(t, -0.5, 2.0)
+    for col in (u, nn, tt):
+        assert sorted(np.floor(col * n).astype(int)) == list(range(n))
+    assert t.min() >= -0.5 and t.max() <= 2.0
+
+
+@pytest.mark.parametrize("text", ["a.x", "a.x=unif:0:1", "a.x=uniform:1:0", "a.x=normal:0:-1",
+                                  "a.x=linspace:0:1:2.5", "a.x=list:", "a.x=uniform:0:b",
+                                  "nodot=list:1"])
+def test_bad_vary_spec_is_one_line_parameter_error(text):
+    with pytest.raises(ParameterError) as e:
+        parse_vary(text)
+    assert "\n" not in e.value.line() and e.value.line().startswith("error: ")
+
+
+def test_format_set_reads_back_exactly():
+    for v in (0.1, 1e-05, 12345.678901234567, -3.0, 7, "step", True, 2.5e-300):
+        assert parse_set(format_set("n.k", v))[2] == v
+
+
+def test_flatten_names_events_and_indexes_legs():
+    s = {"events": [{"name": "ramp", "t_s": 1.0}, {"name": "stop", "t_s": 2.0},
+                    {"name": "ramp", "t_s": 3.0}], "legs": [{"x": 1.5}], "arr": np.float64(2.0)}
+    f = flatten_summary(s)
+    assert f == {"events.ramp.0.t_s": 1.0, "events.stop.0.t_s": 2.0, "events.ramp.1.t_s": 3.0,
+                 "legs.0.x": 1.5, "arr": 2.0}
+    assert select_fields(f, ["events.ramp", "legs.0.x", "missing"]) == {
+        "events.ramp.0.t_s": 1.0, "events.ramp.1.t_s": 3.0, "legs.0.x": 1.5, "missing": None}
+
+
+def test_spec_file(tmp_path):
+    p = tmp_path / "s.yaml"
+    p.write_text("vary:\n  antistall_plant.actuator.xi: [20000.0, 90000.0]\n"
+                 "  antistall_plant.actuator.S_C: uniform:0.003:0.005\nruns: 3\nseed: 7\n"
+                 "set: [antistall_compressor.mode=step]\nduration_s: 0.5\n")
+    s = load_spec_file(p)
+    assert [v.kind for v in s.vary] == ["list", "uniform"] and s.runs == 3 and s.seed == 7
+    assert len(plan_runs(s)) == 6
+    p.write_text("vary: {a.x: 'uniform:2:1'}\n")
+    with pytest.raises(ParameterError) as e:
+        load_spec_file(p)
+    assert "s.yaml" in e.value.line()
+
+
+# --------------------------------------------------------------------------- runs
+
+def test_same_seed_same_table_other_seed_other_draws(tmp_path):
+    vary = ["antistall_plant.actuator.xi=uniform:20000:100000"]
+    a, b, c = (run_sweep(antistall_spec(vary, runs=3, seed=s, duration=1.3), str(tmp_path / d),
+                         engine="serial") for s, d in ((11, "a"), (11, "b"), (12, "c")))
+    assert a["ok"] == b["ok"] == 3 and a["failed"] == 0
+    ta, tb, tc = (table_wo_wall(str(tmp_path / d)) for d in "abc")
+    assert ta == tb
+    assert ta["antistall_plant.actuator.xi"] != tc["antistall_plant.actuator.xi"]
+    assert ta["run.y_final_m"] != tc["run.y_final_m"]      # the xi reached the plant
+    cols = list(ta)
+    assert cols[:6] == ["run", "antistall_plant.actuator.xi", "seed", "status", "error",
+                        "sim_time_s"]
+
+
+def test_run_seed_reaches_the_sensor_noise(tmp_path):
+    """The sweep sets every node's `seed` parameter to the run's seed: same seed, same noise."""
+    graph = tmp_path / "noise.graph.yaml"
+    nodes = "".join(f"  - name: {n}\n    executable: {n}\n    params: [{CONFIG / 'porto_alegre.yaml'}]\n"
+                    for n in ("aeromovel_plant", "aeromovel_sensors", "aeromovel_trip_sequencer"))
+    graph.write_text(f"graph: noise\nduration_s: 0.3\nsummary: sweep_helpers:MeasuredNoise\n"
+                     f"nodes:\n{nodes}")
+    spec = SweepSpec(graph=str(graph), runs=3, seed=5)
+    _, _, seed_keys = validate(spec)
+    assert seed_keys == ["aeromovel_sensors.seed"]
+    run_sweep(spec, str(tmp_path / "a"), engine="serial")
+    t = tbl.read_table(str(tmp_path / "a"))
+    p = [[t[f"p1al_pa.{k}"][i] for k in range(5)] for i in range(3)]
+    assert p[0] != p[1] != p[2]
+    spec2 = SweepSpec(graph=str(graph), runs=3, seed=5,
+                      sets=[f"aeromovel_sensors.seed={run_seed(5, 1)}"])
+    _, _, keys2 = validate(spec2)
+    assert keys2 == []                                  # a fixed seed is left alone
+    run_sweep(spec2, str(tmp_path / "b"), engine="serial")
+    t2 = tbl.read_table(str(tmp_path / "b"))
+    assert [t2[f"p1al_pa.{k}"][0] for k in range(5)] == p[1]
+
+
+def test_bad_combination_is_a_failed_row_and_the_sweep_goes_on(tmp_path):
+    res = run_sweep(antistall_spec(["antistall_plant.actuator.S_C=list:0.004,-1.0,0.003"]),
+                    str(tmp_path / "s"), engine="serial")
+    assert (res["runs"], res["ok"], res["failed"]) == (3, 2, 1)
+    t = tbl.read_table(str(tmp_path / "s"))
+    assert t["status"] == ["ok", "failed", "ok"]
+    assert t["error"][0] is None and t["error"][2] is None
+    err = t["error"][1]
+    assert "antistall_plant" in err and "actuator.S_C" in err and "-1.0" in err and "> 0" in err
+    assert t["run.y_final_m"][1] is None and t["run.y_final_m"][0] is not None
+
+
+def test_resume_runs_the_rest_and_gives_the_uninterrupted_table(tmp_path):
+    vary = ["antistall_plant.actuator.xi=linspace:20000:100000:5"]
+    full = run_sweep(antistall_spec(vary), str(tmp_path / "full"), engine="serial")
+    out = str(tmp_path / "part")
+
+    def interrupt(done, total, failed):          # Ctrl-C (SIGTERM too) after the second row
+        if done == 2:
+            raise KeyboardInterrupt
+    part = run_sweep(antistall_spec(vary), out, engine="local", workers=2, progress=interrupt)
+    assert part["runs"] == 2 and part["interrupted"]
+    assert len(tbl.read_table(out)["run"]) == 2           # what finished is in the table
+    with open(os.path.join(out, tbl.JOURNAL), "a") as f:
+        f.write('{"run": 4, "seed": 1, "sta')               # a line torn by a kill
+    with pytest.raises(ParameterError, match="--resume"):
+        run_sweep(antistall_spec(vary), out, engine="serial")
+    with pytest.raises(ParameterError, match="different 'vary'"):
+        run_sweep(antistall_spec(["antistall_plant.actuator.xi=linspace:20000:100000:6"]), out,
+                  engine="serial", resume=True)
+    rest = run_sweep(antistall_spec(vary), out, engine="serial", resume=True)
+    assert (rest["resumed"], rest["runs"], rest["interrupted"]) == (2, 5, False)
+    assert full["runs"] == 5
+    assert table_wo_wall(out) == table_wo_wall(str(tmp_path / "full"))
+
+
+def test_local_pool_gives_the_serial_table(tmp_path):
+    spec = lambda: antistall_spec(["antistall_plant.actuator.xi=uniform:20000:100000"], runs=4,
+                                  seed=3)
+    run_sweep(spec(), str(tmp_path / "serial"), engine="serial")
+    res = run_sweep(spec(), str(tmp_path / "local"), engine="local", workers=2)
+    assert res["ok"] == 4
+    assert table_wo_wall(str(tmp_path / "local")) == table_wo_wall(str(tmp_path / "serial"))
+
+
+def test_dask_local_cluster_gives_the_serial_table(tmp_path):
+    pytest.importorskip("distributed")
+    spec = lambda: antistall_spec(["antistall_plant.actuator.S_C=list:0.003,-1.0,0.005"])
+    run_sweep(spec(), str(tmp_path / "serial"), engine="serial")
+    res = run_sweep(spec(), str(tmp_path / "dask"), engine="dask", workers=1)
+    assert (res["ok"], res["failed"]) == (2, 1)
+    assert table_wo_wall(str(tmp_path / "dask")) == table_wo_wall(str(tmp_path / "serial"))
+
+
+def test_bags_only_for_failed_and_every_kth_run(tmp_path):
+    pytest.importorskip("mcap")
+    out = str(tmp_path / "s")
+    spec = antistall_spec(["antistall_plant.actuator.xi=list:20000.0,30000.0,40000.0,50000.0"],
+                          duration=0.05)
+    run_sweep(spec, out, engine="serial", record_every=3)
+    t = tbl.read_table(out)
+    assert sorted(os.listdir(os.path.join(out, "bags"))) == ["run_000000", "run_000003"]
+    assert os.path.exists(os.path.join(out, "bags", "run_000003", "metadata.yaml"))
+    out2 = str(tmp_path / "f")
+    run_sweep(antistall_spec(["antistall_plant.actuator.S_C=list:0.004,-1.0"], duration=0.05),
+              out2, engine="serial", record_failed=True)
+    assert os.listdir(os.path.join(out2, "bags")) in ([], ["run_000001"])
+    assert not os.path.exists(os.path.join(out2, "bags", "run_000000"))
+    assert t["status"] == ["ok"] * 4
+    run_sweep(antistall_spec(["antistall_plant.actuator.xi=list:1.0"]), str(tmp_path / "n"),
+              engine="serial")
+    assert not os.path.exists(os.path.join(str(tmp_path / "n"), "bags"))
+
+
+# --------------------------------------------------------------------------- CLI
+
+def test_cli_bad_key_fails_before_the_first_run_with_one_line(tmp_path, capsys):
+    out = tmp_path / "s"
+    rc = cli_mod.main(["sweep", "antistall", "--out", str(out), "--vary",
+                       "antistall_plant.actuator.S_X=list:0.003,0.004"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1
+    assert err[0].startswith("error: --vary: node 'antistall_plant': key 'actuator.S_X'")
+    assert "did you mean 'actuator.S_C'" in err[0]
+    assert not (out / tbl.JOURNAL).exists()
+    rc = cli_mod.main(["sweep", "antistall", "--out", str(out), "--set",
+                       "antistall_plant.actuator.nope=1.0", "--vary",
+                       "antistall_plant.actuator.xi=list:1.0"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and "actuator.nope" in err[0]
+    rc = cli_mod.main(["sweep", "antistall", "--out", str(out), "--vary",
+                       "antistall_plant.actuator.xi=gauss:1:2"])
+    assert rc == 2 and "unknown kind" in capsys.readouterr().err
+
+
+def test_cli_json_line(tmp_path, capsys):
+    rc = cli_mod.main(["sweep", "antistall", "--out", str(tmp_path / "s"), "--vary",
+                       "antistall_plant.actuator.xi=list:30000.0,60000.0", "--set", STEP[0],
+                       "--duration", "0.2", "--engine", "serial", "--json",
+                       "--collect", "run.stable", "linear"])
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert rc == 0 and len(lines) == 1
+    res = json.loads(lines[0])
+    assert (res["runs"], res["failed"]) == (2, 0) and res["wall_time_s"] > 0
+    assert res["table"]["csv"].endswith("results.csv")
+    cols = list(tbl.read_table(res["table"]["csv"]))
+    assert [c for c in cols if "." in c and not c.startswith("antistall_plant")] == [
+        "run.stable", "linear.stable", "linear.periodic", "linear.slowest_pole_re"]
+
+
+# --------------------------------------------------------------------------- anti-stall verdicts
+
+def test_response_verdicts_on_known_responses():
+    from antistall_twin.analysis.sweep_summary import response_verdicts
+    t = np.linspace(0, 10, 2001)
+    y0, dy = 1e-3, 5e-4
+    step = t >= 1.0
+    tau = np.where(step, t - 1.0, 0.0)
+    aper = y0 + dy * (1 - np.exp(-3 * tau)) * step
+    osc = y0 + dy * (1 - np.exp(-0.8 * tau) * np.cos(6 * tau)) * step
+    grow = y0 + dy * (1 - np.exp(0.3 * tau) * np.cos(6 * tau)) * step
+    a, o, g = (response_verdicts(t, y, 1.0) for y in (aper, osc, grow))
+    assert (a["stable"], a["periodic"]) == (True, False)
+    assert (o["stable"], o["periodic"]) == (True, True) and o["overshoot_pct"] > 10
+    assert g["stable"] is False
+    assert a["settling_time_s"] == pytest.approx(-math.log(0.02) / 3, abs=0.02)
+
+
+def test_antistall_runs_agree_with_the_linear_model(tmp_path):
+    """At the default set the twin is stable and aperiodic (docs/model-notes.md, fig. 4b with the
+    derived sign): the run's verdict and the linearised model's agree over an (S_C, xi) grid."""
+    run_sweep(antistall_spec(["antistall_plant.actuator.S_C=list:0.003,0.005",
+                              "antistall_plant.actuator.xi=list:26320.0,98230.0"], duration=3.0),
+              str(tmp_path / "s"), engine="serial")
+    t = tbl.read_table(str(tmp_path / "s"))
+    assert t["status"] == ["ok"] * 4
+    assert t["run.stable"] == t["linear.stable"] == t["simplified.stable"] == [True] * 4
+    assert t["run.periodic"] == t["simplified.periodic"] == [False] * 4
+    assert all(s > 0 for s in t["run.step_m"])
+
+
+def test_sweep_plot_map_with_analytic_and_hist(tmp_path, capsys):
+    out = str(tmp_path / "s")
+    run_sweep(antistall_spec(["antistall_plant.actuator.S_C=list:0.003,0.005",
+                              "antistall_plant.actuator.xi=list:30000.0,90000.0"], duration=0.2),
+              out, engine="serial")
+    png = str(tmp_path / "map.png")
+    rc = cli_mod.main(["sweep-plot", out, "--map", "antistall_plant.actuator.S_C",
+                       "antistall_plant.actuator.xi", "run.stable+run.periodic", "--analytic",
+                       "--out", png])
+    assert rc == 0 and os.path.getsize(png) > 10000
+    rc = cli_mod.main(["sweep-plot", os.path.join(out, "results.csv"), "--hist", "run.y_final_m"])
+    assert rc == 0 and os.path.exists(os.path.join(out, "hist.png"))
+    rc = cli_mod.main(["sweep-plot", out, "--hist", "nope"])
+    assert rc == 2 and "'nope' is not in the table" in capsys.readouterr().err
