@@ -47,12 +47,13 @@ def _aeromovel_spec(runs: int, seed: int) -> SweepSpec:
 def _table_wo_wall(out_dir):
     t = read_table(os.path.join(out_dir, "results.parquet"))
     t.pop("wall_time_s")
+    t.pop("cpu_time_s")
     return t
 
 
 def _csv_wo_wall(out_dir):
     with open(os.path.join(out_dir, "results.csv"), encoding="utf-8") as f:
-        return [line.rsplit(",", 1)[0] for line in f]
+        return [line.rsplit(",", 2)[0] for line in f]
 
 
 def _one(engine, runs, seed, workers, tmp):
@@ -60,16 +61,21 @@ def _one(engine, runs, seed, workers, tmp):
     cpu0 = os.times()
     res = run_sweep(_aeromovel_spec(runs, seed), out, engine=engine, workers=workers)
     cpu1 = os.times()
-    walls = read_table(os.path.join(out, "results.parquet"))["wall_time_s"]
-    run_sum = float(sum(walls))
+    t = read_table(os.path.join(out, "results.parquet"))
+    run_sum = float(sum(t["wall_time_s"]))
+    cpu_sum = float(sum(t["cpu_time_s"]))
     n_workers = 1 if engine == "serial" else workers
     overhead = (res["wall_time_s"] * n_workers - run_sum) / runs
     mean_run = run_sum / runs
     fig = {"wall_s": res["wall_time_s"], "failed": res["failed"], "mean_run_s": mean_run,
            "overhead_per_run_s": overhead, "overhead_pct": 100.0 * overhead / mean_run,
-           "driver_cpu_s": (cpu1.user - cpu0.user) + (cpu1.system - cpu0.system)}
+           "driver_cpu_s": (cpu1.user - cpu0.user) + (cpu1.system - cpu0.system),
+           "mean_run_cpu_s": cpu_sum / runs,
+           # the share of its CPUs the engine's runs got (1.0 on an idle machine)
+           "cpu_share": cpu_sum / (res["wall_time_s"] * n_workers)}
     print(f"{engine:>6}: {runs} runs in {res['wall_time_s']:.1f} s wall, mean run "
-          f"{mean_run:.3f} s, overhead {overhead * 1000:.1f} ms/run ({fig['overhead_pct']:.2f} %), "
+          f"{mean_run:.3f} s ({fig['mean_run_cpu_s']:.3f} CPU s, CPU share "
+          f"{fig['cpu_share']:.2f}), overhead {overhead * 1000:.1f} ms/run ({fig['overhead_pct']:.2f} %), "
           f"failed {res['failed']}", flush=True)
     return out, fig
 

@@ -31,6 +31,7 @@ def antistall_spec(vary, runs=1, seed=0, duration=0.3, **kw):
 def table_wo_wall(out):
     t = tbl.read_table(os.path.join(out, "results.parquet"))
     t.pop("wall_time_s")
+    t.pop("cpu_time_s")
     return t
 
 

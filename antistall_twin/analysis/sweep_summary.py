@@ -179,7 +179,9 @@ def analytic_map(x_key: str, y_key: str, xs, ys, params_files=(), sets=()) -> di
 
     Keys are as in ``--vary`` (``antistall_plant.actuator.S_C``); ``params_files`` / ``sets``: the
     sweep's fixed parameters (the plant's params of the graph plus ``--params`` / ``--set``).
-    Returns {"x", "y", "stable", "periodic" (or None), "title"} with (ny, nx) bool grids.
+    Returns a list of maps {"x", "y", "stable", "periodic" (or None), "title"} with (ny, nx) bool
+    grids: for (S_C, xi) fig. 4b with the derived sign (what the plant integrates) and with the
+    paper's printed sign; for (d6, d8) fig. 4a of the 5-state model.
     """
     from twin_runtime.params import ParamSet, unflatten
 
@@ -206,15 +208,19 @@ def analytic_map(x_key: str, y_key: str, xs, ys, params_files=(), sets=()) -> di
     xs = np.asarray(xs, float)
     ys = np.asarray(ys, float)
     a, b = (ys, xs) if swap else (xs, ys)
+    maps = []
     if plane == "sc_xi":
-        m = stability_map_sc_xi(p, a, b)
-        stable, periodic = m["stable"], m["periodic"]
-        title = "analytic (simplified model, fig. 4b)"
+        for conv, what in (("derived", "derived sign: the twin's physics"),
+                           ("paper", "printed sign of (46)-(47)")):
+            m = stability_map_sc_xi(p, a, b, convention=conv)
+            maps.append((m["stable"], m["periodic"], f"fig. 4b, simplified model, {what}"))
     else:
         m = stability_map_d6_d8(p, a, b)
-        stable, periodic = m["stable_full"], None
-        title = "analytic (5-state linear model, fig. 4a)"
-    if swap:
-        stable = stable.T
-        periodic = None if periodic is None else periodic.T
-    return {"x": xs, "y": ys, "stable": stable, "periodic": periodic, "title": title}
+        maps.append((m["stable_full"], None, "fig. 4a, 5-state linear model (Routh)"))
+    out = []
+    for stable, periodic, title in maps:
+        if swap:
+            stable = stable.T
+            periodic = None if periodic is None else periodic.T
+        out.append({"x": xs, "y": ys, "stable": stable, "periodic": periodic, "title": title})
+    return out

@@ -143,13 +143,14 @@ def run_one(task: dict) -> dict:
     """One run: build the graph with the task's overrides and seed, run it, flatten its summary.
 
     Returns {"run", "seed", "status" ("ok" | "failed"), "error", "fields": {...}, "wall_time_s",
-    "bag"}. Never raises for a bad combination or a failing run: the message goes in ``error``.
+    "cpu_time_s" (this process's CPU time for the run), "bag"}. Never raises for a bad combination or a failing run: the message goes in ``error``.
     """
     from ..graph import build_local
     from .spec import format_set
     t0 = time.perf_counter()
+    c0 = time.process_time()
     row = {"run": task["run"], "seed": task["seed"], "status": "ok", "error": None, "fields": {},
-           "wall_time_s": None, "bag": None}
+           "wall_time_s": None, "cpu_time_s": None, "bag": None}
     recorder = None
     bag = task.get("record")
     try:
@@ -196,6 +197,7 @@ def run_one(task: dict) -> dict:
         else:
             shutil.rmtree(bag, ignore_errors=True)
     row["wall_time_s"] = time.perf_counter() - t0
+    row["cpu_time_s"] = time.process_time() - c0
     return row
 
 
@@ -243,7 +245,7 @@ def _windowed(submit: Callable, wait_one: Callable, tasks: Iterable[dict], windo
         except Exception as exc:  # noqa: BLE001 - the worker died: the run is a failed row
             yield {"run": task["run"], "seed": task["seed"], "status": "failed",
                    "error": f"engine: {_error_line(exc)}", "fields": {}, "wall_time_s": None,
-                   "bag": None}
+                   "cpu_time_s": None, "bag": None}
 
 
 def _local(tasks: Iterable[dict], workers: Optional[int] = None, warm: tuple = (),

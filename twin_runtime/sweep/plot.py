@@ -5,8 +5,9 @@ and Y draws it as cells (pcolormesh), a random one as coloured points. A bool FI
 gives two regions; two bool fields joined by ``+`` (``run.stable+run.periodic``) give the three
 regions of the paper's fig. 4 (unstable / stable periodic / stable aperiodic). Failed runs are drawn
 as crosses. ``--analytic`` adds, beside it, the twin's analytic map of the same plane, asked from the
-graph's sweep hook (``analytic_map(x_key, y_key, xs, ys, params_files, sets)``; the anti-stall hook
-draws fig. 4b over (S_C, xi) and fig. 4a over (d6, d8)).
+graph's sweep hook module (``analytic_map(x_key, y_key, xs, ys, params_files, sets)`` -> a map or a
+list of maps, one panel each; the anti-stall hook draws fig. 4b over (S_C, xi), with the derived and
+the printed sign, and fig. 4a over (d6, d8)).
 """
 from __future__ import annotations
 
@@ -86,7 +87,7 @@ def _draw_map(ax, xs, ys, z, regions: bool, label: str, fail_xy=None):
         import matplotlib.patches as mpatches
         ax.legend(handles=[mpatches.Patch(color=c, label=r)
                            for c, r in zip(_REGION_COLOURS, REGIONS)], fontsize=7,
-                  loc="lower right")
+                  loc="upper left", framealpha=0.9)
         return None
     return m
 
@@ -142,14 +143,17 @@ def plot_table(table: str, *, hist: Optional[Sequence[str]] = None,
                 fn = getattr(mod, "analytic_map", None) if mod is not None else None
             if fn is not None:
                 spec = man.get("spec", {})
-                ref = fn(xk, yk, np.unique(X), np.unique(Y),
+                fine = [np.linspace(min(v), max(v), 61) if max(v) > min(v) else np.asarray([v[0]])
+                        for v in ([x for x in X if is_number(x)], [y for y in Y if is_number(y)])]
+                ref = fn(xk, yk, fine[0], fine[1],
                          _graph_params(man) + list(spec.get("params") or []),
                          list(spec.get("sets") or []))
             if ref is None:
                 raise ParameterError(f"--analytic: graph '{man.get('graph_name')}' has no "
                                      f"analytic map over ({xk}, {yk})")
-        ncol = 2 if ref is not None else 1
-        fig, axes = plt.subplots(1, ncol, figsize=(6.0 * ncol, 4.8), squeeze=False)
+        refs = [] if ref is None else (ref if isinstance(ref, list) else [ref])
+        ncol = 1 + len(refs)
+        fig, axes = plt.subplots(1, ncol, figsize=(5.2 * ncol, 4.6), squeeze=False)
         ax = axes[0, 0]
         m = _draw_map(ax, xs, ys, z[sel], regions, fk,
                       ([X[i] for i in fails], [Y[i] for i in fails]))
@@ -158,8 +162,8 @@ def plot_table(table: str, *, hist: Optional[Sequence[str]] = None,
         ax.set_xlabel(xk)
         ax.set_ylabel(yk)
         ax.set_title(f"sweep runs ({len(sel)} ok, {len(fails)} failed): {fk}", fontsize=9)
-        if ref is not None:
-            ax2 = axes[0, 1]
+        for j, ref in enumerate(refs):
+            ax2 = axes[0, 1 + j]
             rx, ry = np.asarray(ref["x"]), np.asarray(ref["y"])
             RX, RY = np.meshgrid(rx, ry)
             if ref.get("periodic") is not None:

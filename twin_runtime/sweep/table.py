@@ -5,7 +5,8 @@ an interrupted sweep keeps every run that finished; a line cut by a kill is igno
 ``DIR/results.csv`` and ``DIR/results.parquet`` are rebuilt from the rows (atomically: written to a
 temporary file, then renamed) every few seconds during the sweep and at its end. One row per run,
 sorted by run; columns: ``run``, the varied keys, ``seed``, ``status``, ``error``, the collected
-fields (in the order the runs produce them), ``wall_time_s``.
+fields (in the order the runs produce them), ``wall_time_s`` and ``cpu_time_s`` (the run's own wall
+and CPU time in its worker: the only columns that differ between two runs of the same sweep).
 """
 from __future__ import annotations
 
@@ -60,7 +61,7 @@ def table_columns(rows: List[dict], keys: List[str]) -> List[str]:
     for r in rows:
         for k in r.get("fields", {}):
             fields.setdefault(k, None)
-    return ["run", *keys, "seed", "status", "error", *fields, "wall_time_s"]
+    return ["run", *keys, "seed", "status", "error", *fields, "wall_time_s", "cpu_time_s"]
 
 
 def _records(rows: Iterable[dict], keys: List[str]):
@@ -72,6 +73,7 @@ def _records(rows: Iterable[dict], keys: List[str]):
         rec.update(seed=r.get("seed"), status=r.get("status"), error=r.get("error"))
         rec.update(r.get("fields", {}))
         rec["wall_time_s"] = r.get("wall_time_s")
+        rec["cpu_time_s"] = r.get("cpu_time_s")
         yield rec
 
 
