@@ -5,7 +5,9 @@
    ways through the same driver (twin_runtime.sweep.driver.run_sweep): the serial engine (a plain
    loop in this process), the local engine (process pool, 2 workers) and the Dask engine
    (LocalCluster, 2 single-threaded worker processes). Ratios = serial wall / engine wall.
-   Targets: local >= 1.8, dask >= 1.6.
+   Targets: local >= 1.8, dask >= 1.6. On a shared machine the three are disturbed differently;
+   each engine's CPU share (its runs' CPU time / (wall x workers)) and a CPU-normalised ratio are
+   printed too, and --order rotates the engines between repeats.
 2. Identity: the three results.parquet tables are compared column by column without wall_time_s
    (the only column that may differ); also the CSVs with that column cut.
 3. Overhead per run = (engine wall x workers - sum of the runs' own wall times) / runs, in % of the
@@ -112,6 +114,9 @@ def main(argv=None):
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--mem-runs", type=int, default=1000)
     ap.add_argument("--skip", nargs="*", default=[], choices=["serial", "local", "dask", "memory"])
+    ap.add_argument("--order", nargs=3, default=["serial", "local", "dask"],
+                    choices=["serial", "local", "dask"],
+                    help="order of the engines (rotate it between runs on a shared machine)")
     a = ap.parse_args(argv)
     result = {"machine": {"nproc": os.cpu_count(), "cpu": platform.processor() or platform.machine(),
                           "python": platform.python_version(),
@@ -120,7 +125,7 @@ def main(argv=None):
     load0 = os.getloadavg()
     with tempfile.TemporaryDirectory(prefix="sweep-bench-") as tmp:
         outs = {}
-        for engine in ("serial", "local", "dask"):
+        for engine in a.order:
             if engine in a.skip:
                 continue
             outs[engine], result[engine] = _one(engine, a.runs, a.seed, a.workers, tmp)
@@ -129,6 +134,13 @@ def main(argv=None):
                 if engine in result:
                     result[f"throughput_ratio_{engine}"] = (result["serial"]["wall_s"]
                                                             / result[engine]["wall_s"])
+                    # the same ratio with every run at the CPU time it took (what an idle
+                    # machine would show if the runs' CPU time does not change): workers x
+                    # (serial CPU + overhead per run) / (engine CPU + overhead per run)
+                    ser, eng = result["serial"], result[engine]
+                    result[f"cpu_normalised_ratio_{engine}"] = (
+                        a.workers * (ser["mean_run_cpu_s"] + ser["overhead_per_run_s"])
+                        / (eng["mean_run_cpu_s"] + eng["overhead_per_run_s"]))
         if len(outs) > 1:
             names = list(outs)
             ref = _table_wo_wall(outs[names[0]])
@@ -147,7 +159,8 @@ def main(argv=None):
                   f"peak {result['memory']['peak_rss_mb']:.1f} MB", flush=True)
     result["loadavg_before"] = load0
     result["loadavg_after"] = os.getloadavg()
-    for k in ("throughput_ratio_local", "throughput_ratio_dask"):
+    for k in ("throughput_ratio_local", "throughput_ratio_dask", "cpu_normalised_ratio_local",
+              "cpu_normalised_ratio_dask"):
         if k in result:
             print(f"{k}: {result[k]:.3f}")
     print(json.dumps(result))

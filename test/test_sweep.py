@@ -29,7 +29,7 @@ def antistall_spec(vary, runs=1, seed=0, duration=0.3, **kw):
 
 
 def table_wo_wall(out):
-    t = tbl.read_table(os.path.join(out, "results.parquet"))
+    t = tbl.read_table(out)          # results.parquet with pyarrow, else results.csv
     t.pop("wall_time_s")
     t.pop("cpu_time_s")
     return t
@@ -196,6 +196,14 @@ def test_dask_local_cluster_gives_the_serial_table(tmp_path):
     res = run_sweep(spec(), str(tmp_path / "dask"), engine="dask", workers=1)
     assert (res["ok"], res["failed"]) == (2, 1)
     assert table_wo_wall(str(tmp_path / "dask")) == table_wo_wall(str(tmp_path / "serial"))
+    # an existing cluster, by its scheduler address (--scheduler)
+    import logging
+    from distributed import LocalCluster
+    with LocalCluster(n_workers=1, threads_per_worker=1, dashboard_address=None,
+                      silence_logs=logging.ERROR) as cluster:
+        run_sweep(spec(), str(tmp_path / "sched"), engine="dask",
+                  scheduler=cluster.scheduler_address)
+    assert table_wo_wall(str(tmp_path / "sched")) == table_wo_wall(str(tmp_path / "serial"))
 
 
 def test_bags_only_for_failed_and_every_kth_run(tmp_path):
