@@ -267,9 +267,7 @@ def _local(tasks: Iterable[dict], workers: Optional[int] = None, warm: tuple = (
             return next(iter(done))
         try:
             yield from _windowed(lambda t: pool.submit(run_one, t), wait_one, tasks, 2 * n)
-        except BaseException:
-            for f in list(getattr(pool, "_pending_work_items", {}).values()):
-                f.future.cancel()
+        except BaseException:   # Ctrl-C: drop the queued runs, let the running ones end
             pool.shutdown(wait=False, cancel_futures=True)
             raise
 
