@@ -130,7 +130,8 @@ def test_run_seed_reaches_the_sensor_noise(tmp_path):
                      f"nodes:\n{nodes}")
     spec = SweepSpec(graph=str(graph), runs=3, seed=5)
     _, _, seed_keys = validate(spec)
-    assert seed_keys == ["aeromovel_sensors.seed"]
+    # the membrane sensors' noise and the phonic wheels' edge jitter
+    assert seed_keys == ["aeromovel_sensors.seed", "aeromovel_sensors.wheel_sensor.seed"]
     run_sweep(spec, str(tmp_path / "a"), engine="serial")
     t = tbl.read_table(str(tmp_path / "a"))
     p = [[t[f"p1al_pa.{k}"][i] for k in range(5)] for i in range(3)]
@@ -138,7 +139,7 @@ def test_run_seed_reaches_the_sensor_noise(tmp_path):
     spec2 = SweepSpec(graph=str(graph), runs=3, seed=5,
                       sets=[f"aeromovel_sensors.seed={run_seed(5, 1)}"])
     _, _, keys2 = validate(spec2)
-    assert keys2 == []                                  # a fixed seed is left alone
+    assert keys2 == ["aeromovel_sensors.wheel_sensor.seed"]   # a fixed seed is left alone
     run_sweep(spec2, str(tmp_path / "b"), engine="serial")
     t2 = tbl.read_table(str(tmp_path / "b"))
     assert [t2[f"p1al_pa.{k}"][0] for k in range(5)] == p[1]
