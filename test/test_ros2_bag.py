@@ -1,6 +1,6 @@
 """Bags under a real ROS 2 (Jazzy): rosbag2 reads the project's bags, ``ros2 bag record`` of the
 launched graph has the project recorder's topics and types, and recorded commands replayed into a
-plant (``ros2 bag play``, and the field_player node on rclpy) drive it.
+plant (``ros2 bag play``, and the field_player node under ``ros2 launch``) drive it.
 
 Skipped (one reason line) without rclpy / ros2 / the built package; every process is stopped by
 its process group (ros_helpers).
@@ -51,7 +51,10 @@ def test_ros2_bag_info_reads_the_projects_bag_as_pneumatic_twins_bag_info(aeromo
     topics, total = _ros2_bag_info(aeromovel_bag)
     assert total == ours["message_count"]
     assert topics == {t["name"]: (t["type"], t["count"]) for t in ours["topics"]}
-    assert len(topics) == 28
+    from twin_runtime.graph import load_graph
+    from twin_runtime.launch_support import graph_topics
+    graph = dict(t.split("=", 1) for t in graph_topics(load_graph("aeromovel")))
+    assert {name: typ for name, (typ, _) in topics.items()} == graph   # every topic of the graph
 
 
 def test_ros2_bag_record_of_the_launched_graph_has_the_recorders_topics(tmp_path):
@@ -119,19 +122,29 @@ def test_ros2_bag_play_of_recorded_commands_drives_the_plant(aeromovel_bag, tmp_
         w.close()
 
 
-def test_field_player_node_replays_a_bag_into_the_plant_on_rclpy(aeromovel_bag, tmp_path):
-    """The replay path on rclpy: ros2 run field_player (use_sim_time, the plant's /clock) with the
-    bag's command topics drives ros2 run aeromovel_plant: the vehicle departs (> 5 m)."""
+def test_field_player_node_under_ros2_launch_replays_a_bag_into_the_plant(aeromovel_bag, tmp_path):
+    """The replay path under ros2 launch: a launch file with the plant and the field_player node
+    (use_sim_time, the plant's /clock) playing the bag's command topics: the vehicle departs (> 5 m)."""
+    launch_file = tmp_path / "replay.launch.py"
+    launch_file.write_text(f"""
+from launch import LaunchDescription
+from launch_ros.actions import Node
+
+
+def generate_launch_description():
+    return LaunchDescription([
+        Node(package="pneumatic_twins", executable="aeromovel_plant", name="aeromovel_plant",
+             parameters=[{{"real_time_factor": 4.0}}], output="screen"),
+        Node(package="pneumatic_twins", executable="field_player", name="field_player",
+             parameters=[{{"use_sim_time": True, "bag": {str(aeromovel_bag)!r},
+                          "topics": {list(COMMANDS)!r}}}], output="screen"),
+    ])
+""")
     w = _position_watcher()
     pos = w.values.setdefault("/aeromovel/vehicle/position", [])
-    topics = "[" + ", ".join(f"'{t}'" for t in COMMANDS) + "]"
     try:
-        with h.running(["ros2", "run", "pneumatic_twins", "aeromovel_plant", "--ros-args",
-                        "-p", "real_time_factor:=4.0"], tmp_path / "plant.log"), \
-                h.running(["ros2", "run", "pneumatic_twins", "field_player", "--ros-args",
-                           "-p", "use_sim_time:=true", "-p", f"bag:={aeromovel_bag}",
-                           "-p", f"topics:={topics}"], tmp_path / "player.log"):
+        with h.running(["ros2", "launch", str(launch_file)], tmp_path / "launch.log"):
             assert w.spin_until(lambda: pos and pos[-1] > 5.0, 120), \
-                (tmp_path / "player.log").read_text()
+                (tmp_path / "launch.log").read_text()
     finally:
         w.close()
