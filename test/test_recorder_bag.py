@@ -204,6 +204,22 @@ def test_two_recordings_are_byte_identical(tmp_path):
     assert b"mcap-python" not in (tmp_path / "a" / "run" / "run_0.mcap").read_bytes()
 
 
+def test_fast_message_path_writes_the_same_bytes_as_the_mcap_library(tmp_path, monkeypatch):
+    """The recorder's packed Message-record path (one struct.pack per message) against the mcap
+    Writer's own add_message: the same file, byte for byte, over several chunks and every type."""
+    from twin_runtime import recorder as recorder_mod
+    stream = _messages(300)
+    fast = _record(tmp_path / "fast" / "run", stream, chunk_size=2048)
+    assert fast._add.__name__ == "add"                  # the fast path was taken
+    monkeypatch.setattr(recorder_mod, "_fast_add_message", lambda writer, chunk_size: None)
+    lib = _record(tmp_path / "lib" / "run", stream, chunk_size=2048)
+    assert lib._add.__name__ == "add_message"
+    for name in ("run_0.mcap", "metadata.yaml"):
+        a = (tmp_path / "fast" / "run" / name).read_bytes()
+        b = (tmp_path / "lib" / "run" / name).read_bytes()
+        assert a == b, name
+
+
 def test_refuses_to_overwrite_a_non_empty_directory(tmp_path):
     path = tmp_path / "bag"
     path.mkdir()

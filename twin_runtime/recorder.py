@@ -46,10 +46,11 @@ import json
 import operator
 import os
 import re
+import struct
 from pathlib import Path
 
 from mcap.data_stream import RecordBuilder
-from mcap.records import DataEnd, Footer
+from mcap.records import DataEnd, Footer, MessageIndex, Opcode
 from mcap.well_known import MessageEncoding, SchemaEncoding
 from mcap.writer import CompressionType, Writer
 
@@ -219,6 +220,57 @@ def _check_time(topic, t_ns) -> int:
 # ----------------------------------------------------------------------------------------------
 # the output stream
 
+_MESSAGE_HEAD = struct.Struct("<BQHIQQ")    # opcode, record length, channel, sequence, log, publish
+
+
+def _fast_add_message(writer, chunk_size):
+    """A drop-in for ``writer.add_message`` (chunked Writer) that packs the Message record with one
+    ``struct.pack`` instead of the library's six ``write*`` calls and a seek back for the length:
+    the same bytes, the same statistics and message indexes (``test_recorder`` compares the files
+    byte for byte), ~3x cheaper per message. It reaches the Writer's private chunk builder, so it
+    returns None (use ``add_message``) when this mcap version lays it out otherwise."""
+    cb = getattr(writer, "_Writer__chunk_builder", None)
+    stats = getattr(writer, "_Writer__statistics", None)
+    finalize = getattr(writer, "_Writer__finalize_chunk", None)
+    if (cb is None or stats is None or finalize is None
+            or not hasattr(cb, "record_writer") or not hasattr(cb, "message_indices")
+            or not hasattr(getattr(cb, "record_writer"), "_buffer")
+            or int(Opcode.MESSAGE) != 5):
+        return None
+    pack = _MESSAGE_HEAD.pack
+    counts = stats.channel_message_counts
+    indices = cb.message_indices
+    opcode = int(Opcode.MESSAGE)
+
+    def add(channel_id, log_time, data, publish_time, sequence=0):
+        if stats.message_count == 0:
+            stats.message_start_time = log_time
+        elif log_time < stats.message_start_time:
+            stats.message_start_time = log_time
+        if log_time > stats.message_end_time:
+            stats.message_end_time = log_time
+        counts[channel_id] += 1
+        stats.message_count += 1
+        if cb.num_messages == 0:
+            cb.message_start_time = log_time
+        elif log_time < cb.message_start_time:
+            cb.message_start_time = log_time
+        if log_time > cb.message_end_time:
+            cb.message_end_time = log_time
+        buf = cb.record_writer._buffer          # replaced by a new BytesIO at every chunk end
+        index = indices.get(channel_id)
+        if not index:
+            index = indices[channel_id] = MessageIndex(channel_id=channel_id, records=[])
+        index.records.append((log_time, buf.tell()))
+        cb.num_messages += 1
+        buf.write(pack(opcode, 22 + len(data), channel_id, sequence, log_time, publish_time))
+        buf.write(data)
+        if buf.tell() > chunk_size:
+            finalize()
+
+    return add
+
+
 class _FdStream:
     """Unbuffered binary file: what the mcap Writer writes reaches the OS at once (one ``os.write``
     per chunk), so a hard kill cannot lose a completed chunk in a user-space buffer."""
@@ -280,7 +332,7 @@ class Recorder:
         self._writer = Writer(self._stream, chunk_size=chunk_size,
                               compression=CompressionType.NONE, enable_crcs=True)
         self._writer.start(profile="ros2", library=LIBRARY)
-        self._add = self._writer.add_message
+        self._add = _fast_add_message(self._writer, chunk_size) or self._writer.add_message
         self._schemas: dict = {}        # type name -> schema id
         self._topics: dict = {}         # topic -> [channel id, serialize, count] or None (filtered)
         self._meta: list = []           # (topic, type, qos list, hash) in add order
