@@ -337,3 +337,54 @@ def test_aeromovel_simulator_outputs_hand_over_the_derivative_without_changing_t
         assert xa == xb
         assert b.outputs(u) == outputs(xb, u, b.p)
     assert b.stats["rhs_calls"] == a.stats["rhs_calls"] - 39
+
+
+def _positioner_staircase():
+    """A valve positioner's command: 2 % of stroke every 3 ticks of 0.05 s, 0.5 -> 0.8 and back."""
+    ups = [0.5 + 0.02 * k for k in range(16)]
+    levels = ups + ups[::-1]
+    return [(0.05 * (i + 1), levels[(i // 3) % len(levels)]) for i in range(3 * len(levels))]
+
+
+def test_small_input_moves_keep_the_jacobian_and_the_step_and_agree_with_radau():
+    """jac_input_tol and h_input_change on a stiff chain driven by a positioner staircase: fewer
+    Jacobians and rejections than a refresh at every move, and the same solution as Radau to the
+    tolerance's scale (the W-method's order does not need the exact Jacobian)."""
+    rhs, x0, atol = _pneumatic_like()
+    settle = ZohStepper(rhs, 0.0, x0, None, rtol=1e-6, atol=atol, state_as="list")
+    xs = settle.advance(3.0, 0.5)
+    ticks = [(3.0 + t, u) for t, u in _positioner_staircase()]
+    runs = {}
+    for name, kw in (("refresh", {}), ("reuse", dict(jac_input_tol=0.1, h_input_change=True))):
+        s = ZohStepper(rhs, 3.0, xs, None, rtol=1e-6, atol=atol, state_as="list", **kw)
+        s.advance(3.0, 0.5)
+        for t, u in ticks:
+            s.advance(t, u)
+        runs[name] = s
+    # the reference: Radau across the same zero-order-hold intervals
+    x, t0 = np.array(xs), 3.0
+    for t, u in ticks:
+        x = solve_ivp(lambda tt, y: rhs(tt, y, u, None), (t0, t), x, method="Radau",
+                      rtol=1e-10, atol=[1e-4, 1e-4, 1e-10]).y[:, -1]
+        t0 = t
+    ref, scale = x, np.array(atol) + 1e-6 * np.abs(x)
+    for s in runs.values():
+        assert np.all(np.abs(s.x - ref) <= 30 * scale), (s.x - ref) / scale
+    fast, base = runs["reuse"].stats, runs["refresh"].stats
+    assert fast["jac_evals"] < 0.8 * base["jac_evals"], (fast, base)
+    assert fast["rejected"] <= base["rejected"]
+    assert fast["rhs_calls"] < base["rhs_calls"], (fast, base)
+    # a move beyond the tolerance still refreshes the Jacobian
+    s = runs["reuse"]
+    j0 = s.stats["jac_evals"]
+    s.advance(ticks[-1][0] + 0.05, 0.9)
+    assert s.stats["jac_evals"] >= j0 + 1
+
+
+def test_jac_input_tol_is_checked():
+    rhs, x0, atol = _pneumatic_like()
+    for bad in (-0.1, float("nan")):
+        with pytest.raises(ValueError, match="jac_input_tol"):
+            ZohStepper(rhs, 0.0, x0, None, atol=atol, jac_input_tol=bad)
+    with pytest.raises(ValueError, match="W-method"):
+        ZohStepper(rhs, 0.0, x0, None, atol=atol, jac_input_tol=0.1, method="ode23s")

@@ -118,6 +118,23 @@ def _same(a, b):
         return False
 
 
+def _close(a, b, tol):
+    """True when the flat float inputs a and b (floats, or tuples/lists of the same length) differ by at
+    most tol * max(1, |a_i|, |b_i|) in every entry; anything else counts as not close."""
+    if type(a) is float and type(b) is float:
+        a, b = (a,), (b,)
+    if type(a) not in (tuple, list) or type(b) not in (tuple, list) or len(a) != len(b):
+        return False
+    try:
+        for ai, bi in zip(a, b):
+            d = abs(ai - bi)
+            if not d <= tol * max(1.0, abs(ai), abs(bi)):     # nan: not close
+                return False
+    except TypeError:
+        return False
+    return True
+
+
 class ZohStepper:
     """Stiff Rosenbrock-W (ROS34PW2) integrator that keeps step size and Jacobian between ZOH intervals.
 
@@ -135,6 +152,16 @@ class ZohStepper:
     h_max : optional largest step [s]; default unlimited (the advance() interval always clips).
     state_as : "array" (default) or "list": type of ``x`` handed to rhs/jac.
     jac_on_input_change : recompute the Jacobian when u changes between calls (default True).
+    h_input_change : when u changes, start from no larger a step than the one proposed after the
+        first accepted step following the previous input change (default False: the remembered
+        step). A ZOH input that jumps every few ticks (a valve positioner) starts a fast transient
+        each time; the remembered cruise step would be rejected several times over (each
+        rejection with a stale Jacobian also refreshes it).
+    jac_input_tol : with ``jac_on_input_change``, keep the Jacobian when every entry of a flat float
+        input (tuple/list) is within ``jac_input_tol * max(1, |u_i|)`` of the input the Jacobian was
+        evaluated for (default 0: any change refreshes it). ROS34PW2 only: a W-method keeps its
+        order with an approximate Jacobian, and the error control and the stall rule still guard
+        the step (a valve opening moved by a few per cent barely moves d f / d x).
         With False a changed u only refreshes f(x); the W-method tolerates the stale Jacobian, and a
         rejection or a stalled step size triggers the refresh (cheaper when u changes every tick by
         small amounts: 4.4 instead of 12 rhs calls per tick in benchmarks/numerics.py).
@@ -153,7 +180,7 @@ class ZohStepper:
 
     def __init__(self, rhs, t0, x0, p, *, rtol=1e-6, atol=1e-6, jac=None, h0=None, h_max=None,
                  state_as="array", jac_on_input_change=True, autonomous=False, max_steps=100000,
-                 jac_max_age=None, method="ros34pw2"):
+                 jac_max_age=None, method="ros34pw2", jac_input_tol=0.0, h_input_change=False):
         if not callable(rhs):
             raise TypeError("ZohStepper: rhs must be callable rhs(t, x, u, p)")
         if jac is not None and not callable(jac):
@@ -202,6 +229,16 @@ class ZohStepper:
         self.state_as = state_as
         self._as_list = state_as == "list"
         self.jac_on_input_change = bool(jac_on_input_change)
+        jac_input_tol = float(jac_input_tol)
+        if not (jac_input_tol >= 0.0 and math.isfinite(jac_input_tol)):
+            raise ValueError(f"ZohStepper: jac_input_tol = {jac_input_tol!r}: accepted >= 0")
+        if jac_input_tol > 0.0 and method != "ros34pw2":
+            raise ValueError("ZohStepper: jac_input_tol > 0 needs a W-method (method='ros34pw2')")
+        self.jac_input_tol = jac_input_tol
+        self._u_jac = None       # the input the current Jacobian was evaluated for
+        self.h_input_change = bool(h_input_change)
+        self._h_change = None    # step proposed after the first accepted step after an input change
+        self._after_change = False
         self.autonomous = bool(autonomous)
         self.max_steps = int(max_steps)
         if method not in ("ros34pw2", "ode23s"):
@@ -326,6 +363,7 @@ class ZohStepper:
                 self._stall_backoff = 1
                 self._stall_wait = 0
         self._J = J
+        self._u_jac = self._u
         self._jac_fresh = True
         self._jac_age = 0
         self._jac_version += 1
@@ -447,8 +485,14 @@ class ZohStepper:
         st = self.stats
         st["advance_calls"] += 1
         if not self._have_u or not _same(u, self._u):
-            if self._have_u and self.jac_on_input_change:
+            if self._have_u and self.jac_on_input_change and not (
+                    self.jac_input_tol > 0.0 and self._J is not None
+                    and _close(u, self._u_jac, self.jac_input_tol)):
                 self._J = None
+            if self._have_u and self.h_input_change:
+                if self._h_change is not None and self.h is not None:
+                    self.h = min(self.h, self._h_change)
+                self._after_change = True
             self._F0 = None
             self._u = _freeze(u)
             self._have_u = True
@@ -527,6 +571,9 @@ class ZohStepper:
                 if h < hp * (1.0 - 1e-12) and fac >= 1.0:
                     h_next = max(h_next, hp)  # a clipped step does not shrink the memory
                 self.h = min(h_next, self.h_max)
+                if self._after_change:
+                    self._after_change = False
+                    self._h_change = self.h
                 self._stall_wait -= 1
                 if self._jac_age >= self.jac_max_age:
                     self._J = None  # re-evaluated lazily at the start of the next step

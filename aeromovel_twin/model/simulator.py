@@ -22,6 +22,15 @@ from .state import DEFAULT_ATOL, STATE_NAMES, initial_state
 __all__ = ["PlantSimulator", "DEFAULT_ATOL"]
 
 
+# A Jacobian is kept across input changes of up to 10 % of max(1, |u_i|) per input (ROS34PW2 is a
+# W-method; the error control and the stepper's stall rule still refresh a Jacobian that costs
+# steps), and after an input change the stepper starts from the step that followed the previous
+# change: the closed loop's positioners move a valve every few ticks, each move starts a fast
+# chamber-pressure transient, and the remembered cruise step (0.25 s) used to be rejected ~4
+# times per move. docs/performance.md (closed loop) has the figures.
+JAC_INPUT_TOL = 0.1
+
+
 class PlantSimulator:
     """Integrates the plant across zero-order-hold input intervals.
 
@@ -30,7 +39,7 @@ class PlantSimulator:
     """
 
     def __init__(self, p: AeromovelParams | None = None, x0=None, rtol=1e-6, atol=DEFAULT_ATOL,
-                 h_max=None, t0=0.0, jac_max_age=None):
+                 h_max=None, t0=0.0, jac_max_age=None, jac_input_tol=None):
         self.p = p if p is not None else AeromovelParams()
         self.c = compile_constants(self.p)
         x0 = initial_state(self.p) if x0 is None else [float(v) for v in x0]
@@ -39,7 +48,10 @@ class PlantSimulator:
         if not all(math.isfinite(v) for v in x0):
             raise ParameterError("x0", x0, "finite values")
         self._stepper = ZohStepper(rhs, t0, x0, self.c, rtol=rtol, atol=atol, h_max=h_max,
-                                   state_as="list", autonomous=True, jac_max_age=jac_max_age)
+                                   state_as="list", autonomous=True, jac_max_age=jac_max_age,
+                                   jac_input_tol=(JAC_INPUT_TOL if jac_input_tol is None
+                                                  else jac_input_tol),
+                                   h_input_change=True)
         self._u_obj = None
         self._u_tup = None
 
