@@ -223,6 +223,18 @@ def _check_time(topic, t_ns) -> int:
 _MESSAGE_HEAD = struct.Struct("<BQHIQQ")    # opcode, record length, channel, sequence, log, publish
 
 
+class _PackedMessageIndex(MessageIndex):
+    """MessageIndex whose record body is one struct.pack (the library writes 2 calls per entry)."""
+
+    def write(self, stream):
+        recs = self.records
+        body = struct.pack(f"<HI{2 * len(recs)}Q", self.channel_id, 16 * len(recs),
+                           *[v for pair in recs for v in pair])
+        stream.start_record(Opcode.MESSAGE_INDEX)
+        stream.write(body)
+        stream.finish_record()
+
+
 def _fast_add_message(writer, chunk_size):
     """A drop-in for ``writer.add_message`` (chunked Writer) that packs the Message record with one
     ``struct.pack`` instead of the library's six ``write*`` calls and a seek back for the length:
@@ -260,7 +272,7 @@ def _fast_add_message(writer, chunk_size):
         buf = cb.record_writer._buffer          # replaced by a new BytesIO at every chunk end
         index = indices.get(channel_id)
         if not index:
-            index = indices[channel_id] = MessageIndex(channel_id=channel_id, records=[])
+            index = indices[channel_id] = _PackedMessageIndex(channel_id=channel_id, records=[])
         index.records.append((log_time, buf.tell()))
         cb.num_messages += 1
         buf.write(pack(opcode, 22 + len(data), channel_id, sequence, log_time, publish_time))
