@@ -100,3 +100,16 @@ def test_compressor_replays_p2_from_a_bag(tmp_path, capsys):
     t1, v1 = read_series(dst, topics.P2_TOTAL)
     assert np.allclose(v1, np.interp(t1 - t1[0], t0 - t0[0], v0), rtol=1e-12)
     assert v1.min() < 4.0e5          # the deceleration of the source run is in it
+
+
+def test_valve_node_parameters_carry_their_range_and_unit():
+    import os as _os
+    from twin_runtime.local import LocalGraph
+    from antistall_twin.nodes.valve import AntistallValveNode
+    g = LocalGraph(log_stream=open(_os.devnull, "w"))
+    node = g.create_node("antistall_valve")
+    AntistallValveNode(node)
+    d = node.describe_parameter("valve.b_max")
+    assert d.floating_point_range == [(0.0, 0.03)] and d.read_only
+    assert "3 %" in d.description
+    assert "[m]" in node.describe_parameter("valve.y_crack").description

@@ -17,46 +17,39 @@ Opening the valve moves the operating point to a larger M_a at the same pi, away
 line: dSM > 0.
 """
 from dataclasses import dataclass, fields, asdict
-import math
 
-from .params import ParameterError
+from twin_spec import check_value
+
+from .params import ParameterError, _f
 
 __all__ = ["ValveParams", "valve_state"]
-
-_SPEC = {
-    "y_crack": ("valve", "m", "nonneg"),
-    "y_full": ("valve", "m", "pos"),
-    "b_max": ("valve", "-", "frac"),
-    "M_design": ("compressor", "kg/s", "pos"),
-    "p2_design": ("compressor", "Pa abs", "pos"),
-    "SM_design": ("compressor", "-", "pos"),
-    "n_s": ("compressor", "-", "pos"),
-}
-_ACCEPT = {"pos": "> 0", "nonneg": ">= 0", "frac": "> 0 and <= 0.03"}
 
 
 @dataclass(frozen=True)
 class ValveParams:
-    """Valve and compressor-map parameters (SI). b_max <= 0.03 (paper: at most 3 % of M_a)."""
-    y_crack: float = 1.0e-3       # m, rod travel where the valve starts to open
-    y_full: float = 9.0e-3        # m, rod travel where it is fully open
-    b_max: float = 0.03           # -, bleed fraction of M_a fully open (paper sec. 2)
-    M_design: float = 20.0        # kg/s, compressor mass flow at the design point
-    p2_design: float = 6.0e5      # Pa abs, compressor delivery pressure at the design point
-    SM_design: float = 0.15       # -, stall margin at the design point without bleed
-    n_s: float = 1.4              # -, exponent of the stall line pi_s(M)
+    """Valve and compressor-map parameters (SI). b_max <= 0.03 (paper: at most 3 % of M_a).
+
+    Each field is a ``twin_spec`` param that names its YAML group (``valve.y_crack``), as
+    AntistallParams does: the node's descriptors carry the range and the unit.
+    """
+    y_crack: float = _f(1.0e-3, "valve", lo=0.0, lo_open=False, unit="m",
+                        description="rod travel where the valve starts to open")
+    y_full: float = _f(9.0e-3, "valve", lo=0.0, unit="m",
+                       description="rod travel where it is fully open")
+    b_max: float = _f(0.03, "valve", lo=0.0, hi=0.03, unit="-",
+                      description="bleed fraction of M_a fully open (paper sec. 2: at most 3 %)")
+    M_design: float = _f(20.0, "compressor", lo=0.0, unit="kg/s",
+                         description="compressor mass flow at the design point")
+    p2_design: float = _f(6.0e5, "compressor", lo=0.0, unit="Pa",
+                          description="compressor delivery pressure at the design point, absolute")
+    SM_design: float = _f(0.15, "compressor", lo=0.0, unit="-",
+                          description="stall margin at the design point without bleed")
+    n_s: float = _f(1.4, "compressor", lo=0.0, unit="-",
+                    description="exponent of the stall line pi_s(M)")
 
     def __post_init__(self):
         for f in fields(self):
-            v = getattr(self, f.name)
-            group, unit, kind = _SPEC[f.name]
-            key = f"{group}.{f.name}"
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-                raise ParameterError(key, v, f"a finite number {_ACCEPT[kind]} {unit}")
-            v = float(v)
-            ok = {"pos": v > 0, "nonneg": v >= 0, "frac": 0 < v <= 0.03}[kind]
-            if not ok:
-                raise ParameterError(key, v, f"{_ACCEPT[kind]} {unit}")
+            v = check_value(f"{f.metadata['group']}.{f.name}", getattr(self, f.name), f.metadata)
             object.__setattr__(self, f.name, v)
         if not self.y_full > self.y_crack:
             raise ParameterError("valve.y_full", self.y_full, f"> valve.y_crack = {self.y_crack:g} m")
@@ -67,12 +60,12 @@ class ValveParams:
         for k, v in (d or {}).items():
             if isinstance(v, dict):
                 for kk, vv in v.items():
-                    if kk not in _SPEC or _SPEC[kk][0] != k:
+                    if kk not in _GROUP or _GROUP[kk] != k:
                         raise ParameterError(f"{k}.{kk}", vv, "a key of " + ", ".join(
-                            n for n, s in _SPEC.items() if s[0] == k))
+                            n for n, g in _GROUP.items() if g == k))
                     flat[kk] = vv
             else:
-                if k not in _SPEC:
+                if k not in _GROUP:
                     raise ParameterError(k, v, "a ValveParams name")
                 flat[k] = v
         return cls(**flat)
@@ -80,8 +73,12 @@ class ValveParams:
     def to_dict(self):
         out = {}
         for name, v in asdict(self).items():
-            out.setdefault(_SPEC[name][0], {})[name] = v
+            out.setdefault(_GROUP[name], {})[name] = v
         return out
+
+
+#: field -> YAML group, from the fields' metadata
+_GROUP = {f.name: f.metadata["group"] for f in fields(ValveParams)}
 
 
 def valve_state(y, p2, pH, vp):

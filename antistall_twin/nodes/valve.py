@@ -24,7 +24,7 @@ class AntistallValveNode:
     def __init__(self, node):
         self.node = node
         self._log = node.get_logger()
-        self.vp = ValveParams.from_dict(declare_params(node, ValveParams().to_dict()))
+        self.vp = ValveParams.from_dict(declare_params(node, ValveParams()))
         self.p2 = None
         self.pH = 101325.0
         self._pubs = {k: node.create_publisher(Float64, t, 10) for k, t in topics.VALVE_OUTPUTS.items()}
