@@ -36,7 +36,7 @@ from typing import Any, Callable, Dict, Iterable, List, Optional, Tuple
 
 from . import msg as _msg
 from .params import (ParameterError, GraphError, coerce_value, check_parameter_name,
-                     check_unknown_keys, IMPLICIT_PARAMETERS)
+                     check_unknown_keys, type_word, IMPLICIT_PARAMETERS)
 
 __all__ = ["LocalGraph", "LocalNode", "LocalTimer", "LocalPublisher", "LocalSubscription",
            "Parameter", "Time", "Duration", "CallbackError", "LogRecord"]
@@ -248,26 +248,8 @@ class Parameter:
 
     @property
     def type_(self) -> str:
-        v = self.value
-        if v is None:
-            return "NOT_SET"
-        if isinstance(v, bool):
-            return "BOOL"
-        if isinstance(v, int):
-            return "INTEGER"
-        if isinstance(v, float):
-            return "DOUBLE"
-        if isinstance(v, str):
-            return "STRING"
-        if isinstance(v, (list, tuple)):
-            if v and isinstance(v[0], bool):
-                return "BOOL_ARRAY"
-            if v and isinstance(v[0], int):
-                return "INTEGER_ARRAY"
-            if v and isinstance(v[0], str):
-                return "STRING_ARRAY"
-            return "DOUBLE_ARRAY"
-        return "BYTE_ARRAY"
+        """rclpy's Parameter.Type name of the value (``NOT_SET`` for None; params.type_word)."""
+        return type_word(self.value)
 
     def __repr__(self):
         return f"Parameter(name={self.name!r}, value={self.value!r})"
