@@ -20,8 +20,8 @@ NODES = {
     "antistall_compressor": "antistall_twin.nodes.compressor:CompressorNode",
     "antistall_plant": "antistall_twin.nodes.plant:AntistallPlantNode",
     "antistall_valve": "antistall_twin.nodes.valve:AntistallValveNode",
-    "field_player": "twin_runtime.player:BagPlayerNode",
-    "recorder": "twin_runtime.recorder_node:RecorderNode",
+    "field_player": "twin_runtime.field.player:BagPlayerNode",
+    "recorder": "twin_runtime.bag.recorder_node:RecorderNode",
 }
 
 # CLI plugins: name -> "module:register", register(subparsers) adds the twin's own subcommands.

@@ -5,7 +5,7 @@
                            [--duration S] [--start S] [--json]
 
 The Aeromovel column mapping is ``aeromovel_twin.analysis.compare``; the generic pieces are
-``twin_runtime.field``, ``twin_runtime.player`` and ``twin_runtime.replay``. Exit status 0, or 2 with
+``twin_runtime.field.importer``, ``twin_runtime.field.player`` and ``twin_runtime.field.replay``. Exit status 0, or 2 with
 one line ``error: ...`` for a user mistake (bad CSV, bag, parameters, existing output).
 """
 from __future__ import annotations
@@ -79,7 +79,7 @@ def _module(twin: str):
 
 def cmd_field_import(args) -> int:
     """Handler of ``pneumatic-twins field import``."""
-    from twin_runtime.field import FieldError
+    from twin_runtime.field.importer import FieldError
     try:
         res = _module(args.twin).import_csv(args.csv, args.out)
     except FieldError as exc:
@@ -128,8 +128,8 @@ def print_report(report: dict, out=None) -> None:
 
 def cmd_replay(args) -> int:
     """Handler of ``pneumatic-twins replay``."""
-    from twin_runtime.field import FieldError
-    from twin_runtime.local import CallbackError
+    from twin_runtime.field.importer import FieldError
+    from twin_runtime.backends.local import CallbackError
     from twin_runtime.params import ParameterError
     mod = _module("aeromovel")
     field = args.field

@@ -129,7 +129,7 @@ def breakdown(duration_s, repeats=2):
     """CPU seconds of: the model loop alone (simulate_trip), the graph without and with recording."""
     from twin_runtime.graph import build_local
     from twin_runtime.msg import type_name
-    from twin_runtime.recorder import Recorder
+    from twin_runtime.bag.recorder import Recorder
 
     from aeromovel_twin.analysis.trip import simulate_trip
 
@@ -167,7 +167,7 @@ def breakdown(duration_s, repeats=2):
 
 def command_timeline(bag_dir):
     """[(t_s, full commands dict)] from the command topics of a bag (changes applied in order)."""
-    from twin_runtime import bag
+    from twin_runtime.bag import reader as bag
 
     u = Inputs()
     current = {k: getattr(u, k) for k in COMMAND_TOPICS.values()}
@@ -184,7 +184,7 @@ def command_timeline(bag_dir):
 
 def reference_errors(bag_dir, sim_time_s, tick_s=0.05, rtol=1e-9):
     """(c): Radau on the recorded timeline; returns (errors {topic: max abs}, wall s)."""
-    from twin_runtime import bag
+    from twin_runtime.bag import reader as bag
 
     from aeromovel_twin.analysis.trip import replay_timeline
 

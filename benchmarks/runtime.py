@@ -41,10 +41,11 @@ import mcap  # noqa: E402
 import numpy as np  # noqa: E402
 from mcap.writer import CompressionType, Writer  # noqa: E402
 
-from twin_runtime import cdr, msgdefs  # noqa: E402
-from twin_runtime.local import LocalGraph  # noqa: E402
+from twin_runtime.bag import cdr  # noqa: E402
+from twin_runtime.bag import definitions as msgdefs
+from twin_runtime.backends.local import LocalGraph  # noqa: E402
 from twin_runtime.msg import Float64, type_name  # noqa: E402
-from twin_runtime.recorder import CHUNK_SIZE, LIBRARY, Recorder, default_qos, metadata_yaml  # noqa: E402
+from twin_runtime.bag.recorder import CHUNK_SIZE, LIBRARY, Recorder, default_qos, metadata_yaml  # noqa: E402
 
 
 def _cpu_model() -> str:

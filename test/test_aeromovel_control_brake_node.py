@@ -6,7 +6,7 @@ from collections import defaultdict
 
 import pytest
 
-from twin_runtime.local import LocalGraph, Parameter
+from twin_runtime.backends.local import LocalGraph, Parameter
 from twin_runtime.msg import Float64MultiArray, String
 from twin_runtime.params import ParameterError as RuntimeParameterError
 

@@ -93,7 +93,7 @@ class _Injector:
 
 def _plant_only(script, command_timeout_s=0.0):
     """The plant and an injector; the watchdog off unless asked (the injector sends once)."""
-    from twin_runtime.local import LocalGraph
+    from twin_runtime.backends.local import LocalGraph
     g = LocalGraph(log_stream=open(os.devnull, "w"))
     plant = plant_node.AeromovelPlantNode(g.create_node(
         "aeromovel_plant", parameters={"command_timeout_s": command_timeout_s}))
@@ -286,10 +286,10 @@ def test_ros2_launch_gives_every_node_the_file_and_no_node_rejects_the_shared_li
     """launch_plan passes config/porto_alegre.yaml to every node; rcl applies its `/**` section
     to each. What spin_node checks then: the node's overrides (attributed to the file) against
     what it declared. The sensors declare no line.* and must start; the others get the line."""
-    from twin_runtime import rclpy_backend as rb
+    from twin_runtime.backends import rclpy_backend as rb
     from twin_runtime.graph import load_graph, resolve_executable
     from twin_runtime.launch_support import launch_plan
-    from twin_runtime.local import LocalGraph
+    from twin_runtime.backends.local import LocalGraph
     from twin_runtime.params import check_unknown_keys
 
     spec = load_graph(GRAPH)
@@ -330,7 +330,7 @@ class _Streamer:
 
 
 def test_watchdog_latches_the_safe_state_and_only_a_rearm_clears_it():
-    from twin_runtime.local import LocalGraph
+    from twin_runtime.backends.local import LocalGraph
     g = LocalGraph(log_stream=open(os.devnull, "w"))
     plant = plant_node.AeromovelPlantNode(g.create_node("aeromovel_plant"))   # default 0.5 s
     cmds = {"/aeromovel/valves/vp1/command": (Float64, 1.0),

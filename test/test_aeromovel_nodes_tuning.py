@@ -3,7 +3,7 @@
 (declare_params' on-set hook, the same on the rclpy backend)."""
 import os
 
-from twin_runtime.local import LocalGraph, Parameter
+from twin_runtime.backends.local import LocalGraph, Parameter
 
 from aeromovel_twin.nodes import trajectory_controller as tn
 

@@ -14,7 +14,7 @@ PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
 
 def _write_bag(path, field_prefix=""):
-    from twin_runtime.recorder import Recorder
+    from twin_runtime.bag.recorder import Recorder
 
     rec = Recorder(str(path))
     T = plots.TOPICS

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from twin_runtime import cli as rt_cli
-from twin_runtime.bag import read_series
+from twin_runtime.bag.reader import read_series
 
 from antistall_twin.nodes import topics
 
@@ -104,7 +104,7 @@ def test_compressor_replays_p2_from_a_bag(tmp_path, capsys):
 
 def test_valve_node_parameters_carry_their_range_and_unit():
     import os as _os
-    from twin_runtime.local import LocalGraph
+    from twin_runtime.backends.local import LocalGraph
     from antistall_twin.nodes.valve import AntistallValveNode
     g = LocalGraph(log_stream=open(_os.devnull, "w"))
     node = g.create_node("antistall_valve")

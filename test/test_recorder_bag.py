@@ -9,8 +9,9 @@ import numpy as np
 import pytest
 import yaml
 
-from twin_runtime import bag, msg
-from twin_runtime.recorder import BagExistsError, Recorder, RecorderError
+from twin_runtime import msg
+from twin_runtime.bag import reader as bag
+from twin_runtime.bag.recorder import BagExistsError, Recorder, RecorderError
 from rosbags_helpers import plain as _plain
 
 rosbags_rosbag2 = pytest.importorskip("rosbags.rosbag2")
@@ -207,7 +208,7 @@ def test_two_recordings_are_byte_identical(tmp_path):
 def test_fast_message_path_writes_the_same_bytes_as_the_mcap_library(tmp_path, monkeypatch):
     """The recorder's packed Message-record path (one struct.pack per message) against the mcap
     Writer's own add_message: the same file, byte for byte, over several chunks and every type."""
-    from twin_runtime import recorder as recorder_mod
+    from twin_runtime.bag import recorder as recorder_mod
     stream = _messages(300)
     fast = _record(tmp_path / "fast" / "run", stream, chunk_size=2048)
     assert fast._add.__name__ == "add"                  # the fast path was taken
@@ -332,7 +333,7 @@ def test_sigkill_leaves_a_bag_readable_up_to_the_last_chunk(tmp_path):
     n = 5000
     child = textwrap.dedent(f"""
         import sys
-        from twin_runtime.recorder import Recorder
+        from twin_runtime.bag.recorder import Recorder
         from twin_runtime.msg import Float64
         rec = Recorder(sys.argv[1], chunk_size=4096)
         rec.add_topic("/x", "std_msgs/msg/Float64")

@@ -7,7 +7,8 @@ import pytest
 
 rosbags_typesys = pytest.importorskip("rosbags.typesys")
 
-from twin_runtime import cdr, msg  # noqa: E402
+from twin_runtime import msg  # noqa: E402
+from twin_runtime.bag import cdr
 from rosbags_helpers import plain as _plain
 
 TS = rosbags_typesys.get_typestore(rosbags_typesys.Stores.ROS2_JAZZY)

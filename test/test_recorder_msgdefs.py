@@ -3,7 +3,9 @@ import re
 
 import pytest
 
-from twin_runtime import cdr, msg, msgdefs
+from twin_runtime import msg
+from twin_runtime.bag import cdr
+from twin_runtime.bag import definitions as msgdefs
 
 rosbags_typesys = pytest.importorskip("rosbags.typesys")
 TS = rosbags_typesys.get_typestore(rosbags_typesys.Stores.ROS2_JAZZY)

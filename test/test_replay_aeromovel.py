@@ -12,11 +12,11 @@ import pytest
 
 from aeromovel_twin import topics as T
 from aeromovel_twin.analysis import compare
-from twin_runtime import field
+from twin_runtime.field import importer as field
 from twin_runtime.graph import build_local
 from twin_runtime.msg import type_name
-from twin_runtime.recorder import Recorder
-from twin_runtime.replay import error_stats, read_topics
+from twin_runtime.bag.recorder import Recorder
+from twin_runtime.field.replay import error_stats, read_topics
 
 DURATION_S = 20.0
 NOISE_PA = 30.0          # pressure_noise_std_pa of config/porto_alegre.yaml (aeromovel_sensors)
@@ -121,7 +121,7 @@ def test_field_commands_logged_only_on_change_replay_without_tripping_the_watchd
     rep = _replay(runs, dst, "r_on_change", sets=["aeromovel_sensors.seed=7"])
     assert rep["mode"] == "field_commands"
     assert any("command_timeout_s=0.0" in n for n in rep["notes"])
-    from twin_runtime.bag import read_messages
+    from twin_runtime.bag.reader import read_messages
     status = [m["data"] if isinstance(m, dict) else m.data
               for *_, m in read_messages(rep["twin_bag"], [T.PLANT_STATUS])]
     assert len(status) > 0 and set(status) == {"ok"}

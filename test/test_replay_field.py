@@ -1,4 +1,4 @@
-"""Field CSV import (twin_runtime.field, aeromovel_twin.analysis.compare): round trip read back by the
+"""Field CSV import (twin_runtime.field.importer, aeromovel_twin.analysis.compare): round trip read back by the
 independent rosbags reader, export -> import exactness, one-line errors for bad CSVs, and the
 `field import` subcommand."""
 import os
@@ -6,8 +6,8 @@ import os
 import pytest
 
 from aeromovel_twin.analysis import compare
-from twin_runtime import field
-from twin_runtime.field import FieldError
+from twin_runtime.field import importer as field
+from twin_runtime.field.importer import FieldError
 
 rosbags_rosbag2 = pytest.importorskip("rosbags.rosbag2")
 rosbags_typesys = pytest.importorskip("rosbags.typesys")

@@ -5,11 +5,11 @@ import os
 import pytest
 
 from twin_runtime.graph import GraphSpec, NodeSpec, build_local
-from twin_runtime.local import LocalGraph
+from twin_runtime.backends.local import LocalGraph
 from twin_runtime.msg import Float64, String
 from twin_runtime.params import ParameterError
-from twin_runtime.player import BagPlayerNode
-from twin_runtime.recorder import Recorder
+from twin_runtime.field.player import BagPlayerNode
+from twin_runtime.bag.recorder import Recorder
 
 MS = 1_000_000
 #: (topic, t_ns, value): irregular times, two messages at the same instant, a message at t = 0
@@ -70,7 +70,7 @@ def test_player_drives_a_subscriber_in_a_graph_built_from_module_class(bag, tmp_
     commands reach another node's subscription at the recorded times."""
     here = os.path.dirname(os.path.abspath(__file__))
     spec = GraphSpec(name="playdemo", path=os.path.join(here, "data", "demo.graph.yaml"),
-                     nodes=[NodeSpec("field_player", "twin_runtime.player:BagPlayerNode")])
+                     nodes=[NodeSpec("field_player", "twin_runtime.field.player:BagPlayerNode")])
     built = build_local(spec, sets=[f"field_player.bag={bag}", "field_player.strip_prefix=/field",
                                     "field_player.topics=[/field/b/mode]"], log_stream=None)
     seen = []
@@ -90,7 +90,7 @@ def test_player_drives_a_subscriber_in_a_graph_built_from_module_class(bag, tmp_
 ])
 def test_bad_parameters_are_one_line_errors(bag, sets, words):
     spec = GraphSpec(name="playdemo", path="playdemo.graph.yaml",
-                     nodes=[NodeSpec("field_player", "twin_runtime.player:BagPlayerNode")])
+                     nodes=[NodeSpec("field_player", "twin_runtime.field.player:BagPlayerNode")])
     base = [f"field_player.bag={bag}", "field_player.strip_prefix=/field"]
     with pytest.raises(ParameterError) as e:
         build_local(spec, sets=base + sets, log_stream=None)

@@ -46,7 +46,7 @@ def _ros2_bag_info(bag):
 
 
 def test_ros2_bag_info_reads_the_projects_bag_as_pneumatic_twins_bag_info(aeromovel_bag):
-    from twin_runtime.bag import info
+    from twin_runtime.bag.reader import info
     ours = info(aeromovel_bag)
     topics, total = _ros2_bag_info(aeromovel_bag)
     assert total == ours["message_count"]
@@ -63,7 +63,7 @@ def test_ros2_bag_record_of_the_launched_graph_has_the_recorders_topics(tmp_path
     /events/write_split) and the lockstep acknowledgements."""
     from twin_runtime.graph import load_graph
     from twin_runtime.launch_support import graph_topics
-    from twin_runtime.bag import info
+    from twin_runtime.bag.reader import info
     expected = dict(t.split("=", 1) for t in graph_topics(load_graph("antistall")))
     bag = tmp_path / "rosbag"
     watcher = ClockWatcher()
@@ -105,7 +105,7 @@ def _position_watcher():
 def test_ros2_bag_play_of_recorded_commands_drives_the_plant(aeromovel_bag, tmp_path):
     """ros2 run aeromovel_plant alone does not move the vehicle; ros2 bag play of the bag's
     command topics (recorded by pneumatic-twins run) into it makes it depart: > 5 m."""
-    from twin_runtime.bag import info
+    from twin_runtime.bag.reader import info
     assert set(COMMANDS) <= {t["name"] for t in info(aeromovel_bag)["topics"]}
     w = _position_watcher()
     pos = w.values.setdefault("/aeromovel/vehicle/position", [])

@@ -196,7 +196,7 @@ def test_ros2_run_bad_parameter_one_line_exit_2(tmp_path):
 
 
 def _trip_events(bag):
-    from twin_runtime.bag import read_messages
+    from twin_runtime.bag.reader import read_messages
     from aeromovel_twin.analysis.summary import TOPICS, TripEvents, line_geometry
     ev = TripEvents(line_geometry())
     for topic, t_ns, msg in read_messages(bag, list(TOPICS.values())):

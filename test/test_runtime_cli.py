@@ -19,11 +19,11 @@ EXECUTABLES = ["aeromovel_brake_controller", "aeromovel_plant", "aeromovel_senso
                "recorder"]
 
 try:
-    import twin_runtime.recorder  # noqa: F401
+    import twin_runtime.bag.recorder  # noqa: F401
     HAVE_RECORDER = True
 except ImportError:
     HAVE_RECORDER = False
-needs_recorder = pytest.mark.skipif(not HAVE_RECORDER, reason="twin_runtime.recorder not there yet")
+needs_recorder = pytest.mark.skipif(not HAVE_RECORDER, reason="twin_runtime.bag.recorder not there yet")
 
 
 def env():
@@ -133,7 +133,7 @@ def test_record_topics_filter_and_counts(tmp_path, demo_on_path, capsys):
                          "/clock", "--json", "--duration", "0.3"]) == 0
     summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert summary["bag"] == str(bag.resolve())
-    from twin_runtime.bag import info
+    from twin_runtime.bag.reader import info
     meta = info(str(bag))
     text = json.dumps(meta)
     assert "/demo/scaled" in text and "/clock" in text and "/demo/value" not in text

@@ -1,7 +1,7 @@
 """The local backend's discrete-event executor: timer order, tie-break, delivery order, errors."""
 import pytest
 
-from twin_runtime.local import CallbackError, LocalGraph
+from twin_runtime.backends.local import CallbackError, LocalGraph
 from twin_runtime.msg import Float64, String
 from twin_runtime.params import GraphError, ParameterError
 

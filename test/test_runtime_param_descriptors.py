@@ -5,7 +5,7 @@ from dataclasses import dataclass
 
 import pytest
 
-from twin_runtime.local import LocalGraph, Parameter
+from twin_runtime.backends.local import LocalGraph, Parameter
 from twin_runtime.params import (ParameterError, declare_params, docstring_descriptions,
                                  make_descriptor)
 from twin_spec import ParameterError as SpecError, Section, param

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from twin_runtime.local import LocalGraph
+from twin_runtime.backends.local import LocalGraph
 from twin_runtime.params import (ParamSet, ParameterError, coerce_value, declare_params, flatten,
                                  parse_set, unflatten)
 
@@ -237,7 +237,7 @@ def test_unknown_key_check_skips_wildcard_keys_but_not_the_nodes_own(tmp_path):
 
 def test_rclpy_backend_attribution_skips_wildcard_keys(tmp_path):
     """spin_node's unknown-key check: rclpy's overrides with our attribution's sources."""
-    from twin_runtime import rclpy_backend as rb
+    from twin_runtime.backends import rclpy_backend as rb
     from twin_runtime.params import check_unknown_keys
     f = write(tmp_path, "p.yaml", "/**:\n  ros__parameters: {line: {ppu_m: 400.0}}\n"
                                   "demo_gain:\n  ros__parameters: {gain: 2.0}\n")

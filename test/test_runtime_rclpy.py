@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from twin_runtime import rclpy_backend as rb
+from twin_runtime.backends import rclpy_backend as rb
 
 HERE = Path(__file__).resolve().parent
 try:

@@ -8,14 +8,16 @@ Python API (imported lazily, so ``import twin_runtime`` stays cheap)::
     built.run(duration_s=60.0)            # sim time; built.graph.now_ns, .message_counts()
     built.summary_result()                # the graph's summary hook, if any
 
-Modules: ``msg`` (message classes), ``local`` (LocalGraph / LocalNode), ``node`` (``run_node`` for
-``main()``), ``rclpy_backend``, ``params`` (ROS 2 params YAML, ``declare_params``, ParameterError),
-``graph`` (graph files), ``cli`` (``pneumatic-twins``), ``launch_support`` (the launch files),
-``recorder`` / ``bag`` / ``cdr`` / ``msgdefs`` (rosbag2 MCAP recording and reading).
+Modules: ``msg`` (message classes), ``node`` (``run_node`` for ``main()``), ``params`` (ROS 2 params
+YAML, ``declare_params``, ParameterError), ``graph`` (graph files), ``clock`` (sim time, pacing,
+lockstep), ``cli`` (``pneumatic-twins``), ``launch_support`` (the launch files), ``progress``.
+Folders: ``backends/`` (``local``: LocalGraph / LocalNode; ``rclpy_backend``), ``bag/`` (rosbag2 MCAP:
+``recorder``, ``reader``, ``cdr``, ``definitions``, ``recorder_node``), ``field/`` (``importer``,
+``player``, ``replay``), ``sweep/`` (parameter sweeps).
 """
 
 _LAZY = {
-    "LocalGraph": "local", "LocalNode": "local", "CallbackError": "local",
+    "LocalGraph": "backends.local", "LocalNode": "backends.local", "CallbackError": "backends.local",
     "build_local": "graph", "load_graph": "graph", "BuiltGraph": "graph",
     "run_node": "node",
     "declare_params": "params", "ParameterError": "params", "GraphError": "params",

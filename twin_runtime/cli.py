@@ -111,9 +111,9 @@ class _Interrupt:
 
 def _open_recorder(path: str, topics):
     try:
-        from .recorder import Recorder
+        from .bag.recorder import Recorder
     except ImportError as exc:
-        raise ParameterError(f"--record needs twin_runtime.recorder: {exc}") from None
+        raise ParameterError(f"--record needs twin_runtime.bag.recorder: {exc}") from None
     try:
         return Recorder(path, topics=topics)
     except (ValueError, OSError) as exc:  # RecorderError / BagExistsError are ValueErrors
@@ -263,7 +263,7 @@ def cmd_run(args) -> int:
         print(exc.line(), file=sys.stderr)
         return EXIT_USER
     except Exception as exc:  # noqa: BLE001
-        from .local import CallbackError
+        from .backends.local import CallbackError
         if isinstance(exc, CallbackError):
             traceback.print_exception(type(exc.original), exc.original,
                                       exc.original.__traceback__, file=sys.stderr)
@@ -288,9 +288,9 @@ def _add_bag(sub) -> None:
 
 def cmd_bag_info(args) -> int:
     try:
-        from .bag import format_info, info
+        from .bag.reader import format_info, info
     except ImportError as exc:
-        print(f"error: bag info needs twin_runtime.bag: {exc}", file=sys.stderr)
+        print(f"error: bag info needs twin_runtime.bag.reader: {exc}", file=sys.stderr)
         return EXIT_USER
     try:
         text = format_info(info(args.dir))

@@ -357,7 +357,7 @@ def build_local(graph_or_spec, *, params_files: Sequence[str] = (), sets: Sequen
                 log_stream=None, log_level: str = "INFO", with_summary: bool = True,
                 graph=None) -> BuiltGraph:
     """Load (if needed) and construct every node of a graph on a new LocalGraph."""
-    from .local import LocalGraph
+    from .backends.local import LocalGraph
     spec = graph_or_spec if isinstance(graph_or_spec, GraphSpec) else load_graph(graph_or_spec)
     params_files = [os.fspath(p) for p in params_files]
     check_cli_params(spec, params_files, sets)

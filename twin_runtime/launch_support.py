@@ -42,7 +42,7 @@ def launch_plan(spec: GraphSpec, real_time_factor: Any = RTF_DEFAULT,
     ``lockstep_role: participant`` and, as ``lockstep_peers``, the participants before it
     (twin_runtime.clock). Peers are a comma-separated string ('' for none).
 
-    ``record``: a bag directory: the ``recorder`` node (twin_runtime.recorder_node) is added, last,
+    ``record``: a bag directory: the ``recorder`` node (twin_runtime.bag.recorder_node) is added, last,
     recording ``record_topics`` (``name=type`` strings); in lockstep it is the last participant."""
     participants = [n.name for n in spec.nodes if n.lockstep and not n.clock_source]
     if record:

@@ -5,7 +5,7 @@ Each node module ends with::
     def main(args=None):
         run_node(AeromovelPlantNode, "aeromovel_plant", args)
 
-Under a sourced ROS 2 Jazzy this runs the node on rclpy (:mod:`twin_runtime.rclpy_backend`). Where
+Under a sourced ROS 2 Jazzy this runs the node on rclpy (:mod:`twin_runtime.backends.rclpy_backend`). Where
 rclpy cannot be imported it prints one line and exits 2; the same node then runs in-process with
 ``pneumatic-twins run <graph>`` (the local backend).
 """
@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import sys
 
-from .rclpy_backend import RCLPY_MISSING
+from .backends.rclpy_backend import RCLPY_MISSING
 
 __all__ = ["run_node", "RCLPY_MISSING"]
 
@@ -25,6 +25,6 @@ def run_node(cls, name: str, args=None) -> None:
     except ImportError:
         print(RCLPY_MISSING, file=sys.stderr)
         sys.exit(2)
-    from .rclpy_backend import spin_node
+    from .backends.rclpy_backend import spin_node
     status = spin_node(cls, name, args)
     sys.exit(status)

@@ -722,7 +722,7 @@ def _set_result(node, ok: bool, reason: str):
     if _is_rclpy_node(node):
         from rcl_interfaces.msg import SetParametersResult
         return SetParametersResult(successful=ok, reason=reason)
-    from .local import SetParametersResult
+    from .backends.local import SetParametersResult
     return SetParametersResult(ok, reason)
 
 

@@ -1,7 +1,7 @@
 """Aeromovel field data: the CSV column mapping, and replay of a field run through the twin.
 
 The data logger's CSV (``t_s`` + any of the columns below, SI units, absolute pressures in Pa) is
-imported onto the twin's own topic names under ``/field`` (``twin_runtime.field.import_csv``):
+imported onto the twin's own topic names under ``/field`` (``twin_runtime.field.importer.import_csv``):
 
 =================== ================================================ ========== =========
 column              topic (under /field)                             type       unit
@@ -52,14 +52,14 @@ _LABELS = {"x": "position x", "v": "speed v", "a": "acceleration a",
 
 
 def _signals():
-    from twin_runtime.replay import Signal
+    from twin_runtime.field.replay import Signal
     return tuple(Signal(k, MEASURED_COLUMNS[k], _TRUE[k], _UNITS[k], _LABELS[k])
                  for k in MEASURED_COLUMNS)
 
 
 def replay_spec():
-    """The Aeromovel ``twin_runtime.replay.ReplaySpec``: signals, command topics, trip sequencer."""
-    from twin_runtime.replay import ReplaySpec
+    """The Aeromovel ``twin_runtime.field.replay.ReplaySpec``: signals, command topics, trip sequencer."""
+    from twin_runtime.field.replay import ReplaySpec
     return ReplaySpec(
         signals=_signals(), command_topics=tuple(COMMAND_COLUMNS.values()),
         command_source=COMMAND_SOURCE,
@@ -92,9 +92,9 @@ def import_csv(csv_path, bag_dir, prefix: str = "/field") -> dict:
     """Import an Aeromovel data-logger CSV (the columns above) to a bag under ``prefix``.
 
     Columns that are not Aeromovel signals are skipped and listed in the result's ``ignored``.
-    Raises ``twin_runtime.field.FieldError`` (one line) for a bad file.
+    Raises ``twin_runtime.field.importer.FieldError`` (one line) for a bad file.
     """
-    from twin_runtime.field import FieldError, import_csv as _import, read_csv_table
+    from twin_runtime.field.importer import FieldError, import_csv as _import, read_csv_table
     header = read_csv_table(csv_path)[0]
     mapping, unknown = columns_for(header)
     if not mapping:
@@ -111,12 +111,12 @@ def replay(graph="aeromovel", field_bag=None, out_dir=None, params_files=(), set
     """Replay a field bag (``/field/aeromovel/...``) through the Aeromovel graph and compare.
 
     With command topics in the field bag the trip sequencer is replaced by the field commands
-    (``twin_runtime.player``); without, the graph runs as it is (``report["mode"] == "graph"``).
+    (``twin_runtime.field.player``); without, the graph runs as it is (``report["mode"] == "graph"``).
     ``kw``: ``duration_s`` (default: the field run's length), ``start_s`` (the field time of the
     twin's t = 0, default 0), ``plots``, ``log_stream``. Returns the
-    report dict (``twin_runtime.replay``), also in ``out_dir/report.json``.
+    report dict (``twin_runtime.field.replay``), also in ``out_dir/report.json``.
     """
-    from twin_runtime.replay import replay as _replay
+    from twin_runtime.field.replay import replay as _replay
     if field_bag is None or out_dir is None:
         raise TypeError("replay() needs field_bag and out_dir")
     return _replay(graph, field_bag, out_dir, params_files, sets, spec=replay_spec(), **kw)

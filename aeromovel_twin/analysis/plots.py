@@ -50,10 +50,10 @@ def series_from_bag(path: str, prefix: str = "") -> dict:
 
     String topics come back as (t_s, list of str). ``prefix`` (e.g. "/field") reads the same topic
     names under that prefix (field data imported next to the twin's topics). Missing topics are
-    absent. One pass of ``twin_runtime.bag.read_messages`` over the wanted topics (``read_series``
+    absent. One pass of ``twin_runtime.bag.reader.read_messages`` over the wanted topics (``read_series``
     scans the whole file once per topic, which is ~7x slower for the dozen topics drawn here).
     """
-    from twin_runtime import bag
+    from twin_runtime.bag import reader as bag
 
     names = {k: prefix + v for k, v in TOPICS.items()}
     wanted = {v: k for k, v in names.items()}

@@ -71,7 +71,7 @@ class CompressorNode:
     def _read_bag(path, topic):
         if not path:
             raise ParameterError("bag.path", path, "the path of a rosbag2 directory (mode series)")
-        from twin_runtime.bag import read_series, BagError
+        from twin_runtime.bag.reader import read_series, BagError
         try:
             t, vals = read_series(path, topic)
         except (BagError, OSError, ValueError) as e:

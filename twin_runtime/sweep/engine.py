@@ -163,7 +163,7 @@ def run_one(task: dict) -> dict:
         hook = hook_cls(built) if hook_cls is not None else None
         if bag:
             from ..msg import type_name
-            from ..recorder import Recorder
+            from ..bag.recorder import Recorder
             if os.path.exists(bag):
                 shutil.rmtree(bag)
             recorder = Recorder(bag)

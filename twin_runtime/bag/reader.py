@@ -13,7 +13,7 @@ the last complete chunk is returned. ``info`` takes metadata.yaml when it agrees
 otherwise (missing, or stale: the zero-count file the recorder writes at open) rebuilds the same
 information from the MCAP summary or from a scan.
 
-Messages of the types in ``twin_runtime.cdr.TYPES`` are decoded by our CDR decoder; other types
+Messages of the types in ``twin_runtime.bag.cdr.TYPES`` are decoded by our CDR decoder; other types
 (bags from elsewhere) by ``mcap_ros2``'s dynamic decoder, turned into dicts.
 """
 from __future__ import annotations

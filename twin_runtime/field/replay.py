@@ -8,10 +8,10 @@
 
 What it does
 ------------
-1. Looks at the field bag (``/field/...`` topics, see ``twin_runtime.field``). If it holds any of
+1. Looks at the field bag (``/field/...`` topics, see ``twin_runtime.field.importer``). If it holds any of
    ``spec.command_topics`` (under the prefix), the graph's command source nodes
    (``spec.command_source``) are removed and a ``field_player`` node
-   (``twin_runtime.player:BagPlayerNode``) is added that publishes those field commands on the
+   (``twin_runtime.field.player:BagPlayerNode``) is added that publishes those field commands on the
    twin's own command topics at their recorded times (mode ``"field_commands"``). Otherwise the graph
    runs as it is, its own command source included (mode ``"graph"``: the paper's procedure, not the
    field run's inputs; the report says so in ``note``).
@@ -39,13 +39,13 @@ from typing import List, Optional, Sequence
 
 import numpy as np
 
-from .params import ParameterError, read_yaml
+from ..params import ParameterError, read_yaml
 
 __all__ = ["Signal", "ReplaySpec", "ReplayError", "replay", "compare_series", "error_stats",
            "plot_signal", "read_topics", "PLAYER_NODE", "PLAYER_EXECUTABLE"]
 
 PLAYER_NODE = "field_player"
-PLAYER_EXECUTABLE = "twin_runtime.player:BagPlayerNode"
+PLAYER_EXECUTABLE = "twin_runtime.field.player:BagPlayerNode"
 
 
 class ReplayError(ParameterError):
@@ -113,7 +113,7 @@ def read_topics(bag_path, topics, start_ns: int = 0) -> dict:
     """{topic: (t_s, values)} of Float64 topics in one pass over the bag (``read_series`` reads the
     bag once per topic). Topics without messages are absent. ``start_ns``: subtracted from the
     times (in integer ns, exactly); messages before it are left out."""
-    from . import bag as _bag
+    from ..bag import reader as _bag
     cols: dict = {}
     if topics:
         for topic, t_ns, msg in _bag.read_messages(bag_path, topics=sorted(set(topics))):
@@ -132,8 +132,8 @@ def compare_series(field_bag, twin_bag, signals: Sequence[Signal], prefix: str =
 
     ``start_s``: the field time of the twin's t = 0 (field times are shifted by it; earlier field
     samples are left out)."""
-    from . import bag as _bag
-    from .field import field_topic
+    from ..bag import reader as _bag
+    from .importer import field_topic
 
     present_field = {t["name"] for t in _bag.info(field_bag)["topics"] if t["count"] > 0}
     present_twin = {t["name"] for t in _bag.info(twin_bag)["topics"] if t["count"] > 0}
@@ -233,11 +233,11 @@ def replay(graph, field_bag, out_dir, params_files: Sequence[str] = (), sets: Se
     ``start_s``; field samples before it are not compared); ``duration_s``: simulated seconds
     (default: the field run's last message time minus ``start_s``). Returns the report (also
     written to ``out_dir/report.json``)."""
-    from . import bag as _bag
-    from .field import field_topic
-    from .graph import GraphSpec, NodeSpec, build_local, load_graph
-    from .msg import type_name
-    from .recorder import Recorder
+    from ..bag import reader as _bag
+    from .importer import field_topic
+    from ..graph import GraphSpec, NodeSpec, build_local, load_graph
+    from ..msg import type_name
+    from ..bag.recorder import Recorder
 
     field_bag = os.path.abspath(os.fspath(field_bag))
     try:

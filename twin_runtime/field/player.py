@@ -1,6 +1,6 @@
 """field_player: replay topics of a rosbag2 bag at their recorded sim times (generic node).
 
-Used by ``twin_runtime.replay`` to stand in for a twin's command source (the Aeromovel trip
+Used by ``twin_runtime.field.replay`` to stand in for a twin's command source (the Aeromovel trip
 sequencer) with the commands of a field run, but any Float64 / String topic of any bag can be played.
 """
 from __future__ import annotations
@@ -10,9 +10,9 @@ from dataclasses import dataclass
 
 from twin_spec import Section, param
 
-from .msg import Float64, String
-from .node import run_node
-from .params import NodeParameterValueError, declare_params
+from ..msg import Float64, String
+from ..node import run_node
+from ..params import NodeParameterValueError, declare_params
 
 __all__ = ["BagPlayerNode", "main", "load_schedule", "PLAYABLE_TYPES"]
 
@@ -48,7 +48,7 @@ def load_schedule(bag: str, topics, strip_prefix: str = "", start_s: float = 0.0
     ``strip_prefix``. Raises NodeParameterValueError (key bag / topics / strip_prefix) for a
     missing bag, a topic not in it or of a type that cannot be played.
     """
-    from . import bag as _bag
+    from ..bag import reader as _bag
     if not bag or not os.path.exists(bag):
         raise NodeParameterValueError("bag", bag, "the path of a rosbag2 directory or .mcap file "
                                       "(not found)")

@@ -34,8 +34,8 @@ import time as _time
 from collections import deque
 from typing import Any, Callable, Dict, Iterable, List, Optional, Tuple
 
-from . import msg as _msg
-from .params import (ParameterError, GraphError, coerce_value, check_parameter_name,
+from .. import msg as _msg
+from ..params import (ParameterError, GraphError, coerce_value, check_parameter_name,
                      check_unknown_keys, type_word, IMPLICIT_PARAMETERS)
 
 __all__ = ["LocalGraph", "LocalNode", "LocalTimer", "LocalPublisher", "LocalSubscription",

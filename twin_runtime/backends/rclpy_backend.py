@@ -18,7 +18,7 @@ import re
 import sys
 from typing import Any, Dict, List, Optional, Tuple
 
-from .params import (ParameterError, ParamSet, check_unknown_keys, model_error_to_parameter_error,
+from ..params import (ParameterError, ParamSet, check_unknown_keys, model_error_to_parameter_error,
                      BUILTIN_DEFAULT)
 
 RCLPY_MISSING = ("rclpy not found: source ROS 2 Jazzy (source /opt/ros/jazzy/setup.bash) "
@@ -76,7 +76,7 @@ def attribution(argv, node_name: str, namespace: str = "/") -> Dict[str, Tuple[A
                 raise
     out = pset.for_node(node_name, namespace)
     import yaml
-    from .params import safe_load
+    from ..params import safe_load
     for k, v in pairs:
         try:
             out[k] = (safe_load(v), ROS_ARGS_P)
@@ -196,12 +196,12 @@ def spin_node(cls, name: str, args=None) -> int:
             return 2
         executor = SingleThreadedExecutor()
         executor.add_node(node)
-        from .clock import lockstep_config_of
+        from ..clock import lockstep_config_of
         cfg = lockstep_config_of(node)
         try:
             if cfg.role == "participant":
                 # lockstep (twin_runtime.clock): the backend gates the node's clock per tick
-                from .clock import LockstepGate, spin_lockstep
+                from ..clock import LockstepGate, spin_lockstep
                 spin_lockstep(executor, LockstepGate(node, cfg), rclpy.ok)
             else:
                 executor.spin()

@@ -22,8 +22,8 @@ CSV format
 Every problem is a :class:`FieldError` (a ValueError) with a one-line message that names the file (and
 line), e.g. ``run.csv: line 7: t_s = 1.2 is not after the previous row's 1.25 (strictly increasing)``.
 
-The bag is written by :class:`twin_runtime.recorder.Recorder` (sim-time stamps = the CSV times), so it
-reads back with ``twin_runtime.bag``, ``rosbags``, ``ros2 bag info`` like any recording.
+The bag is written by :class:`twin_runtime.bag.recorder.Recorder` (sim-time stamps = the CSV times), so it
+reads back with ``twin_runtime.bag.reader``, ``rosbags``, ``ros2 bag info`` like any recording.
 """
 from __future__ import annotations
 
@@ -128,8 +128,8 @@ def import_csv(csv_path, bag_dir, columns: Mapping[str, str], prefix: str = "/fi
     Returns ``{"bag": path, "topics": {topic: {"column", "type", "count"}}, "ignored": [columns],
     "rows": n, "start_s", "end_s"}``.
     """
-    from .recorder import Recorder
-    from .msg import Float64, String
+    from ..bag.recorder import Recorder
+    from ..msg import Float64, String
 
     path = os.fspath(csv_path)
     header, rows, t_ns, line_nos = read_csv_table(path, time_column)
@@ -202,7 +202,7 @@ def export_csv(bag_dir, csv_path, columns: Mapping[str, str], *,
     (one row per distinct message time, ``t_s`` first, empty cells where a topic has no message at
     that time; floats written with ``repr`` so that they read back exactly). Topics missing from the
     bag are left out. Returns the number of rows."""
-    from . import bag as _bag
+    from ..bag import reader as _bag
     present = {t["name"] for t in _bag.info(bag_dir)["topics"]}
     cols = [(c, t) for c, t in columns.items() if t in present]
     index = {t: k for k, (c, t) in enumerate(cols)}

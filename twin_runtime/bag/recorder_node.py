@@ -1,4 +1,4 @@
-"""``recorder``: the project's bag recorder (twin_runtime.recorder) as a ROS 2 node, so that one bag
+"""``recorder``: the project's bag recorder (twin_runtime.bag.recorder) as a ROS 2 node, so that one bag
 format serves both backends.
 
 ``ros2 launch pneumatic_twins aeromovel.launch.py record:=runs/trip1`` adds it (off by default):
@@ -17,9 +17,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from .msg import class_for
-from .node import run_node
-from .params import ParameterError, declare_params
+from ..msg import class_for
+from ..node import run_node
+from ..params import ParameterError, declare_params
 
 __all__ = ["RecorderNode", "main"]
 

@@ -14,7 +14,7 @@ What is written, and why
 * MCAP written by the ``mcap`` library's ``Writer`` (it costs ~5-7 us per message, most of the
   recorder's time: docs/performance.md; a hand-packed writer of the same bytes was measured at
   ~1 us and not kept, so that the file format stays the library's business). Profile ``ros2``; one schema per type with
-  encoding ``ros2msg`` and the full definition (``twin_runtime.msgdefs``); one channel per topic with
+  encoding ``ros2msg`` and the full definition (``twin_runtime.bag.definitions``); one channel per topic with
   message encoding ``cdr`` and the channel metadata rosbag2 writes (``offered_qos_profiles`` as a
   YAML list, ``topic_type_hash``). Messages: ``log_time = publish_time = t_ns`` (sim time, ns) and a
   per-topic ``sequence`` starting at 1.
@@ -23,7 +23,7 @@ What is written, and why
   compression cost, and a bag cut short loses nothing but the tail. Chunks are small
   (``CHUNK_SIZE`` = 64 KiB, ~1500 Float64 messages) and each one reaches the operating system as soon
   as it is complete (unbuffered ``os.write``), so a hard kill loses at most the chunk being filled
-  (plus the summary and the final metadata.yaml; ``twin_runtime.bag`` still reads such a bag, up to
+  (plus the summary and the final metadata.yaml; ``twin_runtime.bag.reader`` still reads such a bag, up to
   the last complete chunk). Chunk CRCs are on, so a torn chunk is detected, not misread.
 * ``metadata.yaml`` (rosbag2 format version 9, as Jazzy writes it) is written when the recorder
   opens, again (zero counts) before the first message that follows one or more ``add_topic``
@@ -54,13 +54,14 @@ from mcap.records import DataEnd, Footer, MessageIndex, Opcode
 from mcap.well_known import MessageEncoding, SchemaEncoding
 from mcap.writer import CompressionType, Writer
 
-from . import cdr, msgdefs
+from . import cdr
+from . import definitions as msgdefs
 
 __all__ = ["Recorder", "RecorderError", "BagExistsError", "CHUNK_SIZE", "LIBRARY", "ROS_DISTRO",
            "METADATA_VERSION", "default_qos", "qos_profile", "metadata_yaml"]
 
 CHUNK_SIZE = 64 * 1024
-LIBRARY = "pneumatic_twins twin_runtime.recorder"
+LIBRARY = "pneumatic_twins twin_runtime.bag.recorder"
 ROS_DISTRO = "jazzy"
 METADATA_VERSION = 9
 #: rmw's "infinite" duration as Jazzy reports it for offered QoS (RMW_DURATION_INFINITE)
@@ -514,7 +515,7 @@ class Recorder:
             self._stream.write(rb.end() + _MAGIC)
         finally:
             self._stream.close()
-        from .bag import info as bag_info   # late import: bag imports this module
+        from .reader import info as bag_info   # late import: bag imports this module
         try:
             scanned = bag_info(self.path, _scan_only=True)
         except Exception:                  # noqa: BLE001 - leave the zero-count metadata

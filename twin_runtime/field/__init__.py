@@ -1,0 +1,3 @@
+"""Field data: ``importer`` (a logger's CSV to a field bag), ``player`` (the ``field_player`` node
+that publishes a field bag's commands), ``replay`` (the twin driven by field commands, compared with
+the field measurements)."""
