@@ -9,7 +9,9 @@ Runs config/aeromovel_closed_loop.graph.yaml on the local backend (deterministic
   summary's figures, departure to arrival), and the jolt in the 1 s after the arrival;
 * PPU inversion: the speed dip after each PPU crossing at cruise;
 * ABS at full brake demand on mu = 0.025 (the brake helper's ``simulate_abs_stop``): the lowest
-  rim-speed ratio w r / |v| while |v| >= 0.3 m/s and the stopping distance, with and without ABS;
+  rim-speed ratio w r / |v| while |v| >= 0.3 m/s and the stopping distance, with and without ABS,
+  on the paper's adhesion law (2) (a plateau) and with Polach's falling friction (P) (A 0.4,
+  B 0.6 s/m: a peak, where an ABS can gain distance);
 * watchdog: the trajectory controller removed at 40 s (cruise) and the brake controller at 62 s
   (braking): fault latency, buffer force, position range, final state;
 * speed: the round trip with every topic recorded (`pneumatic-twins run aeromovel_closed_loop
@@ -89,23 +91,35 @@ def stops(sets_extra=(), masses=MASSES, label="estimator on"):
     return out
 
 
-def abs_figures():
-    from aeromovel_twin.analysis.brake_stop import simulate_abs_stop
+FALLING_FRICTION = {"falling_friction_ratio": 0.4, "falling_friction_decay_spm": 0.6}
 
+
+def abs_figures():
+    from dataclasses import replace
+
+    from aeromovel_twin.analysis.brake_stop import simulate_abs_stop
+    from aeromovel_twin.model.params import AeromovelParams
+
+    p0 = AeromovelParams()
+    laws = (("", "(2) as printed (a plateau)", p0),
+            ("falling_", "(2) with Polach's falling friction (P), A 0.4, B 0.6 s/m (a peak)",
+             replace(p0, adhesion=replace(p0.adhesion, **FALLING_FRICTION))))
     res = {}
-    for m in (5620.0, 10922.0):
-        for on in (True, False):
-            r = simulate_abs_stop(mass_kg=m, abs_on=on)
-            moving = np.abs(r["v"]) >= 0.3
-            w_min = float(np.min(r["w"][moving])) if moving.any() else float("nan")
-            key = f"{int(m)}_{'abs' if on else 'no_abs'}"
-            res[key] = {"stopping_distance_m": round(r["stopping_distance_m"], 4),
-                        "min_rim_speed_ratio": round(r["min_rim_speed_ratio"], 4),
-                        "min_wheel_speed_radps_while_v_ge_0p3": round(w_min, 4),
-                        "abs_active_s": round(float(np.sum(r["abs_active"]) * TICK_S), 3)}
-            print(f"  ABS {'on ' if on else 'off'} {m:7.0f} kg, full demand from 12 m/s: stopping distance "
-                  f"{r['stopping_distance_m']:.3f} m, min w r/|v| (|v| >= 0.3) {r['min_rim_speed_ratio']:.4f}, "
-                  f"min wheel speed {w_min:.3f} rad/s")
+    for prefix, label, p in laws:
+        print(f"  adhesion {label}:")
+        for m in (5620.0, 10922.0):
+            for on in (True, False):
+                r = simulate_abs_stop(p=p, mass_kg=m, abs_on=on)
+                moving = np.abs(r["v"]) >= 0.3
+                w_min = float(np.min(r["w"][moving])) if moving.any() else float("nan")
+                res[f"{prefix}{int(m)}_{'abs' if on else 'no_abs'}"] = {
+                    "stopping_distance_m": round(r["stopping_distance_m"], 4),
+                    "min_rim_speed_ratio": round(r["min_rim_speed_ratio"], 4),
+                    "min_wheel_speed_radps_while_v_ge_0p3": round(w_min, 4),
+                    "abs_active_s": round(float(np.sum(r["abs_active"]) * TICK_S), 3)}
+                print(f"    ABS {'on ' if on else 'off'} {m:7.0f} kg, full demand from 12 m/s: stopping "
+                      f"distance {r['stopping_distance_m']:.3f} m, min w r/|v| (|v| >= 0.3) "
+                      f"{r['min_rim_speed_ratio']:.4f}, min wheel speed {w_min:.3f} rad/s")
     return res
 
 

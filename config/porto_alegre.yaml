@@ -65,6 +65,8 @@ aeromovel_plant:
       half_axis_b_m: 0.0017
       kalker_c11: 4.853
       slip_speed_reg_mps: 1.0
+      falling_friction_ratio: 1.0         # Polach's falling friction A (1 = the paper's constant mu)
+      falling_friction_decay_spm: 0.0     # and its B [s/m]; docs/model-notes.md
     brake:
       disc_coulomb_coefficient: 0.4
       disc_viscous_coefficient_spr: 0.003

@@ -6,8 +6,12 @@ import pytest
 
 from aeromovel_twin.analysis.brake_stop import simulate_abs_stop
 from aeromovel_twin.control.abs import AbsController, AbsParams, TruckAbs, measured_slip
-from aeromovel_twin.model.adhesion import adhesion_force, eps_gain
+from dataclasses import replace
+
+from aeromovel_twin.model.adhesion import (adhesion_force, eps_gain, falling_adhesion_force,
+                                           polach_friction)
 from aeromovel_twin.model.params import AeromovelParams, ParameterError
+from aeromovel_twin.model.plant import Inputs, compile_constants, rhs
 
 
 @pytest.fixture(scope="module")
@@ -36,6 +40,60 @@ def test_abs_stopping_distance_equals_the_locked_wheel_within_half_a_percent(sto
     d_abs = stops[(mass, True)]["stopping_distance_m"]
     d_lock = stops[(mass, False)]["stopping_distance_m"]
     assert abs(d_abs / d_lock - 1.0) <= 0.005
+
+
+#: Polach's falling friction (model/adhesion.py (P)) with his order of magnitude: A 0.4, B 0.6 s/m
+FALLING = dict(falling_friction_ratio=0.4, falling_friction_decay_spm=0.6)
+
+
+def _falling(p=None):
+    p = p or AeromovelParams()
+    return replace(p, adhesion=replace(p.adhesion, **FALLING))
+
+
+@pytest.fixture(scope="module")
+def falling_stops():
+    return {on: simulate_abs_stop(p=_falling(), mass_kg=5620.0, abs_on=on) for on in (True, False)}
+
+
+def test_abs_stops_shorter_than_locked_wheels_when_adhesion_falls_with_slip_speed(falling_stops):
+    """Issue 7's ABS target on a rail whose adhesion has a peak: a locked wheel slides at the
+    vehicle's speed, where (P) has fallen towards A mu0; the ABS holds the slip near the peak.
+    Measured: 171.9 m with ABS against 226.1 m locked (empty vehicle, full demand from 12 m/s)."""
+    d_abs = falling_stops[True]["stopping_distance_m"]
+    d_lock = falling_stops[False]["stopping_distance_m"]
+    assert falling_stops[False]["min_rim_speed_ratio"] < 0.01      # without ABS: locked
+    assert falling_stops[True]["min_rim_speed_ratio"] > 0.3        # with ABS: rolling
+    assert d_abs < 0.85 * d_lock
+
+
+def test_polach_friction_falls_from_mu0_to_a_mu0_and_one_is_the_papers_law():
+    assert polach_friction(0.025, 0.0, 0.4, 0.6) == pytest.approx(0.025, rel=1e-15)
+    assert polach_friction(0.025, 1e3, 0.4, 0.6) == pytest.approx(0.4 * 0.025, rel=1e-12)
+    assert polach_friction(0.025, 12.0, 0.4, 0.6) == pytest.approx(0.025 * (0.6 * math.exp(-7.2) + 0.4))
+    assert polach_friction(0.025, -2.0, 0.4, 0.6) == polach_friction(0.025, 2.0, 0.4, 0.6)
+    W, k = 7000.0, 4500.0
+    for s, w in ((0.01, 0.1), (0.2, 2.0), (1.0, 12.0)):
+        assert falling_adhesion_force(s, w, W, 0.025, k, 1.0, 0.6) == pytest.approx(
+            adhesion_force(s, W, 0.025, k), rel=1e-14)
+    # at lock from 12 m/s the sliding force is (P)'s fraction of mu0 W
+    f = falling_adhesion_force(1.0, 12.0, W, 0.025, k, 0.4, 0.6)
+    assert f == pytest.approx(W * polach_friction(0.025, 12.0, 0.4, 0.6), rel=1e-3)
+
+
+def test_plant_default_adhesion_is_the_papers_and_falling_friction_only_changes_the_wheels():
+    p = AeromovelParams()
+    x = [300.0, 10.0, 10.0 / p.vehicle.wheel_radius_m * 0.5, 10.0 / p.vehicle.wheel_radius_m,
+         104000.0, 101000.0, 101325.0, 103000.0, 100000.0, 102500.0]
+    u = Inputs(vp1=0.5, va1=1.0, ppu_mode="pull", blower_speed_radps=126.0, brake_pressure_pa=2e6)
+    f0 = rhs(0.0, x, u, compile_constants(p))
+    f_b_only = rhs(0.0, x, u, compile_constants(replace(
+        p, adhesion=replace(p.adhesion, falling_friction_decay_spm=0.6))))    # A = 1: (2) as printed
+    assert list(f_b_only) == list(f0)
+    f1 = rhs(0.0, x, u, compile_constants(_falling(p)))
+    # truck 1 slides at 5 m/s: less adhesion, so less deceleration of the vehicle, a faster-falling wheel
+    assert f1[1] > f0[1] and f1[2] < f0[2]
+    assert [f1[i] for i in (0, 4, 5, 6, 7, 8, 9)] == [f0[i] for i in (0, 4, 5, 6, 7, 8, 9)]
 
 
 def test_adhesion_law_has_no_peak_only_a_plateau():

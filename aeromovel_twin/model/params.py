@@ -83,6 +83,9 @@ class AdhesionParams(_Section):
     kalker_c11: c11 [-]: Kalker's linear-theory coefficient; the paper prints 4853, read as 4.853
         (thousands-separator slip: Kalker's c11 is of order 3..6), see the model notes.
     slip_speed_reg_mps: floor of the creep denominator max(|v|, |w r|) in (4) near standstill [m/s].
+    falling_friction_ratio: A of Polach's falling friction mu(w) = mu0 ((1 - A) e^(-B w) + A) [-]
+        (model/adhesion.py (P)); 1 = the paper's law (constant mu, the default).
+    falling_friction_decay_spm: B of the same [s/m] (with A < 1; Polach fits A ~ 0.4, B ~ 0.2-0.6 s/m).
     """
 
     _name = "adhesion"
@@ -92,6 +95,8 @@ class AdhesionParams(_Section):
     half_axis_b_m: float = _p(0.0017, 0.0, 0.1, unit="m")
     kalker_c11: float = _p(4.853, 0.0, 1e5)
     slip_speed_reg_mps: float = _p(1.0, 0.0, 10.0, unit="m/s")
+    falling_friction_ratio: float = _p(1.0, 0.0, 1.0, hi_open=False)
+    falling_friction_decay_spm: float = _p(0.0, 0.0, 100.0, lo_open=False, unit="s/m")
 
 
 @dataclass(frozen=True)

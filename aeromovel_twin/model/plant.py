@@ -27,7 +27,7 @@ import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
-from .adhesion import adhesion_force, creep, eps_gain
+from .adhesion import adhesion_force, creep, eps_gain, falling_adhesion_force
 from .blower import blower_flow, blower_power
 from .brake import brake_torque, wheel_accel
 from .chambers import entrance_pressure, head_loss_gain
@@ -153,6 +153,8 @@ class PlantConstants(NamedTuple):
     mu: float           # wheel-rail friction coefficient [-]
     k_eps: float        # creep gain of (3) [-]
     v_reg: float        # floor of the creep denominator [m/s]
+    fric_A: float       # Polach's falling friction (P): A [-] (1 = the paper's constant mu)
+    fric_B: float       # Polach's falling friction (P): B [s/m]
     # brake (6)
     br_mu_e: float      # disc Coulomb coefficient [-]
     br_mu_v: float      # disc viscous coefficient [s/rad]
@@ -230,6 +232,7 @@ def compile_constants(p: AeromovelParams) -> "CompiledPlant":
         n_half=v.n_wheels // 2, W=W, mu=mu,
         k_eps=eps_gain(ad.shear_modulus_pa, ad.half_axis_a_m, ad.half_axis_b_m, ad.kalker_c11, W, mu),
         v_reg=ad.slip_speed_reg_mps,
+        fric_A=ad.falling_friction_ratio, fric_B=ad.falling_friction_decay_spm,
         br_mu_e=br.disc_coulomb_coefficient, br_mu_v=br.disc_viscous_coefficient_spr,
         br_Ar=br.piston_area_m2 * br.calliper_radius_m, w_stiction=br.stiction_speed_radps,
         hl_k=head_loss_gain(ch.friction_factor, ch.hydraulic_diameter_m, R, T),
@@ -304,6 +307,9 @@ def _make_core(c: PlantConstants):
     mu = c.mu
     k_eps = c.k_eps
     v_reg = c.v_reg
+    falling = c.fric_A < 1.0 and c.fric_B > 0.0    # (P) on; otherwise (2) exactly as printed
+    fric_A = c.fric_A
+    fric_B = c.fric_B
     br_mu_e = c.br_mu_e
     br_mu_v = c.br_mu_v
     br_Ar = c.br_Ar
@@ -433,8 +439,12 @@ def _make_core(c: PlantConstants):
         # --- wheels: (4) creep, (2)-(3) adhesion, (6) brake torque, (5) wheel dynamics
         slip1 = creep(v, w1, r_w, v_reg)
         slip2 = creep(v, w2, r_w, v_reg)
-        F1 = adhesion_force(slip1, W, mu, k_eps)
-        F2 = adhesion_force(slip2, W, mu, k_eps)
+        if falling:     # Polach's falling friction (P), adhesion.py; not in the paper, off by default
+            F1 = falling_adhesion_force(slip1, v - w1 * r_w, W, mu, k_eps, fric_A, fric_B)
+            F2 = falling_adhesion_force(slip2, v - w2 * r_w, W, mu, k_eps, fric_A, fric_B)
+        else:
+            F1 = adhesion_force(slip1, W, mu, k_eps)
+            F2 = adhesion_force(slip2, W, mu, k_eps)
         G1 = brake_torque(w1, pbr, br_mu_e, br_mu_v, br_Ar, w_stiction)
         G2 = brake_torque(w2, pbr, br_mu_e, br_mu_v, br_Ar, w_stiction)
         dw1 = wheel_accel(w1, G1, c_wh, 0.0, F1, r_w, J_w)
