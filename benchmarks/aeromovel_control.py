@@ -23,6 +23,7 @@ The last line is one JSON object with every figure.
 
     python benchmarks/aeromovel_control.py            # everything (~1-2 min)
     python benchmarks/aeromovel_control.py --quick    # the loaded/empty stops and the speed only
+    python benchmarks/aeromovel_control.py --speed-only
 """
 from __future__ import annotations
 
@@ -143,29 +144,70 @@ def watchdog(node, t_rm, duration):
 
 
 def speed(repeats=2):
+    """The round trip with recording, and where its CPU time goes: inside the plant's integrator
+    (PlantSimulator.advance/outputs) and inside the recorder (Recorder.write: CDR + MCAP records)."""
     import importlib.util
+
+    from aeromovel_twin.model.simulator import PlantSimulator
+    from twin_runtime.bag.recorder import Recorder
 
     # benchmarks/aeromovel.py: the same run_graph as issue 4's figures
     spec = importlib.util.spec_from_file_location("bench_aeromovel", os.path.join(ROOT, "benchmarks", "aeromovel.py"))
     bm = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(bm)
 
+    spent = {}
+
+    def timed(cls, name, key):
+        orig = getattr(cls, name)
+
+        def w(*a, **k):
+            c0 = time.process_time()
+            try:
+                return orig(*a, **k)
+            finally:
+                spent[key] += time.process_time() - c0
+        return orig, w
+
+    wrapped = [(PlantSimulator, "advance", "plant"), (PlantSimulator, "outputs", "plant"),
+               (Recorder, "write", "recorder")]
     best = None
-    for _ in range(repeats):
+    for i in range(repeats + 1):
+        # run 0..repeats-1 plain (the figure), the last one with the timers (their cost is in it)
+        instrument = i == repeats
+        spent.update(plant=0.0, recorder=0.0)
+        saved = []
+        if instrument:
+            for cls, name, key in wrapped:
+                orig, w = timed(cls, name, key)
+                saved.append((cls, name, orig))
+                setattr(cls, name, w)
         bag = tempfile.mkdtemp(prefix="aeromovel_cl_bench_")
         try:
             shutil.rmtree(bag)
             summary, wall = bm.run_graph(None, bag, graph="aeromovel_closed_loop")
         finally:
             shutil.rmtree(bag, ignore_errors=True)
+            for cls, name, orig in saved:
+                setattr(cls, name, orig)
+        if instrument:
+            best["plant_cpu_s"] = spent["plant"]
+            best["recorder_cpu_s"] = spent["recorder"]
+            best["instrumented_cpu_s"] = summary["_cpu_s"]
+            break
         row = {"sim_time_s": summary["sim_time_s"], "wall_s": wall, "cpu_s": summary["_cpu_s"],
                "rtf_wall": summary["sim_time_s"] / wall, "rtf_cpu": summary["sim_time_s"] / summary["_cpu_s"],
                "messages": sum(summary["messages"].values())}
         if best is None or row["cpu_s"] < best["cpu_s"]:
             best = row
+    floor = best["plant_cpu_s"] + best["recorder_cpu_s"]
+    best["rtf_ceiling_plant_and_recorder"] = best["sim_time_s"] / floor
     print(f"  closed loop + recording: {best['sim_time_s']} s sim in {best['wall_s']:.2f} s wall / "
           f"{best['cpu_s']:.2f} CPU-s: {best['rtf_wall']:.1f}x wall, {best['rtf_cpu']:.1f}x CPU "
           f"({best['messages']} messages)")
+    print(f"  of an instrumented run's {best['instrumented_cpu_s']:.2f} CPU-s: plant integrator "
+          f"{best['plant_cpu_s']:.2f}, recorder {best['recorder_cpu_s']:.2f}: with every node and "
+          f"delivery free the graph would run at {best['rtf_ceiling_plant_and_recorder']:.0f}x")
     return best
 
 
@@ -243,11 +285,16 @@ def controller_share(repeats=2):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--quick", action="store_true", help="the loaded/empty stops and the speed only")
+    ap.add_argument("--speed-only", action="store_true", help="the speed figures only")
     args = ap.parse_args(argv)
     print(f"machine: {os.cpu_count()} CPUs, {platform.processor() or platform.machine()}, "
           f"Python {platform.python_version()}, {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}")
     res = {}
+    if args.speed_only:
+        res["speed"] = speed(repeats=3)
+        print(json.dumps(res))
+        return 0
     print("stop error, comfort, tracking, PPU dip (one set of gains, sensor noise on):")
     res["stops"] = stops(masses=(5620.0, 10922.0) if args.quick else MASSES)
     print("the same controller with the mass estimator off (fixed gains for the loaded vehicle):")
