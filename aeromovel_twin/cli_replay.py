@@ -40,6 +40,7 @@ def register(subparsers) -> None:
     i.add_argument("--out", metavar="BAG", required=True, help="new rosbag2 directory to write")
     i.add_argument("--twin", default="aeromovel", choices=sorted(TWINS),
                    help="which twin's column mapping (default: aeromovel)")
+    _import_options(i)
     i.set_defaults(func=cmd_field_import)
 
     r = subparsers.add_parser(
@@ -63,7 +64,26 @@ def register(subparsers) -> None:
                         "with the vehicle at rest at the twin's start)")
     r.add_argument("--json", action="store_true",
                    help="print the report as one JSON object on the last line of stdout")
+    _import_options(r)
     r.set_defaults(func=cmd_replay)
+
+
+def _import_options(p) -> None:
+    """The CSV import options (``field import`` and ``replay`` of a CSV)."""
+    from twin_runtime.field.importer import TIME_BASES
+    p.add_argument("--time-base", choices=TIME_BASES, default="auto", dest="time_base",
+                   help="the CSV's t_s: auto (default: a first sample >= 1e8 s is an epoch stamp, "
+                        "one after 60 s a clock offset; both rebased to the first sample), "
+                        "relative (as it is), epoch, offset (rebased to the first sample)")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--gauge", action="store_const", const="gauge", dest="pressure",
+                   help="the pressure columns (p1al, p2al) are gauge (p_atm is added)")
+    g.add_argument("--absolute", action="store_const", const="absolute", dest="pressure",
+                   help="the pressure columns are absolute (default: detected from the first "
+                        "2 s at rest: near 0 gauge, near 1e5 Pa absolute, else an error)")
+    p.add_argument("--units", metavar="FILE",
+                   help="YAML map column: unit (p1al: kPa_gauge, vp1: percent, v: km/h ...); "
+                        "default: CSV_NAME.units.yaml next to the CSV, if any")
 
 
 def _fail(msg: str) -> int:
@@ -77,16 +97,33 @@ def _module(twin: str):
     return importlib.import_module(TWINS[twin])
 
 
+def _import(mod, csv_path, bag, args):
+    return mod.import_csv(csv_path, bag, units=getattr(args, "units", None),
+                          time_base=getattr(args, "time_base", "auto"),
+                          pressure=getattr(args, "pressure", None))
+
+
+def _import_messages(res, csv_path, twin, err=None) -> None:
+    """The import's notes, skipped columns and rejected commands: one stderr line each."""
+    from twin_runtime.field.importer import rejected_line
+    err = sys.stderr if err is None else err
+    for n in res.get("notes", []):
+        print(f"note: {csv_path}: {n}", file=err)
+    for c in res["ignored"]:
+        print(f"warning: {csv_path}: column '{c}' is not an {twin} field signal; skipped",
+              file=err)
+    for r in res.get("rejected", []):
+        print("warning: " + rejected_line(r, str(csv_path)), file=err)
+
+
 def cmd_field_import(args) -> int:
     """Handler of ``pneumatic-twins field import``."""
     from twin_runtime.field.importer import FieldError
     try:
-        res = _module(args.twin).import_csv(args.csv, args.out)
+        res = _import(_module(args.twin), args.csv, args.out, args)
     except FieldError as exc:
         return _fail(exc)
-    for c in res["ignored"]:
-        print(f"warning: {args.csv}: column '{c}' is not an {args.twin} field signal; skipped",
-              file=sys.stderr)
+    _import_messages(res, args.csv, args.twin)
     print(f"{res['bag']}: {res['rows']} rows, t = {res['start_s']:g} .. {res['end_s']:g} s")
     width = max(len(t) for t in res["topics"])
     for topic, t in res["topics"].items():
@@ -127,27 +164,40 @@ def print_report(report: dict, out=None) -> None:
 
 
 def cmd_replay(args) -> int:
-    """Handler of ``pneumatic-twins replay``."""
-    from twin_runtime.field.importer import FieldError
+    """Handler of ``pneumatic-twins replay``: rc 0; 2 (one line) for a bad CSV, bag, parameter or
+    output (nothing is left in --out); 130 / 143 for SIGINT / SIGTERM (the twin bag closed and
+    readable, one line)."""
+    from twin_runtime.field.importer import FieldError, rejected_line
+    from twin_runtime.field.replay import OutputGuard, ReplayInterrupted, warning_line
     from twin_runtime.backends.local import CallbackError
     from twin_runtime.params import ParameterError
     mod = _module("aeromovel")
     field = args.field
-    if os.path.isfile(field):
-        if _is_bag(os.path.dirname(field) or ".") and field.endswith(".mcap"):
-            pass                                      # an .mcap file: read as a bag
-        else:
-            bag = os.path.join(args.out, "field_bag")
-            try:
-                mod.import_csv(field, bag)
-            except FieldError as exc:
-                return _fail(exc)
-            field = bag
-    elif not _is_bag(field):
+    if not os.path.exists(field):
+        return _fail(f"{field}: not a field bag (a rosbag2 directory) or a CSV file: no such path")
+    is_csv = os.path.isfile(field) and not (field.endswith(".mcap")
+                                            and _is_bag(os.path.dirname(field) or "."))
+    if not is_csv and not _is_bag(field):
         return _fail(f"{field}: not a field bag (a rosbag2 directory) or a CSV file")
+    if is_csv and os.path.exists(os.path.join(args.out, "field_bag")):
+        return _fail(f"{os.path.join(args.out, 'field_bag')} already exists; choose a new --out or "
+                     "remove it first")
+    res = None
     try:
-        report = mod.replay("aeromovel", field, args.out, args.params, args.sets,
-                            duration_s=args.duration, start_s=args.start)
+        with OutputGuard(args.out) as guard:
+            if is_csv:
+                bag = guard.track(os.path.join(args.out, "field_bag"))
+                res = _import(mod, field, bag, args)
+                field = bag
+            report = mod.replay("aeromovel", field, args.out, args.params, args.sets,
+                                duration_s=args.duration, start_s=args.start,
+                                field_lines=res["lines"] if res else None,
+                                handle_signals=True,
+                                import_notes=[f"import: {n}" for n in res["notes"]] if res else (),
+                                import_rejected=res["rejected"] if res else ())
+    except ReplayInterrupted as exc:
+        print(exc.line(), file=sys.stderr)
+        return exc.exit_code
     except ParameterError as exc:
         return _fail(exc.line())
     except (FieldError, OSError) as exc:
@@ -155,6 +205,13 @@ def cmd_replay(args) -> int:
     except CallbackError as exc:
         print(exc.line(), file=sys.stderr)
         return exc.exit_code
+    if res:
+        _import_messages(res, args.field, "aeromovel")
+    for w in report["warnings"]:
+        print(warning_line(w), file=sys.stderr)
+    if not res:        # the import said these already
+        for r in report["rejected_commands"]:
+            print("warning: " + rejected_line(r, report["field_bag"]), file=sys.stderr)
     if args.json:
         sys.stdout.write(json.dumps(report, default=str) + "\n")
     else:

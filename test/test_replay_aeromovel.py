@@ -50,9 +50,9 @@ def runs(tmp_path_factory):
     return out
 
 
-def _replay(runs, csv_path, name, **kw):
+def _replay(runs, csv_path, name, time_base="auto", **kw):
     bag = str(runs["dir"] / f"{name}_field")
-    compare.import_csv(csv_path, bag)
+    compare.import_csv(csv_path, bag, time_base=time_base)
     return compare.replay("aeromovel", bag, str(runs["dir"] / name), plots=False, **kw)
 
 
@@ -190,8 +190,9 @@ def test_replay_cli_from_a_csv_writes_report_and_plots(runs, tmp_path, capsys):
 
 
 def test_start_s_aligns_a_field_log_that_starts_later(runs, tmp_path):
-    """The same field data logged with t_s + 100 s and replayed with start_s = 100 s compare the
-    same as the original."""
+    """The same field data logged with t_s + 100 s, imported as they are (time base relative: the
+    auto time base would rebase a log starting after 60 s) and replayed with start_s = 100 s
+    compare the same as the original."""
     shifted = str(tmp_path / "shifted.csv")
     with open(runs["nominal_csv"], newline="") as f:
         rows = list(csv.reader(f))
@@ -200,7 +201,7 @@ def test_start_s_aligns_a_field_log_that_starts_later(runs, tmp_path):
     with open(shifted, "w", newline="") as f:
         csv.writer(f).writerows(rows)
     a = _replay(runs, runs["nominal_csv"], "r_unshifted")["signals"]
-    b = _replay(runs, shifted, "r_shifted", start_s=100.0)
+    b = _replay(runs, shifted, "r_shifted", start_s=100.0, time_base="relative")
     assert b["duration_s"] == pytest.approx(DURATION_S)
     for key in ("x", "p1al"):
         assert b["signals"][key]["true"]["n"] == a[key]["true"]["n"]

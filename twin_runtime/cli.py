@@ -147,6 +147,7 @@ def run_graph(args, out=None, err=None) -> int:
     from .graph import build_local, load_graph
     from .msg import type_name
     from .progress import ProgressBar
+    from .throttle import flush_all
     out = sys.stdout if out is None else out
     err = sys.stderr if err is None else err
 
@@ -170,6 +171,8 @@ def run_graph(args, out=None, err=None) -> int:
     bag_path = None
     if args.record:
         recorder = _open_recorder(args.record, args.topics)
+        from .bag.runinfo import custom_data_for
+        recorder.set_custom_data(custom_data_for(built))   # the run's parameters and graph
         bag_path = os.path.abspath(args.record)
         g.add_listener(recorder.write, topics=args.topics,
                        on_topic=lambda name, cls: recorder.add_topic(name, type_name(cls)))
@@ -185,6 +188,7 @@ def run_graph(args, out=None, err=None) -> int:
                 g.run(until_ns, rate_factor=args.rate_factor, progress=bar.update)
             finally:
                 bar.finish()
+                flush_all(g.nodes)      # the counts of throttled warnings not said yet
                 if recorder is not None:
                     recorder.close()
         if intr.signum is not None:

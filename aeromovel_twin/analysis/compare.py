@@ -45,6 +45,12 @@ STRING_COLUMNS = tuple(T.STRING_COMMANDS)
 #: the node(s) whose commands the field commands replace
 COMMAND_SOURCE = ("aeromovel_trip_sequencer",)
 
+#: what each column measures or commands (the units it may declare: twin_runtime.field.importer.UNITS)
+QUANTITIES = {"x": "position", "v": "speed", "a": "acceleration", "p1al": "pressure_abs",
+              "p2al": "pressure_abs", "vp1": "opening", "vp2": "opening", "va1": "opening",
+              "va2": "opening", "ppu_mode": "text", "blower_speed_radps": "angular_speed",
+              "brake_pressure_pa": "pressure"}
+
 _TRUE = {"x": T.POSITION, "v": T.SPEED, "a": T.ACCELERATION, "p1al": T.P1AL, "p2al": T.P2AL}
 _UNITS = {"x": "m", "v": "m/s", "a": "m/s^2", "p1al": "Pa", "p2al": "Pa"}
 _LABELS = {"x": "position x", "v": "speed v", "a": "acceleration a",
@@ -57,10 +63,38 @@ def _signals():
                  for k in MEASURED_COLUMNS)
 
 
+def command_rules(p=None) -> dict:
+    """{column: CommandRule}: what the plant applies (``aeromovel_twin.model.plant.sanitize_inputs``
+    for the parameter set ``p``, default AeromovelParams()): valve openings in [0, 1] (clamped),
+    the blower speed in [0, blower.omega_max_radps], the brake pressure in
+    [0, brake.max_pressure_pa] (clamped), ``ppu_mode`` one of push, pull, off (``push_pull`` needs
+    two PPUs; anything else is rejected and the previous mode kept)."""
+    from twin_runtime.field.importer import CommandRule
+    from aeromovel_twin.model.params import AeromovelParams
+    from aeromovel_twin.model.ppu import MODES
+    p = p if p is not None else AeromovelParams()
+    clamp = "clamps it into the range"
+    rules = {k: CommandRule(0.0, 1.0, "", action=clamp) for k in ("vp1", "vp2", "va1", "va2")}
+    rules["blower_speed_radps"] = CommandRule(0.0, p.blower.omega_max_radps, "rad/s", action=clamp)
+    rules["brake_pressure_pa"] = CommandRule(0.0, p.brake.max_pressure_pa, "Pa", action=clamp)
+    rules["ppu_mode"] = CommandRule(choices=tuple(MODES), rejected_choices=("push_pull",),
+                                    action="keeps the previous mode")
+    return rules
+
+
+def _rules_of_built(built) -> dict:
+    """{twin command topic: CommandRule} for the plant's resolved parameters in a built graph."""
+    plant = getattr(built, "instances", {}).get("aeromovel_plant")
+    rules = command_rules(getattr(plant, "params", None))
+    return {COMMAND_COLUMNS[c]: r for c, r in rules.items()}
+
+
 def replay_spec():
     """The Aeromovel ``twin_runtime.field.replay.ReplaySpec``: signals, command topics, trip sequencer."""
     from twin_runtime.field.replay import ReplaySpec
     return ReplaySpec(
+        command_rules=_rules_of_built,
+        columns={t: c for c, t in COMMAND_COLUMNS.items()},
         signals=_signals(), command_topics=tuple(COMMAND_COLUMNS.values()),
         command_source=COMMAND_SOURCE,
         # the plant's command watchdog (issue 7) off while field commands play: a data logger
@@ -88,23 +122,37 @@ def columns_for(header):
     return mapping, unknown
 
 
-def import_csv(csv_path, bag_dir, prefix: str = "/field") -> dict:
+def import_csv(csv_path, bag_dir, prefix: str = "/field", *, units=None, time_base: str = "auto",
+               pressure=None, params=None) -> dict:
     """Import an Aeromovel data-logger CSV (the columns above) to a bag under ``prefix``.
 
     Columns that are not Aeromovel signals are skipped and listed in the result's ``ignored``.
+    ``units`` ({column: unit} or a YAML file; default the CSV's ``.units.yaml`` sidecar),
+    ``time_base`` (auto, relative, epoch, offset), ``pressure`` (None: detect, 'gauge',
+    'absolute'): ``twin_runtime.field.importer.import_csv``; ``params``: the AeromovelParams whose
+    p_atm converts gauge pressures and whose limits check the commands (default: the shipped set).
     Raises ``twin_runtime.field.importer.FieldError`` (one line) for a bad file.
     """
-    from twin_runtime.field.importer import FieldError, import_csv as _import, read_csv_table
-    header = read_csv_table(csv_path)[0]
+    from twin_runtime.field.importer import FieldError, import_csv as _import
+    from aeromovel_twin.model.params import AeromovelParams
+    p = params if params is not None else AeromovelParams()
+    header = _header(csv_path)
     mapping, unknown = columns_for(header)
     if not mapping:
         raise FieldError(f"{csv_path}: no Aeromovel column (expected t_s and any of "
                          f"{', '.join(COLUMNS)}; got {', '.join(header)})")
     types = {c: "string" for c, t in mapping.items() if t == T.COMMANDS["ppu_mode"]}
     types.update({c: "float" for c, t in mapping.items() if t != T.COMMANDS["ppu_mode"]})
-    res = _import(csv_path, bag_dir, mapping, prefix, types=types)
+    res = _import(csv_path, bag_dir, mapping, prefix, types=types, quantities=QUANTITIES,
+                  units=units, time_base=time_base, pressure=pressure,
+                  atmospheric_pa=p.gas.atmospheric_pressure_pa, command_rules=command_rules(p))
     res["ignored"] = unknown
     return res
+
+
+def _header(csv_path):
+    from twin_runtime.field.importer import _read_lines
+    return _read_lines(str(csv_path), "t_s")[1]
 
 
 def replay(graph="aeromovel", field_bag=None, out_dir=None, params_files=(), sets=(), **kw) -> dict:

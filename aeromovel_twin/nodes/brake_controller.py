@@ -29,6 +29,7 @@ from dataclasses import dataclass
 
 from twin_runtime.msg import Bool, Float64, Float64MultiArray, String
 from twin_runtime.node import run_node
+from twin_runtime.throttle import WarningThrottle
 from twin_runtime.params import declare_params
 from twin_spec import Section, param
 
@@ -85,7 +86,7 @@ class BrakeControllerNode:
         self.m = BrakeMeasurements()
         self._have_x = False
         self._ref_t = None
-        self._warned = {}
+        self._warned = WarningThrottle(node)
         self.last = None
         sub = node.create_subscription
         for key, topic in (("position_m", T.MEASURED_POSITION), ("speed_mps", T.MEASURED_SPEED),
@@ -104,12 +105,8 @@ class BrakeControllerNode:
 
     # -- inputs -----------------------------------------------------------------------------
     def _warn(self, topic, text):
-        """One warning per topic and 5 s of sim time (throttled)."""
-        now = self._now()
-        last = self._warned.get(topic)
-        if last is None or now - last >= 5.0:
-            self._warned[topic] = now
-            self._log.warning(f"{topic}: {text}")
+        """One warning per topic and 5 s of sim time (twin_runtime.throttle: then a count)."""
+        self._warned.warning(topic, f"{topic}: {text}")
 
     def _now(self):
         return self._clock.now().nanoseconds * 1e-9

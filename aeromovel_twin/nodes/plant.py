@@ -10,6 +10,7 @@ from twin_runtime.clock import ClockParams, ClockSource
 from twin_runtime.msg import Bool, Float64, Float64MultiArray, String
 from twin_runtime.node import run_node
 from twin_runtime.params import declare_params
+from twin_runtime.throttle import WarningThrottle
 from twin_spec import ParameterError, param
 
 from aeromovel_twin.model import plant as plant_model
@@ -104,6 +105,7 @@ class AeromovelPlantNode:
     def __init__(self, node):
         self.node = node
         self._log = node.get_logger()
+        self._warn = WarningThrottle(node)   # per topic: once, then once per 5 s with a count
         wd = WatchdogParams.from_dict(declare_params(node, WatchdogParams()))
         values = declare_params(node, [AeromovelParams(), PlantNodeParams()],
                                 on_change=self._on_parameter)
@@ -149,8 +151,8 @@ class AeromovelPlantNode:
         def cb(msg):
             watchdog.received(topic, self.t_ns)
             if self.safe is not None:
-                self._log.warning("safe state latched (" + watchdog.reason + "): commands are "
-                                  f"ignored until {REARM_TOPIC} is True", throttle_duration_sec=5.0)
+                self._warn.warning("safe state latched", "safe state latched (" + watchdog.reason
+                                   + f"): commands are ignored until {REARM_TOPIC} is True")
             value = msg.data
             if value == getattr(self.u_cmd, key):   # the same command again (a live stream):
                 return                               # nothing to check or change (NaN != NaN)
@@ -160,7 +162,7 @@ class AeromovelPlantNode:
     def _set_input(self, key, value):
         new, warnings = plant_model.sanitize_inputs({key: value}, self.params, previous=self.u_cmd)
         for w in warnings:
-            self._log.warning(f"{COMMAND_TOPICS[key][0]}: {w}")
+            self._warn.warning(COMMAND_TOPICS[key][0], f"{COMMAND_TOPICS[key][0]}: {w}")
         if new != self.u_cmd:              # an unchanged command keeps the object (stepper cache)
             self.u_cmd = new
         if self.safe is None:

@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 from twin_runtime.msg import Float64, Float64MultiArray, String
 from twin_runtime.node import run_node
+from twin_runtime.throttle import WarningThrottle
 from twin_runtime.params import declare_params
 from twin_spec import Section, param
 
@@ -75,7 +76,7 @@ class TrajectoryControllerNode:
         self._phase = None
         self._setpoint = None
         self._meas = {}
-        self._warned = 0
+        self._warned = WarningThrottle(node)
         self._ref_pub = node.create_publisher(Float64MultiArray, T.TRAJECTORY_REFERENCE, 10)
         self._pubs = {k: (node.create_publisher(cls, topic, 10), cls)
                       for k, (topic, cls) in COMMAND_TOPICS.items()}
@@ -110,10 +111,8 @@ class TrajectoryControllerNode:
         if len(d) >= 2 and all(math.isfinite(v) for v in d[:2]):
             self._setpoint = (d[0], d[1])
         else:
-            self._warned += 1
-            if self._warned <= 3 or self._warned % 100 == 0:
-                self._log.warning(f"{T.TRIP_SETPOINT}: malformed set-point {d!r} rejected "
-                                  f"(accepted [target_m, stop_now] finite; {self._warned} so far)")
+            self._warned.warning(T.TRIP_SETPOINT, f"{T.TRIP_SETPOINT}: malformed set-point {d!r} "
+                                 "rejected (accepted [target_m, stop_now] finite)")
 
     def _on_meas(self, key):
         def cb(msg):

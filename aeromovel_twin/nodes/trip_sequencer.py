@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 from twin_runtime.msg import Bool, Float64, Float64MultiArray, String
 from twin_runtime.node import run_node
+from twin_runtime.throttle import WarningThrottle
 from twin_runtime.params import FieldsOf, declare_params
 from twin_spec import ParameterError, Section, param
 
@@ -98,7 +99,7 @@ class TripSequencerNode:
             self._segment = None
             self._ref_ns = None
             self._brake_ns = None
-            self._rejected = 0
+            self._rejected = WarningThrottle(node)
             self._setpoint_pub = node.create_publisher(Float64MultiArray, T.TRIP_SETPOINT, 10)
             self._rearm_pub = node.create_publisher(Bool, T.PLANT_REARM, 10)
             node.create_subscription(Float64MultiArray, T.TRAJECTORY_REFERENCE, self._on_ref, 10)
@@ -136,10 +137,8 @@ class TripSequencerNode:
     def _on_request(self, msg):
         kind = str(msg.data).strip()
         if not self.sequencer.request(kind):
-            self._rejected += 1
-            if self._rejected <= 3 or self._rejected % 100 == 0:
-                self._log.warning(f"{T.STOP_REQUEST}: {msg.data!r} rejected (accepted "
-                                  f"{', '.join(STOP_REQUESTS)}; {self._rejected} so far)")
+            self._rejected.warning(T.STOP_REQUEST, f"{T.STOP_REQUEST}: {msg.data!r} rejected "
+                                   f"(accepted {', '.join(STOP_REQUESTS)})")
         else:
             self._log.info(f"stop request: {kind}")
 

@@ -6,6 +6,7 @@ from numpy.linalg import LinAlgError
 from twin_runtime.clock import ClockParams, ClockSource
 from twin_runtime.msg import Float64
 from twin_runtime.node import run_node
+from twin_runtime.throttle import WarningThrottle
 from twin_runtime.params import declare_params
 from twin_spec import param
 
@@ -52,6 +53,7 @@ class AntistallPlantNode:
     def __init__(self, node):
         self.node = node
         self._log = node.get_logger()
+        self._warn = WarningThrottle(node)
         values = declare_params(node, [AntistallParams(), PlantNodeParams()],
                                 on_change=self._on_parameter)
         own = PlantNodeParams(**{k: values.pop(k) for k in NODE_DEFAULTS})
@@ -89,12 +91,14 @@ class AntistallPlantNode:
         v = msg.data
         topic = topics.P2_TOTAL if i == 0 else topics.AMBIENT_PRESSURE
         if not isinstance(v, (int, float)) or not math.isfinite(v):
-            self._log.warning(f"{topic}: {v!r} rejected (not finite); keeping {self.u[i]:g} Pa")
+            self._warn.warning(topic, f"{topic}: {v!r} rejected (not finite); keeping "
+                                      f"{self.u[i]:g} Pa")
             return
         lo, hi = INPUT_LIMITS[name]
         if v < lo or v > hi:
             c = min(max(v, lo), hi)
-            self._log.warning(f"{topic}: {v:g} Pa outside [{lo:g}, {hi:g}] Pa; clamped to {c:g} Pa")
+            self._warn.warning(topic, f"{topic}: {v:g} Pa outside [{lo:g}, {hi:g}] Pa; clamped to "
+                                      f"{c:g} Pa")
             v = c
         self.u[i] = float(v)
 

@@ -3,6 +3,7 @@ import math
 
 from twin_runtime.msg import Float64
 from twin_runtime.node import run_node
+from twin_runtime.throttle import WarningThrottle
 from twin_runtime.params import declare_params
 
 from antistall_twin.model.valve import ValveParams, valve_state
@@ -24,6 +25,7 @@ class AntistallValveNode:
     def __init__(self, node):
         self.node = node
         self._log = node.get_logger()
+        self._warn = WarningThrottle(node)
         self.vp = ValveParams.from_dict(declare_params(node, ValveParams()))
         self.p2 = None
         self.pH = 101325.0
@@ -36,13 +38,14 @@ class AntistallValveNode:
         if math.isfinite(msg.data) and msg.data > 0:
             self.p2 = float(msg.data)
         else:
-            self._log.warning(f"{topics.P2_TOTAL}: {msg.data!r} rejected")
+            self._warn.warning(topics.P2_TOTAL, f"{topics.P2_TOTAL}: {msg.data!r} rejected")
 
     def _on_pH(self, msg):
         if math.isfinite(msg.data) and msg.data > 0:
             self.pH = float(msg.data)
         else:
-            self._log.warning(f"{topics.AMBIENT_PRESSURE}: {msg.data!r} rejected")
+            self._warn.warning(topics.AMBIENT_PRESSURE,
+                               f"{topics.AMBIENT_PRESSURE}: {msg.data!r} rejected")
 
     def _on_y(self, msg):
         if self.p2 is None or not math.isfinite(msg.data):

@@ -212,6 +212,11 @@ def spin_node(cls, name: str, args=None) -> int:
         status = 0
     finally:
         if node is not None:
+            try:   # the repeats of throttled warnings not said yet (twin_runtime.throttle)
+                from ..throttle import flush_all
+                flush_all([node])
+            except Exception:  # noqa: BLE001 - shutting down anyway
+                pass
             try:
                 node.destroy_node()
             except Exception:  # noqa: BLE001 - shutting down anyway

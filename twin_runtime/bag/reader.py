@@ -34,7 +34,8 @@ from mcap.stream_reader import breakup_chunk
 
 from . import cdr
 
-__all__ = ["BagError", "read_messages", "read_series", "info", "format_info", "mcap_path"]
+__all__ = ["BagError", "read_messages", "read_series", "info", "format_info", "mcap_path",
+           "custom_data"]
 
 _MAGIC = b"\x89MCAP0\r\n"
 _HDR = struct.Struct("<BQ")
@@ -407,6 +408,7 @@ def info(path, *, _scan_only: bool = False) -> dict:
         if from_meta is not None:
             result["ros_distro"] = from_meta["ros_distro"]
     result.update({
+        "custom_data": _custom_data(meta, file),
         "path": str(p),
         "files": [file.name],
         "bag_size": file.stat().st_size,
@@ -414,6 +416,32 @@ def info(path, *, _scan_only: bool = False) -> dict:
         "complete": complete,
     })
     return result
+
+
+def _custom_data(meta, file: Path) -> dict:
+    """rosbag2's ``custom_data`` map: metadata.yaml's, else the MCAP's ``rosbag2`` metadata
+    record's (a bag whose metadata.yaml is lost), else {}."""
+    if meta and isinstance(meta.get("custom_data"), dict):
+        return {str(k): str(v) for k, v in meta["custom_data"].items()}
+    try:
+        with open(file, "rb") as f:
+            for rec in make_reader(f).iter_metadata():
+                if rec.name == "rosbag2":
+                    doc = yaml.safe_load(rec.metadata.get("serialized_metadata", "")) or {}
+                    cd = doc.get("custom_data") if isinstance(doc, dict) else None
+                    if isinstance(cd, dict):
+                        return {str(k): str(v) for k, v in cd.items()}
+    except (McapError, OSError, struct.error, ValueError, EOFError, yaml.YAMLError,
+            AttributeError, KeyError):
+        pass
+    return {}
+
+
+def custom_data(path) -> dict:
+    """The bag's rosbag2 ``custom_data`` ({str: str}; {} when it has none)."""
+    p = Path(path)
+    file = mcap_path(p)
+    return _custom_data(_metadata(file.parent if p.is_file() else p), file)
 
 
 def _format_size(n: int) -> str:

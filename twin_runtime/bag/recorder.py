@@ -170,8 +170,9 @@ def metadata_yaml(info: dict, *, top_key: bool = True) -> str:
     return "\n".join(out) + "\n"
 
 
-def _bag_info(file_name: str, topics: list, start: int, end: int) -> dict:
-    """``topics``: list of (name, type, qos list, hash, count)."""
+def _bag_info(file_name: str, topics: list, start: int, end: int, custom_data=None) -> dict:
+    """``topics``: list of (name, type, qos list, hash, count); ``custom_data``: {str: str} or
+    None (rosbag2's ``custom_data`` map)."""
     total = sum(t[4] for t in topics)
     if total:
         starting, duration = start, end - start
@@ -195,7 +196,7 @@ def _bag_info(file_name: str, topics: list, start: int, end: int) -> dict:
                    "starting_time": {"nanoseconds_since_epoch": starting},
                    "duration": {"nanoseconds": duration},
                    "message_count": total}],
-        "custom_data": None,
+        "custom_data": dict(custom_data) if custom_data else None,
         "ros_distro": ROS_DISTRO,
     }
 
@@ -321,9 +322,13 @@ class Recorder:
 
     ``path``: the bag directory (created; must not exist or be empty). ``topics``: record only these
     exact topic names (None or empty: all). ``chunk_size`` in bytes (uncompressed chunk payload).
+    ``custom_data``: {str: str} stored as rosbag2's ``custom_data`` in metadata.yaml (from the
+    first write on, so that a bag cut short keeps it) and in the MCAP's ``rosbag2`` metadata
+    record; e.g. ``pneumatic_twins.params`` (the resolved parameters, a params YAML text) and
+    ``pneumatic_twins.graph`` (``twin_runtime.bag.runinfo``). :meth:`set_custom_data` adds keys.
     """
 
-    def __init__(self, path, topics=None, *, chunk_size: int = CHUNK_SIZE):
+    def __init__(self, path, topics=None, *, chunk_size: int = CHUNK_SIZE, custom_data=None):
         self.path = Path(path)
         if self.path.exists():
             if not self.path.is_dir():
@@ -357,7 +362,21 @@ class Recorder:
         self.closed = False
         self.dropped_after_close = 0
         self._meta_dirty = False
+        self.custom_data = {}
+        if custom_data:
+            self.set_custom_data(custom_data, write=False)
         self._write_metadata()
+
+    def set_custom_data(self, data, *, write: bool = True) -> None:
+        """Add ``{key: text}`` to the bag's ``custom_data`` (strings only; rosbag2's map type)."""
+        for k, v in dict(data).items():
+            if not isinstance(k, str) or not isinstance(v, str):
+                raise RecorderError(f"custom_data {k!r}: keys and values must be strings "
+                                    f"(rosbag2's custom_data is a string map), got "
+                                    f"{type(v).__name__}")
+            self.custom_data[k] = v
+        if write and not self.closed:
+            self._write_metadata()
 
     # ------------------------------------------------------------------------------------------
     def add_topic(self, topic: str, type_name: str, qos=None) -> bool:
@@ -480,7 +499,7 @@ class Recorder:
         topics = [(name, type_name, qos, thash, self._topics[name][2])
                   for name, type_name, qos, thash in self._meta]
         t0, t1 = (self._t_min, self._t_max) if self._t_max >= 0 else (0, 0)
-        return _bag_info(self.file_name, topics, t0, t1)
+        return _bag_info(self.file_name, topics, t0, t1, self.custom_data)
 
     def _write_metadata(self, info=None):
         _write_atomic(self.metadata_path, metadata_yaml(info or self.info()))
@@ -525,7 +544,7 @@ class Recorder:
         known = {t[0] for t in topics}
         topics += [(n, ty, q, h, 0) for n, ty, q, h in self._meta if n not in known]
         self._write_metadata(_bag_info(self.file_name, topics, scanned["start_ns"],
-                                       scanned["end_ns"]))
+                                       scanned["end_ns"], self.custom_data))
 
     def __enter__(self):
         return self

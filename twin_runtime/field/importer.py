@@ -30,14 +30,23 @@ from __future__ import annotations
 import csv
 import math
 import os
-from typing import Dict, Mapping, Optional, Sequence
+from dataclasses import dataclass
+from decimal import ROUND_HALF_EVEN, Decimal, InvalidOperation
+from typing import Dict, List, Mapping, Optional, Sequence, Tuple
 
-__all__ = ["FieldError", "read_csv_table", "import_csv", "export_csv", "field_topic", "TIME_COLUMN"]
+import numpy as np
+
+__all__ = ["FieldError", "read_csv_table", "read_csv_units", "import_csv", "export_csv",
+           "field_topic", "TIME_COLUMN", "TIME_BASES", "UNITS", "CommandRule", "check_commands",
+           "rejected_line", "units_sidecar", "read_units_file"]
 
 TIME_COLUMN = "t_s"
 FLOAT = "std_msgs/msg/Float64"
 STRING = "std_msgs/msg/String"
 _MISSING = ("", "nan", "NaN", "NAN")
+_D0 = Decimal(0)
+_D1 = Decimal(1)
+_NS = Decimal(1_000_000_000)
 
 
 class FieldError(ValueError):
@@ -61,14 +70,103 @@ def _number(text: str) -> Optional[float]:
         return None
 
 
-def read_csv_table(csv_path, time_column: str = TIME_COLUMN):
-    """Read a field CSV: ``(header, rows, t_ns, line_numbers)``.
+# ---------------------------------------------------------------------------------- units
+#: quantity -> {unit: (factor to SI, pressure reference or None)}; "" = the SI unit
+_PRESSURE_UNITS = {"pa": 1.0, "kpa": 1e3, "hpa": 1e2, "mbar": 1e2, "bar": 1e5, "mpa": 1e6,
+                   "psi": 6894.757293168361}
+UNITS = {
+    "time": {"": 1.0, "s": 1.0, "ms": 1e-3},
+    "position": {"": 1.0, "m": 1.0, "mm": 1e-3, "cm": 1e-2, "km": 1e3},
+    "speed": {"": 1.0, "m/s": 1.0, "km/h": 1 / 3.6, "mm/s": 1e-3},
+    "acceleration": {"": 1.0, "m/s^2": 1.0, "m/s2": 1.0, "g": 9.80665},
+    "opening": {"": 1.0, "1": 1.0, "fraction": 1.0, "ratio": 1.0, "percent": 0.01, "%": 0.01},
+    "angular_speed": {"": 1.0, "rad/s": 1.0, "rpm": 2 * math.pi / 60.0},
+    "pressure": {"": 1.0, **_PRESSURE_UNITS},
+    "pressure_abs": {"": 1.0, **_PRESSURE_UNITS},
+    "text": {"": 1.0},
+}
+_UNIT_SPELLING = {"pa": "Pa", "kpa": "kPa", "hpa": "hPa", "mbar": "mbar", "bar": "bar",
+                  "mpa": "MPa", "psi": "psi"}
+#: auto time base: a first sample at or after this is a Unix epoch stamp (1973-03-03)
+EPOCH_MIN_S = 1e8
+#: auto time base: a first sample later than this is a clock offset (rebased); earlier starts
+#: are kept (the vehicle at rest until then; ``--start`` or the alignment deal with them)
+OFFSET_MIN_S = 60.0
+#: gauge/absolute detection: the first seconds of each pressure column (the vehicle at rest)
+REST_WINDOW_S = 2.0
+GAUGE_MAX_PA = 2.0e4          # |median at rest| below: gauge
+ABSOLUTE_RANGE_PA = (5.0e4, 1.5e5)   # median at rest inside: absolute
+TIME_BASES = ("auto", "relative", "epoch", "offset")
 
-    ``rows`` are lists of stripped cells; ``t_ns`` the time column in integer ns (checked: numbers,
-    finite, >= 0, strictly increasing). Raises FieldError (one line) for an unreadable or empty
-    file, a missing time column, a row with the wrong number of cells or a bad time.
-    """
-    path = os.fspath(csv_path)
+
+def _parse_unit(kind: str, text, where: str):
+    """(factor to SI, reference 'gauge'/'abs'/None, canonical spelling); FieldError if unknown."""
+    raw = "" if text is None else str(text).strip()
+    u = raw.strip("[]() ").replace(" ", "")
+    ref = None
+    if kind in ("pressure_abs", "pressure"):
+        low = u.lower()
+        for suffix, r in (("_gauge", "gauge"), ("_abs", "abs"), ("(g)", "gauge"), ("(a)", "abs")):
+            if low.endswith(suffix):
+                ref, u = r, u[:-len(suffix)]
+                break
+        if ref == "abs" and kind == "pressure":
+            raise FieldError(f"{where}: unit {raw!r}: this pressure is a command (gauge, "
+                             "relative to the ambient): accepted Pa, kPa, bar, MPa, psi, "
+                             "optionally with _gauge")
+    table = UNITS.get(kind, {"": 1.0})
+    key = u.lower() if kind in ("pressure_abs", "pressure") else u
+    if key not in table:
+        names = [k for k in table if k]
+        if kind == "pressure_abs":
+            names = [f"{_UNIT_SPELLING[k]}[_abs|_gauge]" for k in _PRESSURE_UNITS]
+        elif kind == "pressure":
+            names = [_UNIT_SPELLING[k] for k in _PRESSURE_UNITS]
+        raise FieldError(f"{where}: unit {raw!r} unknown for a {kind.replace('_', ' ')} column "
+                         f"(accepted: {', '.join(names) or 'none (a text column)'})")
+    spelled = _UNIT_SPELLING.get(key, key) if kind in ("pressure_abs", "pressure") else key
+    return table[key], ref, spelled + ({"gauge": "_gauge", "abs": "_abs"}.get(ref, "")
+                                       if spelled else "")
+
+
+def units_sidecar(csv_path) -> Optional[str]:
+    """``run.units.yaml`` next to ``run.csv`` (None when there is none)."""
+    root, _ = os.path.splitext(os.fspath(csv_path))
+    for cand in (root + ".units.yaml", root + ".units.yml"):
+        if os.path.isfile(cand):
+            return cand
+    return None
+
+
+def read_units_file(path) -> Dict[str, str]:
+    """``{column: unit}`` from a small YAML map (``p1al: kPa_gauge``); FieldError (one line)."""
+    import yaml
+    path = os.fspath(path)
+    try:
+        with open(path, encoding="utf-8") as f:
+            doc = yaml.safe_load(f)
+    except OSError as exc:
+        raise FieldError(f"{path}: cannot read the units file: {exc.strerror or exc}") from None
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f": line {mark.line + 1}" if mark is not None else ""
+        raise FieldError(f"{path}{where}: not a YAML map of column: unit "
+                         f"({str(exc).splitlines()[0]})") from None
+    if doc is None:
+        return {}
+    if not isinstance(doc, dict) or not all(isinstance(k, str) for k in doc):
+        raise FieldError(f"{path}: expected a YAML map of column: unit (e.g. 'p1al: kPa_gauge')")
+    out = {}
+    for k, v in doc.items():
+        if isinstance(v, (dict, list)):
+            raise FieldError(f"{path}: column '{k}': unit {v!r} is not a text")
+        out[k] = "" if v is None else str(v)
+    return out
+
+
+# ---------------------------------------------------------------------------------- reading
+
+def _read_lines(path: str, time_column: str):
     try:
         with open(path, newline="", encoding="utf-8-sig") as f:
             raw = list(csv.reader(f))
@@ -88,36 +186,222 @@ def read_csv_table(csv_path, time_column: str = TIME_COLUMN):
     dup = sorted({h for h in header if header.count(h) > 1})
     if dup:
         raise FieldError(f"{path}: line {head_line}: column '{dup[0]}' appears twice in the header")
+    return head_line, header, lines[1:]
+
+
+def _is_time_unit(cell: str) -> bool:
+    return cell.strip("[]() ").replace(" ", "") in ("s", "ms", "sec")
+
+
+def _split_units_row(path, header, body, time_column):
+    """The optional second header row of units (its time cell is a time unit: ``s``, ``[s]``,
+    ``ms``): ``({column: unit}, line number or None, the data lines)``."""
     ti = header.index(time_column)
-    rows, t_ns, numbers = [], [], []
-    prev = None
-    for line_no, r in lines[1:]:
+    if body and len(body[0][1]) == len(header) and _is_time_unit(body[0][1][ti]):
+        line_no, cells = body[0]
+        units = {h: c for h, c in zip(header, cells)}
+        units[time_column] = units[time_column].strip("[]() ").replace("sec", "s")
+        return units, line_no, body[1:]
+    return {}, None, body
+
+
+def _decide_time_base(path, time_column, first_text, first, line_no, time_base):
+    """(kind, shift as Decimal seconds, note or None)."""
+    if time_base not in TIME_BASES:
+        raise FieldError(f"time base {time_base!r}: accepted {', '.join(TIME_BASES)}")
+    kind = time_base
+    if time_base == "auto":
+        if first >= EPOCH_MIN_S:
+            kind = "epoch"
+        elif first > OFFSET_MIN_S:
+            kind = "offset"
+        else:
+            kind = "relative"
+    if kind == "epoch" and first < EPOCH_MIN_S:
+        raise FieldError(f"{path}: line {line_no}: {time_column} = {first_text} is not a Unix "
+                         f"epoch time (>= {EPOCH_MIN_S:g} s, after 1973-03-03): give "
+                         "--time-base offset or relative")
+    if kind == "relative":
+        return kind, _D0, None
+    if kind == "epoch":
+        import datetime as _dt
+        when = _dt.datetime.fromtimestamp(float(first), tz=_dt.timezone.utc)
+        note = (f"{time_column}: epoch time base (first sample {first_text} s = "
+                f"{when:%Y-%m-%d %H:%M:%S} UTC): rebased to the first sample (t = 0)")
+    else:
+        note = (f"{time_column}: offset time base (first sample at {first_text} s): rebased to "
+                "the first sample (t = 0)")
+    return kind, first, note
+
+
+def read_csv_table(csv_path, time_column: str = TIME_COLUMN, *, time_base: str = "relative",
+                   time_unit: str = "s", _units=None):
+    """Read a field CSV: ``(header, rows, t_ns, line_numbers)``.
+
+    ``rows`` are lists of stripped cells; ``t_ns`` the time column in integer ns (checked: numbers,
+    finite, strictly increasing; >= 0 for the ``relative`` time base). ``time_base``: ``relative``
+    (times as they are), ``auto``, ``epoch``, ``offset`` (rebased to the first sample, see
+    :func:`import_csv`). An optional units row right after the header (its time cell ``s``,
+    ``[s]`` or ``ms``) is skipped (:func:`read_csv_units` reads it). Raises FieldError (one line)
+    for an unreadable or empty file, a missing time column, a row with the wrong number of cells
+    or a bad time.
+    """
+    info = _read_table(os.fspath(csv_path), time_column, time_base, time_unit)
+    if _units is not None:
+        _units.update(info)
+    return info["header"], info["rows"], info["t_ns"], info["lines"]
+
+
+def read_csv_units(csv_path, time_column: str = TIME_COLUMN) -> Dict[str, str]:
+    """``{column: unit}`` of the CSV's optional units row ({} when it has none)."""
+    path = os.fspath(csv_path)
+    _, header, body = _read_lines(path, time_column)
+    return _split_units_row(path, header, body, time_column)[0]
+
+
+def _read_table(path, time_column, time_base, time_unit="s"):
+    head_line, header, body = _read_lines(path, time_column)
+    row_units, units_line, body = _split_units_row(path, header, body, time_column)
+    ti = header.index(time_column)
+    tu = row_units.get(time_column) or time_unit
+    scale = {"s": _D1, "ms": Decimal("0.001")}.get(tu)
+    if scale is None:
+        raise FieldError(f"{path}: column '{time_column}': unit {tu!r} unknown for the time "
+                         "column (accepted: s, ms)")
+    rows, times, numbers, texts = [], [], [], []
+    for line_no, r in body:
         if len(r) != len(header):
             raise FieldError(f"{path}: line {line_no}: {len(r)} cells, the header has {len(header)}")
-        t = _number(r[ti])
-        if t is None or not math.isfinite(t):
+        try:
+            t = Decimal(r[ti]) * scale
+        except (InvalidOperation, ValueError):
+            t = None
+        if t is None or not t.is_finite():
             raise FieldError(f"{path}: line {line_no}: {time_column} = {r[ti]!r} is not a finite "
                              "number (seconds)")
-        if t < 0:
-            raise FieldError(f"{path}: line {line_no}: {time_column} = {r[ti]} is negative "
-                             "(times are seconds from the start of the run, >= 0)")
-        tn = int(round(t * 1e9))
-        if prev is not None and tn <= prev[0]:
-            raise FieldError(f"{path}: line {line_no}: {time_column} = {r[ti]} is not after the "
-                             f"previous row's {prev[1]} (the time column must be strictly "
-                             "increasing)")
-        prev = (tn, r[ti])
         rows.append(r)
-        t_ns.append(tn)
+        times.append(t)
         numbers.append(line_no)
+        texts.append(r[ti])
     if not rows:
         raise FieldError(f"{path}: no data rows after the header")
-    return header, rows, t_ns, numbers
+    kind, shift, note = _decide_time_base(path, time_column, texts[0], times[0], numbers[0],
+                                          time_base)
+    t_ns, prev = [], None
+    for t, text, line_no in zip(times, texts, numbers):
+        if kind == "relative" and t < 0:
+            raise FieldError(f"{path}: line {line_no}: {time_column} = {text} is negative "
+                             "(times are seconds from the start of the run, >= 0; a clock "
+                             "offset: --time-base offset)")
+        tn = int(((t - shift) * _NS).to_integral_value(rounding=ROUND_HALF_EVEN))
+        if prev is not None and tn <= prev[0]:
+            raise FieldError(f"{path}: line {line_no}: {time_column} = {text} is not after the "
+                             f"previous row's {prev[1]} (the time column must be strictly "
+                             "increasing)")
+        prev = (tn, text)
+        t_ns.append(tn)
+    return {"header": header, "rows": rows, "t_ns": t_ns, "lines": numbers,
+            "row_units": row_units, "units_line": units_line, "head_line": head_line,
+            "time_base": {"kind": kind, "shift_s": float(shift), "first_s": texts[0],
+                          "unit": tu}, "time_note": note}
 
+
+# ---------------------------------------------------------------------------------- checks
+
+@dataclass(frozen=True)
+class CommandRule:
+    """What the twin accepts on one command column: a closed range ``[lo, hi]`` (SI, after the unit
+    conversion) or a set of ``choices`` (text; matched case-insensitively at import: a logger
+    writing ``PULL`` means ``pull``); ``action`` says what the twin does with a value it cannot
+    apply (for the report: 'clamped', 'kept the previous command')."""
+
+    lo: Optional[float] = None
+    hi: Optional[float] = None
+    unit: str = ""
+    choices: Tuple[str, ...] = ()
+    rejected_choices: Tuple[str, ...] = ()
+    action: str = ""
+
+    def accepted(self) -> str:
+        if self.choices:
+            return ", ".join(c for c in self.choices if c not in self.rejected_choices)
+        u = f" {self.unit}" if self.unit else ""
+        return f"[{self.lo:g}, {self.hi:g}]{u}"
+
+    def problem(self, value) -> Optional[str]:
+        """None when the twin can apply ``value``, else what is wrong (short)."""
+        if self.choices:
+            v = str(value)
+            if v not in self.choices or v in self.rejected_choices:
+                return "unknown" if v not in self.choices else "not supported"
+            return None
+        try:
+            f = float(value)
+        except (TypeError, ValueError):
+            return "not a number"
+        if not math.isfinite(f):
+            return "not finite"
+        if (self.lo is not None and f < self.lo) or (self.hi is not None and f > self.hi):
+            return "out of range"
+        return None
+
+
+def check_commands(series: Mapping[str, Sequence], rules: Mapping[str, CommandRule],
+                   lines: Optional[Mapping[str, Sequence[int]]] = None,
+                   hints: Optional[Mapping[str, str]] = None) -> List[dict]:
+    """The commands a twin cannot apply, per column: ``series`` {column: [(t_ns, value)]} (in time
+    order), ``rules`` {column: CommandRule}, ``lines`` {column: [CSV line of each value]} (None:
+    a bag, no lines). One dict per offending column: ``column``, ``count`` (values it cannot
+    apply), ``of`` (values in the column), ``first_row`` (CSV line, or None), ``first_t_s``,
+    ``value`` (the first offending value), ``problem``, ``accepted``, ``action`` and ``hint``."""
+    out = []
+    for col, rule in rules.items():
+        s = series.get(col)
+        if not s:
+            continue
+        bad = [(k, tv) for k, tv in enumerate(s) if rule.problem(tv[1]) is not None]
+        if not bad:
+            continue
+        k, (t_ns, v) = bad[0]
+        ln = lines.get(col) if lines else None
+        hint = (hints or {}).get(col, "")
+        if not hint and not rule.choices:
+            try:
+                f = float(v)
+                if rule.hi == 1.0 and 1.0 < f <= 100.0:
+                    hint = f"percent? declare '{col}: percent' in the units file"
+            except (TypeError, ValueError):
+                pass
+        out.append({"column": col, "count": len(bad), "of": len(s),
+                    "first_row": (ln[k] if ln is not None else None), "first_t_s": t_ns / 1e9,
+                    "value": v, "problem": rule.problem(v), "accepted": rule.accepted(),
+                    "action": rule.action, "hint": hint})
+    return out
+
+
+def rejected_line(r: dict, where: str = "") -> str:
+    """One line for one entry of :func:`check_commands`."""
+    at = (f"line {r['first_row']}" if r.get("first_row") is not None
+          else f"t = {r['first_t_s']:g} s")
+    text = (f"{where}{'' if not where else ': '}column '{r['column']}': {r['count']} of {r['of']} "
+            f"values the twin cannot apply, the first at {at}: {r['value']!r} "
+            f"({r['problem']}; accepted {r['accepted']})")
+    if r.get("action"):
+        text += f"; the twin {r['action']}"
+    if r.get("hint"):
+        text += f"; {r['hint']}"
+    return text
+
+
+# ---------------------------------------------------------------------------------- import
 
 def import_csv(csv_path, bag_dir, columns: Mapping[str, str], prefix: str = "/field", *,
                time_column: str = TIME_COLUMN, types: Optional[Mapping[str, str]] = None,
-               required: Sequence[str] = ()) -> Dict[str, object]:
+               required: Sequence[str] = (), quantities: Optional[Mapping[str, str]] = None,
+               units=None, time_base: str = "auto", pressure: Optional[str] = None,
+               atmospheric_pa: float = 101325.0,
+               command_rules: Optional[Mapping[str, CommandRule]] = None,
+               custom_data: Optional[Mapping[str, str]] = None) -> Dict[str, object]:
     """Write the CSV's mapped columns to a new rosbag2 bag ``bag_dir``, one topic per column.
 
     columns: {CSV column: topic}; each column named here must be in the CSV (else FieldError),
@@ -125,15 +409,47 @@ def import_csv(csv_path, bag_dir, columns: Mapping[str, str], prefix: str = "/fi
         are taken when present.
     prefix: put in front of every topic (``/field``; ``""`` for none).
     types: {column: "float" | "string"} to force a column's message type (default: detected).
+    quantities: {column: kind} (``position``, ``speed``, ``acceleration``, ``opening``,
+        ``angular_speed``, ``pressure`` (a gauge command), ``pressure_abs`` (a measured pressure,
+        absolute or gauge), ``text``): which units a column may declare (:data:`UNITS`); columns
+        without a kind take no unit (SI as they are).
+    units: {column: unit} or the path of a YAML file (``p1al: kPa_gauge``); default: the CSV's
+        ``<name>.units.yaml`` sidecar if there is one. The CSV's own units row (a second header row
+        whose time cell is ``s``) is read too; a column given two different units is an error.
+    time_base: ``auto`` (default), ``relative``, ``epoch``, ``offset``. ``auto``: a first sample
+        at or after :data:`EPOCH_MIN_S` (1e8 s) is an epoch stamp, one after :data:`OFFSET_MIN_S`
+        (60 s) a clock offset; both are rebased to the first sample (t = 0) and said in ``notes``;
+        otherwise the times are kept (``relative``: never rebased; negative times are errors).
+    pressure: None (detect), ``"gauge"`` or ``"absolute"``: the reference of the ``pressure_abs``
+        columns whose unit does not say (``kPa`` vs ``kPa_gauge``). Detected from the median of
+        the first :data:`REST_WINDOW_S` s of the column (the vehicle at rest): within
+        :data:`GAUGE_MAX_PA` of 0 -> gauge, inside :data:`ABSOLUTE_RANGE_PA` -> absolute, else an
+        error naming the column and the row. Gauge values get ``atmospheric_pa`` added (the twin
+        compares absolute pressures).
+    command_rules: {column: CommandRule}: values the twin cannot apply are listed in ``rejected``
+        (one entry per column, the first offending row); text values matching a choice but for the
+        case are lower-cased (said in ``notes``).
+    custom_data: extra rosbag2 ``custom_data`` for the bag (the import's own decisions are stored
+        under ``pneumatic_twins.import``, a JSON text).
     Returns ``{"bag": path, "topics": {topic: {"column", "type", "count"}}, "ignored": [columns],
-    "rows": n, "start_s", "end_s"}``.
+    "rows": n, "start_s", "end_s", "notes": [one-line strings], "rejected": [check_commands
+    entries], "time_base": {...}, "units": {column: unit}, "lines": {topic: [CSV line of each
+    message]}}``. Every error is raised before the bag directory is created.
     """
+    import json
+
     from ..bag.recorder import Recorder
     from ..msg import Float64, String
 
     path = os.fspath(csv_path)
-    header, rows, t_ns, line_nos = read_csv_table(path, time_column)
+    if pressure not in (None, "gauge", "absolute"):
+        raise FieldError(f"pressure reference {pressure!r}: accepted 'gauge' or 'absolute'")
+    table = _read_table(path, time_column, time_base)
+    header, rows, t_ns, line_nos = table["header"], table["rows"], table["t_ns"], table["lines"]
+    notes: List[str] = [table["time_note"]] if table["time_note"] else []
     types = dict(types or {})
+    quantities = dict(quantities or {})
+    rules = dict(command_rules or {})
     mapped = {c: t for c, t in columns.items() if c != time_column}
     must = list(required) if required else list(mapped)
     for c in must:
@@ -146,6 +462,41 @@ def import_csv(csv_path, bag_dir, columns: Mapping[str, str], prefix: str = "/fi
     for c, ty in types.items():
         if ty not in ("float", "string"):
             raise FieldError(f"column '{c}': type {ty!r}: accepted 'float' or 'string'")
+    # units: the CSV's units row, the sidecar or --units file; one unit per column
+    units_src = None
+    declared: Dict[str, Tuple[str, str]] = {}     # column -> (unit, where)
+    for c, u in table["row_units"].items():
+        if c != time_column and u:
+            declared[c] = (u, f"{path}: line {table['units_line']}: column '{c}'")
+    if units is None:
+        units = units_sidecar(path)
+    if isinstance(units, (str, os.PathLike)):
+        units_src = os.fspath(units)
+        units = read_units_file(units_src)
+    for c, u in (units or {}).items():
+        where = f"{units_src or 'units'}: column '{c}'"
+        if c != time_column and c not in header:
+            raise FieldError(f"{where}: no such column in {path} (columns: {', '.join(header)})")
+        if c == time_column:
+            if str(u).strip() not in ("", "s"):
+                raise FieldError(f"{where}: unit {u!r}: the time column is read in s (a units "
+                                 "row in the CSV may say ms)")
+            continue
+        if c in declared and str(u).strip() and declared[c][0] != str(u).strip():
+            raise FieldError(f"{where}: unit {u!r} but the CSV's units row says "
+                             f"{declared[c][0]!r} (line {table['units_line']}): give one")
+        if str(u).strip():
+            declared[c] = (str(u).strip(), where)
+    conv: Dict[str, Tuple[float, Optional[str], str]] = {}
+    for c, (u, where) in declared.items():
+        if c not in use:
+            continue
+        kind = quantities.get(c)
+        if kind is None:
+            if u not in ("", "SI", "si"):
+                raise FieldError(f"{where}: unit {u!r}: this column takes no unit (SI as it is)")
+            continue
+        conv[c] = _parse_unit(kind, u, where)
     plan = []          # (column index, column, topic, is_string)
     for c in use:
         j = header.index(c)
@@ -159,14 +510,16 @@ def import_csv(csv_path, bag_dir, columns: Mapping[str, str], prefix: str = "/fi
     if dup:
         raise FieldError(f"{path}: two columns map to the topic {dup[0]}")
     # values first (every error before the bag directory is created)
-    series = []
+    series, lines_of = [], []
     for j, c, topic, is_str in plan:
-        out = []
+        out, lns = [], []
+        factor = conv.get(c, (1.0, None, ""))[0]
         for r, tn, line_no in zip(rows, t_ns, line_nos):
             cell = r[j]
             if is_str:
                 if cell != "":
-                    out.append((tn, String(data=cell)))
+                    out.append((tn, cell))
+                    lns.append(line_no)
                 continue
             if cell in _MISSING:
                 continue
@@ -174,26 +527,113 @@ def import_csv(csv_path, bag_dir, columns: Mapping[str, str], prefix: str = "/fi
             if v is None or not math.isfinite(v):
                 raise FieldError(f"{path}: line {line_no}: column '{c}' = {cell!r} is not a "
                                  "finite number")
-            out.append((tn, Float64(data=v)))
+            out.append((tn, v * factor if factor != 1.0 else v))
+            lns.append(line_no)
         series.append(out)
+        lines_of.append(lns)
+    by_col = {p[1]: k for k, p in enumerate(plan)}
+    # gauge or absolute pressure columns
+    refs: Dict[str, str] = {}
+    gauge_cols, detected = [], []
+    for c, k in by_col.items():
+        if quantities.get(c) != "pressure_abs" or plan[k][3]:
+            continue
+        ref = conv.get(c, (1.0, None, ""))[1]
+        s = series[k]
+        med, first_line = None, None
+        if s:
+            t_end = s[0][0] + int(REST_WINDOW_S * 1e9)
+            window = [v for tn, v in s if tn <= t_end]
+            med = float(np.median(window))
+            first_line = lines_of[k][0]
+        if ref is not None and pressure is not None and ref != {"gauge": "gauge",
+                                                                 "absolute": "abs"}[pressure]:
+            raise FieldError(f"column '{c}': the units say {conv[c][2]} but --{pressure} was "
+                             "given: give one")
+        if ref is None and pressure is not None:
+            ref = "gauge" if pressure == "gauge" else "abs"
+        if ref is None and med is not None:
+            if abs(med) <= GAUGE_MAX_PA:
+                ref = "gauge"
+            elif ABSOLUTE_RANGE_PA[0] <= med <= ABSOLUTE_RANGE_PA[1]:
+                ref = "abs"
+            else:
+                raise FieldError(
+                    f"{path}: line {first_line}: column '{c}': {med:.6g} Pa at rest (the median "
+                    f"of its first {REST_WINDOW_S:g} s) is neither near 0 (gauge) nor near "
+                    "1e5 Pa (absolute): declare it ('" + c + ": Pa_gauge' or '" + c
+                    + ": Pa_abs' in the units file) or give --gauge / --absolute")
+            detected.append((c, ref, med))
+        if ref is None:
+            ref = "abs"
+        refs[c] = "gauge" if ref == "gauge" else "absolute"
+        if ref == "gauge":
+            gauge_cols.append(c)
+            series[k] = [(tn, v + atmospheric_pa) for tn, v in s]
+    if detected and gauge_cols:     # absolute is the documented default: said only when gauge
+        notes.append("pressure reference detected from the first " f"{REST_WINDOW_S:g} s at rest: "
+                     + ", ".join(f"{c} {'gauge' if r == 'gauge' else 'absolute'} "
+                                 f"(median {m:.6g} Pa)" for c, r, m in detected)
+                     + (f"; gauge values converted to absolute with p_atm = {atmospheric_pa:g} Pa"
+                        if gauge_cols else "") + " (--gauge / --absolute to force)")
+    elif gauge_cols:
+        notes.append(f"{', '.join(gauge_cols)}: gauge pressures converted to absolute with "
+                     f"p_atm = {atmospheric_pa:g} Pa")
+    conv_notes = [f"{c} [{conv[c][2]}]" for c in by_col if c in conv and conv[c][0] != 1.0]
+    if conv_notes:
+        notes.append("converted to SI: " + ", ".join(conv_notes))
+    # text choices matched case-insensitively (a logger writing PULL means pull)
+    for c, rule in rules.items():
+        k = by_col.get(c)
+        if k is None or not rule.choices:
+            continue
+        lower = {ch.lower(): ch for ch in rule.choices}
+        fixed, first = 0, None
+        new = []
+        for (tn, v), ln in zip(series[k], lines_of[k]):
+            if isinstance(v, str) and v not in rule.choices and v.strip().lower() in lower:
+                fixed += 1
+                if first is None:
+                    first = (ln, v)
+                v = lower[v.strip().lower()]
+            new.append((tn, v))
+        series[k] = new
+        if fixed:
+            notes.append(f"column '{c}': {fixed} value(s) matched case-insensitively (the first "
+                         f"at line {first[0]}: {first[1]!r} read as {lower[first[1].strip().lower()]!r})")
+    rejected = check_commands({c: series[k] for c, k in by_col.items()}, rules,
+                              {c: lines_of[k] for c, k in by_col.items()})
+    decisions = {"csv": os.path.abspath(path), "time_base": table["time_base"],
+                 "units": {c: conv[c][2] for c in conv}, "pressure_reference": refs,
+                 "atmospheric_pa": atmospheric_pa if gauge_cols else None}
+    data = {"pneumatic_twins.import": json.dumps(decisions, sort_keys=True)}
+    data.update(custom_data or {})
     try:
-        rec = Recorder(bag_dir)
+        rec = Recorder(bag_dir, custom_data=data)
     except (ValueError, OSError) as exc:
         raise FieldError(str(exc).splitlines()[0]) from None
     result = {}
-    with rec:
-        for (j, c, topic, is_str), _ in zip(plan, series):
-            rec.add_topic(topic, STRING if is_str else FLOAT)
-        # merged in time order (then column order): the bag's log-time order
-        merged = sorted(((tn, k, m) for k, s in enumerate(series) for tn, m in s),
-                        key=lambda e: (e[0], e[1]))
-        for tn, k, m in merged:
-            rec.write(plan[k][2], m, tn)
+    try:
+        with rec:
+            for (j, c, topic, is_str), _ in zip(plan, series):
+                rec.add_topic(topic, STRING if is_str else FLOAT)
+            # merged in time order (then column order): the bag's log-time order
+            merged = sorted(((tn, k, v) for k, s in enumerate(series) for tn, v in s),
+                            key=lambda e: (e[0], e[1]))
+            for tn, k, v in merged:
+                rec.write(plan[k][2], String(data=v) if plan[k][3] else Float64(data=v), tn)
+    except BaseException:
+        import shutil
+        shutil.rmtree(os.fspath(bag_dir), ignore_errors=True)   # nothing written half
+        raise
     for (j, c, topic, is_str), s in zip(plan, series):
         result[topic] = {"column": c, "type": STRING if is_str else FLOAT, "count": len(s)}
     ignored = [h for h in header if h != time_column and h not in use]
     return {"bag": os.path.abspath(os.fspath(bag_dir)), "topics": result, "ignored": ignored,
-            "rows": len(rows), "start_s": t_ns[0] / 1e9, "end_s": t_ns[-1] / 1e9}
+            "rows": len(rows), "start_s": t_ns[0] / 1e9, "end_s": t_ns[-1] / 1e9,
+            "notes": notes, "rejected": rejected, "time_base": table["time_base"],
+            "units": decisions["units"], "pressure_reference": refs,
+            "lines": {plan[k][2]: lines_of[k] for k in range(len(plan))}}
 
 
 def export_csv(bag_dir, csv_path, columns: Mapping[str, str], *,

@@ -34,14 +34,15 @@ from __future__ import annotations
 import json
 import math
 import os
-from dataclasses import dataclass, replace
-from typing import List, Optional, Sequence
+from dataclasses import dataclass, field, replace
+from typing import Callable, List, Mapping, Optional, Sequence
 
 import numpy as np
 
 from ..params import ParameterError, read_yaml
 
-__all__ = ["Signal", "ReplaySpec", "ReplayError", "replay", "compare_series", "error_stats",
+__all__ = ["Signal", "ReplaySpec", "ReplayError", "ReplayInterrupted", "OutputGuard",
+           "collect_warnings", "warning_line", "replay", "compare_series", "error_stats",
            "plot_signal", "read_topics", "PLAYER_NODE", "PLAYER_EXECUTABLE"]
 
 PLAYER_NODE = "field_player"
@@ -79,6 +80,12 @@ class ReplaySpec:
     #: source: e.g. a plant's command watchdog off, since a recording is no live controller and
     #: may hold a command for longer than the watchdog's timeout
     command_replay_sets: Sequence[str] = ()
+    #: ``rules(built_graph) -> {twin command topic: twin_runtime.field.importer.CommandRule}``: what
+    #: the twin can apply, for the resolved parameters (the replay lists what the field data hold
+    #: beyond it: report ``rejected_commands``)
+    command_rules: Optional[Callable] = None
+    #: {twin command topic: CSV column name} (for the report)
+    columns: Mapping[str, str] = field(default_factory=dict)
 
 
 # ---------------------------------------------------------------------------------------- stats
@@ -225,21 +232,148 @@ def _filtered_params(params_files, removed, out_dir) -> List[str]:
     return out
 
 
+class ReplayInterrupted(Exception):
+    """SIGINT / SIGTERM during the run: the twin bag is closed (readable); no report."""
+
+    def __init__(self, signum: int, t_s: float, twin_bag: str, messages: int):
+        import signal as _signal
+        self.signum = signum
+        self.exit_code = {_signal.SIGINT: 130, _signal.SIGTERM: 143}.get(signum, 128 + signum)
+        self.t_s = t_s
+        self.twin_bag = twin_bag
+        self.messages = messages
+        name = getattr(_signal.Signals(signum), "name", str(signum))
+        super().__init__(f"interrupted by {name} at t = {t_s:.3f} s: the twin bag {twin_bag} is "
+                         f"closed and readable ({messages} messages); no report written")
+
+    def line(self) -> str:
+        return "error: " + str(self)
+
+
+class OutputGuard:
+    """What a replay (or an import) creates in ``out_dir`` is removed again if it fails: nothing
+    is left half written, and a corrected rerun with the same ``--out`` works. ``out_dir`` itself
+    is removed when the guard created it (and nothing else is in it). An interruption
+    (:class:`ReplayInterrupted`) keeps everything (the twin bag is readable)."""
+
+    def __init__(self, out_dir):
+        self.out_dir = os.path.abspath(os.fspath(out_dir))
+        self.created_dir = False
+        self.paths: List[str] = []
+
+    def __enter__(self):
+        if not os.path.exists(self.out_dir):
+            os.makedirs(self.out_dir)
+            self.created_dir = True
+        return self
+
+    def track(self, path) -> str:
+        path = os.path.abspath(os.fspath(path))
+        if not os.path.exists(path):
+            self.paths.append(path)
+        return path
+
+    def __exit__(self, exc_type, exc, tb):
+        if exc_type is None or issubclass(exc_type, ReplayInterrupted):
+            return False
+        import shutil
+        for p in reversed(self.paths):
+            if os.path.isdir(p):
+                shutil.rmtree(p, ignore_errors=True)
+            elif os.path.exists(p):
+                try:
+                    os.remove(p)
+                except OSError:
+                    pass
+        if self.created_dir:
+            try:
+                os.rmdir(self.out_dir)
+            except OSError:
+                pass
+        return False
+
+
+def collect_warnings(logs, min_level: str = "WARN") -> List[dict]:
+    """Node log records (``LocalGraph.logs``) at ``min_level`` or above, deduplicated:
+    ``[{"node", "message", "count", "first_t_s", "level"}]`` in order of first appearance. The
+    counts of throttled warnings (``twin_runtime.throttle``: "(N more like this ...)" and the final
+    "N more like this" lines) are added to the entry they stand for."""
+    from ..backends.local import LEVELS
+    from ..throttle import parse_count
+    floor = LEVELS.get(min_level, 30)
+    out: List[dict] = []
+    index = {}
+    for t_ns, level, node, message in logs:
+        if LEVELS.get(level, 0) < floor:
+            continue
+        base, n, final_key = parse_count(message)
+        if final_key is not None:
+            target = next((e for e in reversed(out) if e["node"] == node
+                           and e["message"].startswith(final_key)), None)
+            if target is not None:
+                target["count"] += n
+                continue
+            base, n = message, 1
+        key = (node, base)
+        e = index.get(key)
+        if e is None:
+            e = index[key] = {"node": node, "message": base, "count": 0,
+                              "first_t_s": t_ns / 1e9, "level": level}
+            out.append(e)
+        e["count"] += n
+    return out
+
+
+def warning_line(w: dict) -> str:
+    """One stderr line for a :func:`collect_warnings` entry."""
+    times = f" ({w['count']} times, the first at t = {w['first_t_s']:.3f} s)" if w["count"] > 1 \
+        else f" (at t = {w['first_t_s']:.3f} s)"
+    word = "warning" if w.get("level", "WARN") == "WARN" else w.get("level", "WARN").lower()
+    return f"{word}: {w['node']}: {w['message']}{times}"
+
+
+def _field_commands(field_bag, topics) -> dict:
+    """{field topic: [(t_ns, value)]} of the field bag's command topics (Float64 / String)."""
+    from ..bag import reader as _bag
+    out: dict = {}
+    if topics:
+        for topic, t_ns, msg in _bag.read_messages(field_bag, topics=list(topics)):
+            data = msg["data"] if isinstance(msg, dict) else msg.data
+            out.setdefault(topic, []).append((t_ns, data))
+    return out
+
+
+#: a field bag whose times start later than this has an epoch or offset clock (not rebased)
+MAX_START_S = 1e5
+
+
 def replay(graph, field_bag, out_dir, params_files: Sequence[str] = (), sets: Sequence[str] = (),
            *, spec: ReplaySpec, duration_s: Optional[float] = None, start_s: float = 0.0,
-           plots: bool = True, log_stream=None) -> dict:
+           plots: bool = True, log_stream=None, field_lines: Optional[dict] = None,
+           use_bag_params: bool = True, handle_signals: bool = False,
+           import_notes: Sequence[str] = (), import_rejected: Sequence[dict] = ()) -> dict:
     """Re-run ``graph`` with the field run's inputs and compare it with ``field_bag``; see the
     module docstring. ``start_s`` [s]: the field time that is the twin's t = 0 (the player's
     ``start_s``; field samples before it are not compared); ``duration_s``: simulated seconds
-    (default: the field run's last message time minus ``start_s``). Returns the report (also
-    written to ``out_dir/report.json``)."""
+    (default: the field run's last message time minus ``start_s``). ``field_lines``:
+    {field topic: [CSV line of each message]} (``import_csv``'s ``lines``: the rejected commands
+    then name their CSV row). ``use_bag_params``: a field bag that stores the parameters of its
+    run (``twin_runtime.bag.runinfo``) replays with them unless ``params_files`` are given.
+    ``handle_signals``: SIGINT/SIGTERM stop the run, close the twin bag and raise
+    :class:`ReplayInterrupted`. Returns the report (also written to ``out_dir/report.json``).
+    Nothing is left in ``out_dir`` when it fails (:class:`OutputGuard`)."""
     from ..bag import reader as _bag
-    from .importer import field_topic
+    from ..bag import runinfo
+    from .importer import check_commands, field_topic
     from ..graph import GraphSpec, NodeSpec, build_local, load_graph
     from ..msg import type_name
     from ..bag.recorder import Recorder
+    from ..throttle import flush_all
 
     field_bag = os.path.abspath(os.fspath(field_bag))
+    # -- everything that can be checked before anything is written
+    if not (isinstance(start_s, (int, float)) and math.isfinite(start_s) and start_s >= 0):
+        raise ReplayError(f"start_s = {start_s!r}: accepted a number >= 0 s")
     try:
         finfo = _bag.info(field_bag)
     except (ValueError, OSError) as exc:
@@ -250,96 +384,169 @@ def replay(graph, field_bag, out_dir, params_files: Sequence[str] = (), sets: Se
     if not any(t in present for t in wanted):
         raise ReplayError(f"{field_bag}: no measured field signal in the bag (expected any of "
                           f"{', '.join(wanted)}; it has {', '.join(sorted(present)) or 'none'})")
+    if finfo["start_ns"] / 1e9 > MAX_START_S and start_s == 0.0:
+        raise ReplayError(f"{field_bag}: the field times start at {finfo['start_ns'] / 1e9:.10g} "
+                          "s (an epoch or offset clock): import the CSV again (field import "
+                          "rebases them: --time-base auto) or give --start")
+    if duration_s is None:
+        duration_s = finfo["end_ns"] / 1e9 - start_s
+        if not (duration_s > 0 and math.isfinite(duration_s)):
+            raise ReplayError(f"{field_bag}: --start {start_s:g} s is not before the field run's "
+                              f"last message at {finfo['end_ns'] / 1e9:g} s (accepted 0 <= "
+                              f"--start < {finfo['end_ns'] / 1e9:g})")
+    if not (duration_s > 0 and math.isfinite(duration_s)):
+        raise ReplayError(f"duration {duration_s!r}: accepted a finite number > 0 s")
     commands = [field_topic(t, spec.prefix) for t in spec.command_topics]
     commands = [t for t in commands if t in present]
     gspec = graph if isinstance(graph, GraphSpec) else load_graph(graph)
-    os.makedirs(out_dir, exist_ok=True)
-    out_dir = os.path.abspath(out_dir)
+    out_dir = os.path.abspath(os.fspath(out_dir))
     twin_bag = os.path.join(out_dir, "twin_bag")
     if os.path.exists(twin_bag) and os.listdir(twin_bag):
         raise ReplayError(f"{twin_bag} already exists and is not empty; choose a new --out or "
                           "remove it first")
-    notes: List[str] = []
-    removed: List[str] = []
-    params_files = [os.fspath(p) for p in params_files]
-    sets = list(sets)
-    if commands:
-        import yaml
-        removed = [n for n in spec.command_source if n in gspec.node_names]
-        player_params = os.path.join(out_dir, "field_player.yaml")
-        with open(player_params, "w", encoding="utf-8") as fh:
-            yaml.safe_dump({PLAYER_NODE: {"ros__parameters": {
-                "bag": field_bag, "topics": commands, "strip_prefix": spec.prefix,
-                "start_s": float(start_s)}}}, fh, sort_keys=False)
-        nodes = [n for n in gspec.nodes if n.name not in removed]
-        nodes.append(NodeSpec(PLAYER_NODE, PLAYER_EXECUTABLE, [player_params], {}, False))
-        gspec = replace(gspec, nodes=nodes)
-        params_files = _filtered_params(params_files, set(removed), out_dir)
-        kept_sets = []
-        for s in sets:
-            if s.split(".", 1)[0].lstrip("/") in removed:
-                notes.append(f"--set {s} ignored: node '{s.split('.', 1)[0]}' is replaced by the "
-                             "field commands")
-            else:
-                kept_sets.append(s)
-        sets = list(spec.command_replay_sets) + kept_sets
-        for s in spec.command_replay_sets:
-            notes.append(f"--set {s}: the field commands are a recording, not a live controller")
-        mode = "field_commands"
-        notes.insert(0, f"replaced {', '.join(removed) or '(no node)'} by {PLAYER_NODE} playing "
-                        f"{len(commands)} field command topic(s)")
-    else:
-        mode = "graph"
-        notes.append(spec.field_only_note)
-    if not (isinstance(start_s, (int, float)) and math.isfinite(start_s) and start_s >= 0):
-        raise ReplayError(f"start_s = {start_s!r}: accepted a number >= 0 s")
-    if duration_s is None:
-        duration_s = finfo["end_ns"] / 1e9 - start_s
-    if not (duration_s > 0 and math.isfinite(duration_s)):
-        raise ReplayError(f"{field_bag}: the field run has no length (last message at "
-                          f"{finfo['end_ns'] / 1e9:g} s, start at {start_s:g} s); give a "
-                          "duration")
-    built = build_local(gspec, params_files=params_files, sets=sets,
-                        log_stream=open(os.devnull, "w") if log_stream is None else log_stream,
-                        log_level="WARN")
-    g = built.graph
-    try:
-        rec = Recorder(twin_bag)
-    except (ValueError, OSError) as exc:
-        raise ReplayError(str(exc).splitlines()[0]) from None
-    g.add_listener(rec.write, on_topic=lambda name, cls: rec.add_topic(name, type_name(cls)))
-    try:
-        built.run(duration_s)
-    finally:
-        rec.close()
-    signals, series = compare_series(field_bag, twin_bag, spec.signals, spec.prefix, start_s)
-    report = {
-        "graph": gspec.name,
-        "field_bag": field_bag,
-        "twin_bag": twin_bag,
-        "mode": mode,
-        "replaced_nodes": removed,
-        "command_topics": commands,
-        "duration_s": float(duration_s),
-        "start_s": float(start_s),
-        "notes": notes,
-        "error_definition": "e = twin - field at the field sample times (twin interpolated "
-                            "linearly); rms = sqrt(mean e^2), max_abs = max |e| at t_max_abs_s, "
-                            "mean = bias; SI units",
-        "signals": signals,
-        "plots": {},
-    }
-    try:
-        report["twin_summary"] = built.summary_result()
-    except Exception as exc:  # noqa: BLE001 - the summary is extra information
-        report["twin_summary"] = {"error": str(exc).splitlines()[0]}
-    if plots:
-        for name, entry in signals.items():
-            p = os.path.join(out_dir, f"replay_{name}.png")
-            report["plots"][name] = plot_signal(name, entry, series[name], p)
-    with open(os.path.join(out_dir, "report.json"), "w", encoding="utf-8") as fh:
-        json.dump(report, fh, indent=2, default=_json_default)
-        fh.write("\n")
+    notes: List[str] = list(import_notes)
+    with OutputGuard(out_dir) as guard:
+        removed: List[str] = []
+        params_files = [os.fspath(p) for p in params_files]
+        sets = list(sets)
+        bag_params, bag_graph = runinfo.bag_params(field_bag) if use_bag_params else (None, None)
+        if commands:
+            removed = [n for n in spec.command_source if n in gspec.node_names]
+        keep_nodes = [n.name for n in gspec.nodes if n.name not in removed]
+        if bag_params is not None and bag_graph not in (None, gspec.name):
+            notes.append(f"the field bag was recorded with graph '{bag_graph}', not "
+                         f"'{gspec.name}': its stored parameters are not used")
+            bag_params = None
+        used_bag_params = bag_params is not None and not params_files
+        if used_bag_params:
+            p = guard.track(os.path.join(out_dir, "field_bag_params.yaml"))
+            params_files = [runinfo.write_params_file(
+                {k: v for k, v in bag_params.items() if k.lstrip("/") in keep_nodes}, p)]
+            notes.append(f"parameters: the field bag's own (the run it recorded), written to {p}; "
+                         "--params overrides them")
+        if commands:
+            import yaml
+            player_params = guard.track(os.path.join(out_dir, "field_player.yaml"))
+            with open(player_params, "w", encoding="utf-8") as fh:
+                yaml.safe_dump({PLAYER_NODE: {"ros__parameters": {
+                    "bag": field_bag, "topics": commands, "strip_prefix": spec.prefix,
+                    "start_s": float(start_s)}}}, fh, sort_keys=False)
+            nodes = [n for n in gspec.nodes if n.name not in removed]
+            nodes.append(NodeSpec(PLAYER_NODE, PLAYER_EXECUTABLE, [player_params], {}, False))
+            gspec = replace(gspec, nodes=nodes)
+            before = list(params_files)
+            params_files = _filtered_params(params_files, set(removed), out_dir)
+            for a, b in zip(before, params_files):
+                if a != b:
+                    guard.track(b)
+            kept_sets = []
+            for s in sets:
+                if s.split(".", 1)[0].lstrip("/") in removed:
+                    notes.append(f"--set {s} ignored: node '{s.split('.', 1)[0]}' is replaced by "
+                                 "the field commands")
+                else:
+                    kept_sets.append(s)
+            sets = list(spec.command_replay_sets) + kept_sets
+            for s in spec.command_replay_sets:
+                notes.append(f"--set {s}: the field commands are a recording, not a live "
+                             "controller")
+            mode = "field_commands"
+            notes.insert(len(import_notes), f"replaced {', '.join(removed) or '(no node)'} by "
+                         f"{PLAYER_NODE} playing {len(commands)} field command topic(s)")
+        else:
+            mode = "graph"
+            notes.append(spec.field_only_note)
+        built = build_local(gspec, params_files=params_files, sets=sets,
+                            log_stream=open(os.devnull, "w") if log_stream is None else log_stream,
+                            log_level="WARN")
+        g = built.graph
+        resolved = runinfo.resolved_params(built)
+        if bag_params is not None and not used_bag_params:
+            diff = runinfo.differences(bag_params, resolved)
+            if diff:
+                notes.append("the field bag was recorded with other parameters than these "
+                             "(bag vs now): " + "; ".join(diff))
+        # commands in the field data that the twin cannot apply (from the data, not the nodes)
+        rejected: List[dict] = []
+        if commands and spec.command_rules is not None:
+            rules_by_topic = spec.command_rules(built)
+            ftopics = {field_topic(t, spec.prefix): t for t in rules_by_topic}
+            data = _field_commands(field_bag, [t for t in commands if t in ftopics])
+            col = {ft: spec.columns.get(t, t) for ft, t in ftopics.items()}
+            rejected = check_commands(
+                {col[ft]: v for ft, v in data.items()},
+                {col[ft]: rules_by_topic[t] for ft, t in ftopics.items() if ft in data},
+                {col[ft]: field_lines[ft] for ft in data if field_lines and ft in field_lines
+                 and len(field_lines[ft]) == len(data[ft])} if field_lines else None)
+            for r in rejected:
+                r["topic"] = next(ft for ft in ftopics if col[ft] == r["column"])
+        try:
+            rec = Recorder(guard.track(twin_bag), custom_data=runinfo.custom_data_for(built))
+        except (ValueError, OSError) as exc:
+            raise ReplayError(str(exc).splitlines()[0]) from None
+        g.add_listener(rec.write, on_topic=lambda name, cls: rec.add_topic(name, type_name(cls)))
+        signum = None
+        old = {}
+        if handle_signals:
+            import signal as _signal
+
+            def _on_signal(sig, frame):
+                nonlocal signum
+                if signum is not None:
+                    raise KeyboardInterrupt
+                signum = sig
+                g.request_stop()
+            for sg in (_signal.SIGINT, _signal.SIGTERM):
+                try:
+                    old[sg] = _signal.signal(sg, _on_signal)
+                except (ValueError, OSError):
+                    pass
+        try:
+            built.run(duration_s)
+        except KeyboardInterrupt:
+            import signal as _signal
+            signum = signum or _signal.SIGINT
+        finally:
+            flush_all(g.nodes)
+            rec.close()
+            if old:
+                import signal as _signal
+                for sg, h in old.items():
+                    _signal.signal(sg, h)
+        if signum is not None:
+            raise ReplayInterrupted(signum, g.now_ns / 1e9, twin_bag, sum(rec.counts.values()))
+        warnings = collect_warnings(g.logs)
+        signals, series = compare_series(field_bag, twin_bag, spec.signals, spec.prefix, start_s)
+        report = {
+            "graph": gspec.name,
+            "field_bag": field_bag,
+            "twin_bag": twin_bag,
+            "mode": mode,
+            "replaced_nodes": removed,
+            "command_topics": commands,
+            "duration_s": float(duration_s),
+            "start_s": float(start_s),
+            "notes": notes,
+            "warnings": warnings,
+            "rejected_commands": list(import_rejected) if not rejected else rejected,
+            "error_definition": "e = twin - field at the field sample times (twin interpolated "
+                                "linearly); rms = sqrt(mean e^2), max_abs = max |e| at "
+                                "t_max_abs_s, mean = bias; SI units",
+            "signals": signals,
+            "plots": {},
+        }
+        try:
+            report["twin_summary"] = built.summary_result()
+        except Exception as exc:  # noqa: BLE001 - the summary is extra information
+            report["twin_summary"] = {"error": str(exc).splitlines()[0]}
+        if plots:
+            for name, entry in signals.items():
+                p = guard.track(os.path.join(out_dir, f"replay_{name}.png"))
+                report["plots"][name] = plot_signal(name, entry, series[name], p)
+        with open(guard.track(os.path.join(out_dir, "report.json")), "w",
+                  encoding="utf-8") as fh:
+            json.dump(report, fh, indent=2, default=_json_default)
+            fh.write("\n")
     return report
 
 
