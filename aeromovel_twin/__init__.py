@@ -38,23 +38,69 @@ def __getattr__(name):
     raise AttributeError(f"module 'aeromovel_twin' has no attribute {name!r}")
 
 
-def load_params(*paths):
-    """AeromovelParams from ROS 2 params YAML files (the ``aeromovel_plant`` and ``/**`` sections,
-    later files winning), read as ``pneumatic-twins run`` reads them.
+SEQUENCER_NODE = "aeromovel_trip_sequencer"
+#: sequencer node keys that are no procedure parameters (the node's own; tick_s is used: the trip's tick)
+_SEQUENCER_NODE_KEYS = ("tick_s", "republish_period_s", "mode", "closed_loop", "line", "use_sim_time")
 
-    Raises ValueError with a one-line message for a missing file or a bad value.
+
+def load_params(*paths, warn: bool = True):
+    """The parameters of a trip from ROS 2 params YAML files, read as ``pneumatic-twins run`` reads
+    them (every node section and ``/**``, later files winning): a ``TripParams``
+    (``aeromovel_twin.analysis.trip``), which is the plant's AeromovelParams (``aeromovel_plant``
+    and ``/**``) carrying the ``aeromovel_trip_sequencer`` section (``.trip_sequencer``, on the
+    file's line) and its ``tick_s``; ``simulate_trip(load_params(f))`` is the CLI's trip for ``f``.
+
+    Keys that neither the plant model nor the sequencer takes (the plant node's own keys such as
+    ``command_timeout_s``, the sensors' section, other nodes) are listed in ``.ignored``
+    (``node.key``) and, with ``warn``, said in one UserWarning. Raises ValueError with a one-line
+    message for a missing file or a bad value.
     """
-    from twin_runtime.params import ParameterError as FileError, node_section
-    from aeromovel_twin.model.params import AeromovelParams, ParameterError
+    import warnings
+
+    from twin_runtime.params import ParameterError as FileError, ParamSet, flatten, node_section
+    from aeromovel_twin.analysis.trip import TripParams
+    from aeromovel_twin.control.trip_sequencer import TripSequencerParams
+    from aeromovel_twin.model.params import AeromovelParams, LineParams, ParameterError
+    from twin_spec import ParameterError as SpecError
+    where = ", ".join(map(str, paths))
     try:
         model = node_section(paths, PLANT_NODE, exclude=_NODE_ONLY_KEYS)
+        plant_all = node_section(paths, PLANT_NODE)
+        seq_all = node_section(paths, SEQUENCER_NODE)
+        patterns = [pat for _, pat in ParamSet().add_files(paths).patterns()]
     except FileError as e:
         raise ValueError(e.line()) from None
+    node = PLANT_NODE
     try:
-        return AeromovelParams.from_dict(model)
-    except ParameterError as e:
-        raise ValueError(f"error: {', '.join(map(str, paths))}: node '{PLANT_NODE}': key '{e.key}' = "
-                         f"{e.value!r}: accepted {e.accepted}") from None
+        plant = AeromovelParams.from_dict(model)
+        node = SEQUENCER_NODE
+        seq_line = LineParams.from_dict(seq_all.get("line") or {})
+        seq_values = {k: v for k, v in seq_all.items() if k not in _SEQUENCER_NODE_KEYS}
+        seq = TripSequencerParams.from_line(seq_line, seq_values)
+    except (ParameterError, SpecError) as e:
+        raise ValueError(f"error: {where}: node '{node}': key '{e.key}' = {e.value!r}: accepted "
+                         f"{e.accepted}") from None
+    tick = seq_all.get("tick_s")
+    ignored = [f"{PLANT_NODE}.{k}" for k in sorted(flatten({k: v for k, v in plant_all.items()
+                                                            if k in _NODE_ONLY_KEYS}))]
+    ignored += [f"{SEQUENCER_NODE}.{k}" for k in sorted(flatten(
+        {k: v for k, v in seq_all.items() if k in _SEQUENCER_NODE_KEYS and k not in
+         ("tick_s", "line")}))]
+    from twin_runtime.params import WILDCARD_PATTERNS
+    for pat in dict.fromkeys(patterns):
+        name = pat.lstrip("/")
+        if pat in WILDCARD_PATTERNS or name in (PLANT_NODE, SEQUENCER_NODE):
+            continue
+        keys = sorted(flatten(node_section(paths, name)))
+        own = [k for k in keys if k not in flatten(node_section(paths, "__no_such_node__"))]
+        ignored += [f"{name}.{k}" for k in own]
+    if warn and ignored:
+        warnings.warn(f"load_params({where}): ignored {len(ignored)} key(s) that neither the "
+                      f"plant model nor the trip sequencer takes: {', '.join(ignored)}",
+                      UserWarning, stacklevel=2)
+    return TripParams(**{n: getattr(plant, n) for n in plant.to_dict()}, trip_sequencer=seq,
+                      tick_s=float(tick) if tick is not None else None, ignored=tuple(ignored),
+                      files=tuple(map(str, paths)))
 
 
 __all__ = ["load_params", *_API]

@@ -28,7 +28,9 @@ def register(subparsers) -> None:
     p.add_argument("--params", metavar="FILE", action="append", default=[],
                    help="ROS 2 params YAML of the recorded run (repeatable), for the line geometry "
                         "(/** line.*) and p_atm used to place events and draw gauge pressures; "
-                        "default: the shipped Porto Alegre set")
+                        "default: the parameters stored in the bag (every recorded bag has "
+                        "them), else the shipped Porto Alegre set; a difference between the bag's "
+                        "and --params is said")
     p.set_defaults(func=cmd_plot)
 
 
@@ -40,6 +42,31 @@ def _fail(msg: str) -> int:
 def _is_bag(path: str) -> bool:
     return os.path.isdir(path) and (os.path.exists(os.path.join(path, "metadata.yaml"))
                                     or any(f.endswith(".mcap") for f in os.listdir(path)))
+
+
+def _bag_plant_params(bag):
+    """The plant's AeromovelParams stored in the bag (``twin_runtime.bag.runinfo``), or None."""
+    import tempfile
+
+    from twin_runtime.bag.runinfo import bag_params, write_params_file
+    from aeromovel_twin import PLANT_NODE, load_params
+    params, _graph = bag_params(bag)
+    if not params or PLANT_NODE not in params:
+        return None
+    with tempfile.TemporaryDirectory() as d:
+        f = write_params_file({PLANT_NODE: params[PLANT_NODE]}, os.path.join(d, "bag_params.yaml"))
+        try:
+            return load_params(f, warn=False)
+        except ValueError as e:
+            raise ValueError(f"{bag}: the parameters stored in the bag: {e}") from None
+
+
+def _differences(a, b, limit: int = 5):
+    """'section.key: A vs B' for the model parameters that differ (at most ``limit``)."""
+    from twin_runtime.params import flatten
+    fa, fb = flatten(a.to_dict()), flatten(b.to_dict())
+    out = [f"{k}: {fa[k]!r} vs {fb[k]!r}" for k in sorted(fa) if fa[k] != fb.get(k)]
+    return out[:limit] + ([f"... and {len(out) - limit} more"] if len(out) > limit else [])
 
 
 def cmd_plot(args) -> int:
@@ -68,8 +95,19 @@ def cmd_plot(args) -> int:
             return _fail(str(e))
     from aeromovel_twin import AeromovelParams, load_params
     from aeromovel_twin.analysis.summary import line_geometry
-    try:   # the line geometry and p_atm of the run (default: the shipped Porto Alegre set)
-        p = load_params(*args.params) if args.params else AeromovelParams()
+    try:   # the line geometry and p_atm of the run: --params, else the bag's own, else the shipped set
+        stored = _bag_plant_params(args.bag)
+        if args.params:
+            p = load_params(*args.params, warn=False)
+            if stored is not None:
+                diff = _differences(stored, p)
+                if diff:
+                    print(f"note: {args.bag} was recorded with other parameters than --params "
+                          f"(bag vs --params): {'; '.join(diff)}; using --params", file=sys.stderr)
+        elif stored is not None:
+            p = stored
+        else:
+            p = AeromovelParams()
     except ValueError as e:
         print(str(e) if str(e).startswith("error:") else f"error: {e}", file=sys.stderr)
         return 2

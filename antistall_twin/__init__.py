@@ -39,16 +39,54 @@ def __getattr__(name):
     raise AttributeError(f"module 'antistall_twin' has no attribute {name!r}")
 
 
-def load_params(path):
-    """AntistallParams from the ``antistall_plant`` section (and ``/**``) of a ROS 2 params YAML.
+def load_params(*paths, warn: bool = True):
+    """AntistallParams from ROS 2 params YAML files, read as ``pneumatic-twins run`` and
+    ``antistall analyze --params`` read them (the ``antistall_plant`` section and ``/**``, later
+    files winning; the same parameters as the CLI's for the same file).
 
-    Raises ValueError with a one-line message for a missing file or a bad value.
+    The whole file is read: the keys the model does not take (the plant node's own, such as
+    ``tick_s``, and the other nodes' sections: ``antistall_compressor``, ``antistall_valve``) are
+    said, with ``warn``, in one UserWarning listing them (``node.key``). Raises ValueError with a
+    one-line message for a missing file, a file without an ``antistall_plant`` section or a bad
+    value.
     """
-    from antistall_twin.cli import UserError, load_params_yaml
+    import warnings
+
+    from antistall_twin.cli import NODE_ONLY_KEYS, NODE_SECTION, UserError, load_params_yaml
+    from twin_runtime.params import (WILDCARD_PATTERNS, ParameterError as FileError, ParamSet,
+                                     flatten, node_section)
+    if not paths:
+        raise ValueError("load_params() needs at least one params file")
     try:
-        return load_params_yaml(path)
+        p = load_params_yaml(paths[0]) if len(paths) == 1 else None
+        if p is None:
+            from antistall_twin.model.params import AntistallParams, ParameterError
+            model = node_section(paths, NODE_SECTION, exclude=NODE_ONLY_KEYS)
+            try:
+                p = AntistallParams.from_dict(model)
+            except ParameterError as e:
+                raise UserError(f"error: {', '.join(map(str, paths))}: node '{NODE_SECTION}': key "
+                                f"'{e.key}' = {e.value!r}: accepted {e.accepted}") from None
+        plant_all = node_section(paths, NODE_SECTION)
+        patterns = [pat for _, pat in ParamSet().add_files(paths).patterns()]
+        shared = set(flatten(node_section(paths, "__no_such_node__")))
+        ignored = [f"{NODE_SECTION}.{k}" for k in sorted(flatten(
+            {k: v for k, v in plant_all.items() if k in NODE_ONLY_KEYS}))]
+        for pat in dict.fromkeys(patterns):
+            name = pat.lstrip("/")
+            if pat in WILDCARD_PATTERNS or name == NODE_SECTION:
+                continue
+            ignored += [f"{name}.{k}" for k in sorted(flatten(node_section(paths, name)))
+                        if k not in shared]
     except UserError as e:
         raise ValueError(str(e)) from None
+    except FileError as e:
+        raise ValueError(e.line()) from None
+    if warn and ignored:
+        warnings.warn(f"load_params({', '.join(map(str, paths))}): ignored {len(ignored)} key(s) "
+                      f"the anti-stall model does not take: {', '.join(ignored)}", UserWarning,
+                      stacklevel=2)
+    return p
 
 
 __all__ = ["load_params", *_API]

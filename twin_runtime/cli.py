@@ -288,6 +288,37 @@ def _add_bag(sub) -> None:
                                     "count and topics with types and counts.")
     i.add_argument("dir", metavar="DIR", help="rosbag2 directory")
     i.set_defaults(func=cmd_bag_info)
+    r = bsub.add_parser("recover", help="make a bag cut short (kill -9) whole again",
+                        description="Rewrite the MCAP of a bag whose recording was killed (no "
+                                    "summary/footer: rosbags says 'File end magic is invalid') "
+                                    "as a new complete MCAP with every complete chunk's messages, "
+                                    "and rewrite metadata.yaml (counts, times), as `mcap recover` "
+                                    "does; rosbags and `ros2 bag info` then read it. A complete "
+                                    "bag is left as it is.")
+    r.add_argument("dir", metavar="BAG", help="rosbag2 directory (or its .mcap file)")
+    r.add_argument("--keep-original", action="store_true",
+                   help="keep the cut file as <file>.orig next to the new one")
+    r.set_defaults(func=cmd_bag_recover)
+
+
+def cmd_bag_recover(args) -> int:
+    from .bag.recover import recover
+    try:
+        res = recover(args.dir, keep_original=args.keep_original)
+    except (ValueError, OSError) as exc:
+        msg = str(exc).split("\n")[0]
+        print(msg if msg.startswith("error:") else f"error: {args.dir}: {msg}", file=sys.stderr)
+        return EXIT_USER
+    span = f"t = {res['start_ns'] / 1e9:.9g} .. {res['end_ns'] / 1e9:.9g} s"
+    if not res["recovered"]:
+        print(f"{res['bag']}: complete already (summary and footer; {res['messages']} messages, "
+              f"{span}): nothing to do")
+        return 0
+    print(f"{res['bag']}: recovered {res['messages']} messages on {res['topics']} topics "
+          f"({span}) into a complete MCAP {res['file']}; {res['dropped_bytes']} bytes after the "
+          "last complete chunk dropped; metadata.yaml rewritten"
+          + (f"; the cut file kept as {res['original']}" if res["original"] else ""))
+    return 0
 
 
 def cmd_bag_info(args) -> int:

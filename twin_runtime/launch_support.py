@@ -34,7 +34,8 @@ def share_graph_file(twin: str) -> str:
 
 def launch_plan(spec: GraphSpec, real_time_factor: Any = RTF_DEFAULT,
                 lockstep: bool = False, record: str = "",
-                record_topics: Optional[List[str]] = None) -> List[Dict[str, Any]]:
+                record_topics: Optional[List[str]] = None,
+                record_info: Optional[Dict[str, str]] = None) -> List[Dict[str, Any]]:
     """[{package, executable, name, parameters, remappings}] for each node of the graph.
 
     ``lockstep``: the clock source gets ``lockstep_role: clock`` and ``lockstep_peers`` (every
@@ -43,7 +44,9 @@ def launch_plan(spec: GraphSpec, real_time_factor: Any = RTF_DEFAULT,
     (twin_runtime.clock). Peers are a comma-separated string ('' for none).
 
     ``record``: a bag directory: the ``recorder`` node (twin_runtime.bag.recorder_node) is added, last,
-    recording ``record_topics`` (``name=type`` strings); in lockstep it is the last participant."""
+    recording ``record_topics`` (``name=type`` strings); in lockstep it is the last participant.
+    ``record_info``: the bag's ``custom_data`` (:func:`graph_run_info`), given to the recorder as
+    its ``custom_data`` parameter (``key=value`` strings)."""
     participants = [n.name for n in spec.nodes if n.lockstep and not n.clock_source]
     if record:
         participants.append(RECORDER_NAME)
@@ -70,6 +73,8 @@ def launch_plan(spec: GraphSpec, real_time_factor: Any = RTF_DEFAULT,
         })
     if record:
         extra = {"use_sim_time": True, "bag": record, "topics": list(record_topics or [""])}
+        if record_info:
+            extra["custom_data"] = [f"{k}={v}" for k, v in record_info.items()]
         if lockstep:
             extra.update({"lockstep_role": "participant",
                           "lockstep_peers": ",".join(participants[:-1])})
@@ -82,14 +87,25 @@ RECORDER_NAME = "recorder"
 RECORD_ARGUMENT = "record"
 
 
-def graph_topics(spec: GraphSpec) -> List[str]:
+def graph_topics(spec: GraphSpec, built=None) -> List[str]:
     """``name=type`` of every topic the graph publishes, as ``pneumatic-twins run --record`` records
     them (the graph built on the local backend, nothing run)."""
     from .graph import build_local
     from .msg import type_name
-    built = build_local(spec, with_summary=False)
+    built = built if built is not None else build_local(spec, with_summary=False)
     return [f"{n}={type_name(t.msg_type)}" for n, t in sorted(built.graph.topics.items())
             if t.n_publishers]
+
+
+def graph_run_info(spec: GraphSpec):
+    """``(topics, custom_data)`` for the recorder node: the topics (:func:`graph_topics`) and the
+    bag's ``custom_data`` (``twin_runtime.bag.runinfo``: every node's parameters resolved from the
+    graph's params files and the defaults, as the launched nodes get them, and the graph), from one
+    build of the graph on the local backend (nothing run)."""
+    from .bag.runinfo import custom_data_for
+    from .graph import build_local
+    built = build_local(spec, with_summary=False)
+    return graph_topics(spec, built), custom_data_for(built)
 
 
 LOCKSTEP_ARGUMENT = "lockstep"
@@ -115,6 +131,7 @@ def twin_launch_description(twin: str, graph_file: str = None):
     from launch.actions import DeclareLaunchArgument, OpaqueFunction
     from launch.substitutions import LaunchConfiguration
     from launch_ros.actions import Node
+    from launch_ros.parameter_descriptions import ParameterValue
 
     spec = load_graph(graph_file or share_graph_file(twin))
 
@@ -124,10 +141,15 @@ def twin_launch_description(twin: str, graph_file: str = None):
         record = LaunchConfiguration(RECORD_ARGUMENT).perform(context)
         if record:
             record = os.path.abspath(record)
-        topics = graph_topics(spec) if record else None
+        topics, info = graph_run_info(spec) if record else (None, None)
+        plan = launch_plan(spec, rtf, lockstep, record, topics, info)
+        for e in plan:   # texts as they are (launch_ros would read a string parameter as YAML)
+            e["parameters"] = [{k: (ParameterValue(v, value_type=List[str]) if k == "custom_data"
+                                    else v) for k, v in p.items()} if isinstance(p, dict) else p
+                               for p in e["parameters"]]
         return [Node(package=e["package"], executable=e["executable"], name=e["name"],
                      parameters=e["parameters"], remappings=e["remappings"], output="screen")
-                for e in launch_plan(spec, rtf, lockstep, record, topics)]
+                for e in plan]
 
     return LaunchDescription([
         DeclareLaunchArgument(

@@ -10,7 +10,9 @@ reference solution).
 """
 from __future__ import annotations
 
+import dataclasses
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -19,7 +21,42 @@ from aeromovel_twin.model.params import AeromovelParams, ParameterError
 from aeromovel_twin.model.plant import STATE_NAMES, Inputs, compile_constants, input_tuple, rhs
 from aeromovel_twin.model.simulator import DEFAULT_ATOL, PlantSimulator
 
-__all__ = ["simulate_trip", "replay_timeline", "trip_events", "SCALAR_OUTPUTS"]
+__all__ = ["simulate_trip", "replay_timeline", "trip_events", "SCALAR_OUTPUTS", "TripParams"]
+
+
+@dataclass(frozen=True, eq=False)
+class TripParams(AeromovelParams):
+    """AeromovelParams read from a params file with what else the trip needs from it
+    (``aeromovel_twin.load_params``): ``trip_sequencer`` (the ``aeromovel_trip_sequencer`` section,
+    TripSequencerParams on the file's line) and ``tick_s`` (the sequencer's tick). ``simulate_trip``
+    uses both, so the notebook trip is the CLI's trip for the same file. ``ignored``: the keys of
+    the file that neither the plant nor the sequencer takes (``section.key``); ``files``.
+
+    It is an AeromovelParams (PlantSimulator, ``.vehicle``...); equal to an AeromovelParams with
+    the same model values; ``replace``/``dataclasses.replace`` keep the sequencer part."""
+
+    trip_sequencer: TripSequencerParams | None = None
+    tick_s: float | None = None
+    ignored: tuple = ()
+    files: tuple = ()
+
+    def __eq__(self, other):
+        if isinstance(other, TripParams):
+            return (self.to_dict(), self.trip_sequencer, self.tick_s) == \
+                (other.to_dict(), other.trip_sequencer, other.tick_s)
+        if isinstance(other, AeromovelParams):
+            return self.to_dict() == other.to_dict()
+        return NotImplemented
+
+    __hash__ = None
+
+    def plant(self) -> AeromovelParams:
+        """The model parameters alone (a plain AeromovelParams)."""
+        return AeromovelParams.from_dict(self.to_dict())
+
+    def replace(self, **dotted) -> "TripParams":
+        new = AeromovelParams.replace(self, **dotted)
+        return dataclasses.replace(self, **{n: getattr(new, n) for n in new.to_dict()})
 
 SCALAR_OUTPUTS = ("position_m", "speed_mps", "acceleration_mps2", "p1al_pa", "p2al_pa", "p1_pa",
                   "p2_pa", "maintenance_pa", "ppu_outlet_pa", "ppu_inlet_pa", "ppu_distribution_pa",
@@ -60,7 +97,7 @@ def trip_events(p: AeromovelParams, t, x, v, power, phases, commands, accelerati
 
 
 def simulate_trip(p: AeromovelParams | None = None, sequencer_params: TripSequencerParams | None = None,
-                  tick_s: float = 0.05, duration_s: float | None = None, rtol: float = 1e-6,
+                  tick_s: float | None = None, duration_s: float | None = None, rtol: float = 1e-6,
                   atol=DEFAULT_ATOL, events: bool = True, max_duration_s: float = 600.0,
                   jac_max_age=None) -> dict:
     """Run the trip; returns a dict of plain data.
@@ -68,11 +105,17 @@ def simulate_trip(p: AeromovelParams | None = None, sequencer_params: TripSequen
     Keys: ``t`` (ndarray [s]), ``outputs`` ({name: ndarray} for SCALAR_OUTPUTS plus
     ``wheel_speed_radps`` (n x 2)), ``state`` (n x 10), ``commands`` ([(t_s, dict)] at changes),
     ``phases`` ([(t_s, phase)]), ``events`` and ``legs`` (as in the run summary), ``stats``
-    (stepper statistics), ``tick_s``. The sequencer acts at t = k * tick_s on the true position and
+    (stepper statistics), ``tick_s``. ``p`` from ``aeromovel_twin.load_params(file)`` (a
+    TripParams) brings the file's sequencer section and tick: the CLI's trip for that file; an
+    explicit ``sequencer_params`` / ``tick_s`` wins (default tick 0.05 s). The sequencer acts at t = k * tick_s on the true position and
     speed; its commands are held over the next tick (ZOH). Without ``duration_s`` the run ends one
     tick after the sequencer reaches ``done`` (or at ``max_duration_s``).
     """
     p = p if p is not None else AeromovelParams()
+    if sequencer_params is None:
+        sequencer_params = getattr(p, "trip_sequencer", None)
+    if tick_s is None:
+        tick_s = getattr(p, "tick_s", None) or 0.05
     sp = sequencer_params if sequencer_params is not None else TripSequencerParams.from_line(p.line)
     for key in LINE_KEYS:   # one line geometry: the sequencer acts on the plant's positions
         if getattr(sp, key) != getattr(p.line, key):

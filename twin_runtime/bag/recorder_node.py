@@ -9,7 +9,9 @@ time, ``use_sim_time``). In lockstep it is the last participant: the messages of
 before it lets the tick through, so they are stamped with the time of the tick that caused them,
 as the local backend stamps them. The bag is closed on shutdown.
 
-Parameters: ``bag`` (the rosbag2 directory to create; required), ``topics`` (``name=type`` list).
+Parameters: ``bag`` (the rosbag2 directory to create; required), ``topics`` (``name=type`` list),
+``custom_data`` (``key=value`` list: the bag's rosbag2 custom_data; the launch file gives it the
+graph's resolved parameters, ``twin_runtime.bag.runinfo``).
 The local backend has its recorder already (``pneumatic-twins run --record``): this node refuses to
 run there.
 """
@@ -35,7 +37,7 @@ class RecorderNode:
 
     def __init__(self, node):
         self.node = node
-        v = declare_params(node, {"bag": "", "topics": [""]})
+        v = declare_params(node, {"bag": "", "topics": [""], "custom_data": [""]})
         if not v["bag"]:
             raise ParameterError(node=node.get_name(), key="bag", value="",
                                  accepted="the path of a new rosbag2 directory", has_value=True)
@@ -59,6 +61,17 @@ class RecorderNode:
         except (ValueError, OSError) as exc:
             raise ParameterError(str(exc), node=node.get_name(), key="bag", value=v["bag"],
                                  has_value=True) from None
+        # the run's parameters and graph (the launch file's twin_runtime.launch_support.graph_run_info)
+        data = {}
+        for item in v["custom_data"]:
+            if item:
+                k, sep, val = item.partition("=")
+                if not sep:
+                    raise ParameterError(node=node.get_name(), key="custom_data", value=item,
+                                         accepted="'key=value' items", has_value=True)
+                data[k] = val
+        if data:
+            self.recorder.set_custom_data(data)
         self._clock = node.get_clock()
         self.messages = 0
         for t in topics:
