@@ -30,3 +30,63 @@ def test_bad_value_is_one_line_value_error(tmp_path):
 def test_unknown_api_name_raises_attribute_error():
     with pytest.raises(AttributeError):
         am.no_such_function
+
+
+MY_SEQUENCER = """aeromovel_trip_sequencer:
+  ros__parameters:
+    brake_distance_m: 60.0
+    dwell_s: 10.0
+"""
+
+
+def test_load_params_carries_the_sequencer_section_and_gives_the_clis_trip(tmp_path, capsys):
+    """Issue 9 item 7: a file with an aeromovel_trip_sequencer section gives the same stops through
+    the Python API (load_params -> simulate_trip) as through `pneumatic-twins run` (within 0.05 m:
+    the CLI's sequencer acts on the measured position, a 3.2 cm encoder), not the default
+    procedure's (tens of metres apart)."""
+    import json
+    from twin_runtime import cli
+    f = tmp_path / "seq.yaml"
+    f.write_text(MY_SEQUENCER)
+    p = am.load_params(CONFIG, f, warn=False)
+    assert p.trip_sequencer.brake_distance_m == 60.0 and p.trip_sequencer.dwell_s == 10.0
+    assert p.tick_s == 0.05 and p == am.AeromovelParams()      # the plant part is the default
+    api = [leg["stop_position_m"] for leg in am.simulate_trip(p)["legs"]]
+    default = [leg["stop_position_m"] for leg in am.simulate_trip(p.plant())["legs"]]
+    assert cli.main(["run", "aeromovel", "--params", str(f), "--json", "--quiet"]) == 0
+    run = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    via_cli = [leg["stop_position_m"] for leg in run["legs"]]
+    print(f"\nstops: API {api}, CLI {via_cli}, without the section {default}")
+    assert len(api) == len(via_cli) == 2
+    assert all(abs(a - b) <= 0.05 for a, b in zip(api, via_cli))
+    assert abs(api[0] - default[0]) > 10.0
+
+
+def test_load_params_says_what_it_ignored(tmp_path):
+    with pytest.warns(UserWarning) as rec:
+        p = am.load_params(CONFIG)
+    text = str(rec[0].message)
+    assert "\n" not in text
+    for key in ("aeromovel_plant.command_timeout_s", "aeromovel_sensors.seed",
+                "aeromovel_trip_sequencer.republish_period_s"):
+        assert key in text and key in p.ignored
+    assert "aeromovel_plant.vehicle.mass_kg" not in text      # read, not ignored
+    assert not any(k.startswith("aeromovel_trip_sequencer.dwell_s") for k in p.ignored)
+
+
+def test_load_params_replace_keeps_the_sequencer_part():
+    import dataclasses
+    p = am.load_params(CONFIG, warn=False)
+    q = p.replace(vehicle__mass_kg=12000.0)
+    assert q.trip_sequencer == p.trip_sequencer and q.vehicle.mass_kg == 12000.0
+    r = dataclasses.replace(p, vehicle=q.vehicle)
+    assert r.trip_sequencer == p.trip_sequencer and r == q
+
+
+def test_load_params_bad_sequencer_value_is_one_line(tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("aeromovel_trip_sequencer:\n  ros__parameters:\n    dwell_s: -1.0\n")
+    with pytest.raises(ValueError) as e:
+        am.load_params(bad)
+    assert "\n" not in str(e.value) and "aeromovel_trip_sequencer" in str(e.value) \
+        and "dwell_s" in str(e.value)

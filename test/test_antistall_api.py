@@ -34,3 +34,19 @@ def test_api_chain_steady_state_to_step_metrics_is_consistent():
 def test_unknown_api_name_raises_attribute_error():
     with pytest.raises(AttributeError):
         at.no_such_function
+
+
+def test_load_params_reads_the_whole_file_and_says_what_it_ignored(tmp_path):
+    """Issue 9 item 7: the other nodes' sections and the plant node's own keys are listed in one
+    warning; several files, later winning, as the CLI reads them."""
+    with pytest.warns(UserWarning) as rec:
+        p = at.load_params(CONFIG)
+    text = str(rec[0].message)
+    assert "\n" not in text
+    for key in ("antistall_plant.tick_s", "antistall_compressor.mode", "antistall_valve.valve.y_crack"):
+        assert key in text
+    assert "actuator" not in text                       # model keys are read
+    later = tmp_path / "later.yaml"
+    later.write_text("antistall_plant:\n  ros__parameters:\n    actuator:\n      xi_low: 30000.0\n")
+    q = at.load_params(CONFIG, later, warn=False)
+    assert q.xi_low == 30000.0 and q.k_el == p.k_el

@@ -148,3 +148,19 @@ def generate_launch_description():
                 (tmp_path / "launch.log").read_text()
     finally:
         w.close()
+
+
+def test_ros2_bag_info_reads_a_bag_recovered_after_kill_9(tmp_path):
+    """A recording cut by a real kill -9 is not readable by ros2 bag info's MCAP plugin; after
+    `pneumatic-twins bag recover` it is, with our reader's counts (issue 9 item 3). The bag's
+    custom_data (the run's parameters) does not disturb rosbag2's metadata reader."""
+    from bag_kill_helpers import killed_recording
+    from twin_runtime.bag.reader import info
+    from twin_runtime.cli import main as cli_main
+    bag = tmp_path / "cut"
+    killed_recording(bag)
+    before = info(bag)
+    assert cli_main(["bag", "recover", str(bag)]) == 0
+    topics, total = _ros2_bag_info(bag)
+    assert total == before["message_count"]
+    assert topics == {t["name"]: (t["type"], t["count"]) for t in before["topics"]}

@@ -237,3 +237,8 @@ def test_lockstep_trip_under_ros2_launch_matches_the_local_backend(tmp_path):
         print(f"stop {a['to']}: local {a['stop_position_m']} m, ros {b['stop_position_m']} m")
         assert abs(a["stop_position_m"] - b["stop_position_m"]) <= 0.01
     assert len(ros["legs"]) == len(local["legs"]) == 2
+    # the recorder node stores the run's resolved parameters and graph too (issue 9 item 3)
+    from twin_runtime.bag import runinfo
+    ros_params, ros_graph = runinfo.bag_params(ros_bag)
+    local_params, _ = runinfo.bag_params(local_bag)
+    assert ros_graph == "aeromovel" and ros_params == local_params

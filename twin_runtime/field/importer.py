@@ -95,7 +95,7 @@ OFFSET_MIN_S = 60.0
 #: gauge/absolute detection: the first seconds of each pressure column (the vehicle at rest)
 REST_WINDOW_S = 2.0
 GAUGE_MAX_PA = 2.0e4          # |median at rest| below: gauge
-ABSOLUTE_RANGE_PA = (5.0e4, 1.5e5)   # median at rest inside: absolute
+ABSOLUTE_RANGE_PA = (7.0e4, 1.2e5)   # median at rest inside: absolute (sea level to ~3000 m)
 TIME_BASES = ("auto", "relative", "epoch", "offset")
 
 

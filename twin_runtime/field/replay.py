@@ -385,7 +385,7 @@ def replay(graph, field_bag, out_dir, params_files: Sequence[str] = (), sets: Se
         raise ReplayError(f"{field_bag}: no measured field signal in the bag (expected any of "
                           f"{', '.join(wanted)}; it has {', '.join(sorted(present)) or 'none'})")
     if finfo["start_ns"] / 1e9 > MAX_START_S and start_s == 0.0:
-        raise ReplayError(f"{field_bag}: the field times start at {finfo['start_ns'] / 1e9:.10g} "
+        raise ReplayError(f"{field_bag}: the field times start at {finfo['start_ns'] / 1e9:.3f} "
                           "s (an epoch or offset clock): import the CSV again (field import "
                           "rebases them: --time-base auto) or give --start")
     if duration_s is None:
