@@ -54,7 +54,7 @@ class WarningThrottle:
         self._clock = node.get_clock()
         self.period_ns = int(round(period_s * _S_TO_NS))
         #: key -> [t of the last logged line (ns), suppressed since, t of the last suppressed (ns),
-        #:         the text last logged]
+        #:         the text last logged, its level]
         self._state: Dict[str, list] = {}
         self.total: Dict[str, int] = {}
         try:                         # so that the runtime can flush the counts at the end
@@ -83,7 +83,7 @@ class WarningThrottle:
         line = text
         if st is not None and st[1]:
             line = f"{text} ({st[1]} more like this in the last {(now - st[0]) / _S_TO_NS:g} s)"
-        self._state[key] = [now, 0, now, text]
+        self._state[key] = [now, 0, now, text, level]
         text = line
         self._emit(level, text)
         return True
@@ -103,7 +103,7 @@ class WarningThrottle:
         repeats, and reset those counts (idempotent)."""
         for key, st in self._state.items():
             if st[1]:
-                self._emit("warning", f"{key}: {st[1]} more like this (the last at t = "
+                self._emit(st[4], f"{key}: {st[1]} more like this (the last at t = "
                                       f"{st[2] / _S_TO_NS:.3f} s)")
                 st[1] = 0
 

@@ -213,9 +213,8 @@ class AeromovelPlantNode:
             self._x = x
         except (ArithmeticError, LinAlgError) as e:
             # hold the last good state over this tick; a fresh stepper from it goes on next tick
-            if self._failures < 5 or self._failures % 200 == 0:
-                self._log.error(f"plant integration failed at t = {t_next * 1e-9:.3f} s ({e}); "
-                                "holding the last good state")
+            self._warn.error("plant integration failed", f"plant integration failed at t = "
+                             f"{t_next * 1e-9:.3f} s ({e}); holding the last good state")
             self._failures += 1
             self.sim = PlantSimulator(self.params, x0=x_before, t0=t_next * 1e-9)
         self.t_ns = t_next

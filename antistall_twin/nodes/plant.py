@@ -111,9 +111,8 @@ class AntistallPlantNode:
                 raise FloatingPointError("non-finite state")
             self._good = [float(v) for v in x]
         except (ArithmeticError, LinAlgError, RuntimeError) as e:
-            if self._failures < 5 or self._failures % 200 == 0:
-                self._log.error(f"plant integration failed at t = {t_next * 1e-9:.3f} s ({e}); "
-                                "holding the last good state")
+            self._warn.error("plant integration failed", f"plant integration failed at t = "
+                             f"{t_next * 1e-9:.3f} s ({e}); holding the last good state")
             self._failures += 1
             self._new_stepper(self._good, t_next * 1e-9)
         self.t_ns = t_next

@@ -7,8 +7,13 @@
 
 CSV format
 ----------
-* A header row naming the columns; one of them is the time column (``t_s``, seconds from the start
-  of the run, >= 0, finite, strictly increasing from row to row).
+* A header row naming the columns; one of them is the time column (``t_s``, seconds, finite,
+  strictly increasing from row to row; an epoch or offset clock is rebased to the first sample,
+  ``time_base``). An optional second header row of units (its ``t_s`` cell ``s``).
+* Units per column (``units`` / the ``<csv>.units.yaml`` sidecar / the units row), converted to SI
+  (:data:`UNITS`); measured pressures gauge or absolute (declared, forced, or detected from the
+  first seconds at rest); commands the twin cannot apply listed per column with the first row
+  (``command_rules``: ``rejected``). See :func:`import_csv` and docs/replay.md.
 * Every other column that ``columns`` maps becomes one topic, ``prefix + topic`` (a topic that
   already starts with the prefix is kept as it is). Columns the mapping does not name are ignored
   (``import_csv`` returns their names so that a caller can warn).
