@@ -29,6 +29,7 @@ CLI_PLUGINS = {
     "antistall": "antistall_twin.cli:register",
     "aeromovel": "aeromovel_twin.cli:register",
     "replay": "aeromovel_twin.cli_replay:register",
+    "calibrate": "aeromovel_twin.cli_calib:register",
     "sweep": "twin_runtime.sweep.cli:register",
 }
 

@@ -41,6 +41,8 @@ def register(subparsers) -> None:
     i.add_argument("--twin", default="aeromovel", choices=sorted(TWINS),
                    help="which twin's column mapping (default: aeromovel)")
     i.set_defaults(func=cmd_field_import)
+    from aeromovel_twin.cli_calib import register_field_generate   # issue 9: field generate
+    register_field_generate(fsub)
 
     r = subparsers.add_parser(
         "replay", help="re-run the twin with a field run's inputs and report the errors",
@@ -58,9 +60,11 @@ def register(subparsers) -> None:
                    help="override one twin parameter (repeatable)")
     r.add_argument("--duration", metavar="S", type=positive_float,
                    help="simulated seconds to run (default: the field run's length)")
-    r.add_argument("--start", metavar="S", type=float, default=0.0,
-                   help="field time [s] that is the twin's t = 0 (default 0: the field run starts "
-                        "with the vehicle at rest at the twin's start)")
+    r.add_argument("--start", metavar="S", type=float, default=None,
+                   help="field time [s] that is the twin's t = 0 (the manual override; default: "
+                        "estimated from the first command edge, or by cross-correlating the "
+                        "measured speed with a twin run when no command was logged; "
+                        "report.json 'alignment')")
     r.add_argument("--json", action="store_true",
                    help="print the report as one JSON object on the last line of stdout")
     r.set_defaults(func=cmd_replay)
@@ -109,6 +113,11 @@ def print_report(report: dict, out=None) -> None:
               f"({report['duration_s']:g} s, mode {report['mode']})\n")
     for n in report["notes"]:
         out.write(f"note: {n}\n")
+    al = report.get("alignment")
+    if al:
+        q = al.get("quality")
+        out.write(f"alignment: field t = {al['offset_s']:g} s is the twin's t = 0 ({al['method']}"
+                  f"{'' if q is None else f', quality r = {q:.4f}'})\n")
     out.write(f"{'signal':<6} {'vs':<9} {'n':>6} {'RMS':>14} {'max |e|':>14} {'at [s]':>8} "
               f"{'mean (bias)':>14}\n")
     for name, e in report["signals"].items():

@@ -66,6 +66,7 @@ def replay_spec():
         # the plant's command watchdog (issue 7) off while field commands play: a data logger
         # records commands when they change, and a held command is no controller failure
         command_replay_sets=("aeromovel_plant.command_timeout_s=0.0",),
+        align_signal="v",     # speed cross-correlation when no command was logged
         field_only_note="the field data have no command columns (vp1 ... brake_pressure_pa): the "
                         "twin ran its own trip sequencer (the paper's procedure, section 4.2) on "
                         "its own measured position, not the field run's commands")

@@ -42,7 +42,7 @@ import numpy as np
 from ..params import ParameterError, read_yaml
 
 __all__ = ["Signal", "ReplaySpec", "ReplayError", "replay", "compare_series", "error_stats",
-           "plot_signal", "read_topics", "PLAYER_NODE", "PLAYER_EXECUTABLE"]
+           "plot_signal", "read_topics", "replay_graph", "PLAYER_NODE", "PLAYER_EXECUTABLE"]
 
 PLAYER_NODE = "field_player"
 PLAYER_EXECUTABLE = "twin_runtime.field.player:BagPlayerNode"
@@ -79,6 +79,9 @@ class ReplaySpec:
     #: source: e.g. a plant's command watchdog off, since a recording is no live controller and
     #: may hold a command for longer than the watchdog's timeout
     command_replay_sets: Sequence[str] = ()
+    #: the signal (a ``Signal.name``, e.g. ``v``) whose measured topic aligns the clocks when the
+    #: field data hold no commands (``twin_runtime.field.align``); None: no estimate
+    align_signal: Optional[str] = None
 
 
 # ---------------------------------------------------------------------------------------- stats
@@ -226,11 +229,13 @@ def _filtered_params(params_files, removed, out_dir) -> List[str]:
 
 
 def replay(graph, field_bag, out_dir, params_files: Sequence[str] = (), sets: Sequence[str] = (),
-           *, spec: ReplaySpec, duration_s: Optional[float] = None, start_s: float = 0.0,
+           *, spec: ReplaySpec, duration_s: Optional[float] = None,
+           start_s: Optional[float] = None,
            plots: bool = True, log_stream=None) -> dict:
     """Re-run ``graph`` with the field run's inputs and compare it with ``field_bag``; see the
     module docstring. ``start_s`` [s]: the field time that is the twin's t = 0 (the player's
-    ``start_s``; field samples before it are not compared); ``duration_s``: simulated seconds
+    ``start_s``; field samples before it are not compared; None: estimated,
+    ``twin_runtime.field.align``, reported in ``alignment``); ``duration_s``: simulated seconds
     (default: the field run's last message time minus ``start_s``). Returns the report (also
     written to ``out_dir/report.json``)."""
     from ..bag import reader as _bag
@@ -253,6 +258,10 @@ def replay(graph, field_bag, out_dir, params_files: Sequence[str] = (), sets: Se
     commands = [field_topic(t, spec.prefix) for t in spec.command_topics]
     commands = [t for t in commands if t in present]
     gspec = graph if isinstance(graph, GraphSpec) else load_graph(graph)
+    # time alignment (issue 9 item 4): --start is the manual override, else estimated
+    from .align import align_for_replay, quality_of
+    alignment = align_for_replay(gspec, field_bag, spec, commands, start_s, params_files, sets)
+    start_s = alignment["offset_s"]
     os.makedirs(out_dir, exist_ok=True)
     out_dir = os.path.abspath(out_dir)
     twin_bag = os.path.join(out_dir, "twin_bag")
@@ -313,6 +322,9 @@ def replay(graph, field_bag, out_dir, params_files: Sequence[str] = (), sets: Se
     finally:
         rec.close()
     signals, series = compare_series(field_bag, twin_bag, spec.signals, spec.prefix, start_s)
+    if alignment.get("quality") is None:
+        alignment["quality"] = quality_of(series.get(spec.align_signal or "")
+                                          or series.get(spec.signals[0].name))
     report = {
         "graph": gspec.name,
         "field_bag": field_bag,
@@ -322,6 +334,7 @@ def replay(graph, field_bag, out_dir, params_files: Sequence[str] = (), sets: Se
         "command_topics": commands,
         "duration_s": float(duration_s),
         "start_s": float(start_s),
+        "alignment": alignment,
         "notes": notes,
         "error_definition": "e = twin - field at the field sample times (twin interpolated "
                             "linearly); rms = sqrt(mean e^2), max_abs = max |e| at t_max_abs_s, "
@@ -351,3 +364,56 @@ def _json_default(obj):
     if isinstance(obj, (set, tuple)):
         return list(obj)
     return str(obj)
+
+
+def replay_graph(graph, field_bag, out_dir, spec: ReplaySpec, params_files: Sequence[str] = (),
+                 sets: Sequence[str] = (), start_s: float = 0.0) -> dict:
+    """The graph a replay runs, for in-process callers that run it themselves (calibration,
+    ``twin_runtime.field.calibrate``): the same substitution as :func:`replay` (with command topics
+    in the field bag the command source is replaced by ``field_player``, its parameters written to
+    ``out_dir/field_player.yaml``; the removed nodes' params sections and ``--set``s dropped; the
+    spec's ``command_replay_sets`` first), without recording anything.
+
+    Returns {"spec" (GraphSpec), "params_files", "sets", "mode", "removed", "commands", "notes"}.
+    """
+    from ..bag import reader as _bag
+    from .importer import field_topic
+    from ..graph import GraphSpec, NodeSpec, load_graph
+    import yaml
+    field_bag = os.path.abspath(os.fspath(field_bag))
+    try:
+        present = {t["name"] for t in _bag.info(field_bag)["topics"] if t["count"] > 0}
+    except (ValueError, OSError) as exc:
+        raise ReplayError(f"{field_bag}: cannot read the field bag: {str(exc).splitlines()[0]}"
+                          ) from None
+    gspec = graph if isinstance(graph, GraphSpec) else load_graph(graph)
+    commands = [t for t in (field_topic(c, spec.prefix) for c in spec.command_topics)
+                if t in present]
+    params_files = [os.fspath(p) for p in params_files]
+    sets = list(sets)
+    notes: List[str] = []
+    if not commands:
+        return {"spec": gspec, "params_files": params_files, "sets": sets, "mode": "graph",
+                "removed": [], "commands": [], "notes": [spec.field_only_note]}
+    os.makedirs(out_dir, exist_ok=True)
+    removed = [n for n in spec.command_source if n in gspec.node_names]
+    player_params = os.path.join(os.path.abspath(out_dir), "field_player.yaml")
+    with open(player_params, "w", encoding="utf-8") as fh:
+        yaml.safe_dump({PLAYER_NODE: {"ros__parameters": {
+            "bag": field_bag, "topics": commands, "strip_prefix": spec.prefix,
+            "start_s": float(start_s)}}}, fh, sort_keys=False)
+    nodes = [n for n in gspec.nodes if n.name not in removed]
+    nodes.append(NodeSpec(PLAYER_NODE, PLAYER_EXECUTABLE, [player_params], {}, False))
+    kept = []
+    for s in sets:
+        if s.split(".", 1)[0].lstrip("/") in removed:
+            notes.append(f"--set {s} ignored: node '{s.split('.', 1)[0]}' is replaced by the "
+                         "field commands")
+        else:
+            kept.append(s)
+    notes.insert(0, f"replaced {', '.join(removed) or '(no node)'} by {PLAYER_NODE} playing "
+                    f"{len(commands)} field command topic(s)")
+    return {"spec": replace(gspec, nodes=nodes),
+            "params_files": _filtered_params(params_files, set(removed), out_dir),
+            "sets": list(spec.command_replay_sets) + kept, "mode": "field_commands",
+            "removed": removed, "commands": commands, "notes": notes}

@@ -1,0 +1,267 @@
+"""``pneumatic-twins field generate`` and ``pneumatic-twins calibrate`` (issue 9, items 5 and 6).
+
+    pneumatic-twins field generate --out run.csv [--set KEY=V]... [--params FILE]... [--seed N]
+                                   [--gauge] [--clock-offset S] [--noise/--no-noise]
+                                   [--duration S] [--rate HZ] [--no-commands]
+    pneumatic-twins calibrate FIELD_BAG_OR_CSV --fit KEY [KEY ...] --out DIR [--params FILE]...
+                              [--set KEY=V]... [--start S] [--duration S] [--signals NAME ...]
+                              [--workers N | --serial] [--diff-step H] [--max-iterations N]
+                              [--no-plots] [--json]
+
+Exit status 0, or 2 with one line ``error: ...`` (bad parameter, bad --fit KEY, bad field data).
+``aeromovel_twin.analysis.fieldgen`` and ``aeromovel_twin.analysis.calibration`` do the work.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import shutil
+import sys
+
+from twin_runtime.cli import positive_float
+
+__all__ = ["register", "register_field_generate", "cmd_field_generate", "cmd_calibrate"]
+
+
+def _fail(msg) -> int:
+    msg = " ".join(str(msg).split("\n"))
+    print(msg if msg.startswith("error:") else f"error: {msg}", file=sys.stderr)
+    return 2
+
+
+def _nonneg_float(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not (math.isfinite(v) and v >= 0):
+        raise argparse.ArgumentTypeError(f"{text!r}: accepted a finite number >= 0")
+    return v
+
+
+def _nonneg_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"{text!r}: accepted an integer >= 0")
+    return v
+
+
+def _pos_int(text: str) -> int:
+    v = _nonneg_int(text)
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"{text!r}: accepted an integer >= 1")
+    return v
+
+
+def register_field_generate(fsub) -> None:
+    """Add ``generate`` to the ``field`` subcommands (called by ``aeromovel_twin.cli_replay``)."""
+    g = fsub.add_parser(
+        "generate", help="field data made by the twin (hidden parameters, sensor noise) as a "
+                         "data logger's CSV",
+        description="Run the Aeromovel twin (its round trip) with perturbed hidden parameters "
+                    "(--set) and its sensor chain (3.2 cm encoder, 30 Pa pressure noise, --seed) "
+                    "and write the CSV a data logger would (docs/replay.md 'The CSV format'): "
+                    "measured x, v, a, p1al, p2al at --rate, the commands when they change; "
+                    "pressures absolute (gauge with --gauge); --clock-offset S: the logger started "
+                    "S s before the first command (S s at rest, everything after shifted by S). "
+                    "For tests, demos and calibration against a known truth.")
+    g.add_argument("--out", metavar="CSV", required=True, help="the CSV file to write")
+    g.add_argument("--set", metavar="NODE.KEY=VALUE", action="append", default=[], dest="sets",
+                   help="a hidden parameter of the 'real line' (repeatable), e.g. "
+                        "aeromovel_plant.vehicle.mass_kg=12560.3")
+    g.add_argument("--params", metavar="FILE", action="append", default=[],
+                   help="params YAML for the 'real line', after the graph's own (repeatable)")
+    g.add_argument("--seed", metavar="N", type=_nonneg_int, default=1,
+                   help="sensor-noise seed (default 1; the twin's own default is 0)")
+    g.add_argument("--gauge", action="store_true",
+                   help="write pressures gauge (absolute - p_atm) instead of absolute")
+    g.add_argument("--clock-offset", metavar="S", type=_nonneg_float, default=0.0,
+                   help="the logger started S s before the vehicle's first command (default 0)")
+    g.add_argument("--noise", action=argparse.BooleanOptionalAction, default=True,
+                   help="pressure sensor noise on (default) or off (the encoder's quantisation "
+                        "stays: it is the sensor's resolution)")
+    g.add_argument("--duration", metavar="S", type=positive_float, default=None,
+                   help="simulated seconds (default: the graph's, the 240 s round trip)")
+    g.add_argument("--rate", metavar="HZ", type=positive_float, default=10.0,
+                   help="the logger's rate for the measured columns (default 10 Hz; the twin "
+                        "samples at 20 Hz)")
+    g.add_argument("--no-commands", action="store_true",
+                   help="log the measured columns only (no vp1 ... brake_pressure_pa)")
+    g.add_argument("--json", action="store_true", help="print the result as one JSON line")
+    g.set_defaults(func=cmd_field_generate)
+
+
+def cmd_field_generate(args) -> int:
+    from aeromovel_twin.analysis import fieldgen
+    from twin_runtime.field.generate import GeneratorError
+    from twin_runtime.params import ParameterError
+    try:
+        res = fieldgen.generate(args.out, sets=args.sets, params_files=args.params,
+                                seed=args.seed, gauge=args.gauge,
+                                clock_offset_s=args.clock_offset, noise=args.noise,
+                                duration_s=args.duration, rate_hz=args.rate,
+                                commands=not args.no_commands)
+    except ParameterError as exc:
+        return _fail(exc.line())
+    except (GeneratorError, OSError) as exc:
+        return _fail(exc)
+    if args.json:
+        print(json.dumps(res, default=str))
+    else:
+        print(f"{res['path']}: {res['rows']} rows, t = {res['start_s']:g} .. {res['end_s']:g} s "
+              f"(logger clock; the twin's t = 0 at {res['offset_s']:g} s), columns "
+              f"{', '.join(res['columns'])}; pressures {'gauge' if res['gauge'] else 'absolute'}, "
+              f"noise {res['pressure_noise_std_pa']:g} Pa, seed {res['seed']}")
+        print("hidden parameters: " + (", ".join(res["hidden"]) or "none"))
+    return 0
+
+
+def register(subparsers) -> None:
+    """Add ``calibrate`` to the ``pneumatic-twins`` argument parser (entry point)."""
+    c = subparsers.add_parser(
+        "calibrate", help="fit twin parameters to a field run (least squares on the replay "
+                          "errors, 95 %% intervals, calibrated params YAML)",
+        description="Fit chosen parameters of the Aeromovel twin to a field run (a field bag or "
+                    "a CSV, imported to DIR/field_bag) by weighted least squares on the replay "
+                    "errors (scipy.optimize.least_squares; bounds: the parameters' declared "
+                    "ranges; weights: the sensor noise, x: pulse/sqrt(12), p1al/p2al: the "
+                    "pressure noise). The field commands drive the twin; the clock offset is "
+                    "estimated (or --start). Writes DIR/calibrated.yaml (for --params), "
+                    "DIR/calibration.json and before/after overlays DIR/calib_<signal>.png. "
+                    "See docs/replay.md 'Calibration'.")
+    c.add_argument("field", metavar="FIELD_BAG_OR_CSV", help="field bag directory or CSV file")
+    c.add_argument("--fit", metavar="KEY", nargs="+", required=True,
+                   help="parameters to fit, written as in --set without the value "
+                        "(aeromovel_plant.vehicle.mass_kg aeromovel_plant.valves.vp_k_qm ...)")
+    c.add_argument("--out", metavar="DIR", required=True, help="output directory")
+    c.add_argument("--params", metavar="FILE", action="append", default=[],
+                   help="extra ROS 2 params YAML for the twin (repeatable); the fit starts from "
+                        "the values they give")
+    c.add_argument("--set", metavar="NODE.KEY=VALUE", action="append", default=[], dest="sets",
+                   help="override one twin parameter (repeatable); a fitted key's --set is its "
+                        "start value")
+    c.add_argument("--start", metavar="S", type=_nonneg_float, default=None,
+                   help="field time [s] that is the twin's t = 0 (default: estimated, as replay)")
+    c.add_argument("--duration", metavar="S", type=positive_float, default=None,
+                   help="simulated seconds per run (default: the field run's length)")
+    c.add_argument("--signals", metavar="NAME", nargs="+", default=None,
+                   help="signals in the residuals (default: x p1al p2al)")
+    c.add_argument("--workers", metavar="N", type=_pos_int, default=2,
+                   help="processes evaluating the Jacobian's columns (default 2)")
+    c.add_argument("--serial", action="store_true",
+                   help="every run in this process (the same result, slower)")
+    c.add_argument("--diff-step", metavar="H", type=positive_float, default=None,
+                   help="relative finite-difference step (default 5e-3)")
+    c.add_argument("--max-iterations", metavar="N", type=_pos_int, default=12,
+                   help="largest number of least-squares iterations (default 12)")
+    c.add_argument("--no-plots", action="store_true", help="no before/after PNGs")
+    c.add_argument("--json", action="store_true",
+                   help="print one JSON line: estimates {KEY: value, initial, ci95}, cost_before, "
+                        "cost_after, runs, wall_time_s, offset_s, correlation")
+    c.set_defaults(func=cmd_calibrate)
+
+
+def _is_bag(path: str) -> bool:
+    return os.path.isdir(path) and (os.path.exists(os.path.join(path, "metadata.yaml"))
+                                    or any(f.endswith(".mcap") for f in os.listdir(path)))
+
+
+JSON_KEYS = ("estimates", "cost_before", "cost_after", "runs", "wall_time_s", "offset_s",
+             "correlation", "alignment", "iterations", "signals_fitted", "calibrated_params",
+             "mode")
+
+
+def cmd_calibrate(args) -> int:
+    from aeromovel_twin.analysis import calibration, compare
+    from twin_runtime.backends.local import CallbackError
+    from twin_runtime.field.calibrate import DEFAULT_DIFF_STEP
+    from twin_runtime.field.importer import FieldError
+    from twin_runtime.params import ParameterError
+    made_out = not os.path.exists(args.out)
+    before = set() if made_out or not os.path.isdir(args.out) else set(os.listdir(args.out))
+    made_bag = None
+    field = args.field
+
+    def cleanup():
+        """A failed calibration leaves nothing it wrote (a new --out goes away entirely)."""
+        if made_out:
+            shutil.rmtree(args.out, ignore_errors=True)
+            return
+        for name in set(os.listdir(args.out)) - before if os.path.isdir(args.out) else ():
+            path = os.path.join(args.out, name)
+            shutil.rmtree(path, ignore_errors=True) if os.path.isdir(path) else os.remove(path)
+
+    if os.path.isfile(field) and not field.endswith(".mcap"):
+        bag = os.path.join(args.out, "field_bag")
+        if os.path.exists(bag):
+            return _fail(f"{bag} already exists; choose a new --out or remove it first")
+        try:
+            compare.import_csv(field, bag)
+        except FieldError as exc:
+            cleanup()
+            return _fail(exc)
+        made_bag = field = bag
+    elif not _is_bag(field):
+        return _fail(f"{field}: not a field bag (a rosbag2 directory) or a CSV file")
+    progress = sys.stderr if sys.stderr.isatty() and not args.json else None
+    try:
+        rep = calibration.calibrate(
+            field, args.out, args.fit, args.params, args.sets, start_s=args.start,
+            duration_s=args.duration, workers=1 if args.serial else args.workers,
+            fit_signals=args.signals or calibration.FIT_SIGNALS,
+            diff_step=args.diff_step or DEFAULT_DIFF_STEP, max_iterations=args.max_iterations,
+            plots=not args.no_plots, progress=progress,
+            yaml_header=[f"calibrated by: pneumatic-twins calibrate {args.field} --fit "
+                         f"{' '.join(args.fit)}"])
+    except ParameterError as exc:
+        cleanup()
+        return _fail(exc.line())
+    except (FieldError, OSError) as exc:
+        cleanup()
+        return _fail(exc)
+    except CallbackError as exc:
+        cleanup()
+        print(exc.line(), file=sys.stderr)
+        return exc.exit_code
+    if args.json:
+        sys.stdout.write(json.dumps({k: rep[k] for k in JSON_KEYS if k in rep}, default=str)
+                         + "\n")
+        return 0
+    print(f"calibration of {len(rep['estimates'])} parameter(s) on {rep['field_bag']} "
+          f"(mode {rep['mode']}, signals {', '.join(rep['signals_fitted'])})")
+    al = rep["alignment"]
+    q = al.get("quality")
+    print(f"alignment: field t = {rep['offset_s']:g} s is the twin's t = 0 ({al['method']}"
+          f"{'' if q is None else f', quality r = {q:.4f}'})")
+    w = max(len(k) for k in rep["estimates"])
+    print(f"{'parameter':<{w}}  {'initial':>12}  {'estimate':>12}  {'95 % interval':>27}")
+    for k, e in rep["estimates"].items():
+        print(f"{k:<{w}}  {e['initial']:>12.6g}  {e['value']:>12.6g}  "
+              f"[{e['ci95'][0]:>12.6g}, {e['ci95'][1]:>12.6g}] {e['unit']}")
+    keys = list(rep["estimates"])
+    if len(keys) > 1:
+        print("correlation:")
+        for i, k in enumerate(keys):
+            print(f"  {k:<{w}} " + " ".join(f"{rep['correlation'][k][j]:+.3f}"
+                                              if rep['correlation'][k][j] is not None else "   nan"
+                                              for j in keys))
+    print(f"cost (1/2 sum of squared weighted errors): {rep['cost_before']:.6g} -> "
+          f"{rep['cost_after']:.6g} ({rep['residuals']} residuals, s^2 = {rep['s2']:.3g})")
+    for n, e in rep["signals"].items():
+        b, a = e.get("before") or {}, e.get("after") or {}
+        if b.get("rms") is None or a.get("rms") is None:
+            continue
+        print(f"  {n:<5} RMS error {b['rms']:.4g} -> {a['rms']:.4g} {e['unit']}"
+              + (f" (sigma {e['sigma']:.4g})" if e.get("sigma") else "")
+              + ("" if e["fitted"] else " (not fitted)"))
+    print(f"{rep['runs']} twin runs, {rep['iterations']} iterations, "
+          f"{rep['wall_time_s']:.1f} s wall")
+    print(f"params: {rep['calibrated_params']}")
+    for p in rep["plots"].values():
+        print(f"plot: {p}")
+    return 0
