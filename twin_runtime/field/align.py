@@ -18,7 +18,9 @@ hold:
     through the peak and its neighbours (sub-grid). The speed profile is the signal with the
     clearest shape at the start of a run (pressures move before the vehicle does, positions are a
     ramp that correlates with everything); its accuracy depends on how close the twin is to the
-    line (a mismatched mass stretches the profile: the estimate is then biased, see docs/replay.md).
+    line: a mismatched mass stretches the profile and biases the estimate (0.36 s for a vehicle
+    15 % heavier than the twin, docs/replay.md); shorter windows or the pressures (which react to
+    the first command before the vehicle moves) were tried and are worse (ramps that any lag fits).
 
 ``quality`` (both): Pearson r of field and twin speed (or position when the field has no speed) at
 the estimated offset, over the samples both cover (1 = same shape).
@@ -138,7 +140,8 @@ def estimate_offset(graph, field_bag, *, field_commands: Sequence[str], command_
     t_ns, v = data[speed_topic]
     lag, r = xcorr_offset(tf, yf, t_ns / 1e9, np.asarray(v, float),
                           max_lag_s=0.5 * end if max_lag_s is None else max_lag_s)
-    return {"offset_s": round(max(0.0, lag), 4), "method": "speed_xcorr", "quality": r}
+    return {"offset_s": float(round(max(0.0, lag), 4)), "method": "speed_xcorr",
+            "quality": float(r)}
 
 
 def quality_of(series: dict) -> Optional[float]:
