@@ -173,7 +173,7 @@ def _is_bag(path: str) -> bool:
 
 JSON_KEYS = ("estimates", "cost_before", "cost_after", "runs", "wall_time_s", "offset_s",
              "correlation", "alignment", "iterations", "signals_fitted", "calibrated_params",
-             "mode")
+             "mode", "s2", "signals")
 
 
 def cmd_calibrate(args) -> int:

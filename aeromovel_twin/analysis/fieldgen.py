@@ -84,7 +84,8 @@ def generate(out_csv, *, sets: Sequence[str] = (), params_files: Sequence[str] =
         "NOT a measurement",
         "hidden parameters: " + (", ".join(hidden) if hidden else "none (the nominal twin)")
         + f"; sensors seed {seed}; pressure noise {sigma:g} Pa (1 sigma)",
-        f"logger clock: started {float(clock_offset_s):g} s before the first command; "
+        f"logger clock: started {float(clock_offset_s):g} s before the twin's t = 0 (the "
+        "controller's start; its first command one tick later); "
         f"measured columns at {rate_hz:g} Hz, commands on change",
         "pressures " + (f"GAUGE (absolute - {p_atm:g} Pa)" if gauge else "absolute [Pa]")
         + "; SI units (docs/replay.md, 'The CSV format')",
