@@ -104,7 +104,7 @@ def _add_sweep(sub) -> None:
     p.add_argument("--record-failed", action="store_true",
                    help="keep a bag (DIR/bags/run_NNNNNN) of every failed run")
     p.add_argument("--record-every", metavar="K", type=_positive_int,
-                   help="keep a bag of every K-th run (run % K == 0)")
+                   help="keep a bag of every K-th run (run %% K == 0)")
     p.add_argument("--json", action="store_true",
                    help="print one JSON summary line (runs, failed, wall time, table paths)")
     p.add_argument("--quiet", action="store_true", help="no progress bar, no summary text")
