@@ -57,6 +57,8 @@ def load_params(*paths, warn: bool = True):
     """
     import warnings
 
+    from twin_spec import IgnoredParametersWarning
+
     from twin_runtime.params import ParameterError as FileError, ParamSet, flatten, node_section
     from aeromovel_twin.analysis.trip import TripParams
     from aeromovel_twin.control.trip_sequencer import TripSequencerParams
@@ -97,7 +99,7 @@ def load_params(*paths, warn: bool = True):
     if warn and ignored:
         warnings.warn(f"load_params({where}): ignored {len(ignored)} key(s) that neither the "
                       f"plant model nor the trip sequencer takes: {', '.join(ignored)}",
-                      UserWarning, stacklevel=2)
+                      IgnoredParametersWarning, stacklevel=2)
     return TripParams(**{n: getattr(plant, n) for n in plant.to_dict()}, trip_sequencer=seq,
                       tick_s=float(tick) if tick is not None else None, ignored=tuple(ignored),
                       files=tuple(map(str, paths)))

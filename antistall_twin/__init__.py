@@ -52,6 +52,8 @@ def load_params(*paths, warn: bool = True):
     """
     import warnings
 
+    from twin_spec import IgnoredParametersWarning
+
     from antistall_twin.cli import NODE_ONLY_KEYS, NODE_SECTION, UserError, load_params_yaml
     from twin_runtime.params import (WILDCARD_PATTERNS, ParameterError as FileError, ParamSet,
                                      flatten, node_section)
@@ -84,7 +86,7 @@ def load_params(*paths, warn: bool = True):
         raise ValueError(e.line()) from None
     if warn and ignored:
         warnings.warn(f"load_params({', '.join(map(str, paths))}): ignored {len(ignored)} key(s) "
-                      f"the anti-stall model does not take: {', '.join(ignored)}", UserWarning,
+                      f"the anti-stall model does not take: {', '.join(ignored)}", IgnoredParametersWarning,
                       stacklevel=2)
     return p
 

@@ -22,7 +22,7 @@ from __future__ import annotations
 import math
 from dataclasses import field, fields
 
-__all__ = ["ParameterError", "param", "accepted_text", "Section", "spec_of"]
+__all__ = ["ParameterError", "IgnoredParametersWarning", "param", "accepted_text", "Section", "spec_of"]
 
 
 class ParameterError(ValueError):
@@ -34,6 +34,11 @@ class ParameterError(ValueError):
         self.value = value
         self.accepted = str(accepted)
         super().__init__(f"key '{self.key}' = {value!r}: accepted {self.accepted}")
+
+
+class IgnoredParametersWarning(UserWarning):
+    """A params file held keys that a loader (``load_params`` of a twin) does not use: other
+    nodes' sections, a node's runtime keys. One line naming them; the loader also lists them."""
 
 
 def param(default, lo=None, hi=None, *, lo_open=True, hi_open=False, unit="", integer=False,
