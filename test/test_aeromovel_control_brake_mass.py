@@ -88,3 +88,22 @@ def test_estimate_is_available_soon_after_departure():
     est = MassEstimator(MassEstimatorParams(initial_mass_kg=10922.0))
     _drive(est, 5620.0, lambda t: 0.8, T=1.5, v0=0.0)
     assert est.updates > 0 and est.mass_kg == pytest.approx(5620.0, rel=0.03)
+
+
+def test_window_running_sums_equal_the_window_sums_through_gaps_and_evictions():
+    """The estimator keeps its window's sums as it goes (one add and one subtract a sample); they
+    must equal a plain sum of the window at every sample, through evictions, a malformed sample
+    (the window restarts) and a stop (below min_speed_mps), to rounding."""
+    est = MassEstimator(MassEstimatorParams(initial_mass_kg=10922.0))
+    rng = np.random.default_rng(7)
+    n = 24 + 3 * est._phi.maxlen
+    for k in range(n):
+        v = 0.0 if 20 <= k < 24 else 6.0 + rng.standard_normal()
+        a = 0.4 * rng.standard_normal() if k != 10 else math.nan
+        est.update(0.05, 600.0 + k * 0.3, v, a, 101325.0 + 3000.0 * rng.random(), 101325.0, 0.0)
+        if est._phi:
+            assert est._sum_phi == pytest.approx(sum(est._phi), rel=1e-12, abs=1e-12)
+            assert est._sum_y == pytest.approx(sum(est._y), rel=1e-12, abs=1e-9)
+        else:
+            assert est._sum_phi == 0.0 and est._sum_y == 0.0
+    assert len(est._phi) == est._phi.maxlen          # the window was full (evictions tested)

@@ -154,8 +154,32 @@ class MassEstimator:
         self._phi = deque(maxlen=nw)
         self._y = deque(maxlen=nw)
         self._yraw = deque(maxlen=nl + 1)
+        self._sum_phi = 0.0             # running sums of the window (re-summed every window)
+        self._sum_y = 0.0
+        self._since_sum = 0
         self._run = 0                   # consecutive valid samples
         self._lag_n = nl
+
+    def _clear_window(self) -> None:
+        self._phi.clear()
+        self._y.clear()
+        self._sum_phi = self._sum_y = 0.0
+        self._since_sum = 0
+
+    def _push(self, phi: float, y: float) -> None:
+        """Append to the window, keeping its sums (re-summed once a window: no drift)."""
+        win_phi, win_y = self._phi, self._y
+        if len(win_phi) == win_phi.maxlen:
+            self._sum_phi -= win_phi[0]
+            self._sum_y -= win_y[0]
+        win_phi.append(phi)
+        win_y.append(y)
+        self._since_sum += 1
+        if self._since_sum >= win_phi.maxlen:
+            self._sum_phi, self._sum_y, self._since_sum = sum(win_phi), sum(win_y), 0
+        else:
+            self._sum_phi += phi
+            self._sum_y += y
 
     def set_params(self, params: MassEstimatorParams) -> None:
         """New tunable values (forgetting, excitation, prior) on a running estimator."""
@@ -167,11 +191,15 @@ class MassEstimator:
                p1al_pa: float, p2al_pa: float, brake_pressure_pa: float, wheel_speed_radps=None,
                wheels_rolling: bool = True) -> float:
         """One sample; returns the estimate [kg]. Non-finite inputs skip the update."""
-        vals = (position_m, speed_mps, acceleration_mps2, p1al_pa, p2al_pa, brake_pressure_pa)
-        if not all(isinstance(v, (int, float)) and math.isfinite(v) for v in vals):
+        isf = math.isfinite
+        try:
+            finite = (isf(position_m) and isf(speed_mps) and isf(acceleration_mps2)
+                      and isf(p1al_pa) and isf(p2al_pa) and isf(brake_pressure_pa))
+        except TypeError:
+            finite = False
+        if not finite:
             self._run = 0
-            self._phi.clear()           # a gap: the window starts again
-            self._y.clear()
+            self._clear_window()        # a gap: the window starts again
             return self.mass_kg
         veh = self.veh
         x, v, a = float(position_m), float(speed_mps), float(acceleration_mps2)
@@ -195,12 +223,10 @@ class MassEstimator:
         ok = bool(wheels_rolling) and abs(v) >= self.p.min_speed_mps
         self._run = self._run + 1 if ok else 0
         if not ok:                      # the window restarts after an invalid sample
-            self._phi.clear()
-            self._y.clear()
+            self._clear_window()
             return self.mass_kg
         if self._run > self._lag_n:     # the delayed forces are valid too
-            self._phi.append(phi)
-            self._y.append(y)
+            self._push(phi, y)
         if not self.p.enabled:
             self.mass_kg = self.p.initial_mass_kg
             return self.mass_kg
@@ -208,8 +234,8 @@ class MassEstimator:
         # its samples (and the forces' lag before them) must be valid
         if len(self._phi) < max(1, self._phi.maxlen // 4):
             return self.mass_kg
-        phi_m = sum(self._phi) / len(self._phi)
-        y_m = sum(self._y) / len(self._y)
+        phi_m = self._sum_phi / len(self._phi)
+        y_m = self._sum_y / len(self._y)
         if abs(phi_m) < self.p.min_excitation_mps2:
             return self.mass_kg
         lam = self.p.forgetting
