@@ -61,7 +61,7 @@ setup(
         "control>=0.9.4",
         "matplotlib>=3.6",
     ],
-    extras_require={"test": ["pytest>=7", "rosbags>=0.9.20", "catkin_pkg>=1.0"],
+    extras_require={"test": ["pytest>=7", "rosbags>=0.9.20", "catkin_pkg>=1.0", "hypothesis>=6.100"],
                     "sweep": ["dask[distributed]>=2023.1", "pyarrow>=12"]},
     zip_safe=True,
     maintainer="pneumatic_twins developers",

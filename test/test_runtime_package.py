@@ -29,6 +29,7 @@ MODULE_TO_KEY = {
     "pytest": "python3-pytest",
     "rosbags": "python3-rosbags-pip",
     "catkin_pkg": "python3-catkin-pkg",
+    "hypothesis": "python3-hypothesis",
 }
 OWN = {"twin_runtime", "twin_numerics", "twin_spec", "aeromovel_twin", "antistall_twin"}
 # packaging only (setup.py): colcon/ament_python provide it, no exec dependency

@@ -1,0 +1,21 @@
+"""Suite-wide pytest configuration: the hypothesis profiles of the property-based tests (issue 11).
+
+``ci`` (the default): a fixed, CI-sized budget, derandomized so that every run of .ci/run draws the
+same examples (a failure reproduces). ``dev``: more examples, random, for a local hunt:
+``HYPOTHESIS_PROFILE=dev python -m pytest test/test_properties*.py``.
+"""
+import os
+
+try:
+    from hypothesis import HealthCheck, settings
+except ImportError:          # the property tests importorskip hypothesis
+    settings = None
+
+if settings is not None:
+    settings.register_profile("ci", max_examples=60, deadline=None, derandomize=True,
+                              print_blob=True,
+                              suppress_health_check=[HealthCheck.too_slow,
+                                                     HealthCheck.function_scoped_fixture])
+    settings.register_profile("dev", max_examples=1000, deadline=None,
+                              suppress_health_check=[HealthCheck.too_slow])
+    settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
