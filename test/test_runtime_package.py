@@ -39,7 +39,8 @@ OPTIONAL_EXTRAS = {"distributed": "sweep", "pyarrow": "sweep"}
 
 
 def python_files():
-    skip = {".git", "build", "install", "log", ".venv", "venv", "__pycache__"}
+    # mutants/: the copy mutmut (benchmarks/mutation.py) works in, not part of the package
+    skip = {".git", "build", "install", "log", ".venv", "venv", "__pycache__", "mutants"}
     for p in ROOT.rglob("*.py"):
         rel = p.relative_to(ROOT)
         if any(part in skip or part.endswith(".egg-info") for part in rel.parts):
