@@ -148,8 +148,10 @@ class ParameterError(Exception):
         return ": ".join(parts) if parts else "parameter error"
 
     def line(self) -> str:
-        """The single line to print (``error: ...``), never containing a newline."""
-        return "error: " + " ".join(str(self).split("\n"))
+        """The single line to print (``error: ...``), never containing a line break: every
+        character ``str.splitlines`` breaks at (\\n, \\r, \\v, \\f, \\x1c-\\x1e, \\x85, \\u2028,
+        \\u2029: a ``--set`` argument or a YAML string may carry them) becomes a space."""
+        return "error: " + " ".join(str(self).splitlines())
 
 
 class GraphError(ParameterError):

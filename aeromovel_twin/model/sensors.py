@@ -81,7 +81,7 @@ class SensorParams(Section):
 
     def _check(self):
         m = self.speed_window_s / self.sample_period_s
-        if m < 1.0 - 1e-9 or abs(m - round(m)) > 1e-6:
+        if not math.isfinite(m) or m < 1.0 - 1e-9 or abs(m - round(m)) > 1e-6:   # inf: T ~ 1e-310 s
             raise ParameterError("speed_window_s", self.speed_window_s,
                                  f"a whole multiple of sample_period_s = {self.sample_period_s:g} s")
 

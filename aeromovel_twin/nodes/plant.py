@@ -65,7 +65,7 @@ class PlantNodeParams(ClockParams):
 
     def _check(self):
         n = self.aux_publish_period_s / self.tick_s
-        if n < 1 - 1e-9 or abs(n - round(n)) >= 1e-6:
+        if not math.isfinite(n) or n < 1 - 1e-9 or abs(n - round(n)) >= 1e-6:   # inf: tick ~ 1e-310 s
             raise ParameterError("aux_publish_period_s", self.aux_publish_period_s,
                                  f"a whole multiple of tick_s = {self.tick_s:g} s")
 

@@ -207,13 +207,16 @@ def _write_atomic(path: Path, text: str):
     os.replace(tmp, path)
 
 
+_T_END = 2 ** 64    # MCAP times are uint64 ns
+
+
 def _check_time(topic, t_ns) -> int:
     """Sim time as a plain int in 0..2**64-1 (numpy integers accepted), else RecorderError."""
     try:
         t = operator.index(t_ns)
     except TypeError:
         t = None
-    if t is None or not 0 <= t < 2 ** 64:
+    if t is None or not 0 <= t < _T_END:
         raise RecorderError(f"topic {topic!r}: time {t_ns!r} ns is not an int in 0..2**64-1")
     return t
 
@@ -417,7 +420,7 @@ class Recorder:
         st = self._topics.get(topic)
         if st is None or self.closed:
             return self._write_refused(topic)
-        if t_ns.__class__ is not int or t_ns < 0:
+        if t_ns.__class__ is not int or not 0 <= t_ns < _T_END:
             t_ns = _check_time(topic, t_ns)
         if self._meta_dirty:
             self._meta_dirty = False
@@ -456,7 +459,7 @@ class Recorder:
             if topic not in self._topics and not self.closed:
                 raise RecorderError(f"topic {topic!r} was not added to the recorder")
             return
-        if t_ns.__class__ is not int or t_ns < 0:
+        if t_ns.__class__ is not int or not 0 <= t_ns < _T_END:
             t_ns = _check_time(topic, t_ns)
         if self._meta_dirty:
             self._meta_dirty = False
