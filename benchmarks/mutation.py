@@ -1,0 +1,257 @@
+"""Mutation testing of pneumatic_twins with mutmut 3 (issue 11; run on demand, not in CI: it is slow).
+
+    python benchmarks/mutation.py [MODULE ...] [--sample N] [--seed S] [--full] [--fresh]
+                                  [--report-only] [--docs docs/testing.md]
+
+The mutated modules are configured in setup.cfg ([mutmut] only_mutate): aeromovel_twin/model,
+control, analysis (not the plots), antistall_twin/model and analysis (not the plots), twin_numerics
+and the runtime core (twin_runtime/params.py, graph.py, msg.py, clock.py, bag/cdr.py,
+bag/recorder.py, bag/reader.py). mutmut copies the packages to mutants/, collects once which tests
+reach each function (its "stats" run, the whole suite) and runs for each mutant only those tests
+(pytest -x), so a mutant costs the covering tests, not the suite.
+
+MODULE: dotted module names or prefixes (``twin_numerics``, ``aeromovel_twin.model.blower``) to
+restrict the run; default all. ``--full`` runs every mutant of the selection (the whole population:
+~20 000 mutants, days on this machine); otherwise a seeded sample of ``--sample`` mutants per
+package (uniform within the package, ``--seed``), the statistical answer to the score with its
+binomial 95 % interval (Wilson). ``--report-only`` reads the results mutmut stored and writes the
+report without running. ``--fresh`` deletes mutants/ first (needed after the tests changed: the
+stats run then maps the new tests).
+
+It runs mutmut under ``nice -n 10`` with ONE worker (the machine's cores are shared). It prints the
+table and writes it to docs/testing.md between the markers ``<!-- mutation:begin -->`` and
+``<!-- mutation:end -->``, with the date, the machine, the sample and the survivors (each with the
+mutated line; ``python -m mutmut show NAME`` prints the whole diff).
+
+Score = (killed + timeout) / (killed + timeout + survived + no tests): a mutant no test reaches is
+counted as a survivor (a module no test imports is exactly the gap issue 11 names).
+"""
+import argparse
+import datetime
+import glob
+import json
+import math
+import os
+import platform
+import random
+import re
+import shutil
+import subprocess
+import sys
+from collections import Counter, defaultdict
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+MUTANTS = os.path.join(ROOT, "mutants")
+BEGIN, END = "<!-- mutation:begin -->", "<!-- mutation:end -->"
+
+#: report packages: name -> module prefixes (the issue's "packages")
+PACKAGES = {
+    "aeromovel_twin.model": ("aeromovel_twin.model",),
+    "aeromovel_twin.control": ("aeromovel_twin.control",),
+    "aeromovel_twin.analysis": ("aeromovel_twin.analysis",),
+    "antistall_twin (model, analysis)": ("antistall_twin.model", "antistall_twin.analysis"),
+    "twin_numerics": ("twin_numerics",),
+    "twin_runtime core": ("twin_runtime",),
+}
+
+# mutmut 3's exit codes (mutmut/stats.py) -> our four kinds
+_STATUS = {1: "killed", 3: "killed", 0: "survived", 5: "no tests", 33: "no tests",
+           36: "timeout", -24: "timeout", 24: "timeout", 152: "timeout", 255: "timeout",
+           34: "skipped", 37: "killed", None: "not checked"}
+
+
+def module_of(key: str) -> str:
+    """``aeromovel_twin.model.blower.x_blower_power__mutmut_3`` -> ``aeromovel_twin.model.blower``."""
+    parts = key.split(".")
+    for i, part in enumerate(parts):
+        if part.startswith("x_") or part.startswith("x\u01c1"):
+            return ".".join(parts[:i])
+    return ".".join(parts[:-1])
+
+
+def package_of(module: str):
+    for name, prefixes in PACKAGES.items():
+        if any(module == p or module.startswith(p + ".") for p in prefixes):
+            return name
+    return None
+
+
+def load_results() -> dict:
+    """{mutant name: exit code or None} from mutants/**/*.meta."""
+    out = {}
+    for path in glob.glob(os.path.join(MUTANTS, "**", "*.meta"), recursive=True):
+        with open(path, encoding="utf-8") as f:
+            out.update(json.load(f).get("exit_code_by_key", {}))
+    return out
+
+
+def mutmut(args, check=False):
+    cmd = ["nice", "-n", "10", sys.executable, "-m", "mutmut", "run", "--max-children", "1"] + args
+    print("+", " ".join(cmd[:9]) + (f" ... ({len(args)} names)" if len(args) > 3 else " " + " ".join(args)),
+          flush=True)
+    r = subprocess.run(cmd, cwd=ROOT)
+    if check and r.returncode != 0:
+        sys.exit(f"mutmut exited with {r.returncode}")
+    return r.returncode
+
+
+def prepare():
+    """Generate the mutants and collect the stats (which tests reach which function) once."""
+    if load_results():
+        return
+    # a name that matches nothing: mutmut generates, runs the stats, then stops at its filter
+    mutmut(["__generate_only__"])
+    if not load_results():
+        sys.exit("mutmut generated no mutants (see its output above)")
+
+
+def wilson(k: int, n: int, z: float = 1.96):
+    if n == 0:
+        return (float("nan"), float("nan"))
+    p = k / n
+    d = 1 + z * z / n
+    c = (p + z * z / (2 * n)) / d
+    h = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
+    return (max(0.0, c - h), min(1.0, c + h))
+
+
+def select(names, modules):
+    if not modules:
+        return [n for n in names if package_of(module_of(n))]
+    return [n for n in names if any(module_of(n) == m or module_of(n).startswith(m + ".")
+                                    or n.startswith(m) for m in modules)]
+
+
+def sample(names, per_package: int, seed: int):
+    by_pkg = defaultdict(list)
+    for n in sorted(names):
+        by_pkg[package_of(module_of(n))].append(n)
+    rng = random.Random(seed)
+    picked = {}
+    for pkg in sorted(by_pkg):
+        pool = by_pkg[pkg]
+        picked[pkg] = sorted(rng.sample(pool, min(per_package, len(pool))))
+    return picked
+
+
+def mutated_line(name: str) -> str:
+    """The first added line of ``mutmut show NAME`` (the mutated code), stripped."""
+    try:
+        r = subprocess.run([sys.executable, "-m", "mutmut", "show", name], cwd=ROOT,
+                           capture_output=True, text=True, timeout=120)
+    except subprocess.TimeoutExpired:
+        return "?"
+    for ln in r.stdout.splitlines():
+        if ln.startswith("+") and not ln.startswith("+++"):
+            return ln[1:].strip()
+    return "?"
+
+
+def report(selected: dict, populations: dict, results: dict, *, seed, full, modules) -> str:
+    rows, mod_rows, survivors = [], [], []
+    for pkg in PACKAGES:
+        names = selected.get(pkg, [])
+        if not names:
+            continue
+        st = Counter(_STATUS.get(results.get(n), "suspicious") for n in names)
+        det = st["killed"] + st["timeout"]
+        n = det + st["survived"] + st["no tests"]
+        lo, hi = wilson(det, n)
+        rows.append((pkg, populations.get(pkg, 0), len(names), st, det, n, lo, hi))
+        by_mod = defaultdict(list)
+        for nm in names:
+            by_mod[module_of(nm)].append(nm)
+        for mod in sorted(by_mod):
+            sm = Counter(_STATUS.get(results.get(x), "suspicious") for x in by_mod[mod])
+            mod_rows.append((mod, len(by_mod[mod]), sm))
+        survivors += [nm for nm in names if _STATUS.get(results.get(nm)) in ("survived", "no tests")]
+    now = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+    cpu = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo") as f:
+            cpu = next((ln.split(":", 1)[1].strip() for ln in f if ln.startswith("model name")), cpu)
+    except OSError:
+        pass
+    ver = subprocess.run([sys.executable, "-m", "mutmut", "--version"], cwd=ROOT,
+                         capture_output=True, text=True).stdout.strip()
+    out = [BEGIN, "",
+           f"Measured {now} on {platform.node()} ({cpu}, {os.cpu_count()} cores shared with other "
+           f"sessions), Python {platform.python_version()}, {ver or 'mutmut'}; one worker under "
+           f"`nice -n 10`.",
+           "", ("Population: every mutant of the selection." if full else
+                f"Seeded sample (seed {seed}): up to {max(r[2] for r in rows) if rows else 0} mutants "
+                f"per package, uniform within the package; the interval is the binomial 95 % "
+                f"(Wilson) interval of the score."),
+           f"Command: `python benchmarks/mutation.py{' ' + ' '.join(modules) if modules else ''}"
+           f"{' --full' if full else f' --sample {rows[0][2] if rows else 0} --seed {seed}'}`.", "",
+           "| package | mutants (population) | run | killed | timeout | survived | no tests | score | 95 % interval |",
+           "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- |"]
+    for pkg, pop, nrun, st, det, n, lo, hi in rows:
+        score = f"{det}/{n} = {100.0 * det / n:.0f} %" if n else "-"
+        out.append(f"| {pkg} | {pop} | {nrun} | {st['killed']} | {st['timeout']} | {st['survived']} "
+                   f"| {st['no tests']} | {score} | {100 * lo:.0f}-{100 * hi:.0f} % |")
+    out += ["", "Per module (mutants run: killed / timeout / survived / no tests):", "",
+            "| module | run | killed | timeout | survived | no tests |",
+            "| --- | ---: | ---: | ---: | ---: | ---: |"]
+    for mod, nrun, sm in mod_rows:
+        out.append(f"| {mod} | {nrun} | {sm['killed']} | {sm['timeout']} | {sm['survived']} "
+                   f"| {sm['no tests']} |")
+    out += ["", f"Survivors ({len(survivors)}; `python -m mutmut show NAME` for the diff):", ""]
+    for nm in survivors:
+        line = mutated_line(nm).replace("|", "\\|")
+        out.append(f"- `{nm}` ({_STATUS.get(results.get(nm))}): `{line}`")
+    out += ["", END]
+    return "\n".join(out)
+
+
+def write_docs(path, block):
+    text = open(path, encoding="utf-8").read() if os.path.exists(path) else "# Testing\n"
+    if BEGIN in text and END in text:
+        text = re.sub(re.escape(BEGIN) + ".*?" + re.escape(END), lambda _m: block, text, flags=re.S)
+    else:
+        text = text.rstrip("\n") + "\n\n## Mutation score\n\n" + block + "\n"
+    with open(path, "w", encoding="utf-8") as f:
+        f.write(text)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("modules", nargs="*", metavar="MODULE")
+    ap.add_argument("--sample", type=int, default=20, metavar="N", help="mutants per package (default 20)")
+    ap.add_argument("--seed", type=int, default=11)
+    ap.add_argument("--full", action="store_true", help="every mutant of the selection")
+    ap.add_argument("--fresh", action="store_true", help="delete mutants/ first")
+    ap.add_argument("--report-only", action="store_true")
+    ap.add_argument("--docs", default=os.path.join(ROOT, "docs", "testing.md"))
+    a = ap.parse_args(argv)
+    if shutil.which("nice") is None:
+        sys.exit("needs nice(1)")
+    if a.fresh and os.path.isdir(MUTANTS) and not a.report_only:
+        shutil.rmtree(MUTANTS)
+    if not a.report_only:
+        prepare()
+    results = load_results()
+    names = select(list(results), a.modules)
+    populations = Counter(package_of(module_of(n)) for n in names)
+    if a.full:
+        chosen = defaultdict(list)
+        for n in names:
+            chosen[package_of(module_of(n))].append(n)
+    else:
+        chosen = sample(names, a.sample, a.seed)
+    todo = [n for pkg in chosen for n in chosen[pkg] if results.get(n) is None]
+    if todo and not a.report_only:
+        # in batches: a command line stays short, and what finished is stored if stopped
+        for i in range(0, len(todo), 200):
+            mutmut(todo[i:i + 200] if not a.full or a.modules else [])
+            if a.full and not a.modules:
+                break
+        results = load_results()
+    block = report(chosen, populations, results, seed=a.seed, full=a.full, modules=a.modules)
+    print(block)
+    write_docs(a.docs, block)
+    print(f"written: {os.path.relpath(a.docs, ROOT)}")
+
+
+if __name__ == "__main__":
+    main()
