@@ -1,0 +1,149 @@
+"""Tests written for the survivors of the sampled mutation run (benchmarks/mutation.py, docs/testing.md):
+each asserts a behaviour no test held, named for what it proves. Mutants found equivalent are listed
+in docs/testing.md with the reason instead."""
+import math
+
+import numpy as np
+import pytest
+
+from twin_runtime import msg
+from twin_runtime.bag import reader as bag
+from twin_runtime.bag.recorder import Recorder
+
+
+# --- twin_runtime core ---------------------------------------------------------------------------
+
+def test_known_graphs_are_the_shipped_graph_files_sorted():
+    from twin_runtime.graph import known_graphs
+    names = known_graphs()
+    assert names == sorted(names)
+    assert {"aeromovel", "aeromovel_closed_loop", "antistall"} <= set(names)
+
+
+def test_read_series_of_an_empty_bag_names_no_topic(tmp_path):
+    rec = Recorder(tmp_path / "empty")
+    rec.close()
+    with pytest.raises(bag.BagError, match=r"no messages on topic '/x'.*; topics: none$"):
+        bag.read_series(tmp_path / "empty", "/x")
+
+
+def _bag(path, n=50):
+    rec = Recorder(path, chunk_size=512)
+    rec.add_topic("/x", "std_msgs/msg/Float64")
+    for i in range(n):
+        rec.write("/x", msg.Float64(data=float(i)), i * 1_000_000)
+    rec.close()
+    return path
+
+
+def test_format_info_notes_an_interrupted_recording_only(tmp_path):
+    p = _bag(tmp_path / "b")
+    complete = bag.format_info(bag.info(p))
+    assert "recording interrupted" not in complete
+    (mcap,) = list(p.glob("*.mcap"))
+    raw = mcap.read_bytes()
+    mcap.write_bytes(raw[: len(raw) // 2])          # cut short: no summary, no footer
+    (p / "metadata.yaml").unlink()
+    inf = bag.info(p)
+    assert inf["complete"] is False
+    text = bag.format_info(inf)
+    assert "recording interrupted" in text and "last complete chunk" in text
+
+
+# --- aeromovel model / control / analysis --------------------------------------------------------
+
+def test_params_replace_of_an_unknown_key_names_key_value_and_accepted():
+    from aeromovel_twin.model.params import AeromovelParams, ParameterError
+    with pytest.raises(ParameterError) as e:
+        AeromovelParams().replace(**{"vehicle.no_such_key": 5.0})
+    assert (e.value.key, e.value.value, e.value.accepted) == ("vehicle.no_such_key", 5.0,
+                                                             "a known parameter")
+
+
+def test_abs_set_params_reaches_the_controller_and_every_truck():
+    from aeromovel_twin.control.abs import AbsController, AbsParams
+    ctl = AbsController()
+    new = AbsParams(target_slip=0.025)
+    ctl.set_params(new)
+    assert ctl.p is new and all(t.p is new for t in ctl.trucks)
+
+
+def test_blower_speed_inverts_eq_18_also_below_one_rad_per_s():
+    """The bisection spans 0 .. omega_max: a small flow needs a speed well below 1 rad/s."""
+    from aeromovel_twin.control.propulsion import CascadeController
+    from aeromovel_twin.model.blower import blower_flow
+    c = CascadeController()
+    bl = c.plant.blower
+    for m_des in (0.05, 1.0, 10.0):
+        w = c._blower_speed(m_des, 0.0, c.patm, True)
+        va = c.plant.valves
+        rise = (m_des / va.vp_k_qm) ** 2 + 2.0 * (m_des / va.ppu_k_qm) ** 2
+        rho = (c.patm + rise) / c.RT
+        m = blower_flow(rise, rho, w, bl.mass_flow_max_kgps, bl.pressure_max_pa, bl.omega_max_radps,
+                        bl.reference_density_kgpm3)
+        assert m == pytest.approx(m_des, rel=1e-6)
+    assert c._blower_speed(0.05, 0.0, c.patm, True) < 1.0
+
+
+def test_replay_timeline_holds_the_defaults_before_the_first_command():
+    from aeromovel_twin.analysis.trip import replay_timeline
+    from aeromovel_twin.model.params import AeromovelParams
+    p = AeromovelParams()
+    cmds = [(1.0, {"vp1": 1.0, "ppu_mode": "pull", "blower_speed_radps": 126.0})]
+    t, x = replay_timeline(p, cmds, 3.0)
+    t0, x0 = replay_timeline(p, [(0.0, {})] + cmds, 3.0)
+    assert t[0] == 0.0 and np.array_equal(t, t0) and np.array_equal(x, x0)
+    i1 = int(round(1.0 / 0.05))
+    assert np.all(x[: i1 + 1, 4:] == p.gas.atmospheric_pressure_pa)   # nothing before t = 1 s
+    assert x[-1, 9] != p.gas.atmospheric_pressure_pa                   # the PPU works after
+
+
+def test_abs_stop_record_is_sampled_every_tick_and_consistent():
+    from aeromovel_twin.analysis.brake_stop import simulate_abs_stop
+    r = simulate_abs_stop(noise=False)
+    t, x, v = r["t"], r["x"], r["v"]
+    assert t[0] == 0.0 and np.allclose(np.diff(t), 0.05)
+    assert len(t) == len(x) == len(v) == len(r["w"]) == len(r["pbr"])
+    x_int = x[0] + np.concatenate(([0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * np.diff(t))))
+    assert np.abs(x_int - x).max() < 0.05
+    assert r["stopping_distance_m"] == pytest.approx(x[-1] - x[0], abs=0.05)
+    assert r["stop_time_s"] <= t[-1] + 1e-9
+
+
+@pytest.fixture(scope="module")
+def closed_loop():
+    from aeromovel_twin.analysis.closed_loop import simulate_closed_loop
+    return simulate_closed_loop()
+
+
+def test_pure_closed_loop_round_trip_is_a_consistent_record(closed_loop):
+    """simulate_closed_loop (no test ran it): the tick grid, the kinematics of its true outputs, the
+    closed-loop phases in order to ``done``, a reference row per tick and two legs there and back."""
+    from aeromovel_twin.control.trip_sequencer import CLOSED_LOOP_PHASES
+    r = closed_loop
+    t, o = r["t"], r["outputs"]
+    assert t[0] == 0.0 and np.allclose(np.diff(t), 0.05)
+    x, v = o["position_m"], o["speed_mps"]
+    x_int = x[0] + np.concatenate(([0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * np.diff(t))))
+    assert np.abs(x_int - x).max() < 0.05
+    assert r["reference"].shape == (len(t), 5)
+    seen = [ph for _, ph in r["phases"]]
+    assert seen == [ph for ph in CLOSED_LOOP_PHASES if ph in seen] and seen[-1] == "done"
+    legs = r["legs"]
+    assert [(leg["from"], leg["to"]) for leg in legs] == [("Gasometro", "Fazenda"), ("Fazenda", "Gasometro")]
+    assert x.max() > 500.0 and abs(v).max() > 8.0
+    # the air brake stand-in brakes with the discs too, below walking speed near the station
+    assert o["brake_pressure_pa"].max() > 0.0
+
+
+# --- anti-stall ----------------------------------------------------------------------------------
+
+def test_nonlinear_step_default_time_grid_is_the_linear_models_horizon():
+    from antistall_twin.analysis.quality import horizon, nonlinear_step
+    from antistall_twin.model import AntistallParams, linearize
+    p = AntistallParams()
+    T, y = nonlinear_step(p, n=200)
+    T_ref = np.linspace(0.0, horizon(np.linalg.eigvals(linearize(p).A)), 200)
+    assert np.array_equal(T, T_ref)
+    T2, y2 = nonlinear_step(p, T=T_ref)
+    assert np.array_equal(y, y2) and y[0] == 0.0 and np.all(np.isfinite(y))
