@@ -1,7 +1,7 @@
 """Mutation testing of pneumatic_twins with mutmut 3 (issue 11; run on demand, not in CI: it is slow).
 
     python benchmarks/mutation.py [MODULE ...] [--sample N] [--seed S] [--full] [--fresh]
-                                  [--report-only] [--docs docs/testing.md]
+                                  [--report-only] [--recheck TEST ...] [--docs docs/testing.md]
 
 The mutated modules are configured in setup.cfg ([mutmut] only_mutate): aeromovel_twin/model,
 control, analysis (not the plots), antistall_twin/model and analysis (not the plots), twin_numerics
@@ -204,6 +204,38 @@ def report(selected: dict, populations: dict, results: dict, *, seed, full, modu
     return "\n".join(out)
 
 
+def recheck(names, tests):
+    """Run ``tests`` (pytest ids or files, from test/ copied anew into mutants/test/) against each
+    mutant in ``names``, the way mutmut does (MUTANT_UNDER_TEST, in mutants/), and store a kill (a failing
+    test, or a collection error: the mutant breaks the import) as mutmut's exit code 1 in its .meta file: survivors of an earlier run re-judged by tests written
+    since, without rerunning mutmut's stats. Returns {name: pytest exit code}."""
+    src, dst = os.path.join(ROOT, "test"), os.path.join(MUTANTS, "test")
+    shutil.copytree(src, dst, dirs_exist_ok=True, ignore=shutil.ignore_patterns("__pycache__"))
+    out = {}
+    for name in names:
+        env = dict(os.environ, MUTANT_UNDER_TEST=name)
+        r = subprocess.run(["nice", "-n", "10", sys.executable, "-m", "pytest", "-x", "-q",
+                            "-p", "no:cacheprovider", "-p", "no:randomly", *tests], cwd=MUTANTS,
+                           env=env, capture_output=True, text=True)
+        out[name] = r.returncode
+        print(f"  {name}: pytest exit {r.returncode} ({'killed' if r.returncode in (1, 2) else 'not killed'})",
+              flush=True)
+        if r.returncode in (1, 2):     # a test failed, or the mutant breaks the import (collection)
+            _store(name, 1)
+    return out
+
+
+def _store(name, code):
+    for path in glob.glob(os.path.join(MUTANTS, "**", "*.meta"), recursive=True):
+        with open(path, encoding="utf-8") as f:
+            meta = json.load(f)
+        if name in meta.get("exit_code_by_key", {}):
+            meta["exit_code_by_key"][name] = code
+            with open(path, "w", encoding="utf-8") as f:
+                json.dump(meta, f, indent=4)
+            return
+
+
 def write_docs(path, block):
     text = open(path, encoding="utf-8").read() if os.path.exists(path) else "# Testing\n"
     if BEGIN in text and END in text:
@@ -222,13 +254,16 @@ def main(argv=None):
     ap.add_argument("--full", action="store_true", help="every mutant of the selection")
     ap.add_argument("--fresh", action="store_true", help="delete mutants/ first")
     ap.add_argument("--report-only", action="store_true")
+    ap.add_argument("--recheck", nargs="+", metavar="TEST",
+                    help="re-judge the sample's survivors against these test files/ids (tests "
+                         "written after the run), then report")
     ap.add_argument("--docs", default=os.path.join(ROOT, "docs", "testing.md"))
     a = ap.parse_args(argv)
     if shutil.which("nice") is None:
         sys.exit("needs nice(1)")
     if a.fresh and os.path.isdir(MUTANTS) and not a.report_only:
         shutil.rmtree(MUTANTS)
-    if not a.report_only:
+    if not a.report_only and not a.recheck:
         prepare()
     results = load_results()
     names = select(list(results), a.modules)
@@ -239,8 +274,13 @@ def main(argv=None):
             chosen[package_of(module_of(n))].append(n)
     else:
         chosen = sample(names, a.sample, a.seed)
+    if a.recheck:
+        surv = [n for pkg in chosen for n in chosen[pkg]
+                if _STATUS.get(results.get(n)) in ("survived", "no tests")]
+        recheck(surv, a.recheck)
+        results = load_results()
     todo = [n for pkg in chosen for n in chosen[pkg] if results.get(n) is None]
-    if todo and not a.report_only:
+    if todo and not a.report_only and not a.recheck:
         # in batches: a command line stays short, and what finished is stored if stopped
         for i in range(0, len(todo), 200):
             mutmut(todo[i:i + 200] if not a.full or a.modules else [])
