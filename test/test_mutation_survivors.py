@@ -147,3 +147,28 @@ def test_nonlinear_step_default_time_grid_is_the_linear_models_horizon():
     assert np.array_equal(T, T_ref)
     T2, y2 = nonlinear_step(p, T=T_ref)
     assert np.array_equal(y, y2) and y[0] == 0.0 and np.all(np.isfinite(y))
+
+
+def test_cascade_outer_loop_pushes_towards_the_reference_position():
+    """a_fb = k_v (v_ref - v) + k_x (x_ref - x) + k_i int: a vehicle behind its reference (x < x_ref)
+    at the reference speed gets a larger forward force than one on it; ahead, a smaller one; the
+    difference is m_eff k_x dx (before saturation)."""
+    from aeromovel_twin.control.propulsion import CascadeController
+    forces = {}
+    for dx in (-0.5, 0.0, 0.5):
+        c = CascadeController()
+        out = c.desired_force(0.0, (100.0, 5.0, 0.0), 100.0 + dx, 5.0)
+        forces[dx] = out[0] if isinstance(out, tuple) else out
+    assert forces[-0.5] > forces[0.0] > forces[0.5]
+    c = CascadeController()
+    assert c.p.k_x_1ps2 > 0.0
+
+
+@pytest.mark.parametrize("key", ["x0_m", "target_m", "t0_s"])
+def test_rest_to_rest_plan_rejects_a_non_finite_argument_by_its_name(key):
+    from aeromovel_twin.control.profile import plan_rest_to_rest
+    from aeromovel_twin.model.params import ParameterError
+    args = {"t0_s": 0.0, "x0_m": 0.0, "target_m": 655.0, key: math.nan}
+    with pytest.raises(ParameterError) as e:
+        plan_rest_to_rest(**args)
+    assert e.value.key == key and e.value.accepted == "a finite number"
