@@ -173,10 +173,11 @@ def report(selected: dict, populations: dict, results: dict, *, seed, full, modu
     except OSError:
         pass
     ver = subprocess.run([sys.executable, "-m", "mutmut", "--version"], cwd=ROOT,
-                         capture_output=True, text=True).stdout.strip()
+                         capture_output=True, text=True).stdout.strip().split()
+    ver = f"mutmut {ver[-1]}" if ver else "mutmut"
     out = [BEGIN, "",
            f"Measured {now} on {platform.node()} ({cpu}, {os.cpu_count()} cores shared with other "
-           f"sessions), Python {platform.python_version()}, {ver or 'mutmut'}; one worker under "
+           f"sessions), Python {platform.python_version()}, {ver}; one worker under "
            f"`nice -n 10`.",
            "", ("Population: every mutant of the selection." if full else
                 f"Seeded sample (seed {seed}): up to {max(r[2] for r in rows) if rows else 0} mutants "
@@ -184,18 +185,19 @@ def report(selected: dict, populations: dict, results: dict, *, seed, full, modu
                 f"(Wilson) interval of the score."),
            f"Command: `python benchmarks/mutation.py{' ' + ' '.join(modules) if modules else ''}"
            f"{' --full' if full else f' --sample {rows[0][2] if rows else 0} --seed {seed}'}`.", "",
-           "| package | mutants (population) | run | killed | timeout | survived | no tests | score | 95 % interval |",
-           "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- |"]
+           "| package | mutants (population) | sampled | not run | killed | timeout | survived | no tests | score | 95 % interval |",
+           "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- |"]
     for pkg, pop, nrun, st, det, n, lo, hi in rows:
         score = f"{det}/{n} = {100.0 * det / n:.0f} %" if n else "-"
-        out.append(f"| {pkg} | {pop} | {nrun} | {st['killed']} | {st['timeout']} | {st['survived']} "
-                   f"| {st['no tests']} | {score} | {100 * lo:.0f}-{100 * hi:.0f} % |")
-    out += ["", "Per module (mutants run: killed / timeout / survived / no tests):", "",
-            "| module | run | killed | timeout | survived | no tests |",
-            "| --- | ---: | ---: | ---: | ---: | ---: |"]
+        ci = f"{100 * lo:.0f}-{100 * hi:.0f} %" if n else "-"
+        out.append(f"| {pkg} | {pop} | {nrun} | {st['not checked']} | {st['killed']} | {st['timeout']} "
+                   f"| {st['survived']} | {st['no tests']} | {score} | {ci} |")
+    out += ["", "Per module (sampled mutants):", "",
+            "| module | sampled | not run | killed | timeout | survived | no tests |",
+            "| --- | ---: | ---: | ---: | ---: | ---: | ---: |"]
     for mod, nrun, sm in mod_rows:
-        out.append(f"| {mod} | {nrun} | {sm['killed']} | {sm['timeout']} | {sm['survived']} "
-                   f"| {sm['no tests']} |")
+        out.append(f"| {mod} | {nrun} | {sm['not checked']} | {sm['killed']} | {sm['timeout']} "
+                   f"| {sm['survived']} | {sm['no tests']} |")
     out += ["", f"Survivors ({len(survivors)}; `python -m mutmut show NAME` for the diff):", ""]
     for nm in survivors:
         line = mutated_line(nm).replace("|", "\\|")
