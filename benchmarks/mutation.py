@@ -11,7 +11,9 @@ reach each function (its "stats" run, the whole suite) and runs for each mutant 
 (pytest -x), so a mutant costs the covering tests, not the suite.
 
 MODULE: dotted module names or prefixes (``twin_numerics``, ``aeromovel_twin.model.blower``) to
-restrict the run; default all. ``--full`` runs every mutant of the selection (the whole population:
+restrict the run; default all. ``--recheck auto`` (or test files) runs a run's survivors again
+against whole test files (RECHECK_TESTS), because mutmut credits a module-scoped fixture's work to
+the first test that used it only. ``--full`` runs every mutant of the selection (the whole population:
 ~20 000 mutants, days on this machine); otherwise a seeded sample of ``--sample`` mutants per
 package (uniform within the package, ``--seed``), the statistical answer to the score with its
 binomial 95 % interval (Wilson). ``--report-only`` reads the results mutmut stored and writes the
@@ -53,6 +55,39 @@ PACKAGES = {
     "twin_numerics": ("twin_numerics",),
     "twin_runtime core": ("twin_runtime",),
 }
+
+#: --recheck's default tests per module prefix (longest match): mutmut maps a test to a function
+#: only when the test itself calls it, so a module-scoped fixture (one simulation shared by many
+#: tests, e.g. test_outputs_independent.py) is credited to its first test alone and a mutant
+#: "survives" tests that would kill it; --recheck runs these files whole against each survivor.
+RECHECK_TESTS = {
+    "aeromovel_twin.model": ["test_aeromovel_model_*.py", "test_outputs_independent.py",
+                             "test_properties_model.py", "test_aeromovel_watchdog_stop.py",
+                             "test_mutation_survivors.py", "test_aeromovel_nodes_sensors.py"],
+    "aeromovel_twin.control": ["test_aeromovel_control_*.py", "test_aeromovel_closed_loop_inputs.py",
+                               "test_mutation_survivors.py"],
+    "aeromovel_twin.analysis": ["test_aeromovel_summary_legs.py", "test_aeromovel_trip_timeline.py",
+                                "test_aeromovel_nodes_summary.py", "test_outputs_independent.py",
+                                "test_replay_aeromovel.py", "test_mutation_survivors.py"],
+    "antistall_twin": ["test_antistall_*.py", "test_outputs_independent.py",
+                       "test_properties_model.py", "test_mutation_survivors.py"],
+    "twin_numerics": ["test_numerics_*.py", "test_properties_model.py"],
+    "twin_runtime.bag": ["test_recorder_*.py", "test_properties_io.py", "test_mutation_survivors.py"],
+    "twin_runtime": ["test_runtime_*.py", "test_properties_io.py", "test_mutation_survivors.py",
+                     "test_aeromovel_nodes_graph.py"],
+}
+
+
+def recheck_tests(module):
+    best = max((p for p in RECHECK_TESTS if module == p or module.startswith(p + ".")), key=len,
+               default=None)
+    files = []
+    for pattern in RECHECK_TESTS.get(best, []):
+        files += sorted(os.path.relpath(f, ROOT) for f in glob.glob(os.path.join(ROOT, "test", pattern)))
+    # not the ROS 2 tests (skipped here anyway), not the dependency scan (it would read mutants/)
+    return [f for f in dict.fromkeys(files)
+            if "ros2" not in f and "rclpy" not in f and "runtime_package" not in f]
+
 
 # mutmut 3's exit codes (mutmut/stats.py) -> our four kinds
 _STATUS = {1: "killed", 3: "killed", 0: "survived", 5: "no tests", 33: "no tests",
@@ -216,8 +251,9 @@ def recheck(names, tests):
     out = {}
     for name in names:
         env = dict(os.environ, MUTANT_UNDER_TEST=name)
+        files = tests if tests != ["auto"] else recheck_tests(module_of(name))
         r = subprocess.run(["nice", "-n", "10", sys.executable, "-m", "pytest", "-x", "-q",
-                            "-p", "no:cacheprovider", "-p", "no:randomly", *tests], cwd=MUTANTS,
+                            "-p", "no:cacheprovider", "-p", "no:randomly", *files], cwd=MUTANTS,
                            env=env, capture_output=True, text=True)
         out[name] = r.returncode
         print(f"  {name}: pytest exit {r.returncode} ({'killed' if r.returncode in (1, 2) else 'not killed'})",
@@ -257,8 +293,8 @@ def main(argv=None):
     ap.add_argument("--fresh", action="store_true", help="delete mutants/ first")
     ap.add_argument("--report-only", action="store_true")
     ap.add_argument("--recheck", nargs="+", metavar="TEST",
-                    help="re-judge the sample's survivors against these test files/ids (tests "
-                         "written after the run), then report")
+                    help="re-judge the sample's survivors against these test files/ids, or 'auto' "
+                         "(RECHECK_TESTS: the files of the mutant's module), then report")
     ap.add_argument("--docs", default=os.path.join(ROOT, "docs", "testing.md"))
     a = ap.parse_args(argv)
     if shutil.which("nice") is None:
