@@ -249,9 +249,21 @@ def recheck(names, tests):
     src, dst = os.path.join(ROOT, "test"), os.path.join(MUTANTS, "test")
     shutil.copytree(src, dst, dirs_exist_ok=True, ignore=shutil.ignore_patterns("__pycache__"))
     out = {}
+    clean = {}
     for name in names:
         env = dict(os.environ, MUTANT_UNDER_TEST=name)
         files = tests if tests != ["auto"] else recheck_tests(module_of(name))
+        key = tuple(files)
+        if key not in clean:          # the files must pass without a mutant, or a kill means nothing
+            r0 = subprocess.run(["nice", "-n", "10", sys.executable, "-m", "pytest", "-q",
+                                 "-p", "no:cacheprovider", *files], cwd=MUTANTS,
+                                env=dict(os.environ, MUTANT_UNDER_TEST=""), capture_output=True,
+                                text=True)
+            clean[key] = r0.returncode
+            print(f"  clean run of {len(files)} files: pytest exit {r0.returncode}", flush=True)
+        if clean[key] != 0:
+            print(f"  {name}: skipped (its test files fail without a mutant)")
+            continue
         r = subprocess.run(["nice", "-n", "10", sys.executable, "-m", "pytest", "-x", "-q",
                             "-p", "no:cacheprovider", "-p", "no:randomly", *files], cwd=MUTANTS,
                            env=env, capture_output=True, text=True)
