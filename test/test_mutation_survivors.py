@@ -172,3 +172,35 @@ def test_rest_to_rest_plan_rejects_a_non_finite_argument_by_its_name(key):
     with pytest.raises(ParameterError) as e:
         plan_rest_to_rest(**args)
     assert e.value.key == key and e.value.accepted == "a finite number"
+
+
+def test_sanitize_inputs_keeps_the_previous_value_of_a_non_number_and_a_non_finite_input():
+    from aeromovel_twin.model.params import AeromovelParams
+    from aeromovel_twin.model.plant import Inputs, sanitize_inputs
+    prev = Inputs(vp1=0.4, blower_speed_radps=100.0)
+    u, w = sanitize_inputs({"vp1": "open", "blower_speed_radps": math.inf}, AeromovelParams(), prev)
+    assert u.vp1 == 0.4 and u.blower_speed_radps == 100.0
+    assert any("vp1 = 'open' is not a number: kept 0.4" in s for s in w)
+    assert any("blower_speed_radps = inf is not finite: kept 100.0" in s for s in w)
+
+
+def test_from_dict_unknown_section_lists_the_known_ones():
+    from aeromovel_twin.model.params import SUBSYSTEMS, AeromovelParams, ParameterError
+    with pytest.raises(ParameterError) as e:
+        AeromovelParams.from_dict({"no_such_section": {"a": 1.0}})
+    assert e.value.accepted == "a known section: " + ", ".join(SUBSYSTEMS)
+
+
+def test_wrong_argument_types_name_the_argument():
+    from aeromovel_twin.control.profile import plan_rest_to_rest
+    from aeromovel_twin.control.trip_sequencer import TripSequencerParams
+    from aeromovel_twin.model.params import ParameterError
+    with pytest.raises(ParameterError) as e:
+        plan_rest_to_rest(0.0, 0.0, 10.0, limits="fast")
+    assert (e.value.key, e.value.value, e.value.accepted) == ("profile", "fast", "a ProfileLimits")
+    with pytest.raises(ParameterError) as e:
+        TripSequencerParams.from_line({"ppu_m": 490.75})
+    assert e.value.key == "line" and e.value.accepted == "a LineParams"
+    with pytest.raises(TypeError, match=r"MultiArrayLayout\.data_offset must be a uint32 int, not int \(-1\)"):
+        msg.MultiArrayLayout(data_offset=-1)
+
