@@ -220,3 +220,11 @@ def test_antistall_text_report_step_table_has_its_columns_and_the_fig5_figures()
     assert rows[("2.632e+04", "H_p", "printed", "sign")][0] == "10.00"     # overshoot %
     assert rows[("2.632e+04", "H_p", "printed", "sign")][2] == "1.200"     # 2 % settling [s]
     assert rows[("9.823e+04", "H_p", "printed", "sign")][2:] == ["2.501", "True"]
+
+
+def test_odd_wheel_count_error_carries_the_value():
+    from aeromovel_twin.model.params import AeromovelParams, ParameterError
+    with pytest.raises(ParameterError) as e:
+        AeromovelParams().replace(**{"vehicle.n_wheels": 7})
+    assert (e.value.key, e.value.value) == ("vehicle.n_wheels", 7)
+    assert "even integer" in e.value.accepted
