@@ -61,6 +61,7 @@ PACKAGES = {
 #: tests, e.g. test_outputs_independent.py) is credited to its first test alone and a mutant
 #: "survives" tests that would kill it; --recheck runs these files whole against each survivor.
 RECHECK_TESTS = {
+    "": ["test_mutation_survivors.py"],          # first for every module: the kills come at once
     "aeromovel_twin.model": ["test_aeromovel_model_*.py", "test_outputs_independent.py",
                              "test_properties_model.py", "test_aeromovel_watchdog_stop.py",
                              "test_mutation_survivors.py", "test_aeromovel_nodes_sensors.py"],
@@ -79,14 +80,32 @@ RECHECK_TESTS = {
 
 
 def recheck_tests(module):
-    best = max((p for p in RECHECK_TESTS if module == p or module.startswith(p + ".")), key=len,
-               default=None)
+    best = max((p for p in RECHECK_TESTS if p and (module == p or module.startswith(p + "."))),
+               key=len, default=None)
     files = []
-    for pattern in RECHECK_TESTS.get(best, []):
+    for pattern in RECHECK_TESTS[""] + RECHECK_TESTS.get(best, []):
         files += sorted(os.path.relpath(f, ROOT) for f in glob.glob(os.path.join(ROOT, "test", pattern)))
     # not the ROS 2 tests (skipped here anyway), not the dependency scan (it would read mutants/)
     return [f for f in dict.fromkeys(files)
             if "ros2" not in f and "rclpy" not in f and "runtime_package" not in f]
+
+
+#: mutants judged equivalent (the code means the same) or out of this tool's reach, with the reason:
+#: the report lists them and gives the score without them too; --recheck skips them
+EQUIVALENT = {
+    "aeromovel_twin.model.blower.x_blower_power__mutmut_2":
+        "dp <= 0 -> dp < 0: at dp = 0 both return 0.0",
+    "aeromovel_twin.model.sensors.x_measure_arrays__mutmut_17":
+        "dtype float -> None: every value goes through float() in observe_pressures",
+    "aeromovel_twin.model.watchdog.x\u01c1SafeState\u01c1inputs__mutmut_9":
+        "a private cache key, written and read through the same variable",
+    "aeromovel_twin.control.brake.x\u01c1StopReference\u01c1__init____mutmut_2":
+        "a default no caller uses (brake.py passes p.jerk_mps3)",
+    "aeromovel_twin.analysis.summary.x\u01c1TripEvents\u01c1_speed__mutmut_201":
+        "/ 3.6e6 -> / 3600001: 2.8e-7 relative, below the 1e-6 kWh rounding for legs < 1.8 kWh",
+    "twin_runtime.clock.x\u01c1ClockSource\u01c1_lockstep_poll__mutmut_19":
+        "ROS 2 lockstep only: tested by test_ros2_launch.py under Jazzy, not by this tool",
+}
 
 
 # mutmut 3's exit codes (mutmut/stats.py) -> our four kinds
@@ -191,8 +210,10 @@ def report(selected: dict, populations: dict, results: dict, *, seed, full, modu
         st = Counter(_STATUS.get(results.get(n), "suspicious") for n in names)
         det = st["killed"] + st["timeout"]
         n = det + st["survived"] + st["no tests"]
+        eq = sum(1 for nm in names if nm in EQUIVALENT
+                 and _STATUS.get(results.get(nm)) in ("survived", "no tests"))
         lo, hi = wilson(det, n)
-        rows.append((pkg, populations.get(pkg, 0), len(names), st, det, n, lo, hi))
+        rows.append((pkg, populations.get(pkg, 0), len(names), st, det, n, lo, hi, eq))
         by_mod = defaultdict(list)
         for nm in names:
             by_mod[module_of(nm)].append(nm)
@@ -220,13 +241,17 @@ def report(selected: dict, populations: dict, results: dict, *, seed, full, modu
                 f"(Wilson) interval of the score."),
            f"Command: `python benchmarks/mutation.py{' ' + ' '.join(modules) if modules else ''}"
            f"{' --full' if full else f' --sample {rows[0][2] if rows else 0} --seed {seed}'}`.", "",
-           "| package | mutants (population) | sampled | not run | killed | timeout | survived | no tests | score | 95 % interval |",
-           "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- |"]
-    for pkg, pop, nrun, st, det, n, lo, hi in rows:
+           "| package | mutants (population) | sampled | not run | killed | timeout | survived | no tests | score | 95 % interval | of them equivalent | score without the equivalent | 95 % interval |",
+           "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- | ---: | ---: | --- |"]
+    for pkg, pop, nrun, st, det, n, lo, hi, eq in rows:
         score = f"{det}/{n} = {100.0 * det / n:.0f} %" if n else "-"
         ci = f"{100 * lo:.0f}-{100 * hi:.0f} %" if n else "-"
+        ne = n - eq
+        lo2, hi2 = wilson(det, ne)
+        score2 = f"{det}/{ne} = {100.0 * det / ne:.0f} %" if ne else "-"
+        ci2 = f"{100 * lo2:.0f}-{100 * hi2:.0f} %" if ne else "-"
         out.append(f"| {pkg} | {pop} | {nrun} | {st['not checked']} | {st['killed']} | {st['timeout']} "
-                   f"| {st['survived']} | {st['no tests']} | {score} | {ci} |")
+                   f"| {st['survived']} | {st['no tests']} | {score} | {ci} | {eq} | {score2} | {ci2} |")
     out += ["", "Per module (sampled mutants):", "",
             "| module | sampled | not run | killed | timeout | survived | no tests |",
             "| --- | ---: | ---: | ---: | ---: | ---: | ---: |"]
@@ -236,7 +261,8 @@ def report(selected: dict, populations: dict, results: dict, *, seed, full, modu
     out += ["", f"Survivors ({len(survivors)}; `python -m mutmut show NAME` for the diff):", ""]
     for nm in survivors:
         line = mutated_line(nm).replace("|", "\\|")
-        out.append(f"- `{nm}` ({_STATUS.get(results.get(nm))}): `{line}`")
+        why = f" -- equivalent: {EQUIVALENT[nm]}" if nm in EQUIVALENT else ""
+        out.append(f"- `{nm}` ({_STATUS.get(results.get(nm))}): `{line}`{why}")
     out += ["", END]
     return "\n".join(out)
 
@@ -326,7 +352,7 @@ def main(argv=None):
         chosen = sample(names, a.sample, a.seed)
     if a.recheck:
         surv = [n for pkg in chosen for n in chosen[pkg]
-                if _STATUS.get(results.get(n)) in ("survived", "no tests")]
+                if _STATUS.get(results.get(n)) in ("survived", "no tests") and n not in EQUIVALENT]
         recheck(surv, a.recheck)
         results = load_results()
     todo = [n for pkg in chosen for n in chosen[pkg] if results.get(n) is None]
