@@ -228,3 +228,16 @@ def test_odd_wheel_count_error_carries_the_value():
         AeromovelParams().replace(**{"vehicle.n_wheels": 7})
     assert (e.value.key, e.value.value) == ("vehicle.n_wheels", 7)
     assert "even integer" in e.value.accepted
+
+
+def test_air_brake_stand_in_holds_the_brake_below_walking_speed_at_the_end_of_the_profile():
+    """AirBrakeStandIn: the reference at rest (|v_ref| < 0.05 m/s) and the vehicle below 0.3 m/s:
+    the discs hold ``hold_pressure_pa``; rolling faster, at least half the disc maximum."""
+    from aeromovel_twin.control.propulsion import AirBrakeStandIn, CascadeController
+    b = AirBrakeStandIn(CascadeController())
+    pa = 101325.0
+    slow = b.step(10.0, "gf_braking", (655.0, 0.0, 0.0), 2.0, 654.9, 0.1, pa, pa)
+    assert slow["brake_pressure_pa"] == b.hold and slow["vp1"] == 0.0
+    b = AirBrakeStandIn(CascadeController())
+    fast = b.step(10.0, "gf_braking", (655.0, 0.0, 0.0), 2.0, 650.0, 2.0, pa, pa)
+    assert fast["brake_pressure_pa"] >= 0.5 * b.disc_max
