@@ -29,6 +29,7 @@ MODULE_TO_KEY = {
     "pytest": "python3-pytest",
     "rosbags": "python3-rosbags-pip",
     "catkin_pkg": "python3-catkin-pkg",
+    "hypothesis": "python3-hypothesis",
 }
 OWN = {"twin_runtime", "twin_numerics", "twin_spec", "aeromovel_twin", "antistall_twin"}
 # packaging only (setup.py): colcon/ament_python provide it, no exec dependency
@@ -38,7 +39,8 @@ OPTIONAL_EXTRAS = {"distributed": "sweep", "pyarrow": "sweep"}
 
 
 def python_files():
-    skip = {".git", "build", "install", "log", ".venv", "venv", "__pycache__"}
+    # mutants/: the copy mutmut (benchmarks/mutation.py) works in, not part of the package
+    skip = {".git", "build", "install", "log", ".venv", "venv", "__pycache__", "mutants"}
     for p in ROOT.rglob("*.py"):
         rel = p.relative_to(ROOT)
         if any(part in skip or part.endswith(".egg-info") for part in rel.parts):

@@ -299,6 +299,10 @@ def _read_table(path, time_column, time_base, time_unit="s"):
                              "(times are seconds from the start of the run, >= 0; a clock "
                              "offset: --time-base offset)")
         tn = int(((t - shift) * _NS).to_integral_value(rounding=ROUND_HALF_EVEN))
+        if tn >= 2 ** 64:       # a bag time is uint64 ns (584 years)
+            raise FieldError(f"{path}: line {line_no}: {time_column} = {text} is {tn / 1e9:.6g} s "
+                             f"from the start: beyond a bag's uint64 ns time (584 years; an epoch "
+                             "clock: --time-base auto or epoch)")
         if prev is not None and tn <= prev[0]:
             raise FieldError(f"{path}: line {line_no}: {time_column} = {text} is not after the "
                              f"previous row's {prev[1]} (the time column must be strictly "
