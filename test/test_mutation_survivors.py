@@ -201,8 +201,11 @@ def test_wrong_argument_types_name_the_argument():
     with pytest.raises(ParameterError) as e:
         TripSequencerParams.from_line({"ppu_m": 490.75})
     assert e.value.key == "line" and e.value.accepted == "a LineParams"
+    # the pure-Python class (under a sourced ROS 2, msg.MultiArrayLayout is rosidl's own class,
+    # which checks its fields in its own way)
+    pure_layout = {c.__name__: c for c in msg.PURE_MESSAGE_TYPES}["MultiArrayLayout"]
     with pytest.raises(TypeError, match=r"MultiArrayLayout\.data_offset must be a uint32 int, not int \(-1\)"):
-        msg.MultiArrayLayout(data_offset=-1)
+        pure_layout(data_offset=-1)
 
 
 
