@@ -346,6 +346,28 @@ def _field_commands(field_bag, topics) -> dict:
     return out
 
 
+def _write_player_params(path, field_bag, commands, spec: ReplaySpec, start_s) -> str:
+    """The ``field_player`` node's params file (``path``): play ``commands`` of ``field_bag``."""
+    import yaml
+    with open(path, "w", encoding="utf-8") as fh:
+        yaml.safe_dump({PLAYER_NODE: {"ros__parameters": {
+            "bag": field_bag, "topics": commands, "strip_prefix": spec.prefix,
+            "start_s": float(start_s)}}}, fh, sort_keys=False)
+    return path
+
+
+def _sets_without(sets, removed):
+    """(the ``--set`` values kept, notes for those of the removed nodes, which are dropped)."""
+    kept, notes = [], []
+    for s in sets:
+        if s.split(".", 1)[0].lstrip("/") in removed:
+            notes.append(f"--set {s} ignored: node '{s.split('.', 1)[0]}' is replaced by the "
+                         "field commands")
+        else:
+            kept.append(s)
+    return kept, notes
+
+
 #: a field bag whose times start later than this has an epoch or offset clock (not rebased)
 MAX_START_S = 1e5
 
@@ -439,12 +461,9 @@ def replay(graph, field_bag, out_dir, params_files: Sequence[str] = (), sets: Se
         if not (duration_s > 0 and math.isfinite(duration_s)):
             raise ReplayError(f"duration {duration_s!r}: accepted a finite number > 0 s")
         if commands:
-            import yaml
-            player_params = guard.track(os.path.join(out_dir, "field_player.yaml"))
-            with open(player_params, "w", encoding="utf-8") as fh:
-                yaml.safe_dump({PLAYER_NODE: {"ros__parameters": {
-                    "bag": field_bag, "topics": commands, "strip_prefix": spec.prefix,
-                    "start_s": float(start_s)}}}, fh, sort_keys=False)
+            player_params = _write_player_params(
+                guard.track(os.path.join(out_dir, "field_player.yaml")), field_bag, commands, spec,
+                start_s)
             nodes = [n for n in gspec.nodes if n.name not in removed]
             nodes.append(NodeSpec(PLAYER_NODE, PLAYER_EXECUTABLE, [player_params], {}, False))
             gspec = replace(gspec, nodes=nodes)
@@ -453,13 +472,8 @@ def replay(graph, field_bag, out_dir, params_files: Sequence[str] = (), sets: Se
             for a, b in zip(before, params_files):
                 if a != b:
                     guard.track(b)
-            kept_sets = []
-            for s in sets:
-                if s.split(".", 1)[0].lstrip("/") in removed:
-                    notes.append(f"--set {s} ignored: node '{s.split('.', 1)[0]}' is replaced by "
-                                 "the field commands")
-                else:
-                    kept_sets.append(s)
+            kept_sets, set_notes = _sets_without(sets, removed)
+            notes.extend(set_notes)
             sets = list(spec.command_replay_sets) + kept_sets
             for s in spec.command_replay_sets:
                 notes.append(f"--set {s}: the field commands are a recording, not a live "
@@ -591,7 +605,6 @@ def replay_graph(graph, field_bag, out_dir, spec: ReplaySpec, params_files: Sequ
     from ..bag import reader as _bag
     from .importer import field_topic
     from ..graph import GraphSpec, NodeSpec, load_graph
-    import yaml
     field_bag = os.path.abspath(os.fspath(field_bag))
     try:
         present = {t["name"] for t in _bag.info(field_bag)["topics"] if t["count"] > 0}
@@ -609,20 +622,13 @@ def replay_graph(graph, field_bag, out_dir, spec: ReplaySpec, params_files: Sequ
                 "removed": [], "commands": [], "notes": [spec.field_only_note]}
     os.makedirs(out_dir, exist_ok=True)
     removed = [n for n in spec.command_source if n in gspec.node_names]
-    player_params = os.path.join(os.path.abspath(out_dir), "field_player.yaml")
-    with open(player_params, "w", encoding="utf-8") as fh:
-        yaml.safe_dump({PLAYER_NODE: {"ros__parameters": {
-            "bag": field_bag, "topics": commands, "strip_prefix": spec.prefix,
-            "start_s": float(start_s)}}}, fh, sort_keys=False)
+    player_params = _write_player_params(
+        os.path.join(os.path.abspath(out_dir), "field_player.yaml"), field_bag, commands, spec,
+        start_s)
     nodes = [n for n in gspec.nodes if n.name not in removed]
     nodes.append(NodeSpec(PLAYER_NODE, PLAYER_EXECUTABLE, [player_params], {}, False))
-    kept = []
-    for s in sets:
-        if s.split(".", 1)[0].lstrip("/") in removed:
-            notes.append(f"--set {s} ignored: node '{s.split('.', 1)[0]}' is replaced by the "
-                         "field commands")
-        else:
-            kept.append(s)
+    kept, set_notes = _sets_without(sets, removed)
+    notes.extend(set_notes)
     notes.insert(0, f"replaced {', '.join(removed) or '(no node)'} by {PLAYER_NODE} playing "
                     f"{len(commands)} field command topic(s)")
     return {"spec": replace(gspec, nodes=nodes),
