@@ -38,6 +38,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 if ROOT not in sys.path:
     sys.path.insert(0, ROOT)
 
+import _machine  # noqa: E402  (benchmarks/_machine.py)
 from aeromovel_twin.model.params import AeromovelParams  # noqa: E402
 from aeromovel_twin.model.plant import STATE_NAMES, Inputs  # noqa: E402
 from aeromovel_twin.model.simulator import DEFAULT_ATOL  # noqa: E402
@@ -204,18 +205,8 @@ def reference_errors(bag_dir, sim_time_s, tick_s=0.05, rtol=1e-9):
 
 
 def machine():
-    cpu = "?"
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    cpu = line.split(":", 1)[1].strip()
-                    break
-    except OSError:
-        pass
     import scipy
-    return {"cpu": cpu, "nproc": os.cpu_count(), "python": platform.python_version(),
-            "numpy": np.__version__, "scipy": scipy.__version__}
+    return _machine.machine(numpy=np.__version__, scipy=scipy.__version__)
 
 
 def main(argv=None):

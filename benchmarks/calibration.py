@@ -20,31 +20,17 @@ import datetime
 import json
 import math
 import os
-import platform
 import sys
 import tempfile
 import time
 
+from _machine import machine  # benchmarks/_machine.py
 from aeromovel_twin.analysis import calibration, compare, fieldgen
 
 TRUTH = dict(fieldgen.EXAMPLE_HIDDEN)
 TOL = {"aeromovel_plant.vehicle.mass_kg": 0.02, "aeromovel_plant.leakage.piston_leak_area_m2": 0.10,
        "aeromovel_plant.valves.vp_k_qm": 0.02}
 OFFSET_S = 3.7
-
-
-def machine() -> dict:
-    cpu = platform.processor() or ""
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    cpu = line.split(":", 1)[1].strip()
-                    break
-    except OSError:
-        pass
-    return {"cpu": cpu, "cores": os.cpu_count(), "python": platform.python_version(),
-            "load_average_1min_before": os.getloadavg()[0]}
 
 
 def main():

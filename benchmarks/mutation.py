@@ -20,7 +20,8 @@ binomial 95 % interval (Wilson). ``--report-only`` reads the results mutmut stor
 report without running. ``--fresh`` deletes mutants/ first (needed after the tests changed: the
 stats run then maps the new tests).
 
-It runs mutmut under ``nice -n 10`` with ONE worker (the machine's cores are shared). It prints the
+It runs mutmut under ``nice -n 10`` with ONE worker by default (the machine's cores are shared;
+``--jobs N`` for N, e.g. on a machine of your own). It prints the
 table and writes it to docs/testing.md between the markers ``<!-- mutation:begin -->`` and
 ``<!-- mutation:end -->``, with the date, the machine, the sample and the survivors (each with the
 mutated line; ``python -m mutmut show NAME`` prints the whole diff).
@@ -41,6 +42,8 @@ import shutil
 import subprocess
 import sys
 from collections import Counter, defaultdict
+
+from _machine import cpu_model  # benchmarks/_machine.py
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 MUTANTS = os.path.join(ROOT, "mutants")
@@ -139,8 +142,11 @@ def load_results() -> dict:
     return out
 
 
+JOBS = 1      # --jobs: mutmut's --max-children
+
+
 def mutmut(args, check=False):
-    cmd = ["nice", "-n", "10", sys.executable, "-m", "mutmut", "run", "--max-children", "1"] + args
+    cmd = ["nice", "-n", "10", sys.executable, "-m", "mutmut", "run", "--max-children", str(JOBS)] + args
     print("+", " ".join(cmd[:9]) + (f" ... ({len(args)} names)" if len(args) > 3 else " " + " ".join(args)),
           flush=True)
     r = subprocess.run(cmd, cwd=ROOT)
@@ -222,18 +228,14 @@ def report(selected: dict, populations: dict, results: dict, *, seed, full, modu
             mod_rows.append((mod, len(by_mod[mod]), sm))
         survivors += [nm for nm in names if _STATUS.get(results.get(nm)) in ("survived", "no tests")]
     now = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
-    cpu = platform.processor() or platform.machine()
-    try:
-        with open("/proc/cpuinfo") as f:
-            cpu = next((ln.split(":", 1)[1].strip() for ln in f if ln.startswith("model name")), cpu)
-    except OSError:
-        pass
+    cpu = cpu_model()
     ver = subprocess.run([sys.executable, "-m", "mutmut", "--version"], cwd=ROOT,
                          capture_output=True, text=True).stdout.strip().split()
     ver = f"mutmut {ver[-1]}" if ver else "mutmut"
     out = [BEGIN, "",
            f"Measured {now} on {platform.node()} ({cpu}, {os.cpu_count()} cores shared with other "
-           f"sessions), Python {platform.python_version()}, {ver}; one worker under "
+           f"sessions), Python {platform.python_version()}, {ver}; "
+           f"{'one worker' if JOBS == 1 else f'{JOBS} workers'} under "
            f"`nice -n 10`.",
            "", ("Population: every mutant of the selection." if full else
                 f"Seeded sample (seed {seed}): up to {max(r[2] for r in rows) if rows else 0} mutants "
@@ -333,8 +335,14 @@ def main(argv=None):
     ap.add_argument("--recheck", nargs="+", metavar="TEST",
                     help="re-judge the sample's survivors against these test files/ids, or 'auto' "
                          "(RECHECK_TESTS: the files of the mutant's module), then report")
+    ap.add_argument("--jobs", type=int, default=1, metavar="N",
+                    help="mutants run at once (mutmut --max-children; default 1)")
     ap.add_argument("--docs", default=os.path.join(ROOT, "docs", "testing.md"))
     a = ap.parse_args(argv)
+    if a.jobs < 1:
+        ap.error(f"--jobs {a.jobs}: accepted 1 or more")
+    global JOBS
+    JOBS = a.jobs
     if shutil.which("nice") is None:
         sys.exit("needs nice(1)")
     if a.fresh and os.path.isdir(MUTANTS) and not a.report_only:
