@@ -129,3 +129,51 @@ def test_map_d6_d8_full_model_matches_eigenvalues():
     assert np.all(m["cond44"] > 0)
     # paper-sign simplified model at xi = 0 needs a large enough G (i.e. d8), never d6
     assert np.all(m["stable_simplified_paper"] == m["stable_simplified_paper"][:, :1])
+
+
+def test_map_d6_d8_condition_44_is_1_minus_K_D_of_each_point():
+    """fig. 4a's cond44 grid (k_4 rescaled along a d8 row, the dead end's reg_root slope ~ d6^2)
+    equals 1 - K_D of conditions() evaluated at each (d6, d8) from its own linearisation."""
+    p = AntistallParams()
+    d6 = np.array([0.1e-3, 0.5e-3, 1.5e-3])
+    d8 = np.array([0.5e-3, 2e-3])
+    m = stability_map_d6_d8(p, d6, d8)
+    for i, a in enumerate(d8):
+        for j, b in enumerate(d6):
+            c1 = conditions(p.replace(d6=b, d8=a))["condition_44"]
+            assert m["cond44"][i, j] == pytest.approx(c1["lhs"], rel=1e-6), (a, b)
+
+
+@pytest.mark.parametrize("convention", ["derived", "paper"])
+def test_s_coefficient_of_the_characteristic_polynomial_vanishes_at_xi_min(convention):
+    """(46)-(47): xi_min is where a1 = G xi / k_el + C_C + sigma S_C^2 / k_el of (40) changes sign."""
+    from antistall_twin.analysis.conditions import characteristic_dimensional
+    p = AntistallParams()
+    lm = linearize(p)
+    xi_min = conditions(p, convention=convention, lm=lm)["condition_47"]["rhs"]
+    (a2, a1, a0), G, _ = characteristic_dimensional(p, lm, convention, xi_min)
+    scale = abs(lm.k["C_C"]) + p.S_C ** 2 / p.k_el
+    assert abs(a1) < 1e-9 * scale
+    step = 0.01 * abs(xi_min) + 1.0
+    assert characteristic_dimensional(p, lm, convention, xi_min + step)[0][1] > 0.0
+    assert characteristic_dimensional(p, lm, convention, xi_min - step)[0][1] < 0.0
+    assert a0 == G > 0.0 and a2 == pytest.approx(lm.k["C_C"] * xi_min / p.k_el)
+
+
+def test_conditions_report_both_signs_of_42_and_the_analysis_its_operating_point():
+    """The keys the text report and the JSON readers use, with values from their own sources."""
+    from antistall_twin.analysis.report import analyze, format_text
+    p = AntistallParams()
+    c1 = conditions(p)["condition_44"]
+    assert set(c1) == {"equation", "lhs", "rhs", "holds", "K_D", "G_m3_per_s_Pa",
+                       "G_from_flows_m3_per_s_Pa", "lhs_printed_42", "holds_printed_42"}
+    assert c1["holds_printed_42"] == (c1["lhs_printed_42"] > 0.0)
+    r = analyze(p, nonlinear=False)
+    ss = linearize(p).ss
+    op = r["operating_point"]
+    assert set(op) == {"p2_Pa", "p_H_Pa", "p_C_Pa", "p_A_Pa", "p_B_Pa", "x_m", "y_m", "Q1_m3_per_s"}
+    assert op["Q1_m3_per_s"] == ss.Q[0] and op["p_C_Pa"] == ss.p_C
+    # a metric that does not exist (e.g. no overshoot time) is printed as n/a, not as None
+    r["cases"][0]["overshoot_pct"] = None
+    text = format_text(r)
+    assert "n/a" in text and "None" not in text

@@ -68,3 +68,11 @@ def test_normalised_settling_against_the_underdamped_step_response():
 def test_unreachable_targets_are_a_clear_error():
     with pytest.raises(ValueError, match="targets unreachable"):
         calibrate(targets={"settling_low_s": 3.0, "settling_high_s": 2.5})   # low slower than high
+
+
+def test_calibration_report_gives_the_friction_time_constants_behind_xi_low_and_xi_high(calibrated):
+    """T_xi = xi / k_el [s]: the report's T_xi_low/T_xi_high are the friction levels of the set."""
+    q, rep = calibrated
+    assert rep["T_xi_low"] == pytest.approx(q.xi_low / q.k_el, rel=1e-12)
+    assert rep["T_xi_high"] == pytest.approx(q.xi_high / q.k_el, rel=1e-12)
+    assert rep["xi_low"] == q.xi_low and rep["xi_high"] == q.xi_high and rep["k_el"] == q.k_el
