@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from aeromovel_twin.analysis.brake_stop import comfort, simulate_brake_trip
+from aeromovel_twin.analysis.brake_stop import brake_figures, comfort, leg_metrics, simulate_brake_trip
 from aeromovel_twin.control.brake import (BrakeControlParams, BrakeMeasurements, StationStopController,
                                           StopReference)
 from aeromovel_twin.model.params import ParameterError
@@ -46,13 +46,13 @@ def test_fixed_gains_for_the_loaded_vehicle_miss_the_target_with_the_empty_one(t
     """Estimator off (m_hat = 10 922 kg, Sarmanho et al.'s comparison): the empty vehicle gets twice
     the force per unit error and per m/s^2 of reference: it overshoots the stop target and the comfort
     limit, while the scheduled controller holds both (same gains, same noise)."""
-    fixed = simulate_brake_trip(mass_kg=5620.0, estimator=False)
+    fixed = brake_figures(masses=(), fixed_masses=(5620.0,), abs_masses=())["fixed_gains"][5620.0]
     adaptive = trips[5620.0]
-    assert fixed["final_mass_estimate_kg"] == 10922.0
-    err_fixed = max(abs(L["stop_error_m"]) for L in fixed["legs"])
+    assert [L["mass_estimate_kg"] for L in fixed] == [10922.0, 10922.0]
+    err_fixed = max(abs(L["stop_error_m"]) for L in fixed)
     err_adapt = max(abs(L["stop_error_m"]) for L in adaptive["legs"])
     assert err_fixed > 0.05 and err_fixed > 3.0 * err_adapt
-    j_fixed = max(L["max_abs_jerk_mps3"] for L in fixed["legs"])
+    j_fixed = max(L["max_abs_jerk_mps3"] for L in fixed)
     j_adapt = max(L["max_abs_jerk_mps3"] for L in adaptive["legs"])
     assert j_fixed > 1.0 and j_fixed > 1.2 * j_adapt     # comfort lost without the estimate
 
@@ -120,3 +120,33 @@ def test_bad_gains_are_rejected_with_key_and_range():
     with pytest.raises(ParameterError) as e:
         BrakeControlParams(decel_mps2=0.9, decel_max_mps2=0.8)
     assert e.value.key == "brake_control.decel_max_mps2"
+
+
+def test_leg_metrics_of_a_known_record():
+    """leg_metrics on a hand-made record: the stop is the last sample of the phase that follows the
+    braking phase, the rim-speed ratio is w r / |v| (its minimum while |v| >= 0.3 m/s), times and
+    the ABS time come from the samples."""
+    phases = ["gf_propulsion"] * 2 + ["gf_braking"] * 5 + ["stopped_fazenda"] * 3 + ["fg_propulsion"] * 2
+    n = len(phases)
+    x = np.arange(n, dtype=float) * 10.0 + 1.0            # every sample its own position
+    v = np.array([12.0, 12.0, 10.0, 8.0, 4.0, 2.0, 0.2, 0.0, 0.0, 0.0, -1.0, -2.0])
+    r = 0.25
+    w = np.column_stack([v / r, v / r])
+    w[4, 1] = 0.5 * 4.0 / r                                 # truck 2 at half the rim speed once
+    res = {"t": np.arange(n) * 0.05, "x": x, "a": np.zeros(n), "v": v, "w": w, "phase": phases,
+           "wheel_radius_m": r, "tick_s": 0.05, "abs_active": np.array([0, 0, 0, 1, 1, 0, 0, 0, 0, 0, 0, 0]),
+           "mass_estimate_kg": np.full(n, 7000.0)}
+    L = leg_metrics(res, "gf_braking", 95.0)
+    assert L["stop_position_m"] == x[9] and L["stop_error_m"] == x[9] - 95.0   # end of the stop phase
+    assert L["entry_x_m"] == x[2] and L["entry_speed_mps"] == 10.0
+    assert L["braking_time_s"] == pytest.approx(4 * 0.05)
+    assert L["abs_active_s"] == pytest.approx(2 * 0.05)
+    assert L["min_rim_speed_ratio"] == pytest.approx(0.5)
+    assert L["mass_estimate_kg"] == 7000.0
+    assert leg_metrics(res, "fg_braking", 0.0) is None
+
+
+def test_comfort_of_three_samples():
+    """The shortest record comfort() evaluates: a filter of one sample gives |a| and its slope."""
+    assert comfort([0.0, 0.05, 0.1], [0.0, 0.1, 0.2], filter_s=0.05) == pytest.approx((0.2, 2.0))
+    assert comfort([0.0, 0.05], [0.0, 0.1]) == (0.0, 0.0)

@@ -213,14 +213,17 @@ def simulate_abs_stop(p: AeromovelParams | None = None, mass_kg: float | None = 
             "stop_time_s": float(ts[-1]), "min_rim_speed_ratio": float(ratio)}
 
 
-def brake_figures(masses=(5620.0, 8000.0, 10922.0), seed: int = 0) -> dict:
-    """The issue-7 brake figures (standalone, noise on): per mass and leg the stop error and comfort
-    maxima with the estimator on; the empty and loaded vehicle with it off; the ABS stop distances."""
+def brake_figures(masses=(5620.0, 8000.0, 10922.0), seed: int = 0,
+                  fixed_masses=(5620.0, 10922.0), abs_masses=(5620.0, 10922.0)) -> dict:
+    """The issue-7 brake figures (standalone, noise on): per mass [kg] and leg the stop error and
+    comfort maxima with the estimator on (``masses``); with it off (``fixed_masses``: fixed gains,
+    m_hat = the loaded vehicle); the ABS stop with and without the ABS (``abs_masses``)."""
     out = {"scheduled": {}, "fixed_gains": {}, "abs": {}}
     for m in masses:
         out["scheduled"][m] = simulate_brake_trip(mass_kg=m, seed=seed)["legs"]
-    for m in (5620.0, 10922.0):
+    for m in fixed_masses:
         out["fixed_gains"][m] = simulate_brake_trip(mass_kg=m, seed=seed, estimator=False)["legs"]
+    for m in abs_masses:
         out["abs"][m] = {k: simulate_abs_stop(mass_kg=m, abs_on=on, seed=seed)
                          for k, on in (("abs", True), ("locked", False))}
     return out
