@@ -244,3 +244,50 @@ def test_air_brake_stand_in_holds_the_brake_below_walking_speed_at_the_end_of_th
     b = AirBrakeStandIn(CascadeController())
     fast = b.step(10.0, "gf_braking", (655.0, 0.0, 0.0), 2.0, 650.0, 2.0, pa, pa)
     assert fast["brake_pressure_pa"] >= 0.5 * b.disc_max
+
+
+def test_pure_closed_loop_uses_the_sensor_parameters_it_is_given():
+    """simulate_closed_loop(sensors=...) reaches the encoder the controllers read: a ten times
+    coarser encoder changes the run, the default parameters passed explicitly do not."""
+    from aeromovel_twin.analysis.closed_loop import simulate_closed_loop
+    from aeromovel_twin.model.sensors import SensorParams
+    base = simulate_closed_loop(max_duration_s=20.0)
+    same = simulate_closed_loop(max_duration_s=20.0, sensors=SensorParams())
+    coarse = simulate_closed_loop(max_duration_s=20.0, sensors=SensorParams(
+        pulse_resolution_m=10.0 * SensorParams().pulse_resolution_m))
+    x0, x1, x2 = (r["outputs"]["position_m"] for r in (base, same, coarse))
+    assert np.array_equal(x0, x1)
+    assert np.abs(x2 - x0).max() > 1e-3
+
+
+@pytest.mark.parametrize("phase, x, v", [("gf_braking", 600.0, 8.0), ("fg_braking", 60.0, -8.0)])
+def test_air_brake_stand_in_vents_the_cushion_ahead_at_the_rate_its_pressure_law_asks(phase, x, v):
+    """The stand-in's inner loop inverts (12)/(14) for the chamber AHEAD of the piston: with its Va
+    opening, the valve law (19) and that chamber's volume as the PLANT computes it (either
+    direction), the pressure ahead changes at -k_p (dp_des - dp)."""
+    from aeromovel_twin.control.propulsion import AirBrakeStandIn, CascadeController
+    from aeromovel_twin.model.params import AeromovelParams
+    from aeromovel_twin.model.plant import Inputs, outputs
+    from aeromovel_twin.model.state import initial_state, S
+    p = AeromovelParams()
+    pa = p.gas.atmospheric_pressure_pa
+    p_ahead = pa + 6000.0                      # a cushion the inner loop vents part-open
+    p1, p2 = (pa, p_ahead) if v > 0 else (p_ahead, pa)
+    ref = (x, v, -0.7 if v > 0 else 0.7)
+    cmd = AirBrakeStandIn(CascadeController()).step(10.0, phase, ref, 2.0, x, v, p1, p2)
+    c = CascadeController()                      # the same fresh outer loop, for F_des
+    F_des, _ = c.desired_force(10.0, ref, x, v)
+    d = 1.0 if v > 0 else -1.0
+    dp_des = d * F_des / p.vehicle.piston_area_m2
+    r = c.p.k_p_1ps * (dp_des - d * (p1 - p2))
+    u = cmd["va2" if v > 0 else "va1"]
+    assert 0.0 < u < 1.0
+    m_out = p.valves.va_k_qm * u * math.sqrt(p_ahead - pa)
+    xs = initial_state(p)
+    xs[S.X] = x
+    o = outputs(xs, Inputs(), p)
+    V = o["chamber2_volume_m3" if v > 0 else "chamber1_volume_m3"]
+    A = p.chambers.pipe_area_m2
+    R, k, T = p.gas.gas_constant_jpkgk, p.gas.heat_capacity_ratio, p.gas.temperature_k
+    dpa_dt = (p_ahead * k * A * abs(v) - R * k * T * m_out) / V
+    assert dpa_dt == pytest.approx(-r, rel=1e-9)
