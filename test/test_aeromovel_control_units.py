@@ -150,3 +150,107 @@ def test_fault_gives_safe_stop_and_rearm_only_with_live_controllers_at_rest():
     outs = [s.step(5.0 + 0.05 * k, 320.0, 0.0, 3, 0.0) for k in range(30)]
     assert sum(r for _, _, r in outs) == 1
     assert outs[-1][0] == "gf_pull" and outs[-1][1][0] == 655.0
+
+
+def test_sequencer_inverts_the_ppu_the_same_distance_past_the_junction_in_both_directions():
+    """PPU inversion (pull -> push) ``inversion_after_ppu_m`` past the junction in the direction of
+    travel: +x going to Fazenda, -x coming back."""
+    s = _seq()
+    ppu, ia = s.p.ppu_m, s.c.inversion_after_ppu_m
+    assert ia > 0.0
+    assert s.step(0.0, 0.0, 0.0, 0)[0] == "gf_pull"
+    assert s.step(1.0, ppu + ia - 0.01, 12.0, 1)[0] == "gf_pull"
+    assert s.step(2.0, ppu + ia + 0.01, 12.0, 1)[0] == "gf_push"
+    s.step(3.0, 560.0, 11.0, 2)
+    s.step(4.0, 655.0, 0.0, 3)
+    s.step(4.6, 655.0, 0.0, 3)
+    assert s.step(9.7, 655.0, 0.0, 3)[0] == "fg_pull"
+    assert s.step(10.0, ppu - ia + 0.01, -12.0, 1)[0] == "fg_pull"
+    assert s.step(11.0, ppu - ia - 0.01, -12.0, 1)[0] == "fg_push"
+
+
+def test_cascade_commanded_acceleration_is_jerk_limited():
+    """A step in the reference acceleration reaches the commanded one at j_cmd_max_mps3 at most."""
+    c = CascadeController(CascadeParams(k_x_1ps2=0.0, k_i_1ps2=0.0, k_v_1ps=0.0))
+    jl = c.p.j_cmd_max_mps3
+    _, a0 = c.desired_force(10.0, (300.0, 10.0, 0.0), 300.0, 10.0)
+    _, a1 = c.desired_force(10.05, (300.5, 10.0, 0.9), 300.5, 10.0)
+    assert a0 == 0.0 and a1 == pytest.approx(jl * 0.05, rel=1e-12)
+
+
+def test_cascade_keeps_its_outer_loop_state_across_the_ppu_inversion():
+    """pull -> push of the same leg is one motion: the integrator and the jerk limiter's last
+    acceleration carry over (bumpless); a new leg (a pull) starts them afresh."""
+    c = CascadeController(CascadeParams(valve_step=0.0))
+    patm = 101325.0
+    for k in range(5):          # slower than the reference: the integrator builds up
+        c.step(10.0 + 0.05 * k, "gf_pull", (480.0 + k, 12.0, 0.0), 480.0 + k, 11.0, patm, patm - 8000.0)
+    integ, a_cmd = c._int, c._a_cmd
+    assert integ > 0.0 and a_cmd is not None
+    c.step(10.25, "gf_push", (485.0, 12.0, 0.0), 485.0, 11.0, patm + 2000.0, patm - 8000.0, patm + 9000.0)
+    assert c._int >= integ and c._a_cmd is not None
+    c.step(10.3, "fg_pull", (485.0, -12.0, 0.0), 485.0, -11.0, patm - 8000.0, patm)
+    assert c._int <= 0.05 * 1.0 + 1e-12           # restarted: one tick of error at most
+
+
+def test_cascade_push_opens_the_valve_ahead_once_that_chamber_is_back_at_atmospheric_pressure():
+    """Push: the chamber ahead (a vacuum left by the pull) is vented through its atmospheric valve
+    as soon as its pressure is within ``vent_margin_pa`` of the atmosphere, and stays vented."""
+    c = CascadeController(CascadeParams(valve_step=0.0))
+    patm, m = 101325.0, c.p.vent_margin_pa
+    x, ref = 500.0, (500.0, 12.0, 0.0)
+    assert c.step(10.0, "gf_push", ref, x, 12.0, patm + 2000.0, patm - 3.0 * m, patm + 9000.0)["va2"] == 0.0
+    assert c.step(10.05, "gf_push", ref, x, 12.0, patm + 2000.0, patm - 0.5 * m, patm + 9000.0)["va2"] == 1.0
+    assert c.step(10.1, "gf_push", ref, x, 12.0, patm + 2000.0, patm - 3.0 * m, patm + 9000.0)["va2"] == 1.0
+
+
+def test_cascade_admits_air_ahead_through_the_valve_law_inverted_when_the_pull_is_too_strong():
+    """Pull with far more pressure difference than the outer loop wants: Vp1 shuts and the valve
+    ahead admits, through eq. (19), the inflow the chamber equation asks for less the deadband."""
+    pl = AeromovelParams()
+    c = CascadeController(CascadeParams(valve_step=0.0, k_x_1ps2=0.0, k_i_1ps2=0.0), pl)
+    patm = pl.gas.atmospheric_pressure_pa
+    x, v = 600.0, 10.0                   # a short chamber ahead: a part-open valve is enough
+    p_b, p_a = patm, patm - 6000.0
+    ref = (x, 10.0, 0.0)
+    cmd = c.step(10.0, "gf_pull", ref, x, v, p_b, p_a)
+    u = cmd["va2"]
+    assert cmd["vp1"] == 0.0 and 0.0 < u < 1.0
+    F_des, _ = CascadeController(CascadeParams(k_x_1ps2=0.0, k_i_1ps2=0.0), pl).desired_force(10.0, ref, x, v)
+    r = c.p.k_p_1ps * (F_des / pl.vehicle.piston_area_m2 - (p_b - p_a))
+    L_a = pl.line.pipe_end_fazenda_m - x
+    RkT = pl.gas.gas_constant_jpkgk * pl.gas.temperature_k * pl.gas.heat_capacity_ratio
+    m_des = (L_a * r + pl.gas.heat_capacity_ratio * p_a * v) * pl.chambers.pipe_area_m2 / RkT
+    inflow = valve_flow(pl.valves.va_k_qm, u, patm, p_a, pl.valves.regularisation_pa)
+    assert m_des < 0.0
+    assert inflow == pytest.approx(-m_des - c.p.vent_deadband_kgps, rel=1e-9)
+
+
+def test_cascade_blower_margin_schedules_the_blower_speed_between_30_and_100_percent():
+    """blower_margin_pa > 0: the blower runs as fast as the demand needs plus the margin (eq. (18)
+    inverted), within [0.3, 1] of blower_speed_radps; more demand, faster."""
+    c = CascadeController(CascadeParams(valve_step=0.0, blower_margin_pa=2000.0))
+    w_fix = min(c.p.blower_speed_radps, c.plant.blower.omega_max_radps)
+    patm = 101325.0
+    speeds = []
+    for k, (x_ref, v_ref) in enumerate(((500.0, 10.2), (500.0, 11.0))):
+        c.last = None
+        cmd = c.step(10.0 + k, "gf_push", (x_ref, v_ref, 0.0), 500.0, 10.0, patm + 2000.0, patm, patm + 9000.0)
+        speeds.append(cmd["blower_speed_radps"])
+    assert all(0.3 * w_fix <= w <= w_fix for w in speeds)
+    assert speeds[1] >= speeds[0]
+
+
+def test_cascade_positioner_holds_a_small_move_but_shuts_fully_and_holds_the_blower_within_a_quantum():
+    """valve_step: an opening moves only by more than one quantum, except to fully shut; the blower
+    command likewise within one quantum of omega_max."""
+    c = CascadeController(CascadeParams(valve_step=0.02))
+    patm = 101325.0
+    c.step(1.0, "gf_push", (600.0, 12.0, 0.0), 600.0, 11.0, patm + 3000.0, patm, patm + 1000.0)
+    c.last["vp1"] = 0.01
+    w_max = c.plant.blower.omega_max_radps
+    c.last["blower_speed_radps"] -= 0.5 * 0.02 * w_max
+    held_w = c.last["blower_speed_radps"]
+    cmd = c.step(1.05, "gf_push", (600.0, 12.0, 0.0), 600.0, 11.0, patm + 3000.0, patm, patm + 1000.0)
+    assert cmd["vp1"] == 0.0                      # p_0-1 below the chamber: shut, not held at 0.01
+    assert cmd["blower_speed_radps"] == held_w    # within a quantum: held
