@@ -150,3 +150,17 @@ def test_comfort_of_three_samples():
     """The shortest record comfort() evaluates: a filter of one sample gives |a| and its slope."""
     assert comfort([0.0, 0.05, 0.1], [0.0, 0.1, 0.2], filter_s=0.05) == pytest.approx((0.2, 2.0))
     assert comfort([0.0, 0.05], [0.0, 0.1]) == (0.0, 0.0)
+
+
+def test_braking_stops_at_the_reference_target_when_it_is_not_the_station():
+    """A fresh trajectory reference names the stop target (an immediate stop on the line plans one
+    short of the station): the brake controller takes it; without a reference, the station."""
+    patm = 101325.0
+
+    def enter(reference):
+        c = StationStopController()
+        c.step(0.05, BrakeMeasurements(10.0, "gf_braking", 540.0, 12.0, 0.0, patm, patm, [48.0, 48.0],
+                                       reference, 0.0, 0.0, 0.0))
+        return c.target_m
+    assert enter((540.0, 12.0, -0.5, 600.0, 2.0)) == 600.0
+    assert enter(None) == pytest.approx(655.0, abs=1.0)
