@@ -291,3 +291,19 @@ def test_air_brake_stand_in_vents_the_cushion_ahead_at_the_rate_its_pressure_law
     R, k, T = p.gas.gas_constant_jpkgk, p.gas.heat_capacity_ratio, p.gas.temperature_k
     dpa_dt = (p_ahead * k * A * abs(v) - R * k * T * m_out) / V
     assert dpa_dt == pytest.approx(-r, rel=1e-9)
+
+
+def test_ppu_dip_window_ends_before_the_planned_deceleration():
+    """ppu_inversion_dips: the window after a PPU crossing ends where the reference leaves the
+    cruise segment; the first sample of the deceleration (slower by a dt) is not a dip."""
+    from aeromovel_twin.analysis.closed_loop import ppu_inversion_dips
+    t = np.arange(10) * 0.05
+    x = 489.0 + 12.0 * t                        # crosses 490 m between samples 1 and 2
+    v = np.array([12.0] * 6 + [11.0, 10.0, 9.0, 8.0])
+    seg = np.array([1.0] * 6 + [2.0] * 4)       # deceleration (segment 2) from sample 6
+    ref = np.zeros((10, 5))
+    ref[:, 4] = seg
+    dips = ppu_inversion_dips({"t": t, "x": x, "v": v, "ref": ref}, 490.0)
+    assert len(dips) == 1 and dips[0]["t_s"] == t[2] and dips[0]["dip_mps"] == 0.0
+    v[4] = 11.5                                 # a real dip inside the cruise
+    assert ppu_inversion_dips({"t": t, "x": x, "v": v, "ref": ref}, 490.0)[0]["dip_mps"] == 0.5
