@@ -164,3 +164,19 @@ def test_braking_stops_at_the_reference_target_when_it_is_not_the_station():
         return c.target_m
     assert enter((540.0, 12.0, -0.5, 600.0, 2.0)) == 600.0
     assert enter(None) == pytest.approx(655.0, abs=1.0)
+
+
+def test_station_stop_controller_feeds_the_measured_wheel_speeds_to_its_abs():
+    """The braking tick hands the phonic-wheel speeds to the ABS: the commanded slips are the
+    measured creep (4) of each truck, not zeros."""
+    from aeromovel_twin.control.abs import measured_slip
+    patm = 101325.0
+    c = StationStopController()
+    r = c.veh.wheel_radius_m
+    ws = [0.5 * 10.0 / r, 0.8 * 10.0 / r]
+    for k in range(3):
+        cmd = c.step(0.05, BrakeMeasurements(10.0 + 0.05 * k, "gf_braking", 560.0 + 0.5 * k, 10.0, -0.7,
+                                             patm, patm + 2000.0, ws, None, 0.0, 0.0, 0.0))
+    floor = c.abs.p.slip_floor_mps
+    assert cmd.slips == pytest.approx((measured_slip(10.0, ws[0], r, floor),
+                                       measured_slip(10.0, ws[1], r, floor)), rel=0.05)

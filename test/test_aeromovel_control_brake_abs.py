@@ -148,3 +148,31 @@ def test_bad_abs_parameters_are_rejected():
     assert e.value.key == "abs.release_slip"
     with pytest.raises(ParameterError):
         AbsParams(release_time_s=-1.0)
+
+
+def test_truck_loop_after_a_release_lowers_the_pressure_above_target_slip_and_raises_it_below():
+    """The PI on the relative slip error (target - slip) / target: after a release, a slip between
+    the target and the release threshold lowers the ceiling, a slip below the target raises it."""
+    p = AbsParams()
+    tr = TruckAbs(p, 1e7)
+    v = 10.0
+    target = p.target_slip + p.low_speed_slip_mps / max(v, p.slip_floor_mps, 1e-3)
+    release = max(p.release_slip, target + (p.release_slip - p.target_slip))
+    tr.step(0.05, 2.0 * release, 0.0, 8e6, v)
+    assert tr.released
+    i0 = tr.integral
+    tr.step(0.05, target + 0.5 * (release - target), 0.0, 8e6, v)
+    i1 = tr.integral
+    tr.step(0.05, 0.5 * target, 0.0, 8e6, v)
+    i2 = tr.integral
+    assert i1 < i0 and i2 > i1
+
+
+def test_controller_stands_aside_for_a_non_finite_speed_estimate():
+    """A NaN vehicle speed: no slip can be measured, the loops stand aside (the command is the
+    demand) and the next good tick is what a controller that never saw the NaN gives."""
+    a, b = AbsController(AbsParams(), 2, 1e7, 0.25), AbsController(AbsParams(), 2, 1e7, 0.25)
+    assert a.step(0.05, 1.0, math.nan, [40.0, 40.0], 6e6) == 6e6
+    b.step(0.05, 1.0, 0.0, [40.0, 40.0], 6e6)
+    assert a.step(0.05, 1.0, 10.0, [20.0, 40.0], 6e6) == b.step(0.05, 1.0, 10.0, [20.0, 40.0], 6e6)
+    assert a.slips == b.slips and a.slips[0] > 0.4
