@@ -269,6 +269,9 @@ def report(selected: dict, populations: dict, results: dict, *, seed, full, modu
     return "\n".join(out)
 
 
+DESELECT = []   # --deselect: pytest ids left out of --recheck (e.g. a test of a signature the mutants predate)
+
+
 def recheck(names, tests):
     """Run ``tests`` (pytest ids or files, from test/ copied anew into mutants/test/) against each
     mutant in ``names``, the way mutmut does (MUTANT_UNDER_TEST, in mutants/), and store a kill (a failing
@@ -284,7 +287,7 @@ def recheck(names, tests):
         key = tuple(files)
         if key not in clean:          # the files must pass without a mutant, or a kill means nothing
             r0 = subprocess.run(["nice", "-n", "10", sys.executable, "-m", "pytest", "-q",
-                                 "-p", "no:cacheprovider", *files], cwd=MUTANTS,
+                                 "-p", "no:cacheprovider", *files, *_deselect()], cwd=MUTANTS,
                                 env=dict(os.environ, MUTANT_UNDER_TEST=""), capture_output=True,
                                 text=True)
             clean[key] = r0.returncode
@@ -293,7 +296,8 @@ def recheck(names, tests):
             print(f"  {name}: skipped (its test files fail without a mutant)")
             continue
         r = subprocess.run(["nice", "-n", "10", sys.executable, "-m", "pytest", "-x", "-q",
-                            "-p", "no:cacheprovider", "-p", "no:randomly", *files], cwd=MUTANTS,
+                            "-p", "no:cacheprovider", "-p", "no:randomly", *files, *_deselect()],
+                           cwd=MUTANTS,
                            env=env, capture_output=True, text=True)
         out[name] = r.returncode
         print(f"  {name}: pytest exit {r.returncode} ({'killed' if r.returncode in (1, 2) else 'not killed'})",
@@ -301,6 +305,10 @@ def recheck(names, tests):
         if r.returncode in (1, 2):     # a test failed, or the mutant breaks the import (collection)
             _store(name, 1)
     return out
+
+
+def _deselect():
+    return [f"--deselect={t}" for t in DESELECT]
 
 
 def _store(name, code):
@@ -335,6 +343,8 @@ def main(argv=None):
     ap.add_argument("--recheck", nargs="+", metavar="TEST",
                     help="re-judge the sample's survivors against these test files/ids, or 'auto' "
                          "(RECHECK_TESTS: the files of the mutant's module), then report")
+    ap.add_argument("--deselect", action="append", default=[], metavar="TEST_ID",
+                    help="a pytest id --recheck leaves out (repeatable)")
     ap.add_argument("--jobs", type=int, default=1, metavar="N",
                     help="mutants run at once (mutmut --max-children; default 1)")
     ap.add_argument("--docs", default=os.path.join(ROOT, "docs", "testing.md"))
@@ -343,6 +353,7 @@ def main(argv=None):
         ap.error(f"--jobs {a.jobs}: accepted 1 or more")
     global JOBS
     JOBS = a.jobs
+    DESELECT.extend(a.deselect)
     if shutil.which("nice") is None:
         sys.exit("needs nice(1)")
     if a.fresh and os.path.isdir(MUTANTS) and not a.report_only:
