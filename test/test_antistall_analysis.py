@@ -177,3 +177,28 @@ def test_conditions_report_both_signs_of_42_and_the_analysis_its_operating_point
     r["cases"][0]["overshoot_pct"] = None
     text = format_text(r)
     assert "n/a" in text and "None" not in text
+
+
+def test_routh_verdict_does_not_depend_on_the_sign_of_the_polynomial():
+    """p(s) and -p(s) have the same roots: routh_stable_np normalises the leading coefficient."""
+    polys = np.array([np.poly([-1.0, -2.0, -3.0]), np.poly([-1.0, 2.0, -3.0]),
+                      np.poly([-0.5 + 2j, -0.5 - 2j, -4.0]).real])
+    want = [True, False, True]
+    assert list(routh_stable_np(polys)) == want
+    assert list(routh_stable_np(-polys)) == want
+
+
+def test_text_report_has_both_sign_sections_and_the_friction_of_condition_47():
+    from antistall_twin.analysis.report import analyze, format_text
+    p = AntistallParams()
+    text = format_text(analyze(p, nonlinear=False))
+    assert "[derived sign (from (24), the physics)]" in text
+    assert "[printed sign of (40)/(46)/(47) (reproduces fig. 5)]" in text
+    assert f"(46)/(47) xi = {p.xi:.4g} >" in text
+
+
+def test_pressure_programme_profile_interpolates_between_its_first_two_points():
+    from antistall_twin.model.inputs import PressureProgramme
+    pp = PressureProgramme("profile", 2.0e5, times=[1.0, 3.0, 5.0], values=[2.0e5, 3.0e5, 2.5e5])
+    assert pp(0.0) == 2.0e5 and pp(1.0) == 2.0e5
+    assert pp(2.0) == pytest.approx(2.5e5) and pp(4.0) == pytest.approx(2.75e5) and pp(9.0) == 2.5e5

@@ -307,3 +307,23 @@ def test_ppu_dip_window_ends_before_the_planned_deceleration():
     assert len(dips) == 1 and dips[0]["t_s"] == t[2] and dips[0]["dip_mps"] == 0.0
     v[4] = 11.5                                 # a real dip inside the cruise
     assert ppu_inversion_dips({"t": t, "x": x, "v": v, "ref": ref}, 490.0)[0]["dip_mps"] == 0.5
+
+
+def test_a_message_at_time_zero_is_recorded_and_read_back_with_its_type(tmp_path):
+    """A run starts at t = 0 ns: the recorder takes it (0..2**64-1), and the CDR decoder gives the
+    message's own types back (a Bool is a bool, not 0/1)."""
+    from twin_runtime.bag.cdr import deserialize, serialize
+    rec = Recorder(tmp_path / "b")
+    rec.add_topic("/flag", "std_msgs/msg/Bool")
+    rec.write("/flag", msg.Bool(data=True), np.int64(0))          # numpy times are accepted too
+    rec.write_serialized("/flag", serialize("std_msgs/msg/Bool", msg.Bool(data=False)), 50_000_000)
+    rec.close()
+    t, v = bag.read_series(tmp_path / "b", "/flag")
+    assert list(t) == [0.0, 0.05] and [bool(x) for x in v] == [True, False]
+    d = deserialize("std_msgs/msg/Bool", serialize("std_msgs/msg/Bool", msg.Bool(data=True)))
+    assert d == {"data": True} and type(d["data"]) is bool
+
+
+def test_header_frame_id_type_error_names_the_field_and_the_value():
+    with pytest.raises(TypeError, match=r"Header\.frame_id must be str, not int \(5\)"):
+        msg.Header(frame_id=5)
