@@ -327,3 +327,13 @@ def test_a_message_at_time_zero_is_recorded_and_read_back_with_its_type(tmp_path
 def test_header_frame_id_type_error_names_the_field_and_the_value():
     with pytest.raises(TypeError, match=r"Header\.frame_id must be str, not int \(5\)"):
         msg.Header(frame_id=5)
+
+
+def test_format_info_lists_every_file_of_a_split_bag():
+    """A bag split into several files (rosbag2 --max-bag-size): each file on its own line, as
+    ``ros2 bag info`` prints them."""
+    inf = {"duration_ns": 2_000_000_000, "start_ns": 0, "end_ns": 2_000_000_000, "message_count": 3,
+           "files": ["b_0.mcap", "b_1.mcap", "b_2.mcap"], "topics": []}
+    lines = bag.format_info(inf).splitlines()
+    i = lines.index("Files:             b_0.mcap")
+    assert lines[i + 1:i + 3] == [" " * 19 + "b_1.mcap", " " * 19 + "b_2.mcap"]
