@@ -108,6 +108,26 @@ EQUIVALENT = {
         "/ 3.6e6 -> / 3600001: 2.8e-7 relative, below the 1e-6 kWh rounding for legs < 1.8 kWh",
     "twin_runtime.clock.x\u01c1ClockSource\u01c1_lockstep_poll__mutmut_19":
         "ROS 2 lockstep only: tested by test_ros2_launch.py under Jazzy, not by this tool",
+    # sample 2 (seed 12, 2026-12-16)
+    "aeromovel_twin.analysis.brake_stop.x_simulate_abs_stop__mutmut_151":
+        "|v| < 1e-3 -> <= 1e-3: differs only if a tick's speed is exactly 1e-3 m/s",
+    "aeromovel_twin.analysis.brake_stop.x_simulate_brake_trip__mutmut_142":
+        "observe_position(None, x): the encoder's observe_position does not read its time (a count of x)",
+    "aeromovel_twin.control.brake.x\u01c1StopReference\u01c1at__mutmut_75":
+        "t <= t1 -> t < t1 at the profile's end: both branches give (s, 0, 0) there to 1e-14",
+    "aeromovel_twin.control.profile.x_plan_rest_to_rest__mutmut_79":
+        "bisection dist(mid) <= D -> < D: differs only when dist(mid) == D exactly",
+    "aeromovel_twin.control.trip_sequencer.x\u01c1ClosedLoopSequencer\u01c1request__mutmut_18":
+        "stop_now = False -> None on cancel: only ever read as a truth value",
+    "aeromovel_twin.control.trip_sequencer.x\u01c1OpenLoopBrake\u01c1brake_pressure__mutmut_10":
+        "dt >= ramp_s -> dt > ramp_s: at dt == ramp_s the ramp gives level * 1 too",
+    "aeromovel_twin.control.propulsion.x\u01c1CascadeController\u01c1step__mutmut_292":
+        "blower mode m_des > 0 -> >= 0: differs only when the demanded flow is exactly 0.0",
+    "aeromovel_twin.control.abs.x\u01c1AbsController\u01c1step__mutmut_23":
+        "a NaN speed kept (or True): the truck loops take their no-event path, the same command "
+        "(the demand) and state as standing aside (test_controller_stands_aside_for_a_non_finite_speed_estimate)",
+    "aeromovel_twin.model.sensors.x_measure_arrays__mutmut_75":
+        "k T < t[i+1] - eps -> <=: differs only when a sample instant is exactly eps before the next time",
 }
 
 
