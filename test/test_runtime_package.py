@@ -62,6 +62,10 @@ def local_test_modules():
     return {p.stem for p in HERE.glob("*.py")}
 
 
+def local_benchmark_modules():
+    return {p.stem for p in (ROOT / "benchmarks").glob("*.py")}
+
+
 def test_package_xml_parses_with_catkin_pkg():
     catkin_pkg = pytest.importorskip("catkin_pkg.package")
     pkg = catkin_pkg.parse_package(str(ROOT / "package.xml"))
@@ -92,6 +96,8 @@ def test_every_third_party_import_is_a_declared_dependency():
                 continue
             if rel.parts[0] == "test" and mod in tests_local:
                 continue
+            if rel.parts[0] == "benchmarks" and mod in local_benchmark_modules():
+                continue      # a sibling module of the benchmark scripts (benchmarks/_machine.py)
             if rel.name == "setup.py" and mod in BUILD_ONLY:
                 continue
             if mod in OPTIONAL_EXTRAS:
