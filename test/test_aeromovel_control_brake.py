@@ -180,3 +180,17 @@ def test_station_stop_controller_feeds_the_measured_wheel_speeds_to_its_abs():
     floor = c.abs.p.slip_floor_mps
     assert cmd.slips == pytest.approx((measured_slip(10.0, ws[0], r, floor),
                                        measured_slip(10.0, ws[1], r, floor)), rel=0.05)
+
+
+@pytest.mark.parametrize("u0", [0.2, 0.4])
+def test_stand_in_reference_from_a_walking_speed_is_triangular_and_stops_where_it_says(u0):
+    """Below u0 = a^2 / j the deceleration peaks at sqrt(u0 j) (no constant part): the profile is
+    consistent (s' = u, u' = -d), jerk-limited, and stops at stopping_distance()."""
+    ref = StopReference(u0, 0.0, decel=0.7, jerk=0.7, decel_max=1.0)
+    t = np.arange(0.0, ref.total + 1.0, 1e-3)
+    s, u, d = np.array([ref.at(x) for x in t]).T
+    assert s[-1] == pytest.approx(StopReference.stopping_distance(u0, 0.7, 0.7), abs=1e-6)
+    assert u[-1] == 0.0 and np.max(d) == pytest.approx(math.sqrt(u0 * 0.7), rel=1e-3)
+    assert np.max(np.abs(np.gradient(s, t) - u)) < 1e-3
+    assert np.max(np.abs(np.gradient(u, t)[1:-1] + d[1:-1])) < 1e-2
+    assert np.max(np.abs(np.diff(d) / 1e-3)) <= 0.7 + 1e-6

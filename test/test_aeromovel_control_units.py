@@ -254,3 +254,15 @@ def test_cascade_positioner_holds_a_small_move_but_shuts_fully_and_holds_the_blo
     cmd = c.step(1.05, "gf_push", (600.0, 12.0, 0.0), 600.0, 11.0, patm + 3000.0, patm, patm + 1000.0)
     assert cmd["vp1"] == 0.0                      # p_0-1 below the chamber: shut, not held at 0.01
     assert cmd["blower_speed_radps"] == held_w    # within a quantum: held
+
+
+@pytest.mark.parametrize("x0,xt", [(0.0, 655.0), (655.0, 0.0), (0.0, 3.0)])
+def test_profile_with_a_softer_jerk_limit_keeps_it_and_still_ends_at_rest_on_target(x0, xt):
+    """The same profile with j_max 0.5 m/s^3 (not the default 1, where J and 1/J coincide)."""
+    lim = ProfileLimits(j_max_mps3=0.5, jd_max_mps3=0.5)
+    t, S = _sampled(plan_rest_to_rest(0.0, x0, xt, lim))
+    x, v, a = S[:, 0], S[:, 1], S[:, 2]
+    assert np.abs(np.diff(a) / np.diff(t)).max() <= 0.5 + 1e-6
+    assert x[-1] == pytest.approx(xt, abs=1e-9) and v[-1] == 0.0
+    assert np.allclose(np.diff(x) / np.diff(t), 0.5 * (v[1:] + v[:-1]), atol=1e-6)
+    assert np.allclose(np.diff(v) / np.diff(t), 0.5 * (a[1:] + a[:-1]), atol=1e-3)
