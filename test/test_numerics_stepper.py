@@ -388,3 +388,17 @@ def test_jac_input_tol_is_checked():
             ZohStepper(rhs, 0.0, x0, None, atol=atol, jac_input_tol=bad)
     with pytest.raises(ValueError, match="W-method"):
         ZohStepper(rhs, 0.0, x0, None, atol=atol, jac_input_tol=0.1, method="ode23s")
+
+
+@pytest.mark.parametrize("as_array", [False, True])
+def test_a_bad_first_derivative_is_named_with_its_values(as_array):
+    """f at the start of an advance: non-finite entries give FloatingPointError with the time and
+    the values rhs returned; a wrong length, ValueError naming both lengths (list and array rhs)."""
+    def bad(vals):
+        return lambda t, x, u, p: np.array(vals) if as_array else list(vals)
+    s = ZohStepper(bad([float("nan"), 0.0]), 0.0, [1.0, 2.0], None)
+    with pytest.raises(FloatingPointError, match=r"non-finite derivative at t = 0 s: rhs returned \[nan, 0\.0\]"):
+        s.advance(1.0, 0.0)
+    s = ZohStepper(bad([1.0, 2.0, 3.0]), 0.0, [1.0, 2.0], None)
+    with pytest.raises(ValueError, match="rhs returned 3 values: expected n = 2"):
+        s.advance(1.0, 0.0)
