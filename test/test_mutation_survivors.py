@@ -337,3 +337,23 @@ def test_format_info_lists_every_file_of_a_split_bag():
     lines = bag.format_info(inf).splitlines()
     i = lines.index("Files:             b_0.mcap")
     assert lines[i + 1:i + 3] == [" " * 19 + "b_1.mcap", " " * 19 + "b_2.mcap"]
+
+
+def test_an_unchunked_mcap_of_another_writer_is_read_record_by_record(tmp_path):
+    """MCAPs written without chunks (mcap Writer(use_chunking=False), as other tools may) hold
+    their Message records at the top level: the reader's record scan gives every one."""
+    from mcap.writer import Writer
+    from twin_runtime.bag.cdr import serialize
+    from twin_runtime.bag.definitions import full_text
+    path = tmp_path / "u.mcap"
+    with open(path, "wb") as f:
+        w = Writer(f, use_chunking=False)
+        w.start(profile="ros2", library="test")
+        sid = w.register_schema("std_msgs/msg/Float64", "ros2msg", full_text("std_msgs/msg/Float64").encode())
+        cid = w.register_channel("/x", "cdr", sid)
+        for k in range(3):
+            w.add_message(cid, log_time=k * 10**8, publish_time=k * 10**8, sequence=k + 1,
+                          data=serialize("std_msgs/msg/Float64", msg.Float64(data=float(k))))
+        w.finish()
+    t, v = bag.read_series(path, "/x")
+    assert list(t) == [0.0, 0.1, 0.2] and list(v) == [0.0, 1.0, 2.0]
