@@ -357,3 +357,17 @@ def test_an_unchunked_mcap_of_another_writer_is_read_record_by_record(tmp_path):
         w.finish()
     t, v = bag.read_series(path, "/x")
     assert list(t) == [0.0, 0.1, 0.2] and list(v) == [0.0, 1.0, 2.0]
+
+
+def test_lockstep_configuration_is_read_from_the_nodes_parameter_overrides():
+    """rclpy keeps a node's launch parameters in ``_parameter_overrides`` (name -> Parameter):
+    lockstep_config_of reads role, peers, timeouts from there, and is off without them."""
+    from types import SimpleNamespace as NS
+    from twin_runtime.clock import lockstep_config_of
+    ov = {"lockstep_role": NS(value="clock"), "lockstep_peers": NS(value="a,b,,c"),
+          "lockstep_timeout_s": NS(value=2.5)}
+    cfg = lockstep_config_of(NS(_parameter_overrides=ov))
+    assert (cfg.role, cfg.peers, cfg.timeout_s, cfg.start_timeout_s) == ("clock", ["a", "b", "c"], 2.5, 60.0)
+    assert lockstep_config_of(NS(_parameter_overrides={"lockstep_peers": NS(value=["x"])})).peers == ["x"]
+    off = lockstep_config_of(object())
+    assert off.role == "" and not off.peers and not off.enabled
