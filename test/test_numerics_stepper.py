@@ -402,3 +402,20 @@ def test_a_bad_first_derivative_is_named_with_its_values(as_array):
     s = ZohStepper(bad([1.0, 2.0, 3.0]), 0.0, [1.0, 2.0], None)
     with pytest.raises(ValueError, match="rhs returned 3 values: expected n = 2"):
         s.advance(1.0, 0.0)
+
+
+def test_ode23s_time_derivative_term_on_a_stiff_non_autonomous_problem():
+    """x' = -10 x + cos t: ode23s needs its h d f_t term (Shampine & Reichelt (3.1), (3.4)); with
+    it, 1 323 steps reach 5.3e-7 at rtol 1e-6 (measured 2026-12-16; bound +10 %), and the step
+    count grows as tol^(-1/3) (second order). A state-independent f would not show the term: it
+    cancels there."""
+    f = lambda t, x, u, p: [-10.0 * x[0] + math.cos(t) + u]  # noqa: E731
+    exact = (10.0 * math.cos(10.0) + math.sin(10.0)) / 101.0
+    steps = {}
+    for tol in (1e-4, 1e-6):
+        s = ZohStepper(f, 0.0, [0.0], None, rtol=tol, atol=tol * 1e-3, method="ode23s", autonomous=False)
+        s.advance(10.0, 0.0)
+        steps[tol] = s.stats["steps"]
+        assert abs(s.x[0] - exact) < 20.0 * tol * abs(exact) + 1e-9
+    assert steps[1e-6] <= 1.1 * 1323
+    assert 3.5 < steps[1e-6] / steps[1e-4] < 5.5

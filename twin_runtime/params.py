@@ -417,11 +417,6 @@ class ParamSet:
                     out[k] = (v, ParamSource(source))
         return out
 
-    def copy(self) -> "ParamSet":
-        new = ParamSet()
-        new._sections = list(self._sections)
-        return new
-
 
 
 def node_section(paths, node_name: str, exclude: Iterable[str] = ()) -> dict:
