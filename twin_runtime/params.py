@@ -418,7 +418,6 @@ class ParamSet:
         return out
 
 
-
 def node_section(paths, node_name: str, exclude: Iterable[str] = ()) -> dict:
     """The nested parameters a node called ``node_name`` gets from ROS 2 params files (its own and
     the ``/**`` sections, later files winning), without the top-level keys in ``exclude`` (a node's
