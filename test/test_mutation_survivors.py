@@ -325,8 +325,10 @@ def test_a_message_at_time_zero_is_recorded_and_read_back_with_its_type(tmp_path
 
 
 def test_header_frame_id_type_error_names_the_field_and_the_value():
+    # the pure-Python class (under a sourced ROS 2, msg.Header is rosidl's own)
+    pure_header = {c.__name__: c for c in msg.PURE_MESSAGE_TYPES}["Header"]
     with pytest.raises(TypeError, match=r"Header\.frame_id must be str, not int \(5\)"):
-        msg.Header(frame_id=5)
+        pure_header(frame_id=5)
 
 
 def test_format_info_lists_every_file_of_a_split_bag():
