@@ -8,6 +8,8 @@ from __future__ import annotations
 import os
 import sys
 
+from twin_runtime.cli import is_bag_dir as _is_bag
+
 __all__ = ["register", "cmd_plot"]
 
 
@@ -37,11 +39,6 @@ def register(subparsers) -> None:
 def _fail(msg: str) -> int:
     print(f"error: {msg}", file=sys.stderr)
     return 2
-
-
-def _is_bag(path: str) -> bool:
-    return os.path.isdir(path) and (os.path.exists(os.path.join(path, "metadata.yaml"))
-                                    or any(f.endswith(".mcap") for f in os.listdir(path)))
 
 
 def _bag_plant_params(bag):

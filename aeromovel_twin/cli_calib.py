@@ -15,47 +15,14 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import shutil
 import sys
 
-from twin_runtime.cli import positive_float
+from twin_runtime.cli import fail_line as _fail, is_bag_dir as _is_bag, nonneg_float, nonneg_int, \
+    positive_float, positive_int
 
 __all__ = ["register", "register_field_generate", "cmd_field_generate", "cmd_calibrate"]
-
-
-def _fail(msg) -> int:
-    msg = " ".join(str(msg).split("\n"))
-    print(msg if msg.startswith("error:") else f"error: {msg}", file=sys.stderr)
-    return 2
-
-
-def _nonneg_float(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not (math.isfinite(v) and v >= 0):
-        raise argparse.ArgumentTypeError(f"{text!r}: accepted a finite number >= 0")
-    return v
-
-
-def _nonneg_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"{text!r}: accepted an integer >= 0")
-    return v
-
-
-def _pos_int(text: str) -> int:
-    v = _nonneg_int(text)
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"{text!r}: accepted an integer >= 1")
-    return v
 
 
 def register_field_generate(fsub) -> None:
@@ -76,11 +43,11 @@ def register_field_generate(fsub) -> None:
                         "aeromovel_plant.vehicle.mass_kg=12560.3")
     g.add_argument("--params", metavar="FILE", action="append", default=[],
                    help="params YAML for the 'real line', after the graph's own (repeatable)")
-    g.add_argument("--seed", metavar="N", type=_nonneg_int, default=1,
+    g.add_argument("--seed", metavar="N", type=nonneg_int, default=1,
                    help="sensor-noise seed (default 1; the twin's own default is 0)")
     g.add_argument("--gauge", action="store_true",
                    help="write pressures gauge (absolute - p_atm) instead of absolute")
-    g.add_argument("--clock-offset", metavar="S", type=_nonneg_float, default=0.0,
+    g.add_argument("--clock-offset", metavar="S", type=nonneg_float, default=0.0,
                    help="the logger started S s before the vehicle's first command (default 0)")
     g.add_argument("--noise", action=argparse.BooleanOptionalAction, default=True,
                    help="pressure sensor noise on (default) or off (the encoder's quantisation "
@@ -145,30 +112,25 @@ def register(subparsers) -> None:
     c.add_argument("--set", metavar="NODE.KEY=VALUE", action="append", default=[], dest="sets",
                    help="override one twin parameter (repeatable); a fitted key's --set is its "
                         "start value")
-    c.add_argument("--start", metavar="S", type=_nonneg_float, default=None,
+    c.add_argument("--start", metavar="S", type=nonneg_float, default=None,
                    help="field time [s] that is the twin's t = 0 (default: estimated, as replay)")
     c.add_argument("--duration", metavar="S", type=positive_float, default=None,
                    help="simulated seconds per run (default: the field run's length)")
     c.add_argument("--signals", metavar="NAME", nargs="+", default=None,
                    help="signals in the residuals (default: x p1al p2al)")
-    c.add_argument("--workers", metavar="N", type=_pos_int, default=2,
+    c.add_argument("--workers", metavar="N", type=positive_int, default=2,
                    help="processes evaluating the Jacobian's columns (default 2)")
     c.add_argument("--serial", action="store_true",
                    help="every run in this process (the same result, slower)")
     c.add_argument("--diff-step", metavar="H", type=positive_float, default=None,
                    help="relative finite-difference step (default 5e-3)")
-    c.add_argument("--max-iterations", metavar="N", type=_pos_int, default=12,
+    c.add_argument("--max-iterations", metavar="N", type=positive_int, default=12,
                    help="largest number of least-squares iterations (default 12)")
     c.add_argument("--no-plots", action="store_true", help="no before/after PNGs")
     c.add_argument("--json", action="store_true",
                    help="print one JSON line: estimates {KEY: value, initial, ci95}, cost_before, "
                         "cost_after, runs, wall_time_s, offset_s, correlation")
     c.set_defaults(func=cmd_calibrate)
-
-
-def _is_bag(path: str) -> bool:
-    return os.path.isdir(path) and (os.path.exists(os.path.join(path, "metadata.yaml"))
-                                    or any(f.endswith(".mcap") for f in os.listdir(path)))
 
 
 JSON_KEYS = ("estimates", "cost_before", "cost_after", "runs", "wall_time_s", "offset_s",
@@ -184,7 +146,6 @@ def cmd_calibrate(args) -> int:
     from twin_runtime.params import ParameterError
     made_out = not os.path.exists(args.out)
     before = set() if made_out or not os.path.isdir(args.out) else set(os.listdir(args.out))
-    made_bag = None
     field = args.field
 
     def cleanup():
@@ -205,7 +166,7 @@ def cmd_calibrate(args) -> int:
         except FieldError as exc:
             cleanup()
             return _fail(exc)
-        made_bag = field = bag
+        field = bag
     elif not _is_bag(field):
         return _fail(f"{field}: not a field bag (a rosbag2 directory) or a CSV file")
     progress = sys.stderr if sys.stderr.isatty() and not args.json else None

@@ -14,7 +14,7 @@ import json
 import os
 import sys
 
-from twin_runtime.cli import positive_float
+from twin_runtime.cli import fail_line as _fail, is_bag_dir as _is_bag, positive_float
 
 __all__ = ["register", "cmd_field_import", "cmd_replay", "TWINS"]
 
@@ -90,10 +90,6 @@ def _import_options(p) -> None:
                         "default: CSV_NAME.units.yaml next to the CSV, if any")
 
 
-def _fail(msg: str) -> int:
-    msg = " ".join(str(msg).split("\n"))
-    print(msg if msg.startswith("error:") else f"error: {msg}", file=sys.stderr)
-    return 2
 
 
 def _module(twin: str):
@@ -133,11 +129,6 @@ def cmd_field_import(args) -> int:
     for topic, t in res["topics"].items():
         print(f"  {topic:<{width}}  {t['type']:<21}  {t['count']:>7}  (column {t['column']})")
     return 0
-
-
-def _is_bag(path: str) -> bool:
-    return os.path.isdir(path) and (os.path.exists(os.path.join(path, "metadata.yaml"))
-                                    or any(f.endswith(".mcap") for f in os.listdir(path)))
 
 
 def _fmt(v, unit):

@@ -47,6 +47,49 @@ def positive_float(text: str) -> float:
     return v
 
 
+def nonneg_float(text: str) -> float:
+    """argparse type: a finite number >= 0 (a start time, an offset), else a one-line usage error."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not (math.isfinite(v) and v >= 0):
+        raise argparse.ArgumentTypeError(f"{text!r}: accepted a finite number >= 0")
+    return v
+
+
+def nonneg_int(text: str) -> int:
+    """argparse type: an integer >= 0 (a seed)."""
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"{text!r}: accepted an integer >= 0")
+    return v
+
+
+def positive_int(text: str) -> int:
+    """argparse type: an integer >= 1 (workers, iterations)."""
+    v = nonneg_int(text)
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"{text!r}: accepted an integer >= 1")
+    return v
+
+
+def is_bag_dir(path: str) -> bool:
+    """A rosbag2 directory: it holds a metadata.yaml or an .mcap file."""
+    return os.path.isdir(path) and (os.path.exists(os.path.join(path, "metadata.yaml"))
+                                    or any(f.endswith(".mcap") for f in os.listdir(path)))
+
+
+def fail_line(msg) -> int:
+    """Print ``msg`` as one ``error: ...`` line on stderr; return the user-error exit status (2)."""
+    msg = " ".join(str(msg).split("\n"))
+    print(msg if msg.startswith("error:") else f"error: {msg}", file=sys.stderr)
+    return EXIT_USER
+
+
 # --------------------------------------------------------------------------- run
 
 def _add_run(sub) -> None:
