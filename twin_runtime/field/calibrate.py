@@ -41,7 +41,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import sys
 import time
 from dataclasses import dataclass, replace
 from typing import Callable, Dict, List, Optional, Sequence
@@ -470,31 +469,18 @@ def calibrate(graph, field_bag, out_dir, fit_keys: Sequence[str], params_files: 
 
 def _plot(name, signal, entry, field, before, after, path) -> str:
     """Before/after overlay: field, twin before and after the fit (top); errors (bottom)."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-    fig = Figure(figsize=(10.0, 6.4), dpi=100)
-    FigureCanvasAgg(fig)
-    a1 = fig.add_subplot(2, 1, 1)
-    a2 = fig.add_subplot(2, 1, 2, sharex=a1)
+    from .replay import error_curve, finish_overlay, overlay_figure
+    fig, a1, a2 = overlay_figure()
     tf, yf = field
     unit = signal.unit
     a1.plot(tf, yf, color="tab:green", lw=1.0, label="field")
-    for label, (tt, yt), style in (("before", before, dict(color="tab:red", lw=0.9, ls="--")),
-                                   ("after", after, dict(color="tab:blue", lw=1.2))):
-        a1.plot(tt, yt, label=f"twin {label} calibration", **style)
-        ok = (tf >= tt[0]) & (tf <= tt[-1])
+    for label, twin, style in (("before", before, dict(color="tab:red", lw=0.9, ls="--")),
+                               ("after", after, dict(color="tab:blue", lw=1.2))):
+        a1.plot(*twin, label=f"twin {label} calibration", **style)
         st = entry.get(label) or {}
-        a2.plot(tf[ok], np.interp(tf[ok], tt, yt) - yf[ok], **style,
-                label=f"{label}: RMS {st.get('rms', float('nan')):.4g} {unit}")
-    a2.axhline(0.0, color="0.3", lw=0.6)
-    a1.set_ylabel(f"{signal.label or name} [{unit}]")
-    a2.set_ylabel(f"twin - field [{unit}]")
-    a2.set_xlabel("time t [s] (twin clock)")
-    for ax in (a1, a2):
-        ax.grid(True, lw=0.3, alpha=0.6)
-        ax.legend(loc="best", fontsize=8, framealpha=0.85)
-    a1.set_title(f"{signal.label or name}: field vs twin, before and after calibration",
-                 fontsize=10)
-    fig.subplots_adjust(left=0.1, right=0.98, bottom=0.08, top=0.93, hspace=0.22)
-    fig.savefig(path)
-    return path
+        error_curve(a2, field, twin, style,
+                    f"{label}: RMS {st.get('rms', float('nan')):.4g} {unit}")
+    return finish_overlay(fig, a1, a2, f"{signal.label or name} [{unit}]", f"twin - field [{unit}]",
+                          "time t [s] (twin clock)",
+                          f"{signal.label or name}: field vs twin, before and after calibration",
+                          path)

@@ -177,8 +177,8 @@ def compare_series(field_bag, twin_bag, signals: Sequence[Signal], prefix: str =
 
 # ---------------------------------------------------------------------------------------- plots
 
-def plot_signal(name: str, entry: dict, ser: dict, path: str) -> str:
-    """Overlay PNG: field, twin measured, twin true (top); errors twin - field (bottom)."""
+def overlay_figure():
+    """The overlay layout of replay and calibration: (figure, signals axes, error axes below)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
@@ -186,6 +186,36 @@ def plot_signal(name: str, entry: dict, ser: dict, path: str) -> str:
     FigureCanvasAgg(fig)
     a1 = fig.add_subplot(2, 1, 1)
     a2 = fig.add_subplot(2, 1, 2, sharex=a1)
+    return fig, a1, a2
+
+
+def error_curve(ax, field, twin, style, label):
+    """twin - field on the field's samples inside the twin's time span (linear interpolation)."""
+    tf, yf = field
+    tt, yt = twin
+    ok = (tf >= tt[0]) & (tf <= tt[-1])
+    ax.plot(tf[ok], np.interp(tf[ok], tt, yt) - yf[ok], **style, label=label)
+
+
+def finish_overlay(fig, a1, a2, ylabel, error_ylabel, xlabel, title, path) -> str:
+    """Zero line, labels, grids, legends (where there is something to label), title; save."""
+    a2.axhline(0.0, color="0.3", lw=0.6)
+    a1.set_ylabel(ylabel)
+    a2.set_ylabel(error_ylabel)
+    a2.set_xlabel(xlabel)
+    for ax in (a1, a2):
+        ax.grid(True, lw=0.3, alpha=0.6)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(loc="best", fontsize=8, framealpha=0.85)
+    a1.set_title(title, fontsize=10)
+    fig.subplots_adjust(left=0.1, right=0.98, bottom=0.08, top=0.93, hspace=0.22)
+    fig.savefig(path)
+    return path
+
+
+def plot_signal(name: str, entry: dict, ser: dict, path: str) -> str:
+    """Overlay PNG: field, twin measured, twin true (top); errors twin - field (bottom)."""
+    fig, a1, a2 = overlay_figure()
     unit = entry["unit"]
     tf, yf = ser["field"]
     styles = {"measured": dict(color="tab:orange", lw=0.9), "true": dict(color="tab:blue", lw=1.4,
@@ -198,21 +228,11 @@ def plot_signal(name: str, entry: dict, ser: dict, path: str) -> str:
         a1.plot(tt, yt, label=f"twin ({kind})", **styles[kind])
         st = entry[kind]
         if st.get("n"):
-            ok = (tf >= tt[0]) & (tf <= tt[-1])
-            a2.plot(tf[ok], np.interp(tf[ok], tt, yt) - yf[ok], **styles[kind],
-                    label=f"twin ({kind}) - field: RMS {st['rms']:.4g} {unit}, "
-                          f"max |e| {st['max_abs']:.4g} {unit} at {st['t_max_abs_s']:.2f} s")
-    a2.axhline(0.0, color="0.3", lw=0.6)
-    a1.set_ylabel(f"{entry['label']} [{unit}]")
-    a2.set_ylabel(f"error [{unit}]")
-    a2.set_xlabel("time t [s]")
-    for ax in (a1, a2):
-        ax.grid(True, lw=0.3, alpha=0.6)
-        if ax.get_legend_handles_labels()[0]:
-            ax.legend(loc="best", fontsize=8, framealpha=0.85)
-    a1.set_title(f"{entry['label']}: field {entry['field_topic']} vs twin", fontsize=10)
-    fig.subplots_adjust(left=0.1, right=0.98, bottom=0.08, top=0.93, hspace=0.22)
-    fig.savefig(path)
+            error_curve(a2, (tf, yf), (tt, yt), styles[kind],
+                        f"twin ({kind}) - field: RMS {st['rms']:.4g} {unit}, "
+                        f"max |e| {st['max_abs']:.4g} {unit} at {st['t_max_abs_s']:.2f} s")
+    finish_overlay(fig, a1, a2, f"{entry['label']} [{unit}]", f"error [{unit}]", "time t [s]",
+                   f"{entry['label']}: field {entry['field_topic']} vs twin", path)
     return path
 
 
