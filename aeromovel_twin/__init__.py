@@ -59,7 +59,7 @@ def load_params(*paths, warn: bool = True):
 
     from twin_spec import IgnoredParametersWarning
 
-    from twin_runtime.params import ParameterError as FileError, ParamSet, flatten, node_section
+    from twin_runtime.params import ParameterError as FileError, flatten, node_section, other_node_keys
     from aeromovel_twin.analysis.trip import TripParams
     from aeromovel_twin.control.trip_sequencer import TripSequencerParams
     from aeromovel_twin.model.params import AeromovelParams, LineParams, ParameterError
@@ -69,7 +69,7 @@ def load_params(*paths, warn: bool = True):
         model = node_section(paths, PLANT_NODE, exclude=_NODE_ONLY_KEYS)
         plant_all = node_section(paths, PLANT_NODE)
         seq_all = node_section(paths, SEQUENCER_NODE)
-        patterns = [pat for _, pat in ParamSet().add_files(paths).patterns()]
+        others = other_node_keys(paths, (PLANT_NODE, SEQUENCER_NODE))
     except FileError as e:
         raise ValueError(e.line()) from None
     node = PLANT_NODE
@@ -88,14 +88,7 @@ def load_params(*paths, warn: bool = True):
     ignored += [f"{SEQUENCER_NODE}.{k}" for k in sorted(flatten(
         {k: v for k, v in seq_all.items() if k in _SEQUENCER_NODE_KEYS and k not in
          ("tick_s", "line")}))]
-    from twin_runtime.params import WILDCARD_PATTERNS
-    for pat in dict.fromkeys(patterns):
-        name = pat.lstrip("/")
-        if pat in WILDCARD_PATTERNS or name in (PLANT_NODE, SEQUENCER_NODE):
-            continue
-        keys = sorted(flatten(node_section(paths, name)))
-        own = [k for k in keys if k not in flatten(node_section(paths, "__no_such_node__"))]
-        ignored += [f"{name}.{k}" for k in own]
+    ignored += others
     if warn and ignored:
         warnings.warn(f"load_params({where}): ignored {len(ignored)} key(s) that neither the "
                       f"plant model nor the trip sequencer takes: {', '.join(ignored)}",

@@ -55,8 +55,7 @@ def load_params(*paths, warn: bool = True):
     from twin_spec import IgnoredParametersWarning
 
     from antistall_twin.cli import NODE_ONLY_KEYS, NODE_SECTION, UserError, load_params_yaml
-    from twin_runtime.params import (WILDCARD_PATTERNS, ParameterError as FileError, ParamSet,
-                                     flatten, node_section)
+    from twin_runtime.params import ParameterError as FileError, flatten, node_section, other_node_keys
     if not paths:
         raise ValueError("load_params() needs at least one params file")
     try:
@@ -70,16 +69,9 @@ def load_params(*paths, warn: bool = True):
                 raise UserError(f"error: {', '.join(map(str, paths))}: node '{NODE_SECTION}': key "
                                 f"'{e.key}' = {e.value!r}: accepted {e.accepted}") from None
         plant_all = node_section(paths, NODE_SECTION)
-        patterns = [pat for _, pat in ParamSet().add_files(paths).patterns()]
-        shared = set(flatten(node_section(paths, "__no_such_node__")))
         ignored = [f"{NODE_SECTION}.{k}" for k in sorted(flatten(
             {k: v for k, v in plant_all.items() if k in NODE_ONLY_KEYS}))]
-        for pat in dict.fromkeys(patterns):
-            name = pat.lstrip("/")
-            if pat in WILDCARD_PATTERNS or name == NODE_SECTION:
-                continue
-            ignored += [f"{name}.{k}" for k in sorted(flatten(node_section(paths, name)))
-                        if k not in shared]
+        ignored += other_node_keys(paths, (NODE_SECTION,))
     except UserError as e:
         raise ValueError(str(e)) from None
     except FileError as e:

@@ -43,7 +43,7 @@ __all__ = [
     "ParameterError", "GraphError", "ParamSet", "load_params_file", "parse_set", "flatten", "unflatten",
     "declare_params", "coerce_value", "format_value", "display_path", "node_patterns_match",
     "model_error_to_parameter_error", "check_unknown_keys", "require_number",
-    "NodeParameterValueError", "node_section", "BUILTIN_DEFAULT", "ParamSource",
+    "NodeParameterValueError", "node_section", "other_node_keys", "BUILTIN_DEFAULT", "ParamSource",
     "is_wildcard_pattern", "WILDCARD_PATTERNS", "check_wildcard_keys_declared",
     "Descriptor", "make_descriptor", "describe", "docstring_descriptions", "flatten_specs",
     "SET_PARAMETER", "FieldsOf",
@@ -428,6 +428,24 @@ def node_section(paths, node_name: str, exclude: Iterable[str] = ()) -> dict:
     skip = set(exclude)
     section = ParamSet().add_files(paths).for_node(node_name)
     return unflatten({k: v for k, (v, _) in section.items() if k.split(".")[0] not in skip})
+
+
+def other_node_keys(paths, taken_nodes: Iterable[str]) -> List[str]:
+    """``node.key`` of every key the params files give to nodes other than ``taken_nodes`` (their
+    own sections, not what ``/**`` gives every node), in file order, keys sorted per node: what a
+    loader that reads only ``taken_nodes`` leaves unused. Raises ParameterError."""
+    if isinstance(paths, (str, os.PathLike)):
+        paths = [paths]
+    ps = ParamSet().add_files(paths)
+    taken = set(taken_nodes)
+    shared = set(ps.for_node("__no_such_node__"))
+    out = []
+    for pat in dict.fromkeys(pat for _, pat in ps.patterns()):
+        name = pat.lstrip("/")
+        if pat in WILDCARD_PATTERNS or name in taken:
+            continue
+        out += [f"{name}.{k}" for k in sorted(ps.for_node(name)) if k not in shared]
+    return out
 
 # --------------------------------------------------------------------------- typing rules
 
