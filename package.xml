@@ -22,6 +22,7 @@
   <!-- Python libraries, by their rosdep keys (ros/rosdistro rosdep/python.yaml) -->
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-numba</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <!-- pip-installed keys: mcap-ros2-support pulls in the mcap writer library (no key of its own) -->

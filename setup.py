@@ -56,6 +56,7 @@ setup(
     install_requires=[
         "numpy>=1.26",
         "scipy>=1.11",
+        "numba>=0.59",
         "PyYAML>=6.0",
         "mcap>=1.1",
         "mcap-ros2-support>=0.5",

@@ -7,12 +7,13 @@ import os
 import math
 import random
 
+import numpy as np
 import pytest
 
 from aeromovel_twin.model import adhesion, blower, brake, leakage, ppu, valves, vehicle
 from aeromovel_twin.model.line import curvature_max, slope_sin_max, smooth_box
 from aeromovel_twin.model.params import AeromovelParams
-from aeromovel_twin.model.plant import STATE_NAMES, Inputs, compile_constants, outputs, rhs
+from aeromovel_twin.model.plant import STATE_NAMES, Inputs, compile_constants, input_tuple, outputs, rhs
 from aeromovel_twin.model.simulator import DEFAULT_ATOL
 from aeromovel_twin.model.state import STATE, S, initial_state
 
@@ -177,9 +178,13 @@ def test_every_subsystem_function_is_called_by_the_plant(monkeypatch):
                    (line, "slope_sin_max"), (line, "curvature_max"), (ppu, "ppu_valve_openings")):
         assert getattr(plant, n) is getattr(mod, n)
     p = AeromovelParams()
+    # the model's Python source (numba compiles it with the functions it found at compile time;
+    # its py_func looks them up at call time, so the patched ones are seen)
+    model = getattr(plant.model, "py_func", plant.model)
     for xp, v in ((300.0, 5.0), (150.0, 5.0), (600.0, -5.0), (-3.0, -1.0)):   # curve, ramp, buffer
         x = initial_state(p, 300.0)
         x[S.X], x[S.V] = xp, v
-        outputs(x, Inputs(vp1=1.0, va1=1.0, va2=1.0, ppu_mode="pull", blower_speed_radps=126.0,
-                          brake_pressure_pa=1e6), compile_constants(p))
+        u = Inputs(vp1=1.0, va1=1.0, va2=1.0, ppu_mode="pull", blower_speed_radps=126.0,
+                   brake_pressure_pa=1e6)
+        model(np.array(x, float), input_tuple(u), compile_constants(p).record.view(np.recarray))
     assert called == {n for names in wanted.values() for n in names}

@@ -13,6 +13,7 @@ HERE = Path(__file__).resolve().parent
 MODULE_TO_KEY = {
     "numpy": "python3-numpy",
     "scipy": "python3-scipy",
+    "numba": "python3-numba",
     "yaml": "python3-yaml",
     "matplotlib": "python3-matplotlib",
     "mcap": "mcap-ros2-support",          # no rosdep key of its own; mcap-ros2-support needs it

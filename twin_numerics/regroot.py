@@ -23,6 +23,8 @@ import math
 
 import numpy as np
 
+from twin_numerics.jit import jit
+
 __all__ = ["reg_root", "reg_root_der", "reg_root_np", "reg_root_der_np"]
 
 _A1 = 45.0 / 32.0
@@ -30,19 +32,15 @@ _A3 = -18.0 / 32.0
 _A5 = 5.0 / 32.0
 
 
-def _check_delta(delta):
-    if not delta > 0.0 or not math.isfinite(delta):
-        raise ValueError(f"reg_root: delta = {delta!r}: accepted > 0 and finite (same unit as x)")
-
-
+@jit
 def reg_root(x, delta):
     """Regularised sign(x)*sqrt(|x|) (scalar, math module).
 
     x: argument [U], delta: transition half-width [U] (> 0). Returns [U^(1/2)].
     Exact root for |x| >= delta; C2 odd quintic blend below (module docstring).
     """
-    if not delta > 0.0:
-        _check_delta(delta)
+    if not (delta > 0.0 and delta < math.inf):
+        raise ValueError("reg_root: delta accepted > 0 and finite (same unit as x)")
     if x >= delta:
         return math.sqrt(x)
     if x <= -delta:
@@ -54,10 +52,11 @@ def reg_root(x, delta):
     return math.sqrt(delta) * xi * (_A1 + xi2 * (_A3 + xi2 * _A5))
 
 
+@jit
 def reg_root_der(x, delta):
     """d reg_root / dx (scalar) [U^(-1/2)]; finite everywhere, 45/(32 sqrt(delta)) at x = 0."""
-    if not delta > 0.0:
-        _check_delta(delta)
+    if not (delta > 0.0 and delta < math.inf):
+        raise ValueError("reg_root_der: delta accepted > 0 and finite (same unit as x)")
     ax = -x if x < 0.0 else x
     if ax >= delta:
         return 0.5 / math.sqrt(ax)

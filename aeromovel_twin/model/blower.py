@@ -17,6 +17,7 @@ Shaft power (our assumption, the paper gives none): P = max(dp, 0) * max(m, 0) /
 """
 import math
 
+from twin_numerics.jit import jit
 from twin_numerics.regroot import reg_root
 
 __all__ = ["blower_flow", "blower_power", "PSI_K", "C_EXT", "PHI_K", "PSI_SHUTOFF"]
@@ -32,6 +33,7 @@ PSI_SHUTOFF = (_LIN / C_EXT) ** 2
 _DELTA = 1e-8   # reg_root band on the normalised pressure [-]
 
 
+@jit
 def blower_flow(dp, rho_d, omega, m_max, p_max, omega_max, rho_blow):
     """Eq. (18) (+ extension): blower mass flow [kg/s] inlet -> outlet.
 
@@ -49,6 +51,7 @@ def blower_flow(dp, rho_d, omega, m_max, p_max, omega_max, rho_blow):
     return rho_d / rho_blow * m_max * phi_s
 
 
+@jit
 def blower_power(dp, m, rho_d, efficiency):
     """Shaft power [W]: hydraulic power dp * Q (Q = m / rho_d) over the efficiency; 0 if negative."""
     if dp <= 0.0 or m <= 0.0:

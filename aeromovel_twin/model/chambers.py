@@ -16,6 +16,8 @@ plant's assembly (``plant._make_core``), with the chamber lengths floored at
 ``chambers.min_length_m``.
 """
 
+from twin_numerics.jit import jit
+
 __all__ = ["entrance_pressure", "head_loss_gain"]
 
 
@@ -24,6 +26,7 @@ def head_loss_gain(f, D, R, T):
     return f / (2.0 * D * R * T)
 
 
+@jit
 def entrance_pressure(p_al, signed_length, vv, gain):
     """Eqs. (11)/(13): pressure [Pa] at a port ``signed_length`` [m] from the piston: + for a port
     behind the piston in x (chamber 1, (11)), - for a port ahead (chamber 2, (13)); vv = x'|x'|

@@ -11,6 +11,7 @@ through A_leak; from chamber 1 and 2 to the atmosphere through esp_seal * (lengt
 """
 import math
 
+from twin_numerics.jit import jit
 from twin_numerics.regroot import reg_root
 
 __all__ = ["orifice_constants", "orifice_flow"]
@@ -24,6 +25,7 @@ def orifice_constants(R, k, T):
     return c_sub, c_ch, r_crit, 1.0 / k
 
 
+@jit
 def orifice_flow(area, pa, pb, c_sub, c_ch, r_crit, inv_k, delta):
     """Mass flow from side a to side b [kg/s] through effective area [m^2]; pa, pb [Pa] (> 0)."""
     if area <= 0.0:

@@ -11,9 +11,12 @@ cross it (``junction_share``; docs/model-notes.md Aeromovel §6).
 """
 import math
 
+from twin_numerics.jit import jit
+
 __all__ = ["smooth_box", "junction_share", "slope_sin_max", "curvature_max"]
 
 
+@jit
 def smooth_box(x, x0, x1, tr):
     """0 outside [x0, x1], 1 inside [x0 + tr, x1 - tr], smoothstep ramps between (C1) [-]."""
     if x <= x0 or x >= x1:
@@ -27,6 +30,7 @@ def smooth_box(x, x0, x1, tr):
     return 1.0
 
 
+@jit
 def junction_share(dx, band):
     """Share [0..1] of a junction at dx = x_vehicle - x_junction that belongs to chamber 1 (the
     Gasometro side): 0 ahead of the vehicle, 1 behind it, a smoothstep over ``band`` [m]."""

@@ -13,19 +13,27 @@ Inputs (``Inputs``): vp1, vp2, va1, va2 openings 0..1; ppu_mode; blower_speed_ra
 brake_pressure_pa (same pressure on all callipers). vp2 has no effect on the Porto Alegre line
 (one PPU, one power valve Vp1).
 
-Assembly: the model (``_make_core``) calls one module per subsystem (vehicle, adhesion, brake,
+Assembly: the model (``model``) calls one module per subsystem (vehicle, adhesion, brake,
 chambers, valves, ppu, blower, leakage, line), each function with its equation number; editing a
-subsystem function changes the plant (the one-line balances (1), (12), (14)-(17) are written there). Speed: ``rhs`` is pure Python floats and the math module; the parameters are compiled
-once into a ``CompiledPlant`` (``compile_constants``: the ``PlantConstants`` NamedTuple, every
-constant named once, and the equations with them bound by name) and the inputs into a tuple
-(``input_tuple``); ``rhs`` accepts the dataclasses too (compiling them on the fly, slower: no
-cache). The state order is ``state.STATE``'s; the equations read and write x by ``state.S``.
+subsystem function changes the plant (the one-line balances (1), (12), (14)-(17) are written there).
+Speed: ``model`` and the subsystem functions are compiled with numba (``twin_numerics.jit``; the
+same source runs as Python without it); the parameters are compiled once into a ``CompiledPlant``
+(``compile_constants``: the ``PlantConstants`` NamedTuple, every constant named once, and the same
+values as the numpy record the model reads by name) and the inputs into a tuple (``input_tuple``).
+``rhs`` accepts the dataclasses too (compiling them on the fly, slower: no cache). The state order
+is ``state.STATE``'s; the equations read and write x by ``state.S``. PlantSimulator integrates
+``model`` with the compiled loop of ``integrator.py``.
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
 from typing import NamedTuple
+
+import numpy as np
+
+from twin_numerics.jit import ENABLED as jit_enabled
+from twin_numerics.jit import jit
 
 from .adhesion import adhesion_force, creep, eps_gain, falling_adhesion_force
 from .blower import blower_flow, blower_power
@@ -126,8 +134,8 @@ def input_tuple(u: Inputs):
 
 class PlantConstants(NamedTuple):
     """Every constant the plant's equations use, named once (SI units; built by
-    ``compile_constants`` from the parameters by keyword, bound by name in ``_make_core``). Adding
-    a constant: a field here, its value in ``compile_constants``, its use in ``_make_core``."""
+    ``compile_constants`` from the parameters by keyword, read by name in ``model``). Adding
+    a constant: a field here, its value in ``compile_constants``, its use in ``model``."""
 
     # vehicle (1), (7), end buffers
     A: float            # pipe cross-section [m^2]
@@ -210,6 +218,10 @@ class PlantConstants(NamedTuple):
     dlt_lk: float       # band of the orifice root [-]
 
 
+#: PlantConstants as a numpy record (all float64; n_half is a whole number)
+CONSTANTS_DTYPE = np.dtype([(name, np.float64) for name in PlantConstants._fields])
+
+
 def compile_constants(p: AeromovelParams) -> "CompiledPlant":
     """The compiled plant for rhs/outputs: the PlantConstants of ``p`` (units as in the
     dataclasses) and the model bound to them. Compile once and pass the result to rhs/outputs in a
@@ -256,14 +268,18 @@ def compile_constants(p: AeromovelParams) -> "CompiledPlant":
 
 class CompiledPlant:
     """The compiled plant: ``constants`` (PlantConstants, also readable as attributes: ``c.m``) and
-    ``core``, the model with those constants bound (``_make_core``). What ``compile_constants``
+    ``core(x, U, detail)``, the model at those constants (``model``). What ``compile_constants``
     returns and rhs/outputs take in a loop; equal when the constants are."""
 
-    __slots__ = ("constants", "core")
+    __slots__ = ("constants", "record")
 
     def __init__(self, constants: PlantConstants):
         self.constants = constants
-        self.core = _make_core(constants)
+        #: the same constants as a one-element numpy record array (what ``model`` reads: numba
+        #: takes an array ~20x faster than a 70-field tuple)
+        rec = np.array([tuple(float(v) for v in constants)], dtype=CONSTANTS_DTYPE)
+        # (as Python, without numba, the fields are read as attributes of a recarray's record)
+        self.record = rec if jit_enabled else rec.view(np.recarray)
 
     def __getattr__(self, name):
         return getattr(self.constants, name)
@@ -276,15 +292,77 @@ class CompiledPlant:
     def __repr__(self):
         return f"CompiledPlant({self.constants!r})"
 
+    def core(self, x, U, detail):
+        """dx/dt (list, state order) and, if ``detail``, the outputs dict; x in state order
+        (sequence of floats), U the input tuple."""
+        if not detail:
+            return derivative(_as_state(x), _as_input(U), self.record).tolist()
+        d, o = model(_as_state(x), _as_input(U), self.record)
+        return d.tolist(), _outputs_dict(o)
 
-def _make_core(c: PlantConstants):
-    """The plant's equations with the constants of ``c`` bound by name (closure variables are as
-    fast as locals: no per-call unpacking, and no positional order to keep in step)."""
-    # state indices (state.S), bound for speed
-    iX, iV, iW1, iW2, iP1AL, iP2AL, iPMT, iP0, iPM1, iP01 = (
-        int(S.X), int(S.V), int(S.W1), int(S.W2), int(S.P1AL), int(S.P2AL), int(S.PMT),
-        int(S.P0), int(S.PM1), int(S.P01))
-    N = len(S)
+
+def _as_state(x):
+    return np.asarray(x, dtype=np.float64)
+
+
+def _as_input(U):
+    return tuple([float(v) for v in U])
+
+
+# state indices (state.S), constants of the compiled model
+iX, iV, iW1, iW2, iP1AL, iP2AL, iPMT, iP0, iPM1, iP01 = (
+    int(S.X), int(S.V), int(S.W1), int(S.W2), int(S.P1AL), int(S.P2AL), int(S.PMT),
+    int(S.P0), int(S.PM1), int(S.P01))
+N_STATE = len(S)
+
+#: the entries of the model's outputs tuple, in order: (key, count); count 2 is a per-truck list
+_OUT_LAYOUT = (
+    ("position_m", 1), ("speed_mps", 1), ("acceleration_mps2", 1),
+    ("p1al_pa", 1), ("p2al_pa", 1), ("p1_pa", 1), ("p2_pa", 1), ("p_va1_pa", 1), ("p_va2_pa", 1),
+    ("maintenance_pa", 1),
+    ("ppu_outlet_pa", 1), ("ppu_inlet_pa", 1), ("ppu_distribution_pa", 1),
+    ("blower_mass_flow_kgps", 1), ("blower_power_w", 1),
+    ("wheel_speed_radps", 2), ("slip", 2), ("brake_pressure_pa", 1),
+    ("chamber1_volume_m3", 1), ("chamber2_volume_m3", 1),
+    ("m_vp1_kgps", 1), ("m_vp1_ch1_kgps", 1), ("m_vp1_ch2_kgps", 1),
+    ("m_va1_kgps", 1), ("m_va2_kgps", 1),
+    ("m_v1_kgps", 1), ("m_v2_kgps", 1), ("m_v3_kgps", 1), ("m_v4_kgps", 1),
+    ("m_leak12_kgps", 1), ("m_atm1_kgps", 1), ("m_atm2_kgps", 1),
+    ("m_maint_ch1_kgps", 1), ("m_maint_ch2_kgps", 1),
+    ("m1_kgps", 1), ("m2_kgps", 1),
+    ("pressure_force_n", 1), ("seal_force_n", 1), ("drag_force_n", 1),
+    ("adhesion_force_n", 1), ("curve_force_n", 1), ("buffer_force_n", 1),
+    ("gravity_force_n", 1), ("brake_torque_nm", 2),
+    ("sin_slope", 1), ("curvature_1pm", 1),
+)
+
+
+_N_OUT = sum(n for _, n in _OUT_LAYOUT)
+
+
+def _outputs_dict(o):
+    """The outputs dict of the model's outputs tuple (``_OUT_LAYOUT``)."""
+    if len(o) != _N_OUT:
+        raise AssertionError(f"plant.model returned {len(o)} outputs: _OUT_LAYOUT has {_N_OUT}")
+    out = {}
+    i = 0
+    for key, n in _OUT_LAYOUT:
+        if n == 1:
+            out[key] = o[i]
+        else:
+            out[key] = list(o[i:i + n])
+        i += n
+    return out
+
+
+@jit
+def model(x, U, C):
+    """The plant's equations: (dx/dt as a float64 array in state order, the outputs tuple in the
+    order of ``_OUT_LAYOUT``) at state x (float64 array, ``state.STATE`` order), input tuple U
+    (``input_tuple``: 10 floats) and the constants C (``CompiledPlant.record``: fields of
+    ``PlantConstants``). One module per subsystem, equations by number; compiled with numba
+    (twin_numerics.jit) where it is there."""
+    c = C[0]
     A = c.A
     A_al = c.A_al
     A_eq = c.A_eq
@@ -357,149 +435,131 @@ def _make_core(c: PlantConstants):
     inv_k = c.inv_k
     dlt_lk = c.dlt_lk
 
-    def core(x, U, detail):
-        """dx/dt (list, state order) and, if ``detail``, the outputs dict; x in state order, U the
-        input tuple. One module per subsystem, equations by number."""
-        xp = x[iX]
-        v = x[iV]
-        w1 = x[iW1]
-        w2 = x[iW2]
-        p1al = x[iP1AL]
-        p2al = x[iP2AL]
-        pmt = x[iPMT]
-        p0 = x[iP0]
-        pin = x[iPM1]
-        pdist = x[iP01]
-        vp1, vp2, va1, va2, u1, u2, u3, u4, omega, pbr = U
+    xp = x[iX]
+    v = x[iV]
+    w1 = x[iW1]
+    w2 = x[iW2]
+    p1al = x[iP1AL]
+    p2al = x[iP2AL]
+    pmt = x[iPMT]
+    p0 = x[iP0]
+    pin = x[iPM1]
+    pdist = x[iP01]
+    vp1, vp2, va1, va2, u1, u2, u3, u4, omega, pbr = U
 
-        # --- chambers: lengths (floored, V > 0), end buffers (vehicle.py), (11), (13) entrance
-        F_buf = buffer_force(xp, v, x_end_g, x_end_f, buf_len, buf_k, buf_c)
-        L1 = xp - x_end_g
-        if L1 < L_min:
-            L1 = L_min
-        L2 = x_end_f - xp
-        if L2 < L_min:
-            L2 = L_min
-        V1 = A * L1
-        V2 = A * L2
-        vv = v * abs(v)
-        # (11), (13) over the length of moving air between a port and the piston
-        # (docs/model-notes.md, Aeromovel §2): the PPU junction's distance to the piston on its own
-        # side (0 on the other side: there the point of the chamber closest to the PPU is the
-        # piston face), and each atmospheric valve's distance to the piston (Va1 chamber 1, Va2 2).
-        d_ppu = xp - x_ppu
-        if d_ppu > 0.0:
-            p1 = entrance_pressure(p1al, d_ppu, vv, hl_k)    # (11) junction behind, chamber 1
-            p2 = p2al
-        else:
-            p1 = p1al
-            p2 = entrance_pressure(p2al, d_ppu, vv, hl_k)    # (13) junction ahead (d_ppu <= 0)
-        d_va = xp - x_va1
-        pa1 = entrance_pressure(p1al, d_va, vv, hl_k) if d_va > 0.0 else p1al   # (11) at Va1
-        d_va = xp - x_va2
-        pa2 = entrance_pressure(p2al, d_va, vv, hl_k) if d_va < 0.0 else p2al   # (13) at Va2
+    # --- chambers: lengths (floored, V > 0), end buffers (vehicle.py), (11), (13) entrance
+    F_buf = buffer_force(xp, v, x_end_g, x_end_f, buf_len, buf_k, buf_c)
+    L1 = xp - x_end_g
+    if L1 < L_min:
+        L1 = L_min
+    L2 = x_end_f - xp
+    if L2 < L_min:
+        L2 = L_min
+    V1 = A * L1
+    V2 = A * L2
+    vv = v * abs(v)
+    # (11), (13) over the length of moving air between a port and the piston
+    # (docs/model-notes.md, Aeromovel §2): the PPU junction's distance to the piston on its own
+    # side (0 on the other side: there the point of the chamber closest to the PPU is the
+    # piston face), and each atmospheric valve's distance to the piston (Va1 chamber 1, Va2 2).
+    d_ppu = xp - x_ppu
+    if d_ppu > 0.0:
+        p1 = entrance_pressure(p1al, d_ppu, vv, hl_k)    # (11) junction behind, chamber 1
+        p2 = p2al
+    else:
+        p1 = p1al
+        p2 = entrance_pressure(p2al, d_ppu, vv, hl_k)    # (13) junction ahead (d_ppu <= 0)
+    d_va = xp - x_va1
+    pa1 = entrance_pressure(p1al, d_va, vv, hl_k) if d_va > 0.0 else p1al   # (11) at Va1
+    d_va = xp - x_va2
+    pa2 = entrance_pressure(p2al, d_va, vv, hl_k) if d_va < 0.0 else p2al   # (13) at Va2
 
-        # --- valves (19): Vp1 into whichever chamber holds the PPU junction (shared over the
-        # band, line.junction_share), Va1 (chamber 1), Va2 (chamber 2)
-        s_ppu = junction_share(d_ppu, band)
-        m_vp1_1 = shared_valve_flow(k_vp, vp1, s_ppu, pdist, p1, dlt)
-        m_vp1_2 = shared_valve_flow(k_vp, vp1, 1.0 - s_ppu, pdist, p2, dlt)
-        m_va1 = valve_flow(k_va, va1, pa1, patm, dlt)
-        m_va2 = valve_flow(k_va, va2, pa2, patm, dlt)
+    # --- valves (19): Vp1 into whichever chamber holds the PPU junction (shared over the
+    # band, line.junction_share), Va1 (chamber 1), Va2 (chamber 2)
+    s_ppu = junction_share(d_ppu, band)
+    m_vp1_1 = shared_valve_flow(k_vp, vp1, s_ppu, pdist, p1, dlt)
+    m_vp1_2 = shared_valve_flow(k_vp, vp1, 1.0 - s_ppu, pdist, p2, dlt)
+    m_va1 = valve_flow(k_va, va1, pa1, patm, dlt)
+    m_va2 = valve_flow(k_va, va2, pa2, patm, dlt)
 
-        # --- PPU directional valves (19) and blower (18)
-        m_v1 = valve_flow(k_ppu, u1, patm, pin, dlt)
-        m_v2 = valve_flow(k_ppu, u2, pdist, pin, dlt)
-        m_v3 = valve_flow(k_ppu, u3, p0, patm, dlt)
-        m_v4 = valve_flow(k_ppu, u4, p0, pdist, dlt)
-        rho_d = (p0 if p0 > 1.0 else 1.0) / RT
-        m_bl = blower_flow(p0 - pin, rho_d, omega, m_max, p_max, w_max, rho_blow)
+    # --- PPU directional valves (19) and blower (18)
+    m_v1 = valve_flow(k_ppu, u1, patm, pin, dlt)
+    m_v2 = valve_flow(k_ppu, u2, pdist, pin, dlt)
+    m_v3 = valve_flow(k_ppu, u3, p0, patm, dlt)
+    m_v4 = valve_flow(k_ppu, u4, p0, pdist, dlt)
+    rho_d = (p0 if p0 > 1.0 else 1.0) / RT
+    m_bl = blower_flow(p0 - pin, rho_d, omega, m_max, p_max, w_max, rho_blow)
 
-        # --- leakages (section 3.4)
-        m_12 = orifice_flow(a_leak, p1al, p2al, c_sub, c_ch, r_crit, inv_k, dlt_lk)
-        m_atm1 = orifice_flow(gap * L1, p1al, patm, c_sub, c_ch, r_crit, inv_k, dlt_lk)
-        m_atm2 = orifice_flow(gap * L2, p2al, patm, c_sub, c_ch, r_crit, inv_k, dlt_lk)
+    # --- leakages (section 3.4)
+    m_12 = orifice_flow(a_leak, p1al, p2al, c_sub, c_ch, r_crit, inv_k, dlt_lk)
+    m_atm1 = orifice_flow(gap * L1, p1al, patm, c_sub, c_ch, r_crit, inv_k, dlt_lk)
+    m_atm2 = orifice_flow(gap * L2, p2al, patm, c_sub, c_ch, r_crit, inv_k, dlt_lk)
 
-        # --- maintenance branch V_odesv (section 4.3), attached to the chamber on its side
-        s_mt = junction_share(xp - x_mt, band)
-        m_b1 = valve_flow(k_j, s_mt, pmt, p1al, dlt)     # the junction as a valve opened by s_mt
-        m_b2 = valve_flow(k_j, 1.0 - s_mt, pmt, p2al, dlt)
+    # --- maintenance branch V_odesv (section 4.3), attached to the chamber on its side
+    s_mt = junction_share(xp - x_mt, band)
+    m_b1 = valve_flow(k_j, s_mt, pmt, p1al, dlt)     # the junction as a valve opened by s_mt
+    m_b2 = valve_flow(k_j, 1.0 - s_mt, pmt, p2al, dlt)
 
-        # --- (21), (22) net chamber flows; (12), (14) chamber pressures (chambers.py)
-        m1 = m_vp1_1 - m_va1 - m_12 - m_atm1 + m_b1
-        m2 = m_vp1_2 - m_va2 + m_12 - m_atm2 + m_b2
-        dp1 = (-p1al * k * A * v + RkT * m1) / V1            # (12)
-        dp2 = (p2al * k * A * v + RkT * m2) / V2             # (14)
-        dpmt = -RkT * (m_b1 + m_b2) / V_mt                   # V_odesv, a fixed volume as (15)
-        # (15)-(17) PPU volumes (ppu.py)
-        dp0 = RkT * (m_bl - m_v3 - m_v4) / V0
-        dpin = RkT * (m_v1 + m_v2 - m_bl) / Vm1
-        dpdist = RkT * (m_v4 - m_v2 - m_vp1_1 - m_vp1_2) / V01
+    # --- (21), (22) net chamber flows; (12), (14) chamber pressures (chambers.py)
+    m1 = m_vp1_1 - m_va1 - m_12 - m_atm1 + m_b1
+    m2 = m_vp1_2 - m_va2 + m_12 - m_atm2 + m_b2
+    dp1 = (-p1al * k * A * v + RkT * m1) / V1            # (12)
+    dp2 = (p2al * k * A * v + RkT * m2) / V2             # (14)
+    dpmt = -RkT * (m_b1 + m_b2) / V_mt                   # V_odesv, a fixed volume as (15)
+    # (15)-(17) PPU volumes (ppu.py)
+    dp0 = RkT * (m_bl - m_v3 - m_v4) / V0
+    dpin = RkT * (m_v1 + m_v2 - m_bl) / Vm1
+    dpdist = RkT * (m_v4 - m_v2 - m_vp1_1 - m_vp1_2) / V01
 
-        # --- wheels: (4) creep, (2)-(3) adhesion, (6) brake torque, (5) wheel dynamics
-        slip1 = creep(v, w1, r_w, v_reg)
-        slip2 = creep(v, w2, r_w, v_reg)
-        if falling:     # Polach's falling friction (P), adhesion.py; not in the paper, off by default
-            F1 = falling_adhesion_force(slip1, v - w1 * r_w, W, mu, k_eps, fric_A, fric_B)
-            F2 = falling_adhesion_force(slip2, v - w2 * r_w, W, mu, k_eps, fric_A, fric_B)
-        else:
-            F1 = adhesion_force(slip1, W, mu, k_eps)
-            F2 = adhesion_force(slip2, W, mu, k_eps)
-        G1 = brake_torque(w1, pbr, br_mu_e, br_mu_v, br_Ar, w_stiction)
-        G2 = brake_torque(w2, pbr, br_mu_e, br_mu_v, br_Ar, w_stiction)
-        dw1 = wheel_accel(w1, G1, c_wh, 0.0, F1, r_w, J_w)
-        dw2 = wheel_accel(w2, G2, c_wh, 0.0, F2, r_w, J_w)
-        F_adh = n_half * (F1 + F2)
+    # --- wheels: (4) creep, (2)-(3) adhesion, (6) brake torque, (5) wheel dynamics
+    slip1 = creep(v, w1, r_w, v_reg)
+    slip2 = creep(v, w2, r_w, v_reg)
+    if falling:     # Polach's falling friction (P), adhesion.py; not in the paper, off by default
+        F1 = falling_adhesion_force(slip1, v - w1 * r_w, W, mu, k_eps, fric_A, fric_B)
+        F2 = falling_adhesion_force(slip2, v - w2 * r_w, W, mu, k_eps, fric_A, fric_B)
+    else:
+        F1 = adhesion_force(slip1, W, mu, k_eps)
+        F2 = adhesion_force(slip2, W, mu, k_eps)
+    G1 = brake_torque(w1, pbr, br_mu_e, br_mu_v, br_Ar, w_stiction)
+    G2 = brake_torque(w2, pbr, br_mu_e, br_mu_v, br_Ar, w_stiction)
+    dw1 = wheel_accel(w1, G1, c_wh, 0.0, F1, r_w, J_w)
+    dw2 = wheel_accel(w2, G2, c_wh, 0.0, F2, r_w, J_w)
+    F_adh = n_half * (F1 + F2)
 
-        # --- vehicle (1) with (7) (vehicle.py); the line's slope and curvature (line.py)
-        F_seal = seal_friction(v, f_seal_gf, f_seal_fg, b_seal, v_stiction)
-        F_drag = drag_force(v, v_air, c_drag, A_eq, rho_air)
-        kap = kappa_max * smooth_box(xp, curve0, curve1, tr) if curve0 < xp < curve1 else 0.0
-        F_ext = curve_force(v, m, mu, kap)
-        sphi = sin_max * smooth_box(xp, ramp0, ramp1, tr) if ramp0 < xp < ramp1 else 0.0
-        F_p = A_al * (p1al - p2al)
-        acc = (F_p - F_seal - F_drag - F_adh - F_ext + F_buf) / m - g * sphi     # (1)
+    # --- vehicle (1) with (7) (vehicle.py); the line's slope and curvature (line.py)
+    F_seal = seal_friction(v, f_seal_gf, f_seal_fg, b_seal, v_stiction)
+    F_drag = drag_force(v, v_air, c_drag, A_eq, rho_air)
+    kap = kappa_max * smooth_box(xp, curve0, curve1, tr) if curve0 < xp < curve1 else 0.0
+    F_ext = curve_force(v, m, mu, kap)
+    sphi = sin_max * smooth_box(xp, ramp0, ramp1, tr) if ramp0 < xp < ramp1 else 0.0
+    F_p = A_al * (p1al - p2al)
+    acc = (F_p - F_seal - F_drag - F_adh - F_ext + F_buf) / m - g * sphi     # (1)
 
-        d = [0.0] * N
-        d[iX] = v
-        d[iV] = acc
-        d[iW1] = dw1
-        d[iW2] = dw2
-        d[iP1AL] = dp1
-        d[iP2AL] = dp2
-        d[iPMT] = dpmt
-        d[iP0] = dp0
-        d[iPM1] = dpin
-        d[iP01] = dpdist
-        if not detail:
-            return d
-        return d, {
-            "position_m": xp, "speed_mps": v, "acceleration_mps2": acc,
-            "p1al_pa": p1al, "p2al_pa": p2al, "p1_pa": p1, "p2_pa": p2,
-            "p_va1_pa": pa1, "p_va2_pa": pa2,
-            "maintenance_pa": pmt,
-            "ppu_outlet_pa": p0, "ppu_inlet_pa": pin, "ppu_distribution_pa": pdist,
-            "blower_mass_flow_kgps": m_bl,
-            "blower_power_w": blower_power(p0 - pin, m_bl, rho_d, eta),
-            "wheel_speed_radps": [w1, w2],
-            "slip": [slip1, slip2],
-            "brake_pressure_pa": pbr,
-            "chamber1_volume_m3": V1, "chamber2_volume_m3": V2,
-            # flows [kg/s], signs as in (15)-(17), (21)-(22)
-            "m_vp1_kgps": m_vp1_1 + m_vp1_2, "m_vp1_ch1_kgps": m_vp1_1, "m_vp1_ch2_kgps": m_vp1_2,
-            "m_va1_kgps": m_va1, "m_va2_kgps": m_va2,
-            "m_v1_kgps": m_v1, "m_v2_kgps": m_v2, "m_v3_kgps": m_v3, "m_v4_kgps": m_v4,
-            "m_leak12_kgps": m_12, "m_atm1_kgps": m_atm1, "m_atm2_kgps": m_atm2,
-            "m_maint_ch1_kgps": m_b1, "m_maint_ch2_kgps": m_b2,
-            "m1_kgps": m1, "m2_kgps": m2,
-            # forces [N]
-            "pressure_force_n": F_p, "seal_force_n": F_seal, "drag_force_n": F_drag,
-            "adhesion_force_n": F_adh, "curve_force_n": F_ext, "buffer_force_n": F_buf,
-            "gravity_force_n": m * g * sphi, "brake_torque_nm": [G1, G2],
-            "sin_slope": sphi, "curvature_1pm": kap,
-        }
+    d = np.empty(N_STATE)
+    d[iX] = v
+    d[iV] = acc
+    d[iW1] = dw1
+    d[iW2] = dw2
+    d[iP1AL] = dp1
+    d[iP2AL] = dp2
+    d[iPMT] = dpmt
+    d[iP0] = dp0
+    d[iPM1] = dpin
+    d[iP01] = dpdist
+    # the outputs, in the order of _OUT_LAYOUT (SI units; flows [kg/s] with the signs of
+    # (15)-(17), (21)-(22); forces [N])
+    return d, (xp, v, acc, p1al, p2al, p1, p2, pa1, pa2, pmt, p0, pin, pdist,
+               m_bl, blower_power(p0 - pin, m_bl, rho_d, eta),
+               w1, w2, slip1, slip2, pbr, V1, V2,
+               m_vp1_1 + m_vp1_2, m_vp1_1, m_vp1_2, m_va1, m_va2,
+               m_v1, m_v2, m_v3, m_v4, m_12, m_atm1, m_atm2, m_b1, m_b2, m1, m2,
+               F_p, F_seal, F_drag, F_adh, F_ext, F_buf, m * g * sphi, G1, G2, sphi, kap)
 
-    return core
+
+@jit
+def derivative(x, U, C):
+    """dx/dt of ``model`` alone (its outputs are not boxed for Python: ~1 us a call from Python)."""
+    return model(x, U, C)[0]
 
 
 def _c_u(u, p):
@@ -511,20 +571,19 @@ def _c_u(u, p):
 def rhs(t, x, u, p):
     """dx/dt [state units/s] (list of floats). u: Inputs or input_tuple; p: AeromovelParams or
     compile_constants(p)."""
-    c = p if type(p) is CompiledPlant else compile_constants(p)
-    U = u if type(u) is tuple else input_tuple(u)
+    c, U = _c_u(u, p)
     return c.core(x, U, False)
 
 
 def outputs(x, u, p) -> dict:
     """Named outputs (SI units: m, m/s, m/s^2, Pa, kg/s, W, rad/s, N) at state x with input u."""
     c, U = _c_u(u, p)
-    return c.core([float(v) for v in x], U, True)[1]
+    return c.core(x, U, True)[1]
 
 
 def rhs_and_outputs(x, u, p):
     """(dx/dt as in ``rhs``, the ``outputs`` dict) from one evaluation of the model at x, u.
-    x: list of floats (STATE_NAMES order)."""
+    x: sequence of floats (STATE_NAMES order)."""
     c, U = _c_u(u, p)
     return c.core(x, U, True)
 
@@ -534,10 +593,5 @@ def flows(x, u, p) -> dict:
     return outputs(x, u, p)
 
 
-def _output_names():
-    p = AeromovelParams()
-    return tuple(compile_constants(p).core(initial_state(p), input_tuple(Inputs()), True)[1])
-
-
-#: the keys of ``outputs()`` (computed once at import)
-OUTPUT_NAMES = _output_names()
+#: the keys of ``outputs()``, in order
+OUTPUT_NAMES = tuple(key for key, _ in _OUT_LAYOUT)

@@ -4,17 +4,21 @@
     sim.advance(0.05, Inputs(vp1=1.0, va1=1.0, ppu_mode="pull", blower_speed_radps=126.0))
     sim.t, sim.x, sim.outputs(u)
 
-The parameters are compiled once into a ``PlantConstants`` and inputs into a tuple (cached per Inputs
-object), so the hot path is pure-float Python. Default tolerances: rtol 1e-6 and a per-state atol
-(``state.DEFAULT_ATOL``: 1e-4 m, 1e-6 m/s: below the 1e-4 m/s stiction band of the seals,
+The parameters are compiled once into a ``CompiledPlant`` and inputs into a tuple (cached per Inputs
+object). With numba (twin_numerics.jit) the integration runs in ``integrator.PlantIntegrator``, the
+ZohStepper loop compiled together with the plant's equations; without it, in ZohStepper itself (the
+same steps; ``test_aeromovel_model_integrator.py``). Default tolerances: rtol 1e-6 and a per-state
+atol (``state.DEFAULT_ATOL``: 1e-4 m, 1e-6 m/s: below the 1e-4 m/s stiction band of the seals,
 1e-4 rad/s, 1 Pa).
 """
 from __future__ import annotations
 
 import math
 
+from twin_numerics import jit
 from twin_numerics.stepper import ZohStepper
 
+from .integrator import PlantIntegrator
 from .params import AeromovelParams, ParameterError
 from .plant import Inputs, compile_constants, input_tuple, rhs, rhs_and_outputs
 from .state import DEFAULT_ATOL, STATE_NAMES, initial_state
@@ -47,11 +51,14 @@ class PlantSimulator:
             raise ParameterError("x0", x0, f"{len(STATE_NAMES)} states ({', '.join(STATE_NAMES)})")
         if not all(math.isfinite(v) for v in x0):
             raise ParameterError("x0", x0, "finite values")
-        self._stepper = ZohStepper(rhs, t0, x0, self.c, rtol=rtol, atol=atol, h_max=h_max,
-                                   state_as="list", autonomous=True, jac_max_age=jac_max_age,
-                                   jac_input_tol=(JAC_INPUT_TOL if jac_input_tol is None
-                                                  else jac_input_tol),
-                                   h_input_change=True)
+        tol = JAC_INPUT_TOL if jac_input_tol is None else jac_input_tol
+        if jit.ENABLED:      # the compiled loop (integrator.py), the same steps as the one below
+            self._stepper = PlantIntegrator(self.c, t0, x0, rtol=rtol, atol=atol, h_max=h_max,
+                                            jac_max_age=jac_max_age, jac_input_tol=tol)
+        else:
+            self._stepper = ZohStepper(rhs, t0, x0, self.c, rtol=rtol, atol=atol, h_max=h_max,
+                                       state_as="list", autonomous=True, jac_max_age=jac_max_age,
+                                       jac_input_tol=tol, h_input_change=True)
         self._u_obj = None
         self._u_tup = None
 
@@ -87,6 +94,6 @@ class PlantSimulator:
         The same model evaluation gives dx/dt at the current state, which the stepper takes as
         the first stage of the next ``advance`` with the same u (one rhs call fewer per tick)."""
         U = self._tuple(u)
-        d, out = rhs_and_outputs(self._stepper.x.tolist(), U, self.c)
+        d, out = rhs_and_outputs(self._stepper.x, U, self.c)
         self._stepper.provide_derivative(U, d)
         return out

@@ -5,11 +5,13 @@ Here ``u`` is the opening fraction 0..1 and ``k_qm`` the full-open gain Cd * A_v
 [kg/(s Pa^0.5)] (docs/model-notes.md (Aeromovel), "Valve law"). sqrt(|dp|) sgn(dp) is replaced by
 reg_root(dp, delta): exact for |dp| >= delta, a C2 odd quintic below, finite slope at dp = 0.
 """
+from twin_numerics.jit import jit
 from twin_numerics.regroot import reg_root
 
 __all__ = ["valve_flow", "shared_valve_flow", "reg_root"]
 
 
+@jit
 def valve_flow(k_qm, u, p_u, p_d, delta):
     """Eq. (19): mass flow from the p_u side to the p_d side [kg/s] (negative = reverse).
 
@@ -20,6 +22,7 @@ def valve_flow(k_qm, u, p_u, p_d, delta):
     return k_qm * u * reg_root(p_u - p_d, delta)
 
 
+@jit
 def shared_valve_flow(k_qm, u, share, p_u, p_d, delta):
     """Eq. (19) for the part ``share`` [0..1] of a valve's opening that feeds one side of a junction
     (Vp1 while the pistons cross the PPU junction, docs/model-notes.md Aeromovel §6) [kg/s]."""

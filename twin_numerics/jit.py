@@ -1,0 +1,32 @@
+"""``jit``: compile a scalar numerics function with numba (nopython, cached on disk), or leave it as
+Python where numba is absent or switched off.
+
+The Aeromovel plant's equations and its integrator kernel run ~20 times faster compiled
+(docs/performance.md, closed loop). The functions stay valid Python: with numba missing, or with
+``NUMBA_DISABLE_JIT=1`` (numba's own switch, e.g. for coverage and mutation testing), ``jit``
+returns the function unchanged and everything runs as Python, only slower. ``ENABLED`` says which.
+
+Compiled code is cached in the package's ``__pycache__`` (numba's ``cache=True``): the first run
+after an install compiles (~10-20 s for the plant), later runs load the cache.
+"""
+from __future__ import annotations
+
+import os
+
+__all__ = ["jit", "ENABLED"]
+
+try:  # pragma: no cover - which branch runs depends on the machine
+    if os.environ.get("NUMBA_DISABLE_JIT", "0") not in ("", "0"):
+        raise ImportError("NUMBA_DISABLE_JIT")
+    import numba as _numba
+except ImportError:  # pragma: no cover
+    _numba = None
+
+ENABLED = _numba is not None
+
+
+def jit(fn):
+    """``numba.njit(cache=True)(fn)`` when numba is there, else ``fn`` itself."""
+    if _numba is None:
+        return fn
+    return _numba.njit(cache=True)(fn)
