@@ -48,6 +48,8 @@ CASES = [
 LAYOUTS = [
     ([], 0, []),
     ([], 0, [1.5]),
+    ([], 0, [0.25, -1.0, 3.0, 1e-9, 7.0]),     # the recorder's fast path: empty layout
+    ([], 1, [2.0, 4.0]),                      # a data_offset: not the fast path
     ([("", 0, 0)], 3, []),
     ([("a", 2, 2)], 0, [1.0, 2.0]),
     ([("ab", 2, 6), ("xyz", 3, 3)], 1, [float(i) for i in range(7)]),

@@ -165,8 +165,27 @@ def _put_f64_seq(buf, data):
         buf.b += raw
 
 
+_F64MA_PREFIX = {}     # n -> the bytes before the data of an empty-layout Float64MultiArray
+
+
+def _f64ma_prefix(n):
+    """Header, an empty layout (0 dims, data_offset 0), the length n and the pad to 8 of the data:
+    what _put_layout and _put_f64_seq write before the doubles (cached per n)."""
+    pre = HEADER + _U32.pack(0) + _U32.pack(0) + _U32.pack(n) + (b"\x00" * 4 if n else b"")
+    if len(_F64MA_PREFIX) < 64:
+        _F64MA_PREFIX[n] = pre
+    return pre
+
+
 def _ser_f64_multiarray(msg):
     try:
+        layout = msg.layout
+        if not layout.dim and layout.data_offset == 0:
+            # the usual message (a plain vector): the same bytes as below, without the buffer
+            raw = float64_array(msg.data)
+            n = len(raw) >> 3
+            pre = _F64MA_PREFIX.get(n)
+            return (pre if pre is not None else _f64ma_prefix(n)) + raw
         buf = _Buf()
         _put_layout(buf, msg.layout)
         _put_f64_seq(buf, msg.data)
