@@ -12,6 +12,7 @@ aeromovel_trip_sequencer:
 aeromovel_trajectory_controller:
   ros__parameters:
     tick_s: 0.05
+    republish_period_s: 0.25       # on change, and all again every 0.25 s (< the plant's command_timeout_s 0.5)
     air_brake_stand_in: 0          # 1: the trajectory controller also brakes (a graph without the brake controller)
     profile:
       v_max_mps: 12.0

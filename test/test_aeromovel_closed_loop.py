@@ -121,3 +121,16 @@ def test_blower_speed_mode_meets_the_same_targets():
         assert abs(leg["stop_error_m"]) <= 0.05
         assert leg["max_abs_acceleration_mps2"] <= 1.0 and leg["max_abs_jerk_mps3"] <= 1.0
     assert max(d["dip_mps"] for d in ppu_inversion_dips(rec, LINE.ppu_m)) <= 0.5
+
+
+def test_commands_on_change_give_the_same_trip_as_commands_every_tick(runs):
+    """The plant holds its last command, so the controllers' publishing on change (with the 0.25 s
+    refresh) feeds it the very inputs of publishing every tick: the same trajectory, bit for bit."""
+    every = {f"{n}.republish_period_s=0.0" for n in ("aeromovel_trajectory_controller",
+                                                       "aeromovel_brake_controller")}
+    summary, rec = run_graph(sets=[f"aeromovel_plant.vehicle.mass_kg={MASSES[-1]}", *sorted(every)])
+    summary0, rec0 = runs[MASSES[-1]]
+    assert np.array_equal(rec["x"], rec0["x"]) and np.array_equal(rec["v"], rec0["v"])
+    assert [leg["stop_position_m"] for leg in summary["legs"]] == \
+        [leg["stop_position_m"] for leg in summary0["legs"]]
+    assert np.array_equal(rec["brake"], rec0["brake"])

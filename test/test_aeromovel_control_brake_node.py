@@ -1,5 +1,5 @@
 """The aeromovel_brake_controller node on the local backend with the real plant and sensors nodes:
-ownership by phase, a command stream every tick, the mass estimate, malformed messages, parameters."""
+ownership by phase, commands on change and refreshed, the mass estimate, malformed messages, parameters."""
 import math
 import os
 from collections import defaultdict
@@ -46,26 +46,38 @@ def _graph(script, parameters=None):
     return g, brake, seen
 
 
-def test_commands_only_while_owning_every_tick_and_finite():
+@pytest.mark.parametrize("period_s", [0.25, 0.0])
+def test_commands_only_while_owning_on_change_and_refreshed_and_finite(period_s):
+    """While it owns them, each command is sent on change and again within republish_period_s
+    (the plant's watchdog and late joiners); 0 = every tick."""
     ref_good = [0.0, 0.0, 0.0, 655.0, 3.0]
     script = [(0.05, T.PHASE, String, "gf_pull"), (1.0, T.PHASE, String, "gf_braking"),
               (1.5, bn.REFERENCE, Float64MultiArray, [math.nan, 0.0, 0.0, 655.0, 2.0]),
               (1.55, bn.REFERENCE, Float64MultiArray, [1.0, 2.0]),
               (1.6, bn.REFERENCE, Float64MultiArray, ref_good),
               (2.5, T.PHASE, String, "stopped_fazenda")]
-    g, brake, seen = _graph(script)
+    g, brake, seen = _graph(script, {"republish_period_s": period_s})
     g.run(int(3.0e9))
     vp1 = seen[T.COMMANDS["vp1"]]
     times = [t for t, _ in vp1]
-    assert times and min(times) >= 1.0                 # nothing before the braking phase
+    assert times and 1.0 <= min(times) <= 1.05 + 1e-9   # from the braking entry, not before
     n_owned = round((3.0 - 1.05) / 0.05) + 1
     for key in bn.OWNED_COMMANDS:
         vals = seen[T.COMMANDS[key]]
-        assert abs(len(vals) - n_owned) <= 1, key       # every tick while owning
         assert all(math.isfinite(v) for _, v in vals)
+        ts = [t for t, _ in vals]
+        if period_s == 0.0:
+            assert abs(len(vals) - n_owned) <= 1, key   # every tick while owning
+        else:
+            assert len(vals) < n_owned, key              # not every tick: at rest nothing changes
+            assert max(b - a for a, b in zip(ts, ts[1:])) <= period_s + 0.05 + 1e-9, key
+            assert ts[-1] >= 3.0 - period_s - 0.05 - 1e-9, key
+        # what was sent, held until the next message, is what the controller commanded each tick
     assert seen[T.COMMANDS["brake_pressure_pa"]][-1][1] == 9.4e6      # held at the station
     mass = seen[bn.MASS_ESTIMATE]
-    assert len(mass) >= 55 and all(v == 10922.0 for _, v in mass)     # at rest: no excitation
+    assert mass and all(v == 10922.0 for _, v in mass)                # at rest: no excitation
+    mts = [t for t, _ in mass]
+    assert max(b - a for a, b in zip(mts, mts[1:])) <= period_s + 0.05 + 1e-9   # the heartbeat
     wheels = seen[sensors_node.MEASURED_WHEEL_SPEEDS]
     assert wheels and all(len(w) == 2 for _, w in wheels)
     assert len(seen[bn.ABS_ACTIVE]) == len(mass)

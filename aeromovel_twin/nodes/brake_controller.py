@@ -11,12 +11,14 @@ segment]), /aeromovel/trip/phase (String), and the commands /aeromovel/brake/pre
 /aeromovel/valves/vp1/command (whoever publishes them: the mass estimate needs the brake pressure
 commanded all trip long; Vp1 is closed from its last value at the braking entry).
 
-Publishes, every tick while it owns them (phases ``*_braking``, ``safe_stop``, ``stopped_*``,
-``done``): /aeromovel/valves/{vp1, va1, va2}/command and /aeromovel/brake/pressure_command; every
-tick: /aeromovel/control/mass_estimate (Float64, kg), /aeromovel/control/abs_active (Bool),
-/aeromovel/control/wheel_slip (Float64MultiArray, measured slip per truck).
+Publishes, on change and all again every ``republish_period_s`` (0.25 s: within the plant's 0.5 s
+command watchdog and the sequencer's alive timeout), while it owns them (phases ``*_braking``,
+``safe_stop``, ``stopped_*``, ``done``): /aeromovel/valves/{vp1, va1, va2}/command and
+/aeromovel/brake/pressure_command; all trip long: /aeromovel/control/mass_estimate (Float64, kg),
+/aeromovel/control/abs_active (Bool), /aeromovel/control/wheel_slip (Float64MultiArray, measured
+slip per truck).
 
-Parameters: ``tick_s``; the sections ``brake_control.*`` (gains tunable), ``abs.*``,
+Parameters: ``tick_s``, ``republish_period_s``; the sections ``brake_control.*`` (gains tunable), ``abs.*``,
 ``mass_estimator.*`` (twin_spec Sections: ranges and units in their descriptors; the tunable
 ones may be set on the running node), and the line geometry ``line.*`` (the ``/**`` section).
 A malformed message (non-finite value, wrong length) is ignored with a throttled warning; the
@@ -31,6 +33,7 @@ from twin_runtime.msg import Bool, Float64, Float64MultiArray, String
 from twin_runtime.node import run_node
 from twin_runtime.throttle import WarningThrottle
 from twin_runtime.params import declare_params
+from twin_runtime.republish import OnChange
 from twin_spec import Section, param
 
 from aeromovel_twin import topics as T
@@ -58,6 +61,11 @@ class BrakeNodeParams(Section):
 
     tick_s: float = param(0.05, 0.001, 1.0, lo_open=False, unit="s",
                           description="period of the controller's timer [s]")
+    republish_period_s: float = param(0.25, 0.0, 60.0, lo_open=False, unit="s",
+                                      description="the commands and the estimate, ABS and slip "
+                                                  "topics are published on change and all again "
+                                                  "every republish_period_s (0 = every tick); keep "
+                                                  "it below the plant's command_timeout_s [s]")
 
 
 NODE_DEFAULTS = BrakeNodeParams().to_dict()
@@ -76,6 +84,8 @@ class BrakeControllerNode:
                                         "line": LineParams()}],
                                 on_change=self._on_parameter)
         self.tick_s = float(values.pop("tick_s"))
+        self._out = OnChange(values.pop("republish_period_s"))
+        self._owned = False
         self.line = LineParams.from_dict(values.pop("line"))
         self._sections = {k: cls.from_dict(values[k]) for k, cls in _SECTIONS.items()}
         self.ctrl = StationStopController(self._sections["brake_control"], self._sections["abs"],
@@ -162,16 +172,27 @@ class BrakeControllerNode:
             m.reference = None
         cmd = self.ctrl.step(self.tick_s, m)
         self.last = cmd
+        out = self._out
+        out.begin(self._clock.now().nanoseconds)
+        if cmd.owned != self._owned:
+            # taking the commands over (another controller set them meanwhile): send them all
+            out.forget()
+            self._owned = cmd.owned
         if cmd.owned:
             for key, value in cmd.as_inputs().items():
                 v = float(value)
-                self._pubs[key].publish(Float64(data=v if math.isfinite(v) else 0.0))
+                v = v if math.isfinite(v) else 0.0
+                if out.changed(key, v):
+                    self._pubs[key].publish(Float64(data=v))
         mh = cmd.mass_estimate_kg
-        if math.isfinite(mh):
+        if math.isfinite(mh) and out.changed("mass", mh):
             self._mass_pub.publish(Float64(data=float(mh)))
-        self._abs_pub.publish(Bool(data=bool(cmd.abs_active)))
-        self._slip_pub.publish(Float64MultiArray(data=[float(s) if math.isfinite(s) else 0.0
-                                                       for s in cmd.slips]))
+        active = bool(cmd.abs_active)
+        if out.changed("abs", active):
+            self._abs_pub.publish(Bool(data=active))
+        slips = tuple(float(s) if math.isfinite(s) else 0.0 for s in cmd.slips)
+        if out.changed("slip", slips):
+            self._slip_pub.publish(Float64MultiArray(data=list(slips)))
 
 
 def main(args=None):

@@ -8,6 +8,7 @@ from twin_runtime.msg import Float64, Float64MultiArray, String
 from twin_runtime.node import run_node
 from twin_runtime.throttle import WarningThrottle
 from twin_runtime.params import declare_params
+from twin_runtime.republish import OnChange
 from twin_spec import Section, param
 
 from aeromovel_twin.control.profile import ProfileLimits
@@ -32,6 +33,11 @@ class TrajectoryNodeParams(Section):
     air_brake_stand_in: int = param(0, 0, 1, lo_open=False, integer=True,
                                     description="1 = also brake in the braking phases (a graph "
                                                 "without the brake controller), 0 = no")
+    republish_period_s: float = param(0.25, 0.0, 60.0, lo_open=False, unit="s",
+                                      description="the reference and the commands are published on "
+                                                  "change and all again every republish_period_s "
+                                                  "(0 = every tick); keep it below the plant's "
+                                                  "command_timeout_s [s]")
 
 
 NODE_DEFAULTS = TrajectoryNodeParams().to_dict()
@@ -43,7 +49,7 @@ class TrajectoryControllerNode:
 
     Parameters: ``profile.*`` (``control.profile.ProfileLimits``: v_max_mps 12, a_max_mps2 1,
     j_max_mps3 1), ``cascade.*`` (``control.propulsion.CascadeParams``: mode 0 = Vp1 aperture,
-    1 = blower speed; the gains), ``tick_s`` [s] and ``air_brake_stand_in`` (1 = also brake in the
+    1 = blower speed; the gains), ``tick_s`` [s], ``republish_period_s`` [s] and ``air_brake_stand_in`` (1 = also brake in the
     braking phases with ``AirBrakeStandIn``, for a graph without the brake controller), the line
     ``line.*`` (the ``/**`` section). The controller's model of the pneumatics is the default
     ``AeromovelParams`` on that line (a design model: it never reads the plant's parameters or its
@@ -53,7 +59,8 @@ class TrajectoryControllerNode:
     Subscribes the phase and set-point of the sequencer (``/aeromovel/trip/phase``,
     ``/aeromovel/trip/setpoint``), the measured position, speed and piston-face pressures
     (``/aeromovel/measured/...``), the PPU distribution pressure and the mass estimate. Every tick
-    (once a phase, a set-point and a measurement have arrived) publishes
+    (once a phase, a set-point and a measurement have arrived) computes, and publishes on change
+    and all again every ``republish_period_s`` (0.25 s: within the plant's 0.5 s command watchdog),
     ``/aeromovel/trajectory/reference`` [x_ref, v_ref, a_ref, target, segment] and the commands it
     owns in that phase (contract7.md: vp1, va1, va2, ppu_mode, blower speed, brake in waiting and
     propelling; ppu_mode and blower speed only in braking/stopped/done; nothing in safe_stop).
@@ -67,6 +74,8 @@ class TrajectoryControllerNode:
                                 on_change=self._on_parameter)
         tick = values.pop("tick_s")
         stand_in = values.pop("air_brake_stand_in")
+        self._out = OnChange(values.pop("republish_period_s"))
+        self._owned = None       # the command keys published last tick
         line = LineParams.from_dict(values["line"])
         self.model_params = AeromovelParams(line=line)
         self.ctl = TrajectoryController(ProfileLimits.from_dict(values["profile"]),
@@ -136,11 +145,20 @@ class TrajectoryControllerNode:
                                        or phase == "done"):
             cmd.update(self.brake.step(t, phase, ref[:3], ref[4], meas["position_m"],
                                        meas["speed_mps"], meas["p1al_pa"], meas["p2al_pa"]))
-        self._ref_pub.publish(Float64MultiArray(data=ref))
+        out = self._out
+        out.begin(self._clock.now().nanoseconds)
+        if out.changed("reference", tuple(ref)):
+            self._ref_pub.publish(Float64MultiArray(data=ref))
+        owned = cmd.keys()
+        if owned != self._owned:
+            # another controller may have set these topics meanwhile: send them all again
+            out.forget()
+            self._owned = set(owned)
         pubs = self._pubs
         for key, value in cmd.items():
-            pub, cls = pubs[key]
-            pub.publish(cls(data=value if cls is String else float(value)))
+            if out.changed(key, value):
+                pub, cls = pubs[key]
+                pub.publish(cls(data=value if cls is String else float(value)))
 
 
 def main(args=None):
