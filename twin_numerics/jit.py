@@ -30,3 +30,28 @@ def jit(fn):
     if _numba is None:
         return fn
     return _numba.njit(cache=True)(fn)
+
+
+def will_compile(fn) -> bool:
+    """True when the first call of the jit function ``fn`` in this process will compile it: numba
+    is on, nothing is compiled for it yet and its on-disk cache holds no entry for this source
+    (numba's own index, which it checks against the file's stamp). False when unsure."""
+    if _numba is None or not hasattr(fn, "signatures") or fn.signatures:
+        return False
+    try:
+        return not fn._cache._cache_file._load_index()
+    except Exception:  # noqa: BLE001 - numba internals moved: say nothing rather than fail
+        return False
+
+
+_said = set()
+
+
+def say_compiling(fn, what: str, seconds: str) -> None:
+    """One line on stderr, once per process and ``what``, when ``fn``'s first call will compile."""
+    if what not in _said and will_compile(fn):
+        _said.add(what)
+        import sys
+        sys.stderr.write(f"pneumatic_twins: compiling {what} with numba (the first run after an "
+                         f"install or an edit, ~{seconds}; cached on disk for the next runs)\n")
+        sys.stderr.flush()

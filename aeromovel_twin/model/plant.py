@@ -338,20 +338,19 @@ _OUT_LAYOUT = (
 
 
 _N_OUT = sum(n for _, n in _OUT_LAYOUT)
+# per entry of the tuple: its key (each key of a per-truck pair twice), and where the pairs start
+_TUPLE_KEYS = tuple(key for key, n in _OUT_LAYOUT for _ in range(n))
+_PAIRS = tuple((key, sum(m for _, m in _OUT_LAYOUT[:i])) for i, (key, n) in enumerate(_OUT_LAYOUT)
+               if n == 2)
 
 
 def _outputs_dict(o):
     """The outputs dict of the model's outputs tuple (``_OUT_LAYOUT``)."""
     if len(o) != _N_OUT:
         raise AssertionError(f"plant.model returned {len(o)} outputs: _OUT_LAYOUT has {_N_OUT}")
-    out = {}
-    i = 0
-    for key, n in _OUT_LAYOUT:
-        if n == 1:
-            out[key] = o[i]
-        else:
-            out[key] = list(o[i:i + n])
-        i += n
+    out = dict(zip(_TUPLE_KEYS, o))      # a pair's key gets its second value here ...
+    for key, i in _PAIRS:
+        out[key] = [o[i], o[i + 1]]      # ... and both here
     return out
 
 

@@ -18,9 +18,9 @@ import math
 from twin_numerics import jit
 from twin_numerics.stepper import ZohStepper
 
-from .integrator import PlantIntegrator
+from .integrator import PlantIntegrator, advance_kernel
 from .params import AeromovelParams, ParameterError
-from .plant import Inputs, compile_constants, input_tuple, rhs, rhs_and_outputs
+from .plant import Inputs, _outputs_dict, compile_constants, input_tuple, model, rhs, rhs_and_outputs
 from .state import DEFAULT_ATOL, STATE_NAMES, initial_state
 
 __all__ = ["PlantSimulator", "DEFAULT_ATOL"]
@@ -53,6 +53,7 @@ class PlantSimulator:
             raise ParameterError("x0", x0, "finite values")
         tol = JAC_INPUT_TOL if jac_input_tol is None else jac_input_tol
         if jit.ENABLED:      # the compiled loop (integrator.py), the same steps as the one below
+            jit.say_compiling(advance_kernel, "the Aeromovel plant", "20 s")
             self._stepper = PlantIntegrator(self.c, t0, x0, rtol=rtol, atol=atol, h_max=h_max,
                                             jac_max_age=jac_max_age, jac_input_tol=tol)
         else:
@@ -94,6 +95,24 @@ class PlantSimulator:
         The same model evaluation gives dx/dt at the current state, which the stepper takes as
         the first stage of the next ``advance`` with the same u (one rhs call fewer per tick)."""
         U = self._tuple(u)
+        if jit.ENABLED:       # straight to the compiled model (U is input_tuple's float tuple)
+            d, o = model(self._stepper.x, U, self.c.record)
+            self._stepper.provide_derivative(U, d)
+            return _outputs_dict(o)
         d, out = rhs_and_outputs(self._stepper.x, U, self.c)
         self._stepper.provide_derivative(U, d)
         return out
+
+
+def warm_up() -> float:
+    """Compile (or load from numba's disk cache) the plant and its integrator now: one tick of the
+    default plant. Returns the seconds it took (~20 s the first time after an install, well under
+    1 s after). ``.ci/run`` calls it once per install, before the tests."""
+    import time
+
+    t0 = time.perf_counter()
+    sim = PlantSimulator()
+    u = Inputs(vp1=1.0, va1=1.0, ppu_mode="pull", blower_speed_radps=100.0)
+    sim.advance(0.05, u)
+    sim.outputs(u)
+    return time.perf_counter() - t0
