@@ -172,6 +172,7 @@ def speed(repeats=2):
     wrapped = [(PlantSimulator, "advance", "plant"), (PlantSimulator, "outputs", "plant"),
                (Recorder, "write", "recorder")]
     best = None
+    rates = []
     for i in range(repeats + 1):
         # run 0..repeats-1 plain (the figure), the last one with the timers (their cost is in it)
         instrument = i == repeats
@@ -198,13 +199,15 @@ def speed(repeats=2):
         row = {"sim_time_s": summary["sim_time_s"], "wall_s": wall, "cpu_s": summary["_cpu_s"],
                "rtf_wall": summary["sim_time_s"] / wall, "rtf_cpu": summary["sim_time_s"] / summary["_cpu_s"],
                "messages": sum(summary["messages"].values())}
+        rates.append(round(row["rtf_cpu"], 1))
         if best is None or row["cpu_s"] < best["cpu_s"]:
             best = row
+    best["rtf_cpu_all_runs"] = rates
     floor = best["plant_cpu_s"] + best["recorder_cpu_s"]
     best["rtf_ceiling_plant_and_recorder"] = best["sim_time_s"] / floor
     print(f"  closed loop + recording: {best['sim_time_s']} s sim in {best['wall_s']:.2f} s wall / "
           f"{best['cpu_s']:.2f} CPU-s: {best['rtf_wall']:.1f}x wall, {best['rtf_cpu']:.1f}x CPU "
-          f"({best['messages']} messages)")
+          f"({best['messages']} messages; best of {repeats}, every run by CPU: {rates})")
     print(f"  of an instrumented run's {best['instrumented_cpu_s']:.2f} CPU-s: plant integrator "
           f"{best['plant_cpu_s']:.2f}, recorder {best['recorder_cpu_s']:.2f}: with every node and "
           f"delivery free the graph would run at {best['rtf_ceiling_plant_and_recorder']:.0f}x")
@@ -286,13 +289,20 @@ def controller_share(repeats=2):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="the loaded/empty stops and the speed only")
-    ap.add_argument("--speed-only", action="store_true", help="the speed figures only")
+    ap.add_argument("--speed-only", action="store_true",
+                    help="the speed figures only (the round trip with recording, the controllers' share)")
+    ap.add_argument("--repeats", type=int, default=5,
+                    help="runs of each speed figure, the best one counts (default 5: this kind of "
+                         "shared machine varies by 1.5-2x from run to run)")
     args = ap.parse_args(argv)
+    if args.repeats < 1:
+        ap.error(f"--repeats {args.repeats}: accepted >= 1")
     print(f"machine: {os.cpu_count()} CPUs, {platform.processor() or platform.machine()}, "
           f"Python {platform.python_version()}, {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}")
     res = {}
     if args.speed_only:
-        res["speed"] = speed(repeats=3)
+        res["speed"] = speed(repeats=args.repeats)
+        res["controllers"] = controller_share(repeats=args.repeats)
         print(json.dumps(res))
         return 0
     print("stop error, comfort, tracking, PPU dip (one set of gains, sensor noise on):")
@@ -307,8 +317,8 @@ def main(argv=None):
         res["watchdog"] = [watchdog("aeromovel_trajectory_controller", 40.0, 80.0),
                            watchdog("aeromovel_brake_controller", 62.0, 100.0)]
     print("speed:")
-    res["speed"] = speed()
-    res["controllers"] = controller_share()
+    res["speed"] = speed(repeats=args.repeats)
+    res["controllers"] = controller_share(repeats=args.repeats)
     errs = [abs(r["stop_error_m"]) for r in res["stops"]]
     res["max_abs_stop_error_m"] = max(errs)
     res["max_abs_acceleration_mps2"] = max(r["max_abs_acceleration_mps2"] for r in res["stops"])
