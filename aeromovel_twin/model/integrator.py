@@ -4,14 +4,17 @@ compiled as one loop with numba (twin_numerics.jit).
 It is ``twin_numerics.stepper.ZohStepper`` with the options PlantSimulator uses (method ROS34PW2,
 autonomous, forward-difference Jacobian, ``jac_on_input_change`` with ``jac_input_tol``,
 ``h_input_change``, the stall rule, LU reuse across the rounding of the tick grid, the derivative
-handed over by the outputs), step for step: the same coefficients (imported from
-twin_numerics.stepper), the same acceptance, refresh and step-size rules, the same statistics. Why a
-second copy of the loop: numba can only inline the model into an integrator loop that names it as a
-global (a loop that takes the model as an argument or closes over it recompiles in every process,
-~5 s), and with the loop compiled a closed-loop round trip takes ~0.1 instead of ~0.9 CPU-s in the
-plant (docs/performance.md). ``test_compiled_plant_integrator_matches_the_python_stepper_step_for_step``
-holds the two together: the same steps, rejections and Jacobians on a closed-loop input sequence,
-states within 1e-9 (relative).
+handed over by the outputs): the same coefficients (imported from twin_numerics.stepper), the same
+acceptance, refresh and step-size rules, the same statistics. Why a second copy of the loop: numba
+inlines the model only into a loop that names it as a global (a loop that takes the model as an
+argument, or closes over it, is not cached on disk and would recompile in every process, ~15 s),
+and with the loop compiled a closed-loop round trip spends ~0.2 instead of ~0.9 CPU-s in the plant
+(docs/performance.md). ``test_compiled_plant_integrator_matches_the_python_stepper_step_for_step``
+holds the two together on a closed-loop-like input sequence: the same steps, rejections, Jacobians
+and LUs tick for tick through the propulsion; once a locking wheel makes the step control
+sensitive, a decision at a near tie may flip on the last bit of the error estimate (LAPACK's LU
+there, this kernel's LU here), and the two then take different, equally valid steps (within 15 %
+in number, states a few error-scale units apart).
 
 The Python side (``PlantIntegrator``) keeps what happens once per ``advance``: the input-change
 rules, the first step size, and the error messages; the kernel returns a status code.
