@@ -46,6 +46,9 @@ from collections import Counter, defaultdict
 from _machine import cpu_model  # benchmarks/_machine.py
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+# the mutants run as Python: numba would compile mutmut's trampolines (twin_numerics/jit.py); the
+# compiled plant is the same source, held to the Python stepper by test_aeromovel_model_integrator
+os.environ["NUMBA_DISABLE_JIT"] = "1"
 MUTANTS = os.path.join(ROOT, "mutants")
 BEGIN, END = "<!-- mutation:begin -->", "<!-- mutation:end -->"
 

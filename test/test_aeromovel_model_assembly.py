@@ -186,5 +186,5 @@ def test_every_subsystem_function_is_called_by_the_plant(monkeypatch):
         x[S.X], x[S.V] = xp, v
         u = Inputs(vp1=1.0, va1=1.0, va2=1.0, ppu_mode="pull", blower_speed_radps=126.0,
                    brake_pressure_pa=1e6)
-        model(np.array(x, float), input_tuple(u), compile_constants(p).record.view(np.recarray))
+        model(np.array(x, float), input_tuple(u), (compile_constants(p).constants,))   # C[0]: fields
     assert called == {n for names in wanted.values() for n in names}

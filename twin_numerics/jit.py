@@ -7,7 +7,10 @@ The Aeromovel plant's equations and its integrator kernel run ~20 times faster c
 returns the function unchanged and everything runs as Python, only slower. ``ENABLED`` says which.
 
 Compiled code is cached in the package's ``__pycache__`` (numba's ``cache=True``): the first run
-after an install compiles (~10-20 s for the plant), later runs load the cache.
+after an install compiles (~15-20 s for the plant), later runs load the cache.
+
+Applied as ``f = jit(f)`` after the definition, not as a decorator: mutmut (benchmarks/mutation.py,
+which runs with ``NUMBA_DISABLE_JIT=1``) does not mutate decorated functions.
 """
 from __future__ import annotations
 

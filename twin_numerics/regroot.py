@@ -32,7 +32,6 @@ _A3 = -18.0 / 32.0
 _A5 = 5.0 / 32.0
 
 
-@jit
 def reg_root(x, delta):
     """Regularised sign(x)*sqrt(|x|) (scalar, math module).
 
@@ -52,7 +51,9 @@ def reg_root(x, delta):
     return math.sqrt(delta) * xi * (_A1 + xi2 * (_A3 + xi2 * _A5))
 
 
-@jit
+reg_root = jit(reg_root)
+
+
 def reg_root_der(x, delta):
     """d reg_root / dx (scalar) [U^(-1/2)]; finite everywhere, 45/(32 sqrt(delta)) at x = 0."""
     if not (delta > 0.0 and delta < math.inf):
@@ -64,6 +65,9 @@ def reg_root_der(x, delta):
         raise FloatingPointError("reg_root_der: x is NaN")
     xi2 = (x / delta) ** 2
     return (_A1 + xi2 * (3.0 * _A3 + xi2 * 5.0 * _A5)) / math.sqrt(delta)
+
+
+reg_root_der = jit(reg_root_der)
 
 
 def reg_root_np(x, delta):

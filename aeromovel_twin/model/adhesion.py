@@ -31,7 +31,6 @@ def eps_gain(G, a, b, c11, W, mu):
     return G * math.pi * a * b * c11 / (4.0 * W * mu)
 
 
-@jit
 def creep(v, w, r, v_reg):
     """Eq. (4): longitudinal creep [-]; v [m/s], w [rad/s], r [m], v_reg [m/s]."""
     wr = w * r
@@ -43,23 +42,32 @@ def creep(v, w, r, v_reg):
     return (v - wr) / den
 
 
-@jit
+creep = jit(creep)
+
+
 def adhesion_force(slip, W, mu, k_eps):
     """Eqs. (2)-(3): tangential force on one wheel [N] for creep ``slip``, load W [N], gain k_eps."""
     eps = k_eps * slip
     return 2.0 * W * mu / math.pi * (math.atan(eps) + eps / (1.0 + eps * eps))
 
 
-@jit
+adhesion_force = jit(adhesion_force)
+
+
 def polach_friction(mu0, slip_speed_mps, A, B):
     """(P): friction coefficient at the slip velocity w = |v - w r| [m/s]: mu0 ((1 - A) e^(-B w) + A);
     A [-] the ratio mu(inf)/mu0, B [s/m] the decay."""
     return mu0 * ((1.0 - A) * math.exp(-B * abs(slip_speed_mps)) + A)
 
 
-@jit
+polach_friction = jit(polach_friction)
+
+
 def falling_adhesion_force(slip, slip_speed_mps, W, mu0, k_eps0, A, B):
     """(2)-(3) with (P): mu = polach_friction(mu0, w, A, B) in (2), and in (3) (eps grows as mu falls:
     k_eps = k_eps0 mu0 / mu, k_eps0 the gain (3) at mu0) [N]."""
     mu = polach_friction(mu0, slip_speed_mps, A, B)
     return adhesion_force(slip, W, mu, k_eps0 * mu0 / mu)
+
+
+falling_adhesion_force = jit(falling_adhesion_force)

@@ -33,7 +33,6 @@ PSI_SHUTOFF = (_LIN / C_EXT) ** 2
 _DELTA = 1e-8   # reg_root band on the normalised pressure [-]
 
 
-@jit
 def blower_flow(dp, rho_d, omega, m_max, p_max, omega_max, rho_blow):
     """Eq. (18) (+ extension): blower mass flow [kg/s] inlet -> outlet.
 
@@ -51,9 +50,14 @@ def blower_flow(dp, rho_d, omega, m_max, p_max, omega_max, rho_blow):
     return rho_d / rho_blow * m_max * phi_s
 
 
-@jit
+blower_flow = jit(blower_flow)
+
+
 def blower_power(dp, m, rho_d, efficiency):
     """Shaft power [W]: hydraulic power dp * Q (Q = m / rho_d) over the efficiency; 0 if negative."""
     if dp <= 0.0 or m <= 0.0:
         return 0.0
     return dp * m / (rho_d * efficiency)
+
+
+blower_power = jit(blower_power)

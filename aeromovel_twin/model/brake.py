@@ -13,7 +13,6 @@ from twin_numerics.jit import jit
 __all__ = ["brake_torque", "wheel_accel"]
 
 
-@jit
 def brake_torque(w, p_br, mu_e, mu_v, area_radius, w_s):
     """Eq. (6) with the regularised sign: signed torque opposing w [N m] (positive for w > 0);
     area_radius = A_br r_br [m^3], p_br [Pa], w, w_s [rad/s]."""
@@ -22,7 +21,12 @@ def brake_torque(w, p_br, mu_e, mu_v, area_radius, w_s):
     return (mu_e + mu_v * abs(w)) * (area_radius * p_br) * math.tanh(w / w_s)
 
 
-@jit
+brake_torque = jit(brake_torque)
+
+
 def wheel_accel(w, gamma_br_signed, c_wh, gamma_wh, f_adh, r, J):
     """Eq. (5): dw/dt [rad/s^2] of one wheel."""
     return (-gamma_br_signed - c_wh * w + gamma_wh + f_adh * r) / J
+
+
+wheel_accel = jit(wheel_accel)

@@ -26,9 +26,11 @@ def head_loss_gain(f, D, R, T):
     return f / (2.0 * D * R * T)
 
 
-@jit
 def entrance_pressure(p_al, signed_length, vv, gain):
     """Eqs. (11)/(13): pressure [Pa] at a port ``signed_length`` [m] from the piston: + for a port
     behind the piston in x (chamber 1, (11)), - for a port ahead (chamber 2, (13)); vv = x'|x'|
     [m^2/s^2]; gain = head_loss_gain(...)."""
     return p_al * (1.0 + gain * signed_length * vv)
+
+
+entrance_pressure = jit(entrance_pressure)

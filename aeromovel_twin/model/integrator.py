@@ -56,7 +56,6 @@ N_I = 17
 OK, BAD_F0, BAD_JAC, UNDERFLOW, MAX_STEPS, CANNOT_STEP, SINGULAR = range(7)
 
 
-@jit
 def _lu_factor(W, piv):
     """In-place LU with partial pivoting (LAPACK dgetrf's algorithm); False if singular."""
     n = W.shape[0]
@@ -86,7 +85,9 @@ def _lu_factor(W, piv):
     return True
 
 
-@jit
+_lu_factor = jit(_lu_factor)
+
+
 def _lu_solve(LU, piv, b):
     """Solve (P L U) y = b in place of b."""
     n = LU.shape[0]
@@ -108,7 +109,9 @@ def _lu_solve(LU, piv, b):
         b[i] = s / LU[i, i]
 
 
-@jit
+_lu_solve = jit(_lu_solve)
+
+
 def _finite(v):
     for i in range(v.shape[0]):
         if not math.isfinite(v[i]):
@@ -116,7 +119,9 @@ def _finite(v):
     return True
 
 
-@jit
+_finite = jit(_finite)
+
+
 def _eval_jac(X, U, C, F0, J, Jst, atol, jac_max_age, I):
     """Forward-difference Jacobian at X (ZohStepper._eval_jac, autonomous); False if non-finite."""
     n = X.shape[0]
@@ -153,7 +158,9 @@ def _eval_jac(X, U, C, F0, J, Jst, atol, jac_max_age, I):
     return True
 
 
-@jit
+_eval_jac = jit(_eval_jac)
+
+
 def _factor(h, J, LU, piv, S, I):
     """LU of W = I - h g J, reused while J is unchanged and h within 1e-6 of the LU's (the
     rounding of the tick grid; ZohStepper._factor); False if singular."""
@@ -176,7 +183,9 @@ def _factor(h, J, LU, piv, S, I):
     return True
 
 
-@jit
+_factor = jit(_factor)
+
+
 def _step(X, U, C, F0, LU, piv, h, atol, rtol, Kst, xn, I):
     """One ROS34PW2 step (ZohStepper._step_ros34pw2, autonomous): stages in the rows of Kst, the
     new state in xn; returns the weighted RMS error norm (nan if a stage is non-finite)."""
@@ -217,7 +226,9 @@ def _step(X, U, C, F0, LU, piv, h, atol, rtol, Kst, xn, I):
     return math.sqrt(acc / n)
 
 
-@jit
+_step = jit(_step)
+
+
 def advance_kernel(t_end, U, C, X, F0, J, Jst, LU, piv, Kst, atol, rtol, h_max, jac_max_age,
                    max_steps, S, I):
     """Integrate X from S[S_T] to t_end with U held (ZohStepper.advance's loop). Returns a status
@@ -316,6 +327,9 @@ def advance_kernel(t_end, U, C, X, F0, J, Jst, LU, piv, Kst, atol, rtol, h_max, 
                 if not _eval_jac(X, U, C, F0, J, Jst, atol, jac_max_age, I):
                     return BAD_JAC
     return OK
+
+
+advance_kernel = jit(advance_kernel)
 
 
 _MESSAGES = {

@@ -25,7 +25,6 @@ def orifice_constants(R, k, T):
     return c_sub, c_ch, r_crit, 1.0 / k
 
 
-@jit
 def orifice_flow(area, pa, pb, c_sub, c_ch, r_crit, inv_k, delta):
     """Mass flow from side a to side b [kg/s] through effective area [m^2]; pa, pb [Pa] (> 0)."""
     if area <= 0.0:
@@ -41,3 +40,6 @@ def orifice_flow(area, pa, pb, c_sub, c_ch, r_crit, inv_k, delta):
         return sgn * area * pu * c_ch
     r1k = r ** inv_k
     return sgn * area * pu * c_sub * r1k * reg_root(1.0 - r / r1k, delta)
+
+
+orifice_flow = jit(orifice_flow)

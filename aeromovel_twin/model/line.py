@@ -16,7 +16,6 @@ from twin_numerics.jit import jit
 __all__ = ["smooth_box", "junction_share", "slope_sin_max", "curvature_max"]
 
 
-@jit
 def smooth_box(x, x0, x1, tr):
     """0 outside [x0, x1], 1 inside [x0 + tr, x1 - tr], smoothstep ramps between (C1) [-]."""
     if x <= x0 or x >= x1:
@@ -30,7 +29,9 @@ def smooth_box(x, x0, x1, tr):
     return 1.0
 
 
-@jit
+smooth_box = jit(smooth_box)
+
+
 def junction_share(dx, band):
     """Share [0..1] of a junction at dx = x_vehicle - x_junction that belongs to chamber 1 (the
     Gasometro side): 0 ahead of the vehicle, 1 behind it, a smoothstep over ``band`` [m]."""
@@ -40,6 +41,9 @@ def junction_share(dx, band):
     if s >= 1.0:
         return 1.0
     return s * s * (3.0 - 2.0 * s)
+
+
+junction_share = jit(junction_share)
 
 
 def slope_sin_max(line):

@@ -277,9 +277,9 @@ class CompiledPlant:
         self.constants = constants
         #: the same constants as a one-element numpy record array (what ``model`` reads: numba
         #: takes an array ~20x faster than a 70-field tuple)
-        rec = np.array([tuple(float(v) for v in constants)], dtype=CONSTANTS_DTYPE)
-        # (as Python, without numba, the fields are read as attributes of a recarray's record)
-        self.record = rec if jit_enabled else rec.view(np.recarray)
+        # (as Python, without numba, ``model`` reads C[0] as the NamedTuple itself: faster)
+        self.record = (np.array([tuple(float(v) for v in constants)], dtype=CONSTANTS_DTYPE)
+                       if jit_enabled else (constants,))
 
     def __getattr__(self, name):
         return getattr(self.constants, name)
@@ -354,7 +354,6 @@ def _outputs_dict(o):
     return out
 
 
-@jit
 def model(x, U, C):
     """The plant's equations: (dx/dt as a float64 array in state order, the outputs tuple in the
     order of ``_OUT_LAYOUT``) at state x (float64 array, ``state.STATE`` order), input tuple U
@@ -555,10 +554,15 @@ def model(x, U, C):
                F_p, F_seal, F_drag, F_adh, F_ext, F_buf, m * g * sphi, G1, G2, sphi, kap)
 
 
-@jit
+model = jit(model)
+
+
 def derivative(x, U, C):
     """dx/dt of ``model`` alone (its outputs are not boxed for Python: ~1 us a call from Python)."""
     return model(x, U, C)[0]
+
+
+derivative = jit(derivative)
 
 
 def _c_u(u, p):

@@ -11,7 +11,6 @@ from twin_numerics.regroot import reg_root
 __all__ = ["valve_flow", "shared_valve_flow", "reg_root"]
 
 
-@jit
 def valve_flow(k_qm, u, p_u, p_d, delta):
     """Eq. (19): mass flow from the p_u side to the p_d side [kg/s] (negative = reverse).
 
@@ -22,10 +21,15 @@ def valve_flow(k_qm, u, p_u, p_d, delta):
     return k_qm * u * reg_root(p_u - p_d, delta)
 
 
-@jit
+valve_flow = jit(valve_flow)
+
+
 def shared_valve_flow(k_qm, u, share, p_u, p_d, delta):
     """Eq. (19) for the part ``share`` [0..1] of a valve's opening that feeds one side of a junction
     (Vp1 while the pistons cross the PPU junction, docs/model-notes.md Aeromovel §6) [kg/s]."""
     if u <= 0.0 or share <= 0.0:
         return 0.0
     return k_qm * u * share * reg_root(p_u - p_d, delta)
+
+
+shared_valve_flow = jit(shared_valve_flow)

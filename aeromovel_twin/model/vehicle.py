@@ -17,27 +17,32 @@ from twin_numerics.jit import jit
 __all__ = ["seal_friction", "drag_force", "curve_force", "buffer_force"]
 
 
-@jit
 def seal_friction(v, f_gf, f_fg, b_seal, v_s):
     """F_seal + B_seal v [N] (sign of v)."""
     th = math.tanh(v / v_s)
     return (f_gf if th > 0.0 else f_fg) * th + b_seal * v
 
 
-@jit
+seal_friction = jit(seal_friction)
+
+
 def drag_force(v, v_air, cd, a_eq, rho):
     """Aerodynamic drag [N]: 1/2 c_D A_eq rho (v_air + v)|v_air + v|."""
     vr = v_air + v
     return 0.5 * cd * a_eq * rho * vr * abs(vr)
 
 
-@jit
+drag_force = jit(drag_force)
+
+
 def curve_force(v, m, mu, kappa):
     """Eq. (7): curve friction [N], kappa = 1/r_cv [1/m]."""
     return mu * m * (v * abs(v)) * kappa
 
 
-@jit
+curve_force = jit(curve_force)
+
+
 def buffer_force(x, v, x_end_g, x_end_f, length, k, c_per_m):
     """End buffers (ours) [N]: in the last ``length`` m before a closed pipe end, a spring k [N/m]
     and a damper c_per_m * d [N s/m] for the penetration d; pushes the vehicle back inside."""
@@ -49,3 +54,6 @@ def buffer_force(x, v, x_end_g, x_end_f, length, k, c_per_m):
     if d < length:
         f -= (length - d) * (k + c_per_m * v)
     return f
+
+
+buffer_force = jit(buffer_force)
