@@ -235,15 +235,6 @@ def advance_kernel(t_end, U, C, X, F0, J, Jst, LU, piv, Kst, atol, rtol, h_max, 
     code (OK or the failure); S, I, X, F0, J, LU are updated in place."""
     n = X.shape[0]
     xn = np.empty(n)
-    if I[I_HAVE_F0] == 0:
-        I[I_RHS] += 1
-        F0[:] = model(X, U, C)[0]
-        if not _finite(F0):
-            return BAD_F0
-        I[I_HAVE_F0] = 1
-    if I[I_HAVE_J] == 0:
-        if not _eval_jac(X, U, C, F0, J, Jst, atol, jac_max_age, I):
-            return BAD_JAC
     attempts = 0
     while True:
         t = S[S_T]
@@ -263,7 +254,7 @@ def advance_kernel(t_end, U, C, X, F0, J, Jst, LU, piv, Kst, atol, rtol, h_max, 
         attempts += 1
         if attempts > max_steps:
             return MAX_STEPS
-        if I[I_HAVE_F0] == 0:
+        if I[I_HAVE_F0] == 0:           # f and J at the step's start, when not known (lazily)
             I[I_RHS] += 1
             F0[:] = model(X, U, C)[0]
             if not _finite(F0):
