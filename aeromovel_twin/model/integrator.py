@@ -380,6 +380,11 @@ class PlantIntegrator:
         self._I = np.zeros(N_I, dtype=np.int64)
         self._I[I_STALL_BACKOFF] = 1
         self._u = None          # the input of the last advance (a tuple)
+        # compile the kernel (or load it from numba's cache) now rather than inside the first
+        # advance, so that a run's timing does not include it: with t_end = t it does nothing
+        advance_kernel(self.t, (0.0,) * 10, self._C, self._X, self._F0, self._J, self._Jst,
+                       self._LU, self._piv, self._K, self.atol, self.rtol, self.h_max,
+                       self.jac_max_age, self.max_steps, self._S.copy(), self._I.copy())
         self._u_jac = None      # the input the Jacobian was evaluated for
 
     @property
