@@ -23,7 +23,7 @@ import math
 
 import numpy as np
 
-from twin_numerics.jit import jit
+from twin_numerics.jit import jitable
 
 __all__ = ["reg_root", "reg_root_der", "reg_root_np", "reg_root_der_np"]
 
@@ -51,7 +51,7 @@ def reg_root(x, delta):
     return math.sqrt(delta) * xi * (_A1 + xi2 * (_A3 + xi2 * _A5))
 
 
-reg_root = jit(reg_root)
+reg_root = jitable(reg_root)
 
 
 def reg_root_der(x, delta):
@@ -67,7 +67,7 @@ def reg_root_der(x, delta):
     return (_A1 + xi2 * (3.0 * _A3 + xi2 * 5.0 * _A5)) / math.sqrt(delta)
 
 
-reg_root_der = jit(reg_root_der)
+reg_root_der = jitable(reg_root_der)
 
 
 def reg_root_np(x, delta):

@@ -21,7 +21,7 @@ whose adhesion has a peak (issue 7).
 """
 import math
 
-from twin_numerics.jit import jit
+from twin_numerics.jit import jitable
 
 __all__ = ["creep", "adhesion_force", "eps_gain", "polach_friction", "falling_adhesion_force"]
 
@@ -42,7 +42,7 @@ def creep(v, w, r, v_reg):
     return (v - wr) / den
 
 
-creep = jit(creep)
+creep = jitable(creep)
 
 
 def adhesion_force(slip, W, mu, k_eps):
@@ -51,7 +51,7 @@ def adhesion_force(slip, W, mu, k_eps):
     return 2.0 * W * mu / math.pi * (math.atan(eps) + eps / (1.0 + eps * eps))
 
 
-adhesion_force = jit(adhesion_force)
+adhesion_force = jitable(adhesion_force)
 
 
 def polach_friction(mu0, slip_speed_mps, A, B):
@@ -60,7 +60,7 @@ def polach_friction(mu0, slip_speed_mps, A, B):
     return mu0 * ((1.0 - A) * math.exp(-B * abs(slip_speed_mps)) + A)
 
 
-polach_friction = jit(polach_friction)
+polach_friction = jitable(polach_friction)
 
 
 def falling_adhesion_force(slip, slip_speed_mps, W, mu0, k_eps0, A, B):
@@ -70,4 +70,4 @@ def falling_adhesion_force(slip, slip_speed_mps, W, mu0, k_eps0, A, B):
     return adhesion_force(slip, W, mu, k_eps0 * mu0 / mu)
 
 
-falling_adhesion_force = jit(falling_adhesion_force)
+falling_adhesion_force = jitable(falling_adhesion_force)

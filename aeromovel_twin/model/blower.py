@@ -17,7 +17,7 @@ Shaft power (our assumption, the paper gives none): P = max(dp, 0) * max(m, 0) /
 """
 import math
 
-from twin_numerics.jit import jit
+from twin_numerics.jit import jitable
 from twin_numerics.regroot import reg_root
 
 __all__ = ["blower_flow", "blower_power", "PSI_K", "C_EXT", "PHI_K", "PSI_SHUTOFF"]
@@ -50,7 +50,7 @@ def blower_flow(dp, rho_d, omega, m_max, p_max, omega_max, rho_blow):
     return rho_d / rho_blow * m_max * phi_s
 
 
-blower_flow = jit(blower_flow)
+blower_flow = jitable(blower_flow)
 
 
 def blower_power(dp, m, rho_d, efficiency):
@@ -60,4 +60,4 @@ def blower_power(dp, m, rho_d, efficiency):
     return dp * m / (rho_d * efficiency)
 
 
-blower_power = jit(blower_power)
+blower_power = jitable(blower_power)

@@ -8,7 +8,7 @@ instead of chattering; w_s is ``brake.stiction_speed_radps``.
 """
 import math
 
-from twin_numerics.jit import jit
+from twin_numerics.jit import jitable
 
 __all__ = ["brake_torque", "wheel_accel"]
 
@@ -21,7 +21,7 @@ def brake_torque(w, p_br, mu_e, mu_v, area_radius, w_s):
     return (mu_e + mu_v * abs(w)) * (area_radius * p_br) * math.tanh(w / w_s)
 
 
-brake_torque = jit(brake_torque)
+brake_torque = jitable(brake_torque)
 
 
 def wheel_accel(w, gamma_br_signed, c_wh, gamma_wh, f_adh, r, J):
@@ -29,4 +29,4 @@ def wheel_accel(w, gamma_br_signed, c_wh, gamma_wh, f_adh, r, J):
     return (-gamma_br_signed - c_wh * w + gamma_wh + f_adh * r) / J
 
 
-wheel_accel = jit(wheel_accel)
+wheel_accel = jitable(wheel_accel)

@@ -16,7 +16,7 @@ plant's assembly (``plant._make_core``), with the chamber lengths floored at
 ``chambers.min_length_m``.
 """
 
-from twin_numerics.jit import jit
+from twin_numerics.jit import jitable
 
 __all__ = ["entrance_pressure", "head_loss_gain"]
 
@@ -33,4 +33,4 @@ def entrance_pressure(p_al, signed_length, vv, gain):
     return p_al * (1.0 + gain * signed_length * vv)
 
 
-entrance_pressure = jit(entrance_pressure)
+entrance_pressure = jitable(entrance_pressure)

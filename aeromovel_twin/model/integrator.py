@@ -26,7 +26,7 @@ import math
 import numpy as np
 
 from twin_numerics import stepper as _st
-from twin_numerics.jit import jit
+from twin_numerics.jit import jit, jitable
 
 from .plant import model
 
@@ -85,7 +85,7 @@ def _lu_factor(W, piv):
     return True
 
 
-_lu_factor = jit(_lu_factor)
+_lu_factor = jitable(_lu_factor)
 
 
 def _lu_solve(LU, piv, b):
@@ -109,7 +109,7 @@ def _lu_solve(LU, piv, b):
         b[i] = s / LU[i, i]
 
 
-_lu_solve = jit(_lu_solve)
+_lu_solve = jitable(_lu_solve)
 
 
 def _finite(v):
@@ -119,7 +119,7 @@ def _finite(v):
     return True
 
 
-_finite = jit(_finite)
+_finite = jitable(_finite)
 
 
 def _eval_jac(X, U, C, F0, J, Jst, atol, jac_max_age, I):
@@ -158,7 +158,7 @@ def _eval_jac(X, U, C, F0, J, Jst, atol, jac_max_age, I):
     return True
 
 
-_eval_jac = jit(_eval_jac)
+_eval_jac = jitable(_eval_jac)
 
 
 def _factor(h, J, LU, piv, S, I):
@@ -183,7 +183,7 @@ def _factor(h, J, LU, piv, S, I):
     return True
 
 
-_factor = jit(_factor)
+_factor = jitable(_factor)
 
 
 def _step(X, U, C, F0, LU, piv, h, atol, rtol, Kst, xn, I):
@@ -226,7 +226,7 @@ def _step(X, U, C, F0, LU, piv, h, atol, rtol, Kst, xn, I):
     return math.sqrt(acc / n)
 
 
-_step = jit(_step)
+_step = jitable(_step)
 
 
 def advance_kernel(t_end, U, C, X, F0, J, Jst, LU, piv, Kst, atol, rtol, h_max, jac_max_age,

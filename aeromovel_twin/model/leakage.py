@@ -11,7 +11,7 @@ through A_leak; from chamber 1 and 2 to the atmosphere through esp_seal * (lengt
 """
 import math
 
-from twin_numerics.jit import jit
+from twin_numerics.jit import jitable
 from twin_numerics.regroot import reg_root
 
 __all__ = ["orifice_constants", "orifice_flow"]
@@ -42,4 +42,4 @@ def orifice_flow(area, pa, pb, c_sub, c_ch, r_crit, inv_k, delta):
     return sgn * area * pu * c_sub * r1k * reg_root(1.0 - r / r1k, delta)
 
 
-orifice_flow = jit(orifice_flow)
+orifice_flow = jitable(orifice_flow)

@@ -11,7 +11,7 @@ cross it (``junction_share``; docs/model-notes.md Aeromovel §6).
 """
 import math
 
-from twin_numerics.jit import jit
+from twin_numerics.jit import jitable
 
 __all__ = ["smooth_box", "junction_share", "slope_sin_max", "curvature_max"]
 
@@ -29,7 +29,7 @@ def smooth_box(x, x0, x1, tr):
     return 1.0
 
 
-smooth_box = jit(smooth_box)
+smooth_box = jitable(smooth_box)
 
 
 def junction_share(dx, band):
@@ -43,7 +43,7 @@ def junction_share(dx, band):
     return s * s * (3.0 - 2.0 * s)
 
 
-junction_share = jit(junction_share)
+junction_share = jitable(junction_share)
 
 
 def slope_sin_max(line):

@@ -5,7 +5,7 @@ Here ``u`` is the opening fraction 0..1 and ``k_qm`` the full-open gain Cd * A_v
 [kg/(s Pa^0.5)] (docs/model-notes.md (Aeromovel), "Valve law"). sqrt(|dp|) sgn(dp) is replaced by
 reg_root(dp, delta): exact for |dp| >= delta, a C2 odd quintic below, finite slope at dp = 0.
 """
-from twin_numerics.jit import jit
+from twin_numerics.jit import jitable
 from twin_numerics.regroot import reg_root
 
 __all__ = ["valve_flow", "shared_valve_flow", "reg_root"]
@@ -21,7 +21,7 @@ def valve_flow(k_qm, u, p_u, p_d, delta):
     return k_qm * u * reg_root(p_u - p_d, delta)
 
 
-valve_flow = jit(valve_flow)
+valve_flow = jitable(valve_flow)
 
 
 def shared_valve_flow(k_qm, u, share, p_u, p_d, delta):
@@ -32,4 +32,4 @@ def shared_valve_flow(k_qm, u, share, p_u, p_d, delta):
     return k_qm * u * share * reg_root(p_u - p_d, delta)
 
 
-shared_valve_flow = jit(shared_valve_flow)
+shared_valve_flow = jitable(shared_valve_flow)

@@ -12,7 +12,7 @@ speed (the paper writes a square). The sum (1) itself is one line of the plant's
 """
 import math
 
-from twin_numerics.jit import jit
+from twin_numerics.jit import jitable
 
 __all__ = ["seal_friction", "drag_force", "curve_force", "buffer_force"]
 
@@ -23,7 +23,7 @@ def seal_friction(v, f_gf, f_fg, b_seal, v_s):
     return (f_gf if th > 0.0 else f_fg) * th + b_seal * v
 
 
-seal_friction = jit(seal_friction)
+seal_friction = jitable(seal_friction)
 
 
 def drag_force(v, v_air, cd, a_eq, rho):
@@ -32,7 +32,7 @@ def drag_force(v, v_air, cd, a_eq, rho):
     return 0.5 * cd * a_eq * rho * vr * abs(vr)
 
 
-drag_force = jit(drag_force)
+drag_force = jitable(drag_force)
 
 
 def curve_force(v, m, mu, kappa):
@@ -40,7 +40,7 @@ def curve_force(v, m, mu, kappa):
     return mu * m * (v * abs(v)) * kappa
 
 
-curve_force = jit(curve_force)
+curve_force = jitable(curve_force)
 
 
 def buffer_force(x, v, x_end_g, x_end_f, length, k, c_per_m):
@@ -56,4 +56,4 @@ def buffer_force(x, v, x_end_g, x_end_f, length, k, c_per_m):
     return f
 
 
-buffer_force = jit(buffer_force)
+buffer_force = jitable(buffer_force)

@@ -1,0 +1,40 @@
+"""twin_numerics.jit: the cache follows every model source; called functions stay plain Python."""
+import types
+
+import pytest
+
+from twin_numerics import jit
+
+
+def test_the_cache_directory_follows_every_model_source(tmp_path, monkeypatch):
+    """numba checks a cached function only against its own file: the directory's hash covers the
+    files it calls too, so an edit to a subsystem function cannot leave stale compiled code."""
+    a, b = tmp_path / "valves.py", tmp_path / "plant.py"
+    a.write_text("def valve_flow(): return 1.0\n")
+    b.write_text("def model(): return valve_flow()\n")
+    monkeypatch.setattr(jit, "SOURCES", (a, b))
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+    d1 = jit._cache_dir()
+    assert d1.startswith(str(tmp_path / "cache" / "pneumatic_twins" / "numba"))
+    a.write_text("def valve_flow(): return 2.0\n")          # the callee edited, not the caller
+    d2 = jit._cache_dir()
+    assert d2 != d1
+    a.write_text("def valve_flow(): return 1.0\n")
+    assert jit._cache_dir() == d1                          # back to the same source: the same cache
+
+
+def test_the_sources_hashed_are_the_numerics_and_the_model():
+    names = {(p.parent.name, p.name) for p in jit.SOURCES}
+    for want in (("twin_numerics", "regroot.py"), ("twin_numerics", "stepper.py"),
+                 ("model", "plant.py"), ("model", "valves.py"), ("model", "integrator.py")):
+        assert want in names
+
+
+@pytest.mark.skipif(not jit.ENABLED, reason="numba not importable")
+def test_functions_compiled_code_calls_stay_plain_python_and_entry_points_compile():
+    from aeromovel_twin.model import integrator, plant, valves
+    from twin_numerics.regroot import reg_root
+    for f in (valves.valve_flow, reg_root, integrator._step):
+        assert type(f) is types.FunctionType             # no dispatch cost for Python callers
+    for f in (plant.model, integrator.advance_kernel):
+        assert hasattr(f, "signatures") and f.py_func.__name__ in ("model", "advance_kernel")
