@@ -18,8 +18,9 @@ only slower. ``ENABLED`` says which.
 The compiled code is cached on disk (~15-20 s to compile after an install or an edit, ~0.3 s to
 load). numba checks a cached function only against its own file, not against the functions it
 calls in other files; so the cache lives in a directory named after a hash of every source file
-of ``twin_numerics`` and ``aeromovel_twin/model`` (``CACHE_DIR``, under ``$XDG_CACHE_HOME`` or
-``~/.cache``: ``pneumatic_twins/numba/<hash>``): an edit anywhere in the model compiles afresh.
+of ``twin_numerics`` and ``aeromovel_twin/model`` and of the Python, numba and numpy versions
+(``CACHE_DIR``, under ``$XDG_CACHE_HOME`` or ``~/.cache``: ``pneumatic_twins/numba/<hash>``): an
+edit anywhere in the model compiles afresh.
 A ``NUMBA_CACHE_DIR`` set by the user is left alone.
 """
 from __future__ import annotations
@@ -49,7 +50,8 @@ SOURCES = tuple(sorted(_HERE.glob("*.py"))) + tuple(sorted((_HERE.parent / "aero
 
 def _cache_dir():
     h = hashlib.sha256()
-    h.update(f"{sys.version_info[:2]} {getattr(_numba, '__version__', '')}".encode())
+    import numpy
+    h.update(f"{sys.version_info[:2]} {getattr(_numba, '__version__', '')} {numpy.__version__}".encode())
     for p in SOURCES:
         h.update(p.name.encode())
         try:
