@@ -34,7 +34,20 @@ def test_the_sources_hashed_are_the_numerics_and_the_model():
 def test_functions_compiled_code_calls_stay_plain_python_and_entry_points_compile():
     from aeromovel_twin.model import integrator, plant, valves
     from twin_numerics.regroot import reg_root
+    jit.materialize()                                    # numba in, entry points rebound
     for f in (valves.valve_flow, reg_root, integrator._step):
         assert type(f) is types.FunctionType             # no dispatch cost for Python callers
     for f in (plant.model, integrator.advance_kernel):
         assert hasattr(f, "signatures") and f.py_func.__name__ in ("model", "advance_kernel")
+
+
+def test_numba_is_imported_only_by_a_process_that_integrates_the_plant():
+    """The controllers, the sensors and the anti-stall twin start without numba (~0.4 s)."""
+    import subprocess
+    import sys
+    code = ("import sys; import aeromovel_twin.nodes.trajectory_controller, "
+            "aeromovel_twin.nodes.brake_controller, antistall_twin.nodes.plant; "
+            "print('numba' in sys.modules)")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip() == "False"

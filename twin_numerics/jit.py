@@ -22,36 +22,53 @@ of ``twin_numerics`` and ``aeromovel_twin/model`` and of the Python, numba and n
 (``CACHE_DIR``, under ``$XDG_CACHE_HOME`` or ``~/.cache``: ``pneumatic_twins/numba/<hash>``): an
 edit anywhere in the model compiles afresh.
 A ``NUMBA_CACHE_DIR`` set by the user is left alone.
+
+numba itself is imported on first need (``materialize``: the first call of an entry point, or a
+PlantSimulator being built), not at import: a process that never integrates the plant (the
+controllers, the sensors, the anti-stall twin, a CLI that refuses a parameter) does not pay its
+~0.4 s import. Until then an entry point is a ``_Entry`` that forwards calls; ``materialize`` makes
+every entry point its numba dispatcher and rebinds the names in this project's modules to it, so
+that compiled callers see dispatchers.
 """
 from __future__ import annotations
 
+import functools
 import hashlib
+import importlib.util
 import os
 import sys
 import tempfile
 from pathlib import Path
 
-__all__ = ["jit", "jitable", "ENABLED", "CACHE_DIR", "will_compile", "say_compiling"]
+__all__ = ["jit", "jitable", "materialize", "ENABLED", "CACHE_DIR", "will_compile", "say_compiling"]
 
-try:  # pragma: no cover - which branch runs depends on the machine
-    if os.environ.get("NUMBA_DISABLE_JIT", "0") not in ("", "0"):
-        raise ImportError("NUMBA_DISABLE_JIT")
-    import numba as _numba
-    import numba.extending as _extending
-except ImportError:  # pragma: no cover
-    _numba = _extending = None
-
-ENABLED = _numba is not None
+#: numba is there and not switched off (found without importing it)
+ENABLED = (os.environ.get("NUMBA_DISABLE_JIT", "0") in ("", "0")
+           and importlib.util.find_spec("numba") is not None)
 
 _HERE = Path(__file__).resolve().parent
 #: the source files whose compiled code is cached together (what the compiled functions can call)
 SOURCES = tuple(sorted(_HERE.glob("*.py"))) + tuple(sorted((_HERE.parent / "aeromovel_twin" / "model").glob("*.py")))
+#: the packages whose module globals ``materialize`` rebinds
+_OWN = ("twin_numerics", "aeromovel_twin")
+
+_numba = None        # the numba module once materialized
+_pending = []        # jitable functions to register with numba
+_entries = []        # every jit entry point (_Entry)
+CACHE_DIR = None
+
+
+def _version(dist):
+    try:
+        from importlib.metadata import version
+        return version(dist)
+    except Exception:  # noqa: BLE001
+        return ""
 
 
 def _cache_dir():
     h = hashlib.sha256()
-    import numpy
-    h.update(f"{sys.version_info[:2]} {getattr(_numba, '__version__', '')} {numpy.__version__}".encode())
+    h.update(f"{sys.version_info[:2]} {_version('numba')} {_version('numpy')}".encode())
     for p in SOURCES:
         h.update(p.name.encode())
         try:
@@ -70,33 +87,81 @@ def _cache_dir():
     return str(d)
 
 
-CACHE_DIR = None
-if ENABLED:
-    if os.environ.get("NUMBA_CACHE_DIR"):
-        CACHE_DIR = os.environ["NUMBA_CACHE_DIR"]
-    else:
-        CACHE_DIR = _cache_dir()
-        _numba.config.CACHE_DIR = CACHE_DIR      # read when a cached function is created
+class _Entry:
+    """A jit entry point before ``materialize``: calls go to its numba dispatcher (made then)."""
+
+    def __init__(self, fn):
+        functools.update_wrapper(self, fn)
+        self.py_func = fn
+        self.dispatcher = None
+
+    def __call__(self, *args):
+        return (self.dispatcher or materialize(self))(*args)
+
+    def __repr__(self):
+        return f"<jit entry point {self.py_func.__module__}.{self.py_func.__qualname__}>"
+
+
+def materialize(fn=None):
+    """Import numba, register the jitable functions, make every entry point its dispatcher and
+    rebind the names in this project's modules; returns the dispatcher of ``fn`` (an entry point,
+    a dispatcher or a plain function: returned as it is) or None. Without numba: ``fn`` itself."""
+    global _numba, CACHE_DIR
+    if ENABLED and _numba is None:
+        import numba
+        import numba.extending
+        if os.environ.get("NUMBA_CACHE_DIR"):
+            CACHE_DIR = os.environ["NUMBA_CACHE_DIR"]
+        else:
+            CACHE_DIR = _cache_dir()
+            numba.config.CACHE_DIR = CACHE_DIR      # read when a cached function is created
+        for f in _pending:
+            numba.extending.register_jitable(f)
+        _pending.clear()
+        _numba = numba
+    if _numba is not None and any(e.dispatcher is None for e in _entries):
+        for e in _entries:
+            if e.dispatcher is None:
+                e.dispatcher = _numba.njit(cache=True)(e.py_func)
+        for name, mod in list(sys.modules.items()):
+            if mod is None or not name.startswith(_OWN):
+                continue
+            for k, v in list(vars(mod).items()):
+                if type(v) is _Entry and v.dispatcher is not None:
+                    setattr(mod, k, v.dispatcher)
+    if type(fn) is _Entry:
+        return fn.dispatcher if fn.dispatcher is not None else fn.py_func
+    return fn
 
 
 def jit(fn):
-    """``numba.njit(cache=True)(fn)`` when numba is there, else ``fn`` itself."""
-    if _numba is None:
+    """An entry point called from Python: ``numba.njit(cache=True)(fn)`` once materialized, ``fn``
+    itself without numba."""
+    if not ENABLED:
         return fn
-    return _numba.njit(cache=True)(fn)
+    e = _Entry(fn)
+    _entries.append(e)
+    if _numba is not None:          # numba already in: no need to wait
+        materialize()
+        return e.dispatcher
+    return e
 
 
 def jitable(fn):
-    """``fn``, registered with numba so that compiled code can call it (compiled into the caller)."""
-    if _extending is None:
-        return fn
-    return _extending.register_jitable(fn)
+    """``fn``, registered with numba (when it is imported) so that compiled code can call it."""
+    if ENABLED:
+        if _numba is None:
+            _pending.append(fn)
+        else:
+            _numba.extending.register_jitable(fn)
+    return fn
 
 
 def will_compile(fn) -> bool:
-    """True when the first call of the jit function ``fn`` in this process will compile it: numba
+    """True when the first call of the entry point ``fn`` in this process will compile it: numba
     is on, nothing is compiled for it yet and its on-disk cache holds no entry for this source
     (numba's own index, which it checks against the file's stamp). False when unsure."""
+    fn = materialize(fn)
     if _numba is None or not hasattr(fn, "signatures") or fn.signatures:
         return False
     try:
