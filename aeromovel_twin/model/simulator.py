@@ -53,7 +53,7 @@ class PlantSimulator:
             raise ParameterError("x0", x0, "finite values")
         tol = JAC_INPUT_TOL if jac_input_tol is None else jac_input_tol
         if jit.ENABLED:      # the compiled loop (integrator.py), the same steps as the one below
-            jit.say_compiling(advance_kernel, "the Aeromovel plant", "20 s")
+            jit.say_compiling(advance_kernel, "the Aeromovel plant", "15-20 s")
             self._stepper = PlantIntegrator(self.c, t0, x0, rtol=rtol, atol=atol, h_max=h_max,
                                             jac_max_age=jac_max_age, jac_input_tol=tol)
         else:
