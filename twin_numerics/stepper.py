@@ -42,6 +42,8 @@ import math
 import numpy as np
 from scipy.linalg.lapack import dgetrf, dgetrs
 
+from twin_numerics.jit import jitable
+
 __all__ = ["ZohStepper"]
 
 # ode23s constants (Shampine & Reichelt 1997, sec. 3.1): d = 1/(2 + sqrt 2), e32 = 6 + sqrt 2.
@@ -91,6 +93,39 @@ _EPS = np.finfo(float).eps
 _JAC_SAME = 1e-3          # relative Frobenius change below which a stall refresh was useless
 _JAC_REFRESH_FAC = 1.2  # refresh a stale Jacobian when the step cannot grow by more than this (measured)
 _SQRT_EPS = math.sqrt(_EPS)
+
+
+# -- the step-size rules, shared with the compiled copy of the loop (aeromovel_twin/model/integrator.py)
+def split_step(remaining, hp):
+    """(h, last): the rest of the interval, remaining [s], in equal steps no longer than hp [s];
+    last when one step finishes it."""
+    nsub = math.ceil(remaining / hp - 1e-9)
+    if nsub <= 1:
+        return remaining, True
+    return remaining / nsub, False
+
+
+def accepted_step(h, hp, errn, expo, h_max):
+    """(next proposed step [s], the raw growth factor) after an accepted step h of error norm errn
+    (hp: the remembered step it was cut from, expo: -1/order of the estimate)."""
+    fac = 5.0 if errn < 1e-10 else min(5.0, max(0.2, 0.8 * errn ** expo))
+    fac_raw = fac
+    if 1.0 <= fac <= 1.2:
+        fac = 1.0  # keep h: the LU of W can be reused
+    h_next = h * fac
+    if h < hp * (1.0 - 1e-12) and fac >= 1.0:
+        h_next = max(h_next, hp)  # a clipped step does not shrink the memory
+    return min(h_next, h_max), fac_raw
+
+
+def rejected_step(h, errn, expo):
+    """The next trial step [s] after a step h rejected with error norm errn > 1."""
+    return h * min(0.5, max(0.1, 0.8 * errn ** expo))
+
+
+split_step = jitable(split_step)
+accepted_step = jitable(accepted_step)
+rejected_step = jitable(rejected_step)
 
 
 def _freeze(u):
@@ -513,13 +548,7 @@ class ZohStepper:
             if remaining <= 0.0:
                 break
             hp = min(self.h, self.h_max)
-            nsub = math.ceil(remaining / hp - 1e-9)
-            if nsub <= 1:
-                h = remaining
-                last = True
-            else:
-                h = remaining / nsub
-                last = False
+            h, last = split_step(remaining, hp)
             h_min = 16.0 * _EPS * max(abs(t), 1e-3)
             if h < h_min and not last:
                 raise FloatingPointError(
@@ -563,14 +592,7 @@ class ZohStepper:
                 self._F0 = self._F_new  # FSAL (ode23s) or None (re-evaluated next step)
                 self._jac_fresh = False
                 self._jac_age += 1
-                fac = 5.0 if errn < 1e-10 else min(5.0, max(0.2, 0.8 * errn ** self._expo))
-                fac_raw = fac
-                if 1.0 <= fac <= 1.2:
-                    fac = 1.0  # keep h: the LU of W can be reused
-                h_next = h * fac
-                if h < hp * (1.0 - 1e-12) and fac >= 1.0:
-                    h_next = max(h_next, hp)  # a clipped step does not shrink the memory
-                self.h = min(h_next, self.h_max)
+                self.h, fac_raw = accepted_step(h, hp, errn, self._expo, self.h_max)
                 if self._after_change:
                     self._after_change = False
                     self._h_change = self.h
@@ -586,7 +608,7 @@ class ZohStepper:
                     break
             else:
                 st["rejected"] += 1
-                self.h = h * min(0.5, max(0.1, 0.8 * errn ** self._expo))
+                self.h = rejected_step(h, errn, self._expo)
                 if not self._jac_fresh:
                     self._eval_jac(u)
         return self.x.copy()

@@ -26,6 +26,7 @@ import math
 import numpy as np
 
 from twin_numerics import stepper as _st
+from twin_numerics.stepper import accepted_step, rejected_step, split_step
 from twin_numerics.jit import jit, jitable
 
 from .plant import model
@@ -44,6 +45,7 @@ _SQRT_EPS = _st._SQRT_EPS
 _JAC_SAME = _st._JAC_SAME
 _JAC_REFRESH_FAC = _st._JAC_REFRESH_FAC
 _LU_RTOL = 1e-6
+_EXPO = -1.0 / 3.0      # the step-size exponent: the embedded estimate is O(h^3)
 
 # scalar slots (S, float64) and integer slots (I, int64) of the kernel's state
 S_T, S_H, S_HCHANGE, S_LUH = range(4)
@@ -242,13 +244,7 @@ def advance_kernel(t_end, U, C, X, F0, J, Jst, LU, piv, Kst, atol, rtol, h_max, 
         if remaining <= 0.0:
             break
         hp = min(S[S_H], h_max)
-        nsub = math.ceil(remaining / hp - 1e-9)
-        if nsub <= 1:
-            h = remaining
-            last = True
-        else:
-            h = remaining / nsub
-            last = False
+        h, last = split_step(remaining, hp)
         if h < 16.0 * _EPS * max(abs(t), 1e-3) and not last:
             return UNDERFLOW
         attempts += 1
@@ -287,17 +283,7 @@ def advance_kernel(t_end, U, C, X, F0, J, Jst, LU, piv, Kst, atol, rtol, h_max, 
             I[I_HAVE_F0] = 0            # re-evaluated next step (no FSAL in ROS34PW2)
             I[I_JAC_FRESH] = 0
             I[I_JAC_AGE] += 1
-            if errn < 1e-10:
-                fac = 5.0
-            else:
-                fac = min(5.0, max(0.2, 0.8 * errn ** (-1.0 / 3.0)))
-            fac_raw = fac
-            if 1.0 <= fac <= 1.2:
-                fac = 1.0               # keep h: the LU of W can be reused
-            h_next = h * fac
-            if h < hp * (1.0 - 1e-12) and fac >= 1.0:
-                h_next = max(h_next, hp)   # a clipped step does not shrink the memory
-            S[S_H] = min(h_next, h_max)
+            S[S_H], fac_raw = accepted_step(h, hp, errn, _EXPO, h_max)
             if I[I_AFTER_CHANGE] == 1:
                 I[I_AFTER_CHANGE] = 0
                 S[S_HCHANGE] = S[S_H]
@@ -313,7 +299,7 @@ def advance_kernel(t_end, U, C, X, F0, J, Jst, LU, piv, Kst, atol, rtol, h_max, 
                 break
         else:
             I[I_REJECTED] += 1
-            S[S_H] = h * min(0.5, max(0.1, 0.8 * errn ** (-1.0 / 3.0)))
+            S[S_H] = rejected_step(h, errn, _EXPO)
             if I[I_JAC_FRESH] == 0:
                 if not _eval_jac(X, U, C, F0, J, Jst, atol, jac_max_age, I):
                     return BAD_JAC
