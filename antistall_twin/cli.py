@@ -13,9 +13,10 @@ Plugin entry point (setup.py CLI_PLUGINS): ``antistall_twin.cli:register``.
 """
 import argparse
 import json
-import math
 import os
 import sys
+
+from twin_runtime.cli import nonneg_float
 
 __all__ = ["register", "cmd_analyze", "load_params_yaml", "main"]
 
@@ -29,13 +30,8 @@ class UserError(Exception):
 
 
 def _xi_value(text):
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not (math.isfinite(v) and v >= 0):
-        raise argparse.ArgumentTypeError(f"{text!r}: accepted a finite number >= 0 N s/m")
-    return v
+    """argparse type of --xi: a damping coefficient >= 0 [N s/m]."""
+    return nonneg_float(text, unit=" N s/m")
 
 
 def load_params_yaml(path):

@@ -36,25 +36,27 @@ def _debug() -> bool:
     return os.environ.get("PNEUMATIC_TWINS_DEBUG", "") not in ("", "0")
 
 
-def positive_float(text: str) -> float:
-    """argparse type: a finite number > 0 (for durations, rates), else a one-line usage error."""
+def _number(text: str) -> float:
     try:
-        v = float(text)
+        return float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+
+
+def positive_float(text: str) -> float:
+    """argparse type: a finite number > 0 (for durations, rates), else a one-line usage error."""
+    v = _number(text)
     if not (v > 0 and math.isfinite(v)):
         raise argparse.ArgumentTypeError(f"{text!r}: accepted a finite number > 0")
     return v
 
 
-def nonneg_float(text: str) -> float:
-    """argparse type: a finite number >= 0 (a start time, an offset), else a one-line usage error."""
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+def nonneg_float(text: str, unit: str = "") -> float:
+    """argparse type: a finite number >= 0 (a start time, an offset), else a one-line usage error
+    (``unit``, e.g. " N s/m", ends the accepted range)."""
+    v = _number(text)
     if not (math.isfinite(v) and v >= 0):
-        raise argparse.ArgumentTypeError(f"{text!r}: accepted a finite number >= 0")
+        raise argparse.ArgumentTypeError(f"{text!r}: accepted a finite number >= 0{unit}")
     return v
 
 
