@@ -275,9 +275,9 @@ class CompiledPlant:
 
     def __init__(self, constants: PlantConstants):
         self.constants = constants
-        #: the same constants as a one-element numpy record array (what ``model`` reads: numba
-        #: takes an array ~20x faster than a 70-field tuple)
-        # (as Python, without numba, ``model`` reads C[0] as the NamedTuple itself: faster)
+        #: what ``model`` reads as C[0]: with numba the same constants as a one-element numpy
+        #: record array (numba takes an array ~20x faster than a 70-field tuple), as Python the
+        #: NamedTuple itself
         self.record = (np.array([tuple(float(v) for v in constants)], dtype=CONSTANTS_DTYPE)
                        if jit_enabled else (constants,))
 
