@@ -55,6 +55,16 @@ def test_constructor_checks_like_rosidl():
     with pytest.raises(TypeError):
         m.Float64MultiArray(data=np.array([1.0, 2.0]))   # rosidl: no ndarray, use .tolist()
     assert list(m.Float64MultiArray(data=np.array([1.0, 2.0]).tolist()).data) == [1.0, 2.0]
+    # a list or tuple of floats is the fast path; one int or bool in it is refused as by rosidl
+    for bad in ([1.0, 2], (1.0, True), [3]):
+        with pytest.raises(TypeError):
+            m.Float64MultiArray(data=bad)
+    assert list(m.Float64MultiArray(data=(1.0, np.float64(2.0))).data) == [1.0, 2.0]
+    assert list(m.Float64MultiArray(data=[]).data) == []
+    a, b = m.Float64MultiArray(data=[1.0]), m.Float64MultiArray()
+    assert a.layout == m.MultiArrayLayout() and a.layout is not b.layout   # a fresh default layout
+    a.layout.dim.append(m.MultiArrayDimension(label="x", size=1, stride=1))
+    assert b.layout.dim == []
     with pytest.raises(TypeError):
         m.UInt8(data=256)
     with pytest.raises(TypeError):

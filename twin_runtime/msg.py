@@ -36,6 +36,12 @@ def _type_error(cls_name, field, expected, value):
 
 def _float_seq(cls_name, field, value):
     """float64[] the way rosidl accepts it: array('d'), or a sequence/set of floats -> array('d')."""
+    if type(value) is list or type(value) is tuple:      # the common case, without the ABC checks
+        for v in value:
+            if type(v) is not float and not isinstance(v, float):
+                break
+        else:
+            return array.array("d", value)
     if isinstance(value, array.array):
         if value.typecode != "d":
             raise _type_error(cls_name, field, "an array.array with typecode 'd'", value)
@@ -172,6 +178,9 @@ class MultiArrayLayout(_PureMsg):
         self.data_offset = data_offset
 
 
+_new = object.__new__
+
+
 class Float64MultiArray(_PureMsg):
     """std_msgs/msg/Float64MultiArray: ``layout`` (MultiArrayLayout), ``data`` (float64[])."""
 
@@ -180,8 +189,10 @@ class Float64MultiArray(_PureMsg):
     _fields_and_field_types = {"layout": "std_msgs/MultiArrayLayout", "data": "sequence<double>"}
 
     def __init__(self, *, layout=None, data=None):
-        if layout is None:
-            layout = MultiArrayLayout()
+        if layout is None:              # MultiArrayLayout() without its checks (nothing to check)
+            layout = _new(MultiArrayLayout)
+            layout.dim = []
+            layout.data_offset = 0
         elif not isinstance(layout, MultiArrayLayout):
             raise _type_error("Float64MultiArray", "layout", "a MultiArrayLayout", layout)
         self.layout = layout
