@@ -215,7 +215,7 @@ class BrakeMeasurements:
     vp1_command: float = 0.0
 
 
-@dataclass
+@dataclass(slots=True)
 class BrakeCommands:
     """Commands (keys of plant.Inputs) and what the controller reports.
 
@@ -251,6 +251,8 @@ class BrakeControl(Protocol):
 
 
 def _finite(v, default=0.0):
+    if type(v) is float:                   # the usual case: no conversion
+        return v if v - v == 0.0 else default
     try:
         f = float(v)
     except (TypeError, ValueError):
@@ -396,11 +398,17 @@ class StationStopController:
                 ws = [float(w) for w in m.wheel_speeds_radps]
             except (TypeError, ValueError):
                 ws = None
-            if ws is not None and (len(ws) != 2 or not all(math.isfinite(w) for w in ws)):
+            if ws is not None and (len(ws) != 2 or not (ws[0] - ws[0] == 0.0 and ws[1] - ws[1] == 0.0)):
                 ws = None
         # ---- the mass estimate runs the whole trip
-        rolling = not self.abs.active and (ws is None or all(
-            abs(v_m - w * veh.wheel_radius_m) <= max(0.05 * abs(v_m), 0.3) for w in ws))
+        if self.abs.active:
+            rolling = False
+        elif ws is None:
+            rolling = True
+        else:
+            tol = max(0.05 * abs(v_m), 0.3)
+            r = veh.wheel_radius_m
+            rolling = abs(v_m - ws[0] * r) <= tol and abs(v_m - ws[1] * r) <= tol
         self.estimator.update(dt, x_m, v_m, a_m, p1, p2, _finite(m.brake_command_pa, 0.0), ws,
                               wheels_rolling=rolling)
         m_hat = self.estimator.mass_kg

@@ -13,13 +13,13 @@ class LineShape:
         self.p = line
         self.sin_max = slope_sin_max(line)
         self.kappa_max = curvature_max(line)
+        self._ramp = (line.ramp_start_m, line.ramp_end_m, line.transition_m)
+        self._curve = (line.curve_start_m, line.curve_end_m, line.transition_m)
 
     def sin_phi(self, x):
         """sin(phi_z(x)) [-], positive when the line rises towards +x."""
-        p = self.p
-        return self.sin_max * smooth_box(x, p.ramp_start_m, p.ramp_end_m, p.transition_m)
+        return self.sin_max * smooth_box(x, *self._ramp)
 
     def kappa(self, x):
         """1 / r_cv(x) [1/m] (0 on straight track)."""
-        p = self.p
-        return self.kappa_max * smooth_box(x, p.curve_start_m, p.curve_end_m, p.transition_m)
+        return self.kappa_max * smooth_box(x, *self._curve)

@@ -159,6 +159,7 @@ class MassEstimator:
         self._since_sum = 0
         self._run = 0                   # consecutive valid samples
         self._lag_n = nl
+        self._wheel_mass_kg = self.veh.wheel_mass_kg
 
     def _clear_window(self) -> None:
         self._phi.clear()
@@ -206,7 +207,7 @@ class MassEstimator:
         r = veh.wheel_radius_m
         w = v / r
         if wheel_speed_radps is not None:
-            ws = [float(q) for q in wheel_speed_radps if isinstance(q, (int, float)) and math.isfinite(q)]
+            ws = [float(q) for q in wheel_speed_radps if isinstance(q, (int, float)) and isf(q)]
             if ws:
                 w = sum(ws) / len(ws)
         g = veh.gravity_mps2
@@ -219,7 +220,7 @@ class MassEstimator:
         y_forces = (veh.piston_area_m2 * (float(p1al_pa) - float(p2al_pa)) - veh.resistance_n(v)
                     - f_brake - f_wheel_visc)
         self._yraw.append(y_forces)
-        y = self._yraw[0] - veh.wheel_mass_kg * a          # forces at the time the acceleration refers to
+        y = self._yraw[0] - self._wheel_mass_kg * a        # forces at the time the acceleration refers to
         ok = bool(wheels_rolling) and abs(v) >= self.p.min_speed_mps
         self._run = self._run + 1 if ok else 0
         if not ok:                      # the window restarts after an invalid sample

@@ -119,6 +119,10 @@ class CascadeController:
         self.RT = gs.gas_constant_jpkgk * gs.temperature_k
         self.RkT = self.RT * gs.heat_capacity_ratio
         self.k = gs.heat_capacity_ratio
+        vh = pl.vehicle
+        # constants of the plant model, evaluated as in the expressions that use them
+        self._m_wheels = vh.n_wheels * vh.wheel_inertia_kgm2 / vh.wheel_radius_m ** 2   # n J / r^2 [kg]
+        self._k_drag = 0.5 * vh.drag_coefficient * vh.frontal_area_m2 * gs.air_density_kgpm3
         self.mass_kg = self.p.nominal_mass_kg
         self._m_est = math.nan
         self._est_ok = False
@@ -165,10 +169,10 @@ class CascadeController:
         vh = pl.vehicle
         m = self.mass_kg
         # the wheels' rotational inertia rides along (eq. (5) at rolling): n J / r^2
-        m_eff = m + vh.n_wheels * vh.wheel_inertia_kgm2 / vh.wheel_radius_m ** 2
+        m_eff = m + self._m_wheels
         th = math.tanh(v_ref / 0.05)
         seal = vh.seal_coulomb_gf_n * th + vh.seal_viscous_nspm * v
-        drag = 0.5 * vh.drag_coefficient * vh.frontal_area_m2 * pl.gas.air_density_kgpm3 * v * abs(v)
+        drag = self._k_drag * v * abs(v)
         # the slope ahead: the chambers take ~ preview_s to build a pressure change, so the grade
         # feedforward looks that far ahead along the line (the ramp's 4 m transitions pass in
         # 0.33 s at 12 m/s)
@@ -224,8 +228,7 @@ class CascadeController:
             ddp_ff = 0.0
         else:
             dt = max(1e-3, t_s - self._dp_des_prev[0])
-            m_eff = self.mass_kg + pl.vehicle.n_wheels * pl.vehicle.wheel_inertia_kgm2 \
-                / pl.vehicle.wheel_radius_m ** 2
+            m_eff = self.mass_kg + self._m_wheels
             ddp_ff = d * m_eff * (a_ref - self._dp_des_prev[1]) / dt / A_al
         self._dp_des_prev = (t_s, a_ref)
         r = ddp_ff + p.k_p_1ps * (dp_des - dp)          # wanted d(dp)/dt [Pa/s]

@@ -166,32 +166,39 @@ class BrakeControllerNode:
         if not self._have_x:
             return
         m = self.m
-        m.t_s = self._now()
-        m.reference_age_s = (m.t_s - self._ref_t) if self._ref_t is not None else math.inf
-        if self._ref_t is None:
+        now_ns = self._clock.now().nanoseconds
+        m.t_s = now_ns * 1e-9
+        if self._ref_t is not None:
+            m.reference_age_s = m.t_s - self._ref_t
+        else:
+            m.reference_age_s = math.inf
             m.reference = None
         cmd = self.ctrl.step(self.tick_s, m)
         self.last = cmd
         out = self._out
-        out.begin(self._clock.now().nanoseconds)
+        out.begin(now_ns)
+        changed = out.changed
+        isfinite = math.isfinite
         if cmd.owned != self._owned:
             # taking the commands over (another controller set them meanwhile): send them all
             out.forget()
             self._owned = cmd.owned
         if cmd.owned:
-            for key, value in cmd.as_inputs().items():
+            pubs = self._pubs
+            for key, value in (("vp1", cmd.vp1), ("va1", cmd.va1), ("va2", cmd.va2),
+                               ("brake_pressure_pa", cmd.brake_pressure_pa)):
                 v = float(value)
-                v = v if math.isfinite(v) else 0.0
-                if out.changed(key, v):
-                    self._pubs[key].publish(Float64(data=v))
+                v = v if isfinite(v) else 0.0
+                if changed(key, v):
+                    pubs[key].publish(Float64(data=v))
         mh = cmd.mass_estimate_kg
-        if math.isfinite(mh) and out.changed("mass", mh):
+        if isfinite(mh) and changed("mass", mh):
             self._mass_pub.publish(Float64(data=float(mh)))
         active = bool(cmd.abs_active)
-        if out.changed("abs", active):
+        if changed("abs", active):
             self._abs_pub.publish(Bool(data=active))
-        slips = tuple(float(s) if math.isfinite(s) else 0.0 for s in cmd.slips)
-        if out.changed("slip", slips):
+        slips = tuple([float(s) if isfinite(s) else 0.0 for s in cmd.slips])
+        if changed("slip", slips):
             self._slip_pub.publish(Float64MultiArray(data=list(slips)))
 
 

@@ -138,7 +138,8 @@ class TrajectoryControllerNode:
                 or "p1al_pa" not in meas or "p2al_pa" not in meas:
             return
         meas.setdefault("speed_mps", 0.0)
-        t = self._clock.now().nanoseconds * 1e-9
+        now_ns = self._clock.now().nanoseconds
+        t = now_ns * 1e-9
         phase = self._phase
         ref, cmd = self.ctl.update(t, phase, self._setpoint, meas)
         if self.brake is not None and (phase in BRAKE_PHASES or phase.startswith("stopped")
@@ -146,8 +147,9 @@ class TrajectoryControllerNode:
             cmd.update(self.brake.step(t, phase, ref[:3], ref[4], meas["position_m"],
                                        meas["speed_mps"], meas["p1al_pa"], meas["p2al_pa"]))
         out = self._out
-        out.begin(self._clock.now().nanoseconds)
-        if out.changed("reference", tuple(ref)):
+        out.begin(now_ns)
+        changed = out.changed
+        if changed("reference", tuple(ref)):
             self._ref_pub.publish(Float64MultiArray(data=ref))
         owned = cmd.keys()
         if owned != self._owned:
@@ -156,7 +158,7 @@ class TrajectoryControllerNode:
             self._owned = set(owned)
         pubs = self._pubs
         for key, value in cmd.items():
-            if out.changed(key, value):
+            if changed(key, value):
                 pub, cls = pubs[key]
                 pub.publish(cls(data=value if cls is String else float(value)))
 
