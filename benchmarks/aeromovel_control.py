@@ -17,7 +17,8 @@ Runs config/aeromovel_closed_loop.graph.yaml on the local backend (deterministic
 * speed: the round trip with every topic recorded (`pneumatic-twins run aeromovel_closed_loop
   --record DIR --json` in-process, the method of benchmarks/aeromovel.py), real-time factor by wall
   and by CPU time; the CPU share of the controller nodes' ticks (trajectory controller, brake
-  controller, closed-loop sequencer) in the run without recording.
+  controller, closed-loop sequencer) in the run without recording and in the recorded run; each
+  controller's tick and the logic call inside it in µs per tick (the rest is the node side).
 
 The last line is one JSON object with every figure.
 
@@ -31,6 +32,7 @@ import argparse
 import contextlib
 import io
 import json
+import math
 import os
 import platform
 import shutil
@@ -143,9 +145,109 @@ def watchdog(node, t_rm, duration):
     return row
 
 
+def _controller_ticks():
+    """(class, method) of the three controller nodes' ticks."""
+    from aeromovel_twin.nodes.brake_controller import BrakeControllerNode
+    from aeromovel_twin.nodes.trajectory_controller import TrajectoryControllerNode
+    from aeromovel_twin.nodes.trip_sequencer import TripSequencerNode
+    return [(TrajectoryControllerNode, "_tick"), (BrakeControllerNode, "_tick"),
+            (TripSequencerNode, "_tick_closed")]
+
+
+def _controller_logic():
+    """(class, method) of the pure logic each of those ticks calls once (control/)."""
+    from aeromovel_twin.control.brake import StationStopController
+    from aeromovel_twin.control.trajectory import TrajectoryController
+    from aeromovel_twin.control.trip_sequencer import ClosedLoopSequencer
+    return [(TrajectoryController, "update"), (StationStopController, "step"),
+            (ClosedLoopSequencer, "step")]
+
+
+CONTROLLER_NAMES = ("trajectory", "brake", "sequencer")
+
+
+def per_tick_breakdown(repeats=5):
+    """µs per tick of each controller node's tick and of the logic call inside it, the best of
+    ``repeats`` runs (no recording) each, ticks and logic timed in separate runs (no nesting), the
+    perf_counter timer's own cost subtracted; the node side (clock, change detection, messages)
+    is the difference."""
+    from twin_runtime.graph import build_local
+
+    acc = {}
+
+    def wrap(cls, name, key):
+        orig = getattr(cls, name)
+
+        def timed(*a, **k):
+            c0 = time.perf_counter()
+            try:
+                return orig(*a, **k)
+            finally:
+                acc[key] += time.perf_counter() - c0
+        return orig, timed
+
+    class _Empty:
+        def tick(self):
+            pass
+    _, w = wrap(_Empty, "tick", "cal")
+    acc["cal"], e, n = 0.0, _Empty(), 100000
+    for _ in range(n):
+        w(e)
+    own = acc.pop("cal") / n
+    best = {}
+    for kind, targets in (("tick", _controller_ticks()), ("logic", _controller_logic())):
+        saved = []
+        for (cls, name), who in zip(targets, CONTROLLER_NAMES):
+            orig, timed = wrap(cls, name, (kind, who))
+            saved.append((cls, name, orig))
+            setattr(cls, name, timed)
+        try:
+            for _ in range(repeats):
+                ticks = {}
+                for who in CONTROLLER_NAMES:
+                    acc[(kind, who)] = 0.0
+                b = build_local("aeromovel_closed_loop", log_stream=io.StringIO())
+                b.run()
+                n_ticks = int(round(200.0 / TICK_S))
+                for who in CONTROLLER_NAMES:
+                    ticks[who] = 1e6 * (acc[(kind, who)] / n_ticks - own)
+                    best[(kind, who)] = min(best.get((kind, who), math.inf), ticks[who])
+        finally:
+            for cls, name, orig in saved:
+                setattr(cls, name, orig)
+    row = {f"{who}_{kind}_us": round(best[(kind, who)], 2)
+           for kind in ("tick", "logic") for who in CONTROLLER_NAMES}
+    row["node_side_us"] = round(sum(best[("tick", w)] - best[("logic", w)] for w in CONTROLLER_NAMES), 2)
+    row["ticks_us"] = round(sum(best[("tick", w)] for w in CONTROLLER_NAMES), 2)
+    print("  per tick (best of %d runs each, us): " % repeats + ", ".join(
+        f"{w} {best[('tick', w)]:.1f} (its logic {best[('logic', w)]:.1f})" for w in CONTROLLER_NAMES)
+        + f"; the three {row['ticks_us']:.1f}, of which the node side {row['node_side_us']:.1f}")
+    return row
+
+
+def _timer_cost_s(wrap, spent, key):
+    """What a process_time wrapper (``wrap(cls, name, key) -> (orig, wrapper)``) counts of itself
+    inside the timed part, and costs outside it, per call [s]: measured around an empty method."""
+    class _Empty:
+        def tick(self):
+            pass
+    _, w = wrap(_Empty, "tick", key)
+    e = _Empty()
+    spent[key] = 0.0
+    n = 20000
+    c0 = time.process_time()
+    for _ in range(n):
+        w(e)
+    total = time.process_time() - c0
+    inside = spent[key] / n
+    spent[key] = 0.0
+    return inside, (total - inside * n) / n
+
+
 def speed(repeats=2):
     """The round trip with recording, and where its CPU time goes: inside the plant's integrator
-    (PlantSimulator.advance/outputs) and inside the recorder (Recorder.write: CDR + MCAP records)."""
+    (PlantSimulator.advance/outputs), inside the recorder (Recorder.write: CDR + MCAP records) and
+    inside the controller nodes' ticks (their share of the rest of this recorded run)."""
     import importlib.util
 
     from aeromovel_twin.model.simulator import PlantSimulator
@@ -158,6 +260,8 @@ def speed(repeats=2):
 
     spent = {}
 
+    calls = {}
+
     def timed(cls, name, key):
         orig = getattr(cls, name)
 
@@ -167,16 +271,20 @@ def speed(repeats=2):
                 return orig(*a, **k)
             finally:
                 spent[key] += time.process_time() - c0
+                calls[key] = calls.get(key, 0) + 1
         return orig, w
 
+    inside_s, outside_s = _timer_cost_s(timed, spent, "calibration")
     wrapped = [(PlantSimulator, "advance", "plant"), (PlantSimulator, "outputs", "plant"),
                (Recorder, "write", "recorder")]
+    wrapped += [(cls, name, "controllers") for cls, name in _controller_ticks()]
     best = None
     rates = []
     for i in range(repeats + 1):
         # run 0..repeats-1 plain (the figure), the last one with the timers (their cost is in it)
         instrument = i == repeats
-        spent.update(plant=0.0, recorder=0.0)
+        spent.update(plant=0.0, recorder=0.0, controllers=0.0)
+        calls.clear()
         saved = []
         if instrument:
             for cls, name, key in wrapped:
@@ -195,6 +303,14 @@ def speed(repeats=2):
             best["plant_cpu_s"] = spent["plant"]
             best["recorder_cpu_s"] = spent["recorder"]
             best["instrumented_cpu_s"] = summary["_cpu_s"]
+            # the controllers' ticks against the rest of the recorded run, each side without
+            # what the timers cost (measured around an empty method)
+            n_ctl, n_all = calls.get("controllers", 0), sum(calls.values())
+            ctl = spent["controllers"] - n_ctl * inside_s
+            rest = summary["_cpu_s"] - spent["controllers"] - n_all * outside_s \
+                - (n_all - n_ctl) * inside_s
+            best["recorded_controllers_cpu_s"] = ctl
+            best["recorded_controllers_share_of_rest"] = ctl / rest
             break
         row = {"sim_time_s": summary["sim_time_s"], "wall_s": wall, "cpu_s": summary["_cpu_s"],
                "rtf_wall": summary["sim_time_s"] / wall, "rtf_cpu": summary["sim_time_s"] / summary["_cpu_s"],
@@ -210,50 +326,41 @@ def speed(repeats=2):
           f"({best['messages']} messages; best of {repeats}, every run by CPU: {rates})")
     print(f"  of an instrumented run's {best['instrumented_cpu_s']:.2f} CPU-s: plant integrator "
           f"{best['plant_cpu_s']:.2f}, recorder {best['recorder_cpu_s']:.2f}: with every node and "
-          f"delivery free the graph would run at {best['rtf_ceiling_plant_and_recorder']:.0f}x")
+          f"delivery free the graph would run at {best['rtf_ceiling_plant_and_recorder']:.0f}x; "
+          f"controllers' ticks {best['recorded_controllers_cpu_s']:.3f} CPU-s = "
+          f"{100 * best['recorded_controllers_share_of_rest']:.1f} % on top of the rest of this "
+          f"recorded run")
     return best
 
 
 def controller_share(repeats=2):
     """CPU seconds inside the controller nodes' ticks vs the whole graph run (no recording)."""
-    from aeromovel_twin.nodes.brake_controller import BrakeControllerNode
-    from aeromovel_twin.nodes.trajectory_controller import TrajectoryControllerNode
-    from aeromovel_twin.nodes.trip_sequencer import TripSequencerNode
     from twin_runtime.graph import build_local
 
     spent = {"t": 0.0, "n": 0}
 
-    def wrap(cls, name):
+    def wrap(cls, name, key="t"):
         orig = getattr(cls, name)
 
-        def timed(self, *a, **k):
+        def timed(*a, **k):
             c0 = time.process_time()
             try:
-                return orig(self, *a, **k)
+                return orig(*a, **k)
             finally:
-                spent["t"] += time.process_time() - c0
+                spent[key] += time.process_time() - c0
                 spent["n"] += 1
-        setattr(cls, name, timed)
-        return orig
+        return orig, timed
 
-    # the timing itself costs: measure the wrapper around an empty method and subtract it per call
-    class _Empty:
-        def tick(self):
-            pass
-    wrap(_Empty, "tick")
-    e = _Empty()
-    c0 = time.process_time()
-    for _ in range(20000):
-        e.tick()
-    overhead_total = time.process_time() - c0
-    per_call_inside = spent["t"] / 20000     # what the wrapper counts for an empty callee
-    per_call_outside = (overhead_total - spent["t"]) / 20000
+    # the timing itself costs: measured around an empty method, subtracted per call
+    per_call_inside, per_call_outside = _timer_cost_s(wrap, spent, "t")
 
     best = None
     for _ in range(repeats):
-        saved = [(TrajectoryControllerNode, "_tick", wrap(TrajectoryControllerNode, "_tick")),
-                 (BrakeControllerNode, "_tick", wrap(BrakeControllerNode, "_tick")),
-                 (TripSequencerNode, "_tick_closed", wrap(TripSequencerNode, "_tick_closed"))]
+        saved = []
+        for cls, name in _controller_ticks():
+            orig, timed = wrap(cls, name)
+            saved.append((cls, name, orig))
+            setattr(cls, name, timed)
         spent["t"] = 0.0
         spent["n"] = 0
         try:
@@ -303,6 +410,7 @@ def main(argv=None):
     if args.speed_only:
         res["speed"] = speed(repeats=args.repeats)
         res["controllers"] = controller_share(repeats=args.repeats)
+        res["controllers"]["per_tick"] = per_tick_breakdown(repeats=args.repeats)
         print(json.dumps(res))
         return 0
     print("stop error, comfort, tracking, PPU dip (one set of gains, sensor noise on):")
@@ -319,6 +427,7 @@ def main(argv=None):
     print("speed:")
     res["speed"] = speed(repeats=args.repeats)
     res["controllers"] = controller_share(repeats=args.repeats)
+    res["controllers"]["per_tick"] = per_tick_breakdown(repeats=args.repeats)
     errs = [abs(r["stop_error_m"]) for r in res["stops"]]
     res["max_abs_stop_error_m"] = max(errs)
     res["max_abs_acceleration_mps2"] = max(r["max_abs_acceleration_mps2"] for r in res["stops"])
