@@ -174,26 +174,8 @@ def per_tick_breakdown(repeats=5):
     from twin_runtime.graph import build_local
 
     acc = {}
-
-    def wrap(cls, name, key):
-        orig = getattr(cls, name)
-
-        def timed(*a, **k):
-            c0 = time.perf_counter()
-            try:
-                return orig(*a, **k)
-            finally:
-                acc[key] += time.perf_counter() - c0
-        return orig, timed
-
-    class _Empty:
-        def tick(self):
-            pass
-    _, w = wrap(_Empty, "tick", "cal")
-    acc["cal"], e, n = 0.0, _Empty(), 100000
-    for _ in range(n):
-        w(e)
-    own = acc.pop("cal") / n
+    wrap = _timer(time.perf_counter, acc, {})
+    own, _ = _timer_cost_s(wrap, acc, "calibration")
     best = {}
     for kind, targets in (("tick", _controller_ticks()), ("logic", _controller_logic())):
         saved = []
@@ -225,9 +207,26 @@ def per_tick_breakdown(repeats=5):
     return row
 
 
+def _timer(clock, spent, calls):
+    """``wrap(cls, name, key) -> (orig, timed)``: ``timed`` calls ``orig`` and adds its time by
+    ``clock`` to ``spent[key]`` and one to ``calls[key]`` (the caller sets ``cls.name = timed``)."""
+    def wrap(cls, name, key):
+        orig = getattr(cls, name)
+
+        def timed(*a, **k):
+            c0 = clock()
+            try:
+                return orig(*a, **k)
+            finally:
+                spent[key] += clock() - c0
+                calls[key] = calls.get(key, 0) + 1
+        return orig, timed
+    return wrap
+
+
 def _timer_cost_s(wrap, spent, key):
-    """What a process_time wrapper (``wrap(cls, name, key) -> (orig, wrapper)``) counts of itself
-    inside the timed part, and costs outside it, per call [s]: measured around an empty method."""
+    """What a timer wrapper (``_timer``'s ``wrap``) counts of itself inside the timed part, and
+    costs outside it (by process time), per call [s]: measured around an empty method."""
     class _Empty:
         def tick(self):
             pass
@@ -259,21 +258,8 @@ def speed(repeats=2):
     spec.loader.exec_module(bm)
 
     spent = {}
-
     calls = {}
-
-    def timed(cls, name, key):
-        orig = getattr(cls, name)
-
-        def w(*a, **k):
-            c0 = time.process_time()
-            try:
-                return orig(*a, **k)
-            finally:
-                spent[key] += time.process_time() - c0
-                calls[key] = calls.get(key, 0) + 1
-        return orig, w
-
+    timed = _timer(time.process_time, spent, calls)
     inside_s, outside_s = _timer_cost_s(timed, spent, "calibration")
     wrapped = [(PlantSimulator, "advance", "plant"), (PlantSimulator, "outputs", "plant"),
                (Recorder, "write", "recorder")]
@@ -337,20 +323,9 @@ def controller_share(repeats=2):
     """CPU seconds inside the controller nodes' ticks vs the whole graph run (no recording)."""
     from twin_runtime.graph import build_local
 
-    spent = {"t": 0.0, "n": 0}
-
-    def wrap(cls, name, key="t"):
-        orig = getattr(cls, name)
-
-        def timed(*a, **k):
-            c0 = time.process_time()
-            try:
-                return orig(*a, **k)
-            finally:
-                spent[key] += time.process_time() - c0
-                spent["n"] += 1
-        return orig, timed
-
+    spent = {"t": 0.0}
+    calls = {}
+    wrap = _timer(time.process_time, spent, calls)
     # the timing itself costs: measured around an empty method, subtracted per call
     per_call_inside, per_call_outside = _timer_cost_s(wrap, spent, "t")
 
@@ -358,11 +333,11 @@ def controller_share(repeats=2):
     for _ in range(repeats):
         saved = []
         for cls, name in _controller_ticks():
-            orig, timed = wrap(cls, name)
+            orig, timed = wrap(cls, name, "t")
             saved.append((cls, name, orig))
             setattr(cls, name, timed)
         spent["t"] = 0.0
-        spent["n"] = 0
+        calls.clear()
         try:
             c0 = time.process_time()
             b = build_local("aeromovel_closed_loop", log_stream=io.StringIO())
@@ -373,9 +348,10 @@ def controller_share(repeats=2):
                 setattr(cls, name, orig)
         # the controllers' own time (minus what the timer counts of itself) against the rest of
         # the graph (minus the wrapper's cost outside the timed part)
-        ctl = spent["t"] - spent["n"] * per_call_inside
-        rest = total - spent["t"] - spent["n"] * per_call_outside
-        row = {"total_cpu_s": total, "controllers_cpu_s": ctl, "calls": spent["n"],
+        n = calls.get("t", 0)
+        ctl = spent["t"] - n * per_call_inside
+        rest = total - spent["t"] - n * per_call_outside
+        row = {"total_cpu_s": total, "controllers_cpu_s": ctl, "calls": n,
                "timer_overhead_us_per_call": 1e6 * (per_call_inside + per_call_outside),
                "controllers_share_of_rest": ctl / rest}
         if best is None or total < best["total_cpu_s"]:
