@@ -38,7 +38,7 @@ def _float_seq(cls_name, field, value):
     """float64[] the way rosidl accepts it: array('d'), or a sequence/set of floats -> array('d')."""
     if type(value) is list or type(value) is tuple:      # the common case, without the ABC checks
         for v in value:
-            if type(v) is not float and not isinstance(v, float):
+            if not isinstance(v, float):
                 break
         else:
             return array.array("d", value)

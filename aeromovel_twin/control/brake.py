@@ -398,7 +398,7 @@ class StationStopController:
                 ws = [float(w) for w in m.wheel_speeds_radps]
             except (TypeError, ValueError):
                 ws = None
-            if ws is not None and (len(ws) != 2 or not (ws[0] - ws[0] == 0.0 and ws[1] - ws[1] == 0.0)):
+            if ws is not None and (len(ws) != 2 or not (math.isfinite(ws[0]) and math.isfinite(ws[1]))):
                 ws = None
         # ---- the mass estimate runs the whole trip
         if self.abs.active:

@@ -185,8 +185,7 @@ class BrakeControllerNode:
             self._owned = cmd.owned
         if cmd.owned:
             pubs = self._pubs
-            for key, value in (("vp1", cmd.vp1), ("va1", cmd.va1), ("va2", cmd.va2),
-                               ("brake_pressure_pa", cmd.brake_pressure_pa)):
+            for key, value in cmd.as_inputs().items():
                 v = float(value)
                 v = v if isfinite(v) else 0.0
                 if changed(key, v):
