@@ -4,7 +4,8 @@ Two wrappers, applied as ``f = jit(f)`` / ``f = jitable(f)`` after the definitio
 decorators: mutmut, benchmarks/mutation.py, does not mutate decorated functions):
 
 * ``jit``: an entry point called from Python (``plant.model``, the integrator's kernel):
-  ``numba.njit(cache=True)``. A call from Python costs ~1-3 µs of dispatch.
+  ``numba.njit(cache=True)``. A call from Python costs ~0.1-0.5 µs of dispatch (0.14 µs for
+  ``reg_root``'s two floats, ~0.5 µs with three arrays), more when it boxes a result tuple.
 * ``jitable``: a function that compiled code calls (the subsystem equations, ``reg_root``, the
   kernel's helpers): ``numba.extending.register_jitable``. It stays the plain Python function for
   Python callers (the controllers, the anti-stall twin: no dispatch cost) and is compiled into each

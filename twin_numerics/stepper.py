@@ -93,6 +93,7 @@ _EPS = np.finfo(float).eps
 _JAC_SAME = 1e-3          # relative Frobenius change below which a stall refresh was useless
 _JAC_REFRESH_FAC = 1.2  # refresh a stale Jacobian when the step cannot grow by more than this (measured)
 _SQRT_EPS = math.sqrt(_EPS)
+_ERR_EXPO = -1.0 / 3.0  # step-size exponent of both methods: the embedded estimate is O(h^3)
 
 
 # -- the step-size rules, shared with the compiled copy of the loop (aeromovel_twin/model/integrator.py)
@@ -283,7 +284,7 @@ class ZohStepper:
             jac_max_age = 20 if method == "ros34pw2" else 1
         self._step = self._step_ros34pw2 if method == "ros34pw2" else self._step_ode23s
         self._lu_rtol = 1e-6 if method == "ros34pw2" else 0.0
-        self._expo = -1.0 / 3.0  # both: embedded estimate is O(h^3)
+        self._expo = _ERR_EXPO
         self._F_new = None
         self.jac_max_age = int(jac_max_age)
         if self.jac_max_age < 1:

@@ -45,7 +45,7 @@ _SQRT_EPS = _st._SQRT_EPS
 _JAC_SAME = _st._JAC_SAME
 _JAC_REFRESH_FAC = _st._JAC_REFRESH_FAC
 _LU_RTOL = 1e-6
-_EXPO = -1.0 / 3.0      # the step-size exponent: the embedded estimate is O(h^3)
+_EXPO = _st._ERR_EXPO
 
 # scalar slots (S, float64) and integer slots (I, int64) of the kernel's state
 S_T, S_H, S_HCHANGE, S_LUH = range(4)
