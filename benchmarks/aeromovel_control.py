@@ -177,6 +177,7 @@ def per_tick_breakdown(repeats=5):
     wrap = _timer(time.perf_counter, acc, {})
     own, _ = _timer_cost_s(wrap, acc, "calibration")
     best = {}
+    n_ticks = int(round(200.0 / TICK_S))        # the round trip's 200 s
     for kind, targets in (("tick", _controller_ticks()), ("logic", _controller_logic())):
         saved = []
         for (cls, name), who in zip(targets, CONTROLLER_NAMES):
@@ -185,15 +186,12 @@ def per_tick_breakdown(repeats=5):
             setattr(cls, name, timed)
         try:
             for _ in range(repeats):
-                ticks = {}
                 for who in CONTROLLER_NAMES:
                     acc[(kind, who)] = 0.0
-                b = build_local("aeromovel_closed_loop", log_stream=io.StringIO())
-                b.run()
-                n_ticks = int(round(200.0 / TICK_S))
+                build_local("aeromovel_closed_loop", log_stream=io.StringIO()).run()
                 for who in CONTROLLER_NAMES:
-                    ticks[who] = 1e6 * (acc[(kind, who)] / n_ticks - own)
-                    best[(kind, who)] = min(best.get((kind, who), math.inf), ticks[who])
+                    us = 1e6 * (acc[(kind, who)] / n_ticks - own)
+                    best[(kind, who)] = min(best.get((kind, who), math.inf), us)
         finally:
             for cls, name, orig in saved:
                 setattr(cls, name, orig)
