@@ -19,7 +19,8 @@ only slower. ``ENABLED`` says which.
 The compiled code is cached on disk (~15-20 s to compile after an install or an edit, ~0.3 s to
 load). numba checks a cached function only against its own file, not against the functions it
 calls in other files; so the cache lives in a directory named after a hash of every source file
-of ``twin_numerics`` and ``aeromovel_twin/model`` and of the Python, numba and numpy versions
+of ``twin_numerics``, ``aeromovel_twin/model`` and the controllers' kernels
+(``aeromovel_twin/control/*_kernel.py``) and of the Python, numba and numpy versions
 (``CACHE_DIR``, under ``$XDG_CACHE_HOME`` or ``~/.cache``: ``pneumatic_twins/numba/<hash>``): an
 edit anywhere in the model compiles afresh.
 A ``NUMBA_CACHE_DIR`` set by the user is left alone.
@@ -49,7 +50,9 @@ ENABLED = (os.environ.get("NUMBA_DISABLE_JIT", "0") in ("", "0")
 
 _HERE = Path(__file__).resolve().parent
 #: the source files whose compiled code is cached together (what the compiled functions can call)
-SOURCES = tuple(sorted(_HERE.glob("*.py"))) + tuple(sorted((_HERE.parent / "aeromovel_twin" / "model").glob("*.py")))
+SOURCES = (tuple(sorted(_HERE.glob("*.py")))
+           + tuple(sorted((_HERE.parent / "aeromovel_twin" / "model").glob("*.py")))
+           + tuple(sorted((_HERE.parent / "aeromovel_twin" / "control").glob("*_kernel.py"))))
 #: the packages whose module globals ``materialize`` rebinds
 _OWN = ("twin_numerics", "aeromovel_twin")
 
