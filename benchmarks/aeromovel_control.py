@@ -155,12 +155,15 @@ def _controller_ticks():
 
 
 def _controller_logic():
-    """(class, method) of the pure logic each of those ticks calls once (control/)."""
+    """(class, method) of the pure logic each of those ticks calls once (control/): the compiled
+    ticks where the nodes run them (numba on)."""
     from aeromovel_twin.control.brake import StationStopController
+    from aeromovel_twin.control.brake_kernel import CompiledStationStop
     from aeromovel_twin.control.trajectory import TrajectoryController
     from aeromovel_twin.control.trip_sequencer import ClosedLoopSequencer
-    return [(TrajectoryController, "update"), (StationStopController, "step"),
-            (ClosedLoopSequencer, "step")]
+    from aeromovel_twin.nodes import brake_controller
+    brake = (CompiledStationStop, "tick") if brake_controller.USE_COMPILED else (StationStopController, "step")
+    return [(TrajectoryController, "update"), brake, (ClosedLoopSequencer, "step")]
 
 
 CONTROLLER_NAMES = ("trajectory", "brake", "sequencer")

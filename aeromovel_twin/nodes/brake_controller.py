@@ -1,8 +1,9 @@
 """aeromovel_brake_controller: the station stop (air brake + discs), ABS and the mass estimate as a node.
 
 Thin: the logic is ``aeromovel_twin.control.brake.StationStopController`` (with ``control.abs`` and
-``control.mass_estimator``). Every ``tick_s`` the node hands it the latest MEASURED signals, the
-reference and the phase, and publishes what it returns.
+``control.mass_estimator``), run as its compiled twin ``control.brake_kernel.CompiledStationStop``
+when numba is on (the same commands, ~10x cheaper a tick). Every ``tick_s`` the node hands it the
+latest MEASURED signals, the reference and the phase, and publishes what it returns.
 
 Subscribes: /aeromovel/measured/{position, speed, acceleration, chamber1/pressure,
 chamber2/pressure} (Float64), /aeromovel/measured/wheel_speeds (Float64MultiArray, rad/s per truck),
@@ -34,9 +35,11 @@ from twin_runtime.node import run_node
 from twin_runtime.throttle import WarningThrottle
 from twin_runtime.params import declare_params
 from twin_runtime.republish import OnChange
+from twin_numerics import jit
 from twin_spec import Section, param
 
 from aeromovel_twin import topics as T
+from aeromovel_twin.control import brake_kernel as K
 from aeromovel_twin.control.abs import AbsParams
 from aeromovel_twin.control.brake import BrakeControlParams, BrakeMeasurements, StationStopController
 from aeromovel_twin.control.mass_estimator import MassEstimatorParams, NominalVehicle
@@ -52,7 +55,11 @@ MASS_ESTIMATE = getattr(T, "MASS_ESTIMATE", "/aeromovel/control/mass_estimate")
 ABS_ACTIVE = getattr(T, "ABS_ACTIVE", "/aeromovel/control/abs_active")
 WHEEL_SLIP = getattr(T, "WHEEL_SLIP", "/aeromovel/control/wheel_slip")
 OWNED_COMMANDS = ("vp1", "va1", "va2", "brake_pressure_pa")
-
+#: the compiled tick (control.brake_kernel) when numba is on, the Python controller otherwise
+USE_COMPILED = jit.ENABLED
+#: the measurement slots of the compiled tick, by the name of the Python's BrakeMeasurements field
+_SLOTS = {"position_m": K.M_X, "speed_mps": K.M_V, "acceleration_mps2": K.M_A, "p1al_pa": K.M_P1,
+          "p2al_pa": K.M_P2, "brake_command_pa": K.M_BRAKE_CMD, "vp1_command": K.M_VP1_CMD}
 
 
 @dataclass(frozen=True)
@@ -88,12 +95,14 @@ class BrakeControllerNode:
         self._owned = False
         self.line = LineParams.from_dict(values.pop("line"))
         self._sections = {k: cls.from_dict(values[k]) for k, cls in _SECTIONS.items()}
-        self.ctrl = StationStopController(self._sections["brake_control"], self._sections["abs"],
-                                          self._sections["mass_estimator"],
-                                          NominalVehicle.from_plant(AeromovelParams()), self.line,
-                                          self.tick_s)
+        cls = K.CompiledStationStop if USE_COMPILED else StationStopController
+        self.ctrl = cls(self._sections["brake_control"], self._sections["abs"],
+                        self._sections["mass_estimator"], NominalVehicle.from_plant(AeromovelParams()),
+                        self.line, self.tick_s)
         self._clock = node.get_clock()
         self.m = BrakeMeasurements()
+        self._q = self.ctrl.meas if USE_COMPILED else None       # the compiled tick's inputs
+        self._phase_code = K.phase_code(self.m.phase)
         self._have_x = False
         self._ref_t = None
         self._warned = WarningThrottle(node)
@@ -122,10 +131,13 @@ class BrakeControllerNode:
         return self._clock.now().nanoseconds * 1e-9
 
     def _scalar(self, key, topic):
+        q, i = self._q, _SLOTS[key]
         def cb(msg):
             v = msg.data
             if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v):
                 setattr(self.m, key, float(v))
+                if q is not None:
+                    q[i] = v
                 if key == "position_m":
                     self._have_x = True
             else:
@@ -138,6 +150,8 @@ class BrakeControllerNode:
             self._warn(MEASURED_WHEEL_SPEEDS, f"{d!r}: accepted 2 finite wheel speeds [rad/s]: ignored")
             return
         self.m.wheel_speeds_radps = d
+        if self._q is not None:
+            self._q[K.M_HAS_WS:K.M_W1 + 1] = (1.0, d[0], d[1])
 
     def _on_reference(self, msg):
         d = list(msg.data)
@@ -147,9 +161,13 @@ class BrakeControllerNode:
             return
         self.m.reference = d
         self._ref_t = self._now()
+        if self._q is not None:
+            self._q[K.M_HAS_REF] = 1.0
+            self._q[K.M_REF:K.M_REF + 5] = d
 
     def _on_phase(self, msg):
         self.m.phase = str(msg.data)
+        self._phase_code = K.phase_code(self.m.phase)
 
     def _on_parameter(self, name, value):
         """Live tuning (declare_params' hook, called for the tunable fields of the three sections
@@ -165,38 +183,44 @@ class BrakeControllerNode:
     def _tick(self):
         if not self._have_x:
             return
-        m = self.m
         now_ns = self._clock.now().nanoseconds
-        m.t_s = now_ns * 1e-9
-        if self._ref_t is not None:
-            m.reference_age_s = m.t_s - self._ref_t
+        t = now_ns * 1e-9
+        age = t - self._ref_t if self._ref_t is not None else math.inf
+        q = self._q
+        if q is not None:
+            q[K.M_T] = t
+            q[K.M_REF_AGE] = age
+            o = self.ctrl.tick(self.tick_s, self._phase_code)
         else:
-            m.reference_age_s = math.inf
-            m.reference = None
-        cmd = self.ctrl.step(self.tick_s, m)
-        self.last = cmd
+            m = self.m
+            m.t_s = t
+            m.reference_age_s = age
+            if self._ref_t is None:
+                m.reference = None
+            o = K.commands_row(self.ctrl.step(self.tick_s, m))
+        self.last = o
+        vp1, va1, va2, pbr, owned, mh, active, s0, s1 = o[:K.O_SLIP1 + 1]
+        owned = owned != 0.0
         out = self._out
         out.begin(now_ns)
         changed = out.changed
         isfinite = math.isfinite
-        if cmd.owned != self._owned:
+        if owned != self._owned:
             # taking the commands over (another controller set them meanwhile): send them all
             out.forget()
-            self._owned = cmd.owned
-        if cmd.owned:
+            self._owned = owned
+        if owned:
             pubs = self._pubs
-            for key, value in cmd.as_inputs().items():
-                v = float(value)
+            for key, v in zip(OWNED_COMMANDS, (vp1, va1, va2, pbr)):
                 v = v if isfinite(v) else 0.0
                 if changed(key, v):
                     pubs[key].publish(Float64(data=v))
-        mh = cmd.mass_estimate_kg
         if isfinite(mh) and changed("mass", mh):
-            self._mass_pub.publish(Float64(data=float(mh)))
-        active = bool(cmd.abs_active)
+            self._mass_pub.publish(Float64(data=mh))
+        active = active != 0.0
         if changed("abs", active):
             self._abs_pub.publish(Bool(data=active))
-        slips = tuple([float(s) if isfinite(s) else 0.0 for s in cmd.slips])
+        slips = (s0 if isfinite(s0) else 0.0, s1 if isfinite(s1) else 0.0)
         if changed("slip", slips):
             self._slip_pub.publish(Float64MultiArray(data=list(slips)))
 
