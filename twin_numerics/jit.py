@@ -11,8 +11,8 @@ decorators: mutmut, benchmarks/mutation.py, does not mutate decorated functions)
   Python callers (the controllers, the anti-stall twin: no dispatch cost) and is compiled into each
   compiled caller.
 
-The plant's equations and its integrator loop run ~20 times faster compiled (docs/performance.md,
-closed loop). With numba missing, or ``NUMBA_DISABLE_JIT=1`` (numba's own switch, e.g. for coverage
+The plant's equations and its integrator loop run ~20 times faster compiled, the brake and
+trajectory controllers' ticks ~10 times (docs/performance.md, closed loop). With numba missing, or ``NUMBA_DISABLE_JIT=1`` (numba's own switch, e.g. for coverage
 and mutation testing), both wrappers return the function unchanged and everything runs as Python,
 only slower. ``ENABLED`` says which.
 
@@ -25,10 +25,10 @@ of ``twin_numerics``, ``aeromovel_twin/model`` and the controllers' kernels
 edit anywhere in the model compiles afresh.
 A ``NUMBA_CACHE_DIR`` set by the user is left alone.
 
-numba itself is imported on first need (``materialize``: the first call of an entry point, or a
-PlantSimulator being built), not at import: a process that never integrates the plant (the
-controllers, the sensors, the anti-stall twin, a CLI that refuses a parameter) does not pay its
-~0.4 s import. Until then an entry point is a ``_Entry`` that forwards calls; ``materialize`` makes
+numba itself is imported on first need (``materialize``: the first call of an entry point, a
+PlantSimulator or a compiled controller being built), not at import: a process that runs neither
+the plant nor a compiled controller tick (the sensors, the sequencer, the anti-stall twin, a CLI
+that refuses a parameter) does not pay its ~0.4 s import. Until then an entry point is a ``_Entry`` that forwards calls; ``materialize`` makes
 every entry point its numba dispatcher and rebinds the names in this project's modules to it, so
 that compiled callers see dispatchers.
 """
