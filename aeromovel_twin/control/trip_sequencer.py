@@ -359,12 +359,16 @@ class ClosedLoopSequencer:
         self._slow_since = None
         return False
 
+    def _past_ppu(self, x):
+        """True once x is past the PPU junction (in the direction of the leg) by
+        ``inversion_after_ppu_m``."""
+        if self.leg == "gf":
+            return x >= self.p.ppu_m + self.c.inversion_after_ppu_m
+        return x <= self.p.ppu_m + -self.c.inversion_after_ppu_m
+
     def _propel_phase(self, x):
         """pull before the PPU junction (in the direction of the leg), push after it."""
-        d = self.p.ppu_m + (self.c.inversion_after_ppu_m if self.leg == "gf"
-                            else -self.c.inversion_after_ppu_m)
-        past = x >= d if self.leg == "gf" else x <= d
-        return f"{self.leg}_{'push' if past else 'pull'}"
+        return f"{self.leg}_{'push' if self._past_ppu(x) else 'pull'}"
 
     def step(self, t_s, x_m, v_mps, segment=None, ref_age_s=math.inf):
         p, c = self.p, self.c
@@ -390,7 +394,7 @@ class ClosedLoopSequencer:
         elif ph in PROPEL_PHASES:
             if seg == 2:
                 self._enter(f"{self.leg}_braking", t)
-            elif ph.endswith("pull") and self._propel_phase(x).endswith("push"):
+            elif ph.endswith("pull") and self._past_ppu(x):
                 self._enter(self._propel_phase(x), t)
         elif ph in BRAKE_PHASES and self._stopped(t, v):
             if self._line_stop:      # an immediate stop: rests until ``cancel`` (at once if given)
