@@ -3,7 +3,8 @@
 Each scenario runs the Python controller where it normally runs (the closed-loop graph, the brake
 helper's round trip on the stand-in reference, the ABS at full demand on a slippery rail, a
 trajectory controller that stops answering) and records every tick's measurements and commands;
-the same measurements are then replayed into a fresh CompiledStationStop and every output compared.
+the same measurements are then replayed into a fresh CompiledStationStop and every output compared,
+bit for bit.
 """
 import dataclasses
 import io
@@ -21,6 +22,10 @@ from aeromovel_twin.nodes import brake_controller as brake_node
 from twin_numerics import jit
 
 _row = K.commands_row
+
+
+def _same(a, b):
+    return np.array_equal(np.asarray(a, float), np.asarray(b, float), equal_nan=True)
 
 
 @pytest.fixture
@@ -62,7 +67,7 @@ def _assert_same(run, min_ticks):
     want, got = _replay(run)
     assert len(want) >= min_ticks
     both_nan = np.isnan(want) & np.isnan(got)
-    close = np.isclose(got, want, rtol=1e-12, atol=1e-9) | both_nan
+    close = (got == want) | both_nan              # bit for bit: the same operations in the same order
     if not close.all():
         k, j = np.argwhere(~close)[0]
         pytest.fail(f"tick {k}: {K.OUT_KEYS[j]} compiled {got[k, j]!r} != python {want[k, j]!r}")
@@ -127,11 +132,11 @@ def test_compiled_brake_tick_keeps_its_last_commands_without_a_usable_measuremen
                           acceleration_mps2=-0.5, p1al_pa=1.0e5, p2al_pa=1.02e5,
                           wheel_speeds_radps=[32.0, 32.0], reference=None)
     first = c.step(0.05, m)
-    assert first == pytest.approx(_row(py.step(0.05, m)), rel=1e-12, nan_ok=True)
+    assert _same(first, _row(py.step(0.05, m)))
     for bad in (math.nan, math.inf):
         m2 = dataclasses.replace(m, t_s=1.05, speed_mps=bad)
-        assert c.step(0.05, m2) == pytest.approx(first, nan_ok=True)   # the last commands, no NaN
-        assert _row(py.step(0.05, m2)) == pytest.approx(first, nan_ok=True)
+        assert _same(c.step(0.05, m2), first)             # the last commands, no NaN
+        assert _same(_row(py.step(0.05, m2)), first)
     assert all(math.isfinite(v) for v in first[:K.O_SLIP1 + 1])
 
 
@@ -150,7 +155,7 @@ def test_compiled_brake_takes_new_parameters_like_the_python_controller():
                           reference_age_s=0.05)
     for k in range(40):
         m = dataclasses.replace(m, t_s=1.0 + 0.05 * k, position_m=700.0 - 0.45 * k)
-        assert c.step(0.05, m) == pytest.approx(_row(py.step(0.05, m)), rel=1e-12, abs=1e-9, nan_ok=True)
+        assert _same(c.step(0.05, m), _row(py.step(0.05, m)))
 
 
 def test_phase_codes_separate_what_the_controller_tells_apart():
