@@ -172,3 +172,17 @@ def test_the_parameter_vector_fills_every_entry_of_its_layout():
                                                        fromlist=["LineShape"]).LineShape(LineParams()))
     assert par.shape == (K.P_N,) and np.isfinite(par).all()
     assert par[K.P_NW] == 40 and par[K.P_NL] == 4           # 2 s and 0.2 s at 0.05 s
+    assert par[K.P_THREE] == 3.0
+
+
+@needs_numba
+def test_the_compiled_stop_reference_is_the_python_one_bit_for_bit():
+    """The stand-in reference's cubes are libm's pow in Python: so they are in the kernel (a
+    literal ``** 3`` compiles to two multiplications, the last bit off for ~1 value in 4)."""
+    import numba
+    from aeromovel_twin.control.brake import StopReference
+    jit.materialize()
+    dist = numba.njit(lambda u, a, j: K._stop_distance(u, a, j, 3.0))
+    rng = np.random.default_rng(7)
+    for u, a, j in rng.uniform((0.1, 0.15, 0.3), (15.0, 1.0, 1.0), size=(20000, 3)):
+        assert dist(u, a, j) == StopReference.stopping_distance(u, a, j)

@@ -74,7 +74,10 @@ def phase_code(phase: str) -> int:
  P_G, P_VA_K,
  # line
  P_END_G, P_END_F, P_MAINT, P_MAINT_V, P_FAZENDA, P_GASOMETRO, P_SIN_MAX, P_RAMP0, P_RAMP1,
- P_KAPPA_MAX, P_CURVE0, P_CURVE1, P_TRANSITION, P_N) = range(80)
+ P_KAPPA_MAX, P_CURVE0, P_CURVE1, P_TRANSITION,
+ # the exponent of Python's ``t ** 3`` (libm's pow) as a run-time value: numba makes a literal
+ # ``** 3`` two multiplications, which differ from pow in the last bit for ~1 value in 4
+ P_THREE, P_N) = range(81)
 
 # ---- state
 (S_ACTIVE, S_DIR, S_TARGET, S_U0, S_SJ, S_SA, S_ST1, S_ST2, S_CRUISE, S_T_ENTRY, S_X0, S_INT,
@@ -123,20 +126,20 @@ def _kappa(par, x):
     return par[P_KAPPA_MAX] * smooth_box(x, par[P_CURVE0], par[P_CURVE1], par[P_TRANSITION])
 
 
-def _stop_distance(u0, a, j):
+def _stop_distance(u0, a, j, three):
     """StopReference.stopping_distance [m]."""
     a = min(a, math.sqrt(u0 * j))
     t1 = a / j
     t2 = max((u0 - a * a / j) / a, 0.0)
-    s1 = u0 * t1 - j * t1 ** 3 / 6.0
+    s1 = u0 * t1 - j * t1 ** three / 6.0
     u1 = u0 - a * t1 / 2.0
     s2 = u1 * t2 - a * t2 * t2 / 2.0
     u2 = u1 - a * t2
-    s3 = u2 * t1 - a * t1 * t1 / 2.0 + j * t1 ** 3 / 6.0
+    s3 = u2 * t1 - a * t1 * t1 / 2.0 + j * t1 ** three / 6.0
     return s1 + s2 + s3
 
 
-def _standin_plan(st, u0, D, decel, jerk, decel_max, decel_min):
+def _standin_plan(st, u0, D, decel, jerk, decel_max, decel_min, three):
     """StopReference.__init__ into the state (u0, j, a, t1, t2, cruise)."""
     u0 = max(u0, 0.0)
     j = jerk
@@ -152,17 +155,17 @@ def _standin_plan(st, u0, D, decel, jerk, decel_max, decel_min):
         st[S_CRUISE] = 0.0
         return
     a_lo = min(decel_min, a)
-    if _stop_distance(u0, a_lo, j) <= D:
+    if _stop_distance(u0, a_lo, j, three) <= D:
         a = a_lo
-        cruise = (D - _stop_distance(u0, a, j)) / u0
+        cruise = (D - _stop_distance(u0, a, j, three)) / u0
     else:
         lo, hi = a_lo, max(a, decel_max)
-        if _stop_distance(u0, hi, j) >= D:
+        if _stop_distance(u0, hi, j, three) >= D:
             a = hi
         else:
             for _ in range(60):
                 mid = 0.5 * (lo + hi)
-                if _stop_distance(u0, mid, j) > D:
+                if _stop_distance(u0, mid, j, three) > D:
                     lo = mid
                 else:
                     hi = mid
@@ -174,7 +177,7 @@ def _standin_plan(st, u0, D, decel, jerk, decel_max, decel_min):
     st[S_CRUISE] = cruise
 
 
-def _standin_at(st, tau):
+def _standin_at(st, tau, three):
     """StopReference.at(tau) -> (distance, speed, deceleration) along the travel."""
     u0, a, j, t1, t2, cruise = st[S_U0], st[S_SA], st[S_SJ], st[S_ST1], st[S_ST2], st[S_CRUISE]
     if u0 <= 0.0:
@@ -185,8 +188,8 @@ def _standin_at(st, tau):
     s = u0 * cruise
     t -= cruise
     if t <= t1:
-        return s + u0 * t - j * t ** 3 / 6.0, u0 - j * t * t / 2.0, j * t
-    s += u0 * t1 - j * t1 ** 3 / 6.0
+        return s + u0 * t - j * t ** three / 6.0, u0 - j * t * t / 2.0, j * t
+    s += u0 * t1 - j * t1 ** three / 6.0
     u1 = u0 - a * t1 / 2.0
     t -= t1
     if t <= t2:
@@ -195,9 +198,9 @@ def _standin_at(st, tau):
     u2 = u1 - a * t2
     t -= t2
     if t <= t1:
-        return (s + u2 * t - a * t * t / 2.0 + j * t ** 3 / 6.0,
+        return (s + u2 * t - a * t * t / 2.0 + j * t ** three / 6.0,
                 max(u2 - a * t + j * t * t / 2.0, 0.0), a - j * t)
-    s += u2 * t1 - a * t1 * t1 / 2.0 + j * t1 ** 3 / 6.0
+    s += u2 * t1 - a * t1 * t1 / 2.0 + j * t1 ** three / 6.0
     return s, 0.0, 0.0
 
 
@@ -432,9 +435,10 @@ def _enter(st, par, meas, ph, x, v):
     st[S_DIR] = s
     u0 = max(s * v, 0.0)
     if not math.isfinite(target):
-        target = x + s * _stop_distance(max(u0, 1e-3), par[P_DECEL], par[P_JERK])
+        target = x + s * _stop_distance(max(u0, 1e-3), par[P_DECEL], par[P_JERK], par[P_THREE])
     st[S_TARGET] = target
-    _standin_plan(st, u0, s * (target - x), par[P_DECEL], par[P_JERK], par[P_DECEL_MAX], 0.15)
+    _standin_plan(st, u0, s * (target - x), par[P_DECEL], par[P_JERK], par[P_DECEL_MAX], 0.15,
+                  par[P_THREE])
     st[S_T_ENTRY] = meas[M_T]
     st[S_X0] = x
     st[S_X_EST] = x
@@ -460,8 +464,8 @@ def _reference(st, par, meas, dt):
             return r0, r1, r2, ahead
     s = st[S_DIR]
     tau = meas[M_T] - st[S_T_ENTRY]
-    dist, u, d = _standin_at(st, tau)
-    d_ahead = _standin_at(st, tau + par[P_PREVIEW])[2]
+    dist, u, d = _standin_at(st, tau, par[P_THREE])
+    d_ahead = _standin_at(st, tau + par[P_PREVIEW], par[P_THREE])[2]
     return st[S_X0] + s * dist, s * u, -s * d, -s * d_ahead
 
 
@@ -708,7 +712,7 @@ def pack_params(params, abs_params, estimator_params, vehicle, line, tick_s, sha
                  (P_MAINT, ln.maintenance_m), (P_MAINT_V, ln.maintenance_volume_m3), (P_FAZENDA, ln.fazenda_m),
                  (P_GASOMETRO, ln.gasometro_m), (P_SIN_MAX, shape.sin_max), (P_RAMP0, ln.ramp_start_m),
                  (P_RAMP1, ln.ramp_end_m), (P_KAPPA_MAX, shape.kappa_max), (P_CURVE0, ln.curve_start_m),
-                 (P_CURVE1, ln.curve_end_m), (P_TRANSITION, ln.transition_m)):
+                 (P_CURVE1, ln.curve_end_m), (P_TRANSITION, ln.transition_m), (P_THREE, 3.0)):
         par[i] = float(v)
     assert not np.isnan(par).any(), "pack_params: an entry of the layout is not filled"
     return par
