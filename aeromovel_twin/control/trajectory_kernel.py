@@ -95,6 +95,8 @@ PHASE_CODES = {"waiting": PH_WAITING, "gf_pull": PH_GF_PULL, "gf_push": PH_GF_PU
                "fg_braking": PH_FG_BRAKING, "safe_stop": PH_SAFE_STOP,
                "stopped_fazenda": PH_STOPPED_FAZENDA, "stopped_gasometro": PH_STOPPED_GASOMETRO,
                "stopped_line": PH_STOPPED_LINE, "done": PH_DONE}
+_CODE_OF = dict(PHASE_CODES)
+_PROPEL_CODES = frozenset((PH_GF_PULL, PH_GF_PUSH, PH_FG_PULL, PH_FG_PUSH))
 assert all(PHASE_CODES[p] in (PH_GF_PULL, PH_GF_PUSH, PH_FG_PULL, PH_FG_PUSH)
            for p in PROPEL_PHASES) and len(PROPEL_PHASES) == 4
 
@@ -116,6 +118,9 @@ O_X_REF, O_V_REF, O_A_REF, O_TARGET, O_SEGMENT, O_CMD = range(6)
 O_OWNED = O_CMD + N_CMD
 N_O = O_OWNED + 1
 OWN_NONE, OWN_ALWAYS, OWN_PROPELLING = 0, 1, 2
+# (the wrapper reads the commands at these positions of O.tolist())
+assert (O_CMD + C_VP1, O_CMD + C_VA1, O_CMD + C_VA2, O_CMD + C_PPU, O_CMD + C_BLOWER,
+        O_CMD + C_BRAKE) == (5, 6, 7, 8, 9, 10)
 
 # -- parameters -------------------------------------------------------------------------------
 (P_MODE, P_K_X, P_K_V, P_K_I, P_A_CMD_MAX, P_J_CMD_MAX, P_GRADE_PREVIEW, P_K_P, P_NOMINAL_MASS,
@@ -607,16 +612,17 @@ class CompiledTrajectoryController:
         target, stop_now = float(setpoint[0]), bool(setpoint[1])
         x = float(meas["position_m"])
         v = float(meas["speed_mps"])
-        ph = PHASE_CODES.get(phase, PH_OTHER) if type(phase) is str else PH_OTHER
-        if ph == PH_OTHER and isinstance(phase, str) and phase.startswith("fg"):
-            ph = PH_OTHER_FG
-        if PH_GF_PULL <= ph <= PH_FG_PUSH:
+        ph = _CODE_OF.get(phase) if type(phase) is str else None
+        if ph is None:
+            ph = PH_OTHER_FG if isinstance(phase, str) and phase.startswith("fg") else PH_OTHER
+        if ph in _PROPEL_CODES:
+            # TrajectoryController.update's planning, the same conditions
             prof = self.profile
-            replan = (phase != self._phase and self._phase not in PROPEL_PHASES) or prof is None \
-                or abs(prof.target_m - target) > 1e-6 and not self._stop_now
-            if replan and not stop_now:
-                prof = plan_rest_to_rest(0.0, x, target, self.limits)
-                self._load_profile(prof, x, 1.0 if target >= x else -1.0)
+            if (phase != self._phase and self._phase not in PROPEL_PHASES) or prof is None \
+                    or abs(prof.target_m - target) > 1e-6 and not self._stop_now:
+                if not stop_now:
+                    prof = plan_rest_to_rest(0.0, x, target, self.limits)
+                    self._load_profile(prof, x, 1.0 if target >= x else -1.0)
             if stop_now and not self._stop_now and prof is not None:
                 xr, vr, ar, _ = prof.sample(self._S[S_TAU])
                 self._load_profile(plan_stop(0.0, xr, vr, ar, self.limits), xr,
@@ -629,17 +635,16 @@ class CompiledTrajectoryController:
         except (TypeError, ValueError, OverflowError):   # CascadeController.step: not ok
             p1 = p2 = math.nan
         O = self._O
-        self._tick(t, ph, target, x, v, p1, p2, 0.0 if pd is None else float(pd), pd is not None,
-                   self._S, self._P, O)
+        if pd is None:
+            self._tick(t, ph, target, x, v, p1, p2, 0.0, False, self._S, self._P, O)
+        else:
+            self._tick(t, ph, target, x, v, p1, p2, float(pd), True, self._S, self._P, O)
         o = O.tolist()
         own = o[O_OWNED]
         if own == OWN_PROPELLING:
-            return o[:5], {"vp1": o[O_CMD + C_VP1], "va1": o[O_CMD + C_VA1],
-                           "va2": o[O_CMD + C_VA2],
-                           "ppu_mode": "push" if o[O_CMD + C_PPU] else "pull",
-                           "blower_speed_radps": o[O_CMD + C_BLOWER],
-                           "brake_pressure_pa": o[O_CMD + C_BRAKE]}
+            return o[:5], {"vp1": o[5], "va1": o[6], "va2": o[7],
+                           "ppu_mode": "push" if o[8] else "pull",
+                           "blower_speed_radps": o[9], "brake_pressure_pa": o[10]}
         if own == OWN_ALWAYS:
-            return o[:5], {"ppu_mode": "push" if o[O_CMD + C_PPU] else "pull",
-                           "blower_speed_radps": o[O_CMD + C_BLOWER]}
+            return o[:5], {"ppu_mode": "push" if o[8] else "pull", "blower_speed_radps": o[9]}
         return o[:5], {}

@@ -10,10 +10,12 @@ from twin_runtime.throttle import WarningThrottle
 from twin_runtime.params import declare_params
 from twin_runtime.republish import OnChange
 from twin_spec import Section, param
+from twin_numerics import jit
 
 from aeromovel_twin.control.profile import ProfileLimits
 from aeromovel_twin.control.propulsion import AirBrakeStandIn, CascadeParams
 from aeromovel_twin.control.trajectory import TrajectoryController
+from aeromovel_twin.control.trajectory_kernel import CompiledTrajectoryController
 from aeromovel_twin.control.trip_sequencer import BRAKE_PHASES
 from aeromovel_twin.model.params import AeromovelParams, LineParams
 from aeromovel_twin import topics as T
@@ -55,6 +57,9 @@ class TrajectoryControllerNode:
     ``AeromovelParams`` on that line (a design model: it never reads the plant's parameters or its
     mass; the mass comes from ``cascade.nominal_mass_kg`` until ``/aeromovel/control/mass_estimate``
     arrives).
+    With numba on (``twin_numerics.jit.ENABLED``) and ``air_brake_stand_in`` 0 the tick runs compiled
+    (``control.trajectory_kernel.CompiledTrajectoryController``: the same references and commands,
+    bit for bit, as ``control.trajectory.TrajectoryController``, which runs otherwise).
 
     Subscribes the phase and set-point of the sequencer (``/aeromovel/trip/phase``,
     ``/aeromovel/trip/setpoint``), the measured position, speed and piston-face pressures
@@ -78,8 +83,12 @@ class TrajectoryControllerNode:
         self._owned = None       # the command keys published last tick
         line = LineParams.from_dict(values["line"])
         self.model_params = AeromovelParams(line=line)
-        self.ctl = TrajectoryController(ProfileLimits.from_dict(values["profile"]),
-                                        CascadeParams.from_dict(values["cascade"]), self.model_params)
+        # the tick compiled (control.trajectory_kernel, the same results) unless numba is off or
+        # the Python stand-in brake shares the Python cascade
+        cls = CompiledTrajectoryController if jit.ENABLED and not int(stand_in) \
+            else TrajectoryController
+        self.ctl = cls(ProfileLimits.from_dict(values["profile"]),
+                       CascadeParams.from_dict(values["cascade"]), self.model_params)
         self.brake = AirBrakeStandIn(self.ctl.cascade) if int(stand_in) else None
         self._clock = node.get_clock()
         self._phase = None
