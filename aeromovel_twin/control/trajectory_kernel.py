@@ -571,7 +571,7 @@ class CompiledTrajectoryController:
         self._stop_now = False
         self._tick = _jit.materialize(tick)
         if _jit.ENABLED:
-            _jit.say_compiling(tick, "the trajectory controller", "5-10 s")
+            _jit.say_compiling(tick, "the trajectory controller", "3-5 s")
             # compile (or load from numba's cache) now, not in the first tick: on scratch copies
             self._tick(0.0, PH_WAITING, 0.0, 0.0, 0.0, 1e5, 1e5, 0.0, False, self._S.copy(),
                        self._P.copy(), self._O.copy())
