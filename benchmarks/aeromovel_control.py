@@ -161,9 +161,12 @@ def _controller_logic():
     from aeromovel_twin.control.brake_kernel import CompiledStationStop
     from aeromovel_twin.control.trajectory import TrajectoryController
     from aeromovel_twin.control.trip_sequencer import ClosedLoopSequencer
+    from aeromovel_twin.control.trajectory_kernel import CompiledTrajectoryController
     from aeromovel_twin.nodes import brake_controller
+    from twin_numerics import jit
     brake = (CompiledStationStop, "tick") if brake_controller.USE_COMPILED else (StationStopController, "step")
-    return [(TrajectoryController, "update"), brake, (ClosedLoopSequencer, "step")]
+    trajectory = (CompiledTrajectoryController, "update_list") if jit.ENABLED else (TrajectoryController, "update")
+    return [trajectory, brake, (ClosedLoopSequencer, "step")]
 
 
 CONTROLLER_NAMES = ("trajectory", "brake", "sequencer")

@@ -83,7 +83,7 @@ def test_commands_only_while_owning_on_change_and_refreshed_and_finite(period_s)
     assert len(seen[bn.ABS_ACTIVE]) == len(mass)
     warns = [r for r in g.logs if r[1] == "WARN" and r[2] == "aeromovel_brake_controller"]
     assert len(warns) == 1 and bn.REFERENCE in warns[0][3]            # throttled: one line
-    assert brake.m.reference == ref_good
+    assert brake.measurements().reference == ref_good
 
 
 def test_gains_are_tunable_on_the_running_node_and_structure_is_not():

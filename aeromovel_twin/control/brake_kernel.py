@@ -759,6 +759,11 @@ class CompiledStationStop:
     def mass_kg(self) -> float:
         return float(self.st[S_MASS])
 
+    @property
+    def p(self):
+        """The BrakeControlParams in use (as StationStopController.p)."""
+        return self._args[0]
+
     def set_params(self, params=None, abs_params=None, estimator_params=None) -> None:
         """New sections on a running controller (StationStopController.set_params)."""
         for i, new in enumerate((params, abs_params, estimator_params)):
@@ -774,6 +779,17 @@ class CompiledStationStop:
         """One tick on ``self.meas`` in phase code ``phase`` -> the outputs (OUT_KEYS)."""
         self._tick(dt, phase, self.meas, self.par, self.st, self.out)
         return self.out.tolist()
+
+    def measurements(self, phase: str = "waiting"):
+        """``meas`` as a control.brake.BrakeMeasurements (what the Python controller would read)."""
+        from aeromovel_twin.control.brake import BrakeMeasurements
+        q = self.meas.tolist()
+        return BrakeMeasurements(
+            t_s=q[M_T], phase=phase, position_m=q[M_X], speed_mps=q[M_V], acceleration_mps2=q[M_A],
+            p1al_pa=q[M_P1], p2al_pa=q[M_P2],
+            wheel_speeds_radps=[q[M_W0], q[M_W1]] if q[M_HAS_WS] else None,
+            reference=q[M_REF:M_REF + 5] if q[M_HAS_REF] else None, reference_age_s=q[M_REF_AGE],
+            brake_command_pa=q[M_BRAKE_CMD], vp1_command=q[M_VP1_CMD])
 
     def step(self, dt: float, m) -> list:
         """One tick on a control.brake.BrakeMeasurements (the Python controller's input)."""

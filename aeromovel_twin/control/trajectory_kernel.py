@@ -83,7 +83,7 @@ from aeromovel_twin.model.params import AeromovelParams
 from twin_spec import ParameterError
 
 __all__ = ["CompiledTrajectoryController", "tick", "pack_params", "PHASE_CODES", "N_S", "N_P",
-           "N_O"]
+           "N_O", "outputs_list", "COMMAND_KEYS", "OWNED_KEYS", "PPU_MODES"]
 
 # -- phase codes ------------------------------------------------------------------------------
 (PH_WAITING, PH_GF_PULL, PH_GF_PUSH, PH_FG_PULL, PH_FG_PUSH, PH_GF_BRAKING, PH_FG_BRAKING,
@@ -547,6 +547,22 @@ class _CascadeView:
         return float(self._ctl._S[S_MASS])
 
 
+#: the command keys in the order of ``C_*``, and those owned by each ``O_OWNED`` code
+COMMAND_KEYS = ("vp1", "va1", "va2", "ppu_mode", "blower_speed_radps", "brake_pressure_pa")
+OWNED_KEYS = {OWN_NONE: (), OWN_ALWAYS: ("ppu_mode", "blower_speed_radps"), OWN_PROPELLING: COMMAND_KEYS}
+PPU_MODES = ("pull", "push")
+
+
+def outputs_list(ref, cmd) -> list:
+    """TrajectoryController.update's (reference, commands) as ``update_list``'s output vector
+    (the node's one format; an absent command is 0)."""
+    own = OWN_PROPELLING if "vp1" in cmd else OWN_ALWAYS if "ppu_mode" in cmd else OWN_NONE
+    return [float(q) for q in ref] + [
+        float(cmd.get("vp1", 0.0)), float(cmd.get("va1", 0.0)), float(cmd.get("va2", 0.0)),
+        1.0 if cmd.get("ppu_mode") == "push" else 0.0, float(cmd.get("blower_speed_radps", 0.0)),
+        float(cmd.get("brake_pressure_pa", 0.0)), float(own)]
+
+
 class CompiledTrajectoryController:
     """TrajectoryController with its tick compiled (``tick``); the same arguments, the same
     ``update(t_s, phase, setpoint, meas) -> (reference, commands)`` and ``set_mass``. ``limits``
@@ -606,8 +622,10 @@ class CompiledTrajectoryController:
         S[S_XR] = x_start
         self.profile = prof
 
-    def update(self, t_s, phase, setpoint, meas):
-        """As TrajectoryController.update: (reference list of 5 floats, commands dict)."""
+    def update_list(self, t_s, phase, setpoint, meas) -> list:
+        """``update``'s results as the output vector ``O`` (a list): the reference at
+        ``O_X_REF..O_SEGMENT``, every command at ``O_CMD + C_*`` (``ppu_mode`` 0 pull, 1 push) and
+        which of them the controller owns in this phase at ``O_OWNED``."""
         t = float(t_s)
         target, stop_now = float(setpoint[0]), bool(setpoint[1])
         x = float(meas["position_m"])
@@ -639,7 +657,11 @@ class CompiledTrajectoryController:
             self._tick(t, ph, target, x, v, p1, p2, 0.0, False, self._S, self._P, O)
         else:
             self._tick(t, ph, target, x, v, p1, p2, float(pd), True, self._S, self._P, O)
-        o = O.tolist()
+        return O.tolist()
+
+    def update(self, t_s, phase, setpoint, meas):
+        """As TrajectoryController.update: (reference list of 5 floats, commands dict)."""
+        o = self.update_list(t_s, phase, setpoint, meas)
         own = o[O_OWNED]
         if own == OWN_PROPELLING:
             return o[:5], {"vp1": o[5], "va1": o[6], "va2": o[7],

@@ -107,6 +107,7 @@ class BrakeControllerNode:
         self._ref_t = None
         self._warned = WarningThrottle(node)
         self.last = None
+        self._sent = None         # the published part of the last tick's outputs
         sub = node.create_subscription
         for key, topic in (("position_m", T.MEASURED_POSITION), ("speed_mps", T.MEASURED_SPEED),
                            ("acceleration_mps2", T.MEASURED_ACCELERATION), ("p1al_pa", T.MEASURED_P1AL),
@@ -131,14 +132,18 @@ class BrakeControllerNode:
         return self._clock.now().nanoseconds * 1e-9
 
     def _scalar(self, key, topic):
-        q, i = self._q, _SLOTS[key]
+        q, i, m = self._q, _SLOTS[key], self.m
+        is_x = key == "position_m"
+
         def cb(msg):
             v = msg.data
-            if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v):
-                setattr(self.m, key, float(v))
+            if (type(v) is float and v - v == 0.0) or (      # finite float: the usual case
+                    isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)):
                 if q is not None:
                     q[i] = v
-                if key == "position_m":
+                else:
+                    setattr(m, key, float(v))
+                if is_x:
                     self._have_x = True
             else:
                 self._warn(topic, f"value {v!r} is not a finite number: ignored")
@@ -146,12 +151,16 @@ class BrakeControllerNode:
 
     def _on_wheels(self, msg):
         d = list(msg.data)
-        if len(d) != 2 or not all(math.isfinite(w) for w in d):
+        if len(d) != 2 or not (math.isfinite(d[0]) and math.isfinite(d[1])):
             self._warn(MEASURED_WHEEL_SPEEDS, f"{d!r}: accepted 2 finite wheel speeds [rad/s]: ignored")
             return
-        self.m.wheel_speeds_radps = d
-        if self._q is not None:
-            self._q[K.M_HAS_WS:K.M_W1 + 1] = (1.0, d[0], d[1])
+        q = self._q
+        if q is not None:
+            q[K.M_HAS_WS] = 1.0
+            q[K.M_W0] = d[0]
+            q[K.M_W1] = d[1]
+        else:
+            self.m.wheel_speeds_radps = d
 
     def _on_reference(self, msg):
         d = list(msg.data)
@@ -159,15 +168,23 @@ class BrakeControllerNode:
             self._warn(REFERENCE, f"{d!r}: accepted [x_ref_m, v_ref_mps, a_ref_mps2, target_m, "
                                   "segment 0..3], all finite: ignored")
             return
-        self.m.reference = d
         self._ref_t = self._now()
-        if self._q is not None:
-            self._q[K.M_HAS_REF] = 1.0
-            self._q[K.M_REF:K.M_REF + 5] = d
+        q = self._q
+        if q is not None:
+            q[K.M_HAS_REF] = 1.0
+            for k in range(5):
+                q[K.M_REF + k] = d[k]
+        else:
+            self.m.reference = d
 
     def _on_phase(self, msg):
-        self.m.phase = str(msg.data)
-        self._phase_code = K.phase_code(self.m.phase)
+        phase = str(msg.data)
+        self.m.phase = phase
+        self._phase_code = K.phase_code(phase)
+
+    def measurements(self) -> BrakeMeasurements:
+        """What the node holds of its inputs, as the controller reads them."""
+        return self.m if self._q is None else self.ctrl.measurements(self.m.phase)
 
     def _on_parameter(self, name, value):
         """Live tuning (declare_params' hook, called for the tunable fields of the three sections
@@ -199,10 +216,13 @@ class BrakeControllerNode:
                 m.reference = None
             o = K.commands_row(self.ctrl.step(self.tick_s, m))
         self.last = o
-        vp1, va1, va2, pbr, owned, mh, active, s0, s1 = o[:K.O_SLIP1 + 1]
-        owned = owned != 0.0
+        sent = o[:K.O_SLIP1 + 1]          # what the topics carry (the rest is diagnostics)
         out = self._out
-        out.begin(now_ns)
+        if not out.begin(now_ns) and sent == self._sent:
+            return              # every value as sent or checked last tick (a NaN never compares equal)
+        self._sent = sent
+        vp1, va1, va2, pbr, owned, mh, active, s0, s1 = sent
+        owned = owned != 0.0
         changed = out.changed
         isfinite = math.isfinite
         if owned != self._owned:

@@ -15,6 +15,7 @@ from twin_numerics import jit
 from aeromovel_twin.control.profile import ProfileLimits
 from aeromovel_twin.control.propulsion import AirBrakeStandIn, CascadeParams
 from aeromovel_twin.control.trajectory import TrajectoryController
+from aeromovel_twin.control import trajectory_kernel as K
 from aeromovel_twin.control.trajectory_kernel import CompiledTrajectoryController
 from aeromovel_twin.control.trip_sequencer import BRAKE_PHASES
 from aeromovel_twin.model.params import AeromovelParams, LineParams
@@ -24,6 +25,8 @@ __all__ = ["TrajectoryControllerNode", "main"]
 
 COMMAND_TOPICS = {key: (topic, String if key in T.STRING_COMMANDS else Float64)
                   for key, topic in T.COMMANDS.items()}
+_PPU = K.O_CMD + K.C_PPU         # the one string command (ppu_mode) in the outputs
+assert [k for k in K.COMMAND_KEYS if COMMAND_TOPICS[k][1] is String] == ["ppu_mode"]
 
 
 @dataclass(frozen=True)
@@ -80,16 +83,18 @@ class TrajectoryControllerNode:
         tick = values.pop("tick_s")
         stand_in = values.pop("air_brake_stand_in")
         self._out = OnChange(values.pop("republish_period_s"))
-        self._owned = None       # the command keys published last tick
+        self._owned = None       # the ownership code (trajectory_kernel.OWNED_KEYS) of the last tick
+        self._last = None        # the outputs of the last tick
         line = LineParams.from_dict(values["line"])
         self.model_params = AeromovelParams(line=line)
         # the tick compiled (control.trajectory_kernel, the same results) unless numba is off or
         # the Python stand-in brake shares the Python cascade
-        cls = CompiledTrajectoryController if jit.ENABLED and not int(stand_in) \
-            else TrajectoryController
+        cls = CompiledTrajectoryController if jit.ENABLED and not int(stand_in) else TrajectoryController
         self.ctl = cls(ProfileLimits.from_dict(values["profile"]),
                        CascadeParams.from_dict(values["cascade"]), self.model_params)
         self.brake = AirBrakeStandIn(self.ctl.cascade) if int(stand_in) else None
+        # the compiled controller hands its output vector over as it is (update_list)
+        self._flat = self.brake is None and isinstance(self.ctl, K.CompiledTrajectoryController)
         self._clock = node.get_clock()
         self._phase = None
         self._setpoint = None
@@ -98,6 +103,9 @@ class TrajectoryControllerNode:
         self._ref_pub = node.create_publisher(Float64MultiArray, T.TRAJECTORY_REFERENCE, 10)
         self._pubs = {k: (node.create_publisher(cls, topic, 10), cls)
                       for k, (topic, cls) in COMMAND_TOPICS.items()}
+        # per ownership code (control.trajectory_kernel.OWNED_KEYS): (key, slot in the outputs, publisher)
+        self._owned_pubs = {code: tuple((k, K.O_CMD + K.COMMAND_KEYS.index(k), self._pubs[k][0]) for k in keys)
+                            for code, keys in K.OWNED_KEYS.items()}
         node.create_subscription(String, T.PHASE, self._on_phase, 10)
         node.create_subscription(Float64MultiArray, T.TRIP_SETPOINT, self._on_setpoint, 10)
         for key, topic in (("position_m", T.MEASURED_POSITION), ("speed_mps", T.MEASURED_SPEED),
@@ -150,26 +158,32 @@ class TrajectoryControllerNode:
         now_ns = self._clock.now().nanoseconds
         t = now_ns * 1e-9
         phase = self._phase
-        ref, cmd = self.ctl.update(t, phase, self._setpoint, meas)
-        if self.brake is not None and (phase in BRAKE_PHASES or phase.startswith("stopped")
-                                       or phase == "done"):
-            cmd.update(self.brake.step(t, phase, ref[:3], ref[4], meas["position_m"],
-                                       meas["speed_mps"], meas["p1al_pa"], meas["p2al_pa"]))
+        if self._flat:
+            o = self.ctl.update_list(t, phase, self._setpoint, meas)
+        else:
+            ref, cmd = self.ctl.update(t, phase, self._setpoint, meas)
+            if self.brake is not None and (phase in BRAKE_PHASES or phase.startswith("stopped")
+                                           or phase == "done"):
+                cmd.update(self.brake.step(t, phase, ref[:3], ref[4], meas["position_m"],
+                                           meas["speed_mps"], meas["p1al_pa"], meas["p2al_pa"]))
+            o = K.outputs_list(ref, cmd)
         out = self._out
-        out.begin(now_ns)
+        if not out.begin(now_ns) and o == self._last:
+            return              # every value as sent or checked last tick (a NaN never compares equal)
+        self._last = o
         changed = out.changed
+        ref = o[:5]
         if changed("reference", tuple(ref)):
             self._ref_pub.publish(Float64MultiArray(data=ref))
-        owned = cmd.keys()
+        owned = o[K.O_OWNED]
         if owned != self._owned:
             # another controller may have set these topics meanwhile: send them all again
             out.forget()
-            self._owned = set(owned)
-        pubs = self._pubs
-        for key, value in cmd.items():
-            if changed(key, value):
-                pub, cls = pubs[key]
-                pub.publish(cls(data=value if cls is String else float(value)))
+            self._owned = owned
+        for key, i, pub in self._owned_pubs[owned]:
+            v = o[i]
+            if changed(key, v):
+                pub.publish(String(data=K.PPU_MODES[int(v)]) if i == _PPU else Float64(data=v))
 
 
 def main(args=None):
