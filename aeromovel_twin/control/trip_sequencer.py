@@ -377,7 +377,6 @@ class ClosedLoopSequencer:
         if not (math.isfinite(t) and math.isfinite(x) and math.isfinite(v)):
             return self.phase, (self.target_m(), 1.0 if self.stop_now else 0.0), False
         ph = self.phase
-        seg = None if segment is None or not math.isfinite(segment) else int(round(segment))
         if self.faulted and ph not in ("safe_stop", "done"):
             self.stop_now = False
             self._line_stop = False
@@ -392,7 +391,7 @@ class ClosedLoopSequencer:
             self.leg = "gf"
             self._enter(self._propel_phase(x), t)
         elif ph in PROPEL_PHASES:
-            if seg == 2:
+            if segment is not None and math.isfinite(segment) and int(round(segment)) == 2:
                 self._enter(f"{self.leg}_braking", t)
             elif ph.endswith("pull") and self._past_ppu(x):
                 self._enter(self._propel_phase(x), t)
