@@ -17,7 +17,8 @@ Runs config/aeromovel_closed_loop.graph.yaml on the local backend (deterministic
 * speed: the round trip with every topic recorded (`pneumatic-twins run aeromovel_closed_loop
   --record DIR --json` in-process, the method of benchmarks/aeromovel.py), real-time factor by wall
   and by CPU time; the CPU share of the controller nodes' ticks (trajectory controller, brake
-  controller, closed-loop sequencer) in the run without recording and in the recorded run; each
+  controller, closed-loop sequencer) in the run without recording and in the recorded run, and the
+  same with the three nodes' subscription callbacks counted as theirs (~16 deliveries a tick); each
   controller's tick and the logic call inside it in µs per tick (the rest is the node side).
 
 The last line is one JSON object with every figure.
@@ -154,6 +155,32 @@ def _controller_ticks():
             (TripSequencerNode, "_tick_closed")]
 
 
+CONTROLLER_NODES = ("aeromovel_trajectory_controller", "aeromovel_brake_controller",
+                    "aeromovel_trip_sequencer")
+
+
+def _timed_subscriptions(clock, spent, calls, key):
+    """(LocalNode, "create_subscription", orig, replacement): with the replacement set, the
+    subscription callbacks of the controller nodes add their time to ``spent[key]`` (the same
+    wrapper as ``_timer``'s, so ``_timer_cost_s`` is its cost too)."""
+    from twin_runtime.backends.local import LocalNode
+    orig = LocalNode.create_subscription
+
+    def create_subscription(self, msg_type, topic, callback, *a, **k):
+        if self._name in CONTROLLER_NODES:
+            cb = callback
+
+            def callback(*m):
+                c0 = clock()
+                try:
+                    return cb(*m)
+                finally:
+                    spent[key] += clock() - c0
+                    calls[key] = calls.get(key, 0) + 1
+        return orig(self, msg_type, topic, callback, *a, **k)
+    return LocalNode, "create_subscription", orig, create_subscription
+
+
 def _controller_logic():
     """(class, method) of the pure logic each of those ticks calls once (control/): the compiled
     ticks where the nodes run them (numba on)."""
@@ -268,12 +295,13 @@ def speed(repeats=2):
     wrapped = [(PlantSimulator, "advance", "plant"), (PlantSimulator, "outputs", "plant"),
                (Recorder, "write", "recorder")]
     wrapped += [(cls, name, "controllers") for cls, name in _controller_ticks()]
+    subs = _timed_subscriptions(time.process_time, spent, calls, "callbacks")
     best = None
     rates = []
     for i in range(repeats + 1):
         # run 0..repeats-1 plain (the figure), the last one with the timers (their cost is in it)
         instrument = i == repeats
-        spent.update(plant=0.0, recorder=0.0, controllers=0.0)
+        spent.update(plant=0.0, recorder=0.0, controllers=0.0, callbacks=0.0)
         calls.clear()
         saved = []
         if instrument:
@@ -281,6 +309,8 @@ def speed(repeats=2):
                 orig, w = timed(cls, name, key)
                 saved.append((cls, name, orig))
                 setattr(cls, name, w)
+            saved.append(subs[:3])
+            setattr(subs[0], subs[1], subs[3])
         bag = tempfile.mkdtemp(prefix="aeromovel_cl_bench_")
         try:
             shutil.rmtree(bag)
@@ -295,12 +325,15 @@ def speed(repeats=2):
             best["instrumented_cpu_s"] = summary["_cpu_s"]
             # the controllers' ticks against the rest of the recorded run, each side without
             # what the timers cost (measured around an empty method)
-            n_ctl, n_all = calls.get("controllers", 0), sum(calls.values())
+            n_ctl, n_cb, n_all = calls.get("controllers", 0), calls.get("callbacks", 0), sum(calls.values())
             ctl = spent["controllers"] - n_ctl * inside_s
+            cb = spent["callbacks"] - n_cb * inside_s
             rest = summary["_cpu_s"] - spent["controllers"] - n_all * outside_s \
-                - (n_all - n_ctl) * inside_s
+                - (n_all - n_ctl) * inside_s        # the callbacks' own time is in the rest here
             best["recorded_controllers_cpu_s"] = ctl
             best["recorded_controllers_share_of_rest"] = ctl / rest
+            best["recorded_callbacks_cpu_s"] = cb
+            best["recorded_controllers_with_callbacks_share_of_rest"] = (ctl + cb) / (rest - cb)
             break
         row = {"sim_time_s": summary["sim_time_s"], "wall_s": wall, "cpu_s": summary["_cpu_s"],
                "rtf_wall": summary["sim_time_s"] / wall, "rtf_cpu": summary["sim_time_s"] / summary["_cpu_s"],
@@ -319,7 +352,8 @@ def speed(repeats=2):
           f"delivery free the graph would run at {best['rtf_ceiling_plant_and_recorder']:.0f}x; "
           f"controllers' ticks {best['recorded_controllers_cpu_s']:.3f} CPU-s = "
           f"{100 * best['recorded_controllers_share_of_rest']:.1f} % on top of the rest of this "
-          f"recorded run")
+          f"recorded run; with their subscription callbacks ({best['recorded_callbacks_cpu_s']:.3f} "
+          f"CPU-s) {100 * best['recorded_controllers_with_callbacks_share_of_rest']:.1f} %")
     return best
 
 
@@ -334,13 +368,15 @@ def controller_share(repeats=2):
     per_call_inside, per_call_outside = _timer_cost_s(wrap, spent, "t")
 
     best = None
+    subs = _timed_subscriptions(time.process_time, spent, calls, "cb")
     for _ in range(repeats):
-        saved = []
+        saved = [subs[:3]]
+        setattr(subs[0], subs[1], subs[3])
         for cls, name in _controller_ticks():
             orig, timed = wrap(cls, name, "t")
             saved.append((cls, name, orig))
             setattr(cls, name, timed)
-        spent["t"] = 0.0
+        spent["t"] = spent["cb"] = 0.0
         calls.clear()
         try:
             c0 = time.process_time()
@@ -352,12 +388,16 @@ def controller_share(repeats=2):
                 setattr(cls, name, orig)
         # the controllers' own time (minus what the timer counts of itself) against the rest of
         # the graph (minus the wrapper's cost outside the timed part)
-        n = calls.get("t", 0)
+        n, n_cb = calls.get("t", 0), calls.get("cb", 0)
         ctl = spent["t"] - n * per_call_inside
-        rest = total - spent["t"] - n * per_call_outside
+        cb = spent["cb"] - n_cb * per_call_inside
+        # (the callbacks' own time is in the rest of the first share, out of it in the second)
+        rest = total - spent["t"] - (n + n_cb) * per_call_outside - n_cb * per_call_inside
         row = {"total_cpu_s": total, "controllers_cpu_s": ctl, "calls": n,
                "timer_overhead_us_per_call": 1e6 * (per_call_inside + per_call_outside),
-               "controllers_share_of_rest": ctl / rest}
+               "controllers_share_of_rest": ctl / rest,
+               "callbacks_cpu_s": cb, "callback_calls": n_cb,
+               "controllers_with_callbacks_share_of_rest": (ctl + cb) / (rest - cb)}
         if best is None or total < best["total_cpu_s"]:
             best = row
     # the open-loop graph, same local backend, for comparison
@@ -368,7 +408,8 @@ def controller_share(repeats=2):
     print(f"  controllers' ticks: {best['controllers_cpu_s']:.3f} CPU-s of {best['total_cpu_s']:.3f} "
           f"(= {100 * best['controllers_share_of_rest']:.1f} % on top of the rest of the graph; "
           f"{best['calls']} calls, timing overhead {best['timer_overhead_us_per_call']:.2f} us per call "
-          f"subtracted); the "
+          f"subtracted); with their subscription callbacks ({best['callbacks_cpu_s']:.3f} CPU-s, "
+          f"{best['callback_calls']} calls) {100 * best['controllers_with_callbacks_share_of_rest']:.1f} %; the "
           f"open-loop graph over the same 200 s: {best['open_loop_cpu_s_200s']:.3f} CPU-s")
     return best
 
