@@ -38,7 +38,7 @@ import math
 import numpy as np
 
 from aeromovel_twin.model.line import smooth_box
-from twin_numerics.jit import jit, jitable, materialize
+from twin_numerics.jit import ENABLED, jit, jitable, materialize, say_compiling
 
 __all__ = ["CompiledStationStop", "phase_code", "pack_params", "brake_tick", "commands_row", "OUT_KEYS"]
 
@@ -732,8 +732,19 @@ class CompiledStationStop:
     ``set_params``, ``mass_kg``; ``tick(dt, phase_code)`` on its own ``meas`` array (the node fills it)
     returns ``out`` as a list (``OUT_KEYS``); ``step(dt, BrakeMeasurements)`` -> the same list."""
 
-    def __init__(self, params, abs_params, estimator_params, vehicle, line, tick_s: float = 0.05):
+    def __init__(self, params=None, abs_params=None, estimator_params=None, vehicle=None, line=None,
+                 tick_s: float = 0.05):
+        from aeromovel_twin.control.abs import AbsParams
+        from aeromovel_twin.control.brake import BrakeControlParams
         from aeromovel_twin.control.line_model import LineShape
+        from aeromovel_twin.control.mass_estimator import MassEstimatorParams, NominalVehicle
+        from aeromovel_twin.model.params import LineParams
+        # the defaults of StationStopController
+        params = params if params is not None else BrakeControlParams()
+        abs_params = abs_params if abs_params is not None else AbsParams()
+        estimator_params = estimator_params if estimator_params is not None else MassEstimatorParams()
+        vehicle = vehicle if vehicle is not None else NominalVehicle.from_plant()
+        line = line if line is not None else LineParams()
         self._args = [params, abs_params, estimator_params]
         self._fixed = (vehicle, line, float(tick_s), LineShape(line))
         self.par = pack_params(*self._args, *self._fixed)
@@ -754,6 +765,11 @@ class CompiledStationStop:
         _idle_out(self.out, 0.0, 0.0)                 # BrakeCommands() until the first tick
         self.out[O_MASS] = math.nan
         self._tick = materialize(brake_tick)          # the dispatcher (no forwarding per call)
+        if ENABLED:
+            # compile (or load from numba's cache) now, not in the first tick, on scratch copies
+            say_compiling(brake_tick, "the brake controller", "3-5 s")
+            self._tick(self.par[P_TICK], PHASE_GF_BRAKING, self.meas.copy(), self.par.copy(),
+                       self.st.copy(), self.out.copy())
 
     @property
     def mass_kg(self) -> float:

@@ -168,18 +168,22 @@ class TrajectoryControllerNode:
                                            meas["speed_mps"], meas["p1al_pa"], meas["p2al_pa"]))
             o = K.outputs_list(ref, cmd)
         out = self._out
-        if not out.begin(now_ns) and o == self._last:
+        everything = out.begin(now_ns)
+        last = self._last
+        if not everything and o == last:
             return              # every value as sent or checked last tick (a NaN never compares equal)
         self._last = o
         changed = out.changed
-        ref = o[:5]
-        if changed("reference", tuple(ref)):
+        ref = o[:5]             # (a new list each tick: OnChange keeps it as sent)
+        if changed("reference", ref):
             self._ref_pub.publish(Float64MultiArray(data=ref))
         owned = o[K.O_OWNED]
         if owned != self._owned:
             # another controller may have set these topics meanwhile: send them all again
             out.forget()
             self._owned = owned
+        elif not everything and o[K.O_CMD:K.O_OWNED] == last[K.O_CMD:K.O_OWNED]:
+            return              # the commands as sent or checked last tick
         for key, i, pub in self._owned_pubs[owned]:
             v = o[i]
             if changed(key, v):

@@ -162,7 +162,7 @@ class TripSequencerNode:
         if everything or last.get("phase") != phase:
             self._phase_pub.publish(String(data=str(phase)))
             last["phase"] = phase
-        sp = (float(setpoint[0]), float(setpoint[1]))
+        sp = setpoint            # (target_m, stop_now), floats (ClosedLoopSequencer.step)
         if everything or last.get("setpoint") != sp:
             self._setpoint_pub.publish(Float64MultiArray(data=list(sp)))
             last["setpoint"] = sp
