@@ -192,7 +192,7 @@ def _controller_logic():
     from aeromovel_twin.nodes import brake_controller
     from twin_numerics import jit
     brake = (CompiledStationStop, "tick") if brake_controller.USE_COMPILED else (StationStopController, "step")
-    trajectory = (CompiledTrajectoryController, "update_list") if jit.ENABLED else (TrajectoryController, "update")
+    trajectory = (CompiledTrajectoryController, "tick_list") if jit.ENABLED else (TrajectoryController, "update")
     return [trajectory, brake, (ClosedLoopSequencer, "step")]
 
 

@@ -14,13 +14,16 @@ references and the commands are the same bits
 LLVM folds a constant ``** 2.0`` into ``y * y``, so the exponents come from the parameter vector
 (``P_TWO``, ``P_THREE``: run-time values, a call of the same ``pow``).
 
-What stays in Python (``CompiledTrajectoryController.update``), once per leg: the decision to
-re-plan (the same conditions as ``TrajectoryController.update``) and the planning itself
-(``plan_rest_to_rest`` at the entry of a propelling phase, ``plan_stop`` when ``stop_now`` rises);
-the planned ``Profile``'s pieces are written into the state for ``tick`` to sample. The phase
-string becomes a code (``PHASE_CODES``; any other string is ``PH_OTHER``, or ``PH_OTHER_FG`` when it
-starts with "fg", which is all the Python tells apart), the commands come back as numbers
-(``ppu_mode``: 0 pull, 1 push) and the wrapper builds the dict.
+The entry point is ``step``: it decides, with the conditions of ``TrajectoryController.update``,
+whether the leg must be planned first, and returns PLAN_REST / PLAN_STOP without touching the
+state if so. The planning itself stays in Python (``CompiledTrajectoryController.tick_list``), once
+per leg: ``plan_rest_to_rest`` at the entry of a propelling phase, ``plan_stop`` when ``stop_now``
+rises; the planned ``Profile``'s pieces are written into the state and ``step`` is called again.
+The inputs (set-point, measurements) are the vector ``I`` (``I_*``), which the node fills as the
+messages arrive. The phase string becomes a code (``phase_code``, ``PHASE_CODES``; any other
+string is ``PH_OTHER``, or ``PH_OTHER_FG`` when it starts with "fg", which is all the Python tells
+apart), the commands come back as numbers (``ppu_mode``: 0 pull, 1 push); ``update`` builds the
+Python controller's dict from them.
 
 State ``S`` (float64, ``N_S``; NaN stands for the Python's None):
 
@@ -82,7 +85,7 @@ from aeromovel_twin.model.line import smooth_box
 from aeromovel_twin.model.params import AeromovelParams
 from twin_spec import ParameterError
 
-__all__ = ["CompiledTrajectoryController", "tick", "pack_params", "PHASE_CODES", "N_S", "N_P",
+__all__ = ["CompiledTrajectoryController", "step", "tick", "pack_params", "phase_code", "PHASE_CODES", "N_S", "N_P",
            "N_O", "outputs_list", "COMMAND_KEYS", "OWNED_KEYS", "PPU_MODES"]
 
 # -- phase codes ------------------------------------------------------------------------------
@@ -96,15 +99,14 @@ PHASE_CODES = {"waiting": PH_WAITING, "gf_pull": PH_GF_PULL, "gf_push": PH_GF_PU
                "stopped_fazenda": PH_STOPPED_FAZENDA, "stopped_gasometro": PH_STOPPED_GASOMETRO,
                "stopped_line": PH_STOPPED_LINE, "done": PH_DONE}
 _CODE_OF = dict(PHASE_CODES)
-_PROPEL_CODES = frozenset((PH_GF_PULL, PH_GF_PUSH, PH_FG_PULL, PH_FG_PUSH))
 assert all(PHASE_CODES[p] in (PH_GF_PULL, PH_GF_PUSH, PH_FG_PULL, PH_FG_PUSH)
            for p in PROPEL_PHASES) and len(PROPEL_PHASES) == 4
 
 # -- state ------------------------------------------------------------------------------------
-(S_TAU, S_T_PREV, S_DIR, S_XR, S_LAST_PPU,
+(S_TAU, S_T_PREV, S_DIR, S_XR, S_LAST_PPU, S_TRAJ_PHASE, S_STOP_NOW,
  S_HAVE_PROFILE, S_PROF_T0, S_PROF_TARGET, S_PROF_DURATION, S_PROF_END, S_PROF_N,
  S_A_CMD, S_INT, S_T_CASC, S_DPP_T, S_DPP_A, S_VENTED, S_PHASE, S_MASS, S_M_EST, S_EST_OK,
- S_HAVE_LAST, S_LAST) = range(23)
+ S_HAVE_LAST, S_LAST) = range(25)
 C_VP1, C_VA1, C_VA2, C_PPU, C_BLOWER, C_BRAKE = range(6)
 N_CMD = 6
 PC_T, PC_X, PC_V, PC_A, PC_D, PC_J, PC_SEG = range(7)
@@ -112,6 +114,12 @@ PIECE_SIZE = 7
 MAX_PIECES = 7
 S_PIECES = S_LAST + N_CMD
 N_S = S_PIECES + MAX_PIECES * PIECE_SIZE
+
+# -- inputs (``CompiledTrajectoryController.inputs``: the set-point and the measurements) ---------
+I_TARGET, I_STOP_NOW, I_X, I_V, I_P1, I_P2, I_PD, I_HAVE_PD, N_I = range(9)
+#: what ``step`` asks of the Python side before it can tick: nothing, a rest-to-rest leg from the
+#: measured position to the target, a stop from the current reference
+PLAN_NONE, PLAN_REST, PLAN_STOP = 0, 1, 2
 
 # -- output -----------------------------------------------------------------------------------
 O_X_REF, O_V_REF, O_A_REF, O_TARGET, O_SEGMENT, O_CMD = range(6)
@@ -200,6 +208,7 @@ def initial_state(nominal_mass_kg) -> np.ndarray:
     S[S_T_CASC] = math.nan
     S[S_DPP_T] = math.nan
     S[S_PHASE] = PH_NONE
+    S[S_TRAJ_PHASE] = PH_NONE
     S[S_MASS] = float(nominal_mass_kg)
     S[S_M_EST] = math.nan
     return S
@@ -517,7 +526,32 @@ def tick(t_s, ph, target_m, x, v, p1al, p2al, p_dist, have_p_dist, S, P, O):
         O[O_OWNED] = OWN_ALWAYS
 
 
-tick = jit(tick)
+tick = jitable(tick)
+
+
+def step(t_s, ph, planned, I, S, P, O):
+    """TrajectoryController.update on the inputs ``I`` (``I_*``): returns PLAN_REST or PLAN_STOP
+    (state untouched) when the Python must plan first (then it calls again with ``planned``), else
+    ticks (``tick``) and returns PLAN_NONE."""
+    target = I[I_TARGET]
+    stop_now = I[I_STOP_NOW] != 0.0
+    if not planned and _is_propel(ph):
+        prev = S[S_TRAJ_PHASE]
+        was_stop = S[S_STOP_NOW] != 0.0
+        have = S[S_HAVE_PROFILE] != 0.0
+        if (ph != prev and not _is_propel(prev)) or not have \
+                or abs(S[S_PROF_TARGET] - target) > 1e-6 and not was_stop:
+            if not stop_now:
+                return PLAN_REST
+        if stop_now and not was_stop and have:
+            return PLAN_STOP
+    S[S_STOP_NOW] = 1.0 if stop_now else 0.0
+    S[S_TRAJ_PHASE] = ph
+    tick(t_s, ph, target, I[I_X], I[I_V], I[I_P1], I[I_P2], I[I_PD], I[I_HAVE_PD] != 0.0, S, P, O)
+    return PLAN_NONE
+
+
+step = jit(step)
 
 
 # -- the Python side --------------------------------------------------------------------------
@@ -563,6 +597,15 @@ def outputs_list(ref, cmd) -> list:
         float(cmd.get("brake_pressure_pa", 0.0)), float(own)]
 
 
+def phase_code(phase) -> int:
+    """The kernel's code of a trip phase string (``PHASE_CODES``; any other: PH_OTHER, or
+    PH_OTHER_FG when it starts with "fg", all that TrajectoryController tells apart)."""
+    ph = _CODE_OF.get(phase) if type(phase) is str else None
+    if ph is None:
+        ph = PH_OTHER_FG if isinstance(phase, str) and phase.startswith("fg") else PH_OTHER
+    return ph
+
+
 class CompiledTrajectoryController:
     """TrajectoryController with its tick compiled (``tick``); the same arguments, the same
     ``update(t_s, phase, setpoint, meas) -> (reference, commands)`` and ``set_mass``. ``limits``
@@ -583,14 +626,14 @@ class CompiledTrajectoryController:
         self._O = np.zeros(N_O)
         self.cascade = _CascadeView(self)
         self.profile = None
-        self._phase = None
-        self._stop_now = False
-        self._tick = _jit.materialize(tick)
+        #: the set-point and the measurements of the next tick (``I_*``; the node fills them)
+        self.inputs = np.zeros(N_I)
+        self._step = _jit.materialize(step)
         if _jit.ENABLED:
-            _jit.say_compiling(tick, "the trajectory controller", "3-5 s")
+            _jit.say_compiling(step, "the trajectory controller", "3-5 s")
             # compile (or load from numba's cache) now, not in the first tick: on scratch copies
-            self._tick(0.0, PH_WAITING, 0.0, 0.0, 0.0, 1e5, 1e5, 0.0, False, self._S.copy(),
-                       self._P.copy(), self._O.copy())
+            self._step(0.0, PH_WAITING, False, self.inputs.copy(), self._S.copy(), self._P.copy(),
+                       self._O.copy())
 
     def set_cascade(self, params: CascadeParams):
         """New cascade parameters (live tuning): the parameter vector re-packed."""
@@ -626,37 +669,38 @@ class CompiledTrajectoryController:
         """``update``'s results as the output vector ``O`` (a list): the reference at
         ``O_X_REF..O_SEGMENT``, every command at ``O_CMD + C_*`` (``ppu_mode`` 0 pull, 1 push) and
         which of them the controller owns in this phase at ``O_OWNED``."""
-        t = float(t_s)
-        target, stop_now = float(setpoint[0]), bool(setpoint[1])
-        x = float(meas["position_m"])
-        v = float(meas["speed_mps"])
-        ph = _CODE_OF.get(phase) if type(phase) is str else None
-        if ph is None:
-            ph = PH_OTHER_FG if isinstance(phase, str) and phase.startswith("fg") else PH_OTHER
-        if ph in _PROPEL_CODES:
-            # TrajectoryController.update's planning, the same conditions
-            prof = self.profile
-            if (phase != self._phase and self._phase not in PROPEL_PHASES) or prof is None \
-                    or abs(prof.target_m - target) > 1e-6 and not self._stop_now:
-                if not stop_now:
-                    prof = plan_rest_to_rest(0.0, x, target, self.limits)
-                    self._load_profile(prof, x, 1.0 if target >= x else -1.0)
-            if stop_now and not self._stop_now and prof is not None:
-                xr, vr, ar, _ = prof.sample(self._S[S_TAU])
-                self._load_profile(plan_stop(0.0, xr, vr, ar, self.limits), xr,
-                                   1.0 if vr >= 0.0 else -1.0)
-        self._stop_now = stop_now
-        self._phase = phase
-        pd = meas.get("ppu_distribution_pa")
+        I = self.inputs
+        I[I_TARGET] = float(setpoint[0])
+        I[I_STOP_NOW] = 1.0 if bool(setpoint[1]) else 0.0
+        I[I_X] = float(meas["position_m"])
+        I[I_V] = float(meas["speed_mps"])
         try:
             p1, p2 = float(meas["p1al_pa"]), float(meas["p2al_pa"])
         except (TypeError, ValueError, OverflowError):   # CascadeController.step: not ok
             p1 = p2 = math.nan
-        O = self._O
-        if pd is None:
-            self._tick(t, ph, target, x, v, p1, p2, 0.0, False, self._S, self._P, O)
-        else:
-            self._tick(t, ph, target, x, v, p1, p2, float(pd), True, self._S, self._P, O)
+        I[I_P1] = p1
+        I[I_P2] = p2
+        pd = meas.get("ppu_distribution_pa")
+        I[I_HAVE_PD] = 0.0 if pd is None else 1.0
+        I[I_PD] = 0.0 if pd is None else float(pd)
+        return self.tick_list(float(t_s), phase_code(phase))
+
+    def tick_list(self, t_s: float, ph: int) -> list:
+        """One tick at t_s [s] in phase code ``ph`` (``phase_code``) on ``inputs`` -> as
+        ``update_list``. The planning, at a leg's start or a stop request, is Python's."""
+        S, O = self._S, self._O
+        plan = self._step(t_s, ph, False, self.inputs, S, self._P, O)
+        if plan != PLAN_NONE:
+            I = self.inputs
+            if plan == PLAN_REST:
+                x, target = I[I_X], I[I_TARGET]
+                self._load_profile(plan_rest_to_rest(0.0, x, target, self.limits), x,
+                                   1.0 if target >= x else -1.0)
+            else:
+                xr, vr, ar, _ = self.profile.sample(S[S_TAU])
+                self._load_profile(plan_stop(0.0, xr, vr, ar, self.limits), xr,
+                                   1.0 if vr >= 0.0 else -1.0)
+            self._step(t_s, ph, True, self.inputs, S, self._P, O)
         return O.tolist()
 
     def update(self, t_s, phase, setpoint, meas):

@@ -26,6 +26,9 @@ __all__ = ["TrajectoryControllerNode", "main"]
 COMMAND_TOPICS = {key: (topic, String if key in T.STRING_COMMANDS else Float64)
                   for key, topic in T.COMMANDS.items()}
 _PPU = K.O_CMD + K.C_PPU         # the one string command (ppu_mode) in the outputs
+#: the compiled controller's input slots of the measurements
+_INPUT_SLOTS = {"position_m": K.I_X, "speed_mps": K.I_V, "p1al_pa": K.I_P1, "p2al_pa": K.I_P2,
+                "ppu_distribution_pa": K.I_PD}
 assert [k for k in K.COMMAND_KEYS if COMMAND_TOPICS[k][1] is String] == ["ppu_mode"]
 
 
@@ -97,6 +100,7 @@ class TrajectoryControllerNode:
         self._flat = self.brake is None and isinstance(self.ctl, K.CompiledTrajectoryController)
         self._clock = node.get_clock()
         self._phase = None
+        self._phase_code = None
         self._setpoint = None
         self._meas = {}
         self._warned = WarningThrottle(node)
@@ -131,19 +135,34 @@ class TrajectoryControllerNode:
 
     def _on_phase(self, msg):
         self._phase = str(msg.data)
+        self._phase_code = K.phase_code(self._phase)
 
     def _on_setpoint(self, msg):
         d = list(msg.data)
         if len(d) >= 2 and all(math.isfinite(v) for v in d[:2]):
             self._setpoint = (d[0], d[1])
+            if self._flat:
+                inputs = self.ctl.inputs
+                inputs[K.I_TARGET] = d[0]
+                inputs[K.I_STOP_NOW] = 1.0 if d[1] else 0.0
         else:
             self._warned.warning(T.TRIP_SETPOINT, f"{T.TRIP_SETPOINT}: malformed set-point {d!r} "
                                  "rejected (accepted [target_m, stop_now] finite)")
 
     def _on_meas(self, key):
+        meas = self._meas
+        inputs = self.ctl.inputs if self._flat else None
+        slot = _INPUT_SLOTS[key]
+        pd = key == "ppu_distribution_pa"
+
         def cb(msg):
-            if math.isfinite(msg.data):
-                self._meas[key] = msg.data
+            v = msg.data
+            if math.isfinite(v):
+                meas[key] = v
+                if inputs is not None:
+                    inputs[slot] = v
+                    if pd:
+                        inputs[K.I_HAVE_PD] = 1.0
         return cb
 
     def _on_mass(self, msg):
@@ -159,7 +178,7 @@ class TrajectoryControllerNode:
         t = now_ns * 1e-9
         phase = self._phase
         if self._flat:
-            o = self.ctl.update_list(t, phase, self._setpoint, meas)
+            o = self.ctl.tick_list(t, self._phase_code)      # on the inputs the callbacks filled
         else:
             ref, cmd = self.ctl.update(t, phase, self._setpoint, meas)
             if self.brake is not None and (phase in BRAKE_PHASES or phase.startswith("stopped")
