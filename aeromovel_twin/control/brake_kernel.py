@@ -13,7 +13,8 @@ test/test_aeromovel_control_brake_kernel.py. The node uses it when numba is on
 
 Arrays (the layouts are the integer constants below, defined once):
 
-* ``meas`` (``M_*``): what the node has received: time [s], the measured position [m], speed
+* ``meas`` (``M_*``): what the node has received (the tick writes its time and the reference's
+  age): time [s], the measured position [m], speed
   [m/s], acceleration [m/s^2], piston-face pressures p1al, p2al [Pa], the two wheel speeds [rad/s]
   (``M_HAS_WS`` 1 when valid), the reference [x_ref m, v_ref m/s, a_ref m/s^2, target m, segment]
   (``M_HAS_REF`` 1 when one has arrived) and its age [s], the commanded brake pressure [Pa] and
@@ -627,9 +628,12 @@ for _f in (_fin, _resistance, _disc_per_pa, _sin_phi, _kappa, _stop_distance, _s
 del _f
 
 
-def brake_tick(dt, ph, meas, par, st, out):
-    """StationStopController.step: one tick of dt [s] in phase code ``ph``; writes ``out``.
-    Returns False (``out`` untouched: the last commands) when position or speed is unusable."""
+def brake_tick(dt, ph, t_s, ref_age_s, meas, par, st, out):
+    """StationStopController.step: one tick of dt [s] in phase code ``ph`` at t_s [s], the
+    reference ref_age_s [s] old; writes ``out``. Returns False (``out`` untouched: the last
+    commands) when position or speed is unusable."""
+    meas[M_T] = t_s
+    meas[M_REF_AGE] = ref_age_s
     dt = _fin(dt, 0.0)
     if dt <= 0.0:
         dt = par[P_TICK]
@@ -768,7 +772,7 @@ class CompiledStationStop:
         if ENABLED:
             # compile (or load from numba's cache) now, not in the first tick, on scratch copies
             say_compiling(brake_tick, "the brake controller", "3-5 s")
-            self._tick(self.par[P_TICK], PHASE_GF_BRAKING, self.meas.copy(), self.par.copy(),
+            self._tick(self.par[P_TICK], PHASE_GF_BRAKING, 0.0, 0.0, self.meas.copy(), self.par.copy(),
                        self.st.copy(), self.out.copy())
 
     @property
@@ -791,9 +795,10 @@ class CompiledStationStop:
         if estimator_params is not None and not estimator_params.enabled:
             self.st[S_MASS] = estimator_params.initial_mass_kg
 
-    def tick(self, dt: float, phase: int) -> list:
-        """One tick on ``self.meas`` in phase code ``phase`` -> the outputs (OUT_KEYS)."""
-        self._tick(dt, phase, self.meas, self.par, self.st, self.out)
+    def tick(self, dt: float, phase: int, t_s: float, ref_age_s: float) -> list:
+        """One tick at t_s [s] on ``self.meas`` in phase code ``phase``, the reference ref_age_s [s]
+        old -> the outputs (OUT_KEYS)."""
+        self._tick(dt, phase, t_s, ref_age_s, self.meas, self.par, self.st, self.out)
         return self.out.tolist()
 
     def measurements(self, phase: str = "waiting"):
@@ -810,7 +815,7 @@ class CompiledStationStop:
     def step(self, dt: float, m) -> list:
         """One tick on a control.brake.BrakeMeasurements (the Python controller's input)."""
         q = self.meas
-        q[M_T], q[M_X], q[M_V], q[M_A] = m.t_s, m.position_m, m.speed_mps, m.acceleration_mps2
+        q[M_X], q[M_V], q[M_A] = m.position_m, m.speed_mps, m.acceleration_mps2
         q[M_P1], q[M_P2] = m.p1al_pa, m.p2al_pa
         ws = m.wheel_speeds_radps
         q[M_HAS_WS] = 0.0 if ws is None or len(ws) != 2 else 1.0
@@ -820,6 +825,5 @@ class CompiledStationStop:
         q[M_HAS_REF] = 0.0 if ref is None else 1.0
         if ref is not None:
             q[M_REF:M_REF + 5] = list(ref)[:5]
-        q[M_REF_AGE] = m.reference_age_s
         q[M_BRAKE_CMD], q[M_VP1_CMD] = m.brake_command_pa, m.vp1_command
-        return self.tick(dt, phase_code(m.phase))
+        return self.tick(dt, phase_code(m.phase), m.t_s, m.reference_age_s)

@@ -205,9 +205,7 @@ class BrakeControllerNode:
         age = t - self._ref_t if self._ref_t is not None else math.inf
         q = self._q
         if q is not None:
-            q[K.M_T] = t
-            q[K.M_REF_AGE] = age
-            o = self.ctrl.tick(self.tick_s, self._phase_code)
+            o = self.ctrl.tick(self.tick_s, self._phase_code, t, age)
         else:
             m = self.m
             m.t_s = t

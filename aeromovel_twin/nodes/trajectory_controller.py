@@ -101,6 +101,7 @@ class TrajectoryControllerNode:
         self._clock = node.get_clock()
         self._phase = None
         self._phase_code = None
+        self._ready = False
         self._setpoint = None
         self._meas = {}
         self._warned = WarningThrottle(node)
@@ -170,10 +171,12 @@ class TrajectoryControllerNode:
 
     def _tick(self):
         meas = self._meas
-        if self._phase is None or self._setpoint is None or "position_m" not in meas \
-                or "p1al_pa" not in meas or "p2al_pa" not in meas:
-            return
-        meas.setdefault("speed_mps", 0.0)
+        if not self._ready:     # a phase, a set-point and the measurements (once: they stay)
+            if self._phase is None or self._setpoint is None or "position_m" not in meas \
+                    or "p1al_pa" not in meas or "p2al_pa" not in meas:
+                return
+            meas.setdefault("speed_mps", 0.0)
+            self._ready = True
         now_ns = self._clock.now().nanoseconds
         t = now_ns * 1e-9
         phase = self._phase
