@@ -182,7 +182,14 @@ def test_the_compiled_stop_reference_is_the_python_one_bit_for_bit():
     import numba
     from aeromovel_twin.control.brake import StopReference
     jit.materialize()
-    dist = numba.njit(lambda u, a, j: K._stop_distance(u, a, j, 3.0))
+    dist = numba.njit(lambda u, a, j: K.stop_distance(u, a, j, 3.0))
+    plan = numba.njit(lambda u, D, a, j: K.stop_plan(u, D, a, j, 1.0, 0.15, 3.0))
+    at = numba.njit(lambda q, tau: K.stop_at(q[0], q[1], q[2], q[3], q[4], q[5], tau, 3.0))
     rng = np.random.default_rng(7)
-    for u, a, j in rng.uniform((0.1, 0.15, 0.3), (15.0, 1.0, 1.0), size=(20000, 3)):
+    for u, a, j, D, f in rng.uniform((0.1, 0.15, 0.3, 1.0, 0.0), (15.0, 1.0, 1.0, 200.0, 1.2),
+                                     size=(20000, 5)):
         assert dist(u, a, j) == StopReference.stopping_distance(u, a, j)
+        ref = StopReference(u, D, a, j)
+        assert plan(u, D, a, j) == (ref.u0, ref.a, ref.t1, ref.t2, ref.cruise_s)
+        q = np.array([ref.u0, ref.a, ref.j, ref.t1, ref.t2, ref.cruise_s])
+        assert at(q, f * ref.total) == ref.at(f * ref.total)

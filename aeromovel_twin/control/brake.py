@@ -46,6 +46,7 @@ from aeromovel_twin.control.line_model import LineShape
 from aeromovel_twin.model.params import LineParams
 
 from .abs import AbsController, AbsParams
+from .brake_kernel import stop_at, stop_distance, stop_plan
 from .mass_estimator import MassEstimator, MassEstimatorParams, NominalVehicle
 
 __all__ = ["BrakeControlParams", "StopReference", "BrakeMeasurements", "BrakeCommands",
@@ -122,74 +123,19 @@ class StopReference:
 
     def __init__(self, u0: float, distance_m: float, decel: float = 0.7, jerk: float = 0.7,
                  decel_max: float = 1.0, decel_min: float = 0.15):
-        self.u0 = max(float(u0), 0.0)
+        # (brake_kernel's functions: the compiled brake tick plans and samples the same way)
         self.j = float(jerk)
-        D = max(float(distance_m), 0.0)
-        a = float(decel)
-        self.cruise_s = 0.0
-        if self.u0 <= 0.0:
-            self.a = a
-            self.t1 = self.t2 = 0.0
-            self.total = 0.0
-            return
-        a_lo = min(float(decel_min), a)
-        if self.stopping_distance(self.u0, a_lo, self.j) <= D:      # far: coast first, then brake
-            a = a_lo
-            self.cruise_s = (D - self.stopping_distance(self.u0, a, self.j)) / self.u0
-        else:       # the deceleration in [a_lo, a_max] that ends at the target (a brake cannot propel)
-            lo, hi = a_lo, max(a, float(decel_max))
-            if self.stopping_distance(self.u0, hi, self.j) >= D:
-                a = hi
-            else:
-                for _ in range(60):
-                    mid = 0.5 * (lo + hi)
-                    if self.stopping_distance(self.u0, mid, self.j) > D:
-                        lo = mid
-                    else:
-                        hi = mid
-                a = 0.5 * (lo + hi)
-        self.a = min(a, math.sqrt(self.u0 * self.j))     # triangular profile if u0 is small
-        self.t1 = self.a / self.j
-        self.t2 = max((self.u0 - self.a * self.a / self.j) / self.a, 0.0)
-        self.total = self.cruise_s + 2.0 * self.t1 + self.t2
+        self.u0, self.a, self.t1, self.t2, self.cruise_s = stop_plan(
+            float(u0), float(distance_m), float(decel), self.j, float(decel_max), float(decel_min), 3)
+        self.total = self.cruise_s + 2.0 * self.t1 + self.t2 if self.u0 > 0.0 else 0.0
 
     @staticmethod
     def stopping_distance(u0: float, a: float, j: float) -> float:
         """Distance of the jerk-limited stop from u0 with decel a and jerk j [m]."""
-        a = min(a, math.sqrt(u0 * j))
-        t1 = a / j
-        t2 = max((u0 - a * a / j) / a, 0.0)
-        s1 = u0 * t1 - j * t1 ** 3 / 6.0
-        u1 = u0 - a * t1 / 2.0
-        s2 = u1 * t2 - a * t2 * t2 / 2.0
-        u2 = u1 - a * t2
-        s3 = u2 * t1 - a * t1 * t1 / 2.0 + j * t1 ** 3 / 6.0
-        return s1 + s2 + s3
+        return stop_distance(u0, a, j, 3)
 
     def at(self, tau: float):
-        u0, a, j, t1, t2 = self.u0, self.a, self.j, self.t1, self.t2
-        if u0 <= 0.0:
-            return 0.0, 0.0, 0.0
-        t = max(float(tau), 0.0)
-        if t <= self.cruise_s:
-            return u0 * t, u0, 0.0
-        s = u0 * self.cruise_s
-        t -= self.cruise_s
-        if t <= t1:
-            return s + u0 * t - j * t ** 3 / 6.0, u0 - j * t * t / 2.0, j * t
-        s += u0 * t1 - j * t1 ** 3 / 6.0
-        u1 = u0 - a * t1 / 2.0
-        t -= t1
-        if t <= t2:
-            return s + u1 * t - a * t * t / 2.0, u1 - a * t, a
-        s += u1 * t2 - a * t2 * t2 / 2.0
-        u2 = u1 - a * t2
-        t -= t2
-        if t <= t1:
-            return (s + u2 * t - a * t * t / 2.0 + j * t ** 3 / 6.0,
-                    max(u2 - a * t + j * t * t / 2.0, 0.0), a - j * t)
-        s += u2 * t1 - a * t1 * t1 / 2.0 + j * t1 ** 3 / 6.0
-        return s, 0.0, 0.0
+        return stop_at(self.u0, self.a, self.j, self.t1, self.t2, self.cruise_s, float(tau), 3)
 
 
 @dataclass

@@ -41,7 +41,8 @@ import numpy as np
 from aeromovel_twin.model.line import smooth_box
 from twin_numerics.jit import ENABLED, jit, jitable, materialize, say_compiling
 
-__all__ = ["CompiledStationStop", "phase_code", "pack_params", "brake_tick", "commands_row", "OUT_KEYS"]
+__all__ = ["CompiledStationStop", "phase_code", "pack_params", "brake_tick", "commands_row", "OUT_KEYS",
+           "stop_distance", "stop_plan", "stop_at"]
 
 # ---- phases
 PHASE_GF_BRAKING, PHASE_FG_BRAKING, PHASE_SAFE_STOP, PHASE_HOLD, PHASE_OTHER = 0, 1, 2, 3, 4
@@ -127,8 +128,9 @@ def _kappa(par, x):
     return par[P_KAPPA_MAX] * smooth_box(x, par[P_CURVE0], par[P_CURVE1], par[P_TRANSITION])
 
 
-def _stop_distance(u0, a, j, three):
-    """StopReference.stopping_distance [m]."""
+def stop_distance(u0, a, j, three):
+    """Distance of the jerk-limited stop from u0 [m/s] with deceleration a [m/s^2] and jerk j
+    [m/s^3] [m] (control.brake.StopReference.stopping_distance; ``three`` = 3, the cubes' exponent)."""
     a = min(a, math.sqrt(u0 * j))
     t1 = a / j
     t2 = max((u0 - a * a / j) / a, 0.0)
@@ -140,47 +142,40 @@ def _stop_distance(u0, a, j, three):
     return s1 + s2 + s3
 
 
-def _standin_plan(st, u0, D, decel, jerk, decel_max, decel_min, three):
-    """StopReference.__init__ into the state (u0, j, a, t1, t2, cruise)."""
+def stop_plan(u0, D, decel, jerk, decel_max, decel_min, three):
+    """The stand-in stop reference from speed u0 [m/s] to rest after D [m] (control.brake.StopReference):
+    (u0, a, t1, t2, cruise): the deceleration [m/s^2] in [decel_min, decel_max] that ends at D, the
+    jerk ramps' and the hold's durations [s] and the coasting time before them [s]."""
     u0 = max(u0, 0.0)
     j = jerk
     D = max(D, 0.0)
     a = decel
-    cruise = 0.0
-    st[S_U0] = u0
-    st[S_SJ] = j
     if u0 <= 0.0:
-        st[S_SA] = a
-        st[S_ST1] = 0.0
-        st[S_ST2] = 0.0
-        st[S_CRUISE] = 0.0
-        return
+        return u0, a, 0.0, 0.0, 0.0
+    cruise = 0.0
     a_lo = min(decel_min, a)
-    if _stop_distance(u0, a_lo, j, three) <= D:
+    if stop_distance(u0, a_lo, j, three) <= D:      # far: coast first, then brake
         a = a_lo
-        cruise = (D - _stop_distance(u0, a, j, three)) / u0
-    else:
+        cruise = (D - stop_distance(u0, a, j, three)) / u0
+    else:       # the deceleration in [a_lo, a_max] that ends at the target (a brake cannot propel)
         lo, hi = a_lo, max(a, decel_max)
-        if _stop_distance(u0, hi, j, three) >= D:
+        if stop_distance(u0, hi, j, three) >= D:
             a = hi
         else:
             for _ in range(60):
                 mid = 0.5 * (lo + hi)
-                if _stop_distance(u0, mid, j, three) > D:
+                if stop_distance(u0, mid, j, three) > D:
                     lo = mid
                 else:
                     hi = mid
             a = 0.5 * (lo + hi)
-    a = min(a, math.sqrt(u0 * j))
-    st[S_SA] = a
-    st[S_ST1] = a / j
-    st[S_ST2] = max((u0 - a * a / j) / a, 0.0)
-    st[S_CRUISE] = cruise
+    a = min(a, math.sqrt(u0 * j))     # triangular profile if u0 is small
+    return u0, a, a / j, max((u0 - a * a / j) / a, 0.0), cruise
 
 
-def _standin_at(st, tau, three):
-    """StopReference.at(tau) -> (distance, speed, deceleration) along the travel."""
-    u0, a, j, t1, t2, cruise = st[S_U0], st[S_SA], st[S_SJ], st[S_ST1], st[S_ST2], st[S_CRUISE]
+def stop_at(u0, a, j, t1, t2, cruise, tau, three):
+    """(distance [m], speed [m/s], deceleration [m/s^2]) along the travel at time tau [s] of the
+    stop planned by ``stop_plan`` (control.brake.StopReference.at)."""
     if u0 <= 0.0:
         return 0.0, 0.0, 0.0
     t = max(tau, 0.0)
@@ -203,6 +198,18 @@ def _standin_at(st, tau, three):
                 max(u2 - a * t + j * t * t / 2.0, 0.0), a - j * t)
     s += u2 * t1 - a * t1 * t1 / 2.0 + j * t1 ** three / 6.0
     return s, 0.0, 0.0
+
+
+def _standin_plan(st, u0, D, decel, jerk, decel_max, decel_min, three):
+    """StopReference.__init__ into the state."""
+    st[S_U0], st[S_SA], st[S_ST1], st[S_ST2], st[S_CRUISE] = stop_plan(u0, D, decel, jerk, decel_max,
+                                                                        decel_min, three)
+    st[S_SJ] = jerk
+
+
+def _standin_at(st, tau, three):
+    """StopReference.at(tau) of the stand-in in the state."""
+    return stop_at(st[S_U0], st[S_SA], st[S_SJ], st[S_ST1], st[S_ST2], st[S_CRUISE], tau, three)
 
 
 def _valve(par, m_in, dp_in):
@@ -436,7 +443,7 @@ def _enter(st, par, meas, ph, x, v):
     st[S_DIR] = s
     u0 = max(s * v, 0.0)
     if not math.isfinite(target):
-        target = x + s * _stop_distance(max(u0, 1e-3), par[P_DECEL], par[P_JERK], par[P_THREE])
+        target = x + s * stop_distance(max(u0, 1e-3), par[P_DECEL], par[P_JERK], par[P_THREE])
     st[S_TARGET] = target
     _standin_plan(st, u0, s * (target - x), par[P_DECEL], par[P_JERK], par[P_DECEL_MAX], 0.15,
                   par[P_THREE])
@@ -621,8 +628,8 @@ def _idle_out(out, owned, pbr):
         out[i] = math.nan
 
 
-for _f in (_fin, _resistance, _disc_per_pa, _sin_phi, _kappa, _stop_distance, _standin_plan,
-           _standin_at, _valve, _abs_reset, _truck_step, _abs_step, _clear_window, _estimate,
+for _f in (_fin, _resistance, _disc_per_pa, _sin_phi, _kappa, stop_distance, stop_plan, stop_at,
+           _standin_plan, _standin_at, _valve, _abs_reset, _truck_step, _abs_step, _clear_window, _estimate,
            _reset, _enter, _reference, _brake, _idle_out):
     globals()[_f.__name__] = jitable(_f)
 del _f
