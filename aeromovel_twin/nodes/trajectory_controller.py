@@ -96,7 +96,8 @@ class TrajectoryControllerNode:
         self.ctl = cls(ProfileLimits.from_dict(values["profile"]),
                        CascadeParams.from_dict(values["cascade"]), self.model_params)
         self.brake = AirBrakeStandIn(self.ctl.cascade) if int(stand_in) else None
-        # the compiled controller hands its output vector over as it is (update_list)
+        # the compiled controller ticks on the inputs the callbacks fill and hands its output
+        # vector over as it is (tick_list)
         self._flat = self.brake is None and isinstance(self.ctl, K.CompiledTrajectoryController)
         self._clock = node.get_clock()
         self._phase = None
