@@ -1,8 +1,9 @@
 """The trajectory controller's tick compiled with numba: ``TrajectoryController.update`` (profile
 sampling, reference governor, ``CascadeController.step`` / ``desired_force`` / ``_blower_speed``)
-as one compiled function, ``tick``, over explicit float64 arrays; ``CompiledTrajectoryController``
-is the Python side with ``TrajectoryController``'s interface (what the node uses: ``update``,
-``set_mass``, ``limits``, ``cascade.p``).
+as one compiled call, ``step`` (the re-planning decision, then ``tick``), over explicit float64
+arrays; ``CompiledTrajectoryController`` is the Python side with ``TrajectoryController``'s
+interface (``update``, ``set_mass``, ``limits``, ``cascade.p``) and the node's ``tick_list`` on the
+input vector its callbacks fill.
 
 The Python classes (``control.trajectory``, ``control.propulsion``, ``control.profile``) stay the
 reference (and the implementation without numba, in the analysis code and with the air-brake
