@@ -80,6 +80,7 @@ from twin_numerics.jit import jit, jitable
 from aeromovel_twin.control.line_model import LineShape
 from aeromovel_twin.control.profile import ProfileLimits, plan_rest_to_rest, plan_stop
 from aeromovel_twin.control.propulsion import CascadeParams
+from aeromovel_twin.control.trajectory import OWNED_ALWAYS, OWNED_PROPELLING
 from aeromovel_twin.control.trip_sequencer import PROPEL_PHASES
 from aeromovel_twin.model.blower import blower_flow
 from aeromovel_twin.model.line import smooth_box
@@ -87,7 +88,7 @@ from aeromovel_twin.model.params import AeromovelParams
 from twin_spec import ParameterError
 
 __all__ = ["CompiledTrajectoryController", "step", "tick", "pack_params", "phase_code", "PHASE_CODES", "N_S", "N_P",
-           "N_O", "outputs_list", "COMMAND_KEYS", "OWNED_KEYS", "PPU_MODES"]
+           "N_O", "outputs_list", "COMMAND_KEYS", "COMMAND_SLOTS", "OWNED_KEYS", "PPU_MODES"]
 
 # -- phase codes ------------------------------------------------------------------------------
 (PH_WAITING, PH_GF_PULL, PH_GF_PUSH, PH_FG_PULL, PH_FG_PUSH, PH_GF_BRAKING, PH_FG_BRAKING,
@@ -99,7 +100,6 @@ PHASE_CODES = {"waiting": PH_WAITING, "gf_pull": PH_GF_PULL, "gf_push": PH_GF_PU
                "fg_braking": PH_FG_BRAKING, "safe_stop": PH_SAFE_STOP,
                "stopped_fazenda": PH_STOPPED_FAZENDA, "stopped_gasometro": PH_STOPPED_GASOMETRO,
                "stopped_line": PH_STOPPED_LINE, "done": PH_DONE}
-_CODE_OF = dict(PHASE_CODES)
 assert all(PHASE_CODES[p] in (PH_GF_PULL, PH_GF_PUSH, PH_FG_PULL, PH_FG_PUSH)
            for p in PROPEL_PHASES) and len(PROPEL_PHASES) == 4
 
@@ -582,9 +582,14 @@ class _CascadeView:
         return float(self._ctl._S[S_MASS])
 
 
-#: the command keys in the order of ``C_*``, and those owned by each ``O_OWNED`` code
-COMMAND_KEYS = ("vp1", "va1", "va2", "ppu_mode", "blower_speed_radps", "brake_pressure_pa")
-OWNED_KEYS = {OWN_NONE: (), OWN_ALWAYS: ("ppu_mode", "blower_speed_radps"), OWN_PROPELLING: COMMAND_KEYS}
+#: the command keys in the order of ``C_*`` (TrajectoryController's), those owned by each
+#: ``O_OWNED`` code, and each key's slot in the outputs
+COMMAND_KEYS = OWNED_PROPELLING
+OWNED_KEYS = {OWN_NONE: (), OWN_ALWAYS: OWNED_ALWAYS, OWN_PROPELLING: OWNED_PROPELLING}
+COMMAND_SLOTS = {k: O_CMD + i for i, k in enumerate(COMMAND_KEYS)}
+assert (COMMAND_SLOTS["vp1"], COMMAND_SLOTS["va1"], COMMAND_SLOTS["va2"], COMMAND_SLOTS["ppu_mode"],
+        COMMAND_SLOTS["blower_speed_radps"], COMMAND_SLOTS["brake_pressure_pa"]) == \
+    (O_CMD + C_VP1, O_CMD + C_VA1, O_CMD + C_VA2, O_CMD + C_PPU, O_CMD + C_BLOWER, O_CMD + C_BRAKE)
 PPU_MODES = ("pull", "push")
 
 
@@ -601,7 +606,7 @@ def outputs_list(ref, cmd) -> list:
 def phase_code(phase) -> int:
     """The kernel's code of a trip phase string (``PHASE_CODES``; any other: PH_OTHER, or
     PH_OTHER_FG when it starts with "fg", all that TrajectoryController tells apart)."""
-    ph = _CODE_OF.get(phase) if type(phase) is str else None
+    ph = PHASE_CODES.get(phase) if type(phase) is str else None
     if ph is None:
         ph = PH_OTHER_FG if isinstance(phase, str) and phase.startswith("fg") else PH_OTHER
     return ph
@@ -707,11 +712,7 @@ class CompiledTrajectoryController:
     def update(self, t_s, phase, setpoint, meas):
         """As TrajectoryController.update: (reference list of 5 floats, commands dict)."""
         o = self.update_list(t_s, phase, setpoint, meas)
-        own = o[O_OWNED]
-        if own == OWN_PROPELLING:
-            return o[:5], {"vp1": o[5], "va1": o[6], "va2": o[7],
-                           "ppu_mode": "push" if o[8] else "pull",
-                           "blower_speed_radps": o[9], "brake_pressure_pa": o[10]}
-        if own == OWN_ALWAYS:
-            return o[:5], {"ppu_mode": "push" if o[8] else "pull", "blower_speed_radps": o[9]}
-        return o[:5], {}
+        cmd = {k: o[COMMAND_SLOTS[k]] for k in OWNED_KEYS[o[O_OWNED]]}
+        if "ppu_mode" in cmd:
+            cmd["ppu_mode"] = PPU_MODES[int(cmd["ppu_mode"])]
+        return o[:5], cmd

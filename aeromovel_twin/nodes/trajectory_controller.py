@@ -107,10 +107,9 @@ class TrajectoryControllerNode:
         self._meas = {}
         self._warned = WarningThrottle(node)
         self._ref_pub = node.create_publisher(Float64MultiArray, T.TRAJECTORY_REFERENCE, 10)
-        self._pubs = {k: (node.create_publisher(cls, topic, 10), cls)
-                      for k, (topic, cls) in COMMAND_TOPICS.items()}
+        pubs = {k: node.create_publisher(cls, topic, 10) for k, (topic, cls) in COMMAND_TOPICS.items()}
         # per ownership code (control.trajectory_kernel.OWNED_KEYS): (key, slot in the outputs, publisher)
-        self._owned_pubs = {code: tuple((k, K.O_CMD + K.COMMAND_KEYS.index(k), self._pubs[k][0]) for k in keys)
+        self._owned_pubs = {code: tuple((k, K.COMMAND_SLOTS[k], pubs[k]) for k in keys)
                             for code, keys in K.OWNED_KEYS.items()}
         node.create_subscription(String, T.PHASE, self._on_phase, 10)
         node.create_subscription(Float64MultiArray, T.TRIP_SETPOINT, self._on_setpoint, 10)
