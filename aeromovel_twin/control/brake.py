@@ -46,7 +46,7 @@ from aeromovel_twin.control.line_model import LineShape
 from aeromovel_twin.model.params import LineParams
 
 from .abs import AbsController, AbsParams
-from .brake_kernel import stop_at, stop_distance, stop_plan
+from .brake_kernel import atmospheric_valve_opening, stop_at, stop_distance, stop_plan
 from .mass_estimator import MassEstimator, MassEstimatorParams, NominalVehicle
 
 __all__ = ["BrakeControlParams", "StopReference", "BrakeMeasurements", "BrakeCommands",
@@ -498,9 +498,4 @@ class StationStopController:
 
     def _valve(self, m_in_kgps, dp_in_pa):
         """Opening of an atmospheric valve for an inflow m_in (< 0: outflow) under p_atm - p [0..1]."""
-        k = self.veh.va_k_qm
-        root = math.copysign(math.sqrt(max(abs(dp_in_pa), 300.0)), dp_in_pa if dp_in_pa != 0.0 else 1.0)
-        u = m_in_kgps / (k * root)
-        if not math.isfinite(u):
-            return 1.0
-        return min(max(u, 0.0), 1.0)
+        return atmospheric_valve_opening(m_in_kgps, dp_in_pa, self.veh.va_k_qm)

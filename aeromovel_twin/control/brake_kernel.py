@@ -38,11 +38,13 @@ import math
 
 import numpy as np
 
+from aeromovel_twin.control.abs import measured_slip
+from aeromovel_twin.control.mass_estimator import disc_rail_force_per_pa, seal_and_drag_n
 from aeromovel_twin.model.line import smooth_box
 from twin_numerics.jit import ENABLED, jit, jitable, materialize, say_compiling
 
 __all__ = ["CompiledStationStop", "phase_code", "pack_params", "brake_tick", "commands_row", "OUT_KEYS",
-           "stop_distance", "stop_plan", "stop_at"]
+           "stop_distance", "stop_plan", "stop_at", "atmospheric_valve_opening"]
 
 # ---- phases
 PHASE_GF_BRAKING, PHASE_FG_BRAKING, PHASE_SAFE_STOP, PHASE_HOLD, PHASE_OTHER = 0, 1, 2, 3, 4
@@ -108,16 +110,13 @@ def _fin(v, default):
 
 def _resistance(par, v):
     """NominalVehicle.resistance_n: seal (7) + drag, signed like v [N]."""
-    th = math.tanh(v / 0.01)
-    seal = (par[P_SEAL_GF] if v > 0.0 else par[P_SEAL_FG]) * th + par[P_SEAL_VISC] * v
-    drag = par[P_K_DRAG] * v * abs(v)
-    return seal + drag
+    return seal_and_drag_n(v, par[P_SEAL_GF], par[P_SEAL_FG], par[P_SEAL_VISC], par[P_K_DRAG])
 
 
 def _disc_per_pa(par, w_abs):
     """NominalVehicle.disc_force_per_pa: eq. (6) / r_wh for all wheels [N/Pa]."""
-    return (par[P_N_WHEELS] * (par[P_DISC_C] + par[P_DISC_V] * w_abs) * par[P_BR_AREA]
-            * par[P_CALLIPER] / par[P_R_WH])
+    return disc_rail_force_per_pa(w_abs, par[P_N_WHEELS], par[P_DISC_C], par[P_DISC_V], par[P_BR_AREA],
+                                  par[P_CALLIPER], par[P_R_WH])
 
 
 def _sin_phi(par, x):
@@ -212,13 +211,19 @@ def _standin_at(st, tau, three):
     return stop_at(st[S_U0], st[S_SA], st[S_SJ], st[S_ST1], st[S_ST2], st[S_CRUISE], tau, three)
 
 
-def _valve(par, m_in, dp_in):
-    """StationStopController._valve: valve law (19) inverted for an atmospheric valve [0..1]."""
-    root = math.copysign(math.sqrt(max(abs(dp_in), 300.0)), dp_in if dp_in != 0.0 else 1.0)
-    u = m_in / (par[P_VA_K] * root)
+def atmospheric_valve_opening(m_in_kgps, dp_in_pa, k_qm):
+    """Valve law (19) inverted: the opening [0..1] of an atmospheric valve of gain k_qm that passes
+    the inflow m_in [kg/s] (< 0: outflow) under dp_in = p_atm - p [Pa] (|dp| floored at 300 Pa)."""
+    root = math.copysign(math.sqrt(max(abs(dp_in_pa), 300.0)), dp_in_pa if dp_in_pa != 0.0 else 1.0)
+    u = m_in_kgps / (k_qm * root)
     if not math.isfinite(u):
         return 1.0
     return min(max(u, 0.0), 1.0)
+
+
+def _valve(par, m_in, dp_in):
+    """StationStopController._valve."""
+    return atmospheric_valve_opening(m_in, dp_in, par[P_VA_K])
 
 
 def _abs_reset(st, p_max):
@@ -285,8 +290,7 @@ def _abs_step(st, par, dt, direction, v_hat, has_ws, w0, w1, demand_pa):
             slip, decel = st[S_SLIP0 + k], 0.0
         else:
             wi = s * (w0 if i == 0 else w1)
-            wr = wi * r
-            slip = (u - wr) / max(abs(u), abs(wr), par[P_SLIP_FLOOR])      # measured_slip, (4)
+            slip = measured_slip(u, wi, r, par[P_SLIP_FLOOR])             # creep (4)
             decel = 0.0
             if st[S_WPREV_OK] != 0.0 and dt > 0.0:
                 decel = -(wi - s * st[S_WPREV0 + i]) * r / dt
@@ -629,6 +633,7 @@ def _idle_out(out, owned, pbr):
 
 
 for _f in (_fin, _resistance, _disc_per_pa, _sin_phi, _kappa, stop_distance, stop_plan, stop_at,
+           atmospheric_valve_opening,
            _standin_plan, _standin_at, _valve, _abs_reset, _truck_step, _abs_step, _clear_window, _estimate,
            _reset, _enter, _reference, _brake, _idle_out):
     globals()[_f.__name__] = jitable(_f)
@@ -713,7 +718,7 @@ def pack_params(params, abs_params, estimator_params, vehicle, line, tick_s, sha
                  (P_N_WHEELS, veh.n_wheels), (P_WHEEL_VISC, veh.wheel_viscous_nmspr),
                  (P_SEAL_GF, veh.seal_coulomb_gf_n), (P_SEAL_FG, veh.seal_coulomb_fg_n),
                  (P_SEAL_VISC, veh.seal_viscous_nspm),
-                 (P_K_DRAG, 0.5 * veh.drag_coefficient * veh.frontal_area_m2 * veh.air_density_kgpm3),
+                 (P_K_DRAG, veh.drag_factor_kgpm),
                  (P_MU, veh.friction_coefficient), (P_DISC_C, veh.disc_coulomb_coefficient),
                  (P_DISC_V, veh.disc_viscous_coefficient_spr), (P_BR_AREA, veh.brake_piston_area_m2),
                  (P_CALLIPER, veh.calliper_radius_m), (P_P_BR_MAX, veh.max_brake_pressure_pa),

@@ -31,10 +31,12 @@ wind up at cruise; the estimate is clamped to [mass_min_kg, mass_max_kg]. ``enab
 """
 from __future__ import annotations
 
+import functools
 import math
 from collections import deque
 from dataclasses import dataclass
 
+from twin_numerics.jit import jitable
 from twin_spec import ParameterError, Section, param
 
 from aeromovel_twin.control.line_model import LineShape
@@ -123,18 +125,43 @@ class NominalVehicle:
         """n J / r^2: the wheels' rotational inertia seen at the rail [kg]."""
         return self.n_wheels * self.wheel_inertia_kgm2 / self.wheel_radius_m ** 2
 
+    @functools.cached_property
+    def drag_factor_kgpm(self) -> float:
+        """1/2 c_D A rho: the drag force is this times v |v| [kg/m]."""
+        return 0.5 * self.drag_coefficient * self.frontal_area_m2 * self.air_density_kgpm3
+
     def resistance_n(self, v: float) -> float:
         """Seal (7) and aerodynamic drag forces in the line coordinate, signed like v [N]."""
-        th = math.tanh(v / 0.01)
-        seal = (self.seal_coulomb_gf_n if v > 0.0 else self.seal_coulomb_fg_n) * th \
-            + self.seal_viscous_nspm * v
-        drag = 0.5 * self.drag_coefficient * self.frontal_area_m2 * self.air_density_kgpm3 * v * abs(v)
-        return seal + drag
+        return seal_and_drag_n(v, self.seal_coulomb_gf_n, self.seal_coulomb_fg_n, self.seal_viscous_nspm,
+                               self.drag_factor_kgpm)
 
     def disc_force_per_pa(self, w_abs: float) -> float:
         """Rail force of all disc brakes per Pa of brake pressure, eq. (6) / r_wh, rolling [N/Pa]."""
-        return (self.n_wheels * (self.disc_coulomb_coefficient + self.disc_viscous_coefficient_spr * w_abs)
-                * self.brake_piston_area_m2 * self.calliper_radius_m / self.wheel_radius_m)
+        return disc_rail_force_per_pa(w_abs, self.n_wheels, self.disc_coulomb_coefficient,
+                                      self.disc_viscous_coefficient_spr, self.brake_piston_area_m2,
+                                      self.calliper_radius_m, self.wheel_radius_m)
+
+
+def seal_and_drag_n(v, seal_gf_n, seal_fg_n, seal_viscous_nspm, drag_factor_kgpm):
+    """Seal (7) (Coulomb by direction of travel, smoothed over 0.01 m/s, plus viscous) and
+    aerodynamic drag, signed like v [m/s] [N]."""
+    th = math.tanh(v / 0.01)
+    seal = (seal_gf_n if v > 0.0 else seal_fg_n) * th + seal_viscous_nspm * v
+    drag = drag_factor_kgpm * v * abs(v)
+    return seal + drag
+
+
+def disc_rail_force_per_pa(w_abs, n_wheels, coulomb, viscous_spr, piston_area_m2, calliper_radius_m,
+                      wheel_radius_m):
+    """Rail force of all disc brakes per Pa of brake pressure at wheel speed w_abs [rad/s], eq. (6)
+    / r_wh, rolling [N/Pa]."""
+    return (n_wheels * (coulomb + viscous_spr * w_abs) * piston_area_m2 * calliper_radius_m
+            / wheel_radius_m)
+
+
+# (the compiled brake tick calls them: control.brake_kernel)
+seal_and_drag_n = jitable(seal_and_drag_n)
+disc_rail_force_per_pa = jitable(disc_rail_force_per_pa)
 
 
 class MassEstimator:
