@@ -161,22 +161,14 @@ CONTROLLER_NODES = ("aeromovel_trajectory_controller", "aeromovel_brake_controll
 
 def _timed_subscriptions(clock, spent, calls, key):
     """(LocalNode, "create_subscription", orig, replacement): with the replacement set, the
-    subscription callbacks of the controller nodes add their time to ``spent[key]`` (the same
-    wrapper as ``_timer``'s, so ``_timer_cost_s`` is its cost too)."""
+    subscription callbacks of the controller nodes add their time to ``spent[key]`` (``_timed``,
+    as ``_timer``'s wrappers: ``_timer_cost_s`` is its cost too)."""
     from twin_runtime.backends.local import LocalNode
     orig = LocalNode.create_subscription
 
     def create_subscription(self, msg_type, topic, callback, *a, **k):
         if self._name in CONTROLLER_NODES:
-            cb = callback
-
-            def callback(*m):
-                c0 = clock()
-                try:
-                    return cb(*m)
-                finally:
-                    spent[key] += clock() - c0
-                    calls[key] = calls.get(key, 0) + 1
+            callback = _timed(callback, clock, spent, calls, key)
         return orig(self, msg_type, topic, callback, *a, **k)
     return LocalNode, "create_subscription", orig, create_subscription
 
@@ -243,16 +235,20 @@ def _timer(clock, spent, calls):
     ``clock`` to ``spent[key]`` and one to ``calls[key]`` (the caller sets ``cls.name = timed``)."""
     def wrap(cls, name, key):
         orig = getattr(cls, name)
-
-        def timed(*a, **k):
-            c0 = clock()
-            try:
-                return orig(*a, **k)
-            finally:
-                spent[key] += clock() - c0
-                calls[key] = calls.get(key, 0) + 1
-        return orig, timed
+        return orig, _timed(orig, clock, spent, calls, key)
     return wrap
+
+
+def _timed(fn, clock, spent, calls, key):
+    """``fn`` adding its time by ``clock`` to ``spent[key]`` and one to ``calls[key]`` per call."""
+    def timed(*a, **k):
+        c0 = clock()
+        try:
+            return fn(*a, **k)
+        finally:
+            spent[key] += clock() - c0
+            calls[key] = calls.get(key, 0) + 1
+    return timed
 
 
 def _timer_cost_s(wrap, spent, key):
