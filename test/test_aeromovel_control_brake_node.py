@@ -106,3 +106,28 @@ def test_bad_start_up_parameter_names_key_and_range(key, value):
     with pytest.raises((ParameterError, RuntimeParameterError)) as e:
         bn.BrakeControllerNode(g.create_node("aeromovel_brake_controller", parameters={key: value}))
     assert getattr(e.value, "key", None) == key
+
+
+@pytest.mark.parametrize("topic,bad", [
+    (bn.REFERENCE, [1.0, 2.0, 3.0, 655.0, math.inf]),
+    (bn.REFERENCE, [0.0, 0.0, 0.0, 655.0, 4.0]),        # segment 0..3 (int(4.0) = 4)
+    (bn.REFERENCE, [0.0, 0.0, 0.0, 655.0, -1.0]),
+    (bn.REFERENCE, [0.0, 0.0, 0.0, 655.0, 2.0, 0.0]),   # six values
+    (bn.REFERENCE, []),
+    (bn.MEASURED_WHEEL_SPEEDS, [1.0]),
+    (bn.MEASURED_WHEEL_SPEEDS, [math.nan, 1.0]),
+    (bn.MEASURED_WHEEL_SPEEDS, [1.0, -math.inf]),
+    (bn.MEASURED_WHEEL_SPEEDS, [1.0, 2.0, 3.0]),
+])
+def test_a_malformed_reference_or_wheel_speed_message_is_ignored_with_one_warning(topic, bad):
+    """The last good value stays (the plant's sensors keep publishing the wheel speeds: only the
+    reference is checked against the good one), a warning names the topic, and nothing is NaN."""
+    good = [1.0, 2.0, 0.5, 655.0, 3.9]       # int(3.9) = 3: accepted
+    script = [(0.05, bn.REFERENCE, Float64MultiArray, good), (0.1, topic, Float64MultiArray, bad)]
+    g, brake, seen = _graph(script)
+    g.run(int(0.1e9))
+    warns = [r for r in g.logs if r[1] == "WARN" and r[2] == "aeromovel_brake_controller"]
+    assert len(warns) == 1 and topic in warns[0][3] and "ignored" in warns[0][3]
+    m = brake.measurements()
+    assert m.reference == good
+    assert m.wheel_speeds_radps is not None and all(math.isfinite(w) for w in m.wheel_speeds_radps)

@@ -60,6 +60,7 @@ USE_COMPILED = jit.ENABLED
 #: the measurement slots of the compiled tick, by the name of the Python's BrakeMeasurements field
 _SLOTS = {"position_m": K.M_X, "speed_mps": K.M_V, "acceleration_mps2": K.M_A, "p1al_pa": K.M_P1,
           "p2al_pa": K.M_P2, "brake_command_pa": K.M_BRAKE_CMD, "vp1_command": K.M_VP1_CMD}
+_REF0, _REF1, _REF2, _REF3, _REF4 = range(K.M_REF, K.M_REF + 5)    # the reference's slots
 
 
 @dataclass(frozen=True)
@@ -101,7 +102,8 @@ class BrakeControllerNode:
                         self.line, self.tick_s)
         self._clock = node.get_clock()
         self.m = BrakeMeasurements()
-        self._q = self.ctrl.meas if USE_COMPILED else None       # the compiled tick's inputs
+        # the compiled tick's inputs, written through a memoryview (half numpy's cost a value)
+        self._q = memoryview(self.ctrl.meas) if USE_COMPILED else None
         self._phase_code = K.phase_code(self.m.phase)
         self._have_x = False
         self._ref_t = None
@@ -150,32 +152,46 @@ class BrakeControllerNode:
         return cb
 
     def _on_wheels(self, msg):
-        d = list(msg.data)
-        if len(d) != 2 or not (math.isfinite(d[0]) and math.isfinite(d[1])):
-            self._warn(MEASURED_WHEEL_SPEEDS, f"{d!r}: accepted 2 finite wheel speeds [rad/s]: ignored")
+        d = msg.data
+        try:
+            w0, w1 = d
+            ok = w0 - w0 + w1 - w1 == 0.0          # both finite (inf - inf and NaN are NaN)
+        except (TypeError, ValueError):
+            ok = False
+        if not ok:
+            self._warn(MEASURED_WHEEL_SPEEDS, f"{list(d)!r}: accepted 2 finite wheel speeds [rad/s]: ignored")
             return
         q = self._q
         if q is not None:
             q[K.M_HAS_WS] = 1.0
-            q[K.M_W0] = d[0]
-            q[K.M_W1] = d[1]
+            q[K.M_W0] = w0
+            q[K.M_W1] = w1
         else:
-            self.m.wheel_speeds_radps = d
+            self.m.wheel_speeds_radps = [w0, w1]
 
     def _on_reference(self, msg):
-        d = list(msg.data)
-        if len(d) != 5 or not all(math.isfinite(q) for q in d) or int(d[4]) not in (0, 1, 2, 3):
-            self._warn(REFERENCE, f"{d!r}: accepted [x_ref_m, v_ref_mps, a_ref_mps2, target_m, "
+        d = msg.data
+        try:
+            x, v, a, tgt, seg = d
+            # all finite (a difference with itself is 0 only then), int(segment) in 0..3
+            ok = x - x + v - v + a - a + tgt - tgt + seg - seg == 0.0 and -1.0 < seg < 4.0
+        except (TypeError, ValueError):
+            ok = False
+        if not ok:
+            self._warn(REFERENCE, f"{list(d)!r}: accepted [x_ref_m, v_ref_mps, a_ref_mps2, target_m, "
                                   "segment 0..3], all finite: ignored")
             return
-        self._ref_t = self._now()
+        self._ref_t = self._clock.now().nanoseconds * 1e-9
         q = self._q
         if q is not None:
             q[K.M_HAS_REF] = 1.0
-            for k in range(5):
-                q[K.M_REF + k] = d[k]
+            q[_REF0] = x
+            q[_REF1] = v
+            q[_REF2] = a
+            q[_REF3] = tgt
+            q[_REF4] = seg
         else:
-            self.m.reference = d
+            self.m.reference = [x, v, a, tgt, seg]
 
     def _on_phase(self, msg):
         phase = str(msg.data)
@@ -218,6 +234,7 @@ class BrakeControllerNode:
         out = self._out
         if not out.begin(now_ns) and sent == self._sent:
             return              # every value as sent or checked last tick (a NaN never compares equal)
+        prev = self._sent
         self._sent = sent
         vp1, va1, va2, pbr, owned, mh, active, s0, s1 = sent
         owned = owned != 0.0
@@ -227,21 +244,28 @@ class BrakeControllerNode:
             # taking the commands over (another controller set them meanwhile): send them all
             out.forget()
             self._owned = owned
+            prev = None
+        elif out.everything:
+            prev = None
+        # a value equal to last tick's is as sent (it was sent or checked then): only the others
+        # go to ``changed`` (prev None: all of them)
         if owned:
             pubs = self._pubs
-            for key, v in zip(OWNED_COMMANDS, (vp1, va1, va2, pbr)):
-                v = v if isfinite(v) else 0.0
-                if changed(key, v):
-                    pubs[key].publish(Float64(data=v))
-        if isfinite(mh) and changed("mass", mh):
+            for k, (key, v) in enumerate(zip(OWNED_COMMANDS, (vp1, va1, va2, pbr))):
+                if prev is None or v != prev[k]:
+                    v = v if isfinite(v) else 0.0
+                    if changed(key, v):
+                        pubs[key].publish(Float64(data=v))
+        if (prev is None or mh != prev[K.O_MASS]) and isfinite(mh) and changed("mass", mh):
             self._mass_pub.publish(Float64(data=mh))
-        active = active != 0.0
-        if changed("abs", active):
-            self._abs_pub.publish(Bool(data=active))
-        slips = (s0 if isfinite(s0) else 0.0, s1 if isfinite(s1) else 0.0)
-        if changed("slip", slips):
-            self._slip_pub.publish(Float64MultiArray(data=list(slips)))
-
+        if prev is None or active != prev[K.O_ABS]:
+            active = active != 0.0
+            if changed("abs", active):
+                self._abs_pub.publish(Bool(data=active))
+        if prev is None or s0 != prev[K.O_SLIP0] or s1 != prev[K.O_SLIP1]:
+            slips = (s0 if isfinite(s0) else 0.0, s1 if isfinite(s1) else 0.0)
+            if changed("slip", slips):
+                self._slip_pub.publish(Float64MultiArray(data=list(slips)))
 
 def main(args=None):
     run_node(BrakeControllerNode, "aeromovel_brake_controller", args)
