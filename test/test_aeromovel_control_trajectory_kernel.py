@@ -338,3 +338,27 @@ def test_the_kernel_layout_is_one_slot_per_name():
     assert slots("O_") == list(range(tk.O_CMD + 1)) + [tk.O_OWNED]
     assert tk.O_OWNED == tk.O_CMD + tk.N_CMD and tk.N_O == tk.O_OWNED + 1
     assert len(tk.pack_params(CascadeParams(), tk.AeromovelParams(), (0.5, 1.5))) == tk.N_P
+
+
+def test_a_mass_estimate_in_the_inputs_is_set_by_the_next_tick_as_set_mass_between_ticks(recorded):
+    """The node hands the mass estimate over in ``inputs`` (I_MASS, I_MASS_NEW) and ``step`` calls
+    set_mass first: the same ticks as set_mass called between them, also for estimates the
+    cascade refuses (outside 0.3-3 x nominal, NaN)."""
+    made, calls, _ = recorded["vp1"]
+    args, kw = made
+    direct = tk.CompiledTrajectoryController(*args, **kw)
+    slots = tk.CompiledTrajectoryController(*args, **kw)
+    n_mass = 0
+    for kind, a in calls:
+        if kind == "set_mass":
+            n_mass += 1
+            m = {7: 100.0, 9: math.nan, 11: 1e6}.get(n_mass, a)     # a few refused ones
+            direct.set_mass(m)
+            slots.inputs[tk.I_MASS] = m
+            slots.inputs[tk.I_MASS_NEW] = 1.0
+            continue
+        out, out2 = direct.update(*a), slots.update(*a)
+        assert slots.inputs[tk.I_MASS_NEW] == 0.0
+        _assert_same_tick(out, out2, f"t = {a[0]!r} s")
+        assert _same(direct.cascade.mass_kg, slots.cascade.mass_kg)
+    assert n_mass > 11 and slots.cascade.mass_kg != CascadeParams().nominal_mass_kg

@@ -117,7 +117,9 @@ S_PIECES = S_LAST + N_CMD
 N_S = S_PIECES + MAX_PIECES * PIECE_SIZE
 
 # -- inputs (``CompiledTrajectoryController.inputs``: the set-point and the measurements) ---------
-I_TARGET, I_STOP_NOW, I_X, I_V, I_P1, I_P2, I_PD, I_HAVE_PD, N_I = range(9)
+I_TARGET, I_STOP_NOW, I_X, I_V, I_P1, I_P2, I_PD, I_HAVE_PD, I_MASS, I_MASS_NEW, N_I = range(11)
+# (I_MASS: the last mass estimate [kg] received, I_MASS_NEW = 1: not yet handed to set_mass;
+# ``step`` does that before anything else, as a set_mass call between two ticks would)
 #: what ``step`` asks of the Python side before it can tick: nothing, a rest-to-rest leg from the
 #: measured position to the target, a stop from the current reference
 PLAN_NONE, PLAN_REST, PLAN_STOP = 0, 1, 2
@@ -534,6 +536,9 @@ def step(t_s, ph, planned, I, S, P, O):
     """TrajectoryController.update on the inputs ``I`` (``I_*``): returns PLAN_REST or PLAN_STOP
     (state untouched) when the Python must plan first (then it calls again with ``planned``), else
     ticks (``tick``) and returns PLAN_NONE."""
+    if I[I_MASS_NEW] != 0.0:
+        I[I_MASS_NEW] = 0.0
+        set_mass(S, P, I[I_MASS])
     target = I[I_TARGET]
     stop_now = I[I_STOP_NOW] != 0.0
     if not planned and _is_propel(ph):

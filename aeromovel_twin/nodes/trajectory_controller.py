@@ -99,6 +99,8 @@ class TrajectoryControllerNode:
         # the compiled controller ticks on the inputs the callbacks fill and hands its output
         # vector over as it is (tick_list)
         self._flat = self.brake is None and isinstance(self.ctl, K.CompiledTrajectoryController)
+        # its inputs, written through a memoryview (half numpy's cost a value)
+        self._inputs = memoryview(self.ctl.inputs) if self._flat else None
         self._clock = node.get_clock()
         self._phase = None
         self._phase_code = None
@@ -139,20 +141,25 @@ class TrajectoryControllerNode:
         self._phase_code = K.phase_code(self._phase)
 
     def _on_setpoint(self, msg):
-        d = list(msg.data)
-        if len(d) >= 2 and all(math.isfinite(v) for v in d[:2]):
-            self._setpoint = (d[0], d[1])
-            if self._flat:
-                inputs = self.ctl.inputs
-                inputs[K.I_TARGET] = d[0]
-                inputs[K.I_STOP_NOW] = 1.0 if d[1] else 0.0
+        d = msg.data
+        try:
+            target, stop_now = d[0], d[1]
+            ok = target - target + stop_now - stop_now == 0.0     # both finite
+        except (TypeError, IndexError):
+            ok = False
+        if ok:
+            self._setpoint = (target, stop_now)
+            inputs = self._inputs
+            if inputs is not None:
+                inputs[K.I_TARGET] = target
+                inputs[K.I_STOP_NOW] = 1.0 if stop_now else 0.0
         else:
-            self._warned.warning(T.TRIP_SETPOINT, f"{T.TRIP_SETPOINT}: malformed set-point {d!r} "
-                                 "rejected (accepted [target_m, stop_now] finite)")
+            self._warned.warning(T.TRIP_SETPOINT, f"{T.TRIP_SETPOINT}: malformed set-point "
+                                 f"{list(d)!r} rejected (accepted [target_m, stop_now] finite)")
 
     def _on_meas(self, key):
         meas = self._meas
-        inputs = self.ctl.inputs if self._flat else None
+        inputs = self._inputs
         slot = _INPUT_SLOTS[key]
         pd = key == "ppu_distribution_pa"
 
@@ -167,7 +174,12 @@ class TrajectoryControllerNode:
         return cb
 
     def _on_mass(self, msg):
-        self.ctl.set_mass(msg.data)
+        inputs = self._inputs
+        if inputs is not None:  # handed to set_mass by the next tick (trajectory_kernel.step)
+            inputs[K.I_MASS] = msg.data
+            inputs[K.I_MASS_NEW] = 1.0
+        else:
+            self.ctl.set_mass(msg.data)
 
     def _tick(self):
         meas = self._meas
@@ -204,11 +216,16 @@ class TrajectoryControllerNode:
             # another controller may have set these topics meanwhile: send them all again
             out.forget()
             self._owned = owned
-        elif not everything and o[K.O_CMD:K.O_OWNED] == last[K.O_CMD:K.O_OWNED]:
+            last = None
+        elif everything:
+            last = None
+        elif o[K.O_CMD:K.O_OWNED] == last[K.O_CMD:K.O_OWNED]:
             return              # the commands as sent or checked last tick
+        # a command equal to last tick's is as sent (it was sent or checked then): only the others
+        # go to ``changed`` (last None: all of them)
         for key, i, pub in self._owned_pubs[owned]:
             v = o[i]
-            if changed(key, v):
+            if (last is None or v != last[i]) and changed(key, v):
                 pub.publish(String(data=K.PPU_MODES[int(v)]) if i == _PPU else Float64(data=v))
 
 
