@@ -119,10 +119,12 @@ class TripSequencerNode:
 
     # -- closed loop ------------------------------------------------------------------------
     def _on_ref(self, msg):
-        d = list(msg.data)
-        if len(d) >= 5 and math.isfinite(d[4]):
-            self._segment = d[4]
-            self._ref_ns = self._clock.now().nanoseconds
+        d = msg.data
+        if len(d) >= 5:
+            segment = d[4]
+            if segment - segment == 0.0:        # finite
+                self._segment = segment
+                self._ref_ns = self._clock.now().nanoseconds
 
     def _on_brake_alive(self, msg):
         self._brake_ns = self._clock.now().nanoseconds
