@@ -19,7 +19,13 @@ Runs config/aeromovel_closed_loop.graph.yaml on the local backend (deterministic
   and by CPU time; the CPU share of the controller nodes' ticks (trajectory controller, brake
   controller, closed-loop sequencer) in the run without recording and in the recorded run, and the
   same with the three nodes' subscription callbacks counted as theirs (~16 deliveries a tick); each
-  controller's tick and the logic call inside it in µs per tick (the rest is the node side).
+  controller's tick and the logic call inside it in µs per tick (the rest is the node side);
+  and, measured directly with no timer inside the graph, what the controllers add to the graph's
+  run time: the closed-loop run against the same graph with the three controller nodes replaced
+  by a player of their recorded messages (the plant and sensors then publish the same messages,
+  checked by a sha256), without and with recording. This last one is the issue's "the
+  controllers add less than 15 % to the graph's run time" read literally: it also counts the
+  deliveries into the controllers, their timers and the building of their messages.
 
 The last line is one JSON object with every figure.
 
@@ -570,6 +576,7 @@ def main(argv=None):
         res["speed"] = speed(repeats=args.repeats)
         res["controllers"] = controller_share(repeats=args.repeats)
         res["controllers"]["per_tick"] = per_tick_breakdown(repeats=args.repeats)
+        res["controllers"]["added"] = controllers_added(repeats=args.repeats)
         print(json.dumps(res))
         return 0
     print("stop error, comfort, tracking, PPU dip (one set of gains, sensor noise on):")
@@ -587,6 +594,7 @@ def main(argv=None):
     res["speed"] = speed(repeats=args.repeats)
     res["controllers"] = controller_share(repeats=args.repeats)
     res["controllers"]["per_tick"] = per_tick_breakdown(repeats=args.repeats)
+    res["controllers"]["added"] = controllers_added(repeats=args.repeats)
     errs = [abs(r["stop_error_m"]) for r in res["stops"]]
     res["max_abs_stop_error_m"] = max(errs)
     res["max_abs_acceleration_mps2"] = max(r["max_abs_acceleration_mps2"] for r in res["stops"])
@@ -596,7 +604,10 @@ def main(argv=None):
           f"{res['max_abs_acceleration_mps2']:.3f} (<= 1), max |jerk| {res['max_abs_jerk_mps3']:.3f} (<= 1), "
           f"max PPU dip {res['max_ppu_dip_mps']:.3f} m/s (<= 0.5), rtf with recording "
           f"{res['speed']['rtf_wall']:.1f}x wall / {res['speed']['rtf_cpu']:.1f}x CPU (>= 200), controllers "
-          f"+{100 * res['controllers']['controllers_share_of_rest']:.1f} % (< 15 %)")
+          f"+{100 * res['controllers']['controllers_share_of_rest']:.1f} % by their ticks, "
+          f"+{100 * res['controllers']['added']['unrecorded_added']:.1f} % / "
+          f"+{100 * res['controllers']['added']['recorded_added']:.1f} % to the graph's run time "
+          f"without / with recording (< 15 %)")
     print(json.dumps(res))
 
 
