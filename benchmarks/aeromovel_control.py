@@ -417,21 +417,22 @@ def controller_share(repeats=2):
 
 
 def _capture_controller_messages():
-    """One closed-loop run (no recording): every message the three controller nodes publish, as
-    {t_ns: [(topic, msg_type, msg), ...]} in publish order, and the sha256 of every other node's
-    messages (topic and data, in order)."""
+    """One closed-loop run (no recording): every message each controller node publishes, as
+    {node: {t_ns: [(topic, msg_type, msg), ...]}} in publish order, and the sha256 of every other
+    node's messages (topic and data, in order)."""
     import hashlib
 
     from twin_runtime.backends.local import LocalPublisher
     from twin_runtime.graph import build_local
 
-    by_t, h = {}, hashlib.sha256()
+    by_node, h = {n: {} for n in CONTROLLER_NODES}, hashlib.sha256()
     orig = LocalPublisher.publish
     holder = {}
 
     def publish(self, msg):
-        if self._node in CONTROLLER_NODES:
-            by_t.setdefault(holder["g"].now_ns, []).append((self._topic.name, self._type, msg))
+        if self._node in by_node:
+            by_node[self._node].setdefault(holder["g"].now_ns, []).append(
+                (self._topic.name, self._type, msg))
         else:
             h.update(self._topic.name.encode())
             h.update(repr(getattr(msg, "data", msg)).encode())
@@ -443,46 +444,63 @@ def _capture_controller_messages():
         b.run()
     finally:
         LocalPublisher.publish = orig
-    return by_t, h.hexdigest()
+    return by_node, h.hexdigest()
 
 
-def _replay_graph(by_t, fingerprint=False):
-    """The closed-loop graph without its three controller nodes: a player node publishes their
-    recorded messages at their times instead (one timer at their tick, created after the sensors'
-    and the plant's as theirs are; the message objects built beforehand). Returns (BuiltGraph,
-    sha256 of the other nodes' messages or None: call it after the run)."""
+def _player_class(by_t):
+    """A node class that publishes the recorded messages ``by_t`` ({t_ns: [(topic, type, msg)]},
+    the message objects built beforehand) at their times, from one timer at the controllers' tick."""
+    ns = int(round(TICK_S * 1e9))
+    assert all(t > 0 and t % ns == 0 for t in by_t), "a controller message off its tick: not replayable"
+
+    class Player:
+        def __init__(self, node):
+            pubs = {}
+            for msgs in by_t.values():
+                for topic, cls, _ in msgs:
+                    if topic not in pubs:
+                        pubs[topic] = node.create_publisher(cls, topic, 10)
+            at = {t: [(pubs[topic].publish, msg) for topic, _, msg in msgs] for t, msgs in by_t.items()}
+            clock = node.get_clock()
+
+            def play():
+                for publish, msg in at.get(clock.now().nanoseconds, ()):
+                    publish(msg)
+            node.create_timer(TICK_S, play)
+    return Player
+
+
+def _replay_graph(by_node, replaced=CONTROLLER_NODES, fingerprint=False):
+    """The closed-loop graph with the controller nodes ``replaced`` each swapped for a player of
+    its recorded messages, in its own place (the timers fire in graph-file order: the others see
+    the messages at the same point of each tick). Returns (BuiltGraph, sha256 object of the
+    messages of every other node or None; ``b._unpatch()`` after the run when fingerprinting)."""
     import dataclasses
     import hashlib
+    import types
 
     from twin_runtime.backends.local import LocalPublisher
-    from twin_runtime.graph import build_local, load_graph
+    from twin_runtime.graph import NodeSpec, build_local, load_graph
 
+    mod = types.ModuleType("_aeromovel_control_players")
+    sys.modules[mod.__name__] = mod
     spec = load_graph("aeromovel_closed_loop")
-    spec = dataclasses.replace(spec, nodes=[n for n in spec.nodes if n.name not in CONTROLLER_NODES])
-    b = build_local(spec, log_stream=io.StringIO())
-    node = b.graph.create_node("controllers_replay")
-    pubs = {}
-    for msgs in by_t.values():
-        for topic, cls, _ in msgs:
-            if topic not in pubs:
-                pubs[topic] = node.create_publisher(cls, topic, 10)
-    at = {t: [(pubs[topic].publish, msg) for topic, _, msg in msgs] for t, msgs in by_t.items()}
-    assert min(at) > 0, "a controller published while it was built: not replayed"
-    g = b.graph
-    ticks = {t % int(round(TICK_S * 1e9)) for t in at}
-    assert ticks == {0}, f"controller messages off the {TICK_S} s tick: {sorted(ticks)[:3]}"
-
-    def play():
-        for publish, msg in at.get(g.now_ns, ()):
-            publish(msg)
-    node.create_timer(TICK_S, play)
+    nodes = []
+    for n in spec.nodes:
+        if n.name in replaced:
+            cls_name = "P_" + n.name
+            setattr(mod, cls_name, _player_class(by_node[n.name]))
+            n = NodeSpec(name=n.name + "_replay", executable=f"{mod.__name__}:{cls_name}")
+        nodes.append(n)
+    b = build_local(dataclasses.replace(spec, nodes=nodes), log_stream=io.StringIO())
     digest = None
     if fingerprint:
+        players = {n + "_replay" for n in CONTROLLER_NODES}
         h = hashlib.sha256()
         orig = LocalPublisher.publish
 
         def publish(self, msg):
-            if self._node != "controllers_replay":
+            if self._node not in players and self._node not in CONTROLLER_NODES:
                 h.update(self._topic.name.encode())
                 h.update(repr(getattr(msg, "data", msg)).encode())
             orig(self, msg)
@@ -492,69 +510,88 @@ def _replay_graph(by_t, fingerprint=False):
     return b, digest
 
 
-def controllers_added(repeats=5):
-    """What the controllers add to the graph's run time, measured directly (no timers inside the
-    graph): the CPU time of the closed-loop run against the same graph with the three controller
-    nodes replaced by a player of their recorded messages (the plant, sensors and summary then see
-    the same messages at the same times: checked by the sha256 of everything they publish), both
-    without and with recording (the Recorder as `run --record`, closed included), best of
-    ``repeats`` runs each, interleaved."""
+def _cpu_of_run(build, record):
+    """Process CPU seconds of ``build()``'s run (and of closing its recorder when ``record``)."""
     from twin_runtime.bag.recorder import Recorder
-    from twin_runtime.graph import build_local
     from twin_runtime.msg import type_name
 
-    by_t, digest = _capture_controller_messages()
-    b, h = _replay_graph(by_t, fingerprint=True)
-    try:
-        b.run()
-    finally:
-        b._unpatch()
-    same = h.hexdigest() == digest
+    b = build()
+    tmp = rec = None
+    if record:
+        tmp = tempfile.mkdtemp(prefix="bench_ctl_")
+        rec = Recorder(os.path.join(tmp, "bag"))
+        b.graph.add_listener(rec.write, on_topic=lambda name, cls: rec.add_topic(name, type_name(cls)))
+    c0 = time.process_time()
+    b.run()
+    if rec is not None:
+        rec.close()
+    cpu = time.process_time() - c0
+    if tmp:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return cpu
+
+
+def controllers_added(repeats=5, per_node=False):
+    """What the controllers add to the graph's run time, measured directly (no timers inside the
+    graph): the CPU time of the closed-loop run against the same graph with the three controller
+    nodes replaced by players of their recorded messages (the plant, sensors and summary then see
+    the same messages at the same times: checked by the sha256 of everything they publish), both
+    without and with recording (the Recorder as `run --record`, closed included), best of
+    ``repeats`` runs each, interleaved. ``per_node``: also each controller alone replaced (what
+    that one adds; without recording)."""
+    from twin_runtime.graph import build_local
+
+    by_node, digest = _capture_controller_messages()
+    variants = {"all": CONTROLLER_NODES}
+    if per_node:
+        variants.update({n: (n,) for n in CONTROLLER_NODES})
+    same = True
+    for replaced in variants.values():
+        b, h = _replay_graph(by_node, replaced, fingerprint=True)
+        try:
+            b.run()
+        finally:
+            b._unpatch()
+        same = same and h.hexdigest() == digest
     if not same:
-        print("  WARNING: the replayed graph's plant/sensors messages differ from the closed "
-              "loop's: the figure below is not valid")
+        print("  WARNING: a replayed graph's plant/sensors messages differ from the closed "
+              "loop's: the figures below are not valid")
 
-    def timed(build, record):
-        b = build()
-        tmp = rec = None
-        if record:
-            tmp = tempfile.mkdtemp(prefix="bench_ctl_")
-            rec = Recorder(os.path.join(tmp, "bag"))
-            b.graph.add_listener(rec.write, on_topic=lambda name, cls: rec.add_topic(name, type_name(cls)))
-        c0 = time.process_time()
-        b.run()
-        if rec is not None:
-            rec.close()
-        cpu = time.process_time() - c0
-        if tmp:
-            shutil.rmtree(tmp, ignore_errors=True)
-        return cpu
-
-    builds = {"closed": lambda: build_local("aeromovel_closed_loop", log_stream=io.StringIO()),
-              "replay": lambda: _replay_graph(by_t)[0]}
-    best = {}
-    runs = {}
+    builds = {("closed", False): lambda: build_local("aeromovel_closed_loop", log_stream=io.StringIO()),
+              ("all", False): lambda: _replay_graph(by_node)[0]}
+    builds[("closed", True)] = builds[("closed", False)]
+    builds[("all", True)] = builds[("all", False)]
+    for name, replaced in variants.items():
+        if name != "all":
+            builds[(name, False)] = lambda replaced=replaced: _replay_graph(by_node, replaced)[0]
+    best, runs = {}, {}
     for _ in range(repeats):
-        for record in (False, True):
-            for kind, build in builds.items():
-                cpu = timed(build, record)
-                key = (kind, record)
-                runs.setdefault(key, []).append(round(cpu, 3))
-                best[key] = min(best.get(key, math.inf), cpu)
-    row = {"replay_identical": same, "n_controller_messages": sum(len(v) for v in by_t.values())}
+        for (kind, record), build in builds.items():
+            cpu = _cpu_of_run(build, record)
+            runs.setdefault((kind, record), []).append(round(cpu, 3))
+            best[(kind, record)] = min(best.get((kind, record), math.inf), cpu)
+    row = {"replay_identical": same,
+           "n_controller_messages": sum(len(m) for v in by_node.values() for m in v.values())}
     for record, label in ((False, "unrecorded"), (True, "recorded")):
-        c, r = best[("closed", record)], best[("replay", record)]
+        c, r = best[("closed", record)], best[("all", record)]
         row[f"{label}_closed_cpu_s"] = c
         row[f"{label}_without_controllers_cpu_s"] = r
         row[f"{label}_added"] = (c - r) / r
         row[f"{label}_runs_closed"] = runs[("closed", record)]
-        row[f"{label}_runs_without"] = runs[("replay", record)]
+        row[f"{label}_runs_without"] = runs[("all", record)]
+    text = ""
+    if per_node:
+        c = best[("closed", False)]
+        row["per_node_cpu_s"] = {n: c - best[(n, False)] for n in CONTROLLER_NODES}
+        text = "; each alone (without recording): " + ", ".join(
+            f"{n.replace('aeromovel_', '')} {1e3 * v:.0f} ms ({1e6 * v / (200.0 / TICK_S):.1f} us a tick)"
+            for n, v in row["per_node_cpu_s"].items())
     print(f"  the controllers add (closed loop vs the same graph with their messages replayed, "
           f"best of {repeats} CPU-s each, {'identical' if same else 'DIFFERENT'} plant/sensor messages): "
           f"without recording {row['unrecorded_closed_cpu_s']:.3f} vs "
           f"{row['unrecorded_without_controllers_cpu_s']:.3f} = +{100 * row['unrecorded_added']:.1f} %; "
           f"with recording {row['recorded_closed_cpu_s']:.3f} vs "
-          f"{row['recorded_without_controllers_cpu_s']:.3f} = +{100 * row['recorded_added']:.1f} %")
+          f"{row['recorded_without_controllers_cpu_s']:.3f} = +{100 * row['recorded_added']:.1f} %" + text)
     return row
 
 
