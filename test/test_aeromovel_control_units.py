@@ -121,6 +121,15 @@ def test_sequencer_phases_follow_the_reference_segment_and_the_ppu():
     assert s.step(9.7, 655.0, 0.0, 3)[0] == "fg_pull"            # after the dwell
 
 
+@pytest.mark.parametrize("segment,braking", [(2.0, True), (1.5, True), (2.5, True), (1.49, False),
+                                             (2.51, False), (math.nan, False), (math.inf, False),
+                                             (None, False), (3.0, False)])
+def test_sequencer_brakes_on_a_segment_that_rounds_to_two_and_on_nothing_else(segment, braking):
+    s = _seq()
+    s.step(0.0, 0.0, 0.0, 0)
+    assert s.step(1.0, 400.0, 12.0, segment)[0] == ("gf_braking" if braking else "gf_pull")
+
+
 def test_next_station_request_holds_at_the_station_until_cancel():
     s = _seq()
     s.step(0.0, 0.0, 0.0, 0)

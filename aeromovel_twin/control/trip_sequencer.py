@@ -391,7 +391,9 @@ class ClosedLoopSequencer:
             self.leg = "gf"
             self._enter(self._propel_phase(x), t)
         elif ph in PROPEL_PHASES:
-            if segment is not None and math.isfinite(segment) and int(round(segment)) == 2:
+            # segment 2 (decelerate): round(segment) == 2, i.e. 1.5 <= segment <= 2.5 (halves to
+            # even); False for NaN and inf
+            if segment is not None and 1.5 <= segment <= 2.5:
                 self._enter(f"{self.leg}_braking", t)
             elif ph.endswith("pull") and self._past_ppu(x):
                 self._enter(self._propel_phase(x), t)
