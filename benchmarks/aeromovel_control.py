@@ -603,6 +603,9 @@ def main(argv=None):
     ap.add_argument("--repeats", type=int, default=5,
                     help="runs of each speed figure, the best one counts (default 5: this kind of "
                          "shared machine varies by 1.5-2x from run to run)")
+    ap.add_argument("--per-node", action="store_true",
+                    help="also what each controller node alone adds (replaying only its messages; "
+                         "noisier: each is a few ms)")
     args = ap.parse_args(argv)
     if args.repeats < 1:
         ap.error(f"--repeats {args.repeats}: accepted >= 1")
@@ -613,7 +616,7 @@ def main(argv=None):
         res["speed"] = speed(repeats=args.repeats)
         res["controllers"] = controller_share(repeats=args.repeats)
         res["controllers"]["per_tick"] = per_tick_breakdown(repeats=args.repeats)
-        res["controllers"]["added"] = controllers_added(repeats=args.repeats)
+        res["controllers"]["added"] = controllers_added(repeats=args.repeats, per_node=args.per_node)
         print(json.dumps(res))
         return 0
     print("stop error, comfort, tracking, PPU dip (one set of gains, sensor noise on):")
@@ -631,7 +634,7 @@ def main(argv=None):
     res["speed"] = speed(repeats=args.repeats)
     res["controllers"] = controller_share(repeats=args.repeats)
     res["controllers"]["per_tick"] = per_tick_breakdown(repeats=args.repeats)
-    res["controllers"]["added"] = controllers_added(repeats=args.repeats)
+    res["controllers"]["added"] = controllers_added(repeats=args.repeats, per_node=args.per_node)
     errs = [abs(r["stop_error_m"]) for r in res["stops"]]
     res["max_abs_stop_error_m"] = max(errs)
     res["max_abs_acceleration_mps2"] = max(r["max_abs_acceleration_mps2"] for r in res["stops"])

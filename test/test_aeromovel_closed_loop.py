@@ -134,3 +134,34 @@ def test_commands_on_change_give_the_same_trip_as_commands_every_tick(runs):
     assert [leg["stop_position_m"] for leg in summary["legs"]] == \
         [leg["stop_position_m"] for leg in summary0["legs"]]
     assert np.array_equal(rec["brake"], rec0["brake"])
+
+
+def test_the_controllers_replayed_from_their_messages_give_the_same_plant_and_sensor_messages():
+    """The controller nodes act on the rest of the graph through their topics only, at their
+    ticks: with the three swapped for players of their recorded messages (what
+    benchmarks/aeromovel_control.py's ``controllers_added`` times against the closed loop), the
+    plant, the sensors and the summary publish the same messages, bit for bit; and a replay of
+    altered messages does not (the check can fail)."""
+    import importlib.util
+    import os
+
+    path = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "benchmarks",
+                        "aeromovel_control.py")
+    spec = importlib.util.spec_from_file_location("bench_aeromovel_control", path)
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    by_node, digest = bench._capture_controller_messages()
+    assert sum(len(m) for v in by_node.values() for m in v.values()) > 10000
+
+    def replayed(by_node):
+        b, h = bench._replay_graph(by_node, fingerprint=True)
+        try:
+            b.run()
+        finally:
+            b._unpatch()
+        return h.hexdigest()
+    assert replayed(by_node) == digest
+    # the trajectory controller's messages one tick late from 30 s on: the plant sees it
+    late = {t + (50_000_000 if t >= 30_000_000_000 else 0): m
+            for t, m in by_node["aeromovel_trajectory_controller"].items()}
+    assert replayed({**by_node, "aeromovel_trajectory_controller": late}) != digest
