@@ -28,6 +28,7 @@ commands are never NaN.
 from __future__ import annotations
 
 import math
+from array import array   # float64[] data: rosidl's setter takes an array('d') as it is, a list element by element
 from dataclasses import dataclass
 
 from twin_runtime.msg import Bool, Float64, Float64MultiArray, String
@@ -265,7 +266,7 @@ class BrakeControllerNode:
         if prev is None or s0 != prev[K.O_SLIP0] or s1 != prev[K.O_SLIP1]:
             slips = (s0 if isfinite(s0) else 0.0, s1 if isfinite(s1) else 0.0)
             if changed("slip", slips):
-                self._slip_pub.publish(Float64MultiArray(data=list(slips)))
+                self._slip_pub.publish(Float64MultiArray(data=array('d', slips)))
 
 def main(args=None):
     run_node(BrakeControllerNode, "aeromovel_brake_controller", args)

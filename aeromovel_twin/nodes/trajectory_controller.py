@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import math
+from array import array   # float64[] data: rosidl's setter takes an array('d') as it is, a list element by element
 from dataclasses import dataclass
 
 from twin_runtime.msg import Float64, Float64MultiArray, String
@@ -210,7 +211,7 @@ class TrajectoryControllerNode:
         changed = out.changed
         ref = o[:5]             # (a new list each tick: OnChange keeps it as sent)
         if changed("reference", ref):
-            self._ref_pub.publish(Float64MultiArray(data=ref))
+            self._ref_pub.publish(Float64MultiArray(data=array('d', ref)))
         owned = o[K.O_OWNED]
         if owned != self._owned:
             # another controller may have set these topics meanwhile: send them all again

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import math
+from array import array   # float64[] data: rosidl's setter takes an array('d') as it is, a list element by element
 from dataclasses import dataclass
 
 from twin_runtime.msg import Bool, Float64, Float64MultiArray, String
@@ -169,7 +170,7 @@ class TripSequencerNode:
             self._phase_pub.publish(String(data=str(phase)))
             self._sent_phase = phase
         if everything or setpoint != self._sent_setpoint:    # (target_m, stop_now), floats
-            self._setpoint_pub.publish(Float64MultiArray(data=list(setpoint)))
+            self._setpoint_pub.publish(Float64MultiArray(data=array('d', setpoint)))
             self._sent_setpoint = setpoint
         if everything:
             self._next_all_ns = now_ns + self._rep_ns if self._rep_ns else math.inf
