@@ -11,6 +11,9 @@ decorators: mutmut, benchmarks/mutation.py, does not mutate decorated functions)
   Python callers (the controllers, the anti-stall twin: no dispatch cost) and is compiled into each
   compiled caller.
 
+``entry_point(dispatcher, *example)`` gives the compiled function of one signature, for a hot
+caller that always passes the same types (the controllers' ticks): no type dispatch per call.
+
 The plant's equations and its integrator loop run ~20 times faster compiled, the brake and
 trajectory controllers' ticks ~10 times (docs/performance.md, closed loop). With numba missing, or ``NUMBA_DISABLE_JIT=1`` (numba's own switch, e.g. for coverage
 and mutation testing), both wrappers return the function unchanged and everything runs as Python,
@@ -42,7 +45,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-__all__ = ["jit", "jitable", "materialize", "ENABLED", "CACHE_DIR", "will_compile", "say_compiling"]
+__all__ = ["jit", "jitable", "materialize", "entry_point", "ENABLED", "CACHE_DIR", "will_compile", "say_compiling"]
 
 #: numba is there and not switched off (found without importing it)
 ENABLED = (os.environ.get("NUMBA_DISABLE_JIT", "0") in ("", "0")
@@ -136,6 +139,20 @@ def materialize(fn=None):
     if type(fn) is _Entry:
         return fn.dispatcher if fn.dispatcher is not None else fn.py_func
     return fn
+
+
+def entry_point(fn, *args):
+    """``fn(*args)`` once (it compiles the dispatcher ``fn`` for the types of ``args``, or loads it
+    from the cache), then the compiled function of that signature, to be called without numba's
+    type dispatch: ~0.2 µs less a call (what a controller's tick, 4 000 calls a trip, saves);
+    numba's ``Dispatcher.overloads[signature].entry_point``. The caller must pass the same types
+    as ``args`` (the same float64 arrays, floats and ints): nothing checks them. Without numba
+    (``fn`` a plain function) ``fn`` itself, after the same call."""
+    fn(*args)
+    overloads = getattr(fn, "overloads", None)
+    if overloads is None:
+        return fn
+    return overloads[tuple(fn.typeof_pyval(a) for a in args)].entry_point
 
 
 def jit(fn):

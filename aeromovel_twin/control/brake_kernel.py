@@ -41,7 +41,7 @@ import numpy as np
 from aeromovel_twin.control.abs import measured_slip
 from aeromovel_twin.control.mass_estimator import disc_rail_force_per_pa, seal_and_drag_n
 from aeromovel_twin.model.line import smooth_box
-from twin_numerics.jit import ENABLED, jit, jitable, materialize, say_compiling
+from twin_numerics.jit import ENABLED, entry_point, jit, jitable, materialize, say_compiling
 
 __all__ = ["CompiledStationStop", "phase_code", "pack_params", "brake_tick", "commands_row", "OUT_KEYS",
            "stop_distance", "stop_plan", "stop_at", "atmospheric_valve_opening"]
@@ -780,12 +780,13 @@ class CompiledStationStop:
         self.out = np.zeros(O_N)
         _idle_out(self.out, 0.0, 0.0)                 # BrakeCommands() until the first tick
         self.out[O_MASS] = math.nan
-        self._tick = materialize(brake_tick)          # the dispatcher (no forwarding per call)
+        tick = materialize(brake_tick)                # the dispatcher (no forwarding per call)
         if ENABLED:
-            # compile (or load from numba's cache) now, not in the first tick, on scratch copies
             say_compiling(brake_tick, "the brake controller", "3-5 s")
-            self._tick(self.par[P_TICK], PHASE_GF_BRAKING, 0.0, 0.0, self.meas.copy(), self.par.copy(),
-                       self.st.copy(), self.out.copy())
+        # compiled (or loaded from numba's cache) now, not in the first tick, on scratch copies;
+        # then called without the type dispatch (the types of ``tick``'s call)
+        self._tick = entry_point(tick, float(self.par[P_TICK]), PHASE_GF_BRAKING, 0.0, 0.0,
+                                 self.meas.copy(), self.par.copy(), self.st.copy(), self.out.copy())
 
     @property
     def mass_kg(self) -> float:

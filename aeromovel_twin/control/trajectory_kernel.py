@@ -639,12 +639,13 @@ class CompiledTrajectoryController:
         self.profile = None
         #: the set-point and the measurements of the next tick (``I_*``; the node fills them)
         self.inputs = np.zeros(N_I)
-        self._step = _jit.materialize(step)
+        compiled = _jit.materialize(step)
         if _jit.ENABLED:
             _jit.say_compiling(step, "the trajectory controller", "3-5 s")
-            # compile (or load from numba's cache) now, not in the first tick: on scratch copies
-            self._step(0.0, PH_WAITING, False, self.inputs.copy(), self._S.copy(), self._P.copy(),
-                       self._O.copy())
+        # compiled (or loaded from numba's cache) now, not in the first tick, on scratch copies;
+        # then called without the type dispatch (the types of tick_list's calls)
+        self._step = _jit.entry_point(compiled, 0.0, PH_WAITING, False, self.inputs.copy(),
+                                      self._S.copy(), self._P.copy(), self._O.copy())
 
     def set_cascade(self, params: CascadeParams):
         """New cascade parameters (live tuning): the parameter vector re-packed."""
