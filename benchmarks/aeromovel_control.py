@@ -471,9 +471,11 @@ def _player_class(by_t):
 
 
 def _replay_graph(by_node, replaced=CONTROLLER_NODES, fingerprint=False):
-    """The closed-loop graph with the controller nodes ``replaced`` each swapped for a player of
-    its recorded messages, in its own place (the timers fire in graph-file order: the others see
-    the messages at the same point of each tick). Returns (BuiltGraph, sha256 object of the
+    """The closed-loop graph with the controller nodes ``replaced`` swapped for ONE player of their
+    recorded messages, in the place of the first of them (they follow one another in the graph
+    file, and each publishes from its timer only: the timers fire in graph-file order, so the
+    messages of one instant, node after node, are in the order they were published, and the other
+    nodes see them at the same point of each tick). Returns (BuiltGraph, sha256 object of the
     messages of every other node or None; ``b._unpatch()`` after the run when fingerprinting)."""
     import dataclasses
     import hashlib
@@ -485,22 +487,25 @@ def _replay_graph(by_node, replaced=CONTROLLER_NODES, fingerprint=False):
     mod = types.ModuleType("_aeromovel_control_players")
     sys.modules[mod.__name__] = mod
     spec = load_graph("aeromovel_closed_loop")
-    nodes = []
-    for n in spec.nodes:
-        if n.name in replaced:
-            cls_name = "P_" + n.name
-            setattr(mod, cls_name, _player_class(by_node[n.name]))
-            n = NodeSpec(name=n.name + "_replay", executable=f"{mod.__name__}:{cls_name}")
-        nodes.append(n)
+    names = [n.name for n in spec.nodes]
+    where = sorted(names.index(r) for r in replaced)
+    assert where == list(range(where[0], where[0] + len(where))), "replaced nodes not consecutive"
+    merged = {}
+    for i in where:
+        for t, msgs in by_node[names[i]].items():
+            merged.setdefault(t, []).extend(msgs)
+    setattr(mod, "Player", _player_class(merged))
+    nodes = [n for n in spec.nodes if n.name not in replaced]
+    nodes.insert(where[0], NodeSpec(name="controllers_replay", executable=f"{mod.__name__}:Player"))
     b = build_local(dataclasses.replace(spec, nodes=nodes), log_stream=io.StringIO())
     digest = None
     if fingerprint:
-        players = {n + "_replay" for n in CONTROLLER_NODES}
+        players = {"controllers_replay", *CONTROLLER_NODES}
         h = hashlib.sha256()
         orig = LocalPublisher.publish
 
         def publish(self, msg):
-            if self._node not in players and self._node not in CONTROLLER_NODES:
+            if self._node not in players:
                 h.update(self._topic.name.encode())
                 h.update(repr(getattr(msg, "data", msg)).encode())
             orig(self, msg)
@@ -534,7 +539,7 @@ def _cpu_of_run(build, record):
 def controllers_added(repeats=5, per_node=False):
     """What the controllers add to the graph's run time, measured directly (no timers inside the
     graph): the CPU time of the closed-loop run against the same graph with the three controller
-    nodes replaced by players of their recorded messages (the plant, sensors and summary then see
+    nodes replaced by one player of their recorded messages (the plant, sensors and summary then see
     the same messages at the same times: checked by the sha256 of everything they publish), both
     without and with recording (the Recorder as `run --record`, closed included), best of
     ``repeats`` runs each, interleaved. ``per_node``: also each controller alone replaced (what
