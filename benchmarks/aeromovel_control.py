@@ -584,6 +584,10 @@ def controllers_added(repeats=5, per_node=False):
         row[f"{label}_added"] = (c - r) / r
         row[f"{label}_runs_closed"] = runs[("closed", record)]
         row[f"{label}_runs_without"] = runs[("all", record)]
+        # each closed-loop run against the replay run next to it in time (the host's load drifts
+        # slowly): the median of those ratios, less sensitive to a few lucky runs than the best
+        pairs = sorted(a / b - 1.0 for a, b in zip(runs[("closed", record)], runs[("all", record)]))
+        row[f"{label}_added_median_of_pairs"] = pairs[len(pairs) // 2]
     text = ""
     if per_node:
         c = best[("closed", False)]
@@ -596,7 +600,9 @@ def controllers_added(repeats=5, per_node=False):
           f"without recording {row['unrecorded_closed_cpu_s']:.3f} vs "
           f"{row['unrecorded_without_controllers_cpu_s']:.3f} = +{100 * row['unrecorded_added']:.1f} %; "
           f"with recording {row['recorded_closed_cpu_s']:.3f} vs "
-          f"{row['recorded_without_controllers_cpu_s']:.3f} = +{100 * row['recorded_added']:.1f} %" + text)
+          f"{row['recorded_without_controllers_cpu_s']:.3f} = +{100 * row['recorded_added']:.1f} %; "
+          f"median of the run-by-run ratios +{100 * row['unrecorded_added_median_of_pairs']:.1f} % / "
+          f"+{100 * row['recorded_added_median_of_pairs']:.1f} %" + text)
     return row
 
 
