@@ -32,6 +32,7 @@ The last line is one JSON object with every figure.
     python benchmarks/aeromovel_control.py            # everything (~1-2 min)
     python benchmarks/aeromovel_control.py --quick    # the loaded/empty stops and the speed only
     python benchmarks/aeromovel_control.py --speed-only
+    python benchmarks/aeromovel_control.py --floor         # the node structure's own cost
 """
 from __future__ import annotations
 
@@ -606,6 +607,59 @@ def controllers_added(repeats=5, per_node=False):
     return row
 
 
+def node_floor(repeats=12):
+    """What the design's node structure costs before any control logic: the replayed graph (the
+    controllers' messages from one player, ``_replay_graph``) plus three EMPTY nodes with the
+    three controllers' timers (each reading the clock) and their subscriptions (no-op callbacks),
+    against the replayed graph alone and against the closed loop; best of ``repeats`` each,
+    interleaved, no recording."""
+    from aeromovel_twin import topics as T
+    from aeromovel_twin.nodes import brake_controller as bn
+    from twin_runtime.graph import build_local
+    from twin_runtime.msg import Float64, Float64MultiArray, String
+
+    subs = {  # as the three nodes subscribe (nodes/*.py)
+        "trajectory": [(String, T.PHASE), (Float64MultiArray, T.TRIP_SETPOINT),
+                       (Float64, T.MEASURED_POSITION), (Float64, T.MEASURED_SPEED),
+                       (Float64, T.MEASURED_P1AL), (Float64, T.MEASURED_P2AL),
+                       (Float64, T.PPU_DISTRIBUTION), (Float64, T.MASS_ESTIMATE)],
+        "brake": [(Float64, T.MEASURED_POSITION), (Float64, T.MEASURED_SPEED),
+                  (Float64, T.MEASURED_ACCELERATION), (Float64, T.MEASURED_P1AL),
+                  (Float64, T.MEASURED_P2AL), (Float64, T.COMMANDS["brake_pressure_pa"]),
+                  (Float64, T.COMMANDS["vp1"]), (Float64MultiArray, bn.MEASURED_WHEEL_SPEEDS),
+                  (Float64MultiArray, bn.REFERENCE), (String, T.PHASE)],
+        "sequencer": [(Float64, T.MEASURED_POSITION), (Float64, T.MEASURED_SPEED),
+                      (Float64MultiArray, T.TRAJECTORY_REFERENCE), (Float64, T.MASS_ESTIMATE),
+                      (String, T.PLANT_STATUS), (String, T.STOP_REQUEST)]}
+    by_node, _ = _capture_controller_messages()
+
+    def with_empty_nodes():
+        b = _replay_graph(by_node)[0]
+        for name, topics in subs.items():
+            node = b.graph.create_node(f"empty_{name}")
+            for cls, topic in topics:
+                node.create_subscription(cls, topic, lambda msg: None, 10)
+            clock = node.get_clock()
+            node.create_timer(TICK_S, lambda clock=clock: clock.now().nanoseconds)
+        return b
+    builds = {"closed": lambda: build_local("aeromovel_closed_loop", log_stream=io.StringIO()),
+              "replay": lambda: _replay_graph(by_node)[0], "empty": with_empty_nodes}
+    best = {}
+    for _ in range(repeats):
+        for kind, build in builds.items():
+            best[kind] = min(best.get(kind, math.inf), _cpu_of_run(build, False))
+    n = 200.0 / TICK_S
+    row = {f"{k}_cpu_s": v for k, v in best.items()}
+    row["empty_nodes_added"] = (best["empty"] - best["replay"]) / best["replay"]
+    row["controllers_added"] = (best["closed"] - best["replay"]) / best["replay"]
+    print(f"  the node structure alone (three empty nodes: the controllers' timers and "
+          f"{sum(map(len, subs.values()))} subscriptions): +{1e6 * (best['empty'] - best['replay']) / n:.1f} us "
+          f"a tick, +{100 * row['empty_nodes_added']:.1f} % of the graph without the controllers; "
+          f"the controllers: +{1e6 * (best['closed'] - best['replay']) / n:.1f} us a tick, "
+          f"+{100 * row['controllers_added']:.1f} % (best of {repeats}, no recording)")
+    return row
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="the loaded/empty stops and the speed only")
@@ -617,12 +671,19 @@ def main(argv=None):
     ap.add_argument("--per-node", action="store_true",
                     help="also what each controller node alone adds (replaying only its messages; "
                          "noisier: each is a few ms)")
+    ap.add_argument("--floor", action="store_true",
+                    help="only what three empty nodes with the controllers' timers and "
+                         "subscriptions add (the node structure's floor)")
     args = ap.parse_args(argv)
     if args.repeats < 1:
         ap.error(f"--repeats {args.repeats}: accepted >= 1")
     print(f"machine: {os.cpu_count()} CPUs, {platform.processor() or platform.machine()}, "
           f"Python {platform.python_version()}, {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}")
     res = {}
+    if args.floor:
+        res["floor"] = node_floor(repeats=max(args.repeats, 12))
+        print(json.dumps(res))
+        return 0
     if args.speed_only:
         res["speed"] = speed(repeats=args.repeats)
         res["controllers"] = controller_share(repeats=args.repeats)
