@@ -37,7 +37,6 @@ The last line is one JSON object with every figure.
 from __future__ import annotations
 
 import argparse
-import contextlib
 import io
 import json
 import math

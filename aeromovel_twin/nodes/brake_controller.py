@@ -28,7 +28,7 @@ commands are never NaN.
 from __future__ import annotations
 
 import math
-from array import array   # float64[] data: rosidl's setter takes an array('d') as it is, a list element by element
+from array import array   # Float64MultiArray data: rosidl takes an array('d') as it is
 from dataclasses import dataclass
 
 from twin_runtime.msg import Bool, Float64, Float64MultiArray, String
@@ -130,9 +130,6 @@ class BrakeControllerNode:
     def _warn(self, topic, text):
         """One warning per topic and 5 s of sim time (twin_runtime.throttle: then a count)."""
         self._warned.warning(topic, f"{topic}: {text}")
-
-    def _now(self):
-        return self._clock.now().nanoseconds * 1e-9
 
     def _scalar(self, key, topic):
         q, i, m = self._q, _SLOTS[key], self.m
@@ -267,6 +264,7 @@ class BrakeControllerNode:
             slips = (s0 if isfinite(s0) else 0.0, s1 if isfinite(s1) else 0.0)
             if changed("slip", slips):
                 self._slip_pub.publish(Float64MultiArray(data=array('d', slips)))
+
 
 def main(args=None):
     run_node(BrakeControllerNode, "aeromovel_brake_controller", args)

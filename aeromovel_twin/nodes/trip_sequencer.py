@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 import math
-from array import array   # float64[] data: rosidl's setter takes an array('d') as it is, a list element by element
+from array import array   # Float64MultiArray data: rosidl takes an array('d') as it is
 from dataclasses import dataclass
 
 from twin_runtime.msg import Bool, Float64, Float64MultiArray, String
