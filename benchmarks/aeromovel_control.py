@@ -523,7 +523,8 @@ def _cpu_of_run(build, record):
     b = build()
     tmp = rec = None
     if record:
-        tmp = tempfile.mkdtemp(prefix="bench_ctl_")
+        # (in memory where there is a tmpfs: the page cache's writes to a disk vary by 2x here)
+        tmp = tempfile.mkdtemp(prefix="bench_ctl_", dir="/dev/shm" if os.path.isdir("/dev/shm") else None)
         rec = Recorder(os.path.join(tmp, "bag"))
         b.graph.add_listener(rec.write, on_topic=lambda name, cls: rec.add_topic(name, type_name(cls)))
     c0 = time.process_time()
