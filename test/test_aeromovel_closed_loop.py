@@ -149,7 +149,12 @@ def test_the_controllers_replayed_from_their_messages_give_the_same_plant_and_se
                         "aeromovel_control.py")
     spec = importlib.util.spec_from_file_location("bench_aeromovel_control", path)
     bench = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(bench)
+    with pytest.MonkeyPatch.context() as mp:
+        # the benchmark forces the pure-Python messages for its own process (an
+        # os.environ.setdefault at import): not for this test session's later subprocesses (the
+        # ROS 2 tests' nodes), so the variable is put back as it was
+        mp.setenv("PNEUMATIC_TWINS_PURE_MSGS", os.environ.get("PNEUMATIC_TWINS_PURE_MSGS", ""))
+        spec.loader.exec_module(bench)
     by_node, digest = bench._capture_controller_messages()
     assert sum(len(m) for v in by_node.values() for m in v.values()) > 10000
 
