@@ -232,7 +232,6 @@ class BrakeControllerNode:
         out = self._out
         if not out.begin(now_ns) and sent == self._sent:
             return              # every value as sent or checked last tick (a NaN never compares equal)
-        prev = self._sent
         self._sent = sent
         vp1, va1, va2, pbr, owned, mh, active, s0, s1 = sent
         owned = owned != 0.0
@@ -242,29 +241,20 @@ class BrakeControllerNode:
             # taking the commands over (another controller set them meanwhile): send them all
             out.forget()
             self._owned = owned
-            prev = None
-        elif out.everything:
-            prev = None
-        # a value equal to last tick's is as sent (it was sent or checked then): only the others
-        # go to ``changed`` (prev None: all of them)
         if owned:
             pubs = self._pubs
-            for k, (key, v) in enumerate(zip(OWNED_COMMANDS, (vp1, va1, va2, pbr))):
-                if prev is None or v != prev[k]:
-                    v = v if isfinite(v) else 0.0
-                    if changed(key, v):
-                        pubs[key].publish(Float64(data=v))
-        if (prev is None or mh != prev[K.O_MASS]) and isfinite(mh) and changed("mass", mh):
+            for key, v in zip(OWNED_COMMANDS, (vp1, va1, va2, pbr)):
+                v = v if isfinite(v) else 0.0
+                if changed(key, v):
+                    pubs[key].publish(Float64(data=v))
+        if isfinite(mh) and changed("mass", mh):
             self._mass_pub.publish(Float64(data=mh))
-        if prev is None or active != prev[K.O_ABS]:
-            active = active != 0.0
-            if changed("abs", active):
-                self._abs_pub.publish(Bool(data=active))
-        if prev is None or s0 != prev[K.O_SLIP0] or s1 != prev[K.O_SLIP1]:
-            slips = (s0 if isfinite(s0) else 0.0, s1 if isfinite(s1) else 0.0)
-            if changed("slip", slips):
-                self._slip_pub.publish(Float64MultiArray(data=array('d', slips)))
-
+        active = active != 0.0
+        if changed("abs", active):
+            self._abs_pub.publish(Bool(data=active))
+        slips = (s0 if isfinite(s0) else 0.0, s1 if isfinite(s1) else 0.0)
+        if changed("slip", slips):
+            self._slip_pub.publish(Float64MultiArray(data=array('d', slips)))
 
 def main(args=None):
     run_node(BrakeControllerNode, "aeromovel_brake_controller", args)

@@ -217,16 +217,11 @@ class TrajectoryControllerNode:
             # another controller may have set these topics meanwhile: send them all again
             out.forget()
             self._owned = owned
-            last = None
-        elif everything:
-            last = None
-        elif o[K.O_CMD:K.O_OWNED] == last[K.O_CMD:K.O_OWNED]:
+        elif not everything and o[K.O_CMD:K.O_OWNED] == last[K.O_CMD:K.O_OWNED]:
             return              # the commands as sent or checked last tick
-        # a command equal to last tick's is as sent (it was sent or checked then): only the others
-        # go to ``changed`` (last None: all of them)
         for key, i, pub in self._owned_pubs[owned]:
             v = o[i]
-            if (last is None or v != last[i]) and changed(key, v):
+            if changed(key, v):
                 pub.publish(String(data=K.PPU_MODES[int(v)]) if i == _PPU else Float64(data=v))
 
 
