@@ -109,7 +109,6 @@ class BrakeControllerNode:
         self._have_x = False
         self._ref_t = None
         self._warned = WarningThrottle(node)
-        self.last = None
         self._sent = None         # the published part of the last tick's outputs
         sub = node.create_subscription
         for key, topic in (("position_m", T.MEASURED_POSITION), ("speed_mps", T.MEASURED_SPEED),
@@ -227,7 +226,6 @@ class BrakeControllerNode:
             if self._ref_t is None:
                 m.reference = None
             o = K.commands_row(self.ctrl.step(self.tick_s, m))
-        self.last = o
         sent = o[:K.O_SLIP1 + 1]          # what the topics carry (the rest is diagnostics)
         out = self._out
         if not out.begin(now_ns) and sent == self._sent:
