@@ -100,8 +100,6 @@ class TripSequencerNode:
             self._segment = None
             self._ref_ns = None
             self._brake_ns = None
-            self._sent_phase = self._sent_setpoint = None    # as last published
-            self._next_all_ns = -math.inf      # the next tick that publishes everything [ns]
             self._rejected = WarningThrottle(node)
             self._setpoint_pub = node.create_publisher(Float64MultiArray, T.TRIP_SETPOINT, 10)
             self._rearm_pub = node.create_publisher(Bool, T.PLANT_REARM, 10)
@@ -148,32 +146,36 @@ class TripSequencerNode:
             self._log.info(f"stop request: {kind}")
 
     def _tick_closed(self):
-        x = self._x
-        if x is None:
+        if self._x is None:
             return
         now_ns = self._clock.now().nanoseconds
-        # both controllers must be alive (fresh reference AND fresh brake heartbeat) to re-arm:
-        # the age of the older of the two
-        ref_ns, brake_ns = self._ref_ns, self._brake_ns
-        if ref_ns is None or brake_ns is None:
-            age = math.inf
-        else:
-            age = (now_ns - (ref_ns if ref_ns < brake_ns else brake_ns)) * 1e-9
-        phase, setpoint, rearm = self.sequencer.step(now_ns * 1e-9, x, self._v, self._segment, age)
+        # both controllers must be alive (fresh reference AND fresh brake heartbeat) to re-arm
+        age = (max(now_ns - self._ref_ns, now_ns - self._brake_ns) * 1e-9
+               if self._ref_ns is not None and self._brake_ns is not None else math.inf)
+        phase, setpoint, rearm = self.sequencer.step(now_ns * 1e-9, self._x, self._v,
+                                                     self._segment, age)
         if rearm:
             self._log.info("plant re-armed after the fault; resuming the leg")
             self._rearm_pub.publish(Bool(data=True))
         # on change, and every republish_period_s for late joiners (the controllers keep the last
         # value; only the command topics must be live every tick, for the plant's watchdog)
-        everything = now_ns >= self._next_all_ns
-        if everything or phase != self._sent_phase:
+        last = self._last
+        everything = self._refresh_due(now_ns)
+        if everything or last.get("phase") != phase:
             self._phase_pub.publish(String(data=str(phase)))
-            self._sent_phase = phase
-        if everything or setpoint != self._sent_setpoint:    # (target_m, stop_now), floats
-            self._setpoint_pub.publish(Float64MultiArray(data=array('d', setpoint)))
-            self._sent_setpoint = setpoint
+            last["phase"] = phase
+        sp = setpoint            # (target_m, stop_now), floats (ClosedLoopSequencer.step)
+        if everything or last.get("setpoint") != sp:
+            self._setpoint_pub.publish(Float64MultiArray(data=array('d', sp)))
+            last["setpoint"] = sp
         if everything:
-            self._next_all_ns = now_ns + self._rep_ns if self._rep_ns else math.inf
+            self._last_pub_ns = now_ns
+
+    def _refresh_due(self, now_ns):
+        """True when this tick publishes everything: the first one, then every
+        ``republish_period_s`` (never again with 0)."""
+        return (self._last_pub_ns is None
+                or bool(self._rep_ns and now_ns - self._last_pub_ns >= self._rep_ns))
 
     # -- open loop --------------------------------------------------------------------------
     def _tick(self):
@@ -181,8 +183,7 @@ class TripSequencerNode:
             return
         now_ns = self._clock.now().nanoseconds
         phase, commands = self.sequencer.step(now_ns * 1e-9, self._x, self._v)
-        everything = (self._last_pub_ns is None
-                      or (self._rep_ns and now_ns - self._last_pub_ns >= self._rep_ns))
+        everything = self._refresh_due(now_ns)
         last = self._last
         if everything or last.get("phase") != phase:
             self._phase_pub.publish(String(data=str(phase)))
