@@ -37,6 +37,7 @@ The last line is one JSON object with every figure.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import io
 import json
 import math
@@ -163,6 +164,8 @@ def _controller_ticks():
 
 CONTROLLER_NODES = ("aeromovel_trajectory_controller", "aeromovel_brake_controller",
                     "aeromovel_trip_sequencer")
+#: the node that replays the controllers' messages in ``_replay_graph``
+REPLAY_NODE = "controllers_replay"
 
 
 def _timed_subscriptions(clock, spent, calls, key):
@@ -416,34 +419,46 @@ def controller_share(repeats=2):
     return best
 
 
-def _capture_controller_messages():
-    """One closed-loop run (no recording): every message each controller node publishes, as
-    {node: {t_ns: [(topic, msg_type, msg), ...]}} in publish order, and the sha256 of every other
-    node's messages (topic and data, in order)."""
+@contextlib.contextmanager
+def _published_by_others(skip, on_skipped=None):
+    """While active: a sha256 of every message published by a node not in ``skip`` (its topic and
+    data, in publish order; ``.hexdigest()`` after the run), and ``on_skipped(publisher, msg)`` for
+    the others."""
     import hashlib
 
     from twin_runtime.backends.local import LocalPublisher
-    from twin_runtime.graph import build_local
 
-    by_node, h = {n: {} for n in CONTROLLER_NODES}, hashlib.sha256()
+    h = hashlib.sha256()
     orig = LocalPublisher.publish
-    holder = {}
 
     def publish(self, msg):
-        if self._node in by_node:
-            by_node[self._node].setdefault(holder["g"].now_ns, []).append(
-                (self._topic.name, self._type, msg))
+        if self._node in skip:
+            if on_skipped is not None:
+                on_skipped(self, msg)
         else:
             h.update(self._topic.name.encode())
             h.update(repr(getattr(msg, "data", msg)).encode())
         orig(self, msg)
     LocalPublisher.publish = publish
     try:
-        b = build_local("aeromovel_closed_loop", log_stream=io.StringIO())
-        holder["g"] = b.graph
-        b.run()
+        yield h
     finally:
         LocalPublisher.publish = orig
+
+
+def _capture_controller_messages():
+    """One closed-loop run (no recording): every message each controller node publishes, as
+    {node: {t_ns: [(topic, msg_type, msg), ...]}} in publish order, and the sha256 of every other
+    node's messages (``_published_by_others``)."""
+    from twin_runtime.graph import build_local
+
+    by_node = {n: {} for n in CONTROLLER_NODES}
+    b = build_local("aeromovel_closed_loop", log_stream=io.StringIO())
+
+    def keep(pub, msg):
+        by_node[pub._node].setdefault(b.graph.now_ns, []).append((pub._topic.name, pub._type, msg))
+    with _published_by_others(CONTROLLER_NODES, keep) as h:
+        b.run()
     return by_node, h.hexdigest()
 
 
@@ -470,18 +485,16 @@ def _player_class(by_t):
     return Player
 
 
-def _replay_graph(by_node, replaced=CONTROLLER_NODES, fingerprint=False):
+def _replay_graph(by_node, replaced=CONTROLLER_NODES):
     """The closed-loop graph with the controller nodes ``replaced`` swapped for ONE player of their
     recorded messages, in the place of the first of them (they follow one another in the graph
     file, and each publishes from its timer only: the timers fire in graph-file order, so the
     messages of one instant, node after node, are in the order they were published, and the other
-    nodes see them at the same point of each tick). Returns (BuiltGraph, sha256 object of the
-    messages of every other node or None; ``b._unpatch()`` after the run when fingerprinting)."""
+    nodes see them at the same point of each tick). Returns the BuiltGraph; its player node is
+    ``REPLAY_NODE``."""
     import dataclasses
-    import hashlib
     import types
 
-    from twin_runtime.backends.local import LocalPublisher
     from twin_runtime.graph import NodeSpec, build_local, load_graph
 
     mod = types.ModuleType("_aeromovel_control_players")
@@ -496,23 +509,8 @@ def _replay_graph(by_node, replaced=CONTROLLER_NODES, fingerprint=False):
             merged.setdefault(t, []).extend(msgs)
     setattr(mod, "Player", _player_class(merged))
     nodes = [n for n in spec.nodes if n.name not in replaced]
-    nodes.insert(where[0], NodeSpec(name="controllers_replay", executable=f"{mod.__name__}:Player"))
-    b = build_local(dataclasses.replace(spec, nodes=nodes), log_stream=io.StringIO())
-    digest = None
-    if fingerprint:
-        players = {"controllers_replay", *CONTROLLER_NODES}
-        h = hashlib.sha256()
-        orig = LocalPublisher.publish
-
-        def publish(self, msg):
-            if self._node not in players:
-                h.update(self._topic.name.encode())
-                h.update(repr(getattr(msg, "data", msg)).encode())
-            orig(self, msg)
-        LocalPublisher.publish = publish
-        b._unpatch = lambda: setattr(LocalPublisher, "publish", orig)
-        digest = h
-    return b, digest
+    nodes.insert(where[0], NodeSpec(name=REPLAY_NODE, executable=f"{mod.__name__}:Player"))
+    return build_local(dataclasses.replace(spec, nodes=nodes), log_stream=io.StringIO())
 
 
 def _cpu_of_run(build, record):
@@ -553,23 +551,21 @@ def controllers_added(repeats=5, per_node=False):
         variants.update({n: (n,) for n in CONTROLLER_NODES})
     same = True
     for replaced in variants.values():
-        b, h = _replay_graph(by_node, replaced, fingerprint=True)
-        try:
+        b = _replay_graph(by_node, replaced)
+        with _published_by_others({REPLAY_NODE, *CONTROLLER_NODES}) as h:
             b.run()
-        finally:
-            b._unpatch()
         same = same and h.hexdigest() == digest
     if not same:
         print("  WARNING: a replayed graph's plant/sensors messages differ from the closed "
               "loop's: the figures below are not valid")
 
     builds = {("closed", False): lambda: build_local("aeromovel_closed_loop", log_stream=io.StringIO()),
-              ("all", False): lambda: _replay_graph(by_node)[0]}
+              ("all", False): lambda: _replay_graph(by_node)}
     builds[("closed", True)] = builds[("closed", False)]
     builds[("all", True)] = builds[("all", False)]
     for name, replaced in variants.items():
         if name != "all":
-            builds[(name, False)] = lambda replaced=replaced: _replay_graph(by_node, replaced)[0]
+            builds[(name, False)] = lambda replaced=replaced: _replay_graph(by_node, replaced)
     best, runs = {}, {}
     for _ in range(repeats):
         for (kind, record), build in builds.items():
@@ -610,31 +606,18 @@ def controllers_added(repeats=5, per_node=False):
 def node_floor(repeats=12):
     """What the design's node structure costs before any control logic: the replayed graph (the
     controllers' messages from one player, ``_replay_graph``) plus three EMPTY nodes with the
-    three controllers' timers (each reading the clock) and their subscriptions (no-op callbacks),
-    against the replayed graph alone and against the closed loop; best of ``repeats`` each,
-    interleaved, no recording."""
-    from aeromovel_twin import topics as T
-    from aeromovel_twin.nodes import brake_controller as bn
+    three controllers' timers (each reading the clock) and their subscriptions (no-op callbacks;
+    taken from a built closed-loop graph), against the replayed graph alone and against the
+    closed loop; best of ``repeats`` each, interleaved, no recording."""
     from twin_runtime.graph import build_local
-    from twin_runtime.msg import Float64, Float64MultiArray, String
 
-    subs = {  # as the three nodes subscribe (nodes/*.py)
-        "trajectory": [(String, T.PHASE), (Float64MultiArray, T.TRIP_SETPOINT),
-                       (Float64, T.MEASURED_POSITION), (Float64, T.MEASURED_SPEED),
-                       (Float64, T.MEASURED_P1AL), (Float64, T.MEASURED_P2AL),
-                       (Float64, T.PPU_DISTRIBUTION), (Float64, T.MASS_ESTIMATE)],
-        "brake": [(Float64, T.MEASURED_POSITION), (Float64, T.MEASURED_SPEED),
-                  (Float64, T.MEASURED_ACCELERATION), (Float64, T.MEASURED_P1AL),
-                  (Float64, T.MEASURED_P2AL), (Float64, T.COMMANDS["brake_pressure_pa"]),
-                  (Float64, T.COMMANDS["vp1"]), (Float64MultiArray, bn.MEASURED_WHEEL_SPEEDS),
-                  (Float64MultiArray, bn.REFERENCE), (String, T.PHASE)],
-        "sequencer": [(Float64, T.MEASURED_POSITION), (Float64, T.MEASURED_SPEED),
-                      (Float64MultiArray, T.TRAJECTORY_REFERENCE), (Float64, T.MASS_ESTIMATE),
-                      (String, T.PLANT_STATUS), (String, T.STOP_REQUEST)]}
+    closed = build_local("aeromovel_closed_loop", log_stream=io.StringIO()).graph
+    subs = {n: [(t.msg_type, t.name) for t in closed.topics.values() for o in t.owners if o == n]
+            for n in CONTROLLER_NODES}
     by_node, _ = _capture_controller_messages()
 
     def with_empty_nodes():
-        b = _replay_graph(by_node)[0]
+        b = _replay_graph(by_node)
         for name, topics in subs.items():
             node = b.graph.create_node(f"empty_{name}")
             for cls, topic in topics:
@@ -642,8 +625,9 @@ def node_floor(repeats=12):
             clock = node.get_clock()
             node.create_timer(TICK_S, lambda clock=clock: clock.now().nanoseconds)
         return b
+
     builds = {"closed": lambda: build_local("aeromovel_closed_loop", log_stream=io.StringIO()),
-              "replay": lambda: _replay_graph(by_node)[0], "empty": with_empty_nodes}
+              "replay": lambda: _replay_graph(by_node), "empty": with_empty_nodes}
     best = {}
     for _ in range(repeats):
         for kind, build in builds.items():

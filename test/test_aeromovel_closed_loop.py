@@ -159,11 +159,9 @@ def test_the_controllers_replayed_from_their_messages_give_the_same_plant_and_se
     assert sum(len(m) for v in by_node.values() for m in v.values()) > 10000
 
     def replayed(by_node):
-        b, h = bench._replay_graph(by_node, fingerprint=True)
-        try:
+        b = bench._replay_graph(by_node)
+        with bench._published_by_others({bench.REPLAY_NODE}) as h:
             b.run()
-        finally:
-            b._unpatch()
         return h.hexdigest()
     assert replayed(by_node) == digest
     # the trajectory controller's messages one tick late from 30 s on: the plant sees it
