@@ -32,7 +32,8 @@ The last line is one JSON object with every figure.
     python benchmarks/aeromovel_control.py            # everything (~1-2 min)
     python benchmarks/aeromovel_control.py --quick    # the loaded/empty stops and the speed only
     python benchmarks/aeromovel_control.py --speed-only
-    python benchmarks/aeromovel_control.py --floor         # the node structure's own cost
+    python benchmarks/aeromovel_control.py --floor         # the node structure's own cost, and
+                                                           # that of the inputs and outputs
 """
 from __future__ import annotations
 
@@ -603,18 +604,105 @@ def controllers_added(repeats=5, per_node=False):
     return row
 
 
-def node_floor(repeats=12):
-    """What the design's node structure costs before any control logic: the replayed graph (the
-    controllers' messages from one player, ``_replay_graph``) plus three EMPTY nodes with the
-    three controllers' timers (each reading the clock) and their subscriptions (no-op callbacks;
-    taken from a built closed-loop graph), against the replayed graph alone and against the
-    closed loop; best of ``repeats`` each, interleaved, no recording."""
+IO_PREFIX = "io_only_"
+
+
+def _io_only_class(by_t, topics):
+    """A node class with a controller's subscriptions (``topics``: [(msg_type, topic)]) and its
+    outputs (``by_t``: its recorded messages, {t_ns: [(topic, type, msg)]}) and nothing between:
+    each callback does the least a node does with an input (a Float64 checked finite and stored,
+    anything else stored), and the timer, at the controllers' tick, reads the clock and BUILDS and
+    publishes the messages the controller published at that instant (fresh objects from their
+    values, as the controller builds them from its outputs). What three controllers with no
+    control logic and no change detection would cost."""
+    from array import array
+
+    from twin_runtime.msg import Float64, Float64MultiArray
+
+    class IoOnly:
+        def __init__(self, node):
+            store = [0.0] * len(topics)
+            for i, (cls, topic) in enumerate(topics):
+                if cls is Float64:
+                    def cb(msg, i=i):
+                        v = msg.data
+                        if v - v == 0.0:
+                            store[i] = v
+                else:
+                    def cb(msg, i=i):
+                        store[i] = msg.data
+                node.create_subscription(cls, topic, cb, 10)
+            pubs = {}
+            for msgs in by_t.values():
+                for topic, cls, _ in msgs:
+                    if topic not in pubs:
+                        pubs[topic] = node.create_publisher(cls, topic, 10)
+            at = {t: [(pubs[topic].publish, cls,
+                       list(msg.data) if cls is Float64MultiArray else msg.data)
+                      for topic, cls, msg in msgs] for t, msgs in by_t.items()}
+            clock = node.get_clock()
+
+            def tick():
+                for publish, cls, data in at.get(clock.now().nanoseconds, ()):
+                    publish(cls(data=array('d', data)) if cls is Float64MultiArray else cls(data=data))
+            node.create_timer(TICK_S, tick)
+    return IoOnly
+
+
+def _io_only_graph(by_node, subs):
+    """The closed-loop graph with each controller node swapped, in its place, for an
+    ``_io_only_class`` node (named ``IO_PREFIX`` + its name) with its subscriptions ``subs[name]``
+    and its recorded messages ``by_node[name]``."""
+    import dataclasses
+    import types
+
+    from twin_runtime.graph import NodeSpec, build_local, load_graph
+
+    mod = types.ModuleType("_aeromovel_control_io_only")
+    sys.modules[mod.__name__] = mod
+    spec = load_graph("aeromovel_closed_loop")
+    nodes = []
+    for n in spec.nodes:
+        if n.name in CONTROLLER_NODES:
+            cls_name = f"IoOnly_{CONTROLLER_NODES.index(n.name)}"
+            setattr(mod, cls_name, _io_only_class(by_node[n.name], subs[n.name]))
+            n = NodeSpec(name=IO_PREFIX + n.name, executable=f"{mod.__name__}:{cls_name}")
+        nodes.append(n)
+    return build_local(dataclasses.replace(spec, nodes=nodes), log_stream=io.StringIO())
+
+
+def _controller_subscriptions():
+    """{controller node: [(msg_type, topic)]}, read from a built closed-loop graph."""
     from twin_runtime.graph import build_local
 
     closed = build_local("aeromovel_closed_loop", log_stream=io.StringIO()).graph
-    subs = {n: [(t.msg_type, t.name) for t in closed.topics.values() for o in t.owners if o == n]
+    return {n: [(t.msg_type, t.name) for t in closed.topics.values() for o in t.owners if o == n]
             for n in CONTROLLER_NODES}
-    by_node, _ = _capture_controller_messages()
+
+
+def node_floor(repeats=12):
+    """What the design's node structure costs before any control logic, without and with
+    recording, best of ``repeats`` each, interleaved:
+
+    * ``empty``: the replayed graph (the controllers' messages from one player, ``_replay_graph``)
+      plus three EMPTY nodes with the three controllers' timers (each reading the clock) and their
+      subscriptions (no-op callbacks; taken from a built closed-loop graph);
+    * ``io_only``: the closed-loop graph with the three controllers swapped for nodes with their
+      subscriptions and their outputs and no control logic (``_io_only_class``: inputs checked
+      and stored, the recorded outputs built and published at the controllers' ticks; the plant's
+      messages are then the closed loop's, checked by the sha256);
+
+    each against the replayed graph (``replay``) and the closed loop (``closed``)."""
+    from twin_runtime.graph import build_local
+
+    subs = _controller_subscriptions()
+    by_node, digest = _capture_controller_messages()
+    b = _io_only_graph(by_node, subs)
+    with _published_by_others({IO_PREFIX + n for n in CONTROLLER_NODES}) as h:
+        b.run()
+    io_same = h.hexdigest() == digest
+    if not io_same:
+        print("  WARNING: the io-only graph's plant/sensors messages differ from the closed loop's")
 
     def with_empty_nodes():
         b = _replay_graph(by_node)
@@ -627,20 +715,33 @@ def node_floor(repeats=12):
         return b
 
     builds = {"closed": lambda: build_local("aeromovel_closed_loop", log_stream=io.StringIO()),
-              "replay": lambda: _replay_graph(by_node), "empty": with_empty_nodes}
+              "replay": lambda: _replay_graph(by_node), "empty": with_empty_nodes,
+              "io_only": lambda: _io_only_graph(by_node, subs)}
     best = {}
     for _ in range(repeats):
-        for kind, build in builds.items():
-            best[kind] = min(best.get(kind, math.inf), _cpu_of_run(build, False))
+        for record in (False, True):
+            for kind, build in builds.items():
+                best[(kind, record)] = min(best.get((kind, record), math.inf),
+                                           _cpu_of_run(build, record))
     n = 200.0 / TICK_S
-    row = {f"{k}_cpu_s": v for k, v in best.items()}
-    row["empty_nodes_added"] = (best["empty"] - best["replay"]) / best["replay"]
-    row["controllers_added"] = (best["closed"] - best["replay"]) / best["replay"]
-    print(f"  the node structure alone (three empty nodes: the controllers' timers and "
-          f"{sum(map(len, subs.values()))} subscriptions): +{1e6 * (best['empty'] - best['replay']) / n:.1f} us "
-          f"a tick, +{100 * row['empty_nodes_added']:.1f} % of the graph without the controllers; "
-          f"the controllers: +{1e6 * (best['closed'] - best['replay']) / n:.1f} us a tick, "
-          f"+{100 * row['controllers_added']:.1f} % (best of {repeats}, no recording)")
+    row = {"io_only_identical": io_same}
+    for record, label in ((False, "unrecorded"), (True, "recorded")):
+        r = best[("replay", record)]
+        for kind in builds:
+            row[f"{label}_{kind}_cpu_s"] = best[(kind, record)]
+            if kind != "replay":
+                row[f"{label}_{kind}_added"] = (best[(kind, record)] - r) / r
+                row[f"{label}_{kind}_added_us_per_tick"] = 1e6 * (best[(kind, record)] - r) / n
+        print(f"  {label} (best of {repeats}): against the graph with the controllers' messages "
+              f"replayed ({r:.3f} CPU-s), three empty nodes with their timers and "
+              f"{sum(map(len, subs.values()))} subscriptions add "
+              f"+{row[f'{label}_empty_added_us_per_tick']:.1f} us a tick "
+              f"(+{100 * row[f'{label}_empty_added']:.1f} %); three nodes with their inputs and "
+              f"outputs and no control logic "
+              f"+{row[f'{label}_io_only_added_us_per_tick']:.1f} us a tick "
+              f"(+{100 * row[f'{label}_io_only_added']:.1f} %); the controllers "
+              f"+{row[f'{label}_closed_added_us_per_tick']:.1f} us a tick "
+              f"(+{100 * row[f'{label}_closed_added']:.1f} %)")
     return row
 
 
@@ -657,7 +758,8 @@ def main(argv=None):
                          "noisier: each is a few ms)")
     ap.add_argument("--floor", action="store_true",
                     help="only what three empty nodes with the controllers' timers and "
-                         "subscriptions add (the node structure's floor)")
+                         "subscriptions add (the node structure's floor), and three nodes with "
+                         "their inputs and outputs but no control logic")
     args = ap.parse_args(argv)
     if args.repeats < 1:
         ap.error(f"--repeats {args.repeats}: accepted >= 1")

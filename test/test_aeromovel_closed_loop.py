@@ -136,26 +136,34 @@ def test_commands_on_change_give_the_same_trip_as_commands_every_tick(runs):
     assert np.array_equal(rec["brake"], rec0["brake"])
 
 
-def test_the_controllers_replayed_from_their_messages_give_the_same_plant_and_sensor_messages():
-    """The controller nodes act on the rest of the graph through their topics only, at their
-    ticks: with the three swapped for players of their recorded messages (what
-    benchmarks/aeromovel_control.py's ``controllers_added`` times against the closed loop), the
-    plant, the sensors and the summary publish the same messages, bit for bit; and a replay of
-    altered messages does not (the check can fail)."""
+@pytest.fixture(scope="module")
+def bench():
+    """benchmarks/aeromovel_control.py as a module, and the controllers' messages of one closed-loop
+    run with the sha256 of the other nodes' ones (``_capture_controller_messages``)."""
     import importlib.util
     import os
 
     path = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "benchmarks",
                         "aeromovel_control.py")
     spec = importlib.util.spec_from_file_location("bench_aeromovel_control", path)
-    bench = importlib.util.module_from_spec(spec)
+    module = importlib.util.module_from_spec(spec)
     with pytest.MonkeyPatch.context() as mp:
         # the benchmark forces the pure-Python messages for its own process (an
         # os.environ.setdefault at import): not for this test session's later subprocesses (the
         # ROS 2 tests' nodes), so the variable is put back as it was
         mp.setenv("PNEUMATIC_TWINS_PURE_MSGS", os.environ.get("PNEUMATIC_TWINS_PURE_MSGS", ""))
-        spec.loader.exec_module(bench)
-    by_node, digest = bench._capture_controller_messages()
+        spec.loader.exec_module(module)
+    by_node, digest = module._capture_controller_messages()
+    return module, by_node, digest
+
+
+def test_the_controllers_replayed_from_their_messages_give_the_same_plant_and_sensor_messages(bench):
+    """The controller nodes act on the rest of the graph through their topics only, at their
+    ticks: with the three swapped for players of their recorded messages (what
+    benchmarks/aeromovel_control.py's ``controllers_added`` times against the closed loop), the
+    plant, the sensors and the summary publish the same messages, bit for bit; and a replay of
+    altered messages does not (the check can fail)."""
+    bench, by_node, digest = bench
     assert sum(len(m) for v in by_node.values() for m in v.values()) > 10000
 
     def replayed(by_node):
@@ -168,3 +176,24 @@ def test_the_controllers_replayed_from_their_messages_give_the_same_plant_and_se
     late = {t + (50_000_000 if t >= 30_000_000_000 else 0): m
             for t, m in by_node["aeromovel_trajectory_controller"].items()}
     assert replayed({**by_node, "aeromovel_trajectory_controller": late}) != digest
+
+
+def test_nodes_with_the_controllers_inputs_and_outputs_only_give_the_same_plant_messages(bench):
+    """The benchmark's floor of the design (``node_floor``: three nodes with the controllers'
+    subscriptions and their recorded outputs BUILT at their ticks, no control logic) stands for the
+    controllers towards the rest of the graph: the plant, the sensors and the summary publish the
+    closed loop's messages bit for bit; each of the three nodes subscribes what its controller does
+    and publishes on the same topics."""
+    bench, by_node, digest = bench
+    subs = bench._controller_subscriptions()
+    assert sorted(len(v) for v in subs.values()) == [6, 8, 10]
+    b = bench._io_only_graph(by_node, subs)
+    io_nodes = {bench.IO_PREFIX + n for n in bench.CONTROLLER_NODES}
+    assert io_nodes <= set(b.graph.nodes)
+    assert not set(bench.CONTROLLER_NODES) & set(b.graph.nodes)
+    for n in bench.CONTROLLER_NODES:
+        assert sorted(t.name for t in b.graph.topics.values() if bench.IO_PREFIX + n in t.owners) \
+            == sorted(topic for _, topic in subs[n])
+    with bench._published_by_others(io_nodes) as h:
+        b.run()
+    assert h.hexdigest() == digest
