@@ -607,17 +607,36 @@ def controllers_added(repeats=5, per_node=False):
 IO_PREFIX = "io_only_"
 
 
+def _recorded_outputs(node, by_t):
+    """``emit(now_ns)``: builds (fresh objects from their values, as a controller builds them from
+    its outputs) and publishes, from ``node``, the messages ``by_t`` ({t_ns: [(topic, type, msg)]})
+    recorded at ``now_ns``."""
+    from array import array
+
+    from twin_runtime.msg import Float64MultiArray
+
+    pubs = {}
+    for msgs in by_t.values():
+        for topic, cls, _ in msgs:
+            if topic not in pubs:
+                pubs[topic] = node.create_publisher(cls, topic, 10)
+    at = {t: [(pubs[topic].publish, cls, list(msg.data) if cls is Float64MultiArray else msg.data)
+              for topic, cls, msg in msgs] for t, msgs in by_t.items()}
+
+    def emit(now_ns):
+        for publish, cls, data in at.get(now_ns, ()):
+            publish(cls(data=array('d', data)) if cls is Float64MultiArray else cls(data=data))
+    return emit
+
+
 def _io_only_class(by_t, topics):
     """A node class with a controller's subscriptions (``topics``: [(msg_type, topic)]) and its
     outputs (``by_t``: its recorded messages, {t_ns: [(topic, type, msg)]}) and nothing between:
     each callback does the least a node does with an input (a Float64 checked finite and stored,
-    anything else stored), and the timer, at the controllers' tick, reads the clock and BUILDS and
-    publishes the messages the controller published at that instant (fresh objects from their
-    values, as the controller builds them from its outputs). What three controllers with no
-    control logic and no change detection would cost."""
-    from array import array
-
-    from twin_runtime.msg import Float64, Float64MultiArray
+    anything else stored), and the timer, at the controllers' tick, reads the clock and builds and
+    publishes the messages the controller published at that instant (``_recorded_outputs``). What
+    three controllers with no control logic and no change detection would cost."""
+    from twin_runtime.msg import Float64
 
     class IoOnly:
         def __init__(self, node):
@@ -632,21 +651,52 @@ def _io_only_class(by_t, topics):
                     def cb(msg, i=i):
                         store[i] = msg.data
                 node.create_subscription(cls, topic, cb, 10)
-            pubs = {}
-            for msgs in by_t.values():
-                for topic, cls, _ in msgs:
-                    if topic not in pubs:
-                        pubs[topic] = node.create_publisher(cls, topic, 10)
-            at = {t: [(pubs[topic].publish, cls,
-                       list(msg.data) if cls is Float64MultiArray else msg.data)
-                      for topic, cls, msg in msgs] for t, msgs in by_t.items()}
+            emit = _recorded_outputs(node, by_t)
             clock = node.get_clock()
-
-            def tick():
-                for publish, cls, data in at.get(clock.now().nanoseconds, ()):
-                    publish(cls(data=array('d', data)) if cls is Float64MultiArray else cls(data=data))
-            node.create_timer(TICK_S, tick)
+            node.create_timer(TICK_S, lambda: emit(clock.now().nanoseconds))
     return IoOnly
+
+
+def _least_outputs_graph(by_node):
+    """The closed-loop graph with the three controller nodes as they are (names, parameters,
+    subscriptions, readiness checks, control logic) but the least output stage: each tick's
+    outputs are computed and dropped, and the node publishes instead the messages it published at
+    that tick in the closed loop (``_recorded_outputs``; no change detection, no ownership rules).
+    The node classes' ``_publish`` / ``_publish_closed`` are what is swapped."""
+    import dataclasses
+    import types
+
+    from twin_runtime.graph import build_local, load_graph
+
+    from aeromovel_twin.nodes.brake_controller import BrakeControllerNode
+    from aeromovel_twin.nodes.trajectory_controller import TrajectoryControllerNode
+    from aeromovel_twin.nodes.trip_sequencer import TripSequencerNode
+
+    def least(base, name, method):
+        def __init__(self, node):
+            base.__init__(self, node)
+            self._emit_recorded = _recorded_outputs(node, by_node[name])
+
+        def publish(self, now_ns, *outputs):
+            self._emit_recorded(now_ns)
+        return type(f"LeastOutputs{base.__name__}", (base,), {"__init__": __init__, method: publish})
+
+    mod = types.ModuleType("_aeromovel_control_least_outputs")
+    sys.modules[mod.__name__] = mod
+    classes = {"aeromovel_trajectory_controller": (TrajectoryControllerNode, "_publish"),
+               "aeromovel_brake_controller": (BrakeControllerNode, "_publish"),
+               "aeromovel_trip_sequencer": (TripSequencerNode, "_publish_closed")}
+    assert set(classes) == set(CONTROLLER_NODES)
+    spec = load_graph("aeromovel_closed_loop")
+    nodes = []
+    for n in spec.nodes:
+        if n.name in classes:
+            base, method = classes[n.name]
+            cls = least(base, n.name, method)
+            setattr(mod, cls.__name__, cls)
+            n = dataclasses.replace(n, executable=f"{mod.__name__}:{cls.__name__}")
+        nodes.append(n)
+    return build_local(dataclasses.replace(spec, nodes=nodes), log_stream=io.StringIO())
 
 
 def _io_only_graph(by_node, subs):
@@ -691,6 +741,8 @@ def node_floor(repeats=12):
       subscriptions and their outputs and no control logic (``_io_only_class``: inputs checked
       and stored, the recorded outputs built and published at the controllers' ticks; the plant's
       messages are then the closed loop's, checked by the sha256);
+    * ``least_outputs``: the three controllers as they are but for their output stage, which only
+      builds and publishes their recorded messages (``_least_outputs_graph``; same check);
 
     each against the replayed graph (``replay``) and the closed loop (``closed``)."""
     from twin_runtime.graph import build_local
@@ -701,8 +753,13 @@ def node_floor(repeats=12):
     with _published_by_others({IO_PREFIX + n for n in CONTROLLER_NODES}) as h:
         b.run()
     io_same = h.hexdigest() == digest
+    b = _least_outputs_graph(by_node)
+    with _published_by_others(set(CONTROLLER_NODES)) as h:
+        b.run()
+    io_same = io_same and h.hexdigest() == digest
     if not io_same:
-        print("  WARNING: the io-only graph's plant/sensors messages differ from the closed loop's")
+        print("  WARNING: the io-only or least-outputs graph's plant/sensors messages differ from "
+              "the closed loop's")
 
     def with_empty_nodes():
         b = _replay_graph(by_node)
@@ -716,7 +773,8 @@ def node_floor(repeats=12):
 
     builds = {"closed": lambda: build_local("aeromovel_closed_loop", log_stream=io.StringIO()),
               "replay": lambda: _replay_graph(by_node), "empty": with_empty_nodes,
-              "io_only": lambda: _io_only_graph(by_node, subs)}
+              "io_only": lambda: _io_only_graph(by_node, subs),
+              "least_outputs": lambda: _least_outputs_graph(by_node)}
     best = {}
     for _ in range(repeats):
         for record in (False, True):
@@ -724,7 +782,7 @@ def node_floor(repeats=12):
                 best[(kind, record)] = min(best.get((kind, record), math.inf),
                                            _cpu_of_run(build, record))
     n = 200.0 / TICK_S
-    row = {"io_only_identical": io_same}
+    row = {"plant_messages_identical": io_same}
     for record, label in ((False, "unrecorded"), (True, "recorded")):
         r = best[("replay", record)]
         for kind in builds:
@@ -739,7 +797,10 @@ def node_floor(repeats=12):
               f"(+{100 * row[f'{label}_empty_added']:.1f} %); three nodes with their inputs and "
               f"outputs and no control logic "
               f"+{row[f'{label}_io_only_added_us_per_tick']:.1f} us a tick "
-              f"(+{100 * row[f'{label}_io_only_added']:.1f} %); the controllers "
+              f"(+{100 * row[f'{label}_io_only_added']:.1f} %); the controllers with the least "
+              f"output stage (their inputs and logic as they are) "
+              f"+{row[f'{label}_least_outputs_added_us_per_tick']:.1f} us a tick "
+              f"(+{100 * row[f'{label}_least_outputs_added']:.1f} %); the controllers "
               f"+{row[f'{label}_closed_added_us_per_tick']:.1f} us a tick "
               f"(+{100 * row[f'{label}_closed_added']:.1f} %)")
     return row

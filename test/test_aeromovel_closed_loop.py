@@ -197,3 +197,23 @@ def test_nodes_with_the_controllers_inputs_and_outputs_only_give_the_same_plant_
     with bench._published_by_others(io_nodes) as h:
         b.run()
     assert h.hexdigest() == digest
+
+
+def test_the_controllers_with_the_least_output_stage_give_the_same_plant_messages(bench):
+    """The benchmark's third floor (``_least_outputs_graph``: the controller nodes as they are,
+    with their ``_publish`` swapped for one that publishes their recorded messages) gives the closed
+    loop's plant messages bit for bit: the nodes' outputs are exactly what ``_publish`` sends of
+    ``_compute``'s result, and the swapped classes are the ones that run."""
+    bench, by_node, digest = bench
+    b = bench._least_outputs_graph(by_node)
+    assert {type(b.instances[n]).__name__ for n in bench.CONTROLLER_NODES} == {
+        "LeastOutputsTrajectoryControllerNode", "LeastOutputsBrakeControllerNode",
+        "LeastOutputsTripSequencerNode"}
+    sent = []
+    with bench._published_by_others(set(bench.CONTROLLER_NODES),
+                                    lambda pub, msg: sent.append(pub.topic_name)) as h:
+        b.run()
+    assert h.hexdigest() == digest
+    # the nodes' own output stage sent nothing (the recorded messages go out through publish
+    # methods bound before the hook, so only a node's publish call at run time shows here)
+    assert sent == []

@@ -214,6 +214,10 @@ class BrakeControllerNode:
         if not self._have_x:
             return
         now_ns = self._clock.now().nanoseconds
+        self._publish(now_ns, self._compute(now_ns))
+
+    def _compute(self, now_ns):
+        """The controller's outputs at ``now_ns`` [ns] (``brake_kernel.OUT_KEYS`` order)."""
         t = now_ns * 1e-9
         age = t - self._ref_t if self._ref_t is not None else math.inf
         q = self._q
@@ -226,6 +230,11 @@ class BrakeControllerNode:
             if self._ref_t is None:
                 m.reference = None
             o = K.commands_row(self.ctrl.step(self.tick_s, m))
+        return o
+
+    def _publish(self, now_ns, o):
+        """The owned commands, the estimate, ABS and slip of the outputs ``o``: on change, and all
+        every ``republish_period_s``."""
         sent = o[:K.O_SLIP1 + 1]          # what the topics carry (the rest is diagnostics)
         out = self._out
         if not out.begin(now_ns) and sent == self._sent:

@@ -183,14 +183,21 @@ class TrajectoryControllerNode:
             self.ctl.set_mass(msg.data)
 
     def _tick(self):
+        now_ns = self._clock.now().nanoseconds
+        o = self._compute(now_ns)
+        if o is not None:
+            self._publish(now_ns, o)
+
+    def _compute(self, now_ns):
+        """The controller's outputs at ``now_ns`` [ns] (``trajectory_kernel.outputs_list`` order),
+        or None until a phase, a set-point and the measurements have arrived."""
         meas = self._meas
         if not self._ready:     # a phase, a set-point and the measurements (once: they stay)
             if self._phase is None or self._setpoint is None or "position_m" not in meas \
                     or "p1al_pa" not in meas or "p2al_pa" not in meas:
-                return
+                return None
             meas.setdefault("speed_mps", 0.0)
             self._ready = True
-        now_ns = self._clock.now().nanoseconds
         t = now_ns * 1e-9
         phase = self._phase
         if self._flat:
@@ -202,6 +209,11 @@ class TrajectoryControllerNode:
                 cmd.update(self.brake.step(t, phase, ref[:3], ref[4], meas["position_m"],
                                            meas["speed_mps"], meas["p1al_pa"], meas["p2al_pa"]))
             o = K.outputs_list(ref, cmd)
+        return o
+
+    def _publish(self, now_ns, o):
+        """The reference and the owned commands of the outputs ``o``: on change, and all every
+        ``republish_period_s``."""
         out = self._out
         everything = out.begin(now_ns)
         last = self._last

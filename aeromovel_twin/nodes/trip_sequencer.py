@@ -149,11 +149,17 @@ class TripSequencerNode:
         if self._x is None:
             return
         now_ns = self._clock.now().nanoseconds
+        self._publish_closed(now_ns, *self._compute_closed(now_ns))
+
+    def _compute_closed(self, now_ns):
+        """(phase, setpoint, rearm) of ``ClosedLoopSequencer.step`` at ``now_ns`` [ns]."""
         # both controllers must be alive (fresh reference AND fresh brake heartbeat) to re-arm
         age = (max(now_ns - self._ref_ns, now_ns - self._brake_ns) * 1e-9
                if self._ref_ns is not None and self._brake_ns is not None else math.inf)
-        phase, setpoint, rearm = self.sequencer.step(now_ns * 1e-9, self._x, self._v,
-                                                     self._segment, age)
+        return self.sequencer.step(now_ns * 1e-9, self._x, self._v, self._segment, age)
+
+    def _publish_closed(self, now_ns, phase, setpoint, rearm):
+        """The re-arm, and the phase and set-point on change and every ``republish_period_s``."""
         if rearm:
             self._log.info("plant re-armed after the fault; resuming the leg")
             self._rearm_pub.publish(Bool(data=True))
