@@ -32,8 +32,9 @@ The last line is one JSON object with every figure.
     python benchmarks/aeromovel_control.py            # everything (~1-2 min)
     python benchmarks/aeromovel_control.py --quick    # the loaded/empty stops and the speed only
     python benchmarks/aeromovel_control.py --speed-only
-    python benchmarks/aeromovel_control.py --floor         # the node structure's own cost, and
-                                                           # that of the inputs and outputs
+    python benchmarks/aeromovel_control.py --floor         # the floors of the design: the node
+                                                           # structure, the inputs and outputs,
+                                                           # the least output stage
 """
 from __future__ import annotations
 
@@ -657,45 +658,19 @@ def _io_only_class(by_t, topics):
     return IoOnly
 
 
-def _least_outputs_graph(by_node):
-    """The closed-loop graph with the three controller nodes as they are (names, parameters,
-    subscriptions, readiness checks, control logic) but the least output stage: each tick's
-    outputs are computed and dropped, and the node publishes instead the messages it published at
-    that tick in the closed loop (``_recorded_outputs``; no change detection, no ownership rules).
-    The node classes' ``_publish`` / ``_publish_closed`` are what is swapped."""
+def _swapped_graph(module_name, swap):
+    """The closed-loop graph with each controller node's NodeSpec replaced, in its place, by
+    ``swap(spec, module)``: a NodeSpec whose executable is a class that ``swap`` put into
+    ``module`` (a module registered as ``module_name``)."""
     import dataclasses
     import types
 
     from twin_runtime.graph import build_local, load_graph
 
-    from aeromovel_twin.nodes.brake_controller import BrakeControllerNode
-    from aeromovel_twin.nodes.trajectory_controller import TrajectoryControllerNode
-    from aeromovel_twin.nodes.trip_sequencer import TripSequencerNode
-
-    def least(base, name, method):
-        def __init__(self, node):
-            base.__init__(self, node)
-            self._emit_recorded = _recorded_outputs(node, by_node[name])
-
-        def publish(self, now_ns, *outputs):
-            self._emit_recorded(now_ns)
-        return type(f"LeastOutputs{base.__name__}", (base,), {"__init__": __init__, method: publish})
-
-    mod = types.ModuleType("_aeromovel_control_least_outputs")
-    sys.modules[mod.__name__] = mod
-    classes = {"aeromovel_trajectory_controller": (TrajectoryControllerNode, "_publish"),
-               "aeromovel_brake_controller": (BrakeControllerNode, "_publish"),
-               "aeromovel_trip_sequencer": (TripSequencerNode, "_publish_closed")}
-    assert set(classes) == set(CONTROLLER_NODES)
+    mod = types.ModuleType(module_name)
+    sys.modules[module_name] = mod
     spec = load_graph("aeromovel_closed_loop")
-    nodes = []
-    for n in spec.nodes:
-        if n.name in classes:
-            base, method = classes[n.name]
-            cls = least(base, n.name, method)
-            setattr(mod, cls.__name__, cls)
-            n = dataclasses.replace(n, executable=f"{mod.__name__}:{cls.__name__}")
-        nodes.append(n)
+    nodes = [swap(n, mod) if n.name in CONTROLLER_NODES else n for n in spec.nodes]
     return build_local(dataclasses.replace(spec, nodes=nodes), log_stream=io.StringIO())
 
 
@@ -703,22 +678,46 @@ def _io_only_graph(by_node, subs):
     """The closed-loop graph with each controller node swapped, in its place, for an
     ``_io_only_class`` node (named ``IO_PREFIX`` + its name) with its subscriptions ``subs[name]``
     and its recorded messages ``by_node[name]``."""
+    from twin_runtime.graph import NodeSpec
+
+    def swap(n, mod):
+        cls_name = f"IoOnly_{CONTROLLER_NODES.index(n.name)}"
+        setattr(mod, cls_name, _io_only_class(by_node[n.name], subs[n.name]))
+        return NodeSpec(name=IO_PREFIX + n.name, executable=f"{mod.__name__}:{cls_name}")
+    return _swapped_graph("_aeromovel_control_io_only", swap)
+
+
+def _least_outputs_graph(by_node):
+    """The closed-loop graph with the three controller nodes as they are (names, parameters,
+    subscriptions, readiness checks, control logic) but the least output stage: each tick's
+    outputs are computed and dropped, and the node publishes instead the messages it published at
+    that tick in the closed loop (``_recorded_outputs``; no change detection, no ownership rules).
+    The node classes' ``_publish`` / ``_publish_closed`` are what is swapped."""
     import dataclasses
-    import types
 
-    from twin_runtime.graph import NodeSpec, build_local, load_graph
+    from aeromovel_twin.nodes.brake_controller import BrakeControllerNode
+    from aeromovel_twin.nodes.trajectory_controller import TrajectoryControllerNode
+    from aeromovel_twin.nodes.trip_sequencer import TripSequencerNode
 
-    mod = types.ModuleType("_aeromovel_control_io_only")
-    sys.modules[mod.__name__] = mod
-    spec = load_graph("aeromovel_closed_loop")
-    nodes = []
-    for n in spec.nodes:
-        if n.name in CONTROLLER_NODES:
-            cls_name = f"IoOnly_{CONTROLLER_NODES.index(n.name)}"
-            setattr(mod, cls_name, _io_only_class(by_node[n.name], subs[n.name]))
-            n = NodeSpec(name=IO_PREFIX + n.name, executable=f"{mod.__name__}:{cls_name}")
-        nodes.append(n)
-    return build_local(dataclasses.replace(spec, nodes=nodes), log_stream=io.StringIO())
+    classes = {"aeromovel_trajectory_controller": (TrajectoryControllerNode, "_publish"),
+               "aeromovel_brake_controller": (BrakeControllerNode, "_publish"),
+               "aeromovel_trip_sequencer": (TripSequencerNode, "_publish_closed")}
+    assert set(classes) == set(CONTROLLER_NODES)
+
+    def swap(n, mod):
+        base, method = classes[n.name]
+        recorded = by_node[n.name]
+
+        def __init__(self, node):
+            base.__init__(self, node)
+            self._emit_recorded = _recorded_outputs(node, recorded)
+
+        def publish(self, now_ns, *outputs):
+            self._emit_recorded(now_ns)
+        cls = type(f"LeastOutputs{base.__name__}", (base,), {"__init__": __init__, method: publish})
+        setattr(mod, cls.__name__, cls)
+        return dataclasses.replace(n, executable=f"{mod.__name__}:{cls.__name__}")
+    return _swapped_graph("_aeromovel_control_least_outputs", swap)
 
 
 def _controller_subscriptions():
@@ -819,8 +818,9 @@ def main(argv=None):
                          "noisier: each is a few ms)")
     ap.add_argument("--floor", action="store_true",
                     help="only what three empty nodes with the controllers' timers and "
-                         "subscriptions add (the node structure's floor), and three nodes with "
-                         "their inputs and outputs but no control logic")
+                         "subscriptions add (the node structure's floor), three nodes with "
+                         "their inputs and outputs but no control logic, and the controllers "
+                         "with the least output stage")
     args = ap.parse_args(argv)
     if args.repeats < 1:
         ap.error(f"--repeats {args.repeats}: accepted >= 1")
