@@ -182,8 +182,8 @@ def test_nodes_with_the_controllers_inputs_and_outputs_only_give_the_same_plant_
     """The benchmark's floor of the design (``node_floor``: three nodes with the controllers'
     subscriptions and their recorded outputs BUILT at their ticks, no control logic) stands for the
     controllers towards the rest of the graph: the plant, the sensors and the summary publish the
-    closed loop's messages bit for bit; each of the three nodes subscribes what its controller does
-    and publishes on the same topics."""
+    closed loop's messages bit for bit; each of the three nodes subscribes what its controller
+    does."""
     bench, by_node, digest = bench
     subs = bench._controller_subscriptions()
     assert sorted(len(v) for v in subs.values()) == [6, 8, 10]
@@ -202,8 +202,8 @@ def test_nodes_with_the_controllers_inputs_and_outputs_only_give_the_same_plant_
 def test_the_controllers_with_the_least_output_stage_give_the_same_plant_messages(bench):
     """The benchmark's third floor (``_least_outputs_graph``: the controller nodes as they are,
     with their ``_publish`` swapped for one that publishes their recorded messages) gives the closed
-    loop's plant messages bit for bit: the nodes' outputs are exactly what ``_publish`` sends of
-    ``_compute``'s result, and the swapped classes are the ones that run."""
+    loop's plant messages bit for bit: every message a controller node sends goes out through its
+    ``_publish``, and the swapped classes are the ones that run."""
     bench, by_node, digest = bench
     b = bench._least_outputs_graph(by_node)
     assert {type(b.instances[n]).__name__ for n in bench.CONTROLLER_NODES} == {
