@@ -263,5 +263,6 @@ class BrakeControllerNode:
         if changed("slip", slips):
             self._slip_pub.publish(Float64MultiArray(data=array('d', slips)))
 
+
 def main(args=None):
     run_node(BrakeControllerNode, "aeromovel_brake_controller", args)
