@@ -464,6 +464,17 @@ def _capture_controller_messages():
     return by_node, h.hexdigest()
 
 
+def _publishers(node, by_t):
+    """{topic: publisher} on ``node`` for every topic of the recorded messages ``by_t``
+    ({t_ns: [(topic, type, msg)]})."""
+    pubs = {}
+    for msgs in by_t.values():
+        for topic, cls, _ in msgs:
+            if topic not in pubs:
+                pubs[topic] = node.create_publisher(cls, topic, 10)
+    return pubs
+
+
 def _player_class(by_t):
     """A node class that publishes the recorded messages ``by_t`` ({t_ns: [(topic, type, msg)]},
     the message objects built beforehand) at their times, from one timer at the controllers' tick."""
@@ -472,11 +483,7 @@ def _player_class(by_t):
 
     class Player:
         def __init__(self, node):
-            pubs = {}
-            for msgs in by_t.values():
-                for topic, cls, _ in msgs:
-                    if topic not in pubs:
-                        pubs[topic] = node.create_publisher(cls, topic, 10)
+            pubs = _publishers(node, by_t)
             at = {t: [(pubs[topic].publish, msg) for topic, _, msg in msgs] for t, msgs in by_t.items()}
             clock = node.get_clock()
 
@@ -494,25 +501,44 @@ def _replay_graph(by_node, replaced=CONTROLLER_NODES):
     messages of one instant, node after node, are in the order they were published, and the other
     nodes see them at the same point of each tick). Returns the BuiltGraph; its player node is
     ``REPLAY_NODE``."""
+    from twin_runtime.graph import NodeSpec
+
+    def rewrite(nodes, mod):
+        names = [n.name for n in nodes]
+        where = sorted(names.index(r) for r in replaced)
+        assert where == list(range(where[0], where[0] + len(where))), "replaced nodes not consecutive"
+        merged = {}
+        for i in where:
+            for t, msgs in by_node[names[i]].items():
+                merged.setdefault(t, []).extend(msgs)
+        setattr(mod, "Player", _player_class(merged))
+        kept = [n for n in nodes if n.name not in replaced]
+        kept.insert(where[0], NodeSpec(name=REPLAY_NODE, executable=f"{mod.__name__}:Player"))
+        return kept
+    return _rebuilt_graph("_aeromovel_control_players", rewrite)
+
+
+def _rebuilt_graph(module_name, rewrite):
+    """The closed-loop graph with its node list replaced by ``rewrite(nodes, module)``, whose new
+    NodeSpecs name classes that ``rewrite`` put into ``module`` (registered as ``module_name``)."""
     import dataclasses
     import types
 
-    from twin_runtime.graph import NodeSpec, build_local, load_graph
+    from twin_runtime.graph import build_local, load_graph
 
-    mod = types.ModuleType("_aeromovel_control_players")
-    sys.modules[mod.__name__] = mod
+    mod = types.ModuleType(module_name)
+    sys.modules[module_name] = mod
     spec = load_graph("aeromovel_closed_loop")
-    names = [n.name for n in spec.nodes]
-    where = sorted(names.index(r) for r in replaced)
-    assert where == list(range(where[0], where[0] + len(where))), "replaced nodes not consecutive"
-    merged = {}
-    for i in where:
-        for t, msgs in by_node[names[i]].items():
-            merged.setdefault(t, []).extend(msgs)
-    setattr(mod, "Player", _player_class(merged))
-    nodes = [n for n in spec.nodes if n.name not in replaced]
-    nodes.insert(where[0], NodeSpec(name=REPLAY_NODE, executable=f"{mod.__name__}:Player"))
-    return build_local(dataclasses.replace(spec, nodes=nodes), log_stream=io.StringIO())
+    return build_local(dataclasses.replace(spec, nodes=rewrite(list(spec.nodes), mod)),
+                       log_stream=io.StringIO())
+
+
+def _plant_digest(b, skip):
+    """Runs the built graph ``b``: the sha256 of every message its nodes not in ``skip`` publish
+    (``_published_by_others``), to compare with ``_capture_controller_messages``' one."""
+    with _published_by_others(skip) as h:
+        b.run()
+    return h.hexdigest()
 
 
 def _cpu_of_run(build, record):
@@ -551,12 +577,8 @@ def controllers_added(repeats=5, per_node=False):
     variants = {"all": CONTROLLER_NODES}
     if per_node:
         variants.update({n: (n,) for n in CONTROLLER_NODES})
-    same = True
-    for replaced in variants.values():
-        b = _replay_graph(by_node, replaced)
-        with _published_by_others({REPLAY_NODE, *CONTROLLER_NODES}) as h:
-            b.run()
-        same = same and h.hexdigest() == digest
+    same = all(_plant_digest(_replay_graph(by_node, replaced), {REPLAY_NODE, *CONTROLLER_NODES})
+               == digest for replaced in variants.values())
     if not same:
         print("  WARNING: a replayed graph's plant/sensors messages differ from the closed "
               "loop's: the figures below are not valid")
@@ -616,11 +638,7 @@ def _recorded_outputs(node, by_t):
 
     from twin_runtime.msg import Float64MultiArray
 
-    pubs = {}
-    for msgs in by_t.values():
-        for topic, cls, _ in msgs:
-            if topic not in pubs:
-                pubs[topic] = node.create_publisher(cls, topic, 10)
+    pubs = _publishers(node, by_t)
     at = {t: [(pubs[topic].publish, cls, list(msg.data) if cls is Float64MultiArray else msg.data)
               for topic, cls, msg in msgs] for t, msgs in by_t.items()}
 
@@ -660,18 +678,9 @@ def _io_only_class(by_t, topics):
 
 def _swapped_graph(module_name, swap):
     """The closed-loop graph with each controller node's NodeSpec replaced, in its place, by
-    ``swap(spec, module)``: a NodeSpec whose executable is a class that ``swap`` put into
-    ``module`` (a module registered as ``module_name``)."""
-    import dataclasses
-    import types
-
-    from twin_runtime.graph import build_local, load_graph
-
-    mod = types.ModuleType(module_name)
-    sys.modules[module_name] = mod
-    spec = load_graph("aeromovel_closed_loop")
-    nodes = [swap(n, mod) if n.name in CONTROLLER_NODES else n for n in spec.nodes]
-    return build_local(dataclasses.replace(spec, nodes=nodes), log_stream=io.StringIO())
+    ``swap(spec, module)`` (``_rebuilt_graph``)."""
+    return _rebuilt_graph(module_name, lambda nodes, mod: [
+        swap(n, mod) if n.name in CONTROLLER_NODES else n for n in nodes])
 
 
 def _io_only_graph(by_node, subs):
@@ -748,14 +757,8 @@ def node_floor(repeats=12):
 
     subs = _controller_subscriptions()
     by_node, digest = _capture_controller_messages()
-    b = _io_only_graph(by_node, subs)
-    with _published_by_others({IO_PREFIX + n for n in CONTROLLER_NODES}) as h:
-        b.run()
-    io_same = h.hexdigest() == digest
-    b = _least_outputs_graph(by_node)
-    with _published_by_others(set(CONTROLLER_NODES)) as h:
-        b.run()
-    io_same = io_same and h.hexdigest() == digest
+    io_same = (_plant_digest(_io_only_graph(by_node, subs), {IO_PREFIX + n for n in CONTROLLER_NODES})
+               == digest and _plant_digest(_least_outputs_graph(by_node), set(CONTROLLER_NODES)) == digest)
     if not io_same:
         print("  WARNING: the io-only or least-outputs graph's plant/sensors messages differ from "
               "the closed loop's")
