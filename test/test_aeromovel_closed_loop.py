@@ -167,10 +167,7 @@ def test_the_controllers_replayed_from_their_messages_give_the_same_plant_and_se
     assert sum(len(m) for v in by_node.values() for m in v.values()) > 10000
 
     def replayed(by_node):
-        b = bench._replay_graph(by_node)
-        with bench._published_by_others({bench.REPLAY_NODE}) as h:
-            b.run()
-        return h.hexdigest()
+        return bench._plant_digest(bench._replay_graph(by_node), {bench.REPLAY_NODE})
     assert replayed(by_node) == digest
     # the trajectory controller's messages one tick late from 30 s on: the plant sees it
     late = {t + (50_000_000 if t >= 30_000_000_000 else 0): m
@@ -194,9 +191,7 @@ def test_nodes_with_the_controllers_inputs_and_outputs_only_give_the_same_plant_
     for n in bench.CONTROLLER_NODES:
         assert sorted(t.name for t in b.graph.topics.values() if bench.IO_PREFIX + n in t.owners) \
             == sorted(topic for _, topic in subs[n])
-    with bench._published_by_others(io_nodes) as h:
-        b.run()
-    assert h.hexdigest() == digest
+    assert bench._plant_digest(b, io_nodes) == digest
 
 
 def test_the_controllers_with_the_least_output_stage_give_the_same_plant_messages(bench):

@@ -170,10 +170,10 @@ class TripSequencerNode:
         if everything or last.get("phase") != phase:
             self._phase_pub.publish(String(data=str(phase)))
             last["phase"] = phase
-        sp = setpoint            # (target_m, stop_now), floats (ClosedLoopSequencer.step)
-        if everything or last.get("setpoint") != sp:
-            self._setpoint_pub.publish(Float64MultiArray(data=array('d', sp)))
-            last["setpoint"] = sp
+        # setpoint: (target_m, stop_now), floats (ClosedLoopSequencer.step)
+        if everything or last.get("setpoint") != setpoint:
+            self._setpoint_pub.publish(Float64MultiArray(data=array('d', setpoint)))
+            last["setpoint"] = setpoint
         if everything:
             self._last_pub_ns = now_ns
 
