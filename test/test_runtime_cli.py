@@ -153,6 +153,30 @@ def test_record_refuses_existing_bag(tmp_path):
     assert len(proc.stderr.strip().splitlines()) == 1
 
 
+@needs_recorder
+def test_overwrite_replaces_a_bag_and_refuses_any_other_directory(tmp_path):
+    bag = tmp_path / "bag"
+    first = cli("run", DEMO, "--record", bag, "--duration", "0.2")
+    assert first.returncode == 0, first.stderr
+    again = cli("run", DEMO, "--record", bag, "--duration", "0.5", "--overwrite", "--json")
+    assert again.returncode == 0, again.stderr
+    from rosbags.rosbag2 import Reader
+    with Reader(bag) as reader:                       # the second run's bag, not the first's
+        counts = {c.topic: c.msgcount for c in reader.connections}
+    assert counts["/demo/value"] == 50
+    # a directory that holds anything but a bag is never deleted
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "notes.txt").write_text("keep me")
+    proc = cli("run", DEMO, "--record", mine, "--duration", "0.1", "--overwrite")
+    assert proc.returncode == 2 and "not a bag directory" in proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1
+    assert (mine / "notes.txt").read_text() == "keep me"
+    # --overwrite alone is a user error
+    proc = cli("run", DEMO, "--duration", "0.1", "--overwrite")
+    assert proc.returncode == 2 and "--record" in proc.stderr
+
+
 def _interrupted_run(tmp_path, sig):
     """Start a paced run, wait (blocking on its stderr, no sleeps) for a log line from inside the
     run loop, send ``sig``; return (process, stdout, bag path)."""

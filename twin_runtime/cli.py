@@ -109,6 +109,9 @@ def _add_run(sub) -> None:
                    help="simulated seconds to run (default: the graph's duration_s)")
     p.add_argument("--record", metavar="DIR",
                    help="record to a rosbag2 directory (metadata.yaml + MCAP), sim-time stamps")
+    p.add_argument("--overwrite", action="store_true",
+                   help="with --record: replace the bag already in DIR (only a bag directory: "
+                        "metadata.yaml and .mcap files) instead of refusing")
     p.add_argument("--topics", metavar="T", nargs="+",
                    help="record only these topics (default: every topic)")
     p.add_argument("--rate-factor", metavar="X", type=positive_float,
@@ -154,12 +157,14 @@ class _Interrupt:
         return False
 
 
-def _open_recorder(path: str, topics):
+def _open_recorder(path: str, topics, overwrite: bool = False):
     try:
-        from .bag.recorder import Recorder
+        from .bag.recorder import Recorder, remove_bag
     except ImportError as exc:
         raise ParameterError(f"--record needs twin_runtime.bag.recorder: {exc}") from None
     try:
+        if overwrite:
+            remove_bag(path)
         return Recorder(path, topics=topics)
     except (ValueError, OSError) as exc:  # RecorderError / BagExistsError are ValueErrors
         text = str(exc).split("\n")[0]
@@ -198,6 +203,8 @@ def run_graph(args, out=None, err=None) -> int:
 
     if args.topics and not args.record:
         raise ParameterError("--topics selects what --record records: give --record DIR too")
+    if getattr(args, "overwrite", False) and not args.record:
+        raise ParameterError("--overwrite replaces the bag of --record: give --record DIR too")
     spec = load_graph(args.graph)
     duration = args.duration if args.duration is not None else spec.duration_s
     if duration is None:
@@ -215,7 +222,7 @@ def run_graph(args, out=None, err=None) -> int:
     recorder = None
     bag_path = None
     if args.record:
-        recorder = _open_recorder(args.record, args.topics)
+        recorder = _open_recorder(args.record, args.topics, getattr(args, "overwrite", False))
         from .bag.runinfo import custom_data_for
         recorder.set_custom_data(custom_data_for(built))   # the run's parameters and graph
         bag_path = os.path.abspath(args.record)

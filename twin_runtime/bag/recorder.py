@@ -57,7 +57,7 @@ from mcap.writer import CompressionType, Writer
 from . import cdr
 from . import definitions as msgdefs
 
-__all__ = ["Recorder", "RecorderError", "BagExistsError", "CHUNK_SIZE", "LIBRARY", "ROS_DISTRO",
+__all__ = ["Recorder", "RecorderError", "BagExistsError", "remove_bag", "CHUNK_SIZE", "LIBRARY", "ROS_DISTRO",
            "METADATA_VERSION", "default_qos", "qos_profile", "metadata_yaml"]
 
 CHUNK_SIZE = 64 * 1024
@@ -78,6 +78,29 @@ class RecorderError(ValueError):
 
 class BagExistsError(RecorderError, FileExistsError):
     """The bag directory exists and is not empty."""
+
+
+def remove_bag(path) -> bool:
+    """Delete the rosbag2 directory ``path`` (its ``metadata.yaml`` and ``*.mcap`` files).
+
+    For ``run --overwrite``: refuses (BagExistsError, one line) a directory holding anything else,
+    so that a mistyped path never deletes a user's files. Returns False when ``path`` did not exist.
+    """
+    path = Path(path)
+    if not path.exists():
+        return False
+    if not path.is_dir():
+        raise BagExistsError(f"bag path '{path}' exists and is not a directory")
+    foreign = sorted(e.name for e in path.iterdir()
+                     if not (e.is_file() and (e.name == "metadata.yaml" or e.suffix == ".mcap")))
+    if foreign:
+        raise BagExistsError(f"--overwrite: '{path}' is not a bag directory (it holds "
+                             f"{', '.join(foreign[:3])}{' ...' if len(foreign) > 3 else ''}); "
+                             "refusing to delete it")
+    for e in path.iterdir():
+        e.unlink()
+    path.rmdir()
+    return True
 
 
 # ----------------------------------------------------------------------------------------------
