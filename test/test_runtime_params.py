@@ -323,3 +323,29 @@ def test_flatten_specs_reads_the_ranges_and_units_of_dataclass_sections():
     assert specs["plant.vehicle.mass_kg"]["lo"] == 0.0
     # the same leaves as the nested dict the dataclasses give
     assert flatten({"plant": p.to_dict()}) == {k: v for k, v in values.items() if k != "tick_s"}
+
+
+def test_a_valid_but_implausible_value_runs_with_a_hint_naming_the_scale():
+    """Tonnes typed as kg (10.9 for 10 900 kg) is inside the accepted range (> 0 kg): the run goes
+    on, and the plant's log says which key, the typical range and the x 1000 that fits."""
+    import subprocess
+    import sys
+    r = subprocess.run([sys.executable, "-m", "twin_runtime.cli", "run", "aeromovel", "--duration",
+                        "0.2", "--set", "aeromovel_plant.vehicle.mass_kg=10.9"],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    hints = [ln for ln in r.stderr.splitlines() if "hint:" in ln]
+    assert len(hints) == 1, r.stderr
+    assert ("[aeromovel_plant]: --set: hint: key 'vehicle.mass_kg' = 10.9 kg" in hints[0]
+            and "(2000..30000 kg)" in hints[0] and "x 1000 gives 10900 kg" in hints[0])
+
+
+def test_plausibility_hint_is_silent_inside_the_typical_range_and_finds_the_scale():
+    from twin_spec import plausibility_hint
+    md = {"unit": "Pa", "typical": (5.0e4, 1.1e5)}
+    assert plausibility_hint("p", 101325.0, md) is None
+    assert plausibility_hint("p", 5.0e4, md) is None                      # bounds included
+    assert "x 1000 gives 101300 Pa" in plausibility_hint("p", 101.3, md)   # kPa typed as Pa
+    assert "/ 100" not in plausibility_hint("p", 101.3, md)
+    assert plausibility_hint("p", 3.0e7, md).endswith("(50000..110000 Pa)")  # no scale fits
+    assert plausibility_hint("p", 1.0, {"unit": "Pa"}) is None            # no typical range

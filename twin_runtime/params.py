@@ -763,7 +763,8 @@ def declare_params(node, defaults, prefix: str = "", on_change: Optional[Callabl
     Works on both handles (``rclpy.node.Node`` and ``LocalNode``). Tuples become lists, arrays
     coming back from rclpy (``array.array``) become lists, so the result is plain Python data.
     """
-    from twin_spec import check_value, ParameterError as SpecError
+    from twin_spec import ParameterError as SpecError
+    from twin_spec import check_value, plausibility_hint
     trees = defaults if isinstance(defaults, list) else [defaults]
     flat: Dict[str, Any] = {}
     specs: Dict[str, dict] = {}
@@ -801,6 +802,9 @@ def declare_params(node, defaults, prefix: str = "", on_change: Optional[Callabl
                 raise ParameterError(file=source if has else BUILTIN_DEFAULT, node=node_name,
                                      key=name, value=value, accepted=exc.accepted,
                                      has_value=True) from None
+            hint = plausibility_hint(name, value, md) if has else None
+            if hint is not None:
+                node.get_logger().warning(f"{source}: {hint}")
         desc = make_descriptor(name, value, md, docs.get(name, ""))
         reg.specs[name] = (default, md)
         if on_change is not None and md and md.get("tunable"):

@@ -22,7 +22,8 @@ from __future__ import annotations
 import math
 from dataclasses import field, fields
 
-__all__ = ["ParameterError", "IgnoredParametersWarning", "param", "accepted_text", "Section", "spec_of"]
+__all__ = ["ParameterError", "IgnoredParametersWarning", "param", "accepted_text", "plausibility_hint",
+           "Section", "spec_of"]
 
 
 class ParameterError(ValueError):
@@ -42,16 +43,48 @@ class IgnoredParametersWarning(UserWarning):
 
 
 def param(default, lo=None, hi=None, *, lo_open=True, hi_open=False, unit="", integer=False,
-          tunable=False, description=""):
+          tunable=False, description="", typical=None):
     """A float (or int) dataclass field with its accepted range; lo/hi None = unbounded.
 
     lo_open/hi_open: whether the bound itself is excluded (default: lo excluded, hi included);
     unit: SI unit text ('' = dimensionless); integer: an int parameter; tunable: may be changed on a
-    running node (a gain, a set-point), otherwise read only at start-up; description: one line.
+    running node (a gain, a set-point), otherwise read only at start-up; description: one line;
+    typical: (lo, hi), the values a real system of this kind has: a value inside the accepted range
+    but outside this one is run, with a hint (:func:`plausibility_hint`).
     """
     return field(default=default, metadata={"lo": lo, "hi": hi, "lo_open": lo_open,
                                             "hi_open": hi_open, "unit": unit, "integer": integer,
-                                            "tunable": tunable, "description": description})
+                                            "tunable": tunable, "description": description,
+                                            "typical": typical})
+
+
+#: scale factors tried to explain an implausible value: (factor, how, what was probably typed)
+_SCALES = ((1e3, "x 1000", "tonnes, kPa or km typed?"), (1e-3, "/ 1000", "grams, mm or mPa typed?"),
+           (1e6, "x 1e6", "MPa typed?"), (1e-6, "/ 1e6", "a micro-unit typed?"),
+           (1e2, "x 100", "a fraction typed for a percentage?"),
+           (1e-2, "/ 100", "a percentage typed for a fraction, or cm for m?"))
+
+
+def plausibility_hint(key, v, md):
+    """One-line hint for a valid value outside the field's ``typical`` range, else None.
+
+    Names the key, the value with its unit, the typical range, and the scale (x 1000, / 100, ...)
+    that would bring the value into it, where one does: a unit mix-up such as tonnes typed as kg.
+    """
+    typical = (md or {}).get("typical")
+    if typical is None or isinstance(v, bool) or not isinstance(v, (int, float)):
+        return None
+    lo, hi = typical
+    if lo <= v <= hi:
+        return None
+    unit = md.get("unit", "")
+    u = (" " + unit) if unit else ""
+    text = (f"hint: key '{key}' = {v:g}{u} is outside what such a system has "
+            f"({lo:g}..{hi:g}{u})")
+    for factor, how, why in _SCALES:
+        if lo <= v * factor <= hi:
+            return f"{text}; {how} gives {v * factor:g}{u}: {why}"
+    return text
 
 
 def accepted_text(md) -> str:

@@ -51,7 +51,7 @@ class VehicleParams(_Section):
     """
 
     _name = "vehicle"
-    mass_kg: float = _p(10922.0, 0.0, unit="kg")
+    mass_kg: float = _p(10922.0, 0.0, unit="kg", typical=(2000.0, 30000.0))
     piston_area_m2: float = _p(0.98, 0.0, unit="m^2")
     frontal_area_m2: float = _p(0.98, 0.0, lo_open=False, unit="m^2")
     drag_coefficient: float = _p(0.2, 0.0, lo_open=False, hi=5.0)
@@ -60,7 +60,7 @@ class VehicleParams(_Section):
     seal_coulomb_fg_n: float = _p(476.0, 0.0, lo_open=False, unit="N")
     seal_viscous_nspm: float = _p(10.0, 0.0, lo_open=False, unit="N s/m")
     stiction_speed_mps: float = _p(1e-4, 0.0, 0.1, unit="m/s")
-    wheel_radius_m: float = _p(0.25, 0.0, unit="m")
+    wheel_radius_m: float = _p(0.25, 0.0, unit="m", typical=(0.1, 1.0))
     wheel_inertia_kgm2: float = _p(10.4, 0.0, unit="kg m^2")
     wheel_viscous_nmspr: float = _p(0.005, 0.0, lo_open=False, unit="N m s/rad")
     n_wheels: int = _p(8, 2, 64, lo_open=False, integer=True, unit="wheels (even)")
@@ -285,7 +285,7 @@ class GasParams(_Section):
     gas_constant_jpkgk: float = _p(286.9, 0.0, unit="J/(kg K)")
     heat_capacity_ratio: float = _p(1.4, 1.0, 2.0)
     temperature_k: float = _p(293.2, 0.0, unit="K")
-    atmospheric_pressure_pa: float = _p(101325.0, 0.0, unit="Pa")
+    atmospheric_pressure_pa: float = _p(101325.0, 0.0, unit="Pa", typical=(5.0e4, 1.1e5))
     air_density_kgpm3: float = _p(1.2, 0.0, unit="kg/m^3")
     gravity_mps2: float = _p(9.81, 0.0, lo_open=False, unit="m/s^2")
 
