@@ -146,15 +146,36 @@ def test_run_seed_reaches_the_sensor_noise(tmp_path):
 
 
 def test_bad_combination_is_a_failed_row_and_the_sweep_goes_on(tmp_path):
-    res = run_sweep(antistall_spec(["antistall_plant.actuator.S_C=list:0.004,-1.0,0.003"]),
+    # each value is inside its own range; 9e4 Pa is below the ambient pH_0: a cross-field error
+    res = run_sweep(antistall_spec(["antistall_plant.operating_point.p2_0=list:5e5,9e4,4.5e5"]),
                     str(tmp_path / "s"), engine="serial")
     assert (res["runs"], res["ok"], res["failed"]) == (3, 2, 1)
     t = tbl.read_table(str(tmp_path / "s"))
     assert t["status"] == ["ok", "failed", "ok"]
     assert t["error"][0] is None and t["error"][2] is None
     err = t["error"][1]
-    assert "antistall_plant" in err and "actuator.S_C" in err and "-1.0" in err and "> 0" in err
+    assert ("antistall_plant" in err and "operating_point.p2_0" in err and "90000" in err
+            and "> operating_point.pH_0 = 101325 Pa" in err)
     assert t["run.y_final_m"][1] is None and t["run.y_final_m"][0] is not None
+
+
+@pytest.mark.parametrize("vary, bad", [
+    ("aeromovel_plant.vehicle.mass_kg=uniform:-100:5620", "-100"),
+    ("aeromovel_plant.vehicle.mass_kg=list:5620,0", "0"),
+    ("aeromovel_plant.vehicle.mass_kg=linspace:-10:10:3", "-10"),
+    ("aeromovel_plant.vehicle.mass_kg=normal:6000:2000", "-2000"),
+    ("aeromovel_plant.vehicle.mass_kg=truncnormal:6000:500:-1:9000", "-1"),
+])
+def test_a_varied_range_outside_the_accepted_one_is_refused_before_the_first_run(tmp_path, capsys,
+                                                                                  vary, bad):
+    out = tmp_path / "s"
+    rc = cli_mod.main(["sweep", "aeromovel", "--out", str(out), "--vary", vary, "--runs", "3"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1, err
+    assert err[0].startswith("error: --vary: node 'aeromovel_plant': key 'vehicle.mass_kg'")
+    assert f"accepted > 0 kg: its value {bad} is outside" in err[0]
+    assert ("use truncnormal" in err[0]) == vary.split("=")[1].startswith("normal")
+    assert not out.exists()
 
 
 def test_resume_runs_the_rest_and_gives_the_uninterrupted_table(tmp_path):
@@ -192,7 +213,7 @@ def test_local_pool_gives_the_serial_table(tmp_path):
 
 def test_dask_local_cluster_gives_the_serial_table(tmp_path):
     pytest.importorskip("distributed")
-    spec = lambda: antistall_spec(["antistall_plant.actuator.S_C=list:0.003,-1.0,0.005"])
+    spec = lambda: antistall_spec(["antistall_plant.operating_point.p2_0=list:5e5,9e4,4.5e5"])
     run_sweep(spec(), str(tmp_path / "serial"), engine="serial")
     res = run_sweep(spec(), str(tmp_path / "dask"), engine="dask", workers=1)
     assert (res["ok"], res["failed"]) == (2, 1)
@@ -217,7 +238,7 @@ def test_bags_only_for_failed_and_every_kth_run(tmp_path):
     assert sorted(os.listdir(os.path.join(out, "bags"))) == ["run_000000", "run_000003"]
     assert os.path.exists(os.path.join(out, "bags", "run_000003", "metadata.yaml"))
     out2 = str(tmp_path / "f")
-    run_sweep(antistall_spec(["antistall_plant.actuator.S_C=list:0.004,-1.0"], duration=0.05),
+    run_sweep(antistall_spec(["antistall_plant.operating_point.p2_0=list:5e5,9e4"], duration=0.05),
               out2, engine="serial", record_failed=True)
     assert os.listdir(os.path.join(out2, "bags")) in ([], ["run_000001"])
     assert not os.path.exists(os.path.join(out2, "bags", "run_000000"))
@@ -308,3 +329,18 @@ def test_sweep_plot_map_with_analytic_and_hist(tmp_path, capsys):
     assert rc == 0 and os.path.exists(os.path.join(out, "hist.png"))
     rc = cli_mod.main(["sweep-plot", out, "--hist", "nope"])
     assert rc == 2 and "'nope' is not in the table" in capsys.readouterr().err
+
+
+def test_summary_says_when_the_parquet_table_was_not_written():
+    import io
+    from twin_runtime.sweep.driver import print_summary
+    res = {"graph": "g", "interrupted": False, "runs": 1, "planned": 1, "failed": 0,
+           "wall_time_s": 1.0, "resumed": 0, "table": {"csv": "s/results.csv", "parquet": None}}
+    buf = io.StringIO()
+    print_summary(res, buf)
+    lines = buf.getvalue().splitlines()
+    assert lines[1] == "csv: s/results.csv"
+    assert lines[2].startswith("parquet: not written: pyarrow is not installed")
+    buf = io.StringIO()
+    print_summary({**res, "table": {"csv": "c", "parquet": "p"}}, buf)
+    assert "not written" not in buf.getvalue() and "parquet: p" in buf.getvalue()

@@ -54,6 +54,8 @@ def validate(spec: SweepSpec):
             hint = f"; did you mean '{close[0]}'?" if close else ""
             raise ParameterError(f"unknown key, not declared by this node{hint}", file="--vary",
                                  node=node, key=key, value=v.text, has_value=True)
+        for n in targets:
+            _check_range(v, n, key, built.graph.nodes[n])
     fixed = {parse_set(s)[0] + "." + parse_set(s)[1] for s in spec.sets}
     varied = {v.key for v in spec.vary}
     seed_keys = []
@@ -64,6 +66,26 @@ def validate(spec: SweepSpec):
                 if full not in fixed and full not in varied:
                     seed_keys.append(full)
     return gspec, float(duration), seed_keys
+
+
+def _check_range(v, node_name: str, key: str, node) -> None:
+    """Refuse, before the first run, a varied range that reaches outside the key's accepted range
+    (the spec of ``twin_spec.param``): every run it puts there would fail."""
+    from twin_spec import ParameterError as SpecError
+    from twin_spec import accepted_text, check_value
+    entry = getattr(node, "_twin_params", None)
+    md = entry.specs.get(key, (None, None))[1] if entry is not None else None
+    if not md:
+        return
+    for x in v.extremes():
+        try:
+            check_value(key, x, md)
+        except SpecError:
+            tip = (" (a normal reaches +-4 SD: use truncnormal:MEAN:SD:LO:HI to stay inside)"
+                   if v.kind == "normal" else "")
+            raise ParameterError(f"its value {x:g} is outside the accepted range{tip}",
+                                 file="--vary", node=node_name, key=key, value=v.text,
+                                 accepted=accepted_text(md), has_value=True) from None
 
 
 def _check_resume(out_dir: str, manifest: dict, resume: bool) -> Dict[int, dict]:
@@ -188,3 +210,6 @@ def print_summary(result: dict, out=None) -> None:
     for k, v in result["table"].items():
         if v:
             out.write(f"{k}: {v}\n")
+    if result["table"] and result["table"].get("parquet") is None:
+        out.write("parquet: not written: pyarrow is not installed (pip install "
+                  "'pneumatic_twins[sweep]'); results.csv has the same table\n")

@@ -74,6 +74,20 @@ class Vary:
         lo, hi, n = self.args
         return [float(v) for v in np.linspace(lo, hi, int(n))]
 
+    def extremes(self) -> List[Any]:
+        """The values a run can get that decide whether every run is valid: the grid values, the
+        bounds of uniform and truncnormal, mean -+ 4 SD of a normal (a draw outside it has odds of
+        6e-5)."""
+        if self.kind == "list":
+            return list(self.args)
+        if self.kind == "linspace":
+            return self.grid_values()
+        if self.kind == "normal":
+            mean, sd = self.args
+            return [mean - 4.0 * sd, mean + 4.0 * sd]
+        lo, hi = self.args[-2:]
+        return [lo, hi]
+
     def from_uniform(self, u: np.ndarray) -> np.ndarray:
         """Random values from uniforms u in (0, 1) (inverse CDF: the same for iid draws and LHS)."""
         if self.kind == "uniform":
