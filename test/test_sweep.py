@@ -344,3 +344,38 @@ def test_summary_says_when_the_parquet_table_was_not_written():
     buf = io.StringIO()
     print_summary({**res, "table": {"csv": "c", "parquet": "p"}}, buf)
     assert "not written" not in buf.getvalue() and "parquet: p" in buf.getvalue()
+
+
+def test_ctrl_c_on_a_dask_sweep_ends_it_cleanly_without_worker_tracebacks(tmp_path):
+    """A terminal's Ctrl-C is SIGINT to the whole process group: the driver, the LocalCluster's
+    nannies and workers. Only the driver acts on it: exit 130, the rows done are in the table,
+    and nothing on stderr (it used to be ~45 lines of KeyboardInterrupt tracebacks)."""
+    pytest.importorskip("distributed")
+    import signal
+    import subprocess
+    import sys
+    import time
+    out = tmp_path / "s"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "twin_runtime.cli", "sweep", "aeromovel", "--out", str(out),
+         "--engine", "dask", "--workers", "2", "--runs", "400", "--duration", "60",
+         "--vary", "aeromovel_plant.vehicle.mass_kg=uniform:5620:10922"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    journal = out / tbl.JOURNAL
+    try:
+        deadline = time.monotonic() + 240
+        while time.monotonic() < deadline and proc.poll() is None:
+            if journal.exists() and len(journal.read_text().splitlines()) >= 4:
+                break
+            time.sleep(0.2)
+        assert proc.poll() is None, proc.communicate()
+        os.killpg(proc.pid, signal.SIGINT)
+        stdout, stderr = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode == 130
+    assert stderr == ""
+    assert "sweep interrupted" in stdout
+    t = tbl.read_table(str(out))
+    assert 4 <= len(t["run"]) < 400 and set(t["status"]) == {"ok"}

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import os
 import shutil
+import signal
 import time
 from typing import Any, Callable, Dict, Iterable, Iterator, List, Optional, Sequence
 
@@ -286,8 +287,16 @@ def _dask(tasks: Iterable[dict], workers: Optional[int] = None, scheduler: Optio
     if scheduler:
         client = Client(scheduler, timeout="20s")
     else:
-        cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
-                               dashboard_address=None, silence_logs=logging.ERROR)
+        # the workers ignore SIGINT (a terminal's Ctrl-C reaches the whole process group): the
+        # driver alone handles it and closes the cluster, as the local pool does, without a
+        # KeyboardInterrupt traceback from every worker and nanny
+        old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+        try:
+            cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1,
+                                   processes=True, dashboard_address=None,
+                                   silence_logs=logging.ERROR)
+        finally:
+            signal.signal(signal.SIGINT, old)
         client = Client(cluster)
     try:
         client.run(_warm, *warm)
