@@ -150,3 +150,50 @@ def test_an_imported_field_bag_overlays_its_measured_signals(tmp_path):
     assert set(field) >= {"x", "v", "p1al"}
     t, x = field["x"]
     assert list(t) == [0.0, 1.0, 2.0] and list(x) == [0.0, 0.5, 2.0]
+
+
+def test_spread_labels_keeps_the_gap_stays_inside_and_centres_crowds():
+    t = np.array([0.5, 47.0, 48.0, 49.0, 120.0, 239.5])
+    x = plots.spread_labels(t, 3.0, 0.0, 240.0)
+    assert np.all(np.diff(x) >= 3.0 - 1e-9) and x[0] >= 0.0 and x[-1] <= 240.0
+    assert x[4] == 120.0                                   # a lone mark keeps its place
+    assert np.mean(x[1:4]) == pytest.approx(48.0)          # a crowd is centred on its marks
+    assert x[0] == pytest.approx(0.5) and x[-1] == pytest.approx(239.5)
+    crowded_end = plots.spread_labels(np.array([238.0, 239.0, 240.0]), 3.0, 0.0, 240.0)
+    assert crowded_end[-1] == pytest.approx(240.0) and np.all(np.diff(crowded_end) >= 3.0 - 1e-9)
+
+
+def test_event_labels_and_legends_never_cover_the_data_or_each_other():
+    """The paper's crowded instants (PPU crossing, inversion and Vp1 closed within 6 s, twice):
+    every label sits in the strip above the top panel, no two overlap, every legend is outside
+    every panel."""
+    t = np.linspace(0.0, 240.0, 2401)
+    data = {k: (t, 101325.0 + 1e4 * np.sin(t / 20.0)) for k in ("p1al", "p2al", "p1al_m", "p2al_m")}
+    data.update({k: (t, np.sin(t / 30.0)) for k in ("x", "v", "a", "x_m", "v_m", "a_m")})
+    data["phase"] = (np.array([0.0, 47.0, 53.0, 65.0]),
+                     ["gf_pull", "gf_push", "gf_braking", "stopped_fazenda"])
+    events = [{"name": n, "t_s": ts} for n, ts in
+              (("ramp", 23.0), ("ppu_crossing", 47.0), ("ppu_inversion", 50.0),
+               ("vp1_closed", 52.5), ("stopped", 65.0), ("ppu_crossing", 167.0),
+               ("ppu_inversion", 170.0), ("ramp", 191.0), ("vp1_closed", 172.0),
+               ("stopped", 209.0))]
+    for name, fig in plots.figures(data, events).items():
+        fig.canvas.draw()
+        r = fig.canvas.get_renderer()
+        axes = fig.axes
+        labels = [c for c in axes[0].get_children() if getattr(c, "get_gid", lambda: None)()
+                  == "event-label"]
+        assert len(labels) == len(events), name
+        boxes = [lab.get_window_extent(r) for lab in labels]
+        for i, a in enumerate(boxes):
+            assert a.y0 >= axes[0].get_window_extent(r).y1, (name, labels[i].get_text())
+            for b in boxes[i + 1:]:
+                assert not a.overlaps(b), (name, labels[i].get_text())
+            assert a.y1 <= fig.bbox.y1                     # inside the figure, under the title
+            assert not a.overlaps(fig._suptitle.get_window_extent(r)), name
+        for ax in axes:
+            leg = ax.get_legend()
+            if leg is not None:
+                lb = leg.get_window_extent(r)
+                assert not any(lb.overlaps(other.get_window_extent(r)) for other in axes), name
+                assert lb.x1 <= fig.bbox.x1, name

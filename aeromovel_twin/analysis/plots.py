@@ -21,7 +21,8 @@ import os
 import numpy as np
 from aeromovel_twin import topics as T
 
-__all__ = ["TOPICS", "series_from_bag", "field_series_from_bag", "plot_all", "return_start_s", "signed_for_return",
+__all__ = ["TOPICS", "series_from_bag", "field_series_from_bag", "figures", "plot_all", "spread_labels",
+           "return_start_s", "signed_for_return",
            "cumulative_distance", "P_ATM_PA"]
 
 P_ATM_PA = 101325.0   # reference of the gauge pressures drawn [Pa] (standard atmosphere)
@@ -163,18 +164,24 @@ def cumulative_distance(t, x, t_ret):
 
 
 # -- drawing ------------------------------------------------------------------------------------
+#: figure width and the strip above the top panel that holds the event labels [in]
+_WIDTH_IN, _LABEL_STRIP_IN, _TITLE_IN = 12.0, 0.95, 0.35
+#: the right margin that holds the legends, outside the data [figure fraction]
+_RIGHT = 0.80
+
+
 def _new_figure(rows):
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(10.0, 3.4 * rows + 0.6), dpi=110)
+    fig = Figure(figsize=(_WIDTH_IN, 3.2 * rows + _LABEL_STRIP_IN + _TITLE_IN + 0.5), dpi=110)
     FigureCanvasAgg(fig)
     axes = [fig.add_subplot(rows, 1, i + 1) for i in range(rows)]
     return fig, axes
 
 
 _EVENT_STYLE = {"ramp": ("tab:brown", "ramp"), "ppu_crossing": ("tab:purple", "PPU"),
-                "ppu_inversion": ("tab:red", "PPU pull->push"), "vp1_closed": ("tab:olive", "Vp1 closed"),
+                "ppu_inversion": ("tab:red", "pull->push"), "vp1_closed": ("tab:olive", "Vp1 closed"),
                 "stopped": ("black", "stop")}
 
 
@@ -208,22 +215,50 @@ def _shade_phases(ax, spans, legend=False):
         ax.axvspan(t0, t1, color=color, alpha=0.1, lw=0, zorder=-1, label=lab)
 
 
+def spread_labels(t, gap, lo, hi):
+    """Label positions for marks at sorted times ``t``: at least ``gap`` apart, inside [lo, hi],
+    each as near its mark as that allows (a run of crowded marks gets its labels centred on them)."""
+    t = np.asarray(t, float)
+    n = t.size
+    gap = min(gap, (hi - lo) / max(n - 1, 1))
+    clusters = []                        # [first mark, last mark, position of the first label]
+    for i in range(n):
+        clusters.append([i, i, t[i]])
+        while len(clusters) > 1:
+            (a0, a1, a_x), (_, b1, b_x) = clusters[-2], clusters[-1]
+            if a_x + (a1 - a0 + 1) * gap <= b_x:
+                break
+            clusters[-2:] = [[a0, b1, t[a0:b1 + 1].mean() - 0.5 * (b1 - a0) * gap]]
+    x = np.empty(n)
+    for first, last, left in clusters:
+        x[first:last + 1] = left + gap * np.arange(last - first + 1)
+    x[0] = max(x[0], lo)                 # the ends: pushed inside, the neighbours made room
+    for i in range(1, n):
+        x[i] = max(x[i], x[i - 1] + gap)
+    x[-1] = min(x[-1], hi)
+    for i in range(n - 2, -1, -1):
+        x[i] = min(x[i], x[i + 1] - gap)
+    return x
+
+
 def _mark_events(ax, events, label=True):
-    """Dotted vertical lines at the trip events; labels stepped down when events crowd together."""
+    """Dotted vertical lines at the trip events; on the top panel, their labels in the strip above
+    the data, spread apart where events crowd, each joined to its line by a thin leader."""
+    marks = [(e["t_s"], _EVENT_STYLE[e["name"]]) for e in sorted(events, key=lambda e: e["t_s"])
+             if e["name"] in _EVENT_STYLE]
+    for t_s, (color, _) in marks:
+        ax.axvline(t_s, color=color, lw=0.8, ls=":", zorder=0)
+    if not label or not marks:
+        return
     x0, x1 = ax.get_xlim()
-    near = 0.025 * (x1 - x0)
-    last_t, level = None, 0
-    for e in sorted(events, key=lambda e: e["t_s"]):
-        style = _EVENT_STYLE.get(e["name"])
-        if style is None:
-            continue
-        color, text = style
-        ax.axvline(e["t_s"], color=color, lw=0.8, ls=":", zorder=0)
-        if label:
-            level = (level + 1) % 3 if (last_t is not None and e["t_s"] - last_t < near) else 0
-            last_t = e["t_s"]
-            ax.text(e["t_s"], 1.0 - 0.3 * level, " " + text, transform=ax.get_xaxis_transform(),
-                    rotation=90, va="top", ha="right", fontsize=7, color=color)
+    gap = 0.0135 * (x1 - x0)            # one rotated 7-pt label on a 12 in wide axes, and a bit
+    xs = spread_labels([m[0] for m in marks], gap, x0, x1)
+    trans = ax.get_xaxis_transform()
+    for (t_s, (color, text)), x in zip(marks, xs):
+        ax.annotate(text, xy=(t_s, 1.0), xycoords=trans, xytext=(x, 1.06), textcoords=trans,
+                    rotation=90, ha="center", va="bottom", fontsize=7, color=color,
+                    annotation_clip=False, gid="event-label",
+                    arrowprops=dict(arrowstyle="-", color=color, lw=0.5, shrinkA=0, shrinkB=0))
 
 
 def _plot(ax, data, key, f=None, **kw):
@@ -234,73 +269,70 @@ def _plot(ax, data, key, f=None, **kw):
     ax.plot(t, f(t, y) if f else y, **kw)
 
 
-def _finish(fig, ax_list, title, path, legend_loc="upper center"):
+def _finish(fig, ax_list, title):
+    """Grids, legends in the right margin (never over the data), the x label, the title."""
     for ax in ax_list:
         ax.grid(True, lw=0.3, alpha=0.6)
         handles, _ = ax.get_legend_handles_labels()
         if handles:
-            ax.legend(loc=legend_loc, fontsize=8, framealpha=0.85)
+            ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0,
+                      fontsize=8, framealpha=0.85)
     ax_list[-1].set_xlabel("time t [s]")
     fig.suptitle(title, fontsize=11)
-    # fixed margins: tight_layout costs more than the drawing itself here
-    rows = len(ax_list)
-    fig.subplots_adjust(left=0.1, right=0.98, bottom=0.14 if rows == 1 else 0.07,
-                        top=0.86 if rows == 1 else 0.91, hspace=0.32)
-    fig.savefig(path)
+    # fixed margins (tight_layout costs more than the drawing itself here): the title, then the
+    # strip of event labels above the top panel
+    h = fig.get_figheight()
+    fig.subplots_adjust(left=0.09, right=_RIGHT, bottom=0.55 / h,
+                        top=1.0 - (_TITLE_IN + _LABEL_STRIP_IN) / h, hspace=0.25)
 
 
-def plot_all(data: dict, out_dir: str, events: list | None = None, field: dict | None = None,
-             p_atm_pa: float = P_ATM_PA) -> list[str]:
-    """Write fig9.png, fig10.png, fig11.png into out_dir; returns their paths.
+def figures(data: dict, events: list | None = None, field: dict | None = None,
+            p_atm_pa: float = P_ATM_PA) -> dict:
+    """Figs. 9, 10 and 11 as matplotlib ``Figure`` objects: {"fig9": Figure, ...}.
 
     data: {key: (t_s, values)} with the keys of ``TOPICS`` (true and measured); events: the trip
     events (``TripEvents.result()["events"]``) for the markers; field: optional measured field data
     with the same keys, drawn as a third line.
     """
-    os.makedirs(out_dir, exist_ok=True)
     events = list(events or ())
     field = field or {}
     t_ret = return_start_s(data, events)
     spans = _phase_spans(data)
     sgn = lambda t, y: signed_for_return(t, y, t_ret)             # noqa: E731
     kpa = lambda t, y: (y - p_atm_pa) / 1000.0                    # noqa: E731
-    paths = []
+    figs = {}
 
     # fig 9: chamber pressures
     fig, (a1, a2) = _new_figure(2)
-    for ax, k, name in ((a1, "p1al", "chamber 1, $p_{1al}$"), (a2, "p2al", "chamber 2, $p_{2al}$")):
+    for ax, k, name in ((a1, "p1al", "(a) chamber 1, $p_{1al}$"),
+                        (a2, "p2al", "(b) chamber 2, $p_{2al}$")):
         # true drawn wide underneath, measured thin on top: the 30 Pa noise is narrower than a line
         _plot(ax, data, k, kpa, color="tab:blue", lw=2.2, alpha=0.75, label="twin (true)")
         _plot(ax, data, k + "_m", kpa, color="tab:orange", lw=0.6, label="measured (sensor model)")
         _plot(ax, field, k, kpa, color="tab:green", lw=0.8, label="field")
         ax.set_ylabel(f"{name}\n$p - p_{{atm}}$ [kPa]")
-        _mark_events(ax, events, label=ax is a1)
         _shade_phases(ax, spans, legend=ax is a2)
-    a1.set_title("(a) pressure in chamber 1", fontsize=9, loc="left")
-    a2.set_title("(b) pressure in chamber 2", fontsize=9, loc="left")
-    p = os.path.join(out_dir, "fig9.png")
-    _finish(fig, [a1, a2], f"Fig. 9: chamber pressures (gauge, p_atm = {p_atm_pa / 1000:.3f} kPa)", p)
-    paths.append(p)
+    for ax in (a1, a2):
+        _mark_events(ax, events, label=ax is a1)
+    _finish(fig, [a1, a2], f"Fig. 9: chamber pressures (gauge, p_atm = {p_atm_pa / 1000:.3f} kPa)")
+    figs["fig9"] = fig
 
     # fig 10: acceleration and speed
     fig, (a1, a2) = _new_figure(2)
     _plot(a1, data, "a_m", sgn, color="tab:orange", lw=0.5, alpha=0.45, label="measured (forward difference)")
     _plot(a1, data, "a", sgn, color="tab:blue", lw=1.2, label="twin (true)")
     _plot(a1, field, "a", sgn, color="tab:green", lw=0.8, label="field")
-    a1.set_ylabel("acceleration [m/s$^2$]")
+    a1.set_ylabel("(a) acceleration [m/s$^2$]")
     _plot(a2, data, "v_m", sgn, color="tab:orange", lw=0.8, alpha=0.9, label="measured (3.2 cm pulses)")
     _plot(a2, data, "v", sgn, color="tab:blue", lw=1.2, label="twin (true)")
     _plot(a2, field, "v", sgn, color="tab:green", lw=0.8, label="field")
-    a2.set_ylabel("speed [m/s]")
+    a2.set_ylabel("(b) speed [m/s]")
     for ax in (a1, a2):
-        _mark_events(ax, events, label=ax is a1)
         _shade_phases(ax, spans, legend=ax is a2)
-    a1.set_title("(a) acceleration", fontsize=9, loc="left")
-    a2.set_title("(b) speed", fontsize=9, loc="left")
-    p = os.path.join(out_dir, "fig10.png")
+        _mark_events(ax, events, label=ax is a1)
     note = " (signs inverted on the return trip)" if t_ret is not None else ""
-    _finish(fig, [a1, a2], "Fig. 10: acceleration and speed of the vehicle" + note, p)
-    paths.append(p)
+    _finish(fig, [a1, a2], "Fig. 10: acceleration and speed of the vehicle" + note)
+    figs["fig10"] = fig
 
     # fig 11: cumulative distance
     fig, (a1,) = _new_figure(1)
@@ -311,11 +343,21 @@ def plot_all(data: dict, out_dir: str, events: list | None = None, field: dict |
             t, x = src[key]
             a1.plot(t, cumulative_distance(t, x, t_ret), **style)
     a1.set_ylabel("distance travelled [m]")
-    _mark_events(a1, events)
     _shade_phases(a1, spans, legend=True)
-    p = os.path.join(out_dir, "fig11.png")
-    _finish(fig, [a1], "Fig. 11: distance travelled (cumulative)", p, legend_loc="lower right")
-    paths.append(p)
+    _mark_events(a1, events)
+    _finish(fig, [a1], "Fig. 11: distance travelled (cumulative)")
+    figs["fig11"] = fig
+    return figs
+
+
+def plot_all(data: dict, out_dir: str, events: list | None = None, field: dict | None = None,
+             p_atm_pa: float = P_ATM_PA) -> list[str]:
+    """Write fig9.png, fig10.png, fig11.png (:func:`figures`) into out_dir; returns their paths."""
+    os.makedirs(out_dir, exist_ok=True)
+    paths = []
+    for name, fig in figures(data, events, field, p_atm_pa).items():
+        paths.append(os.path.join(out_dir, f"{name}.png"))
+        fig.savefig(paths[-1])
     return paths
 
 
