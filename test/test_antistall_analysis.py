@@ -202,3 +202,21 @@ def test_pressure_programme_profile_interpolates_between_its_first_two_points():
     pp = PressureProgramme("profile", 2.0e5, times=[1.0, 3.0, 5.0], values=[2.0e5, 3.0e5, 2.5e5])
     assert pp(0.0) == 2.0e5 and pp(1.0) == 2.0e5
     assert pp(2.0) == pytest.approx(2.5e5) and pp(4.0) == pytest.approx(2.75e5) and pp(9.0) == 2.5e5
+
+
+def test_fig4a_says_what_its_star_marks(tmp_path, monkeypatch):
+    from matplotlib.figure import Figure
+
+    from antistall_twin.analysis.plots import plot_fig4a
+    saved = []
+    real = Figure.savefig
+    monkeypatch.setattr(Figure, "savefig", lambda fig, *a, **kw: (saved.append(fig),
+                                                                  real(fig, *a, **kw))[1])
+    p = AntistallParams()
+    plot_fig4a(p, str(tmp_path / "fig4a.png"), n=20)
+    for ax in saved[0].axes[:2]:
+        (star,) = [ln for ln in ax.get_lines() if ln.get_marker() == "*"]
+        assert star.get_xdata()[0] == pytest.approx(p.d6 * 1e3)
+        assert star.get_ydata()[0] == pytest.approx(p.d8 * 1e3)
+        texts = [t.get_text() for t in ax.get_legend().get_texts()]
+        assert texts == [f"design point d6 = {p.d6 * 1e3:.2f} mm, d8 = {p.d8 * 1e3:.2f} mm"]

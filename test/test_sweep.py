@@ -315,7 +315,7 @@ def test_antistall_runs_agree_with_the_linear_model(tmp_path):
     assert all(s > 0 for s in t["run.step_m"])
 
 
-def test_sweep_plot_map_with_analytic_and_hist(tmp_path, capsys):
+def test_sweep_plot_map_with_analytic_and_hist(tmp_path, capsys, monkeypatch):
     out = str(tmp_path / "s")
     run_sweep(antistall_spec(["antistall_plant.actuator.S_C=list:0.003,0.005",
                               "antistall_plant.actuator.xi=list:30000.0,90000.0"], duration=0.2),
@@ -325,8 +325,19 @@ def test_sweep_plot_map_with_analytic_and_hist(tmp_path, capsys):
                        "antistall_plant.actuator.xi", "run.stable+run.periodic", "--analytic",
                        "--out", png])
     assert rc == 0 and os.path.getsize(png) > 10000
+    from matplotlib.figure import Figure
+    saved = []
+    real_savefig = Figure.savefig
+
+    def keep(fig, *a, **kw):
+        saved.append(fig)
+        return real_savefig(fig, *a, **kw)
+    monkeypatch.setattr(Figure, "savefig", keep)
     rc = cli_mod.main(["sweep-plot", os.path.join(out, "results.csv"), "--hist", "run.y_final_m"])
     assert rc == 0 and os.path.exists(os.path.join(out, "hist.png"))
+    ax = saved[-1].axes[0]
+    assert ax.get_xlabel() == "run.y_final_m" and ax.get_ylabel() == "runs per bin"
+    assert sum(p.get_height() for p in ax.patches) == 4            # every run in one bin
     rc = cli_mod.main(["sweep-plot", out, "--hist", "nope"])
     assert rc == 2 and "'nope' is not in the table" in capsys.readouterr().err
 

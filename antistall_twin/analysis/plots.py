@@ -33,7 +33,9 @@ def plot_fig4a(p, path, n=200):
         if not m["stable_simplified_paper"].all():
             ax.contour(D6, D8, m["stable_simplified_paper"].astype(float), levels=[0.5],
                        colors="r", linestyles="--")
-        ax.plot([p.d6 * 1e3], [p.d8 * 1e3], "k*", ms=10)
+        ax.plot([p.d6 * 1e3], [p.d8 * 1e3], "k*", ms=10,
+                label=f"design point d6 = {p.d6 * 1e3:.2f} mm, d8 = {p.d8 * 1e3:.2f} mm")
+        ax.legend(fontsize=7, loc="upper right", framealpha=0.85)
         ax.set_xlabel("d6 [mm]")
         ax.set_ylabel("d8 [mm]")
         ax.set_title(f"{title}: green = full model stable;\n"

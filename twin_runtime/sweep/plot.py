@@ -214,6 +214,7 @@ def plot_table(table: str, *, hist: Optional[Sequence[str]] = None,
                 ax.set_title(f"{c}\nmean {np.mean(v):.5g}, sd {np.std(v, ddof=1) if v.size > 1 else 0:.3g}, "
                              f"n {v.size}", fontsize=8)
             ax.set_xlabel(c, fontsize=8)
+            ax.set_ylabel("runs per bin", fontsize=8)
         for idx in range(k, nrow * ncol):
             axes[idx // ncol, idx % ncol].axis("off")
         default = "hist.png"
