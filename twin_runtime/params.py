@@ -46,7 +46,7 @@ __all__ = [
     "NodeParameterValueError", "node_section", "other_node_keys", "BUILTIN_DEFAULT", "ParamSource",
     "is_wildcard_pattern", "WILDCARD_PATTERNS", "check_wildcard_keys_declared",
     "Descriptor", "make_descriptor", "describe", "docstring_descriptions", "flatten_specs",
-    "SET_PARAMETER", "FieldsOf",
+    "SET_PARAMETER", "SetParametersResult", "FieldsOf",
 ]
 
 #: the source label used when a bad value is a node's built-in default (in no file)
@@ -732,11 +732,20 @@ class _TunableRegistry:
 SET_PARAMETER = "(set on the running node)"
 
 
+class SetParametersResult:
+    """rcl_interfaces' SetParametersResult look-alike, what a set returns on the local backend."""
+
+    __slots__ = ("successful", "reason")
+
+    def __init__(self, successful=True, reason=""):
+        self.successful = successful
+        self.reason = reason
+
+
 def _set_result(node, ok: bool, reason: str):
     if _is_rclpy_node(node):
-        from rcl_interfaces.msg import SetParametersResult
-        return SetParametersResult(successful=ok, reason=reason)
-    from .backends.local import SetParametersResult
+        from rcl_interfaces.msg import SetParametersResult as RosResult
+        return RosResult(successful=ok, reason=reason)
     return SetParametersResult(ok, reason)
 
 

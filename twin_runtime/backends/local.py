@@ -35,8 +35,8 @@ from collections import deque
 from typing import Any, Callable, Dict, Iterable, List, Optional, Tuple
 
 from .. import msg as _msg
-from ..params import (ParameterError, GraphError, coerce_value, check_parameter_name,
-                     check_unknown_keys, type_word, IMPLICIT_PARAMETERS)
+from ..params import (ParameterError, GraphError, SetParametersResult, coerce_value,
+                      check_parameter_name, check_unknown_keys, type_word, IMPLICIT_PARAMETERS)
 
 __all__ = ["LocalGraph", "LocalNode", "LocalTimer", "LocalPublisher", "LocalSubscription",
            "Parameter", "Time", "Duration", "CallbackError", "LogRecord"]
@@ -253,14 +253,6 @@ class Parameter:
 
     def __repr__(self):
         return f"Parameter(name={self.name!r}, value={self.value!r})"
-
-
-class SetParametersResult:
-    __slots__ = ("successful", "reason")
-
-    def __init__(self, successful=True, reason=""):
-        self.successful = successful
-        self.reason = reason
 
 
 # --------------------------------------------------------------------------- topics, pubs, subs
