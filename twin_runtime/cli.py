@@ -79,6 +79,20 @@ def positive_int(text: str) -> int:
     return v
 
 
+def add_graph_options(p, *, params: str, sets: str, duration: Optional[str] = None,
+                      duration_default=None) -> None:
+    """The options of every command that builds a graph, defined once: ``--params FILE``
+    (repeatable, ``args.params``), ``--set NODE.KEY=VALUE`` (repeatable, ``args.sets``) and, when
+    ``duration`` (its help) is given, ``--duration S`` (> 0, ``args.duration``). The help texts
+    say what each means for the command."""
+    p.add_argument("--params", metavar="FILE", action="append", default=[], help=params)
+    p.add_argument("--set", metavar="NODE.KEY=VALUE", action="append", default=[], dest="sets",
+                   help=sets)
+    if duration is not None:
+        p.add_argument("--duration", metavar="S", type=positive_float, default=duration_default,
+                       help=duration)
+
+
 def is_bag_dir(path: str) -> bool:
     """A rosbag2 directory: it holds a metadata.yaml or an .mcap file."""
     return os.path.isdir(path) and (os.path.exists(os.path.join(path, "metadata.yaml"))
@@ -101,12 +115,9 @@ def _add_run(sub) -> None:
                     "possible (or paced with --rate-factor). GRAPH is a twin name (aeromovel, "
                     "antistall) or the path of a graph file.")
     p.add_argument("graph", metavar="GRAPH", help="twin name or path of a <name>.graph.yaml")
-    p.add_argument("--params", metavar="FILE", action="append", default=[],
-                   help="extra ROS 2 params YAML applied after the graph's own (repeatable)")
-    p.add_argument("--set", metavar="NODE.KEY=VALUE", action="append", default=[], dest="sets",
-                   help="override one parameter (split at the first dot; value parsed as YAML)")
-    p.add_argument("--duration", metavar="S", type=positive_float,
-                   help="simulated seconds to run (default: the graph's duration_s)")
+    add_graph_options(p, params="extra ROS 2 params YAML applied after the graph's own (repeatable)",
+                      sets="override one parameter (split at the first dot; value parsed as YAML)",
+                      duration="simulated seconds to run (default: the graph's duration_s)")
     p.add_argument("--record", metavar="DIR",
                    help="record to a rosbag2 directory (metadata.yaml + MCAP), sim-time stamps")
     p.add_argument("--overwrite", action="store_true",

@@ -18,7 +18,7 @@ import json
 import os
 import sys
 
-from ..cli import positive_float
+from ..cli import add_graph_options
 from ..params import ParameterError
 from ..progress import ProgressBar
 
@@ -84,12 +84,9 @@ def _add_sweep(sub) -> None:
     p.add_argument("--seed", metavar="S", type=_nonneg_int,
                    help="sweep seed: run i gets a seed from (S, i), also for the sensor noise")
     p.add_argument("--lhs", action="store_true", help="draw the random keys as a Latin hypercube")
-    p.add_argument("--duration", metavar="S", type=positive_float,
-                   help="simulated seconds per run (default: the graph's duration_s)")
-    p.add_argument("--set", metavar="NODE.KEY=VALUE", action="append", default=[], dest="sets",
-                   help="fixed override for every run (as in `run`)")
-    p.add_argument("--params", metavar="FILE", action="append", default=[],
-                   help="extra ROS 2 params YAML for every run (as in `run`)")
+    add_graph_options(p, params="extra ROS 2 params YAML for every run (as in `run`)",
+                      sets="fixed override for every run (as in `run`)",
+                      duration="simulated seconds per run (default: the graph's duration_s)")
     p.add_argument("--collect", metavar="FIELD", nargs="+",
                    help="summary fields to keep (dotted names or prefixes; default all scalars)")
     p.add_argument("--engine", choices=("local", "dask", "serial"), default="local",
