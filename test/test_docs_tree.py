@@ -61,8 +61,9 @@ def tree_paths(lines):
 
 
 def repository_paths():
-    """What the tree must name: every directory under LISTED's roots that holds a listed kind of
-    file, and every such file (no ``__init__.py``)."""
+    """What the tree must name: every package and every directory under LISTED's roots that holds a
+    listed kind of file, and every such file (no ``__init__.py``). Other directories under the
+    roots (docs/img/) may be named."""
     want = set()
     for top, suffixes in LISTED.items():
         for dirpath, dirnames, filenames in os.walk(os.path.join(ROOT, top)):
@@ -91,7 +92,7 @@ def test_architecture_tree_names_every_package_module_config_and_doc_and_nothing
     missing = sorted(repository_paths() - named)
     gone = sorted(p for p in named if not exists(p))
     extra = sorted(p for p in named if p.startswith(listed_roots) and exists(p)
-                   and p not in repository_paths())
+                   and not p.endswith("/") and p not in repository_paths())
     problems = []
     if missing:
         problems.append("add (one line each, indented under its directory's line):\n  "
