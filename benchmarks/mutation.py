@@ -250,14 +250,16 @@ def report(selected: dict, populations: dict, results: dict, *, seed, full, modu
             sm = Counter(_STATUS.get(results.get(x), "suspicious") for x in by_mod[mod])
             mod_rows.append((mod, len(by_mod[mod]), sm))
         survivors += [nm for nm in names if _STATUS.get(results.get(nm)) in ("survived", "no tests")]
-    now = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+    now = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d")
+    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True,
+                            text=True).stdout.strip() or "?"
     cpu = cpu_model()
     ver = subprocess.run([sys.executable, "-m", "mutmut", "--version"], cwd=ROOT,
                          capture_output=True, text=True).stdout.strip().split()
     ver = f"mutmut {ver[-1]}" if ver else "mutmut"
     out = [BEGIN, "",
-           f"Measured {now} on {platform.node()} ({cpu}, {os.cpu_count()} cores shared with other "
-           f"sessions), Python {platform.python_version()}, {ver}; "
+           f"Measured {now} at commit {commit} on {platform.node()} ({cpu}, {os.cpu_count()} cores "
+           f"shared with other jobs), Python {platform.python_version()}, {ver}; "
            f"{'one worker' if JOBS == 1 else f'{JOBS} workers'} under "
            f"`nice -n 10`.",
            "", ("Population: every mutant of the selection." if full else
