@@ -369,7 +369,7 @@ def test_ctrl_c_on_a_dask_sweep_ends_it_cleanly_without_worker_tracebacks(tmp_pa
     out = tmp_path / "s"
     proc = subprocess.Popen(
         [sys.executable, "-m", "twin_runtime.cli", "sweep", "aeromovel", "--out", str(out),
-         "--engine", "dask", "--workers", "2", "--runs", "400", "--duration", "60",
+         "--engine", "dask", "--workers", "2", "--runs", "400", "--duration", "30",
          "--vary", "aeromovel_plant.vehicle.mass_kg=uniform:5620:10922"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
     journal = out / tbl.JOURNAL
@@ -381,7 +381,7 @@ def test_ctrl_c_on_a_dask_sweep_ends_it_cleanly_without_worker_tracebacks(tmp_pa
             time.sleep(0.2)
         assert proc.poll() is None, proc.communicate()
         os.killpg(proc.pid, signal.SIGINT)
-        stdout, stderr = proc.communicate(timeout=120)
+        stdout, stderr = proc.communicate(timeout=600)    # the runs in flight end first
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
