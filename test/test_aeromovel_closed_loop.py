@@ -4,7 +4,7 @@ stations with sensor noise on for the empty, an intermediate and the loaded vehi
 retuning; the PPU-inversion speed dip <= 0.5 m/s; the comfort limits (|a| <= 1 m/s^2,
 |jerk| <= 1 m/s^3 of the TRUE acceleration filtered over 0.5 s); the summary's leg fields; the
 watchdog with a controller removed mid-trip; stop requests. benchmarks/aeromovel_control.py prints
-the same figures (docs/performance.md)."""
+the same figures (docs/control.md)."""
 import numpy as np
 import pytest
 
@@ -134,81 +134,3 @@ def test_commands_on_change_give_the_same_trip_as_commands_every_tick(runs):
     assert [leg["stop_position_m"] for leg in summary["legs"]] == \
         [leg["stop_position_m"] for leg in summary0["legs"]]
     assert np.array_equal(rec["brake"], rec0["brake"])
-
-
-@pytest.fixture(scope="module")
-def bench():
-    """benchmarks/aeromovel_control.py as a module, and the controllers' messages of one closed-loop
-    run with the sha256 of the other nodes' ones (``_capture_controller_messages``)."""
-    import importlib.util
-    import os
-
-    path = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "benchmarks",
-                        "aeromovel_control.py")
-    spec = importlib.util.spec_from_file_location("bench_aeromovel_control", path)
-    module = importlib.util.module_from_spec(spec)
-    with pytest.MonkeyPatch.context() as mp:
-        # the benchmark forces the pure-Python messages for its own process (an
-        # os.environ.setdefault at import): not for this test session's later subprocesses (the
-        # ROS 2 tests' nodes), so the variable is put back as it was
-        mp.setenv("PNEUMATIC_TWINS_PURE_MSGS", os.environ.get("PNEUMATIC_TWINS_PURE_MSGS", ""))
-        spec.loader.exec_module(module)
-    by_node, digest = module._capture_controller_messages()
-    return module, by_node, digest
-
-
-def test_the_controllers_replayed_from_their_messages_give_the_same_plant_and_sensor_messages(bench):
-    """The controller nodes act on the rest of the graph through their topics only, at their
-    ticks: with the three swapped for players of their recorded messages (what
-    benchmarks/aeromovel_control.py's ``controllers_added`` times against the closed loop), the
-    plant, the sensors and the summary publish the same messages, bit for bit; and a replay of
-    altered messages does not (the check can fail)."""
-    bench, by_node, digest = bench
-    assert sum(len(m) for v in by_node.values() for m in v.values()) > 10000
-
-    def replayed(by_node):
-        return bench._plant_digest(bench._replay_graph(by_node), {bench.REPLAY_NODE})
-    assert replayed(by_node) == digest
-    # the trajectory controller's messages one tick late from 30 s on: the plant sees it
-    late = {t + (50_000_000 if t >= 30_000_000_000 else 0): m
-            for t, m in by_node["aeromovel_trajectory_controller"].items()}
-    assert replayed({**by_node, "aeromovel_trajectory_controller": late}) != digest
-
-
-def test_nodes_with_the_controllers_inputs_and_outputs_only_give_the_same_plant_messages(bench):
-    """The benchmark's floor of the design (``node_floor``: three nodes with the controllers'
-    subscriptions and their recorded outputs BUILT at their ticks, no control logic) stands for the
-    controllers towards the rest of the graph: the plant, the sensors and the summary publish the
-    closed loop's messages bit for bit; each of the three nodes subscribes what its controller
-    does."""
-    bench, by_node, digest = bench
-    subs = bench._controller_subscriptions()
-    assert sorted(len(v) for v in subs.values()) == [6, 8, 10]
-    b = bench._io_only_graph(by_node, subs)
-    io_nodes = {bench.IO_PREFIX + n for n in bench.CONTROLLER_NODES}
-    assert io_nodes <= set(b.graph.nodes)
-    assert not set(bench.CONTROLLER_NODES) & set(b.graph.nodes)
-    for n in bench.CONTROLLER_NODES:
-        assert sorted(t.name for t in b.graph.topics.values() if bench.IO_PREFIX + n in t.owners) \
-            == sorted(topic for _, topic in subs[n])
-    assert bench._plant_digest(b, io_nodes) == digest
-
-
-def test_the_controllers_with_the_least_output_stage_give_the_same_plant_messages(bench):
-    """The benchmark's third floor (``_least_outputs_graph``: the controller nodes as they are,
-    with their ``_publish`` swapped for one that publishes their recorded messages) gives the closed
-    loop's plant messages bit for bit: every message a controller node sends goes out through its
-    ``_publish``, and the swapped classes are the ones that run."""
-    bench, by_node, digest = bench
-    b = bench._least_outputs_graph(by_node)
-    assert {type(b.instances[n]).__name__ for n in bench.CONTROLLER_NODES} == {
-        "LeastOutputsTrajectoryControllerNode", "LeastOutputsBrakeControllerNode",
-        "LeastOutputsTripSequencerNode"}
-    sent = []
-    with bench._published_by_others(set(bench.CONTROLLER_NODES),
-                                    lambda pub, msg: sent.append(pub.topic_name)) as h:
-        b.run()
-    assert h.hexdigest() == digest
-    # the nodes' own output stage sent nothing (the recorded messages go out through publish
-    # methods bound before the hook, so only a node's publish call at run time shows here)
-    assert sent == []

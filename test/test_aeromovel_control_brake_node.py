@@ -52,9 +52,9 @@ def test_commands_only_while_owning_on_change_and_refreshed_and_finite(period_s)
     (the plant's watchdog and late joiners); 0 = every tick."""
     ref_good = [0.0, 0.0, 0.0, 655.0, 3.0]
     script = [(0.05, T.PHASE, String, "gf_pull"), (1.0, T.PHASE, String, "gf_braking"),
-              (1.5, bn.REFERENCE, Float64MultiArray, [math.nan, 0.0, 0.0, 655.0, 2.0]),
-              (1.55, bn.REFERENCE, Float64MultiArray, [1.0, 2.0]),
-              (1.6, bn.REFERENCE, Float64MultiArray, ref_good),
+              (1.5, T.TRAJECTORY_REFERENCE, Float64MultiArray, [math.nan, 0.0, 0.0, 655.0, 2.0]),
+              (1.55, T.TRAJECTORY_REFERENCE, Float64MultiArray, [1.0, 2.0]),
+              (1.6, T.TRAJECTORY_REFERENCE, Float64MultiArray, ref_good),
               (2.5, T.PHASE, String, "stopped_fazenda")]
     g, brake, seen = _graph(script, {"republish_period_s": period_s})
     g.run(int(3.0e9))
@@ -74,15 +74,15 @@ def test_commands_only_while_owning_on_change_and_refreshed_and_finite(period_s)
             assert ts[-1] >= 3.0 - period_s - 0.05 - 1e-9, key
         # what was sent, held until the next message, is what the controller commanded each tick
     assert seen[T.COMMANDS["brake_pressure_pa"]][-1][1] == 9.4e6      # held at the station
-    mass = seen[bn.MASS_ESTIMATE]
+    mass = seen[T.MASS_ESTIMATE]
     assert mass and all(v == 10922.0 for _, v in mass)                # at rest: no excitation
     mts = [t for t, _ in mass]
     assert max(b - a for a, b in zip(mts, mts[1:])) <= period_s + 0.05 + 1e-9   # the heartbeat
     wheels = seen[sensors_node.MEASURED_WHEEL_SPEEDS]
     assert wheels and all(len(w) == 2 for _, w in wheels)
-    assert len(seen[bn.ABS_ACTIVE]) == len(mass)
+    assert len(seen[T.ABS_ACTIVE]) == len(mass)
     warns = [r for r in g.logs if r[1] == "WARN" and r[2] == "aeromovel_brake_controller"]
-    assert len(warns) == 1 and bn.REFERENCE in warns[0][3]            # throttled: one line
+    assert len(warns) == 1 and T.TRAJECTORY_REFERENCE in warns[0][3]            # throttled: one line
     assert brake.measurements().reference == ref_good
 
 
@@ -109,21 +109,21 @@ def test_bad_start_up_parameter_names_key_and_range(key, value):
 
 
 @pytest.mark.parametrize("topic,bad", [
-    (bn.REFERENCE, [1.0, 2.0, 3.0, 655.0, math.inf]),
-    (bn.REFERENCE, [0.0, 0.0, 0.0, 655.0, 4.0]),        # segment 0..3 (int(4.0) = 4)
-    (bn.REFERENCE, [0.0, 0.0, 0.0, 655.0, -1.0]),
-    (bn.REFERENCE, [0.0, 0.0, 0.0, 655.0, 2.0, 0.0]),   # six values
-    (bn.REFERENCE, []),
-    (bn.MEASURED_WHEEL_SPEEDS, [1.0]),
-    (bn.MEASURED_WHEEL_SPEEDS, [math.nan, 1.0]),
-    (bn.MEASURED_WHEEL_SPEEDS, [1.0, -math.inf]),
-    (bn.MEASURED_WHEEL_SPEEDS, [1.0, 2.0, 3.0]),
+    (T.TRAJECTORY_REFERENCE, [1.0, 2.0, 3.0, 655.0, math.inf]),
+    (T.TRAJECTORY_REFERENCE, [0.0, 0.0, 0.0, 655.0, 4.0]),        # segment 0..3 (int(4.0) = 4)
+    (T.TRAJECTORY_REFERENCE, [0.0, 0.0, 0.0, 655.0, -1.0]),
+    (T.TRAJECTORY_REFERENCE, [0.0, 0.0, 0.0, 655.0, 2.0, 0.0]),   # six values
+    (T.TRAJECTORY_REFERENCE, []),
+    (T.MEASURED_WHEEL_SPEEDS, [1.0]),
+    (T.MEASURED_WHEEL_SPEEDS, [math.nan, 1.0]),
+    (T.MEASURED_WHEEL_SPEEDS, [1.0, -math.inf]),
+    (T.MEASURED_WHEEL_SPEEDS, [1.0, 2.0, 3.0]),
 ])
 def test_a_malformed_reference_or_wheel_speed_message_is_ignored_with_one_warning(topic, bad):
     """The last good value stays (the plant's sensors keep publishing the wheel speeds: only the
     reference is checked against the good one), a warning names the topic, and nothing is NaN."""
     good = [1.0, 2.0, 0.5, 655.0, 3.9]       # int(3.9) = 3: accepted
-    script = [(0.05, bn.REFERENCE, Float64MultiArray, good), (0.1, topic, Float64MultiArray, bad)]
+    script = [(0.05, T.TRAJECTORY_REFERENCE, Float64MultiArray, good), (0.1, topic, Float64MultiArray, bad)]
     g, brake, seen = _graph(script)
     g.run(int(0.1e9))
     warns = [r for r in g.logs if r[1] == "WARN" and r[2] == "aeromovel_brake_controller"]

@@ -23,11 +23,10 @@ def test_the_cache_directory_follows_every_model_source(tmp_path, monkeypatch):
     assert jit._cache_dir() == d1                          # back to the same source: the same cache
 
 
-def test_the_sources_hashed_are_the_numerics_the_model_and_the_controller_kernels():
+def test_the_sources_hashed_are_the_numerics_and_the_model():
     names = {(p.parent.name, p.name) for p in jit.SOURCES}
     for want in (("twin_numerics", "regroot.py"), ("twin_numerics", "stepper.py"),
-                 ("model", "plant.py"), ("model", "valves.py"), ("model", "integrator.py"),
-                 ("control", "brake_kernel.py")):
+                 ("model", "plant.py"), ("model", "valves.py"), ("model", "integrator.py")):
         assert want in names
 
 

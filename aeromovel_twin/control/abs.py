@@ -35,7 +35,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from twin_numerics.jit import jitable
 from twin_spec import ParameterError, Section, param
 
 __all__ = ["AbsParams", "TruckAbs", "AbsController", "measured_slip"]
@@ -79,9 +78,6 @@ def measured_slip(v_mps: float, w_radps: float, r_m: float, floor_mps: float) ->
     wr = w_radps * r_m
     den = max(abs(v_mps), abs(wr), floor_mps)
     return (v_mps - wr) / den
-
-
-measured_slip = jitable(measured_slip)    # (the compiled brake tick calls it: control.brake_kernel)
 
 
 class TruckAbs:

@@ -46,14 +46,96 @@ from aeromovel_twin.control.line_model import LineShape
 from aeromovel_twin.model.params import LineParams
 
 from .abs import AbsController, AbsParams
-from .brake_kernel import atmospheric_valve_opening, stop_at, stop_distance, stop_plan
 from .mass_estimator import MassEstimator, MassEstimatorParams, NominalVehicle
 
 __all__ = ["BrakeControlParams", "StopReference", "BrakeMeasurements", "BrakeCommands",
-           "BrakeControl", "StationStopController", "BRAKING_PHASES", "HOLD_PHASES"]
+           "BrakeControl", "StationStopController", "BRAKING_PHASES", "HOLD_PHASES",
+           "stop_distance", "stop_plan", "stop_at", "atmospheric_valve_opening"]
 
 BRAKING_PHASES = ("gf_braking", "fg_braking", "safe_stop")
 HOLD_PHASES = ("stopped_fazenda", "stopped_gasometro", "stopped_line", "done")
+
+
+def stop_distance(u0, a, j):
+    """Distance of the jerk-limited stop from u0 [m/s] with deceleration a [m/s^2] and jerk j
+    [m/s^3] [m]: the jerk ramp down to a, the hold at a, the ramp back to 0."""
+    a = min(a, math.sqrt(u0 * j))
+    t1 = a / j
+    t2 = max((u0 - a * a / j) / a, 0.0)
+    s1 = u0 * t1 - j * t1 ** 3 / 6.0
+    u1 = u0 - a * t1 / 2.0
+    s2 = u1 * t2 - a * t2 * t2 / 2.0
+    u2 = u1 - a * t2
+    s3 = u2 * t1 - a * t1 * t1 / 2.0 + j * t1 ** 3 / 6.0
+    return s1 + s2 + s3
+
+
+def stop_plan(u0, D, decel, jerk, decel_max, decel_min):
+    """The stop from speed u0 [m/s] to rest after D [m]: (u0, a, t1, t2, cruise): the deceleration
+    [m/s^2] in [decel_min, decel_max] that ends at D, the jerk ramps' and the hold's durations [s]
+    and the coasting time before them [s]."""
+    u0 = max(u0, 0.0)
+    j = jerk
+    D = max(D, 0.0)
+    a = decel
+    if u0 <= 0.0:
+        return u0, a, 0.0, 0.0, 0.0
+    cruise = 0.0
+    a_lo = min(decel_min, a)
+    if stop_distance(u0, a_lo, j) <= D:      # far: coast first, then brake
+        a = a_lo
+        cruise = (D - stop_distance(u0, a, j)) / u0
+    else:       # the deceleration in [a_lo, a_max] that ends at the target (a brake cannot propel)
+        lo, hi = a_lo, max(a, decel_max)
+        if stop_distance(u0, hi, j) >= D:
+            a = hi
+        else:
+            for _ in range(60):
+                mid = 0.5 * (lo + hi)
+                if stop_distance(u0, mid, j) > D:
+                    lo = mid
+                else:
+                    hi = mid
+            a = 0.5 * (lo + hi)
+    a = min(a, math.sqrt(u0 * j))     # triangular profile if u0 is small
+    return u0, a, a / j, max((u0 - a * a / j) / a, 0.0), cruise
+
+
+def stop_at(u0, a, j, t1, t2, cruise, tau):
+    """(distance [m], speed [m/s], deceleration [m/s^2]) along the travel at time tau [s] of the
+    stop planned by ``stop_plan``."""
+    if u0 <= 0.0:
+        return 0.0, 0.0, 0.0
+    t = max(tau, 0.0)
+    if t <= cruise:
+        return u0 * t, u0, 0.0
+    s = u0 * cruise
+    t -= cruise
+    if t <= t1:
+        return s + u0 * t - j * t ** 3 / 6.0, u0 - j * t * t / 2.0, j * t
+    s += u0 * t1 - j * t1 ** 3 / 6.0
+    u1 = u0 - a * t1 / 2.0
+    t -= t1
+    if t <= t2:
+        return s + u1 * t - a * t * t / 2.0, u1 - a * t, a
+    s += u1 * t2 - a * t2 * t2 / 2.0
+    u2 = u1 - a * t2
+    t -= t2
+    if t <= t1:
+        return (s + u2 * t - a * t * t / 2.0 + j * t ** 3 / 6.0,
+                max(u2 - a * t + j * t * t / 2.0, 0.0), a - j * t)
+    s += u2 * t1 - a * t1 * t1 / 2.0 + j * t1 ** 3 / 6.0
+    return s, 0.0, 0.0
+
+
+def atmospheric_valve_opening(m_in_kgps, dp_in_pa, k_qm):
+    """Valve law (19) inverted: the opening [0..1] of an atmospheric valve of gain k_qm that passes
+    the inflow m_in [kg/s] (< 0: outflow) under dp_in = p_atm - p [Pa] (|dp| floored at 300 Pa)."""
+    root = math.copysign(math.sqrt(max(abs(dp_in_pa), 300.0)), dp_in_pa if dp_in_pa != 0.0 else 1.0)
+    u = m_in_kgps / (k_qm * root)
+    if not math.isfinite(u):
+        return 1.0
+    return min(max(u, 0.0), 1.0)
 
 
 @dataclass(frozen=True)
@@ -123,19 +205,18 @@ class StopReference:
 
     def __init__(self, u0: float, distance_m: float, decel: float = 0.7, jerk: float = 0.7,
                  decel_max: float = 1.0, decel_min: float = 0.15):
-        # (brake_kernel's functions: the compiled brake tick plans and samples the same way)
         self.j = float(jerk)
         self.u0, self.a, self.t1, self.t2, self.cruise_s = stop_plan(
-            float(u0), float(distance_m), float(decel), self.j, float(decel_max), float(decel_min), 3)
+            float(u0), float(distance_m), float(decel), self.j, float(decel_max), float(decel_min))
         self.total = self.cruise_s + 2.0 * self.t1 + self.t2 if self.u0 > 0.0 else 0.0
 
     @staticmethod
     def stopping_distance(u0: float, a: float, j: float) -> float:
         """Distance of the jerk-limited stop from u0 with decel a and jerk j [m]."""
-        return stop_distance(u0, a, j, 3)
+        return stop_distance(u0, a, j)
 
     def at(self, tau: float):
-        return stop_at(self.u0, self.a, self.j, self.t1, self.t2, self.cruise_s, float(tau), 3)
+        return stop_at(self.u0, self.a, self.j, self.t1, self.t2, self.cruise_s, float(tau))
 
 
 @dataclass

@@ -36,7 +36,6 @@ import math
 from collections import deque
 from dataclasses import dataclass
 
-from twin_numerics.jit import jitable
 from twin_spec import ParameterError, Section, param
 
 from aeromovel_twin.control.line_model import LineShape
@@ -157,11 +156,6 @@ def disc_rail_force_per_pa(w_abs, n_wheels, coulomb, viscous_spr, piston_area_m2
     / r_wh, rolling [N/Pa]."""
     return (n_wheels * (coulomb + viscous_spr * w_abs) * piston_area_m2 * calliper_radius_m
             / wheel_radius_m)
-
-
-# (the compiled brake tick calls them: control.brake_kernel)
-seal_and_drag_n = jitable(seal_and_drag_n)
-disc_rail_force_per_pa = jitable(disc_rail_force_per_pa)
 
 
 class MassEstimator:

@@ -1,4 +1,9 @@
-"""aeromovel_trajectory_controller: the leg's jerk-limited profile tracked by the cascade controller."""
+"""aeromovel_trajectory_controller: the leg's jerk-limited profile tracked by the cascade controller.
+
+Thin: the logic is ``aeromovel_twin.control.trajectory.TrajectoryController`` (``control.profile``,
+``control.propulsion``). Every ``tick_s`` the node hands it the phase, the set-point and the latest
+MEASURED signals and publishes what it returns.
+"""
 from __future__ import annotations
 
 import math
@@ -11,26 +16,20 @@ from twin_runtime.throttle import WarningThrottle
 from twin_runtime.params import declare_params
 from twin_runtime.republish import OnChange
 from twin_spec import Section, param
-from twin_numerics import jit
 
 from aeromovel_twin.control.profile import ProfileLimits
 from aeromovel_twin.control.propulsion import AirBrakeStandIn, CascadeParams
 from aeromovel_twin.control.trajectory import TrajectoryController
-from aeromovel_twin.control import trajectory_kernel as K
-from aeromovel_twin.control.trajectory_kernel import CompiledTrajectoryController
 from aeromovel_twin.control.trip_sequencer import BRAKE_PHASES
 from aeromovel_twin.model.params import AeromovelParams, LineParams
 from aeromovel_twin import topics as T
 
-__all__ = ["TrajectoryControllerNode", "main"]
+__all__ = ["TrajectoryControllerNode", "main", "PPU_PRESSURE"]
 
 COMMAND_TOPICS = {key: (topic, String if key in T.STRING_COMMANDS else Float64)
                   for key, topic in T.COMMANDS.items()}
-_PPU = K.O_CMD + K.C_PPU         # the one string command (ppu_mode) in the outputs
-#: the compiled controller's input slots of the measurements
-_INPUT_SLOTS = {"position_m": K.I_X, "speed_mps": K.I_V, "p1al_pa": K.I_P1, "p2al_pa": K.I_P2,
-                "ppu_distribution_pa": K.I_PD}
-assert [k for k in K.COMMAND_KEYS if COMMAND_TOPICS[k][1] is String] == ["ppu_mode"]
+#: the PPU distribution pressure the cascade reads (the one place to name its topic)
+PPU_PRESSURE = T.PPU_DISTRIBUTION
 
 
 @dataclass(frozen=True)
@@ -51,6 +50,9 @@ class TrajectoryNodeParams(Section):
 
 NODE_DEFAULTS = TrajectoryNodeParams().to_dict()
 _SECTIONS = {"profile": ProfileLimits, "cascade": CascadeParams}
+_MEASURED = (("position_m", T.MEASURED_POSITION), ("speed_mps", T.MEASURED_SPEED),
+             ("p1al_pa", T.MEASURED_P1AL), ("p2al_pa", T.MEASURED_P2AL),
+             ("ppu_distribution_pa", PPU_PRESSURE))
 
 
 class TrajectoryControllerNode:
@@ -58,68 +60,49 @@ class TrajectoryControllerNode:
 
     Parameters: ``profile.*`` (``control.profile.ProfileLimits``: v_max_mps 12, a_max_mps2 1,
     j_max_mps3 1), ``cascade.*`` (``control.propulsion.CascadeParams``: mode 0 = Vp1 aperture,
-    1 = blower speed; the gains), ``tick_s`` [s], ``republish_period_s`` [s] and ``air_brake_stand_in`` (1 = also brake in the
-    braking phases with ``AirBrakeStandIn``, for a graph without the brake controller), the line
-    ``line.*`` (the ``/**`` section). The controller's model of the pneumatics is the default
-    ``AeromovelParams`` on that line (a design model: it never reads the plant's parameters or its
-    mass; the mass comes from ``cascade.nominal_mass_kg`` until ``/aeromovel/control/mass_estimate``
-    arrives).
-    With numba on (``twin_numerics.jit.ENABLED``) and ``air_brake_stand_in`` 0 the tick runs compiled
-    (``control.trajectory_kernel.CompiledTrajectoryController``: the same references and commands,
-    bit for bit, as ``control.trajectory.TrajectoryController``, which runs otherwise).
+    1 = blower speed; the gains), ``tick_s`` [s], ``republish_period_s`` [s] and
+    ``air_brake_stand_in`` (1 = also brake in the braking phases with ``AirBrakeStandIn``, for a
+    graph without the brake controller), the line ``line.*`` (the ``/**`` section). The
+    controller's model of the pneumatics is the default ``AeromovelParams`` on that line (a design
+    model: it never reads the plant's parameters or its mass; the mass comes from
+    ``cascade.nominal_mass_kg`` until ``/aeromovel/control/mass_estimate`` arrives).
 
     Subscribes the phase and set-point of the sequencer (``/aeromovel/trip/phase``,
     ``/aeromovel/trip/setpoint``), the measured position, speed and piston-face pressures
-    (``/aeromovel/measured/...``), the PPU distribution pressure and the mass estimate. Every tick
-    (once a phase, a set-point and a measurement have arrived) computes, and publishes on change
-    and all again every ``republish_period_s`` (0.25 s: within the plant's 0.5 s command watchdog),
-    ``/aeromovel/trajectory/reference`` [x_ref, v_ref, a_ref, target, segment] and the commands it
-    owns in that phase (contract7.md: vp1, va1, va2, ppu_mode, blower speed, brake in waiting and
-    propelling; ppu_mode and blower speed only in braking/stopped/done; nothing in safe_stop).
+    (``/aeromovel/measured/...``), the PPU distribution pressure (``PPU_PRESSURE``) and the mass
+    estimate. Every tick (once a phase, a set-point and a measurement have arrived) computes, and
+    publishes on change and all again every ``republish_period_s`` (0.25 s: within the plant's
+    0.5 s command watchdog), ``/aeromovel/trajectory/reference`` [x_ref, v_ref, a_ref, target,
+    segment] and the commands it owns in that phase (vp1, va1, va2, ppu_mode, blower speed, brake
+    in waiting and propelling; ppu_mode and blower speed only in braking/stopped/done; nothing in
+    safe_stop). A malformed set-point, measurement or mass estimate is ignored with a throttled
+    warning.
     """
 
     def __init__(self, node):
         self.node = node
-        self._log = node.get_logger()
         values = declare_params(node, [{"profile": ProfileLimits(), "cascade": CascadeParams()},
                                        TrajectoryNodeParams(), {"line": LineParams()}],
                                 on_change=self._on_parameter)
         tick = values.pop("tick_s")
-        stand_in = values.pop("air_brake_stand_in")
+        stand_in = int(values.pop("air_brake_stand_in"))
         self._out = OnChange(values.pop("republish_period_s"))
-        self._owned = None       # the ownership code (trajectory_kernel.OWNED_KEYS) of the last tick
-        self._last = None        # the outputs of the last tick
-        line = LineParams.from_dict(values["line"])
-        self.model_params = AeromovelParams(line=line)
-        # the tick compiled (control.trajectory_kernel, the same results) unless numba is off or
-        # the Python stand-in brake shares the Python cascade
-        cls = CompiledTrajectoryController if jit.ENABLED and not int(stand_in) else TrajectoryController
-        self.ctl = cls(ProfileLimits.from_dict(values["profile"]),
-                       CascadeParams.from_dict(values["cascade"]), self.model_params)
-        self.brake = AirBrakeStandIn(self.ctl.cascade) if int(stand_in) else None
-        # the compiled controller ticks on the inputs the callbacks fill and hands its output
-        # vector over as it is (tick_list)
-        self._flat = self.brake is None and isinstance(self.ctl, K.CompiledTrajectoryController)
-        # its inputs, written through a memoryview (half numpy's cost a value)
-        self._inputs = memoryview(self.ctl.inputs) if self._flat else None
+        self._owned = None       # the command keys owned at the last tick
+        self.model_params = AeromovelParams(line=LineParams.from_dict(values["line"]))
+        self.ctl = TrajectoryController(ProfileLimits.from_dict(values["profile"]),
+                                        CascadeParams.from_dict(values["cascade"]), self.model_params)
+        self.brake = AirBrakeStandIn(self.ctl.cascade) if stand_in else None
         self._clock = node.get_clock()
         self._phase = None
-        self._phase_code = None
-        self._ready = False
         self._setpoint = None
         self._meas = {}
         self._warned = WarningThrottle(node)
         self._ref_pub = node.create_publisher(Float64MultiArray, T.TRAJECTORY_REFERENCE, 10)
-        pubs = {k: node.create_publisher(cls, topic, 10) for k, (topic, cls) in COMMAND_TOPICS.items()}
-        # per ownership code (control.trajectory_kernel.OWNED_KEYS): (key, slot in the outputs, publisher)
-        self._owned_pubs = {code: tuple((k, K.COMMAND_SLOTS[k], pubs[k]) for k in keys)
-                            for code, keys in K.OWNED_KEYS.items()}
+        self._pubs = {k: node.create_publisher(cls, topic, 10) for k, (topic, cls) in COMMAND_TOPICS.items()}
         node.create_subscription(String, T.PHASE, self._on_phase, 10)
         node.create_subscription(Float64MultiArray, T.TRIP_SETPOINT, self._on_setpoint, 10)
-        for key, topic in (("position_m", T.MEASURED_POSITION), ("speed_mps", T.MEASURED_SPEED),
-                           ("p1al_pa", T.MEASURED_P1AL), ("p2al_pa", T.MEASURED_P2AL),
-                           ("ppu_distribution_pa", T.PPU_DISTRIBUTION)):
-            node.create_subscription(Float64, topic, self._on_meas(key), 10)
+        for key, topic in _MEASURED:
+            node.create_subscription(Float64, topic, self._on_meas(key, topic), 10)
         node.create_subscription(Float64, T.MASS_ESTIMATE, self._on_mass, 10)
         node.create_timer(float(tick), self._tick)
 
@@ -129,112 +112,87 @@ class TrajectoryControllerNode:
         cross-field checks may refuse it); the cascade uses it from the next tick, the profile
         limits from the next planned leg."""
         sec, _, key = name.partition(".")
-        cls = _SECTIONS[sec]
         current = self.ctl.limits if sec == "profile" else self.ctl.cascade.p
-        new = cls.from_dict({**current.to_dict(), key: value})
+        new = _SECTIONS[sec].from_dict({**current.to_dict(), key: value})
         if sec == "profile":
             self.ctl.limits = new
         else:
             self.ctl.cascade.p = new
 
+    # -- inputs -----------------------------------------------------------------------------
     def _on_phase(self, msg):
         self._phase = str(msg.data)
-        self._phase_code = K.phase_code(self._phase)
 
     def _on_setpoint(self, msg):
         d = msg.data
         try:
             target, stop_now = d[0], d[1]
-            ok = target - target + stop_now - stop_now == 0.0     # both finite
-        except (TypeError, IndexError):
+            ok = math.isfinite(target) and math.isfinite(stop_now)
+        except (TypeError, IndexError, ValueError):
             ok = False
         if ok:
-            self._setpoint = (target, stop_now)
-            inputs = self._inputs
-            if inputs is not None:
-                inputs[K.I_TARGET] = target
-                inputs[K.I_STOP_NOW] = 1.0 if stop_now else 0.0
+            self._setpoint = (float(target), float(stop_now))
         else:
             self._warned.warning(T.TRIP_SETPOINT, f"{T.TRIP_SETPOINT}: malformed set-point "
                                  f"{list(d)!r} rejected (accepted [target_m, stop_now] finite)")
 
-    def _on_meas(self, key):
+    def _on_meas(self, key, topic):
         meas = self._meas
-        inputs = self._inputs
-        slot = _INPUT_SLOTS[key]
-        pd = key == "ppu_distribution_pa"
 
         def cb(msg):
             v = msg.data
-            if math.isfinite(v):
-                meas[key] = v
-                if inputs is not None:
-                    inputs[slot] = v
-                    if pd:
-                        inputs[K.I_HAVE_PD] = 1.0
+            if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v):
+                meas[key] = float(v)
+            else:
+                self._warned.warning(topic, f"{topic}: value {v!r} is not a finite number: ignored")
         return cb
 
     def _on_mass(self, msg):
-        inputs = self._inputs
-        if inputs is not None:  # handed to set_mass by the next tick (trajectory_kernel.step)
-            inputs[K.I_MASS] = msg.data
-            inputs[K.I_MASS_NEW] = 1.0
+        v = msg.data
+        if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v):
+            self.ctl.set_mass(float(v))
         else:
-            self.ctl.set_mass(msg.data)
+            self._warned.warning(T.MASS_ESTIMATE, f"{T.MASS_ESTIMATE}: value {v!r} is not a finite "
+                                 "number: ignored")
+
+    # -- the tick ---------------------------------------------------------------------------
+    def _ready(self):
+        """A phase, a set-point and the position and pressure measurements have arrived."""
+        meas = self._meas
+        return (self._phase is not None and self._setpoint is not None and "position_m" in meas
+                and "p1al_pa" in meas and "p2al_pa" in meas)
 
     def _tick(self):
-        now_ns = self._clock.now().nanoseconds
-        o = self._compute(now_ns)
-        if o is not None:
-            self._publish(now_ns, o)
-
-    def _compute(self, now_ns):
-        """The controller's outputs at ``now_ns`` [ns] (``trajectory_kernel.outputs_list`` order),
-        or None until a phase, a set-point and the measurements have arrived."""
+        if not self._ready():
+            return
         meas = self._meas
-        if not self._ready:     # a phase, a set-point and the measurements (once: they stay)
-            if self._phase is None or self._setpoint is None or "position_m" not in meas \
-                    or "p1al_pa" not in meas or "p2al_pa" not in meas:
-                return None
-            meas.setdefault("speed_mps", 0.0)
-            self._ready = True
+        meas.setdefault("speed_mps", 0.0)
+        now_ns = self._clock.now().nanoseconds
         t = now_ns * 1e-9
         phase = self._phase
-        if self._flat:
-            o = self.ctl.tick_list(t, self._phase_code)      # on the inputs the callbacks filled
-        else:
-            ref, cmd = self.ctl.update(t, phase, self._setpoint, meas)
-            if self.brake is not None and (phase in BRAKE_PHASES or phase.startswith("stopped")
-                                           or phase == "done"):
-                cmd.update(self.brake.step(t, phase, ref[:3], ref[4], meas["position_m"],
-                                           meas["speed_mps"], meas["p1al_pa"], meas["p2al_pa"]))
-            o = K.outputs_list(ref, cmd)
-        return o
+        ref, cmd = self.ctl.update(t, phase, self._setpoint, meas)
+        if self.brake is not None and (phase in BRAKE_PHASES or phase.startswith("stopped")
+                                       or phase == "done"):
+            cmd.update(self.brake.step(t, phase, ref[:3], ref[4], meas["position_m"],
+                                       meas["speed_mps"], meas["p1al_pa"], meas["p2al_pa"]))
+        self._publish(now_ns, ref, cmd)
 
-    def _publish(self, now_ns, o):
-        """The reference and the owned commands of the outputs ``o``: on change, and all every
+    def _publish(self, now_ns, ref, cmd):
+        """The reference and the owned commands ``cmd``: on change, and all every
         ``republish_period_s``."""
         out = self._out
-        everything = out.begin(now_ns)
-        last = self._last
-        if not everything and o == last:
-            return              # every value as sent or checked last tick (a NaN never compares equal)
-        self._last = o
-        changed = out.changed
-        ref = o[:5]             # (a new list each tick: OnChange keeps it as sent)
-        if changed("reference", ref):
+        out.begin(now_ns)
+        if out.changed("reference", tuple(ref)):
             self._ref_pub.publish(Float64MultiArray(data=array('d', ref)))
-        owned = o[K.O_OWNED]
+        owned = tuple(cmd)
         if owned != self._owned:
             # another controller may have set these topics meanwhile: send them all again
             out.forget()
             self._owned = owned
-        elif not everything and o[K.O_CMD:K.O_OWNED] == last[K.O_CMD:K.O_OWNED]:
-            return              # the commands as sent or checked last tick
-        for key, i, pub in self._owned_pubs[owned]:
-            v = o[i]
-            if changed(key, v):
-                pub.publish(String(data=K.PPU_MODES[int(v)]) if i == _PPU else Float64(data=v))
+        for key, v in cmd.items():
+            if out.changed(key, v):
+                self._pubs[key].publish(String(data=v) if key in T.STRING_COMMANDS
+                                        else Float64(data=float(v)))
 
 
 def main(args=None):
