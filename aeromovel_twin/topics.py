@@ -52,3 +52,4 @@ MASS_ESTIMATE = "/aeromovel/control/mass_estimate"          # Float64, kg
 MEASURED_WHEEL_SPEEDS = "/aeromovel/measured/wheel_speeds"  # Float64MultiArray, rad/s per truck
 ABS_ACTIVE = "/aeromovel/control/abs_active"              # Bool: the ABS is releasing a truck (brake controller)
 WHEEL_SLIP = "/aeromovel/control/wheel_slip"                # Float64MultiArray: measured slip per truck (brake controller)
+TRIP_FAULT = "/aeromovel/trip/fault"                        # String: the sequencer's supervision fault ("" = none; "missed_stop: ...")

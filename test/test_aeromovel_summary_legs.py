@@ -99,3 +99,69 @@ def test_open_loop_empty_vehicle_is_reported_short_of_fazenda():
     assert gf["to"] == "Fazenda" and gf["reached"] is False
     assert gf["stop_error_m"] < -2.0
     print(f"open loop, 5620 kg: stop {gf['stop_position_m']} m, error {gf['stop_error_m']} m")
+
+
+def _feed_motion(det, t0, x0, v_of_t, T, phase_at=()):
+    """Feed position and speed from t0 for T seconds with speed v_of_t(tau) (Euler), and the phase
+    messages ``phase_at`` [(tau, phase)]; returns (t, x) at the end."""
+    phases = sorted(phase_at)
+    t, x = t0, x0
+    for k in range(int(round(T / DT)) + 1):
+        tau = k * DT
+        while phases and phases[0][0] <= tau + 1e-9:
+            det.feed(TOPICS["phase"], t0 + tau, phases.pop(0)[1])
+        v = float(v_of_t(tau))
+        det.feed(TOPICS["position"], t0 + tau, x)
+        det.feed(TOPICS["speed"], t0 + tau, v)
+        x += v * DT
+        t = t0 + tau
+    return t, x
+
+
+def _bump(dist, T):
+    """A speed bump over T seconds covering ``dist`` (signed)."""
+    return lambda tau: (2.0 * dist / T) * np.sin(np.pi * min(tau, T) / T) ** 2
+
+
+def test_a_creep_after_a_missed_stop_is_part_of_the_leg_not_a_new_one():
+    """The sequencer's missed stop: the vehicle stops 1.5 m past Fazenda, creeps back at up to
+    0.5 m/s (faster than the summary's 'moving' speed), stops 0.05 m past it: one leg, ending at
+    the declared arrival, with the final position."""
+    det = TripEvents(GEO, wheel_radius_m=0.25)
+    t, x = _feed_motion(det, 0.0, 0.0, _bump(656.5, 60.0), 62.0,
+                        [(0.0, "gf_pull"), (40.0, "gf_braking"), (61.5, "missed_stop")])
+    t, x = _feed_motion(det, t + DT, x, _bump(-1.45, 5.8), 8.0,
+                        [(0.0, "fg_pull"), (3.0, "fg_braking"), (7.5, "stopped_fazenda")])
+    res = det.result()
+    (leg,) = res["legs"]
+    assert leg["from"] == "Gasometro" and leg["to"] == "Fazenda"
+    assert leg["stop_position_m"] == pytest.approx(655.05, abs=0.01)
+    assert leg["arrival_s"] == pytest.approx(62.05 + 5.8, abs=0.4)       # the creep's end
+    assert "warnings" not in res
+
+
+def test_a_wobble_at_a_declared_stop_is_not_a_leg():
+    """After the declared arrival (and in done) a settle of the vehicle faster than the summary's
+    'moving' speed opens no leg (it used to read "Gasometro -> Fazenda stopped 621.34 m short")."""
+    det = TripEvents(GEO, wheel_radius_m=0.25)
+    t, x = _feed_motion(det, 0.0, 0.0, _bump(655.0, 60.0), 62.0,
+                        [(0.0, "gf_pull"), (40.0, "gf_braking"), (61.5, "stopped_fazenda")])
+    _feed_motion(det, t + DT, x, lambda tau: 0.3 * np.sin(np.pi * tau / 1.0) if tau < 2.0 else 0.0,
+                 3.0, [(0.0, "done")])
+    res = det.result()
+    assert len(res["legs"]) == 1 and "warnings" not in res
+
+
+def test_an_overshoot_is_reported_past_the_station_and_a_line_departure_from_the_line():
+    """A resume from a stop on the line near Fazenda that overshoots by 5 m reads "line ->
+    Fazenda stopped 5.00 m past Fazenda", not "Fazenda -> Fazenda"; a stop before it reads
+    "short of"."""
+    for stop_x, word in ((660.0, "past"), (648.0, "short of")):
+        det = TripEvents(GEO, wheel_radius_m=0.25)
+        _feed_motion(det, 0.0, 604.0, _bump(stop_x - 604.0, 20.0), 22.0,
+                     [(0.0, "gf_pull"), (10.0, "gf_braking"), (21.5, "stopped_fazenda")])
+        res = det.result()
+        (leg,) = res["legs"]
+        assert leg["from"] == "line" and leg["to"] == "Fazenda"
+        (w,) = res["warnings"]
+        assert f"line -> Fazenda stopped {abs(stop_x - 655.0):.2f} m {word} Fazenda" in w

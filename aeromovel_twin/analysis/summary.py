@@ -17,24 +17,32 @@ Events (each ``{"name", "t_s", "x_m"}``, x_m the true vehicle position at that t
   ``V_MOVING_MPS`` without falling back below ``V_STOP_MPS`` (opens a leg; a brake or buffer wobble
   after a stop is not a departure).
 
-Legs (one per departure; issue 7 item 5, the same keys in the open-loop and the closed-loop graph):
+Legs (one per departure; issue 7 item 5, the same keys in the open-loop and the closed-loop graph).
+A leg ends at a DECLARED arrival: the trip phase (``/aeromovel/trip/phase``) becoming ``stopped_*``
+or ``done`` (the sequencer declares a station arrival only inside its arrival window); a stop
+before that (a missed stop) and the recovery creep after it belong to the leg, and a departure
+while the phase is ``stopped_*`` or ``done`` (a wobble at rest) opens no leg. Without phase
+messages a leg ends at its ``stopped`` event.
 
-* ``from``: the station nearest to the departure position; ``to``: the TARGET station: the station
-  nearest to the trajectory reference's ``target_m`` when a reference (``/aeromovel/trajectory/
-  reference``) is published during the leg (closed loop), else the next station in the direction of
-  travel (open loop); ``target_m`` its position;
-* ``departure_s``, ``arrival_s`` (the ``stopped`` event; None if the run ended first),
-  ``trip_time_s`` (arrival - departure), ``stop_position_m`` (true position at the stop),
-  ``stop_error_m`` (signed, reached - target), ``reached`` (|stop_error_m| <= ``REACHED_TOL_M``);
-  a leg that stops farther than that from its station is NOT reported as reached: ``reached`` is
-  False and ``result()["warnings"]`` has a line with the target and the reached position;
+* ``from``: the station within ``REACHED_TOL_M`` of the departure position, else ``line`` (a
+  resume after a stop between stations); ``to``: the TARGET station: the station nearest to the
+  trajectory reference's ``target_m`` when a reference (``/aeromovel/trajectory/reference``) is
+  published during the leg (closed loop), else the next station in the direction of travel (open
+  loop); ``target_m`` its position;
+* ``departure_s``, ``arrival_s`` (the last ``stopped`` event of the leg; None if the run ended
+  first), ``trip_time_s`` (arrival - departure), ``stop_position_m`` (true position at the declared
+  arrival), ``stop_error_m`` (signed, reached - target), ``reached`` (|stop_error_m| <=
+  ``REACHED_TOL_M``); a leg that stops farther than that from its station is NOT reported as
+  reached: ``reached`` is False and ``result()["warnings"]`` has a line with the target and the
+  reached position, "stopped 28.00 m short of Fazenda" or "... past Fazenda" along the direction
+  of travel;
 * ``max_speed_mps`` (largest |v|); ``max_abs_acceleration_mps2`` and ``max_abs_jerk_mps3``: the
   comfort figures from the TRUE plant acceleration, filtered over ``COMFORT_WINDOW_S`` (0.5 s) by a
   moving mean, the jerk as the time derivative of that mean ((a(t) - a(t - 0.5 s)) / 0.5 s);
 * ``speed_tracking_rms_mps`` / ``speed_tracking_max_mps``: v_ref - v (true speed) over the leg
   while a reference is published (None without one);
 * ``blower_energy_kwh``: the blower shaft power integrated (trapezoidal rule) from the end of the
-  previous leg (the run start for the first leg) to the arrival, so that the legs add up;
+  previous leg (the run start for the first leg) to its end, so that the legs add up;
 * ``abs_active_s``: time with the ABS active (``/aeromovel/control/abs_active``, any truthy sample
   held until the next; 0 when nothing publishes it); ``max_wheel_slip``: largest |creep| of eq. (4),
   (v - w r) / max(|v|, |w r|), over the trucks from the TRUE wheel speeds while |v| >= 0.3 m/s.
@@ -95,6 +103,11 @@ def line_geometry(params=None) -> dict:
     }
 
 
+def _declared(phase: str) -> bool:
+    """The trip phase is a declared stop (``stopped_*``, ``done``)."""
+    return phase.startswith("stopped") or phase == "done"
+
+
 class TripEvents:
     """Pure event and leg detector; feed it (topic, t_s, value) in time order."""
 
@@ -123,6 +136,9 @@ class TripEvents:
         self._p = None
         self._energy_j = 0.0    # blower energy since the last arrival [J]
         self._v = None          # last true speed [m/s]
+        self._stop_t = None     # the last stop of the open leg [s]
+        self._rest_t = None     # the last time |v| fell below V_STOP_MPS [s]
+        self._v_prev_abs = None
 
     # -- helpers ----------------------------------------------------------------------------
     def _event(self, name, t_s, x_m=None):
@@ -153,6 +169,8 @@ class TripEvents:
             value = str(value)
             if not self.phases or self.phases[-1][1] != value:
                 self.phases.append((float(t_s), value))
+                if _declared(value) and self._leg is not None and self._stop_t is not None:
+                    self._close_leg(float(t_s))
         elif topic == TOPICS["ppu_mode"]:
             mode = str(value)
             if self._mode == "pull" and mode == "push":
@@ -191,7 +209,7 @@ class TripEvents:
         mean = self._acc_sum / len(buf)
         leg = self._leg
         full = buf and t_s - buf[0][0] >= COMFORT_WINDOW_S - 0.1 - 1e-9
-        if leg is not None and leg["arrival_s"] is None:
+        if leg is not None and not self._at_rest:
             leg["max_abs_acceleration_mps2"] = max(leg["max_abs_acceleration_mps2"], abs(mean))
             if self._acc_mean is not None and t_s > self._acc_mean[0] and full:
                 j = (mean - self._acc_mean[1]) / (t_s - self._acc_mean[0])
@@ -201,7 +219,7 @@ class TripEvents:
     def _wheels(self, w):
         leg = self._leg
         v = self._v
-        if leg is None or leg["arrival_s"] is not None or v is None or abs(v) < SLIP_MIN_SPEED_MPS:
+        if leg is None or self._at_rest or v is None or abs(v) < SLIP_MIN_SPEED_MPS:
             return
         r = self.wheel_radius_m
         for wi in w:
@@ -245,13 +263,21 @@ class TripEvents:
                 self._pending = (t_s, self._x)          # maybe a departure ...
             elif self._pending is not None and s < V_STOP_MPS:
                 self._pending = None                    # ... or only a settling wobble
-            if self._pending is not None and s > V_MOVING_MPS:
+            if self._pending is not None and s > V_MOVING_MPS and self._leg is not None:
+                self._pending = None                    # moving on in the open leg (a creep)
+                self._at_rest = False
+            elif self._pending is not None and s > V_MOVING_MPS and self.phases \
+                    and _declared(self.phases[-1][1]):
+                self._pending = None                    # a wobble at a declared stop: no leg
+            elif self._pending is not None and s > V_MOVING_MPS:
                 t0, x0 = self._pending                  # confirmed: the leg starts at t0
                 self._pending = None
                 self._at_rest = False
                 self._event("departure", t0, x0)
                 to = self._target_station(x0, v)
-                self._leg = {"from": self._nearest_station(x0), "to": to,
+                near = self._nearest_station(x0)
+                at = near is not None and x0 is not None and abs(self.stations[near] - x0) <= REACHED_TOL_M
+                self._leg = {"from": near if at else "line", "to": to, "_x0": x0,
                              "target_m": self.stations.get(to),
                              "departure_s": round(float(t0), 4), "arrival_s": None,
                              "trip_time_s": None, "stop_position_m": None, "stop_error_m": None,
@@ -262,7 +288,7 @@ class TripEvents:
                              "_se2": 0.0, "_n": 0, "_emax": 0.0}
                 self.legs.append(self._leg)
         leg = self._leg
-        if leg is not None and leg["arrival_s"] is None:
+        if leg is not None and not self._at_rest:
             leg["max_speed_mps"] = max(leg["max_speed_mps"], round(s, 4))
             ref = self._ref
             if ref is not None and t_s - ref[0] <= REF_FRESH_S:
@@ -270,6 +296,9 @@ class TripEvents:
                 leg["_se2"] += e * e
                 leg["_n"] += 1
                 leg["_emax"] = max(leg["_emax"], abs(e))
+        if s < V_STOP_MPS and self._v_prev_abs is not None and self._v_prev_abs >= V_STOP_MPS:
+            self._rest_t = t_s                  # (a creep's end too, slower than V_MOVING_MPS)
+        self._v_prev_abs = s
         if s > V_MOVING_MPS:
             self._moving = True
         elif self._moving and s < V_STOP_MPS:
@@ -277,15 +306,25 @@ class TripEvents:
             self._at_rest = True
             self._event("stopped", t_s)
             if self._leg is not None:
-                if self._t_p is not None and t_s > self._t_p:   # power held up to the arrival
-                    self._energy_j += self._p * (t_s - self._t_p)
-                    self._t_p = t_s
-                self._leg.update(arrival_s=round(float(t_s), 4),
-                                 trip_time_s=round(float(t_s) - self._leg["departure_s"], 4),
-                                 stop_position_m=None if self._x is None else round(self._x, 4),
-                                 blower_energy_kwh=round(self._energy_j / 3.6e6, 6))
-                self._energy_j = 0.0
-                self._leg = None
+                self._stop_t = t_s
+                if not self.phases or _declared(self.phases[-1][1]):
+                    self._close_leg(t_s)        # no sequencer (or the phase came first)
+
+    def _close_leg(self, t_s):
+        """The open leg ends at t_s [s] (a declared arrival): arrival at its last stop, the position
+        now, the energy up to now."""
+        leg = self._leg
+        t_arr = self._stop_t if self._rest_t is None else max(self._stop_t, self._rest_t)
+        if self._t_p is not None and t_s > self._t_p:   # power held up to the end of the leg
+            self._energy_j += self._p * (t_s - self._t_p)
+            self._t_p = t_s
+        leg.update(arrival_s=round(float(t_arr), 4),
+                   trip_time_s=round(float(t_arr) - leg["departure_s"], 4),
+                   stop_position_m=None if self._x is None else round(self._x, 4),
+                   blower_energy_kwh=round(self._energy_j / 3.6e6, 6))
+        self._energy_j = 0.0
+        self._leg = None
+        self._stop_t = None
 
     # -- output -----------------------------------------------------------------------------
     def result(self) -> dict:
@@ -297,6 +336,7 @@ class TripEvents:
             leg = dict(leg)
             if leg["blower_energy_kwh"] is None:     # run ended before the arrival
                 leg["blower_energy_kwh"] = round(self._energy_j / 3.6e6, 6)
+            x0 = leg.pop("_x0", None)
             tref = leg.pop("_target_ref", None)
             if tref is not None:                     # closed loop: the reference's target
                 leg["to"] = self._nearest_station(tref)
@@ -315,10 +355,12 @@ class TripEvents:
                 leg["stop_error_m"] = round(err, 4)
                 leg["reached"] = abs(err) <= REACHED_TOL_M
                 if not leg["reached"]:
+                    from aeromovel_twin.control.trip_sequencer import stop_verdict
+                    direction = leg["target_m"] - x0 if x0 is not None else err
                     warnings.append(
-                        f"leg {i + 1} {leg['from']} -> {leg['to']} stopped {abs(err):.2f} m "
-                        f"{'short of' if err * (leg['target_m'] - (self.stations.get(leg['from']) or 0.0)) < 0 else 'past'} "
-                        f"{leg['to']}: target {leg['target_m']:.2f} m, reached {leg['stop_position_m']:.2f} m "
+                        f"leg {i + 1} {leg['from']} -> {leg['to']} stopped "
+                        f"{stop_verdict(leg['stop_position_m'], leg['target_m'], direction, leg['to'])}: "
+                        f"target {leg['target_m']:.2f} m, reached {leg['stop_position_m']:.2f} m "
                         f"(tolerance {REACHED_TOL_M:g} m)")
             legs.append(leg)
         out = {"events": list(self.events), "legs": legs}

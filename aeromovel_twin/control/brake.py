@@ -53,7 +53,7 @@ __all__ = ["BrakeControlParams", "StopReference", "BrakeMeasurements", "BrakeCom
            "stop_distance", "stop_plan", "stop_at", "atmospheric_valve_opening"]
 
 BRAKING_PHASES = ("gf_braking", "fg_braking", "safe_stop")
-HOLD_PHASES = ("stopped_fazenda", "stopped_gasometro", "stopped_line", "done")
+HOLD_PHASES = ("stopped_fazenda", "stopped_gasometro", "stopped_line", "missed_stop", "done")
 
 
 def stop_distance(u0, a, j):

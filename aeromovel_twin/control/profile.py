@@ -18,6 +18,12 @@ the largest v with d_acc(v) + d_dec(v) = D (bisection: both increase with v). Th
 the station (segment 2) may have its own, gentler limits d_max/jd_max: it is flown by the brake
 controller with the air cushion and the discs.
 
+``plan_from_state(x0, v0, target, limits)``: the same from a moving state (a re-plan while the
+vehicle moves: a new target): a speed change from v0 to the peak speed (up within a_max/j_max, or
+down to v_max), the cruise, the deceleration to rest on the target; the peak speed is v_max when
+the distance allows, else the largest with d_change(v0 -> vp) + d_dec(vp) = D; if even a
+deceleration at once overshoots, the shortest stop (``plan_stop``).
+
 ``plan_stop(x0, v0, a0, limits)``: the shortest comfortable stop from a moving state (a re-plan on
 an ``immediate`` stop request): jerk -J to -A_p, constant -A_p, jerk +J to a = 0 exactly at v = 0.
 
@@ -31,8 +37,8 @@ from dataclasses import dataclass
 
 from twin_spec import ParameterError, Section, param
 
-__all__ = ["ProfileLimits", "Profile", "plan_rest_to_rest", "plan_stop", "ACCELERATE", "CRUISE",
-           "DECELERATE", "HOLD"]
+__all__ = ["ProfileLimits", "Profile", "plan_rest_to_rest", "plan_from_state", "plan_stop",
+           "ACCELERATE", "CRUISE", "DECELERATE", "HOLD"]
 
 ACCELERATE, CRUISE, DECELERATE, HOLD = 0, 1, 2, 3
 
@@ -170,6 +176,62 @@ def plan_rest_to_rest(t0_s, x0_m, target_m, limits: ProfileLimits | None = None)
               (max(cruise, 0.0), 0.0, CRUISE),
               (tjd, -sd, DECELERATE), (tad, 0.0, DECELERATE), (tjd, sd, DECELERATE)]
     return Profile(t0_s, x0_m, 0.0, 0.0, pieces, target_m)
+
+
+def plan_from_state(t0_s, x0_m, v0_mps, target_m, limits: ProfileLimits | None = None) -> Profile:
+    """Jerk-limited profile from (x0_m, v0_mps) at acceleration 0 to rest on target_m, starting at
+    t0_s: ``plan_rest_to_rest`` when v0 is 0; a speed along the line away from the target is taken
+    as 0 (the vehicle is at rest within the measurement). The speed change at the start is an
+    ACCELERATE piece (up) or a CRUISE piece (down to v_max); the stop is DECELERATE."""
+    lim = limits if limits is not None else ProfileLimits()
+    V, A, J = _check_limits(lim)
+    Ad, Jd = _decel_limits(lim)
+    for k, val in (("x0_m", x0_m), ("v0_mps", v0_mps), ("target_m", target_m), ("t0_s", t0_s)):
+        if not math.isfinite(float(val)):
+            raise ParameterError(k, val, "a finite number")
+    sgn = 1.0 if target_m >= x0_m else -1.0
+    u0 = max(sgn * float(v0_mps), 0.0)          # speed towards the target
+    if u0 <= 0.0:
+        return plan_rest_to_rest(t0_s, x0_m, target_m, lim)
+    D = abs(float(target_m) - float(x0_m))
+
+    def change(u):
+        """(duration [s], distance [m]) of the speed change u0 -> u (a symmetric S-curve: its mean
+        speed is the mean of the two)."""
+        up = u >= u0
+        tj, ta = _t_change(abs(u - u0), A if up else Ad, J if up else Jd)
+        T = 2.0 * tj + ta
+        return T, 0.5 * (u0 + u) * T
+
+    def dist(u):
+        return change(u)[1] + _d_change(u, Ad, Jd)
+
+    if _d_change(u0, Ad, Jd) > D and u0 <= V:     # cannot stop on the target any more
+        prof = plan_stop(t0_s, x0_m, sgn * u0, 0.0, lim)
+        return prof
+    if dist(V) <= D or u0 > V:
+        vp = V
+    else:
+        lo, hi = u0, V
+        for _ in range(100):
+            mid = 0.5 * (lo + hi)
+            if dist(mid) <= D:
+                lo = mid
+            else:
+                hi = mid
+        vp = lo
+    if vp < u0 and dist(vp) > D:                 # slowing to v_max already overshoots
+        return plan_stop(t0_s, x0_m, sgn * u0, 0.0, lim)
+    up = vp >= u0
+    tj, ta = _t_change(abs(vp - u0), A if up else Ad, J if up else Jd)
+    seg0 = ACCELERATE if up else CRUISE
+    s0 = sgn * (J if up else -Jd)
+    tjd, tad = _t_change(vp, Ad, Jd)
+    cruise = (D - dist(vp)) / vp if vp > 0.0 else 0.0
+    sd = sgn * Jd
+    pieces = [(tj, s0, seg0), (ta, 0.0, seg0), (tj, -s0, seg0), (max(cruise, 0.0), 0.0, CRUISE),
+              (tjd, -sd, DECELERATE), (tad, 0.0, DECELERATE), (tjd, sd, DECELERATE)]
+    return Profile(t0_s, x0_m, sgn * u0, 0.0, pieces, target_m)
 
 
 def plan_stop(t0_s, x0_m, v0_mps, a0_mps2=0.0, limits: ProfileLimits | None = None) -> Profile:

@@ -5,10 +5,12 @@ phase and the set-point (target_m, stop_now) the closed-loop sequencer hands out
 signals; it returns (reference, commands):
 
 * reference = [x_ref_m, v_ref_mps, a_ref_mps2, target_m, segment] (the contract's
-  ``/aeromovel/trajectory/reference``): the profile (``control.profile``) planned rest-to-rest from
-  the measured position to the target when a propelling phase starts (departure, resume after a
-  stop or a re-arm), re-planned as a comfort stop from the current reference state when stop_now
-  rises (``immediate`` stop request); segment 3 (hold) at the target when no leg is in progress;
+  ``/aeromovel/trajectory/reference``): the profile (``control.profile``) planned from the
+  MEASURED position and speed to the target when a propelling phase starts (departure, resume
+  after a stop, a re-arm, a recovery creep) or the target changes (``plan_from_state``), with the
+  set-point's speed limit when it gives one (the creep); re-planned as a comfort stop from the
+  measured position and speed when stop_now rises (``immediate`` stop request, ``plan_stop``);
+  segment 3 (hold) at the target when no leg is in progress;
 * commands: the keys this controller owns in that phase (contract): in waiting and the propelling
   phases vp1, va1, va2, ppu_mode, blower_speed_radps, brake_pressure_pa (from the cascade,
   ``control.propulsion.CascadeController``); in the braking/stopped/done phases only ppu_mode and
@@ -19,14 +21,37 @@ from __future__ import annotations
 
 import math
 
-from aeromovel_twin.control.profile import HOLD, ProfileLimits, plan_rest_to_rest, plan_stop
+from dataclasses import replace
+
+from aeromovel_twin.control.profile import HOLD, ProfileLimits, plan_from_state, plan_stop
 from aeromovel_twin.control.propulsion import CascadeController, CascadeParams
 from aeromovel_twin.control.trip_sequencer import PROPEL_PHASES
 
-__all__ = ["TrajectoryController", "OWNED_ALWAYS", "OWNED_PROPELLING"]
+__all__ = ["TrajectoryController", "OWNED_ALWAYS", "OWNED_PROPELLING", "setpoint_problem"]
 
 OWNED_PROPELLING = ("vp1", "va1", "va2", "ppu_mode", "blower_speed_radps", "brake_pressure_pa")
 OWNED_ALWAYS = ("ppu_mode", "blower_speed_radps")
+
+
+def setpoint_problem(setpoint, line):
+    """None when ``setpoint`` = (target_m, stop_now[, speed_limit_mps]) is one the sequencer can
+    send on ``line`` (a ``LineParams``): finite, the target a position between the stations
+    (the line in service), stop_now 0 or 1, the speed limit >= 0 (0: the profile's own); else
+    what is wrong with it (one line)."""
+    try:
+        vals = [float(q) for q in setpoint]
+    except (TypeError, ValueError):
+        return f"{setpoint!r}: accepted [target_m, stop_now 0|1, speed_limit_mps >= 0 (optional)]"
+    if len(vals) not in (2, 3) or not all(math.isfinite(q) for q in vals):
+        return f"{list(vals)!r}: accepted [target_m, stop_now 0|1, speed_limit_mps >= 0 (optional)], finite"
+    lo, hi = sorted((line.gasometro_m, line.fazenda_m))
+    if not lo <= vals[0] <= hi:
+        return f"target {vals[0]:g} m outside the line (accepted {lo:g} .. {hi:g} m, the stations)"
+    if vals[1] not in (0.0, 1.0):
+        return f"stop_now {vals[1]:g}: accepted 0 or 1"
+    if len(vals) == 3 and vals[2] < 0.0:
+        return f"speed limit {vals[2]:g} m/s: accepted >= 0 (0 = the profile's own)"
+    return None
 
 
 class TrajectoryController:
@@ -43,6 +68,7 @@ class TrajectoryController:
         self._xr = 0.0
         self.cascade = CascadeController(cascade, plant)
         self.profile = None
+        self._goal = None               # the target the profile was planned for
         self._phase = None
         self._stop_now = False
         self._last_ppu = "pull"
@@ -51,8 +77,14 @@ class TrajectoryController:
     def set_mass(self, m_kg):
         self.cascade.set_mass(m_kg)
 
-    def _plan(self, t, x, target):
-        self.profile = plan_rest_to_rest(0.0, x, target, self.limits)
+    def _plan(self, x, v, target, speed_limit):
+        """The leg from the measured state (x [m], v [m/s]) to target [m], within the profile
+        limits and speed_limit [m/s] (0: none)."""
+        lim = self.limits
+        if speed_limit > 0.0 and speed_limit < lim.v_max_mps:
+            lim = replace(lim, v_max_mps=speed_limit)
+        self.profile = plan_from_state(0.0, x, v, target, lim)
+        self._goal = target
         self._tau = 0.0
         self._dir = 1.0 if target >= x else -1.0
         self._xr = x
@@ -72,24 +104,29 @@ class TrajectoryController:
         self._tau += rate * dt
 
     def update(self, t_s, phase, setpoint, meas):
-        """meas: dict with position_m, speed_mps, p1al_pa, p2al_pa and optionally
+        """setpoint: (target_m, stop_now[, speed_limit_mps]) (``setpoint_problem`` is None for
+        it); meas: dict with position_m, speed_mps, p1al_pa, p2al_pa and optionally
         ppu_distribution_pa. Returns (reference list of 5 floats, commands dict)."""
         t = float(t_s)
         target, stop_now = float(setpoint[0]), bool(setpoint[1])
+        speed_limit = float(setpoint[2]) if len(setpoint) > 2 else 0.0
         x = float(meas["position_m"])
         v = float(meas["speed_mps"])
         entering = phase != self._phase
         if phase in PROPEL_PHASES:
             replan = (entering and self._phase not in PROPEL_PHASES) or self.profile is None \
-                or abs(self.profile.target_m - target) > 1e-6 and not self._stop_now
+                or abs(self._goal - target) > 1e-6 and not self._stop_now
             if replan and not stop_now:
-                self._plan(t, x, target)
+                self._plan(x, v, target, speed_limit)
             if stop_now and not self._stop_now and self.profile is not None:
-                xr, vr, ar, _ = self.profile.sample(self._tau)
-                self.profile = plan_stop(0.0, xr, vr, ar, self.limits)
+                # the comfort stop from the measured state (the reference's acceleration: the
+                # measured one is not a controller input)
+                ar = self.profile.sample(self._tau)[2]
+                self.profile = plan_stop(0.0, x, v, ar, self.limits)
+                self._goal = self.profile.target_m
                 self._tau = 0.0
-                self._dir = 1.0 if vr >= 0.0 else -1.0
-                self._xr = xr
+                self._dir = 1.0 if v >= 0.0 else -1.0
+                self._xr = x
         self._stop_now = stop_now
         self._phase = phase
         self._advance_clock(t, x)

@@ -35,7 +35,8 @@ from aeromovel_twin.model.params import LineParams
 
 __all__ = ["TripSequencerParams", "TripSequencer", "OpenLoopBrake", "BrakeController",
            "ClosedLoopParams", "ClosedLoopSequencer", "STOP_REQUESTS", "CLOSED_LOOP_PHASES",
-           "PropulsionController", "PHASES", "LINE_KEYS"]
+           "PROPEL_PHASES", "BRAKE_PHASES", "PropulsionController", "PHASES", "LINE_KEYS",
+           "station_name", "stop_verdict"]
 
 #: the sequencer's fields that are line positions: always taken from a LineParams (``from_line``)
 LINE_KEYS = ("ppu_m", "gasometro_m", "fazenda_m")
@@ -258,13 +259,15 @@ class TripSequencer:
 
 
 # ---------------------------------------------------------------------------------------------
-# Closed-loop mode (issue 7, item 3)
+# Closed-loop mode (issue 7, item 3; supervision: issue 22, item 5)
 
 STOP_REQUESTS = ("next_station", "immediate", "cancel")
 #: phases in which the trajectory controller propels (it owns vp1, va1, va2 and the brake)
 PROPEL_PHASES = ("gf_pull", "gf_push", "fg_pull", "fg_push")
 BRAKE_PHASES = ("gf_braking", "fg_braking")
-CLOSED_LOOP_PHASES = PHASES + ("stopped_line", "safe_stop")
+#: stopped between stations after an ``immediate`` request; stopped outside the station's arrival
+#: window (a fault, then the recovery creep)
+CLOSED_LOOP_PHASES = PHASES + ("stopped_line", "missed_stop", "safe_stop")
 
 
 @dataclass(frozen=True)
@@ -278,6 +281,32 @@ class ClosedLoopParams(Section):
                                  description="after a plant fault: time at rest with the controllers alive before the sequencer re-arms the plant [s]")
     alive_timeout_s: float = param(0.5, 0.0, 60.0, unit="s",
                                    description="a controller whose reference is older than this counts as absent [s]")
+    arrival_window_m: float = param(0.30, 0.0, 10.0, unit="m",
+                                    description="an arrival is declared only at rest within +-this of the station [m]")
+    missed_stop_wait_s: float = param(2.0, 0.0, 600.0, lo_open=False, unit="s",
+                                      description="time at rest in missed_stop before the recovery creep [s]")
+    creep_speed_mps: float = param(0.3, 0.0, 5.0, unit="m/s",
+                                   description="speed limit of the recovery creep to the station [m/s]")
+    max_creeps: int = param(3, 0, 100, lo_open=False, integer=True,
+                            description="recovery creeps per station before the vehicle stays in missed_stop (a cancel request allows as many again)")
+    braking_decel_min_mps2: float = param(0.5, 0.0, 5.0, unit="m/s^2",
+                                          description="a reference's braking segment is accepted only where the measured speed needs at least this deceleration to stop at its target [m/s^2]")
+    braking_slack_m: float = param(5.0, 0.0, 1000.0, lo_open=False, unit="m",
+                                   description="distance added to that stopping distance (tracking error, slow approaches) [m]")
+    target_tolerance_m: float = param(1.0, 0.0, 100.0, lo_open=False, unit="m",
+                                      description="a reference's target farther than this from the leg's station is inconsistent (unless stopping on the line) [m]")
+
+
+def station_name(leg: str) -> str:
+    """The station a leg goes to: ``gf`` -> Fazenda, ``fg`` -> Gasometro."""
+    return "Fazenda" if leg == "gf" else "Gasometro"
+
+
+def stop_verdict(x_m: float, target_m: float, direction: float, station: str) -> str:
+    """Where a stop at x_m ended against target_m for a travel in ``direction`` (+1 towards +x):
+    "0.40 m past Fazenda", "302.00 m short of Fazenda"."""
+    err = (x_m - target_m) * (1.0 if direction >= 0.0 else -1.0)
+    return f"{abs(err):.2f} m {'past' if err > 0.0 else 'short of'} {station}"
 
 
 class ClosedLoopSequencer:
@@ -285,23 +314,39 @@ class ClosedLoopSequencer:
 
     The loops themselves run in the controller nodes; this keeps the phases of the open-loop
     procedure (``PHASES``) plus ``stopped_line`` (stopped between stations after an ``immediate``
-    stop request) and ``safe_stop`` (the plant reported a fault: it holds its safe state). Each
-    ``step(t_s, x_m, v_mps, segment, ref_age_s)`` returns (phase, setpoint, rearm) where setpoint =
-    (target_m, stop_now) for the trajectory controller (stop_now = 1: re-plan a comfortable stop
-    from the current reference) and rearm is True on the one tick at which the plant is re-armed.
+    stop request), ``missed_stop`` (stopped outside the arrival window of the station) and
+    ``safe_stop`` (the plant reported a fault: it holds its safe state). Each
+    ``step(t_s, x_m, v_mps, segment, ref_age_s, ref_target_m)`` (the MEASURED position and speed,
+    the trajectory reference's segment, age and target) returns (phase, setpoint, rearm) where
+    setpoint = (target_m, stop_now, speed_limit_mps) for the trajectory controller (stop_now = 1:
+    re-plan a comfortable stop from the measured state; speed_limit_mps > 0: plan the leg with
+    at most this speed, the recovery creep; 0: the profile's own limit) and rearm is True on the
+    one tick at which the plant is re-armed.
 
     * waiting -> gf_pull at ``start_s``; ``*_pull`` -> ``*_push`` once past the PPU junction by
       ``closed_loop.inversion_after_ppu_m``; propelling -> ``*_braking`` when the reference's
-      segment becomes 2 (decelerate); braking -> stopped when |v| < stop_speed_mps for stop_hold_s;
-      at the station the dwell, then the return leg (``round_trip``) or ``done``.
-    * stop requests (``request(kind)``): ``next_station``: the vehicle stops at the station it is
-      going to and stays there (no further departure) until ``cancel``; ``immediate``: stop_now is
-      set, the trajectory controller plans a comfort stop, the brake controller takes it to rest
-      (``stopped_line``); ``cancel`` clears a request and, stopped between stations, resumes the leg.
+      segment becomes 2 (decelerate), if that is consistent with the state: its target is the
+      leg's station within ``target_tolerance_m`` (or any target while an immediate stop is
+      latched) and the measured speed needs at least ``braking_decel_min_mps2`` to stop there,
+      v^2 / (2 d) + ``braking_slack_m`` >= the distance left; an inconsistent one is rejected
+      (``rejected`` says why, for the node's throttled warning);
+    * braking -> stopped when |v| < stop_speed_mps for stop_hold_s: ``stopped_<station>`` only
+      within +-``arrival_window_m`` of the station; an immediate stop elsewhere is ``stopped_line``;
+      any other stop is ``missed_stop``: ``fault_text`` names it ("missed_stop: stopped 0.40 m past
+      Fazenda ..."), and after ``missed_stop_wait_s`` at rest the sequencer sends the vehicle
+      creeping to the station (the propelling phase of the direction it must move in, speed limit
+      ``creep_speed_mps``), at most ``max_creeps`` times; at the station the dwell, then the return
+      leg (``round_trip``) or ``done``;
+    * stop requests (``request(kind)``) latch in every phase: ``next_station``: the vehicle stops at
+      the station it is going to and stays there; ``immediate``: stop_now is set (while propelling
+      the trajectory controller plans a comfort stop and the brake controller takes it to rest,
+      ``stopped_line``; while braking the stop goes on; at rest the vehicle stays); either blocks
+      every departure (start, dwell end, resume, creep) until ``cancel``, which clears both and,
+      stopped between stations, resumes the leg;
     * ``fault(reason)`` (the plant's status): -> safe_stop. Once the vehicle is at rest for
       ``rearm_after_s`` and a controller reference is fresh again (ref_age_s <= alive_timeout_s),
-      the sequencer re-arms the plant and resumes the leg from where the vehicle stands (a
-      controller that comes back never resumes silently: the phase only leaves safe_stop here).
+      the sequencer re-arms the plant and resumes the leg from where the vehicle stands (or stays
+      at rest, ``stopped_line``, while a stop request is latched).
     """
 
     def __init__(self, params: TripSequencerParams | None = None,
@@ -313,11 +358,17 @@ class ClosedLoopSequencer:
         self.transitions = []
         self.leg = "gf"                 # the leg in progress or the next one
         self.hold_at_station = False    # next_station request pending/served
-        self.stop_now = False
+        self.stop_now = False           # immediate request latched
         self.faulted = False
         self.fault_reason = ""
+        #: the supervision fault in force ("missed_stop: ..."; "" when none)
+        self.fault_text = ""
+        #: why this step rejected the reference (None when it did not)
+        self.rejected = None
         self._slow_since = None
         self._line_stop = False         # the braking in progress is an immediate stop
+        self._creeping = False          # the leg in progress is a recovery creep
+        self._creeps = 0                # recovery creeps to this station so far
 
     # -- events -----------------------------------------------------------------------------
     def request(self, kind: str) -> bool:
@@ -327,12 +378,13 @@ class ClosedLoopSequencer:
         if kind == "next_station":
             self.hold_at_station = True
         elif kind == "immediate":
+            self.stop_now = True
             if self.phase in PROPEL_PHASES:
-                self.stop_now = True
                 self._line_stop = True
         else:
             self.hold_at_station = False
             self.stop_now = False
+            self._creeps = 0
         return True
 
     def fault(self, reason: str) -> None:
@@ -343,6 +395,11 @@ class ClosedLoopSequencer:
 
     def target_m(self) -> float:
         return self.p.fazenda_m if self.leg == "gf" else self.p.gasometro_m
+
+    def setpoint(self):
+        """(target_m, stop_now, speed_limit_mps) of the current state."""
+        return (self.target_m(), 1.0 if self.stop_now else 0.0,
+                self.c.creep_speed_mps if self._creeping else 0.0)
 
     # -- state machine ----------------------------------------------------------------------
     def _enter(self, phase, t):
@@ -359,59 +416,115 @@ class ClosedLoopSequencer:
         self._slow_since = None
         return False
 
-    def _past_ppu(self, x):
-        """True once x is past the PPU junction (in the direction of the leg) by
-        ``inversion_after_ppu_m``."""
-        if self.leg == "gf":
+    def _direction(self):
+        return 1.0 if self.leg == "gf" else -1.0
+
+    def _past_ppu(self, x, direction):
+        """True once x is past the PPU junction (in ``direction``) by ``inversion_after_ppu_m``."""
+        if direction > 0.0:
             return x >= self.p.ppu_m + self.c.inversion_after_ppu_m
         return x <= self.p.ppu_m + -self.c.inversion_after_ppu_m
 
-    def _propel_phase(self, x):
-        """pull before the PPU junction (in the direction of the leg), push after it."""
-        return f"{self.leg}_{'push' if self._past_ppu(x) else 'pull'}"
+    def _propel_phase(self, x, direction=None):
+        """pull before the PPU junction (in the direction of motion), push after it."""
+        d = self._direction() if direction is None else direction
+        return f"{'gf' if d > 0.0 else 'fg'}_{'push' if self._past_ppu(x, d) else 'pull'}"
 
-    def step(self, t_s, x_m, v_mps, segment=None, ref_age_s=math.inf):
+    def _moving_direction(self):
+        """+1 / -1: the direction of the propelling or braking phase in progress."""
+        return 1.0 if self.phase.startswith("gf") else -1.0
+
+    def _may_depart(self):
+        return not self.stop_now and not self.hold_at_station
+
+    def _braking_consistent(self, x, v, ref_target):
+        """None when a reference's segment 2 fits the state, else why not."""
+        c = self.c
+        target = self.target_m() if ref_target is None else float(ref_target)
+        if not math.isfinite(target):
+            return f"segment 2 with a target {target!r}"
+        if not self.stop_now and abs(target - self.target_m()) > c.target_tolerance_m:
+            return (f"segment 2 towards {target:.2f} m, the leg goes to {station_name(self.leg)} "
+                    f"at {self.target_m():.2f} m")
+        left = (target - x) * self._moving_direction()
+        reach = v * v / (2.0 * c.braking_decel_min_mps2) if c.braking_decel_min_mps2 > 0.0 else math.inf
+        if left > reach + c.braking_slack_m:
+            return (f"segment 2 with {left:.1f} m left to {target:.2f} m at {abs(v):.2f} m/s "
+                    f"(accepted within {reach + c.braking_slack_m:.1f} m)")
+        return None
+
+    def _arrive(self, t, x):
+        """At rest after a braking phase: the station, the line stop or a missed stop."""
+        station = station_name(self.leg)
+        target = self.target_m()
+        if abs(x - target) <= self.c.arrival_window_m:
+            self._line_stop = False
+            self._creeping = False
+            self._creeps = 0
+            self.fault_text = ""
+            self._enter("stopped_fazenda" if self.leg == "gf" else "stopped_gasometro", t)
+        elif self._line_stop:
+            self._line_stop = False
+            self._creeping = False
+            self._enter("stopped_line", t)
+        else:
+            self._creeping = False
+            self.fault_text = (f"missed_stop: stopped {stop_verdict(x, target, self._direction(), station)}"
+                               f" at {x:.2f} m (arrival window +-{self.c.arrival_window_m:g} m)")
+            self._enter("missed_stop", t)
+
+    def step(self, t_s, x_m, v_mps, segment=None, ref_age_s=math.inf, ref_target_m=None):
         p, c = self.p, self.c
         t, x, v = float(t_s), float(x_m), float(v_mps)
         rearm = False
+        self.rejected = None
         if not (math.isfinite(t) and math.isfinite(x) and math.isfinite(v)):
-            return self.phase, (self.target_m(), 1.0 if self.stop_now else 0.0), False
+            return self.phase, self.setpoint(), False
         ph = self.phase
         if self.faulted and ph not in ("safe_stop", "done"):
-            self.stop_now = False
             self._line_stop = False
+            self._creeping = False
             self._enter("safe_stop", t)
         elif ph == "safe_stop":
             if self._stopped(t, v) and t - self.phase_t0 >= c.rearm_after_s \
                     and ref_age_s <= c.alive_timeout_s:
                 rearm = True
                 self.faulted = False
+                self._enter(self._propel_phase(x) if self._may_depart() else "stopped_line", t)
+        elif ph == "waiting":
+            if t >= p.start_s and self._may_depart():
+                self.leg = "gf"
                 self._enter(self._propel_phase(x), t)
-        elif ph == "waiting" and t >= p.start_s and not self.hold_at_station:
-            self.leg = "gf"
-            self._enter(self._propel_phase(x), t)
         elif ph in PROPEL_PHASES:
             # segment 2 (decelerate): round(segment) == 2, i.e. 1.5 <= segment <= 2.5 (halves to
             # even); False for NaN and inf
             if segment is not None and 1.5 <= segment <= 2.5:
-                self._enter(f"{self.leg}_braking", t)
-            elif ph.endswith("pull") and self._past_ppu(x):
+                why = self._braking_consistent(x, v, ref_target_m)
+                if why is None:
+                    self._enter(f"{ph[:2]}_braking", t)
+                else:
+                    self.rejected = why
+            if self.phase == ph and ph.endswith("pull") and self._past_ppu(x, self._moving_direction()):
+                self._enter(self._propel_phase(x, self._moving_direction()), t)
+        elif ph in BRAKE_PHASES:
+            if self._stopped(t, v):
+                self._arrive(t, x)
+        elif ph == "stopped_line":
+            if self._may_depart():
                 self._enter(self._propel_phase(x), t)
-        elif ph in BRAKE_PHASES and self._stopped(t, v):
-            if self._line_stop:      # an immediate stop: rests until ``cancel`` (at once if given)
-                self._line_stop = False
-                self._enter("stopped_line", t)
-            else:
-                self._enter("stopped_fazenda" if self.leg == "gf" else "stopped_gasometro", t)
-        elif ph == "stopped_line" and not self.stop_now and not self.hold_at_station:
-            self._enter(self._propel_phase(x), t)
-        elif ph == "stopped_fazenda" and not self.hold_at_station:
+        elif ph == "missed_stop":
+            if self._stopped(t, v) and t - self.phase_t0 >= c.missed_stop_wait_s \
+                    and not self.stop_now and self._creeps < c.max_creeps:
+                self._creeps += 1
+                self._creeping = True
+                self._enter(self._propel_phase(x, 1.0 if self.target_m() > x else -1.0), t)
+        elif ph == "stopped_fazenda" and not self.hold_at_station and not self.stop_now:
             if p.round_trip and t - self.phase_t0 >= p.dwell_s:
                 self.leg = "fg"
                 self._enter(self._propel_phase(x), t)
             elif not p.round_trip and t - self.phase_t0 >= p.final_dwell_s:
                 self._enter("done", t)
         elif ph == "stopped_gasometro" and t - self.phase_t0 >= p.final_dwell_s \
-                and not self.hold_at_station:
+                and self._may_depart():
             self._enter("done", t)
-        return self.phase, (self.target_m(), 1.0 if self.stop_now else 0.0), rearm
+        return self.phase, self.setpoint(), rearm

@@ -65,8 +65,11 @@ NODE_DEFAULTS = BrakeNodeParams().to_dict()
 _SECTIONS = {"brake_control": BrakeControlParams, "abs": AbsParams, "mass_estimator": MassEstimatorParams}
 
 
-def _finite_number(v):
-    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+def finite_number(v) -> bool:
+    """v is a finite int or float (not a bool)."""
+    if type(v) is float:                # the usual case first
+        return v - v == 0.0             # (inf - inf and NaN are NaN)
+    return isinstance(v, int) and not isinstance(v, bool)
 
 
 class BrakeControllerNode:
@@ -117,7 +120,7 @@ class BrakeControllerNode:
 
         def cb(msg):
             v = msg.data
-            if _finite_number(v):
+            if finite_number(v):
                 setattr(m, key, float(v))
             else:
                 self._warn(topic, f"value {v!r} is not a finite number: ignored")

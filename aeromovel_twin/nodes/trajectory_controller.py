@@ -19,8 +19,9 @@ from twin_spec import Section, param
 
 from aeromovel_twin.control.profile import ProfileLimits
 from aeromovel_twin.control.propulsion import AirBrakeStandIn, CascadeParams
-from aeromovel_twin.control.trajectory import TrajectoryController
+from aeromovel_twin.control.trajectory import TrajectoryController, setpoint_problem
 from aeromovel_twin.control.trip_sequencer import BRAKE_PHASES
+from aeromovel_twin.nodes.brake_controller import finite_number
 from aeromovel_twin.model.params import AeromovelParams, LineParams
 from aeromovel_twin import topics as T
 
@@ -68,7 +69,9 @@ class TrajectoryControllerNode:
     ``cascade.nominal_mass_kg`` until ``/aeromovel/control/mass_estimate`` arrives).
 
     Subscribes the phase and set-point of the sequencer (``/aeromovel/trip/phase``,
-    ``/aeromovel/trip/setpoint``), the measured position, speed and piston-face pressures
+    ``/aeromovel/trip/setpoint`` [target_m, stop_now, speed_limit_mps]; a set-point off the line,
+    with stop_now other than 0 or 1 or malformed is rejected with a throttled warning,
+    ``control.trajectory.setpoint_problem``), the measured position, speed and piston-face pressures
     (``/aeromovel/measured/...``), the PPU distribution pressure (``PPU_PRESSURE``) and the mass
     estimate. Every tick (once a phase, a set-point and a measurement have arrived) computes, and
     publishes on change and all again every ``republish_period_s`` (0.25 s: within the plant's
@@ -125,23 +128,19 @@ class TrajectoryControllerNode:
 
     def _on_setpoint(self, msg):
         d = msg.data
-        try:
-            target, stop_now = d[0], d[1]
-            ok = math.isfinite(target) and math.isfinite(stop_now)
-        except (TypeError, IndexError, ValueError):
-            ok = False
-        if ok:
-            self._setpoint = (float(target), float(stop_now))
+        problem = setpoint_problem(d, self.model_params.line)
+        if problem is None:
+            self._setpoint = tuple(float(q) for q in d)
         else:
             self._warned.warning(T.TRIP_SETPOINT, f"{T.TRIP_SETPOINT}: malformed set-point "
-                                 f"{list(d)!r} rejected (accepted [target_m, stop_now] finite)")
+                                 f"rejected: {problem}")
 
     def _on_meas(self, key, topic):
         meas = self._meas
 
         def cb(msg):
             v = msg.data
-            if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v):
+            if finite_number(v):
                 meas[key] = float(v)
             else:
                 self._warned.warning(topic, f"{topic}: value {v!r} is not a finite number: ignored")
@@ -149,7 +148,7 @@ class TrajectoryControllerNode:
 
     def _on_mass(self, msg):
         v = msg.data
-        if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v):
+        if finite_number(v):
             self.ctl.set_mass(float(v))
         else:
             self._warned.warning(T.MASS_ESTIMATE, f"{T.MASS_ESTIMATE}: value {v!r} is not a finite "

@@ -56,12 +56,15 @@ class TripSequencerNode:
     commands when they change, once at the start and every ``republish_period_s`` (0 = never).
 
     Closed loop: also subscribes ``/aeromovel/trajectory/reference`` (segment 2 starts the braking
-    phase), ``/aeromovel/plant/status`` (``fault: ...`` -> ``safe_stop``) and
+    phase when it is consistent with the state; an inconsistent or malformed reference is rejected
+    with a throttled warning), ``/aeromovel/plant/status`` (``fault: ...`` -> ``safe_stop``) and
     ``/aeromovel/trip/stop_request`` (``next_station`` | ``immediate`` | ``cancel``; anything else is
     rejected with a throttled warning); publishes the phase and ``/aeromovel/trip/setpoint``
-    [target_m, stop_now] on change and every ``republish_period_s``, and ``/aeromovel/plant/rearm`` True when it re-arms the plant
-    after a fault (at rest for ``closed_loop.rearm_after_s``, both controllers alive again: a
-    reference and a mass estimate younger than ``closed_loop.alive_timeout_s``).
+    [target_m, stop_now, speed_limit_mps] on change and every ``republish_period_s``,
+    ``/aeromovel/trip/fault`` (the supervision fault, "" when none: a missed stop) on change and
+    with the phase, and ``/aeromovel/plant/rearm`` True when it re-arms the plant after a fault (at
+    rest for ``closed_loop.rearm_after_s``, both controllers alive again: a reference and a mass
+    estimate younger than ``closed_loop.alive_timeout_s``).
     """
 
     def __init__(self, node):
@@ -98,10 +101,12 @@ class TripSequencerNode:
         else:
             self.sequencer = ClosedLoopSequencer(params, ClosedLoopParams.from_dict(closed))
             self._segment = None
+            self._ref_target = None
             self._ref_ns = None
             self._brake_ns = None
             self._rejected = WarningThrottle(node)
             self._setpoint_pub = node.create_publisher(Float64MultiArray, T.TRIP_SETPOINT, 10)
+            self._fault_pub = node.create_publisher(String, T.TRIP_FAULT, 10)
             self._rearm_pub = node.create_publisher(Bool, T.PLANT_REARM, 10)
             node.create_subscription(Float64MultiArray, T.TRAJECTORY_REFERENCE, self._on_ref, 10)
             # the brake controller's heartbeat: its mass estimate, published every tick
@@ -121,11 +126,18 @@ class TripSequencerNode:
     # -- closed loop ------------------------------------------------------------------------
     def _on_ref(self, msg):
         d = msg.data
-        if len(d) >= 5:
-            segment = d[4]
-            if segment - segment == 0.0:        # finite
-                self._segment = segment
-                self._ref_ns = self._clock.now().nanoseconds
+        try:
+            ok = len(d) == 5 and math.isfinite(d[3]) and math.isfinite(d[4])
+        except TypeError:
+            ok = False
+        if not ok:
+            self._rejected.warning(T.TRAJECTORY_REFERENCE, f"{T.TRAJECTORY_REFERENCE}: {list(d)!r} "
+                                   "rejected (accepted [x_ref_m, v_ref_mps, a_ref_mps2, target_m, "
+                                   "segment], target and segment finite)")
+            return
+        self._ref_target = d[3]
+        self._segment = d[4]
+        self._ref_ns = self._clock.now().nanoseconds
 
     def _on_brake_alive(self, msg):
         self._brake_ns = self._clock.now().nanoseconds
@@ -156,7 +168,12 @@ class TripSequencerNode:
         # both controllers must be alive (fresh reference AND fresh brake heartbeat) to re-arm
         age = (max(now_ns - self._ref_ns, now_ns - self._brake_ns) * 1e-9
                if self._ref_ns is not None and self._brake_ns is not None else math.inf)
-        return self.sequencer.step(now_ns * 1e-9, self._x, self._v, self._segment, age)
+        seq = self.sequencer
+        out = seq.step(now_ns * 1e-9, self._x, self._v, self._segment, age, self._ref_target)
+        if seq.rejected:
+            self._rejected.warning("reference", f"{T.TRAJECTORY_REFERENCE}: rejected in phase "
+                                   f"{seq.phase}: {seq.rejected}")
+        return out
 
     def _publish_closed(self, now_ns, phase, setpoint, rearm):
         """The re-arm, and the phase and set-point on change and every ``republish_period_s``."""
@@ -170,10 +187,20 @@ class TripSequencerNode:
         if everything or last.get("phase") != phase:
             self._phase_pub.publish(String(data=str(phase)))
             last["phase"] = phase
-        # setpoint: (target_m, stop_now), floats (ClosedLoopSequencer.step)
+        # setpoint: (target_m, stop_now, speed_limit_mps), floats (ClosedLoopSequencer.step)
         if everything or last.get("setpoint") != setpoint:
             self._setpoint_pub.publish(Float64MultiArray(data=array('d', setpoint)))
             last["setpoint"] = setpoint
+        fault = self.sequencer.fault_text
+        if fault != last.get("fault", ""):
+            if fault:
+                self._log.warning(f"{fault}: recovery creep after "
+                                  f"{self.sequencer.c.missed_stop_wait_s:g} s at rest")
+            else:
+                self._log.info("supervision fault cleared")
+        if everything or fault != last.get("fault", ""):
+            self._fault_pub.publish(String(data=fault))
+            last["fault"] = fault
         if everything:
             self._last_pub_ns = now_ns
 

@@ -1,0 +1,275 @@
+"""Supervision of the closed loop as a people mover needs it (issue 22, item 5): the mode logic
+(control.trip_sequencer.ClosedLoopSequencer), the trajectory controller's set-point and re-plan
+rules (control.trajectory), the nodes' handling of bad messages, on the pure classes and on the
+closed-loop graph (local backend, deterministic)."""
+import io
+import math
+
+import numpy as np
+import pytest
+
+from twin_runtime.graph import build_local
+from twin_runtime.msg import Float64, Float64MultiArray, String
+
+from aeromovel_twin import topics as T
+from aeromovel_twin.analysis.closed_loop import run_graph
+from aeromovel_twin.control.profile import ProfileLimits
+from aeromovel_twin.control.trajectory import TrajectoryController
+from aeromovel_twin.control.trip_sequencer import ClosedLoopParams, ClosedLoopSequencer, TripSequencerParams
+from aeromovel_twin.model.params import AeromovelParams, LineParams
+
+LINE = LineParams()
+DT = 0.05
+
+
+class _Drive:
+    """Steps a ClosedLoopSequencer on a scripted vehicle state, one 0.05 s tick at a time."""
+
+    def __init__(self, **closed):
+        self.seq = ClosedLoopSequencer(TripSequencerParams.from_line(LINE, dwell_s=10.0),
+                                       ClosedLoopParams(**closed))
+        self.t = 0.0
+        self.out = None
+
+    def tick(self, x, v, segment=1.0, ref_target=None, n=1):
+        for _ in range(n):
+            kw = {} if ref_target is None else {"ref_target_m": ref_target}
+            self.out = self.seq.step(self.t, x, v, segment, 0.0, **kw)
+            self.t += DT
+        return self.out[0]
+
+    def to_braking(self):
+        """Depart, pass the PPU, reach the station approach: the phase is gf_braking."""
+        assert self.tick(0.0, 0.0) == "gf_pull"
+        assert self.tick(LINE.ppu_m + 5.0, 12.0) == "gf_push"
+        assert self.tick(600.0, 10.0, segment=2.0) == "gf_braking"
+
+    def rest(self, x, seconds=2.0):
+        return self.tick(x, 0.0, segment=3.0, n=int(round(seconds / DT)))
+
+
+# -- stop requests latch in every phase --------------------------------------------------------
+
+def test_an_immediate_request_during_braking_keeps_the_vehicle_at_the_station_until_cancel():
+    d = _Drive()
+    d.to_braking()
+    assert d.seq.request("immediate")
+    assert d.rest(LINE.fazenda_m) == "stopped_fazenda"
+    assert d.rest(LINE.fazenda_m, 30.0) == "stopped_fazenda"        # dwell is 10 s: no departure
+    assert d.out[1][1] == 1.0                                         # stop_now held
+    d.seq.request("cancel")
+    assert d.tick(LINE.fazenda_m, 0.0, segment=3.0) == "fg_pull"
+
+
+def test_an_immediate_request_during_the_dwell_blocks_the_departure_until_cancel():
+    d = _Drive()
+    d.to_braking()
+    assert d.rest(LINE.fazenda_m) == "stopped_fazenda"
+    d.seq.request("immediate")
+    assert d.rest(LINE.fazenda_m, 30.0) == "stopped_fazenda"
+    d.seq.request("cancel")
+    assert d.tick(LINE.fazenda_m, 0.0, segment=3.0) == "fg_pull"
+
+
+def test_an_immediate_request_before_the_start_blocks_the_start():
+    d = _Drive()
+    d.seq.request("immediate")
+    assert d.tick(0.0, 0.0, segment=3.0, n=20) == "waiting"
+    d.seq.request("cancel")
+    assert d.tick(0.0, 0.0, segment=3.0) == "gf_pull"
+
+
+# -- arrival only inside the window, else missed_stop with a fault and a recovery creep ---------
+
+def test_a_stop_far_from_the_station_is_a_missed_stop_with_a_fault_not_an_arrival():
+    d = _Drive()
+    d.to_braking()
+    assert d.rest(353.0) == "missed_stop"
+    assert "missed_stop" in d.seq.fault_text and "302.00 m short of Fazenda" in d.seq.fault_text
+
+
+@pytest.mark.parametrize("stop_x,phase", [(LINE.fazenda_m + 0.4, "fg_pull"),
+                                          (LINE.fazenda_m - 0.4, "gf_push")])
+def test_a_missed_stop_creeps_to_the_station_at_the_creep_speed(stop_x, phase):
+    d = _Drive(missed_stop_wait_s=2.0, creep_speed_mps=0.3)
+    d.to_braking()
+    assert d.rest(stop_x, 1.5) == "missed_stop"
+    past = stop_x > LINE.fazenda_m
+    assert f"0.40 m {'past' if past else 'short of'} Fazenda" in d.seq.fault_text
+    assert d.rest(stop_x, 2.0) == phase                               # the creep, towards the station
+    target, stop_now, v_lim = d.out[1]
+    assert target == LINE.fazenda_m and stop_now == 0.0 and v_lim == 0.3
+    # the creep's approach, then at rest inside the window: the arrival
+    assert d.tick(LINE.fazenda_m + (0.1 if past else -0.1), 0.2 * (-1 if past else 1), segment=2.0) \
+        == ("fg_braking" if past else "gf_braking")
+    assert d.rest(LINE.fazenda_m + 0.05) == "stopped_fazenda"
+    assert d.out[1][2] == 0.0                                         # no creep limit any more
+
+
+def test_a_stop_inside_the_window_is_an_arrival():
+    d = _Drive()
+    d.to_braking()
+    assert d.rest(LINE.fazenda_m + 0.29) == "stopped_fazenda" and d.seq.fault_text == ""
+
+
+# -- a reference inconsistent with the phase is rejected ---------------------------------------
+
+def test_a_braking_segment_far_from_the_target_is_rejected():
+    d = _Drive()
+    d.tick(0.0, 0.0)
+    assert d.tick(LINE.ppu_m - 130.0, 12.0, segment=2.0) == "gf_pull"   # 362 m at 12 m/s
+    assert d.seq.rejected and "segment 2" in d.seq.rejected
+    assert d.tick(LINE.ppu_m + 5.0, 12.0) == "gf_push"
+    assert d.tick(580.0, 12.0, segment=2.0, ref_target=300.0) == "gf_push"   # another target
+    assert d.tick(580.0, 12.0, segment=2.0) == "gf_braking"               # 75 m at 12 m/s: fine
+
+
+# -- set-points: on the line and consistent, re-plans from the measured state -------------------
+
+def _cruise(ctl, target=LINE.fazenda_m, until_x=300.0):
+    """Tick the controller on a vehicle that follows its reference exactly, until x >= until_x."""
+    t, x, v = 0.0, 0.0, 0.0
+    ref = None
+    while x < until_x:
+        ref, _ = ctl.update(t, "gf_push" if x > LINE.ppu_m else "gf_pull", (target, 0.0),
+                            {"position_m": x, "speed_mps": v, "p1al_pa": 1.2e5, "p2al_pa": 1.0e5})
+        x, v = ref[0], ref[1]
+        t += DT
+    return t, x, v
+
+
+def test_a_re_plan_during_cruise_starts_from_the_measured_speed():
+    ctl = TrajectoryController(ProfileLimits(), None, AeromovelParams())
+    t, x, v = _cruise(ctl)
+    assert v == pytest.approx(12.0, abs=1e-6)
+    ref, _ = ctl.update(t, "gf_pull", (600.0, 0.0),
+                        {"position_m": x, "speed_mps": v, "p1al_pa": 1.2e5, "p2al_pa": 1.0e5})
+    assert ref[1] == pytest.approx(v, abs=0.1) and ref[0] == pytest.approx(x, abs=0.7)
+    assert ref[3] == 600.0
+
+
+@pytest.mark.parametrize("setpoint,why", [((LINE.fazenda_m + 20.0, 0.0), "outside the line"),
+                                          ((LINE.gasometro_m - 5.0, 0.0), "outside the line"),
+                                          ((400.0, 0.5), "stop_now")])
+def test_a_set_point_off_the_line_or_not_0_1_is_rejected(setpoint, why):
+    from aeromovel_twin.control.trajectory import setpoint_problem
+    problem = setpoint_problem(setpoint, LINE)
+    assert problem is not None and why in problem
+    assert setpoint_problem((LINE.fazenda_m, 1.0), LINE) is None
+    assert setpoint_problem((LINE.fazenda_m, 0.0, 0.3), LINE) is None
+
+
+# -- on the graph -------------------------------------------------------------------------------
+
+def _graph_with(publish, duration_s, sets=()):
+    """The closed-loop graph with an operator node whose timer calls ``publish(t_s, pub)``."""
+    b = build_local("aeromovel_closed_loop", sets=list(sets), log_stream=io.StringIO())
+    op = b.graph.create_node("operator")
+    clock = op.get_clock()
+    pubs = {}
+
+    def pub(cls, topic, data):
+        if (cls, topic) not in pubs:
+            pubs[(cls, topic)] = op.create_publisher(cls, topic, 10)
+        pubs[(cls, topic)].publish(cls(data=data))
+    op.create_timer(DT, lambda: publish(clock.now().nanoseconds * 1e-9, pub))
+    phases = []
+    b.graph.add_listener(lambda topic, msg, t: phases.append((t * 1e-9, msg.data))
+                         if not phases or phases[-1][1] != msg.data else None, topics=[T.PHASE])
+    b.run(duration_s)
+    return b, phases
+
+
+def test_a_set_point_with_stop_now_one_half_does_not_stop_the_vehicle_between_stations():
+    def publish(t, pub):
+        if abs(t - 30.0) < 1e-6:
+            pub(Float64MultiArray, T.TRIP_SETPOINT, [LINE.fazenda_m, 0.5])
+    b, phases = _graph_with(publish, 90.0)
+    x = b.instances["aeromovel_plant"]._good["position_m"]
+    assert abs(x - LINE.fazenda_m) <= 0.30 and phases[-1][1] == "stopped_fazenda"
+    warns = [r for r in b.graph.logs if r[1] == "WARN" and T.TRIP_SETPOINT in r[3]]
+    assert warns and "stop_now" in warns[0][3]
+
+
+def test_a_target_past_the_pipe_end_is_rejected_on_the_graph():
+    def publish(t, pub):
+        if abs(t - 20.0) < 1e-6:
+            pub(Float64MultiArray, T.TRIP_SETPOINT, [LINE.pipe_end_fazenda_m + 10.0, 0.0])
+    b, phases = _graph_with(publish, 90.0)
+    assert abs(b.instances["aeromovel_plant"]._good["position_m"] - LINE.fazenda_m) <= 0.30
+    warns = [r for r in b.graph.logs if r[1] == "WARN" and T.TRIP_SETPOINT in r[3]]
+    assert warns and "outside the line" in warns[0][3]
+
+
+def test_a_single_reference_with_segment_2_does_not_latch_braking_at_362_m():
+    sent = []
+
+    def publish(t, pub):
+        x = b_ref[0].instances["aeromovel_plant"]._good["position_m"] if b_ref else 0.0
+        if not sent and x >= 362.0:
+            sent.append(t)
+            pub(Float64MultiArray, T.TRAJECTORY_REFERENCE, [x, 12.0, 0.0, LINE.fazenda_m, 2.0])
+    b_ref = []
+    b = build_local("aeromovel_closed_loop", log_stream=io.StringIO())
+    b_ref.append(b)
+    op = b.graph.create_node("operator")
+    clock = op.get_clock()
+    pub_ = op.create_publisher(Float64MultiArray, T.TRAJECTORY_REFERENCE, 10)
+    op.create_timer(DT, lambda: publish(clock.now().nanoseconds * 1e-9,
+                                        lambda cls, topic, data: pub_.publish(cls(data=data))))
+    b.run(90.0)
+    assert sent
+    assert abs(b.instances["aeromovel_plant"]._good["position_m"] - LINE.fazenda_m) <= 0.30
+    warns = [r for r in b.graph.logs if r[1] == "WARN" and r[2] == "aeromovel_trip_sequencer"]
+    assert warns and "segment 2" in warns[0][3]
+
+
+def test_a_stop_request_of_the_wrong_message_type_is_a_warning_not_an_abort():
+    def publish(t, pub):
+        if abs(t - 10.0) < 1e-6:
+            pub(Float64, T.STOP_REQUEST, 1.0)
+    b, phases = _graph_with(publish, 90.0)
+    assert phases[-1][1] == "stopped_fazenda"
+    warns = [r for r in b.graph.logs if r[1] == "WARN" and T.STOP_REQUEST in r[3]]
+    assert warns and "std_msgs/msg/String" in warns[0][3]
+
+
+def test_a_missed_stop_on_the_graph_is_a_fault_then_a_creep_into_the_window():
+    """The empty vehicle with the ambient 2 kPa below the controllers' model stops ~0.38 m past
+    Fazenda: the sequencer declares missed_stop, publishes the fault, creeps back and arrives
+    inside +-0.30 m."""
+    summary, rec = run_graph(sets=["aeromovel_plant.vehicle.mass_kg=5620.0",
+                                   "aeromovel_plant.gas.atmospheric_pressure_pa=99325.0"],
+                             duration_s=100.0)
+    phases = [p for k, p in enumerate(rec["phase"]) if k == 0 or rec["phase"][k - 1] != p]
+    assert phases[:7] == ["", "gf_pull", "gf_push", "gf_braking", "missed_stop", "fg_pull",
+                          "fg_braking"] and phases[7] == "stopped_fazenda"
+    i = rec["phase"].index("stopped_fazenda")
+    assert abs(rec["x"][i] - LINE.fazenda_m) <= 0.30 and abs(rec["v"][i]) < 0.05
+    assert any("missed_stop" in r[3] for r in rec["logs"] if r[1] == "WARN")
+    # one leg to Fazenda in the summary, ending inside the window (the creep is part of it)
+    legs = [l for l in summary["legs"] if l["to"] == "Fazenda"]
+    assert len(legs) == 1 and abs(legs[0]["stop_error_m"]) <= 0.30
+
+
+def test_resuming_after_a_line_stop_onto_a_short_leg_arrives_inside_the_window():
+    summary, rec = run_graph(requests=[(51.0, "immediate"), (64.0, "cancel")], duration_s=110.0)
+    stops = summary["legs"]
+    assert 30.0 < LINE.fazenda_m - stops[0]["stop_position_m"] < 60.0     # a short leg is left
+    i = rec["phase"].index("stopped_fazenda")
+    assert abs(rec["x"][i] - LINE.fazenda_m) <= 0.30
+
+
+def test_wheel_slide_at_departure_is_detected_and_limited():
+    """The empty vehicle on mu 0.015: the unpowered wheels cannot follow 1 m/s^2 (slip 0.38
+    without a limit); the trajectory controller sees the measured slip and limits the
+    acceleration."""
+    summary, rec = run_graph(sets=["aeromovel_plant.vehicle.mass_kg=5620.0",
+                                   "aeromovel_plant.adhesion.friction_coefficient=0.015"],
+                             duration_s=40.0)
+    r = AeromovelParams().vehicle.wheel_radius_m
+    v = rec["v"][:, None]
+    u = rec["w"] * r
+    slip = np.abs(v - u) / np.maximum(np.maximum(np.abs(v), np.abs(u)), 0.3)
+    assert slip.max() <= 0.10
+    assert any("wheel slide" in r_[3] for r_ in rec["logs"] if r_[1] == "WARN")
