@@ -260,16 +260,34 @@ def test_resuming_after_a_line_stop_onto_a_short_leg_arrives_inside_the_window()
     assert abs(rec["x"][i] - LINE.fazenda_m) <= 0.30
 
 
-def test_wheel_slide_at_departure_is_detected_and_limited():
-    """The empty vehicle on mu 0.015: the unpowered wheels cannot follow 1 m/s^2 (slip 0.38
-    without a limit); the trajectory controller sees the measured slip and limits the
-    acceleration."""
-    summary, rec = run_graph(sets=["aeromovel_plant.vehicle.mass_kg=5620.0",
-                                   "aeromovel_plant.adhesion.friction_coefficient=0.015"],
-                             duration_s=40.0)
+def _true_slip(rec):
+    """Per tick, the largest slip (4) of the trucks from the TRUE speeds (floor 0.3 m/s)."""
     r = AeromovelParams().vehicle.wheel_radius_m
     v = rec["v"][:, None]
     u = rec["w"] * r
-    slip = np.abs(v - u) / np.maximum(np.maximum(np.abs(v), np.abs(u)), 0.3)
-    assert slip.max() <= 0.10
-    assert any("wheel slide" in r_[3] for r_ in rec["logs"] if r_[1] == "WARN")
+    return (np.abs(v - u) / np.maximum(np.maximum(np.abs(v), np.abs(u)), 0.3)).max(axis=1)
+
+
+def test_wheel_slide_at_departure_is_detected_and_limited():
+    """The empty vehicle on mu 0.015: the unpowered wheels cannot follow 1 m/s^2 (their adhesion
+    caps their angular acceleration): without the limiter (slide_slip 0, the previous behaviour)
+    the slip grows to 0.38; with it the trajectory controller sees the measured slip, warns, and
+    lowers the commanded acceleration: the slip peaks at ~0.2 at departure and is held near the
+    threshold (0.1 filtered) for the rest of the acceleration; the stop is still on target."""
+    base = ["aeromovel_plant.vehicle.mass_kg=5620.0", "aeromovel_plant.adhesion.friction_coefficient=0.015"]
+    off, rec_off = run_graph(sets=base + ["aeromovel_trajectory_controller.cascade.slide_slip=0.0"],
+                             duration_s=80.0)
+    assert _true_slip(rec_off).max() > 0.3
+    summary, rec = run_graph(sets=base, duration_s=80.0)
+    slip = _true_slip(rec)
+    assert slip.max() <= 0.25 and slip[rec["t"] >= 5.0].max() <= 0.15
+    warns = [r for r in rec["logs"] if r[1] == "WARN" and "wheel slide" in r[3]]
+    assert warns and warns[0][0] * 1e-9 < 5.0
+    leg = summary["legs"][0]
+    assert abs(leg["stop_error_m"]) <= 0.05 and leg["max_abs_jerk_mps3"] <= 1.0
+
+
+def test_no_wheel_slide_is_reported_on_the_nominal_trip():
+    summary, rec = run_graph()
+    assert not [r for r in rec["logs"] if "wheel slide" in r[3]]
+    assert _true_slip(rec).max() < 0.01

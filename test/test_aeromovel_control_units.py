@@ -127,7 +127,8 @@ def test_sequencer_phases_follow_the_reference_segment_and_the_ppu():
 def test_sequencer_brakes_on_a_segment_that_rounds_to_two_and_on_nothing_else(segment, braking):
     s = _seq()
     s.step(0.0, 0.0, 0.0, 0)
-    assert s.step(1.0, 400.0, 12.0, segment)[0] == ("gf_braking" if braking else "gf_pull")
+    # 75 m before Fazenda at 12 m/s: a braking segment is consistent there (else past the PPU: push)
+    assert s.step(1.0, 580.0, 12.0, segment)[0] == ("gf_braking" if braking else "gf_push")
 
 
 def test_next_station_request_holds_at_the_station_until_cancel():

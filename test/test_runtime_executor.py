@@ -3,7 +3,7 @@ import pytest
 
 from twin_runtime.backends.local import CallbackError, LocalGraph
 from twin_runtime.msg import Float64, String
-from twin_runtime.params import GraphError, ParameterError
+from twin_runtime.params import ParameterError
 
 
 def quiet_graph():
@@ -169,15 +169,29 @@ def test_exception_in_timer_names_node():
     assert "timer callback" in str(ei.value)
 
 
-def test_publish_type_and_topic_type_are_checked():
+def test_publish_type_is_checked_and_an_endpoint_of_another_type_is_a_warning_not_a_match():
+    """A publisher checks what it is given; an endpoint of another type on an existing topic is
+    not matched with the topic's endpoints (as ROS 2): a warning naming both types, its messages
+    reach only endpoints of its own type, the listeners never see them, and the run goes on."""
     g = quiet_graph()
     n = g.create_node("n")
     pub = n.create_publisher(Float64, "/v", 10)
     with pytest.raises(TypeError):
         pub.publish(String(data="not a float"))
-    with pytest.raises(GraphError) as ei:
-        g.create_node("m").create_subscription(String, "/v", lambda m: None, 10)
-    assert "/v" in str(ei.value) and "std_msgs/msg/Float64" in str(ei.value)
+    got, got_str, heard = [], [], []
+    n.create_subscription(Float64, "/v", lambda m: got.append(m.data), 10)
+    g.add_listener(lambda topic, msg, t: heard.append(msg.data))
+    m = g.create_node("m")
+    m.create_subscription(String, "/v", lambda msg: got_str.append(msg.data), 10)
+    wrong = m.create_publisher(String, "/v", 10)
+    warns = [r for r in g.logs if r[1] == "WARN" and r[2] == "m"]
+    assert len(warns) == 2 and "/v" in warns[0][3] and "std_msgs/msg/Float64" in warns[0][3] \
+        and "std_msgs/msg/String" in warns[0][3]
+    pub.publish(Float64(data=1.5))
+    wrong.publish(String(data="stop"))
+    g.run(until_ns=0)
+    assert got == [1.5] and got_str == ["stop"] and heard == [1.5]
+    assert g.topics["/v"].msg_type is Float64 and g.message_counts() == {"/v": 1}
 
 
 def test_timer_cancel_and_reset():

@@ -93,6 +93,16 @@ class CascadeParams(Section):
                                       description="an atmospheric valve vents only for a wanted outflow beyond this [kg/s]")
     valve_step: float = param(0.02, 0.0, 0.5, lo_open=False, tunable=True,
                               description="valve positioner resolution: smaller changes of an opening are not commanded [-]")
+    slide_slip: float = param(0.1, 0.0, 1.0, lo_open=False, unit="", tunable=True,
+                              description="filtered measured wheel slip |(v - w r) / max(|v|, |w r|, 1 m/s)| above which the unpowered wheels slide: the commanded acceleration is limited (0 = off) [-]")
+    slide_filter_s: float = param(0.25, 0.0, 10.0, lo_open=False, unit="s", tunable=True,
+                                  description="time constant of the low-pass on the measured slip (the phonic wheels' and the encoder's quantisation: ~0.15 of raw noise below 1 m/s) [s]")
+    slide_decrease_mps3: float = param(1.0, 0.0, 100.0, unit="m/s^3", tunable=True,
+                                       description="rate at which the acceleration limit falls while the wheels slide [m/s^3]")
+    slide_recover_mps3: float = param(0.2, 0.0, 100.0, unit="m/s^3", tunable=True,
+                                      description="rate at which it recovers once the slip is below half of slide_slip [m/s^3]")
+    slide_accel_min_mps2: float = param(0.1, 0.0, 10.0, lo_open=False, unit="m/s^2", tunable=True,
+                                        description="lowest acceleration limit of the slide limiter [m/s^2]")
 
 
 def _dp_floor(dp):
@@ -130,6 +140,10 @@ class CascadeController:
 
     # -- state ------------------------------------------------------------------------------
     def reset(self):
+        self._slip = 0.0                # the filtered measured slip [-]
+        self._slip_raw = 0.0
+        self.sliding = False            # the slide limiter is acting
+        self.slide_cap = self.p.a_cmd_max_mps2
         self._a_cmd = None
         self._int = 0.0
         self._t = None
@@ -148,6 +162,32 @@ class CascadeController:
                 0.3 * self.p.nominal_mass_kg <= m <= 3.0 * self.p.nominal_mass_kg:
             self.mass_kg = m
 
+    def set_slip(self, slip):
+        """The largest measured wheel slip |(v - w r) / max(|v|, |w r|, v_floor)| of the trucks
+        [-] (0 while too slow to tell): filtered over ``slide_filter_s``, above ``slide_slip`` the
+        slide limiter lowers the commanded acceleration's limit."""
+        s = float(slip)
+        self._slip_raw = s if math.isfinite(s) else 0.0
+
+    def _slide_limit(self, dt):
+        """The commanded acceleration's limit [m/s^2]: ``a_cmd_max_mps2``, lowered at
+        ``slide_decrease_mps3`` from the acceleration commanded when the wheels start sliding
+        (the unpowered wheels cannot follow: their adhesion limits their angular acceleration,
+        eq. (5)) down to ``slide_accel_min_mps2``, and raised again at ``slide_recover_mps3``
+        once the slip is below half of ``slide_slip``."""
+        p = self.p
+        k = min(dt / p.slide_filter_s, 1.0) if p.slide_filter_s > 0.0 else 1.0
+        self._slip += k * (self._slip_raw - self._slip)
+        if p.slide_slip > 0.0 and self._slip > p.slide_slip:
+            if not self.sliding and self._a_cmd is not None:
+                self.slide_cap = min(self.slide_cap, abs(self._a_cmd))
+            self.sliding = True
+            self.slide_cap = max(self.slide_cap - p.slide_decrease_mps3 * dt, p.slide_accel_min_mps2)
+        elif self._slip < 0.5 * p.slide_slip or p.slide_slip <= 0.0:
+            self.sliding = False
+            self.slide_cap = min(self.slide_cap + p.slide_recover_mps3 * dt, p.a_cmd_max_mps2)
+        return min(p.a_cmd_max_mps2, self.slide_cap)
+
     # -- the loops --------------------------------------------------------------------------
     def desired_force(self, t_s, ref, x, v):
         """Outer loop: desired pressure force along the line (+x) [N] and the commanded accel."""
@@ -157,7 +197,7 @@ class CascadeController:
         ev = v_ref - v
         a_fb = p.k_v_1ps * ev + p.k_x_1ps2 * (x_ref - x) + p.k_i_1ps2 * self._int
         a_cmd = a_ref + a_fb
-        lim = p.a_cmd_max_mps2
+        lim = self._slide_limit(dt)
         if -lim < a_cmd < lim:          # integrate only while not saturated (anti-windup)
             self._int += ev * dt
         a_cmd = min(max(a_cmd, -lim), lim)

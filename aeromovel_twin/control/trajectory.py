@@ -23,12 +23,15 @@ import math
 
 from dataclasses import replace
 
+from aeromovel_twin.control.abs import measured_slip
 from aeromovel_twin.control.profile import HOLD, ProfileLimits, plan_from_state, plan_stop
 from aeromovel_twin.control.propulsion import CascadeController, CascadeParams
 from aeromovel_twin.control.trip_sequencer import PROPEL_PHASES
 
 __all__ = ["TrajectoryController", "OWNED_ALWAYS", "OWNED_PROPELLING", "setpoint_problem"]
 
+#: below this measured speed the wheel slip is not evaluated (the phonic wheels' resolution) [m/s]
+SLIP_MIN_SPEED_MPS = 0.3
 OWNED_PROPELLING = ("vp1", "va1", "va2", "ppu_mode", "blower_speed_radps", "brake_pressure_pa")
 OWNED_ALWAYS = ("ppu_mode", "blower_speed_radps")
 
@@ -67,6 +70,7 @@ class TrajectoryController:
         self._dir = 1.0
         self._xr = 0.0
         self.cascade = CascadeController(cascade, plant)
+        self._r_wheel = self.cascade.plant.vehicle.wheel_radius_m
         self.profile = None
         self._goal = None               # the target the profile was planned for
         self._phase = None
@@ -89,6 +93,14 @@ class TrajectoryController:
         self._dir = 1.0 if target >= x else -1.0
         self._xr = x
 
+    def wheel_slip(self, v, wheel_speeds):
+        """The largest measured slip (4) of the trucks [-] from the measured speed v [m/s] and
+        wheel speeds [rad/s] (``control.abs.measured_slip``, floor 1 m/s as the ABS); 0 below
+        ``SLIP_MIN_SPEED_MPS`` or without wheel speeds."""
+        if wheel_speeds is None or abs(v) < SLIP_MIN_SPEED_MPS:
+            return 0.0
+        return max(abs(measured_slip(v, w, self._r_wheel, 1.0)) for w in wheel_speeds)
+
     def _advance_clock(self, t, x):
         """Profile time: advances with t, slowed while the vehicle lags the reference by more
         than governor_m[0] and frozen at governor_m[0] + governor_m[1] (a reference governor: the
@@ -106,7 +118,8 @@ class TrajectoryController:
     def update(self, t_s, phase, setpoint, meas):
         """setpoint: (target_m, stop_now[, speed_limit_mps]) (``setpoint_problem`` is None for
         it); meas: dict with position_m, speed_mps, p1al_pa, p2al_pa and optionally
-        ppu_distribution_pa. Returns (reference list of 5 floats, commands dict)."""
+        ppu_distribution_pa and wheel_speeds_radps (the measured wheel speeds per truck, for the
+        cascade's slide limiter). Returns (reference list of 5 floats, commands dict)."""
         t = float(t_s)
         target, stop_now = float(setpoint[0]), bool(setpoint[1])
         speed_limit = float(setpoint[2]) if len(setpoint) > 2 else 0.0
@@ -137,6 +150,7 @@ class TrajectoryController:
         else:
             xr, vr, ar, seg, tgt = x, 0.0, 0.0, HOLD, target
         ref = [xr, vr, ar, tgt, float(seg)]
+        self.cascade.set_slip(self.wheel_slip(v, meas.get("wheel_speeds_radps")))
         cmd = self.cascade.step(t, phase, (xr, vr, ar), x, v, meas["p1al_pa"], meas["p2al_pa"],
                                 meas.get("ppu_distribution_pa"))
         if phase in PROPEL_PHASES:

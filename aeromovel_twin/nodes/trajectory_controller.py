@@ -72,7 +72,8 @@ class TrajectoryControllerNode:
     ``/aeromovel/trip/setpoint`` [target_m, stop_now, speed_limit_mps]; a set-point off the line,
     with stop_now other than 0 or 1 or malformed is rejected with a throttled warning,
     ``control.trajectory.setpoint_problem``), the measured position, speed and piston-face pressures
-    (``/aeromovel/measured/...``), the PPU distribution pressure (``PPU_PRESSURE``) and the mass
+    (``/aeromovel/measured/...``), the measured wheel speeds (the cascade's slide limiter: a wheel
+    slide is a throttled warning), the PPU distribution pressure (``PPU_PRESSURE``) and the mass
     estimate. Every tick (once a phase, a set-point and a measurement have arrived) computes, and
     publishes on change and all again every ``republish_period_s`` (0.25 s: within the plant's
     0.5 s command watchdog), ``/aeromovel/trajectory/reference`` [x_ref, v_ref, a_ref, target,
@@ -107,6 +108,8 @@ class TrajectoryControllerNode:
         for key, topic in _MEASURED:
             node.create_subscription(Float64, topic, self._on_meas(key, topic), 10)
         node.create_subscription(Float64, T.MASS_ESTIMATE, self._on_mass, 10)
+        node.create_subscription(Float64MultiArray, T.MEASURED_WHEEL_SPEEDS, self._on_wheels, 10)
+        self._sliding = False
         node.create_timer(float(tick), self._tick)
 
     def _on_parameter(self, name, value):
@@ -146,6 +149,18 @@ class TrajectoryControllerNode:
                 self._warned.warning(topic, f"{topic}: value {v!r} is not a finite number: ignored")
         return cb
 
+    def _on_wheels(self, msg):
+        d = msg.data
+        try:
+            ok = len(d) == 2 and all(math.isfinite(w) for w in d)
+        except TypeError:
+            ok = False
+        if ok:
+            self._meas["wheel_speeds_radps"] = (float(d[0]), float(d[1]))
+        else:
+            self._warned.warning(T.MEASURED_WHEEL_SPEEDS, f"{T.MEASURED_WHEEL_SPEEDS}: {list(d)!r}: "
+                                 "accepted 2 finite wheel speeds [rad/s]: ignored")
+
     def _on_mass(self, msg):
         v = msg.data
         if finite_number(v):
@@ -174,6 +189,12 @@ class TrajectoryControllerNode:
                                        or phase == "done"):
             cmd.update(self.brake.step(t, phase, ref[:3], ref[4], meas["position_m"],
                                        meas["speed_mps"], meas["p1al_pa"], meas["p2al_pa"]))
+        cas = self.ctl.cascade
+        if cas.sliding and not self._sliding:
+            self._warned.warning("wheel slide", f"wheel slide in {phase}: measured slip above "
+                                 f"cascade.slide_slip = {cas.p.slide_slip:g}: the commanded "
+                                 f"acceleration is limited (now {cas.slide_cap:.2f} m/s^2)")
+        self._sliding = cas.sliding
         self._publish(now_ns, ref, cmd)
 
     def _publish(self, now_ns, ref, cmd):

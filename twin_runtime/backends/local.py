@@ -709,6 +709,8 @@ class LocalGraph:
         self.stopped_early = False
         #: {node name: sim time [ns] it was removed at} (remove_node, remove_node_at)
         self.removed_nodes: Dict[str, int] = {}
+        #: {(topic name, message type): _Topic} of the endpoints whose type differs from the topic's
+        self._mistyped: Dict[tuple, _Topic] = {}
 
     # -- construction
     def create_node(self, name: str, *, parameters=None, remaps=None, namespace="/") -> LocalNode:
@@ -756,8 +758,21 @@ class LocalGraph:
             t = _Topic(name, msg_type, owner)
             self.topics[name] = t
         elif t.msg_type is not msg_type:
-            raise GraphError(f"topic '{name}' has type {_msg.type_name(t.msg_type)} (node "
-                             f"'{t.type_owner}') but node '{owner}' uses {_msg.type_name(msg_type)}")
+            # as ROS 2: endpoints of another type are not matched with the topic's (a warning,
+            # not an abort); they share a detached topic of their own type, never announced to
+            # the listeners (the recorder keeps one type per topic)
+            key = (name, msg_type)
+            t = self._mistyped.get(key)
+            if t is None:
+                _msg.type_name(msg_type)  # raises TypeError for a non-message class
+                t = _Topic(name, msg_type, owner)
+                t.announced = True
+                self._mistyped[key] = t
+            first = self.topics[name]
+            self._log("WARN", owner, f"topic '{name}' has type {_msg.type_name(first.msg_type)} "
+                                     f"(node '{first.type_owner}'): this node's "
+                                     f"{_msg.type_name(msg_type)} endpoint is not connected to it "
+                                     "(its messages reach only endpoints of that type)")
         return t
 
     def _new_timer(self, period_ns: int, callback, node_name: str) -> LocalTimer:
