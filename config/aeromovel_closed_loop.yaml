@@ -9,6 +9,13 @@ aeromovel_trip_sequencer:
       inversion_after_ppu_m: 1.5
       rearm_after_s: 1.0
       alive_timeout_s: 0.5
+      arrival_window_m: 0.30        # an arrival only at rest within +-0.30 m of the station, else missed_stop
+      missed_stop_wait_s: 2.0       # then the recovery creep to the station ...
+      creep_speed_mps: 0.3          # ... at most this fast
+      max_creeps: 3
+      braking_decel_min_mps2: 0.5   # a braking segment is accepted where v^2 / (2 * this) + slack covers the distance left
+      braking_slack_m: 5.0
+      target_tolerance_m: 1.0       # ... and its target is the leg's station within this (unless stopping on the line)
 aeromovel_trajectory_controller:
   ros__parameters:
     tick_s: 0.05
@@ -37,3 +44,8 @@ aeromovel_trajectory_controller:
       valve_step: 0.02
       blower_margin_pa: 0.0
       hold_pressure_pa: 9400000.0
+      slide_slip: 0.1               # wheel slide: filtered measured slip above this limits the acceleration
+      slide_filter_s: 0.25
+      slide_decrease_mps3: 1.0
+      slide_recover_mps3: 0.2
+      slide_accel_min_mps2: 0.1

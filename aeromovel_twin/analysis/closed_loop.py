@@ -23,7 +23,10 @@ from aeromovel_twin.model.plant import Inputs
 from aeromovel_twin.model.sensors import AeromovelSensors, SensorParams
 from aeromovel_twin.model.simulator import PlantSimulator
 
-__all__ = ["simulate_closed_loop"]
+__all__ = ["simulate_closed_loop", "STANDIN_ARRIVAL_WINDOW_M"]
+
+#: the sequencer's arrival window with the air-brake stand-in (it stops ~60 m off the stations) [m]
+STANDIN_ARRIVAL_WINDOW_M = 100.0
 
 _OUT = ("position_m", "speed_mps", "acceleration_mps2", "p1al_pa", "p2al_pa", "ppu_distribution_pa",
         "blower_power_w", "brake_pressure_pa", "buffer_force_n", "wheel_speed_radps")
@@ -38,11 +41,15 @@ def simulate_closed_loop(p: AeromovelParams | None = None, seq_params: TripSeque
     ``step(t, phase, ref, segment, x, v, p1al, p2al) -> commands`` (default: the trajectory side's
     ``AirBrakeStandIn``: not a station stop, it ends ~60 m off the stations (measured 2026-12-16:
     at 715 m and 59.5 m); this loop is for tuning the propulsion, the station-stop figures come
-    from the graph with the brake controller, ``run_graph``).
+    from the graph with the brake controller, ``run_graph``; with it and no ``closed`` the
+    sequencer's arrival window is ``STANDIN_ARRIVAL_WINDOW_M``).
     controller_plant: the AeromovelParams the controllers' model knows (default: p with the
     nominal mass; the mass is never read from it)."""
     p = p if p is not None else AeromovelParams()
     sp = seq_params if seq_params is not None else TripSequencerParams.from_line(p.line, dwell_s=10.0)
+    if closed is None and brake_factory is None:
+        # the stand-in is no station stop: its stops (~60 m off) count as arrivals
+        closed = ClosedLoopParams(arrival_window_m=STANDIN_ARRIVAL_WINDOW_M)
     seq = ClosedLoopSequencer(sp, closed)
     traj = TrajectoryController(limits, cascade, controller_plant if controller_plant is not None else p)
     brake = brake_factory(traj) if brake_factory is not None else AirBrakeStandIn(traj.cascade)

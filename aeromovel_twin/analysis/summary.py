@@ -24,8 +24,9 @@ before that (a missed stop) and the recovery creep after it belong to the leg, a
 while the phase is ``stopped_*`` or ``done`` (a wobble at rest) opens no leg. Without phase
 messages a leg ends at its ``stopped`` event.
 
-* ``from``: the station within ``REACHED_TOL_M`` of the departure position, else ``line`` (a
-  resume after a stop between stations); ``to``: the TARGET station: the station nearest to the
+* ``from``: the station of the last declared stop (``stopped_fazenda`` -> Fazenda; ``line`` after
+  ``stopped_line``, a resume after a stop between stations), without one the station within
+  ``REACHED_TOL_M`` of the departure position, else ``line``; ``to``: the TARGET station: the station nearest to the
   trajectory reference's ``target_m`` when a reference (``/aeromovel/trajectory/reference``) is
   published during the leg (closed loop), else the next station in the direction of travel (open
   loop); ``target_m`` its position;
@@ -242,6 +243,24 @@ class TripEvents:
                 self._event("ramp", t_s, x)
         self._x, self._t_x = x, t_s
 
+    def _departure_station(self, x0):
+        """Where a leg departs from: the station of the last declared stop (``stopped_<station>``;
+        ``line`` after ``stopped_line``), else the station within REACHED_TOL_M of x0, else
+        ``line``."""
+        for _, ph in reversed(self.phases):
+            if ph == "stopped_line":
+                return "line"
+            if ph.startswith("stopped_"):
+                name = ph[len("stopped_"):]
+                for k in self.stations:
+                    if k.lower() == name:
+                        return k
+                break
+        near = self._nearest_station(x0)
+        if near is not None and x0 is not None and abs(self.stations[near] - x0) <= REACHED_TOL_M:
+            return near
+        return "line"
+
     def _target_station(self, x0, v):
         """The next station in the direction of travel from x0, not the one it departs from
         (farther than REACHED_TOL_M); the nearest one if none."""
@@ -275,9 +294,7 @@ class TripEvents:
                 self._at_rest = False
                 self._event("departure", t0, x0)
                 to = self._target_station(x0, v)
-                near = self._nearest_station(x0)
-                at = near is not None and x0 is not None and abs(self.stations[near] - x0) <= REACHED_TOL_M
-                self._leg = {"from": near if at else "line", "to": to, "_x0": x0,
+                self._leg = {"from": self._departure_station(x0), "to": to, "_x0": x0,
                              "target_m": self.stations.get(to),
                              "departure_s": round(float(t0), 4), "arrival_s": None,
                              "trip_time_s": None, "stop_position_m": None, "stop_error_m": None,

@@ -281,7 +281,7 @@ class ClosedLoopParams(Section):
                                  description="after a plant fault: time at rest with the controllers alive before the sequencer re-arms the plant [s]")
     alive_timeout_s: float = param(0.5, 0.0, 60.0, unit="s",
                                    description="a controller whose reference is older than this counts as absent [s]")
-    arrival_window_m: float = param(0.30, 0.0, 10.0, unit="m",
+    arrival_window_m: float = param(0.30, 0.0, 1000.0, unit="m",
                                     description="an arrival is declared only at rest within +-this of the station [m]")
     missed_stop_wait_s: float = param(2.0, 0.0, 600.0, lo_open=False, unit="s",
                                       description="time at rest in missed_stop before the recovery creep [s]")
