@@ -13,7 +13,7 @@ commanded all trip long; Vp1 is closed from its last value at the braking entry)
 
 Publishes, on change and all again every ``republish_period_s`` (0.25 s: within the plant's 0.5 s
 command watchdog and the sequencer's alive timeout), while it owns them (phases ``*_braking``,
-``safe_stop``, ``stopped_*``, ``done``): /aeromovel/valves/{vp1, va1, va2}/command and
+``safe_stop``, ``stopped_*``, ``missed_stop``, ``done``): /aeromovel/valves/{vp1, va1, va2}/command and
 /aeromovel/brake/pressure_command; all trip long: /aeromovel/control/mass_estimate (Float64, kg),
 /aeromovel/control/abs_active (Bool), /aeromovel/control/wheel_slip (Float64MultiArray, measured
 slip per truck).
