@@ -18,6 +18,13 @@ from twin_runtime.msg import Float64, Float64MultiArray
     ("aeromovel_trajectory_controller.cascade.mode=2", "key 'cascade.mode' = 2"),
     ("aeromovel_trip_sequencer.mode=fast", "key 'mode' = 'fast': accepted open_loop or closed_loop"),
     ("aeromovel_trip_sequencer.closed_loop.rearm_after_s=-1.0", "key 'closed_loop.rearm_after_s'"),
+    ("aeromovel_trip_sequencer.closed_loop.arrival_window_m=0.0",
+     "key 'closed_loop.arrival_window_m' = 0.0: accepted > 0 m"),
+    ("aeromovel_trip_sequencer.closed_loop.creep_speed_mps=9.0",
+     "key 'closed_loop.creep_speed_mps' = 9.0: accepted > 0 m/s and <= 5 m/s"),
+    ("aeromovel_trip_sequencer.closed_loop.max_creeps=1.5", "key 'closed_loop.max_creeps'"),
+    ("aeromovel_trajectory_controller.cascade.slide_slip=2.0",
+     "key 'cascade.slide_slip' = 2.0: accepted >= 0 and <= 1"),
 ])
 def test_a_bad_controller_parameter_is_one_line_and_exit_code_2(capsys, setting, text):
     rc = cli.main(["run", "aeromovel_closed_loop", "--duration", "0.1", "--quiet", "--set", setting])

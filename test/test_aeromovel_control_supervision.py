@@ -176,6 +176,9 @@ def _graph_with(publish, duration_s, sets=()):
     phases = []
     b.graph.add_listener(lambda topic, msg, t: phases.append((t * 1e-9, msg.data))
                          if not phases or phases[-1][1] != msg.data else None, topics=[T.PHASE])
+    b.faults = []
+    b.graph.add_listener(lambda topic, msg, t: b.faults.append((t * 1e-9, msg.data))
+                         if not b.faults or b.faults[-1][1] != msg.data else None, topics=[T.TRIP_FAULT])
     b.run(duration_s)
     return b, phases
 
@@ -250,6 +253,18 @@ def test_a_missed_stop_on_the_graph_is_a_fault_then_a_creep_into_the_window():
     # one leg to Fazenda in the summary, ending inside the window (the creep is part of it)
     legs = [l for l in summary["legs"] if l["to"] == "Fazenda"]
     assert len(legs) == 1 and abs(legs[0]["stop_error_m"]) <= 0.30
+
+
+def test_the_missed_stop_fault_is_published_and_cleared_at_the_arrival():
+    b, phases = _graph_with(lambda t, pub: None, 80.0,
+                            sets=["aeromovel_plant.vehicle.mass_kg=5620.0",
+                                  "aeromovel_plant.gas.atmospheric_pressure_pa=99325.0"])
+    texts = [text for _, text in b.faults]
+    assert texts[0] == "" and texts[1].startswith("missed_stop: stopped 0.3") \
+        and "past Fazenda" in texts[1] and texts[2:] == [""]
+    t_fault, t_clear = b.faults[1][0], b.faults[2][0]
+    assert [p for t, p in phases if t_fault - 1e-9 <= t <= t_clear + 1e-9][0] == "missed_stop"
+    assert [p for t, p in phases if t >= t_clear - 1e-9][0] == "stopped_fazenda"
 
 
 def test_resuming_after_a_line_stop_onto_a_short_leg_arrives_inside_the_window():
