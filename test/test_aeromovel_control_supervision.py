@@ -106,6 +106,20 @@ def test_a_missed_stop_creeps_to_the_station_at_the_creep_speed(stop_x, phase):
     assert d.out[1][2] == 0.0                                         # no creep limit any more
 
 
+def test_a_resume_past_the_station_moves_back_towards_it():
+    """An immediate stop during the creep back from an overshoot, then cancel: the resume moves
+    towards the station (fg), not on in the leg's direction."""
+    d = _Drive(missed_stop_wait_s=1.0)
+    d.to_braking()
+    assert d.rest(LINE.fazenda_m + 0.8, 1.5) == "missed_stop"
+    assert d.rest(LINE.fazenda_m + 0.8, 1.0) == "fg_pull"
+    d.seq.request("immediate")
+    assert d.tick(LINE.fazenda_m + 0.6, -0.2, segment=2.0) == "fg_braking"
+    assert d.rest(LINE.fazenda_m + 0.5) == "stopped_line"
+    d.seq.request("cancel")
+    assert d.tick(LINE.fazenda_m + 0.5, 0.0, segment=3.0) == "fg_pull"
+
+
 def test_a_stop_inside_the_window_is_an_arrival():
     d = _Drive()
     d.to_braking()

@@ -434,6 +434,11 @@ class ClosedLoopSequencer:
         """+1 / -1: the direction of the propelling or braking phase in progress."""
         return 1.0 if self.phase.startswith("gf") else -1.0
 
+    def _toward(self, x):
+        """+1 / -1: the direction from x to the leg's station (the leg's when already there)."""
+        gap = self.target_m() - x
+        return self._direction() if abs(gap) <= 1e-9 else (1.0 if gap > 0.0 else -1.0)
+
     def _may_depart(self):
         return not self.stop_now and not self.hold_at_station
 
@@ -490,7 +495,8 @@ class ClosedLoopSequencer:
                     and ref_age_s <= c.alive_timeout_s:
                 rearm = True
                 self.faulted = False
-                self._enter(self._propel_phase(x) if self._may_depart() else "stopped_line", t)
+                self._enter(self._propel_phase(x, self._toward(x)) if self._may_depart()
+                            else "stopped_line", t)
         elif ph == "waiting":
             if t >= p.start_s and self._may_depart():
                 self.leg = "gf"
@@ -511,13 +517,13 @@ class ClosedLoopSequencer:
                 self._arrive(t, x)
         elif ph == "stopped_line":
             if self._may_depart():
-                self._enter(self._propel_phase(x), t)
+                self._enter(self._propel_phase(x, self._toward(x)), t)
         elif ph == "missed_stop":
             if self._stopped(t, v) and t - self.phase_t0 >= c.missed_stop_wait_s \
                     and not self.stop_now and self._creeps < c.max_creeps:
                 self._creeps += 1
                 self._creeping = True
-                self._enter(self._propel_phase(x, 1.0 if self.target_m() > x else -1.0), t)
+                self._enter(self._propel_phase(x, self._toward(x)), t)
         elif ph == "stopped_fazenda" and not self.hold_at_station and not self.stop_now:
             if p.round_trip and t - self.phase_t0 >= p.dwell_s:
                 self.leg = "fg"
