@@ -20,6 +20,7 @@ from twin_spec import Section, param
 from aeromovel_twin.control.profile import ProfileLimits
 from aeromovel_twin.control.propulsion import AirBrakeStandIn, CascadeParams
 from aeromovel_twin.control.trajectory import TrajectoryController, setpoint_problem
+from aeromovel_twin.control.brake import HOLD_PHASES
 from aeromovel_twin.control.trip_sequencer import BRAKE_PHASES
 from aeromovel_twin.nodes.brake_controller import finite_number
 from aeromovel_twin.model.params import AeromovelParams, LineParams
@@ -185,8 +186,7 @@ class TrajectoryControllerNode:
         t = now_ns * 1e-9
         phase = self._phase
         ref, cmd = self.ctl.update(t, phase, self._setpoint, meas)
-        if self.brake is not None and (phase in BRAKE_PHASES or phase.startswith("stopped")
-                                       or phase == "done"):
+        if self.brake is not None and (phase in BRAKE_PHASES or phase in HOLD_PHASES):
             cmd.update(self.brake.step(t, phase, ref[:3], ref[4], meas["position_m"],
                                        meas["speed_mps"], meas["p1al_pa"], meas["p2al_pa"]))
         cas = self.ctl.cascade
