@@ -19,7 +19,17 @@ PPU_INLET = "/aeromovel/ppu/inlet_pressure"                 # Pa (p-1, eq. 16)
 PPU_DISTRIBUTION = "/aeromovel/ppu/distribution_pressure"   # Pa (p0-1, eq. 17)
 BLOWER_MASS_FLOW = "/aeromovel/blower/mass_flow"            # kg/s
 BLOWER_POWER = "/aeromovel/blower/shaft_power"              # W
-BRAKE_PRESSURE = "/aeromovel/brake/pressure"                # Pa, applied
+BRAKE_PRESSURE = "/aeromovel/brake/pressure"                # Pa, the cylinders' (actuator state)
+BLOWER_SPEED = "/aeromovel/blower/speed"                    # rad/s, the rotor's (actuator state)
+BLOWER_TORQUE = "/aeromovel/blower/motor_torque"            # N m, the drive's
+#: the valves' actual openings 0..1 (actuator states; the commands are set-points)
+VALVE_POSITIONS = {
+    "vp1_position": "/aeromovel/valves/vp1/position",
+    "vp2_position": "/aeromovel/valves/vp2/position",
+    "va1_position": "/aeromovel/valves/va1/position",
+    "va2_position": "/aeromovel/valves/va2/position",
+}
+PPU_VALVE_POSITIONS = "/aeromovel/ppu/valve_positions"      # Float64MultiArray, valves 1-4, 0..1
 WHEEL_SPEEDS = "/aeromovel/wheels/angular_speed"            # Float64MultiArray, rad/s per truck
 PLANT_STATUS = "/aeromovel/plant/status"                    # String: ok | fault: <reason>
 PLANT_REARM = "/aeromovel/plant/rearm"                      # Bool (subscribed): True re-arms
@@ -30,6 +40,7 @@ MEASURED_SPEED = "/aeromovel/measured/speed"
 MEASURED_ACCELERATION = "/aeromovel/measured/acceleration"
 MEASURED_P1AL = "/aeromovel/measured/chamber1/pressure"
 MEASURED_P2AL = "/aeromovel/measured/chamber2/pressure"
+MEASURED_PPU_PRESSURE = "/aeromovel/measured/ppu_pressure"  # Pa abs, the PPU distribution p0-1
 
 #: commands (aeromovel_twin.model.plant.Inputs field -> topic)
 COMMANDS = {

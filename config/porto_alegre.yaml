@@ -32,6 +32,11 @@
       curve_end_m: 400.0
       curve_radius_m: 156.0
       transition_m: 4.0
+      # seals along the line (aeromovel_twin/model/seals.py): knots [m] and the factors on the seal
+      # friction and the leak areas there, linear between (one knot: flat, the paper's seals)
+      seal_positions_m: [0.0]
+      seal_friction_factor: [1.0]
+      seal_leak_factor: [1.0]
 aeromovel_plant:
   ros__parameters:
     tick_s: 0.05
@@ -100,6 +105,27 @@ aeromovel_plant:
       seal_gap_m: 3.0e-05
       discharge_coefficient: 0.6
       regularisation: 1.0e-05
+    # actuator dynamics (aeromovel_twin/model/actuators.py; docs/model-notes.md "Actuators"): the
+    # commands are set-points; enabled 0 = the paper's ideal actuators
+    actuators:
+      enabled: 1
+      vp_stroke_time_s: 3.0          # Vp1, Vp2 full stroke at the positioner's rate limit [s]
+      va_stroke_time_s: 3.0          # Va1, Va2 [s]
+      ppu_stroke_time_s: 3.0         # the PPU's four flow-directional valves [s]
+      valve_lag_s: 0.2               # positioner + actuator lag below the rate limit [s]
+      valve_deadband: 0.005          # positioner deadband, half-width [fraction of stroke]
+      valve_transition: 0.001        # width of the smoothed deadband edges and end stops [-]
+      blower_inertia_kgm2: 500.0     # impeller + motor rotor [kg m^2]
+      blower_ramp_s: 40.0            # drive acceleration ramp 0 -> omega_max [s]
+      blower_speed_lag_s: 0.5        # drive speed loop [s]
+      blower_torque_max_nm: 3200.0   # drive torque limit [N m]
+      blower_power_max_w: 400000.0   # motor power limit [W]
+      brake_rise_time_s: 0.6         # brake pressure 0 -> max_pressure_pa at the rate limit [s]
+      brake_lag_s: 0.1               # brake cylinder lag [s]
+      # valve positions at t = 0: Vp1, Vp2, Va1, Va2, PPU valves 1-4 (the paper's test start:
+      # Va1 open, the PPU in pull) and the blower already at its speed
+      initial_openings: [0.0, 0.0, 1.0, 0.0, 0.0, 1.0, 1.0, 0.0]
+      initial_blower_speed_radps: 126.0
     gas:
       gas_constant_jpkgk: 286.9
       heat_capacity_ratio: 1.4
@@ -118,16 +144,21 @@ aeromovel_trip_sequencer:
     vp1_opening: 1.0
     # positions (ppu_m, stations) come from line.* in /** above
     inversion_after_ppu_m: 40.0
-    brake_distance_m: 90.0
-    brake_distance_fg_m: 125.0
-    vent_speed_mps: 0.5
+    # calibrated with the actuators on (docs/model-notes.md Aeromovel "Actuators"): Vp1 takes its
+    # 3 s stroke to close, so its command comes 13 m (GF) / 31 m (FG, onto the ramp) before the
+    # paper's (ideal actuators: 90 m, 125 m); the rear valve's 3 s stroke needs the vent to start
+    # at 2 m/s (ideal: 0.5 m/s) to be open when the vehicle stops; the return's valves need ~2 s
+    # more to start it (dwell 78 s with ideal actuators)
+    brake_distance_m: 103.0
+    brake_distance_fg_m: 156.0
+    vent_speed_mps: 2.0
     brake_delay_s: 2.5
     brake_ramp_s: 2.0
     brake_pressure_pa: 9400000.0
     hold_pressure_pa: 9400000.0
     stop_speed_mps: 0.05
     stop_hold_s: 1.0
-    dwell_s: 78.0
+    dwell_s: 73.0
     final_dwell_s: 2.0
     round_trip: 1
 aeromovel_sensors:
@@ -138,4 +169,6 @@ aeromovel_sensors:
     pulse_resolution_m: 0.032     # magnetic pulse pitch [m] (paper: 3.2 cm)
     pressure_noise_std_pa: 30.0   # membrane sensor white noise, 1 sigma [Pa]
     pressure_lag_s: 0.0           # membrane sensor first-order lag [s] (0 = none)
+    ppu_pressure_noise_std_pa: 30.0   # PPU distribution pressure transmitter noise, 1 sigma [Pa]
+    ppu_pressure_lag_s: 0.05      # its first-order lag [s]
     seed: 0                       # noise generator seed (deterministic runs)

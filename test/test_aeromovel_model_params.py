@@ -10,6 +10,13 @@ from aeromovel_twin.model.params import AeromovelParams, LineParams, ParameterEr
 from aeromovel_twin.model.plant import Inputs, sanitize_inputs
 
 YAML = os.path.join(os.path.dirname(__file__), "..", "config", "porto_alegre.yaml")
+#: where the graph's params differ from the dataclass defaults, and why: the defaults are the
+#: paper's plant (ideal actuators) and the procedure calibrated on it; the graph runs the plant
+#: with its actuators (docs/model-notes.md Aeromovel "Actuators"), whose open-loop procedure has
+#: its brake points, vent speed and dwell re-calibrated to the paper's timeline
+GRAPH_PLANT = {"actuators.enabled": 1}
+GRAPH_SEQUENCER = {"brake_distance_m": 103.0, "brake_distance_fg_m": 156.0, "vent_speed_mps": 2.0,
+                   "dwell_s": 73.0}
 
 
 def _yaml():
@@ -29,6 +36,10 @@ def test_yaml_equals_dataclass_defaults():
         assert sect in d, sect
         for k, v in vals.items():
             y = d[sect][k]
+            v = GRAPH_PLANT.get(f"{sect}.{k}", v)
+            if isinstance(v, tuple):           # a table: a list in YAML
+                assert isinstance(y, list) and all(type(e) is float for e in y), f"{sect}.{k}"
+                y = tuple(y)
             assert type(y) is type(v), f"{sect}.{k}: YAML {y!r} ({type(y).__name__}) vs {v!r}"
             assert y == pytest.approx(v, rel=1e-12), f"{sect}.{k}"
     plant_keys = {k for k in d if k not in defaults}
@@ -41,7 +52,9 @@ def test_yaml_equals_dataclass_defaults():
 def test_yaml_sequencer_section_equals_defaults_without_line_positions():
     s = _yaml()["aeromovel_trip_sequencer"]["ros__parameters"]
     defaults = TripSequencerParams().procedure_dict()
+    assert set(GRAPH_SEQUENCER) <= set(defaults)
     for k, v in defaults.items():
+        v = GRAPH_SEQUENCER.get(k, v)
         assert s[k] == pytest.approx(v) and type(s[k]) is type(v), k
     # no duplicate of the line: the positions are line.* of the /** section
     assert not set(s) & set(LINE_KEYS) and "line" not in s

@@ -42,16 +42,18 @@ class IgnoredParametersWarning(UserWarning):
 
 
 def param(default, lo=None, hi=None, *, lo_open=True, hi_open=False, unit="", integer=False,
-          tunable=False, description=""):
+          tunable=False, description="", array=False):
     """A float (or int) dataclass field with its accepted range; lo/hi None = unbounded.
 
     lo_open/hi_open: whether the bound itself is excluded (default: lo excluded, hi included);
     unit: SI unit text ('' = dimensionless); integer: an int parameter; tunable: may be changed on a
-    running node (a gain, a set-point), otherwise read only at start-up; description: one line.
+    running node (a gain, a set-point), otherwise read only at start-up; description: one line;
+    array: a non-empty list of floats (default a tuple), each element inside the range (a table).
     """
     return field(default=default, metadata={"lo": lo, "hi": hi, "lo_open": lo_open,
                                             "hi_open": hi_open, "unit": unit, "integer": integer,
-                                            "tunable": tunable, "description": description})
+                                            "tunable": tunable, "description": description,
+                                            "array": array})
 
 
 def accepted_text(md) -> str:
@@ -65,12 +67,22 @@ def accepted_text(md) -> str:
         parts.append(("< " if md.get("hi_open", False) else "<= ") + f"{md['hi']:g}{u}")
     if md.get("integer"):
         return "an integer " + " and ".join(parts) if parts else "an integer"
+    if md.get("array"):
+        return "a non-empty list of numbers" + (", each " + " and ".join(parts) if parts else u and f" in{u}")
     return " and ".join(parts) if parts else "a finite number" + (u and f" in{u}")
 
 
 def check_value(key, v, md):
     """``v`` converted to the field's kind (int or float) if it is inside the range of ``md``;
-    else ParameterError(key, v, accepted)."""
+    else ParameterError(key, v, accepted). An ``array`` field: a tuple of the checked floats."""
+    if md.get("array"):
+        if isinstance(v, (str, bytes)) or not hasattr(v, "__len__") or len(v) == 0:
+            raise ParameterError(key, v, accepted_text(md))
+        one = {k: val for k, val in md.items() if k != "array"}
+        try:
+            return tuple(check_value(key, e, one) for e in v)
+        except ParameterError:
+            raise ParameterError(key, list(v), accepted_text(md)) from None
     if isinstance(v, bool) or not isinstance(v, (int, float)):
         raise ParameterError(key, v, accepted_text(md) if md else "a number")
     if md.get("integer"):

@@ -23,8 +23,14 @@ from twin_spec import ParameterError, Section as _Section, param as _p  # noqa: 
 __all__ = [
     "ParameterError", "AeromovelParams", "VehicleParams", "AdhesionParams", "BrakeParams",
     "ChamberParams", "PpuParams", "BlowerParams", "ValveParams", "LeakageParams", "LineParams",
-    "GasParams", "SUBSYSTEMS",
+    "GasParams", "ActuatorParams", "SUBSYSTEMS", "SEAL_TABLE_MAX", "N_VALVES",
 ]
+
+#: largest number of knots of ``line.seal_*`` (the compiled plant holds the table in fixed arrays)
+SEAL_TABLE_MAX = 16
+#: positioned valves of the plant, in the order of ``actuators.initial_openings``: Vp1, Vp2, Va1,
+#: Va2 and the PPU's four directional valves 1-4
+N_VALVES = 8
 
 
 @dataclass(frozen=True)
@@ -226,6 +232,14 @@ class LineParams(_Section):
     gasometro_height_m, main_line_height_m: heights above soil (6.5 m, 5.5 m).
     curve_start_m, curve_end_m, curve_radius_m: the curved portion (r_cv = 156 m).
     transition_m: length of the smooth transitions of slope and curvature [m].
+    seal_positions_m, seal_friction_factor, seal_leak_factor: the seals along the line (paper,
+        section 6: "diverse levels of leakages and of resistive forces on different parts of the
+        trajectory"; model/seals.py): at the vehicle's position x the seal friction (F_seal,
+        B_seal of (1)) is multiplied by the friction factor and the piston leak area A_leak by the
+        leak factor, and the slot leak of each chamber (esp_seal per metre) by the leak factor
+        integrated over the chamber; both factors are linear in x between the knots (positions
+        strictly increasing, up to 16 knots) and constant beyond the first and the last. Default: one
+        knot at 0 m with both factors 1 (flat: the paper's seals).
     """
 
     _name = "line"
@@ -248,11 +262,24 @@ class LineParams(_Section):
     curve_end_m: float = _p(400.0, None, unit="m")
     curve_radius_m: float = _p(156.0, 0.0, unit="m")
     transition_m: float = _p(4.0, 0.0, 100.0, unit="m")
+    seal_positions_m: tuple = _p((0.0,), None, unit="m", array=True)
+    seal_friction_factor: tuple = _p((1.0,), None, array=True)
+    seal_leak_factor: tuple = _p((1.0,), None, array=True)
 
     def _check(self):
         def need(cond, key, accepted):
             if not cond:
                 raise ParameterError(f"line.{key}", getattr(self, key), accepted)
+        n = len(self.seal_positions_m)
+        need(n <= SEAL_TABLE_MAX, "seal_positions_m", f"at most {SEAL_TABLE_MAX} knots")
+        need(all(b > a for a, b in zip(self.seal_positions_m, self.seal_positions_m[1:])),
+             "seal_positions_m", "strictly increasing positions (m)")
+        need(len(self.seal_friction_factor) == n, "seal_friction_factor",
+             f"one factor per knot of seal_positions_m ({n})")
+        need(len(self.seal_leak_factor) == n, "seal_leak_factor",
+             f"one factor per knot of seal_positions_m ({n})")
+        for key in ("seal_friction_factor", "seal_leak_factor"):
+            need(all(0.0 <= f <= 100.0 for f in getattr(self, key)), key, "factors >= 0 and <= 100")
         need(self.pipe_end_gasometro_m < self.gasometro_m, "pipe_end_gasometro_m",
              f"< gasometro_m = {self.gasometro_m:g} m")
         need(self.fazenda_m > self.gasometro_m, "fazenda_m", f"> gasometro_m = {self.gasometro_m:g} m")
@@ -290,10 +317,70 @@ class GasParams(_Section):
     gravity_mps2: float = _p(9.81, 0.0, lo_open=False, unit="m/s^2")
 
 
+@dataclass(frozen=True)
+class ActuatorParams(_Section):
+    """Actuator dynamics (model/actuators.py; not in the paper: its plant applies every command at
+    once). The plant's valve, blower and brake inputs are set-points; these are the positioners,
+    the blower's drive and the brake cylinders between the set-point and the physical value.
+    Defaults and their sources: docs/model-notes.md (Aeromovel, "Actuators").
+
+    enabled: 1 = the actuators below; 0 = the paper's ideal actuators (each set-point applied as the
+        physical value; the actuator states then stay at their initial values) [-]. The default
+        here is 0, so that ``AeromovelParams()`` is the paper's plant; both graphs' params
+        (config/porto_alegre.yaml, read by the closed loop too) set 1.
+    vp_stroke_time_s: full-stroke time 0 -> 1 of Vp1, Vp2 at the positioner's rate limit [s].
+    va_stroke_time_s: the same for the atmospheric valves Va1, Va2 [s].
+    ppu_stroke_time_s: the same for the PPU's four flow-directional valves [s].
+    valve_lag_s: first-order time constant of positioner + actuator below the rate limit [s].
+    valve_deadband: half-width of the positioner's deadband, a fraction of the stroke [-]; set-points
+        within twice of an end drive the valve onto its end stop (tight shut-off / full open).
+    valve_transition: width of the smooth deadband edges and end stops, a fraction of the stroke [-].
+    blower_inertia_kgm2: J, impeller + coupling + motor rotor [kg m^2].
+    blower_ramp_s: the drive's acceleration ramp, 0 -> omega_max (blower.omega_max_radps) [s].
+    blower_speed_lag_s: time constant of the drive's speed loop below the ramp [s].
+    blower_torque_max_nm: the drive's torque (current) limit [N m].
+    blower_power_max_w: the motor's power limit (rated shaft power) [W].
+    brake_rise_time_s: time of the brake cylinders' pressure rate limit from 0 to
+        brake.max_pressure_pa [s].
+    brake_lag_s: first-order time constant of the brake cylinders below the rate limit [s].
+    initial_openings: valve positions at t = 0, in the order Vp1, Vp2, Va1, Va2, PPU valves 1-4 [-]
+        (default: the paper's test start, Va1 open and the PPU in pull: valves 2 and 3 open).
+    initial_blower_speed_radps: blower speed at t = 0 [rad/s] (the paper: "each test starts with the
+        PPU fan already operating at a constant velocity of 126 rad/s").
+    """
+
+    _name = "actuators"
+    enabled: int = _p(0, 0, 1, lo_open=False, integer=True)
+    vp_stroke_time_s: float = _p(3.0, 0.05, 120.0, unit="s")
+    va_stroke_time_s: float = _p(3.0, 0.05, 120.0, unit="s")
+    ppu_stroke_time_s: float = _p(3.0, 0.05, 120.0, unit="s")
+    valve_lag_s: float = _p(0.2, 0.01, 10.0, unit="s")
+    valve_deadband: float = _p(0.005, 0.0, 0.05, unit="")
+    valve_transition: float = _p(0.001, 0.0, 0.01, unit="")
+    blower_inertia_kgm2: float = _p(500.0, 0.0, 1e5, unit="kg m^2")
+    blower_ramp_s: float = _p(40.0, 0.1, 150.0, unit="s")
+    blower_speed_lag_s: float = _p(0.5, 0.01, 10.0, unit="s")
+    blower_torque_max_nm: float = _p(3200.0, 0.0, 1e6, unit="N m")
+    blower_power_max_w: float = _p(4.0e5, 0.0, 1e8, unit="W")
+    brake_rise_time_s: float = _p(0.6, 0.01, 30.0, unit="s")
+    brake_lag_s: float = _p(0.1, 0.005, 10.0, unit="s")
+    initial_openings: tuple = _p((0.0, 0.0, 1.0, 0.0, 0.0, 1.0, 1.0, 0.0), None, array=True)
+    initial_blower_speed_radps: float = _p(126.0, 0.0, 1e4, lo_open=False, unit="rad/s")
+
+    def _check(self):
+        if len(self.initial_openings) != N_VALVES or not all(0.0 <= u <= 1.0 for u in self.initial_openings):
+            raise ParameterError("actuators.initial_openings", list(self.initial_openings),
+                                 f"{N_VALVES} openings 0..1 (Vp1, Vp2, Va1, Va2, PPU valves 1-4)")
+        if self.valve_transition >= self.valve_deadband > 0.0:
+            raise ParameterError("actuators.valve_transition", self.valve_transition,
+                                 f"< valve_deadband = {self.valve_deadband:g} (a deadband narrower "
+                                 "than its edges is no deadband)")
+
+
 SUBSYSTEMS = {
     "vehicle": VehicleParams, "adhesion": AdhesionParams, "brake": BrakeParams,
     "chambers": ChamberParams, "ppu": PpuParams, "blower": BlowerParams, "valves": ValveParams,
-    "leakage": LeakageParams, "line": LineParams, "gas": GasParams,
+    "leakage": LeakageParams, "line": LineParams, "gas": GasParams, "actuators": ActuatorParams,
 }
 
 
@@ -311,11 +398,19 @@ class AeromovelParams:
     leakage: LeakageParams = field(default_factory=LeakageParams)
     line: LineParams = field(default_factory=LineParams)
     gas: GasParams = field(default_factory=GasParams)
+    actuators: ActuatorParams = field(default_factory=ActuatorParams)
 
     def __post_init__(self):
         for name, cls in SUBSYSTEMS.items():
             if not isinstance(getattr(self, name), cls):
                 raise ParameterError(name, getattr(self, name), f"a {cls.__name__}")
+        a = self.actuators
+        if a.initial_blower_speed_radps > self.blower.omega_max_radps:
+            raise ParameterError("actuators.initial_blower_speed_radps", a.initial_blower_speed_radps,
+                                 f"<= blower.omega_max_radps = {self.blower.omega_max_radps:g} rad/s")
+        if a.enabled:
+            from .actuators import check_drive    # the drive against the blower (actuators.py)
+            check_drive(self)
 
     @classmethod
     def from_dict(cls, d=None) -> "AeromovelParams":

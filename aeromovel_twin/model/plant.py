@@ -2,16 +2,22 @@
 
 State: ``state.STATE`` (the one table of order, names, units, tolerances and initial values;
 ``S`` indexes it: x_m, v_mps, w_truck1_radps, w_truck2_radps, p1al_pa, p2al_pa, p_maint_pa, p0_pa,
-pm1_pa, p01_pa).
+pm1_pa, p01_pa, then the actuators: the travels of Vp1, Vp2, Va1, Va2 and the PPU's four
+directional valves, the blower's speed and the brake cylinders' pressure, actuators.py).
 
 Chamber 1 is the Gasometro side of the vehicle in both directions; the PPU junction (Vp1) and the
 maintenance branch belong to the chamber on their side of the vehicle, passing from one to the other
 over ``line.junction_band_m`` as the pistons cross them (this replaces the paper's direction-wise dead
 volumes; docs/model-notes.md, Aeromovel §6).
 
-Inputs (``Inputs``): vp1, vp2, va1, va2 openings 0..1; ppu_mode; blower_speed_radps;
-brake_pressure_pa (same pressure on all callipers). vp2 has no effect on the Porto Alegre line
-(one PPU, one power valve Vp1).
+Inputs (``Inputs``): set-points (DESIGN.md: a command is a set-point, never the physical value):
+vp1, vp2, va1, va2 openings 0..1; ppu_mode (the set-points 0/1 of the PPU's four directional
+valves); blower_speed_radps; brake_pressure_pa (same pressure on all callipers). With
+``actuators.enabled`` (the default) the valve positioners, the blower's drive and the brake
+cylinders (actuators.py, (A5)-(A12)) stand between them and the physical values; with it off the
+plant applies them as the paper does. vp2 has no effect on the Porto Alegre line (one PPU, one
+power valve Vp1). The seal friction and the leak areas follow the seal table along the line
+(seals.py, (S1)-(S4); flat by default).
 
 Assembly: the model (``model``) calls one module per subsystem (vehicle, adhesion, brake,
 chambers, valves, ppu, blower, leakage, line), each function with its equation number; editing a
@@ -35,14 +41,16 @@ import numpy as np
 from twin_numerics.jit import ENABLED as jit_enabled
 from twin_numerics.jit import jit
 
+from .actuators import brake_rate, clip01, drive_torque, load_torque, valve_rate
 from .adhesion import adhesion_force, creep, eps_gain, falling_adhesion_force
 from .blower import blower_flow, blower_power
 from .brake import brake_torque, wheel_accel
 from .chambers import entrance_pressure, head_loss_gain
 from .leakage import orifice_constants, orifice_flow
 from .line import curvature_max, junction_share, slope_sin_max, smooth_box
-from .params import AeromovelParams
+from .params import SEAL_TABLE_MAX, AeromovelParams
 from .ppu import MODES, ppu_valve_openings
+from .seals import leak_integral, seal_factor, table_arrays
 from .state import STATE_NAMES, S, initial_state
 from .valves import shared_valve_flow, valve_flow
 from .vehicle import buffer_force, curve_force, drag_force, seal_friction
@@ -54,10 +62,11 @@ __all__ = ["STATE_NAMES", "S", "Inputs", "sanitize_inputs", "initial_state", "rh
 
 @dataclass(frozen=True)
 class Inputs:
-    """Plant inputs (held constant over a controller tick).
+    """Plant inputs: set-points, held constant over a controller tick.
 
-    vp1, vp2, va1, va2: valve openings [0..1]; ppu_mode: 'push' | 'pull' | 'push_pull' | 'off';
-    blower_speed_radps: blower angular speed [rad/s]; brake_pressure_pa: hydraulic brake pressure [Pa].
+    vp1, vp2, va1, va2: valve opening set-points [0..1]; ppu_mode: 'push' | 'pull' | 'push_pull' |
+    'off'; blower_speed_radps: blower speed set-point [rad/s]; brake_pressure_pa: brake pressure
+    set-point [Pa]. (With ``actuators.enabled`` 0: the physical values themselves.)
     """
 
     vp1: float = 0.0
@@ -216,18 +225,44 @@ class PlantConstants(NamedTuple):
     r_crit: float
     inv_k: float
     dlt_lk: float       # band of the orifice root [-]
+    # seals along the line (seals.py (S1)-(S4)): n knots, positions, factors, leak integral
+    seal_n: float       # number of knots [-] (a whole number)
+    seal_x: tuple       # knot positions [m] (SEAL_TABLE_MAX, padded)
+    seal_f: tuple       # friction factors [-]
+    seal_l: tuple       # leak-area factors [-]
+    seal_c: tuple       # integral of the leak factor from seal_x[0] to each knot [m]
+    # actuators (actuators.py (A5)-(A12))
+    act_on: float       # 1: actuator states; 0: set-points applied as the physical values
+    r_vp: float         # Vp1, Vp2 rate limit = 1 / stroke time [1/s]
+    r_va: float         # Va1, Va2 [1/s]
+    r_ppu: float        # PPU directional valves [1/s]
+    tau_v: float        # positioner lag [s]
+    db_v: float         # positioner deadband [-]
+    w_v: float          # its transition width and that of the end stops [-]
+    J_bl: float         # blower rotor inertia [kg m^2]
+    alpha_bl: float     # drive ramp [rad/s^2]
+    tau_bl: float       # drive speed loop [s]
+    T_bl: float         # drive torque limit [N m]
+    P_bl: float         # motor power limit [W]
+    r_br: float         # brake pressure rate limit [Pa/s]
+    tau_br: float       # brake cylinder lag [s]
 
 
-#: PlantConstants as a numpy record (all float64; n_half is a whole number)
-CONSTANTS_DTYPE = np.dtype([(name, np.float64) for name in PlantConstants._fields])
+#: PlantConstants as a numpy record (float64; n_half and seal_n are whole numbers; the seal table's
+#: fields are arrays of SEAL_TABLE_MAX)
+_ARRAY_FIELDS = ("seal_x", "seal_f", "seal_l", "seal_c")
+CONSTANTS_DTYPE = np.dtype([(name, np.float64, (SEAL_TABLE_MAX,)) if name in _ARRAY_FIELDS
+                            else (name, np.float64) for name in PlantConstants._fields])
 
 
 def compile_constants(p: AeromovelParams) -> "CompiledPlant":
     """The compiled plant for rhs/outputs: the PlantConstants of ``p`` (units as in the
     dataclasses) and the model bound to them. Compile once and pass the result to rhs/outputs in a
     loop (PlantSimulator does); there is no cache."""
-    v, ad, br, ch, pu, bl, va, lk, ln, gs = (p.vehicle, p.adhesion, p.brake, p.chambers, p.ppu,
-                                             p.blower, p.valves, p.leakage, p.line, p.gas)
+    v, ad, br, ch, pu, bl, va, lk, ln, gs, ac = (p.vehicle, p.adhesion, p.brake, p.chambers, p.ppu,
+                                                 p.blower, p.valves, p.leakage, p.line, p.gas,
+                                                 p.actuators)
+    seal_n, seal_x, seal_f, seal_l, seal_c = table_arrays(ln)
     R, k, T = gs.gas_constant_jpkgk, gs.heat_capacity_ratio, gs.temperature_k
     g = gs.gravity_mps2
     W = v.mass_kg * g / v.n_wheels                       # load per wheel as a force [N] (2), (3)
@@ -263,6 +298,13 @@ def compile_constants(p: AeromovelParams) -> "CompiledPlant":
         a_leak=lk.discharge_coefficient * lk.piston_leak_area_m2,
         gap=lk.discharge_coefficient * lk.seal_gap_m,
         c_sub=c_sub, c_ch=c_ch, r_crit=r_crit, inv_k=inv_k, dlt_lk=lk.regularisation,
+        seal_n=float(seal_n), seal_x=seal_x, seal_f=seal_f, seal_l=seal_l, seal_c=seal_c,
+        act_on=float(ac.enabled), r_vp=1.0 / ac.vp_stroke_time_s, r_va=1.0 / ac.va_stroke_time_s,
+        r_ppu=1.0 / ac.ppu_stroke_time_s, tau_v=ac.valve_lag_s, db_v=ac.valve_deadband,
+        w_v=ac.valve_transition, J_bl=ac.blower_inertia_kgm2,
+        alpha_bl=bl.omega_max_radps / ac.blower_ramp_s, tau_bl=ac.blower_speed_lag_s,
+        T_bl=ac.blower_torque_max_nm, P_bl=ac.blower_power_max_w,
+        r_br=br.max_pressure_pa / ac.brake_rise_time_s, tau_br=ac.brake_lag_s,
     ))
 
 
@@ -278,7 +320,8 @@ class CompiledPlant:
         #: what ``model`` reads as C[0]: with numba the same constants as a one-element numpy
         #: record array (numba takes an array ~20x faster than a 70-field tuple), as Python the
         #: NamedTuple itself
-        self.record = (np.array([tuple(float(v) for v in constants)], dtype=CONSTANTS_DTYPE)
+        self.record = (np.array([tuple(tuple(map(float, v)) if isinstance(v, tuple) else float(v)
+                                       for v in constants)], dtype=CONSTANTS_DTYPE)
                        if jit_enabled else (constants,))
 
     def __getattr__(self, name):
@@ -313,6 +356,9 @@ def _as_input(U):
 iX, iV, iW1, iW2, iP1AL, iP2AL, iPMT, iP0, iPM1, iP01 = (
     int(S.X), int(S.V), int(S.W1), int(S.W2), int(S.P1AL), int(S.P2AL), int(S.PMT),
     int(S.P0), int(S.PM1), int(S.P01))
+iZVP1, iZVP2, iZVA1, iZVA2, iZU1, iZU2, iZU3, iZU4, iWBL, iPBR = (
+    int(S.ZVP1), int(S.ZVP2), int(S.ZVA1), int(S.ZVA2), int(S.ZU1), int(S.ZU2), int(S.ZU3),
+    int(S.ZU4), int(S.WBL), int(S.PBR))
 N_STATE = len(S)
 
 #: the entries of the model's outputs tuple, in order: (key, count); count 2 is a per-truck list
@@ -334,6 +380,13 @@ _OUT_LAYOUT = (
     ("adhesion_force_n", 1), ("curve_force_n", 1), ("buffer_force_n", 1),
     ("gravity_force_n", 1), ("brake_torque_nm", 2),
     ("sin_slope", 1), ("curvature_1pm", 1),
+    # actuators (actuators.py): the physical values (= the set-points with actuators.enabled 0)
+    ("vp1_position", 1), ("vp2_position", 1), ("va1_position", 1), ("va2_position", 1),
+    ("ppu_v1_position", 1), ("ppu_v2_position", 1), ("ppu_v3_position", 1), ("ppu_v4_position", 1),
+    ("blower_speed_radps", 1), ("blower_motor_torque_nm", 1), ("blower_load_torque_nm", 1),
+    ("blower_drive_power_w", 1),
+    # the seal table at the vehicle (seals.py)
+    ("seal_friction_factor", 1), ("seal_leak_factor", 1),
 )
 
 
@@ -357,7 +410,7 @@ def _outputs_dict(o):
 def model(x, U, C):
     """The plant's equations: (dx/dt as a float64 array in state order, the outputs tuple in the
     order of ``_OUT_LAYOUT``) at state x (float64 array, ``state.STATE`` order), input tuple U
-    (``input_tuple``: 10 floats) and the constants C (``CompiledPlant.record``: fields of
+    (``input_tuple``: 10 floats, set-points) and the constants C (``CompiledPlant.record``: fields of
     ``PlantConstants``). One module per subsystem, equations by number; compiled with numba
     (twin_numerics.jit) where it is there."""
     c = C[0]
@@ -432,6 +485,10 @@ def model(x, U, C):
     r_crit = c.r_crit
     inv_k = c.inv_k
     dlt_lk = c.dlt_lk
+    seal_n = int(c.seal_n)
+    seal_x = c.seal_x
+    act_on = c.act_on > 0.5
+    w_v = c.w_v
 
     xp = x[iX]
     v = x[iV]
@@ -443,7 +500,24 @@ def model(x, U, C):
     p0 = x[iP0]
     pin = x[iPM1]
     pdist = x[iP01]
-    vp1, vp2, va1, va2, u1, u2, u3, u4, omega, pbr = U
+    vp1_sp, vp2_sp, va1_sp, va2_sp, u1_sp, u2_sp, u3_sp, u4_sp, omega_sp, pbr_sp = U
+    # --- actuators (actuators.py): the physical openings (A7), blower speed, brake pressure
+    if act_on:
+        vp1 = clip01(x[iZVP1], w_v)
+        vp2 = clip01(x[iZVP2], w_v)
+        va1 = clip01(x[iZVA1], w_v)
+        va2 = clip01(x[iZVA2], w_v)
+        u1 = clip01(x[iZU1], w_v)
+        u2 = clip01(x[iZU2], w_v)
+        u3 = clip01(x[iZU3], w_v)
+        u4 = clip01(x[iZU4], w_v)
+        omega = x[iWBL]
+        pbr = x[iPBR]
+    else:       # the paper: each set-point is the physical value
+        vp1, vp2, va1, va2, u1, u2, u3, u4, omega, pbr = U
+    # --- seals at the vehicle (seals.py (S1)): friction and leak-area factors
+    f_seal = seal_factor(xp, seal_n, seal_x, c.seal_f)
+    f_leak = seal_factor(xp, seal_n, seal_x, c.seal_l)
 
     # --- chambers: lengths (floored, V > 0), end buffers (vehicle.py), (11), (13) entrance
     F_buf = buffer_force(xp, v, x_end_g, x_end_f, buf_len, buf_k, buf_c)
@@ -489,9 +563,17 @@ def model(x, U, C):
     m_bl = blower_flow(p0 - pin, rho_d, omega, m_max, p_max, w_max, rho_blow)
 
     # --- leakages (section 3.4)
-    m_12 = orifice_flow(a_leak, p1al, p2al, c_sub, c_ch, r_crit, inv_k, dlt_lk)
-    m_atm1 = orifice_flow(gap * L1, p1al, patm, c_sub, c_ch, r_crit, inv_k, dlt_lk)
-    m_atm2 = orifice_flow(gap * L2, p2al, patm, c_sub, c_ch, r_crit, inv_k, dlt_lk)
+    # (S3) the piston leak at the vehicle; (S4) each chamber's slot leak over its length
+    m_12 = orifice_flow(a_leak * f_leak, p1al, p2al, c_sub, c_ch, r_crit, inv_k, dlt_lk)
+    if seal_n == 1:
+        Ls1 = f_leak * L1
+        Ls2 = f_leak * L2
+    else:
+        I_x = leak_integral(xp, seal_n, seal_x, c.seal_l, c.seal_c)
+        Ls1 = I_x - leak_integral(x_end_g, seal_n, seal_x, c.seal_l, c.seal_c)
+        Ls2 = leak_integral(x_end_f, seal_n, seal_x, c.seal_l, c.seal_c) - I_x
+    m_atm1 = orifice_flow(gap * Ls1, p1al, patm, c_sub, c_ch, r_crit, inv_k, dlt_lk)
+    m_atm2 = orifice_flow(gap * Ls2, p2al, patm, c_sub, c_ch, r_crit, inv_k, dlt_lk)
 
     # --- maintenance branch V_odesv (section 4.3), attached to the chamber on its side
     s_mt = junction_share(xp - x_mt, band)
@@ -525,7 +607,7 @@ def model(x, U, C):
     F_adh = n_half * (F1 + F2)
 
     # --- vehicle (1) with (7) (vehicle.py); the line's slope and curvature (line.py)
-    F_seal = seal_friction(v, f_seal_gf, f_seal_fg, b_seal, v_stiction)
+    F_seal = f_seal * seal_friction(v, f_seal_gf, f_seal_fg, b_seal, v_stiction)   # (S2)
     F_drag = drag_force(v, v_air, c_drag, A_eq, rho_air)
     kap = kappa_max * smooth_box(xp, curve0, curve1, tr) if curve0 < xp < curve1 else 0.0
     F_ext = curve_force(v, m, mu, kap)
@@ -544,6 +626,31 @@ def model(x, U, C):
     d[iP0] = dp0
     d[iPM1] = dpin
     d[iP01] = dpdist
+    # --- actuators: (A6) the valves, (A8)-(A11) the blower's drive, (A12) the brake cylinders
+    p_shaft = (p0 - pin) * m_bl / (rho_d * eta)              # (A9), signed
+    T_load = load_torque(p_shaft, omega)
+    if act_on:
+        tau_v = c.tau_v
+        db_v = c.db_v
+        r_vp = c.r_vp
+        r_va = c.r_va
+        r_ppu = c.r_ppu
+        d[iZVP1] = valve_rate(x[iZVP1], vp1_sp, r_vp, tau_v, db_v, w_v)
+        d[iZVP2] = valve_rate(x[iZVP2], vp2_sp, r_vp, tau_v, db_v, w_v)
+        d[iZVA1] = valve_rate(x[iZVA1], va1_sp, r_va, tau_v, db_v, w_v)
+        d[iZVA2] = valve_rate(x[iZVA2], va2_sp, r_va, tau_v, db_v, w_v)
+        d[iZU1] = valve_rate(x[iZU1], u1_sp, r_ppu, tau_v, db_v, w_v)
+        d[iZU2] = valve_rate(x[iZU2], u2_sp, r_ppu, tau_v, db_v, w_v)
+        d[iZU3] = valve_rate(x[iZU3], u3_sp, r_ppu, tau_v, db_v, w_v)
+        d[iZU4] = valve_rate(x[iZU4], u4_sp, r_ppu, tau_v, db_v, w_v)
+        J_bl = c.J_bl
+        T_m = drive_torque(omega, omega_sp, T_load, J_bl, c.alpha_bl, c.tau_bl, c.T_bl, c.P_bl)
+        d[iWBL] = (T_m - T_load) / J_bl                       # (A8)
+        d[iPBR] = brake_rate(pbr, pbr_sp, c.r_br, c.tau_br)   # (A12)
+    else:
+        T_m = T_load
+        for i in range(iZVP1, N_STATE):
+            d[i] = 0.0
     # the outputs, in the order of _OUT_LAYOUT (SI units; flows [kg/s] with the signs of
     # (15)-(17), (21)-(22); forces [N])
     return d, (xp, v, acc, p1al, p2al, p1, p2, pa1, pa2, pmt, p0, pin, pdist,
@@ -551,7 +658,9 @@ def model(x, U, C):
                w1, w2, slip1, slip2, pbr, V1, V2,
                m_vp1_1 + m_vp1_2, m_vp1_1, m_vp1_2, m_va1, m_va2,
                m_v1, m_v2, m_v3, m_v4, m_12, m_atm1, m_atm2, m_b1, m_b2, m1, m2,
-               F_p, F_seal, F_drag, F_adh, F_ext, F_buf, m * g * sphi, G1, G2, sphi, kap)
+               F_p, F_seal, F_drag, F_adh, F_ext, F_buf, m * g * sphi, G1, G2, sphi, kap,
+               vp1, vp2, va1, va2, u1, u2, u3, u4, omega, T_m, T_load, T_m * omega,
+               f_seal, f_leak)
 
 
 model = jit(model)

@@ -26,6 +26,12 @@ What the real line measures, as the paper describes it:
   observations) plus white Gaussian noise of standard deviation ``pressure_noise_std_pa`` drawn from a
   seeded ``numpy.random.Generator`` so that runs are deterministic.
 
+* **PPU distribution pressure** p_0-1 (eq. 17, between the PPU's valves 2, 4 and Vp1: what a
+  controller reads to know the pressure it is about to let into the pipe): a pressure transmitter of
+  the same kind, with its own first-order lag ``ppu_pressure_lag_s`` and white noise
+  ``ppu_pressure_noise_std_pa``, drawn from a second generator seeded with (``seed``, 1), so that
+  the chamber channels' noise is the same with or without it.
+
 * **Wheel speeds** (one per truck, ``PhonicWheelSensor``): a phonic (tone) wheel of ``teeth`` teeth
   on one axle of each truck, read by an active (Hall) sensor with direction detection. The
   electronics time-stamp every tooth edge with a free-running timer of ``timer_resolution_s``
@@ -69,6 +75,9 @@ class SensorParams(Section):
     pulse_resolution_m: distance between two magnetic pulses [m] (paper: 3.2 cm).
     pressure_noise_std_pa: standard deviation of the membrane sensors' white noise [Pa] (ours: 30 Pa).
     pressure_lag_s: time constant of the membrane sensors' first-order lag [s]; 0 = no lag (ours: 0).
+    ppu_pressure_noise_std_pa: the PPU distribution pressure transmitter's white noise [Pa] (ours:
+        30 Pa, a 0.1 % class transmitter of a 0-30 kPa range).
+    ppu_pressure_lag_s: its first-order lag [s]; 0 = none (ours: 0.05 s, a transmitter's damping).
     seed: seed of the noise generator [-] (integer >= 0).
     """
 
@@ -77,6 +86,8 @@ class SensorParams(Section):
     pulse_resolution_m: float = param(0.032, 0.0, 1.0, unit="m")
     pressure_noise_std_pa: float = param(30.0, 0.0, 1e5, lo_open=False, unit="Pa")
     pressure_lag_s: float = param(0.0, 0.0, 100.0, lo_open=False, unit="s")
+    ppu_pressure_noise_std_pa: float = param(30.0, 0.0, 1e5, lo_open=False, unit="Pa")
+    ppu_pressure_lag_s: float = param(0.05, 0.0, 100.0, lo_open=False, unit="s")
     seed: int = param(0, 0, None, lo_open=False, integer=True)
 
     def _check(self):
@@ -97,7 +108,8 @@ class Measurement:
 
     position_m: measured position [m]; speed_mps: measured speed [m/s];
     acceleration_mps2: measured acceleration [m/s^2]; p1al_pa, p2al_pa: measured pressures on the
-    piston faces of chambers 1 and 2 [Pa abs] (NaN until a pressure was observed).
+    piston faces of chambers 1 and 2 [Pa abs] (NaN until a pressure was observed); ppu_pa: the
+    measured PPU distribution pressure p_0-1 [Pa abs] (NaN until observed).
     """
 
     t_s: float
@@ -106,6 +118,7 @@ class Measurement:
     acceleration_mps2: float
     p1al_pa: float
     p2al_pa: float
+    ppu_pa: float = math.nan
 
 
 class AeromovelSensors:
@@ -119,8 +132,12 @@ class AeromovelSensors:
         m = self.p.window_samples
         self._counts = deque(maxlen=m + 1)    # counts at the last m + 1 samples
         self._speeds = deque(maxlen=m + 1)    # speeds at the last m + 1 samples [m/s]
-        self._pf = [math.nan, math.nan]   # lagged pressures (p1al, p2al) [Pa]
-        self._tp = [0.0, 0.0]             # time of each channel's last observation [s]
+        self._pf = [math.nan, math.nan, math.nan]   # lagged pressures (p1al, p2al, p_0-1) [Pa]
+        self._tp = [0.0, 0.0, 0.0]        # time of each channel's last observation [s]
+        self._tau = (self.p.pressure_lag_s, self.p.pressure_lag_s, self.p.ppu_pressure_lag_s)
+        self._rng_ppu = np.random.default_rng([self.p.seed, 1])   # the PPU channel's own stream
+        self._noise_ppu = []
+        self._noise_ppu_i = 0
         self.samples = 0
         self._noise = []           # pre-drawn noise samples [Pa] and the next index
         self._noise_i = 0
@@ -137,13 +154,14 @@ class AeromovelSensors:
         self._count = int(math.floor((x - self._x0) / self.p.pulse_resolution_m + 0.5))
 
     def observe_pressures(self, t_s: float, p1al_pa: float | None = None,
-                          p2al_pa: float | None = None) -> None:
-        """The membranes see the true pressures [Pa abs]; None or non-finite leaves a channel as is."""
+                          p2al_pa: float | None = None, ppu_pa: float | None = None) -> None:
+        """The membranes (and the PPU's transmitter) see the true pressures [Pa abs]; None or
+        non-finite leaves a channel as is."""
         t = float(t_s)
-        tau = self.p.pressure_lag_s
-        for i, v in enumerate((p1al_pa, p2al_pa)):
+        for i, v in enumerate((p1al_pa, p2al_pa, ppu_pa)):
             if v is None:
                 continue
+            tau = self._tau[i]
             v = float(v)
             if not math.isfinite(v):
                 continue
@@ -186,8 +204,16 @@ class AeromovelSensors:
             e1 = e2 = 0.0
         p1 = self._pf[0] + e1      # NaN until the channel was observed
         p2 = self._pf[1] + e2
+        p3 = self._pf[2]
+        sd = self.p.ppu_pressure_noise_std_pa
+        if sd > 0.0 and math.isfinite(p3):
+            if self._noise_ppu_i >= len(self._noise_ppu):
+                self._noise_ppu = (self._rng_ppu.standard_normal(512) * sd).tolist()
+                self._noise_ppu_i = 0
+            p3 += self._noise_ppu[self._noise_ppu_i]
+            self._noise_ppu_i += 1
         self.samples += 1
-        return Measurement(float(t_s), x, v, a, p1, p2)
+        return Measurement(float(t_s), x, v, a, p1, p2, p3)
 
 
 def measure_arrays(t_s, x_m, p1al_pa, p2al_pa, params: SensorParams | None = None):

@@ -16,7 +16,9 @@ __all__ = ["StateVar", "STATE", "S", "STATE_NAMES", "DEFAULT_ATOL", "initial_sta
 
 class StateVar(NamedTuple):
     """One state: enum ``key``, published ``name`` (with its unit), ``atol`` for the integrator
-    (in the state's unit), ``start``: 'x0' (the start position), 'zero' or 'p_atm'; ``doc``."""
+    (in the state's unit), ``start``: 'x0' (the start position), 'zero', 'p_atm', 'valve<i>'
+    (the travel of a valve at rest at ``actuators.initial_openings[i]``) or 'blower'
+    (``actuators.initial_blower_speed_radps``); ``doc``."""
 
     key: str
     name: str
@@ -38,6 +40,18 @@ STATE = (
     StateVar("P0", "p0_pa", 1.0, "p_atm", "PPU blower outlet p_0 [Pa]"),
     StateVar("PM1", "pm1_pa", 1.0, "p_atm", "PPU blower inlet p_-1 [Pa]"),
     StateVar("P01", "p01_pa", 1.0, "p_atm", "PPU distribution volume p_0-1 (valves 2, 4, Vp1) [Pa]"),
+    # actuators (model/actuators.py): valve travels (A5)-(A7), 1e-5 of the stroke; the opening is
+    # clip01(travel), so a closed valve rests at -deadband, an open one at 1 + deadband
+    StateVar("ZVP1", "vp1_travel", 1e-5, "valve0", "Vp1 positioner travel (A6) [-]"),
+    StateVar("ZVP2", "vp2_travel", 1e-5, "valve1", "Vp2 positioner travel [-]"),
+    StateVar("ZVA1", "va1_travel", 1e-5, "valve2", "Va1 positioner travel [-]"),
+    StateVar("ZVA2", "va2_travel", 1e-5, "valve3", "Va2 positioner travel [-]"),
+    StateVar("ZU1", "ppu_v1_travel", 1e-5, "valve4", "PPU directional valve 1 travel [-]"),
+    StateVar("ZU2", "ppu_v2_travel", 1e-5, "valve5", "PPU directional valve 2 travel [-]"),
+    StateVar("ZU3", "ppu_v3_travel", 1e-5, "valve6", "PPU directional valve 3 travel [-]"),
+    StateVar("ZU4", "ppu_v4_travel", 1e-5, "valve7", "PPU directional valve 4 travel [-]"),
+    StateVar("WBL", "w_blower_radps", 1e-4, "blower", "blower rotor speed (A8) [rad/s]"),
+    StateVar("PBR", "p_brake_pa", 1.0, "zero", "brake cylinder pressure (A12) [Pa]"),
 )
 
 #: state index by key: S.X == 0, S.V == 1, ...
@@ -49,11 +63,17 @@ DEFAULT_ATOL = tuple(s.atol for s in STATE)
 
 
 def initial_state(p: AeromovelParams, x0_m=None):
-    """Vehicle at rest at x0_m (default Gasometro), wheels still, every volume at p_atm."""
+    """Vehicle at rest at x0_m (default Gasometro), wheels still, every volume at p_atm, the brake
+    released, the valves at rest at ``actuators.initial_openings`` and the blower at
+    ``actuators.initial_blower_speed_radps`` (the paper's test start)."""
     pa = p.gas.atmospheric_pressure_pa
     x0 = p.line.gasometro_m if x0_m is None else float(x0_m)
     if not (p.line.pipe_end_gasometro_m < x0 < p.line.pipe_end_fazenda_m) or not math.isfinite(x0):
         raise ParameterError("x0_m", x0_m, f"inside the pipe ({p.line.pipe_end_gasometro_m:g} m, "
                                            f"{p.line.pipe_end_fazenda_m:g} m)")
-    start = {"x0": x0, "zero": 0.0, "p_atm": pa}
+    from .actuators import valve_rest_travel
+    a = p.actuators
+    start = {"x0": x0, "zero": 0.0, "p_atm": pa, "blower": a.initial_blower_speed_radps}
+    for i, u in enumerate(a.initial_openings):
+        start[f"valve{i}"] = valve_rest_travel(u, a.valve_deadband)
     return [start[s.start] for s in STATE]

@@ -30,18 +30,24 @@ MAIN_TOPICS = {
     "acceleration_mps2": T.ACCELERATION,
     "p1al_pa": T.P1AL,
     "p2al_pa": T.P2AL,
+    "ppu_distribution_pa": T.PPU_DISTRIBUTION,     # every tick: the PPU pressure sensor reads it
 }
-#: Published every ``aux_publish_period_s`` (default 0.2 s): the rest of the plant's state.
+#: Published every ``aux_publish_period_s`` (default 0.2 s): the rest of the plant's state, with
+#: the actuators' physical values (model/actuators.py; the commands are set-points)
 AUX_TOPICS = {
     "p1_pa": T.P1,
     "p2_pa": T.P2,
     "ppu_outlet_pa": T.PPU_OUTLET,
     "ppu_inlet_pa": T.PPU_INLET,
-    "ppu_distribution_pa": T.PPU_DISTRIBUTION,
     "blower_mass_flow_kgps": T.BLOWER_MASS_FLOW,
     "blower_power_w": T.BLOWER_POWER,
     "brake_pressure_pa": T.BRAKE_PRESSURE,
+    "blower_speed_radps": T.BLOWER_SPEED,
+    "blower_motor_torque_nm": T.BLOWER_TORQUE,
+    **T.VALVE_POSITIONS,
 }
+PPU_VALVES_TOPIC = T.PPU_VALVE_POSITIONS    # Float64MultiArray [valves 1-4], every aux period
+PPU_VALVE_KEYS = ("ppu_v1_position", "ppu_v2_position", "ppu_v3_position", "ppu_v4_position")
 OUTPUT_TOPICS = {**MAIN_TOPICS, **AUX_TOPICS}
 WHEELS_TOPIC = T.WHEEL_SPEEDS      # std_msgs/Float64MultiArray [rad/s], every tick
 CLOCK_TOPIC = T.CLOCK   # published by twin_runtime.clock.ClockSource
@@ -80,9 +86,11 @@ class AeromovelPlantNode:
     Parameters (``aeromovel_plant`` in config/porto_alegre.yaml): every key of ``AeromovelParams``
     (dotted, e.g. ``vehicle.mass_kg``; the line geometry ``line.*`` comes from the file's ``/**``
     section, shared with the trip sequencer and the run summary), ``tick_s`` [s] (integration period and the period of /clock,
-    position, speed, acceleration and the piston-face pressures; default 0.05),
-    ``aux_publish_period_s`` [s] (a whole multiple of tick_s, default 0.2: entrance and PPU pressures,
-    blower flow and power, wheel speeds, brake pressure; keeps the bag and the run lean) and
+    position, speed, acceleration, the piston-face pressures and the PPU distribution pressure;
+    default 0.05),
+    ``aux_publish_period_s`` [s] (a whole multiple of tick_s, default 0.2: entrance and PPU
+    inlet/outlet pressures, blower flow, power, speed and motor torque, brake pressure, the valves'
+    actual openings; keeps the bag and the run lean) and
     ``real_time_factor`` [-] (tunable: wall pacing on rclpy, 0 = as fast as possible in lockstep;
     twin_runtime.clock). The node keeps its own sim time t: each tick advances the simulator to
     t + tick_s with the commands held (zero-order hold), publishes every output, then
@@ -131,6 +139,7 @@ class AeromovelPlantNode:
         self._main = [(key, node.create_publisher(Float64, topic, 10)) for key, topic in MAIN_TOPICS.items()]
         self._aux = [(key, node.create_publisher(Float64, topic, 10)) for key, topic in AUX_TOPICS.items()]
         self._wheels_pub = node.create_publisher(Float64MultiArray, WHEELS_TOPIC, 10)
+        self._ppu_valves_pub = node.create_publisher(Float64MultiArray, PPU_VALVES_TOPIC, 10)
         self._status_pub = node.create_publisher(String, STATUS_TOPIC, 10)
         for key, (topic, cls) in COMMAND_TOPICS.items():
             node.create_subscription(cls, topic, self._command_callback(key), 10)
@@ -229,6 +238,7 @@ class AeromovelPlantNode:
             self._k = 0
             for key, pub in self._aux:
                 pub.publish(Float64(data=float(out[key])))
+            self._ppu_valves_pub.publish(Float64MultiArray(data=[float(out[k]) for k in PPU_VALVE_KEYS]))
             if not faulted:
                 self._publish_status()
 

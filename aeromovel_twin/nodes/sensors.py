@@ -21,6 +21,7 @@ TRUE_TOPICS = {
     "position": T.POSITION,
     "p1al": T.P1AL,
     "p2al": T.P2AL,
+    "ppu": T.PPU_DISTRIBUTION,
 }
 MEASURED_TOPICS = {
     "position_m": T.MEASURED_POSITION,
@@ -28,6 +29,7 @@ MEASURED_TOPICS = {
     "acceleration_mps2": T.MEASURED_ACCELERATION,
     "p1al_pa": T.MEASURED_P1AL,
     "p2al_pa": T.MEASURED_P2AL,
+    "ppu_pa": T.MEASURED_PPU_PRESSURE,
 }
 
 
@@ -37,7 +39,7 @@ class AeromovelSensorsNode:
     Parameters (``aeromovel_sensors`` in config/porto_alegre.yaml): see ``SensorParams``, and the
     phonic-wheel sensor's ``wheel_sensor.*`` (``WheelSensorParams``: teeth, edge timer, jitter,
     timeout; ``wheel_sensor.enabled`` 1 by default). Subscribes the true position, the piston-face
-    pressures p1al, p2al and the true wheel speeds (/aeromovel/wheels/angular_speed); every
+    pressures p1al, p2al, the PPU distribution pressure p_0-1 and the true wheel speeds (/aeromovel/wheels/angular_speed); every
     ``sample_period_s`` publishes the measured values under ``/aeromovel/measured/...`` (nothing
     before the first true position arrives, no pressure before the first true pressure, no wheel
     speeds before the first true wheel speeds), the wheel speeds as
@@ -53,12 +55,15 @@ class AeromovelSensorsNode:
         self._have_w = False
         self.model = AeromovelSensors(self.params)
         self._clock = node.get_clock()
-        self._lag = self.params.pressure_lag_s > 0.0   # only the lag needs the arrival times
+        # only the lag needs the arrival times
+        self._lag = self.params.pressure_lag_s > 0.0
+        self._lag_ppu = self.params.ppu_pressure_lag_s > 0.0
         self._have_x = False
         self._p1 = self._p2 = None
         node.create_subscription(Float64, TRUE_TOPICS["position"], self._on_position, 10)
         node.create_subscription(Float64, TRUE_TOPICS["p1al"], self._on_p1, 10)
         node.create_subscription(Float64, TRUE_TOPICS["p2al"], self._on_p2, 10)
+        node.create_subscription(Float64, TRUE_TOPICS["ppu"], self._on_ppu, 10)
         self._pubs = {k: node.create_publisher(Float64, topic, 10) for k, topic in MEASURED_TOPICS.items()}
         if self.wheels is not None:
             node.create_subscription(Float64MultiArray, TRUE_WHEEL_SPEEDS, self._on_wheels, 10)
@@ -80,6 +85,9 @@ class AeromovelSensorsNode:
     def _on_p2(self, msg):
         self.model.observe_pressures(self._now() if self._lag else 0.0, None, msg.data)
 
+    def _on_ppu(self, msg):
+        self.model.observe_pressures(self._now() if self._lag_ppu else 0.0, None, None, msg.data)
+
     def _on_wheels(self, msg):
         # the edges are time-stamped on the sim clock (the true speeds arrive every plant tick)
         self.wheels.observe(self._now(), msg.data)
@@ -97,6 +105,8 @@ class AeromovelSensorsNode:
             pubs["p1al_pa"].publish(Float64(data=m.p1al_pa))
         if math.isfinite(m.p2al_pa):
             pubs["p2al_pa"].publish(Float64(data=m.p2al_pa))
+        if math.isfinite(m.ppu_pa):
+            pubs["ppu_pa"].publish(Float64(data=m.ppu_pa))
         if self._have_w:
             self._wheel_pub.publish(Float64MultiArray(data=self.wheels.sample(m.t_s)))
 
