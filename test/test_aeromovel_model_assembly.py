@@ -130,8 +130,11 @@ def test_restructured_plant_is_bit_identical_to_the_plant_before_the_restructure
     for case in golden["cases"]:
         c = ce if case["empty"] else cp
         u = Inputs(**case["u"])
-        assert rhs(0.0, case["x"], u, c) == case["rhs"], case["x"]
-        o = outputs(case["x"], u, c)
+        # the golden states predate the actuators: theirs at rest (actuators.enabled 0, the
+        # paper's plant: they do not enter, and do not move)
+        x = case["x"] + initial_state(p)[len(case["x"]):]
+        assert rhs(0.0, x, u, c) == case["rhs"] + [0.0] * (len(x) - len(case["x"])), case["x"]
+        o = outputs(x, u, c)
         assert {k: o[k] for k in case["outputs"]} == case["outputs"]
 
 

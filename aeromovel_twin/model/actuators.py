@@ -7,24 +7,28 @@ drive (rate limit, deadband, end stop, torque limit) is regularised with a docum
 width, so that the right-hand side stays smooth for the Rosenbrock-W stepper (a hard ``if`` would
 make the Jacobian wrong across it and the error control would chop the step there).
 
-Smooth pieces (w: transition width, in the unit of the argument):
+Smooth pieces (w: transition width, in the unit of the argument), exact outside their bands:
 
-    (A1) softplus_w(z) = w ln(1 + e^(z/w))          -> max(z, 0), off by at most w ln 2 at z = 0
-    (A2) dead_w(e; b) = softplus_w(e - b) - softplus_w(-e - b)   deadband of half-width b
-    (A3) sat_w(x; L) = x - softplus_w(x - L) + softplus_w(-x - L)   saturation at +-L
-    (A4) clip01_w(z) = softplus_w(z) - softplus_w(z - 1)           the end stops of a valve
+    (A1) ramp_w(z) = max(z, 0) for |z| >= w/2; w (t^3 - t^4/2), t = z/w + 1/2, between
+         (C2: its slope is the smoothstep 3t^2 - 2t^3; off by at most w/32 at z = 0)
+    (A2) dead_w(e; b) = ramp_w(e - b) - ramp_w(-e - b)     deadband of half-width b: exactly 0
+         for |e| <= b - w/2 (a valve inside it stands still), e - b sign(e) beyond b + w/2
+    (A3) sat_w(x; L) = x - ramp_w(x - L) + ramp_w(-x - L)   saturation at +-L
+    (A4) clip01_w(z) = ramp_w(z) - ramp_w(z - 1)            the end stops of a valve
 
 **Positioned valve** (Vp1, Vp2, Va1, Va2 and the PPU's four flow-directional valves), travel z:
 
     (A5) z* = (1 + 4 b) u_sp - 2 b            the set-point, stretched past both ends (tight
                                                shut-off / full open: positioners drive the valve
-                                               onto its end stop for a set-point at an end)
+                                               onto its end stop for a set-point at an end: a
+                                               closed valve rests at z <= -b + w/2, exactly shut)
     (A6) dz/dt = r tanh(dead_w(z* - z; b) / (r tau)),   r = 1 / T_stroke
     (A7) u = clip01_w(z)                      the opening the valve law (19) sees
 
 Below the rate limit (A6) is a first-order lag of time constant tau; far from the set-point the
 valve moves at the rate r (a full stroke in T_stroke); inside the deadband it stops. Outside the
-deadband (A6) has the exact solution sinh(y(t)) = sinh(y0) e^(-t/tau), y = (z* - b - z) / (r tau):
+deadband (A6) has the exact solution sinh(y(t)) = sinh(y0) e^(-t/tau), y = (z* - b - z) / (r tau) (beyond the
+deadband's edge band, |z* - z| >= b + w/2):
 what ``test_aeromovel_model_actuators.py`` holds the plant's valves to.
 
 **Blower drive** (a VFD with speed control, ramp-function generator and stall prevention), rotor
@@ -35,9 +39,10 @@ speed omega of impeller + motor (inertia J):
           the blower's shaft power of (18) over its speed (omega_0 = 1 rad/s regularises 1/omega at
           rest; the sign follows the power: a fan driven backwards by the line's pressure turns it)
     (A10) a_d = alpha tanh((omega_sp - omega) / (alpha tau_w)),  alpha = omega_max / T_ramp
-    (A11) T_m = sat_wT(J a_d + T_load; T_lim),  T_lim = T_max - softplus_wT(T_max - P_max / |omega|_0)
+    (A11) T_m = sat_wT(J a_d + T_load; T_lim),  T_lim = T_max - ramp_wT(T_max - P_max / |omega|_0)
           the torque the drive asks for (the ramp's acceleration plus the load it measures), held
-          inside the torque limit and the motor's power limit P_max / omega (w_T = 1 % of T_max).
+          inside the torque limit and the motor's power limit P_max / omega (T_lim a smooth
+          min(T_max, P_max / |omega|); w_T = 1 % of T_max; both exact beyond w_T / 2).
 
 While neither limit acts the blower follows the ramp exactly (the drive feeds the load torque
 forward: no droop); at the torque limit it accelerates at (T_max - T_load) / J, at the power limit
@@ -61,7 +66,7 @@ from twin_numerics.jit import jitable
 
 from .params import ParameterError
 
-__all__ = ["softplus", "dead_zone", "smooth_sat", "clip01", "valve_target", "valve_rate",
+__all__ = ["ramp", "dead_zone", "smooth_sat", "clip01", "valve_target", "valve_rate",
            "valve_rest_travel", "drive_torque", "load_torque", "brake_rate", "check_drive",
            "spinup_time", "OMEGA_0", "TORQUE_TRANSITION", "SPINUP_LIMIT_S"]
 
@@ -74,22 +79,23 @@ TORQUE_TRANSITION = 0.01
 SPINUP_LIMIT_S = 150.0
 
 
-def softplus(z, w):
-    """(A1) w ln(1 + e^(z/w)) [unit of z]: max(z, 0) with a transition of width w (w > 0)."""
-    a = z / w
-    if a > 35.0:          # e^-35 ~ 6e-16: the exact value to double precision
+def ramp(z, w):
+    """(A1) max(z, 0) [unit of z] with a C2 transition of width w (w > 0) centred on 0."""
+    if z >= 0.5 * w:
         return z
-    if a < -35.0:
-        return w * math.exp(a)
-    return w * math.log1p(math.exp(a))
+    if z <= -0.5 * w:
+        return 0.0
+    t = z / w + 0.5
+    return w * t * t * t * (1.0 - 0.5 * t)
 
 
-softplus = jitable(softplus)
+ramp = jitable(ramp)
 
 
 def dead_zone(e, b, w):
-    """(A2) the smooth deadband of half-width b: ~0 for |e| < b, ~e - b sign(e) beyond; odd."""
-    return softplus(e - b, w) - softplus(-e - b, w)
+    """(A2) the smooth deadband of half-width b: 0 for |e| <= b - w/2, e - b sign(e) beyond
+    b + w/2; odd."""
+    return ramp(e - b, w) - ramp(-e - b, w)
 
 
 dead_zone = jitable(dead_zone)
@@ -97,7 +103,7 @@ dead_zone = jitable(dead_zone)
 
 def smooth_sat(x, lim, w):
     """(A3) x held inside [-lim, lim], edges smoothed over w."""
-    return x - softplus(x - lim, w) + softplus(-x - lim, w)
+    return x - ramp(x - lim, w) + ramp(-x - lim, w)
 
 
 smooth_sat = jitable(smooth_sat)
@@ -105,7 +111,7 @@ smooth_sat = jitable(smooth_sat)
 
 def clip01(z, w):
     """(A4) z held inside [0, 1] (a valve's end stops), edges smoothed over w."""
-    return softplus(z, w) - softplus(z - 1.0, w)
+    return ramp(z, w) - ramp(z - 1.0, w)
 
 
 clip01 = jitable(clip01)
@@ -120,9 +126,9 @@ valve_target = jitable(valve_target)
 
 
 def valve_rest_travel(u, b):
-    """The travel of a valve at rest at opening u (inside the deadband of its set-point u): -b
-    closed, 1 + b open, u(1 + 2b) - b between (the initial state)."""
-    return (1.0 + 2.0 * b) * u - b
+    """The travel of a valve at rest at its set-point u (the initial state): the target (A5)
+    itself, -2b closed, 1 + 2b open (exactly shut / open)."""
+    return valve_target(u, b)
 
 
 def valve_rate(z, u_sp, rate, tau, b, w):
@@ -149,7 +155,7 @@ def drive_torque(omega, omega_sp, t_load, J, alpha, tau, t_max, p_max):
     t_max [N m], p_max [W]."""
     a_d = alpha * math.tanh((omega_sp - omega) / (alpha * tau))
     w_t = TORQUE_TRANSITION * t_max
-    t_lim = t_max - softplus(t_max - p_max / math.sqrt(omega * omega + OMEGA_0 * OMEGA_0), w_t)
+    t_lim = t_max - ramp(t_max - p_max / math.sqrt(omega * omega + OMEGA_0 * OMEGA_0), w_t)
     return smooth_sat(J * a_d + t_load, t_lim, w_t)
 
 
