@@ -145,11 +145,11 @@ aeromovel_trip_sequencer:
     # positions (ppu_m, stations) come from line.* in /** above
     inversion_after_ppu_m: 40.0
     # calibrated with the actuators on (docs/model-notes.md Aeromovel "Actuators"): Vp1 takes its
-    # 3 s stroke to close, so its command comes 13 m (GF) / 31 m (FG, onto the ramp) before the
+    # 3 s stroke to close, so its command comes 14 m (GF) / 31 m (FG, onto the ramp) before the
     # paper's (ideal actuators: 90 m, 125 m); the rear valve's 3 s stroke needs the vent to start
     # at 2 m/s (ideal: 0.5 m/s) to be open when the vehicle stops; the return's valves need ~2 s
     # more to start it (dwell 78 s with ideal actuators)
-    brake_distance_m: 103.0
+    brake_distance_m: 104.0
     brake_distance_fg_m: 156.0
     vent_speed_mps: 2.0
     brake_delay_s: 2.5

@@ -15,7 +15,7 @@ YAML = os.path.join(os.path.dirname(__file__), "..", "config", "porto_alegre.yam
 #: with its actuators (docs/model-notes.md Aeromovel "Actuators"), whose open-loop procedure has
 #: its brake points, vent speed and dwell re-calibrated to the paper's timeline
 GRAPH_PLANT = {"actuators.enabled": 1}
-GRAPH_SEQUENCER = {"brake_distance_m": 103.0, "brake_distance_fg_m": 156.0, "vent_speed_mps": 2.0,
+GRAPH_SEQUENCER = {"brake_distance_m": 104.0, "brake_distance_fg_m": 156.0, "vent_speed_mps": 2.0,
                    "dwell_s": 73.0}
 
 

@@ -1,12 +1,24 @@
-"""The paper's round trip (section 4.2) through the pure-Python closed loop, and the sequencer logic."""
+"""The paper's round trip (section 4.2) through the pure-Python closed loop, and the sequencer logic.
+
+Two plants: the open-loop graph's (config/porto_alegre.yaml: the actuators on, the procedure's
+brake points, vent speed and dwell calibrated for them) and the paper's (``AeromovelParams()``:
+ideal actuators, the procedure's defaults). Both hold the paper's timeline; the graph's shows the
+pressure peak at the PPU inversion that the paper measured and its model lacks (fig. 9).
+"""
 import math
+import os
+import warnings
 
 import numpy as np
 import pytest
 
+from aeromovel_twin import load_params
 from aeromovel_twin.analysis.trip import replay_timeline, simulate_trip
 from aeromovel_twin.control.trip_sequencer import PHASES, OpenLoopBrake, TripSequencer, TripSequencerParams
 from aeromovel_twin.model.params import AeromovelParams
+from aeromovel_twin.model.state import DEFAULT_ATOL
+
+CONFIG = os.path.join(os.path.dirname(__file__), "..", "config", "porto_alegre.yaml")
 
 # the paper's reported times (section 5, fig. 9-10) [s] and our tolerance
 PAPER = {"ramp": 23.0, "ppu_crossing_gf": 47.0, "ppu_inversion_gf": 50.0, "ppu_crossing_fg": 167.0}
@@ -14,16 +26,41 @@ TOL_S = 3.0
 STOP_TOL_M = 2.0
 
 
+def _graph_params():
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")          # the file's node-only keys
+        return load_params(CONFIG)
+
+
 @pytest.fixture(scope="module")
 def trip():
+    """The open-loop graph's round trip (actuators on)."""
+    p = _graph_params()
+    assert p.actuators.enabled == 1
+    return simulate_trip(p)
+
+
+@pytest.fixture(scope="module")
+def ideal_trip():
+    """The paper's plant (ideal actuators) with the procedure's defaults."""
     return simulate_trip(AeromovelParams())
+
+
+@pytest.fixture(scope="module")
+def graph_ideal_trip():
+    """The graph's procedure on the graph's plant with its actuators off (for the peak)."""
+    return simulate_trip(_graph_params().replace(**{"actuators.enabled": 0}), duration_s=60.0)
 
 
 def _ev(trip, name):
     return [e for e in trip["events"] if e["name"] == name]
 
 
-def test_round_trip_reproduces_the_paper_timeline(trip):
+@pytest.mark.parametrize("which", ["graph", "ideal"])
+def test_round_trip_reproduces_the_paper_timeline(which, trip, ideal_trip):
+    trip = trip if which == "graph" else ideal_trip
+    brake_distance = (_graph_params().trip_sequencer if which == "graph"
+                      else TripSequencerParams()).brake_distance_m
     ramp = _ev(trip, "ramp")
     cross = _ev(trip, "ppu_crossing")
     inv = _ev(trip, "ppu_inversion")
@@ -40,9 +77,10 @@ def test_round_trip_reproduces_the_paper_timeline(trip):
     assert stops[1]["x_m"] == pytest.approx(0.0, abs=STOP_TOL_M)
     legs = trip["legs"]
     assert [(l["from"], l["to"]) for l in legs] == [("Gasometro", "Fazenda"), ("Fazenda", "Gasometro")]
-    # Vp1 closes 90 m before Fazenda on the GF leg (paper)
+    # the Vp1 command closes brake_distance_m before Fazenda on the GF leg (paper: 90 m with its
+    # ideal valves; 104 m for the graph's 3 s stroke)
     vp1 = _ev(trip, "vp1_closed")
-    assert vp1[0]["x_m"] == pytest.approx(655.0 - 90.0, abs=1.0)
+    assert vp1[0]["x_m"] == pytest.approx(655.0 - brake_distance, abs=1.0)
     # the phases come in the documented order and the run ends
     assert [ph for _, ph in trip["phases"]] == list(PHASES[1:])
     # physically sane all along: inside the pipe, finite, pressures within the blower's reach
@@ -56,13 +94,15 @@ def test_round_trip_reproduces_the_paper_timeline(trip):
 
 def test_zoh_agrees_with_radau_on_the_first_seconds(trip):
     """The twin's integrator vs an independent stiff solver (scipy Radau) on the same command timeline."""
-    p = AeromovelParams()
+    p = _graph_params()
     cmds = [c for c in trip["commands"] if c[0] <= 12.0]
     t1, x1 = replay_timeline(p, cmds, 12.0, sample_s=0.5, method="zoh")
     t2, x2 = replay_timeline(p, cmds, 12.0, sample_s=0.5, method="Radau", rtol=1e-8,
-                             atol=[1e-6, 1e-6, 1e-5, 1e-5] + [1e-2] * 6)
+                             atol=[a / 100.0 for a in DEFAULT_ATOL])
     assert np.max(np.abs(x1[:, 0] - x2[:, 0])) < 0.05          # position [m]
-    assert np.max(np.abs(x1[:, 4:] - x2[:, 4:])) < 20.0        # pressures [Pa]
+    assert np.max(np.abs(x1[:, 4:10] - x2[:, 4:10])) < 20.0    # pressures [Pa]
+    assert np.max(np.abs(x1[:, 10:18] - x2[:, 10:18])) < 1e-3  # valve travels [-]
+    assert np.max(np.abs(x1[:, 18] - x2[:, 18])) < 0.01        # blower speed [rad/s]
     # and the replay reproduces the closed loop itself
     i = np.searchsorted(trip["t"], 12.0)
     assert x1[-1, 0] == pytest.approx(trip["state"][i, 0], abs=1e-3)
@@ -124,3 +164,43 @@ def test_brake_protocol_is_pluggable():
     ol.reset(10.0, 0, 0, 0)
     assert ol.brake_pressure(10.5, 0, 0) == 0.0 and ol.brake_pressure(12.0, 0, 0) == 5e5
     assert ol.brake_pressure(20.0, 0, 0) == 1e6
+
+
+def _window(trip, key, t0, t1):
+    t = trip["t"]
+    m = (t >= t0) & (t <= t1)
+    return t[m], trip["outputs"][key][m] - 101325.0
+
+
+def test_graph_shows_the_pressure_peak_at_the_ppu_inversion(trip, graph_ideal_trip):
+    """Fig. 9 (t ~ 50 s): the paper measured a pressure peak at the GF inversion (pull -> push)
+    that its model lacks, and blames "the time response of the flow-directional valves". The
+    chamber ahead (2) is closed from the PPU crossing to the inversion (Va2 shut, the PPU's
+    junction behind the vehicle) and the vehicle compresses it. With the actuators it keeps
+    rising while Va2 and the PPU's valves stroke: the peak comes after the inversion command,
+    ~10 % higher and ~1.8 times as wide as with valves that switch at once, which peak at the
+    command (docs/model-notes.md, Aeromovel "Actuators", with the figures)."""
+    t_inv = _ev(trip, "ppu_inversion")[0]["t_s"]
+    t_inv_i = _ev(graph_ideal_trip, "ppu_inversion")[0]["t_s"]
+    assert t_inv_i == pytest.approx(t_inv, abs=0.6)
+    t, p2 = _window(trip, "p2al_pa", t_inv - 3.0, t_inv + 4.0)
+    ti, p2i = _window(graph_ideal_trip, "p2al_pa", t_inv_i - 3.0, t_inv_i + 4.0)
+    peak, peak_i = p2.max(), p2i.max()
+    t_peak, t_peak_i = t[np.argmax(p2)], ti[np.argmax(p2i)]
+    assert 1.04 * peak_i < peak < 1.3 * peak_i
+    assert 10e3 < peak < 15e3                               # Pa gauge
+    assert abs(t_peak_i - t_inv_i) <= 0.1                  # ideal valves: at the command
+    assert t_inv + 0.2 < t_peak < t_inv + 1.5               # the valves' strokes: after it
+    width = np.ptp(t[p2 > 0.5 * peak])
+    width_i = np.ptp(ti[p2i > 0.5 * peak_i])
+    assert width > 1.5 * width_i
+
+
+def test_the_actuators_cost_the_stepper_few_steps(trip, ideal_trip):
+    """The regularised actuators (smooth rate limits, deadbands, end stops) keep the Rosenbrock-W
+    stepper's work close to the ideal plant's on the same round trip: the transients of the valve
+    strokes and the drive cost a few hundred steps, not a step per tick."""
+    s, si = trip["stats"], ideal_trip["stats"]
+    assert s["steps"] < 1.25 * si["steps"]
+    assert s["rejected"] < 0.05 * s["steps"]
+    assert s["jac_evals"] < 3.0 * si["jac_evals"]
