@@ -9,6 +9,7 @@ from aeromovel_twin.model.blower import PSI_K, PSI_SHUTOFF, blower_flow, blower_
 from aeromovel_twin.model.leakage import orifice_constants, orifice_flow
 from aeromovel_twin.model.params import AeromovelParams
 from aeromovel_twin.model.plant import Inputs, compile_constants, initial_state, input_tuple, outputs, rhs
+from aeromovel_twin.model.state import S
 from aeromovel_twin.model.valves import valve_flow
 
 R, K, T = 286.9, 1.4, 293.2
@@ -99,10 +100,13 @@ def test_fan_laws(dp1):
     assert m_rho == pytest.approx(0.9 * m1, rel=1e-9)
 
 
-def _mass_balance_case(mode, va1, va2):
+def _mass_balance_case(mode, va1, va2, actuators=0):
     """Vehicle held (huge seal friction): volumes fixed. Integrate the plant with the boundary flows
-    alongside; sum of p_i V_i / (k R T) over all volumes must change by the integrated net inflow."""
-    p = AeromovelParams().replace(**{"vehicle.seal_coulomb_gf_n": 1e7, "vehicle.seal_coulomb_fg_n": 1e7})
+    alongside; sum of p_i V_i / (k R T) over all volumes must change by the integrated net inflow.
+    With the actuators on, the valves stroke and the blower's drive changes speed meanwhile."""
+    p = AeromovelParams().replace(**{"vehicle.seal_coulomb_gf_n": 1e7, "vehicle.seal_coulomb_fg_n": 1e7,
+                                     "actuators.enabled": actuators,
+                                     "actuators.initial_blower_speed_radps": 100.0})
     c = compile_constants(p)
     u = Inputs(vp1=1.0, va1=va1, va2=va2, ppu_mode=mode, blower_speed_radps=126.0)
     U = input_tuple(u)
@@ -117,8 +121,10 @@ def _mass_balance_case(mode, va1, va2):
         return (-o["m_va1_kgps"] - o["m_va2_kgps"] + o["m_v1_kgps"] - o["m_v3_kgps"]
                 - o["m_atm1_kgps"] - o["m_atm2_kgps"])
 
+    n = len(x0)
+
     def f(t, y):
-        x = y[:10].tolist()
+        x = y[:n].tolist()
         return list(rhs(t, x, U, c)) + [boundary(x)]
 
     sol = solve_ivp(f, (0.0, 5.0), x0 + [0.0], method="Radau", rtol=1e-9, atol=1e-9)
@@ -128,12 +134,16 @@ def _mass_balance_case(mode, va1, va2):
     mass = lambda z: sum(pi * Vi for pi, Vi in zip(z[4:10], vols)) / kRT
     dm = mass(y) - mass(sol.y[:, 0])
     assert abs(dm) > 1.0                 # something happened
-    assert dm == pytest.approx(y[10], rel=1e-5, abs=1e-6)
+    assert dm == pytest.approx(y[n], rel=1e-5, abs=1e-6)
+    return sol
 
 
+@pytest.mark.parametrize("actuators", [0, 1])
 @pytest.mark.parametrize("mode,va1,va2", [("pull", 1.0, 0.0), ("push", 0.0, 1.0), ("push", 0.0, 0.0)])
-def test_mass_balance_against_integrated_flows(mode, va1, va2):
-    _mass_balance_case(mode, va1, va2)
+def test_mass_balance_against_integrated_flows(mode, va1, va2, actuators):
+    sol = _mass_balance_case(mode, va1, va2, actuators)
+    if actuators:      # the valves and the blower did move meanwhile (from their initial state)
+        assert np.ptp(sol.y[S.WBL]) > 10.0 and np.ptp(sol.y[S.ZVP1]) > 0.5
 
 
 def test_printed_k_qm_cannot_drive_the_trip_ours_does():

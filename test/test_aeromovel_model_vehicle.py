@@ -4,6 +4,7 @@ import math
 import pytest
 
 from aeromovel_twin.model.params import AeromovelParams
+from aeromovel_twin.model.state import S
 from aeromovel_twin.model.plant import Inputs, initial_state, outputs
 from aeromovel_twin.model.simulator import PlantSimulator
 
@@ -52,7 +53,7 @@ def test_rest_with_equal_pressures_stays_at_rest():
         sim = PlantSimulator(p, x0=initial_state(p, x0))
         x = _run(sim, Inputs(va1=1.0, va2=1.0), 20.0)
         assert x[0] == pytest.approx(x0, abs=1e-9) and abs(x[1]) < 1e-9
-        assert all(abs(pi - PATM) < 1e-6 for pi in x[4:])
+        assert all(abs(pi - PATM) < 1e-6 for pi in x[S.P1AL:S.P01 + 1])
 
 
 def _held_pressure_case(dp):

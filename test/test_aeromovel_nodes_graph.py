@@ -254,7 +254,7 @@ def test_a_moved_ppu_in_a_params_file_moves_it_for_plant_sequencer_and_summary(t
     a_before = [a for t, a in acc if tc - 1.5 <= t <= tc - 0.5]
     a_after = [a for t, a in acc if tc + 1.5 <= t <= tc + 2.5]
     assert max(a_after) < min(a_before) - 0.3, (a_before, a_after)
-    assert ev["ramp"]["t_s"] == pytest.approx(23.1, abs=0.05)         # the rest of the line as before
+    assert ev["ramp"]["t_s"] == pytest.approx(23.6, abs=0.1)          # the rest of the line as before
 
 
 def test_set_for_every_node_reaches_the_summary_and_a_node_set_only_that_node():

@@ -172,7 +172,9 @@ def simulate_abs_stop(p: AeromovelParams | None = None, mass_kg: float | None = 
     stopping distance and the smallest rim-speed ratio w r / |v| while |v| >= 0.3 m/s."""
     p = _params(p, mass_kg, None)
     r = p.vehicle.wheel_radius_m
-    x0 = [x0_m, speed_mps, speed_mps / r, speed_mps / r] + [p.gas.atmospheric_pressure_pa] * 6
+    from aeromovel_twin.model.state import S, initial_state
+    x0 = initial_state(p, x0_m)         # volumes at p_atm, actuators at rest
+    x0[S.V], x0[S.W1], x0[S.W2] = speed_mps, speed_mps / r, speed_mps / r
     sim = PlantSimulator(p, x0=x0)
     sens = AeromovelSensors(SensorParams(sample_period_s=tick_s, seed=seed,
                                          pressure_noise_std_pa=30.0 if noise else 0.0), x0_m=x0_m)
