@@ -27,6 +27,12 @@ R, K, T = P.gas.gas_constant_jpkgk, P.gas.heat_capacity_ratio, P.gas.temperature
 A_PIPE = P.chambers.pipe_area_m2
 XG, XF = P.line.pipe_end_gasometro_m, P.line.pipe_end_fazenda_m
 
+#: the graph's plant: actuators on and a seal table that varies along the line
+P_ON = P.replace(**{"actuators.enabled": 1, "line.seal_positions_m": [100.0, 300.0, 700.0],
+                    "line.seal_friction_factor": [1.0, 2.5, 0.5],
+                    "line.seal_leak_factor": [1.0, 3.0, 0.2]})
+C_ON = compile_constants(P_ON)
+
 pressure = st.floats(0.85e5, 1.25e5)
 opening = st.floats(0.0, 1.0)
 modes = st.sampled_from(["push", "pull", "push_pull", "off"])
@@ -46,6 +52,10 @@ def plant_point(draw, params=P, x_min=None):
     x[S.W2] = v / r * draw(st.floats(0.9, 1.1))
     for i in (S.P1AL, S.P2AL, S.PMT, S.P0, S.PM1, S.P01):
         x[i] = draw(pressure)
+    for i in (S.ZVP1, S.ZVP2, S.ZVA1, S.ZVA2, S.ZU1, S.ZU2, S.ZU3, S.ZU4):   # valve travels
+        x[i] = draw(st.floats(-0.02, 1.02))
+    x[S.WBL] = draw(st.floats(0.0, params.blower.omega_max_radps))
+    x[S.PBR] = draw(st.floats(0.0, params.brake.max_pressure_pa))
     u = Inputs(vp1=draw(opening), vp2=draw(opening), va1=draw(opening), va2=draw(opening),
                ppu_mode=draw(modes),
                blower_speed_radps=draw(st.floats(0.0, params.blower.omega_max_radps)),
@@ -58,6 +68,23 @@ def test_plant_mass_balance_holds_at_every_state_and_input(point):
     """sum over the six volumes of (V dp/dt + k p dV/dt) / (k R T) (the mass rate of an adiabatic
     volume) equals the net inflow through the boundary (Va1, Va2, PPU valves 1 and 3 to the
     atmosphere, the leaks to the atmosphere): the internal flows cancel, whatever the state."""
+    _mass_balance(point, C)
+
+
+@given(plant_point(P_ON))
+def test_plant_mass_balance_holds_with_the_actuators_and_a_seal_table(point):
+    """The same balance on the graph's plant: the valves' openings are actuator states (A7) and
+    the leak areas follow the seal table (S3), (S4); the actuator derivatives are finite and the
+    valves move towards their set-points."""
+    x, u = point
+    d = _mass_balance(point, C_ON)
+    target = {S.ZVP1: u.vp1, S.ZVA1: u.va1, S.ZVA2: u.va2}
+    for i, sp in target.items():       # a valve far from its set-point moves towards it
+        if abs(sp - x[i]) > 0.05:
+            assert d[i] * (sp - x[i]) > 0.0
+
+
+def _mass_balance(point, C):
     x, u = point
     d, o = rhs_and_outputs(list(x), input_tuple(u), C)
     V1, V2 = o["chamber1_volume_m3"], o["chamber2_volume_m3"]
@@ -77,6 +104,7 @@ def test_plant_mass_balance_holds_at_every_state_and_input(point):
     assert (V2 * d[S.P2AL] - K * x[S.P2AL] * A_PIPE * v) / (K * R * T) == pytest.approx(
         o["m2_kgps"], abs=1e-9 * scale)
     assert all(math.isfinite(di) for di in d)
+    return d
 
 
 _CLOSED = P.replace(**{"leakage.piston_leak_area_m2": 0.0, "leakage.seal_gap_m": 0.0})
