@@ -98,14 +98,13 @@ def test_the_stepper_takes_the_kinks_of_a_table_in_its_stride():
     rough = simulate_trip(bumpy, duration_s=45.0)
     assert rough["stats"]["steps"] < 1.2 * flat["stats"]["steps"]
     assert rough["stats"]["rejected"] < flat["stats"]["rejected"] + 30
-    t = flat["t"]
+
     x_f, x_r = flat["outputs"]["position_m"], rough["outputs"]["position_m"]
     assert x_r[-1] < x_f[-1] - 5.0            # the rough seals cost distance
     f = rough["outputs"]
     i = np.searchsorted(f["position_m"], 200.0)          # in the x3 stretch: 3 times the drag
     j = np.searchsorted(flat["outputs"]["position_m"], 200.0)
     assert rough["outputs"]["speed_mps"][i] < flat["outputs"]["speed_mps"][j]
-    del t
 
 
 @pytest.mark.parametrize("xs,fs,ls,key,part", [

@@ -7,6 +7,7 @@ import subprocess
 import sys
 from collections import defaultdict
 
+import numpy as np
 import pytest
 
 from twin_runtime.graph import build_local
@@ -18,6 +19,7 @@ from aeromovel_twin.model.state import S
 from aeromovel_twin.nodes import plant as plant_node
 from aeromovel_twin.nodes import sensors as sensors_node
 from aeromovel_twin.nodes import trip_sequencer as seq_node
+from aeromovel_twin import topics as T
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 GRAPH = os.path.join(ROOT, "config", "aeromovel.graph.yaml")
@@ -373,3 +375,39 @@ def test_bad_watchdog_parameters_give_one_line_errors():
             _build(sets=[setting])
         line = e.value.line()
         assert "\n" not in line and key in line and "aeromovel_plant" in line, line
+
+
+@pytest.mark.parametrize("setting,part", [
+    ("aeromovel_plant.actuators.vp_stroke_time_s=0.0", "'actuators.vp_stroke_time_s' = 0.0: accepted > 0.05 s"),
+    ("aeromovel_plant.actuators.blower_torque_max_nm=900.0", "largest load torque at omega_max"),
+    ("/**.line.seal_friction_factor=[1.0,2.0]", "one factor per knot of seal_positions_m (1)"),
+])
+def test_implausible_actuator_and_seal_settings_stop_the_graph_with_one_line(setting, part):
+    """Refused at start-up, naming the node, the key and the reason (no traceback)."""
+    with pytest.raises(ParameterError) as e:
+        _build(sets=[setting])
+    line = e.value.line()
+    assert part in line and "aeromovel_plant" in line and "\n" not in line
+
+
+def test_the_plant_publishes_its_actuators_and_the_sensors_the_ppu_pressure():
+    """The actuators' physical values (positions, blower speed, brake cylinders) on their topics;
+    /aeromovel/measured/ppu_pressure from the PPU transmitter (noise and lag about the truth)."""
+    b = _build()[0]
+    got = {}
+    topics = [*T.VALVE_POSITIONS.values(), T.BLOWER_SPEED, T.BRAKE_PRESSURE,
+              T.PPU_VALVE_POSITIONS, T.MEASURED_PPU_PRESSURE, T.PPU_DISTRIBUTION]
+    b.graph.add_listener(lambda topic, msg, t_ns: got.setdefault(topic, []).append(
+        (t_ns * 1e-9, msg.data)), topics=topics)
+    b.run(8.0)
+    vp1 = dict(got[T.VALVE_POSITIONS["vp1_position"]])
+    # Vp1 opens from 0 at t = 0 over its 3 s stroke: half open near 1.5 s, open by 3.5 s
+    assert 0.3 < vp1[min(vp1, key=lambda t: abs(t - 1.6))] < 0.7 and vp1[max(vp1)] == 1.0
+    assert abs(got[T.BLOWER_SPEED][-1][1] - 126.0) < 0.5
+    assert got[T.BRAKE_PRESSURE][-1][1] < 1.0
+    assert list(got[T.PPU_VALVE_POSITIONS][-1][1]) == [0.0, 1.0, 1.0, 0.0]   # pull
+    true = dict(got[T.PPU_DISTRIBUTION])
+    meas = got[T.MEASURED_PPU_PRESSURE]
+    assert len(meas) > 150                                   # every 0.05 s sample
+    err = [m - true[t] for t, m in meas if t in true and t > 2.0]
+    assert 5.0 < np.std(err) < 500.0 and abs(np.mean(err)) < 300.0
