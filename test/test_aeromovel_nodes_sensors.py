@@ -122,6 +122,33 @@ def test_first_order_lag_matches_the_exponential_step_response():
             assert m.p2al_pa == pytest.approx(100000.0 - 1000.0 * g, abs=1e-6)
 
 
+def test_ppu_pressure_transmitter_lag_noise_and_its_own_stream():
+    """The PPU distribution pressure channel: its own lag (exponential step response) and noise
+    (stated sigma, unbiased), drawn from its own generator: the chamber channels read the same
+    numbers with or without it."""
+    tau, sd = 0.05, 30.0
+    s = AeromovelSensors(SensorParams(ppu_pressure_noise_std_pa=0.0, ppu_pressure_lag_s=tau))
+    s.observe_pressures(0.0, ppu_pa=100000.0)
+    assert math.isnan(AeromovelSensors().sample(0.0).ppu_pa)          # nothing before the first
+    for k in range(1, 11):                       # a +5 kPa step at t = 0+, observed every 10 ms
+        s.observe_pressures(k * 0.01, ppu_pa=105000.0)
+    g = 1.0 - math.exp(-0.1 / tau)
+    assert s.sample(0.1).ppu_pa == pytest.approx(100000.0 + 5000.0 * g, abs=1e-6)
+    p = SensorParams(seed=3, ppu_pressure_noise_std_pa=sd, ppu_pressure_lag_s=0.0)
+    with_ppu, without = AeromovelSensors(p), AeromovelSensors(p)
+    e, e1, e1_ref = [], [], []
+    for k in range(3000):
+        with_ppu.observe_pressures(k * 0.05, 101000.0, 99000.0, 110000.0)
+        without.observe_pressures(k * 0.05, 101000.0, 99000.0)
+        m, m0 = with_ppu.sample(k * 0.05), without.sample(k * 0.05)
+        e.append(m.ppu_pa - 110000.0)
+        e1.append(m.p1al_pa)
+        e1_ref.append(m0.p1al_pa)
+    assert e1 == e1_ref
+    assert abs(np.std(e) / sd - 1.0) < 0.06 and abs(np.mean(e)) < 4 * sd / math.sqrt(3000)
+    assert abs(np.corrcoef(e, np.array(e1) - 101000.0)[0, 1]) < 0.06
+
+
 def test_no_lag_and_no_noise_is_the_true_pressure():
     s = AeromovelSensors(SensorParams(pressure_noise_std_pa=0.0))
     s.observe_pressures(1.0, 101000.0, 98000.0)
