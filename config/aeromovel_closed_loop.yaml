@@ -1,6 +1,25 @@
 # Closed-loop Aeromovel graph (config/aeromovel_closed_loop.graph.yaml): the values that differ from
 # config/porto_alegre.yaml (read after it) and the controllers' parameters. SI units; every key is
 # described in docs/control.md and in the parameter specs (aeromovel_twin/control/*.py).
+aeromovel_plant:
+  ros__parameters:
+    # the actuators are on (config/porto_alegre.yaml); the controllers are not designed for them
+    # yet (the open-loop graph's 3 s strokes and heavy blower miss Fazenda by +1.1 .. +2.3 m), so
+    # the closed loop runs the fastest settings that keep its stops within 5 cm and its comfort
+    # limits (docs/model-notes.md Aeromovel "Actuators"): Vp1 0.5 s (at the edge of what a 1 m^2
+    # valve's actuator with volume boosters does), Va1, Va2 and the PPU valves 1 s, positioners
+    # 0.05 s, the brake cylinders' full pressure in 0.3 s (lag 0.15 s), a light blower rotor
+    # (250 kg m^2) on a 15 s drive ramp, at its 180 rad/s from the start (as in the paper's tests)
+    actuators:
+      vp_stroke_time_s: 0.5
+      va_stroke_time_s: 1.0
+      ppu_stroke_time_s: 1.0
+      valve_lag_s: 0.05
+      brake_rise_time_s: 0.3
+      brake_lag_s: 0.15
+      blower_inertia_kgm2: 250.0
+      blower_ramp_s: 15.0
+      initial_blower_speed_radps: 180.0
 aeromovel_trip_sequencer:
   ros__parameters:
     mode: closed_loop
