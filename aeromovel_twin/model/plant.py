@@ -13,14 +13,14 @@ volumes; docs/model-notes.md, Aeromovel §6).
 Inputs (``Inputs``): set-points (DESIGN.md: a command is a set-point, never the physical value):
 vp1, vp2, va1, va2 openings 0..1; ppu_mode (the set-points 0/1 of the PPU's four directional
 valves); blower_speed_radps; brake_pressure_pa (same pressure on all callipers). With
-``actuators.enabled`` (the default) the valve positioners, the blower's drive and the brake
-cylinders (actuators.py, (A5)-(A12)) stand between them and the physical values; with it off the
-plant applies them as the paper does. vp2 has no effect on the Porto Alegre line (one PPU, one
+``actuators.enabled`` 1 (both graphs' params) the valve positioners, the blower's drive and the
+brake cylinders (actuators.py, (A5)-(A12)) stand between them and the physical values; with 0
+(the dataclass default: the paper's plant) the plant applies them as the paper does. vp2 has no effect on the Porto Alegre line (one PPU, one
 power valve Vp1). The seal friction and the leak areas follow the seal table along the line
 (seals.py, (S1)-(S4); flat by default).
 
 Assembly: the model (``model``) calls one module per subsystem (vehicle, adhesion, brake,
-chambers, valves, ppu, blower, leakage, line), each function with its equation number; editing a
+chambers, valves, ppu, blower, leakage, line, seals, actuators), each function with its equation number; editing a
 subsystem function changes the plant (the one-line balances (1), (12), (14)-(17) are written there).
 Speed: ``model`` and the subsystem functions are compiled with numba (``twin_numerics.jit``; the
 same source runs as Python without it); the parameters are compiled once into a ``CompiledPlant``
