@@ -6,10 +6,13 @@ import pytest
 import aeromovel_twin as am
 
 CONFIG = pathlib.Path(__file__).resolve().parents[1] / "config" / "porto_alegre.yaml"
+#: the graphs' plant: the defaults (the paper's plant) with the actuators on (docs/model-notes.md
+#: Aeromovel §13)
+GRAPH_PLANT = {"actuators.enabled": 1}
 
 
 def test_shipped_params_file_loads_to_the_default_set_including_the_shared_line():
-    assert am.load_params(CONFIG) == am.AeromovelParams()
+    assert am.load_params(CONFIG) == am.AeromovelParams().replace(**GRAPH_PLANT)
 
 
 def test_a_later_file_moves_the_line_for_the_plant(tmp_path):
@@ -50,7 +53,7 @@ def test_load_params_carries_the_sequencer_section_and_gives_the_clis_trip(tmp_p
     f.write_text(MY_SEQUENCER)
     p = am.load_params(CONFIG, f, warn=False)
     assert p.trip_sequencer.brake_distance_m == 60.0 and p.trip_sequencer.dwell_s == 10.0
-    assert p.tick_s == 0.05 and p == am.AeromovelParams()      # the plant part is the default
+    assert p.tick_s == 0.05 and p == am.AeromovelParams().replace(**GRAPH_PLANT)   # the graph's plant
     api = [leg["stop_position_m"] for leg in am.simulate_trip(p)["legs"]]
     default = [leg["stop_position_m"] for leg in am.simulate_trip(p.plant())["legs"]]
     assert cli.main(["run", "aeromovel", "--params", str(f), "--json", "--quiet"]) == 0

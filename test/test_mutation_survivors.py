@@ -94,7 +94,7 @@ def test_replay_timeline_holds_the_defaults_before_the_first_command():
     t0, x0 = replay_timeline(p, [(0.0, {})] + cmds, 3.0)
     assert t[0] == 0.0 and np.array_equal(t, t0) and np.array_equal(x, x0)
     i1 = int(round(1.0 / 0.05))
-    assert np.all(x[: i1 + 1, 4:] == p.gas.atmospheric_pressure_pa)   # nothing before t = 1 s
+    assert np.all(x[: i1 + 1, 4:10] == p.gas.atmospheric_pressure_pa)   # nothing before t = 1 s
     assert x[-1, 9] != p.gas.atmospheric_pressure_pa                   # the PPU works after
 
 

@@ -44,7 +44,9 @@ NONAUT_ODE23S = {"steps": 1198, "rejected": 3, "rhs_calls": 4800, "jac_evals": 1
 #: the Aeromovel open-loop round trip (simulate_trip defaults: tick 0.05 s, rtol 1e-6, 212.55 s):
 #: UPPER bounds only. The lead's analytic plant Jacobian changes rhs_calls and maybe jac_evals:
 #: update these figures then (and docs/testing.md).
-AEROMOVEL_TRIP = {"steps": 4844, "rejected": 108, "rhs_calls": 20118, "jac_evals": 458,
+# rhs_calls: 20 118 before the actuator states (issue 22: 10 more states, so each forward-difference
+# Jacobian costs 10 more rhs calls: 430 Jacobians, 23 793 calls; the paper's plant, actuators off)
+AEROMOVEL_TRIP = {"steps": 4844, "rejected": 108, "rhs_calls": 23793, "jac_evals": 458,
                   "lu_decompositions": 778}
 
 

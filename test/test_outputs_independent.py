@@ -139,8 +139,10 @@ def test_wheel_speeds_are_the_wheel_states_and_roll_with_the_vehicle(aero):
     assert np.array_equal(w[:, 1], [s[S.W2] for s in states])
     _, v = aero.arr(T.SPEED)
     r = AeromovelParams().vehicle.wheel_radius_m
-    moving = np.abs(v) > 1.0
-    # no brake in the open-loop trip: the wheels roll, w r = v within the creep (< 1 %)
+    released = np.array([s[S.PBR] < 1e3 for s in states])      # the brake cylinders' pressure
+    moving = (np.abs(v) > 1.0) & released
+    # the brake released: the wheels roll, w r = v within the creep (< 1 %)
+    assert moving.sum() > 1500
     assert np.all(np.abs(w[moving, 0] * r - v[moving]) < 0.01 * np.abs(v[moving]))
 
 
@@ -153,7 +155,8 @@ def test_pressure_topics_are_their_state_variables(aero):
         assert np.array_equal(val, [aero.state[int(round(ti * 1e9))][0][idx] for ti in tt]), topic
     for topic, idx in ((T.PPU_OUTLET, S.P0), (T.PPU_INLET, S.PM1), (T.PPU_DISTRIBUTION, S.P01)):
         tt, val = aero.arr(topic)
-        assert len(tt) == 240.0 / 0.2, topic
+        period = TICK_S if topic in plant_node.MAIN_TOPICS.values() else 0.2   # p0-1: every tick
+        assert len(tt) == round(240.0 / period), topic
         assert np.array_equal(val, [aero.state[int(round(ti * 1e9))][0][idx] for ti in tt]), topic
     # absolute pressures in Pa: near one atmosphere, the blower's rise of a few kPa
     for topic in (T.P1AL, T.P2AL, T.PPU_OUTLET, T.PPU_INLET, T.PPU_DISTRIBUTION):
@@ -201,8 +204,10 @@ def test_blower_mass_flow_follows_eq_18_from_the_published_pressures_and_speed(a
     p0 = aero.at(T.PPU_OUTLET, t)
     pin = aero.at(T.PPU_INLET, t)
     checked = 0
+    _, w_topic = aero.arr(T.BLOWER_SPEED)
+    assert np.array_equal(w_topic, [aero.state[int(round(ti * 1e9))][0][S.WBL] for ti in t])
     for ti, mi, a, b in zip(t, m, p0, pin):
-        omega = aero.state[int(round(ti * 1e9))][1].blower_speed_radps
+        omega = aero.state[int(round(ti * 1e9))][0][S.WBL]     # the rotor's speed (a state)
         if omega < 10.0:
             continue
         ref, psi = _blower_flow_eq18(a - b, a, omega, p)
@@ -246,10 +251,56 @@ def test_each_legs_blower_energy_is_the_integral_of_the_published_power(aero):
     assert 1.5 < total < 4.0      # kWh for the round trip
 
 
-def test_brake_pressure_topic_is_the_applied_command(aero):
+def test_brake_pressure_topic_is_the_cylinders_state_following_the_command(aero):
+    """The brake cylinders' pressure (an actuator state) in Pa: it follows the command at most at
+    the rate limit p_max / brake_rise_time_s, and reaches it when the command holds."""
+    from aeromovel_twin import load_params
+    import warnings
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        p = load_params(os.path.join(ROOT, "config", "porto_alegre.yaml"))
     t, pb = aero.arr(T.BRAKE_PRESSURE)
-    applied = [aero.state[int(round(ti * 1e9))][1].brake_pressure_pa for ti in t]
-    assert np.array_equal(pb, applied)
+    assert np.array_equal(pb, [aero.state[int(round(ti * 1e9))][0][S.PBR] for ti in t])
+    cmd = np.array([aero.state[int(round(ti * 1e9))][1].brake_pressure_pa for ti in t])
+    rate = p.brake.max_pressure_pa / p.actuators.brake_rise_time_s
+    assert np.abs(np.diff(pb) / np.diff(t)).max() <= rate * (1.0 + 1e-6)
+    assert pb.max() == pytest.approx(9.4e6, rel=1e-6) and pb.min() >= -1.0
+    settled = [i for i in range(15, len(t)) if np.all(cmd[i - 15:i + 1] == cmd[i])]   # 3 s held
+    assert len(settled) > 500
+    assert np.abs(pb[settled] - cmd[settled]).max() < 1.0
+
+
+def test_actuator_topics_are_their_states(aero):
+    """The valves' actual openings: their travel states held to the end stops (exactly, outside the
+    stops' 0.1 % transition); the PPU's four valves follow the mode's pattern; the motor torque
+    balances the blower's shaft power where the speed holds."""
+    from aeromovel_twin.model.params import AeromovelParams as _P
+    w = _P().actuators.valve_transition
+    keys = {"vp1_position": S.ZVP1, "vp2_position": S.ZVP2, "va1_position": S.ZVA1,
+            "va2_position": S.ZVA2}
+    for key, idx in keys.items():
+        t, val = aero.arr(T.VALVE_POSITIONS[key])
+        z = np.array([aero.state[int(round(ti * 1e9))][0][idx] for ti in t])
+        clear = (np.abs(z) > w) & (np.abs(z - 1.0) > w)
+        assert np.array_equal(val[clear], np.clip(z, 0.0, 1.0)[clear]), key
+        assert clear.mean() > 0.9 and 0.0 <= val.min() and val.max() <= 1.0
+    t = np.asarray(aero.t[T.PPU_VALVE_POSITIONS])
+    u = np.asarray(aero.v[T.PPU_VALVE_POSITIONS], dtype=float)
+    z = np.array([[aero.state[int(round(ti * 1e9))][0][i] for i in (S.ZU1, S.ZU2, S.ZU3, S.ZU4)]
+                  for ti in t])
+    clear = np.all((np.abs(z) > w) & (np.abs(z - 1.0) > w), axis=1)
+    assert np.array_equal(u[clear], np.clip(z, 0.0, 1.0)[clear])
+    modes = [aero.state[int(round(ti * 1e9))][1].ppu_mode for ti in t]
+    pattern = {"push": [1.0, 0.0, 0.0, 1.0], "pull": [0.0, 1.0, 1.0, 0.0]}
+    steady = [i for i in range(20, len(t)) if len(set(modes[i - 20:i + 1])) == 1]   # 4 s in a mode
+    assert len(steady) > 500
+    assert all(list(u[i]) == pattern[modes[i]] for i in steady)
+    tq, torque = aero.arr(T.BLOWER_TORQUE)
+    _, speed = aero.arr(T.BLOWER_SPEED)
+    power = aero.at(T.BLOWER_POWER, tq)
+    hold = (np.abs(np.gradient(speed, tq)) < 1e-3) & (power > 1e4)
+    assert hold.sum() > 300
+    assert np.allclose(torque[hold] * speed[hold], power[hold], rtol=0.02)
 
 
 def test_clock_status_and_phase_topics(aero):
@@ -310,11 +361,24 @@ def test_measured_topics_equal_the_true_ones_within_resolution_and_noise(aero):
         assert np.abs(e).max() < 6.0 * sp.pressure_noise_std_pa, mt
         assert np.std(e) == pytest.approx(sp.pressure_noise_std_pa, rel=0.1), mt
         assert abs(np.mean(e)) < 0.2 * sp.pressure_noise_std_pa, mt
+    # the PPU transmitter: the true p0-1 through its first-order lag (computed here, exactly
+    # between the ticks' samples), plus its noise
+    tm, pm = aero.arr(T.MEASURED_PPU_PRESSURE)
+    tt, pt = aero.arr(T.PPU_DISTRIBUTION)
+    g = -math.expm1(-TICK_S / sp.ppu_pressure_lag_s)
+    lag = np.empty_like(pt)
+    lag[0] = pt[0]
+    for k in range(1, len(pt)):
+        lag[k] = lag[k - 1] + g * (pt[k] - lag[k - 1])
+    e = pm - np.interp(tm, tt, lag)
+    sd = sp.ppu_pressure_noise_std_pa
+    assert len(tm) > 4000 and np.abs(e).max() < 6.0 * sd
+    assert np.std(e) == pytest.approx(sd, rel=0.1) and abs(np.mean(e)) < 0.2 * sd
 
 
 def test_every_aeromovel_topic_published_is_checked_here(aero):
     checked = (set(plant_node.OUTPUT_TOPICS.values()) | set(sensors_node.MEASURED_TOPICS.values())
-               | {T.WHEEL_SPEEDS, T.CLOCK, T.PLANT_STATUS, seq_node.PHASE_TOPIC}
+               | {T.WHEEL_SPEEDS, T.CLOCK, T.PLANT_STATUS, seq_node.PHASE_TOPIC, T.PPU_VALVE_POSITIONS}
                | {topic for topic, _ in seq_node.COMMAND_TOPICS.values()})
     published = set(aero.t)
     # the measured wheel speeds are the closed-loop graph's (test_aeromovel_closed_loop*.py)
