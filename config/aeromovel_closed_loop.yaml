@@ -6,7 +6,7 @@ aeromovel_plant:
     # the actuators are on (config/porto_alegre.yaml); the controllers are not designed for them
     # yet (the open-loop graph's 3 s strokes and heavy blower miss Fazenda by +1.1 .. +2.3 m), so
     # the closed loop runs the fastest settings that keep its stops within 5 cm and its comfort
-    # limits (docs/model-notes.md Aeromovel "Actuators"): Vp1 0.5 s (at the edge of what a 1 m^2
+    # limits (docs/model-notes.md Aeromovel §13): Vp1 0.5 s (at the edge of what a 1 m^2
     # valve's actuator with volume boosters does), Va1, Va2 and the PPU valves 1 s, positioners
     # 0.05 s, the brake cylinders' full pressure in 0.3 s (lag 0.15 s), a light blower rotor
     # (250 kg m^2) on a 15 s drive ramp, at its 180 rad/s from the start (as in the paper's tests)

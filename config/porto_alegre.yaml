@@ -105,7 +105,7 @@ aeromovel_plant:
       seal_gap_m: 3.0e-05
       discharge_coefficient: 0.6
       regularisation: 1.0e-05
-    # actuator dynamics (aeromovel_twin/model/actuators.py; docs/model-notes.md "Actuators"): the
+    # actuator dynamics (aeromovel_twin/model/actuators.py; docs/model-notes.md Aeromovel §13): the
     # commands are set-points; enabled 0 = the paper's ideal actuators
     actuators:
       enabled: 1
@@ -144,7 +144,7 @@ aeromovel_trip_sequencer:
     vp1_opening: 1.0
     # positions (ppu_m, stations) come from line.* in /** above
     inversion_after_ppu_m: 40.0
-    # calibrated with the actuators on (docs/model-notes.md Aeromovel "Actuators"): Vp1 takes its
+    # calibrated with the actuators on (docs/model-notes.md Aeromovel §13): Vp1 takes its
     # 3 s stroke to close, so its command comes 14 m (GF) / 31 m (FG, onto the ramp) before the
     # paper's (ideal actuators: 90 m, 125 m); the rear valve's 3 s stroke needs the vent to start
     # at 2 m/s (ideal: 0.5 m/s) to be open when the vehicle stops; the return's valves need ~2 s

@@ -12,7 +12,7 @@ from aeromovel_twin.model.plant import Inputs, sanitize_inputs
 YAML = os.path.join(os.path.dirname(__file__), "..", "config", "porto_alegre.yaml")
 #: where the graph's params differ from the dataclass defaults, and why: the defaults are the
 #: paper's plant (ideal actuators) and the procedure calibrated on it; the graph runs the plant
-#: with its actuators (docs/model-notes.md Aeromovel "Actuators"), whose open-loop procedure has
+#: with its actuators (docs/model-notes.md Aeromovel §13), whose open-loop procedure has
 #: its brake points, vent speed and dwell re-calibrated to the paper's timeline
 GRAPH_PLANT = {"actuators.enabled": 1}
 GRAPH_SEQUENCER = {"brake_distance_m": 104.0, "brake_distance_fg_m": 156.0, "vent_speed_mps": 2.0,

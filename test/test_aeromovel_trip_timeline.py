@@ -179,7 +179,7 @@ def test_graph_shows_the_pressure_peak_at_the_ppu_inversion(trip, graph_ideal_tr
     junction behind the vehicle) and the vehicle compresses it. With the actuators it keeps
     rising while Va2 and the PPU's valves stroke: the peak comes after the inversion command,
     ~10 % higher and ~1.8 times as wide as with valves that switch at once, which peak at the
-    command (docs/model-notes.md, Aeromovel "Actuators", with the figures)."""
+    command (docs/model-notes.md, Aeromovel §13, with the figures)."""
     t_inv = _ev(trip, "ppu_inversion")[0]["t_s"]
     t_inv_i = _ev(graph_ideal_trip, "ppu_inversion")[0]["t_s"]
     assert t_inv_i == pytest.approx(t_inv, abs=0.6)

@@ -26,10 +26,10 @@ Smooth pieces (w: transition width, in the unit of the argument), exact outside 
     (A7) u = clip01_w(z)                      the opening the valve law (19) sees
 
 Below the rate limit (A6) is a first-order lag of time constant tau; far from the set-point the
-valve moves at the rate r (a full stroke in T_stroke); inside the deadband it stops. Outside the
-deadband (A6) has the exact solution sinh(y(t)) = sinh(y0) e^(-t/tau), y = (z* - b - z) / (r tau) (beyond the
-deadband's edge band, |z* - z| >= b + w/2):
-what ``test_aeromovel_model_actuators.py`` holds the plant's valves to.
+valve moves at the rate r (a full stroke in T_stroke); inside the deadband it stops. Beyond the
+deadband's edge band (|z* - z| >= b + w/2) (A6) has the exact solution
+sinh(y(t)) = sinh(y0) e^(-t/tau), y = (z* - b - z) / (r tau): what
+``test_aeromovel_model_actuators.py`` holds the plant's valves to.
 
 **Blower drive** (a VFD with speed control, ramp-function generator and stall prevention), rotor
 speed omega of impeller + motor (inertia J):
@@ -54,8 +54,8 @@ J omega domega/dt = P_max - P_shaft.
 
 a lag tau_br below the rate limit R. p_br >= 0 stays so (p_sp >= 0).
 
-Defaults and their sources: docs/model-notes.md (Aeromovel, "Actuators"); parameters:
-``params.ActuatorParams``.
+Defaults and their sources: docs/model-notes.md (Aeromovel §13); parameters:
+``params.ActuatorParams`` (``actuators.*``).
 """
 from __future__ import annotations
 

@@ -322,7 +322,7 @@ class ActuatorParams(_Section):
     """Actuator dynamics (model/actuators.py; not in the paper: its plant applies every command at
     once). The plant's valve, blower and brake inputs are set-points; these are the positioners,
     the blower's drive and the brake cylinders between the set-point and the physical value.
-    Defaults and their sources: docs/model-notes.md (Aeromovel, "Actuators").
+    Defaults and their sources: docs/model-notes.md (Aeromovel §13).
 
     enabled: 1 = the actuators below; 0 = the paper's ideal actuators (each set-point applied as the
         physical value; the actuator states then stay at their initial values) [-]. The default
