@@ -11,6 +11,7 @@ aeromovel_plant:
     # 0.05 s, the brake cylinders' full pressure in 0.3 s (lag 0.15 s), a light blower rotor
     # (250 kg m^2) on a 15 s drive ramp, at its 180 rad/s from the start (as in the paper's tests)
     actuators:
+      enabled: 0
       vp_stroke_time_s: 0.5
       va_stroke_time_s: 1.0
       ppu_stroke_time_s: 1.0

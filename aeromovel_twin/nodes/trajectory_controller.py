@@ -30,8 +30,8 @@ __all__ = ["TrajectoryControllerNode", "main", "PPU_PRESSURE"]
 
 COMMAND_TOPICS = {key: (topic, String if key in T.STRING_COMMANDS else Float64)
                   for key, topic in T.COMMANDS.items()}
-#: the PPU distribution pressure the cascade reads (the one place to name its topic)
-PPU_PRESSURE = T.PPU_DISTRIBUTION
+#: the PPU distribution pressure the cascade reads: the transmitter's, not the plant's true value
+PPU_PRESSURE = T.MEASURED_PPU_PRESSURE
 
 
 @dataclass(frozen=True)
