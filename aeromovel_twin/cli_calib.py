@@ -130,6 +130,8 @@ def register(subparsers) -> None:
     c.add_argument("--json", action="store_true",
                    help="print one JSON line: estimates {KEY: value, initial, ci95}, cost_before, "
                         "cost_after, runs, wall_time_s, offset_s, correlation")
+    from aeromovel_twin.cli_replay import _import_options
+    _import_options(c)
     c.set_defaults(func=cmd_calibrate)
 
 
@@ -161,11 +163,13 @@ def cmd_calibrate(args) -> int:
         bag = os.path.join(args.out, "field_bag")
         if os.path.exists(bag):
             return _fail(f"{bag} already exists; choose a new --out or remove it first")
+        from aeromovel_twin.cli_replay import _import, _import_messages
         try:
-            compare.import_csv(field, bag)
+            res = _import(compare, field, bag, args)
         except FieldError as exc:
             cleanup()
             return _fail(exc)
+        _import_messages(res, args.field, "aeromovel")
         field = bag
     elif not _is_bag(field):
         return _fail(f"{field}: not a field bag (a rosbag2 directory) or a CSV file")

@@ -86,8 +86,12 @@ def _import_options(p) -> None:
                    help="the pressure columns are absolute (default: detected from the first "
                         "2 s at rest: near 0 gauge, near 1e5 Pa absolute, else an error)")
     p.add_argument("--units", metavar="FILE",
-                   help="YAML map column: unit (p1al: kPa_gauge, vp1: percent, v: km/h ...); "
-                        "default: CSV_NAME.units.yaml next to the CSV, if any")
+                   help="YAML map column: unit (t_s: ms, x: mm, p1al: kPa_gauge, vp1: percent, "
+                        "v: km/h ...); default: CSV_NAME.units.yaml next to the CSV, if any")
+    p.add_argument("--force", action="store_true",
+                   help="import a run that fails the plausibility checks (duration, sample rate, "
+                        "travel against the line, v against dx/dt, pressures against the "
+                        "blower's range...) as it is, with a warning per problem")
 
 
 
@@ -100,7 +104,8 @@ def _module(twin: str):
 def _import(mod, csv_path, bag, args):
     return mod.import_csv(csv_path, bag, units=getattr(args, "units", None),
                           time_base=getattr(args, "time_base", "auto"),
-                          pressure=getattr(args, "pressure", None))
+                          pressure=getattr(args, "pressure", None),
+                          force=getattr(args, "force", False))
 
 
 def _import_messages(res, csv_path, twin, err=None) -> None:
@@ -112,6 +117,8 @@ def _import_messages(res, csv_path, twin, err=None) -> None:
     for c in res["ignored"]:
         print(f"warning: {csv_path}: column '{c}' is not an {twin} field signal; skipped",
               file=err)
+    for w in res.get("warnings", []):
+        print(f"warning: {csv_path}: {w}", file=err)
     for r in res.get("rejected", []):
         print("warning: " + rejected_line(r, str(csv_path)), file=err)
 
@@ -168,7 +175,8 @@ def cmd_replay(args) -> int:
     output (nothing is left in --out); 130 / 143 for SIGINT / SIGTERM (the twin bag closed and
     readable, one line)."""
     from twin_runtime.field.importer import FieldError, rejected_line
-    from twin_runtime.field.replay import OutputGuard, ReplayInterrupted, warning_line
+    from twin_runtime.field.replay import OutputGuard, ReplayInterrupted, SignalStop, \
+        warning_line
     from twin_runtime.backends.local import CallbackError
     from twin_runtime.params import ParameterError
     mod = _module("aeromovel")
@@ -184,15 +192,16 @@ def cmd_replay(args) -> int:
                      "remove it first")
     res = None
     try:
-        with OutputGuard(args.out) as guard:
+        with SignalStop() as stop, OutputGuard(args.out) as guard:
             if is_csv:
+                stop.phase = "during the import"
                 bag = guard.track(os.path.join(args.out, "field_bag"))
                 res = _import(mod, field, bag, args)
                 field = bag
             report = mod.replay("aeromovel", field, args.out, args.params, args.sets,
                                 duration_s=args.duration, start_s=args.start,
                                 field_lines=res["lines"] if res else None,
-                                handle_signals=True,
+                                handle_signals=stop,
                                 import_notes=[f"import: {n}" for n in res["notes"]] if res else (),
                                 import_rejected=res["rejected"] if res else ())
     except ReplayInterrupted as exc:

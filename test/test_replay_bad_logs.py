@@ -250,3 +250,12 @@ def test_signal_during_replay_closes_a_readable_twin_bag_and_says_so(log, tmp_pa
     from rosbags.rosbag2 import Reader
     with Reader(out / "twin_bag") as r:
         assert r.message_count > 1000
+    # the report says where it stopped and compares the part that ran
+    rep = json.load(open(out / "report.json"))
+    stop = rep["interrupted"]
+    assert stop["signal"] == signal.Signals(sig).name and stop["of_s"] == 600.0
+    assert 0 < stop["t_s"] < 600 and f"t = {stop['t_s']:.3f} s of 600.000 s" in err
+    assert "report.json compares t = 0 .. " in err
+    assert rep["duration_s"] == stop["t_s"]
+    n = rep["signals"]["x"]["true"]["n"]
+    assert 0 < n <= stop["t_s"] / 0.05 + 2           # field samples inside the part that ran

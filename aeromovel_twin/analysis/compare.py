@@ -28,7 +28,7 @@ from __future__ import annotations
 from aeromovel_twin import topics as T
 
 __all__ = ["MEASURED_COLUMNS", "COMMAND_COLUMNS", "COLUMNS", "STRING_COLUMNS", "COMMAND_SOURCE",
-           "replay_spec", "columns_for", "import_csv", "replay"]
+           "MAX_RUN_S", "plausibility", "replay_spec", "columns_for", "import_csv", "replay"]
 
 #: CSV column -> twin topic (measured chain); imported under /field
 MEASURED_COLUMNS = {
@@ -89,6 +89,120 @@ def _rules_of_built(built) -> dict:
     return {COMMAND_COLUMNS[c]: r for c, r in rules.items()}
 
 
+#: the longest field run [s] the import, replay and calibrate take without --force / --duration:
+#: an hour, 15 of the paper's 240 s round trips (a logger left running for a day is a mistake to
+#: be cut, not a run to simulate for hours)
+MAX_RUN_S = 3600.0
+#: the logger's sample rate accepted at import [1/s]: the measurement chain samples at 20 Hz
+#: (tick 0.05 s); a log slower than 1 Hz cannot show a 2 s brake ramp
+RATE_HZ = (1.0, 1.0e4)
+#: speed / position and acceleration / speed scale within this band: the same units
+SCALE_BAND = (0.7, 1.4)
+#: margin on the line's ends for x [m] (buffers, the station stops' overshoot)
+LINE_MARGIN_M = 20.0
+
+
+def _scale_of(t_y, y, t_d, d):
+    """The factor k with y(t) - y(t0) ~ k * integral of d: the unit scale of d against y
+    (v against x, a against v), least squares on the integrals (which average the encoder's
+    quantisation out); None when y hardly moves."""
+    import numpy as np
+    if t_y.size < 10 or t_d.size < 10:
+        return None
+    t0 = max(t_y[0], t_d[0])
+    t1 = min(t_y[-1], t_d[-1])
+    ty = t_y[(t_y >= t0) & (t_y <= t1)]
+    if ty.size < 10:
+        return None
+    cum = np.concatenate([[0.0], np.cumsum(0.5 * (d[1:] + d[:-1]) * np.diff(t_d))])
+    D = np.interp(ty, t_d, cum) - np.interp(t0, t_d, cum)
+    Y = np.interp(ty, t_y, y) - np.interp(t0, t_y, y)
+    if float(np.max(np.abs(Y))) < 1e-9 or float(D @ D) == 0.0:
+        return None
+    return float(D @ Y) / float(D @ D)
+
+
+def _unit_hint(col, k, known):
+    """'km/h? declare `v: km/h`' when 1/k (the factor the column is too large by) matches a unit."""
+    for unit, factor in known:
+        if abs(k * factor - 1.0) < 0.15:
+            return f"{unit}? declare `{col}: {unit}` in the units file"
+    return f"check the units of {col}"
+
+
+def plausibility(p=None):
+    """The :class:`twin_runtime.field.importer.Plausibility` of an Aeromovel run for the
+    parameter set ``p`` (default AeromovelParams()): at most :data:`MAX_RUN_S`, :data:`RATE_HZ`;
+    ``x`` inside the line (``line.pipe_end_*_m`` +- :data:`LINE_MARGIN_M`; else "millimetres?");
+    ``v`` against the speed from x (the integral of v against the travel: a factor outside
+    :data:`SCALE_BAND` is a unit: "km/h?"); ``a`` likewise against v; ``p1al``, ``p2al`` within
+    3 x ``blower.pressure_max_pa`` of ``gas.atmospheric_pressure_pa``; the 99th percentile of
+    |a| below 3 x the most the line can give the vehicle (2 x blower pressure x piston area /
+    mass + g (adhesion + slope)); ``mass-consistent``."""
+    import math
+
+    import numpy as np
+    from twin_runtime.field.importer import Plausibility
+    from aeromovel_twin.model.params import AeromovelParams
+    p = p if p is not None else AeromovelParams()
+    lo_x = p.line.pipe_end_gasometro_m - LINE_MARGIN_M
+    hi_x = p.line.pipe_end_fazenda_m + LINE_MARGIN_M
+    length = p.line.pipe_end_fazenda_m - p.line.pipe_end_gasometro_m
+    p_atm = p.gas.atmospheric_pressure_pa
+    dp_max = p.blower.pressure_max_pa
+    a_max = (2.0 * dp_max * p.vehicle.piston_area_m2 / p.vehicle.mass_kg
+             + p.gas.gravity_mps2 * (p.adhesion.friction_coefficient
+                                     + math.sin(math.radians(p.line.ramp_slope_deg))))
+
+    def check(series):
+        out = []
+        if "x" in series:
+            t, x = series["x"]
+            xmin, xmax = float(np.min(x)), float(np.max(x))
+            if xmin < lo_x or xmax > hi_x:
+                travel = xmax - xmin
+                hint = next((f"{u}? declare `x: {u}` in the units file"
+                             for u, f in (("mm", 1e-3), ("cm", 1e-2))
+                             if lo_x <= xmin * f and xmax * f <= hi_x and travel * f > 1.0),
+                            "check the units and the origin of x (m from Gasometro)")
+                from twin_runtime.field.importer import _fmt_big
+                out.append(f"column 'x' spans {_fmt_big(xmin)} .. {_fmt_big(xmax)} m "
+                           f"({_fmt_big(travel)} m of travel) but the line is {length:g} m long "
+                           f"({lo_x:g} .. {hi_x:g} m with the margins): {hint}")
+        if "x" in series and "v" in series and not out:
+            k = _scale_of(*series["x"], *series["v"])
+            if k is not None and not SCALE_BAND[0] <= 1.0 / k <= SCALE_BAND[1] and \
+                    float(np.ptp(series["x"][1])) > 1.0:
+                out.append(f"column 'v' is {1.0 / k:.4g} x the speed from dx/dt of x: "
+                           + _unit_hint("v", k, (("km/h", 3.6), ("mm/s", 1000.0))))
+        if "v" in series and "a" in series and not out:
+            k = _scale_of(*series["v"], *series["a"])
+            if k is not None and not SCALE_BAND[0] <= 1.0 / k <= SCALE_BAND[1] and \
+                    float(np.ptp(series["v"][1])) > 0.5:
+                out.append(f"column 'a' is {1.0 / k:.4g} x the acceleration from dv/dt of v: "
+                           + _unit_hint("a", k, (("g", 1.0 / 9.80665),)))
+        if "a" in series and not out and series["a"][1].size:
+            a99 = float(np.percentile(np.abs(series["a"][1]), 99))
+            if a99 > 3.0 * a_max:
+                out.append(f"column 'a': |a| reaches {a99:.4g} m/s^2 (99th percentile), more than "
+                           f"3 x the {a_max:.3g} m/s^2 the line can give a {p.vehicle.mass_kg:g} kg "
+                           "vehicle (2 x blower pressure x piston area / mass + g (adhesion + "
+                           "slope)): check the unit of a")
+        for c in ("p1al", "p2al"):
+            if c not in series:
+                continue
+            y = series[c][1]
+            dev = float(np.max(np.abs(y - p_atm)))
+            if dev > 3.0 * dp_max:
+                k = int(np.argmax(np.abs(y - p_atm)))
+                out.append(f"column '{c}' reaches {y[k]:.6g} Pa absolute, {dev:.4g} Pa from the "
+                           f"atmosphere ({p_atm:g} Pa); the blower makes at most {dp_max:g} Pa: "
+                           "check its unit and reference (gauge/absolute)")
+        return out
+
+    return Plausibility(MAX_RUN_S, RATE_HZ[0], RATE_HZ[1], check)
+
+
 def replay_spec():
     """The Aeromovel ``twin_runtime.field.replay.ReplaySpec``: signals, command topics, trip sequencer."""
     from twin_runtime.field.replay import ReplaySpec
@@ -101,6 +215,7 @@ def replay_spec():
         # records commands when they change, and a held command is no controller failure
         command_replay_sets=("aeromovel_plant.command_timeout_s=0.0",),
         align_signal="v",     # speed cross-correlation when no command was logged
+        max_duration_s=MAX_RUN_S,
         field_only_note="the field data have no command columns (vp1 ... brake_pressure_pa): the "
                         "twin ran its own trip sequencer (the paper's procedure, section 4.2) on "
                         "its own measured position, not the field run's commands")
@@ -124,14 +239,16 @@ def columns_for(header):
 
 
 def import_csv(csv_path, bag_dir, prefix: str = "/field", *, units=None, time_base: str = "auto",
-               pressure=None, params=None) -> dict:
+               pressure=None, params=None, force: bool = False) -> dict:
     """Import an Aeromovel data-logger CSV (the columns above) to a bag under ``prefix``.
 
     Columns that are not Aeromovel signals are skipped and listed in the result's ``ignored``.
     ``units`` ({column: unit} or a YAML file; default the CSV's ``.units.yaml`` sidecar),
     ``time_base`` (auto, relative, epoch, offset), ``pressure`` (None: detect, 'gauge',
     'absolute'): ``twin_runtime.field.importer.import_csv``; ``params``: the AeromovelParams whose
-    p_atm converts gauge pressures and whose limits check the commands (default: the shipped set).
+    p_atm converts gauge pressures and whose limits check the commands and the run's plausibility
+    (:func:`plausibility`; default: the shipped set); ``force``: import an implausible run as it
+    is (its problems in the result's ``warnings``).
     Raises ``twin_runtime.field.importer.FieldError`` (one line) for a bad file.
     """
     from twin_runtime.field.importer import FieldError, import_csv as _import
@@ -146,7 +263,8 @@ def import_csv(csv_path, bag_dir, prefix: str = "/field", *, units=None, time_ba
     types.update({c: "float" for c, t in mapping.items() if t != T.COMMANDS["ppu_mode"]})
     res = _import(csv_path, bag_dir, mapping, prefix, types=types, quantities=QUANTITIES,
                   units=units, time_base=time_base, pressure=pressure,
-                  atmospheric_pa=p.gas.atmospheric_pressure_pa, command_rules=command_rules(p))
+                  atmospheric_pa=p.gas.atmospheric_pressure_pa, command_rules=command_rules(p),
+                  plausibility=plausibility(p), force=force)
     res["ignored"] = unknown
     return res
 

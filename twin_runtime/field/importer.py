@@ -37,13 +37,13 @@ import math
 import os
 from dataclasses import dataclass
 from decimal import ROUND_HALF_EVEN, Decimal, InvalidOperation
-from typing import Dict, List, Mapping, Optional, Sequence, Tuple
+from typing import Callable, Dict, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
 __all__ = ["FieldError", "read_csv_table", "read_csv_units", "import_csv", "export_csv",
            "field_topic", "TIME_COLUMN", "TIME_BASES", "UNITS", "CommandRule", "check_commands",
-           "rejected_line", "units_sidecar", "read_units_file"]
+           "rejected_line", "units_sidecar", "read_units_file", "Plausibility", "DELIMITERS"]
 
 TIME_COLUMN = "t_s"
 FLOAT = "std_msgs/msg/Float64"
@@ -171,10 +171,33 @@ def read_units_file(path) -> Dict[str, str]:
 
 # ---------------------------------------------------------------------------------- reading
 
-def _read_lines(path: str, time_column: str):
+#: delimiters a logger may use (sniffed from the header row)
+DELIMITERS = (",", ";", "\t")
+_DELIM_NAME = {",": "','", ";": "';'", "\t": "tab"}
+_DECIMAL_COMMA = __import__("re").compile(r"^[+-]?\d+,\d*(?:[eE][+-]?\d+)?$")
+
+
+def _sniff(text: str) -> str:
+    """The delimiter of the header row (the first line that is not blank or a comment): the one of
+    ``,`` ``;`` tab that splits it into the most cells (a one-column file: ``,``)."""
+    for line in text.splitlines():
+        if line.strip() and not line.lstrip().startswith("#"):
+            counts = {d: line.count(d) for d in DELIMITERS}
+            best = max(DELIMITERS, key=lambda d: (counts[d], d == ","))
+            return best if counts[best] else ","
+    return ","
+
+
+def _read_lines(path: str, time_column: str, notes: Optional[List[str]] = None):
+    """(header line number, header cells, [(line number, cells)]) of a CSV whose delimiter is
+    sniffed (``,`` ``;`` tab: :func:`_sniff`); a ``;`` or tab file whose numbers use a decimal
+    comma (``0,05``) is read with a decimal point. ``notes`` gets one line for a delimiter other
+    than ``,`` (and for the decimal comma)."""
     try:
         with open(path, newline="", encoding="utf-8-sig") as f:
-            raw = list(csv.reader(f))
+            text = f.read()
+        delim = _sniff(text)
+        raw = list(csv.reader(text.splitlines(), delimiter=delim))
     except OSError as exc:
         raise FieldError(f"{path}: cannot read the CSV: {exc.strerror or exc}") from None
     except (UnicodeDecodeError, csv.Error) as exc:
@@ -184,10 +207,20 @@ def _read_lines(path: str, time_column: str):
              if r and any(c.strip() for c in r) and not r[0].lstrip().startswith("#")]
     if not lines:
         raise FieldError(f"{path}: empty CSV (expected a header row with '{time_column}')")
+    comma = False
+    if delim != ",":
+        comma = any(_DECIMAL_COMMA.match(c) for _, r in lines[1:50] for c in r)
+        if comma:
+            lines = [(i, [c.replace(",", ".") if _DECIMAL_COMMA.match(c) else c for c in r])
+                     for i, r in lines]
+        if notes is not None:
+            notes.append(f"delimiter {_DELIM_NAME[delim]} (sniffed from the header row)"
+                         + ("; decimal comma read as a decimal point" if comma else ""))
     head_line, header = lines[0]
     if time_column not in header:
         raise FieldError(f"{path}: line {head_line}: no '{time_column}' column in the header "
-                         f"(columns: {', '.join(header) or 'none'})")
+                         f"(columns: {', '.join(header) or 'none'}; delimiter "
+                         f"{_DELIM_NAME[delim]})")
     dup = sorted({h for h in header if header.count(h) > 1})
     if dup:
         raise FieldError(f"{path}: line {head_line}: column '{dup[0]}' appears twice in the header")
@@ -265,10 +298,15 @@ def read_csv_units(csv_path, time_column: str = TIME_COLUMN) -> Dict[str, str]:
 
 
 def _read_table(path, time_column, time_base, time_unit="s"):
-    head_line, header, body = _read_lines(path, time_column)
+    read_notes: List[str] = []
+    head_line, header, body = _read_lines(path, time_column, read_notes)
     row_units, units_line, body = _split_units_row(path, header, body, time_column)
     ti = header.index(time_column)
     tu = row_units.get(time_column) or time_unit
+    if row_units.get(time_column) and time_unit not in ("s", row_units[time_column]):
+        raise FieldError(f"{path}: line {units_line}: column '{time_column}': unit "
+                         f"{row_units[time_column]!r} but the units file says {time_unit!r}: "
+                         "give one")
     scale = {"s": _D1, "ms": Decimal("0.001")}.get(tu)
     if scale is None:
         raise FieldError(f"{path}: column '{time_column}': unit {tu!r} unknown for the time "
@@ -312,7 +350,7 @@ def _read_table(path, time_column, time_base, time_unit="s"):
     return {"header": header, "rows": rows, "t_ns": t_ns, "lines": numbers,
             "row_units": row_units, "units_line": units_line, "head_line": head_line,
             "time_base": {"kind": kind, "shift_s": float(shift), "first_s": texts[0],
-                          "unit": tu}, "time_note": note}
+                          "unit": tu}, "time_note": note, "read_notes": read_notes}
 
 
 # ---------------------------------------------------------------------------------- checks
@@ -402,6 +440,72 @@ def rejected_line(r: dict, where: str = "") -> str:
     return text
 
 
+# ---------------------------------------------------------------------------------- plausibility
+
+def _fmt_big(v: float) -> str:
+    """243500 -> '243 500' (a thin-space thousands separator, as in the messages)."""
+    return f"{v:,.0f}".replace(",", " ") if abs(v) >= 1e4 else f"{v:.4g}"
+
+
+#: a measured pressure written without a unit that reads as the atmosphere in another unit:
+#: (unit, factor to Pa); bar only when the column varies by less than 1 (a gauge log at rest
+#: has a median of a few Pa, so 0.7 .. 1.2 alone does not say bar)
+_PRESSURE_GUESSES = (("kPa", 1e3), ("hPa", 1e2), ("bar", 1e5))
+
+
+def _pressure_unit_guess(series, med: float):
+    """(unit, factor) when ``med`` (Pa, the median at rest) is the atmosphere in kPa/hPa/bar."""
+    vals = [v for _, v in series]
+    span = (max(vals) - min(vals)) if vals else 0.0
+    for unit, factor in _PRESSURE_GUESSES:
+        if ABSOLUTE_RANGE_PA[0] <= med * factor <= ABSOLUTE_RANGE_PA[1]:
+            if unit == "bar" and span >= 1.0:
+                continue
+            return unit, factor
+    return None
+
+
+@dataclass(frozen=True)
+class Plausibility:
+    """What a field run of a twin can be, checked at import (:func:`import_csv`).
+
+    max_duration_s: the longest run [s] (the time column's span); min_rate_hz, max_rate_hz: the
+    logger's sample rate (the median step of the time column) [1/s]. A span or a step that is
+    out of range but fits once read in milliseconds says "milliseconds? declare `t_s: ms`".
+    check: ``check({column: (t_s array, SI values array)})`` -> [one-line problems] (the twin's
+    physics: travel against the line, speeds against dx/dt, pressures against the blower...)."""
+
+    max_duration_s: float
+    min_rate_hz: float = 1.0
+    max_rate_hz: float = 1e4
+    check: Optional[Callable[[Dict[str, Tuple[np.ndarray, np.ndarray]]], List[str]]] = None
+
+    def time_problems(self, t_ns: Sequence[int], column: str = TIME_COLUMN,
+                      unit: str = "s") -> List[str]:
+        if len(t_ns) < 2:
+            return [f"column '{column}': one sample: a field run needs at least two"]
+        t = np.asarray(t_ns, dtype=np.float64) / 1e9
+        span = float(t[-1] - t[0])
+        step = float(np.median(np.diff(t)))
+        rate = 1.0 / step
+        ok_span = span <= self.max_duration_s
+        ok_rate = self.min_rate_hz <= rate <= self.max_rate_hz
+        if ok_span and ok_rate:
+            return []
+        looks = (f"{column} spans {_fmt_big(span)} s"
+                 + (f" ({span / 3600:.3g} h)" if span >= 3600 else "")
+                 + f" at {rate:.3g} samples/s")
+        if unit == "s" and span / 1e3 <= self.max_duration_s and \
+                self.min_rate_hz <= rate * 1e3 <= self.max_rate_hz:
+            return [f"{looks}: milliseconds? declare `{column}: ms` (in the units file, or ms "
+                    "in a units row)"]
+        if not ok_span:
+            return [f"{looks}: longer than a field run of this line can be (at most "
+                    f"{self.max_duration_s:g} s): split the log, or check the time unit"]
+        return [f"{looks}: the logger's rate must be {self.min_rate_hz:g} .. "
+                f"{self.max_rate_hz:g} samples/s (check the time unit)"]
+
+
 # ---------------------------------------------------------------------------------- import
 
 def import_csv(csv_path, bag_dir, columns: Mapping[str, str], prefix: str = "/field", *,
@@ -410,7 +514,9 @@ def import_csv(csv_path, bag_dir, columns: Mapping[str, str], prefix: str = "/fi
                units=None, time_base: str = "auto", pressure: Optional[str] = None,
                atmospheric_pa: float = 101325.0,
                command_rules: Optional[Mapping[str, CommandRule]] = None,
-               custom_data: Optional[Mapping[str, str]] = None) -> Dict[str, object]:
+               custom_data: Optional[Mapping[str, str]] = None,
+               plausibility: Optional["Plausibility"] = None,
+               force: bool = False) -> Dict[str, object]:
     """Write the CSV's mapped columns to a new rosbag2 bag ``bag_dir``, one topic per column.
 
     columns: {CSV column: topic}; each column named here must be in the CSV (else FieldError),
@@ -440,6 +546,12 @@ def import_csv(csv_path, bag_dir, columns: Mapping[str, str], prefix: str = "/fi
         case are lower-cased (said in ``notes``).
     custom_data: extra rosbag2 ``custom_data`` for the bag (the import's own decisions are stored
         under ``pneumatic_twins.import``, a JSON text).
+    plausibility: what a run of this twin can be (:class:`Plausibility`: duration, sample rate,
+        and the twin's own check of the SI values); a numeric column without a finite value and
+        a measured pressure that reads as kPa/hPa/bar without a unit are checked always. The
+        first problem is a FieldError (one line: the column, what it looks like, the fix, "(and
+        N more)"), unless ``force``: then every problem is in the result's ``warnings`` and the
+        data are imported as they are.
     Returns ``{"bag": path, "topics": {topic: {"column", "type", "count"}}, "ignored": [columns],
     "rows": n, "start_s", "end_s", "notes": [one-line strings], "rejected": [check_commands
     entries], "time_base": {...}, "units": {column: unit}, "lines": {topic: [CSV line of each
@@ -453,9 +565,27 @@ def import_csv(csv_path, bag_dir, columns: Mapping[str, str], prefix: str = "/fi
     path = os.fspath(csv_path)
     if pressure not in (None, "gauge", "absolute"):
         raise FieldError(f"pressure reference {pressure!r}: accepted 'gauge' or 'absolute'")
-    table = _read_table(path, time_column, time_base)
+    if units is None:
+        units = units_sidecar(path)
+    units_src = None
+    if isinstance(units, (str, os.PathLike)):
+        units_src = os.fspath(units)
+        units = read_units_file(units_src)
+    units = dict(units or {})
+    t_unit = str(units.pop(time_column, "") or "").strip().strip("[]() ") or "s"
+    if t_unit not in ("s", "ms"):
+        raise FieldError(f"{units_src or 'units'}: column '{time_column}': unit {t_unit!r} "
+                         "unknown for the time column (accepted: s, ms)")
+    table = _read_table(path, time_column, time_base, t_unit)
     header, rows, t_ns, line_nos = table["header"], table["rows"], table["t_ns"], table["lines"]
-    notes: List[str] = [table["time_note"]] if table["time_note"] else []
+    notes: List[str] = list(table["read_notes"])
+    if table["time_note"]:
+        notes.append(table["time_note"])
+    if table["time_base"]["unit"] == "ms":
+        notes.append(f"{time_column}: milliseconds, converted to s")
+    problems: List[str] = []
+    if plausibility is not None:
+        problems += plausibility.time_problems(t_ns, time_column, table["time_base"]["unit"])
     types = dict(types or {})
     quantities = dict(quantities or {})
     rules = dict(command_rules or {})
@@ -472,25 +602,14 @@ def import_csv(csv_path, bag_dir, columns: Mapping[str, str], prefix: str = "/fi
         if ty not in ("float", "string"):
             raise FieldError(f"column '{c}': type {ty!r}: accepted 'float' or 'string'")
     # units: the CSV's units row, the sidecar or --units file; one unit per column
-    units_src = None
     declared: Dict[str, Tuple[str, str]] = {}     # column -> (unit, where)
     for c, u in table["row_units"].items():
         if c != time_column and u:
             declared[c] = (u, f"{path}: line {table['units_line']}: column '{c}'")
-    if units is None:
-        units = units_sidecar(path)
-    if isinstance(units, (str, os.PathLike)):
-        units_src = os.fspath(units)
-        units = read_units_file(units_src)
-    for c, u in (units or {}).items():
+    for c, u in units.items():
         where = f"{units_src or 'units'}: column '{c}'"
-        if c != time_column and c not in header:
+        if c not in header:
             raise FieldError(f"{where}: no such column in {path} (columns: {', '.join(header)})")
-        if c == time_column:
-            if str(u).strip() not in ("", "s"):
-                raise FieldError(f"{where}: unit {u!r}: the time column is read in s (a units "
-                                 "row in the CSV may say ms)")
-            continue
         if c in declared and str(u).strip() and declared[c][0] != str(u).strip():
             raise FieldError(f"{where}: unit {u!r} but the CSV's units row says "
                              f"{declared[c][0]!r} (line {table['units_line']}): give one")
@@ -561,6 +680,13 @@ def import_csv(csv_path, bag_dir, columns: Mapping[str, str], prefix: str = "/fi
                              "given: give one")
         if ref is None and pressure is not None:
             ref = "gauge" if pressure == "gauge" else "abs"
+        scaled = _pressure_unit_guess(s, med) if c not in conv and med is not None else None
+        if scaled is not None:
+            unit, factor = scaled
+            problems.append(
+                f"column '{c}': {med:.6g} at rest (the median of its first {REST_WINDOW_S:g} s) "
+                f"is {med * factor:.6g} Pa, the atmosphere, when read as {unit}: {unit}? "
+                f"declare `{c}: {unit}` in the units file")
         if ref is None and med is not None:
             if abs(med) <= GAUGE_MAX_PA:
                 ref = "gauge"
@@ -610,6 +736,23 @@ def import_csv(csv_path, bag_dir, columns: Mapping[str, str], prefix: str = "/fi
         if fixed:
             notes.append(f"column '{c}': {fixed} value(s) matched case-insensitively (the first "
                          f"at line {first[0]}: {first[1]!r} read as {lower[first[1].strip().lower()]!r})")
+    for c, k in by_col.items():
+        if not plan[k][3] and not series[k]:
+            problems.append(f"column '{c}' has no finite value (every cell empty or nan): "
+                            "remove the column or fill it")
+    if plausibility is not None and plausibility.check is not None:
+        problems += plausibility.check(
+            {c: (np.array([tn for tn, _ in series[k]], float) / 1e9,
+                 np.array([v for _, v in series[k]], float))
+             for c, k in by_col.items() if not plan[k][3] and series[k]})
+    warnings: List[str] = []
+    if problems and not force:
+        more = len(problems) - 1
+        raise FieldError(f"{path}: {problems[0]}" + (f" (and {more} more problem"
+                                                     f"{'s' if more > 1 else ''})" if more else "")
+                         + "; --force imports it as it is")
+    if problems:
+        warnings = [f"{p} (--force: imported as it is)" for p in problems]
     rejected = check_commands({c: series[k] for c, k in by_col.items()}, rules,
                               {c: lines_of[k] for c, k in by_col.items()})
     decisions = {"csv": os.path.abspath(path), "time_base": table["time_base"],
@@ -642,7 +785,7 @@ def import_csv(csv_path, bag_dir, columns: Mapping[str, str], prefix: str = "/fi
             "rows": len(rows), "start_s": t_ns[0] / 1e9, "end_s": t_ns[-1] / 1e9,
             "notes": notes, "rejected": rejected, "time_base": table["time_base"],
             "units": decisions["units"], "pressure_reference": refs,
-            "lines": {plan[k][2]: lines_of[k] for k in range(len(plan))}}
+            "lines": {plan[k][2]: lines_of[k] for k in range(len(plan))}, "warnings": warnings}
 
 
 def export_csv(bag_dir, csv_path, columns: Mapping[str, str], *,

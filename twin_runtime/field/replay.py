@@ -41,7 +41,8 @@ import numpy as np
 
 from ..params import ParameterError, read_yaml
 
-__all__ = ["Signal", "ReplaySpec", "ReplayError", "ReplayInterrupted", "OutputGuard",
+__all__ = ["Signal", "ReplaySpec", "ReplayError", "ReplayInterrupted", "OutputGuard", "SignalStop",
+           "check_run_length",
            "collect_warnings", "warning_line", "replay", "compare_series", "error_stats",
            "plot_signal", "read_topics", "replay_graph", "PLAYER_NODE", "PLAYER_EXECUTABLE"]
 
@@ -89,6 +90,9 @@ class ReplaySpec:
     #: the signal (a ``Signal.name``, e.g. ``v``) whose measured topic aligns the clocks when the
     #: field data hold no commands (``twin_runtime.field.align``); None: no estimate
     align_signal: Optional[str] = None
+    #: the longest field run [s] replayed (or calibrated) without ``duration_s``: a longer one is
+    #: refused (a log in ms read as s, a logger left running); None: no limit
+    max_duration_s: Optional[float] = None
 
 
 # ---------------------------------------------------------------------------------------- stats
@@ -256,21 +260,72 @@ def _filtered_params(params_files, removed, out_dir) -> List[str]:
 
 
 class ReplayInterrupted(Exception):
-    """SIGINT / SIGTERM during the run: the twin bag is closed (readable); no report."""
+    """SIGINT / SIGTERM during a replay. During the twin's run: the twin bag is closed (readable)
+    and the report covers the part that ran (``report_path``); before it (import, alignment,
+    build): nothing is left (``twin_bag`` None)."""
 
-    def __init__(self, signum: int, t_s: float, twin_bag: str, messages: int):
+    def __init__(self, signum: int, t_s: Optional[float], twin_bag: Optional[str],
+                 messages: int = 0, duration_s: Optional[float] = None,
+                 report_path: Optional[str] = None, phase: str = ""):
         import signal as _signal
         self.signum = signum
         self.exit_code = {_signal.SIGINT: 130, _signal.SIGTERM: 143}.get(signum, 128 + signum)
         self.t_s = t_s
         self.twin_bag = twin_bag
         self.messages = messages
+        self.report_path = report_path
         name = getattr(_signal.Signals(signum), "name", str(signum))
-        super().__init__(f"interrupted by {name} at t = {t_s:.3f} s: the twin bag {twin_bag} is "
-                         f"closed and readable ({messages} messages); no report written")
+        if twin_bag is None:
+            text = (f"interrupted by {name} {phase or 'before the twin ran'}: nothing written "
+                    "(what the command had created is removed)")
+        else:
+            of = f" of {duration_s:.3f} s" if duration_s is not None else ""
+            text = (f"interrupted by {name} at t = {t_s:.3f} s{of}: the twin bag {twin_bag} is "
+                    f"closed and readable ({messages} messages); ")
+            text += (f"the report {report_path} compares t = 0 .. {t_s:.3f} s ('interrupted')"
+                     if report_path else "no report written")
+        super().__init__(text)
 
     def line(self) -> str:
         return "error: " + str(self)
+
+
+class SignalStop:
+    """SIGINT / SIGTERM handlers for a command (a context manager): before the twin runs, a signal
+    raises :class:`ReplayInterrupted` where the command is (nothing is kept); while it runs
+    (``stopper`` set: the graph's ``request_stop``), it stops the run after the current event; a
+    second signal raises KeyboardInterrupt. ``phase`` names what is under way (for the line)."""
+
+    def __init__(self):
+        self.signum: Optional[int] = None
+        self.stopper: Optional[Callable[[], None]] = None
+        self.phase = ""
+        self._old = {}
+
+    def _on_signal(self, sig, frame):
+        if self.signum is not None:
+            raise KeyboardInterrupt
+        self.signum = sig
+        if self.stopper is not None:
+            self.stopper()
+        else:
+            raise ReplayInterrupted(sig, None, None, phase=self.phase)
+
+    def __enter__(self):
+        import signal as _signal
+        for sg in (_signal.SIGINT, _signal.SIGTERM):
+            try:
+                self._old[sg] = _signal.signal(sg, self._on_signal)
+            except (ValueError, OSError):     # not the main thread
+                pass
+        return self
+
+    def __exit__(self, *exc):
+        import signal as _signal
+        for sg, h in self._old.items():
+            _signal.signal(sg, h)
+        self._old = {}
+        return False
 
 
 class OutputGuard:
@@ -297,7 +352,8 @@ class OutputGuard:
         return path
 
     def __exit__(self, exc_type, exc, tb):
-        if exc_type is None or issubclass(exc_type, ReplayInterrupted):
+        if exc_type is None or (issubclass(exc_type, ReplayInterrupted)
+                                and getattr(exc, "twin_bag", None) is not None):
             return False
         import shutil
         for p in reversed(self.paths):
@@ -406,8 +462,11 @@ def replay(graph, field_bag, out_dir, params_files: Sequence[str] = (), sets: Se
     {field topic: [CSV line of each message]} (``import_csv``'s ``lines``: the rejected commands
     then name their CSV row). ``use_bag_params``: a field bag that stores the parameters of its
     run (``twin_runtime.bag.runinfo``) replays with them unless ``params_files`` are given.
-    ``handle_signals``: SIGINT/SIGTERM stop the run, close the twin bag and raise
-    :class:`ReplayInterrupted`. Returns the report (also written to ``out_dir/report.json``).
+    ``handle_signals``: True (or the caller's :class:`SignalStop`, which then covers the
+    caller's own steps too): SIGINT/SIGTERM during the run stop it, close the twin bag, write the
+    report of the part that ran (``interrupted``) and raise :class:`ReplayInterrupted`; before the
+    run nothing is kept. A field run longer than ``spec.max_duration_s`` is refused unless
+    ``duration_s`` caps the twin. Returns the report (also written to ``out_dir/report.json``).
     Nothing is left in ``out_dir`` when it fails (:class:`OutputGuard`)."""
     from ..bag import reader as _bag
     from ..bag import runinfo
@@ -447,6 +506,16 @@ def replay(graph, field_bag, out_dir, params_files: Sequence[str] = (), sets: Se
         raise ReplayError(f"{twin_bag} already exists and is not empty; choose a new --out or "
                           "remove it first")
     notes: List[str] = list(import_notes)
+    stop = handle_signals if isinstance(handle_signals, SignalStop) else None
+    if handle_signals and stop is None:
+        with SignalStop() as own:
+            return replay(graph, field_bag, out_dir, params_files, sets, spec=spec,
+                          duration_s=duration_s, start_s=start_s, plots=plots,
+                          log_stream=log_stream, field_lines=field_lines,
+                          use_bag_params=use_bag_params, handle_signals=own,
+                          import_notes=import_notes, import_rejected=import_rejected)
+    if stop is not None:
+        stop.phase = "before the twin ran (alignment, building the graph)"
     with OutputGuard(out_dir) as guard:
         removed: List[str] = []
         params_files = [os.fspath(p) for p in params_files]
@@ -478,6 +547,7 @@ def replay(graph, field_bag, out_dir, params_files: Sequence[str] = (), sets: Se
                 raise ReplayError(f"{field_bag}: --start {start_s:g} s is not before the field "
                                   f"run's last message at {end_s:g} s (accepted 0 <= --start < "
                                   f"{end_s:g})")
+            check_run_length(field_bag, duration_s, spec)
         if not (duration_s > 0 and math.isfinite(duration_s)):
             raise ReplayError(f"duration {duration_s!r}: accepted a finite number > 0 s")
         if commands:
@@ -533,36 +603,26 @@ def replay(graph, field_bag, out_dir, params_files: Sequence[str] = (), sets: Se
         except (ValueError, OSError) as exc:
             raise ReplayError(str(exc).splitlines()[0]) from None
         g.add_listener(rec.write, on_topic=lambda name, cls: rec.add_topic(name, type_name(cls)))
-        signum = None
-        old = {}
-        if handle_signals:
-            import signal as _signal
-
-            def _on_signal(sig, frame):
-                nonlocal signum
-                if signum is not None:
-                    raise KeyboardInterrupt
-                signum = sig
-                g.request_stop()
-            for sg in (_signal.SIGINT, _signal.SIGTERM):
-                try:
-                    old[sg] = _signal.signal(sg, _on_signal)
-                except (ValueError, OSError):
-                    pass
+        interrupted = None
+        if stop is not None:
+            stop.stopper = g.request_stop
         try:
             built.run(duration_s)
         except KeyboardInterrupt:
             import signal as _signal
-            signum = signum or _signal.SIGINT
+            if stop is not None and stop.signum is None:
+                stop.signum = _signal.SIGINT
+            elif stop is None:
+                raise
         finally:
             flush_all(g.nodes)
             rec.close()
-            if old:
-                import signal as _signal
-                for sg, h in old.items():
-                    _signal.signal(sg, h)
-        if signum is not None:
-            raise ReplayInterrupted(signum, g.now_ns / 1e9, twin_bag, sum(rec.counts.values()))
+            if stop is not None:    # a signal from now on: the report is finished first
+                stop.stopper = lambda: None
+        if stop is not None and stop.signum is not None:
+            interrupted = {"signal": _signal_name(stop.signum), "t_s": g.now_ns / 1e9,
+                           "of_s": float(duration_s), "messages": sum(rec.counts.values())}
+            plots = False
         warnings = collect_warnings(g.logs)
         signals, series = compare_series(field_bag, twin_bag, spec.signals, spec.prefix, start_s)
         if alignment.get("quality") is None:
@@ -587,6 +647,11 @@ def replay(graph, field_bag, out_dir, params_files: Sequence[str] = (), sets: Se
             "signals": signals,
             "plots": {},
         }
+        if interrupted is not None:
+            report["interrupted"] = interrupted
+            report["duration_s"] = interrupted["t_s"]
+            notes.append(f"interrupted by {interrupted['signal']} at t = {interrupted['t_s']:.3f} "
+                         f"s of {duration_s:g} s: the statistics cover the part that ran")
         try:
             report["twin_summary"] = built.summary_result()
         except Exception as exc:  # noqa: BLE001 - the summary is extra information
@@ -599,7 +664,33 @@ def replay(graph, field_bag, out_dir, params_files: Sequence[str] = (), sets: Se
                   encoding="utf-8") as fh:
             json.dump(report, fh, indent=2, default=_json_default)
             fh.write("\n")
+        if stop is not None and stop.signum is not None:
+            if interrupted is None:      # after the run: the bag and the report are complete
+                interrupted = {"t_s": g.now_ns / 1e9, "messages": sum(rec.counts.values())}
+            raise ReplayInterrupted(stop.signum, interrupted["t_s"], twin_bag,
+                                    interrupted["messages"], float(duration_s),
+                                    os.path.join(out_dir, "report.json"))
+        if stop is not None:
+            stop.stopper = None
     return report
+
+
+def _signal_name(signum: int) -> str:
+    import signal as _signal
+    try:
+        return _signal.Signals(signum).name
+    except ValueError:
+        return str(signum)
+
+
+def check_run_length(field_bag, duration_s: float, spec: ReplaySpec) -> None:
+    """ReplayError when a field run of ``duration_s`` (no ``--duration`` given) is longer than
+    ``spec.max_duration_s``: a log in ms read as s, a logger left running."""
+    lim = spec.max_duration_s
+    if lim is not None and duration_s > lim:
+        raise ReplayError(f"{field_bag}: the field run lasts {duration_s:.6g} s after the start, "
+                          f"longer than a run of this line can be ({lim:g} s): give --duration S "
+                          "to run the twin for its first S s (or check the log's time unit)")
 
 
 def _json_default(obj):

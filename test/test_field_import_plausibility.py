@@ -1,0 +1,155 @@
+"""Import plausibility (issue 25, item 1): a logger CSV with a unit or scale mistake is refused with
+one line naming the column, what it looks like and the fix, exit status 2 and nothing written,
+unless --force; the delimiter (',' ';' tab) is sniffed and said in a note. Each case is the
+example run (examples/run.csv, a generated 243.7 s round trip) written with one mistake."""
+import csv
+import os
+import subprocess
+import sys
+
+import pytest
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+EXAMPLE = os.path.join(HERE, "..", "examples", "run.csv")
+
+
+def _cli(*args):
+    p = subprocess.run([sys.executable, "-c", "import sys; from twin_runtime.cli import main; "
+                        "sys.exit(main(sys.argv[1:]))", *args], capture_output=True, text=True,
+                       timeout=300)
+    return p.returncode, p.stdout, p.stderr
+
+
+@pytest.fixture(scope="module")
+def example():
+    rows = [r for r in csv.reader(open(EXAMPLE, newline="")) if r and not r[0].startswith("#")]
+    return rows[0], rows[1:]
+
+
+def _write(path, example, edit=None, delimiter=","):
+    header, body = example
+    ix = {c: i for i, c in enumerate(header)}
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f, delimiter=delimiter)
+        w.writerow(header)
+        for r in body:
+            r = list(r)
+            if edit:
+                edit(ix, r)
+            w.writerow(r)
+    return str(path)
+
+
+def _scale(col, factor):
+    def edit(ix, r):
+        if r[ix[col]] not in ("", "nan"):
+            r[ix[col]] = repr(float(r[ix[col]]) * factor)
+    return edit
+
+
+def _ms(ix, r):
+    r[ix["t_s"]] = repr(round(float(r[ix["t_s"]]) * 1000.0, 6))
+
+
+def _nan(col):
+    def edit(ix, r):
+        r[ix[col]] = "nan"
+    return edit
+
+
+MISTAKES = {
+    # name: (edit, words in the one line: the column, what it looks like, the fix)
+    "time_in_ms": (_ms, ["t_s spans 243 700 s", "milliseconds?", "`t_s: ms`"]),
+    "position_in_mm": (_scale("x", 1000.0), ["column 'x'", "958 m long", "`x: mm`"]),
+    "pressure_kpa_as_pa": (lambda ix, r: (_scale("p1al", 1e-3)(ix, r), _scale("p2al", 1e-3)(ix, r)),
+                           ["column 'p1al'", "101.3", "when read as kPa", "`p1al: kPa`",
+                            "(and 1 more problem)"]),
+    "speed_in_kmh": (_scale("v", 3.6), ["column 'v' is 3.6 x the speed from dx/dt",
+                                        "`v: km/h`"]),
+    "acceleration_all_nan": (_nan("a"), ["column 'a' has no finite value", "remove the column"]),
+}
+
+
+@pytest.mark.parametrize("name", sorted(MISTAKES))
+def test_a_unit_mistake_is_one_line_naming_the_column_and_the_fix_rc2_nothing_written(
+        example, tmp_path, name):
+    edit, words = MISTAKES[name]
+    path = _write(tmp_path / f"{name}.csv", example, edit)
+    out = tmp_path / "bag"
+    rc, _, err = _cli("field", "import", path, "--out", str(out))
+    assert rc == 2, err
+    assert err.count("\n") == 1 and err.startswith("error: ") and "Traceback" not in err, err
+    for w in words + ["--force imports it as it is"]:
+        assert w in err, (w, err)
+    assert not out.exists()
+
+
+def test_force_imports_the_implausible_run_with_a_warning_per_problem(example, tmp_path):
+    path = _write(tmp_path / "ms.csv", example, _ms)
+    out = tmp_path / "bag"
+    rc, stdout, err = _cli("field", "import", path, "--out", str(out), "--force")
+    assert rc == 0, err
+    warns = [ln for ln in err.splitlines() if ln.startswith("warning: ")]
+    assert len(warns) == 2 and all("(--force: imported as it is)" in w for w in warns)
+    assert "243700 s" in stdout and (out / "metadata.yaml").exists()
+
+
+def test_declaring_the_units_the_lines_name_imports_the_run_as_the_si_one(example, tmp_path):
+    """The fix the line names works: t_s in ms and x in mm with 't_s: ms' / 'x: mm' in the
+    sidecar import to the same times and positions as the SI CSV."""
+    from twin_runtime.bag import reader
+    path = _write(tmp_path / "msmm.csv", example,
+                  lambda ix, r: (_ms(ix, r), _scale("x", 1000.0)(ix, r)))
+    (tmp_path / "msmm.units.yaml").write_text("t_s: ms\nx: mm\n")
+    rc, _, err = _cli("field", "import", path, "--out", str(tmp_path / "b"))
+    assert rc == 0, err
+    assert "t_s: milliseconds, converted to s" in err and "x [mm]" in err
+    rc, _, err = _cli("field", "import", EXAMPLE, "--out", str(tmp_path / "ref"))
+    assert rc == 0, err
+    topic = "/field/aeromovel/measured/position"
+    a = list(reader.read_messages(str(tmp_path / "b"), topics=[topic]))
+    b = list(reader.read_messages(str(tmp_path / "ref"), topics=[topic]))
+    assert len(a) == len(b) > 2000
+    for (_, ta, ma), (_, tb, mb) in zip(a, b):
+        assert abs(ta - tb) <= 1          # ns: 0.1 s steps in ms and s are both exact decimals
+        assert ma["data"] == pytest.approx(mb["data"], rel=1e-12, abs=1e-12)
+
+
+@pytest.mark.parametrize("delimiter,word", [(";", "delimiter ';'"), ("\t", "delimiter tab")])
+def test_semicolon_and_tab_files_are_sniffed_said_in_a_note_and_import_like_the_comma_one(
+        example, tmp_path, delimiter, word):
+    from twin_runtime.bag import reader
+    path = _write(tmp_path / "d.csv", example, None, delimiter)
+    rc, stdout, err = _cli("field", "import", path, "--out", str(tmp_path / "b"))
+    assert rc == 0, err
+    assert err.count("\n") == 1 and word in err and "sniffed" in err
+    ref = reader.info(str(tmp_path / "b"))
+    assert sum(t["count"] for t in ref["topics"]) > 12000
+
+
+def test_a_semicolon_file_with_decimal_commas_reads_the_numbers(example, tmp_path):
+    from twin_runtime.field.importer import read_csv_table
+    header, body = example
+    path = tmp_path / "dc.csv"
+    path.write_text(";".join(header) + "\n" + "\n".join(";".join(c.replace(".", ",") for c in r)
+                                                        for r in body) + "\n")
+    h, rows, t_ns, _ = read_csv_table(str(path))
+    assert h == header and len(rows) == len(body)
+    assert t_ns[1] == 100_000_000 and rows[1][header.index("p1al")] == body[1][header.index("p1al")]
+
+
+def test_replay_refuses_a_run_longer_than_the_line_allows_and_duration_caps_it(example, tmp_path):
+    """The ms log forced through the import is 67.7 h long: replay refuses it (one line, rc 2,
+    nothing left) instead of simulating it; --duration caps the twin."""
+    path = _write(tmp_path / "ms.csv", example, _ms)
+    out = tmp_path / "r"
+    rc, _, err = _cli("replay", path, "--out", str(out), "--force", "--start", "3.7")
+    assert rc == 2, err
+    line = [ln for ln in err.splitlines() if ln.startswith("error: ")]
+    assert len(line) == 1 and "longer than a run of this line can be (3600 s)" in line[0]
+    assert "--duration" in line[0] and not out.exists()
+    rc, _, err = _cli("replay", path, "--out", str(out), "--force", "--start", "3.7",
+                      "--duration", "2")
+    assert rc == 0, err
+    import json
+    assert json.load(open(out / "report.json"))["duration_s"] == 2.0
