@@ -8,7 +8,9 @@
                               [--workers N | --serial] [--diff-step H] [--max-iterations N]
                               [--no-plots] [--json]
 
-Exit status 0, or 2 with one line ``error: ...`` (bad parameter, bad --fit KEY, bad field data).
+Exit status 0, or 2 with one line ``error: ...`` (bad parameter, bad --fit KEY, bad --bounds, a run
+that does not excite a key, bad field data); 3 with ``--strict`` for a fit that is not trusted
+(``fit_ok`` false, said in one ``warning:`` line).
 ``aeromovel_twin.analysis.fieldgen`` and ``aeromovel_twin.analysis.calibration`` do the work.
 """
 from __future__ import annotations
@@ -124,8 +126,36 @@ def register(subparsers) -> None:
                    help="every run in this process (the same result, slower)")
     c.add_argument("--diff-step", metavar="H", type=positive_float, default=None,
                    help="relative finite-difference step (default 5e-3)")
-    c.add_argument("--max-iterations", metavar="N", type=positive_int, default=12,
-                   help="largest number of least-squares iterations (default 12)")
+    c.add_argument("--max-iterations", metavar="N", type=positive_int, default=30,
+                   help="largest number of residual evaluations of each local least-squares fit "
+                        "(default 30; a fit stops before once the Gauss-Newton step left is below "
+                        "0.1 standard deviations)")
+    c.add_argument("--starts", metavar="N", type=nonneg_int, default=None,
+                   help="points of the space-filling (Sobol) design in the search box, evaluated "
+                        "in parallel before the local fits (default 4 x the number of keys, "
+                        "rounded up to a power of 2; 0: a local fit from the start only)")
+    c.add_argument("--polish", metavar="N", type=positive_int, default=2,
+                   help="local least-squares fits, in parallel, from the N best points of the "
+                        "start and the design (default 2)")
+    c.add_argument("--bounds", metavar="KEY=LO:HI", nargs="+", default=[],
+                   help="the search box of a fitted key (default: its start / 4 .. x 4 inside "
+                        "its declared range, --search-factor); must hold the start")
+    c.add_argument("--search-factor", metavar="F", type=positive_float, default=4.0,
+                   help="default search box: start / F .. start x F (default 4)")
+    c.add_argument("--profile", metavar="KEY", default=None,
+                   help="also the profile-likelihood 95 %% interval of this fitted key (the "
+                        "others refitted on a grid of 6 values, in parallel)")
+    c.add_argument("--strict", action="store_true",
+                   help="exit status 3 when the fit is not trusted (fit_ok false: residuals "
+                        "above 2 x the noise or not white, parameters not identifiable, not "
+                        "converged, at the edge of the box)")
+    c.add_argument("--engine", choices=("local", "dask", "serial"), default="local",
+                   help="the sweep engine running the batches (default local: a process pool "
+                        "of --workers; dask: --scheduler ADDRESS or a local cluster)")
+    c.add_argument("--scheduler", metavar="ADDRESS", default=None,
+                   help="dask scheduler address (--engine dask)")
+    c.add_argument("--seed", metavar="N", type=nonneg_int, default=0,
+                   help="seed of the scrambled Sobol design (default 0)")
     c.add_argument("--no-plots", action="store_true", help="no before/after PNGs")
     c.add_argument("--json", action="store_true",
                    help="print one JSON line: estimates {KEY: value, initial, ci95}, cost_before, "
@@ -135,9 +165,10 @@ def register(subparsers) -> None:
     c.set_defaults(func=cmd_calibrate)
 
 
-JSON_KEYS = ("estimates", "cost_before", "cost_after", "runs", "wall_time_s", "offset_s",
+JSON_KEYS = ("estimates", "fit_ok", "warning", "problems", "converged", "message", "nfev",
+             "cost_before", "cost_after", "runs", "wall_time_s", "offset_s",
              "correlation", "alignment", "iterations", "signals_fitted", "calibrated_params",
-             "mode", "s2", "signals")
+             "mode", "s2", "signals", "optimizer", "profile", "step_left_sd")
 
 
 def cmd_calibrate(args) -> int:
@@ -180,7 +211,10 @@ def cmd_calibrate(args) -> int:
             duration_s=args.duration, workers=1 if args.serial else args.workers,
             fit_signals=args.signals or calibration.FIT_SIGNALS,
             diff_step=args.diff_step or DEFAULT_DIFF_STEP, max_iterations=args.max_iterations,
-            plots=not args.no_plots, progress=progress,
+            plots=not args.no_plots, progress=progress, starts=args.starts, polish=args.polish,
+            bounds=args.bounds, search_factor=args.search_factor, profile=args.profile,
+            seed=args.seed, engine="serial" if args.serial else args.engine,
+            scheduler=args.scheduler,
             yaml_header=[f"calibrated by: pneumatic-twins calibrate {args.field} --fit "
                          f"{' '.join(args.fit)}"])
     except ParameterError as exc:
@@ -193,10 +227,13 @@ def cmd_calibrate(args) -> int:
         cleanup()
         print(exc.line(), file=sys.stderr)
         return exc.exit_code
+    rc = 3 if args.strict and not rep["fit_ok"] else 0
+    if rep.get("warning"):
+        print(f"warning: {rep['warning']}", file=sys.stderr)
     if args.json:
         sys.stdout.write(json.dumps({k: rep[k] for k in JSON_KEYS if k in rep}, default=str)
                          + "\n")
-        return 0
+        return rc
     print(f"calibration of {len(rep['estimates'])} parameter(s) on {rep['field_bag']} "
           f"(mode {rep['mode']}, signals {', '.join(rep['signals_fitted'])})")
     al = rep["alignment"]
@@ -206,8 +243,12 @@ def cmd_calibrate(args) -> int:
     w = max(len(k) for k in rep["estimates"])
     print(f"{'parameter':<{w}}  {'initial':>12}  {'estimate':>12}  {'95 % interval':>27}")
     for k, e in rep["estimates"].items():
-        print(f"{k:<{w}}  {e['initial']:>12.6g}  {e['value']:>12.6g}  "
-              f"[{e['ci95'][0]:>12.6g}, {e['ci95'][1]:>12.6g}] {e['unit']}")
+        ci = (f"[{e['ci95'][0]:>12.6g}, {e['ci95'][1]:>12.6g}]" if e["ci95"] else
+              f"{'(not identifiable)':>28}")
+        print(f"{k:<{w}}  {e['initial']:>12.6g}  {e['value']:>12.6g}  {ci} {e['unit']}")
+        if e.get("ci95_profile"):
+            lo, hi = e["ci95_profile"]
+            print(f"{'':<{w}}  {'':>12}  {'profile':>12}  [{_g(lo):>12}, {_g(hi):>12}]")
     keys = list(rep["estimates"])
     if len(keys) > 1:
         print("correlation:")
@@ -224,9 +265,24 @@ def cmd_calibrate(args) -> int:
         print(f"  {n:<5} RMS error {b['rms']:.4g} -> {a['rms']:.4g} {e['unit']}"
               + (f" (sigma {e['sigma']:.4g})" if e.get("sigma") else "")
               + ("" if e["fitted"] else " (not fitted)"))
-    print(f"{rep['runs']} twin runs, {rep['iterations']} iterations, "
+    for n, e in rep["signals"].items():
+        f = e.get("fit")
+        if f:
+            print(f"  {n:<5} residual RMS / noise {f['rms_over_sigma']:.3g}, lag-1 "
+                  f"autocorrelation {f['lag1_autocorrelation']:+.2f}"
+                  + (f", Ljung-Box p {f['ljung_box_p']:.2g}" if f["whiteness_tested"] else
+                     " (whiteness not tested: quantised)"))
+    opt = rep["optimizer"]
+    print(f"{rep['runs']} twin runs ({opt['design_points']} design points, "
+          f"{opt['local_fits']} local fits), best fit: {rep['nfev']} evaluations, "
+          f"{'converged' if rep['converged'] else 'NOT converged'} ({rep['message']}); "
           f"{rep['wall_time_s']:.1f} s wall")
+    print("fit_ok: " + ("true" if rep["fit_ok"] else "false (see the warning)"))
     print(f"params: {rep['calibrated_params']}")
     for p in rep["plots"].values():
         print(f"plot: {p}")
-    return 0
+    return rc
+
+
+def _g(v):
+    return "-" if v is None else f"{v:.6g}"

@@ -57,7 +57,12 @@ def test_calibration_recovers_mass_and_valve_coefficient_within_two_percent(fitt
     c = fitted["correlation"]
     assert c[MASS][MASS] == pytest.approx(1.0) and c[MASS][KQM] == pytest.approx(c[KQM][MASS])
     assert -1.0 <= c[MASS][KQM] <= 1.0
-    assert fitted["runs"] >= 3 * 2 and fitted["runs"] % 3 == 0      # rounds of n + 1 runs
+    # the search: a design of 8 points, then 2 local fits; it says why it stopped
+    opt = fitted["optimizer"]
+    assert opt["design_points"] == 8 and opt["local_fits"] == 2
+    assert fitted["converged"] and fitted["fit_ok"] and fitted["warning"] is None
+    assert fitted["nfev"] >= 2 and fitted["message"]
+    assert fitted["runs"] > 1 + 2 + 8
 
 
 def test_calibrated_params_file_is_read_by_the_twin_and_reproduces_the_field(fitted, field):

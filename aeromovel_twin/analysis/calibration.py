@@ -20,10 +20,14 @@ import math
 
 from aeromovel_twin.analysis import compare
 
-__all__ = ["noise_sigmas", "calibrate", "FIT_SIGNALS", "SENSORS_NODE"]
+__all__ = ["noise_sigmas", "calibrate", "FIT_SIGNALS", "WHITE_SIGNALS", "SENSORS_NODE"]
 
 SENSORS_NODE = "aeromovel_sensors"
 FIT_SIGNALS = ("x", "p1al", "p2al")
+#: the signals whose sensor noise is white (their residuals at the right parameters are white and
+#: are tested, Ljung-Box); x is the encoder's rounding: constant while the vehicle stands, so its
+#: residuals are correlated whatever the parameters (its RMS is tested, not its whiteness)
+WHITE_SIGNALS = ("p1al", "p2al")
 #: the weight floor of a noise-free pressure log [Pa]
 MIN_PRESSURE_SIGMA_PA = 1.0
 
@@ -42,6 +46,7 @@ def calibrate(field_bag, out_dir, fit_keys, params_files=(), sets=(), graph="aer
     ``progress``). Returns the report (also ``out_dir/calibration.json``)."""
     from twin_runtime.field.calibrate import calibrate as _calibrate
     kw.setdefault("fit_signals", FIT_SIGNALS)
+    kw.setdefault("white_signals", WHITE_SIGNALS)
     kw.setdefault("drop_nodes", (SENSORS_NODE,))   # the fit compares true values
     return _calibrate(graph, field_bag, out_dir, fit_keys, params_files, sets,
                       spec=compare.replay_spec(), sigmas=noise_sigmas, **kw)

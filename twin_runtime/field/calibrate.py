@@ -51,7 +51,8 @@ from ..params import ParameterError
 from .replay import ReplayError, ReplaySpec, read_topics, replay_graph
 
 __all__ = ["FitParam", "CalibrationError", "resolve_fit", "run_twin", "calibrate",
-           "DEFAULT_DIFF_STEP"]
+           "DEFAULT_DIFF_STEP", "autocorrelation", "ljung_box", "hac_covariance", "hac_bandwidth",
+           "search_box", "RMS_MAX", "WHITE_P_MIN", "CORR_MAX"]
 
 DEFAULT_DIFF_STEP = 5e-3
 Z95 = 1.959963984540054
@@ -172,54 +173,6 @@ def run_twin(task: dict) -> dict:
             "cpu_s": time.process_time() - c0}
 
 
-def _warm(spec, params_files, sets):
-    import numpy  # noqa: F401
-    import scipy.integrate  # noqa: F401
-    from ..graph import build_local
-    try:
-        build_local(spec, params_files=params_files, sets=sets, log_stream=_Null(),
-                    log_level="FATAL", with_summary=False)
-    except Exception:  # noqa: BLE001 - the runs report it
-        pass
-
-
-class _Runner:
-    """Evaluates batches of parameter vectors: a process pool (``workers`` > 1) or in-process."""
-
-    def __init__(self, base: dict, workers: int):
-        self.base = base
-        self.workers = max(1, int(workers))
-        self.pool = None
-        self.runs = 0
-        self.cpu_s = 0.0
-        if self.workers > 1:
-            import concurrent.futures as cf
-            import multiprocessing as mp
-            method = "forkserver" if "forkserver" in mp.get_all_start_methods() else "spawn"
-            ctx = mp.get_context(method)
-            if method == "forkserver":
-                ctx.set_forkserver_preload(["twin_runtime.field.calibrate", "numpy",
-                                            "scipy.integrate"])
-            self.pool = cf.ProcessPoolExecutor(
-                max_workers=self.workers, mp_context=ctx, initializer=_warm,
-                initargs=(base["spec"], base["params_files"], base["sets"]))
-
-    def run(self, set_lists: List[List[str]]) -> List[dict]:
-        tasks = [dict(self.base, sets=list(self.base["sets"]) + s) for s in set_lists]
-        if self.pool is None:
-            res = [run_twin(t) for t in tasks]
-        else:
-            res = list(self.pool.map(run_twin, tasks))
-        self.runs += len(res)
-        self.cpu_s += sum(r["cpu_s"] for r in res)
-        return res
-
-    def close(self):
-        if self.pool is not None:
-            self.pool.shutdown(wait=True, cancel_futures=True)
-            self.pool = None
-
-
 # --------------------------------------------------------------------------- calibration
 
 def _field_data(field_bag, spec: ReplaySpec, names, start_s):
@@ -236,35 +189,356 @@ def _progress(stream, text):
         stream.flush()
 
 
+# --------------------------------------------------------------------------- the problem
+
+class _Problem:
+    """The weighted residuals of one calibration as a function of z = theta / theta_0 (picklable:
+    it travels to the engine's workers). ``fixed`` {index: z} holds parameters at a value (the
+    profile likelihood)."""
+
+    def __init__(self, base, keys, scale, lo, hi, names, masks, sig_of, topic_of, diff_step):
+        self.base, self.keys, self.scale = base, list(keys), np.asarray(scale, float)
+        self.lo, self.hi = np.asarray(lo, float), np.asarray(hi, float)
+        self.names, self.masks, self.sig_of, self.topic_of = list(names), masks, sig_of, topic_of
+        self.diff_step = float(diff_step)
+        self.runs = 0
+        self.cpu_s = 0.0
+        self._cache: Dict[tuple, tuple] = {}
+
+    def sets_of(self, z) -> List[str]:
+        from ..sweep.spec import format_set
+        return [format_set(k, float(zi * si)) for k, zi, si in zip(self.keys, z, self.scale)]
+
+    def residual(self, series) -> np.ndarray:
+        parts = []
+        for n in self.names:
+            tt, yt = series[self.topic_of[n]]
+            tf, yf = self.masks[n]
+            parts.append((np.interp(tf, tt, yt) - yf) / self.sig_of[n])
+        return np.concatenate(parts)
+
+    def evaluate(self, z, keep_series: bool = False):
+        """(r, series or None) at z (cached: same z, same run)."""
+        key = tuple(float(v) for v in z)
+        hit = self._cache.get(key)
+        if hit is None or (keep_series and hit[1] is None):
+            res = run_twin(dict(self.base, sets=list(self.base["sets"]) + self.sets_of(z)))
+            self.runs += 1
+            self.cpu_s += res["cpu_s"]
+            hit = (self.residual(res["series"]), res["series"] if keep_series else None)
+            self._cache[key] = hit
+        return hit
+
+    def steps(self, z, free):
+        """Forward-difference points for the free parameters (backwards at the upper bound)."""
+        h = self.diff_step * np.maximum(1.0, np.abs(z))
+        out = []
+        for i in free:
+            zi = np.array(z, float)
+            hi_i = h[i] if z[i] + h[i] <= self.hi[i] else -h[i]
+            zi[i] += hi_i
+            out.append((zi, hi_i))
+        return out
+
+    def jacobian(self, z, free) -> np.ndarray:
+        r0 = self.evaluate(z)[0]
+        return np.column_stack([(self.evaluate(zi)[0] - r0) / h for zi, h in self.steps(z, free)])
+
+    def local_fit(self, z0, fixed=None, ftol=1e-8, max_nfev=30) -> dict:
+        """Serial trf from z0 with ``fixed`` {index: z} held; the Jacobian (every parameter) at the
+        solution; scipy's termination reason."""
+        from scipy.optimize import least_squares
+        fixed = dict(fixed or {})
+        p = len(self.keys)
+        free = [i for i in range(p) if i not in fixed]
+        z0 = np.array(z0, float)
+        for i, v in fixed.items():
+            z0[i] = v
+
+        def full(y):
+            z = z0.copy()
+            z[free] = y
+            return z
+
+        if not free:
+            r = self.evaluate(z0)[0]
+            return {"z": z0, "r": r, "cost": 0.5 * float(r @ r), "ls_status": 1, "nfev": 1,
+                    "njev": 0, "message": "no free parameter: the cost at the fixed values"}
+        y0 = np.clip(z0[free], self.lo[free], self.hi[free])
+        last = {}
+
+        def at_noise(x):
+            """Stop once the Gauss-Newton step left is below STEP_SD_MAX standard deviations."""
+            z = full(np.asarray(x, float))
+            step = gauss_newton_step(self.jacobian(z, free), self.evaluate(z)[0])
+            last["step_sd"] = step
+            if step < STEP_SD_MAX:
+                raise StopIteration
+
+        sol = least_squares(lambda y: self.evaluate(full(y))[0], y0,
+                            jac=lambda y: self.jacobian(full(y), free),
+                            bounds=(self.lo[free], self.hi[free]), method="trf", x_scale=1.0,
+                            ftol=ftol, xtol=1e-12, gtol=1e-12, max_nfev=max_nfev,
+                            callback=at_noise)
+        z = full(sol.x)
+        r = self.evaluate(z)[0]
+        msg = str(sol.message)
+        if sol.status == -2:
+            msg = (f"the Gauss-Newton step left is {last['step_sd']:.2g} standard deviations "
+                   f"(< {STEP_SD_MAX:g}): at the noise level")
+        return {"z": z, "r": r, "cost": 0.5 * float(r @ r), "ls_status": int(sol.status),
+                "nfev": int(sol.nfev), "njev": int(sol.njev or 0), "message": msg}
+
+
+def gauss_newton_step(J: np.ndarray, r: np.ndarray) -> float:
+    """The largest |Gauss-Newton step| left at a point, in standard deviations of the estimate
+    (s^2 (J^T J)^-1 with independent residuals: the smallest, so the strictest): the fit is at
+    the noise level when it is small (the remaining error a fraction of the uncertainty)."""
+    m, p = J.shape
+    try:
+        step = np.linalg.lstsq(J, -r, rcond=None)[0]
+        s2 = float(r @ r) / max(m - p, 1)
+        sd = np.sqrt(np.clip(np.diag(np.linalg.pinv(J.T @ J)) * s2, 1e-300, None))
+    except np.linalg.LinAlgError:
+        return float("inf")
+    return float(np.max(np.abs(step) / sd))
+
+
+def _task(task: dict) -> dict:
+    """One unit of work on the sweep engine's pool (``twin_runtime.sweep.engine``, ``fn=``):
+    ``kind`` ``cost`` (the residuals at ``z``) or ``fit`` (a local least-squares fit from ``z``,
+    ``fixed`` held; with ``jacobian`` the full Jacobian and the series at the solution)."""
+    prob: _Problem = task["problem"]
+    prob.runs, prob.cpu_s, prob._cache = 0, 0.0, {}
+    out = {"run": task["run"], "status": "ok"}
+    if task["kind"] == "cost":
+        r, series = prob.evaluate(np.asarray(task["z"], float), task.get("series", False))
+        out.update({"z": np.asarray(task["z"], float), "r": r, "series": series})
+    else:
+        fit = prob.local_fit(task["z"], task.get("fixed"), task["ftol"], task["max_nfev"])
+        out.update(fit)
+        if task.get("jacobian"):
+            out["J"] = prob.jacobian(fit["z"], list(range(len(prob.keys))))
+            out["series"] = prob.evaluate(fit["z"], keep_series=True)[1]
+    out["runs"], out["cpu_s"] = prob.runs, prob.cpu_s
+    return out
+
+
+class _Engine:
+    """Batches of tasks on the sweep engine (``serial``, ``local`` process pool, ``dask``)."""
+
+    def __init__(self, engine: str, workers: int, scheduler: Optional[str], warm: tuple):
+        self.engine, self.workers, self.scheduler, self.warm = engine, workers, scheduler, warm
+        self.runs = 0
+        self.cpu_s = 0.0
+        self.batches = 0
+
+    def map(self, tasks: List[dict]) -> List[dict]:
+        from ..sweep.engine import iter_rows
+        for k, t in enumerate(tasks):
+            t.setdefault("run", k)
+            t.setdefault("seed", 0)
+        workers = 1 if self.engine == "serial" else min(self.workers, max(len(tasks), 1))
+        engine = "serial" if workers == 1 and self.engine == "local" else self.engine
+        rows = {row["run"]: row for row in iter_rows(
+            tasks, engine, workers=workers, warm=self.warm, scheduler=self.scheduler, fn=_task)}
+        self.batches += 1
+        out = []
+        for t in tasks:
+            row = rows[t["run"]]
+            if row.get("status") != "ok":
+                raise CalibrationError(f"a twin run of the calibration failed: "
+                                       f"{row.get('error', 'no result')}")
+            self.runs += row["runs"]
+            self.cpu_s += row["cpu_s"]
+            out.append(row)
+        return out
+
+
+# --------------------------------------------------------------------------- statistics
+
+def autocorrelation(r: np.ndarray, max_lag: int) -> np.ndarray:
+    """rho_k, k = 0 .. max_lag, of a series about its mean (FFT; rho_0 = 1; zeros for a
+    constant series)."""
+    r = np.asarray(r, float) - float(np.mean(r))
+    n = r.size
+    f = np.fft.rfft(r, 2 * n)
+    acov = np.fft.irfft(f * np.conj(f))[:max_lag + 1] / n
+    return acov / acov[0] if acov[0] > 0 else np.zeros(max_lag + 1)
+
+
+def ljung_box(r: np.ndarray, lags: int = 20):
+    """(Q, p) of the Ljung-Box test of whiteness over ``lags`` lags: Q = n (n + 2) sum rho_k^2 /
+    (n - k) ~ chi^2(lags) for white residuals (Ljung & Box 1978)."""
+    from scipy.stats import chi2
+    n = r.size
+    h = min(lags, n - 2)
+    if h < 1:
+        return float("nan"), float("nan")
+    rho = autocorrelation(r, h)[1:]
+    q = float(n * (n + 2) * np.sum(rho ** 2 / (n - np.arange(1, h + 1))))
+    return q, float(chi2.sf(q, h))
+
+
+def hac_bandwidth(r: np.ndarray) -> int:
+    """The Bartlett bandwidth L of one signal's residuals: twice the first lag at which their
+    autocorrelation falls inside the white-noise band 2 / sqrt(n) (at most n / 4)."""
+    n = r.size
+    if n < 8:
+        return 0
+    cap = max(n // 4, 1)
+    rho = autocorrelation(r, cap)
+    band = 2.0 / math.sqrt(n)
+    below = np.nonzero(rho[1:] < band)[0]
+    k0 = int(below[0]) + 1 if below.size else cap
+    return int(min(cap, 2 * k0))
+
+
+def hac_covariance(J: np.ndarray, r: np.ndarray, segments: Sequence[slice]):
+    """The covariance of the least-squares estimate with correlated residuals: the sandwich
+    A^-1 B A^-1 (A = J^T J) with B the Newey-West (Bartlett kernel) long-run covariance of the
+    scores g_t = J_t r_t, summed over the signals (``segments``; independent of each other), each
+    with its own bandwidth (:func:`hac_bandwidth`). Returns (cov, {segment index: L})."""
+    A = J.T @ J
+    p = J.shape[1]
+    B = np.zeros((p, p))
+    bands = {}
+    for k, seg in enumerate(segments):
+        g = J[seg] * r[seg][:, None]
+        L = hac_bandwidth(r[seg])
+        bands[k] = L
+        Bk = g.T @ g
+        for lag in range(1, L + 1):
+            w = 1.0 - lag / (L + 1.0)
+            G = g[lag:].T @ g[:-lag]
+            Bk += w * (G + G.T)
+        B += Bk
+    Ai = np.linalg.pinv(A)
+    return Ai @ B @ Ai, bands
+
+
+# --------------------------------------------------------------------------- search box
+
+def search_box(f: FitParam, factor: float, given=None):
+    """(lo, hi) of one parameter's search: ``given`` (``--bounds``), else theta_0 / factor ..
+    theta_0 x factor for a positive parameter (theta_0 +- (factor - 1) |theta_0| otherwise),
+    inside its declared range."""
+    if given is not None:
+        lo, hi = given
+    elif f.initial > 0 and f.lo >= 0:
+        lo, hi = f.initial / factor, f.initial * factor
+    else:
+        w = (factor - 1.0) * max(abs(f.initial), 1.0)
+        lo, hi = f.initial - w, f.initial + w
+    return max(lo, f.lo), min(hi, f.hi)
+
+
+def _parse_bounds(bounds, fit: Sequence[FitParam]):
+    """{key: (lo, hi)} of ``--bounds KEY=LO:HI``; CalibrationError (one line) for a key not
+    fitted, not two numbers, lo >= hi, outside the declared range, or excluding the start."""
+    from twin_spec import accepted_text  # noqa: F401 - the range text comes from the FitParam
+    by_key = {f.key: f for f in fit}
+    out = {}
+    for b in bounds or ():
+        key, sep, rng = str(b).partition("=")
+        lo_t, sep2, hi_t = rng.partition(":")
+        if not sep or not sep2:
+            raise CalibrationError(f"--bounds {b}: expected KEY=LO:HI (e.g. "
+                                   "aeromovel_plant.vehicle.mass_kg=8000:14000)")
+        if key not in by_key:
+            raise CalibrationError(f"--bounds {b}: '{key}' is not a fitted key (--fit "
+                                   f"{' '.join(by_key)})")
+        try:
+            lo, hi = float(lo_t), float(hi_t)
+        except ValueError:
+            raise CalibrationError(f"--bounds {b}: LO and HI must be numbers") from None
+        f = by_key[key]
+        if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+            raise CalibrationError(f"--bounds {b}: accepted finite LO < HI")
+        if lo < f.lo or hi > f.hi:
+            raise CalibrationError(f"--bounds {b}: outside the parameter's declared range "
+                                   f"({f.lo:g} .. {f.hi:g} {f.unit})")
+        if not lo < f.initial < hi:
+            raise CalibrationError(f"--bounds {b}: the start value {f.initial:g} {f.unit} is not "
+                                   f"inside {lo:g} .. {hi:g}: give a start inside (--set "
+                                   f"{key}=...) or other bounds")
+        out[key] = (lo, hi)
+    return out
+
+
+def _design(p: int, n: int, seed: int) -> np.ndarray:
+    """n points of a scrambled Sobol sequence in [0, 1)^p (scipy.stats.qmc; n a power of 2)."""
+    from scipy.stats import qmc
+    m = max(int(math.ceil(math.log2(max(n, 1)))), 0)
+    return qmc.Sobol(d=p, scramble=True, seed=seed).random_base2(m)
+
+
+# --------------------------------------------------------------------------- thresholds
+#: a signal whose residual RMS is above this many sensor sigmas is not explained by the model
+RMS_MAX = 2.0
+#: Ljung-Box p-value below which white-noise residuals are not white (model error)
+WHITE_P_MIN = 1e-3
+#: whiteness is tested only where the residuals reach the noise (RMS / sigma above this): below it
+#: (a noise-free log) they are numerics, not noise
+WHITE_RMS_MIN = 0.5
+#: |correlation| above this: the two parameters are not identified separately
+CORR_MAX = 0.95
+#: ... and one of the two is not pinned down: its 95 % half-width above this fraction of its
+#: value (a correlation of 0.998 with 0.02 % intervals is a narrow valley the data still fix)
+IDENT_REL_MAX = 0.10
+#: condition number of the scaled J^T J above this: near-singular
+COND_MAX = 1e10
+#: chi^2 change below this for a 10 % change of a parameter at the start: the run does not excite it
+EXCITE_CHI2_MIN = 1.0
+#: the trf stopping rule from the noise: stop when one step changes chi^2 by less than this
+FTOL_CHI2 = 0.1
+#: ... or when the Gauss-Newton step left is below this many standard deviations of the
+#: estimate (the cost itself has a numerical floor: the adaptive solver's 1e-6 relative
+#: run-to-run noise moves chi^2 by ~10 on a round trip, so ftol alone may never be met)
+STEP_SD_MAX = 0.1
+
+
 def calibrate(graph, field_bag, out_dir, fit_keys: Sequence[str], params_files: Sequence[str] = (),
               sets: Sequence[str] = (), *, spec: ReplaySpec,
               sigmas: Callable[[Callable[[str, str], object]], Dict[str, float]],
               fit_signals: Optional[Sequence[str]] = None, start_s: Optional[float] = None,
               duration_s: Optional[float] = None, workers: int = 2,
-              diff_step: float = DEFAULT_DIFF_STEP, max_iterations: int = 12,
+              diff_step: float = DEFAULT_DIFF_STEP, max_iterations: int = 30,
               plots: bool = True, progress=None, yaml_header: Sequence[str] = (),
-              drop_nodes: Sequence[str] = ()) -> dict:
+              drop_nodes: Sequence[str] = (), white_signals: Optional[Sequence[str]] = None,
+              starts: Optional[int] = None, polish: int = 2, bounds: Sequence[str] = (),
+              search_factor: float = 4.0, profile: Optional[str] = None, seed: int = 0,
+              engine: str = "local", scheduler: Optional[str] = None,
+              fixed_sets: Sequence[str] = ()) -> dict:
     """Fit ``fit_keys`` on ``field_bag`` (a bag with the spec's ``/field/...`` topics); see the
     module docstring. ``sigmas(get)`` -> {signal name: sigma} (``get(node, key)`` reads a resolved
     parameter of the twin); ``fit_signals``: the signals in the residuals (default: every signal
-    that ``sigmas`` names and the field bag holds); ``workers`` 1 = serial (in this process);
+    that ``sigmas`` names and the field bag holds); ``white_signals``: those whose noise is white
+    (their residuals are tested for whiteness; default: all); ``workers`` 1 = serial (in this
+    process); ``engine`` ``local`` / ``dask`` (``scheduler``) / ``serial``: the sweep engine that
+    runs the batches; ``starts``: the space-filling design's size (default 4 x the number of
+    parameters, rounded up to a power of 2; 0: no design, a local fit from the start only);
+    ``polish``: local fits from the best points; ``bounds`` [``KEY=LO:HI``]: the search box
+    (default theta_0 / ``search_factor`` .. theta_0 x ``search_factor`` inside the declared
+    range); ``profile``: a fitted key whose profile-likelihood interval is computed;
     ``progress``: a stream for a one-line status (a terminal's stderr), or None;
     ``drop_nodes``: nodes left out of the fit's runs when the field commands drive the twin and
     nothing compared comes from them (the Aeromovel sensors: the fit compares the twin's true
-    values; a third of a run's CPU); a node with a fitted key stays.
+    values); ``fixed_sets``: the ``--set`` keys the replay itself fixes (not fittable).
 
     Writes ``out_dir/calibrated.yaml`` (a params file with the fitted values, for ``--params``),
     ``out_dir/calibration.json`` (the report) and ``out_dir/calib_<signal>.png`` (field, twin
     before and after; errors below). Returns the report."""
-    from scipy.optimize import least_squares
     from .align import align_for_replay, quality_of
-    from .replay import error_stats
+    from .replay import check_run_length, error_stats
     t_wall = time.perf_counter()
     field_bag = os.path.abspath(os.fspath(field_bag))
-    os.makedirs(out_dir, exist_ok=True)
-    out_dir = os.path.abspath(out_dir)
     if not fit_keys:
         raise CalibrationError("--fit: give at least one parameter key")
+    if engine not in ("local", "dask", "serial"):
+        raise CalibrationError(f"engine {engine!r}: accepted local, dask, serial")
+    os.makedirs(out_dir, exist_ok=True)
+    out_dir = os.path.abspath(out_dir)
     # the graph with the field commands played, the clock offset
     rg0 = replay_graph(graph, field_bag, out_dir, spec, params_files, sets, 0.0)
     from ..graph import load_graph, GraphSpec
@@ -275,7 +549,25 @@ def calibrate(graph, field_bag, out_dir, fit_keys: Sequence[str], params_files: 
     if not (math.isfinite(start) and start >= 0):
         raise CalibrationError(f"start_s = {start!r}: accepted a number >= 0 s")
     rg = replay_graph(graph, field_bag, out_dir, spec, params_files, sets, start)
+    fixed_by_replay = {s.split("=", 1)[0] for s in list(spec.command_replay_sets) + list(fixed_sets)}
+    for k in fit_keys:
+        if k in fixed_by_replay:
+            raise CalibrationError(f"--fit {k}: not fittable: the replay fixes it for every run "
+                                   "(the field commands are a recording, not a live controller)")
+    dropped = [n for n in drop_nodes if rg["mode"] == "field_commands"]
+    for k in fit_keys:
+        node = k.split(".", 1)[0].lstrip("/")
+        if node in dropped:
+            raise CalibrationError(f"--fit {k}: not fittable: node '{node}' is not in the fit's "
+                                   "runs (the fit compares the twin's true values, which its "
+                                   "parameters do not change)")
     fit, built = resolve_fit(rg["spec"], fit_keys, rg["params_files"], rg["sets"], rg["removed"])
+    box_given = _parse_bounds(bounds, fit)
+    if profile is not None and profile not in [f.key for f in fit]:
+        raise CalibrationError(f"--profile {profile}: not a fitted key (--fit "
+                               f"{' '.join(f.key for f in fit)})")
+    if not (math.isfinite(search_factor) and search_factor > 1.0):
+        raise CalibrationError(f"--search-factor {search_factor!r}: accepted a number > 1")
     nodes = built.graph.nodes
     sig_of = sigmas(lambda node, key: nodes[node].get_parameter(key).value)
     names = [n for n in (fit_signals or list(sig_of)) if n in sig_of]
@@ -285,154 +577,255 @@ def calibrate(graph, field_bag, out_dir, fit_keys: Sequence[str], params_files: 
         raise CalibrationError(f"{field_bag}: no fitted signal in the field data (fitted: "
                                f"{', '.join(fit_signals or list(sig_of))}; the field has "
                                f"{', '.join(field) or 'none'})")
+    white = set(names if white_signals is None else white_signals)
     from ..bag import reader as _bag
     end_s = _bag.info(field_bag)["end_ns"] / 1e9
     dur = end_s - start if duration_s is None else float(duration_s)
     if not (math.isfinite(dur) and dur > 0):
         raise CalibrationError(f"{field_bag}: the field run has no length after the start "
                                f"({start:g} s); give a duration")
+    if duration_s is None:
+        check_run_length(field_bag, dur, spec)
     sig = {s.name: s for s in spec.signals}
-    true_topics = [sig[n].true_topic or sig[n].topic for n in sig]
+    topic_of = {n: sig[n].true_topic or sig[n].topic for n in sig}
     run_spec = rg["spec"]
-    if rg["mode"] == "field_commands" and drop_nodes:
+    if dropped:
         keep = {f.node for f in fit}
         run_spec = replace(run_spec, nodes=[n for n in run_spec.nodes
-                                            if n.name not in drop_nodes or n.name in keep])
+                                            if n.name not in dropped or n.name in keep])
     base = {"spec": run_spec, "params_files": rg["params_files"], "sets": rg["sets"],
-            "duration_s": dur, "topics": sorted(set(true_topics))}
+            "duration_s": dur, "topics": sorted(set(topic_of.values()))}
     # residual layout: field samples of the fitted signals inside [0, dur] (fixed once)
-    masks = {}
+    masks, segments, at = {}, [], 0
     for n in names:
         tf, yf = field[n]
         ok = np.isfinite(yf) & (tf >= 0.0) & (tf <= dur)
         masks[n] = (tf[ok], yf[ok])
-    m = sum(v[0].size for v in masks.values())
+        segments.append(slice(at, at + int(ok.sum())))
+        at += int(ok.sum())
+    m = at
     p = len(fit)
     if m <= p:
         raise CalibrationError(f"{field_bag}: {m} field samples for {p} parameters")
     scale = np.array([abs(f.initial) if f.initial != 0 else 1.0 for f in fit])
-    lo = np.array([f.lo for f in fit]) / scale
-    hi = np.array([f.hi for f in fit]) / scale
+    boxes = [search_box(f, search_factor, box_given.get(f.key)) for f in fit]
+    lo = np.array([b[0] for b in boxes]) / scale
+    hi = np.array([b[1] for b in boxes]) / scale
     z0 = np.array([f.initial for f in fit]) / scale
+    prob = _Problem(base, [f.key for f in fit], scale, lo, hi, names, masks, sig_of, topic_of,
+                    diff_step)
+    warm = (graph, tuple(params_files), tuple(sets)) if isinstance(graph, str) else ()
+    eng = _Engine("serial" if workers <= 1 and engine == "local" else engine, workers, scheduler,
+                  warm)
+    ftol = FTOL_CHI2 / m        # dF < ftol F with F ~ m / 2 at the noise: a chi^2 step < FTOL_CHI2 / 2
+    status = {"stage": "start"}
 
-    from ..sweep.spec import format_set
-
-    def sets_of(z):
-        return [format_set(f.key, float(zi * si)) for f, zi, si in zip(fit, z, scale)]
-
-    def residual(series):
-        parts = []
-        for n in names:
-            tt, yt = series[sig[n].true_topic or sig[n].topic]
-            tf, yf = masks[n]
-            parts.append((np.interp(tf, tt, yt) - yf) / sig_of[n])
-        return np.concatenate(parts)
-
-    cache: Dict[tuple, dict] = {}
-    runner = _Runner(base, workers)
-    state = {"iter": 0, "best": math.inf}
-
-    def steps(z):
-        h = diff_step * np.maximum(1.0, np.abs(z))
-        out = []
-        for i in range(p):
-            zi = z.copy()
-            hi_i = h[i] if z[i] + h[i] <= hi[i] else -h[i]      # at the upper bound: backwards
-            zi[i] += hi_i
-            out.append((zi, hi_i))
-        return out
-
-    def evaluate(points):
-        todo = [z for z in points if tuple(z) not in cache]
-        uniq = list({tuple(z): z for z in todo}.values())
-        if uniq:
-            for z, res in zip(uniq, runner.run([sets_of(z) for z in uniq])):
-                cache[tuple(z)] = {"r": residual(res["series"]), "series": res["series"]}
-        return [cache[tuple(z)] for z in points]
-
-    def fun(z):
-        z = np.asarray(z, float)
-        # speculative: the Jacobian's columns at z, in the same parallel round
-        evaluate([z] + [zi for zi, _h in steps(z)])
-        r = cache[tuple(z)]["r"]
-        c = 0.5 * float(r @ r)
-        state["best"] = min(state["best"], c)
-        _progress(progress, f"calibrate: {runner.runs} runs, cost {c:.6g} (best "
-                            f"{state['best']:.6g}), {time.perf_counter() - t_wall:.1f} s")
-        return r
-
-    def jac(z):
-        z = np.asarray(z, float)
-        st = steps(z)
-        res = evaluate([z] + [zi for zi, _h in st])
-        r0 = res[0]["r"]
-        return np.column_stack([(rr["r"] - r0) / h for rr, (_zi, h) in zip(res[1:], st)])
+    def say(text):
+        _progress(progress, f"calibrate: {text} ({eng.runs} runs, "
+                            f"{time.perf_counter() - t_wall:.1f} s)")
 
     try:
-        r_before = fun(z0)
-        series_before = cache[tuple(z0)]["series"]
-        sol = least_squares(fun, z0, jac=jac, bounds=(lo, hi), method="trf", x_scale=1.0,
-                            ftol=1e-3, xtol=1e-3, gtol=1e-8, max_nfev=max_iterations)
-        z = np.asarray(sol.x, float)
-        r_after = cache[tuple(z)]["r"] if tuple(z) in cache else fun(z)
-        series_after = cache[tuple(z)]["series"]
-        J = jac(z)
+        # stage 1: the start, its Jacobian (is every parameter excited?) and the design
+        n_design = (4 * p if starts is None else int(starts))
+        design = _design(p, n_design, seed) if n_design > 0 else np.zeros((0, p))
+        pos = np.array([f.initial > 0 and b[0] > 0 for f, b in zip(fit, boxes)])
+        pts = []
+        for u in design:
+            z = np.where(pos, np.exp(np.log(np.where(pos, lo, 1.0)) + u
+                                     * (np.log(np.where(pos, hi, 2.0))
+                                        - np.log(np.where(pos, lo, 1.0)))),
+                         lo + u * (hi - lo))
+            pts.append(z)
+        steps0 = prob.steps(z0, list(range(p)))
+        say(f"the start, its Jacobian and {len(pts)} design points")
+        rows = eng.map([{"kind": "cost", "problem": prob, "z": z0, "series": True}]
+                       + [{"kind": "cost", "problem": prob, "z": zi} for zi, _h in steps0]
+                       + [{"kind": "cost", "problem": prob, "z": z} for z in pts])
+        r_before = rows[0]["r"]
+        series_before = rows[0]["series"]
+        J0 = np.column_stack([(rw["r"] - r_before) / h
+                              for rw, (_zi, h) in zip(rows[1:1 + p], steps0)])
+        chi2_10 = (0.1 * np.linalg.norm(J0, axis=0)) ** 2     # chi^2 change for 10 % of theta_0
+        weak = [f.key for f, c in zip(fit, chi2_10) if not c >= EXCITE_CHI2_MIN]
+        if weak:
+            k = weak[0]
+            c = chi2_10[[f.key for f in fit].index(k)]
+            raise CalibrationError(
+                f"--fit {k}: the field run does not excite it: a 10 % change moves the weighted "
+                f"errors by chi^2 = {c:.3g} (< {EXCITE_CHI2_MIN:g}, the noise) over {dur:g} s of "
+                f"{', '.join(names)}: a longer run, more signals (--signals) or fewer keys")
+        cand = [(0.5 * float(r_before @ r_before), z0)]
+        cand += [(0.5 * float(rw["r"] @ rw["r"]), rw["z"]) for rw in rows[1 + p:]]
+        cand.sort(key=lambda c: c[0])
+        chosen = []
+        for c, z in cand:
+            if all(np.max(np.abs(np.log(np.abs(z) + 1e-300) - np.log(np.abs(q) + 1e-300))) > 0.05
+                   for _c, q in chosen):
+                chosen.append((c, z))
+            if len(chosen) >= max(1, int(polish)):
+                break
+        if not any(np.array_equal(z, z0) for _c, z in chosen) and n_design == 0:
+            chosen = [(cand[0][0], z0)]
+        # stage 2: local least squares from the chosen points (in parallel), the Jacobian there
+        say(f"{len(chosen)} local fit(s)")
+        fits = eng.map([{"kind": "fit", "problem": prob, "z": z, "ftol": ftol,
+                         "max_nfev": max_iterations, "jacobian": True} for _c, z in chosen])
+        order = sorted(range(len(fits)), key=lambda i: fits[i]["cost"])
+        best = fits[order[0]]
+        z = np.asarray(best["z"], float)
+        r_after = best["r"]
+        series_after = best["series"]
+        J = best["J"]
+        # stage 3 (optional): the profile likelihood of one parameter
+        prof = None
+        if profile is not None:
+            say(f"the profile of {profile}")
+            prof = _profile(eng, prob, fit, z, J, r_after, segments, profile, ftol,
+                            max_iterations)
     finally:
-        runner.close()
         if progress is not None:
             progress.write("\r\033[K")
             progress.flush()
     dof = max(m - p, 1)
     s2 = float(r_after @ r_after) / dof
+    A = J.T @ J
     try:
-        cov_z = np.linalg.inv(J.T @ J) * s2
+        cov_naive_z = np.linalg.inv(A) * s2
     except np.linalg.LinAlgError:
-        cov_z = np.full((p, p), np.nan)
+        cov_naive_z = np.full((p, p), np.nan)
+    cov_z, bands = hac_covariance(J, r_after, segments)
+    d = np.sqrt(np.clip(np.diag(A), 1e-300, None))
+    cond = float(np.linalg.cond(A / np.outer(d, d))) if p > 1 else 1.0
     cov = cov_z * np.outer(scale, scale)
     sd = np.sqrt(np.clip(np.diag(cov), 0.0, None))
-    corr = cov / np.outer(sd, sd) if np.all(sd > 0) else np.full((p, p), np.nan)
+    sd_naive = np.sqrt(np.clip(np.diag(cov_naive_z * np.outer(scale, scale)), 0.0, None))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        corr = cov / np.outer(sd, sd)
     values = z * scale
+    # goodness of fit, per signal
+    gof, problems = {}, []
+    for n, seg in zip(names, segments):
+        rs = r_after[seg]
+        ratio = float(np.sqrt(np.mean(rs ** 2))) if rs.size else float("nan")
+        q, pval = ljung_box(rs)
+        rho1 = float(autocorrelation(rs, 1)[1]) if rs.size > 2 else float("nan")
+        tested = n in white and ratio >= WHITE_RMS_MIN
+        is_white = (not tested) or not (pval < WHITE_P_MIN)
+        gof[n] = {"rms_over_sigma": ratio, "lag1_autocorrelation": rho1, "ljung_box_q": q,
+                  "ljung_box_p": pval, "whiteness_tested": tested, "white": bool(is_white),
+                  "hac_bandwidth": bands[names.index(n)], "n": int(rs.size)}
+        if ratio > RMS_MAX:
+            problems.append(f"{n} residual RMS {ratio:.3g} x its sensor noise (> {RMS_MAX:g})")
+        elif not is_white:
+            problems.append(f"{n} residuals not white (Ljung-Box p = {pval:.2g}, lag-1 "
+                            f"autocorrelation {rho1:.2f})")
+    # identifiability
+    unident = set()
+    rel_half = np.where(values != 0, Z95 * sd / np.maximum(np.abs(values), 1e-300), np.inf)
+    for i in range(p):
+        for j in range(i + 1, p):
+            if math.isfinite(corr[i, j]) and abs(corr[i, j]) > CORR_MAX and \
+                    max(rel_half[i], rel_half[j]) > IDENT_REL_MAX:
+                unident.update((fit[i].key, fit[j].key))
+    if cond > COND_MAX or not np.all(np.isfinite(cov)):
+        w, v = np.linalg.eigh(A / np.outer(d, d))
+        unident.update(fit[i].key for i in range(p) if abs(v[i, 0]) > 0.3)
+    if unident:
+        pairs = [f"{fit[i].key} ~ {fit[j].key} {corr[i, j]:+.3f}" for i in range(p)
+                 for j in range(i + 1, p) if math.isfinite(corr[i, j])
+                 and abs(corr[i, j]) > CORR_MAX and fit[i].key in unident]
+        problems.append("not identifiable from this run: " + ", ".join(sorted(unident))
+                        + (f" (correlation {'; '.join(pairs)})" if pairs else
+                           f" (J^T J condition number {cond:.3g})"))
+    step_left = gauss_newton_step(J, r_after)
+    conv = step_left < STEP_SD_MAX or (int(best["ls_status"]) > 0 and step_left < 1.0)
+    if not conv:
+        problems.append(f"the search did not converge ({best['message']}; {best['nfev']} "
+                        f"evaluations; the Gauss-Newton step left is {step_left:.2g} standard "
+                        "deviations): raise --max-iterations")
+    at_edge = [f.key for i, f in enumerate(fit)
+               if z[i] <= lo[i] * (1 + 1e-6) or z[i] >= hi[i] * (1 - 1e-6)]
+    if at_edge:
+        problems.append("at the edge of the search box: " + ", ".join(at_edge)
+                        + " (--bounds KEY=LO:HI to widen it)")
+    # other local minima as good as the best but elsewhere: the data do not decide
+    for i in order[1:]:
+        o = fits[i]
+        dz = np.abs(np.asarray(o["z"]) - z) * scale
+        if o["cost"] - best["cost"] < 0.5 * s2 and np.any(dz > 3 * np.maximum(sd, 1e-300)):
+            problems.append("another start ends as well elsewhere (cost "
+                            f"{o['cost']:.6g} vs {best['cost']:.6g}): the minimum is not unique")
+            break
+    fit_ok = not problems
     estimates = {}
     for i, f in enumerate(fit):
-        estimates[f.key] = {"value": float(values[i]), "initial": f.initial,
-                            "ci95": [float(values[i] - Z95 * sd[i]), float(values[i] + Z95 * sd[i])],
-                            "std": float(sd[i]), "unit": f.unit,
-                            "bounds": [f.lo if math.isfinite(f.lo) else None,
-                                       f.hi if math.isfinite(f.hi) else None]}
+        ok_i = f.key not in unident
+        estimates[f.key] = {
+            "value": float(values[i]), "initial": f.initial,
+            "ci95": ([float(values[i] - Z95 * sd[i]), float(values[i] + Z95 * sd[i])]
+                     if ok_i else None),
+            "std": float(sd[i]) if ok_i else None,
+            "std_independent_residuals": float(sd_naive[i]),
+            "identifiable": ok_i, "unit": f.unit,
+            "bounds": [float(boxes[i][0]), float(boxes[i][1])],
+            "declared_range": [f.lo if math.isfinite(f.lo) else None,
+                               f.hi if math.isfinite(f.hi) else None]}
+    if prof is not None:
+        estimates[profile]["ci95_profile"] = prof["ci95"]
     stats = {}
     for n in sig:
         if n not in field:
             continue
         tf, yf = field[n]
-        topic = sig[n].true_topic or sig[n].topic
-        entry = {"unit": sig[n].unit, "fitted": n in names,
-                 "sigma": sig_of.get(n)}
+        topic = topic_of[n]
+        entry = {"unit": sig[n].unit, "fitted": n in names, "sigma": sig_of.get(n)}
         for label, ser in (("before", series_before), ("after", series_after)):
             if topic in ser:
                 tt, yt = ser[topic]
                 entry[label] = error_stats(tf, yf, tt, yt)
+        if n in gof:
+            entry["fit"] = gof[n]
         stats[n] = entry
     if alignment.get("quality") is None:
         a = spec.align_signal or spec.signals[0].name
-        if a in field:
-            tt_topic = sig[a].true_topic or sig[a].topic
-            if tt_topic in series_before:
-                alignment["quality"] = quality_of({"field": field[a],
-                                                   "measured": series_before[tt_topic]})
+        if a in field and topic_of.get(a) in series_before:
+            alignment["quality"] = quality_of({"field": field[a],
+                                               "measured": series_before[topic_of[a]]})
+    warning = None
+    if not fit_ok:
+        warning = "fit not trusted: " + "; ".join(problems)
+    starts_rep = [{"start": {f.key: float(zz * sc) for f, zz, sc in zip(fit, c[1], scale)},
+                   "start_cost": c[0],
+                   "end": {f.key: float(zz * sc) for f, zz, sc in zip(fit, fr["z"], scale)},
+                   "cost": fr["cost"], "converged": int(fr["ls_status"]) > 0,
+                   "message": fr["message"], "nfev": fr["nfev"]}
+                  for c, fr in zip(chosen, fits)]
     report = {
         "graph": rg["spec"].name, "field_bag": field_bag, "mode": rg["mode"],
         "fit": [f.key for f in fit], "signals_fitted": names,
-        "estimates": estimates,
+        "estimates": estimates, "fit_ok": fit_ok, "warning": warning, "problems": problems,
         "cost_before": 0.5 * float(r_before @ r_before), "cost_after": 0.5 * float(r_after @ r_after),
         "residuals": m, "s2": s2,
         "correlation": {f.key: {g.key: (None if not math.isfinite(corr[i, j]) else float(corr[i, j]))
                                 for j, g in enumerate(fit)} for i, f in enumerate(fit)},
-        "runs": runner.runs, "cpu_time_s": runner.cpu_s, "iterations": int(sol.nfev),
-        "optimizer": {"status": int(sol.status), "message": str(sol.message), "nfev": int(sol.nfev),
-                      "njev": int(sol.njev or 0), "diff_step": diff_step, "workers": runner.workers},
+        "condition_number": cond,
+        "runs": eng.runs, "cpu_time_s": eng.cpu_s, "iterations": int(best["nfev"]),
+        "converged": conv, "message": best["message"], "nfev": int(best["nfev"]),
+        "step_left_sd": step_left,
+        "optimizer": {"status": int(best["ls_status"]), "message": best["message"],
+                      "nfev": int(best["nfev"]), "njev": int(best["njev"]), "ftol": ftol,
+                      "ftol_chi2": FTOL_CHI2, "diff_step": diff_step, "workers": eng.workers,
+                      "engine": eng.engine, "design_points": len(pts), "design": "sobol",
+                      "seed": seed, "local_fits": len(fits), "batches": eng.batches,
+                      "max_nfev_per_fit": max_iterations, "starts": starts_rep},
         "offset_s": start, "alignment": alignment, "duration_s": dur,
         "signals": stats, "notes": rg["notes"],
+        "interval_method": "sandwich covariance with a Newey-West (Bartlett) long-run variance "
+                           "of the scores per signal (correlated residuals); std_independent_"
+                           "residuals: the textbook s^2 (J^T J)^-1",
     }
+    if prof is not None:
+        report["profile"] = prof
     # the params file the twin reads with --params
     import yaml
     tree: Dict[str, dict] = {}
@@ -446,16 +839,19 @@ def calibrate(graph, field_bag, out_dir, fit_keys: Sequence[str], params_files: 
     with open(ypath, "w", encoding="utf-8") as fh:
         for line in yaml_header:
             fh.write(f"# {line}\n")
+        if warning:
+            fh.write(f"# WARNING: {warning}\n")
         for f in fit:
             e = estimates[f.key]
-            fh.write(f"# {f.key}: {e['value']:.6g} (95 % CI {e['ci95'][0]:.6g} .. "
-                     f"{e['ci95'][1]:.6g}; before {f.initial:.6g}) {f.unit}\n")
+            ci = (f"95 % CI {e['ci95'][0]:.6g} .. {e['ci95'][1]:.6g}" if e["ci95"] else
+                  "not identifiable: no interval")
+            fh.write(f"# {f.key}: {e['value']:.6g} ({ci}; before {f.initial:.6g}) {f.unit}\n")
         yaml.safe_dump(tree, fh, sort_keys=False)
     report["calibrated_params"] = ypath
     report["plots"] = {}
     if plots:
         for n, entry in stats.items():
-            topic = sig[n].true_topic or sig[n].topic
+            topic = topic_of[n]
             if topic in series_before and topic in series_after:
                 report["plots"][n] = _plot(n, sig[n], entry, field[n], series_before[topic],
                                            series_after[topic],
@@ -465,6 +861,58 @@ def calibrate(graph, field_bag, out_dir, fit_keys: Sequence[str], params_files: 
         json.dump(report, fh, indent=2, default=str)
         fh.write("\n")
     return report
+
+
+#: the profile grid, in standard deviations (the sandwich's) from the estimate
+PROFILE_GRID = (-3.0, -2.0, -1.0, 1.0, 2.0, 3.0)
+
+
+def _profile(eng, prob, fit, z, J, r, segments, key, ftol, max_nfev) -> dict:
+    """Profile-likelihood interval of ``key``: the other parameters refitted with it held at the
+    estimate +- (1, 2, 3) sandwich standard deviations (one parallel batch). With correlated
+    residuals chi^2 differences are scaled by kappa = the sandwich variance of ``key`` / the
+    independent-residual one (the variance inflation); the interval is where the signed root
+    sqrt(2 dcost / (s^2 kappa)) reaches 1.96, interpolated linearly between grid points."""
+    i = [f.key for f in fit].index(key)
+    p = len(fit)
+    m = r.size
+    s2 = float(r @ r) / max(m - p, 1)
+    cov_hac, _ = hac_covariance(J, r, segments)
+    A = J.T @ J
+    var_naive = float(np.linalg.pinv(A)[i, i]) * s2
+    sd = math.sqrt(max(cov_hac[i, i], 1e-300))
+    kappa = max(cov_hac[i, i] / var_naive, 1e-12) if var_naive > 0 else 1.0
+    c0 = 0.5 * float(r @ r)
+    grid = [z[i] + c * sd for c in PROFILE_GRID]
+    grid = [g for g in grid if prob.lo[i] <= g <= prob.hi[i]]
+    rows = eng.map([{"kind": "fit", "problem": prob, "z": z, "fixed": {i: g}, "ftol": ftol,
+                     "max_nfev": max_nfev} for g in grid])
+    pts = []
+    for g, row in zip(grid, rows):
+        root = math.copysign(math.sqrt(max(0.0, 2.0 * (row["cost"] - c0)) / (s2 * kappa)),
+                             g - z[i])
+        pts.append((float(g), root, float(row["cost"])))
+    pts.sort()
+    sc = prob.scale[i]
+
+    def crossing(side):
+        sel = [(g, rt) for g, rt, _c in pts if (rt < 0 if side < 0 else rt > 0)]
+        sel = sorted(sel, key=lambda t: abs(t[1]))
+        if not sel:
+            return None
+        seq = [(z[i], 0.0)] + sel
+        for (g1, r1), (g2, r2) in zip(seq, seq[1:]):
+            if abs(r2) >= Z95:
+                return float((g1 + (side * Z95 - r1) * (g2 - g1) / (r2 - r1)) * sc)
+        (g1, r1), (g2, r2) = seq[-2], seq[-1]     # not reached: extrapolated from the last two
+        return float((g1 + (side * Z95 - r1) * (g2 - g1) / (r2 - r1)) * sc) if r2 != r1 else None
+
+    return {"key": key, "ci95": [crossing(-1), crossing(1)], "kappa": kappa,
+            "points": [{"value": g * sc, "signed_root": rt, "cost": c} for g, rt, c in pts],
+            "cost_min": c0, "s2": s2,
+            "method": "profile likelihood: the other parameters refitted at each grid value; "
+                      "chi^2 scaled by s^2 and by the variance inflation kappa of the "
+                      "correlated residuals"}
 
 
 def _plot(name, signal, entry, field, before, after, path) -> str:

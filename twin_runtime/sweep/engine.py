@@ -203,9 +203,9 @@ def run_one(task: dict) -> dict:
 
 # --------------------------------------------------------------------------- engines
 
-def _serial(tasks: Iterable[dict], **_kw) -> Iterator[dict]:
+def _serial(tasks: Iterable[dict], fn: Callable[[dict], dict] = run_one, **_kw) -> Iterator[dict]:
     for t in tasks:
-        yield run_one(t)
+        yield fn(t)
 
 
 def _warm(graph: Optional[str] = None, params: Sequence[str] = (), sets: Sequence[str] = ()):
@@ -249,12 +249,12 @@ def _windowed(submit: Callable, wait_one: Callable, tasks: Iterable[dict], windo
 
 
 def _local(tasks: Iterable[dict], workers: Optional[int] = None, warm: tuple = (),
-           **_kw) -> Iterator[dict]:
+           fn: Callable[[dict], dict] = run_one, **_kw) -> Iterator[dict]:
     import concurrent.futures as cf
     import multiprocessing as mp
     n = workers or os.cpu_count() or 1
     if n == 1:
-        yield from _serial(tasks)
+        yield from _serial(tasks, fn)
         return
     method = "forkserver" if "forkserver" in mp.get_all_start_methods() else "spawn"
     ctx = mp.get_context(method)
@@ -266,14 +266,14 @@ def _local(tasks: Iterable[dict], workers: Optional[int] = None, warm: tuple = (
             done, _ = cf.wait(list(pending), return_when=cf.FIRST_COMPLETED)
             return next(iter(done))
         try:
-            yield from _windowed(lambda t: pool.submit(run_one, t), wait_one, tasks, 2 * n)
+            yield from _windowed(lambda t: pool.submit(fn, t), wait_one, tasks, 2 * n)
         except BaseException:   # Ctrl-C: drop the queued runs, let the running ones end
             pool.shutdown(wait=False, cancel_futures=True)
             raise
 
 
 def _dask(tasks: Iterable[dict], workers: Optional[int] = None, scheduler: Optional[str] = None,
-          warm: tuple = (), **_kw) -> Iterator[dict]:
+          warm: tuple = (), fn: Callable[[dict], dict] = run_one, **_kw) -> Iterator[dict]:
     try:
         import logging
 
@@ -294,7 +294,7 @@ def _dask(tasks: Iterable[dict], workers: Optional[int] = None, scheduler: Optio
         n = sum(w.get("nthreads", 1) for w in client.scheduler_info()["workers"].values()) or 1
 
         def submit(t):
-            return client.submit(run_one, t, pure=False, key=f"pneumatic-twins-run-{t['run']}-"
+            return client.submit(fn, t, pure=False, key=f"pneumatic-twins-run-{t['run']}-"
                                  f"{os.getpid()}-{time.monotonic_ns()}")
 
         def wait_one(pending):
@@ -312,6 +312,8 @@ ENGINES = {"serial": _serial, "local": _local, "dask": _dask}
 
 
 def iter_rows(tasks: Iterable[dict], engine: str = "local", **kw) -> Iterator[dict]:
-    """Rows of the tasks, in the order they finish, from the named engine."""
+    """Rows of the tasks, in the order they finish, from the named engine. ``fn=`` another pure
+    top-level function of a task dict (default :func:`run_one`; the calibration's fits use it);
+    a task carries ``run`` and ``seed`` (a worker that dies gives a failed row with them)."""
     return ENGINES[engine](tasks, **kw)
 
