@@ -20,7 +20,7 @@ import math
 
 from aeromovel_twin.analysis import compare
 
-__all__ = ["noise_sigmas", "calibrate", "FIT_SIGNALS", "WHITE_SIGNALS", "SENSORS_NODE"]
+__all__ = ["noise_sigmas", "calibrate", "FIT_SIGNALS", "WHITE_SIGNALS", "QUANTISED_SIGNALS", "SENSORS_NODE"]
 
 SENSORS_NODE = "aeromovel_sensors"
 FIT_SIGNALS = ("x", "p1al", "p2al")
@@ -28,6 +28,9 @@ FIT_SIGNALS = ("x", "p1al", "p2al")
 #: are tested, Ljung-Box); x is the encoder's rounding: constant while the vehicle stands, so its
 #: residuals are correlated whatever the parameters (its RMS is tested, not its whiteness)
 WHITE_SIGNALS = ("p1al", "p2al")
+#: the encoder's signal: a reading repeated while the vehicle stands is one reading (its rounding
+#: error is the same in each repeat), weighted so (twin_runtime.field.calibrate.run_weights)
+QUANTISED_SIGNALS = ("x",)
 #: the weight floor of a noise-free pressure log [Pa]
 MIN_PRESSURE_SIGMA_PA = 1.0
 
@@ -47,6 +50,7 @@ def calibrate(field_bag, out_dir, fit_keys, params_files=(), sets=(), graph="aer
     from twin_runtime.field.calibrate import calibrate as _calibrate
     kw.setdefault("fit_signals", FIT_SIGNALS)
     kw.setdefault("white_signals", WHITE_SIGNALS)
+    kw.setdefault("quantised_signals", QUANTISED_SIGNALS)
     kw.setdefault("drop_nodes", (SENSORS_NODE,))   # the fit compares true values
     return _calibrate(graph, field_bag, out_dir, fit_keys, params_files, sets,
                       spec=compare.replay_spec(), sigmas=noise_sigmas, **kw)

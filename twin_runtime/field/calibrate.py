@@ -201,6 +201,11 @@ class _Problem:
         self.lo, self.hi = np.asarray(lo, float), np.asarray(hi, float)
         self.names, self.masks, self.sig_of, self.topic_of = list(names), masks, sig_of, topic_of
         self.diff_step = float(diff_step)
+        #: {signal: w}: 1 / sqrt(its residuals' integrated autocorrelation time) once measured
+        self.weights: Dict[str, float] = {}
+        #: {signal: per-sample weights}: a quantised signal's reading repeated k times (the
+        #: vehicle standing: the encoder count does not change) is one reading, 1 / sqrt(k) each
+        self.run_weights: Dict[str, np.ndarray] = {}
         self.runs = 0
         self.cpu_s = 0.0
         self._cache: Dict[tuple, tuple] = {}
@@ -214,7 +219,10 @@ class _Problem:
         for n in self.names:
             tt, yt = series[self.topic_of[n]]
             tf, yf = self.masks[n]
-            parts.append((np.interp(tf, tt, yt) - yf) / self.sig_of[n])
+            w = self.weights.get(n, 1.0) / self.sig_of[n]
+            if n in self.run_weights:
+                w = w * self.run_weights[n]
+            parts.append((np.interp(tf, tt, yt) - yf) * w)
         return np.concatenate(parts)
 
     def evaluate(self, z, keep_series: bool = False):
@@ -380,6 +388,32 @@ def ljung_box(r: np.ndarray, lags: int = 20):
     return q, float(chi2.sf(q, h))
 
 
+def run_weights(y: np.ndarray) -> np.ndarray:
+    """1 / sqrt(k) for each sample of a run of k equal consecutive values: the run's weights
+    squared sum to 1, one reading's worth (a quantised sensor repeating its reading while the
+    quantity stands still says it once; its rounding error is the same in every repeat)."""
+    y = np.asarray(y)
+    if y.size == 0:
+        return np.ones(0)
+    change = np.concatenate([[True], y[1:] != y[:-1]])
+    run_id = np.cumsum(change) - 1
+    lengths = np.bincount(run_id)
+    return 1.0 / np.sqrt(lengths[run_id].astype(float))
+
+
+def integrated_time(r: np.ndarray) -> float:
+    """The integrated autocorrelation time tau = 1 + 2 sum_{k=1}^{K} rho_k of a series, with
+    Sokal's automatic window (the smallest K >= 5 tau_K); n / tau is its effective sample size."""
+    n = r.size
+    if n < 8:
+        return 1.0
+    rho = autocorrelation(r, n // 2)
+    tau_k = 1.0 + 2.0 * np.cumsum(rho[1:])
+    ks = np.arange(1, tau_k.size + 1)
+    ok = np.nonzero(ks >= 5.0 * tau_k)[0]
+    return float(tau_k[ok[0]] if ok.size else tau_k[-1])
+
+
 def hac_bandwidth(r: np.ndarray) -> int:
     """The Bartlett bandwidth L of one signal's residuals: twice the first lag at which their
     autocorrelation falls inside the white-noise band 2 / sqrt(n) (at most n / 4)."""
@@ -486,6 +520,9 @@ CORR_MAX = 0.95
 #: ... and one of the two is not pinned down: its 95 % half-width above this fraction of its
 #: value (a correlation of 0.998 with 0.02 % intervals is a narrow valley the data still fix)
 IDENT_REL_MAX = 0.10
+#: a signal's residuals with an integrated autocorrelation time above this are down-weighted
+#: (1 / sqrt(tau)) and the fit polished once more
+TAU_REWEIGHT = 2.0
 #: condition number of the scaled J^T J above this: near-singular
 COND_MAX = 1e10
 #: chi^2 change below this for a 10 % change of a parameter at the start: the run does not excite it
@@ -509,7 +546,7 @@ def calibrate(graph, field_bag, out_dir, fit_keys: Sequence[str], params_files: 
               starts: Optional[int] = None, polish: int = 2, bounds: Sequence[str] = (),
               search_factor: float = 4.0, profile: Optional[str] = None, seed: int = 0,
               engine: str = "local", scheduler: Optional[str] = None,
-              fixed_sets: Sequence[str] = ()) -> dict:
+              fixed_sets: Sequence[str] = (), quantised_signals: Sequence[str] = ()) -> dict:
     """Fit ``fit_keys`` on ``field_bag`` (a bag with the spec's ``/field/...`` topics); see the
     module docstring. ``sigmas(get)`` -> {signal name: sigma} (``get(node, key)`` reads a resolved
     parameter of the twin); ``fit_signals``: the signals in the residuals (default: every signal
@@ -614,6 +651,7 @@ def calibrate(graph, field_bag, out_dir, fit_keys: Sequence[str], params_files: 
     z0 = np.array([f.initial for f in fit]) / scale
     prob = _Problem(base, [f.key for f in fit], scale, lo, hi, names, masks, sig_of, topic_of,
                     diff_step)
+    prob.run_weights = {n: run_weights(masks[n][1]) for n in names if n in quantised_signals}
     warm = (graph, tuple(params_files), tuple(sets)) if isinstance(graph, str) else ()
     eng = _Engine("serial" if workers <= 1 and engine == "local" else engine, workers, scheduler,
                   warm)
@@ -671,8 +709,22 @@ def calibrate(graph, field_bag, out_dir, fit_keys: Sequence[str], params_files: 
         fits = eng.map([{"kind": "fit", "problem": prob, "z": z, "ftol": ftol,
                          "max_nfev": max_iterations, "jacobian": True} for _c, z in chosen])
         order = sorted(range(len(fits)), key=lambda i: fits[i]["cost"])
-        best = fits[order[0]]
+        best = first = fits[order[0]]
         z = np.asarray(best["z"], float)
+        # stage 2b: correlated residuals carry less information than their number says: each
+        # signal weighted by 1 / sqrt(tau), tau its residuals' integrated autocorrelation time
+        # (the encoder's rounding, constant while the vehicle stands, would otherwise outweigh
+        # the white pressures and bias the estimate), and the fit polished with those weights
+        taus = {n: integrated_time(best["r"][seg]) for n, seg in zip(names, segments)}
+        if max(taus.values()) > TAU_REWEIGHT:
+            prob.weights = {n: 1.0 / math.sqrt(max(t, 1.0)) for n, t in taus.items()}
+            say("the fit polished with the correlation weights")
+            best = eng.map([{"kind": "fit", "problem": prob, "z": z, "ftol": ftol,
+                             "max_nfev": max_iterations, "jacobian": True}])[0]
+            z = np.asarray(best["z"], float)
+        wvec = np.concatenate([np.full(seg.stop - seg.start, prob.weights.get(n, 1.0))
+                               for n, seg in zip(names, segments)])
+        r_before = r_before * wvec        # (the run weights are in it already)
         r_after = best["r"]
         series_after = best["series"]
         J = best["J"]
@@ -705,15 +757,22 @@ def calibrate(graph, field_bag, out_dir, fit_keys: Sequence[str], params_files: 
     # goodness of fit, per signal
     gof, problems = {}, []
     for n, seg in zip(names, segments):
-        rs = r_after[seg]
-        ratio = float(np.sqrt(np.mean(rs ** 2))) if rs.size else float("nan")
+        rw = r_after[seg] / prob.weights.get(n, 1.0)          # residual / sigma x run weight
+        rs = rw / prob.run_weights[n] if n in prob.run_weights else rw
+        w2 = float(np.sum(prob.run_weights[n] ** 2)) if n in prob.run_weights else rs.size
+        # RMS per reading (a repeated reading counted once)
+        ratio = float(np.sqrt(np.sum(rw ** 2) / w2)) if rs.size else float("nan")
         q, pval = ljung_box(rs)
         rho1 = float(autocorrelation(rs, 1)[1]) if rs.size > 2 else float("nan")
         tested = n in white and ratio >= WHITE_RMS_MIN
         is_white = (not tested) or not (pval < WHITE_P_MIN)
         gof[n] = {"rms_over_sigma": ratio, "lag1_autocorrelation": rho1, "ljung_box_q": q,
                   "ljung_box_p": pval, "whiteness_tested": tested, "white": bool(is_white),
-                  "hac_bandwidth": bands[names.index(n)], "n": int(rs.size)}
+                  "hac_bandwidth": bands[names.index(n)], "n": int(rs.size),
+                  "autocorrelation_time": taus[n], "weight": prob.weights.get(n, 1.0),
+                  "effective_samples": float(
+                      (np.sum(prob.run_weights[n] ** 2) if n in prob.run_weights else rs.size)
+                      / max(taus[n], 1.0))}
         if ratio > RMS_MAX:
             problems.append(f"{n} residual RMS {ratio:.3g} x its sensor noise (> {RMS_MAX:g})")
         elif not is_white:
@@ -752,7 +811,7 @@ def calibrate(graph, field_bag, out_dir, fit_keys: Sequence[str], params_files: 
     for i in order[1:]:
         o = fits[i]
         dz = np.abs(np.asarray(o["z"]) - z) * scale
-        if o["cost"] - best["cost"] < 0.5 * s2 and np.any(dz > 3 * np.maximum(sd, 1e-300)):
+        if o["cost"] - first["cost"] < 0.5 * s2 and np.any(dz > 3 * np.maximum(sd, 1e-300)):
             problems.append("another start ends as well elsewhere (cost "
                             f"{o['cost']:.6g} vs {best['cost']:.6g}): the minimum is not unique")
             break
