@@ -1,19 +1,26 @@
-"""Issue 9's calibration targets on generated field data, measured (not a test: ~1 min).
+"""The calibration targets of issues 9 and 25 on generated field data, measured (not a test: heavy).
 
-    python benchmarks/calibration.py [--workers N] [--seed S] [--keep DIR]
+    python benchmarks/calibration.py [--family N] [--coverage M] [--workers N] [--seed S]
+                                     [--only family|coverage|roundtrip] [--out FILE] [--keep DIR]
 
-Generates the round trip with the hidden parameters mass +15 %, piston leakage area x2, propulsion
-valve coefficient -10 %, sensor noise on, the logger's clock 3.7 s early (the data of
-``examples/run.csv`` for seed 3), calibrates the three parameters from the nominal set
-(``pneumatic-twins calibrate``'s code, 2 worker processes by default) and prints each target:
+Three parts (each prints one line per run and a summary; the last stdout line is one JSON object
+with every figure, the machine and the date; ``--out FILE`` writes it too):
 
-* each estimate's relative error (target: 2 %, leakage 10 %) and whether its 95 % interval holds
-  the truth;
-* the offset's error (target 0.05 s);
-* the position RMS error after calibration against the sensor-noise level pulse/sqrt(12);
-* the wall time of the calibration (target < 60 s on the 2-core machine), runs, CPU.
-
-The last line is one JSON object with every figure, the machine and the date.
+* ``roundtrip`` (issue 9, and issue 25's third case): the round trip with mass +8 %, piston
+  leakage x1.5, the logger's clock 3 s early, noise on; mass, leakage area and the propulsion
+  valve coefficient fitted from the defaults with the multi-start (``pneumatic-twins
+  calibrate``'s code, 2 workers). Target: < 90 s wall on the 2-core machine, every estimate in
+  its tolerance, ``fit_ok``.
+* ``family`` (issue 25): N (>= 30) seeded generated round trips, each with its own hidden values
+  (mass x U(0.8, 1.2), leakage area x logU(0.5, 3), valve coefficient x U(0.85, 1.15), GF seal
+  friction x U(0.7, 1.3), the logger 0-10 s early) on 2-4 of those keys (mass always; the others
+  at the defaults), those keys fitted from the defaults. A run *recovers* the truth when mass is
+  within 2 % and the others within 10 %; a *silent wrong answer* is a run that does not and says
+  ``fit_ok: true``. Targets: no silent wrong answer, >= 90 % recovered.
+* ``coverage`` (issue 25): one truth (mass +10 %, leakage x2), M (>= 50) sensor-noise seeds, mass
+  and leakage fitted from the defaults (a local fit, no design: the intervals are measured, not
+  the search): the fraction of runs whose 95 % interval holds the truth, per parameter. Target
+  90-99 %.
 """
 import argparse
 import datetime
@@ -24,80 +31,153 @@ import sys
 import tempfile
 import time
 
+import numpy as np
+
 from _machine import machine  # benchmarks/_machine.py
 from aeromovel_twin.analysis import calibration, compare, fieldgen
 
-TRUTH = dict(fieldgen.EXAMPLE_HIDDEN)
-TOL = {"aeromovel_plant.vehicle.mass_kg": 0.02, "aeromovel_plant.leakage.piston_leak_area_m2": 0.10,
-       "aeromovel_plant.valves.vp_k_qm": 0.02}
-OFFSET_S = 3.7
+MASS = "aeromovel_plant.vehicle.mass_kg"
+LEAK = "aeromovel_plant.leakage.piston_leak_area_m2"
+KQM = "aeromovel_plant.valves.vp_k_qm"
+SEAL = "aeromovel_plant.vehicle.seal_coulomb_gf_n"
+NOMINAL = {MASS: 10922.0, LEAK: 0.005, KQM: 0.93, SEAL: 476.0}
+TOL = {MASS: 0.02, LEAK: 0.10, KQM: 0.10, SEAL: 0.10}
+
+
+def _fit(d, name, truth, fit_keys, seed, offset, workers, **kw):
+    """Generate one field run with ``truth`` hidden, import it, fit ``fit_keys``: a result row."""
+    csv = os.path.join(d, f"{name}.csv")
+    fieldgen.generate(csv, sets=[f"{k}={v!r}" for k, v in truth.items()], seed=seed,
+                      clock_offset_s=offset)
+    bag = os.path.join(d, f"{name}_bag")
+    compare.import_csv(csv, bag)
+    t0, c0 = time.perf_counter(), time.process_time()
+    rep = calibration.calibrate(bag, os.path.join(d, f"{name}_cal"), list(fit_keys),
+                                workers=workers, plots=False, **kw)
+    wall = time.perf_counter() - t0
+    row = {"name": name, "seed": seed, "offset_s": offset, "fit": list(fit_keys),
+           "fit_ok": rep["fit_ok"], "warning": rep["warning"], "converged": rep["converged"],
+           "nfev": rep["nfev"], "runs": rep["runs"], "wall_s": wall,
+           "cpu_s_parent": time.process_time() - c0, "cpu_s_runs": rep["cpu_time_s"],
+           "s2": rep["s2"], "offset_error_s": rep["offset_s"] - offset, "estimates": {}}
+    ok = True
+    for k in fit_keys:
+        e = rep["estimates"][k]
+        true = truth.get(k, NOMINAL[k])
+        rel = e["value"] / true - 1.0
+        inside = e["ci95"] is not None and e["ci95"][0] <= true <= e["ci95"][1]
+        ok &= abs(rel) <= TOL[k]
+        row["estimates"][k] = {"true": true, "value": e["value"], "rel_error": rel,
+                               "ci95": e["ci95"], "covers": inside, "std": e["std"]}
+    row["recovered"] = bool(ok)
+    row["silent_wrong"] = (not ok) and rep["fit_ok"]
+    row["rms_x_m"] = rep["signals"]["x"]["after"]["rms"]
+    return row
+
+
+def _line(row):
+    errs = ", ".join(f"{k.rsplit('.', 1)[-1]} {v['rel_error'] * 100:+.3f} %"
+                     + ("" if v["covers"] else " (CI misses)") for k, v in row["estimates"].items())
+    return (f"{row['name']}: {errs}; fit_ok {row['fit_ok']}, recovered {row['recovered']}, "
+            f"{row['runs']} runs, {row['wall_s']:.1f} s" + (f"; {row['warning']}"
+                                                             if row["warning"] else ""))
+
+
+def family(d, n, seed, workers):
+    rows = []
+    for i in range(n):
+        rng = np.random.default_rng([seed, i, 25])
+        others = [LEAK, KQM, SEAL]
+        k = int(rng.integers(1, 4))                 # 1-3 of the others: 2-4 keys in all
+        keys = [MASS] + [others[j] for j in sorted(rng.choice(3, size=k, replace=False))]
+        factors = {MASS: rng.uniform(0.8, 1.2), LEAK: math.exp(rng.uniform(math.log(0.5),
+                                                                            math.log(3.0))),
+                   KQM: rng.uniform(0.85, 1.15), SEAL: rng.uniform(0.7, 1.3)}
+        truth = {key: NOMINAL[key] * factors[key] for key in keys}
+        offset = round(float(rng.uniform(0.0, 10.0)), 1)
+        row = _fit(d, f"family{i:02d}", truth, keys, seed=100 + i, offset=offset,
+                   workers=workers)
+        rows.append(row)
+        print(_line(row), flush=True)
+    rec = sum(r["recovered"] for r in rows)
+    silent = sum(r["silent_wrong"] for r in rows)
+    flagged = sum(not r["fit_ok"] for r in rows)
+    summary = {"runs": n, "recovered": rec, "recovered_fraction": rec / n,
+               "silent_wrong": silent, "flagged": flagged,
+               "flagged_but_recovered": sum((not r["fit_ok"]) and r["recovered"] for r in rows),
+               "wall_s_median": float(np.median([r["wall_s"] for r in rows])),
+               "met": silent == 0 and rec / n >= 0.9}
+    print(f"family: {rec}/{n} recovered ({100 * rec / n:.0f} %, target >= 90 %), {silent} silent "
+          f"wrong answers (target 0), {flagged} flagged fit_ok false; "
+          f"{'MET' if summary['met'] else 'NOT MET'}", flush=True)
+    return {"summary": summary, "rows": rows}
+
+
+def coverage(d, n, seed, workers):
+    truth = {MASS: 1.10 * NOMINAL[MASS], LEAK: 2.0 * NOMINAL[LEAK]}
+    rows = []
+    for i in range(n):
+        row = _fit(d, f"cov{i:02d}", truth, [MASS, LEAK], seed=1000 + seed + i, offset=2.0,
+                   workers=workers, starts=0, polish=1)
+        rows.append(row)
+        print(_line(row), flush=True)
+    out = {}
+    for k in truth:
+        cov = sum(r["estimates"][k]["covers"] for r in rows) / n
+        z = [(r["estimates"][k]["value"] - truth[k]) / r["estimates"][k]["std"] for r in rows
+             if r["estimates"][k]["std"]]
+        out[k] = {"coverage": cov, "met": 0.90 <= cov <= 0.99,
+                  "z_std": float(np.std(z)) if z else None,
+                  "rel_error_std": float(np.std([r["estimates"][k]["rel_error"] for r in rows])),
+                  "rel_halfwidth_median": float(np.median(
+                      [1.96 * r["estimates"][k]["std"] / truth[k] for r in rows
+                       if r["estimates"][k]["std"]]))}
+        print(f"coverage {k}: {100 * cov:.0f} % of {n} (target 90-99 %), std of (estimate - "
+              f"truth) / std {out[k]['z_std']:.2f} (1 = honest) "
+              f"{'MET' if out[k]['met'] else 'NOT MET'}", flush=True)
+    return {"summary": out, "rows": rows}
+
+
+def roundtrip(d, workers):
+    truth = {MASS: 1.08 * NOMINAL[MASS], LEAK: 1.5 * NOMINAL[LEAK]}
+    row = _fit(d, "roundtrip", truth, [MASS, LEAK, KQM], seed=3, offset=3.0, workers=workers)
+    row["wall_met"] = row["wall_s"] < 90.0
+    print(_line(row) + f"; wall target < 90 s {'MET' if row['wall_met'] else 'NOT MET'}",
+          flush=True)
+    return row
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--seed", type=int, default=3)
+    ap.add_argument("--seed", type=int, default=25)
+    ap.add_argument("--family", type=int, default=30, metavar="N")
+    ap.add_argument("--coverage", type=int, default=50, metavar="M")
+    ap.add_argument("--only", choices=("family", "coverage", "roundtrip"), action="append")
+    ap.add_argument("--out", metavar="FILE", help="also write the JSON result to FILE")
     ap.add_argument("--keep", metavar="DIR", help="write into DIR (default: a temporary directory)")
     a = ap.parse_args()
+    parts = a.only or ["roundtrip", "family", "coverage"]
     mach = machine()
     d = a.keep or tempfile.mkdtemp(prefix="calibration_bench_")
-    csv = os.path.join(d, "run.csv")
-    t0 = time.perf_counter()
-    fieldgen.generate(csv, sets=[f"{k}={v!r}" for k, v in TRUTH.items()], seed=a.seed,
-                      clock_offset_s=OFFSET_S)
-    t_gen = time.perf_counter() - t0
-    bag = os.path.join(d, "field_bag")
-    compare.import_csv(csv, bag)
-    rep = calibration.calibrate(bag, os.path.join(d, "cal"), list(TRUTH), workers=a.workers,
-                                plots=True, progress=sys.stderr if sys.stderr.isatty() else None)
+    os.makedirs(d, exist_ok=True)
     out = {"date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
-           "machine": mach, "workers": a.workers, "seed": a.seed, "generate_s": round(t_gen, 2),
-           "estimates": {}, "ok": True}
-    for k, true in TRUTH.items():
-        e = rep["estimates"][k]
-        rel = e["value"] / true - 1.0
-        inside = e["ci95"][0] <= true <= e["ci95"][1]
-        ok = abs(rel) < TOL[k]
-        out["ok"] &= ok
-        out["estimates"][k] = {"true": true, "initial": e["initial"], "value": e["value"],
-                               "rel_error": rel, "ci95": e["ci95"], "truth_in_ci95": inside,
-                               "target": TOL[k], "met": ok}
-        print(f"{k}: {e['initial']:.6g} -> {e['value']:.6g} (true {true:.6g}): error "
-              f"{rel * 100:+.4f} % (target {TOL[k] * 100:g} %) {'MET' if ok else 'NOT MET'}; "
-              f"95 % CI [{e['ci95'][0]:.6g}, {e['ci95'][1]:.6g}] "
-              f"{'holds' if inside else 'misses'} the truth")
-    off_err = rep["offset_s"] - OFFSET_S
-    out["offset"] = {"true_s": OFFSET_S, "estimate_s": rep["offset_s"], "error_s": off_err,
-                     "method": rep["alignment"]["method"], "quality": rep["alignment"]["quality"],
-                     "met": abs(off_err) < 0.05}
-    out["ok"] &= out["offset"]["met"]
-    print(f"offset: {rep['offset_s']:.6g} s (true {OFFSET_S} s, error {off_err:+.3g} s, target "
-          f"0.05 s, {rep['alignment']['method']}) {'MET' if abs(off_err) < 0.05 else 'NOT MET'}")
-    sig = rep["signals"]
-    level_x = 0.032 / math.sqrt(12.0)
-    out["rms_after"] = {n: {"before": sig[n]["before"]["rms"], "after": sig[n]["after"]["rms"],
-                            "sigma": sig[n].get("sigma")} for n in sig}
-    x_ok = sig["x"]["after"]["rms"] <= 1.1 * level_x
-    out["position_rms_met"] = x_ok
-    out["ok"] &= x_ok
-    print(f"position RMS error (twin true vs field): {sig['x']['before']['rms']:.4g} m before, "
-          f"{sig['x']['after']['rms']:.4g} m after; sensor-noise level pulse/sqrt(12) = "
-          f"{level_x:.4g} m {'MET' if x_ok else 'NOT MET'}")
-    for n in ("p1al", "p2al"):
-        print(f"{n} RMS error: {sig[n]['before']['rms']:.4g} Pa before, "
-              f"{sig[n]['after']['rms']:.4g} Pa after (noise {sig[n]['sigma']:g} Pa)")
-    wall_ok = rep["wall_time_s"] < 60.0
-    out.update({"wall_time_s": rep["wall_time_s"], "runs": rep["runs"],
-                "iterations": rep["iterations"], "cpu_time_s_in_runs": rep["cpu_time_s"],
-                "cost_before": rep["cost_before"], "cost_after": rep["cost_after"],
-                "s2": rep["s2"], "correlation": rep["correlation"], "wall_met": wall_ok,
-                "load_average_1min_after": os.getloadavg()[0]})
-    out["ok"] &= wall_ok
-    print(f"calibration wall time: {rep['wall_time_s']:.1f} s for {rep['runs']} runs "
-          f"({rep['iterations']} iterations, {rep['cpu_time_s']:.1f} s CPU in the runs, "
-          f"{a.workers} workers; target < 60 s) {'MET' if wall_ok else 'NOT MET'}")
-    print(json.dumps(out, default=str))
+           "machine": mach, "workers": a.workers, "seed": a.seed}
+    t0 = time.perf_counter()
+    if "roundtrip" in parts:
+        out["roundtrip"] = roundtrip(d, a.workers)
+    if "family" in parts:
+        out["family"] = family(d, a.family, a.seed, a.workers)
+    if "coverage" in parts:
+        out["coverage"] = coverage(d, a.coverage, a.seed, a.workers)
+    out["total_wall_s"] = time.perf_counter() - t0
+    out["load_average_1min_after"] = os.getloadavg()[0]
+    text = json.dumps(out, default=str)
+    if a.out:
+        with open(a.out, "w") as f:
+            f.write(text + "\n")
+    print(text)
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -1,5 +1,7 @@
 """Suite-wide pytest configuration: the hypothesis profiles of the property-based tests (issue 11).
 
+``@pytest.mark.slow`` tests (minutes of twin runs) are skipped unless ``--runslow`` is given.
+
 ``ci`` (the default): a fixed, CI-sized budget, derandomized so that every run of .ci/run draws the
 same examples (a failure reproduces). ``dev``: more examples, random, for a local hunt:
 ``HYPOTHESIS_PROFILE=dev python -m pytest test/test_properties*.py``.
@@ -19,3 +21,18 @@ if settings is not None:
     settings.register_profile("dev", max_examples=1000, deadline=None,
                               suppress_health_check=[HealthCheck.too_slow])
     settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
+
+
+def pytest_addoption(parser):
+    parser.addoption("--runslow", action="store_true", default=False,
+                     help="also run the tests marked slow")
+
+
+def pytest_collection_modifyitems(config, items):
+    if config.getoption("--runslow"):
+        return
+    import pytest
+    skip = pytest.mark.skip(reason="slow: give --runslow")
+    for item in items:
+        if "slow" in item.keywords:
+            item.add_marker(skip)

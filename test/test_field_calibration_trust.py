@@ -1,0 +1,199 @@
+"""Issue 25: a calibration that never gives a confident wrong answer.
+
+* the statistics against independent methods (a direct autocorrelation sum, the chi^2 law of the
+  Ljung-Box statistic on white noise, the integrated autocorrelation time and the sandwich
+  variance of an AR(1) regression against their closed forms and a Monte Carlo);
+* a case built to fail (a hidden leakage the fit does not fit) is flagged: ``fit_ok`` false, one
+  warning line, exit status 3 with ``--strict``;
+* the bad inputs of item 8, one line each, exit status 2, nothing left behind;
+* the profile-likelihood interval agrees with the sandwich interval on a well-posed fit;
+* (slow) the 95 % intervals cover the truth on a small seeded sample of noise seeds.
+"""
+import json
+import math
+import os
+
+import numpy as np
+import pytest
+
+from aeromovel_twin.analysis import calibration, compare, fieldgen
+from twin_runtime.field import calibrate as cal
+
+MASS = "aeromovel_plant.vehicle.mass_kg"
+KQM = "aeromovel_plant.valves.vp_k_qm"
+LEAK = "aeromovel_plant.leakage.piston_leak_area_m2"
+TRUE = {MASS: 1.10 * 10922.0, KQM: 0.9 * 0.93}
+DURATION_S = 30.0
+
+
+# ---------------------------------------------------------------------- statistics
+
+def test_autocorrelation_is_the_direct_sum():
+    rng = np.random.default_rng(1)
+    r = rng.standard_normal(500).cumsum()
+    rho = cal.autocorrelation(r, 5)
+    d = r - r.mean()
+    direct = [float(d[k:] @ d[:d.size - k]) / float(d @ d) for k in range(6)]
+    assert rho == pytest.approx(direct, rel=1e-10, abs=1e-12)
+
+
+def test_ljung_box_p_values_of_white_noise_are_uniform_and_an_ar1_is_rejected():
+    rng = np.random.default_rng(2)
+    p = np.array([cal.ljung_box(rng.standard_normal(1000))[1] for _ in range(400)])
+    # the chi^2(20) law: 5 % below 0.05 (binomial sd 1.1 %), 1 % below 0.01
+    assert 0.02 < np.mean(p < 0.05) < 0.08 and np.mean(p < 0.01) < 0.03
+    e = np.zeros(1000)
+    w = rng.standard_normal(1000)
+    for k in range(1, 1000):
+        e[k] = 0.3 * e[k - 1] + w[k]
+    assert cal.ljung_box(e)[1] < 1e-10
+
+
+def test_integrated_time_of_an_ar1_is_its_closed_form():
+    """tau = (1 + phi) / (1 - phi) for an AR(1) with coefficient phi (phi = 0.8: 9)."""
+    rng = np.random.default_rng(3)
+    phi, n = 0.8, 200_000
+    w = rng.standard_normal(n)
+    e = np.empty(n)
+    e[0] = w[0] / math.sqrt(1 - phi ** 2)
+    for k in range(1, n):
+        e[k] = phi * e[k - 1] + w[k]
+    assert cal.integrated_time(e) == pytest.approx((1 + phi) / (1 - phi), rel=0.08)
+    assert cal.integrated_time(w) == pytest.approx(1.0, abs=0.1)
+
+
+def test_sandwich_variance_of_a_regression_with_ar1_errors_matches_the_monte_carlo():
+    """y = a + b t + AR(1) noise (phi 0.9): the naive s^2 (J^T J)^-1 is ~4 x too small for b;
+    the Newey-West sandwich is within 25 % of the Monte-Carlo spread (400 replications)."""
+    rng = np.random.default_rng(4)
+    n, phi = 2000, 0.9
+    t = np.linspace(-1, 1, n)
+    J = np.column_stack([np.ones(n), t])
+    est, sd_hac, sd_naive = [], [], []
+    for _ in range(400):
+        w = rng.standard_normal(n)
+        e = np.empty(n)
+        e[0] = w[0] / math.sqrt(1 - phi ** 2)
+        for k in range(1, n):
+            e[k] = phi * e[k - 1] + w[k]
+        b, *_ = np.linalg.lstsq(J, e, rcond=None)
+        r = e - J @ b
+        cov, _bands = cal.hac_covariance(J, r, [slice(0, n)])
+        s2 = float(r @ r) / (n - 2)
+        est.append(b[1])
+        sd_hac.append(math.sqrt(cov[1, 1]))
+        sd_naive.append(math.sqrt(s2 * np.linalg.inv(J.T @ J)[1, 1]))
+    mc = float(np.std(est))
+    assert np.median(sd_naive) < 0.5 * mc
+    assert np.median(sd_hac) == pytest.approx(mc, rel=0.25)
+
+
+def test_a_repeated_reading_counts_once():
+    w = cal.run_weights(np.array([0.0, 0.0, 0.0, 0.0, 0.032, 0.064, 0.064]))
+    assert w == pytest.approx([0.5, 0.5, 0.5, 0.5, 1.0, 1 / math.sqrt(2), 1 / math.sqrt(2)])
+    assert float(np.sum(w ** 2)) == pytest.approx(3.0)      # three distinct readings
+
+
+# ---------------------------------------------------------------------- the CLI
+
+@pytest.fixture(scope="module")
+def logs(tmp_path_factory):
+    d = tmp_path_factory.mktemp("trust")
+    good = fieldgen.generate(str(d / "good.csv"), sets=[f"{k}={v!r}" for k, v in TRUE.items()],
+                             seed=21, clock_offset_s=1.0, duration_s=DURATION_S)
+    # built to fail: the line leaks 3 x more than the twin, and the fit may only move the mass
+    bad = fieldgen.generate(str(d / "bad.csv"), sets=[f"{MASS}={TRUE[MASS]!r}", f"{LEAK}=0.015"],
+                            seed=22, clock_offset_s=1.0, duration_s=DURATION_S)
+    for name in ("good", "bad"):
+        compare.import_csv(str(d / f"{name}.csv"), str(d / f"{name}_bag"))
+    return {"dir": d, "good": good["path"], "bad": bad["path"],
+            "good_bag": str(d / "good_bag"), "bad_bag": str(d / "bad_bag")}
+
+
+def _main(capsys, *args):
+    from twin_runtime.cli import main
+    rc = main([str(a) for a in args])
+    cap = capsys.readouterr()
+    return rc, cap.out, cap.err
+
+
+def test_a_fit_built_to_fail_is_flagged_in_one_warning_line_and_strict_exits_3(logs, tmp_path,
+                                                                             capsys):
+    rc, out, err = _main(capsys, "calibrate", logs["bad_bag"], "--fit", MASS, "--out",
+                         tmp_path / "c", "--no-plots", "--json", "--strict")
+    assert rc == 3, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("warning: fit not trusted: "), err
+    assert "x its sensor noise" in lines[0] or "not white" in lines[0]
+    rep = json.loads(out.strip().splitlines()[-1])
+    assert rep["fit_ok"] is False and rep["warning"] and rep["problems"]
+    worst = max(e["fit"]["rms_over_sigma"] for e in rep["signals"].values() if e.get("fit"))
+    assert worst > cal.RMS_MAX
+    # without --strict the same fit exits 0 and still says so
+    rc, out, err = _main(capsys, "calibrate", logs["bad_bag"], "--fit", MASS, "--out",
+                         tmp_path / "c2", "--no-plots", "--json")
+    assert rc == 0 and err.startswith("warning: fit not trusted: ")
+    saved = json.load(open(tmp_path / "c2" / "calibration.json"))
+    assert saved["fit_ok"] is False
+    assert "WARNING: fit not trusted" in open(tmp_path / "c2" / "calibrated.yaml").read()
+
+
+def test_a_well_posed_fit_is_trusted_and_its_profile_interval_agrees(logs, tmp_path, capsys):
+    rc, out, err = _main(capsys, "calibrate", logs["good_bag"], "--fit", MASS, KQM, "--out",
+                         tmp_path / "g", "--no-plots", "--json", "--strict", "--profile", MASS)
+    assert rc == 0, err
+    rep = json.loads(out.strip().splitlines()[-1])
+    assert rep["fit_ok"] and rep["converged"] and rep["warning"] is None
+    assert {"converged", "message", "nfev"} <= set(rep)
+    e = rep["estimates"][MASS]
+    assert abs(e["value"] / TRUE[MASS] - 1) < 0.02
+    lo, hi = e["ci95"]
+    plo, phi = e["ci95_profile"]
+    assert plo < e["value"] < phi
+    # a nearly linear problem: the profile interval is the sandwich one within 30 %
+    assert (phi - plo) == pytest.approx(hi - lo, rel=0.3)
+    for n in ("p1al", "p2al"):
+        f = rep["signals"][n]["fit"]
+        assert 0.8 < f["rms_over_sigma"] < 1.2 and f["white"] and f["whiteness_tested"]
+
+
+@pytest.mark.parametrize("extra,why", [
+    (["--fit", "aeromovel_sensors.pulse_resolution_m"], "not in the fit's runs"),
+    (["--fit", "aeromovel_plant.command_timeout_s"], "the replay fixes it"),
+    (["--fit", MASS, "--bounds", f"{MASS}=20000:30000"], "start value 10922 kg is not inside"),
+    (["--fit", MASS, "--bounds", f"{MASS}=heavy"], "expected KEY=LO:HI"),
+    (["--fit", MASS, "--bounds", f"{KQM}=0.5:1.5"], "is not a fitted key"),
+    (["--fit", MASS, "--profile", KQM], "--profile"),
+    (["--fit", MASS, "aeromovel_plant.vehicle.seal_coulomb_fg_n", "--starts", "0"],
+     "does not excite it"),
+])
+def test_bad_calibration_input_is_one_line_with_exit_2(logs, tmp_path, capsys, extra, why):
+    out = tmp_path / "bad"
+    rc, stdout, err = _main(capsys, "calibrate", logs["good"], "--out", out, "--duration", "20",
+                            "--no-plots", "--json", *extra)
+    assert rc == 2, (stdout, err)
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: ") and why in lines[0], err
+    assert "Traceback" not in err and stdout == ""
+    assert not os.path.exists(out)
+
+
+# ---------------------------------------------------------------------- coverage (slow)
+
+@pytest.mark.slow
+def test_intervals_cover_the_truth_on_a_seeded_sample_of_noise_seeds(tmp_path):
+    """10 noise seeds at one truth (30 s, mass and valve coefficient from the defaults): each 95 %
+    interval holds the truth in >= 8 of 10 runs (the binomial 10, 0.95 gives >= 8 with 99 %)."""
+    hits = {MASS: 0, KQM: 0}
+    for s in range(10):
+        csv = str(tmp_path / f"s{s}.csv")
+        fieldgen.generate(csv, sets=[f"{k}={v!r}" for k, v in TRUE.items()], seed=300 + s,
+                          clock_offset_s=1.0, duration_s=DURATION_S)
+        bag = str(tmp_path / f"s{s}_bag")
+        compare.import_csv(csv, bag)
+        rep = calibration.calibrate(bag, str(tmp_path / f"s{s}_cal"), [MASS, KQM], workers=2,
+                                    plots=False, starts=0, polish=1)
+        for k, v in TRUE.items():
+            lo, hi = rep["estimates"][k]["ci95"]
+            hits[k] += lo <= v <= hi
+    assert all(h >= 8 for h in hits.values()), hits
