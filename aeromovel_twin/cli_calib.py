@@ -245,7 +245,8 @@ def cmd_calibrate(args) -> int:
     for k, e in rep["estimates"].items():
         ci = (f"[{e['ci95'][0]:>12.6g}, {e['ci95'][1]:>12.6g}]" if e["ci95"] else
               f"{'(not identifiable)':>28}")
-        print(f"{k:<{w}}  {e['initial']:>12.6g}  {e['value']:>12.6g}  {ci} {e['unit']}")
+        print(f"{k:<{w}}  {e['initial']:>12.6g}  {e['value']:>12.6g}  {ci} {e['unit']}"
+              + ("" if rep["fit_ok"] else " (fit not trusted)"))
         if e.get("ci95_profile"):
             lo, hi = e["ci95_profile"]
             print(f"{'':<{w}}  {'':>12}  {'profile':>12}  [{_g(lo):>12}, {_g(hi):>12}]")

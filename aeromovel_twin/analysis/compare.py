@@ -137,8 +137,8 @@ def plausibility(p=None):
     ``v`` against the speed from x (the integral of v against the travel: a factor outside
     :data:`SCALE_BAND` is a unit: "km/h?"); ``a`` likewise against v; ``p1al``, ``p2al`` within
     3 x ``blower.pressure_max_pa`` of ``gas.atmospheric_pressure_pa``; the 99th percentile of
-    |a| below 3 x the most the line can give the vehicle (2 x blower pressure x piston area /
-    mass + g (adhesion + slope)); ``mass-consistent``."""
+    |a| below 3 x the most the line can give the vehicle (mass-consistent: 2 x blower pressure x
+    piston area / mass + g (adhesion + slope)). docs/replay.md "Plausibility"."""
     import math
 
     import numpy as np
