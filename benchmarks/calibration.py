@@ -20,7 +20,11 @@ with every figure, the machine and the date; ``--out FILE`` writes it too):
 * ``coverage`` (issue 25): one truth (mass +10 %, leakage x2), M (>= 50) sensor-noise seeds, mass
   and leakage fitted from the defaults (a local fit, no design: the intervals are measured, not
   the search): the fraction of runs whose 95 % interval holds the truth, per parameter. Target
-  90-99 %.
+  90-99 %. Fitted on the pressures (``--coverage-signals``, default ``p1al p2al``): the seed
+  draws the pressure noise only; the encoder's rounding is the same in every seed (the sensor
+  model has no random phase), so with ``x`` in the fit the seeds do not sample its error and the
+  spread of the estimates is that of the pressure noise alone (measured: 13 x smaller than the
+  interval, which also holds the rounding's share) -- such a coverage says nothing about it.
 """
 import argparse
 import datetime
@@ -113,12 +117,12 @@ def family(d, n, seed, workers):
     return {"summary": summary, "rows": rows}
 
 
-def coverage(d, n, seed, workers):
+def coverage(d, n, seed, workers, signals):
     truth = {MASS: 1.10 * NOMINAL[MASS], LEAK: 2.0 * NOMINAL[LEAK]}
     rows = []
     for i in range(n):
         row = _fit(d, f"cov{i:02d}", truth, [MASS, LEAK], seed=1000 + seed + i, offset=2.0,
-                   workers=workers, starts=0, polish=1)
+                   workers=workers, starts=0, polish=1, fit_signals=list(signals))
         rows.append(row)
         print(_line(row), flush=True)
     out = {}
@@ -135,7 +139,7 @@ def coverage(d, n, seed, workers):
         print(f"coverage {k}: {100 * cov:.0f} % of {n} (target 90-99 %), std of (estimate - "
               f"truth) / std {out[k]['z_std']:.2f} (1 = honest) "
               f"{'MET' if out[k]['met'] else 'NOT MET'}", flush=True)
-    return {"summary": out, "rows": rows}
+    return {"summary": out, "rows": rows, "signals": list(signals)}
 
 
 def roundtrip(d, workers):
@@ -153,6 +157,7 @@ def main():
     ap.add_argument("--seed", type=int, default=25)
     ap.add_argument("--family", type=int, default=30, metavar="N")
     ap.add_argument("--coverage", type=int, default=50, metavar="M")
+    ap.add_argument("--coverage-signals", nargs="+", default=["p1al", "p2al"], metavar="NAME")
     ap.add_argument("--only", choices=("family", "coverage", "roundtrip"), action="append")
     ap.add_argument("--out", metavar="FILE", help="also write the JSON result to FILE")
     ap.add_argument("--keep", metavar="DIR", help="write into DIR (default: a temporary directory)")
@@ -169,7 +174,7 @@ def main():
     if "family" in parts:
         out["family"] = family(d, a.family, a.seed, a.workers)
     if "coverage" in parts:
-        out["coverage"] = coverage(d, a.coverage, a.seed, a.workers)
+        out["coverage"] = coverage(d, a.coverage, a.seed, a.workers, a.coverage_signals)
     out["total_wall_s"] = time.perf_counter() - t0
     out["load_average_1min_after"] = os.getloadavg()[0]
     text = json.dumps(out, default=str)

@@ -182,9 +182,13 @@ def test_bad_calibration_input_is_one_line_with_exit_2(logs, tmp_path, capsys, e
 
 @pytest.mark.slow
 def test_intervals_cover_the_truth_on_a_seeded_sample_of_noise_seeds(tmp_path):
-    """10 noise seeds at one truth (30 s, mass and valve coefficient from the defaults): each 95 %
-    interval holds the truth in >= 8 of 10 runs (the binomial 10, 0.95 gives >= 8 with 99 %)."""
+    """10 noise seeds at one truth (30 s, mass and valve coefficient from the defaults, fitted on
+    the pressures: the seed draws their noise; the encoder's rounding is the same in every seed):
+    each 95 % interval holds the truth in >= 8 of 10 runs (binomial 10, 0.95: >= 8 with 99 %),
+    and not by being huge (the estimates' spread is at least a third of the interval's sd)."""
     hits = {MASS: 0, KQM: 0}
+    errs = {MASS: [], KQM: []}
+    sds = {MASS: [], KQM: []}
     for s in range(10):
         csv = str(tmp_path / f"s{s}.csv")
         fieldgen.generate(csv, sets=[f"{k}={v!r}" for k, v in TRUE.items()], seed=300 + s,
@@ -192,8 +196,13 @@ def test_intervals_cover_the_truth_on_a_seeded_sample_of_noise_seeds(tmp_path):
         bag = str(tmp_path / f"s{s}_bag")
         compare.import_csv(csv, bag)
         rep = calibration.calibrate(bag, str(tmp_path / f"s{s}_cal"), [MASS, KQM], workers=2,
-                                    plots=False, starts=0, polish=1)
+                                    plots=False, starts=0, polish=1,
+                                    fit_signals=["p1al", "p2al"])
         for k, v in TRUE.items():
             lo, hi = rep["estimates"][k]["ci95"]
             hits[k] += lo <= v <= hi
+            errs[k].append(rep["estimates"][k]["value"] - v)
+            sds[k].append(rep["estimates"][k]["std"])
     assert all(h >= 8 for h in hits.values()), hits
+    for k in TRUE:
+        assert np.std(errs[k]) > np.median(sds[k]) / 3, (k, np.std(errs[k]), np.median(sds[k]))

@@ -153,3 +153,14 @@ def test_replay_refuses_a_run_longer_than_the_line_allows_and_duration_caps_it(e
     assert rc == 0, err
     import json
     assert json.load(open(out / "report.json"))["duration_s"] == 2.0
+
+
+def test_calibrate_refuses_a_run_longer_than_the_line_allows(example, tmp_path):
+    path = _write(tmp_path / "ms.csv", example, _ms)
+    out = tmp_path / "c"
+    rc, _, err = _cli("calibrate", path, "--out", str(out), "--force", "--start", "3.7",
+                      "--fit", "aeromovel_plant.vehicle.mass_kg", "--no-plots")
+    assert rc == 2, err
+    line = [ln for ln in err.splitlines() if ln.startswith("error: ")]
+    assert len(line) == 1 and "longer than a run of this line can be" in line[0], err
+    assert not out.exists()
