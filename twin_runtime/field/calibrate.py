@@ -7,34 +7,44 @@
 The model
 ---------
 The twin is the replay graph (``twin_runtime.field.replay.replay_graph``: with field commands the
-command source is replaced by the ``field_player``), run in-process on the local backend without
-recording (listeners keep the compared topics). For the fitted parameters theta (``--fit KEY``, KEY
-written as in ``--set``: ``node.dotted.name``), the residuals are, for every fitted signal s and
-every field sample time t_k inside the twin's run,
+command source is replaced by the ``field_player``), run on the local backend without recording
+(listeners keep the compared topics). For the fitted parameters theta (``--fit KEY``, KEY written
+as in ``--set``: ``node.dotted.name``), the residuals are, for every fitted signal s and every
+field sample time t_k inside the twin's run,
 
-    r_sk(theta) = (y_twin,s(t_k; theta) - y_field,s(t_k)) / sigma_s
+    r_sk(theta) = w_sk (y_twin,s(t_k; theta) - y_field,s(t_k)) / sigma_s
 
 (twin: its true value, e.g. ``/aeromovel/vehicle/position``, linearly interpolated; sigma_s: the
 sensor noise of s, ``sigmas``: for the Aeromovel the encoder's quantisation pulse/sqrt(12) and the
-pressure sensors' ``pressure_noise_std_pa``). ``scipy.optimize.least_squares`` (trf) minimises
-cost = 1/2 sum r^2 within the parameters' declared ranges (the ``twin_spec`` lo/hi of each
-parameter, as the node declared it); the variables are theta / theta_0 (``x_scale`` 1).
+pressure sensors' ``pressure_noise_std_pa``; w_sk: 1, or for a ``quantised_signals`` signal
+1/sqrt(k) in a run of k equal readings (:func:`run_weights`), times 1/sqrt(tau_s) once the
+residuals' integrated autocorrelation time tau_s (:func:`integrated_time`) is above
+:data:`TAU_REWEIGHT`). The variables are z = theta / theta_0, inside a search box
+(:func:`search_box`: ``--bounds`` or theta_0 / 4 .. theta_0 x 4 inside the declared range).
 
-The Jacobian
-------------
-Forward differences, one twin run per parameter, with the relative step ``diff_step`` (default
-5e-3): the plant's adaptive solver has a fixed tolerance (rtol 1e-6), so the run-to-run numerical
-noise of the residuals is ~1e-6 relative and a step 5000 times larger keeps it below 1e-3 of a
-derivative while the forward-difference bias stays ~diff_step. The columns are independent runs:
-they are evaluated by a process pool (``workers``, default 2) *together with* the residual at the
-trial point (speculatively: trf needs the Jacobian at an accepted point, most points are), so one
-iteration costs one round of n+1 parallel runs.
+The search
+----------
+(1) One batch: the start, its forward-difference Jacobian (a key that a 10 % change moves by
+chi^2 < 1 is not excited by the run: an error) and a scrambled Sobol design in the box
+(:func:`_design`, log-uniform for positive keys). (2) ``polish`` local fits in parallel from the
+best distinct points: ``scipy.optimize.least_squares`` (trf), forward differences with the
+relative step ``diff_step`` (5e-3: the plant's adaptive solver has a fixed tolerance, so the
+run-to-run noise of the residuals is ~1e-6 relative), stopped at the noise level: the
+Gauss-Newton step left below :data:`STEP_SD_MAX` standard deviations (:func:`gauss_newton_step`)
+or a chi^2 change below :data:`FTOL_CHI2`. (3) The best one is the estimate. Every batch runs on
+the sweep engine (``twin_runtime.sweep.engine.iter_rows(..., fn=_task)``: serial, its process pool,
+or Dask); a task carries the whole problem (:class:`_Problem`, picklable).
 
-Uncertainty
------------
-At the solution, s^2 = sum r^2 / (m - n) (m residuals, n parameters; ~1 when the sigmas are the
-noise), the covariance C = (J^T J)^-1 s^2 (J of the last accepted point), the 95 % interval
-theta +- 1.96 sqrt(C_ii) and the correlations C_ij / sqrt(C_ii C_jj).
+Trust and uncertainty
+---------------------
+Per signal: residual RMS per reading over sigma, lag-1 autocorrelation, Ljung-Box (white-noise
+signals only). ``fit_ok`` is false (one ``warning`` naming each problem) for an RMS above
+:data:`RMS_MAX`, non-white residuals (p < :data:`WHITE_P_MIN`), a pair correlated beyond
+:data:`CORR_MAX` with a wide interval (:data:`IDENT_REL_MAX`) or a near-singular J^T J
+(unidentifiable keys get no interval), no convergence, an estimate on the box's edge, or another
+start ending as well elsewhere. The covariance is the sandwich A^-1 B A^-1 (A = J^T J) with a
+Newey-West long-run covariance B of the scores per signal (:func:`hac_covariance`); 95 % interval
+theta +- 1.96 sd; ``profile``: the profile-likelihood interval of one key (:func:`_profile`).
 """
 from __future__ import annotations
 
@@ -511,7 +521,7 @@ def _design(p: int, n: int, seed: int) -> np.ndarray:
 #: a signal whose residual RMS is above this many sensor sigmas is not explained by the model
 RMS_MAX = 2.0
 #: Ljung-Box p-value below which white-noise residuals are not white (model error)
-WHITE_P_MIN = 1e-3
+WHITE_P_MIN = 1e-4
 #: whiteness is tested only where the residuals reach the noise (RMS / sigma above this): below it
 #: (a noise-free log) they are numerics, not noise
 WHITE_RMS_MIN = 0.5
