@@ -97,12 +97,16 @@ def register(subparsers) -> None:
                           "errors, 95 %% intervals, calibrated params YAML)",
         description="Fit chosen parameters of the Aeromovel twin to a field run (a field bag or "
                     "a CSV, imported to DIR/field_bag) by weighted least squares on the replay "
-                    "errors (scipy.optimize.least_squares; bounds: the parameters' declared "
-                    "ranges; weights: the sensor noise, x: pulse/sqrt(12), p1al/p2al: the "
-                    "pressure noise). The field commands drive the twin; the clock offset is "
-                    "estimated (or --start). Writes DIR/calibrated.yaml (for --params), "
-                    "DIR/calibration.json and before/after overlays DIR/calib_<signal>.png. "
-                    "See docs/replay.md 'Calibration'.")
+                    "errors: a Sobol design in the search box, then local fits "
+                    "(scipy.optimize.least_squares) from the best points, in parallel on the "
+                    "sweep engine, stopped at the noise level; weights: the sensor noise, x: "
+                    "pulse/sqrt(12) (a repeated reading once), p1al/p2al: the pressure noise. "
+                    "The field commands drive the twin; the clock offset is estimated (or "
+                    "--start). Reports per signal the residual over the noise and its whiteness, "
+                    "fit_ok and one warning line when the data do not support the fit (--strict: "
+                    "exit 3), 95 % intervals for correlated residuals. Writes "
+                    "DIR/calibrated.yaml (for --params), DIR/calibration.json and before/after "
+                    "overlays DIR/calib_<signal>.png. See docs/replay.md 'Calibration'.")
     c.add_argument("field", metavar="FIELD_BAG_OR_CSV", help="field bag directory or CSV file")
     c.add_argument("--fit", metavar="KEY", nargs="+", required=True,
                    help="parameters to fit, written as in --set without the value "
@@ -121,7 +125,8 @@ def register(subparsers) -> None:
     c.add_argument("--signals", metavar="NAME", nargs="+", default=None,
                    help="signals in the residuals (default: x p1al p2al)")
     c.add_argument("--workers", metavar="N", type=positive_int, default=2,
-                   help="processes evaluating the Jacobian's columns (default 2)")
+                   help="worker processes of the sweep engine's pool running the design points "
+                        "and the local fits in parallel (default 2)")
     c.add_argument("--serial", action="store_true",
                    help="every run in this process (the same result, slower)")
     c.add_argument("--diff-step", metavar="H", type=positive_float, default=None,
