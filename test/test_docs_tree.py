@@ -198,7 +198,12 @@ def docs_pages():
 @pytest.mark.parametrize("path", docs_pages(), ids=os.path.basename)
 def test_docs_read_as_reference_not_a_diary(path):
     with open(path, encoding="utf-8") as f:
-        hits = [(n, m.group(0)) for n, line in enumerate(f, 1) for m in DIARY.finditer(line)]
+        text = f.read()
+    # a program's output quoted in a code span (an importer's note naming an epoch) is not prose;
+    # a span may wrap over lines: it is blanked, its line breaks kept for the line numbers
+    text = re.sub(r"`[^`]*`", lambda m: "\n" * m.group(0).count("\n"), text)
+    hits = [(n, m.group(0)) for n, line in enumerate(text.split("\n"), 1)
+            for m in DIARY.finditer(line)]
     assert not hits, (f"{os.path.relpath(path, ROOT)} reads as a diary (history belongs in git): "
                       + "; ".join(f"line {n}: {s!r}" for n, s in hits[:12])
                       + (f" (and {len(hits) - 12} more)" if len(hits) > 12 else ""))
