@@ -28,6 +28,7 @@ NODES = {
 CLI_PLUGINS = {
     "antistall": "antistall_twin.cli:register",
     "aeromovel": "aeromovel_twin.cli:register",
+    "field": "aeromovel_twin.cli_field:register",
     "replay": "aeromovel_twin.cli_replay:register",
     "calibrate": "aeromovel_twin.cli_calib:register",
     "sweep": "twin_runtime.sweep.cli:register",

@@ -1,8 +1,5 @@
-"""``pneumatic-twins field generate`` and ``pneumatic-twins calibrate`` (issue 9, items 5 and 6).
+"""``pneumatic-twins calibrate`` (entry point group ``pneumatic_twins.cli``).
 
-    pneumatic-twins field generate --out run.csv [--set KEY=V]... [--params FILE]... [--seed N]
-                                   [--gauge] [--clock-offset S] [--noise/--no-noise]
-                                   [--duration S] [--rate HZ] [--no-commands]
     pneumatic-twins calibrate FIELD_BAG_OR_CSV --fit KEY [KEY ...] --out DIR [--params FILE]...
                               [--set KEY=V]... [--start S] [--duration S] [--signals NAME ...]
                               [--workers N | --serial] [--diff-step H] [--max-iterations N]
@@ -11,83 +8,24 @@
 Exit status 0, or 2 with one line ``error: ...`` (bad parameter, bad --fit KEY, bad --bounds, a run
 that does not excite a key, bad field data); 3 with ``--strict`` for a fit that is not trusted
 (``fit_ok`` false, said in one ``warning:`` line).
-``aeromovel_twin.analysis.fieldgen`` and ``aeromovel_twin.analysis.calibration`` do the work.
+``aeromovel_twin.analysis.calibration`` does the work.
 """
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import shutil
 import sys
 
-from twin_runtime.cli import fail_line as _fail, is_bag_dir as _is_bag, nonneg_float, nonneg_int, \
-    positive_float, positive_int
+from aeromovel_twin.cli_field import import_field_csv, import_messages, import_options
+from twin_runtime.cli import add_graph_options, fail_line as _fail, is_bag_dir as _is_bag, \
+    nonneg_float, nonneg_int, positive_float, positive_int
 
-__all__ = ["register", "register_field_generate", "cmd_field_generate", "cmd_calibrate"]
-
-
-def register_field_generate(fsub) -> None:
-    """Add ``generate`` to the ``field`` subcommands (called by ``aeromovel_twin.cli_replay``)."""
-    g = fsub.add_parser(
-        "generate", help="field data made by the twin (hidden parameters, sensor noise) as a "
-                         "data logger's CSV",
-        description="Run the Aeromovel twin (its round trip) with perturbed hidden parameters "
-                    "(--set) and its sensor chain (3.2 cm encoder, 30 Pa pressure noise, --seed) "
-                    "and write the CSV a data logger would (docs/replay.md 'The CSV format'): "
-                    "measured x, v, a, p1al, p2al at --rate, the commands when they change; "
-                    "pressures absolute (gauge with --gauge); --clock-offset S: the logger started "
-                    "S s before the first command (S s at rest, everything after shifted by S). "
-                    "For tests, demos and calibration against a known truth.")
-    g.add_argument("--out", metavar="CSV", required=True, help="the CSV file to write")
-    g.add_argument("--set", metavar="NODE.KEY=VALUE", action="append", default=[], dest="sets",
-                   help="a hidden parameter of the 'real line' (repeatable), e.g. "
-                        "aeromovel_plant.vehicle.mass_kg=12560.3")
-    g.add_argument("--params", metavar="FILE", action="append", default=[],
-                   help="params YAML for the 'real line', after the graph's own (repeatable)")
-    g.add_argument("--seed", metavar="N", type=nonneg_int, default=1,
-                   help="sensor-noise seed (default 1; the twin's own default is 0)")
-    g.add_argument("--gauge", action="store_true",
-                   help="write pressures gauge (absolute - p_atm) instead of absolute")
-    g.add_argument("--clock-offset", metavar="S", type=nonneg_float, default=0.0,
-                   help="the logger started S s before the vehicle's first command (default 0)")
-    g.add_argument("--noise", action=argparse.BooleanOptionalAction, default=True,
-                   help="pressure sensor noise on (default) or off (the encoder's quantisation "
-                        "stays: it is the sensor's resolution)")
-    g.add_argument("--duration", metavar="S", type=positive_float, default=None,
-                   help="simulated seconds (default: the graph's, the 240 s round trip)")
-    g.add_argument("--rate", metavar="HZ", type=positive_float, default=10.0,
-                   help="the logger's rate for the measured columns (default 10 Hz; the twin "
-                        "samples at 20 Hz)")
-    g.add_argument("--no-commands", action="store_true",
-                   help="log the measured columns only (no vp1 ... brake_pressure_pa)")
-    g.add_argument("--json", action="store_true", help="print the result as one JSON line")
-    g.set_defaults(func=cmd_field_generate)
+__all__ = ["register", "cmd_calibrate"]
 
 
-def cmd_field_generate(args) -> int:
-    from aeromovel_twin.analysis import fieldgen
-    from twin_runtime.field.generate import GeneratorError
-    from twin_runtime.params import ParameterError
-    try:
-        res = fieldgen.generate(args.out, sets=args.sets, params_files=args.params,
-                                seed=args.seed, gauge=args.gauge,
-                                clock_offset_s=args.clock_offset, noise=args.noise,
-                                duration_s=args.duration, rate_hz=args.rate,
-                                commands=not args.no_commands)
-    except ParameterError as exc:
-        return _fail(exc.line())
-    except (GeneratorError, OSError) as exc:
-        return _fail(exc)
-    if args.json:
-        print(json.dumps(res, default=str))
-    else:
-        print(f"{res['path']}: {res['rows']} rows, t = {res['start_s']:g} .. {res['end_s']:g} s "
-              f"(logger clock; the twin's t = 0 at {res['offset_s']:g} s), columns "
-              f"{', '.join(res['columns'])}; pressures {'gauge' if res['gauge'] else 'absolute'}, "
-              f"noise {res['pressure_noise_std_pa']:g} Pa, seed {res['seed']}")
-        print("hidden parameters: " + (", ".join(res["hidden"]) or "none"))
-    return 0
+
+
 
 
 def register(subparsers) -> None:
@@ -112,16 +50,13 @@ def register(subparsers) -> None:
                    help="parameters to fit, written as in --set without the value "
                         "(aeromovel_plant.vehicle.mass_kg aeromovel_plant.valves.vp_k_qm ...)")
     c.add_argument("--out", metavar="DIR", required=True, help="output directory")
-    c.add_argument("--params", metavar="FILE", action="append", default=[],
-                   help="extra ROS 2 params YAML for the twin (repeatable); the fit starts from "
-                        "the values they give")
-    c.add_argument("--set", metavar="NODE.KEY=VALUE", action="append", default=[], dest="sets",
-                   help="override one twin parameter (repeatable); a fitted key's --set is its "
-                        "start value")
+    add_graph_options(c, params="extra ROS 2 params YAML for the twin (repeatable); the fit "
+                                "starts from the values they give",
+                      sets="override one twin parameter (repeatable); a fitted key's --set is its "
+                           "start value",
+                      duration="simulated seconds per run (default: the field run's length)")
     c.add_argument("--start", metavar="S", type=nonneg_float, default=None,
                    help="field time [s] that is the twin's t = 0 (default: estimated, as replay)")
-    c.add_argument("--duration", metavar="S", type=positive_float, default=None,
-                   help="simulated seconds per run (default: the field run's length)")
     c.add_argument("--signals", metavar="NAME", nargs="+", default=None,
                    help="signals in the residuals (default: x p1al p2al)")
     c.add_argument("--workers", metavar="N", type=positive_int, default=2,
@@ -165,8 +100,7 @@ def register(subparsers) -> None:
     c.add_argument("--json", action="store_true",
                    help="print one JSON line: estimates {KEY: value, initial, ci95}, cost_before, "
                         "cost_after, runs, wall_time_s, offset_s, correlation")
-    from aeromovel_twin.cli_replay import _import_options
-    _import_options(c)
+    import_options(c)
     c.set_defaults(func=cmd_calibrate)
 
 
@@ -199,13 +133,12 @@ def cmd_calibrate(args) -> int:
         bag = os.path.join(args.out, "field_bag")
         if os.path.exists(bag):
             return _fail(f"{bag} already exists; choose a new --out or remove it first")
-        from aeromovel_twin.cli_replay import _import, _import_messages
         try:
-            res = _import(compare, field, bag, args)
+            res = import_field_csv(compare, field, bag, args)
         except FieldError as exc:
             cleanup()
             return _fail(exc)
-        _import_messages(res, args.field, "aeromovel")
+        import_messages(res, args.field, "aeromovel")
         field = bag
     elif not _is_bag(field):
         return _fail(f"{field}: not a field bag (a rosbag2 directory) or a CSV file")

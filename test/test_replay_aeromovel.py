@@ -16,7 +16,8 @@ from twin_runtime.field import importer as field
 from twin_runtime.graph import build_local
 from twin_runtime.msg import type_name
 from twin_runtime.bag.recorder import Recorder
-from twin_runtime.field.replay import error_stats, read_topics
+from twin_runtime.bag.reader import read_topics
+from twin_runtime.field.replay import error_stats
 
 DURATION_S = 20.0
 NOISE_PA = 30.0          # pressure_noise_std_pa of config/porto_alegre.yaml (aeromovel_sensors)

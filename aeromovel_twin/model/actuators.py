@@ -64,7 +64,7 @@ import math
 
 from twin_numerics.jit import jitable
 
-from .params import ParameterError
+from twin_spec import ParameterError
 
 __all__ = ["ramp", "dead_zone", "smooth_sat", "clip01", "valve_target", "valve_rate",
            "valve_rest_travel", "drive_torque", "load_torque", "brake_rate", "check_drive",

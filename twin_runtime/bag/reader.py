@@ -34,8 +34,8 @@ from mcap.stream_reader import breakup_chunk
 
 from . import cdr
 
-__all__ = ["BagError", "read_messages", "read_series", "info", "format_info", "mcap_path",
-           "custom_data"]
+__all__ = ["BagError", "read_messages", "read_series", "read_topics", "info", "format_info",
+           "mcap_path", "custom_data"]
 
 _MAGIC = b"\x89MCAP0\r\n"
 _HDR = struct.Struct("<BQ")
@@ -287,6 +287,22 @@ def read_series(path, topic: str):
         raise BagError(f"topic {topic!r}: Float64MultiArray lengths vary ({sorted(lengths)}); "
                        "use read_messages")
     return t_s, np.vstack(rows) if rows else np.empty((0, 0))
+
+
+def read_topics(path, topics, start_ns: int = 0) -> dict:
+    """{topic: (t_s, values)} of Float64 topics in one pass over the bag (``read_series`` reads the
+    bag once per topic). Topics without messages are absent. ``start_ns``: subtracted from the
+    times (in integer ns, exactly); messages before it are left out."""
+    cols: dict = {}
+    if topics:
+        for topic, t_ns, msg in read_messages(path, topics=sorted(set(topics))):
+            if t_ns < start_ns:
+                continue
+            ts, vs = cols.setdefault(topic, ([], []))
+            ts.append(t_ns)
+            vs.append(msg["data"] if isinstance(msg, dict) else msg.data)
+    return {k: ((np.asarray(ts, dtype=np.int64) - start_ns) / 1e9, np.asarray(vs, dtype=float))
+            for k, (ts, vs) in cols.items()}
 
 
 # ----------------------------------------------------------------------------------------------

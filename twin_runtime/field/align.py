@@ -118,7 +118,7 @@ def estimate_offset(graph, field_bag, *, field_commands: Sequence[str], command_
 
     ``field_commands``: the command topics present in the field bag (``/field/...``);
     ``command_topics``: the same commands as the twin publishes them."""
-    from .replay import read_topics
+    from ..bag.reader import read_topics
     if field_commands:
         tf = first_message_s(field_bag, field_commands)
         tt = twin_first_command_s(graph, command_topics, params_files=params_files, sets=sets)

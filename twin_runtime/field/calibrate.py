@@ -57,8 +57,9 @@ from typing import Callable, Dict, List, Optional, Sequence
 
 import numpy as np
 
+from ..bag.reader import read_topics
 from ..params import ParameterError
-from .replay import ReplayError, ReplaySpec, read_topics, replay_graph
+from .replay import ReplayError, ReplaySpec, replay_graph
 
 __all__ = ["FitParam", "CalibrationError", "resolve_fit", "run_twin", "calibrate",
            "DEFAULT_DIFF_STEP", "autocorrelation", "ljung_box", "hac_covariance", "hac_bandwidth",

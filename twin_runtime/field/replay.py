@@ -44,7 +44,7 @@ from ..params import ParameterError, read_yaml
 __all__ = ["Signal", "ReplaySpec", "ReplayError", "ReplayInterrupted", "OutputGuard", "SignalStop",
            "check_run_length",
            "collect_warnings", "warning_line", "replay", "compare_series", "error_stats",
-           "plot_signal", "read_topics", "replay_graph", "PLAYER_NODE", "PLAYER_EXECUTABLE"]
+           "plot_signal", "replay_graph", "PLAYER_NODE", "PLAYER_EXECUTABLE"]
 
 PLAYER_NODE = "field_player"
 PLAYER_EXECUTABLE = "twin_runtime.field.player:BagPlayerNode"
@@ -123,23 +123,6 @@ def error_stats(t_field, y_field, t_twin, y_twin) -> dict:
             "t_start_s": float(tf[0]), "t_end_s": float(tf[-1])}
 
 
-def read_topics(bag_path, topics, start_ns: int = 0) -> dict:
-    """{topic: (t_s, values)} of Float64 topics in one pass over the bag (``read_series`` reads the
-    bag once per topic). Topics without messages are absent. ``start_ns``: subtracted from the
-    times (in integer ns, exactly); messages before it are left out."""
-    from ..bag import reader as _bag
-    cols: dict = {}
-    if topics:
-        for topic, t_ns, msg in _bag.read_messages(bag_path, topics=sorted(set(topics))):
-            if t_ns < start_ns:
-                continue
-            ts, vs = cols.setdefault(topic, ([], []))
-            ts.append(t_ns)
-            vs.append(msg["data"] if isinstance(msg, dict) else msg.data)
-    return {k: ((np.asarray(ts, dtype=np.int64) - start_ns) / 1e9, np.asarray(vs, dtype=float))
-            for k, (ts, vs) in cols.items()}
-
-
 def compare_series(field_bag, twin_bag, signals: Sequence[Signal], prefix: str = "/field",
                    start_s: float = 0.0):
     """{name: entry} for every signal present in the field bag, and the series read (for plots).
@@ -151,10 +134,10 @@ def compare_series(field_bag, twin_bag, signals: Sequence[Signal], prefix: str =
 
     present_field = {t["name"] for t in _bag.info(field_bag)["topics"] if t["count"] > 0}
     present_twin = {t["name"] for t in _bag.info(twin_bag)["topics"] if t["count"] > 0}
-    fdata = read_topics(field_bag, [field_topic(s.topic, prefix) for s in signals
+    fdata = _bag.read_topics(field_bag, [field_topic(s.topic, prefix) for s in signals
                                     if field_topic(s.topic, prefix) in present_field],
                         int(round(start_s * 1e9)))
-    tdata = read_topics(twin_bag, [t for s in signals for t in (s.topic, s.true_topic)
+    tdata = _bag.read_topics(twin_bag, [t for s in signals for t in (s.topic, s.true_topic)
                                    if t is not None and t in present_twin])
     out, series = {}, {}
     for s in signals:
