@@ -22,6 +22,7 @@ NODES = {
     "antistall_valve": "antistall_twin.nodes.valve:AntistallValveNode",
     "field_player": "twin_runtime.field.player:BagPlayerNode",
     "recorder": "twin_runtime.bag.recorder_node:RecorderNode",
+    "synoptic": "twin_runtime.views.nodes:SynopticNode",
 }
 
 # CLI plugins: name -> "module:register", register(subparsers) adds the twin's own subcommands.
@@ -31,6 +32,14 @@ CLI_PLUGINS = {
     "replay": "aeromovel_twin.cli_replay:register",
     "calibrate": "aeromovel_twin.cli_calib:register",
     "sweep": "twin_runtime.sweep.cli:register",
+    "views": "twin_runtime.views.cli:register",
+}
+
+# View profiles: twin name -> "module:PROFILE", what the Foxglove, synoptic and PlotJuggler views
+# show of it (twin_runtime.views.profile).
+VIEW_PROFILES = {
+    "aeromovel": "aeromovel_twin.view:PROFILE",
+    "antistall": "antistall_twin.view:PROFILE",
 }
 
 # Sweep hooks: graph name -> "module:Class"; Class(built_graph) before a sweep run, .result() -> dict
@@ -52,7 +61,10 @@ setup(
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/launch", glob("launch/*.launch.py")),
         (f"share/{PACKAGE}/config", glob("config/*.yaml")),
+        (f"share/{PACKAGE}/layouts", glob("layouts/*.json")),
     ],
+    # the synoptic page's files (HTML, JS, CSS, the vendored uPlot and its licence)
+    package_data={"twin_runtime.views": ["assets/*"]},
     install_requires=[
         "numpy>=1.26",
         "scipy>=1.11",
@@ -64,7 +76,11 @@ setup(
         "matplotlib>=3.6",
     ],
     extras_require={"test": ["pytest>=7", "rosbags>=0.9.20", "catkin_pkg>=1.0", "hypothesis>=6.100"],
-                    "sweep": ["dask[distributed]>=2023.1", "pyarrow>=12"]},
+                    "sweep": ["dask[distributed]>=2023.1", "pyarrow>=12"],
+                    # the live views: the Foxglove server and the synoptic page's WebSocket;
+                    # playwright drives the page in a browser in the tests (Debian's chromium)
+                    "views": ["foxglove-sdk>=0.30", "websockets>=13"],
+                    "browser-test": ["playwright>=1.40"]},
     zip_safe=True,
     maintainer="pneumatic_twins developers",
     maintainer_email="pneumatic-twins@example.org",
@@ -75,5 +91,6 @@ setup(
         "pneumatic_twins.nodes": [f"{name} = {target}" for name, target in NODES.items()],
         "pneumatic_twins.cli": [f"{name} = {target}" for name, target in CLI_PLUGINS.items()],
         "pneumatic_twins.sweep": [f"{name} = {target}" for name, target in SWEEP_HOOKS.items()],
+        "pneumatic_twins.views": [f"{name} = {target}" for name, target in VIEW_PROFILES.items()],
     },
 )

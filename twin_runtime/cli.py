@@ -3,7 +3,9 @@
     pneumatic-twins run GRAPH [--params FILE]... [--set node.key=value]... [--duration S]
                         [--record DIR] [--topics T...] [--rate-factor X] [--json] [--quiet]
                         [--stop-node NAME@T_S]...
+                        [--live [--port 8765] [--host H]]
     pneumatic-twins bag info DIR
+    pneumatic-twins bag view BAG [--port 8765] [--host H] [--rate-factor X]
     pneumatic-twins nodes
 
 Twins add their own subcommands through the entry point group ``pneumatic_twins.cli``: a function
@@ -111,9 +113,9 @@ def _add_run(sub) -> None:
                    help="record to a rosbag2 directory (metadata.yaml + MCAP), sim-time stamps")
     p.add_argument("--topics", metavar="T", nargs="+",
                    help="record only these topics (default: every topic)")
-    p.add_argument("--rate-factor", metavar="X", type=positive_float,
+    p.add_argument("--rate-factor", metavar="X", type=nonneg_float,
                    help="pace the run at X simulated seconds per wall second (default: as fast "
-                        "as possible)")
+                        "as possible, or 1 with --live; 0: as fast as possible)")
     p.add_argument("--json", action="store_true",
                    help="print one JSON summary object as the last line of stdout")
     p.add_argument("--quiet", action="store_true",
@@ -123,6 +125,12 @@ def _add_run(sub) -> None:
                    help="remove node NAME from the graph at sim time T_S seconds (its timers, "
                         "subscriptions and publishers stop; e.g. a controller failing mid-trip: "
                         "--stop-node aeromovel_trip_sequencer@30); repeatable")
+    p.add_argument("--live", action="store_true",
+                   help="serve the run to Foxglove as it happens: a Foxglove WebSocket server "
+                        "with every topic (ros2msg + CDR) and the twin's 3D scene, paced at "
+                        "--rate-factor (default 1)")
+    from .views.cli import add_server_args
+    add_server_args(p, 8765, "Foxglove server (--live)")
     p.set_defaults(func=cmd_run)
 
 
@@ -225,13 +233,21 @@ def run_graph(args, out=None, err=None) -> int:
             missing = [t for t in args.topics if t not in g.message_counts()]
             for t in missing:
                 print(f"warning: --topics: no node publishes '{t}'", file=err)
+    rate_factor = args.rate_factor or None         # 0: as fast as possible
+    view = None
+    if getattr(args, "live", False):
+        view = _live_view(built, args, err)
+        if args.rate_factor is None:
+            rate_factor = 1.0
     status = 0
     wall0 = time.perf_counter()
     try:
         with _Interrupt(g) as intr:
             try:
-                g.run(until_ns, rate_factor=args.rate_factor, progress=bar.update)
+                g.run(until_ns, rate_factor=rate_factor, progress=bar.update)
             finally:
+                if view is not None:
+                    view.close()
                 bar.finish()
                 flush_all(g.nodes)      # the counts of throttled warnings not said yet
                 if recorder is not None:
@@ -269,6 +285,18 @@ def run_graph(args, out=None, err=None) -> int:
         _print_text(result, out, extra)
     out.flush()
     return status
+
+
+def _live_view(built, args, err):
+    """``--live``: the Foxglove view node added to the graph (twin_runtime.views)."""
+    from .views.cli import attach_view
+    from .views.errors import warn_host
+    from .views.nodes import FoxgloveViewNode
+    warn_host(args.host, err)
+    view = attach_view(built, FoxgloveViewNode, host=args.host, port=args.port,
+                       name="foxglove_view")
+    print(f"Foxglove server: ws://{args.host}:{view.bridge.port}", file=err, flush=True)
+    return view
 
 
 def _json_default(obj):
@@ -344,6 +372,8 @@ def _add_bag(sub) -> None:
     r.add_argument("--keep-original", action="store_true",
                    help="keep the cut file as <file>.orig next to the new one")
     r.set_defaults(func=cmd_bag_recover)
+    from .views.cli import add_bag_view
+    add_bag_view(bsub)
 
 
 def cmd_bag_recover(args) -> int:

@@ -1,0 +1,253 @@
+"""The views' commands: ``pneumatic-twins view``, ``layout plotjuggler``, and the parts of ``run
+--live`` and ``bag view`` (twin_runtime.cli calls ``attach_view`` and ``cmd_bag_view``).
+
+    pneumatic-twins view GRAPH|BAG [--port 8080] [--host H] [--rate-factor X] [--exit-at-end]
+                                   [--params FILE]... [--set N.K=V]... [--duration S]
+    pneumatic-twins layout plotjuggler BAG [-o FILE]
+    pneumatic-twins run GRAPH --live [--port 8765] [--host H] [--rate-factor X] ...
+    pneumatic-twins bag view BAG [--port 8765] [--host H] [--rate-factor X] [--exit-at-end]
+"""
+from __future__ import annotations
+
+import os
+import signal
+import sys
+import threading
+import time
+
+from ..params import ParameterError
+from .errors import LOCALHOST, ViewError, warn_host
+
+__all__ = ["register", "attach_view", "add_server_args", "cmd_bag_view", "cmd_view",
+           "cmd_layout_plotjuggler"]
+
+
+def _port(text: str) -> int:
+    import argparse
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if not 0 <= v <= 65535:
+        raise argparse.ArgumentTypeError(f"{text!r}: accepted 0..65535 (0: any free port)")
+    return v
+
+
+def add_server_args(p, default_port: int, what: str) -> None:
+    """``--port`` and ``--host`` of a view server."""
+    p.add_argument("--port", type=_port, default=default_port,
+                   help=f"port of the {what} (default {default_port}; 0: any free port)")
+    p.add_argument("--host", default=LOCALHOST,
+                   help=f"address to bind (default {LOCALHOST}: this machine only; another one is "
+                        "reachable from the network and says so in one warning line)")
+
+
+def _rate(text: str):
+    from ..cli import nonneg_float
+    return nonneg_float(text)
+
+
+def attach_view(built, cls, *, host: str, port: int, name: str, max_rate_hz=None):
+    """Add view node class ``cls`` (twin_runtime.views.nodes) to the built local graph ``built``,
+    subscribed to every topic it publishes, with the geometry of the graph's own parameters."""
+    from ..bag.runinfo import resolved_params
+    from ..msg import type_name
+    from .profile import geometry_from_params, profile_for_topics
+    g = built.graph
+    topics = [f"{n}={type_name(t.msg_type)}" for n, t in sorted(g.topics.items())
+              if t.n_publishers]
+    prof = profile_for_topics(n for n, t in g.topics.items() if t.n_publishers)
+    params = {"topics": topics, "host": host, "port": port}
+    if max_rate_hz is not None:
+        params["max_rate_hz"] = float(max_rate_hz)
+    if prof is not None:
+        params["twin"] = prof["twin"]
+        for k, v in geometry_from_params(prof, resolved_params(built)).items():
+            params[f"{prof['params_prefix']}.{k}"] = v
+    handle = g.create_node(name, parameters=params)
+    return cls(handle)
+
+
+def _wait_for_signal(stream=sys.stderr) -> int:
+    """Block until SIGINT / SIGTERM; the exit status (130 / 143)."""
+    got = []
+    ev = threading.Event()
+
+    def handler(signum, _frame):
+        got.append(signum)
+        ev.set()
+    old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        while not ev.wait(0.5):
+            pass
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+    return 130 if got and got[0] == signal.SIGINT else 143
+
+
+# --------------------------------------------------------------------------- bag view (Foxglove)
+
+def cmd_bag_view(args) -> int:
+    """``bag view BAG``: the bag's topics (and the 3D scene) on a Foxglove server, paced."""
+    from ..bag.runinfo import bag_params
+    from ..cli import fail_line, is_bag_dir
+    from .bag_source import play, topics_of
+    from .foxglove_bridge import FoxgloveBridge
+    from .profile import geometry_from_params, profile_for_topics
+    if not is_bag_dir(args.bag):
+        return fail_line(f"{args.bag}: not a rosbag2 directory (no metadata.yaml or .mcap)")
+    try:
+        topics = topics_of(args.bag)
+        prof = profile_for_topics(t for t, _ in topics)
+        geometry = geometry_from_params(prof, bag_params(args.bag)[0]) if prof else {}
+        warn_host(args.host)
+        bridge = FoxgloveBridge(host=args.host, port=args.port, profile=prof, geometry=geometry)
+    except (ViewError, ValueError, OSError) as exc:
+        return fail_line(f"{exc}")
+    for t, ty in topics:
+        bridge.add_topic(t, ty)
+    print(f"Foxglove server: ws://{args.host}:{bridge.port} (open it in Foxglove: Open "
+          "connection > Foxglove WebSocket); Ctrl-C stops", flush=True)
+    stop = threading.Event()
+    old = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        print("waiting for a client to subscribe ...", flush=True)
+        while not bridge.subscribed.wait(0.2):
+            if stop.is_set():
+                return 130
+        time.sleep(0.5)                      # the client's other subscriptions
+        n = play(args.bag, bridge.publish_cdr, args.rate_factor or None, stop.is_set)
+        print(f"played {n} messages", flush=True)
+        if not args.exit_at_end:
+            while not stop.wait(0.5):
+                pass
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+        bridge.stop()
+    return 130 if stop.is_set() else 0
+
+
+def add_bag_view(bsub) -> None:
+    """The ``bag view`` parser (twin_runtime.cli adds it to ``bag``)."""
+    from .foxglove_bridge import DEFAULT_PORT
+    v = bsub.add_parser("view", help="serve a bag to Foxglove (WebSocket), with the 3D scene",
+                        description="Play a rosbag2 bag on a Foxglove WebSocket server: every "
+                                    "topic with its ros2msg schema and CDR messages, and the "
+                                    "twin's 3D scene; read-only, 127.0.0.1 unless --host.")
+    v.add_argument("bag", metavar="BAG", help="rosbag2 directory")
+    add_server_args(v, DEFAULT_PORT, "Foxglove server")
+    v.add_argument("--rate-factor", metavar="X", type=_rate, default=1.0,
+                   help="sim seconds played per wall second (default 1; 0: as fast as possible)")
+    v.add_argument("--exit-at-end", action="store_true",
+                   help="stop the server when the bag has played (default: serve until Ctrl-C)")
+    v.set_defaults(func=cmd_bag_view)
+
+
+# --------------------------------------------------------------------------- view (synoptic)
+
+def cmd_view(args) -> int:
+    from ..cli import fail_line, is_bag_dir
+    from .synoptic_server import SynopticServer
+    try:
+        warn_host(args.host)
+        if is_bag_dir(args.target):
+            from .synoptic_data import BagData
+            server = SynopticServer(BagData(args.target), host=args.host, port=args.port).start()
+            print(f"synoptic page (replay of {args.target}): {server.url}  (Ctrl-C stops)",
+                  flush=True)
+            try:
+                return _wait_for_signal()
+            finally:
+                server.stop()
+        return _view_live(args)
+    except ViewError as exc:
+        return fail_line(exc)
+    except ParameterError as exc:
+        print(exc.line(), file=sys.stderr)
+        return 2
+
+
+def _view_live(args) -> int:
+    from ..graph import build_local, load_graph
+    from .nodes import SynopticNode
+    spec = load_graph(args.target)
+    duration = args.duration if args.duration is not None else spec.duration_s
+    if duration is None:
+        raise ParameterError(f"graph '{spec.name}' has no duration_s: give --duration S",
+                             file=spec.path)
+    built = build_local(spec, params_files=args.params, sets=args.sets, log_level="WARN")
+    view = attach_view(built, SynopticNode, host=args.host, port=args.port, name="synoptic")
+    print(f"synoptic page (live {spec.name}): {view.server.url}  (Ctrl-C stops)", flush=True)
+    g = built.graph
+    stopped = []
+
+    def on_signal(signum, _frame):
+        stopped.append(signum)
+        g.request_stop()
+    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        g.run(int(round(duration * 1e9)), rate_factor=args.rate_factor or None)
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+    try:
+        if stopped:
+            return 130 if stopped[0] == signal.SIGINT else 143
+        print(f"run done at t = {g.now_ns / 1e9:.3f} s", flush=True)
+        return 0 if args.exit_at_end else _wait_for_signal()
+    finally:
+        view.close()
+
+
+# --------------------------------------------------------------------------- layout
+
+def cmd_layout_plotjuggler(args) -> int:
+    from ..cli import fail_line, is_bag_dir
+    from .plotjuggler import write_layout
+    if not is_bag_dir(args.bag):
+        return fail_line(f"{args.bag}: not a rosbag2 directory (no metadata.yaml or .mcap)")
+    try:
+        path = write_layout(args.bag, args.output)
+    except (ViewError, ValueError, OSError) as exc:
+        return fail_line(exc)
+    print(f"{path}  (open it: plotjuggler -n -l {path}, then load the bag's .mcap)")
+    return 0
+
+
+def register(sub) -> None:
+    from .synoptic_server import DEFAULT_PORT
+    v = sub.add_parser("view", help="the synoptic web page of a running twin or of a bag",
+                       description="Serve the synoptic page of a twin on 127.0.0.1 (unless "
+                                   "--host): GRAPH runs the graph on the embedded runtime, paced "
+                                   "(live); BAG replays a recording (time slider, play/pause, "
+                                   "speed). Open the printed address in a browser.")
+    v.add_argument("target", metavar="GRAPH|BAG",
+                   help="twin name or graph file (live), or a rosbag2 directory (replay)")
+    add_server_args(v, DEFAULT_PORT, "page")
+    v.add_argument("--rate-factor", metavar="X", type=_rate, default=1.0,
+                   help="live: sim seconds per wall second (default 1; 0: as fast as possible)")
+    v.add_argument("--duration", metavar="S", type=float,
+                   help="live: simulated seconds to run (default: the graph's duration_s)")
+    v.add_argument("--params", metavar="FILE", action="append", default=[],
+                   help="live: extra ROS 2 params YAML (repeatable)")
+    v.add_argument("--set", metavar="NODE.KEY=VALUE", action="append", default=[], dest="sets",
+                   help="live: override one parameter")
+    v.add_argument("--exit-at-end", action="store_true",
+                   help="live: stop the server when the run ends (default: serve until Ctrl-C)")
+    v.set_defaults(func=cmd_view)
+
+    lp = sub.add_parser("layout", help="write viewer layouts for a bag",
+                        description="Write a layout file that opens a bag with the twin's plots.")
+    lsub = lp.add_subparsers(dest="layout_command", metavar="VIEWER")
+    lsub.required = True
+    pj = lsub.add_parser("plotjuggler", help="BAG/layout.xml for PlotJuggler",
+                         description="Write BAG/layout.xml: PlotJuggler opens the bag with the "
+                                     "plots of figs. 9-11 (Aeromovel) or the actuator and valve "
+                                     "signals (anti-stall), with only topics the bag has "
+                                     "(plotjuggler -n -l BAG/layout.xml).")
+    pj.add_argument("bag", metavar="BAG", help="rosbag2 directory")
+    pj.add_argument("-o", "--output", metavar="FILE",
+                    help="where to write (default BAG/layout.xml)")
+    pj.set_defaults(func=cmd_layout_plotjuggler)

@@ -1,0 +1,133 @@
+"""The Foxglove view: a Foxglove WebSocket server (foxglove-sdk) streaming a twin's topics.
+
+Every topic is a channel with its ROS 2 schema: ``schemaEncoding`` ``ros2msg`` with the full
+definition rosbag2 writes (twin_runtime.bag.definitions.full_text) and message ``encoding`` ``cdr``
+(the bytes of twin_runtime.bag.cdr, the same as in the project's bags), so Foxglove decodes them as
+the std_msgs they are. ``/clock`` also drives the server time (the ``time`` capability: Foxglove's
+clock follows sim time). Message log times are sim time [ns]. For a twin with a 3D scene (its view
+profile's ``scene``), ``<prefix>scene`` carries a ``foxglove.SceneUpdate`` of the line
+(twin_runtime.views.scene) each time the vehicle position arrives, at most ``scene_rate_hz`` per wall
+second. The server is read-only: no client-publish, parameter or service capability is advertised.
+
+``FoxgloveBridge(host, port, profile, geometry)``: ``add_topic(name, type_name)``, then
+``publish(topic, t_ns, msg)`` (a message object: serialised here) or ``publish_cdr(topic, t_ns,
+data)`` (CDR bytes, from a bag); ``stop()``.
+"""
+from __future__ import annotations
+
+import threading
+import time
+from typing import Dict, Optional
+
+from ..bag import cdr
+from ..bag.definitions import full_text
+from .errors import LOCALHOST, ViewError, check_port_free
+from .scene import scene_entities, scene_update
+
+__all__ = ["FoxgloveBridge", "DEFAULT_PORT", "scene_topic"]
+
+DEFAULT_PORT = 8765
+_SCENE_ROLES = ("position", "vp1", "vp2", "va1", "va2")
+
+
+def scene_topic(profile: dict) -> str:
+    """The topic of a profile's 3D scene (``/aeromovel/scene``)."""
+    return profile["prefix"] + "scene"
+
+
+class _Listener:
+    """foxglove.websocket.ServerListener: notes the first subscription (nothing else is handled:
+    the server advertises no capability through which a client could send anything)."""
+
+    def __init__(self, event: threading.Event):
+        self._event = event
+
+    def on_subscribe(self, client, channel) -> None:
+        self._event.set()
+
+    def on_unsubscribe(self, client, channel) -> None:
+        return None
+
+
+class FoxgloveBridge:
+    """A Foxglove WebSocket server on ``host:port`` (0: any free port; ``.port`` says which)."""
+
+    def __init__(self, *, host: str = LOCALHOST, port: int = DEFAULT_PORT,
+                 profile: Optional[dict] = None, geometry: Optional[Dict[str, float]] = None,
+                 name: str = "pneumatic_twins", scene_rate_hz: float = 20.0):
+        try:
+            import foxglove
+            from foxglove.websocket import Capability
+        except ImportError as exc:
+            raise ViewError(f"the Foxglove view needs foxglove-sdk ({exc}): pip install "
+                            "'pneumatic_twins[views]'") from None
+        check_port_free(host, port, "Foxglove server")
+        self._foxglove = foxglove
+        self.context = foxglove.Context()
+        #: set when a client first subscribes to a channel (``bag view`` plays from then on)
+        self.subscribed = threading.Event()
+        try:
+            self.server = foxglove.start_server(name=name, host=host, port=port,
+                                                context=self.context,
+                                                capabilities=[Capability.Time],
+                                                server_listener=_Listener(self.subscribed))
+        except RuntimeError as exc:
+            raise ViewError(f"--port {port}: the Foxglove server cannot start on {host}:{port}: "
+                            f"{str(exc).splitlines()[0]}") from None
+        self.port = self.server.port
+        self.host = host
+        self.channels: Dict[str, tuple] = {}       # topic -> (log, serializer)
+        self.geometry = dict(geometry or {})
+        self.profile = profile
+        self._state: Dict[str, float] = {}
+        self._scene_roles: Dict[str, str] = {}
+        self.scene_channel = None
+        self.scenes = 0
+        self._scene_dt = 1.0 / scene_rate_hz
+        self._scene_next = 0.0
+        if profile is not None and profile.get("scene"):
+            from foxglove.channels import SceneUpdateChannel
+            self.scene_channel = SceneUpdateChannel(scene_topic(profile), context=self.context)
+            self._scene_roles = {profile["roles"][r]: r for r in _SCENE_ROLES
+                                 if r in profile["roles"]}
+
+    def add_topic(self, topic: str, type_name: str) -> None:
+        """Advertise ``topic`` with the ros2msg schema of ``type_name`` (once per topic)."""
+        if topic in self.channels:
+            return
+        fg = self._foxglove
+        schema = fg.Schema(name=type_name, encoding="ros2msg",
+                           data=full_text(type_name).encode("utf-8"))
+        ch = fg.Channel(topic, schema=schema, message_encoding="cdr", context=self.context)
+        self.channels[topic] = (ch, ch.base.log, cdr.serializer(type_name))
+
+    def publish(self, topic: str, t_ns: int, msg) -> None:
+        """Send message object ``msg`` of ``topic`` (sim time ``t_ns``)."""
+        self.publish_cdr(topic, t_ns, self.channels[topic][2](msg))
+
+    def publish_cdr(self, topic: str, t_ns: int, data: bytes) -> None:
+        """Send the CDR bytes ``data`` of ``topic`` (sim time ``t_ns``)."""
+        self.channels[topic][1](data, t_ns)
+        if topic == "/clock":
+            self.server.broadcast_time(t_ns)
+            return
+        role = self._scene_roles.get(topic)
+        if role is not None:
+            self._state[role] = cdr.float64_scalar(data)
+            if role == "position":
+                w = time.perf_counter()
+                if w >= self._scene_next:
+                    self._scene_next = w + self._scene_dt
+                    self.publish_scene(t_ns)
+
+    def scene(self) -> list:
+        """The scene's entities now (plain data, twin_runtime.views.scene)."""
+        return scene_entities(self.geometry, self._state)
+
+    def publish_scene(self, t_ns: int) -> None:
+        if self.scene_channel is not None:
+            self.scene_channel.log(scene_update(self.scene(), t_ns), log_time=t_ns)
+            self.scenes += 1
+
+    def stop(self) -> None:
+        self.server.stop()
