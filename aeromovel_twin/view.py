@@ -47,16 +47,23 @@ PROFILE = {
         ["Chamber pressures", [["p1", "p1al", 1e-3, "kPa"], ["p2", "p2al", 1e-3, "kPa"]]],
         ["Blower", [["blower_speed", "speed", 1.0, "rad/s"], ["blower_power", "power", 1e-3, "kW"]]],
     ],
-    # plots of the Foxglove and PlotJuggler layouts: title -> topics (each a Float64 .data)
+    # the tabs of plots of the Foxglove and PlotJuggler layouts: [tab, [[title, topics]]] (each
+    # topic a Float64: its .data)
     "plots": [
-        ["fig. 9a: chamber 1 pressure p1al [Pa]", [T.P1AL, T.MEASURED_P1AL]],
-        ["fig. 9b: chamber 2 pressure p2al [Pa]", [T.P2AL, T.MEASURED_P2AL]],
-        ["fig. 10a: acceleration [m/s^2]", [T.ACCELERATION, T.MEASURED_ACCELERATION]],
-        ["fig. 10b: speed [m/s]", [T.SPEED, T.MEASURED_SPEED]],
-        ["fig. 11: position [m]", [T.POSITION, T.MEASURED_POSITION]],
-        ["commands: valve openings [-]", [T.COMMANDS[k] for k in ("vp1", "vp2", "va1", "va2")]],
-        ["commands: blower speed [rad/s], brake pressure [Pa]",
-         [T.COMMANDS["blower_speed_radps"], T.COMMANDS["brake_pressure_pa"]]],
+        ["figs. 9-11", [
+            ["fig. 9a: chamber 1 pressure p1al [Pa]", [T.P1AL, T.MEASURED_P1AL]],
+            ["fig. 9b: chamber 2 pressure p2al [Pa]", [T.P2AL, T.MEASURED_P2AL]],
+            ["fig. 10a: acceleration [m/s^2]", [T.ACCELERATION, T.MEASURED_ACCELERATION]],
+            ["fig. 10b: speed [m/s]", [T.SPEED, T.MEASURED_SPEED]],
+            ["fig. 11: position [m]", [T.POSITION, T.MEASURED_POSITION]],
+        ]],
+        ["commands", [
+            ["valve openings [-]", [T.COMMANDS[k] for k in ("vp1", "vp2", "va1", "va2")]],
+            ["blower speed set-point [rad/s]", [T.COMMANDS["blower_speed_radps"]]],
+            ["blower shaft power [W]", [T.BLOWER_POWER]],
+            ["brake pressure, command and applied [Pa]",
+             [T.COMMANDS["brake_pressure_pa"], T.BRAKE_PRESSURE]],
+        ]],
     ],
     "scene": True,      # the 3D scene of the line (twin_runtime.views.scene)
 }

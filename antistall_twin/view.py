@@ -32,12 +32,16 @@ PROFILE = {
         ["Bleed flow", [["bleed", "bleed", 1.0, "kg/s"]]],
     ],
     "plots": [
-        ["compressor p2* and command pressure p_C [Pa]", [T.P2_TOTAL, T.COMMAND_PRESSURE]],
-        ["sylphon chambers p_A, p_B [Pa]", [T.CHAMBER_A_PRESSURE, T.CHAMBER_B_PRESSURE]],
-        ["flap x and rod y [m]", [T.FLAP_POSITION, T.ROD_POSITION]],
-        ["valve opening [-]", [T.VALVE_OPENING]],
-        ["bleed mass flow [kg/s]", [T.BLEED_MASS_FLOW]],
-        ["stall margin [-]", [T.STALL_MARGIN, T.STALL_MARGIN_GAIN]],
+        ["actuator", [
+            ["compressor p2* and command pressure p_C [Pa]", [T.P2_TOTAL, T.COMMAND_PRESSURE]],
+            ["sylphon chambers p_A, p_B [Pa]", [T.CHAMBER_A_PRESSURE, T.CHAMBER_B_PRESSURE]],
+            ["flap x and rod y [m]", [T.FLAP_POSITION, T.ROD_POSITION]],
+        ]],
+        ["valve", [
+            ["valve opening [-]", [T.VALVE_OPENING]],
+            ["bleed mass flow [kg/s]", [T.BLEED_MASS_FLOW]],
+            ["stall margin and its gain [-]", [T.STALL_MARGIN, T.STALL_MARGIN_GAIN]],
+        ]],
     ],
     "scene": False,
 }

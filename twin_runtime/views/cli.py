@@ -212,7 +212,8 @@ def cmd_layout_plotjuggler(args) -> int:
         path = write_layout(args.bag, args.output)
     except (ViewError, ValueError, OSError) as exc:
         return fail_line(exc)
-    print(f"{path}  (open it: plotjuggler -n -l {path}, then load the bag's .mcap)")
+    print(f"{path}  (open it: plotjuggler -n -l {path}; PlotJuggler offers to load the bag's "
+          "MCAP it names)")
     return 0
 
 

@@ -2,7 +2,7 @@
 
 A profile (``aeromovel_twin.view.PROFILE``, ``antistall_twin.view.PROFILE``) is a plain dict: the twin's
 name, its topic prefix, ``roles`` (synoptic element -> topic), ``charts`` (the synoptic's strip
-charts), ``plots`` (the Foxglove / PlotJuggler layout plots), whether it has a 3D ``scene``, and where
+charts), ``plots`` (the Foxglove / PlotJuggler layouts' tabs of plots: ``[tab, [[title, topics]]]``), whether it has a 3D ``scene``, and where
 the geometry the views draw comes from (``params_node``'s ``params_prefix``.* parameters, the keys
 ``params_keys``). The twins own them; twin_runtime looks them up and never imports a twin.
 """
@@ -76,10 +76,11 @@ def role_topics(profile: dict, available: Iterable[str]) -> Dict[str, str]:
 def plot_topics(profile: dict) -> List[str]:
     """Every topic the profile's layout plots name, in order, once."""
     seen = []
-    for _title, topics in profile["plots"]:
-        for t in topics:
-            if t not in seen:
-                seen.append(t)
+    for _tab, plots in profile["plots"]:
+        for _title, topics in plots:
+            for t in topics:
+                if t not in seen:
+                    seen.append(t)
     return seen
 
 
