@@ -236,9 +236,9 @@ def run_graph(args, out=None, err=None) -> int:
     rate_factor = args.rate_factor or None         # 0: as fast as possible
     view = None
     if getattr(args, "live", False):
-        view = _live_view(built, args, err)
         if args.rate_factor is None:
             rate_factor = 1.0
+        view = _live_view(built, args, err, rate_factor)
     status = 0
     wall0 = time.perf_counter()
     try:
@@ -287,14 +287,14 @@ def run_graph(args, out=None, err=None) -> int:
     return status
 
 
-def _live_view(built, args, err):
+def _live_view(built, args, err, rate_factor):
     """``--live``: the Foxglove view node added to the graph (twin_runtime.views)."""
     from .views.cli import attach_view
     from .views.errors import warn_host
     from .views.nodes import FoxgloveViewNode
     warn_host(args.host, err)
     view = attach_view(built, FoxgloveViewNode, host=args.host, port=args.port,
-                       name="foxglove_view")
+                       name="foxglove_view", rate_factor=rate_factor)
     print(f"Foxglove server: ws://{args.host}:{view.bridge.port}", file=err, flush=True)
     return view
 

@@ -47,9 +47,15 @@ def _rate(text: str):
     return nonneg_float(text)
 
 
-def attach_view(built, cls, *, host: str, port: int, name: str, max_rate_hz=None):
+def attach_view(built, cls, *, host: str, port: int, name: str, max_rate_hz=None,
+                rate_factor=1.0):
     """Add view node class ``cls`` (twin_runtime.views.nodes) to the built local graph ``built``,
-    subscribed to every topic it publishes, with the geometry of the graph's own parameters."""
+    subscribed to every topic it publishes, with the geometry of the graph's own parameters. A run
+    paced at ``rate_factor`` gets every message; an unpaced one (None) the tap's cap
+    (twin_runtime.views.tap.UNPACED_MAX_RATE_HZ), unless ``max_rate_hz`` is given."""
+    from .tap import UNPACED_MAX_RATE_HZ
+    if max_rate_hz is None:
+        max_rate_hz = 0.0 if rate_factor else UNPACED_MAX_RATE_HZ
     from ..bag.runinfo import resolved_params
     from ..msg import type_name
     from .profile import geometry_from_params, profile_for_topics
@@ -58,8 +64,7 @@ def attach_view(built, cls, *, host: str, port: int, name: str, max_rate_hz=None
               if t.n_publishers]
     prof = profile_for_topics(n for n, t in g.topics.items() if t.n_publishers)
     params = {"topics": topics, "host": host, "port": port}
-    if max_rate_hz is not None:
-        params["max_rate_hz"] = float(max_rate_hz)
+    params["max_rate_hz"] = float(max_rate_hz)
     if prof is not None:
         params["twin"] = prof["twin"]
         for k, v in geometry_from_params(prof, resolved_params(built)).items():
@@ -178,7 +183,8 @@ def _view_live(args) -> int:
         raise ParameterError(f"graph '{spec.name}' has no duration_s: give --duration S",
                              file=spec.path)
     built = build_local(spec, params_files=args.params, sets=args.sets, log_level="WARN")
-    view = attach_view(built, SynopticNode, host=args.host, port=args.port, name="synoptic")
+    view = attach_view(built, SynopticNode, host=args.host, port=args.port, name="synoptic",
+                       rate_factor=args.rate_factor or None)
     print(f"synoptic page (live {spec.name}): {view.server.url}  (Ctrl-C stops)", flush=True)
     g = built.graph
     stopped = []

@@ -11,12 +11,18 @@ second. The server is read-only: no client-publish, parameter or service capabil
 
 ``FoxgloveBridge(host, port, profile, geometry)``: ``add_topic(name, type_name)``, then
 ``publish(topic, t_ns, msg)`` (a message object: serialised here) or ``publish_cdr(topic, t_ns,
-data)`` (CDR bytes, from a bag); ``stop()``.
+data)`` (CDR bytes, from a bag); ``stop()`` sends what is queued and closes.
+
+Both only queue the message (a deque append on the caller's thread, the runtime's); a sender thread
+of the bridge serialises and hands the queue to the server every 1/30 s, in order. Each hand-over
+to foxglove-sdk wakes its network thread, which costs tens of microseconds of CPU when it comes
+alone between two plant steps, and a few when it comes in a burst (benchmarks/views.py).
 """
 from __future__ import annotations
 
 import threading
 import time
+from collections import deque
 from typing import Dict, Optional
 
 from ..bag import cdr
@@ -85,6 +91,11 @@ class FoxgloveBridge:
         self.scenes = 0
         self._scene_dt = 1.0 / scene_rate_hz
         self._scene_next = 0.0
+        self._queue = deque()
+        self._stop = threading.Event()
+        self._sender = threading.Thread(target=self._send_loop, name="foxglove-view-sender",
+                                        daemon=True)
+        self._sender.start()
         if profile is not None and profile.get("scene"):
             from foxglove.channels import SceneUpdateChannel
             self.scene_channel = SceneUpdateChannel(scene_topic(profile), context=self.context)
@@ -102,23 +113,38 @@ class FoxgloveBridge:
         self.channels[topic] = (ch, ch.base.log, cdr.serializer(type_name))
 
     def publish(self, topic: str, t_ns: int, msg) -> None:
-        """Send message object ``msg`` of ``topic`` (sim time ``t_ns``)."""
-        self.publish_cdr(topic, t_ns, self.channels[topic][2](msg))
+        """Queue message object ``msg`` of ``topic`` (sim time ``t_ns``)."""
+        self._queue.append((topic, t_ns, msg, False))
 
     def publish_cdr(self, topic: str, t_ns: int, data: bytes) -> None:
-        """Send the CDR bytes ``data`` of ``topic`` (sim time ``t_ns``)."""
-        self.channels[topic][1](data, t_ns)
-        if topic == "/clock":
-            self.server.broadcast_time(t_ns)
-            return
-        role = self._scene_roles.get(topic)
-        if role is not None:
-            self._state[role] = cdr.float64_scalar(data)
-            if role == "position":
-                w = time.perf_counter()
-                if w >= self._scene_next:
-                    self._scene_next = w + self._scene_dt
-                    self.publish_scene(t_ns)
+        """Queue the CDR bytes ``data`` of ``topic`` (sim time ``t_ns``)."""
+        self._queue.append((topic, t_ns, data, True))
+
+    def _send_loop(self) -> None:
+        while not self._stop.wait(1.0 / 30.0):
+            self.flush()
+        self.flush()
+
+    def flush(self) -> None:
+        """Send every queued message now (the sender thread's job; also at stop)."""
+        q = self._queue
+        channels = self.channels
+        while q:
+            topic, t_ns, item, is_cdr = q.popleft()
+            _ch, log, ser = channels[topic]
+            data = item if is_cdr else ser(item)
+            log(data, t_ns)
+            if topic == "/clock":
+                self.server.broadcast_time(t_ns)
+                continue
+            role = self._scene_roles.get(topic)
+            if role is not None:
+                self._state[role] = cdr.float64_scalar(data)
+                if role == "position":
+                    w = time.perf_counter()
+                    if w >= self._scene_next:
+                        self._scene_next = w + self._scene_dt
+                        self.publish_scene(t_ns)
 
     def scene(self) -> list:
         """The scene's entities now (plain data, twin_runtime.views.scene)."""
@@ -130,4 +156,6 @@ class FoxgloveBridge:
             self.scenes += 1
 
     def stop(self) -> None:
+        self._stop.set()
+        self._sender.join(5.0)
         self.server.stop()

@@ -11,7 +11,8 @@ Parameters:
 * ``topics``: ``name=pkg/msg/Type`` items to subscribe to; empty = the profile's roles (the
   synoptic under ``ros2 run``: its topics and types are the profile's);
 * ``host`` (default 127.0.0.1; another address is one warning line), ``port``;
-* ``max_rate_hz``: the TopicTap cap per topic per wall second (0 = every message);
+* ``max_rate_hz``: the TopicTap cap per topic per wall second (default 0: every message; the CLI
+  gives twin_runtime.views.tap.UNPACED_MAX_RATE_HZ to a run as fast as possible);
 * the profile's geometry (``line.gasometro_m`` ... for the Aeromovel: under ROS 2 the twin's params
   file gives them through its ``/**`` section; NaN = not drawn).
 """
@@ -22,7 +23,7 @@ import math
 from ..params import ParameterError
 from .errors import LOCALHOST, ViewError, warn_host
 from .profile import profile_for_topics, profile_named, role_topics
-from .tap import DEFAULT_MAX_RATE_HZ, TopicTap, parse_topics_param
+from .tap import TopicTap, parse_topics_param
 
 __all__ = ["SynopticNode", "FoxgloveViewNode", "main"]
 
@@ -48,7 +49,7 @@ class _ViewNode:
         if not 0 <= self.port <= 65535:
             raise ParameterError(node=name, key="port", value=self.port,
                                  accepted="0..65535 (0: any free port)", has_value=True)
-        max_rate = float(p("max_rate_hz", DEFAULT_MAX_RATE_HZ))
+        max_rate = float(p("max_rate_hz", 0.0))
         try:
             self.profile = profile_named(twin) if twin else profile_for_topics(t for t, _ in topics)
         except ValueError as exc:
@@ -91,6 +92,7 @@ class SynopticNode(_ViewNode):
         self.node.get_logger().info(f"synoptic page: {self.server.url}")
 
     def close(self):
+        self.tap.close()
         self.server.stop()
 
 
@@ -109,6 +111,7 @@ class FoxgloveViewNode(_ViewNode):
         self.node.get_logger().info(f"Foxglove server: ws://{self.host}:{self.bridge.port}")
 
     def close(self):
+        self.tap.close()
         self.bridge.stop()
 
 

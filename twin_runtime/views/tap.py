@@ -2,24 +2,28 @@
 
 ``TopicTap(node, topics, sink, max_rate_hz)`` subscribes ``node`` (a LocalNode or an rclpy Node: the
 handle methods of docs/architecture.md only) to every ``(topic, type_name)`` and calls
-``sink(topic, t_ns, msg)`` with the node clock's time (sim time) for each message, except that on
-each topic a message is dropped when it comes less than ``1 / max_rate_hz`` wall seconds after the
-last one passed. Paced at real time every topic of the twins (5 to 100 Hz) passes whole under the
-default 200 Hz; unpaced (``--rate-factor 0``, several hundred times real time) a viewer gets each
-topic's latest value at 200 Hz wall, which is more than a screen draws, and the runtime pays one
-clock read per message for the dropped ones (benchmarks/views.py; docs/views.md). A bag recorded in
-the same run has every message.
+``sink(topic, t_ns, msg)`` with the node clock's time (sim time) for each message passed.
+
+``max_rate_hz`` 0 (or None) passes every message: what the views use for a paced run (``--live``,
+``view GRAPH`` at a rate factor), where a viewer can take what the twin publishes. A cap > 0 is for
+a run as fast as possible (``--rate-factor 0``, several hundred times real time), where no viewer can:
+each topic then passes at most one message per ``1 / max_rate_hz`` wall seconds (the first that
+comes after a gate opens; the others are dropped). The gates are flags that one ticker thread opens
+every ``1 / max_rate_hz`` s, so a dropped message costs the runtime one Python call and a flag test
+and nothing else (benchmarks/views.py; docs/views.md). A bag recorded in the same run has every
+message.
 """
 from __future__ import annotations
 
-import time
+import threading
 from typing import Callable, Iterable, Tuple
 
 from ..msg import class_for
 
-__all__ = ["TopicTap", "DEFAULT_MAX_RATE_HZ", "parse_topics_param"]
+__all__ = ["TopicTap", "UNPACED_MAX_RATE_HZ", "parse_topics_param"]
 
-DEFAULT_MAX_RATE_HZ = 200.0
+#: the cap of an unpaced run: messages per topic per wall second (a screen draws 60 frames/s)
+UNPACED_MAX_RATE_HZ = 30.0
 
 
 def parse_topics_param(items) -> list:
@@ -39,29 +43,48 @@ def parse_topics_param(items) -> list:
 
 class TopicTap:
     """Subscribe ``node`` to ``topics`` [(name, type_name)]; ``sink(topic, t_ns, msg)`` per message
-    passed (at most ``max_rate_hz`` per topic per wall second; 0 or None = every message)."""
+    passed (every one, or at most ``max_rate_hz`` per topic per wall second); ``close()`` stops the
+    gates' ticker."""
 
     def __init__(self, node, topics: Iterable[Tuple[str, str]], sink: Callable,
-                 max_rate_hz: float = DEFAULT_MAX_RATE_HZ, qos_depth: int = 10):
+                 max_rate_hz: float = 0.0, qos_depth: int = 10):
         self.node = node
         self.topics = list(topics)
-        self.passed = 0
-        min_dt = 1.0 / max_rate_hz if max_rate_hz else 0.0
+        self.max_rate_hz = float(max_rate_hz or 0.0)
+        self._gates = []
+        self._stop = threading.Event()
         clock = node.get_clock()
         for name, type_name in self.topics:
             node.create_subscription(class_for(type_name), name,
-                                     self._callback(name, sink, clock, min_dt), qos_depth)
+                                     self._callback(name, sink, clock), qos_depth)
+        self._ticker = None
+        if self.max_rate_hz > 0 and self._gates:
+            self._ticker = threading.Thread(target=self._tick, name="view-tap-gates", daemon=True)
+            self._ticker.start()
 
-    def _callback(self, topic, sink, clock, min_dt):
-        nxt = [0.0]
+    def _callback(self, topic, sink, clock):
         now = clock.now
-        tap = self
+        if self.max_rate_hz <= 0:
+            def every(msg):
+                sink(topic, now().nanoseconds, msg)
+            return every
+        gate = [True]
+        self._gates.append(gate)
 
-        def cb(msg, _wall=time.perf_counter, _nxt=nxt):
-            w = _wall()
-            if w < _nxt[0]:
-                return
-            _nxt[0] = w + min_dt
-            tap.passed += 1
-            sink(topic, now().nanoseconds, msg)
-        return cb
+        def gated(msg, _gate=gate):
+            if _gate[0]:
+                _gate[0] = False
+                sink(topic, now().nanoseconds, msg)
+        return gated
+
+    def _tick(self):
+        period = 1.0 / self.max_rate_hz
+        gates = self._gates
+        while not self._stop.wait(period):
+            for g in gates:
+                g[0] = True
+
+    def close(self) -> None:
+        self._stop.set()
+        if self._ticker is not None:
+            self._ticker.join(1.0)
