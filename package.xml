@@ -25,6 +25,9 @@
   <exec_depend>python3-numba</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
+  <!-- the synoptic page's server (twin_runtime.views; the Foxglove view's foxglove-sdk is a pip
+       extra, `views`, with no rosdep key) -->
+  <exec_depend>python3-websockets</exec_depend>
   <!-- pip-installed keys: mcap-ros2-support pulls in the mcap writer library (no key of its own) -->
   <exec_depend>mcap-ros2-support</exec_depend>
   <exec_depend>python-control-pip</exec_depend>

@@ -74,12 +74,13 @@ setup(
         "mcap-ros2-support>=0.5",
         "control>=0.9.4",
         "matplotlib>=3.6",
+        "websockets>=13",
     ],
     extras_require={"test": ["pytest>=7", "rosbags>=0.9.20", "catkin_pkg>=1.0", "hypothesis>=6.100"],
                     "sweep": ["dask[distributed]>=2023.1", "pyarrow>=12"],
-                    # the live views: the Foxglove server and the synoptic page's WebSocket;
-                    # playwright drives the page in a browser in the tests (Debian's chromium)
-                    "views": ["foxglove-sdk>=0.30", "websockets>=13"],
+                    # the Foxglove view (run --live, bag view; 50 MB installed: an extra);
+                    # playwright drives the synoptic page in a browser in the tests
+                    "views": ["foxglove-sdk>=0.30"],
                     "browser-test": ["playwright>=1.40"]},
     zip_safe=True,
     maintainer="pneumatic_twins developers",

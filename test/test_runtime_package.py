@@ -31,12 +31,14 @@ MODULE_TO_KEY = {
     "rosbags": "python3-rosbags-pip",
     "catkin_pkg": "python3-catkin-pkg",
     "hypothesis": "python3-hypothesis",
+    "websockets": "python3-websockets",
 }
 OWN = {"twin_runtime", "twin_numerics", "twin_spec", "aeromovel_twin", "antistall_twin"}
 # packaging only (setup.py): colcon/ament_python provide it, no exec dependency
 BUILD_ONLY = {"setuptools"}
 # optional: imported lazily by one feature, installed with a pip extra of setup.py (not package.xml)
-OPTIONAL_EXTRAS = {"distributed": "sweep", "pyarrow": "sweep"}
+OPTIONAL_EXTRAS = {"distributed": "sweep", "pyarrow": "sweep", "foxglove": "views",
+                   "playwright": "browser-test"}
 
 
 def python_files():
@@ -97,8 +99,8 @@ def test_every_third_party_import_is_a_declared_dependency():
                 continue
             if rel.parts[0] == "test" and mod in tests_local:
                 continue
-            if rel.parts[0] == "benchmarks" and mod in local_benchmark_modules():
-                continue      # a sibling module of the benchmark scripts (benchmarks/_machine.py)
+            if rel.parts[0] == "benchmarks" and mod in local_benchmark_modules() | tests_local:
+                continue      # a sibling module (benchmarks/_machine.py) or a test helper
             if rel.name == "setup.py" and mod in BUILD_ONLY:
                 continue
             if mod in OPTIONAL_EXTRAS:

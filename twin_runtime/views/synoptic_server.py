@@ -134,7 +134,7 @@ class SynopticServer:
             import websockets  # noqa: F401
         except ImportError as exc:
             raise ViewError(f"the synoptic view needs websockets ({exc}): pip install "
-                            "'pneumatic_twins[views]'") from None
+                            "websockets") from None
         check_port_free(self.host, self.port, "synoptic page")
         self._thread = threading.Thread(target=self._run, name="synoptic-server", daemon=True)
         self._thread.start()
