@@ -130,7 +130,7 @@ def test_bag_view_serves_the_bag_to_a_client(tmp_path):
     subprocess.run([sys.executable, "-m", "twin_runtime.cli", "run", "antistall", "--duration",
                     "0.5", "--record", str(bag), "--quiet"], check=True, capture_output=True)
     proc = subprocess.Popen([sys.executable, "-m", "twin_runtime.cli", "bag", "view", str(bag),
-                             "--port", "0", "--rate-factor", "0", "--exit-at-end"],
+                             "--port", "0", "--rate-factor", "2", "--exit-at-end"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         line = proc.stdout.readline()

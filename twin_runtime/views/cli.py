@@ -73,22 +73,41 @@ def attach_view(built, cls, *, host: str, port: int, name: str, max_rate_hz=None
     return cls(handle)
 
 
-def _wait_for_signal(stream=sys.stderr) -> int:
-    """Block until SIGINT / SIGTERM; the exit status (130 / 143)."""
-    got = []
-    ev = threading.Event()
+class _Signals:
+    """``with _Signals(on_stop) as sig:`` SIGINT / SIGTERM set ``sig.event`` (and call
+    ``on_stop``) instead of raising; ``sig.status()`` is then 130 / 143; ``sig.wait()`` blocks
+    until one comes. Installed before a server says its address, so no signal finds it missing."""
 
-    def handler(signum, _frame):
-        got.append(signum)
-        ev.set()
-    old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        while not ev.wait(0.5):
-            pass
-    finally:
-        for s, h in old.items():
+    def __init__(self, on_stop=None):
+        self.event = threading.Event()
+        self.signum = None
+        self._on_stop = on_stop
+        self._old = {}
+
+    def _handler(self, signum, _frame):
+        if self.signum is None:
+            self.signum = signum
+        self.event.set()
+        if self._on_stop is not None:
+            self._on_stop()
+
+    def __enter__(self):
+        for s in (signal.SIGINT, signal.SIGTERM):
+            self._old[s] = signal.signal(s, self._handler)
+        return self
+
+    def __exit__(self, *exc):
+        for s, h in self._old.items():
             signal.signal(s, h)
-    return 130 if got and got[0] == signal.SIGINT else 143
+        return False
+
+    def status(self) -> int:
+        return 130 if self.signum == signal.SIGINT else 143
+
+    def wait(self) -> int:
+        while not self.event.wait(0.5):
+            pass
+        return self.status()
 
 
 # --------------------------------------------------------------------------- bag view (Foxglove)
@@ -112,26 +131,22 @@ def cmd_bag_view(args) -> int:
         return fail_line(f"{exc}")
     for t, ty in topics:
         bridge.add_topic(t, ty)
-    print(f"Foxglove server: ws://{args.host}:{bridge.port} (open it in Foxglove: Open "
-          "connection > Foxglove WebSocket); Ctrl-C stops", flush=True)
-    stop = threading.Event()
-    old = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        print("waiting for a client to subscribe ...", flush=True)
-        while not bridge.subscribed.wait(0.2):
-            if stop.is_set():
-                return 130
-        time.sleep(0.5)                      # the client's other subscriptions
-        n = play(args.bag, bridge.publish_cdr, args.rate_factor or None, stop.is_set)
-        print(f"played {n} messages", flush=True)
-        if not args.exit_at_end:
-            while not stop.wait(0.5):
-                pass
-    finally:
-        for s, h in old.items():
-            signal.signal(s, h)
-        bridge.stop()
-    return 130 if stop.is_set() else 0
+    with _Signals() as sig:
+        try:
+            print(f"Foxglove server: ws://{args.host}:{bridge.port} (open it in Foxglove: Open "
+                  "connection > Foxglove WebSocket); Ctrl-C stops", flush=True)
+            print("waiting for a client to subscribe ...", flush=True)
+            while not bridge.subscribed.wait(0.2):
+                if sig.event.is_set():
+                    return sig.status()
+            time.sleep(0.5)                      # the client's other subscriptions
+            n = play(args.bag, bridge.publish_cdr, args.rate_factor or None, sig.event.is_set)
+            print(f"played {n} messages", flush=True)
+            if not args.exit_at_end and not sig.event.is_set():
+                sig.wait()
+        finally:
+            bridge.stop()
+        return sig.status() if sig.event.is_set() else 0
 
 
 def add_bag_view(bsub) -> None:
@@ -159,13 +174,15 @@ def cmd_view(args) -> int:
         warn_host(args.host)
         if is_bag_dir(args.target):
             from .synoptic_data import BagData
-            server = SynopticServer(BagData(args.target), host=args.host, port=args.port).start()
-            print(f"synoptic page (replay of {args.target}): {server.url}  (Ctrl-C stops)",
-                  flush=True)
-            try:
-                return _wait_for_signal()
-            finally:
-                server.stop()
+            data = BagData(args.target)
+            with _Signals() as sig:
+                server = SynopticServer(data, host=args.host, port=args.port).start()
+                print(f"synoptic page (replay of {args.target}): {server.url}  (Ctrl-C stops)",
+                      flush=True)
+                try:
+                    return sig.wait()
+                finally:
+                    server.stop()
         return _view_live(args)
     except ViewError as exc:
         return fail_line(exc)
@@ -183,28 +200,20 @@ def _view_live(args) -> int:
         raise ParameterError(f"graph '{spec.name}' has no duration_s: give --duration S",
                              file=spec.path)
     built = build_local(spec, params_files=args.params, sets=args.sets, log_level="WARN")
-    view = attach_view(built, SynopticNode, host=args.host, port=args.port, name="synoptic",
-                       rate_factor=args.rate_factor or None)
-    print(f"synoptic page (live {spec.name}): {view.server.url}  (Ctrl-C stops)", flush=True)
     g = built.graph
-    stopped = []
-
-    def on_signal(signum, _frame):
-        stopped.append(signum)
-        g.request_stop()
-    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        g.run(int(round(duration * 1e9)), rate_factor=args.rate_factor or None)
-    finally:
-        for s, h in old.items():
-            signal.signal(s, h)
-    try:
-        if stopped:
-            return 130 if stopped[0] == signal.SIGINT else 143
-        print(f"run done at t = {g.now_ns / 1e9:.3f} s", flush=True)
-        return 0 if args.exit_at_end else _wait_for_signal()
-    finally:
-        view.close()
+    with _Signals(g.request_stop) as sig:
+        view = attach_view(built, SynopticNode, host=args.host, port=args.port, name="synoptic",
+                           rate_factor=args.rate_factor or None)
+        try:
+            print(f"synoptic page (live {spec.name}): {view.server.url}  (Ctrl-C stops)",
+                  flush=True)
+            g.run(int(round(duration * 1e9)), rate_factor=args.rate_factor or None)
+            if sig.event.is_set():
+                return sig.status()
+            print(f"run done at t = {g.now_ns / 1e9:.3f} s", flush=True)
+            return 0 if args.exit_at_end else sig.wait()
+        finally:
+            view.close()
 
 
 # --------------------------------------------------------------------------- layout

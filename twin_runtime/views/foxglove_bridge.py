@@ -33,6 +33,9 @@ from .scene import scene_entities, scene_update
 __all__ = ["FoxgloveBridge", "DEFAULT_PORT", "scene_topic"]
 
 DEFAULT_PORT = 8765
+#: messages queued per client before the oldest is dropped (foxglove-sdk's default is 1024: less
+#: than one burst of a bag played as fast as possible)
+BACKLOG = 16384
 _SCENE_ROLES = ("position", "vp1", "vp2", "va1", "va2")
 
 
@@ -76,6 +79,7 @@ class FoxgloveBridge:
             self.server = foxglove.start_server(name=name, host=host, port=port,
                                                 context=self.context,
                                                 capabilities=[Capability.Time],
+                                                message_backlog_size=BACKLOG,
                                                 server_listener=_Listener(self.subscribed))
         except RuntimeError as exc:
             raise ViewError(f"--port {port}: the Foxglove server cannot start on {host}:{port}: "
