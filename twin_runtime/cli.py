@@ -206,6 +206,8 @@ def run_graph(args, out=None, err=None) -> int:
 
     if args.topics and not args.record:
         raise ParameterError("--topics selects what --record records: give --record DIR too")
+    if not getattr(args, "live", True) and (args.port != 8765 or args.host != "127.0.0.1"):
+        raise ParameterError("--port and --host are the Foxglove server's: give --live too")
     spec = load_graph(args.graph)
     duration = args.duration if args.duration is not None else spec.duration_s
     if duration is None:

@@ -2,6 +2,7 @@
 
 * ``profile``: what each twin shows (entry point group ``pneumatic_twins.views``);
 * ``tap``: subscriptions to a graph's topics with a wall-clock rate cap, the views' input;
+* ``bag_source``: a recorded bag played back, paced; ``errors``: the one-line errors and bind rules;
 * ``foxglove_bridge`` / ``scene``: the Foxglove WebSocket server (ros2msg + CDR) and the 3D scene;
 * ``synoptic_server`` / ``synoptic_data`` / ``assets/``: the synoptic web page, its server and data;
 * ``nodes``: the views as nodes of a graph (``synoptic`` is a node executable for ``ros2 run``);
