@@ -16,7 +16,7 @@ DEMO = HERE / "data" / "demo.graph.yaml"
 EXECUTABLES = ["aeromovel_brake_controller", "aeromovel_plant", "aeromovel_sensors",
                "aeromovel_trajectory_controller", "aeromovel_trip_sequencer",
                "antistall_compressor", "antistall_plant", "antistall_valve", "field_player",
-               "recorder"]
+               "recorder", "synoptic"]
 
 try:
     import twin_runtime.bag.recorder  # noqa: F401
