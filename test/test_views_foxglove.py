@@ -176,3 +176,37 @@ def test_host_other_than_loopback_is_one_warning_line(capsys):
     warn_host("0.0.0.0")
     err = capsys.readouterr().err
     assert len(err.strip().splitlines()) == 1 and err.startswith("warning: --host 0.0.0.0")
+
+
+def test_unpaced_run_streams_each_topic_capped_and_every_message_sent_is_the_twins(tmp_path):
+    """--rate-factor 0: the view gets each topic's messages at most 30 times per wall second; what
+    it sends is still exactly what the twin published at that sim time."""
+    from twin_runtime.views.tap import UNPACED_MAX_RATE_HZ
+    built = build_local("aeromovel", log_level="WARN", log_stream=open(os.devnull, "w"))
+    g = built.graph
+    rec = Recorder(str(tmp_path / "bag"))
+    g.add_listener(rec.write, on_topic=lambda name, cls: rec.add_topic(name, type_name(cls)))
+    view = attach_view(built, FoxgloveViewNode, host="127.0.0.1", port=0, name="foxglove_view",
+                       rate_factor=None)
+    client = FoxgloveClient(view.bridge.port)
+    try:
+        client.subscribe_all()
+        time.sleep(0.5)
+        w0 = time.perf_counter()
+        g.run(int(60e9))
+        wall = time.perf_counter() - w0
+        view.close()
+        client.wait_quiet()
+    finally:
+        rec.close()
+        client.close()
+    recorded = _bag_messages(str(tmp_path / "bag"))
+    got = [(t, lt, p) for t, lt, p in client.messages if t != "/aeromovel/scene"]
+    assert 0 < len(got) < len(recorded) / 10
+    per_topic = {}
+    for topic, log_time, payload in got:
+        msgtype, raw = recorded[(topic, log_time)]
+        assert plain(TS.deserialize_cdr(bytes(payload), msgtype)) == \
+            plain(TS.deserialize_cdr(raw, msgtype))
+        per_topic[topic] = per_topic.get(topic, 0) + 1
+    assert max(per_topic.values()) <= 2 + UNPACED_MAX_RATE_HZ * wall

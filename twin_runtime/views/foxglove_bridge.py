@@ -14,7 +14,8 @@ second. The server is read-only: no client-publish, parameter or service capabil
 data)`` (CDR bytes, from a bag); ``stop()`` sends what is queued and closes.
 
 Both only queue the message (a deque append on the caller's thread, the runtime's); a sender thread
-of the bridge serialises and hands the queue to the server every 1/30 s, in order. Each hand-over
+of the bridge (or, with ``sender_thread=False``, whoever calls ``flush()``: the capped TopicTap's
+ticker) serialises and hands the queue to the server every 1/30 s, in order. Each hand-over
 to foxglove-sdk wakes its network thread, which costs tens of microseconds of CPU when it comes
 alone between two plant steps, and a few when it comes in a burst (benchmarks/views.py).
 """
@@ -63,7 +64,8 @@ class FoxgloveBridge:
 
     def __init__(self, *, host: str = LOCALHOST, port: int = DEFAULT_PORT,
                  profile: Optional[dict] = None, geometry: Optional[Dict[str, float]] = None,
-                 name: str = "pneumatic_twins", scene_rate_hz: float = 20.0):
+                 name: str = "pneumatic_twins", scene_rate_hz: float = 20.0,
+                 sender_thread: bool = True):
         try:
             import foxglove
             from foxglove.websocket import Capability
@@ -97,9 +99,11 @@ class FoxgloveBridge:
         self._scene_next = 0.0
         self._queue = deque()
         self._stop = threading.Event()
-        self._sender = threading.Thread(target=self._send_loop, name="foxglove-view-sender",
-                                        daemon=True)
-        self._sender.start()
+        self._sender = None
+        if sender_thread:          # else the caller calls flush() (the tap's ticker does)
+            self._sender = threading.Thread(target=self._send_loop, name="foxglove-view-sender",
+                                            daemon=True)
+            self._sender.start()
         if profile is not None and profile.get("scene"):
             from foxglove.channels import SceneUpdateChannel
             self.scene_channel = SceneUpdateChannel(scene_topic(profile), context=self.context)
@@ -161,5 +165,7 @@ class FoxgloveBridge:
 
     def stop(self) -> None:
         self._stop.set()
-        self._sender.join(5.0)
+        if self._sender is not None:
+            self._sender.join(5.0)
+        self.flush()
         self.server.stop()

@@ -103,11 +103,13 @@ class FoxgloveViewNode(_ViewNode):
 
     def _start(self, max_rate):
         from .foxglove_bridge import FoxgloveBridge
+        capped = max_rate > 0      # the tap's ticker sends the queue: one thread, not two
         self.bridge = FoxgloveBridge(host=self.host, port=self.port, profile=self.profile,
-                                     geometry=self.geometry)
+                                     geometry=self.geometry, sender_thread=not capped)
         for name, type_name in self.topics:
             self.bridge.add_topic(name, type_name)
-        self.tap = TopicTap(self.node, self.topics, self.bridge.publish, max_rate)
+        self.tap = TopicTap(self.node, self.topics, self.bridge.publish, max_rate,
+                            on_tick=self.bridge.flush if capped else None)
         self.node.get_logger().info(f"Foxglove server: ws://{self.host}:{self.bridge.port}")
 
     def close(self):

@@ -43,16 +43,18 @@ def parse_topics_param(items) -> list:
 
 class TopicTap:
     """Subscribe ``node`` to ``topics`` [(name, type_name)]; ``sink(topic, t_ns, msg)`` per message
-    passed (every one, or at most ``max_rate_hz`` per topic per wall second); ``close()`` stops the
-    gates' ticker."""
+    passed (every one, or at most ``max_rate_hz`` per topic per wall second); with a cap the
+    gates' ticker also calls ``on_tick()`` each time it opens them (the Foxglove bridge sends its
+    queue then: one thread for both); ``close()`` stops the ticker."""
 
     def __init__(self, node, topics: Iterable[Tuple[str, str]], sink: Callable,
-                 max_rate_hz: float = 0.0, qos_depth: int = 10):
+                 max_rate_hz: float = 0.0, qos_depth: int = 10, on_tick: Callable = None):
         self.node = node
         self.topics = list(topics)
         self.max_rate_hz = float(max_rate_hz or 0.0)
         self._gates = []
         self._stop = threading.Event()
+        self._on_tick = on_tick
         clock = node.get_clock()
         for name, type_name in self.topics:
             node.create_subscription(class_for(type_name), name,
@@ -80,9 +82,12 @@ class TopicTap:
     def _tick(self):
         period = 1.0 / self.max_rate_hz
         gates = self._gates
+        on_tick = self._on_tick
         while not self._stop.wait(period):
             for g in gates:
                 g[0] = True
+            if on_tick is not None:
+                on_tick()
 
     def close(self) -> None:
         self._stop.set()
