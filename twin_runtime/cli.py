@@ -290,15 +290,12 @@ def run_graph(args, out=None, err=None) -> int:
 
 
 def _live_view(built, args, err, rate_factor):
-    """``--live``: the Foxglove view node added to the graph (twin_runtime.views)."""
+    """``--live``: the Foxglove view node added to the graph (twin_runtime.views); the node warns
+    of a --host other than 127.0.0.1 and logs its address (INFO)."""
     from .views.cli import attach_view
-    from .views.errors import warn_host
     from .views.nodes import FoxgloveViewNode
-    warn_host(args.host, err)
-    view = attach_view(built, FoxgloveViewNode, host=args.host, port=args.port,
+    return attach_view(built, FoxgloveViewNode, host=args.host, port=args.port,
                        name="foxglove_view", rate_factor=rate_factor)
-    print(f"Foxglove server: ws://{args.host}:{view.bridge.port}", file=err, flush=True)
-    return view
 
 
 def _json_default(obj):

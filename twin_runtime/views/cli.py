@@ -171,8 +171,8 @@ def cmd_view(args) -> int:
     from ..cli import fail_line, is_bag_dir
     from .synoptic_server import SynopticServer
     try:
-        warn_host(args.host)
         if is_bag_dir(args.target):
+            warn_host(args.host)           # live, the synoptic node says it
             from .synoptic_data import BagData
             data = BagData(args.target)
             with _Signals() as sig:
