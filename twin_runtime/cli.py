@@ -3,7 +3,9 @@
     pneumatic-twins run GRAPH [--params FILE]... [--set node.key=value]... [--duration S]
                         [--record DIR] [--topics T...] [--rate-factor X] [--json] [--quiet]
                         [--stop-node NAME@T_S]...
+                        [--live [--port 8765] [--host H]]
     pneumatic-twins bag info DIR
+    pneumatic-twins bag view BAG [--port 8765] [--host H] [--rate-factor X]
     pneumatic-twins nodes
 
 Twins add their own subcommands through the entry point group ``pneumatic_twins.cli``: a function
@@ -125,9 +127,9 @@ def _add_run(sub) -> None:
                         "metadata.yaml and .mcap files) instead of refusing")
     p.add_argument("--topics", metavar="T", nargs="+",
                    help="record only these topics (default: every topic)")
-    p.add_argument("--rate-factor", metavar="X", type=positive_float,
+    p.add_argument("--rate-factor", metavar="X", type=nonneg_float,
                    help="pace the run at X simulated seconds per wall second (default: as fast "
-                        "as possible)")
+                        "as possible, or 1 with --live; 0: as fast as possible)")
     p.add_argument("--json", action="store_true",
                    help="print one JSON summary object as the last line of stdout")
     p.add_argument("--quiet", action="store_true",
@@ -137,6 +139,12 @@ def _add_run(sub) -> None:
                    help="remove node NAME from the graph at sim time T_S seconds (its timers, "
                         "subscriptions and publishers stop; e.g. a controller failing mid-trip: "
                         "--stop-node aeromovel_trip_sequencer@30); repeatable")
+    p.add_argument("--live", action="store_true",
+                   help="serve the run to Foxglove as it happens: a Foxglove WebSocket server "
+                        "with every topic (ros2msg + CDR) and the twin's 3D scene, paced at "
+                        "--rate-factor (default 1)")
+    from .views.cli import add_server_args
+    add_server_args(p, 8765, "Foxglove server (--live)")
     p.set_defaults(func=cmd_run)
 
 
@@ -216,6 +224,8 @@ def run_graph(args, out=None, err=None) -> int:
         raise ParameterError("--topics selects what --record records: give --record DIR too")
     if getattr(args, "overwrite", False) and not args.record:
         raise ParameterError("--overwrite replaces the bag of --record: give --record DIR too")
+    if not getattr(args, "live", True) and (args.port != 8765 or args.host != "127.0.0.1"):
+        raise ParameterError("--port and --host are the Foxglove server's: give --live too")
     spec = load_graph(args.graph)
     duration = args.duration if args.duration is not None else spec.duration_s
     if duration is None:
@@ -243,13 +253,21 @@ def run_graph(args, out=None, err=None) -> int:
             missing = [t for t in args.topics if t not in g.message_counts()]
             for t in missing:
                 print(f"warning: --topics: no node publishes '{t}'", file=err)
+    rate_factor = args.rate_factor or None         # 0: as fast as possible
+    view = None
+    if getattr(args, "live", False):
+        if args.rate_factor is None:
+            rate_factor = 1.0
+        view = _live_view(built, args, err, rate_factor)
     status = 0
     wall0 = time.perf_counter()
     try:
         with _Interrupt(g) as intr:
             try:
-                g.run(until_ns, rate_factor=args.rate_factor, progress=bar.update)
+                g.run(until_ns, rate_factor=rate_factor, progress=bar.update)
             finally:
+                if view is not None:
+                    view.close()
                 bar.finish()
                 flush_all(g.nodes)      # the counts of throttled warnings not said yet
                 if recorder is not None:
@@ -287,6 +305,15 @@ def run_graph(args, out=None, err=None) -> int:
         _print_text(result, out, extra)
     out.flush()
     return status
+
+
+def _live_view(built, args, err, rate_factor):
+    """``--live``: the Foxglove view node added to the graph (twin_runtime.views); the node warns
+    of a --host other than 127.0.0.1 and logs its address (INFO)."""
+    from .views.cli import attach_view
+    from .views.nodes import FoxgloveViewNode
+    return attach_view(built, FoxgloveViewNode, host=args.host, port=args.port,
+                       name="foxglove_view", rate_factor=rate_factor)
 
 
 def _json_default(obj):
@@ -362,6 +389,8 @@ def _add_bag(sub) -> None:
     r.add_argument("--keep-original", action="store_true",
                    help="keep the cut file as <file>.orig next to the new one")
     r.set_defaults(func=cmd_bag_recover)
+    from .views.cli import add_bag_view
+    add_bag_view(bsub)
 
 
 def cmd_bag_recover(args) -> int:
