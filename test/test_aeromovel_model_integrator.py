@@ -1,16 +1,19 @@
-"""The compiled plant integrator (model/integrator.py) against the Python ZohStepper it copies."""
+"""The Aeromovel plant on twin_numerics' one ROS34PW2 loop (PlantSimulator), against an independent
+tight Radau solution, and the loop's rules on the path the plant runs (compiled where numba is)."""
 import math
 
 import numpy as np
 import pytest
+from scipy.integrate import solve_ivp
 
-from aeromovel_twin.model.integrator import PlantIntegrator
 from aeromovel_twin.model.params import AeromovelParams
 from aeromovel_twin.model.plant import Inputs, compile_constants, input_tuple, rhs
 from aeromovel_twin.model.simulator import JAC_INPUT_TOL, PlantSimulator
 from aeromovel_twin.model.state import DEFAULT_ATOL, S, initial_state
-from twin_numerics import jit
-from twin_numerics.stepper import ZohStepper
+from twin_numerics import jit, stepper
+
+TICK = 0.05
+N_TICKS = 600
 
 
 def _inputs(k):
@@ -25,56 +28,115 @@ def _inputs(k):
     return Inputs(va1=1.0, va2=1.0, ppu_mode="off", brake_pressure_pa=min(4e6, 2e4 * (k - 500)))
 
 
-def test_compiled_plant_integrator_matches_the_python_stepper_step_for_step():
+@pytest.fixture(scope="module")
+def radau_reference():
+    """The state at every tick from scipy's Radau (rtol 1e-10, atol = DEFAULT_ATOL / 1e4) across
+    the same zero-order-hold intervals: an independent implicit Runge-Kutta method, ~1e4 times
+    tighter than the twin."""
     p = AeromovelParams()
     c = compile_constants(p)
-    x0 = initial_state(p)
-    fast = PlantIntegrator(c, 0.0, x0, rtol=1e-6, atol=DEFAULT_ATOL, jac_input_tol=JAC_INPUT_TOL)
-    ref = ZohStepper(rhs, 0.0, x0, c, rtol=1e-6, atol=DEFAULT_ATOL, state_as="list",
-                     autonomous=True, jac_input_tol=JAC_INPUT_TOL, h_input_change=True)
-    worst = 0.0
-    first_apart = None
-    for k in range(600):
+    x = np.array(initial_state(p))
+    atol = np.asarray(DEFAULT_ATOL) * 1e-4
+    out = []
+    for k in range(N_TICKS):
         U = input_tuple(_inputs(k))
-        t = 0.05 * (k + 1)
-        a = fast.advance(t, U)
-        b = ref.advance(t, U)
-        if k % 4 == 0:          # the outputs' derivative handed over, as PlantSimulator does
-            fast.provide_derivative(U, rhs(t, list(a), U, c))
-            ref.provide_derivative(U, rhs(t, list(b), U, c))
-        if first_apart is None and fast.stats != ref.stats:
-            first_apart = k
-        sc = np.asarray(DEFAULT_ATOL) + 1e-6 * np.abs(b)
-        worst = max(worst, float(np.max(np.abs(a - b) / sc)))
-    assert fast.t == ref.t
-    # the same algorithm: the same steps, rejections, Jacobians and LUs through the propulsion
-    # (measured: identical for the first 502 ticks); once the brake locks the wheels, a step-size
-    # decision at a near tie can flip on the last bit of the error estimate (LAPACK's LU against
-    # the kernel's), and the two then take different but equally valid steps (measured 2269
-    # against 2111 steps, states 5.8 error-scale units apart)
-    assert first_apart is None or first_apart >= 300, first_apart
-    for key in ("steps", "rejected", "jac_evals", "lu_decompositions", "rhs_calls"):
-        assert abs(fast.stats[key] - ref.stats[key]) <= 0.15 * ref.stats[key], key
-    assert fast.stats["advance_calls"] == ref.stats["advance_calls"] == 600
-    assert fast.stats["steps"] > 600 and fast.stats["rejected"] > 0
-    # both within the tolerance of the same solution: apart by a few error-scale units at most
-    assert worst < 20.0, worst
-    assert abs(a[S.X] - b[S.X]) < 1e-4 and a[S.X] > 10.0
+        x = solve_ivp(lambda t, y: rhs(t, y, U, c), (TICK * k, TICK * (k + 1)), x, method="Radau",
+                      rtol=1e-10, atol=atol).y[:, -1]
+        out.append(x)
+    return np.array(out)
 
 
-@pytest.mark.skipif(not jit.ENABLED, reason="numba not importable: the Python stepper runs")
-def test_the_simulator_runs_the_compiled_integrator_where_numba_is_there():
+def _twin(ticks, scale=1.0):
+    """PlantSimulator's states at every tick, rtol and atol scaled by ``scale`` from the defaults."""
+    sim = PlantSimulator(rtol=1e-6 * scale, atol=tuple(a * scale for a in DEFAULT_ATOL))
+    return sim, np.array([sim.advance(TICK * (k + 1), _inputs(k)) for k in range(ticks)])
+
+
+def _error_scale_units(x, ref, scale=1.0):
+    """|x - ref| in units of the twin's error scale atol + rtol |ref|, per tick and state."""
+    return np.abs(x - ref) / (np.asarray(DEFAULT_ATOL) * scale + 1e-6 * scale * np.abs(ref))
+
+
+def test_the_plant_stepper_agrees_with_a_tight_radau_solution_tick_for_tick(radau_reference):
+    """600 ticks of valve moves, a PPU reversal and a brake application: every state at every
+    tick within 100 error-scale units (atol + rtol |x|) of Radau's: the global error of a
+    tolerance-controlled integration over ~2 000 steps (measured 28, in the push phase, where the
+    vehicle crosses the seals' stiction band); the position within 1 mm, ~10 atol (measured
+    0.12 mm)."""
+    sim, x = _twin(N_TICKS)
+    err = _error_scale_units(x, radau_reference)
+    assert err.max() < 100.0, (err.max(), np.unravel_index(err.argmax(), err.shape))
+    assert np.max(np.abs(x[:, S.X] - radau_reference[:, S.X])) < 1e-3
+    assert x[-1, S.X] > 10.0                              # it went somewhere
+    assert sim.stats["advance_calls"] == N_TICKS and sim.stats["rejected"] > 0
+
+
+def test_the_plant_stepper_converges_to_the_radau_solution_with_its_tolerances(radau_reference):
+    """Tolerance proportionality on the propulsion (300 ticks): rtol and atol 100 times tighter
+    make the largest deviation from Radau, in absolute units per state, at least 20 times smaller
+    (measured ~150 times for the pressures, ~200 for position and speed)."""
+    n = 300
+    _, loose = _twin(n)
+    _, tight = _twin(n, scale=1e-2)
+    ref = radau_reference[:n]
+    for i, name in enumerate(("x", "v", "w1", "w2", "p1al", "p2al", "pmt", "p0", "pm1", "p01")):
+        e_loose = np.max(np.abs(loose[:, i] - ref[:, i]))
+        e_tight = np.max(np.abs(tight[:, i] - ref[:, i]))
+        if e_loose > 10 * np.asarray(DEFAULT_ATOL)[i] * 1e-2:       # above the reference's noise
+            assert e_tight < e_loose / 20.0, (name, e_loose, e_tight)
+
+
+def test_the_simulator_runs_the_one_loop_compiled_where_numba_is_there():
+    """One loop: PlantSimulator's stepper is twin_numerics' ZohStepper, its loop the stepper's
+    closure compiled (a numba dispatcher over that very code) with numba, the closure itself
+    without it."""
     sim = PlantSimulator(AeromovelParams())
-    assert type(sim._stepper) is PlantIntegrator
+    assert type(sim._stepper) is stepper.ZohStepper
+    loop = sim._stepper.loop
+    code = getattr(loop, "py_func", loop).__code__
+    assert code is stepper._loop(None, None).__code__
+    assert hasattr(loop, "signatures") == jit.ENABLED
+
+
+def test_a_large_input_change_refreshes_the_jacobian_at_the_new_input():
+    """The rule ``jac_on_input_change`` on the plant's path: after an input move larger than
+    JAC_INPUT_TOL the next advance evaluates the Jacobian afresh, at the new input (the one the
+    stepper holds equals forward differences of the plant at the new input); a move within it
+    keeps the Jacobian. A short interval (one tiny accepted step) so that no rejection or age
+    refresh can stand in for the rule."""
+    sim = PlantSimulator()
+    u0 = Inputs(vp1=0.5, va1=1.0, ppu_mode="pull", blower_speed_radps=126.0)
+    sim.advance(2.0, u0)
+    sim.advance(2.0 + 1e-6, u0)          # a Jacobian held (an aged-out one is re-made here)
+    st = sim._stepper
+    j0 = st.stats["jac_evals"]
+    small = Inputs(vp1=0.5 + 0.5 * JAC_INPUT_TOL, va1=1.0, ppu_mode="pull", blower_speed_radps=126.0)
+    sim.advance(2.0 + 2e-6, small)
+    assert st.stats["jac_evals"] == j0
+    big = Inputs(vp1=1.0, va1=1.0, ppu_mode="push", blower_speed_radps=126.0)
+    x_start = np.array(sim.x)
+    rej = st.stats["rejected"]
+    sim.advance(2.0 + 3e-6, big)
+    assert st.stats["rejected"] == rej, "a rejection would refresh the Jacobian by itself"
+    assert st.stats["jac_evals"] == j0 + 1
+    # the held Jacobian is the plant's at (x_start, big): forward differences of rhs
+    c, U = compile_constants(sim.p), input_tuple(big)
+    f0 = np.array(rhs(0.0, x_start, U, c))
+    J = np.empty((len(x_start), len(x_start)))
+    for j in range(len(x_start)):
+        d = math.sqrt(np.finfo(float).eps) * max(abs(x_start[j]), 1000.0 * DEFAULT_ATOL[j])
+        xd = x_start.copy()
+        xd[j] += d
+        J[:, j] = (np.array(rhs(0.0, xd, U, c)) - f0) / (xd[j] - x_start[j])
+    np.testing.assert_allclose(st._J, J, rtol=1e-6, atol=1e-9 * np.abs(J).max())
 
 
 def test_a_non_finite_start_or_a_time_going_back_is_refused():
     p = AeromovelParams()
-    c = compile_constants(p)
     x0 = initial_state(p)
     x0[S.P1AL] = math.inf
-    with pytest.raises(ValueError, match="finite"):
-        PlantIntegrator(c, 0.0, x0, rtol=1e-6, atol=DEFAULT_ATOL)
-    fast = PlantIntegrator(c, 1.0, initial_state(p), rtol=1e-6, atol=DEFAULT_ATOL)
+    with pytest.raises(Exception, match="finite"):
+        PlantSimulator(p, x0=x0)
+    sim = PlantSimulator(p, t0=1.0)
     with pytest.raises(ValueError, match="before"):
-        fast.advance(0.5, input_tuple(Inputs()))
+        sim.advance(0.5, Inputs())

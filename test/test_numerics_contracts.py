@@ -30,17 +30,10 @@ ROBERTSON_FD = {"steps": 257, "rejected": 19, "rhs_calls": 1809, "jac_evals": 18
 #: the same with the analytic Jacobian (3 rhs calls fewer per Jacobian)
 ROBERTSON_JAC = {"steps": 257, "rejected": 19, "rhs_calls": 1266, "jac_evals": 181,
                  "lu_decompositions": 267}
-#: Robertson to t = 40 with method="ode23s" (a new Jacobian every step), FD / analytic Jacobian
-ROBERTSON_ODE23S_FD = {"steps": 1154, "rejected": 0, "rhs_calls": 6925, "jac_evals": 1154,
-                       "lu_decompositions": 1154}
-ROBERTSON_ODE23S_JAC = {"steps": 1155, "rejected": 0, "rhs_calls": 3466, "jac_evals": 1155,
-                        "lu_decompositions": 1155}
 #: non-autonomous x' = cos t + u over 10 ticks of 0.5 s, u stepping 0 -> 0.1 at t = 2.5 s,
 #: rtol 1e-8, atol 1e-10 (the time-derivative term and the Jacobian refresh on an input change)
 NONAUT_ROS34PW2 = {"steps": 1177, "rejected": 2, "rhs_calls": 4942, "jac_evals": 114,
                    "lu_decompositions": 305}
-NONAUT_ODE23S = {"steps": 1198, "rejected": 3, "rhs_calls": 4800, "jac_evals": 1198,
-                 "lu_decompositions": 1201}
 #: the Aeromovel open-loop round trip (simulate_trip defaults: tick 0.05 s, rtol 1e-6, 212.55 s):
 #: UPPER bounds only. The lead's analytic plant Jacobian changes rhs_calls and maybe jac_evals:
 #: update these figures then (and docs/testing.md).
@@ -88,12 +81,10 @@ def _rob_jac(t, y, u, p):
     return [[-0.04, 1e4 * y3, 1e4 * y2], [0.04, -1e4 * y3 - 6e7 * y2, -1e4 * y2], [0.0, 6e7 * y2, 0.0]]
 
 
-@pytest.mark.parametrize("method, jac, figures", [
-    ("ros34pw2", None, ROBERTSON_FD), ("ros34pw2", _rob_jac, ROBERTSON_JAC),
-    ("ode23s", None, ROBERTSON_ODE23S_FD), ("ode23s", _rob_jac, ROBERTSON_ODE23S_JAC)])
-def test_robertson_step_and_jacobian_counts(method, jac, figures):
+@pytest.mark.parametrize("jac, figures", [(None, ROBERTSON_FD), (_rob_jac, ROBERTSON_JAC)])
+def test_robertson_step_and_jacobian_counts(jac, figures):
     s = ZohStepper(_rob, 0.0, [1.0, 0.0, 0.0], None, rtol=1e-6, atol=[1e-8, 1e-14, 1e-6], jac=jac,
-                   state_as="list", method=method)
+                   state_as="list")
     s.advance(40.0, 0.0)
     _check(s.stats, figures)
     # Hairer & Wanner's reference solution at t = 40
@@ -107,12 +98,11 @@ def _cos(t, x, u, p):
     return [math.cos(t) + u]
 
 
-@pytest.mark.parametrize("method, figures", [("ros34pw2", NONAUT_ROS34PW2), ("ode23s", NONAUT_ODE23S)])
-def test_non_autonomous_problem_with_an_input_step_counts(method, figures):
-    s = ZohStepper(_cos, 0.0, [0.0], None, rtol=1e-8, atol=1e-10, method=method)
+def test_non_autonomous_problem_with_an_input_step_counts():
+    s = ZohStepper(_cos, 0.0, [0.0], None, rtol=1e-8, atol=1e-10)
     for k in range(1, 11):
         s.advance(0.5 * k, 0.1 if k > 5 else 0.0)
-    _check(s.stats, figures)
+    _check(s.stats, NONAUT_ROS34PW2)
     assert s.x[0] == pytest.approx(math.sin(5.0) + 0.1 * 2.5, abs=2e-6)
 
 

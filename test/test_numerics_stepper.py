@@ -139,49 +139,46 @@ def test_bad_arguments_are_clear_errors():
 
 
 # --------------------------------------------------------------------------- method properties
-def _fixed_step_error(method, jac, N):
-    """Global error at t = 1 of N fixed steps (private _step API), Jacobian from `jac`."""
+def _fixed_steps(f, x0, t_end, N, jac, autonomous=False):
+    """N equal ROS34PW2 steps to t_end through the stepper's own loop: h0 = h_max = t_end / N and
+    a tolerance no step can fail (rtol 1e3), a new Jacobian every step (jac_max_age 1)."""
+    h = t_end / N
+    s = ZohStepper(f, 0.0, x0, None, rtol=1e3, atol=1e3, jac=jac, h0=h, h_max=h, jac_max_age=1,
+                   autonomous=autonomous)
+    s.advance(t_end, 0.2)
+    assert s.stats["steps"] == N and s.stats["rejected"] == 0
+    return s
+
+
+def _fixed_step_error(jac, N):
+    """Global error at t = 1 of N fixed steps, Jacobian from `jac`."""
     def f(t, x, u, p):
         return [-x[0] * x[1] + math.sin(t), x[0] - 0.5 * x[1] ** 2 + u]
 
     ref = solve_ivp(lambda t, y: f(t, y, 0.2, None), (0.0, 1.0), [1.0, 0.5], method="DOP853",
                     rtol=1e-13, atol=1e-13).y[:, -1]
-    s = ZohStepper(f, 0.0, [1.0, 0.5], None, jac=jac, method=method)
-    s._have_u, s._u = True, 0.2
-    h = 1.0 / N
-    for _ in range(N):
-        s._eval_F0(0.2)
-        s._eval_jac(0.2)
-        xn, _ = s._step(s.t, h, s.t + h, 0.2)
-        s.x, s.t = xn, s.t + h
-    return np.abs(s.x - ref).max()
+    return np.abs(_fixed_steps(f, [1.0, 0.5], 1.0, N, jac).x - ref).max()
 
 
-@pytest.mark.parametrize("method,order", [("ros34pw2", 3), ("ode23s", 2)])
-def test_w_method_order_with_wrong_jacobian(method, order):
-    """W-method property: the order holds with a Jacobian that is plain wrong (so reuse is sound)."""
+def test_w_method_order_with_wrong_jacobian():
+    """W-method property: order 3 holds with a Jacobian that is plain wrong (so reuse is sound)."""
     exact = lambda t, x, u, p: [[-x[1], -x[0]], [1.0, -x[1]]]  # noqa: E731
     wrong = lambda t, x, u, p: [[0.3, 1.0], [-2.0, 0.1]]  # noqa: E731
     for jac in (exact, wrong):
-        e1, e2 = _fixed_step_error(method, jac, 20), _fixed_step_error(method, jac, 80)
+        e1, e2 = _fixed_step_error(jac, 20), _fixed_step_error(jac, 80)
         observed = math.log(e1 / e2) / math.log(4.0)
-        assert abs(observed - order) < 0.25, (jac, observed)
+        assert abs(observed - 3) < 0.25, (jac, observed)
 
 
-@pytest.mark.parametrize("method", ["ros34pw2", "ode23s"])
-def test_l_stable_one_huge_step(method):
+def test_l_stable_one_huge_step():
     """R(inf) = 0: one step with h*lambda = -1e12 damps the stiff mode completely; the adaptive
     integrator also gets through a stiff decay to its equilibrium."""
     lam = -1e12
-    s = ZohStepper(lambda t, x, u, p: [lam * x[0]], 0.0, [1.0], None, rtol=1e-3, atol=1e-6,
-                   method=method, jac=lambda t, x, u, p: [[lam]])
-    s._have_u, s._u = True, 0.0
-    s._eval_F0(0.0)
-    s._eval_jac(0.0)
-    xn, _ = s._step(0.0, 1.0, 1.0, 0.0)
-    assert abs(xn[0]) < 1e-9
+    s = _fixed_steps(lambda t, x, u, p: [lam * x[0]], [1.0], 1.0, 1, lambda t, x, u, p: [[lam]],
+                     autonomous=True)
+    assert abs(s.x[0]) < 1e-9
     s2 = ZohStepper(lambda t, x, u, p: [lam * (x[0] - u)], 0.0, [1.0], None, rtol=1e-3,
-                    atol=1e-6, method=method)
+                    atol=1e-6)
     assert s2.advance(1.0, 2.0)[0] == pytest.approx(2.0, rel=1e-6)
 
 
@@ -249,7 +246,7 @@ def test_per_state_atol_and_list_state_agree_with_radau():
     rhs, x0, atol = _pneumatic_like()
     ref = solve_ivp(lambda t, y: rhs(t, y, 1.0, None), (0.0, 2.0), x0, method="Radau",
                     rtol=1e-10, atol=[1e-4, 1e-4, 1e-10], dense_output=True)
-    for kw in ({}, {"state_as": "list"}, {"method": "ode23s"}):
+    for kw in ({}, {"state_as": "list"}):
         s = ZohStepper(rhs, 0.0, x0, None, rtol=1e-6, atol=atol, **kw)
         for k in range(40):
             x = s.advance(0.05 * (k + 1), 1.0)
@@ -316,9 +313,8 @@ def test_finite_difference_jacobian_matches_analytic():
     x = [1.3, 0.7, 0.4]
     for state_as in ("array", "list"):
         s = ZohStepper(f, 0.0, x, None, atol=1e-9, state_as=state_as, autonomous=True)
-        s._have_u, s._u = True, 0.2
-        s._eval_F0(0.2)
-        s._eval_jac(0.2)
+        s.advance(1e-9, 0.2)                 # one step, with the Jacobian at x
+        assert s.stats["jac_evals"] == 1
         np.testing.assert_allclose(s._J, jac(0.0, x, 0.2, None), rtol=1e-6, atol=1e-7)
 
 
@@ -386,8 +382,6 @@ def test_jac_input_tol_is_checked():
     for bad in (-0.1, float("nan")):
         with pytest.raises(ValueError, match="jac_input_tol"):
             ZohStepper(rhs, 0.0, x0, None, atol=atol, jac_input_tol=bad)
-    with pytest.raises(ValueError, match="W-method"):
-        ZohStepper(rhs, 0.0, x0, None, atol=atol, jac_input_tol=0.1, method="ode23s")
 
 
 @pytest.mark.parametrize("as_array", [False, True])
@@ -404,18 +398,17 @@ def test_a_bad_first_derivative_is_named_with_its_values(as_array):
         s.advance(1.0, 0.0)
 
 
-def test_ode23s_time_derivative_term_on_a_stiff_non_autonomous_problem():
-    """x' = -10 x + cos t: ode23s needs its h d f_t term (Shampine & Reichelt (3.1), (3.4)); with
-    it, 1 323 steps reach 5.3e-7 at rtol 1e-6 (measured 2026-12-16; bound +10 %), and the step
-    count grows as tol^(-1/3) (second order). A state-independent f would not show the term: it
-    cancels there."""
+def test_a_stiff_non_autonomous_problem_is_tolerance_proportional():
+    """x' = -10 x + cos t (autonomous=False: the h g gamma_i h f_t term of the stages, f_t by a
+    forward difference in t): the error at t = 10 s stays below the tolerance, and the step count
+    grows as tol^(-1/3) (the embedded estimate is O(h^3)): 100^(1/3) = 4.6 from 1e-4 to 1e-6
+    (measured 118 -> 600 steps: 5.1)."""
     f = lambda t, x, u, p: [-10.0 * x[0] + math.cos(t) + u]  # noqa: E731
     exact = (10.0 * math.cos(10.0) + math.sin(10.0)) / 101.0
     steps = {}
     for tol in (1e-4, 1e-6):
-        s = ZohStepper(f, 0.0, [0.0], None, rtol=tol, atol=tol * 1e-3, method="ode23s", autonomous=False)
+        s = ZohStepper(f, 0.0, [0.0], None, rtol=tol, atol=tol * 1e-3, autonomous=False)
         s.advance(10.0, 0.0)
         steps[tol] = s.stats["steps"]
-        assert abs(s.x[0] - exact) < 20.0 * tol * abs(exact) + 1e-9
-    assert steps[1e-6] <= 1.1 * 1323
-    assert 3.5 < steps[1e-6] / steps[1e-4] < 5.5
+        assert abs(s.x[0] - exact) < tol * abs(exact)      # measured 0.33 and 0.28 tol |x|
+    assert 3.5 < steps[1e-6] / steps[1e-4] < 6.0

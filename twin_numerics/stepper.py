@@ -1,6 +1,6 @@
 """ZohStepper: a stiff, error-controlled, linearly implicit one-step integrator for zero-order-hold inputs.
 
-Default method: ROS34PW2,
+Method: ROS34PW2,
     J. Rang and L. Angermann, "New Rosenbrock W-methods of order 3 for partial differential algebraic
     equations of index 1", BIT Numer. Math. 45:761-787, 2005 (method ROS34PW2),
 a 4-stage Rosenbrock-W method of order 3 with an embedded order-2 error estimate, L-stable and
@@ -11,14 +11,18 @@ REUSED across accepted steps and across advance() calls. It is re-evaluated only
     costing stability or accuracy; measured on Robertson's problem in docs/model-notes.md (numerics)),
   * when the input u differs from the previous call's (option ``jac_on_input_change``, default True),
   * after ``jac_max_age`` accepted steps (default 20).
-Alternative ``method="ode23s"``: the modified Rosenbrock 2(3) pair of MATLAB's ode23s
-(L. F. Shampine and M. W. Reichelt, "The MATLAB ODE Suite", SIAM J. Sci. Comput. 18(1):1-22, 1997,
-sec. 3.1; 2 rhs calls per step with FSAL); its error estimate needs the exact Jacobian, so it takes a
-new Jacobian every step by default.
-
 The step size is remembered across advance() calls (no restart per controller tick), the LU of
-W = I - h*gamma*J is reused while h and J are unchanged, and steps never pass t_end: the interval is
-split into equal steps no longer than the remembered step.
+W = I - h*gamma*J is reused while J is unchanged and h within 1e-6 of the LU's (the rounding of
+the tick grid), and steps never pass t_end: the interval is split into equal steps no longer than
+the remembered step.
+
+ONE loop (``_loop``) does the integration for every model: a closure over the model's rhs (and
+optional Jacobian), written in the subset of Python numba compiles. With ``compiled=True`` (the rhs
+a ``twin_numerics.jit.jitable`` function on float arrays, e.g. the Aeromovel plant) and numba there,
+the closure is compiled with the rhs inlined and cached on disk (``twin_numerics.jit.compiled``);
+otherwise (the anti-stall twin, any Python rhs, or no numba) the very same closure runs as Python.
+The class ``ZohStepper`` keeps what happens once per ``advance``: the checks, the input-change
+rules, the first step size and the error messages; the loop returns a status code.
 
 Usage::
 
@@ -30,25 +34,20 @@ Usage::
 has evaluated it anyway (e.g. for the plant's outputs): the next advance() with the same u takes it
 as its first stage, one rhs call fewer per interval.
 
-``rhs(t, x, u, p)`` returns dx/dt as a sequence of floats (list, tuple or numpy array). ``x`` is
-passed as a 1-D numpy float array by default, or as a list of Python floats with
-``state_as="list"`` (faster for scalar ``math`` code: Python floats are ~2x faster than numpy scalars).
-The rhs must not modify ``x``, and ``u`` must not be mutated in place between calls (pass a new
-object, or call ``invalidate_jacobian()``). ``jac(t, x, u, p)`` (optional) returns the n x n matrix
-d rhs / d x; without it, forward differences (n rhs calls).
+``rhs(t, x, u, p)`` returns dx/dt as a sequence of n floats (list, tuple or numpy array; a float64
+array when compiled). ``x`` is passed as a 1-D float64 array (do not modify it), or as a list of
+Python floats with ``state_as="list"`` (for scalar ``math`` code; not with ``compiled``). ``u`` must
+not be mutated in place between calls (pass a new object, or call ``invalidate_jacobian()``).
+``jac(t, x, u, p)`` (optional) returns the n x n matrix d rhs / d x; without it, forward
+differences (n rhs calls).
 """
 import math
 
 import numpy as np
-from scipy.linalg.lapack import dgetrf, dgetrs
 
-from twin_numerics.jit import jitable
+from twin_numerics import jit
 
-__all__ = ["ZohStepper"]
-
-# ode23s constants (Shampine & Reichelt 1997, sec. 3.1): d = 1/(2 + sqrt 2), e32 = 6 + sqrt 2.
-_D = 1.0 / (2.0 + math.sqrt(2.0))
-_E32 = 6.0 + math.sqrt(2.0)
+__all__ = ["ZohStepper", "split_step", "accepted_step", "rejected_step"]
 
 # ROS34PW2 (Rang & Angermann, BIT 45:761-787, 2005): 4 stages, order 3 (embedded 2), L-stable,
 # stiffly accurate, W-method (orders hold for any approximate Jacobian). Coefficients as published,
@@ -64,39 +63,48 @@ _R_GAMMA_IJ = np.array([[_R_G, 0.0, 0.0, 0.0],
                         [2.4212380706095346e-01, -1.2232505839045147e+00, 5.4526025533510214e-01, _R_G]])
 _R_B = np.array([2.4212380706095346e-01, -1.2232505839045147e+00, 1.5452602553351020e+00, _R_G])
 _R_BHAT = np.array([3.7810903145819369e-01, -9.6042292212423178e-02, 0.5, 2.1793326075422950e-01])
-# transformed form (Hairer & Wanner II, eq. IV.7.25): A = alpha Gamma^-1, C = diag(1/g) - Gamma^-1,
-# m = b Gamma^-1, and the error weights (b - bhat) Gamma^-1.
-_R_GINV = np.linalg.inv(_R_GAMMA_IJ)
-_R_A = np.tril(_R_ALPHA_IJ @ _R_GINV, -1)                       # rows: stage, cols: u_j weights
-_R_C = np.tril(np.diag(np.full(4, 1.0 / _R_G)) - _R_GINV, -1)
-_R_GC = _R_G * _R_C        # (I - h g J) u_i = h g f_i + g sum c_ij u_j  (both sides times h g)
-_R_M = _R_B @ _R_GINV
-_R_E = (_R_B - _R_BHAT) @ _R_GINV
-_R_ALPHA = _R_ALPHA_IJ.sum(axis=1).tolist()   # stage times alpha_i
-_R_GI = _R_GAMMA_IJ.sum(axis=1).tolist()      # gamma_i (f_t weights)
-_R_GI[3] = 0.0                                # exactly 0 in the method (stiffly accurate), rounding
-# the ROS34PW2 work matrix V (rows: u_1..u_4, x, f(stage), h f_t) and its coefficient rows
-_ROW_X, _ROW_F, _ROW_T = 4, 5, 6
-_R_ARG = np.zeros((4, 7))                     # stage arguments x + sum_j a_ij u_j
-_R_ARG[:, :4] = _R_A
-_R_ARG[:, _ROW_X] = 1.0
-_R_RHS = np.zeros((4, 7))                     # right-hand sides: g c_ij u_j (+ h g f_i, h g g_i h f_t)
-_R_RHS[:, :4] = _R_GC
-_R_OUT = np.zeros((4, 7))                     # x_new = x + m u, err = e u, x_new, x (times rtol)
-_R_OUT[0, :4] = _R_M
-_R_OUT[0, _ROW_X] = 1.0
-_R_OUT[1, :4] = _R_E
-_R_OUT[2] = _R_OUT[0]
-_R_OUT[3, _ROW_X] = 1.0
-_R_GI_ARR = np.array(_R_GI[:3] + [0.0])
-_EPS = np.finfo(float).eps
-_JAC_SAME = 1e-3          # relative Frobenius change below which a stall refresh was useless
-_JAC_REFRESH_FAC = 1.2  # refresh a stale Jacobian when the step cannot grow by more than this (measured)
+# transformed form (Hairer & Wanner II, eq. IV.7.25) multiplied by h g, in the stage vectors
+# u_i = h g (Gamma k)_i:  (I - h g J) u_i = h g f(t + alpha_i h, x + sum_j a_ij u_j)
+#                                           + g sum_j c_ij u_j + h g gamma_i h f_t,
+#                         x_new = x + sum_j m_j u_j,   err = sum_j e_j u_j,
+# with A = alpha Gamma^-1, C = diag(1/g) - Gamma^-1, m = b Gamma^-1, e = (b - bhat) Gamma^-1.
+_GINV = np.linalg.inv(_R_GAMMA_IJ)
+_A = np.ascontiguousarray(np.tril(_R_ALPHA_IJ @ _GINV, -1))                  # a_ij
+_GC = np.ascontiguousarray(_R_G * np.tril(np.diag(np.full(4, 1.0 / _R_G)) - _GINV, -1))   # g c_ij
+_M = np.ascontiguousarray(_R_B @ _GINV)                                      # m_j
+_E = np.ascontiguousarray((_R_B - _R_BHAT) @ _GINV)                          # e_j
+_ALPHA = np.ascontiguousarray(_R_ALPHA_IJ.sum(axis=1))                       # alpha_i (stage times)
+_GI = _R_GAMMA_IJ.sum(axis=1)                                               # gamma_i (f_t weights)
+_GI[3] = 0.0                         # exactly 0 in the method (stiffly accurate), not rounding
+_GI = np.ascontiguousarray(_GI)
+
+_EPS = float(np.finfo(float).eps)
 _SQRT_EPS = math.sqrt(_EPS)
-_ERR_EXPO = -1.0 / 3.0  # step-size exponent of both methods: the embedded estimate is O(h^3)
+_ERR_EXPO = -1.0 / 3.0    # step-size exponent: the embedded estimate is O(h^3)
+_JAC_SAME = 1e-3          # relative Frobenius change below which a stall refresh was useless
+_JAC_REFRESH_FAC = 1.2    # refresh a stale Jacobian when the step cannot grow by more than this (measured)
+_LU_RTOL = 1e-6           # an LU made for h serves h (1 +- 1e-6): the rounding of the tick grid
+
+# the loop's state: scalar slots (S, float64) and integer slots (I, int64)
+S_T, S_H, S_HCHANGE, S_LUH = range(4)
+N_S = 4
+(I_HAVE_F0, I_HAVE_J, I_JAC_FRESH, I_JAC_AGE, I_STALL_WAIT, I_STALL_BACKOFF, I_HAVE_JST,
+ I_HAVE_LU, I_LU_VER, I_JAC_VER, I_AFTER_CHANGE, I_HAVE_DFDT, I_STEPS, I_REJECTED, I_RHS, I_JACS,
+ I_LUS, I_ADVANCE) = range(18)
+N_I = 18
+
+# the loop's status codes
+OK, BAD_F0, BAD_JAC, UNDERFLOW, MAX_STEPS, CANNOT_STEP, SINGULAR = range(7)
+_MESSAGES = {
+    BAD_JAC: "non-finite Jacobian",
+    UNDERFLOW: "step size underflow",
+    MAX_STEPS: "more step attempts than max_steps in one advance()",
+    CANNOT_STEP: "cannot step: rhs or state non-finite in a trial step",
+    SINGULAR: "singular W = I - h g J",
+}
 
 
-# -- the step-size rules, shared with the compiled copy of the loop (aeromovel_twin/model/integrator.py)
+# -- the step-size rules
 def split_step(remaining, hp):
     """(h, last): the rest of the interval, remaining [s], in equal steps no longer than hp [s];
     last when one step finishes it."""
@@ -124,9 +132,283 @@ def rejected_step(h, errn, expo):
     return h * min(0.5, max(0.1, 0.8 * errn ** expo))
 
 
-split_step = jitable(split_step)
-accepted_step = jitable(accepted_step)
-rejected_step = jitable(rejected_step)
+# -- linear algebra and the method's combinations (n ~ 10: loops, no temporaries)
+def lu_factor(W, piv):
+    """In-place LU with partial pivoting of W (LAPACK dgetrf's algorithm); False if singular."""
+    n = W.shape[0]
+    for k in range(n):
+        p = k
+        big = abs(W[k, k])
+        for i in range(k + 1, n):
+            a = abs(W[i, k])
+            if a > big:
+                big = a
+                p = i
+        piv[k] = p
+        if big == 0.0:
+            return False
+        if p != k:
+            for j in range(n):
+                tmp = W[k, j]
+                W[k, j] = W[p, j]
+                W[p, j] = tmp
+        inv = 1.0 / W[k, k]
+        for i in range(k + 1, n):
+            W[i, k] *= inv
+            f = W[i, k]
+            if f != 0.0:
+                for j in range(k + 1, n):
+                    W[i, j] -= f * W[k, j]
+    return True
+
+
+def lu_solve(LU, piv, b):
+    """Solve (P L U) y = b in place of b (LU, piv from ``lu_factor``)."""
+    n = LU.shape[0]
+    for k in range(n):
+        p = piv[k]
+        if p != k:
+            tmp = b[k]
+            b[k] = b[p]
+            b[p] = tmp
+    for i in range(n):
+        s = b[i]
+        for j in range(i):
+            s -= LU[i, j] * b[j]
+        b[i] = s
+    for i in range(n - 1, -1, -1):
+        s = b[i]
+        for j in range(i + 1, n):
+            s -= LU[i, j] * b[j]
+        b[i] = s / LU[i, i]
+
+
+def _finite(v):
+    for i in range(v.shape[0]):
+        if not math.isfinite(v[i]):
+            return False
+    return True
+
+
+def _finite2(J):
+    for i in range(J.shape[0]):
+        if not _finite(J[i]):
+            return False
+    return True
+
+
+def _factor(h, J, LU, piv, S, I):
+    """LU of W = I - h g J into LU, reused while J is unchanged and h within _LU_RTOL of the LU's
+    (ROS34PW2 is a W-method: the LU made for h' = h (1 + e) is W for A = (h'/h) J); False if
+    singular."""
+    if I[I_HAVE_LU] == 1 and I[I_LU_VER] == I[I_JAC_VER] and (
+            S[S_LUH] == h or abs(S[S_LUH] - h) <= _LU_RTOL * h):
+        return True
+    n = J.shape[0]
+    hg = h * _R_G
+    for i in range(n):
+        for j in range(n):
+            LU[i, j] = -hg * J[i, j]
+        LU[i, i] += 1.0
+    I[I_LUS] += 1
+    I[I_HAVE_LU] = 0
+    if not lu_factor(LU, piv):
+        return False
+    I[I_HAVE_LU] = 1
+    I[I_LU_VER] = I[I_JAC_VER]
+    S[S_LUH] = h
+    return True
+
+
+def _stage(LU, piv, f, K, s, hg, hght, dfdt, I):
+    """Stage s: u_s from (I - h g J) u_s = h g f + sum_j g c_sj u_j (+ h g gamma_s h f_t), into
+    row s of K (f: the rhs at the stage argument; hght = h g h, used when I[I_HAVE_DFDT])."""
+    b = K[s]
+    n = b.shape[0]
+    t_term = I[I_HAVE_DFDT] == 1 and _GI[s] != 0.0
+    for i in range(n):
+        r = hg * f[i]
+        for j in range(s):
+            r += _GC[s, j] * K[j, i]
+        if t_term:
+            r += hght * _GI[s] * dfdt[i]
+        b[i] = r
+    lu_solve(LU, piv, b)
+
+
+def _stage_argument(X, K, s, arg):
+    """arg = x + sum_{j < s} a_sj u_j."""
+    for i in range(X.shape[0]):
+        a = X[i]
+        for j in range(s):
+            a += _A[s, j] * K[j, i]
+        arg[i] = a
+
+
+def _combine(X, K, atol, rtol, xn):
+    """x_new = x + sum m_j u_j into xn; returns the weighted RMS norm of err = sum e_j u_j
+    (scale atol + rtol max(|x|, |x_new|); nan if a stage is non-finite)."""
+    n = X.shape[0]
+    acc = 0.0
+    for i in range(n):
+        xi = X[i]
+        e = 0.0
+        for j in range(4):
+            xi += _M[j] * K[j, i]
+            e += _E[j] * K[j, i]
+        xn[i] = xi
+        q = e / (atol[i] + rtol * max(abs(X[i]), abs(xi)))
+        acc += q * q
+    return math.sqrt(acc / n)
+
+
+def _judge_stall_refresh(J, Jst, I, jac_max_age):
+    """After a Jacobian made by the stall rule: if it barely differs from the one it replaced (the
+    step was limited by accuracy, not by a stale J), back off (doubling) before the next stall
+    refresh; otherwise allow the next one at once."""
+    I[I_HAVE_JST] = 0
+    dd = 0.0
+    nn = 0.0
+    for i in range(J.shape[0]):
+        for j in range(J.shape[1]):
+            dd += (J[i, j] - Jst[i, j]) ** 2
+            nn += J[i, j] ** 2
+    if math.sqrt(dd) <= _JAC_SAME * math.sqrt(nn):
+        I[I_STALL_BACKOFF] = min(2 * I[I_STALL_BACKOFF], jac_max_age)
+        I[I_STALL_WAIT] = I[I_STALL_BACKOFF]
+    else:
+        I[I_STALL_BACKOFF] = 1
+        I[I_STALL_WAIT] = 0
+
+
+def _accept(h, hp, errn, t_new, xn, X, J, Jst, h_max, jac_max_age, S, I):
+    """Book an accepted step: state, step-size memory, the Jacobian's age and the stall rule."""
+    I[I_STEPS] += 1
+    S[S_T] = t_new
+    X[:] = xn
+    I[I_HAVE_F0] = 0            # re-evaluated at the next step (ROS34PW2 has no FSAL)
+    I[I_JAC_FRESH] = 0
+    I[I_JAC_AGE] += 1
+    S[S_H], fac_raw = accepted_step(h, hp, errn, _ERR_EXPO, h_max)
+    if I[I_AFTER_CHANGE] == 1:
+        I[I_AFTER_CHANGE] = 0
+        S[S_HCHANGE] = S[S_H]
+    I[I_STALL_WAIT] -= 1
+    if I[I_JAC_AGE] >= jac_max_age:
+        I[I_HAVE_J] = 0         # re-evaluated lazily at the start of the next step
+    elif fac_raw < _JAC_REFRESH_FAC and I[I_JAC_AGE] > 0 and I[I_STALL_WAIT] <= 0:
+        # the step cannot grow while using a stale Jacobian: the W-method may be losing
+        # stability/accuracy to the old J; refresh it (lazily, next step)
+        Jst[:, :] = J
+        I[I_HAVE_JST] = 1
+        I[I_HAVE_J] = 0
+
+
+def _no_jac(t, x, u, p):
+    return np.zeros((x.shape[0], x.shape[0]))
+
+
+for _f in (split_step, accepted_step, rejected_step, lu_factor, lu_solve, _finite, _finite2,
+           _factor, _stage, _stage_argument, _combine, _judge_stall_refresh, _accept, _no_jac):
+    jit.jitable(_f)
+del _f
+
+
+def _loop(rhs, jac):
+    """The integration loop over ``rhs(t, x, u, p)`` (and ``jac``, or forward differences): one
+    closure per model, compiled by ``twin_numerics.jit.compiled`` or run as Python."""
+
+    def advance(t_end, U, P, X, F0, J, Jst, dfdt, LU, piv, K, atol, rtol, h_max, jac_max_age,
+                max_steps, use_jac, autonomous, S, I):
+        """Integrate X from S[S_T] to t_end with U held (the module docstring's rules). Returns a
+        status code (OK or the failure); X, F0, J, Jst, dfdt, LU, piv, S, I updated in place."""
+        n = X.shape[0]
+        xn = np.empty(n)
+        arg = np.empty(n)
+        attempts = 0
+        while True:
+            t = S[S_T]
+            remaining = t_end - t
+            if remaining <= 0.0:
+                break
+            hp = min(S[S_H], h_max)
+            h, last = split_step(remaining, hp)
+            if h < 16.0 * _EPS * max(abs(t), 1e-3) and not last:
+                return UNDERFLOW
+            attempts += 1
+            if attempts > max_steps:
+                return MAX_STEPS
+            if I[I_HAVE_F0] == 0:           # f at the step's start, when not known (lazily)
+                I[I_RHS] += 1
+                F0[:] = rhs(t, X, U, P)
+                if not _finite(F0):
+                    return BAD_F0
+                I[I_HAVE_F0] = 1
+            if I[I_HAVE_J] == 0:            # the Jacobian, when not known (lazily)
+                I[I_JACS] += 1
+                if use_jac:
+                    J[:, :] = jac(t, X, U, P)
+                else:                       # forward differences, one rhs call per column
+                    I[I_RHS] += n
+                    arg[:] = X
+                    for j in range(n):
+                        d = _SQRT_EPS * max(abs(X[j]), 1000.0 * atol[j])
+                        xj = X[j] + d
+                        arg[j] = xj
+                        fj = rhs(t, arg, U, P)
+                        arg[j] = X[j]
+                        d = xj - X[j]       # the exactly representable increment
+                        for i in range(n):
+                            J[i, j] = (fj[i] - F0[i]) / d
+                if not _finite2(J):
+                    return BAD_JAC
+                I[I_HAVE_DFDT] = 0
+                if not autonomous:          # df/dt by a forward difference in t, with J
+                    dt = _SQRT_EPS * max(abs(t), 1.0)
+                    I[I_RHS] += 1
+                    ft = rhs(t + dt, X, U, P)
+                    for i in range(n):
+                        dfdt[i] = (ft[i] - F0[i]) / dt
+                    if _finite(dfdt):
+                        I[I_HAVE_DFDT] = 1
+                if I[I_HAVE_JST] == 1:
+                    _judge_stall_refresh(J, Jst, I, jac_max_age)
+                I[I_HAVE_J] = 1
+                I[I_JAC_FRESH] = 1
+                I[I_JAC_AGE] = 0
+                I[I_JAC_VER] += 1
+            t_new = t_end if last else t + h
+            if not _factor(h, J, LU, piv, S, I):
+                return SINGULAR
+            hg = h * _R_G
+            try:                            # one ROS34PW2 step: the stages in the rows of K
+                _stage(LU, piv, F0, K, 0, hg, hg * h, dfdt, I)
+                for s in range(1, 4):
+                    _stage_argument(X, K, s, arg)
+                    I[I_RHS] += 1
+                    _stage(LU, piv, rhs(t + _ALPHA[s] * h, arg, U, P), K, s, hg, hg * h, dfdt, I)
+                errn = _combine(X, K, atol, rtol, xn)
+            except Exception:  # noqa: BLE001 - a trial stage the rhs refuses: a rejection
+                errn = math.nan
+            if not (math.isfinite(errn) and _finite(xn)):
+                I[I_REJECTED] += 1
+                if last and h < 16.0 * _EPS * max(abs(t), 1e-3):
+                    return CANNOT_STEP
+                S[S_H] = 0.25 * h
+                if I[I_JAC_FRESH] == 0:
+                    I[I_HAVE_J] = 0
+            elif errn <= 1.0:
+                _accept(h, hp, errn, t_new, xn, X, J, Jst, h_max, jac_max_age, S, I)
+                if last:
+                    break
+            else:
+                I[I_REJECTED] += 1
+                S[S_H] = rejected_step(h, errn, _ERR_EXPO)
+                if I[I_JAC_FRESH] == 0:
+                    I[I_HAVE_J] = 0         # rejected with a stale Jacobian: refresh it
+        return OK
+
+    return advance
 
 
 def _freeze(u):
@@ -171,6 +453,13 @@ def _close(a, b, tol):
     return True
 
 
+def _list_state(f):
+    """f(t, x, u, p) called with x as a list of Python floats."""
+    if f is None:
+        return None
+    return lambda t, x, u, p: f(t, x.tolist(), u, p)
+
+
 class ZohStepper:
     """Stiff Rosenbrock-W (ROS34PW2) integrator that keeps step size and Jacobian between ZOH intervals.
 
@@ -188,46 +477,46 @@ class ZohStepper:
     h_max : optional largest step [s]; default unlimited (the advance() interval always clips).
     state_as : "array" (default) or "list": type of ``x`` handed to rhs/jac.
     jac_on_input_change : recompute the Jacobian when u changes between calls (default True).
+        With False a changed u only refreshes f(x); the W-method tolerates the stale Jacobian, and a
+        rejection or a stalled step size triggers the refresh (cheaper when u changes every tick by
+        small amounts: benchmarks/numerics.py).
+    jac_input_tol : with ``jac_on_input_change``, keep the Jacobian when every entry of a flat float
+        input (tuple/list) is within ``jac_input_tol * max(1, |u_i|)`` of the input the Jacobian was
+        evaluated for (default 0: any change refreshes it). A W-method keeps its order with an
+        approximate Jacobian, and the error control and the stall rule still guard the step (a
+        valve opening moved by a few per cent barely moves d f / d x).
     h_input_change : when u changes, start from no larger a step than the one proposed after the
         first accepted step following the previous input change (default False: the remembered
         step). A ZOH input that jumps every few ticks (a valve positioner) starts a fast transient
-        each time; the remembered cruise step would be rejected several times over (each
-        rejection with a stale Jacobian also refreshes it).
-    jac_input_tol : with ``jac_on_input_change``, keep the Jacobian when every entry of a flat float
-        input (tuple/list) is within ``jac_input_tol * max(1, |u_i|)`` of the input the Jacobian was
-        evaluated for (default 0: any change refreshes it). ROS34PW2 only: a W-method keeps its
-        order with an approximate Jacobian, and the error control and the stall rule still guard
-        the step (a valve opening moved by a few per cent barely moves d f / d x).
-        With False a changed u only refreshes f(x); the W-method tolerates the stale Jacobian, and a
-        rejection or a stalled step size triggers the refresh (cheaper when u changes every tick by
-        small amounts: 4.4 instead of 12 rhs calls per tick in benchmarks/numerics.py).
+        each time; the remembered cruise step would be rejected several times over.
     autonomous : if True the rhs does not depend explicitly on t, and the df/dt term of the
         Rosenbrock formula is skipped (saves one rhs call per Jacobian). Default False (estimated by
         a forward difference in t with the Jacobian).
-    jac_max_age : largest number of accepted steps a Jacobian is used for (default 20 for
-        ros34pw2: with an unlimited age the error stays within tolerance but drifts systematically,
-        see docs/model-notes.md (numerics); 1 for ode23s, whose error estimate needs the exact J).
-    method : "ros34pw2" (default) or "ode23s" (module docstring).
+    jac_max_age : largest number of accepted steps a Jacobian is used for (default 20: with an
+        unlimited age the error stays within tolerance but drifts systematically, see
+        docs/model-notes.md (numerics)).
     max_steps : largest number of step attempts in one advance() call (guard against stalls).
+    compiled : rhs (and jac) are ``twin_numerics.jit.jitable`` functions of float64 arrays that
+        return float64 arrays (u and p: types numba takes, e.g. a float tuple and a numpy record
+        array): with numba the loop is compiled with them inlined (cached on disk); without it
+        the same loop runs as Python.
 
-    Attributes: ``t`` [s], ``x`` (numpy array, do not modify), ``h`` (next proposed step, s),
-    ``stats`` dict: steps, rejected, rhs_calls, jac_evals, lu_decompositions, advance_calls.
+    Attributes: ``t`` [s], ``x`` (numpy array, do not modify), ``h`` (next proposed step, s, or
+    None before the first), ``stats`` dict: steps, rejected, rhs_calls, jac_evals,
+    lu_decompositions, advance_calls.
     """
 
     def __init__(self, rhs, t0, x0, p, *, rtol=1e-6, atol=1e-6, jac=None, h0=None, h_max=None,
                  state_as="array", jac_on_input_change=True, autonomous=False, max_steps=100000,
-                 jac_max_age=None, method="ros34pw2", jac_input_tol=0.0, h_input_change=False):
+                 jac_max_age=None, jac_input_tol=0.0, h_input_change=False, compiled=False):
         if not callable(rhs):
             raise TypeError("ZohStepper: rhs must be callable rhs(t, x, u, p)")
         if jac is not None and not callable(jac):
             raise TypeError("ZohStepper: jac must be callable jac(t, x, u, p) or None")
-        self.rhs = rhs
-        self.jac = jac
-        self.p = p
         t0 = float(t0)
         if not math.isfinite(t0):
             raise ValueError(f"ZohStepper: t0 = {t0!r}: accepted a finite time in s")
-        x = np.array(x0, dtype=float).ravel()
+        x = np.array(x0, dtype=np.float64).ravel()
         if x.size == 0:
             raise ValueError("ZohStepper: x0 is empty: accepted n >= 1 states")
         if not np.all(np.isfinite(x)):
@@ -238,111 +527,96 @@ class ZohStepper:
             raise ValueError(f"ZohStepper: rtol = {rtol!r}: accepted > 0")
         if rtol < 100 * _EPS:
             raise ValueError(f"ZohStepper: rtol = {rtol!r}: accepted >= {100 * _EPS:.1e}")
-        a = np.array(atol, dtype=float).ravel()
+        a = np.array(atol, dtype=np.float64).ravel()
         if a.size == 1:
             a = np.full(n, float(a[0]))
         if a.size != n:
             raise ValueError(f"ZohStepper: atol has {a.size} entries: accepted 1 or n = {n}")
         if not np.all((a > 0.0) & np.isfinite(a)):
             raise ValueError(f"ZohStepper: atol = {list(a)}: accepted > 0 per state")
-        if h_max is not None:
-            h_max = float(h_max)
-            if not h_max > 0.0:
-                raise ValueError(f"ZohStepper: h_max = {h_max!r}: accepted > 0 s")
+        h_max = math.inf if h_max is None else float(h_max)
+        if not h_max > 0.0:
+            raise ValueError(f"ZohStepper: h_max = {h_max!r}: accepted > 0 s")
         if h0 is not None:
             h0 = float(h0)
             if not h0 > 0.0:
                 raise ValueError(f"ZohStepper: h0 = {h0!r}: accepted > 0 s")
         if state_as not in ("array", "list"):
             raise ValueError(f"ZohStepper: state_as = {state_as!r}: accepted 'array' or 'list'")
-        self.n = n
-        self.t = t0
-        self.x = x
-        self.rtol = rtol
-        self.atol = a
-        self.h_max = h_max if h_max is not None else math.inf
-        self.h = h0  # next proposed step; None until estimated
-        self.state_as = state_as
-        self._as_list = state_as == "list"
-        self.jac_on_input_change = bool(jac_on_input_change)
+        if compiled and state_as != "array":
+            raise ValueError("ZohStepper: compiled=True takes state_as='array' (numba's arrays)")
         jac_input_tol = float(jac_input_tol)
         if not (jac_input_tol >= 0.0 and math.isfinite(jac_input_tol)):
             raise ValueError(f"ZohStepper: jac_input_tol = {jac_input_tol!r}: accepted >= 0")
-        if jac_input_tol > 0.0 and method != "ros34pw2":
-            raise ValueError("ZohStepper: jac_input_tol > 0 needs a W-method (method='ros34pw2')")
-        self.jac_input_tol = jac_input_tol
-        self._u_jac = None       # the input the current Jacobian was evaluated for
-        self.h_input_change = bool(h_input_change)
-        self._h_change = None    # step proposed after the first accepted step after an input change
-        self._after_change = False
-        self.autonomous = bool(autonomous)
-        self.max_steps = int(max_steps)
-        if method not in ("ros34pw2", "ode23s"):
-            raise ValueError(f"ZohStepper: method = {method!r}: accepted 'ros34pw2' or 'ode23s'")
-        self.method = method
-        if jac_max_age is None:
-            jac_max_age = 20 if method == "ros34pw2" else 1
-        self._step = self._step_ros34pw2 if method == "ros34pw2" else self._step_ode23s
-        self._lu_rtol = 1e-6 if method == "ros34pw2" else 0.0
-        self._expo = _ERR_EXPO
-        self._F_new = None
-        self.jac_max_age = int(jac_max_age)
-        if self.jac_max_age < 1:
+        jac_max_age = 20 if jac_max_age is None else int(jac_max_age)
+        if jac_max_age < 1:
             raise ValueError(f"ZohStepper: jac_max_age = {jac_max_age!r}: accepted an int >= 1")
-        self.stats = {"steps": 0, "rejected": 0, "rhs_calls": 0, "jac_evals": 0,
-                      "lu_decompositions": 0, "advance_calls": 0}
+        if state_as == "list":
+            rhs, jac = _list_state(rhs), _list_state(jac)
+        self._rhs = rhs
+        self._use_jac = jac is not None
+        jac = jac if jac is not None else _no_jac
+        #: the loop (a numba dispatcher when compiled with numba, else the Python closure)
+        self.loop = jit.compiled(_loop, rhs, jac) if compiled else _loop(rhs, jac)
+        self.p = p
+        self.n = n
+        self.rtol = rtol
+        self.atol = a
+        self.h_max = h_max
+        self.jac_on_input_change = bool(jac_on_input_change)
+        self.jac_input_tol = jac_input_tol
+        self.h_input_change = bool(h_input_change)
+        self.autonomous = bool(autonomous)
+        self.jac_max_age = jac_max_age
+        self.max_steps = int(max_steps)
+        self._X = x
+        self._F0 = np.zeros(n)
+        self._J = np.zeros((n, n))
+        self._Jst = np.zeros((n, n))
+        self._dfdt = np.zeros(n)
+        self._LU = np.zeros((n, n))
+        self._piv = np.zeros(n, dtype=np.int64)
+        self._K = np.zeros((4, n))
+        self._S = np.array([t0, math.nan if h0 is None else h0, math.nan, math.nan])
+        self._I = np.zeros(N_I, dtype=np.int64)
+        self._I[I_STALL_BACKOFF] = 1
         self._u = None
         self._have_u = False
-        self._F0 = None          # f(t, x, u) at the current state for the current u
-        self._J = None           # Jacobian (numpy n x n)
-        self._dfdt = None        # df/dt estimate or None (autonomous)
-        self._jac_fresh = False  # J evaluated at the current state
-        self._jac_version = 0
-        self._lu = None          # (lu, piv, h, jac_version)
-        self._eye = np.eye(n)
-        self._V = np.zeros((7, n))      # ROS34PW2 work matrix (see _step_ros34pw2)
-        self._Bc = _R_RHS.copy()
-        self._V_t = False               # row _ROW_T of V / column of _Bc nonzero
-        self._Out = _R_OUT.copy()
-        self._Out[2:] *= rtol           # the error scale's rtol folded into the output rows
-        self._ones = np.ones(n)
-        self._jac_age = 0
-        self._stall_wait = 0      # accepted steps before the stall rule may refresh J again
-        self._stall_backoff = 1
-        self._J_stalled = None    # the Jacobian replaced by a stall refresh (to judge it)
+        self._u_jac = None        # the input the Jacobian was evaluated for
 
-    # ------------------------------------------------------------------ helpers
-    def _f(self, t, x, u):
-        self.stats["rhs_calls"] += 1
-        # np.array(list, float) is ~5x faster than np.asarray(list, dtype=float) for n ~ 8
-        return np.array(self.rhs(t, x.tolist() if self._as_list else x, u, self.p), float)
+    @property
+    def t(self) -> float:
+        """Time [s]."""
+        return float(self._S[S_T])
 
-    def _eval_F0(self, u):
-        self.stats["rhs_calls"] += 1
-        self._set_F0(self.rhs(self.t, self.x.tolist() if self._as_list else self.x, u, self.p))
+    @property
+    def x(self):
+        """The state (numpy array; do not modify)."""
+        return self._X
 
-    def _set_F0(self, f):
-        """Check and store f(t, x, u) at the current state (a list or array of n floats)."""
-        if type(f) is list:
-            # sum() of a float list is ~10x cheaper than numpy calls; inf/nan propagate into it
-            if len(f) != self.n or not math.isfinite(sum(f)):
-                self._bad_F0(f)
-            self._F0 = np.array(f, float)
-            return
-        F0 = np.array(f, float)
-        if F0.shape != (self.n,) or not math.isfinite(F0.sum()):
-            self._bad_F0(F0)
-        self._F0 = F0
+    @property
+    def h(self):
+        """The next proposed step [s] (None before the first advance)."""
+        h = self._S[S_H]
+        return None if math.isnan(h) else float(h)
 
-    def _bad_F0(self, f):
-        F0 = np.array(f, float).ravel()
-        if F0.size != self.n:
-            raise ValueError(f"ZohStepper: rhs returned {F0.size} values: expected n = {self.n}")
-        if not np.all(np.isfinite(F0)):
+    @property
+    def stats(self) -> dict:
+        I = self._I
+        return {"steps": int(I[I_STEPS]), "rejected": int(I[I_REJECTED]),
+                "rhs_calls": int(I[I_RHS]), "jac_evals": int(I[I_JACS]),
+                "lu_decompositions": int(I[I_LUS]), "advance_calls": int(I[I_ADVANCE])}
+
+    def _checked_f(self, f):
+        """f (a sequence or array) as a float array of n finite entries; else the error naming it."""
+        F = np.array(f, dtype=np.float64).ravel()
+        if F.size != self.n:
+            raise ValueError(f"ZohStepper: rhs returned {F.size} values: expected n = {self.n}")
+        if not math.isfinite(F.sum()) and not np.all(np.isfinite(F)):
             raise FloatingPointError(
-                f"ZohStepper: non-finite derivative at t = {self.t:.9g} s: rhs returned {F0.tolist()} "
-                f"for x = {self.x.tolist()}")
-        self._F0 = F0      # finite entries whose sum overflowed
+                f"ZohStepper: non-finite derivative at t = {self.t:.9g} s: rhs returned "
+                f"{F.tolist()} for x = {self._X.tolist()}")
+        return F
 
     def provide_derivative(self, u, f):
         """Hand over f = rhs(t, x, u, p) evaluated by the caller at the current state (``.t``,
@@ -350,163 +624,31 @@ class ZohStepper:
         outputs: the next ``advance()`` with the same ``u`` uses it as its first stage instead of
         calling rhs again. Ignored when ``u`` differs from the last input (the next advance
         evaluates f anew). ``f`` must be exactly what rhs returns there (not counted in stats)."""
-        if self._have_u and self._F0 is None and _same(u, self._u):
-            self._set_F0(f)
-
-    def _eval_jac(self, u):
-        t, x, F0 = self.t, self.x, self._F0
-        self.stats["jac_evals"] += 1
-        if self.jac is not None:
-            xa = x.tolist() if self.state_as == "list" else x
-            J = np.array(self.jac(t, xa, u, self.p), dtype=float)
-            if J.shape != (self.n, self.n):
-                raise ValueError(f"ZohStepper: jac returned shape {J.shape}: expected "
-                                 f"({self.n}, {self.n})")
-        else:
-            # forward differences, one rhs call per column
-            # forward differences, one rhs call per column: row j of X is x + d_j e_j
-            n = self.n
-            d = _SQRT_EPS * np.maximum(abs(x), 1000.0 * self.atol)
-            X = x + np.diag(d)
-            d = X.diagonal() - x           # exactly representable increments
-            rhs, p = self.rhs, self.p
-            rows = X.tolist() if self._as_list else X
-            self.stats["rhs_calls"] += n
-            Fd = np.array([rhs(t, rows[j], u, p) for j in range(n)], float)
-            if Fd.shape != (n, n):
-                raise ValueError(f"ZohStepper: rhs returned {Fd.shape[-1] if Fd.ndim > 1 else '?'} "
-                                 f"values: expected n = {n}")
-            J = ((Fd - F0) / d[:, None]).T
-        if not np.all(np.isfinite(J)):
-            raise FloatingPointError(
-                f"ZohStepper: non-finite Jacobian at t = {t:.9g} s for x = {x.tolist()}")
-        if self.autonomous:
-            self._dfdt = None
-        else:
-            dt = _SQRT_EPS * max(abs(t), 1.0)
-            self._dfdt = (self._f(t + dt, x, u) - F0) / dt
-            if not np.all(np.isfinite(self._dfdt)):
-                self._dfdt = None
-        Jold = self._J_stalled
-        if Jold is not None:
-            # was the stall refresh worth it? If J barely changed, the step was limited by
-            # accuracy, not by a stale J: back off (doubling) before the next stall refresh.
-            self._J_stalled = None
-            if np.linalg.norm(J - Jold) <= _JAC_SAME * np.linalg.norm(J):
-                self._stall_backoff = min(2 * self._stall_backoff, self.jac_max_age)
-                self._stall_wait = self._stall_backoff
-            else:
-                self._stall_backoff = 1
-                self._stall_wait = 0
-        self._J = J
-        self._u_jac = self._u
-        self._jac_fresh = True
-        self._jac_age = 0
-        self._jac_version += 1
-
-    def _factor(self, h, g):
-        """LU of W = I - h g J, cached while h and J are unchanged."""
-        lu = self._lu
-        if lu is not None and lu[3] == self._jac_version and (
-                lu[2] == h or abs(lu[2] - h) <= self._lu_rtol * h):
-            # ROS34PW2 is a W-method: W = I - h g A may use any A ~ J, and the LU made for a step
-            # h' = h (1 + e) is W for A = (h'/h) J; e <= 1e-6 only absorbs the rounding of the
-            # tick grid (k * 0.05 s). ode23s needs the exact matrix, so its tolerance is 0.
-            return lu[0], lu[1]
-        W = self._eye - (h * g) * self._J
-        luf, piv, info = dgetrf(W)
-        self.stats["lu_decompositions"] += 1
-        if info != 0:
-            raise np.linalg.LinAlgError(f"singular W = I - h d J (h = {h:.3g} s)")
-        self._lu = (luf, piv, h, self._jac_version)
-        return luf, piv
-
-    def _initial_h(self, span):
-        sc = self.atol + self.rtol * np.abs(self.x)
-        d0 = math.sqrt(np.mean((self.x / sc) ** 2))
-        d1 = math.sqrt(np.mean((self._F0 / sc) ** 2))
-        if d0 < 1e-5 or d1 < 1e-5:
-            h = 1e-6
-        else:
-            h = 0.01 * d0 / d1
-        return min(h, span, self.h_max)
+        if self._have_u and self._I[I_HAVE_F0] == 0 and _same(u, self._u):
+            self._F0[:] = self._checked_f(f)
+            self._I[I_HAVE_F0] = 1
 
     def invalidate_jacobian(self):
         """Force a Jacobian (and f) re-evaluation at the next step, e.g. after mutating u or p."""
-        self._jac_fresh = False
-        self._J = None
-        self._F0 = None
+        self._I[I_HAVE_J] = 0
+        self._I[I_HAVE_F0] = 0
 
-    # ------------------------------------------------------------------ one step, two methods
-    def _errnorm(self, x, xn, err):
-        sc = self.atol + self.rtol * np.maximum(np.abs(x), np.abs(xn))
-        e = err / sc
-        return math.sqrt(float(e.dot(e)) / self.n)
+    def prepare(self, u):
+        """Compile the loop (or load it from numba's cache) for inputs of u's type now, rather
+        than in the first ``advance``; nothing else changes."""
+        self.loop(self.t, u, self.p, self._X, self._F0, self._J, self._Jst, self._dfdt, self._LU,
+                  self._piv, self._K, self.atol, self.rtol, self.h_max, self.jac_max_age,
+                  self.max_steps, self._use_jac, self.autonomous, self._S.copy(), self._I.copy())
 
-    def _step_ode23s(self, t, h, t_new, u):
-        """One ode23s step (Shampine & Reichelt 1997, sec. 3.1); returns (x_new, error norm)."""
-        x, F0, f = self.x, self._F0, self._f
-        luf, piv = self._factor(h, _D)
-        hdT = None if self._dfdt is None else (h * _D) * self._dfdt
-        # (3.1) W k1 = F0 + h d T,  W = I - h d J
-        k1 = dgetrs(luf, piv, F0 if hdT is None else F0 + hdT)[0]
-        # (3.2) F1 = f(t + h/2, x + h/2 k1);  W (k2 - k1) = F1 - k1
-        F1 = f(t + 0.5 * h, x + (0.5 * h) * k1, u)
-        k2 = dgetrs(luf, piv, F1 - k1)[0] + k1
-        # (3.3) x_new = x + h k2;  F2 = f(t + h, x_new)
-        xn = x + h * k2
-        F2 = f(t_new, xn, u)
-        # (3.4) W k3 = F2 - e32 (k2 - F1) - 2 (k1 - F0) + h d T;  err = h/6 (k1 - 2 k2 + k3)
-        r = F2 - _E32 * (k2 - F1) - 2.0 * (k1 - F0)
-        k3 = dgetrs(luf, piv, r if hdT is None else r + hdT)[0]
-        err = (h / 6.0) * (k1 - 2.0 * k2 + k3)
-        self._F_new = F2 if math.isfinite(self._ones.dot(F2)) else None
-        return xn, self._errnorm(x, xn, err)
+    def _initial_h(self, span):
+        """The first step [s]: 1 % of |x| / |f| in the error scale's norm (Hairer & Wanner I,
+        II.4), 1e-6 s when either is tiny; at most the interval and h_max."""
+        sc = self.atol + self.rtol * np.abs(self._X)
+        d0 = math.sqrt(np.mean((self._X / sc) ** 2))
+        d1 = math.sqrt(np.mean((self._F0 / sc) ** 2))
+        h = 1e-6 if (d0 < 1e-5 or d1 < 1e-5) else 0.01 * d0 / d1
+        return min(h, span, self.h_max)
 
-    def _step_ros34pw2(self, t, h, t_new, u):
-        """One ROS34PW2 step (Rang & Angermann 2005) in the transformed form of Hairer & Wanner II,
-        eq. (IV.7.25) multiplied by h g:
-            (I - h g J) u_i = h g f(t + alpha_i h, x + sum_j a_ij u_j) + g sum_j c_ij u_j
-                              + h g gamma_i h f_t,
-            x_new = x + sum_j m_j u_j,   err = sum_j (m_j - mhat_j) u_j.
-        Returns (x_new, weighted RMS error norm).
-
-        Hot path (n ~ 10: numpy's cost is per call, not per element): the stage vectors live in
-        the rows of one work matrix V = [u_1..u_4, x, f_i, h f_t] (``_ROW_*``), so every right-hand
-        side and stage argument above is a single row-vector product with a coefficient row
-        (``_R_ARG``, ``_R_RHS``, ``_R_OUT``: the same coefficients), and each solve is one dgetrs."""
-        luf, piv = self._factor(h, _R_G)
-        hg = h * _R_G
-        V = self._V
-        V[_ROW_X] = self.x
-        Bc = self._Bc
-        Bc[:, _ROW_F] = hg
-        dfdt = self._dfdt
-        if dfdt is not None:
-            V[_ROW_T] = dfdt
-            Bc[:, _ROW_T] = (hg * h) * _R_GI_ARR
-            self._V_t = True
-        elif self._V_t:           # row and coefficients of h f_t to zero (autonomous: always)
-            V[_ROW_T] = 0.0
-            Bc[:, _ROW_T] = 0.0
-            self._V_t = False
-        V[_ROW_F] = self._F0
-        V[0] = dgetrs(luf, piv, Bc[0].dot(V))[0]
-        rhs, p, st = self.rhs, self.p, self.stats
-        as_list = self._as_list
-        Ac = _R_ARG
-        for i in (1, 2, 3):
-            xi = Ac[i].dot(V)
-            st["rhs_calls"] += 1
-            V[_ROW_F] = rhs(t + _R_ALPHA[i] * h, xi.tolist() if as_list else xi, u, p)
-            V[i] = dgetrs(luf, piv, Bc[i].dot(V))[0]
-        R = self._Out.dot(V)       # rows: x_new, err, rtol x_new, rtol x
-        xn = R[0]
-        A = abs(R[2:])
-        e = R[1] / (np.maximum(A[0], A[1]) + self.atol)   # err / (atol + rtol max(|x|, |x_new|))
-        return xn, math.sqrt(e.dot(e) / self.n)
-
-    # ------------------------------------------------------------------ main
     def advance(self, t_end, u):
         """Integrate from self.t to t_end [s] with input u held constant; return a copy of x(t_end).
 
@@ -514,102 +656,45 @@ class ZohStepper:
         derivative becomes non-finite or the step size underflows.
         """
         t_end = float(t_end)
+        S, I = self._S, self._I
         if not math.isfinite(t_end):
             raise ValueError(f"ZohStepper.advance: t_end = {t_end!r}: accepted a finite time in s")
-        if t_end < self.t:
-            raise ValueError(f"ZohStepper.advance: t_end = {t_end!r} s is before t = {self.t!r} s")
-        st = self.stats
-        st["advance_calls"] += 1
+        if t_end < S[S_T]:
+            raise ValueError(f"ZohStepper.advance: t_end = {t_end!r} s is before t = {S[S_T]!r} s")
+        I[I_ADVANCE] += 1
         if not self._have_u or not _same(u, self._u):
-            if self._have_u and self.jac_on_input_change and not (
-                    self.jac_input_tol > 0.0 and self._J is not None
-                    and _close(u, self._u_jac, self.jac_input_tol)):
-                self._J = None
-            if self._have_u and self.h_input_change:
-                if self._h_change is not None and self.h is not None:
-                    self.h = min(self.h, self._h_change)
-                self._after_change = True
-            self._F0 = None
+            if self._have_u:
+                if self.jac_on_input_change and not (
+                        self.jac_input_tol > 0.0 and I[I_HAVE_J] == 1
+                        and _close(u, self._u_jac, self.jac_input_tol)):
+                    I[I_HAVE_J] = 0
+                if self.h_input_change:
+                    if not (math.isnan(S[S_HCHANGE]) or math.isnan(S[S_H])):
+                        S[S_H] = min(S[S_H], S[S_HCHANGE])
+                    I[I_AFTER_CHANGE] = 1
+            I[I_HAVE_F0] = 0
             self._u = _freeze(u)
             self._have_u = True
-        if t_end == self.t:
-            return self.x.copy()
-        if self._F0 is None:
-            self._eval_F0(u)
-        if self._J is None:
-            self._eval_jac(u)
-        if self.h is None:
-            self.h = self._initial_h(t_end - self.t)
-
-        attempts = 0
-        fail_msg = None
-        while True:
-            t = self.t
-            remaining = t_end - t
-            if remaining <= 0.0:
-                break
-            hp = min(self.h, self.h_max)
-            h, last = split_step(remaining, hp)
-            h_min = 16.0 * _EPS * max(abs(t), 1e-3)
-            if h < h_min and not last:
-                raise FloatingPointError(
-                    f"ZohStepper: step size underflow (h = {h:.3g} s) at t = {t:.9g} s"
-                    + (f": {fail_msg}" if fail_msg else ""))
-            attempts += 1
-            if attempts > self.max_steps:
-                raise FloatingPointError(
-                    f"ZohStepper: more than {self.max_steps} step attempts in one advance() "
-                    f"at t = {t:.9g} s (h = {h:.3g} s)")
-
-            if self._F0 is None:
-                self._eval_F0(u)
-            if self._J is None:
-                self._eval_jac(u)
-            t_new = t_end if last else t + h
-            try:
-                xn, errn = self._step(t, h, t_new, u)
-                # any non-finite stage value reaches err (all error weights are nonzero)
-                ok = math.isfinite(errn) and math.isfinite(self._ones.dot(xn))
-                if not ok:
-                    fail_msg = "rhs or state non-finite in a trial step"
-            except (ArithmeticError, ValueError) as exc:
-                ok = False
-                fail_msg = f"rhs raised {type(exc).__name__}: {exc}"
-            if not ok:
-                st["rejected"] += 1
-                self._V[:4] = 0.0   # no non-finite stage value may linger in the work matrix
-                if last and h < 16.0 * _EPS * max(abs(t), 1e-3):
-                    raise FloatingPointError(
-                        f"ZohStepper: cannot step at t = {t:.9g} s: {fail_msg}")
-                self.h = 0.25 * h
-                if not self._jac_fresh:
-                    self._eval_jac(u)
-                continue
-
-            if errn <= 1.0:
-                st["steps"] += 1
-                self.t = t_new
-                self.x = xn
-                self._F0 = self._F_new  # FSAL (ode23s) or None (re-evaluated next step)
-                self._jac_fresh = False
-                self._jac_age += 1
-                self.h, fac_raw = accepted_step(h, hp, errn, self._expo, self.h_max)
-                if self._after_change:
-                    self._after_change = False
-                    self._h_change = self.h
-                self._stall_wait -= 1
-                if self._jac_age >= self.jac_max_age:
-                    self._J = None  # re-evaluated lazily at the start of the next step
-                elif fac_raw < _JAC_REFRESH_FAC and self._jac_age > 0 and self._stall_wait <= 0:
-                    # the step cannot grow while using a stale Jacobian: the W-method may be
-                    # losing stability/accuracy to the old J; refresh it (lazily, next step)
-                    self._J_stalled = self._J
-                    self._J = None
-                if last:
-                    break
-            else:
-                st["rejected"] += 1
-                self.h = rejected_step(h, errn, self._expo)
-                if not self._jac_fresh:
-                    self._eval_jac(u)
-        return self.x.copy()
+        if t_end == S[S_T]:
+            return self._X.copy()
+        if I[I_HAVE_F0] == 0 and (math.isnan(S[S_H]) or I[I_RHS] == 0):
+            # the first derivative here, checked with a message that names it, for the first step
+            I[I_RHS] += 1
+            self._F0[:] = self._checked_f(self._rhs(S[S_T], self._X, self._u, self.p))
+            I[I_HAVE_F0] = 1
+        if math.isnan(S[S_H]):
+            S[S_H] = self._initial_h(t_end - S[S_T])
+        jacs = I[I_JACS]
+        status = self.loop(t_end, self._u, self.p, self._X, self._F0, self._J, self._Jst,
+                               self._dfdt, self._LU, self._piv, self._K, self.atol, self.rtol,
+                               self.h_max, self.jac_max_age, self.max_steps, self._use_jac,
+                               self.autonomous, S, I)
+        if I[I_JACS] != jacs:
+            self._u_jac = self._u
+        if status == BAD_F0:
+            self._checked_f(self._rhs(S[S_T], self._X, self._u, self.p))    # raises with the values
+        if status != OK:
+            raise FloatingPointError(
+                f"ZohStepper: {_MESSAGES.get(status, 'non-finite derivative')} at t = {S[S_T]:.9g} s "
+                f"(h = {S[S_H]:.3g} s) for x = {self._X.tolist()}")
+        return self._X.copy()

@@ -26,6 +26,8 @@ import time
 import traceback
 from typing import List, Optional
 
+from twin_spec.switches import flag
+
 from .params import ParameterError
 
 EXIT_USER = 2
@@ -33,7 +35,7 @@ _SIGNAL_EXIT = {signal.SIGINT: 130, signal.SIGTERM: 143}
 
 
 def _debug() -> bool:
-    return os.environ.get("PNEUMATIC_TWINS_DEBUG", "") not in ("", "0")
+    return flag("PNEUMATIC_TWINS_DEBUG")
 
 
 def _number(text: str) -> float:

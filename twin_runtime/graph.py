@@ -45,6 +45,8 @@ from importlib import metadata as _md
 from pathlib import Path
 from typing import Any, Dict, List, Optional, Sequence, Tuple
 
+from twin_spec.switches import env
+
 from .params import (GraphError, ParameterError, ParamSet, model_error_to_parameter_error,
                      read_yaml, node_patterns_match, SET_SOURCE, parse_set,
                      check_wildcard_keys_declared)
@@ -107,7 +109,7 @@ def config_dirs() -> List[Path]:
     except ImportError:
         # the ament index by hand (what ament_index_python does): a colcon install sourced
         # without ROS 2 still finds its share directory
-        for prefix in filter(None, os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep)):
+        for prefix in filter(None, env("AMENT_PREFIX_PATH").split(os.pathsep)):
             marker = Path(prefix) / "share" / "ament_index" / "resource_index" / "packages"
             if (marker / PACKAGE).is_file():
                 dirs.append(Path(prefix) / "share" / PACKAGE / "config")

@@ -17,9 +17,10 @@ so a node that runs here also runs under ROS 2.
 from __future__ import annotations
 
 import array
-import os
 from collections.abc import Sequence, Set
 from collections import UserList
+
+from twin_spec.switches import flag
 
 __all__ = [
     "Float64", "Float64MultiArray", "MultiArrayLayout", "MultiArrayDimension", "Bool", "String",
@@ -253,7 +254,7 @@ PURE_MESSAGE_TYPES = (Float64, Float64MultiArray, MultiArrayLayout, MultiArrayDi
                       String, UInt8, Int32, Clock, Time, Header)
 
 USING_ROS = False
-if os.environ.get("PNEUMATIC_TWINS_PURE_MSGS", "") in ("", "0"):
+if not flag("PNEUMATIC_TWINS_PURE_MSGS"):
     try:  # the real classes, when ROS 2 is sourced
         from builtin_interfaces.msg import Time  # noqa: F811
         from rosgraph_msgs.msg import Clock  # noqa: F811

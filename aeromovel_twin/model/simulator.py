@@ -5,10 +5,10 @@
     sim.t, sim.x, sim.outputs(u)
 
 The parameters are compiled once into a ``CompiledPlant`` and inputs into a tuple (cached per Inputs
-object). With numba (twin_numerics.jit) the integration runs in ``integrator.PlantIntegrator``, the
-ZohStepper loop compiled together with the plant's equations; without it, in ZohStepper itself (the
-same steps; ``test_aeromovel_model_integrator.py``). Default tolerances: rtol 1e-6 and a per-state
-atol (``state.DEFAULT_ATOL``: 1e-4 m, 1e-6 m/s: below the 1e-4 m/s stiction band of the seals,
+object). The stepper is twin_numerics' one ROS34PW2 loop over the plant's equations
+(``ZohStepper(..., compiled=True)``): with numba compiled with ``plant.model`` inlined and cached on
+disk, without it the same loop as Python. Default tolerances: rtol 1e-6 and a per-state atol
+(``state.DEFAULT_ATOL``: 1e-4 m, 1e-6 m/s: below the 1e-4 m/s stiction band of the seals,
 1e-4 rad/s, 1 Pa).
 """
 from __future__ import annotations
@@ -18,12 +18,11 @@ import math
 from twin_numerics import jit
 from twin_numerics.stepper import ZohStepper
 
-from .integrator import PlantIntegrator, advance_kernel
 from .params import AeromovelParams, ParameterError
-from .plant import Inputs, _outputs_dict, compile_constants, input_tuple, model, rhs, rhs_and_outputs
+from .plant import Inputs, _outputs_dict, compile_constants, input_tuple, model
 from .state import DEFAULT_ATOL, STATE_NAMES, initial_state
 
-__all__ = ["PlantSimulator", "DEFAULT_ATOL"]
+__all__ = ["PlantSimulator", "DEFAULT_ATOL", "plant_rhs"]
 
 
 # A Jacobian is kept across input changes of up to 10 % of max(1, |u_i|) per input (ROS34PW2 is a
@@ -33,6 +32,15 @@ __all__ = ["PlantSimulator", "DEFAULT_ATOL"]
 # chamber-pressure transient, and the remembered cruise step (0.25 s) used to be rejected ~4
 # times per move. docs/performance.md (closed loop) has the figures.
 JAC_INPUT_TOL = 0.1
+
+
+def plant_rhs(t, x, U, C):
+    """dx/dt of ``plant.model`` (float64 array, state order) at state x (float64 array), input
+    tuple U (``input_tuple``) and constants C (``CompiledPlant.record``): the stepper's rhs."""
+    return model(x, U, C)[0]
+
+
+plant_rhs = jit.jitable(plant_rhs)
 
 
 class PlantSimulator:
@@ -52,14 +60,11 @@ class PlantSimulator:
         if not all(math.isfinite(v) for v in x0):
             raise ParameterError("x0", x0, "finite values")
         tol = JAC_INPUT_TOL if jac_input_tol is None else jac_input_tol
-        if jit.ENABLED:      # the compiled loop (integrator.py), the same steps as the one below
-            jit.say_compiling(advance_kernel, "the Aeromovel plant", "15-20 s")
-            self._stepper = PlantIntegrator(self.c, t0, x0, rtol=rtol, atol=atol, h_max=h_max,
-                                            jac_max_age=jac_max_age, jac_input_tol=tol)
-        else:
-            self._stepper = ZohStepper(rhs, t0, x0, self.c, rtol=rtol, atol=atol, h_max=h_max,
-                                       state_as="list", autonomous=True, jac_max_age=jac_max_age,
-                                       jac_input_tol=tol, h_input_change=True)
+        self._stepper = ZohStepper(plant_rhs, t0, x0, self.c.record, rtol=rtol, atol=atol,
+                                   h_max=h_max, autonomous=True, jac_max_age=jac_max_age,
+                                   jac_input_tol=tol, h_input_change=True, compiled=True)
+        jit.say_compiling(self._stepper.loop, "the Aeromovel plant", "15-20 s")
+        self._stepper.prepare(input_tuple(Inputs()))
         self._u_obj = None
         self._u_tup = None
 
@@ -95,13 +100,9 @@ class PlantSimulator:
         The same model evaluation gives dx/dt at the current state, which the stepper takes as
         the first stage of the next ``advance`` with the same u (one rhs call fewer per tick)."""
         U = self._tuple(u)
-        if jit.ENABLED:       # straight to the compiled model (U is input_tuple's float tuple)
-            d, o = model(self._stepper.x, U, self.c.record)
-            self._stepper.provide_derivative(U, d)
-            return _outputs_dict(o)
-        d, out = rhs_and_outputs(self._stepper.x, U, self.c)
+        d, o = model(self._stepper.x, U, self.c.record)
         self._stepper.provide_derivative(U, d)
-        return out
+        return _outputs_dict(o)
 
 
 def warm_up() -> float:
