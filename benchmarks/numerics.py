@@ -7,8 +7,11 @@ valve (opening u, the ZOH input) into a 0.1 m^3 distribution volume and on into 
 on both sides of a 10 t piston-driven vehicle, with orifices regularised by reg_root. Isothermal
 volumes: dp/dt = R T / V * sum(m_in) [Pa/s]. Eigenvalues span ~1e-2 .. ~1e4 1/s.
 The controller tick is 0.05 s over 240 s simulated (4800 advance() calls), as in the twin.
-Prints wall time, real-time factor, steps, rejections, Jacobians, LUs, rhs calls, the time per
-accepted step with and without the rhs, and the error against scipy Radau at rtol 1e-10.
+Prints CPU time (process time: the machine may be shared), real-time factor, steps, rejections,
+Jacobians, LUs, rhs calls, the time per accepted step with and without the rhs, and the error
+against scipy Radau at rtol 1e-10. The rhs is Python, so the stepper's loop runs as Python (the
+anti-stall twin's path; the Aeromovel plant runs the same loop compiled: benchmarks/aeromovel.py
+--breakdown, "model loop").
 """
 import math
 import sys
@@ -69,10 +72,10 @@ def run(mode, duration=240.0, tick=0.05, **kw):
     s = ZohStepper(rhs, 0.0, X0, None, rtol=kw.pop("rtol", 1e-6), atol=ATOL, state_as="list",
                    autonomous=True, **kw)
     nt = int(round(duration / tick))
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     for k in range(nt):
         s.advance((k + 1) * tick, u_of_tick(k, tick, mode))
-    return s, time.perf_counter() - t0
+    return s, time.process_time() - t0
 
 
 def reference(mode, duration, tick):
@@ -90,48 +93,46 @@ def main(argv):
     duration = 24.0 if quick else 240.0
     tick = 0.05
     xs = [float(v) for v in X0]
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     for _ in range(2000):
         rhs(0.0, xs, 0.5, None)
-    t_rhs = (time.perf_counter() - t0) / 2000
+    t_rhs = (time.process_time() - t0) / 2000
     print(f"rhs alone: {t_rhs * 1e6:.1f} us/call (n = 8, pure Python math)")
     print(f"duration {duration} s simulated, tick {tick} s ({int(duration / tick)} advance calls)")
-    hdr = ("mode", "method", "options", "wall s", "x real", "steps", "rej", "jac", "LU", "rhs",
+    hdr = ("mode", "options", "CPU s", "x real", "steps", "rej", "jac", "LU", "rhs",
            "us/step", "us/step-rhs")
-    print("%-10s %-9s %-22s %7s %7s %6s %4s %5s %5s %6s %8s %11s" % hdr)
+    print("%-10s %-22s %7s %7s %6s %4s %5s %5s %6s %8s %11s" % hdr)
     cases = [
-        ("piecewise", "ros34pw2", {}),
-        ("piecewise", "ode23s", {}),
-        ("every-tick", "ros34pw2", {}),
-        ("every-tick", "ros34pw2", {"jac_on_input_change": False}),
-        ("every-tick", "ode23s", {}),
-        ("piecewise", "ros34pw2", {"rtol": 1e-4}),
-        ("every-tick", "ros34pw2", {"rtol": 1e-4, "jac_on_input_change": False}),
+        ("piecewise", {}),
+        ("every-tick", {}),
+        ("every-tick", {"jac_on_input_change": False}),
+        ("piecewise", {"rtol": 1e-4}),
+        ("every-tick", {"rtol": 1e-4, "jac_on_input_change": False}),
     ]
     results = {}
-    for mode, method, opts in cases:
-        s, wall = run(mode, duration, tick, method=method, **dict(opts))
+    for mode, opts in cases:
+        s, wall = run(mode, duration, tick, **dict(opts))
         st = s.stats
         per = wall / max(st["steps"], 1)
         per_ex = (wall - st["rhs_calls"] * t_rhs) / max(st["steps"], 1)
         label = ",".join(f"{k}={v}" for k, v in opts.items()).replace("jac_on_input_change", "jac_on_u")
-        print("%-10s %-9s %-22s %7.3f %7.0f %6d %4d %5d %5d %6d %8.1f %11.1f" % (
-            mode, method, label or "-", wall, duration / wall, st["steps"], st["rejected"],
+        print("%-10s %-22s %7.3f %7.0f %6d %4d %5d %5d %6d %8.1f %11.1f" % (
+            mode, label or "-", wall, duration / wall, st["steps"], st["rejected"],
             st["jac_evals"], st["lu_decompositions"], st["rhs_calls"], per * 1e6, per_ex * 1e6))
-        results[(mode, method, tuple(sorted(opts.items())))] = s.x
+        results[(mode, tuple(sorted(opts.items())))] = s.x
     if quick:
         return
     for mode in ("piecewise", "every-tick"):
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         ref = reference(mode, duration, tick)
-        wall = time.perf_counter() - t0
-        print(f"[{mode}] Radau rtol 1e-10 restarted per tick: {wall:.1f} s wall; final state "
+        wall = time.process_time() - t0
+        print(f"[{mode}] Radau rtol 1e-10 restarted per tick: {wall:.1f} CPU s; final state "
               f"p1 = {ref[2]:.2f} Pa, s = {ref[6]:.4f} m, v = {ref[7]:.5f} m/s")
-        for (m, method, opts), x in results.items():
+        for (m, opts), x in results.items():
             if m != mode:
                 continue
             err = np.abs(x - ref)
-            print(f"   {method:9s} {dict(opts)!s:45s} max |dp| = {err[:6].max():.3g} Pa, "
+            print(f"   {dict(opts)!s:45s} max |dp| = {err[:6].max():.3g} Pa, "
                   f"|ds| = {err[6]:.3g} m, |dv| = {err[7]:.3g} m/s")
 
 

@@ -147,18 +147,21 @@ def lu_factor(W, piv):
         piv[k] = p
         if big == 0.0:
             return False
+        Wk = W[k]                       # row views: one index per element (cheaper as Python)
         if p != k:
+            Wp = W[p]
             for j in range(n):
-                tmp = W[k, j]
-                W[k, j] = W[p, j]
-                W[p, j] = tmp
-        inv = 1.0 / W[k, k]
+                tmp = Wk[j]
+                Wk[j] = Wp[j]
+                Wp[j] = tmp
+        inv = 1.0 / Wk[k]
         for i in range(k + 1, n):
-            W[i, k] *= inv
-            f = W[i, k]
+            Wi = W[i]
+            Wi[k] *= inv
+            f = Wi[k]
             if f != 0.0:
                 for j in range(k + 1, n):
-                    W[i, j] -= f * W[k, j]
+                    Wi[j] -= f * Wk[j]
     return True
 
 
@@ -172,15 +175,17 @@ def lu_solve(LU, piv, b):
             b[k] = b[p]
             b[p] = tmp
     for i in range(n):
+        row = LU[i]
         s = b[i]
         for j in range(i):
-            s -= LU[i, j] * b[j]
+            s -= row[j] * b[j]
         b[i] = s
     for i in range(n - 1, -1, -1):
+        row = LU[i]
         s = b[i]
         for j in range(i + 1, n):
-            s -= LU[i, j] * b[j]
-        b[i] = s / LU[i, i]
+            s -= row[j] * b[j]
+        b[i] = s / row[i]
 
 
 def _finite(v):
@@ -207,9 +212,11 @@ def _factor(h, J, LU, piv, S, I):
     n = J.shape[0]
     hg = h * _R_G
     for i in range(n):
+        Li = LU[i]
+        Ji = J[i]
         for j in range(n):
-            LU[i, j] = -hg * J[i, j]
-        LU[i, i] += 1.0
+            Li[j] = -hg * Ji[j]
+        Li[i] += 1.0
     I[I_LUS] += 1
     I[I_HAVE_LU] = 0
     if not lu_factor(LU, piv):
@@ -225,39 +232,46 @@ def _stage(LU, piv, f, K, s, hg, hght, dfdt, I):
     row s of K (f: the rhs at the stage argument; hght = h g h, used when I[I_HAVE_DFDT])."""
     b = K[s]
     n = b.shape[0]
-    t_term = I[I_HAVE_DFDT] == 1 and _GI[s] != 0.0
     for i in range(n):
-        r = hg * f[i]
-        for j in range(s):
-            r += _GC[s, j] * K[j, i]
-        if t_term:
-            r += hght * _GI[s] * dfdt[i]
-        b[i] = r
+        b[i] = hg * f[i]
+    for j in range(s):
+        c = _GC[s, j]
+        Kj = K[j]
+        for i in range(n):
+            b[i] += c * Kj[i]
+    if I[I_HAVE_DFDT] == 1 and _GI[s] != 0.0:
+        c = hght * _GI[s]
+        for i in range(n):
+            b[i] += c * dfdt[i]
     lu_solve(LU, piv, b)
 
 
 def _stage_argument(X, K, s, arg):
     """arg = x + sum_{j < s} a_sj u_j."""
-    for i in range(X.shape[0]):
-        a = X[i]
-        for j in range(s):
-            a += _A[s, j] * K[j, i]
-        arg[i] = a
+    n = X.shape[0]
+    for i in range(n):
+        arg[i] = X[i]
+    for j in range(s):
+        c = _A[s, j]
+        Kj = K[j]
+        for i in range(n):
+            arg[i] += c * Kj[i]
 
 
 def _combine(X, K, atol, rtol, xn):
     """x_new = x + sum m_j u_j into xn; returns the weighted RMS norm of err = sum e_j u_j
     (scale atol + rtol max(|x|, |x_new|); nan if a stage is non-finite)."""
     n = X.shape[0]
+    K0, K1, K2, K3 = K[0], K[1], K[2], K[3]
+    m0, m1, m2, m3 = _M[0], _M[1], _M[2], _M[3]
+    e0, e1, e2, e3 = _E[0], _E[1], _E[2], _E[3]
     acc = 0.0
     for i in range(n):
         xi = X[i]
-        e = 0.0
-        for j in range(4):
-            xi += _M[j] * K[j, i]
-            e += _E[j] * K[j, i]
-        xn[i] = xi
-        q = e / (atol[i] + rtol * max(abs(X[i]), abs(xi)))
+        xn_i = xi + m0 * K0[i] + m1 * K1[i] + m2 * K2[i] + m3 * K3[i]
+        e = e0 * K0[i] + e1 * K1[i] + e2 * K2[i] + e3 * K3[i]
+        xn[i] = xn_i
+        q = e / (atol[i] + rtol * max(abs(xi), abs(xn_i)))
         acc += q * q
     return math.sqrt(acc / n)
 
