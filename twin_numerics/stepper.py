@@ -638,8 +638,13 @@ class ZohStepper:
         outputs: the next ``advance()`` with the same ``u`` uses it as its first stage instead of
         calling rhs again. Ignored when ``u`` differs from the last input (the next advance
         evaluates f anew). ``f`` must be exactly what rhs returns there (not counted in stats)."""
-        if self._have_u and self._I[I_HAVE_F0] == 0 and _same(u, self._u):
-            self._F0[:] = self._checked_f(f)
+        if self._have_u and self._I[I_HAVE_F0] == 0 and (u is self._u or _same(u, self._u)):
+            F0 = self._F0
+            if len(f) != self.n:
+                self._checked_f(f)                      # raises naming the lengths
+            F0[:] = f
+            if not math.isfinite(F0.sum()) and not np.all(np.isfinite(F0)):
+                self._checked_f(f)                      # raises naming the values
             self._I[I_HAVE_F0] = 1
 
     def invalidate_jacobian(self):
@@ -676,7 +681,7 @@ class ZohStepper:
         if t_end < S[S_T]:
             raise ValueError(f"ZohStepper.advance: t_end = {t_end!r} s is before t = {S[S_T]!r} s")
         I[I_ADVANCE] += 1
-        if not self._have_u or not _same(u, self._u):
+        if u is not self._u and (not self._have_u or not _same(u, self._u)):
             if self._have_u:
                 if self.jac_on_input_change and not (
                         self.jac_input_tol > 0.0 and I[I_HAVE_J] == 1
