@@ -9,7 +9,7 @@ from scipy.integrate import solve_ivp
 from aeromovel_twin.model.params import AeromovelParams
 from aeromovel_twin.model.plant import Inputs, compile_constants, input_tuple, rhs
 from aeromovel_twin.model.simulator import JAC_INPUT_TOL, PlantSimulator
-from aeromovel_twin.model.state import DEFAULT_ATOL, S, initial_state
+from aeromovel_twin.model.state import DEFAULT_ATOL, STATE_NAMES, S, initial_state
 from twin_numerics import jit, stepper
 
 TICK = 0.05
@@ -79,7 +79,7 @@ def test_the_plant_stepper_converges_to_the_radau_solution_with_its_tolerances(r
     _, loose = _twin(n)
     _, tight = _twin(n, scale=1e-2)
     ref = radau_reference[:n]
-    for i, name in enumerate(("x", "v", "w1", "w2", "p1al", "p2al", "pmt", "p0", "pm1", "p01")):
+    for i, name in enumerate(STATE_NAMES):
         e_loose = np.max(np.abs(loose[:, i] - ref[:, i]))
         e_tight = np.max(np.abs(tight[:, i] - ref[:, i]))
         if e_loose > 10 * np.asarray(DEFAULT_ATOL)[i] * 1e-2:       # above the reference's noise

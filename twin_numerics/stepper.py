@@ -87,7 +87,6 @@ _LU_RTOL = 1e-6           # an LU made for h serves h (1 +- 1e-6): the rounding 
 
 # the loop's state: scalar slots (S, float64) and integer slots (I, int64)
 S_T, S_H, S_HCHANGE, S_LUH = range(4)
-N_S = 4
 (I_HAVE_F0, I_HAVE_J, I_JAC_FRESH, I_JAC_AGE, I_STALL_WAIT, I_STALL_BACKOFF, I_HAVE_JST,
  I_HAVE_LU, I_LU_VER, I_JAC_VER, I_AFTER_CHANGE, I_HAVE_DFDT, I_STEPS, I_REJECTED, I_RHS, I_JACS,
  I_LUS, I_ADVANCE) = range(18)
