@@ -209,11 +209,14 @@ class Entry:
         return f"<jit entry point {self.py_func.__module__}.{self.py_func.__qualname__}>"
 
 
-def materialize(fn):
+def materialize(fn=None):
     """The numba dispatcher of ``fn`` (an Entry); any other object (a dispatcher, a plain
-    function, or anything without numba) as it is."""
+    function) as it is. Without ``fn``: numba imported and the jitable functions registered (for
+    code that compiles its own callers of them), when numba is on."""
     if type(fn) is Entry:
         return fn.dispatcher_()
+    if fn is None and ENABLED:
+        _numba_in()
     return fn
 
 
