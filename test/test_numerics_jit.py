@@ -26,6 +26,7 @@ def test_the_cache_key_follows_a_compiled_in_helper_in_another_file(tmp_path, mo
     hashes every file its call graph reaches, so an edit to a helper in another file (not the
     caller's) gives another key, and the edit undone gives the first one back."""
     monkeypatch.setattr(jit, "_ROOT", tmp_path)
+    monkeypatch.setattr(jit, "_TOPS", None)
     monkeypatch.setattr(sys, "path", [str(tmp_path)] + sys.path)
     helper, _ = _module(tmp_path, "jit_key_helper", "def valve_flow(x):\n    return 1.0 * x\n")
     _, caller = _module(tmp_path, "jit_key_caller",

@@ -53,8 +53,23 @@ __all__ = ["jit", "jitable", "compiled", "materialize", "entry_point", "ENABLED"
 #: numba is there and not switched off (found without importing it)
 ENABLED = not flag("NUMBA_DISABLE_JIT") and importlib.util.find_spec("numba") is not None
 
-#: the project's root directory: the source files under it are hashed into the cache key
+#: the directory the project's packages live in (the clone, or site-packages once installed)
 _ROOT = Path(__file__).resolve().parent.parent
+
+
+def _top_levels():
+    """The project's top-level packages (its distribution's top_level.txt), or None (unknown:
+    every file under _ROOT counts as the project's)."""
+    try:
+        from importlib.metadata import distribution
+        text = distribution("pneumatic_twins").read_text("top_level.txt")
+    except Exception:  # noqa: BLE001 - not installed: a bare clone on sys.path
+        return None
+    return frozenset(text.split()) if text else None
+
+
+#: the project's top-level packages: their source files are hashed into the cache key
+_TOPS = _top_levels()
 
 _numba = None        # the numba module once imported
 _pending = []        # jitable functions to register with numba when it is imported
@@ -91,12 +106,15 @@ def _own_file(obj):
     """The project source file defining obj (a function, class or module), or None."""
     try:
         f = inspect.getsourcefile(obj)
-    except TypeError:
+    except Exception:  # noqa: BLE001 - built-in or without a file: not a project source
         return None
     if f is None:
         return None
     p = Path(f).resolve()
-    return p if _ROOT in p.parents and ".venv" not in p.parts else None
+    if _ROOT not in p.parents:
+        return None
+    top = p.relative_to(_ROOT).parts[0]
+    return p if _TOPS is None or top.removesuffix(".py") in _TOPS else None
 
 
 def _code_names(code):
