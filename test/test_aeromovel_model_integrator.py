@@ -128,7 +128,7 @@ def test_a_large_input_change_refreshes_the_jacobian_at_the_new_input():
         xd = x_start.copy()
         xd[j] += d
         J[:, j] = (np.array(rhs(0.0, xd, U, c)) - f0) / (xd[j] - x_start[j])
-    np.testing.assert_allclose(st._J, J, rtol=1e-6, atol=1e-9 * np.abs(J).max())
+    np.testing.assert_allclose(st.jacobian, J, rtol=1e-6, atol=1e-9 * np.abs(J).max())
 
 
 def test_a_non_finite_start_or_a_time_going_back_is_refused():

@@ -315,7 +315,7 @@ def test_finite_difference_jacobian_matches_analytic():
         s = ZohStepper(f, 0.0, x, None, atol=1e-9, state_as=state_as, autonomous=True)
         s.advance(1e-9, 0.2)                 # one step, with the Jacobian at x
         assert s.stats["jac_evals"] == 1
-        np.testing.assert_allclose(s._J, jac(0.0, x, 0.2, None), rtol=1e-6, atol=1e-7)
+        np.testing.assert_allclose(s.jacobian, jac(0.0, x, 0.2, None), rtol=1e-6, atol=1e-7)
 
 
 def test_aeromovel_simulator_outputs_hand_over_the_derivative_without_changing_the_run():

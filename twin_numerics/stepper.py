@@ -68,15 +68,15 @@ _R_BHAT = np.array([3.7810903145819369e-01, -9.6042292212423178e-02, 0.5, 2.1793
 #                                           + g sum_j c_ij u_j + h g gamma_i h f_t,
 #                         x_new = x + sum_j m_j u_j,   err = sum_j e_j u_j,
 # with A = alpha Gamma^-1, C = diag(1/g) - Gamma^-1, m = b Gamma^-1, e = (b - bhat) Gamma^-1.
+# As tuples of floats: constants to numba, Python floats to Python.
 _GINV = np.linalg.inv(_R_GAMMA_IJ)
-_A = np.ascontiguousarray(np.tril(_R_ALPHA_IJ @ _GINV, -1))                  # a_ij
-_GC = np.ascontiguousarray(_R_G * np.tril(np.diag(np.full(4, 1.0 / _R_G)) - _GINV, -1))   # g c_ij
-_M = np.ascontiguousarray(_R_B @ _GINV)                                      # m_j
-_E = np.ascontiguousarray((_R_B - _R_BHAT) @ _GINV)                          # e_j
-_ALPHA = np.ascontiguousarray(_R_ALPHA_IJ.sum(axis=1))                       # alpha_i (stage times)
-_GI = _R_GAMMA_IJ.sum(axis=1)                                               # gamma_i (f_t weights)
-_GI[3] = 0.0                         # exactly 0 in the method (stiffly accurate), not rounding
-_GI = np.ascontiguousarray(_GI)
+_A = tuple(tuple(r) for r in np.tril(_R_ALPHA_IJ @ _GINV, -1).tolist())             # a_ij
+_GC = tuple(tuple(r) for r in (_R_G * np.tril(np.diag(np.full(4, 1.0 / _R_G)) - _GINV, -1)).tolist())  # g c_ij
+_M = tuple((_R_B @ _GINV).tolist())                                                 # m_j
+_E = tuple(((_R_B - _R_BHAT) @ _GINV).tolist())                                     # e_j
+_ALPHA = tuple(_R_ALPHA_IJ.sum(axis=1).tolist())                                    # alpha_i
+_GI = tuple(_R_GAMMA_IJ.sum(axis=1).tolist()[:3]) + (0.0,)   # gamma_i (f_t weights); gamma_4 = 0
+#                                     exactly in the method (stiffly accurate), not rounding
 
 _EPS = float(np.finfo(float).eps)
 _SQRT_EPS = math.sqrt(_EPS)
@@ -134,12 +134,12 @@ def rejected_step(h, errn, expo):
 # -- linear algebra and the method's combinations (n ~ 10: loops, no temporaries)
 def lu_factor(W, piv):
     """In-place LU with partial pivoting of W (LAPACK dgetrf's algorithm); False if singular."""
-    n = W.shape[0]
+    n = len(W)
     for k in range(n):
         p = k
-        big = abs(W[k, k])
+        big = abs(W[k][k])
         for i in range(k + 1, n):
-            a = abs(W[i, k])
+            a = abs(W[i][k])
             if a > big:
                 big = a
                 p = i
@@ -166,7 +166,7 @@ def lu_factor(W, piv):
 
 def lu_solve(LU, piv, b):
     """Solve (P L U) y = b in place of b (LU, piv from ``lu_factor``)."""
-    n = LU.shape[0]
+    n = len(LU)
     for k in range(n):
         p = piv[k]
         if p != k:
@@ -188,14 +188,14 @@ def lu_solve(LU, piv, b):
 
 
 def _finite(v):
-    for i in range(v.shape[0]):
+    for i in range(len(v)):
         if not math.isfinite(v[i]):
             return False
     return True
 
 
 def _finite2(J):
-    for i in range(J.shape[0]):
+    for i in range(len(J)):
         if not _finite(J[i]):
             return False
     return True
@@ -208,7 +208,7 @@ def _factor(h, J, LU, piv, S, I):
     if I[I_HAVE_LU] == 1 and I[I_LU_VER] == I[I_JAC_VER] and (
             S[S_LUH] == h or abs(S[S_LUH] - h) <= _LU_RTOL * h):
         return True
-    n = J.shape[0]
+    n = len(J)
     hg = h * _R_G
     for i in range(n):
         Li = LU[i]
@@ -230,11 +230,11 @@ def _stage(LU, piv, f, K, s, hg, hght, dfdt, I):
     """Stage s: u_s from (I - h g J) u_s = h g f + sum_j g c_sj u_j (+ h g gamma_s h f_t), into
     row s of K (f: the rhs at the stage argument; hght = h g h, used when I[I_HAVE_DFDT])."""
     b = K[s]
-    n = b.shape[0]
+    n = len(b)
     for i in range(n):
         b[i] = hg * f[i]
     for j in range(s):
-        c = _GC[s, j]
+        c = _GC[s][j]
         Kj = K[j]
         for i in range(n):
             b[i] += c * Kj[i]
@@ -247,11 +247,11 @@ def _stage(LU, piv, f, K, s, hg, hght, dfdt, I):
 
 def _stage_argument(X, K, s, arg):
     """arg = x + sum_{j < s} a_sj u_j."""
-    n = X.shape[0]
+    n = len(X)
     for i in range(n):
         arg[i] = X[i]
     for j in range(s):
-        c = _A[s, j]
+        c = _A[s][j]
         Kj = K[j]
         for i in range(n):
             arg[i] += c * Kj[i]
@@ -260,7 +260,7 @@ def _stage_argument(X, K, s, arg):
 def _combine(X, K, atol, rtol, xn):
     """x_new = x + sum m_j u_j into xn; returns the weighted RMS norm of err = sum e_j u_j
     (scale atol + rtol max(|x|, |x_new|); nan if a stage is non-finite)."""
-    n = X.shape[0]
+    n = len(X)
     K0, K1, K2, K3 = K[0], K[1], K[2], K[3]
     m0, m1, m2, m3 = _M[0], _M[1], _M[2], _M[3]
     e0, e1, e2, e3 = _E[0], _E[1], _E[2], _E[3]
@@ -282,10 +282,12 @@ def _judge_stall_refresh(J, Jst, I, jac_max_age):
     I[I_HAVE_JST] = 0
     dd = 0.0
     nn = 0.0
-    for i in range(J.shape[0]):
-        for j in range(J.shape[1]):
-            dd += (J[i, j] - Jst[i, j]) ** 2
-            nn += J[i, j] ** 2
+    for i in range(len(J)):
+        Ji = J[i]
+        Jsti = Jst[i]
+        for j in range(len(Ji)):
+            dd += (Ji[j] - Jsti[j]) ** 2
+            nn += Ji[j] ** 2
     if math.sqrt(dd) <= _JAC_SAME * math.sqrt(nn):
         I[I_STALL_BACKOFF] = min(2 * I[I_STALL_BACKOFF], jac_max_age)
         I[I_STALL_WAIT] = I[I_STALL_BACKOFF]
@@ -312,13 +314,14 @@ def _accept(h, hp, errn, t_new, xn, X, J, Jst, h_max, jac_max_age, S, I):
     elif fac_raw < _JAC_REFRESH_FAC and I[I_JAC_AGE] > 0 and I[I_STALL_WAIT] <= 0:
         # the step cannot grow while using a stale Jacobian: the W-method may be losing
         # stability/accuracy to the old J; refresh it (lazily, next step)
-        Jst[:, :] = J
+        for i in range(len(J)):
+            Jst[i][:] = J[i]
         I[I_HAVE_JST] = 1
         I[I_HAVE_J] = 0
 
 
 def _no_jac(t, x, u, p):
-    return np.zeros((x.shape[0], x.shape[0]))
+    return np.zeros((len(x), len(x)))
 
 
 for _f in (split_step, accepted_step, rejected_step, lu_factor, lu_solve, _finite, _finite2,
@@ -331,13 +334,13 @@ def _loop(rhs, jac):
     """The integration loop over ``rhs(t, x, u, p)`` (and ``jac``, or forward differences): one
     closure per model, compiled by ``twin_numerics.jit.compiled`` or run as Python."""
 
-    def advance(t_end, U, P, X, F0, J, Jst, dfdt, LU, piv, K, atol, rtol, h_max, jac_max_age,
-                max_steps, use_jac, autonomous, S, I):
+    def advance(t_end, U, P, X, F0, J, Jst, dfdt, LU, piv, K, xn, arg, atol, rtol, h_max,
+                jac_max_age, max_steps, use_jac, autonomous, S, I):
         """Integrate X from S[S_T] to t_end with U held (the module docstring's rules). Returns a
-        status code (OK or the failure); X, F0, J, Jst, dfdt, LU, piv, S, I updated in place."""
-        n = X.shape[0]
-        xn = np.empty(n)
-        arg = np.empty(n)
+        status code (OK or the failure); X, F0, J, Jst, dfdt, LU, piv, K, xn, arg (work), S, I
+        updated in place. Vectors and matrices (rows) are float64 arrays compiled, lists as Python
+        (indexed alike: ``A[i][j]``)."""
+        n = len(X)
         attempts = 0
         while True:
             t = S[S_T]
@@ -360,7 +363,9 @@ def _loop(rhs, jac):
             if I[I_HAVE_J] == 0:            # the Jacobian, when not known (lazily)
                 I[I_JACS] += 1
                 if use_jac:
-                    J[:, :] = jac(t, X, U, P)
+                    Jr = jac(t, X, U, P)
+                    for i in range(n):
+                        J[i][:] = Jr[i]
                 else:                       # forward differences, one rhs call per column
                     I[I_RHS] += n
                     arg[:] = X
@@ -372,7 +377,7 @@ def _loop(rhs, jac):
                         arg[j] = X[j]
                         d = xj - X[j]       # the exactly representable increment
                         for i in range(n):
-                            J[i, j] = (fj[i] - F0[i]) / d
+                            J[i][j] = (fj[i] - F0[i]) / d
                 if not _finite2(J):
                     return BAD_JAC
                 I[I_HAVE_DFDT] = 0
@@ -466,11 +471,28 @@ def _close(a, b, tol):
     return True
 
 
-def _list_state(f):
-    """f(t, x, u, p) called with x as a list of Python floats."""
+def _seq(v):
+    """A numpy result as a (nested) list of Python floats; anything else as it is."""
+    return v.tolist() if isinstance(v, np.ndarray) else v
+
+
+def _python_rhs(f, as_list):
+    """f for the loop as Python (state and results lists of Python floats): x handed over as the
+    list itself (``as_list``) or as a float64 array, the result as a list."""
     if f is None:
         return None
-    return lambda t, x, u, p: f(t, x.tolist(), u, p)
+    if as_list:
+        return lambda t, x, u, p: _seq(f(t, x, u, p))
+    return lambda t, x, u, p: _seq(f(t, np.array(x), u, p))
+
+
+def _python_jac(f, as_list):
+    """jac for the loop as Python: the n x n result as a list of row lists."""
+    if f is None:
+        return None
+    if as_list:
+        return lambda t, x, u, p: np.array(f(t, x, u, p), dtype=np.float64).tolist()
+    return lambda t, x, u, p: np.array(f(t, np.array(x), u, p), dtype=np.float64).tolist()
 
 
 class ZohStepper:
@@ -564,8 +586,11 @@ class ZohStepper:
         jac_max_age = 20 if jac_max_age is None else int(jac_max_age)
         if jac_max_age < 1:
             raise ValueError(f"ZohStepper: jac_max_age = {jac_max_age!r}: accepted an int >= 1")
-        if state_as == "list":
-            rhs, jac = _list_state(rhs), _list_state(jac)
+        #: the loop runs compiled (numba): float64 arrays; else as Python: lists of Python floats
+        self._arrays = bool(compiled) and jit.ENABLED
+        if not self._arrays:
+            rhs = _python_rhs(rhs, state_as == "list")
+            jac = _python_jac(jac, state_as == "list")
         self._rhs = rhs
         self._use_jac = jac is not None
         jac = jac if jac is not None else _no_jac
@@ -582,16 +607,19 @@ class ZohStepper:
         self.autonomous = bool(autonomous)
         self.jac_max_age = jac_max_age
         self.max_steps = int(max_steps)
-        self._X = x
-        self._F0 = np.zeros(n)
-        self._J = np.zeros((n, n))
-        self._Jst = np.zeros((n, n))
-        self._dfdt = np.zeros(n)
-        self._LU = np.zeros((n, n))
-        self._piv = np.zeros(n, dtype=np.int64)
-        self._K = np.zeros((4, n))
-        self._S = np.array([t0, math.nan if h0 is None else h0, math.nan, math.nan])
-        self._I = np.zeros(N_I, dtype=np.int64)
+        S0 = [t0, math.nan if h0 is None else h0, math.nan, math.nan]
+        if self._arrays:
+            vec, mat = (lambda: np.zeros(n)), (lambda rows: np.zeros((rows, n)))
+            self._X, self._atol_w = x, a
+            self._piv = np.zeros(n, dtype=np.int64)
+            self._S, self._I = np.array(S0), np.zeros(N_I, dtype=np.int64)
+        else:
+            vec, mat = (lambda: [0.0] * n), (lambda rows: [[0.0] * n for _ in range(rows)])
+            self._X, self._atol_w = x.tolist(), a.tolist()
+            self._piv = [0] * n
+            self._S, self._I = S0, [0] * N_I
+        self._F0, self._dfdt, self._xn, self._arg = vec(), vec(), vec(), vec()
+        self._J, self._Jst, self._LU, self._K = mat(n), mat(n), mat(n), mat(4)
         self._I[I_STALL_BACKOFF] = 1
         self._u = None
         self._have_u = False
@@ -605,7 +633,12 @@ class ZohStepper:
     @property
     def x(self):
         """The state (numpy array; do not modify)."""
-        return self._X
+        return self._X if self._arrays else np.array(self._X)
+
+    @property
+    def jacobian(self):
+        """The Jacobian the loop holds (a copy; the last one evaluated)."""
+        return np.array(self._J)
 
     @property
     def h(self):
@@ -628,7 +661,7 @@ class ZohStepper:
         if not math.isfinite(F.sum()) and not np.all(np.isfinite(F)):
             raise FloatingPointError(
                 f"ZohStepper: non-finite derivative at t = {self.t:.9g} s: rhs returned "
-                f"{F.tolist()} for x = {self._X.tolist()}")
+                f"{F.tolist()} for x = {self.x.tolist()}")
         return F
 
     def provide_derivative(self, u, f):
@@ -641,8 +674,8 @@ class ZohStepper:
             F0 = self._F0
             if len(f) != self.n:
                 self._checked_f(f)                      # raises naming the lengths
-            F0[:] = f
-            if not math.isfinite(F0.sum()) and not np.all(np.isfinite(F0)):
+            F0[:] = f if self._arrays else _seq(f)
+            if not math.isfinite(sum(F0)) and not np.all(np.isfinite(F0)):
                 self._checked_f(f)                      # raises naming the values
             self._I[I_HAVE_F0] = 1
 
@@ -655,7 +688,8 @@ class ZohStepper:
         """Compile the loop (or load it from numba's cache) for inputs of u's type now, rather
         than in the first ``advance``; nothing else changes."""
         self.loop(self.t, u, self.p, self._X, self._F0, self._J, self._Jst, self._dfdt, self._LU,
-                  self._piv, self._K, self.atol, self.rtol, self.h_max, self.jac_max_age,
+                  self._piv, self._K, self._xn, self._arg, self._atol_w, self.rtol, self.h_max,
+                  self.jac_max_age,
                   self.max_steps, self._use_jac, self.autonomous, self._S.copy(), self._I.copy())
 
     def _initial_h(self, span):
@@ -694,17 +728,19 @@ class ZohStepper:
             self._u = _freeze(u)
             self._have_u = True
         if t_end == S[S_T]:
-            return self._X.copy()
+            return np.array(self._X)
         if I[I_HAVE_F0] == 0 and (math.isnan(S[S_H]) or I[I_RHS] == 0):
             # the first derivative here, checked with a message that names it, for the first step
             I[I_RHS] += 1
-            self._F0[:] = self._checked_f(self._rhs(S[S_T], self._X, self._u, self.p))
+            F = self._checked_f(self._rhs(S[S_T], self._X, self._u, self.p))
+            self._F0[:] = F if self._arrays else F.tolist()
             I[I_HAVE_F0] = 1
         if math.isnan(S[S_H]):
             S[S_H] = self._initial_h(t_end - S[S_T])
         jacs = I[I_JACS]
         status = self.loop(t_end, self._u, self.p, self._X, self._F0, self._J, self._Jst,
-                               self._dfdt, self._LU, self._piv, self._K, self.atol, self.rtol,
+                               self._dfdt, self._LU, self._piv, self._K, self._xn, self._arg,
+                               self._atol_w, self.rtol,
                                self.h_max, self.jac_max_age, self.max_steps, self._use_jac,
                                self.autonomous, S, I)
         if I[I_JACS] != jacs:
@@ -714,5 +750,5 @@ class ZohStepper:
         if status != OK:
             raise FloatingPointError(
                 f"ZohStepper: {_MESSAGES.get(status, 'non-finite derivative')} at t = {S[S_T]:.9g} s "
-                f"(h = {S[S_H]:.3g} s) for x = {self._X.tolist()}")
-        return self._X.copy()
+                f"(h = {S[S_H]:.3g} s) for x = {self.x.tolist()}")
+        return np.array(self._X)

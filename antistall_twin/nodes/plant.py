@@ -85,7 +85,7 @@ class AntistallPlantNode:
 
     def _new_stepper(self, x0, t0):
         self.stepper = ZohStepper(rhs, t0, x0, self.p, rtol=self.rtol, atol=ATOL, autonomous=True,
-                                  h_max=self.tick_ns * 1e-9)
+                                  h_max=self.tick_ns * 1e-9, state_as="list")
 
     def _set_input(self, i, name, msg):
         v = msg.data
