@@ -531,10 +531,10 @@ class ZohStepper:
         unlimited age the error stays within tolerance but drifts systematically, see
         docs/model-notes.md (numerics)).
     max_steps : largest number of step attempts in one advance() call (guard against stalls).
-    compiled : rhs (and jac) are ``twin_numerics.jit.jitable`` functions of float64 arrays that
-        return float64 arrays (u and p: types numba takes, e.g. a float tuple and a numpy record
-        array): with numba the loop is compiled with them inlined (cached on disk); without it
-        the same loop runs as Python.
+    compiled : rhs (and jac) are ``twin_numerics.jit.jitable`` functions that index their state
+        and return float64 arrays (u and p: types numba takes, e.g. a float tuple and a numpy
+        record array): with numba the loop is compiled with them inlined (cached on disk) and x is
+        a float64 array; without it the same loop runs as Python and x is a list of floats.
 
     Attributes: ``t`` [s], ``x`` (numpy array, do not modify), ``h`` (next proposed step, s, or
     None before the first), ``stats`` dict: steps, rejected, rhs_calls, jac_evals,
@@ -589,8 +589,8 @@ class ZohStepper:
         #: the loop runs compiled (numba): float64 arrays; else as Python: lists of Python floats
         self._arrays = bool(compiled) and jit.ENABLED
         if not self._arrays:
-            rhs = _python_rhs(rhs, state_as == "list")
-            jac = _python_jac(jac, state_as == "list")
+            rhs = _python_rhs(rhs, state_as == "list" or compiled)
+            jac = _python_jac(jac, state_as == "list" or compiled)
         self._rhs = rhs
         self._use_jac = jac is not None
         jac = jac if jac is not None else _no_jac

@@ -35,8 +35,9 @@ JAC_INPUT_TOL = 0.1
 
 
 def plant_rhs(t, x, U, C):
-    """dx/dt of ``plant.model`` (float64 array, state order) at state x (float64 array), input
-    tuple U (``input_tuple``) and constants C (``CompiledPlant.record``): the stepper's rhs."""
+    """dx/dt of ``plant.model`` (float64 array, state order) at state x (state order: a float64
+    array compiled, a list of floats as Python), input tuple U (``input_tuple``) and constants C
+    (``CompiledPlant.record``): the stepper's rhs."""
     return model(x, U, C)[0]
 
 
