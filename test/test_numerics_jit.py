@@ -103,33 +103,3 @@ def test_numba_is_imported_only_by_a_process_that_integrates_the_plant():
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr
     assert r.stdout.strip() == "False"
-
-
-def _scale_into(k, x, out):
-    for i in range(x.shape[0]):
-        out[i] = k * x[i]
-    return out[0] + k
-
-
-@pytest.mark.skipif(not jit.ENABLED, reason="numba not importable")
-def test_an_entry_point_is_the_compiled_signature_of_its_example_call():
-    """``entry_point`` compiles for the example's types and returns the compiled function of that
-    signature (no dispatcher), which computes what the dispatcher and the Python function do;
-    the example's own arrays are written as the call writes them."""
-    import numpy as np
-    import numba
-    disp = numba.njit(_scale_into)
-    disp(2, np.zeros(2), np.zeros(2))                # another signature compiled first (int k)
-    x, scratch = np.array([1.5, -2.0, 3.0]), np.zeros(3)
-    f = jit.entry_point(disp, 0.5, x, scratch)
-    assert f is not disp and not hasattr(f, "signatures")
-    assert list(scratch) == [0.75, -1.0, 1.5]
-    out, out_py = np.zeros(3), np.zeros(3)
-    assert f(2.5, x, out) == _scale_into(2.5, x, out_py) == 6.25     # (the int overload: 5.0)
-    assert list(out) == list(out_py) == [3.75, -5.0, 7.5]
-
-
-def test_without_numba_an_entry_point_is_the_function_itself():
-    import numpy as np
-    out = np.zeros(1)
-    assert jit.entry_point(_scale_into, 2.0, np.ones(1), out) is _scale_into and out[0] == 2.0

@@ -13,8 +13,6 @@ decorators: mutmut, benchmarks/mutation.py, does not mutate decorated functions)
 * ``compiled(factory, *fns)``: ``factory(*fns)`` is a closure over jitable functions (the stepper's
   loop over a model's rhs, ``twin_numerics.stepper``); with numba the closure is compiled with
   them inlined and cached on disk, one per distinct ``fns``; without numba it is returned as it is.
-* ``entry_point(dispatcher, *example)``: the compiled function of one signature, for a hot caller
-  that always passes the same types (no type dispatch per call).
 
 Without numba, or with ``NUMBA_DISABLE_JIT=1`` (numba's own switch, read through
 ``twin_spec.switches``), every wrapper returns the function unchanged and everything runs as
@@ -47,7 +45,7 @@ from pathlib import Path
 
 from twin_spec.switches import env, flag
 
-__all__ = ["jit", "jitable", "compiled", "materialize", "entry_point", "ENABLED", "Entry",
+__all__ = ["jit", "jitable", "compiled", "materialize", "ENABLED", "Entry",
            "sources", "cache_dir", "will_compile", "say_compiling"]
 
 #: numba is there and not switched off (found without importing it)
@@ -265,20 +263,6 @@ def compiled(factory, *fns):
     if d is None:
         d = _compiled[key] = _njit_cached(factory(*fns))
     return d
-
-
-def entry_point(fn, *args):
-    """``fn(*args)`` once (it compiles the dispatcher ``fn`` for the types of ``args``, or loads it
-    from the cache), then the compiled function of that signature, to be called without numba's
-    type dispatch: ~0.2 µs less a call; numba's ``Dispatcher.overloads[signature].entry_point``.
-    The caller must pass the same types as ``args``: nothing checks them. Without numba (``fn`` a
-    plain function) ``fn`` itself, after the same call."""
-    fn = materialize(fn)
-    fn(*args)
-    overloads = getattr(fn, "overloads", None)
-    if overloads is None:
-        return fn
-    return overloads[tuple(fn.typeof_pyval(a) for a in args)].entry_point
 
 
 def will_compile(fn) -> bool:
