@@ -53,16 +53,21 @@ def _twin(ticks, scale=1.0):
 
 
 def _error_scale_units(x, ref, scale=1.0):
-    """|x - ref| in units of the twin's error scale atol + rtol |ref|, per tick and state."""
-    return np.abs(x - ref) / (np.asarray(DEFAULT_ATOL) * scale + 1e-6 * scale * np.abs(ref))
+    """|x - ref| in units of the twin's error scale atol + rtol max|ref| (the largest |ref| up to
+    that tick), per tick and state: a global error carries the local errors made while |x| was
+    large, so a state passing through zero (the speed at a reversal) is measured against the
+    scale its errors were made at, not against atol alone."""
+    seen = np.maximum.accumulate(np.abs(ref), axis=0)
+    return np.abs(x - ref) / (np.asarray(DEFAULT_ATOL) * scale + 1e-6 * scale * seen)
 
 
 def test_the_plant_stepper_agrees_with_a_tight_radau_solution_tick_for_tick(radau_reference):
     """600 ticks of valve moves, a PPU reversal and a brake application: every state at every
-    tick within 100 error-scale units (atol + rtol |x|) of Radau's: the global error of a
-    tolerance-controlled integration over ~2 000 steps (measured 28, in the push phase, where the
-    vehicle crosses the seals' stiction band); the position within 1 mm, ~10 atol (measured
-    0.12 mm)."""
+    tick within 100 error-scale units (atol + rtol max|x|) of Radau's: the global error of a
+    tolerance-controlled integration over ~2 000 steps (measured 18, the speed in the push phase,
+    where the vehicle reverses through the seals' stiction band); the position within 1 mm, ~10
+    atol (measured 0.92 mm: the error norm is the RMS over all 20 states, and the ten actuator
+    states, at rest in the paper's plant, dilute it: 0.12 mm with the 10 states alone)."""
     sim, x = _twin(N_TICKS)
     err = _error_scale_units(x, radau_reference)
     assert err.max() < 100.0, (err.max(), np.unravel_index(err.argmax(), err.shape))
