@@ -66,6 +66,6 @@ aeromovel_trajectory_controller:
       hold_pressure_pa: 9400000.0
       slide_slip: 0.1               # wheel slide: filtered measured slip above this limits the acceleration
       slide_filter_s: 0.25
-      slide_decrease_mps3: 1.0
+      slide_decrease_mps3: 0.6
       slide_recover_mps3: 0.2
       slide_accel_min_mps2: 0.1

@@ -97,7 +97,7 @@ class CascadeParams(Section):
                               description="filtered measured wheel slip |(v - w r) / max(|v|, |w r|, 1 m/s)| above which the unpowered wheels slide: the commanded acceleration is limited (0 = off) [-]")
     slide_filter_s: float = param(0.25, 0.0, 10.0, lo_open=False, unit="s", tunable=True,
                                   description="time constant of the low-pass on the measured slip (the phonic wheels' and the encoder's quantisation: ~0.15 of raw noise below 1 m/s) [s]")
-    slide_decrease_mps3: float = param(1.0, 0.0, 100.0, unit="m/s^3", tunable=True,
+    slide_decrease_mps3: float = param(0.6, 0.0, 100.0, unit="m/s^3", tunable=True,
                                        description="rate at which the acceleration limit falls while the wheels slide [m/s^3]")
     slide_recover_mps3: float = param(0.2, 0.0, 100.0, unit="m/s^3", tunable=True,
                                       description="rate at which it recovers once the slip is below half of slide_slip [m/s^3]")
@@ -145,6 +145,7 @@ class CascadeController:
         self.sliding = False            # the slide limiter is acting
         self.slide_cap = self.p.a_cmd_max_mps2
         self._a_cmd = None
+        self._a_ff = 0.0                # the feedforward acceleration (a_ref within the limits)
         self._int = 0.0
         self._t = None
         self._dp_des_prev = None
@@ -201,11 +202,20 @@ class CascadeController:
         if -lim < a_cmd < lim:          # integrate only while not saturated (anti-windup)
             self._int += ev * dt
         a_cmd = min(max(a_cmd, -lim), lim)
+        # the deterministic part of a_cmd, whose rate is the inner loop's feedforward: the
+        # reference's acceleration, and while the slide limiter holds the cap below
+        # a_cmd_max_mps2 that acceleration within the cap and the jerk limit (its ramp, which the
+        # chambers would otherwise follow late and then catch up faster than the jerk limit)
+        capped = self.slide_cap < p.a_cmd_max_mps2
+        a_ff = min(max(a_ref, -lim), lim) if capped else a_ref
         # passenger comfort: the commanded acceleration itself is jerk-limited
         jl = p.j_cmd_max_mps3
         if jl > 0.0 and self._a_cmd is not None and dt > 0.0:
             a_cmd = min(max(a_cmd, self._a_cmd - jl * dt), self._a_cmd + jl * dt)
+            if capped:
+                a_ff = min(max(a_ff, self._a_ff - jl * dt), self._a_ff + jl * dt)
         self._a_cmd = a_cmd
+        self._a_ff = a_ff
         vh = pl.vehicle
         m = self.mass_kg
         # the wheels' rotational inertia rides along (eq. (5) at rolling): n J / r^2
@@ -261,9 +271,11 @@ class CascadeController:
         A_al = pl.vehicle.piston_area_m2
         dp_des = d * F_des / A_al                       # desired d * (p1al - p2al) [Pa]
         dp = d * (p1al - p2al)
-        # feedforward of the wanted rate: the reference's jerk (smooth), not the derivative of
-        # dp_des (that would differentiate the speed sensor's 0.16 m/s quantisation)
-        a_ref = float(ref[2])
+        # feedforward of the wanted rate: the jerk of the reference's acceleration as the outer
+        # loop's limits let it through (smooth: the slide limiter's ramp, the jerk limit), not
+        # the derivative of dp_des (that would differentiate the speed sensor's 0.16 m/s
+        # quantisation)
+        a_ref = self._a_ff
         if self._dp_des_prev is None:
             ddp_ff = 0.0
         else:
