@@ -3,15 +3,14 @@
 # described in docs/control.md and in the parameter specs (aeromovel_twin/control/*.py).
 aeromovel_plant:
   ros__parameters:
-    # the actuators are on (config/porto_alegre.yaml); the controllers are not designed for them
-    # yet (the open-loop graph's 3 s strokes and heavy blower miss Fazenda by +1.1 .. +2.3 m), so
-    # the closed loop runs the fastest settings that keep its stops within 5 cm and its comfort
-    # limits (docs/model-notes.md Aeromovel §13): Vp1 0.5 s (at the edge of what a 1 m^2
-    # valve's actuator with volume boosters does), Va1, Va2 and the PPU valves 1 s, positioners
-    # 0.05 s, the brake cylinders' full pressure in 0.3 s (lag 0.15 s), a light blower rotor
+    # the actuators are on (config/porto_alegre.yaml: docs/model-notes.md Aeromovel §13), with
+    # the settings under which the closed loop holds its 5 cm and comfort targets for 5 620 ..
+    # 11 500 kg (docs/control.md, "Actuators"): Vp1 0.5 s (at the edge of what a 1 m^2 valve's
+    # actuator with volume boosters does), Va1, Va2 and the PPU valves 1 s, positioners 0.05 s,
+    # the brake cylinders' full pressure in 0.3 s (lag 0.15 s), a light blower rotor
     # (250 kg m^2) on a 15 s drive ramp, at its 180 rad/s from the start (as in the paper's tests)
     actuators:
-      enabled: 0
+      enabled: 1
       vp_stroke_time_s: 0.5
       va_stroke_time_s: 1.0
       ppu_stroke_time_s: 1.0
@@ -54,7 +53,7 @@ aeromovel_trajectory_controller:
       k_i_1ps2: 0.15
       a_cmd_max_mps2: 0.95
       j_cmd_max_mps3: 0.8
-      grade_preview_s: 0.5
+      grade_preview_s: 0.6            # the valves' lag: 0.5 gave |jerk| 1.03 at the ramp (loaded, FG)
       k_p_1ps: 4.0
       nominal_mass_kg: 5620.0
       mass_estimate_after_mps: 2.0
@@ -69,3 +68,10 @@ aeromovel_trajectory_controller:
       slide_decrease_mps3: 0.6
       slide_recover_mps3: 0.2
       slide_accel_min_mps2: 0.1
+aeromovel_brake_controller:
+  ros__parameters:
+    brake_control:
+      # the air brake's valves (1 s stroke) overshoot the demand by up to 0.05 m/s^2: the PID's
+      # deceleration stays below 0.9 so that the true one stays below 1 m/s^2 (an immediate stop
+      # at cruise reached 1.006 with 0.95)
+      comfort_decel_mps2: 0.9

@@ -251,13 +251,19 @@ def test_a_stop_request_of_the_wrong_message_type_is_a_warning_not_an_abort():
     assert warns and "std_msgs/msg/String" in warns[0][3]
 
 
+#: a missed stop: the ambient 3 kPa below the controllers' fixed model (the estimates off)
+MISSED_STOP_SETS = ["aeromovel_plant.vehicle.mass_kg=5620.0",
+                    "aeromovel_plant.gas.atmospheric_pressure_pa=98325.0",
+                    "aeromovel_trajectory_controller.ambient.enabled=0",
+                    "aeromovel_brake_controller.ambient.enabled=0"]
+
+
 def test_a_missed_stop_on_the_graph_is_a_fault_then_a_creep_into_the_window():
-    """The empty vehicle with the ambient 2 kPa below the controllers' model stops ~0.38 m past
-    Fazenda: the sequencer declares missed_stop, publishes the fault, creeps back and arrives
-    inside +-0.30 m."""
-    summary, rec = run_graph(sets=["aeromovel_plant.vehicle.mass_kg=5620.0",
-                                   "aeromovel_plant.gas.atmospheric_pressure_pa=99325.0"],
-                             duration_s=100.0)
+    """The empty vehicle with the ambient 3 kPa below the controllers' model (their ambient
+    estimates off: control.ambient, which otherwise takes it at the start) overruns Fazenda:
+    the sequencer declares missed_stop, publishes the fault, creeps back and arrives inside
+    +-0.30 m."""
+    summary, rec = run_graph(sets=MISSED_STOP_SETS, duration_s=220.0)
     phases = [p for k, p in enumerate(rec["phase"]) if k == 0 or rec["phase"][k - 1] != p]
     assert phases[:7] == ["", "gf_pull", "gf_push", "gf_braking", "missed_stop", "fg_pull",
                           "fg_braking"] and phases[7] == "stopped_fazenda"
@@ -270,11 +276,9 @@ def test_a_missed_stop_on_the_graph_is_a_fault_then_a_creep_into_the_window():
 
 
 def test_the_missed_stop_fault_is_published_and_cleared_at_the_arrival():
-    b, phases = _graph_with(lambda t, pub: None, 80.0,
-                            sets=["aeromovel_plant.vehicle.mass_kg=5620.0",
-                                  "aeromovel_plant.gas.atmospheric_pressure_pa=99325.0"])
+    b, phases = _graph_with(lambda t, pub: None, 220.0, sets=MISSED_STOP_SETS)
     texts = [text for _, text in b.faults]
-    assert texts[0] == "" and texts[1].startswith("missed_stop: stopped 0.3") \
+    assert texts[0] == "" and texts[1].startswith("missed_stop: stopped ") \
         and "past Fazenda" in texts[1] and texts[2:] == [""]
     t_fault, t_clear = b.faults[1][0], b.faults[2][0]
     assert [p for t, p in phases if t_fault - 1e-9 <= t <= t_clear + 1e-9][0] == "missed_stop"

@@ -46,6 +46,8 @@ from aeromovel_twin.control.line_model import LineShape
 from aeromovel_twin.model.params import LineParams
 
 from .abs import AbsController, AbsParams
+from .ambient import AmbientEstimator, AmbientParams
+from .wheel_radius import WheelRadiusEstimator, WheelRadiusParams
 from .mass_estimator import MassEstimator, MassEstimatorParams, NominalVehicle
 
 __all__ = ["BrakeControlParams", "StopReference", "BrakeMeasurements", "BrakeCommands",
@@ -293,13 +295,18 @@ class StationStopController:
     def __init__(self, params: BrakeControlParams | None = None, abs_params: AbsParams | None = None,
                  estimator_params: MassEstimatorParams | None = None,
                  vehicle: NominalVehicle | None = None, line: LineParams | None = None,
-                 tick_s: float = 0.05):
+                 tick_s: float = 0.05, ambient: AmbientParams | None = None,
+                 wheel_radius: WheelRadiusParams | None = None):
         self.p = params if params is not None else BrakeControlParams()
         self.veh = vehicle if vehicle is not None else NominalVehicle.from_plant()
         self.line = line if line is not None else LineParams()
         self.shape = LineShape(self.line)
         self.estimator = MassEstimator(estimator_params, self.veh, self.line, tick_s)
         self.abs = AbsController(abs_params, 2, self.veh.max_brake_pressure_pa, self.veh.wheel_radius_m)
+        # the ambient pressure, estimated while vented at rest (control.ambient)
+        self.ambient = AmbientEstimator(ambient, self.veh.atmospheric_pressure_pa)
+        # the wheel radius, estimated against the encoder while rolling (control.wheel_radius)
+        self.radius = WheelRadiusEstimator(wheel_radius, self.veh.wheel_radius_m)
         self._phase = None
         self._last = BrakeCommands()
         self._w_prev = None
@@ -398,6 +405,17 @@ class StationStopController:
                 ahead = r[2] + self.p.preview_s * jerk
                 if r[1] == 0.0 or (r[2] != 0.0 and ahead * r[2] < 0.0):
                     ahead = 0.0 if r[1] == 0.0 else ahead
+                # the end of a jerk-limited stop, seen preview_s ahead: the deceleration d has to
+                # be back to 0 when the speed u is, so it is at most sqrt(2 j u) (j: jerk_mps3);
+                # the reference's own ramp down shows only once it has begun, too late for an
+                # air brake whose valves take their stroke time to vent
+                s = self.direction
+                u_r, d_r = s * r[1], -s * r[2]
+                if d_r > 0.0 and u_r > 0.0 and self.p.jerk_mps3 > 0.0:
+                    u_ahead = max(u_r - d_r * self.p.preview_s, 0.0)
+                    d_end = math.sqrt(2.0 * self.p.jerk_mps3 * u_ahead)
+                    if d_end < -s * ahead:
+                        ahead = -s * d_end
                 return r[0], r[1], r[2], ahead
         s = self.direction
         tau = m.t_s - self._t_entry
@@ -417,8 +435,13 @@ class StationStopController:
             # no usable measurement: keep the last commands (never NaN)
             return self._last
         a_m = _finite(m.acceleration_mps2, 0.0)
-        p1 = _finite(m.p1al_pa, veh.atmospheric_pressure_pa)
-        p2 = _finite(m.p2al_pa, veh.atmospheric_pressure_pa)
+        p_amb = self.ambient.p_atm
+        p1 = _finite(m.p1al_pa, p_amb)
+        p2 = _finite(m.p2al_pa, p_amb)
+        # vented: in the hold phases this controller holds both atmospheric valves open; in
+        # waiting the trajectory controller holds Va1 open (its idle commands)
+        held_open = m.phase in HOLD_PHASES
+        self.ambient.update(m.t_s, (held_open or m.phase == "waiting", held_open), v_m, (p1, p2))
         ws = None
         if m.wheel_speeds_radps is not None:
             try:
@@ -434,8 +457,10 @@ class StationStopController:
             rolling = True
         else:
             tol = max(0.05 * abs(v_m), 0.3)
-            r = veh.wheel_radius_m
+            r = self.radius.radius_m
             rolling = abs(v_m - ws[0] * r) <= tol and abs(v_m - ws[1] * r) <= tol
+        r_hat = self.radius.update(dt, x_m, ws, rolling and not self.abs.active, v_m, a_m)
+        self.abs.r = r_hat
         self.estimator.update(dt, x_m, v_m, a_m, p1, p2, _finite(m.brake_command_pa, 0.0), ws,
                               wheels_rolling=rolling)
         m_hat = self.estimator.mass_kg
@@ -458,8 +483,8 @@ class StationStopController:
     def _brake(self, dt, m, x_m, v_m, a_m, p1, p2, ws, m_hat) -> BrakeCommands:
         p, veh = self.p, self.veh
         s = self.direction
-        r = veh.wheel_radius_m
-        patm = veh.atmospheric_pressure_pa
+        r = self.radius.radius_m
+        patm = self.ambient.p_atm
         # ---- speed and position: wheel odometry while the wheels roll, blended with the encoder
         # (the discs stay below the adhesion limit, so without an ABS event the wheels roll with a
         # creep of ~1e-4: their rim speed is the vehicle speed, without the encoder's lag and quantum)

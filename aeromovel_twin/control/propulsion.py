@@ -93,6 +93,10 @@ class CascadeParams(Section):
                                       description="an atmospheric valve vents only for a wanted outflow beyond this [kg/s]")
     valve_step: float = param(0.02, 0.0, 0.5, lo_open=False, tunable=True,
                               description="valve positioner resolution: smaller changes of an opening are not commanded [-]")
+    vp_stroke_time_s: float = param(0.5, 0.0, 30.0, lo_open=False, unit="s", tunable=True,
+                                    description="the Vp1 positioner's nominal full-stroke time (the controller's design value, not the plant's): the inner loop acts on the chamber pressure predicted over the time the valve needs to undo its opening (0 = an ideal valve) [s]")
+    valve_lag_s: float = param(0.05, 0.0, 10.0, lo_open=False, unit="s", tunable=True,
+                               description="the valve positioners' nominal lag below the rate limit [s]")
     slide_slip: float = param(0.1, 0.0, 1.0, lo_open=False, unit="", tunable=True,
                               description="filtered measured wheel slip |(v - w r) / max(|v|, |w r|, 1 m/s)| above which the unpowered wheels slide: the commanded acceleration is limited (0 = off) [-]")
     slide_filter_s: float = param(0.25, 0.0, 10.0, lo_open=False, unit="s", tunable=True,
@@ -149,6 +153,8 @@ class CascadeController:
         self._int = 0.0
         self._t = None
         self._dp_des_prev = None
+        self._dp_prev = None            # (t, measured dp) of the previous tick
+        self._ddp = 0.0                 # the filtered rate of the measured dp [Pa/s]
         self._vented = False
         self._phase = None
         self.last = {}
@@ -283,7 +289,19 @@ class CascadeController:
             m_eff = self.mass_kg + self._m_wheels
             ddp_ff = d * m_eff * (a_ref - self._dp_des_prev[1]) / dt / A_al
         self._dp_des_prev = (t_s, a_ref)
-        r = ddp_ff + p.k_p_1ps * (dp_des - dp)          # wanted d(dp)/dt [Pa/s]
+        # rate-aware inversion: the valve's opening lasts while it strokes (full stroke in
+        # vp_stroke_time_s, lag valve_lag_s): the inner loop acts on dp predicted over the time
+        # Vp1 needs to move half of its present opening, h = lag + u_last T / 2
+        if self._dp_prev is not None and t_s > self._dp_prev[0]:
+            rate_dp = (dp - self._dp_prev[1]) / (t_s - self._dp_prev[0])
+            kf = min((t_s - self._dp_prev[0]) / 0.1, 1.0)    # 0.1 s low-pass: the 30 Pa noise
+            self._ddp += kf * (rate_dp - self._ddp)
+        self._dp_prev = (t_s, dp)
+        h = 0.0
+        if p.vp_stroke_time_s > 0.0 and not blower_mode:
+            h = p.valve_lag_s + 0.5 * p.vp_stroke_time_s * (self.last or {}).get("vp1", 0.0)
+        dp_pred = dp + h * (self._ddp - ddp_ff)
+        r = ddp_ff + p.k_p_1ps * (dp_des - dp_pred)     # wanted d(dp)/dt [Pa/s]
         ln = pl.line
         A = pl.chambers.pipe_area_m2
         lmin = pl.chambers.min_length_m

@@ -24,6 +24,8 @@ import math
 from dataclasses import replace
 
 from aeromovel_twin.control.abs import measured_slip
+from aeromovel_twin.control.ambient import AmbientEstimator, AmbientParams
+from aeromovel_twin.control.brake import HOLD_PHASES
 from aeromovel_twin.control.profile import HOLD, ProfileLimits, plan_from_state, plan_stop
 from aeromovel_twin.control.propulsion import CascadeController, CascadeParams
 from aeromovel_twin.control.trip_sequencer import PROPEL_PHASES
@@ -62,7 +64,7 @@ class TrajectoryController:
     (what the controller's model knows of the line and the pneumatics)."""
 
     def __init__(self, limits: ProfileLimits | None = None, cascade: CascadeParams | None = None,
-                 plant=None, governor_m=(0.5, 1.5)):
+                 plant=None, governor_m=(0.5, 1.5), ambient: AmbientParams | None = None):
         self.limits = limits if limits is not None else ProfileLimits()
         self.governor_m = (float(governor_m[0]), float(governor_m[1]))
         self._tau = 0.0
@@ -70,6 +72,8 @@ class TrajectoryController:
         self._dir = 1.0
         self._xr = 0.0
         self.cascade = CascadeController(cascade, plant)
+        # the ambient pressure, estimated while vented at rest (control.ambient)
+        self.ambient = AmbientEstimator(ambient, self.cascade.patm)
         self._r_wheel = self.cascade.plant.vehicle.wheel_radius_m
         self.profile = None
         self._goal = None               # the target the profile was planned for
@@ -150,6 +154,16 @@ class TrajectoryController:
         else:
             xr, vr, ar, seg, tgt = x, 0.0, 0.0, HOLD, target
         ref = [xr, vr, ar, tgt, float(seg)]
+        # vented: in the hold phases the brake controller holds both atmospheric valves open; in
+        # waiting this controller's own idle commands of the last tick
+        if phase in HOLD_PHASES:
+            vented = (True, True)
+        elif phase == "waiting":
+            last = self.cascade.last or self.cascade._idle(phase, 0.0)
+            vented = (last.get("va1") == 1.0, last.get("va2") == 1.0)
+        else:
+            vented = (False, False)
+        self.cascade.patm = self.ambient.update(t, vented, v, (meas["p1al_pa"], meas["p2al_pa"]))
         self.cascade.set_slip(self.wheel_slip(v, meas.get("wheel_speeds_radps")))
         cmd = self.cascade.step(t, phase, (xr, vr, ar), x, v, meas["p1al_pa"], meas["p2al_pa"],
                                 meas.get("ppu_distribution_pa"))

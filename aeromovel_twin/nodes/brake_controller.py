@@ -39,6 +39,8 @@ from twin_spec import Section, param
 
 from aeromovel_twin import topics as T
 from aeromovel_twin.control.abs import AbsParams
+from aeromovel_twin.control.ambient import AmbientParams
+from aeromovel_twin.control.wheel_radius import WheelRadiusParams
 from aeromovel_twin.control.brake import BrakeControlParams, BrakeMeasurements, StationStopController
 from aeromovel_twin.control.mass_estimator import MassEstimatorParams, NominalVehicle
 from aeromovel_twin.model.params import AeromovelParams, LineParams
@@ -62,7 +64,8 @@ class BrakeNodeParams(Section):
 
 
 NODE_DEFAULTS = BrakeNodeParams().to_dict()
-_SECTIONS = {"brake_control": BrakeControlParams, "abs": AbsParams, "mass_estimator": MassEstimatorParams}
+_SECTIONS = {"brake_control": BrakeControlParams, "abs": AbsParams, "mass_estimator": MassEstimatorParams,
+             "ambient": AmbientParams, "wheel_radius": WheelRadiusParams}
 
 
 def finite_number(v) -> bool:
@@ -80,6 +83,7 @@ class BrakeControllerNode:
         values = declare_params(node, [BrakeNodeParams(),
                                        {"brake_control": BrakeControlParams(), "abs": AbsParams(),
                                         "mass_estimator": MassEstimatorParams(),
+                                        "ambient": AmbientParams(), "wheel_radius": WheelRadiusParams(),
                                         "line": LineParams()}],
                                 on_change=self._on_parameter)
         self.tick_s = float(values.pop("tick_s"))
@@ -90,7 +94,8 @@ class BrakeControllerNode:
         self.ctrl = StationStopController(self._sections["brake_control"], self._sections["abs"],
                                           self._sections["mass_estimator"],
                                           NominalVehicle.from_plant(AeromovelParams()),
-                                          self.line, self.tick_s)
+                                          self.line, self.tick_s, self._sections["ambient"],
+                                          self._sections["wheel_radius"])
         self._clock = node.get_clock()
         self.m = BrakeMeasurements()
         self._ref_t = None
@@ -167,6 +172,8 @@ class BrakeControllerNode:
         built[sec] = _SECTIONS[sec].from_dict({**self._sections[sec].to_dict(), key: value})
         self._sections = built
         self.ctrl.set_params(built["brake_control"], built["abs"], built["mass_estimator"])
+        self.ctrl.ambient.p = built["ambient"]
+        self.ctrl.radius.p = built["wheel_radius"]
 
     # -- the tick ---------------------------------------------------------------------------
     def _tick(self):

@@ -17,6 +17,7 @@ from twin_runtime.params import declare_params
 from twin_runtime.republish import OnChange
 from twin_spec import Section, param
 
+from aeromovel_twin.control.ambient import AmbientParams
 from aeromovel_twin.control.profile import ProfileLimits
 from aeromovel_twin.control.propulsion import AirBrakeStandIn, CascadeParams
 from aeromovel_twin.control.trajectory import TrajectoryController, setpoint_problem
@@ -51,7 +52,7 @@ class TrajectoryNodeParams(Section):
 
 
 NODE_DEFAULTS = TrajectoryNodeParams().to_dict()
-_SECTIONS = {"profile": ProfileLimits, "cascade": CascadeParams}
+_SECTIONS = {"profile": ProfileLimits, "cascade": CascadeParams, "ambient": AmbientParams}
 _MEASURED = (("position_m", T.MEASURED_POSITION), ("speed_mps", T.MEASURED_SPEED),
              ("p1al_pa", T.MEASURED_P1AL), ("p2al_pa", T.MEASURED_P2AL),
              ("ppu_distribution_pa", PPU_PRESSURE))
@@ -86,7 +87,8 @@ class TrajectoryControllerNode:
 
     def __init__(self, node):
         self.node = node
-        values = declare_params(node, [{"profile": ProfileLimits(), "cascade": CascadeParams()},
+        values = declare_params(node, [{"profile": ProfileLimits(), "cascade": CascadeParams(),
+                                        "ambient": AmbientParams()},
                                        TrajectoryNodeParams(), {"line": LineParams()}],
                                 on_change=self._on_parameter)
         tick = values.pop("tick_s")
@@ -95,7 +97,8 @@ class TrajectoryControllerNode:
         self._owned = None       # the command keys owned at the last tick
         self.model_params = AeromovelParams(line=LineParams.from_dict(values["line"]))
         self.ctl = TrajectoryController(ProfileLimits.from_dict(values["profile"]),
-                                        CascadeParams.from_dict(values["cascade"]), self.model_params)
+                                        CascadeParams.from_dict(values["cascade"]), self.model_params,
+                                        ambient=AmbientParams.from_dict(values["ambient"]))
         self.brake = AirBrakeStandIn(self.ctl.cascade) if stand_in else None
         self._clock = node.get_clock()
         self._phase = None
@@ -119,10 +122,13 @@ class TrajectoryControllerNode:
         cross-field checks may refuse it); the cascade uses it from the next tick, the profile
         limits from the next planned leg."""
         sec, _, key = name.partition(".")
-        current = self.ctl.limits if sec == "profile" else self.ctl.cascade.p
+        current = {"profile": self.ctl.limits, "cascade": self.ctl.cascade.p,
+                   "ambient": self.ctl.ambient.p}[sec]
         new = _SECTIONS[sec].from_dict({**current.to_dict(), key: value})
         if sec == "profile":
             self.ctl.limits = new
+        elif sec == "ambient":
+            self.ctl.ambient.p = new
         else:
             self.ctl.cascade.p = new
 
