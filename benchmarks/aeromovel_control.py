@@ -91,6 +91,91 @@ def stops(sets_extra=(), masses=MASSES, label="estimator on"):
     return out
 
 
+PL = "aeromovel_plant"
+ACT = PL + ".actuators"
+#: the plant's off-nominal cases of issue 22's robustness matrix (the controllers unchanged: one set
+#: of gains, their own estimates); each runs for the empty and the fully loaded vehicle
+MATRIX_MASSES = (5620.0, 11500.0)
+SEAL_TABLE = [f"{PL}.line.seal_positions_m=[0.0, 200.0, 450.0, 655.0]",
+              f"{PL}.line.seal_friction_factor=[1.0, 1.4, 0.8, 1.2]",
+              f"{PL}.line.seal_leak_factor=[1.0, 3.0, 1.5, 2.0]"]
+WORST_LOADED = [f"{PL}.adhesion.friction_coefficient=0.015", f"{PL}.leakage.piston_leak_area_m2=0.015",
+                f"{PL}.blower.mass_flow_max_kgps=23.44", f"{PL}.blower.pressure_max_pa=19200.0",
+                f"{PL}.gas.atmospheric_pressure_pa=98325.0", f"{PL}.vehicle.wheel_radius_m=0.245"]
+MATRIX = [
+    ("nominal", []),
+    ("mu 0.015", [f"{PL}.adhesion.friction_coefficient=0.015"]),
+    ("piston leakage x3", [f"{PL}.leakage.piston_leak_area_m2=0.015"]),
+    ("seal table (friction 0.8-1.4, leakage x1-x3)", SEAL_TABLE),
+    ("blower flow and pressure -20 %", [f"{PL}.blower.mass_flow_max_kgps=23.44",
+                                        f"{PL}.blower.pressure_max_pa=19200.0"]),
+    ("ambient -3 kPa", [f"{PL}.gas.atmospheric_pressure_pa=98325.0"]),
+    ("ambient +3 kPa", [f"{PL}.gas.atmospheric_pressure_pa=104325.0"]),
+    ("wheel radius -2 %", [f"{PL}.vehicle.wheel_radius_m=0.245"]),
+    ("wheel radius +2 %", [f"{PL}.vehicle.wheel_radius_m=0.255"]),
+    ("encoder 0.1 m", ["aeromovel_sensors.pulse_resolution_m=0.1"]),
+    ("valves 1 s full stroke", [f"{ACT}.vp_stroke_time_s=1.0", f"{ACT}.va_stroke_time_s=1.0",
+                                f"{ACT}.ppu_stroke_time_s=1.0"]),
+    ("valves 2 s", [f"{ACT}.vp_stroke_time_s=2.0", f"{ACT}.va_stroke_time_s=2.0",
+                    f"{ACT}.ppu_stroke_time_s=2.0"]),
+    ("valves 3 s (the open-loop graph's)", [f"{ACT}.vp_stroke_time_s=3.0", f"{ACT}.va_stroke_time_s=3.0",
+                                            f"{ACT}.ppu_stroke_time_s=3.0"]),
+    ("valves 5 s", [f"{ACT}.vp_stroke_time_s=5.0", f"{ACT}.va_stroke_time_s=5.0",
+                    f"{ACT}.ppu_stroke_time_s=5.0"]),
+    ("blower drive ramp 3x slower (45 s)", [f"{ACT}.blower_ramp_s=45.0"]),
+    ("blower 500 kg m^2 on a 40 s ramp, lag 0.2 s, brake 0.6 s (the plant's defaults but the strokes)",
+     [f"{ACT}.blower_inertia_kgm2=500.0", f"{ACT}.blower_ramp_s=40.0", f"{ACT}.valve_lag_s=0.2",
+      f"{ACT}.brake_rise_time_s=0.6", f"{ACT}.brake_lag_s=0.1"]),
+    ("worst 1: mu 0.015, leakage x3, blower -20 %, ambient -3 kPa, radius -2 %", WORST_LOADED),
+    ("worst 2: mu 0.015, ambient +3 kPa, radius +2 %, encoder 0.1 m, seal table",
+     [f"{PL}.adhesion.friction_coefficient=0.015", f"{PL}.gas.atmospheric_pressure_pa=104325.0",
+      f"{PL}.vehicle.wheel_radius_m=0.255", "aeromovel_sensors.pulse_resolution_m=0.1", *SEAL_TABLE]),
+    ("worst 3: valves 1 s, blower ramp 45 s, leakage x3, blower -20 %",
+     [f"{ACT}.vp_stroke_time_s=1.0", f"{ACT}.va_stroke_time_s=1.0", f"{ACT}.ppu_stroke_time_s=1.0",
+      f"{ACT}.blower_ramp_s=45.0", f"{PL}.leakage.piston_leak_area_m2=0.015",
+      f"{PL}.blower.mass_flow_max_kgps=23.44", f"{PL}.blower.pressure_max_pa=19200.0"]),
+]
+
+
+def matrix(cases=MATRIX, masses=MATRIX_MASSES):
+    """One closed-loop round trip per case and mass: per leg the stop error (None: no arrival
+    within the 200 s, the stop position then), |a|, |jerk|, trip time, blower energy."""
+    out = []
+    for label, sets in cases:
+        for m in masses:
+            s, rec = run_graph(sets=[mass_set(m), *sets])
+            legs = s["legs"]
+            row = {"case": label, "mass_kg": m, "legs": [], "ok": len(legs) == 2}
+            for leg in legs:
+                err = leg["stop_error_m"]
+                row["legs"].append({k: leg[k] for k in ("to", "stop_error_m", "stop_position_m",
+                                                        "max_abs_acceleration_mps2", "max_abs_jerk_mps3",
+                                                        "trip_time_s", "blower_energy_kwh")})
+                row["ok"] = row["ok"] and err is not None and abs(err) <= 0.05 \
+                    and leg["max_abs_acceleration_mps2"] <= 1.0 and leg["max_abs_jerk_mps3"] <= 1.0
+            out.append(row)
+            print("  " + matrix_line(row))
+    return out
+
+
+def _fmt(v, f):
+    return "-" if v is None else format(v, f)
+
+
+def matrix_line(row):
+    """One markdown table row: case | mass | per leg stop error, |a|, |jerk| | ok."""
+    cells = []
+    for leg in row["legs"][:2]:
+        err = leg["stop_error_m"]
+        e = _fmt(err, "+.3f") if err is not None else f"no arrival ({_fmt(leg['stop_position_m'], '.2f')} m)"
+        cells.append(f"{e} | {_fmt(leg['max_abs_acceleration_mps2'], '.2f')} | "
+                     f"{_fmt(leg['max_abs_jerk_mps3'], '.2f')}")
+    while len(cells) < 2:
+        cells.append("no arrival | - | -")
+    return (f"| {row['case']} | {row['mass_kg']:.0f} | " + " | ".join(cells)
+            + f" | {'yes' if row['ok'] else '**no**'} |")
+
+
 FALLING_FRICTION = {"falling_friction_ratio": 0.4, "falling_friction_decay_spm": 0.6}
 
 
@@ -194,6 +279,8 @@ def speed(repeats=3):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="the loaded/empty stops and the speed only")
+    ap.add_argument("--matrix-only", action="store_true",
+                    help="the robustness matrix only (issue 22: a markdown table, docs/control.md)")
     ap.add_argument("--speed-only", action="store_true",
                     help="the speed figures only (the round trip with and without recording)")
     ap.add_argument("--repeats", type=int, default=3,
@@ -205,6 +292,13 @@ def main(argv=None):
     print(f"machine: {os.cpu_count()} CPUs, {platform.processor() or platform.machine()}, "
           f"Python {platform.python_version()}, {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}")
     res = {}
+    if args.matrix_only:
+        print("| case | mass [kg] | Fazenda: stop error [m] | \\|a\\| | \\|jerk\\| | Gasometro: stop error [m] "
+              "| \\|a\\| | \\|jerk\\| | targets met |")
+        print("|---|---|---|---|---|---|---|---|---|")
+        res["matrix"] = matrix()
+        print(json.dumps(res))
+        return 0
     if args.speed_only:
         res["speed"] = speed(repeats=args.repeats)
         print(json.dumps(res))
@@ -220,6 +314,9 @@ def main(argv=None):
         print("watchdog:")
         res["watchdog"] = [watchdog("aeromovel_trajectory_controller", 40.0, 80.0),
                            watchdog("aeromovel_brake_controller", 62.0, 100.0)]
+    if not args.quick:
+        print("robustness matrix (issue 22):")
+        res["matrix"] = matrix()
     print("speed:")
     res["speed"] = speed(repeats=args.repeats)
     errs = [abs(r["stop_error_m"]) for r in res["stops"]]

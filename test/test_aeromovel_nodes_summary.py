@@ -108,7 +108,7 @@ def test_non_finite_samples_do_not_create_events():
     det.feed(TOPICS["speed"], 0.1, math.nan)
     det.feed(TOPICS["power"], 0.1, math.inf)
     det.feed(TOPICS["position"], 0.2, 295.0)
-    assert det.result() == {"events": [], "legs": []}
+    assert det.result() == {"events": [], "legs": [], "blower_energy_kwh": 0.0}
 
 
 def test_a_wobble_after_the_stop_is_not_a_departure():

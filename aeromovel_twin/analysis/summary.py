@@ -44,6 +44,8 @@ messages a leg ends at its ``stopped`` event.
   while a reference is published (None without one);
 * ``blower_energy_kwh``: the blower shaft power integrated (trapezoidal rule) from the end of the
   previous leg (the run start for the first leg) to its end, so that the legs add up;
+  ``result()["blower_energy_kwh"]`` is the whole run's (a round trip's: both legs and what follows
+  the last arrival);
 * ``abs_active_s``: time with the ABS active (``/aeromovel/control/abs_active``, any truthy sample
   held until the next; 0 when nothing publishes it); ``max_wheel_slip``: largest |creep| of eq. (4),
   (v - w r) / max(|v|, |w r|), over the trucks from the TRUE wheel speeds while |v| >= 0.3 m/s.
@@ -349,10 +351,14 @@ class TripEvents:
         when a leg stopped farther than REACHED_TOL_M from its target station)."""
         legs = []
         warnings = []
+        # the run's energy: the closed legs' and what came after the last arrival (or the open leg's)
+        total_j = self._energy_j
         for i, leg in enumerate(self.legs):
             leg = dict(leg)
             if leg["blower_energy_kwh"] is None:     # run ended before the arrival
                 leg["blower_energy_kwh"] = round(self._energy_j / 3.6e6, 6)
+            else:
+                total_j += leg["blower_energy_kwh"] * 3.6e6
             x0 = leg.pop("_x0", None)
             tref = leg.pop("_target_ref", None)
             if tref is not None:                     # closed loop: the reference's target
@@ -380,7 +386,8 @@ class TripEvents:
                         f"target {leg['target_m']:.2f} m, reached {leg['stop_position_m']:.2f} m "
                         f"(tolerance {REACHED_TOL_M:g} m)")
             legs.append(leg)
-        out = {"events": list(self.events), "legs": legs}
+        out = {"events": list(self.events), "legs": legs,
+               "blower_energy_kwh": round(total_j / 3.6e6, 6)}
         if warnings:
             out["warnings"] = warnings
         return out

@@ -28,7 +28,7 @@ from aeromovel_twin.control.ambient import AmbientEstimator, AmbientParams
 from aeromovel_twin.control.brake import HOLD_PHASES
 from aeromovel_twin.control.profile import HOLD, ProfileLimits, plan_from_state, plan_stop
 from aeromovel_twin.control.propulsion import CascadeController, CascadeParams
-from aeromovel_twin.control.trip_sequencer import PROPEL_PHASES
+from aeromovel_twin.control.trip_sequencer import BRAKE_PHASES, PROPEL_PHASES
 
 __all__ = ["TrajectoryController", "OWNED_ALWAYS", "OWNED_PROPELLING", "setpoint_problem"]
 
@@ -80,6 +80,7 @@ class TrajectoryController:
         self._phase = None
         self._stop_now = False
         self._last_ppu = "pull"
+        self._last_blower = None
         self._hold_x = None
 
     def set_mass(self, m_kg):
@@ -169,13 +170,21 @@ class TrajectoryController:
                                 meas.get("ppu_distribution_pa"))
         if phase in PROPEL_PHASES:
             self._last_ppu = cmd["ppu_mode"]
+            self._last_blower = cmd["blower_speed_radps"]
             return ref, {k: cmd[k] for k in OWNED_PROPELLING}
         if phase == "waiting":
             return ref, {k: cmd[k] for k in OWNED_PROPELLING}
         if phase == "safe_stop":
             return ref, {}
-        # braking / stopped / done: the PPU as it was at the end of the propulsion (push), the
-        # blower at its speed; the brake controller owns the valves and the brake
-        return ref, {"ppu_mode": self._last_ppu,
-                     "blower_speed_radps": self.cascade.p.blower_speed_radps
-                     if self.cascade.p.mode == 0 else cmd["blower_speed_radps"]}
+        # braking / stopped / done: the PPU as it was at the end of the propulsion (push); the
+        # brake controller owns the valves and the brake. The blower: while braking at the speed
+        # of the propulsion's end (spinning it up there would push through Vp1 while it closes),
+        # at rest back at the departure speed (the dwell is its spin-up: anticipation of the
+        # next departure)
+        if self.cascade.p.mode == 1:
+            omega = cmd["blower_speed_radps"]
+        elif phase in BRAKE_PHASES and self._last_blower is not None:
+            omega = self._last_blower
+        else:
+            omega = self.cascade.p.blower_speed_radps
+        return ref, {"ppu_mode": self._last_ppu, "blower_speed_radps": omega}

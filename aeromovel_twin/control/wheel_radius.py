@@ -11,7 +11,8 @@ wheels turn, so
 over every rolling tick faster than ``min_speed_mps`` and with |measured acceleration| below
 ``max_accel_mps2`` (cruise); the estimate replaces the nominal radius
 once ``min_distance_m`` have been counted (the encoder's 3.2 cm quantum is then < 0.1 % of it)
-and is clamped to the nominal +- ``max_deviation``. Pure: no ROS.
+and differs from the nominal radius by more than ``deadband`` (the rolling creep at cruise biases
+the ratio by ~0.1 %), clamped to the nominal +- ``max_deviation``. Pure: no ROS.
 """
 from __future__ import annotations
 
@@ -36,6 +37,8 @@ class WheelRadiusParams(Section):
                                  description="the ratio is accumulated only faster than this (the tone wheels' resolution) [m/s]")
     min_distance_m: float = param(100.0, 1.0, 1e5, unit="m", tunable=True,
                                   description="encoder distance after which the estimate is used [m]")
+    deadband: float = param(0.005, 0.0, 0.5, lo_open=False, unit="", tunable=True,
+                            description="the estimate replaces the nominal radius only when it differs by more than this share (the rolling creep at cruise biases the ratio by ~0.1 %: below that the nominal radius is as good) [-]")
     max_deviation: float = param(0.05, 0.0, 0.5, lo_open=False, unit="", tunable=True,
                                  description="the estimate is clamped to the nominal radius times 1 +- this [-]")
 
@@ -68,5 +71,6 @@ class WheelRadiusEstimator:
         if self._dist >= p.min_distance_m and self._angle > 0.0:
             r = self._dist / self._angle
             lo, hi = self.nominal_m * (1.0 - p.max_deviation), self.nominal_m * (1.0 + p.max_deviation)
-            self.radius_m = min(max(r, lo), hi)
+            r = min(max(r, lo), hi)
+            self.radius_m = r if abs(r / self.nominal_m - 1.0) > p.deadband else self.nominal_m
         return self.radius_m
