@@ -78,13 +78,13 @@ def test_summary_leg_fields_of_the_closed_loop(runs):
         assert set(leg) == keys
         assert leg["target_m"] == target
         assert leg["stop_error_m"] == pytest.approx(leg["stop_position_m"] - target, abs=1e-4)
-    # the round trip's energy: both legs and the little after the last arrival (Vp1 closed)
-    legs_kwh = sum(leg["blower_energy_kwh"] for leg in summary["legs"])
-    assert legs_kwh - 1e-5 <= summary["blower_energy_kwh"] <= legs_kwh + 0.05
         assert 0.0 < leg["speed_tracking_rms_mps"] < 0.5 and leg["speed_tracking_max_mps"] < 1.5
         assert leg["max_speed_mps"] < 12.5                  # v_max 12 m/s, tracked
         assert 60.0 < leg["trip_time_s"] < 80.0 and leg["blower_energy_kwh"] > 0.0
         assert leg["abs_active_s"] == 0.0 and leg["max_wheel_slip"] < 0.05   # no wheel slides
+    # the round trip's energy: both legs and the little after the last arrival (Vp1 closed)
+    legs_kwh = sum(leg["blower_energy_kwh"] for leg in summary["legs"])
+    assert legs_kwh - 1e-5 <= summary["blower_energy_kwh"] <= legs_kwh + 0.05
 
 
 def test_trajectory_controller_removed_mid_trip_gives_a_safe_stop():
