@@ -176,6 +176,56 @@ def matrix_line(row):
             + f" | {'yes' if row['ok'] else '**no**'} |")
 
 
+ENERGY_MODE = ["aeromovel_trajectory_controller.cascade.blower_margin_pa=500.0"]
+V_MAX_SWEEP = (8.0, 9.0, 10.0, 11.0, 12.0)
+
+
+def energy_tradeoff(mass=11500.0, v_maxes=V_MAX_SWEEP):
+    """Blower shaft energy per round trip [kWh] against the longer leg's trip time [s], for the
+    default (blower at a fixed 180 rad/s, Vp1 throttles) and the coordinated mode (the blower as
+    fast as the flow needs against the pressure rise + 500 Pa, ``cascade.blower_margin_pa``),
+    over the profile's v_max (a ``--set`` of ``aeromovel_trajectory_controller.profile.v_max_mps``)."""
+    out = []
+    for mode, extra in (("fixed blower speed (default)", []), ("coordinated blower + Vp1", ENERGY_MODE)):
+        for v in v_maxes:
+            # long enough for the slowest round trip (two legs of ~100 s and the 30 s dwell)
+            s, _ = run_graph(sets=[mass_set(mass), f"aeromovel_trajectory_controller.profile.v_max_mps={v}",
+                                   *extra], duration_s=280.0)
+            legs = s["legs"]
+            done = len(legs) == 2 and all(l["trip_time_s"] is not None for l in legs)
+            row = {"mode": mode, "v_max_mps": v, "round_trip_kwh": s["blower_energy_kwh"],
+                   "trip_time_s": max(l["trip_time_s"] for l in legs) if done else None,
+                   "max_abs_stop_error_m": max(abs(l["stop_error_m"]) for l in legs) if done else None}
+            out.append(row)
+            print(f"  {mode:28s} v_max {v:4.1f} m/s: {row['round_trip_kwh']:.2f} kWh per round trip, "
+                  f"leg {row['trip_time_s']} s, max |stop error| {row['max_abs_stop_error_m']} m")
+    return out
+
+
+def plot_energy_tradeoff(rows, path):
+    """docs/img/control_energy_tradeoff.png from ``energy_tradeoff``'s rows."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(figsize=(6.4, 4.0))
+    for mode in dict.fromkeys(r["mode"] for r in rows):
+        rr = [r for r in rows if r["mode"] == mode and r["trip_time_s"] is not None]
+        ax.plot([r["trip_time_s"] for r in rr], [r["round_trip_kwh"] for r in rr], "o-", label=mode)
+        for r in rr:
+            ax.annotate(f"{r['v_max_mps']:g}", (r["trip_time_s"], r["round_trip_kwh"]),
+                        textcoords="offset points", xytext=(4, 4), fontsize=7)
+    ax.axhline(1.9, color="k", lw=0.8, ls="--")
+    ax.axvline(72.0, color="k", lw=0.8, ls=":")
+    ax.set_xlabel("trip time of the longer leg [s] (labels: v_max [m/s])")
+    ax.set_ylabel("blower shaft energy per round trip [kWh]")
+    ax.set_title("Closed loop, 11 500 kg, actuators on: energy vs trip time")
+    ax.legend(fontsize=8)
+    ax.grid(True, lw=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 FALLING_FRICTION = {"falling_friction_ratio": 0.4, "falling_friction_decay_spm": 0.6}
 
 
@@ -279,6 +329,10 @@ def speed(repeats=3):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="the loaded/empty stops and the speed only")
+    ap.add_argument("--energy-only", action="store_true",
+                    help="the energy-vs-trip-time trade-off only (a v_max sweep, both blower modes)")
+    ap.add_argument("--energy-plot", metavar="PNG", default=None,
+                    help="with --energy-only: write the trade-off plot there (docs/img/control_energy_tradeoff.png)")
     ap.add_argument("--matrix-only", action="store_true",
                     help="the robustness matrix only (issue 22: a markdown table, docs/control.md)")
     ap.add_argument("--speed-only", action="store_true",
@@ -292,6 +346,12 @@ def main(argv=None):
     print(f"machine: {os.cpu_count()} CPUs, {platform.processor() or platform.machine()}, "
           f"Python {platform.python_version()}, {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}")
     res = {}
+    if args.energy_only:
+        res["energy_tradeoff"] = energy_tradeoff()
+        if args.energy_plot:
+            plot_energy_tradeoff(res["energy_tradeoff"], args.energy_plot)
+        print(json.dumps(res))
+        return 0
     if args.matrix_only:
         print("| case | mass [kg] | Fazenda: stop error [m] | \\|a\\| | \\|jerk\\| | Gasometro: stop error [m] "
               "| \\|a\\| | \\|jerk\\| | targets met |")
