@@ -64,8 +64,8 @@ aeromovel_trajectory_controller:
       blower_margin_pa: 0.0
       hold_pressure_pa: 9400000.0
       slide_slip: 0.1               # wheel slide: filtered measured slip above this limits the acceleration
-      slide_filter_s: 0.25
-      slide_decrease_mps3: 0.6
+      slide_filter_s: 0.2
+      slide_decrease_mps3: 0.4
       slide_recover_mps3: 0.2
       slide_accel_min_mps2: 0.1
 aeromovel_brake_controller:
@@ -75,3 +75,9 @@ aeromovel_brake_controller:
       # deceleration stays below 0.9 so that the true one stays below 1 m/s^2 (an immediate stop
       # at cruise reached 1.006 with 0.95)
       comfort_decel_mps2: 0.9
+      # the encoder correction of the odometry with its speed-bias integral, critically damped
+      # (bias = blend^2 / 4): the wheels' braking creep on mu 0.015 (empty vehicle) left the
+      # position estimate 0.15 m behind and the stop +0.10 m past Fazenda; now +0.010 m (2.0 / 1.0:
+      # +0.007 m there, but +0.086 m at Gasometro in blower-speed mode)
+      position_blend_1ps: 1.5
+      position_bias_1ps2: 0.56

@@ -93,9 +93,10 @@ SAMPLE = [
                                "aeromovel_plant.gas.atmospheric_pressure_pa=98325.0"]),
     ("wheel radius -2 %, loaded", ["aeromovel_plant.vehicle.mass_kg=11500.0",
                                    "aeromovel_plant.vehicle.wheel_radius_m=0.245"]),
-    ("blower flow and pressure -20 %, loaded", ["aeromovel_plant.vehicle.mass_kg=11500.0",
-                                                "aeromovel_plant.blower.mass_flow_max_kgps=23.44",
-                                                "aeromovel_plant.blower.pressure_max_pa=19200.0"]),
+    ("seal table, empty", ["aeromovel_plant.vehicle.mass_kg=5620.0",
+                           "aeromovel_plant.line.seal_positions_m=[0.0, 200.0, 450.0, 655.0]",
+                           "aeromovel_plant.line.seal_friction_factor=[1.0, 1.4, 0.8, 1.2]",
+                           "aeromovel_plant.line.seal_leak_factor=[1.0, 3.0, 1.5, 2.0]"]),
 ]
 SAMPLE_SLOW = [
     ("ambient +3 kPa, loaded", ["aeromovel_plant.vehicle.mass_kg=11500.0",

@@ -167,6 +167,8 @@ class BrakeControlParams(Section):
                                   description="|v| below which the stop is held [m/s]")
     position_blend_1ps: float = param(1.0, 0.0, 100.0, lo_open=False, unit="1/s", tunable=True,
                                       description="encoder correction rate of the odometry position [1/s]")
+    position_bias_1ps2: float = param(0.25, 0.0, 100.0, lo_open=False, unit="1/s^2", tunable=True,
+                                      description="integral gain of the encoder correction: the odometry's speed bias (braking creep) is estimated (position_blend_1ps^2 / 4: critically damped; 0 = off) [1/s^2]")
     decel_mps2: float = param(0.7, 0.0, 5.0, unit="m/s^2", tunable=True,
                               description="stand-in reference: deceleration [m/s^2]")
     jerk_mps3: float = param(0.6, 0.0, 50.0, unit="m/s^3", tunable=True,
@@ -331,6 +333,7 @@ class StationStopController:
         self._x0 = 0.0
         self.integral = 0.0
         self.x_est = math.nan
+        self._v_bias = 0.0            # the odometry's speed bias seen by the encoder [m/s]
         self.held = False
         self.vp1 = 0.0
         self._a_ref_prev = None
@@ -511,8 +514,13 @@ class StationStopController:
         if not math.isfinite(self.x_est) or m.t_s <= self._t_entry:
             self.x_est = x_m                        # entry tick: the reference starts here
         else:
-            x_pred = self.x_est + v * dt                                   # odometry
-            self.x_est = x_pred + min(p.position_blend_1ps * dt, 1.0) * (x_m - x_pred)   # encoder
+            # odometry, corrected by the speed bias the encoder shows (the wheels' braking creep:
+            # a few % near the adhesion limit on a low mu, where the blend alone would leave the
+            # estimate creep * v / position_blend_1ps behind: 0.15 m on mu 0.015)
+            x_pred = self.x_est + (v + self._v_bias) * dt
+            e = x_m - x_pred
+            self.x_est = x_pred + min(p.position_blend_1ps * dt, 1.0) * e   # encoder
+            self._v_bias += p.position_bias_1ps2 * e * dt
         x = self.x_est
         u = s * v                                   # speed along the travel
         # ---- reference and the PID on distance-to-go / speed (gains scheduled on m_hat)
