@@ -24,9 +24,11 @@ import math
 from dataclasses import replace
 
 from aeromovel_twin.control.abs import measured_slip
+from aeromovel_twin.control.ambient import AmbientEstimator, AmbientParams
+from aeromovel_twin.control.brake import HOLD_PHASES
 from aeromovel_twin.control.profile import HOLD, ProfileLimits, plan_from_state, plan_stop
 from aeromovel_twin.control.propulsion import CascadeController, CascadeParams
-from aeromovel_twin.control.trip_sequencer import PROPEL_PHASES
+from aeromovel_twin.control.trip_sequencer import BRAKE_PHASES, PROPEL_PHASES
 
 __all__ = ["TrajectoryController", "OWNED_ALWAYS", "OWNED_PROPELLING", "setpoint_problem"]
 
@@ -62,7 +64,7 @@ class TrajectoryController:
     (what the controller's model knows of the line and the pneumatics)."""
 
     def __init__(self, limits: ProfileLimits | None = None, cascade: CascadeParams | None = None,
-                 plant=None, governor_m=(0.5, 1.5)):
+                 plant=None, governor_m=(0.5, 1.5), ambient: AmbientParams | None = None):
         self.limits = limits if limits is not None else ProfileLimits()
         self.governor_m = (float(governor_m[0]), float(governor_m[1]))
         self._tau = 0.0
@@ -70,12 +72,15 @@ class TrajectoryController:
         self._dir = 1.0
         self._xr = 0.0
         self.cascade = CascadeController(cascade, plant)
+        # the ambient pressure, estimated while vented at rest (control.ambient)
+        self.ambient = AmbientEstimator(ambient, self.cascade.patm)
         self._r_wheel = self.cascade.plant.vehicle.wheel_radius_m
         self.profile = None
         self._goal = None               # the target the profile was planned for
         self._phase = None
         self._stop_now = False
         self._last_ppu = "pull"
+        self._last_blower = None
         self._hold_x = None
 
     def set_mass(self, m_kg):
@@ -150,18 +155,36 @@ class TrajectoryController:
         else:
             xr, vr, ar, seg, tgt = x, 0.0, 0.0, HOLD, target
         ref = [xr, vr, ar, tgt, float(seg)]
+        # vented: in the hold phases the brake controller holds both atmospheric valves open; in
+        # waiting this controller's own idle commands of the last tick
+        if phase in HOLD_PHASES:
+            vented = (True, True)
+        elif phase == "waiting":
+            last = self.cascade.last or self.cascade._idle(phase, 0.0)
+            vented = (last.get("va1") == 1.0, last.get("va2") == 1.0)
+        else:
+            vented = (False, False)
+        self.cascade.patm = self.ambient.update(t, vented, v, (meas["p1al_pa"], meas["p2al_pa"]))
         self.cascade.set_slip(self.wheel_slip(v, meas.get("wheel_speeds_radps")))
         cmd = self.cascade.step(t, phase, (xr, vr, ar), x, v, meas["p1al_pa"], meas["p2al_pa"],
                                 meas.get("ppu_distribution_pa"))
         if phase in PROPEL_PHASES:
             self._last_ppu = cmd["ppu_mode"]
+            self._last_blower = cmd["blower_speed_radps"]
             return ref, {k: cmd[k] for k in OWNED_PROPELLING}
         if phase == "waiting":
             return ref, {k: cmd[k] for k in OWNED_PROPELLING}
         if phase == "safe_stop":
             return ref, {}
-        # braking / stopped / done: the PPU as it was at the end of the propulsion (push), the
-        # blower at its speed; the brake controller owns the valves and the brake
-        return ref, {"ppu_mode": self._last_ppu,
-                     "blower_speed_radps": self.cascade.p.blower_speed_radps
-                     if self.cascade.p.mode == 0 else cmd["blower_speed_radps"]}
+        # braking / stopped / done: the PPU as it was at the end of the propulsion (push); the
+        # brake controller owns the valves and the brake. The blower: while braking at the speed
+        # of the propulsion's end (spinning it up there would push through Vp1 while it closes),
+        # at rest back at the departure speed (the dwell is its spin-up: anticipation of the
+        # next departure)
+        if self.cascade.p.mode == 1:
+            omega = cmd["blower_speed_radps"]
+        elif phase in BRAKE_PHASES and self._last_blower is not None:
+            omega = self._last_blower
+        else:
+            omega = self.cascade.p.blower_speed_radps
+        return ref, {"ppu_mode": self._last_ppu, "blower_speed_radps": omega}
