@@ -8,7 +8,7 @@ from __future__ import annotations
 import os
 import sys
 
-from twin_runtime.cli import is_bag_dir as _is_bag
+from twin_runtime.cli_args import is_bag_dir as _is_bag
 
 __all__ = ["register", "cmd_plot"]
 

@@ -18,7 +18,7 @@ import shutil
 import sys
 
 from aeromovel_twin.cli_field import import_field_csv, import_messages, import_options
-from twin_runtime.cli import add_graph_options, fail_line as _fail, is_bag_dir as _is_bag, \
+from twin_runtime.cli_args import add_graph_options, fail_line as _fail, is_bag_dir as _is_bag, \
     nonneg_float, nonneg_int, positive_float, positive_int
 
 __all__ = ["register", "cmd_calibrate"]

@@ -18,7 +18,7 @@ import argparse
 import json
 import sys
 
-from twin_runtime.cli import fail_line as _fail, nonneg_float, nonneg_int, \
+from twin_runtime.cli_args import fail_line as _fail, nonneg_float, nonneg_int, \
     positive_float
 
 __all__ = ["register", "cmd_field_import", "cmd_field_generate", "import_options",

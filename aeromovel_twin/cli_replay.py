@@ -15,7 +15,7 @@ import sys
 
 from aeromovel_twin.cli_field import import_field_csv, import_messages, import_options, \
     twin_module
-from twin_runtime.cli import add_graph_options, fail_line as _fail, is_bag_dir as _is_bag
+from twin_runtime.cli_args import add_graph_options, fail_line as _fail, is_bag_dir as _is_bag
 
 __all__ = ["register", "cmd_replay"]
 

@@ -16,7 +16,7 @@ import json
 import os
 import sys
 
-from twin_runtime.cli import nonneg_float
+from twin_runtime.cli_args import nonneg_float
 
 __all__ = ["register", "cmd_analyze", "load_params_yaml", "main"]
 

@@ -18,7 +18,7 @@ import json
 import os
 import sys
 
-from ..cli import add_graph_options
+from ..cli_args import add_graph_options
 from ..params import ParameterError
 from ..progress import ProgressBar
 

@@ -9,7 +9,6 @@
 """
 from __future__ import annotations
 
-import os
 import signal
 import sys
 import threading
@@ -43,7 +42,7 @@ def add_server_args(p, default_port: int, what: str) -> None:
 
 
 def _rate(text: str):
-    from ..cli import nonneg_float
+    from ..cli_args import nonneg_float
     return nonneg_float(text)
 
 
@@ -115,7 +114,7 @@ class _Signals:
 def cmd_bag_view(args) -> int:
     """``bag view BAG``: the bag's topics (and the 3D scene) on a Foxglove server, paced."""
     from ..bag.runinfo import bag_params
-    from ..cli import fail_line, is_bag_dir
+    from ..cli_args import fail_line, is_bag_dir
     from .bag_source import play, topics_of
     from .foxglove_bridge import FoxgloveBridge
     from .profile import geometry_from_params, profile_for_topics
@@ -168,7 +167,7 @@ def add_bag_view(bsub) -> None:
 # --------------------------------------------------------------------------- view (synoptic)
 
 def cmd_view(args) -> int:
-    from ..cli import fail_line, is_bag_dir
+    from ..cli_args import fail_line, is_bag_dir
     from .synoptic_server import SynopticServer
     try:
         if is_bag_dir(args.target):
@@ -219,7 +218,7 @@ def _view_live(args) -> int:
 # --------------------------------------------------------------------------- layout
 
 def cmd_layout_plotjuggler(args) -> int:
-    from ..cli import fail_line, is_bag_dir
+    from ..cli_args import fail_line, is_bag_dir
     from .plotjuggler import write_layout
     if not is_bag_dir(args.bag):
         return fail_line(f"{args.bag}: not a rosbag2 directory (no metadata.yaml or .mcap)")
