@@ -9,6 +9,7 @@ nodes:
     executable: aeromovel_plant
     params: [porto_alegre.yaml]
     remaps: {}
+    lockstep_optional: [/aeromovel/plant/rearm]   # an operator's command: does not hold the start
   - name: aeromovel_sensors        # the line's measurement chain: /aeromovel/measured/...
     executable: aeromovel_sensors
     params: [porto_alegre.yaml]

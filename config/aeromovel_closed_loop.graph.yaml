@@ -22,6 +22,7 @@ nodes:
     params: [porto_alegre.yaml, aeromovel_closed_loop.yaml]
     remaps: {}
     lockstep: true                 # acts after the sensors, as on the local backend
+    lockstep_optional: [/aeromovel/trip/stop_request]   # an operator's request: does not hold the start
   - name: aeromovel_trajectory_controller
     executable: aeromovel_trajectory_controller
     params: [porto_alegre.yaml, aeromovel_closed_loop.yaml]

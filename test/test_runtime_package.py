@@ -134,7 +134,9 @@ def test_launch_plan_of_demo_graph():
     assert [p["name"] for p in plan] == ["demo_source", "demo_gain", "demo_sink"]
     src, gain, sink = plan
     params_file = str((HERE / "data" / "demo.yaml").resolve())
-    assert src["parameters"] == [params_file, {"use_sim_time": False, "real_time_factor": "RTF"}]
+    assert src["parameters"] == [params_file, {"use_sim_time": False, "real_time_factor": "RTF",
+                                               "duration_s": spec.duration_s}]
+    assert launch_plan(spec, duration_s=0)[0]["parameters"][1]["duration_s"] == 0.0   # runs on
     assert gain["parameters"] == [params_file, {"use_sim_time": True}]
     assert gain["remappings"] == [("/scaled", "/demo/scaled")]
     assert all(p["package"] == "pneumatic_twins" for p in plan)
@@ -176,10 +178,30 @@ def _fake_launch_modules(monkeypatch):
         def __init__(self, *, function, args=None, kwargs=None):
             super().__init__(function=function)
 
+    class OnProcessExit(Rec):
+        def __init__(self, *, target_action=None, on_exit=None, **kwargs):
+            super().__init__(target_action=target_action, on_exit=on_exit)
+
+    class RegisterEventHandler(Rec):
+        def __init__(self, event_handler, **kwargs):
+            super().__init__(event_handler)
+
+    class EmitEvent(Rec):
+        def __init__(self, *, event, **kwargs):
+            super().__init__(event=event)
+
+    class Shutdown(Rec):
+        def __init__(self, *, reason="reason not given", **kwargs):
+            super().__init__(reason=reason)
+
     mods = {
         "launch": types.SimpleNamespace(LaunchDescription=Rec),
         "launch.actions": types.SimpleNamespace(DeclareLaunchArgument=DeclareLaunchArgument,
-                                                OpaqueFunction=OpaqueFunction),
+                                                OpaqueFunction=OpaqueFunction,
+                                                RegisterEventHandler=RegisterEventHandler,
+                                                EmitEvent=EmitEvent),
+        "launch.event_handlers": types.SimpleNamespace(OnProcessExit=OnProcessExit),
+        "launch.events": types.SimpleNamespace(Shutdown=Shutdown),
         "launch.substitutions": types.SimpleNamespace(LaunchConfiguration=LaunchConfiguration),
         "launch_ros": types.SimpleNamespace(),
         "launch_ros.actions": types.SimpleNamespace(Node=Node),
@@ -199,18 +221,24 @@ def test_launch_description_uses_launch_ros_api(monkeypatch, tmp_path):
                  "  - {name: plant, executable: t_plant, params: [p.yaml]}\n"
                  "  - {name: ctl, executable: t_ctl, remaps: {/a: /b}}\n")
     ld = twin_launch_description("t", graph_file=str(g))
-    arg, lockstep_arg, record_arg, opaque = ld.args[0]
+    arg, lockstep_arg, record_arg, duration_arg, opaque = ld.args[0]
     assert record_arg.args == ("record",) and record_arg.kwargs["default_value"] == ""
+    assert duration_arg.args == ("duration",) and duration_arg.kwargs["default_value"] == ""
     assert arg.args == ("real_time_factor",) and arg.kwargs["default_value"] == "1.0"
     assert lockstep_arg.args == ("lockstep",) and lockstep_arg.kwargs["default_value"] == "true"
     # the nodes are made once the launch arguments are known (OpaqueFunction)
-    plant, ctl = opaque.kwargs["function"]({"real_time_factor": "10", "lockstep": "true",
-                                            "record": ""})
+    plant, ctl, on_end = opaque.kwargs["function"]({"real_time_factor": "10", "lockstep": "true",
+                                                    "record": "", "duration": "12.5"})
+    # the clock source's exit (at the duration) ends the launch
+    handler = on_end.args[0]
+    assert handler.kwargs["target_action"] is plant
+    assert handler.kwargs["on_exit"][0].kwargs["event"].args == ()
     assert plant.kwargs["package"] == "pneumatic_twins"
     assert plant.kwargs["executable"] == "t_plant" and plant.kwargs["name"] == "plant"
     p_file, p_dict = plant.kwargs["parameters"]
     assert p_file == str((tmp_path / "p.yaml").resolve())
-    assert p_dict == {"use_sim_time": False, "real_time_factor": 10.0}  # no participant declared
+    assert p_dict == {"use_sim_time": False, "real_time_factor": 10.0,   # no participant declared
+                      "duration_s": 12.5}
     assert ctl.kwargs["parameters"] == [{"use_sim_time": True}]
     assert ctl.kwargs["remappings"] == [("/a", "/b")]
     g.write_text("graph: t\nnodes:\n"
@@ -218,18 +246,24 @@ def test_launch_description_uses_launch_ros_api(monkeypatch, tmp_path):
                  "  - {name: a, executable: t_a, lockstep: true}\n"
                  "  - {name: b, executable: t_b, lockstep: true}\n")
     ld = twin_launch_description("t", graph_file=str(g))
-    fn = ld.args[0][3].kwargs["function"]
-    plant, a, b = fn({"real_time_factor": "0", "lockstep": "true", "record": ""})
+    fn = ld.args[0][4].kwargs["function"]
+    plant, a, b, _ = fn({"real_time_factor": "0", "lockstep": "true", "record": "",
+                         "duration": "0"})
     assert plant.kwargs["parameters"][1] == {"use_sim_time": False, "real_time_factor": 0.0,
+                                             "duration_s": 0.0,
                                              "lockstep_role": "clock", "lockstep_peers": "a,b"}
     assert a.kwargs["parameters"] == [{"use_sim_time": True, "lockstep_role": "participant",
                                        "lockstep_peers": ""}]
     assert b.kwargs["parameters"][0]["lockstep_peers"] == "a"
-    plant, a, b = fn({"real_time_factor": "1", "lockstep": "false", "record": ""})
+    plant, a, b, _ = fn({"real_time_factor": "1", "lockstep": "false", "record": "",
+                         "duration": ""})
     assert "lockstep_role" not in plant.kwargs["parameters"][1]
+    assert plant.kwargs["parameters"][1]["duration_s"] == 0.0     # the graph has none: runs on
     assert a.kwargs["parameters"] == [{"use_sim_time": True}]
     with pytest.raises(ValueError, match="lockstep"):
-        fn({"real_time_factor": "1", "lockstep": "maybe", "record": ""})
+        fn({"real_time_factor": "1", "lockstep": "maybe", "record": "", "duration": ""})
+    with pytest.raises(ValueError, match=r"duration:='-3': accepted a number .* >= 0"):
+        fn({"real_time_factor": "1", "lockstep": "true", "record": "", "duration": "-3"})
 
 
 def test_launch_files_are_shims():
@@ -279,3 +313,32 @@ def test_launch_plan_recorder_is_the_last_lockstep_participant():
     assert rec["parameters"][0]["lockstep_peers"] == "aeromovel_sensors,aeromovel_trip_sequencer"
     assert rec["parameters"][0]["topics"] == topics
     assert "recorder" not in [p["name"] for p in launch_plan(spec, 1.0, lockstep=True)]
+
+
+def test_every_input_nothing_in_the_graph_publishes_is_marked_lockstep_optional():
+    """The lockstep start waits for the publishers of a node's inputs; an input no node of the
+    graph publishes (re-arm, stop requests: an operator's) would hold it until the timeout, so the
+    graph file marks it ``lockstep_optional`` and the launch plan passes it to that node. Checked
+    against the graph built on the local backend (who publishes and subscribes what)."""
+    from twin_runtime.graph import build_local, load_graph
+    from twin_runtime.launch_support import launch_plan
+    for g in sorted((ROOT / "config").glob("*.graph.yaml")):
+        spec = load_graph(str(g))
+        built = build_local(spec, with_summary=False)
+        unpublished = {name for name, t in built.graph.topics.items()
+                       if t.n_publishers == 0 and t.n_subscribers}
+        marked = {t for n in spec.nodes for t in n.lockstep_optional}
+        assert marked == unpublished, g.name
+        plan = {p["name"]: p["parameters"][-1] for p in launch_plan(spec, 0.0, lockstep=True)}
+        for n in spec.nodes:
+            assert plan[n.name].get("lockstep_optional", "") == ",".join(n.lockstep_optional)
+
+
+def test_lockstep_optional_must_be_topic_names(tmp_path):
+    from twin_runtime.graph import load_graph
+    from twin_runtime.params import GraphError
+    g = tmp_path / "t.graph.yaml"
+    g.write_text("graph: t\nnodes:\n"
+                 "  - {name: plant, executable: t_plant, lockstep_optional: [rearm]}\n")
+    with pytest.raises(GraphError, match="'lockstep_optional' must be a list of absolute topic"):
+        load_graph(str(g))

@@ -72,7 +72,7 @@ def test_translate_rclpy_type_exception():
 class _FakeRclpy:
     """Just enough of rclpy (same names and call pattern) to run spin_node without ROS."""
 
-    def __init__(self, overrides, spin_exc=KeyboardInterrupt):
+    def __init__(self, overrides, spin_exc="SIGINT"):
         self.calls = []
         fake = self
 
@@ -92,9 +92,14 @@ class _FakeRclpy:
             def __init__(self, name, value):
                 self.name, self.value = name, value
 
+        class Context:
+            def ok(self):
+                return True
+
         class Node:
             def __init__(self, node_name, **kw):
                 fake.calls.append(("Node", node_name))
+                self.context = Context()
                 self._name = node_name
                 self._parameters = {"use_sim_time": Param("use_sim_time", False)}
                 self._parameter_overrides = {k: Param(k, v) for k, v in overrides.items()}
@@ -104,6 +109,11 @@ class _FakeRclpy:
 
             def get_namespace(self):
                 return "/"
+
+            def get_logger(self):
+                return types.SimpleNamespace(
+                    info=lambda text: fake.calls.append(("info", text)),
+                    fatal=lambda text: fake.calls.append(("fatal", text)))
 
             def declare_parameter(self, name, value=None, descriptor=None, ignore_override=False):
                 if name in self._parameter_overrides:
@@ -139,16 +149,25 @@ class _FakeRclpy:
             def add_node(self, node):
                 fake.calls.append(("add_node", node.get_name()))
 
-            def spin(self):
+            def spin_once(self, timeout_sec=None):
                 fake.calls.append(("spin",))
-                raise spin_exc()
+                if spin_exc == "SIGINT":      # what the backend's handler does on Ctrl-C
+                    import signal
+                    rb.STOP.on_signal(signal.SIGINT, None)
+                    rb.STOP.on_signal(signal.SIGINT, None)     # the repeat: ignored
+                else:
+                    raise spin_exc()
 
             def shutdown(self):
                 fake.calls.append(("executor.shutdown",))
 
         self.modules = {
-            "rclpy": types.SimpleNamespace(init=lambda args=None: fake.calls.append(("init", args)),
-                                           try_shutdown=lambda: fake.calls.append(("try_shutdown",))),
+            "rclpy": types.SimpleNamespace(
+                init=lambda args=None, signal_handler_options=None: fake.calls.append(
+                    ("init", args, signal_handler_options)),
+                try_shutdown=lambda: fake.calls.append(("try_shutdown",))),
+            "rclpy.signals": types.SimpleNamespace(
+                SignalHandlerOptions=types.SimpleNamespace(NO="NO", ALL="ALL")),
             "rclpy.node": types.SimpleNamespace(Node=Node),
             "rclpy.executors": types.SimpleNamespace(
                 SingleThreadedExecutor=SingleThreadedExecutor,
@@ -158,21 +177,31 @@ class _FakeRclpy:
         self.ExternalShutdownException = ExternalShutdownException
 
 
-def _spin_with_fake(monkeypatch, cls, overrides, argv=("prog",), spin_exc=KeyboardInterrupt):
+def _spin_with_fake(monkeypatch, cls, overrides, argv=("prog",), spin_exc="SIGINT"):
+    import signal
     fake = _FakeRclpy(overrides, spin_exc)
     for name, mod in fake.modules.items():
         monkeypatch.setitem(sys.modules, name, mod)
-    return fake, rb.spin_node(cls, "demo_gain", list(argv))
+    saved = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        return fake, rb.spin_node(cls, "demo_gain", list(argv))
+    finally:      # spin_node installs its SIGINT / SIGTERM handlers: not pytest's
+        for s, h in saved.items():
+            signal.signal(s, h)
 
 
 def test_spin_node_flow_and_clean_shutdown(monkeypatch):
+    """rclpy's signal handlers off (ours note the first SIGINT, the repeat is ignored); the
+    loop ends on the request; the node ends in order; exit 0. An external shutdown: exit 0 too."""
     monkeypatch.syspath_prepend(str(HERE))
     from runtime_demo_nodes import DemoGainNode
     fake, status = _spin_with_fake(monkeypatch, DemoGainNode, {"gain": 2.0})
-    assert status == 0
+    assert status == 0 and rb.STOP.reason == "SIGINT"
+    assert fake.calls[0] == ("init", ["prog"], "NO")
     names = [c[0] for c in fake.calls]
     assert names == ["init", "Node", "add_on_set_parameters_callback", "add_node", "spin",
-                     "executor.shutdown", "destroy_node", "try_shutdown"]
+                     "executor.shutdown", "info", "destroy_node", "try_shutdown"]
+    assert ("info", "stopping (SIGINT)") in fake.calls
     fake, status = _spin_with_fake(monkeypatch, DemoGainNode, {}, spin_exc="external")
     assert status == 0 and ("try_shutdown",) in fake.calls
 

@@ -62,24 +62,42 @@ class ClockParams(Section):
                                                 "0 = as fast as possible (lockstep only) [-]")
 
 
+#: the longest the start waits for a subscription's publisher (DDS discovery: well under a second
+#: on one machine; the participants' own start-up is waited for apart, see ClockSource) [s]
+START_TIMEOUT_S = 5.0
+#: a participant whose process has not announced itself by then has failed to start [s]
+PARTICIPANT_START_TIMEOUT_S = 60.0
+#: what the start waits for is logged every START_LOG_S [s]
+START_LOG_S = 2.0
+
 @dataclass
 class LockstepConfig:
-    """What the launch file tells a node about lockstep (parameters ``lockstep_role``,
-    ``lockstep_peers``, ``lockstep_timeout_s``, ``lockstep_start_timeout_s``)."""
+    """What the launch file tells a node about lockstep and the run (parameters ``lockstep_role``,
+    ``lockstep_peers``, ``lockstep_optional``, ``lockstep_timeout_s``,
+    ``lockstep_start_timeout_s``, ``duration_s``)."""
 
     role: str = ""                 # "clock", "participant" or "" (off)
     peers: List[str] = None        # clock: every participant; participant: those before it
+    #: subscribed topics that do not hold the start (the graph file's ``lockstep_optional``:
+    #: inputs nothing in the graph publishes, such as stop requests and re-arm commands)
+    optional: List[str] = None
     timeout_s: float = 5.0
-    start_timeout_s: float = 60.0
+    start_timeout_s: float = START_TIMEOUT_S
+    #: the clock source ends the run after the tick that reaches it (0: runs on)
+    duration_s: float = 0.0
 
     @property
     def enabled(self) -> bool:
         return self.role in ("clock", "participant")
 
 
-#: the lockstep parameters a launch file passes (never reported as unknown keys)
-LOCKSTEP_PARAMETERS = ("lockstep_role", "lockstep_peers", "lockstep_timeout_s",
-                       "lockstep_start_timeout_s")
+#: the lockstep and run parameters a launch file passes (never reported as unknown keys)
+LOCKSTEP_PARAMETERS = ("lockstep_role", "lockstep_peers", "lockstep_optional",
+                       "lockstep_timeout_s", "lockstep_start_timeout_s", "duration_s")
+
+
+def _names(value) -> List[str]:
+    return [p for p in (value.split(",") if isinstance(value, str) else list(value or ())) if p]
 
 
 def lockstep_config_of(node) -> LockstepConfig:
@@ -92,11 +110,21 @@ def lockstep_config_of(node) -> LockstepConfig:
         p = ov.get(name)
         return default if p is None else p.value
 
-    peers = get("lockstep_peers", "")
-    peers = [p for p in (peers.split(",") if isinstance(peers, str) else list(peers)) if p]
-    return LockstepConfig(role=str(get("lockstep_role", "")), peers=peers,
+    return LockstepConfig(role=str(get("lockstep_role", "")),
+                          peers=_names(get("lockstep_peers", "")),
+                          optional=_names(get("lockstep_optional", "")),
                           timeout_s=float(get("lockstep_timeout_s", 5.0)),
-                          start_timeout_s=float(get("lockstep_start_timeout_s", 60.0)))
+                          start_timeout_s=float(get("lockstep_start_timeout_s", START_TIMEOUT_S)),
+                          duration_s=float(get("duration_s", 0.0)))
+
+
+def _unmatched_inputs(node, optional) -> List[str]:
+    """The node's subscriptions that hold the start: no publisher matched yet, not /clock, not a
+    lockstep acknowledgement, not an optional input."""
+    skip = set(optional or ())
+    return [s.topic_name for s in node.subscriptions
+            if s.topic_name != CLOCK_TOPIC and not s.topic_name.startswith(ACK_PREFIX)
+            and s.topic_name not in skip and s.get_publisher_count() == 0]
 
 
 def clock_qos():
@@ -145,6 +173,9 @@ class ClockSource:
         self._steady = RosClock(clock_type=ClockType.STEADY_TIME)
         self._pub = node.create_publisher(Clock, CLOCK_TOPIC, clock_qos())
         self.lockstep = lockstep_config_of(node)
+        self._end_ns = (int(round(self.lockstep.duration_s * 1e9))
+                        if self.lockstep.duration_s > 0 else None)
+        self.ended = False
         if self.lockstep.role == "clock" and self.lockstep.peers:
             self._acked: Dict[str, int] = {p: -1 for p in self.lockstep.peers}
             for p in self.lockstep.peers:
@@ -154,6 +185,8 @@ class ClockSource:
             self._due = False
             self._t_wait0 = self._t_sent = 0.0
             self._start_wall = _time.monotonic()
+            self._all_ready_wall = None
+            self._start_logged = self._start_wall
             self._guard = node.create_guard_condition(self._advance)
             self._poll = node.create_timer(0.01, self._lockstep_poll, clock=self._steady)
             self._pace = None
@@ -161,7 +194,7 @@ class ClockSource:
                 self._pace = node.create_timer(self.tick_ns * 1e-9 / self.real_time_factor,
                                                self._lockstep_paced, clock=self._steady)
         else:
-            self.lockstep = LockstepConfig()
+            self.lockstep = LockstepConfig(duration_s=self.lockstep.duration_s)
             if self.real_time_factor <= 0:
                 from .params import ParameterError
                 raise ParameterError(node=node.get_name(), key="real_time_factor",
@@ -169,7 +202,7 @@ class ClockSource:
                                      accepted="> 0 without lockstep (0 = as fast as possible "
                                               "needs lockstep:=true)", has_value=True)
             self._pace = node.create_timer(self.tick_ns * 1e-9 / self.real_time_factor,
-                                           self._tick, clock=self._steady)
+                                           self._tick_paced, clock=self._steady)
 
     # -- one tick ---------------------------------------------------------------------------
     def _tick(self) -> None:
@@ -178,6 +211,26 @@ class ClockSource:
         self.t_ns = t_next
         self.ticks += 1
         self._pub.publish(_clock_msg(t_next))
+
+    def _tick_paced(self) -> None:
+        """rclpy without lockstep: one tick per pacing period, the end at the duration."""
+        if self.ended:
+            return
+        self._tick()
+        if self._end_ns is not None and self.t_ns >= self._end_ns:
+            self._finish()
+
+    def _finish(self) -> None:
+        """The graph's duration is reached (and, in lockstep, every participant acknowledged its
+        last tick, so the recorder has written it): stop ticking and end this process; the launch
+        file ends the launch when the clock source exits."""
+        self.ended = True
+        if self._pace is not None:
+            self._pace.cancel()
+        self._log.info(f"graph duration {self._end_ns * 1e-9:g} s reached after {self.ticks} "
+                       f"ticks; ending")
+        from .backends.rclpy_backend import request_stop
+        request_stop("graph duration reached")
 
     def set_real_time_factor(self, rtf: float) -> None:
         """The tunable ``real_time_factor`` (rclpy: re-times the steady pacing timer)."""
@@ -191,7 +244,7 @@ class ClockSource:
             self._pace.cancel()
             self.node.destroy_timer(self._pace)
             self._pace = None
-        cb = self._lockstep_paced if self.lockstep.enabled else self._tick
+        cb = self._lockstep_paced if self.lockstep.enabled else self._tick_paced
         if rtf > 0:
             self._pace = self.node.create_timer(self.tick_ns * 1e-9 / rtf, cb, clock=self._steady)
         elif self.lockstep.enabled and not self._waiting and self._started:
@@ -204,39 +257,59 @@ class ClockSource:
             if t > self._acked[name]:
                 self._acked[name] = t
             if self._waiting and all(v >= self.t_ns for v in self._acked.values()):
-                self._waiting = False
-                if self.real_time_factor <= 0 or self._due:
-                    self._due = False
-                    self._guard.trigger()   # the step runs in a later executor pass
+                self._tick_done()
         return cb
 
+    def _tick_done(self) -> None:
+        """Every participant acknowledged tick t_ns (or the wait timed out): the end, or the next
+        tick (at once as fast as possible, else when the pacing timer is due)."""
+        self._waiting = False
+        if self._end_ns is not None and self.t_ns >= self._end_ns:
+            self._finish()
+        elif self.real_time_factor <= 0 or self._due:
+            self._due = False
+            self._guard.trigger()   # the step runs in a later executor pass
+
     def _unmatched(self) -> List[str]:
-        out = [f"participant '{p}' not ready" for p, v in self._acked.items() if v < 0]
-        for sub in self.node.subscriptions:
-            if sub.topic_name.startswith(ACK_PREFIX):
-                continue
-            if sub.get_publisher_count() == 0:
-                out.append(f"no publisher on {sub.topic_name}")
-        if self._pub.get_subscription_count() < len(self._acked):
-            out.append(f"{CLOCK_TOPIC} has {self._pub.get_subscription_count()} subscribers, "
-                       f"expected >= {len(self._acked)}")
+        """What holds the start, in words: participants not ready, own inputs not matched."""
+        late = [p for p, v in self._acked.items() if v < 0]
+        out = [f"participant{'s' if len(late) > 1 else ''} {', '.join(late)} not ready"] \
+            if late else []
+        out += [f"no publisher on {t}" for t in _unmatched_inputs(self.node,
+                                                                   self.lockstep.optional)]
         return out
 
     def _lockstep_poll(self) -> None:
         now = _time.monotonic()
+        if self.ended:
+            return
         if not self._started:
             missing = self._unmatched()
-            waited = now - self._start_wall
-            if missing and waited < self.lockstep.start_timeout_s:
+            if not missing:
+                self._log.info(f"lockstep: {len(self._acked)} participants ready after "
+                               f"{now - self._start_wall:.2f} s; starting")
+                self._start()
                 return
-            if missing:
-                self._log.error(f"lockstep: starting after {waited:.1f} s without: "
-                                + "; ".join(missing))
-            else:
-                self._log.info(f"lockstep: {len(self._acked)} participants matched after "
-                               f"{waited:.2f} s; starting")
-            self._started = True
-            self._advance()
+            # the participants' processes are waited for (they start in a few seconds; a node
+            # that failed to start is said every START_LOG_S); own inputs at most start_timeout_s
+            ready = all(v >= 0 for v in self._acked.values())
+            if ready and self._all_ready_wall is None:
+                self._all_ready_wall = now
+            if ready and now - self._all_ready_wall >= self.lockstep.start_timeout_s:
+                self._log.warning(f"lockstep: starting after {now - self._start_wall:.1f} s "
+                                  f"without: " + "; ".join(missing))
+                self._start()
+            elif not ready and now - self._start_wall >= PARTICIPANT_START_TIMEOUT_S:
+                self._log.error(f"lockstep: {'; '.join(missing)} after "
+                                f"{now - self._start_wall:.0f} s (did its process fail to "
+                                f"start?); ending without a tick")
+                self.ended = True
+                from .backends.rclpy_backend import request_stop
+                request_stop("lockstep participants missing")
+            elif now - self._start_logged >= START_LOG_S:
+                self._start_logged = now
+                self._log.info(f"lockstep: waiting {now - self._start_wall:.0f} s for: "
+                               + "; ".join(missing))
             return
         if not self._waiting:
             return
@@ -247,16 +320,17 @@ class ClockSource:
                               f"from {', '.join(late)} within {self.lockstep.timeout_s:g} s; "
                               f"going on ({self.timeouts} timeouts so far)",
                               throttle_duration_sec=1.0)
-            self._waiting = False
-            if self.real_time_factor <= 0 or self._due:
-                self._due = False
-                self._advance()
+            self._tick_done()
         elif now - self._t_sent > RESEND_S:
             self._t_sent = now
             self._pub.publish(_clock_msg(self.t_ns))
 
+    def _start(self) -> None:
+        self._started = True
+        self._advance()
+
     def _lockstep_paced(self) -> None:
-        if not self._started:
+        if not self._started or self.ended:
             return
         if self._waiting:
             self._due = True
@@ -264,7 +338,7 @@ class ClockSource:
             self._advance()
 
     def _advance(self) -> None:
-        if not self._started or self._waiting:
+        if not self._started or self._waiting or self.ended:
             return
         self._tick()
         self._waiting = True
@@ -325,8 +399,7 @@ class LockstepGate:
 
     def _announce(self) -> None:
         if not self._ready:
-            missing = [s.topic_name for s in self.node.subscriptions
-                       if s.get_publisher_count() == 0 and s.topic_name != CLOCK_TOPIC]
+            missing = _unmatched_inputs(self.node, self.cfg.optional)
             waited = _time.monotonic() - self._t0
             if missing and waited < self.cfg.start_timeout_s:
                 return

@@ -18,6 +18,9 @@ Schema (docs/architecture.md)::
                                       # (twin_runtime.clock): the clock source waits for its
                                       # acknowledgement of every tick; participants act in the
                                       # order of this list, as on the local backend.
+        lockstep_optional: [/aeromovel/plant/rearm]   # optional: inputs of the node that do not
+                                      # hold the lockstep start (nothing in the graph publishes
+                                      # them: operator commands, stop requests)
 
 Summary hook: ``summary: module:Class`` is an observer that ``pneumatic-twins run`` builds (ros2 launch
 does not) after the nodes, as ``Class(handle)`` on a node handle named ``<graph>_summary``. The handle
@@ -55,7 +58,8 @@ CLI_GROUP = "pneumatic_twins.cli"
 GRAPH_SUFFIX = ".graph.yaml"
 
 _TOP_KEYS = {"graph", "description", "duration_s", "summary", "nodes"}
-_NODE_KEYS = {"name", "executable", "params", "remaps", "clock_source", "lockstep"}
+_NODE_KEYS = {"name", "executable", "params", "remaps", "clock_source", "lockstep",
+              "lockstep_optional"}
 _NODE_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 
 
@@ -69,6 +73,7 @@ class NodeSpec:
     remaps: Dict[str, str] = field(default_factory=dict)
     clock_source: bool = False
     lockstep: bool = False
+    lockstep_optional: List[str] = field(default_factory=list)
 
 
 @dataclass
@@ -212,9 +217,14 @@ def load_graph(name_or_path: str) -> GraphSpec:
         lockstep = n.get("lockstep", False)
         if not isinstance(lockstep, bool):
             raise GraphError(f"node '{nname}': 'lockstep' must be true or false", file=path)
+        optional = n.get("lockstep_optional", []) or []
+        if not isinstance(optional, list) or not all(isinstance(x, str) and x.startswith("/")
+                                                     for x in optional):
+            raise GraphError(f"node '{nname}': 'lockstep_optional' must be a list of absolute "
+                             "topic names (/twin/...)", file=path)
         nodes.append(NodeSpec(nname, exe, [str((base / x).resolve()) if not os.path.isabs(x)
                                            else x for x in params], dict(remaps), clock,
-                              lockstep))
+                              lockstep, list(optional)))
     if not any(n.clock_source for n in nodes):
         for n in nodes:
             if n.executable.endswith("_plant") or n.executable.split(":")[-1].endswith("PlantNode"):

@@ -35,19 +35,28 @@ def share_graph_file(twin: str) -> str:
 def launch_plan(spec: GraphSpec, real_time_factor: Any = RTF_DEFAULT,
                 lockstep: bool = False, record: str = "",
                 record_topics: Optional[List[str]] = None,
-                record_info: Optional[Dict[str, str]] = None) -> List[Dict[str, Any]]:
+                record_info: Optional[Dict[str, str]] = None,
+                duration_s: Optional[float] = None) -> List[Dict[str, Any]]:
     """[{package, executable, name, parameters, remappings}] for each node of the graph.
+
+    ``duration_s``: the clock source ends the run after the tick that reaches it (its process
+    exits 0, and the launch file ends the launch with it); None: the graph's ``duration_s``;
+    0: runs on.
 
     ``lockstep``: the clock source gets ``lockstep_role: clock`` and ``lockstep_peers`` (every
     node the graph file marks ``lockstep: true``, in file order); each participant gets
     ``lockstep_role: participant`` and, as ``lockstep_peers``, the participants before it
-    (twin_runtime.clock). Peers are a comma-separated string ('' for none).
+    (twin_runtime.clock). Peers are a comma-separated string ('' for none). A node's
+    ``lockstep_optional`` topics (graph file) are given to it as ``lockstep_optional``: inputs
+    that do not hold the start.
 
     ``record``: a bag directory: the ``recorder`` node (twin_runtime.bag.recorder_node) is added, last,
     recording ``record_topics`` (``name=type`` strings); in lockstep it is the last participant.
     ``record_info``: the bag's ``custom_data`` (:func:`graph_run_info`), given to the recorder as
     its ``custom_data`` parameter (``key=value`` strings)."""
     participants = [n.name for n in spec.nodes if n.lockstep and not n.clock_source]
+    if duration_s is None:
+        duration_s = spec.duration_s or 0.0
     if record:
         participants.append(RECORDER_NAME)
     plan = []
@@ -56,7 +65,8 @@ def launch_plan(spec: GraphSpec, real_time_factor: Any = RTF_DEFAULT,
             raise ValueError(f"node '{n.name}': executable '{n.executable}' is a module:Class, "
                              "which ros2 launch cannot start (use a setup.py NODES name)")
         if n.clock_source:
-            extra = {"use_sim_time": False, RTF_ARGUMENT: real_time_factor}
+            extra = {"use_sim_time": False, RTF_ARGUMENT: real_time_factor,
+                     "duration_s": float(duration_s)}
             if lockstep and participants:
                 extra.update({"lockstep_role": "clock", "lockstep_peers": ",".join(participants)})
         else:
@@ -64,6 +74,8 @@ def launch_plan(spec: GraphSpec, real_time_factor: Any = RTF_DEFAULT,
             if lockstep and n.name in participants:
                 before = participants[:participants.index(n.name)]
                 extra.update({"lockstep_role": "participant", "lockstep_peers": ",".join(before)})
+        if lockstep and n.lockstep_optional:
+            extra["lockstep_optional"] = ",".join(n.lockstep_optional)
         plan.append({
             "package": PACKAGE,
             "executable": n.executable,
@@ -125,10 +137,16 @@ def twin_launch_description(twin: str, graph_file: str = None):
     """The LaunchDescription of a twin (imports launch, launch_ros: a sourced ROS 2 only).
 
     Launch arguments: ``real_time_factor`` (the clock source's pacing; 0 = as fast as possible,
-    with lockstep) and ``lockstep`` (default true: every tick waits for the graph's participants).
+    with lockstep), ``lockstep`` (default true: every tick waits for the graph's participants),
+    ``record`` (a bag directory: the recorder node) and ``duration`` (simulated seconds; default
+    the graph's ``duration_s``; 0 runs on). The launch ends when the clock source exits (at the
+    duration; in lockstep after every participant, the recorder too, has the last tick): launch
+    then stops the other nodes with SIGINT, each ends cleanly (the recorder closes its bag).
     """
     from launch import LaunchDescription
-    from launch.actions import DeclareLaunchArgument, OpaqueFunction
+    from launch.actions import DeclareLaunchArgument, EmitEvent, OpaqueFunction, RegisterEventHandler
+    from launch.event_handlers import OnProcessExit
+    from launch.events import Shutdown
     from launch.substitutions import LaunchConfiguration
     from launch_ros.actions import Node
     from launch_ros.parameter_descriptions import ParameterValue
@@ -141,15 +159,20 @@ def twin_launch_description(twin: str, graph_file: str = None):
         record = LaunchConfiguration(RECORD_ARGUMENT).perform(context)
         if record:
             record = os.path.abspath(record)
+        duration = _duration(LaunchConfiguration(DURATION_ARGUMENT).perform(context), spec)
         topics, info = graph_run_info(spec) if record else (None, None)
-        plan = launch_plan(spec, rtf, lockstep, record, topics, info)
+        plan = launch_plan(spec, rtf, lockstep, record, topics, info, duration)
         for e in plan:   # texts as they are (launch_ros would read a string parameter as YAML)
             e["parameters"] = [{k: (ParameterValue(v, value_type=List[str]) if k == "custom_data"
                                     else v) for k, v in p.items()} if isinstance(p, dict) else p
                                for p in e["parameters"]]
-        return [Node(package=e["package"], executable=e["executable"], name=e["name"],
-                     parameters=e["parameters"], remappings=e["remappings"], output="screen")
-                for e in plan]
+        actions = [Node(package=e["package"], executable=e["executable"], name=e["name"],
+                        parameters=e["parameters"], remappings=e["remappings"], output="screen")
+                   for e in plan]
+        clock = next(a for a, n in zip(actions, spec.nodes) if n.clock_source)
+        return actions + [RegisterEventHandler(OnProcessExit(
+            target_action=clock,
+            on_exit=[EmitEvent(event=Shutdown(reason="the clock source ended the run"))]))]
 
     return LaunchDescription([
         DeclareLaunchArgument(
@@ -164,5 +187,26 @@ def twin_launch_description(twin: str, graph_file: str = None):
             RECORD_ARGUMENT, default_value="",
             description="a bag directory: add the project's recorder node (twin_runtime."
                         "recorder_node), the same bag format as pneumatic-twins run --record"),
+        DeclareLaunchArgument(
+            DURATION_ARGUMENT, default_value="",
+            description="simulated seconds after which the launch ends (default: the graph's "
+                        "duration_s; 0 = run on until Ctrl-C)"),
         OpaqueFunction(function=nodes),
     ])
+
+
+DURATION_ARGUMENT = "duration"
+
+
+def _duration(text: str, spec: GraphSpec) -> float:
+    """The ``duration`` launch argument: '' -> the graph's duration_s, else a number >= 0."""
+    if str(text).strip() == "":
+        return float(spec.duration_s or 0.0)
+    try:
+        value = float(text)
+    except ValueError:
+        value = -1.0
+    if not value >= 0 or value == float("inf"):
+        raise ValueError(f"launch argument duration:={text!r}: accepted a number of simulated "
+                         "seconds >= 0 (0 = run on)")
+    return value

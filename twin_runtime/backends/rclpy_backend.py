@@ -26,7 +26,8 @@ RCLPY_MISSING = ("rclpy not found: source ROS 2 Jazzy (source /opt/ros/jazzy/set
 ROS_ARGS_P = "--ros-args -p"
 #: parameters the launch files pass (launch_support): never reported as unknown on rclpy
 LAUNCH_PARAMETERS = ("use_sim_time", "real_time_factor", "lockstep_role", "lockstep_peers",
-                     "lockstep_timeout_s", "lockstep_start_timeout_s")
+                     "lockstep_optional", "lockstep_timeout_s", "lockstep_start_timeout_s",
+                     "duration_s")
 
 _TYPE_EXC = re.compile(r"Trying to set parameter '(?P<key>[^']+)' to '(?P<value>.*)' of type "
                        r"'(?P<got>[A-Z_]+)', expecting type '(?:Type\.)?(?P<want>[A-Z_]+)'")
@@ -133,19 +134,151 @@ def _log_fatal(node, line: str) -> None:
     print(line, file=sys.stderr)   # last: the line a script reads
 
 
-def spin_node(cls, name: str, args=None) -> int:
-    """Run one node class on rclpy until Ctrl-C or shutdown. Returns the exit status."""
-    try:
-        import rclpy
-        from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-        from rclpy.node import Node
-    except ImportError:
-        print(RCLPY_MISSING, file=sys.stderr)
-        return 2
+# ---------------------------------------------------------------------------------------------
+# stopping: the first SIGINT / SIGTERM, or the graph's end; repeats ignored
+
+class _StopRequest:
+    """Why this process stops spinning (None: it does not). The first request wins: the
+    first SIGINT or SIGTERM (Ctrl-C in a terminal sends SIGINT to every process of the group, and
+    ``ros2 launch`` forwards its own: a node gets it twice), or the clock source at the graph's
+    duration (:func:`request_stop`). Later signals are ignored while the node shuts down, so that no
+    ``KeyboardInterrupt`` interrupts the orderly end (the recorder closing its bag)."""
+
+    def __init__(self):
+        self.reason: Optional[str] = None
+
+    def request(self, reason: str) -> None:
+        if self.reason is None:
+            self.reason = reason
+
+    def on_signal(self, signum, frame) -> None:   # noqa: ARG002 - the signal module's signature
+        import signal as _signal
+        self.request(_signal.Signals(signum).name)
+
+
+STOP = _StopRequest()
+#: the longest a stop request waits to be seen while the executor idles [s]
+STOP_POLL_S = 0.1
+
+
+def request_stop(reason: str) -> None:
+    """Ask this rclpy process to end its spin and shut down cleanly (first request wins): the clock
+    source calls it at the graph's duration, the signal handlers on SIGINT / SIGTERM."""
+    STOP.request(reason)
+
+
+def _install_signal_handlers() -> None:
+    """Our SIGINT and SIGTERM handlers (rclpy's are off: ``SignalHandlerOptions.NO``): they only
+    note the request; the spin loop sees it within STOP_POLL_S and the node ends in order, with
+    its context still valid (no publish on an invalid context, no KeyboardInterrupt)."""
+    import signal
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, STOP.on_signal)
+
+
+def _guard_publishers(node) -> None:
+    """Every publisher the node creates from now on drops what it is given once the node's
+    context is shut down (an external ``rclpy.shutdown``), instead of raising ``RCLError:
+    publisher's context is invalid`` in a callback."""
+    from rclpy.node import Node
+    context = node.context
+
+    def create_publisher(*a, **k):
+        pub = Node.create_publisher(node, *a, **k)
+        publish = pub.publish
+
+        def guarded(msg):
+            if context.ok():
+                publish(msg)
+        pub.publish = guarded
+        return pub
+    node.create_publisher = create_publisher
+
+
+def _is_stopping(context) -> bool:
+    return STOP.reason is not None or not context.ok()
+
+
+def _build_node(cls, name: str, argv, node_kwargs=None):
+    """``(node, instance, status)``: the rclpy node ``name`` with ``cls(node)`` built on it, or
+    ``(node or None, None, 2)`` after the one-line parameter error (logged)."""
+    from rclpy.node import Node
     try:
         from rclpy.exceptions import ParameterException
     except ImportError:  # pragma: no cover - very old rclpy
         ParameterException = ValueError  # noqa: N806
+    node = Node(name, **(node_kwargs or {}))
+    _guard_publishers(node)
+    node_name = node.get_name()
+    try:
+        sources = attribution(argv, node_name, node.get_namespace())
+    except ParameterError as exc:
+        print(exc.line(), file=sys.stderr)
+        return node, None, 2
+    try:
+        instance = cls(node)
+    except ParameterError as exc:
+        exc = _with_source(exc, node_name, sources)
+        _log_fatal(node, exc.line())
+        return node, None, 2
+    except ParameterException as exc:
+        err = translate_parameter_exception(exc, node_name, sources)
+        if err is None:
+            raise
+        _log_fatal(node, err.line())
+        return node, None, 2
+    except ValueError as exc:
+        current = {k: p.value for k, p in getattr(node, "_parameters", {}).items()}
+        err = model_error_to_parameter_error(exc, node_name, sources, current)
+        if err is None:
+            raise
+        _log_fatal(node, err.line())
+        return node, None, 2
+    # keys in the params files for this node that it never declared (rclpy ignores them)
+    overrides = getattr(node, "_parameter_overrides", {}) or {}
+    declared = set(getattr(node, "_parameters", {}))
+    # the launch file gives the clock source real_time_factor; a node without it ignores it
+    merged = {k: sources.get(k, (getattr(p, "value", None), BUILTIN_DEFAULT))
+              for k, p in overrides.items() if k not in LAUNCH_PARAMETERS}
+    try:
+        check_unknown_keys(node_name, merged, declared)
+    except ParameterError as exc:
+        _log_fatal(node, exc.line())
+        return node, None, 2
+    return node, instance, 0
+
+
+def _end_node(node, instance) -> None:
+    """The orderly end of one node: its ``close()`` (the recorder closes its bag), the repeats of
+    throttled warnings not said yet (twin_runtime.throttle), ``destroy_node``."""
+    close = getattr(instance, "close", None)
+    if callable(close):
+        try:
+            close()
+        except Exception as exc:  # noqa: BLE001 - say it, end the others anyway
+            print(f"error: node '{node.get_name()}': close failed: {exc}", file=sys.stderr)
+    try:
+        from ..throttle import flush_all
+        flush_all([node])
+    except Exception:  # noqa: BLE001 - shutting down anyway
+        pass
+    try:
+        node.destroy_node()
+    except Exception:  # noqa: BLE001 - shutting down anyway
+        pass
+
+
+def spin_node(cls, name: str, args=None) -> int:
+    """Run one node class on rclpy until SIGINT / SIGTERM, the graph's end or an external
+    shutdown; end it in order (``close()``, ``destroy_node``). Returns the exit status: 0 for each
+    of those ends, 2 for a parameter error."""
+    try:
+        import rclpy
+        from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+        from rclpy.signals import SignalHandlerOptions
+    except ImportError:
+        print(RCLPY_MISSING, file=sys.stderr)
+        return 2
     argv = sys.argv if args is None else list(args)
     try:  # a missing params file or a YAML syntax error: our one line, before rcl fails on it
         attribution(argv, name)
@@ -153,73 +286,37 @@ def spin_node(cls, name: str, args=None) -> int:
         print(exc.line(), file=sys.stderr)
         return 2
 
-    rclpy.init(args=args)
-    node = None
+    STOP.reason = None
+    _install_signal_handlers()
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    node = instance = None
     status = 0
     try:
-        node = Node(name)
-        node_name = node.get_name()
-        try:
-            sources = attribution(argv, node_name, node.get_namespace())
-        except ParameterError as exc:
-            print(exc.line(), file=sys.stderr)
-            return 2
-        try:
-            instance = cls(node)
-        except ParameterError as exc:
-            exc = _with_source(exc, node_name, sources)
-            _log_fatal(node, exc.line())
-            return 2
-        except ParameterException as exc:
-            err = translate_parameter_exception(exc, node_name, sources)
-            if err is None:
-                raise
-            _log_fatal(node, err.line())
-            return 2
-        except ValueError as exc:
-            current = {k: p.value for k, p in getattr(node, "_parameters", {}).items()}
-            err = model_error_to_parameter_error(exc, node_name, sources, current)
-            if err is None:
-                raise
-            _log_fatal(node, err.line())
-            return 2
-        # keys in the params files for this node that it never declared (rclpy ignores them)
-        overrides = getattr(node, "_parameter_overrides", {}) or {}
-        declared = set(getattr(node, "_parameters", {}))
-        # the launch file gives the clock source real_time_factor; a node without it ignores it
-        merged = {k: sources.get(k, (getattr(p, "value", None), BUILTIN_DEFAULT))
-                  for k, p in overrides.items() if k not in LAUNCH_PARAMETERS}
-        try:
-            check_unknown_keys(node_name, merged, declared)
-        except ParameterError as exc:
-            _log_fatal(node, exc.line())
-            return 2
+        node, instance, status = _build_node(cls, name, argv)
+        if status:
+            return status
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         from ..clock import lockstep_config_of
         cfg = lockstep_config_of(node)
+        context = node.context
         try:
             if cfg.role == "participant":
                 # lockstep (twin_runtime.clock): the backend gates the node's clock per tick
                 from ..clock import LockstepGate, spin_lockstep
-                spin_lockstep(executor, LockstepGate(node, cfg), rclpy.ok)
+                spin_lockstep(executor, LockstepGate(node, cfg),
+                              lambda: not _is_stopping(context))
             else:
-                executor.spin()
+                while not _is_stopping(context):
+                    executor.spin_once(timeout_sec=STOP_POLL_S)
         finally:
             executor.shutdown()
-        del instance
-    except (KeyboardInterrupt, ExternalShutdownException):
+        if STOP.reason is not None:
+            node.get_logger().info(f"stopping ({STOP.reason})")
+    except ExternalShutdownException:
         status = 0
     finally:
         if node is not None:
-            try:   # the repeats of throttled warnings not said yet (twin_runtime.throttle)
-                from ..throttle import flush_all
-                flush_all([node])
-            except Exception:  # noqa: BLE001 - shutting down anyway
-                pass
-            try:
-                node.destroy_node()
-            except Exception:  # noqa: BLE001 - shutting down anyway
-                pass
+            _end_node(node, instance)
         rclpy.try_shutdown()
     return status

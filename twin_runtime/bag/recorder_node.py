@@ -7,7 +7,13 @@ it subscribes to every topic the graph publishes (``topics``: ``name=type`` stri
 serialized (raw) subscriptions, and writes each message's CDR bytes at the node's ROS time (sim
 time, ``use_sim_time``). In lockstep it is the last participant: the messages of a tick arrive
 before it lets the tick through, so they are stamped with the time of the tick that caused them,
-as the local backend stamps them. The bag is closed on shutdown.
+as the local backend stamps them.
+
+Ending: on SIGINT, SIGTERM (once; repeats are ignored while it ends) or when the launch ends with
+the graph, the backend stops spinning and calls :meth:`RecorderNode.close`: a complete bag (MCAP
+summary and footer, metadata.yaml with the counts). Until then each 64 KiB chunk reaches the file as
+soon as it is complete (the same ``Recorder`` as ``pneumatic-twins run --record``), so a SIGKILL
+loses at most the chunk being filled (``pneumatic-twins bag recover`` adds the footer).
 
 Parameters: ``bag`` (the rosbag2 directory to create; required), ``topics`` (``name=type`` list),
 ``custom_data`` (``key=value`` list: the bag's rosbag2 custom_data; the launch file gives it the
@@ -81,11 +87,6 @@ class RecorderNode:
                                                       if t.name == "/clock"
                                                       else ReliabilityPolicy.RELIABLE))
             node.create_subscription(cls, t.name, self._writer(t.name), qos, raw=True)
-        try:
-            import rclpy
-            rclpy.get_default_context().on_shutdown(self.close)
-        except Exception:  # noqa: BLE001 - closed by close() / destroy anyway
-            pass
 
     def _writer(self, topic):
         write = self.recorder.write_serialized
@@ -97,7 +98,11 @@ class RecorderNode:
         return cb
 
     def close(self):
+        """Called by the rclpy backend once the node has stopped spinning (SIGINT, SIGTERM, the
+        graph's end): the MCAP summary and footer, then metadata.yaml (idempotent)."""
         self.recorder.close()
+        self.node.get_logger().info(f"bag closed: {self.recorder.path} "
+                                    f"({self.messages} messages)")
 
 
 def _ros_class(type_name: str):
