@@ -430,9 +430,12 @@ class LockstepGate:
         self._ack.publish(_clock_msg(self._done_ns))
 
 
-def spin_lockstep(executor, gate: LockstepGate, is_ok: Callable[[], bool]) -> None:
+def spin_lockstep(executor, gate: LockstepGate, is_ok: Callable[[], bool],
+                  on_tick: Optional[Callable[[int], None]] = None) -> None:
     """The participant's executor loop: callbacks as usual; a tick the gate lets through is
-    applied, then every callback that became ready runs, then the tick is acknowledged."""
+    applied, then every callback that became ready runs, then ``on_tick(t_ns)`` (the node's
+    ``lockstep_tick``, if it has one: the recorder writes the tick's messages), then the tick is
+    acknowledged."""
     from rclpy.executors import TimeoutException
 
     def drain():
@@ -452,4 +455,6 @@ def spin_lockstep(executor, gate: LockstepGate, is_ok: Callable[[], bool]) -> No
             msg = gate.ready_tick()
             gate.apply(msg)
             drain()                  # the node's timers of this tick and what they cause
+            if on_tick is not None:
+                on_tick(_msg_ns(msg))
             gate.acknowledge(msg)

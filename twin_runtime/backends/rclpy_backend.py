@@ -176,6 +176,42 @@ def _install_signal_handlers() -> None:
         signal.signal(sig, STOP.on_signal)
 
 
+def _launched_by_ros2_launch(ppid: int) -> bool:
+    """True when process ``ppid`` is ``ros2 launch`` (its command line, Linux /proc)."""
+    import os
+    try:
+        with open(f"/proc/{ppid}/cmdline", "rb") as f:
+            argv = f.read().split(b"\0")
+    except OSError:
+        return False
+    for i, a in enumerate(argv[:3]):
+        if os.path.basename(a) == b"ros2":
+            return argv[i + 1:i + 2] == [b"launch"]
+    return False
+
+
+def _end_with_the_launch() -> None:
+    """Under ``ros2 launch``: this node gets SIGTERM when the launch process ends (Linux
+    ``PR_SET_PDEATHSIG``). ``ros2 launch`` answers a SIGTERM of its own by exiting at once without
+    stopping its nodes ("using SIGTERM can result in orphaned processes"); so the nodes stop with
+    it, cleanly (the recorder closes its bag), instead of running on orphaned."""
+    import os
+    import signal
+    if not sys.platform.startswith("linux"):
+        return
+    ppid = os.getppid()
+    if not _launched_by_ros2_launch(ppid):
+        return
+    try:
+        import ctypes
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, int(signal.SIGTERM), 0, 0, 0)      # PR_SET_PDEATHSIG = 1
+    except (OSError, AttributeError):
+        return
+    if os.getppid() != ppid:        # the launch ended before the request took effect
+        STOP.request("SIGTERM")
+
+
 def _guard_publishers(node) -> None:
     """Every publisher the node creates from now on drops what it is given once the node's
     context is shut down (an external ``rclpy.shutdown``), instead of raising ``RCLError:
@@ -288,6 +324,7 @@ def spin_node(cls, name: str, args=None) -> int:
 
     STOP.reason = None
     _install_signal_handlers()
+    _end_with_the_launch()
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     node = instance = None
     status = 0
@@ -305,7 +342,8 @@ def spin_node(cls, name: str, args=None) -> int:
                 # lockstep (twin_runtime.clock): the backend gates the node's clock per tick
                 from ..clock import LockstepGate, spin_lockstep
                 spin_lockstep(executor, LockstepGate(node, cfg),
-                              lambda: not _is_stopping(context))
+                              lambda: not _is_stopping(context),
+                              getattr(instance, "lockstep_tick", None))
             else:
                 while not _is_stopping(context):
                     executor.spin_once(timeout_sec=STOP_POLL_S)

@@ -23,6 +23,7 @@ run there.
 """
 from __future__ import annotations
 
+import struct
 from dataclasses import dataclass
 
 from ..msg import class_for
@@ -80,6 +81,13 @@ class RecorderNode:
             self.recorder.set_custom_data(data)
         self._clock = node.get_clock()
         self.messages = 0
+        # lockstep: what arrives between two ticks belongs to the next tick (the plant's outputs
+        # of tick k come before /clock = k, the participants' after): kept, then written at the
+        # tick's time when the backend lets the tick through (lockstep_tick), as the local
+        # backend stamps them
+        from ..clock import lockstep_config_of
+        self._pending = [] if lockstep_config_of(node).role == "participant" else None
+        self._last_clock = None
         for t in topics:
             cls = _ros_class(t.type_name)
             self.recorder.add_topic(t.name, t.type_name)
@@ -91,15 +99,44 @@ class RecorderNode:
     def _writer(self, topic):
         write = self.recorder.write_serialized
         clock = self._clock
+        pending = self._pending
+        if pending is not None:
+            if topic == "/clock":
+                def keep_clock(data):
+                    data = bytes(data)
+                    if data != self._last_clock:     # not a re-sent /clock (lockstep waits)
+                        self._last_clock = data
+                        pending.append((topic, data))
+                return keep_clock
+            return lambda data: pending.append((topic, bytes(data)))
 
         def cb(data):
             write(topic, bytes(data), clock.now().nanoseconds)
             self.messages += 1
         return cb
 
+    def lockstep_tick(self, t_ns: int) -> None:
+        """The backend's lockstep gate let tick ``t_ns`` through and ran its callbacks: write what
+        arrived for it, stamped ``t_ns``, before the tick is acknowledged."""
+        pending = self._pending
+        write = self.recorder.write_serialized
+        for topic, data in pending:
+            write(topic, data, t_ns)
+        self.messages += len(pending)
+        pending.clear()
+
     def close(self):
         """Called by the rclpy backend once the node has stopped spinning (SIGINT, SIGTERM, the
-        graph's end): the MCAP summary and footer, then metadata.yaml (idempotent)."""
+        graph's end): what arrived for a tick not let through yet (stamped with its /clock when
+        that came, else the node's time), the MCAP summary and footer, then metadata.yaml
+        (idempotent)."""
+        if self._pending:
+            t_ns = self._clock.now().nanoseconds
+            for topic, data in self._pending:
+                if topic == "/clock" and len(data) >= 12:       # CDR header, int32 sec, uint32 ns
+                    sec, nsec = struct.unpack_from("<iI", data, 4)
+                    t_ns = max(t_ns, sec * 1_000_000_000 + nsec)
+            self.lockstep_tick(t_ns)
         self.recorder.close()
         self.node.get_logger().info(f"bag closed: {self.recorder.path} "
                                     f"({self.messages} messages)")

@@ -1,0 +1,166 @@
+"""Stopping a launched graph under a real ROS 2 (Jazzy) as a user does: Ctrl-C in a terminal (SIGINT
+to the whole process group: every node gets it twice, from the terminal and from ``ros2 launch``),
+SIGINT to the launch's PID only, SIGTERM to it; and the end of the graph's duration. Every node
+exits 0 without a traceback, and the recorder's bag is complete: ``rosbags`` (an independent
+reader) opens it and holds every tick up to the stop.
+
+Skipped (one reason line) without rclpy / ros2 / the built package; every process is stopped by
+its process group (ros_helpers).
+"""
+import os
+import re
+import signal
+import subprocess
+
+import pytest
+
+import ros_helpers as h
+
+REASON = h.ros_skip_reason()
+if REASON is not None:      # one line for the whole file, the plain suite passes anywhere
+    pytest.skip(REASON, allow_module_level=True)
+
+os.environ["ROS_DOMAIN_ID"] = str(h.domain_id())
+
+from test_ros2_launch import ClockWatcher  # noqa: E402
+
+TICK_NS = 50_000_000            # the Aeromovel plant's tick_s (porto_alegre.yaml)
+NODES = ("aeromovel_plant", "aeromovel_sensors", "aeromovel_trip_sequencer", "recorder")
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _daemon_stopped():
+    yield
+    h.stop_daemon()
+
+
+def _rosbags_ticks(bag, topic):
+    """Sim times [ns] of ``topic`` in the bag, read with rosbags (its MCAP reader needs the
+    footer and the summary)."""
+    from pathlib import Path
+    from rosbags.highlevel import AnyReader
+    with AnyReader([Path(bag)]) as reader:
+        conns = [c for c in reader.connections if c.topic == topic]
+        times = [t for _, t, _ in reader.messages(connections=conns)]
+        total = sum(1 for _ in reader.messages())
+        return times, total, reader.message_count
+
+
+def _check_clean_exit(log):
+    assert "Traceback" not in log, log[-4000:]
+    assert "KeyboardInterrupt" not in log and "RCLError" not in log, log[-4000:]
+    for name in NODES:
+        assert re.search(rf"\[{name}-\d+\]: process has finished cleanly", log), (name,
+                                                                                  log[-4000:])
+    assert "process has died" not in log, log[-4000:]
+
+
+def _check_bag_to(bag, t_seen_ns):
+    """The bag is readable and has every tick of the plant's position from the first to the
+    last written, which is at least the tick before the /clock seen when the signal went."""
+    times, total, count = _rosbags_ticks(bag, "/aeromovel/vehicle/position")
+    assert total == count               # the summary agrees with the messages
+    assert times, "no position message"
+    ticks = [t // TICK_NS for t in times]
+    assert ticks == list(range(ticks[0], ticks[0] + len(ticks))), "a tick is missing"
+    assert times[-1] >= t_seen_ns - TICK_NS, (times[-1], t_seen_ns)
+    from twin_runtime.bag.reader import info
+    meta = info(bag)
+    assert meta["message_count"] == total
+
+
+def _launch_mid_trip(bag, log_path, stop):
+    """ros2 launch aeromovel.launch.py real_time_factor:=0.0 record:=BAG duration:=0 until
+    t >= 10 s of the trip, then ``stop(proc)``; returns (launch exit status, /clock seen then)."""
+    watcher = ClockWatcher()
+    try:
+        proc = h.start(["ros2", "launch", "pneumatic_twins", "aeromovel.launch.py",
+                        "real_time_factor:=0.0", f"record:={bag}", "duration:=0"], log_path)
+        try:
+            assert watcher.spin_until(lambda: watcher.clock_ns >= 10_000_000_000, 300), \
+                log_path.read_text()[-3000:]
+            t_seen = watcher.clock_ns
+            stop(proc)
+            rc = proc.wait(60)
+        finally:
+            h.stop(proc, 5.0)
+    finally:
+        watcher.close()
+    return rc, t_seen
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("how", ["sigint_to_the_group", "sigint_to_the_launch"])
+def test_stopped_mid_trip_every_node_exits_0_and_the_bag_is_complete(how, tmp_path):
+    """Stopped at t >= 10 s of the trip by Ctrl-C (SIGINT to the process group: each node gets
+    it twice) or by SIGINT to the launch's PID: every node exits 0 without a traceback, the
+    launch exits 0, and rosbags reads every tick up to the stop."""
+    bag = tmp_path / "bag"
+    log_path = tmp_path / "launch.log"
+    if how == "sigint_to_the_group":
+        rc, t_seen = _launch_mid_trip(bag, log_path, lambda p: os.killpg(p.pid, signal.SIGINT))
+    else:
+        rc, t_seen = _launch_mid_trip(bag, log_path, lambda p: p.send_signal(signal.SIGINT))
+    log = log_path.read_text()
+    _check_clean_exit(log)
+    assert rc == 0, log[-3000:]
+    _check_bag_to(bag, t_seen)
+
+
+def _prctl(option, value):
+    import ctypes
+    return ctypes.CDLL(None, use_errno=True).prctl(option, value, 0, 0, 0)
+
+
+@pytest.mark.slow
+def test_sigterm_to_the_launch_every_node_exits_0_and_the_bag_is_complete(tmp_path):
+    """SIGTERM to the launch's PID: ros2 launch itself exits at once without stopping its nodes
+    (upstream: "using SIGTERM can result in orphaned processes"); our nodes get SIGTERM when it
+    ends (PR_SET_PDEATHSIG) and end cleanly. This test process is made their child subreaper to
+    read each node's own exit status: 0 for every node, and rosbags reads every tick."""
+    bag = tmp_path / "bag"
+    log_path = tmp_path / "launch.log"
+    assert _prctl(36, 1) == 0                       # PR_SET_CHILD_SUBREAPER
+    try:
+        rc, t_seen = _launch_mid_trip(bag, log_path, lambda p: p.send_signal(signal.SIGTERM))
+        log = log_path.read_text()
+        pids = {name: int(pid) for name, pid in re.findall(
+            r"\[INFO\] \[(\w+)-\d+\]: process started with pid \[(\d+)\]", log)}
+        assert set(pids) == set(NODES), log[-3000:]
+        status = {}
+        for name, pid in pids.items():
+            try:
+                _, st = os.waitpid(pid, 0)      # an orphan of the launch: our child now
+                status[name] = os.waitstatus_to_exitcode(st)
+            except ChildProcessError:
+                status[name] = "not our child"
+    finally:
+        _prctl(36, 0)
+    assert rc == -signal.SIGTERM                    # ros2 launch's own answer to SIGTERM
+    assert status == {name: 0 for name in NODES}, (status, log[-3000:])
+    assert "Traceback" not in log
+    _check_bag_to(bag, t_seen)
+
+
+@pytest.mark.slow
+def test_the_graphs_duration_ends_the_launch_and_the_recorder_closes_its_bag(tmp_path):
+    """ros2 launch aeromovel.launch.py duration:=12 record:=BAG, left alone: the launch ends by
+    itself (every node exits 0) and the bag holds every tick up to 12 s, read with rosbags."""
+    bag = tmp_path / "bag"
+    log_path = tmp_path / "launch.log"
+    proc = h.start(["ros2", "launch", "pneumatic_twins", "aeromovel.launch.py",
+                    "real_time_factor:=0.0", f"record:={bag}", "duration:=12"], log_path)
+    try:
+        rc = proc.wait(300)
+    except subprocess.TimeoutExpired:
+        rc = None
+    finally:
+        h.stop(proc, 5.0)
+    log = log_path.read_text()
+    assert rc == 0, log[-3000:]
+    _check_clean_exit(log)
+    assert "graph duration 12 s reached after 240 ticks" in log
+    times, _, _ = _rosbags_ticks(bag, "/aeromovel/vehicle/position")
+    assert times[-1] == 12 * 1_000_000_000
+    _check_bag_to(bag, 12 * 1_000_000_000)
+    assert "lockstep: 3 participants ready after" in log     # at once: no input waited for
