@@ -71,7 +71,9 @@ setup(
     tests_require=["pytest"],
     entry_points={
         "console_scripts": [f"{name} = {target.split(':')[0]}:main" for name, target in NODES.items()]
-        + ["pneumatic-twins = twin_runtime.cli:main"],
+        + ["pneumatic-twins = twin_runtime.cli:main",
+           # ros2 launch ... composed:=true: every node of the graph in one process
+           "composed_graph = twin_runtime.backends.rclpy_backend:composed_main"],
         "pneumatic_twins.nodes": [f"{name} = {target}" for name, target in NODES.items()],
         "pneumatic_twins.cli": [f"{name} = {target}" for name, target in CLI_PLUGINS.items()],
         "pneumatic_twins.sweep": [f"{name} = {target}" for name, target in SWEEP_HOOKS.items()],

@@ -195,50 +195,86 @@ def test_ros2_run_bad_parameter_one_line_exit_2(tmp_path):
     assert "Traceback" not in text
 
 
-def _trip_events(bag):
-    from twin_runtime.bag.reader import read_messages
-    from aeromovel_twin.analysis.summary import TOPICS, TripEvents, line_geometry
-    ev = TripEvents(line_geometry())
-    for topic, t_ns, msg in read_messages(bag, list(TOPICS.values())):
-        ev.feed(topic, t_ns * 1e-9, msg["data"])
-    return ev.result()
+POSITION = "/aeromovel/vehicle/position"
+PHASE = "/aeromovel/trip/phase"
+TICK_S = 0.05                      # the Aeromovel plant's tick_s (porto_alegre.yaml)
 
 
-def test_lockstep_trip_under_ros2_launch_matches_the_local_backend(tmp_path):
-    """ros2 launch aeromovel.launch.py real_time_factor:=0.0 (as fast as possible, lockstep on by
-    default) record:=BAG: the events of the round trip are those of pneumatic-twins run aeromovel
-    within one tick (0.05 s), the two stops within 0.01 m. Prints the real-time factor reached."""
-    from twin_runtime.cli import main as cli_main
-    local_bag = tmp_path / "local"
-    assert cli_main(["run", "aeromovel", "--record", str(local_bag), "--quiet"]) == 0
+def rosbags_phases_and_stops(bag):
+    """From a bag read with rosbags (an independent reader): the phase changes [(t_s, phase)] and
+    the vehicle position at each change to a ``stopped_*`` phase {phase: x_m} (the last
+    position at or before the change)."""
+    from pathlib import Path
+    from rosbags.highlevel import AnyReader
+    changes, stops = [], {}
+    x = None
+    with AnyReader([Path(bag)]) as reader:
+        conns = [c for c in reader.connections if c.topic in (POSITION, PHASE)]
+        # positions first within a time stamp: the plant's outputs come before the sequencer's
+        rows = sorted(((t, c.topic != POSITION, c, raw) for c, t, raw in
+                       reader.messages(connections=conns)), key=lambda r: (r[0], r[1]))
+        for t, _, c, raw in rows:
+            data = reader.deserialize(raw, c.msgtype).data
+            if c.topic == POSITION:
+                x = data
+            elif not changes or changes[-1][1] != data:
+                changes.append((t * 1e-9, data))
+                if data.startswith("stopped_"):
+                    stops[data] = x
+    return changes, stops
+
+
+_LOCAL = {}
+
+
+def local_bag(graph, tmp_path_factory):
+    """pneumatic-twins run GRAPH --record (the local backend's bag), once per graph."""
+    if graph not in _LOCAL:
+        from twin_runtime.cli import main as cli_main
+        bag = tmp_path_factory.mktemp("local") / graph
+        assert cli_main(["run", graph, "--record", str(bag), "--quiet"]) == 0
+        _LOCAL[graph] = bag
+    return _LOCAL[graph]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("graph,rtf", [("aeromovel", "0.0"), ("aeromovel", "100.0"),
+                                       ("aeromovel_closed_loop", "0.0"),
+                                       ("aeromovel_closed_loop", "100.0")])
+def test_lockstep_trip_under_ros2_launch_matches_the_local_backend_in_the_bags(
+        graph, rtf, tmp_path, tmp_path_factory):
+    """ros2 launch GRAPH.launch.py real_time_factor:=RTF record:=BAG (lockstep on by default),
+    left to end at the graph's duration; the bag and the local backend's bag of the same graph
+    (pneumatic-twins run --record), both read with rosbags: the same phases, each change within
+    one tick (0.05 s), the same stops (position at each stopped_* change) within 0.01 m; no
+    lockstep timeout. Prints the real-time factor reached."""
+    local = local_bag(graph, tmp_path_factory)
     ros_bag = tmp_path / "ros"
-    watcher = ClockWatcher()
+    log_path = tmp_path / "launch.log"
+    t0 = time.monotonic()
+    proc = h.start(["ros2", "launch", "pneumatic_twins", f"{graph}.launch.py",
+                    f"real_time_factor:={rtf}", f"record:={ros_bag}"], log_path)
     try:
-        with h.running(["ros2", "launch", "pneumatic_twins", "aeromovel.launch.py",
-                        "real_time_factor:=0.0", f"record:={ros_bag}"],
-                       tmp_path / "launch.log"):
-            end_ns = 240 * 1_000_000_000
-            done = watcher.spin_until(lambda: watcher.clock_ns >= end_ns, 900)
-            wall = time.monotonic() - watcher.first_wall if watcher.first_wall else None
-            assert done, (tmp_path / "launch.log").read_text()[-3000:]
+        rc = proc.wait(1200)
     finally:
-        watcher.close()
-    log = (tmp_path / "launch.log").read_text()
-    print(f"\nlockstep as fast as possible: 240 s of trip in {wall:.2f} s wall "
-          f"(real-time factor {240.0 / wall:.1f})")
+        h.stop(proc, 5.0)
+    wall = time.monotonic() - t0
+    log = log_path.read_text()
+    assert rc == 0, log[-3000:]
+    duration = graph_of(f"{graph}.launch.py").duration_s
+    print(f"\n{graph} lockstep real_time_factor:={rtf} with the recorder: {duration:g} s of "
+          f"trip in {wall:.1f} s wall, launch included (x{duration / wall:.1f})")
     assert "no acknowledgement" not in log          # no lockstep timeout
-    local, ros = _trip_events(local_bag), _trip_events(ros_bag)
-    names = [e["name"] for e in local["events"]]
-    assert [e["name"] for e in ros["events"]] == names
-    dt = [abs(a["t_s"] - b["t_s"]) for a, b in zip(local["events"], ros["events"])]
-    print("events |dt| max", max(dt), "s")
-    assert max(dt) <= 0.05 + 1e-9
-    for a, b in zip(local["legs"], ros["legs"]):
-        print(f"stop {a['to']}: local {a['stop_position_m']} m, ros {b['stop_position_m']} m")
-        assert abs(a["stop_position_m"] - b["stop_position_m"]) <= 0.01
-    assert len(ros["legs"]) == len(local["legs"]) == 2
+    (lc, ls), (rc_, rs) = rosbags_phases_and_stops(local), rosbags_phases_and_stops(ros_bag)
+    assert [p for _, p in rc_] == [p for _, p in lc]
+    dt = max(abs(a - b) for (a, _), (b, _) in zip(lc, rc_))
+    print(f"phase changes |dt| max {dt:.3g} s; stops local {ls}, ros {rs}")
+    assert dt <= TICK_S + 1e-9
+    assert set(rs) == set(ls) == {"stopped_fazenda", "stopped_gasometro"}
+    for k in ls:
+        assert abs(rs[k] - ls[k]) <= 0.01, (k, rs[k], ls[k])
     # the recorder node stores the run's resolved parameters and graph too (issue 9 item 3)
     from twin_runtime.bag import runinfo
     ros_params, ros_graph = runinfo.bag_params(ros_bag)
-    local_params, _ = runinfo.bag_params(local_bag)
-    assert ros_graph == "aeromovel" and ros_params == local_params
+    local_params, _ = runinfo.bag_params(local)
+    assert ros_graph == graph and ros_params == local_params

@@ -85,6 +85,9 @@ class LockstepConfig:
     start_timeout_s: float = START_TIMEOUT_S
     #: the clock source ends the run after the tick that reaches it (0: runs on)
     duration_s: float = 0.0
+    #: every node of the graph in this process (``composed:=true``): the backend schedules the
+    #: ticks itself (:func:`run_composed`), no acknowledgement topics
+    composed: bool = False
 
     @property
     def enabled(self) -> bool:
@@ -93,7 +96,8 @@ class LockstepConfig:
 
 #: the lockstep and run parameters a launch file passes (never reported as unknown keys)
 LOCKSTEP_PARAMETERS = ("lockstep_role", "lockstep_peers", "lockstep_optional",
-                       "lockstep_timeout_s", "lockstep_start_timeout_s", "duration_s")
+                       "lockstep_timeout_s", "lockstep_start_timeout_s", "duration_s",
+                       "lockstep_composed")
 
 
 def _names(value) -> List[str]:
@@ -115,7 +119,8 @@ def lockstep_config_of(node) -> LockstepConfig:
                           optional=_names(get("lockstep_optional", "")),
                           timeout_s=float(get("lockstep_timeout_s", 5.0)),
                           start_timeout_s=float(get("lockstep_start_timeout_s", START_TIMEOUT_S)),
-                          duration_s=float(get("duration_s", 0.0)))
+                          duration_s=float(get("duration_s", 0.0)),
+                          composed=bool(get("lockstep_composed", False)))
 
 
 def _unmatched_inputs(node, optional) -> List[str]:
@@ -125,6 +130,24 @@ def _unmatched_inputs(node, optional) -> List[str]:
     return [s.topic_name for s in node.subscriptions
             if s.topic_name != CLOCK_TOPIC and not s.topic_name.startswith(ACK_PREFIX)
             and s.topic_name not in skip and s.get_publisher_count() == 0]
+
+
+#: the clock sources built in this process with ``lockstep_composed`` (run_composed drives them)
+COMPOSED_CLOCKS: List["ClockSource"] = []
+
+#: a tick waited for this long checks whether a late participant has left the graph [s]
+DEPARTED_CHECK_S = 0.5
+
+
+def _drop_departed(log, acked: Dict[str, int], subs: Dict[str, object], t_ns: int) -> bool:
+    """Drop from ``acked`` the participants late for tick ``t_ns`` whose acknowledgement topic has
+    no publisher any more (their process ended or was killed: DDS noticed). True if any."""
+    gone = [p for p, v in acked.items() if v < t_ns and subs[p].get_publisher_count() == 0]
+    for p in gone:
+        del acked[p]
+        log.warning(f"lockstep: participant '{p}' has left the graph (no publisher on "
+                    f"{ACK_PREFIX}{p}); going on without it")
+    return bool(gone)
 
 
 def clock_qos():
@@ -176,10 +199,16 @@ class ClockSource:
         self._end_ns = (int(round(self.lockstep.duration_s * 1e9))
                         if self.lockstep.duration_s > 0 else None)
         self.ended = False
-        if self.lockstep.role == "clock" and self.lockstep.peers:
+        if self.lockstep.role == "clock" and self.lockstep.composed:
+            # run_composed calls _tick and paces; the node only keeps its publisher
+            self._pace = None
+            self._waiting = self._started = False
+            COMPOSED_CLOCKS.append(self)
+        elif self.lockstep.role == "clock" and self.lockstep.peers:
             self._acked: Dict[str, int] = {p: -1 for p in self.lockstep.peers}
-            for p in self.lockstep.peers:
-                node.create_subscription(Clock, ACK_PREFIX + p, self._ack_callback(p), 10)
+            self._ack_subs = {p: node.create_subscription(Clock, ACK_PREFIX + p,
+                                                          self._ack_callback(p), 10)
+                              for p in self.lockstep.peers}
             self._started = False
             self._waiting = False
             self._due = False
@@ -240,6 +269,8 @@ class ClockSource:
         self.real_time_factor = rtf
         if not self._rclpy:
             return
+        if self.lockstep.composed:
+            return                  # run_composed reads real_time_factor every tick
         if self._pace is not None:
             self._pace.cancel()
             self.node.destroy_timer(self._pace)
@@ -254,7 +285,7 @@ class ClockSource:
     def _ack_callback(self, name):
         def cb(msg):
             t = _msg_ns(msg)
-            if t > self._acked[name]:
+            if t > self._acked.get(name, t):
                 self._acked[name] = t
             if self._waiting and all(v >= self.t_ns for v in self._acked.values()):
                 self._tick_done()
@@ -313,7 +344,11 @@ class ClockSource:
             return
         if not self._waiting:
             return
-        if now - self._t_wait0 > self.lockstep.timeout_s:
+        if now - self._t_wait0 > DEPARTED_CHECK_S and \
+                _drop_departed(self._log, self._acked, self._ack_subs, self.t_ns) and \
+                all(v >= self.t_ns for v in self._acked.values()):
+            self._tick_done()
+        elif now - self._t_wait0 > self.lockstep.timeout_s:
             late = [p for p, v in self._acked.items() if v < self.t_ns]
             self.timeouts += 1
             self._log.warning(f"lockstep: tick t = {self.t_ns * 1e-9:.3f} s: no acknowledgement "
@@ -370,9 +405,11 @@ class LockstepGate:
         self._pending: Optional[object] = None
         self._done_ns = 0
         self._acked = {p: -1 for p in cfg.peers}
+        self._pending_since = 0.0
         node.create_subscription(Clock, CLOCK_TOPIC, self._on_clock, clock_qos())
-        for p in cfg.peers:
-            node.create_subscription(Clock, ACK_PREFIX + p, self._ack_callback(p), 10)
+        self._ack_subs = {p: node.create_subscription(Clock, ACK_PREFIX + p,
+                                                      self._ack_callback(p), 10)
+                          for p in cfg.peers}
         self._ack = node.create_publisher(Clock, ACK_PREFIX + node.get_name(), 10)
         self._steady = RosClock(clock_type=ClockType.STEADY_TIME)
         self._t0 = _time.monotonic()
@@ -384,6 +421,8 @@ class LockstepGate:
         if t <= self._done_ns:          # a re-sent tick we did already: acknowledge again
             self._ack.publish(_clock_msg(self._done_ns))
             return
+        if self._pending is None:
+            self._pending_since = _time.monotonic()
         self._pending = msg
         if self._ready_timer is not None:
             self._ready_timer.cancel()
@@ -393,7 +432,7 @@ class LockstepGate:
     def _ack_callback(self, name):
         def cb(msg):
             t = _msg_ns(msg)
-            if t > self._acked[name]:
+            if t > self._acked.get(name, t):
                 self._acked[name] = t
         return cb
 
@@ -417,6 +456,9 @@ class LockstepGate:
         t = _msg_ns(msg)
         if all(v >= t for v in self._acked.values()):
             return msg
+        if _time.monotonic() - self._pending_since > DEPARTED_CHECK_S and \
+                _drop_departed(self._log, self._acked, self._ack_subs, t):
+            return self.ready_tick()
         return None
 
     def apply(self, msg) -> None:
@@ -436,25 +478,85 @@ def spin_lockstep(executor, gate: LockstepGate, is_ok: Callable[[], bool],
     applied, then every callback that became ready runs, then ``on_tick(t_ns)`` (the node's
     ``lockstep_tick``, if it has one: the recorder writes the tick's messages), then the tick is
     acknowledged."""
-    from rclpy.executors import TimeoutException
-
-    def drain():
-        while True:
-            try:
-                handler, _, _ = executor.wait_for_ready_callbacks(timeout_sec=0.0)
-            except TimeoutException:
-                return
-            handler()
-            if handler.exception() is not None:
-                raise handler.exception()
-
     while is_ok():
         executor.spin_once(timeout_sec=0.05)
         if gate.ready_tick() is not None:
-            drain()                  # what arrived for the tick before it, at the old time
+            _drain(executor)         # what arrived for the tick before it, at the old time
             msg = gate.ready_tick()
             gate.apply(msg)
-            drain()                  # the node's timers of this tick and what they cause
+            _drain(executor)         # the node's timers of this tick and what they cause
             if on_tick is not None:
                 on_tick(_msg_ns(msg))
             gate.acknowledge(msg)
+
+
+def _drain(executor, nodes=None) -> None:
+    """Run every callback ready now (of ``nodes``, None: all), until none is."""
+    from rclpy.executors import TimeoutException
+    while True:
+        try:
+            handler, _, _ = executor.wait_for_ready_callbacks(timeout_sec=0.0, nodes=nodes)
+        except TimeoutException:
+            return
+        handler()
+        if handler.exception() is not None:
+            raise handler.exception()
+
+
+class ComposedParticipant:
+    """A participant of a composed graph (every node in one process): its /clock subscription
+    (rclpy's TimeSource) is replaced by :meth:`apply`, called by :func:`run_composed`."""
+
+    def __init__(self, node, instance):
+        self.node = node
+        self.on_tick = getattr(instance, "lockstep_tick", None)
+        ts = getattr(node, "_time_source", None)
+        self._time_source = ts
+        if ts is not None and ts._clock_sub is not None:
+            node.destroy_subscription(ts._clock_sub)
+            ts._clock_sub = None
+
+    def apply(self, t_ns: int) -> None:
+        if self._time_source is not None:
+            self._time_source.clock_callback(_clock_msg(t_ns))
+
+
+def run_composed(executor, clock: "ClockSource", participants: List[ComposedParticipant],
+                 is_ok: Callable[[], bool]) -> None:
+    """Lockstep with every node of the graph in this process and one executor: the order of the
+    local backend, scheduled directly instead of through acknowledgement topics. Each tick: the
+    callbacks ready (parameter services, what the participants published last tick, at the old
+    time), the clock source's step (outputs, then /clock), then each participant in graph order:
+    what reached it (old time), its clock set to the tick, its callbacks (its timers and what
+    they cause), its ``lockstep_tick``. Messages between nodes of one process are delivered at
+    publish time (Cyclone DDS), so nothing is waited for. ``real_time_factor`` > 0 paces on the
+    steady clock (the executor serves callbacks while it waits); 0 runs as fast as possible."""
+    log = clock.node.get_logger()
+    log.info(f"lockstep (composed): {len(participants)} participants in this process; starting")
+    tick_s = clock.tick_ns * 1e-9
+    due = _time.monotonic()
+    while is_ok() and not clock.ended:
+        _drain(executor)
+        rtf = clock.real_time_factor
+        if rtf > 0:
+            due += tick_s / rtf
+            while is_ok():
+                wait = due - _time.monotonic()
+                if wait <= 0:
+                    break
+                executor.spin_once(timeout_sec=min(wait, 0.1))
+            if _time.monotonic() - due > 1.0:      # far behind (a pause): do not race to catch up
+                due = _time.monotonic()
+        else:
+            due = _time.monotonic()
+        clock._tick()
+        t = clock.t_ns
+        for p in participants:
+            nodes = [p.node]
+            _drain(executor, nodes)
+            p.apply(t)
+            _drain(executor, nodes)
+            if p.on_tick is not None:
+                p.on_tick(t)
+        if clock._end_ns is not None and t >= clock._end_ns:
+            clock._finish()

@@ -124,13 +124,50 @@ LOCKSTEP_ARGUMENT = "lockstep"
 LOCKSTEP_DEFAULT = "true"
 
 
-def _truthy(text: str) -> bool:
+def _truthy(text: str, argument: str = "lockstep") -> bool:
     t = str(text).strip().lower()
     if t in ("true", "1", "yes", "on"):
         return True
     if t in ("false", "0", "no", "off"):
         return False
-    raise ValueError(f"launch argument lockstep:={text!r}: accepted true or false")
+    raise ValueError(f"launch argument {argument}:={text!r}: accepted true or false")
+
+
+COMPOSED_ARGUMENT = "composed"
+
+
+def composed_plan(plan: List[Dict[str, Any]], lockstep: bool) -> Dict[str, Any]:
+    """The plan of :func:`launch_plan` as one process (``composed:=true``): the executable
+    ``composed_graph`` with ``--nodes name=executable,...`` (graph order), every params file of
+    the plan once (each node reads its own sections and the ``/**`` ones), and one generated
+    params file holding each node's own launch parameters under its name (launch_ros would give
+    a dict to every node of the process, as ``/**``); remappings made node-specific
+    (``-r node:from:=to``). Lockstep: every node gets ``lockstep_composed: true`` (the backend
+    schedules the ticks in process, twin_runtime.clock.run_composed)."""
+    import tempfile
+    import yaml
+    from .backends.rclpy_backend import COMPOSED_EXECUTABLE
+    files: List[str] = []
+    sections: Dict[str, Any] = {}
+    ros_arguments: List[str] = []
+    for e in plan:
+        own: Dict[str, Any] = {}
+        for p in e["parameters"]:
+            if isinstance(p, dict):
+                own.update(p)
+            elif p not in files:
+                files.append(p)
+        if lockstep and "lockstep_role" in own:
+            own["lockstep_composed"] = True
+        sections[e["name"]] = {"ros__parameters": own}
+        for old, new in e["remappings"]:
+            ros_arguments += ["-r", f"{e['name']}:{old}:={new}"]
+    fd, path = tempfile.mkstemp(prefix="pneumatic_twins_composed_", suffix=".yaml")
+    with os.fdopen(fd, "w", encoding="utf-8") as f:
+        yaml.safe_dump(sections, f, sort_keys=False)
+    return {"executable": COMPOSED_EXECUTABLE,
+            "arguments": ["--nodes", ",".join(f"{e['name']}={e['executable']}" for e in plan)],
+            "parameters": files + [path], "ros_arguments": ros_arguments, "file": path}
 
 
 def twin_launch_description(twin: str, graph_file: str = None):
@@ -160,16 +197,26 @@ def twin_launch_description(twin: str, graph_file: str = None):
         if record:
             record = os.path.abspath(record)
         duration = _duration(LaunchConfiguration(DURATION_ARGUMENT).perform(context), spec)
+        composed = _truthy(LaunchConfiguration(COMPOSED_ARGUMENT).perform(context),
+                           COMPOSED_ARGUMENT)
         topics, info = graph_run_info(spec) if record else (None, None)
         plan = launch_plan(spec, rtf, lockstep, record, topics, info, duration)
         for e in plan:   # texts as they are (launch_ros would read a string parameter as YAML)
             e["parameters"] = [{k: (ParameterValue(v, value_type=List[str]) if k == "custom_data"
                                     else v) for k, v in p.items()} if isinstance(p, dict) else p
-                               for p in e["parameters"]]
-        actions = [Node(package=e["package"], executable=e["executable"], name=e["name"],
-                        parameters=e["parameters"], remappings=e["remappings"], output="screen")
-                   for e in plan]
-        clock = next(a for a, n in zip(actions, spec.nodes) if n.clock_source)
+                               for p in e["parameters"]] if not composed else e["parameters"]
+        if _truthy(LaunchConfiguration(COMPOSED_ARGUMENT).perform(context), COMPOSED_ARGUMENT):
+            c = composed_plan(plan, lockstep)
+            clock = Node(package=PACKAGE, executable=c["executable"], arguments=c["arguments"],
+                         parameters=c["parameters"], ros_arguments=c["ros_arguments"],
+                         output="screen")
+            actions = [clock]
+        else:
+            actions = [Node(package=e["package"], executable=e["executable"], name=e["name"],
+                            parameters=e["parameters"], remappings=e["remappings"],
+                            output="screen")
+                       for e in plan]
+            clock = next(a for a, n in zip(actions, spec.nodes) if n.clock_source)
         return actions + [RegisterEventHandler(OnProcessExit(
             target_action=clock,
             on_exit=[EmitEvent(event=Shutdown(reason="the clock source ended the run"))]))]
@@ -187,6 +234,11 @@ def twin_launch_description(twin: str, graph_file: str = None):
             RECORD_ARGUMENT, default_value="",
             description="a bag directory: add the project's recorder node (twin_runtime."
                         "recorder_node), the same bag format as pneumatic-twins run --record"),
+        DeclareLaunchArgument(
+            COMPOSED_ARGUMENT, default_value="false",
+            description="true: every node of the graph in one process on one executor (the same "
+                        "nodes, parameters and topics; in lockstep the ticks are scheduled in "
+                        "process, without acknowledgement messages)"),
         DeclareLaunchArgument(
             DURATION_ARGUMENT, default_value="",
             description="simulated seconds after which the launch ends (default: the graph's "

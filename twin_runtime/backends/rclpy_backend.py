@@ -27,7 +27,7 @@ ROS_ARGS_P = "--ros-args -p"
 #: parameters the launch files pass (launch_support): never reported as unknown on rclpy
 LAUNCH_PARAMETERS = ("use_sim_time", "real_time_factor", "lockstep_role", "lockstep_peers",
                      "lockstep_optional", "lockstep_timeout_s", "lockstep_start_timeout_s",
-                     "duration_s")
+                     "duration_s", "lockstep_composed")
 
 _TYPE_EXC = re.compile(r"Trying to set parameter '(?P<key>[^']+)' to '(?P<value>.*)' of type "
                        r"'(?P<got>[A-Z_]+)', expecting type '(?:Type\.)?(?P<want>[A-Z_]+)'")
@@ -358,3 +358,104 @@ def spin_node(cls, name: str, args=None) -> int:
             _end_node(node, instance)
         rclpy.try_shutdown()
     return status
+
+
+# ---------------------------------------------------------------------------------------------
+# composed: every node of a graph in one process, one SingleThreadedExecutor
+
+COMPOSED_EXECUTABLE = "composed_graph"
+
+
+def parse_composed_nodes(text: str) -> List[Tuple[str, str]]:
+    """``name=executable,name=executable`` (the launch file's ``--nodes``) -> [(name, exe)]."""
+    out = []
+    for item in filter(None, str(text).split(",")):
+        name, sep, exe = item.partition("=")
+        if not sep or not name or not exe:
+            raise ValueError(f"--nodes item {item!r}: accepted name=executable")
+        out.append((name, exe))
+    if not out:
+        raise ValueError("--nodes: no node given (name=executable,...)")
+    return out
+
+
+def spin_composed(nodes: List[Tuple[str, str]], args=None) -> int:
+    """Every node of ``nodes`` ([(name, executable)], graph order) in this process on one
+    SingleThreadedExecutor, with the same parameters, topics and shutdown as one process per
+    node; in lockstep the ticks are scheduled in process (twin_runtime.clock.run_composed)."""
+    try:
+        import rclpy
+        from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+        from rclpy.signals import SignalHandlerOptions
+    except ImportError:
+        print(RCLPY_MISSING, file=sys.stderr)
+        return 2
+    from ..graph import resolve_executable
+    from ..params import GraphError
+    argv = sys.argv if args is None else list(args)
+    try:
+        classes = [(name, resolve_executable(exe, node=name)) for name, exe in nodes]
+        for name, _ in nodes:
+            attribution(argv, name)
+    except (GraphError, ParameterError) as exc:
+        print(exc.line(), file=sys.stderr)
+        return 2
+    STOP.reason = None
+    _install_signal_handlers()
+    _end_with_the_launch()
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    built = []
+    status = 0
+    try:
+        for name, cls in classes:
+            node, instance, status = _build_node(cls, name, argv)
+            if node is not None:
+                built.append((node, instance))
+            if status:
+                return status
+        executor = SingleThreadedExecutor()
+        for node, _ in built:
+            executor.add_node(node)
+        from ..clock import COMPOSED_CLOCKS, ComposedParticipant, lockstep_config_of, run_composed
+        context = built[0][0].context
+        try:
+            clocks = [c for c in COMPOSED_CLOCKS if any(c.node is n for n, _ in built)]
+            if clocks:
+                participants = [ComposedParticipant(n, i) for n, i in built
+                                if lockstep_config_of(n).role == "participant"]
+                run_composed(executor, clocks[0], participants, lambda: not _is_stopping(context))
+            while not _is_stopping(context):
+                executor.spin_once(timeout_sec=STOP_POLL_S)
+        finally:
+            executor.shutdown()
+        built[0][0].get_logger().info(f"stopping ({STOP.reason})")
+    except ExternalShutdownException:
+        status = 0
+    finally:
+        for node, instance in reversed(built):
+            _end_node(node, instance)
+        rclpy.try_shutdown()
+    return status
+
+
+def composed_main(args=None) -> None:
+    """``composed_graph --nodes name=exe,... --ros-args ...``: the launch file's ``composed:=true``."""
+    argv = list(sys.argv if args is None else args)
+    try:
+        i = argv.index("--nodes")
+        nodes = parse_composed_nodes(argv[i + 1])
+    except (ValueError, IndexError) as exc:
+        text = str(exc) if isinstance(exc, ValueError) and "--nodes" in str(exc) else \
+            "missing --nodes name=executable,..."
+        print(f"error: {COMPOSED_EXECUTABLE}: {text}", file=sys.stderr)
+        sys.exit(2)
+    if len(nodes) == 1:            # one node: the process of ros2 run (lockstep by the gate)
+        from ..graph import resolve_executable
+        from ..params import GraphError
+        try:
+            cls = resolve_executable(nodes[0][1], node=nodes[0][0])
+        except GraphError as exc:
+            print(exc.line(), file=sys.stderr)
+            sys.exit(2)
+        sys.exit(spin_node(cls, nodes[0][0], argv))
+    sys.exit(spin_composed(nodes, argv))

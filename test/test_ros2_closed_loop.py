@@ -1,0 +1,122 @@
+"""The closed loop under a real ROS 2 (Jazzy), as a user tunes and breaks it: ``ros2 param set`` of a
+tunable controller gain changes the next commands; the brake controller's process killed mid-trip
+gives the plant's watchdog safe stop and the fault on the status topic (the fault path of the
+local backend's test_aeromovel_watchdog_stop, here across processes). The closed loop's stops
+against the local backend's: test_ros2_launch.
+
+Skipped (one reason line) without rclpy / ros2 / the built package; every process is stopped by
+its process group (ros_helpers).
+"""
+import os
+import re
+import signal
+
+import pytest
+
+import ros_helpers as h
+
+REASON = h.ros_skip_reason()
+if REASON is not None:      # one line for the whole file, the plain suite passes anywhere
+    pytest.skip(REASON, allow_module_level=True)
+
+os.environ["ROS_DOMAIN_ID"] = str(h.domain_id())
+
+from test_ros2_launch import ClockWatcher  # noqa: E402
+
+BLOWER = "/aeromovel/blower/speed_command"
+STATUS = "/aeromovel/plant/status"
+SPEED = "/aeromovel/vehicle/speed"
+POSITION = "/aeromovel/vehicle/position"
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _daemon_stopped():
+    yield
+    h.stop_daemon()
+
+
+class Stamped(ClockWatcher):
+    """ClockWatcher whose watched topics keep (sim time of the last /clock, value)."""
+
+    def watch(self, msg_type, topic):
+        def cb(msg, topic=topic):
+            self.values.setdefault(topic, []).append((self.clock_ns * 1e-9, msg.data))
+        self.node.create_subscription(msg_type, topic, cb, 100)
+
+
+def _launch(tmp_path, rtf):
+    return h.running(["ros2", "launch", "pneumatic_twins", "aeromovel_closed_loop.launch.py",
+                      f"real_time_factor:={rtf}", "duration:=0"], tmp_path / "launch.log")
+
+
+@pytest.mark.slow
+def test_ros2_param_set_of_a_cascade_gain_changes_the_next_commands(tmp_path):
+    """Mode 0 (Vp1 control) runs the blower at cascade.blower_speed_radps (180 rad/s in
+    aeromovel_closed_loop.yaml, blower_margin_pa 0); ``ros2 param set
+    /aeromovel_trajectory_controller cascade.blower_speed_radps 150.0`` mid-leg: the blower
+    command becomes 150 within a second of sim time of the set, and stays."""
+    from std_msgs.msg import Float64
+    w = Stamped()
+    w.watch(Float64, BLOWER)
+    vals = w.values.setdefault(BLOWER, [])
+    try:
+        with _launch(tmp_path, 4.0):
+            assert w.spin_until(lambda: w.clock_ns > 5_000_000_000 and vals, 300), \
+                (tmp_path / "launch.log").read_text()[-3000:]
+            assert vals[-1][1] == 180.0
+            w.spin_until(lambda: False, 0.2)
+            t_before = w.clock_ns * 1e-9
+            ok = h.ros2("param", "set", "--no-daemon", "/aeromovel_trajectory_controller",
+                        "cascade.blower_speed_radps", "150.0")
+            assert "Set parameter successful" in ok.stdout
+            w.spin_until(lambda: False, 0.2)
+            t_after = w.clock_ns * 1e-9
+            assert w.spin_until(lambda: vals[-1][1] == 150.0, 60)
+            t_first = next(t for t, v in vals if v == 150.0)
+            w.spin_until(lambda: w.clock_ns * 1e-9 > t_first + 2.0, 60)
+    finally:
+        w.close()
+    assert t_before <= t_first <= t_after + 1.0, (t_before, t_first, t_after)
+    assert all(v == 150.0 for t, v in vals if t > t_first)        # the next ticks keep it
+
+
+@pytest.mark.slow
+def test_killing_the_brake_controller_mid_trip_gives_the_safe_stop_and_the_fault(tmp_path):
+    """SIGKILL to the brake controller's process at t >= 30 s (the first leg at speed): the
+    lockstep goes on without it once DDS notices it gone; its brake commands stop, so the plant's
+    command watchdog latches the safe state, publishes ``fault: command timeout
+    /aeromovel/brake/...`` on the status topic, and the vehicle stops between the stations."""
+    from std_msgs.msg import Float64, String
+    from aeromovel_twin.model.params import LineParams
+    w = Stamped()
+    for t, typ in ((STATUS, String), (SPEED, Float64), (POSITION, Float64)):
+        w.watch(typ, t)
+    status = w.values.setdefault(STATUS, [])
+    speed = w.values.setdefault(SPEED, [])
+    try:
+        with _launch(tmp_path, 4.0):
+            assert w.spin_until(lambda: w.clock_ns >= 30_000_000_000, 300), \
+                (tmp_path / "launch.log").read_text()[-3000:]
+            log = (tmp_path / "launch.log").read_text()
+            pid = int(re.search(r"\[aeromovel_brake_controller-\d+\]: process started with "
+                                r"pid \[(\d+)\]", log).group(1))
+            t_kill = w.clock_ns * 1e-9
+            v_kill = speed[-1][1]
+            os.kill(pid, signal.SIGKILL)
+            faults = lambda: [(t, s) for t, s in status if s != "ok"]    # noqa: E731
+            assert w.spin_until(lambda: faults(), 300), \
+                (tmp_path / "launch.log").read_text()[-3000:]
+            t_fault, text = faults()[0]
+            assert w.spin_until(lambda: abs(speed[-1][1]) < 1e-3
+                                and w.clock_ns * 1e-9 > t_fault + 5.0, 300)
+            w.spin_until(lambda: False, 1.0)
+    finally:
+        w.close()
+    log = (tmp_path / "launch.log").read_text()
+    assert v_kill > 5.0                                      # killed at speed
+    assert text.startswith("fault: command timeout /aeromovel/brake/"), text
+    assert t_kill < t_fault <= t_kill + 5.0, (t_kill, t_fault)
+    assert "participant 'aeromovel_brake_controller' has left the graph" in log
+    x_end = w.values[POSITION][-1][1]
+    line = LineParams()
+    assert line.gasometro_m < x_end < line.fazenda_m
