@@ -238,22 +238,25 @@ def local_bag(graph, tmp_path_factory):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("graph,rtf", [("aeromovel", "0.0"), ("aeromovel", "100.0"),
-                                       ("aeromovel_closed_loop", "0.0"),
-                                       ("aeromovel_closed_loop", "100.0")])
+@pytest.mark.parametrize("graph,rtf,composed", [
+    ("aeromovel", "0.0", "false"), ("aeromovel", "100.0", "false"),
+    ("aeromovel_closed_loop", "0.0", "false"), ("aeromovel_closed_loop", "100.0", "false"),
+    ("aeromovel", "0.0", "true"), ("aeromovel_closed_loop", "0.0", "true"),
+    ("aeromovel_closed_loop", "100.0", "true")])
 def test_lockstep_trip_under_ros2_launch_matches_the_local_backend_in_the_bags(
-        graph, rtf, tmp_path, tmp_path_factory):
-    """ros2 launch GRAPH.launch.py real_time_factor:=RTF record:=BAG (lockstep on by default),
-    left to end at the graph's duration; the bag and the local backend's bag of the same graph
-    (pneumatic-twins run --record), both read with rosbags: the same phases, each change within
-    one tick (0.05 s), the same stops (position at each stopped_* change) within 0.01 m; no
-    lockstep timeout. Prints the real-time factor reached."""
+        graph, rtf, composed, tmp_path, tmp_path_factory):
+    """ros2 launch GRAPH.launch.py real_time_factor:=RTF composed:=C record:=BAG (lockstep on
+    by default), left to end at the graph's duration; the bag and the local backend's bag of the
+    same graph (pneumatic-twins run --record), both read with rosbags: the same phases, each
+    change within one tick (0.05 s), the same stops (position at each stopped_* change) within
+    0.01 m, the same message count; no lockstep timeout. Prints the real-time factor reached."""
     local = local_bag(graph, tmp_path_factory)
     ros_bag = tmp_path / "ros"
     log_path = tmp_path / "launch.log"
     t0 = time.monotonic()
     proc = h.start(["ros2", "launch", "pneumatic_twins", f"{graph}.launch.py",
-                    f"real_time_factor:={rtf}", f"record:={ros_bag}"], log_path)
+                    f"real_time_factor:={rtf}", f"composed:={composed}", f"record:={ros_bag}"],
+                   log_path)
     try:
         rc = proc.wait(1200)
     finally:
@@ -262,7 +265,7 @@ def test_lockstep_trip_under_ros2_launch_matches_the_local_backend_in_the_bags(
     log = log_path.read_text()
     assert rc == 0, log[-3000:]
     duration = graph_of(f"{graph}.launch.py").duration_s
-    print(f"\n{graph} lockstep real_time_factor:={rtf} with the recorder: {duration:g} s of "
+    print(f"\n{graph} lockstep real_time_factor:={rtf} composed:={composed} with the recorder: {duration:g} s of "
           f"trip in {wall:.1f} s wall, launch included (x{duration / wall:.1f})")
     assert "no acknowledgement" not in log          # no lockstep timeout
     (lc, ls), (rc_, rs) = rosbags_phases_and_stops(local), rosbags_phases_and_stops(ros_bag)
@@ -273,6 +276,8 @@ def test_lockstep_trip_under_ros2_launch_matches_the_local_backend_in_the_bags(
     assert set(rs) == set(ls) == {"stopped_fazenda", "stopped_gasometro"}
     for k in ls:
         assert abs(rs[k] - ls[k]) <= 0.01, (k, rs[k], ls[k])
+    from twin_runtime.bag.reader import info
+    assert info(ros_bag)["message_count"] == info(local)["message_count"]
     # the recorder node stores the run's resolved parameters and graph too (issue 9 item 3)
     from twin_runtime.bag import runinfo
     ros_params, ros_graph = runinfo.bag_params(ros_bag)

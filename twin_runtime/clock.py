@@ -394,6 +394,7 @@ class LockstepGate:
 
     def __init__(self, node, cfg: LockstepConfig):
         from rclpy.clock import Clock as RosClock, ClockType
+        from rclpy.node import Node
         self.node = node
         self.cfg = cfg
         self._log = node.get_logger()
@@ -402,19 +403,43 @@ class LockstepGate:
         if ts is not None and ts._clock_sub is not None:
             node.destroy_subscription(ts._clock_sub)
             ts._clock_sub = None
+        # the handshake on a hidden node of its own, so that waiting for a tick runs only the
+        # handshake's callbacks: the node's messages stay queued until the tick is applied
+        self.gate_node = Node(f"_lockstep_{node.get_name()}", context=node.context,
+                              use_global_arguments=False, start_parameter_services=False,
+                              enable_rosout=False)
+        g = self.gate_node
         self._pending: Optional[object] = None
         self._done_ns = 0
         self._acked = {p: -1 for p in cfg.peers}
         self._pending_since = 0.0
-        node.create_subscription(Clock, CLOCK_TOPIC, self._on_clock, clock_qos())
-        self._ack_subs = {p: node.create_subscription(Clock, ACK_PREFIX + p,
-                                                      self._ack_callback(p), 10)
+        self._late = None
+        g.create_subscription(Clock, CLOCK_TOPIC, self._on_clock, clock_qos())
+        self._ack_subs = {p: g.create_subscription(Clock, ACK_PREFIX + p,
+                                                   self._ack_callback(p), 10)
                           for p in cfg.peers}
-        self._ack = node.create_publisher(Clock, ACK_PREFIX + node.get_name(), 10)
+        self._ack = g.create_publisher(Clock, ACK_PREFIX + node.get_name(), 10)
         self._steady = RosClock(clock_type=ClockType.STEADY_TIME)
         self._t0 = _time.monotonic()
         self._ready = False
-        self._ready_timer = node.create_timer(0.1, self._announce, clock=self._steady)
+        self._ready_timer = g.create_timer(0.1, self._announce, clock=self._steady)
+
+    def late_subscriptions(self) -> list:
+        """The node's subscriptions that participants after it (or nodes outside the lockstep)
+        publish on: what is waiting there when a tick comes was published during the tick
+        before, and is run at that tick's time, as the local backend delivers it. The rest (the
+        clock source's outputs, the earlier participants') belongs to the new tick. From the ROS
+        graph's publishers, once, at the first tick (every participant is up by then)."""
+        if self._late is None:
+            early = set(self.cfg.peers) | {self.node.get_name()} | {
+                i.node_name for i in self.gate_node.get_publishers_info_by_topic(CLOCK_TOPIC)}
+            self._late = [s for s in self.node.subscriptions
+                          if {i.node_name for i in
+                              self.node.get_publishers_info_by_topic(s.topic_name)} - early]
+        return self._late
+
+    def destroy(self) -> None:
+        self.gate_node.destroy_node()
 
     def _on_clock(self, msg) -> None:
         t = _msg_ns(msg)
@@ -426,7 +451,7 @@ class LockstepGate:
         self._pending = msg
         if self._ready_timer is not None:
             self._ready_timer.cancel()
-            self.node.destroy_timer(self._ready_timer)
+            self.gate_node.destroy_timer(self._ready_timer)
             self._ready_timer = None
 
     def _ack_callback(self, name):
@@ -472,31 +497,98 @@ class LockstepGate:
         self._ack.publish(_clock_msg(self._done_ns))
 
 
+#: a participant without a tick for this long runs its node's callbacks (parameter services,
+#: what arrived) instead of holding them for the next tick: it is idle, nothing of a tick waits [s]
+IDLE_SERVE_S = 0.2
+
+
 def spin_lockstep(executor, gate: LockstepGate, is_ok: Callable[[], bool],
                   on_tick: Optional[Callable[[int], None]] = None) -> None:
-    """The participant's executor loop: callbacks as usual; a tick the gate lets through is
-    applied, then every callback that became ready runs, then ``on_tick(t_ns)`` (the node's
-    ``lockstep_tick``, if it has one: the recorder writes the tick's messages), then the tick is
-    acknowledged."""
-    while is_ok():
-        executor.spin_once(timeout_sec=0.05)
-        if gate.ready_tick() is not None:
-            _drain(executor)         # what arrived for the tick before it, at the old time
+    """The participant's executor loop. While it waits for a tick, only the handshake runs (the
+    gate's own node: /clock, the acknowledgements): the node's messages stay queued. A tick the
+    gate lets through: what the later participants published during the tick before, at that
+    tick's time; the node's clock set to the tick; what else is waiting (the clock source's
+    outputs, the earlier participants'), in publish order, then the node's timers and what they
+    cause; ``on_tick(t_ns)`` (the node's ``lockstep_tick``: the recorder writes the tick's
+    messages); the acknowledgement. The order of the local backend, exactly."""
+    from rclpy.executors import TimeoutException
+    executor.add_node(gate.gate_node)
+    gate_nodes, nodes = [gate.gate_node], [gate.node]
+    idle = _time.monotonic()
+    try:
+        while is_ok():
+            try:
+                handler, _, _ = executor.wait_for_ready_callbacks(timeout_sec=0.05,
+                                                                  nodes=gate_nodes)
+                handler()
+                if handler.exception() is not None:
+                    raise handler.exception()
+            except TimeoutException:
+                pass
             msg = gate.ready_tick()
-            gate.apply(msg)
-            _drain(executor)         # the node's timers of this tick and what they cause
-            if on_tick is not None:
-                on_tick(_msg_ns(msg))
-            gate.acknowledge(msg)
+            if msg is not None:
+                for callback, args in _take_in_order_subs(gate.late_subscriptions()):
+                    callback(*args)
+                gate.apply(msg)
+                _drain(executor, nodes)
+                if on_tick is not None:
+                    on_tick(_msg_ns(msg))
+                gate.acknowledge(msg)
+                idle = _time.monotonic()
+            elif _time.monotonic() - idle > IDLE_SERVE_S:
+                _drain(executor, nodes)
+                idle = _time.monotonic()
+    finally:
+        executor.remove_node(gate.gate_node)
+        gate.destroy()
+
+
+def _take_in_order(nodes) -> List[tuple]:
+    """Every message waiting in the subscriptions of ``nodes``, taken now, as (callback, args) in
+    the order they were published (their source time stamps): the order the local backend
+    delivers them in (one FIFO), where rclpy's executor would run them subscription by
+    subscription (a phase change and a set-point of one tick would swap)."""
+    return _take_in_order_subs([sub for node in nodes for sub in node.subscriptions])
+
+
+def _take_in_order_subs(subs) -> List[tuple]:
+    """:func:`_take_in_order` of these subscriptions."""
+    from rclpy.subscription import Subscription
+    with_info = Subscription.CallbackType.WithMessageInfo
+    taken = []
+    for sub in subs:
+        try:
+            with sub.handle:
+                while True:
+                    got = sub.handle.take_message(sub.msg_type, sub.raw)
+                    if got is None:
+                        break
+                    args = got if sub._callback_type is with_info else (got[0],)
+                    taken.append((got[1]["source_timestamp"], len(taken), sub.callback,
+                                  args))
+        except Exception as exc:  # noqa: BLE001 - a destroyed subscription: skip it
+            if type(exc).__name__ != "InvalidHandle":
+                raise
+    taken.sort(key=lambda r: (r[0], r[1]))
+    return [(cb, args) for _, _, cb, args in taken]
 
 
 def _drain(executor, nodes=None) -> None:
-    """Run every callback ready now (of ``nodes``, None: all), until none is."""
+    """Run every callback ready now (of ``nodes``, None: all of the executor's), until none is:
+    the waiting messages in publish order (:func:`_take_in_order`), then timers and the rest
+    through the executor, then what those caused."""
     from rclpy.executors import TimeoutException
+    if nodes is None:
+        nodes = executor.get_nodes()
     while True:
+        batch = _take_in_order(nodes)
+        for callback, args in batch:
+            callback(*args)
         try:
             handler, _, _ = executor.wait_for_ready_callbacks(timeout_sec=0.0, nodes=nodes)
         except TimeoutException:
+            if batch:
+                continue
             return
         handler()
         if handler.exception() is not None:
@@ -525,10 +617,11 @@ def run_composed(executor, clock: "ClockSource", participants: List[ComposedPart
                  is_ok: Callable[[], bool]) -> None:
     """Lockstep with every node of the graph in this process and one executor: the order of the
     local backend, scheduled directly instead of through acknowledgement topics. Each tick: the
-    callbacks ready (parameter services, what the participants published last tick, at the old
-    time), the clock source's step (outputs, then /clock), then each participant in graph order:
-    what reached it (old time), its clock set to the tick, its callbacks (its timers and what
-    they cause), its ``lockstep_tick``. Messages between nodes of one process are delivered at
+    callbacks ready (parameter services; what the participants published last tick to the
+    plant and to the participants before them, at the old time, as the local backend delivers
+    them), the clock source's step (outputs, then /clock), then each participant in graph order:
+    its clock set to the tick, what reached it (the plant's outputs, the earlier participants')
+    in publish order, its timers and what they cause, its ``lockstep_tick``. Messages between nodes of one process are delivered at
     publish time (Cyclone DDS), so nothing is waited for. ``real_time_factor`` > 0 paces on the
     steady clock (the executor serves callbacks while it waits); 0 runs as fast as possible."""
     log = clock.node.get_logger()
@@ -552,10 +645,10 @@ def run_composed(executor, clock: "ClockSource", participants: List[ComposedPart
         clock._tick()
         t = clock.t_ns
         for p in participants:
-            nodes = [p.node]
-            _drain(executor, nodes)
+            # what reached it now is of this tick (the plant's outputs, the earlier
+            # participants'): at the tick's time, in publish order, then its timers
             p.apply(t)
-            _drain(executor, nodes)
+            _drain(executor, [p.node])
             if p.on_tick is not None:
                 p.on_tick(t)
         if clock._end_ns is not None and t >= clock._end_ns:
