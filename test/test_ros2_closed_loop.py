@@ -69,6 +69,10 @@ def test_ros2_param_set_of_a_cascade_gain_changes_the_next_commands(tmp_path):
             ok = h.ros2("param", "set", "--no-daemon", "/aeromovel_trajectory_controller",
                         "cascade.blower_speed_radps", "150.0")
             assert "Set parameter successful" in ok.stdout
+            # a profile limit is tunable too, from the next leg: its descriptor says so
+            desc = h.ros2("param", "describe", "--no-daemon", "/aeromovel_trajectory_controller",
+                          "profile.v_max_mps").stdout
+            assert "a change applies from the next leg planned" in desc
             w.spin_until(lambda: False, 0.2)
             t_after = w.clock_ns * 1e-9
             assert w.spin_until(lambda: vals[-1][1] == 150.0, 60)
@@ -83,9 +87,10 @@ def test_ros2_param_set_of_a_cascade_gain_changes_the_next_commands(tmp_path):
 @pytest.mark.slow
 def test_killing_the_brake_controller_mid_trip_gives_the_safe_stop_and_the_fault(tmp_path):
     """SIGKILL to the brake controller's process at t >= 30 s (the first leg at speed): the
-    lockstep goes on without it once DDS notices it gone; its brake commands stop, so the plant's
-    command watchdog latches the safe state, publishes ``fault: command timeout
-    /aeromovel/brake/...`` on the status topic, and the vehicle stops between the stations."""
+    lockstep goes on without it once DDS notices it gone; its commands (brake pressure, the
+    atmospheric valves) stop, so the plant's command watchdog latches the safe state, publishes
+    ``fault: command timeout <one of them>`` on the status topic, and the vehicle stops between
+    the stations."""
     from std_msgs.msg import Float64, String
     from aeromovel_twin.model.params import LineParams
     w = Stamped()
@@ -114,7 +119,12 @@ def test_killing_the_brake_controller_mid_trip_gives_the_safe_stop_and_the_fault
         w.close()
     log = (tmp_path / "launch.log").read_text()
     assert v_kill > 5.0                                      # killed at speed
-    assert text.startswith("fault: command timeout /aeromovel/brake/"), text
+    from twin_runtime.graph import build_local, load_graph
+    built = build_local(load_graph("aeromovel_closed_loop"), with_summary=False)
+    its_commands = {p.topic_name for p in
+                    built.graph.nodes["aeromovel_brake_controller"]._publishers}
+    m = re.match(r"fault: command timeout (\S+) \(", text)
+    assert m and m.group(1) in its_commands, (text, its_commands)   # one of its commands
     assert t_kill < t_fault <= t_kill + 5.0, (t_kill, t_fault)
     assert "participant 'aeromovel_brake_controller' has left the graph" in log
     x_end = w.values[POSITION][-1][1]

@@ -67,6 +67,8 @@ def _check_bag_to(bag, t_seen_ns):
     from twin_runtime.bag.reader import info
     meta = info(bag)
     assert meta["message_count"] == total
+    out = h.ros2("bag", "info", str(bag)).stdout          # rosbag2's MCAP plugin reads it too
+    assert int(re.search(r"Messages:\s+(\d+)", out).group(1)) == total
 
 
 def _launch_mid_trip(bag, log_path, stop):

@@ -156,7 +156,8 @@ def _fake_launch_modules(monkeypatch):
                      exec_name=None, parameters=None, remappings=None, ros_arguments=None,
                      arguments=None, **kwargs):
             super().__init__(executable=executable, package=package, name=name,
-                             parameters=parameters, remappings=remappings, **kwargs)
+                             parameters=parameters, remappings=remappings,
+                             arguments=arguments, ros_arguments=ros_arguments, **kwargs)
 
     class ParameterValue(Rec):
         def __init__(self, value, *, value_type=None):
@@ -221,14 +222,16 @@ def test_launch_description_uses_launch_ros_api(monkeypatch, tmp_path):
                  "  - {name: plant, executable: t_plant, params: [p.yaml]}\n"
                  "  - {name: ctl, executable: t_ctl, remaps: {/a: /b}}\n")
     ld = twin_launch_description("t", graph_file=str(g))
-    arg, lockstep_arg, record_arg, duration_arg, opaque = ld.args[0]
+    arg, lockstep_arg, record_arg, composed_arg, duration_arg, opaque = ld.args[0]
+    assert composed_arg.args == ("composed",) and composed_arg.kwargs["default_value"] == "false"
     assert record_arg.args == ("record",) and record_arg.kwargs["default_value"] == ""
     assert duration_arg.args == ("duration",) and duration_arg.kwargs["default_value"] == ""
     assert arg.args == ("real_time_factor",) and arg.kwargs["default_value"] == "1.0"
     assert lockstep_arg.args == ("lockstep",) and lockstep_arg.kwargs["default_value"] == "true"
     # the nodes are made once the launch arguments are known (OpaqueFunction)
     plant, ctl, on_end = opaque.kwargs["function"]({"real_time_factor": "10", "lockstep": "true",
-                                                    "record": "", "duration": "12.5"})
+                                                    "record": "", "duration": "12.5",
+                                                    "composed": "false"})
     # the clock source's exit (at the duration) ends the launch
     handler = on_end.args[0]
     assert handler.kwargs["target_action"] is plant
@@ -246,9 +249,9 @@ def test_launch_description_uses_launch_ros_api(monkeypatch, tmp_path):
                  "  - {name: a, executable: t_a, lockstep: true}\n"
                  "  - {name: b, executable: t_b, lockstep: true}\n")
     ld = twin_launch_description("t", graph_file=str(g))
-    fn = ld.args[0][4].kwargs["function"]
+    fn = ld.args[0][5].kwargs["function"]
     plant, a, b, _ = fn({"real_time_factor": "0", "lockstep": "true", "record": "",
-                         "duration": "0"})
+                         "duration": "0", "composed": "false"})
     assert plant.kwargs["parameters"][1] == {"use_sim_time": False, "real_time_factor": 0.0,
                                              "duration_s": 0.0,
                                              "lockstep_role": "clock", "lockstep_peers": "a,b"}
@@ -256,14 +259,32 @@ def test_launch_description_uses_launch_ros_api(monkeypatch, tmp_path):
                                        "lockstep_peers": ""}]
     assert b.kwargs["parameters"][0]["lockstep_peers"] == "a"
     plant, a, b, _ = fn({"real_time_factor": "1", "lockstep": "false", "record": "",
-                         "duration": ""})
+                         "duration": "", "composed": "false"})
     assert "lockstep_role" not in plant.kwargs["parameters"][1]
     assert plant.kwargs["parameters"][1]["duration_s"] == 0.0     # the graph has none: runs on
     assert a.kwargs["parameters"] == [{"use_sim_time": True}]
     with pytest.raises(ValueError, match="lockstep"):
-        fn({"real_time_factor": "1", "lockstep": "maybe", "record": "", "duration": ""})
+        fn({"real_time_factor": "1", "lockstep": "maybe", "record": "", "duration": "",
+            "composed": "false"})
     with pytest.raises(ValueError, match=r"duration:='-3': accepted a number .* >= 0"):
-        fn({"real_time_factor": "1", "lockstep": "true", "record": "", "duration": "-3"})
+        fn({"real_time_factor": "1", "lockstep": "true", "record": "", "duration": "-3",
+            "composed": "false"})
+    # composed:=true: one process, every node's own parameters under its name, remaps made
+    # node-specific; the launch still ends with it
+    import yaml
+    (only, on_end) = fn({"real_time_factor": "0", "lockstep": "true", "record": "",
+                         "duration": "5", "composed": "true"})
+    assert only.kwargs["executable"] == "composed_graph"
+    assert only.kwargs["name"] is None          # a name would rename every node of the process
+    assert only.kwargs["arguments"] == ["--nodes", "plant=t_plant,a=t_a,b=t_b"]
+    assert on_end.args[0].kwargs["target_action"] is only
+    *files, own = only.kwargs["parameters"]
+    assert files == [str((tmp_path / "p.yaml").resolve())]
+    sections = yaml.safe_load(open(own))
+    assert sections["a"]["ros__parameters"] == {"use_sim_time": True,
+                                                "lockstep_role": "participant",
+                                                "lockstep_peers": "", "lockstep_composed": True}
+    assert sections["plant"]["ros__parameters"]["duration_s"] == 5.0
 
 
 def test_launch_files_are_shims():

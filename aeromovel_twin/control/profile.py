@@ -43,15 +43,18 @@ class ProfileLimits(Section):
 
     _name = "profile"
     v_max_mps: float = param(12.0, 0.0, 30.0, unit="m/s", tunable=True,
-                             description="cruise speed limit [m/s]")
+                             description="cruise speed limit [m/s]; a change applies from the next leg "
+                                         "planned (the running leg keeps its profile)")
     a_max_mps2: float = param(1.0, 0.0, 5.0, unit="m/s^2", tunable=True,
-                              description="acceleration limit |a| [m/s^2]")
+                              description="acceleration limit |a| [m/s^2]; a change applies from the "
+                                          "next leg planned")
     j_max_mps3: float = param(1.0, 0.0, 20.0, unit="m/s^3", tunable=True,
-                              description="jerk limit |da/dt| [m/s^3]")
+                              description="jerk limit |da/dt| [m/s^3]; a change applies from the next "
+                                          "leg planned")
     d_max_mps2: float = param(1.0, 0.0, 5.0, unit="m/s^2", tunable=True,
-                              description="deceleration limit of the station approach (segment 2) [m/s^2], <= a_max_mps2")
+                              description="deceleration limit of the station approach (segment 2) [m/s^2], <= a_max_mps2; a change applies from the next leg planned")
     jd_max_mps3: float = param(1.0, 0.0, 20.0, unit="m/s^3", tunable=True,
-                               description="jerk limit of the station approach (segment 2) [m/s^3], <= j_max_mps3")
+                               description="jerk limit of the station approach (segment 2) [m/s^3], <= j_max_mps3; a change applies from the next leg planned")
 
     def _check(self):
         if self.d_max_mps2 > self.a_max_mps2:
