@@ -44,6 +44,27 @@ class Stamped(ClockWatcher):
         self.node.create_subscription(msg_type, topic, cb, 100)
 
 
+TICK_S = 0.05
+
+
+def _local_with_brake_controller_removed(t_remove_s, until_s):
+    """The closed loop on the local backend, the brake controller removed at ``t_remove_s``:
+    the first fault (t_s, text) on the status topic and the position at ``until_s``."""
+    from twin_runtime.graph import build_local, load_graph
+    b = build_local(load_graph("aeromovel_closed_loop"), log_stream=open(os.devnull, "w"))
+    b.graph.remove_node_at("aeromovel_brake_controller", t_remove_s)
+    out = {"fault": None, "x_end": None}
+
+    def on(topic, msg, t_ns):
+        if topic == STATUS and msg.data != "ok" and out["fault"] is None:
+            out["fault"] = (t_ns * 1e-9, msg.data)
+        elif topic == POSITION:
+            out["x_end"] = msg.data
+    b.graph.add_listener(on, topics=[STATUS, POSITION])
+    b.run(until_s)
+    return out
+
+
 def _launch(tmp_path, rtf):
     return h.running(["ros2", "launch", "pneumatic_twins", "aeromovel_closed_loop.launch.py",
                       f"real_time_factor:={rtf}", "duration:=0"], tmp_path / "launch.log")
@@ -114,7 +135,7 @@ def test_killing_the_brake_controller_mid_trip_gives_the_safe_stop_and_the_fault
             t_fault, text = faults()[0]
             assert w.spin_until(lambda: abs(speed[-1][1]) < 1e-3
                                 and w.clock_ns * 1e-9 > t_fault + 5.0, 300)
-            w.spin_until(lambda: False, 1.0)
+            assert w.spin_until(lambda: w.clock_ns >= 100_000_000_000, 600)
     finally:
         w.close()
     log = (tmp_path / "launch.log").read_text()
@@ -125,8 +146,15 @@ def test_killing_the_brake_controller_mid_trip_gives_the_safe_stop_and_the_fault
                     built.graph.nodes["aeromovel_brake_controller"]._publishers}
     m = re.match(r"fault: command timeout (\S+) \(", text)
     assert m and m.group(1) in its_commands, (text, its_commands)   # one of its commands
-    assert t_kill < t_fault <= t_kill + 5.0, (t_kill, t_fault)
     assert "participant 'aeromovel_brake_controller' has left the graph" in log
-    x_end = w.values[POSITION][-1][1]
+    x_end = next(x for t, x in reversed(w.values[POSITION]) if t <= 100.0 - TICK_S + 1e-9)
     line = LineParams()
     assert line.gasometro_m < x_end < line.fazenda_m
+    # against the local backend with the brake controller removed at the same time: its
+    # commands were still fresh (the trajectory controller drives the valves while pulling), the
+    # fault comes when the braking needs them; same fault, same tick (the watcher stamps a
+    # message with the /clock before it: one tick early), same stop
+    ref = _local_with_brake_controller_removed(t_kill, 100.0)
+    assert text == ref["fault"][1]
+    assert abs(t_fault + TICK_S - ref["fault"][0]) <= 1e-6, (t_fault, ref["fault"])
+    assert abs(x_end - ref["x_end"]) <= 0.01, (x_end, ref["x_end"])
