@@ -256,7 +256,7 @@ def test_launch_description_uses_launch_ros_api(monkeypatch, tmp_path):
                                              "duration_s": 0.0,
                                              "lockstep_role": "clock", "lockstep_peers": "a,b"}
     assert a.kwargs["parameters"] == [{"use_sim_time": True, "lockstep_role": "participant",
-                                       "lockstep_peers": ""}]
+                                       "lockstep_peers": "", "duration_s": 0.0}]
     assert b.kwargs["parameters"][0]["lockstep_peers"] == "a"
     plant, a, b, _ = fn({"real_time_factor": "1", "lockstep": "false", "record": "",
                          "duration": "", "composed": "false"})
@@ -283,7 +283,8 @@ def test_launch_description_uses_launch_ros_api(monkeypatch, tmp_path):
     sections = yaml.safe_load(open(own))
     assert sections["a"]["ros__parameters"] == {"use_sim_time": True,
                                                 "lockstep_role": "participant",
-                                                "lockstep_peers": "", "lockstep_composed": True}
+                                                "lockstep_peers": "", "duration_s": 5.0,
+                                                "lockstep_composed": True}
     assert sections["plant"]["ros__parameters"]["duration_s"] == 5.0
 
 

@@ -139,15 +139,23 @@ COMPOSED_CLOCKS: List["ClockSource"] = []
 DEPARTED_CHECK_S = 0.5
 
 
-def _drop_departed(log, acked: Dict[str, int], subs: Dict[str, object], t_ns: int) -> bool:
-    """Drop from ``acked`` the participants late for tick ``t_ns`` whose acknowledgement topic has
-    no publisher any more (their process ended or was killed: DDS noticed). True if any."""
-    gone = [p for p, v in acked.items() if v < t_ns and subs[p].get_publisher_count() == 0]
-    for p in gone:
-        del acked[p]
-        log.warning(f"lockstep: participant '{p}' has left the graph (no publisher on "
-                    f"{ACK_PREFIX}{p}); going on without it")
-    return bool(gone)
+def _departed(log, name: str, sub) -> bool:
+    """True (and a warning) when participant ``name``'s acknowledgement topic has no publisher any
+    more: its process ended or was killed, and DDS noticed."""
+    if sub.get_publisher_count() > 0:
+        return False
+    log.warning(f"lockstep: participant '{name}' has left the graph (no publisher on "
+                f"{ACK_PREFIX}{name}); going on without it")
+    return True
+
+
+def ack_qos():
+    """The acknowledgements: reliable, keep last 1, transient local (a participant that moves
+    back along the chain, past one that left, gets the last acknowledgement at once)."""
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+    return QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 def clock_qos():
@@ -207,8 +215,9 @@ class ClockSource:
         elif self.lockstep.role == "clock" and self.lockstep.peers:
             self._acked: Dict[str, int] = {p: -1 for p in self.lockstep.peers}
             self._ack_subs = {p: node.create_subscription(Clock, ACK_PREFIX + p,
-                                                          self._ack_callback(p), 10)
+                                                          self._ack_callback(p), ack_qos())
                               for p in self.lockstep.peers}
+            self._chain = list(self.lockstep.peers)
             self._started = False
             self._waiting = False
             self._due = False
@@ -344,10 +353,9 @@ class ClockSource:
             return
         if not self._waiting:
             return
-        if now - self._t_wait0 > DEPARTED_CHECK_S and \
-                _drop_departed(self._log, self._acked, self._ack_subs, self.t_ns) and \
-                all(v >= self.t_ns for v in self._acked.values()):
-            self._tick_done()
+        if now - self._t_wait0 > DEPARTED_CHECK_S and self._last_departed():
+            if all(v >= self.t_ns for v in self._acked.values()):
+                self._tick_done()
         elif now - self._t_wait0 > self.lockstep.timeout_s:
             late = [p for p, v in self._acked.items() if v < self.t_ns]
             self.timeouts += 1
@@ -361,8 +369,33 @@ class ClockSource:
             self._pub.publish(_clock_msg(self.t_ns))
 
     def _start(self) -> None:
+        """Every participant is ready: from now on only the last one's acknowledgement is
+        waited for (each participant waits for the one before it: one message per participant
+        per tick, the chain ends here)."""
+        last = self._chain[-1]
+        for p, sub in self._ack_subs.items():
+            if p != last:
+                self.node.destroy_subscription(sub)
+        self._ack_subs = {last: self._ack_subs[last]}
+        self._acked = {last: self._acked[last]}
         self._started = True
         self._advance()
+
+    def _last_departed(self) -> bool:
+        """The chain's last participant has left the graph: wait for the one before it (its last
+        acknowledgement comes at once, transient local), or for none. True if it moved."""
+        last = self._chain[-1] if self._chain else None
+        if last is None or not _departed(self._log, last, self._ack_subs[last]):
+            return False
+        self.node.destroy_subscription(self._ack_subs.pop(last))
+        del self._acked[last]
+        self._chain.pop()
+        if self._chain:
+            p = self._chain[-1]
+            self._acked[p] = -1
+            self._ack_subs[p] = self.node.create_subscription(Clock, ACK_PREFIX + p,
+                                                              self._ack_callback(p), ack_qos())
+        return True
 
     def _lockstep_paced(self) -> None:
         if not self._started or self.ended:
@@ -383,13 +416,16 @@ class ClockSource:
 class LockstepGate:
     """The participant side of lockstep, run by the rclpy backend around a node (not node code).
 
-    The node's own ``/clock`` subscription (rclpy's TimeSource) is replaced by the gate's: a tick's
-    ``/clock`` is applied to the node's clock only once the participants before it in the graph
-    have acknowledged that tick; then the backend runs every callback that became ready (the
-    node's sim-time timers, and what they publish to itself) and the gate acknowledges the tick on
-    ``/twin_lockstep/<node>``. Before the first tick it announces readiness (an acknowledgement of
-    t = 0) every 0.1 s once its subscriptions have matched publishers (or after
-    ``start_timeout_s``, with a warning naming what did not match).
+    The participants form a chain in graph order: the first takes each tick from ``/clock``, every
+    other one from the acknowledgement of the participant before it (``/twin_lockstep/<node>``:
+    that one has the tick done, and so, by induction, have all before it), and the clock source
+    waits for the last one's: one message per participant per tick. The node's own ``/clock``
+    subscription (rclpy's TimeSource) is removed; the tick is applied to the node's clock by
+    :func:`spin_lockstep`, which runs the node's callbacks and then :meth:`acknowledge`. Before
+    the first tick it announces readiness (an acknowledgement of t = 0) every 0.1 s once its
+    inputs have matched publishers (or after ``start_timeout_s``, with a warning naming what did
+    not match) and the participant before it is ready. A participant before it that leaves the
+    graph (its process killed) is passed over once DDS notices it gone.
     """
 
     def __init__(self, node, cfg: LockstepConfig):
@@ -411,18 +447,24 @@ class LockstepGate:
         g = self.gate_node
         self._pending: Optional[object] = None
         self._done_ns = 0
-        self._acked = {p: -1 for p in cfg.peers}
-        self._pending_since = 0.0
         self._late = None
-        g.create_subscription(Clock, CLOCK_TOPIC, self._on_clock, clock_qos())
-        self._ack_subs = {p: g.create_subscription(Clock, ACK_PREFIX + p,
-                                                   self._ack_callback(p), 10)
-                          for p in cfg.peers}
-        self._ack = g.create_publisher(Clock, ACK_PREFIX + node.get_name(), 10)
+        # the chain: the first participant takes the tick from /clock, each other one from the
+        # acknowledgement of the participant before it (which has the tick done)
+        self._chain = list(cfg.peers)
+        self._prev_ready = not self._chain
+        self._since = _time.monotonic()
+        self._tick_sub = self._subscribe_prev()
+        self._ack = g.create_publisher(Clock, ACK_PREFIX + node.get_name(), ack_qos())
         self._steady = RosClock(clock_type=ClockType.STEADY_TIME)
         self._t0 = _time.monotonic()
-        self._ready = False
+        self._ready = self._warned = False
         self._ready_timer = g.create_timer(0.1, self._announce, clock=self._steady)
+
+    def _subscribe_prev(self):
+        if self._chain:
+            return self.gate_node.create_subscription(Clock, ACK_PREFIX + self._chain[-1],
+                                                      self._on_tick, ack_qos())
+        return self.gate_node.create_subscription(Clock, CLOCK_TOPIC, self._on_tick, clock_qos())
 
     def late_subscriptions(self) -> list:
         """The node's subscriptions that participants after it (or nodes outside the lockstep)
@@ -441,25 +483,20 @@ class LockstepGate:
     def destroy(self) -> None:
         self.gate_node.destroy_node()
 
-    def _on_clock(self, msg) -> None:
+    def _on_tick(self, msg) -> None:
+        """/clock (first participant) or the previous participant's acknowledgement."""
         t = _msg_ns(msg)
+        if t == 0:                      # the previous participant is ready
+            self._prev_ready = True
+            return
         if t <= self._done_ns:          # a re-sent tick we did already: acknowledge again
             self._ack.publish(_clock_msg(self._done_ns))
             return
-        if self._pending is None:
-            self._pending_since = _time.monotonic()
         self._pending = msg
         if self._ready_timer is not None:
             self._ready_timer.cancel()
             self.gate_node.destroy_timer(self._ready_timer)
             self._ready_timer = None
-
-    def _ack_callback(self, name):
-        def cb(msg):
-            t = _msg_ns(msg)
-            if t > self._acked.get(name, t):
-                self._acked[name] = t
-        return cb
 
     def _announce(self) -> None:
         if not self._ready:
@@ -467,24 +504,28 @@ class LockstepGate:
             waited = _time.monotonic() - self._t0
             if missing and waited < self.cfg.start_timeout_s:
                 return
-            if missing:
+            if missing and not self._warned:
+                self._warned = True
                 self._log.warning(f"lockstep: ready after {waited:.1f} s without a publisher on "
                                   + ", ".join(missing))
+            if not self._prev_ready:
+                return          # the chain: after the participant before it, however long
             self._ready = True
         self._ack.publish(_clock_msg(0))
 
     def ready_tick(self) -> Optional[object]:
-        """The pending /clock message if the participants before us acknowledged it, else None."""
-        msg = self._pending
-        if msg is None:
-            return None
-        t = _msg_ns(msg)
-        if all(v >= t for v in self._acked.values()):
-            return msg
-        if _time.monotonic() - self._pending_since > DEPARTED_CHECK_S and \
-                _drop_departed(self._log, self._acked, self._ack_subs, t):
-            return self.ready_tick()
-        return None
+        """The pending tick (the previous participant has it done), else None. After the first
+        tick, a previous participant that left the graph is passed over."""
+        end_ns = self.cfg.duration_s * 1e9
+        if self._pending is None and self._chain and self._done_ns > 0 and \
+                not (end_ns > 0 and self._done_ns >= end_ns - 1) and \
+                _time.monotonic() - self._since > DEPARTED_CHECK_S and \
+                _departed(self._log, self._chain[-1], self._tick_sub):
+            self.gate_node.destroy_subscription(self._tick_sub)
+            self._chain.pop()
+            self._tick_sub = self._subscribe_prev()
+            self._since = _time.monotonic()
+        return self._pending
 
     def apply(self, msg) -> None:
         """Set the node's ROS time to the tick (what TimeSource.clock_callback does)."""
@@ -494,6 +535,7 @@ class LockstepGate:
     def acknowledge(self, msg) -> None:
         self._done_ns = _msg_ns(msg)
         self._pending = None
+        self._since = _time.monotonic()
         self._ack.publish(_clock_msg(self._done_ns))
 
 

@@ -41,7 +41,8 @@ def launch_plan(spec: GraphSpec, real_time_factor: Any = RTF_DEFAULT,
 
     ``duration_s``: the clock source ends the run after the tick that reaches it (its process
     exits 0, and the launch file ends the launch with it); None: the graph's ``duration_s``;
-    0: runs on.
+    0: runs on. The lockstep participants get it too (after the last tick the others ending is
+    no departure to warn about).
 
     ``lockstep``: the clock source gets ``lockstep_role: clock`` and ``lockstep_peers`` (every
     node the graph file marks ``lockstep: true``, in file order); each participant gets
@@ -73,7 +74,8 @@ def launch_plan(spec: GraphSpec, real_time_factor: Any = RTF_DEFAULT,
             extra = {"use_sim_time": True}
             if lockstep and n.name in participants:
                 before = participants[:participants.index(n.name)]
-                extra.update({"lockstep_role": "participant", "lockstep_peers": ",".join(before)})
+                extra.update({"lockstep_role": "participant", "lockstep_peers": ",".join(before),
+                              "duration_s": float(duration_s)})
         if lockstep and n.lockstep_optional:
             extra["lockstep_optional"] = ",".join(n.lockstep_optional)
         plan.append({
@@ -89,7 +91,8 @@ def launch_plan(spec: GraphSpec, real_time_factor: Any = RTF_DEFAULT,
             extra["custom_data"] = [f"{k}={v}" for k, v in record_info.items()]
         if lockstep:
             extra.update({"lockstep_role": "participant",
-                          "lockstep_peers": ",".join(participants[:-1])})
+                          "lockstep_peers": ",".join(participants[:-1]),
+                          "duration_s": float(duration_s)})
         plan.append({"package": PACKAGE, "executable": "recorder", "name": RECORDER_NAME,
                      "parameters": [extra], "remappings": []})
     return plan
