@@ -369,7 +369,12 @@ def test_lockstep_configuration_is_read_from_the_nodes_parameter_overrides():
     ov = {"lockstep_role": NS(value="clock"), "lockstep_peers": NS(value="a,b,,c"),
           "lockstep_timeout_s": NS(value=2.5)}
     cfg = lockstep_config_of(NS(_parameter_overrides=ov))
-    assert (cfg.role, cfg.peers, cfg.timeout_s, cfg.start_timeout_s) == ("clock", ["a", "b", "c"], 2.5, 60.0)
+    assert (cfg.role, cfg.peers, cfg.timeout_s, cfg.start_timeout_s) == ("clock", ["a", "b", "c"], 2.5, 5.0)
+    ov.update({"lockstep_optional": NS(value="/x,/y"), "duration_s": NS(value=12.0),
+               "lockstep_composed": NS(value=True), "lockstep_start_timeout_s": NS(value=3.0)})
+    cfg = lockstep_config_of(NS(_parameter_overrides=ov))
+    assert (cfg.optional, cfg.duration_s, cfg.composed, cfg.start_timeout_s) == \
+        (["/x", "/y"], 12.0, True, 3.0)
     assert lockstep_config_of(NS(_parameter_overrides={"lockstep_peers": NS(value=["x"])})).peers == ["x"]
     off = lockstep_config_of(object())
     assert off.role == "" and not off.peers and not off.enabled
