@@ -556,7 +556,7 @@ def spin_lockstep(executor, gate: LockstepGate, is_ok: Callable[[], bool],
     from rclpy.executors import TimeoutException
     executor.add_node(gate.gate_node)
     gate_nodes, nodes = [gate.gate_node], [gate.node]
-    idle = _time.monotonic()
+    idle = served = _time.monotonic()
     try:
         while is_ok():
             try:
@@ -572,14 +572,17 @@ def spin_lockstep(executor, gate: LockstepGate, is_ok: Callable[[], bool],
                 for callback, args in _take_in_order_subs(gate.late_subscriptions()):
                     callback(*args)
                 gate.apply(msg)
-                _drain(executor, nodes)
+                _fast_drain(nodes)
                 if on_tick is not None:
                     on_tick(_msg_ns(msg))
                 gate.acknowledge(msg)
                 idle = _time.monotonic()
+                if idle - served > SERVE_S:     # parameter services between two ticks
+                    served = idle
+                    _drain(executor, nodes)
             elif _time.monotonic() - idle > IDLE_SERVE_S:
                 _drain(executor, nodes)
-                idle = _time.monotonic()
+                idle = served = _time.monotonic()
     finally:
         executor.remove_node(gate.gate_node)
         gate.destroy()
@@ -615,26 +618,60 @@ def _take_in_order_subs(subs) -> List[tuple]:
     return [(cb, args) for _, _, cb, args in taken]
 
 
+def _run_ready(nodes) -> bool:
+    """One pass without a wait set: the waiting messages of ``nodes`` in publish order
+    (:func:`_take_in_order`), then their timers that are due (as the executor takes them).
+    True if anything ran."""
+    batch = _take_in_order(nodes)
+    for callback, args in batch:
+        callback(*args)
+    ran = bool(batch)
+    for node in nodes:
+        for tmr in node.timers:
+            try:
+                with tmr.handle:
+                    if not tmr.handle.is_timer_ready():
+                        continue
+                    tmr.handle.call_timer()
+            except Exception as exc:  # noqa: BLE001 - a destroyed timer: skip it
+                if type(exc).__name__ != "InvalidHandle":
+                    raise
+                continue
+            tmr.callback()
+            ran = True
+    return ran
+
+
+def _fast_drain(nodes) -> None:
+    """Messages and due timers of ``nodes`` until none is left (no wait set: the tick's hot
+    path; services and the rest are :func:`_drain`'s)."""
+    while _run_ready(nodes):
+        pass
+
+
 def _drain(executor, nodes=None) -> None:
     """Run every callback ready now (of ``nodes``, None: all of the executor's), until none is:
-    the waiting messages in publish order (:func:`_take_in_order`), then timers and the rest
-    through the executor, then what those caused."""
+    messages in publish order and due timers (:func:`_run_ready`), then the rest (parameter
+    services, guard conditions) through the executor, then what those caused."""
     from rclpy.executors import TimeoutException
     if nodes is None:
         nodes = executor.get_nodes()
     while True:
-        batch = _take_in_order(nodes)
-        for callback, args in batch:
-            callback(*args)
+        ran = _run_ready(nodes)
         try:
             handler, _, _ = executor.wait_for_ready_callbacks(timeout_sec=0.0, nodes=nodes)
         except TimeoutException:
-            if batch:
+            if ran:
                 continue
             return
         handler()
         if handler.exception() is not None:
             raise handler.exception()
+
+
+#: on the tick's hot path, the executor (parameter services, guard conditions) is run at least
+#: this often [s]
+SERVE_S = 0.02
 
 
 class ComposedParticipant:
@@ -669,9 +706,14 @@ def run_composed(executor, clock: "ClockSource", participants: List[ComposedPart
     log = clock.node.get_logger()
     log.info(f"lockstep (composed): {len(participants)} participants in this process; starting")
     tick_s = clock.tick_ns * 1e-9
-    due = _time.monotonic()
+    due = served = _time.monotonic()
+    everyone = executor.get_nodes()
     while is_ok() and not clock.ended:
-        _drain(executor)
+        if _time.monotonic() - served > SERVE_S:
+            _drain(executor)
+            served = _time.monotonic()
+        else:
+            _fast_drain(everyone)
         rtf = clock.real_time_factor
         if rtf > 0:
             due += tick_s / rtf
@@ -690,7 +732,7 @@ def run_composed(executor, clock: "ClockSource", participants: List[ComposedPart
             # what reached it now is of this tick (the plant's outputs, the earlier
             # participants'): at the tick's time, in publish order, then its timers
             p.apply(t)
-            _drain(executor, [p.node])
+            _fast_drain([p.node])
             if p.on_tick is not None:
                 p.on_tick(t)
         if clock._end_ns is not None and t >= clock._end_ns:
