@@ -1,5 +1,5 @@
-"""The closed loop under a real ROS 2 (Jazzy), as a user tunes and breaks it: ``ros2 param set`` of a
-tunable controller gain changes the next commands; the brake controller's process killed mid-trip
+"""The closed loop under a real ROS 2 (Jazzy), as a user tunes and breaks it: ``ros2 param set``
+of a tunable controller gain changes the next commands; the brake controller's process killed mid-trip
 gives the plant's watchdog safe stop and the fault on the status topic (the fault path of the
 local backend's test_aeromovel_watchdog_stop, here across processes). The closed loop's stops
 against the local backend's: test_ros2_launch.

@@ -265,7 +265,8 @@ def test_lockstep_trip_under_ros2_launch_matches_the_local_backend_in_the_bags(
     log = log_path.read_text()
     assert rc == 0, log[-3000:]
     duration = graph_of(f"{graph}.launch.py").duration_s
-    print(f"\n{graph} lockstep real_time_factor:={rtf} composed:={composed} with the recorder: {duration:g} s of "
+    print(f"\n{graph} lockstep real_time_factor:={rtf} composed:={composed} with the recorder: "
+          f"{duration:g} s of "
           f"trip in {wall:.1f} s wall, launch included (x{duration / wall:.1f})")
     assert "no acknowledgement" not in log          # no lockstep timeout
     (lc, ls), (rc_, rs) = rosbags_phases_and_stops(local), rosbags_phases_and_stops(ros_bag)

@@ -166,3 +166,43 @@ def test_the_graphs_duration_ends_the_launch_and_the_recorder_closes_its_bag(tmp
     assert times[-1] == 12 * 1_000_000_000
     _check_bag_to(bag, 12 * 1_000_000_000)
     assert "lockstep: 3 participants ready after" in log     # at once: no input waited for
+
+
+@pytest.mark.slow
+def test_sigkill_of_the_recorder_node_loses_at_most_the_open_chunk(tmp_path):
+    """kill -9 of the recorder node at t >= 10 s (the launch then stopped with Ctrl-C): every
+    complete 64 KiB chunk is in the file (the recorder writes each one when it is complete, the
+    writer of pneumatic-twins run --record); ``pneumatic-twins bag recover`` ends it, and rosbags
+    reads the local backend's messages of the same trip in the same order, up to at most one
+    chunk (~1500 messages) before what the recorder had when it was killed."""
+    from twin_runtime.bag.recorder import CHUNK_SIZE
+    from twin_runtime.bag.recover import recover
+    from twin_runtime.cli import main as cli_main
+    bag = tmp_path / "bag"
+    log_path = tmp_path / "launch.log"
+
+    def kill_recorder_then_ctrl_c(proc):
+        text = log_path.read_text()
+        pid = int(re.search(r"\[recorder-\d+\]: process started with pid \[(\d+)\]",
+                            text).group(1))
+        os.kill(pid, signal.SIGKILL)
+        import time
+        time.sleep(1.0)
+        os.killpg(proc.pid, signal.SIGINT)
+
+    _, t_seen = _launch_mid_trip(bag, log_path, kill_recorder_then_ctrl_c)
+    recover(bag)
+    local = tmp_path / "local"
+    assert cli_main(["run", "aeromovel", "--duration", "20", "--record", str(local),
+                     "--quiet"]) == 0
+    from pathlib import Path
+    from rosbags.highlevel import AnyReader
+
+    def rows(path):
+        with AnyReader([Path(path)]) as r:
+            return [(c.topic, t, bytes(raw)) for c, t, raw in r.messages()]
+    ros, ref = rows(bag), rows(local)
+    had = sum(1 for _, t, _ in ref if t <= t_seen - TICK_NS)   # the recorder had at least these
+    assert ros == ref[:len(ros)]                                # the same messages, in order
+    size_per_msg = 40                                           # a Float64 record: 31 + 8 bytes
+    assert len(ros) >= had - CHUNK_SIZE // size_per_msg - 1, (len(ros), had)

@@ -19,13 +19,18 @@ rclpy backend (docs/architecture.md, "Time"):
   ``real_time_factor = 0`` is "as fast as possible" (lockstep only);
 * lockstep (launch argument ``lockstep:=true``, the default of the launch files): the launch file
   gives the clock source the participants the graph file declares (``lockstep_role: clock``,
-  ``lockstep_peers``). Tick k+1 is published only after every participant has acknowledged tick k on
-  ``/twin_lockstep/<node>`` (:class:`LockstepGate`, run by the backend in each participant, sends
-  that acknowledgement after the node's callbacks for tick k have run), or after
-  ``lockstep_timeout_s`` of wall time (logged as a warning and counted in ``timeouts``). The clock
-  source starts only when every participant is ready (its subscriptions matched) and its own
-  subscriptions have matched publishers, or after ``lockstep_start_timeout_s`` (an error naming
-  what did not match). ``/clock`` is re-sent every 50 ms while a tick waits (best effort may drop it).
+  ``lockstep_peers``). The participants form a chain in graph order (:class:`LockstepGate`, run by
+  the backend around each participant, :func:`spin_lockstep`): the first takes tick k from
+  ``/clock``, each other one from the acknowledgement of the one before it on
+  ``/twin_lockstep/<node>``, and tick k+1 is published once the last one has acknowledged k, or
+  after ``lockstep_timeout_s`` of wall time (logged as a warning and counted in ``timeouts``). The
+  clock source starts when every participant is ready (its required inputs matched: the graph
+  file's ``lockstep_optional`` inputs are not waited for) and its own required inputs have
+  publishers, at most ``lockstep_start_timeout_s`` for those, saying what it waits for.
+  ``/clock`` is re-sent every 50 ms while a tick waits (best effort may drop it). At ``duration_s``
+  (the launch argument ``duration``) it ends the run (:meth:`ClockSource._finish`).
+* ``composed:=true`` (every node in one process): :func:`run_composed` schedules the same order
+  without acknowledgements.
 """
 from __future__ import annotations
 
@@ -700,7 +705,8 @@ def run_composed(executor, clock: "ClockSource", participants: List[ComposedPart
     plant and to the participants before them, at the old time, as the local backend delivers
     them), the clock source's step (outputs, then /clock), then each participant in graph order:
     its clock set to the tick, what reached it (the plant's outputs, the earlier participants')
-    in publish order, its timers and what they cause, its ``lockstep_tick``. Messages between nodes of one process are delivered at
+    in publish order, its timers and what they cause, its ``lockstep_tick``. Messages between
+    nodes of one process are delivered at
     publish time (Cyclone DDS), so nothing is waited for. ``real_time_factor`` > 0 paces on the
     steady clock (the executor serves callbacks while it waits); 0 runs as fast as possible."""
     log = clock.node.get_logger()

@@ -184,7 +184,8 @@ def twin_launch_description(twin: str, graph_file: str = None):
     then stops the other nodes with SIGINT, each ends cleanly (the recorder closes its bag).
     """
     from launch import LaunchDescription
-    from launch.actions import DeclareLaunchArgument, EmitEvent, OpaqueFunction, RegisterEventHandler
+    from launch.actions import (DeclareLaunchArgument, EmitEvent, OpaqueFunction,
+                                RegisterEventHandler)
     from launch.event_handlers import OnProcessExit
     from launch.events import Shutdown
     from launch.substitutions import LaunchConfiguration

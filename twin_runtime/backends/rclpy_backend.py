@@ -439,7 +439,8 @@ def spin_composed(nodes: List[Tuple[str, str]], args=None) -> int:
 
 
 def composed_main(args=None) -> None:
-    """``composed_graph --nodes name=exe,... --ros-args ...``: the launch file's ``composed:=true``."""
+    """``composed_graph --nodes name=exe,... --ros-args ...`` (the launch file's
+    ``composed:=true``)."""
     argv = list(sys.argv if args is None else args)
     try:
         i = argv.index("--nodes")
