@@ -69,7 +69,7 @@ def test_ros2_bag_record_of_the_launched_graph_has_the_recorders_topics(tmp_path
     watcher = ClockWatcher()
     try:
         with h.running(["ros2", "launch", "pneumatic_twins", "antistall.launch.py",
-                        "real_time_factor:=2.0"], tmp_path / "launch.log"):
+                        "real_time_factor:=2.0", "duration:=0"], tmp_path / "launch.log"):
             rec = h.start(["ros2", "bag", "record", "-a", "-s", "mcap", "-o", str(bag)],
                           tmp_path / "record.log")
             try:

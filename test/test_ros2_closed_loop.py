@@ -153,8 +153,8 @@ def test_killing_the_brake_controller_mid_trip_gives_the_safe_stop_and_the_fault
     # against the local backend with the brake controller removed at the same time: its
     # commands were still fresh (the trajectory controller drives the valves while pulling), the
     # fault comes when the braking needs them; same fault, same tick (the watcher stamps a
-    # message with the /clock before it: one tick early), same stop
+    # message with the last /clock it has seen: the tick's or the one before), same stop
     ref = _local_with_brake_controller_removed(t_kill, 100.0)
     assert text == ref["fault"][1]
-    assert abs(t_fault + TICK_S - ref["fault"][0]) <= 1e-6, (t_fault, ref["fault"])
+    assert abs(t_fault - ref["fault"][0]) <= TICK_S + 1e-6, (t_fault, ref["fault"])
     assert abs(x_end - ref["x_end"]) <= 0.01, (x_end, ref["x_end"])

@@ -96,7 +96,8 @@ def test_launch_file_topics_nodes_and_parameters_via_ros2_cli(launch_file, tmp_p
     spec = graph_of(launch_file)
     clock_node = "/" + next(n.name for n in spec.nodes if n.clock_source)
     expected = dict(t.split("=", 1) for t in graph_topics(spec))
-    with h.running(["ros2", "launch", "pneumatic_twins", launch_file],
+    # duration:=0: runs on while the CLI looks at it (antistall's graph lasts 10 s)
+    with h.running(["ros2", "launch", "pneumatic_twins", launch_file, "duration:=0"],
                    tmp_path / "launch.log"):
         wanted = {"/" + n.name for n in spec.nodes}
         nodes = wait_for(lambda: wanted <= set(h.ros2("node", "list", "--no-daemon",
@@ -146,7 +147,8 @@ def test_tunable_parameter_takes_effect_on_the_running_node(tmp_path):
     from std_msgs.msg import Float64
     watcher.watch(Float64, "/antistall/ambient/pressure")
     try:
-        with h.running(["ros2", "launch", "pneumatic_twins", "antistall.launch.py"],
+        with h.running(["ros2", "launch", "pneumatic_twins", "antistall.launch.py",
+                        "duration:=0"],
                        tmp_path / "launch.log"):
             vals = watcher.values
             assert watcher.spin_until(lambda: vals.get("/antistall/ambient/pressure"), 60)

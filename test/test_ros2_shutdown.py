@@ -198,11 +198,16 @@ def test_sigkill_of_the_recorder_node_loses_at_most_the_open_chunk(tmp_path):
     from pathlib import Path
     from rosbags.highlevel import AnyReader
 
-    def rows(path):
+    def rows(path):         # decoded (rclpy pads a CDR string, our serializer does not)
         with AnyReader([Path(path)]) as r:
-            return [(c.topic, t, bytes(raw)) for c, t, raw in r.messages()]
+            return [(c.topic, t, repr(r.deserialize(raw, c.msgtype))) for c, t, raw in
+                    r.messages()]
     ros, ref = rows(bag), rows(local)
     had = sum(1 for _, t, _ in ref if t <= t_seen - TICK_NS)   # the recorder had at least these
-    assert ros == ref[:len(ros)]                                # the same messages, in order
+    # the same messages, tick by tick (within a tick rosbags orders by topic, not by publish
+    # order); the last tick in the file may be cut by the chunk boundary
+    last = ros[-1][1]
+    assert sorted(r for r in ros if r[1] < last) == sorted(r for r in ref if r[1] < last)
+    assert {r for r in ros if r[1] == last} <= {r for r in ref if r[1] == last}
     size_per_msg = 40                                           # a Float64 record: 31 + 8 bytes
     assert len(ros) >= had - CHUNK_SIZE // size_per_msg - 1, (len(ros), had)
