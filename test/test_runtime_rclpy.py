@@ -244,3 +244,39 @@ def test_real_rclpy_unknown_key(tmp_path):
     f.write_text("demo_source:\n  ros__parameters: {tick: 0.1}\n")
     proc = run_demo_main("--ros-args", "--params-file", str(f))
     assert proc.returncode == 2 and "key 'tick' = 0.1: unknown key" in proc.stderr
+
+
+def test_composed_nodes_argument():
+    """composed_graph's --nodes: name=executable items in graph order; a malformed one is named."""
+    assert rb.parse_composed_nodes("a=x_plant,b=x_ctl,") == [("a", "x_plant"), ("b", "x_ctl")]
+    with pytest.raises(ValueError, match="--nodes item 'b': accepted name=executable"):
+        rb.parse_composed_nodes("a=x,b")
+    with pytest.raises(ValueError, match="no node"):
+        rb.parse_composed_nodes("")
+
+
+def test_a_node_knows_it_was_started_by_ros2_launch(tmp_path):
+    """Only a parent whose command line is ``[python] .../ros2 launch ...`` arms the
+    end-with-the-launch signal (a node under ros2 run or a shell keeps running when its parent
+    goes)."""
+    import os
+    if not os.path.exists(f"/proc/{os.getpid()}/cmdline"):
+        pytest.skip("no /proc")
+    script = tmp_path / "ros2"
+    script.write_text("import time\ntime.sleep(30)\n")
+    procs = {verb: subprocess.Popen([sys.executable, str(script), verb, "pneumatic_twins"])
+             for verb in ("launch", "run")}
+    try:
+        import time
+        deadline = time.monotonic() + 10
+        while time.monotonic() < deadline and not all(
+                os.path.exists(f"/proc/{p.pid}/cmdline") for p in procs.values()):
+            time.sleep(0.05)
+        assert rb._launched_by_ros2_launch(procs["launch"].pid) is True
+        assert rb._launched_by_ros2_launch(procs["run"].pid) is False
+    finally:
+        for p in procs.values():
+            p.kill()
+            p.wait()
+    assert rb._launched_by_ros2_launch(os.getpid()) is False                 # pytest
+    assert rb._launched_by_ros2_launch(2 ** 22 + 12345) is False             # no such process
