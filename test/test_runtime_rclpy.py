@@ -269,8 +269,12 @@ def test_a_node_knows_it_was_started_by_ros2_launch(tmp_path):
     try:
         import time
         deadline = time.monotonic() + 10
-        while time.monotonic() < deadline and not all(
-                os.path.exists(f"/proc/{p.pid}/cmdline") for p in procs.values()):
+        def execed(p):          # past exec: its own command line, not pytest's
+            try:
+                return str(script).encode() in open(f"/proc/{p.pid}/cmdline", "rb").read()
+            except OSError:
+                return False
+        while time.monotonic() < deadline and not all(map(execed, procs.values())):
             time.sleep(0.05)
         assert rb._launched_by_ros2_launch(procs["launch"].pid) is True
         assert rb._launched_by_ros2_launch(procs["run"].pid) is False
