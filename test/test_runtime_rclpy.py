@@ -284,3 +284,24 @@ def test_a_node_knows_it_was_started_by_ros2_launch(tmp_path):
             p.wait()
     assert rb._launched_by_ros2_launch(os.getpid()) is False                 # pytest
     assert rb._launched_by_ros2_launch(2 ** 22 + 12345) is False             # no such process
+
+
+@pytest.mark.skipif(not HAVE_RCLPY, reason="rclpy not importable (source ROS 2 Jazzy to run)")
+def test_publishing_after_the_context_is_shut_down_is_dropped_not_raised():
+    """rclpy raises ``RCLError: publisher's context is invalid`` for a publish after shutdown
+    (what a callback running during Ctrl-C used to hit); the backend's guarded publishers drop it."""
+    import rclpy
+    from rclpy.node import Node
+    from std_msgs.msg import Float64
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=0)
+    node = Node("guard_test", context=ctx, start_parameter_services=False)
+    plain = node.create_publisher(Float64, "/guard_test/plain", 10)
+    rb._guard_publishers(node)
+    guarded = node.create_publisher(Float64, "/guard_test/guarded", 10)
+    guarded.publish(Float64(data=1.0))
+    rclpy.shutdown(context=ctx)
+    guarded.publish(Float64(data=2.0))           # dropped
+    with pytest.raises(Exception, match="context"):
+        plain.publish(Float64(data=2.0))
+    node.destroy_node()
