@@ -286,3 +286,37 @@ def test_lockstep_trip_under_ros2_launch_matches_the_local_backend_in_the_bags(
     ros_params, ros_graph = runinfo.bag_params(ros_bag)
     local_params, _ = runinfo.bag_params(local)
     assert ros_graph == graph and ros_params == local_params
+
+
+@pytest.mark.slow
+def test_composed_antistall_writes_the_local_backends_bag_after_t0(tmp_path, tmp_path_factory):
+    """ros2 launch antistall.launch.py composed:=true real_time_factor:=0.0 record:=BAG: the
+    compressor is listed before the clock source (its programme acts first in a tick, as its
+    timer fires first on the local backend), and the bag read with rosbags holds the local
+    backend's messages for every t > 0, decoded, in the same order per topic. (At t = 0 the local
+    backend also delivers what a node publishes while it is built; the recorder node, built
+    last, is not subscribed yet.)"""
+    from pathlib import Path
+    from rosbags.highlevel import AnyReader
+    local = local_bag("antistall", tmp_path_factory)
+    ros_bag = tmp_path / "ros"
+    proc = h.start(["ros2", "launch", "pneumatic_twins", "antistall.launch.py",
+                    "real_time_factor:=0.0", "composed:=true", f"record:={ros_bag}"],
+                   tmp_path / "launch.log")
+    try:
+        rc = proc.wait(600)
+    finally:
+        h.stop(proc, 5.0)
+    assert rc == 0, (tmp_path / "launch.log").read_text()[-3000:]
+
+    def per_topic(path):
+        out = {}
+        with AnyReader([Path(path)]) as r:
+            for c, t, raw in r.messages():
+                if t > 0:
+                    out.setdefault(c.topic, []).append((t, repr(r.deserialize(raw, c.msgtype))))
+        return out
+    ros, ref = per_topic(ros_bag), per_topic(local)
+    assert set(ros) == set(ref)
+    for topic in ref:
+        assert ros[topic] == ref[topic], topic

@@ -683,9 +683,12 @@ class ComposedParticipant:
     """A participant of a composed graph (every node in one process): its /clock subscription
     (rclpy's TimeSource) is replaced by :meth:`apply`, called by :func:`run_composed`."""
 
-    def __init__(self, node, instance):
+    def __init__(self, node, instance, before_clock: bool = False):
         self.node = node
         self.on_tick = getattr(instance, "lockstep_tick", None)
+        #: listed before the clock source in the graph file: acts before its step, as its timer
+        #: fires first on the local backend (antistall's compressor programme)
+        self.before_clock = before_clock
         ts = getattr(node, "_time_source", None)
         self._time_source = ts
         if ts is not None and ts._clock_sub is not None:
@@ -697,13 +700,23 @@ class ComposedParticipant:
             self._time_source.clock_callback(_clock_msg(t_ns))
 
 
+def _act(p: ComposedParticipant, t: int) -> None:
+    """A participant's tick: what reached it now is of this tick (the plant's outputs, the
+    earlier participants'): at the tick's time, in publish order, then its timers."""
+    p.apply(t)
+    _fast_drain([p.node])
+    if p.on_tick is not None:
+        p.on_tick(t)
+
+
 def run_composed(executor, clock: "ClockSource", participants: List[ComposedParticipant],
                  is_ok: Callable[[], bool]) -> None:
     """Lockstep with every node of the graph in this process and one executor: the order of the
     local backend, scheduled directly instead of through acknowledgement topics. Each tick: the
     callbacks ready (parameter services; what the participants published last tick to the
     plant and to the participants before them, at the old time, as the local backend delivers
-    them), the clock source's step (outputs, then /clock), then each participant in graph order:
+    them), the participants listed before the clock source, the clock source's step (outputs,
+    then /clock), then each other participant in graph order:
     its clock set to the tick, what reached it (the plant's outputs, the earlier participants')
     in publish order, its timers and what they cause, its ``lockstep_tick``. Messages between
     nodes of one process are delivered at
@@ -732,14 +745,14 @@ def run_composed(executor, clock: "ClockSource", participants: List[ComposedPart
                 due = _time.monotonic()
         else:
             due = _time.monotonic()
-        clock._tick()
-        t = clock.t_ns
+        t = clock.t_ns + clock.tick_ns
         for p in participants:
-            # what reached it now is of this tick (the plant's outputs, the earlier
-            # participants'): at the tick's time, in publish order, then its timers
-            p.apply(t)
-            _fast_drain([p.node])
-            if p.on_tick is not None:
-                p.on_tick(t)
+            if p.before_clock:
+                _act(p, t)
+        _fast_drain([clock.node])        # what they published reaches the step
+        clock._tick()
+        for p in participants:
+            if not p.before_clock:
+                _act(p, t)
         if clock._end_ns is not None and t >= clock._end_ns:
             clock._finish()

@@ -421,7 +421,9 @@ def spin_composed(nodes: List[Tuple[str, str]], args=None) -> int:
         try:
             clocks = [c for c in COMPOSED_CLOCKS if any(c.node is n for n, _ in built)]
             if clocks:
-                participants = [ComposedParticipant(n, i) for n, i in built
+                at = next(k for k, (n, _) in enumerate(built) if n is clocks[0].node)
+                participants = [ComposedParticipant(n, i, before_clock=k < at)
+                                for k, (n, i) in enumerate(built)
                                 if lockstep_config_of(n).role == "participant"]
                 run_composed(executor, clocks[0], participants, lambda: not _is_stopping(context))
             while not _is_stopping(context):
