@@ -173,8 +173,9 @@ def test_sigkill_of_the_recorder_node_loses_at_most_the_open_chunk(tmp_path):
     """kill -9 of the recorder node at t >= 10 s (the launch then stopped with Ctrl-C): every
     complete 64 KiB chunk is in the file (the recorder writes each one when it is complete, the
     writer of pneumatic-twins run --record); ``pneumatic-twins bag recover`` ends it, and rosbags
-    reads the local backend's messages of the same trip in the same order, up to at most one
-    chunk (~1500 messages) before what the recorder had when it was killed."""
+    reads the local backend's messages of the same trip (every topic's messages at the same
+    times), up to at most one chunk (~1500 messages) before what the recorder had when it was
+    killed."""
     from twin_runtime.bag.recorder import CHUNK_SIZE
     from twin_runtime.bag.recover import recover
     from twin_runtime.cli import main as cli_main
@@ -198,12 +199,11 @@ def test_sigkill_of_the_recorder_node_loses_at_most_the_open_chunk(tmp_path):
     from pathlib import Path
     from rosbags.highlevel import AnyReader
 
-    def rows(path):         # decoded (rclpy pads a CDR string, our serializer does not)
+    def rows(path):         # which message is where (the values are test_ros2_launch's business)
         with AnyReader([Path(path)]) as r:
-            return [(c.topic, t, repr(r.deserialize(raw, c.msgtype))) for c, t, raw in
-                    r.messages()]
+            return [(c.topic, t) for c, t, _ in r.messages()]
     ros, ref = rows(bag), rows(local)
-    had = sum(1 for _, t, _ in ref if t <= t_seen - TICK_NS)   # the recorder had at least these
+    had = sum(1 for _, t in ref if t <= t_seen - TICK_NS)      # the recorder had at least these
     # the same messages, tick by tick (within a tick rosbags orders by topic, not by publish
     # order); the last tick in the file may be cut by the chunk boundary
     last = ros[-1][1]
