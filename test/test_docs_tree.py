@@ -135,8 +135,15 @@ MACHINE = re.compile(r"(?<![\w.])/work/[\w./-]*")
 URL = re.compile(r"[a-z][a-z0-9+.-]*://[^\s)>`]*")
 
 
+#: paths outside the repository that are no documents but a user's install source, named where
+#: the README tells how to install: the ROS 2 Jazzy build these machines carry beside a clone
+#: (what `.ci/run`'s Jazzy stage installs), in the README's ROS section only
+INSTALL_SOURCES = {"README.md": re.compile(r"^\.\./shared/ros2(/install\.sh|/activate)?$")}
+
+
 def outside_references(path, text):
-    """Every path ``text`` (the Markdown file ``path``) names that is not a file of the repository."""
+    """Every path ``text`` (the Markdown file ``path``) names that is not a file of the repository
+    (an install source of ``INSTALL_SOURCES`` aside)."""
     here = os.path.dirname(path)
     md_names = {os.path.basename(p) for p in markdown_files()}
     bad = []
@@ -165,7 +172,8 @@ def outside_references(path, text):
                 or ("/" not in name and name in md_names)):
             bad.append(name)
     bad += [m.group(0) for m in MACHINE.finditer(text)]
-    return sorted(set(bad))
+    allowed = INSTALL_SOURCES.get(os.path.relpath(path, ROOT))
+    return sorted({b for b in bad if allowed is None or not allowed.match(b)})
 
 
 @pytest.mark.parametrize("path", markdown_files(), ids=lambda p: os.path.relpath(p, ROOT))

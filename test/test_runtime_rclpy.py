@@ -72,7 +72,7 @@ def test_translate_rclpy_type_exception():
 class _FakeRclpy:
     """Just enough of rclpy (same names and call pattern) to run spin_node without ROS."""
 
-    def __init__(self, overrides, spin_exc=KeyboardInterrupt):
+    def __init__(self, overrides, spin_exc="SIGINT"):
         self.calls = []
         fake = self
 
@@ -92,9 +92,14 @@ class _FakeRclpy:
             def __init__(self, name, value):
                 self.name, self.value = name, value
 
+        class Context:
+            def ok(self):
+                return True
+
         class Node:
             def __init__(self, node_name, **kw):
                 fake.calls.append(("Node", node_name))
+                self.context = Context()
                 self._name = node_name
                 self._parameters = {"use_sim_time": Param("use_sim_time", False)}
                 self._parameter_overrides = {k: Param(k, v) for k, v in overrides.items()}
@@ -104,6 +109,11 @@ class _FakeRclpy:
 
             def get_namespace(self):
                 return "/"
+
+            def get_logger(self):
+                return types.SimpleNamespace(
+                    info=lambda text: fake.calls.append(("info", text)),
+                    fatal=lambda text: fake.calls.append(("fatal", text)))
 
             def declare_parameter(self, name, value=None, descriptor=None, ignore_override=False):
                 if name in self._parameter_overrides:
@@ -139,16 +149,25 @@ class _FakeRclpy:
             def add_node(self, node):
                 fake.calls.append(("add_node", node.get_name()))
 
-            def spin(self):
+            def spin_once(self, timeout_sec=None):
                 fake.calls.append(("spin",))
-                raise spin_exc()
+                if spin_exc == "SIGINT":      # what the backend's handler does on Ctrl-C
+                    import signal
+                    rb.STOP.on_signal(signal.SIGINT, None)
+                    rb.STOP.on_signal(signal.SIGINT, None)     # the repeat: ignored
+                else:
+                    raise spin_exc()
 
             def shutdown(self):
                 fake.calls.append(("executor.shutdown",))
 
         self.modules = {
-            "rclpy": types.SimpleNamespace(init=lambda args=None: fake.calls.append(("init", args)),
-                                           try_shutdown=lambda: fake.calls.append(("try_shutdown",))),
+            "rclpy": types.SimpleNamespace(
+                init=lambda args=None, signal_handler_options=None: fake.calls.append(
+                    ("init", args, signal_handler_options)),
+                try_shutdown=lambda: fake.calls.append(("try_shutdown",))),
+            "rclpy.signals": types.SimpleNamespace(
+                SignalHandlerOptions=types.SimpleNamespace(NO="NO", ALL="ALL")),
             "rclpy.node": types.SimpleNamespace(Node=Node),
             "rclpy.executors": types.SimpleNamespace(
                 SingleThreadedExecutor=SingleThreadedExecutor,
@@ -158,21 +177,31 @@ class _FakeRclpy:
         self.ExternalShutdownException = ExternalShutdownException
 
 
-def _spin_with_fake(monkeypatch, cls, overrides, argv=("prog",), spin_exc=KeyboardInterrupt):
+def _spin_with_fake(monkeypatch, cls, overrides, argv=("prog",), spin_exc="SIGINT"):
+    import signal
     fake = _FakeRclpy(overrides, spin_exc)
     for name, mod in fake.modules.items():
         monkeypatch.setitem(sys.modules, name, mod)
-    return fake, rb.spin_node(cls, "demo_gain", list(argv))
+    saved = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        return fake, rb.spin_node(cls, "demo_gain", list(argv))
+    finally:      # spin_node installs its SIGINT / SIGTERM handlers: not pytest's
+        for s, h in saved.items():
+            signal.signal(s, h)
 
 
 def test_spin_node_flow_and_clean_shutdown(monkeypatch):
+    """rclpy's signal handlers off (ours note the first SIGINT, the repeat is ignored); the
+    loop ends on the request; the node ends in order; exit 0. An external shutdown: exit 0 too."""
     monkeypatch.syspath_prepend(str(HERE))
     from runtime_demo_nodes import DemoGainNode
     fake, status = _spin_with_fake(monkeypatch, DemoGainNode, {"gain": 2.0})
-    assert status == 0
+    assert status == 0 and rb.STOP.reason == "SIGINT"
+    assert fake.calls[0] == ("init", ["prog"], "NO")
     names = [c[0] for c in fake.calls]
     assert names == ["init", "Node", "add_on_set_parameters_callback", "add_node", "spin",
-                     "executor.shutdown", "destroy_node", "try_shutdown"]
+                     "executor.shutdown", "info", "destroy_node", "try_shutdown"]
+    assert ("info", "stopping (SIGINT)") in fake.calls
     fake, status = _spin_with_fake(monkeypatch, DemoGainNode, {}, spin_exc="external")
     assert status == 0 and ("try_shutdown",) in fake.calls
 
@@ -215,3 +244,64 @@ def test_real_rclpy_unknown_key(tmp_path):
     f.write_text("demo_source:\n  ros__parameters: {tick: 0.1}\n")
     proc = run_demo_main("--ros-args", "--params-file", str(f))
     assert proc.returncode == 2 and "key 'tick' = 0.1: unknown key" in proc.stderr
+
+
+def test_composed_nodes_argument():
+    """composed_graph's --nodes: name=executable items in graph order; a malformed one is named."""
+    assert rb.parse_composed_nodes("a=x_plant,b=x_ctl,") == [("a", "x_plant"), ("b", "x_ctl")]
+    with pytest.raises(ValueError, match="--nodes item 'b': accepted name=executable"):
+        rb.parse_composed_nodes("a=x,b")
+    with pytest.raises(ValueError, match="no node"):
+        rb.parse_composed_nodes("")
+
+
+def test_a_node_knows_it_was_started_by_ros2_launch(tmp_path):
+    """Only a parent whose command line is ``[python] .../ros2 launch ...`` arms the
+    end-with-the-launch signal (a node under ros2 run or a shell keeps running when its parent
+    goes)."""
+    import os
+    if not os.path.exists(f"/proc/{os.getpid()}/cmdline"):
+        pytest.skip("no /proc")
+    script = tmp_path / "ros2"
+    script.write_text("import time\ntime.sleep(30)\n")
+    procs = {verb: subprocess.Popen([sys.executable, str(script), verb, "pneumatic_twins"])
+             for verb in ("launch", "run")}
+    try:
+        import time
+        deadline = time.monotonic() + 10
+        def execed(p):          # past exec: its own command line, not pytest's
+            try:
+                return str(script).encode() in open(f"/proc/{p.pid}/cmdline", "rb").read()
+            except OSError:
+                return False
+        while time.monotonic() < deadline and not all(map(execed, procs.values())):
+            time.sleep(0.05)
+        assert rb._launched_by_ros2_launch(procs["launch"].pid) is True
+        assert rb._launched_by_ros2_launch(procs["run"].pid) is False
+    finally:
+        for p in procs.values():
+            p.kill()
+            p.wait()
+    assert rb._launched_by_ros2_launch(os.getpid()) is False                 # pytest
+    assert rb._launched_by_ros2_launch(2 ** 22 + 12345) is False             # no such process
+
+
+@pytest.mark.skipif(not HAVE_RCLPY, reason="rclpy not importable (source ROS 2 Jazzy to run)")
+def test_publishing_after_the_context_is_shut_down_is_dropped_not_raised():
+    """rclpy raises ``RCLError: publisher's context is invalid`` for a publish after shutdown
+    (what a callback running during Ctrl-C used to hit); the backend's guarded publishers drop it."""
+    import rclpy
+    from rclpy.node import Node
+    from std_msgs.msg import Float64
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=0)
+    node = Node("guard_test", context=ctx, start_parameter_services=False)
+    plain = node.create_publisher(Float64, "/guard_test/plain", 10)
+    rb._guard_publishers(node)
+    guarded = node.create_publisher(Float64, "/guard_test/guarded", 10)
+    guarded.publish(Float64(data=1.0))
+    rclpy.shutdown(context=ctx)
+    guarded.publish(Float64(data=2.0))           # dropped
+    with pytest.raises(Exception, match="context"):
+        plain.publish(Float64(data=2.0))
+    node.destroy_node()

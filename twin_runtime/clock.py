@@ -19,13 +19,18 @@ rclpy backend (docs/architecture.md, "Time"):
   ``real_time_factor = 0`` is "as fast as possible" (lockstep only);
 * lockstep (launch argument ``lockstep:=true``, the default of the launch files): the launch file
   gives the clock source the participants the graph file declares (``lockstep_role: clock``,
-  ``lockstep_peers``). Tick k+1 is published only after every participant has acknowledged tick k on
-  ``/twin_lockstep/<node>`` (:class:`LockstepGate`, run by the backend in each participant, sends
-  that acknowledgement after the node's callbacks for tick k have run), or after
-  ``lockstep_timeout_s`` of wall time (logged as a warning and counted in ``timeouts``). The clock
-  source starts only when every participant is ready (its subscriptions matched) and its own
-  subscriptions have matched publishers, or after ``lockstep_start_timeout_s`` (an error naming
-  what did not match). ``/clock`` is re-sent every 50 ms while a tick waits (best effort may drop it).
+  ``lockstep_peers``). The participants form a chain in graph order (:class:`LockstepGate`, run by
+  the backend around each participant, :func:`spin_lockstep`): the first takes tick k from
+  ``/clock``, each other one from the acknowledgement of the one before it on
+  ``/twin_lockstep/<node>``, and tick k+1 is published once the last one has acknowledged k, or
+  after ``lockstep_timeout_s`` of wall time (logged as a warning and counted in ``timeouts``). The
+  clock source starts when every participant is ready (its required inputs matched: the graph
+  file's ``lockstep_optional`` inputs are not waited for) and its own required inputs have
+  publishers, at most ``lockstep_start_timeout_s`` for those, saying what it waits for.
+  ``/clock`` is re-sent every 50 ms while a tick waits (best effort may drop it). At ``duration_s``
+  (the launch argument ``duration``) it ends the run (:meth:`ClockSource._finish`).
+* ``composed:=true`` (every node in one process): :func:`run_composed` schedules the same order
+  without acknowledgements.
 """
 from __future__ import annotations
 
@@ -62,24 +67,46 @@ class ClockParams(Section):
                                                 "0 = as fast as possible (lockstep only) [-]")
 
 
+#: the longest the start waits for a subscription's publisher (DDS discovery: well under a second
+#: on one machine; the participants' own start-up is waited for apart, see ClockSource) [s]
+START_TIMEOUT_S = 5.0
+#: a participant whose process has not announced itself by then has failed to start [s]
+PARTICIPANT_START_TIMEOUT_S = 60.0
+#: what the start waits for is logged every START_LOG_S [s]
+START_LOG_S = 2.0
+
 @dataclass
 class LockstepConfig:
-    """What the launch file tells a node about lockstep (parameters ``lockstep_role``,
-    ``lockstep_peers``, ``lockstep_timeout_s``, ``lockstep_start_timeout_s``)."""
+    """What the launch file tells a node about lockstep and the run (parameters ``lockstep_role``,
+    ``lockstep_peers``, ``lockstep_optional``, ``lockstep_timeout_s``,
+    ``lockstep_start_timeout_s``, ``duration_s``)."""
 
     role: str = ""                 # "clock", "participant" or "" (off)
     peers: List[str] = None        # clock: every participant; participant: those before it
+    #: subscribed topics that do not hold the start (the graph file's ``lockstep_optional``:
+    #: inputs nothing in the graph publishes, such as stop requests and re-arm commands)
+    optional: List[str] = None
     timeout_s: float = 5.0
-    start_timeout_s: float = 60.0
+    start_timeout_s: float = START_TIMEOUT_S
+    #: the clock source ends the run after the tick that reaches it (0: runs on)
+    duration_s: float = 0.0
+    #: every node of the graph in this process (``composed:=true``): the backend schedules the
+    #: ticks itself (:func:`run_composed`), no acknowledgement topics
+    composed: bool = False
 
     @property
     def enabled(self) -> bool:
         return self.role in ("clock", "participant")
 
 
-#: the lockstep parameters a launch file passes (never reported as unknown keys)
-LOCKSTEP_PARAMETERS = ("lockstep_role", "lockstep_peers", "lockstep_timeout_s",
-                       "lockstep_start_timeout_s")
+#: the lockstep and run parameters a launch file passes (never reported as unknown keys)
+LOCKSTEP_PARAMETERS = ("lockstep_role", "lockstep_peers", "lockstep_optional",
+                       "lockstep_timeout_s", "lockstep_start_timeout_s", "duration_s",
+                       "lockstep_composed")
+
+
+def _names(value) -> List[str]:
+    return [p for p in (value.split(",") if isinstance(value, str) else list(value or ())) if p]
 
 
 def lockstep_config_of(node) -> LockstepConfig:
@@ -92,11 +119,48 @@ def lockstep_config_of(node) -> LockstepConfig:
         p = ov.get(name)
         return default if p is None else p.value
 
-    peers = get("lockstep_peers", "")
-    peers = [p for p in (peers.split(",") if isinstance(peers, str) else list(peers)) if p]
-    return LockstepConfig(role=str(get("lockstep_role", "")), peers=peers,
+    return LockstepConfig(role=str(get("lockstep_role", "")),
+                          peers=_names(get("lockstep_peers", "")),
+                          optional=_names(get("lockstep_optional", "")),
                           timeout_s=float(get("lockstep_timeout_s", 5.0)),
-                          start_timeout_s=float(get("lockstep_start_timeout_s", 60.0)))
+                          start_timeout_s=float(get("lockstep_start_timeout_s", START_TIMEOUT_S)),
+                          duration_s=float(get("duration_s", 0.0)),
+                          composed=bool(get("lockstep_composed", False)))
+
+
+def _unmatched_inputs(node, optional) -> List[str]:
+    """The node's subscriptions that hold the start: no publisher matched yet, not /clock, not a
+    lockstep acknowledgement, not an optional input."""
+    skip = set(optional or ())
+    return [s.topic_name for s in node.subscriptions
+            if s.topic_name != CLOCK_TOPIC and not s.topic_name.startswith(ACK_PREFIX)
+            and s.topic_name not in skip and s.get_publisher_count() == 0]
+
+
+#: the clock sources built in this process with ``lockstep_composed`` (run_composed drives them)
+COMPOSED_CLOCKS: List["ClockSource"] = []
+
+#: a tick waited for this long checks whether a late participant has left the graph [s]
+DEPARTED_CHECK_S = 0.5
+
+
+def _departed(log, name: str, sub) -> bool:
+    """True (and a warning) when participant ``name``'s acknowledgement topic has no publisher any
+    more: its process ended or was killed, and DDS noticed."""
+    if sub.get_publisher_count() > 0:
+        return False
+    log.warning(f"lockstep: participant '{name}' has left the graph (no publisher on "
+                f"{ACK_PREFIX}{name}); going on without it")
+    return True
+
+
+def ack_qos():
+    """The acknowledgements: reliable, keep last 1, transient local (a participant that moves
+    back along the chain, past one that left, gets the last acknowledgement at once)."""
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+    return QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 def clock_qos():
@@ -145,15 +209,27 @@ class ClockSource:
         self._steady = RosClock(clock_type=ClockType.STEADY_TIME)
         self._pub = node.create_publisher(Clock, CLOCK_TOPIC, clock_qos())
         self.lockstep = lockstep_config_of(node)
-        if self.lockstep.role == "clock" and self.lockstep.peers:
+        self._end_ns = (int(round(self.lockstep.duration_s * 1e9))
+                        if self.lockstep.duration_s > 0 else None)
+        self.ended = False
+        if self.lockstep.role == "clock" and self.lockstep.composed:
+            # run_composed calls _tick and paces; the node only keeps its publisher
+            self._pace = None
+            self._waiting = self._started = False
+            COMPOSED_CLOCKS.append(self)
+        elif self.lockstep.role == "clock" and self.lockstep.peers:
             self._acked: Dict[str, int] = {p: -1 for p in self.lockstep.peers}
-            for p in self.lockstep.peers:
-                node.create_subscription(Clock, ACK_PREFIX + p, self._ack_callback(p), 10)
+            self._ack_subs = {p: node.create_subscription(Clock, ACK_PREFIX + p,
+                                                          self._ack_callback(p), ack_qos())
+                              for p in self.lockstep.peers}
+            self._chain = list(self.lockstep.peers)
             self._started = False
             self._waiting = False
             self._due = False
             self._t_wait0 = self._t_sent = 0.0
             self._start_wall = _time.monotonic()
+            self._all_ready_wall = None
+            self._start_logged = self._start_wall
             self._guard = node.create_guard_condition(self._advance)
             self._poll = node.create_timer(0.01, self._lockstep_poll, clock=self._steady)
             self._pace = None
@@ -161,7 +237,7 @@ class ClockSource:
                 self._pace = node.create_timer(self.tick_ns * 1e-9 / self.real_time_factor,
                                                self._lockstep_paced, clock=self._steady)
         else:
-            self.lockstep = LockstepConfig()
+            self.lockstep = LockstepConfig(duration_s=self.lockstep.duration_s)
             if self.real_time_factor <= 0:
                 from .params import ParameterError
                 raise ParameterError(node=node.get_name(), key="real_time_factor",
@@ -169,7 +245,7 @@ class ClockSource:
                                      accepted="> 0 without lockstep (0 = as fast as possible "
                                               "needs lockstep:=true)", has_value=True)
             self._pace = node.create_timer(self.tick_ns * 1e-9 / self.real_time_factor,
-                                           self._tick, clock=self._steady)
+                                           self._tick_paced, clock=self._steady)
 
     # -- one tick ---------------------------------------------------------------------------
     def _tick(self) -> None:
@@ -179,6 +255,26 @@ class ClockSource:
         self.ticks += 1
         self._pub.publish(_clock_msg(t_next))
 
+    def _tick_paced(self) -> None:
+        """rclpy without lockstep: one tick per pacing period, the end at the duration."""
+        if self.ended:
+            return
+        self._tick()
+        if self._end_ns is not None and self.t_ns >= self._end_ns:
+            self._finish()
+
+    def _finish(self) -> None:
+        """The graph's duration is reached (and, in lockstep, every participant acknowledged its
+        last tick, so the recorder has written it): stop ticking and end this process; the launch
+        file ends the launch when the clock source exits."""
+        self.ended = True
+        if self._pace is not None:
+            self._pace.cancel()
+        self._log.info(f"graph duration {self._end_ns * 1e-9:g} s reached after {self.ticks} "
+                       f"ticks; ending")
+        from .backends.rclpy_backend import request_stop
+        request_stop("graph duration reached")
+
     def set_real_time_factor(self, rtf: float) -> None:
         """The tunable ``real_time_factor`` (rclpy: re-times the steady pacing timer)."""
         rtf = float(rtf)
@@ -187,11 +283,13 @@ class ClockSource:
         self.real_time_factor = rtf
         if not self._rclpy:
             return
+        if self.lockstep.composed:
+            return                  # run_composed reads real_time_factor every tick
         if self._pace is not None:
             self._pace.cancel()
             self.node.destroy_timer(self._pace)
             self._pace = None
-        cb = self._lockstep_paced if self.lockstep.enabled else self._tick
+        cb = self._lockstep_paced if self.lockstep.enabled else self._tick_paced
         if rtf > 0:
             self._pace = self.node.create_timer(self.tick_ns * 1e-9 / rtf, cb, clock=self._steady)
         elif self.lockstep.enabled and not self._waiting and self._started:
@@ -201,62 +299,111 @@ class ClockSource:
     def _ack_callback(self, name):
         def cb(msg):
             t = _msg_ns(msg)
-            if t > self._acked[name]:
+            if t > self._acked.get(name, t):
                 self._acked[name] = t
             if self._waiting and all(v >= self.t_ns for v in self._acked.values()):
-                self._waiting = False
-                if self.real_time_factor <= 0 or self._due:
-                    self._due = False
-                    self._guard.trigger()   # the step runs in a later executor pass
+                self._tick_done()
         return cb
 
+    def _tick_done(self) -> None:
+        """Every participant acknowledged tick t_ns (or the wait timed out): the end, or the next
+        tick (at once as fast as possible, else when the pacing timer is due)."""
+        self._waiting = False
+        if self._end_ns is not None and self.t_ns >= self._end_ns:
+            self._finish()
+        elif self.real_time_factor <= 0 or self._due:
+            self._due = False
+            self._guard.trigger()   # the step runs in a later executor pass
+
     def _unmatched(self) -> List[str]:
-        out = [f"participant '{p}' not ready" for p, v in self._acked.items() if v < 0]
-        for sub in self.node.subscriptions:
-            if sub.topic_name.startswith(ACK_PREFIX):
-                continue
-            if sub.get_publisher_count() == 0:
-                out.append(f"no publisher on {sub.topic_name}")
-        if self._pub.get_subscription_count() < len(self._acked):
-            out.append(f"{CLOCK_TOPIC} has {self._pub.get_subscription_count()} subscribers, "
-                       f"expected >= {len(self._acked)}")
+        """What holds the start, in words: participants not ready, own inputs not matched."""
+        late = [p for p, v in self._acked.items() if v < 0]
+        out = [f"participant{'s' if len(late) > 1 else ''} {', '.join(late)} not ready"] \
+            if late else []
+        out += [f"no publisher on {t}" for t in _unmatched_inputs(self.node,
+                                                                   self.lockstep.optional)]
         return out
 
     def _lockstep_poll(self) -> None:
         now = _time.monotonic()
+        if self.ended:
+            return
         if not self._started:
             missing = self._unmatched()
-            waited = now - self._start_wall
-            if missing and waited < self.lockstep.start_timeout_s:
+            if not missing:
+                self._log.info(f"lockstep: {len(self._acked)} participants ready after "
+                               f"{now - self._start_wall:.2f} s; starting")
+                self._start()
                 return
-            if missing:
-                self._log.error(f"lockstep: starting after {waited:.1f} s without: "
-                                + "; ".join(missing))
-            else:
-                self._log.info(f"lockstep: {len(self._acked)} participants matched after "
-                               f"{waited:.2f} s; starting")
-            self._started = True
-            self._advance()
+            # the participants' processes are waited for (they start in a few seconds; a node
+            # that failed to start is said every START_LOG_S); own inputs at most start_timeout_s
+            ready = all(v >= 0 for v in self._acked.values())
+            if ready and self._all_ready_wall is None:
+                self._all_ready_wall = now
+            if ready and now - self._all_ready_wall >= self.lockstep.start_timeout_s:
+                self._log.warning(f"lockstep: starting after {now - self._start_wall:.1f} s "
+                                  f"without: " + "; ".join(missing))
+                self._start()
+            elif not ready and now - self._start_wall >= PARTICIPANT_START_TIMEOUT_S:
+                self._log.error(f"lockstep: {'; '.join(missing)} after "
+                                f"{now - self._start_wall:.0f} s (did its process fail to "
+                                f"start?); ending without a tick")
+                self.ended = True
+                from .backends.rclpy_backend import request_stop
+                request_stop("lockstep participants missing")
+            elif now - self._start_logged >= START_LOG_S:
+                self._start_logged = now
+                self._log.info(f"lockstep: waiting {now - self._start_wall:.0f} s for: "
+                               + "; ".join(missing))
             return
         if not self._waiting:
             return
-        if now - self._t_wait0 > self.lockstep.timeout_s:
+        if now - self._t_wait0 > DEPARTED_CHECK_S and self._last_departed():
+            if all(v >= self.t_ns for v in self._acked.values()):
+                self._tick_done()
+        elif now - self._t_wait0 > self.lockstep.timeout_s:
             late = [p for p, v in self._acked.items() if v < self.t_ns]
             self.timeouts += 1
             self._log.warning(f"lockstep: tick t = {self.t_ns * 1e-9:.3f} s: no acknowledgement "
                               f"from {', '.join(late)} within {self.lockstep.timeout_s:g} s; "
                               f"going on ({self.timeouts} timeouts so far)",
                               throttle_duration_sec=1.0)
-            self._waiting = False
-            if self.real_time_factor <= 0 or self._due:
-                self._due = False
-                self._advance()
+            self._tick_done()
         elif now - self._t_sent > RESEND_S:
             self._t_sent = now
             self._pub.publish(_clock_msg(self.t_ns))
 
+    def _start(self) -> None:
+        """Every participant is ready: from now on only the last one's acknowledgement is
+        waited for (each participant waits for the one before it: one message per participant
+        per tick, the chain ends here)."""
+        last = self._chain[-1]
+        for p, sub in self._ack_subs.items():
+            if p != last:
+                self.node.destroy_subscription(sub)
+        self._ack_subs = {last: self._ack_subs[last]}
+        self._acked = {last: self._acked[last]}
+        self._started = True
+        self._advance()
+
+    def _last_departed(self) -> bool:
+        """The chain's last participant has left the graph: wait for the one before it (its last
+        acknowledgement comes at once, transient local), or for none. True if it moved."""
+        last = self._chain[-1] if self._chain else None
+        if last is None or not _departed(self._log, last, self._ack_subs[last]):
+            return False
+        self.node.destroy_subscription(self._ack_subs.pop(last))
+        del self._acked[last]
+        self._chain.pop()
+        if self._chain:
+            p = self._chain[-1]
+            self._acked[p] = -1
+            self._ack_subs[p] = self.node.create_subscription(Clock, ACK_PREFIX + p,
+                                                              self._ack_callback(p), ack_qos())
+        return True
+
     def _lockstep_paced(self) -> None:
-        if not self._started:
+        if not self._started or self.ended:
             return
         if self._waiting:
             self._due = True
@@ -264,7 +411,7 @@ class ClockSource:
             self._advance()
 
     def _advance(self) -> None:
-        if not self._started or self._waiting:
+        if not self._started or self._waiting or self.ended:
             return
         self._tick()
         self._waiting = True
@@ -274,17 +421,21 @@ class ClockSource:
 class LockstepGate:
     """The participant side of lockstep, run by the rclpy backend around a node (not node code).
 
-    The node's own ``/clock`` subscription (rclpy's TimeSource) is replaced by the gate's: a tick's
-    ``/clock`` is applied to the node's clock only once the participants before it in the graph
-    have acknowledged that tick; then the backend runs every callback that became ready (the
-    node's sim-time timers, and what they publish to itself) and the gate acknowledges the tick on
-    ``/twin_lockstep/<node>``. Before the first tick it announces readiness (an acknowledgement of
-    t = 0) every 0.1 s once its subscriptions have matched publishers (or after
-    ``start_timeout_s``, with a warning naming what did not match).
+    The participants form a chain in graph order: the first takes each tick from ``/clock``, every
+    other one from the acknowledgement of the participant before it (``/twin_lockstep/<node>``:
+    that one has the tick done, and so, by induction, have all before it), and the clock source
+    waits for the last one's: one message per participant per tick. The node's own ``/clock``
+    subscription (rclpy's TimeSource) is removed; the tick is applied to the node's clock by
+    :func:`spin_lockstep`, which runs the node's callbacks and then :meth:`acknowledge`. Before
+    the first tick it announces readiness (an acknowledgement of t = 0) every 0.1 s once its
+    inputs have matched publishers (or after ``start_timeout_s``, with a warning naming what did
+    not match) and the participant before it is ready. A participant before it that leaves the
+    graph (its process killed) is passed over once DDS notices it gone.
     """
 
     def __init__(self, node, cfg: LockstepConfig):
         from rclpy.clock import Clock as RosClock, ClockType
+        from rclpy.node import Node
         self.node = node
         self.cfg = cfg
         self._log = node.get_logger()
@@ -293,58 +444,93 @@ class LockstepGate:
         if ts is not None and ts._clock_sub is not None:
             node.destroy_subscription(ts._clock_sub)
             ts._clock_sub = None
+        # the handshake on a hidden node of its own, so that waiting for a tick runs only the
+        # handshake's callbacks: the node's messages stay queued until the tick is applied
+        self.gate_node = Node(f"_lockstep_{node.get_name()}", context=node.context,
+                              use_global_arguments=False, start_parameter_services=False,
+                              enable_rosout=False)
+        g = self.gate_node
         self._pending: Optional[object] = None
         self._done_ns = 0
-        self._acked = {p: -1 for p in cfg.peers}
-        node.create_subscription(Clock, CLOCK_TOPIC, self._on_clock, clock_qos())
-        for p in cfg.peers:
-            node.create_subscription(Clock, ACK_PREFIX + p, self._ack_callback(p), 10)
-        self._ack = node.create_publisher(Clock, ACK_PREFIX + node.get_name(), 10)
+        self._late = None
+        # the chain: the first participant takes the tick from /clock, each other one from the
+        # acknowledgement of the participant before it (which has the tick done)
+        self._chain = list(cfg.peers)
+        self._prev_ready = not self._chain
+        self._since = _time.monotonic()
+        self._tick_sub = self._subscribe_prev()
+        self._ack = g.create_publisher(Clock, ACK_PREFIX + node.get_name(), ack_qos())
         self._steady = RosClock(clock_type=ClockType.STEADY_TIME)
         self._t0 = _time.monotonic()
-        self._ready = False
-        self._ready_timer = node.create_timer(0.1, self._announce, clock=self._steady)
+        self._ready = self._warned = False
+        self._ready_timer = g.create_timer(0.1, self._announce, clock=self._steady)
 
-    def _on_clock(self, msg) -> None:
+    def _subscribe_prev(self):
+        if self._chain:
+            return self.gate_node.create_subscription(Clock, ACK_PREFIX + self._chain[-1],
+                                                      self._on_tick, ack_qos())
+        return self.gate_node.create_subscription(Clock, CLOCK_TOPIC, self._on_tick, clock_qos())
+
+    def late_subscriptions(self) -> list:
+        """The node's subscriptions that participants after it (or nodes outside the lockstep)
+        publish on: what is waiting there when a tick comes was published during the tick
+        before, and is run at that tick's time, as the local backend delivers it. The rest (the
+        clock source's outputs, the earlier participants') belongs to the new tick. From the ROS
+        graph's publishers, once, at the first tick (every participant is up by then)."""
+        if self._late is None:
+            early = set(self.cfg.peers) | {self.node.get_name()} | {
+                i.node_name for i in self.gate_node.get_publishers_info_by_topic(CLOCK_TOPIC)}
+            self._late = [s for s in self.node.subscriptions
+                          if {i.node_name for i in
+                              self.node.get_publishers_info_by_topic(s.topic_name)} - early]
+        return self._late
+
+    def destroy(self) -> None:
+        self.gate_node.destroy_node()
+
+    def _on_tick(self, msg) -> None:
+        """/clock (first participant) or the previous participant's acknowledgement."""
         t = _msg_ns(msg)
+        if t == 0:                      # the previous participant is ready
+            self._prev_ready = True
+            return
         if t <= self._done_ns:          # a re-sent tick we did already: acknowledge again
             self._ack.publish(_clock_msg(self._done_ns))
             return
         self._pending = msg
         if self._ready_timer is not None:
             self._ready_timer.cancel()
-            self.node.destroy_timer(self._ready_timer)
+            self.gate_node.destroy_timer(self._ready_timer)
             self._ready_timer = None
-
-    def _ack_callback(self, name):
-        def cb(msg):
-            t = _msg_ns(msg)
-            if t > self._acked[name]:
-                self._acked[name] = t
-        return cb
 
     def _announce(self) -> None:
         if not self._ready:
-            missing = [s.topic_name for s in self.node.subscriptions
-                       if s.get_publisher_count() == 0 and s.topic_name != CLOCK_TOPIC]
+            missing = _unmatched_inputs(self.node, self.cfg.optional)
             waited = _time.monotonic() - self._t0
             if missing and waited < self.cfg.start_timeout_s:
                 return
-            if missing:
+            if missing and not self._warned:
+                self._warned = True
                 self._log.warning(f"lockstep: ready after {waited:.1f} s without a publisher on "
                                   + ", ".join(missing))
+            if not self._prev_ready:
+                return          # the chain: after the participant before it, however long
             self._ready = True
         self._ack.publish(_clock_msg(0))
 
     def ready_tick(self) -> Optional[object]:
-        """The pending /clock message if the participants before us acknowledged it, else None."""
-        msg = self._pending
-        if msg is None:
-            return None
-        t = _msg_ns(msg)
-        if all(v >= t for v in self._acked.values()):
-            return msg
-        return None
+        """The pending tick (the previous participant has it done), else None. After the first
+        tick, a previous participant that left the graph is passed over."""
+        end_ns = self.cfg.duration_s * 1e9
+        if self._pending is None and self._chain and self._done_ns > 0 and \
+                not (end_ns > 0 and self._done_ns >= end_ns - 1) and \
+                _time.monotonic() - self._since > DEPARTED_CHECK_S and \
+                _departed(self._log, self._chain[-1], self._tick_sub):
+            self.gate_node.destroy_subscription(self._tick_sub)
+            self._chain.pop()
+            self._tick_sub = self._subscribe_prev()
+            self._since = _time.monotonic()
+        return self._pending
 
     def apply(self, msg) -> None:
         """Set the node's ROS time to the tick (what TimeSource.clock_callback does)."""
@@ -354,29 +540,219 @@ class LockstepGate:
     def acknowledge(self, msg) -> None:
         self._done_ns = _msg_ns(msg)
         self._pending = None
+        self._since = _time.monotonic()
         self._ack.publish(_clock_msg(self._done_ns))
 
 
-def spin_lockstep(executor, gate: LockstepGate, is_ok: Callable[[], bool]) -> None:
-    """The participant's executor loop: callbacks as usual; a tick the gate lets through is
-    applied, then every callback that became ready runs, then the tick is acknowledged."""
+#: a participant without a tick for this long runs its node's callbacks (parameter services,
+#: what arrived) instead of holding them for the next tick: it is idle, nothing of a tick waits [s]
+IDLE_SERVE_S = 0.2
+
+
+def spin_lockstep(executor, gate: LockstepGate, is_ok: Callable[[], bool],
+                  on_tick: Optional[Callable[[int], None]] = None) -> None:
+    """The participant's executor loop. While it waits for a tick, only the handshake runs (the
+    gate's own node: /clock, the acknowledgements): the node's messages stay queued. A tick the
+    gate lets through: what the later participants published during the tick before, at that
+    tick's time; the node's clock set to the tick; what else is waiting (the clock source's
+    outputs, the earlier participants'), in publish order, then the node's timers and what they
+    cause; ``on_tick(t_ns)`` (the node's ``lockstep_tick``: the recorder writes the tick's
+    messages); the acknowledgement. The order of the local backend, exactly."""
     from rclpy.executors import TimeoutException
-
-    def drain():
-        while True:
+    executor.add_node(gate.gate_node)
+    gate_nodes, nodes = [gate.gate_node], [gate.node]
+    idle = served = _time.monotonic()
+    try:
+        while is_ok():
             try:
-                handler, _, _ = executor.wait_for_ready_callbacks(timeout_sec=0.0)
+                handler, _, _ = executor.wait_for_ready_callbacks(timeout_sec=0.05,
+                                                                  nodes=gate_nodes)
+                handler()
+                if handler.exception() is not None:
+                    raise handler.exception()
             except TimeoutException:
-                return
-            handler()
-            if handler.exception() is not None:
-                raise handler.exception()
-
-    while is_ok():
-        executor.spin_once(timeout_sec=0.05)
-        if gate.ready_tick() is not None:
-            drain()                  # what arrived for the tick before it, at the old time
+                pass
             msg = gate.ready_tick()
-            gate.apply(msg)
-            drain()                  # the node's timers of this tick and what they cause
-            gate.acknowledge(msg)
+            if msg is not None:
+                for callback, args in _take_in_order_subs(gate.late_subscriptions()):
+                    callback(*args)
+                gate.apply(msg)
+                _fast_drain(nodes)
+                if on_tick is not None:
+                    on_tick(_msg_ns(msg))
+                gate.acknowledge(msg)
+                idle = _time.monotonic()
+                if idle - served > SERVE_S:     # parameter services between two ticks
+                    served = idle
+                    _drain(executor, nodes)
+            elif _time.monotonic() - idle > IDLE_SERVE_S:
+                _drain(executor, nodes)
+                idle = served = _time.monotonic()
+    finally:
+        executor.remove_node(gate.gate_node)
+        gate.destroy()
+
+
+def _take_in_order(nodes) -> List[tuple]:
+    """Every message waiting in the subscriptions of ``nodes``, taken now, as (callback, args) in
+    the order they were published (their source time stamps): the order the local backend
+    delivers them in (one FIFO), where rclpy's executor would run them subscription by
+    subscription (a phase change and a set-point of one tick would swap)."""
+    return _take_in_order_subs([sub for node in nodes for sub in node.subscriptions])
+
+
+def _take_in_order_subs(subs) -> List[tuple]:
+    """:func:`_take_in_order` of these subscriptions."""
+    from rclpy.subscription import Subscription
+    with_info = Subscription.CallbackType.WithMessageInfo
+    taken = []
+    for sub in subs:
+        try:
+            with sub.handle:
+                while True:
+                    got = sub.handle.take_message(sub.msg_type, sub.raw)
+                    if got is None:
+                        break
+                    args = got if sub._callback_type is with_info else (got[0],)
+                    taken.append((got[1]["source_timestamp"], len(taken), sub.callback,
+                                  args))
+        except Exception as exc:  # noqa: BLE001 - a destroyed subscription: skip it
+            if type(exc).__name__ != "InvalidHandle":
+                raise
+    taken.sort(key=lambda r: (r[0], r[1]))
+    return [(cb, args) for _, _, cb, args in taken]
+
+
+def _run_ready(nodes) -> bool:
+    """One pass without a wait set: the waiting messages of ``nodes`` in publish order
+    (:func:`_take_in_order`), then their timers that are due (as the executor takes them).
+    True if anything ran."""
+    batch = _take_in_order(nodes)
+    for callback, args in batch:
+        callback(*args)
+    ran = bool(batch)
+    for node in nodes:
+        for tmr in node.timers:
+            try:
+                with tmr.handle:
+                    if not tmr.handle.is_timer_ready():
+                        continue
+                    tmr.handle.call_timer()
+            except Exception as exc:  # noqa: BLE001 - a destroyed timer: skip it
+                if type(exc).__name__ != "InvalidHandle":
+                    raise
+                continue
+            tmr.callback()
+            ran = True
+    return ran
+
+
+def _fast_drain(nodes) -> None:
+    """Messages and due timers of ``nodes`` until none is left (no wait set: the tick's hot
+    path; services and the rest are :func:`_drain`'s)."""
+    while _run_ready(nodes):
+        pass
+
+
+def _drain(executor, nodes=None) -> None:
+    """Run every callback ready now (of ``nodes``, None: all of the executor's), until none is:
+    messages in publish order and due timers (:func:`_run_ready`), then the rest (parameter
+    services, guard conditions) through the executor, then what those caused."""
+    from rclpy.executors import TimeoutException
+    if nodes is None:
+        nodes = executor.get_nodes()
+    while True:
+        ran = _run_ready(nodes)
+        try:
+            handler, _, _ = executor.wait_for_ready_callbacks(timeout_sec=0.0, nodes=nodes)
+        except TimeoutException:
+            if ran:
+                continue
+            return
+        handler()
+        if handler.exception() is not None:
+            raise handler.exception()
+
+
+#: on the tick's hot path, the executor (parameter services, guard conditions) is run at least
+#: this often [s]
+SERVE_S = 0.02
+
+
+class ComposedParticipant:
+    """A participant of a composed graph (every node in one process): its /clock subscription
+    (rclpy's TimeSource) is replaced by :meth:`apply`, called by :func:`run_composed`."""
+
+    def __init__(self, node, instance, before_clock: bool = False):
+        self.node = node
+        self.on_tick = getattr(instance, "lockstep_tick", None)
+        #: listed before the clock source in the graph file: acts before its step, as its timer
+        #: fires first on the local backend (antistall's compressor programme)
+        self.before_clock = before_clock
+        ts = getattr(node, "_time_source", None)
+        self._time_source = ts
+        if ts is not None and ts._clock_sub is not None:
+            node.destroy_subscription(ts._clock_sub)
+            ts._clock_sub = None
+
+    def apply(self, t_ns: int) -> None:
+        if self._time_source is not None:
+            self._time_source.clock_callback(_clock_msg(t_ns))
+
+
+def _act(p: ComposedParticipant, t: int) -> None:
+    """A participant's tick: what reached it now is of this tick (the plant's outputs, the
+    earlier participants'): at the tick's time, in publish order, then its timers."""
+    p.apply(t)
+    _fast_drain([p.node])
+    if p.on_tick is not None:
+        p.on_tick(t)
+
+
+def run_composed(executor, clock: "ClockSource", participants: List[ComposedParticipant],
+                 is_ok: Callable[[], bool]) -> None:
+    """Lockstep with every node of the graph in this process and one executor: the order of the
+    local backend, scheduled directly instead of through acknowledgement topics. Each tick: the
+    callbacks ready (parameter services; what the participants published last tick to the
+    plant and to the participants before them, at the old time, as the local backend delivers
+    them), the participants listed before the clock source, the clock source's step (outputs,
+    then /clock), then each other participant in graph order:
+    its clock set to the tick, what reached it (the plant's outputs, the earlier participants')
+    in publish order, its timers and what they cause, its ``lockstep_tick``. Messages between
+    nodes of one process are delivered at
+    publish time (Cyclone DDS), so nothing is waited for. ``real_time_factor`` > 0 paces on the
+    steady clock (the executor serves callbacks while it waits); 0 runs as fast as possible."""
+    log = clock.node.get_logger()
+    log.info(f"lockstep (composed): {len(participants)} participants in this process; starting")
+    tick_s = clock.tick_ns * 1e-9
+    due = served = _time.monotonic()
+    everyone = executor.get_nodes()
+    while is_ok() and not clock.ended:
+        if _time.monotonic() - served > SERVE_S:
+            _drain(executor)
+            served = _time.monotonic()
+        else:
+            _fast_drain(everyone)
+        rtf = clock.real_time_factor
+        if rtf > 0:
+            due += tick_s / rtf
+            while is_ok():
+                wait = due - _time.monotonic()
+                if wait <= 0:
+                    break
+                executor.spin_once(timeout_sec=min(wait, 0.1))
+            if _time.monotonic() - due > 1.0:      # far behind (a pause): do not race to catch up
+                due = _time.monotonic()
+        else:
+            due = _time.monotonic()
+        t = clock.t_ns + clock.tick_ns
+        for p in participants:
+            if p.before_clock:
+                _act(p, t)
+        _fast_drain([clock.node])        # what they published reaches the step
+        clock._tick()
+        for p in participants:
+            if not p.before_clock:
+                _act(p, t)
+        if clock._end_ns is not None and t >= clock._end_ns:
+            clock._finish()
