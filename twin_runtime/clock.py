@@ -272,7 +272,7 @@ class ClockSource:
             self._pace.cancel()
         self._log.info(f"graph duration {self._end_ns * 1e-9:g} s reached after {self.ticks} "
                        f"ticks; ending")
-        from .backends.rclpy_backend import request_stop
+        from .stop import request_stop
         request_stop("graph duration reached")
 
     def set_real_time_factor(self, rtf: float) -> None:
@@ -349,7 +349,7 @@ class ClockSource:
                                 f"{now - self._start_wall:.0f} s (did its process fail to "
                                 f"start?); ending without a tick")
                 self.ended = True
-                from .backends.rclpy_backend import request_stop
+                from .stop import request_stop
                 request_stop("lockstep participants missing")
             elif now - self._start_logged >= START_LOG_S:
                 self._start_logged = now

@@ -20,6 +20,7 @@ from typing import Any, Dict, List, Optional, Tuple
 
 from ..params import (ParameterError, ParamSet, check_unknown_keys, model_error_to_parameter_error,
                      BUILTIN_DEFAULT)
+from ..stop import STOP, STOP_POLL_S
 
 RCLPY_MISSING = ("rclpy not found: source ROS 2 Jazzy (source /opt/ros/jazzy/setup.bash) "
                  "or use `pneumatic-twins run`")
@@ -136,36 +137,6 @@ def _log_fatal(node, line: str) -> None:
 
 # ---------------------------------------------------------------------------------------------
 # stopping: the first SIGINT / SIGTERM, or the graph's end; repeats ignored
-
-class _StopRequest:
-    """Why this process stops spinning (None: it does not). The first request wins: the
-    first SIGINT or SIGTERM (Ctrl-C in a terminal sends SIGINT to every process of the group, and
-    ``ros2 launch`` forwards its own: a node gets it twice), or the clock source at the graph's
-    duration (:func:`request_stop`). Later signals are ignored while the node shuts down, so that no
-    ``KeyboardInterrupt`` interrupts the orderly end (the recorder closing its bag)."""
-
-    def __init__(self):
-        self.reason: Optional[str] = None
-
-    def request(self, reason: str) -> None:
-        if self.reason is None:
-            self.reason = reason
-
-    def on_signal(self, signum, frame) -> None:   # noqa: ARG002 - the signal module's signature
-        import signal as _signal
-        self.request(_signal.Signals(signum).name)
-
-
-STOP = _StopRequest()
-#: the longest a stop request waits to be seen while the executor idles [s]
-STOP_POLL_S = 0.1
-
-
-def request_stop(reason: str) -> None:
-    """Ask this rclpy process to end its spin and shut down cleanly (first request wins): the clock
-    source calls it at the graph's duration, the signal handlers on SIGINT / SIGTERM."""
-    STOP.request(reason)
-
 
 def _install_signal_handlers() -> None:
     """Our SIGINT and SIGTERM handlers (rclpy's are off: ``SignalHandlerOptions.NO``): they only
