@@ -284,29 +284,45 @@ class _Problem:
             return {"z": z0, "r": r, "cost": 0.5 * float(r @ r), "ls_status": 1, "nfev": 1,
                     "njev": 0, "message": "no free parameter: the cost at the fixed values"}
         y0 = np.clip(z0[free], self.lo[free], self.hi[free])
-        last = {}
+        last = {"nfev": 0, "njev": 0}
 
-        def at_noise(x):
-            """Stop once the Gauss-Newton step left is below STEP_SD_MAX standard deviations."""
-            z = full(np.asarray(x, float))
-            step = gauss_newton_step(self.jacobian(z, free), self.evaluate(z)[0])
-            last["step_sd"] = step
-            if step < STEP_SD_MAX:
-                raise StopIteration
+        def fun(y):
+            last["nfev"] += 1
+            return self.evaluate(full(y))[0]
 
-        sol = least_squares(lambda y: self.evaluate(full(y))[0], y0,
-                            jac=lambda y: self.jacobian(full(y), free),
-                            bounds=(self.lo[free], self.hi[free]), method="trf", x_scale=1.0,
-                            ftol=ftol, xtol=1e-12, gtol=1e-12, max_nfev=max_nfev,
-                            callback=at_noise)
-        z = full(sol.x)
-        r = self.evaluate(z)[0]
-        msg = str(sol.message)
-        if sol.status == -2:
+        def jac(y):
+            """The Jacobian at each new iterate (scipy's trf asks for it once per accepted step),
+            and the stop once the Gauss-Newton step left is below STEP_SD_MAX standard
+            deviations: at the noise level (scipy < 1.16 has no callback to do it in)."""
+            last["njev"] += 1
+            z = full(np.asarray(y, float))
+            J = self.jacobian(z, free)
+            last["step_sd"] = gauss_newton_step(J, self.evaluate(z)[0])
+            if last["step_sd"] < STEP_SD_MAX:
+                raise _AtNoise(np.array(y, float))
+            return J
+
+        try:
+            sol = least_squares(fun, y0, jac=jac, bounds=(self.lo[free], self.hi[free]),
+                                method="trf", x_scale=1.0, ftol=ftol, xtol=1e-12, gtol=1e-12,
+                                max_nfev=max_nfev)
+            y, status, msg = sol.x, int(sol.status), str(sol.message)
+        except _AtNoise as stop:
+            y, status = stop.y, -2
             msg = (f"the Gauss-Newton step left is {last['step_sd']:.2g} standard deviations "
                    f"(< {STEP_SD_MAX:g}): at the noise level")
-        return {"z": z, "r": r, "cost": 0.5 * float(r @ r), "ls_status": int(sol.status),
-                "nfev": int(sol.nfev), "njev": int(sol.njev or 0), "message": msg}
+        z = full(y)
+        r = self.evaluate(z)[0]
+        return {"z": z, "r": r, "cost": 0.5 * float(r @ r), "ls_status": status,
+                "nfev": last["nfev"], "njev": last["njev"], "message": msg}
+
+
+class _AtNoise(Exception):
+    """A local fit reached the noise level at the iterate ``y`` (``_Problem.local_fit``)."""
+
+    def __init__(self, y):
+        super().__init__("at the noise level")
+        self.y = y
 
 
 def gauss_newton_step(J: np.ndarray, r: np.ndarray) -> float:
