@@ -74,7 +74,15 @@ def test_view_graph_runs_the_graph_and_stops_at_the_end_when_asked():
     assert "run done at t = 0.500 s" in r.stdout
 
 
-@pytest.mark.parametrize("what", ["view-bag", "view-graph", "bag-view"])
+def _have_foxglove() -> bool:
+    import importlib.util
+    return importlib.util.find_spec("foxglove") is not None
+
+
+@pytest.mark.parametrize("what", [
+    "view-bag", "view-graph",
+    pytest.param("bag-view", marks=pytest.mark.skipif(
+        not _have_foxglove(), reason="the Foxglove view needs foxglove-sdk (the extra 'views')"))])
 def test_a_server_on_a_port_in_use_is_one_line_and_exit_2(what, bag):
     s = socket.socket()
     s.bind(("127.0.0.1", 0))
