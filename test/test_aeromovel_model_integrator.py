@@ -64,10 +64,10 @@ def _error_scale_units(x, ref, scale=1.0):
 def test_the_plant_stepper_agrees_with_a_tight_radau_solution_tick_for_tick(radau_reference):
     """600 ticks of valve moves, a PPU reversal and a brake application: every state at every
     tick within 100 error-scale units (atol + rtol max|x|) of Radau's: the global error of a
-    tolerance-controlled integration over ~2 000 steps (measured 18, the speed in the push phase,
+    tolerance-controlled integration over ~2 000 steps (measured 5, the speed in the push phase,
     where the vehicle reverses through the seals' stiction band); the position within 1 mm, ~10
-    atol (measured 0.92 mm: the error norm is the RMS over all 20 states, and the ten actuator
-    states, at rest in the paper's plant, dilute it: 0.12 mm with the 10 states alone)."""
+    atol (measured 0.12 mm: the paper's plant leaves its ten actuator states, at rest, out of the
+    error norm; counted, they would dilute it and give 0.92 mm)."""
     sim, x = _twin(N_TICKS)
     err = _error_scale_units(x, radau_reference)
     assert err.max() < 100.0, (err.max(), np.unravel_index(err.argmax(), err.shape))

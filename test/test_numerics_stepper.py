@@ -138,6 +138,33 @@ def test_bad_arguments_are_clear_errors():
         s.advance(0.5, 0.0)
 
 
+def test_a_state_at_rest_with_atol_inf_stays_out_of_the_error_norm():
+    """The norm is an RMS over the states: k dormant states (derivative 0) counted in it would
+    loosen the moving ones' control by sqrt(1 + k). With atol inf they are left out, and the
+    integration takes the very steps of the problem without them (the same arithmetic on the
+    moving state); with a finite atol it takes fewer, larger steps."""
+    def lag(t, x, u, p):
+        return [u - 30.0 * x[0] + 3.0 * math.cos(7.0 * t)]
+
+    def lag_and_rest(t, x, u, p):
+        return [u - 30.0 * x[0] + 3.0 * math.cos(7.0 * t), 0.0, 0.0, 0.0]
+
+    alone = ZohStepper(lag, 0.0, [0.0], None, rtol=1e-6, atol=1e-8)
+    out = ZohStepper(lag_and_rest, 0.0, [0.0, 1.0, 2.0, 3.0], None, rtol=1e-6,
+                     atol=[1e-8, math.inf, math.inf, math.inf])
+    diluted = ZohStepper(lag_and_rest, 0.0, [0.0, 1.0, 2.0, 3.0], None, rtol=1e-6, atol=1e-8)
+    for k in range(1, 21):
+        alone.advance(0.1 * k, 1.0)
+        out.advance(0.1 * k, 1.0)
+        diluted.advance(0.1 * k, 1.0)
+    assert out.stats["steps"] == alone.stats["steps"]
+    assert out.x[0] == pytest.approx(alone.x[0], rel=1e-12)
+    assert list(out.x[1:]) == [1.0, 2.0, 3.0]
+    assert diluted.stats["steps"] < alone.stats["steps"]
+    with pytest.raises(ValueError, match="atol"):          # at least one state in the norm
+        ZohStepper(lag, 0.0, [0.0], None, atol=math.inf)
+
+
 # --------------------------------------------------------------------------- method properties
 def _fixed_steps(f, x0, t_end, N, jac, autonomous=False):
     """N equal ROS34PW2 steps to t_end through the stepper's own loop: h0 = h_max = t_end / N and

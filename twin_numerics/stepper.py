@@ -259,20 +259,25 @@ def _stage_argument(X, K, s, arg):
 
 def _combine(X, K, atol, rtol, xn):
     """x_new = x + sum m_j u_j into xn; returns the weighted RMS norm of err = sum e_j u_j
-    (scale atol + rtol max(|x|, |x_new|); nan if a stage is non-finite)."""
+    (scale atol + rtol max(|x|, |x_new|); nan if a stage is non-finite) over the states whose atol
+    is finite: a state known to stay at rest (atol inf) neither counts nor dilutes the mean."""
     n = len(X)
     K0, K1, K2, K3 = K[0], K[1], K[2], K[3]
     m0, m1, m2, m3 = _M[0], _M[1], _M[2], _M[3]
     e0, e1, e2, e3 = _E[0], _E[1], _E[2], _E[3]
     acc = 0.0
+    m = 0
     for i in range(n):
         xi = X[i]
         xn_i = xi + m0 * K0[i] + m1 * K1[i] + m2 * K2[i] + m3 * K3[i]
         e = e0 * K0[i] + e1 * K1[i] + e2 * K2[i] + e3 * K3[i]
         xn[i] = xn_i
-        q = e / (atol[i] + rtol * max(abs(xi), abs(xn_i)))
-        acc += q * q
-    return math.sqrt(acc / n)
+        a = atol[i]
+        if a < math.inf:            # an atol of inf: a state left out of the norm (at rest)
+            q = e / (a + rtol * max(abs(xi), abs(xn_i)))
+            acc += q * q
+            m += 1
+    return math.sqrt(acc / m)
 
 
 def _judge_stall_refresh(J, Jst, I, jac_max_age):
@@ -370,7 +375,9 @@ def _loop(rhs, jac):
                     I[I_RHS] += n
                     arg[:] = X
                     for j in range(n):
-                        d = _SQRT_EPS * max(abs(X[j]), 1000.0 * atol[j])
+                        # the increment's floor: 1000 atol, or 1 for a state out of the norm
+                        d = _SQRT_EPS * max(abs(X[j]), 1000.0 * atol[j] if atol[j] < math.inf
+                                            else 1.0)
                         xj = X[j] + d
                         arg[j] = xj
                         fj = rhs(t, arg, U, P)
@@ -506,7 +513,9 @@ class ZohStepper:
     p : any, model parameters passed through to rhs/jac.
     rtol : float, relative tolerance [-] (> 0).
     atol : float or sequence of n floats, absolute tolerance per state [state units] (> 0),
-        e.g. 1 Pa for pressures, 1e-4 m for positions.
+        e.g. 1 Pa for pressures, 1e-4 m for positions; inf for a state the model keeps at rest
+        (it is left out of the error norm, which is an RMS over the others: dormant states would
+        dilute it).
     jac : optional ``jac(t, x, u, p) -> n x n`` analytic Jacobian; default forward differences.
     h0 : optional first step [s]; default an estimate from the initial derivative.
     h_max : optional largest step [s]; default unlimited (the advance() interval always clips).
@@ -567,8 +576,9 @@ class ZohStepper:
             a = np.full(n, float(a[0]))
         if a.size != n:
             raise ValueError(f"ZohStepper: atol has {a.size} entries: accepted 1 or n = {n}")
-        if not np.all((a > 0.0) & np.isfinite(a)):
-            raise ValueError(f"ZohStepper: atol = {list(a)}: accepted > 0 per state")
+        if not (np.all(a > 0.0) and np.any(np.isfinite(a))):
+            raise ValueError(f"ZohStepper: atol = {list(a)}: accepted > 0 per state (inf: a state "
+                             "at rest, left out of the error norm; at least one finite)")
         h_max = math.inf if h_max is None else float(h_max)
         if not h_max > 0.0:
             raise ValueError(f"ZohStepper: h_max = {h_max!r}: accepted > 0 s")
@@ -695,9 +705,11 @@ class ZohStepper:
     def _initial_h(self, span):
         """The first step [s]: 1 % of |x| / |f| in the error scale's norm (Hairer & Wanner I,
         II.4), 1e-6 s when either is tiny; at most the interval and h_max."""
-        sc = self.atol + self.rtol * np.abs(self._X)
-        d0 = math.sqrt(np.mean((self._X / sc) ** 2))
-        d1 = math.sqrt(np.mean((self._F0 / sc) ** 2))
+        on = np.isfinite(self.atol)                # the states in the error norm
+        x, f = np.asarray(self._X, float)[on], np.asarray(self._F0, float)[on]
+        sc = self.atol[on] + self.rtol * np.abs(x)
+        d0 = math.sqrt(np.mean((x / sc) ** 2))
+        d1 = math.sqrt(np.mean((f / sc) ** 2))
         h = 1e-6 if (d0 < 1e-5 or d1 < 1e-5) else 0.01 * d0 / d1
         return min(h, span, self.h_max)
 

@@ -15,12 +15,14 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from twin_numerics import jit
 from twin_numerics.stepper import ZohStepper
 
 from .params import AeromovelParams, ParameterError
 from .plant import Inputs, _outputs_dict, compile_constants, input_tuple, model
-from .state import DEFAULT_ATOL, STATE_NAMES, initial_state
+from .state import ACTUATOR_STATES, DEFAULT_ATOL, STATE_NAMES, initial_state
 
 __all__ = ["PlantSimulator", "DEFAULT_ATOL", "plant_rhs"]
 
@@ -61,6 +63,11 @@ class PlantSimulator:
         if not all(math.isfinite(v) for v in x0):
             raise ParameterError("x0", x0, "finite values")
         tol = JAC_INPUT_TOL if jac_input_tol is None else jac_input_tol
+        atol = np.broadcast_to(np.asarray(atol, dtype=float), (len(STATE_NAMES),)).copy()
+        if not self.p.actuators.enabled:
+            # the paper's ideal actuators: their states stay at rest, out of the error norm (an
+            # RMS over the states: ten dormant ones would loosen the others' by sqrt(2))
+            atol[list(ACTUATOR_STATES)] = math.inf
         self._stepper = ZohStepper(plant_rhs, t0, x0, self.c.record, rtol=rtol, atol=atol,
                                    h_max=h_max, autonomous=True, jac_max_age=jac_max_age,
                                    jac_input_tol=tol, h_input_change=True, compiled=True)

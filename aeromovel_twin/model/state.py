@@ -11,7 +11,8 @@ from typing import NamedTuple
 
 from .params import AeromovelParams, ParameterError
 
-__all__ = ["StateVar", "STATE", "S", "STATE_NAMES", "DEFAULT_ATOL", "initial_state"]
+__all__ = ["StateVar", "STATE", "S", "STATE_NAMES", "DEFAULT_ATOL", "ACTUATOR_STATES",
+           "initial_state"]
 
 
 class StateVar(NamedTuple):
@@ -60,6 +61,9 @@ S.__doc__ = "Index of each state in the state vector (order of ``STATE``)."
 STATE_NAMES = tuple(s.name for s in STATE)
 #: per-state absolute tolerance of PlantSimulator, in the order of STATE_NAMES
 DEFAULT_ATOL = tuple(s.atol for s in STATE)
+#: the actuators' states (model/actuators.py): at rest when ``actuators.enabled`` is 0
+ACTUATOR_STATES = tuple(int(S[k]) for k in ("ZVP1", "ZVP2", "ZVA1", "ZVA2", "ZU1", "ZU2", "ZU3",
+                                            "ZU4", "WBL", "PBR"))
 
 
 def initial_state(p: AeromovelParams, x0_m=None):
