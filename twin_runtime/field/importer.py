@@ -265,7 +265,7 @@ def _decide_time_base(path, time_column, first_text, first, line_no, time_base):
         import datetime as _dt
         when = _dt.datetime.fromtimestamp(float(first), tz=_dt.timezone.utc)
         note = (f"{time_column}: epoch time base (first sample {first_text} s = "
-                f"{when:%Y-%m-%d %H:%M:%S} UTC): rebased to the first sample (t = 0)")
+                f"{when:%Y-%m-%dT%H:%M:%SZ}): rebased to the first sample (t = 0)")
     else:
         note = (f"{time_column}: offset time base (first sample at {first_text} s): rebased to "
                 "the first sample (t = 0)")
