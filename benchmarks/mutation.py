@@ -67,29 +67,27 @@ PACKAGES = {
 #: tests, e.g. test_outputs_independent.py) is credited to its first test alone and a mutant
 #: "survives" tests that would kill it; --recheck runs these files whole against each survivor.
 RECHECK_TESTS = {
-    "": ["test_mutation_survivors.py"],          # first for every module: the kills come at once
     "aeromovel_twin.model": ["test_aeromovel_model_*.py", "test_outputs_independent.py",
                              "test_properties_model.py", "test_aeromovel_watchdog_stop.py",
-                             "test_mutation_survivors.py", "test_aeromovel_nodes_sensors.py"],
+                             "test_aeromovel_nodes_sensors.py"],
     "aeromovel_twin.control": ["test_aeromovel_control_*.py", "test_aeromovel_closed_loop_inputs.py",
-                               "test_mutation_survivors.py"],
+                               "test_aeromovel_closed_loop.py"],
     "aeromovel_twin.analysis": ["test_aeromovel_summary_legs.py", "test_aeromovel_trip_timeline.py",
                                 "test_aeromovel_nodes_summary.py", "test_outputs_independent.py",
-                                "test_replay_aeromovel.py", "test_mutation_survivors.py"],
+                                "test_replay_aeromovel.py", "test_aeromovel_closed_loop.py"],
     "antistall_twin": ["test_antistall_*.py", "test_outputs_independent.py",
-                       "test_properties_model.py", "test_mutation_survivors.py"],
+                       "test_properties_model.py"],
     "twin_numerics": ["test_numerics_*.py", "test_properties_model.py"],
-    "twin_runtime.bag": ["test_recorder_*.py", "test_properties_io.py", "test_mutation_survivors.py"],
-    "twin_runtime": ["test_runtime_*.py", "test_properties_io.py", "test_mutation_survivors.py",
-                     "test_aeromovel_nodes_graph.py"],
+    "twin_runtime.bag": ["test_recorder_*.py", "test_properties_io.py"],
+    "twin_runtime": ["test_runtime_*.py", "test_properties_io.py", "test_aeromovel_nodes_graph.py"],
 }
 
 
 def recheck_tests(module):
-    best = max((p for p in RECHECK_TESTS if p and (module == p or module.startswith(p + "."))),
+    best = max((p for p in RECHECK_TESTS if module == p or module.startswith(p + ".")),
                key=len, default=None)
     files = []
-    for pattern in RECHECK_TESTS[""] + RECHECK_TESTS.get(best, []):
+    for pattern in RECHECK_TESTS.get(best, []):
         files += sorted(os.path.relpath(f, ROOT) for f in glob.glob(os.path.join(ROOT, "test", pattern)))
     # not the ROS 2 tests (skipped here anyway), not the dependency scan (it would read mutants/)
     return [f for f in dict.fromkeys(files)

@@ -137,3 +137,61 @@ def test_commands_on_change_give_the_same_trip_as_commands_every_tick(runs):
     assert [leg["stop_position_m"] for leg in summary["legs"]] == \
         [leg["stop_position_m"] for leg in summary0["legs"]]
     assert np.array_equal(rec["brake"], rec0["brake"])
+
+
+# --- found by the sampled mutation run (docs/testing.md) ----------------------------------
+
+@pytest.fixture(scope="module")
+def closed_loop():
+    from aeromovel_twin.analysis.closed_loop import simulate_closed_loop
+    return simulate_closed_loop()
+
+
+def test_pure_closed_loop_round_trip_is_a_consistent_record(closed_loop):
+    """simulate_closed_loop (no test ran it): the tick grid, the kinematics of its true outputs, the
+    closed-loop phases in order to ``done``, a reference row per tick and two legs there and back."""
+    from aeromovel_twin.control.trip_sequencer import CLOSED_LOOP_PHASES
+    r = closed_loop
+    t, o = r["t"], r["outputs"]
+    assert t[0] == 0.0 and np.allclose(np.diff(t), 0.05)
+    x, v = o["position_m"], o["speed_mps"]
+    x_int = x[0] + np.concatenate(([0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * np.diff(t))))
+    assert np.abs(x_int - x).max() < 0.05
+    assert r["reference"].shape == (len(t), 5)
+    seen = [ph for _, ph in r["phases"]]
+    assert seen == [ph for ph in CLOSED_LOOP_PHASES if ph in seen] and seen[-1] == "done"
+    legs = r["legs"]
+    assert [(leg["from"], leg["to"]) for leg in legs] == [("Gasometro", "Fazenda"), ("Fazenda", "Gasometro")]
+    assert x.max() > 500.0 and abs(v).max() > 8.0
+    # the air brake stand-in brakes with the discs too, below walking speed near the station
+    assert o["brake_pressure_pa"].max() > 0.0
+
+
+def test_pure_closed_loop_uses_the_sensor_parameters_it_is_given():
+    """simulate_closed_loop(sensors=...) reaches the encoder the controllers read: a ten times
+    coarser encoder changes the run, the default parameters passed explicitly do not."""
+    from aeromovel_twin.analysis.closed_loop import simulate_closed_loop
+    from aeromovel_twin.model.sensors import SensorParams
+    base = simulate_closed_loop(max_duration_s=20.0)
+    same = simulate_closed_loop(max_duration_s=20.0, sensors=SensorParams())
+    coarse = simulate_closed_loop(max_duration_s=20.0, sensors=SensorParams(
+        pulse_resolution_m=10.0 * SensorParams().pulse_resolution_m))
+    x0, x1, x2 = (r["outputs"]["position_m"] for r in (base, same, coarse))
+    assert np.array_equal(x0, x1)
+    assert np.abs(x2 - x0).max() > 1e-3
+
+
+def test_ppu_dip_window_ends_before_the_planned_deceleration():
+    """ppu_inversion_dips: the window after a PPU crossing ends where the reference leaves the
+    cruise segment; the first sample of the deceleration (slower by a dt) is not a dip."""
+    from aeromovel_twin.analysis.closed_loop import ppu_inversion_dips
+    t = np.arange(10) * 0.05
+    x = 489.0 + 12.0 * t                        # crosses 490 m between samples 1 and 2
+    v = np.array([12.0] * 6 + [11.0, 10.0, 9.0, 8.0])
+    seg = np.array([1.0] * 6 + [2.0] * 4)       # deceleration (segment 2) from sample 6
+    ref = np.zeros((10, 5))
+    ref[:, 4] = seg
+    dips = ppu_inversion_dips({"t": t, "x": x, "v": v, "ref": ref}, 490.0)
+    assert len(dips) == 1 and dips[0]["t_s"] == t[2] and dips[0]["dip_mps"] == 0.0
+    v[4] = 11.5                                 # a real dip inside the cruise
+    assert ppu_inversion_dips({"t": t, "x": x, "v": v, "ref": ref}, 490.0)[0]["dip_mps"] == 0.5

@@ -12,6 +12,7 @@ from aeromovel_twin.model.adhesion import (adhesion_force, eps_gain, falling_adh
                                            polach_friction)
 from aeromovel_twin.model.params import AeromovelParams, ParameterError
 from aeromovel_twin.model.plant import Inputs, compile_constants, rhs
+import numpy as np
 
 
 @pytest.fixture(scope="module")
@@ -176,3 +177,25 @@ def test_controller_stands_aside_for_a_non_finite_speed_estimate():
     b.step(0.05, 1.0, 0.0, [40.0, 40.0], 6e6)
     assert a.step(0.05, 1.0, 10.0, [20.0, 40.0], 6e6) == b.step(0.05, 1.0, 10.0, [20.0, 40.0], 6e6)
     assert a.slips == b.slips and a.slips[0] > 0.4
+
+
+# --- found by the sampled mutation run (docs/testing.md) ----------------------------------
+
+def test_abs_set_params_reaches_the_controller_and_every_truck():
+    from aeromovel_twin.control.abs import AbsController, AbsParams
+    ctl = AbsController()
+    new = AbsParams(target_slip=0.025)
+    ctl.set_params(new)
+    assert ctl.p is new and all(t.p is new for t in ctl.trucks)
+
+
+def test_abs_stop_record_is_sampled_every_tick_and_consistent():
+    from aeromovel_twin.analysis.brake_stop import simulate_abs_stop
+    r = simulate_abs_stop(noise=False)
+    t, x, v = r["t"], r["x"], r["v"]
+    assert t[0] == 0.0 and np.allclose(np.diff(t), 0.05)
+    assert len(t) == len(x) == len(v) == len(r["w"]) == len(r["pbr"])
+    x_int = x[0] + np.concatenate(([0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * np.diff(t))))
+    assert np.abs(x_int - x).max() < 0.05
+    assert r["stopping_distance_m"] == pytest.approx(x[-1] - x[0], abs=0.05)
+    assert r["stop_time_s"] <= t[-1] + 1e-9

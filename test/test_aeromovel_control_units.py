@@ -13,6 +13,7 @@ from aeromovel_twin.control.trip_sequencer import ClosedLoopSequencer, TripSeque
 from aeromovel_twin.model.params import AeromovelParams
 from aeromovel_twin.model.valves import valve_flow
 from twin_spec import ParameterError
+from twin_runtime import msg
 
 
 def _sampled(prof, dt=1e-3, extra=2.0):
@@ -276,3 +277,110 @@ def test_profile_with_a_softer_jerk_limit_keeps_it_and_still_ends_at_rest_on_tar
     assert x[-1] == pytest.approx(xt, abs=1e-9) and v[-1] == 0.0
     assert np.allclose(np.diff(x) / np.diff(t), 0.5 * (v[1:] + v[:-1]), atol=1e-6)
     assert np.allclose(np.diff(v) / np.diff(t), 0.5 * (a[1:] + a[:-1]), atol=1e-3)
+
+
+# --- found by the sampled mutation run (docs/testing.md) ----------------------------------
+
+def test_blower_speed_inverts_eq_18_also_below_one_rad_per_s():
+    """The bisection spans 0 .. omega_max: a small flow needs a speed well below 1 rad/s."""
+    from aeromovel_twin.control.propulsion import CascadeController
+    from aeromovel_twin.model.blower import blower_flow
+    c = CascadeController()
+    bl = c.plant.blower
+    for m_des in (0.05, 1.0, 10.0):
+        w = c._blower_speed(m_des, 0.0, c.patm, True)
+        va = c.plant.valves
+        rise = (m_des / va.vp_k_qm) ** 2 + 2.0 * (m_des / va.ppu_k_qm) ** 2
+        rho = (c.patm + rise) / c.RT
+        m = blower_flow(rise, rho, w, bl.mass_flow_max_kgps, bl.pressure_max_pa, bl.omega_max_radps,
+                        bl.reference_density_kgpm3)
+        assert m == pytest.approx(m_des, rel=1e-6)
+    assert c._blower_speed(0.05, 0.0, c.patm, True) < 1.0
+
+
+def test_cascade_outer_loop_pushes_towards_the_reference_position():
+    """a_fb = k_v (v_ref - v) + k_x (x_ref - x) + k_i int: a vehicle behind its reference (x < x_ref)
+    at the reference speed gets a larger forward force than one on it; ahead, a smaller one; the
+    difference is m_eff k_x dx (before saturation)."""
+    from aeromovel_twin.control.propulsion import CascadeController
+    forces = {}
+    for dx in (-0.5, 0.0, 0.5):
+        c = CascadeController()
+        out = c.desired_force(0.0, (100.0, 5.0, 0.0), 100.0 + dx, 5.0)
+        forces[dx] = out[0] if isinstance(out, tuple) else out
+    assert forces[-0.5] > forces[0.0] > forces[0.5]
+    c = CascadeController()
+    assert c.p.k_x_1ps2 > 0.0
+
+
+@pytest.mark.parametrize("key", ["x0_m", "target_m", "t0_s"])
+def test_rest_to_rest_plan_rejects_a_non_finite_argument_by_its_name(key):
+    from aeromovel_twin.control.profile import plan_rest_to_rest
+    from aeromovel_twin.model.params import ParameterError
+    args = {"t0_s": 0.0, "x0_m": 0.0, "target_m": 655.0, key: math.nan}
+    with pytest.raises(ParameterError) as e:
+        plan_rest_to_rest(**args)
+    assert e.value.key == key and e.value.accepted == "a finite number"
+
+
+def test_wrong_argument_types_name_the_argument():
+    from aeromovel_twin.control.profile import plan_rest_to_rest
+    from aeromovel_twin.control.trip_sequencer import TripSequencerParams
+    from aeromovel_twin.model.params import ParameterError
+    with pytest.raises(ParameterError) as e:
+        plan_rest_to_rest(0.0, 0.0, 10.0, limits="fast")
+    assert (e.value.key, e.value.value, e.value.accepted) == ("profile", "fast", "a ProfileLimits")
+    with pytest.raises(ParameterError) as e:
+        TripSequencerParams.from_line({"ppu_m": 490.75})
+    assert e.value.key == "line" and e.value.accepted == "a LineParams"
+    # the pure-Python class (under a sourced ROS 2, msg.MultiArrayLayout is rosidl's own class,
+    # which checks its fields in its own way)
+    pure_layout = {c.__name__: c for c in msg.PURE_MESSAGE_TYPES}["MultiArrayLayout"]
+    with pytest.raises(TypeError, match=r"MultiArrayLayout\.data_offset must be a uint32 int, not int \(-1\)"):
+        pure_layout(data_offset=-1)
+
+
+def test_air_brake_stand_in_holds_the_brake_below_walking_speed_at_the_end_of_the_profile():
+    """AirBrakeStandIn: the reference at rest (|v_ref| < 0.05 m/s) and the vehicle below 0.3 m/s:
+    the discs hold ``hold_pressure_pa``; rolling faster, at least half the disc maximum."""
+    from aeromovel_twin.control.propulsion import AirBrakeStandIn, CascadeController
+    b = AirBrakeStandIn(CascadeController())
+    pa = 101325.0
+    slow = b.step(10.0, "gf_braking", (655.0, 0.0, 0.0), 2.0, 654.9, 0.1, pa, pa)
+    assert slow["brake_pressure_pa"] == b.hold and slow["vp1"] == 0.0
+    b = AirBrakeStandIn(CascadeController())
+    fast = b.step(10.0, "gf_braking", (655.0, 0.0, 0.0), 2.0, 650.0, 2.0, pa, pa)
+    assert fast["brake_pressure_pa"] >= 0.5 * b.disc_max
+
+
+@pytest.mark.parametrize("phase, x, v", [("gf_braking", 600.0, 8.0), ("fg_braking", 60.0, -8.0)])
+def test_air_brake_stand_in_vents_the_cushion_ahead_at_the_rate_its_pressure_law_asks(phase, x, v):
+    """The stand-in's inner loop inverts (12)/(14) for the chamber AHEAD of the piston: with its Va
+    opening, the valve law (19) and that chamber's volume as the PLANT computes it (either
+    direction), the pressure ahead changes at -k_p (dp_des - dp)."""
+    from aeromovel_twin.control.propulsion import AirBrakeStandIn, CascadeController
+    from aeromovel_twin.model.params import AeromovelParams
+    from aeromovel_twin.model.plant import Inputs, outputs
+    from aeromovel_twin.model.state import initial_state, S
+    p = AeromovelParams()
+    pa = p.gas.atmospheric_pressure_pa
+    p_ahead = pa + 6000.0                      # a cushion the inner loop vents part-open
+    p1, p2 = (pa, p_ahead) if v > 0 else (p_ahead, pa)
+    ref = (x, v, -0.7 if v > 0 else 0.7)
+    cmd = AirBrakeStandIn(CascadeController()).step(10.0, phase, ref, 2.0, x, v, p1, p2)
+    c = CascadeController()                      # the same fresh outer loop, for F_des
+    F_des, _ = c.desired_force(10.0, ref, x, v)
+    d = 1.0 if v > 0 else -1.0
+    dp_des = d * F_des / p.vehicle.piston_area_m2
+    r = c.p.k_p_1ps * (dp_des - d * (p1 - p2))
+    u = cmd["va2" if v > 0 else "va1"]
+    assert 0.0 < u < 1.0
+    m_out = p.valves.va_k_qm * u * math.sqrt(p_ahead - pa)
+    xs = initial_state(p)
+    xs[S.X] = x
+    o = outputs(xs, Inputs(), p)
+    V = o["chamber2_volume_m3" if v > 0 else "chamber1_volume_m3"]
+    A = p.chambers.pipe_area_m2
+    R, k, T = p.gas.gas_constant_jpkgk, p.gas.heat_capacity_ratio, p.gas.temperature_k
+    dpa_dt = (p_ahead * k * A * abs(v) - R * k * T * m_out) / V
+    assert dpa_dt == pytest.approx(-r, rel=1e-9)

@@ -164,3 +164,38 @@ def test_sanitize_inputs_clamps_and_rejects():
     u, w = sanitize_inputs(Inputs(vp1=0.3, ppu_mode="push"), p, prev)
     assert w == [] and u.vp1 == 0.3 and u.ppu_mode == "push"
     assert all(math.isfinite(getattr(u, f)) for f in ("vp1", "va1", "blower_speed_radps"))
+
+
+# --- found by the sampled mutation run (docs/testing.md) ----------------------------------
+
+def test_params_replace_of_an_unknown_key_names_key_value_and_accepted():
+    from aeromovel_twin.model.params import AeromovelParams, ParameterError
+    with pytest.raises(ParameterError) as e:
+        AeromovelParams().replace(**{"vehicle.no_such_key": 5.0})
+    assert (e.value.key, e.value.value, e.value.accepted) == ("vehicle.no_such_key", 5.0,
+                                                             "a known parameter")
+
+
+def test_sanitize_inputs_keeps_the_previous_value_of_a_non_number_and_a_non_finite_input():
+    from aeromovel_twin.model.params import AeromovelParams
+    from aeromovel_twin.model.plant import Inputs, sanitize_inputs
+    prev = Inputs(vp1=0.4, blower_speed_radps=100.0)
+    u, w = sanitize_inputs({"vp1": "open", "blower_speed_radps": math.inf}, AeromovelParams(), prev)
+    assert u.vp1 == 0.4 and u.blower_speed_radps == 100.0
+    assert any("vp1 = 'open' is not a number: kept 0.4" in s for s in w)
+    assert any("blower_speed_radps = inf is not finite: kept 100.0" in s for s in w)
+
+
+def test_from_dict_unknown_section_lists_the_known_ones():
+    from aeromovel_twin.model.params import SUBSYSTEMS, AeromovelParams, ParameterError
+    with pytest.raises(ParameterError) as e:
+        AeromovelParams.from_dict({"no_such_section": {"a": 1.0}})
+    assert e.value.accepted == "a known section: " + ", ".join(SUBSYSTEMS)
+
+
+def test_odd_wheel_count_error_carries_the_value():
+    from aeromovel_twin.model.params import AeromovelParams, ParameterError
+    with pytest.raises(ParameterError) as e:
+        AeromovelParams().replace(**{"vehicle.n_wheels": 7})
+    assert (e.value.key, e.value.value) == ("vehicle.n_wheels", 7)
+    assert "even integer" in e.value.accepted

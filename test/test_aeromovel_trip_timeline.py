@@ -204,3 +204,18 @@ def test_the_actuators_cost_the_stepper_few_steps(trip, ideal_trip):
     assert s["steps"] < 1.25 * si["steps"]
     assert s["rejected"] < 0.05 * s["steps"]
     assert s["jac_evals"] < 3.0 * si["jac_evals"]
+
+
+# --- found by the sampled mutation run (docs/testing.md) ----------------------------------
+
+def test_replay_timeline_holds_the_defaults_before_the_first_command():
+    from aeromovel_twin.analysis.trip import replay_timeline
+    from aeromovel_twin.model.params import AeromovelParams
+    p = AeromovelParams()
+    cmds = [(1.0, {"vp1": 1.0, "ppu_mode": "pull", "blower_speed_radps": 126.0})]
+    t, x = replay_timeline(p, cmds, 3.0)
+    t0, x0 = replay_timeline(p, [(0.0, {})] + cmds, 3.0)
+    assert t[0] == 0.0 and np.array_equal(t, t0) and np.array_equal(x, x0)
+    i1 = int(round(1.0 / 0.05))
+    assert np.all(x[: i1 + 1, 4:10] == p.gas.atmospheric_pressure_pa)   # nothing before t = 1 s
+    assert x[-1, 9] != p.gas.atmospheric_pressure_pa                   # the PPU works after

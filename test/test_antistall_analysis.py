@@ -220,3 +220,16 @@ def test_fig4a_says_what_its_star_marks(tmp_path, monkeypatch):
         assert star.get_ydata()[0] == pytest.approx(p.d8 * 1e3)
         texts = [t.get_text() for t in ax.get_legend().get_texts()]
         assert texts == [f"design point d6 = {p.d6 * 1e3:.2f} mm, d8 = {p.d8 * 1e3:.2f} mm"]
+
+
+# --- found by the sampled mutation run (docs/testing.md) ----------------------------------
+
+def test_nonlinear_step_default_time_grid_is_the_linear_models_horizon():
+    from antistall_twin.analysis.quality import horizon, nonlinear_step
+    from antistall_twin.model import AntistallParams, linearize
+    p = AntistallParams()
+    T, y = nonlinear_step(p, n=200)
+    T_ref = np.linspace(0.0, horizon(np.linalg.eigvals(linearize(p).A)), 200)
+    assert np.array_equal(T, T_ref)
+    T2, y2 = nonlinear_step(p, T=T_ref)
+    assert np.array_equal(y, y2) and y[0] == 0.0 and np.all(np.isfinite(y))

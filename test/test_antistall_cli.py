@@ -102,3 +102,21 @@ def test_shipped_config_equals_builtin_defaults():
         data = yaml.safe_load(fh)
     assert ValveParams.from_dict(data["antistall_valve"]["ros__parameters"]) == ValveParams()
     assert data["antistall_compressor"]["ros__parameters"] == DEFAULTS
+
+
+# --- found by the sampled mutation run (docs/testing.md) ----------------------------------
+
+def test_antistall_text_report_step_table_has_its_columns_and_the_fig5_figures():
+    """The text report (`antistall analyze` without --json) is read by people: its step table
+    names each column with its unit, and the printed-sign rows show fig. 5's targets."""
+    from antistall_twin.analysis.report import analyze, format_text
+    from antistall_twin.model import AntistallParams
+    text = format_text(analyze(AntistallParams(), nonlinear=False))
+    lines = text.splitlines()
+    (i,) = [k for k, ln in enumerate(lines) if ln.strip().startswith("xi [N s/m]")]
+    assert lines[i].split() == ["xi", "[N", "s/m]", "model", "overshoot", "%", "rise", "s",
+                                "settle", "s", "aperiodic"]
+    rows = {tuple(ln.split()[:-4]): ln.split()[-4:] for ln in lines[i + 1:i + 7]}
+    assert rows[("2.632e+04", "H_p", "printed", "sign")][0] == "10.00"     # overshoot %
+    assert rows[("2.632e+04", "H_p", "printed", "sign")][2] == "1.200"     # 2 % settling [s]
+    assert rows[("9.823e+04", "H_p", "printed", "sign")][2:] == ["2.501", "True"]

@@ -459,3 +459,80 @@ def test_our_reader_reads_a_rosbags_written_bag_with_a_foreign_type(tmp_path):
     assert t[1] - t[0] == pytest.approx(0.05)
     accel = [m for tp, _t, m in bag.read_messages(path, ["/field/imu/accel"])]
     assert accel[2] == {"x": 4.0, "y": 0.5, "z": -9.81}
+
+
+# --- found by the sampled mutation run (docs/testing.md) ----------------------------------
+
+def test_read_series_of_an_empty_bag_names_no_topic(tmp_path):
+    rec = Recorder(tmp_path / "empty")
+    rec.close()
+    with pytest.raises(bag.BagError, match=r"no messages on topic '/x'.*; topics: none$"):
+        bag.read_series(tmp_path / "empty", "/x")
+
+
+def _bag(path, n=50):
+    rec = Recorder(path, chunk_size=512)
+    rec.add_topic("/x", "std_msgs/msg/Float64")
+    for i in range(n):
+        rec.write("/x", msg.Float64(data=float(i)), i * 1_000_000)
+    rec.close()
+    return path
+
+
+def test_format_info_notes_an_interrupted_recording_only(tmp_path):
+    p = _bag(tmp_path / "b")
+    complete = bag.format_info(bag.info(p))
+    assert "recording interrupted" not in complete
+    (mcap,) = list(p.glob("*.mcap"))
+    raw = mcap.read_bytes()
+    mcap.write_bytes(raw[: len(raw) // 2])          # cut short: no summary, no footer
+    (p / "metadata.yaml").unlink()
+    inf = bag.info(p)
+    assert inf["complete"] is False
+    text = bag.format_info(inf)
+    assert "recording interrupted" in text and "last complete chunk" in text
+
+
+def test_a_message_at_time_zero_is_recorded_and_read_back_with_its_type(tmp_path):
+    """A run starts at t = 0 ns: the recorder takes it (0..2**64-1), and the CDR decoder gives the
+    message's own types back (a Bool is a bool, not 0/1)."""
+    from twin_runtime.bag.cdr import deserialize, serialize
+    rec = Recorder(tmp_path / "b")
+    rec.add_topic("/flag", "std_msgs/msg/Bool")
+    rec.write("/flag", msg.Bool(data=True), np.int64(0))          # numpy times are accepted too
+    rec.write_serialized("/flag", serialize("std_msgs/msg/Bool", msg.Bool(data=False)), 50_000_000)
+    rec.close()
+    t, v = bag.read_series(tmp_path / "b", "/flag")
+    assert list(t) == [0.0, 0.05] and [bool(x) for x in v] == [True, False]
+    d = deserialize("std_msgs/msg/Bool", serialize("std_msgs/msg/Bool", msg.Bool(data=True)))
+    assert d == {"data": True} and type(d["data"]) is bool
+
+
+def test_format_info_lists_every_file_of_a_split_bag():
+    """A bag split into several files (rosbag2 --max-bag-size): each file on its own line, as
+    ``ros2 bag info`` prints them."""
+    inf = {"duration_ns": 2_000_000_000, "start_ns": 0, "end_ns": 2_000_000_000, "message_count": 3,
+           "files": ["b_0.mcap", "b_1.mcap", "b_2.mcap"], "topics": []}
+    lines = bag.format_info(inf).splitlines()
+    i = lines.index("Files:             b_0.mcap")
+    assert lines[i + 1:i + 3] == [" " * 19 + "b_1.mcap", " " * 19 + "b_2.mcap"]
+
+
+def test_an_unchunked_mcap_of_another_writer_is_read_record_by_record(tmp_path):
+    """MCAPs written without chunks (mcap Writer(use_chunking=False), as other tools may) hold
+    their Message records at the top level: the reader's record scan gives every one."""
+    from mcap.writer import Writer
+    from twin_runtime.bag.cdr import serialize
+    from twin_runtime.bag.definitions import full_text
+    path = tmp_path / "u.mcap"
+    with open(path, "wb") as f:
+        w = Writer(f, use_chunking=False)
+        w.start(profile="ros2", library="test")
+        sid = w.register_schema("std_msgs/msg/Float64", "ros2msg", full_text("std_msgs/msg/Float64").encode())
+        cid = w.register_channel("/x", "cdr", sid)
+        for k in range(3):
+            w.add_message(cid, log_time=k * 10**8, publish_time=k * 10**8, sequence=k + 1,
+                          data=serialize("std_msgs/msg/Float64", msg.Float64(data=float(k))))
+        w.finish()
+    t, v = bag.read_series(path, "/x")
+    assert list(t) == [0.0, 0.1, 0.2] and list(v) == [0.0, 1.0, 2.0]

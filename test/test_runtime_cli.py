@@ -251,3 +251,12 @@ def test_progress_bar_draws_and_clears():
     slow = ProgressBar(10**9, quiet, delay_s=3600.0)   # short runs show nothing
     slow.update(5 * 10**8)
     assert quiet.getvalue() == ""
+
+
+# --- found by the sampled mutation run (docs/testing.md) ----------------------------------
+
+def test_known_graphs_are_the_shipped_graph_files_sorted():
+    from twin_runtime.graph import known_graphs
+    names = known_graphs()
+    assert names == sorted(names)
+    assert {"aeromovel", "aeromovel_closed_loop", "antistall"} <= set(names)

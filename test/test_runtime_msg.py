@@ -79,3 +79,12 @@ def test_equality_and_repr():
     assert m.Float64(data=1.0) != m.Float64(data=2.0)
     assert m.Float64(data=1.0) != m.String(data="1.0")
     assert repr(m.Float64(data=1.0)) == "std_msgs.msg.Float64(data=1.0)"
+
+
+# --- found by the sampled mutation run (docs/testing.md) ----------------------------------
+
+def test_header_frame_id_type_error_names_the_field_and_the_value():
+    # the pure-Python class (under a sourced ROS 2, msg.Header is rosidl's own)
+    pure_header = {c.__name__: c for c in m.PURE_MESSAGE_TYPES}["Header"]
+    with pytest.raises(TypeError, match=r"Header\.frame_id must be str, not int \(5\)"):
+        pure_header(frame_id=5)

@@ -305,3 +305,24 @@ def test_publishing_after_the_context_is_shut_down_is_dropped_not_raised():
     with pytest.raises(Exception, match="context"):
         plain.publish(Float64(data=2.0))
     node.destroy_node()
+
+
+# --- found by the sampled mutation run (docs/testing.md) ----------------------------------
+
+def test_lockstep_configuration_is_read_from_the_nodes_parameter_overrides():
+    """rclpy keeps a node's launch parameters in ``_parameter_overrides`` (name -> Parameter):
+    lockstep_config_of reads role, peers, timeouts from there, and is off without them."""
+    from types import SimpleNamespace as NS
+    from twin_runtime.clock import lockstep_config_of
+    ov = {"lockstep_role": NS(value="clock"), "lockstep_peers": NS(value="a,b,,c"),
+          "lockstep_timeout_s": NS(value=2.5)}
+    cfg = lockstep_config_of(NS(_parameter_overrides=ov))
+    assert (cfg.role, cfg.peers, cfg.timeout_s, cfg.start_timeout_s) == ("clock", ["a", "b", "c"], 2.5, 5.0)
+    ov.update({"lockstep_optional": NS(value="/x,/y"), "duration_s": NS(value=12.0),
+               "lockstep_composed": NS(value=True), "lockstep_start_timeout_s": NS(value=3.0)})
+    cfg = lockstep_config_of(NS(_parameter_overrides=ov))
+    assert (cfg.optional, cfg.duration_s, cfg.composed, cfg.start_timeout_s) == \
+        (["/x", "/y"], 12.0, True, 3.0)
+    assert lockstep_config_of(NS(_parameter_overrides={"lockstep_peers": NS(value=["x"])})).peers == ["x"]
+    off = lockstep_config_of(object())
+    assert off.role == "" and not off.peers and not off.enabled
