@@ -143,6 +143,18 @@ def _decel_limits(lim):
     return lim.d_max_mps2, lim.jd_max_mps3
 
 
+def _top_speed(dist, D, lo, hi):
+    """The largest speed in [lo, hi] whose profile distance ``dist(v)`` fits in D (bisection, 100
+    halvings: to the last bit of hi), for dist increasing in v and dist(lo) <= D."""
+    for _ in range(100):
+        mid = 0.5 * (lo + hi)
+        if dist(mid) <= D:
+            lo = mid
+        else:
+            hi = mid
+    return lo
+
+
 def plan_rest_to_rest(t0_s, x0_m, target_m, limits: ProfileLimits | None = None) -> Profile:
     """Time-optimal jerk-limited rest-to-rest profile from x0_m to target_m starting at t0_s
     (accelerating within a_max/j_max, decelerating within d_max/jd_max)."""
@@ -159,17 +171,7 @@ def plan_rest_to_rest(t0_s, x0_m, target_m, limits: ProfileLimits | None = None)
     def dist(v):
         return _d_change(v, A, J) + _d_change(v, Ad, Jd)
 
-    if dist(V) <= D:
-        vp = V
-    else:
-        lo, hi = 0.0, V
-        for _ in range(100):
-            mid = 0.5 * (lo + hi)
-            if dist(mid) <= D:
-                lo = mid
-            else:
-                hi = mid
-        vp = lo
+    vp = V if dist(V) <= D else _top_speed(dist, D, 0.0, V)
     tj, ta = _t_change(vp, A, J)
     tjd, tad = _t_change(vp, Ad, Jd)
     cruise = (D - dist(vp)) / vp if vp > 0.0 else 0.0
@@ -212,17 +214,7 @@ def plan_from_state(t0_s, x0_m, v0_mps, target_m, limits: ProfileLimits | None =
     if _d_change(u0, Ad, Jd) > D and u0 <= V:     # cannot stop on the target any more
         prof = plan_stop(t0_s, x0_m, sgn * u0, 0.0, lim)
         return prof
-    if dist(V) <= D or u0 > V:
-        vp = V
-    else:
-        lo, hi = u0, V
-        for _ in range(100):
-            mid = 0.5 * (lo + hi)
-            if dist(mid) <= D:
-                lo = mid
-            else:
-                hi = mid
-        vp = lo
+    vp = V if (dist(V) <= D or u0 > V) else _top_speed(dist, D, u0, V)
     if vp < u0 and dist(vp) > D:                 # slowing to v_max already overshoots
         return plan_stop(t0_s, x0_m, sgn * u0, 0.0, lim)
     up = vp >= u0
