@@ -75,6 +75,16 @@ def finite_number(v) -> bool:
     return isinstance(v, int) and not isinstance(v, bool)
 
 
+def wheel_speeds(d):
+    """The two trucks' speeds of a wheel-speed message's data [rad/s], or None when it is not two
+    finite numbers."""
+    try:
+        ok = len(d) == 2 and all(math.isfinite(w) for w in d)
+    except TypeError:
+        ok = False
+    return (float(d[0]), float(d[1])) if ok else None
+
+
 class BrakeControllerNode:
     """Aeromovel brake controller: closed-loop station stop (air brake by Va1/Va2 with Vp1 closed, disc brakes), ABS per truck, online mass estimate."""
 
@@ -132,15 +142,11 @@ class BrakeControllerNode:
         return cb
 
     def _on_wheels(self, msg):
-        d = msg.data
-        try:
-            ok = len(d) == 2 and all(math.isfinite(w) for w in d)
-        except TypeError:
-            ok = False
-        if not ok:
-            self._warn(T.MEASURED_WHEEL_SPEEDS, f"{list(d)!r}: accepted 2 finite wheel speeds [rad/s]: ignored")
+        w = wheel_speeds(msg.data)
+        if w is None:
+            self._warn(T.MEASURED_WHEEL_SPEEDS, f"{list(msg.data)!r}: accepted 2 finite wheel speeds [rad/s]: ignored")
             return
-        self.m.wheel_speeds_radps = [float(w) for w in d]
+        self.m.wheel_speeds_radps = list(w)
 
     def _on_reference(self, msg):
         d = msg.data

@@ -6,7 +6,6 @@ MEASURED signals and publishes what it returns.
 """
 from __future__ import annotations
 
-import math
 from array import array   # Float64MultiArray data: rosidl takes an array('d') as it is
 from dataclasses import dataclass
 
@@ -23,7 +22,7 @@ from aeromovel_twin.control.propulsion import AirBrakeStandIn, CascadeParams
 from aeromovel_twin.control.trajectory import TrajectoryController, setpoint_problem
 from aeromovel_twin.control.brake import HOLD_PHASES
 from aeromovel_twin.control.trip_sequencer import BRAKE_PHASES
-from aeromovel_twin.nodes.brake_controller import finite_number
+from aeromovel_twin.nodes.brake_controller import finite_number, wheel_speeds
 from aeromovel_twin.model.params import AeromovelParams, LineParams
 from aeromovel_twin import topics as T
 
@@ -157,16 +156,13 @@ class TrajectoryControllerNode:
         return cb
 
     def _on_wheels(self, msg):
-        d = msg.data
-        try:
-            ok = len(d) == 2 and all(math.isfinite(w) for w in d)
-        except TypeError:
-            ok = False
-        if ok:
-            self._meas["wheel_speeds_radps"] = (float(d[0]), float(d[1]))
+        w = wheel_speeds(msg.data)
+        if w is not None:
+            self._meas["wheel_speeds_radps"] = w
         else:
-            self._warned.warning(T.MEASURED_WHEEL_SPEEDS, f"{T.MEASURED_WHEEL_SPEEDS}: {list(d)!r}: "
-                                 "accepted 2 finite wheel speeds [rad/s]: ignored")
+            self._warned.warning(T.MEASURED_WHEEL_SPEEDS, f"{T.MEASURED_WHEEL_SPEEDS}: "
+                                 f"{list(msg.data)!r}: accepted 2 finite wheel speeds [rad/s]: "
+                                 "ignored")
 
     def _on_mass(self, msg):
         v = msg.data
