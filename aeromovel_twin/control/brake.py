@@ -191,6 +191,8 @@ class BrakeControlParams(Section):
                              description="the air brake follows the reference deceleration this far ahead [s]")
     reference_timeout_s: float = param(0.5, 0.0, 100.0, unit="s",
                                        description="an external reference older than this is replaced by the stand-in [s]")
+    plan_from_entry: int = param(0, 0, 1, lo_open=False, integer=True, tunable=True,
+                                 description="1: the stop is planned from the MEASURED position and speed at the braking entry to the leg's target (the stand-in reference, StopReference), not flown on the trajectory's reference (a vehicle that enters the braking off that reference does not chase it) [-]")
 
     def _check(self):
         if self.decel_max_mps2 < self.decel_mps2:
@@ -399,7 +401,8 @@ class StationStopController:
     def _reference(self, m: BrakeMeasurements, dt: float):
         """(x_ref, v_ref, a_ref, a_ref at preview_s ahead) in line signs."""
         ref = m.reference
-        if ref is not None and m.reference_age_s <= self.p.reference_timeout_s and len(ref) >= 3:
+        if ref is not None and m.reference_age_s <= self.p.reference_timeout_s and len(ref) >= 3 \
+                and not self.p.plan_from_entry:
             r = [_finite(q, math.nan) for q in ref[:3]]
             if all(math.isfinite(q) for q in r):
                 prev = self._a_ref_prev if self._a_ref_prev is not None else r[2]

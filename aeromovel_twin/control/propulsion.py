@@ -46,12 +46,13 @@ from dataclasses import dataclass
 from twin_spec import ParameterError, Section, param
 
 from aeromovel_twin.model.blower import blower_flow
+from aeromovel_twin.model.chambers import head_loss_gain
 from aeromovel_twin.control.line_model import LineShape
 from aeromovel_twin.model.params import AeromovelParams
 
 __all__ = ["CascadeParams", "CascadeController", "MODES", "PROPULSION_KEYS"]
 
-MODES = ("vp1", "blower_speed")
+MODES = ("vp1", "blower_speed", "coordinated")
 #: the command keys this controller produces (keys of model.plant.Inputs)
 PROPULSION_KEYS = ("vp1", "va1", "va2", "ppu_mode", "blower_speed_radps", "brake_pressure_pa")
 
@@ -61,8 +62,8 @@ class CascadeParams(Section):
     """Gains and settings of the cascade (outer position/velocity loop, inner pressure loop)."""
 
     _name = "cascade"
-    mode: int = param(0, 0, 1, lo_open=False, integer=True,
-                      description="inner actuator: 0 = Vp1 aperture (Sobczyk), 1 = blower speed (Boulter)")
+    mode: int = param(0, 0, 2, lo_open=False, integer=True,
+                      description="inner actuator: 0 = Vp1 aperture (Sobczyk), 1 = blower speed (Boulter), 2 = both coordinated (Vp1 fast, the blower speed keeps Vp1 near coord_vp1_opening)")
     k_x_1ps2: float = param(0.1, 0.0, 100.0, lo_open=False, unit="1/s^2", tunable=True,
                             description="outer loop: position error gain [1/s^2]")
     k_v_1ps: float = param(0.6, 0.0, 100.0, lo_open=False, unit="1/s", tunable=True,
@@ -97,6 +98,16 @@ class CascadeParams(Section):
                                     description="the Vp1 positioner's nominal full-stroke time (the controller's design value, not the plant's): the inner loop acts on the chamber pressure predicted over the time the valve needs to undo its opening (0 = an ideal valve) [s]")
     valve_lag_s: float = param(0.05, 0.0, 10.0, lo_open=False, unit="s", tunable=True,
                                description="the valve positioners' nominal lag below the rate limit [s]")
+    coord_vp1_opening: float = param(0.85, 0.2, 1.0, unit="", tunable=True,
+                                     description="mode 2: the Vp1 opening the blower speed is set for (the rest is Vp1's authority; 1 = no throttling, no authority up) [-]")
+    coord_trim_radps2: float = param(10.0, 0.0, 1e3, lo_open=False, unit="rad/s^2", tunable=True,
+                                     description="mode 2: rate of the blower-speed trim per unit of Vp1 opening away from coord_vp1_opening (the model's error: pipe friction, leakage) [rad/s^2]")
+    coord_trim_max_radps: float = param(80.0, 0.0, 1e4, lo_open=False, unit="rad/s", tunable=True,
+                                        description="mode 2: limit of the blower-speed trim [rad/s]")
+    coord_preview_s: float = param(3.0, 0.0, 60.0, lo_open=False, unit="s", tunable=True,
+                                   description="mode 2: the blower speed is set for the reference this far ahead (the drive's spin-up: anticipation) [s]")
+    coord_min_speed_radps: float = param(40.0, 0.0, 1e4, lo_open=False, unit="rad/s", tunable=True,
+                                         description="mode 2: lowest blower speed while propelling [rad/s]")
     slide_slip: float = param(0.1, 0.0, 1.0, lo_open=False, unit="", tunable=True,
                               description="filtered measured wheel slip |(v - w r) / max(|v|, |w r|, 1 m/s)| above which the unpowered wheels slide: the commanded acceleration is limited (0 = off) [-]")
     slide_filter_s: float = param(0.25, 0.0, 10.0, lo_open=False, unit="s", tunable=True,
@@ -137,6 +148,8 @@ class CascadeController:
         # constants of the plant model, evaluated as in the expressions that use them
         self._m_wheels = vh.n_wheels * vh.wheel_inertia_kgm2 / vh.wheel_radius_m ** 2   # n J / r^2 [kg]
         self._k_drag = 0.5 * vh.drag_coefficient * vh.frontal_area_m2 * gs.air_density_kgpm3
+        self._hl_k = head_loss_gain(pl.chambers.friction_factor, pl.chambers.hydraulic_diameter_m,
+                                    gs.gas_constant_jpkgk, gs.temperature_k)     # (11), (13)
         self.mass_kg = self.p.nominal_mass_kg
         self._m_est = math.nan
         self._est_ok = False
@@ -157,6 +170,9 @@ class CascadeController:
         self._ddp = 0.0                 # the filtered rate of the measured dp [Pa/s]
         self._vented = False
         self._phase = None
+        self._trim = 0.0                # mode 2: the blower-speed trim [rad/s]
+        self._vp1_saturated = False     # the inner loop asked Vp1 for more than fully open
+        self._ff_prev = None            # mode 2: (t, a) of the previewed reference
         self.last = {}
 
     def set_mass(self, m_kg):
@@ -205,7 +221,11 @@ class CascadeController:
         a_fb = p.k_v_1ps * ev + p.k_x_1ps2 * (x_ref - x) + p.k_i_1ps2 * self._int
         a_cmd = a_ref + a_fb
         lim = self._slide_limit(dt)
-        if -lim < a_cmd < lim:          # integrate only while not saturated (anti-windup)
+        # integrate only while neither the command nor Vp1 is saturated in the error's
+        # direction (anti-windup: Vp1 fully open while the blower spins up cannot give more
+        # pressure; the error's sign here is that of the travel's speed deficit)
+        wants_more = ev * (1.0 if v_ref >= 0.0 else -1.0) > 0.0
+        if -lim < a_cmd < lim and not (self._vp1_saturated and wants_more):
             self._int += ev * dt
         a_cmd = min(max(a_cmd, -lim), lim)
         # the deterministic part of a_cmd, whose rate is the inner loop's feedforward: the
@@ -222,28 +242,35 @@ class CascadeController:
                 a_ff = min(max(a_ff, self._a_ff - jl * dt), self._a_ff + jl * dt)
         self._a_cmd = a_cmd
         self._a_ff = a_ff
-        vh = pl.vehicle
-        m = self.mass_kg
-        # the wheels' rotational inertia rides along (eq. (5) at rolling): n J / r^2
-        m_eff = m + self._m_wheels
-        th = math.tanh(v_ref / 0.05)
-        seal = vh.seal_coulomb_gf_n * th + vh.seal_viscous_nspm * v
-        drag = self._k_drag * v * abs(v)
+        self._t = t_s
         # the slope ahead: the chambers take ~ preview_s to build a pressure change, so the grade
         # feedforward looks that far ahead along the line (the ramp's 4 m transitions pass in
         # 0.33 s at 12 m/s)
-        grav = m * pl.gas.gravity_mps2 * self.shape.sin_phi(x + v * p.grade_preview_s)
-        curve = pl.adhesion.friction_coefficient * m * v * abs(v) * self.shape.kappa(x)
-        self._t = t_s
-        return m_eff * a_cmd + seal + drag + grav + curve, a_cmd
+        return self.force_for(a_cmd, v_ref, x, v, x + v * p.grade_preview_s), a_cmd
 
-    def step(self, t_s, phase, ref, x, v, p1al, p2al, p_dist=None):
+    def force_for(self, a, v_dir, x, v, x_grade):
+        """Eq. (1) solved for the pressure force [N] that gives the acceleration a [m/s^2] at the
+        position x [m] and speed v [m/s]: m_eff a + the seals (their Coulomb part signed by v_dir)
+        + drag + the grade at x_grade + the curve (m: the mass estimate; the wheels' rotational
+        inertia rides along, eq. (5) at rolling: n J / r^2)."""
+        pl = self.plant
+        vh = pl.vehicle
+        m = self.mass_kg
+        m_eff = m + self._m_wheels
+        seal = vh.seal_coulomb_gf_n * math.tanh(v_dir / 0.05) + vh.seal_viscous_nspm * v
+        drag = self._k_drag * v * abs(v)
+        grav = m * pl.gas.gravity_mps2 * self.shape.sin_phi(x_grade)
+        curve = pl.adhesion.friction_coefficient * m * v * abs(v) * self.shape.kappa(x)
+        return m_eff * a + seal + drag + grav + curve
+
+    def step(self, t_s, phase, ref, x, v, p1al, p2al, p_dist=None, ref_ahead=None):
         """Commands for one tick.
 
         phase: the trip phase (``*_pull`` / ``*_push`` / other: hold); ref: (x_ref, v_ref, a_ref)
         [m, m/s, m/s^2]; x, v: measured position [m] and speed [m/s]; p1al, p2al: measured
         piston-face pressures [Pa]; p_dist: measured PPU distribution pressure p_0-1 [Pa] (None:
-        the blower's static estimate). Returns a dict with PROPULSION_KEYS.
+        the blower's static estimate); ref_ahead: mode 2, the reference ``coord_preview_s``
+        ahead (None: ``ref``). Returns a dict with PROPULSION_KEYS.
         """
         p, pl = self.p, self.plant
         blower_mode = p.mode == 1
@@ -261,6 +288,9 @@ class CascadeController:
                 self._int = 0.0
                 self._t = None
                 self._a_cmd = None
+            if phase in ("gf_pull", "fg_pull"):
+                self._trim = 0.0
+                self._ff_prev = None
             self._vented = False
             self._phase = phase
         if phase not in ("gf_pull", "gf_push", "fg_pull", "fg_push"):
@@ -350,7 +380,12 @@ class CascadeController:
             else:
                 u = m_des / (k_vp * math.sqrt(_dp_floor(dp_valve)))
             cmd["vp1"] = min(max(u, 0.0), 1.0)
-            if p.blower_margin_pa > 0.0:
+            self._vp1_saturated = u > 1.0
+            if p.mode == 2:
+                cmd["blower_speed_radps"] = self._coordinated_speed(
+                    t_s, d, push, ref, ref_ahead if ref_ahead is not None else ref,
+                    L_a if not push else L_b, omega_fixed, dp, u, x, p_a if push else p_b)
+            elif p.blower_margin_pa > 0.0:
                 # blower speed scheduled on the demand: as fast as m_des needs against the rise
                 # plus a margin (Vp1 keeps the authority), never above blower_speed_radps
                 need = self._blower_speed(max(m_des, 0.0) + 2.0, dp_des, p_chamber, push,
@@ -371,6 +406,53 @@ class CascadeController:
         self.last = cmd
         return dict(cmd)
 
+    def _coordinated_speed(self, t_s, d, push, ref_now, ref_ahead, L_drive, omega_hi, dp, u_raw, x,
+                           p_vented):
+        """Mode 2 (Boulter and Sobczyk together): the blower speed at which the fan passes the flow
+        the reference ``coord_preview_s`` ahead needs with Vp1 at ``coord_vp1_opening`` (eq. (18)
+        inverted with the drops of eq. (19) at that opening), plus a trim that integrates Vp1's
+        departure from that opening (what the design model lacks: the pipes' friction, the leaks),
+        so that Vp1 regulates fast around a mostly open position instead of throttling the blower's
+        whole rise. L_drive: the length of the driving chamber [m]; dp: the measured pressure
+        difference over the pistons along the travel [Pa]; u_raw: this tick's Vp1 opening from
+        the inverted valve law before clipping to [0, 1]; x: the measured position [m];
+        p_vented: the measured pressure of the chamber on the vented side [Pa]."""
+        p, pl = self.p, self.plant
+        dt = 0.0 if self._ff_prev is None else max(t_s - self._ff_prev, 0.0)
+        self._ff_prev = t_s
+        # the speed for the reference now and for the one coord_preview_s ahead, the higher: the
+        # drive spins up before a demand (a ramp, the PPU inversion) and holds it through it
+        omega = max(self._ff_speed(r, d, push, L_drive, dp, x, p_vented) for r in (ref_now, ref_ahead))
+        target = omega + self._trim
+        # the trim integrates Vp1's wanted opening (unclipped: how far beyond fully open the
+        # inner loop asks, up to 2) away from coord_vp1_opening
+        di = p.coord_trim_radps2 * (min(u_raw, 2.0) - p.coord_vp1_opening) * dt
+        if not ((target >= omega_hi and di > 0.0) or (target <= p.coord_min_speed_radps and di < 0.0)):
+            self._trim = min(max(self._trim + di, -p.coord_trim_max_radps), p.coord_trim_max_radps)
+        return min(max(omega + self._trim, min(p.coord_min_speed_radps, omega_hi)), omega_hi)
+
+    def _ff_speed(self, ref, d, push, L_drive, dp, x, p_vented):
+        """Mode 2's feedforward: the blower speed that passes the flow the reference state
+        ``ref`` = (x, v, a) needs with Vp1 at ``coord_vp1_opening`` [rad/s]."""
+        p, pl = self.p, self.plant
+        xa, va, aa = (float(q) for q in ref[:3])
+        A_al = pl.vehicle.piston_area_m2
+        A = pl.chambers.pipe_area_m2
+        dp_ff = max(d * self.force_for(aa, va, xa, va, xa) / A_al, 0.0)
+        # the pressure at the PPU junction's port of the driving chamber: the measured pressure of
+        # the vented chamber (its pipe's head loss to its atmospheric valve) + dp_ff, and the
+        # head loss (11)/(13) of the air moving between the piston and the junction
+        loss = self._hl_k * abs(x - pl.line.ppu_m) * va * va
+        p_ch = p_vented + dp_ff if push else p_vented - dp_ff
+        p_ch *= (1.0 + loss) if push else (1.0 - loss)
+        # eq. (12)/(14): the sweep of the driving chamber plus the rate that takes its pressure
+        # difference from the measured dp to the previewed one within the preview
+        r_ff = max(dp_ff - dp, 0.0) / max(p.coord_preview_s, 0.5)
+        m_ff = (A * L_drive * r_ff + self.k * p_ch * A * max(d * va, 0.0)) / self.RkT
+        omega = self._blower_speed(m_ff, dp_ff, p_ch, push, vp_open=p.coord_vp1_opening)
+        self.coord_diag = (omega, self._trim, m_ff, dp_ff, p_ch - self.patm)
+        return omega
+
     def _idle(self, phase, omega):
         c = {"vp1": 0.0, "va1": 1.0, "va2": 0.0, "ppu_mode": "pull",
              "blower_speed_radps": omega, "brake_pressure_pa": self.p.hold_pressure_pa}
@@ -378,12 +460,13 @@ class CascadeController:
             c.update(va1=0.0, va2=1.0)
         return c
 
-    def _blower_speed(self, m_des, dp_des, p_chamber, push, extra_pa=0.0):
+    def _blower_speed(self, m_des, dp_des, p_chamber, push, extra_pa=0.0, vp_open=1.0):
         """Eq. (18) inverted: the blower speed that passes m_des against the rise it sees."""
         pl = self.plant
         bl, va = pl.blower, pl.valves
-        # drops of Vp1 (fully open) and of two PPU valves at m_des, eq. (19): dp = (m/K)^2
-        drops = (m_des / va.vp_k_qm) ** 2 + 2.0 * (m_des / va.ppu_k_qm) ** 2
+        # drops of Vp1 (at the opening vp_open) and of two PPU valves at m_des, eq. (19):
+        # dp = (m / (K u))^2
+        drops = (m_des / (va.vp_k_qm * vp_open)) ** 2 + 2.0 * (m_des / va.ppu_k_qm) ** 2
         rise = max(abs(p_chamber - self.patm), abs(dp_des), 0.0) + drops + extra_pa
         rho = (self.patm + (rise if push else 0.0)) / self.RT
         lo, hi = 0.0, bl.omega_max_radps

@@ -166,8 +166,11 @@ class TrajectoryController:
             vented = (False, False)
         self.cascade.patm = self.ambient.update(t, vented, v, (meas["p1al_pa"], meas["p2al_pa"]))
         self.cascade.set_slip(self.wheel_slip(v, meas.get("wheel_speeds_radps")))
+        ahead = None
+        if self.profile is not None and self.cascade.p.mode == 2:
+            ahead = self.profile.sample(self._tau + self.cascade.p.coord_preview_s)[:3]
         cmd = self.cascade.step(t, phase, (xr, vr, ar), x, v, meas["p1al_pa"], meas["p2al_pa"],
-                                meas.get("ppu_distribution_pa"))
+                                meas.get("ppu_distribution_pa"), ahead)
         if phase in PROPEL_PHASES:
             self._last_ppu = cmd["ppu_mode"]
             self._last_blower = cmd["blower_speed_radps"]
