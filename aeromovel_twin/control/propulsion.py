@@ -98,13 +98,13 @@ class CascadeParams(Section):
                                     description="the Vp1 positioner's nominal full-stroke time (the controller's design value, not the plant's): the inner loop acts on the chamber pressure predicted over the time the valve needs to undo its opening (0 = an ideal valve) [s]")
     valve_lag_s: float = param(0.05, 0.0, 10.0, lo_open=False, unit="s", tunable=True,
                                description="the valve positioners' nominal lag below the rate limit [s]")
-    coord_vp1_opening: float = param(0.85, 0.2, 1.0, unit="", tunable=True,
+    coord_vp1_opening: float = param(0.9, 0.2, 1.0, unit="", tunable=True,
                                      description="mode 2: the Vp1 opening the blower speed is set for (the rest is Vp1's authority; 1 = no throttling, no authority up) [-]")
-    coord_trim_radps2: float = param(10.0, 0.0, 1e3, lo_open=False, unit="rad/s^2", tunable=True,
+    coord_trim_radps2: float = param(1.0, 0.0, 1e3, lo_open=False, unit="rad/s^2", tunable=True,
                                      description="mode 2: rate of the blower-speed trim per unit of Vp1 opening away from coord_vp1_opening (the model's error: pipe friction, leakage) [rad/s^2]")
     coord_trim_max_radps: float = param(80.0, 0.0, 1e4, lo_open=False, unit="rad/s", tunable=True,
                                         description="mode 2: limit of the blower-speed trim [rad/s]")
-    coord_preview_s: float = param(3.0, 0.0, 60.0, lo_open=False, unit="s", tunable=True,
+    coord_preview_s: float = param(1.5, 0.0, 60.0, lo_open=False, unit="s", tunable=True,
                                    description="mode 2: the blower speed is set for the reference this far ahead (the drive's spin-up: anticipation) [s]")
     coord_min_speed_radps: float = param(40.0, 0.0, 1e4, lo_open=False, unit="rad/s", tunable=True,
                                          description="mode 2: lowest blower speed while propelling [rad/s]")
@@ -450,7 +450,6 @@ class CascadeController:
         r_ff = max(dp_ff - dp, 0.0) / max(p.coord_preview_s, 0.5)
         m_ff = (A * L_drive * r_ff + self.k * p_ch * A * max(d * va, 0.0)) / self.RkT
         omega = self._blower_speed(m_ff, dp_ff, p_ch, push, vp_open=p.coord_vp1_opening)
-        self.coord_diag = (omega, self._trim, m_ff, dp_ff, p_ch - self.patm)
         return omega
 
     def _idle(self, phase, omega):
