@@ -386,8 +386,7 @@ class StationStopController:
         if not math.isfinite(self.target_m):
             dist = StopReference.stopping_distance(max(u0, 1e-3), p.decel_mps2, p.jerk_mps3)
             self.target_m = x + s * dist
-        self.standin = StopReference(u0, s * (self.target_m - x), p.decel_mps2, p.jerk_mps3,
-                                     p.decel_max_mps2)
+        self.standin = self._stop_plan(u0, s * (self.target_m - x))
         self._t_entry = m.t_s
         self._x0 = x
         self.x_est = x
@@ -398,8 +397,20 @@ class StationStopController:
         self._B = None            # rate-limited braking force [N] and air target [Pa]: set from the
         self._dp = None           # measured air force at the first braking tick
 
-    def _reference(self, m: BrakeMeasurements, dt: float):
-        """(x_ref, v_ref, a_ref, a_ref at preview_s ahead) in line signs."""
+    def _stop_plan(self, u0, dist):
+        """The stand-in stop from u0 [m/s] over dist [m]: with ``plan_from_entry`` a coast first
+        (propulsion off, at u0) where the stop at decel_mps2 needs less than dist, else the
+        deceleration in [0.15, decel_max_mps2] that ends at dist."""
+        p = self.p
+        lo = p.decel_mps2 if p.plan_from_entry else 0.15
+        return StopReference(u0, dist, p.decel_mps2, p.jerk_mps3, p.decel_max_mps2, lo)
+
+    def _reference(self, m: BrakeMeasurements, dt: float, x=None, u=None):
+        """(x_ref, v_ref, a_ref, a_ref at preview_s ahead) in line signs. x, u: the position [m]
+        and the speed along the travel [m/s] the loop uses: with ``plan_from_entry``, while the
+        stop plan still coasts it is re-planned from them every tick (the vehicle slows by its
+        running resistance: the braking begins where its curve from the MEASURED state meets
+        the station)."""
         ref = m.reference
         if ref is not None and m.reference_age_s <= self.p.reference_timeout_s and len(ref) >= 3 \
                 and not self.p.plan_from_entry:
@@ -425,6 +436,10 @@ class StationStopController:
                 return r[0], r[1], r[2], ahead
         s = self.direction
         tau = m.t_s - self._t_entry
+        if self.p.plan_from_entry and x is not None and tau < self.standin.cruise_s \
+                and math.isfinite(self.target_m):
+            self.standin = self._stop_plan(max(u, 0.0), max(s * (self.target_m - x), 0.0))
+            self._t_entry, self._x0, tau = m.t_s, x, 0.0
         dist, u, d = self.standin.at(tau)
         d_ahead = self.standin.at(tau + self.p.preview_s)[2]
         return self._x0 + s * dist, s * u, -s * d, -s * d_ahead
@@ -527,7 +542,7 @@ class StationStopController:
         x = self.x_est
         u = s * v                                   # speed along the travel
         # ---- reference and the PID on distance-to-go / speed (gains scheduled on m_hat)
-        x_ref, v_ref, a_ref, a_ahead = self._reference(m, dt)
+        x_ref, v_ref, a_ref, a_ahead = self._reference(m, dt, x, u)
         e_x = s * (x_ref - x)
         e_v = s * v_ref - u
         d_ref = -s * a_ref

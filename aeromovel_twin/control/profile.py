@@ -7,7 +7,9 @@ jerk j the motion is the exact cubic
 
 so x, v and a are continuous and |jerk| <= j_max everywhere. Each piece carries a segment label
 (the contract's ``segment`` of ``/aeromovel/trajectory/reference``): 0 accelerate, 1 cruise,
-2 decelerate (to the target, ending at v = 0 on target_m), 3 hold (at rest on target_m, after the
+2 decelerate (to the target, ending at v = 0 on target_m; with ``coast_m`` > 0 it begins with a
+coast at the cruise speed over the last coast_m of the cruise: the hand-over to the brake
+controller, which coasts until its braking curve is met), 3 hold (at rest on target_m, after the
 profile's end).
 
 ``plan_rest_to_rest(x0, target, limits)``: the time-optimal symmetric S-curve (jerk-limited
@@ -61,6 +63,8 @@ class ProfileLimits(Section):
                               description="deceleration limit of the station approach (segment 2) [m/s^2], <= a_max_mps2; a change applies from the next leg planned")
     jd_max_mps3: float = param(1.0, 0.0, 20.0, unit="m/s^3", tunable=True,
                                description="jerk limit of the station approach (segment 2) [m/s^3], <= j_max_mps3; a change applies from the next leg planned")
+    coast_m: float = param(0.0, 0.0, 1000.0, lo_open=False, unit="m", tunable=True,
+                           description="the last this much of the cruise is a coast, labelled segment 2 (the station approach: the sequencer hands over to the brake controller there, which coasts, propulsion off, until its braking curve from the measured state is met); the reference holds the cruise speed through it (0 = no coast; a change applies from the next leg planned) [m]")
 
     def _check(self):
         if self.d_max_mps2 > self.a_max_mps2:
@@ -155,6 +159,16 @@ def _top_speed(dist, D, lo, hi):
     return lo
 
 
+def _coast(cruise_s, vp, lim):
+    """(cruise, coast) durations [s]: the last ``coast_m`` of the cruise at vp [m/s] (at most all
+    of it) is the coast."""
+    cruise_s = max(cruise_s, 0.0)
+    if lim.coast_m <= 0.0 or vp <= 0.0:
+        return cruise_s, 0.0
+    coast = min(lim.coast_m / vp, cruise_s)
+    return cruise_s - coast, coast
+
+
 def plan_rest_to_rest(t0_s, x0_m, target_m, limits: ProfileLimits | None = None) -> Profile:
     """Time-optimal jerk-limited rest-to-rest profile from x0_m to target_m starting at t0_s
     (accelerating within a_max/j_max, decelerating within d_max/jd_max)."""
@@ -175,10 +189,11 @@ def plan_rest_to_rest(t0_s, x0_m, target_m, limits: ProfileLimits | None = None)
     tj, ta = _t_change(vp, A, J)
     tjd, tad = _t_change(vp, Ad, Jd)
     cruise = (D - dist(vp)) / vp if vp > 0.0 else 0.0
+    cruise, coast = _coast(cruise, vp, lim)
     s = sgn * J
     sd = sgn * Jd
     pieces = [(tj, s, ACCELERATE), (ta, 0.0, ACCELERATE), (tj, -s, ACCELERATE),
-              (max(cruise, 0.0), 0.0, CRUISE),
+              (cruise, 0.0, CRUISE), (coast, 0.0, DECELERATE),
               (tjd, -sd, DECELERATE), (tad, 0.0, DECELERATE), (tjd, sd, DECELERATE)]
     return Profile(t0_s, x0_m, 0.0, 0.0, pieces, target_m)
 
@@ -223,8 +238,10 @@ def plan_from_state(t0_s, x0_m, v0_mps, target_m, limits: ProfileLimits | None =
     s0 = sgn * (J if up else -Jd)
     tjd, tad = _t_change(vp, Ad, Jd)
     cruise = (D - dist(vp)) / vp if vp > 0.0 else 0.0
+    cruise, coast = _coast(cruise, vp, lim)
     sd = sgn * Jd
-    pieces = [(tj, s0, seg0), (ta, 0.0, seg0), (tj, -s0, seg0), (max(cruise, 0.0), 0.0, CRUISE),
+    pieces = [(tj, s0, seg0), (ta, 0.0, seg0), (tj, -s0, seg0), (cruise, 0.0, CRUISE),
+              (coast, 0.0, DECELERATE),
               (tjd, -sd, DECELERATE), (tad, 0.0, DECELERATE), (tjd, sd, DECELERATE)]
     return Profile(t0_s, x0_m, sgn * u0, 0.0, pieces, target_m)
 
