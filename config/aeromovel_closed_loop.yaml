@@ -41,7 +41,7 @@ aeromovel_trajectory_controller:
     republish_period_s: 0.25       # on change, and all again every 0.25 s (< the plant's command_timeout_s 0.5)
     air_brake_stand_in: 0          # 1: the trajectory controller also brakes (a graph without the brake controller)
     profile:
-      v_max_mps: 13.0              # the coordinated mode's leg (70.9 s loaded) within the 72 s target
+      v_max_mps: 12.5              # the coordinated mode's loaded leg 71.85 s (target <= 72 s; 12: 73.45 s)
       a_max_mps2: 1.0
       j_max_mps3: 1.0
       d_max_mps2: 0.7              # the station approach, flown by the brake controller
@@ -49,7 +49,7 @@ aeromovel_trajectory_controller:
     cascade:
       # 0: Vp1 aperture (Sobczyk et al.), 1: blower speed (Boulter), 2: both coordinated: the
       # blower speed set for the reference (now and coord_preview_s ahead) with Vp1 at
-      # coord_vp1_opening, Vp1 regulating fast around it (2.77 kWh per loaded round trip; mode 0,
+      # coord_vp1_opening, Vp1 regulating fast around it (2.86 kWh per loaded round trip; mode 0,
       # the blower at a fixed 180 rad/s and Vp1 throttling: 8.2 kWh; docs/control.md, "Energy")
       mode: 2
       coord_vp1_opening: 0.9
@@ -57,6 +57,7 @@ aeromovel_trajectory_controller:
       coord_trim_max_radps: 80.0
       coord_preview_s: 1.5
       coord_min_speed_radps: 40.0
+      va_stroke_time_s: 1.0          # the valve ahead opens this much before the cushion ahead reaches p_atm (PPU inversion dip)
       k_x_1ps2: 0.1
       k_v_1ps: 0.6
       k_i_1ps2: 0.15

@@ -96,6 +96,8 @@ class CascadeParams(Section):
                               description="valve positioner resolution: smaller changes of an opening are not commanded [-]")
     vp_stroke_time_s: float = param(0.5, 0.0, 30.0, lo_open=False, unit="s", tunable=True,
                                     description="the Vp1 positioner's nominal full-stroke time (the controller's design value, not the plant's): the inner loop acts on the chamber pressure predicted over the time the valve needs to undo its opening (0 = an ideal valve) [s]")
+    va_stroke_time_s: float = param(0.0, 0.0, 30.0, lo_open=False, unit="s", tunable=True,
+                                    description="the atmospheric valves' nominal full-stroke time (the controller's design value): after the PPU inversion the valve ahead is opened this much before the pressure ahead is predicted to reach p_atm - vent_margin_pa (0 = when it does) [s]")
     valve_lag_s: float = param(0.05, 0.0, 10.0, lo_open=False, unit="s", tunable=True,
                                description="the valve positioners' nominal lag below the rate limit [s]")
     coord_vp1_opening: float = param(0.9, 0.2, 1.0, unit="", tunable=True,
@@ -169,6 +171,7 @@ class CascadeController:
         self._dp_prev = None            # (t, measured dp) of the previous tick
         self._ddp = 0.0                 # the filtered rate of the measured dp [Pa/s]
         self._vented = False
+        self._pa_prev = None            # (t, measured pressure ahead) while pushing
         self._phase = None
         self._trim = 0.0                # mode 2: the blower-speed trim [rad/s]
         self._vp1_saturated = False     # the inner loop asked Vp1 for more than fully open
@@ -292,6 +295,7 @@ class CascadeController:
                 self._trim = 0.0
                 self._ff_prev = None
             self._vented = False
+            self._pa_prev = None
             self._phase = phase
         if phase not in ("gf_pull", "gf_push", "fg_pull", "fg_push"):
             self._t = None
@@ -348,7 +352,15 @@ class CascadeController:
             # eq. (12)/(14) for the chamber behind (it grows at A s): inflow that gives d p_b/dt = r
             m_des = (A * L_b * r + self.k * p_b * A * s) / self.RkT
             dp_valve = (p_dist if p_dist is not None else p_b + 5000.0) - p_b
-            if not self._vented and p_a >= self.patm - p.vent_margin_pa:
+            # the valve ahead opens once the pressure ahead reaches p_atm - vent_margin_pa, or
+            # earlier by its stroke: when the rate of the pressure ahead (the vehicle compresses
+            # the chamber it moves into) brings it there within va_stroke_time_s
+            rate_a = 0.0
+            if self._pa_prev is not None and t_s > self._pa_prev[0]:
+                rate_a = (p_a - self._pa_prev[1]) / (t_s - self._pa_prev[0])
+            self._pa_prev = (t_s, p_a)
+            if not self._vented and p_a + max(rate_a, 0.0) * p.va_stroke_time_s \
+                    >= self.patm - p.vent_margin_pa:
                 self._vented = True
             cmd[va_ahead] = 1.0 if self._vented else 0.0
             p_chamber = p_b
@@ -375,8 +387,13 @@ class CascadeController:
         else:
             # valve law (19) inverted: u = m / (K_qm sqrt(|dp|))
             k_vp = pl.valves.vp_k_qm
-            if m_des <= 0.0 or dp_valve <= 0.0:   # (no flow the right way through Vp1 yet)
+            if m_des <= 0.0:
                 u = 0.0
+            elif dp_valve <= 0.0:
+                # no flow the right way through Vp1 yet: in mode 2 right after the PPU inversion
+                # (the PPU valves still stroking, the blower turning to push) Vp1 waits at its
+                # opening rather than stroking shut and back open; else shut
+                u = (self.last or {}).get("vp1", 0.0) if p.mode == 2 and push else 0.0
             else:
                 u = m_des / (k_vp * math.sqrt(_dp_floor(dp_valve)))
             cmd["vp1"] = min(max(u, 0.0), 1.0)
