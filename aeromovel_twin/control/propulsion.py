@@ -401,7 +401,7 @@ class CascadeController:
             if p.mode == 2:
                 cmd["blower_speed_radps"] = self._coordinated_speed(
                     t_s, d, push, ref, ref_ahead if ref_ahead is not None else ref, omega_fixed,
-                    u, x, ((L_b, p_b), (L_a, p_a)))
+                    u, x, ((L_b, p_b), (L_a, p_a)), dp)
             elif p.blower_margin_pa > 0.0:
                 # blower speed scheduled on the demand: as fast as m_des needs against the rise
                 # plus a margin (Vp1 keeps the authority), never above blower_speed_radps
@@ -423,7 +423,7 @@ class CascadeController:
         self.last = cmd
         return dict(cmd)
 
-    def _coordinated_speed(self, t_s, d, push, ref_now, ref_ahead, omega_hi, u_raw, x, chambers):
+    def _coordinated_speed(self, t_s, d, push, ref_now, ref_ahead, omega_hi, u_raw, x, chambers, dp):
         """Mode 2 (Boulter and Sobczyk together): the blower speed at which the fan passes the flow
         the reference needs with Vp1 at ``coord_vp1_opening`` (eq. (18) inverted with the drops of
         eq. (19) at that opening), the higher of the speeds for the reference now and
@@ -433,19 +433,27 @@ class CascadeController:
         around a mostly open position instead of throttling the blower's whole rise.
         u_raw: this tick's Vp1 opening from the inverted valve law before clipping to [0, 1];
         x: the measured position [m]; chambers: ((L_b, p_b), (L_a, p_a)), the lengths [m] and
-        measured pressures [Pa] of the chambers behind and ahead of the piston."""
+        measured pressures [Pa] of the chambers behind and ahead of the piston; dp: the measured
+        pressure difference over the pistons along the travel [Pa]."""
         p = self.p
         dt = 0.0 if self._ff_prev is None else max(t_s - self._ff_prev, 0.0)
         self._ff_prev = t_s
         ppu = self.plant.line.ppu_m
-        if (not push and d * (float(ref_ahead[0]) - ppu) > 0.0) or \
+        if (not push and d * (x - ppu) > -2.0 * abs(float(ref_now[1])) * p.coord_preview_s) or \
                 (push and d * (x - ppu) < 2.0 * abs(float(ref_now[1])) * p.coord_preview_s):
-            # the PPU inversion, from coord_preview_s before the junction to 2 coord_preview_s
+            # the PPU inversion, from 2 coord_preview_s before the junction to 2 coord_preview_s
             # after it: the blower at full speed (the chamber behind fills against the air
             # cushion ahead, whose valve opens only once its vacuum is gone: the speed dip)
             return omega_hi
-        omega = max(self._ff_speed(ref_now, d, push, x, chambers),
-                    self._ff_speed(ref_ahead, d, push, x, chambers))
+        # the rate of the driving chamber's pressure difference over the preview: from the
+        # reference's, or from the measured dp where that is further below the previewed one
+        # (the departure: the chamber ahead still evacuating); not while the slide limiter acts
+        # (it holds the acceleration below the reference's)
+        dp_now, dp_ahead = (self._dp_ff(r, d) for r in (ref_now, ref_ahead))
+        lag = dp_now if (self.sliding or self.slide_cap < p.a_cmd_max_mps2) else min(dp_now, dp)
+        r_ff = max(dp_ahead - lag, 0.0) / max(p.coord_preview_s, 0.5)
+        omega = max(self._ff_speed(ref_now, dp_now, r_ff, d, push, x, chambers),
+                    self._ff_speed(ref_ahead, dp_ahead, r_ff, d, push, x, chambers))
         target = omega + self._trim
         # the trim integrates Vp1's wanted opening (unclipped: how far beyond fully open the
         # inner loop asks, up to 2) away from coord_vp1_opening
@@ -454,32 +462,27 @@ class CascadeController:
             self._trim = min(max(self._trim + di, -p.coord_trim_max_radps), p.coord_trim_max_radps)
         return min(max(omega + self._trim, min(p.coord_min_speed_radps, omega_hi)), omega_hi)
 
-    def _ff_speed(self, ref, d, push, x, chambers):
-        """Mode 2's feedforward for the reference state ``ref`` = (x, v, a): the blower speed
-        [rad/s] that passes the flow it needs with Vp1 at ``coord_vp1_opening``. A reference past
-        the PPU junction while pulling is taken as pushing (the sequencer inverts there): the
-        chamber behind, vented now, is the one to fill."""
-        p, pl = self.p, self.plant
+    def _dp_ff(self, ref, d):
+        """The pressure difference over the pistons along the travel [Pa] that eq. (1) needs for
+        the reference state ``ref`` = (x, v, a) (>= 0: the propulsion does not brake)."""
         xa, va, aa = (float(q) for q in ref[:3])
+        return max(d * self.force_for(aa, va, xa, va, xa) / self.plant.vehicle.piston_area_m2, 0.0)
+
+    def _ff_speed(self, ref, dp_ff, r_ff, d, push, x, chambers):
+        """Mode 2's feedforward for the reference state ``ref`` = (x, v, a) that needs dp_ff [Pa]
+        over the pistons, changing at r_ff [Pa/s]: the blower speed [rad/s] that passes the flow
+        it needs with Vp1 at ``coord_vp1_opening``."""
+        p, pl = self.p, self.plant
+        va = float(ref[1])
         (L_b, p_b), (L_a, p_a) = chambers
-        if not push and d * (xa - pl.line.ppu_m) > 0.0 and d * (x - pl.line.ppu_m) < 0.0:
-            push, p_vented, p_drive, L_drive = True, self.patm, p_b, L_b
-        elif push:
-            p_vented, p_drive, L_drive = p_a, p_b, L_b
-        else:
-            p_vented, p_drive, L_drive = p_b, p_a, L_a
-        A_al = pl.vehicle.piston_area_m2
+        p_vented, L_drive = (p_a, L_b) if push else (p_b, L_a)
         A = pl.chambers.pipe_area_m2
-        dp_ff = max(d * self.force_for(aa, va, xa, va, xa) / A_al, 0.0)
         # the pressure at the PPU junction's port of the driving chamber: the vented chamber's
         # (its pipe's head loss to its atmospheric valve) + dp_ff, and the head loss (11)/(13) of
         # the air moving between the piston and the junction
         loss = self._hl_k * abs(x - pl.line.ppu_m) * va * va
         p_ch = (p_vented + dp_ff) * (1.0 + loss) if push else (p_vented - dp_ff) * (1.0 - loss)
-        # eq. (12)/(14): the sweep of the driving chamber plus the rate that takes its pressure
-        # from the measured one to p_ch within the preview
-        r_ff = max(abs(p_ch - p_drive), 0.0) / max(p.coord_preview_s, 0.5) \
-            if (p_ch - p_drive) * (1.0 if push else -1.0) > 0.0 else 0.0
+        # eq. (12)/(14): the sweep of the driving chamber plus its pressure's rate of change
         m_ff = (A * L_drive * r_ff + self.k * p_ch * A * max(d * va, 0.0)) / self.RkT
         return self._blower_speed(m_ff, dp_ff, p_ch, push, vp_open=p.coord_vp1_opening)
 
