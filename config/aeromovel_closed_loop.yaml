@@ -41,15 +41,16 @@ aeromovel_trajectory_controller:
     republish_period_s: 0.25       # on change, and all again every 0.25 s (< the plant's command_timeout_s 0.5)
     air_brake_stand_in: 0          # 1: the trajectory controller also brakes (a graph without the brake controller)
     profile:
-      v_max_mps: 12.5              # the coordinated mode's loaded leg 71.85 s (target <= 72 s; 12: 73.45 s)
+      v_max_mps: 12.5              # the coordinated mode's loaded leg 71.7 s (target <= 72 s; 12: 73.2 s)
       a_max_mps2: 1.0
       j_max_mps3: 1.0
       d_max_mps2: 0.7              # the station approach, flown by the brake controller
       jd_max_mps3: 0.7
+      approach_from_state: 1       # the reference re-planned from the measured state at the hand-over (as the brake flies it)
     cascade:
       # 0: Vp1 aperture (Sobczyk et al.), 1: blower speed (Boulter), 2: both coordinated: the
       # blower speed set for the reference (now and coord_preview_s ahead) with Vp1 at
-      # coord_vp1_opening, Vp1 regulating fast around it (2.86 kWh per loaded round trip; mode 0,
+      # coord_vp1_opening, Vp1 regulating fast around it (2.96 kWh per loaded round trip; mode 0,
       # the blower at a fixed 180 rad/s and Vp1 throttling: 8.2 kWh; docs/control.md, "Energy")
       mode: 2
       coord_vp1_opening: 0.9
@@ -66,7 +67,7 @@ aeromovel_trajectory_controller:
       grade_preview_s: 0.6            # the valves' lag: 0.5 gave |jerk| 1.03 at the ramp (loaded, FG)
       k_p_1ps: 4.0
       nominal_mass_kg: 5620.0
-      mass_estimate_after_mps: 2.0
+      mass_estimate_after_mps: 1.5   # the departure of the loaded vehicle on the nominal (empty) mass ends earlier: its leg 72.8 -> 71.7 s
       blower_speed_radps: 180.0
       vent_margin_pa: 50.0
       vent_deadband_kgps: 0.3
@@ -95,3 +96,4 @@ aeromovel_brake_controller:
       # on the trajectory's reference: a vehicle that enters the braking behind that reference
       # (the coordinated blower's cruise) chased it and stopped 0.15-0.21 m short
       plan_from_entry: 1
+      jerk_mps3: 0.7                # the planned stop's jerk: the profile's jd_max_mps3

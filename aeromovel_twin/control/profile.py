@@ -39,7 +39,7 @@ from dataclasses import dataclass
 
 from twin_spec import ParameterError, Section, param
 
-__all__ = ["ProfileLimits", "Profile", "plan_rest_to_rest", "plan_from_state", "plan_stop",
+__all__ = ["ProfileLimits", "Profile", "plan_rest_to_rest", "plan_from_state", "plan_stop", "plan_approach",
            "ACCELERATE", "CRUISE", "DECELERATE", "HOLD"]
 
 ACCELERATE, CRUISE, DECELERATE, HOLD = 0, 1, 2, 3
@@ -63,6 +63,8 @@ class ProfileLimits(Section):
                               description="deceleration limit of the station approach (segment 2) [m/s^2], <= a_max_mps2; a change applies from the next leg planned")
     jd_max_mps3: float = param(1.0, 0.0, 20.0, unit="m/s^3", tunable=True,
                                description="jerk limit of the station approach (segment 2) [m/s^3], <= j_max_mps3; a change applies from the next leg planned")
+    approach_from_state: int = param(0, 0, 1, lo_open=False, integer=True, tunable=True,
+                                     description="1: at the hand-over to the brake controller (the braking phase) the approach is re-planned from the MEASURED state, coasting while the stop at d_max_mps2 needs less than the distance left (``plan_approach``: the stop the brake controller's brake_control.plan_from_entry flies) [-]")
     coast_m: float = param(0.0, 0.0, 1000.0, lo_open=False, unit="m", tunable=True,
                            description="the last this much of the cruise is a coast, labelled segment 2 (the station approach: the sequencer hands over to the brake controller there, which coasts, propulsion off, until its braking curve from the measured state is met); the reference holds the cruise speed through it (0 = no coast; a change applies from the next leg planned) [m]")
 
@@ -282,3 +284,26 @@ def plan_stop(t0_s, x0_m, v0_mps, a0_mps2=0.0, limits: ProfileLimits | None = No
     prof = Profile(t0_s, x0_m, sgn * v0, sgn * a0, pieces, 0.0)
     prof.target_m = prof.end_m
     return prof
+
+
+def plan_approach(t0_s, x0_m, v0_mps, target_m, limits: ProfileLimits | None = None) -> Profile:
+    """The station approach from the measured state (x0, v0) to rest on target_m (all pieces
+    DECELERATE): ``control.brake.stop_plan`` along the travel with the approach's limits (d_max,
+    jd_max; up to a_max where d_max stops past the target), coasting at v0 first while the stop
+    at d_max needs less than the distance left: the plan the brake controller flies with
+    ``plan_from_entry`` (re-planned every tick while it coasts)."""
+    from aeromovel_twin.control.brake import stop_plan
+
+    lim = limits if limits is not None else ProfileLimits()
+    _check_limits(lim)
+    Ad, Jd = _decel_limits(lim)
+    sgn = 1.0 if target_m >= x0_m else -1.0
+    u0 = max(sgn * float(v0_mps), 0.0)
+    D = abs(float(target_m) - float(x0_m))
+    if u0 <= 0.0 or Jd <= 0.0:
+        return Profile(t0_s, target_m, 0.0, 0.0, [], target_m)
+    u0, a, t1, t2, coast = stop_plan(u0, D, Ad, Jd, lim.a_max_mps2, Ad)
+    j = sgn * Jd
+    pieces = [(coast, 0.0, DECELERATE), (t1, -j, DECELERATE), (t2, 0.0, DECELERATE),
+              (t1, j, DECELERATE)]
+    return Profile(t0_s, x0_m, sgn * u0, 0.0, pieces, target_m)

@@ -104,6 +104,8 @@ class CascadeParams(Section):
                                      description="mode 2: the Vp1 opening the blower speed is set for (the rest is Vp1's authority; 1 = no throttling, no authority up) [-]")
     coord_trim_radps2: float = param(1.0, 0.0, 1e3, lo_open=False, unit="rad/s^2", tunable=True,
                                      description="mode 2: rate of the blower-speed trim per unit of Vp1 opening away from coord_vp1_opening (the model's error: pipe friction, leakage) [rad/s^2]")
+    coord_trim_filter_s: float = param(1.0, 0.0, 100.0, lo_open=False, unit="s", tunable=True,
+                                       description="mode 2: time constant of the low-pass on the wanted Vp1 opening the trim integrates (0 = none) [s]")
     coord_trim_max_radps: float = param(80.0, 0.0, 1e4, lo_open=False, unit="rad/s", tunable=True,
                                         description="mode 2: limit of the blower-speed trim [rad/s]")
     coord_preview_s: float = param(1.5, 0.0, 60.0, lo_open=False, unit="s", tunable=True,
@@ -175,7 +177,8 @@ class CascadeController:
         self._phase = None
         self._trim = 0.0                # mode 2: the blower-speed trim [rad/s]
         self._vp1_saturated = False     # the inner loop asked Vp1 for more than fully open
-        self._ff_prev = None            # mode 2: (t, a) of the previewed reference
+        self._ff_prev = None            # mode 2: the time of the last tick
+        self._u_f = None                # mode 2: the low-passed wanted Vp1 opening
         self.last = {}
 
     def set_mass(self, m_kg):
@@ -294,6 +297,7 @@ class CascadeController:
             if phase in ("gf_pull", "fg_pull"):
                 self._trim = 0.0
                 self._ff_prev = None
+                self._u_f = None
             self._vented = False
             self._pa_prev = None
             self._phase = phase
@@ -456,8 +460,13 @@ class CascadeController:
                     self._ff_speed(ref_ahead, dp_ahead, r_ff, d, push, x, chambers))
         target = omega + self._trim
         # the trim integrates Vp1's wanted opening (unclipped: how far beyond fully open the
-        # inner loop asks, up to 2) away from coord_vp1_opening
-        di = p.coord_trim_radps2 * (min(u_raw, 2.0) - p.coord_vp1_opening) * dt
+        # inner loop asks, up to 2; low-passed over coord_trim_filter_s: the inner loop's
+        # opening chatters with the 30 Pa pressure noise) away from coord_vp1_opening
+        if self._u_f is None:
+            self._u_f = p.coord_vp1_opening
+        kf = min(dt / p.coord_trim_filter_s, 1.0) if p.coord_trim_filter_s > 0.0 else 1.0
+        self._u_f += kf * (min(max(u_raw, 0.0), 2.0) - self._u_f)
+        di = p.coord_trim_radps2 * (self._u_f - p.coord_vp1_opening) * dt
         if not ((target >= omega_hi and di > 0.0) or (target <= p.coord_min_speed_radps and di < 0.0)):
             self._trim = min(max(self._trim + di, -p.coord_trim_max_radps), p.coord_trim_max_radps)
         return min(max(omega + self._trim, min(p.coord_min_speed_radps, omega_hi)), omega_hi)

@@ -26,7 +26,7 @@ from dataclasses import replace
 from aeromovel_twin.control.abs import measured_slip
 from aeromovel_twin.control.ambient import AmbientEstimator, AmbientParams
 from aeromovel_twin.control.brake import HOLD_PHASES
-from aeromovel_twin.control.profile import HOLD, ProfileLimits, plan_from_state, plan_stop
+from aeromovel_twin.control.profile import HOLD, ProfileLimits, plan_approach, plan_from_state, plan_stop
 from aeromovel_twin.control.propulsion import CascadeController, CascadeParams
 from aeromovel_twin.control.trip_sequencer import BRAKE_PHASES, PROPEL_PHASES
 
@@ -120,6 +120,11 @@ class TrajectoryController:
         rate = 1.0 if lag <= e0 else max(0.0, 1.0 - (lag - e0) / e1)
         self._tau += rate * dt
 
+    def _coasting(self):
+        """The approach plan is still in its coast (its first piece, of zero jerk)."""
+        pr = self.profile
+        return bool(pr.pieces) and pr.pieces[0][1] == 0.0 and self._tau < pr.pieces[0][0]
+
     def update(self, t_s, phase, setpoint, meas):
         """setpoint: (target_m, stop_now[, speed_limit_mps]) (``setpoint_problem`` is None for
         it); meas: dict with position_m, speed_mps, p1al_pa, p2al_pa and optionally
@@ -145,6 +150,12 @@ class TrajectoryController:
                 self._tau = 0.0
                 self._dir = 1.0 if v >= 0.0 else -1.0
                 self._xr = x
+        if phase in BRAKE_PHASES and self.limits.approach_from_state and self.profile is not None \
+                and not stop_now and (entering or self._coasting()):
+            # the hand-over: the approach from the measured state, re-planned while it coasts
+            self.profile = plan_approach(0.0, x, v, self._goal, self.limits)
+            self._tau = 0.0
+            self._xr = x
         self._stop_now = stop_now
         self._phase = phase
         self._advance_clock(t, x)
