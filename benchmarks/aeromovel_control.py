@@ -177,29 +177,40 @@ def matrix_line(row):
             + f" | {'yes' if row['ok'] else '**no**'} |")
 
 
-ENERGY_MODE = ["aeromovel_trajectory_controller.cascade.blower_margin_pa=500.0"]
-V_MAX_SWEEP = (8.0, 9.0, 10.0, 11.0, 12.0)
+TC = "aeromovel_trajectory_controller"
+#: the energy trade-off's controller variants: (label, --set strings)
+ENERGY_MODES = (("Vp1 throttling, blower at 180 rad/s (mode 0)", [f"{TC}.cascade.mode=0"]),
+                ("coordinated blower + Vp1 (mode 2, the default)", []),
+                ("mode 2, coasting the last 120 m of the cruise",
+                 [f"{TC}.profile.coast_m=120.0",
+                  "aeromovel_trip_sequencer.closed_loop.braking_decel_min_mps2=0.2"]))
+V_MAX_SWEEP = (11.0, 11.5, 12.0, 12.5, 13.0)
 
 
-def energy_tradeoff(mass=11500.0, v_maxes=V_MAX_SWEEP):
-    """Blower shaft energy per round trip [kWh] against the longer leg's trip time [s], for the
-    default (blower at a fixed 180 rad/s, Vp1 throttles) and the coordinated mode (the blower as
-    fast as the flow needs against the pressure rise + 500 Pa, ``cascade.blower_margin_pa``),
-    over the profile's v_max (a ``--set`` of ``aeromovel_trajectory_controller.profile.v_max_mps``)."""
+def energy_tradeoff(mass=11500.0, v_maxes=V_MAX_SWEEP, modes=ENERGY_MODES):
+    """Blower shaft energy per round trip [kWh] against the longer leg's trip time [s], per
+    controller variant (``ENERGY_MODES``) over the profile's v_max (a ``--set`` of
+    ``aeromovel_trajectory_controller.profile.v_max_mps``), with the round trip's stop errors and
+    comfort figures, and the lower bound ``energy_floor`` of the same profile."""
     out = []
-    for mode, extra in (("fixed blower speed (default)", []), ("coordinated blower + Vp1", ENERGY_MODE)):
+    for mode, extra in modes:
         for v in v_maxes:
             # long enough for the slowest round trip (two legs of ~100 s and the 30 s dwell)
-            s, _ = run_graph(sets=[mass_set(mass), f"aeromovel_trajectory_controller.profile.v_max_mps={v}",
-                                   *extra], duration_s=280.0)
+            s, _ = run_graph(sets=[mass_set(mass), f"{TC}.profile.v_max_mps={v}", *extra], duration_s=280.0)
             legs = s["legs"]
+            fl = energy_floor(mass, v)
             done = len(legs) == 2 and all(l["trip_time_s"] is not None for l in legs)
             row = {"mode": mode, "v_max_mps": v, "round_trip_kwh": s["blower_energy_kwh"],
                    "trip_time_s": max(l["trip_time_s"] for l in legs) if done else None,
-                   "max_abs_stop_error_m": max(abs(l["stop_error_m"]) for l in legs) if done else None}
+                   "max_abs_stop_error_m": max(abs(l["stop_error_m"]) for l in legs) if done else None,
+                   "max_abs_acceleration_mps2": max(l["max_abs_acceleration_mps2"] for l in legs),
+                   "max_abs_jerk_mps3": max(l["max_abs_jerk_mps3"] for l in legs),
+                   "floor_kwh": fl["kwh"], "floor_leg_s": max(fl["legs_s"])}
             out.append(row)
-            print(f"  {mode:28s} v_max {v:4.1f} m/s: {row['round_trip_kwh']:.2f} kWh per round trip, "
-                  f"leg {row['trip_time_s']} s, max |stop error| {row['max_abs_stop_error_m']} m")
+            print(f"  {mode:48s} v_max {v:4.1f} m/s: {row['round_trip_kwh']:.2f} kWh per round trip "
+                  f"(floor {row['floor_kwh']:.2f}), longer leg {row['trip_time_s']} s, max |stop error| "
+                  f"{row['max_abs_stop_error_m']} m, |a| {row['max_abs_acceleration_mps2']:.3f}, "
+                  f"|jerk| {row['max_abs_jerk_mps3']:.3f}")
     return out
 
 
@@ -285,7 +296,10 @@ def plot_energy_tradeoff(rows, path):
         for r in rr:
             ax.annotate(f"{r['v_max_mps']:g}", (r["trip_time_s"], r["round_trip_kwh"]),
                         textcoords="offset points", xytext=(4, 4), fontsize=7)
-    ax.axhline(1.9, color="k", lw=0.8, ls="--")
+    fl = sorted({(r["floor_leg_s"], r["floor_kwh"]) for r in rows})
+    ax.plot([q[0] for q in fl], [q[1] for q in fl], "k--", lw=1.0,
+            label="floor of the planned profile (energy_floor; its own leg time)")
+    ax.axhline(1.9, color="r", lw=0.8, ls="--")
     ax.axvline(72.0, color="k", lw=0.8, ls=":")
     ax.set_xlabel("trip time of the longer leg [s] (labels: v_max [m/s])")
     ax.set_ylabel("blower shaft energy per round trip [kWh]")
@@ -401,7 +415,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="the loaded/empty stops and the speed only")
     ap.add_argument("--energy-only", action="store_true",
-                    help="the energy-vs-trip-time trade-off only (a v_max sweep, both blower modes)")
+                    help="the energy-vs-trip-time trade-off only (a v_max sweep per controller variant) and the energy floor")
     ap.add_argument("--energy-plot", metavar="PNG", default=None,
                     help="with --energy-only: write the trade-off plot there (docs/img/control_energy_tradeoff.png)")
     ap.add_argument("--matrix-only", action="store_true",
@@ -418,6 +432,10 @@ def main(argv=None):
           f"Python {platform.python_version()}, {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}")
     res = {}
     if args.energy_only:
+        res["energy_floor"] = [energy_floor(11500.0, v) for v in V_MAX_SWEEP]
+        for fl in res["energy_floor"]:
+            print(f"  floor, 11 500 kg, v_max {fl['v_max_mps']:4.1f} m/s (profile legs {fl['legs_s']} s): "
+                  f"{fl['kwh']:.3f} kWh = {fl['parts_kwh']}")
         res["energy_tradeoff"] = energy_tradeoff()
         if args.energy_plot:
             plot_energy_tradeoff(res["energy_tradeoff"], args.energy_plot)
