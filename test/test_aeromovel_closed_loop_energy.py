@@ -1,0 +1,71 @@
+"""The closed-loop graph's energy (issue 22, item 4) and a sample of its robustness matrix, on the
+local backend (config/aeromovel_closed_loop.graph.yaml, actuators on, sensor noise on).
+
+Tolerances: the round trip's energy moves by 1.4 % over the sensor noise's seeds 0-3 (2.918 ..
+2.960 kWh, the same controllers and plant): the figure is held within 3 %."""
+import pytest
+
+from aeromovel_twin.analysis.closed_loop import run_graph
+from aeromovel_twin.analysis.energy_floor import energy_floor
+
+LOADED = "aeromovel_plant.vehicle.mass_kg=11500.0"
+ACT = "aeromovel_plant.actuators"
+#: the default loaded round trip's blower shaft energy, measured (benchmarks/aeromovel_control.py
+#: --energy-only, docs/control.md "Energy") [kWh]
+DEFAULT_KWH = 2.96
+
+
+def _targets_met(summary):
+    legs = summary["legs"]
+    assert [leg["to"] for leg in legs] == ["Fazenda", "Gasometro"]
+    for leg in legs:
+        assert abs(leg["stop_error_m"]) <= 0.05
+        assert leg["max_abs_acceleration_mps2"] <= 1.0 and leg["max_abs_jerk_mps3"] <= 1.0
+    return legs
+
+
+@pytest.fixture(scope="module")
+def loaded():
+    return run_graph(sets=[LOADED])[0]
+
+
+def test_coordinated_mode_spends_a_third_of_the_throttling_mode_within_the_trip_time(loaded):
+    """The default (cascade mode 2: blower speed and Vp1 coordinated) against mode 0 (the blower at
+    a fixed 180 rad/s, Vp1 throttling), the same loaded round trip: the measured figure within
+    3 %, less than 40 % of mode 0's, above the floor of its profile (a lower bound: no
+    throttling, analysis.energy_floor), legs within the 72 s of the target, stops and comfort
+    held."""
+    legs = _targets_met(loaded)
+    e = loaded["blower_energy_kwh"]
+    assert e == pytest.approx(DEFAULT_KWH, rel=0.03)
+    assert all(leg["trip_time_s"] <= 72.0 for leg in legs)
+    throttling, _ = run_graph(sets=[LOADED, "aeromovel_trajectory_controller.cascade.mode=0"])
+    assert e < 0.4 * throttling["blower_energy_kwh"]
+    assert e > energy_floor(11500.0, 12.5)["kwh"]
+
+
+def test_coasting_before_the_approach_saves_energy_and_still_stops_on_target(loaded):
+    """profile.coast_m 120: the brake controller coasts (propulsion off) until its braking curve
+    from the measured state meets the station: at least 0.3 kWh less per loaded round trip, the
+    stops and comfort held (the legs ~1 s longer)."""
+    s, _ = run_graph(sets=[LOADED, "aeromovel_trajectory_controller.profile.coast_m=120.0",
+                           "aeromovel_trip_sequencer.closed_loop.braking_decel_min_mps2=0.2"])
+    _targets_met(s)
+    assert s["blower_energy_kwh"] < loaded["blower_energy_kwh"] - 0.3
+
+
+@pytest.mark.parametrize("case, sets", [
+    ("valves 1 s full stroke, loaded", [LOADED, f"{ACT}.vp_stroke_time_s=1.0", f"{ACT}.va_stroke_time_s=1.0",
+                                        f"{ACT}.ppu_stroke_time_s=1.0",
+                                        "aeromovel_trajectory_controller.cascade.vp_stroke_time_s=1.0"]),
+    ("blower flow and pressure -20 %, loaded", [LOADED, "aeromovel_plant.blower.mass_flow_max_kgps=23.44",
+                                                "aeromovel_plant.blower.pressure_max_pa=19200.0"]),
+    ("seal table, loaded", [LOADED, "aeromovel_plant.line.seal_positions_m=[0.0, 200.0, 450.0, 655.0]",
+                            "aeromovel_plant.line.seal_friction_factor=[1.0, 1.4, 0.8, 1.2]",
+                            "aeromovel_plant.line.seal_leak_factor=[1.0, 3.0, 1.5, 2.0]"]),
+])
+def test_robustness_matrix_sample_meets_every_target(case, sets):
+    """Rows of benchmarks/aeromovel_control.py --matrix-only the coordinated mode makes pass (one
+    set of gains): both stops within 5 cm, |a| and |jerk| within 1."""
+    s, _ = run_graph(sets=sets)
+    _targets_met(s)

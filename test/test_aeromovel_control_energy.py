@@ -1,0 +1,125 @@
+"""Pure-logic tests of the energy side of issue 22: the coordinated mode's blower speed (cascade
+mode 2, eq. (18) inverted for the reference's flow with Vp1 at its set opening), the coast in the
+profile, the station approach re-planned from the measured state, and the energy floor."""
+import math
+
+import pytest
+
+from aeromovel_twin.analysis.energy_floor import energy_floor
+from aeromovel_twin.control.brake import stop_distance
+from aeromovel_twin.control.profile import (CRUISE, DECELERATE, ProfileLimits, plan_approach,
+                                            plan_rest_to_rest)
+from aeromovel_twin.control.propulsion import CascadeController, CascadeParams
+from aeromovel_twin.model.blower import blower_flow
+from aeromovel_twin.model.chambers import head_loss_gain
+from aeromovel_twin.model.params import AeromovelParams
+
+PL = AeromovelParams()
+PATM = PL.gas.atmospheric_pressure_pa
+RT = PL.gas.gas_constant_jpkgk * PL.gas.temperature_k
+
+
+def _mode2(**kw):
+    return CascadeController(CascadeParams(mode=2, valve_step=0.0, **kw), PL)
+
+
+def test_coordinated_blower_speed_passes_the_cruise_flow_with_vp1_at_its_set_opening():
+    """At cruise (push, past the inversion window) the blower speed is the one at which eq. (18)
+    passes the driving chamber's sweep (eq. (12)) against the rise the reference needs: eq. (1)'s
+    pressure over the pistons on the vented chamber's measured pressure, the head loss (11) to the
+    junction and the drops (19) of Vp1 at coord_vp1_opening and two PPU valves. Recomputed here
+    with the plant's own blower_flow."""
+    c = _mode2()
+    x, v = 620.0, 12.0
+    p_a, p_b = PATM + 300.0, PATM + 1200.0
+    ref = (x, v, 0.0)
+    cmd = c.step(20.0, "gf_push", ref, x, v, p_b, p_a, PATM + 4000.0, ref)
+    w = cmd["blower_speed_radps"]
+    dp_ff = c.force_for(0.0, v, x, v, x) / PL.vehicle.piston_area_m2
+    hl = head_loss_gain(PL.chambers.friction_factor, PL.chambers.hydraulic_diameter_m,
+                        PL.gas.gas_constant_jpkgk, PL.gas.temperature_k)
+    p_ch = (p_a + dp_ff) * (1.0 + hl * (x - PL.line.ppu_m) * v * v)
+    m = PL.gas.heat_capacity_ratio * p_ch * PL.chambers.pipe_area_m2 * v / (RT * PL.gas.heat_capacity_ratio)
+    u = c.p.coord_vp1_opening
+    rise = max(p_ch - PATM, dp_ff) + (m / (PL.valves.vp_k_qm * u)) ** 2 + 2.0 * (m / PL.valves.ppu_k_qm) ** 2
+    bl = PL.blower
+    assert 40.0 < w < 150.0                                   # far below the fixed 180 rad/s
+    assert blower_flow(rise, (PATM + rise) / RT, w, bl.mass_flow_max_kgps, bl.pressure_max_pa,
+                       bl.omega_max_radps, bl.reference_density_kgpm3) == pytest.approx(m, rel=1e-6)
+
+
+def test_coordinated_blower_spins_up_for_a_demand_in_the_preview_and_for_the_ppu_inversion():
+    """The speed is the higher of the speeds for the reference now and coord_preview_s ahead (an
+    acceleration ahead spins the blower up before it), and the full speed from 2 previews before
+    the PPU junction to 2 after it."""
+    patm = PATM
+    speeds = {}
+    for label, x, ahead in (("cruise", 300.0, (318.0, 12.0, 0.0)), ("accel ahead", 300.0, (318.0, 12.0, 0.15)),
+                            ("before the junction", PL.line.ppu_m - 20.0, (PL.line.ppu_m - 2.0, 12.0, 0.0))):
+        c = _mode2()
+        cmd = c.step(20.0, "gf_pull", (x, 12.0, 0.0), x, 12.0, patm - 300.0, patm - 1500.0, patm - 3000.0, ahead)
+        speeds[label] = cmd["blower_speed_radps"]
+    w_hi = min(CascadeParams().blower_speed_radps, PL.blower.omega_max_radps)
+    assert speeds["cruise"] < speeds["accel ahead"] < w_hi
+    assert speeds["before the junction"] == w_hi
+
+
+def test_coordinated_trim_raises_the_blower_while_vp1_is_asked_beyond_fully_open():
+    """Vp1 asked for more than fully open (the chamber far below its target) for 5 s: the trim
+    integrates the low-passed wanted opening's excess over coord_vp1_opening and the speed rises."""
+    c = _mode2(coord_trim_radps2=5.0)
+    x, v = 300.0, 12.0
+    ws = []
+    for k in range(101):
+        t = 20.0 + 0.05 * k
+        cmd = c.step(t, "gf_pull", (x, v, 0.0), x, v, PATM - 300.0, PATM - 400.0, PATM - 600.0, (x, v, 0.0))
+        ws.append(cmd["blower_speed_radps"])
+    assert c._trim > 0.0 and ws[-1] > ws[0] + 5.0
+
+
+def test_profile_coast_is_the_last_of_the_cruise_labelled_as_the_approach():
+    """coast_m: the approach (segment 2) begins coast_m / v_max earlier, at the cruise speed, and
+    the profile still ends at rest on the target at the same time."""
+    lim0 = ProfileLimits(v_max_mps=12.0, d_max_mps2=0.7, jd_max_mps3=0.7)
+    lim = ProfileLimits(v_max_mps=12.0, d_max_mps2=0.7, jd_max_mps3=0.7, coast_m=120.0)
+    p0, p1 = plan_rest_to_rest(0.0, 0.0, 655.0, lim0), plan_rest_to_rest(0.0, 0.0, 655.0, lim)
+    assert p1.segment_start_s(DECELERATE) == pytest.approx(p0.segment_start_s(DECELERATE) - 10.0, abs=1e-9)
+    assert p1.duration_s == pytest.approx(p0.duration_s, abs=1e-9)
+    x, v, a, seg = p1.sample(p1.segment_start_s(DECELERATE) + 5.0)
+    assert seg == DECELERATE and v == pytest.approx(12.0) and a == 0.0
+    assert p1.sample(p1.segment_start_s(CRUISE) + 1.0)[3] == CRUISE
+    assert p1.end_m == pytest.approx(655.0, abs=1e-6)
+
+
+@pytest.mark.parametrize("D", [250.0, 100.0, 90.0])
+def test_approach_from_the_measured_state_coasts_when_far_and_ends_at_rest_on_target(D):
+    """plan_approach from 12 m/s: with more room than the stop at d_max needs it coasts first for
+    (D - stop distance) / u0 at u0; with less it brakes at once, harder than d_max (up to a_max);
+    it ends at rest on the target, every piece DECELERATE."""
+    lim = ProfileLimits(v_max_mps=12.0, d_max_mps2=0.7, jd_max_mps3=0.7)
+    prof = plan_approach(0.0, 100.0, 12.0, 100.0 + D, lim)
+    s_stop = stop_distance(12.0, 0.7, 0.7)
+    coast = prof.pieces[0][0] if prof.pieces[0][1] == 0.0 else 0.0
+    if D > s_stop:
+        assert coast == pytest.approx((D - s_stop) / 12.0, rel=1e-9)
+    else:
+        assert coast == 0.0
+        assert max(abs(prof.sample(t)[2]) for t in (0.5 * k for k in range(40))) > 0.7
+    assert all(seg == DECELERATE for _, _, seg in prof.pieces)
+    assert prof.end_m == pytest.approx(100.0 + D, abs=1e-6)
+    assert prof.sample(prof.duration_s - 1e-9)[1] == pytest.approx(0.0, abs=1e-6)
+
+
+def test_energy_floor_kinetic_part_is_the_kinetic_energy_over_the_blower_efficiency():
+    """The floor's kinetic part is, per leg, m_eff v_max^2 / 2 (the sweep through the pipe area A
+    for a piston of A_al: times A / A_al) over the blower's efficiency: analytic; the floor grows
+    with v_max and the closed loop's default (2.96 kWh measured) is above it."""
+    m = 11500.0
+    fl = energy_floor(m, 12.0)
+    vh = PL.vehicle
+    m_eff = m + vh.n_wheels * vh.wheel_inertia_kgm2 / vh.wheel_radius_m ** 2
+    kin = 2.0 * m_eff * 12.0 ** 2 / 2.0 * PL.chambers.pipe_area_m2 / vh.piston_area_m2 / PL.blower.efficiency
+    assert fl["parts_kwh"]["kinetic"] == pytest.approx(kin / 3.6e6, rel=5e-3)
+    assert energy_floor(m, 11.0)["kwh"] < fl["kwh"] < energy_floor(m, 13.0)["kwh"]
+    assert all(p > 0.0 for p in fl["parts_kwh"].values()) and math.isclose(
+        fl["kwh"], sum(fl["parts_kwh"].values()), abs_tol=0.005)
