@@ -29,6 +29,13 @@ velocity of the fan") Vp1 stays fully open and the same m_des is produced by the
 blower law (18) is inverted for the speed at which the fan passes m_des against the pressure rise it
 sees (dp_des plus the drops of Vp1 and of the PPU valves, eq. (19)), by bisection on omega.
 
+With ``mode = "coordinated"`` (2; Boulter and Sobczyk together, the paper's conclusion: "the combined
+control of the angular velocity of the blower and of the opening of the valves") Vp1 runs the
+inner loop as in mode 0 and the blower speed is set so that Vp1 does it from a mostly open
+position: eq. (18) inverted for the flow the reference needs (now and ``coord_preview_s`` ahead,
+the higher) with Vp1 at ``coord_vp1_opening``, plus a slow trim on Vp1's wanted opening; full speed
+through the PPU inversion (``_coordinated_speed``, docs/control.md "Cascade tracking").
+
 PPU inversion: the pull phase evacuates the chamber AHEAD of the vehicle (the atmospheric valve
 behind open); once the vehicle has passed the PPU junction, Vp1 feeds the chamber BEHIND it, so the
 sequencer switches to push (``*_push``). The pressure jump there is handled by (a) inverting at the
