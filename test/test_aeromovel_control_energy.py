@@ -123,3 +123,37 @@ def test_energy_floor_kinetic_part_is_the_kinetic_energy_over_the_blower_efficie
     assert energy_floor(m, 11.0)["kwh"] < fl["kwh"] < energy_floor(m, 13.0)["kwh"]
     assert all(p > 0.0 for p in fl["parts_kwh"].values()) and math.isclose(
         fl["kwh"], sum(fl["parts_kwh"].values()), abs_tol=0.005)
+
+
+def test_piston_leak_estimator_recovers_a_tripled_leak_from_the_sealed_chamber_behind():
+    """A chamber behind the piston, sealed, expanding at A u, fed by a pistons' leak 3x the design
+    model's and the nominal slot leak (model.leakage.orifice_flow, eq. (12) integrated here with a
+    1 ms Euler step, sampled every 0.05 s with 30 Pa of noise) for 20 s: control.leakage's factor
+    -> 3 within 10 % (the noise differentiated over the 4 s low-pass)."""
+    import numpy as np
+
+    from aeromovel_twin.control.leakage import PistonLeakEstimator
+    from aeromovel_twin.model.leakage import orifice_constants, orifice_flow
+
+    lk = PL.leakage
+    RT_, k = RT, PL.gas.heat_capacity_ratio
+    est = PistonLeakEstimator(lk, RT_, k, filter_s=4.0, settle_s=0.5, factor_max=10.0)
+    cons = orifice_constants(RT_, k, 1.0)
+    a_p = 3.0 * lk.discharge_coefficient * lk.piston_leak_area_m2
+    gap = lk.discharge_coefficient * lk.seal_gap_m
+    A, u, p_front = PL.chambers.pipe_area_m2, 4.0, PATM + 300.0
+    L, p = 300.0, PATM - 7000.0
+    rng = np.random.default_rng(0)
+    h = 1e-3
+    for n in range(int(20.0 / h)):
+        t = n * h
+        if n % 50 == 0:
+            est.update(t, p + rng.normal(0.0, 30.0), p_front, A * L, A * u, L, True, PATM)
+        m = (orifice_flow(a_p, p_front, p, *cons, lk.regularisation)
+             + orifice_flow(gap * L, PATM, p, *cons, lk.regularisation))
+        p += h * (-p * k * A * u + RT_ * k * m) / (A * L)            # (12), the chamber growing
+        L += h * u
+    assert est.factor == pytest.approx(3.0, rel=0.1)      # the 30 Pa noise differentiated, over 4 s
+    out = est.front_outflow_kgps(p_front, p, 5.0, PATM)
+    assert out == pytest.approx(orifice_flow(a_p, p_front, p, *cons, lk.regularisation)
+                                + orifice_flow(gap * 5.0, p_front, PATM, *cons, lk.regularisation), rel=0.05)

@@ -43,10 +43,11 @@ from typing import Protocol, Sequence
 from twin_spec import ParameterError, Section, param
 
 from aeromovel_twin.control.line_model import LineShape
-from aeromovel_twin.model.params import LineParams
+from aeromovel_twin.model.params import LeakageParams, LineParams
 
 from .abs import AbsController, AbsParams
 from .ambient import AmbientEstimator, AmbientParams
+from .leakage import PistonLeakEstimator
 from .wheel_radius import WheelRadiusEstimator, WheelRadiusParams
 from .mass_estimator import MassEstimator, MassEstimatorParams, NominalVehicle
 
@@ -191,6 +192,12 @@ class BrakeControlParams(Section):
                              description="the air brake follows the reference deceleration this far ahead [s]")
     reference_timeout_s: float = param(0.5, 0.0, 100.0, unit="s",
                                        description="an external reference older than this is replaced by the stand-in [s]")
+    leak_filter_s: float = param(0.0, 0.0, 60.0, lo_open=False, unit="s", tunable=True,
+                                 description="the pistons' leak estimated from the sealed chamber behind while braking (control.leakage) and its outflow from the chamber ahead added to its inverted chamber equation; time constant of the estimate's low-pass (0 = off: no leak term) [s]")
+    leak_settle_s: float = param(1.0, 0.0, 60.0, lo_open=False, unit="s", tunable=True,
+                                 description="the chamber behind counts as sealed this long after its atmospheric valve and Vp1 were commanded shut (their stroke) [s]")
+    leak_factor_max: float = param(10.0, 1.0, 1000.0, unit="", tunable=True,
+                                   description="largest estimated pistons' leak over the design model's [-]")
     plan_from_entry: int = param(0, 0, 1, lo_open=False, integer=True, tunable=True,
                                  description="1: the stop is planned from the MEASURED position and speed at the braking entry to the leg's target (the stand-in reference, StopReference), not flown on the trajectory's reference (a vehicle that enters the braking off that reference does not chase it) [-]")
 
@@ -342,6 +349,8 @@ class StationStopController:
         self._u_hat = None
         self._f_disc_last = 0.0
         self.abs.reset()
+        self.leak = PistonLeakEstimator(LeakageParams(), self.veh.gas_rt, self.veh.heat_capacity_ratio,
+                                        self.p.leak_filter_s, self.p.leak_settle_s, self.p.leak_factor_max)
 
     @property
     def mass_kg(self) -> float:
@@ -612,6 +621,15 @@ class StationStopController:
             pf_star = max(patm, p_rear + dp_star)
             m_in_r = (V_r * (pr_star - p_rear) / tau + p_rear * kA * ua) / RkT      # (12)/(14) inverted
             m_in_f = (V_f * (pf_star - p_front) / tau - p_front * kA * ua) / RkT
+            if p.leak_filter_s > 0.0:
+                # the leaks (control.leakage): estimated on the sealed chamber behind, made up for
+                # in the chamber ahead (its valve admits what the pistons' leak takes out)
+                last = self._last
+                va_r_last = last.va1 if s > 0 else last.va2
+                L_r, L_f = V_r / veh.pipe_area_m2, V_f / veh.pipe_area_m2
+                self.leak.update(m.t_s, p_rear, p_front, V_r, veh.pipe_area_m2 * ua, L_r,
+                                 last.owned and self.vp1 <= 0.0 and va_r_last <= 0.0, patm)
+                m_in_f += self.leak.front_outflow_kgps(p_front, p_rear, L_f, patm)
             va_r = self._valve(m_in_r, patm - p_rear)                                  # (19) inverted
             va_f = self._valve(m_in_f, patm - p_front)
         # ---- ABS per truck on the measured slip (encoder speed vs phonic wheels)
