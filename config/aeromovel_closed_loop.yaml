@@ -41,13 +41,24 @@ aeromovel_trajectory_controller:
     republish_period_s: 0.25       # on change, and all again every 0.25 s (< the plant's command_timeout_s 0.5)
     air_brake_stand_in: 0          # 1: the trajectory controller also brakes (a graph without the brake controller)
     profile:
-      v_max_mps: 12.0
+      v_max_mps: 12.5              # the coordinated mode's loaded leg 71.7 s (target <= 72 s; 12: 73.2 s)
       a_max_mps2: 1.0
       j_max_mps3: 1.0
       d_max_mps2: 0.7              # the station approach, flown by the brake controller
       jd_max_mps3: 0.7
+      approach_from_state: 1       # the reference re-planned from the measured state at the hand-over (as the brake flies it)
     cascade:
-      mode: 0                      # 0: Vp1 aperture (Sobczyk et al.), 1: blower speed (Boulter)
+      # 0: Vp1 aperture (Sobczyk et al.), 1: blower speed (Boulter), 2: both coordinated: the
+      # blower speed set for the reference (now and coord_preview_s ahead) with Vp1 at
+      # coord_vp1_opening, Vp1 regulating fast around it (2.96 kWh per loaded round trip; mode 0,
+      # the blower at a fixed 180 rad/s and Vp1 throttling: 8.2 kWh; docs/control.md, "Energy")
+      mode: 2
+      coord_vp1_opening: 0.9
+      coord_trim_radps2: 1.0
+      coord_trim_max_radps: 80.0
+      coord_preview_s: 1.5
+      coord_min_speed_radps: 40.0
+      va_stroke_time_s: 1.0          # the valve ahead opens this much before the cushion ahead reaches p_atm (PPU inversion dip)
       k_x_1ps2: 0.1
       k_v_1ps: 0.6
       k_i_1ps2: 0.15
@@ -56,7 +67,7 @@ aeromovel_trajectory_controller:
       grade_preview_s: 0.6            # the valves' lag: 0.5 gave |jerk| 1.03 at the ramp (loaded, FG)
       k_p_1ps: 4.0
       nominal_mass_kg: 5620.0
-      mass_estimate_after_mps: 2.0
+      mass_estimate_after_mps: 1.5   # the departure of the loaded vehicle on the nominal (empty) mass ends earlier: its leg 72.8 -> 71.7 s
       blower_speed_radps: 180.0
       vent_margin_pa: 50.0
       vent_deadband_kgps: 0.3
@@ -81,3 +92,8 @@ aeromovel_brake_controller:
       # +0.007 m there, but +0.086 m at Gasometro in blower-speed mode)
       position_blend_1ps: 1.5
       position_bias_1ps2: 0.56
+      # the stop planned from the measured entry state to the station (StopReference), not flown
+      # on the trajectory's reference: a vehicle that enters the braking behind that reference
+      # (the coordinated blower's cruise) chased it and stopped 0.15-0.21 m short
+      plan_from_entry: 1
+      jerk_mps3: 0.7                # the planned stop's jerk: the profile's jd_max_mps3

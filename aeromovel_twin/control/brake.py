@@ -43,10 +43,11 @@ from typing import Protocol, Sequence
 from twin_spec import ParameterError, Section, param
 
 from aeromovel_twin.control.line_model import LineShape
-from aeromovel_twin.model.params import LineParams
+from aeromovel_twin.model.params import LeakageParams, LineParams
 
 from .abs import AbsController, AbsParams
 from .ambient import AmbientEstimator, AmbientParams
+from .leakage import PistonLeakEstimator
 from .wheel_radius import WheelRadiusEstimator, WheelRadiusParams
 from .mass_estimator import MassEstimator, MassEstimatorParams, NominalVehicle
 
@@ -191,6 +192,14 @@ class BrakeControlParams(Section):
                              description="the air brake follows the reference deceleration this far ahead [s]")
     reference_timeout_s: float = param(0.5, 0.0, 100.0, unit="s",
                                        description="an external reference older than this is replaced by the stand-in [s]")
+    leak_filter_s: float = param(0.0, 0.0, 60.0, lo_open=False, unit="s", tunable=True,
+                                 description="the pistons' leak estimated from the sealed chamber behind while braking (control.leakage) and its outflow from the chamber ahead added to its inverted chamber equation; time constant of the estimate's low-pass (0 = off: no leak term) [s]")
+    leak_settle_s: float = param(1.0, 0.0, 60.0, lo_open=False, unit="s", tunable=True,
+                                 description="the chamber behind counts as sealed this long after its atmospheric valve and Vp1 were commanded shut (their stroke) [s]")
+    leak_factor_max: float = param(10.0, 1.0, 1000.0, unit="", tunable=True,
+                                   description="largest estimated pistons' leak over the design model's [-]")
+    plan_from_entry: int = param(0, 0, 1, lo_open=False, integer=True, tunable=True,
+                                 description="1: the stop is planned from the MEASURED position and speed at the braking entry to the leg's target (the stand-in reference, StopReference), not flown on the trajectory's reference (a vehicle that enters the braking off that reference does not chase it) [-]")
 
     def _check(self):
         if self.decel_max_mps2 < self.decel_mps2:
@@ -340,6 +349,8 @@ class StationStopController:
         self._u_hat = None
         self._f_disc_last = 0.0
         self.abs.reset()
+        self.leak = PistonLeakEstimator(LeakageParams(), self.veh.gas_rt, self.veh.heat_capacity_ratio,
+                                        self.p.leak_filter_s, self.p.leak_settle_s, self.p.leak_factor_max)
 
     @property
     def mass_kg(self) -> float:
@@ -384,8 +395,7 @@ class StationStopController:
         if not math.isfinite(self.target_m):
             dist = StopReference.stopping_distance(max(u0, 1e-3), p.decel_mps2, p.jerk_mps3)
             self.target_m = x + s * dist
-        self.standin = StopReference(u0, s * (self.target_m - x), p.decel_mps2, p.jerk_mps3,
-                                     p.decel_max_mps2)
+        self.standin = self._stop_plan(u0, s * (self.target_m - x))
         self._t_entry = m.t_s
         self._x0 = x
         self.x_est = x
@@ -396,10 +406,23 @@ class StationStopController:
         self._B = None            # rate-limited braking force [N] and air target [Pa]: set from the
         self._dp = None           # measured air force at the first braking tick
 
-    def _reference(self, m: BrakeMeasurements, dt: float):
-        """(x_ref, v_ref, a_ref, a_ref at preview_s ahead) in line signs."""
+    def _stop_plan(self, u0, dist):
+        """The stand-in stop from u0 [m/s] over dist [m]: with ``plan_from_entry`` a coast first
+        (propulsion off, at u0) where the stop at decel_mps2 needs less than dist, else the
+        deceleration in [0.15, decel_max_mps2] that ends at dist."""
+        p = self.p
+        lo = p.decel_mps2 if p.plan_from_entry else 0.15
+        return StopReference(u0, dist, p.decel_mps2, p.jerk_mps3, p.decel_max_mps2, lo)
+
+    def _reference(self, m: BrakeMeasurements, dt: float, x=None, u=None):
+        """(x_ref, v_ref, a_ref, a_ref at preview_s ahead) in line signs. x, u: the position [m]
+        and the speed along the travel [m/s] the loop uses: with ``plan_from_entry``, while the
+        stop plan still coasts it is re-planned from them every tick (the vehicle slows by its
+        running resistance: the braking begins where its curve from the MEASURED state meets
+        the station)."""
         ref = m.reference
-        if ref is not None and m.reference_age_s <= self.p.reference_timeout_s and len(ref) >= 3:
+        if ref is not None and m.reference_age_s <= self.p.reference_timeout_s and len(ref) >= 3 \
+                and not self.p.plan_from_entry:
             r = [_finite(q, math.nan) for q in ref[:3]]
             if all(math.isfinite(q) for q in r):
                 prev = self._a_ref_prev if self._a_ref_prev is not None else r[2]
@@ -422,6 +445,10 @@ class StationStopController:
                 return r[0], r[1], r[2], ahead
         s = self.direction
         tau = m.t_s - self._t_entry
+        if self.p.plan_from_entry and x is not None and tau < self.standin.cruise_s \
+                and math.isfinite(self.target_m):
+            self.standin = self._stop_plan(max(u, 0.0), max(s * (self.target_m - x), 0.0))
+            self._t_entry, self._x0, tau = m.t_s, x, 0.0
         dist, u, d = self.standin.at(tau)
         d_ahead = self.standin.at(tau + self.p.preview_s)[2]
         return self._x0 + s * dist, s * u, -s * d, -s * d_ahead
@@ -524,7 +551,7 @@ class StationStopController:
         x = self.x_est
         u = s * v                                   # speed along the travel
         # ---- reference and the PID on distance-to-go / speed (gains scheduled on m_hat)
-        x_ref, v_ref, a_ref, a_ahead = self._reference(m, dt)
+        x_ref, v_ref, a_ref, a_ahead = self._reference(m, dt, x, u)
         e_x = s * (x_ref - x)
         e_v = s * v_ref - u
         d_ref = -s * a_ref
@@ -594,6 +621,15 @@ class StationStopController:
             pf_star = max(patm, p_rear + dp_star)
             m_in_r = (V_r * (pr_star - p_rear) / tau + p_rear * kA * ua) / RkT      # (12)/(14) inverted
             m_in_f = (V_f * (pf_star - p_front) / tau - p_front * kA * ua) / RkT
+            if p.leak_filter_s > 0.0:
+                # the leaks (control.leakage): estimated on the sealed chamber behind, made up for
+                # in the chamber ahead (its valve admits what the pistons' leak takes out)
+                last = self._last
+                va_r_last = last.va1 if s > 0 else last.va2
+                L_r, L_f = V_r / veh.pipe_area_m2, V_f / veh.pipe_area_m2
+                self.leak.update(m.t_s, p_rear, p_front, V_r, veh.pipe_area_m2 * ua, L_r,
+                                 last.owned and self.vp1 <= 0.0 and va_r_last <= 0.0, patm)
+                m_in_f += self.leak.front_outflow_kgps(p_front, p_rear, L_f, patm)
             va_r = self._valve(m_in_r, patm - p_rear)                                  # (19) inverted
             va_f = self._valve(m_in_f, patm - p_front)
         # ---- ABS per truck on the measured slip (encoder speed vs phonic wheels)
