@@ -59,18 +59,17 @@ def load_params(*paths, warn: bool = True):
 
     from twin_spec import IgnoredParametersWarning
 
-    from twin_runtime.params import ParameterError as FileError, flatten, node_section, other_node_keys
+    from twin_runtime.params import ParameterError, flatten, node_section, other_node_keys
     from aeromovel_twin.analysis.trip import TripParams
     from aeromovel_twin.control.trip_sequencer import TripSequencerParams
-    from aeromovel_twin.model.params import AeromovelParams, LineParams, ParameterError
-    from twin_spec import ParameterError as SpecError
+    from aeromovel_twin.model.params import AeromovelParams, LineParams
     where = ", ".join(map(str, paths))
     try:
         model = node_section(paths, PLANT_NODE, exclude=_NODE_ONLY_KEYS)
         plant_all = node_section(paths, PLANT_NODE)
         seq_all = node_section(paths, SEQUENCER_NODE)
         others = other_node_keys(paths, (PLANT_NODE, SEQUENCER_NODE))
-    except FileError as e:
+    except ParameterError as e:
         raise ValueError(e.line()) from None
     node = PLANT_NODE
     try:
@@ -79,7 +78,7 @@ def load_params(*paths, warn: bool = True):
         seq_line = LineParams.from_dict(seq_all.get("line") or {})
         seq_values = {k: v for k, v in seq_all.items() if k not in _SEQUENCER_NODE_KEYS}
         seq = TripSequencerParams.from_line(seq_line, seq_values)
-    except (ParameterError, SpecError) as e:
+    except ParameterError as e:
         raise ValueError(f"error: {where}: node '{node}': key '{e.key}' = {e.value!r}: accepted "
                          f"{e.accepted}") from None
     tick = seq_all.get("tick_s")

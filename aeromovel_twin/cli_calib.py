@@ -114,7 +114,6 @@ def cmd_calibrate(args) -> int:
     from aeromovel_twin.analysis import calibration, compare
     from twin_runtime.backends.local import CallbackError
     from twin_runtime.field.calibrate import DEFAULT_DIFF_STEP
-    from twin_runtime.field.importer import FieldError
     from twin_runtime.params import ParameterError
     made_out = not os.path.exists(args.out)
     before = set() if made_out or not os.path.isdir(args.out) else set(os.listdir(args.out))
@@ -135,9 +134,9 @@ def cmd_calibrate(args) -> int:
             return _fail(f"{bag} already exists; choose a new --out or remove it first")
         try:
             res = import_field_csv(compare, field, bag, args)
-        except FieldError as exc:
+        except ParameterError as exc:
             cleanup()
-            return _fail(exc)
+            return _fail(exc.line())
         import_messages(res, args.field, "aeromovel")
         field = bag
     elif not _is_bag(field):
@@ -158,7 +157,7 @@ def cmd_calibrate(args) -> int:
     except ParameterError as exc:
         cleanup()
         return _fail(exc.line())
-    except (FieldError, OSError) as exc:
+    except OSError as exc:
         cleanup()
         return _fail(exc)
     except CallbackError as exc:

@@ -142,11 +142,11 @@ def import_messages(res, csv_path, twin, err=None) -> None:
 
 def cmd_field_import(args) -> int:
     """Handler of ``pneumatic-twins field import``."""
-    from twin_runtime.field.importer import FieldError
+    from twin_runtime.params import ParameterError
     try:
         res = import_field_csv(twin_module(args.twin), args.csv, args.out, args)
-    except FieldError as exc:
-        return _fail(exc)
+    except ParameterError as exc:
+        return _fail(exc.line())
     import_messages(res, args.csv, args.twin)
     print(f"{res['bag']}: {res['rows']} rows, t = {res['start_s']:g} .. {res['end_s']:g} s")
     width = max(len(t) for t in res["topics"])
@@ -157,7 +157,6 @@ def cmd_field_import(args) -> int:
 
 def cmd_field_generate(args) -> int:
     from aeromovel_twin.analysis import fieldgen
-    from twin_runtime.field.generate import GeneratorError
     from twin_runtime.params import ParameterError
     try:
         res = fieldgen.generate(args.out, sets=args.sets, params_files=args.params,
@@ -167,7 +166,7 @@ def cmd_field_generate(args) -> int:
                                 commands=not args.no_commands)
     except ParameterError as exc:
         return _fail(exc.line())
-    except (GeneratorError, OSError) as exc:
+    except OSError as exc:
         return _fail(exc)
     if args.json:
         print(json.dumps(res, default=str))

@@ -96,7 +96,7 @@ def cmd_replay(args) -> int:
     """Handler of ``pneumatic-twins replay``: rc 0; 2 (one line) for a bad CSV, bag, parameter or
     output (nothing is left in --out); 130 / 143 for SIGINT / SIGTERM (the twin bag closed and
     readable, one line)."""
-    from twin_runtime.field.importer import FieldError, rejected_line
+    from twin_runtime.field.importer import rejected_line
     from twin_runtime.field.replay import OutputGuard, ReplayInterrupted, SignalStop, \
         warning_line
     from twin_runtime.backends.local import CallbackError
@@ -131,7 +131,7 @@ def cmd_replay(args) -> int:
         return exc.exit_code
     except ParameterError as exc:
         return _fail(exc.line())
-    except (FieldError, OSError) as exc:
+    except OSError as exc:
         return _fail(exc)
     except CallbackError as exc:
         print(exc.line(), file=sys.stderr)

@@ -54,27 +54,25 @@ def load_params(*paths, warn: bool = True):
 
     from twin_spec import IgnoredParametersWarning
 
-    from antistall_twin.cli import NODE_ONLY_KEYS, NODE_SECTION, UserError, load_params_yaml
-    from twin_runtime.params import ParameterError as FileError, flatten, node_section, other_node_keys
+    from antistall_twin.cli import NODE_ONLY_KEYS, NODE_SECTION, load_params_yaml
+    from twin_runtime.params import ParameterError, flatten, node_section, other_node_keys
     if not paths:
         raise ValueError("load_params() needs at least one params file")
     try:
         p = load_params_yaml(paths[0]) if len(paths) == 1 else None
         if p is None:
-            from antistall_twin.model.params import AntistallParams, ParameterError
+            from antistall_twin.model.params import AntistallParams
             model = node_section(paths, NODE_SECTION, exclude=NODE_ONLY_KEYS)
             try:
                 p = AntistallParams.from_dict(model)
             except ParameterError as e:
-                raise UserError(f"error: {', '.join(map(str, paths))}: node '{NODE_SECTION}': key "
-                                f"'{e.key}' = {e.value!r}: accepted {e.accepted}") from None
+                raise ParameterError(f"{', '.join(map(str, paths))}: node '{NODE_SECTION}': key "
+                                     f"'{e.key}' = {e.value!r}: accepted {e.accepted}") from None
         plant_all = node_section(paths, NODE_SECTION)
         ignored = [f"{NODE_SECTION}.{k}" for k in sorted(flatten(
             {k: v for k, v in plant_all.items() if k in NODE_ONLY_KEYS}))]
         ignored += other_node_keys(paths, (NODE_SECTION,))
-    except UserError as e:
-        raise ValueError(str(e)) from None
-    except FileError as e:
+    except ParameterError as e:
         raise ValueError(e.line()) from None
     if warn and ignored:
         warnings.warn(f"load_params({', '.join(map(str, paths))}): ignored {len(ignored)} key(s) "

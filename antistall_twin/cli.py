@@ -25,10 +25,6 @@ NODE_SECTION = "antistall_plant"
 NODE_ONLY_KEYS = {"tick_s", "real_time_factor", "use_sim_time", "rtol", "initial"}
 
 
-class UserError(Exception):
-    """A user mistake: printed as one line, exit 2."""
-
-
 def _xi_value(text):
     """argparse type of --xi: a damping coefficient >= 0 [N s/m]."""
     return nonneg_float(text, unit=" N s/m")
@@ -37,19 +33,16 @@ def _xi_value(text):
 def load_params_yaml(path):
     """AntistallParams from the antistall_plant section (and ``/**``) of a ROS 2 params YAML file,
     read by the runtime's own loader (twin_runtime.params), as ``pneumatic-twins run`` reads it."""
-    from twin_runtime.params import ParameterError as FileError, node_section
-    from antistall_twin.model.params import AntistallParams, ParameterError
-    try:
-        model = node_section(path, NODE_SECTION, exclude=NODE_ONLY_KEYS)
-    except FileError as e:
-        raise UserError(e.line()) from None
+    from twin_runtime.params import ParameterError, node_section
+    from antistall_twin.model.params import AntistallParams
+    model = node_section(path, NODE_SECTION, exclude=NODE_ONLY_KEYS)
     if not model:
-        raise UserError(f"error: {path}: no '{NODE_SECTION}: ros__parameters:' section")
+        raise ParameterError(f"{path}: no '{NODE_SECTION}: ros__parameters:' section")
     try:
         return AntistallParams.from_dict(model)
     except ParameterError as e:
-        raise UserError(f"error: {path}: node '{NODE_SECTION}': key '{e.key}' = {e.value!r}: "
-                        f"accepted {e.accepted}") from None
+        raise ParameterError(f"{path}: node '{NODE_SECTION}': key '{e.key}' = {e.value!r}: "
+                             f"accepted {e.accepted}") from None
 
 
 def cmd_analyze(args):
@@ -66,14 +59,11 @@ def cmd_analyze(args):
             try:
                 os.makedirs(args.plots, exist_ok=True)
             except OSError as e:
-                raise UserError(f"error: --plots {args.plots}: {e.strerror}") from None
+                raise ParameterError(f"--plots {args.plots}: {e.strerror}") from None
             result["plots"] = write_all(p, args.plots, args.xi or None)
-    except UserError as e:
-        print(str(e), file=sys.stderr)
-        return 2
     except ParameterError as e:
-        print(f"error: key '{e.key}' = {e.value!r}: accepted {e.accepted}", file=sys.stderr)
-        return 2
+        print(e.line(), file=sys.stderr)
+        return e.exit_code
     except (SteadyStateError, NondimError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

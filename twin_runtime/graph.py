@@ -328,17 +328,15 @@ def construct_node(cls, handle, overrides: Dict[str, Tuple[Any, str]]):
     name = handle.get_name()
     try:
         return cls(handle)
-    except ParameterError as exc:
-        if exc.node is None:
-            raise ParameterError(exc.detail, file=exc.file, node=name, key=exc.key,
-                                 value=exc.value, accepted=exc.accepted,
-                                 has_value=exc.has_value) from None
-        raise
-    except ValueError as exc:
+    except ValueError as exc:     # a ParameterError, or a model's error naming key and accepted
         current = {k: handle.get_parameter(k).value for k in handle.declared_parameter_names()}
         err = model_error_to_parameter_error(exc, name, overrides, current)
         if err is None:
             raise
+        if err.node is None:
+            raise ParameterError(err.detail, file=err.file, node=name, key=err.key,
+                                 value=err.value, accepted=err.accepted,
+                                 has_value=err.has_value) from None
         raise err from None
 
 

@@ -13,28 +13,19 @@ an optional one-line description):
         kp: float = param(2.0, 0.0, 100.0, lo_open=False, unit="1/s", tunable=True,
                           description="proportional gain on the speed error")
 
-Building one with a bad value raises :class:`ParameterError` (a ``ValueError`` with ``key`` dotted
-as ``<section>.<field>``, ``value`` and ``accepted``: human text with the unit), which the runtime
-turns into its one-line error naming file and node.
+Building one with a bad value raises :class:`ParameterError` (``twin_spec.errors``: the package's
+one user-input error, a ``ValueError``) in its short form, ``key`` dotted as ``<section>.<field>``,
+``value`` and ``accepted`` (human text with the unit); the runtime places it in a file and node.
 """
 from __future__ import annotations
 
 import math
 from dataclasses import field, fields
 
+from .errors import ParameterError
+
 __all__ = ["ParameterError", "IgnoredParametersWarning", "param", "accepted_text", "plausibility_hint",
            "Section", "spec_of"]
-
-
-class ParameterError(ValueError):
-    """A bad model or controller parameter: ``key`` (dotted name), ``value``, ``accepted`` (text
-    with unit)."""
-
-    def __init__(self, key, value, accepted):
-        self.key = str(key)
-        self.value = value
-        self.accepted = str(accepted)
-        super().__init__(f"key '{self.key}' = {value!r}: accepted {self.accepted}")
 
 
 class IgnoredParametersWarning(UserWarning):

@@ -224,22 +224,18 @@ def _build_node(cls, name: str, argv, node_kwargs=None):
         return node, None, 2
     try:
         instance = cls(node)
-    except ParameterError as exc:
-        exc = _with_source(exc, node_name, sources)
-        _log_fatal(node, exc.line())
-        return node, None, 2
     except ParameterException as exc:
         err = translate_parameter_exception(exc, node_name, sources)
         if err is None:
             raise
         _log_fatal(node, err.line())
         return node, None, 2
-    except ValueError as exc:
+    except ValueError as exc:     # a ParameterError, or a model's error naming key and accepted
         current = {k: p.value for k, p in getattr(node, "_parameters", {}).items()}
         err = model_error_to_parameter_error(exc, node_name, sources, current)
         if err is None:
             raise
-        _log_fatal(node, err.line())
+        _log_fatal(node, _with_source(err, node_name, sources).line())
         return node, None, 2
     # keys in the params files for this node that it never declared (rclpy ignores them)
     overrides = getattr(node, "_parameter_overrides", {}) or {}

@@ -32,6 +32,8 @@ from mcap.reader import make_reader
 from mcap.records import Channel, Chunk, Message, Schema
 from mcap.stream_reader import breakup_chunk
 
+from twin_spec.errors import ParameterError
+
 from . import cdr
 
 __all__ = ["BagError", "read_messages", "read_series", "read_topics", "info", "format_info",
@@ -42,8 +44,8 @@ _HDR = struct.Struct("<BQ")
 _NO_START = 9223372036854775807
 
 
-class BagError(ValueError):
-    """A bag that cannot be found or read (one-line message)."""
+class BagError(ParameterError):
+    """A bag that cannot be found or read (one-line message, exit status 2)."""
 
 
 # ----------------------------------------------------------------------------------------------

@@ -19,14 +19,16 @@ from pathlib import Path
 from mcap.records import Channel, Message, Schema
 from mcap.writer import CompressionType, Writer
 
+from twin_spec.errors import ParameterError
+
 from . import reader as _reader
 from .recorder import CHUNK_SIZE, LIBRARY, _bag_info, _write_atomic, metadata_yaml
 
 __all__ = ["recover", "RecoverError"]
 
 
-class RecoverError(ValueError):
-    """A bag that cannot be recovered (one line)."""
+class RecoverError(ParameterError):
+    """A bag that cannot be recovered (one line, exit status 2)."""
 
 
 def recover(bag, *, keep_original: bool = False) -> dict:

@@ -28,11 +28,13 @@ from typing import Callable, Dict, Mapping, Optional, Sequence
 
 import numpy as np
 
+from twin_spec.errors import ParameterError
+
 __all__ = ["collect_run", "write_log", "GeneratorError"]
 
 
-class GeneratorError(ValueError):
-    """A bad generator request (one line)."""
+class GeneratorError(ParameterError):
+    """A bad generator request (one line, exit status 2)."""
 
 
 def _data(msg):

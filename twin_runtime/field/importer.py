@@ -41,6 +41,8 @@ from typing import Callable, Dict, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
+from twin_spec.errors import ParameterError
+
 __all__ = ["FieldError", "read_csv_table", "read_csv_units", "import_csv", "export_csv",
            "field_topic", "TIME_COLUMN", "TIME_BASES", "UNITS", "CommandRule", "check_commands",
            "rejected_line", "units_sidecar", "read_units_file", "Plausibility", "DELIMITERS"]
@@ -54,8 +56,8 @@ _D1 = Decimal(1)
 _NS = Decimal(1_000_000_000)
 
 
-class FieldError(ValueError):
-    """A bad field-data file or mapping (one-line message naming the file)."""
+class FieldError(ParameterError):
+    """A bad field-data file or mapping (one-line message naming the file; exit status 2)."""
 
 
 def field_topic(topic: str, prefix: str = "/field") -> str:

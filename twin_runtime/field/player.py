@@ -12,7 +12,7 @@ from twin_spec import Section, param
 
 from ..msg import Float64, String
 from ..node import run_node
-from ..params import NodeParameterValueError, declare_params
+from ..params import ParameterError, declare_params
 
 __all__ = ["BagPlayerNode", "main", "load_schedule", "PLAYABLE_TYPES"]
 
@@ -34,9 +34,9 @@ def _strip(topic: str, prefix: str) -> str:
         return topic
     if topic.startswith(prefix + "/"):
         return topic[len(prefix):]
-    raise NodeParameterValueError("strip_prefix", prefix,
-                                  f"a prefix of every played topic ('{topic}' does not start with "
-                                  f"'{prefix}/')")
+    raise ParameterError("strip_prefix", prefix,
+                         f"a prefix of every played topic ('{topic}' does not start with "
+                         f"'{prefix}/')")
 
 
 def load_schedule(bag: str, topics, strip_prefix: str = "", start_s: float = 0.0):
@@ -45,18 +45,18 @@ def load_schedule(bag: str, topics, strip_prefix: str = "", start_s: float = 0.0
     ``schedule``: list of ``(t_ns, out_topic, message)`` in recorded order, ``t_ns`` = recorded time
     minus ``start_s`` (messages recorded before ``start_s`` are dropped); ``out_topics``:
     {out topic: message class}. ``topics`` empty: every Float64/String topic of the bag under
-    ``strip_prefix``. Raises NodeParameterValueError (key bag / topics / strip_prefix) for a
+    ``strip_prefix``. Raises ParameterError (key bag / topics / strip_prefix) for a
     missing bag, a topic not in it or of a type that cannot be played.
     """
     from ..bag import reader as _bag
     if not bag or not os.path.exists(bag):
-        raise NodeParameterValueError("bag", bag, "the path of a rosbag2 directory or .mcap file "
-                                      "(not found)")
+        raise ParameterError("bag", bag, "the path of a rosbag2 directory or .mcap file "
+                             "(not found)")
     try:
         meta = _bag.info(bag)
     except (ValueError, OSError) as exc:
-        raise NodeParameterValueError("bag", bag, f"a readable rosbag2 bag ({str(exc).splitlines()[0]})"
-                                      ) from None
+        raise ParameterError("bag", bag, f"a readable rosbag2 bag ({str(exc).splitlines()[0]})"
+                             ) from None
     types = {t["name"]: t["type"] for t in meta["topics"]}
     wanted = [t for t in topics if t]
     if not wanted:
@@ -64,19 +64,19 @@ def load_schedule(bag: str, topics, strip_prefix: str = "", start_s: float = 0.0
         wanted = [t for t in types if types[t] in PLAYABLE_TYPES
                   and (not pre or t.startswith(pre + "/"))]
         if not wanted:
-            raise NodeParameterValueError(
+            raise ParameterError(
                 "strip_prefix", strip_prefix, f"a prefix of the bag's Float64/String topics (no "
                 f"topic of '{bag}' starts with '{pre}/'; topics given: none)")
     out_topics = {}
     rename = {}
     for t in wanted:
         if t not in types:
-            raise NodeParameterValueError("topics", list(topics), f"topics of the bag '{bag}' "
-                                          f"('{t}' is not in it; it has {', '.join(sorted(types))})")
+            raise ParameterError("topics", list(topics), f"topics of the bag '{bag}' "
+                                 f"('{t}' is not in it; it has {', '.join(sorted(types))})")
         cls = PLAYABLE_TYPES.get(types[t])
         if cls is None:
-            raise NodeParameterValueError("topics", list(topics), "Float64 or String topics "
-                                          f"('{t}' is {types[t]})")
+            raise ParameterError("topics", list(topics), "Float64 or String topics "
+                                 f"('{t}' is {types[t]})")
         rename[t] = _strip(t, strip_prefix)
         out_topics[rename[t]] = cls
     start_ns = int(round(start_s * S_TO_NS))

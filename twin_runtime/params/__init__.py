@@ -3,7 +3,8 @@
 Four rooms, each with one job (imports point down the list):
 
 * :mod:`.errors`: :class:`ParameterError` (file, node, key, value, accepted range: one line, exit
-  status 2) and how a model's error becomes one;
+  status 2; the one class of ``twin_spec.errors``), :class:`GraphError`, and how a model's error
+  is placed in its file and node;
 * :mod:`.values`: nested trees and dotted names, the typing rules of overrides, descriptors from
   the ``twin_spec`` specs;
 * :mod:`.files`: params YAML files, wildcard sections and ``--set`` overrides (``ParamSet``), and
@@ -13,7 +14,7 @@ Four rooms, each with one job (imports point down the list):
 Everything public is importable from ``twin_runtime.params``.
 """
 from .errors import (
-    BUILTIN_DEFAULT, GraphError, NodeParameterValueError, ParameterError, SET_SOURCE, display_path,
+    BUILTIN_DEFAULT, GraphError, ParameterError, SET_SOURCE, display_path,
     format_value, model_error_to_parameter_error)
 from .files import (
     IMPLICIT_PARAMETERS, ParamSet, ParamSource, WILDCARD_PATTERNS, check_unknown_keys,
@@ -28,7 +29,7 @@ __all__ = [
     "ParameterError", "GraphError", "ParamSet", "load_params_file", "parse_set", "flatten",
     "unflatten", "declare_params", "coerce_value", "format_value", "display_path",
     "node_patterns_match", "model_error_to_parameter_error", "check_unknown_keys",
-    "NodeParameterValueError", "node_section", "other_node_keys", "BUILTIN_DEFAULT",
+    "node_section", "other_node_keys", "BUILTIN_DEFAULT",
     "ParamSource", "is_wildcard_pattern", "WILDCARD_PATTERNS", "check_wildcard_keys_declared",
     "Descriptor", "make_descriptor", "describe", "docstring_descriptions", "flatten_specs",
     "SET_PARAMETER", "SetParametersResult", "FieldsOf", "IMPLICIT_PARAMETERS", "SET_SOURCE",

@@ -40,7 +40,7 @@ class _TunableRegistry:
 
     def check(self, name, value):
         """The value as the node gets it, or ParameterError (runtime one-line form)."""
-        from twin_spec import check_value, ParameterError as SpecError
+        from twin_spec import check_value
         default, md = self.specs[name]
         try:
             value = coerce_value(default, value)
@@ -50,7 +50,7 @@ class _TunableRegistry:
         if md:
             try:
                 value = check_value(name, value, md)
-            except SpecError as exc:
+            except ParameterError as exc:
                 raise ParameterError(file=SET_PARAMETER, node=self.node.get_name(), key=name,
                                      value=value, accepted=exc.accepted, has_value=True) from None
         return value
@@ -71,7 +71,7 @@ class _TunableRegistry:
                 continue
             try:
                 hook(name, value)
-            except ValueError as exc:     # a cross-field check: twin_spec.ParameterError
+            except ValueError as exc:     # a cross-field check: a ParameterError (short form)
                 key = getattr(exc, "key", name)
                 acc = getattr(exc, "accepted", str(exc))
                 err = ParameterError(file=SET_PARAMETER, node=self.node.get_name(), key=key,
@@ -124,7 +124,6 @@ def declare_params(node, defaults, prefix: str = "", on_change: Optional[Callabl
     Works on both handles (``rclpy.node.Node`` and ``LocalNode``). Tuples become lists, arrays
     coming back from rclpy (``array.array``) become lists, so the result is plain Python data.
     """
-    from twin_spec import ParameterError as SpecError
     from twin_spec import check_value, plausibility_hint
     trees = defaults if isinstance(defaults, list) else [defaults]
     flat: Dict[str, Any] = {}
@@ -159,7 +158,7 @@ def declare_params(node, defaults, prefix: str = "", on_change: Optional[Callabl
         if md:
             try:
                 value = check_value(name, value, md)
-            except SpecError as exc:
+            except ParameterError as exc:
                 raise ParameterError(file=source if has else BUILTIN_DEFAULT, node=node_name,
                                      key=name, value=value, accepted=exc.accepted,
                                      has_value=True) from None

@@ -71,7 +71,6 @@ def validate(spec: SweepSpec):
 def _check_range(v, node_name: str, key: str, node) -> None:
     """Refuse, before the first run, a varied range that reaches outside the key's accepted range
     (the spec of ``twin_spec.param``): every run it puts there would fail."""
-    from twin_spec import ParameterError as SpecError
     from twin_spec import accepted_text, check_value
     entry = getattr(node, "_twin_params", None)
     md = entry.specs.get(key, (None, None))[1] if entry is not None else None
@@ -80,7 +79,7 @@ def _check_range(v, node_name: str, key: str, node) -> None:
     for x in v.extremes():
         try:
             check_value(key, x, md)
-        except SpecError:
+        except ParameterError:
             tip = (" (a normal reaches +-4 SD: use truncnormal:MEAN:SD:LO:HI to stay inside)"
                    if v.kind == "normal" else "")
             raise ParameterError(f"its value {x:g} is outside the accepted range{tip}",

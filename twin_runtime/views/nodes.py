@@ -40,8 +40,9 @@ class _ViewNode:
             return node.get_parameter(key).value
 
         twin = p("twin", "")
+        raw_topics = p("topics", [""])    # a bad override: the ParameterError of the declaration
         try:
-            topics = parse_topics_param(p("topics", [""]))
+            topics = parse_topics_param(raw_topics)
         except ValueError as exc:
             raise ParameterError(str(exc), node=name, key="topics") from None
         self.host = p("host", LOCALHOST)
