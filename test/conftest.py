@@ -5,8 +5,13 @@
 ``ci`` (the default): a fixed, CI-sized budget, derandomized so that every run of .ci/run draws the
 same examples (a failure reproduces). ``dev``: more examples, random, for a local hunt:
 ``HYPOTHESIS_PROFILE=dev python -m pytest test/test_properties*.py``.
+
+The standard runs (the open-loop trips, the closed-loop round trips) are session fixtures of the
+plugin ``fixtures_runs.py``: each runs once per session, for every file that needs it.
 """
 import os
+
+pytest_plugins = ["fixtures_runs"]
 
 try:
     from hypothesis import HealthCheck, settings

@@ -17,8 +17,10 @@ MASSES = (5620.0, 8271.0, 10922.0)
 
 
 @pytest.fixture(scope="module")
-def runs():
-    return {m: run_graph(sets=[f"aeromovel_plant.vehicle.mass_kg={m}"]) for m in MASSES}
+def runs(closed_loop_runs):
+    """{mass: run_graph(sets=[mass])}: the session's ``closed_loop_runs``."""
+    assert set(MASSES) <= set(closed_loop_runs)
+    return closed_loop_runs
 
 
 def comfort(rec, i0, i1, window_s=0.5):

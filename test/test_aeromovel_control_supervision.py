@@ -320,7 +320,7 @@ def test_wheel_slide_at_departure_is_detected_and_limited():
     assert abs(leg["stop_error_m"]) <= 0.05 and leg["max_abs_jerk_mps3"] <= 1.0
 
 
-def test_no_wheel_slide_is_reported_on_the_nominal_trip():
-    summary, rec = run_graph()
+def test_no_wheel_slide_is_reported_on_the_nominal_trip(closed_loop_runs):
+    summary, rec = closed_loop_runs[10922.0]          # run_graph(): the shipped mass, 10922 kg
     assert not [r for r in rec["logs"] if "wheel slide" in r[3]]
     assert _true_slip(rec).max() < 0.01

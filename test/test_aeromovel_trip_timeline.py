@@ -15,7 +15,6 @@ import pytest
 from aeromovel_twin import load_params
 from aeromovel_twin.analysis.trip import replay_timeline, simulate_trip
 from aeromovel_twin.control.trip_sequencer import PHASES, OpenLoopBrake, TripSequencer, TripSequencerParams
-from aeromovel_twin.model.params import AeromovelParams
 from aeromovel_twin.model.state import DEFAULT_ATOL
 
 CONFIG = os.path.join(os.path.dirname(__file__), "..", "config", "porto_alegre.yaml")
@@ -33,17 +32,16 @@ def _graph_params():
 
 
 @pytest.fixture(scope="module")
-def trip():
-    """The open-loop graph's round trip (actuators on)."""
-    p = _graph_params()
-    assert p.actuators.enabled == 1
-    return simulate_trip(p)
+def trip(graph_trip):
+    """The open-loop graph's round trip (actuators on): the session's ``graph_trip``."""
+    assert _graph_params().actuators.enabled == 1
+    return graph_trip
 
 
 @pytest.fixture(scope="module")
-def ideal_trip():
-    """The paper's plant (ideal actuators) with the procedure's defaults."""
-    return simulate_trip(AeromovelParams())
+def ideal_trip(paper_trip):
+    """The paper's plant (ideal actuators) with the procedure's defaults: ``paper_trip``."""
+    return paper_trip
 
 
 @pytest.fixture(scope="module")

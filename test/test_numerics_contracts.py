@@ -108,9 +108,8 @@ def test_non_autonomous_problem_with_an_input_step_counts():
     assert s.x[0] == pytest.approx(math.sin(5.0) + 0.1 * 2.5, abs=2e-6)
 
 
-def test_aeromovel_trip_step_and_jacobian_counts_do_not_grow():
-    from aeromovel_twin.analysis.trip import simulate_trip
-    r = simulate_trip()
+def test_aeromovel_trip_step_and_jacobian_counts_do_not_grow(paper_trip):
+    r = paper_trip                                    # simulate_trip(): AeromovelParams()
     _check(r["stats"], AEROMOVEL_TRIP, two_sided=False)
     assert r["stats"]["advance_calls"] == pytest.approx(r["t"][-1] / 0.05, abs=1)
     # the trip it costs that much for: both legs arrive at their stations
