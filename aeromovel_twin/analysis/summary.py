@@ -128,7 +128,6 @@ class TripEvents:
         self.legs: list[dict] = []
         self.phases: list[tuple[float, str]] = []
         self._x = None          # last true position [m]
-        self._t_x = None
         self._moving = False
         self._at_rest = True
         self._pending = None    # (t, x) when a vehicle at rest first exceeded V_DEPART_MPS
@@ -243,7 +242,7 @@ class TripEvents:
             a, b = self.ramp_m
             if not (a <= x0 <= b) and a <= x <= b:
                 self._event("ramp", t_s, x)
-        self._x, self._t_x = x, t_s
+        self._x = x
 
     def _departure_station(self, x0):
         """Where a leg departs from: the station of the last declared stop (``stopped_<station>``;

@@ -132,7 +132,6 @@ class AeromovelPlantNode:
         self._safe_brake_pa = min(wd.safe_brake_pressure_pa, self.params.brake.max_pressure_pa)
         self._vent_speed = wd.safe_vent_speed_mps
         self.safe = None                   # SafeState while the fault is latched
-        self._status = None                # last published status text
         self._failures = 0
         self._good = self.sim.outputs(self.u)
         self._x = self.sim.x               # last good state
@@ -188,9 +187,7 @@ class AeromovelPlantNode:
             self._publish_status()
 
     def _publish_status(self):
-        text = self.watchdog.status
-        self._status = text
-        self._status_pub.publish(String(data=text))
+        self._status_pub.publish(String(data=self.watchdog.status))
 
     def _check_watchdog(self, t_next):
         """Latch the safe state if a command topic will have been silent for longer than the

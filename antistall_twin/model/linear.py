@@ -117,11 +117,6 @@ class LinearModel:
     ss: object
     k: dict
 
-    def ss_system(self):
-        """python-control StateSpace of the 5-state model (inputs p2*, p_H)."""
-        import control
-        return control.ss(self.A, self.B, self.C, self.D)
-
 
 def linearize(p, p2=None, pH=None, ss=None):
     """Analytic linearisation (15)-(28) at the steady state for p2*, p_H (or a given ``ss``)."""

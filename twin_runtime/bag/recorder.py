@@ -452,10 +452,6 @@ class Recorder:
         self._meta_dirty = True
         return True
 
-    def wants(self, topic: str) -> bool:
-        """True when ``topic`` passes the topic filter."""
-        return self.filter is None or topic in self.filter
-
     # ------------------------------------------------------------------------------------------
     def write(self, topic: str, msg, t_ns: int):
         """Record ``msg`` on ``topic`` at sim time ``t_ns`` (int ns, >= 0)."""

@@ -215,10 +215,6 @@ class ParamSet:
         self._sections.append((SET_SOURCE, node, {key: value}))
         return self
 
-    def add_dict(self, node: str, values: dict, source: str = "(api)") -> "ParamSet":
-        self._sections.append((source, node, flatten(values)))
-        return self
-
     def patterns(self, sources: Optional[Iterable[str]] = None) -> List[Tuple[str, str]]:
         """(source, node pattern) of every section (optionally only from the given sources)."""
         src = None if sources is None else set(sources)

@@ -292,7 +292,3 @@ def format_set(key: str, value) -> str:
     if isinstance(value, bool):
         return f"{key}={'true' if value else 'false'}"
     return f"{key}={value}"
-
-
-def specs_from_args(vary: Sequence[str]) -> List[Vary]:
-    return [parse_vary(t) for t in vary]
