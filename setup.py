@@ -12,6 +12,7 @@ PACKAGE = "pneumatic_twins"
 
 # executable name -> "module:NodeClass"; the module also has main() for ros2 run.
 NODES = {
+    "aeromovel_atp": "aeromovel_twin.nodes.atp:ATPNode",
     "aeromovel_brake_controller": "aeromovel_twin.nodes.brake_controller:BrakeControllerNode",
     "aeromovel_plant": "aeromovel_twin.nodes.plant:AeromovelPlantNode",
     "aeromovel_sensors": "aeromovel_twin.nodes.sensors:AeromovelSensorsNode",

@@ -64,3 +64,9 @@ MEASURED_WHEEL_SPEEDS = "/aeromovel/measured/wheel_speeds"  # Float64MultiArray,
 ABS_ACTIVE = "/aeromovel/control/abs_active"              # Bool: the ABS is releasing a truck (brake controller)
 WHEEL_SLIP = "/aeromovel/control/wheel_slip"                # Float64MultiArray: measured slip per truck (brake controller)
 TRIP_FAULT = "/aeromovel/trip/fault"                        # String: the sequencer's supervision fault ("" = none; "missed_stop: ...")
+
+#: the independent protection (ATP, aeromovel_twin/control/atp.py; docs/control.md "ATP")
+ATP_EMERGENCY_BRAKE = "/aeromovel/atp/emergency_brake"      # Bool, every sample: True = emergency brake (latched in the plant)
+ATP_RESET = "/aeromovel/atp/reset"                          # Bool (an operator's): True at standstill clears the ATP and the plant's latch
+ATP_FAULT = "/aeromovel/atp/fault"                          # String: "" = none; "overspeed: ..." | "end_of_line: ..."
+ATP_STATUS = "/aeromovel/atp/status"                        # Float64MultiArray [v_perm_mps, v_mps, distance_to_buffer_m, tripped (0|1)]

@@ -4,7 +4,7 @@
 # estimate). Read by `pneumatic-twins run aeromovel_closed_loop` and by
 # launch/aeromovel_closed_loop.launch.py. docs/control.md describes the loops.
 graph: aeromovel_closed_loop
-description: Aeromovel Porto Alegre test line, closed-loop round trip (trajectory tracking, brake control, watchdog)
+description: Aeromovel Porto Alegre test line, closed-loop round trip (trajectory tracking, brake control, watchdog, ATP)
 duration_s: 200.0                  # the round trip with a 30 s dwell at Fazenda
 summary: aeromovel_twin.analysis.summary:TripSummary
 nodes:
@@ -17,6 +17,12 @@ nodes:
     params: [porto_alegre.yaml, aeromovel_closed_loop.yaml]
     remaps: {}
     lockstep: true                 # under ros2 launch: the plant waits for it every tick
+  - name: aeromovel_atp            # the independent protection: its own braking curve to the buffers
+    executable: aeromovel_atp
+    params: [porto_alegre.yaml, aeromovel_closed_loop.yaml]
+    remaps: {}
+    lockstep: true                 # after the sensors, before the controllers
+    lockstep_optional: [/aeromovel/atp/reset]   # an operator's reset: does not hold the start
   - name: aeromovel_trip_sequencer  # mode: closed_loop (aeromovel_closed_loop.yaml)
     executable: aeromovel_trip_sequencer
     params: [porto_alegre.yaml, aeromovel_closed_loop.yaml]

@@ -23,7 +23,8 @@ from dataclasses import dataclass, replace
 
 from twin_spec import Section, param
 
-__all__ = ["WatchdogParams", "CommandWatchdog", "SafeState", "DEFAULT_HOLD_PRESSURE_PA"]
+__all__ = ["WatchdogParams", "CommandWatchdog", "SafeState", "EmergencyBrake",
+           "DEFAULT_HOLD_PRESSURE_PA"]
 
 #: the trip sequencer's hold pressure (config/porto_alegre.yaml, hold_pressure_pa) [Pa]
 DEFAULT_HOLD_PRESSURE_PA = 9.4e6
@@ -43,6 +44,10 @@ class WatchdogParams(Section):
     safe_vent_speed_mps: float = param(
         0.5, 0.0, 10.0, lo_open=False, unit="m/s",
         description="in the safe state, both atmospheric valves open once |v| is below this [m/s]")
+    emergency_reset_speed_mps: float = param(
+        0.01, 0.0, 1.0, lo_open=False, unit="m/s",
+        description="the emergency brake's latch clears on /aeromovel/atp/reset only at |v| <= "
+                    "this (standstill) [m/s]")
 
 
 class CommandWatchdog:
@@ -148,3 +153,48 @@ class SafeState:
             u = self._cache[key] = replace(self.u_fault, vp1=0.0, vp2=0.0, va1=va1, va2=va2,
                                            brake_pressure_pa=self.brake_pa)
         return u
+
+
+class EmergencyBrake:
+    """The plant's emergency-brake latch: the demand of the independent protection (the ATP,
+    ``control/atp.py``) on ``/aeromovel/atp/emergency_brake`` (std_msgs/Bool).
+
+    ``demand(on)``: True latches (returns True when it latches now); False is ignored while
+    latched (returns False). While latched, ``inputs(u)`` overrides every other command and the
+    watchdog's safe state: Vp1, Vp2, Va1 and Va2 closed (both chambers sealed: the air ahead of
+    the piston is compressed, the air behind expands, both brake the vehicle) and the brake at
+    ``brake_pa`` (its maximum pressure; with the actuators on the set-point goes through the brake
+    cylinders' rate limit and lag, actuators.py (A12), no step), the PPU mode and the blower as
+    commanded (they act on nothing with Vp1 closed). ``reset(v_mps)``: the operator's reset
+    (``/aeromovel/atp/reset``), accepted only at standstill, |v| <= ``standstill_mps`` (returns
+    whether the latch was cleared). Nothing a controller publishes clears the latch: not the
+    commands, not the plant's re-arm (the trip sequencer's), not a False demand.
+    """
+
+    __slots__ = ("brake_pa", "standstill_mps", "latched", "_cache")
+
+    def __init__(self, brake_pa: float, standstill_mps: float):
+        self.brake_pa = float(brake_pa)
+        self.standstill_mps = float(standstill_mps)
+        self.latched = False
+        self._cache = (None, None)
+
+    def demand(self, on: bool) -> bool:
+        if on and not self.latched:
+            self.latched = True
+            return True
+        return False
+
+    def reset(self, v_mps: float) -> bool:
+        if self.latched and abs(v_mps) <= self.standstill_mps:
+            self.latched = False
+            return True
+        return False
+
+    def inputs(self, u):
+        """The applied inputs while latched, from the inputs ``u`` otherwise applied."""
+        key, out = self._cache
+        if key is not u:             # one Inputs object per u (the stepper's cache)
+            out = replace(u, vp1=0.0, vp2=0.0, va1=0.0, va2=0.0, brake_pressure_pa=self.brake_pa)
+            self._cache = (u, out)
+        return out

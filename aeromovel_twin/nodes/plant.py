@@ -17,7 +17,7 @@ from aeromovel_twin.model import plant as plant_model
 from aeromovel_twin.model.params import AeromovelParams
 from aeromovel_twin.model.simulator import PlantSimulator
 from aeromovel_twin.model.state import S
-from aeromovel_twin.model.watchdog import CommandWatchdog, SafeState, WatchdogParams
+from aeromovel_twin.model.watchdog import CommandWatchdog, EmergencyBrake, SafeState, WatchdogParams
 from aeromovel_twin import topics as T
 
 __all__ = ["AeromovelPlantNode", "main", "OUTPUT_TOPICS", "COMMAND_TOPICS"]
@@ -53,6 +53,8 @@ WHEELS_TOPIC = T.WHEEL_SPEEDS      # std_msgs/Float64MultiArray [rad/s], every t
 CLOCK_TOPIC = T.CLOCK   # published by twin_runtime.clock.ClockSource
 STATUS_TOPIC = T.PLANT_STATUS      # std_msgs/String: ok | fault: <reason>
 REARM_TOPIC = T.PLANT_REARM        # std_msgs/Bool: True clears a latched safe state
+EMERGENCY_TOPIC = T.ATP_EMERGENCY_BRAKE   # std_msgs/Bool: True latches the emergency brake
+EMERGENCY_RESET_TOPIC = T.ATP_RESET       # std_msgs/Bool: True at standstill clears it
 
 #: Inputs field -> (topic, message class)
 COMMAND_TOPICS = {key: (topic, String if key in T.STRING_COMMANDS else Float64)
@@ -108,6 +110,14 @@ class AeromovelPlantNode:
     tick. The status is published on every change and every aux period (``ok`` otherwise).
     Commands that arrive while latched are kept, not applied (one throttled warning); ``True`` on
     /aeromovel/plant/rearm clears the latch and the commands received last apply again.
+
+    Emergency brake (``model.watchdog.EmergencyBrake``; the ATP's demand): ``True`` on
+    /aeromovel/atp/emergency_brake latches it: Vp1, Vp2, Va1, Va2 closed and the brake at
+    ``brake.max_pressure_pa`` override every command and the safe state; ``False`` is ignored
+    while latched (a throttled warning); only ``True`` on /aeromovel/atp/reset (an operator's) at
+    |v| <= ``emergency_reset_speed_mps`` (0.01 m/s) clears it. The status reads
+    ``fault: emergency brake (ATP)`` while latched. The demand topic is watched like a command
+    topic (armed by its first message: a silent ATP latches the safe state).
     """
 
     def __init__(self, node):
@@ -127,8 +137,10 @@ class AeromovelPlantNode:
         self._k = 0
         self.u_cmd = plant_model.Inputs()  # the commands as received (sanitized)
         self.u = self.u_cmd                # the inputs applied (u_cmd, or the safe state)
-        self.watchdog = CommandWatchdog([COMMAND_TOPICS[k][0] for k in COMMAND_TOPICS],
-                                        int(round(wd.command_timeout_s * 1e9)))
+        self.watchdog = CommandWatchdog([COMMAND_TOPICS[k][0] for k in COMMAND_TOPICS]
+                                        + [EMERGENCY_TOPIC], int(round(wd.command_timeout_s * 1e9)))
+        self.emergency = EmergencyBrake(self.params.brake.max_pressure_pa,
+                                        wd.emergency_reset_speed_mps)
         self._safe_brake_pa = min(wd.safe_brake_pressure_pa, self.params.brake.max_pressure_pa)
         self._vent_speed = wd.safe_vent_speed_mps
         self.safe = None                   # SafeState while the fault is latched
@@ -144,6 +156,8 @@ class AeromovelPlantNode:
         for key, (topic, cls) in COMMAND_TOPICS.items():
             node.create_subscription(cls, topic, self._command_callback(key), 10)
         node.create_subscription(Bool, REARM_TOPIC, self._on_rearm, 10)
+        node.create_subscription(Bool, EMERGENCY_TOPIC, self._on_emergency, 10)
+        node.create_subscription(Bool, EMERGENCY_RESET_TOPIC, self._on_emergency_reset, 10)
         # last: /clock, the pacing and (under ros2 launch) the lockstep handshake
         self.clock = ClockSource(node, tick, self._step, own.real_time_factor)
 
@@ -175,7 +189,37 @@ class AeromovelPlantNode:
         if new != self.u_cmd:              # an unchanged command keeps the object (stepper cache)
             self.u_cmd = new
         if self.safe is None:
-            self.u = self.u_cmd
+            self.u = self._applied()
+
+    def _applied(self):
+        """The inputs applied: the commands, or the safe state's (set in _check_watchdog), under
+        the emergency brake while it is latched."""
+        u = self.u_cmd if self.safe is None else self.safe.inputs(self._x[S.V])
+        return self.emergency.inputs(u) if self.emergency.latched else u
+
+    def _on_emergency(self, msg):
+        self.watchdog.received(EMERGENCY_TOPIC, self.t_ns)
+        if self.emergency.demand(bool(msg.data)):
+            self._log.error(f"emergency brake at t = {self.t_ns * 1e-9:.3f} s (ATP): Vp1, Va1, Va2 "
+                            f"closed, brake {self.emergency.brake_pa:g} Pa; reset at standstill on "
+                            f"{EMERGENCY_RESET_TOPIC}")
+            self.u = self._applied()
+            self._publish_status()
+        elif not msg.data and self.emergency.latched:
+            self._warn.warning(EMERGENCY_TOPIC, f"{EMERGENCY_TOPIC} False while the emergency brake "
+                               f"is latched: ignored (reset at standstill on {EMERGENCY_RESET_TOPIC})")
+
+    def _on_emergency_reset(self, msg):
+        if not msg.data or not self.emergency.latched:
+            return
+        v = float(self._x[S.V])
+        if self.emergency.reset(v):
+            self.u = self._applied()
+            self._log.info(f"emergency brake reset at t = {self.t_ns * 1e-9:.3f} s")
+            self._publish_status()
+        else:
+            self._warn.warning(EMERGENCY_RESET_TOPIC, f"{EMERGENCY_RESET_TOPIC} at |v| = {abs(v):.3f} "
+                               f"m/s: refused (only at |v| <= {self.emergency.standstill_mps:g} m/s)")
 
     def _on_rearm(self, msg):
         if not msg.data:
@@ -183,12 +227,12 @@ class AeromovelPlantNode:
         was = self.watchdog.rearm(self.t_ns)
         if was or self.safe is not None:
             self.safe = None
-            self.u = self.u_cmd
+            self.u = self._applied()
             self._log.info(f"re-armed at t = {self.t_ns * 1e-9:.3f} s: commands apply again")
             self._publish_status()
 
     def _publish_status(self):
-        text = self.watchdog.status
+        text = "fault: emergency brake (ATP)" if self.emergency.latched else self.watchdog.status
         self._status = text
         self._status_pub.publish(String(data=text))
 
@@ -201,7 +245,7 @@ class AeromovelPlantNode:
             self._log.error(f"safe state at t = {self.t_ns * 1e-9:.3f} s: {reason} (Vp1 closed, "
                             f"brake {self._safe_brake_pa:g} Pa); re-arm on {REARM_TOPIC}")
         if self.safe is not None:
-            self.u = self.safe.inputs(self._x[S.V])
+            self.u = self._applied()
         return reason is not None
 
     # -- integration ------------------------------------------------------------------------
