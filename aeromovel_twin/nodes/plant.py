@@ -116,8 +116,9 @@ class AeromovelPlantNode:
     ``brake.max_pressure_pa`` override every command and the safe state; ``False`` is ignored
     while latched (a throttled warning); only ``True`` on /aeromovel/atp/reset (an operator's) at
     |v| <= ``emergency_reset_speed_mps`` (0.01 m/s) clears it. The status reads
-    ``fault: emergency brake (ATP)`` while latched. The demand topic is watched like a command
-    topic (armed by its first message: a silent ATP latches the safe state).
+    ``fault: emergency brake (ATP)`` while latched, when the command watchdog is idle. The demand
+    topic is watched like a command topic (armed by its first message: a silent ATP latches the
+    safe state).
     """
 
     def __init__(self, node):
@@ -251,7 +252,9 @@ class AeromovelPlantNode:
     # -- integration ------------------------------------------------------------------------
     def _step(self, t_next):
         """One tick (ClockSource): integrate to t_next [ns], publish the outputs."""
-        faulted = self._check_watchdog(t_next) if self.watchdog.timeout_ns else False
+        # under the emergency brake the watchdog is idle (the brake already overrides every command)
+        faulted = (self._check_watchdog(t_next) if self.watchdog.timeout_ns
+                   and not self.emergency.latched else False)
         sim = self.sim
         x_before = self._x
         try:
