@@ -86,11 +86,12 @@ def test_plant_emergency_latch_ignores_a_release_and_overrides_the_commands():
 
 
 # --- the closed loop ------------------------------------------------------------------------------
-def _run(sets=(), stop_nodes=(), rogue=False):
+def _run(sets=(), stop_nodes=(), rogue=False, force_at=None):
     """The closed-loop graph on the local backend; per tick the true plant outputs and the inputs
     the plant applies; the ATP's status and faults. ``rogue``: from the trip on, a node publishes
     a release, full propulsion and no brake every tick; an operator resets the ATP and the plant
-    1 s after the trip (at speed) and 20 s after it (at rest)."""
+    1 s after the trip (at speed) and 20 s after it (at rest). ``force_at`` (x_m, direction): a
+    test node demands the emergency brake from where the vehicle passes x_m moving that way."""
     from twin_runtime.graph import build_local
     from twin_runtime.msg import Bool, Float64, String
 
@@ -128,6 +129,21 @@ def _run(sets=(), stop_nodes=(), rogue=False):
                     sent.add(when)
                     pubs["reset"].publish(Bool(data=True))
         op.create_timer(0.05, act)
+
+    if force_at is not None:
+        fn = b.graph.create_node("force")
+        eb = fn.create_publisher(Bool, T.ATP_EMERGENCY_BRAKE, 10)
+        forced = []
+
+        def force():
+            o = plant._good
+            x0, sgn = force_at
+            if not forced and o["speed_mps"] * sgn > 1.0 and (o["position_m"] - x0) * sgn >= 0.0:
+                forced.append((o["position_m"], o["speed_mps"]))
+                faults.append((plant.t_ns * 1e-9, "forced"))
+            if forced:
+                eb.publish(Bool(data=True))
+        fn.create_timer(0.05, force)
 
     def on(topic, msg, t_ns):
         if topic == T.CLOCK:
@@ -210,6 +226,27 @@ def test_emergency_brake_holds_against_a_release_and_commands_until_the_reset_at
     after = (t > trips[0] + 20.1) & (t < (trips[1] if len(trips) > 1 else math.inf))
     assert after.any() and not rec["latched"][after].any()
     assert [f for tf, f in faults if trips[0] < tf < t[after][-1]][-1] == ""
+
+
+@pytest.mark.parametrize("x0, direction", [(300.0, 1), (10.0, -1)])
+def test_emergency_stop_of_the_loaded_vehicle_on_the_least_adhesion_is_inside_the_curve(x0, direction):
+    """The guarantee (ATP1) rests on: from any speed, the emergency brake stops the vehicle within
+    v t_r + v^2 / (2 a_ebd). Loaded, mu 0.015 (the matrix's worst): at GF cruise and 10 m before
+    Gasometro (the ATP itself off: a_ebd at its floor would not trip)."""
+    _, rec, _, faults = _run([f"aeromovel_plant.vehicle.mass_kg={LOADED}",
+                              "aeromovel_plant.adhesion.friction_coefficient=0.015",
+                              "aeromovel_atp.atp.a_ebd_mps2=5.0", "aeromovel_atp.atp.v_max_mps=100.0"],
+                             force_at=(x0, direction))
+    t_f = [t for t, f in faults if f == "forced"][0]
+    i = int(np.searchsorted(rec["t"], t_f))
+    x_trip, v_trip = rec["x"][i], rec["v"][i]
+    j = i + int(np.argmax(rec["v"][i:] * direction <= 1e-3))       # the first zero of the speed
+    dist = abs(rec["x"][j] - x_trip)
+    p = ATPParams()
+    allowed = abs(v_trip) * p.reaction_time_s + v_trip ** 2 / (2.0 * p.a_ebd_mps2)
+    print(f"emergency brake at {x_trip:.2f} m, {v_trip:+.2f} m/s: stopped in {dist:.2f} m "
+          f"(ATP1 {allowed:.2f} m, mean {v_trip ** 2 / (2 * dist):.2f} m/s^2)")
+    assert rec["latched"][i + 1:j].all() and dist < 0.85 * allowed
 
 
 def test_target_past_the_buffer_is_stopped_by_the_atp_read_from_the_bag(tmp_path):
