@@ -41,6 +41,7 @@ MEASURED_ACCELERATION = "/aeromovel/measured/acceleration"
 MEASURED_P1AL = "/aeromovel/measured/chamber1/pressure"
 MEASURED_P2AL = "/aeromovel/measured/chamber2/pressure"
 MEASURED_PPU_PRESSURE = "/aeromovel/measured/ppu_pressure"  # Pa abs, the PPU distribution p0-1
+MEASURED_BALISE = "/aeromovel/measured/balise"            # Float64MultiArray [index, known position m, encoder position at the passage m]
 
 #: commands (aeromovel_twin.model.plant.Inputs field -> topic)
 COMMANDS = {

@@ -81,3 +81,23 @@ aeromovel_brake_controller:
       # +0.007 m there, but +0.086 m at Gasometro in blower-speed mode)
       position_blend_1ps: 1.5
       position_bias_1ps2: 0.56
+aeromovel_sensors:
+  ros__parameters:
+    # the balise reader (aeromovel_twin/model/sensors.py BaliseReader): the controllers' position fix
+    # at line.balise_positions_m (config/porto_alegre.yaml; control/position_fix.py)
+    balise:
+      enabled: 1
+aeromovel_atp:
+  ros__parameters:
+    tick_s: 0.05
+    # the independent protection (aeromovel_twin/control/atp.py; docs/model-notes.md Aeromovel §14):
+    # braking curve (ATP1) to the buffer faces with the guaranteed emergency deceleration, the
+    # reaction time and the margin; a trip above the curve + tolerance or the line limit
+    atp:
+      a_ebd_mps2: 1.0
+      reaction_time_s: 0.5
+      margin_m: 0.5
+      speed_tolerance_mps: 0.5
+      v_max_mps: 13.5
+      buffer_length_m: 2.0
+      standstill_mps: 0.01

@@ -240,6 +240,13 @@ class LineParams(_Section):
         integrated over the chamber; both factors are linear in x between the knots (positions
         strictly increasing, up to 16 knots) and constant beyond the first and the last. Default: one
         knot at 0 m with both factors 1 (flat: the paper's seals).
+    balise_positions_m: the balises (transponders) on the track at known positions, strictly
+        increasing, inside the pipe, up to 16 (empty: none); read by the sensors' balise reader
+        (model/sensors.py ``BaliseReader``), they fix the controllers' position
+        (control/position_fix.py). Default: one on each station approach, 30 m before the station
+        (30 m and 625 m): on the service curve (0.7 m/s^2) the vehicle passes it at ~6.5 m/s about
+        5 s before the stop, after the brake controller has taken over and early enough for it to
+        absorb the correction (docs/control.md, "Position fix").
     """
 
     _name = "line"
@@ -265,6 +272,7 @@ class LineParams(_Section):
     seal_positions_m: tuple = _p((0.0,), None, unit="m", array=True)
     seal_friction_factor: tuple = _p((1.0,), None, array=True)
     seal_leak_factor: tuple = _p((1.0,), None, array=True)
+    balise_positions_m: tuple = _p((30.0, 625.0), None, unit="m", array=True)
 
     def _check(self):
         def need(cond, key, accepted):
@@ -280,6 +288,12 @@ class LineParams(_Section):
              f"one factor per knot of seal_positions_m ({n})")
         for key in ("seal_friction_factor", "seal_leak_factor"):
             need(all(0.0 <= f <= 100.0 for f in getattr(self, key)), key, "factors >= 0 and <= 100")
+        nb = len(self.balise_positions_m)
+        need(nb <= SEAL_TABLE_MAX, "balise_positions_m", f"at most {SEAL_TABLE_MAX} balises")
+        need(all(b > a for a, b in zip(self.balise_positions_m, self.balise_positions_m[1:])),
+             "balise_positions_m", "strictly increasing positions (m)")
+        need(all(self.pipe_end_gasometro_m < b < self.pipe_end_fazenda_m
+                 for b in self.balise_positions_m), "balise_positions_m", "inside the pipe (m)")
         need(self.pipe_end_gasometro_m < self.gasometro_m, "pipe_end_gasometro_m",
              f"< gasometro_m = {self.gasometro_m:g} m")
         need(self.fazenda_m > self.gasometro_m, "fazenda_m", f"> gasometro_m = {self.gasometro_m:g} m")

@@ -62,7 +62,7 @@ from twin_spec import Section, param
 from .params import ParameterError
 
 __all__ = ["SensorParams", "Measurement", "AeromovelSensors", "measure_arrays", "ParameterError",
-           "WheelSensorParams", "PhonicWheelSensor"]
+           "WheelSensorParams", "PhonicWheelSensor", "BaliseParams", "BaliseReader"]
 
 
 @dataclass(frozen=True)
@@ -376,3 +376,54 @@ class PhonicWheelSensor:
             out.append(w if math.isfinite(w) else 0.0)
             self._count[i] = 0
         return out
+
+
+@dataclass(frozen=True)
+class BaliseParams(Section):
+    """The balise (transponder) reader on the vehicle (ours: the paper's line has none; issue 22,
+    item 3). The balises' positions are the line's ``line.balise_positions_m``."""
+
+    _name = "balise"
+    enabled: int = param(0, 0, 1, lo_open=False, integer=True,
+                         description="1 = publish /aeromovel/measured/balise at each balise passage (0/1)")
+    jitter_std_m: float = param(0.01, 0.0, 1.0, lo_open=False, unit="m",
+                                description="standard deviation of the detection position about the "
+                                            "balise, one draw per passage [m]")
+
+
+class BaliseReader:
+    """Detects the passages of the vehicle over the balises at ``positions_m`` [m].
+
+    ``step(x_prev, x_now, enc_prev, enc_now)`` once per sample with the TRUE position at the last
+    and at this sample [m] and the encoder's measured position at both [m]: when the true position
+    has crossed the detection point of a balise (the balise's position plus a Gaussian jitter of
+    ``jitter_std_m``, drawn per passage from a generator seeded with (``seed``, 3), so that the
+    other channels' streams are unchanged) it returns the telegram
+    (index, known position [m], encoder position at the passage [m]), the encoder position
+    interpolated linearly at the crossing's fraction of the sample (what an on-board unit that
+    time-stamps the passage against its odometer reports); else None. At most one telegram per
+    sample (the nearest balise crossed first; balises are tens of metres apart)."""
+
+    def __init__(self, positions_m, jitter_std_m: float = 0.01, seed: int = 0):
+        self.positions = tuple(float(b) for b in positions_m)
+        self.sd = float(jitter_std_m)
+        self._rng = np.random.default_rng([int(seed), 3])
+        self._det = [self._draw(b) for b in self.positions]   # the next passage's detection points
+
+    def _draw(self, b):
+        return b + (float(self._rng.standard_normal()) * self.sd if self.sd > 0.0 else 0.0)
+
+    def step(self, x_prev, x_now, enc_prev, enc_now):
+        if not (math.isfinite(x_prev) and math.isfinite(x_now)) or x_now == x_prev:
+            return None
+        best = None
+        for i, xd in enumerate(self._det):
+            if (x_prev - xd) * (x_now - xd) < 0.0 or x_now == xd:
+                f = (xd - x_prev) / (x_now - x_prev)
+                if best is None or f < best[1]:
+                    best = (i, f)
+        if best is None:
+            return None
+        i, f = best
+        self._det[i] = self._draw(self.positions[i])
+        return i, self.positions[i], enc_prev + f * (enc_now - enc_prev)

@@ -44,6 +44,7 @@ from aeromovel_twin.control.wheel_radius import WheelRadiusParams
 from aeromovel_twin.control.brake import BrakeControlParams, BrakeMeasurements, StationStopController
 from aeromovel_twin.control.mass_estimator import MassEstimatorParams, NominalVehicle
 from aeromovel_twin.model.params import AeromovelParams, LineParams
+from aeromovel_twin.nodes.position_fix import PositionFixParams, attach_position_fix
 
 __all__ = ["BrakeControllerNode", "main", "OWNED_COMMANDS"]
 
@@ -94,7 +95,7 @@ class BrakeControllerNode:
                                        {"brake_control": BrakeControlParams(), "abs": AbsParams(),
                                         "mass_estimator": MassEstimatorParams(),
                                         "ambient": AmbientParams(), "wheel_radius": WheelRadiusParams(),
-                                        "line": LineParams()}],
+                                        "line": LineParams(), "position_fix": PositionFixParams()}],
                                 on_change=self._on_parameter)
         self.tick_s = float(values.pop("tick_s"))
         self._out = OnChange(values.pop("republish_period_s"))
@@ -110,6 +111,8 @@ class BrakeControllerNode:
         self.m = BrakeMeasurements()
         self._ref_t = None
         self._warned = WarningThrottle(node)
+        self._fix = attach_position_fix(node, values.pop("position_fix"), self.line,
+                                        self._warned)     # the balise fix of the measured position
         sub = node.create_subscription
         for key, topic in (("position_m", T.MEASURED_POSITION), ("speed_mps", T.MEASURED_SPEED),
                            ("acceleration_mps2", T.MEASURED_ACCELERATION), ("p1al_pa", T.MEASURED_P1AL),
@@ -136,7 +139,7 @@ class BrakeControllerNode:
         def cb(msg):
             v = msg.data
             if finite_number(v):
-                setattr(m, key, float(v))
+                setattr(m, key, self._fix.position(float(v)) if key == "position_m" else float(v))
             else:
                 self._warn(topic, f"value {v!r} is not a finite number: ignored")
         return cb

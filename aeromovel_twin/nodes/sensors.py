@@ -7,7 +7,9 @@ from twin_runtime.msg import Float64, Float64MultiArray
 from twin_runtime.node import run_node
 from twin_runtime.params import declare_params
 
-from aeromovel_twin.model.sensors import AeromovelSensors, PhonicWheelSensor, SensorParams, WheelSensorParams
+from aeromovel_twin.model.params import LineParams
+from aeromovel_twin.model.sensors import (AeromovelSensors, BaliseParams, BaliseReader, PhonicWheelSensor,
+                                           SensorParams, WheelSensorParams)
 from aeromovel_twin import topics as T
 
 __all__ = ["AeromovelSensorsNode", "main", "TRUE_TOPICS", "MEASURED_TOPICS", "TRUE_WHEEL_SPEEDS",
@@ -44,16 +46,26 @@ class AeromovelSensorsNode:
     before the first true position arrives, no pressure before the first true pressure, no wheel
     speeds before the first true wheel speeds), the wheel speeds as
     /aeromovel/measured/wheel_speeds (Float64MultiArray, rad/s per truck).
+    Balise reader (``balise.*``, ``BaliseParams``; off by default, on in the closed-loop graph):
+    at the sample after the true position crosses a balise of ``line.balise_positions_m`` (the
+    ``/**`` section) it publishes /aeromovel/measured/balise (Float64MultiArray [index, known
+    position m, encoder position at the passage m]).
     """
 
     def __init__(self, node):
         self.node = node
-        values = declare_params(node, [SensorParams(), {"wheel_sensor": WheelSensorParams()}])
+        values = declare_params(node, [SensorParams(), {"wheel_sensor": WheelSensorParams(),
+                                                        "balise": BaliseParams(), "line": LineParams()}])
         self.wheel_params = WheelSensorParams.from_dict(values.pop("wheel_sensor"))
+        bal = BaliseParams.from_dict(values.pop("balise"))
+        line = LineParams.from_dict(values.pop("line"))
         self.params = SensorParams.from_dict(values)
         self.wheels = PhonicWheelSensor(self.wheel_params) if self.wheel_params.enabled else None
         self._have_w = False
         self.model = AeromovelSensors(self.params)
+        self.balise = (BaliseReader(line.balise_positions_m, bal.jitter_std_m, self.params.seed)
+                       if bal.enabled and line.balise_positions_m else None)
+        self._x_true = self._x_prev = self._enc_prev = math.nan
         self._clock = node.get_clock()
         # only the lag needs the arrival times
         self._lag = self.params.pressure_lag_s > 0.0
@@ -68,6 +80,8 @@ class AeromovelSensorsNode:
         if self.wheels is not None:
             node.create_subscription(Float64MultiArray, TRUE_WHEEL_SPEEDS, self._on_wheels, 10)
             self._wheel_pub = node.create_publisher(Float64MultiArray, MEASURED_WHEEL_SPEEDS, 10)
+        if self.balise is not None:
+            self._balise_pub = node.create_publisher(Float64MultiArray, T.MEASURED_BALISE, 10)
         node.create_timer(self.params.sample_period_s, self._sample)
 
     def _now(self) -> float:
@@ -77,6 +91,7 @@ class AeromovelSensorsNode:
         x = msg.data
         if math.isfinite(x):
             self.model.observe_position(0.0, x)      # the encoder needs no time stamp
+            self._x_true = x
             self._have_x = True
 
     def _on_p1(self, msg):
@@ -109,6 +124,11 @@ class AeromovelSensorsNode:
             pubs["ppu_pa"].publish(Float64(data=m.ppu_pa))
         if self._have_w:
             self._wheel_pub.publish(Float64MultiArray(data=self.wheels.sample(m.t_s)))
+        if self.balise is not None:
+            tel = self.balise.step(self._x_prev, self._x_true, self._enc_prev, m.position_m)
+            self._x_prev, self._enc_prev = self._x_true, m.position_m
+            if tel is not None:
+                self._balise_pub.publish(Float64MultiArray(data=[float(v) for v in tel]))
 
 
 def main(args=None):

@@ -24,6 +24,7 @@ from aeromovel_twin.control.brake import HOLD_PHASES
 from aeromovel_twin.control.trip_sequencer import BRAKE_PHASES
 from aeromovel_twin.nodes.brake_controller import finite_number, wheel_speeds
 from aeromovel_twin.model.params import AeromovelParams, LineParams
+from aeromovel_twin.nodes.position_fix import PositionFixParams, attach_position_fix
 from aeromovel_twin import topics as T
 
 __all__ = ["TrajectoryControllerNode", "main", "PPU_PRESSURE"]
@@ -88,7 +89,8 @@ class TrajectoryControllerNode:
         self.node = node
         values = declare_params(node, [{"profile": ProfileLimits(), "cascade": CascadeParams(),
                                         "ambient": AmbientParams()},
-                                       TrajectoryNodeParams(), {"line": LineParams()}],
+                                       TrajectoryNodeParams(), {"line": LineParams(),
+                                                                "position_fix": PositionFixParams()}],
                                 on_change=self._on_parameter)
         tick = values.pop("tick_s")
         stand_in = int(values.pop("air_brake_stand_in"))
@@ -104,6 +106,8 @@ class TrajectoryControllerNode:
         self._setpoint = None
         self._meas = {}
         self._warned = WarningThrottle(node)
+        self._fix = attach_position_fix(node, values["position_fix"], self.model_params.line,
+                                        self._warned)     # the balise fix of the measured position
         self._ref_pub = node.create_publisher(Float64MultiArray, T.TRAJECTORY_REFERENCE, 10)
         self._pubs = {k: node.create_publisher(cls, topic, 10) for k, (topic, cls) in COMMAND_TOPICS.items()}
         node.create_subscription(String, T.PHASE, self._on_phase, 10)
@@ -150,7 +154,7 @@ class TrajectoryControllerNode:
         def cb(msg):
             v = msg.data
             if finite_number(v):
-                meas[key] = float(v)
+                meas[key] = self._fix.position(float(v)) if key == "position_m" else float(v)
             else:
                 self._warned.warning(topic, f"{topic}: value {v!r} is not a finite number: ignored")
         return cb

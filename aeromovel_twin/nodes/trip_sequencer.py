@@ -14,6 +14,7 @@ from twin_spec import ParameterError, Section, param
 from aeromovel_twin.control.trip_sequencer import (LINE_KEYS, ClosedLoopParams, ClosedLoopSequencer,
                                                    STOP_REQUESTS, TripSequencer, TripSequencerParams)
 from aeromovel_twin.model.params import LineParams
+from aeromovel_twin.nodes.position_fix import PositionFixParams, attach_position_fix
 from aeromovel_twin import topics as T
 
 __all__ = ["TripSequencerNode", "main", "COMMAND_TOPICS", "MEASURED_TOPICS", "PHASE_TOPIC", "MODES"]
@@ -73,7 +74,7 @@ class TripSequencerNode:
         values = declare_params(node, [FieldsOf(TripSequencerParams(), exclude=LINE_KEYS),
                                        SequencerNodeParams(),
                                        {"mode": "open_loop", "closed_loop": ClosedLoopParams(),
-                                        "line": LineParams()}])
+                                        "line": LineParams(), "position_fix": PositionFixParams()}])
         tick = values.pop("tick_s")
         rep = values.pop("republish_period_s")
         mode = values.pop("mode")
@@ -82,6 +83,7 @@ class TripSequencerNode:
             raise ParameterError("mode", mode, " or ".join(MODES))
         self.mode = mode
         self.line = LineParams.from_dict(values.pop("line"))
+        fix = values.pop("position_fix")
         params = TripSequencerParams.from_line(self.line, values)
         self.tick_s = float(tick)
         self._rep_ns = int(round(float(rep) * 1e9))
@@ -91,6 +93,7 @@ class TripSequencerNode:
         self._last = {}          # key -> last published value
         self._last_pub_ns = None
         self._phase_pub = node.create_publisher(String, PHASE_TOPIC, 10)
+        self._fix = attach_position_fix(node, fix, self.line, WarningThrottle(node))   # balise fix
         node.create_subscription(Float64, MEASURED_TOPICS["position"], self._on_position, 10)
         node.create_subscription(Float64, MEASURED_TOPICS["speed"], self._on_speed, 10)
         if mode == "open_loop":
@@ -117,7 +120,7 @@ class TripSequencerNode:
 
     def _on_position(self, msg):
         if math.isfinite(msg.data):
-            self._x = msg.data
+            self._x = self._fix.position(msg.data)
 
     def _on_speed(self, msg):
         if math.isfinite(msg.data):

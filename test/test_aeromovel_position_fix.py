@@ -1,0 +1,78 @@
+"""The balise position fix (issue 22, item 3): the balise reader's telegrams (the crossing, the
+encoder position interpolated at it, the seeded jitter), the fix (F1)-(F2) against a drifting
+encoder, its deadband and refusals; the closed loop with the encoder's wheel-radius drift (needs the
+encoder scale of model/sensors.py, skipped without it)."""
+import io
+import math
+
+import numpy as np
+import pytest
+
+from aeromovel_twin import topics as T
+from aeromovel_twin.control.position_fix import PositionFix, PositionFixParams
+from aeromovel_twin.model.params import LineParams
+from aeromovel_twin.model.sensors import BaliseReader, SensorParams
+from twin_spec import ParameterError
+
+LINE = LineParams()
+
+
+def test_default_balises_are_30_m_before_each_station_and_bad_ones_are_refused():
+    assert LINE.balise_positions_m == (LINE.gasometro_m + 30.0, LINE.fazenda_m - 30.0)
+    for bad, accepted in (((30.0, 20.0), "increasing"), ((1000.0,), "inside the pipe")):
+        with pytest.raises(ParameterError) as e:
+            LineParams(balise_positions_m=bad)
+        assert e.value.key == "line.balise_positions_m" and accepted in e.value.accepted
+
+
+def test_reader_reports_the_encoder_position_at_the_crossing_once_per_passage():
+    r = BaliseReader((30.0, 625.0), jitter_std_m=0.0)
+    assert r.step(29.0, 29.9, 29.0, 29.9) is None
+    # crossing 30 m at 40 % of the sample: the encoder's position interpolated there
+    i, b, e = r.step(29.9, 30.15, 29.872, 30.136)
+    assert (i, b) == (0, 30.0) and e == pytest.approx(29.872 + 0.4 * (30.136 - 29.872), rel=1e-12)
+    assert r.step(30.15, 31.0, 30.136, 31.0) is None              # once
+    assert r.step(31.0, 29.5, 31.0, 29.5)[0] == 0                 # back over it: again
+    assert r.step(600.0, 700.0, 600.0, 700.0)[1] == 625.0
+    assert r.step(5.0, 5.0, 5.0, 5.0) is None and r.step(math.nan, 1.0, 0.0, 1.0) is None
+
+
+def test_reader_jitter_is_seeded_gaussian_with_its_standard_deviation():
+    r = BaliseReader((30.0,), jitter_std_m=0.01, seed=7)
+    det = []
+    for k in range(4000):                  # back and forth over the balise, exact encoder
+        a, b = (29.0, 31.0) if k % 2 == 0 else (31.0, 29.0)
+        det.append(r.step(a, b, a, b)[2] - 30.0)
+    det = np.array(det)
+    # the mean of 4000 N(0, 0.01) draws: within 4 sigma / sqrt(n); the std within 5 %
+    assert abs(det.mean()) < 4 * 0.01 / math.sqrt(det.size) and det.std() == pytest.approx(0.01, rel=0.05)
+    r2 = BaliseReader((30.0,), jitter_std_m=0.01, seed=7)
+    assert r2.step(29.0, 31.0, 29.0, 31.0)[2] - 30.0 == det[0]      # the same seed, the same draw
+
+
+@pytest.mark.parametrize("s", [1.02, 0.97])
+def test_fix_removes_the_encoder_drift_from_the_second_balise_on(s):
+    """An encoder reading s times the true distance from x0 = 0; fixes at 30 m then 625 m."""
+    fix = PositionFix(PositionFixParams(), LINE.balise_positions_m)
+    enc = lambda x: s * x
+    assert fix.position(enc(20.0)) == pytest.approx(s * 20.0)          # before any fix: the encoder
+    assert fix.telegram([0, 30.0, enc(30.0)]) is None
+    # after one fix: offset only, the drift grows again with (s - 1) per metre
+    assert fix.position(enc(300.0)) == pytest.approx(30.0 + s * 270.0, rel=1e-12)
+    assert fix.telegram([1, 625.0, enc(625.0)]) is None
+    assert fix.scale == pytest.approx(s, rel=1e-12)                    # (F2)
+    for x in (655.0, 400.0, 0.0):                                      # (F1): the true position
+        assert fix.position(enc(x)) == pytest.approx(x, abs=1e-9)
+
+
+def test_fix_below_the_deadband_is_not_applied_and_bad_telegrams_are_refused():
+    fix = PositionFix(PositionFixParams(deadband_m=0.05), LINE.balise_positions_m)
+    assert fix.telegram([0, 30.0, 30.03]) is None and fix.fixes == 0   # 3 cm: the encoder's noise
+    assert fix.position(100.0) == 100.0
+    assert "not a balise" in fix.telegram([0, 31.0, 30.0])
+    assert "not a balise" in fix.telegram([5, 30.0, 30.0])
+    assert "expected" in fix.telegram([0, 30.0])
+    assert "refused" in fix.telegram([1, 625.0, 700.0])                # 75 m: a misread
+    assert fix.fixes == 0
+    off = PositionFix(PositionFixParams(enabled=0), LINE.balise_positions_m)
+    assert off.telegram([0, 30.0, 33.0]) is None and off.position(50.0) == 50.0
