@@ -38,8 +38,9 @@
       seal_friction_factor: [1.0]
       seal_leak_factor: [1.0]
       # balises (transponders) at known positions [m]: the position fix of the controllers
-      # (aeromovel_twin/control/position_fix.py), one on each station approach, 30 m before it
-      balise_positions_m: [30.0, 625.0]
+      # (aeromovel_twin/control/position_fix.py), two on each station approach, 150 m and 30 m
+      # before the station
+      balise_positions_m: [30.0, 150.0, 505.0, 625.0]
 aeromovel_plant:
   ros__parameters:
     tick_s: 0.05

@@ -15,7 +15,8 @@ at different balises j, i at least ``min_baseline_m`` apart:
     s = (e_i - e_j) / (b_i - b_j)                                                        (F2)
 
 (1 until two fixes; clamped to 1 +- ``max_scale_error``; used once it differs from 1 by more than
-``scale_deadband``). Before the first fix x = x_enc. A fix is applied (the reference (b_i, e_i)
+``scale_deadband``), and the speed the controllers use is v_enc / s, the derivative of (F1).
+Before the first fix x = x_enc. A fix is applied (the reference (b_i, e_i)
 of (F1) taken) only when it moves the position by more than ``deadband_m`` or changes the scale:
 the encoder's own 3.2 cm pulses and the reader's jitter make a smaller correction noise (the fix
 is no finer than the encoder that carries it), so a line without drift keeps the encoder's
@@ -66,7 +67,8 @@ class PositionFixParams(Section):
 
 class PositionFix:
     """``telegram(data)`` on each balise message (returns None, or the reason it was refused);
-    ``position(x_enc)`` the fixed position (F1) [m]; ``scale`` (F2), ``fixes`` (count)."""
+    ``position(x_enc)`` the fixed position (F1) [m], ``speed(v_enc)`` [m/s]; ``scale`` (F2),
+    ``fixes`` (count)."""
 
     def __init__(self, params: PositionFixParams | None = None, balises=()):
         self.p = params if params is not None else PositionFixParams()
@@ -81,6 +83,10 @@ class PositionFix:
             return x_enc
         b, e = self._ref
         return b + (x_enc - e) / self.scale                                  # (F1)
+
+    def speed(self, v_enc: float) -> float:
+        """The encoder's speed on the fixed scale, the time derivative of (F1) [m/s]."""
+        return v_enc / self.scale
 
     def telegram(self, data):
         if not self.p.enabled:

@@ -243,10 +243,12 @@ class LineParams(_Section):
     balise_positions_m: the balises (transponders) on the track at known positions, strictly
         increasing, inside the pipe, up to 16 (empty: none); read by the sensors' balise reader
         (model/sensors.py ``BaliseReader``), they fix the controllers' position
-        (control/position_fix.py). Default: one on each station approach, 30 m before the station
-        (30 m and 625 m): on the service curve (0.7 m/s^2) the vehicle passes it at ~6.5 m/s about
-        5 s before the stop, after the brake controller has taken over and early enough for it to
-        absorb the correction (docs/control.md, "Position fix").
+        (control/position_fix.py). Default: two on each station approach, 150 m and 30 m before the
+        station (30, 150, 505, 625 m): 150 m is beyond the service braking distance from the
+        cruise (12 m/s at 0.7 m/s^2 with the jerk limits: ~115 m), so the offset and the encoder's
+        scale (over the 120 m between the two of an approach, then the 355 m between the
+        approaches) are in before the stop is planned; the one 30 m out (~6.5 m/s, ~5 s before
+        the stop) catches what is left (docs/control.md, "Position fix").
     """
 
     _name = "line"
@@ -272,7 +274,7 @@ class LineParams(_Section):
     seal_positions_m: tuple = _p((0.0,), None, unit="m", array=True)
     seal_friction_factor: tuple = _p((1.0,), None, array=True)
     seal_leak_factor: tuple = _p((1.0,), None, array=True)
-    balise_positions_m: tuple = _p((30.0, 625.0), None, unit="m", array=True)
+    balise_positions_m: tuple = _p((30.0, 150.0, 505.0, 625.0), None, unit="m", array=True)
 
     def _check(self):
         def need(cond, key, accepted):

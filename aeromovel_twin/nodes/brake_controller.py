@@ -139,7 +139,9 @@ class BrakeControllerNode:
         def cb(msg):
             v = msg.data
             if finite_number(v):
-                setattr(m, key, self._fix.position(float(v)) if key == "position_m" else float(v))
+                v = float(v)
+                setattr(m, key, self._fix.position(v) if key == "position_m" else
+                        self._fix.speed(v) if key == "speed_mps" else v)
             else:
                 self._warn(topic, f"value {v!r} is not a finite number: ignored")
         return cb

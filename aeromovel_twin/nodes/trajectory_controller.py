@@ -154,7 +154,9 @@ class TrajectoryControllerNode:
         def cb(msg):
             v = msg.data
             if finite_number(v):
-                meas[key] = self._fix.position(float(v)) if key == "position_m" else float(v)
+                v = float(v)
+                meas[key] = (self._fix.position(v) if key == "position_m" else
+                             self._fix.speed(v) if key == "speed_mps" else v)
             else:
                 self._warned.warning(topic, f"{topic}: value {v!r} is not a finite number: ignored")
         return cb

@@ -124,7 +124,7 @@ class TripSequencerNode:
 
     def _on_speed(self, msg):
         if math.isfinite(msg.data):
-            self._v = msg.data
+            self._v = self._fix.speed(msg.data)
 
     # -- closed loop ------------------------------------------------------------------------
     def _on_ref(self, msg):
