@@ -9,7 +9,8 @@ nodes:
     executable: aeromovel_plant
     params: [porto_alegre.yaml]
     remaps: {}
-    lockstep_optional: [/aeromovel/plant/rearm]   # an operator's command: does not hold the start
+    # an operator's commands and the emergency brake (no ATP in this graph): do not hold the start
+    lockstep_optional: [/aeromovel/plant/rearm, /aeromovel/atp/emergency_brake, /aeromovel/atp/reset]
   - name: aeromovel_sensors        # the line's measurement chain: /aeromovel/measured/...
     executable: aeromovel_sensors
     params: [porto_alegre.yaml]
@@ -20,3 +21,4 @@ nodes:
     params: [porto_alegre.yaml]
     remaps: {}
     lockstep: true                 # acts after the sensors, as on the local backend
+    lockstep_optional: [/aeromovel/measured/balise]   # the balise reader is off in this graph

@@ -12,6 +12,7 @@ nodes:
     executable: aeromovel_plant
     params: [porto_alegre.yaml, aeromovel_closed_loop.yaml]
     remaps: {}
+    lockstep_optional: [/aeromovel/atp/reset]   # an operator's reset: does not hold the start
   - name: aeromovel_sensors
     executable: aeromovel_sensors
     params: [porto_alegre.yaml, aeromovel_closed_loop.yaml]

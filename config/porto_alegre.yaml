@@ -4,9 +4,9 @@
 # test/test_aeromovel_model_params.py checks this file against the dataclass defaults.
 #
 # The line geometry has ONE source: the `/**:` section (every node of the graph reads it, as ROS 2
-# params files allow). The plant, the trip sequencer and the run summary all declare `line.*`
-# (aeromovel_twin/model/params.py LineParams); a node that does not use it (the sensors) ignores
-# it. To run another line, change it here or in your own params file with a `/**:` section
+# params files allow). The plant, the sensors (the balise reader), the trip sequencer, the
+# controllers, the ATP and the run summary all declare `line.*` (aeromovel_twin/model/params.py
+# LineParams). To run another line, change it here or in your own params file with a `/**:` section
 # (`pneumatic-twins run aeromovel --params my_line.yaml`, or `--ros-args --params-file` under ROS 2),
 # or for one key `--set '/**.line.ppu_m=500.0'`; `--set aeromovel_plant.line.ppu_m=...` changes the
 # plant's line only (the sequencer and the summary would keep this one).

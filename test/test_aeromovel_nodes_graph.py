@@ -287,7 +287,7 @@ def test_the_sequencer_has_no_line_positions_of_its_own_and_bad_line_values_are_
 def test_ros2_launch_gives_every_node_the_file_and_no_node_rejects_the_shared_line():
     """launch_plan passes config/porto_alegre.yaml to every node; rcl applies its `/**` section
     to each. What spin_node checks then: the node's overrides (attributed to the file) against
-    what it declared. The sensors declare no line.* and must start; the others get the line."""
+    what it declared. Every node gets the line (the sensors for their balise reader's positions)."""
     from twin_runtime.backends import rclpy_backend as rb
     from twin_runtime.graph import load_graph, resolve_executable
     from twin_runtime.launch_support import launch_plan
@@ -305,7 +305,7 @@ def test_ros2_launch_gives_every_node_the_file_and_no_node_rejects_the_shared_li
         handle = g.create_node(entry["name"], parameters=sources)
         resolve_executable(node.executable)(handle)
         check_unknown_keys(entry["name"], sources, handle.declared_parameter_names())
-        assert handle.has_parameter("line.ppu_m") == (entry["name"] != "aeromovel_sensors")
+        assert handle.has_parameter("line.ppu_m") and handle.has_parameter("line.balise_positions_m")
 
 
 class _Streamer:

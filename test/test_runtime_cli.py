@@ -13,7 +13,7 @@ from twin_runtime.graph import build_local, load_graph
 
 HERE = Path(__file__).resolve().parent
 DEMO = HERE / "data" / "demo.graph.yaml"
-EXECUTABLES = ["aeromovel_brake_controller", "aeromovel_plant", "aeromovel_sensors",
+EXECUTABLES = ["aeromovel_atp", "aeromovel_brake_controller", "aeromovel_plant", "aeromovel_sensors",
                "aeromovel_trajectory_controller", "aeromovel_trip_sequencer",
                "antistall_compressor", "antistall_plant", "antistall_valve", "field_player",
                "recorder", "synoptic"]
