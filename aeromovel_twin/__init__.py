@@ -30,7 +30,7 @@ PLANT_NODE = "aeromovel_plant"
 #: (and the command watchdog's, aeromovel_twin.model.watchdog.WatchdogParams)
 _NODE_ONLY_KEYS = ("tick_s", "aux_publish_period_s", "real_time_factor", "use_sim_time",
                    "command_timeout_s", "safe_brake_pressure_pa", "safe_vent_speed_mps",
-                   "emergency_reset_speed_mps")
+                   "emergency_vent_speed_mps", "emergency_reset_speed_mps")
 
 
 def __getattr__(name):

@@ -71,16 +71,19 @@ def test_a_violation_latches_the_trip_and_only_a_reset_at_standstill_clears_it()
 
 
 def test_plant_emergency_latch_ignores_a_release_and_overrides_the_commands():
-    eb = EmergencyBrake(P.brake.max_pressure_pa, 0.01)
+    eb = EmergencyBrake(P.brake.max_pressure_pa, 0.01, 0.1)
     u = Inputs(vp1=1.0, va1=1.0, va2=0.5, ppu_mode="push", blower_speed_radps=180.0,
                brake_pressure_pa=0.0)
     assert not eb.demand(False) and not eb.latched
     assert eb.demand(True) and eb.latched and not eb.demand(True)
     assert not eb.demand(False) and eb.latched                 # a release is ignored
-    applied = eb.inputs(u)
+    applied = eb.inputs(u, 5.0)
     assert (applied.vp1, applied.vp2, applied.va1, applied.va2) == (0.0, 0.0, 0.0, 0.0)
     assert applied.brake_pressure_pa == P.brake.max_pressure_pa
     assert (applied.ppu_mode, applied.blower_speed_radps) == ("push", 180.0)
+    # at the first stop both atmospheric valves open (latched), Vp1 stays closed
+    vented = eb.inputs(u, 0.05)
+    assert (vented.vp1, vented.va1, vented.va2) == (0.0, 1.0, 1.0) and eb.inputs(u, 1.0) is vented
     assert not eb.reset(0.2) and eb.latched                    # not at speed
     assert eb.reset(0.005) and not eb.latched
 
@@ -213,8 +216,12 @@ def test_emergency_brake_holds_against_a_release_and_commands_until_the_reset_at
     t = rec["t"]
     latched = (t > trips[0] + 0.1) & (t < trips[0] + 19.9)
     assert rec["latched"][latched].all()          # neither the release nor the reset at speed
-    assert (rec["u_vp1"][latched] == 0.0).all() and (rec["u_va1"][latched] == 0.0).all()
-    assert (rec["u_va2"][latched] == 0.0).all()
+    # both chambers sealed until the first stop (|v| < emergency_vent_speed_mps 0.1), then vented
+    k_vent = int(np.argmax(latched & (np.abs(rec["v"]) < 0.1)))
+    sealed, vented = latched & (np.arange(t.size) < k_vent), latched & (np.arange(t.size) > k_vent)
+    assert sealed.sum() > 10 and (rec["u_vp1"][latched] == 0.0).all()
+    assert (rec["u_va1"][sealed] == 0.0).all() and (rec["u_va2"][sealed] == 0.0).all()
+    assert (rec["u_va1"][vented] == 1.0).all() and (rec["u_va2"][vented] == 1.0).all()
     assert (rec["u_brake"][latched] == P.brake.max_pressure_pa).all()
     # the actuators follow (no step): Vp1 closed and the brake at its maximum within 2 s
     held = (t > trips[0] + 2.0) & (t < trips[0] + 19.9)

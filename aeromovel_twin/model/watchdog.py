@@ -44,6 +44,11 @@ class WatchdogParams(Section):
     safe_vent_speed_mps: float = param(
         0.5, 0.0, 10.0, lo_open=False, unit="m/s",
         description="in the safe state, both atmospheric valves open once |v| is below this [m/s]")
+    emergency_vent_speed_mps: float = param(
+        0.1, 0.0, 10.0, lo_open=False, unit="m/s",
+        description="under the emergency brake, both atmospheric valves open once |v| is below "
+                    "this (the first stop: the sealed chambers' air spring would push the vehicle "
+                    "back) [m/s]")
     emergency_reset_speed_mps: float = param(
         0.01, 0.0, 1.0, lo_open=False, unit="m/s",
         description="the emergency brake's latch clears on /aeromovel/atp/reset only at |v| <= "
@@ -165,23 +170,30 @@ class EmergencyBrake:
     the piston is compressed, the air behind expands, both brake the vehicle) and the brake at
     ``brake_pa`` (its maximum pressure; with the actuators on the set-point goes through the brake
     cylinders' rate limit and lag, actuators.py (A12), no step), the PPU mode and the blower as
-    commanded (they act on nothing with Vp1 closed). ``reset(v_mps)``: the operator's reset
+    commanded (they act on nothing with Vp1 closed); once |v| < ``vent_speed_mps`` (the first
+    stop; latched) Va1 and Va2 open: the air compressed ahead and the vacuum behind, sealed, are
+    a spring that would throw the vehicle back (49-65 m after a stop from 12 m/s; vented at
+    0.1 m/s: 5-8 m), vented they decay (venting earlier, at 0.5 m/s, gives up braking the last
+    metres: a trip 4 m before the Gasometro buffer face then reaches it). ``reset(v_mps)``: the operator's reset
     (``/aeromovel/atp/reset``), accepted only at standstill, |v| <= ``standstill_mps`` (returns
     whether the latch was cleared). Nothing a controller publishes clears the latch: not the
     commands, not the plant's re-arm (the trip sequencer's), not a False demand.
     """
 
-    __slots__ = ("brake_pa", "standstill_mps", "latched", "_cache")
+    __slots__ = ("brake_pa", "standstill_mps", "vent_speed_mps", "latched", "vented", "_cache")
 
-    def __init__(self, brake_pa: float, standstill_mps: float):
+    def __init__(self, brake_pa: float, standstill_mps: float, vent_speed_mps: float = 0.1):
         self.brake_pa = float(brake_pa)
         self.standstill_mps = float(standstill_mps)
+        self.vent_speed_mps = float(vent_speed_mps)
         self.latched = False
-        self._cache = (None, None)
+        self.vented = False
+        self._cache = (None, None, None)
 
     def demand(self, on: bool) -> bool:
         if on and not self.latched:
             self.latched = True
+            self.vented = False
             return True
         return False
 
@@ -191,10 +203,14 @@ class EmergencyBrake:
             return True
         return False
 
-    def inputs(self, u):
-        """The applied inputs while latched, from the inputs ``u`` otherwise applied."""
-        key, out = self._cache
-        if key is not u:             # one Inputs object per u (the stepper's cache)
-            out = replace(u, vp1=0.0, vp2=0.0, va1=0.0, va2=0.0, brake_pressure_pa=self.brake_pa)
-            self._cache = (u, out)
+    def inputs(self, u, v_mps: float):
+        """The applied inputs while latched at speed ``v_mps``, from the inputs ``u`` otherwise
+        applied."""
+        if not self.vented and abs(v_mps) < self.vent_speed_mps:
+            self.vented = True
+        key, vented, out = self._cache
+        if key is not u or vented is not self.vented:   # one Inputs object per (u, vent)
+            va = 1.0 if self.vented else 0.0
+            out = replace(u, vp1=0.0, vp2=0.0, va1=va, va2=va, brake_pressure_pa=self.brake_pa)
+            self._cache = (u, self.vented, out)
         return out

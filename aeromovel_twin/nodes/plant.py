@@ -113,7 +113,8 @@ class AeromovelPlantNode:
 
     Emergency brake (``model.watchdog.EmergencyBrake``; the ATP's demand): ``True`` on
     /aeromovel/atp/emergency_brake latches it: Vp1, Vp2, Va1, Va2 closed and the brake at
-    ``brake.max_pressure_pa`` override every command and the safe state; ``False`` is ignored
+    ``brake.max_pressure_pa`` override every command and the safe state (Va1 and Va2 open once
+    |v| < ``emergency_vent_speed_mps``, 0.1 m/s: the first stop); ``False`` is ignored
     while latched (a throttled warning); only ``True`` on /aeromovel/atp/reset (an operator's) at
     |v| <= ``emergency_reset_speed_mps`` (0.01 m/s) clears it. The status reads
     ``fault: emergency brake (ATP)`` while latched, when the command watchdog is idle. The demand
@@ -141,7 +142,7 @@ class AeromovelPlantNode:
         self.watchdog = CommandWatchdog([COMMAND_TOPICS[k][0] for k in COMMAND_TOPICS]
                                         + [EMERGENCY_TOPIC], int(round(wd.command_timeout_s * 1e9)))
         self.emergency = EmergencyBrake(self.params.brake.max_pressure_pa,
-                                        wd.emergency_reset_speed_mps)
+                                        wd.emergency_reset_speed_mps, wd.emergency_vent_speed_mps)
         self._safe_brake_pa = min(wd.safe_brake_pressure_pa, self.params.brake.max_pressure_pa)
         self._vent_speed = wd.safe_vent_speed_mps
         self.safe = None                   # SafeState while the fault is latched
@@ -195,8 +196,9 @@ class AeromovelPlantNode:
     def _applied(self):
         """The inputs applied: the commands, or the safe state's (set in _check_watchdog), under
         the emergency brake while it is latched."""
-        u = self.u_cmd if self.safe is None else self.safe.inputs(self._x[S.V])
-        return self.emergency.inputs(u) if self.emergency.latched else u
+        v = self._x[S.V]
+        u = self.u_cmd if self.safe is None else self.safe.inputs(v)
+        return self.emergency.inputs(u, v) if self.emergency.latched else u
 
     def _on_emergency(self, msg):
         self.watchdog.received(EMERGENCY_TOPIC, self.t_ns)
@@ -255,6 +257,8 @@ class AeromovelPlantNode:
         # under the emergency brake the watchdog is idle (the brake already overrides every command)
         faulted = (self._check_watchdog(t_next) if self.watchdog.timeout_ns
                    and not self.emergency.latched else False)
+        if self.emergency.latched and not self.emergency.vented:
+            self.u = self._applied()           # the vent follows the speed
         sim = self.sim
         x_before = self._x
         try:
