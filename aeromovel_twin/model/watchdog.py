@@ -23,7 +23,8 @@ from dataclasses import dataclass, replace
 
 from twin_spec import Section, param
 
-__all__ = ["WatchdogParams", "CommandWatchdog", "SafeState", "DEFAULT_HOLD_PRESSURE_PA"]
+__all__ = ["WatchdogParams", "CommandWatchdog", "SafeState", "EmergencyBrake",
+           "DEFAULT_HOLD_PRESSURE_PA"]
 
 #: the trip sequencer's hold pressure (config/porto_alegre.yaml, hold_pressure_pa) [Pa]
 DEFAULT_HOLD_PRESSURE_PA = 9.4e6
@@ -43,6 +44,15 @@ class WatchdogParams(Section):
     safe_vent_speed_mps: float = param(
         0.5, 0.0, 10.0, lo_open=False, unit="m/s",
         description="in the safe state, both atmospheric valves open once |v| is below this [m/s]")
+    emergency_vent_speed_mps: float = param(
+        0.1, 0.0, 10.0, lo_open=False, unit="m/s",
+        description="under the emergency brake, both atmospheric valves open once |v| is below "
+                    "this (the first stop: the sealed chambers' air spring would push the vehicle "
+                    "back) [m/s]")
+    emergency_reset_speed_mps: float = param(
+        0.01, 0.0, 1.0, lo_open=False, unit="m/s",
+        description="the emergency brake's latch clears on /aeromovel/atp/reset only at |v| <= "
+                    "this (standstill) [m/s]")
 
 
 class CommandWatchdog:
@@ -148,3 +158,59 @@ class SafeState:
             u = self._cache[key] = replace(self.u_fault, vp1=0.0, vp2=0.0, va1=va1, va2=va2,
                                            brake_pressure_pa=self.brake_pa)
         return u
+
+
+class EmergencyBrake:
+    """The plant's emergency-brake latch: the demand of the independent protection (the ATP,
+    ``control/atp.py``) on ``/aeromovel/atp/emergency_brake`` (std_msgs/Bool).
+
+    ``demand(on)``: True latches (returns True when it latches now); False is ignored while
+    latched (returns False). While latched, ``inputs(u)`` overrides every other command and the
+    watchdog's safe state: Vp1, Vp2, Va1 and Va2 closed (both chambers sealed: the air ahead of
+    the piston is compressed, the air behind expands, both brake the vehicle) and the brake at
+    ``brake_pa`` (its maximum pressure; with the actuators on the set-point goes through the brake
+    cylinders' rate limit and lag, actuators.py (A12), no step), the PPU mode and the blower as
+    commanded (they act on nothing with Vp1 closed); once |v| < ``vent_speed_mps`` (the first
+    stop; latched) Va1 and Va2 open: the air compressed ahead and the vacuum behind, sealed, are
+    a spring that would throw the vehicle back (49-65 m after a stop from 12 m/s; vented at
+    0.1 m/s: 5-8 m), vented they decay (venting earlier, at 0.5 m/s, gives up braking the last
+    metres: a trip 4 m before the Gasometro buffer face then reaches it). ``reset(v_mps)``: the operator's reset
+    (``/aeromovel/atp/reset``), accepted only at standstill, |v| <= ``standstill_mps`` (returns
+    whether the latch was cleared). Nothing a controller publishes clears the latch: not the
+    commands, not the plant's re-arm (the trip sequencer's), not a False demand.
+    """
+
+    __slots__ = ("brake_pa", "standstill_mps", "vent_speed_mps", "latched", "vented", "_cache")
+
+    def __init__(self, brake_pa: float, standstill_mps: float, vent_speed_mps: float = 0.1):
+        self.brake_pa = float(brake_pa)
+        self.standstill_mps = float(standstill_mps)
+        self.vent_speed_mps = float(vent_speed_mps)
+        self.latched = False
+        self.vented = False
+        self._cache = (None, None, None)
+
+    def demand(self, on: bool) -> bool:
+        if on and not self.latched:
+            self.latched = True
+            self.vented = False
+            return True
+        return False
+
+    def reset(self, v_mps: float) -> bool:
+        if self.latched and abs(v_mps) <= self.standstill_mps:
+            self.latched = False
+            return True
+        return False
+
+    def inputs(self, u, v_mps: float):
+        """The applied inputs while latched at speed ``v_mps``, from the inputs ``u`` otherwise
+        applied."""
+        if not self.vented and abs(v_mps) < self.vent_speed_mps:
+            self.vented = True
+        key, vented, out = self._cache
+        if key is not u or vented is not self.vented:   # one Inputs object per (u, vent)
+            va = 1.0 if self.vented else 0.0
+            out = replace(u, vp1=0.0, vp2=0.0, va1=va, va2=va, brake_pressure_pa=self.brake_pa)
+            self._cache = (u, self.vented, out)
+        return out
