@@ -97,7 +97,8 @@ def floor_launch_file(graph, sim_s, record, composed, tmp):
     """A launch file: the graph's launch plan, every node a FloorNode (composed_graph with
     ``--nodes name=ros2_lockstep:FloorNode``), the floor's parameters instead of the params
     files; the launch ends with the clock source, as the twin's."""
-    from twin_runtime.launch_support import composed_plan, graph_topics, launch_plan
+    from twin_runtime.launch_support import (composed_graph_launch_text, composed_plan,
+                                             graph_topics, launch_plan)
     spec, topo = floor_topology(graph, sim_s)
     tick_s = 0.05
     plan = launch_plan(spec, 0.0, True, record, graph_topics(spec) if record else None, None,
@@ -116,25 +117,11 @@ def floor_launch_file(graph, sim_s, record, composed, tmp):
     else:
         procs = [(["--nodes", f"{e['name']}={e['executable']}"],
                   [composed_plan([e], False)["file"]]) for e in plan]
-    text = ["from launch import LaunchDescription",
-            "from launch.actions import EmitEvent, RegisterEventHandler",
-            "from launch.event_handlers import OnProcessExit",
-            "from launch.events import Shutdown",
-            "from launch_ros.actions import Node",
-            "def generate_launch_description():",
-            "    nodes = ["]
-    for args, params in procs:
-        text.append(f"        Node(package='pneumatic_twins', executable='composed_graph', "
-                    f"arguments={args!r}, parameters={params!r}, output='screen'),")
     clock_i = 0 if composed else [e["name"] for e in plan].index(
         next(n.name for n in spec.nodes if n.clock_source))
-    text += ["    ]",
-             f"    end = RegisterEventHandler(OnProcessExit(target_action=nodes[{clock_i}], "
-             "on_exit=[EmitEvent(event=Shutdown(reason='end'))]))",
-             "    return LaunchDescription(nodes + [end])"]
     path = os.path.join(tmp, "floor.launch.py")
     with open(path, "w") as f:
-        f.write("\n".join(text) + "\n")
+        f.write(composed_graph_launch_text(procs, clock_i))
     return path
 
 

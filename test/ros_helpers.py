@@ -57,13 +57,14 @@ def ros_env(**extra) -> dict:
     return env
 
 
-def start(args, log_path, **kw) -> subprocess.Popen:
-    """Start a process in a new session, stdout+stderr to ``log_path``."""
+def start(args, log_path, extra_env=None, **kw) -> subprocess.Popen:
+    """Start a process in a new session, stdout+stderr to ``log_path`` (``extra_env``: more
+    environment variables)."""
     fh = open(log_path, "wb")
     try:
         return subprocess.Popen(list(map(str, args)), stdout=fh, stderr=subprocess.STDOUT,
-                                stdin=subprocess.DEVNULL, env=ros_env(), start_new_session=True,
-                                **kw)
+                                stdin=subprocess.DEVNULL, env=ros_env(**(extra_env or {})),
+                                start_new_session=True, **kw)
     finally:
         fh.close()
 
@@ -144,3 +145,76 @@ def stop_daemon():
 def launch_files():
     """Every launch file of the package (launch/*.launch.py), by file name."""
     return sorted(p.name for p in (ROOT / "launch").glob("*.launch.py"))
+
+
+# ---------------------------------------------------------------------------------------------
+# nodes of the lockstep race test (test_ros2_lockstep.py), started as ros_helpers:Class by
+# composed_graph under ros2 launch
+
+RACE_X, RACE_Y, RACE_SEEN = "/race/x", "/race/y", "/race/seen_y"
+
+
+def late(publish, delay_s: float):
+    """``publish`` made to reach DDS ``delay_s`` after each call returns, in call order (a worker
+    thread): a writer whose messages arrive after messages other writers send later."""
+    import queue
+    import threading
+    pending = queue.Queue()
+
+    def work():
+        while True:
+            due, msg = pending.get()
+            time.sleep(max(0.0, due - time.monotonic()))
+            try:
+                publish(msg)
+            except Exception:  # noqa: BLE001 - the context is gone at the end: nothing to send
+                return
+    threading.Thread(target=work, daemon=True).start()
+    return lambda msg: pending.put((time.monotonic() + delay_s, msg))
+
+
+class RaceClock:
+    """A clock source whose outputs reach DDS ``delay_s`` late: step k publishes x = k on
+    RACE_X, and the last y it has received (the participant's answer to step k-1) on RACE_SEEN."""
+
+    def __init__(self, node):
+        from twin_runtime.clock import ClockSource
+        from twin_runtime.msg import Float64
+        from twin_runtime.params import declare_params
+        p = declare_params(node, {"tick_s": 0.05, "real_time_factor": 0.0, "delay_s": 0.03})
+        self.k, self.y, self.Float64 = 0, 0.0, Float64
+        self.x_pub = node.create_publisher(Float64, RACE_X, 10)
+        self.seen_pub = node.create_publisher(Float64, RACE_SEEN, 10)
+        for pub in (self.x_pub, self.seen_pub):
+            pub.publish = late(pub.publish, p["delay_s"])
+        node.create_subscription(Float64, RACE_Y, self._on_y, 10)
+        self.clock = ClockSource(node, p["tick_s"], self._step, p["real_time_factor"])
+
+    def _on_y(self, msg):
+        self.y = msg.data
+
+    def _step(self, t_ns):
+        self.k += 1
+        self.x_pub.publish(self.Float64(data=float(self.k)))
+        self.seen_pub.publish(self.Float64(data=self.y))
+
+
+class RaceEcho:
+    """A participant whose answers reach DDS ``delay_s`` late: every tick (a sim-time timer) it
+    publishes on RACE_Y the last x it has received."""
+
+    def __init__(self, node):
+        from twin_runtime.msg import Float64
+        from twin_runtime.params import declare_params
+        p = declare_params(node, {"tick_s": 0.05, "delay_s": 0.03})
+        self.x, self.Float64 = 0.0, Float64
+        node.create_subscription(Float64, RACE_X, self._on_x, 10)
+        self.pub = node.create_publisher(Float64, RACE_Y, 10)
+        self.pub.publish = late(self.pub.publish, p["delay_s"])
+        node.create_timer(p["tick_s"], self._tick)
+
+    def _on_x(self, msg):
+        self.x = msg.data
+
+    def _tick(self):
+        self.pub.publish(self.Float64(data=self.x))

@@ -20,15 +20,18 @@ rclpy backend (docs/architecture.md, "Time"):
 * lockstep (launch argument ``lockstep:=true``, the default of the launch files): the launch file
   gives the clock source the participants the graph file declares (``lockstep_role: clock``,
   ``lockstep_peers``). The participants form a chain in graph order (:class:`LockstepGate`, run by
-  the backend around each participant, :func:`spin_lockstep`): the first takes tick k from
-  ``/clock``, each other one from the acknowledgement of the one before it on
-  ``/twin_lockstep/<node>``, and tick k+1 is published once the last one has acknowledged k, or
-  after ``lockstep_timeout_s`` of wall time (logged as a warning and counted in ``timeouts``). The
-  clock source starts when every participant is ready (its required inputs matched: the graph
-  file's ``lockstep_optional`` inputs are not waited for) and its own required inputs have
-  publishers, at most ``lockstep_start_timeout_s`` for those, saying what it waits for.
-  ``/clock`` is re-sent every 50 ms while a tick waits (best effort may drop it). At ``duration_s``
-  (the launch argument ``duration``) it ends the run (:meth:`ClockSource._finish`).
+  the backend around each participant, :func:`spin_lockstep`): the first takes tick k from the
+  clock source's tick message (``/twin_lockstep/tick``), each other one from the acknowledgement
+  of the one before it on ``/twin_lockstep/<node>``, and tick k+1 is stepped once the last one has
+  acknowledged k, or after ``lockstep_timeout_s`` of wall time (logged as a warning and counted in
+  ``timeouts``). Each hand-off carries, per topic, how many messages the graph has published on
+  it (twin_runtime.lockstep_traffic): a node acts on a tick only once its subscriptions have
+  received that many, waiting on its executor (at most ``lockstep_timeout_s``, then an error
+  naming the topic and the count), so a message DDS delivers after the hand-off is still of its
+  tick. The clock source starts when every participant is ready (its required inputs matched:
+  the graph file's ``lockstep_optional`` inputs are not waited for) and its own required inputs
+  have publishers, at most ``lockstep_start_timeout_s`` for those, saying what it waits for. At
+  ``duration_s`` (the launch argument ``duration``) it ends the run (:meth:`ClockSource._finish`).
 * ``composed:=true`` (every node in one process): :func:`run_composed` schedules the same order
   without acknowledgements.
 """
@@ -40,15 +43,13 @@ from typing import Callable, Dict, List, Optional
 
 from twin_spec import Section, param
 
-from .msg import Clock, Time
+from .lockstep_traffic import ACK_PREFIX, TICK_TOPIC, Handoff, Inbox, Traffic, take_waiting
+from .msg import Clock, String, Time
 
 __all__ = ["ClockSource", "ClockParams", "LockstepConfig", "LockstepGate", "clock_qos",
            "ACK_PREFIX", "lockstep_config_of"]
 
 CLOCK_TOPIC = "/clock"
-#: participants acknowledge tick k on ACK_PREFIX + node name (rosgraph_msgs/Clock = tick time)
-ACK_PREFIX = "/twin_lockstep/"
-RESEND_S = 0.05
 
 
 @dataclass(frozen=True)
@@ -179,10 +180,6 @@ def _clock_msg(t_ns: int) -> Clock:
     return Clock(clock=Time(sec=sec, nanosec=nsec))
 
 
-def _msg_ns(msg) -> int:
-    return int(msg.clock.sec) * 1_000_000_000 + int(msg.clock.nanosec)
-
-
 class ClockSource:
     """Drives ``step(t_ns)`` every tick and publishes ``/clock``; see the module docstring.
 
@@ -212,6 +209,7 @@ class ClockSource:
         self._end_ns = (int(round(self.lockstep.duration_s * 1e9))
                         if self.lockstep.duration_s > 0 else None)
         self.ended = False
+        self._handoff_pub = None
         if self.lockstep.role == "clock" and self.lockstep.composed:
             # run_composed calls _tick and paces; the node only keeps its publisher
             self._pace = None
@@ -219,14 +217,20 @@ class ClockSource:
             COMPOSED_CLOCKS.append(self)
         elif self.lockstep.role == "clock" and self.lockstep.peers:
             self._acked: Dict[str, int] = {p: -1 for p in self.lockstep.peers}
-            self._ack_subs = {p: node.create_subscription(Clock, ACK_PREFIX + p,
+            self._ack_subs = {p: node.create_subscription(String, ACK_PREFIX + p,
                                                           self._ack_callback(p), ack_qos())
                               for p in self.lockstep.peers}
+            self._handoff_pub = node.create_publisher(String, TICK_TOPIC, ack_qos())
             self._chain = list(self.lockstep.peers)
             self._started = False
             self._waiting = False
             self._due = False
-            self._t_wait0 = self._t_sent = 0.0
+            self._t_wait0 = 0.0
+            # the message count (twin_runtime.lockstep_traffic), from the start on
+            self._traffic = self._inbox = None
+            self._start_ns = 0
+            self._totals: Dict[str, int] = {}
+            self._inputs_since = None       # waiting for announced inputs since (monotonic)
             self._start_wall = _time.monotonic()
             self._all_ready_wall = None
             self._start_logged = self._start_wall
@@ -254,6 +258,10 @@ class ClockSource:
         self.t_ns = t_next
         self.ticks += 1
         self._pub.publish(_clock_msg(t_next))
+        if self._handoff_pub is not None:       # multi-process lockstep: the tick's hand-off
+            self._totals = self._traffic.end(self._totals)
+            self._handoff_pub.publish(String(data=Handoff(t_next, self._start_ns,
+                                                          self._totals).text()))
 
     def _tick_paced(self) -> None:
         """rclpy without lockstep: one tick per pacing period, the end at the duration."""
@@ -298,9 +306,11 @@ class ClockSource:
     # -- lockstep (rclpy) -------------------------------------------------------------------
     def _ack_callback(self, name):
         def cb(msg):
-            t = _msg_ns(msg)
-            if t > self._acked.get(name, t):
-                self._acked[name] = t
+            h = Handoff.parse(msg.data)
+            if h.t_ns > self._acked.get(name, h.t_ns):
+                self._acked[name] = h.t_ns
+                if h.t_ns > 0 and h.t_ns >= self.t_ns:
+                    self._totals = h.totals    # what the graph published up to this tick
             if self._waiting and all(v >= self.t_ns for v in self._acked.values()):
                 self._tick_done()
         return cb
@@ -357,6 +367,9 @@ class ClockSource:
                                + "; ".join(missing))
             return
         if not self._waiting:
+            if self._inputs_since is not None and \
+                    now - self._inputs_since > self.lockstep.timeout_s:
+                self._inputs_timeout()
             return
         if now - self._t_wait0 > DEPARTED_CHECK_S and self._last_departed():
             if all(v >= self.t_ns for v in self._acked.values()):
@@ -369,9 +382,6 @@ class ClockSource:
                               f"going on ({self.timeouts} timeouts so far)",
                               throttle_duration_sec=1.0)
             self._tick_done()
-        elif now - self._t_sent > RESEND_S:
-            self._t_sent = now
-            self._pub.publish(_clock_msg(self.t_ns))
 
     def _start(self) -> None:
         """Every participant is ready: from now on only the last one's acknowledgement is
@@ -383,6 +393,11 @@ class ClockSource:
                 self.node.destroy_subscription(sub)
         self._ack_subs = {last: self._ack_subs[last]}
         self._acked = {last: self._acked[last]}
+        # from now on what the node publishes is counted, what it receives counted and held
+        # until its step (every node is built: their publishers and subscriptions exist)
+        self._start_ns = _time.time_ns()
+        self._traffic = Traffic(self.node)
+        self._inbox = Inbox(self.node, self._start_ns, on_arrival=self._on_input)
         self._started = True
         self._advance()
 
@@ -398,7 +413,7 @@ class ClockSource:
         if self._chain:
             p = self._chain[-1]
             self._acked[p] = -1
-            self._ack_subs[p] = self.node.create_subscription(Clock, ACK_PREFIX + p,
+            self._ack_subs[p] = self.node.create_subscription(String, ACK_PREFIX + p,
                                                               self._ack_callback(p), ack_qos())
         return True
 
@@ -410,27 +425,64 @@ class ClockSource:
         else:
             self._advance()
 
+    def _on_input(self) -> None:
+        """A message reached the node (the executor ran its subscription): a step waiting for
+        its announced inputs is re-checked (in a later executor pass)."""
+        if self._inputs_since is not None:
+            self._guard.trigger()
+
+    def _inputs_timeout(self) -> None:
+        """The announced inputs did not all come within lockstep_timeout_s: say which, take them
+        as lost, step."""
+        self._inbox.take()
+        missing = self._inbox.missing(self._totals)
+        if missing:
+            self._log.error(f"lockstep: step to t = {(self.t_ns + self.tick_ns) * 1e-9:.3f} s: "
+                            f"waited {self.lockstep.timeout_s:g} s for "
+                            + "; ".join(f"message {want} on {topic} (received {have})"
+                                        for topic, have, want in missing)
+                            + "; going on without")
+            self._inbox.write_off(self._totals)
+        self._inputs_since = None
+        self._advance()
+
     def _advance(self) -> None:
+        """The next step, once every message the last hand-off announced has reached the node
+        (else: wait for them, :meth:`_on_input`): those delivered in publish order, then the
+        step (outputs, /clock, the tick's hand-off)."""
         if not self._started or self._waiting or self.ended:
             return
+        inbox = self._inbox
+        inbox.take()
+        if inbox.missing(self._totals):
+            if self._inputs_since is None:
+                self._inputs_since = _time.monotonic()
+            return
+        self._inputs_since = None
+        self._traffic.begin()
+        inbox.deliver()
         self._tick()
         self._waiting = True
-        self._t_wait0 = self._t_sent = _time.monotonic()
+        self._t_wait0 = _time.monotonic()
 
 
 class LockstepGate:
     """The participant side of lockstep, run by the rclpy backend around a node (not node code).
 
-    The participants form a chain in graph order: the first takes each tick from ``/clock``, every
-    other one from the acknowledgement of the participant before it (``/twin_lockstep/<node>``:
-    that one has the tick done, and so, by induction, have all before it), and the clock source
-    waits for the last one's: one message per participant per tick. The node's own ``/clock``
-    subscription (rclpy's TimeSource) is removed; the tick is applied to the node's clock by
-    :func:`spin_lockstep`, which runs the node's callbacks and then :meth:`acknowledge`. Before
-    the first tick it announces readiness (an acknowledgement of t = 0) every 0.1 s once its
-    inputs have matched publishers (or after ``start_timeout_s``, with a warning naming what did
-    not match) and the participant before it is ready. A participant before it that leaves the
-    graph (its process killed) is passed over once DDS notices it gone.
+    The participants form a chain in graph order: the first takes each tick from the clock
+    source's tick message (``/twin_lockstep/tick``), every other one from the acknowledgement of
+    the participant before it (``/twin_lockstep/<node>``: that one has the tick done, and so, by
+    induction, have all before it), and the clock source waits for the last one's: one message
+    per participant per tick, each a :class:`~twin_runtime.lockstep_traffic.Handoff` with the
+    graph's message counts. The node's own ``/clock`` subscription (rclpy's TimeSource) is
+    removed; its subscriptions deliver into an :class:`~twin_runtime.lockstep_traffic.Inbox`
+    and its publishers count (:class:`~twin_runtime.lockstep_traffic.Traffic`);
+    :func:`spin_lockstep` waits until the inbox has what the hand-off announces, applies the tick
+    to the node's clock, runs the node's callbacks and then :meth:`acknowledge`. Before the first
+    tick it announces readiness (a hand-off of t = 0) every 0.1 s once its inputs have matched
+    publishers (or after ``start_timeout_s``, with a warning naming what did not match) and the
+    participant before it is ready. A participant before it that leaves the graph (its process
+    killed) is passed over once DDS notices it gone.
     """
 
     def __init__(self, node, cfg: LockstepConfig):
@@ -444,32 +496,33 @@ class LockstepGate:
         if ts is not None and ts._clock_sub is not None:
             node.destroy_subscription(ts._clock_sub)
             ts._clock_sub = None
+        self.inbox = Inbox(node)
+        self.traffic = Traffic(node)
         # the handshake on a hidden node of its own, so that waiting for a tick runs only the
-        # handshake's callbacks: the node's messages stay queued until the tick is applied
+        # handshake's callbacks
         self.gate_node = Node(f"_lockstep_{node.get_name()}", context=node.context,
                               use_global_arguments=False, start_parameter_services=False,
                               enable_rosout=False)
         g = self.gate_node
-        self._pending: Optional[object] = None
+        self._pending: Optional[Handoff] = None
         self._done_ns = 0
+        self._last_ack = Handoff(0)
         self._late = None
-        # the chain: the first participant takes the tick from /clock, each other one from the
-        # acknowledgement of the participant before it (which has the tick done)
+        # the chain: the first participant takes the tick from the clock source, each other one
+        # from the acknowledgement of the participant before it (which has the tick done)
         self._chain = list(cfg.peers)
         self._prev_ready = not self._chain
         self._since = _time.monotonic()
         self._tick_sub = self._subscribe_prev()
-        self._ack = g.create_publisher(Clock, ACK_PREFIX + node.get_name(), ack_qos())
+        self._ack = g.create_publisher(String, ACK_PREFIX + node.get_name(), ack_qos())
         self._steady = RosClock(clock_type=ClockType.STEADY_TIME)
         self._t0 = _time.monotonic()
         self._ready = self._warned = False
         self._ready_timer = g.create_timer(0.1, self._announce, clock=self._steady)
 
     def _subscribe_prev(self):
-        if self._chain:
-            return self.gate_node.create_subscription(Clock, ACK_PREFIX + self._chain[-1],
-                                                      self._on_tick, ack_qos())
-        return self.gate_node.create_subscription(Clock, CLOCK_TOPIC, self._on_tick, clock_qos())
+        topic = ACK_PREFIX + self._chain[-1] if self._chain else TICK_TOPIC
+        return self.gate_node.create_subscription(String, topic, self._on_tick, ack_qos())
 
     def late_subscriptions(self) -> list:
         """The node's subscriptions that participants after it (or nodes outside the lockstep)
@@ -480,7 +533,7 @@ class LockstepGate:
         if self._late is None:
             early = set(self.cfg.peers) | {self.node.get_name()} | {
                 i.node_name for i in self.gate_node.get_publishers_info_by_topic(CLOCK_TOPIC)}
-            self._late = [s for s in self.node.subscriptions
+            self._late = [s for s in self.inbox.subs
                           if {i.node_name for i in
                               self.node.get_publishers_info_by_topic(s.topic_name)} - early]
         return self._late
@@ -489,15 +542,17 @@ class LockstepGate:
         self.gate_node.destroy_node()
 
     def _on_tick(self, msg) -> None:
-        """/clock (first participant) or the previous participant's acknowledgement."""
-        t = _msg_ns(msg)
-        if t == 0:                      # the previous participant is ready
+        """The clock source's tick (first participant) or the previous participant's
+        acknowledgement."""
+        h = Handoff.parse(msg.data)
+        if h.t_ns == 0:                 # the previous participant is ready
             self._prev_ready = True
             return
-        if t <= self._done_ns:          # a re-sent tick we did already: acknowledge again
-            self._ack.publish(_clock_msg(self._done_ns))
+        if h.t_ns <= self._done_ns:     # a tick we did already (the chain moved past one that
+            self._ack.publish(String(data=self._last_ack.text()))     # left): acknowledge again
             return
-        self._pending = msg
+        self._pending = h
+        self.inbox.set_start(h.start_ns)
         if self._ready_timer is not None:
             self._ready_timer.cancel()
             self.gate_node.destroy_timer(self._ready_timer)
@@ -516,9 +571,9 @@ class LockstepGate:
             if not self._prev_ready:
                 return          # the chain: after the participant before it, however long
             self._ready = True
-        self._ack.publish(_clock_msg(0))
+        self._ack.publish(String(data=Handoff(0).text()))
 
-    def ready_tick(self) -> Optional[object]:
+    def ready_tick(self) -> Optional[Handoff]:
         """The pending tick (the previous participant has it done), else None. After the first
         tick, a previous participant that left the graph is passed over."""
         end_ns = self.cfg.duration_s * 1e9
@@ -532,35 +587,75 @@ class LockstepGate:
             self._since = _time.monotonic()
         return self._pending
 
-    def apply(self, msg) -> None:
+    def await_inputs(self, executor, h: Handoff, is_ok: Callable[[], bool]) -> None:
+        """Until the node's subscriptions have every message hand-off ``h`` announces: what is
+        waiting taken at once (no wait set), the rest waited for on the executor (the node's and
+        the gate's callbacks: a subscription's hands its message to the inbox), at most
+        ``lockstep_timeout_s``; then one error naming each topic and the count waited for, and
+        the missing messages taken as lost."""
+        inbox = self.inbox
+        inbox.take()
+        if not inbox.missing(h.totals):
+            return
+        from rclpy.executors import TimeoutException
+        nodes = [self.gate_node, self.node]
+        deadline = _time.monotonic() + self.cfg.timeout_s
+        while is_ok():
+            left = deadline - _time.monotonic()
+            if left <= 0:
+                break
+            try:
+                handler, _, _ = executor.wait_for_ready_callbacks(timeout_sec=left, nodes=nodes)
+                handler()
+                if handler.exception() is not None:
+                    raise handler.exception()
+            except TimeoutException:
+                pass
+            if not inbox.missing(h.totals):
+                return
+        missing = inbox.missing(h.totals)
+        if missing:
+            self._log.error(f"lockstep: tick t = {h.t_ns * 1e-9:.3f} s: waited "
+                            f"{self.cfg.timeout_s:g} s for "
+                            + "; ".join(f"message {want} on {topic} (received {have})"
+                                        for topic, have, want in missing)
+                            + "; going on without")
+            inbox.write_off(h.totals)
+
+    def apply(self, h: Handoff) -> None:
         """Set the node's ROS time to the tick (what TimeSource.clock_callback does)."""
         if self._time_source is not None:
-            self._time_source.clock_callback(msg)
+            self._time_source.clock_callback(_clock_msg(h.t_ns))
 
-    def acknowledge(self, msg) -> None:
-        self._done_ns = _msg_ns(msg)
+    def acknowledge(self, h: Handoff) -> None:
+        """The tick is done: the hand-off to the next participant (or the clock source), with
+        the counts it got plus what the node published."""
+        self._done_ns = h.t_ns
         self._pending = None
         self._since = _time.monotonic()
-        self._ack.publish(_clock_msg(self._done_ns))
+        self._last_ack = Handoff(h.t_ns, h.start_ns, self.traffic.end(h.totals))
+        self._ack.publish(String(data=self._last_ack.text()))
 
 
-#: a participant without a tick for this long runs its node's callbacks (parameter services,
-#: what arrived) instead of holding them for the next tick: it is idle, nothing of a tick waits [s]
+#: a participant without a tick for this long runs its node's executor callbacks (parameter
+#: services; the messages that arrived go to the inbox, held for the next tick) [s]
 IDLE_SERVE_S = 0.2
 
 
 def spin_lockstep(executor, gate: LockstepGate, is_ok: Callable[[], bool],
                   on_tick: Optional[Callable[[int], None]] = None) -> None:
     """The participant's executor loop. While it waits for a tick, only the handshake runs (the
-    gate's own node: /clock, the acknowledgements): the node's messages stay queued. A tick the
-    gate lets through: what the later participants published during the tick before, at that
-    tick's time; the node's clock set to the tick; what else is waiting (the clock source's
-    outputs, the earlier participants'), in publish order, then the node's timers and what they
-    cause; ``on_tick(t_ns)`` (the node's ``lockstep_tick``: the recorder writes the tick's
-    messages); the acknowledgement. The order of the local backend, exactly."""
+    gate's own node: the hand-offs); what reaches the node waits (in its subscriptions, or in
+    the inbox). A tick the gate lets through: every message its hand-off announces awaited
+    (:meth:`LockstepGate.await_inputs`); what the later participants published during the tick
+    before, at that tick's time; the node's clock set to the tick; what else is waiting (the
+    clock source's outputs, the earlier participants'), in publish order, then the node's timers
+    and what they cause; ``on_tick(t_ns)`` (the node's ``lockstep_tick``: the recorder writes
+    the tick's messages); the acknowledgement. The order of the local backend, exactly."""
     from rclpy.executors import TimeoutException
     executor.add_node(gate.gate_node)
     gate_nodes, nodes = [gate.gate_node], [gate.node]
+    inbox, traffic = gate.inbox, gate.traffic
     idle = served = _time.monotonic()
     try:
         while is_ok():
@@ -572,25 +667,40 @@ def spin_lockstep(executor, gate: LockstepGate, is_ok: Callable[[], bool],
                     raise handler.exception()
             except TimeoutException:
                 pass
-            msg = gate.ready_tick()
-            if msg is not None:
-                for callback, args in _take_in_order_subs(gate.late_subscriptions()):
-                    callback(*args)
-                gate.apply(msg)
-                _fast_drain(nodes)
+            h = gate.ready_tick()
+            if h is not None:
+                gate.await_inputs(executor, h, is_ok)
+                traffic.begin()
+                inbox.deliver(gate.late_subscriptions())
+                gate.apply(h)
+                _fast_drain(nodes, inbox)
                 if on_tick is not None:
-                    on_tick(_msg_ns(msg))
-                gate.acknowledge(msg)
+                    on_tick(h.t_ns)
+                gate.acknowledge(h)
                 idle = _time.monotonic()
                 if idle - served > SERVE_S:     # parameter services between two ticks
                     served = idle
-                    _drain(executor, nodes)
+                    _serve(executor, nodes)
             elif _time.monotonic() - idle > IDLE_SERVE_S:
-                _drain(executor, nodes)
+                _serve(executor, nodes)
                 idle = served = _time.monotonic()
     finally:
         executor.remove_node(gate.gate_node)
         gate.destroy()
+
+
+def _serve(executor, nodes) -> None:
+    """Every executor callback of ``nodes`` ready now (parameter services; a subscription's hands
+    its message to the inbox), until none is."""
+    from rclpy.executors import TimeoutException
+    while True:
+        try:
+            handler, _, _ = executor.wait_for_ready_callbacks(timeout_sec=0.0, nodes=nodes)
+        except TimeoutException:
+            return
+        handler()
+        if handler.exception() is not None:
+            raise handler.exception()
 
 
 def _take_in_order(nodes) -> List[tuple]:
@@ -607,30 +717,26 @@ def _take_in_order_subs(subs) -> List[tuple]:
     with_info = Subscription.CallbackType.WithMessageInfo
     taken = []
     for sub in subs:
-        try:
-            with sub.handle:
-                while True:
-                    got = sub.handle.take_message(sub.msg_type, sub.raw)
-                    if got is None:
-                        break
-                    args = got if sub._callback_type is with_info else (got[0],)
-                    taken.append((got[1]["source_timestamp"], len(taken), sub.callback,
-                                  args))
-        except Exception as exc:  # noqa: BLE001 - a destroyed subscription: skip it
-            if type(exc).__name__ != "InvalidHandle":
-                raise
+        args_of = (lambda m, i: (m, i)) if sub._callback_type is with_info else \
+            (lambda m, i: (m,))
+        take_waiting(sub, lambda m, i, sub=sub, args_of=args_of: taken.append(
+            (i["source_timestamp"], len(taken), sub.callback, args_of(m, i))))
     taken.sort(key=lambda r: (r[0], r[1]))
     return [(cb, args) for _, _, cb, args in taken]
 
 
-def _run_ready(nodes) -> bool:
+def _run_ready(nodes, inbox: Optional[Inbox] = None) -> bool:
     """One pass without a wait set: the waiting messages of ``nodes`` in publish order
-    (:func:`_take_in_order`), then their timers that are due (as the executor takes them).
-    True if anything ran."""
-    batch = _take_in_order(nodes)
-    for callback, args in batch:
-        callback(*args)
-    ran = bool(batch)
+    (:func:`_take_in_order`; with an ``inbox``, its own), then their timers that are due (as the
+    executor takes them). True if anything ran."""
+    if inbox is not None:
+        inbox.take()
+        ran = inbox.deliver()
+    else:
+        batch = _take_in_order(nodes)
+        for callback, args in batch:
+            callback(*args)
+        ran = bool(batch)
     for node in nodes:
         for tmr in node.timers:
             try:
@@ -647,10 +753,10 @@ def _run_ready(nodes) -> bool:
     return ran
 
 
-def _fast_drain(nodes) -> None:
+def _fast_drain(nodes, inbox: Optional[Inbox] = None) -> None:
     """Messages and due timers of ``nodes`` until none is left (no wait set: the tick's hot
     path; services and the rest are :func:`_drain`'s)."""
-    while _run_ready(nodes):
+    while _run_ready(nodes, inbox):
         pass
 
 

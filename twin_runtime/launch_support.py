@@ -251,6 +251,29 @@ def twin_launch_description(twin: str, graph_file: str = None):
     ])
 
 
+def composed_graph_launch_text(processes: List[tuple], end_with: int = 0) -> str:
+    """The text of a launch file that starts one ``composed_graph`` process per item of
+    ``processes`` ([(arguments, parameters)]: ``--nodes name=executable,...`` and its params
+    files) and ends the launch when process ``end_with`` (the clock source's) exits, as the
+    twins' launch files do: nodes given as ``module:Class`` (benchmarks, tests) under ros2
+    launch."""
+    text = ["from launch import LaunchDescription",
+            "from launch.actions import EmitEvent, RegisterEventHandler",
+            "from launch.event_handlers import OnProcessExit",
+            "from launch.events import Shutdown",
+            "from launch_ros.actions import Node",
+            "def generate_launch_description():",
+            "    nodes = ["]
+    for args, params in processes:
+        text.append(f"        Node(package={PACKAGE!r}, executable='composed_graph', "
+                    f"arguments={list(args)!r}, parameters={list(params)!r}, output='screen'),")
+    text += ["    ]",
+             f"    end = RegisterEventHandler(OnProcessExit(target_action=nodes[{end_with}], "
+             "on_exit=[EmitEvent(event=Shutdown(reason='end'))]))",
+             "    return LaunchDescription(nodes + [end])"]
+    return "\n".join(text) + "\n"
+
+
 DURATION_ARGUMENT = "duration"
 
 
