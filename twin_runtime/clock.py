@@ -187,6 +187,9 @@ class ClockSource:
     without every acknowledgement), ``real_time_factor`` (tunable: :meth:`set_real_time_factor`).
     """
 
+    #: the tick's hand-off (multi-process lockstep only)
+    _handoff_pub = None
+
     def __init__(self, node, tick_s: float, step: Callable[[int], None],
                  real_time_factor: float = 1.0):
         self.node = node
@@ -209,7 +212,6 @@ class ClockSource:
         self._end_ns = (int(round(self.lockstep.duration_s * 1e9))
                         if self.lockstep.duration_s > 0 else None)
         self.ended = False
-        self._handoff_pub = None
         if self.lockstep.role == "clock" and self.lockstep.composed:
             # run_composed calls _tick and paces; the node only keeps its publisher
             self._pace = None
