@@ -232,6 +232,8 @@ class ClockSource:
             self._traffic = self._inbox = None
             self._start_ns = 0
             self._totals: Dict[str, int] = {}
+            #: steps whose announced inputs were not all there with the last acknowledgement
+            self.late_ticks = 0
             self._inputs_since = None       # waiting for announced inputs since (monotonic)
             self._start_wall = _time.monotonic()
             self._all_ready_wall = None
@@ -282,6 +284,9 @@ class ClockSource:
             self._pace.cancel()
         self._log.info(f"graph duration {self._end_ns * 1e-9:g} s reached after {self.ticks} "
                        f"ticks; ending")
+        if getattr(self, "late_ticks", 0):
+            self._log.info(f"lockstep: {self.late_ticks} of {self.ticks} steps waited for inputs "
+                           "DDS delivered after their hand-off")
         from .stop import request_stop
         request_stop("graph duration reached")
 
@@ -459,6 +464,7 @@ class ClockSource:
         if inbox.missing(self._totals):
             if self._inputs_since is None:
                 self._inputs_since = _time.monotonic()
+                self.late_ticks += 1
             return
         self._inputs_since = None
         self._traffic.begin()
@@ -508,6 +514,9 @@ class LockstepGate:
         g = self.gate_node
         self._pending: Optional[Handoff] = None
         self._done_ns = 0
+        #: ticks acted on, and those of them whose announced inputs were not all there with the
+        #: hand-off (DDS delivered them after it: waited for)
+        self.ticks = self.late_ticks = 0
         self._last_ack = Handoff(0)
         self._late = None
         # the chain: the first participant takes the tick from the clock source, each other one
@@ -541,6 +550,9 @@ class LockstepGate:
         return self._late
 
     def destroy(self) -> None:
+        if self.late_ticks:
+            self._log.info(f"lockstep: {self.late_ticks} of {self.ticks} ticks waited for inputs "
+                           "DDS delivered after their hand-off")
         self.gate_node.destroy_node()
 
     def _on_tick(self, msg) -> None:
@@ -597,8 +609,10 @@ class LockstepGate:
         the missing messages taken as lost."""
         inbox = self.inbox
         inbox.take()
+        self.ticks += 1
         if not inbox.missing(h.totals):
             return
+        self.late_ticks += 1
         from rclpy.executors import TimeoutException
         nodes = [self.gate_node, self.node]
         deadline = _time.monotonic() + self.cfg.timeout_s
@@ -613,6 +627,7 @@ class LockstepGate:
                     raise handler.exception()
             except TimeoutException:
                 pass
+            inbox.take()                # what came with it, at once
             if not inbox.missing(h.totals):
                 return
         missing = inbox.missing(h.totals)
@@ -682,19 +697,21 @@ def spin_lockstep(executor, gate: LockstepGate, is_ok: Callable[[], bool],
                 idle = _time.monotonic()
                 if idle - served > SERVE_S:     # parameter services between two ticks
                     served = idle
-                    _serve(executor, nodes)
+                    _serve(executor, nodes, inbox)
             elif _time.monotonic() - idle > IDLE_SERVE_S:
-                _serve(executor, nodes)
+                _serve(executor, nodes, inbox)
                 idle = served = _time.monotonic()
     finally:
         executor.remove_node(gate.gate_node)
         gate.destroy()
 
 
-def _serve(executor, nodes) -> None:
-    """Every executor callback of ``nodes`` ready now (parameter services; a subscription's hands
-    its message to the inbox), until none is."""
+def _serve(executor, nodes, inbox: Inbox) -> None:
+    """Every executor callback of ``nodes`` ready now (parameter services, guard conditions),
+    until none is; the messages waiting go to the inbox first (taken directly, for the next
+    tick), so that the executor's wait set has only the rest to run."""
     from rclpy.executors import TimeoutException
+    inbox.take()
     while True:
         try:
             handler, _, _ = executor.wait_for_ready_callbacks(timeout_sec=0.0, nodes=nodes)

@@ -159,6 +159,7 @@ class Inbox:
         self._n = 0
         self.start_ns = start_ns
         self.on_arrival = on_arrival
+        self._only_key, self._only = None, frozenset()
 
     def _catcher(self, i):
         def catch(msg, info):
@@ -204,15 +205,24 @@ class Inbox:
         for i, topic in enumerate(self.topics):
             self.received[i] = max(self.received[i], totals.get(topic, 0))
 
+    def _indices(self, subs) -> frozenset:
+        key = tuple(id(s) for s in subs)
+        if key != self._only_key:
+            self._only_key = key
+            self._only = frozenset(i for i, s in enumerate(self.subs)
+                                   if any(s is o for o in subs))
+        return self._only
+
     def deliver(self, only: Optional[List[object]] = None) -> bool:
         """Run the node's callbacks on the waiting messages (of the subscriptions ``only``, None:
         all) in publish order. True if any ran."""
         if only is None:
             batch, self.waiting = self.waiting, []
         else:
-            keep = {i for i, s in enumerate(self.subs) if any(s is o for o in only)}
+            keep = self._indices(only)
             batch = [w for w in self.waiting if w[2] in keep]
-            self.waiting = [w for w in self.waiting if w[2] not in keep]
+            if batch:
+                self.waiting = [w for w in self.waiting if w[2] not in keep]
         batch.sort(key=lambda w: (w[0], w[1]))
         for _, _, i, msg, info in batch:
             callback, with_info = self._target[i]
