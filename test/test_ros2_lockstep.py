@@ -75,9 +75,10 @@ def test_lockstep_acts_on_each_ticks_own_inputs_when_dds_delivers_them_after_the
     acknowledgement: another writer, at once). The participant still answers tick k with the
     clock source's x = k, the clock source's step k+1 still sees that answer, and the recorder
     still stamps each message with its tick: in the bag (rosbags) at tick k, x = k, y = k,
-    seen_y = k - 1 and /clock = k tick_s, one of each, for every tick; no lockstep error. (With
-    the tick message taken as the sign that the tick's outputs have arrived, y lags x by one
-    tick and seen_y by two.)"""
+    seen_y = k - 1 and /clock = k tick_s, one of each, for every tick; no input given up on, and
+    the participant's log says that every tick's input came after its hand-off. (With the tick
+    message taken as the sign that the tick's outputs have arrived, y lags x by one tick and
+    seen_y by two.)"""
     bag = tmp_path / "race"
     launch = _race_launch(tmp_path, bag)
     proc = h.start(["ros2", "launch", str(launch)], tmp_path / "launch.log",
@@ -89,9 +90,11 @@ def test_lockstep_acts_on_each_ticks_own_inputs_when_dds_delivers_them_after_the
         h.stop(proc, 5.0)
     log = (tmp_path / "launch.log").read_text()
     assert rc == 0, log[-3000:]
-    assert "lockstep: tick" not in log and "waited" not in log, log[-3000:]
-    got = _per_tick(bag)
+    assert "going on without" not in log, log[-3000:]        # no input given up on
     n = round(DURATION_S / TICK_S)
+    # the race was there: every tick, the participant's input came after the hand-off
+    assert f"[race_echo]: lockstep: {n} of {n} ticks waited for inputs" in log, log[-3000:]
+    got = _per_tick(bag)
     ticks = range(1, n + 1)
     assert sorted(got[h.RACE_X]) == list(ticks), sorted(got[h.RACE_X])
     for k in ticks:
