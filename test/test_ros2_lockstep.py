@@ -76,9 +76,9 @@ def test_lockstep_acts_on_each_ticks_own_inputs_when_dds_delivers_them_after_the
     clock source's x = k, the clock source's step k+1 still sees that answer, and the recorder
     still stamps each message with its tick: in the bag (rosbags) at tick k, x = k, y = k,
     seen_y = k - 1 and /clock = k tick_s, one of each, for every tick; no input given up on, and
-    the participant's log says that every tick's input came after its hand-off. (With the tick
-    message taken as the sign that the tick's outputs have arrived, y lags x by one tick and
-    seen_y by two.)"""
+    the participant's log says that every tick's input came after its hand-off. (With the hand-off
+    taken as the sign that the tick's outputs have arrived, y and seen_y lag by a tick or more
+    and the recorder stamps x late.)"""
     bag = tmp_path / "race"
     launch = _race_launch(tmp_path, bag)
     proc = h.start(["ros2", "launch", str(launch)], tmp_path / "launch.log",
