@@ -65,8 +65,12 @@ def test_inbox_counts_from_the_start_holds_and_delivers_in_publish_order():
     assert box.deliver()
     assert seen == [("x", "x0"), ("x", "x1"), ("y", "y1", 120)]
     assert not box.deliver()
-    # a timeout: the missing one is taken as lost, the next tick does not wait for it again
-    box.write_off({"/x": 2})
+    # a timeout: one line names the topic and the count, the missing one is taken as lost (the
+    # next tick does not wait for it again)
+    lines = []
+    box.give_up({"/x": 2, "/y": 1}, NS(error=lines.append), 5.0, "tick t = 0.100 s")
+    assert lines == ["lockstep: tick t = 0.100 s: waited 5 s for message 2 on /x (received 1); "
+                     "going on without"]
     assert box.missing({"/x": 2, "/y": 1}) == []
 
 

@@ -442,14 +442,8 @@ class ClockSource:
         """The announced inputs did not all come within lockstep_timeout_s: say which, take them
         as lost, step."""
         self._inbox.take()
-        missing = self._inbox.missing(self._totals)
-        if missing:
-            self._log.error(f"lockstep: step to t = {(self.t_ns + self.tick_ns) * 1e-9:.3f} s: "
-                            f"waited {self.lockstep.timeout_s:g} s for "
-                            + "; ".join(f"message {want} on {topic} (received {have})"
-                                        for topic, have, want in missing)
-                            + "; going on without")
-            self._inbox.write_off(self._totals)
+        self._inbox.give_up(self._totals, self._log, self.lockstep.timeout_s,
+                            f"step to t = {(self.t_ns + self.tick_ns) * 1e-9:.3f} s")
         self._inputs_since = None
         self._advance()
 
@@ -630,14 +624,7 @@ class LockstepGate:
             inbox.take()                # what came with it, at once
             if not inbox.missing(h.totals):
                 return
-        missing = inbox.missing(h.totals)
-        if missing:
-            self._log.error(f"lockstep: tick t = {h.t_ns * 1e-9:.3f} s: waited "
-                            f"{self.cfg.timeout_s:g} s for "
-                            + "; ".join(f"message {want} on {topic} (received {have})"
-                                        for topic, have, want in missing)
-                            + "; going on without")
-            inbox.write_off(h.totals)
+        inbox.give_up(h.totals, self._log, self.cfg.timeout_s, f"tick t = {h.t_ns * 1e-9:.3f} s")
 
     def apply(self, h: Handoff) -> None:
         """Set the node's ROS time to the tick (what TimeSource.clock_callback does)."""

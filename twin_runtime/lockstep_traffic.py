@@ -199,9 +199,17 @@ class Inbox:
                 out.append((topic, self.received[i], want))
         return out
 
-    def write_off(self, totals: Dict[str, int]) -> None:
-        """After a timeout: the missing messages are taken as lost (the next ticks do not wait
-        for them again)."""
+    def give_up(self, totals: Dict[str, int], log, timeout_s: float, when: str) -> None:
+        """After ``timeout_s`` of waiting: one error line naming each topic short of ``totals``
+        and the count waited for; the missing messages are taken as lost (the next ticks do not
+        wait for them again)."""
+        missing = self.missing(totals)
+        if not missing:
+            return
+        log.error(f"lockstep: {when}: waited {timeout_s:g} s for "
+                  + "; ".join(f"message {want} on {topic} (received {have})"
+                              for topic, have, want in missing)
+                  + "; going on without")
         for i, topic in enumerate(self.topics):
             self.received[i] = max(self.received[i], totals.get(topic, 0))
 
