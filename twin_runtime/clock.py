@@ -733,10 +733,10 @@ def _take_in_order_subs(subs) -> List[tuple]:
 
 def _run_ready(nodes, inbox: Optional[Inbox] = None) -> bool:
     """One pass without a wait set: the waiting messages of ``nodes`` in publish order
-    (:func:`_take_in_order`; with an ``inbox``, its own), then their timers that are due (as the
-    executor takes them). True if anything ran."""
+    (:func:`_take_in_order`; with an ``inbox``, what it holds: taken before, and after the
+    timers), then their timers that are due (as the executor takes them). True if anything
+    ran."""
     if inbox is not None:
-        inbox.take()
         ran = inbox.deliver()
     else:
         batch = _take_in_order(nodes)
@@ -756,6 +756,8 @@ def _run_ready(nodes, inbox: Optional[Inbox] = None) -> bool:
                 continue
             tmr.callback()
             ran = True
+    if ran and inbox is not None:
+        inbox.take()            # what the node sent itself
     return ran
 
 
