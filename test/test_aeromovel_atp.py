@@ -58,9 +58,9 @@ def test_curve_ends_at_the_buffer_faces_minus_the_margin():
 
 def test_a_violation_latches_the_trip_and_only_a_reset_at_standstill_clears_it():
     atp = ATP(ATPParams(), LINE)
-    v_perm = atp.curve(20.0, -1)[0]
-    assert atp.step(20.0, -(v_perm + 0.49)) is None and not atp.tripped      # inside the tolerance
-    reason = atp.step(20.0, -(v_perm + 0.51))
+    v_trip = atp.trip_speed(*atp.curve(20.0, -1))
+    assert atp.step(20.0, -(v_trip - 0.01)) is None and not atp.tripped      # inside the tolerance
+    reason = atp.step(20.0, -(v_trip + 0.01))
     assert reason.startswith("end_of_line:") and "Gasometro" in reason and atp.tripped
     assert atp.step(20.0, -1.0) is None and atp.tripped and atp.fault == reason   # latched, once
     assert atp.status[3] == 1.0
@@ -68,6 +68,33 @@ def test_a_violation_latches_the_trip_and_only_a_reset_at_standstill_clears_it()
     assert atp.reset(0.0) and not atp.tripped and atp.fault == ""
     assert atp.step(300.0, 13.6).startswith("overspeed:")                         # the line limit
     assert atp.step(math.nan, 0.0) is None                                        # no reading
+
+
+@pytest.mark.parametrize("d", [0.55, 0.8, 1.0, 1.5, 2.0, 5.0])
+def test_a_trip_at_the_trip_speed_stops_before_the_buffer_face(d):
+    """(ATP2): near the buffer the tolerance is capped, so that a vehicle tripping just above the
+    trip speed, running on for t_r and braking at a_ebd, stops before the face (its stopping
+    distance v t_r + v^2 / 2a, the kinematics of (ATP1) worked out by hand)."""
+    p = ATPParams()
+    atp = ATP(p, LINE)
+    x = FACE_G + d
+    v_perm, dist = atp.curve(x, -1)
+    v = atp.trip_speed(v_perm, dist)
+    assert v <= v_perm + p.speed_tolerance_mps + 1e-12
+    assert v * p.reaction_time_s + v * v / (2.0 * p.a_ebd_mps2) <= d + 1e-9
+    assert atp.step(x, -0.999 * v) is None and atp.step(x, -1.001 * v) is not None
+
+
+def test_a_creep_inside_the_margin_trips_and_standstill_there_does_not():
+    """The curve permits nothing inside the margin: a creep towards the buffer there trips (a
+    slow recovery creep after a reset would otherwise reach the face under the tolerance),
+    standing still or moving away does not."""
+    p = ATPParams()
+    x = FACE_G + 0.4 * p.margin_m
+    assert ATP(p, LINE).step(x, 0.0) is None
+    assert ATP(p, LINE).step(x, +0.3) is None                    # away from the Gasometro buffer
+    reason = ATP(p, LINE).step(x, -0.05)
+    assert reason.startswith("end_of_line: moving at 0.05 m/s inside the 0.5 m margin")
 
 
 def test_plant_emergency_latch_ignores_a_release_and_overrides_the_commands():

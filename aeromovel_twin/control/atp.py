@@ -15,8 +15,14 @@ position x and speed v (the sensors' topics, not a controller's estimate) it sup
   With t_r = 0 it is sqrt(2 a D);
 * an absolute line speed limit ``v_max_mps``.
 
-A violation, v > v_perm + ``speed_tolerance_mps`` towards a buffer (``end_of_line``) or
-|v| > ``v_max_mps`` (``overspeed``), latches the trip: the emergency-brake demand is True from
+A violation latches the trip: towards a buffer (``end_of_line``) a speed above the trip speed
+
+      v_trip = min(v_perm(D) + ``speed_tolerance_mps``, v_perm(d))                       (ATP2)
+
+(the tolerance for the speed noise and the service curve's spread, but never so much that a trip
+at v_trip would stop past the buffer face itself, D = d), or any motion towards the buffer
+faster than ``standstill_mps`` inside the margin (D <= 0: a creep there trips; the curve
+permits nothing), or |v| > ``v_max_mps`` (``overspeed``). The trip: the emergency-brake demand is True from
 then on (the plant's latch, ``model.watchdog.EmergencyBrake``: both chambers sealed, the brake at
 its maximum) and the fault names the cause once. Only ``reset`` at standstill (|v| <=
 ``standstill_mps``, an operator's command) clears it. The curve's guaranteed deceleration, the
@@ -55,7 +61,8 @@ class ATPParams(Section):
     speed_tolerance_mps: float = param(
         0.5, 0.0, 10.0, lo_open=False, unit="m/s",
         description="a trip when the speed towards a buffer exceeds the permitted speed by more "
-                    "than this (the encoder's speed noise, the service curve's spread) [m/s]")
+                    "than this (the encoder's speed noise, the service curve's spread), capped "
+                    "at the speed the curve stops at the buffer face (ATP2) [m/s]")
     v_max_mps: float = param(
         13.5, 0.1, 100.0, unit="m/s",
         description="absolute line speed limit: |v| above it trips (the profile's cruise is "
@@ -108,6 +115,14 @@ class ATP:
         p = self.p
         return permitted_speed(d - p.margin_m, p.a_ebd_mps2, p.reaction_time_s), d
 
+    def trip_speed(self, v_perm: float, d_m: float) -> float:
+        """(ATP2): the speed [m/s] above which the ATP trips, at the permitted speed v_perm and
+        the distance d_m [m] to the buffer face: the tolerance on top of the curve, capped at the
+        speed that the curve's deceleration stops exactly at the face."""
+        p = self.p
+        return min(v_perm + p.speed_tolerance_mps,
+                   permitted_speed(d_m, p.a_ebd_mps2, p.reaction_time_s))
+
     def step(self, x_m: float, v_mps: float):
         if not (math.isfinite(x_m) and math.isfinite(v_mps)):
             return None                       # no reading: the plant's watchdog covers silence
@@ -116,14 +131,17 @@ class ATP:
         v_perm, d = self.curve(x_m, direction)
         reason = None
         if not self.tripped:
+            end = "Fazenda" if direction > 0 else "Gasometro"
+            where = f"at x = {x_m:.2f} m, {d:.2f} m before the {end} buffer"
             if abs(v_mps) > p.v_max_mps:
                 reason = (f"overspeed: |v| = {abs(v_mps):.2f} m/s > v_max {p.v_max_mps:g} m/s "
                           f"at x = {x_m:.2f} m")
-            elif abs(v_mps) > v_perm + p.speed_tolerance_mps:
-                end = "Fazenda" if direction > 0 else "Gasometro"
+            elif d - p.margin_m <= 0.0 and abs(v_mps) > p.standstill_mps:
+                reason = (f"end_of_line: moving at {abs(v_mps):.2f} m/s inside the "
+                          f"{p.margin_m:g} m margin {where}")
+            elif abs(v_mps) > self.trip_speed(v_perm, d):
                 reason = (f"end_of_line: |v| = {abs(v_mps):.2f} m/s > permitted {v_perm:.2f} + "
-                          f"{p.speed_tolerance_mps:g} m/s at x = {x_m:.2f} m, {d:.2f} m before "
-                          f"the {end} buffer")
+                          f"{p.speed_tolerance_mps:g} m/s {where}")
             if reason is not None:
                 self.tripped = True
                 self.fault = reason
