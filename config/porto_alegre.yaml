@@ -172,3 +172,9 @@ aeromovel_sensors:
     ppu_pressure_noise_std_pa: 30.0   # PPU distribution pressure transmitter noise, 1 sigma [Pa]
     ppu_pressure_lag_s: 0.05      # its first-order lag [s]
     seed: 0                       # noise generator seed (deterministic runs)
+    p1al_offset_pa: 0.0           # chamber 1 sensor zero offset [Pa] (reading = true + offset)
+    p2al_offset_pa: 0.0           # chamber 2 sensor zero offset [Pa]
+    ppu_offset_pa: 0.0            # PPU transmitter zero offset [Pa]
+    encoder_scale: 1.0            # measured / true distance (nominal / real wheel radius)
+    encoder_phase: 0.5            # pulse-grid phase at the start [pulses] (0.5: nearest pulse)
+    encoder_random_phase: 0       # 1 = a seeded uniform phase instead (field generator)

@@ -271,3 +271,108 @@ def test_phonic_wheel_bad_parameters():
     assert e.value.key == "wheel_sensor.teeth"
     with pytest.raises(ParameterError):
         WheelSensorParams(edge_jitter_std_s=-1.0)
+
+
+# ---------------------------------------------------------------- sensor offsets, encoder scale and phase
+from aeromovel_twin.model.sensors import mean_reading, phase_error_covariance   # noqa: E402
+
+
+def test_pressure_offsets_shift_the_mean_by_exactly_the_offset_and_leave_the_noise():
+    t = np.arange(0.0, 20.0, 0.05)
+    p_true = 1.1e5 + 2e3 * np.sin(t)
+    base = dict(pressure_noise_std_pa=30.0, seed=4)
+    m0 = measure_arrays(t, 0.0 * t, p_true, p_true + 10.0, SensorParams(**base))
+    m1 = measure_arrays(t, 0.0 * t, p_true, p_true + 10.0,
+                        SensorParams(p1al_offset_pa=1234.5, p2al_offset_pa=-700.0, **base))
+    # the same noise stream: the difference is the offset to rounding (1e5 Pa, ulp ~1.5e-11)
+    assert np.allclose(m1["p1al_pa"] - m0["p1al_pa"], 1234.5, rtol=0, atol=1e-9)
+    assert np.allclose(m1["p2al_pa"] - m0["p2al_pa"], -700.0, rtol=0, atol=1e-9)
+    s = AeromovelSensors(SensorParams(ppu_offset_pa=500.0, ppu_pressure_noise_std_pa=0.0,
+                                      ppu_pressure_lag_s=0.0))
+    s.observe_position(0.0, 0.0)
+    s.observe_pressures(0.0, None, None, 1.2e5)
+    assert s.sample(0.0).ppu_pa == 1.2e5 + 500.0
+
+
+@pytest.mark.parametrize("scale", [0.98, 1.0, 1.02, 1.5])
+def test_encoder_scale_makes_the_measured_travel_s_times_the_true_one_within_a_pulse(scale):
+    t, x, _ = _trip()
+    m = measure_arrays(t, x, np.full_like(t, 1e5), np.full_like(t, 1e5),
+                       SensorParams(pressure_noise_std_pa=0.0, encoder_scale=scale))
+    travel_true = np.interp(m["t_s"], t, x) - x[0]
+    travel = m["position_m"] - x[0]
+    assert np.max(np.abs(travel - scale * travel_true)) <= RES / 2 + 1e-12   # phase 0.5: rounding
+    # the speed is scaled alike: pulses over the window (one pulse per window of error)
+    W = 0.2
+    v_mean = (np.interp(m["t_s"], t, x) - np.interp(m["t_s"] - W, t, x)) / W
+    k = m["t_s"] >= W
+    assert np.max(np.abs(m["speed_mps"][k] - scale * v_mean[k])) <= RES / W + 1e-9
+    # mean_reading is the unrounded chain: within half a pulse of the reading
+    assert np.max(np.abs(mean_reading("x", np.interp(m["t_s"], t, x), x[0],
+                                      lambda k: scale) - m["position_m"])) <= RES / 2 + 1e-12
+
+
+def test_encoder_phase_is_the_grid_offset_and_random_phases_are_uniform_and_seeded():
+    # a fixed phase phi: the first pulse after (1 - phi) pulses of travel
+    for phi in (0.0, 0.25, 0.9):
+        s = AeromovelSensors(SensorParams(encoder_phase=phi), x0_m=0.0)
+        s.observe_position(0.0, (1.0 - phi) * RES * (1 - 1e-9))
+        assert s.sample(0.0).position_m == 0.0
+        s.observe_position(0.0, (1.0 - phi) * RES * (1 + 1e-9))
+        assert s.sample(0.05).position_m == pytest.approx(RES)
+    phases = [AeromovelSensors(SensorParams(encoder_random_phase=1, seed=k)).phase
+              for k in range(2000)]
+    assert phases == [AeromovelSensors(SensorParams(encoder_random_phase=1, seed=k)).phase
+                      for k in range(2000)]                      # seeded
+    from scipy.stats import kstest
+    assert all(0.0 <= p < 1.0 for p in phases)
+    assert kstest(phases, "uniform").pvalue > 1e-3               # U[0, 1): fails 1 in 1000
+    # the pressure noise does not depend on the phase switch (its own stream)
+    a = AeromovelSensors(SensorParams(seed=3))
+    b = AeromovelSensors(SensorParams(seed=3, encoder_random_phase=1))
+    for s in (a, b):
+        s.observe_position(0.0, 0.0)
+        s.observe_pressures(0.0, 1e5, 1e5)
+    assert a.sample(0.0).p1al_pa == b.sample(0.0).p1al_pa
+
+
+def test_random_phase_makes_the_rounding_error_unbiased_with_variance_f_times_1_minus_f():
+    """Theory (module docstring): at a displacement of u pulses with fractional part f the error
+    over phases is -f (w.p. 1 - f) or 1 - f (w.p. f): mean 0, variance f (1 - f); with the fixed
+    half-pulse phase it is the deterministic round(u) - u."""
+    n = 4000
+    u = np.array([3.1, 7.5, 12.8])
+    err = np.empty((n, u.size))
+    for k in range(n):
+        s = AeromovelSensors(SensorParams(encoder_random_phase=1, seed=k), x0_m=0.0)
+        for j, uj in enumerate(u):
+            s.observe_position(0.0, uj * RES)
+            err[k, j] = s.sample(0.0).position_m / RES - uj
+    f = u % 1.0
+    var = f * (1 - f)
+    # mean 0 within 4 standard errors; variance within 4 standard errors of a two-point law
+    assert np.all(np.abs(err.mean(axis=0)) < 4 * np.sqrt(var / n))
+    m4 = f * (1 - f) * ((1 - f) ** 3 + f ** 3)               # E[e^4] of the two-point law
+    assert np.all(np.abs((err ** 2).mean(axis=0) - var)
+                  <= 4 * np.sqrt((m4 - var ** 2) / n) + 1e-9)      # E[e^2] about the known mean 0
+    # the joint law: the covariance of phase_error_covariance
+    C = np.cov(err.T)
+    assert np.allclose(C, phase_error_covariance(u), atol=4 * 0.25 / np.sqrt(n))
+    # the fixed half-pulse phase: one deterministic error per displacement
+    s = AeromovelSensors(SensorParams(), x0_m=0.0)
+    s.observe_position(0.0, u[0] * RES)
+    assert s.sample(0.0).position_m / RES - u[0] == pytest.approx(np.round(u[0]) - u[0])
+
+
+@pytest.mark.parametrize("key,value,accepted", [
+    ("p1al_offset_pa", 2e5, "<= 100000 Pa"),
+    ("ppu_offset_pa", math.nan, "Pa"),
+    ("encoder_scale", 0.0, "> 0.5"),
+    ("encoder_scale", 3.0, "<= 2"),
+    ("encoder_phase", 1.0, "< 1"),
+    ("encoder_random_phase", 2, "<= 1"),
+])
+def test_bad_offset_scale_and_phase_values_are_rejected_with_key_and_range(key, value, accepted):
+    with pytest.raises(ParameterError) as e:
+        SensorParams.from_dict({key: value})
+    assert e.value.key == key and accepted in e.value.accepted, e.value.accepted

@@ -23,14 +23,32 @@ What the real line measures, as the paper describes it:
   plain ``(v_k - v_{k-1}) / T``.
 * **Chamber pressures** p1al and p2al from membrane sensors on the piston faces: an optional
   first-order lag (time constant ``pressure_lag_s``, 0 = none; exact exponential update between
-  observations) plus white Gaussian noise of standard deviation ``pressure_noise_std_pa`` drawn from a
-  seeded ``numpy.random.Generator`` so that runs are deterministic.
+  observations), a zero offset (``p1al_offset_pa``, ``p2al_offset_pa``: the reading at a true
+  pressure p is p + offset, a transmitter's zero error; 0 by default) plus white Gaussian noise of
+  standard deviation ``pressure_noise_std_pa`` drawn from a seeded ``numpy.random.Generator`` so
+  that runs are deterministic.
+
+* **Encoder errors** (ours: the paper gives only the 3.2 cm resolution). The pulses are counted on
+  the real wheel and converted to distance with the nominal pitch: the pitch on the rail is
+  res / s, so the count is ``n = floor(s (x - x_0) / res + phi)`` and the measured displacement
+  ``n res`` is s times the true one to within one pulse. ``encoder_scale`` s = measured distance /
+  true distance = nominal wheel radius / real wheel radius (s > 1: a worn wheel, smaller than its
+  nominal radius, reads long; s < 1: a wheel larger than nominal reads short); 1 by default.
+  ``phi`` is the phase of the pulse grid at the start position, in pulses: ``encoder_phase`` (0.5 by
+  default: the nearest pulse, the half-pulse offset above), or with ``encoder_random_phase`` = 1 a
+  uniform draw in [0, 1) from a third generator seeded with (``seed``, 2) (the start position is
+  anywhere between two magnets). For phi fixed the rounding error e = n res - (x - x_0) is a
+  deterministic saw-tooth of the displacement; over random phases it is, at a displacement of
+  u = (x - x_0) / res pulses with fractional part f, -f res with probability 1 - f and
+  (1 - f) res with probability f: mean 0, variance f (1 - f) res^2, and the errors at two
+  displacements have the covariance (min(f_j, f_k) - f_j f_k) res^2
+  (:func:`phase_error_covariance`).
 
 * **PPU distribution pressure** p_0-1 (eq. 17, between the PPU's valves 2, 4 and Vp1: what a
   controller reads to know the pressure it is about to let into the pipe): a pressure transmitter of
   the same kind, with its own first-order lag ``ppu_pressure_lag_s`` and white noise
-  ``ppu_pressure_noise_std_pa``, drawn from a second generator seeded with (``seed``, 1), so that
-  the chamber channels' noise is the same with or without it.
+  ``ppu_pressure_noise_std_pa`` and zero offset ``ppu_offset_pa``, drawn from a second generator
+  seeded with (``seed``, 1), so that the chamber channels' noise is the same with or without it.
 
 * **Wheel speeds** (one per truck, ``PhonicWheelSensor``): a phonic (tone) wheel of ``teeth`` teeth
   on one axle of each truck, read by an active (Hall) sensor with direction detection. The
@@ -62,7 +80,8 @@ from twin_spec import Section, param
 from .params import ParameterError
 
 __all__ = ["SensorParams", "Measurement", "AeromovelSensors", "measure_arrays", "ParameterError",
-           "WheelSensorParams", "PhonicWheelSensor"]
+           "WheelSensorParams", "PhonicWheelSensor", "mean_reading", "phase_error_covariance",
+           "READING_CHANNELS"]
 
 
 @dataclass(frozen=True)
@@ -79,6 +98,15 @@ class SensorParams(Section):
         30 Pa, a 0.1 % class transmitter of a 0-30 kPa range).
     ppu_pressure_lag_s: its first-order lag [s]; 0 = none (ours: 0.05 s, a transmitter's damping).
     seed: seed of the noise generator [-] (integer >= 0).
+    p1al_offset_pa, p2al_offset_pa, ppu_offset_pa: zero offsets of the chamber sensors and of the
+        PPU transmitter [Pa]: the reading is the true pressure + the offset (ours: 0).
+    encoder_scale: s, measured distance / true distance of the encoder = nominal wheel radius /
+        real wheel radius [-] (s > 1: the wheel is smaller than nominal, the encoder reads long;
+        ours: 1).
+    encoder_phase: phase of the pulse grid at the start position, in pulses [0, 1) (0.5: the
+        nearest pulse; ours: 0.5).
+    encoder_random_phase: 1 = the phase is a seeded uniform draw in [0, 1) instead of
+        ``encoder_phase`` (0/1; ours: 0).
     """
 
     sample_period_s: float = param(0.05, 0.0, 10.0, unit="s")
@@ -89,6 +117,19 @@ class SensorParams(Section):
     ppu_pressure_noise_std_pa: float = param(30.0, 0.0, 1e5, lo_open=False, unit="Pa")
     ppu_pressure_lag_s: float = param(0.05, 0.0, 100.0, lo_open=False, unit="s")
     seed: int = param(0, 0, None, lo_open=False, integer=True)
+    p1al_offset_pa: float = param(0.0, -1e5, 1e5, lo_open=False, unit="Pa", typical=(-5e3, 5e3),
+                                  description="zero offset of the chamber 1 sensor [Pa]")
+    p2al_offset_pa: float = param(0.0, -1e5, 1e5, lo_open=False, unit="Pa", typical=(-5e3, 5e3),
+                                  description="zero offset of the chamber 2 sensor [Pa]")
+    ppu_offset_pa: float = param(0.0, -1e5, 1e5, lo_open=False, unit="Pa", typical=(-5e3, 5e3),
+                                 description="zero offset of the PPU pressure transmitter [Pa]")
+    encoder_scale: float = param(1.0, 0.5, 2.0, unit="", typical=(0.9, 1.1),
+                                 description="measured / true distance of the encoder (nominal / "
+                                             "real wheel radius)")
+    encoder_phase: float = param(0.5, 0.0, 1.0, lo_open=False, hi_open=True, unit="pulse",
+                                 description="phase of the pulse grid at the start [pulses]")
+    encoder_random_phase: int = param(0, 0, 1, lo_open=False, integer=True,
+                                      description="1 = a seeded uniform encoder phase")
 
     def _check(self):
         m = self.speed_window_s / self.sample_period_s
@@ -141,6 +182,11 @@ class AeromovelSensors:
         self.samples = 0
         self._noise = []           # pre-drawn noise samples [Pa] and the next index
         self._noise_i = 0
+        #: phase phi of the pulse grid at the start [pulses] (its own stream: the pressure noise
+        #: is the same whichever phase)
+        self.phase = (float(np.random.default_rng([self.p.seed, 2]).random())
+                      if self.p.encoder_random_phase else self.p.encoder_phase)
+        self._offsets = (self.p.p1al_offset_pa, self.p.p2al_offset_pa, self.p.ppu_offset_pa)
 
     # -- inputs -----------------------------------------------------------------------------
     def observe_position(self, t_s: float, x_m: float) -> None:
@@ -150,8 +196,10 @@ class AeromovelSensors:
             return
         if self._x0 is None:
             self._x0 = x
-        # incremental encoder: pulses passed since the reference, nearest pulse (half-pulse phase)
-        self._count = int(math.floor((x - self._x0) / self.p.pulse_resolution_m + 0.5))
+        # incremental encoder: pulses of the real wheel passed since the reference, from the
+        # grid's phase (0.5: the nearest pulse); encoder_scale s: the rail pitch is res / s
+        self._count = int(math.floor(self.p.encoder_scale * (x - self._x0)
+                                     / self.p.pulse_resolution_m + self.phase))
 
     def observe_pressures(self, t_s: float, p1al_pa: float | None = None,
                           p2al_pa: float | None = None, ppu_pa: float | None = None) -> None:
@@ -202,9 +250,10 @@ class AeromovelSensors:
             self._noise_i = i + 2
         else:
             e1 = e2 = 0.0
-        p1 = self._pf[0] + e1      # NaN until the channel was observed
-        p2 = self._pf[1] + e2
-        p3 = self._pf[2]
+        off = self._offsets
+        p1 = (self._pf[0] + off[0]) + e1      # NaN until the channel was observed
+        p2 = (self._pf[1] + off[1]) + e2
+        p3 = self._pf[2] + off[2]
         sd = self.p.ppu_pressure_noise_std_pa
         if sd > 0.0 and math.isfinite(p3):
             if self._noise_ppu_i >= len(self._noise_ppu):
@@ -214,6 +263,36 @@ class AeromovelSensors:
             self._noise_ppu_i += 1
         self.samples += 1
         return Measurement(float(t_s), x, v, a, p1, p2, p3)
+
+
+#: the channels of :func:`mean_reading` and the parameter each one's offset / scale is
+READING_CHANNELS = {"x": "encoder_scale", "p1al": "p1al_offset_pa", "p2al": "p2al_offset_pa",
+                    "ppu": "ppu_offset_pa"}
+
+
+def mean_reading(channel: str, y, x0_m: float, get) -> np.ndarray:
+    """The reading of ``channel`` at the true values ``y`` without noise or rounding: what the
+    chain above reads on average (over the pressure noise; over the encoder phase, whose rounding
+    error has mean 0 at every displacement when the phase is uniform).
+
+    ``x``: x_0 + s (y - x_0) (``encoder_scale`` s, x_0 the start position [m]); ``p1al``, ``p2al``,
+    ``ppu``: y + the channel's offset [Pa]. ``get(name)`` -> a ``SensorParams`` value. The lags are
+    left out (the calibration compares true values; a lag is a parameter of its own)."""
+    y = np.asarray(y, dtype=float)
+    key = READING_CHANNELS[channel]
+    if channel == "x":
+        s = float(get(key))
+        return y if s == 1.0 else x0_m + s * (y - x0_m)
+    off = float(get(key))
+    return y if off == 0.0 else y + off
+
+
+def phase_error_covariance(u) -> np.ndarray:
+    """Covariance over a uniform encoder phase of the rounding errors [pulses^2] at the
+    displacements ``u`` [pulses] (u = s (x - x_0) / res): with f = frac(u), the error at u is
+    -f w.p. 1 - f and 1 - f w.p. f, so Cov(e_j, e_k) = min(f_j, f_k) - f_j f_k (module docstring)."""
+    f = np.mod(np.asarray(u, dtype=float), 1.0)
+    return np.minimum.outer(f, f) - np.outer(f, f)
 
 
 def measure_arrays(t_s, x_m, p1al_pa, p2al_pa, params: SensorParams | None = None):
