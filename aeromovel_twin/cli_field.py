@@ -78,6 +78,9 @@ def _register_generate(fsub) -> None:
     g.add_argument("--noise", action=argparse.BooleanOptionalAction, default=True,
                    help="pressure sensor noise on (default) or off (the encoder's quantisation "
                         "stays: it is the sensor's resolution)")
+    g.add_argument("--encoder-phase", choices=("random", "half"), default="random",
+                   help="phase of the encoder's pulse grid at the start: a uniform draw from "
+                        "--seed (default) or the twin's fixed half pulse")
     g.add_argument("--duration", metavar="S", type=positive_float, default=None,
                    help="simulated seconds (default: the graph's, the 240 s round trip)")
     g.add_argument("--rate", metavar="HZ", type=positive_float, default=10.0,
@@ -164,7 +167,8 @@ def cmd_field_generate(args) -> int:
                                 seed=args.seed, gauge=args.gauge,
                                 clock_offset_s=args.clock_offset, noise=args.noise,
                                 duration_s=args.duration, rate_hz=args.rate,
-                                commands=not args.no_commands)
+                                commands=not args.no_commands,
+                                random_phase=args.encoder_phase == "random")
     except ParameterError as exc:
         return _fail(exc.line())
     except (GeneratorError, OSError) as exc:

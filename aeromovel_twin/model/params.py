@@ -263,8 +263,8 @@ class LineParams(_Section):
     curve_radius_m: float = _p(156.0, 0.0, unit="m")
     transition_m: float = _p(4.0, 0.0, 100.0, unit="m")
     seal_positions_m: tuple = _p((0.0,), None, unit="m", array=True)
-    seal_friction_factor: tuple = _p((1.0,), None, array=True)
-    seal_leak_factor: tuple = _p((1.0,), None, array=True)
+    seal_friction_factor: tuple = _p((1.0,), 0.0, lo_open=False, array=True)
+    seal_leak_factor: tuple = _p((1.0,), 0.0, lo_open=False, array=True)
 
     def _check(self):
         def need(cond, key, accepted):

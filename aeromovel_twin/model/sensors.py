@@ -266,8 +266,8 @@ class AeromovelSensors:
 
 
 #: the channels of :func:`mean_reading` and the parameter each one's offset / scale is
-READING_CHANNELS = {"x": "encoder_scale", "p1al": "p1al_offset_pa", "p2al": "p2al_offset_pa",
-                    "ppu": "ppu_offset_pa"}
+READING_CHANNELS = {"x": "encoder_scale", "v": "encoder_scale", "a": "encoder_scale",
+                    "p1al": "p1al_offset_pa", "p2al": "p2al_offset_pa", "ppu": "ppu_offset_pa"}
 
 
 def mean_reading(channel: str, y, x0_m: float, get) -> np.ndarray:
@@ -275,14 +275,16 @@ def mean_reading(channel: str, y, x0_m: float, get) -> np.ndarray:
     chain above reads on average (over the pressure noise; over the encoder phase, whose rounding
     error has mean 0 at every displacement when the phase is uniform).
 
-    ``x``: x_0 + s (y - x_0) (``encoder_scale`` s, x_0 the start position [m]); ``p1al``, ``p2al``,
-    ``ppu``: y + the channel's offset [Pa]. ``get(name)`` -> a ``SensorParams`` value. The lags are
+    ``x``: x_0 + s (y - x_0) (``encoder_scale`` s, x_0 the start position [m]); ``v``, ``a``: s y
+    (counts of the same pulses); ``p1al``, ``p2al``, ``ppu``: y + the channel's offset [Pa]. ``get(name)`` -> a ``SensorParams`` value. The lags are
     left out (the calibration compares true values; a lag is a parameter of its own)."""
     y = np.asarray(y, dtype=float)
     key = READING_CHANNELS[channel]
-    if channel == "x":
+    if key == "encoder_scale":
         s = float(get(key))
-        return y if s == 1.0 else x0_m + s * (y - x0_m)
+        if s == 1.0:
+            return y
+        return x0_m + s * (y - x0_m) if channel == "x" else s * y
     off = float(get(key))
     return y if off == 0.0 else y + off
 

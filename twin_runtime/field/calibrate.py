@@ -51,6 +51,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import time
 from dataclasses import dataclass, replace
 from typing import Callable, Dict, List, Optional, Sequence
@@ -84,6 +85,24 @@ class FitParam:
     lo: float
     hi: float
     unit: str = ""
+    #: element of an array parameter (a table: ``node.name[i]``), else None
+    index: Optional[int] = None
+    #: the declared ``typical`` range (the scale of a parameter that starts at 0)
+    typical: Optional[tuple] = None
+
+    @property
+    def base_key(self) -> str:
+        """The parameter's key without the element index (``node.name``)."""
+        return f"{self.node}.{self.name}"
+
+    @property
+    def natural_scale(self) -> float:
+        """|theta_0|, or for a start at 0 the larger end of the typical range (an offset), or 1."""
+        if self.initial != 0:
+            return abs(self.initial)
+        if self.typical:
+            return max(abs(float(v)) for v in self.typical) or 1.0
+        return 1.0
 
 
 class _Null:
@@ -103,9 +122,10 @@ def resolve_fit(gspec, keys: Sequence[str], params_files=(), sets=(), removed=()
     """Build the (replay) graph once and check every ``--fit KEY``: returns ([FitParam], built).
 
     A key is fittable when it names a node of the graph that declares it as a float parameter with
-    a ``twin_spec`` range. Raises CalibrationError (one line, naming the key) otherwise: no dot,
-    a value given, a duplicate, unknown node or parameter, not a float, no declared range, or a
-    node that the field commands replace."""
+    a ``twin_spec`` range, or an element ``node.name[i]`` of such an array parameter (a table).
+    Raises CalibrationError (one line, naming the key) otherwise: no dot, a value given, a
+    duplicate, unknown node or parameter, not a float, an element of a scalar or outside the
+    table, no declared range, or a node that the field commands replace."""
     from ..graph import build_local
     from twin_spec import accepted_text
     seen = set()
@@ -129,6 +149,10 @@ def resolve_fit(gspec, keys: Sequence[str], params_files=(), sets=(), removed=()
     for k in keys:
         node, name = k.split(".", 1)
         node = node.lstrip("/")
+        index = None
+        elem = _ELEMENT.match(name)
+        if elem:
+            name, index = elem.group(1), int(elem.group(2))
         if node not in g.nodes:
             raise CalibrationError(f"--fit {k}: unknown key: no node '{node}' in graph "
                                    f"'{gspec.name}' (nodes: {', '.join(sorted(g.nodes))})")
@@ -138,6 +162,14 @@ def resolve_fit(gspec, keys: Sequence[str], params_files=(), sets=(), removed=()
         except ParameterError:
             raise CalibrationError(f"--fit {k}: unknown key: node '{node}' has no parameter "
                                    f"'{name}'") from None
+        if index is not None:
+            if not isinstance(value, (list, tuple)):
+                raise CalibrationError(f"--fit {k}: '{name}' is not a table ({_type_word(value)}): "
+                                       f"fit it as {node}.{name}")
+            if index >= len(value):
+                raise CalibrationError(f"--fit {k}: the table has {len(value)} element(s) "
+                                       f"(indices 0 .. {len(value) - 1})")
+            value = value[index]
         if isinstance(value, bool) or not isinstance(value, float):
             raise CalibrationError(f"--fit {k}: not a float parameter ({_type_word(value)}, "
                                    f"value {value!r}): only real-valued parameters are fitted")
@@ -156,8 +188,13 @@ def resolve_fit(gspec, keys: Sequence[str], params_files=(), sets=(), removed=()
         if not lo < value < hi:
             raise CalibrationError(f"--fit {k}: its value {value!r} is at the edge of its range "
                                    f"({accepted_text(md)}); set an inner start value with --set")
-        out.append(FitParam(k, node, name, float(value), lo, hi, md.get("unit", "")))
+        out.append(FitParam(k, node, name, float(value), lo, hi, md.get("unit", ""), index,
+                            tuple(md["typical"]) if md.get("typical") else None))
     return out, built
+
+
+#: ``name[i]``: element i of a table parameter
+_ELEMENT = re.compile(r"^(.+)\[(\d+)\]$")
 
 
 # --------------------------------------------------------------------------- one twin run
@@ -205,13 +242,30 @@ def _progress(stream, text):
 class _Problem:
     """The weighted residuals of one calibration as a function of z = theta / theta_0 (picklable:
     it travels to the engine's workers). ``fixed`` {index: z} holds parameters at a value (the
-    profile likelihood)."""
+    profile likelihood).
 
-    def __init__(self, base, keys, scale, lo, hi, names, masks, sig_of, topic_of, diff_step):
-        self.base, self.keys, self.scale = base, list(keys), np.asarray(scale, float)
+    ``observation`` (see :func:`calibrate`): the fitted keys of its ``nodes`` act on the readings,
+    not on the run: the twin is run with the other keys only (a run is cached by their values, so
+    the derivative by an offset costs no run) and ``observation.read`` maps the twin's series to
+    the readings at ``obs_values``. ``arrays`` {``node.name``: the table's start value}: the tables
+    with fitted elements, set whole in each run. ``smooth`` [(indices, sd)]: the second
+    differences of the theta of those fitted keys, each over sd, appended to the residuals (a
+    roughness penalty; :func:`calibrate`)."""
+
+    def __init__(self, base, fit, scale, lo, hi, names, masks, sig_of, topic_of, diff_step,
+                 observation=None, obs_values=None, arrays=None, smooth=()):
+        self.base, self.fit, self.scale = base, list(fit), np.asarray(scale, float)
+        self.keys = [f.key for f in self.fit]
         self.lo, self.hi = np.asarray(lo, float), np.asarray(hi, float)
         self.names, self.masks, self.sig_of, self.topic_of = list(names), masks, sig_of, topic_of
         self.diff_step = float(diff_step)
+        self.observation = observation
+        self.obs_values = dict(obs_values or {})
+        obs_nodes = set(getattr(observation, "nodes", ()))
+        self.obs_idx = [i for i, f in enumerate(self.fit) if f.node in obs_nodes]
+        self.run_idx = [i for i in range(len(self.fit)) if i not in self.obs_idx]
+        self.arrays = {k: list(v) for k, v in (arrays or {}).items()}
+        self.smooth = [(tuple(ix), float(sd)) for ix, sd in smooth]
         #: {signal: w}: 1 / sqrt(its residuals' integrated autocorrelation time) once measured
         self.weights: Dict[str, float] = {}
         #: {signal: per-sample weights}: a quantised signal's reading repeated k times (the
@@ -219,34 +273,83 @@ class _Problem:
         self.run_weights: Dict[str, np.ndarray] = {}
         self.runs = 0
         self.cpu_s = 0.0
-        self._cache: Dict[tuple, tuple] = {}
+        self._cache: Dict[tuple, np.ndarray] = {}
+        self._series: Dict[tuple, dict] = {}
+
+    @property
+    def n_penalty(self) -> int:
+        """Rows of the roughness penalty at the end of the residuals."""
+        return sum(max(len(ix) - 2, 0) for ix, _sd in self.smooth)
 
     def sets_of(self, z) -> List[str]:
+        """The ``--set``s of one run: the fitted keys that act on the run (tables whole)."""
         from ..sweep.spec import format_set
-        return [format_set(k, float(zi * si)) for k, zi, si in zip(self.keys, z, self.scale)]
+        out, tables = [], {k: list(v) for k, v in self.arrays.items()}
+        for i in self.run_idx:
+            f, v = self.fit[i], float(z[i] * self.scale[i])
+            if f.index is None:
+                out.append(format_set(f.key, v))
+            else:
+                tables[f.base_key][f.index] = v
+        out += [format_set(k, [float(v) for v in t]) for k, t in tables.items()]
+        return out
 
-    def residual(self, series) -> np.ndarray:
+    def readings_values(self, z) -> dict:
+        """{``node.name``: value} of the observation's parameters at z."""
+        vals = dict(self.obs_values)
+        for i in self.obs_idx:
+            vals[self.fit[i].key] = float(z[i] * self.scale[i])
+        return vals
+
+    def observed(self, series, z):
+        """The twin's series as the sensors read them at z (``observation.read``)."""
+        if self.observation is None:
+            return series
+        vals = self.readings_values(z)
+        out = dict(series)
+        for n, topic in self.topic_of.items():
+            if topic in series:
+                tt, yt = series[topic]
+                out[topic] = (tt, self.observation.read(n, yt, vals))
+        return out
+
+    def weight_vector(self, n) -> np.ndarray:
+        """The weight of each residual of signal n (1 / sigma, the correlation and run weights)."""
+        w = np.full(self.masks[n][0].size, self.weights.get(n, 1.0) / self.sig_of[n])
+        return w * self.run_weights[n] if n in self.run_weights else w
+
+    def residual(self, series, z) -> np.ndarray:
+        series = self.observed(series, z)
         parts = []
         for n in self.names:
             tt, yt = series[self.topic_of[n]]
             tf, yf = self.masks[n]
-            w = self.weights.get(n, 1.0) / self.sig_of[n]
-            if n in self.run_weights:
-                w = w * self.run_weights[n]
-            parts.append((np.interp(tf, tt, yt) - yf) * w)
+            parts.append((np.interp(tf, tt, yt) - yf) * self.weight_vector(n))
+        theta = np.asarray(z, float) * self.scale
+        for ix, sd in self.smooth:                       # (T1) second differences / sd
+            t = theta[list(ix)]
+            parts.append((t[:-2] - 2.0 * t[1:-1] + t[2:]) / sd)
         return np.concatenate(parts)
 
     def evaluate(self, z, keep_series: bool = False):
-        """(r, series or None) at z (cached: same z, same run)."""
+        """(r, series as read or None) at z (cached: the same run keys, the same run; the last
+        few runs' series are kept, the residuals of every z)."""
         key = tuple(float(v) for v in z)
-        hit = self._cache.get(key)
-        if hit is None or (keep_series and hit[1] is None):
+        run_key = tuple(key[i] for i in self.run_idx)
+        r = self._cache.get(key)
+        series = self._series.get(run_key)
+        if series is None and (r is None or keep_series):
             res = run_twin(dict(self.base, sets=list(self.base["sets"]) + self.sets_of(z)))
             self.runs += 1
             self.cpu_s += res["cpu_s"]
-            hit = (self.residual(res["series"]), res["series"] if keep_series else None)
-            self._cache[key] = hit
-        return hit
+            series = res["series"]
+            self._series[run_key] = series
+            while len(self._series) > len(self.fit) + 4:     # a Jacobian's runs, and a few
+                self._series.pop(next(iter(self._series)))
+        if r is None:
+            r = self.residual(series, z)
+            self._cache[key] = r
+        return r, (self.observed(series, z) if keep_series else None)
 
     def steps(self, z, free):
         """Forward-difference points for the free parameters (backwards at the upper bound)."""
@@ -344,7 +447,7 @@ def _task(task: dict) -> dict:
     ``kind`` ``cost`` (the residuals at ``z``) or ``fit`` (a local least-squares fit from ``z``,
     ``fixed`` held; with ``jacobian`` the full Jacobian and the series at the solution)."""
     prob: _Problem = task["problem"]
-    prob.runs, prob.cpu_s, prob._cache = 0, 0.0, {}
+    prob.runs, prob.cpu_s, prob._cache, prob._series = 0, 0.0, {}, {}
     out = {"run": task["run"], "status": "ok"}
     if task["kind"] == "cost":
         r, series = prob.evaluate(np.asarray(task["z"], float), task.get("series", False))
@@ -455,16 +558,25 @@ def hac_bandwidth(r: np.ndarray) -> int:
     return int(min(cap, 2 * k0))
 
 
-def hac_covariance(J: np.ndarray, r: np.ndarray, segments: Sequence[slice]):
+def hac_covariance(J: np.ndarray, r: np.ndarray, segments: Sequence[slice],
+                   known: Optional[Dict[int, np.ndarray]] = None):
     """The covariance of the least-squares estimate with correlated residuals: the sandwich
-    A^-1 B A^-1 (A = J^T J) with B the Newey-West (Bartlett kernel) long-run covariance of the
-    scores g_t = J_t r_t, summed over the signals (``segments``; independent of each other), each
-    with its own bandwidth (:func:`hac_bandwidth`). Returns (cov, {segment index: L})."""
+    A^-1 B A^-1 (A = J^T J, every row: a roughness penalty's too) with B the Newey-West (Bartlett
+    kernel) long-run covariance of the scores g_t = J_t r_t, summed over the signals
+    (``segments``; independent of each other), each with its own bandwidth
+    (:func:`hac_bandwidth`), or for a segment in ``known`` {segment index: B_k} the B_k given
+    (a signal whose error covariance is known: J_k^T W Sigma_e W J_k, :func:`known_scores_cov`).
+    Returns (cov, {segment index: L, None for a known one})."""
     A = J.T @ J
     p = J.shape[1]
     B = np.zeros((p, p))
     bands = {}
+    known = known or {}
     for k, seg in enumerate(segments):
+        if k in known:
+            B += known[k]
+            bands[k] = None
+            continue
         g = J[seg] * r[seg][:, None]
         L = hac_bandwidth(r[seg])
         bands[k] = L
@@ -478,18 +590,26 @@ def hac_covariance(J: np.ndarray, r: np.ndarray, segments: Sequence[slice]):
     return Ai @ B @ Ai, bands
 
 
+def known_scores_cov(J_seg: np.ndarray, w: np.ndarray, sigma_e: np.ndarray) -> np.ndarray:
+    """B_k = (W J_k)^T Sigma_e (W J_k) of one signal whose measurement errors e have the known
+    covariance ``sigma_e`` (its units^2): its residuals are r = w (y_twin - y_field), so
+    theta_hat - theta = -A^-1 J^T r carries -A^-1 J_k^T W e of the errors (J_k holds w once)."""
+    g = J_seg * np.asarray(w, float)[:, None]
+    return g.T @ np.asarray(sigma_e, float) @ g
+
+
 # --------------------------------------------------------------------------- search box
 
 def search_box(f: FitParam, factor: float, given=None):
     """(lo, hi) of one parameter's search: ``given`` (``--bounds``), else theta_0 / factor ..
-    theta_0 x factor for a positive parameter (theta_0 +- (factor - 1) |theta_0| otherwise),
-    inside its declared range."""
+    theta_0 x factor for a positive parameter (theta_0 +- (factor - 1) |theta_0| otherwise; a
+    start at 0: +- (factor - 1) x the typical range's larger end), inside its declared range."""
     if given is not None:
         lo, hi = given
     elif f.initial > 0 and f.lo >= 0:
         lo, hi = f.initial / factor, f.initial * factor
     else:
-        w = (factor - 1.0) * max(abs(f.initial), 1.0)
+        w = (factor - 1.0) * max(abs(f.initial), f.natural_scale)
         lo, hi = f.initial - w, f.initial + w
     return max(lo, f.lo), min(hi, f.hi)
 
@@ -573,7 +693,8 @@ def calibrate(graph, field_bag, out_dir, fit_keys: Sequence[str], params_files: 
               starts: Optional[int] = None, polish: int = 2, bounds: Sequence[str] = (),
               search_factor: float = 4.0, profile: Optional[str] = None, seed: int = 0,
               engine: str = "local", scheduler: Optional[str] = None,
-              fixed_sets: Sequence[str] = (), quantised_signals: Sequence[str] = ()) -> dict:
+              fixed_sets: Sequence[str] = (), quantised_signals: Sequence[str] = (),
+              observation=None, smooth: Sequence[tuple] = ()) -> dict:
     """Fit ``fit_keys`` on ``field_bag`` (a bag with the spec's ``/field/...`` topics); see the
     module docstring. ``sigmas(get)`` -> {signal name: sigma} (``get(node, key)`` reads a resolved
     parameter of the twin); ``fit_signals``: the signals in the residuals (default: every signal
@@ -589,6 +710,16 @@ def calibrate(graph, field_bag, out_dir, fit_keys: Sequence[str], params_files: 
     ``drop_nodes``: nodes left out of the fit's runs when the field commands drive the twin and
     nothing compared comes from them (the Aeromovel sensors: the fit compares the twin's true
     values); ``fixed_sets``: the ``--set`` keys the replay itself fixes (not fittable).
+    ``observation``: what the sensors do to the true values, for a dropped node whose keys are
+    fitted (offsets, scales): an object with ``nodes`` (the node names), ``values(get)`` ->
+    {``node.name``: value} (the resolved parameters it reads), ``read(name, y, values)`` -> the
+    readings of signal ``name`` at the twin's true values y, and ``error_covariance(name, y,
+    y0, values)`` -> the covariance matrix of the field readings' errors at the twin's values y
+    (as read, at the field times; y0 its value at t = 0), or None (then Newey-West on the residuals). ``smooth``
+    [(keys, sd)]: for fitted keys (a table's elements in knot order, at evenly spaced knots)
+    the second differences theta_(i-1) - 2 theta_i + theta_(i+1) over ``sd`` are appended to the
+    residuals (T1), a Gaussian prior of standard deviation sd on each in the residuals' chi^2
+    units (docs/replay.md, "Fitting the seal table").
 
     Writes ``out_dir/calibrated.yaml`` (a params file with the fitted values, for ``--params``),
     ``out_dir/calibration.json`` (the report) and ``out_dir/calib_<signal>.png`` (field, twin
@@ -619,9 +750,10 @@ def calibrate(graph, field_bag, out_dir, fit_keys: Sequence[str], params_files: 
             raise CalibrationError(f"--fit {k}: not fittable: the replay fixes it for every run "
                                    "(the field commands are a recording, not a live controller)")
     dropped = [n for n in drop_nodes if rg["mode"] == "field_commands"]
+    obs_nodes = set(getattr(observation, "nodes", ()))
     for k in fit_keys:
         node = k.split(".", 1)[0].lstrip("/")
-        if node in dropped:
+        if node in dropped and node not in obs_nodes:
             raise CalibrationError(f"--fit {k}: not fittable: node '{node}' is not in the fit's "
                                    "runs (the fit compares the twin's true values, which its "
                                    "parameters do not change)")
@@ -654,7 +786,7 @@ def calibrate(graph, field_bag, out_dir, fit_keys: Sequence[str], params_files: 
     topic_of = {n: sig[n].true_topic or sig[n].topic for n in sig}
     run_spec = rg["spec"]
     if dropped:
-        keep = {f.node for f in fit}
+        keep = {f.node for f in fit} - obs_nodes
         run_spec = replace(run_spec, nodes=[n for n in run_spec.nodes
                                             if n.name not in dropped or n.name in keep])
     base = {"spec": run_spec, "params_files": rg["params_files"], "sets": rg["sets"],
@@ -671,13 +803,28 @@ def calibrate(graph, field_bag, out_dir, fit_keys: Sequence[str], params_files: 
     p = len(fit)
     if m <= p:
         raise CalibrationError(f"{field_bag}: {m} field samples for {p} parameters")
-    scale = np.array([abs(f.initial) if f.initial != 0 else 1.0 for f in fit])
+    scale = np.array([f.natural_scale for f in fit])
     boxes = [search_box(f, search_factor, box_given.get(f.key)) for f in fit]
     lo = np.array([b[0] for b in boxes]) / scale
     hi = np.array([b[1] for b in boxes]) / scale
     z0 = np.array([f.initial for f in fit]) / scale
-    prob = _Problem(base, [f.key for f in fit], scale, lo, hi, names, masks, sig_of, topic_of,
-                    diff_step)
+    obs_values = observation.values(lambda node, key: nodes[node].get_parameter(key).value) \
+        if observation is not None else {}
+    arrays = {}
+    for f in fit:
+        if f.index is not None and f.node not in obs_nodes:
+            arrays.setdefault(f.base_key, list(nodes[f.node].get_parameter(f.name).value))
+    by_key = {f.key: i for i, f in enumerate(fit)}
+    smooth_ix = []
+    for keys_s, sd in smooth:
+        miss = [k for k in keys_s if k not in by_key]
+        if miss:
+            raise CalibrationError(f"smoothing of {miss[0]}: not a fitted key")
+        if not (isinstance(sd, (int, float)) and math.isfinite(sd) and sd > 0):
+            raise CalibrationError(f"smoothing standard deviation {sd!r}: accepted a number > 0")
+        smooth_ix.append(([by_key[k] for k in keys_s], float(sd)))
+    prob = _Problem(base, fit, scale, lo, hi, names, masks, sig_of, topic_of, diff_step,
+                    observation, obs_values, arrays, smooth_ix)
     prob.run_weights = {n: run_weights(masks[n][1]) for n in names if n in quantised_signals}
     warm = (graph, tuple(params_files), tuple(sets)) if isinstance(graph, str) else ()
     eng = _Engine("serial" if workers <= 1 and engine == "local" else engine, workers, scheduler,
@@ -750,7 +897,7 @@ def calibrate(graph, field_bag, out_dir, fit_keys: Sequence[str], params_files: 
                              "max_nfev": max_iterations, "jacobian": True}])[0]
             z = np.asarray(best["z"], float)
         wvec = np.concatenate([np.full(seg.stop - seg.start, prob.weights.get(n, 1.0))
-                               for n, seg in zip(names, segments)])
+                               for n, seg in zip(names, segments)] + [np.ones(prob.n_penalty)])
         r_before = r_before * wvec        # (the run weights are in it already)
         r_after = best["r"]
         series_after = best["series"]
@@ -760,19 +907,20 @@ def calibrate(graph, field_bag, out_dir, fit_keys: Sequence[str], params_files: 
         if profile is not None:
             say(f"the profile of {profile}")
             prof = _profile(eng, prob, fit, z, J, r_after, segments, profile, ftol,
-                            max_iterations)
+                            max_iterations, _known_blocks(prob, J, segments, series_after, z))
     finally:
         if progress is not None:
             progress.write("\r\033[K")
             progress.flush()
     dof = max(m - p, 1)
-    s2 = float(r_after @ r_after) / dof
+    s2 = float(r_after[:m] @ r_after[:m]) / dof      # the data's (the penalty rows after them)
     A = J.T @ J
     try:
         cov_naive_z = np.linalg.inv(A) * s2
     except np.linalg.LinAlgError:
         cov_naive_z = np.full((p, p), np.nan)
-    cov_z, bands = hac_covariance(J, r_after, segments)
+    known = _known_blocks(prob, J, segments, series_after, z)
+    cov_z, bands = hac_covariance(J, r_after, segments, known)
     d = np.sqrt(np.clip(np.diag(A), 1e-300, None))
     cond = float(np.linalg.cond(A / np.outer(d, d))) if p > 1 else 1.0
     cov = cov_z * np.outer(scale, scale)
@@ -830,7 +978,7 @@ def calibrate(graph, field_bag, out_dir, fit_keys: Sequence[str], params_files: 
                         f"evaluations; the Gauss-Newton step left is {step_left:.2g} standard "
                         "deviations): raise --max-iterations")
     at_edge = [f.key for i, f in enumerate(fit)
-               if z[i] <= lo[i] * (1 + 1e-6) or z[i] >= hi[i] * (1 - 1e-6)]
+               if z[i] <= lo[i] + 1e-6 * (hi[i] - lo[i]) or z[i] >= hi[i] - 1e-6 * (hi[i] - lo[i])]
     if at_edge:
         problems.append("at the edge of the search box: " + ", ".join(at_edge)
                         + " (--bounds KEY=LO:HI to widen it)")
@@ -907,8 +1055,11 @@ def calibrate(graph, field_bag, out_dir, fit_keys: Sequence[str], params_files: 
         "offset_s": start, "alignment": alignment, "duration_s": dur,
         "signals": stats, "notes": rg["notes"],
         "interval_method": "sandwich covariance with a Newey-West (Bartlett) long-run variance "
-                           "of the scores per signal (correlated residuals); std_independent_"
+                           "of the scores per signal (correlated residuals), or the signal's "
+                           "known error covariance where the observation gives one (the "
+                           "encoder's rounding over its unknown phase); std_independent_"
                            "residuals: the textbook s^2 (J^T J)^-1",
+        "known_error_covariance": [names[k] for k in sorted(known)],
     }
     if prof is not None:
         report["profile"] = prof
@@ -949,11 +1100,30 @@ def calibrate(graph, field_bag, out_dir, fit_keys: Sequence[str], params_files: 
     return report
 
 
+def _known_blocks(prob, J, segments, series, z) -> Dict[int, np.ndarray]:
+    """{segment index: B_k} of the fitted signals whose error covariance the observation knows
+    (``error_covariance``), at the twin's series (as read) at the estimate z."""
+    obs = prob.observation
+    if obs is None or not hasattr(obs, "error_covariance"):
+        return {}
+    vals = prob.readings_values(z)
+    out = {}
+    for k, (n, seg) in enumerate(zip(prob.names, segments)):
+        topic = prob.topic_of[n]
+        if topic not in series:
+            continue
+        tt, yt = series[topic]
+        S = obs.error_covariance(n, np.interp(prob.masks[n][0], tt, yt), float(yt[0]), vals)
+        if S is not None:
+            out[k] = known_scores_cov(J[seg], prob.weight_vector(n), S)
+    return out
+
+
 #: the profile grid, in standard deviations (the sandwich's) from the estimate
 PROFILE_GRID = (-3.0, -2.0, -1.0, 1.0, 2.0, 3.0)
 
 
-def _profile(eng, prob, fit, z, J, r, segments, key, ftol, max_nfev) -> dict:
+def _profile(eng, prob, fit, z, J, r, segments, key, ftol, max_nfev, known=None) -> dict:
     """Profile-likelihood interval of ``key``: the other parameters refitted with it held at the
     estimate +- (1, 2, 3) sandwich standard deviations (one parallel batch). With correlated
     residuals chi^2 differences are scaled by kappa = the sandwich variance of ``key`` / the
@@ -963,7 +1133,7 @@ def _profile(eng, prob, fit, z, J, r, segments, key, ftol, max_nfev) -> dict:
     p = len(fit)
     m = r.size
     s2 = float(r @ r) / max(m - p, 1)
-    cov_hac, _ = hac_covariance(J, r, segments)
+    cov_hac, _ = hac_covariance(J, r, segments, known)
     A = J.T @ J
     var_naive = float(np.linalg.pinv(A)[i, i]) * s2
     sd = math.sqrt(max(cov_hac[i, i], 1e-300))
