@@ -1,6 +1,8 @@
 """``pneumatic-twins calibrate`` (entry point group ``pneumatic_twins.cli``).
 
     pneumatic-twins calibrate FIELD_BAG_OR_CSV --fit KEY [KEY ...] --out DIR [--params FILE]...
+                              [--fit-seal-table N [--seal-factors friction leak]
+                               [--seal-smoothing SD]]
                               [--set KEY=V]... [--start S] [--duration S] [--signals NAME ...]
                               [--workers N | --serial] [--diff-step H] [--max-iterations N]
                               [--no-plots] [--json]
@@ -46,9 +48,22 @@ def register(subparsers) -> None:
                     "DIR/calibrated.yaml (for --params), DIR/calibration.json and before/after "
                     "overlays DIR/calib_<signal>.png. See docs/replay.md 'Calibration'.")
     c.add_argument("field", metavar="FIELD_BAG_OR_CSV", help="field bag directory or CSV file")
-    c.add_argument("--fit", metavar="KEY", nargs="+", required=True,
+    c.add_argument("--fit", metavar="KEY", nargs="+", default=[],
                    help="parameters to fit, written as in --set without the value "
-                        "(aeromovel_plant.vehicle.mass_kg aeromovel_plant.valves.vp_k_qm ...)")
+                        "(aeromovel_plant.vehicle.mass_kg aeromovel_plant.valves.vp_k_qm ...; "
+                        "a table's element as KEY[i]; the sensors' aeromovel_sensors."
+                        "p1al_offset_pa, p2al_offset_pa, encoder_scale act on the readings)")
+    c.add_argument("--fit-seal-table", metavar="N", type=positive_int, default=None,
+                   help="also fit the seal table along the line: N knots (3-16) evenly spaced "
+                        "over the run's measured travel, their factors (--seal-factors) "
+                        "smoothed by a second-difference penalty (--seal-smoothing)")
+    c.add_argument("--seal-factors", metavar="NAME", nargs="+", choices=("friction", "leak"),
+                   default=["friction"],
+                   help="with --fit-seal-table: the factors fitted at each knot (default "
+                        "friction; leak; both)")
+    c.add_argument("--seal-smoothing", metavar="SD", type=positive_float, default=None,
+                   help="with --fit-seal-table: the prior standard deviation of a second "
+                        "difference of the knot factors (default 0.1)")
     c.add_argument("--out", metavar="DIR", required=True, help="output directory")
     add_graph_options(c, params="extra ROS 2 params YAML for the twin (repeatable); the fit "
                                 "starts from the values they give",
@@ -116,6 +131,8 @@ def cmd_calibrate(args) -> int:
     from twin_runtime.field.calibrate import DEFAULT_DIFF_STEP
     from twin_runtime.field.importer import FieldError
     from twin_runtime.params import ParameterError
+    if not args.fit and not args.fit_seal_table:
+        return _fail("give --fit KEY [KEY ...] and/or --fit-seal-table N")
     made_out = not os.path.exists(args.out)
     before = set() if made_out or not os.path.isdir(args.out) else set(os.listdir(args.out))
     field = args.field
@@ -152,9 +169,13 @@ def cmd_calibrate(args) -> int:
             plots=not args.no_plots, progress=progress, starts=args.starts, polish=args.polish,
             bounds=args.bounds, search_factor=args.search_factor, profile=args.profile,
             seed=args.seed, engine="serial" if args.serial else args.engine,
-            scheduler=args.scheduler,
-            yaml_header=[f"calibrated by: pneumatic-twins calibrate {args.field} --fit "
-                         f"{' '.join(args.fit)}"])
+            scheduler=args.scheduler, seal_table=args.fit_seal_table,
+            seal_factors=args.seal_factors,
+            seal_smoothing_sd=args.seal_smoothing or calibration.SEAL_SMOOTHING_SD,
+            yaml_header=[f"calibrated by: pneumatic-twins calibrate {args.field}"
+                         + (f" --fit {' '.join(args.fit)}" if args.fit else "")
+                         + (f" --fit-seal-table {args.fit_seal_table}"
+                            if args.fit_seal_table else "")])
     except ParameterError as exc:
         cleanup()
         return _fail(exc.line())

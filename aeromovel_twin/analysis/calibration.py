@@ -65,6 +65,8 @@ class SensorReadings:
     error covariance. Module-level and stateless: it travels to the engine's workers."""
 
     nodes = (SENSORS_NODE,)
+    #: the parameters that act on the readings (``model.sensors.READING_CHANNELS``)
+    fittable = ("p1al_offset_pa", "p2al_offset_pa", "ppu_offset_pa", "encoder_scale")
 
     @staticmethod
     def values(get) -> dict:

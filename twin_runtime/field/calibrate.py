@@ -711,7 +711,8 @@ def calibrate(graph, field_bag, out_dir, fit_keys: Sequence[str], params_files: 
     nothing compared comes from them (the Aeromovel sensors: the fit compares the twin's true
     values); ``fixed_sets``: the ``--set`` keys the replay itself fixes (not fittable).
     ``observation``: what the sensors do to the true values, for a dropped node whose keys are
-    fitted (offsets, scales): an object with ``nodes`` (the node names), ``values(get)`` ->
+    fitted (offsets, scales): an object with ``nodes`` (the node names), ``fittable`` (the
+    parameter names that act on the readings), ``values(get)`` ->
     {``node.name``: value} (the resolved parameters it reads), ``read(name, y, values)`` -> the
     readings of signal ``name`` at the twin's true values y, and ``error_covariance(name, y,
     y0, values)`` -> the covariance matrix of the field readings' errors at the twin's values y
@@ -810,6 +811,13 @@ def calibrate(graph, field_bag, out_dir, fit_keys: Sequence[str], params_files: 
     z0 = np.array([f.initial for f in fit]) / scale
     obs_values = observation.values(lambda node, key: nodes[node].get_parameter(key).value) \
         if observation is not None else {}
+    for f in fit:
+        if f.node in obs_nodes and f.node in dropped and \
+                f.name not in getattr(observation, "fittable", ()):
+            raise CalibrationError(
+                f"--fit {f.key}: not fittable: node '{f.node}' is not in the fit's runs and "
+                f"'{f.name}' does not act on its readings (fittable there: "
+                f"{', '.join(getattr(observation, 'fittable', ())) or 'none'})")
     arrays = {}
     for f in fit:
         if f.index is not None and f.node not in obs_nodes:
