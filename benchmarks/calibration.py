@@ -14,17 +14,18 @@ with every figure, the machine and the date; ``--out FILE`` writes it too):
 * ``family`` (issue 25): N (>= 30) seeded generated round trips, each with its own hidden values
   (mass x U(0.8, 1.2), leakage area x logU(0.5, 3), valve coefficient x U(0.85, 1.15), GF seal
   friction x U(0.7, 1.3), the logger 0-10 s early) on 2-4 of those keys (mass always; the others
-  at the defaults), those keys fitted from the defaults. A run *recovers* the truth when mass is
-  within 2 % and the others within 10 %; a *silent wrong answer* is a run that does not and says
-  ``fit_ok: true``. Targets: no silent wrong answer, >= 90 % recovered.
-* ``coverage`` (issue 25): one truth (mass +10 %, leakage x2), M (>= 50) sensor-noise seeds, mass
-  and leakage fitted from the defaults (a local fit, no design: the intervals are measured, not
-  the search): the fraction of runs whose 95 % interval holds the truth, per parameter. Target
-  90-99 %. Fitted on the pressures (``--coverage-signals``, default ``p1al p2al``): the seed
-  draws the pressure noise only; the encoder's rounding is the same in every seed (the sensor
-  model has no random phase), so with ``x`` in the fit the seeds do not sample its error and the
-  spread of the estimates is that of the pressure noise alone (measured: 13 x smaller than the
-  interval, which also holds the rounding's share) -- such a coverage says nothing about it.
+  at the defaults), and in about half of the runs each the sensors' zero offsets (p1al, p2al,
+  each U(0, 2 kPa)) and the encoder scale (1 + U(-2 %, 2 %)); the drawn keys fitted from the
+  defaults (the undrawn ones are at their defaults in the data too). Every run's encoder starts
+  at a random phase. A run *recovers* the truth when mass is within 2 %, the plant's other keys
+  within 10 %, an offset within 20 Pa (the estimate's sd is ~2 Pa, the noise 30 Pa) and the scale
+  within 0.001 (a tenth of the drawn spread); a *silent wrong answer* is a run that does not and
+  says ``fit_ok: true``. Targets: no silent wrong answer, >= 90 % recovered.
+* ``coverage`` (issue 25): one truth (mass +10 %, leakage x2), M (>= 50) seeds, mass and leakage
+  fitted from the defaults (a local fit, no design: the intervals are measured, not the search):
+  the fraction of runs whose 95 % interval holds the truth, per parameter. Target 90-99 %.
+  Fitted on ``--coverage-signals`` (default ``x p1al p2al``): each seed draws the pressure noise
+  and the encoder's phase (the generator's random phase), so the seeds sample both errors.
 """
 import argparse
 import datetime
@@ -44,8 +45,14 @@ MASS = "aeromovel_plant.vehicle.mass_kg"
 LEAK = "aeromovel_plant.leakage.piston_leak_area_m2"
 KQM = "aeromovel_plant.valves.vp_k_qm"
 SEAL = "aeromovel_plant.vehicle.seal_coulomb_gf_n"
-NOMINAL = {MASS: 10922.0, LEAK: 0.005, KQM: 0.93, SEAL: 476.0}
+OFF1 = "aeromovel_sensors.p1al_offset_pa"
+OFF2 = "aeromovel_sensors.p2al_offset_pa"
+SCALE = "aeromovel_sensors.encoder_scale"
+NOMINAL = {MASS: 10922.0, LEAK: 0.005, KQM: 0.93, SEAL: 476.0, OFF1: 0.0, OFF2: 0.0, SCALE: 1.0}
+#: relative tolerances of the plant's keys
 TOL = {MASS: 0.02, LEAK: 0.10, KQM: 0.10, SEAL: 0.10}
+#: absolute tolerances of the sensors' keys [Pa, -]
+ABS_TOL = {OFF1: 20.0, OFF2: 20.0, SCALE: 0.001}
 
 
 def _fit(d, name, truth, fit_keys, seed, offset, workers, **kw):
@@ -68,10 +75,11 @@ def _fit(d, name, truth, fit_keys, seed, offset, workers, **kw):
     for k in fit_keys:
         e = rep["estimates"][k]
         true = truth.get(k, NOMINAL[k])
-        rel = e["value"] / true - 1.0
+        rel = e["value"] / true - 1.0 if true else float("nan")
         inside = e["ci95"] is not None and e["ci95"][0] <= true <= e["ci95"][1]
-        ok &= abs(rel) <= TOL[k]
+        ok &= (abs(e["value"] - true) <= ABS_TOL[k]) if k in ABS_TOL else abs(rel) <= TOL[k]
         row["estimates"][k] = {"true": true, "value": e["value"], "rel_error": rel,
+                               "abs_error": e["value"] - true,
                                "ci95": e["ci95"], "covers": inside, "std": e["std"]}
     row["recovered"] = bool(ok)
     row["silent_wrong"] = (not ok) and rep["fit_ok"]
@@ -80,7 +88,9 @@ def _fit(d, name, truth, fit_keys, seed, offset, workers, **kw):
 
 
 def _line(row):
-    errs = ", ".join(f"{k.rsplit('.', 1)[-1]} {v['rel_error'] * 100:+.3f} %"
+    errs = ", ".join(f"{k.rsplit('.', 1)[-1]} "
+                     + (f"{v['abs_error']:+.4g}" if k in ABS_TOL else
+                        f"{v['rel_error'] * 100:+.3f} %")
                      + ("" if v["covers"] else " (CI misses)") for k, v in row["estimates"].items())
     return (f"{row['name']}: {errs}; fit_ok {row['fit_ok']}, recovered {row['recovered']}, "
             f"{row['runs']} runs, {row['wall_s']:.1f} s" + (f"; {row['warning']}"
@@ -99,6 +109,13 @@ def family(d, n, seed, workers):
                    KQM: rng.uniform(0.85, 1.15), SEAL: rng.uniform(0.7, 1.3)}
         truth = {key: NOMINAL[key] * factors[key] for key in keys}
         offset = round(float(rng.uniform(0.0, 10.0)), 1)
+        # the sensors (their own draws after the plant's: the plant's truths as before)
+        if rng.random() < 0.5:
+            truth[OFF1], truth[OFF2] = (float(v) for v in rng.uniform(0.0, 2000.0, 2))
+            keys += [OFF1, OFF2]
+        if rng.random() < 0.5:
+            truth[SCALE] = 1.0 + float(rng.uniform(-0.02, 0.02))
+            keys.append(SCALE)
         row = _fit(d, f"family{i:02d}", truth, keys, seed=100 + i, offset=offset,
                    workers=workers)
         rows.append(row)
@@ -157,7 +174,8 @@ def main():
     ap.add_argument("--seed", type=int, default=25)
     ap.add_argument("--family", type=int, default=30, metavar="N")
     ap.add_argument("--coverage", type=int, default=50, metavar="M")
-    ap.add_argument("--coverage-signals", nargs="+", default=["p1al", "p2al"], metavar="NAME")
+    ap.add_argument("--coverage-signals", nargs="+", default=["x", "p1al", "p2al"],
+                    metavar="NAME")
     ap.add_argument("--only", choices=("family", "coverage", "roundtrip"), action="append")
     ap.add_argument("--out", metavar="FILE", help="also write the JSON result to FILE")
     ap.add_argument("--keep", metavar="DIR", help="write into DIR (default: a temporary directory)")

@@ -27,7 +27,10 @@ def field(tmp_path_factory):
                             seed=11, clock_offset_s=1.3, duration_s=30.0)
     bag = str(d / "leg_bag")
     compare.import_csv(res["path"], bag)
-    return {"dir": d, "csv": res["path"], "bag": bag}
+    # the encoder's pulse grid starts at a random phase phi: the position's rounding error is
+    # uniform over [(phi - 1) res, phi res], RMS res sqrt(1/12 + (phi - 1/2)^2) about 0
+    rms_x = PULSE_M * math.sqrt(1.0 / 12.0 + (res["encoder_phase"] - 0.5) ** 2)
+    return {"dir": d, "csv": res["path"], "bag": bag, "rms_x": rms_x}
 
 
 @pytest.fixture(scope="module")
@@ -36,7 +39,7 @@ def fitted(field):
                                  workers=2, plots=True)
 
 
-def test_calibration_recovers_mass_and_valve_coefficient_within_two_percent(fitted):
+def test_calibration_recovers_mass_and_valve_coefficient_within_two_percent(fitted, field):
     est = fitted["estimates"]
     for k, v in TRUE.items():
         assert abs(est[k]["value"] / v - 1) < 0.02, (k, est[k])
@@ -49,7 +52,7 @@ def test_calibration_recovers_mass_and_valve_coefficient_within_two_percent(fitt
     assert abs(fitted["offset_s"] - 1.3) < 0.05 and fitted["alignment"]["method"] == "command_edge"
     # after the fit the errors are the sensor noise
     s = fitted["signals"]
-    assert s["x"]["after"]["rms"] < 1.1 * PULSE_M / math.sqrt(12)
+    assert s["x"]["after"]["rms"] < 1.1 * field["rms_x"]
     for k in ("p1al", "p2al"):
         assert 0.85 * NOISE_PA < s[k]["after"]["rms"] < 1.15 * NOISE_PA
     # s^2 ~ 1: the weights are the noise
@@ -74,7 +77,7 @@ def test_calibrated_params_file_is_read_by_the_twin_and_reproduces_the_field(fit
     assert v["valves"]["vp_k_qm"] == pytest.approx(fitted["estimates"][KQM]["value"])
     rep = compare.replay("aeromovel", field["bag"], str(field["dir"] / "after"),
                          params_files=[path], plots=False)
-    assert rep["signals"]["x"]["true"]["rms"] < 1.1 * PULSE_M / math.sqrt(12)
+    assert rep["signals"]["x"]["true"]["rms"] < 1.1 * field["rms_x"]
     for name in ("x", "p1al", "p2al"):
         assert os.path.exists(fitted["plots"][name])
 

@@ -87,8 +87,10 @@ def test_generate_import_replay_with_the_true_parameters_is_at_noise_level(logs)
     assert abs(al["offset_s"] - OFFSET_S) < 0.05 and abs(al["offset_s"] - OFFSET_S) < 1e-9
     assert rep["start_s"] == al["offset_s"] and al["quality"] > 0.999
     s = rep["signals"]
-    assert s["x"]["true"]["max_abs"] <= PULSE_M / 2 + 1e-3                 # rounding to a pulse
-    assert s["x"]["true"]["rms"] < 1.1 * PULSE_M / math.sqrt(12)
+    # rounding to a pulse from the grid's random phase phi: the error in [(phi - 1), phi] pulses
+    phi = logs["abs"]["encoder_phase"]
+    assert s["x"]["true"]["max_abs"] <= max(phi, 1.0 - phi) * PULSE_M + 1e-3
+    assert s["x"]["true"]["rms"] < 1.1 * PULSE_M * math.sqrt(1.0 / 12.0 + (phi - 0.5) ** 2)
     for k in ("p1al", "p2al"):
         assert 0.85 * NOISE_PA < s[k]["true"]["rms"] < 1.15 * NOISE_PA, s[k]
     # the nominal twin (the hidden parameters unknown) is clearly off on the same data

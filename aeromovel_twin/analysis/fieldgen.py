@@ -54,7 +54,9 @@ def generate(out_csv, *, sets: Sequence[str] = (), params_files: Sequence[str] =
     """Run the twin with ``sets`` (the hidden parameters) and write the logger CSV ``out_csv``.
 
     Returns the ``twin_runtime.field.generate.write_log`` result plus ``hidden`` (the ``--set``s),
-    ``seed``, ``gauge``, ``noise``, ``p_atm_pa``, ``pressure_noise_std_pa``, ``duration_s``.
+    ``seed``, ``gauge``, ``noise``, ``random_phase``, ``encoder_phase`` (phi of the pulse grid
+    [pulses]: the position's rounding error lies in [(phi - 1) res, phi res]), ``p_atm_pa``,
+    ``pressure_noise_std_pa``, ``duration_s``.
     Raises ``twin_runtime.params.ParameterError`` for a bad parameter, ``GeneratorError`` for a bad
     offset or rate.
     """
@@ -105,8 +107,12 @@ def generate(out_csv, *, sets: Sequence[str] = (), params_files: Sequence[str] =
                     commands=list(compare.COMMAND_COLUMNS) if commands else [],
                     clock_offset_s=clock_offset_s, rate_hz=rate_hz, rest_row=rest_row,
                     transform=transform, comments=comments)
+    from aeromovel_twin.model.sensors import SensorParams, encoder_phase
+    phase = encoder_phase(SensorParams.from_dict(
+        {k: sensors.get_parameter(k).value for k in ("seed", "encoder_phase",
+                                                     "encoder_random_phase")}))
     res.update({"hidden": hidden, "seed": seed, "gauge": bool(gauge), "noise": bool(noise),
-                "random_phase": bool(random_phase),
+                "random_phase": bool(random_phase), "encoder_phase": phase,
                 "p_atm_pa": p_atm, "pressure_noise_std_pa": sigma,
                 "duration_s": g.now_ns / 1e9})
     return res

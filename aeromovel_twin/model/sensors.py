@@ -81,6 +81,7 @@ from .params import ParameterError
 
 __all__ = ["SensorParams", "Measurement", "AeromovelSensors", "measure_arrays", "ParameterError",
            "WheelSensorParams", "PhonicWheelSensor", "mean_reading", "phase_error_covariance",
+           "encoder_phase",
            "READING_CHANNELS"]
 
 
@@ -184,8 +185,7 @@ class AeromovelSensors:
         self._noise_i = 0
         #: phase phi of the pulse grid at the start [pulses] (its own stream: the pressure noise
         #: is the same whichever phase)
-        self.phase = (float(np.random.default_rng([self.p.seed, 2]).random())
-                      if self.p.encoder_random_phase else self.p.encoder_phase)
+        self.phase = encoder_phase(self.p)
         self._offsets = (self.p.p1al_offset_pa, self.p.p2al_offset_pa, self.p.ppu_offset_pa)
 
     # -- inputs -----------------------------------------------------------------------------
@@ -263,6 +263,14 @@ class AeromovelSensors:
             self._noise_ppu_i += 1
         self.samples += 1
         return Measurement(float(t_s), x, v, a, p1, p2, p3)
+
+
+def encoder_phase(p: SensorParams) -> float:
+    """The phase phi of the pulse grid at the start [pulses]: ``encoder_phase``, or with
+    ``encoder_random_phase`` the first uniform draw of the generator seeded (``seed``, 2)."""
+    if p.encoder_random_phase:
+        return float(np.random.default_rng([p.seed, 2]).random())
+    return float(p.encoder_phase)
 
 
 #: the channels of :func:`mean_reading` and the parameter each one's offset / scale is
