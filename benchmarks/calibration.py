@@ -48,18 +48,19 @@ SEAL = "aeromovel_plant.vehicle.seal_coulomb_gf_n"
 OFF1 = "aeromovel_sensors.p1al_offset_pa"
 OFF2 = "aeromovel_sensors.p2al_offset_pa"
 SCALE = "aeromovel_sensors.encoder_scale"
+PHASE = "aeromovel_sensors.encoder_phase"
 NOMINAL = {MASS: 10922.0, LEAK: 0.005, KQM: 0.93, SEAL: 476.0, OFF1: 0.0, OFF2: 0.0, SCALE: 1.0}
 #: relative tolerances of the plant's keys
 TOL = {MASS: 0.02, LEAK: 0.10, KQM: 0.10, SEAL: 0.10}
 #: absolute tolerances of the sensors' keys [Pa, -]
-ABS_TOL = {OFF1: 20.0, OFF2: 20.0, SCALE: 0.001}
+ABS_TOL = {OFF1: 20.0, OFF2: 20.0, SCALE: 0.001, PHASE: 0.1}
 
 
 def _fit(d, name, truth, fit_keys, seed, offset, workers, **kw):
     """Generate one field run with ``truth`` hidden, import it, fit ``fit_keys``: a result row."""
     csv = os.path.join(d, f"{name}.csv")
-    fieldgen.generate(csv, sets=[f"{k}={v!r}" for k, v in truth.items()], seed=seed,
-                      clock_offset_s=offset)
+    gen = fieldgen.generate(csv, sets=[f"{k}={v!r}" for k, v in truth.items()], seed=seed,
+                            clock_offset_s=offset)
     bag = os.path.join(d, f"{name}_bag")
     compare.import_csv(csv, bag)
     t0, c0 = time.perf_counter(), time.process_time()
@@ -74,7 +75,7 @@ def _fit(d, name, truth, fit_keys, seed, offset, workers, **kw):
     ok = True
     for k in fit_keys:
         e = rep["estimates"][k]
-        true = truth.get(k, NOMINAL[k])
+        true = gen["encoder_phase"] if k == PHASE else truth.get(k, NOMINAL[k])
         rel = e["value"] / true - 1.0 if true else float("nan")
         inside = e["ci95"] is not None and e["ci95"][0] <= true <= e["ci95"][1]
         ok &= (abs(e["value"] - true) <= ABS_TOL[k]) if k in ABS_TOL else abs(rel) <= TOL[k]
@@ -137,13 +138,17 @@ def family(d, n, seed, workers):
 def coverage(d, n, seed, workers, signals):
     truth = {MASS: 1.10 * NOMINAL[MASS], LEAK: 2.0 * NOMINAL[LEAK]}
     rows = []
+    # with the encoder in the fit, its grid's phase is a nuisance parameter (each seed draws one;
+    # its mean shift of the position is fitted, the rest is the intervals' known covariance)
+    keys = [MASS, LEAK] + ([PHASE] if "x" in signals else [])
+    kw = {"bounds": [f"{PHASE}=0.0:0.999"]} if "x" in signals else {}
     for i in range(n):
-        row = _fit(d, f"cov{i:02d}", truth, [MASS, LEAK], seed=1000 + seed + i, offset=2.0,
-                   workers=workers, starts=0, polish=1, fit_signals=list(signals))
+        row = _fit(d, f"cov{i:02d}", truth, keys, seed=1000 + seed + i, offset=2.0,
+                   workers=workers, starts=0, polish=1, fit_signals=list(signals), **kw)
         rows.append(row)
         print(_line(row), flush=True)
     out = {}
-    for k in truth:
+    for k in truth:              # the phase is a nuisance: its truth differs per seed
         cov = sum(r["estimates"][k]["covers"] for r in rows) / n
         z = [(r["estimates"][k]["value"] - truth[k]) / r["estimates"][k]["std"] for r in rows
              if r["estimates"][k]["std"]]

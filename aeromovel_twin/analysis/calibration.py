@@ -66,12 +66,13 @@ class SensorReadings:
 
     nodes = (SENSORS_NODE,)
     #: the parameters that act on the readings (``model.sensors.READING_CHANNELS``)
-    fittable = ("p1al_offset_pa", "p2al_offset_pa", "ppu_offset_pa", "encoder_scale")
+    fittable = ("p1al_offset_pa", "p2al_offset_pa", "ppu_offset_pa", "encoder_scale",
+                "encoder_phase")
 
     @staticmethod
     def values(get) -> dict:
         from aeromovel_twin.model.sensors import READING_CHANNELS
-        keys = set(READING_CHANNELS.values()) | {"pulse_resolution_m"}
+        keys = set(READING_CHANNELS.values()) | {"pulse_resolution_m", "encoder_phase"}
         return {f"{SENSORS_NODE}.{k}": float(get(SENSORS_NODE, k)) for k in sorted(keys)}
 
     @staticmethod
@@ -86,12 +87,16 @@ class SensorReadings:
     @staticmethod
     def error_covariance(name, y, y0, values):
         """The position's: the rounding errors' covariance over a uniform phase, res^2 (min(f_j,
-        f_k) - f_j f_k) at u = (reading - x_0) / res pulses; None for the other signals."""
+        f_k) - f_j f_k) at u = s (x - x_0) / res pulses (the reading without the phase's mean
+        shift); None for the other signals."""
         if name != "x":
             return None
         from aeromovel_twin.model.sensors import phase_error_covariance
         res = values[f"{SENSORS_NODE}.pulse_resolution_m"]
-        return res ** 2 * phase_error_covariance((np.asarray(y, float) - y0) / res)
+        y = np.asarray(y, float)
+        shift = values[f"{SENSORS_NODE}.encoder_phase"] - 0.5     # mean_reading's, taken out
+        d = y - y0 - shift * res * np.minimum(1.0, np.abs(y - y0) / res)
+        return res ** 2 * phase_error_covariance(d / res)
 
 
 def seal_table(n_knots, field_bag, params_files=(), sets=(), graph="aeromovel",

@@ -273,26 +273,36 @@ def encoder_phase(p: SensorParams) -> float:
     return float(p.encoder_phase)
 
 
-#: the channels of :func:`mean_reading` and the parameter each one's offset / scale is
+#: the channels of :func:`mean_reading` and the parameter each one's offset / scale is (``x``
+#: also reads ``encoder_phase`` and ``pulse_resolution_m``)
 READING_CHANNELS = {"x": "encoder_scale", "v": "encoder_scale", "a": "encoder_scale",
                     "p1al": "p1al_offset_pa", "p2al": "p2al_offset_pa", "ppu": "ppu_offset_pa"}
 
 
 def mean_reading(channel: str, y, x0_m: float, get) -> np.ndarray:
     """The reading of ``channel`` at the true values ``y`` without noise or rounding: what the
-    chain above reads on average (over the pressure noise; over the encoder phase, whose rounding
-    error has mean 0 at every displacement when the phase is uniform).
+    chain above reads on average (over the pressure noise; over the travel for the encoder).
 
-    ``x``: x_0 + s (y - x_0) (``encoder_scale`` s, x_0 the start position [m]); ``v``, ``a``: s y
-    (counts of the same pulses); ``p1al``, ``p2al``, ``ppu``: y + the channel's offset [Pa]. ``get(name)`` -> a ``SensorParams`` value. The lags are
-    left out (the calibration compares true values; a lag is a parameter of its own)."""
+    ``x``: x_0 + s (y - x_0) + (phi - 1/2) res g (``encoder_scale`` s, x_0 the start position [m],
+    ``encoder_phase`` phi): over a travel of whole pulses the rounding error floor(u + phi) - u
+    averages phi - 1/2 pulses, while at the start (u = 0) the count is exactly 0, so
+    g = min(1, |u|) ramps the shift in over the first pulse (u = s (y - x_0) / res); phi = 1/2
+    (the default) gives no shift. ``v``, ``a``: s y (counts of the same pulses); ``p1al``,
+    ``p2al``, ``ppu``: y + the channel's offset [Pa]. ``get(name)`` -> a ``SensorParams`` value.
+    The lags are left out (the calibration compares true values; a lag is a parameter of its
+    own)."""
     y = np.asarray(y, dtype=float)
     key = READING_CHANNELS[channel]
     if key == "encoder_scale":
         s = float(get(key))
-        if s == 1.0:
-            return y
-        return x0_m + s * (y - x0_m) if channel == "x" else s * y
+        if channel != "x":
+            return y if s == 1.0 else s * y
+        shift = float(get("encoder_phase")) - 0.5
+        out = y if s == 1.0 else x0_m + s * (y - x0_m)
+        if shift != 0.0:
+            res = float(get("pulse_resolution_m"))
+            out = out + shift * res * np.minimum(1.0, np.abs(out - x0_m) / res)
+        return out
     off = float(get(key))
     return y if off == 0.0 else y + off
 

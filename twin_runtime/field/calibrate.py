@@ -590,16 +590,6 @@ def hac_covariance(J: np.ndarray, r: np.ndarray, segments: Sequence[slice],
     return Ai @ B @ Ai, bands
 
 
-def known_integrated_time(sigma_e: np.ndarray, w: np.ndarray) -> float:
-    """tau = (1^T M 1) / trace M, M = W Sigma_e W: the variance of the weighted errors' sum over
-    the sum of their variances (1 for independent errors, n for one error repeated n times), the
-    integrated autocorrelation time of errors of known covariance (>= 1)."""
-    w = np.asarray(w, float)
-    M = np.asarray(sigma_e, float) * np.outer(w, w)
-    tr = float(np.trace(M))
-    return max(float(M.sum()) / tr, 1.0) if tr > 0 else 1.0
-
-
 def known_scores_cov(J_seg: np.ndarray, w: np.ndarray, sigma_e: np.ndarray) -> np.ndarray:
     """B_k = (W J_k)^T Sigma_e (W J_k) of one signal whose measurement errors e have the known
     covariance ``sigma_e`` (its units^2): its residuals are r = w (y_twin - y_field), so
@@ -906,15 +896,8 @@ def calibrate(graph, field_bag, out_dir, fit_keys: Sequence[str], params_files: 
         # stage 2b: correlated residuals carry less information than their number says: each
         # signal weighted by 1 / sqrt(tau), tau its residuals' integrated autocorrelation time
         # (the encoder's rounding, constant while the vehicle stands, would otherwise outweigh
-        # the white pressures and bias the estimate), and the fit polished with those weights.
-        # A signal whose error covariance is known takes tau from it, not from its residuals:
-        # a weight that does not depend on the errors' realisation (the encoder's phase), so
-        # that the sandwich with that covariance is the estimate's spread (docs/replay.md)
-        taus = {}
-        for n, seg in zip(names, segments):
-            S = _known_cov(prob, n, best["series"], z)
-            taus[n] = integrated_time(best["r"][seg]) if S is None else \
-                known_integrated_time(S, prob.weight_vector(n))
+        # the white pressures and bias the estimate), and the fit polished with those weights
+        taus = {n: integrated_time(best["r"][seg]) for n, seg in zip(names, segments)}
         if max(taus.values()) > TAU_REWEIGHT:
             prob.weights = {n: 1.0 / math.sqrt(max(t, 1.0)) for n, t in taus.items()}
             say("the fit polished with the correlation weights")
@@ -1128,25 +1111,20 @@ def calibrate(graph, field_bag, out_dir, fit_keys: Sequence[str], params_files: 
 def _known_blocks(prob, J, segments, series, z) -> Dict[int, np.ndarray]:
     """{segment index: B_k} of the fitted signals whose error covariance the observation knows
     (``error_covariance``), at the twin's series (as read) at the estimate z."""
+    obs = prob.observation
+    if obs is None or not hasattr(obs, "error_covariance"):
+        return {}
+    vals = prob.readings_values(z)
     out = {}
     for k, (n, seg) in enumerate(zip(prob.names, segments)):
-        S = _known_cov(prob, n, series, z)
+        topic = prob.topic_of[n]
+        if topic not in series:
+            continue
+        tt, yt = series[topic]
+        S = obs.error_covariance(n, np.interp(prob.masks[n][0], tt, yt), float(yt[0]), vals)
         if S is not None:
             out[k] = known_scores_cov(J[seg], prob.weight_vector(n), S)
     return out
-
-
-def _known_cov(prob, n, series, z) -> Optional[np.ndarray]:
-    """The covariance of signal n's field errors that the observation knows, at the twin's series
-    (as read) at z, or None."""
-    obs = prob.observation
-    topic = prob.topic_of[n]
-    if obs is None or not hasattr(obs, "error_covariance") or series is None or \
-            topic not in series:
-        return None
-    tt, yt = series[topic]
-    return obs.error_covariance(n, np.interp(prob.masks[n][0], tt, yt), float(yt[0]),
-                                prob.readings_values(z))
 
 
 #: the profile grid, in standard deviations (the sandwich's) from the estimate
