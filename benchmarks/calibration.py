@@ -1,6 +1,7 @@
 """The calibration targets of issues 9 and 25 on generated field data, measured (not a test: heavy).
 
     python benchmarks/calibration.py [--family N] [--coverage M] [--workers N] [--seed S]
+                                     [--coverage-signals NAME ...] [--coverage-duration S]
                                      [--only family|coverage|roundtrip] [--out FILE] [--keep DIR]
 
 Three parts (each prints one line per run and a summary; the last stdout line is one JSON object
@@ -25,7 +26,10 @@ with every figure, the machine and the date; ``--out FILE`` writes it too):
   fitted from the defaults (a local fit, no design: the intervals are measured, not the search):
   the fraction of runs whose 95 % interval holds the truth, per parameter. Target 90-99 %.
   Fitted on ``--coverage-signals`` (default ``x p1al p2al``): each seed draws the pressure noise
-  and the encoder's phase (the generator's random phase), so the seeds sample both errors.
+  and the encoder's phase (the generator's random phase), so the seeds sample both errors; with
+  ``x`` the phase ``aeromovel_sensors.encoder_phase`` is fitted too, as a nuisance (its truth
+  differs per seed; its coverage is not a target). ``--coverage-duration S``: the first S s of
+  the trip (a quarter of the cost with 60 s).
 """
 import argparse
 import datetime
@@ -56,11 +60,12 @@ TOL = {MASS: 0.02, LEAK: 0.10, KQM: 0.10, SEAL: 0.10}
 ABS_TOL = {OFF1: 20.0, OFF2: 20.0, SCALE: 0.001, PHASE: 0.1}
 
 
-def _fit(d, name, truth, fit_keys, seed, offset, workers, **kw):
-    """Generate one field run with ``truth`` hidden, import it, fit ``fit_keys``: a result row."""
+def _fit(d, name, truth, fit_keys, seed, offset, workers, duration_s=None, **kw):
+    """Generate one field run with ``truth`` hidden (``duration_s``: the first seconds of the
+    round trip, default all of it), import it, fit ``fit_keys``: a result row."""
     csv = os.path.join(d, f"{name}.csv")
     gen = fieldgen.generate(csv, sets=[f"{k}={v!r}" for k, v in truth.items()], seed=seed,
-                            clock_offset_s=offset)
+                            clock_offset_s=offset, duration_s=duration_s)
     bag = os.path.join(d, f"{name}_bag")
     compare.import_csv(csv, bag)
     t0, c0 = time.perf_counter(), time.process_time()
@@ -135,7 +140,7 @@ def family(d, n, seed, workers):
     return {"summary": summary, "rows": rows}
 
 
-def coverage(d, n, seed, workers, signals):
+def coverage(d, n, seed, workers, signals, duration_s=None):
     truth = {MASS: 1.10 * NOMINAL[MASS], LEAK: 2.0 * NOMINAL[LEAK]}
     rows = []
     # with the encoder in the fit, its grid's phase is a nuisance parameter (each seed draws one;
@@ -144,7 +149,8 @@ def coverage(d, n, seed, workers, signals):
     kw = {"bounds": [f"{PHASE}=0.0:0.999"]} if "x" in signals else {}
     for i in range(n):
         row = _fit(d, f"cov{i:02d}", truth, keys, seed=1000 + seed + i, offset=2.0,
-                   workers=workers, starts=0, polish=1, fit_signals=list(signals), **kw)
+                   workers=workers, starts=0, polish=1, fit_signals=list(signals),
+                   duration_s=duration_s, **kw)
         rows.append(row)
         print(_line(row), flush=True)
     out = {}
@@ -161,7 +167,7 @@ def coverage(d, n, seed, workers, signals):
         print(f"coverage {k}: {100 * cov:.0f} % of {n} (target 90-99 %), std of (estimate - "
               f"truth) / std {out[k]['z_std']:.2f} (1 = honest) "
               f"{'MET' if out[k]['met'] else 'NOT MET'}", flush=True)
-    return {"summary": out, "rows": rows, "signals": list(signals)}
+    return {"summary": out, "rows": rows, "signals": list(signals), "duration_s": duration_s}
 
 
 def roundtrip(d, workers):
@@ -181,6 +187,8 @@ def main():
     ap.add_argument("--coverage", type=int, default=50, metavar="M")
     ap.add_argument("--coverage-signals", nargs="+", default=["x", "p1al", "p2al"],
                     metavar="NAME")
+    ap.add_argument("--coverage-duration", type=float, default=None, metavar="S",
+                    help="coverage runs: the first S s of the round trip (default: all of it)")
     ap.add_argument("--only", choices=("family", "coverage", "roundtrip"), action="append")
     ap.add_argument("--out", metavar="FILE", help="also write the JSON result to FILE")
     ap.add_argument("--keep", metavar="DIR", help="write into DIR (default: a temporary directory)")
@@ -197,7 +205,8 @@ def main():
     if "family" in parts:
         out["family"] = family(d, a.family, a.seed, a.workers)
     if "coverage" in parts:
-        out["coverage"] = coverage(d, a.coverage, a.seed, a.workers, a.coverage_signals)
+        out["coverage"] = coverage(d, a.coverage, a.seed, a.workers, a.coverage_signals,
+                                   a.coverage_duration)
     out["total_wall_s"] = time.perf_counter() - t0
     out["load_average_1min_after"] = os.getloadavg()[0]
     text = json.dumps(out, default=str)

@@ -308,8 +308,26 @@ def test_encoder_scale_makes_the_measured_travel_s_times_the_true_one_within_a_p
     k = m["t_s"] >= W
     assert np.max(np.abs(m["speed_mps"][k] - scale * v_mean[k])) <= RES / W + 1e-9
     # mean_reading is the unrounded chain: within half a pulse of the reading
+    p = SensorParams(encoder_scale=scale)
     assert np.max(np.abs(mean_reading("x", np.interp(m["t_s"], t, x), x[0],
-                                      lambda k: scale) - m["position_m"])) <= RES / 2 + 1e-12
+                                      lambda k: getattr(p, k)) - m["position_m"])) <= RES / 2 + 1e-12
+
+
+def test_the_mean_reading_holds_the_phase_shift_of_the_rounding_once_moving():
+    """With phase phi the count floor(u + phi) is u + (phi - 1/2) on average over a pulse of
+    travel, and exactly 0 at the start: mean_reading's shift, ramped in over the first pulse."""
+    t, x, _ = _trip()
+    for phi in (0.1, 0.5, 0.85):
+        p = SensorParams(pressure_noise_std_pa=0.0, encoder_phase=phi)
+        m = measure_arrays(t, x, np.full_like(t, 1e5), np.full_like(t, 1e5), p)
+        xt = np.interp(m["t_s"], t, x)
+        mean = mean_reading("x", xt, x[0], lambda k: getattr(p, k))
+        moving = np.abs(xt - x[0]) > RES
+        err = m["position_m"] - mean
+        assert np.max(np.abs(err[moving])) <= RES / 2 + 1e-9          # centred: half a pulse
+        assert np.max(np.abs(err)) <= RES                            # (the ramp: one)
+        assert abs(np.mean(err[moving])) < 0.05 * RES                # mean 0 (not phi - 1/2)
+        assert mean[0] == x[0]
 
 
 def test_encoder_phase_is_the_grid_offset_and_random_phases_are_uniform_and_seeded():
