@@ -52,7 +52,8 @@ def register(subparsers) -> None:
                    help="parameters to fit, written as in --set without the value "
                         "(aeromovel_plant.vehicle.mass_kg aeromovel_plant.valves.vp_k_qm ...; "
                         "a table's element as KEY[i]; the sensors' aeromovel_sensors."
-                        "p1al_offset_pa, p2al_offset_pa, encoder_scale act on the readings)")
+                        "p1al_offset_pa, p2al_offset_pa, encoder_scale, encoder_phase act on "
+                        "the readings)")
     c.add_argument("--fit-seal-table", metavar="N", type=positive_int, default=None,
                    help="also fit the seal table along the line: N knots (3-16) evenly spaced "
                         "over the run's measured travel, their factors (--seal-factors) "

@@ -36,7 +36,10 @@ MEASURED_TOPICS = {
 class AeromovelSensorsNode:
     """Aeromovel sensors: 3.2 cm pulse encoder speed, integrated position, differentiated acceleration, noisy membrane pressures.
 
-    Parameters (``aeromovel_sensors`` in config/porto_alegre.yaml): see ``SensorParams``, and the
+    Parameters (``aeromovel_sensors`` in config/porto_alegre.yaml): see ``SensorParams`` (with the
+    pressure channels' zero offsets ``p1al_offset_pa``, ``p2al_offset_pa``, ``ppu_offset_pa``, the
+    encoder's ``encoder_scale`` and its pulse-grid phase ``encoder_phase`` or
+    ``encoder_random_phase``; all off by default), and the
     phonic-wheel sensor's ``wheel_sensor.*`` (``WheelSensorParams``: teeth, edge timer, jitter,
     timeout; ``wheel_sensor.enabled`` 1 by default). Subscribes the true position, the piston-face
     pressures p1al, p2al, the PPU distribution pressure p_0-1 and the true wheel speeds (/aeromovel/wheels/angular_speed); every

@@ -19,8 +19,15 @@ sensor noise of s, ``sigmas``: for the Aeromovel the encoder's quantisation puls
 pressure sensors' ``pressure_noise_std_pa``; w_sk: 1, or for a ``quantised_signals`` signal
 1/sqrt(k) in a run of k equal readings (:func:`run_weights`), times 1/sqrt(tau_s) once the
 residuals' integrated autocorrelation time tau_s (:func:`integrated_time`) is above
-:data:`TAU_REWEIGHT`). The variables are z = theta / theta_0, inside a search box
-(:func:`search_box`: ``--bounds`` or theta_0 / 4 .. theta_0 x 4 inside the declared range).
+:data:`TAU_REWEIGHT`). The variables are z = theta / theta_0 (theta_0: the start, or for a start
+at 0 the typical range's larger end), inside a search box (:func:`search_box`: ``--bounds`` or
+theta_0 / 4 .. theta_0 x 4 inside the declared range).
+
+An ``observation`` maps the twin's true values to what the sensors read (offsets, scales): the
+keys of its nodes act on the readings, not on the run (their derivatives cost no run). A key
+``node.name[i]`` fits one element of a table parameter (the table set whole in each run), and
+``smooth`` appends the second differences of a table's fitted elements over a prior standard
+deviation (T1) to the residuals: a roughness penalty in the residuals' chi^2 units.
 
 The search
 ----------
@@ -43,8 +50,10 @@ signals only). ``fit_ok`` is false (one ``warning`` naming each problem) for an 
 :data:`CORR_MAX` with a wide interval (:data:`IDENT_REL_MAX`) or a near-singular J^T J
 (unidentifiable keys get no interval), no convergence, an estimate on the box's edge, or another
 start ending as well elsewhere. The covariance is the sandwich A^-1 B A^-1 (A = J^T J) with a
-Newey-West long-run covariance B of the scores per signal (:func:`hac_covariance`); 95 % interval
-theta +- 1.96 sd; ``profile``: the profile-likelihood interval of one key (:func:`_profile`).
+Newey-West long-run covariance B of the scores per signal (:func:`hac_covariance`), or, for a
+signal whose error covariance Sigma_e the observation knows (the encoder's rounding over its
+phase), B = (W J)^T Sigma_e (W J) (:func:`known_scores_cov`); 95 % interval theta +- 1.96 sd;
+``profile``: the profile-likelihood interval of one key (:func:`_profile`).
 """
 from __future__ import annotations
 
@@ -64,7 +73,7 @@ from .replay import ReplayError, ReplaySpec, replay_graph
 
 __all__ = ["FitParam", "CalibrationError", "resolve_fit", "run_twin", "calibrate",
            "DEFAULT_DIFF_STEP", "autocorrelation", "ljung_box", "hac_covariance", "hac_bandwidth",
-           "search_box", "RMS_MAX", "WHITE_P_MIN", "CORR_MAX"]
+           "search_box", "RMS_MAX", "WHITE_P_MIN", "CORR_MAX", "known_scores_cov"]
 
 DEFAULT_DIFF_STEP = 5e-3
 Z95 = 1.959963984540054
