@@ -394,3 +394,32 @@ def test_bad_offset_scale_and_phase_values_are_rejected_with_key_and_range(key, 
     with pytest.raises(ParameterError) as e:
         SensorParams.from_dict({key: value})
     assert e.value.key == key and accepted in e.value.accepted, e.value.accepted
+
+
+def test_the_sensors_node_applies_the_offsets_and_the_scale_to_what_it_publishes():
+    from twin_runtime.field.generate import collect_run
+    from aeromovel_twin import topics as T
+    topics = [T.MEASURED_P1AL, T.MEASURED_P2AL, T.MEASURED_POSITION]
+    _b, base = collect_run("aeromovel", topics, duration_s=20.0)
+    _b, off = collect_run("aeromovel", topics, duration_s=20.0,
+                          sets=["aeromovel_sensors.p1al_offset_pa=750.0",
+                                "aeromovel_sensors.encoder_scale=1.02"])
+    d1 = np.asarray(off[T.MEASURED_P1AL][1]) - np.asarray(base[T.MEASURED_P1AL][1])
+    assert np.allclose(d1, 750.0, rtol=0, atol=1e-9)             # the same noise, shifted
+    assert np.array_equal(off[T.MEASURED_P2AL][1], base[T.MEASURED_P2AL][1])
+    x0, x1 = (np.asarray(s[T.MEASURED_POSITION][1]) for s in (base, off))
+    travel0, travel1 = x0 - x0[0], x1 - x1[0]
+    assert travel0[-1] > 10.0                                     # it moved
+    assert np.max(np.abs(travel1 - 1.02 * travel0)) <= 1.02 * RES + 1e-9   # two roundings
+
+
+def test_a_bad_sensor_offset_or_scale_on_the_command_line_is_one_line_exit_2():
+    import subprocess
+    import sys
+    for kv, text in (("aeromovel_sensors.encoder_scale=3.0", "encoder_scale"),
+                     ("aeromovel_sensors.p2al_offset_pa=2e6", "p2al_offset_pa")):
+        r = subprocess.run([sys.executable, "-m", "twin_runtime.cli", "run", "aeromovel",
+                            "--duration", "1", "--set", kv], capture_output=True, text=True)
+        assert r.returncode == 2, r.stderr
+        lines = r.stderr.strip().splitlines()
+        assert len(lines) == 1 and text in lines[0], r.stderr
