@@ -180,24 +180,32 @@ def test_bad_calibration_input_is_one_line_with_exit_2(logs, tmp_path, capsys, e
 
 # ---------------------------------------------------------------------- coverage (slow)
 
+PHASE = "aeromovel_sensors.encoder_phase"
+
+
 @pytest.mark.slow
-def test_intervals_cover_the_truth_on_a_seeded_sample_of_noise_seeds(tmp_path):
-    """10 noise seeds at one truth (30 s, mass and valve coefficient from the defaults, fitted on
-    the pressures: the seed draws their noise; the encoder's rounding is the same in every seed):
-    each 95 % interval holds the truth in >= 8 of 10 runs (binomial 10, 0.95: >= 8 with 99 %),
-    and not by being huge (the estimates' spread is at least a third of the interval's sd)."""
+@pytest.mark.parametrize("signals", [["p1al", "p2al"], ["x", "p1al", "p2al"]],
+                         ids=["pressures", "with_the_encoder"])
+def test_intervals_cover_the_truth_on_a_seeded_sample_of_noise_seeds(tmp_path, signals):
+    """10 seeds at one truth (30 s, mass and valve coefficient from the defaults; each seed draws
+    the pressure noise and the encoder's phase; with the encoder the phase is fitted as a
+    nuisance): each 95 % interval holds the truth in >= 8 of 10 runs (binomial 10, 0.95: >= 8
+    with 99 %), and not by being huge (the estimates' spread is at least a third of the
+    interval's sd)."""
     hits = {MASS: 0, KQM: 0}
     errs = {MASS: [], KQM: []}
     sds = {MASS: [], KQM: []}
+    enc = "x" in signals
     for s in range(10):
         csv = str(tmp_path / f"s{s}.csv")
         fieldgen.generate(csv, sets=[f"{k}={v!r}" for k, v in TRUE.items()], seed=300 + s,
                           clock_offset_s=1.0, duration_s=DURATION_S)
         bag = str(tmp_path / f"s{s}_bag")
         compare.import_csv(csv, bag)
-        rep = calibration.calibrate(bag, str(tmp_path / f"s{s}_cal"), [MASS, KQM], workers=2,
-                                    plots=False, starts=0, polish=1,
-                                    fit_signals=["p1al", "p2al"])
+        rep = calibration.calibrate(bag, str(tmp_path / f"s{s}_cal"),
+                                    [MASS, KQM] + ([PHASE] if enc else []), workers=2,
+                                    plots=False, starts=0, polish=1, fit_signals=signals,
+                                    bounds=[f"{PHASE}=0.0:0.999"] if enc else [])
         for k, v in TRUE.items():
             lo, hi = rep["estimates"][k]["ci95"]
             hits[k] += lo <= v <= hi
