@@ -272,8 +272,8 @@ class LineParams(_Section):
     curve_radius_m: float = _p(156.0, 0.0, unit="m")
     transition_m: float = _p(4.0, 0.0, 100.0, unit="m")
     seal_positions_m: tuple = _p((0.0,), None, unit="m", array=True)
-    seal_friction_factor: tuple = _p((1.0,), None, array=True)
-    seal_leak_factor: tuple = _p((1.0,), None, array=True)
+    seal_friction_factor: tuple = _p((1.0,), 0.0, lo_open=False, array=True)
+    seal_leak_factor: tuple = _p((1.0,), 0.0, lo_open=False, array=True)
     balise_positions_m: tuple = _p((30.0, 150.0, 505.0, 625.0), None, unit="m", array=True)
 
     def _check(self):
