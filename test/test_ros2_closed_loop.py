@@ -71,23 +71,25 @@ def _launch(tmp_path, rtf):
 
 
 def test_ros2_param_set_of_a_cascade_gain_changes_the_next_commands(tmp_path):
-    """Mode 0 (Vp1 control) runs the blower at cascade.blower_speed_radps (180 rad/s in
-    aeromovel_closed_loop.yaml, blower_margin_pa 0); ``ros2 param set
-    /aeromovel_trajectory_controller cascade.blower_speed_radps 150.0`` mid-leg: the blower
-    command becomes 150 within a second of sim time of the set, and stays."""
+    """The coordinated mode (cascade mode 2, aeromovel_closed_loop.yaml) sets the blower speed
+    for the reference, no lower than cascade.coord_min_speed_radps (40 rad/s): on the first leg's
+    cruise it commands 100-160 rad/s. ``ros2 param set /aeromovel_trajectory_controller
+    cascade.coord_min_speed_radps 160.0`` there, mid-leg: within a second of sim time of the set
+    the blower command is >= 160 rad/s, and stays for the next 10 s (the idle phases command
+    blower_speed_radps, 180; a local run with the same floor from the start never commands less
+    than 160)."""
     from std_msgs.msg import Float64
     w = Stamped()
     w.watch(Float64, BLOWER)
     vals = w.values.setdefault(BLOWER, [])
+    floor = 160.0
     try:
         with _launch(tmp_path, 4.0):
-            assert w.spin_until(lambda: w.clock_ns > 5_000_000_000 and vals, 300), \
-                (tmp_path / "launch.log").read_text()[-3000:]
-            assert vals[-1][1] == 180.0
-            w.spin_until(lambda: False, 0.2)
+            assert w.spin_until(lambda: w.clock_ns > 15_000_000_000 and vals and vals[-1][1] < floor,
+                                300), (tmp_path / "launch.log").read_text()[-3000:]
             t_before = w.clock_ns * 1e-9
             ok = h.ros2("param", "set", "--no-daemon", "/aeromovel_trajectory_controller",
-                        "cascade.blower_speed_radps", "150.0")
+                        "cascade.coord_min_speed_radps", f"{floor}")
             assert "Set parameter successful" in ok.stdout
             # a profile limit is tunable too, from the next leg: its descriptor says so
             desc = h.ros2("param", "describe", "--no-daemon", "/aeromovel_trajectory_controller",
@@ -95,13 +97,15 @@ def test_ros2_param_set_of_a_cascade_gain_changes_the_next_commands(tmp_path):
             assert "a change applies from the next leg planned" in desc
             w.spin_until(lambda: False, 0.2)
             t_after = w.clock_ns * 1e-9
-            assert w.spin_until(lambda: vals[-1][1] == 150.0, 60)
-            t_first = next(t for t, v in vals if v == 150.0)
-            w.spin_until(lambda: w.clock_ns * 1e-9 > t_first + 2.0, 60)
+            assert w.spin_until(lambda: w.clock_ns * 1e-9 > t_after + 11.0, 120)
     finally:
         w.close()
-    assert t_before <= t_first <= t_after + 1.0, (t_before, t_first, t_after)
-    assert all(v == 150.0 for t, v in vals if t > t_first)        # the next ticks keep it
+    below = [t for t, v in vals if v < floor]
+    assert below and below[0] < t_before                            # it was below before the set
+    t_first = next(t for t, v in vals if t >= t_before and v >= floor)
+    assert t_first <= t_after + 1.0, (t_before, t_first, t_after)
+    assert all(v >= floor for t, v in vals if t_first <= t <= t_after + 10.0), \
+        [(t, v) for t, v in vals if t_first <= t <= t_after + 10.0 and v < floor][:5]
 
 
 def test_killing_the_brake_controller_mid_trip_gives_the_safe_stop_and_the_fault(tmp_path):
