@@ -104,8 +104,10 @@ def test_ros2_param_set_of_a_cascade_gain_changes_the_next_commands(tmp_path):
     assert below and below[0] < t_before                            # it was below before the set
     t_first = next(t for t, v in vals if t >= t_before and v >= floor)
     assert t_first <= t_after + 1.0, (t_before, t_first, t_after)
-    assert all(v >= floor for t, v in vals if t_first <= t <= t_after + 10.0), \
-        [(t, v) for t, v in vals if t_first <= t <= t_after + 10.0 and v < floor][:5]
+    # from a second after the set on (the watcher spinning again: while ``ros2 param`` ran, its
+    # queued messages were taken after a newer /clock, so their stamps are late)
+    late = [(t, v) for t, v in vals if t_after + 1.0 < t <= t_after + 10.0]
+    assert late and all(v >= floor for t, v in late), [(t, v) for t, v in late if v < floor][:5]
 
 
 def test_killing_the_brake_controller_mid_trip_gives_the_safe_stop_and_the_fault(tmp_path):
