@@ -131,17 +131,18 @@ class ATP:
         v_perm, d = self.curve(x_m, direction)
         reason = None
         if not self.tripped:
-            end = "Fazenda" if direction > 0 else "Gasometro"
-            where = f"at x = {x_m:.2f} m, {d:.2f} m before the {end} buffer"
             if abs(v_mps) > p.v_max_mps:
                 reason = (f"overspeed: |v| = {abs(v_mps):.2f} m/s > v_max {p.v_max_mps:g} m/s "
                           f"at x = {x_m:.2f} m")
             elif d - p.margin_m <= 0.0 and abs(v_mps) > p.standstill_mps:
                 reason = (f"end_of_line: moving at {abs(v_mps):.2f} m/s inside the "
-                          f"{p.margin_m:g} m margin {where}")
+                          f"{p.margin_m:g} m margin")
             elif abs(v_mps) > self.trip_speed(v_perm, d):
                 reason = (f"end_of_line: |v| = {abs(v_mps):.2f} m/s > permitted {v_perm:.2f} + "
-                          f"{p.speed_tolerance_mps:g} m/s {where}")
+                          f"{p.speed_tolerance_mps:g} m/s")
+            if reason is not None and reason.startswith("end_of_line"):
+                end = "Fazenda" if direction > 0 else "Gasometro"
+                reason += f" at x = {x_m:.2f} m, {d:.2f} m before the {end} buffer"
             if reason is not None:
                 self.tripped = True
                 self.fault = reason
