@@ -273,6 +273,12 @@ def _local(tasks: Iterable[dict], workers: Optional[int] = None, warm: tuple = (
             raise
 
 
+def _quiet_distributed_logs():
+    """Run on each worker and nanny of the sweep's own LocalCluster just before it closes."""
+    import logging
+    logging.disable(logging.CRITICAL)
+
+
 def _dask(tasks: Iterable[dict], workers: Optional[int] = None, scheduler: Optional[str] = None,
           warm: tuple = (), fn: Callable[[dict], dict] = run_one, **_kw) -> Iterator[dict]:
     try:
@@ -312,6 +318,15 @@ def _dask(tasks: Iterable[dict], workers: Optional[int] = None, scheduler: Optio
 
         yield from _windowed(submit, wait_one, tasks, 2 * n)
     finally:
+        if cluster is not None:
+            # our own workers and nannies go quiet before the cluster closes: a worker whose
+            # heartbeat meets the closed scheduler logs an ERROR traceback otherwise (the rows
+            # already hold every run's outcome; a user's --scheduler workers are left as they are)
+            for nanny in (False, True):
+                try:
+                    client.run(_quiet_distributed_logs, nanny=nanny)
+                except Exception:  # noqa: BLE001 - a worker already gone needs no silencing
+                    pass
         client.close()
         if cluster is not None:
             cluster.close()
