@@ -37,6 +37,8 @@ DEFAULT_PORT = 8765
 #: messages queued per client before the oldest is dropped (foxglove-sdk's default is 1024: less
 #: than one burst of a bag played as fast as possible)
 BACKLOG = 16384
+#: [s] the wait at stop() for the SDK's per-client send queues to reach the sockets
+DRAIN_S = 0.5
 _SCENE_ROLES = ("position", "vp1", "vp2", "va1", "va2")
 
 
@@ -163,9 +165,14 @@ class FoxgloveBridge:
             self.scene_channel.log(scene_update(self.scene(), t_ns), log_time=t_ns)
             self.scenes += 1
 
-    def stop(self) -> None:
+    def stop(self, drain_s: float = DRAIN_S) -> None:
+        """Send what is queued, give the SDK ``drain_s`` [s] to write its per-client queues to the
+        sockets when a client has subscribed (it sends asynchronously: a ``server.stop()`` right after the last ``log`` cut the
+        last ~10 ms of a played bag under load), then close."""
         self._stop.set()
         if self._sender is not None:
             self._sender.join(5.0)
         self.flush()
+        if drain_s > 0.0 and self.subscribed.is_set():      # a client is there to receive them
+            time.sleep(drain_s)
         self.server.stop()
