@@ -78,7 +78,8 @@ setup(
         "matplotlib>=3.6",
         "websockets>=13",
     ],
-    extras_require={"test": ["pytest>=7", "rosbags>=0.9.20", "catkin_pkg>=1.0", "hypothesis>=6.100"],
+    extras_require={"test": ["pytest>=7", "pytest-xdist>=3.5", "rosbags>=0.9.20", "catkin_pkg>=1.0",
+                             "hypothesis>=6.100"],
                     "sweep": ["dask[distributed]>=2023.1", "pyarrow>=12"],
                     # the Foxglove view (run --live, bag view; 50 MB installed: an extra);
                     # playwright drives the synoptic page in a browser in the tests
