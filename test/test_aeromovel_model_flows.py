@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from aeromovel_twin.model.blower import PSI_K, PSI_SHUTOFF, blower_flow, blower_power
+from aeromovel_twin.model.blower import (PSI_K, PSI_SHUTOFF, blower_flow, blower_power,
+                                         blower_speed_for_flow)
 from aeromovel_twin.model.leakage import orifice_constants, orifice_flow
 from aeromovel_twin.model.params import AeromovelParams
 from aeromovel_twin.model.plant import Inputs, compile_constants, initial_state, input_tuple, outputs, rhs
@@ -84,6 +85,31 @@ def test_blower_curve_is_eq18_and_extends_c1():
     # a stopped fan is a resistance: no flow at dp = 0, finite everywhere
     assert _bl(0.0, 0.0) == pytest.approx(0.0, abs=1e-6)
     assert _bl(1000.0, 0.0) < 0.0 < _bl(-1000.0, 0.0)
+
+
+@pytest.mark.parametrize("rho", [1.0, 1.2, 1.45])
+def test_blower_speed_for_flow_inverts_eq18_on_both_branches_and_saturates(rho):
+    """The closed-form inverse against blower_flow itself: every (dp, omega) of a grid over the
+    fitted curve and the extension (psi from 0 to the shut-off) maps back to its omega to 1e-9
+    relative; out of reach it gives omega_max (or 0 when the stopped fan passes m already)."""
+    inv = lambda m, dp: blower_speed_for_flow(m, dp, rho, BL["m_max"], BL["p_max"],  # noqa: E731
+                                              BL["omega_max"], BL["rho_blow"])
+    branches = set()
+    for omega in np.linspace(5.0, BL["omega_max"], 23):
+        s = omega / BL["omega_max"]
+        for psi in np.linspace(0.0, 0.999 * PSI_SHUTOFF, 37):
+            dp = psi * s * s * BL["p_max"] * rho / BL["rho_blow"]
+            m = blower_flow(dp, rho, omega, BL["m_max"], BL["p_max"], BL["omega_max"], BL["rho_blow"])
+            branches.add(psi <= PSI_K)
+            assert inv(m, dp) == pytest.approx(omega, rel=1e-9, abs=1e-9)
+    assert branches == {True, False}
+    full = blower_flow(5000.0, rho, BL["omega_max"], BL["m_max"], BL["p_max"], BL["omega_max"],
+                       BL["rho_blow"])
+    assert inv(1.01 * full, 5000.0) == BL["omega_max"]
+    assert inv(-1.0, 0.0) == 0.0
+    # a stopped fan against a rise passes reverse flow: asking for less than that is speed 0
+    back = blower_flow(5000.0, rho, 0.0, BL["m_max"], BL["p_max"], BL["omega_max"], BL["rho_blow"])
+    assert inv(back - 0.1, 5000.0) == 0.0 and inv(back + 0.1, 5000.0) > 0.0
 
 
 @pytest.mark.parametrize("dp1", [0.0, 3000.0, 7000.0, 12000.0, 16000.0])

@@ -27,7 +27,8 @@ The approach of Sobczyk et al. (2008) that the paper cites (sec. 2): a nonlinear
 With ``mode = "blower_speed"`` (Boulter, 1999: "control the vehicle trajectory by varying the angular
 velocity of the fan") Vp1 stays fully open and the same m_des is produced by the blower speed: the
 blower law (18) is inverted for the speed at which the fan passes m_des against the pressure rise it
-sees (dp_des plus the drops of Vp1 and of the PPU valves, eq. (19)), by bisection on omega.
+sees (dp_des plus the drops of Vp1 and of the PPU valves, eq. (19)), in closed form
+(``model.blower.blower_speed_for_flow``).
 
 With ``mode = "coordinated"`` (2; Boulter and Sobczyk together, the paper's conclusion: "the combined
 control of the angular velocity of the blower and of the opening of the valves") Vp1 runs the
@@ -52,7 +53,7 @@ from dataclasses import dataclass
 
 from twin_spec import ParameterError, Section, param
 
-from aeromovel_twin.model.blower import blower_flow
+from aeromovel_twin.model.blower import blower_speed_for_flow
 from aeromovel_twin.model.chambers import head_loss_gain
 from aeromovel_twin.control.line_model import LineShape
 from aeromovel_twin.model.params import AeromovelParams
@@ -518,19 +519,8 @@ class CascadeController:
         drops = (m_des / (va.vp_k_qm * vp_open)) ** 2 + 2.0 * (m_des / va.ppu_k_qm) ** 2
         rise = max(abs(p_chamber - self.patm), abs(dp_des), 0.0) + drops + extra_pa
         rho = (self.patm + (rise if push else 0.0)) / self.RT
-        lo, hi = 0.0, bl.omega_max_radps
-        if blower_flow(rise, rho, hi, bl.mass_flow_max_kgps, bl.pressure_max_pa,
-                       bl.omega_max_radps, bl.reference_density_kgpm3) <= m_des:
-            return hi
-        for _ in range(40):
-            mid = 0.5 * (lo + hi)
-            f = blower_flow(rise, rho, mid, bl.mass_flow_max_kgps, bl.pressure_max_pa,
-                            bl.omega_max_radps, bl.reference_density_kgpm3)
-            if f < m_des:
-                lo = mid
-            else:
-                hi = mid
-        return hi
+        return blower_speed_for_flow(m_des, rise, rho, bl.mass_flow_max_kgps, bl.pressure_max_pa,
+                                     bl.omega_max_radps, bl.reference_density_kgpm3)
 
 
 class AirBrakeStandIn:

@@ -20,7 +20,8 @@ import math
 from twin_numerics.jit import jitable
 from twin_numerics.regroot import reg_root
 
-__all__ = ["blower_flow", "blower_power", "PSI_K", "C_EXT", "PHI_K", "PSI_SHUTOFF"]
+__all__ = ["blower_flow", "blower_speed_for_flow", "blower_power", "PSI_K", "C_EXT", "PHI_K",
+           "PSI_SHUTOFF"]
 
 _A0, _A, _B = 0.2523, 0.5618, 0.5556
 PSI_K = 0.95
@@ -51,6 +52,28 @@ def blower_flow(dp, rho_d, omega, m_max, p_max, omega_max, rho_blow):
 
 
 blower_flow = jitable(blower_flow)
+
+
+def blower_speed_for_flow(m, dp, rho_d, m_max, p_max, omega_max, rho_blow):
+    """Eq. (18) (+ extension) inverted: the speed omega [rad/s] in [0, omega_max] at which the blower
+    passes m [kg/s] against the rise dp >= 0 [Pa] (arguments as ``blower_flow``); omega_max when
+    even full speed passes less, 0 when the stopped fan already passes m or more.
+
+    With q = s phi (the normalised flow, s = omega / omega_max) and dpn the normalised rise:
+    on the extension (psi >= psi_k, i.e. s <= s_k = sqrt(dpn / psi_k)) q = LIN s - c root(dpn) is
+    linear in s; on the fitted curve, (q - 0.2523 s)^2 = 0.5618 s^2 - 0.5556 dpn is a quadratic
+    in s whose root with q >= 0.2523 s is taken. Both are exact (the regularised root of the
+    extension does not depend on s; the curve's lies in its exact part for s > 1e-3)."""
+    dpn = max(dp, 0.0) * rho_blow / (p_max * rho_d)
+    q = m * rho_blow / (rho_d * m_max)
+    s_k = math.sqrt(dpn / PSI_K)
+    if q <= s_k * PHI_K:                          # the extension beyond psi_k
+        s = (q + C_EXT * reg_root(dpn, _DELTA)) / _LIN
+    else:                                         # eq. (18): a s^2 - 2 A0 q s + q^2 + B dpn = 0
+        a = _A0 * _A0 - _A                        # < 0
+        s = (_A0 * q - math.sqrt(_A0 * _A0 * q * q - a * (q * q + _B * dpn))) / a
+    return min(max(s, 0.0), 1.0) * omega_max
+
 
 
 def blower_power(dp, m, rho_d, efficiency):
