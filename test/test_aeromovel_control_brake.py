@@ -194,3 +194,36 @@ def test_stand_in_reference_from_a_walking_speed_is_triangular_and_stops_where_i
     assert np.max(np.abs(np.gradient(s, t) - u)) < 1e-3
     assert np.max(np.abs(np.gradient(u, t)[1:-1] + d[1:-1])) < 1e-2
     assert np.max(np.abs(np.diff(d) / 1e-3)) <= 0.7 + 1e-6
+
+
+def _front_valve_after(band_pa, x0_m, u0_mps, deficit_pa, ticks=12):
+    """FG braking towards Gasometro (x = 0) from x0 at u0 [m/s] with both chambers held at
+    ``deficit_pa`` below ambient (no air force): the valve ahead's (Va1's) last opening."""
+    patm = 101325.0
+    c = StationStopController(BrakeControlParams(front_vacuum_band_pa=band_pa))
+    r = c.veh.wheel_radius_m
+    cmd = None
+    for k in range(ticks):
+        x = x0_m - u0_mps * 0.05 * k
+        cmd = c.step(0.05, BrakeMeasurements(10.0 + 0.05 * k, "fg_braking", x, -u0_mps, 0.0,
+                                             patm - deficit_pa, patm - deficit_pa,
+                                             [-u0_mps / r, -u0_mps / r], None, 0.0, 0.0, 0.0))
+    return cmd.va1, c
+
+
+def test_front_valve_lets_air_into_a_drained_cushion_only_when_the_brakes_are_short():
+    """A chamber ahead below ambient pulls the vehicle on. While the demand exceeds what the air
+    and the discs give (here 2 m left at 3 m/s: 2.25 m/s^2 needed, the discs give ~0.2), the valve
+    ahead opens by at least deficit / front_vacuum_band_pa (1 kPa / 500 Pa: fully); with the
+    guard off, the inverted chamber equation alone keeps it nearly shut (it expects the vehicle
+    to compress the cushion). With the distance to spare (300 m), the guard does not act."""
+    short_on, c = _front_valve_after(500.0, 2.0, 3.0, 1000.0)
+    short_off, _ = _front_valve_after(0.0, 2.0, 3.0, 1000.0)
+    assert c.direction < 0
+    assert short_on == 1.0 and short_off < 0.5
+    spare_on, _ = _front_valve_after(500.0, 300.0, 3.0, 1000.0)
+    spare_off, _ = _front_valve_after(0.0, 300.0, 3.0, 1000.0)
+    assert spare_on == spare_off
+    # half the band's deficit: at least half open
+    half_on, _ = _front_valve_after(500.0, 2.0, 3.0, 250.0)
+    assert half_on >= 0.5

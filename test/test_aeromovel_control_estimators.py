@@ -93,6 +93,8 @@ SAMPLE = [
                                "aeromovel_plant.gas.atmospheric_pressure_pa=98325.0"]),
     ("wheel radius -2 %, loaded", ["aeromovel_plant.vehicle.mass_kg=11500.0",
                                    "aeromovel_plant.vehicle.wheel_radius_m=0.245"]),
+    ("piston leakage x3, loaded (the drained cushion ahead at Gasometro)",
+     ["aeromovel_plant.vehicle.mass_kg=11500.0", "aeromovel_plant.leakage.piston_leak_area_m2=0.015"]),
     ("seal table, empty", ["aeromovel_plant.vehicle.mass_kg=5620.0",
                            "aeromovel_plant.line.seal_positions_m=[0.0, 200.0, 450.0, 655.0]",
                            "aeromovel_plant.line.seal_friction_factor=[1.0, 1.4, 0.8, 1.2]",

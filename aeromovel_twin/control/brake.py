@@ -198,6 +198,8 @@ class BrakeControlParams(Section):
                                  description="the chamber behind counts as sealed this long after its atmospheric valve and Vp1 were commanded shut (their stroke) [s]")
     leak_factor_max: float = param(10.0, 1.0, 1000.0, unit="", tunable=True,
                                    description="largest estimated pistons' leak over the design model's [-]")
+    front_vacuum_band_pa: float = param(500.0, 0.0, 1e5, lo_open=False, unit="Pa", tunable=True,
+                                        description="while the braking demand exceeds what the air and the discs give, the valve ahead opens at least (p_atm - p_front) / this (fully at this deficit below ambient): a chamber ahead below ambient pulls the vehicle on (the pistons' leak drains the small cushion near a pipe end into the vacuum behind), and air let in there only brakes (0 = off) [Pa]")
     plan_from_entry: int = param(0, 0, 1, lo_open=False, integer=True, tunable=True,
                                  description="1: the stop is planned from the MEASURED position and speed at the braking entry to the leg's target (the stand-in reference, StopReference), not flown on the trajectory's reference (a vehicle that enters the braking off that reference does not chase it) [-]")
 
@@ -632,6 +634,11 @@ class StationStopController:
                 m_in_f += self.leak.front_outflow_kgps(p_front, p_rear, L_f, patm)
             va_r = self._valve(m_in_r, patm - p_rear)                                  # (19) inverted
             va_f = self._valve(m_in_f, patm - p_front)
+            if p.front_vacuum_band_pa > 0.0 and p_front < patm and B > f_air + f_disc_max:
+                # more braking demanded than the air and the discs give, with the chamber ahead
+                # below ambient: a leak the inverted equation does not model drains it (the small
+                # cushion near a pipe end into the vacuum behind); air let in there only brakes
+                va_f = max(va_f, min((patm - p_front) / p.front_vacuum_band_pa, 1.0))
         # ---- ABS per truck on the measured slip (encoder speed vs phonic wheels)
         p_cmd = pbr if self.held else self.abs.step(dt, s, v_m, ws, pbr)
         p_cmd = min(max(p_cmd, 0.0), veh.max_brake_pressure_pa) if math.isfinite(p_cmd) else 0.0
