@@ -249,28 +249,20 @@ class Descriptor:
         return d
 
 
+_WORDS = {"bool": "BOOL", "int": "INTEGER", "float": "DOUBLE", "str": "STRING",
+          "bytes": "BYTE_ARRAY"}
+
+
 def type_word(value) -> str:
-    """rclpy's Parameter.Type name of a Python value (as ``ros2 param describe`` prints it)."""
-    if isinstance(value, bool):
-        return "BOOL"
-    if isinstance(value, int):
-        return "INTEGER"
-    if isinstance(value, float):
-        return "DOUBLE"
-    if isinstance(value, str):
-        return "STRING"
-    if isinstance(value, (bytes, bytearray)):
-        return "BYTE_ARRAY"
-    if isinstance(value, (list, tuple, array.array)):
+    """rclpy's Parameter.Type name of a Python value (as ``ros2 param describe`` prints it): a list
+    is typed by its first element (empty: DOUBLE_ARRAY)."""
+    kind = _kind(value)
+    if kind == "list":
         v = list(value)
-        if v and isinstance(v[0], bool):
-            return "BOOL_ARRAY"
-        if v and isinstance(v[0], int):
-            return "INTEGER_ARRAY"
-        if v and isinstance(v[0], str):
-            return "STRING_ARRAY"
-        return "DOUBLE_ARRAY"
-    return "NOT_SET"
+        first = _kind(v[0]) if v else "float"
+        return {"bool": "BOOL_ARRAY", "int": "INTEGER_ARRAY", "str": "STRING_ARRAY"}.get(
+            first, "DOUBLE_ARRAY")
+    return _WORDS.get(kind, "NOT_SET")
 
 
 def make_descriptor(name: str, default, md: Optional[dict], text: str = "") -> Descriptor:
