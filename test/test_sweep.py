@@ -222,10 +222,36 @@ def test_dask_local_cluster_gives_the_serial_table(tmp_path):
     import logging
     from distributed import LocalCluster
     with LocalCluster(n_workers=1, threads_per_worker=1, dashboard_address=None,
+                      scheduler_kwargs={"dashboard": False, "dashboard_address": ":0"},
                       silence_logs=logging.ERROR) as cluster:
         run_sweep(spec(), str(tmp_path / "sched"), engine="dask",
                   scheduler=cluster.scheduler_address)
     assert table_wo_wall(str(tmp_path / "sched")) == table_wo_wall(str(tmp_path / "serial"))
+
+
+def test_a_dask_sweep_beside_another_cluster_prints_nothing_on_stderr(tmp_path):
+    """The sweep's LocalCluster takes no fixed port: with 8787 (distributed's default HTTP port)
+    held by another process, e.g. another cluster, it used to warn on stderr."""
+    pytest.importorskip("distributed")
+    import socket
+    import subprocess
+    import sys
+    held = socket.socket()
+    try:
+        held.bind(("0.0.0.0", 8787))
+        held.listen()
+    except OSError:
+        pass                                  # already held by someone else: the same situation
+    try:
+        r = subprocess.run([sys.executable, "-m", "twin_runtime.cli", "sweep", "antistall", "--out",
+                            str(tmp_path / "s"), "--engine", "dask", "--workers", "1", "--runs", "2",
+                            "--duration", "0.05",
+                            "--vary", "antistall_plant.actuator.xi=list:20000.0,30000.0"],
+                           capture_output=True, text=True, timeout=300)
+    finally:
+        held.close()
+    assert r.returncode == 0, r.stderr
+    assert r.stderr == ""
 
 
 def test_bags_only_for_failed_and_every_kth_run(tmp_path):
