@@ -62,7 +62,7 @@ aeromovel_trajectory_controller:
       k_x_1ps2: 0.1
       k_v_1ps: 0.6
       k_i_1ps2: 0.15
-      a_cmd_max_mps2: 0.95
+      a_cmd_max_mps2: 0.93           # the departure's true |a| stays <= 1 with Vp1's overshoot (0.95: 1.005-1.01 empty with 1 s valves or mu 0.015; 0.92: v_max 13 overshoots into the ATP's 13.5 m/s)
       j_cmd_max_mps3: 0.8
       grade_preview_s: 0.6            # the valves' lag: 0.5 gave |jerk| 1.03 at the ramp (loaded, FG)
       k_p_1ps: 4.0

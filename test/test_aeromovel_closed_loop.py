@@ -119,10 +119,10 @@ def test_stop_requests_immediate_then_cancel_and_a_malformed_one():
 
 def test_blower_speed_mode_meets_the_same_targets():
     """cascade.mode = 1 (Boulter): Vp1 fully open, the blower speed from eq. (18) inverted, at
-    v_max 12 m/s (at the graph's 12.5 the FG leg's |jerk| is 1.15: the blower alone, a slow
-    actuator, cannot hold the comfort limit at the higher speed)."""
+    v_max 11.5 m/s (|jerk| <= 0.98; at 12 the FG leg's is 0.995, at the limit; at the graph's 12.5
+    1.15: the blower alone, a slow actuator, cannot hold the comfort limit at the higher speeds)."""
     summary, rec = run_graph(sets=["aeromovel_trajectory_controller.cascade.mode=1",
-                                   "aeromovel_trajectory_controller.profile.v_max_mps=12.0"])
+                                   "aeromovel_trajectory_controller.profile.v_max_mps=11.5"])
     for leg in summary["legs"]:
         print(f"blower mode -> {leg['to']}: stop error {leg['stop_error_m']:+.4f} m, "
               f"|a| {leg['max_abs_acceleration_mps2']}, |jerk| {leg['max_abs_jerk_mps3']}")

@@ -1,10 +1,9 @@
 """The closed-loop graph's energy (issue 22, item 4) and a sample of its robustness matrix, on the
 local backend (config/aeromovel_closed_loop.graph.yaml, actuators on, sensor noise on).
 
-Tolerances: the round trip's energy moves by 1.4 % over the sensor noise's seeds 0-3 (2.918 ..
-2.960 kWh, the same controllers and plant) and by 3.8 % when the blower speed's bisection stops
-at 30 halvings instead of 40 (2.847 kWh: a 2e-7 rad/s difference of a command moves the valve
-positioners' quantised decisions): the figure is held within 5 %."""
+Tolerances: the round trip's energy moved by 1.4 % over the sensor noise's seeds 0-3 and by
+3.8 % when the blower speed command changed by 2e-7 rad/s (a coarser inversion of eq. (18)
+then: the valve positioners' quantised decisions move): the figure is held within 5 %."""
 import pytest
 
 from aeromovel_twin.analysis.closed_loop import run_graph
@@ -14,7 +13,7 @@ LOADED = "aeromovel_plant.vehicle.mass_kg=11500.0"
 ACT = "aeromovel_plant.actuators"
 #: the default loaded round trip's blower shaft energy, measured (benchmarks/aeromovel_control.py
 #: --energy-only, docs/control.md "Energy") [kWh]
-DEFAULT_KWH = 2.96
+DEFAULT_KWH = 2.89
 
 
 def _targets_met(summary):
