@@ -48,6 +48,7 @@ from aeromovel_twin.model.params import LeakageParams, LineParams
 from .abs import AbsController, AbsParams
 from .ambient import AmbientEstimator, AmbientParams
 from .leakage import PistonLeakEstimator
+from .valve_stroke import ValveStrokeEstimator
 from .wheel_radius import WheelRadiusEstimator, WheelRadiusParams
 from .mass_estimator import MassEstimator, MassEstimatorParams, NominalVehicle
 
@@ -188,6 +189,10 @@ class BrakeControlParams(Section):
                                  description="speed below which the end fade applies [m/s]")
     observer_speed_mps: float = param(3.0, 0.0, 50.0, lo_open=False, unit="m/s", tunable=True,
                                       description="speed above which the wheel-speed reading is trusted fully (0 = always) [m/s]")
+    va_stroke_time_s: float = param(1.0, 0.05, 30.0, unit="s", tunable=True,
+                                    description="the atmospheric valves' full-stroke time the controller assumes until it has measured one from their positioners' feedback (control.valve_stroke), and the stroke preview_s is designed for [s]")
+    preview_per_stroke: float = param(0.225, 0.0, 10.0, lo_open=False, unit="s/s", tunable=True,
+                                      description="the air brake's preview grows by this per second of the measured valve stroke beyond va_stroke_time_s (0 = preview_s fixed) [s/s]")
     preview_s: float = param(0.35, 0.0, 10.0, lo_open=False, unit="s", tunable=True,
                              description="the air brake follows the reference deceleration this far ahead [s]")
     reference_timeout_s: float = param(0.5, 0.0, 100.0, unit="s",
@@ -240,7 +245,9 @@ class BrakeMeasurements:
 
     reference: (x_ref_m, v_ref_mps, a_ref_mps2, target_m, segment) of /aeromovel/trajectory/reference
     (line signs) or None; reference_age_s: its age [s]; brake_command_pa: the brake pressure
-    commanded on the topic (whoever commands it), for the mass estimate.
+    commanded on the topic (whoever commands it), for the mass estimate; va_commands /
+    va_positions: Va1's and Va2's commanded openings (whoever commands them) and their
+    positioners' position feedback [0..1], for the stroke estimate (``control.valve_stroke``).
     """
 
     t_s: float = 0.0
@@ -255,6 +262,8 @@ class BrakeMeasurements:
     reference_age_s: float = 0.0
     brake_command_pa: float = 0.0
     vp1_command: float = 0.0
+    va_commands: Sequence[float] | None = None
+    va_positions: Sequence[float] | None = None
 
 
 @dataclass(slots=True)
@@ -320,6 +329,8 @@ class StationStopController:
         self.ambient = AmbientEstimator(ambient, self.veh.atmospheric_pressure_pa)
         # the wheel radius, estimated against the encoder while rolling (control.wheel_radius)
         self.radius = WheelRadiusEstimator(wheel_radius, self.veh.wheel_radius_m)
+        # the atmospheric valves' stroke, from their positioners' feedback (control.valve_stroke)
+        self.stroke = ValveStrokeEstimator(self.p.va_stroke_time_s)
         self._phase = None
         self._last = BrakeCommands()
         self._w_prev = None
@@ -330,6 +341,9 @@ class StationStopController:
                    estimator_params: MassEstimatorParams | None = None) -> None:
         if params is not None:
             self.p = params
+            self.stroke.design_s = params.va_stroke_time_s
+            if not self.stroke.measured:
+                self.stroke.stroke_s = params.va_stroke_time_s
         if abs_params is not None:
             self.abs.set_params(abs_params)
         if estimator_params is not None:
@@ -416,6 +430,14 @@ class StationStopController:
         lo = p.decel_mps2 if p.plan_from_entry else 0.15
         return StopReference(u0, dist, p.decel_mps2, p.jerk_mps3, p.decel_max_mps2, lo)
 
+    def preview_s(self) -> float:
+        """The air brake's preview [s]: ``preview_s`` at the design stroke, longer by
+        ``preview_per_stroke`` per second of the measured stroke beyond it (the vacuum behind is
+        vented through Va in its stroke time: it has to start earlier for the air force to be gone
+        at the stop), shorter for faster valves, >= 0."""
+        p = self.p
+        return max(p.preview_s + p.preview_per_stroke * (self.stroke.stroke_s - p.va_stroke_time_s), 0.0)
+
     def _reference(self, m: BrakeMeasurements, dt: float, x=None, u=None):
         """(x_ref, v_ref, a_ref, a_ref at preview_s ahead) in line signs. x, u: the position [m]
         and the speed along the travel [m/s] the loop uses: with ``plan_from_entry``, while the
@@ -430,7 +452,7 @@ class StationStopController:
                 prev = self._a_ref_prev if self._a_ref_prev is not None else r[2]
                 self._a_ref_prev = r[2]
                 jerk = (r[2] - prev) / dt if dt > 0.0 else 0.0
-                ahead = r[2] + self.p.preview_s * jerk
+                ahead = r[2] + self.preview_s() * jerk
                 if r[1] == 0.0 or (r[2] != 0.0 and ahead * r[2] < 0.0):
                     ahead = 0.0 if r[1] == 0.0 else ahead
                 # the end of a jerk-limited stop, seen preview_s ahead: the deceleration d has to
@@ -440,7 +462,7 @@ class StationStopController:
                 s = self.direction
                 u_r, d_r = s * r[1], -s * r[2]
                 if d_r > 0.0 and u_r > 0.0 and self.p.jerk_mps3 > 0.0:
-                    u_ahead = max(u_r - d_r * self.p.preview_s, 0.0)
+                    u_ahead = max(u_r - d_r * self.preview_s(), 0.0)
                     d_end = math.sqrt(2.0 * self.p.jerk_mps3 * u_ahead)
                     if d_end < -s * ahead:
                         ahead = -s * d_end
@@ -452,7 +474,7 @@ class StationStopController:
             self.standin = self._stop_plan(max(u, 0.0), max(s * (self.target_m - x), 0.0))
             self._t_entry, self._x0, tau = m.t_s, x, 0.0
         dist, u, d = self.standin.at(tau)
-        d_ahead = self.standin.at(tau + self.p.preview_s)[2]
+        d_ahead = self.standin.at(tau + self.preview_s())[2]
         return self._x0 + s * dist, s * u, -s * d, -s * d_ahead
 
     # -- the tick ---------------------------------------------------------------------------
@@ -473,6 +495,7 @@ class StationStopController:
         # vented: in the hold phases this controller holds both atmospheric valves open; in
         # waiting the trajectory controller holds Va1 open (its idle commands)
         held_open = m.phase in HOLD_PHASES
+        self.stroke.update(m.t_s, m.va_commands, m.va_positions)
         self.ambient.update(m.t_s, (held_open or m.phase == "waiting", held_open), v_m, (p1, p2))
         ws = None
         if m.wheel_speeds_radps is not None:

@@ -9,7 +9,9 @@ chamber2/pressure} (Float64), /aeromovel/measured/wheel_speeds (Float64MultiArra
 /aeromovel/trajectory/reference (Float64MultiArray [x_ref_m, v_ref_mps, a_ref_mps2, target_m,
 segment]), /aeromovel/trip/phase (String), and the commands /aeromovel/brake/pressure_command and
 /aeromovel/valves/vp1/command (whoever publishes them: the mass estimate needs the brake pressure
-commanded all trip long; Vp1 is closed from its last value at the braking entry).
+commanded all trip long; Vp1 is closed from its last value at the braking entry),
+/aeromovel/valves/{va1, va2}/command and /aeromovel/valves/{va1, va2}/position (the positioners'
+feedback: the valves' stroke time is estimated from them, control.valve_stroke).
 
 Publishes, on change and all again every ``republish_period_s`` (0.25 s: within the plant's 0.5 s
 command watchdog and the sequencer's alive timeout), while it owns them (phases ``*_braking``,
@@ -119,6 +121,13 @@ class BrakeControllerNode:
                            ("p2al_pa", T.MEASURED_P2AL), ("brake_command_pa", T.COMMANDS["brake_pressure_pa"]),
                            ("vp1_command", T.COMMANDS["vp1"])):
             sub(Float64, topic, self._scalar(key, topic), 10)
+        # Va1's and Va2's commands (whoever sends them) and their positioners' feedback: the
+        # valves' stroke estimate (control.valve_stroke)
+        self.m.va_commands, self.m.va_positions = [math.nan, math.nan], [math.nan, math.nan]
+        for i, name in enumerate(("va1", "va2")):
+            sub(Float64, T.COMMANDS[name], self._slot(self.m.va_commands, i, T.COMMANDS[name]), 10)
+            topic = T.VALVE_POSITIONS[name + "_position"]
+            sub(Float64, topic, self._slot(self.m.va_positions, i, topic), 10)
         sub(Float64MultiArray, T.MEASURED_WHEEL_SPEEDS, self._on_wheels, 10)
         sub(Float64MultiArray, T.TRAJECTORY_REFERENCE, self._on_reference, 10)
         sub(String, T.PHASE, self._on_phase, 10)
@@ -142,6 +151,15 @@ class BrakeControllerNode:
                 v = float(v)
                 setattr(m, key, self._fix.position(v) if key == "position_m" else
                         self._fix.speed(v) if key == "speed_mps" else v)
+            else:
+                self._warn(topic, f"value {v!r} is not a finite number: ignored")
+        return cb
+
+    def _slot(self, values, i, topic):
+        def cb(msg):
+            v = msg.data
+            if finite_number(v):
+                values[i] = float(v)
             else:
                 self._warn(topic, f"value {v!r} is not a finite number: ignored")
         return cb

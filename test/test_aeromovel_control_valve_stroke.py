@@ -1,0 +1,91 @@
+"""The valves' stroke estimate from their positioners' feedback (control/valve_stroke.py) and the
+brake controller's preview scheduled on it (control/brake.py)."""
+import math
+
+import pytest
+
+from aeromovel_twin.control.brake import BrakeControlParams, StationStopController
+from aeromovel_twin.control.valve_stroke import ValveStrokeEstimator
+from aeromovel_twin.model.actuators import valve_rate
+
+TICK_S, FEEDBACK_S = 0.05, 0.2      # the controller's tick; the plant publishes positions every 0.2 s
+
+
+def _positioner(stroke_s, commands, z0=0.0, lag_s=0.05, deadband=0.005, width=0.001):
+    """The plant's positioner law (A5)-(A6) (model.actuators.valve_rate), integrated finely (explicit
+    Euler at 1 ms); per tick (t, command, position fed back: the last 0.2 s sample)."""
+    z, out, fed = z0, [], z0
+    h = 0.001
+    for k, c in enumerate(commands):
+        t = k * TICK_S
+        if abs(t / FEEDBACK_S - round(t / FEEDBACK_S)) < 1e-9:
+            fed = z
+        out.append((t, c, fed))
+        for _ in range(int(round(TICK_S / h))):
+            z += h * valve_rate(z, c, 1.0 / stroke_s, lag_s, deadband, width)
+    return out
+
+
+def _estimate(samples, design_s=1.0):
+    est = ValveStrokeEstimator(design_s)
+    for t, c, q in samples:
+        est.update(t, [c], [q])
+    return est
+
+
+@pytest.mark.parametrize("stroke_s", [0.5, 1.0, 3.0, 5.0])
+def test_a_full_stroke_move_gives_the_positioners_rate_limit(stroke_s):
+    """Open fully from shut, after a second at rest: the estimate is the stroke time within 2 %
+    (the rate limit r tanh(e / (r tau)) is within 1.3 % of r while the set-point is 0.125 away)."""
+    n_rest = int(1.0 / TICK_S)
+    n_move = int((stroke_s + 2.0) / TICK_S)
+    est = _estimate(_positioner(stroke_s, [0.0] * n_rest + [1.0] * n_move))
+    assert est.measured
+    assert est.stroke_s == pytest.approx(stroke_s, rel=0.02)
+
+
+def test_a_modulating_valve_and_a_move_from_rest_never_read_faster_than_the_valve():
+    """A set-point that changes every tick (the inner loops' modulation) gives no reading; the
+    first feedback interval after a step from rest (the valve moved for only part of it) is not
+    read either: no estimate below the true 3 s."""
+    cmds = [0.5 + 0.4 * math.sin(0.7 * k) for k in range(200)]
+    est = _estimate(_positioner(3.0, cmds, z0=0.5))
+    assert not est.measured and est.stroke_s == 1.0
+    est = _estimate(_positioner(3.0, [0.0] * 7 + [1.0] * 120))
+    assert est.stroke_s >= 3.0 * 0.99
+
+
+def test_missing_or_non_finite_feedback_keeps_the_design_value():
+    est = ValveStrokeEstimator(1.5)
+    for k in range(20):
+        est.update(k * TICK_S, None, None)
+        est.update(k * TICK_S, [math.nan, 1.0], [0.2, math.inf])
+    assert est.stroke_s == 1.5 and not est.measured
+
+
+def test_the_air_brakes_preview_grows_with_the_measured_stroke():
+    """preview = preview_s + preview_per_stroke (T - va_stroke_time_s), >= 0: 0.35 s at the design
+    1 s, 0.8 s at 3 s; with preview_per_stroke 0 the fixed preview_s."""
+    c = StationStopController()
+    assert c.preview_s() == pytest.approx(0.35)
+    c.stroke.stroke_s = 3.0
+    assert c.preview_s() == pytest.approx(0.35 + 0.225 * 2.0)
+    c.stroke.stroke_s = 0.05
+    assert c.preview_s() == pytest.approx(max(0.35 - 0.225 * 0.95, 0.0))
+    fixed = StationStopController(BrakeControlParams(preview_per_stroke=0.0))
+    fixed.stroke.stroke_s = 3.0
+    assert fixed.preview_s() == pytest.approx(0.35)
+
+
+@pytest.mark.slow
+def test_with_3_s_valves_the_scheduled_preview_holds_the_loaded_stop_the_fixed_one_misses():
+    """The open-loop graph's 3 s strokes in the closed loop, loaded: with the preview on the
+    measured stroke the Fazenda stop is within 0.05 m; with the fixed 0.35 s the vehicle rests
+    short and is pulled back by the vacuum behind (-0.148 m measured)."""
+    from aeromovel_twin.analysis.closed_loop import run_graph
+    sets = ["aeromovel_plant.vehicle.mass_kg=11500.0"] + [
+        f"aeromovel_plant.actuators.{k}_stroke_time_s=3.0" for k in ("vp", "va", "ppu")]
+    scheduled, _ = run_graph(sets=sets)
+    fixed, _ = run_graph(sets=sets + ["aeromovel_brake_controller.brake_control.preview_per_stroke=0.0"])
+    assert abs(scheduled["legs"][0]["stop_error_m"]) <= 0.05
+    assert abs(fixed["legs"][0]["stop_error_m"]) > 0.1
