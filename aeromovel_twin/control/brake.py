@@ -341,9 +341,7 @@ class StationStopController:
                    estimator_params: MassEstimatorParams | None = None) -> None:
         if params is not None:
             self.p = params
-            self.stroke.design_s = params.va_stroke_time_s
-            if not self.stroke.measured:
-                self.stroke.stroke_s = params.va_stroke_time_s
+            self.stroke.set_design(params.va_stroke_time_s)
         if abs_params is not None:
             self.abs.set_params(abs_params)
         if estimator_params is not None:

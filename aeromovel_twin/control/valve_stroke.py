@@ -44,6 +44,12 @@ class ValveStrokeEstimator:
         # command stayed the same since
         self._last: dict = {}
 
+    def set_design(self, design_s: float) -> None:
+        """A new design value (live tuning): the estimate too while none is measured."""
+        self.design_s = float(design_s)
+        if not self.measured:
+            self.stroke_s = self.design_s
+
     def update(self, t_s: float, commands: Optional[Sequence[float]],
                positions: Optional[Sequence[float]]) -> float:
         if commands is None or positions is None:
