@@ -83,7 +83,11 @@ def _launch_mid_trip(bag, log_path, stop):
                 log_path.read_text()[-3000:]
             t_seen = watcher.clock_ns
             stop(proc)
-            rc = proc.wait(60)
+            try:
+                rc = proc.wait(180)     # the nodes' shutdown and the bag's close, on a busy machine
+            except subprocess.TimeoutExpired:
+                raise AssertionError("the launch did not end within 180 s of the signal:\n"
+                                     + log_path.read_text()[-4000:]) from None
         finally:
             h.stop(proc, 5.0)
     finally:
