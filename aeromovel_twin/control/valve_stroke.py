@@ -1,7 +1,7 @@
 """The atmospheric valves' full-stroke time, estimated on line from their positioners' feedback.
 
 A positioner drives its valve towards the set-point at its rate limit, 1 / T_stroke of the full
-stroke per second, while the set-point is far (the plant's (A5)-(A7): r tanh(e / (r tau)), within
+stroke per second, while the set-point is far (the plant's (A5)-(A6): r tanh(e / (r tau)), within
 1.3 % of r once |e| >= 5 r tau); close to it, slower. So the fastest motion seen while the command
 is more than ``gap`` away from the position is the rate limit: T_stroke = 1 / (that speed). The
 estimate starts at the design value and is refined by every large move (the departures, the PPU
@@ -40,8 +40,8 @@ class ValveStrokeEstimator:
         self.max_interval_s = float(max_interval_s)
         self.stroke_s = self.design_s
         self.measured = False
-        # valve index -> [t_s, position, command] at its last change of position, and whether the
-        # command stayed the same since
+        # valve index -> [t_s, position, command, steady]: at its last change of position, and
+        # whether the command stayed the same since
         self._last: dict = {}
 
     def set_design(self, design_s: float) -> None:

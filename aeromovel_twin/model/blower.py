@@ -75,7 +75,6 @@ def blower_speed_for_flow(m, dp, rho_d, m_max, p_max, omega_max, rho_blow):
     return min(max(s, 0.0), 1.0) * omega_max
 
 
-
 def blower_power(dp, m, rho_d, efficiency):
     """Shaft power [W]: hydraulic power dp * Q (Q = m / rho_d) over the efficiency; 0 if negative."""
     if dp <= 0.0 or m <= 0.0:
