@@ -167,8 +167,8 @@ class FoxgloveBridge:
 
     def stop(self, drain_s: float = DRAIN_S) -> None:
         """Send what is queued, give the SDK ``drain_s`` [s] to write its per-client queues to the
-        sockets when a client has subscribed (it sends asynchronously: a ``server.stop()`` right after the last ``log`` cut the
-        last ~10 ms of a played bag under load), then close."""
+        sockets when a client has subscribed (it sends asynchronously: a ``server.stop()`` right
+        after the last ``log`` cut the last ~10 ms of a played bag under load), then close."""
         self._stop.set()
         if self._sender is not None:
             self._sender.join(5.0)
