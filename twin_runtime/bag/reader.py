@@ -42,6 +42,9 @@ __all__ = ["BagError", "read_messages", "read_series", "read_topics", "info", "f
 _MAGIC = b"\x89MCAP0\r\n"
 _HDR = struct.Struct("<BQ")
 _NO_START = 9223372036854775807
+#: libyaml's parser when PyYAML has it (the same safe loading, ~10x faster: a bag's metadata.yaml
+#: is read by every info, mcap_path and read call)
+_YAML_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
 
 
 class BagError(ParameterError):
@@ -57,7 +60,7 @@ def _metadata(bag_dir: Path):
         return None
     try:
         with open(p, encoding="utf-8") as f:
-            doc = yaml.safe_load(f)
+            doc = yaml.load(f, Loader=_YAML_LOADER)
         return doc["rosbag2_bagfile_information"]
     except (OSError, yaml.YAMLError, KeyError, TypeError):
         return None
@@ -313,7 +316,7 @@ def read_topics(path, topics, start_ns: int = 0) -> dict:
 def _parse_qos(value):
     if isinstance(value, str):
         try:
-            value = yaml.safe_load(value) if value.strip() else []
+            value = yaml.load(value, Loader=_YAML_LOADER) if value.strip() else []
         except yaml.YAMLError:
             return []
     return value if isinstance(value, list) else []
@@ -445,7 +448,8 @@ def _custom_data(meta, file: Path) -> dict:
         with open(file, "rb") as f:
             for rec in make_reader(f).iter_metadata():
                 if rec.name == "rosbag2":
-                    doc = yaml.safe_load(rec.metadata.get("serialized_metadata", "")) or {}
+                    doc = yaml.load(rec.metadata.get("serialized_metadata", ""),
+                                    Loader=_YAML_LOADER) or {}
                     cd = doc.get("custom_data") if isinstance(doc, dict) else None
                     if isinstance(cd, dict):
                         return {str(k): str(v) for k, v in cd.items()}

@@ -15,7 +15,7 @@ import os
 import xml.etree.ElementTree as ET
 from typing import List, Optional, Tuple
 
-from ..bag.reader import info, mcap_path, read_series
+from ..bag.reader import info, mcap_path, read_topics
 from .errors import ViewError
 from .profile import profile_for_topics
 
@@ -47,6 +47,8 @@ def layout_xml(bag, layout_dir: Optional[str] = None) -> str:
     layout_dir = layout_dir or os.fspath(bag)
     t0 = inf["start_ns"] / 1e9
     t1 = inf["end_ns"] / 1e9
+    # every plotted topic in one pass over the bag (per topic, each read decodes every chunk)
+    series = read_topics(bag, [t for _tab, plots in tabs for _title, ts in plots for t in ts])
     root = ET.Element("root")
     tw = ET.SubElement(root, "tabbed_widget", {"name": "Main Window", "parent": "main_window"})
     for tab_name, tab_plots in tabs:
@@ -59,7 +61,7 @@ def layout_xml(bag, layout_dir: Optional[str] = None) -> str:
             area = ET.SubElement(split, "DockArea", {"name": title})
             plot = ET.SubElement(area, "plot", {"mode": "TimeSeries", "style": "Lines",
                                                 "flip_x": "false", "flip_y": "false"})
-            lo, hi = _value_range(bag, topics)
+            lo, hi = _value_range(series, topics)
             ET.SubElement(plot, "range", {"left": f"{0.0:.6f}", "right": f"{t1 - t0:.6f}",
                                           "bottom": f"{lo:.6f}", "top": f"{hi:.6f}"})
             ET.SubElement(plot, "limitY")
@@ -79,10 +81,11 @@ def layout_xml(bag, layout_dir: Optional[str] = None) -> str:
     return "<?xml version='1.0' encoding='UTF-8'?>\n" + ET.tostring(root, encoding="unicode") + "\n"
 
 
-def _value_range(bag, topics) -> Tuple[float, float]:
+def _value_range(series, topics) -> Tuple[float, float]:
+    """The plot's value range over ``topics`` ({topic: (t_s, values)}), padded by 5 %."""
     lo, hi = float("inf"), float("-inf")
     for t in topics:
-        _ts, v = read_series(bag, t)
+        _ts, v = series.get(t, ((), ()))
         if len(v):
             lo, hi = min(lo, float(v.min())), max(hi, float(v.max()))
     pad = 0.05 * (hi - lo) if hi > lo else max(1.0, abs(hi)) * 0.05
