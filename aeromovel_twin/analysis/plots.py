@@ -190,7 +190,8 @@ _PHASE_SHADES = (("pull", "tab:blue", "PPU pull"), ("push", "tab:orange", "PPU p
 
 
 def _phase_spans(data):
-    """[(t0, t1, shade index)] of the sequencer phases (from the phase topic), for the shading."""
+    """[(t0, t1, shade index)] of the sequencer phases (from the phase topic), for the shading; a
+    phase re-published unchanged continues its span."""
     if "phase" not in data:
         return []
     t, names = data["phase"]
@@ -201,7 +202,10 @@ def _phase_spans(data):
         t1 = float(t[i + 1]) if i + 1 < len(t) else t_end
         for j, (key, _, _) in enumerate(_PHASE_SHADES):
             if key in str(name):
-                spans.append((float(t0), t1, j))
+                if spans and spans[-1][2] == j and spans[-1][1] == float(t0):
+                    spans[-1] = (spans[-1][0], t1, j)    # the phase re-sent: one span goes on
+                else:
+                    spans.append((float(t0), t1, j))
                 break
     return spans
 
