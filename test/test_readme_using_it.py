@@ -7,14 +7,15 @@ runs 6 runs of 70 s (`--runs 6` after `--runs 40`: argparse keeps the last; its 
 ~65 s, so `legs.0.stop_position_m` exists for the next line); `calibrate` fits on the first 20 s with at most 2 iterations (its full run is the
 benchmark `benchmarks/calibration.py`). Each must exit 0 without a traceback.
 
-The lines run in the README's order, two at a time (the machine's two cores): a line starts only
-after every earlier line that names one of its paths (``bags/trip1``, ``plots/``, ``sw1``: what it
-reads or writes in the fresh directory) has ended, as pasted one after the other."""
+The lines fall into groups: a line joins the group of every earlier line that names one of its
+paths (``bags/trip1``, ``plots/``, ``sw1``: what it reads or writes in the fresh directory). Each group
+is one test case, its lines run one after the other in the README's order, as pasted, in a fresh
+directory of its own (the groups name no path in common, so no line sees another group's files);
+the cases run in parallel under pytest-xdist like any other tests."""
 import os
 import shlex
 import subprocess
 import sys
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import pytest
@@ -95,32 +96,64 @@ def test_the_lines_wait_for_the_lines_that_write_what_they_read():
     assert at["sweep aeromovel"] in deps[at["sweep-plot"]]
 
 
-def test_every_using_it_line_runs_as_pasted(tmp_path):
+def line_groups(lines):
+    """The lines' indexes in groups: each line with every earlier line it waits for (after_whom),
+    transitively; the groups in the order of their first line, the lines in README order."""
+    group = list(range(len(lines)))
+
+    def root(i):
+        while group[i] != i:
+            i = group[i]
+        return i
+    for k, deps in enumerate(after_whom(lines)):
+        for j in deps:
+            group[root(k)] = root(j)
+    out = {}
+    for k in range(len(lines)):
+        out.setdefault(root(k), []).append(k)
+    return list(out.values())
+
+
+#: what a line leaves behind (the line's first words -> a path it writes), checked in its group
+LEAVES = {"run aeromovel --record bags/trip1": "bags/trip1/metadata.yaml",
+          "replay bags/field1": "replay1/report.json",
+          "calibrate bags/field1": "cal1/calibrated.yaml",
+          "field generate --out bags/gen.csv": "bags/gen.csv"}
+
+
+def test_the_lines_fall_into_groups_that_keep_each_line_after_the_lines_it_waits_for():
+    lines = using_it_lines()
+    groups = line_groups(lines)
+    assert sorted(k for g in groups for k in g) == list(range(len(lines)))
+    of = {k: n for n, g in enumerate(groups) for k in g}
+    for k, deps in enumerate(after_whom(lines)):
+        assert all(of[j] == of[k] and j < k for j in deps)
+    assert all(g == sorted(g) for g in groups)
+    # the chains of the docstring are one group each; independent lines are groups of their own
+    joined = [shlex.join(w) for w in lines]
+    for head in LEAVES:
+        assert sum(ln.startswith("pneumatic-twins " + head) for ln in joined) == 1, head
+    assert len(groups) > 4
+
+
+_LINES = using_it_lines()
+_GROUPS = line_groups(_LINES)
+
+
+@pytest.mark.parametrize("group", _GROUPS,
+                         ids=[f"{g[0]:02d}-" + "_".join(_LINES[g[0]][1:3]) for g in _GROUPS])
+def test_every_using_it_line_runs_as_pasted(tmp_path, group):
     os.symlink(ROOT / "examples", tmp_path / "examples")
     env = dict(os.environ, MPLBACKEND="Agg")
-    lines = using_it_lines()
-    deps = after_whom(lines)
-    done = []
-
-    def run(k):
-        for j in deps[k]:
-            done[j].result()
-        words = lines[k]
+    for k in group:
+        words = _LINES[k]
         argv = [sys.executable, "-m", "twin_runtime.cli", *words[1:], *_extra(words)]
         r = subprocess.run(argv, cwd=tmp_path, capture_output=True, text=True, env=env,
                            timeout=600)
-        if r.returncode != 0 or "Traceback" in r.stderr:
-            return (f"{shlex.join(words)}: rc {r.returncode}: "
-                    f"{(r.stderr.strip().splitlines() or [''])[-1]}")
-        return None
-
-    with ThreadPoolExecutor(max_workers=2) as pool:   # FIFO: a line's deps started before it
-        for k in range(len(lines)):
-            done.append(pool.submit(run, k))
-        failures = [f for f in (d.result() for d in done) if f]
-    assert not failures, "\n".join(failures)
-    # what the lines leave behind is what they say
-    assert (tmp_path / "bags" / "trip1" / "metadata.yaml").is_file()
-    assert (tmp_path / "replay1" / "report.json").is_file()
-    assert (tmp_path / "cal1" / "calibrated.yaml").is_file()
-    assert (tmp_path / "bags" / "gen.csv").is_file()
+        assert r.returncode == 0 and "Traceback" not in r.stderr, \
+            (f"{shlex.join(words)}: rc {r.returncode}: "
+             f"{(r.stderr.strip().splitlines() or [''])[-1]}")
+        # what the line leaves behind is what it says
+        for head, path in LEAVES.items():
+            if shlex.join(words).startswith("pneumatic-twins " + head):
+                assert (tmp_path / path).is_file(), (shlex.join(words), path)
