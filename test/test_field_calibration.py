@@ -6,7 +6,6 @@ import json
 import math
 import os
 import subprocess
-import sys
 
 import pytest
 import yaml
@@ -35,8 +34,10 @@ def field(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def fitted(field):
+    """The fit, evaluated in this process (test_serial_evaluation... holds the process pool's fit
+    to this engine's)."""
     return calibration.calibrate(field["bag"], str(field["dir"] / "fit2"), [MASS, KQM],
-                                 workers=2, plots=True)
+                                 workers=1, plots=True)
 
 
 def test_calibration_recovers_mass_and_valve_coefficient_within_two_percent(fitted, field):
@@ -82,17 +83,18 @@ def test_calibrated_params_file_is_read_by_the_twin_and_reproduces_the_field(fit
         assert os.path.exists(fitted["plots"][name])
 
 
-def test_serial_evaluation_gives_the_same_fit_as_the_process_pool(fitted, field):
-    serial = calibration.calibrate(field["bag"], str(field["dir"] / "fit_serial"), [MASS, KQM],
-                                   workers=1, plots=False)
+def test_serial_evaluation_gives_the_same_fit_as_the_process_pool(field):
+    """The same fit from both engines, on the first 12 s with both keys (a design of 8 points, the
+    local fits, the Jacobians: every kind of batch the 30 s fit sends; the engines differ only in
+    where a run is evaluated, not in how long it is)."""
+    fits = [calibration.calibrate(field["bag"], str(field["dir"] / f"fit_w{w}"), [MASS, KQM],
+                                  workers=w, plots=False, duration_s=12.0) for w in (2, 1)]
+    pool, serial = fits
+    assert pool["optimizer"]["workers"] == 2 and serial["optimizer"]["workers"] == 1
     for k in TRUE:
-        assert serial["estimates"][k]["value"] == fitted["estimates"][k]["value"]
-    assert serial["runs"] == fitted["runs"]
-
-
-def _cli(*args):
-    return subprocess.run([sys.executable, "-m", "twin_runtime.cli", *map(str, args)],
-                          capture_output=True, text=True, timeout=300)
+        assert serial["estimates"][k]["value"] == pool["estimates"][k]["value"]
+        assert serial["estimates"][k]["ci95"] == pool["estimates"][k]["ci95"]
+    assert serial["runs"] == pool["runs"] and serial["nfev"] == pool["nfev"]
 
 
 def _main(capsys, *args):
@@ -124,9 +126,9 @@ def test_bad_fit_key_is_one_line_error_with_exit_2(field, tmp_path, capsys, key,
     assert not os.path.exists(out)                       # nothing left behind
 
 
-def test_calibrate_cli_json_line_has_the_documented_keys(field, tmp_path):
-    r = _cli("calibrate", field["bag"], "--fit", MASS, "--out", tmp_path / "c", "--duration", "12",
-             "--serial", "--no-plots", "--json")
+def test_calibrate_cli_json_line_has_the_documented_keys(field, tmp_path, capsys):
+    r = _main(capsys, "calibrate", field["bag"], "--fit", MASS, "--out", tmp_path / "c",
+              "--duration", "12", "--serial", "--no-plots", "--json")
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout.strip().splitlines()[-1])
     for k in ("estimates", "cost_before", "cost_after", "runs", "wall_time_s", "offset_s",

@@ -6,7 +6,6 @@ import json
 import math
 import os
 import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -125,8 +124,8 @@ def field(tmp_path_factory):
 
 
 def test_pressure_offsets_and_encoder_scale_are_recovered_with_the_mass(field):
-    rep = calibration.calibrate(field["bag"], str(field["dir"] / "fit"), list(TRUE), workers=2,
-                                plots=False)
+    rep = calibration.calibrate(field["bag"], str(field["dir"] / "fit"), list(TRUE), workers=1,
+                                plots=False)      # in this process: the engine is not under test
     assert rep["fit_ok"], rep["warning"]
     est = rep["estimates"]
     # the truth inside 4 sandwich standard deviations (the intervals' own claim, with margin
@@ -144,25 +143,32 @@ def test_pressure_offsets_and_encoder_scale_are_recovered_with_the_mass(field):
     assert rep["signals"]["p1al"]["after"]["rms"] < 1.15 * 30.0
 
 
-def test_a_sensor_key_that_does_not_act_on_the_readings_is_one_line_exit_2(field, tmp_path):
+def _main(capsys, *args):
+    """The CLI in this process (an exception would fail the test: no traceback reaches a user;
+    test_cli_user_errors holds every subcommand's executable to the same exit status)."""
+    from twin_runtime.cli import main
+    rc = main([str(a) for a in args])
+    cap = capsys.readouterr()
+    return subprocess.CompletedProcess(args, rc, cap.out, cap.err)
+
+
+def test_a_sensor_key_that_does_not_act_on_the_readings_is_one_line_exit_2(field, tmp_path,
+                                                                            capsys):
     for key, text in ((S + "pressure_noise_std_pa", "does not act on its readings"),
                       (S + "seed", "not a float parameter")):
-        r = subprocess.run([sys.executable, "-m", "twin_runtime.cli", "calibrate", field["bag"],
-                            "--fit", key, "--out", str(tmp_path / key), "--no-plots"],
-                           capture_output=True, text=True)
+        r = _main(capsys, "calibrate", field["bag"], "--fit", key, "--out", tmp_path / key,
+                  "--no-plots")
         assert r.returncode == 2, r.stderr
         lines = r.stderr.strip().splitlines()
         assert len(lines) == 1 and text in lines[0] and key in lines[0], r.stderr
         assert not os.path.exists(tmp_path / key)
 
 
-def test_a_bad_seal_table_request_is_one_line_exit_2(field, tmp_path):
+def test_a_bad_seal_table_request_is_one_line_exit_2(field, tmp_path, capsys):
     for args, text in ((["--fit-seal-table", "2"], "accepted an integer 3 .. 16"),
                        (["--fit-seal-table", "40"], "accepted an integer 3 .. 16"),
                        ([], "--fit-seal-table N")):
-        r = subprocess.run([sys.executable, "-m", "twin_runtime.cli", "calibrate", field["bag"],
-                            "--out", str(tmp_path / "o"), "--no-plots"] + args,
-                           capture_output=True, text=True)
+        r = _main(capsys, "calibrate", field["bag"], "--out", tmp_path / "o", "--no-plots", *args)
         assert r.returncode == 2, r.stderr
         lines = r.stderr.strip().splitlines()
         assert len(lines) == 1 and text in lines[0], r.stderr

@@ -111,6 +111,9 @@ def logs(tmp_path_factory):
 
 
 def _main(capsys, *args):
+    """The CLI in this process. The fits run ``--serial`` (the engine is not what these tests
+    check: test_field_calibration holds the process pool's fit to the serial one), so that
+    they cost the runs only, not a pool's start-up beside the test runner's own workers."""
     from twin_runtime.cli import main
     rc = main([str(a) for a in args])
     cap = capsys.readouterr()
@@ -120,7 +123,7 @@ def _main(capsys, *args):
 def test_a_fit_built_to_fail_is_flagged_in_one_warning_line_and_strict_exits_3(logs, tmp_path,
                                                                              capsys):
     rc, out, err = _main(capsys, "calibrate", logs["bad_bag"], "--fit", MASS, "--out",
-                         tmp_path / "c", "--no-plots", "--json", "--strict")
+                         tmp_path / "c", "--no-plots", "--json", "--strict", "--serial")
     assert rc == 3, err
     lines = err.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("warning: fit not trusted: "), err
@@ -131,7 +134,7 @@ def test_a_fit_built_to_fail_is_flagged_in_one_warning_line_and_strict_exits_3(l
     assert worst > cal.RMS_MAX
     # without --strict the same fit exits 0 and still says so
     rc, out, err = _main(capsys, "calibrate", logs["bad_bag"], "--fit", MASS, "--out",
-                         tmp_path / "c2", "--no-plots", "--json")
+                         tmp_path / "c2", "--no-plots", "--json", "--serial")
     assert rc == 0 and err.startswith("warning: fit not trusted: ")
     saved = json.load(open(tmp_path / "c2" / "calibration.json"))
     assert saved["fit_ok"] is False
@@ -140,7 +143,8 @@ def test_a_fit_built_to_fail_is_flagged_in_one_warning_line_and_strict_exits_3(l
 
 def test_a_well_posed_fit_is_trusted_and_its_profile_interval_agrees(logs, tmp_path, capsys):
     rc, out, err = _main(capsys, "calibrate", logs["good_bag"], "--fit", MASS, KQM, "--out",
-                         tmp_path / "g", "--no-plots", "--json", "--strict", "--profile", MASS)
+                         tmp_path / "g", "--no-plots", "--json", "--strict", "--profile", MASS,
+                         "--serial")
     assert rc == 0, err
     rep = json.loads(out.strip().splitlines()[-1])
     assert rep["fit_ok"] and rep["converged"] and rep["warning"] is None
