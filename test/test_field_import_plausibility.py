@@ -2,10 +2,10 @@
 one line naming the column, what it looks like and the fix, exit status 2 and nothing written,
 unless --force; the delimiter (',' ';' tab) is sniffed and said in a note. Each case is the
 example run (examples/run.csv, a generated 243.7 s round trip) written with one mistake."""
+import contextlib
 import csv
+import io
 import os
-import subprocess
-import sys
 
 import pytest
 
@@ -14,10 +14,13 @@ EXAMPLE = os.path.join(HERE, "..", "examples", "run.csv")
 
 
 def _cli(*args):
-    p = subprocess.run([sys.executable, "-c", "import sys; from twin_runtime.cli import main; "
-                        "sys.exit(main(sys.argv[1:]))", *args], capture_output=True, text=True,
-                       timeout=300)
-    return p.returncode, p.stdout, p.stderr
+    """(rc, stdout, stderr) of the CLI run in this process (an exception fails the test: no
+    traceback reaches a user; test_cli_user_errors holds the executables to the same rc)."""
+    from twin_runtime.cli import main
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        rc = main([str(a) for a in args])
+    return rc, out.getvalue(), err.getvalue()
 
 
 @pytest.fixture(scope="module")
