@@ -12,8 +12,13 @@ modify what it gets (the next test reads the same objects).
   (``aeromovel_twin.analysis.closed_loop.run_graph``) for the empty, an intermediate and the loaded
   vehicle (``CLOSED_LOOP_MASSES``; the loaded one is the shipped parameters' mass, so
   ``closed_loop_runs[10922.0]`` is the nominal closed-loop run).
+
+Under pytest-xdist each worker is a session of its own: ``once_per_run`` makes the first worker
+that needs a run compute it and leave it (pickled) in the run's shared temporary directory; the
+others wait for it and load it, instead of computing it again.
 """
 import os
+import pickle
 import warnings
 
 import pytest
@@ -23,6 +28,33 @@ CONFIG = os.path.join(ROOT, "config", "porto_alegre.yaml")
 
 #: the closed-loop vehicle masses [kg]: empty, intermediate, loaded (= config/porto_alegre.yaml)
 CLOSED_LOOP_MASSES = (5620.0, 8271.0, 10922.0)
+
+
+def once_per_run(tmp_path_factory, name, compute):
+    """``compute()`` once per pytest run, also across the xdist workers (see the docstring): its
+    result comes back equal (a pickled copy in the other workers). Without xdist, or without
+    ``fcntl`` (not POSIX), each session computes it itself."""
+    try:
+        import fcntl
+    except ImportError:
+        fcntl = None
+    if not os.environ.get("PYTEST_XDIST_WORKER") or fcntl is None:
+        return compute()
+    shared = tmp_path_factory.getbasetemp().parent    # every worker's basetemp is one level down
+    path = shared / f"{name}.pickle"
+    with open(shared / f"{name}.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)              # one worker computes; the others wait
+        try:
+            if path.exists():
+                with open(path, "rb") as f:
+                    return pickle.load(f)
+            value = compute()
+            with open(path.with_suffix(".tmp"), "wb") as f:
+                pickle.dump(value, f, protocol=pickle.HIGHEST_PROTOCOL)
+            os.replace(path.with_suffix(".tmp"), path)
+            return value
+        finally:
+            fcntl.flock(lock, fcntl.LOCK_UN)
 
 
 @pytest.fixture(scope="session")
@@ -47,6 +79,7 @@ def graph_trip():
 
 
 @pytest.fixture(scope="session")
-def closed_loop_runs():
+def closed_loop_runs(tmp_path_factory):
     from aeromovel_twin.analysis.closed_loop import run_graph
-    return {m: run_graph(sets=[f"aeromovel_plant.vehicle.mass_kg={m}"]) for m in CLOSED_LOOP_MASSES}
+    return once_per_run(tmp_path_factory, "closed_loop_runs", lambda: {
+        m: run_graph(sets=[f"aeromovel_plant.vehicle.mass_kg={m}"]) for m in CLOSED_LOOP_MASSES})

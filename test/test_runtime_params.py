@@ -1,4 +1,6 @@
 """Parameters: ROS 2 params YAML loading, --set, and the one-line errors with exit status 2."""
+import contextlib
+import io
 import os
 import subprocess
 import sys
@@ -15,10 +17,21 @@ DEMO = HERE / "data" / "demo.graph.yaml"
 
 
 def cli(*args, cwd=None):
-    env = dict(os.environ)
-    env["PYTHONPATH"] = os.pathsep.join([str(HERE), env.get("PYTHONPATH", "")])
-    return subprocess.run([sys.executable, "-m", "twin_runtime.cli", *map(str, args)],
-                          capture_output=True, text=True, env=env, cwd=cwd, timeout=120)
+    """The CLI run in this process, in ``cwd`` (the demo graph's node module is importable: this
+    directory is on sys.path); its rc and what it printed, as a CompletedProcess. An exception
+    fails the test (no traceback reaches a user); test_cli_user_errors holds the executables
+    to the same exit status."""
+    from twin_runtime.cli import main
+    out, err = io.StringIO(), io.StringIO()
+    here = os.getcwd()
+    try:
+        if cwd is not None:
+            os.chdir(cwd)
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            rc = main([str(a) for a in args])
+    finally:
+        os.chdir(here)
+    return subprocess.CompletedProcess(args, rc, out.getvalue(), err.getvalue())
 
 
 def write(tmp_path, name, text):

@@ -61,7 +61,10 @@ def browser():
 
 @pytest.fixture(scope="module")
 def aeromovel_bag(tmp_path_factory):
-    return _record(tmp_path_factory.mktemp("syn"), "aeromovel", 70.0)   # past the PPU inversion
+    from fixtures_runs import once_per_run       # one recording for every xdist worker
+    return once_per_run(tmp_path_factory, "synoptic_aeromovel_bag",
+                        lambda: _record(tmp_path_factory.mktemp("syn"), "aeromovel",
+                                        70.0))   # past the PPU inversion
 
 
 @pytest.fixture(scope="module")
