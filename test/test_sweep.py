@@ -222,7 +222,8 @@ def test_dask_local_cluster_gives_the_serial_table(tmp_path):
     import logging
     from distributed import LocalCluster
     with LocalCluster(n_workers=1, threads_per_worker=1, dashboard_address=None,
-                      silence_logs=logging.ERROR) as cluster:
+                      scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},   # not port 8787: a
+                      silence_logs=logging.ERROR) as cluster:  # sweep beside it (xdist) warned
         run_sweep(spec(), str(tmp_path / "sched"), engine="dask",
                   scheduler=cluster.scheduler_address)
     assert table_wo_wall(str(tmp_path / "sched")) == table_wo_wall(str(tmp_path / "serial"))

@@ -298,8 +298,11 @@ def _dask(tasks: Iterable[dict], workers: Optional[int] = None, scheduler: Optio
         # KeyboardInterrupt traceback from every worker and nanny
         old = signal.signal(signal.SIGINT, signal.SIG_IGN)
         try:
+            # no dashboard; the scheduler's own HTTP routes on a free loopback port (by default
+            # 8787: a second sweep, or anything else on that port, made it warn on stderr)
             cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1,
                                    processes=True, dashboard_address=None,
+                                   scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
                                    silence_logs=logging.ERROR)
         finally:
             signal.signal(signal.SIGINT, old)
