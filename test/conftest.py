@@ -1,6 +1,7 @@
 """Suite-wide pytest configuration: the hypothesis profiles of the property-based tests (issue 11).
 
-``@pytest.mark.slow`` tests (minutes of twin runs) are skipped unless ``--runslow`` is given.
+``@pytest.mark.slow`` tests (minutes of twin runs) are skipped unless ``--runslow`` is given. The
+longest files of the default run are collected first (``SLOW_FILES_FIRST``).
 
 ``ci`` (the default): a fixed, CI-sized budget, derandomized so that every run of .ci/run draws the
 same examples (a failure reproduces). ``dev``: more examples, random, for a local hunt:
@@ -33,7 +34,16 @@ def pytest_addoption(parser):
                      help="also run the tests marked slow")
 
 
+#: the files whose tests take longest (the README's lines, the browser pages, the calibration
+#: fits, seconds to tens of seconds each): collected first, so that pytest-xdist hands them out at
+#: the start and no worker is left running one of them while the other has finished
+SLOW_FILES_FIRST = ("test_readme_using_it.py", "test_views_synoptic.py",
+                    "test_field_calibration.py", "test_field_calibration_trust.py")
+
+
 def pytest_collection_modifyitems(config, items):
+    first = {name: i for i, name in enumerate(SLOW_FILES_FIRST)}
+    items.sort(key=lambda item: first.get(item.path.name, len(first)))   # stable: files' own order
     if config.getoption("--runslow"):
         return
     import pytest

@@ -196,7 +196,8 @@ def test_live_vehicle_marker_follows_the_position_topic_within_one_frame(browser
 
 def test_antistall_page_keeps_20_fps_with_100_hz_topics_and_shows_the_rod(browser, tmp_path):
     bag = str(tmp_path / "as_bag")
-    view, g, th = _live("antistall", 6.0, 1.0, bag)
+    # 4 s at real time: the frame rate is read at 2.5 s, while the topics still stream
+    view, g, th = _live("antistall", 4.0, 1.0, bag)
     try:
         page = Page(browser, view.server.url, wait_data=False)
         th.start()
@@ -221,4 +222,4 @@ def test_antistall_page_keeps_20_fps_with_100_hz_topics_and_shows_the_rod(browse
     assert 0.0 < frame_ms < 50.0, (fps, frame_ms)
     assert rod[0] == rod[1]
     counts = _series(bag, ["/antistall/actuator/rod_position"])["/antistall/actuator/rod_position"]
-    assert len(counts[0]) / 6.0 == pytest.approx(100.0, rel=0.05)   # a 100 Hz topic stream
+    assert len(counts[0]) / 4.0 == pytest.approx(100.0, rel=0.05)   # a 100 Hz topic stream
