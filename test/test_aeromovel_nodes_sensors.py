@@ -413,13 +413,13 @@ def test_the_sensors_node_applies_the_offsets_and_the_scale_to_what_it_publishes
     assert np.max(np.abs(travel1 - 1.02 * travel0)) <= 1.02 * RES + 1e-9   # two roundings
 
 
-def test_a_bad_sensor_offset_or_scale_on_the_command_line_is_one_line_exit_2():
-    import subprocess
-    import sys
+def test_a_bad_sensor_offset_or_scale_on_the_command_line_is_one_line_exit_2(capsys):
+    """The CLI in this process (test_cli_user_errors holds the executables to the same rc)."""
+    from twin_runtime.cli import main
     for kv, text in (("aeromovel_sensors.encoder_scale=3.0", "encoder_scale"),
                      ("aeromovel_sensors.p2al_offset_pa=2e6", "p2al_offset_pa")):
-        r = subprocess.run([sys.executable, "-m", "twin_runtime.cli", "run", "aeromovel",
-                            "--duration", "1", "--set", kv], capture_output=True, text=True)
-        assert r.returncode == 2, r.stderr
-        lines = r.stderr.strip().splitlines()
-        assert len(lines) == 1 and text in lines[0], r.stderr
+        rc = main(["run", "aeromovel", "--duration", "1", "--set", kv])
+        err = capsys.readouterr().err
+        assert rc == 2, err
+        lines = err.strip().splitlines()
+        assert len(lines) == 1 and text in lines[0], err

@@ -169,6 +169,9 @@ class LogRecord(tuple):
     def __new__(cls, t_ns, level, node, message):
         return tuple.__new__(cls, (t_ns, level, node, message))
 
+    def __getnewargs__(self):            # pickle / copy: the four fields, not tuple's one
+        return tuple(self)
+
     t_ns = property(lambda self: self[0])
     level = property(lambda self: self[1])
     node = property(lambda self: self[2])
