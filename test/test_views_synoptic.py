@@ -59,6 +59,20 @@ def browser():
     pw.stop()
 
 
+@pytest.fixture
+def new_page(browser):
+    """``Page(browser, url, ...)`` for this test, closed after it (an open page goes on drawing
+    its frames, taking the CPU from the tests after it)."""
+    made = []
+
+    def make(url, **kw):
+        made.append(Page(browser, url, **kw))
+        return made[-1]
+    yield make
+    for p in made:
+        p.page.close()
+
+
 @pytest.fixture(scope="module")
 def aeromovel_bag(tmp_path_factory):
     from fixtures_runs import once_per_run       # one recording for every xdist worker
@@ -76,8 +90,8 @@ def replay(aeromovel_bag):
     server.stop()
 
 
-def test_replay_page_loads_without_console_errors(browser, replay, tmp_path):
-    page = Page(browser, replay.url)
+def test_replay_page_loads_without_console_errors(new_page, replay, tmp_path):
+    page = new_page(replay.url)
     page.seek(47.0)
     page.page.wait_for_timeout(300)        # the strip charts redraw (10 Hz)
     page.screenshot("synoptic_aeromovel.png", tmp_path)
@@ -89,10 +103,10 @@ def test_replay_page_loads_without_console_errors(browser, replay, tmp_path):
     assert len(page.page.query_selector_all(".uplot")) == 3
 
 
-def test_slider_seeks_and_the_pressures_shown_are_the_bags_at_that_time(browser, replay,
+def test_slider_seeks_and_the_pressures_shown_are_the_bags_at_that_time(new_page, replay,
                                                                          aeromovel_bag):
     s = _series(aeromovel_bag, [P1, P2, POSITION])
-    page = Page(browser, replay.url)
+    page = new_page(replay.url)
     for t in (12.34, 30.0, 47.5, 61.02):
         page.seek(t)
         assert float(page.value("#time", "data-t")) == pytest.approx(t)
@@ -107,13 +121,13 @@ def test_slider_seeks_and_the_pressures_shown_are_the_bags_at_that_time(browser,
     assert page.errors == []
 
 
-def test_phase_label_changes_at_the_ppu_inversion(browser, replay, aeromovel_bag):
+def test_phase_label_changes_at_the_ppu_inversion(new_page, replay, aeromovel_bag):
     ts, phases = _series(aeromovel_bag, [PHASE])[PHASE]
     changes = [(ts[i], phases[i - 1], phases[i]) for i in range(1, len(ts))
                if phases[i] != phases[i - 1]]
     t_inv = next(t for t, a, b in changes if (a, b) == ("gf_pull", "gf_push"))
     assert 45.0 < t_inv < 55.0                  # past the PPU at 490.75 m (summary: 49.45 s)
-    page = Page(browser, replay.url)
+    page = new_page(replay.url)
     page.seek(t_inv - 0.05)
     assert page.text("#phase") == "gf_pull"
     page.seek(t_inv)
@@ -123,8 +137,8 @@ def test_phase_label_changes_at_the_ppu_inversion(browser, replay, aeromovel_bag
     assert page.errors == []
 
 
-def test_play_pause_and_speed_advance_the_playhead(browser, replay):
-    page = Page(browser, replay.url)
+def test_play_pause_and_speed_advance_the_playhead(new_page, replay):
+    page = new_page(replay.url)
     page.seek(10.0)
     page.page.select_option("#speed", "10")
     w0 = time.monotonic()
@@ -165,11 +179,11 @@ def _live(graph, duration, rate_factor, bag):
     return view, g, th
 
 
-def test_live_vehicle_marker_follows_the_position_topic_within_one_frame(browser, tmp_path):
+def test_live_vehicle_marker_follows_the_position_topic_within_one_frame(new_page, tmp_path):
     bag = str(tmp_path / "live_bag")
     view, g, th = _live("aeromovel", 12.0, 4.0, bag)
     try:
-        page = Page(browser, view.server.url, wait_data=False)
+        page = new_page(view.server.url, wait_data=False)
         th.start()
         page.page.wait_for_function("window.synoptic.series.position !== undefined")
         seen = []
@@ -194,12 +208,12 @@ def test_live_vehicle_marker_follows_the_position_topic_within_one_frame(browser
     assert len({t for _, t, _, _ in seen}) > 5                    # it moved on while we looked
 
 
-def test_antistall_page_keeps_20_fps_with_100_hz_topics_and_shows_the_rod(browser, tmp_path):
+def test_antistall_page_keeps_20_fps_with_100_hz_topics_and_shows_the_rod(new_page, tmp_path):
     bag = str(tmp_path / "as_bag")
     # 4 s at real time: the frame rate is read at 2.5 s, while the topics still stream
     view, g, th = _live("antistall", 4.0, 1.0, bag)
     try:
-        page = Page(browser, view.server.url, wait_data=False)
+        page = new_page(view.server.url, wait_data=False)
         th.start()
         page.page.wait_for_timeout(2500)
         fps, frame_ms = page.page.evaluate("() => [window.synoptic.fps, window.synoptic.frameMs]")
