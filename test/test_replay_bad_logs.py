@@ -95,6 +95,18 @@ def _replay(capsys, csv_path, out, *extra):
 GAUGE = ["p1al", "p2al"]
 
 
+@pytest.fixture(scope="module")
+def clean_report(log, tmp_path_factory):
+    """The replay report of the clean log (what the converted logs must replay like)."""
+    import contextlib
+    import io
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(io.StringIO()):
+        assert _cli(["replay", log["clean"], "--out", str(tmp_path_factory.mktemp("clean")),
+                     "--json"]) == 0
+    return json.loads(out.getvalue().strip().splitlines()[-1])
+
+
 # (name, edit, units_row, sidecar, extra args, expected: rc, stderr lines with these words)
 CASES = [
     ("upper_case_mode", _text("ppu_mode", "pull", "PULL"), None, None, [],
@@ -159,18 +171,19 @@ def test_bad_field_log_gives_one_line_each_and_the_documented_rc(log, capsys, tm
         assert report["duration_s"] == pytest.approx(DURATION_S - 0.05, abs=0.06)
 
 
-def test_gauge_log_replays_like_the_absolute_one(log, capsys, tmp_path):
+def test_gauge_log_replays_like_the_absolute_one(log, clean_report, capsys, tmp_path):
     """Gauge pressures detected and converted: the pressure errors are those of the absolute log
     (at the sensor noise level, ~30 Pa), not ~1e5 Pa."""
-    _, _, a = _replay(capsys, log["clean"], tmp_path / "abs")
+    a = clean_report
     _, _, g = _replay(capsys, _variant(log, "gauge2", _scale(GAUGE, add=-P_ATM)), tmp_path / "g")
     for s in GAUGE:
         ra, rg = a["signals"][s]["true"]["rms"], g["signals"][s]["true"]["rms"]
         assert rg == pytest.approx(ra, abs=1e-6) and rg < 100.0
 
 
-def test_percent_valves_declared_as_percent_replay_like_the_fractions(log, capsys, tmp_path):
-    _, _, a = _replay(capsys, log["clean"], tmp_path / "frac")
+def test_percent_valves_declared_as_percent_replay_like_the_fractions(log, clean_report, capsys,
+                                                                      tmp_path):
+    a = clean_report
     p = _variant(log, "pct_declared", _scale(["vp1", "va1"], 100.0),
                  sidecar="vp1: percent\nva1: percent\n")
     rc, lines, b = _replay(capsys, p, tmp_path / "pct")
