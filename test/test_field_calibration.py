@@ -91,6 +91,7 @@ def test_serial_evaluation_gives_the_same_fit_as_the_process_pool(field):
                                   workers=w, plots=False, duration_s=12.0) for w in (2, 1)]
     pool, serial = fits
     assert pool["optimizer"]["workers"] == 2 and serial["optimizer"]["workers"] == 1
+    assert pool["optimizer"]["design_points"] == 8 and pool["optimizer"]["local_fits"] == 2
     for k in TRUE:
         assert serial["estimates"][k]["value"] == pool["estimates"][k]["value"]
         assert serial["estimates"][k]["ci95"] == pool["estimates"][k]["ci95"]
