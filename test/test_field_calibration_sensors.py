@@ -5,12 +5,12 @@ covariance over the unknown phase of the pulse grid."""
 import json
 import math
 import os
-import subprocess
 
 import numpy as np
 import pytest
 
 from aeromovel_twin.analysis import calibration, compare, fieldgen
+from cli_helpers import run_cli
 from aeromovel_twin.model.sensors import phase_error_covariance
 from twin_runtime.field import calibrate as cal
 
@@ -143,20 +143,10 @@ def test_pressure_offsets_and_encoder_scale_are_recovered_with_the_mass(field):
     assert rep["signals"]["p1al"]["after"]["rms"] < 1.15 * 30.0
 
 
-def _main(capsys, *args):
-    """The CLI in this process (an exception would fail the test: no traceback reaches a user;
-    test_cli_user_errors holds every subcommand's executable to the same exit status)."""
-    from twin_runtime.cli import main
-    rc = main([str(a) for a in args])
-    cap = capsys.readouterr()
-    return subprocess.CompletedProcess(args, rc, cap.out, cap.err)
-
-
-def test_a_sensor_key_that_does_not_act_on_the_readings_is_one_line_exit_2(field, tmp_path,
-                                                                            capsys):
+def test_a_sensor_key_that_does_not_act_on_the_readings_is_one_line_exit_2(field, tmp_path):
     for key, text in ((S + "pressure_noise_std_pa", "does not act on its readings"),
                       (S + "seed", "not a float parameter")):
-        r = _main(capsys, "calibrate", field["bag"], "--fit", key, "--out", tmp_path / key,
+        r = run_cli("calibrate", field["bag"], "--fit", key, "--out", tmp_path / key,
                   "--no-plots")
         assert r.returncode == 2, r.stderr
         lines = r.stderr.strip().splitlines()
@@ -164,11 +154,11 @@ def test_a_sensor_key_that_does_not_act_on_the_readings_is_one_line_exit_2(field
         assert not os.path.exists(tmp_path / key)
 
 
-def test_a_bad_seal_table_request_is_one_line_exit_2(field, tmp_path, capsys):
+def test_a_bad_seal_table_request_is_one_line_exit_2(field, tmp_path):
     for args, text in ((["--fit-seal-table", "2"], "accepted an integer 3 .. 16"),
                        (["--fit-seal-table", "40"], "accepted an integer 3 .. 16"),
                        ([], "--fit-seal-table N")):
-        r = _main(capsys, "calibrate", field["bag"], "--out", tmp_path / "o", "--no-plots", *args)
+        r = run_cli("calibrate", field["bag"], "--out", tmp_path / "o", "--no-plots", *args)
         assert r.returncode == 2, r.stderr
         lines = r.stderr.strip().splitlines()
         assert len(lines) == 1 and text in lines[0], r.stderr

@@ -4,12 +4,12 @@ cross-correlation when no command was logged)."""
 import csv
 import math
 import os
-import subprocess
 
 import numpy as np
 import pytest
 
 from aeromovel_twin.analysis import compare, fieldgen
+from cli_helpers import run_cli
 from twin_runtime.field import align
 
 NOISE_PA = 30.0                    # aeromovel_sensors.pressure_noise_std_pa (porto_alegre.yaml)
@@ -137,30 +137,17 @@ def test_xcorr_offset_finds_a_known_shift_of_a_smooth_profile():
     assert abs(lag - 4.26) < 0.01 and r > 0.999
 
 
-def _main(capsys, *args):
-    """The CLI in this process (an exception fails the test: no traceback reaches a user;
-    test_cli_user_errors holds the executables to the same rc)."""
-    from twin_runtime.cli import main
-    try:
-        rc = main([str(a) for a in args])
-    except SystemExit as e:            # argparse's usage errors exit (status 2), as they do there
-        rc = e.code
-    cap = capsys.readouterr()
-    return subprocess.CompletedProcess(args, rc, cap.out, cap.err)
-
-
-def test_field_generate_cli_writes_the_csv_and_rejects_bad_input(tmp_path, capsys):
+def test_field_generate_cli_writes_the_csv_and_rejects_bad_input(tmp_path):
     out = tmp_path / "g.csv"
-    r = _main(capsys, "field", "generate", "--out", out, "--duration", "2", "--clock-offset",
-              "0.5", "--no-noise", "--gauge")
+    r = run_cli("field", "generate", "--out", out, "--duration", "2", "--clock-offset", "0.5",
+                "--no-noise", "--gauge")
     assert r.returncode == 0, r.stderr
     h, rows = _rows(out)
     j = h.index("p1al")
     assert float(rows[0][j]) == 0.0                           # gauge, no noise: exactly 0 at rest
     for bad, what in ((["--set", "aeromovel_plant.vehicle.mass_kg=-5.0"], "mass_kg"),
                       (["--clock-offset", "-1"], "clock-offset")):
-        r = _main(capsys, "field", "generate", "--out", tmp_path / "bad.csv", "--duration", "1",
-                  *bad)
+        r = run_cli("field", "generate", "--out", tmp_path / "bad.csv", "--duration", "1", *bad)
         assert r.returncode == 2, r.stderr
         assert "Traceback" not in r.stderr and what in r.stderr
         assert not os.path.exists(tmp_path / "bad.csv")

@@ -2,25 +2,21 @@
 one line naming the column, what it looks like and the fix, exit status 2 and nothing written,
 unless --force; the delimiter (',' ';' tab) is sniffed and said in a note. Each case is the
 example run (examples/run.csv, a generated 243.7 s round trip) written with one mistake."""
-import contextlib
 import csv
-import io
 import os
 
 import pytest
+
+from cli_helpers import run_cli
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 EXAMPLE = os.path.join(HERE, "..", "examples", "run.csv")
 
 
 def _cli(*args):
-    """(rc, stdout, stderr) of the CLI run in this process (an exception fails the test: no
-    traceback reaches a user; test_cli_user_errors holds the executables to the same rc)."""
-    from twin_runtime.cli import main
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        rc = main([str(a) for a in args])
-    return rc, out.getvalue(), err.getvalue()
+    """(rc, stdout, stderr) of the CLI in this process (cli_helpers)."""
+    r = run_cli(*args)
+    return r.returncode, r.stdout, r.stderr
 
 
 @pytest.fixture(scope="module")

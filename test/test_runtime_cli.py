@@ -8,6 +8,7 @@ from pathlib import Path
 
 import pytest
 
+from cli_helpers import run_cli
 from twin_runtime import cli as cli_mod
 from twin_runtime.graph import build_local, load_graph
 
@@ -33,26 +34,9 @@ def env():
 
 
 def cli(*args):
-    """The CLI run in this process (this directory on sys.path: the demo graph's node module);
-    its exit status and what it printed, as a CompletedProcess. The signal tests below run the
-    executable in a process of its own; here an exception fails the test (no traceback reaches a
-    user)."""
-    import contextlib
-    import io
-    out, err = io.StringIO(), io.StringIO()
-    added = str(HERE) not in sys.path
-    if added:
-        sys.path.insert(0, str(HERE))
-    try:
-        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-            try:
-                rc = cli_mod.main([str(a) for a in args])
-            except SystemExit as e:         # argparse's --help and usage errors, as there
-                rc = e.code
-    finally:
-        if added:
-            sys.path.remove(str(HERE))
-    return subprocess.CompletedProcess(args, rc, out.getvalue(), err.getvalue())
+    """The CLI in this process (cli_helpers); the signal tests below run the executable in a
+    process of its own."""
+    return run_cli(*args)
 
 
 @pytest.fixture

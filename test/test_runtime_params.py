@@ -1,13 +1,10 @@
 """Parameters: ROS 2 params YAML loading, --set, and the one-line errors with exit status 2."""
-import contextlib
-import io
 import os
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 
+from cli_helpers import run_cli
 from twin_runtime.backends.local import LocalGraph
 from twin_runtime.params import (ParamSet, ParameterError, coerce_value, declare_params, flatten,
                                  parse_set, unflatten)
@@ -17,21 +14,8 @@ DEMO = HERE / "data" / "demo.graph.yaml"
 
 
 def cli(*args, cwd=None):
-    """The CLI run in this process, in ``cwd`` (the demo graph's node module is importable: this
-    directory is on sys.path); its rc and what it printed, as a CompletedProcess. An exception
-    fails the test (no traceback reaches a user); test_cli_user_errors holds the executables
-    to the same exit status."""
-    from twin_runtime.cli import main
-    out, err = io.StringIO(), io.StringIO()
-    here = os.getcwd()
-    try:
-        if cwd is not None:
-            os.chdir(cwd)
-        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-            rc = main([str(a) for a in args])
-    finally:
-        os.chdir(here)
-    return subprocess.CompletedProcess(args, rc, out.getvalue(), err.getvalue())
+    """The CLI in this process, in ``cwd`` (cli_helpers)."""
+    return run_cli(*args, cwd=cwd)
 
 
 def write(tmp_path, name, text):
