@@ -279,6 +279,14 @@ def _quiet_distributed_logs():
     logging.disable(logging.CRITICAL)
 
 
+def _cut_sync_cancel(record) -> bool:
+    """Logging filter: drop the client event loop's ERROR for a Ctrl-C that came inside a wait
+    before distributed's sync() began its call (its cancel callback then meets an unset
+    ``future``: a NameError traceback, a race seen under load); everything else passes."""
+    exc = record.exc_info[1] if record.exc_info else None
+    return not (isinstance(exc, NameError) and "'future'" in str(exc))
+
+
 def _dask(tasks: Iterable[dict], workers: Optional[int] = None, scheduler: Optional[str] = None,
           warm: tuple = (), fn: Callable[[dict], dict] = run_one, **_kw) -> Iterator[dict]:
     try:
@@ -307,6 +315,7 @@ def _dask(tasks: Iterable[dict], workers: Optional[int] = None, scheduler: Optio
         finally:
             signal.signal(signal.SIGINT, old)
         client = Client(cluster)
+    logging.getLogger("tornado.application").addFilter(_cut_sync_cancel)
     try:
         client.run(_warm, *warm)
         n = sum(w.get("nthreads", 1) for w in client.scheduler_info()["workers"].values()) or 1
@@ -333,6 +342,7 @@ def _dask(tasks: Iterable[dict], workers: Optional[int] = None, scheduler: Optio
         client.close()
         if cluster is not None:
             cluster.close()
+        logging.getLogger("tornado.application").removeFilter(_cut_sync_cancel)
 
 
 ENGINES = {"serial": _serial, "local": _local, "dask": _dask}
