@@ -4,13 +4,12 @@ cross-correlation when no command was logged)."""
 import csv
 import math
 import os
-import subprocess
-import sys
 
 import numpy as np
 import pytest
 
 from aeromovel_twin.analysis import compare, fieldgen
+from cli_helpers import run_cli
 from twin_runtime.field import align
 
 NOISE_PA = 30.0                    # aeromovel_sensors.pressure_noise_std_pa (porto_alegre.yaml)
@@ -140,18 +139,15 @@ def test_xcorr_offset_finds_a_known_shift_of_a_smooth_profile():
 
 def test_field_generate_cli_writes_the_csv_and_rejects_bad_input(tmp_path):
     out = tmp_path / "g.csv"
-    r = subprocess.run([sys.executable, "-m", "twin_runtime.cli", "field", "generate", "--out",
-                        str(out), "--duration", "2", "--clock-offset", "0.5", "--no-noise",
-                        "--gauge"], capture_output=True, text=True, timeout=120)
+    r = run_cli("field", "generate", "--out", out, "--duration", "2", "--clock-offset", "0.5",
+                "--no-noise", "--gauge")
     assert r.returncode == 0, r.stderr
     h, rows = _rows(out)
     j = h.index("p1al")
     assert float(rows[0][j]) == 0.0                           # gauge, no noise: exactly 0 at rest
     for bad, what in ((["--set", "aeromovel_plant.vehicle.mass_kg=-5.0"], "mass_kg"),
                       (["--clock-offset", "-1"], "clock-offset")):
-        r = subprocess.run([sys.executable, "-m", "twin_runtime.cli", "field", "generate",
-                            "--out", str(tmp_path / "bad.csv"), "--duration", "1", *bad],
-                           capture_output=True, text=True, timeout=120)
+        r = run_cli("field", "generate", "--out", tmp_path / "bad.csv", "--duration", "1", *bad)
         assert r.returncode == 2, r.stderr
         assert "Traceback" not in r.stderr and what in r.stderr
         assert not os.path.exists(tmp_path / "bad.csv")

@@ -4,20 +4,19 @@ unless --force; the delimiter (',' ';' tab) is sniffed and said in a note. Each 
 example run (examples/run.csv, a generated 243.7 s round trip) written with one mistake."""
 import csv
 import os
-import subprocess
-import sys
 
 import pytest
+
+from cli_helpers import run_cli
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 EXAMPLE = os.path.join(HERE, "..", "examples", "run.csv")
 
 
 def _cli(*args):
-    p = subprocess.run([sys.executable, "-c", "import sys; from twin_runtime.cli import main; "
-                        "sys.exit(main(sys.argv[1:]))", *args], capture_output=True, text=True,
-                       timeout=300)
-    return p.returncode, p.stdout, p.stderr
+    """(rc, stdout, stderr) of the CLI in this process (cli_helpers)."""
+    r = run_cli(*args)
+    return r.returncode, r.stdout, r.stderr
 
 
 @pytest.fixture(scope="module")

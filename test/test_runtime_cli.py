@@ -8,6 +8,7 @@ from pathlib import Path
 
 import pytest
 
+from cli_helpers import run_cli
 from twin_runtime import cli as cli_mod
 from twin_runtime.graph import build_local, load_graph
 
@@ -32,9 +33,10 @@ def env():
     return e
 
 
-def cli(*args, **kw):
-    return subprocess.run([sys.executable, "-m", "twin_runtime.cli", *map(str, args)],
-                          capture_output=True, text=True, env=env(), timeout=120, **kw)
+def cli(*args):
+    """The CLI in this process (cli_helpers); the signal tests below run the executable in a
+    process of its own."""
+    return run_cli(*args)
 
 
 @pytest.fixture

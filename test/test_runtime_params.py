@@ -1,11 +1,10 @@
 """Parameters: ROS 2 params YAML loading, --set, and the one-line errors with exit status 2."""
 import os
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 
+from cli_helpers import run_cli
 from twin_runtime.backends.local import LocalGraph
 from twin_runtime.params import (ParamSet, ParameterError, coerce_value, declare_params, flatten,
                                  parse_set, unflatten)
@@ -15,10 +14,8 @@ DEMO = HERE / "data" / "demo.graph.yaml"
 
 
 def cli(*args, cwd=None):
-    env = dict(os.environ)
-    env["PYTHONPATH"] = os.pathsep.join([str(HERE), env.get("PYTHONPATH", "")])
-    return subprocess.run([sys.executable, "-m", "twin_runtime.cli", *map(str, args)],
-                          capture_output=True, text=True, env=env, cwd=cwd, timeout=120)
+    """The CLI in this process, in ``cwd`` (cli_helpers)."""
+    return run_cli(*args, cwd=cwd)
 
 
 def write(tmp_path, name, text):

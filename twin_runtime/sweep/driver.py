@@ -107,22 +107,28 @@ def _check_resume(out_dir: str, manifest: dict, resume: bool) -> Dict[int, dict]
 
 
 class _Stop:
-    """SIGTERM -> KeyboardInterrupt in the driver (SIGINT already is one)."""
+    """SIGINT and SIGTERM -> KeyboardInterrupt in the driver, remembered: the driver's loop
+    checks ``requested`` after every row too, so a KeyboardInterrupt that a library swallows (an
+    exception raised inside a ``__del__`` or an event-loop callback is only printed) cannot make
+    the sweep carry on to its end."""
 
     def __enter__(self):
-        self._old = None
-        try:
-            self._old = signal.signal(signal.SIGTERM, self._handler)
-        except (ValueError, OSError):
-            pass
+        self.requested = False
+        self._old = {}
+        for s in (signal.SIGINT, signal.SIGTERM):
+            try:
+                self._old[s] = signal.signal(s, self._handler)
+            except (ValueError, OSError):      # not in the main thread
+                pass
         return self
 
     def _handler(self, signum, frame):
+        self.requested = True
         raise KeyboardInterrupt
 
     def __exit__(self, *exc):
-        if self._old is not None:
-            signal.signal(signal.SIGTERM, self._old)
+        for s, h in self._old.items():
+            signal.signal(s, h)
         return False
 
 
@@ -172,7 +178,7 @@ def run_sweep(spec: SweepSpec, out_dir: str, *, engine: str = "local",
     interrupted = False
     paths = None
     try:
-        with _Stop():
+        with _Stop() as stop:
             for row in iter_rows((task_of(r) for r in todo), engine, workers=workers,
                                  scheduler=scheduler,
                                  warm=(gspec.path, list(spec.params), list(spec.sets))):
@@ -187,6 +193,8 @@ def run_sweep(spec: SweepSpec, out_dir: str, *, engine: str = "local",
                 if now - last_flush >= flush_every_s:
                     tbl.write_tables(out_dir, rows, keys)
                     last_flush = now
+                if stop.requested:
+                    raise KeyboardInterrupt
     except KeyboardInterrupt:
         interrupted = True
     finally:

@@ -279,6 +279,14 @@ def _quiet_distributed_logs():
     logging.disable(logging.CRITICAL)
 
 
+def _cut_sync_cancel(record) -> bool:
+    """Logging filter: drop the client event loop's ERROR for a Ctrl-C that came inside a wait
+    before distributed's sync() began its call (its cancel callback then meets an unset
+    ``future``: a NameError traceback, a race seen under load); everything else passes."""
+    exc = record.exc_info[1] if record.exc_info else None
+    return not (isinstance(exc, NameError) and "'future'" in str(exc))
+
+
 def _dask(tasks: Iterable[dict], workers: Optional[int] = None, scheduler: Optional[str] = None,
           warm: tuple = (), fn: Callable[[dict], dict] = run_one, **_kw) -> Iterator[dict]:
     try:
@@ -298,15 +306,16 @@ def _dask(tasks: Iterable[dict], workers: Optional[int] = None, scheduler: Optio
         # KeyboardInterrupt traceback from every worker and nanny
         old = signal.signal(signal.SIGINT, signal.SIG_IGN)
         try:
-            # no dashboard; the scheduler's HTTP server (health, metrics) on a free port: on
-            # its default 8787 a second cluster (another sweep) warned on stderr
+            # no dashboard; the scheduler's own HTTP routes on a free loopback port (by default
+            # 8787: a second sweep, or anything else on that port, made it warn on stderr)
             cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1,
                                    processes=True, dashboard_address=None,
-                                   scheduler_kwargs={"dashboard": False, "dashboard_address": ":0"},
+                                   scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
                                    silence_logs=logging.ERROR)
         finally:
             signal.signal(signal.SIGINT, old)
         client = Client(cluster)
+    logging.getLogger("tornado.application").addFilter(_cut_sync_cancel)
     try:
         client.run(_warm, *warm)
         n = sum(w.get("nthreads", 1) for w in client.scheduler_info()["workers"].values()) or 1
@@ -333,6 +342,7 @@ def _dask(tasks: Iterable[dict], workers: Optional[int] = None, scheduler: Optio
         client.close()
         if cluster is not None:
             cluster.close()
+        logging.getLogger("tornado.application").removeFilter(_cut_sync_cancel)
 
 
 ENGINES = {"serial": _serial, "local": _local, "dask": _dask}
