@@ -68,7 +68,8 @@ def test_load_params_carries_the_sequencer_section_and_gives_the_clis_trip(tmp_p
 def test_load_params_says_what_it_ignored(tmp_path):
     with pytest.warns(UserWarning) as rec:
         p = am.load_params(CONFIG)
-    text = str(rec[0].message)
+    # the loader's one UserWarning (a ResourceWarning of another test's garbage may come too)
+    text = str([r for r in rec if issubclass(r.category, UserWarning)][0].message)
     assert "\n" not in text
     for key in ("aeromovel_plant.command_timeout_s", "aeromovel_sensors.seed",
                 "aeromovel_trip_sequencer.republish_period_s"):

@@ -41,7 +41,8 @@ def test_load_params_reads_the_whole_file_and_says_what_it_ignored(tmp_path):
     warning; several files, later winning, as the CLI reads them."""
     with pytest.warns(UserWarning) as rec:
         p = at.load_params(CONFIG)
-    text = str(rec[0].message)
+    # the loader's one UserWarning (a ResourceWarning of another test's garbage may come too)
+    text = str([r for r in rec if issubclass(r.category, UserWarning)][0].message)
     assert "\n" not in text
     for key in ("antistall_plant.tick_s", "antistall_compressor.mode", "antistall_valve.valve.y_crack"):
         assert key in text

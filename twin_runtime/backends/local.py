@@ -161,6 +161,20 @@ class CallbackError(RuntimeError):
         return "error: " + str(self)
 
 
+class NullStream:
+    """A ``log_stream`` that prints nothing (``None`` means stderr); not a file: nothing to close."""
+
+    def write(self, text):
+        return len(text)
+
+    def flush(self):
+        pass
+
+
+#: the one NullStream the callers share
+NULL_STREAM = NullStream()
+
+
 class LogRecord(tuple):
     """(t_ns, level, node, message)."""
 

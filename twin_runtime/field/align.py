@@ -28,10 +28,11 @@ the estimated offset, over the samples both cover (1 = same shape).
 from __future__ import annotations
 
 import math
-import os
 from typing import Optional, Sequence
 
 import numpy as np
+
+from ..backends.local import NULL_STREAM
 
 __all__ = ["first_message_s", "twin_first_command_s", "xcorr_offset", "pearson",
            "estimate_offset", "quality_of"]
@@ -53,7 +54,7 @@ def twin_first_command_s(graph, command_topics: Sequence[str], *, params_files=(
     within ``horizon_s`` of simulated time (None: none)."""
     from ..graph import build_local
     built = build_local(graph, params_files=params_files, sets=sets,
-                        log_stream=open(os.devnull, "w"), log_level="FATAL", with_summary=False)
+                        log_stream=NULL_STREAM, log_level="FATAL", with_summary=False)
     first = []
 
     def on_message(_topic, _msg, t_ns):

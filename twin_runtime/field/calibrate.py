@@ -67,6 +67,7 @@ from typing import Callable, Dict, List, Optional, Sequence
 
 import numpy as np
 
+from ..backends.local import NULL_STREAM
 from ..bag.reader import read_topics
 from ..params import ParameterError
 from .replay import ReplayError, ReplaySpec, replay_graph
@@ -114,14 +115,6 @@ class FitParam:
         return 1.0
 
 
-class _Null:
-    def write(self, text):
-        return len(text)
-
-    def flush(self):
-        pass
-
-
 def _type_word(v) -> str:
     from ..params import type_word
     return type_word(v)
@@ -151,7 +144,7 @@ def resolve_fit(gspec, keys: Sequence[str], params_files=(), sets=(), removed=()
         if k.split(".", 1)[0].lstrip("/") in removed:
             raise CalibrationError(f"--fit {k}: not fittable: node '{k.split('.', 1)[0]}' is "
                                    "replaced by the field commands in this replay")
-    built = build_local(gspec, params_files=params_files, sets=sets, log_stream=_Null(),
+    built = build_local(gspec, params_files=params_files, sets=sets, log_stream=NULL_STREAM,
                         log_level="FATAL", with_summary=False)
     g = built.graph
     out = []
@@ -213,7 +206,7 @@ def run_twin(task: dict) -> dict:
     ``task["topics"]``. Pure (picklable task in, arrays out): runs in a worker process."""
     from ..graph import build_local
     built = build_local(task["spec"], params_files=task["params_files"], sets=task["sets"],
-                        log_stream=_Null(), log_level="FATAL", with_summary=False)
+                        log_stream=NULL_STREAM, log_level="FATAL", with_summary=False)
     topics = list(task["topics"])
     cols = {t: ([], []) for t in topics}
 

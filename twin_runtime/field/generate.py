@@ -30,6 +30,8 @@ import numpy as np
 
 from twin_spec.errors import ParameterError
 
+from ..backends.local import NULL_STREAM
+
 __all__ = ["collect_run", "write_log", "GeneratorError"]
 
 
@@ -48,7 +50,7 @@ def collect_run(graph, topics: Sequence[str], *, params_files: Sequence[str] = (
     """
     from ..graph import build_local
     built = build_local(graph, params_files=params_files, sets=sets,
-                        log_stream=open(os.devnull, "w") if log_stream is None else log_stream,
+                        log_stream=NULL_STREAM if log_stream is None else log_stream,
                         log_level="ERROR")
     cols: Dict[str, tuple] = {t: ([], []) for t in topics}
 

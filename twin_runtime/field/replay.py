@@ -39,6 +39,7 @@ from typing import Callable, List, Mapping, Optional, Sequence
 
 import numpy as np
 
+from ..backends.local import NULL_STREAM
 from ..params import ParameterError, read_yaml
 
 __all__ = ["Signal", "ReplaySpec", "ReplayError", "ReplayInterrupted", "OutputGuard", "SignalStop",
@@ -558,7 +559,7 @@ def replay(graph, field_bag, out_dir, params_files: Sequence[str] = (), sets: Se
             mode = "graph"
             notes.append(spec.field_only_note)
         built = build_local(gspec, params_files=params_files, sets=sets,
-                            log_stream=open(os.devnull, "w") if log_stream is None else log_stream,
+                            log_stream=NULL_STREAM if log_stream is None else log_stream,
                             log_level="WARN")
         g = built.graph
         resolved = runinfo.resolved_params(built)

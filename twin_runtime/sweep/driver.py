@@ -20,7 +20,8 @@ from typing import Dict, List, Optional
 
 from ..params import ParameterError, node_patterns_match, parse_set
 from . import table as tbl
-from .engine import _Null, iter_rows, make_task
+from ..backends.local import NULL_STREAM
+from .engine import iter_rows, make_task
 from .spec import SweepSpec, plan_runs
 
 __all__ = ["run_sweep", "validate", "MANIFEST"]
@@ -38,7 +39,7 @@ def validate(spec: SweepSpec):
     if duration is None:
         raise ParameterError(f"graph '{gspec.name}' has no duration_s: give --duration S",
                              file=gspec.path)
-    built = build_local(gspec, params_files=spec.params, sets=spec.sets, log_stream=_Null(),
+    built = build_local(gspec, params_files=spec.params, sets=spec.sets, log_stream=NULL_STREAM,
                         log_level="FATAL")
     declared = {name: set(node.declared_parameter_names())
                 for name, node in built.graph.nodes.items()}

@@ -20,16 +20,10 @@ import signal
 import time
 from typing import Any, Callable, Dict, Iterable, Iterator, List, Optional, Sequence
 
+from ..backends.local import NULL_STREAM
+
 __all__ = ["run_one", "flatten_summary", "select_fields", "iter_rows", "make_task",
            "SweepHookError"]
-
-
-class _Null:
-    def write(self, text):
-        return len(text)
-
-    def flush(self):
-        pass
 
 
 class SweepHookError(RuntimeError):
@@ -158,7 +152,7 @@ def run_one(task: dict) -> dict:
         spec = _spec(task["graph"])
         sets = list(task["sets"]) + [format_set(k, task["seed"]) for k in task["seed_keys"]]
         sets += [format_set(k, v) for k, v in task["overrides"].items()]
-        built = build_local(spec, params_files=task["params"], sets=sets, log_stream=_Null(),
+        built = build_local(spec, params_files=task["params"], sets=sets, log_stream=NULL_STREAM,
                             log_level="FATAL")
         hook_cls = sweep_hook(spec.name)
         hook = hook_cls(built) if hook_cls is not None else None
@@ -218,7 +212,7 @@ def _warm(graph: Optional[str] = None, params: Sequence[str] = (), sets: Sequenc
     from ..graph import build_local
     if graph:
         try:
-            build_local(_spec(graph), params_files=params, sets=sets, log_stream=_Null(),
+            build_local(_spec(graph), params_files=params, sets=sets, log_stream=NULL_STREAM,
                         log_level="FATAL")
         except Exception:  # noqa: BLE001 - the runs report it
             pass
