@@ -142,27 +142,23 @@ class BrakeControllerNode:
         """One warning per topic and 5 s of sim time (twin_runtime.throttle: then a count)."""
         self._warned.warning(topic, f"{topic}: {text}")
 
+    def _finite(self, topic, store):
+        """A callback that hands a message's finite value to ``store``; else a throttled warning."""
+        def cb(msg):
+            v = msg.data
+            if finite_number(v):
+                store(float(v))
+            else:
+                self._warn(topic, f"value {v!r} is not a finite number: ignored")
+        return cb
+
     def _scalar(self, key, topic):
         m = self.m
-
-        def cb(msg):
-            v = msg.data
-            if finite_number(v):
-                v = float(v)
-                setattr(m, key, self._fix.position(v) if key == "position_m" else
-                        self._fix.speed(v) if key == "speed_mps" else v)
-            else:
-                self._warn(topic, f"value {v!r} is not a finite number: ignored")
-        return cb
+        fix = {"position_m": self._fix.position, "speed_mps": self._fix.speed}.get(key)
+        return self._finite(topic, lambda v: setattr(m, key, fix(v) if fix is not None else v))
 
     def _slot(self, values, i, topic):
-        def cb(msg):
-            v = msg.data
-            if finite_number(v):
-                values[i] = float(v)
-            else:
-                self._warn(topic, f"value {v!r} is not a finite number: ignored")
-        return cb
+        return self._finite(topic, lambda v: values.__setitem__(i, v))
 
     def _on_wheels(self, msg):
         w = wheel_speeds(msg.data)
