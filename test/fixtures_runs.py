@@ -83,3 +83,16 @@ def closed_loop_runs(tmp_path_factory):
     from aeromovel_twin.analysis.closed_loop import run_graph
     return once_per_run(tmp_path_factory, "closed_loop_runs", lambda: {
         m: run_graph(sets=[f"aeromovel_plant.vehicle.mass_kg={m}"]) for m in CLOSED_LOOP_MASSES})
+
+
+def generated_field_run(directory, true_values, seed, duration_s=30.0, clock_offset_s=1.3):
+    """A field run the twin makes with ``true_values`` ({--set key: value}) and sensor noise
+    ``seed``, its logger started ``clock_offset_s`` early, written as a CSV in ``directory`` and
+    imported as a bag there: (the generator's result, the bag's path)."""
+    from aeromovel_twin.analysis import compare, fieldgen
+    res = fieldgen.generate(str(directory / "leg.csv"),
+                            sets=[f"{k}={v!r}" for k, v in true_values.items()], seed=seed,
+                            clock_offset_s=clock_offset_s, duration_s=duration_s)
+    bag = str(directory / "leg_bag")
+    compare.import_csv(res["path"], bag)
+    return res, bag

@@ -10,7 +10,8 @@ import subprocess
 import pytest
 import yaml
 
-from aeromovel_twin.analysis import calibration, compare, fieldgen
+from aeromovel_twin.analysis import calibration, compare
+from fixtures_runs import generated_field_run
 
 MASS = "aeromovel_plant.vehicle.mass_kg"
 KQM = "aeromovel_plant.valves.vp_k_qm"
@@ -22,10 +23,7 @@ PULSE_M = 0.032
 @pytest.fixture(scope="module")
 def field(tmp_path_factory):
     d = tmp_path_factory.mktemp("cal")
-    res = fieldgen.generate(str(d / "leg.csv"), sets=[f"{k}={v!r}" for k, v in TRUE.items()],
-                            seed=11, clock_offset_s=1.3, duration_s=30.0)
-    bag = str(d / "leg_bag")
-    compare.import_csv(res["path"], bag)
+    res, bag = generated_field_run(d, TRUE, seed=11)
     # the encoder's pulse grid starts at a random phase phi: the position's rounding error is
     # uniform over [(phi - 1) res, phi res], RMS res sqrt(1/12 + (phi - 1/2)^2) about 0
     rms_x = PULSE_M * math.sqrt(1.0 / 12.0 + (res["encoder_phase"] - 0.5) ** 2)

@@ -11,6 +11,7 @@ import pytest
 
 from aeromovel_twin.analysis import calibration, compare, fieldgen
 from cli_helpers import run_cli
+from fixtures_runs import generated_field_run
 from aeromovel_twin.model.sensors import phase_error_covariance
 from twin_runtime.field import calibrate as cal
 
@@ -116,10 +117,7 @@ def test_the_known_error_covariance_sandwich_is_the_spread_over_random_phases():
 @pytest.fixture(scope="module")
 def field(tmp_path_factory):
     d = tmp_path_factory.mktemp("calsens")
-    res = fieldgen.generate(str(d / "leg.csv"), sets=[f"{k}={v!r}" for k, v in TRUE.items()],
-                            seed=7, clock_offset_s=1.3, duration_s=30.0)
-    bag = str(d / "leg_bag")
-    compare.import_csv(res["path"], bag)
+    res, bag = generated_field_run(d, TRUE, seed=7)
     return {"dir": d, "csv": res["path"], "bag": bag}
 
 
