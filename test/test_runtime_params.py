@@ -346,3 +346,18 @@ def test_plausibility_hint_is_silent_inside_the_typical_range_and_finds_the_scal
     assert "/ 100" not in plausibility_hint("p", 101.3, md)
     assert plausibility_hint("p", 3.0e7, md).endswith("(50000..110000 Pa)")  # no scale fits
     assert plausibility_hint("p", 1.0, {"unit": "Pa"}) is None            # no typical range
+
+
+def test_a_params_file_rewritten_in_place_is_read_again_and_its_sections_are_fresh_copies(tmp_path):
+    """load_params_file keeps parsed files (a sweep builds its graph per run): a file rewritten
+    with content of the same length within the filesystem's timestamp resolution must still be
+    read anew, and a caller changing the returned sections must not change the next call's."""
+    from twin_runtime.params import load_params_file
+    f = tmp_path / "p.yaml"
+    f.write_text("n:\n  ros__parameters:\n    k: [1, 2]\n")
+    first = load_params_file(f)
+    assert first == [("n", {"k": [1, 2]})]
+    first[0][1]["k"].append(3)
+    assert load_params_file(f) == [("n", {"k": [1, 2]})]
+    f.write_text("n:\n  ros__parameters:\n    k: [7, 2]\n")
+    assert load_params_file(f) == [("n", {"k": [7, 2]})]

@@ -39,6 +39,7 @@ in order: the installed share directory (``ament_index_python``, when importable
 """
 from __future__ import annotations
 
+import functools
 import importlib
 import os
 import re
@@ -238,11 +239,18 @@ def load_graph(name_or_path: str) -> GraphSpec:
 
 # --------------------------------------------------------------------------- executables
 
-def node_entry_points() -> Dict[str, Any]:
-    """{executable name: EntryPoint} of group ``pneumatic_twins.nodes`` (sorted by name)."""
+@functools.lru_cache(maxsize=1)
+def _node_entry_points() -> Tuple[Any, ...]:
+    # read once per process: importlib.metadata scans every installed distribution (~5 ms, once
+    # per node and graph build otherwise: a sweep builds the graph for every run)
     eps = _md.entry_points()
     group = eps.select(group=NODES_GROUP) if hasattr(eps, "select") else eps.get(NODES_GROUP, [])
-    return {ep.name: ep for ep in sorted(group, key=lambda e: e.name)}
+    return tuple(sorted(group, key=lambda e: e.name))
+
+
+def node_entry_points() -> Dict[str, Any]:
+    """{executable name: EntryPoint} of group ``pneumatic_twins.nodes`` (sorted by name)."""
+    return {ep.name: ep for ep in _node_entry_points()}
 
 
 def cli_entry_points() -> List[Any]:

@@ -22,7 +22,9 @@ case it is; :func:`check_unknown_keys` reads it, on both backends.
 """
 from __future__ import annotations
 
+import copy
 import difflib
+import hashlib
 import os
 import re
 from typing import Any, Dict, Iterable, List, Optional, Tuple
@@ -141,8 +143,25 @@ def _raise(exc):
     raise exc
 
 
+#: parsed params files by (path, content): a graph's nodes share its files, and a sweep builds the
+#: same graph for every run (each file is parsed once, not once per node and run)
+_PARSED: Dict[Tuple[str, bytes], List[Tuple[str, Dict[str, Any]]]] = {}
+
+
 def load_params_file(path) -> List[Tuple[str, Dict[str, Any]]]:
-    """Read one ROS 2 params file -> [(node pattern, {dotted key: value})] in file order."""
+    """Read one ROS 2 params file -> [(node pattern, {dotted key: value})] in file order (a fresh
+    copy: the caller may change it)."""
+    try:
+        with open(path, "rb") as fh:
+            key = (os.path.abspath(path), hashlib.sha1(fh.read()).digest())
+    except OSError:
+        return _parse_params_file(path)             # read_yaml says what is wrong
+    if key not in _PARSED:
+        _PARSED[key] = _parse_params_file(path)
+    return copy.deepcopy(_PARSED[key])
+
+
+def _parse_params_file(path) -> List[Tuple[str, Dict[str, Any]]]:
     data = read_yaml(path, "parameters file")
     if data is None:
         return []
