@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from twin_numerics.stepper import ZohStepper
+from twin_numerics.stepper import ZohStepper, column_groups
 
 
 def robertson(t, y, u, p):
@@ -343,6 +343,66 @@ def test_finite_difference_jacobian_matches_analytic():
         s.advance(1e-9, 0.2)                 # one step, with the Jacobian at x
         assert s.stats["jac_evals"] == 1
         np.testing.assert_allclose(s.jacobian, jac(0.0, x, 0.2, None), rtol=1e-6, atol=1e-7)
+
+
+def _chain(t, x, u, p):
+    """A stiff nonlinear chain: each derivative reads its own state and its two neighbours."""
+    n = len(x)
+    return [-(1.0 + 100.0 * i) * x[i] + 0.5 * (x[i - 1] if i else u) ** 2
+            - 0.3 * math.sin(x[i + 1] if i + 1 < n else 0.0) for i in range(n)]
+
+
+def _tridiagonal(n):
+    return [[abs(i - j) <= 1 for j in range(n)] for i in range(n)]
+
+
+def test_column_groups_share_no_row_and_a_dense_pattern_keeps_one_column_each():
+    """Curtis-Powell-Reid grouping: a tridiagonal pattern needs 3 groups (every third column), no
+    two columns of a group share a row, every column is in one group; dense: one per column."""
+    n = 8
+    groups = column_groups(_tridiagonal(n))
+    assert groups == [[0, 3, 6], [1, 4, 7], [2, 5]]
+    assert column_groups(np.ones((4, 4))) == [[0], [1], [2], [3]]
+    P = np.array(_tridiagonal(n))
+    assert sorted(j for g in groups for j in g) == list(range(n))
+    for g in groups:
+        assert (P[:, g].sum(axis=1) <= 1).all()
+
+
+@pytest.mark.parametrize("state_as", ["array", "list"])
+def test_a_sparse_difference_jacobian_is_the_dense_one_in_fewer_rhs_calls(state_as):
+    """With the chain's tridiagonal pattern the difference Jacobian takes 3 rhs calls instead of
+    8 and holds the same numbers: a row reads only its own column of a group, so each entry is
+    the one-column difference evaluated on the same floats (the same code path, so exactly);
+    the runs agree with a tight Radau solution as well."""
+    n = 8
+    x0 = [0.3 + 0.1 * i for i in range(n)]
+    runs = {}
+    for sparse in (False, True):
+        s = ZohStepper(_chain, 0.0, x0, None, rtol=1e-8, atol=1e-10, state_as=state_as,
+                       autonomous=True, jac_sparsity=_tridiagonal(n) if sparse else None)
+        xs = [s.advance(0.1 * k, 0.2 + 0.05 * k) for k in range(1, 11)]
+        runs[sparse] = (s, np.array(xs))
+    dense, sparse = runs[False][0], runs[True][0]
+    assert (dense.n_jac_groups, sparse.n_jac_groups) == (8, 3)
+    np.testing.assert_array_equal(sparse.jacobian, dense.jacobian)
+    np.testing.assert_array_equal(runs[True][1], runs[False][1])
+    assert dense.stats["jac_evals"] == sparse.stats["jac_evals"] >= 1
+    assert (dense.stats["rhs_calls"] - sparse.stats["rhs_calls"]
+            == (8 - 3) * sparse.stats["jac_evals"])
+    x, ref = list(x0), []
+    for k in range(1, 11):
+        u = 0.2 + 0.05 * k
+        sol = solve_ivp(lambda t, y: _chain(t, y, u, None), (0.1 * (k - 1), 0.1 * k), x,
+                        method="Radau", rtol=1e-11, atol=1e-13)
+        x = sol.y[:, -1].tolist()
+        ref.append(x)
+    np.testing.assert_allclose(runs[True][1], ref, rtol=0, atol=2e-6)
+
+
+def test_a_jac_sparsity_of_the_wrong_shape_is_refused():
+    with pytest.raises(ValueError, match=r"jac_sparsity has shape \(2, 2\): accepted \(n, n\) = \(3, 3\)"):
+        ZohStepper(_chain, 0.0, [0.1, 0.2, 0.3], None, jac_sparsity=[[1, 0], [0, 1]])
 
 
 def test_aeromovel_simulator_outputs_hand_over_the_derivative_without_changing_the_run():

@@ -47,7 +47,7 @@ import numpy as np
 
 from twin_numerics import jit
 
-__all__ = ["ZohStepper", "split_step", "accepted_step", "rejected_step"]
+__all__ = ["ZohStepper", "column_groups", "split_step", "accepted_step", "rejected_step"]
 
 # ROS34PW2 (Rang & Angermann, BIT 45:761-787, 2005): 4 stages, order 3 (embedded 2), L-stable,
 # stiffly accurate, W-method (orders hold for any approximate Jacobian). Coefficients as published,
@@ -340,11 +340,12 @@ def _loop(rhs, jac):
     closure per model, compiled by ``twin_numerics.jit.compiled`` or run as Python."""
 
     def advance(t_end, U, P, X, F0, J, Jst, dfdt, LU, piv, K, xn, arg, atol, rtol, h_max,
-                jac_max_age, max_steps, use_jac, autonomous, S, I):
+                jac_max_age, max_steps, use_jac, autonomous, col_group, n_groups, SP, S, I):
         """Integrate X from S[S_T] to t_end with U held (the module docstring's rules). Returns a
         status code (OK or the failure); X, F0, J, Jst, dfdt, LU, piv, K, xn, arg (work), S, I
         updated in place. Vectors and matrices (rows) are float64 arrays compiled, lists as Python
-        (indexed alike: ``A[i][j]``)."""
+        (indexed alike: ``A[i][j]``). ``col_group[j]`` (< ``n_groups``) is the group of column j
+        for the forward differences, ``SP[i][j]`` 1.0 where d f_i / d x_j may be nonzero."""
         n = len(X)
         attempts = 0
         while True:
@@ -371,20 +372,25 @@ def _loop(rhs, jac):
                     Jr = jac(t, X, U, P)
                     for i in range(n):
                         J[i][:] = Jr[i]
-                else:                       # forward differences, one rhs call per column
-                    I[I_RHS] += n
+                else:
+                    # forward differences, one rhs call per group of columns that share no row of
+                    # the sparsity pattern SP (Curtis, Powell & Reid 1974): a row reads only its
+                    # own column of the group, so each entry is the one-column difference itself
+                    I[I_RHS] += n_groups
                     arg[:] = X
-                    for j in range(n):
-                        # the increment's floor: 1000 atol, or 1 for a state out of the norm
-                        d = _SQRT_EPS * max(abs(X[j]), 1000.0 * atol[j] if atol[j] < math.inf
-                                            else 1.0)
-                        xj = X[j] + d
-                        arg[j] = xj
+                    for g in range(n_groups):
+                        for j in range(n):
+                            if col_group[j] == g:
+                                # the increment's floor: 1000 atol, or 1 for a state out of the norm
+                                arg[j] = X[j] + _SQRT_EPS * max(
+                                    abs(X[j]), 1000.0 * atol[j] if atol[j] < math.inf else 1.0)
                         fj = rhs(t, arg, U, P)
-                        arg[j] = X[j]
-                        d = xj - X[j]       # the exactly representable increment
-                        for i in range(n):
-                            J[i][j] = (fj[i] - F0[i]) / d
+                        for j in range(n):
+                            if col_group[j] == g:
+                                d = arg[j] - X[j]   # the exactly representable increment
+                                arg[j] = X[j]
+                                for i in range(n):
+                                    J[i][j] = (fj[i] - F0[i]) / d if SP[i][j] != 0.0 else 0.0
                 if not _finite2(J):
                     return BAD_JAC
                 I[I_HAVE_DFDT] = 0
@@ -502,6 +508,26 @@ def _python_jac(f, as_list):
     return lambda t, x, u, p: np.array(f(t, np.array(x), u, p), dtype=np.float64).tolist()
 
 
+def column_groups(pattern):
+    """Columns of a sparsity pattern (n x n, nonzero where d f_i / d x_j may be nonzero) in groups
+    of which no two share a row, greedily, the densest column first (Curtis, Powell & Reid 1974):
+    [[j, ...], ...], each group sorted. A dense pattern gives one group per column, in order."""
+    P = np.asarray(pattern) != 0
+    n = P.shape[1]
+    groups, rows = [], []
+    for j in sorted(range(n), key=lambda j: (-int(P[:, j].sum()), j)):
+        for g, used in zip(groups, rows):
+            if not (used & P[:, j]).any():
+                g.append(j)
+                used |= P[:, j]
+                break
+        else:
+            groups.append([j])
+            rows.append(P[:, j].copy())
+    groups = [sorted(g) for g in groups]
+    return sorted(groups)
+
+
 class ZohStepper:
     """Stiff Rosenbrock-W (ROS34PW2) integrator that keeps step size and Jacobian between ZOH intervals.
 
@@ -540,19 +566,25 @@ class ZohStepper:
         unlimited age the error stays within tolerance but drifts systematically, see
         docs/model-notes.md (numerics)).
     max_steps : largest number of step attempts in one advance() call (guard against stalls).
+    jac_sparsity : optional n x n booleans, True where d rhs_i / d x_j may be nonzero (every
+        dependence the rhs's code has: a missing one gives an approximate Jacobian, which the
+        W-method tolerates at the price of smaller steps). Without ``jac``, the forward
+        differences then perturb groups of columns that share no row (``column_groups``): one
+        rhs call per group instead of per column, the same Jacobian. Default: dense.
     compiled : rhs (and jac) are ``twin_numerics.jit.jitable`` functions that index their state
         and return float64 arrays (u and p: types numba takes, e.g. a float tuple and a numpy
         record array): with numba the loop is compiled with them inlined (cached on disk) and x is
         a float64 array; without it the same loop runs as Python and x is a list of floats.
 
     Attributes: ``t`` [s], ``x`` (numpy array, do not modify), ``h`` (next proposed step, s, or
-    None before the first), ``stats`` dict: steps, rejected, rhs_calls, jac_evals,
+    None before the first), ``n_jac_groups`` (rhs calls per difference Jacobian), ``stats`` dict: steps, rejected, rhs_calls, jac_evals,
     lu_decompositions, advance_calls.
     """
 
     def __init__(self, rhs, t0, x0, p, *, rtol=1e-6, atol=1e-6, jac=None, h0=None, h_max=None,
                  state_as="array", jac_on_input_change=True, autonomous=False, max_steps=100000,
-                 jac_max_age=None, jac_input_tol=0.0, h_input_change=False, compiled=False):
+                 jac_max_age=None, jac_input_tol=0.0, h_input_change=False, jac_sparsity=None,
+                 compiled=False):
         if not callable(rhs):
             raise TypeError("ZohStepper: rhs must be callable rhs(t, x, u, p)")
         if jac is not None and not callable(jac):
@@ -596,6 +628,19 @@ class ZohStepper:
         jac_max_age = 20 if jac_max_age is None else int(jac_max_age)
         if jac_max_age < 1:
             raise ValueError(f"ZohStepper: jac_max_age = {jac_max_age!r}: accepted an int >= 1")
+        if jac_sparsity is None:
+            SP = np.ones((n, n))
+        else:
+            SP = np.array(jac_sparsity, dtype=bool)
+            if SP.shape != (n, n):
+                raise ValueError(f"ZohStepper: jac_sparsity has shape {SP.shape}: accepted "
+                                 f"(n, n) = ({n}, {n})")
+            SP = SP.astype(np.float64)
+        groups = column_groups(SP)
+        col_group = np.zeros(n, dtype=np.int64)
+        for g, cols in enumerate(groups):
+            col_group[cols] = g
+        self.n_jac_groups = len(groups)
         #: the loop runs compiled (numba): float64 arrays; else as Python: lists of Python floats
         self._arrays = bool(compiled) and jit.ENABLED
         if not self._arrays:
@@ -621,11 +666,13 @@ class ZohStepper:
         if self._arrays:
             vec, mat = (lambda: np.zeros(n)), (lambda rows: np.zeros((rows, n)))
             self._X, self._atol_w = x, a
+            self._col_group, self._SP = col_group, SP
             self._piv = np.zeros(n, dtype=np.int64)
             self._S, self._I = np.array(S0), np.zeros(N_I, dtype=np.int64)
         else:
             vec, mat = (lambda: [0.0] * n), (lambda rows: [[0.0] * n for _ in range(rows)])
             self._X, self._atol_w = x.tolist(), a.tolist()
+            self._col_group, self._SP = col_group.tolist(), SP.tolist()
             self._piv = [0] * n
             self._S, self._I = S0, [0] * N_I
         self._F0, self._dfdt, self._xn, self._arg = vec(), vec(), vec(), vec()
@@ -699,8 +746,8 @@ class ZohStepper:
         than in the first ``advance``; nothing else changes."""
         self.loop(self.t, u, self.p, self._X, self._F0, self._J, self._Jst, self._dfdt, self._LU,
                   self._piv, self._K, self._xn, self._arg, self._atol_w, self.rtol, self.h_max,
-                  self.jac_max_age,
-                  self.max_steps, self._use_jac, self.autonomous, self._S.copy(), self._I.copy())
+                  self.jac_max_age, self.max_steps, self._use_jac, self.autonomous,
+                  self._col_group, self.n_jac_groups, self._SP, self._S.copy(), self._I.copy())
 
     def _initial_h(self, span):
         """The first step [s]: 1 % of |x| / |f| in the error scale's norm (Hairer & Wanner I,
@@ -754,7 +801,7 @@ class ZohStepper:
                                self._dfdt, self._LU, self._piv, self._K, self._xn, self._arg,
                                self._atol_w, self.rtol,
                                self.h_max, self.jac_max_age, self.max_steps, self._use_jac,
-                               self.autonomous, S, I)
+                               self.autonomous, self._col_group, self.n_jac_groups, self._SP, S, I)
         if I[I_JACS] != jacs:
             self._u_jac = self._u
         if status == BAD_F0:

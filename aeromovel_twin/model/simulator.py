@@ -22,7 +22,7 @@ from twin_numerics.stepper import ZohStepper
 
 from .params import AeromovelParams, ParameterError
 from .plant import Inputs, _outputs_dict, compile_constants, input_tuple, model
-from .state import ACTUATOR_STATES, DEFAULT_ATOL, STATE_NAMES, initial_state
+from .state import ACTUATOR_STATES, DEFAULT_ATOL, JAC_SPARSITY, STATE_NAMES, initial_state
 
 __all__ = ["PlantSimulator", "DEFAULT_ATOL", "plant_rhs"]
 
@@ -70,7 +70,8 @@ class PlantSimulator:
             atol[list(ACTUATOR_STATES)] = math.inf
         self._stepper = ZohStepper(plant_rhs, t0, x0, self.c.record, rtol=rtol, atol=atol,
                                    h_max=h_max, autonomous=True, jac_max_age=jac_max_age,
-                                   jac_input_tol=tol, h_input_change=True, compiled=True)
+                                   jac_input_tol=tol, h_input_change=True,
+                                   jac_sparsity=JAC_SPARSITY, compiled=True)
         jit.say_compiling(self._stepper.loop, "the Aeromovel plant", "15-20 s")
         self._stepper.prepare(input_tuple(Inputs()))
         self._u_obj = None

@@ -12,7 +12,7 @@ from typing import NamedTuple
 from .params import AeromovelParams, ParameterError
 
 __all__ = ["StateVar", "STATE", "S", "STATE_NAMES", "DEFAULT_ATOL", "ACTUATOR_STATES",
-           "initial_state"]
+           "DERIVATIVE_READS", "JAC_SPARSITY", "initial_state"]
 
 
 class StateVar(NamedTuple):
@@ -55,10 +55,33 @@ STATE = (
     StateVar("PBR", "p_brake_pa", 1.0, "zero", "brake cylinder pressure (A12) [Pa]"),
 )
 
+#: the states each derivative reads in ``plant.model`` (by key): its Jacobian's sparsity, which
+#: lets the stepper's difference Jacobian perturb 20 columns in 10 rhs calls. A dependence
+#: missing here gives an approximate Jacobian (test_aeromovel_model_state holds it against
+#: differences at random states)
+DERIVATIVE_READS = {
+    "X": "V",                                                      # dx/dt = v
+    "V": "X V W1 W2 P1AL P2AL",                    # (1): seals, buffers, line; adhesion; piston
+    "W1": "V W1 PBR",                                              # (5): creep (4), brake (6)
+    "W2": "V W2 PBR",
+    "P1AL": "X V P1AL P2AL PMT P01 ZVP1 ZVA1",     # (12): V1, (11), Vp1, Va1, leaks, V_odesv
+    "P2AL": "X V P1AL P2AL PMT P01 ZVP1 ZVA2",     # (14)
+    "PMT": "X P1AL P2AL PMT",                                      # V_odesv's junction
+    "P0": "P0 PM1 P01 ZU3 ZU4 WBL",                                # (15): blower (18), V3, V4
+    "PM1": "P0 PM1 P01 ZU1 ZU2 WBL",                               # (16): blower, V1, V2
+    "P01": "X V P1AL P2AL P0 PM1 P01 ZVP1 ZU2 ZU4",                # (17): V2, V4, Vp1
+    "ZVP1": "ZVP1", "ZVP2": "ZVP2", "ZVA1": "ZVA1", "ZVA2": "ZVA2",  # (A6) each positioner
+    "ZU1": "ZU1", "ZU2": "ZU2", "ZU3": "ZU3", "ZU4": "ZU4",
+    "WBL": "P0 PM1 WBL",                                           # (A8)-(A11): load (A9)
+    "PBR": "PBR",                                                  # (A12)
+}
+
 #: state index by key: S.X == 0, S.V == 1, ...
 S = IntEnum("S", [(s.key, i) for i, s in enumerate(STATE)])
 S.__doc__ = "Index of each state in the state vector (order of ``STATE``)."
 STATE_NAMES = tuple(s.name for s in STATE)
+#: JAC_SPARSITY[i][j]: d x_i/dt may depend on x_j (DERIVATIVE_READS, state order)
+JAC_SPARSITY = tuple(tuple(t.key in DERIVATIVE_READS[s.key].split() for t in STATE) for s in STATE)
 #: per-state absolute tolerance of PlantSimulator, in the order of STATE_NAMES
 DEFAULT_ATOL = tuple(s.atol for s in STATE)
 #: the actuators' states (model/actuators.py): at rest when ``actuators.enabled`` is 0
