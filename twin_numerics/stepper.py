@@ -731,8 +731,13 @@ class ZohStepper:
             F0 = self._F0
             if len(f) != self.n:
                 self._checked_f(f)                      # raises naming the lengths
-            F0[:] = f if self._arrays else _seq(f)
-            if not math.isfinite(sum(F0)) and not np.all(np.isfinite(F0)):
+            if self._arrays:
+                F0[:] = f
+                total = F0.sum()                        # one C loop (the builtin sum boxes each)
+            else:
+                F0[:] = _seq(f)
+                total = sum(F0)
+            if not math.isfinite(total) and not np.all(np.isfinite(F0)):
                 self._checked_f(f)                      # raises naming the values
             self._I[I_HAVE_F0] = 1
 
