@@ -16,6 +16,8 @@ import time
 from contextlib import contextmanager
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parent.parent
 
 
@@ -46,6 +48,23 @@ def domain_id() -> int:
     if _DOMAIN is None:
         _DOMAIN = int(os.environ.get("PYTEST_ROS_DOMAIN_ID", 1 + os.getpid() % 101))
     return _DOMAIN
+
+
+def require_ros() -> None:
+    """At the top of a test_ros2_*.py module: skip the whole file with one reason line without a
+    usable ROS 2 (the plain suite passes anywhere), else put this process's own rclpy in the
+    run's domain. The module also imports :func:`daemon_stopped`."""
+    reason = ros_skip_reason()
+    if reason is not None:
+        pytest.skip(reason, allow_module_level=True)
+    os.environ["ROS_DOMAIN_ID"] = str(domain_id())
+
+
+@pytest.fixture(scope="module", autouse=True)
+def daemon_stopped():
+    """The ros2 daemon of our domain stopped after the module's tests (imported by each module)."""
+    yield
+    stop_daemon()
 
 
 def ros_env(**extra) -> dict:

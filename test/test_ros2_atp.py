@@ -9,17 +9,11 @@ clears the latch. The ATP's own trips and its curve: test_aeromovel_atp.py (loca
 Skipped (one reason line) without rclpy / ros2 / the built package; every process is stopped by
 its process group (ros_helpers).
 """
-import os
-
-import pytest
 
 import ros_helpers as h
+from ros_helpers import daemon_stopped  # noqa: F401 - the module fixture
 
-REASON = h.ros_skip_reason()
-if REASON is not None:      # one line for the whole file, the plain suite passes anywhere
-    pytest.skip(REASON, allow_module_level=True)
-
-os.environ["ROS_DOMAIN_ID"] = str(h.domain_id())
+h.require_ros()
 
 from test_ros2_closed_loop import Stamped  # noqa: E402
 
@@ -30,12 +24,6 @@ STATUS = "/aeromovel/plant/status"
 SPEED = "/aeromovel/vehicle/speed"
 BRAKE = "/aeromovel/brake/pressure"
 LATCHED = "fault: emergency brake (ATP)"
-
-
-@pytest.fixture(scope="module", autouse=True)
-def _daemon_stopped():
-    yield
-    h.stop_daemon()
 
 
 def test_emergency_brake_latches_across_processes_and_clears_only_at_standstill(tmp_path):

@@ -5,26 +5,16 @@ plant (``ros2 bag play``, and the field_player node under ``ros2 launch``) drive
 Skipped (one reason line) without rclpy / ros2 / the built package; every process is stopped by
 its process group (ros_helpers).
 """
-import os
 import re
 
 import pytest
 
 import ros_helpers as h
+from ros_helpers import daemon_stopped  # noqa: F401 - the module fixture
 
-REASON = h.ros_skip_reason()
-if REASON is not None:      # one line for the whole file, the plain suite passes anywhere
-    pytest.skip(REASON, allow_module_level=True)
-
-os.environ["ROS_DOMAIN_ID"] = str(h.domain_id())
+h.require_ros()
 
 from test_ros2_launch import ClockWatcher  # noqa: E402
-
-
-@pytest.fixture(scope="module", autouse=True)
-def _daemon_stopped():
-    yield
-    h.stop_daemon()
 
 
 @pytest.fixture(scope="module")

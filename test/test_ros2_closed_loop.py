@@ -11,15 +11,10 @@ import os
 import re
 import signal
 
-import pytest
-
 import ros_helpers as h
+from ros_helpers import daemon_stopped  # noqa: F401 - the module fixture
 
-REASON = h.ros_skip_reason()
-if REASON is not None:      # one line for the whole file, the plain suite passes anywhere
-    pytest.skip(REASON, allow_module_level=True)
-
-os.environ["ROS_DOMAIN_ID"] = str(h.domain_id())
+h.require_ros()
 
 from test_ros2_launch import ClockWatcher  # noqa: E402
 
@@ -27,12 +22,6 @@ BLOWER = "/aeromovel/blower/speed_command"
 STATUS = "/aeromovel/plant/status"
 SPEED = "/aeromovel/vehicle/speed"
 POSITION = "/aeromovel/vehicle/position"
-
-
-@pytest.fixture(scope="module", autouse=True)
-def _daemon_stopped():
-    yield
-    h.stop_daemon()
 
 
 class Stamped(ClockWatcher):

@@ -5,26 +5,15 @@ the local backend's.
 Skipped (one reason line) when rclpy, the ros2 command or the built package is missing: run it in
 a sourced workspace (README, "In a ROS 2 Jazzy workspace"; .ci/run's Jazzy stage does).
 """
-import os
 import re
 import time
 
 import pytest
 
 import ros_helpers as h
+from ros_helpers import daemon_stopped  # noqa: F401 - the module fixture
 
-REASON = h.ros_skip_reason()
-if REASON is not None:      # one line for the whole file, the plain suite passes anywhere
-    pytest.skip(REASON, allow_module_level=True)
-
-os.environ["ROS_DOMAIN_ID"] = str(h.domain_id())   # for this process's own rclpy
-
-
-@pytest.fixture(scope="module", autouse=True)
-def _daemon_stopped():
-    yield
-    h.stop_daemon()
-
+h.require_ros()
 
 def graph_of(launch_file):
     from twin_runtime.graph import load_graph

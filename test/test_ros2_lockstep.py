@@ -11,20 +11,13 @@ from pathlib import Path
 import pytest
 
 import ros_helpers as h
+from ros_helpers import daemon_stopped  # noqa: F401 - the module fixture
 
-REASON = h.ros_skip_reason()
-if REASON is not None:      # one line for the whole file, the plain suite passes anywhere
-    pytest.skip(REASON, allow_module_level=True)
+h.require_ros()
 
 TICK_S = 0.05
 DURATION_S = 2.0
 DELAY_S = 0.03
-
-
-@pytest.fixture(scope="module", autouse=True)
-def _daemon_stopped():
-    yield
-    h.stop_daemon()
 
 
 def _race_launch(tmp_path, bag):

@@ -15,23 +15,14 @@ import subprocess
 import pytest
 
 import ros_helpers as h
+from ros_helpers import daemon_stopped  # noqa: F401 - the module fixture
 
-REASON = h.ros_skip_reason()
-if REASON is not None:      # one line for the whole file, the plain suite passes anywhere
-    pytest.skip(REASON, allow_module_level=True)
-
-os.environ["ROS_DOMAIN_ID"] = str(h.domain_id())
+h.require_ros()
 
 from test_ros2_launch import ClockWatcher  # noqa: E402
 
 TICK_NS = 50_000_000            # the Aeromovel plant's tick_s (porto_alegre.yaml)
 NODES = ("aeromovel_plant", "aeromovel_sensors", "aeromovel_trip_sequencer", "recorder")
-
-
-@pytest.fixture(scope="module", autouse=True)
-def _daemon_stopped():
-    yield
-    h.stop_daemon()
 
 
 def _rosbags_ticks(bag, topic):

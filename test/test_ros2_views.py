@@ -11,17 +11,10 @@ import urllib.request
 import pytest
 
 import ros_helpers as h
+from ros_helpers import daemon_stopped  # noqa: F401 - the module fixture
 
-REASON = h.ros_skip_reason()
-if REASON is not None:
-    pytest.skip(REASON, allow_module_level=True)
+h.require_ros()
 pytest.importorskip("websockets")
-
-
-@pytest.fixture(scope="module", autouse=True)
-def _daemon_stopped():
-    yield
-    h.stop_daemon()
 
 
 def _free_port():
