@@ -78,6 +78,8 @@ TOPICS = {
     "wheels": T.WHEEL_SPEEDS,
     "abs": T.ABS_ACTIVE,
 }
+#: the key of each topic of TOPICS (TripEvents.handler: its method ``_on_<key>``)
+_TOPIC_KEY = {topic: key for key, topic in TOPICS.items()}
 #: message type per key (the others are Float64)
 _STRING_KEYS = ("phase", "ppu_mode")
 _ARRAY_KEYS = ("reference", "wheels")
@@ -156,49 +158,68 @@ class TripEvents:
     # -- input ------------------------------------------------------------------------------
     def feed(self, topic: str, t_s: float, value) -> None:
         """One message: topic name (see ``TOPICS``), time [s], value (float, or str for phase/mode)."""
-        if topic == TOPICS["position"]:
-            self._position(float(t_s), float(value))
-        elif topic == TOPICS["speed"]:
-            self._speed(float(t_s), float(value))
-        elif topic == TOPICS["power"]:
-            p = float(value)
-            t_s = float(t_s)
-            if math.isfinite(p):
-                if self._t_p is not None and t_s > self._t_p:
-                    self._energy_j += 0.5 * (p + self._p) * (t_s - self._t_p)
-                self._t_p, self._p = t_s, p
-        elif topic == TOPICS["phase"]:
-            value = str(value)
-            if not self.phases or self.phases[-1][1] != value:
-                self.phases.append((float(t_s), value))
-                if _declared(value) and self._leg is not None and self._stop_t is not None:
-                    self._close_leg(float(t_s))
-        elif topic == TOPICS["ppu_mode"]:
-            mode = str(value)
-            if self._mode == "pull" and mode == "push":
-                self._event("ppu_inversion", t_s)
-            self._mode = mode
-        elif topic == TOPICS["vp1"]:
-            u = float(value)
-            if self._vp1 is not None and self._vp1 > 0.0 and u <= 0.0:
-                self._event("vp1_closed", t_s)
-            self._vp1 = u
-        elif topic == TOPICS["acceleration"]:
-            self._acceleration(float(t_s), float(value))
-        elif topic == TOPICS["reference"]:
-            d = list(value)
-            if len(d) >= 4 and math.isfinite(d[1]) and math.isfinite(d[3]):
-                self._ref = (float(t_s), float(d[1]), float(d[3]))
-                if self._leg is not None and self._leg["arrival_s"] is None:
-                    self._leg["_target_ref"] = float(d[3])
-        elif topic == TOPICS["wheels"]:
-            self._wheels(list(value))
-        elif topic == TOPICS["abs"]:
-            t_s = float(t_s)
-            on = bool(value) if not isinstance(value, float) else (math.isfinite(value) and value > 0.5)
-            if self._abs is not None and self._abs[1] and self._leg is not None:
-                self._leg["abs_active_s"] += max(0.0, t_s - self._abs[0])
-            self._abs = (t_s, on)
+        handler = self.handler(topic)
+        if handler is not None:
+            handler(t_s, value)
+
+    def handler(self, topic: str):
+        """The method that takes ``(t_s, value)`` of one topic of ``TOPICS`` (None for any other):
+        what ``feed`` calls, for a caller that feeds one topic many times."""
+        name = _TOPIC_KEY.get(topic)
+        return None if name is None else getattr(self, "_on_" + name)
+
+    def _on_position(self, t_s, value):
+        self._position(float(t_s), float(value))
+
+    def _on_speed(self, t_s, value):
+        self._speed(float(t_s), float(value))
+
+    def _on_power(self, t_s, value):
+        p = float(value)
+        t_s = float(t_s)
+        if math.isfinite(p):
+            if self._t_p is not None and t_s > self._t_p:
+                self._energy_j += 0.5 * (p + self._p) * (t_s - self._t_p)
+            self._t_p, self._p = t_s, p
+
+    def _on_phase(self, t_s, value):
+        value = str(value)
+        if not self.phases or self.phases[-1][1] != value:
+            self.phases.append((float(t_s), value))
+            if _declared(value) and self._leg is not None and self._stop_t is not None:
+                self._close_leg(float(t_s))
+
+    def _on_ppu_mode(self, t_s, value):
+        mode = str(value)
+        if self._mode == "pull" and mode == "push":
+            self._event("ppu_inversion", t_s)
+        self._mode = mode
+
+    def _on_vp1(self, t_s, value):
+        u = float(value)
+        if self._vp1 is not None and self._vp1 > 0.0 and u <= 0.0:
+            self._event("vp1_closed", t_s)
+        self._vp1 = u
+
+    def _on_acceleration(self, t_s, value):
+        self._acceleration(float(t_s), float(value))
+
+    def _on_reference(self, t_s, value):
+        d = list(value)
+        if len(d) >= 4 and math.isfinite(d[1]) and math.isfinite(d[3]):
+            self._ref = (float(t_s), float(d[1]), float(d[3]))
+            if self._leg is not None and self._leg["arrival_s"] is None:
+                self._leg["_target_ref"] = float(d[3])
+
+    def _on_wheels(self, t_s, value):
+        self._wheels(list(value))
+
+    def _on_abs(self, t_s, value):
+        t_s = float(t_s)
+        on = bool(value) if not isinstance(value, float) else (math.isfinite(value) and value > 0.5)
+        if self._abs is not None and self._abs[1] and self._leg is not None:
+            self._leg["abs_active_s"] += max(0.0, t_s - self._abs[0])
+        self._abs = (t_s, on)
 
     def _acceleration(self, t_s, a):
         if not math.isfinite(a):
@@ -422,11 +443,11 @@ class TripSummary:
             node.create_subscription(msg_type, topic, self._callback(topic), 100)
 
     def _callback(self, topic):
-        feed = self.events.feed
+        handle = self.events.handler(topic)
         clock = self._clock
 
         def cb(msg):
-            feed(topic, clock.now().nanoseconds * 1e-9, msg.data)
+            handle(clock.now().nanoseconds * 1e-9, msg.data)
         return cb
 
     def result(self) -> dict:
