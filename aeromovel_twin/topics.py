@@ -32,6 +32,8 @@ VALVE_POSITIONS = {
 PPU_VALVE_POSITIONS = "/aeromovel/ppu/valve_positions"      # Float64MultiArray, valves 1-4, 0..1
 WHEEL_SPEEDS = "/aeromovel/wheels/angular_speed"            # Float64MultiArray, rad/s per truck
 PLANT_STATUS = "/aeromovel/plant/status"                    # String: ok | fault: <reason>
+#: the plant status while the ATP's emergency brake is latched (only the ATP reset clears it)
+EMERGENCY_BRAKE_STATUS = "fault: emergency brake (ATP)"
 PLANT_REARM = "/aeromovel/plant/rearm"                      # Bool (subscribed): True re-arms
 
 #: what the line measures (aeromovel_sensors)

@@ -175,8 +175,15 @@ def _run(sets=(), stop_nodes=(), rogue=False, force_at=None):
                 eb.publish(Bool(data=True))
         fn.create_timer(0.05, force)
 
+    phases, rearms = [], []
+
     def on(topic, msg, t_ns):
-        if topic == T.CLOCK:
+        if topic == T.PHASE:
+            if not phases or phases[-1][1] != msg.data:
+                phases.append((t_ns * 1e-9, msg.data))
+        elif topic == T.PLANT_REARM:
+            rearms.append(t_ns * 1e-9)
+        elif topic == T.CLOCK:
             o, u = plant._good, plant.u
             for key, val in (("t", t_ns * 1e-9), ("x", o["position_m"]), ("v", o["speed_mps"]),
                              ("buffer", o["buffer_force_n"]), ("p1", o["p1al_pa"]),
@@ -189,9 +196,11 @@ def _run(sets=(), stop_nodes=(), rogue=False, force_at=None):
             status.append([t_ns * 1e-9, *msg.data])
         else:
             faults.append((t_ns * 1e-9, str(msg.data)))
-    b.graph.add_listener(on, topics=[T.CLOCK, T.ATP_STATUS, T.ATP_FAULT])
+    b.graph.add_listener(on, topics=[T.CLOCK, T.ATP_STATUS, T.ATP_FAULT, T.PHASE, T.PLANT_REARM])
     b.run(None)
-    return b.summary_result(), {k: np.array(v) for k, v in rec.items()}, np.array(status), faults
+    rec = {k: np.array(v) for k, v in rec.items()}
+    rec["phases"], rec["rearms"] = phases, rearms       # (t, phase) on change; re-arm times
+    return b.summary_result(), rec, np.array(status), faults
 
 
 @pytest.fixture(scope="module")
@@ -260,6 +269,12 @@ def test_emergency_brake_holds_against_a_release_and_commands_until_the_reset_at
     after = (t > trips[0] + 20.1) & (t < (trips[1] if len(trips) > 1 else math.inf))
     assert after.any() and not rec["latched"][after].any()
     assert [f for tf, f in faults if trips[0] < tf < t[after][-1]][-1] == ""
+    # the sequencer holds safe_stop through the latch: a re-arm cannot clear the emergency brake
+    # (only the ATP's reset at standstill does), so it re-arms once, after that reset
+    during = [ph for tp, ph in rec["phases"] if trips[0] <= tp < trips[0] + 19.9]
+    assert "safe_stop" in during and during[during.index("safe_stop"):] == ["safe_stop"], during
+    assert [tr for tr in rec["rearms"] if trips[0] < tr < trips[0] + 19.9] == []
+    assert len([tr for tr in rec["rearms"] if trips[0] + 20.0 <= tr < t[after][-1]]) == 1
 
 
 @pytest.mark.parametrize("x0, direction", [(300.0, 1), (10.0, -1)])

@@ -346,7 +346,10 @@ class ClosedLoopSequencer:
     * ``fault(reason)`` (the plant's status): -> safe_stop. Once the vehicle is at rest for
       ``rearm_after_s`` and a controller reference is fresh again (ref_age_s <= alive_timeout_s),
       the sequencer re-arms the plant and resumes the leg from where the vehicle stands (or stays
-      at rest, ``stopped_line``, while a stop request is latched).
+      at rest, ``stopped_line``, while a stop request is latched). A fault a re-arm cannot clear
+      (``fault(reason, rearm_clears=False)``: the ATP's emergency brake, which only its reset at
+      standstill clears) holds the safe stop, with no re-arm, until the plant reports ``ok``
+      (``plant_ok``).
     """
 
     def __init__(self, params: TripSequencerParams | None = None,
@@ -361,6 +364,7 @@ class ClosedLoopSequencer:
         self.stop_now = False           # immediate request latched
         self.faulted = False
         self.fault_reason = ""
+        self.fault_held = False         # the plant's fault is one a re-arm cannot clear
         #: the supervision fault in force ("missed_stop: ..."; "" when none)
         self.fault_text = ""
         #: why this step rejected the reference (None when it did not)
@@ -387,11 +391,18 @@ class ClosedLoopSequencer:
             self._creeps = 0
         return True
 
-    def fault(self, reason: str) -> None:
-        """The plant reported ``fault: ...``: it applies its safe state; the sequencer stops."""
+    def fault(self, reason: str, rearm_clears: bool = True) -> None:
+        """The plant reported ``fault: ...``: it applies its safe state; the sequencer stops.
+        ``rearm_clears`` False (the ATP's emergency brake): the sequencer's re-arm cannot clear
+        it, so none is tried until the plant reports ``ok`` (:meth:`plant_ok`)."""
         if not self.faulted:
             self.faulted = True
             self.fault_reason = str(reason)
+        self.fault_held = not rearm_clears
+
+    def plant_ok(self) -> None:
+        """The plant reported ``ok``: a held fault is gone (the safe stop may re-arm)."""
+        self.fault_held = False
 
     def target_m(self) -> float:
         return self.p.fazenda_m if self.leg == "gf" else self.p.gasometro_m
@@ -492,7 +503,7 @@ class ClosedLoopSequencer:
             self._enter("safe_stop", t)
         elif ph == "safe_stop":
             if self._stopped(t, v) and t - self.phase_t0 >= c.rearm_after_s \
-                    and ref_age_s <= c.alive_timeout_s:
+                    and ref_age_s <= c.alive_timeout_s and not self.fault_held:
                 rearm = True
                 self.faulted = False
                 self._enter(self._propel_phase(x, self._toward(x)) if self._may_depart()

@@ -234,7 +234,7 @@ class AeromovelPlantNode:
             self._publish_status()
 
     def _publish_status(self):
-        text = "fault: emergency brake (ATP)" if self.emergency.latched else self.watchdog.status
+        text = T.EMERGENCY_BRAKE_STATUS if self.emergency.latched else self.watchdog.status
         self._status_pub.publish(String(data=text))
 
     def _check_watchdog(self, t_next):

@@ -150,7 +150,9 @@ class TripSequencerNode:
         if s.startswith("fault"):
             if not self.sequencer.faulted and self.sequencer.phase != "safe_stop":
                 self._log.warning(f"plant {s}: safe stop")
-            self.sequencer.fault(s)
+            self.sequencer.fault(s, rearm_clears=s != T.EMERGENCY_BRAKE_STATUS)
+        else:
+            self.sequencer.plant_ok()
 
     def _on_request(self, msg):
         kind = str(msg.data).strip()
