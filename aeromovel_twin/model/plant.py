@@ -341,7 +341,7 @@ class CompiledPlant:
         if not detail:
             return derivative(_as_state(x), _as_input(U), self.record).tolist()
         d, o = model(_as_state(x), _as_input(U), self.record)
-        return d.tolist(), _outputs_dict(o)
+        return d.tolist(), outputs_dict(o)
 
 
 def _as_state(x):
@@ -395,9 +395,11 @@ _N_OUT = sum(n for _, n in _OUT_LAYOUT)
 _TUPLE_KEYS = tuple(key for key, n in _OUT_LAYOUT for _ in range(n))
 _PAIRS = tuple((key, sum(m for _, m in _OUT_LAYOUT[:i])) for i, (key, n) in enumerate(_OUT_LAYOUT)
                if n == 2)
+#: each output's place in the model's outputs tuple (a per-truck pair: its first value's)
+OUTPUT_INDEX = {key: sum(m for _, m in _OUT_LAYOUT[:i]) for i, (key, n) in enumerate(_OUT_LAYOUT)}
 
 
-def _outputs_dict(o):
+def outputs_dict(o):
     """The outputs dict of the model's outputs tuple (``_OUT_LAYOUT``)."""
     if len(o) != _N_OUT:
         raise AssertionError(f"plant.model returned {len(o)} outputs: _OUT_LAYOUT has {_N_OUT}")

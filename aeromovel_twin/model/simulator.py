@@ -21,7 +21,7 @@ from twin_numerics import jit
 from twin_numerics.stepper import ZohStepper
 
 from .params import AeromovelParams, ParameterError
-from .plant import Inputs, _outputs_dict, compile_constants, input_tuple, model
+from .plant import Inputs, outputs_dict, compile_constants, input_tuple, model
 from .state import ACTUATOR_STATES, DEFAULT_ATOL, JAC_SPARSITY, STATE_NAMES, initial_state
 
 __all__ = ["PlantSimulator", "DEFAULT_ATOL", "plant_rhs"]
@@ -108,10 +108,15 @@ class PlantSimulator:
 
         The same model evaluation gives dx/dt at the current state, which the stepper takes as
         the first stage of the next ``advance`` with the same u (one rhs call fewer per tick)."""
+        return outputs_dict(self.output_values(u))
+
+    def output_values(self, u: Inputs) -> tuple:
+        """The same outputs as the model's tuple, unnamed (``plant.OUTPUT_INDEX`` gives each
+        one's place): the plant node's tick reads a few of them without building the dict."""
         U = self._tuple(u)
         d, o = model(self._stepper.x, U, self.c.record)
         self._stepper.provide_derivative(U, d)
-        return _outputs_dict(o)
+        return o
 
 
 def warm_up() -> float:

@@ -14,6 +14,7 @@ from twin_runtime.throttle import WarningThrottle
 from twin_spec import ParameterError, param
 
 from aeromovel_twin.model import plant as plant_model
+from aeromovel_twin.model.plant import OUTPUT_INDEX
 from aeromovel_twin.model.params import AeromovelParams
 from aeromovel_twin.model.simulator import PlantSimulator
 from aeromovel_twin.model.state import S
@@ -49,6 +50,10 @@ AUX_TOPICS = {
 PPU_VALVES_TOPIC = T.PPU_VALVE_POSITIONS    # Float64MultiArray [valves 1-4], every aux period
 PPU_VALVE_KEYS = ("ppu_v1_position", "ppu_v2_position", "ppu_v3_position", "ppu_v4_position")
 OUTPUT_TOPICS = {**MAIN_TOPICS, **AUX_TOPICS}
+# their places in the plant's outputs tuple (PlantSimulator.output_values)
+_CHECKED = tuple((key, OUTPUT_INDEX[key]) for key in OUTPUT_TOPICS)
+_PPU_VALVES = tuple(OUTPUT_INDEX[k] for k in PPU_VALVE_KEYS)
+_WHEELS = OUTPUT_INDEX["wheel_speed_radps"]
 WHEELS_TOPIC = T.WHEEL_SPEEDS      # std_msgs/Float64MultiArray [rad/s], every tick
 CLOCK_TOPIC = T.CLOCK   # published by twin_runtime.clock.ClockSource
 STATUS_TOPIC = T.PLANT_STATUS      # std_msgs/String: ok | fault: <reason>
@@ -147,10 +152,12 @@ class AeromovelPlantNode:
         self._vent_speed = wd.safe_vent_speed_mps
         self.safe = None                   # SafeState while the fault is latched
         self._failures = 0
-        self._good = self.sim.outputs(self.u)
+        self._good_values = self.sim.output_values(self.u)
         self._x = self.sim.x               # last good state
-        self._main = [(key, node.create_publisher(Float64, topic, 10)) for key, topic in MAIN_TOPICS.items()]
-        self._aux = [(key, node.create_publisher(Float64, topic, 10)) for key, topic in AUX_TOPICS.items()]
+        self._main = [(OUTPUT_INDEX[key], node.create_publisher(Float64, topic, 10))
+                      for key, topic in MAIN_TOPICS.items()]
+        self._aux = [(OUTPUT_INDEX[key], node.create_publisher(Float64, topic, 10))
+                     for key, topic in AUX_TOPICS.items()]
         self._wheels_pub = node.create_publisher(Float64MultiArray, WHEELS_TOPIC, 10)
         self._ppu_valves_pub = node.create_publisher(Float64MultiArray, PPU_VALVES_TOPIC, 10)
         self._status_pub = node.create_publisher(String, STATUS_TOPIC, 10)
@@ -161,6 +168,11 @@ class AeromovelPlantNode:
         node.create_subscription(Bool, EMERGENCY_RESET_TOPIC, self._on_emergency_reset, 10)
         # last: /clock, the pacing and (under ros2 launch) the lockstep handshake
         self.clock = ClockSource(node, tick, self._step, own.real_time_factor)
+
+    @property
+    def _good(self) -> dict:
+        """The last good outputs, named (``plant.outputs``; tests and tools read them)."""
+        return plant_model.outputs_dict(self._good_values)
 
     def _on_parameter(self, name, value):
         """Tunable parameters on a running node (twin_runtime.params.declare_params' hook)."""
@@ -263,11 +275,11 @@ class AeromovelPlantNode:
             x = sim.advance(t_next * 1e-9, self.u)
             if not all(map(math.isfinite, x)):
                 raise FloatingPointError("non-finite state")
-            out = sim.outputs(self.u)
-            for key in OUTPUT_TOPICS:
-                if not math.isfinite(out[key]):
-                    raise FloatingPointError(f"{key} = {out[key]!r}")
-            self._good = out
+            out = sim.output_values(self.u)
+            for key, i in _CHECKED:
+                if not math.isfinite(out[i]):
+                    raise FloatingPointError(f"{key} = {out[i]!r}")
+            self._good_values = out
             self._x = x
         except (ArithmeticError, LinAlgError) as e:
             # hold the last good state over this tick; a fresh stepper from it goes on next tick
@@ -276,18 +288,18 @@ class AeromovelPlantNode:
             self._failures += 1
             self.sim = PlantSimulator(self.params, x0=x_before, t0=t_next * 1e-9)
         self.t_ns = t_next
-        out = self._good
-        for key, pub in self._main:
-            pub.publish(Float64(data=float(out[key])))
-        self._wheels_pub.publish(Float64MultiArray(data=[float(w) for w in out["wheel_speed_radps"]]))
+        out = self._good_values
+        for i, pub in self._main:
+            pub.publish(Float64(data=float(out[i])))
+        self._wheels_pub.publish(Float64MultiArray(data=[float(out[_WHEELS]), float(out[_WHEELS + 1])]))
         if faulted:
             self._publish_status()
         self._k += 1
         if self._k >= self.aux_every:
             self._k = 0
-            for key, pub in self._aux:
-                pub.publish(Float64(data=float(out[key])))
-            self._ppu_valves_pub.publish(Float64MultiArray(data=[float(out[k]) for k in PPU_VALVE_KEYS]))
+            for i, pub in self._aux:
+                pub.publish(Float64(data=float(out[i])))
+            self._ppu_valves_pub.publish(Float64MultiArray(data=[float(out[i]) for i in _PPU_VALVES]))
             if not faulted:
                 self._publish_status()
 
