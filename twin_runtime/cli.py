@@ -22,7 +22,6 @@ import argparse
 import json
 import math
 import os
-import signal
 import sys
 import time
 import traceback
@@ -30,11 +29,9 @@ from typing import List, Optional
 
 from twin_spec.switches import flag
 
-from .cli_args import EXIT_USER, add_graph_options, nonneg_float
+from .cli_args import EXIT_USER, SignalHandlers, add_graph_options, json_default, nonneg_float, \
+    run_duration, signal_exit
 from .params import ParameterError
-
-_SIGNAL_EXIT = {signal.SIGINT: 130, signal.SIGTERM: 143}
-
 
 def _debug() -> bool:
     return flag("PNEUMATIC_TWINS_DEBUG")
@@ -80,32 +77,18 @@ def _add_run(sub) -> None:
     p.set_defaults(func=cmd_run)
 
 
-class _Interrupt:
+class _Interrupt(SignalHandlers):
     """SIGINT/SIGTERM during a run: stop the executor after the current event."""
 
     def __init__(self, graph):
         self.graph = graph
         self.signum = None
-        self._old = {}
 
-    def _handler(self, signum, frame):
+    def on_signal(self, signum):
         if self.signum is not None:  # second signal: give up on a clean stop
             raise KeyboardInterrupt
         self.signum = signum
         self.graph.request_stop()
-
-    def __enter__(self):
-        for s in _SIGNAL_EXIT:
-            try:
-                self._old[s] = signal.signal(s, self._handler)
-            except (ValueError, OSError):  # not in the main thread
-                pass
-        return self
-
-    def __exit__(self, *exc):
-        for s, h in self._old.items():
-            signal.signal(s, h)
-        return False
 
 
 def _open_recorder(path: str, topics, overwrite: bool = False):
@@ -159,11 +142,7 @@ def run_graph(args, out=None, err=None) -> int:
     if not getattr(args, "live", True) and (args.port != 8765 or args.host != "127.0.0.1"):
         raise ParameterError("--port and --host are the Foxglove server's: give --live too")
     spec = load_graph(args.graph)
-    duration = args.duration if args.duration is not None else spec.duration_s
-    if duration is None:
-        raise ParameterError(f"graph '{spec.name}' has no duration_s: give --duration S",
-                             file=spec.path)
-    until_ns = int(round(duration * 1e9))
+    until_ns = int(round(run_duration(spec, args.duration) * 1e9))
     show_bar = (not args.json and not args.quiet and hasattr(err, "isatty") and err.isatty())
     bar = ProgressBar(until_ns, err, enabled=show_bar)
     log_stream = bar.stream(err) if show_bar else err
@@ -205,7 +184,7 @@ def run_graph(args, out=None, err=None) -> int:
                 if recorder is not None:
                     recorder.close()
         if intr.signum is not None:
-            status = _SIGNAL_EXIT[intr.signum]
+            status = signal_exit(intr.signum)
     except KeyboardInterrupt:
         if recorder is not None:
             recorder.close()
@@ -223,16 +202,13 @@ def run_graph(args, out=None, err=None) -> int:
     }
     if getattr(g, "removed_nodes", None):
         result["removed_nodes"] = {n: t / 1e9 for n, t in g.removed_nodes.items()}
-    try:
-        extra = built.summary_result()
-    except ParameterError:
-        raise
+    extra = built.summary_result()
     for k, v in extra.items():
         if k in result:
             k = f"summary_{k}"
         result[k] = v
     if args.json:
-        out.write(json.dumps(result, default=_json_default) + "\n")
+        out.write(json.dumps(result, default=json_default) + "\n")
     else:
         _print_text(result, out, extra)
     out.flush()
@@ -246,20 +222,6 @@ def _live_view(built, args, err, rate_factor):
     from .views.nodes import FoxgloveViewNode
     return attach_view(built, FoxgloveViewNode, host=args.host, port=args.port,
                        name="foxglove_view", rate_factor=rate_factor)
-
-
-def _json_default(obj):
-    try:
-        import numpy as np
-        if isinstance(obj, np.generic):
-            return obj.item()
-        if isinstance(obj, np.ndarray):
-            return obj.tolist()
-    except ImportError:  # pragma: no cover
-        pass
-    if isinstance(obj, (set, tuple)):
-        return list(obj)
-    return str(obj)
 
 
 def _print_text(result: dict, out, extra: dict) -> None:
@@ -277,7 +239,7 @@ def _print_text(result: dict, out, extra: dict) -> None:
     if result["bag"]:
         out.write(f"bag: {result['bag']}\n")
     for k, v in extra.items():
-        out.write(f"{k}: {json.dumps(v, default=_json_default)}\n")
+        out.write(f"{k}: {json.dumps(v, default=json_default)}\n")
 
 
 def cmd_run(args) -> int:
@@ -325,14 +287,19 @@ def _add_bag(sub) -> None:
     add_bag_view(bsub)
 
 
+def _bag_error(path, exc) -> int:
+    """The first line of a bag reader's or recovery's error, naming the bag; exit status 2."""
+    msg = str(exc).split("\n")[0]
+    print(msg if msg.startswith("error:") else f"error: {path}: {msg}", file=sys.stderr)
+    return EXIT_USER
+
+
 def cmd_bag_recover(args) -> int:
     from .bag.recover import recover
     try:
         res = recover(args.dir, keep_original=args.keep_original)
     except (ValueError, OSError) as exc:
-        msg = str(exc).split("\n")[0]
-        print(msg if msg.startswith("error:") else f"error: {args.dir}: {msg}", file=sys.stderr)
-        return EXIT_USER
+        return _bag_error(args.dir, exc)
     span = f"t = {res['start_ns'] / 1e9:.9g} .. {res['end_ns'] / 1e9:.9g} s"
     if not res["recovered"]:
         print(f"{res['bag']}: complete already (summary and footer; {res['messages']} messages, "
@@ -354,9 +321,7 @@ def cmd_bag_info(args) -> int:
     try:
         text = format_info(info(args.dir))
     except (ValueError, OSError) as exc:
-        msg = str(exc).split("\n")[0]
-        print(msg if msg.startswith("error:") else f"error: {args.dir}: {msg}", file=sys.stderr)
-        return EXIT_USER
+        return _bag_error(args.dir, exc)
     print(text.rstrip("\n"))
     return 0
 

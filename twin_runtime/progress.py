@@ -36,14 +36,16 @@ class ProgressBar:
     def _draw(self, now: float) -> None:
         frac = min(max(self._last_ns / self.total_ns, 0.0), 1.0)
         filled = int(round(frac * self.width))
-        wall = now - self._t0
-        rtf = (self._last_ns / 1e9) / wall if wall > 0 else 0.0
-        line = (f"\r[{'#' * filled}{'.' * (self.width - filled)}] {frac * 100:5.1f}%  "
-                f"sim {self._last_ns / 1e9:9.2f} / {self.total_ns / 1e9:.2f} s  "
-                f"x{rtf:,.0f} real time ")
-        self.out.write(line)
+        self.out.write(f"\r[{'#' * filled}{'.' * (self.width - filled)}] "
+                       + self._text(frac, now - self._t0))
         self.out.flush()
         self._shown = True
+
+    def _text(self, frac: float, wall: float) -> str:
+        """What follows the bar: the share done, sim time and speed."""
+        rtf = (self._last_ns / 1e9) / wall if wall > 0 else 0.0
+        return (f"{frac * 100:5.1f}%  sim {self._last_ns / 1e9:9.2f} / {self.total_ns / 1e9:.2f} s  "
+                f"x{rtf:,.0f} real time ")
 
     def clear(self) -> None:
         if self._shown:

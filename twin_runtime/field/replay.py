@@ -40,6 +40,7 @@ from typing import Callable, List, Mapping, Optional, Sequence
 import numpy as np
 
 from ..backends.local import NULL_STREAM
+from ..cli_args import SignalHandlers, json_default, signal_exit, signal_name
 from ..params import ParameterError, read_yaml
 
 __all__ = ["Signal", "ReplaySpec", "ReplayError", "ReplayInterrupted", "OutputGuard", "SignalStop",
@@ -251,14 +252,13 @@ class ReplayInterrupted(Exception):
     def __init__(self, signum: int, t_s: Optional[float], twin_bag: Optional[str],
                  messages: int = 0, duration_s: Optional[float] = None,
                  report_path: Optional[str] = None, phase: str = ""):
-        import signal as _signal
         self.signum = signum
-        self.exit_code = {_signal.SIGINT: 130, _signal.SIGTERM: 143}.get(signum, 128 + signum)
+        self.exit_code = signal_exit(signum)
         self.t_s = t_s
         self.twin_bag = twin_bag
         self.messages = messages
         self.report_path = report_path
-        name = getattr(_signal.Signals(signum), "name", str(signum))
+        name = signal_name(signum)
         if twin_bag is None:
             text = (f"interrupted by {name} {phase or 'before the twin ran'}: nothing written "
                     "(what the command had created is removed)")
@@ -274,7 +274,7 @@ class ReplayInterrupted(Exception):
         return "error: " + str(self)
 
 
-class SignalStop:
+class SignalStop(SignalHandlers):
     """SIGINT / SIGTERM handlers for a command (a context manager): before the twin runs, a signal
     raises :class:`ReplayInterrupted` where the command is (nothing is kept); while it runs
     (``stopper`` set: the graph's ``request_stop``), it stops the run after the current event; a
@@ -284,9 +284,8 @@ class SignalStop:
         self.signum: Optional[int] = None
         self.stopper: Optional[Callable[[], None]] = None
         self.phase = ""
-        self._old = {}
 
-    def _on_signal(self, sig, frame):
+    def on_signal(self, sig):
         if self.signum is not None:
             raise KeyboardInterrupt
         self.signum = sig
@@ -294,22 +293,6 @@ class SignalStop:
             self.stopper()
         else:
             raise ReplayInterrupted(sig, None, None, phase=self.phase)
-
-    def __enter__(self):
-        import signal as _signal
-        for sg in (_signal.SIGINT, _signal.SIGTERM):
-            try:
-                self._old[sg] = _signal.signal(sg, self._on_signal)
-            except (ValueError, OSError):     # not the main thread
-                pass
-        return self
-
-    def __exit__(self, *exc):
-        import signal as _signal
-        for sg, h in self._old.items():
-            _signal.signal(sg, h)
-        self._old = {}
-        return False
 
 
 class OutputGuard:
@@ -604,7 +587,7 @@ def replay(graph, field_bag, out_dir, params_files: Sequence[str] = (), sets: Se
             if stop is not None:    # a signal from now on: the report is finished first
                 stop.stopper = lambda: None
         if stop is not None and stop.signum is not None:
-            interrupted = {"signal": _signal_name(stop.signum), "t_s": g.now_ns / 1e9,
+            interrupted = {"signal": signal_name(stop.signum), "t_s": g.now_ns / 1e9,
                            "of_s": float(duration_s), "messages": sum(rec.counts.values())}
             plots = False
         warnings = collect_warnings(g.logs)
@@ -646,7 +629,7 @@ def replay(graph, field_bag, out_dir, params_files: Sequence[str] = (), sets: Se
                 report["plots"][name] = plot_signal(name, entry, series[name], p)
         with open(guard.track(os.path.join(out_dir, "report.json")), "w",
                   encoding="utf-8") as fh:
-            json.dump(report, fh, indent=2, default=_json_default)
+            json.dump(report, fh, indent=2, default=json_default)
             fh.write("\n")
         if stop is not None and stop.signum is not None:
             if interrupted is None:      # after the run: the bag and the report are complete
@@ -659,14 +642,6 @@ def replay(graph, field_bag, out_dir, params_files: Sequence[str] = (), sets: Se
     return report
 
 
-def _signal_name(signum: int) -> str:
-    import signal as _signal
-    try:
-        return _signal.Signals(signum).name
-    except ValueError:
-        return str(signum)
-
-
 def check_run_length(field_bag, duration_s: float, spec: ReplaySpec) -> None:
     """ReplayError when a field run of ``duration_s`` (no ``--duration`` given) is longer than
     ``spec.max_duration_s``: a log in ms read as s, a logger left running."""
@@ -675,16 +650,6 @@ def check_run_length(field_bag, duration_s: float, spec: ReplaySpec) -> None:
         raise ReplayError(f"{field_bag}: the field run lasts {duration_s:.6g} s after the start, "
                           f"longer than a run of this line can be ({lim:g} s): give --duration S "
                           "to run the twin for its first S s (or check the log's time unit)")
-
-
-def _json_default(obj):
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if isinstance(obj, (set, tuple)):
-        return list(obj)
-    return str(obj)
 
 
 def replay_graph(graph, field_bag, out_dir, spec: ReplaySpec, params_files: Sequence[str] = (),

@@ -18,29 +18,9 @@ import json
 import os
 import sys
 
-from ..cli_args import add_graph_options
+from ..cli_args import add_graph_options, nonneg_int, positive_int
 from ..params import ParameterError
 from ..progress import ProgressBar
-
-EXIT_USER = 2
-
-
-def _int_at_least(lo: int):
-    """An argparse type: an integer >= lo, else the one-line usage error."""
-    def parse(text: str) -> int:
-        try:
-            v = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-        if v < lo:
-            raise argparse.ArgumentTypeError(f"{text!r}: accepted an integer >= {lo}")
-        return v
-    return parse
-
-
-_positive_int = _int_at_least(1)
-_nonneg_int = _int_at_least(0)
-
 
 class SweepProgress(ProgressBar):
     """The runtime's progress bar counting runs instead of sim time, with an ETA."""
@@ -53,17 +33,10 @@ class SweepProgress(ProgressBar):
         self.failed = failed
         self.update(done)
 
-    def _draw(self, now: float) -> None:
-        frac = min(max(self._last_ns / self.total_ns, 0.0), 1.0)
-        filled = int(round(frac * self.width))
-        wall = now - self._t0
+    def _text(self, frac: float, wall: float) -> str:
         eta = (wall / frac - wall) if frac > 0 else float("nan")
         eta_text = "--:--" if eta != eta else f"{int(eta // 60):d}:{int(eta % 60):02d}"
-        line = (f"\r[{'#' * filled}{'.' * (self.width - filled)}] {self._last_ns}/{self.total_ns} "
-                f"runs, {self.failed} failed, ETA {eta_text} ")
-        self.out.write(line)
-        self.out.flush()
-        self._shown = True
+        return f"{self._last_ns}/{self.total_ns} runs, {self.failed} failed, ETA {eta_text} "
 
 
 def _add_sweep(sub) -> None:
@@ -79,9 +52,9 @@ def _add_sweep(sub) -> None:
     p.add_argument("--vary", metavar="KEY=SPEC", action="append", default=[],
                    help="list:a,b,c | linspace:LO:HI:N | uniform:LO:HI | normal:MEAN:SD | "
                         "truncnormal:MEAN:SD:LO:HI (KEY as in --set; repeatable)")
-    p.add_argument("--runs", metavar="N", type=_positive_int,
+    p.add_argument("--runs", metavar="N", type=positive_int,
                    help="runs per grid point (random draws; default 1)")
-    p.add_argument("--seed", metavar="S", type=_nonneg_int,
+    p.add_argument("--seed", metavar="S", type=nonneg_int,
                    help="sweep seed: run i gets a seed from (S, i), also for the sensor noise")
     p.add_argument("--lhs", action="store_true", help="draw the random keys as a Latin hypercube")
     add_graph_options(p, params="extra ROS 2 params YAML for every run (as in `run`)",
@@ -92,7 +65,7 @@ def _add_sweep(sub) -> None:
     p.add_argument("--engine", choices=("local", "dask", "serial"), default="local",
                    help="local: process pool (default); dask: a Dask cluster (--scheduler, or a "
                         "LocalCluster); serial: this process")
-    p.add_argument("--workers", metavar="N", type=_positive_int,
+    p.add_argument("--workers", metavar="N", type=positive_int,
                    help="processes of the local pool / LocalCluster workers (default: the cores)")
     p.add_argument("--scheduler", metavar="ADDRESS",
                    help="Dask scheduler address (tcp://host:8786) for --engine dask")
@@ -100,7 +73,7 @@ def _add_sweep(sub) -> None:
                    help="continue the sweep in DIR: run only what is not in its table")
     p.add_argument("--record-failed", action="store_true",
                    help="keep a bag (DIR/bags/run_NNNNNN) of every failed run")
-    p.add_argument("--record-every", metavar="K", type=_positive_int,
+    p.add_argument("--record-every", metavar="K", type=positive_int,
                    help="keep a bag of every K-th run (run %% K == 0)")
     p.add_argument("--json", action="store_true",
                    help="print one JSON summary line (runs, failed, wall time, table paths)")
@@ -131,27 +104,23 @@ def build_spec(args):
 
 def cmd_sweep(args) -> int:
     from .driver import print_summary, run_sweep
+    spec = build_spec(args)
+    if args.scheduler and args.engine != "dask":
+        raise ParameterError("--scheduler is for --engine dask")
+    err = sys.stderr
+    show = not args.json and not args.quiet and hasattr(err, "isatty") and err.isatty()
+    bar = None
+    if show:
+        from .spec import plan_runs
+        bar = SweepProgress(len(plan_runs(spec)), err, delay_s=0.5)
     try:
-        spec = build_spec(args)
-        if args.scheduler and args.engine != "dask":
-            raise ParameterError("--scheduler is for --engine dask")
-        err = sys.stderr
-        show = not args.json and not args.quiet and hasattr(err, "isatty") and err.isatty()
-        bar = None
-        if show:
-            from .spec import plan_runs
-            bar = SweepProgress(len(plan_runs(spec)), err, delay_s=0.5)
-        try:
-            result = run_sweep(spec, args.out, engine=args.engine, workers=args.workers,
-                               scheduler=args.scheduler, resume=args.resume,
-                               record_failed=args.record_failed, record_every=args.record_every,
-                               progress=None if bar is None else bar.runs)
-        finally:
-            if bar is not None:
-                bar.finish()
-    except ParameterError as exc:
-        print(exc.line(), file=sys.stderr)
-        return EXIT_USER
+        result = run_sweep(spec, args.out, engine=args.engine, workers=args.workers,
+                           scheduler=args.scheduler, resume=args.resume,
+                           record_failed=args.record_failed, record_every=args.record_every,
+                           progress=None if bar is None else bar.runs)
+    finally:
+        if bar is not None:
+            bar.finish()
     if args.json:
         sys.stdout.write(json.dumps(result) + "\n")
     elif not args.quiet:
@@ -183,12 +152,8 @@ def _add_plot(sub) -> None:
 
 def cmd_plot(args) -> int:
     from .plot import plot_table
-    try:
-        path = plot_table(args.table, hist=args.hist, scatter=args.scatter, map_=args.map,
-                          analytic=args.analytic, out=args.out)
-    except ParameterError as exc:
-        print(exc.line(), file=sys.stderr)
-        return EXIT_USER
+    path = plot_table(args.table, hist=args.hist, scatter=args.scatter, map_=args.map,
+                      analytic=args.analytic, out=args.out)
     print(path)
     return 0
 

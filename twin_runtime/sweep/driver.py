@@ -13,11 +13,11 @@ from __future__ import annotations
 import difflib
 import json
 import os
-import signal
 import sys
 import time
 from typing import Dict, List, Optional
 
+from ..cli_args import SignalHandlers
 from ..params import ParameterError, node_patterns_match, parse_set
 from . import table as tbl
 from ..backends.local import NULL_STREAM
@@ -107,30 +107,17 @@ def _check_resume(out_dir: str, manifest: dict, resume: bool) -> Dict[int, dict]
     return tbl.read_rows(out_dir)
 
 
-class _Stop:
+class _Stop(SignalHandlers):
     """SIGINT and SIGTERM -> KeyboardInterrupt in the driver, remembered: the driver's loop
     checks ``requested`` after every row too, so a KeyboardInterrupt that a library swallows (an
     exception raised inside a ``__del__`` or an event-loop callback is only printed) cannot make
     the sweep carry on to its end."""
 
-    def __enter__(self):
-        self.requested = False
-        self._old = {}
-        for s in (signal.SIGINT, signal.SIGTERM):
-            try:
-                self._old[s] = signal.signal(s, self._handler)
-            except (ValueError, OSError):      # not in the main thread
-                pass
-        return self
+    requested = False
 
-    def _handler(self, signum, frame):
+    def on_signal(self, signum):
         self.requested = True
         raise KeyboardInterrupt
-
-    def __exit__(self, *exc):
-        for s, h in self._old.items():
-            signal.signal(s, h)
-        return False
 
 
 def run_sweep(spec: SweepSpec, out_dir: str, *, engine: str = "local",

@@ -9,12 +9,11 @@
 """
 from __future__ import annotations
 
-import signal
-import sys
 import threading
 import time
 
-from ..params import ParameterError
+from ..cli_args import SignalHandlers, add_graph_options, fail_line, is_bag_dir, nonneg_float, \
+    run_duration, signal_exit
 from .errors import LOCALHOST, ViewError, warn_host
 
 __all__ = ["register", "attach_view", "add_server_args", "cmd_bag_view", "cmd_view",
@@ -39,11 +38,6 @@ def add_server_args(p, default_port: int, what: str) -> None:
     p.add_argument("--host", default=LOCALHOST,
                    help=f"address to bind (default {LOCALHOST}: this machine only; another one is "
                         "reachable from the network and says so in one warning line)")
-
-
-def _rate(text: str):
-    from ..cli_args import nonneg_float
-    return nonneg_float(text)
 
 
 def attach_view(built, cls, *, host: str, port: int, name: str, max_rate_hz=None,
@@ -72,7 +66,7 @@ def attach_view(built, cls, *, host: str, port: int, name: str, max_rate_hz=None
     return cls(handle)
 
 
-class _Signals:
+class _Signals(SignalHandlers):
     """``with _Signals(on_stop) as sig:`` SIGINT / SIGTERM set ``sig.event`` (and call
     ``on_stop``) instead of raising; ``sig.status()`` is then 130 / 143; ``sig.wait()`` blocks
     until one comes. Installed before a server says its address, so no signal finds it missing."""
@@ -81,27 +75,16 @@ class _Signals:
         self.event = threading.Event()
         self.signum = None
         self._on_stop = on_stop
-        self._old = {}
 
-    def _handler(self, signum, _frame):
+    def on_signal(self, signum):
         if self.signum is None:
             self.signum = signum
         self.event.set()
         if self._on_stop is not None:
             self._on_stop()
 
-    def __enter__(self):
-        for s in (signal.SIGINT, signal.SIGTERM):
-            self._old[s] = signal.signal(s, self._handler)
-        return self
-
-    def __exit__(self, *exc):
-        for s, h in self._old.items():
-            signal.signal(s, h)
-        return False
-
     def status(self) -> int:
-        return 130 if self.signum == signal.SIGINT else 143
+        return signal_exit(self.signum)
 
     def wait(self) -> int:
         while not self.event.wait(0.5):
@@ -114,7 +97,6 @@ class _Signals:
 def cmd_bag_view(args) -> int:
     """``bag view BAG``: the bag's topics (and the 3D scene) on a Foxglove server, paced."""
     from ..bag.runinfo import bag_params
-    from ..cli_args import fail_line, is_bag_dir
     from .bag_source import play, topics_of
     from .foxglove_bridge import FoxgloveBridge
     from .profile import geometry_from_params, profile_for_topics
@@ -157,7 +139,7 @@ def add_bag_view(bsub) -> None:
                                     "twin's 3D scene; read-only, 127.0.0.1 unless --host.")
     v.add_argument("bag", metavar="BAG", help="rosbag2 directory")
     add_server_args(v, DEFAULT_PORT, "Foxglove server")
-    v.add_argument("--rate-factor", metavar="X", type=_rate, default=1.0,
+    v.add_argument("--rate-factor", metavar="X", type=nonneg_float, default=1.0,
                    help="sim seconds played per wall second (default 1; 0: as fast as possible)")
     v.add_argument("--exit-at-end", action="store_true",
                    help="stop the server when the bag has played (default: serve until Ctrl-C)")
@@ -167,7 +149,6 @@ def add_bag_view(bsub) -> None:
 # --------------------------------------------------------------------------- view (synoptic)
 
 def cmd_view(args) -> int:
-    from ..cli_args import fail_line, is_bag_dir
     from .synoptic_server import SynopticServer
     try:
         if is_bag_dir(args.target):
@@ -185,19 +166,13 @@ def cmd_view(args) -> int:
         return _view_live(args)
     except ViewError as exc:
         return fail_line(exc)
-    except ParameterError as exc:
-        print(exc.line(), file=sys.stderr)
-        return 2
 
 
 def _view_live(args) -> int:
     from ..graph import build_local, load_graph
     from .nodes import SynopticNode
     spec = load_graph(args.target)
-    duration = args.duration if args.duration is not None else spec.duration_s
-    if duration is None:
-        raise ParameterError(f"graph '{spec.name}' has no duration_s: give --duration S",
-                             file=spec.path)
+    duration = run_duration(spec, args.duration)
     built = build_local(spec, params_files=args.params, sets=args.sets, log_level="WARN")
     g = built.graph
     with _Signals(g.request_stop) as sig:
@@ -218,7 +193,6 @@ def _view_live(args) -> int:
 # --------------------------------------------------------------------------- layout
 
 def cmd_layout_plotjuggler(args) -> int:
-    from ..cli_args import fail_line, is_bag_dir
     from .plotjuggler import write_layout
     if not is_bag_dir(args.bag):
         return fail_line(f"{args.bag}: not a rosbag2 directory (no metadata.yaml or .mcap)")
@@ -241,14 +215,11 @@ def register(sub) -> None:
     v.add_argument("target", metavar="GRAPH|BAG",
                    help="twin name or graph file (live), or a rosbag2 directory (replay)")
     add_server_args(v, DEFAULT_PORT, "page")
-    v.add_argument("--rate-factor", metavar="X", type=_rate, default=1.0,
+    v.add_argument("--rate-factor", metavar="X", type=nonneg_float, default=1.0,
                    help="live: sim seconds per wall second (default 1; 0: as fast as possible)")
-    v.add_argument("--duration", metavar="S", type=float,
-                   help="live: simulated seconds to run (default: the graph's duration_s)")
-    v.add_argument("--params", metavar="FILE", action="append", default=[],
-                   help="live: extra ROS 2 params YAML (repeatable)")
-    v.add_argument("--set", metavar="NODE.KEY=VALUE", action="append", default=[], dest="sets",
-                   help="live: override one parameter")
+    add_graph_options(v, params="live: extra ROS 2 params YAML (repeatable)",
+                      sets="live: override one parameter",
+                      duration="live: simulated seconds to run (default: the graph's duration_s)")
     v.add_argument("--exit-at-end", action="store_true",
                    help="live: stop the server when the run ends (default: serve until Ctrl-C)")
     v.set_defaults(func=cmd_view)
