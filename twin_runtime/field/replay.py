@@ -438,7 +438,7 @@ def replay(graph, field_bag, out_dir, params_files: Sequence[str] = (), sets: Se
     from ..bag import reader as _bag
     from ..bag import runinfo
     from .importer import check_commands, field_topic
-    from ..graph import GraphSpec, NodeSpec, build_local, load_graph
+    from ..graph import GraphSpec, build_local, load_graph
     from ..msg import type_name
     from ..bag.recorder import Recorder
     from ..throttle import flush_all
@@ -515,29 +515,16 @@ def replay(graph, field_bag, out_dir, params_files: Sequence[str] = (), sets: Se
                                   f"run's last message at {end_s:g} s (accepted 0 <= --start < "
                                   f"{end_s:g})")
             check_run_length(field_bag, duration_s, spec)
-        if not (duration_s > 0 and math.isfinite(duration_s)):
-            raise ReplayError(f"duration {duration_s!r}: accepted a finite number > 0 s")
         if commands:
-            player_params = _write_player_params(
-                guard.track(os.path.join(out_dir, "field_player.yaml")), field_bag, commands, spec,
-                start_s)
-            nodes = [n for n in gspec.nodes if n.name not in removed]
-            nodes.append(NodeSpec(PLAYER_NODE, PLAYER_EXECUTABLE, [player_params], {}, False))
-            gspec = replace(gspec, nodes=nodes)
-            before = list(params_files)
-            params_files = _filtered_params(params_files, set(removed), out_dir)
-            for a, b in zip(before, params_files):
-                if a != b:
-                    guard.track(b)
-            kept_sets, set_notes = _sets_without(sets, removed)
-            notes.extend(set_notes)
-            sets = list(spec.command_replay_sets) + kept_sets
+            guard.track(os.path.join(out_dir, "field_player.yaml"))
+            rg = replay_graph(gspec, field_bag, out_dir, spec, params_files, sets, start_s)
+            gspec, params_files, sets = rg["spec"], rg["params_files"], rg["sets"]
+            notes.insert(len(import_notes), rg["notes"][0])     # "replaced ... by field_player"
+            notes.extend(rg["notes"][1:])
             for s in spec.command_replay_sets:
                 notes.append(f"--set {s}: the field commands are a recording, not a live "
                              "controller")
             mode = "field_commands"
-            notes.insert(len(import_notes), f"replaced {', '.join(removed) or '(no node)'} by "
-                         f"{PLAYER_NODE} playing {len(commands)} field command topic(s)")
         else:
             mode = "graph"
             notes.append(spec.field_only_note)
