@@ -8,7 +8,7 @@ from __future__ import annotations
 import os
 import sys
 
-from twin_runtime.cli_args import is_bag_dir as _is_bag
+from twin_runtime.cli_args import fail_line as _fail, is_bag_dir as _is_bag
 
 __all__ = ["register", "cmd_plot"]
 
@@ -34,11 +34,6 @@ def register(subparsers) -> None:
                         "them), else the shipped Porto Alegre set; a difference between the bag's "
                         "and --params is said")
     p.set_defaults(func=cmd_plot)
-
-
-def _fail(msg: str) -> int:
-    print(f"error: {msg}", file=sys.stderr)
-    return 2
 
 
 def _bag_plant_params(bag):
@@ -106,8 +101,7 @@ def cmd_plot(args) -> int:
         else:
             p = AeromovelParams()
     except ValueError as e:
-        print(str(e) if str(e).startswith("error:") else f"error: {e}", file=sys.stderr)
-        return 2
+        return _fail(e)
     try:
         events = plots.events_from_series(data, line_geometry(p.line))
         paths = plots.plot_all(data, args.out, events=events, field=field,

@@ -15,19 +15,13 @@ that does not excite a key, bad field data); 3 with ``--strict`` for a fit that 
 from __future__ import annotations
 
 import json
-import os
-import shutil
 import sys
 
-from aeromovel_twin.cli_field import import_field_csv, import_messages, import_options
-from twin_runtime.cli_args import add_graph_options, fail_line as _fail, is_bag_dir as _is_bag, \
-    nonneg_float, nonneg_int, positive_float, positive_int
+from aeromovel_twin.cli_field import csv_target, import_field_csv, import_messages, import_options
+from twin_runtime.cli_args import add_graph_options, fail_line as _fail, nonneg_float, nonneg_int, \
+    positive_float, positive_int
 
 __all__ = ["register", "cmd_calibrate"]
-
-
-
-
 
 
 def register(subparsers) -> None:
@@ -130,60 +124,35 @@ def cmd_calibrate(args) -> int:
     from aeromovel_twin.analysis import calibration, compare
     from twin_runtime.backends.local import CallbackError
     from twin_runtime.field.calibrate import DEFAULT_DIFF_STEP
-    from twin_runtime.params import ParameterError
+    from twin_runtime.field.replay import OutputGuard
     if not args.fit and not args.fit_seal_table:
         return _fail("give --fit KEY [KEY ...] and/or --fit-seal-table N")
-    made_out = not os.path.exists(args.out)
-    before = set() if made_out or not os.path.isdir(args.out) else set(os.listdir(args.out))
-    field = args.field
-
-    def cleanup():
-        """A failed calibration leaves nothing it wrote (a new --out goes away entirely)."""
-        if made_out:
-            shutil.rmtree(args.out, ignore_errors=True)
-            return
-        for name in set(os.listdir(args.out)) - before if os.path.isdir(args.out) else ():
-            path = os.path.join(args.out, name)
-            shutil.rmtree(path, ignore_errors=True) if os.path.isdir(path) else os.remove(path)
-
-    if os.path.isfile(field) and not field.endswith(".mcap"):
-        bag = os.path.join(args.out, "field_bag")
-        if os.path.exists(bag):
-            return _fail(f"{bag} already exists; choose a new --out or remove it first")
-        try:
-            res = import_field_csv(compare, field, bag, args)
-        except ParameterError as exc:
-            cleanup()
-            return _fail(exc.line())
-        import_messages(res, args.field, "aeromovel")
-        field = bag
-    elif not _is_bag(field):
-        return _fail(f"{field}: not a field bag (a rosbag2 directory) or a CSV file")
+    field, bag = args.field, csv_target(args.field, args.out)
     progress = sys.stderr if sys.stderr.isatty() and not args.json else None
     try:
-        rep = calibration.calibrate(
-            field, args.out, args.fit, args.params, args.sets, start_s=args.start,
-            duration_s=args.duration, workers=1 if args.serial else args.workers,
-            fit_signals=args.signals or calibration.FIT_SIGNALS,
-            diff_step=args.diff_step or DEFAULT_DIFF_STEP, max_iterations=args.max_iterations,
-            plots=not args.no_plots, progress=progress, starts=args.starts, polish=args.polish,
-            bounds=args.bounds, search_factor=args.search_factor, profile=args.profile,
-            seed=args.seed, engine="serial" if args.serial else args.engine,
-            scheduler=args.scheduler, seal_table=args.fit_seal_table,
-            seal_factors=args.seal_factors,
-            seal_smoothing_sd=args.seal_smoothing or calibration.SEAL_SMOOTHING_SD,
-            yaml_header=[f"calibrated by: pneumatic-twins calibrate {args.field}"
-                         + (f" --fit {' '.join(args.fit)}" if args.fit else "")
-                         + (f" --fit-seal-table {args.fit_seal_table}"
-                            if args.fit_seal_table else "")])
-    except ParameterError as exc:
-        cleanup()
-        return _fail(exc.line())
+        with OutputGuard(args.out):      # a failed calibration leaves nothing it wrote
+            if bag:
+                import_messages(import_field_csv(compare, field, bag, args), args.field,
+                                "aeromovel")
+                field = bag
+            rep = calibration.calibrate(
+                field, args.out, args.fit, args.params, args.sets, start_s=args.start,
+                duration_s=args.duration, workers=1 if args.serial else args.workers,
+                fit_signals=args.signals or calibration.FIT_SIGNALS,
+                diff_step=args.diff_step or DEFAULT_DIFF_STEP, max_iterations=args.max_iterations,
+                plots=not args.no_plots, progress=progress, starts=args.starts,
+                polish=args.polish, bounds=args.bounds, search_factor=args.search_factor,
+                profile=args.profile, seed=args.seed,
+                engine="serial" if args.serial else args.engine, scheduler=args.scheduler,
+                seal_table=args.fit_seal_table, seal_factors=args.seal_factors,
+                seal_smoothing_sd=args.seal_smoothing or calibration.SEAL_SMOOTHING_SD,
+                yaml_header=[f"calibrated by: pneumatic-twins calibrate {args.field}"
+                             + (f" --fit {' '.join(args.fit)}" if args.fit else "")
+                             + (f" --fit-seal-table {args.fit_seal_table}"
+                                if args.fit_seal_table else "")])
     except OSError as exc:
-        cleanup()
         return _fail(exc)
     except CallbackError as exc:
-        cleanup()
         print(exc.line(), file=sys.stderr)
         return exc.exit_code
     rc = 3 if args.strict and not rep["fit_ok"] else 0

@@ -16,13 +16,14 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 
-from twin_runtime.cli_args import fail_line as _fail, nonneg_float, nonneg_int, \
+from twin_runtime.cli_args import fail_line as _fail, is_bag_dir, nonneg_float, nonneg_int, \
     positive_float
 
 __all__ = ["register", "cmd_field_import", "cmd_field_generate", "import_options",
-           "import_field_csv", "import_messages", "twin_module", "TWINS"]
+           "import_field_csv", "import_messages", "twin_module", "csv_target", "TWINS"]
 
 #: twins with a field mapping: name -> module with import_csv() and replay()
 TWINS = {"aeromovel": "aeromovel_twin.analysis.compare"}
@@ -120,6 +121,23 @@ def twin_module(twin: str):
     return importlib.import_module(TWINS[twin])
 
 
+def csv_target(field, out):
+    """Where ``replay`` and ``calibrate`` import a CSV ``field`` (``OUT/field_bag``), or None for a
+    field bag; ParameterError (one line) for a path that is neither, or an import already there."""
+    from twin_runtime.params import ParameterError
+    what = f"{field}: not a field bag (a rosbag2 directory) or a CSV file"
+    if not os.path.exists(field):
+        raise ParameterError(f"{what}: no such path")
+    is_csv = os.path.isfile(field) and not (field.endswith(".mcap")
+                                            and is_bag_dir(os.path.dirname(field) or "."))
+    if not is_csv and not is_bag_dir(field):
+        raise ParameterError(what)
+    bag = os.path.join(out, "field_bag")
+    if is_csv and os.path.exists(bag):
+        raise ParameterError(f"{bag} already exists; choose a new --out or remove it first")
+    return bag if is_csv else None
+
+
 def import_field_csv(mod, csv_path, bag, args):
     """The CSV imported to ``bag`` by the twin module ``mod`` with the import options of ``args``."""
     return mod.import_csv(csv_path, bag, units=getattr(args, "units", None),
@@ -145,11 +163,7 @@ def import_messages(res, csv_path, twin, err=None) -> None:
 
 def cmd_field_import(args) -> int:
     """Handler of ``pneumatic-twins field import``."""
-    from twin_runtime.params import ParameterError
-    try:
-        res = import_field_csv(twin_module(args.twin), args.csv, args.out, args)
-    except ParameterError as exc:
-        return _fail(exc.line())
+    res = import_field_csv(twin_module(args.twin), args.csv, args.out, args)
     import_messages(res, args.csv, args.twin)
     print(f"{res['bag']}: {res['rows']} rows, t = {res['start_s']:g} .. {res['end_s']:g} s")
     width = max(len(t) for t in res["topics"])
@@ -160,7 +174,6 @@ def cmd_field_import(args) -> int:
 
 def cmd_field_generate(args) -> int:
     from aeromovel_twin.analysis import fieldgen
-    from twin_runtime.params import ParameterError
     try:
         res = fieldgen.generate(args.out, sets=args.sets, params_files=args.params,
                                 seed=args.seed, gauge=args.gauge,
@@ -168,8 +181,6 @@ def cmd_field_generate(args) -> int:
                                 duration_s=args.duration, rate_hz=args.rate,
                                 commands=not args.no_commands,
                                 random_phase=args.encoder_phase == "random")
-    except ParameterError as exc:
-        return _fail(exc.line())
     except OSError as exc:
         return _fail(exc)
     if args.json:

@@ -13,12 +13,11 @@ import json
 import os
 import sys
 
-from aeromovel_twin.cli_field import import_field_csv, import_messages, import_options, \
-    twin_module
-from twin_runtime.cli_args import add_graph_options, fail_line as _fail, is_bag_dir as _is_bag
+from aeromovel_twin.cli_field import csv_target, import_field_csv, import_messages, \
+    import_options, twin_module
+from twin_runtime.cli_args import add_graph_options, fail_line as _fail
 
 __all__ = ["register", "cmd_replay"]
-
 
 
 def register(subparsers) -> None:
@@ -46,18 +45,6 @@ def register(subparsers) -> None:
                    help="print the report as one JSON object on the last line of stdout")
     import_options(r)
     r.set_defaults(func=cmd_replay)
-
-
-
-
-
-
-
-
-
-
-
-
 
 
 def _fmt(v, unit):
@@ -100,42 +87,25 @@ def cmd_replay(args) -> int:
     from twin_runtime.field.replay import OutputGuard, ReplayInterrupted, SignalStop, \
         warning_line
     from twin_runtime.backends.local import CallbackError
-    from twin_runtime.params import ParameterError
     mod = twin_module("aeromovel")
-    field = args.field
-    if not os.path.exists(field):
-        return _fail(f"{field}: not a field bag (a rosbag2 directory) or a CSV file: no such path")
-    is_csv = os.path.isfile(field) and not (field.endswith(".mcap")
-                                            and _is_bag(os.path.dirname(field) or "."))
-    if not is_csv and not _is_bag(field):
-        return _fail(f"{field}: not a field bag (a rosbag2 directory) or a CSV file")
-    if is_csv and os.path.exists(os.path.join(args.out, "field_bag")):
-        return _fail(f"{os.path.join(args.out, 'field_bag')} already exists; choose a new --out or "
-                     "remove it first")
-    res = None
+    field, bag, res = args.field, csv_target(args.field, args.out), None
     try:
-        with SignalStop() as stop, OutputGuard(args.out) as guard:
-            if is_csv:
+        with SignalStop() as stop, OutputGuard(args.out):
+            if bag:
                 stop.phase = "during the import"
-                bag = guard.track(os.path.join(args.out, "field_bag"))
-                res = import_field_csv(mod, field, bag, args)
-                field = bag
+                res = import_field_csv(mod, field, os.path.abspath(bag), args)
+                field = os.path.abspath(bag)
             report = mod.replay("aeromovel", field, args.out, args.params, args.sets,
                                 duration_s=args.duration, start_s=args.start,
                                 field_lines=res["lines"] if res else None,
                                 handle_signals=stop,
                                 import_notes=[f"import: {n}" for n in res["notes"]] if res else (),
                                 import_rejected=res["rejected"] if res else ())
-    except ReplayInterrupted as exc:
+    except (ReplayInterrupted, CallbackError) as exc:
         print(exc.line(), file=sys.stderr)
         return exc.exit_code
-    except ParameterError as exc:
-        return _fail(exc.line())
     except OSError as exc:
         return _fail(exc)
-    except CallbackError as exc:
-        print(exc.line(), file=sys.stderr)
-        return exc.exit_code
     if res:
         import_messages(res, args.field, "aeromovel")
     for w in report["warnings"]:

@@ -31,6 +31,7 @@ Errors a user can cause (bad bag, bad parameters, an existing twin_bag) are ``Pa
 """
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
@@ -296,46 +297,34 @@ class SignalStop(SignalHandlers):
 
 
 class OutputGuard:
-    """What a replay (or an import) creates in ``out_dir`` is removed again if it fails: nothing
-    is left half written, and a corrected rerun with the same ``--out`` works. ``out_dir`` itself
-    is removed when the guard created it (and nothing else is in it). An interruption
-    (:class:`ReplayInterrupted`) keeps everything (the twin bag is readable)."""
+    """What a command (a replay, an import, a calibration) creates in ``out_dir`` is removed again
+    if it fails: nothing is left half written, and a corrected rerun with the same ``--out`` works.
+    ``out_dir`` itself goes when the guard created it; what was there before stays. An
+    interruption (:class:`ReplayInterrupted`) with a twin bag keeps everything (it is readable)."""
 
     def __init__(self, out_dir):
         self.out_dir = os.path.abspath(os.fspath(out_dir))
-        self.created_dir = False
-        self.paths: List[str] = []
 
     def __enter__(self):
-        if not os.path.exists(self.out_dir):
-            os.makedirs(self.out_dir)
-            self.created_dir = True
+        self.created_dir = not os.path.exists(self.out_dir)
+        os.makedirs(self.out_dir, exist_ok=True)
+        self.before = set(os.listdir(self.out_dir))
         return self
 
-    def track(self, path) -> str:
-        path = os.path.abspath(os.fspath(path))
-        if not os.path.exists(path):
-            self.paths.append(path)
-        return path
-
     def __exit__(self, exc_type, exc, tb):
-        if exc_type is None or (issubclass(exc_type, ReplayInterrupted)
-                                and getattr(exc, "twin_bag", None) is not None):
+        if exc_type is None or (isinstance(exc, ReplayInterrupted) and exc.twin_bag is not None):
             return False
         import shutil
-        for p in reversed(self.paths):
-            if os.path.isdir(p):
-                shutil.rmtree(p, ignore_errors=True)
-            elif os.path.exists(p):
-                try:
-                    os.remove(p)
-                except OSError:
-                    pass
         if self.created_dir:
-            try:
-                os.rmdir(self.out_dir)
-            except OSError:
-                pass
+            shutil.rmtree(self.out_dir, ignore_errors=True)
+            return False
+        for name in set(os.listdir(self.out_dir)) - self.before if os.path.isdir(self.out_dir) else ():
+            path = os.path.join(self.out_dir, name)
+            if os.path.isdir(path):
+                shutil.rmtree(path, ignore_errors=True)
+            else:
+                with contextlib.suppress(OSError):
+                    os.remove(path)
         return False
 
 
@@ -483,7 +472,7 @@ def replay(graph, field_bag, out_dir, params_files: Sequence[str] = (), sets: Se
                           import_notes=import_notes, import_rejected=import_rejected)
     if stop is not None:
         stop.phase = "before the twin ran (alignment, building the graph)"
-    with OutputGuard(out_dir) as guard:
+    with OutputGuard(out_dir):
         removed: List[str] = []
         params_files = [os.fspath(p) for p in params_files]
         sets = list(sets)
@@ -497,7 +486,7 @@ def replay(graph, field_bag, out_dir, params_files: Sequence[str] = (), sets: Se
             bag_params = None
         used_bag_params = bag_params is not None and not params_files
         if used_bag_params:
-            p = guard.track(os.path.join(out_dir, "field_bag_params.yaml"))
+            p = os.path.join(out_dir, "field_bag_params.yaml")
             params_files = [runinfo.write_params_file(
                 {k: v for k, v in bag_params.items() if k.lstrip("/") in keep_nodes}, p)]
             notes.append(f"parameters: the field bag's own (the run it recorded), written to {p}; "
@@ -516,7 +505,7 @@ def replay(graph, field_bag, out_dir, params_files: Sequence[str] = (), sets: Se
                                   f"{end_s:g})")
             check_run_length(field_bag, duration_s, spec)
         if commands:
-            guard.track(os.path.join(out_dir, "field_player.yaml"))
+            os.path.join(out_dir, "field_player.yaml")
             rg = replay_graph(gspec, field_bag, out_dir, spec, params_files, sets, start_s)
             gspec, params_files, sets = rg["spec"], rg["params_files"], rg["sets"]
             notes.insert(len(import_notes), rg["notes"][0])     # "replaced ... by field_player"
@@ -553,7 +542,7 @@ def replay(graph, field_bag, out_dir, params_files: Sequence[str] = (), sets: Se
             for r in rejected:
                 r["topic"] = next(ft for ft in ftopics if col[ft] == r["column"])
         try:
-            rec = Recorder(guard.track(twin_bag), custom_data=runinfo.custom_data_for(built))
+            rec = Recorder(twin_bag, custom_data=runinfo.custom_data_for(built))
         except (ValueError, OSError) as exc:
             raise ReplayError(str(exc).splitlines()[0]) from None
         g.add_listener(rec.write, on_topic=lambda name, cls: rec.add_topic(name, type_name(cls)))
@@ -612,10 +601,9 @@ def replay(graph, field_bag, out_dir, params_files: Sequence[str] = (), sets: Se
             report["twin_summary"] = {"error": str(exc).splitlines()[0]}
         if plots:
             for name, entry in signals.items():
-                p = guard.track(os.path.join(out_dir, f"replay_{name}.png"))
-                report["plots"][name] = plot_signal(name, entry, series[name], p)
-        with open(guard.track(os.path.join(out_dir, "report.json")), "w",
-                  encoding="utf-8") as fh:
+                report["plots"][name] = plot_signal(name, entry, series[name],
+                                                    os.path.join(out_dir, f"replay_{name}.png"))
+        with open(os.path.join(out_dir, "report.json"), "w", encoding="utf-8") as fh:
             json.dump(report, fh, indent=2, default=json_default)
             fh.write("\n")
         if stop is not None and stop.signum is not None:
