@@ -1,11 +1,4 @@
-"""``pneumatic-twins calibrate`` (entry point group ``pneumatic_twins.cli``).
-
-    pneumatic-twins calibrate FIELD_BAG_OR_CSV --fit KEY [KEY ...] --out DIR [--params FILE]...
-                              [--fit-seal-table N [--seal-factors friction leak]
-                               [--seal-smoothing SD]]
-                              [--set KEY=V]... [--start S] [--duration S] [--signals NAME ...]
-                              [--workers N | --serial] [--diff-step H] [--max-iterations N]
-                              [--no-plots] [--json]
+"""``pneumatic-twins calibrate`` (entry point group ``pneumatic_twins.cli``; options: ``--help``).
 
 Exit status 0, or 2 with one line ``error: ...`` (bad parameter, bad --fit KEY, bad --bounds, a run
 that does not excite a key, bad field data); 3 with ``--strict`` for a fit that is not trusted

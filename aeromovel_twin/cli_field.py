@@ -1,11 +1,5 @@
-"""``pneumatic-twins field``: field data onto the twin's topic names (entry point group
-``pneumatic_twins.cli``).
-
-    pneumatic-twins field import CSV --out BAG [--twin aeromovel] [--time-base B] [--gauge|--absolute]
-                                 [--units FILE] [--force]
-    pneumatic-twins field generate --out run.csv [--set KEY=V]... [--params FILE]... [--seed N]
-                                   [--gauge] [--clock-offset S] [--noise/--no-noise]
-                                   [--duration S] [--rate HZ] [--no-commands]
+"""``pneumatic-twins field import`` and ``field generate``: field data onto the twin's topic names
+(entry point group ``pneumatic_twins.cli``; options: ``--help``).
 
 The Aeromovel column mapping is ``aeromovel_twin.analysis.compare``, the generator
 ``aeromovel_twin.analysis.fieldgen``; the generic pieces are ``twin_runtime.field``. The CSV import

@@ -1,7 +1,4 @@
-"""``pneumatic-twins replay`` (entry point group ``pneumatic_twins.cli``).
-
-    pneumatic-twins replay FIELD_BAG_OR_CSV --out DIR [--params FILE]... [--set node.key=value]...
-                           [--duration S] [--start S] [--json]
+"""``pneumatic-twins replay`` (entry point group ``pneumatic_twins.cli``; options: ``--help``).
 
 The Aeromovel column mapping is ``aeromovel_twin.analysis.compare``; the generic pieces are
 ``twin_runtime.field.importer``, ``twin_runtime.field.player`` and ``twin_runtime.field.replay``. Exit status 0, or 2 with

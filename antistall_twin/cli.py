@@ -1,12 +1,6 @@
-"""`pneumatic-twins antistall analyze`: stability and step quality of the anti-stall twin.
-
-    pneumatic-twins antistall analyze [--params FILE] [--xi VALUE]... [--json] [--plots DIR]
-
---params FILE  ROS 2 params YAML; its ``antistall_plant`` section (or ``/**``) gives the model
-               parameters (default: the built-in calibrated set = config/antistall.yaml).
---xi VALUE     friction coefficient [N s/m] of one case (repeatable); default: xi_low and xi_high.
---json         one JSON object on stdout (keys: docs/model-notes.md (anti-stall), "CLI").
---plots DIR    write fig4a.png, fig4b.png, fig5.png, bode_hp.png into DIR.
+"""`pneumatic-twins antistall analyze`: stability and step quality of the anti-stall twin (options:
+``--help``; the ``--json`` keys: docs/model-notes.md (anti-stall), "CLI"). The built-in parameters
+are the calibrated set of config/antistall.yaml.
 
 Exit status 0, or 2 with one line on stderr for a user error (bad file, bad parameter, bad --xi).
 Plugin entry point (setup.py CLI_PLUGINS): ``antistall_twin.cli:register``.

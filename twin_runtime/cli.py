@@ -1,12 +1,5 @@
-"""``pneumatic-twins``: run a twin's node graph in one process, inspect bags, list node executables.
-
-    pneumatic-twins run GRAPH [--params FILE]... [--set node.key=value]... [--duration S]
-                        [--record DIR] [--topics T...] [--rate-factor X] [--json] [--quiet]
-                        [--stop-node NAME@T_S]...
-                        [--live [--port 8765] [--host H]]
-    pneumatic-twins bag info DIR
-    pneumatic-twins bag view BAG [--port 8765] [--host H] [--rate-factor X]
-    pneumatic-twins nodes
+"""``pneumatic-twins``: run a twin's node graph in one process (``run``), inspect bags (``bag info``,
+``bag recover``, ``bag view``), list node executables (``nodes``); ``--help`` of each gives its options.
 
 Twins add their own subcommands through the entry point group ``pneumatic_twins.cli``: a function
 ``register(subparsers)`` that adds parsers and sets ``func=handler`` on them (``parser.set_defaults``);

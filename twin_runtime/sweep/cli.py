@@ -1,19 +1,11 @@
-"""``pneumatic-twins sweep`` and ``pneumatic-twins sweep-plot`` (CLI plugin ``sweep``, setup.py).
-
-    pneumatic-twins sweep GRAPH --out DIR [SPEC.yaml] [--vary KEY=SPEC]... [--runs N] [--seed S]
-                          [--lhs] [--duration S] [--set KEY=VALUE]... [--params FILE]...
-                          [--collect FIELD...] [--engine local|dask|serial] [--workers N]
-                          [--scheduler ADDRESS] [--resume] [--record-failed] [--record-every K]
-                          [--json] [--quiet]
-    pneumatic-twins sweep-plot TABLE [--hist FIELD...] [--scatter FIELD...]
-                          [--map X Y FIELD] [--analytic] [--out PNG]
+"""``pneumatic-twins sweep`` and ``pneumatic-twins sweep-plot`` (CLI plugin ``sweep``, setup.py;
+options: ``--help``).
 
 Exit status: 0 the sweep ran (failed runs are rows, counted in the summary); 2 a user error before
 the first run (one line); 130 interrupted (the table holds what finished: ``--resume`` runs the rest).
 """
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import sys

@@ -1,12 +1,5 @@
 """The views' commands: ``pneumatic-twins view``, ``layout plotjuggler``, and the parts of ``run
---live`` and ``bag view`` (twin_runtime.cli calls ``attach_view`` and ``cmd_bag_view``).
-
-    pneumatic-twins view GRAPH|BAG [--port 8080] [--host H] [--rate-factor X] [--exit-at-end]
-                                   [--params FILE]... [--set N.K=V]... [--duration S]
-    pneumatic-twins layout plotjuggler BAG [-o FILE]
-    pneumatic-twins run GRAPH --live [--port 8765] [--host H] [--rate-factor X] ...
-    pneumatic-twins bag view BAG [--port 8765] [--host H] [--rate-factor X] [--exit-at-end]
-"""
+--live`` and ``bag view`` (twin_runtime.cli calls ``attach_view`` and ``cmd_bag_view``)."""
 from __future__ import annotations
 
 import threading
