@@ -25,7 +25,7 @@ from dataclasses import field, fields
 from .errors import ParameterError
 
 __all__ = ["ParameterError", "IgnoredParametersWarning", "param", "accepted_text", "plausibility_hint",
-           "Section", "spec_of"]
+           "Section"]
 
 
 class IgnoredParametersWarning(UserWarning):
@@ -158,7 +158,3 @@ class Section:
     def to_dict(self):
         return {f.name: getattr(self, f.name) for f in fields(self)}
 
-
-def spec_of(cls) -> dict:
-    """{field name: metadata dict} of a Section dataclass (the fields made with ``param``)."""
-    return {f.name: dict(f.metadata) for f in fields(cls) if f.metadata}

@@ -22,7 +22,7 @@ from dataclasses import replace
 import numpy as np
 
 from aeromovel_twin.control.abs import AbsParams
-from aeromovel_twin.control.brake import (BRAKING_PHASES, BrakeControlParams, BrakeMeasurements,
+from aeromovel_twin.control.brake import (BrakeControlParams, BrakeMeasurements,
                                           StationStopController, StopReference)
 from aeromovel_twin.control.mass_estimator import MassEstimatorParams, NominalVehicle
 from aeromovel_twin.control.trip_sequencer import TripSequencer, TripSequencerParams
@@ -78,8 +78,6 @@ def leg_metrics(res, phase_braking, station_m):
         return None
     i0, i1 = idx[0], idx[-1]
     # the stop: where the vehicle rests when the sequencer declares it stopped (+ the dwell's end)
-    after = [i for i in range(i1 + 1, len(ph)) if ph[i] != phase_braking]
-    j = after[-1] if after else i1
     j_end = i1 + 1
     while j_end < len(ph) and ph[j_end] == ph[min(i1 + 1, len(ph) - 1)]:
         j_end += 1

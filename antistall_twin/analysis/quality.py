@@ -12,9 +12,8 @@ import numpy as np
 from antistall_twin.model.linear import linearize
 from antistall_twin.model.steady import steady_state
 from antistall_twin.model.nonlinear import rhs
-from antistall_twin.model.simplified import transfer_functions
 
-__all__ = ["step_metrics", "metrics_from_data", "nonlinear_step", "linear_step",
+__all__ = ["step_metrics", "metrics_from_data", "nonlinear_step",
            "full_linear_step", "tf_step", "horizon"]
 
 SETTLING = 0.02
@@ -81,12 +80,6 @@ def step_metrics(H, T=None):
     out = _clean(info, info["SteadyStateValue"])
     out.update(aperiodic=aperiodic, stable=True, poles=poles)
     return out
-
-
-def linear_step(p, xi=None, convention="derived", T=None):
-    """(T, ybar) unit step of H_p (40) for friction ``xi`` [N s/m]."""
-    tf = transfer_functions(p, convention, xi=xi)
-    return tf_step(tf["H_p"], T)
 
 
 def full_linear_step(p, xi=None, T=None, lm=None):

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field, fields, asdict, replace
 
 from twin_spec import ParameterError, check_value, param
 
-__all__ = ["AntistallParams", "ParameterError", "GROUPS", "DEFAULTS", "nested_defaults"]
+__all__ = ["AntistallParams", "ParameterError", "GROUPS", "DEFAULTS"]
 
 
 def _f(default, group, **kw):
@@ -159,7 +159,3 @@ GROUPS = sorted({g for g, _ in _SPEC.values()})
 
 DEFAULTS = AntistallParams()
 
-
-def nested_defaults():
-    """The default set as the nested dict of config/antistall.yaml's antistall_plant section."""
-    return DEFAULTS.to_dict(nested=True)

@@ -69,7 +69,7 @@ import numpy as np
 
 from ..backends.local import NULL_STREAM
 from ..bag.reader import read_topics
-from ..params import ParameterError
+from ..params import ParameterError, type_word
 from .replay import ReplayError, ReplaySpec, replay_graph
 
 __all__ = ["FitParam", "CalibrationError", "resolve_fit", "run_twin", "calibrate",
@@ -113,11 +113,6 @@ class FitParam:
         if self.typical:
             return max(abs(float(v)) for v in self.typical) or 1.0
         return 1.0
-
-
-def _type_word(v) -> str:
-    from ..params import type_word
-    return type_word(v)
 
 
 def resolve_fit(gspec, keys: Sequence[str], params_files=(), sets=(), removed=()):
@@ -166,14 +161,14 @@ def resolve_fit(gspec, keys: Sequence[str], params_files=(), sets=(), removed=()
                                    f"'{name}'") from None
         if index is not None:
             if not isinstance(value, (list, tuple)):
-                raise CalibrationError(f"--fit {k}: '{name}' is not a table ({_type_word(value)}): "
+                raise CalibrationError(f"--fit {k}: '{name}' is not a table ({type_word(value)}): "
                                        f"fit it as {node}.{name}")
             if index >= len(value):
                 raise CalibrationError(f"--fit {k}: the table has {len(value)} element(s) "
                                        f"(indices 0 .. {len(value) - 1})")
             value = value[index]
         if isinstance(value, bool) or not isinstance(value, float):
-            raise CalibrationError(f"--fit {k}: not a float parameter ({_type_word(value)}, "
+            raise CalibrationError(f"--fit {k}: not a float parameter ({type_word(value)}, "
                                    f"value {value!r}): only real-valued parameters are fitted")
         reg = getattr(handle, "_twin_params", None)
         md = reg.specs.get(name, (None, None))[1] if reg is not None else None
@@ -619,7 +614,6 @@ def search_box(f: FitParam, factor: float, given=None):
 def _parse_bounds(bounds, fit: Sequence[FitParam]):
     """{key: (lo, hi)} of ``--bounds KEY=LO:HI``; CalibrationError (one line) for a key not
     fitted, not two numbers, lo >= hi, outside the declared range, or excluding the start."""
-    from twin_spec import accepted_text  # noqa: F401 - the range text comes from the FitParam
     by_key = {f.key: f for f in fit}
     out = {}
     for b in bounds or ():
@@ -840,7 +834,6 @@ def calibrate(graph, field_bag, out_dir, fit_keys: Sequence[str], params_files: 
     eng = _Engine("serial" if workers <= 1 and engine == "local" else engine, workers, scheduler,
                   warm)
     ftol = FTOL_CHI2 / m        # dF < ftol F with F ~ m / 2 at the noise: a chi^2 step < FTOL_CHI2 / 2
-    status = {"stage": "start"}
 
     def say(text):
         _progress(progress, f"calibrate: {text} ({eng.runs} runs, "
@@ -919,9 +912,7 @@ def calibrate(graph, field_bag, out_dir, fit_keys: Sequence[str], params_files: 
             prof = _profile(eng, prob, fit, z, J, r_after, segments, profile, ftol,
                             max_iterations, _known_blocks(prob, J, segments, series_after, z))
     finally:
-        if progress is not None:
-            progress.write("\r\033[K")
-            progress.flush()
+        _progress(progress, "")      # the status line cleared
     dof = max(m - p, 1)
     s2 = float(r_after[:m] @ r_after[:m]) / dof      # the data's (the penalty rows after them)
     A = J.T @ J

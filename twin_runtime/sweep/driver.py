@@ -15,7 +15,7 @@ import json
 import os
 import sys
 import time
-from typing import Dict, List, Optional
+from typing import Dict, Optional
 
 from ..cli_args import SignalHandlers
 from ..params import ParameterError, node_patterns_match, parse_set

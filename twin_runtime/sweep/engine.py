@@ -22,12 +22,7 @@ from typing import Any, Callable, Dict, Iterable, Iterator, List, Optional, Sequ
 
 from ..backends.local import NULL_STREAM
 
-__all__ = ["run_one", "flatten_summary", "select_fields", "iter_rows", "make_task",
-           "SweepHookError"]
-
-
-class SweepHookError(RuntimeError):
-    pass
+__all__ = ["run_one", "flatten_summary", "select_fields", "iter_rows", "make_task"]
 
 
 _SPEC_CACHE: Dict[str, Any] = {}

@@ -14,7 +14,7 @@ import csv
 import json
 import math
 import os
-from typing import Dict, Iterable, List, Optional
+from typing import Dict, Iterable, List
 
 __all__ = ["Journal", "read_rows", "table_columns", "write_csv", "write_parquet", "write_tables",
            "read_table"]
