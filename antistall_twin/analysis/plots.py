@@ -16,6 +16,15 @@ def _plt():
     return plt
 
 
+def _save(plt, fig, title, path):
+    """The figure's title, layout, PNG at 110 dpi; closed. Returns ``path``."""
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def plot_fig4a(p, path, n=200):
     """fig. 4a: stability in the (d6, d8) plane (full 5-state model; simplified conditions)."""
     from .maps import stability_map_d6_d8
@@ -41,11 +50,7 @@ def plot_fig4a(p, path, n=200):
         ax.set_title(f"{title}: green = full model stable;\n"
                      "contours: 1 - K_D of (43) (normalised by k_CA, never < 0);\n"
                      "red dashed: printed-sign boundary (if any)", fontsize=9)
-    fig.suptitle("fig. 4a: (d6, d8) plane", fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(plt, fig, "fig. 4a: (d6, d8) plane", path)
 
 
 def plot_fig4b(p, path, n=300):
@@ -70,11 +75,7 @@ def plot_fig4b(p, path, n=300):
         ax.set_ylabel("xi [N s/m]")
         ax.set_title(f"{conv} sign: red unstable, yellow periodic, green aperiodic", fontsize=9)
         ax.legend(fontsize=7, loc="upper left")
-    fig.suptitle("fig. 4b: (S_C, xi) plane of the simplified model", fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(plt, fig, "fig. 4b: (S_C, xi) plane of the simplified model", path)
 
 
 def step_curves(p, xis=None):
@@ -109,11 +110,7 @@ def plot_fig5(p, path, xis=None, curves=None):
         ax.set_title(f"xi = {xi:.4g} N s/m", fontsize=9)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
-    fig.suptitle("fig. 5: rod step response to a p2* step", fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(plt, fig, "fig. 5: rod step response to a p2* step", path)
 
 
 def plot_bode(p, path, xis=None):
@@ -135,11 +132,7 @@ def plot_bode(p, path, xis=None):
     a1.grid(alpha=0.3, which="both")
     a2.grid(alpha=0.3, which="both")
     a1.legend(fontsize=7)
-    fig.suptitle("Bode plot of H_p(s) = ybar / p2bar", fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(plt, fig, "Bode plot of H_p(s) = ybar / p2bar", path)
 
 
 def write_all(p, outdir, xis=None, curves=None):
