@@ -92,8 +92,7 @@ def trip_events(p: AeromovelParams, t, x, v, power, phases, commands, accelerati
         if wheels is not None:
             ev.feed(TOPICS["wheels"], ti, [float(w) for w in wheels[i]])
         ev.feed(TOPICS["power"], ti, float(power[i]))
-    res = ev.result() if hasattr(ev, "result") else {"events": ev.events, "legs": ev.legs}
-    return res
+    return ev.result()
 
 
 def simulate_trip(p: AeromovelParams | None = None, sequencer_params: TripSequencerParams | None = None,

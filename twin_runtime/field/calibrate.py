@@ -844,13 +844,9 @@ def calibrate(graph, field_bag, out_dir, fit_keys: Sequence[str], params_files: 
         n_design = (4 * p if starts is None else int(starts))
         design = _design(p, n_design, seed) if n_design > 0 else np.zeros((0, p))
         pos = np.array([f.initial > 0 and b[0] > 0 for f, b in zip(fit, boxes)])
-        pts = []
-        for u in design:
-            z = np.where(pos, np.exp(np.log(np.where(pos, lo, 1.0)) + u
-                                     * (np.log(np.where(pos, hi, 2.0))
-                                        - np.log(np.where(pos, lo, 1.0)))),
-                         lo + u * (hi - lo))
-            pts.append(z)
+        log_lo, log_hi = np.log(np.where(pos, lo, 1.0)), np.log(np.where(pos, hi, 2.0))
+        pts = [np.where(pos, np.exp(log_lo + u * (log_hi - log_lo)), lo + u * (hi - lo))
+               for u in design]
         steps0 = prob.steps(z0, list(range(p)))
         say(f"the start, its Jacobian and {len(pts)} design points")
         rows = eng.map([{"kind": "cost", "problem": prob, "z": z0, "series": True}]
@@ -861,10 +857,9 @@ def calibrate(graph, field_bag, out_dir, fit_keys: Sequence[str], params_files: 
         J0 = np.column_stack([(rw["r"] - r_before) / h
                               for rw, (_zi, h) in zip(rows[1:1 + p], steps0)])
         chi2_10 = (0.1 * np.linalg.norm(J0, axis=0)) ** 2     # chi^2 change for 10 % of theta_0
-        weak = [f.key for f, c in zip(fit, chi2_10) if not c >= EXCITE_CHI2_MIN]
+        weak = [(f.key, c) for f, c in zip(fit, chi2_10) if not c >= EXCITE_CHI2_MIN]
         if weak:
-            k = weak[0]
-            c = chi2_10[[f.key for f in fit].index(k)]
+            k, c = weak[0]
             raise CalibrationError(
                 f"--fit {k}: the field run does not excite it: a 10 % change moves the weighted "
                 f"errors by chi^2 = {c:.3g} (< {EXCITE_CHI2_MIN:g}, the noise) over {dur:g} s of "
