@@ -367,6 +367,18 @@ def warning_line(w: dict) -> str:
     return f"{word}: {w['node']}: {w['message']}{times}"
 
 
+def _field_bag_info(field_bag):
+    """(the field bag's ``info``, {topic: its entry} of the topics with messages); ReplayError
+    (one line) for a bag that cannot be read."""
+    from ..bag import reader as _bag
+    try:
+        finfo = _bag.info(field_bag)
+    except (ValueError, OSError) as exc:
+        raise ReplayError(f"{field_bag}: cannot read the field bag: {str(exc).splitlines()[0]}"
+                          ) from None
+    return finfo, {t["name"]: t for t in finfo["topics"] if t["count"] > 0}
+
+
 def _field_commands(field_bag, topics) -> dict:
     """{field topic: [(t_ns, value)]} of the field bag's command topics (Float64 / String)."""
     from ..bag import reader as _bag
@@ -424,7 +436,6 @@ def replay(graph, field_bag, out_dir, params_files: Sequence[str] = (), sets: Se
     run nothing is kept. A field run longer than ``spec.max_duration_s`` is refused unless
     ``duration_s`` caps the twin. Returns the report (also written to ``out_dir/report.json``).
     Nothing is left in ``out_dir`` when it fails (:class:`OutputGuard`)."""
-    from ..bag import reader as _bag
     from ..bag import runinfo
     from .importer import check_commands, field_topic
     from ..graph import GraphSpec, build_local, load_graph
@@ -437,12 +448,7 @@ def replay(graph, field_bag, out_dir, params_files: Sequence[str] = (), sets: Se
     if start_s is not None and not (isinstance(start_s, (int, float)) and math.isfinite(start_s)
                                     and start_s >= 0):
         raise ReplayError(f"start_s = {start_s!r}: accepted a number >= 0 s (or none: estimated)")
-    try:
-        finfo = _bag.info(field_bag)
-    except (ValueError, OSError) as exc:
-        raise ReplayError(f"{field_bag}: cannot read the field bag: {str(exc).splitlines()[0]}"
-                          ) from None
-    present = {t["name"]: t for t in finfo["topics"] if t["count"] > 0}
+    finfo, present = _field_bag_info(field_bag)
     wanted = [field_topic(s.topic, spec.prefix) for s in spec.signals]
     if not any(t in present for t in wanted):
         raise ReplayError(f"{field_bag}: no measured field signal in the bag (expected any of "
@@ -637,15 +643,10 @@ def replay_graph(graph, field_bag, out_dir, spec: ReplaySpec, params_files: Sequ
 
     Returns {"spec" (GraphSpec), "params_files", "sets", "mode", "removed", "commands", "notes"}.
     """
-    from ..bag import reader as _bag
     from .importer import field_topic
     from ..graph import GraphSpec, NodeSpec, load_graph
     field_bag = os.path.abspath(os.fspath(field_bag))
-    try:
-        present = {t["name"] for t in _bag.info(field_bag)["topics"] if t["count"] > 0}
-    except (ValueError, OSError) as exc:
-        raise ReplayError(f"{field_bag}: cannot read the field bag: {str(exc).splitlines()[0]}"
-                          ) from None
+    present = _field_bag_info(field_bag)[1]
     gspec = graph if isinstance(graph, GraphSpec) else load_graph(graph)
     commands = [t for t in (field_topic(c, spec.prefix) for c in spec.command_topics)
                 if t in present]
