@@ -1,23 +1,9 @@
 """Aeromovel field data: the CSV column mapping, and replay of a field run through the twin.
 
-The data logger's CSV (``t_s`` + any of the columns below, SI units, absolute pressures in Pa) is
-imported onto the twin's own topic names under ``/field`` (``twin_runtime.field.importer.import_csv``):
-
-=================== ================================================ ========== =========
-column              topic (under /field)                             type       unit
-=================== ================================================ ========== =========
-x                   /aeromovel/measured/position                     Float64    m
-v                   /aeromovel/measured/speed                        Float64    m/s
-a                   /aeromovel/measured/acceleration                 Float64    m/s^2
-p1al                /aeromovel/measured/chamber1/pressure            Float64    Pa (abs)
-p2al                /aeromovel/measured/chamber2/pressure            Float64    Pa (abs)
-vp1, vp2, va1, va2  /aeromovel/valves/<name>/command                 Float64    0..1
-ppu_mode            /aeromovel/ppu/mode                              String     push/pull/push_pull/off
-blower_speed_radps  /aeromovel/blower/speed_command                  Float64    rad/s
-brake_pressure_pa   /aeromovel/brake/pressure_command                Float64    Pa
-=================== ================================================ ========== =========
-
-A column may also be named by the twin topic itself (``/aeromovel/measured/speed``). The measured
+The data logger's CSV (``t_s`` + any of the columns of :data:`MEASURED_COLUMNS` and
+:data:`COMMAND_COLUMNS`, SI units, absolute pressures in Pa) is imported onto the twin's own topic
+names under ``/field`` (``twin_runtime.field.importer.import_csv``); docs/replay.md ("The CSV
+format") has the table of columns, topics, types and units. A column may also be named by the twin topic itself (``/aeromovel/measured/speed``). The measured
 signals are what the line's sensors give, so they are compared with the twin's measurement chain
 (``/aeromovel/measured/...``, the ``aeromovel_sensors`` node) and also with the twin's true values
 (``/aeromovel/vehicle/...``, ``/aeromovel/chamber*/pressure``). The commands, when the CSV has any,

@@ -183,7 +183,7 @@ def analytic_map(x_key: str, y_key: str, xs, ys, params_files=(), sets=()) -> di
     grids: for (S_C, xi) fig. 4b with the derived sign (what the plant integrates) and with the
     paper's printed sign; for (d6, d8) fig. 4a of the 5-state model.
     """
-    from twin_runtime.params import ParamSet, unflatten
+    from twin_runtime.params import node_section
 
     from antistall_twin.model.params import AntistallParams
     from .maps import stability_map_sc_xi, stability_map_d6_d8
@@ -199,12 +199,8 @@ def analytic_map(x_key: str, y_key: str, xs, ys, params_files=(), sets=()) -> di
         plane, swap = _PLANES[(ky, kx)], True
     if plane is None:
         return None
-    ps = ParamSet().add_files(params_files)
-    for s in sets:
-        ps.add_set(s)
-    section = unflatten({k: v for k, (v, _) in ps.for_node("antistall_plant").items()
-                         if k.split(".")[0] not in ("tick_s", "real_time_factor", "rtol")})
-    p = AntistallParams.from_dict(section)
+    p = AntistallParams.from_dict(node_section(params_files, "antistall_plant",
+                                               ("tick_s", "real_time_factor", "rtol"), sets))
     xs = np.asarray(xs, float)
     ys = np.asarray(ys, float)
     a, b = (ys, xs) if swap else (xs, ys)

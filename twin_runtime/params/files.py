@@ -255,15 +255,19 @@ class ParamSet:
         return out
 
 
-def node_section(paths, node_name: str, exclude: Iterable[str] = ()) -> dict:
+def node_section(paths, node_name: str, exclude: Iterable[str] = (), sets: Iterable[str] = ()) -> dict:
     """The nested parameters a node called ``node_name`` gets from ROS 2 params files (its own and
-    the ``/**`` sections, later files winning), without the top-level keys in ``exclude`` (a node's
-    own keys that are no model parameters). For notebooks and analysis commands, which build a
-    model's parameters from the same files ``pneumatic-twins run`` reads. Raises ParameterError."""
+    the ``/**`` sections, later files winning) and ``--set``s, without the top-level keys in
+    ``exclude`` (a node's own keys that are no model parameters). For notebooks and analysis
+    commands, which build a model's parameters from what ``pneumatic-twins run`` reads. Raises
+    ParameterError."""
     if isinstance(paths, (str, os.PathLike)):
         paths = [paths]
     skip = set(exclude)
-    section = ParamSet().add_files(paths).for_node(node_name)
+    ps = ParamSet().add_files(paths)
+    for s in sets:
+        ps.add_set(s)
+    section = ps.for_node(node_name)
     return unflatten({k: v for k, (v, _) in section.items() if k.split(".")[0] not in skip})
 
 
