@@ -22,10 +22,57 @@ def _f(default, group, **kw):
     return field(default=default, metadata={**f.metadata, "group": group})
 
 
+class GroupedParams:
+    """Mixin of a frozen dataclass of :func:`_f` fields (each names its YAML group): the range of
+    every field (key ``group.name``) and ``_check`` (cross-field) at construction; ``from_dict``
+    and ``to_dict`` in the nested ({group: {name: value}}) or flat layout."""
+
+    def __post_init__(self):
+        for f in fields(self):
+            v = check_value(f"{f.metadata['group']}.{f.name}", getattr(self, f.name), f.metadata)
+            object.__setattr__(self, f.name, v)
+        self._check()
+
+    def _check(self):
+        """Cross-field checks (override)."""
+
+    @classmethod
+    def from_dict(cls, d=None, **overrides):
+        """Build from a nested ({group: {name: value}}) or flat ({name: value}, or ``group.name``)
+        dict. Unknown keys raise ParameterError (accepted: the names of config/antistall.yaml)."""
+        group_of = {f.name: f.metadata["group"] for f in fields(cls)}
+        groups = sorted(set(group_of.values()))
+        flat = {}
+        for k, v in dict(d or {}).items():
+            if isinstance(v, dict):
+                if k not in groups:
+                    raise ParameterError(k, "{...}", "a group of " + ", ".join(groups))
+                for kk, vv in v.items():
+                    if group_of.get(kk) != k:
+                        names = [n for n, g in group_of.items() if g == k]
+                        raise ParameterError(f"{k}.{kk}", vv, "a key of " + ", ".join(names))
+                    flat[kk] = vv
+            else:
+                name = k.split(".")[-1]
+                if name not in group_of or ("." in k and k.split(".")[0] != group_of[name]):
+                    raise ParameterError(k, v, f"a parameter name of {cls.__name__}")
+                flat[name] = v
+        flat.update(overrides)
+        return cls(**flat)
+
+    def to_dict(self, nested=True):
+        """Nested {group: {name: value}} (the YAML layout) or flat dict."""
+        flat = asdict(self)
+        if not nested:
+            return flat
+        out = {}
+        for f in fields(self):
+            out.setdefault(f.metadata["group"], {})[f.name] = flat[f.name]
+        return out
 
 
 @dataclass(frozen=True)
-class AntistallParams:
+class AntistallParams(GroupedParams):
     """Parameter set of the non-linear model (1)-(13); SI units (see field comments).
 
     Defaults: the fig. 5 calibration (docs/model-notes.md (anti-stall), "Default set").
@@ -95,48 +142,10 @@ class AntistallParams:
     k_stop: float = _f(1.0e8, "actuator", lo=0.0, unit="N/m",
                     description="end-stop contact stiffness")
 
-    def __post_init__(self):
-        for f in fields(self):
-            v = check_value(f"{f.metadata['group']}.{f.name}", getattr(self, f.name), f.metadata)
-            object.__setattr__(self, f.name, v)
+    def _check(self):
         if not self.p2_0 > self.pH_0:
             raise ParameterError("operating_point.p2_0", self.p2_0,
                                  f"> operating_point.pH_0 = {self.pH_0:g} Pa abs")
-
-    # ------------------------------------------------------------------ conversions
-    @classmethod
-    def from_dict(cls, d=None, **overrides):
-        """Build from a nested ({group: {name: value}}) or flat ({name: value}) dict.
-
-        Unknown keys raise ParameterError (accepted: the names of config/antistall.yaml).
-        """
-        flat = {}
-        for k, v in dict(d or {}).items():
-            if isinstance(v, dict):
-                if k not in GROUPS:
-                    raise ParameterError(k, "{...}", "a group of " + ", ".join(GROUPS))
-                for kk, vv in v.items():
-                    if kk not in _SPEC or _SPEC[kk][0] != k:
-                        names = [n for n, s in _SPEC.items() if s[0] == k]
-                        raise ParameterError(f"{k}.{kk}", vv, "a key of " + ", ".join(names))
-                    flat[kk] = vv
-            else:
-                name = k.split(".")[-1]
-                if name not in _SPEC or ("." in k and k.split(".")[0] != _SPEC[name][0]):
-                    raise ParameterError(k, v, "a parameter name of AntistallParams")
-                flat[name] = v
-        flat.update(overrides)
-        return cls(**flat)
-
-    def to_dict(self, nested=True):
-        """Nested {group: {name: value}} (the YAML layout) or flat dict."""
-        flat = asdict(self)
-        if not nested:
-            return flat
-        out = {}
-        for name, v in flat.items():
-            out.setdefault(_SPEC[name][0], {})[name] = v
-        return out
 
     def replace(self, **kw):
         """A copy with some fields changed (validated again)."""

@@ -16,17 +16,15 @@ the rest is an ASSUMPTION of this twin (docs/model-notes.md (anti-stall), "Valve
 Opening the valve moves the operating point to a larger M_a at the same pi, away from the stall
 line: dSM > 0.
 """
-from dataclasses import dataclass, fields, asdict
+from dataclasses import dataclass
 
-from twin_spec import check_value
-
-from .params import ParameterError, _f
+from .params import GroupedParams, ParameterError, _f
 
 __all__ = ["ValveParams", "valve_state"]
 
 
 @dataclass(frozen=True)
-class ValveParams:
+class ValveParams(GroupedParams):
     """Valve and compressor-map parameters (SI). b_max <= 0.03 (paper: at most 3 % of M_a).
 
     Each field is a ``twin_spec`` param that names its YAML group (``valve.y_crack``), as
@@ -47,38 +45,9 @@ class ValveParams:
     n_s: float = _f(1.4, "compressor", lo=0.0, unit="-",
                     description="exponent of the stall line pi_s(M)")
 
-    def __post_init__(self):
-        for f in fields(self):
-            v = check_value(f"{f.metadata['group']}.{f.name}", getattr(self, f.name), f.metadata)
-            object.__setattr__(self, f.name, v)
+    def _check(self):
         if not self.y_full > self.y_crack:
             raise ParameterError("valve.y_full", self.y_full, f"> valve.y_crack = {self.y_crack:g} m")
-
-    @classmethod
-    def from_dict(cls, d):
-        flat = {}
-        for k, v in (d or {}).items():
-            if isinstance(v, dict):
-                for kk, vv in v.items():
-                    if kk not in _GROUP or _GROUP[kk] != k:
-                        raise ParameterError(f"{k}.{kk}", vv, "a key of " + ", ".join(
-                            n for n, g in _GROUP.items() if g == k))
-                    flat[kk] = vv
-            else:
-                if k not in _GROUP:
-                    raise ParameterError(k, v, "a ValveParams name")
-                flat[k] = v
-        return cls(**flat)
-
-    def to_dict(self):
-        out = {}
-        for name, v in asdict(self).items():
-            out.setdefault(_GROUP[name], {})[name] = v
-        return out
-
-
-#: field -> YAML group, from the fields' metadata
-_GROUP = {f.name: f.metadata["group"] for f in fields(ValveParams)}
 
 
 def valve_state(y, p2, pH, vp):
