@@ -19,7 +19,6 @@ from . import topics
 __all__ = ["AntistallPlantNode", "main", "NODE_DEFAULTS", "INPUT_LIMITS"]
 
 
-
 @dataclass(frozen=True)
 class PlantNodeParams(ClockParams):
     """The node's own parameters: the clock source's (tick_s, real_time_factor) and
@@ -52,7 +51,6 @@ class AntistallPlantNode:
 
     def __init__(self, node):
         self.node = node
-        self._log = node.get_logger()
         self._warn = WarningThrottle(node)
         values = declare_params(node, [AntistallParams(), PlantNodeParams()],
                                 on_change=self._on_parameter)

@@ -24,28 +24,22 @@ class AntistallValveNode:
 
     def __init__(self, node):
         self.node = node
-        self._log = node.get_logger()
         self._warn = WarningThrottle(node)
         self.vp = ValveParams.from_dict(declare_params(node, ValveParams()))
         self.p2 = None
         self.pH = 101325.0
         self._pubs = {k: node.create_publisher(Float64, t, 10) for k, t in topics.VALVE_OUTPUTS.items()}
-        node.create_subscription(Float64, topics.P2_TOTAL, self._on_p2, 10)
-        node.create_subscription(Float64, topics.AMBIENT_PRESSURE, self._on_pH, 10)
+        for topic, attr in ((topics.P2_TOTAL, "p2"), (topics.AMBIENT_PRESSURE, "pH")):
+            node.create_subscription(Float64, topic,
+                                     lambda m, t=topic, a=attr: self._on_pressure(t, a, m), 10)
         node.create_subscription(Float64, topics.ROD_POSITION, self._on_y, 10)
 
-    def _on_p2(self, msg):
+    def _on_pressure(self, topic, attr, msg):
+        """p2* or p_H [Pa abs]: a finite value > 0, else rejected (throttled warning)."""
         if math.isfinite(msg.data) and msg.data > 0:
-            self.p2 = float(msg.data)
+            setattr(self, attr, float(msg.data))
         else:
-            self._warn.warning(topics.P2_TOTAL, f"{topics.P2_TOTAL}: {msg.data!r} rejected")
-
-    def _on_pH(self, msg):
-        if math.isfinite(msg.data) and msg.data > 0:
-            self.pH = float(msg.data)
-        else:
-            self._warn.warning(topics.AMBIENT_PRESSURE,
-                               f"{topics.AMBIENT_PRESSURE}: {msg.data!r} rejected")
+            self._warn.warning(topic, f"{topic}: {msg.data!r} rejected")
 
     def _on_y(self, msg):
         if self.p2 is None or not math.isfinite(msg.data):
