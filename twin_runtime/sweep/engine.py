@@ -39,21 +39,14 @@ def _spec(graph: str):
 
 def sweep_hook(graph_name: str):
     """The graph's sweep hook class (entry point group ``pneumatic_twins.sweep``) or None."""
-    if graph_name in _HOOK_CACHE:
-        return _HOOK_CACHE[graph_name]
-    from importlib import metadata as md
+    if graph_name not in _HOOK_CACHE:
+        from importlib import metadata as md
 
-    from ..graph import import_target
-    eps = md.entry_points()
-    group = (eps.select(group="pneumatic_twins.sweep") if hasattr(eps, "select")
-             else eps.get("pneumatic_twins.sweep", []))
-    hook = None
-    for ep in group:
-        if ep.name == graph_name:
-            hook = import_target(ep.value)
-            break
-    _HOOK_CACHE[graph_name] = hook
-    return hook
+        from ..graph import import_target
+        ep = next((e for e in md.entry_points(group="pneumatic_twins.sweep")
+                   if e.name == graph_name), None)
+        _HOOK_CACHE[graph_name] = None if ep is None else import_target(ep.value)
+    return _HOOK_CACHE[graph_name]
 
 
 def flatten_summary(obj, prefix: str = "", out: Optional[dict] = None) -> dict:
@@ -78,12 +71,9 @@ def flatten_summary(obj, prefix: str = "", out: Optional[dict] = None) -> dict:
                 flatten_summary(x, f"{prefix}{i}.", out)
         return out
     key = prefix[:-1]
-    try:
-        import numpy as np
-        if isinstance(obj, np.generic):
-            obj = obj.item()
-    except ImportError:  # pragma: no cover
-        pass
+    import numpy as np
+    if isinstance(obj, np.generic):
+        obj = obj.item()
     if obj is None or isinstance(obj, (bool, int, float, str)):
         out[key] = obj
     return out
