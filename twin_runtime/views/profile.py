@@ -11,19 +11,15 @@ from __future__ import annotations
 from importlib import metadata as _md
 from typing import Dict, Iterable, List, Optional
 
-__all__ = ["GROUP", "profiles", "profile_for_topics", "profile_named", "geometry_from_params"]
+__all__ = ["GROUP", "profiles", "profile_for_topics", "profile_named", "geometry_from_params",
+           "role_topics", "plot_topics"]
 
 GROUP = "pneumatic_twins.views"
 
 
 def profiles() -> Dict[str, dict]:
     """{twin name: profile} of every installed view profile, sorted by name."""
-    eps = _md.entry_points()
-    group = eps.select(group=GROUP) if hasattr(eps, "select") else eps.get(GROUP, [])
-    out = {}
-    for ep in sorted(group, key=lambda e: e.name):
-        out[ep.name] = ep.load()
-    return out
+    return {ep.name: ep.load() for ep in sorted(_md.entry_points(group=GROUP), key=lambda e: e.name)}
 
 
 def profile_named(name: str) -> dict:
@@ -75,13 +71,5 @@ def role_topics(profile: dict, available: Iterable[str]) -> Dict[str, str]:
 
 def plot_topics(profile: dict) -> List[str]:
     """Every topic the profile's layout plots name, in order, once."""
-    seen = []
-    for _tab, plots in profile["plots"]:
-        for _title, topics in plots:
-            for t in topics:
-                if t not in seen:
-                    seen.append(t)
-    return seen
-
-
-__all__ += ["role_topics", "plot_topics"]
+    return list(dict.fromkeys(t for _tab, plots in profile["plots"] for _title, topics in plots
+                              for t in topics))
