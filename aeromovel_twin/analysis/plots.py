@@ -73,7 +73,6 @@ def series_from_bag(path: str, prefix: str = "") -> dict:
     return out
 
 
-
 def field_series_from_bag(path: str) -> dict:
     """The field signals of a bag for the overlay: its ``/field/aeromovel/...`` topics (else its
     ``/aeromovel/...`` ones), keyed like the twin's true signals (x, v, a, p1al, p2al).
@@ -85,6 +84,7 @@ def field_series_from_bag(path: str) -> dict:
     data = series_from_bag(path, prefix="/field") or series_from_bag(path)
     measured = {k[:-2]: v for k, v in data.items() if k.endswith("_m")}
     return {**{k: v for k, v in data.items() if not k.endswith("_m")}, **measured}
+
 
 def series_from_csv(path: str) -> dict:
     """Field data from a CSV file: a header row with ``t_s`` and any of the keys or topic names of
