@@ -27,6 +27,21 @@ def _override_of(node, name):
     return False, None, None
 
 
+def _checked(node_name, name, default, md, value, source, override=True):
+    """``value`` of parameter ``name`` as the node gets it: an ``override`` converted to the
+    default's type (an int where a float is declared), then held to the spec ``md``'s range;
+    else ParameterError naming ``source``, the node, the key, the value and what is accepted."""
+    from twin_spec import check_value
+    try:
+        if override:
+            value = coerce_value(default, value)
+        return check_value(name, value, md) if md else value
+    except (TypeError, ParameterError) as exc:
+        accepted = str(exc) if isinstance(exc, TypeError) else exc.accepted
+        raise ParameterError(file=source, node=node_name, key=name, value=value,
+                             accepted=accepted, has_value=True) from None
+
+
 class _TunableRegistry:
     """Per node: the spec of every parameter declared through declare_params and the on-change
     hooks; one on-set callback that validates tunable values with the same spec on both backends."""
@@ -40,20 +55,8 @@ class _TunableRegistry:
 
     def check(self, name, value):
         """The value as the node gets it, or ParameterError (runtime one-line form)."""
-        from twin_spec import check_value
         default, md = self.specs[name]
-        try:
-            value = coerce_value(default, value)
-        except TypeError as exc:
-            raise ParameterError(file=SET_PARAMETER, node=self.node.get_name(), key=name,
-                                 value=value, accepted=str(exc), has_value=True) from None
-        if md:
-            try:
-                value = check_value(name, value, md)
-            except ParameterError as exc:
-                raise ParameterError(file=SET_PARAMETER, node=self.node.get_name(), key=name,
-                                     value=value, accepted=exc.accepted, has_value=True) from None
-        return value
+        return _checked(self.node.get_name(), name, default, md, value, SET_PARAMETER)
 
     def on_set(self, parameters):
         changes = []
@@ -124,7 +127,7 @@ def declare_params(node, defaults, prefix: str = "", on_change: Optional[Callabl
     Works on both handles (``rclpy.node.Node`` and ``LocalNode``). Tuples become lists, arrays
     coming back from rclpy (``array.array``) become lists, so the result is plain Python data.
     """
-    from twin_spec import check_value, plausibility_hint
+    from twin_spec import plausibility_hint
     trees = defaults if isinstance(defaults, list) else [defaults]
     flat: Dict[str, Any] = {}
     specs: Dict[str, dict] = {}
@@ -147,24 +150,12 @@ def declare_params(node, defaults, prefix: str = "", on_change: Optional[Callabl
         if default is None:
             raise ValueError(f"declare_params: default of {name!r} is None; give a typed default")
         md = specs.get(name)
-        value = default
         has, raw, source = _override_of(node, name)
-        if has:
-            try:
-                value = coerce_value(default, raw)
-            except TypeError as exc:
-                raise ParameterError(file=source, node=node_name, key=name, value=raw,
-                                     accepted=str(exc), has_value=True) from None
-        if md:
-            try:
-                value = check_value(name, value, md)
-            except ParameterError as exc:
-                raise ParameterError(file=source if has else BUILTIN_DEFAULT, node=node_name,
-                                     key=name, value=value, accepted=exc.accepted,
-                                     has_value=True) from None
-            hint = plausibility_hint(name, value, md) if has else None
-            if hint is not None:
-                node.get_logger().warning(f"{source}: {hint}")
+        value = _checked(node_name, name, default, md, raw if has else default,
+                         source if has else BUILTIN_DEFAULT, override=has)
+        hint = plausibility_hint(name, value, md) if has and md else None
+        if hint is not None:
+            node.get_logger().warning(f"{source}: {hint}")
         desc = make_descriptor(name, value, md, docs.get(name, ""))
         reg.specs[name] = (default, md)
         if on_change is not None and md and md.get("tunable"):
