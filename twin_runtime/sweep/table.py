@@ -57,23 +57,17 @@ def read_rows(directory: str) -> Dict[int, dict]:
 
 
 def table_columns(rows: List[dict], keys: List[str]) -> List[str]:
-    fields: Dict[str, None] = {}
-    for r in rows:
-        for k in r.get("fields", {}):
-            fields.setdefault(k, None)
+    fields = dict.fromkeys(k for r in rows for k in r.get("fields", {}))
     return ["run", *keys, "seed", "status", "error", *fields, "wall_time_s", "cpu_time_s"]
 
 
 def _records(rows: Iterable[dict], keys: List[str]):
     for r in rows:
-        rec = {"run": r["run"]}
         ov = r.get("overrides", {})
-        for k in keys:
-            rec[k] = ov.get(k)
-        rec.update(seed=r.get("seed"), status=r.get("status"), error=r.get("error"))
+        rec = {"run": r["run"], **{k: ov.get(k) for k in keys}, "seed": r.get("seed"),
+               "status": r.get("status"), "error": r.get("error")}
         rec.update(r.get("fields", {}))
-        rec["wall_time_s"] = r.get("wall_time_s")
-        rec["cpu_time_s"] = r.get("cpu_time_s")
+        rec.update(wall_time_s=r.get("wall_time_s"), cpu_time_s=r.get("cpu_time_s"))
         yield rec
 
 
@@ -144,8 +138,7 @@ def _parse_csv_cell(text: str):
     except ValueError:
         pass
     try:
-        v = float(text)
-        return v
+        return float(text)
     except ValueError:
         return text
 
