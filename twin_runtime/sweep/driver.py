@@ -17,7 +17,7 @@ import sys
 import time
 from typing import Dict, Optional
 
-from ..cli_args import SignalHandlers
+from ..cli_args import SignalHandlers, run_duration
 from ..params import ParameterError, node_patterns_match, parse_set
 from . import table as tbl
 from ..backends.local import NULL_STREAM
@@ -35,10 +35,7 @@ def validate(spec: SweepSpec):
     (GraphSpec, duration_s, seed_keys): the ``node.key`` of every parameter named ``seed``."""
     from ..graph import build_local, load_graph
     gspec = load_graph(spec.graph)
-    duration = spec.duration_s if spec.duration_s is not None else gspec.duration_s
-    if duration is None:
-        raise ParameterError(f"graph '{gspec.name}' has no duration_s: give --duration S",
-                             file=gspec.path)
+    duration = run_duration(gspec, spec.duration_s)
     built = build_local(gspec, params_files=spec.params, sets=spec.sets, log_stream=NULL_STREAM,
                         log_level="FATAL")
     declared = {name: set(node.declared_parameter_names())
