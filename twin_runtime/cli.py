@@ -26,10 +26,6 @@ from .cli_args import EXIT_USER, SignalHandlers, add_graph_options, json_default
     run_duration, signal_exit
 from .params import ParameterError
 
-def _debug() -> bool:
-    return flag("PNEUMATIC_TWINS_DEBUG")
-
-
 # --------------------------------------------------------------------------- run
 
 def _add_run(sub) -> None:
@@ -236,21 +232,14 @@ def _print_text(result: dict, out, extra: dict) -> None:
 
 
 def cmd_run(args) -> int:
+    from .backends.local import CallbackError
     try:
         return run_graph(args)
-    except ParameterError as exc:
-        if _debug():
-            traceback.print_exc()
+    except CallbackError as exc:       # a node's bug: its traceback, then the one line
+        traceback.print_exception(type(exc.original), exc.original,
+                                  exc.original.__traceback__, file=sys.stderr)
         print(exc.line(), file=sys.stderr)
-        return EXIT_USER
-    except Exception as exc:  # noqa: BLE001
-        from .backends.local import CallbackError
-        if isinstance(exc, CallbackError):
-            traceback.print_exception(type(exc.original), exc.original,
-                                      exc.original.__traceback__, file=sys.stderr)
-            print(exc.line(), file=sys.stderr)
-            return exc.exit_code
-        raise
+        return exc.exit_code
 
 
 # --------------------------------------------------------------------------- bag, nodes
@@ -401,6 +390,8 @@ def main(argv: Optional[List[str]] = None) -> int:
     try:
         status = func(args)
     except ParameterError as exc:
+        if flag("PNEUMATIC_TWINS_DEBUG"):
+            traceback.print_exc()
         print(exc.line(), file=sys.stderr)
         return EXIT_USER
     except BrokenPipeError:
