@@ -209,7 +209,7 @@ def twin_launch_description(twin: str, graph_file: str = None):
             e["parameters"] = [{k: (ParameterValue(v, value_type=List[str]) if k == "custom_data"
                                     else v) for k, v in p.items()} if isinstance(p, dict) else p
                                for p in e["parameters"]] if not composed else e["parameters"]
-        if _truthy(LaunchConfiguration(COMPOSED_ARGUMENT).perform(context), COMPOSED_ARGUMENT):
+        if composed:
             c = composed_plan(plan, lockstep)
             clock = Node(package=PACKAGE, executable=c["executable"], arguments=c["arguments"],
                          parameters=c["parameters"], ros_arguments=c["ros_arguments"],
