@@ -60,6 +60,12 @@ def comfort(t, a, filter_s: float = 0.5):
     return float(np.max(np.abs(af))), float(np.max(np.abs(j))) if j.size else 0.0
 
 
+def _min_rim_ratio(v, w, r) -> float:
+    """The smallest rim-speed ratio w r / |v| over the trucks while |v| >= 0.3 m/s (NaN: never)."""
+    moving = np.abs(v) >= 0.3
+    return float(np.min(np.abs(w[moving]) * r / np.abs(v[moving])[:, None])) if moving.any() else math.nan
+
+
 def _params(p, mass_kg, mu):
     p = p if p is not None else AeromovelParams()
     if mass_kg is not None:
@@ -83,11 +89,7 @@ def leg_metrics(res, phase_braking, station_m):
         j_end += 1
     x_stop = float(x[min(j_end - 1, len(x) - 1)])
     a_max, j_max = comfort(t[i0:i1 + 1], a[i0:i1 + 1])
-    w = res["w"][i0:i1 + 1]
-    v = res["v"][i0:i1 + 1]
-    moving = np.abs(v) >= 0.3
-    r = res["wheel_radius_m"]
-    rim_ratio = float(np.min(np.abs(w[moving]) * r / np.abs(v[moving])[:, None])) if moving.any() else math.nan
+    rim_ratio = _min_rim_ratio(res["v"][i0:i1 + 1], res["w"][i0:i1 + 1], res["wheel_radius_m"])
     return {"station_m": station_m, "entry_x_m": float(x[i0]), "entry_speed_mps": float(res["v"][i0]),
             "stop_position_m": x_stop, "stop_error_m": x_stop - station_m,
             "max_abs_acceleration_mps2": a_max, "max_abs_jerk_mps3": j_max,
@@ -206,8 +208,7 @@ def simulate_abs_stop(p: AeromovelParams | None = None, mass_kg: float | None = 
         sim.advance(t + tick_s, u)
     v = np.array(vs)
     w = np.array(wsl)
-    moving = np.abs(v) >= 0.3
-    ratio = np.min(np.abs(w[moving]) * r / np.abs(v[moving])[:, None]) if moving.any() else math.nan
+    ratio = _min_rim_ratio(v, w, r)
     return {"t": np.array(ts), "x": np.array(xs), "v": v, "w": w, "pbr": np.array(pc),
             "abs_active": np.array(act), "stopping_distance_m": float(xs[-1] - x0_m),
             "stop_time_s": float(ts[-1]), "min_rim_speed_ratio": float(ratio)}
