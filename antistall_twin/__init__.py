@@ -59,15 +59,7 @@ def load_params(*paths, warn: bool = True):
     if not paths:
         raise ValueError("load_params() needs at least one params file")
     try:
-        p = load_params_yaml(paths[0]) if len(paths) == 1 else None
-        if p is None:
-            from antistall_twin.model.params import AntistallParams
-            model = node_section(paths, NODE_SECTION, exclude=NODE_ONLY_KEYS)
-            try:
-                p = AntistallParams.from_dict(model)
-            except ParameterError as e:
-                raise ParameterError(f"{', '.join(map(str, paths))}: node '{NODE_SECTION}': key "
-                                     f"'{e.key}' = {e.value!r}: accepted {e.accepted}") from None
+        p = load_params_yaml(*paths)
         plant_all = node_section(paths, NODE_SECTION)
         ignored = [f"{NODE_SECTION}.{k}" for k in sorted(flatten(
             {k: v for k, v in plant_all.items() if k in NODE_ONLY_KEYS}))]

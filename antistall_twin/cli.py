@@ -24,18 +24,20 @@ def _xi_value(text):
     return nonneg_float(text, unit=" N s/m")
 
 
-def load_params_yaml(path):
-    """AntistallParams from the antistall_plant section (and ``/**``) of a ROS 2 params YAML file,
-    read by the runtime's own loader (twin_runtime.params), as ``pneumatic-twins run`` reads it."""
+def load_params_yaml(*paths):
+    """AntistallParams from the antistall_plant section (and ``/**``) of ROS 2 params YAML files
+    (later files winning), read by the runtime's own loader (twin_runtime.params), as
+    ``pneumatic-twins run`` reads them."""
     from twin_runtime.params import ParameterError, node_section
     from antistall_twin.model.params import AntistallParams
-    model = node_section(path, NODE_SECTION, exclude=NODE_ONLY_KEYS)
+    where = ", ".join(map(str, paths))
+    model = node_section(list(paths), NODE_SECTION, exclude=NODE_ONLY_KEYS)
     if not model:
-        raise ParameterError(f"{path}: no '{NODE_SECTION}: ros__parameters:' section")
+        raise ParameterError(f"{where}: no '{NODE_SECTION}: ros__parameters:' section")
     try:
         return AntistallParams.from_dict(model)
     except ParameterError as e:
-        raise ParameterError(f"{path}: node '{NODE_SECTION}': key '{e.key}' = {e.value!r}: "
+        raise ParameterError(f"{where}: node '{NODE_SECTION}': key '{e.key}' = {e.value!r}: "
                              f"accepted {e.accepted}") from None
 
 
