@@ -30,7 +30,6 @@ residuals (docs/replay.md, "Fitting the seal table").
 from __future__ import annotations
 
 import math
-import os
 
 import numpy as np
 
@@ -106,6 +105,7 @@ def seal_table(n_knots, field_bag, params_files=(), sets=(), graph="aeromovel",
     started at the table in force there (``model.seals.seal_factor``), the other factor held at
     it; ``smooth`` for ``twin_runtime.field.calibrate.calibrate``. CalibrationError (one line)
     for a bad request."""
+    from twin_runtime.backends.local import NULL_STREAM
     from twin_runtime.bag.reader import read_topics
     from twin_runtime.field.calibrate import CalibrationError
     from twin_runtime.field.importer import field_topic
@@ -128,9 +128,8 @@ def seal_table(n_knots, field_bag, params_files=(), sets=(), graph="aeromovel",
     if x.size < 2 or not np.ptp(x) > 1.0:
         raise CalibrationError(f"--fit-seal-table: {field_bag} has no measured travel (x) to "
                                "place the knots on")
-    with open(os.devnull, "w") as null:
-        built = build_local(graph, params_files=params_files, sets=sets, log_stream=null,
-                            log_level="FATAL", with_summary=False)
+    built = build_local(graph, params_files=params_files, sets=sets, log_stream=NULL_STREAM,
+                        log_level="FATAL", with_summary=False)
     plant = built.graph.nodes[PLANT_NODE]
     table = {k: [float(v) for v in plant.get_parameter(key.split(".", 1)[1]).value]
              for k, key in SEAL_KEYS.items()}
