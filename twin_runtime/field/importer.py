@@ -43,7 +43,7 @@ import numpy as np
 
 from twin_spec.errors import ParameterError
 
-__all__ = ["FieldError", "read_csv_table", "read_csv_units", "import_csv", "export_csv",
+__all__ = ["FieldError", "read_csv_table", "import_csv", "export_csv",
            "field_topic", "TIME_COLUMN", "TIME_BASES", "UNITS", "CommandRule", "check_commands",
            "rejected_line", "units_sidecar", "read_units_file", "Plausibility", "DELIMITERS"]
 
@@ -275,28 +275,19 @@ def _decide_time_base(path, time_column, first_text, first, line_no, time_base):
 
 
 def read_csv_table(csv_path, time_column: str = TIME_COLUMN, *, time_base: str = "relative",
-                   time_unit: str = "s", _units=None):
+                   time_unit: str = "s"):
     """Read a field CSV: ``(header, rows, t_ns, line_numbers)``.
 
     ``rows`` are lists of stripped cells; ``t_ns`` the time column in integer ns (checked: numbers,
     finite, strictly increasing; >= 0 for the ``relative`` time base). ``time_base``: ``relative``
     (times as they are), ``auto``, ``epoch``, ``offset`` (rebased to the first sample, see
     :func:`import_csv`). An optional units row right after the header (its time cell ``s``,
-    ``[s]`` or ``ms``) is skipped (:func:`read_csv_units` reads it). Raises FieldError (one line)
+    ``[s]`` or ``ms``) is skipped (``import_csv`` reads its units). Raises FieldError (one line)
     for an unreadable or empty file, a missing time column, a row with the wrong number of cells
     or a bad time.
     """
     info = _read_table(os.fspath(csv_path), time_column, time_base, time_unit)
-    if _units is not None:
-        _units.update(info)
     return info["header"], info["rows"], info["t_ns"], info["lines"]
-
-
-def read_csv_units(csv_path, time_column: str = TIME_COLUMN) -> Dict[str, str]:
-    """``{column: unit}`` of the CSV's optional units row ({} when it has none)."""
-    path = os.fspath(csv_path)
-    _, header, body = _read_lines(path, time_column)
-    return _split_units_row(path, header, body, time_column)[0]
 
 
 def _read_table(path, time_column, time_base, time_unit="s"):
@@ -396,8 +387,7 @@ class CommandRule:
 
 
 def check_commands(series: Mapping[str, Sequence], rules: Mapping[str, CommandRule],
-                   lines: Optional[Mapping[str, Sequence[int]]] = None,
-                   hints: Optional[Mapping[str, str]] = None) -> List[dict]:
+                   lines: Optional[Mapping[str, Sequence[int]]] = None) -> List[dict]:
     """The commands a twin cannot apply, per column: ``series`` {column: [(t_ns, value)]} (in time
     order), ``rules`` {column: CommandRule}, ``lines`` {column: [CSV line of each value]} (None:
     a bag, no lines). One dict per offending column: ``column``, ``count`` (values it cannot
@@ -413,8 +403,8 @@ def check_commands(series: Mapping[str, Sequence], rules: Mapping[str, CommandRu
             continue
         k, (t_ns, v) = bad[0]
         ln = lines.get(col) if lines else None
-        hint = (hints or {}).get(col, "")
-        if not hint and not rule.choices:
+        hint = ""
+        if not rule.choices:
             try:
                 f = float(v)
                 if rule.hi == 1.0 and 1.0 < f <= 100.0:
