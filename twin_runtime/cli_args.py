@@ -59,8 +59,7 @@ nonneg_int = _int_at_least(0, "a seed")
 positive_int = _int_at_least(1, "workers, iterations, runs")
 
 
-def add_graph_options(p, *, params: str, sets: str, duration: Optional[str] = None,
-                      duration_default=None) -> None:
+def add_graph_options(p, *, params: str, sets: str, duration: Optional[str] = None) -> None:
     """The options of every command that builds a graph, defined once: ``--params FILE``
     (repeatable, ``args.params``), ``--set NODE.KEY=VALUE`` (repeatable, ``args.sets``) and, when
     ``duration`` (its help) is given, ``--duration S`` (> 0, ``args.duration``). The help texts
@@ -69,8 +68,7 @@ def add_graph_options(p, *, params: str, sets: str, duration: Optional[str] = No
     p.add_argument("--set", metavar="NODE.KEY=VALUE", action="append", default=[], dest="sets",
                    help=sets)
     if duration is not None:
-        p.add_argument("--duration", metavar="S", type=positive_float, default=duration_default,
-                       help=duration)
+        p.add_argument("--duration", metavar="S", type=positive_float, help=duration)
 
 
 def run_duration(spec, duration_s: Optional[float]) -> float:
