@@ -118,13 +118,9 @@ def _unit_hint(col, k, known):
 
 def plausibility(p=None):
     """The :class:`twin_runtime.field.importer.Plausibility` of an Aeromovel run for the
-    parameter set ``p`` (default AeromovelParams()): at most :data:`MAX_RUN_S`, :data:`RATE_HZ`;
-    ``x`` inside the line (``line.pipe_end_*_m`` +- :data:`LINE_MARGIN_M`; else "millimetres?");
-    ``v`` against the speed from x (the integral of v against the travel: a factor outside
-    :data:`SCALE_BAND` is a unit: "km/h?"); ``a`` likewise against v; ``p1al``, ``p2al`` within
-    3 x ``blower.pressure_max_pa`` of ``gas.atmospheric_pressure_pa``; the 99th percentile of
-    |a| below 3 x the most the line can give the vehicle (mass-consistent: 2 x blower pressure x
-    piston area / mass + g (adhesion + slope)). docs/replay.md "Plausibility"."""
+    parameter set ``p`` (default AeromovelParams()): the checks, their thresholds
+    (:data:`MAX_RUN_S`, :data:`RATE_HZ`, :data:`LINE_MARGIN_M`, :data:`SCALE_BAND`) and messages
+    are the table of docs/replay.md, "Plausibility"."""
     import math
 
     import numpy as np
