@@ -1,36 +1,18 @@
 """Sweep specs: what varies, how, and the list of runs (pure: no graph, no I/O but reading YAML).
 
-A varied key is a ``--set`` key (``node.dotted.key``, ``/**.key`` for every node) and a SPEC:
-
-* ``list:a,b,c``            grid: the values, each parsed as a YAML scalar (as ``--set`` does);
-* ``linspace:LO:HI:N``      grid: N evenly spaced values LO..HI (numpy.linspace);
-* ``uniform:LO:HI``         random: uniform on [LO, HI);
-* ``normal:MEAN:SD``        random: normal;
-* ``truncnormal:MEAN:SD:LO:HI``  random: normal truncated to [LO, HI] (scipy.stats.truncnorm).
-
-Runs: the grid keys combine as a product (the first key varies slowest); at every grid point there are
-``runs`` (N) runs, whose random keys are drawn independently (or, with ``lhs``, as a Latin hypercube
-over the N runs of that grid point: each key's N draws fall one in each of N equal-probability
-strata, the strata paired at random). All random draws are made by inverse CDF from uniforms of one
-``numpy.random.Generator`` seeded with (S, grid point), so the plan is a pure function of the spec.
+A varied key is a ``--set`` key (``node.dotted.key``, ``/**.key`` for every node) and a SPEC
+(``_USAGE``: grid ``list``, ``linspace``; random ``uniform``, ``normal``, ``truncnormal``, the last
+by scipy.stats.truncnorm). The grid keys combine as a product (the first key varies slowest); at
+every grid point there are ``runs`` (N) runs, whose random keys are drawn independently (or, with
+``lhs``, as a Latin hypercube over the N runs of that grid point: each key's N draws fall one in
+each of N equal-probability strata, the strata paired at random). All random draws are made by
+inverse CDF from uniforms of one ``numpy.random.Generator`` seeded with (S, grid point), so the
+plan is a pure function of the spec.
 
 Run ``i`` gets the seed :func:`run_seed` (S, i): numpy ``SeedSequence([S, i])``, 31 bits, which the
 engine passes to every parameter named ``seed`` of the graph's nodes (the sensor noise) unless the
-sweep sets that key itself.
-
-A spec file (YAML) holds the same as the command line::
-
-    graph: aeromovel           # optional (the command's GRAPH wins)
-    duration_s: 240.0
-    runs: 200
-    seed: 1
-    lhs: false
-    vary:
-      aeromovel_plant.vehicle.mass_kg: uniform:5620:10922
-      aeromovel_sensors.pressure_noise_std_pa: [10.0, 30.0]      # a YAML list = list:...
-    set: [aeromovel_plant.tick_s=0.05]                          # fixed overrides (as --set)
-    params: [extra.yaml]                                        # as --params (relative to the file)
-    collect: [legs.0.stop_position_m, events.ppu_crossing]
+sweep sets that key itself. docs/sweeps.md has the SPEC table and a spec file (YAML: the keys of
+:func:`load_spec_file`, the same as the command line's options).
 """
 from __future__ import annotations
 
