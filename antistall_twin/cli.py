@@ -1,12 +1,6 @@
-"""`pneumatic-twins antistall analyze`: stability and step quality of the anti-stall twin.
-
-    pneumatic-twins antistall analyze [--params FILE] [--xi VALUE]... [--json] [--plots DIR]
-
---params FILE  ROS 2 params YAML; its ``antistall_plant`` section (or ``/**``) gives the model
-               parameters (default: the built-in calibrated set = config/antistall.yaml).
---xi VALUE     friction coefficient [N s/m] of one case (repeatable); default: xi_low and xi_high.
---json         one JSON object on stdout (keys: docs/model-notes.md (anti-stall), "CLI").
---plots DIR    write fig4a.png, fig4b.png, fig5.png, bode_hp.png into DIR.
+"""`pneumatic-twins antistall analyze`: stability and step quality of the anti-stall twin (options:
+``--help``; the ``--json`` keys: docs/model-notes.md (anti-stall), "CLI"). The built-in parameters
+are the calibrated set of config/antistall.yaml.
 
 Exit status 0, or 2 with one line on stderr for a user error (bad file, bad parameter, bad --xi).
 Plugin entry point (setup.py CLI_PLUGINS): ``antistall_twin.cli:register``.
@@ -30,18 +24,20 @@ def _xi_value(text):
     return nonneg_float(text, unit=" N s/m")
 
 
-def load_params_yaml(path):
-    """AntistallParams from the antistall_plant section (and ``/**``) of a ROS 2 params YAML file,
-    read by the runtime's own loader (twin_runtime.params), as ``pneumatic-twins run`` reads it."""
+def load_params_yaml(*paths):
+    """AntistallParams from the antistall_plant section (and ``/**``) of ROS 2 params YAML files
+    (later files winning), read by the runtime's own loader (twin_runtime.params), as
+    ``pneumatic-twins run`` reads them."""
     from twin_runtime.params import ParameterError, node_section
     from antistall_twin.model.params import AntistallParams
-    model = node_section(path, NODE_SECTION, exclude=NODE_ONLY_KEYS)
+    where = ", ".join(map(str, paths))
+    model = node_section(list(paths), NODE_SECTION, exclude=NODE_ONLY_KEYS)
     if not model:
-        raise ParameterError(f"{path}: no '{NODE_SECTION}: ros__parameters:' section")
+        raise ParameterError(f"{where}: no '{NODE_SECTION}: ros__parameters:' section")
     try:
         return AntistallParams.from_dict(model)
     except ParameterError as e:
-        raise ParameterError(f"{path}: node '{NODE_SECTION}': key '{e.key}' = {e.value!r}: "
+        raise ParameterError(f"{where}: node '{NODE_SECTION}': key '{e.key}' = {e.value!r}: "
                              f"accepted {e.accepted}") from None
 
 

@@ -31,6 +31,7 @@ Errors a user can cause (bad bag, bad parameters, an existing twin_bag) are ``Pa
 """
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
@@ -40,6 +41,7 @@ from typing import Callable, List, Mapping, Optional, Sequence
 import numpy as np
 
 from ..backends.local import NULL_STREAM
+from ..cli_args import SignalHandlers, json_default, signal_exit, signal_name
 from ..params import ParameterError, read_yaml
 
 __all__ = ["Signal", "ReplaySpec", "ReplayError", "ReplayInterrupted", "OutputGuard", "SignalStop",
@@ -251,14 +253,13 @@ class ReplayInterrupted(Exception):
     def __init__(self, signum: int, t_s: Optional[float], twin_bag: Optional[str],
                  messages: int = 0, duration_s: Optional[float] = None,
                  report_path: Optional[str] = None, phase: str = ""):
-        import signal as _signal
         self.signum = signum
-        self.exit_code = {_signal.SIGINT: 130, _signal.SIGTERM: 143}.get(signum, 128 + signum)
+        self.exit_code = signal_exit(signum)
         self.t_s = t_s
         self.twin_bag = twin_bag
         self.messages = messages
         self.report_path = report_path
-        name = getattr(_signal.Signals(signum), "name", str(signum))
+        name = signal_name(signum)
         if twin_bag is None:
             text = (f"interrupted by {name} {phase or 'before the twin ran'}: nothing written "
                     "(what the command had created is removed)")
@@ -274,7 +275,7 @@ class ReplayInterrupted(Exception):
         return "error: " + str(self)
 
 
-class SignalStop:
+class SignalStop(SignalHandlers):
     """SIGINT / SIGTERM handlers for a command (a context manager): before the twin runs, a signal
     raises :class:`ReplayInterrupted` where the command is (nothing is kept); while it runs
     (``stopper`` set: the graph's ``request_stop``), it stops the run after the current event; a
@@ -284,9 +285,8 @@ class SignalStop:
         self.signum: Optional[int] = None
         self.stopper: Optional[Callable[[], None]] = None
         self.phase = ""
-        self._old = {}
 
-    def _on_signal(self, sig, frame):
+    def on_signal(self, sig):
         if self.signum is not None:
             raise KeyboardInterrupt
         self.signum = sig
@@ -295,64 +295,36 @@ class SignalStop:
         else:
             raise ReplayInterrupted(sig, None, None, phase=self.phase)
 
-    def __enter__(self):
-        import signal as _signal
-        for sg in (_signal.SIGINT, _signal.SIGTERM):
-            try:
-                self._old[sg] = _signal.signal(sg, self._on_signal)
-            except (ValueError, OSError):     # not the main thread
-                pass
-        return self
-
-    def __exit__(self, *exc):
-        import signal as _signal
-        for sg, h in self._old.items():
-            _signal.signal(sg, h)
-        self._old = {}
-        return False
-
 
 class OutputGuard:
-    """What a replay (or an import) creates in ``out_dir`` is removed again if it fails: nothing
-    is left half written, and a corrected rerun with the same ``--out`` works. ``out_dir`` itself
-    is removed when the guard created it (and nothing else is in it). An interruption
-    (:class:`ReplayInterrupted`) keeps everything (the twin bag is readable)."""
+    """What a command (a replay, an import, a calibration) creates in ``out_dir`` is removed again
+    if it fails: nothing is left half written, and a corrected rerun with the same ``--out`` works.
+    ``out_dir`` itself goes when the guard created it; what was there before stays. An
+    interruption (:class:`ReplayInterrupted`) with a twin bag keeps everything (it is readable)."""
 
     def __init__(self, out_dir):
         self.out_dir = os.path.abspath(os.fspath(out_dir))
-        self.created_dir = False
-        self.paths: List[str] = []
 
     def __enter__(self):
-        if not os.path.exists(self.out_dir):
-            os.makedirs(self.out_dir)
-            self.created_dir = True
+        self.created_dir = not os.path.exists(self.out_dir)
+        os.makedirs(self.out_dir, exist_ok=True)
+        self.before = set(os.listdir(self.out_dir))
         return self
 
-    def track(self, path) -> str:
-        path = os.path.abspath(os.fspath(path))
-        if not os.path.exists(path):
-            self.paths.append(path)
-        return path
-
     def __exit__(self, exc_type, exc, tb):
-        if exc_type is None or (issubclass(exc_type, ReplayInterrupted)
-                                and getattr(exc, "twin_bag", None) is not None):
+        if exc_type is None or (isinstance(exc, ReplayInterrupted) and exc.twin_bag is not None):
             return False
         import shutil
-        for p in reversed(self.paths):
-            if os.path.isdir(p):
-                shutil.rmtree(p, ignore_errors=True)
-            elif os.path.exists(p):
-                try:
-                    os.remove(p)
-                except OSError:
-                    pass
         if self.created_dir:
-            try:
-                os.rmdir(self.out_dir)
-            except OSError:
-                pass
+            shutil.rmtree(self.out_dir, ignore_errors=True)
+            return False
+        for name in set(os.listdir(self.out_dir)) - self.before if os.path.isdir(self.out_dir) else ():
+            path = os.path.join(self.out_dir, name)
+            if os.path.isdir(path):
+                shutil.rmtree(path, ignore_errors=True)
+            else:
+                with contextlib.suppress(OSError):
+                    os.remove(path)
         return False
 
 
@@ -393,6 +365,18 @@ def warning_line(w: dict) -> str:
         else f" (at t = {w['first_t_s']:.3f} s)"
     word = "warning" if w.get("level", "WARN") == "WARN" else w.get("level", "WARN").lower()
     return f"{word}: {w['node']}: {w['message']}{times}"
+
+
+def _field_bag_info(field_bag):
+    """(the field bag's ``info``, {topic: its entry} of the topics with messages); ReplayError
+    (one line) for a bag that cannot be read."""
+    from ..bag import reader as _bag
+    try:
+        finfo = _bag.info(field_bag)
+    except (ValueError, OSError) as exc:
+        raise ReplayError(f"{field_bag}: cannot read the field bag: {str(exc).splitlines()[0]}"
+                          ) from None
+    return finfo, {t["name"]: t for t in finfo["topics"] if t["count"] > 0}
 
 
 def _field_commands(field_bag, topics) -> dict:
@@ -452,10 +436,9 @@ def replay(graph, field_bag, out_dir, params_files: Sequence[str] = (), sets: Se
     run nothing is kept. A field run longer than ``spec.max_duration_s`` is refused unless
     ``duration_s`` caps the twin. Returns the report (also written to ``out_dir/report.json``).
     Nothing is left in ``out_dir`` when it fails (:class:`OutputGuard`)."""
-    from ..bag import reader as _bag
     from ..bag import runinfo
     from .importer import check_commands, field_topic
-    from ..graph import GraphSpec, NodeSpec, build_local, load_graph
+    from ..graph import GraphSpec, build_local, load_graph
     from ..msg import type_name
     from ..bag.recorder import Recorder
     from ..throttle import flush_all
@@ -465,12 +448,7 @@ def replay(graph, field_bag, out_dir, params_files: Sequence[str] = (), sets: Se
     if start_s is not None and not (isinstance(start_s, (int, float)) and math.isfinite(start_s)
                                     and start_s >= 0):
         raise ReplayError(f"start_s = {start_s!r}: accepted a number >= 0 s (or none: estimated)")
-    try:
-        finfo = _bag.info(field_bag)
-    except (ValueError, OSError) as exc:
-        raise ReplayError(f"{field_bag}: cannot read the field bag: {str(exc).splitlines()[0]}"
-                          ) from None
-    present = {t["name"]: t for t in finfo["topics"] if t["count"] > 0}
+    finfo, present = _field_bag_info(field_bag)
     wanted = [field_topic(s.topic, spec.prefix) for s in spec.signals]
     if not any(t in present for t in wanted):
         raise ReplayError(f"{field_bag}: no measured field signal in the bag (expected any of "
@@ -500,7 +478,7 @@ def replay(graph, field_bag, out_dir, params_files: Sequence[str] = (), sets: Se
                           import_notes=import_notes, import_rejected=import_rejected)
     if stop is not None:
         stop.phase = "before the twin ran (alignment, building the graph)"
-    with OutputGuard(out_dir) as guard:
+    with OutputGuard(out_dir):
         removed: List[str] = []
         params_files = [os.fspath(p) for p in params_files]
         sets = list(sets)
@@ -514,7 +492,7 @@ def replay(graph, field_bag, out_dir, params_files: Sequence[str] = (), sets: Se
             bag_params = None
         used_bag_params = bag_params is not None and not params_files
         if used_bag_params:
-            p = guard.track(os.path.join(out_dir, "field_bag_params.yaml"))
+            p = os.path.join(out_dir, "field_bag_params.yaml")
             params_files = [runinfo.write_params_file(
                 {k: v for k, v in bag_params.items() if k.lstrip("/") in keep_nodes}, p)]
             notes.append(f"parameters: the field bag's own (the run it recorded), written to {p}; "
@@ -532,29 +510,16 @@ def replay(graph, field_bag, out_dir, params_files: Sequence[str] = (), sets: Se
                                   f"run's last message at {end_s:g} s (accepted 0 <= --start < "
                                   f"{end_s:g})")
             check_run_length(field_bag, duration_s, spec)
-        if not (duration_s > 0 and math.isfinite(duration_s)):
-            raise ReplayError(f"duration {duration_s!r}: accepted a finite number > 0 s")
         if commands:
-            player_params = _write_player_params(
-                guard.track(os.path.join(out_dir, "field_player.yaml")), field_bag, commands, spec,
-                start_s)
-            nodes = [n for n in gspec.nodes if n.name not in removed]
-            nodes.append(NodeSpec(PLAYER_NODE, PLAYER_EXECUTABLE, [player_params], {}, False))
-            gspec = replace(gspec, nodes=nodes)
-            before = list(params_files)
-            params_files = _filtered_params(params_files, set(removed), out_dir)
-            for a, b in zip(before, params_files):
-                if a != b:
-                    guard.track(b)
-            kept_sets, set_notes = _sets_without(sets, removed)
-            notes.extend(set_notes)
-            sets = list(spec.command_replay_sets) + kept_sets
+            os.path.join(out_dir, "field_player.yaml")
+            rg = replay_graph(gspec, field_bag, out_dir, spec, params_files, sets, start_s)
+            gspec, params_files, sets = rg["spec"], rg["params_files"], rg["sets"]
+            notes.insert(len(import_notes), rg["notes"][0])     # "replaced ... by field_player"
+            notes.extend(rg["notes"][1:])
             for s in spec.command_replay_sets:
                 notes.append(f"--set {s}: the field commands are a recording, not a live "
                              "controller")
             mode = "field_commands"
-            notes.insert(len(import_notes), f"replaced {', '.join(removed) or '(no node)'} by "
-                         f"{PLAYER_NODE} playing {len(commands)} field command topic(s)")
         else:
             mode = "graph"
             notes.append(spec.field_only_note)
@@ -583,7 +548,7 @@ def replay(graph, field_bag, out_dir, params_files: Sequence[str] = (), sets: Se
             for r in rejected:
                 r["topic"] = next(ft for ft in ftopics if col[ft] == r["column"])
         try:
-            rec = Recorder(guard.track(twin_bag), custom_data=runinfo.custom_data_for(built))
+            rec = Recorder(twin_bag, custom_data=runinfo.custom_data_for(built))
         except (ValueError, OSError) as exc:
             raise ReplayError(str(exc).splitlines()[0]) from None
         g.add_listener(rec.write, on_topic=lambda name, cls: rec.add_topic(name, type_name(cls)))
@@ -604,7 +569,7 @@ def replay(graph, field_bag, out_dir, params_files: Sequence[str] = (), sets: Se
             if stop is not None:    # a signal from now on: the report is finished first
                 stop.stopper = lambda: None
         if stop is not None and stop.signum is not None:
-            interrupted = {"signal": _signal_name(stop.signum), "t_s": g.now_ns / 1e9,
+            interrupted = {"signal": signal_name(stop.signum), "t_s": g.now_ns / 1e9,
                            "of_s": float(duration_s), "messages": sum(rec.counts.values())}
             plots = False
         warnings = collect_warnings(g.logs)
@@ -642,11 +607,10 @@ def replay(graph, field_bag, out_dir, params_files: Sequence[str] = (), sets: Se
             report["twin_summary"] = {"error": str(exc).splitlines()[0]}
         if plots:
             for name, entry in signals.items():
-                p = guard.track(os.path.join(out_dir, f"replay_{name}.png"))
-                report["plots"][name] = plot_signal(name, entry, series[name], p)
-        with open(guard.track(os.path.join(out_dir, "report.json")), "w",
-                  encoding="utf-8") as fh:
-            json.dump(report, fh, indent=2, default=_json_default)
+                report["plots"][name] = plot_signal(name, entry, series[name],
+                                                    os.path.join(out_dir, f"replay_{name}.png"))
+        with open(os.path.join(out_dir, "report.json"), "w", encoding="utf-8") as fh:
+            json.dump(report, fh, indent=2, default=json_default)
             fh.write("\n")
         if stop is not None and stop.signum is not None:
             if interrupted is None:      # after the run: the bag and the report are complete
@@ -659,14 +623,6 @@ def replay(graph, field_bag, out_dir, params_files: Sequence[str] = (), sets: Se
     return report
 
 
-def _signal_name(signum: int) -> str:
-    import signal as _signal
-    try:
-        return _signal.Signals(signum).name
-    except ValueError:
-        return str(signum)
-
-
 def check_run_length(field_bag, duration_s: float, spec: ReplaySpec) -> None:
     """ReplayError when a field run of ``duration_s`` (no ``--duration`` given) is longer than
     ``spec.max_duration_s``: a log in ms read as s, a logger left running."""
@@ -675,16 +631,6 @@ def check_run_length(field_bag, duration_s: float, spec: ReplaySpec) -> None:
         raise ReplayError(f"{field_bag}: the field run lasts {duration_s:.6g} s after the start, "
                           f"longer than a run of this line can be ({lim:g} s): give --duration S "
                           "to run the twin for its first S s (or check the log's time unit)")
-
-
-def _json_default(obj):
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if isinstance(obj, (set, tuple)):
-        return list(obj)
-    return str(obj)
 
 
 def replay_graph(graph, field_bag, out_dir, spec: ReplaySpec, params_files: Sequence[str] = (),
@@ -697,15 +643,10 @@ def replay_graph(graph, field_bag, out_dir, spec: ReplaySpec, params_files: Sequ
 
     Returns {"spec" (GraphSpec), "params_files", "sets", "mode", "removed", "commands", "notes"}.
     """
-    from ..bag import reader as _bag
     from .importer import field_topic
     from ..graph import GraphSpec, NodeSpec, load_graph
     field_bag = os.path.abspath(os.fspath(field_bag))
-    try:
-        present = {t["name"] for t in _bag.info(field_bag)["topics"] if t["count"] > 0}
-    except (ValueError, OSError) as exc:
-        raise ReplayError(f"{field_bag}: cannot read the field bag: {str(exc).splitlines()[0]}"
-                          ) from None
+    present = _field_bag_info(field_bag)[1]
     gspec = graph if isinstance(graph, GraphSpec) else load_graph(graph)
     commands = [t for t in (field_topic(c, spec.prefix) for c in spec.command_topics)
                 if t in present]

@@ -22,12 +22,7 @@ from typing import Any, Callable, Dict, Iterable, Iterator, List, Optional, Sequ
 
 from ..backends.local import NULL_STREAM
 
-__all__ = ["run_one", "flatten_summary", "select_fields", "iter_rows", "make_task",
-           "SweepHookError"]
-
-
-class SweepHookError(RuntimeError):
-    pass
+__all__ = ["run_one", "flatten_summary", "select_fields", "iter_rows", "make_task"]
 
 
 _SPEC_CACHE: Dict[str, Any] = {}
@@ -44,21 +39,14 @@ def _spec(graph: str):
 
 def sweep_hook(graph_name: str):
     """The graph's sweep hook class (entry point group ``pneumatic_twins.sweep``) or None."""
-    if graph_name in _HOOK_CACHE:
-        return _HOOK_CACHE[graph_name]
-    from importlib import metadata as md
+    if graph_name not in _HOOK_CACHE:
+        from importlib import metadata as md
 
-    from ..graph import import_target
-    eps = md.entry_points()
-    group = (eps.select(group="pneumatic_twins.sweep") if hasattr(eps, "select")
-             else eps.get("pneumatic_twins.sweep", []))
-    hook = None
-    for ep in group:
-        if ep.name == graph_name:
-            hook = import_target(ep.value)
-            break
-    _HOOK_CACHE[graph_name] = hook
-    return hook
+        from ..graph import import_target
+        ep = next((e for e in md.entry_points(group="pneumatic_twins.sweep")
+                   if e.name == graph_name), None)
+        _HOOK_CACHE[graph_name] = None if ep is None else import_target(ep.value)
+    return _HOOK_CACHE[graph_name]
 
 
 def flatten_summary(obj, prefix: str = "", out: Optional[dict] = None) -> dict:
@@ -83,12 +71,9 @@ def flatten_summary(obj, prefix: str = "", out: Optional[dict] = None) -> dict:
                 flatten_summary(x, f"{prefix}{i}.", out)
         return out
     key = prefix[:-1]
-    try:
-        import numpy as np
-        if isinstance(obj, np.generic):
-            obj = obj.item()
-    except ImportError:  # pragma: no cover
-        pass
+    import numpy as np
+    if isinstance(obj, np.generic):
+        obj = obj.item()
     if obj is None or isinstance(obj, (bool, int, float, str)):
         out[key] = obj
     return out
