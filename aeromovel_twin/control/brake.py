@@ -50,6 +50,7 @@ from .ambient import AmbientEstimator, AmbientParams
 from .leakage import PistonLeakEstimator
 from .valve_stroke import ValveStrokeEstimator
 from .wheel_radius import WheelRadiusEstimator, WheelRadiusParams
+from .speed_quantum import SpeedQuantum
 from .mass_estimator import MassEstimator, MassEstimatorParams, NominalVehicle
 
 __all__ = ["BrakeControlParams", "StopReference", "BrakeMeasurements", "BrakeCommands",
@@ -328,6 +329,7 @@ class StationStopController:
         # the ambient pressure, estimated while vented at rest (control.ambient)
         self.ambient = AmbientEstimator(ambient, self.veh.atmospheric_pressure_pa)
         # the wheel radius, estimated against the encoder while rolling (control.wheel_radius)
+        self.speed_quantum = SpeedQuantum()     # the measured speed's quantum (res / W)
         self.radius = WheelRadiusEstimator(wheel_radius, self.veh.wheel_radius_m)
         # the atmospheric valves' stroke, from their positioners' feedback (control.valve_stroke)
         self.stroke = ValveStrokeEstimator(self.p.va_stroke_time_s)
@@ -487,6 +489,7 @@ class StationStopController:
             # no usable measurement: keep the last commands (never NaN)
             return self._last
         a_m = _finite(m.acceleration_mps2, 0.0)
+        self.speed_quantum.update(v_m)
         p_amb = self.ambient.p_atm
         p1 = _finite(m.p1al_pa, p_amb)
         p2 = _finite(m.p2al_pa, p_amb)
@@ -505,17 +508,21 @@ class StationStopController:
                 ws = None
         # ---- the mass estimate runs the whole trip
         if self.abs.active:
-            rolling = False
+            rolling = rolling_mass = False
         elif ws is None:
-            rolling = True
+            rolling = rolling_mass = True
         else:
-            tol = max(0.05 * abs(v_m), 0.3)
             r = self.radius.radius_m
-            rolling = abs(v_m - ws[0] * r) <= tol and abs(v_m - ws[1] * r) <= tol
+            dev = max(abs(v_m - ws[0] * r), abs(v_m - ws[1] * r))
+            rolling = dev <= max(0.05 * abs(v_m), 0.3)
+            # for the mass estimate one quantum of the measured speed more or less is no slide
+            # either (a coarse encoder: its windows would restart at every other sample, and the
+            # ones left are those whose speed happens to read close to the wheels')
+            rolling_mass = dev <= max(0.05 * abs(v_m), 0.3, 1.5 * self.speed_quantum.q)
         r_hat = self.radius.update(dt, x_m, ws, rolling and not self.abs.active, v_m, a_m)
         self.abs.r = r_hat
         self.estimator.update(dt, x_m, v_m, a_m, p1, p2, _finite(m.brake_command_pa, 0.0), ws,
-                              wheels_rolling=rolling)
+                              wheels_rolling=rolling_mass)
         m_hat = self.estimator.mass_kg
         ph = m.phase
         if ph in BRAKING_PHASES:

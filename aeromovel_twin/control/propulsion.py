@@ -89,7 +89,7 @@ class CascadeParams(Section):
     nominal_mass_kg: float = param(5620.0, 0.0, 1e6, unit="kg", tunable=True,
                                    description="mass used until a mass estimate is taken (the empty vehicle: a heavier one is under-, never over-accelerated) [kg]")
     mass_estimate_after_mps: float = param(2.0, 0.0, 50.0, lo_open=False, unit="m/s", tunable=True,
-                                           description="the mass estimate is taken once the vehicle has been faster than this [m/s]")
+                                           description="the mass estimate is taken once the vehicle has been faster than this and the estimate has moved from its prior (twice this if it never moves: the estimator off) [m/s]")
     blower_speed_radps: float = param(180.0, 0.0, 1e4, unit="rad/s", tunable=True,
                                       description="blower speed in mode 0 (Vp1 control) [rad/s]")
     vent_margin_pa: float = param(50.0, 0.0, 1e5, lo_open=False, unit="Pa", tunable=True,
@@ -121,7 +121,11 @@ class CascadeParams(Section):
     coord_min_speed_radps: float = param(40.0, 0.0, 1e4, lo_open=False, unit="rad/s", tunable=True,
                                          description="mode 2: lowest blower speed while propelling [rad/s]")
     slide_slip: float = param(0.1, 0.0, 1.0, lo_open=False, unit="", tunable=True,
-                              description="filtered measured wheel slip |(v - w r) / max(|v|, |w r|, 1 m/s)| above which the unpowered wheels slide: the commanded acceleration is limited (0 = off) [-]")
+                              description="filtered measured wheel slide (v - w r) / max(|v|, |w r|, 1 m/s) along the travel (w r of the slower wheel over slide_speed_window_s) above which the unpowered wheels slide: the commanded acceleration is limited (0 = off) [-]")
+    slide_speed_window_s: float = param(0.2, 0.0, 10.0, lo_open=False, unit="s", tunable=True,
+                                        description="the encoder's speed counting window (the sensors' speed_window_s): the wheels' rim speed is averaged over it before it is compared with the measured speed, the mean over that window (0 = the last sample) [s]")
+    slide_min_quanta: float = param(3.0, 0.0, 100.0, lo_open=False, unit="", tunable=True,
+                                    description="the slide is evaluated only above this many quanta of the measured speed (res / W, learned as its smallest nonzero reading; one pulse more or less in the window is no slide) [-]")
     slide_filter_s: float = param(0.25, 0.0, 10.0, lo_open=False, unit="s", tunable=True,
                                   description="time constant of the low-pass on the measured slip (the phonic wheels' and the encoder's quantisation: ~0.15 of raw noise below 1 m/s) [s]")
     slide_decrease_mps3: float = param(0.6, 0.0, 100.0, unit="m/s^3", tunable=True,
@@ -164,6 +168,8 @@ class CascadeController:
                                     gs.gas_constant_jpkgk, gs.temperature_k)     # (11), (13)
         self.mass_kg = self.p.nominal_mass_kg
         self._m_est = math.nan
+        self._m_prior = math.nan        # the first estimate received: the estimator's prior
+        self._est_moved = False         # an estimate other than the prior has arrived
         self._est_ok = False
         self.reset()
 
@@ -191,17 +197,24 @@ class CascadeController:
 
     def set_mass(self, m_kg):
         """Mass estimate [kg]: used once the vehicle has been faster than
-        ``mass_estimate_after_mps`` (the estimator has then seen the departure's acceleration; its
-        value before that is its prior), ignored unless finite and within 0.3x..3x the nominal."""
+        ``mass_estimate_after_mps`` and the estimate has moved from the first one received (the
+        estimator's prior: it has then seen the departure's acceleration; with a coarse encoder its
+        first update comes later, at a higher speed), or faster than twice that (an estimator that
+        never moves: fixed gains); ignored unless finite and within 0.3x..3x the nominal."""
         m = float(m_kg)
         self._m_est = m
+        if math.isfinite(m):
+            if not math.isfinite(self._m_prior):
+                self._m_prior = m
+            elif m != self._m_prior:
+                self._est_moved = True
         if self._est_ok and math.isfinite(m) and \
                 0.3 * self.p.nominal_mass_kg <= m <= 3.0 * self.p.nominal_mass_kg:
             self.mass_kg = m
 
     def set_slip(self, slip):
-        """The largest measured wheel slip |(v - w r) / max(|v|, |w r|, v_floor)| of the trucks
-        [-] (0 while too slow to tell): filtered over ``slide_filter_s``, above ``slide_slip`` the
+        """The measured wheel slide (v - w r) / max(|v|, |w r|, v_floor) of the slower truck along
+        the travel [-] (``TrajectoryController.wheel_slip``; 0 while too slow to tell): filtered over ``slide_filter_s``, above ``slide_slip`` the
         slide limiter lowers the commanded acceleration's limit."""
         s = float(slip)
         self._slip_raw = s if math.isfinite(s) else 0.0
@@ -315,7 +328,7 @@ class CascadeController:
             return dict(self.last)
         d = 1.0 if phase.startswith("gf") else -1.0
         push = phase.endswith("push")
-        if not self._est_ok and abs(v) > p.mass_estimate_after_mps:
+        if not self._est_ok and abs(v) > p.mass_estimate_after_mps * (1.0 if self._est_moved else 2.0):
             self._est_ok = True
             if math.isfinite(self._m_est):
                 self.set_mass(self._m_est)

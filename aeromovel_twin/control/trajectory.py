@@ -20,12 +20,13 @@ signals; it returns (reference, commands):
 from __future__ import annotations
 
 import math
-
+from collections import deque
 from dataclasses import replace
 
 from aeromovel_twin.control.abs import measured_slip
 from aeromovel_twin.control.ambient import AmbientEstimator, AmbientParams
 from aeromovel_twin.control.brake import HOLD_PHASES
+from aeromovel_twin.control.speed_quantum import SpeedQuantum
 from aeromovel_twin.control.profile import HOLD, ProfileLimits, plan_approach, plan_from_state, plan_stop
 from aeromovel_twin.control.propulsion import CascadeController, CascadeParams
 from aeromovel_twin.control.trip_sequencer import BRAKE_PHASES, PROPEL_PHASES
@@ -82,6 +83,8 @@ class TrajectoryController:
         self._last_ppu = "pull"
         self._last_blower = None
         self._hold_x = None
+        self.speed_quantum = SpeedQuantum()     # the measured speed's quantum (res / W)
+        self._rim = deque()            # (t, rim speed of the slower wheel) over the speed window
 
     def set_mass(self, m_kg):
         self.cascade.set_mass(m_kg)
@@ -98,13 +101,33 @@ class TrajectoryController:
         self._dir = 1.0 if target >= x else -1.0
         self._xr = x
 
-    def wheel_slip(self, v, wheel_speeds):
-        """The largest measured slip (4) of the trucks [-] from the measured speed v [m/s] and
-        wheel speeds [rad/s] (``control.abs.measured_slip``, floor 1 m/s as the ABS); 0 below
-        ``SLIP_MIN_SPEED_MPS`` or without wheel speeds."""
-        if wheel_speeds is None or abs(v) < SLIP_MIN_SPEED_MPS:
+    def wheel_slip(self, t, direction, v, wheel_speeds):
+        """The measured slide of the slowest truck's wheels [-], signed along the direction of
+        travel (+1 / -1): (v - u) / max(|v|, |u|, 1 m/s) with u the rim speed w r of the slower
+        wheel averaged over the last ``cascade.slide_speed_window_s`` (the encoder's counting
+        window: the measured speed v is the mean over that window, so the two are compared over
+        the same interval and the window's lag, W/2 times the acceleration, drops out). > 0: the
+        unpowered wheels turn slower than the vehicle moves (a slide at departure); the encoder's
+        quantum res / W is zero-mean in it (the counts telescope), so the cascade's low-pass
+        averages it out instead of rectifying it. 0 without wheel speeds, and below
+        ``SLIP_MIN_SPEED_MPS`` or ``cascade.slide_min_quanta`` speed quanta: the quantum (res / W,
+        0.16 m/s with the 3.2 cm encoder, 0.5 m/s with a 0.1 m one) is learned by
+        ``control.speed_quantum.SpeedQuantum``, and below a few quanta one pulse more or less
+        in the window reads as a slide of 0.3-1."""
+        q = self.speed_quantum.update(v)
+        hist = self._rim
+        if wheel_speeds is None:
+            hist.clear()
             return 0.0
-        return max(abs(measured_slip(v, w, self._r_wheel, 1.0)) for w in wheel_speeds)
+        s = 1.0 if direction >= 0.0 else -1.0
+        hist.append((t, min(s * w for w in wheel_speeds) * self._r_wheel))
+        w_s = self.cascade.p.slide_speed_window_s
+        while len(hist) > 1 and hist[0][0] <= t - w_s + 1e-6:
+            hist.popleft()
+        if abs(v) < max(SLIP_MIN_SPEED_MPS, self.cascade.p.slide_min_quanta * q):
+            return 0.0
+        u = sum(q for _, q in hist) / len(hist)
+        return measured_slip(s * v, u / self._r_wheel, self._r_wheel, 1.0)
 
     def _advance_clock(self, t, x):
         """Profile time: advances with t, slowed while the vehicle lags the reference by more
@@ -176,7 +199,9 @@ class TrajectoryController:
         else:
             vented = (False, False)
         self.cascade.patm = self.ambient.update(t, vented, v, (meas["p1al_pa"], meas["p2al_pa"]))
-        self.cascade.set_slip(self.wheel_slip(v, meas.get("wheel_speeds_radps")))
+        direction = 1.0 if phase.startswith("gf") else -1.0 if phase.startswith("fg") else \
+            (1.0 if v >= 0.0 else -1.0)
+        self.cascade.set_slip(self.wheel_slip(t, direction, v, meas.get("wheel_speeds_radps")))
         ahead = None
         if self.profile is not None and self.cascade.p.mode == 2:
             ahead = self.profile.sample(self._tau + self.cascade.p.coord_preview_s)[:3]
