@@ -9,7 +9,7 @@ import pytest
 
 from aeromovel_twin.analysis.closed_loop import run_graph
 from aeromovel_twin.control.propulsion import CascadeController
-from aeromovel_twin.control.speed_quantum import SpeedQuantum
+from aeromovel_twin.control.quantum import Quantum
 from aeromovel_twin.control.trajectory import TrajectoryController
 
 T = 0.05          # the sensors' sample period and the controller's tick [s]
@@ -72,7 +72,7 @@ def test_sliding_wheels_are_detected_within_a_second_of_passing_three_speed_quan
 
 
 def test_speed_quantum_is_the_smallest_nonzero_reading():
-    q = SpeedQuantum()
+    q = Quantum()
     assert q.update(0.0) == 0.0
     for v in (0.5, 1.0, 1.5, -0.5, 2.0, float("nan")):
         q.update(v)

@@ -50,7 +50,7 @@ from .ambient import AmbientEstimator, AmbientParams
 from .leakage import PistonLeakEstimator
 from .valve_stroke import ValveStrokeEstimator
 from .wheel_radius import WheelRadiusEstimator, WheelRadiusParams
-from .speed_quantum import SpeedQuantum
+from .quantum import Quantum
 from .mass_estimator import MassEstimator, MassEstimatorParams, NominalVehicle
 
 __all__ = ["BrakeControlParams", "StopReference", "BrakeMeasurements", "BrakeCommands",
@@ -329,7 +329,8 @@ class StationStopController:
         # the ambient pressure, estimated while vented at rest (control.ambient)
         self.ambient = AmbientEstimator(ambient, self.veh.atmospheric_pressure_pa)
         # the wheel radius, estimated against the encoder while rolling (control.wheel_radius)
-        self.speed_quantum = SpeedQuantum()     # the measured speed's quantum (res / W)
+        self.speed_quantum = Quantum()     # the measured speed's quantum (res / W)
+        self._ws_prev = None               # the last tick's wheel speeds [rad/s]
         self.radius = WheelRadiusEstimator(wheel_radius, self.veh.wheel_radius_m)
         # the atmospheric valves' stroke, from their positioners' feedback (control.valve_stroke)
         self.stroke = ValveStrokeEstimator(self.p.va_stroke_time_s)
@@ -507,22 +508,28 @@ class StationStopController:
             if ws is not None and (len(ws) != 2 or not (math.isfinite(ws[0]) and math.isfinite(ws[1]))):
                 ws = None
         # ---- the mass estimate runs the whole trip
+        a_rim = a_m
         if self.abs.active:
-            rolling = rolling_mass = False
+            rolling = False
         elif ws is None:
-            rolling = rolling_mass = True
+            rolling = True
         else:
+            # one quantum of the measured speed more or less is no slide (a coarse encoder: with a
+            # tolerance below it the check fails at every other sample, and the samples left are
+            # those whose speed happens to read close to the wheels': a biased selection)
+            tol = max(0.05 * abs(v_m), 0.3, 1.5 * self.speed_quantum.q)
             r = self.radius.radius_m
-            dev = max(abs(v_m - ws[0] * r), abs(v_m - ws[1] * r))
-            rolling = dev <= max(0.05 * abs(v_m), 0.3)
-            # for the mass estimate one quantum of the measured speed more or less is no slide
-            # either (a coarse encoder: its windows would restart at every other sample, and the
-            # ones left are those whose speed happens to read close to the wheels')
-            rolling_mass = dev <= max(0.05 * abs(v_m), 0.3, 1.5 * self.speed_quantum.q)
-        r_hat = self.radius.update(dt, x_m, ws, rolling and not self.abs.active, v_m, a_m)
+            rolling = abs(v_m - ws[0] * r) <= tol and abs(v_m - ws[1] * r) <= tol
+            if self._ws_prev is not None:
+                # the rim's acceleration: the wheel-radius estimate's cruise check, free of the
+                # encoder's acceleration quantum (res / W^2, 2.5 m/s^2 with 0.1 m pulses), whose
+                # zero readings select the ticks by their own pulse count
+                a_rim = 0.5 * (ws[0] + ws[1] - self._ws_prev[0] - self._ws_prev[1]) * r / dt
+        self._ws_prev = ws
+        r_hat = self.radius.update(dt, x_m, ws, rolling and not self.abs.active, v_m, a_rim)
         self.abs.r = r_hat
         self.estimator.update(dt, x_m, v_m, a_m, p1, p2, _finite(m.brake_command_pa, 0.0), ws,
-                              wheels_rolling=rolling_mass)
+                              wheels_rolling=rolling)
         m_hat = self.estimator.mass_kg
         ph = m.phase
         if ph in BRAKING_PHASES:

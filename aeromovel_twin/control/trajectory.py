@@ -26,7 +26,7 @@ from dataclasses import replace
 from aeromovel_twin.control.abs import measured_slip
 from aeromovel_twin.control.ambient import AmbientEstimator, AmbientParams
 from aeromovel_twin.control.brake import HOLD_PHASES
-from aeromovel_twin.control.speed_quantum import SpeedQuantum
+from aeromovel_twin.control.quantum import Quantum
 from aeromovel_twin.control.profile import HOLD, ProfileLimits, plan_approach, plan_from_state, plan_stop
 from aeromovel_twin.control.propulsion import CascadeController, CascadeParams
 from aeromovel_twin.control.trip_sequencer import BRAKE_PHASES, PROPEL_PHASES
@@ -83,7 +83,7 @@ class TrajectoryController:
         self._last_ppu = "pull"
         self._last_blower = None
         self._hold_x = None
-        self.speed_quantum = SpeedQuantum()     # the measured speed's quantum (res / W)
+        self.speed_quantum = Quantum()     # the measured speed's quantum (res / W)
         self._rim = deque()            # (t, rim speed of the slower wheel) over the speed window
 
     def set_mass(self, m_kg):
@@ -112,7 +112,7 @@ class TrajectoryController:
         averages it out instead of rectifying it. 0 without wheel speeds, and below
         ``SLIP_MIN_SPEED_MPS`` or ``cascade.slide_min_quanta`` speed quanta: the quantum (res / W,
         0.16 m/s with the 3.2 cm encoder, 0.5 m/s with a 0.1 m one) is learned by
-        ``control.speed_quantum.SpeedQuantum``, and below a few quanta one pulse more or less
+        ``control.quantum.Quantum``, and below a few quanta one pulse more or less
         in the window reads as a slide of 0.3-1."""
         q = self.speed_quantum.update(v)
         hist = self._rim
