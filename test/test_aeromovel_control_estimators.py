@@ -99,6 +99,8 @@ SAMPLE = [
      ["aeromovel_plant.vehicle.mass_kg=11500.0", "aeromovel_plant.actuators.vp_stroke_time_s=2.0",
       "aeromovel_plant.actuators.va_stroke_time_s=2.0",
       "aeromovel_plant.actuators.ppu_stroke_time_s=2.0"]),
+    ("encoder 0.1 m, loaded (no arrival when its speed quantum read as wheel slide)",
+     ["aeromovel_plant.vehicle.mass_kg=11500.0", "aeromovel_sensors.pulse_resolution_m=0.1"]),
     ("seal table, empty", ["aeromovel_plant.vehicle.mass_kg=5620.0",
                            "aeromovel_plant.line.seal_positions_m=[0.0, 200.0, 450.0, 655.0]",
                            "aeromovel_plant.line.seal_friction_factor=[1.0, 1.4, 0.8, 1.2]",

@@ -7,7 +7,6 @@ import math
 
 import pytest
 
-from aeromovel_twin.analysis.closed_loop import run_graph
 from aeromovel_twin.control.propulsion import CascadeController
 from aeromovel_twin.control.quantum import Quantum
 from aeromovel_twin.control.trajectory import TrajectoryController
@@ -100,15 +99,40 @@ def test_cascade_waits_for_the_mass_estimate_to_leave_its_prior():
     assert fixed.mass_kg == 10922.0
 
 
-@pytest.mark.slow
-def test_loaded_vehicle_with_the_0_1_m_encoder_arrives_at_both_stations():
-    """The matrix row "encoder 0.1 m", loaded: before, no arrival within 200 s (the speed quantum
-    read as a slide). Now both stations, comfort held; the stop is within 0.08 m (the 0.05 m target
-    is not met: the encoder's +-0.05 m position quantum at the stop, docs/control.md)."""
-    summary, _ = run_graph(sets=["aeromovel_plant.vehicle.mass_kg=11500.0",
-                                 "aeromovel_sensors.pulse_resolution_m=0.1"])
-    legs = summary["legs"]
-    assert [leg["to"] for leg in legs] == ["Fazenda", "Gasometro"]
-    for leg in legs:
-        assert abs(leg["stop_error_m"]) <= 0.08, leg
-        assert leg["max_abs_acceleration_mps2"] <= 1.0 and leg["max_abs_jerk_mps3"] <= 1.0, leg
+def _cruise_measurements(res_m, r_true_m=0.25, t_end=40.0):
+    """BrakeMeasurements of a cruise at 11.7 m/s +- 0.2 (|a| <= 0.1 m/s^2) read by the encoder
+    model (position n res, speed over W, acceleration over W: quantum res / W^2) and the phonic
+    wheels of a wheel of radius r_true_m rolling without slip."""
+    from aeromovel_twin.control.brake import BrakeMeasurements
+    m = int(round(W / T))
+    n, v_hist = [], []
+    out = []
+    for k in range(1, int(round(t_end / T)) + 1):
+        t = k * T
+        x = 11.7 * t - 0.4 * math.cos(0.5 * t) + 0.4
+        n.append(math.floor(x / res_m + 0.5))
+        v = (n[-1] - n[-1 - m]) * res_m / W if len(n) > m else 11.7
+        v_hist.append(v)
+        a = (v_hist[-1] - v_hist[-1 - m]) / W if len(v_hist) > m else 0.0
+        u = 11.7 + 0.2 * math.sin(0.5 * (t - 0.5 * T))     # the rim speed's mean over the tick
+        out.append(BrakeMeasurements(t_s=t, phase="gf_push", position_m=n[-1] * res_m, speed_mps=v,
+                                     acceleration_mps2=a, p1al_pa=106000.0, p2al_pa=101325.0,
+                                     wheel_speeds_radps=[u / r_true_m, u / r_true_m]))
+    return out
+
+
+@pytest.mark.parametrize("res_m", [0.032, 0.1])
+def test_wheel_radius_estimate_at_cruise_is_not_biased_by_the_encoders_quantum(res_m):
+    """The brake controller's wheel radius against the encoder (control/wheel_radius.py), the
+    true radius the nominal 0.25 m: the estimate stays within its 0.5 % deadband (the nominal
+    radius). With the 0.1 m encoder the cruise check on the measured acceleration (quantum
+    2.5 m/s^2: only its zero readings passed) and a rolling check tighter than the speed quantum
+    selected the ticks by their own pulse count: here r_hat -0.7 % (in the loaded closed loop
+    +0.8 %, and the stop +0.075 m)."""
+    from aeromovel_twin.control.brake import StationStopController
+    c = StationStopController()
+    for meas in _cruise_measurements(res_m):
+        c.step(T, meas)
+    assert c.radius._dist / c.radius._angle == pytest.approx(0.25, rel=1e-3)
+    assert c.radius.radius_m == 0.25
+    assert c.radius._dist > 400.0        # every tick of the 468 m cruise counted (the sums telescope)
