@@ -64,17 +64,40 @@ def test_missing_or_non_finite_feedback_keeps_the_design_value():
 
 
 def test_the_air_brakes_preview_grows_with_the_measured_stroke():
-    """preview = preview_s + preview_per_stroke (T - va_stroke_time_s), >= 0: 0.35 s at the design
-    1 s, 0.8 s at 3 s; with preview_per_stroke 0 the fixed preview_s."""
+    """preview = preview_s + preview_per_stroke sqrt(m_hat / preview_mass_ref_kg)
+    (T - va_stroke_time_s), >= 0: 0.35 s at the design 1 s; at 3 s 0.85 s for the empty vehicle
+    (5 620 kg) and sqrt(11 500 / 5 620) times the extension loaded; with preview_per_stroke 0 the
+    fixed preview_s, with preview_mass_ref_kg 0 no mass scaling."""
     c = StationStopController()
+    c.estimator.mass_kg = 5620.0
     assert c.preview_s() == pytest.approx(0.35)
     c.stroke.stroke_s = 3.0
-    assert c.preview_s() == pytest.approx(0.35 + 0.225 * 2.0)
+    assert c.preview_s() == pytest.approx(0.35 + 0.25 * 2.0)
+    c.estimator.mass_kg = 11500.0
+    assert c.preview_s() == pytest.approx(0.35 + 0.25 * math.sqrt(11500.0 / 5620.0) * 2.0)
     c.stroke.stroke_s = 0.05
-    assert c.preview_s() == pytest.approx(max(0.35 - 0.225 * 0.95, 0.0))
+    assert c.preview_s() == pytest.approx(max(0.35 - 0.25 * math.sqrt(11500.0 / 5620.0) * 0.95, 0.0))
     fixed = StationStopController(BrakeControlParams(preview_per_stroke=0.0))
     fixed.stroke.stroke_s = 3.0
     assert fixed.preview_s() == pytest.approx(0.35)
+    flat = StationStopController(BrakeControlParams(preview_mass_ref_kg=0.0))
+    flat.stroke.stroke_s = 3.0
+    flat.estimator.mass_kg = 11500.0
+    assert flat.preview_s() == pytest.approx(0.35 + 0.25 * 2.0)
+
+
+@pytest.mark.slow
+def test_with_3_s_valves_the_mass_scaled_preview_holds_the_loaded_stop_the_flat_one_misses():
+    """Loaded, 3 s strokes: the vacuum behind the heavier vehicle is deeper, and the flat
+    0.25 s/s schedule that suits the empty vehicle leaves it too late (-0.061 m at Fazenda,
+    measured); scaled by sqrt(m_hat / 5 620 kg) the stop is within 0.05 m."""
+    from aeromovel_twin.analysis.closed_loop import run_graph
+    sets = ["aeromovel_plant.vehicle.mass_kg=11500.0"] + [
+        f"aeromovel_plant.actuators.{k}_stroke_time_s=3.0" for k in ("vp", "va", "ppu")]
+    scaled, _ = run_graph(sets=sets)
+    flat, _ = run_graph(sets=sets + ["aeromovel_brake_controller.brake_control.preview_mass_ref_kg=0.0"])
+    assert abs(scaled["legs"][0]["stop_error_m"]) <= 0.05
+    assert abs(flat["legs"][0]["stop_error_m"]) > 0.05
 
 
 @pytest.mark.slow

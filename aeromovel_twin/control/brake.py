@@ -192,8 +192,10 @@ class BrakeControlParams(Section):
                                       description="speed above which the wheel-speed reading is trusted fully (0 = always) [m/s]")
     va_stroke_time_s: float = param(1.0, 0.05, 30.0, unit="s", tunable=True,
                                     description="the atmospheric valves' full-stroke time the controller assumes until it has measured one from their positioners' feedback (control.valve_stroke), and the stroke preview_s is designed for [s]")
-    preview_per_stroke: float = param(0.225, 0.0, 10.0, lo_open=False, unit="s/s", tunable=True,
-                                      description="the air brake's preview grows by this per second of the measured valve stroke beyond va_stroke_time_s (0 = preview_s fixed) [s/s]")
+    preview_per_stroke: float = param(0.25, 0.0, 10.0, lo_open=False, unit="s/s", tunable=True,
+                                      description="the air brake's preview grows by this per second of the measured valve stroke beyond va_stroke_time_s, at preview_mass_ref_kg (0 = preview_s fixed) [s/s]")
+    preview_mass_ref_kg: float = param(5620.0, 0.0, 1e6, lo_open=False, unit="kg", tunable=True,
+                                       description="the mass preview_per_stroke is designed for: the extension scales with sqrt(mass estimate / this) (the deeper vacuum behind a heavier vehicle needs a wider opening, reached later; 0 = no scaling) [kg]")
     preview_s: float = param(0.35, 0.0, 10.0, lo_open=False, unit="s", tunable=True,
                              description="the air brake follows the reference deceleration this far ahead [s]")
     reference_timeout_s: float = param(0.5, 0.0, 100.0, unit="s",
@@ -435,9 +437,15 @@ class StationStopController:
         """The air brake's preview [s]: ``preview_s`` at the design stroke, longer by
         ``preview_per_stroke`` per second of the measured stroke beyond it (the vacuum behind is
         vented through Va in its stroke time: it has to start earlier for the air force to be gone
-        at the stop), shorter for faster valves, >= 0."""
+        at the stop), shorter for faster valves, >= 0. The extension is scaled by
+        sqrt(m_hat / ``preview_mass_ref_kg``): the vacuum behind grows with the braking force, so
+        with the mass, and the opening that vents it in time with its square root (valve law
+        (19)), which a rate-limited valve reaches that much later."""
         p = self.p
-        return max(p.preview_s + p.preview_per_stroke * (self.stroke.stroke_s - p.va_stroke_time_s), 0.0)
+        k = math.sqrt(max(self.estimator.mass_kg, 0.0) / p.preview_mass_ref_kg) \
+            if p.preview_mass_ref_kg > 0.0 else 1.0
+        return max(p.preview_s + p.preview_per_stroke * k
+                   * (self.stroke.stroke_s - p.va_stroke_time_s), 0.0)
 
     def _reference(self, m: BrakeMeasurements, dt: float, x=None, u=None):
         """(x_ref, v_ref, a_ref, a_ref at preview_s ahead) in line signs. x, u: the position [m]

@@ -56,6 +56,7 @@ from twin_spec import ParameterError, Section, param
 from aeromovel_twin.model.blower import blower_speed_for_flow
 from aeromovel_twin.model.chambers import head_loss_gain
 from aeromovel_twin.control.line_model import LineShape
+from aeromovel_twin.control.valve_stroke import ValveStrokeEstimator
 from aeromovel_twin.model.params import AeromovelParams
 
 __all__ = ["CascadeParams", "CascadeController", "MODES", "PROPULSION_KEYS"]
@@ -104,6 +105,10 @@ class CascadeParams(Section):
                               description="valve positioner resolution: smaller changes of an opening are not commanded [-]")
     vp_stroke_time_s: float = param(0.5, 0.0, 30.0, lo_open=False, unit="s", tunable=True,
                                     description="the Vp1 positioner's nominal full-stroke time (the controller's design value, not the plant's): the inner loop acts on the chamber pressure predicted over the time the valve needs to undo its opening (0 = an ideal valve) [s]")
+    departure_stroke_margin: float = param(0.1, 0.0, 10.0, lo_open=False, unit="", tunable=True,
+                                           description="when Vp1's stroke measured from its position feedback (control.valve_stroke) exceeds vp_stroke_time_s by more than this share, the departure's inner loop predicts dp over the measured stroke from the measured opening (the chamber ahead keeps evacuating while a slow Vp1 closes) [-]")
+    departure_speed_mps: float = param(3.0, 0.0, 50.0, lo_open=False, unit="m/s", tunable=True,
+                                       description="the departure's rate-aware inversion on Vp1's measured stroke (departure_stroke_margin) applies below this measured speed: the evacuation of the chamber ahead at the start (beyond, through the end of the acceleration, it overshot the speed: |jerk| 1.00 loaded with 3 s valves) [m/s]")
     va_stroke_time_s: float = param(0.0, 0.0, 30.0, lo_open=False, unit="s", tunable=True,
                                     description="the atmospheric valves' nominal full-stroke time (the controller's design value): after the PPU inversion the valve ahead is opened this much before the pressure ahead is predicted to reach p_atm - vent_margin_pa (0 = when it does) [s]")
     valve_lag_s: float = param(0.05, 0.0, 10.0, lo_open=False, unit="s", tunable=True,
@@ -167,6 +172,9 @@ class CascadeController:
         self._hl_k = head_loss_gain(pl.chambers.friction_factor, pl.chambers.hydraulic_diameter_m,
                                     gs.gas_constant_jpkgk, gs.temperature_k)     # (11), (13)
         self.mass_kg = self.p.nominal_mass_kg
+        #: Vp1's full stroke, from its commands and its positioner's feedback (``set_vp1_position``)
+        self.vp1_stroke = ValveStrokeEstimator(self.p.vp_stroke_time_s)
+        self._vp1_pos = math.nan
         self._m_est = math.nan
         self._m_prior = math.nan        # the first estimate received: the estimator's prior
         self._est_moved = False         # an estimate other than the prior has arrived
@@ -211,6 +219,11 @@ class CascadeController:
         if self._est_ok and math.isfinite(m) and \
                 0.3 * self.p.nominal_mass_kg <= m <= 3.0 * self.p.nominal_mass_kg:
             self.mass_kg = m
+
+    def set_vp1_position(self, position):
+        """Vp1's measured opening (its positioner's feedback, 0..1; NaN: none) [-]."""
+        q = float(position)
+        self._vp1_pos = q if math.isfinite(q) else math.nan
 
     def set_slip(self, slip):
         """The measured wheel slide (v - w r) / max(|v|, |w r|, v_floor) of the slower truck along
@@ -357,8 +370,21 @@ class CascadeController:
             self._ddp += kf * (rate_dp - self._ddp)
         self._dp_prev = (t_s, dp)
         h = 0.0
-        if p.vp_stroke_time_s > 0.0 and not blower_mode:
-            h = p.valve_lag_s + 0.5 * p.vp_stroke_time_s * (self.last or {}).get("vp1", 0.0)
+        u_cmd = (self.last or {}).get("vp1", 0.0)
+        if math.isfinite(self._vp1_pos):        # the set-point the positioner was given: ours
+            self.vp1_stroke.set_design(p.vp_stroke_time_s)
+            self.vp1_stroke.update(t_s, (u_cmd,), (self._vp1_pos,))
+        T_vp = self.vp1_stroke.stroke_s
+        if not push and d * float(ref[2]) > 0.0 and abs(v) < p.departure_speed_mps \
+                and math.isfinite(self._vp1_pos) \
+                and T_vp > p.vp_stroke_time_s * (1.0 + p.departure_stroke_margin) and not blower_mode:
+            # the departure (pull, the reference accelerating, slower than departure_speed_mps)
+            # on a Vp1 slower than designed: it needs T_vp per full stroke to close from where it
+            # is (measured), and meanwhile the chamber ahead keeps evacuating: dp is predicted
+            # over that (rate-aware inversion)
+            h = p.valve_lag_s + 0.5 * T_vp * self._vp1_pos
+        elif p.vp_stroke_time_s > 0.0 and not blower_mode:
+            h = p.valve_lag_s + 0.5 * p.vp_stroke_time_s * u_cmd
         dp_pred = dp + h * (self._ddp - ddp_ff)
         r = ddp_ff + p.k_p_1ps * (dp_des - dp_pred)     # wanted d(dp)/dt [Pa/s]
         ln = pl.line

@@ -151,8 +151,8 @@ class TrajectoryController:
     def update(self, t_s, phase, setpoint, meas):
         """setpoint: (target_m, stop_now[, speed_limit_mps]) (``setpoint_problem`` is None for
         it); meas: dict with position_m, speed_mps, p1al_pa, p2al_pa and optionally
-        ppu_distribution_pa and wheel_speeds_radps (the measured wheel speeds per truck, for the
-        cascade's slide limiter). Returns (reference list of 5 floats, commands dict)."""
+        ppu_distribution_pa, wheel_speeds_radps (the measured wheel speeds per truck, for the
+        cascade's slide limiter) and vp1_position (Vp1's position feedback, for its stroke). Returns (reference list of 5 floats, commands dict)."""
         t = float(t_s)
         target, stop_now = float(setpoint[0]), bool(setpoint[1])
         speed_limit = float(setpoint[2]) if len(setpoint) > 2 else 0.0
@@ -202,6 +202,7 @@ class TrajectoryController:
         direction = 1.0 if phase.startswith("gf") else -1.0 if phase.startswith("fg") else \
             (1.0 if v >= 0.0 else -1.0)
         self.cascade.set_slip(self.wheel_slip(t, direction, v, meas.get("wheel_speeds_radps")))
+        self.cascade.set_vp1_position(meas.get("vp1_position", math.nan))
         ahead = None
         if self.profile is not None and self.cascade.p.mode == 2:
             ahead = self.profile.sample(self._tau + self.cascade.p.coord_preview_s)[:3]

@@ -55,7 +55,8 @@ NODE_DEFAULTS = TrajectoryNodeParams().to_dict()
 _SECTIONS = {"profile": ProfileLimits, "cascade": CascadeParams, "ambient": AmbientParams}
 _MEASURED = (("position_m", T.MEASURED_POSITION), ("speed_mps", T.MEASURED_SPEED),
              ("p1al_pa", T.MEASURED_P1AL), ("p2al_pa", T.MEASURED_P2AL),
-             ("ppu_distribution_pa", PPU_PRESSURE))
+             ("ppu_distribution_pa", PPU_PRESSURE),
+             ("vp1_position", T.VALVE_POSITIONS["vp1_position"]))
 
 
 class TrajectoryControllerNode:
@@ -75,8 +76,8 @@ class TrajectoryControllerNode:
     with stop_now other than 0 or 1 or malformed is rejected with a throttled warning,
     ``control.trajectory.setpoint_problem``), the measured position, speed and piston-face pressures
     (``/aeromovel/measured/...``), the measured wheel speeds (the cascade's slide limiter: a wheel
-    slide is a throttled warning), the PPU distribution pressure (``PPU_PRESSURE``) and the mass
-    estimate. Every tick (once a phase, a set-point and a measurement have arrived) computes, and
+    slide is a throttled warning), the PPU distribution pressure (``PPU_PRESSURE``), Vp1's position
+    feedback (its stroke, for the departure's rate-aware inversion) and the mass estimate. Every tick (once a phase, a set-point and a measurement have arrived) computes, and
     publishes on change and all again every ``republish_period_s`` (0.25 s: within the plant's
     0.5 s command watchdog), ``/aeromovel/trajectory/reference`` [x_ref, v_ref, a_ref, target,
     segment] and the commands it owns in that phase (vp1, va1, va2, ppu_mode, blower speed, brake
