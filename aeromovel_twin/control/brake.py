@@ -50,6 +50,7 @@ from .ambient import AmbientEstimator, AmbientParams
 from .leakage import PistonLeakEstimator
 from .valve_stroke import ValveStrokeEstimator
 from .wheel_radius import WheelRadiusEstimator, WheelRadiusParams
+from .quantum import Quantum
 from .mass_estimator import MassEstimator, MassEstimatorParams, NominalVehicle
 
 __all__ = ["BrakeControlParams", "StopReference", "BrakeMeasurements", "BrakeCommands",
@@ -191,8 +192,10 @@ class BrakeControlParams(Section):
                                       description="speed above which the wheel-speed reading is trusted fully (0 = always) [m/s]")
     va_stroke_time_s: float = param(1.0, 0.05, 30.0, unit="s", tunable=True,
                                     description="the atmospheric valves' full-stroke time the controller assumes until it has measured one from their positioners' feedback (control.valve_stroke), and the stroke preview_s is designed for [s]")
-    preview_per_stroke: float = param(0.225, 0.0, 10.0, lo_open=False, unit="s/s", tunable=True,
-                                      description="the air brake's preview grows by this per second of the measured valve stroke beyond va_stroke_time_s (0 = preview_s fixed) [s/s]")
+    preview_per_stroke: float = param(0.25, 0.0, 10.0, lo_open=False, unit="s/s", tunable=True,
+                                      description="the air brake's preview grows by this per second of the measured valve stroke beyond va_stroke_time_s, at preview_mass_ref_kg (0 = preview_s fixed) [s/s]")
+    preview_mass_ref_kg: float = param(5620.0, 0.0, 1e6, lo_open=False, unit="kg", tunable=True,
+                                       description="the mass preview_per_stroke is designed for: the extension scales with sqrt(mass estimate / this) (the deeper vacuum behind a heavier vehicle needs a wider opening, reached later; 0 = no scaling) [kg]")
     preview_s: float = param(0.35, 0.0, 10.0, lo_open=False, unit="s", tunable=True,
                              description="the air brake follows the reference deceleration this far ahead [s]")
     reference_timeout_s: float = param(0.5, 0.0, 100.0, unit="s",
@@ -328,6 +331,8 @@ class StationStopController:
         # the ambient pressure, estimated while vented at rest (control.ambient)
         self.ambient = AmbientEstimator(ambient, self.veh.atmospheric_pressure_pa)
         # the wheel radius, estimated against the encoder while rolling (control.wheel_radius)
+        self.speed_quantum = Quantum()     # the measured speed's quantum (res / W)
+        self._ws_prev = None               # the last tick's wheel speeds [rad/s]
         self.radius = WheelRadiusEstimator(wheel_radius, self.veh.wheel_radius_m)
         # the atmospheric valves' stroke, from their positioners' feedback (control.valve_stroke)
         self.stroke = ValveStrokeEstimator(self.p.va_stroke_time_s)
@@ -432,9 +437,15 @@ class StationStopController:
         """The air brake's preview [s]: ``preview_s`` at the design stroke, longer by
         ``preview_per_stroke`` per second of the measured stroke beyond it (the vacuum behind is
         vented through Va in its stroke time: it has to start earlier for the air force to be gone
-        at the stop), shorter for faster valves, >= 0."""
+        at the stop), shorter for faster valves, >= 0. The extension is scaled by
+        sqrt(m_hat / ``preview_mass_ref_kg``): the vacuum behind grows with the braking force, so
+        with the mass, and the opening that vents it in time with its square root (valve law
+        (19)), which a rate-limited valve reaches that much later."""
         p = self.p
-        return max(p.preview_s + p.preview_per_stroke * (self.stroke.stroke_s - p.va_stroke_time_s), 0.0)
+        k = math.sqrt(max(self.estimator.mass_kg, 0.0) / p.preview_mass_ref_kg) \
+            if p.preview_mass_ref_kg > 0.0 else 1.0
+        return max(p.preview_s + p.preview_per_stroke * k
+                   * (self.stroke.stroke_s - p.va_stroke_time_s), 0.0)
 
     def _reference(self, m: BrakeMeasurements, dt: float, x=None, u=None):
         """(x_ref, v_ref, a_ref, a_ref at preview_s ahead) in line signs. x, u: the position [m]
@@ -487,6 +498,7 @@ class StationStopController:
             # no usable measurement: keep the last commands (never NaN)
             return self._last
         a_m = _finite(m.acceleration_mps2, 0.0)
+        self.speed_quantum.update(v_m)
         p_amb = self.ambient.p_atm
         p1 = _finite(m.p1al_pa, p_amb)
         p2 = _finite(m.p2al_pa, p_amb)
@@ -504,15 +516,25 @@ class StationStopController:
             if ws is not None and (len(ws) != 2 or not (math.isfinite(ws[0]) and math.isfinite(ws[1]))):
                 ws = None
         # ---- the mass estimate runs the whole trip
+        a_rim = a_m
         if self.abs.active:
             rolling = False
         elif ws is None:
             rolling = True
         else:
-            tol = max(0.05 * abs(v_m), 0.3)
+            # one quantum of the measured speed more or less is no slide (a coarse encoder: with a
+            # tolerance below it the check fails at every other sample, and the samples left are
+            # those whose speed happens to read close to the wheels': a biased selection)
+            tol = max(0.05 * abs(v_m), 0.3, 1.5 * self.speed_quantum.q)
             r = self.radius.radius_m
             rolling = abs(v_m - ws[0] * r) <= tol and abs(v_m - ws[1] * r) <= tol
-        r_hat = self.radius.update(dt, x_m, ws, rolling and not self.abs.active, v_m, a_m)
+            if self._ws_prev is not None:
+                # the rim's acceleration: the wheel-radius estimate's cruise check, free of the
+                # encoder's acceleration quantum (res / W^2, 2.5 m/s^2 with 0.1 m pulses), whose
+                # zero readings select the ticks by their own pulse count
+                a_rim = 0.5 * (ws[0] + ws[1] - self._ws_prev[0] - self._ws_prev[1]) * r / dt
+        self._ws_prev = ws
+        r_hat = self.radius.update(dt, x_m, ws, rolling and not self.abs.active, v_m, a_rim)
         self.abs.r = r_hat
         self.estimator.update(dt, x_m, v_m, a_m, p1, p2, _finite(m.brake_command_pa, 0.0), ws,
                               wheels_rolling=rolling)

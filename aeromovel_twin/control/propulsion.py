@@ -56,6 +56,7 @@ from twin_spec import ParameterError, Section, param
 from aeromovel_twin.model.blower import blower_speed_for_flow
 from aeromovel_twin.model.chambers import head_loss_gain
 from aeromovel_twin.control.line_model import LineShape
+from aeromovel_twin.control.valve_stroke import ValveStrokeEstimator
 from aeromovel_twin.model.params import AeromovelParams
 
 __all__ = ["CascadeParams", "CascadeController", "MODES", "PROPULSION_KEYS"]
@@ -89,7 +90,7 @@ class CascadeParams(Section):
     nominal_mass_kg: float = param(5620.0, 0.0, 1e6, unit="kg", tunable=True,
                                    description="mass used until a mass estimate is taken (the empty vehicle: a heavier one is under-, never over-accelerated) [kg]")
     mass_estimate_after_mps: float = param(2.0, 0.0, 50.0, lo_open=False, unit="m/s", tunable=True,
-                                           description="the mass estimate is taken once the vehicle has been faster than this [m/s]")
+                                           description="the mass estimate is taken once the vehicle has been faster than this and the estimate has moved from its prior (twice this if it never moves: the estimator off) [m/s]")
     blower_speed_radps: float = param(180.0, 0.0, 1e4, unit="rad/s", tunable=True,
                                       description="blower speed in mode 0 (Vp1 control) [rad/s]")
     vent_margin_pa: float = param(50.0, 0.0, 1e5, lo_open=False, unit="Pa", tunable=True,
@@ -104,6 +105,10 @@ class CascadeParams(Section):
                               description="valve positioner resolution: smaller changes of an opening are not commanded [-]")
     vp_stroke_time_s: float = param(0.5, 0.0, 30.0, lo_open=False, unit="s", tunable=True,
                                     description="the Vp1 positioner's nominal full-stroke time (the controller's design value, not the plant's): the inner loop acts on the chamber pressure predicted over the time the valve needs to undo its opening (0 = an ideal valve) [s]")
+    departure_stroke_margin: float = param(0.1, 0.0, 10.0, lo_open=False, unit="", tunable=True,
+                                           description="when Vp1's stroke measured from its position feedback (control.valve_stroke) exceeds vp_stroke_time_s by more than this share, the departure's inner loop predicts dp over the measured stroke from the measured opening (the chamber ahead keeps evacuating while a slow Vp1 closes) [-]")
+    departure_speed_mps: float = param(3.0, 0.0, 50.0, lo_open=False, unit="m/s", tunable=True,
+                                       description="the departure's rate-aware inversion on Vp1's measured stroke (departure_stroke_margin) applies below this measured speed: the evacuation of the chamber ahead at the start (beyond, through the end of the acceleration, it overshot the speed: |jerk| 1.00 loaded with 3 s valves) [m/s]")
     va_stroke_time_s: float = param(0.0, 0.0, 30.0, lo_open=False, unit="s", tunable=True,
                                     description="the atmospheric valves' nominal full-stroke time (the controller's design value): after the PPU inversion the valve ahead is opened this much before the pressure ahead is predicted to reach p_atm - vent_margin_pa (0 = when it does) [s]")
     valve_lag_s: float = param(0.05, 0.0, 10.0, lo_open=False, unit="s", tunable=True,
@@ -121,7 +126,11 @@ class CascadeParams(Section):
     coord_min_speed_radps: float = param(40.0, 0.0, 1e4, lo_open=False, unit="rad/s", tunable=True,
                                          description="mode 2: lowest blower speed while propelling [rad/s]")
     slide_slip: float = param(0.1, 0.0, 1.0, lo_open=False, unit="", tunable=True,
-                              description="filtered measured wheel slip |(v - w r) / max(|v|, |w r|, 1 m/s)| above which the unpowered wheels slide: the commanded acceleration is limited (0 = off) [-]")
+                              description="filtered measured wheel slide (v - w r) / max(|v|, |w r|, 1 m/s) along the travel (w r of the slower wheel over slide_speed_window_s) above which the unpowered wheels slide: the commanded acceleration is limited (0 = off) [-]")
+    slide_speed_window_s: float = param(0.2, 0.0, 10.0, lo_open=False, unit="s", tunable=True,
+                                        description="the encoder's speed counting window (the sensors' speed_window_s): the wheels' rim speed is averaged over it before it is compared with the measured speed, the mean over that window (0 = the last sample) [s]")
+    slide_min_quanta: float = param(3.0, 0.0, 100.0, lo_open=False, unit="", tunable=True,
+                                    description="the slide is evaluated only above this many quanta of the measured speed (res / W, learned as its smallest nonzero reading; one pulse more or less in the window is no slide) [-]")
     slide_filter_s: float = param(0.25, 0.0, 10.0, lo_open=False, unit="s", tunable=True,
                                   description="time constant of the low-pass on the measured slip (the phonic wheels' and the encoder's quantisation: ~0.15 of raw noise below 1 m/s) [s]")
     slide_decrease_mps3: float = param(0.6, 0.0, 100.0, unit="m/s^3", tunable=True,
@@ -163,7 +172,12 @@ class CascadeController:
         self._hl_k = head_loss_gain(pl.chambers.friction_factor, pl.chambers.hydraulic_diameter_m,
                                     gs.gas_constant_jpkgk, gs.temperature_k)     # (11), (13)
         self.mass_kg = self.p.nominal_mass_kg
+        #: Vp1's full stroke, from its commands and its positioner's feedback (``set_vp1_position``)
+        self.vp1_stroke = ValveStrokeEstimator(self.p.vp_stroke_time_s)
+        self._vp1_pos = math.nan
         self._m_est = math.nan
+        self._m_prior = math.nan        # the first estimate received: the estimator's prior
+        self._est_moved = False         # an estimate other than the prior has arrived
         self._est_ok = False
         self.reset()
 
@@ -191,17 +205,29 @@ class CascadeController:
 
     def set_mass(self, m_kg):
         """Mass estimate [kg]: used once the vehicle has been faster than
-        ``mass_estimate_after_mps`` (the estimator has then seen the departure's acceleration; its
-        value before that is its prior), ignored unless finite and within 0.3x..3x the nominal."""
+        ``mass_estimate_after_mps`` and the estimate has moved from the first one received (the
+        estimator's prior: it has then seen the departure's acceleration; with a coarse encoder its
+        first update comes later, at a higher speed), or faster than twice that (an estimator that
+        never moves: fixed gains); ignored unless finite and within 0.3x..3x the nominal."""
         m = float(m_kg)
         self._m_est = m
+        if math.isfinite(m):
+            if not math.isfinite(self._m_prior):
+                self._m_prior = m
+            elif m != self._m_prior:
+                self._est_moved = True
         if self._est_ok and math.isfinite(m) and \
                 0.3 * self.p.nominal_mass_kg <= m <= 3.0 * self.p.nominal_mass_kg:
             self.mass_kg = m
 
+    def set_vp1_position(self, position):
+        """Vp1's measured opening (its positioner's feedback, 0..1; NaN: none) [-]."""
+        q = float(position)
+        self._vp1_pos = q if math.isfinite(q) else math.nan
+
     def set_slip(self, slip):
-        """The largest measured wheel slip |(v - w r) / max(|v|, |w r|, v_floor)| of the trucks
-        [-] (0 while too slow to tell): filtered over ``slide_filter_s``, above ``slide_slip`` the
+        """The measured wheel slide (v - w r) / max(|v|, |w r|, v_floor) of the slower truck along
+        the travel [-] (``TrajectoryController.wheel_slip``; 0 while too slow to tell): filtered over ``slide_filter_s``, above ``slide_slip`` the
         slide limiter lowers the commanded acceleration's limit."""
         s = float(slip)
         self._slip_raw = s if math.isfinite(s) else 0.0
@@ -315,7 +341,7 @@ class CascadeController:
             return dict(self.last)
         d = 1.0 if phase.startswith("gf") else -1.0
         push = phase.endswith("push")
-        if not self._est_ok and abs(v) > p.mass_estimate_after_mps:
+        if not self._est_ok and abs(v) > p.mass_estimate_after_mps * (1.0 if self._est_moved else 2.0):
             self._est_ok = True
             if math.isfinite(self._m_est):
                 self.set_mass(self._m_est)
@@ -344,8 +370,21 @@ class CascadeController:
             self._ddp += kf * (rate_dp - self._ddp)
         self._dp_prev = (t_s, dp)
         h = 0.0
-        if p.vp_stroke_time_s > 0.0 and not blower_mode:
-            h = p.valve_lag_s + 0.5 * p.vp_stroke_time_s * (self.last or {}).get("vp1", 0.0)
+        u_cmd = (self.last or {}).get("vp1", 0.0)
+        if math.isfinite(self._vp1_pos):        # the set-point the positioner was given: ours
+            self.vp1_stroke.set_design(p.vp_stroke_time_s)
+            self.vp1_stroke.update(t_s, (u_cmd,), (self._vp1_pos,))
+        T_vp = self.vp1_stroke.stroke_s
+        if not push and d * float(ref[2]) > 0.0 and abs(v) < p.departure_speed_mps \
+                and math.isfinite(self._vp1_pos) \
+                and T_vp > p.vp_stroke_time_s * (1.0 + p.departure_stroke_margin) and not blower_mode:
+            # the departure (pull, the reference accelerating, slower than departure_speed_mps)
+            # on a Vp1 slower than designed: it needs T_vp per full stroke to close from where it
+            # is (measured), and meanwhile the chamber ahead keeps evacuating: dp is predicted
+            # over that (rate-aware inversion)
+            h = p.valve_lag_s + 0.5 * T_vp * self._vp1_pos
+        elif p.vp_stroke_time_s > 0.0 and not blower_mode:
+            h = p.valve_lag_s + 0.5 * p.vp_stroke_time_s * u_cmd
         dp_pred = dp + h * (self._ddp - ddp_ff)
         r = ddp_ff + p.k_p_1ps * (dp_des - dp_pred)     # wanted d(dp)/dt [Pa/s]
         ln = pl.line
