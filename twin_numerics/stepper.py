@@ -733,7 +733,9 @@ class ZohStepper:
                 self._checked_f(f)                      # raises naming the lengths
             if self._arrays:
                 F0[:] = f
-                total = F0.sum()                        # one C loop (the builtin sum boxes each)
+                # finite unless an entry is not (or above 1e154: then the exact check below);
+                # the cheapest reduction numpy has for 20 entries
+                total = F0.dot(F0)
             else:
                 F0[:] = _seq(f)
                 total = sum(F0)
