@@ -87,28 +87,20 @@ def test_the_air_brakes_preview_grows_with_the_measured_stroke():
 
 
 @pytest.mark.slow
-def test_with_3_s_valves_the_mass_scaled_preview_holds_the_loaded_stop_the_flat_one_misses():
-    """Loaded, 3 s strokes: the vacuum behind the heavier vehicle is deeper, and the flat
-    0.25 s/s schedule that suits the empty vehicle leaves it too late (-0.061 m at Fazenda,
-    measured); scaled by sqrt(m_hat / 5 620 kg) the stop is within 0.05 m."""
-    from aeromovel_twin.analysis.closed_loop import run_graph
-    sets = ["aeromovel_plant.vehicle.mass_kg=11500.0"] + [
-        f"aeromovel_plant.actuators.{k}_stroke_time_s=3.0" for k in ("vp", "va", "ppu")]
-    scaled, _ = run_graph(sets=sets)
-    flat, _ = run_graph(sets=sets + ["aeromovel_brake_controller.brake_control.preview_mass_ref_kg=0.0"])
-    assert abs(scaled["legs"][0]["stop_error_m"]) <= 0.05
-    assert abs(flat["legs"][0]["stop_error_m"]) > 0.05
-
-
-@pytest.mark.slow
-def test_with_3_s_valves_the_scheduled_preview_holds_the_loaded_stop_the_fixed_one_misses():
+@pytest.mark.parametrize("without, miss_m", [
+    ("preview_mass_ref_kg=0.0", 0.05),      # the flat 0.25 s/s schedule: -0.061 m measured
+    ("preview_per_stroke=0.0", 0.1),        # the fixed 0.35 s preview: -0.148 m measured
+], ids=["flat schedule", "fixed preview"])
+def test_with_3_s_valves_the_loaded_stop_needs_the_mass_scaled_preview_on_the_measured_stroke(
+        without, miss_m):
     """The open-loop graph's 3 s strokes in the closed loop, loaded: with the preview on the
-    measured stroke the Fazenda stop is within 0.05 m; with the fixed 0.35 s the vehicle rests
-    short and is pulled back by the vacuum behind (-0.148 m measured)."""
+    measured stroke, scaled by sqrt(m_hat / 5 620 kg), the Fazenda stop is within 0.05 m. The
+    flat schedule that suits the empty vehicle leaves the heavier one's deeper vacuum behind too
+    late; with the fixed 0.35 s the vehicle rests short and is pulled back by it."""
     from aeromovel_twin.analysis.closed_loop import run_graph
     sets = ["aeromovel_plant.vehicle.mass_kg=11500.0"] + [
         f"aeromovel_plant.actuators.{k}_stroke_time_s=3.0" for k in ("vp", "va", "ppu")]
     scheduled, _ = run_graph(sets=sets)
-    fixed, _ = run_graph(sets=sets + ["aeromovel_brake_controller.brake_control.preview_per_stroke=0.0"])
+    other, _ = run_graph(sets=sets + [f"aeromovel_brake_controller.brake_control.{without}"])
     assert abs(scheduled["legs"][0]["stop_error_m"]) <= 0.05
-    assert abs(fixed["legs"][0]["stop_error_m"]) > 0.1
+    assert abs(other["legs"][0]["stop_error_m"]) > miss_m
