@@ -168,12 +168,6 @@ class TripEvents:
         name = _TOPIC_KEY.get(topic)
         return None if name is None else getattr(self, "_on_" + name)
 
-    def _on_position(self, t_s, value):
-        self._position(float(t_s), float(value))
-
-    def _on_speed(self, t_s, value):
-        self._speed(float(t_s), float(value))
-
     def _on_power(self, t_s, value):
         p = float(value)
         t_s = float(t_s)
@@ -201,18 +195,12 @@ class TripEvents:
             self._event("vp1_closed", t_s)
         self._vp1 = u
 
-    def _on_acceleration(self, t_s, value):
-        self._acceleration(float(t_s), float(value))
-
     def _on_reference(self, t_s, value):
         d = list(value)
         if len(d) >= 4 and math.isfinite(d[1]) and math.isfinite(d[3]):
             self._ref = (float(t_s), float(d[1]), float(d[3]))
             if self._leg is not None and self._leg["arrival_s"] is None:
                 self._leg["_target_ref"] = float(d[3])
-
-    def _on_wheels(self, t_s, value):
-        self._wheels(list(value))
 
     def _on_abs(self, t_s, value):
         t_s = float(t_s)
@@ -221,7 +209,8 @@ class TripEvents:
             self._leg["abs_active_s"] += max(0.0, t_s - self._abs[0])
         self._abs = (t_s, on)
 
-    def _acceleration(self, t_s, a):
+    def _on_acceleration(self, t_s, a):
+        t_s, a = float(t_s), float(a)
         if not math.isfinite(a):
             return
         buf = self._acc
@@ -239,7 +228,8 @@ class TripEvents:
                 leg["max_abs_jerk_mps3"] = max(leg["max_abs_jerk_mps3"], abs(j))
         self._acc_mean = (t_s, mean)
 
-    def _wheels(self, w):
+    def _on_wheels(self, t_s, w):
+        w = list(w)
         leg = self._leg
         v = self._v
         if leg is None or self._at_rest or v is None or abs(v) < SLIP_MIN_SPEED_MPS:
@@ -253,7 +243,8 @@ class TripEvents:
             if den > 0.0:
                 leg["max_wheel_slip"] = max(leg["max_wheel_slip"], abs(v - u) / den)
 
-    def _position(self, t_s, x):
+    def _on_position(self, t_s, x):
+        t_s, x = float(t_s), float(x)
         if not math.isfinite(x):
             return
         if self._x is not None:
@@ -294,7 +285,8 @@ class TripEvents:
             return self._nearest_station(x0)
         return min(ahead, key=lambda k: abs(ahead[k] - x0))
 
-    def _speed(self, t_s, v):
+    def _on_speed(self, t_s, v):
+        t_s, v = float(t_s), float(v)
         if not math.isfinite(v):
             return
         self._v = v
