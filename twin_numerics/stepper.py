@@ -577,8 +577,8 @@ class ZohStepper:
         a float64 array; without it the same loop runs as Python and x is a list of floats.
 
     Attributes: ``t`` [s], ``x`` (numpy array, do not modify), ``h`` (next proposed step, s, or
-    None before the first), ``n_jac_groups`` (rhs calls per difference Jacobian), ``stats`` dict: steps, rejected, rhs_calls, jac_evals,
-    lu_decompositions, advance_calls.
+    None before the first), ``n_jac_groups`` (rhs calls per difference Jacobian), ``stats`` dict:
+    steps, rejected, rhs_calls, jac_evals, lu_decompositions, advance_calls.
     """
 
     def __init__(self, rhs, t0, x0, p, *, rtol=1e-6, atol=1e-6, jac=None, h0=None, h_max=None,

@@ -243,9 +243,7 @@ def load_graph(name_or_path: str) -> GraphSpec:
 def _node_entry_points() -> Tuple[Any, ...]:
     # read once per process: importlib.metadata scans every installed distribution (~5 ms, once
     # per node and graph build otherwise: a sweep builds the graph for every run)
-    eps = _md.entry_points()
-    group = eps.select(group=NODES_GROUP) if hasattr(eps, "select") else eps.get(NODES_GROUP, [])
-    return tuple(sorted(group, key=lambda e: e.name))
+    return tuple(sorted(_md.entry_points(group=NODES_GROUP), key=lambda e: e.name))
 
 
 def node_entry_points() -> Dict[str, Any]:
@@ -254,9 +252,7 @@ def node_entry_points() -> Dict[str, Any]:
 
 
 def cli_entry_points() -> List[Any]:
-    eps = _md.entry_points()
-    group = eps.select(group=CLI_GROUP) if hasattr(eps, "select") else eps.get(CLI_GROUP, [])
-    return sorted(group, key=lambda e: e.name)
+    return sorted(_md.entry_points(group=CLI_GROUP), key=lambda e: e.name)
 
 
 def import_target(target: str):
