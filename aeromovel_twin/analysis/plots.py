@@ -51,7 +51,7 @@ def series_from_bag(path: str, prefix: str = "") -> dict:
 
     String topics come back as (t_s, list of str). ``prefix`` (e.g. "/field") reads the same topic
     names under that prefix (field data imported next to the twin's topics). Missing topics are
-    absent. One pass of ``twin_runtime.bag.reader.read_messages`` over the wanted topics (``read_series``
+    absent. One pass of ``twin_runtime.bag.reader.read_columns`` over the wanted topics (``read_series``
     scans the whole file once per topic, which is ~7x slower for the dozen topics drawn here).
     """
     from twin_runtime.bag import reader as bag
@@ -59,16 +59,10 @@ def series_from_bag(path: str, prefix: str = "") -> dict:
     names = {k: prefix + v for k, v in TOPICS.items()}
     wanted = {v: k for k, v in names.items()}
     present = {t["name"] for t in bag.info(path).get("topics", ())}
-    topics = [t for t in wanted if t in present]
-    cols: dict = {}
-    if topics:
-        for topic, t_ns, msg in bag.read_messages(path, topics=topics):
-            ts, vs = cols.setdefault(wanted[topic], ([], []))
-            ts.append(t_ns)
-            vs.append(msg["data"] if isinstance(msg, dict) else msg.data)
+    cols = bag.read_columns(path, [t for t in wanted if t in present])
     out: dict = {}
-    for key, (ts, vs) in cols.items():
-        t = np.asarray(ts, dtype=np.int64) / 1e9
+    for topic, (ts, vs) in cols.items():
+        key, t = wanted[topic], np.asarray(ts, dtype=np.int64) / 1e9
         out[key] = (t, list(vs)) if key in _STRING_TOPICS else (t, np.asarray(vs, dtype=float))
     return out
 

@@ -36,7 +36,7 @@ from twin_spec.errors import ParameterError
 
 from . import cdr
 
-__all__ = ["BagError", "read_messages", "read_series", "read_topics", "info", "format_info",
+__all__ = ["BagError", "read_messages", "read_series", "read_columns", "read_topics", "info", "format_info",
            "mcap_path", "custom_data"]
 
 _MAGIC = b"\x89MCAP0\r\n"
@@ -294,20 +294,25 @@ def read_series(path, topic: str):
     return t_s, np.vstack(rows) if rows else np.empty((0, 0))
 
 
-def read_topics(path, topics, start_ns: int = 0) -> dict:
-    """{topic: (t_s, values)} of Float64 topics in one pass over the bag (``read_series`` reads the
-    bag once per topic). Topics without messages are absent. ``start_ns``: subtracted from the
-    times (in integer ns, exactly); messages before it are left out."""
+def read_columns(path, topics, start_ns: int = 0) -> dict:
+    """{topic: ([t_ns], [data])} of the ``data`` field of ``topics`` (Float64, String ...) in one
+    pass over the bag (``read_series`` reads the bag once per topic), messages before ``start_ns``
+    left out. Topics without messages are absent."""
     cols: dict = {}
     if topics:
         for topic, t_ns, msg in read_messages(path, topics=sorted(set(topics))):
-            if t_ns < start_ns:
-                continue
-            ts, vs = cols.setdefault(topic, ([], []))
-            ts.append(t_ns)
-            vs.append(msg["data"] if isinstance(msg, dict) else msg.data)
+            if t_ns >= start_ns:
+                ts, vs = cols.setdefault(topic, ([], []))
+                ts.append(t_ns)
+                vs.append(msg["data"])
+    return cols
+
+
+def read_topics(path, topics, start_ns: int = 0) -> dict:
+    """{topic: (t_s, values)} of Float64 topics (:func:`read_columns`); ``start_ns``: subtracted
+    from the times (in integer ns, exactly); messages before it are left out."""
     return {k: ((np.asarray(ts, dtype=np.int64) - start_ns) / 1e9, np.asarray(vs, dtype=float))
-            for k, (ts, vs) in cols.items()}
+            for k, (ts, vs) in read_columns(path, topics, start_ns).items()}
 
 
 # ----------------------------------------------------------------------------------------------
@@ -372,11 +377,8 @@ def _scan_info(file: Path) -> dict:
         if isinstance(rec, Message):
             counts[rec.channel_id] = counts.get(rec.channel_id, 0) + 1
             t = rec.log_time
-            if start is None:
-                start = end = t
-            else:
-                start = min(start, t)
-                end = max(end, t)
+            start = t if start is None else min(start, t)
+            end = t if end is None else max(end, t)
         elif isinstance(rec, Channel):
             channels[rec.id] = rec
         else:

@@ -199,22 +199,13 @@ _ELEMENT = re.compile(r"^(.+)\[(\d+)\]$")
 def run_twin(task: dict) -> dict:
     """One run of the replay graph with ``task["sets"]``; {topic: (t_s, values)} of
     ``task["topics"]``. Pure (picklable task in, arrays out): runs in a worker process."""
-    from ..graph import build_local
-    built = build_local(task["spec"], params_files=task["params_files"], sets=task["sets"],
-                        log_stream=NULL_STREAM, log_level="FATAL", with_summary=False)
-    topics = list(task["topics"])
-    cols = {t: ([], []) for t in topics}
-
-    def on_message(topic, msg, t_ns):
-        ts, vs = cols[topic]
-        ts.append(t_ns)
-        vs.append(msg["data"] if isinstance(msg, dict) else msg.data)
-
-    built.graph.add_listener(on_message, topics=topics)
+    from .generate import collect_run
     c0 = time.process_time()
-    built.run(task["duration_s"])
-    return {"series": {t: (np.asarray(ts, dtype=np.int64) / 1e9, np.asarray(vs, float))
-                       for t, (ts, vs) in cols.items() if ts},
+    _built, cols = collect_run(task["spec"], list(task["topics"]),
+                               params_files=task["params_files"], sets=task["sets"],
+                               duration_s=task["duration_s"], log_level="FATAL",
+                               with_summary=False)
+    return {"series": {t: (ts / 1e9, np.asarray(vs, float)) for t, (ts, vs) in cols.items()},
             "cpu_s": time.process_time() - c0}
 
 

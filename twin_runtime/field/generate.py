@@ -44,14 +44,15 @@ def _data(msg):
 
 
 def collect_run(graph, topics: Sequence[str], *, params_files: Sequence[str] = (),
-                sets: Sequence[str] = (), duration_s: Optional[float] = None, log_stream=None):
+                sets: Sequence[str] = (), duration_s: Optional[float] = None, log_stream=None,
+                log_level: str = "ERROR", with_summary: bool = True):
     """Run ``graph`` (name, path or GraphSpec) on the local backend, no recording; return
     ``(built, {topic: (t_ns int64 array, values list)})`` for the ``topics`` that were published.
     """
     from ..graph import build_local
     built = build_local(graph, params_files=params_files, sets=sets,
                         log_stream=NULL_STREAM if log_stream is None else log_stream,
-                        log_level="ERROR")
+                        log_level=log_level, with_summary=with_summary)
     cols: Dict[str, tuple] = {t: ([], []) for t in topics}
 
     def on_message(topic, msg, t_ns):

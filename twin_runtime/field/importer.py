@@ -791,10 +791,10 @@ def export_csv(bag_dir, csv_path, columns: Mapping[str, str], *,
     cols = [(c, t) for c, t in columns.items() if t in present]
     index = {t: k for k, (c, t) in enumerate(cols)}
     rows: Dict[int, list] = {}
-    for topic, t_ns, msg in _bag.read_messages(bag_dir, topics=[t for _, t in cols]):
-        data = msg["data"] if isinstance(msg, dict) else msg.data
-        row = rows.setdefault(t_ns, [""] * len(cols))
-        row[index[topic]] = repr(float(data)) if isinstance(data, (int, float)) else str(data)
+    for topic, (times, values) in _bag.read_columns(bag_dir, [t for _, t in cols]).items():
+        for t_ns, data in zip(times, values):
+            row = rows.setdefault(t_ns, [""] * len(cols))
+            row[index[topic]] = repr(float(data)) if isinstance(data, (int, float)) else str(data)
     with open(os.fspath(csv_path), "w", newline="", encoding="utf-8") as f:
         w = csv.writer(f)
         w.writerow([time_column] + [c for c, _ in cols])

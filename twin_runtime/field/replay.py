@@ -381,13 +381,8 @@ def _field_bag_info(field_bag):
 
 def _field_commands(field_bag, topics) -> dict:
     """{field topic: [(t_ns, value)]} of the field bag's command topics (Float64 / String)."""
-    from ..bag import reader as _bag
-    out: dict = {}
-    if topics:
-        for topic, t_ns, msg in _bag.read_messages(field_bag, topics=list(topics)):
-            data = msg["data"] if isinstance(msg, dict) else msg.data
-            out.setdefault(topic, []).append((t_ns, data))
-    return out
+    from ..bag.reader import read_columns
+    return {t: list(zip(ts, vs)) for t, (ts, vs) in read_columns(field_bag, topics).items()}
 
 
 def _write_player_params(path, field_bag, commands, spec: ReplaySpec, start_s) -> str:
@@ -511,7 +506,6 @@ def replay(graph, field_bag, out_dir, params_files: Sequence[str] = (), sets: Se
                                   f"{end_s:g})")
             check_run_length(field_bag, duration_s, spec)
         if commands:
-            os.path.join(out_dir, "field_player.yaml")
             rg = replay_graph(gspec, field_bag, out_dir, spec, params_files, sets, start_s)
             gspec, params_files, sets = rg["spec"], rg["params_files"], rg["sets"]
             notes.insert(len(import_notes), rg["notes"][0])     # "replaced ... by field_player"
