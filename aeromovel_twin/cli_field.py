@@ -13,8 +13,8 @@ import json
 import os
 import sys
 
-from twin_runtime.cli_args import fail_line as _fail, is_bag_dir, nonneg_float, nonneg_int, \
-    positive_float
+from twin_runtime.cli_args import add_graph_options, fail_line as _fail, is_bag_dir, \
+    nonneg_float, nonneg_int, positive_float
 
 __all__ = ["register", "cmd_field_import", "cmd_field_generate", "import_options",
            "import_field_csv", "import_messages", "twin_module", "csv_target", "TWINS"]
@@ -59,11 +59,11 @@ def _register_generate(fsub) -> None:
                     "S s before the first command (S s at rest, everything after shifted by S). "
                     "For tests, demos and calibration against a known truth.")
     g.add_argument("--out", metavar="CSV", required=True, help="the CSV file to write")
-    g.add_argument("--set", metavar="NODE.KEY=VALUE", action="append", default=[], dest="sets",
-                   help="a hidden parameter of the 'real line' (repeatable), e.g. "
-                        "aeromovel_plant.vehicle.mass_kg=12560.3")
-    g.add_argument("--params", metavar="FILE", action="append", default=[],
-                   help="params YAML for the 'real line', after the graph's own (repeatable)")
+    add_graph_options(g, params="params YAML for the 'real line', after the graph's own "
+                                "(repeatable)",
+                      sets="a hidden parameter of the 'real line' (repeatable), e.g. "
+                           "aeromovel_plant.vehicle.mass_kg=12560.3",
+                      duration="simulated seconds (default: the graph's, the 240 s round trip)")
     g.add_argument("--seed", metavar="N", type=nonneg_int, default=1,
                    help="sensor-noise seed (default 1; the twin's own default is 0)")
     g.add_argument("--gauge", action="store_true",
@@ -76,8 +76,6 @@ def _register_generate(fsub) -> None:
     g.add_argument("--encoder-phase", choices=("random", "half"), default="random",
                    help="phase of the encoder's pulse grid at the start: a uniform draw from "
                         "--seed (default) or the twin's fixed half pulse")
-    g.add_argument("--duration", metavar="S", type=positive_float, default=None,
-                   help="simulated seconds (default: the graph's, the 240 s round trip)")
     g.add_argument("--rate", metavar="HZ", type=positive_float, default=10.0,
                    help="the logger's rate for the measured columns (default 10 Hz; the twin "
                         "samples at 20 Hz)")

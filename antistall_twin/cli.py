@@ -93,7 +93,6 @@ def register(subparsers):
         ap.print_help(sys.stderr)
         return 2
     ap.set_defaults(func=_usage)
-    an.set_defaults(func=cmd_analyze)
     return ap
 
 

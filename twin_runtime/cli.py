@@ -149,16 +149,18 @@ def run_graph(args, out=None, err=None) -> int:
         bag_path = os.path.abspath(args.record)
         g.add_listener(recorder.write, topics=args.topics,
                        on_topic=lambda name, cls: recorder.add_topic(name, type_name(cls)))
-        if args.topics:
-            missing = [t for t in args.topics if t not in g.message_counts()]
-            for t in missing:
-                print(f"warning: --topics: no node publishes '{t}'", file=err)
+        for t in [t for t in args.topics or () if t not in g.message_counts()]:
+            print(f"warning: --topics: no node publishes '{t}'", file=err)
     rate_factor = args.rate_factor or None         # 0: as fast as possible
     view = None
     if getattr(args, "live", False):
         if args.rate_factor is None:
             rate_factor = 1.0
-        view = _live_view(built, args, err, rate_factor)
+        # the Foxglove view node (it warns of a --host other than 127.0.0.1, logs its address)
+        from .views.cli import attach_view
+        from .views.nodes import FoxgloveViewNode
+        view = attach_view(built, FoxgloveViewNode, host=args.host, port=args.port,
+                           name="foxglove_view", rate_factor=rate_factor)
     status = 0
     wall0 = time.perf_counter()
     try:
@@ -202,15 +204,6 @@ def run_graph(args, out=None, err=None) -> int:
         _print_text(result, out, extra)
     out.flush()
     return status
-
-
-def _live_view(built, args, err, rate_factor):
-    """``--live``: the Foxglove view node added to the graph (twin_runtime.views); the node warns
-    of a --host other than 127.0.0.1 and logs its address (INFO)."""
-    from .views.cli import attach_view
-    from .views.nodes import FoxgloveViewNode
-    return attach_view(built, FoxgloveViewNode, host=args.host, port=args.port,
-                       name="foxglove_view", rate_factor=rate_factor)
 
 
 def _print_text(result: dict, out, extra: dict) -> None:
