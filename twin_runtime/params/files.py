@@ -112,9 +112,7 @@ def node_patterns_match(pattern: str, node_name: str, namespace: str = "/") -> b
     fq = (namespace.rstrip("/") + "/" + node_name) if namespace else "/" + node_name
     if p == node_name or p == fq or p == "/" + node_name:
         return True
-    if p.startswith("/**/") and p[4:] == node_name:
-        return True
-    return False
+    return p.startswith("/**/") and p[4:] == node_name
 
 
 def _yaml_error_line(path, exc: yaml.YAMLError) -> ParameterError:
@@ -127,9 +125,9 @@ def _yaml_error_line(path, exc: yaml.YAMLError) -> ParameterError:
 def read_yaml(path, what: str = "file") -> Any:
     """yaml.safe_load a file; every failure is a one-line ParameterError naming the file."""
     if not os.path.exists(path):
-        return _raise(ParameterError(f"{what} not found", file=path))
+        raise ParameterError(f"{what} not found", file=path)
     if os.path.isdir(path):
-        return _raise(ParameterError(f"is a directory, expected a {what}", file=path))
+        raise ParameterError(f"is a directory, expected a {what}", file=path)
     try:
         with open(path, "r", encoding="utf-8") as fh:
             return safe_load(fh)
@@ -137,10 +135,6 @@ def read_yaml(path, what: str = "file") -> Any:
         raise _yaml_error_line(path, exc) from None
     except (OSError, UnicodeDecodeError) as exc:
         raise ParameterError(f"cannot read: {exc}", file=path) from None
-
-
-def _raise(exc):
-    raise exc
 
 
 #: parsed params files by (path, content): a graph's nodes share its files, and a sweep builds the

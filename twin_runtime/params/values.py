@@ -84,20 +84,13 @@ def unflatten(flat: Dict[str, Any]) -> dict:
 
 # --------------------------------------------------------------------------- typing rules
 
+#: (Python types, kind) in the order tested (a bool is an int too)
+_KINDS = ((bool, "bool"), (int, "int"), (float, "float"), (str, "str"),
+          ((bytes, bytearray), "bytes"), ((list, tuple, array.array), "list"))
+
+
 def _kind(value) -> str:
-    if isinstance(value, bool):
-        return "bool"
-    if isinstance(value, int):
-        return "int"
-    if isinstance(value, float):
-        return "float"
-    if isinstance(value, str):
-        return "str"
-    if isinstance(value, (bytes, bytearray)):
-        return "bytes"
-    if isinstance(value, (list, tuple, array.array)):
-        return "list"
-    return type(value).__name__
+    return next((k for types, k in _KINDS if isinstance(value, types)), type(value).__name__)
 
 
 def _kind_text(kind: str) -> str:
@@ -183,19 +176,15 @@ def docstring_descriptions(cls) -> Dict[str, str]:
 def _docstring_tree(tree, prefix: str = "") -> Dict[str, str]:
     """{dotted name: docstring text} for the fields of the dataclasses in a defaults tree."""
     out: Dict[str, str] = {}
-    if isinstance(tree, FieldsOf) or (dataclasses.is_dataclass(tree) and not isinstance(tree, type)):
-        inst = tree.instance if isinstance(tree, FieldsOf) else tree
-        docs = docstring_descriptions(type(inst))
-        for f in (tree.fields() if isinstance(tree, FieldsOf) else dataclasses.fields(tree)):
-            v = getattr(inst, f.name)
-            if _is_tree(v):
-                out.update(_docstring_tree(v, f"{prefix}{f.name}."))
-            elif f.name in docs:
-                out[f"{prefix}{f.name}"] = docs[f.name]
-    elif isinstance(tree, dict):
-        for k, v in tree.items():
-            if _is_tree(v):
-                out.update(_docstring_tree(v, f"{prefix}{k}."))
+    if not _is_tree(tree):
+        return out
+    inst = tree.instance if isinstance(tree, FieldsOf) else tree
+    docs = {} if isinstance(tree, dict) else docstring_descriptions(type(inst))
+    for k, v, _md in _items(tree):
+        if _is_tree(v):
+            out.update(_docstring_tree(v, f"{prefix}{k}."))
+        elif k in docs:
+            out[f"{prefix}{k}"] = docs[k]
     return out
 
 
