@@ -115,12 +115,9 @@ def check_value(key, v, md):
             v = int(v)
     else:
         v = float(v)
-    if not math.isfinite(v):
-        raise ParameterError(key, v, accepted_text(md))
     lo, hi = md.get("lo"), md.get("hi")
-    if lo is not None and (v <= lo if md.get("lo_open", True) else v < lo):
-        raise ParameterError(key, v, accepted_text(md))
-    if hi is not None and (v >= hi if md.get("hi_open", False) else v > hi):
+    if not math.isfinite(v) or (lo is not None and (v <= lo if md.get("lo_open", True) else v < lo)) \
+            or (hi is not None and (v >= hi if md.get("hi_open", False) else v > hi)):
         raise ParameterError(key, v, accepted_text(md))
     return v
 

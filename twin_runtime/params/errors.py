@@ -54,15 +54,9 @@ def model_error_to_parameter_error(exc: BaseException, node_name: str,
             if k.endswith("." + key) or key.endswith("." + k):
                 source, key = src, k
                 break
-    if hasattr(exc, "value"):
-        value = exc.value
-    elif key in overrides:
-        value = overrides[key][0]
-    elif current and key in current:
-        value = current[key]
-    else:
-        value = None
-    has_value = hasattr(exc, "value") or key in overrides or bool(current and key in current)
+    known = {**(current or {}), **{k: v for k, (v, _src) in overrides.items()}}  # overrides win
+    has_value = hasattr(exc, "value") or key in known
+    value = exc.value if hasattr(exc, "value") else known.get(key)
     return ParameterError(file=source or BUILTIN_DEFAULT, node=node_name, key=key, value=value,
                           accepted=str(accepted), has_value=has_value)
 
