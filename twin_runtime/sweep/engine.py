@@ -14,39 +14,34 @@ so the driver holds a bounded number of tasks and futures whatever the sweep's s
 """
 from __future__ import annotations
 
+import functools
+import itertools
 import os
 import shutil
 import signal
 import time
-from typing import Any, Callable, Dict, Iterable, Iterator, List, Optional, Sequence
+from typing import Callable, Dict, Iterable, Iterator, List, Optional, Sequence
 
 from ..backends.local import NULL_STREAM
 
 __all__ = ["run_one", "flatten_summary", "select_fields", "iter_rows", "make_task"]
 
 
-_SPEC_CACHE: Dict[str, Any] = {}
-_HOOK_CACHE: Dict[str, Any] = {}
-
-
+@functools.lru_cache(maxsize=None)
 def _spec(graph: str):
     from ..graph import load_graph
-    spec = _SPEC_CACHE.get(graph)
-    if spec is None:
-        spec = _SPEC_CACHE[graph] = load_graph(graph)
-    return spec
+    return load_graph(graph)
 
 
+@functools.lru_cache(maxsize=None)
 def sweep_hook(graph_name: str):
     """The graph's sweep hook class (entry point group ``pneumatic_twins.sweep``) or None."""
-    if graph_name not in _HOOK_CACHE:
-        from importlib import metadata as md
+    from importlib import metadata as md
 
-        from ..graph import import_target
-        ep = next((e for e in md.entry_points(group="pneumatic_twins.sweep")
-                   if e.name == graph_name), None)
-        _HOOK_CACHE[graph_name] = None if ep is None else import_target(ep.value)
-    return _HOOK_CACHE[graph_name]
+    from ..graph import import_target
+    ep = next((e for e in md.entry_points(group="pneumatic_twins.sweep")
+               if e.name == graph_name), None)
+    return None if ep is None else import_target(ep.value)
 
 
 def flatten_summary(obj, prefix: str = "", out: Optional[dict] = None) -> dict:
@@ -84,10 +79,7 @@ def select_fields(fields: dict, collect: Optional[Iterable[str]]) -> dict:
     if not collect:
         return fields
     pats = list(collect)
-    out = {}
-    for k, v in fields.items():
-        if any(k == p or k.startswith(p + ".") for p in pats):
-            out[k] = v
+    out = {k: v for k, v in fields.items() if any(k == p or k.startswith(p + ".") for p in pats)}
     for p in pats:   # a named field the run did not produce is an empty cell, not a missing column
         if p not in out and not any(k.startswith(p + ".") for k in out):
             out[p] = None
@@ -207,14 +199,8 @@ def _windowed(submit: Callable, wait_one: Callable, tasks: Iterable[dict], windo
     """Keep ``window`` tasks in flight; yield rows as they finish."""
     pending = {}
     it = iter(tasks)
-    exhausted = False
     while True:
-        while not exhausted and len(pending) < window:
-            try:
-                t = next(it)
-            except StopIteration:
-                exhausted = True
-                break
+        for t in itertools.islice(it, window - len(pending)):
             pending[submit(t)] = t
         if not pending:
             return
