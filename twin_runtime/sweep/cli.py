@@ -80,13 +80,10 @@ def build_spec(args):
     vary = [parse_vary(t) for t in args.vary]
     keys = {v.key for v in vary}
     spec.vary = [v for v in spec.vary if v.key not in keys] + vary
-    if args.runs is not None:
-        spec.runs = args.runs
-    if args.seed is not None:
-        spec.seed = args.seed
+    for name, value in (("runs", args.runs), ("seed", args.seed), ("duration_s", args.duration)):
+        if value is not None:          # an option given overrides the spec file
+            setattr(spec, name, value)
     spec.lhs = spec.lhs or args.lhs
-    if args.duration is not None:
-        spec.duration_s = args.duration
     spec.sets = list(spec.sets) + list(args.sets)
     spec.params = [os.path.abspath(p) for p in list(spec.params) + list(args.params)]
     if args.collect:

@@ -231,10 +231,4 @@ def _graph_params(man: dict) -> List[str]:
     if not path:
         return []
     from ..graph import load_graph
-    spec = load_graph(path)
-    files: List[str] = []
-    for nd in spec.nodes:
-        for f in nd.params:
-            if f not in files:
-                files.append(f)
-    return files
+    return list(dict.fromkeys(f for nd in load_graph(path).nodes for f in nd.params))

@@ -32,7 +32,9 @@ __all__ = ["Vary", "SweepSpec", "parse_vary", "load_spec_file", "run_seed", "pla
 
 GRID_KINDS = ("list", "linspace")
 RANDOM_KINDS = ("uniform", "normal", "truncnormal")
-_ARITY = {"linspace": 3, "uniform": 2, "normal": 2, "truncnormal": 4}
+#: the numbers each kind takes, by name
+_ARGS = {"linspace": ("LO", "HI", "N"), "uniform": ("LO", "HI"), "normal": ("MEAN", "SD"),
+         "truncnormal": ("MEAN", "SD", "LO", "HI")}
 _USAGE = ("list:a,b,c | linspace:LO:HI:N | uniform:LO:HI | normal:MEAN:SD | "
           "truncnormal:MEAN:SD:LO:HI")
 
@@ -111,15 +113,13 @@ def parse_vary(text: str) -> Vary:
             raise ParameterError(f"--vary {full}: list needs values a,b,c")
         values = tuple(parse_set(f"{key}={s}")[2] for s in items)
         return Vary(key, "list", values, spec)
-    if kind not in _ARITY:
+    if kind not in _ARGS:
         raise ParameterError(f"--vary {full}: unknown kind {kind!r} (accepted {_USAGE})")
     parts = rest.split(":") if rest else []
-    if len(parts) != _ARITY[kind]:
-        raise ParameterError(f"--vary {full}: {kind} takes {_ARITY[kind]} numbers "
+    if len(parts) != len(_ARGS[kind]):
+        raise ParameterError(f"--vary {full}: {kind} takes {len(_ARGS[kind])} numbers "
                              f"(accepted {_USAGE})")
-    names = {"linspace": ("LO", "HI", "N"), "uniform": ("LO", "HI"), "normal": ("MEAN", "SD"),
-             "truncnormal": ("MEAN", "SD", "LO", "HI")}[kind]
-    nums = [_num(p.strip(), n, full) for p, n in zip(parts, names)]
+    nums = [_num(p.strip(), n, full) for p, n in zip(parts, _ARGS[kind])]
     if kind == "linspace":
         if nums[2] != int(nums[2]) or nums[2] < 1:
             raise ParameterError(f"--vary {full}: N = {parts[2]!r}: accepted an integer >= 1")
@@ -249,11 +249,8 @@ def plan_runs(spec: SweepSpec) -> List[Dict[str, Any]]:
             u = np.clip(u, 1e-12, 1.0 - 1e-12)
             cols = [v.from_uniform(u[:, j]) for j, v in enumerate(rand)]
         for r in range(n):
-            ov: Dict[str, Any] = {}
-            for v, val in zip(grid, point):
-                ov[v.key] = val
-            for j, v in enumerate(rand):
-                ov[v.key] = float(cols[j][r])
+            ov = {v.key: val for v, val in zip(grid, point)}
+            ov.update({v.key: float(cols[j][r]) for j, v in enumerate(rand)})
             plan.append({"run": i, "overrides": {k: ov[k] for k in [v.key for v in spec.vary]},
                          "seed": run_seed(spec.seed, i)})
             i += 1
