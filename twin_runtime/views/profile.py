@@ -33,12 +33,9 @@ def profile_named(name: str) -> dict:
 def profile_for_topics(topics: Iterable[str]) -> Optional[dict]:
     """The profile whose topic prefix most of ``topics`` carry (None when none does)."""
     topics = list(topics)
-    best, best_n = None, 0
-    for prof in profiles().values():
-        n = sum(1 for t in topics if t.startswith(prof["prefix"]))
-        if n > best_n:
-            best, best_n = prof, n
-    return best
+    n, best = max(((sum(t.startswith(prof["prefix"]) for t in topics), prof)
+                   for prof in profiles().values()), key=lambda c: c[0], default=(0, None))
+    return best if n > 0 else None
 
 
 def geometry_from_params(profile: dict, params: Optional[dict]) -> Dict[str, float]:
@@ -55,12 +52,9 @@ def geometry_from_params(profile: dict, params: Optional[dict]) -> Dict[str, flo
     if section is None:
         return {}
     tree = section.get(prefix, {}) if prefix else section
-    out = {}
-    for k in profile.get("params_keys", ()):
-        v = tree.get(k) if isinstance(tree, dict) else None
-        if isinstance(v, (int, float)):
-            out[k] = float(v)
-    return out
+    tree = tree if isinstance(tree, dict) else {}
+    return {k: float(tree[k]) for k in profile.get("params_keys", ())
+            if isinstance(tree.get(k), (int, float))}
 
 
 def role_topics(profile: dict, available: Iterable[str]) -> Dict[str, str]:
