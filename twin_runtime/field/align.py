@@ -41,10 +41,8 @@ __all__ = ["first_message_s", "twin_first_command_s", "xcorr_offset", "pearson",
 def first_message_s(bag, topics: Sequence[str]) -> Optional[float]:
     """Time [s] of the earliest message on any of ``topics`` in ``bag`` (None: no message)."""
     from ..bag import reader as _bag
-    best = None
-    for _topic, t_ns, _msg in _bag.read_messages(bag, topics=sorted(set(topics))):
-        if best is None or t_ns < best:
-            best = t_ns
+    best = min((t_ns for _topic, t_ns, _msg in _bag.read_messages(bag, topics=sorted(set(topics)))),
+               default=None)
     return None if best is None else best / 1e9
 
 

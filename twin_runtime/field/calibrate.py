@@ -1052,13 +1052,9 @@ def calibrate(graph, field_bag, out_dir, fit_keys: Sequence[str], params_files: 
         report["profile"] = prof
     # the params file the twin reads with --params
     import yaml
-    tree: Dict[str, dict] = {}
-    for f, v in zip(fit, values):
-        node = tree.setdefault(f.node, {"ros__parameters": {}})["ros__parameters"]
-        *heads, last = f.name.split(".")
-        for h in heads:
-            node = node.setdefault(h, {})
-        node[last] = float(v)
+
+    from ..params import unflatten
+    tree = unflatten({f"{f.node}.ros__parameters.{f.name}": float(v) for f, v in zip(fit, values)})
     ypath = os.path.join(out_dir, "calibrated.yaml")
     with open(ypath, "w", encoding="utf-8") as fh:
         for line in yaml_header:

@@ -230,16 +230,13 @@ def plot_signal(name: str, entry: dict, ser: dict, path: str) -> str:
 
 def _filtered_params(params_files, removed, out_dir) -> List[str]:
     """--params files with the sections of removed nodes dropped (copies in out_dir when needed)."""
-    import yaml
+    from ..bag.runinfo import write_params_file
     out = []
     for i, f in enumerate(params_files):
         data = read_yaml(f, "params file")
         if isinstance(data, dict) and any(k.lstrip("/") in removed for k in data):
-            kept = {k: v for k, v in data.items() if k.lstrip("/") not in removed}
-            copy = os.path.join(out_dir, f"params_{i}_{os.path.basename(f)}")
-            with open(copy, "w", encoding="utf-8") as fh:
-                yaml.safe_dump(kept, fh, sort_keys=False)
-            out.append(copy)
+            out.append(write_params_file(
+                data, os.path.join(out_dir, f"params_{i}_{os.path.basename(f)}"), drop=removed))
         else:
             out.append(os.fspath(f))
     return out
@@ -379,22 +376,6 @@ def _field_bag_info(field_bag):
     return finfo, {t["name"]: t for t in finfo["topics"] if t["count"] > 0}
 
 
-def _field_commands(field_bag, topics) -> dict:
-    """{field topic: [(t_ns, value)]} of the field bag's command topics (Float64 / String)."""
-    from ..bag.reader import read_columns
-    return {t: list(zip(ts, vs)) for t, (ts, vs) in read_columns(field_bag, topics).items()}
-
-
-def _write_player_params(path, field_bag, commands, spec: ReplaySpec, start_s) -> str:
-    """The ``field_player`` node's params file (``path``): play ``commands`` of ``field_bag``."""
-    import yaml
-    with open(path, "w", encoding="utf-8") as fh:
-        yaml.safe_dump({PLAYER_NODE: {"ros__parameters": {
-            "bag": field_bag, "topics": commands, "strip_prefix": spec.prefix,
-            "start_s": float(start_s)}}}, fh, sort_keys=False)
-    return path
-
-
 def _sets_without(sets, removed):
     """(the ``--set`` values kept, notes for those of the removed nodes, which are dropped)."""
     kept, notes = [], []
@@ -431,7 +412,7 @@ def replay(graph, field_bag, out_dir, params_files: Sequence[str] = (), sets: Se
     run nothing is kept. A field run longer than ``spec.max_duration_s`` is refused unless
     ``duration_s`` caps the twin. Returns the report (also written to ``out_dir/report.json``).
     Nothing is left in ``out_dir`` when it fails (:class:`OutputGuard`)."""
-    from ..bag import runinfo
+    from ..bag import reader as _bag, runinfo
     from .importer import check_commands, field_topic
     from ..graph import GraphSpec, build_local, load_graph
     from ..msg import type_name
@@ -532,7 +513,9 @@ def replay(graph, field_bag, out_dir, params_files: Sequence[str] = (), sets: Se
         if commands and spec.command_rules is not None:
             rules_by_topic = spec.command_rules(built)
             ftopics = {field_topic(t, spec.prefix): t for t in rules_by_topic}
-            data = _field_commands(field_bag, [t for t in commands if t in ftopics])
+            # {field topic: [(t_ns, value)]} of the field bag's command topics
+            data = {t: list(zip(ts, vs)) for t, (ts, vs) in _bag.read_columns(
+                field_bag, [t for t in commands if t in ftopics]).items()}
             col = {ft: spec.columns.get(t, t) for ft, t in ftopics.items()}
             rejected = check_commands(
                 {col[ft]: v for ft, v in data.items()},
@@ -652,9 +635,11 @@ def replay_graph(graph, field_bag, out_dir, spec: ReplaySpec, params_files: Sequ
                 "removed": [], "commands": [], "notes": [spec.field_only_note]}
     os.makedirs(out_dir, exist_ok=True)
     removed = [n for n in spec.command_source if n in gspec.node_names]
-    player_params = _write_player_params(
-        os.path.join(os.path.abspath(out_dir), "field_player.yaml"), field_bag, commands, spec,
-        start_s)
+    from ..bag.runinfo import write_params_file
+    player_params = write_params_file(      # the field_player plays the field bag's commands
+        {PLAYER_NODE: {"ros__parameters": {"bag": field_bag, "topics": commands,
+                                           "strip_prefix": spec.prefix, "start_s": float(start_s)}}},
+        os.path.join(os.path.abspath(out_dir), "field_player.yaml"))
     nodes = [n for n in gspec.nodes if n.name not in removed]
     nodes.append(NodeSpec(PLAYER_NODE, PLAYER_EXECUTABLE, [player_params], {}, False))
     kept, set_notes = _sets_without(sets, removed)
