@@ -73,11 +73,7 @@ def response_verdicts(t, y, t_change: float, y_max: float | None = None) -> dict
     tail = w_y[-n_tail:]
     ptp = float(np.max(tail) - np.min(tail))
     scale = max(abs(step), 1e-9)
-    if abs(step) > 1e-12:
-        over = float(np.max((w_y - y_f) / step)) * 100.0
-    else:
-        over = 0.0
-    over = max(over, 0.0)
+    over = max(float(np.max((w_y - y_f) / step)) * 100.0, 0.0) if abs(step) > 1e-12 else 0.0
     band = SETTLING * scale
     outside = np.nonzero(np.abs(w_y - y_f) > band)[0]
     settled_at = None
@@ -95,27 +91,26 @@ def response_verdicts(t, y, t_change: float, y_max: float | None = None) -> dict
 
 
 def _linear_verdicts(p, p2: float, pH: float) -> dict:
-    """Stability and periodicity of the linearised 5-state model and of the simplified model."""
+    """Stability and periodicity of the linearised 5-state model (``linear``) and of the
+    simplified model (``simplified``)."""
     from antistall_twin.model.linear import linearize
     from antistall_twin.model.steady import steady_state
     from .maps import stability_map_sc_xi
-    out = {"linear.stable": None, "linear.periodic": None, "linear.slowest_pole_re": None,
-           "simplified.stable": None, "simplified.periodic": None}
+    lin = {"stable": None, "periodic": None, "slowest_pole_re": None}
+    out = {"linear": lin, "simplified": {"stable": None, "periodic": None}}
     try:
         ss = steady_state(p, p2, pH)
         lm = linearize(p, ss=ss)
     except Exception:  # noqa: BLE001 - no steady state: no linear verdict
         return out
     ev = np.linalg.eigvals(lm.A)
-    stable = bool(np.all(ev.real < 0))
-    slow = ev[np.argmax(ev.real)]
-    out["linear.stable"] = stable
-    out["linear.slowest_pole_re"] = float(slow.real)
-    out["linear.periodic"] = bool(np.any(np.abs(ev.imag) > 1e-9 * np.maximum(1.0, np.abs(ev))))
+    lin["stable"] = bool(np.all(ev.real < 0))
+    lin["periodic"] = bool(np.any(np.abs(ev.imag) > 1e-9 * np.maximum(1.0, np.abs(ev))))
+    lin["slowest_pole_re"] = float(ev[np.argmax(ev.real)].real)
     try:
         m = stability_map_sc_xi(p, [p.S_C], [p.xi])
-        out["simplified.stable"] = bool(m["stable"][0, 0])
-        out["simplified.periodic"] = bool(m["periodic"][0, 0])
+        out["simplified"] = {"stable": bool(m["stable"][0, 0]),
+                             "periodic": bool(m["periodic"][0, 0])}
     except Exception:  # noqa: BLE001
         pass
     return out
@@ -159,11 +154,7 @@ class AntistallSweepSummary:
                **v}
         out = {"run": run}
         if p is not None and self._p2_last is not None:
-            lin = _linear_verdicts(p, self._p2_last, self._pH if self._pH else p.pH_0)
-            out["linear"] = {k.split(".", 1)[1]: val for k, val in lin.items()
-                             if k.startswith("linear.")}
-            out["simplified"] = {k.split(".", 1)[1]: val for k, val in lin.items()
-                                 if k.startswith("simplified.")}
+            out.update(_linear_verdicts(p, self._p2_last, self._pH if self._pH else p.pH_0))
         return out
 
 
