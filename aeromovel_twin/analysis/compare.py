@@ -151,18 +151,15 @@ def plausibility(p=None):
                 out.append(f"column 'x' spans {_fmt_big(xmin)} .. {_fmt_big(xmax)} m "
                            f"({_fmt_big(travel)} m of travel) but the line is {length:g} m long "
                            f"({lo_x:g} .. {hi_x:g} m with the margins): {hint}")
-        if "x" in series and "v" in series and not out:
-            k = _scale_of(*series["x"], *series["v"])
+        # v against dx/dt (x moving > 1 m), a against dv/dt (v moving > 0.5 m/s)
+        for c, of, moves, what, units in (
+                ("v", "x", 1.0, "speed from dx/dt of x", (("km/h", 3.6), ("mm/s", 1000.0))),
+                ("a", "v", 0.5, "acceleration from dv/dt of v", (("g", 1.0 / 9.80665),))):
+            k = _scale_of(*series[of], *series[c]) if of in series and c in series and not out \
+                else None
             if k is not None and not SCALE_BAND[0] <= 1.0 / k <= SCALE_BAND[1] and \
-                    float(np.ptp(series["x"][1])) > 1.0:
-                out.append(f"column 'v' is {1.0 / k:.4g} x the speed from dx/dt of x: "
-                           + _unit_hint("v", k, (("km/h", 3.6), ("mm/s", 1000.0))))
-        if "v" in series and "a" in series and not out:
-            k = _scale_of(*series["v"], *series["a"])
-            if k is not None and not SCALE_BAND[0] <= 1.0 / k <= SCALE_BAND[1] and \
-                    float(np.ptp(series["v"][1])) > 0.5:
-                out.append(f"column 'a' is {1.0 / k:.4g} x the acceleration from dv/dt of v: "
-                           + _unit_hint("a", k, (("g", 1.0 / 9.80665),)))
+                    float(np.ptp(series[of][1])) > moves:
+                out.append(f"column '{c}' is {1.0 / k:.4g} x the {what}: " + _unit_hint(c, k, units))
         if "a" in series and not out and series["a"][1].size:
             a99 = float(np.percentile(np.abs(series["a"][1]), 99))
             if a99 > 3.0 * a_max:
@@ -241,8 +238,7 @@ def import_csv(csv_path, bag_dir, prefix: str = "/field", *, units=None, time_ba
     if not mapping:
         raise FieldError(f"{csv_path}: no Aeromovel column (expected t_s and any of "
                          f"{', '.join(COLUMNS)}; got {', '.join(header)})")
-    types = {c: "string" for c, t in mapping.items() if t == T.COMMANDS["ppu_mode"]}
-    types.update({c: "float" for c, t in mapping.items() if t != T.COMMANDS["ppu_mode"]})
+    types = {c: "string" if t == T.COMMANDS["ppu_mode"] else "float" for c, t in mapping.items()}
     res = _import(csv_path, bag_dir, mapping, prefix, types=types, quantities=QUANTITIES,
                   units=units, time_base=time_base, pressure=pressure,
                   atmospheric_pa=p.gas.atmospheric_pressure_pa, command_rules=command_rules(p),
