@@ -932,9 +932,7 @@ def calibrate(graph, field_bag, out_dir, fit_keys: Sequence[str], params_files: 
                   "ljung_box_p": pval, "whiteness_tested": tested, "white": bool(is_white),
                   "hac_bandwidth": bands[names.index(n)], "n": int(rs.size),
                   "autocorrelation_time": taus[n], "weight": prob.weights.get(n, 1.0),
-                  "effective_samples": float(
-                      (np.sum(prob.run_weights[n] ** 2) if n in prob.run_weights else rs.size)
-                      / max(taus[n], 1.0))}
+                  "effective_samples": float(w2 / max(taus[n], 1.0))}   # readings / tau
         if ratio > RMS_MAX:
             problems.append(f"{n} residual RMS {ratio:.3g} x its sensor noise (> {RMS_MAX:g})")
         elif not is_white:

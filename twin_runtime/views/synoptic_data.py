@@ -107,7 +107,7 @@ class BagData:
     """A bag's role topics, read once, for the replay page."""
 
     def __init__(self, bag, profile: Optional[dict] = None):
-        from ..bag.reader import info, read_messages
+        from ..bag.reader import info, read_columns
         from ..bag.runinfo import bag_params
         from .errors import ViewError
         inf = info(bag)
@@ -119,13 +119,10 @@ class BagData:
         self.roles = role_topics(self.profile, topics)
         params, _graph = bag_params(bag)
         self.geometry = geometry_from_params(self.profile, params)
-        by_topic = {t: ([], []) for t in self.roles.values()}
-        for topic, t_ns, msg in read_messages(bag, topics=list(by_topic)):
-            s = by_topic[topic]
-            s[0].append(t_ns / 1e9)
-            s[1].append(value_of(msg))
-        self.samples = {r: [by_topic[t][0], by_topic[t][1]] for r, t in self.roles.items()
-                        if by_topic[t][0]}
+        cols = read_columns(bag, list(self.roles.values()))
+        self.samples = {r: [[t_ns / 1e9 for t_ns in cols[t][0]],
+                            [value_of({"data": v}) for v in cols[t][1]]]
+                        for r, t in self.roles.items() if t in cols}
         self.t_start = inf["start_ns"] / 1e9 if inf.get("start_ns") is not None else 0.0
         self.t_end = inf["end_ns"] / 1e9 if inf.get("end_ns") is not None else 0.0
 
