@@ -10,7 +10,8 @@ from __future__ import annotations
 import json
 import sys
 
-from aeromovel_twin.cli_field import csv_target, import_field_csv, import_messages, import_options
+from aeromovel_twin.cli_field import alignment_line, csv_target, import_field_csv, \
+    import_messages, import_options
 from twin_runtime.cli_args import add_graph_options, fail_line as _fail, nonneg_float, nonneg_int, \
     positive_float, positive_int
 
@@ -157,10 +158,7 @@ def cmd_calibrate(args) -> int:
         return rc
     print(f"calibration of {len(rep['estimates'])} parameter(s) on {rep['field_bag']} "
           f"(mode {rep['mode']}, signals {', '.join(rep['signals_fitted'])})")
-    al = rep["alignment"]
-    q = al.get("quality")
-    print(f"alignment: field t = {rep['offset_s']:g} s is the twin's t = 0 ({al['method']}"
-          f"{'' if q is None else f', quality r = {q:.4f}'})")
+    print(alignment_line({**rep["alignment"], "offset_s": rep["offset_s"]}))
     w = max(len(k) for k in rep["estimates"])
     print(f"{'parameter':<{w}}  {'initial':>12}  {'estimate':>12}  {'95 % interval':>27}")
     for k, e in rep["estimates"].items():

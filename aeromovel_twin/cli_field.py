@@ -16,7 +16,7 @@ import sys
 from twin_runtime.cli_args import add_graph_options, fail_line as _fail, is_bag_dir, \
     nonneg_float, nonneg_int, positive_float
 
-__all__ = ["register", "cmd_field_import", "cmd_field_generate", "import_options",
+__all__ = ["register", "cmd_field_import", "cmd_field_generate", "import_options", "alignment_line",
            "import_field_csv", "import_messages", "twin_module", "csv_target", "TWINS"]
 
 #: twins with a field mapping: name -> module with import_csv() and replay()
@@ -128,6 +128,13 @@ def csv_target(field, out):
     if is_csv and os.path.exists(bag):
         raise ParameterError(f"{bag} already exists; choose a new --out or remove it first")
     return bag if is_csv else None
+
+
+def alignment_line(al: dict) -> str:
+    """The report's ``alignment`` entry as the line ``replay`` and ``calibrate`` print."""
+    q = al.get("quality")
+    return (f"alignment: field t = {al['offset_s']:g} s is the twin's t = 0 ({al['method']}"
+            f"{'' if q is None else f', quality r = {q:.4f}'})")
 
 
 def import_field_csv(mod, csv_path, bag, args):

@@ -10,8 +10,8 @@ import json
 import os
 import sys
 
-from aeromovel_twin.cli_field import csv_target, import_field_csv, import_messages, \
-    import_options, twin_module
+from aeromovel_twin.cli_field import alignment_line, csv_target, import_field_csv, \
+    import_messages, import_options, twin_module
 from twin_runtime.cli_args import add_graph_options, fail_line as _fail
 
 __all__ = ["register", "cmd_replay"]
@@ -54,11 +54,8 @@ def print_report(report: dict, out=None) -> None:
               f"({report['duration_s']:g} s, mode {report['mode']})\n")
     for n in report["notes"]:
         out.write(f"note: {n}\n")
-    al = report.get("alignment")
-    if al:
-        q = al.get("quality")
-        out.write(f"alignment: field t = {al['offset_s']:g} s is the twin's t = 0 ({al['method']}"
-                  f"{'' if q is None else f', quality r = {q:.4f}'})\n")
+    if report.get("alignment"):
+        out.write(alignment_line(report["alignment"]) + "\n")
     out.write(f"{'signal':<6} {'vs':<9} {'n':>6} {'RMS':>14} {'max |e|':>14} {'at [s]':>8} "
               f"{'mean (bias)':>14}\n")
     for name, e in report["signals"].items():

@@ -43,14 +43,12 @@ def attach_view(built, cls, *, host: str, port: int, name: str, max_rate_hz=None
     if max_rate_hz is None:
         max_rate_hz = 0.0 if rate_factor else UNPACED_MAX_RATE_HZ
     from ..bag.runinfo import resolved_params
-    from ..msg import type_name
+    from ..launch_support import graph_topics
     from .profile import geometry_from_params, profile_for_topics
     g = built.graph
-    topics = [f"{n}={type_name(t.msg_type)}" for n, t in sorted(g.topics.items())
-              if t.n_publishers]
     prof = profile_for_topics(n for n, t in g.topics.items() if t.n_publishers)
-    params = {"topics": topics, "host": host, "port": port}
-    params["max_rate_hz"] = float(max_rate_hz)
+    params = {"topics": graph_topics(built.spec, built), "host": host, "port": port,
+              "max_rate_hz": float(max_rate_hz)}
     if prof is not None:
         params["twin"] = prof["twin"]
         for k, v in geometry_from_params(prof, resolved_params(built)).items():
