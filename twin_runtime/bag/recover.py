@@ -56,7 +56,6 @@ def recover(bag, *, keep_original: bool = False) -> dict:
     chan_meta = {}                      # new channel id -> (topic, type, metadata)
     schema_names = {}
     counts, t0, t1 = {}, None, None
-    total = 0
     with open(tmp, "wb") as out:
         w = Writer(out, chunk_size=CHUNK_SIZE, compression=CompressionType.NONE, enable_crcs=True)
         w.start(profile="ros2", library=LIBRARY)
@@ -81,18 +80,15 @@ def recover(bag, *, keep_original: bool = False) -> dict:
                         continue
                     w.add_message(cid, rec.log_time, rec.data, rec.publish_time, rec.sequence)
                     counts[cid] += 1
-                    total += 1
                     t0 = rec.log_time if t0 is None else min(t0, rec.log_time)
                     t1 = rec.log_time if t1 is None else max(t1, rec.log_time)
         except _reader.BagError as exc:
             out.close()
             os.remove(tmp)
             raise RecoverError(str(exc)) from None
-        topics = []
-        for cid, (topic, type_name, meta) in chan_meta.items():
-            topics.append((topic, type_name,
-                           _reader._parse_qos(meta.get("offered_qos_profiles", "")),
-                           meta.get("topic_type_hash", ""), counts[cid]))
+        topics = [(topic, type_name, _reader._parse_qos(meta.get("offered_qos_profiles", "")),
+                   meta.get("topic_type_hash", ""), counts[cid])
+                  for cid, (topic, type_name, meta) in chan_meta.items()]
         info = _bag_info(file.name, topics, t0 or 0, t1 or 0, old_custom or None)
         w.add_metadata("rosbag2",
                        {"serialized_metadata": metadata_yaml(info, top_key=False).rstrip("\n")})
@@ -104,6 +100,6 @@ def recover(bag, *, keep_original: bool = False) -> dict:
     os.replace(tmp, file)
     _write_atomic(bag_dir / "metadata.yaml", metadata_yaml(info))
     dropped = size - (scan.stopped_at or size) if scan.stopped_at is not None else 0
-    return {"bag": str(p), "file": str(file), "recovered": True, "messages": total,
+    return {"bag": str(p), "file": str(file), "recovered": True, "messages": sum(counts.values()),
             "topics": len(topics), "start_ns": t0 or 0, "end_ns": t1 or 0,
             "dropped_bytes": int(dropped), "original": None if original is None else str(original)}
