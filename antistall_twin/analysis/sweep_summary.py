@@ -204,10 +204,7 @@ def analytic_map(x_key: str, y_key: str, xs, ys, params_files=(), sets=()) -> di
     else:
         m = stability_map_d6_d8(p, a, b)
         maps.append((m["stable_full"], None, "fig. 4a, 5-state linear model (Routh)"))
-    out = []
-    for stable, periodic, title in maps:
-        if swap:
-            stable = stable.T
-            periodic = None if periodic is None else periodic.T
-        out.append({"x": xs, "y": ys, "stable": stable, "periodic": periodic, "title": title})
-    return out
+    def oriented(g):            # a map computed over (y, x) back to the sweep's (x, y)
+        return g.T if swap and g is not None else g
+    return [{"x": xs, "y": ys, "stable": oriented(s), "periodic": oriented(per), "title": title}
+            for s, per, title in maps]

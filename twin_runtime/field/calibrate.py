@@ -1120,16 +1120,13 @@ def _profile(eng, prob, fit, z, J, r, segments, key, ftol, max_nfev, known=None)
     sd = math.sqrt(max(cov_hac[i, i], 1e-300))
     kappa = max(cov_hac[i, i] / var_naive, 1e-12) if var_naive > 0 else 1.0
     c0 = 0.5 * float(r @ r)
-    grid = [z[i] + c * sd for c in PROFILE_GRID]
-    grid = [g for g in grid if prob.lo[i] <= g <= prob.hi[i]]
+    grid = [g for g in (z[i] + c * sd for c in PROFILE_GRID) if prob.lo[i] <= g <= prob.hi[i]]
     rows = eng.map([{"kind": "fit", "problem": prob, "z": z, "fixed": {i: g}, "ftol": ftol,
                      "max_nfev": max_nfev} for g in grid])
-    pts = []
-    for g, row in zip(grid, rows):
-        root = math.copysign(math.sqrt(max(0.0, 2.0 * (row["cost"] - c0)) / (s2 * kappa)),
-                             g - z[i])
-        pts.append((float(g), root, float(row["cost"])))
-    pts.sort()
+    # (value, signed root of the scaled chi^2 increase, cost) per grid point
+    pts = sorted((float(g), math.copysign(math.sqrt(max(0.0, 2.0 * (row["cost"] - c0))
+                                                    / (s2 * kappa)), g - z[i]), float(row["cost"]))
+                 for g, row in zip(grid, rows))
     sc = prob.scale[i]
 
     def crossing(side):

@@ -260,12 +260,8 @@ class ParamSet:
         What an observer that is no node of the graph (a summary hook) gets: the parameters every
         node shares, and none of a particular node's.
         """
-        out: Dict[str, Tuple[Any, str]] = {}
-        for source, pattern, flat in self._sections:
-            if is_wildcard_pattern(pattern):
-                for k, v in flat.items():
-                    out[k] = (v, ParamSource(source))
-        return out
+        return {k: (v, ParamSource(source)) for source, pattern, flat in self._sections
+                if is_wildcard_pattern(pattern) for k, v in flat.items()}
 
 
 def node_section(paths, node_name: str, exclude: Iterable[str] = (), sets: Iterable[str] = ()) -> dict:

@@ -56,13 +56,8 @@ def validate(spec: SweepSpec):
             _check_range(v, n, key, built.graph.nodes[n])
     fixed = {parse_set(s)[0] + "." + parse_set(s)[1] for s in spec.sets}
     varied = {v.key for v in spec.vary}
-    seed_keys = []
-    for name in gspec.node_names:
-        for k in sorted(declared.get(name, ())):
-            if k.split(".")[-1] == SEED_PARAM:
-                full = f"{name}.{k}"
-                if full not in fixed and full not in varied:
-                    seed_keys.append(full)
+    seed_keys = [f"{name}.{k}" for name in gspec.node_names for k in sorted(declared.get(name, ()))
+                 if k.split(".")[-1] == SEED_PARAM and f"{name}.{k}" not in fixed | varied]
     return gspec, float(duration), seed_keys
 
 
