@@ -225,30 +225,22 @@ def twin_launch_description(twin: str, graph_file: str = None):
             target_action=clock,
             on_exit=[EmitEvent(event=Shutdown(reason="the clock source ended the run"))]))]
 
-    return LaunchDescription([
-        DeclareLaunchArgument(
-            RTF_ARGUMENT, default_value=RTF_DEFAULT,
-            description="simulated seconds per wall second, applied by the clock source (plant); "
-                        "0 = as fast as possible (lockstep only)"),
-        DeclareLaunchArgument(
-            LOCKSTEP_ARGUMENT, default_value=LOCKSTEP_DEFAULT,
-            description="true: the clock source advances a tick only after every participant of "
-                        "the graph acknowledged the previous one (same trip as the local backend)"),
-        DeclareLaunchArgument(
-            RECORD_ARGUMENT, default_value="",
-            description="a bag directory: add the project's recorder node (twin_runtime."
-                        "recorder_node), the same bag format as pneumatic-twins run --record"),
-        DeclareLaunchArgument(
-            COMPOSED_ARGUMENT, default_value="false",
-            description="true: every node of the graph in one process on one executor (the same "
-                        "nodes, parameters and topics; in lockstep the ticks are scheduled in "
-                        "process, without acknowledgement messages)"),
-        DeclareLaunchArgument(
-            DURATION_ARGUMENT, default_value="",
-            description="simulated seconds after which the launch ends (default: the graph's "
-                        "duration_s; 0 = run on until Ctrl-C)"),
-        OpaqueFunction(function=nodes),
-    ])
+    arguments = (   # (name, default, description)
+        (RTF_ARGUMENT, RTF_DEFAULT, "simulated seconds per wall second, applied by the clock "
+                                    "source (plant); 0 = as fast as possible (lockstep only)"),
+        (LOCKSTEP_ARGUMENT, LOCKSTEP_DEFAULT, "true: the clock source advances a tick only after "
+         "every participant of the graph acknowledged the previous one (same trip as the local "
+         "backend)"),
+        (RECORD_ARGUMENT, "", "a bag directory: add the project's recorder node (twin_runtime."
+                              "recorder_node), the same bag format as pneumatic-twins run --record"),
+        (COMPOSED_ARGUMENT, "false", "true: every node of the graph in one process on one executor "
+         "(the same nodes, parameters and topics; in lockstep the ticks are scheduled in process, "
+         "without acknowledgement messages)"),
+        (DURATION_ARGUMENT, "", "simulated seconds after which the launch ends (default: the "
+                                "graph's duration_s; 0 = run on until Ctrl-C)"))
+    return LaunchDescription([DeclareLaunchArgument(name, default_value=default, description=text)
+                              for name, default, text in arguments]
+                             + [OpaqueFunction(function=nodes)])
 
 
 def composed_graph_launch_text(processes: List[tuple], end_with: int = 0) -> str:
