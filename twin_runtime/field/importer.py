@@ -139,10 +139,7 @@ def _parse_unit(kind: str, text, where: str):
 def units_sidecar(csv_path) -> Optional[str]:
     """``run.units.yaml`` next to ``run.csv`` (None when there is none)."""
     root, _ = os.path.splitext(os.fspath(csv_path))
-    for cand in (root + ".units.yaml", root + ".units.yml"):
-        if os.path.isfile(cand):
-            return cand
-    return None
+    return next((c for c in (root + ".units.yaml", root + ".units.yml") if os.path.isfile(c)), None)
 
 
 def read_units_file(path) -> Dict[str, str]:
@@ -251,12 +248,7 @@ def _decide_time_base(path, time_column, first_text, first, line_no, time_base):
         raise FieldError(f"time base {time_base!r}: accepted {', '.join(TIME_BASES)}")
     kind = time_base
     if time_base == "auto":
-        if first >= EPOCH_MIN_S:
-            kind = "epoch"
-        elif first > OFFSET_MIN_S:
-            kind = "offset"
-        else:
-            kind = "relative"
+        kind = "epoch" if first >= EPOCH_MIN_S else "offset" if first > OFFSET_MIN_S else "relative"
     if kind == "epoch" and first < EPOCH_MIN_S:
         raise FieldError(f"{path}: line {line_no}: {time_column} = {first_text} is not a Unix "
                          f"epoch time (>= {EPOCH_MIN_S:g} s, after 1973-03-03): give "
@@ -449,12 +441,9 @@ def _pressure_unit_guess(series, med: float):
     """(unit, factor) when ``med`` (Pa, the median at rest) is the atmosphere in kPa/hPa/bar."""
     vals = [v for _, v in series]
     span = (max(vals) - min(vals)) if vals else 0.0
-    for unit, factor in _PRESSURE_GUESSES:
-        if ABSOLUTE_RANGE_PA[0] <= med * factor <= ABSOLUTE_RANGE_PA[1]:
-            if unit == "bar" and span >= 1.0:
-                continue
-            return unit, factor
-    return None
+    return next(((unit, factor) for unit, factor in _PRESSURE_GUESSES
+                 if ABSOLUTE_RANGE_PA[0] <= med * factor <= ABSOLUTE_RANGE_PA[1]
+                 and not (unit == "bar" and span >= 1.0)), None)
 
 
 @dataclass(frozen=True)
