@@ -14,16 +14,14 @@ evaluated (``K_D_printed``) for comparison.
     sigma = +1 ("derived"): xi_min < 0, i.e. always satisfied.
 """
 from antistall_twin.model.linear import linearize
-from antistall_twin.model.simplified import nondimensional, simplified, CONVENTIONS
+from antistall_twin.model.simplified import nondimensional, sign_of, simplified
 
 __all__ = ["conditions", "characteristic_dimensional"]
 
 
 def characteristic_dimensional(p, lm, convention="derived", xi=None):
     """[a2, a1, a0] of the simplified characteristic polynomial times k_CA (units: see module)."""
-    if convention not in CONVENTIONS:
-        raise ValueError(f"convention = {convention!r}: accepted one of {CONVENTIONS}")
-    sigma = 1.0 if convention == "derived" else -1.0
+    sigma = sign_of(convention)
     xi = p.xi if xi is None else float(xi)
     k = lm.k
     g = simplified(nondimensional(p, lm))
@@ -37,7 +35,7 @@ def conditions(p, xi=None, convention="derived", lm=None):
     if lm is None:
         lm = linearize(p)
     xi = p.xi if xi is None else float(xi)
-    sigma = 1.0 if convention == "derived" else -1.0
+    sigma = sign_of(convention)
     (a2, a1, a0), G, g = characteristic_dimensional(p, lm, convention, xi)
     k = lm.k
     r = ((k["k_BC"] + k["k_3x"] * p.S_A / p.k_s) / (k["k_B"] + k["k_3x"] * p.S_B / p.k_s))

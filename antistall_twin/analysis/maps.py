@@ -16,22 +16,16 @@ import numpy as np
 
 from antistall_twin.model.linear import coefficients, state_matrices
 from antistall_twin.model.steady import steady_state
-from antistall_twin.model.simplified import nondimensional, simplified, CONVENTIONS
+from antistall_twin.model.simplified import nondimensional, sign_of, simplified
 from antistall_twin.model.linear import linearize
 from .routh import routh_stable_np
 
 __all__ = ["stability_map_sc_xi", "stability_map_d6_d8", "stability_map"]
 
 
-def _sigma(convention):
-    if convention not in CONVENTIONS:
-        raise ValueError(f"convention = {convention!r}: accepted one of {CONVENTIONS}")
-    return 1.0 if convention == "derived" else -1.0
-
-
 def stability_map_sc_xi(p, S_C, xi, convention="derived"):
     """fig. 4b: arrays S_C [m^2] (nx), xi [N s/m] (ny) -> dict of (ny, nx) bool grids and curves."""
-    sig = _sigma(convention)
+    sig = sign_of(convention)
     S = np.asarray(S_C, float)[None, :]
     X = np.asarray(xi, float)[:, None]
     lm = linearize(p)

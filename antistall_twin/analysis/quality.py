@@ -20,16 +20,14 @@ SETTLING = 0.02
 
 
 def _clean(info, y_final):
-    os_pct = float(info["Overshoot"])
-    out = {
-        "overshoot_pct": os_pct,
+    return {
+        "overshoot_pct": float(info["Overshoot"]),
         "rise_time_s": float(info["RiseTime"]),
         "settling_time_s": float(info["SettlingTime"]),
         "peak_time_s": float(info["PeakTime"]),
         "peak": float(info["Peak"]),
         "steady_state_value": float(y_final),
     }
-    return out
 
 
 def horizon(poles, factor=12.0, t_min=1.0, t_max=200.0):

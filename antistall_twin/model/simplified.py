@@ -32,7 +32,7 @@ import numpy as np
 from .linear import linearize
 
 __all__ = ["nondimensional", "simplified", "transfer_functions", "CONVENTIONS",
-           "NondimError", "denominator", "second_order_metrics"]
+           "NondimError", "denominator", "second_order_metrics", "sign_of"]
 
 CONVENTIONS = ("derived", "paper")
 
@@ -95,11 +95,17 @@ def simplified(n):
     return {"N": N, "X_C": X_C, "X_H": X_H, "K_D": K_D, "K_DH": K_DH, "K_D_printed": K_D_printed}
 
 
-def denominator(n, g, convention="derived", T_xi=None):
-    """Characteristic polynomial [a2, a1, a0] of (40)/(41) (highest power first)."""
+def sign_of(convention) -> float:
+    """sigma of a sign convention of CONVENTIONS: +1 ``derived``, -1 ``paper`` (the printed sign);
+    ValueError for any other."""
     if convention not in CONVENTIONS:
         raise ValueError(f"convention = {convention!r}: accepted one of {CONVENTIONS}")
-    sigma = 1.0 if convention == "derived" else -1.0
+    return 1.0 if convention == "derived" else -1.0
+
+
+def denominator(n, g, convention="derived", T_xi=None):
+    """Characteristic polynomial [a2, a1, a0] of (40)/(41) (highest power first)."""
+    sigma = sign_of(convention)
     T = n["T_xi"] if T_xi is None else T_xi
     c0 = 1.0 - g["K_D"]
     return [n["tau_CA"] * T, c0 * T + n["tau_CA"] + sigma * n["K_yC"] * n["tau_yC"], c0]
