@@ -81,10 +81,8 @@ def steady_state(p, p2=None, pH=None, *, guess=None, tol=1e-12):
     best = None
     for g in guesses:
         sol = root(resid, np.asarray(g, float), method="hybr", tol=tol)
-        z = sol.x
-        ok = sol.success and 0.0 < z[1] < z[0] < 1.0
-        if ok:
-            best = z
+        if sol.success and 0.0 < sol.x[1] < sol.x[0] < 1.0:
+            best = sol.x
             break
     if best is None:
         raise SteadyStateError(f"no steady state with p_H < p_B < p_C < p2* for p2* = {p2:g} Pa, "
