@@ -40,6 +40,8 @@ ranges, for the plant parameters of the sweep's graph and fixed overrides.
 """
 from __future__ import annotations
 
+import contextlib
+
 import numpy as np
 
 from antistall_twin.nodes import topics as T
@@ -107,12 +109,10 @@ def _linear_verdicts(p, p2: float, pH: float) -> dict:
     lin["stable"] = bool(np.all(ev.real < 0))
     lin["periodic"] = bool(np.any(np.abs(ev.imag) > 1e-9 * np.maximum(1.0, np.abs(ev))))
     lin["slowest_pole_re"] = float(ev[np.argmax(ev.real)].real)
-    try:
+    with contextlib.suppress(Exception):        # no simplified model there: no verdict
         m = stability_map_sc_xi(p, [p.S_C], [p.xi])
         out["simplified"] = {"stable": bool(m["stable"][0, 0]),
                              "periodic": bool(m["periodic"][0, 0])}
-    except Exception:  # noqa: BLE001
-        pass
     return out
 
 

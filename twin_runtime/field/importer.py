@@ -32,6 +32,7 @@ reads back with ``twin_runtime.bag.reader``, ``rosbags``, ``ros2 bag info`` like
 """
 from __future__ import annotations
 
+import contextlib
 import csv
 import math
 import os
@@ -397,12 +398,9 @@ def check_commands(series: Mapping[str, Sequence], rules: Mapping[str, CommandRu
         ln = lines.get(col) if lines else None
         hint = ""
         if not rule.choices:
-            try:
-                f = float(v)
-                if rule.hi == 1.0 and 1.0 < f <= 100.0:
+            with contextlib.suppress(TypeError, ValueError):
+                if rule.hi == 1.0 and 1.0 < float(v) <= 100.0:
                     hint = f"percent? declare '{col}: percent' in the units file"
-            except (TypeError, ValueError):
-                pass
         out.append({"column": col, "count": len(bad), "of": len(s),
                     "first_row": (ln[k] if ln is not None else None), "first_t_s": t_ns / 1e9,
                     "value": v, "problem": rule.problem(v), "accepted": rule.accepted(),

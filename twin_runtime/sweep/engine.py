@@ -14,6 +14,7 @@ so the driver holds a bounded number of tasks and futures whatever the sweep's s
 """
 from __future__ import annotations
 
+import contextlib
 import functools
 import itertools
 import os
@@ -158,10 +159,8 @@ def run_one(task: dict) -> dict:
         row["error"] = _error_line(exc)
         row["fields"] = select_fields({}, task["collect"]) if task["collect"] else {}
         if recorder is not None:
-            try:
+            with contextlib.suppress(Exception):
                 recorder.close()
-            except Exception:  # noqa: BLE001
-                pass
     if bag and os.path.exists(bag):
         keep = row["status"] == "failed" or not task.get("record_failed") or task.get("keep_bag")
         if keep:
@@ -188,11 +187,9 @@ def _warm(graph: Optional[str] = None, params: Sequence[str] = (), sets: Sequenc
 
     from ..graph import build_local
     if graph:
-        try:
+        with contextlib.suppress(Exception):        # a bad graph: the runs report it
             build_local(_spec(graph), params_files=params, sets=sets, log_stream=NULL_STREAM,
                         log_level="FATAL")
-        except Exception:  # noqa: BLE001 - the runs report it
-            pass
 
 
 def _windowed(submit: Callable, wait_one: Callable, tasks: Iterable[dict], window: int):
@@ -300,10 +297,8 @@ def _dask(tasks: Iterable[dict], workers: Optional[int] = None, scheduler: Optio
             # heartbeat meets the closed scheduler logs an ERROR traceback otherwise (the rows
             # already hold every run's outcome; a user's --scheduler workers are left as they are)
             for nanny in (False, True):
-                try:
+                with contextlib.suppress(Exception):   # a worker already gone needs no silencing
                     client.run(_quiet_distributed_logs, nanny=nanny)
-                except Exception:  # noqa: BLE001 - a worker already gone needs no silencing
-                    pass
         client.close()
         if cluster is not None:
             cluster.close()

@@ -10,6 +10,7 @@ and CPU time in its worker: the only columns that differ between two runs of the
 """
 from __future__ import annotations
 
+import contextlib
 import csv
 import json
 import math
@@ -133,10 +134,8 @@ def _parse_csv_cell(text: str):
         return None
     if text in ("True", "False"):
         return text == "True"
-    try:
+    with contextlib.suppress(ValueError):
         return int(text)
-    except ValueError:
-        pass
     try:
         return float(text)
     except ValueError:
