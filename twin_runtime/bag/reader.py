@@ -327,17 +327,19 @@ def _parse_qos(value):
     return value if isinstance(value, list) else []
 
 
+def _topic(name, type_name, count, serialization, qos, type_hash) -> dict:
+    """One entry of ``info``'s topics (from metadata.yaml or from the MCAP's channels)."""
+    return {"name": name, "type": type_name, "count": int(count),
+            "serialization_format": serialization, "offered_qos_profiles": _parse_qos(qos),
+            "type_description_hash": type_hash}
+
+
 def _from_metadata(meta: dict) -> dict:
-    topics = []
-    for entry in meta.get("topics_with_message_count") or []:
-        tm = entry.get("topic_metadata", {})
-        topics.append({
-            "name": tm.get("name", ""), "type": tm.get("type", ""),
-            "count": int(entry.get("message_count", 0)),
-            "serialization_format": tm.get("serialization_format", "cdr"),
-            "offered_qos_profiles": _parse_qos(tm.get("offered_qos_profiles", [])),
-            "type_description_hash": tm.get("type_description_hash", ""),
-        })
+    topics = [_topic(tm.get("name", ""), tm.get("type", ""), entry.get("message_count", 0),
+                     tm.get("serialization_format", "cdr"), tm.get("offered_qos_profiles", []),
+                     tm.get("type_description_hash", ""))
+              for entry in meta.get("topics_with_message_count") or []
+              for tm in [entry.get("topic_metadata", {})]]
     count = int(meta.get("message_count", 0))
     start = int((meta.get("starting_time") or {}).get("nanoseconds_since_epoch", 0))
     duration = int((meta.get("duration") or {}).get("nanoseconds", 0))
@@ -351,16 +353,9 @@ def _from_metadata(meta: dict) -> dict:
 
 
 def _from_channels(channels, schemas, counts, start, end) -> dict:
-    topics = []
-    for cid in sorted(channels):
-        ch = channels[cid]
-        sc = schemas.get(ch.schema_id)
-        topics.append({
-            "name": ch.topic, "type": sc.name if sc else "", "count": int(counts.get(cid, 0)),
-            "serialization_format": ch.message_encoding,
-            "offered_qos_profiles": _parse_qos(ch.metadata.get("offered_qos_profiles", "")),
-            "type_description_hash": ch.metadata.get("topic_type_hash", ""),
-        })
+    topics = [_topic(ch.topic, sc.name if sc else "", counts.get(cid, 0), ch.message_encoding,
+                     ch.metadata.get("offered_qos_profiles", ""), ch.metadata.get("topic_type_hash", ""))
+              for cid, ch in sorted(channels.items()) for sc in [schemas.get(ch.schema_id)]]
     total = sum(t["count"] for t in topics)
     if total == 0:
         start = end = 0
