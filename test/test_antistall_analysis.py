@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from antistall_twin.model import AntistallParams, linearize, transfer_functions
-from antistall_twin.analysis.routh import routh, routh_stable_np, charpoly_np
+from antistall_twin.analysis.routh import routh, routh_stable_np
 from antistall_twin.analysis.conditions import conditions
 from antistall_twin.analysis.maps import stability_map_sc_xi, stability_map_d6_d8
 from antistall_twin.analysis.sampling import random_sets
@@ -42,11 +42,6 @@ def test_routh_verdict_matches_eigenvalues(deg):
         r = routh(c)
         if all(v != 0 for v in r["first_column"]):
             assert r["sign_changes"] == int(np.sum(np.real(np.roots(c)) > 0))
-
-
-def test_charpoly_np_matches_numpy_poly():
-    A = np.random.default_rng(0).normal(size=(50, 5, 5))
-    assert np.allclose(charpoly_np(A), np.array([np.poly(a) for a in A]), rtol=1e-9, atol=1e-9)
 
 
 @pytest.mark.parametrize("convention", ["paper", "derived"])

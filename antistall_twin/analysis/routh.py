@@ -8,7 +8,7 @@ sign changes = number of roots in the open right half plane when the table is re
 """
 import numpy as np
 
-__all__ = ["routh_table", "routh", "routh_stable_np", "charpoly_np"]
+__all__ = ["routh_table", "routh", "routh_stable_np"]
 
 
 def routh_table(coeffs):
@@ -73,27 +73,3 @@ def routh_stable_np(coeffs):
             ok &= new[:, 0] > 0
             prev2, prev = prev, new
     return ok & np.all(np.isfinite(a), axis=1)
-
-
-def charpoly_np(A):
-    """Characteristic polynomials of a stack of matrices A (N, n, n) -> (N, n+1), highest first.
-
-    Faddeev-LeVerrier recursion with batched matmul, computed for A/s (s = max|A_ij|, so the
-    recursion works on entries of order 1) and rescaled: the s^(n-k) coefficient times s^k.
-    """
-    A = np.asarray(A, dtype=float)
-    N, n, _ = A.shape
-    s = np.max(np.abs(A), axis=(1, 2))
-    s = np.where(s > 0, s, 1.0)
-    As = A / s[:, None, None]
-    c = np.zeros((N, n + 1))
-    c[:, 0] = 1.0
-    I = np.broadcast_to(np.eye(n), (N, n, n))
-    M = np.zeros_like(As)
-    for k in range(1, n + 1):
-        M = As @ M + c[:, k - 1, None, None] * I
-        AM = As @ M
-        c[:, k] = -np.trace(AM, axis1=1, axis2=2) / k
-    # undo the scaling: coefficient of s^(n-k) scales by s^k
-    powers = s[:, None] ** np.arange(n + 1)[None, :]
-    return c * powers
