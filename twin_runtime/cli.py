@@ -22,8 +22,8 @@ from typing import List, Optional
 
 from twin_spec.switches import flag
 
-from .cli_args import EXIT_USER, SignalHandlers, add_graph_options, json_default, nonneg_float, \
-    run_duration, signal_exit
+from .cli_args import EXIT_USER, SignalHandlers, add_graph_options, fail_line, json_default, \
+    nonneg_float, run_duration, signal_exit
 from .params import ParameterError
 
 # --------------------------------------------------------------------------- run
@@ -265,8 +265,7 @@ def _add_bag(sub) -> None:
 def _bag_error(path, exc) -> int:
     """The first line of a bag reader's or recovery's error, naming the bag; exit status 2."""
     msg = str(exc).split("\n")[0]
-    print(msg if msg.startswith("error:") else f"error: {path}: {msg}", file=sys.stderr)
-    return EXIT_USER
+    return fail_line(msg if msg.startswith("error:") else f"{path}: {msg}")
 
 
 def cmd_bag_recover(args) -> int:
@@ -291,8 +290,7 @@ def cmd_bag_info(args) -> int:
     try:
         from .bag.reader import format_info, info
     except ImportError as exc:
-        print(f"error: bag info needs twin_runtime.bag.reader: {exc}", file=sys.stderr)
-        return EXIT_USER
+        return fail_line(f"bag info needs twin_runtime.bag.reader: {exc}")
     try:
         text = format_info(info(args.dir))
     except (ValueError, OSError) as exc:
@@ -354,8 +352,7 @@ def _add_plugins(sub) -> None:
 
 
 def _plugin_failed(name: str, reason: str) -> int:
-    print(f"error: the {name} plugin failed to load: {reason}", file=sys.stderr)
-    return EXIT_USER
+    return fail_line(f"the {name} plugin failed to load: {reason}")
 
 
 def build_parser() -> argparse.ArgumentParser:
