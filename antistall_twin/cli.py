@@ -10,7 +10,7 @@ import json
 import os
 import sys
 
-from twin_runtime.cli_args import nonneg_float
+from twin_runtime.cli_args import fail_line, nonneg_float
 
 __all__ = ["register", "cmd_analyze", "load_params_yaml", "main"]
 
@@ -61,8 +61,7 @@ def cmd_analyze(args):
         print(e.line(), file=sys.stderr)
         return e.exit_code
     except (SteadyStateError, NondimError) as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
+        return fail_line(e)
     if args.json:
         print(json.dumps(result, allow_nan=False))
     else:
