@@ -110,11 +110,7 @@ def error_stats(t_field, y_field, t_twin, y_twin) -> dict:
     yf = np.asarray(y_field, float)
     tt = np.asarray(t_twin, float)
     yt = np.asarray(y_twin, float)
-    ok = np.isfinite(yf)
-    if tt.size:
-        ok &= (tf >= tt[0]) & (tf <= tt[-1])
-    else:
-        ok &= False
+    ok = np.isfinite(yf) & (((tf >= tt[0]) & (tf <= tt[-1])) if tt.size else False)
     tf, yf = tf[ok], yf[ok]
     if tf.size == 0:
         return {"n": 0, "rms": None, "max_abs": None, "t_max_abs_s": None, "mean": None,
