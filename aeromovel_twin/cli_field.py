@@ -13,10 +13,10 @@ import json
 import os
 import sys
 
-from twin_runtime.cli_args import fail_line as _fail, is_bag_dir, nonneg_float, nonneg_int, \
-    positive_float
+from twin_runtime.cli_args import add_graph_options, fail_line as _fail, is_bag_dir, \
+    nonneg_float, nonneg_int, positive_float
 
-__all__ = ["register", "cmd_field_import", "cmd_field_generate", "import_options",
+__all__ = ["register", "cmd_field_import", "cmd_field_generate", "import_options", "alignment_line",
            "import_field_csv", "import_messages", "twin_module", "csv_target", "TWINS"]
 
 #: twins with a field mapping: name -> module with import_csv() and replay()
@@ -59,11 +59,11 @@ def _register_generate(fsub) -> None:
                     "S s before the first command (S s at rest, everything after shifted by S). "
                     "For tests, demos and calibration against a known truth.")
     g.add_argument("--out", metavar="CSV", required=True, help="the CSV file to write")
-    g.add_argument("--set", metavar="NODE.KEY=VALUE", action="append", default=[], dest="sets",
-                   help="a hidden parameter of the 'real line' (repeatable), e.g. "
-                        "aeromovel_plant.vehicle.mass_kg=12560.3")
-    g.add_argument("--params", metavar="FILE", action="append", default=[],
-                   help="params YAML for the 'real line', after the graph's own (repeatable)")
+    add_graph_options(g, params="params YAML for the 'real line', after the graph's own "
+                                "(repeatable)",
+                      sets="a hidden parameter of the 'real line' (repeatable), e.g. "
+                           "aeromovel_plant.vehicle.mass_kg=12560.3",
+                      duration="simulated seconds (default: the graph's, the 240 s round trip)")
     g.add_argument("--seed", metavar="N", type=nonneg_int, default=1,
                    help="sensor-noise seed (default 1; the twin's own default is 0)")
     g.add_argument("--gauge", action="store_true",
@@ -76,8 +76,6 @@ def _register_generate(fsub) -> None:
     g.add_argument("--encoder-phase", choices=("random", "half"), default="random",
                    help="phase of the encoder's pulse grid at the start: a uniform draw from "
                         "--seed (default) or the twin's fixed half pulse")
-    g.add_argument("--duration", metavar="S", type=positive_float, default=None,
-                   help="simulated seconds (default: the graph's, the 240 s round trip)")
     g.add_argument("--rate", metavar="HZ", type=positive_float, default=10.0,
                    help="the logger's rate for the measured columns (default 10 Hz; the twin "
                         "samples at 20 Hz)")
@@ -130,6 +128,13 @@ def csv_target(field, out):
     if is_csv and os.path.exists(bag):
         raise ParameterError(f"{bag} already exists; choose a new --out or remove it first")
     return bag if is_csv else None
+
+
+def alignment_line(al: dict) -> str:
+    """The report's ``alignment`` entry as the line ``replay`` and ``calibrate`` print."""
+    q = al.get("quality")
+    return (f"alignment: field t = {al['offset_s']:g} s is the twin's t = 0 ({al['method']}"
+            f"{'' if q is None else f', quality r = {q:.4f}'})")
 
 
 def import_field_csv(mod, csv_path, bag, args):

@@ -36,7 +36,7 @@ from twin_spec.errors import ParameterError
 
 from . import cdr
 
-__all__ = ["BagError", "read_messages", "read_series", "read_topics", "info", "format_info",
+__all__ = ["BagError", "read_messages", "read_series", "read_columns", "read_topics", "info", "format_info",
            "mcap_path", "custom_data"]
 
 _MAGIC = b"\x89MCAP0\r\n"
@@ -294,20 +294,25 @@ def read_series(path, topic: str):
     return t_s, np.vstack(rows) if rows else np.empty((0, 0))
 
 
-def read_topics(path, topics, start_ns: int = 0) -> dict:
-    """{topic: (t_s, values)} of Float64 topics in one pass over the bag (``read_series`` reads the
-    bag once per topic). Topics without messages are absent. ``start_ns``: subtracted from the
-    times (in integer ns, exactly); messages before it are left out."""
+def read_columns(path, topics, start_ns: int = 0) -> dict:
+    """{topic: ([t_ns], [data])} of the ``data`` field of ``topics`` (Float64, String ...) in one
+    pass over the bag (``read_series`` reads the bag once per topic), messages before ``start_ns``
+    left out. Topics without messages are absent."""
     cols: dict = {}
     if topics:
         for topic, t_ns, msg in read_messages(path, topics=sorted(set(topics))):
-            if t_ns < start_ns:
-                continue
-            ts, vs = cols.setdefault(topic, ([], []))
-            ts.append(t_ns)
-            vs.append(msg["data"] if isinstance(msg, dict) else msg.data)
+            if t_ns >= start_ns:
+                ts, vs = cols.setdefault(topic, ([], []))
+                ts.append(t_ns)
+                vs.append(msg["data"])
+    return cols
+
+
+def read_topics(path, topics, start_ns: int = 0) -> dict:
+    """{topic: (t_s, values)} of Float64 topics (:func:`read_columns`); ``start_ns``: subtracted
+    from the times (in integer ns, exactly); messages before it are left out."""
     return {k: ((np.asarray(ts, dtype=np.int64) - start_ns) / 1e9, np.asarray(vs, dtype=float))
-            for k, (ts, vs) in cols.items()}
+            for k, (ts, vs) in read_columns(path, topics, start_ns).items()}
 
 
 # ----------------------------------------------------------------------------------------------
@@ -322,17 +327,19 @@ def _parse_qos(value):
     return value if isinstance(value, list) else []
 
 
+def _topic(name, type_name, count, serialization, qos, type_hash) -> dict:
+    """One entry of ``info``'s topics (from metadata.yaml or from the MCAP's channels)."""
+    return {"name": name, "type": type_name, "count": int(count),
+            "serialization_format": serialization, "offered_qos_profiles": _parse_qos(qos),
+            "type_description_hash": type_hash}
+
+
 def _from_metadata(meta: dict) -> dict:
-    topics = []
-    for entry in meta.get("topics_with_message_count") or []:
-        tm = entry.get("topic_metadata", {})
-        topics.append({
-            "name": tm.get("name", ""), "type": tm.get("type", ""),
-            "count": int(entry.get("message_count", 0)),
-            "serialization_format": tm.get("serialization_format", "cdr"),
-            "offered_qos_profiles": _parse_qos(tm.get("offered_qos_profiles", [])),
-            "type_description_hash": tm.get("type_description_hash", ""),
-        })
+    topics = [_topic(tm.get("name", ""), tm.get("type", ""), entry.get("message_count", 0),
+                     tm.get("serialization_format", "cdr"), tm.get("offered_qos_profiles", []),
+                     tm.get("type_description_hash", ""))
+              for entry in meta.get("topics_with_message_count") or []
+              for tm in [entry.get("topic_metadata", {})]]
     count = int(meta.get("message_count", 0))
     start = int((meta.get("starting_time") or {}).get("nanoseconds_since_epoch", 0))
     duration = int((meta.get("duration") or {}).get("nanoseconds", 0))
@@ -346,16 +353,9 @@ def _from_metadata(meta: dict) -> dict:
 
 
 def _from_channels(channels, schemas, counts, start, end) -> dict:
-    topics = []
-    for cid in sorted(channels):
-        ch = channels[cid]
-        sc = schemas.get(ch.schema_id)
-        topics.append({
-            "name": ch.topic, "type": sc.name if sc else "", "count": int(counts.get(cid, 0)),
-            "serialization_format": ch.message_encoding,
-            "offered_qos_profiles": _parse_qos(ch.metadata.get("offered_qos_profiles", "")),
-            "type_description_hash": ch.metadata.get("topic_type_hash", ""),
-        })
+    topics = [_topic(ch.topic, sc.name if sc else "", counts.get(cid, 0), ch.message_encoding,
+                     ch.metadata.get("offered_qos_profiles", ""), ch.metadata.get("topic_type_hash", ""))
+              for cid, ch in sorted(channels.items()) for sc in [schemas.get(ch.schema_id)]]
     total = sum(t["count"] for t in topics)
     if total == 0:
         start = end = 0
@@ -372,11 +372,8 @@ def _scan_info(file: Path) -> dict:
         if isinstance(rec, Message):
             counts[rec.channel_id] = counts.get(rec.channel_id, 0) + 1
             t = rec.log_time
-            if start is None:
-                start = end = t
-            else:
-                start = min(start, t)
-                end = max(end, t)
+            start = t if start is None else min(start, t)
+            end = t if end is None else max(end, t)
         elif isinstance(rec, Channel):
             channels[rec.id] = rec
         else:

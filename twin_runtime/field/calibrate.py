@@ -199,22 +199,13 @@ _ELEMENT = re.compile(r"^(.+)\[(\d+)\]$")
 def run_twin(task: dict) -> dict:
     """One run of the replay graph with ``task["sets"]``; {topic: (t_s, values)} of
     ``task["topics"]``. Pure (picklable task in, arrays out): runs in a worker process."""
-    from ..graph import build_local
-    built = build_local(task["spec"], params_files=task["params_files"], sets=task["sets"],
-                        log_stream=NULL_STREAM, log_level="FATAL", with_summary=False)
-    topics = list(task["topics"])
-    cols = {t: ([], []) for t in topics}
-
-    def on_message(topic, msg, t_ns):
-        ts, vs = cols[topic]
-        ts.append(t_ns)
-        vs.append(msg["data"] if isinstance(msg, dict) else msg.data)
-
-    built.graph.add_listener(on_message, topics=topics)
+    from .generate import collect_run
     c0 = time.process_time()
-    built.run(task["duration_s"])
-    return {"series": {t: (np.asarray(ts, dtype=np.int64) / 1e9, np.asarray(vs, float))
-                       for t, (ts, vs) in cols.items() if ts},
+    _built, cols = collect_run(task["spec"], list(task["topics"]),
+                               params_files=task["params_files"], sets=task["sets"],
+                               duration_s=task["duration_s"], log_level="FATAL",
+                               with_summary=False)
+    return {"series": {t: (ts / 1e9, np.asarray(vs, float)) for t, (ts, vs) in cols.items()},
             "cpu_s": time.process_time() - c0}
 
 
@@ -941,9 +932,7 @@ def calibrate(graph, field_bag, out_dir, fit_keys: Sequence[str], params_files: 
                   "ljung_box_p": pval, "whiteness_tested": tested, "white": bool(is_white),
                   "hac_bandwidth": bands[names.index(n)], "n": int(rs.size),
                   "autocorrelation_time": taus[n], "weight": prob.weights.get(n, 1.0),
-                  "effective_samples": float(
-                      (np.sum(prob.run_weights[n] ** 2) if n in prob.run_weights else rs.size)
-                      / max(taus[n], 1.0))}
+                  "effective_samples": float(w2 / max(taus[n], 1.0))}   # readings / tau
         if ratio > RMS_MAX:
             problems.append(f"{n} residual RMS {ratio:.3g} x its sensor noise (> {RMS_MAX:g})")
         elif not is_white:
@@ -1061,13 +1050,9 @@ def calibrate(graph, field_bag, out_dir, fit_keys: Sequence[str], params_files: 
         report["profile"] = prof
     # the params file the twin reads with --params
     import yaml
-    tree: Dict[str, dict] = {}
-    for f, v in zip(fit, values):
-        node = tree.setdefault(f.node, {"ros__parameters": {}})["ros__parameters"]
-        *heads, last = f.name.split(".")
-        for h in heads:
-            node = node.setdefault(h, {})
-        node[last] = float(v)
+
+    from ..params import unflatten
+    tree = unflatten({f"{f.node}.ros__parameters.{f.name}": float(v) for f, v in zip(fit, values)})
     ypath = os.path.join(out_dir, "calibrated.yaml")
     with open(ypath, "w", encoding="utf-8") as fh:
         for line in yaml_header:
@@ -1135,16 +1120,13 @@ def _profile(eng, prob, fit, z, J, r, segments, key, ftol, max_nfev, known=None)
     sd = math.sqrt(max(cov_hac[i, i], 1e-300))
     kappa = max(cov_hac[i, i] / var_naive, 1e-12) if var_naive > 0 else 1.0
     c0 = 0.5 * float(r @ r)
-    grid = [z[i] + c * sd for c in PROFILE_GRID]
-    grid = [g for g in grid if prob.lo[i] <= g <= prob.hi[i]]
+    grid = [g for g in (z[i] + c * sd for c in PROFILE_GRID) if prob.lo[i] <= g <= prob.hi[i]]
     rows = eng.map([{"kind": "fit", "problem": prob, "z": z, "fixed": {i: g}, "ftol": ftol,
                      "max_nfev": max_nfev} for g in grid])
-    pts = []
-    for g, row in zip(grid, rows):
-        root = math.copysign(math.sqrt(max(0.0, 2.0 * (row["cost"] - c0)) / (s2 * kappa)),
-                             g - z[i])
-        pts.append((float(g), root, float(row["cost"])))
-    pts.sort()
+    # (value, signed root of the scaled chi^2 increase, cost) per grid point
+    pts = sorted((float(g), math.copysign(math.sqrt(max(0.0, 2.0 * (row["cost"] - c0))
+                                                    / (s2 * kappa)), g - z[i]), float(row["cost"]))
+                 for g, row in zip(grid, rows))
     sc = prob.scale[i]
 
     def crossing(side):

@@ -32,6 +32,7 @@ reads back with ``twin_runtime.bag.reader``, ``rosbags``, ``ros2 bag info`` like
 """
 from __future__ import annotations
 
+import contextlib
 import csv
 import math
 import os
@@ -139,10 +140,7 @@ def _parse_unit(kind: str, text, where: str):
 def units_sidecar(csv_path) -> Optional[str]:
     """``run.units.yaml`` next to ``run.csv`` (None when there is none)."""
     root, _ = os.path.splitext(os.fspath(csv_path))
-    for cand in (root + ".units.yaml", root + ".units.yml"):
-        if os.path.isfile(cand):
-            return cand
-    return None
+    return next((c for c in (root + ".units.yaml", root + ".units.yml") if os.path.isfile(c)), None)
 
 
 def read_units_file(path) -> Dict[str, str]:
@@ -251,12 +249,7 @@ def _decide_time_base(path, time_column, first_text, first, line_no, time_base):
         raise FieldError(f"time base {time_base!r}: accepted {', '.join(TIME_BASES)}")
     kind = time_base
     if time_base == "auto":
-        if first >= EPOCH_MIN_S:
-            kind = "epoch"
-        elif first > OFFSET_MIN_S:
-            kind = "offset"
-        else:
-            kind = "relative"
+        kind = "epoch" if first >= EPOCH_MIN_S else "offset" if first > OFFSET_MIN_S else "relative"
     if kind == "epoch" and first < EPOCH_MIN_S:
         raise FieldError(f"{path}: line {line_no}: {time_column} = {first_text} is not a Unix "
                          f"epoch time (>= {EPOCH_MIN_S:g} s, after 1973-03-03): give "
@@ -405,12 +398,9 @@ def check_commands(series: Mapping[str, Sequence], rules: Mapping[str, CommandRu
         ln = lines.get(col) if lines else None
         hint = ""
         if not rule.choices:
-            try:
-                f = float(v)
-                if rule.hi == 1.0 and 1.0 < f <= 100.0:
+            with contextlib.suppress(TypeError, ValueError):
+                if rule.hi == 1.0 and 1.0 < float(v) <= 100.0:
                     hint = f"percent? declare '{col}: percent' in the units file"
-            except (TypeError, ValueError):
-                pass
         out.append({"column": col, "count": len(bad), "of": len(s),
                     "first_row": (ln[k] if ln is not None else None), "first_t_s": t_ns / 1e9,
                     "value": v, "problem": rule.problem(v), "accepted": rule.accepted(),
@@ -449,12 +439,9 @@ def _pressure_unit_guess(series, med: float):
     """(unit, factor) when ``med`` (Pa, the median at rest) is the atmosphere in kPa/hPa/bar."""
     vals = [v for _, v in series]
     span = (max(vals) - min(vals)) if vals else 0.0
-    for unit, factor in _PRESSURE_GUESSES:
-        if ABSOLUTE_RANGE_PA[0] <= med * factor <= ABSOLUTE_RANGE_PA[1]:
-            if unit == "bar" and span >= 1.0:
-                continue
-            return unit, factor
-    return None
+    return next(((unit, factor) for unit, factor in _PRESSURE_GUESSES
+                 if ABSOLUTE_RANGE_PA[0] <= med * factor <= ABSOLUTE_RANGE_PA[1]
+                 and not (unit == "bar" and span >= 1.0)), None)
 
 
 @dataclass(frozen=True)
@@ -791,10 +778,10 @@ def export_csv(bag_dir, csv_path, columns: Mapping[str, str], *,
     cols = [(c, t) for c, t in columns.items() if t in present]
     index = {t: k for k, (c, t) in enumerate(cols)}
     rows: Dict[int, list] = {}
-    for topic, t_ns, msg in _bag.read_messages(bag_dir, topics=[t for _, t in cols]):
-        data = msg["data"] if isinstance(msg, dict) else msg.data
-        row = rows.setdefault(t_ns, [""] * len(cols))
-        row[index[topic]] = repr(float(data)) if isinstance(data, (int, float)) else str(data)
+    for topic, (times, values) in _bag.read_columns(bag_dir, [t for _, t in cols]).items():
+        for t_ns, data in zip(times, values):
+            row = rows.setdefault(t_ns, [""] * len(cols))
+            row[index[topic]] = repr(float(data)) if isinstance(data, (int, float)) else str(data)
     with open(os.fspath(csv_path), "w", newline="", encoding="utf-8") as f:
         w = csv.writer(f)
         w.writerow([time_column] + [c for c, _ in cols])
