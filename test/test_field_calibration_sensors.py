@@ -72,6 +72,21 @@ class _Offset:
         return np.asarray(y) + values["sens.off"]
 
 
+def test_calibrated_yaml_carries_a_fitted_table_whole_over_the_fits_own_sets():
+    """calibrated.yaml's tree: a table with fitted elements whole (its other elements as in the
+    fit's runs), a scalar fit as it is, and the sets the fit chose (the knots) beside them; a
+    fitted table wins over the same key in those sets (they hold its start)."""
+    fit = [cal.FitParam("n.t[1]", "n", "t", 2.0, 0.0, math.inf, index=1),
+           cal.FitParam("n.t[2]", "n", "t", 3.0, 0.0, math.inf, index=2),
+           cal.FitParam("n.k", "n", "k", 1.0, 0.0, math.inf),
+           cal.FitParam("m.a.b", "m", "a.b", 1.0, 0.0, math.inf)]
+    tree = cal.calibrated_params(fit, [7.5, 8.5, 2.25, 0.5], {"n.t": [1.0, 2.0, 3.0, 4.0]},
+                                 ["n.x=[0.0, 5.0, 10.0, 15.0]", "n.t=[1.0, 2.0, 3.0, 4.0]"])
+    assert tree == {"n": {"ros__parameters": {"x": [0.0, 5.0, 10.0, 15.0],
+                                              "t": [1.0, 7.5, 8.5, 4.0], "k": 2.25}},
+                    "m": {"ros__parameters": {"a": {"b": 0.5}}}}
+
+
 def test_an_observation_key_changes_the_readings_without_a_twin_run(monkeypatch):
     fit = [cal.FitParam("n.k", "n", "k", 1.0, 0.0, math.inf),
            cal.FitParam("sens.off", "sens", "off", 0.0, -1e3, 1e3)]
@@ -184,3 +199,13 @@ def test_a_non_flat_seal_table_is_recovered_knot_by_knot(tmp_path):
         assert abs(e["value"] - truth) < 0.02, (i, e)
         lo, hi = e["ci95"]
         assert lo - 2 * e["std"] <= truth <= hi + 2 * e["std"], (i, e)
+    # calibrated.yaml is the fitted twin: the knots and both factor tables, loaded by --params
+    from twin_runtime.graph import build_local
+    from twin_runtime.backends.local import NULL_STREAM
+    plant = build_local("aeromovel", params_files=[rep["calibrated_params"]], log_stream=NULL_STREAM,
+                        with_summary=False).graph.nodes["aeromovel_plant"]
+    table = {k: list(plant.get_parameter(f"line.{k}").value)
+             for k in ("seal_positions_m", "seal_friction_factor", "seal_leak_factor")}
+    assert table["seal_friction_factor"] == [
+        rep["estimates"][f"aeromovel_plant.line.seal_friction_factor[{i}]"]["value"] for i in range(5)]
+    assert table["seal_leak_factor"] == [1.0] * 5 and len(table["seal_positions_m"]) == 5

@@ -169,6 +169,7 @@ def calibrate(field_bag, out_dir, fit_keys, params_files=(), sets=(), graph="aer
         sets = list(sets) + t_sets
         fit_keys = list(fit_keys) + t_keys
         kw["smooth"] = list(kw.get("smooth", ())) + t_smooth
+        kw["output_sets"] = list(kw.get("output_sets", ())) + t_sets   # the knots, in the yaml
     else:
         kw.pop("seal_factors", None)
         kw.pop("seal_smoothing_sd", None)

@@ -225,6 +225,27 @@ def _progress(stream, text):
         stream.flush()
 
 
+def calibrated_params(fit, values, start_tables, output_sets=()) -> dict:
+    """The tree of ``calibrated.yaml``: the ``output_sets`` (``node.key=value``), then each fitted
+    value over them; a table with fitted elements whole (``start_tables`` {``node.name``: its
+    value in the fit's runs}, the fitted elements replaced), as ``--params`` sets it."""
+    from ..params import parse_set, unflatten
+    flat = {}
+    for text in output_sets:
+        node, key, value = parse_set(text)
+        flat[f"{node}.ros__parameters.{key}"] = value
+    tables = {k: [float(v) for v in t] for k, t in start_tables.items()}
+    for f, v in zip(fit, values):
+        if f.index is None:
+            flat[f"{f.node}.ros__parameters.{f.name}"] = float(v)
+        else:
+            tables[f.base_key][f.index] = float(v)
+    for k, t in tables.items():
+        node, name = k.split(".", 1)
+        flat[f"{node}.ros__parameters.{name}"] = t
+    return unflatten(flat)
+
+
 # --------------------------------------------------------------------------- the problem
 
 class _Problem:
@@ -681,7 +702,8 @@ def calibrate(graph, field_bag, out_dir, fit_keys: Sequence[str], params_files: 
               search_factor: float = 4.0, profile: Optional[str] = None, seed: int = 0,
               engine: str = "local", scheduler: Optional[str] = None,
               fixed_sets: Sequence[str] = (), quantised_signals: Sequence[str] = (),
-              observation=None, smooth: Sequence[tuple] = ()) -> dict:
+              observation=None, smooth: Sequence[tuple] = (),
+              output_sets: Sequence[str] = ()) -> dict:
     """Fit ``fit_keys`` on ``field_bag`` (a bag with the spec's ``/field/...`` topics); see the
     module docstring. ``sigmas(get)`` -> {signal name: sigma} (``get(node, key)`` reads a resolved
     parameter of the twin); ``fit_signals``: the signals in the residuals (default: every signal
@@ -707,7 +729,9 @@ def calibrate(graph, field_bag, out_dir, fit_keys: Sequence[str], params_files: 
     [(keys, sd)]: for fitted keys (a table's elements in knot order, at evenly spaced knots)
     the second differences theta_(i-1) - 2 theta_i + theta_(i+1) over ``sd`` are appended to the
     residuals (T1), a Gaussian prior of standard deviation sd on each in the residuals' chi^2
-    units (docs/replay.md, "Fitting the seal table").
+    units (docs/replay.md, "Fitting the seal table"). ``output_sets``: ``--set``s the caller
+    chose for the fit (the seal table's knots) that ``calibrated.yaml`` must carry to mean the
+    same twin (:func:`calibrated_params`).
 
     Writes ``out_dir/calibrated.yaml`` (a params file with the fitted values, for ``--params``),
     ``out_dir/calibration.json`` (the report) and ``out_dir/calib_<signal>.png`` (field, twin
@@ -805,10 +829,11 @@ def calibrate(graph, field_bag, out_dir, fit_keys: Sequence[str], params_files: 
                 f"--fit {f.key}: not fittable: node '{f.node}' is not in the fit's runs and "
                 f"'{f.name}' does not act on its readings (fittable there: "
                 f"{', '.join(getattr(observation, 'fittable', ())) or 'none'})")
-    arrays = {}
+    start_tables = {}
     for f in fit:
-        if f.index is not None and f.node not in obs_nodes:
-            arrays.setdefault(f.base_key, list(nodes[f.node].get_parameter(f.name).value))
+        if f.index is not None:
+            start_tables.setdefault(f.base_key, list(nodes[f.node].get_parameter(f.name).value))
+    arrays = {k: t for k, t in start_tables.items() if k.split(".", 1)[0] not in obs_nodes}
     by_key = {f.key: i for i, f in enumerate(fit)}
     smooth_ix = []
     for keys_s, sd in smooth:
@@ -1050,9 +1075,7 @@ def calibrate(graph, field_bag, out_dir, fit_keys: Sequence[str], params_files: 
         report["profile"] = prof
     # the params file the twin reads with --params
     import yaml
-
-    from ..params import unflatten
-    tree = unflatten({f"{f.node}.ros__parameters.{f.name}": float(v) for f, v in zip(fit, values)})
+    tree = calibrated_params(fit, values, start_tables, output_sets)
     ypath = os.path.join(out_dir, "calibrated.yaml")
     with open(ypath, "w", encoding="utf-8") as fh:
         for line in yaml_header:
