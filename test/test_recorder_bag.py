@@ -205,15 +205,30 @@ def test_two_recordings_are_byte_identical(tmp_path):
     assert b"mcap-python" not in (tmp_path / "a" / "run" / "run_0.mcap").read_bytes()
 
 
-def test_fast_message_path_writes_the_same_bytes_as_the_mcap_library(tmp_path, monkeypatch):
-    """The recorder's packed Message-record path (one struct.pack per message) against the mcap
-    Writer's own add_message: the same file, byte for byte, over several chunks and every type."""
+def _record_adding_late(path, stream, chunk_size):
+    """As _record, but each topic is added at its first message: its schema and channel records
+    land between messages of an open chunk (as a publisher that appears during a run)."""
+    rec = Recorder(path, chunk_size=chunk_size)
+    for topic, m, t, _ in stream:
+        if topic not in rec.counts:
+            rec.add_topic(topic, TOPICS[topic])
+        rec.write(topic, m, t)
+    rec.close()
+    return rec
+
+
+@pytest.mark.parametrize("record", [_record, _record_adding_late], ids=["topics_first", "topics_late"])
+def test_fast_message_path_writes_the_same_bytes_as_the_mcap_library(tmp_path, monkeypatch, record):
+    """The recorder's packed Message-record path (one struct.pack per message, the open chunk's
+    records pending in a list) against the mcap Writer's own add_message: the same file, byte for
+    byte, over several chunks and every type, also with channels registered inside a chunk."""
     from twin_runtime.bag import recorder as recorder_mod
     stream = _messages(300)
-    fast = _record(tmp_path / "fast" / "run", stream, chunk_size=2048)
+    fast = record(tmp_path / "fast" / "run", stream, chunk_size=2048)
     assert fast._add.__name__ == "add"                  # the fast path was taken
-    monkeypatch.setattr(recorder_mod, "_fast_add_message", lambda writer, chunk_size: None)
-    lib = _record(tmp_path / "lib" / "run", stream, chunk_size=2048)
+    monkeypatch.setattr(recorder_mod._FastMessages, "for_writer",
+                        classmethod(lambda cls, writer, chunk_size: None))
+    lib = record(tmp_path / "lib" / "run", stream, chunk_size=2048)
     assert lib._add.__name__ == "add_message"
     for name in ("run_0.mcap", "metadata.yaml"):
         a = (tmp_path / "fast" / "run" / name).read_bytes()

@@ -11,9 +11,10 @@ What is written, and why
   ``ros2 bag record -s mcap`` lays it out, so ``ros2 bag info/play``, PlotJuggler, Foxglove and the
   ``rosbags`` library open it. An existing non-empty directory is never overwritten
   (``BagExistsError``, one line).
-* MCAP written by the ``mcap`` library's ``Writer`` (it costs ~5-7 us per message, most of the
-  recorder's time: docs/performance.md; a hand-packed writer of the same bytes was measured at
-  ~1 us and not kept, so that the file format stays the library's business). Profile ``ros2``; one schema per type with
+* MCAP written by the ``mcap`` library's ``Writer``: its records, chunks, indexes and summary.
+  Only the Message records of the open chunk are packed here (one ``struct.pack`` each, kept in a
+  list until the chunk is handed to the Writer: ``_FastMessages``, ~0.4 us a message against the
+  library's ~5 us; the same bytes, a test compares them). Profile ``ros2``; one schema per type with
   encoding ``ros2msg`` and the full definition (``twin_runtime.bag.definitions``); one channel per topic with
   message encoding ``cdr`` and the channel metadata rosbag2 writes (``offered_qos_profiles`` as a
   YAML list, ``topic_type_hash``). Messages: ``log_time = publish_time = t_ns`` (sim time, ns) and a
@@ -263,52 +264,96 @@ class _PackedMessageIndex(MessageIndex):
         stream.finish_record()
 
 
-def _fast_add_message(writer, chunk_size):
-    """A drop-in for ``writer.add_message`` (chunked Writer) that packs the Message record with one
-    ``struct.pack`` instead of the library's six ``write*`` calls and a seek back for the length:
-    the same bytes, the same statistics and message indexes (``test_recorder`` compares the files
-    byte for byte), ~3x cheaper per message. It reaches the Writer's private chunk builder, so it
-    returns None (use ``add_message``) when this mcap version lays it out otherwise."""
-    cb = getattr(writer, "_Writer__chunk_builder", None)
-    stats = getattr(writer, "_Writer__statistics", None)
-    finalize = getattr(writer, "_Writer__finalize_chunk", None)
-    if (cb is None or stats is None or finalize is None
-            or not hasattr(cb, "record_writer") or not hasattr(cb, "message_indices")
-            or not hasattr(getattr(cb, "record_writer"), "_buffer")
-            or int(Opcode.MESSAGE) != 5):
-        return None
-    pack = _MESSAGE_HEAD.pack
-    counts = stats.channel_message_counts
-    indices = cb.message_indices
-    opcode = int(Opcode.MESSAGE)
+class _FastMessages:
+    """A drop-in for ``writer.add_message`` (chunked Writer) that packs each Message record with one
+    ``struct.pack`` and keeps the records of the open chunk in a list (with their index entries
+    and time range) instead of the library's six ``write*`` calls, a seek back for the length and
+    the statistics' and chunk builder's bookkeeping per message. :meth:`sync` hands what is
+    pending to the Writer's chunk builder and statistics, exactly as ``add_message`` would have
+    left them; the recorder calls it before anything else writes into the chunk (a schema, a
+    channel) and before ``finish``. The same bytes, statistics and message indexes
+    (``test_recorder_bag`` compares the files byte for byte), ~5x cheaper per message. It reaches
+    the Writer's private chunk builder: :meth:`for_writer` returns None (use ``add_message``)
+    when this mcap version lays it out otherwise."""
 
-    def add(channel_id, log_time, data, publish_time, sequence=0):
-        if stats.message_count == 0:
-            stats.message_start_time = log_time
-        elif log_time < stats.message_start_time:
-            stats.message_start_time = log_time
-        if log_time > stats.message_end_time:
-            stats.message_end_time = log_time
-        counts[channel_id] += 1
-        stats.message_count += 1
-        if cb.num_messages == 0:
-            cb.message_start_time = log_time
-        elif log_time < cb.message_start_time:
-            cb.message_start_time = log_time
-        if log_time > cb.message_end_time:
-            cb.message_end_time = log_time
-        buf = cb.record_writer._buffer          # replaced by a new BytesIO at every chunk end
-        index = indices.get(channel_id)
-        if not index:
-            index = indices[channel_id] = _PackedMessageIndex(channel_id=channel_id, records=[])
-        index.records.append((log_time, buf.tell()))
-        cb.num_messages += 1
-        buf.write(pack(opcode, 22 + len(data), channel_id, sequence, log_time, publish_time))
-        buf.write(data)
-        if buf.tell() > chunk_size:
-            finalize()
+    @classmethod
+    def for_writer(cls, writer, chunk_size):
+        cb = getattr(writer, "_Writer__chunk_builder", None)
+        stats = getattr(writer, "_Writer__statistics", None)
+        finalize = getattr(writer, "_Writer__finalize_chunk", None)
+        if (cb is None or stats is None or finalize is None
+                or not hasattr(cb, "record_writer") or not hasattr(cb, "message_indices")
+                or not hasattr(getattr(cb, "record_writer"), "_buffer")
+                or int(Opcode.MESSAGE) != 5):
+            return None
+        return cls(cb, stats, finalize, chunk_size)
 
-    return add
+    def __init__(self, cb, stats, finalize, chunk_size):
+        self._cb, self._stats, self._finalize = cb, stats, finalize
+        parts = []                  # the pending Message records' bytes (head, data, head, ...)
+        index = {}                  # channel id -> [(log time, offset in the chunk)] pending
+        # offset of the next record in the chunk builder's buffer (read at the first pending
+        # one: a schema or channel may have been written there since), pending count, time range
+        pos, n, t_lo, t_hi = 0, 0, _T_END, -1
+        pack = _MESSAGE_HEAD.pack
+        opcode = int(Opcode.MESSAGE)
+        append = parts.append
+
+        def add(channel_id, log_time, data, publish_time, sequence=0):
+            nonlocal pos, n, t_lo, t_hi
+            if not n:
+                pos = cb.record_writer._buffer.tell()
+            recs = index.get(channel_id)
+            if recs is None:
+                recs = index[channel_id] = []
+            recs.append((log_time, pos))
+            size = len(data)
+            append(pack(opcode, 22 + size, channel_id, sequence, log_time, publish_time))
+            append(data)
+            pos += 31 + size
+            n += 1
+            if log_time < t_lo:
+                t_lo = log_time
+            if log_time > t_hi:
+                t_hi = log_time
+            if pos > chunk_size:
+                sync()
+                finalize()
+
+        def sync():
+            """The pending records into the chunk builder, its index and the statistics."""
+            nonlocal n, t_lo, t_hi
+            if not n:
+                return
+            if stats.message_count == 0 or t_lo < stats.message_start_time:
+                stats.message_start_time = t_lo
+            if t_hi > stats.message_end_time:
+                stats.message_end_time = t_hi
+            if cb.num_messages == 0 or t_lo < cb.message_start_time:
+                cb.message_start_time = t_lo
+            if t_hi > cb.message_end_time:
+                cb.message_end_time = t_hi
+            stats.message_count += n
+            cb.num_messages += n
+            counts = stats.channel_message_counts
+            indices = cb.message_indices
+            for channel_id, recs in index.items():
+                counts[channel_id] += len(recs)
+                have = indices.get(channel_id)
+                if have:
+                    have.records.extend(recs)
+                else:
+                    indices[channel_id] = _PackedMessageIndex(channel_id=channel_id, records=recs)
+            cb.record_writer._buffer.write(b"".join(parts))
+            parts.clear()
+            index.clear()
+            n, t_lo, t_hi = 0, _T_END, -1
+
+        self.add, self.sync = add, sync
+
+
+def _nothing():
+    """The library path's sync: its add_message leaves nothing pending."""
 
 
 class _FdStream:
@@ -376,7 +421,9 @@ class Recorder:
         self._writer = Writer(self._stream, chunk_size=chunk_size,
                               compression=CompressionType.NONE, enable_crcs=True)
         self._writer.start(profile="ros2", library=LIBRARY)
-        self._add = _fast_add_message(self._writer, chunk_size) or self._writer.add_message
+        fast = _FastMessages.for_writer(self._writer, chunk_size)
+        self._add = fast.add if fast is not None else self._writer.add_message
+        self._sync = fast.sync if fast is not None else _nothing
         self._schemas: dict = {}        # type name -> schema id
         self._topics: dict = {}         # topic -> [channel id, serialize, count] or None (filtered)
         self._meta: list = []           # (topic, type, qos list, hash) in add order
@@ -436,6 +483,7 @@ class Recorder:
         else:
             profiles = [dict(p) for p in qos]
         thash = msgdefs.TYPE_HASHES.get(type_name, "")
+        self._sync()                    # the messages so far go into the chunk before the channel
         schema_id = self._schemas.get(type_name)
         if schema_id is None:
             schema_id = self._writer.register_schema(type_name, SchemaEncoding.ROS2,
@@ -539,6 +587,7 @@ class Recorder:
             self._close_torn()
             return
         try:
+            self._sync()
             info = self.info()
             self._writer.add_metadata(
                 "rosbag2", {"serialized_metadata": metadata_yaml(info, top_key=False).rstrip("\n")})
