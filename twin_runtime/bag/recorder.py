@@ -426,6 +426,7 @@ class Recorder:
         self._sync = fast.sync if fast is not None else _nothing
         self._schemas: dict = {}        # type name -> schema id
         self._topics: dict = {}         # topic -> [channel id, serialize, count] or None (filtered)
+        self._ready: dict = {}          # the same lists, of the topics write() takes at once
         self._meta: list = []           # (topic, type, qos list, hash) in add order
         self._t_min = 2 ** 64          # no message yet: min > max
         self._t_max = -1
@@ -494,6 +495,7 @@ class Recorder:
             {"offered_qos_profiles": metadata_yaml(profiles, top_key=False).rstrip("\n"),
              "topic_type_hash": thash})
         self._topics[topic] = [channel_id, serialize, 0]
+        self._ready = {}                # the next write() rewrites metadata.yaml first
         self._meta.append((topic, type_name, profiles, thash))
         # the topic list survives a hard kill (counts stay zero): metadata.yaml is rewritten
         # before the next message is recorded (once for a batch of topics, not once per topic)
@@ -503,14 +505,11 @@ class Recorder:
     # ------------------------------------------------------------------------------------------
     def write(self, topic: str, msg, t_ns: int):
         """Record ``msg`` on ``topic`` at sim time ``t_ns`` (int ns, >= 0)."""
-        st = self._topics.get(topic)
-        if st is None or self.closed:
-            return self._write_refused(topic)
+        st = self._ready.get(topic)
+        if st is None:
+            return self._write_unready(topic, msg, t_ns)
         if t_ns.__class__ is not int or not 0 <= t_ns < _T_END:
             t_ns = _check_time(topic, t_ns)
-        if self._meta_dirty:
-            self._meta_dirty = False
-            self._write_metadata()
         data = st[1](msg)
         seq = st[2] + 1
         self._writing = True
@@ -527,6 +526,18 @@ class Recorder:
             self._t_min = t_ns
         if self._close_pending:
             self.close()
+
+    def _write_unready(self, topic, msg, t_ns):
+        """write() of a topic not in ``_ready`` (the recorded topics while the recorder is open
+        and metadata.yaml lists them all): refused when filtered, unknown or after close; else the
+        first message after an ``add_topic``: metadata.yaml is rewritten, then it is written."""
+        if self._topics.get(topic) is None or self.closed:
+            return self._write_refused(topic)
+        if self._meta_dirty:
+            self._meta_dirty = False
+            self._write_metadata()
+        self._ready = {name: st for name, st in self._topics.items() if st is not None}
+        return self.write(topic, msg, t_ns)
 
     def _write_refused(self, topic):
         """write() of a filtered, unknown or post-close topic."""
@@ -582,6 +593,7 @@ class Recorder:
             self._close_pending = True        # called from a signal handler inside write()
             return
         self.closed = True
+        self._ready = {}
         self._close_pending = False
         if self._torn:
             self._close_torn()
