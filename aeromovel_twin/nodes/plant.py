@@ -2,7 +2,8 @@
 from __future__ import annotations
 
 import math
-
+import operator
+from array import array   # Float64MultiArray data: rosidl takes an array('d') as it is
 from dataclasses import dataclass
 
 from numpy.linalg import LinAlgError
@@ -52,7 +53,8 @@ PPU_VALVE_KEYS = ("ppu_v1_position", "ppu_v2_position", "ppu_v3_position", "ppu_
 OUTPUT_TOPICS = {**MAIN_TOPICS, **AUX_TOPICS}
 # their places in the plant's outputs tuple (PlantSimulator.output_values)
 _CHECKED = tuple((key, OUTPUT_INDEX[key]) for key in OUTPUT_TOPICS)
-_PPU_VALVES = tuple(OUTPUT_INDEX[k] for k in PPU_VALVE_KEYS)
+_checked_values = operator.itemgetter(*(i for _, i in _CHECKED))   # out -> those values
+_ppu_valve_values = operator.itemgetter(*(OUTPUT_INDEX[k] for k in PPU_VALVE_KEYS))
 _WHEELS = OUTPUT_INDEX["wheel_speed_radps"]
 WHEELS_TOPIC = T.WHEEL_SPEEDS      # std_msgs/Float64MultiArray [rad/s], every tick
 CLOCK_TOPIC = T.CLOCK   # published by twin_runtime.clock.ClockSource
@@ -276,9 +278,9 @@ class AeromovelPlantNode:
             if not all(map(math.isfinite, x)):
                 raise FloatingPointError("non-finite state")
             out = sim.output_values(self.u)
-            for key, i in _CHECKED:
-                if not math.isfinite(out[i]):
-                    raise FloatingPointError(f"{key} = {out[i]!r}")
+            if not all(map(math.isfinite, _checked_values(out))):
+                key, i = next((key, i) for key, i in _CHECKED if not math.isfinite(out[i]))
+                raise FloatingPointError(f"{key} = {out[i]!r}")
             self._good_values = out
             self._x = x
         except (ArithmeticError, LinAlgError) as e:
@@ -291,7 +293,7 @@ class AeromovelPlantNode:
         out = self._good_values
         for i, pub in self._main:
             pub.publish(Float64(data=float(out[i])))
-        self._wheels_pub.publish(Float64MultiArray(data=[float(out[_WHEELS]), float(out[_WHEELS + 1])]))
+        self._wheels_pub.publish(Float64MultiArray(data=array("d", (out[_WHEELS], out[_WHEELS + 1]))))
         if faulted:
             self._publish_status()
         self._k += 1
@@ -299,7 +301,7 @@ class AeromovelPlantNode:
             self._k = 0
             for i, pub in self._aux:
                 pub.publish(Float64(data=float(out[i])))
-            self._ppu_valves_pub.publish(Float64MultiArray(data=[float(out[i]) for i in _PPU_VALVES]))
+            self._ppu_valves_pub.publish(Float64MultiArray(data=array("d", _ppu_valve_values(out))))
             if not faulted:
                 self._publish_status()
 
