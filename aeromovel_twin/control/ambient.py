@@ -72,6 +72,9 @@ class AmbientEstimator:
         if self._since is None or len(self._since) != n:
             self._since = [None] * n
         at_rest = math.isfinite(speed_mps) and abs(speed_mps) < p.rest_speed_mps
+        if not at_rest:                 # moving: no chamber is vented at rest, nothing to read
+            self._since = [None] * n
+            return self.p_atm
         good = []
         for i in range(n):
             if not (vented[i] and at_rest):

@@ -225,6 +225,13 @@ class MassEstimator:
             return self.mass_kg
         veh = self.veh
         x, v, a = float(position_m), float(speed_mps), float(acceleration_mps2)
+        ok = bool(wheels_rolling) and abs(v) >= self.p.min_speed_mps
+        if not ok:                      # the window restarts after an invalid sample
+            # (the forces of this sample are never used: the window takes samples again after
+            # lag + 1 valid ones, and the lag line then holds only theirs)
+            self._run = 0
+            self._clear_window()
+            return self.mass_kg
         r = veh.wheel_radius_m
         w = v / r
         if wheel_speed_radps is not None:
@@ -242,11 +249,7 @@ class MassEstimator:
                     - f_brake - f_wheel_visc)
         self._yraw.append(y_forces)
         y = self._yraw[0] - self._wheel_mass_kg * a        # forces at the time the acceleration refers to
-        ok = bool(wheels_rolling) and abs(v) >= self.p.min_speed_mps
-        self._run = self._run + 1 if ok else 0
-        if not ok:                      # the window restarts after an invalid sample
-            self._clear_window()
-            return self.mass_kg
+        self._run += 1
         if self._run > self._lag_n:     # the delayed forces are valid too
             self._push(phi, y)
         if not self.p.enabled:
