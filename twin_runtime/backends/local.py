@@ -118,6 +118,13 @@ class Time(_Nanoseconds):
         return f"Time(nanoseconds={self.nanoseconds}, clock_type=ROS_TIME)"
 
 
+def _time_at(t_ns: int, _new=object.__new__, _cls=Time) -> Time:
+    """Time(nanoseconds=t_ns) without __init__'s arithmetic."""
+    t = _new(_cls)
+    t.nanoseconds = t_ns
+    return t
+
+
 class LocalClock:
     """The node clock: simulated time of the graph (rclpy ``ROSClock`` with use_sim_time)."""
 
@@ -126,9 +133,13 @@ class LocalClock:
     def __init__(self, graph: "LocalGraph"):
         self._graph = graph
 
-    def now(self, _new=object.__new__, _cls=Time) -> Time:
-        t = _new(_cls)            # no __init__ arithmetic: called by every sensor/summary callback
-        t.nanoseconds = self._graph.now_ns
+    def now(self) -> Time:
+        # called by every sensor/summary callback: one Time per instant, shared (Time is
+        # immutable, as rclpy's)
+        g = self._graph
+        t = g._now_time
+        if t.nanoseconds != g.now_ns:
+            t = g._now_time = _time_at(g.now_ns)
         return t
 
     @property
@@ -702,6 +713,7 @@ class LocalGraph:
 
     def __init__(self, *, log_stream=None, log_level: str = "INFO", keep_logs: int = 100000):
         self.now_ns = 0
+        self._now_time = _time_at(0)         # LocalClock.now()'s Time of the current instant
         self.topics: Dict[str, _Topic] = {}
         self.nodes: Dict[str, LocalNode] = {}
         self._queue: deque = deque()
