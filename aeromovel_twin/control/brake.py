@@ -510,7 +510,7 @@ class StationStopController:
         ws = None
         if m.wheel_speeds_radps is not None:
             try:
-                ws = [float(w) for w in m.wheel_speeds_radps]
+                ws = list(map(float, m.wheel_speeds_radps))
             except (TypeError, ValueError):
                 ws = None
             if ws is not None and (len(ws) != 2 or not (math.isfinite(ws[0]) and math.isfinite(ws[1]))):

@@ -415,7 +415,7 @@ class PhonicWheelSensor:
         if not math.isfinite(t):
             return
         try:
-            ws = [float(w) for w in speeds_radps]
+            ws = list(map(float, speeds_radps))
         except (TypeError, ValueError):
             return
         if len(ws) < self.n:
@@ -440,17 +440,15 @@ class PhonicWheelSensor:
                     d, first, last = -1, k0, k1 + 1
                 m = abs(k1 - k0)
                 span = th1 - th0
-
-                def at(k):
-                    return self._stamp(t0 + (k - th0) / span * dt)
-
-                t_last = at(last)
+                # edge k's time: linear in the angle inside the interval, then stamped
+                t_last = self._stamp(t0 + (last - th0) / span * dt)
                 if m >= 2:
-                    t_prev = at(last - d)
+                    t_prev = self._stamp(t0 + (last - d - th0) / span * dt)
                 else:
                     t_prev = self._t_last[i]
                 if self._count[i] == 0:
-                    self._t_first[i] = at(first) if m >= 2 else t_last
+                    self._t_first[i] = (self._stamp(t0 + (first - th0) / span * dt) if m >= 2
+                                        else t_last)
                 self._count[i] += m
                 self._t_prev[i], self._t_last[i] = t_prev, t_last
                 self._dir[i] = d

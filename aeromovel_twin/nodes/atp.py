@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import math
+from array import array   # Float64MultiArray data: rosidl takes an array('d') as it is
 from dataclasses import dataclass
 
 from twin_runtime.msg import Bool, Float64, Float64MultiArray, String
@@ -78,7 +79,7 @@ class ATPNode:
         if reason is not None:
             self._log.error(f"ATP trip: {reason}: emergency brake")
         self._eb.publish(Bool(data=self.atp.tripped))
-        self._status.publish(Float64MultiArray(data=list(self.atp.status)))
+        self._status.publish(Float64MultiArray(data=array("d", self.atp.status)))
         if self.atp.fault != self._fault_sent:
             self._fault_sent = self.atp.fault
             self._fault.publish(String(data=self.atp.fault))
