@@ -45,6 +45,7 @@ from __future__ import annotations
 
 import json
 import operator
+from itertools import chain
 import os
 import re
 import struct
@@ -258,7 +259,7 @@ class _PackedMessageIndex(MessageIndex):
     def write(self, stream):
         recs = self.records
         body = struct.pack(f"<HI{2 * len(recs)}Q", self.channel_id, 16 * len(recs),
-                           *[v for pair in recs for v in pair])
+                           *chain.from_iterable(recs))
         stream.start_record(Opcode.MESSAGE_INDEX)
         stream.write(body)
         stream.finish_record()
