@@ -205,22 +205,27 @@ class AeromovelSensors:
                           p2al_pa: float | None = None, ppu_pa: float | None = None) -> None:
         """The membranes (and the PPU's transmitter) see the true pressures [Pa abs]; None or
         non-finite leaves a channel as is."""
-        t = float(t_s)
         for i, v in enumerate((p1al_pa, p2al_pa, ppu_pa)):
-            if v is None:
-                continue
-            tau = self._tau[i]
-            v = float(v)
-            if not math.isfinite(v):
-                continue
-            if not math.isfinite(self._pf[i]):
-                self._pf[i] = v        # first observation: the sensor starts settled
-            elif tau == 0.0:
-                self._pf[i] = v
-            else:                      # exact first-order lag over the time since this channel's last input
-                dt = max(t - self._tp[i], 0.0)
-                self._pf[i] += -math.expm1(-dt / tau) * (v - self._pf[i])
-            self._tp[i] = t
+            if v is not None:
+                self.observe_pressure(i, t_s, v)
+
+    def observe_pressure(self, channel: int, t_s: float, value: float) -> None:
+        """One channel of ``observe_pressures`` (0: p1al, 1: p2al, 2: the PPU's p_0-1) sees
+        the true pressure ``value`` [Pa abs] at t_s [s]; non-finite leaves it as is."""
+        i = channel
+        t = float(t_s)
+        tau = self._tau[i]
+        v = float(value)
+        if not math.isfinite(v):
+            return
+        if not math.isfinite(self._pf[i]):
+            self._pf[i] = v        # first observation: the sensor starts settled
+        elif tau == 0.0:
+            self._pf[i] = v
+        else:                      # exact first-order lag over the time since this channel's last input
+            dt = max(t - self._tp[i], 0.0)
+            self._pf[i] += -math.expm1(-dt / tau) * (v - self._pf[i])
+        self._tp[i] = t
 
     # -- output -----------------------------------------------------------------------------
     def sample(self, t_s: float) -> Measurement:

@@ -98,13 +98,13 @@ class AeromovelSensorsNode:
             self._have_x = True
 
     def _on_p1(self, msg):
-        self.model.observe_pressures(self._now() if self._lag else 0.0, msg.data, None)
+        self.model.observe_pressure(0, self._now() if self._lag else 0.0, msg.data)
 
     def _on_p2(self, msg):
-        self.model.observe_pressures(self._now() if self._lag else 0.0, None, msg.data)
+        self.model.observe_pressure(1, self._now() if self._lag else 0.0, msg.data)
 
     def _on_ppu(self, msg):
-        self.model.observe_pressures(self._now() if self._lag_ppu else 0.0, None, None, msg.data)
+        self.model.observe_pressure(2, self._now() if self._lag_ppu else 0.0, msg.data)
 
     def _on_wheels(self, msg):
         # the edges are time-stamped on the sim clock (the true speeds arrive every plant tick)
