@@ -151,13 +151,12 @@ class TrajectoryControllerNode:
 
     def _on_meas(self, key, topic):
         meas = self._meas
+        fix = {"position_m": self._fix.position, "speed_mps": self._fix.speed}.get(key)
 
         def cb(msg):
             v = msg.data
             if finite_number(v):
-                v = float(v)
-                meas[key] = (self._fix.position(v) if key == "position_m" else
-                             self._fix.speed(v) if key == "speed_mps" else v)
+                meas[key] = fix(float(v)) if fix is not None else float(v)
             else:
                 self._warned.warning(topic, f"{topic}: value {v!r} is not a finite number: ignored")
         return cb
