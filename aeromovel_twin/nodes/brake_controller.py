@@ -31,6 +31,7 @@ from __future__ import annotations
 import math
 from array import array   # Float64MultiArray data: rosidl takes an array('d') as it is
 from dataclasses import dataclass
+from functools import partial
 
 from twin_runtime.msg import Bool, Float64, Float64MultiArray, String
 from twin_runtime.node import run_node
@@ -82,7 +83,7 @@ def wheel_speeds(d):
     """The two trucks' speeds of a wheel-speed message's data [rad/s], or None when it is not two
     finite numbers."""
     try:
-        ok = len(d) == 2 and all(math.isfinite(w) for w in d)
+        ok = len(d) == 2 and all(map(math.isfinite, d))
     except TypeError:
         ok = False
     return (float(d[0]), float(d[1])) if ok else None
@@ -155,10 +156,12 @@ class BrakeControllerNode:
     def _scalar(self, key, topic):
         m = self.m
         fix = {"position_m": self._fix.position, "speed_mps": self._fix.speed}.get(key)
-        return self._finite(topic, lambda v: setattr(m, key, fix(v) if fix is not None else v))
+        if fix is None:
+            return self._finite(topic, partial(setattr, m, key))
+        return self._finite(topic, lambda v: setattr(m, key, fix(v)))
 
     def _slot(self, values, i, topic):
-        return self._finite(topic, lambda v: values.__setitem__(i, v))
+        return self._finite(topic, partial(values.__setitem__, i))
 
     def _on_wheels(self, msg):
         w = wheel_speeds(msg.data)
@@ -171,7 +174,7 @@ class BrakeControllerNode:
         d = msg.data
         try:
             # all finite, int(segment) in 0..3
-            ok = len(d) == 5 and all(math.isfinite(q) for q in d) and -1.0 < d[4] < 4.0
+            ok = len(d) == 5 and all(map(math.isfinite, d)) and -1.0 < d[4] < 4.0
         except TypeError:
             ok = False
         if not ok:
