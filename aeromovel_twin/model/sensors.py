@@ -72,6 +72,7 @@ from __future__ import annotations
 import math
 from collections import deque
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -144,9 +145,8 @@ class SensorParams(Section):
         return int(round(self.speed_window_s / self.sample_period_s))
 
 
-@dataclass(frozen=True)
-class Measurement:
-    """One sample of the measurement chain.
+class Measurement(NamedTuple):
+    """One sample of the measurement chain (immutable; a named tuple: one is made every sample).
 
     position_m: measured position [m]; speed_mps: measured speed [m/s];
     acceleration_mps2: measured acceleration [m/s^2]; p1al_pa, p2al_pa: measured pressures on the
