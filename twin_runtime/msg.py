@@ -31,13 +31,19 @@ _INT32_MIN, _INT32_MAX = -2 ** 31, 2 ** 31 - 1
 _UINT32_MAX = 2 ** 32 - 1
 
 
+_ARRAY = array.array
+
+
 def _type_error(cls_name, field, expected, value):
     return TypeError(f"{cls_name}.{field} must be {expected}, not {type(value).__name__} ({value!r})")
 
 
 def _float_seq(cls_name, field, value):
     """float64[] the way rosidl accepts it: array('d'), or a sequence/set of floats -> array('d')."""
-    if type(value) is list or type(value) is tuple:      # the common case, without the ABC checks
+    cls = value.__class__
+    if cls is _ARRAY and value.typecode == "d":         # the nodes' usual data, kept as it is
+        return value
+    if cls is list or cls is tuple:                      # the common case, without the ABC checks
         for v in value:
             if not isinstance(v, float):
                 break

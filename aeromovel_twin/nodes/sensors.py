@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import math
+from array import array   # Float64MultiArray data: rosidl takes an array('d') as it is
 
 from twin_runtime.msg import Float64, Float64MultiArray
 from twin_runtime.node import run_node
@@ -126,7 +127,7 @@ class AeromovelSensorsNode:
         if math.isfinite(m.ppu_pa):
             pubs["ppu_pa"].publish(Float64(data=m.ppu_pa))
         if self._have_w:
-            self._wheel_pub.publish(Float64MultiArray(data=self.wheels.sample(m.t_s)))
+            self._wheel_pub.publish(Float64MultiArray(data=array("d", self.wheels.sample(m.t_s))))
         if self.balise is not None:
             tel = self.balise.step(self._x_prev, self._x_true, self._enc_prev, m.position_m)
             self._x_prev, self._enc_prev = self._x_true, m.position_m
