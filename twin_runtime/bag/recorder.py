@@ -45,10 +45,10 @@ from __future__ import annotations
 
 import json
 import operator
-from itertools import chain
 import os
 import re
 import struct
+from itertools import chain
 from pathlib import Path
 
 from mcap.data_stream import RecordBuilder
@@ -290,7 +290,6 @@ class _FastMessages:
         return cls(cb, stats, finalize, chunk_size)
 
     def __init__(self, cb, stats, finalize, chunk_size):
-        self._cb, self._stats, self._finalize = cb, stats, finalize
         parts = []                  # the pending Message records' bytes (head, data, head, ...)
         index = {}                  # channel id -> [(log time, offset in the chunk)] pending
         # offset of the next record in the chunk builder's buffer (read at the first pending
