@@ -72,6 +72,7 @@ from __future__ import annotations
 import math
 from collections import deque
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -144,9 +145,8 @@ class SensorParams(Section):
         return int(round(self.speed_window_s / self.sample_period_s))
 
 
-@dataclass(frozen=True)
-class Measurement:
-    """One sample of the measurement chain.
+class Measurement(NamedTuple):
+    """One sample of the measurement chain (immutable; a named tuple: one is made every sample).
 
     position_m: measured position [m]; speed_mps: measured speed [m/s];
     acceleration_mps2: measured acceleration [m/s^2]; p1al_pa, p2al_pa: measured pressures on the
@@ -205,22 +205,27 @@ class AeromovelSensors:
                           p2al_pa: float | None = None, ppu_pa: float | None = None) -> None:
         """The membranes (and the PPU's transmitter) see the true pressures [Pa abs]; None or
         non-finite leaves a channel as is."""
-        t = float(t_s)
         for i, v in enumerate((p1al_pa, p2al_pa, ppu_pa)):
-            if v is None:
-                continue
-            tau = self._tau[i]
-            v = float(v)
-            if not math.isfinite(v):
-                continue
-            if not math.isfinite(self._pf[i]):
-                self._pf[i] = v        # first observation: the sensor starts settled
-            elif tau == 0.0:
-                self._pf[i] = v
-            else:                      # exact first-order lag over the time since this channel's last input
-                dt = max(t - self._tp[i], 0.0)
-                self._pf[i] += -math.expm1(-dt / tau) * (v - self._pf[i])
-            self._tp[i] = t
+            if v is not None:
+                self.observe_pressure(i, t_s, v)
+
+    def observe_pressure(self, channel: int, t_s: float, value: float) -> None:
+        """One channel of ``observe_pressures`` (0: p1al, 1: p2al, 2: the PPU's p_0-1) sees
+        the true pressure ``value`` [Pa abs] at t_s [s]; non-finite leaves it as is."""
+        i = channel
+        t = float(t_s)
+        tau = self._tau[i]
+        v = float(value)
+        if not math.isfinite(v):
+            return
+        if not math.isfinite(self._pf[i]):
+            self._pf[i] = v        # first observation: the sensor starts settled
+        elif tau == 0.0:
+            self._pf[i] = v
+        else:                      # exact first-order lag over the time since this channel's last input
+            dt = max(t - self._tp[i], 0.0)
+            self._pf[i] += -math.expm1(-dt / tau) * (v - self._pf[i])
+        self._tp[i] = t
 
     # -- output -----------------------------------------------------------------------------
     def sample(self, t_s: float) -> Measurement:
@@ -415,7 +420,7 @@ class PhonicWheelSensor:
         if not math.isfinite(t):
             return
         try:
-            ws = [float(w) for w in speeds_radps]
+            ws = list(map(float, speeds_radps))
         except (TypeError, ValueError):
             return
         if len(ws) < self.n:
@@ -440,17 +445,15 @@ class PhonicWheelSensor:
                     d, first, last = -1, k0, k1 + 1
                 m = abs(k1 - k0)
                 span = th1 - th0
-
-                def at(k):
-                    return self._stamp(t0 + (k - th0) / span * dt)
-
-                t_last = at(last)
+                # edge k's time: linear in the angle inside the interval, then stamped
+                t_last = self._stamp(t0 + (last - th0) / span * dt)
                 if m >= 2:
-                    t_prev = at(last - d)
+                    t_prev = self._stamp(t0 + (last - d - th0) / span * dt)
                 else:
                     t_prev = self._t_last[i]
                 if self._count[i] == 0:
-                    self._t_first[i] = at(first) if m >= 2 else t_last
+                    self._t_first[i] = (self._stamp(t0 + (first - th0) / span * dt) if m >= 2
+                                        else t_last)
                 self._count[i] += m
                 self._t_prev[i], self._t_last[i] = t_prev, t_last
                 self._dir[i] = d

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import math
+from array import array   # Float64MultiArray data: rosidl takes an array('d') as it is
 
 from twin_runtime.msg import Float64, Float64MultiArray
 from twin_runtime.node import run_node
@@ -98,13 +99,13 @@ class AeromovelSensorsNode:
             self._have_x = True
 
     def _on_p1(self, msg):
-        self.model.observe_pressures(self._now() if self._lag else 0.0, msg.data, None)
+        self.model.observe_pressure(0, self._now() if self._lag else 0.0, msg.data)
 
     def _on_p2(self, msg):
-        self.model.observe_pressures(self._now() if self._lag else 0.0, None, msg.data)
+        self.model.observe_pressure(1, self._now() if self._lag else 0.0, msg.data)
 
     def _on_ppu(self, msg):
-        self.model.observe_pressures(self._now() if self._lag_ppu else 0.0, None, None, msg.data)
+        self.model.observe_pressure(2, self._now() if self._lag_ppu else 0.0, msg.data)
 
     def _on_wheels(self, msg):
         # the edges are time-stamped on the sim clock (the true speeds arrive every plant tick)
@@ -126,7 +127,7 @@ class AeromovelSensorsNode:
         if math.isfinite(m.ppu_pa):
             pubs["ppu_pa"].publish(Float64(data=m.ppu_pa))
         if self._have_w:
-            self._wheel_pub.publish(Float64MultiArray(data=self.wheels.sample(m.t_s)))
+            self._wheel_pub.publish(Float64MultiArray(data=array("d", self.wheels.sample(m.t_s))))
         if self.balise is not None:
             tel = self.balise.step(self._x_prev, self._x_true, self._enc_prev, m.position_m)
             self._x_prev, self._enc_prev = self._x_true, m.position_m
