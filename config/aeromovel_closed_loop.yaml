@@ -50,13 +50,15 @@ aeromovel_trajectory_controller:
     cascade:
       # 0: Vp1 aperture (Sobczyk et al.), 1: blower speed (Boulter), 2: both coordinated: the
       # blower speed set for the reference (now and coord_preview_s ahead) with Vp1 at
-      # coord_vp1_opening, Vp1 regulating fast around it (2.96 kWh per loaded round trip; mode 0,
+      # coord_vp1_opening, Vp1 regulating fast around it (2.77 kWh per loaded round trip; mode 0,
       # the blower at a fixed 180 rad/s and Vp1 throttling: 8.2 kWh; docs/control.md, "Energy")
       mode: 2
       coord_vp1_opening: 0.9
       coord_trim_radps2: 1.0
       coord_trim_max_radps: 80.0
       coord_preview_s: 1.5
+      coord_inversion_lead_s: 2.0      # full blower speed from 2 s before the PPU junction to 2 s after it (3 s / 3 s: 0.135 kWh
+      coord_inversion_trail_s: 2.0     # more per loaded round trip, Vp1 throttling it; a 1.5 s lead: |jerk| 1.06 or a 3 s-valve stop +0.068 m)
       coord_min_speed_radps: 40.0
       va_stroke_time_s: 1.0          # the valve ahead opens this much before the cushion ahead reaches p_atm (PPU inversion dip)
       k_x_1ps2: 0.1

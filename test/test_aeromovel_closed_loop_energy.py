@@ -13,7 +13,7 @@ LOADED = "aeromovel_plant.vehicle.mass_kg=11500.0"
 ACT = "aeromovel_plant.actuators"
 #: the default loaded round trip's blower shaft energy, measured (benchmarks/aeromovel_control.py
 #: --energy-only, docs/control.md "Energy") [kWh]
-DEFAULT_KWH = 2.89
+DEFAULT_KWH = 2.77
 
 
 def _targets_met(summary):
@@ -43,6 +43,22 @@ def test_coordinated_mode_spends_a_third_of_the_throttling_mode_within_the_trip_
     throttling, _ = run_graph(sets=[LOADED, "aeromovel_trajectory_controller.cascade.mode=0"])
     assert e < 0.4 * throttling["blower_energy_kwh"]
     assert e > energy_floor(11500.0, 12.5)["kwh"]
+
+
+def test_full_blower_speed_only_around_the_ppu_junction_saves_energy(loaded):
+    """cascade.coord_inversion_lead_s / trail_s 2 s / 2 s (the default) against 3 s / 3 s (the
+    earlier window): the pull's last metres before the PPU junction at full blower speed only
+    throttle across Vp1 (the pull needs the cruise's flow; the full speed is the drive's spin-up
+    for the push's filling after the junction): 0.135 kWh less per loaded round trip measured,
+    held at > 0.07 (the sensor noise's seeds move the figure by ~0.04), the legs within 0.2 s of
+    each other (the dip: test_aeromovel_closed_loop)."""
+    legs = _targets_met(loaded)
+    s, _ = run_graph(sets=[LOADED, "aeromovel_trajectory_controller.cascade.coord_inversion_lead_s=3.0",
+                           "aeromovel_trajectory_controller.cascade.coord_inversion_trail_s=3.0"])
+    legs3 = _targets_met(s)
+    assert loaded["blower_energy_kwh"] < s["blower_energy_kwh"] - 0.07
+    for a, b in zip(legs, legs3):
+        assert abs(a["trip_time_s"] - b["trip_time_s"]) <= 0.2
 
 
 def test_coasting_before_the_approach_saves_energy_and_still_stops_on_target(loaded):

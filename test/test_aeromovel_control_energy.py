@@ -50,18 +50,33 @@ def test_coordinated_blower_speed_passes_the_cruise_flow_with_vp1_at_its_set_ope
 
 def test_coordinated_blower_spins_up_for_a_demand_in_the_preview_and_for_the_ppu_inversion():
     """The speed is the higher of the speeds for the reference now and coord_preview_s ahead (an
-    acceleration ahead spins the blower up before it), and the full speed from 2 previews before
-    the PPU junction to 2 after it."""
+    acceleration ahead spins the blower up before it), and the full speed from
+    coord_inversion_lead_s (2 s at the reference speed) before the PPU junction to
+    coord_inversion_trail_s (2 s) after it: pulling at 12 m/s 1.8 s before the junction it is
+    full, 2.2 s before it the cruise's (the earlier 3 s window threw that away across Vp1);
+    pushing, full 1.8 s after it and the cruise's 2.2 s after it."""
     patm = PATM
+    ppu = PL.line.ppu_m
+    cases = {"cruise": ("gf_pull", 300.0, (318.0, 12.0, 0.0)),
+             "accel ahead": ("gf_pull", 300.0, (318.0, 12.0, 0.15)),
+             "1.8 s before the junction": ("gf_pull", ppu - 12.0 * 1.8, (ppu - 3.6 + 18.0, 12.0, 0.0)),
+             "2.2 s before the junction": ("gf_pull", ppu - 12.0 * 2.2, (ppu - 12.0 * 0.7, 12.0, 0.0)),
+             "1.8 s after the junction": ("gf_push", ppu + 12.0 * 1.8, (ppu + 12.0 * 3.3, 12.0, 0.0)),
+             "2.2 s after the junction": ("gf_push", ppu + 12.0 * 2.2, (ppu + 12.0 * 3.7, 12.0, 0.0))}
     speeds = {}
-    for label, x, ahead in (("cruise", 300.0, (318.0, 12.0, 0.0)), ("accel ahead", 300.0, (318.0, 12.0, 0.15)),
-                            ("before the junction", PL.line.ppu_m - 20.0, (PL.line.ppu_m - 2.0, 12.0, 0.0))):
+    for label, (phase, x, ahead) in cases.items():
         c = _mode2()
-        cmd = c.step(20.0, "gf_pull", (x, 12.0, 0.0), x, 12.0, patm - 300.0, patm - 1500.0, patm - 3000.0, ahead)
+        if phase == "gf_pull":
+            p_b, p_a, p_dist = patm - 300.0, patm - 1500.0, patm - 3000.0
+        else:
+            p_b, p_a, p_dist = patm + 1200.0, patm + 300.0, patm + 3000.0
+        cmd = c.step(20.0, phase, (x, 12.0, 0.0), x, 12.0, p_b, p_a, p_dist, ahead)
         speeds[label] = cmd["blower_speed_radps"]
     w_hi = min(CascadeParams().blower_speed_radps, PL.blower.omega_max_radps)
     assert speeds["cruise"] < speeds["accel ahead"] < w_hi
-    assert speeds["before the junction"] == w_hi
+    assert speeds["1.8 s before the junction"] == w_hi == speeds["1.8 s after the junction"]
+    assert speeds["2.2 s before the junction"] < w_hi - 30.0
+    assert speeds["2.2 s after the junction"] < w_hi - 30.0
 
 
 def test_coordinated_trim_raises_the_blower_while_vp1_is_asked_beyond_fully_open():

@@ -35,7 +35,8 @@ control of the angular velocity of the blower and of the opening of the valves")
 inner loop as in mode 0 and the blower speed is set so that Vp1 does it from a mostly open
 position: eq. (18) inverted for the flow the reference needs (now and ``coord_preview_s`` ahead,
 the higher) with Vp1 at ``coord_vp1_opening``, plus a slow trim on Vp1's wanted opening; full speed
-through the PPU inversion (``_coordinated_speed``, docs/control.md "Cascade tracking").
+through the PPU inversion (``coord_inversion_lead_s`` before the junction to
+``coord_inversion_trail_s`` after it; ``_coordinated_speed``, docs/control.md "Cascade tracking").
 
 PPU inversion: the pull phase evacuates the chamber AHEAD of the vehicle (the atmospheric valve
 behind open); once the vehicle has passed the PPU junction, Vp1 feeds the chamber BEHIND it, so the
@@ -123,6 +124,10 @@ class CascadeParams(Section):
                                         description="mode 2: limit of the blower-speed trim [rad/s]")
     coord_preview_s: float = param(1.5, 0.0, 60.0, lo_open=False, unit="s", tunable=True,
                                    description="mode 2: the blower speed is set for the reference this far ahead (the drive's spin-up: anticipation) [s]")
+    coord_inversion_lead_s: float = param(2.0, 0.0, 60.0, lo_open=False, unit="s", tunable=True,
+                                          description="mode 2: the blower runs at full speed from this long (at the reference speed) before the PPU junction: the drive's spin-up for the filling after it (earlier, the full speed only throttles across Vp1: the pull needs the cruise's flow) [s]")
+    coord_inversion_trail_s: float = param(2.0, 0.0, 60.0, lo_open=False, unit="s", tunable=True,
+                                           description="mode 2: the blower runs at full speed until this long (at the reference speed) after the PPU junction: the chamber behind fills against the air cushion ahead [s]")
     coord_min_speed_radps: float = param(40.0, 0.0, 1e4, lo_open=False, unit="rad/s", tunable=True,
                                          description="mode 2: lowest blower speed while propelling [rad/s]")
     slide_slip: float = param(0.1, 0.0, 1.0, lo_open=False, unit="", tunable=True,
@@ -490,11 +495,13 @@ class CascadeController:
         dt = 0.0 if self._ff_prev is None else max(t_s - self._ff_prev, 0.0)
         self._ff_prev = t_s
         ppu = self.plant.line.ppu_m
-        if (not push and d * (x - ppu) > -2.0 * abs(float(ref_now[1])) * p.coord_preview_s) or \
-                (push and d * (x - ppu) < 2.0 * abs(float(ref_now[1])) * p.coord_preview_s):
-            # the PPU inversion, from 2 coord_preview_s before the junction to 2 coord_preview_s
-            # after it: the blower at full speed (the chamber behind fills against the air
-            # cushion ahead, whose valve opens only once its vacuum is gone: the speed dip)
+        if (not push and d * (x - ppu) > -abs(float(ref_now[1])) * p.coord_inversion_lead_s) or \
+                (push and d * (x - ppu) < abs(float(ref_now[1])) * p.coord_inversion_trail_s):
+            # the PPU inversion, from coord_inversion_lead_s before the junction to
+            # coord_inversion_trail_s after it: the blower at full speed (the chamber behind
+            # fills against the air cushion ahead, whose valve opens only once its vacuum is
+            # gone: the speed dip). The lead is the drive's spin-up for that filling; before it
+            # the full speed only throttles across Vp1 (the pull still needs the cruise's flow)
             return omega_hi
         # the rate of the driving chamber's pressure difference over the preview: from the
         # reference's, or from the measured dp where that is further below the previewed one
