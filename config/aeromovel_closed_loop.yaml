@@ -57,9 +57,10 @@ aeromovel_trajectory_controller:
       coord_trim_radps2: 1.0
       coord_trim_max_radps: 80.0
       coord_preview_s: 1.5
-      coord_inversion_lead_s: 2.0      # full blower speed from 2 s before the PPU junction to 2 s after it (3 s / 3 s: 0.135 kWh
-      coord_inversion_trail_s: 2.0     # more per loaded round trip, Vp1 throttling it; a 1.5 s lead: |jerk| 1.06 or a 3 s-valve stop +0.068 m)
+      coord_inversion_lead_s: 2.0      # full blower speed from 2 s before the PPU junction to 2 s after it (3 s / 3 s: 0.14 kWh
+      coord_inversion_trail_s: 2.0     # more per loaded round trip, Vp1 throttling the full speed; other windows flipped marginal matrix rows)
       coord_min_speed_radps: 40.0
+      approach_preview_s: 1.5        # no catch-up in the last 1.5 s before the station approach (planned from the measured state): the valves-1 s empty row's |jerk| into the braking 0.9995 -> 0.73
       va_stroke_time_s: 1.0          # the valve ahead opens this much before the cushion ahead reaches p_atm (PPU inversion dip)
       k_x_1ps2: 0.1
       k_v_1ps: 0.6

@@ -71,6 +71,21 @@ def test_coasting_before_the_approach_saves_energy_and_still_stops_on_target(loa
     assert s["blower_energy_kwh"] < loaded["blower_energy_kwh"] - 0.3
 
 
+def test_coasting_where_the_leg_time_allows_meets_its_trip_time_and_saves_energy(loaded):
+    """profile.coast_trip_time_s 71 s (opt-in; with closed_loop.braking_decel_min_mps2 0.2): the
+    loaded FG leg (70.0 s without) coasts from where its predicted time reaches 71 s and arrives
+    within 0.3 s of it (the prediction: the design model's resistances, grade and the vented
+    pipes' head losses); the GF leg (71.85 s) has no time to spare and does not coast; the round
+    trip 0.15 kWh cheaper (measured 2.62 against 2.77), held at > 0.08; stops and comfort held."""
+    s, _ = run_graph(sets=[LOADED, "aeromovel_trajectory_controller.profile.coast_trip_time_s=71.0",
+                           "aeromovel_trip_sequencer.closed_loop.braking_decel_min_mps2=0.2"])
+    gf, fg = _targets_met(s)
+    gf0, fg0 = _targets_met(loaded)
+    assert fg0["trip_time_s"] < 70.5 and abs(fg["trip_time_s"] - 71.0) <= 0.3
+    assert gf["trip_time_s"] == pytest.approx(gf0["trip_time_s"], abs=0.1)
+    assert s["blower_energy_kwh"] < loaded["blower_energy_kwh"] - 0.08
+
+
 @pytest.mark.parametrize("case, sets", [
     ("valves 1 s full stroke, loaded", [LOADED, f"{ACT}.vp_stroke_time_s=1.0", f"{ACT}.va_stroke_time_s=1.0",
                                         f"{ACT}.ppu_stroke_time_s=1.0",

@@ -7,7 +7,7 @@ import pytest
 
 from aeromovel_twin.analysis.energy_floor import energy_floor
 from aeromovel_twin.control.brake import stop_distance
-from aeromovel_twin.control.profile import (CRUISE, DECELERATE, ProfileLimits, plan_approach,
+from aeromovel_twin.control.profile import (CRUISE, DECELERATE, ProfileLimits, coast_time_s, plan_approach,
                                             plan_rest_to_rest)
 from aeromovel_twin.control.propulsion import CascadeController, CascadeParams
 from aeromovel_twin.model.blower import blower_flow
@@ -104,6 +104,28 @@ def test_profile_coast_is_the_last_of_the_cruise_labelled_as_the_approach():
     assert seg == DECELERATE and v == pytest.approx(12.0) and a == 0.0
     assert p1.sample(p1.segment_start_s(CRUISE) + 1.0)[3] == CRUISE
     assert p1.end_m == pytest.approx(655.0, abs=1e-6)
+
+
+@pytest.mark.parametrize("dt_s", [0.25, 0.01])
+def test_coast_time_is_the_analytic_coast_at_constant_deceleration_and_the_stop(dt_s):
+    """profile.coast_time_s with a constant resistance deceleration c: the coast from u0 until the
+    stop at d_max / jd_max needs the distance left, u = u0 - c t, s = u0 t - c t^2 / 2 (solved
+    here by bisection), then the jerk-limited stop's a/j + u/a: within one integration step dt_s
+    (the coast ends at the first step past the braking curve)."""
+    lim = ProfileLimits(v_max_mps=12.0, d_max_mps2=0.7, jd_max_mps3=0.7)
+    c, u0, D = 0.08, 12.0, 400.0
+    lo, hi = 0.0, u0 / c
+    for _ in range(100):
+        t = 0.5 * (lo + hi)
+        s_, u = u0 * t - 0.5 * c * t * t, u0 - c * t
+        lo, hi = (t, hi) if D - s_ > stop_distance(u, 0.7, 0.7) else (lo, t)
+    u = u0 - c * lo
+    exact = lo + 0.7 / 0.7 + u / 0.7
+    got = coast_time_s(100.0, u0, 100.0 + D, lambda x, u: c, lim, dt_s=dt_s)
+    assert got == pytest.approx(exact, abs=dt_s)
+    # mirrored (an FG leg: negative speed towards a lower target), and a coast that stalls
+    assert coast_time_s(500.0, -u0, 500.0 - D, lambda x, u: c, lim, dt_s=dt_s) == pytest.approx(got, abs=1e-9)
+    assert coast_time_s(0.0, 3.0, 2000.0, lambda x, u: 0.5, lim) == math.inf
 
 
 @pytest.mark.parametrize("D", [250.0, 100.0, 90.0])

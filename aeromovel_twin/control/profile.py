@@ -40,7 +40,7 @@ from dataclasses import dataclass
 from twin_spec import ParameterError, Section, param
 
 __all__ = ["ProfileLimits", "Profile", "plan_rest_to_rest", "plan_from_state", "plan_stop", "plan_approach",
-           "ACCELERATE", "CRUISE", "DECELERATE", "HOLD"]
+           "coast_time_s", "ACCELERATE", "CRUISE", "DECELERATE", "HOLD"]
 
 ACCELERATE, CRUISE, DECELERATE, HOLD = 0, 1, 2, 3
 
@@ -65,6 +65,8 @@ class ProfileLimits(Section):
                                description="jerk limit of the station approach (segment 2) [m/s^3], <= j_max_mps3; a change applies from the next leg planned")
     approach_from_state: int = param(0, 0, 1, lo_open=False, integer=True, tunable=True,
                                      description="1: at the hand-over to the brake controller (the braking phase) the approach is re-planned from the MEASURED state, coasting while the stop at d_max_mps2 needs less than the distance left (``plan_approach``: the stop the brake controller's brake_control.plan_from_entry flies) [-]")
+    coast_trip_time_s: float = param(0.0, 0.0, 1000.0, lo_open=False, unit="s", tunable=True,
+                                     description="coast where the leg's time allows: during the cruise the approach (segment 2: the hand-over to the brake controller, propulsion off) begins as soon as the leg's time from its departure (the first measured motion), with a coast from the measured state on the design model's running resistances to the braking curve at d_max_mps2 and the stop, is predicted within this (``coast_time_s``; 0 = off) [s]")
     coast_m: float = param(0.0, 0.0, 1000.0, lo_open=False, unit="m", tunable=True,
                            description="the last this much of the cruise is a coast, labelled segment 2 (the station approach: the sequencer hands over to the brake controller there, which coasts, propulsion off, until its braking curve from the measured state is met); the reference holds the cruise speed through it (0 = no coast; a change applies from the next leg planned) [m]")
 
@@ -284,6 +286,32 @@ def plan_stop(t0_s, x0_m, v0_mps, a0_mps2=0.0, limits: ProfileLimits | None = No
     prof = Profile(t0_s, x0_m, sgn * v0, sgn * a0, pieces, 0.0)
     prof.target_m = prof.end_m
     return prof
+
+
+def coast_time_s(x0_m, v0_mps, target_m, resistance_decel, limits: ProfileLimits, dt_s=0.25):
+    """The time [s] from the state (x0, v0) to rest on target_m when the vehicle coasts (no
+    propulsion, no brake) until the approach's stop at d_max / jd_max (``control.brake.
+    stop_distance``) needs the distance left, then stops at d_max: the coast integrated in steps
+    of dt_s (semi-implicit Euler) with the deceleration along the travel
+    ``resistance_decel(x, u)`` [m/s^2] at the position x [m] and the speed u >= 0 along it (the
+    running resistances and the grade over the effective mass), the stop in closed form
+    (d/j + u/d, the jerk ramps and the hold of ``stop_plan``). inf if the coast stalls first."""
+    from aeromovel_twin.control.brake import stop_distance
+
+    Ad, Jd = _decel_limits(limits)
+    sgn = 1.0 if target_m >= x0_m else -1.0
+    x, u = float(x0_m), max(sgn * float(v0_mps), 0.0)
+    t = 0.0
+    while True:
+        if u <= 0.05:
+            return math.inf
+        if abs(target_m - x) <= stop_distance(u, Ad, Jd):
+            break
+        u = max(u - resistance_decel(x, u) * dt_s, 0.0)
+        x += sgn * u * dt_s
+        t += dt_s
+    a = min(Ad, math.sqrt(u * Jd))
+    return t + a / Jd + u / a
 
 
 def plan_approach(t0_s, x0_m, v0_mps, target_m, limits: ProfileLimits | None = None) -> Profile:

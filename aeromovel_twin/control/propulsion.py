@@ -130,6 +130,8 @@ class CascadeParams(Section):
                                            description="mode 2: the blower runs at full speed until this long (at the reference speed) after the PPU junction: the chamber behind fills against the air cushion ahead [s]")
     coord_min_speed_radps: float = param(40.0, 0.0, 1e4, lo_open=False, unit="rad/s", tunable=True,
                                          description="mode 2: lowest blower speed while propelling [rad/s]")
+    approach_preview_s: float = param(0.0, 0.0, 60.0, lo_open=False, unit="s", tunable=True,
+                                      description="within this of the station approach (the hand-over to the brake controller, which plans the stop from the measured state) the outer loop's feedback no longer accelerates the vehicle to catch up with the reference: a lag there costs no stop accuracy, a catch-up costs energy and the jerk into the braking (0 = off) [s]")
     slide_slip: float = param(0.1, 0.0, 1.0, lo_open=False, unit="", tunable=True,
                               description="filtered measured wheel slide (v - w r) / max(|v|, |w r|, 1 m/s) along the travel (w r of the slower wheel over slide_speed_window_s) above which the unpowered wheels slide: the commanded acceleration is limited (0 = off) [-]")
     slide_speed_window_s: float = param(0.2, 0.0, 10.0, lo_open=False, unit="s", tunable=True,
@@ -206,6 +208,7 @@ class CascadeController:
         self._vp1_saturated = False     # the inner loop asked Vp1 for more than fully open
         self._ff_prev = None            # mode 2: the time of the last tick
         self._u_f = None                # mode 2: the low-passed wanted Vp1 opening
+        self.approach_ahead = False     # the station approach begins within approach_preview_s
         self.last = {}
 
     def set_mass(self, m_kg):
@@ -264,13 +267,16 @@ class CascadeController:
         dt = 0.0 if self._t is None else max(0.0, t_s - self._t)
         ev = v_ref - v
         a_fb = p.k_v_1ps * ev + p.k_x_1ps2 * (x_ref - x) + p.k_i_1ps2 * self._int
+        travel = 1.0 if v_ref >= 0.0 else -1.0
+        if self.approach_ahead and a_fb * travel > 0.0:
+            a_fb = 0.0          # the approach is planned from the measured state: no catch-up
         a_cmd = a_ref + a_fb
         lim = self._slide_limit(dt)
         # integrate only while neither the command nor Vp1 is saturated in the error's
         # direction (anti-windup: Vp1 fully open while the blower spins up cannot give more
         # pressure; the error's sign here is that of the travel's speed deficit)
-        wants_more = ev * (1.0 if v_ref >= 0.0 else -1.0) > 0.0
-        if -lim < a_cmd < lim and not (self._vp1_saturated and wants_more):
+        wants_more = ev * travel > 0.0
+        if -lim < a_cmd < lim and not (self._vp1_saturated and wants_more) and not self.approach_ahead:
             self._int += ev * dt
         a_cmd = min(max(a_cmd, -lim), lim)
         # the deterministic part of a_cmd, whose rate is the inner loop's feedforward: the
@@ -308,16 +314,19 @@ class CascadeController:
         curve = pl.adhesion.friction_coefficient * m * v * abs(v) * self.shape.kappa(x)
         return m_eff * a + seal + drag + grav + curve
 
-    def step(self, t_s, phase, ref, x, v, p1al, p2al, p_dist=None, ref_ahead=None):
+    def step(self, t_s, phase, ref, x, v, p1al, p2al, p_dist=None, ref_ahead=None, approach_ahead=False):
         """Commands for one tick.
 
         phase: the trip phase (``*_pull`` / ``*_push`` / other: hold); ref: (x_ref, v_ref, a_ref)
         [m, m/s, m/s^2]; x, v: measured position [m] and speed [m/s]; p1al, p2al: measured
         piston-face pressures [Pa]; p_dist: measured PPU distribution pressure p_0-1 [Pa] (None:
         the blower's static estimate); ref_ahead: mode 2, the reference ``coord_preview_s``
-        ahead (None: ``ref``). Returns a dict with PROPULSION_KEYS.
+        ahead (None: ``ref``); approach_ahead: the station approach begins within
+        ``approach_preview_s`` (the outer loop does not catch up). Returns a dict with
+        PROPULSION_KEYS.
         """
         p, pl = self.p, self.plant
+        self.approach_ahead = bool(approach_ahead)
         blower_mode = p.mode == 1
         omega_fixed = min(p.blower_speed_radps, pl.blower.omega_max_radps)
         try:   # one test for all: a sum of finite floats is finite (inf - inf is nan)

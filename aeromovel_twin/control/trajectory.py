@@ -27,7 +27,8 @@ from aeromovel_twin.control.abs import measured_slip
 from aeromovel_twin.control.ambient import AmbientEstimator, AmbientParams
 from aeromovel_twin.control.brake import HOLD_PHASES
 from aeromovel_twin.control.quantum import Quantum
-from aeromovel_twin.control.profile import HOLD, ProfileLimits, plan_approach, plan_from_state, plan_stop
+from aeromovel_twin.control.profile import (CRUISE, DECELERATE, HOLD, ProfileLimits, coast_time_s, plan_approach,
+                                            plan_from_state, plan_stop)
 from aeromovel_twin.control.propulsion import CascadeController, CascadeParams
 from aeromovel_twin.control.trip_sequencer import BRAKE_PHASES, PROPEL_PHASES
 
@@ -78,11 +79,14 @@ class TrajectoryController:
         self._r_wheel = self.cascade.plant.vehicle.wheel_radius_m
         self.profile = None
         self._goal = None               # the target the profile was planned for
+        self._speed_limited = False     # the leg was planned with the set-point's speed limit
         self._phase = None
         self._stop_now = False
         self._last_ppu = "pull"
         self._last_blower = None
         self._hold_x = None
+        self._leg_t0 = None             # the leg's departure: its first measured motion [s]
+        self._coast_next_s = -math.inf  # the next evaluation of the coast point [s]
         self.speed_quantum = Quantum()     # the measured speed's quantum (res / W)
         self._rim = deque()            # (t, rim speed of the slower wheel) over the speed window
 
@@ -143,6 +147,33 @@ class TrajectoryController:
         rate = 1.0 if lag <= e0 else max(0.0, 1.0 - (lag - e0) / e1)
         self._tau += rate * dt
 
+    def _coast_point(self, t, x, v):
+        """During the cruise of a leg (``profile.coast_trip_time_s`` > 0, no speed limit): True
+        once the leg's time from its departure (its first measured motion) plus a coast from the
+        measured state (x [m], v [m/s]) to the braking curve and the stop is within
+        ``coast_trip_time_s`` (``profile.coast_time_s`` on the cascade's design model: eq. (1)'s
+        resistances and grade at the mass estimate and the vented pipes' head losses, over the
+        effective mass); evaluated every 0.5 s."""
+        lim = self.limits
+        if lim.coast_trip_time_s <= 0.0 or self.profile is None or self._leg_t0 is None \
+                or self._speed_limited or t < self._coast_next_s \
+                or self.profile.sample(self._tau)[3] != CRUISE:
+            return False
+        self._coast_next_s = t + 0.5
+        c = self.cascade
+        pl = c.plant
+        m_eff = c.mass_kg + c._m_wheels
+        sgn = 1.0 if self._goal >= x else -1.0
+        # both chambers vented while coasting: the air the pistons sweep flows through the pipe
+        # between them and their atmospheric valves, the head losses (11)/(13) over the whole
+        # length between Va1 and Va2 (behind: below p_atm, ahead: above) hold the pistons back
+        k_pipe = pl.vehicle.piston_area_m2 * c.patm * c._hl_k * abs(pl.line.va2_m - pl.line.va1_m)
+
+        def decel(xq, u):       # eq. (1) at a = 0 and the pipes: along the travel, over m_eff
+            return (sgn * c.force_for(0.0, sgn * u, xq, sgn * u, xq) + k_pipe * u * u) / m_eff
+
+        return t - self._leg_t0 + coast_time_s(x, v, self._goal, decel, lim) <= lim.coast_trip_time_s
+
     def _coasting(self):
         """The approach plan is still in its coast (its first piece, of zero jerk)."""
         pr = self.profile
@@ -164,6 +195,8 @@ class TrajectoryController:
                 or abs(self._goal - target) > 1e-6 and not self._stop_now
             if replan and not stop_now:
                 self._plan(x, v, target, speed_limit)
+                self._leg_t0 = None
+                self._speed_limited = 0.0 < speed_limit < self.limits.v_max_mps
             if stop_now and not self._stop_now and self.profile is not None:
                 # the comfort stop from the measured state (the reference's acceleration: the
                 # measured one is not a controller input)
@@ -173,6 +206,14 @@ class TrajectoryController:
                 self._tau = 0.0
                 self._dir = 1.0 if v >= 0.0 else -1.0
                 self._xr = x
+        if phase in PROPEL_PHASES and self._leg_t0 is None and v != 0.0:
+            self._leg_t0 = t            # the leg's departure: its first measured motion
+        if phase in PROPEL_PHASES and not stop_now and self._coast_point(t, x, v):
+            # the leg's time allows a coast from here: the approach from the measured state, its
+            # coast first (segment 2: the sequencer hands over to the brake controller)
+            self.profile = plan_approach(0.0, x, v, self._goal, self.limits)
+            self._tau = 0.0
+            self._xr = x
         if phase in BRAKE_PHASES and self.limits.approach_from_state and self.profile is not None \
                 and not stop_now and (entering or self._coasting()):
             # the hand-over: the approach from the measured state, re-planned while it coasts
@@ -206,8 +247,11 @@ class TrajectoryController:
         ahead = None
         if self.profile is not None and self.cascade.p.mode == 2:
             ahead = self.profile.sample(self._tau + self.cascade.p.coord_preview_s)[:3]
+        T_h = self.cascade.p.approach_preview_s
+        approach_ahead = T_h > 0.0 and self.profile is not None and seg == CRUISE \
+            and self.profile.sample(self._tau + T_h)[3] == DECELERATE
         cmd = self.cascade.step(t, phase, (xr, vr, ar), x, v, meas["p1al_pa"], meas["p2al_pa"],
-                                meas.get("ppu_distribution_pa"), ahead)
+                                meas.get("ppu_distribution_pa"), ahead, approach_ahead)
         if phase in PROPEL_PHASES:
             self._last_ppu = cmd["ppu_mode"]
             self._last_blower = cmd["blower_speed_radps"]
