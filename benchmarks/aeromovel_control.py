@@ -183,6 +183,9 @@ ENERGY_MODES = (("Vp1 throttling, blower at 180 rad/s (mode 0)", [f"{TC}.cascade
                 ("coordinated blower + Vp1 (mode 2, the default)", []),
                 ("mode 2, coasting the last 120 m of the cruise",
                  [f"{TC}.profile.coast_m=120.0",
+                  "aeromovel_trip_sequencer.closed_loop.braking_decel_min_mps2=0.2"]),
+                ("mode 2, coasting where the leg time allows (71.5 s)",
+                 [f"{TC}.profile.coast_trip_time_s=71.5",
                   "aeromovel_trip_sequencer.closed_loop.braking_decel_min_mps2=0.2"]))
 V_MAX_SWEEP = (11.0, 11.5, 12.0, 12.5, 13.0)
 

@@ -92,6 +92,22 @@ def test_coordinated_trim_raises_the_blower_while_vp1_is_asked_beyond_fully_open
     assert c._trim > 0.0 and ws[-1] > ws[0] + 5.0
 
 
+def test_no_catch_up_before_the_approach_only_holds_back_the_feedback_that_accelerates():
+    """approach_ahead (the station approach within cascade.approach_preview_s): a vehicle 1 m and
+    0.5 m/s behind its cruise reference gets a_cmd = a_ref (0: the approach is planned from the
+    measured state, the lag costs no stop accuracy), and without it the outer loop's k_v ev + k_x
+    ex; a vehicle ahead of the reference is still held back (a_cmd < 0) either way. FG too (the
+    feedback along the travel)."""
+    for d in (1.0, -1.0):
+        for ahead, ev, ex in ((True, 0.5, 1.0), (False, 0.5, 1.0), (True, -0.5, -1.0)):
+            c = _mode2(j_cmd_max_mps3=0.0)
+            c.approach_ahead = ahead
+            ref = (d * 400.0, d * 12.0, 0.0)
+            _, a_cmd = c.desired_force(20.0, ref, d * (400.0 - ex), d * (12.0 - ev))
+            want = 0.0 if ahead and ev > 0.0 else d * (c.p.k_v_1ps * ev + c.p.k_x_1ps2 * ex)
+            assert a_cmd == pytest.approx(want, abs=1e-12)
+
+
 def test_profile_coast_is_the_last_of_the_cruise_labelled_as_the_approach():
     """coast_m: the approach (segment 2) begins coast_m / v_max earlier, at the cruise speed, and
     the profile still ends at rest on the target at the same time."""
