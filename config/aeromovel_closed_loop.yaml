@@ -50,7 +50,7 @@ aeromovel_trajectory_controller:
     cascade:
       # 0: Vp1 aperture (Sobczyk et al.), 1: blower speed (Boulter), 2: both coordinated: the
       # blower speed set for the reference (now and coord_preview_s ahead) with Vp1 at
-      # coord_vp1_opening, Vp1 regulating fast around it (2.77 kWh per loaded round trip; mode 0,
+      # coord_vp1_opening, Vp1 regulating fast around it (2.79 kWh per loaded round trip; mode 0,
       # the blower at a fixed 180 rad/s and Vp1 throttling: 8.2 kWh; docs/control.md, "Energy")
       mode: 2
       coord_vp1_opening: 0.9
@@ -60,7 +60,7 @@ aeromovel_trajectory_controller:
       coord_inversion_lead_s: 2.0      # full blower speed from 2 s before the PPU junction to 2 s after it (3 s / 3 s: 0.14 kWh
       coord_inversion_trail_s: 2.0     # more per loaded round trip, Vp1 throttling the full speed; other windows flipped marginal matrix rows)
       coord_min_speed_radps: 40.0
-      approach_preview_s: 1.5        # no catch-up in the last 1.5 s before the station approach (planned from the measured state): the valves-1 s empty row's |jerk| into the braking 0.9995 -> 0.73
+      approach_preview_s: 2.0        # no catch-up in the last 2 s before the station approach (planned from the measured state): valves 1 s, empty: |jerk| into the braking 0.9995 -> 0.73 (1.5 s: the ATP test's lost brake controller coasted into the line's end)
       va_stroke_time_s: 1.0          # the valve ahead opens this much before the cushion ahead reaches p_atm (PPU inversion dip)
       k_x_1ps2: 0.1
       k_v_1ps: 0.6

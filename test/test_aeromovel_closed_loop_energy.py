@@ -13,7 +13,7 @@ LOADED = "aeromovel_plant.vehicle.mass_kg=11500.0"
 ACT = "aeromovel_plant.actuators"
 #: the default loaded round trip's blower shaft energy, measured (benchmarks/aeromovel_control.py
 #: --energy-only, docs/control.md "Energy") [kWh]
-DEFAULT_KWH = 2.77
+DEFAULT_KWH = 2.79
 
 
 def _targets_met(summary):
@@ -49,7 +49,7 @@ def test_full_blower_speed_only_around_the_ppu_junction_saves_energy(loaded):
     """cascade.coord_inversion_lead_s / trail_s 2 s / 2 s (the default) against 3 s / 3 s (the
     earlier window): the pull's last metres before the PPU junction at full blower speed only
     throttle across Vp1 (the pull needs the cruise's flow; the full speed is the drive's spin-up
-    for the push's filling after the junction): 0.135 kWh less per loaded round trip measured,
+    for the push's filling after the junction): 0.137 kWh less per loaded round trip measured,
     held at > 0.07 (the sensor noise's seeds move the figure by ~0.04), the legs within 0.2 s of
     each other (the dip: test_aeromovel_closed_loop)."""
     legs = _targets_met(loaded)
@@ -76,7 +76,7 @@ def test_coasting_where_the_leg_time_allows_meets_its_trip_time_and_saves_energy
     loaded FG leg (70.0 s without) coasts from where its predicted time reaches 71 s and arrives
     within 0.3 s of it (the prediction: the design model's resistances, grade and the vented
     pipes' head losses); the GF leg (71.85 s) has no time to spare and does not coast; the round
-    trip 0.15 kWh cheaper (measured 2.62 against 2.77), held at > 0.08; stops and comfort held."""
+    trip 0.17 kWh cheaper (measured 2.61 against 2.79), held at > 0.08; stops and comfort held."""
     s, _ = run_graph(sets=[LOADED, "aeromovel_trajectory_controller.profile.coast_trip_time_s=71.0",
                            "aeromovel_trip_sequencer.closed_loop.braking_decel_min_mps2=0.2"])
     gf, fg = _targets_met(s)
