@@ -7,7 +7,7 @@ import pytest
 
 from aeromovel_twin.analysis.energy_floor import energy_floor
 from aeromovel_twin.control.brake import stop_distance
-from aeromovel_twin.control.profile import (CRUISE, DECELERATE, ProfileLimits, plan_approach,
+from aeromovel_twin.control.profile import (CRUISE, DECELERATE, ProfileLimits, coast_time_s, plan_approach,
                                             plan_rest_to_rest)
 from aeromovel_twin.control.propulsion import CascadeController, CascadeParams
 from aeromovel_twin.model.blower import blower_flow
@@ -50,18 +50,33 @@ def test_coordinated_blower_speed_passes_the_cruise_flow_with_vp1_at_its_set_ope
 
 def test_coordinated_blower_spins_up_for_a_demand_in_the_preview_and_for_the_ppu_inversion():
     """The speed is the higher of the speeds for the reference now and coord_preview_s ahead (an
-    acceleration ahead spins the blower up before it), and the full speed from 2 previews before
-    the PPU junction to 2 after it."""
+    acceleration ahead spins the blower up before it), and the full speed from
+    coord_inversion_lead_s (2 s at the reference speed) before the PPU junction to
+    coord_inversion_trail_s (2 s) after it: pulling at 12 m/s 1.8 s before the junction it is
+    full, 2.2 s before it the cruise's (the earlier 3 s window threw that away across Vp1);
+    pushing, full 1.8 s after it and the cruise's 2.2 s after it."""
     patm = PATM
+    ppu = PL.line.ppu_m
+    cases = {"cruise": ("gf_pull", 300.0, (318.0, 12.0, 0.0)),
+             "accel ahead": ("gf_pull", 300.0, (318.0, 12.0, 0.15)),
+             "1.8 s before the junction": ("gf_pull", ppu - 12.0 * 1.8, (ppu - 3.6 + 18.0, 12.0, 0.0)),
+             "2.2 s before the junction": ("gf_pull", ppu - 12.0 * 2.2, (ppu - 12.0 * 0.7, 12.0, 0.0)),
+             "1.8 s after the junction": ("gf_push", ppu + 12.0 * 1.8, (ppu + 12.0 * 3.3, 12.0, 0.0)),
+             "2.2 s after the junction": ("gf_push", ppu + 12.0 * 2.2, (ppu + 12.0 * 3.7, 12.0, 0.0))}
     speeds = {}
-    for label, x, ahead in (("cruise", 300.0, (318.0, 12.0, 0.0)), ("accel ahead", 300.0, (318.0, 12.0, 0.15)),
-                            ("before the junction", PL.line.ppu_m - 20.0, (PL.line.ppu_m - 2.0, 12.0, 0.0))):
+    for label, (phase, x, ahead) in cases.items():
         c = _mode2()
-        cmd = c.step(20.0, "gf_pull", (x, 12.0, 0.0), x, 12.0, patm - 300.0, patm - 1500.0, patm - 3000.0, ahead)
+        if phase == "gf_pull":
+            p_b, p_a, p_dist = patm - 300.0, patm - 1500.0, patm - 3000.0
+        else:
+            p_b, p_a, p_dist = patm + 1200.0, patm + 300.0, patm + 3000.0
+        cmd = c.step(20.0, phase, (x, 12.0, 0.0), x, 12.0, p_b, p_a, p_dist, ahead)
         speeds[label] = cmd["blower_speed_radps"]
     w_hi = min(CascadeParams().blower_speed_radps, PL.blower.omega_max_radps)
     assert speeds["cruise"] < speeds["accel ahead"] < w_hi
-    assert speeds["before the junction"] == w_hi
+    assert speeds["1.8 s before the junction"] == w_hi == speeds["1.8 s after the junction"]
+    assert speeds["2.2 s before the junction"] < w_hi - 30.0
+    assert speeds["2.2 s after the junction"] < w_hi - 30.0
 
 
 def test_coordinated_trim_raises_the_blower_while_vp1_is_asked_beyond_fully_open():
@@ -77,6 +92,22 @@ def test_coordinated_trim_raises_the_blower_while_vp1_is_asked_beyond_fully_open
     assert c._trim > 0.0 and ws[-1] > ws[0] + 5.0
 
 
+def test_no_catch_up_before_the_approach_only_holds_back_the_feedback_that_accelerates():
+    """approach_ahead (the station approach within cascade.approach_preview_s): a vehicle 1 m and
+    0.5 m/s behind its cruise reference gets a_cmd = a_ref (0: the approach is planned from the
+    measured state, the lag costs no stop accuracy), and without it the outer loop's k_v ev + k_x
+    ex; a vehicle ahead of the reference is still held back (a_cmd < 0) either way. FG too (the
+    feedback along the travel)."""
+    for d in (1.0, -1.0):
+        for ahead, ev, ex in ((True, 0.5, 1.0), (False, 0.5, 1.0), (True, -0.5, -1.0)):
+            c = _mode2(j_cmd_max_mps3=0.0)
+            c.approach_ahead = ahead
+            ref = (d * 400.0, d * 12.0, 0.0)
+            _, a_cmd = c.desired_force(20.0, ref, d * (400.0 - ex), d * (12.0 - ev))
+            want = 0.0 if ahead and ev > 0.0 else d * (c.p.k_v_1ps * ev + c.p.k_x_1ps2 * ex)
+            assert a_cmd == pytest.approx(want, abs=1e-12)
+
+
 def test_profile_coast_is_the_last_of_the_cruise_labelled_as_the_approach():
     """coast_m: the approach (segment 2) begins coast_m / v_max earlier, at the cruise speed, and
     the profile still ends at rest on the target at the same time."""
@@ -89,6 +120,28 @@ def test_profile_coast_is_the_last_of_the_cruise_labelled_as_the_approach():
     assert seg == DECELERATE and v == pytest.approx(12.0) and a == 0.0
     assert p1.sample(p1.segment_start_s(CRUISE) + 1.0)[3] == CRUISE
     assert p1.end_m == pytest.approx(655.0, abs=1e-6)
+
+
+@pytest.mark.parametrize("dt_s", [0.25, 0.01])
+def test_coast_time_is_the_analytic_coast_at_constant_deceleration_and_the_stop(dt_s):
+    """profile.coast_time_s with a constant resistance deceleration c: the coast from u0 until the
+    stop at d_max / jd_max needs the distance left, u = u0 - c t, s = u0 t - c t^2 / 2 (solved
+    here by bisection), then the jerk-limited stop's a/j + u/a: within one integration step dt_s
+    (the coast ends at the first step past the braking curve)."""
+    lim = ProfileLimits(v_max_mps=12.0, d_max_mps2=0.7, jd_max_mps3=0.7)
+    c, u0, D = 0.08, 12.0, 400.0
+    lo, hi = 0.0, u0 / c
+    for _ in range(100):
+        t = 0.5 * (lo + hi)
+        s_, u = u0 * t - 0.5 * c * t * t, u0 - c * t
+        lo, hi = (t, hi) if D - s_ > stop_distance(u, 0.7, 0.7) else (lo, t)
+    u = u0 - c * lo
+    exact = lo + 0.7 / 0.7 + u / 0.7
+    got = coast_time_s(100.0, u0, 100.0 + D, lambda x, u: c, lim, dt_s=dt_s)
+    assert got == pytest.approx(exact, abs=dt_s)
+    # mirrored (an FG leg: negative speed towards a lower target), and a coast that stalls
+    assert coast_time_s(500.0, -u0, 500.0 - D, lambda x, u: c, lim, dt_s=dt_s) == pytest.approx(got, abs=1e-9)
+    assert coast_time_s(0.0, 3.0, 2000.0, lambda x, u: 0.5, lim) == math.inf
 
 
 @pytest.mark.parametrize("D", [250.0, 100.0, 90.0])
@@ -113,7 +166,7 @@ def test_approach_from_the_measured_state_coasts_when_far_and_ends_at_rest_on_ta
 def test_energy_floor_kinetic_part_is_the_kinetic_energy_over_the_blower_efficiency():
     """The floor's kinetic part is, per leg, m_eff v_max^2 / 2 (the sweep through the pipe area A
     for a piston of A_al: times A / A_al) over the blower's efficiency: analytic; the floor grows
-    with v_max and the closed loop's default (2.89 kWh measured) is above it."""
+    with v_max and the closed loop's default (2.79 kWh measured) is above it."""
     m = 11500.0
     fl = energy_floor(m, 12.0)
     vh = PL.vehicle
