@@ -143,6 +143,28 @@ def test_controller_uses_the_lowest_truck_command_and_survives_bad_wheel_data():
     assert math.isfinite(c.step(0.05, -1.0, math.nan, [1.0, 1.0], math.inf) or 0.0)
 
 
+def _decelerating_wheels(direction, ctrl):
+    """Both trucks' wheels decelerating at 4 m/s^2 at the rim (above release_decel_mps2 = 2)
+    while the vehicle runs at 10 m/s: the start of a lock. Signed along ``direction``; returns
+    the controller's commands per tick."""
+    out = []
+    for k in range(20):
+        u = 10.0 - 4.0 * 0.05 * k                      # rim speed [m/s]
+        w = direction * u / ctrl.r
+        out.append(ctrl.step(0.05, direction, direction * 10.0, [w, w], 6.0e6))
+    return out
+
+
+def test_rim_deceleration_releases_the_brake_alike_on_both_legs():
+    """Mirror symmetry: the same rim deceleration towards Gasometro (speeds negative) releases
+    the brake tick for tick as towards Fazenda; the rim deceleration is the change of the wheel
+    speed signed along the travel."""
+    fwd = _decelerating_wheels(1.0, AbsController())
+    back = _decelerating_wheels(-1.0, AbsController())
+    assert min(fwd) < 6.0e6                             # released: the case is not vacuous
+    assert back == pytest.approx(fwd, rel=1e-12, abs=1e-6)
+
+
 def test_bad_abs_parameters_are_rejected():
     with pytest.raises(ParameterError) as e:
         AbsParams(target_slip=0.2, release_slip=0.1)

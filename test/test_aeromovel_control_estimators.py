@@ -57,6 +57,28 @@ def test_ambient_follows_a_vented_chamber_after_the_settling_time_as_a_first_ord
     assert est.p_atm == before
 
 
+def test_ambient_settling_time_counts_from_the_start_of_each_vented_rest():
+    """A vented rest shorter than settle_s, a move, a new vented rest: the chamber is read only
+    settle_s after the NEW rest began (the first reading, without a start-up estimate, is the
+    reading itself); before, the transmitter may still see the vacuum of the leg."""
+    p = AmbientParams(settle_s=2.0, filter_s=1.0, startup_band_pa=0.0)
+    est = AmbientEstimator(p, 101325.0)
+    t, reading = 0.0, 99325.0
+    for _ in range(int(round(1.5 / DT))):                 # 1.5 s vented at rest: too short
+        est.update(t, (True, True), 0.0, (reading, reading))
+        t += DT
+    for _ in range(int(round(3.0 / DT))):                 # 3 s moving
+        est.update(t, (True, True), 4.0, (reading, reading))
+        t += DT
+    t_rest = t
+    while t - t_rest < p.settle_s:                        # the new rest: nothing before settle_s
+        est.update(t, (True, True), 0.0, (reading - 5000.0, reading - 5000.0))
+        assert not est.estimated and est.p_atm == 101325.0, t - t_rest
+        t += DT
+    est.update(t, (True, True), 0.0, (reading, reading))
+    assert est.estimated and est.p_atm == reading
+
+
 def test_ambient_params_refuse_an_empty_plausible_range():
     with pytest.raises(ParameterError):
         AmbientParams(lo_pa=1.1e5, hi_pa=1.0e5)
@@ -86,6 +108,16 @@ def test_wheel_radius_from_encoder_and_phonic_wheels_at_cruise():
     assert _cruise(WheelRadiusEstimator(WheelRadiusParams(), 0.25), 0.245, dist=60.0) == 0.25
     # clamped to the nominal +- max_deviation
     assert _cruise(WheelRadiusEstimator(WheelRadiusParams(), 0.25), 0.20) == pytest.approx(0.25 * 0.95)
+
+
+@pytest.mark.parametrize("r_true, r_expect", [(0.20, 0.25 * 0.95), (0.30, 0.25 * 1.05),
+                                              (0.26, 0.26)])
+def test_wheel_radius_estimate_is_clamped_on_both_sides_of_the_nominal(r_true, r_expect):
+    """A ratio beyond nominal x (1 -+ max_deviation) (a slipping encoder wheel, a sensor fault)
+    gives the clamp, on either side; inside it the ratio itself (within the encoder's quantum
+    over 200 m)."""
+    r = _cruise(WheelRadiusEstimator(WheelRadiusParams(), 0.25), r_true)
+    assert r == pytest.approx(r_expect, rel=2e-4)
 
 
 SAMPLE = [

@@ -70,12 +70,37 @@ def test_sliding_wheels_are_detected_within_a_second_of_passing_three_speed_quan
     assert acting[0] <= v_gate / A + 1.0
 
 
+def test_the_slower_trucks_slide_reads_the_same_on_the_return_leg():
+    """Mirror symmetry: the departure towards Gasometro (speeds and wheel speeds negative) with
+    truck 2's rim at 0.7 of truck 1's reads, tick by tick, the slip of the same departure towards
+    Fazenda: the slower truck is the one of smaller |w| on either leg (slip 1 - 0.7 once the
+    encoder's speed is past the gate)."""
+    fwd, back = TrajectoryController(), TrajectoryController()
+    slips = []
+    for t, v, ws, _ in _departure(0.032, A):
+        ws2 = [ws[0], 0.7 * ws[1]]
+        a = fwd.wheel_slip(t, 1.0, v, ws2)
+        b = back.wheel_slip(t, -1.0, -v, [-w for w in ws2])
+        assert b == pytest.approx(a, abs=1e-12)
+        slips.append(a)
+    assert slips[-1] == pytest.approx(0.3, abs=0.02)
+
+
 def test_speed_quantum_is_the_smallest_nonzero_reading():
     q = Quantum()
     assert q.update(0.0) == 0.0
     for v in (0.5, 1.0, 1.5, -0.5, 2.0, float("nan")):
         q.update(v)
     assert q.q == 0.5
+
+
+def test_speed_quantum_is_learned_from_the_return_legs_negative_readings():
+    """A run that starts on the return leg (or a controller restarted there) reads only negative
+    speeds: the quantum is their smallest magnitude, 0.16 m/s for the 3.2 cm encoder."""
+    q = Quantum()
+    for v in (-0.48, -0.16, -0.32, -1.6):
+        q.update(v)
+    assert q.q == pytest.approx(0.032 / W, rel=1e-12)
 
 
 def test_cascade_waits_for_the_mass_estimate_to_leave_its_prior():

@@ -55,6 +55,22 @@ def test_a_modulating_valve_and_a_move_from_rest_never_read_faster_than_the_valv
     assert est.stroke_s >= 3.0 * 0.99
 
 
+def test_the_estimate_is_the_fastest_move_seen_not_the_latest():
+    """Two large moves read at the positioner's rate limit, the first at 2 s per stroke, the
+    second at 5 s (a valve slowed by a load, a cold actuator): the estimate is the first one, the
+    fastest (the rate limit), dt / move = 0.2 s / 0.1 to the last bit; then the 5 s move leaves it."""
+    est = ValveStrokeEstimator(1.0)
+    t = 0.0
+    for q in (0.0, 0.1, 0.2, 0.3):           # opening towards 1.0: 0.1 per 0.2 s
+        est.update(t, [1.0], [q])
+        t += FEEDBACK_S
+    assert est.measured and est.stroke_s == pytest.approx(FEEDBACK_S / 0.1, rel=1e-12)
+    for q in (0.3, 0.26, 0.22, 0.18):        # closing towards 0.0: 0.04 per 0.2 s (5 s a stroke)
+        est.update(t, [0.0], [q])
+        t += FEEDBACK_S
+    assert est.stroke_s == pytest.approx(FEEDBACK_S / 0.1, rel=1e-12)
+
+
 def test_missing_or_non_finite_feedback_keeps_the_design_value():
     est = ValveStrokeEstimator(1.5)
     for k in range(20):

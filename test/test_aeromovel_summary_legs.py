@@ -13,7 +13,8 @@ GEO = line_geometry()
 DT = 0.05
 
 
-def _leg(stop_x, a_of_t=None, v_ref_offset=None, wheel_ratio=None, abs_window=None):
+def _leg(stop_x, a_of_t=None, v_ref_offset=None, wheel_ratio=None, abs_window=None,
+         abs_changes=()):
     """A synthetic GF leg: accelerate, cruise, decelerate to rest at stop_x (true signals)."""
     det = TripEvents(GEO, wheel_radius_m=0.25)
     T_end = 60.0
@@ -37,6 +38,9 @@ def _leg(stop_x, a_of_t=None, v_ref_offset=None, wheel_ratio=None, abs_window=No
             det.feed(TOPICS["wheels"], ti, [float(v[i] * wheel_ratio / 0.25)] * 2)
         if abs_window is not None:
             det.feed(TOPICS["abs"], ti, abs_window[0] <= ti < abs_window[1])
+        for tc, on in abs_changes:                 # a flag published only when it changes
+            if abs(ti - tc) < 0.5 * DT:
+                det.feed(TOPICS["abs"], ti, on)
         det.feed(TOPICS["power"], ti, 1000.0)
     for k in range(1, 40):   # at rest after the stop
         ti = T_end + k * DT
@@ -89,6 +93,14 @@ def test_speed_tracking_slip_and_abs_time():
     assert leg["speed_tracking_rms_mps"] is None and leg["speed_tracking_max_mps"] is None
 
 
+def test_abs_time_holds_each_sample_until_the_next_one():
+    """The ABS flag published only on a change (True at 40 s, False at 42.5 s, True at 50 s,
+    False at 50.75 s): each sample holds until the next, so the leg's ABS time is 2.5 + 0.75 s."""
+    leg = _leg(654.0, abs_changes=((10.0, False), (40.0, True), (42.5, False), (50.0, True),
+                                   (50.75, False)))["legs"][0]
+    assert leg["abs_active_s"] == pytest.approx(3.25, abs=1e-6)
+
+
 def test_open_loop_empty_vehicle_is_reported_short_of_fazenda():
     """Issue 7: the paper's brake ramp, calibrated for the loaded vehicle, stops the empty one well
     short of Fazenda; the summary says so instead of "to Fazenda" as reached."""
@@ -138,6 +150,25 @@ def test_a_creep_after_a_missed_stop_is_part_of_the_leg_not_a_new_one():
     assert leg["stop_position_m"] == pytest.approx(655.05, abs=0.01)
     assert leg["arrival_s"] == pytest.approx(62.05 + 5.8, abs=0.4)       # the creep's end
     assert "warnings" not in res
+
+
+def test_a_creep_slower_than_moving_speed_ends_the_leg_at_its_own_stop():
+    """A missed stop 0.25 m past Fazenda, then a creep back at up to 0.083 m/s (slower than the
+    summary's 'moving' 0.2 m/s: no second 'stopped' event): the arrival is the tick at which the
+    creep's speed falls below V_STOP_MPS, not the first stop 6 s before."""
+    from aeromovel_twin.analysis.summary import V_STOP_MPS
+    det = TripEvents(GEO, wheel_radius_m=0.25)
+    t, x = _feed_motion(det, 0.0, 0.0, _bump(655.25, 60.0), 62.0,
+                        [(0.0, "gf_pull"), (40.0, "gf_braking"), (61.5, "missed_stop")])
+    t0, creep = t + DT, _bump(-0.25, 6.0)
+    _feed_motion(det, t0, x, creep, 8.0,
+                 [(0.0, "fg_pull"), (3.0, "fg_braking"), (7.5, "stopped_fazenda")])
+    speeds = [abs(float(creep(k * DT))) for k in range(int(round(8.0 / DT)) + 1)]
+    k_end = max(k for k in range(1, len(speeds))
+                if speeds[k] < V_STOP_MPS <= speeds[k - 1])
+    (leg,) = det.result()["legs"]
+    assert leg["arrival_s"] == pytest.approx(t0 + k_end * DT, abs=1e-6)
+    assert leg["stop_position_m"] == pytest.approx(655.0, abs=0.01)
 
 
 def test_a_wobble_at_a_declared_stop_is_not_a_leg():
