@@ -52,7 +52,7 @@ def test_vary_kinds_and_grid_product_first_key_slowest():
     assert len({p["seed"] for p in plan}) == 12
 
 
-def test_lhs_puts_one_draw_in_each_stratum():
+def test_lhs_puts_one_draw_in_each_stratum_each_key_shuffled_on_its_own():
     n = 20
     spec = SweepSpec(vary=[parse_vary("a.u=uniform:0:1"), parse_vary("a.n=normal:5:2"),
                            parse_vary("a.t=truncnormal:0:1:-0.5:2")], runs=n, seed=1, lhs=True)
@@ -62,9 +62,13 @@ def test_lhs_puts_one_draw_in_each_stratum():
     nn = stats.norm.cdf([p["overrides"]["a.n"] for p in plan], 5, 2)
     t = np.array([p["overrides"]["a.t"] for p in plan])
     tt = stats.truncnorm.cdf(t, -0.5, 2.0)
-    for col in (u, nn, tt):
-        assert sorted(np.floor(col * n).astype(int)) == list(range(n))
+    strata = [tuple(np.floor(col * n).astype(int)) for col in (u, nn, tt)]
+    for st in strata:
+        assert sorted(st) == list(range(n))
     assert t.min() >= -0.5 and t.max() <= 2.0
+    # the strata paired at random: each key's own permutation of them (in stratum order they
+    # would be perfectly correlated from key to key)
+    assert len(set(strata)) == 3 and tuple(range(n)) not in strata
 
 
 @pytest.mark.parametrize("text", ["a.x", "a.x=unif:0:1", "a.x=uniform:1:0", "a.x=normal:0:-1",
