@@ -161,6 +161,28 @@ def test_a_well_posed_fit_is_trusted_and_its_profile_interval_agrees(logs, tmp_p
         assert 0.8 < f["rms_over_sigma"] < 1.2 and f["white"] and f["whiteness_tested"]
 
 
+def test_the_independent_residual_std_is_s2_over_the_cost_curvature(logs, tmp_path, capsys):
+    """``std_independent_residuals`` is the textbook sqrt(s^2 (J^T J)^-1). With one parameter
+    J^T J is the cost's curvature, which the profile's grid measures on its own: at theta +- d
+    (the +-1 sd points; their mean cancels the cubic term) var = s^2 d^2 / (2 dcost), measured
+    within 2.5 %. On the fit built to fail s^2 is 13.5 (model error): the s^2 factor shows."""
+    rc, out, err = _main(capsys, "calibrate", logs["bad_bag"], "--fit", MASS, "--out",
+                         tmp_path / "p", "--no-plots", "--json", "--profile", MASS, "--serial")
+    assert rc == 0, err
+    rep = json.loads(out.strip().splitlines()[-1])
+    e, prof = rep["estimates"][MASS], rep["profile"]
+    assert rep["s2"] > 4.0
+    near = sorted(prof["points"], key=lambda q: abs(q["value"] - e["value"]))[:2]
+    assert near[0]["value"] < e["value"] < near[1]["value"] or \
+        near[1]["value"] < e["value"] < near[0]["value"]
+    d = 0.5 * (abs(near[0]["value"] - e["value"]) + abs(near[1]["value"] - e["value"]))
+    dcost = 0.5 * (near[0]["cost"] + near[1]["cost"]) - prof["cost_min"]
+    assert e["std_independent_residuals"] == pytest.approx(math.sqrt(rep["s2"] * d * d / (2.0 * dcost)),
+                                                           rel=0.05)
+    lo, hi = e["ci95"]
+    assert 0.5 * (hi - lo) == pytest.approx(cal.Z95 * e["std"], rel=1e-12)
+
+
 @pytest.mark.parametrize("extra,why", [
     (["--fit", "aeromovel_sensors.pulse_resolution_m"], "not in the fit's runs"),
     (["--fit", "aeromovel_plant.command_timeout_s"], "the replay fixes it"),
