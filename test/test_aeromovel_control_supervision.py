@@ -15,7 +15,8 @@ from aeromovel_twin import topics as T
 from aeromovel_twin.analysis.closed_loop import run_graph
 from aeromovel_twin.control.profile import ProfileLimits
 from aeromovel_twin.control.trajectory import TrajectoryController
-from aeromovel_twin.control.trip_sequencer import ClosedLoopParams, ClosedLoopSequencer, TripSequencerParams
+from aeromovel_twin.control.trip_sequencer import (ClosedLoopParams, ClosedLoopSequencer, TripSequencerParams,
+                                                   stop_verdict)
 from aeromovel_twin.model.params import AeromovelParams, LineParams
 
 LINE = LineParams()
@@ -104,6 +105,48 @@ def test_a_missed_stop_creeps_to_the_station_at_the_creep_speed(stop_x, phase):
         == ("fg_braking" if past else "gf_braking")
     assert d.rest(LINE.fazenda_m + 0.05) == "stopped_fazenda"
     assert d.out[1][2] == 0.0                                         # no creep limit any more
+
+
+def test_stop_verdict_reads_along_the_direction_of_travel():
+    """Towards Gasometro (-x) a stop below the station is past it, one above it short of it:
+    the verdict is the error signed along the travel, on either leg."""
+    g, f = LINE.gasometro_m, LINE.fazenda_m
+    assert stop_verdict(g - 0.4, g, -1.0, "Gasometro") == "0.40 m past Gasometro"
+    assert stop_verdict(g + 3.0, g, -1.0, "Gasometro") == "3.00 m short of Gasometro"
+    assert stop_verdict(f + 0.4, f, 1.0, "Fazenda") == "0.40 m past Fazenda"
+    assert stop_verdict(f - 3.0, f, 1.0, "Fazenda") == "3.00 m short of Fazenda"
+
+
+def test_a_missed_stop_creeps_at_most_max_creeps_times():
+    """Every creep ends outside the window again: after max_creeps (2) creeps the vehicle stays
+    in missed_stop (the fault stands) instead of creeping a third time."""
+    d = _Drive(missed_stop_wait_s=1.0, max_creeps=2)
+    d.to_braking()
+    x = LINE.fazenda_m + 0.8
+    assert d.rest(x, 1.5) == "missed_stop"
+    for k in range(2):
+        assert d.rest(x, 1.0) == "fg_pull", k                      # creep k + 1, back towards it
+        x -= 0.1
+        assert d.tick(x, -0.2, segment=2.0) == "fg_braking"
+        assert d.rest(x, 1.5) == "missed_stop"
+    assert d.rest(x, 10.0) == "missed_stop"
+    assert "missed_stop" in d.seq.fault_text
+
+
+def test_the_ppu_inverts_past_the_junction_by_the_same_distance_on_both_legs():
+    """closed_loop.inversion_after_ppu_m (1.5 m) past the PPU junction in the direction of
+    travel: towards Gasometro that is below ppu_m, not above."""
+    d = _Drive()
+    ppu, after = LINE.ppu_m, d.seq.c.inversion_after_ppu_m
+    assert d.tick(0.0, 0.0) == "gf_pull"
+    assert d.tick(ppu + after - 0.1, 12.0) == "gf_pull"
+    assert d.tick(ppu + after + 0.1, 12.0) == "gf_push"
+    assert d.tick(600.0, 10.0, segment=2.0) == "gf_braking"
+    assert d.rest(LINE.fazenda_m) == "stopped_fazenda"
+    assert d.rest(LINE.fazenda_m, 10.0) == "fg_pull"
+    assert d.tick(ppu + 0.5 * after, -12.0) == "fg_pull"
+    assert d.tick(ppu - after + 0.1, -12.0) == "fg_pull"
+    assert d.tick(ppu - after - 0.1, -12.0) == "fg_push"
 
 
 def test_a_resume_past_the_station_moves_back_towards_it():
