@@ -66,6 +66,26 @@ def test_comfort_stop_from_cruise_and_from_a_deceleration():
     assert prof.pieces == [(pytest.approx(0.9 / 2.025), pytest.approx(2.025), DECELERATE)]
 
 
+@pytest.mark.parametrize("v0, a0", [(8.0, -0.5), (3.0, 0.4), (0.45, -0.9), (12.0, 0.0)])
+def test_a_comfort_stop_towards_gasometro_is_the_mirror_of_one_towards_fazenda(v0, a0):
+    """plan_stop from (-v0, -a0) is the mirror image of the stop from (v0, a0): the initial
+    acceleration is taken along the motion on either leg. From cruise (a0 = 0) the stop is the
+    symmetric S-curve of duration v0 / A + A / J and distance v0 (v0 / A + A / J) / 2."""
+    fwd, back = plan_stop(0.0, 100.0, v0, a0), plan_stop(0.0, 100.0, -v0, -a0)
+    assert back.duration_s == pytest.approx(fwd.duration_s, rel=1e-12)
+    for t in np.linspace(0.0, fwd.duration_s + 0.5, 101):
+        xf, vf, af, sf = fwd.sample(t)
+        xb, vb, ab, sb = back.sample(t)
+        assert (xb - 100.0, vb, ab, sb) == (pytest.approx(100.0 - xf, abs=1e-9),
+                                            pytest.approx(-vf, abs=1e-12),
+                                            pytest.approx(-af, abs=1e-12), sf)
+    if a0 == 0.0:
+        lim = ProfileLimits()
+        T = v0 / lim.d_max_mps2 + lim.d_max_mps2 / lim.jd_max_mps3
+        assert fwd.duration_s == pytest.approx(T, rel=1e-12)
+        assert fwd.end_m == pytest.approx(100.0 + 0.5 * v0 * T, rel=1e-12)
+
+
 def test_profile_limits_are_checked():
     with pytest.raises(ParameterError) as ei:
         ProfileLimits(v_max_mps=-1.0)

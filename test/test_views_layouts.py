@@ -102,3 +102,16 @@ def test_plotjuggler_layout_of_a_directory_that_is_no_bag_is_one_line_exit_2(tmp
                         str(tmp_path)], capture_output=True, text=True)
     assert r.returncode == 2
     assert len(r.stderr.strip().splitlines()) == 1 and "not a rosbag2 directory" in r.stderr
+
+
+def test_view_geometry_takes_integer_and_float_parameters_of_the_profiles_node():
+    """A params file may give a line position as an integer (``ppu_m: 500``): the views read it
+    as 500.0 like a float; other nodes' sections, missing keys and non-numbers are left out."""
+    from twin_runtime.views.profile import geometry_from_params
+    prof = profiles()["aeromovel"]
+    params = {"/aeromovel_plant": {"ros__parameters": {"line": {
+        "ppu_m": 500, "fazenda_m": 655.25, "gasometro_m": "far"}}},
+        "aeromovel_sensors": {"ros__parameters": {"line": {"ramp_start_m": 7.0}}}}
+    geo = geometry_from_params(prof, params)
+    assert geo == {"ppu_m": 500.0, "fazenda_m": 655.25}
+    assert isinstance(geo["ppu_m"], float)
