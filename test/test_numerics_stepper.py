@@ -269,6 +269,29 @@ def test_jacobian_refresh_on_input_change():
     assert s2.stats["jac_evals"] == j0  # option off: kept
 
 
+def test_the_first_step_after_an_input_change_uses_a_jacobian_of_the_new_input():
+    """dx/dt = -u x in 0.01 s ticks (each one step, far inside the tolerance: no rejection, no
+    stall refresh) with an analytic Jacobian that records the (t, u) it is evaluated at. After
+    u changes at t = 0.05 s the tick's first call is the Jacobian of the new input at the tick's
+    start (the default jac_on_input_change), not the stale one until its age (20 steps) runs out;
+    with the option off there is none in that tick. Both agree with exp() within the tolerance."""
+    for refresh in (True, False):
+        calls = []
+
+        def jac(t, x, u, p, calls=calls):
+            calls.append((round(float(t), 12), float(u)))
+            return [[-u]]
+
+        s = ZohStepper(lambda t, x, u, p: [-u * x[0]], 0.0, [1.0], None, rtol=1e-4, atol=1e-10,
+                       jac=jac, jac_on_input_change=refresh)
+        for k in range(1, 6):
+            s.advance(0.01 * k, 2.0)
+        n = len(calls)
+        x = s.advance(0.06, 3.0)
+        assert x[0] == pytest.approx(math.exp(-2.0 * 0.05 - 3.0 * 0.01), rel=1e-5)
+        assert calls[n:] == ([(0.05, 3.0)] if refresh else [])
+
+
 def test_per_state_atol_and_list_state_agree_with_radau():
     rhs, x0, atol = _pneumatic_like()
     ref = solve_ivp(lambda t, y: rhs(t, y, 1.0, None), (0.0, 2.0), x0, method="Radau",
