@@ -22,6 +22,15 @@ def test_an_armed_topic_silent_for_longer_than_the_timeout_latches_the_fault():
     assert wd.latched
 
 
+def test_the_fault_names_the_topic_silent_longer_than_the_timeout_not_one_silent_exactly_that_long():
+    """At 600 ms Vp1 (first in the order) has been silent exactly 500 ms, the brake 550 ms: the
+    fault is the brake's; Vp1 is not silent for LONGER than the timeout."""
+    wd = CommandWatchdog([VP1, BRAKE], 500 * MS)
+    wd.received(VP1, 100 * MS)
+    wd.received(BRAKE, 50 * MS)
+    assert wd.check(600 * MS) == f"command timeout {BRAKE} (0.50 s)"
+
+
 def test_a_topic_that_never_published_is_not_watched_and_zero_timeout_is_off():
     wd = CommandWatchdog([VP1, BRAKE], 500 * MS)
     assert wd.check(10**12) is None                                  # nothing armed
