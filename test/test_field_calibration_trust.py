@@ -183,6 +183,35 @@ def test_the_independent_residual_std_is_s2_over_the_cost_curvature(logs, tmp_pa
     assert 0.5 * (hi - lo) == pytest.approx(cal.Z95 * e["std"], rel=1e-12)
 
 
+def test_two_starts_ending_as_well_at_different_masses_flag_the_minimum_as_not_unique(
+        logs, tmp_path, monkeypatch):
+    """A twin whose readings depend on the mass only through g(m) = (m - 10 000)(m - 15 000)
+    (the true run's readings plus g times a constant per signal: a made-up twin with two exact
+    minima, 5 000 kg apart) on the field run of the true parameters: the two local fits end one
+    near each root, as well as each other, and the report says the minimum is not unique
+    (a confident single answer would be wrong)."""
+    real, base = cal.run_twin, {}
+    roots = (10000.0, 15000.0)
+
+    def two_minima(task):
+        m = float([s_ for s_ in task["sets"] if s_.startswith(MASS + "=")][-1].split("=", 1)[1])
+        if not base:
+            rest = [s_ for s_ in task["sets"] if not s_.startswith(MASS + "=")]
+            base.update(real(dict(task, sets=rest + [f"{k}={v!r}" for k, v in TRUE.items()])))
+        g = (m - roots[0]) * (m - roots[1]) / 2.5e6
+        return {"series": {topic: (t, y + g * (0.01 if "position" in topic else 30.0))
+                           for topic, (t, y) in base["series"].items()}, "cpu_s": 0.0}
+
+    monkeypatch.setattr(cal, "run_twin", two_minima)
+    rep = calibration.calibrate(logs["good_bag"], str(tmp_path / "two"), [MASS], workers=1,
+                                plots=False, bounds=[f"{MASS}=8000:17000"])
+    assert rep["fit_ok"] is False
+    assert any(p_.startswith("another start ends as well elsewhere") for p_ in rep["problems"])
+    ends = sorted(st["end"][MASS] for st in rep["optimizer"]["starts"])
+    sd = rep["estimates"][MASS]["std"]
+    assert len(ends) == 2 and all(abs(e - r) < 3.0 * sd for e, r in zip(ends, roots))
+
+
 @pytest.mark.parametrize("extra,why", [
     (["--fit", "aeromovel_sensors.pulse_resolution_m"], "not in the fit's runs"),
     (["--fit", "aeromovel_plant.command_timeout_s"], "the replay fixes it"),
