@@ -60,7 +60,7 @@ aeromovel_trajectory_controller:
       coord_inversion_lead_s: 2.0      # full blower speed from 2 s before the PPU junction to 2 s after it (3 s / 3 s: 0.14 kWh
       coord_inversion_trail_s: 2.0     # more per loaded round trip, Vp1 throttling the full speed; other windows flipped marginal matrix rows)
       coord_min_speed_radps: 40.0
-      approach_preview_s: 2.0        # no catch-up in the last 2 s before the station approach (planned from the measured state): valves 1 s, empty: |jerk| into the braking 0.9995 -> 0.73 (1.5 s: the ATP test's lost brake controller coasted into the line's end)
+      approach_preview_s: 2.5        # no catch-up in the last 2.5 s before the station approach (planned from the measured state): valves 1 s, empty: |jerk| into the braking 0.9995 -> 0.73 (1.5 s: the ATP test's lost brake controller coasted into the line's end; 2 s: 1 of 1 000 Monte Carlo runs 0.069 m short)
       va_stroke_time_s: 1.0          # the valve ahead opens this much before the cushion ahead reaches p_atm (PPU inversion dip)
       k_x_1ps2: 0.1
       k_v_1ps: 0.6

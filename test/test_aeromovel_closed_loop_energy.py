@@ -13,7 +13,7 @@ LOADED = "aeromovel_plant.vehicle.mass_kg=11500.0"
 ACT = "aeromovel_plant.actuators"
 #: the default loaded round trip's blower shaft energy, measured (benchmarks/aeromovel_control.py
 #: --energy-only, docs/control.md "Energy") [kWh]
-DEFAULT_KWH = 2.79
+DEFAULT_KWH = 2.78
 
 
 def _targets_met(summary):
@@ -76,7 +76,7 @@ def test_coasting_where_the_leg_time_allows_meets_its_trip_time_and_saves_energy
     loaded FG leg (70.0 s without) coasts from where its predicted time reaches 71 s and arrives
     within 0.3 s of it (the prediction: the design model's resistances, grade and the vented
     pipes' head losses); the GF leg (71.85 s) has no time to spare and does not coast; the round
-    trip 0.17 kWh cheaper (measured 2.61 against 2.79), held at > 0.08; stops and comfort held."""
+    trip 0.17 kWh cheaper (measured 2.61 against 2.78), held at > 0.08; stops and comfort held."""
     s, _ = run_graph(sets=[LOADED, "aeromovel_trajectory_controller.profile.coast_trip_time_s=71.0",
                            "aeromovel_trip_sequencer.closed_loop.braking_decel_min_mps2=0.2"])
     gf, fg = _targets_met(s)

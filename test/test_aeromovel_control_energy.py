@@ -166,7 +166,7 @@ def test_approach_from_the_measured_state_coasts_when_far_and_ends_at_rest_on_ta
 def test_energy_floor_kinetic_part_is_the_kinetic_energy_over_the_blower_efficiency():
     """The floor's kinetic part is, per leg, m_eff v_max^2 / 2 (the sweep through the pipe area A
     for a piston of A_al: times A / A_al) over the blower's efficiency: analytic; the floor grows
-    with v_max and the closed loop's default (2.79 kWh measured) is above it."""
+    with v_max and the closed loop's default (2.78 kWh measured) is above it."""
     m = 11500.0
     fl = energy_floor(m, 12.0)
     vh = PL.vehicle
