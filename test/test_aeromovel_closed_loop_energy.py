@@ -101,3 +101,14 @@ def test_robustness_matrix_sample_meets_every_target(case, sets):
     set of gains): both stops within 5 cm, |a| and |jerk| within 1."""
     s, _ = run_graph(sets=sets)
     _targets_met(s)
+
+
+def test_the_monte_carlo_run_a_2_s_no_catch_up_stopped_short_stops_within_5_cm():
+    """Run 286 of the 1 000-run Monte Carlo (`sweep --seed 1`: 6 095 kg, its sensor-noise seed on
+    both sensor nodes) stopped 0.069 m short of Fazenda with cascade.approach_preview_s 2 s; with
+    the graph's 2.5 s (and with 0 s) within 0.005 m, as the other 999 runs (within 0.013 m)."""
+    seed = 868746418
+    s, _ = run_graph(sets=["aeromovel_plant.vehicle.mass_kg=6095.18642633225",
+                           f"aeromovel_sensors.seed={seed}", f"aeromovel_sensors.wheel_sensor.seed={seed}"])
+    _targets_met(s)
+    assert abs(s["legs"][0]["stop_error_m"]) <= 0.02
