@@ -225,21 +225,31 @@ def _progress(stream, text):
         stream.flush()
 
 
+def with_tables(fitted, start_tables):
+    """``fitted`` [(FitParam, value)] -> ([(scalar FitParam, value)], {``node.name``: the table
+    whole}): each table of ``start_tables`` {``node.name``: its value in the fit's runs} with its
+    fitted elements replaced, as a run and ``calibrated.yaml`` set it."""
+    scalars, tables = [], {k: [float(v) for v in t] for k, t in start_tables.items()}
+    for f, v in fitted:
+        if f.index is None:
+            scalars.append((f, float(v)))
+        else:
+            tables[f.base_key][f.index] = float(v)
+    return scalars, tables
+
+
 def calibrated_params(fit, values, start_tables, output_sets=()) -> dict:
     """The tree of ``calibrated.yaml``: the ``output_sets`` (``node.key=value``), then each fitted
-    value over them; a table with fitted elements whole (``start_tables`` {``node.name``: its
-    value in the fit's runs}, the fitted elements replaced), as ``--params`` sets it."""
+    value over them; a table with fitted elements whole (:func:`with_tables`), as ``--params``
+    sets it."""
     from ..params import parse_set, unflatten
     flat = {}
     for text in output_sets:
         node, key, value = parse_set(text)
         flat[f"{node}.ros__parameters.{key}"] = value
-    tables = {k: [float(v) for v in t] for k, t in start_tables.items()}
-    for f, v in zip(fit, values):
-        if f.index is None:
-            flat[f"{f.node}.ros__parameters.{f.name}"] = float(v)
-        else:
-            tables[f.base_key][f.index] = float(v)
+    scalars, tables = with_tables(zip(fit, values), start_tables)
+    for f, v in scalars:
+        flat[f"{f.node}.ros__parameters.{f.name}"] = v
     for k, t in tables.items():
         node, name = k.split(".", 1)
         flat[f"{node}.ros__parameters.{name}"] = t
@@ -293,15 +303,9 @@ class _Problem:
     def sets_of(self, z) -> List[str]:
         """The ``--set``s of one run: the fitted keys that act on the run (tables whole)."""
         from ..sweep.spec import format_set
-        out, tables = [], {k: list(v) for k, v in self.arrays.items()}
-        for i in self.run_idx:
-            f, v = self.fit[i], float(z[i] * self.scale[i])
-            if f.index is None:
-                out.append(format_set(f.key, v))
-            else:
-                tables[f.base_key][f.index] = v
-        out += [format_set(k, [float(v) for v in t]) for k, t in tables.items()]
-        return out
+        scalars, tables = with_tables(((self.fit[i], z[i] * self.scale[i]) for i in self.run_idx),
+                                      self.arrays)
+        return [format_set(f.key, v) for f, v in scalars] + [format_set(k, t) for k, t in tables.items()]
 
     def readings_values(self, z) -> dict:
         """{``node.name``: value} of the observation's parameters at z."""
