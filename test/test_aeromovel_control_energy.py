@@ -101,9 +101,8 @@ def test_no_catch_up_before_the_approach_only_holds_back_the_feedback_that_accel
     for d in (1.0, -1.0):
         for ahead, ev, ex in ((True, 0.5, 1.0), (False, 0.5, 1.0), (True, -0.5, -1.0)):
             c = _mode2(j_cmd_max_mps3=0.0)
-            c.approach_ahead = ahead
             ref = (d * 400.0, d * 12.0, 0.0)
-            _, a_cmd = c.desired_force(20.0, ref, d * (400.0 - ex), d * (12.0 - ev))
+            _, a_cmd = c.desired_force(20.0, ref, d * (400.0 - ex), d * (12.0 - ev), approach_ahead=ahead)
             want = 0.0 if ahead and ev > 0.0 else d * (c.p.k_v_1ps * ev + c.p.k_x_1ps2 * ex)
             assert a_cmd == pytest.approx(want, abs=1e-12)
 

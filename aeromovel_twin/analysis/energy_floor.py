@@ -34,7 +34,7 @@ def energy_floor(mass=11500.0, v_max=12.0, dt=0.01):
     ln, gs, vh, va = pl.line, pl.gas, pl.vehicle, pl.valves
     c = CascadeController(plant=pl)
     c.mass_kg = float(mass)
-    m_eff = c.mass_kg + c._m_wheels
+    m_eff = c.mass_kg + c.m_wheels_kg
     patm, RT, k = gs.atmospheric_pressure_pa, gs.gas_constant_jpkgk * gs.temperature_k, gs.heat_capacity_ratio
     rho = patm / RT
     eta = pl.blower.efficiency
@@ -58,7 +58,7 @@ def energy_floor(mass=11500.0, v_max=12.0, dt=0.01):
             f_kin = m_eff * a * d
             f_res = d * c.force_for(a, v, x, v, x) - f_kin
             dp = (f_kin + f_res) / A_al
-            hl = c._hl_k * v * v * patm
+            hl = c.head_loss_k * v * v * patm
             dp_pipe = hl * (abs(x - ln.ppu_m) + abs((va_ahead if push else va_behind) - x))
             port = dp + dp_pipe
             L_drive = abs(x - (ln.pipe_end_gasometro_m if d > 0 else ln.pipe_end_fazenda_m)) if push else \

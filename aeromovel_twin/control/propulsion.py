@@ -174,10 +174,10 @@ class CascadeController:
         self.k = gs.heat_capacity_ratio
         vh = pl.vehicle
         # constants of the plant model, evaluated as in the expressions that use them
-        self._m_wheels = vh.n_wheels * vh.wheel_inertia_kgm2 / vh.wheel_radius_m ** 2   # n J / r^2 [kg]
+        self.m_wheels_kg = vh.n_wheels * vh.wheel_inertia_kgm2 / vh.wheel_radius_m ** 2   # n J / r^2 [kg]
         self._k_drag = 0.5 * vh.drag_coefficient * vh.frontal_area_m2 * gs.air_density_kgpm3
-        self._hl_k = head_loss_gain(pl.chambers.friction_factor, pl.chambers.hydraulic_diameter_m,
-                                    gs.gas_constant_jpkgk, gs.temperature_k)     # (11), (13)
+        self.head_loss_k = head_loss_gain(pl.chambers.friction_factor, pl.chambers.hydraulic_diameter_m,
+                                          gs.gas_constant_jpkgk, gs.temperature_k)   # (11), (13)
         self.mass_kg = self.p.nominal_mass_kg
         #: Vp1's full stroke, from its commands and its positioner's feedback (``set_vp1_position``)
         self.vp1_stroke = ValveStrokeEstimator(self.p.vp_stroke_time_s)
@@ -208,7 +208,6 @@ class CascadeController:
         self._vp1_saturated = False     # the inner loop asked Vp1 for more than fully open
         self._ff_prev = None            # mode 2: the time of the last tick
         self._u_f = None                # mode 2: the low-passed wanted Vp1 opening
-        self.approach_ahead = False     # the station approach begins within approach_preview_s
         self.last = {}
 
     def set_mass(self, m_kg):
@@ -260,15 +259,17 @@ class CascadeController:
         return min(p.a_cmd_max_mps2, self.slide_cap)
 
     # -- the loops --------------------------------------------------------------------------
-    def desired_force(self, t_s, ref, x, v):
-        """Outer loop: desired pressure force along the line (+x) [N] and the commanded accel."""
+    def desired_force(self, t_s, ref, x, v, approach_ahead=False):
+        """Outer loop: desired pressure force along the line (+x) [N] and the commanded accel.
+        approach_ahead: the station approach begins within ``approach_preview_s`` (no catch-up:
+        the feedback that would accelerate along the travel is dropped and not integrated)."""
         p, pl = self.p, self.plant
         x_ref, v_ref, a_ref = ref
         dt = 0.0 if self._t is None else max(0.0, t_s - self._t)
         ev = v_ref - v
         a_fb = p.k_v_1ps * ev + p.k_x_1ps2 * (x_ref - x) + p.k_i_1ps2 * self._int
         travel = 1.0 if v_ref >= 0.0 else -1.0
-        if self.approach_ahead and a_fb * travel > 0.0:
+        if approach_ahead and a_fb * travel > 0.0:
             a_fb = 0.0          # the approach is planned from the measured state: no catch-up
         a_cmd = a_ref + a_fb
         lim = self._slide_limit(dt)
@@ -276,7 +277,7 @@ class CascadeController:
         # direction (anti-windup: Vp1 fully open while the blower spins up cannot give more
         # pressure; the error's sign here is that of the travel's speed deficit)
         wants_more = ev * travel > 0.0
-        if -lim < a_cmd < lim and not (self._vp1_saturated and wants_more) and not self.approach_ahead:
+        if -lim < a_cmd < lim and not (self._vp1_saturated and wants_more) and not approach_ahead:
             self._int += ev * dt
         a_cmd = min(max(a_cmd, -lim), lim)
         # the deterministic part of a_cmd, whose rate is the inner loop's feedforward: the
@@ -307,7 +308,7 @@ class CascadeController:
         pl = self.plant
         vh = pl.vehicle
         m = self.mass_kg
-        m_eff = m + self._m_wheels
+        m_eff = m + self.m_wheels_kg
         seal = vh.seal_coulomb_gf_n * math.tanh(v_dir / 0.05) + vh.seal_viscous_nspm * v
         drag = self._k_drag * v * abs(v)
         grav = m * pl.gas.gravity_mps2 * self.shape.sin_phi(x_grade)
@@ -326,7 +327,6 @@ class CascadeController:
         PROPULSION_KEYS.
         """
         p, pl = self.p, self.plant
-        self.approach_ahead = bool(approach_ahead)
         blower_mode = p.mode == 1
         omega_fixed = min(p.blower_speed_radps, pl.blower.omega_max_radps)
         try:   # one test for all: a sum of finite floats is finite (inf - inf is nan)
@@ -359,7 +359,7 @@ class CascadeController:
             self._est_ok = True
             if math.isfinite(self._m_est):
                 self.set_mass(self._m_est)
-        F_des, _ = self.desired_force(t_s, ref, x, v)
+        F_des, _ = self.desired_force(t_s, ref, x, v, approach_ahead)
         A_al = pl.vehicle.piston_area_m2
         dp_des = d * F_des / A_al                       # desired d * (p1al - p2al) [Pa]
         dp = d * (p1al - p2al)
@@ -372,7 +372,7 @@ class CascadeController:
             ddp_ff = 0.0
         else:
             dt = max(1e-3, t_s - self._dp_des_prev[0])
-            m_eff = self.mass_kg + self._m_wheels
+            m_eff = self.mass_kg + self.m_wheels_kg
             ddp_ff = d * m_eff * (a_ref - self._dp_des_prev[1]) / dt / A_al
         self._dp_des_prev = (t_s, a_ref)
         # rate-aware inversion: the valve's opening lasts while it strokes (full stroke in
@@ -552,7 +552,7 @@ class CascadeController:
         # the pressure at the PPU junction's port of the driving chamber: the vented chamber's
         # (its pipe's head loss to its atmospheric valve) + dp_ff, and the head loss (11)/(13) of
         # the air moving between the piston and the junction
-        loss = self._hl_k * abs(x - pl.line.ppu_m) * va * va
+        loss = self.head_loss_k * abs(x - pl.line.ppu_m) * va * va
         p_ch = (p_vented + dp_ff) * (1.0 + loss) if push else (p_vented - dp_ff) * (1.0 - loss)
         # eq. (12)/(14): the sweep of the driving chamber plus its pressure's rate of change
         m_ff = (A * L_drive * r_ff + self.k * p_ch * A * max(d * va, 0.0)) / self.RkT

@@ -162,12 +162,12 @@ class TrajectoryController:
         self._coast_next_s = t + 0.5
         c = self.cascade
         pl = c.plant
-        m_eff = c.mass_kg + c._m_wheels
+        m_eff = c.mass_kg + c.m_wheels_kg
         sgn = 1.0 if self._goal >= x else -1.0
         # both chambers vented while coasting: the air the pistons sweep flows through the pipe
         # between them and their atmospheric valves, the head losses (11)/(13) over the whole
         # length between Va1 and Va2 (behind: below p_atm, ahead: above) hold the pistons back
-        k_pipe = pl.vehicle.piston_area_m2 * c.patm * c._hl_k * abs(pl.line.va2_m - pl.line.va1_m)
+        k_pipe = pl.vehicle.piston_area_m2 * c.patm * c.head_loss_k * abs(pl.line.va2_m - pl.line.va1_m)
 
         def decel(xq, u):       # eq. (1) at a = 0 and the pipes: along the travel, over m_eff
             return (sgn * c.force_for(0.0, sgn * u, xq, sgn * u, xq) + k_pipe * u * u) / m_eff
