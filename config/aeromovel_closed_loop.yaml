@@ -50,7 +50,7 @@ aeromovel_trajectory_controller:
     cascade:
       # 0: Vp1 aperture (Sobczyk et al.), 1: blower speed (Boulter), 2: both coordinated: the
       # blower speed set for the reference (now and coord_preview_s ahead) with Vp1 at
-      # coord_vp1_opening, Vp1 regulating fast around it (2.79 kWh per loaded round trip; mode 0,
+      # coord_vp1_opening, Vp1 regulating fast around it (2.78 kWh per loaded round trip; mode 0,
       # the blower at a fixed 180 rad/s and Vp1 throttling: 8.2 kWh; docs/control.md, "Energy")
       mode: 2
       coord_vp1_opening: 0.9

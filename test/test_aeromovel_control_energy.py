@@ -2,6 +2,7 @@
 mode 2, eq. (18) inverted for the reference's flow with Vp1 at its set opening), the coast in the
 profile, the station approach re-planned from the measured state, and the energy floor."""
 import math
+import os
 
 import pytest
 
@@ -17,6 +18,7 @@ from aeromovel_twin.model.params import AeromovelParams
 PL = AeromovelParams()
 PATM = PL.gas.atmospheric_pressure_pa
 RT = PL.gas.gas_constant_jpkgk * PL.gas.temperature_k
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 def _mode2(**kw):
@@ -209,3 +211,38 @@ def test_piston_leak_estimator_recovers_a_tripled_leak_from_the_sealed_chamber_b
     out = est.front_outflow_kgps(p_front, p, 5.0, PATM)
     assert out == pytest.approx(orifice_flow(a_p, p_front, p, *cons, lk.regularisation)
                                 + orifice_flow(gap * 5.0, p_front, PATM, *cons, lk.regularisation), rel=0.05)
+
+
+@pytest.mark.parametrize("coast_trip_time_s, short", [(50.0, True), (0.0, False), (90.0, False)])
+def test_a_trip_time_target_shorter_than_the_planned_leg_is_flagged_with_the_legs_time(coast_trip_time_s, short):
+    """profile.coast_trip_time_s below the time of the leg the profile plans without a coast (from
+    rest at Gasometro to Fazenda: plan_rest_to_rest's duration) can never be met, so the leg does
+    not coast: the controller flags it with that planned time; 0 (off) and a reachable target do
+    not."""
+    from aeromovel_twin.control.trajectory import TrajectoryController
+    lim = ProfileLimits(coast_trip_time_s=coast_trip_time_s)
+    ctl = TrajectoryController(lim, CascadeParams(), PL)
+    meas = {"position_m": 0.0, "speed_mps": 0.0, "p1al_pa": PATM, "p2al_pa": PATM}
+    ctl.update(0.05, "gf_pull", (PL.line.fazenda_m, 0.0), meas)
+    want = plan_rest_to_rest(0.0, 0.0, PL.line.fazenda_m, ProfileLimits()).duration_s
+    if short:
+        assert ctl.coast_target_short_s == pytest.approx(want, rel=1e-9) and want > 60.0
+    else:
+        assert ctl.coast_target_short_s is None
+
+
+def test_the_trajectory_node_warns_once_per_leg_that_a_trip_time_target_is_too_short():
+    """On the graph, a coast_trip_time_s of 50 s (the leg needs ~69 s) is one warning line naming
+    the key, the value and the planned leg's time (the graph's profile limits), at the leg's start."""
+    import io
+    import yaml
+    from twin_runtime.graph import build_local
+    cfg = yaml.safe_load(open(os.path.join(REPO, "config", "aeromovel_closed_loop.yaml")))
+    limits = ProfileLimits.from_dict(cfg["aeromovel_trajectory_controller"]["ros__parameters"]["profile"])
+    log = io.StringIO()
+    b = build_local("aeromovel_closed_loop", log_stream=log,
+                    sets=["aeromovel_trajectory_controller.profile.coast_trip_time_s=50"])
+    b.run(1.0)
+    warns = [r[3] for r in b.graph.logs if r[1] == "WARN" and "coast_trip_time_s" in r[3]]
+    want = plan_rest_to_rest(0.0, 0.0, PL.line.fazenda_m, limits).duration_s
+    assert len(warns) == 1 and "= 50 s" in warns[0] and f"({want:.1f} s" in warns[0]

@@ -87,6 +87,9 @@ class TrajectoryController:
         self._hold_x = None
         self._leg_t0 = None             # the leg's departure: its first measured motion [s]
         self._coast_next_s = -math.inf  # the next evaluation of the coast point [s]
+        #: the planned time [s] of the last leg planned when ``profile.coast_trip_time_s`` is
+        #: shorter than it (the leg cannot coast: the node warns), else None
+        self.coast_target_short_s = None
         self.speed_quantum = Quantum()     # the measured speed's quantum (res / W)
         self._rim = deque()            # (t, rim speed of the slower wheel) over the speed window
 
@@ -100,6 +103,9 @@ class TrajectoryController:
         if speed_limit > 0.0 and speed_limit < lim.v_max_mps:
             lim = replace(lim, v_max_mps=speed_limit)
         self.profile = plan_from_state(0.0, x, v, target, lim)
+        ct = self.limits.coast_trip_time_s
+        self.coast_target_short_s = self.profile.duration_s if 0.0 < ct < self.profile.duration_s \
+            else None
         self._goal = target
         self._tau = 0.0
         self._dir = 1.0 if target >= x else -1.0
