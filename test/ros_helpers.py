@@ -43,10 +43,15 @@ _DOMAIN = None
 
 
 def domain_id() -> int:
-    """A ROS_DOMAIN_ID for this test run (PYTEST_ROS_DOMAIN_ID, else from the PID: 1..101)."""
+    """A ROS_DOMAIN_ID for this test process: PYTEST_ROS_DOMAIN_ID (else from the PID: 1..101),
+    plus the pytest-xdist worker's number (gw0: +0, gw1: +1, ...), so that workers running ROS
+    tests at once never see each other's nodes and topics (a domain is 0..101 here: wrapped)."""
     global _DOMAIN
     if _DOMAIN is None:
-        _DOMAIN = int(os.environ.get("PYTEST_ROS_DOMAIN_ID", 1 + os.getpid() % 101))
+        base = int(os.environ.get("PYTEST_ROS_DOMAIN_ID", 1 + os.getpid() % 101))
+        worker = os.environ.get("PYTEST_XDIST_WORKER", "gw0")
+        k = int(worker[2:]) if worker[:2] == "gw" and worker[2:].isdigit() else 0
+        _DOMAIN = 1 + (base - 1 + k) % 101
     return _DOMAIN
 
 
