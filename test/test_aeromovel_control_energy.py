@@ -210,3 +210,169 @@ def test_piston_leak_estimator_recovers_a_tripled_leak_from_the_sealed_chamber_b
     out = est.front_outflow_kgps(p_front, p, 5.0, PATM)
     assert out == pytest.approx(orifice_flow(a_p, p_front, p, *cons, lk.regularisation)
                                 + orifice_flow(gap * 5.0, p_front, PATM, *cons, lk.regularisation), rel=0.05)
+
+
+def test_the_ppu_inversion_window_of_the_return_leg_is_the_mirror_of_the_outbound_legs():
+    """Mode 2's full blower speed from coord_inversion_lead_s (2 s at the reference's speed)
+    before the PPU junction to coord_inversion_trail_s (2 s) after it, in time along the travel:
+    on the return leg (FG: x decreasing, v < 0) pulling 1.8 s before the junction (x = ppu + 21.6
+    m) and pushing 1.8 s after it (ppu - 21.6 m) it is full, 2.2 s before and after the cruise's,
+    as on the outbound leg (the window is |v| times the lead, whatever the sign of v)."""
+    patm, ppu = PATM, PL.line.ppu_m
+    w_hi = min(CascadeParams().blower_speed_radps, PL.blower.omega_max_radps)
+    for d in (1.0, -1.0):
+        leg = "gf" if d > 0 else "fg"
+        for end, s_time, full in (("pull", -1.8, True), ("pull", -2.2, False),
+                                  ("push", 1.8, True), ("push", 2.2, False)):
+            c = _mode2()
+            x = ppu + d * 12.0 * s_time
+            if end == "pull":
+                p_b, p_a, p_dist = patm - 300.0, patm - 1500.0, patm - 3000.0
+            else:
+                p_b, p_a, p_dist = patm + 1200.0, patm + 300.0, patm + 3000.0
+            p1, p2 = (p_b, p_a) if d > 0 else (p_a, p_b)      # chamber 1 is behind on GF
+            ref = (x, d * 12.0, 0.0)
+            ahead = (x + d * 12.0 * 1.5, d * 12.0, 0.0)
+            w = c.step(20.0, f"{leg}_{end}", ref, x, d * 12.0, p1, p2, p_dist, ahead)["blower_speed_radps"]
+            if full:
+                assert w == w_hi, (leg, end, s_time)
+            else:
+                assert w < w_hi - 30.0, (leg, end, s_time)
+
+
+def test_coordinated_blower_speed_pulling_passes_the_sweep_below_the_vented_chamber_and_the_head_loss():
+    """Pulling at cruise (before the inversion window): the junction's port is at the vented
+    chamber's pressure minus eq. (1)'s pressure over the pistons, lowered by the head loss (11)
+    of the air moving from the piston to the junction ((p_b - dp) (1 - k_hl |x - x_ppu| v^2));
+    the fan at atmospheric density passes the chamber ahead's sweep p_ch A v / (R T) against that
+    suction plus the drops (19) of Vp1 at coord_vp1_opening and two PPU valves: eq. (18) with
+    the plant's own blower_flow, on both legs."""
+    patm, ppu = PATM, PL.line.ppu_m
+    hl = head_loss_gain(PL.chambers.friction_factor, PL.chambers.hydraulic_diameter_m,
+                        PL.gas.gas_constant_jpkgk, PL.gas.temperature_k)
+    bl = PL.blower
+    for d in (1.0, -1.0):
+        c = _mode2()
+        x, v = ppu - d * 150.0, d * 12.0
+        p_b, p_a = patm - 300.0, patm - 1500.0       # measured dp 1200 Pa: above the cruise's
+        p1, p2 = (p_b, p_a) if d > 0 else (p_a, p_b)
+        ref = (x, v, 0.0)
+        w = c.step(20.0, ("gf" if d > 0 else "fg") + "_pull", ref, x, v, p1, p2, patm - 3000.0,
+                   ref)["blower_speed_radps"]
+        dp_ff = d * c.force_for(0.0, v, x, v, x) / PL.vehicle.piston_area_m2
+        p_ch = (p_b - dp_ff) * (1.0 - hl * 150.0 * v * v)
+        m = p_ch * PL.chambers.pipe_area_m2 * 12.0 / RT
+        u = c.p.coord_vp1_opening
+        rise = max(patm - p_ch, dp_ff) + (m / (PL.valves.vp_k_qm * u)) ** 2 + 2.0 * (m / PL.valves.ppu_k_qm) ** 2
+        assert 40.0 < w < 150.0
+        assert blower_flow(rise, patm / RT, w, bl.mass_flow_max_kgps, bl.pressure_max_pa,
+                           bl.omega_max_radps, bl.reference_density_kgpm3) == pytest.approx(m, rel=1e-6)
+
+
+def _follow_the_reference(tc, t_end_s, target_m=655.0, dt_s=0.05):
+    """A GF leg of ``tc`` (TrajectoryController) with a vehicle that is exactly where its
+    reference was one tick before (no lag: the governor runs at rate 1): rows of (t, x, v, ref,
+    approach_ahead) per tick."""
+    x = v = 0.0
+    rows = []
+    for k in range(int(round(t_end_s / dt_s))):
+        t = 10.0 + k * dt_s
+        phase = "gf_pull" if x < PL.line.ppu_m else "gf_push"
+        meas = {"position_m": x, "speed_mps": v, "p1al_pa": PATM, "p2al_pa": PATM}
+        ref, _ = tc.update(t, phase, (target_m, False), meas)
+        rows.append((t, x, v, ref, tc.cascade.approach_ahead))
+        x, v = ref[0], ref[1]
+    return rows
+
+
+def test_the_outer_loop_stops_catching_up_approach_preview_s_before_the_planned_approach():
+    """approach_ahead turns on at the first tick whose profile time is within
+    cascade.approach_preview_s (2.5 s) of the plan's DECELERATE segment (the profile's own start
+    time of it, from the leg's first tick at rate 1), to one tick; not coord_preview_s (1.5 s)."""
+    from aeromovel_twin.control.trajectory import TrajectoryController
+    tc = TrajectoryController(cascade=CascadeParams(approach_preview_s=2.5), plant=PL)
+    rows = _follow_the_reference(tc, 70.0)
+    t0 = rows[0][0]
+    s_dec = tc.profile.segment_start_s(DECELERATE)       # the plan from rest: t0_s = 0
+    first = next(t for t, _x, _v, _ref, ahead in rows if ahead)
+    assert s_dec - 2.5 <= first - t0 < s_dec - 2.5 + 0.05 + 1e-9
+    assert not any(ahead for t, *_r, ahead in rows if t - t0 >= s_dec)   # off in the approach
+
+
+def test_the_coast_point_fits_the_legs_time_with_a_coast_against_the_vented_pipes_head_losses():
+    """profile.coast_trip_time_s 71 s: the trajectory controller re-plans the approach (a coast
+    first) at the first of its 0.5 s evaluations where the time since the leg's first motion plus
+    a coast from the state (control.profile.coast_time_s) fits in 71 s; the coast's deceleration
+    here: eq. (1) at a = 0 (the cascade's force_for: seals, drag, grade, curve) plus the head loss
+    (11)/(13) of the air the pistons sweep through both vented pipes, A_al p_atm k_hl (x_Va2 -
+    x_Va1) u^2, over m_eff. The evaluation before it does not fit."""
+    from dataclasses import replace
+    from aeromovel_twin.control.trajectory import TrajectoryController
+    lim = replace(ProfileLimits(), coast_trip_time_s=71.0)
+    tc = TrajectoryController(lim, CascadeParams(), PL)
+    rows = _follow_the_reference(tc, 60.0)
+    c = tc.cascade
+    m_eff = c.mass_kg + PL.vehicle.n_wheels * PL.vehicle.wheel_inertia_kgm2 / PL.vehicle.wheel_radius_m ** 2
+    hl = head_loss_gain(PL.chambers.friction_factor, PL.chambers.hydraulic_diameter_m,
+                        PL.gas.gas_constant_jpkgk, PL.gas.temperature_k)
+    k_pipe = PL.vehicle.piston_area_m2 * PATM * hl * (PL.line.va2_m - PL.line.va1_m)
+
+    def decel(xq, u):
+        return (c.force_for(0.0, u, xq, u, xq) + k_pipe * u * u) / m_eff
+
+    t_leg0 = next(t for t, _x, v, _ref, _a in rows if v != 0.0)
+    k = next(i for i, r in enumerate(rows) if r[3][4] == DECELERATE)   # the coast re-planned
+    t, x, v = rows[k][:3]
+    assert t - t_leg0 + coast_time_s(x, v, 655.0, decel, lim) <= 71.0
+    tp, xp, vp = next(r[:3] for r in rows if abs(r[0] - (t - 0.5)) < 1e-6)
+    assert tp - t_leg0 + coast_time_s(xp, vp, 655.0, decel, lim) > 71.0
+
+
+def test_energy_floor_valve_and_filling_parts_are_eqs_19_and_12_integrated_along_the_profile():
+    """The floor's open-valve part is the drops (19) of Vp1 and of two PPU valves, (m / K_vp)^2 +
+    2 (m / K_ppu)^2, at the mass flow m = the sweep rho A |v| plus the pistons' leak C_d A_leak
+    sqrt(2 rho dp), times m / rho; its chamber-filling part is the driving chamber's adiabatic
+    filling (12)/(14), port pressure times A L_drive / (k R T) d(port)/dt while the port pressure
+    rises; both over the propelling part of each leg at the blower's efficiency. Integrated here
+    again on a 5x finer time grid (trapezoid): within 0.5 % and 2 % (the floor's 0.01 s
+    rectangles, and for the filling its rate as a difference over one 0.01 s step; the report's
+    rounding to 1 Wh)."""
+    import numpy as np
+    pl, c = PL, CascadeController(plant=PL)
+    c.mass_kg = 11500.0
+    ln, gs, va = pl.line, pl.gas, pl.valves
+    rho = PATM / RT
+    A, A_al = pl.chambers.pipe_area_m2, pl.vehicle.piston_area_m2
+    leak_a = pl.leakage.discharge_coefficient * pl.leakage.piston_leak_area_m2
+    hl = head_loss_gain(pl.chambers.friction_factor, pl.chambers.hydraulic_diameter_m,
+                        gs.gas_constant_jpkgk, gs.temperature_k)
+    lim = ProfileLimits(v_max_mps=12.0, a_max_mps2=1.0, j_max_mps3=1.0, d_max_mps2=0.7, jd_max_mps3=0.7)
+    valves = filling = 0.0
+    dt = 0.002
+    for x0, x1 in ((ln.gasometro_m, ln.fazenda_m), (ln.fazenda_m, ln.gasometro_m)):
+        prof = plan_rest_to_rest(0.0, x0, x1, lim)
+        d = 1.0 if x1 > x0 else -1.0
+        ts = np.arange(0.0, prof.duration_s, dt)
+        P, F = [], []
+        port_prev = None
+        for t in ts:
+            x, v, a, seg = prof.sample(t)
+            push = d * (x - ln.ppu_m) > 0.0
+            dp = d * c.force_for(a, v, x, v, x) / A_al
+            va_end = (ln.va2_m if d > 0 else ln.va1_m) if push else (ln.va1_m if d > 0 else ln.va2_m)
+            port = dp + hl * v * v * PATM * (abs(x - ln.ppu_m) + abs(va_end - x))
+            end_behind = ln.pipe_end_gasometro_m if d > 0 else ln.pipe_end_fazenda_m
+            end_ahead = ln.pipe_end_fazenda_m if d > 0 else ln.pipe_end_gasometro_m
+            L = abs(x - end_behind) if push else abs(end_ahead - x)
+            rate = 0.0 if port_prev is None else max(port - port_prev, 0.0) / dt
+            port_prev = port
+            on = seg != DECELERATE and port > 0.0
+            m = rho * A * abs(v) + leak_a * math.sqrt(2.0 * rho * max(dp, 0.0))
+            P.append(on * ((m / va.vp_k_qm) ** 2 + 2.0 * (m / va.ppu_k_qm) ** 2) * m / rho)
+            F.append(on * port * rate * A * L / (RT * gs.heat_capacity_ratio) / rho)
+        valves += dt * (sum(P) - 0.5 * (P[0] + P[-1]))          # trapezoid
+        filling += dt * (sum(F) - 0.5 * (F[0] + F[-1]))
+    eta = pl.blower.efficiency
+    fl = energy_floor(11500.0, 12.0)["parts_kwh"]
+    assert fl["valves_open"] == pytest.approx(valves / eta / 3.6e6, rel=0.005)
+    assert fl["chamber_filling"] == pytest.approx(filling / eta / 3.6e6, rel=0.02)

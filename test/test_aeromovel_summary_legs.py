@@ -196,3 +196,28 @@ def test_an_overshoot_is_reported_past_the_station_and_a_line_departure_from_the
         assert leg["from"] == "line" and leg["to"] == "Fazenda"
         (w,) = res["warnings"]
         assert f"line -> Fazenda stopped {abs(stop_x - 655.0):.2f} m {word} Fazenda" in w
+
+
+def test_a_legs_energy_holds_the_last_power_sample_up_to_its_arrival():
+    """The blower power published once a second (a value held between messages, as OnChange's
+    keepalive does): the leg's energy is P times the time from the first power sample to the
+    arrival (trapezoid between samples, then the last sample held to the arrival, not to the next
+    sample), and the run's energy is that plus the time after the arrival up to the last sample."""
+    det = TripEvents(GEO, wheel_radius_m=0.25)
+    P = 20000.0
+    t = x = 0.0
+    bump = _bump(656.5, 60.0)
+    for k in range(int(round(70.0 / DT)) + 1):
+        t = k * DT
+        if k % 20 == 0:
+            det.feed(TOPICS["power"], t, P)
+        v = float(bump(t)) if t <= 60.0 else 0.0
+        det.feed(TOPICS["position"], t, x)
+        det.feed(TOPICS["speed"], t, v)
+        x += v * DT
+    res = det.result()
+    (leg,) = res["legs"]
+    t_arr = leg["arrival_s"]
+    assert 55.0 < t_arr < 60.0 and abs(t_arr - round(t_arr)) > 0.1       # between two samples
+    assert leg["blower_energy_kwh"] == pytest.approx(P * t_arr / 3.6e6, abs=2e-6)
+    assert res["blower_energy_kwh"] == pytest.approx(P * 70.0 / 3.6e6, abs=2e-6)

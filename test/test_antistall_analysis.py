@@ -228,3 +228,15 @@ def test_nonlinear_step_default_time_grid_is_the_linear_models_horizon():
     assert np.array_equal(T, T_ref)
     T2, y2 = nonlinear_step(p, T=T_ref)
     assert np.array_equal(y, y2) and y[0] == 0.0 and np.all(np.isfinite(y))
+
+
+@pytest.mark.parametrize("roots", [(1j, -1j), (-1.0, 1j, -1j), (-2.0, 0.0), (-1.0, -2.0, 3j, -3j)])
+def test_routh_calls_a_root_on_the_imaginary_axis_not_stable(roots):
+    """A root on the imaginary axis (s = 0, +-i omega) is not in the open left half plane: Routh's
+    first column has a zero there, the verdict is 'not stable' (scalar and vectorised), as the
+    roots themselves say (max Re = 0); the same polynomial with its roots moved 0.1 to the left
+    is stable."""
+    for shift, want in ((0.0, False), (-0.1, True)):
+        c = np.real(np.poly([r + shift for r in roots]))
+        assert routh(c)["stable"] is want
+        assert bool(routh_stable_np(np.array([c]))[0]) is want

@@ -151,3 +151,18 @@ def test_field_generate_cli_writes_the_csv_and_rejects_bad_input(tmp_path):
         assert r.returncode == 2, r.stderr
         assert "Traceback" not in r.stderr and what in r.stderr
         assert not os.path.exists(tmp_path / "bad.csv")
+
+
+@pytest.mark.parametrize("lag_s", [1.234, 0.871, 3.3333, 2.0])
+def test_xcorr_offset_refines_the_lag_between_the_grid_points_to_a_tenth_of_a_millisecond(lag_s):
+    """A smooth speed profile (a sin^2 bump, 10 Hz twin samples) and the same profile delayed by a
+    lag off the 0.01 s grid (100 Hz field samples): the coarse and fine grids bracket it, the
+    parabola through the correlation's peak and its neighbours moves it towards the true lag:
+    within 0.1 ms (the parabola of a smooth peak: 1 us here; the fine grid alone is off by up
+    to 5 ms)."""
+    def v(t):
+        return np.where((t > 0) & (t < 20.0), 12.0 * np.sin(np.pi * np.clip(t, 0, 20) / 20.0) ** 2, 0.0)
+    tt = np.arange(0.0, 40.0, 0.1)
+    tf = np.arange(0.0, 40.0, 0.01)
+    lag, r = align.xcorr_offset(tf, v(tf - lag_s), tt, v(tt), max_lag_s=5.0)
+    assert lag == pytest.approx(lag_s, abs=1e-4) and r > 0.999

@@ -163,3 +163,23 @@ def test_calibrate_refuses_a_run_longer_than_the_line_allows(example, tmp_path):
     line = [ln for ln in err.splitlines() if ln.startswith("error: ")]
     assert len(line) == 1 and "longer than a run of this line can be" in line[0], err
     assert not out.exists()
+
+
+def test_a_gauge_pressure_log_that_rests_near_one_pascal_is_not_taken_for_bar(example, tmp_path):
+    """The example's pressures written as gauge Pa whose median at rest is 1.0 Pa (0.7 .. 1.2 is
+    what the atmosphere reads in bar): they vary by kPa over the run (span >= 1), which no bar log
+    of this line does, so the import reads them as gauge Pa: it runs, without a 'bar?' line."""
+    header, body = example
+    ix = {c: i for i, c in enumerate(header)}
+    t = [float(r[ix["t_s"]]) for r in body]
+    rest = [float(r[ix["p1al"]]) for r, ti in zip(body, t) if ti - t[0] <= 2.0 and r[ix["p1al"]] not in ("", "nan")]
+    p_rest = sorted(rest)[len(rest) // 2]
+
+    def gauge(ix, r):
+        for c in ("p1al", "p2al"):
+            if r[ix[c]] not in ("", "nan"):
+                r[ix[c]] = repr(float(r[ix[c]]) - p_rest + 1.0)
+    path = _write(tmp_path / "gauge.csv", example, gauge)
+    rc, _, err = _cli("field", "import", path, "--out", str(tmp_path / "bag"))
+    assert rc == 0, err
+    assert "bar" not in err

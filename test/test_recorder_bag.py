@@ -551,3 +551,23 @@ def test_an_unchunked_mcap_of_another_writer_is_read_record_by_record(tmp_path):
         w.finish()
     t, v = bag.read_series(path, "/x")
     assert list(t) == [0.0, 0.1, 0.2] and list(v) == [0.0, 1.0, 2.0]
+
+
+def test_read_columns_and_read_topics_start_at_the_message_at_exactly_start_ns(recorded):
+    """read_columns(start_ns) keeps the messages at t >= start_ns (the one at exactly start_ns
+    included), read_topics gives their times minus start_ns in seconds: both against rosbags'
+    reader of the same bag, for a start on a message's time stamp and one a nanosecond after it."""
+    path, stream = recorded
+    topic = "/aeromovel/vehicle/position"
+    with rosbags_rosbag2.Reader(path) as reader:
+        conns = [c for c in reader.connections if c.topic == topic]
+        ref = [(t, TS.deserialize_cdr(raw, c.msgtype).data) for c, t, raw in reader.messages(connections=conns)]
+    t_start = ref[5][0]
+    for start in (t_start, t_start + 1):
+        want = [(t, v) for t, v in ref if t >= start]
+        ts, vs = bag.read_columns(path, [topic], start_ns=start)[topic]
+        assert list(zip(ts, vs)) == want
+        t_s, v = bag.read_topics(path, [topic], start_ns=start)[topic]
+        assert t_s.tolist() == [(t - start) / 1e9 for t, _ in want]
+        assert v.tolist() == [x for _, x in want]
+    assert len(bag.read_columns(path, [topic], start_ns=t_start)[topic][0]) == len(ref) - 5

@@ -361,3 +361,20 @@ def test_a_params_file_rewritten_in_place_is_read_again_and_its_sections_are_fre
     assert load_params_file(f) == [("n", {"k": [1, 2]})]
     f.write_text("n:\n  ros__parameters:\n    k: [7, 2]\n")
     assert load_params_file(f) == [("n", {"k": [7, 2]})]
+
+
+def test_a_section_under_any_namespace_selects_the_node_of_that_name(tmp_path):
+    """A params file's '/**/name' section (ROS 2: the node 'name' in any namespace) sets the
+    node's keys, beside its own '/name' section in file order; it does not select another node or
+    a node whose name only ends in 'name'."""
+    p = write(tmp_path, "ns.yaml", """
+/**/plant:
+  ros__parameters: {tick_s: 0.02, shared: 3}
+/plant:
+  ros__parameters: {tick_s: 0.05}
+""")
+    ps = ParamSet().add_file(p)
+    got = ps.for_node("plant")
+    assert got["tick_s"] == (0.05, str(p)) and got["shared"] == (3, str(p))
+    assert ps.for_node("plant", "/line1")["shared"] == (3, str(p))
+    assert ps.for_node("other") == {} and ps.for_node("myplant") == {}

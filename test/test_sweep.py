@@ -420,3 +420,25 @@ def test_ctrl_c_on_a_dask_sweep_ends_it_cleanly_without_worker_tracebacks(tmp_pa
     assert "sweep interrupted" in stdout
     t = tbl.read_table(str(out))
     assert 4 <= len(t["run"]) < 400 and set(t["status"]) == {"ok"}
+
+
+def test_the_results_table_has_each_runs_last_journal_row(tmp_path):
+    """A run journaled twice (a failed attempt, then the resumed run's success) is one row of the
+    table with the second attempt's status and fields; a torn last line (a kill mid-write) is
+    skipped: read back with the csv module."""
+    import csv
+    rows = [{"run": 0, "overrides": {"k": 1.0}, "seed": 7, "status": "ok", "fields": {"e": 1.5}},
+            {"run": 1, "overrides": {"k": 2.0}, "seed": 8, "status": "error", "error": "boom",
+             "fields": {}},
+            {"run": 1, "overrides": {"k": 2.0}, "seed": 8, "status": "ok", "fields": {"e": 2.5}}]
+    with open(tmp_path / tbl.JOURNAL, "w") as f:
+        for r in rows:
+            f.write(json.dumps(r) + "\n")
+        f.write('{"run": 1, "status": "er')
+    got = tbl.read_rows(str(tmp_path))
+    assert sorted(got) == [0, 1] and got[1]["status"] == "ok" and got[1]["fields"] == {"e": 2.5}
+    out = tbl.write_tables(str(tmp_path), got, ["k"])
+    with open(out["csv"], newline="") as f:
+        table = list(csv.DictReader(f))
+    assert [(r["run"], r["status"], r["error"], r["e"]) for r in table] == [("0", "ok", "", "1.5"),
+                                                                        ("1", "ok", "", "2.5")]
