@@ -90,6 +90,9 @@ class TrajectoryController:
         #: the planned time [s] of the last leg planned when ``profile.coast_trip_time_s`` is
         #: shorter than it (the leg cannot coast: the node warns), else None
         self.coast_target_short_s = None
+        #: the last tick's: the station approach begins within ``cascade.approach_preview_s`` (the
+        #: cascade's outer loop does not catch up)
+        self.approach_ahead = False
         self.speed_quantum = Quantum()     # the measured speed's quantum (res / W)
         self._rim = deque()            # (t, rim speed of the slower wheel) over the speed window
 
@@ -254,8 +257,8 @@ class TrajectoryController:
         if self.profile is not None and self.cascade.p.mode == 2:
             ahead = self.profile.sample(self._tau + self.cascade.p.coord_preview_s)[:3]
         T_h = self.cascade.p.approach_preview_s
-        approach_ahead = T_h > 0.0 and self.profile is not None and seg == CRUISE \
-            and self.profile.sample(self._tau + T_h)[3] == DECELERATE
+        self.approach_ahead = approach_ahead = T_h > 0.0 and self.profile is not None \
+            and seg == CRUISE and self.profile.sample(self._tau + T_h)[3] == DECELERATE
         cmd = self.cascade.step(t, phase, (xr, vr, ar), x, v, meas["p1al_pa"], meas["p2al_pa"],
                                 meas.get("ppu_distribution_pa"), ahead, approach_ahead)
         if phase in PROPEL_PHASES:
