@@ -95,13 +95,29 @@ def _replay(capsys, csv_path, out, *extra):
 GAUGE = ["p1al", "p2al"]
 
 
+def _skip_overlay_pngs(mp):
+    """The replay's overlay PNGs are drawn last, from the compared series (whatever the log
+    was), after every line, rc, report and bag these tests check: not drawn here (half of each
+    6 s replay's CPU time). The replays that check them: test_replay_aeromovel.py and
+    test_a_failed_replay_leaves_nothing_and_the_corrected_rerun_works below."""
+    from twin_runtime.field import replay as replay_module
+    mp.setattr(replay_module, "plot_signal", lambda name, entry, ser, path: path)
+
+
+@pytest.fixture
+def no_overlay_pngs(monkeypatch):
+    _skip_overlay_pngs(monkeypatch)
+
+
 @pytest.fixture(scope="module")
 def clean_report(log, tmp_path_factory):
     """The replay report of the clean log (what the converted logs must replay like)."""
     import contextlib
     import io
     out = io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(io.StringIO()):
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(io.StringIO()), \
+            pytest.MonkeyPatch.context() as mp:
+        _skip_overlay_pngs(mp)
         assert _cli(["replay", log["clean"], "--out", str(tmp_path_factory.mktemp("clean")),
                      "--json"]) == 0
     return json.loads(out.getvalue().strip().splitlines()[-1])
@@ -155,7 +171,7 @@ CASES = [
                          ids=[c[0] for c in CASES])
 def test_bad_field_log_gives_one_line_each_and_the_documented_rc(log, capsys, tmp_path, name,
                                                                  edit, units_row, sidecar, extra,
-                                                                 rc, expect):
+                                                                 rc, expect, no_overlay_pngs):
     path = _variant(log, name, edit, units_row, sidecar)
     out = tmp_path / "out"
     got_rc, lines, report = _replay(capsys, path, out, *extra)
@@ -171,7 +187,8 @@ def test_bad_field_log_gives_one_line_each_and_the_documented_rc(log, capsys, tm
         assert report["duration_s"] == pytest.approx(DURATION_S - 0.05, abs=0.06)
 
 
-def test_gauge_log_replays_like_the_absolute_one(log, clean_report, capsys, tmp_path):
+def test_gauge_log_replays_like_the_absolute_one(log, clean_report, capsys, tmp_path,
+                                                 no_overlay_pngs):
     """Gauge pressures detected and converted: the pressure errors are those of the absolute log
     (at the sensor noise level, ~30 Pa), not ~1e5 Pa."""
     a = clean_report
@@ -182,7 +199,7 @@ def test_gauge_log_replays_like_the_absolute_one(log, clean_report, capsys, tmp_
 
 
 def test_percent_valves_declared_as_percent_replay_like_the_fractions(log, clean_report, capsys,
-                                                                      tmp_path):
+                                                                      tmp_path, no_overlay_pngs):
     a = clean_report
     p = _variant(log, "pct_declared", _scale(["vp1", "va1"], 100.0),
                  sidecar="vp1: percent\nva1: percent\n")
@@ -192,7 +209,8 @@ def test_percent_valves_declared_as_percent_replay_like_the_fractions(log, clean
 
 
 def test_report_lists_rejected_commands_per_column_and_node_warnings_with_counts(log, capsys,
-                                                                                 tmp_path):
+                                                                                 tmp_path,
+                                                                                 no_overlay_pngs):
     rc, _, rep = _replay(capsys, _variant(log, "pct2", _scale(["vp1", "va1"], 100.0)),
                          tmp_path / "o")
     assert rc == 0

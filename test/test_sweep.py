@@ -390,7 +390,9 @@ def test_summary_says_when_the_parquet_table_was_not_written():
 def test_ctrl_c_on_a_dask_sweep_ends_it_cleanly_without_worker_tracebacks(tmp_path):
     """A terminal's Ctrl-C is SIGINT to the whole process group: the driver, the LocalCluster's
     nannies and workers. Only the driver acts on it: exit 130, the rows done are in the table,
-    and nothing on stderr (it used to be ~45 lines of KeyboardInterrupt tracebacks)."""
+    and nothing on stderr (it used to be ~45 lines of KeyboardInterrupt tracebacks). One worker:
+    its nanny and worker take the signal as each of several would (the same handler in every
+    worker process), and each worker more is a process start (~1.5 CPU-s) and nothing else."""
     pytest.importorskip("distributed")
     import signal
     import subprocess
@@ -399,7 +401,7 @@ def test_ctrl_c_on_a_dask_sweep_ends_it_cleanly_without_worker_tracebacks(tmp_pa
     out = tmp_path / "s"
     proc = subprocess.Popen(
         [sys.executable, "-m", "twin_runtime.cli", "sweep", "aeromovel", "--out", str(out),
-         "--engine", "dask", "--workers", "2", "--runs", "400", "--duration", "30",
+         "--engine", "dask", "--workers", "1", "--runs", "400", "--duration", "30",
          "--vary", "aeromovel_plant.vehicle.mass_kg=uniform:5620:10922"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
     journal = out / tbl.JOURNAL
