@@ -3,13 +3,12 @@ from the twins' view profiles and name only topics the graphs publish (or the vi
 the synoptic's topics are published too; `layout plotjuggler BAG` writes a PlotJuggler layout whose
 curves are topics of the bag and whose data file is the bag's MCAP."""
 import os
-import subprocess
-import sys
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import pytest
 
+from cli_helpers import run_cli
 from twin_runtime.graph import build_local
 from twin_runtime.views.plotjuggler import curve_topics, layout_xml
 from twin_runtime.views.profile import plot_topics, profiles
@@ -63,8 +62,10 @@ def bags(tmp_path_factory):
     out = {}
     for twin in GRAPHS:
         bag = tmp_path_factory.mktemp("pj") / twin
-        subprocess.run([sys.executable, "-m", "twin_runtime.cli", "run", twin, "--duration", "2",
-                        "--record", str(bag), "--quiet"], check=True, capture_output=True)
+        # the CLI in this process (cli_helpers): these bags are the layouts' input, not a test
+        # of the executable
+        r = run_cli("run", twin, "--duration", "2", "--record", bag, "--quiet")
+        assert r.returncode == 0, r.stderr
         out[twin] = bag
     return out
 
@@ -73,8 +74,7 @@ def bags(tmp_path_factory):
 def test_plotjuggler_layout_references_only_the_bags_topics_and_its_mcap(twin, bags):
     from twin_runtime.bag.reader import info, mcap_path
     bag = bags[twin]
-    r = subprocess.run([sys.executable, "-m", "twin_runtime.cli", "layout", "plotjuggler",
-                        str(bag)], capture_output=True, text=True)
+    r = run_cli("layout", "plotjuggler", bag)
     assert r.returncode == 0, r.stderr
     path = bag / "layout.xml"
     text = path.read_text(encoding="utf-8")
@@ -98,8 +98,7 @@ def test_plotjuggler_layout_references_only_the_bags_topics_and_its_mcap(twin, b
 
 
 def test_plotjuggler_layout_of_a_directory_that_is_no_bag_is_one_line_exit_2(tmp_path):
-    r = subprocess.run([sys.executable, "-m", "twin_runtime.cli", "layout", "plotjuggler",
-                        str(tmp_path)], capture_output=True, text=True)
+    r = run_cli("layout", "plotjuggler", tmp_path)      # test_cli_user_errors: the executable's rc
     assert r.returncode == 2
     assert len(r.stderr.strip().splitlines()) == 1 and "not a rosbag2 directory" in r.stderr
 
