@@ -3,8 +3,6 @@ parameter errors, the sequencer publishing on change, and `pneumatic-twins run a
 import json
 import math
 import os
-import subprocess
-import sys
 from collections import defaultdict
 
 import numpy as np
@@ -190,9 +188,8 @@ def test_bad_parameters_stop_the_build_with_node_and_key(setting, key):
 
 
 def test_run_aeromovel_json_gives_events_and_legs(tmp_path):
-    env = dict(os.environ, PYTHONPATH=ROOT + os.pathsep + os.environ.get("PYTHONPATH", ""))
-    r = subprocess.run([sys.executable, "-m", "twin_runtime.cli", "run", "aeromovel", "--json"],
-                       capture_output=True, text=True, env=env, cwd=str(tmp_path), timeout=300)
+    from cli_helpers import run_cli         # the CLI in this process (the README's line runs it
+    r = run_cli("run", "aeromovel", "--json", cwd=tmp_path)   # as an executable)
     assert r.returncode == 0, r.stderr[-2000:]
     res = json.loads(r.stdout.strip().splitlines()[-1])
     names = [e["name"] for e in res["events"]]

@@ -2,8 +2,6 @@
 `pneumatic-twins run --stop-node NAME@T_S`)."""
 import json
 import os
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -61,10 +59,10 @@ def test_remove_node_at_rejects_an_unknown_node_or_a_bad_time():
 
 
 def _cli(*args):
-    e = dict(os.environ)
-    e["PYTHONPATH"] = os.pathsep.join([str(HERE), e.get("PYTHONPATH", "")])
-    return subprocess.run([sys.executable, "-m", "twin_runtime.cli", *map(str, args)],
-                          capture_output=True, text=True, env=e, timeout=120)
+    """The CLI in this process (cli_helpers.run_cli: test/ on sys.path for the demo's node
+    modules; test_cli_user_errors holds the executable's exit status to main's)."""
+    from cli_helpers import run_cli
+    return run_cli(*args)
 
 
 def test_cli_stop_node_removes_it_and_reports_when():
