@@ -127,8 +127,8 @@ def test_scene_geometry_from_the_line_section_and_valves_coloured_by_opening():
 
 def test_bag_view_serves_the_bag_to_a_client(tmp_path):
     bag = tmp_path / "bag"
-    subprocess.run([sys.executable, "-m", "twin_runtime.cli", "run", "antistall", "--duration",
-                    "0.5", "--record", str(bag), "--quiet"], check=True, capture_output=True)
+    from cli_helpers import run_cli          # the bag in this process; the server in its own
+    assert run_cli("run", "antistall", "--duration", "0.5", "--record", bag, "--quiet").returncode == 0
     proc = subprocess.Popen([sys.executable, "-m", "twin_runtime.cli", "bag", "view", str(bag),
                              "--port", "0", "--rate-factor", "2", "--exit-at-end"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -159,9 +159,8 @@ def test_a_second_server_on_a_port_in_use_is_one_line_and_exit_2(tmp_path):
     s.listen(1)
     port = s.getsockname()[1]
     try:
-        r = subprocess.run([sys.executable, "-m", "twin_runtime.cli", "run", "antistall",
-                            "--live", "--port", str(port), "--duration", "0.1"],
-                           capture_output=True, text=True, timeout=60)
+        from cli_helpers import run_cli      # test_cli_user_errors: the executable's rc is main's
+        r = run_cli("run", "antistall", "--live", "--port", port, "--duration", "0.1")
     finally:
         s.close()
     assert r.returncode == 2

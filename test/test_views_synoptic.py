@@ -6,8 +6,6 @@ rosbags); the phase label changes at the PPU inversion; live, the vehicle marker
 keeps >= 20 frames/s with 100 Hz topics."""
 import bisect
 import os
-import subprocess
-import sys
 import threading
 import time
 
@@ -45,9 +43,9 @@ def _at(series, t):
 
 def _record(tmp_path, graph, duration):
     bag = tmp_path / f"{graph}_bag"
-    subprocess.run([sys.executable, "-m", "twin_runtime.cli", "run", graph, "--duration",
-                    str(duration), "--record", str(bag), "--quiet"], check=True,
-                   capture_output=True)
+    from cli_helpers import run_cli          # the CLI in this process: a bag for the pages
+    r = run_cli("run", graph, "--duration", duration, "--record", bag, "--quiet")
+    assert r.returncode == 0, r.stderr
     return str(bag)
 
 
