@@ -40,6 +40,8 @@ def register(subparsers) -> None:
                         "report.json 'alignment')")
     r.add_argument("--json", action="store_true",
                    help="print the report as one JSON object on the last line of stdout")
+    r.add_argument("--no-plots", action="store_true",
+                   help="no overlay PNGs (report.json and the twin's bag only; 'plots' is {})")
     import_options(r)
     r.set_defaults(func=cmd_replay)
 
@@ -91,6 +93,7 @@ def cmd_replay(args) -> int:
                 field = os.path.abspath(bag)
             report = mod.replay("aeromovel", field, args.out, args.params, args.sets,
                                 duration_s=args.duration, start_s=args.start,
+                                plots=not args.no_plots,
                                 field_lines=res["lines"] if res else None,
                                 handle_signals=stop,
                                 import_notes=[f"import: {n}" for n in res["notes"]] if res else (),

@@ -84,8 +84,12 @@ def _cli(argv):
     return cli.main(argv)
 
 
-def _replay(capsys, csv_path, out, *extra):
-    rc = _cli(["replay", csv_path, "--out", str(out), "--json", *extra])
+def _replay(capsys, csv_path, out, *extra, plots=False):
+    """``replay CSV --out OUT --json EXTRA``; without the overlay PNGs unless ``plots`` (they are
+    drawn last, after every line, rc, report and bag these tests check: half of each 6 s
+    replay's CPU time; test_a_failed_replay_leaves_nothing_and_the_corrected_rerun_works and
+    test_replay_aeromovel.py draw them)."""
+    rc = _cli(["replay", csv_path, "--out", str(out), "--json", *extra, *(() if plots else ("--no-plots",))])
     cap = capsys.readouterr()
     assert "Traceback" not in cap.err
     report = json.loads(cap.out.strip().splitlines()[-1]) if rc == 0 else None
@@ -95,31 +99,15 @@ def _replay(capsys, csv_path, out, *extra):
 GAUGE = ["p1al", "p2al"]
 
 
-def _skip_overlay_pngs(mp):
-    """The replay's overlay PNGs are drawn last, from the compared series (whatever the log
-    was), after every line, rc, report and bag these tests check: not drawn here (half of each
-    6 s replay's CPU time). The replays that check them: test_replay_aeromovel.py and
-    test_a_failed_replay_leaves_nothing_and_the_corrected_rerun_works below."""
-    from twin_runtime.field import replay as replay_module
-    mp.setattr(replay_module, "plot_signal", lambda name, entry, ser, path: path)
-
-
-@pytest.fixture
-def no_overlay_pngs(monkeypatch):
-    _skip_overlay_pngs(monkeypatch)
-
-
 @pytest.fixture(scope="module")
 def clean_report(log, tmp_path_factory):
     """The replay report of the clean log (what the converted logs must replay like)."""
     import contextlib
     import io
     out = io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(io.StringIO()), \
-            pytest.MonkeyPatch.context() as mp:
-        _skip_overlay_pngs(mp)
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(io.StringIO()):
         assert _cli(["replay", log["clean"], "--out", str(tmp_path_factory.mktemp("clean")),
-                     "--json"]) == 0
+                     "--json", "--no-plots"]) == 0
     return json.loads(out.getvalue().strip().splitlines()[-1])
 
 
@@ -171,7 +159,7 @@ CASES = [
                          ids=[c[0] for c in CASES])
 def test_bad_field_log_gives_one_line_each_and_the_documented_rc(log, capsys, tmp_path, name,
                                                                  edit, units_row, sidecar, extra,
-                                                                 rc, expect, no_overlay_pngs):
+                                                                 rc, expect):
     path = _variant(log, name, edit, units_row, sidecar)
     out = tmp_path / "out"
     got_rc, lines, report = _replay(capsys, path, out, *extra)
@@ -185,10 +173,10 @@ def test_bad_field_log_gives_one_line_each_and_the_documented_rc(log, capsys, tm
         assert len(lines) == len(expect), lines             # nothing but what is expected
         assert (out / "twin_bag").is_dir() and (out / "report.json").is_file()
         assert report["duration_s"] == pytest.approx(DURATION_S - 0.05, abs=0.06)
+        assert report["plots"] == {} and not list(out.glob("*.png"))     # --no-plots
 
 
-def test_gauge_log_replays_like_the_absolute_one(log, clean_report, capsys, tmp_path,
-                                                 no_overlay_pngs):
+def test_gauge_log_replays_like_the_absolute_one(log, clean_report, capsys, tmp_path):
     """Gauge pressures detected and converted: the pressure errors are those of the absolute log
     (at the sensor noise level, ~30 Pa), not ~1e5 Pa."""
     a = clean_report
@@ -199,7 +187,7 @@ def test_gauge_log_replays_like_the_absolute_one(log, clean_report, capsys, tmp_
 
 
 def test_percent_valves_declared_as_percent_replay_like_the_fractions(log, clean_report, capsys,
-                                                                      tmp_path, no_overlay_pngs):
+                                                                      tmp_path):
     a = clean_report
     p = _variant(log, "pct_declared", _scale(["vp1", "va1"], 100.0),
                  sidecar="vp1: percent\nva1: percent\n")
@@ -209,8 +197,7 @@ def test_percent_valves_declared_as_percent_replay_like_the_fractions(log, clean
 
 
 def test_report_lists_rejected_commands_per_column_and_node_warnings_with_counts(log, capsys,
-                                                                                 tmp_path,
-                                                                                 no_overlay_pngs):
+                                                                                 tmp_path):
     rc, _, rep = _replay(capsys, _variant(log, "pct2", _scale(["vp1", "va1"], 100.0)),
                          tmp_path / "o")
     assert rc == 0
@@ -237,8 +224,11 @@ def test_a_failed_replay_leaves_nothing_and_the_corrected_rerun_works(log, capsy
     (out / "mine.txt").write_text("kept")
     rc, lines, _ = _replay(capsys, log["clean"], out, "--start", "99")
     assert rc == 2 and sorted(os.listdir(out)) == ["mine.txt"]    # only what was there before
-    rc, lines, rep = _replay(capsys, log["clean"], out, "--start", "1")
+    rc, lines, rep = _replay(capsys, log["clean"], out, "--start", "1", plots=True)
     assert rc == 0 and rep["start_s"] == 1.0 and (out / "twin_bag").is_dir()
+    # without --no-plots: one overlay PNG per compared signal, named in the report
+    assert rep["plots"] and set(rep["plots"]) == set(rep["signals"])
+    assert all(os.path.isfile(f) and f.endswith(".png") for f in rep["plots"].values())
 
 
 def test_field_import_of_a_bad_log_leaves_no_bag_and_says_the_time_base(log, capsys, tmp_path):
