@@ -232,8 +232,10 @@ def test_a_trip_time_target_shorter_than_the_planned_leg_is_flagged_with_the_leg
 
 
 def test_the_trajectory_node_warns_once_per_leg_that_a_trip_time_target_is_too_short():
-    """On the graph, a coast_trip_time_s of 50 s (the leg needs ~69 s) is one warning line naming
-    the key, the value and the planned leg's time (the graph's profile limits), at the leg's start."""
+    """On the graph, a coast_trip_time_s of 50 s (the leg needs ~69 s) is one warning line per
+    leg naming the key, the value and the planned leg's time (the graph's profile limits), at the
+    leg's start: one in the first second, the second once the return leg is planned (after the
+    dwell at Fazenda, ~104 s), none in between."""
     import io
     import yaml
     from twin_runtime.graph import build_local
@@ -242,10 +244,16 @@ def test_the_trajectory_node_warns_once_per_leg_that_a_trip_time_target_is_too_s
     log = io.StringIO()
     b = build_local("aeromovel_closed_loop", log_stream=log,
                     sets=["aeromovel_trajectory_controller.profile.coast_trip_time_s=50"])
+    def warns():
+        return [r[3] for r in b.graph.logs if r[1] == "WARN" and "coast_trip_time_s" in r[3]]
     b.run(1.0)
-    warns = [r[3] for r in b.graph.logs if r[1] == "WARN" and "coast_trip_time_s" in r[3]]
     want = plan_rest_to_rest(0.0, 0.0, PL.line.fazenda_m, limits).duration_s
-    assert len(warns) == 1 and "= 50 s" in warns[0] and f"({want:.1f} s" in warns[0]
+    assert len(warns()) == 1 and "= 50 s" in warns()[0] and f"({want:.1f} s" in warns()[0]
+    b.run(100.0)
+    assert len(warns()) == 1                    # the first leg, its dwell: nothing more
+    b.run(110.0)
+    back = plan_rest_to_rest(0.0, PL.line.fazenda_m, PL.line.gasometro_m, limits).duration_s
+    assert len(warns()) == 2 and f"({back:.1f} s" in warns()[1]
 
 
 def test_the_ppu_inversion_window_of_the_return_leg_is_the_mirror_of_the_outbound_legs():

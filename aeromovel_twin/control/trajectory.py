@@ -88,8 +88,9 @@ class TrajectoryController:
         self._leg_t0 = None             # the leg's departure: its first measured motion [s]
         self._coast_next_s = -math.inf  # the next evaluation of the coast point [s]
         #: the planned time [s] of the last leg planned when ``profile.coast_trip_time_s`` is
-        #: shorter than it (the leg cannot coast: the node warns), else None
+        #: shorter than it (the leg cannot coast: the node warns once per leg), else None
         self.coast_target_short_s = None
+        self.legs_planned = 0           # legs planned so far (``_plan``)
         #: the last tick's: the station approach begins within ``cascade.approach_preview_s`` (the
         #: cascade's outer loop does not catch up)
         self.approach_ahead = False
@@ -106,6 +107,7 @@ class TrajectoryController:
         if speed_limit > 0.0 and speed_limit < lim.v_max_mps:
             lim = replace(lim, v_max_mps=speed_limit)
         self.profile = plan_from_state(0.0, x, v, target, lim)
+        self.legs_planned += 1
         ct = self.limits.coast_trip_time_s
         self.coast_target_short_s = self.profile.duration_s if 0.0 < ct < self.profile.duration_s \
             else None

@@ -118,7 +118,7 @@ class TrajectoryControllerNode:
         node.create_subscription(Float64, T.MASS_ESTIMATE, self._on_mass, 10)
         node.create_subscription(Float64MultiArray, T.MEASURED_WHEEL_SPEEDS, self._on_wheels, 10)
         self._sliding = False
-        self._coast_short = None
+        self._coast_warned = 0         # the leg (ctl.legs_planned) last warned of
         node.create_timer(float(tick), self._tick)
 
     def _on_parameter(self, name, value):
@@ -205,13 +205,13 @@ class TrajectoryControllerNode:
                                  f"acceleration is limited (now {cas.slide_cap:.2f} m/s^2)")
         self._sliding = cas.sliding
         short = self.ctl.coast_target_short_s
-        if short is not None and short != self._coast_short:
+        if short is not None and self.ctl.legs_planned != self._coast_warned:
+            self._coast_warned = self.ctl.legs_planned
             lim = self.ctl.limits
             self._warned.warning("coast", f"profile.coast_trip_time_s = {lim.coast_trip_time_s:g} s "
                                  f"is shorter than the leg planned at t = {t:.2f} s without a coast "
                                  f"({short:.1f} s at v_max_mps = {lim.v_max_mps:g} m/s): no coast "
                                  f"on this leg (raise coast_trip_time_s or v_max_mps)")
-        self._coast_short = short
         self._publish(now_ns, ref, cmd)
 
     def _publish(self, now_ns, ref, cmd):
