@@ -1,23 +1,34 @@
 """Pure-logic tests of the energy side of issue 22: the coordinated mode's blower speed (cascade
 mode 2, eq. (18) inverted for the reference's flow with Vp1 at its set opening), the coast in the
 profile, the station approach re-planned from the measured state, and the energy floor."""
+import io
 import math
 import os
+from dataclasses import replace
 
+import numpy as np
 import pytest
+import yaml
 
 from aeromovel_twin.analysis.energy_floor import energy_floor
 from aeromovel_twin.control.brake import stop_distance
 from aeromovel_twin.control.profile import (CRUISE, DECELERATE, ProfileLimits, coast_time_s, plan_approach,
                                             plan_rest_to_rest)
 from aeromovel_twin.control.propulsion import CascadeController, CascadeParams
+from aeromovel_twin.control.trajectory import TrajectoryController
 from aeromovel_twin.model.blower import blower_flow
 from aeromovel_twin.model.chambers import head_loss_gain
 from aeromovel_twin.model.params import AeromovelParams
+from twin_runtime.graph import build_local
 
 PL = AeromovelParams()
 PATM = PL.gas.atmospheric_pressure_pa
 RT = PL.gas.gas_constant_jpkgk * PL.gas.temperature_k
+#: the head-loss gain f / (2 D R T) of eqs. (11), (13) [s^2/m^3], from the plant's parameters
+HL = head_loss_gain(PL.chambers.friction_factor, PL.chambers.hydraulic_diameter_m,
+                    PL.gas.gas_constant_jpkgk, PL.gas.temperature_k)
+#: the wheels' rotational inertia riding along, n J / r^2 (eq. (5) at rolling) [kg]
+M_WHEELS_KG = PL.vehicle.n_wheels * PL.vehicle.wheel_inertia_kgm2 / PL.vehicle.wheel_radius_m ** 2
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
@@ -38,9 +49,7 @@ def test_coordinated_blower_speed_passes_the_cruise_flow_with_vp1_at_its_set_ope
     cmd = c.step(20.0, "gf_push", ref, x, v, p_b, p_a, PATM + 4000.0, ref)
     w = cmd["blower_speed_radps"]
     dp_ff = c.force_for(0.0, v, x, v, x) / PL.vehicle.piston_area_m2
-    hl = head_loss_gain(PL.chambers.friction_factor, PL.chambers.hydraulic_diameter_m,
-                        PL.gas.gas_constant_jpkgk, PL.gas.temperature_k)
-    p_ch = (p_a + dp_ff) * (1.0 + hl * (x - PL.line.ppu_m) * v * v)
+    p_ch = (p_a + dp_ff) * (1.0 + HL * (x - PL.line.ppu_m) * v * v)
     m = PL.gas.heat_capacity_ratio * p_ch * PL.chambers.pipe_area_m2 * v / (RT * PL.gas.heat_capacity_ratio)
     u = c.p.coord_vp1_opening
     rise = max(p_ch - PATM, dp_ff) + (m / (PL.valves.vp_k_qm * u)) ** 2 + 2.0 * (m / PL.valves.ppu_k_qm) ** 2
@@ -171,7 +180,7 @@ def test_energy_floor_kinetic_part_is_the_kinetic_energy_over_the_blower_efficie
     m = 11500.0
     fl = energy_floor(m, 12.0)
     vh = PL.vehicle
-    m_eff = m + vh.n_wheels * vh.wheel_inertia_kgm2 / vh.wheel_radius_m ** 2
+    m_eff = m + M_WHEELS_KG
     kin = 2.0 * m_eff * 12.0 ** 2 / 2.0 * PL.chambers.pipe_area_m2 / vh.piston_area_m2 / PL.blower.efficiency
     assert fl["parts_kwh"]["kinetic"] == pytest.approx(kin / 3.6e6, rel=5e-3)
     assert energy_floor(m, 11.0)["kwh"] < fl["kwh"] < energy_floor(m, 13.0)["kwh"]
@@ -184,8 +193,6 @@ def test_piston_leak_estimator_recovers_a_tripled_leak_from_the_sealed_chamber_b
     model's and the nominal slot leak (model.leakage.orifice_flow, eq. (12) integrated here with a
     1 ms Euler step, sampled every 0.05 s with 30 Pa of noise) for 20 s: control.leakage's factor
     -> 3 within 10 % (the noise differentiated over the 4 s low-pass)."""
-    import numpy as np
-
     from aeromovel_twin.control.leakage import PistonLeakEstimator
     from aeromovel_twin.model.leakage import orifice_constants, orifice_flow
 
@@ -219,7 +226,6 @@ def test_a_trip_time_target_shorter_than_the_planned_leg_is_flagged_with_the_leg
     rest at Gasometro to Fazenda: plan_rest_to_rest's duration) can never be met, so the leg does
     not coast: the controller flags it with that planned time; 0 (off) and a reachable target do
     not."""
-    from aeromovel_twin.control.trajectory import TrajectoryController
     lim = ProfileLimits(coast_trip_time_s=coast_trip_time_s)
     ctl = TrajectoryController(lim, CascadeParams(), PL)
     meas = {"position_m": 0.0, "speed_mps": 0.0, "p1al_pa": PATM, "p2al_pa": PATM}
@@ -236,9 +242,6 @@ def test_the_trajectory_node_warns_once_per_leg_that_a_trip_time_target_is_too_s
     leg naming the key, the value and the planned leg's time (the graph's profile limits), at the
     leg's start: one in the first second, the second once the return leg is planned (after the
     dwell at Fazenda, ~104 s), none in between."""
-    import io
-    import yaml
-    from twin_runtime.graph import build_local
     cfg = yaml.safe_load(open(os.path.join(REPO, "config", "aeromovel_closed_loop.yaml")))
     limits = ProfileLimits.from_dict(cfg["aeromovel_trajectory_controller"]["ros__parameters"]["profile"])
     log = io.StringIO()
@@ -292,8 +295,6 @@ def test_coordinated_blower_speed_pulling_passes_the_sweep_below_the_vented_cham
     suction plus the drops (19) of Vp1 at coord_vp1_opening and two PPU valves: eq. (18) with
     the plant's own blower_flow, on both legs."""
     patm, ppu = PATM, PL.line.ppu_m
-    hl = head_loss_gain(PL.chambers.friction_factor, PL.chambers.hydraulic_diameter_m,
-                        PL.gas.gas_constant_jpkgk, PL.gas.temperature_k)
     bl = PL.blower
     for d in (1.0, -1.0):
         c = _mode2()
@@ -304,7 +305,7 @@ def test_coordinated_blower_speed_pulling_passes_the_sweep_below_the_vented_cham
         w = c.step(20.0, ("gf" if d > 0 else "fg") + "_pull", ref, x, v, p1, p2, patm - 3000.0,
                    ref)["blower_speed_radps"]
         dp_ff = d * c.force_for(0.0, v, x, v, x) / PL.vehicle.piston_area_m2
-        p_ch = (p_b - dp_ff) * (1.0 - hl * 150.0 * v * v)
+        p_ch = (p_b - dp_ff) * (1.0 - HL * 150.0 * v * v)
         m = p_ch * PL.chambers.pipe_area_m2 * 12.0 / RT
         u = c.p.coord_vp1_opening
         rise = max(patm - p_ch, dp_ff) + (m / (PL.valves.vp_k_qm * u)) ** 2 + 2.0 * (m / PL.valves.ppu_k_qm) ** 2
@@ -333,7 +334,6 @@ def test_the_outer_loop_stops_catching_up_approach_preview_s_before_the_planned_
     """approach_ahead turns on at the first tick whose profile time is within
     cascade.approach_preview_s (2.5 s) of the plan's DECELERATE segment (the profile's own start
     time of it, from the leg's first tick at rate 1), to one tick; not coord_preview_s (1.5 s)."""
-    from aeromovel_twin.control.trajectory import TrajectoryController
     tc = TrajectoryController(cascade=CascadeParams(approach_preview_s=2.5), plant=PL)
     rows = _follow_the_reference(tc, 70.0)
     t0 = rows[0][0]
@@ -350,16 +350,12 @@ def test_the_coast_point_fits_the_legs_time_with_a_coast_against_the_vented_pipe
     here: eq. (1) at a = 0 (the cascade's force_for: seals, drag, grade, curve) plus the head loss
     (11)/(13) of the air the pistons sweep through both vented pipes, A_al p_atm k_hl (x_Va2 -
     x_Va1) u^2, over m_eff. The evaluation before it does not fit."""
-    from dataclasses import replace
-    from aeromovel_twin.control.trajectory import TrajectoryController
     lim = replace(ProfileLimits(), coast_trip_time_s=71.0)
     tc = TrajectoryController(lim, CascadeParams(), PL)
     rows = _follow_the_reference(tc, 60.0)
     c = tc.cascade
-    m_eff = c.mass_kg + PL.vehicle.n_wheels * PL.vehicle.wheel_inertia_kgm2 / PL.vehicle.wheel_radius_m ** 2
-    hl = head_loss_gain(PL.chambers.friction_factor, PL.chambers.hydraulic_diameter_m,
-                        PL.gas.gas_constant_jpkgk, PL.gas.temperature_k)
-    k_pipe = PL.vehicle.piston_area_m2 * PATM * hl * (PL.line.va2_m - PL.line.va1_m)
+    m_eff = c.mass_kg + M_WHEELS_KG
+    k_pipe = PL.vehicle.piston_area_m2 * PATM * HL * (PL.line.va2_m - PL.line.va1_m)
 
     def decel(xq, u):
         return (c.force_for(0.0, u, xq, u, xq) + k_pipe * u * u) / m_eff
@@ -381,15 +377,12 @@ def test_energy_floor_valve_and_filling_parts_are_eqs_19_and_12_integrated_along
     again on a 5x finer time grid (trapezoid): within 0.5 % and 2 % (the floor's 0.01 s
     rectangles, and for the filling its rate as a difference over one 0.01 s step; the report's
     rounding to 1 Wh)."""
-    import numpy as np
     pl, c = PL, CascadeController(plant=PL)
     c.mass_kg = 11500.0
     ln, gs, va = pl.line, pl.gas, pl.valves
     rho = PATM / RT
     A, A_al = pl.chambers.pipe_area_m2, pl.vehicle.piston_area_m2
     leak_a = pl.leakage.discharge_coefficient * pl.leakage.piston_leak_area_m2
-    hl = head_loss_gain(pl.chambers.friction_factor, pl.chambers.hydraulic_diameter_m,
-                        gs.gas_constant_jpkgk, gs.temperature_k)
     lim = ProfileLimits(v_max_mps=12.0, a_max_mps2=1.0, j_max_mps3=1.0, d_max_mps2=0.7, jd_max_mps3=0.7)
     valves = filling = 0.0
     dt = 0.002
@@ -404,7 +397,7 @@ def test_energy_floor_valve_and_filling_parts_are_eqs_19_and_12_integrated_along
             push = d * (x - ln.ppu_m) > 0.0
             dp = d * c.force_for(a, v, x, v, x) / A_al
             va_end = (ln.va2_m if d > 0 else ln.va1_m) if push else (ln.va1_m if d > 0 else ln.va2_m)
-            port = dp + hl * v * v * PATM * (abs(x - ln.ppu_m) + abs(va_end - x))
+            port = dp + HL * v * v * PATM * (abs(x - ln.ppu_m) + abs(va_end - x))
             end_behind = ln.pipe_end_gasometro_m if d > 0 else ln.pipe_end_fazenda_m
             end_ahead = ln.pipe_end_fazenda_m if d > 0 else ln.pipe_end_gasometro_m
             L = abs(x - end_behind) if push else abs(end_ahead - x)

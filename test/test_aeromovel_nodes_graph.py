@@ -8,6 +8,7 @@ from collections import defaultdict
 import numpy as np
 import pytest
 
+from cli_helpers import run_cli
 from twin_runtime.graph import build_local
 from twin_runtime.msg import Float64, String
 from twin_runtime.params import ParameterError
@@ -188,8 +189,8 @@ def test_bad_parameters_stop_the_build_with_node_and_key(setting, key):
 
 
 def test_run_aeromovel_json_gives_events_and_legs(tmp_path):
-    from cli_helpers import run_cli         # the CLI in this process (the README's line runs it
-    r = run_cli("run", "aeromovel", "--json", cwd=tmp_path)   # as an executable)
+    # the CLI in this process (the README's line runs it as an executable)
+    r = run_cli("run", "aeromovel", "--json", cwd=tmp_path)
     assert r.returncode == 0, r.stderr[-2000:]
     res = json.loads(r.stdout.strip().splitlines()[-1])
     names = [e["name"] for e in res["events"]]

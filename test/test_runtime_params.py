@@ -325,7 +325,7 @@ def test_flatten_specs_reads_the_ranges_and_units_of_dataclass_sections():
 def test_a_valid_but_implausible_value_runs_with_a_hint_naming_the_scale():
     """Tonnes typed as kg (10.9 for 10 900 kg) is inside the accepted range (> 0 kg): the run goes
     on, and the plant's log says which key, the typical range and the x 1000 that fits."""
-    from cli_helpers import run_cli      # the CLI in this process: the plant's log on its stderr
+    # the CLI in this process: the plant's log on its stderr
     r = run_cli("run", "aeromovel", "--duration", "0.2", "--set", "aeromovel_plant.vehicle.mass_kg=10.9")
     assert r.returncode == 0, r.stderr
     hints = [ln for ln in r.stderr.splitlines() if "hint:" in ln]

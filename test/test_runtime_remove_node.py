@@ -6,6 +6,7 @@ from pathlib import Path
 
 import pytest
 
+from cli_helpers import run_cli
 from twin_runtime.graph import build_local, load_graph
 from twin_runtime.backends.local import LocalGraph
 from twin_runtime.msg import Float64
@@ -58,15 +59,8 @@ def test_remove_node_at_rejects_an_unknown_node_or_a_bad_time():
             g.remove_node_at("a", bad)
 
 
-def _cli(*args):
-    """The CLI in this process (cli_helpers.run_cli: test/ on sys.path for the demo's node
-    modules; test_cli_user_errors holds the executable's exit status to main's)."""
-    from cli_helpers import run_cli
-    return run_cli(*args)
-
-
 def test_cli_stop_node_removes_it_and_reports_when():
-    proc = _cli("run", DEMO, "--json", "--stop-node", "demo_source@0.5")
+    proc = run_cli("run", DEMO, "--json", "--stop-node", "demo_source@0.5")
     assert proc.returncode == 0, proc.stderr
     s = json.loads(proc.stdout.strip().splitlines()[-1])
     assert s["removed_nodes"] == {"demo_source": 0.5}
@@ -78,12 +72,12 @@ def test_cli_stop_node_removes_it_and_reports_when():
                                         ("demo_source@soon", "time 'soon'"),
                                         ("demo_source", "accepted NAME@T_S")])
 def test_cli_stop_node_bad_name_or_time_is_one_line_exit_2(arg, needle):
-    proc = _cli("run", DEMO, "--stop-node", arg)
+    proc = run_cli("run", DEMO, "--stop-node", arg)
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("error: ") and needle in lines[0], proc.stderr
 
 
 def test_cli_help_names_stop_node():
-    proc = _cli("run", "--help")
+    proc = run_cli("run", "--help")
     assert proc.returncode == 0 and "--stop-node NAME@T_S" in proc.stdout

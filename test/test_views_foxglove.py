@@ -24,6 +24,7 @@ from twin_runtime.views.foxglove_bridge import scene_topic  # noqa: E402
 from twin_runtime.views.nodes import FoxgloveViewNode  # noqa: E402
 from twin_runtime.views.profile import profile_named  # noqa: E402
 from twin_runtime.views.scene import opening_color, scene_entities  # noqa: E402
+from cli_helpers import run_cli  # noqa: E402
 from rosbags_helpers import plain  # noqa: E402
 from views_helpers import FoxgloveClient  # noqa: E402
 
@@ -127,7 +128,7 @@ def test_scene_geometry_from_the_line_section_and_valves_coloured_by_opening():
 
 def test_bag_view_serves_the_bag_to_a_client(tmp_path):
     bag = tmp_path / "bag"
-    from cli_helpers import run_cli          # the bag in this process; the server in its own
+    # the bag in this process; the server in its own
     assert run_cli("run", "antistall", "--duration", "0.5", "--record", bag, "--quiet").returncode == 0
     proc = subprocess.Popen([sys.executable, "-m", "twin_runtime.cli", "bag", "view", str(bag),
                              "--port", "0", "--rate-factor", "2", "--exit-at-end"],
@@ -159,7 +160,7 @@ def test_a_second_server_on_a_port_in_use_is_one_line_and_exit_2(tmp_path):
     s.listen(1)
     port = s.getsockname()[1]
     try:
-        from cli_helpers import run_cli      # test_cli_user_errors: the executable's rc is main's
+        # in this process: test_cli_user_errors holds the executable's rc to main's
         r = run_cli("run", "antistall", "--live", "--port", port, "--duration", "0.1")
     finally:
         s.close()

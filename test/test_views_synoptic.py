@@ -16,6 +16,7 @@ rosbags_rosbag2 = pytest.importorskip("rosbags.rosbag2")
 rosbags_typesys = pytest.importorskip("rosbags.typesys")
 
 from browser_helpers import Page, launch  # noqa: E402
+from cli_helpers import run_cli  # noqa: E402
 
 TS = rosbags_typesys.get_typestore(rosbags_typesys.Stores.ROS2_JAZZY)
 POSITION = "/aeromovel/vehicle/position"
@@ -43,7 +44,7 @@ def _at(series, t):
 
 def _record(tmp_path, graph, duration):
     bag = tmp_path / f"{graph}_bag"
-    from cli_helpers import run_cli          # the CLI in this process: a bag for the pages
+    # the CLI in this process: a bag for the pages
     r = run_cli("run", graph, "--duration", duration, "--record", bag, "--quiet")
     assert r.returncode == 0, r.stderr
     return str(bag)
