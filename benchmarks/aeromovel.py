@@ -26,7 +26,6 @@ import contextlib
 import io
 import json
 import os
-import platform
 import shutil
 import sys
 import tempfile

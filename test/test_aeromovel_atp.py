@@ -5,7 +5,6 @@ faulty controller (the brake controller lost on the approach; a target past the 
 before the buffer, read back from the bag with rosbags, and the emergency brake holding against
 every command while latched."""
 import io
-import json
 import math
 from pathlib import Path
 

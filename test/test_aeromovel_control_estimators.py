@@ -5,7 +5,6 @@ prints all of it): the stop error within 5 cm with the plant off-nominal and the
 unchanged."""
 import math
 
-import numpy as np
 import pytest
 
 from aeromovel_twin.analysis.closed_loop import run_graph

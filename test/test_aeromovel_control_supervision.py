@@ -3,13 +3,12 @@
 rules (control.trajectory), the nodes' handling of bad messages, on the pure classes and on the
 closed-loop graph (local backend, deterministic)."""
 import io
-import math
 
 import numpy as np
 import pytest
 
 from twin_runtime.graph import build_local
-from twin_runtime.msg import Float64, Float64MultiArray, String
+from twin_runtime.msg import Float64, Float64MultiArray
 
 from aeromovel_twin import topics as T
 from aeromovel_twin.analysis.closed_loop import run_graph

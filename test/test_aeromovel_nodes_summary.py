@@ -113,7 +113,6 @@ def test_non_finite_samples_do_not_create_events():
 
 def test_a_wobble_after_the_stop_is_not_a_departure():
     det = TripEvents(GEO)
-    k = 0
     for ti, v in ([(k * DT, 2.0) for k in range(1, 20)] + [(1.0, 0.0)]
                   + [(1.0 + k * DT, 0.08 * math.sin(k)) for k in range(1, 40)]):   # |v| < V_MOVING
         det.feed(TOPICS["position"], ti, 20.0 + 2.0 * min(ti, 1.0))

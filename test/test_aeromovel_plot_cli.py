@@ -1,7 +1,6 @@
 """`pneumatic-twins plot BAG --out DIR`: figs 9-11 from a small bag written with the recorder."""
 import argparse
 import math
-import os
 
 import numpy as np
 import pytest

@@ -1,6 +1,5 @@
 """The run summary's per-leg fields of issue 7 item 5 (both graphs): stop error and verdict with a
 warning line, comfort figures filtered over 0.5 s, speed tracking, wheel slip, ABS time."""
-import math
 
 import numpy as np
 import pytest

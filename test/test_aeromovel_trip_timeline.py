@@ -5,7 +5,6 @@ brake points, vent speed and dwell calibrated for them) and the paper's (``Aerom
 ideal actuators, the procedure's defaults). Both hold the paper's timeline; the graph's shows the
 pressure peak at the PPU inversion that the paper measured and its model lacks (fig. 9).
 """
-import math
 import os
 import warnings
 

@@ -1,6 +1,5 @@
 """Anti-stall graph on the local runtime: topics and rates, bag contents, input clamping, errors."""
 import json
-import math
 
 import numpy as np
 import pytest

@@ -6,7 +6,6 @@ the CLI's ``main`` is called in-process with short durations (budget: conftest.p
 """
 import contextlib
 import io
-import math
 import os
 import shutil
 import tempfile

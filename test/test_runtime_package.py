@@ -217,7 +217,7 @@ def _fake_launch_modules(monkeypatch):
 
 def test_launch_description_uses_launch_ros_api(monkeypatch, tmp_path):
     from twin_runtime.launch_support import twin_launch_description
-    made = _fake_launch_modules(monkeypatch)
+    _fake_launch_modules(monkeypatch)
     g = tmp_path / "t.graph.yaml"
     (tmp_path / "p.yaml").write_text("plant:\n  ros__parameters: {tick_s: 0.05}\n")
     g.write_text("graph: t\nnodes:\n"

@@ -7,7 +7,6 @@ from pathlib import Path
 import pytest
 
 from cli_helpers import run_cli
-from twin_runtime.graph import build_local, load_graph
 from twin_runtime.backends.local import LocalGraph
 from twin_runtime.msg import Float64
 from twin_runtime.params import ParameterError

@@ -488,7 +488,7 @@ class StationStopController:
 
     # -- the tick ---------------------------------------------------------------------------
     def step(self, dt: float, m: BrakeMeasurements) -> BrakeCommands:
-        p, veh = self.p, self.veh
+        p = self.p
         dt = _finite(dt, 0.0)
         if dt <= 0.0:
             dt = self.estimator.tick_s

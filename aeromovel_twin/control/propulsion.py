@@ -263,7 +263,7 @@ class CascadeController:
         """Outer loop: desired pressure force along the line (+x) [N] and the commanded accel.
         approach_ahead: the station approach begins within ``approach_preview_s`` (no catch-up:
         the feedback that would accelerate along the travel is dropped and not integrated)."""
-        p, pl = self.p, self.plant
+        p = self.p
         x_ref, v_ref, a_ref = ref
         dt = 0.0 if self._t is None else max(0.0, t_s - self._t)
         ev = v_ref - v
