@@ -4,8 +4,6 @@ hands over: the params YAML (``--params``), ``--set`` values and field CSVs (``f
 Any input gives either a valid run (exit 0) or the one-line error with exit 2, never a traceback:
 the CLI's ``main`` is called in-process with short durations (budget: conftest.py's ``ci`` profile).
 """
-import contextlib
-import io
 import os
 import shutil
 import tempfile
@@ -18,8 +16,9 @@ hypothesis = pytest.importorskip("hypothesis")
 rosbags_typesys = pytest.importorskip("rosbags.typesys")
 from hypothesis import example, given, strategies as st  # noqa: E402
 
-from twin_runtime import cli, msg  # noqa: E402
+from twin_runtime import msg  # noqa: E402
 from twin_runtime.bag import cdr  # noqa: E402
+from cli_helpers import run_cli  # noqa: E402
 from rosbags_helpers import plain as _plain  # noqa: E402
 
 TS = rosbags_typesys.get_typestore(rosbags_typesys.Stores.ROS2_JAZZY)
@@ -92,15 +91,10 @@ def test_cdr_decoder_on_random_bytes_is_a_value_or_a_cdr_error(type_name, raw):
 # --- CLI fuzzing ---------------------------------------------------------------------------------
 
 def _run_cli(argv):
-    """(exit code, stdout, stderr) of ``pneumatic-twins ARGV`` in this process; an exception other
-    than argparse's SystemExit propagates (that is the traceback a user would see)."""
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        try:
-            rc = cli.main(argv)
-        except SystemExit as e:            # argparse: usage + "error: ..." and exit 2
-            rc = e.code
-    return rc, out.getvalue(), err.getvalue()
+    """(exit code, stdout, stderr) of ``pneumatic-twins ARGV`` in this process (cli_helpers); an
+    exception other than argparse's SystemExit propagates (that is the traceback a user would see)."""
+    r = run_cli(*argv)
+    return r.returncode, r.stdout, r.stderr
 
 
 def _assert_valid_or_one_line_error(rc, err, *words):

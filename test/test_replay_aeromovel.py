@@ -18,6 +18,7 @@ from twin_runtime.msg import type_name
 from twin_runtime.bag.recorder import Recorder
 from twin_runtime.bag.reader import read_topics
 from twin_runtime.field.replay import error_stats
+from twin_runtime.cli import main as cli_main  # the real `pneumatic-twins` parser
 
 DURATION_S = 20.0
 NOISE_PA = 30.0          # pressure_noise_std_pa of config/porto_alegre.yaml (aeromovel_sensors)
@@ -163,14 +164,9 @@ def test_error_stats_against_a_hand_computed_case():
     assert error_stats([5.0], [1.0], [0.0, 2.0], [0.0, 4.0])["n"] == 0
 
 
-def _cli(argv):
-    from twin_runtime import cli          # the real `pneumatic-twins` parser, plugin via entry point
-    return cli.main(argv)
-
-
 def test_replay_cli_from_a_csv_writes_report_and_plots(runs, tmp_path, capsys):
     out = str(tmp_path / "cli")
-    assert _cli(["replay", runs["nominal_csv"], "--out", out, "--duration", "5", "--json"]) == 0
+    assert cli_main(["replay", runs["nominal_csv"], "--out", out, "--duration", "5", "--json"]) == 0
     rep = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert rep["field_bag"] == os.path.join(out, "field_bag") and rep["duration_s"] == 5.0
     assert rep["signals"]["x"]["measured"]["n"] == 100        # 5 s of field data compared
@@ -179,12 +175,12 @@ def test_replay_cli_from_a_csv_writes_report_and_plots(runs, tmp_path, capsys):
             assert f.read(8) == b"\x89PNG\r\n\x1a\n"
     assert os.path.isfile(os.path.join(out, "report.json"))
     # again into the same directory: the twin bag exists -> one line, exit 2
-    assert _cli(["replay", os.path.join(out, "field_bag"), "--out", out]) == 2
+    assert cli_main(["replay", os.path.join(out, "field_bag"), "--out", out]) == 2
     err = capsys.readouterr().err
     assert err.startswith("error: ") and err.count("\n") == 1
-    assert _cli(["replay", str(tmp_path / "nothing"), "--out", str(tmp_path / "o2")]) == 2
+    assert cli_main(["replay", str(tmp_path / "nothing"), "--out", str(tmp_path / "o2")]) == 2
     assert "not a field bag" in capsys.readouterr().err
-    assert _cli(["replay", runs["nominal_csv"], "--out", str(tmp_path / "o3"),
+    assert cli_main(["replay", runs["nominal_csv"], "--out", str(tmp_path / "o3"),
                  "--set", "aeromovel_plant.vehicle.mass_kg=-5.0"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "vehicle.mass_kg" in err and "accepted" in err

@@ -17,6 +17,7 @@ from twin_runtime.bag.recorder import Recorder
 from twin_runtime.field import importer as field
 from twin_runtime.graph import build_local
 from twin_runtime.msg import type_name
+from twin_runtime.cli import main as cli_main  # the real `pneumatic-twins` parser
 
 DURATION_S = 6.0
 P_ATM = 101325.0
@@ -79,17 +80,12 @@ def _time(add):
     return edit
 
 
-def _cli(argv):
-    from twin_runtime import cli
-    return cli.main(argv)
-
-
 def _replay(capsys, csv_path, out, *extra, plots=False):
     """``replay CSV --out OUT --json EXTRA``; without the overlay PNGs unless ``plots`` (they are
     drawn last, after every line, rc, report and bag these tests check: half of each 6 s
     replay's CPU time; test_a_failed_replay_leaves_nothing_and_the_corrected_rerun_works and
     test_replay_aeromovel.py draw them)."""
-    rc = _cli(["replay", csv_path, "--out", str(out), "--json", *extra, *(() if plots else ("--no-plots",))])
+    rc = cli_main(["replay", csv_path, "--out", str(out), "--json", *extra, *(() if plots else ("--no-plots",))])
     cap = capsys.readouterr()
     assert "Traceback" not in cap.err
     report = json.loads(cap.out.strip().splitlines()[-1]) if rc == 0 else None
@@ -106,7 +102,7 @@ def clean_report(log, tmp_path_factory):
     import io
     out = io.StringIO()
     with contextlib.redirect_stdout(out), contextlib.redirect_stderr(io.StringIO()):
-        assert _cli(["replay", log["clean"], "--out", str(tmp_path_factory.mktemp("clean")),
+        assert cli_main(["replay", log["clean"], "--out", str(tmp_path_factory.mktemp("clean")),
                      "--json", "--no-plots"]) == 0
     return json.loads(out.getvalue().strip().splitlines()[-1])
 
@@ -234,10 +230,10 @@ def test_a_failed_replay_leaves_nothing_and_the_corrected_rerun_works(log, capsy
 def test_field_import_of_a_bad_log_leaves_no_bag_and_says_the_time_base(log, capsys, tmp_path):
     bag = tmp_path / "fb"
     p = _variant(log, "amb2", _scale(GAUGE, add=-50000.0))
-    assert _cli(["field", "import", p, "--out", str(bag)]) == 2
+    assert cli_main(["field", "import", p, "--out", str(bag)]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "column 'p1al'" in err and not bag.exists()
-    assert _cli(["field", "import", _variant(log, "ep2", _time(1.718e9)), "--out", str(bag)]) == 0
+    assert cli_main(["field", "import", _variant(log, "ep2", _time(1.718e9)), "--out", str(bag)]) == 0
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "epoch time base" in err
     from twin_runtime.bag.reader import custom_data, info

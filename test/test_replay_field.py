@@ -8,6 +8,7 @@ import pytest
 from aeromovel_twin.analysis import compare
 from twin_runtime.field import importer as field
 from twin_runtime.field.importer import FieldError
+from twin_runtime.cli import main as cli_main  # the real `pneumatic-twins` parser
 
 rosbags_rosbag2 = pytest.importorskip("rosbags.rosbag2")
 rosbags_typesys = pytest.importorskip("rosbags.typesys")
@@ -110,27 +111,22 @@ def test_missing_mapped_column_is_an_error(tmp_path):
         field.import_csv(csv, tmp_path / "bag", {"x": "/a/x", "p1al": "/a/p"})
 
 
-def _cli(argv):
-    from twin_runtime import cli          # the real `pneumatic-twins` parser, plugin via entry point
-    return cli.main(argv)
-
-
 def test_field_import_cli(tmp_path, capsys):
     bag = str(tmp_path / "fb")
-    assert _cli(["field", "import", SMALL, "--out", bag]) == 0
+    assert cli_main(["field", "import", SMALL, "--out", bag]) == 0
     out, err = capsys.readouterr()
     assert "/field/aeromovel/ppu/mode" in out and "std_msgs/msg/String" in out
     assert "logger_temperature_c" in err and "skipped" in err
     # the bag exists now: a second import is refused with one line
-    assert _cli(["field", "import", SMALL, "--out", bag]) == 2
+    assert cli_main(["field", "import", SMALL, "--out", bag]) == 2
     err = capsys.readouterr().err
     assert err.startswith("error: ") and err.count("\n") == 1 and "not empty" in err
     bad = tmp_path / "bad.csv"
     bad.write_text("t_s,x\n0,1\n0,2\n")
-    assert _cli(["field", "import", str(bad), "--out", str(tmp_path / "b2")]) == 2
+    assert cli_main(["field", "import", str(bad), "--out", str(tmp_path / "b2")]) == 2
     err = capsys.readouterr().err
     assert err.startswith("error: ") and err.count("\n") == 1 and "line 3" in err
     none = tmp_path / "none.csv"
     none.write_text("t_s,foo\n0,1\n")
-    assert _cli(["field", "import", str(none), "--out", str(tmp_path / "b3")]) == 2
+    assert cli_main(["field", "import", str(none), "--out", str(tmp_path / "b3")]) == 2
     assert "no Aeromovel column" in capsys.readouterr().err
