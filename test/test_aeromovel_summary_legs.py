@@ -220,3 +220,28 @@ def test_a_legs_energy_holds_the_last_power_sample_up_to_its_arrival():
     assert 55.0 < t_arr < 60.0 and abs(t_arr - round(t_arr)) > 0.1       # between two samples
     assert leg["blower_energy_kwh"] == pytest.approx(P * t_arr / 3.6e6, abs=2e-6)
     assert res["blower_energy_kwh"] == pytest.approx(P * 70.0 / 3.6e6, abs=2e-6)
+
+
+@pytest.mark.parametrize("phases", [True, False], ids=["sequencer", "no_phases"])
+def test_the_way_back_after_an_overrun_of_fazenda_goes_to_gasometro(phases):
+    """Leg 1 overruns Fazenda by 11.26 m; leg 2 goes back, past Fazenda (which lies ahead of it)
+    to 8.07 m short of Gasometro: "Fazenda -> Gasometro stopped 8.07 m short of Gasometro" (it
+    read "Fazenda -> Fazenda stopped 646.93 m past Fazenda"), with the sequencer's phases and
+    without them (a replay of field commands: "line -> Fazenda" before)."""
+    det = TripEvents(GEO, wheel_radius_m=0.25)
+    g, f = GEO["stations"]["Gasometro"], GEO["stations"]["Fazenda"]
+    over, short = 11.26, 8.07
+    t, x = _feed_motion(det, 0.0, g, _bump(f + over - g, 60.0), 62.0,
+                        [(0.0, "gf_pull"), (40.0, "gf_braking"), (61.5, "stopped_fazenda")]
+                        if phases else [])
+    _feed_motion(det, t + 5.0, x, _bump(g + short - x, 60.0), 62.0,
+                 [(0.0, "fg_pull"), (40.0, "fg_braking"), (61.5, "stopped_gasometro")]
+                 if phases else [])
+    res = det.result()
+    first, back = res["legs"]
+    assert (first["from"], first["to"]) == ("Gasometro", "Fazenda")
+    assert first["stop_error_m"] == pytest.approx(over, abs=0.02)
+    assert (back["from"], back["to"]) == ("Fazenda", "Gasometro")
+    assert back["target_m"] == g and back["stop_error_m"] == pytest.approx(short, abs=0.02)
+    assert f"leg 2 Fazenda -> Gasometro stopped {short:.2f} m short of Gasometro" in res["warnings"][1]
+    assert f"leg 1 Gasometro -> Fazenda stopped {over:.2f} m past Fazenda" in res["warnings"][0]

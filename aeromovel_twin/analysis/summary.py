@@ -25,11 +25,14 @@ while the phase is ``stopped_*`` or ``done`` (a wobble at rest) opens no leg. Wi
 messages a leg ends at its ``stopped`` event.
 
 * ``from``: the station of the last declared stop (``stopped_fazenda`` -> Fazenda; ``line`` after
-  ``stopped_line``, a resume after a stop between stations), without one the station within
-  ``REACHED_TOL_M`` of the departure position, else ``line``; ``to``: the TARGET station: the station nearest to the
-  trajectory reference's ``target_m`` when a reference (``/aeromovel/trajectory/reference``) is
-  published during the leg (closed loop), else the next station in the direction of travel (open
-  loop); ``target_m`` its position;
+  ``stopped_line``, a resume after a stop between stations); without one (no sequencer: a replay
+  of field commands) the previous leg's target when it is still the nearest station (a leg that
+  overran it departs from it), else the station within ``REACHED_TOL_M`` of the departure
+  position, else ``line``; ``to``: the TARGET station: the station nearest to the trajectory
+  reference's ``target_m`` when a reference (``/aeromovel/trajectory/reference``) is published
+  during the leg (closed loop), else the next station in the direction of travel other than
+  ``from`` (open loop: after an overrun of Fazenda the way back goes to Gasometro, though Fazenda
+  lies ahead); ``target_m`` its position;
 * ``departure_s``, ``arrival_s`` (the last ``stopped`` event of the leg; None if the run ended
   first), ``trip_time_s`` (arrival - departure), ``stop_position_m`` (true position at the declared
   arrival), ``stop_error_m`` (signed, reached - target), ``reached`` (|stop_error_m| <=
@@ -258,8 +261,10 @@ class TripEvents:
 
     def _departure_station(self, x0):
         """Where a leg departs from: the station of the last declared stop (``stopped_<station>``;
-        ``line`` after ``stopped_line``), else the station within REACHED_TOL_M of x0, else
-        ``line``."""
+        ``line`` after ``stopped_line``); without one, the previous leg's target station when it
+        is still the nearest station to x0 (the leg stopped short of it or past it: the vehicle
+        departs from there, e.g. back after an overrun); else the station within REACHED_TOL_M
+        of x0, else ``line``."""
         for _, ph in reversed(self.phases):
             if ph == "stopped_line":
                 return "line"
@@ -270,17 +275,23 @@ class TripEvents:
                         return k
                 break
         near = self._nearest_station(x0)
+        if near is not None and self.legs and self.legs[-1]["arrival_s"] is not None:
+            prev = self.legs[-1]
+            tref = prev.get("_target_ref")
+            if (prev["to"] if tref is None else self._nearest_station(tref)) == near:
+                return near
         if near is not None and x0 is not None and abs(self.stations[near] - x0) <= REACHED_TOL_M:
             return near
         return "line"
 
-    def _target_station(self, x0, v):
-        """The next station in the direction of travel from x0, not the one it departs from
-        (farther than REACHED_TOL_M); the nearest one if none."""
+    def _target_station(self, x0, v, departs_from=None):
+        """The next station in the direction of travel from x0 (farther than REACHED_TOL_M), not
+        the station ``departs_from`` (a vehicle that overran its station and goes back departs
+        from it, towards the other one); the nearest one if none."""
         if x0 is None:
             return self._nearest_station(x0)
         ahead = {k: xs for k, xs in self.stations.items()
-                 if (xs - x0) * v > 0.0 and abs(xs - x0) > REACHED_TOL_M}
+                 if (xs - x0) * v > 0.0 and abs(xs - x0) > REACHED_TOL_M and k != departs_from}
         if not ahead:
             return self._nearest_station(x0)
         return min(ahead, key=lambda k: abs(ahead[k] - x0))
@@ -307,8 +318,9 @@ class TripEvents:
                 self._pending = None
                 self._at_rest = False
                 self._event("departure", t0, x0)
-                to = self._target_station(x0, v)
-                self._leg = {"from": self._departure_station(x0), "to": to, "_x0": x0,
+                frm = self._departure_station(x0)
+                to = self._target_station(x0, v, frm)
+                self._leg = {"from": frm, "to": to, "_x0": x0,
                              "target_m": self.stations.get(to),
                              "departure_s": round(float(t0), 4), "arrival_s": None,
                              "trip_time_s": None, "stop_position_m": None, "stop_error_m": None,
