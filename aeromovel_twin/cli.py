@@ -103,7 +103,7 @@ def cmd_plot(args) -> int:
     except ValueError as e:
         return _fail(e)
     try:
-        events = plots.events_from_series(data, line_geometry(p.line))
+        events = plots.events_from_series(data, line_geometry(p))
         paths = plots.plot_all(data, args.out, events=events, field=field,
                                p_atm_pa=p.gas.atmospheric_pressure_pa)
     except OSError as e:

@@ -75,7 +75,7 @@ def test_summary_leg_fields_of_the_closed_loop(runs):
     keys = {"from", "to", "target_m", "departure_s", "arrival_s", "trip_time_s", "stop_position_m",
             "stop_error_m", "reached", "max_speed_mps", "max_abs_acceleration_mps2",
             "max_abs_jerk_mps3", "speed_tracking_rms_mps", "speed_tracking_max_mps",
-            "blower_energy_kwh", "abs_active_s", "max_wheel_slip"}
+            "blower_energy_kwh", "abs_active_s", "max_wheel_slip", "buffer_impact_mps"}
     for leg, target in zip(summary["legs"], (LINE.fazenda_m, LINE.gasometro_m)):
         assert set(leg) == keys
         assert leg["target_m"] == target

@@ -204,7 +204,7 @@ def test_run_aeromovel_json_gives_events_and_legs(tmp_path):
                         "stop_position_m", "stop_error_m", "reached", "max_speed_mps",
                         "max_abs_acceleration_mps2", "max_abs_jerk_mps3", "speed_tracking_rms_mps",
                         "speed_tracking_max_mps", "blower_energy_kwh", "abs_active_s",
-                        "max_wheel_slip"}
+                        "max_wheel_slip", "buffer_impact_mps"}
     assert leg["from"] == "Gasometro" and leg["to"] == "Fazenda"
     assert leg["max_speed_mps"] > 1.0 and leg["blower_energy_kwh"] > 0.0
     # the events come in the order of the procedure on the way out

@@ -120,3 +120,29 @@ def test_a_wobble_after_the_stop_is_not_a_departure():
     res = det.result()
     assert [e["name"] for e in res["events"]] == ["departure", "stopped"]
     assert len(res["legs"]) == 1 and res["legs"][0]["departure_s"] == pytest.approx(DT)
+
+
+def test_vp1_closed_is_a_closure_held_two_seconds_not_the_cascades_flicker():
+    """Vp1 shut for 0.3 s and 1.9 s while the vehicle accelerates (the closed loop's cascade does
+    this) are not events; a closure held 2 s is one, at the time it closed, in time order among
+    the other events; a closure the run ends within its hold is one too."""
+    from aeromovel_twin.analysis.summary import VP1_CLOSED_HOLD_S
+    assert VP1_CLOSED_HOLD_S == 2.0
+    det = TripEvents(GEO)
+    vp1 = TOPICS["vp1"]
+    t = 0.0
+    schedule = [(0.0, 0.5), (3.0, 0.0), (3.3, 0.4), (6.0, 0.0), (7.9, 0.6), (10.0, 0.0)]
+    for k in range(int(13.0 / DT) + 1):
+        t = k * DT
+        u = [u for t0, u in schedule if t0 <= t + 1e-9][-1]
+        det.feed(TOPICS["position"], t, 30.0 + t)
+        det.feed(vp1, t, u)
+        if k == int(11.0 / DT):
+            det.feed(TOPICS["ppu_mode"], t, "pull")
+            det.feed(TOPICS["ppu_mode"], t, "push")        # an event inside the hold
+    ev = [(e["name"], e["t_s"], e["x_m"]) for e in det.result()["events"]]
+    assert ev == [("vp1_closed", 10.0, 40.0), ("ppu_inversion", 11.0, 41.0)]
+    det = TripEvents(GEO)
+    for t, u in ((0.0, 0.5), (1.0, 0.0), (2.5, 0.0)):          # the run ends 1.5 s after
+        det.feed(vp1, t, u)
+    assert [(e["name"], e["t_s"]) for e in det.result()["events"]] == [("vp1_closed", 1.0)]

@@ -245,3 +245,32 @@ def test_the_way_back_after_an_overrun_of_fazenda_goes_to_gasometro(phases):
     assert back["target_m"] == g and back["stop_error_m"] == pytest.approx(short, abs=0.02)
     assert f"leg 2 Fazenda -> Gasometro stopped {short:.2f} m short of Gasometro" in res["warnings"][1]
     assert f"leg 1 Gasometro -> Fazenda stopped {over:.2f} m past Fazenda" in res["warnings"][0]
+
+
+def test_a_buffer_impact_is_an_event_a_legs_speed_and_a_warning():
+    """The way back overruns Gasometro into its buffer at 3.4 m/s (the speed at the buffer face,
+    pipe end + buffers' length): one ``buffer_impact`` event at the face, the leg's
+    ``buffer_impact_mps`` that speed, and a warning naming the leg, the buffer and the speed; the
+    leg out, which stops at Fazenda, has 0 and no warning."""
+    from aeromovel_twin.model.params import LineParams, VehicleParams
+    line = LineParams()
+    face = line.pipe_end_gasometro_m + VehicleParams().buffer_length_m
+    assert GEO["buffer_faces_m"]["Gasometro"] == face
+    det = TripEvents(GEO, wheel_radius_m=0.25)
+    g, f = GEO["stations"]["Gasometro"], GEO["stations"]["Fazenda"]
+    t, x = _feed_motion(det, 0.0, g, _bump(f - g, 60.0), 62.0,
+                        [(0.0, "gf_pull"), (40.0, "gf_braking"), (61.5, "stopped_fazenda")])
+    v_hit = -3.4
+    t, x = _feed_motion(det, t + 5.0, x, lambda tau: v_hit, (face - 0.01 - x) / v_hit,
+                        [(0.0, "fg_pull")])
+    # the last sample before the face, then the first inside it (the summary reads the speed
+    # of the sample before the entry: the true speed at the face in this constant-speed run)
+    det.feed(TOPICS["position"], t + DT, face - 0.3)
+    det.feed(TOPICS["speed"], t + DT, 0.0)
+    res = det.result()
+    (ev,) = [e for e in res["events"] if e["name"] == "buffer_impact"]
+    assert ev["x_m"] == pytest.approx(face - 0.3) and ev["t_s"] == pytest.approx(t + DT)
+    out, back = res["legs"]
+    assert out["buffer_impact_mps"] == 0.0 and back["buffer_impact_mps"] == pytest.approx(3.4)
+    (w,) = [w for w in res["warnings"] if "buffer" in w]
+    assert w == f"leg 2 Fazenda -> Gasometro hit the Gasometro buffer at 3.40 m/s (x = {face - 0.3:.2f} m)"

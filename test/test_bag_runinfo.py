@@ -64,7 +64,7 @@ def test_plot_uses_the_bags_parameters_and_says_when_params_differ(my_line_bag, 
     from aeromovel_twin.analysis import summary
     seen = []
     real = summary.line_geometry
-    monkeypatch.setattr(summary, "line_geometry", lambda line: seen.append(line.ppu_m) or real(line))
+    monkeypatch.setattr(summary, "line_geometry", lambda p: seen.append(p.line.ppu_m) or real(p))
     assert cli.main(["plot", str(my_line_bag["bag"]), "--out", str(tmp_path / "a")]) == 0
     assert "note" not in capsys.readouterr().err
     here = os.path.dirname(os.path.abspath(__file__))

@@ -176,7 +176,7 @@ def _new_figure(rows):
 
 _EVENT_STYLE = {"ramp": ("tab:brown", "ramp"), "ppu_crossing": ("tab:purple", "PPU"),
                 "ppu_inversion": ("tab:red", "pull->push"), "vp1_closed": ("tab:olive", "Vp1 closed"),
-                "stopped": ("black", "stop")}
+                "stopped": ("black", "stop"), "buffer_impact": ("tab:red", "buffer hit")}
 
 
 _PHASE_SHADES = (("pull", "tab:blue", "PPU pull"), ("push", "tab:orange", "PPU push"),

@@ -11,7 +11,13 @@ Events (each ``{"name", "t_s", "x_m"}``, x_m the true vehicle position at that t
 * ``ramp``: the vehicle enters the 3 deg ramp section of the line (from either side);
 * ``ppu_crossing``: the vehicle position crosses the PPU junction;
 * ``ppu_inversion``: the PPU mode command changes from ``pull`` to ``push`` (the mid-leg inversion);
-* ``vp1_closed``: the Vp1 opening command falls from > 0 to 0;
+* ``vp1_closed``: the Vp1 opening command falls from > 0 to 0 and stays there for
+  ``VP1_CLOSED_HOLD_S`` (2 s) or to the end of the run: the propulsion's end (the open-loop
+  procedure's one closure per leg; in the closed loop the cascade also shuts Vp1 for tenths of
+  a second while it accelerates, 27 times in the loaded round trip: those are not events);
+* ``buffer_impact``: the vehicle enters an end buffer (its face: the pipe end plus the buffers'
+  length, where ``vehicle.buffer_force`` starts); the leg's ``buffer_impact_mps`` and a warning
+  give the speed;
 * ``stopped``: the vehicle, after moving faster than ``V_MOVING_MPS``, slows below ``V_STOP_MPS``;
 * ``departure``: the vehicle, at rest, first exceeds ``V_DEPART_MPS`` and then goes on to exceed
   ``V_MOVING_MPS`` without falling back below ``V_STOP_MPS`` (opens a leg; a brake or buffer wobble
@@ -51,7 +57,10 @@ messages a leg ends at its ``stopped`` event.
   the last arrival);
 * ``abs_active_s``: time with the ABS active (``/aeromovel/control/abs_active``, any truthy sample
   held until the next; 0 when nothing publishes it); ``max_wheel_slip``: largest |creep| of eq. (4),
-  (v - w r) / max(|v|, |w r|), over the trucks from the TRUE wheel speeds while |v| >= 0.3 m/s.
+  (v - w r) / max(|v|, |w r|), over the trucks from the TRUE wheel speeds while |v| >= 0.3 m/s;
+* ``buffer_impact_mps``: the largest |v| at which the vehicle entered an end buffer during the
+  leg (0 when it did not); each impact adds a line to ``result()["warnings"]``, "leg 2 Fazenda ->
+  Gasometro hit the Gasometro buffer at 7.80 m/s (x = -2.25 m)".
 """
 from __future__ import annotations
 
@@ -59,7 +68,8 @@ import math
 from aeromovel_twin import topics as T
 
 __all__ = ["TripEvents", "TripSummary", "line_geometry", "TOPICS",
-           "V_MOVING_MPS", "V_STOP_MPS", "V_DEPART_MPS", "REACHED_TOL_M", "COMFORT_WINDOW_S"]
+           "V_MOVING_MPS", "V_STOP_MPS", "V_DEPART_MPS", "REACHED_TOL_M", "COMFORT_WINDOW_S",
+           "VP1_CLOSED_HOLD_S"]
 
 V_MOVING_MPS = 0.2    # a vehicle faster than this is "moving" [m/s]
 V_STOP_MPS = 0.01     # a moving vehicle slower than this has "stopped" [m/s]
@@ -68,6 +78,7 @@ REACHED_TOL_M = 2.0   # a leg stopping farther than this from its station has no
 COMFORT_WINDOW_S = 0.5   # moving-mean window of the comfort figures [s]
 SLIP_MIN_SPEED_MPS = 0.3  # slip is reported while |v| >= this [m/s]
 REF_FRESH_S = 0.25    # a reference older than this is not used for the tracking figures [s]
+VP1_CLOSED_HOLD_S = 2.0   # Vp1 shut at least this long is a ``vp1_closed`` event [s]
 
 TOPICS = {
     "position": T.POSITION,
@@ -96,18 +107,23 @@ def _wheel_radius_m():
 def line_geometry(params=None) -> dict:
     """Positions along the line coordinate x [m] that the summary needs, from the model's line params.
 
-    ``params``: a ``LineParams``, or an ``AeromovelParams`` (its ``.line``); None: the Porto Alegre
-    defaults. Returns {"ppu_m": float, "ramp_m": (start, end), "stations": {name: x}}.
+    ``params``: a ``LineParams``, or an ``AeromovelParams`` (its ``.line``, and its
+    ``.vehicle.buffer_length_m``; the default buffers' length with a ``LineParams``); None: the
+    Porto Alegre defaults. Returns {"ppu_m": float, "ramp_m": (start, end), "stations": {name: x},
+    "buffer_faces_m": {name: x}} (the buffer faces at each end, named by the station there).
     """
+    from aeromovel_twin.model.params import LineParams, VehicleParams
     if params is None:
-        from aeromovel_twin.model.params import LineParams
         params = LineParams()
     line = getattr(params, "line", params)
+    buffer_m = getattr(params, "vehicle", VehicleParams()).buffer_length_m
     return {
         "ppu_m": float(line.ppu_m),
         "ramp_m": (float(min(line.ramp_start_m, line.ramp_end_m)),
                    float(max(line.ramp_start_m, line.ramp_end_m))),
         "stations": {"Gasometro": float(line.gasometro_m), "Fazenda": float(line.fazenda_m)},
+        "buffer_faces_m": {"Gasometro": float(line.pipe_end_gasometro_m + buffer_m),
+                           "Fazenda": float(line.pipe_end_fazenda_m - buffer_m)},
     }
 
 
@@ -129,6 +145,10 @@ class TripEvents:
         self.ppu_m = float(geometry["ppu_m"])
         self.ramp_m = tuple(float(v) for v in geometry["ramp_m"])
         self.stations = dict(geometry["stations"])
+        #: the buffer faces (none in a geometry without them: no buffer events)
+        faces = geometry.get("buffer_faces_m", {})
+        self._face_g, self._face_f = faces.get("Gasometro"), faces.get("Fazenda")
+        self._impacts = []      # (leg index, station, |v| [m/s], x [m]) per buffer entry
         self.events: list[dict] = []
         self.legs: list[dict] = []
         self.phases: list[tuple[float, str]] = []
@@ -139,6 +159,7 @@ class TripEvents:
         self._leg = None        # the open leg
         self._mode = None
         self._vp1 = None
+        self._vp1_shut = None   # the vp1_closed event waiting for its hold: {name, t_s, x_m}
         self._t_p = None        # last power sample (t, P)
         self._p = None
         self._energy_j = 0.0    # blower energy since the last arrival [J]
@@ -148,10 +169,23 @@ class TripEvents:
         self._v_prev_abs = None
 
     # -- helpers ----------------------------------------------------------------------------
-    def _event(self, name, t_s, x_m=None):
+    def _event(self, name, t_s, x_m=None, emit=True):
+        """The event ``name`` at t_s, at x_m (the last position if None), appended to ``events``
+        (or only returned, ``emit`` False)."""
         x = self._x if x_m is None else x_m
-        self.events.append({"name": name, "t_s": round(float(t_s), 4),
-                            "x_m": None if x is None else round(float(x), 4)})
+        e = {"name": name, "t_s": round(float(t_s), 4),
+             "x_m": None if x is None else round(float(x), 4)}
+        if emit:
+            self.events.append(e)
+        return e
+
+    @staticmethod
+    def _insert(events, e):
+        """``e`` into the time-ordered list ``events``, after the events at or before its time."""
+        k = len(events)
+        while k and events[k - 1]["t_s"] > e["t_s"]:
+            k -= 1
+        events.insert(k, e)
 
     def _nearest_station(self, x):
         if x is None or not self.stations:
@@ -195,8 +229,19 @@ class TripEvents:
     def _on_vp1(self, t_s, value):
         u = float(value)
         if self._vp1 is not None and self._vp1 > 0.0 and u <= 0.0:
-            self._event("vp1_closed", t_s)
+            self._vp1_shut = self._event("vp1_closed", t_s, emit=False)
+        elif u > 0.0:
+            self._vp1_shut = None                   # opened again within the hold: no event
         self._vp1 = u
+        self._vp1_held(t_s)
+
+    def _vp1_held(self, t_s):
+        """The pending closure of Vp1 is an event once it has been shut VP1_CLOSED_HOLD_S (at
+        any message: the command topic may publish on change only)."""
+        shut = self._vp1_shut
+        if shut is not None and float(t_s) - shut["t_s"] >= VP1_CLOSED_HOLD_S - 1e-9:
+            self._insert(self.events, shut)
+            self._vp1_shut = None
 
     def _on_reference(self, t_s, value):
         d = list(value)
@@ -248,6 +293,8 @@ class TripEvents:
 
     def _on_position(self, t_s, x):
         t_s, x = float(t_s), float(x)
+        if self._vp1_shut is not None:
+            self._vp1_held(t_s)
         if not math.isfinite(x):
             return
         if self._x is not None:
@@ -257,7 +304,21 @@ class TripEvents:
             a, b = self.ramp_m
             if not (a <= x0 <= b) and a <= x <= b:
                 self._event("ramp", t_s, x)
+            g, f = self._face_g, self._face_f
+            if g is not None and x < g <= x0:
+                self._buffer_impact(t_s, x, "Gasometro")
+            elif f is not None and x > f >= x0:
+                self._buffer_impact(t_s, x, "Fazenda")
         self._x = x
+
+    def _buffer_impact(self, t_s, x, end):
+        """The vehicle entered the end buffer at ``end`` (at the last speed sample)."""
+        self._event("buffer_impact", t_s, x)
+        s = abs(self._v) if self._v is not None else 0.0
+        leg = self._leg if self._leg is not None else (self.legs[-1] if self.legs else None)
+        if leg is not None:
+            leg["buffer_impact_mps"] = max(leg["buffer_impact_mps"], round(s, 4))
+        self._impacts.append((len(self.legs) - 1 if leg is not None else None, end, s, x))
 
     def _departure_station(self, x0):
         """Where a leg departs from: the station of the last declared stop (``stopped_<station>``;
@@ -328,6 +389,7 @@ class TripEvents:
                              "max_abs_acceleration_mps2": 0.0, "max_abs_jerk_mps3": 0.0,
                              "speed_tracking_rms_mps": None, "speed_tracking_max_mps": None,
                              "blower_energy_kwh": None, "abs_active_s": 0.0, "max_wheel_slip": 0.0,
+                             "buffer_impact_mps": 0.0,
                              "_se2": 0.0, "_n": 0, "_emax": 0.0}
                 self.legs.append(self._leg)
         leg = self._leg
@@ -372,7 +434,8 @@ class TripEvents:
     # -- output -----------------------------------------------------------------------------
     def result(self) -> dict:
         """{"events": [...], "legs": [...], "warnings": [...]} (plain JSON data; "warnings" only
-        when a leg stopped farther than REACHED_TOL_M from its target station)."""
+        when a leg stopped farther than REACHED_TOL_M from its target station or the vehicle hit
+        a buffer)."""
         legs = []
         warnings = []
         # the run's energy: the closed legs' and what came after the last arrival (or the open leg's)
@@ -410,7 +473,13 @@ class TripEvents:
                         f"target {leg['target_m']:.2f} m, reached {leg['stop_position_m']:.2f} m "
                         f"(tolerance {REACHED_TOL_M:g} m)")
             legs.append(leg)
-        out = {"events": list(self.events), "legs": legs,
+        for i, end, s, x in self._impacts:
+            where = "" if i is None else f"leg {i + 1} {legs[i]['from']} -> {legs[i]['to']} "
+            warnings.append(f"{where}hit the {end} buffer at {s:.2f} m/s (x = {x:.2f} m)")
+        events = list(self.events)
+        if self._vp1_shut is not None:              # shut up to the end of the run
+            self._insert(events, dict(self._vp1_shut))
+        out = {"events": events, "legs": legs,
                "blower_energy_kwh": round(total_j / 3.6e6, 6)}
         if warnings:
             out["warnings"] = warnings

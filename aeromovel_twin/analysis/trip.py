@@ -70,7 +70,7 @@ def trip_events(p: AeromovelParams, t, x, v, power, phases, commands, accelerati
     (optional arrays: acceleration [m/s^2], wheels (n x trucks) [rad/s], reference (n x 5))."""
     from aeromovel_twin.analysis.summary import TOPICS, TripEvents, line_geometry
 
-    ev = TripEvents(line_geometry(p.line), wheel_radius_m=p.vehicle.wheel_radius_m)
+    ev = TripEvents(line_geometry(p), wheel_radius_m=p.vehicle.wheel_radius_m)
     ci = 0
     pi = 0
     for i in range(len(t)):
