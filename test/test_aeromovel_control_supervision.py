@@ -367,3 +367,17 @@ def test_no_wheel_slide_is_reported_on_the_nominal_trip(closed_loop_runs):
     summary, rec = closed_loop_runs[10922.0]          # run_graph(): the shipped mass, 10922 kg
     assert not [r for r in rec["logs"] if "wheel slide" in r[3]]
     assert _true_slip(rec).max() < 0.01
+
+
+def test_a_braking_segment_far_from_the_target_is_rejected_on_the_return_leg_too():
+    """The mirror of the outbound case: on the fg leg the distance left to Gasometro is counted
+    along the travel (-x). A segment 2 375 m before the station at 12 m/s is rejected (a stop at
+    0.5 m/s^2 needs 12^2 / (2 0.5) + 5 = 149 m); one 80 m before it is accepted."""
+    d = _Drive()
+    d.to_braking()
+    assert d.rest(LINE.fazenda_m) == "stopped_fazenda"
+    assert d.tick(LINE.fazenda_m, 0.0, segment=3.0, n=int(round(10.0 / DT)) + 1) == "fg_pull"
+    assert d.tick(LINE.ppu_m - 5.0, -12.0) == "fg_push"
+    assert d.tick(LINE.gasometro_m + 375.0, -12.0, segment=2.0) == "fg_push"
+    assert d.seq.rejected and "375.0 m left" in d.seq.rejected and "149.0 m" in d.seq.rejected
+    assert d.tick(LINE.gasometro_m + 80.0, -12.0, segment=2.0) == "fg_braking"

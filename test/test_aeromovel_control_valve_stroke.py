@@ -121,3 +121,29 @@ def test_with_3_s_valves_the_loaded_stop_needs_the_mass_scaled_preview_on_the_me
     other, _ = run_graph(sets=sets + [f"aeromovel_brake_controller.brake_control.{without}"])
     assert abs(scheduled["legs"][0]["stop_error_m"]) <= 0.05
     assert other["legs"][0]["stop_error_m"] < -miss_m
+
+
+def test_a_set_point_changed_inside_a_feedback_interval_is_not_timed():
+    """The command steps from 0 to 1 at 0.25 s, inside the feedback interval 0.2-0.4 s: the valve
+    moved for only part of the 0.4 s since its last change (0.15: a 2.7 s stroke, not its 1 s), so
+    that interval gives no reading; the next, at the rate limit all along, gives 0.2 s / 0.2 = 1 s."""
+    est = ValveStrokeEstimator(3.0)
+    for t, c, q in ((0.0, 0.0, 0.0), (0.2, 0.0, 0.0), (0.25, 1.0, 0.0), (0.3, 1.0, 0.0),
+                    (0.4, 1.0, 0.15)):
+        est.update(t, [c], [q])
+    assert not est.measured and est.stroke_s == 3.0
+    est.update(0.6, [1.0], [0.35])
+    assert est.measured and est.stroke_s == pytest.approx(1.0, rel=1e-12)
+
+
+def test_a_new_design_value_moves_the_estimate_only_until_one_is_measured():
+    est = ValveStrokeEstimator(1.0)
+    est.set_design(2.0)                      # nothing measured: the design value is the estimate
+    assert est.stroke_s == 2.0 and est.design_s == 2.0 and not est.measured
+    t = 0.0
+    for q in (0.0, 0.25, 0.5):               # 0.25 per 0.2 s towards 1.0: 0.8 s a stroke
+        est.update(t, [1.0], [q])
+        t += FEEDBACK_S
+    assert est.measured and est.stroke_s == pytest.approx(0.8, rel=1e-12)
+    est.set_design(3.0)                      # live tuning: the measurement stands
+    assert est.design_s == 3.0 and est.stroke_s == pytest.approx(0.8, rel=1e-12)

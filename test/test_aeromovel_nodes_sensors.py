@@ -423,3 +423,13 @@ def test_a_bad_sensor_offset_or_scale_on_the_command_line_is_one_line_exit_2(cap
         assert rc == 2, err
         lines = err.strip().splitlines()
         assert len(lines) == 1 and text in lines[0], err
+
+
+def test_the_random_encoder_phase_is_the_first_uniform_of_the_stream_seeded_seed_2():
+    """The random phase is the first uniform draw of its own generator, seeded (seed, 2) (module
+    docstring): not the chamber noise's stream (seed), whose draws it would otherwise share, nor
+    the PPU's (seed, 1): a run's phase is reproducible from its seed alone."""
+    for k in (0, 1, 7, 123, 2**31 - 1):
+        phase = AeromovelSensors(SensorParams(encoder_random_phase=1, seed=k)).phase
+        assert phase == np.random.default_rng([k, 2]).random()
+        assert phase not in (np.random.default_rng(k).random(), np.random.default_rng([k, 1]).random())

@@ -102,3 +102,17 @@ def test_closed_loop_with_a_3_percent_wheel_radius_error_stops_near_the_stations
     print(f"radius {radius_m} m: stop errors with the fix {with_fix}, without {without}")
     assert len(with_fix) == 2 and all(abs(e) <= 0.15 for e in with_fix)
     assert abs(without[0]) > 10.0
+
+
+def test_a_passage_inside_the_deadband_still_ends_the_scale_baseline():
+    """Started 2 m before the first balise with an encoder 2 % long: at 30 m it reads 30.04 m,
+    inside the 5 cm deadband (no fix applied), but that passage is one end of (F2)'s baseline: at
+    625 m the scale is (e_1 - e_0) / (625 - 30) = 1.02 and the position is exact from there on."""
+    s, x0 = 1.02, 28.0
+    enc = lambda x: x0 + s * (x - x0)
+    fix = PositionFix(PositionFixParams(), (30.0, 625.0))
+    assert fix.telegram([0, 30.0, enc(30.0)]) is None and fix.fixes == 0
+    assert fix.telegram([1, 625.0, enc(625.0)]) is None and fix.fixes == 1
+    assert fix.scale == pytest.approx(s, rel=1e-12)
+    for x in (655.0, 400.0, 28.0):
+        assert fix.position(enc(x)) == pytest.approx(x, abs=1e-9)

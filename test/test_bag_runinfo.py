@@ -133,3 +133,22 @@ def test_bag_recover_after_a_real_kill_9_gives_a_bag_rosbags_reads(tmp_path, cap
     assert "nothing to do" in capsys.readouterr().out
     assert cli.main(["bag", "recover", str(tmp_path / "none")]) == 2
     assert capsys.readouterr().err.count("\n") == 1
+
+
+def test_differences_name_a_key_set_on_one_side_only_and_count_the_rest():
+    a = {"n": {"ros__parameters": {"x": 1.0, "g": {"y": 2}}},
+         "only_in_a": {"ros__parameters": {"q": 1}}}
+    b = {"n": {"ros__parameters": {"x": 1.0, "g": {"y": 3}, "z": "on", "use_sim_time": True}}}
+    assert runinfo.differences(a, b) == ["n.g.y: 2 vs 3", "n.z: '(unset)' vs 'on'"]
+    assert runinfo.differences(b, a) == ["n.g.y: 3 vs 2", "n.z: 'on' vs '(unset)'"]
+    many = {"n": {"ros__parameters": {f"k{i}": i for i in range(7)}}}
+    assert runinfo.differences(many, {"n": {"ros__parameters": {}}}, limit=5) == (
+        [f"n.k{i}: {i} vs '(unset)'" for i in range(5)] + ["... and 2 more"])
+
+
+def test_write_params_file_drops_a_section_by_its_name_with_or_without_the_slash(tmp_path):
+    keep = {"ros__parameters": {"seed": 3}}
+    params = {"/aeromovel_plant": {"ros__parameters": {"a": 1}}, "aeromovel_sensors": keep,
+              "summary": {"ros__parameters": {"b": 2}}}
+    path = runinfo.write_params_file(params, tmp_path / "p.yaml", drop=("aeromovel_plant", "summary"))
+    assert yaml.safe_load(open(path, encoding="utf-8")) == {"aeromovel_sensors": keep}

@@ -571,3 +571,12 @@ def test_read_columns_and_read_topics_start_at_the_message_at_exactly_start_ns(r
         assert t_s.tolist() == [(t - start) / 1e9 for t, _ in want]
         assert v.tolist() == [x for _, x in want]
     assert len(bag.read_columns(path, [topic], start_ns=t_start)[topic][0]) == len(ref) - 5
+
+
+def test_bag_info_prints_the_size_in_binary_units_as_ros2_bag_info():
+    """rosbag2's format_file_size: bytes without decimals, then KiB, MiB, GiB (1024 each) with
+    one decimal."""
+    inf = {"duration_ns": 0, "start_ns": 0, "end_ns": 0, "message_count": 0, "topics": []}
+    for size, text in ((1023, "1023 B"), (1024, "1.0 KiB"), (3 * 2**20 + 2**19, "3.5 MiB"),
+                       (10 * 2**30, "10.0 GiB"), (5 * 2**40, "5.0 TiB")):
+        assert f"\nBag size:          {text}\n" in bag.format_info({**inf, "bag_size": size})

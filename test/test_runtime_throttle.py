@@ -62,3 +62,13 @@ def test_one_bad_set_gives_a_handful_of_lines_not_one_per_command(capsys):
     assert 1 <= len(lines) <= 6
     total = sum(parse_count(ln.split("]: ", 1)[1])[1] for ln in lines)
     assert total >= 240                   # every rejected command is counted
+
+
+def test_a_second_flush_logs_nothing_more_and_the_counts_still_add_up():
+    g, th, k = _node_warning_every_tick()
+    g.run(int(2e9))                       # 40 ticks
+    flush_all(g.nodes)
+    flush_all(g.nodes)                    # idempotent: the end of a run said twice
+    lines = [r.message for r in g.logs if r.level == "WARN"]
+    assert len(lines) == 2 and th.pending() == {}
+    assert sum(parse_count(m)[1] for m in lines) == k[0] == 40

@@ -444,3 +444,42 @@ def test_the_results_table_has_each_runs_last_journal_row(tmp_path):
         table = list(csv.DictReader(f))
     assert [(r["run"], r["status"], r["error"], r["e"]) for r in table] == [("0", "ok", "", "1.5"),
                                                                         ("1", "ok", "", "2.5")]
+
+
+def test_truncnormal_draws_stay_in_their_bounds_with_the_truncated_normals_mean():
+    """truncnormal:MEAN:SD:LO:HI with MEAN, SD other than 0, 1 (scipy's bounds are in standard
+    units): 2000 draws inside [LO, HI], their mean the truncated normal's
+    mu + sd (phi(a) - phi(b)) / (Phi(b) - Phi(a)) within 4 standard errors."""
+    n = 2000
+    t = np.array([p["overrides"]["a.t"] for p in
+                  plan_runs(SweepSpec(vary=[parse_vary("a.t=truncnormal:10:2:9:14")], runs=n, seed=3))])
+    assert t.min() >= 9.0 and t.max() <= 14.0
+    a, b = (9.0 - 10.0) / 2.0, (14.0 - 10.0) / 2.0
+    phi = lambda z: math.exp(-0.5 * z * z) / math.sqrt(2.0 * math.pi)
+    Phi = lambda z: 0.5 * (1.0 + math.erf(z / math.sqrt(2.0)))
+    Z = Phi(b) - Phi(a)
+    mean = 10.0 + 2.0 * (phi(a) - phi(b)) / Z
+    var = 4.0 * (1.0 + (a * phi(a) - b * phi(b)) / Z - ((phi(a) - phi(b)) / Z) ** 2)
+    assert abs(t.mean() - mean) < 4.0 * math.sqrt(var / n)
+
+
+def test_a_linspace_of_no_points_is_refused_before_any_run():
+    with pytest.raises(ParameterError) as e:
+        parse_vary("a.x=linspace:0:1:0")
+    assert "N = '0': accepted an integer >= 1" in e.value.line()
+
+
+def test_region_codes_unstable_whatever_the_periodicity_unknown_without_stability():
+    from twin_runtime.sweep.plot import region_codes
+    z = region_codes([False, False, True, True, True, None], [None, True, True, False, None, True])
+    np.testing.assert_array_equal(z, [0.0, 0.0, 1.0, 2.0, np.nan, np.nan])
+
+
+def test_the_map_grid_puts_each_value_in_the_row_of_its_y_and_the_column_of_its_x():
+    from twin_runtime.sweep.plot import _grid
+    xs = np.array([1.0, 2.0, 3.0] * 2)
+    ys = np.repeat([10.0, 20.0], 3)
+    order = [4, 0, 5, 2, 1, 3]                              # the runs in any order
+    ux, uy, Z = _grid(xs[order], ys[order], (100.0 * xs + ys)[order])
+    assert Z.shape == (2, 3)
+    np.testing.assert_array_equal(Z, 100.0 * ux[None, :] + uy[:, None])

@@ -53,3 +53,34 @@ def test_with_cap_a_topic_passes_at_most_the_cap_per_wall_second():
 def test_a_bad_topics_item_is_refused_naming_it(item):
     with pytest.raises(ValueError, match="accepted 'name=pkg/msg/Type'"):
         parse_topics_param([item])
+
+
+class _FakeClock:
+    """time.perf_counter / time.sleep of a clock that moves only when slept on."""
+
+    def __init__(self):
+        self.now = 100.0
+
+    def perf_counter(self):
+        return self.now
+
+    def sleep(self, d):
+        self.now += d
+
+
+@pytest.mark.parametrize("rate", [4.0, 0.5])
+def test_a_bag_plays_at_rate_factor_simulated_seconds_per_wall_second(monkeypatch, rate):
+    """views.bag_source.play: the message at sim time t goes out (t - t_first) / rate wall
+    seconds after the first (rate 4: four times faster than recorded), in the bag's order."""
+    from twin_runtime.views import bag_source
+    recs = [("/a" if k % 2 else "/b", 5_000_000_000 + k * 500_000_000, None, b"%d" % k)
+            for k in range(5)]                           # 0 to 2 s of sim time
+    monkeypatch.setattr(bag_source, "_iter_raw", lambda bag: iter(recs))
+    clock = _FakeClock()
+    monkeypatch.setattr(bag_source, "time", clock)
+    got = []
+    assert bag_source.play("bag", lambda topic, t, data: got.append((clock.now, topic, t, data)),
+                           rate) == 5
+    assert [g[1:] for g in got] == [(r[0], r[1], r[3]) for r in recs]
+    assert [g[0] - 100.0 for g in got] == pytest.approx([0.5 * k / rate for k in range(5)],
+                                                        abs=1e-9)
