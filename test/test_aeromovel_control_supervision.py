@@ -381,3 +381,47 @@ def test_a_braking_segment_far_from_the_target_is_rejected_on_the_return_leg_too
     assert d.tick(LINE.gasometro_m + 375.0, -12.0, segment=2.0) == "fg_push"
     assert d.seq.rejected and "375.0 m left" in d.seq.rejected and "149.0 m" in d.seq.rejected
     assert d.tick(LINE.gasometro_m + 80.0, -12.0, segment=2.0) == "fg_braking"
+
+
+def _sequencer_node_rearms(brake_alive_until_s, run_s=4.0):
+    """The closed-loop sequencer node alone on a local graph, the vehicle at rest at 200 m, a plant
+    fault reported for the first 0.3 s; the trajectory reference fresh every tick, the brake
+    controller's mass estimate until ``brake_alive_until_s``. The times [s] of its re-arms."""
+    from array import array
+
+    from twin_runtime.backends.local import LocalGraph
+    from aeromovel_twin.nodes.trip_sequencer import TripSequencerNode
+
+    g = LocalGraph(log_stream=io.StringIO())
+    TripSequencerNode(g.create_node("aeromovel_trip_sequencer", parameters={"mode": "closed_loop"}))
+    drv = g.create_node("driver")
+    pubs = {k: drv.create_publisher(cls, topic, 10) for k, cls, topic in (
+        ("x", Float64, T.MEASURED_POSITION), ("v", Float64, T.MEASURED_SPEED),
+        ("ref", Float64MultiArray, T.TRAJECTORY_REFERENCE), ("m", Float64, T.MASS_ESTIMATE),
+        ("status", String, T.PLANT_STATUS))}
+
+    def tick():
+        t = drv.get_clock().now().nanoseconds * 1e-9
+        pubs["x"].publish(Float64(data=200.0))
+        pubs["v"].publish(Float64(data=0.0))
+        pubs["ref"].publish(Float64MultiArray(data=array("d", [200.0, 0.0, 0.0, LINE.fazenda_m, 1.0])))
+        if t <= brake_alive_until_s:
+            pubs["m"].publish(Float64(data=11500.0))
+        pubs["status"].publish(String(data="fault: test" if t < 0.3 else "ok"))
+    drv.create_timer(DT, tick)
+    rearms = []
+    g.add_listener(lambda topic, msg, t_ns: rearms.append(t_ns * 1e-9)
+                   if topic == T.PLANT_REARM and msg.data else None)
+    g.run(int(run_s * 1e9))
+    return rearms
+
+
+def test_the_sequencer_node_re_arms_only_while_both_controllers_are_alive():
+    """A re-arm needs both controllers' last messages younger than closed_loop.alive_timeout_s
+    (0.5 s): with both alive it comes once, stop_hold_s and rearm_after_s (1 s each, counted
+    together) after the safe stop, which the fault's first message (0.05 s) starts within two
+    ticks; with the brake controller silent since 0.5 s none comes, however fresh the trajectory
+    reference."""
+    both = _sequencer_node_rearms(brake_alive_until_s=10.0)
+    assert len(both) == 1 and 1.0 + DT < both[0] <= 1.0 + 4 * DT
+    assert _sequencer_node_rearms(brake_alive_until_s=0.5) == []

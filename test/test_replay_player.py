@@ -98,3 +98,8 @@ def test_bad_parameters_are_one_line_errors(bag, sets, words):
     assert "node 'field_player'" in line and "\n" not in line
     for w in words:
         assert w in line, (w, line)
+
+
+def test_a_strip_prefix_given_with_its_trailing_slash_strips_the_same(bag):
+    assert _play(bag, strip_prefix="/field/") == _play(bag)
+    assert _play(bag, strip_prefix="/field/", topics=["/field/a/cmd"]) == _play(bag, topics=["/field/a/cmd"])
