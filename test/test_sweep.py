@@ -182,6 +182,19 @@ def test_a_varied_range_outside_the_accepted_one_is_refused_before_the_first_run
     assert not out.exists()
 
 
+@pytest.mark.parametrize("item", ["nan", "abc"])
+def test_a_listed_value_that_is_not_a_number_is_refused_in_one_line(tmp_path, capsys, item):
+    """``list:nan,5`` (YAML reads nan as text) is the one-line error, not a traceback."""
+    out = tmp_path / "s"
+    rc = cli_mod.main(["sweep", "aeromovel", "--out", str(out), "--vary",
+                       f"aeromovel_plant.vehicle.mass_kg=list:{item},5620", "--runs", "2"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1, err
+    assert err[0].startswith("error: --vary: node 'aeromovel_plant': key 'vehicle.mass_kg'")
+    assert f"its value '{item}' is not a number" in err[0]
+    assert not out.exists()
+
+
 def test_resume_runs_the_rest_and_gives_the_uninterrupted_table(tmp_path):
     vary = ["antistall_plant.actuator.xi=linspace:20000:100000:5"]
     full = run_sweep(antistall_spec(vary), str(tmp_path / "full"), engine="serial")

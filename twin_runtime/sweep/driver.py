@@ -75,7 +75,10 @@ def _check_range(v, node_name: str, key: str, node) -> None:
         except ParameterError:
             tip = (" (a normal reaches +-4 SD: use truncnormal:MEAN:SD:LO:HI to stay inside)"
                    if v.kind == "normal" else "")
-            raise ParameterError(f"its value {x:g} is outside the accepted range{tip}",
+            number = isinstance(x, (int, float)) and not isinstance(x, bool)
+            why = (f"its value {x:g} is outside the accepted range{tip}" if number else
+                   f"its value {x!r} is not a number (YAML reads NaN as .nan)")
+            raise ParameterError(why,
                                  file="--vary", node=node_name, key=key, value=v.text,
                                  accepted=accepted_text(md), has_value=True) from None
 
