@@ -80,3 +80,16 @@ def test_cli_stop_node_bad_name_or_time_is_one_line_exit_2(arg, needle):
 def test_cli_help_names_stop_node():
     proc = run_cli("run", "--help")
     assert proc.returncode == 0 and "--stop-node NAME@T_S" in proc.stdout
+
+
+def test_cli_stop_node_after_the_runs_end_is_said_in_one_warning():
+    """``--stop-node NAME@T`` with T after the run's end (the demo runs 1 s) removes nothing and
+    says so; T at the end itself is a removal at the last tick, without a warning."""
+    proc = run_cli("run", DEMO, "--json", "--stop-node", "demo_source@500")
+    assert proc.returncode == 0, proc.stderr
+    (w,) = [ln for ln in proc.stderr.splitlines() if "--stop-node" in ln]
+    assert w == ("warning: --stop-node demo_source@500: 500 s is after the run's end (1 s): "
+                 "demo_source is not removed")
+    assert json.loads(proc.stdout.strip().splitlines()[-1])["messages"]["/demo/value"] == 100
+    proc = run_cli("run", DEMO, "--json", "--stop-node", "demo_source@1")
+    assert proc.returncode == 0 and "--stop-node" not in proc.stderr

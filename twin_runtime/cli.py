@@ -139,7 +139,11 @@ def run_graph(args, out=None, err=None) -> int:
                         log_level="WARN" if args.quiet else "INFO")
     g = built.graph
     for text in getattr(args, "stop_nodes", None) or []:
-        g.remove_node_at(*parse_stop_node(text, list(g.nodes)))
+        name, t_s = parse_stop_node(text, list(g.nodes))
+        if t_s * 1e9 > until_ns:
+            print(f"warning: --stop-node {text}: {t_s:g} s is after the run's end "
+                  f"({until_ns / 1e9:g} s): {name} is not removed", file=err)
+        g.remove_node_at(name, t_s)
     recorder = None
     bag_path = None
     if args.record:
