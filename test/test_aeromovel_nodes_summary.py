@@ -93,10 +93,14 @@ def test_an_unfinished_leg_has_no_arrival():
     assert len(res["legs"]) == 1
     leg = res["legs"][0]
     # the target station is known at the departure (the next one in the direction of travel);
-    # without an arrival there is no stop position, error or verdict
+    # without an arrival there is no stop position, error or verdict: the warning says where the
+    # vehicle is when the run ends (x(4.95 s) = 20 + 4.95^2 / 2, at 4.95 m/s)
     assert leg["arrival_s"] is None and leg["to"] == "Fazenda" and leg["from"] == "Gasometro"
     assert leg["stop_position_m"] is None and leg["stop_error_m"] is None and leg["reached"] is None
-    assert "warnings" not in res
+    x_end = 20.0 + 0.5 * (99 * DT) ** 2
+    assert res["warnings"] == [f"leg 1 Gasometro -> Fazenda has no declared arrival: at the run's "
+                               f"end the vehicle is at {x_end:.2f} m (at 4.95 m/s), "
+                               f"{675.0 - x_end:.2f} m short of Fazenda"]
     assert leg["blower_energy_kwh"] == pytest.approx(1000.0 * 99 * DT / 3.6e6)
     assert not [e for e in res["events"] if e["name"] == "stopped"]
 

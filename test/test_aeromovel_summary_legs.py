@@ -274,3 +274,19 @@ def test_a_buffer_impact_is_an_event_a_legs_speed_and_a_warning():
     assert out["buffer_impact_mps"] == 0.0 and back["buffer_impact_mps"] == pytest.approx(3.4)
     (w,) = [w for w in res["warnings"] if "buffer" in w]
     assert w == f"leg 2 Fazenda -> Gasometro hit the Gasometro buffer at 3.40 m/s (x = {face - 0.3:.2f} m)"
+
+
+def test_a_run_that_ends_in_a_leg_without_a_declared_arrival_says_where_the_vehicle_is():
+    """The sequencer dies mid-leg (no ``stopped_*`` phase follows): the vehicle comes to rest
+    26.48 m short of Fazenda and the run ends; the leg has no arrival and one warning says so,
+    with the position and the distance to the target along the travel."""
+    det = TripEvents(GEO, wheel_radius_m=0.25)
+    g, f = GEO["stations"]["Gasometro"], GEO["stations"]["Fazenda"]
+    stop = f - 26.48
+    _feed_motion(det, 0.0, g, _bump(stop - g, 60.0), 65.0, [(0.0, "gf_pull")])
+    res = det.result()
+    (leg,) = res["legs"]
+    assert leg["arrival_s"] is None and leg["stop_position_m"] is None
+    (w,) = res["warnings"]
+    assert w == (f"leg 1 Gasometro -> Fazenda has no declared arrival: at the run's end the "
+                 f"vehicle is at {stop:.2f} m (at rest), 26.48 m short of Fazenda")

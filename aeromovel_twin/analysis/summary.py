@@ -434,8 +434,8 @@ class TripEvents:
     # -- output -----------------------------------------------------------------------------
     def result(self) -> dict:
         """{"events": [...], "legs": [...], "warnings": [...]} (plain JSON data; "warnings" only
-        when a leg stopped farther than REACHED_TOL_M from its target station or the vehicle hit
-        a buffer)."""
+        when a leg stopped farther than REACHED_TOL_M from its target station, the vehicle hit
+        a buffer, or the run ended in a leg without a declared arrival)."""
         legs = []
         warnings = []
         # the run's energy: the closed legs' and what came after the last arrival (or the open leg's)
@@ -472,6 +472,16 @@ class TripEvents:
                         f"{stop_verdict(leg['stop_position_m'], leg['target_m'], direction, leg['to'])}: "
                         f"target {leg['target_m']:.2f} m, reached {leg['stop_position_m']:.2f} m "
                         f"(tolerance {REACHED_TOL_M:g} m)")
+            if leg["arrival_s"] is None and self._x is not None:
+                from aeromovel_twin.control.trip_sequencer import stop_verdict
+                state = ("at rest" if self._v is not None and abs(self._v) < V_STOP_MPS
+                         else f"at {abs(self._v or 0.0):.2f} m/s")
+                where = ("" if leg["target_m"] is None else ", " + stop_verdict(
+                    self._x, leg["target_m"], leg["target_m"] - (self._x if x0 is None else x0),
+                    leg["to"]))
+                warnings.append(f"leg {i + 1} {leg['from']} -> {leg['to']} has no declared "
+                                f"arrival: at the run's end the vehicle is at {self._x:.2f} m "
+                                f"({state}){where}")
             legs.append(leg)
         for i, end, s, x in self._impacts:
             where = "" if i is None else f"leg {i + 1} {legs[i]['from']} -> {legs[i]['to']} "
