@@ -1,4 +1,5 @@
 """Parameters: ROS 2 params YAML loading, --set, and the one-line errors with exit status 2."""
+import math
 import os
 from pathlib import Path
 
@@ -375,3 +376,30 @@ def test_a_section_under_any_namespace_selects_the_node_of_that_name(tmp_path):
     assert got["tick_s"] == (0.05, str(p)) and got["shared"] == (3, str(p))
     assert ps.for_node("plant", "/line1")["shared"] == (3, str(p))
     assert ps.for_node("other") == {} and ps.for_node("myplant") == {}
+
+
+def test_plausibility_hint_names_bar_cm2_and_rpm_only_for_their_units():
+    """A bar typed for Pa (x 1e5), cm^2 for m^2 (/ 1e4) and rpm for rad/s (x pi/30) get their
+    scale, each only for its own unit (a 10x slip of a value in m is not called rpm)."""
+    from twin_spec import plausibility_hint
+    bar = plausibility_hint("p_H", 1.01325, {"unit": "Pa abs", "typical": (2.0e4, 1.1e5)})
+    assert bar.endswith("x 1e5 gives 101325 Pa abs: bar typed?")
+    cm2 = plausibility_hint("S_C", 40.0, {"unit": "m^2", "typical": (1e-4, 1e-2)})
+    assert cm2.endswith("/ 1e4 gives 0.004 m^2: cm^2 typed for m^2?")
+    rpm = plausibility_hint("w", 1780.0, {"unit": "rad/s", "typical": (30.0, 600.0)})
+    assert rpm.endswith(f"x pi/30 gives {1780.0 * math.pi / 30.0:g} rad/s: rpm typed for rad/s?")
+    assert "rpm" not in plausibility_hint("y", 1780.0, {"unit": "m", "typical": (30.0, 600.0)})
+    assert "bar" not in plausibility_hint("y", 1.01325, {"unit": "m", "typical": (2.0e4, 1.1e5)})
+
+
+def test_the_antistall_twin_hints_at_a_piston_area_in_cm2_and_an_ambient_in_bar():
+    """``--set antistall_plant.actuator.S_C=40`` (the paper's 40 cm^2 as m^2) and
+    ``antistall_compressor.p_H=1.01325`` (bar) run, each with its one hint line."""
+    r = run_cli("run", "antistall", "--duration", "0.05", "--set", "antistall_plant.actuator.S_C=40",
+                "--set", "antistall_compressor.p_H=1.01325")
+    assert r.returncode == 0, r.stderr
+    hints = [ln for ln in r.stderr.splitlines() if "hint:" in ln]
+    assert len(hints) == 2, r.stderr
+    assert any("[antistall_plant]" in h and "'actuator.S_C' = 40 m^2" in h and "cm^2" in h for h in hints)
+    assert any("[antistall_compressor]" in h and "'p_H' = 1.01325 Pa abs" in h and "bar" in h
+               for h in hints)

@@ -195,6 +195,21 @@ def test_a_listed_value_that_is_not_a_number_is_refused_in_one_line(tmp_path, ca
     assert not out.exists()
 
 
+def test_a_varied_range_in_tonnes_for_kg_runs_with_the_hint_line(tmp_path, capsys):
+    """``uniform:5.62:10.922`` for mass_kg (tonnes typed) is inside the accepted range: the sweep
+    runs, after one hint line naming the key and the x 1000 that fits, as ``run --set`` says."""
+    out = tmp_path / "s"
+    rc = cli_mod.main(["sweep", "aeromovel", "--out", str(out), "--vary",
+                       "aeromovel_plant.vehicle.mass_kg=uniform:5.62:10.922", "--runs", "1",
+                       "--duration", "0.1"])
+    err = capsys.readouterr().err
+    assert rc == 0, err
+    (h,) = [ln for ln in err.splitlines() if "hint:" in ln]
+    assert h == ("--vary: node 'aeromovel_plant': hint: key 'vehicle.mass_kg' = 5.62 kg is outside "
+                 "what such a system has (2000..30000 kg); x 1000 gives 5620 kg: tonnes, kPa or "
+                 "km typed?")
+
+
 def test_resume_runs_the_rest_and_gives_the_uninterrupted_table(tmp_path):
     vary = ["antistall_plant.actuator.xi=linspace:20000:100000:5"]
     full = run_sweep(antistall_spec(vary), str(tmp_path / "full"), engine="serial")

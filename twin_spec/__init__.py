@@ -51,10 +51,15 @@ def param(default, lo=None, hi=None, *, lo_open=True, hi_open=False, unit="", in
 
 
 #: scale factors tried to explain an implausible value: (factor, how, what was probably typed)
-_SCALES = ((1e3, "x 1000", "tonnes, kPa or km typed?"), (1e-3, "/ 1000", "grams, mm or mPa typed?"),
-           (1e6, "x 1e6", "MPa typed?"), (1e-6, "/ 1e6", "a micro-unit typed?"),
-           (1e2, "x 100", "a fraction typed for a percentage?"),
-           (1e-2, "/ 100", "a percentage typed for a fraction, or cm for m?"))
+#: (factor, how, why, units it applies to: None for any), tried in this order
+_SCALES = ((1e3, "x 1000", "tonnes, kPa or km typed?", None),
+           (1e-3, "/ 1000", "grams, mm, ms or mPa typed?", None),
+           (1e6, "x 1e6", "MPa typed?", None), (1e-6, "/ 1e6", "a micro-unit typed?", None),
+           (1e2, "x 100", "a fraction typed for a percentage?", None),
+           (1e-2, "/ 100", "a percentage typed for a fraction, or cm for m?", None),
+           (1e5, "x 1e5", "bar typed?", ("Pa", "Pa abs")),
+           (1e-4, "/ 1e4", "cm^2 typed for m^2?", ("m^2",)),
+           (math.pi / 30.0, "x pi/30", "rpm typed for rad/s?", ("rad/s",)))
 
 
 def plausibility_hint(key, v, md):
@@ -73,8 +78,8 @@ def plausibility_hint(key, v, md):
     u = (" " + unit) if unit else ""
     text = (f"hint: key '{key}' = {v:g}{u} is outside what such a system has "
             f"({lo:g}..{hi:g}{u})")
-    for factor, how, why in _SCALES:
-        if lo <= v * factor <= hi:
+    for factor, how, why, units in _SCALES:
+        if (units is None or unit in units) and lo <= v * factor <= hi:
             return f"{text}; {how} gives {v * factor:g}{u}: {why}"
     return text
 

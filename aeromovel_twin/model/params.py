@@ -122,7 +122,7 @@ class BrakeParams(_Section):
     disc_viscous_coefficient_spr: float = _p(0.003, 0.0, 1.0, lo_open=False, unit="s/rad")
     piston_area_m2: float = _p(0.0002, 0.0, unit="m^2")
     calliper_radius_m: float = _p(0.115, 0.0, unit="m")
-    max_pressure_pa: float = _p(9.4e6, 0.0, 1e9, unit="Pa")
+    max_pressure_pa: float = _p(9.4e6, 0.0, 1e9, unit="Pa", typical=(1.0e6, 2.0e7))
     stiction_speed_radps: float = _p(0.002, 0.0, 10.0, unit="rad/s")
 
 
@@ -171,8 +171,8 @@ class BlowerParams(_Section):
 
     _name = "blower"
     mass_flow_max_kgps: float = _p(29.3, 0.0, unit="kg/s")
-    pressure_max_pa: float = _p(24000.0, 0.0, unit="Pa")
-    omega_max_radps: float = _p(186.4, 0.0, unit="rad/s")
+    pressure_max_pa: float = _p(24000.0, 0.0, unit="Pa", typical=(2.0e3, 2.0e5))
+    omega_max_radps: float = _p(186.4, 0.0, unit="rad/s", typical=(30.0, 600.0))
     reference_density_kgpm3: float = _p(1.2, 0.0, unit="kg/m^3")
     efficiency: float = _p(0.75, 0.0, 1.0)
 

@@ -83,49 +83,49 @@ class AntistallParams(GroupedParams):
                     description="isentropic exponent; compressibility beta = 1/(kappa p)")
     delta_p: float = _f(500.0, "fluid", lo=0.0, unit="Pa",
                     description="reg_root half-width: below it the orifice law is laminar-like")
-    p2_0: float = _f(5.0e5, "operating_point", lo=0.0, unit="Pa abs",
+    p2_0: float = _f(5.0e5, "operating_point", lo=0.0, unit="Pa abs", typical=(1.5e5, 4.0e6),
                     description="nominal compressor delivery total pressure p2*")
-    pH_0: float = _f(101325.0, "operating_point", lo=0.0, unit="Pa abs",
+    pH_0: float = _f(101325.0, "operating_point", lo=0.0, unit="Pa abs", typical=(2.0e4, 1.1e5),
                     description="nominal ambient pressure p_H")
     mu_d1: float = _f(0.62, "drossel1", lo=0.0, hi=1.0, unit="",
                     description="discharge coefficient of drossel 1")
-    d1: float = _f(1.0e-3, "drossel1", lo=0.0, unit="m",
+    d1: float = _f(1.0e-3, "drossel1", lo=0.0, unit="m", typical=(1e-4, 1e-2),
                     description="diameter of drossel 1")
     mu_7: float = _f(0.6, "drossel7", lo=0.0, hi=1.0, unit="",
                     description="discharge coefficient of drossel 7")
-    b7: float = _f(2.0e-3, "drossel7", lo=0.0, unit="m",
+    b7: float = _f(2.0e-3, "drossel7", lo=0.0, unit="m", typical=(1e-4, 1e-2),
                     description="width of the variable drossel 7")
     s7: float = _f(0.02e-3, "drossel7", lo=0.0, lo_open=False, unit="m",
                     description="opening u_s - u of drossel 7 (adjusting bolt)")
     mu_3: float = _f(0.6, "nozzle", lo=0.0, hi=1.0, unit="",
                     description="discharge coefficient of the nozzle-flap curtain")
-    d3: float = _f(1.2e-3, "nozzle", lo=0.0, unit="m",
+    d3: float = _f(1.2e-3, "nozzle", lo=0.0, unit="m", typical=(1e-4, 1e-2),
                     description="nozzle diameter (curtain width b3 = pi d3)")
     x_s: float = _f(0.15e-3, "nozzle", lo=0.0, unit="m",
                     description="nozzle-flap gap at x = 0")
     mu_d6: float = _f(0.62, "drossel6", lo=0.0, hi=1.0, unit="",
                     description="discharge coefficient of drossel 6")
-    d6: float = _f(0.6e-3, "drossel6", lo=0.0, unit="m",
+    d6: float = _f(0.6e-3, "drossel6", lo=0.0, unit="m", typical=(1e-4, 1e-2),
                     description="diameter of drossel 6")
     mu_d8: float = _f(0.62, "drossel8", lo=0.0, hi=1.0, unit="",
                     description="discharge coefficient of drossel 8")
-    d8: float = _f(1.0e-3, "drossel8", lo=0.0, unit="m",
+    d8: float = _f(1.0e-3, "drossel8", lo=0.0, unit="m", typical=(1e-4, 1e-2),
                     description="diameter of drossel 8")
-    S_A: float = _f(1.0e-4, "sensor", lo=0.0, unit="m^2",
+    S_A: float = _f(1.0e-4, "sensor", lo=0.0, unit="m^2", typical=(1e-6, 1e-2),
                     description="plateau area on the sylphon A side")
-    S_B: float = _f(6.0e-4, "sensor", lo=0.0, unit="m^2",
+    S_B: float = _f(6.0e-4, "sensor", lo=0.0, unit="m^2", typical=(1e-6, 1e-2),
                     description="plateau area on the sylphon B side")
     k_s: float = _f(5.0e5, "sensor", lo=0.0, unit="N/m",
                     description="sylphons' elastic constant")
-    V_A0: float = _f(10.0e-6, "sensor", lo=0.0, unit="m^3",
+    V_A0: float = _f(10.0e-6, "sensor", lo=0.0, unit="m^3", typical=(1e-7, 1e-3),
                     description="volume of chamber A at x = 0")
-    V_B0: float = _f(10.0e-6, "sensor", lo=0.0, unit="m^3",
+    V_B0: float = _f(10.0e-6, "sensor", lo=0.0, unit="m^3", typical=(1e-7, 1e-3),
                     description="volume of chamber B at x = 0")
-    S_C: float = _f(40.0e-4, "actuator", lo=0.0, unit="m^2",
+    S_C: float = _f(40.0e-4, "actuator", lo=0.0, unit="m^2", typical=(1e-4, 1e-2),
                     description="actuator piston area (paper: 30-50 cm^2)")
-    V_C0: float = _f(71.94e-6, "actuator", lo=0.0, unit="m^3",
+    V_C0: float = _f(71.94e-6, "actuator", lo=0.0, unit="m^3", typical=(1e-7, 1e-3),
                     description="volume of chamber C at y = 0")
-    m1: float = _f(0.4, "actuator", lo=0.0, unit="kg",
+    m1: float = _f(0.4, "actuator", lo=0.0, unit="kg", typical=(0.01, 10.0),
                     description="piston + rod mass")
     xi: float = _f(9.823e4, "actuator", lo=0.0, lo_open=False, unit="N s/m",
                     description="friction coefficient used by the plant")
@@ -137,7 +137,7 @@ class AntistallParams(GroupedParams):
                     description="actuator spring constant")
     F0: float = _f(775.1, "actuator", lo=0.0, lo_open=False, unit="N",
                     description="spring preload (rod at y = 0 until S_C (p_C - p_H) > F0)")
-    y_max: float = _f(10.0e-3, "actuator", lo=0.0, unit="m",
+    y_max: float = _f(10.0e-3, "actuator", lo=0.0, unit="m", typical=(1e-3, 0.1),
                     description="rod stroke (end stops at 0 and y_max)")
     k_stop: float = _f(1.0e8, "actuator", lo=0.0, unit="N/m",
                     description="end-stop contact stiffness")

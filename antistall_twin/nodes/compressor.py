@@ -26,7 +26,7 @@ class CompressorParams(Section):
     t_start: float = param(1.0, 0.0, lo_open=False, unit="s",
                            description="time of the step / start of the ramp [s]")
     ramp_s: float = param(2.0, 0.0, unit="s", description="ramp duration [s]")
-    p_H: float = param(101325.0, 0.0, unit="Pa abs", tunable=True,
+    p_H: float = param(101325.0, 0.0, unit="Pa abs", tunable=True, typical=(2.0e4, 1.1e5),
                        description="ambient pressure (constant flight regime) [Pa abs]")
 
 

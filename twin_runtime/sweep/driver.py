@@ -63,8 +63,10 @@ def validate(spec: SweepSpec):
 
 def _check_range(v, node_name: str, key: str, node) -> None:
     """Refuse, before the first run, a varied range that reaches outside the key's accepted range
-    (the spec of ``twin_spec.param``): every run it puts there would fail."""
-    from twin_spec import accepted_text, check_value
+    (the spec of ``twin_spec.param``): every run it puts there would fail. A range inside it but
+    outside what such a system has (a unit mix-up: tonnes typed as kg) gets the one hint line of
+    ``twin_spec.plausibility_hint`` on stderr, as a run's ``--set`` does, and runs."""
+    from twin_spec import accepted_text, check_value, plausibility_hint
     entry = getattr(node, "_twin_params", None)
     md = entry.specs.get(key, (None, None))[1] if entry is not None else None
     if not md:
@@ -81,6 +83,9 @@ def _check_range(v, node_name: str, key: str, node) -> None:
             raise ParameterError(why,
                                  file="--vary", node=node_name, key=key, value=v.text,
                                  accepted=accepted_text(md), has_value=True) from None
+    hints = [h for h in (plausibility_hint(key, x, md) for x in v.extremes()) if h]
+    if hints:
+        print(f"--vary: node '{node_name}': {hints[0]}", file=sys.stderr)
 
 
 def _check_resume(out_dir: str, manifest: dict, resume: bool) -> Dict[int, dict]:
