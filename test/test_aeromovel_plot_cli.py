@@ -196,3 +196,27 @@ def test_event_labels_and_legends_never_cover_the_data_or_each_other():
                 lb = leg.get_window_extent(r)
                 assert not any(lb.overlaps(other.get_window_extent(r)) for other in axes), name
                 assert lb.x1 <= fig.bbox.x1, name
+
+
+def test_series_from_bag_reads_the_references_v_ref_for_fig_10(tmp_path):
+    """A closed-loop bag's /aeromovel/trajectory/reference [x, v, a, target, segment]: the series
+    ``v_ref`` is its element 1 at each message's time, and fig. 10 draws it (a line labelled
+    'reference v_ref')."""
+    from twin_runtime.bag.recorder import Recorder
+    from twin_runtime.msg import Float64MultiArray
+    from aeromovel_twin import topics as TT
+    bag = tmp_path / "cl"
+    rec = Recorder(str(bag))
+    rec.add_topic(TT.TRAJECTORY_REFERENCE, "std_msgs/msg/Float64MultiArray")
+    rec.add_topic(TT.SPEED, "std_msgs/msg/Float64")
+    for k in range(50):
+        t_ns = k * 100_000_000
+        rec.write(TT.TRAJECTORY_REFERENCE, Float64MultiArray(data=[0.5 * k, 0.25 * k, 0.1, 655.0, 0.0]), t_ns)
+        rec.write(TT.SPEED, Float64(data=0.2 * k), t_ns)
+    rec.close()
+    data = plots.series_from_bag(str(bag))
+    t, v_ref = data["v_ref"]
+    assert np.allclose(t, np.arange(50) * 0.1) and np.allclose(v_ref, 0.25 * np.arange(50))
+    ax = plots.figures(data)["fig10"].axes[1]
+    (line,) = [ln for ln in ax.get_lines() if ln.get_label().startswith("reference v_ref")]
+    assert np.allclose(line.get_ydata(), 0.25 * np.arange(50))

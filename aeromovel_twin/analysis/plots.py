@@ -42,8 +42,10 @@ TOPICS = {
     "phase": T.PHASE,
     "ppu_mode": T.COMMANDS["ppu_mode"],
     "vp1": T.COMMANDS["vp1"],
+    "v_ref": T.TRAJECTORY_REFERENCE,      # the closed loop's reference: its v_ref (element 1)
 }
 _STRING_TOPICS = ("phase", "ppu_mode")
+_REFERENCE_V = 1      # v_ref's index in /aeromovel/trajectory/reference [x, v, a, target, segment]
 
 
 def series_from_bag(path: str, prefix: str = "") -> dict:
@@ -63,6 +65,8 @@ def series_from_bag(path: str, prefix: str = "") -> dict:
     out: dict = {}
     for topic, (ts, vs) in cols.items():
         key, t = wanted[topic], np.asarray(ts, dtype=np.int64) / 1e9
+        if key == "v_ref":
+            vs = [v[_REFERENCE_V] if len(v) > _REFERENCE_V else np.nan for v in vs]
         out[key] = (t, list(vs)) if key in _STRING_TOPICS else (t, np.asarray(vs, dtype=float))
     return out
 
@@ -323,6 +327,7 @@ def figures(data: dict, events: list | None = None, field: dict | None = None,
     a1.set_ylabel("(a) acceleration [m/s$^2$]")
     _plot(a2, data, "v_m", sgn, color="tab:orange", lw=0.8, alpha=0.9, label="measured (3.2 cm pulses)")
     _plot(a2, data, "v", sgn, color="tab:blue", lw=1.2, label="twin (true)")
+    _plot(a2, data, "v_ref", sgn, color="black", lw=0.8, ls="--", label="reference v_ref (closed loop)")
     _plot(a2, field, "v", sgn, color="tab:green", lw=0.8, label="field")
     a2.set_ylabel("(b) speed [m/s]")
     for ax in (a1, a2):
