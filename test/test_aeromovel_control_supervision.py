@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from twin_runtime.graph import build_local
-from twin_runtime.msg import Float64, Float64MultiArray
+from twin_runtime.msg import Float64, Float64MultiArray, String
 
 from aeromovel_twin import topics as T
 from aeromovel_twin.analysis.closed_loop import run_graph

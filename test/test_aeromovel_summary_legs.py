@@ -290,3 +290,16 @@ def test_a_run_that_ends_in_a_leg_without_a_declared_arrival_says_where_the_vehi
     (w,) = res["warnings"]
     assert w == (f"leg 1 Gasometro -> Fazenda has no declared arrival: at the run's end the "
                  f"vehicle is at {stop:.2f} m (at rest), 26.48 m short of Fazenda")
+
+
+@pytest.mark.parametrize("ratio, warned", [(0.85, False), (0.75, True), (0.0, True)])
+def test_wheels_that_slide_past_a_fifth_of_the_speed_are_a_warning(ratio, warned):
+    """Wheels turning at 0.85 / 0.75 / 0 of the rolling speed: slip 0.15 (no warning), 0.25 (the
+    wheels slid) and 1 (locked), from (v - w r) / max(|v|, |w r|); the stop itself is reached."""
+    res = _leg(654.0, wheel_ratio=ratio)
+    (leg,) = res["legs"]
+    assert leg["reached"] is True
+    assert leg["max_wheel_slip"] == pytest.approx(1.0 - ratio, abs=1e-4)
+    slid = [w for w in res.get("warnings", []) if "slid" in w]
+    assert slid == ([f"leg 1 Gasometro -> Fazenda: the wheels slid (max slip {1.0 - ratio:.2f}"
+                     f"{': locked' if ratio == 0.0 else ''})"] if warned else [])

@@ -58,6 +58,8 @@ messages a leg ends at its ``stopped`` event.
 * ``abs_active_s``: time with the ABS active (``/aeromovel/control/abs_active``, any truthy sample
   held until the next; 0 when nothing publishes it); ``max_wheel_slip``: largest |creep| of eq. (4),
   (v - w r) / max(|v|, |w r|), over the trucks from the TRUE wheel speeds while |v| >= 0.3 m/s;
+  from ``SLIDE_SLIP`` (0.2: far past the adhesion's peak, a few hundredths) the leg slid, and a
+  warning says so ("leg 1 Gasometro -> Fazenda: the wheels slid (max slip 1.00: locked)");
 * ``buffer_impact_mps``: the largest |v| at which the vehicle entered an end buffer during the
   leg (0 when it did not); each impact adds a line to ``result()["warnings"]``, "leg 2 Fazenda ->
   Gasometro hit the Gasometro buffer at 7.80 m/s (x = -2.25 m)".
@@ -77,6 +79,7 @@ V_DEPART_MPS = 0.05   # a vehicle at rest faster than this has "departed" [m/s]
 REACHED_TOL_M = 2.0   # a leg stopping farther than this from its station has not reached it [m]
 COMFORT_WINDOW_S = 0.5   # moving-mean window of the comfort figures [s]
 SLIP_MIN_SPEED_MPS = 0.3  # slip is reported while |v| >= this [m/s]
+SLIDE_SLIP = 0.2      # a leg whose max_wheel_slip reaches this slid: a warning [-]
 REF_FRESH_S = 0.25    # a reference older than this is not used for the tracking figures [s]
 VP1_CLOSED_HOLD_S = 2.0   # Vp1 shut at least this long is a ``vp1_closed`` event [s]
 
@@ -434,8 +437,8 @@ class TripEvents:
     # -- output -----------------------------------------------------------------------------
     def result(self) -> dict:
         """{"events": [...], "legs": [...], "warnings": [...]} (plain JSON data; "warnings" only
-        when a leg stopped farther than REACHED_TOL_M from its target station, the vehicle hit
-        a buffer, or the run ended in a leg without a declared arrival)."""
+        when a leg stopped farther than REACHED_TOL_M from its target station, its wheels slid,
+        the vehicle hit a buffer, or the run ended in a leg without a declared arrival)."""
         legs = []
         warnings = []
         # the run's energy: the closed legs' and what came after the last arrival (or the open leg's)
@@ -482,6 +485,11 @@ class TripEvents:
                 warnings.append(f"leg {i + 1} {leg['from']} -> {leg['to']} has no declared "
                                 f"arrival: at the run's end the vehicle is at {self._x:.2f} m "
                                 f"({state}){where}")
+            if leg["max_wheel_slip"] >= SLIDE_SLIP:
+                slip = leg["max_wheel_slip"]
+                how = ": locked" if 0.99 <= slip <= 1.0 else ": turning backwards" if slip > 1.0 else ""
+                warnings.append(f"leg {i + 1} {leg['from']} -> {leg['to']}: the wheels slid "
+                                f"(max slip {slip:.2f}{how})")
             legs.append(leg)
         for i, end, s, x in self._impacts:
             where = "" if i is None else f"leg {i + 1} {legs[i]['from']} -> {legs[i]['to']} "
