@@ -2,6 +2,10 @@
 
 ``pneumatic-twins plot BAG --out DIR [--field BAG_OR_CSV] [--params FILE]...``: figures 9-11 of the paper from a recorded
 run (see ``aeromovel_twin.analysis.plots``).
+
+``pneumatic-twins summary BAG [--params FILE]... [--json]``: the run summary (events, legs,
+warnings) of a recorded run, e.g. a ``ros2 bag record`` of a ``ros2 launch`` (see
+``aeromovel_twin.analysis.summary.summary_from_bag``).
 """
 from __future__ import annotations
 
@@ -10,7 +14,13 @@ import sys
 
 from twin_runtime.cli_args import fail_line as _fail, is_bag_dir as _is_bag
 
-__all__ = ["register", "cmd_plot"]
+__all__ = ["register", "cmd_plot", "cmd_summary"]
+
+_PARAMS_HELP = ("ROS 2 params YAML of the recorded run (repeatable), for the line geometry "
+                "(/** line.*) and p_atm used to place events and draw gauge pressures; "
+                "default: the parameters stored in the bag (every bag `pneumatic-twins run "
+                "--record` writes has them), else the shipped Porto Alegre set; a difference "
+                "between the bag's and --params is said")
 
 
 def register(subparsers) -> None:
@@ -27,13 +37,21 @@ def register(subparsers) -> None:
                    help="optional field data to overlay: a bag (its /field/aeromovel/... topics, else "
                         "the /aeromovel/... ones) or a CSV with a t_s column and columns x, v, a, "
                         "p1al, p2al (SI units, Pa abs)")
-    p.add_argument("--params", metavar="FILE", action="append", default=[],
-                   help="ROS 2 params YAML of the recorded run (repeatable), for the line geometry "
-                        "(/** line.*) and p_atm used to place events and draw gauge pressures; "
-                        "default: the parameters stored in the bag (every recorded bag has "
-                        "them), else the shipped Porto Alegre set; a difference between the bag's "
-                        "and --params is said")
+    p.add_argument("--params", metavar="FILE", action="append", default=[], help=_PARAMS_HELP)
     p.set_defaults(func=cmd_plot)
+
+    s = subparsers.add_parser(
+        "summary", help="the run summary (events, legs, warnings) of a recorded Aeromovel bag",
+        description="The run summary that `pneumatic-twins run aeromovel --json` prints (events, "
+                    "legs with stop errors, comfort and energy, warnings), from a recorded bag: "
+                    "one made by `pneumatic-twins run --record`, or by `ros2 bag record` beside "
+                    "`ros2 launch` (it needs the summary's topics: position, speed, phase, PPU "
+                    "mode, Vp1 command, blower power, ...). Prints one line per leg and the "
+                    "warnings; --json prints the summary as one JSON object.")
+    s.add_argument("bag", metavar="BAG", help="rosbag2 directory (metadata.yaml + .mcap)")
+    s.add_argument("--params", metavar="FILE", action="append", default=[], help=_PARAMS_HELP)
+    s.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+    s.set_defaults(func=cmd_summary)
 
 
 def _bag_plant_params(bag):
@@ -61,6 +79,64 @@ def _differences(a, b, limit: int = 5):
     return out[:limit] + ([f"... and {len(out) - limit} more"] if len(out) > limit else [])
 
 
+def _run_params(bag, params_files):
+    """The AeromovelParams of a recorded run (its line geometry and p_atm): ``params_files``,
+    else the bag's own, else the shipped set; a difference between the bag's and the files' is
+    one note on stderr. ValueError (one line) for a bad file."""
+    from aeromovel_twin import AeromovelParams, load_params
+    stored = _bag_plant_params(bag)
+    if params_files:
+        p = load_params(*params_files, warn=False)
+        if stored is not None:
+            diff = _differences(stored, p)
+            if diff:
+                print(f"note: {bag} was recorded with other parameters than --params "
+                      f"(bag vs --params): {'; '.join(diff)}; using --params", file=sys.stderr)
+        return p
+    return stored if stored is not None else AeromovelParams()
+
+
+def cmd_summary(args) -> int:
+    """Handler of ``pneumatic-twins summary``; returns the exit status."""
+    import json
+
+    from aeromovel_twin.analysis.summary import TOPICS, line_geometry, summary_from_bag
+    from twin_runtime.bag import reader
+
+    if not _is_bag(args.bag):
+        return _fail(f"{args.bag}: not a rosbag2 directory (expected metadata.yaml and a .mcap file)")
+    try:
+        p = _run_params(args.bag, args.params)
+    except ValueError as e:
+        return _fail(e)
+    try:
+        present = {t["name"] for t in reader.info(args.bag).get("topics", ())}
+        if TOPICS["position"] not in present or TOPICS["speed"] not in present:
+            return _fail(f"{args.bag}: no {TOPICS['position']} and {TOPICS['speed']} in this bag "
+                         "(record them, e.g. `ros2 bag record -a`)")
+        res = summary_from_bag(args.bag, line_geometry(p), p.vehicle.wheel_radius_m)
+    except Exception as e:  # a corrupt or foreign bag: one line, no traceback
+        return _fail(f"{args.bag}: cannot read the bag: {e}")
+    for w in res.get("warnings", []):
+        print(f"warning: {w}", file=sys.stderr)
+    if args.json:
+        print(json.dumps(res))
+        return 0
+    for i, leg in enumerate(res["legs"]):
+        if leg["arrival_s"] is None:
+            end = "no declared arrival"
+        else:
+            end = (f"arrival {leg['arrival_s']:.2f} s ({leg['trip_time_s']:.2f} s), stop error "
+                   f"{leg['stop_error_m']:+.3f} m{' (reached)' if leg['reached'] else ''}")
+        print(f"leg {i + 1} {leg['from']} -> {leg['to']}: departure {leg['departure_s']:.2f} s, "
+              f"{end}, max speed {leg['max_speed_mps']:.2f} m/s, max |a| "
+              f"{leg['max_abs_acceleration_mps2']:.2f} m/s^2, max |jerk| "
+              f"{leg['max_abs_jerk_mps3']:.2f} m/s^3, blower {leg['blower_energy_kwh']:.3f} kWh")
+    print(f"{len(res['legs'])} legs, {len(res['events'])} events, blower "
+          f"{res['blower_energy_kwh']:.3f} kWh")
+    return 0
+
+
 def cmd_plot(args) -> int:
     """Handler of ``pneumatic-twins plot``; returns the exit status."""
     from aeromovel_twin.analysis import plots
@@ -85,21 +161,9 @@ def cmd_plot(args) -> int:
                 return _fail(f"{args.field}: --field needs a bag directory or a .csv file")
         except (OSError, ValueError) as e:
             return _fail(str(e))
-    from aeromovel_twin import AeromovelParams, load_params
     from aeromovel_twin.analysis.summary import line_geometry
-    try:   # the line geometry and p_atm of the run: --params, else the bag's own, else the shipped set
-        stored = _bag_plant_params(args.bag)
-        if args.params:
-            p = load_params(*args.params, warn=False)
-            if stored is not None:
-                diff = _differences(stored, p)
-                if diff:
-                    print(f"note: {args.bag} was recorded with other parameters than --params "
-                          f"(bag vs --params): {'; '.join(diff)}; using --params", file=sys.stderr)
-        elif stored is not None:
-            p = stored
-        else:
-            p = AeromovelParams()
+    try:
+        p = _run_params(args.bag, args.params)
     except ValueError as e:
         return _fail(e)
     try:

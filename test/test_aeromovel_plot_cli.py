@@ -220,3 +220,32 @@ def test_series_from_bag_reads_the_references_v_ref_for_fig_10(tmp_path):
     ax = plots.figures(data)["fig10"].axes[1]
     (line,) = [ln for ln in ax.get_lines() if ln.get_label().startswith("reference v_ref")]
     assert np.allclose(line.get_ydata(), 0.25 * np.arange(50))
+
+
+def test_summary_of_a_recorded_bag_is_the_runs_own_summary(tmp_path):
+    """``pneumatic-twins summary BAG --json`` of a bag that recorded only the summary's topics
+    gives the events, legs and energy that the live run's ``--json`` printed (the same detector
+    fed in the bag's order); the text form has a line per leg; a directory that is not a bag,
+    and a bag without position and speed, are one-line errors with exit 2."""
+    import json
+    from cli_helpers import run_cli
+    from aeromovel_twin.analysis.summary import TOPICS as ST
+    bag = tmp_path / "trip"
+    live = run_cli("run", "aeromovel", "--json", "--quiet", "--record", bag,
+                   "--topics", *ST.values())
+    assert live.returncode == 0, live.stderr
+    live = json.loads(live.stdout.strip().splitlines()[-1])
+    r = run_cli("summary", bag, "--json")
+    assert r.returncode == 0, r.stderr
+    got = json.loads(r.stdout)
+    assert got["legs"] == live["legs"] and got["events"] == live["events"]
+    assert got["blower_energy_kwh"] == live["blower_energy_kwh"] > 0.0
+    text = run_cli("summary", bag).stdout.splitlines()
+    assert text[0].startswith("leg 1 Gasometro -> Fazenda: departure ") and "(reached)" in text[0]
+    assert text[1].startswith("leg 2 Fazenda -> Gasometro") and text[2].startswith("2 legs, 12 events")
+    r = run_cli("summary", tmp_path)
+    assert r.returncode == 2 and r.stderr.count("\n") == 1 and "not a rosbag2 directory" in r.stderr
+    other = tmp_path / "other"
+    assert run_cli("run", "antistall", "--duration", "0.05", "--quiet", "--record", other).returncode == 0
+    r = run_cli("summary", other)
+    assert r.returncode == 2 and r.stderr.count("\n") == 1 and "/aeromovel/vehicle/position" in r.stderr

@@ -69,7 +69,7 @@ from __future__ import annotations
 import math
 from aeromovel_twin import topics as T
 
-__all__ = ["TripEvents", "TripSummary", "line_geometry", "TOPICS",
+__all__ = ["TripEvents", "TripSummary", "summary_from_bag", "line_geometry", "TOPICS",
            "V_MOVING_MPS", "V_STOP_MPS", "V_DEPART_MPS", "REACHED_TOL_M", "COMFORT_WINDOW_S",
            "VP1_CLOSED_HOLD_S"]
 
@@ -502,6 +502,21 @@ class TripEvents:
         if warnings:
             out["warnings"] = warnings
         return out
+
+
+def summary_from_bag(path, geometry: dict | None = None, wheel_radius_m: float | None = None) -> dict:
+    """The run summary (``TripEvents.result()``: events, legs, energy, warnings) of a recorded
+    bag: its ``TOPICS`` fed in the bag's order (log time, then the order they were written: the
+    order a live summary node receives them), so that a bag that ``ros2 bag record`` made of a
+    ``ros2 launch`` run has the summary ``pneumatic-twins run --json`` prints. ``geometry``:
+    :func:`line_geometry` of the run's parameters (default: Porto Alegre's)."""
+    from twin_runtime.bag.reader import info, read_messages
+    det = TripEvents(geometry or line_geometry(), wheel_radius_m)
+    present = [t["name"] for t in info(path).get("topics", ()) if t["name"] in _TOPIC_KEY]
+    if present:
+        for topic, t_ns, msg in read_messages(path, present):
+            det.feed(topic, t_ns * 1e-9, msg["data"])
+    return det.result()
 
 
 class TripSummary:
