@@ -403,3 +403,16 @@ def test_the_antistall_twin_hints_at_a_piston_area_in_cm2_and_an_ambient_in_bar(
     assert any("[antistall_plant]" in h and "'actuator.S_C' = 40 m^2" in h and "cm^2" in h for h in hints)
     assert any("[antistall_compressor]" in h and "'p_H' = 1.01325 Pa abs" in h and "bar" in h
                for h in hints)
+
+
+@pytest.mark.parametrize("text", ["nan", "NaN", "-inf", "+Infinity"])
+def test_nan_or_inf_as_plain_text_for_a_number_names_yamls_spelling(text):
+    """``--set key=nan`` reaches the float key as the text 'nan' (YAML's NaN is .nan): the error
+    says how YAML writes it; another text does not get that hint."""
+    with pytest.raises(TypeError) as ei:
+        coerce_value(1.0, text)
+    assert str(ei.value) == ("a float, got a string (YAML writes NaN and infinity as .nan and "
+                             ".inf)")
+    with pytest.raises(TypeError) as ei:
+        coerce_value(1.0, "nano")
+    assert str(ei.value) == "a float, got a string"

@@ -136,7 +136,11 @@ def coerce_value(default, value):
                 raise TypeError(f"a list of {ek}, got an element {format_value(v)} "
                                 f"({_kind_text(k)})")
         return out
-    raise TypeError(f"{_kind_text(dk)}, got {_kind_text(vk)}")
+    hint = ""
+    if dk in ("float", "int") and vk == "str" and value.strip().lower().lstrip("+-") in (
+            "nan", "inf", "infinity"):
+        hint = " (YAML writes NaN and infinity as .nan and .inf)"
+    raise TypeError(f"{_kind_text(dk)}, got {_kind_text(vk)}{hint}")
 
 
 def check_parameter_name(name: str) -> None:
