@@ -9,6 +9,7 @@ warnings) of a recorded run, e.g. a ``ros2 bag record`` of a ``ros2 launch`` (se
 """
 from __future__ import annotations
 
+import math
 import os
 import sys
 
@@ -37,6 +38,10 @@ def register(subparsers) -> None:
                    help="optional field data to overlay: a bag (its /field/aeromovel/... topics, else "
                         "the /aeromovel/... ones) or a CSV with a t_s column and columns x, v, a, "
                         "p1al, p2al (SI units, Pa abs)")
+    p.add_argument("--field-start", metavar="S", type=float, default=0.0,
+                   help="the field log's time [s] at the twin's t = 0 (the field is drawn S s "
+                        "earlier: a logger started before the first command; what `replay` "
+                        "reports as its offset, or gives --start; default 0)")
     p.add_argument("--params", metavar="FILE", action="append", default=[], help=_PARAMS_HELP)
     p.set_defaults(func=cmd_plot)
 
@@ -151,6 +156,10 @@ def cmd_plot(args) -> int:
         return _fail(f"{args.bag}: no Aeromovel topics (/aeromovel/vehicle/position, "
                      "/aeromovel/chamber1/pressure) in this bag")
     field = None
+    if args.field_start != 0.0 and not args.field:
+        return _fail("--field-start shifts the --field data: give --field too")
+    if not math.isfinite(args.field_start):
+        return _fail(f"--field-start {args.field_start}: accepted a finite number of seconds")
     if args.field:
         try:
             if args.field.endswith(".csv") and os.path.isfile(args.field):
@@ -161,6 +170,7 @@ def cmd_plot(args) -> int:
                 return _fail(f"{args.field}: --field needs a bag directory or a .csv file")
         except (OSError, ValueError) as e:
             return _fail(str(e))
+        field = {k: (t - args.field_start, y) for k, (t, y) in field.items()}
     from aeromovel_twin.analysis.summary import line_geometry
     try:
         p = _run_params(args.bag, args.params)

@@ -249,3 +249,24 @@ def test_summary_of_a_recorded_bag_is_the_runs_own_summary(tmp_path):
     assert run_cli("run", "antistall", "--duration", "0.05", "--quiet", "--record", other).returncode == 0
     r = run_cli("summary", other)
     assert r.returncode == 2 and r.stderr.count("\n") == 1 and "/aeromovel/vehicle/position" in r.stderr
+
+
+def test_field_start_draws_the_field_on_the_twins_clock(tmp_path, monkeypatch, capsys):
+    """A logger that started 3.7 s before the twin's t = 0: ``--field-start 3.7`` draws each field
+    sample 3.7 s earlier (its values unchanged); without --field it is a one-line error."""
+    bag = tmp_path / "run"
+    _write_bag(bag)
+    csv = tmp_path / "field.csv"
+    csv.write_text("t_s,x,v\n" + "".join(f"{3.7 + 0.5 * k},{20 + k},{2.0}\n" for k in range(20)))
+    seen = {}
+    monkeypatch.setattr(plots, "plot_all", lambda data, out, events, field, p_atm_pa:
+                        seen.update(field) or [])
+    args = _parse(["plot", str(bag), "--out", str(tmp_path / "o"), "--field", str(csv),
+                   "--field-start", "3.7"])
+    assert args.func(args) == 0
+    t, x = seen["x"]
+    assert np.allclose(t, 0.5 * np.arange(20)) and np.allclose(x, 20 + np.arange(20))
+    args = _parse(["plot", str(bag), "--out", str(tmp_path / "o"), "--field-start", "3.7"])
+    assert args.func(args) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["error: --field-start shifts the --field data: give --field too"]
