@@ -270,3 +270,15 @@ def test_field_start_draws_the_field_on_the_twins_clock(tmp_path, monkeypatch, c
     assert args.func(args) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert err == ["error: --field-start shifts the --field data: give --field too"]
+
+
+def test_the_trips_end_is_shaded_as_a_stop():
+    """The phases gf_pull, gf_braking, stopped_fazenda, fg_pull, done: 'done' (the trip's end, at
+    rest) is shaded like a stop up to the last sample, not left blank."""
+    t = np.array([0.0, 40.0, 60.0, 100.0, 170.0])
+    data = {"phase": (t, ["gf_pull", "gf_braking", "stopped_fazenda", "fg_pull", "done"]),
+            "x": (np.array([0.0, 200.0]), np.array([0.0, 0.0]))}
+    spans = plots._phase_spans(data)
+    texts = [plots._PHASE_SHADES[j][2] for _, _, j in spans]
+    assert texts == ["PPU pull", "braking", "stopped", "PPU pull", "stopped"]
+    assert spans[-1][:2] == (170.0, 200.0)

@@ -183,8 +183,9 @@ _EVENT_STYLE = {"ramp": ("tab:brown", "ramp"), "ppu_crossing": ("tab:purple", "P
                 "stopped": ("black", "stop"), "buffer_impact": ("tab:red", "buffer hit")}
 
 
-_PHASE_SHADES = (("pull", "tab:blue", "PPU pull"), ("push", "tab:orange", "PPU push"),
-                 ("braking", "tab:red", "braking"), ("stopped", "0.5", "stopped"))
+#: (words of the phase names, colour, legend text): the trip's end (``done``) is a stop too
+_PHASE_SHADES = ((("pull",), "tab:blue", "PPU pull"), (("push",), "tab:orange", "PPU push"),
+                 (("braking",), "tab:red", "braking"), (("stopped", "done"), "0.5", "stopped"))
 
 
 def _phase_spans(data):
@@ -198,8 +199,8 @@ def _phase_spans(data):
     spans = []
     for i, (t0, name) in enumerate(zip(t, names)):
         t1 = float(t[i + 1]) if i + 1 < len(t) else t_end
-        for j, (key, _, _) in enumerate(_PHASE_SHADES):
-            if key in str(name):
+        for j, (words, _, _) in enumerate(_PHASE_SHADES):
+            if any(w in str(name) for w in words):
                 if spans and spans[-1][2] == j and spans[-1][1] == float(t0):
                     spans[-1] = (spans[-1][0], t1, j)    # the phase re-sent: one span goes on
                 else:
