@@ -511,3 +511,27 @@ def test_the_map_grid_puts_each_value_in_the_row_of_its_y_and_the_column_of_its_
     ux, uy, Z = _grid(xs[order], ys[order], (100.0 * xs + ys)[order])
     assert Z.shape == (2, 3)
     np.testing.assert_array_equal(Z, 100.0 * ux[None, :] + uy[:, None])
+
+
+def test_sweep_plot_marks_a_stop_positions_target_and_labels_the_scatters_diagonal(tmp_path,
+                                                                                   monkeypatch):
+    """A stop-position histogram draws its leg's target (the one value of legs.0.target_m) as a
+    dashed line; a scatter matrix's diagonal histograms count runs ('runs per bin'), and each
+    row's variable names the y axis of an off-diagonal cell."""
+    from matplotlib.figure import Figure
+    from twin_runtime.sweep.plot import plot_table
+    csv = tmp_path / "results.csv"
+    rows = ["run,status,m,legs.0.stop_position_m,legs.0.target_m"]
+    rows += [f"{k},ok,{5620 + 100 * k},{655.0 + 0.01 * (k - 5)},655.0" for k in range(10)]
+    csv.write_text("\n".join(rows) + "\n")
+    saved = []
+    monkeypatch.setattr(Figure, "savefig", lambda fig, *a, **kw: saved.append(fig))
+    plot_table(str(csv), hist=["legs.0.stop_position_m"], out=str(tmp_path / "h.png"))
+    ax = saved[-1].axes[0]
+    (line,) = [ln for ln in ax.get_lines() if ln.get_label() == "target 655"]
+    assert list(line.get_xdata()) == [655.0, 655.0]
+    plot_table(str(csv), scatter=["m", "legs.0.stop_position_m"], out=str(tmp_path / "s.png"))
+    a = np.array(saved[-1].axes).reshape(2, 2)
+    assert a[0, 0].get_ylabel() == "runs per bin" and a[1, 1].get_ylabel() == "runs per bin"
+    assert a[0, 1].get_ylabel() == "m" and a[1, 0].get_ylabel() == "legs.0.stop_position_m"
+    assert a[1, 0].get_xlabel() == "m" and a[1, 1].get_xlabel() == "legs.0.stop_position_m"

@@ -191,11 +191,12 @@ def plot_table(table: str, *, hist: Optional[Sequence[str]] = None,
                 if i == j:
                     v = data[i][np.isfinite(data[i])]
                     ax.hist(v, bins=min(30, max(5, int(np.sqrt(max(v.size, 1))))), color="C0")
+                    ax.set_ylabel("runs per bin", fontsize=7)   # the diagonal counts runs
                 else:
                     ax.scatter(data[j], data[i], s=6, alpha=0.7)
                 if i == k - 1:
                     ax.set_xlabel(names[j], fontsize=7)
-                if j == 0:
+                if i != j and j == (1 if i == 0 else 0):      # the row's variable, off the diagonal
                     ax.set_ylabel(names[i], fontsize=7)
                 ax.tick_params(labelsize=6)
         default = "scatter.png"
@@ -211,6 +212,10 @@ def plot_table(table: str, *, hist: Optional[Sequence[str]] = None,
             v = np.asarray([float(x) for x, o in zip(raw, ok) if o and is_number(x)], float)
             if v.size:
                 ax.hist(v, bins=min(40, max(5, int(np.sqrt(v.size)) * 2)), color="C0")
+                target = _target_of(cols, c, ok)
+                if target is not None:                # a stop position: its station's position
+                    ax.axvline(target, color="k", ls="--", lw=1.0, label=f"target {target:g}")
+                    ax.legend(fontsize=7, loc="upper right")
                 ax.set_title(f"{c}\nmean {np.mean(v):.5g}, sd {np.std(v, ddof=1) if v.size > 1 else 0:.3g}, "
                              f"n {v.size}", fontsize=8)
             ax.set_xlabel(c, fontsize=8)
@@ -223,6 +228,18 @@ def plot_table(table: str, *, hist: Optional[Sequence[str]] = None,
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def _target_of(cols, name: str, ok) -> Optional[float]:
+    """The target a histogrammed ``legs.N.stop_position_m`` is aimed at: the one value of its
+    ``legs.N.target_m`` column over the runs that passed (None if there is none or it varies)."""
+    if not name.endswith("stop_position_m"):
+        return None
+    tcol = cols.get(name[:-len("stop_position_m")] + "target_m")
+    if tcol is None:
+        return None
+    vals = {float(x) for x, o in zip(tcol, ok) if o and is_number(x)}
+    return vals.pop() if len(vals) == 1 else None
 
 
 def _graph_params(man: dict) -> List[str]:
