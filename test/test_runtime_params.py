@@ -416,3 +416,14 @@ def test_nan_or_inf_as_plain_text_for_a_number_names_yamls_spelling(text):
     with pytest.raises(TypeError) as ei:
         coerce_value(1.0, "nano")
     assert str(ei.value) == "a float, got a string"
+
+
+def test_an_empty_params_file_runs_with_one_warning(tmp_path):
+    """``--params`` of an empty file (or one of comments only) is valid YAML and sets nothing:
+    the run goes on, and one warning line names the file."""
+    for text in ("", "# nothing here\n"):
+        f = write(tmp_path, "empty.yaml", text)
+        r = run_cli("run", DEMO, "--params", f, "--duration", "0.1", "--quiet")
+        assert r.returncode == 0, r.stderr
+        assert [ln for ln in r.stderr.splitlines() if "warning" in ln] == [
+            f"warning: --params {f}: the file has no parameters (empty, or comments only)"]

@@ -138,6 +138,11 @@ def run_graph(args, out=None, err=None) -> int:
     built = build_local(spec, params_files=args.params, sets=args.sets, log_stream=log_stream,
                         log_level="WARN" if args.quiet else "INFO")
     g = built.graph
+    from .params import load_params_file
+    for f in args.params or ():
+        if not load_params_file(f):
+            print(f"warning: --params {f}: the file has no parameters (empty, or comments only)",
+                  file=err)
     for text in getattr(args, "stop_nodes", None) or []:
         name, t_s = parse_stop_node(text, list(g.nodes))
         if t_s * 1e9 > until_ns:
