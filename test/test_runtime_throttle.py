@@ -72,3 +72,20 @@ def test_a_second_flush_logs_nothing_more_and_the_counts_still_add_up():
     lines = [r.message for r in g.logs if r.level == "WARN"]
     assert len(lines) == 2 and th.pending() == {}
     assert sum(parse_count(m)[1] for m in lines) == k[0] == 40
+
+
+def test_a_given_time_source_replaces_the_nodes_clock():
+    """``now_ns`` (a clock source's sim time; under rclpy its node clock is the system's): the
+    periods and the final count's time are on it, not on the node's clock (here still at 0)."""
+    g = LocalGraph(log_stream=io.StringIO(), log_level="WARN")
+    node = g.create_node("n")
+    t = [0]
+    th = WarningThrottle(node, 5.0, 60.0, now_ns=lambda: t[0])
+    for k in range(100):                    # 0.1 s apart on the given time, 9.9 s in all
+        t[0] = k * 100_000_000
+        th.warning("/t", f"/t: value {k}")
+    th.flush()
+    lines = [r.message for r in g.logs if r.level == "WARN"]
+    assert lines[0] == "/t: value 0"
+    assert lines[1] == "/t: value 50 (49 more like this in the last 5 s)"
+    assert lines[2] == "/t: 49 more like this (the last at t = 9.900 s)"

@@ -5,8 +5,9 @@
 
 rclpy's ``logger.warning(text, throttle_duration_sec=D)`` logs a call site at most once per D seconds
 (of the node's clock) and drops the rest silently; :class:`WarningThrottle` keeps that rule per
-*key* (a topic, a kind of problem), on the node's clock (sim time on both backends), and counts
-what it suppressed:
+*key* (a topic, a kind of problem), on the node's clock (sim time on both backends; a clock source,
+whose own clock under rclpy is the system's, gives its sim time as ``now_ns``), and counts what it
+suppressed:
 
 * the first occurrence of a key is logged at once;
 * repeats within ``period_s`` (5 s) of the last logged line are not logged, only counted; a repeat
@@ -41,17 +42,22 @@ class WarningThrottle:
     """Per-key throttled warnings with suppressed counts (see the module docstring).
 
     ``node``: the node handle (rclpy Node or LocalNode); ``period_s``, ``same_period_s`` [s] of the
-    node's clock (a changed text, the same text again).
+    node's clock (a changed text, the same text again); ``now_ns``: the time [ns] to use instead
+    of the node's clock (a plant's sim time: under rclpy the clock source's node clock is the
+    system's, a wall time since 1970 in its counts' "the last at t = ...").
     """
 
     def __init__(self, node, period_s: float = DEFAULT_PERIOD_S,
-                 same_period_s: float = DEFAULT_SAME_PERIOD_S):
+                 same_period_s: float = DEFAULT_SAME_PERIOD_S, now_ns=None):
         if not (period_s >= 0.0 and same_period_s >= period_s):
             raise ValueError(f"period_s = {period_s!r}, same_period_s = {same_period_s!r}: "
                              "accepted 0 <= period_s <= same_period_s [s]")
         self.same_period_ns = int(round(same_period_s * _S_TO_NS))
         self._log = node.get_logger()
-        self._clock = node.get_clock()
+        if now_ns is None:
+            clock = node.get_clock()
+            now_ns = lambda: clock.now().nanoseconds          # noqa: E731
+        self._now_ns = now_ns
         self.period_ns = int(round(period_s * _S_TO_NS))
         #: key -> [t of the last logged line (ns), suppressed since, t of the last suppressed (ns),
         #:         the text last logged, its level]
@@ -72,7 +78,7 @@ class WarningThrottle:
     def log(self, level: str, key: str, text: str) -> bool:
         """Log ``text`` at ``level`` ('warning', 'error', 'info') unless ``key`` was logged less
         than ``period_s`` ago (then count it). Returns True when a line was written."""
-        now = self._clock.now().nanoseconds
+        now = self._now_ns()
         self.total[key] = self.total.get(key, 0) + 1
         st = self._state.get(key)
         if st is not None and now - st[0] < (self.same_period_ns if text == st[3]

@@ -132,7 +132,9 @@ class AeromovelPlantNode:
     def __init__(self, node):
         self.node = node
         self._log = node.get_logger()
-        self._warn = WarningThrottle(node)   # per topic: once, then once per 5 s with a count
+        # per topic: once, then once per 5 s with a count; on the plant's sim time (its ClockSource)
+        self._warn = WarningThrottle(node, now_ns=lambda: self.clock.t_ns if self.clock else 0)
+        self.clock = None
         wd = WatchdogParams.from_dict(declare_params(node, WatchdogParams()))
         values = declare_params(node, [AeromovelParams(), PlantNodeParams()],
                                 on_change=self._on_parameter)
