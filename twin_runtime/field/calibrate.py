@@ -659,6 +659,19 @@ def _parse_bounds(bounds, fit: Sequence[FitParam]):
     return out
 
 
+def _distinct(cand, chosen, n: int) -> list:
+    """Up to n of ``cand`` [(cost, z)] (sorted by cost), in order, each more than 5 % (in log)
+    from every point of ``chosen`` and from each other: the starts of a round of local fits."""
+    out = []
+    for c, z in cand:
+        if all(np.max(np.abs(np.log(np.abs(z) + 1e-300) - np.log(np.abs(q) + 1e-300))) > 0.05
+               for _c, q in list(chosen) + out):
+            out.append((c, z))
+        if len(out) >= n:
+            break
+    return out
+
+
 def _design(p: int, n: int, seed: int) -> np.ndarray:
     """n points of a scrambled Sobol sequence in [0, 1)^p (scipy.stats.qmc; n a power of 2)."""
     from scipy.stats import qmc
@@ -692,6 +705,13 @@ FTOL_CHI2 = 0.1
 #: estimate (the cost itself has a numerical floor: the adaptive solver's 1e-6 relative
 #: run-to-run noise moves chi^2 by ~10 on a round trip, so ftol alone may never be met)
 STEP_SD_MAX = 0.1
+#: the best local fit's s^2 = chi^2 / (m - p) above this (RMS_MAX^2: the residuals above twice the
+#: noise): it ended in a local minimum, and ``polish`` more local fits start from the next best
+#: distinct design points ...
+RESTART_S2 = RMS_MAX ** 2
+#: ... at most this many times (measured: on a round trip ending in a buffer impact, 14 of the 17
+#: starts ended at 5e3 x the noise's chi^2, the third-best start at the truth)
+RESTART_ROUNDS = 2
 
 
 def calibrate(graph, field_bag, out_dir, fit_keys: Sequence[str], params_files: Sequence[str] = (),
@@ -887,19 +907,28 @@ def calibrate(graph, field_bag, out_dir, fit_keys: Sequence[str], params_files: 
         cand = [(0.5 * float(r_before @ r_before), z0)]
         cand += [(0.5 * float(rw["r"] @ rw["r"]), rw["z"]) for rw in rows[1 + p:]]
         cand.sort(key=lambda c: c[0])
-        chosen = []
-        for c, z in cand:
-            if all(np.max(np.abs(np.log(np.abs(z) + 1e-300) - np.log(np.abs(q) + 1e-300))) > 0.05
-                   for _c, q in chosen):
-                chosen.append((c, z))
-            if len(chosen) >= max(1, int(polish)):
-                break
+        n_polish = max(1, int(polish))
+        chosen = _distinct(cand, [], n_polish)
         if not any(np.array_equal(z, z0) for _c, z in chosen) and n_design == 0:
             chosen = [(cand[0][0], z0)]
-        # stage 2: local least squares from the chosen points (in parallel), the Jacobian there
+        # stage 2: local least squares from the chosen points (in parallel), the Jacobian there;
+        # while the best end is far above the noise (a local minimum: e.g. a buffer impact that
+        # the twin reproduces at some parameters and not at others), another round from the next
+        # best distinct points of the design
         say(f"{len(chosen)} local fit(s)")
         fits = eng.map([{"kind": "fit", "problem": prob, "z": z, "ftol": ftol,
                          "max_nfev": max_iterations, "jacobian": True} for _c, z in chosen])
+        for _round in range(RESTART_ROUNDS):
+            if 2.0 * min(f["cost"] for f in fits) / max(m - p, 1) <= RESTART_S2:
+                break
+            more = _distinct(cand, chosen, n_polish)
+            if not more:
+                break
+            say(f"{len(more)} more local fit(s): the best so far is at "
+                f"{math.sqrt(2.0 * min(f['cost'] for f in fits) / max(m - p, 1)):.3g} x the noise")
+            fits += eng.map([{"kind": "fit", "problem": prob, "z": z, "ftol": ftol,
+                              "max_nfev": max_iterations, "jacobian": True} for _c, z in more])
+            chosen += more
         order = sorted(range(len(fits)), key=lambda i: fits[i]["cost"])
         best = first = fits[order[0]]
         z = np.asarray(best["z"], float)
