@@ -37,11 +37,13 @@ __all__ = ["generate", "EXAMPLE_HIDDEN", "SENSORS_NODE", "PLANT_NODE"]
 SENSORS_NODE = "aeromovel_sensors"
 PLANT_NODE = "aeromovel_plant"
 
-#: the hidden parameters of ``examples/run.csv`` and of the calibration target of issue 9:
-#: mass +15 %, piston leakage area x2, propulsion valve coefficient -10 % (config/porto_alegre.yaml
-#: nominal: 10922 kg, 0.005 m^2, 0.93 kg/(s Pa^0.5))
+#: the hidden parameters of ``examples/run.csv``: mass +8 %, piston leakage area x2, propulsion
+#: valve coefficient -10 % (config/porto_alegre.yaml nominal: 10922 kg, 0.005 m^2, 0.93 kg/(s
+#: Pa^0.5)); issue 9's mass +15 % overshoots the Gasometro station into its buffer (3.4 m/s) on
+#: the open-loop return; of +5, +8, +10, +12.6 % tried, +8 % is the largest that stops short of
+#: it (the vehicle 0.6 m before the buffer face)
 EXAMPLE_HIDDEN = {
-    "aeromovel_plant.vehicle.mass_kg": 1.15 * 10922.0,
+    "aeromovel_plant.vehicle.mass_kg": 11795.8,
     "aeromovel_plant.leakage.piston_leak_area_m2": 2.0 * 0.005,
     "aeromovel_plant.valves.vp_k_qm": 0.9 * 0.93,
 }
