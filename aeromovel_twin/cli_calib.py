@@ -80,7 +80,8 @@ def register(subparsers) -> None:
                         "rounded up to a power of 2; 0: a local fit from the start only)")
     c.add_argument("--polish", metavar="N", type=positive_int, default=2,
                    help="local least-squares fits, in parallel, from the N best points of the "
-                        "start and the design (default 2)")
+                        "start and the design (default 2); while the best ends above 2 x the "
+                        "noise, up to twice N more from the next best points")
     c.add_argument("--bounds", metavar="KEY=LO:HI", nargs="+", default=[],
                    help="the search box of a fitted key (default: its start / 4 .. x 4 inside "
                         "its declared range, --search-factor); must hold the start")

@@ -38,7 +38,9 @@ best distinct points: ``scipy.optimize.least_squares`` (trf), forward difference
 relative step ``diff_step`` (5e-3: the plant's adaptive solver has a fixed tolerance, so the
 run-to-run noise of the residuals is ~1e-6 relative), stopped at the noise level: the
 Gauss-Newton step left below :data:`STEP_SD_MAX` standard deviations (:func:`gauss_newton_step`)
-or a chi^2 change below :data:`FTOL_CHI2`. (3) The best one is the estimate. Every batch runs on
+or a chi^2 change below :data:`FTOL_CHI2`; while the best ends above the noise (s^2 above
+:data:`RESTART_S2`: a local minimum), up to :data:`RESTART_ROUNDS` more rounds of ``polish`` fits
+from the next best distinct design points (:func:`_distinct`). (3) The best one is the estimate. Every batch runs on
 the sweep engine (``twin_runtime.sweep.engine.iter_rows(..., fn=_task)``: serial, its process pool,
 or Dask); a task carries the whole problem (:class:`_Problem`, picklable).
 
