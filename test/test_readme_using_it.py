@@ -4,8 +4,9 @@ repository's `examples/` (issue 9: `my_line.yaml` and `run.csv` used not to exis
 Fast lines run fully. Long lines run with a short `--duration` appended (the line allows it and
 nothing else changes): `--rate-factor 1.0` paces the 240 s trip at real time; the 40-run sweep
 runs 6 runs of 70 s (`--runs 6` after `--runs 40`: argparse keeps the last; its first leg ends at
-~65 s, so `legs.0.stop_position_m` exists for the next line); `calibrate` fits on the first 20 s with at most 2 iterations (its full run is the
-benchmark `benchmarks/calibration.py`). Each must exit 0 without a traceback.
+~65 s, so `legs.0.stop_position_m` exists for the next line); `calibrate` fits on the first 20 s with at most 2 iterations (the line run whole,
+and that it recovers the example's truth: `test_replay_shipped_example.py`, `--runslow`; the
+shipped params replayed against the shipped log there too, in the default run). Each must exit 0 without a traceback.
 
 The lines fall into groups: a line joins the group of every earlier line that names one of its
 paths (``bags/trip1``, ``plots/``, ``sw1``: what it reads or writes in the fresh directory). Each group
