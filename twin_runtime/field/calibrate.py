@@ -711,8 +711,9 @@ STEP_SD_MAX = 0.1
 #: noise): it ended in a local minimum, and ``polish`` more local fits start from the next best
 #: distinct design points ...
 RESTART_S2 = RMS_MAX ** 2
-#: ... at most this many times (measured: on a round trip ending in a buffer impact, 14 of the 17
-#: starts ended at 5e3 x the noise's chi^2, the third-best start at the truth)
+#: ... at most this many times (measured: on a round trip with a buffer impact, local fits from
+#: the start and the 16 design points: 11 ended at 9e3 x the noise's chi^2, 3 on the box's edge,
+#: 3 at the truth, the third-best start the first of them)
 RESTART_ROUNDS = 2
 
 
