@@ -188,23 +188,18 @@ def twin_launch_description(twin: str, graph_file: str = None):
                                 RegisterEventHandler)
     from launch.event_handlers import OnProcessExit
     from launch.events import Shutdown
-    from launch.substitutions import LaunchConfiguration
     from launch_ros.actions import Node
     from launch_ros.parameter_descriptions import ParameterValue
 
     spec = load_graph(graph_file or share_graph_file(twin))
 
     def nodes(context):
-        rtf = float(LaunchConfiguration(RTF_ARGUMENT).perform(context))
-        lockstep = _truthy(LaunchConfiguration(LOCKSTEP_ARGUMENT).perform(context))
-        record = LaunchConfiguration(RECORD_ARGUMENT).perform(context)
-        if record:
-            record = os.path.abspath(record)
-        duration = _duration(LaunchConfiguration(DURATION_ARGUMENT).perform(context), spec)
-        composed = _truthy(LaunchConfiguration(COMPOSED_ARGUMENT).perform(context),
-                           COMPOSED_ARGUMENT)
+        # every argument given (a misspelt one too) and the declared ones' defaults
+        a = launch_arguments(dict(context.launch_configurations), spec)
+        rtf, lockstep, record = a[RTF_ARGUMENT], a[LOCKSTEP_ARGUMENT], a[RECORD_ARGUMENT]
+        composed = a[COMPOSED_ARGUMENT]
         topics, info = graph_run_info(spec) if record else (None, None)
-        plan = launch_plan(spec, rtf, lockstep, record, topics, info, duration)
+        plan = launch_plan(spec, rtf, lockstep, record, topics, info, a[DURATION_ARGUMENT])
         for e in plan:   # texts as they are (launch_ros would read a string parameter as YAML)
             e["parameters"] = [{k: (ParameterValue(v, value_type=List[str]) if k == "custom_data"
                                     else v) for k, v in p.items()} if isinstance(p, dict) else p
@@ -214,32 +209,27 @@ def twin_launch_description(twin: str, graph_file: str = None):
             clock = Node(package=PACKAGE, executable=c["executable"], arguments=c["arguments"],
                          parameters=c["parameters"], ros_arguments=c["ros_arguments"],
                          output="screen")
-            actions = [clock]
+            actions = [(clock, COMPOSED_PROCESS_NAME)]
         else:
-            actions = [Node(package=e["package"], executable=e["executable"], name=e["name"],
-                            parameters=e["parameters"], remappings=e["remappings"],
-                            output="screen")
+            actions = [(Node(package=e["package"], executable=e["executable"], name=e["name"],
+                             parameters=e["parameters"], remappings=e["remappings"],
+                             output="screen"), e["name"])
                        for e in plan]
-            clock = next(a for a, n in zip(actions, spec.nodes) if n.clock_source)
-        return actions + [RegisterEventHandler(OnProcessExit(
-            target_action=clock,
-            on_exit=[EmitEvent(event=Shutdown(reason="the clock source ended the run"))]))]
+            clock = next(a for (a, _), n in zip(actions, spec.nodes) if n.clock_source)
 
-    arguments = (   # (name, default, description)
-        (RTF_ARGUMENT, RTF_DEFAULT, "simulated seconds per wall second, applied by the clock "
-                                    "source (plant); 0 = as fast as possible (lockstep only)"),
-        (LOCKSTEP_ARGUMENT, LOCKSTEP_DEFAULT, "true: the clock source advances a tick only after "
-         "every participant of the graph acknowledged the previous one (same trip as the local "
-         "backend)"),
-        (RECORD_ARGUMENT, "", "a bag directory: add the project's recorder node (twin_runtime."
-                              "recorder_node), the same bag format as pneumatic-twins run --record"),
-        (COMPOSED_ARGUMENT, "false", "true: every node of the graph in one process on one executor "
-         "(the same nodes, parameters and topics; in lockstep the ticks are scheduled in process, "
-         "without acknowledgement messages)"),
-        (DURATION_ARGUMENT, "", "simulated seconds after which the launch ends (default: the "
-                                "graph's duration_s; 0 = run on until Ctrl-C)"))
+        def on_exit(name, clock_source):
+            def handle(event, ctx):
+                if node_exit_ends_launch(name, event.returncode, ctx.is_shutdown, clock_source):
+                    return [EmitEvent(event=Shutdown(reason="the clock source ended the run"))]
+                return None
+            return handle
+        handlers = [RegisterEventHandler(OnProcessExit(target_action=action,
+                                                       on_exit=on_exit(name, action is clock)))
+                    for action, name in actions]
+        return [a for a, _ in actions] + handlers
+
     return LaunchDescription([DeclareLaunchArgument(name, default_value=default, description=text)
-                              for name, default, text in arguments]
+                              for name, (default, text) in ARGUMENTS.items()]
                              + [OpaqueFunction(function=nodes)])
 
 
@@ -281,3 +271,100 @@ def _duration(text: str, spec: GraphSpec) -> float:
         raise ValueError(f"launch argument duration:={text!r}: accepted a number of simulated "
                          "seconds >= 0 (0 = run on)")
     return value
+
+
+ARGUMENTS = {   # name: (default, description)
+    RTF_ARGUMENT: (RTF_DEFAULT, "simulated seconds per wall second, applied by the clock "
+                                    "source (plant); 0 = as fast as possible (lockstep only)"),
+    LOCKSTEP_ARGUMENT: (LOCKSTEP_DEFAULT, "true: the clock source advances a tick only after "
+         "every participant of the graph acknowledged the previous one (same trip as the local "
+         "backend)"),
+    RECORD_ARGUMENT: ("", "a bag directory: add the project's recorder node (twin_runtime."
+                              "recorder_node), the same bag format as pneumatic-twins run --record"),
+    COMPOSED_ARGUMENT: ("false", "true: every node of the graph in one process on one executor "
+         "(the same nodes, parameters and topics; in lockstep the ticks are scheduled in process, "
+         "without acknowledgement messages)"),
+    DURATION_ARGUMENT: ("", "simulated seconds after which the launch ends (default: the "
+                                "graph's duration_s; 0 = run on until Ctrl-C)")}
+
+#: the name the launch gives the one process of ``composed:=true`` (its nodes are the graph's)
+COMPOSED_PROCESS_NAME = "composed_graph"
+
+
+def _real_time_factor(text: str, lockstep: bool) -> float:
+    """The ``real_time_factor`` launch argument: the clock source's accepted range
+    (twin_runtime.clock.ClockParams), 0 only with lockstep."""
+    from dataclasses import fields
+    from twin_spec import accepted_text, check_value
+    from .clock import ClockParams
+    md = next(f.metadata for f in fields(ClockParams) if f.name == RTF_ARGUMENT)
+    accepted = (f"accepted a number {accepted_text(md)} (simulated seconds per wall second; "
+                "0 = as fast as possible, lockstep:=true only)")
+    try:
+        value = check_value(RTF_ARGUMENT, float(text), md)
+    except ValueError:
+        raise ValueError(f"launch argument {RTF_ARGUMENT}:={text!r}: {accepted}") from None
+    if value == 0 and not lockstep:
+        raise ValueError(f"launch argument {RTF_ARGUMENT}:={text!r} with lockstep:=false: "
+                         f"accepted > 0 without lockstep (0 = as fast as possible needs "
+                         "lockstep:=true)")
+    return value
+
+
+def _record(text: str) -> str:
+    """The ``record`` launch argument: '' (no recorder) or the absolute path of a new bag, refused
+    as the recorder node would refuse it (twin_runtime.bag.recorder.check_new_bag)."""
+    if str(text).strip() == "":
+        return ""
+    from .bag.recorder import check_new_bag
+    path = os.path.abspath(os.path.expanduser(str(text)))
+    try:
+        check_new_bag(path)
+    except (ValueError, OSError) as exc:
+        raise ValueError(f"launch argument {RECORD_ARGUMENT}:={text!r}: {exc}; accepted a path "
+                         "that does not exist or an empty directory") from None
+    return path
+
+
+def launch_arguments(values: Dict[str, str], spec: GraphSpec) -> Dict[str, Any]:
+    """Every launch argument (``{name: text}``, as ``ros2 launch`` gives them; a missing one is
+    its default) checked and converted: ``real_time_factor`` (float), ``lockstep`` and
+    ``composed`` (bool), ``record`` ('' or an absolute path), ``duration`` (simulated seconds).
+    A bad one: ValueError, one line naming the launch argument, its value and what is accepted,
+    raised before any node is started (launch prints it and exits 1)."""
+    unknown = sorted(set(values) - set(ARGUMENTS))
+    if unknown:
+        raise ValueError(f"launch argument {unknown[0]}: not an argument of these launch files "
+                         f"(accepted {', '.join(ARGUMENTS)})")
+    v = {name: values.get(name, default) for name, (default, _) in ARGUMENTS.items()}
+    lockstep = _truthy(v[LOCKSTEP_ARGUMENT], LOCKSTEP_ARGUMENT)
+    return {LOCKSTEP_ARGUMENT: lockstep,
+            COMPOSED_ARGUMENT: _truthy(v[COMPOSED_ARGUMENT], COMPOSED_ARGUMENT),
+            RTF_ARGUMENT: _real_time_factor(v[RTF_ARGUMENT], lockstep),
+            DURATION_ARGUMENT: _duration(v[DURATION_ARGUMENT], spec),
+            RECORD_ARGUMENT: _record(v[RECORD_ARGUMENT])}
+
+
+class NodeExitError(RuntimeError):
+    """A node's process ended with a non-zero status while the launch ran (one line)."""
+
+
+def node_exit_ends_launch(name: str, returncode: Optional[int], shutting_down: bool,
+                          clock_source: bool) -> bool:
+    """What a node's process exit means for the launch. While the launch shuts down: nothing
+    (False). A non-zero status before that: NodeExitError naming the node and its status
+    (launch logs the line, shuts every other node down with SIGINT and exits 1). Status 0: True
+    for the clock source (the run's end: the launch file shuts the launch down), else False."""
+    if shutting_down:
+        return False
+    if returncode:
+        how = f"status {returncode}"
+        if returncode < 0:
+            import signal
+            try:
+                how += f" (killed by {signal.Signals(-returncode).name})"
+            except ValueError:
+                pass
+        raise NodeExitError(f"node '{name}' exited with {how} while the launch ran; "
+                            "ending the launch")
+    return clock_source

@@ -59,7 +59,7 @@ from mcap.writer import CompressionType, Writer
 from . import cdr
 from . import definitions as msgdefs
 
-__all__ = ["Recorder", "RecorderError", "BagExistsError", "remove_bag", "CHUNK_SIZE", "LIBRARY", "ROS_DISTRO",
+__all__ = ["Recorder", "RecorderError", "BagExistsError", "check_new_bag", "remove_bag", "CHUNK_SIZE", "LIBRARY", "ROS_DISTRO",
            "METADATA_VERSION", "default_qos", "qos_profile", "metadata_yaml"]
 
 CHUNK_SIZE = 64 * 1024
@@ -80,6 +80,22 @@ class RecorderError(ValueError):
 
 class BagExistsError(RecorderError, FileExistsError):
     """The bag directory exists and is not empty."""
+
+
+def check_new_bag(path) -> Path:
+    """``Path(path)`` if a recorder may write a new bag there (it does not exist, or is an empty
+    directory, and names a directory), else BagExistsError / RecorderError (one line). The
+    recorder's own check, also run by the launch files on ``record:=`` before any node starts."""
+    p = Path(path)
+    if p.exists():
+        if not p.is_dir():
+            raise BagExistsError(f"bag path '{p}' exists and is not a directory")
+        if any(p.iterdir()):
+            raise BagExistsError(f"bag directory '{p}' already exists and is not empty;"
+                                 " choose a new path or remove it first")
+    if p.name in ("", ".", ".."):
+        raise RecorderError(f"bag path '{path}' must name a directory")
+    return p
 
 
 def remove_bag(path) -> bool:
@@ -400,15 +416,7 @@ class Recorder:
     """
 
     def __init__(self, path, topics=None, *, chunk_size: int = CHUNK_SIZE, custom_data=None):
-        self.path = Path(path)
-        if self.path.exists():
-            if not self.path.is_dir():
-                raise BagExistsError(f"bag path '{self.path}' exists and is not a directory")
-            if any(self.path.iterdir()):
-                raise BagExistsError(f"bag directory '{self.path}' already exists and is not empty;"
-                                     " choose a new path or remove it first")
-        if self.path.name in ("", ".", ".."):
-            raise RecorderError(f"bag path '{path}' must name a directory")
+        self.path = check_new_bag(path)
         self.filter = frozenset(topics) if topics else None
         self.file_name = f"{self.path.name}_0.mcap"
         self.file_path = self.path / self.file_name
