@@ -170,13 +170,6 @@ def _fake_launch_modules(monkeypatch):
                      **kwargs):
             super().__init__(name, default_value=default_value, description=description)
 
-    class LaunchConfiguration(Rec):
-        def __init__(self, variable_name, *, default=None):
-            super().__init__(variable_name)
-
-        def perform(self, context):
-            return context[self.args[0]]
-
     class OpaqueFunction(Rec):
         def __init__(self, *, function, args=None, kwargs=None):
             super().__init__(function=function)
@@ -205,7 +198,6 @@ def _fake_launch_modules(monkeypatch):
                                                 EmitEvent=EmitEvent),
         "launch.event_handlers": types.SimpleNamespace(OnProcessExit=OnProcessExit),
         "launch.events": types.SimpleNamespace(Shutdown=Shutdown),
-        "launch.substitutions": types.SimpleNamespace(LaunchConfiguration=LaunchConfiguration),
         "launch_ros": types.SimpleNamespace(),
         "launch_ros.actions": types.SimpleNamespace(Node=Node),
         "launch_ros.parameter_descriptions": types.SimpleNamespace(ParameterValue=ParameterValue),
@@ -213,6 +205,11 @@ def _fake_launch_modules(monkeypatch):
     for name, mod in mods.items():
         monkeypatch.setitem(sys.modules, name, mod)
     return made
+
+
+def _context(arguments):
+    """A launch context as the OpaqueFunction gets it: the launch arguments given."""
+    return types.SimpleNamespace(launch_configurations=dict(arguments))
 
 
 def test_launch_description_uses_launch_ros_api(monkeypatch, tmp_path):
@@ -231,13 +228,20 @@ def test_launch_description_uses_launch_ros_api(monkeypatch, tmp_path):
     assert arg.args == ("real_time_factor",) and arg.kwargs["default_value"] == "1.0"
     assert lockstep_arg.args == ("lockstep",) and lockstep_arg.kwargs["default_value"] == "true"
     # the nodes are made once the launch arguments are known (OpaqueFunction)
-    plant, ctl, on_end = opaque.kwargs["function"]({"real_time_factor": "10", "lockstep": "true",
-                                                    "record": "", "duration": "12.5",
-                                                    "composed": "false"})
-    # the clock source's exit (at the duration) ends the launch
-    handler = on_end.args[0]
+    plant, ctl, on_plant, on_ctl = opaque.kwargs["function"](_context(
+        {"real_time_factor": "10", "lockstep": "true", "record": "", "duration": "12.5",
+         "composed": "false"}))
+    # the clock source's exit (at the duration) ends the launch; another node's exit 0 does not,
+    # a non-zero one does (launch_support.node_exit_ends_launch)
+    handler = on_plant.args[0]
     assert handler.kwargs["target_action"] is plant
-    assert handler.kwargs["on_exit"][0].kwargs["event"].args == ()
+    running = types.SimpleNamespace(is_shutdown=False)
+    ended = handler.kwargs["on_exit"](types.SimpleNamespace(returncode=0), running)
+    assert ended[0].kwargs["event"].args == ()
+    assert on_ctl.args[0].kwargs["target_action"] is ctl
+    assert on_ctl.args[0].kwargs["on_exit"](types.SimpleNamespace(returncode=0), running) is None
+    with pytest.raises(RuntimeError, match="node 'ctl' exited with status 2"):
+        on_ctl.args[0].kwargs["on_exit"](types.SimpleNamespace(returncode=2), running)
     assert plant.kwargs["package"] == "pneumatic_twins"
     assert plant.kwargs["executable"] == "t_plant" and plant.kwargs["name"] == "plant"
     p_file, p_dict = plant.kwargs["parameters"]
@@ -252,30 +256,30 @@ def test_launch_description_uses_launch_ros_api(monkeypatch, tmp_path):
                  "  - {name: b, executable: t_b, lockstep: true}\n")
     ld = twin_launch_description("t", graph_file=str(g))
     fn = ld.args[0][5].kwargs["function"]
-    plant, a, b, _ = fn({"real_time_factor": "0", "lockstep": "true", "record": "",
-                         "duration": "0", "composed": "false"})
+    plant, a, b, *_ = fn(_context({"real_time_factor": "0", "lockstep": "true", "record": "",
+                                   "duration": "0", "composed": "false"}))
     assert plant.kwargs["parameters"][1] == {"use_sim_time": False, "real_time_factor": 0.0,
                                              "duration_s": 0.0,
                                              "lockstep_role": "clock", "lockstep_peers": "a,b"}
     assert a.kwargs["parameters"] == [{"use_sim_time": True, "lockstep_role": "participant",
                                        "lockstep_peers": "", "duration_s": 0.0}]
     assert b.kwargs["parameters"][0]["lockstep_peers"] == "a"
-    plant, a, b, _ = fn({"real_time_factor": "1", "lockstep": "false", "record": "",
-                         "duration": "", "composed": "false"})
+    plant, a, b, *_ = fn(_context({"real_time_factor": "1", "lockstep": "false", "record": "",
+                                   "duration": "", "composed": "false"}))
     assert "lockstep_role" not in plant.kwargs["parameters"][1]
     assert plant.kwargs["parameters"][1]["duration_s"] == 0.0     # the graph has none: runs on
     assert a.kwargs["parameters"] == [{"use_sim_time": True}]
     with pytest.raises(ValueError, match="lockstep"):
-        fn({"real_time_factor": "1", "lockstep": "maybe", "record": "", "duration": "",
-            "composed": "false"})
+        fn(_context({"real_time_factor": "1", "lockstep": "maybe", "record": "", "duration": "",
+                     "composed": "false"}))
     with pytest.raises(ValueError, match=r"duration:='-3': accepted a number .* >= 0"):
-        fn({"real_time_factor": "1", "lockstep": "true", "record": "", "duration": "-3",
-            "composed": "false"})
+        fn(_context({"real_time_factor": "1", "lockstep": "true", "record": "", "duration": "-3",
+                     "composed": "false"}))
     # composed:=true: one process, every node's own parameters under its name, remaps made
     # node-specific; the launch still ends with it
     import yaml
-    (only, on_end) = fn({"real_time_factor": "0", "lockstep": "true", "record": "",
-                         "duration": "5", "composed": "true"})
+    (only, on_end) = fn(_context({"real_time_factor": "0", "lockstep": "true", "record": "",
+                                  "duration": "5", "composed": "true"}))
     assert only.kwargs["executable"] == "composed_graph"
     assert only.kwargs["name"] is None          # a name would rename every node of the process
     assert only.kwargs["arguments"] == ["--nodes", "plant=t_plant,a=t_a,b=t_b"]

@@ -75,6 +75,9 @@ START_TIMEOUT_S = 5.0
 PARTICIPANT_START_TIMEOUT_S = 60.0
 #: what the start waits for is logged every START_LOG_S [s]
 START_LOG_S = 2.0
+#: while the start waits, the graph's node names are looked at every GONE_CHECK_S: a participant
+#: seen there and gone before it was ready ends the wait at once [s]
+GONE_CHECK_S = 0.1
 
 @dataclass
 class LockstepConfig:
@@ -238,6 +241,8 @@ class ClockSource:
             self._start_wall = _time.monotonic()
             self._all_ready_wall = None
             self._start_logged = self._start_wall
+            self._seen = set()              # participants whose node was seen in the graph
+            self._gone_checked = self._start_wall
             self._guard = node.create_guard_condition(self._advance)
             self._poll = node.create_timer(0.01, self._lockstep_poll, clock=self._steady)
             self._pace = None
@@ -361,13 +366,16 @@ class ClockSource:
                 self._log.warning(f"lockstep: starting after {now - self._start_wall:.1f} s "
                                   f"without: " + "; ".join(missing))
                 self._start()
+            elif not ready and (gone := self._gone_before_ready(now)):
+                self._log.error(f"lockstep: participant '{gone}' left the graph before it was "
+                                f"ready (waited {now - self._start_wall:.1f} s for its ready "
+                                f"message on {ACK_PREFIX}{gone}); ending without a tick")
+                self._give_up("lockstep participant gone")
             elif not ready and now - self._start_wall >= PARTICIPANT_START_TIMEOUT_S:
                 self._log.error(f"lockstep: {'; '.join(missing)} after "
                                 f"{now - self._start_wall:.0f} s (did its process fail to "
                                 f"start?); ending without a tick")
-                self.ended = True
-                from .stop import request_stop
-                request_stop("lockstep participants missing")
+                self._give_up("lockstep participants missing")
             elif now - self._start_logged >= START_LOG_S:
                 self._start_logged = now
                 self._log.info(f"lockstep: waiting {now - self._start_wall:.0f} s for: "
@@ -389,6 +397,29 @@ class ClockSource:
                               f"going on ({self.timeouts} timeouts so far)",
                               throttle_duration_sec=1.0)
             self._tick_done()
+
+    def _gone_before_ready(self, now: float) -> Optional[str]:
+        """A participant not ready yet whose node was in the graph and is no longer (its process
+        ended, e.g. a parameter error at start-up): its name, else None. The graph's node names
+        are looked at every GONE_CHECK_S."""
+        if now - self._gone_checked < GONE_CHECK_S:
+            return None
+        self._gone_checked = now
+        names = set(self.node.get_node_names())
+        for p, v in self._acked.items():
+            if v >= 0:
+                continue
+            if p in names:
+                self._seen.add(p)
+            elif p in self._seen:
+                return p
+        return None
+
+    def _give_up(self, reason: str) -> None:
+        """The start failed: no tick, this process ends with status 1 (the launch ends with it)."""
+        self.ended = True
+        from .stop import request_stop
+        request_stop(reason, status=1)
 
     def _start(self) -> None:
         """Every participant is ready: from now on only the last one's acknowledgement is

@@ -16,10 +16,17 @@ class _StopRequest:
 
     def __init__(self):
         self.reason: Optional[str] = None
+        #: the process's exit status for this stop (non-zero: the run failed, e.g. a lockstep
+        #: participant never came)
+        self.status = 0
 
-    def request(self, reason: str) -> None:
+    def request(self, reason: str, status: int = 0) -> None:
         if self.reason is None:
             self.reason = reason
+            self.status = status
+
+    def reset(self) -> None:
+        self.reason, self.status = None, 0
 
     def on_signal(self, signum, frame) -> None:   # noqa: ARG002 - the signal module's signature
         import signal as _signal
@@ -31,7 +38,8 @@ STOP = _StopRequest()
 STOP_POLL_S = 0.1
 
 
-def request_stop(reason: str) -> None:
+def request_stop(reason: str, status: int = 0) -> None:
     """Ask this rclpy process to end its spin and shut down cleanly (first request wins): the clock
-    source calls it at the graph's duration, the signal handlers on SIGINT / SIGTERM."""
-    STOP.request(reason)
+    source calls it at the graph's duration (status 0) or when its lockstep start fails (status 1:
+    the process exits with it), the signal handlers on SIGINT / SIGTERM."""
+    STOP.request(reason, status)

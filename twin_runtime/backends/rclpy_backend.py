@@ -289,7 +289,7 @@ def spin_node(cls, name: str, args=None) -> int:
         print(exc.line(), file=sys.stderr)
         return 2
 
-    STOP.reason = None
+    STOP.reset()
     _install_signal_handlers()
     _end_with_the_launch()
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
@@ -318,6 +318,7 @@ def spin_node(cls, name: str, args=None) -> int:
             executor.shutdown()
         if STOP.reason is not None:
             node.get_logger().info(f"stopping ({STOP.reason})")
+        status = STOP.status        # non-zero: the clock source's lockstep start failed
     except ExternalShutdownException:
         status = 0
     finally:
@@ -367,7 +368,7 @@ def spin_composed(nodes: List[Tuple[str, str]], args=None) -> int:
     except (GraphError, ParameterError) as exc:
         print(exc.line(), file=sys.stderr)
         return 2
-    STOP.reason = None
+    STOP.reset()
     _install_signal_handlers()
     _end_with_the_launch()
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
@@ -398,6 +399,7 @@ def spin_composed(nodes: List[Tuple[str, str]], args=None) -> int:
         finally:
             executor.shutdown()
         built[0][0].get_logger().info(f"stopping ({STOP.reason})")
+        status = STOP.status
     except ExternalShutdownException:
         status = 0
     finally:

@@ -84,7 +84,8 @@ class BagExistsError(RecorderError, FileExistsError):
 
 def check_new_bag(path) -> Path:
     """``Path(path)`` if a recorder may write a new bag there (it does not exist, or is an empty
-    directory, and names a directory), else BagExistsError / RecorderError (one line). The
+    directory, names a directory, and the nearest existing directory above it is a writable
+    directory), else BagExistsError / RecorderError (one line). The
     recorder's own check, also run by the launch files on ``record:=`` before any node starts."""
     p = Path(path)
     if p.exists():
@@ -95,6 +96,13 @@ def check_new_bag(path) -> Path:
                                  " choose a new path or remove it first")
     if p.name in ("", ".", ".."):
         raise RecorderError(f"bag path '{path}' must name a directory")
+    parent = p.parent                   # the directory that will hold the new ones
+    while not parent.exists() and parent != parent.parent:
+        parent = parent.parent
+    if not parent.is_dir():
+        raise RecorderError(f"cannot create bag '{p}': '{parent}' is not a directory")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise RecorderError(f"cannot create bag '{p}': '{parent}' is not writable")
     return p
 
 
