@@ -5,7 +5,9 @@ the local backend's.
 Skipped (one reason line) when rclpy, the ros2 command or the built package is missing: run it in
 a sourced workspace (README, "In a ROS 2 Jazzy workspace"; .ci/run's Jazzy stage does).
 """
+import os
 import re
+import signal
 import time
 
 import pytest
@@ -307,3 +309,111 @@ def test_composed_antistall_writes_the_local_backends_bag_after_t0(tmp_path, tmp
     assert set(ros) == set(ref)
     for topic in ref:
         assert ros[topic] == ref[topic], topic
+
+
+ANTISTALL_TICK_NS = 10_000_000          # the anti-stall plant's tick_s (antistall.yaml)
+
+
+@pytest.mark.parametrize("arguments,line", [
+    (["record:={full}"], "launch argument record:='{full}': bag directory '{full}' already "
+                         "exists and is not empty; choose a new path or remove it first; "
+                         "accepted a path that does not exist or an empty directory"),
+    (["real_time_factor:=-1"], "launch argument real_time_factor:='-1': accepted a number >= 0 "
+                               "and <= 1e+06"),
+    (["real_time_factor:=0.0", "lockstep:=false"],
+     "launch argument real_time_factor:='0.0' with lockstep:=false: accepted > 0 without "
+     "lockstep")])
+def test_a_bad_launch_argument_is_refused_before_any_node_starts(arguments, line, tmp_path):
+    """ros2 launch antistall.launch.py with a bad argument: exits 1 (launch's status for an error
+    it caught) at once, with one line naming the argument, its value and what is accepted; no
+    node process was started; the non-empty directory is left as it was."""
+    full = tmp_path / "old_bag"
+    full.mkdir()
+    (full / "notes.txt").write_text("a user's file")
+    log_path = tmp_path / "launch.log"
+    proc = h.start(["ros2", "launch", "pneumatic_twins", "antistall.launch.py",
+                    *[a.format(full=full) for a in arguments]], log_path)
+    try:
+        rc = proc.wait(60)
+    finally:
+        h.stop(proc, 2.0)
+    log = log_path.read_text()
+    assert rc == 1, log
+    errors = [r for r in log.splitlines() if "ERROR" in r or "FATAL" in r]
+    assert len(errors) == 1, log
+    assert errors[0].startswith("[ERROR] [launch]: Caught exception in launch (see debug for "
+                                "traceback): " + line.format(full=full)), log
+    assert "process started" not in log and "Traceback" not in log, log
+    assert sorted(p.name for p in full.iterdir()) == ["notes.txt"]
+
+
+def test_a_node_killed_mid_run_ends_the_launch_and_the_bag_is_complete(tmp_path):
+    """ros2 launch antistall.launch.py record:=BAG duration:=0 (runs on, lockstep) and, once
+    /clock has passed 2 s, kill -9 of the valve node: the launch ends by itself with one line
+    naming the node and its status, exits 1; every other node finished cleanly, the recorder
+    closed its bag; rosbags reads it: the summary's count is the messages', the plant's /clock-
+    output (the rod position) has every tick from its first up to at least the tick before the /clock seen
+    at the kill."""
+    from pathlib import Path
+    from rosbags.highlevel import AnyReader
+    bag = tmp_path / "bag"
+    log_path = tmp_path / "launch.log"
+    watcher = ClockWatcher()
+    try:
+        proc = h.start(["ros2", "launch", "pneumatic_twins", "antistall.launch.py",
+                        f"record:={bag}", "duration:=0", "real_time_factor:=2.0"], log_path)
+        try:
+            assert watcher.spin_until(lambda: watcher.clock_ns >= 2_000_000_000, 120), \
+                log_path.read_text()[-3000:]
+            t_seen = watcher.clock_ns
+            pid = int(re.search(r"\[antistall_valve-\d+\]: process started with pid \[(\d+)\]",
+                                log_path.read_text()).group(1))
+            os.kill(pid, signal.SIGKILL)
+            rc = proc.wait(120)
+        finally:
+            h.stop(proc, 5.0)
+    finally:
+        watcher.close()
+    log = log_path.read_text()
+    assert rc == 1, log[-3000:]
+    assert ("Caught exception in launch (see debug for traceback): node 'antistall_valve' "
+            "exited with status -9 (killed by SIGKILL) while the launch ran; ending the launch"
+            in log), log[-3000:]
+    for name in ("antistall_plant", "antistall_compressor", "recorder"):
+        assert re.search(rf"\[{name}-\d+\]: process has finished cleanly", log), (name, log)
+    assert "[recorder]: bag closed:" in log and "Traceback" not in log, log[-3000:]
+    with AnyReader([Path(bag)]) as reader:
+        total = sum(1 for _ in reader.messages())
+        assert total == reader.message_count
+        conns = [c for c in reader.connections if c.topic == "/antistall/actuator/rod_position"]
+        times = [t for _, t, _ in reader.messages(connections=conns)]
+    ticks = [t // ANTISTALL_TICK_NS for t in times]
+    assert ticks == list(range(ticks[0], ticks[0] + len(ticks))), "a tick is missing"
+    assert times[-1] >= t_seen - ANTISTALL_TICK_NS, (times[-1], t_seen)
+
+
+def test_lockstep_start_gives_up_when_a_participant_leaves_before_it_is_ready(tmp_path):
+    """ros2 run antistall_plant as a lockstep clock source waiting for participant 'ghost'; a
+    node named ghost (demo_nodes_py listener, which never gets ready) joins and is stopped: the
+    plant ends by itself with one error line naming the participant and what it waited for,
+    exit status 1, without a tick."""
+    plant_log, ghost_log = tmp_path / "plant.log", tmp_path / "ghost.log"
+    plant = h.start(["ros2", "run", "pneumatic_twins", "antistall_plant", "--ros-args",
+                     "-p", "lockstep_role:=clock", "-p", "lockstep_peers:=ghost"], plant_log)
+    try:
+        with h.running(["ros2", "run", "demo_nodes_py", "listener", "--ros-args", "-r",
+                        "__node:=ghost"], ghost_log):
+            wait_for(lambda: "/ghost" in h.ros2("node", "list", "--no-daemon",
+                                                check=False).stdout.split(), 60, "node ghost")
+            time.sleep(1.0)                         # the plant's graph sees it too
+        rc = plant.wait(60)
+    finally:
+        h.stop(plant, 5.0)
+    log = plant_log.read_text()
+    assert rc == 1, log
+    errors = [r for r in log.splitlines() if "[ERROR]" in r]
+    assert len(errors) == 1, log
+    assert re.search(r"lockstep: participant 'ghost' left the graph before it was ready "
+                     r"\(waited [0-9.]+ s for its ready message on /twin_lockstep/ghost\); "
+                     r"ending without a tick", errors[0]), log
+    assert "Traceback" not in log
