@@ -30,7 +30,7 @@ def refused(**given):
 def test_the_defaults_give_the_graphs_run():
     a = launch_arguments({}, SPEC)
     assert a == {"real_time_factor": 1.0, "lockstep": True, "composed": False, "record": "",
-                 "duration": SPEC.duration_s}
+                 "duration": SPEC.duration_s, "node_failure": "end"}
     assert set(a) == set(ARGUMENTS)
 
 
@@ -91,7 +91,8 @@ def test_record_a_new_or_empty_directory_is_accepted_as_an_absolute_path(tmp_pat
 @pytest.mark.parametrize("name,text,accepted", [
     ("lockstep", "maybe", "accepted true or false"),
     ("composed", "2", "accepted true or false"),
-    ("duration", "-5", "accepted a number of simulated seconds >= 0 (0 = run on)")])
+    ("duration", "-5", "accepted a number of simulated seconds >= 0 (0 = run on)"),
+    ("node_failure", "ignore", "accepted end or continue")])
 def test_the_other_arguments_are_checked_too(name, text, accepted):
     assert refused(**{name: text}) == f"launch argument {name}:={text!r}: {accepted}"
 
@@ -99,7 +100,7 @@ def test_the_other_arguments_are_checked_too(name, text, accepted):
 def test_a_misspelt_argument_is_refused_naming_the_accepted_ones():
     assert refused(real_time_factr="2") == (
         "launch argument real_time_factr: not an argument of these launch files (accepted "
-        "real_time_factor, lockstep, record, composed, duration)")
+        "real_time_factor, lockstep, record, composed, duration, node_failure)")
 
 
 def test_a_node_exit_ends_the_launch_on_failure_or_at_the_clock_sources_end():
@@ -116,3 +117,11 @@ def test_a_node_exit_ends_the_launch_on_failure_or_at_the_clock_sources_end():
     with pytest.raises(NodeExitError, match=r"node 'plant' exited with status -9 \(killed by "
                                             r"SIGKILL\)"):
         node_exit_ends_launch("plant", -9, False, True)
+
+
+def test_node_failure_continue_lets_the_others_run_on_but_not_without_the_clock_source():
+    assert launch_arguments({"node_failure": "continue"}, SPEC)["node_failure"] == "continue"
+    assert node_exit_ends_launch("valve", -9, False, False, "continue") is False
+    assert node_exit_ends_launch("plant", 0, False, True, "continue") is True
+    with pytest.raises(NodeExitError, match="node 'plant' exited with status 1"):
+        node_exit_ends_launch("plant", 1, False, True, "continue")

@@ -55,8 +55,10 @@ def _local_with_brake_controller_removed(t_remove_s, until_s):
 
 
 def _launch(tmp_path, rtf):
+    """node_failure:=continue: a node killed (fault injection) does not end the launch."""
     return h.running(["ros2", "launch", "pneumatic_twins", "aeromovel_closed_loop.launch.py",
-                      f"real_time_factor:={rtf}", "duration:=0"], tmp_path / "launch.log")
+                      f"real_time_factor:={rtf}", "duration:=0", "node_failure:=continue"],
+                     tmp_path / "launch.log")
 
 
 def test_ros2_param_set_of_a_cascade_gain_changes_the_next_commands(tmp_path):

@@ -161,12 +161,12 @@ def test_the_graphs_duration_ends_the_launch_and_the_recorder_closes_its_bag(tmp
 
 
 def test_sigkill_of_the_recorder_node_loses_at_most_the_open_chunk(tmp_path):
-    """kill -9 of the recorder node at t >= 10 s (the launch then stopped with Ctrl-C): every
-    complete 64 KiB chunk is in the file (the recorder writes each one when it is complete, the
-    writer of pneumatic-twins run --record); ``pneumatic-twins bag recover`` ends it, and rosbags
-    reads the local backend's messages of the same trip (every topic's messages at the same
-    times), up to at most one chunk (~1500 messages) before what the recorder had when it was
-    killed."""
+    """kill -9 of the recorder node at t >= 10 s (the launch ends with it, or with the Ctrl-C a
+    second later): every complete 64 KiB chunk is in the file (the recorder writes each one when
+    it is complete, the writer of pneumatic-twins run --record); ``pneumatic-twins bag recover``
+    ends it, and rosbags reads the local backend's messages of the same trip (every topic's
+    messages at the same times), up to at most one chunk (~1500 messages) before what the
+    recorder had when it was killed."""
     from twin_runtime.bag.recorder import CHUNK_SIZE
     from twin_runtime.bag.recover import recover
     from twin_runtime.cli import main as cli_main
@@ -180,7 +180,10 @@ def test_sigkill_of_the_recorder_node_loses_at_most_the_open_chunk(tmp_path):
         os.kill(pid, signal.SIGKILL)
         import time
         time.sleep(1.0)
-        os.killpg(proc.pid, signal.SIGINT)
+        try:        # the recorder's death ends the launch by itself: it may have ended already
+            os.killpg(proc.pid, signal.SIGINT)
+        except ProcessLookupError:
+            pass
 
     _, t_seen = _launch_mid_trip(bag, log_path, kill_recorder_then_ctrl_c)
     recover(bag)

@@ -221,7 +221,8 @@ def test_launch_description_uses_launch_ros_api(monkeypatch, tmp_path):
                  "  - {name: plant, executable: t_plant, params: [p.yaml]}\n"
                  "  - {name: ctl, executable: t_ctl, remaps: {/a: /b}}\n")
     ld = twin_launch_description("t", graph_file=str(g))
-    arg, lockstep_arg, record_arg, composed_arg, duration_arg, opaque = ld.args[0]
+    arg, lockstep_arg, record_arg, composed_arg, duration_arg, failure_arg, opaque = ld.args[0]
+    assert failure_arg.args == ("node_failure",) and failure_arg.kwargs["default_value"] == "end"
     assert composed_arg.args == ("composed",) and composed_arg.kwargs["default_value"] == "false"
     assert record_arg.args == ("record",) and record_arg.kwargs["default_value"] == ""
     assert duration_arg.args == ("duration",) and duration_arg.kwargs["default_value"] == ""
@@ -255,7 +256,7 @@ def test_launch_description_uses_launch_ros_api(monkeypatch, tmp_path):
                  "  - {name: a, executable: t_a, lockstep: true}\n"
                  "  - {name: b, executable: t_b, lockstep: true}\n")
     ld = twin_launch_description("t", graph_file=str(g))
-    fn = ld.args[0][5].kwargs["function"]
+    fn = ld.args[0][-1].kwargs["function"]
     plant, a, b, *_ = fn(_context({"real_time_factor": "0", "lockstep": "true", "record": "",
                                    "duration": "0", "composed": "false"}))
     assert plant.kwargs["parameters"][1] == {"use_sim_time": False, "real_time_factor": 0.0,

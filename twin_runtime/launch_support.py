@@ -178,10 +178,14 @@ def twin_launch_description(twin: str, graph_file: str = None):
 
     Launch arguments: ``real_time_factor`` (the clock source's pacing; 0 = as fast as possible,
     with lockstep), ``lockstep`` (default true: every tick waits for the graph's participants),
-    ``record`` (a bag directory: the recorder node) and ``duration`` (simulated seconds; default
-    the graph's ``duration_s``; 0 runs on). The launch ends when the clock source exits (at the
-    duration; in lockstep after every participant, the recorder too, has the last tick): launch
-    then stops the other nodes with SIGINT, each ends cleanly (the recorder closes its bag).
+    ``record`` (a bag directory: the recorder node), ``duration`` (simulated seconds; default
+    the graph's ``duration_s``; 0 runs on) and ``node_failure`` (end / continue), each checked
+    before any node starts (:func:`launch_arguments`). The launch ends when the clock source
+    exits (at the duration; in lockstep after every participant, the recorder too, has the last
+    tick), or when any node exits with a non-zero status before that
+    (:func:`node_exit_ends_launch`: one line, launch's exit status 1; with
+    ``node_failure:=continue`` only the clock source's): launch then stops the other nodes with
+    SIGINT, each ends cleanly (the recorder closes its bag).
     """
     from launch import LaunchDescription
     from launch.actions import (DeclareLaunchArgument, EmitEvent, OpaqueFunction,
@@ -219,7 +223,8 @@ def twin_launch_description(twin: str, graph_file: str = None):
 
         def on_exit(name, clock_source):
             def handle(event, ctx):
-                if node_exit_ends_launch(name, event.returncode, ctx.is_shutdown, clock_source):
+                if node_exit_ends_launch(name, event.returncode, ctx.is_shutdown, clock_source,
+                                         a[NODE_FAILURE_ARGUMENT]):
                     return [EmitEvent(event=Shutdown(reason="the clock source ended the run"))]
                 return None
             return handle
@@ -273,6 +278,9 @@ def _duration(text: str, spec: GraphSpec) -> float:
     return value
 
 
+NODE_FAILURE_ARGUMENT = "node_failure"
+NODE_FAILURE_CHOICES = ("end", "continue")
+
 ARGUMENTS = {   # name: (default, description)
     RTF_ARGUMENT: (RTF_DEFAULT, "simulated seconds per wall second, applied by the clock "
                                     "source (plant); 0 = as fast as possible (lockstep only)"),
@@ -285,7 +293,11 @@ ARGUMENTS = {   # name: (default, description)
          "(the same nodes, parameters and topics; in lockstep the ticks are scheduled in process, "
          "without acknowledgement messages)"),
     DURATION_ARGUMENT: ("", "simulated seconds after which the launch ends (default: the "
-                                "graph's duration_s; 0 = run on until Ctrl-C)")}
+                                "graph's duration_s; 0 = run on until Ctrl-C)"),
+    NODE_FAILURE_ARGUMENT: (NODE_FAILURE_CHOICES[0], "end: a node that exits with a non-zero "
+                            "status while the launch runs ends the launch (exit status 1); "
+                            "continue: the other nodes run on without it (fault injection; the "
+                            "clock source's failure still ends it)")}
 
 #: the name the launch gives the one process of ``composed:=true`` (its nodes are the graph's)
 COMPOSED_PROCESS_NAME = "composed_graph"
@@ -329,7 +341,8 @@ def _record(text: str) -> str:
 def launch_arguments(values: Dict[str, str], spec: GraphSpec) -> Dict[str, Any]:
     """Every launch argument (``{name: text}``, as ``ros2 launch`` gives them; a missing one is
     its default) checked and converted: ``real_time_factor`` (float), ``lockstep`` and
-    ``composed`` (bool), ``record`` ('' or an absolute path), ``duration`` (simulated seconds).
+    ``composed`` (bool), ``record`` ('' or an absolute path), ``duration`` (simulated seconds),
+    ``node_failure`` ('end' or 'continue').
     A bad one: ValueError, one line naming the launch argument, its value and what is accepted,
     raised before any node is started (launch prints it and exits 1)."""
     unknown = sorted(set(values) - set(ARGUMENTS))
@@ -338,11 +351,17 @@ def launch_arguments(values: Dict[str, str], spec: GraphSpec) -> Dict[str, Any]:
                          f"(accepted {', '.join(ARGUMENTS)})")
     v = {name: values.get(name, default) for name, (default, _) in ARGUMENTS.items()}
     lockstep = _truthy(v[LOCKSTEP_ARGUMENT], LOCKSTEP_ARGUMENT)
+    failure = str(v[NODE_FAILURE_ARGUMENT]).strip().lower()
+    if failure not in NODE_FAILURE_CHOICES:
+        raise ValueError(f"launch argument {NODE_FAILURE_ARGUMENT}:="
+                         f"{v[NODE_FAILURE_ARGUMENT]!r}: accepted "
+                         f"{' or '.join(NODE_FAILURE_CHOICES)}")
     return {LOCKSTEP_ARGUMENT: lockstep,
             COMPOSED_ARGUMENT: _truthy(v[COMPOSED_ARGUMENT], COMPOSED_ARGUMENT),
             RTF_ARGUMENT: _real_time_factor(v[RTF_ARGUMENT], lockstep),
             DURATION_ARGUMENT: _duration(v[DURATION_ARGUMENT], spec),
-            RECORD_ARGUMENT: _record(v[RECORD_ARGUMENT])}
+            RECORD_ARGUMENT: _record(v[RECORD_ARGUMENT]),
+            NODE_FAILURE_ARGUMENT: failure}
 
 
 class NodeExitError(RuntimeError):
@@ -350,12 +369,16 @@ class NodeExitError(RuntimeError):
 
 
 def node_exit_ends_launch(name: str, returncode: Optional[int], shutting_down: bool,
-                          clock_source: bool) -> bool:
+                          clock_source: bool, node_failure: str = "end") -> bool:
     """What a node's process exit means for the launch. While the launch shuts down: nothing
     (False). A non-zero status before that: NodeExitError naming the node and its status
-    (launch logs the line, shuts every other node down with SIGINT and exits 1). Status 0: True
-    for the clock source (the run's end: the launch file shuts the launch down), else False."""
+    (launch logs the line, shuts every other node down with SIGINT and exits 1), unless
+    ``node_failure`` is 'continue' and the node is not the clock source (False: the others run
+    on). Status 0: True for the clock source (the run's end: the launch file shuts the launch
+    down), else False."""
     if shutting_down:
+        return False
+    if returncode and node_failure == "continue" and not clock_source:
         return False
     if returncode:
         how = f"status {returncode}"
