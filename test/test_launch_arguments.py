@@ -97,10 +97,14 @@ def test_the_other_arguments_are_checked_too(name, text, accepted):
     assert refused(**{name: text}) == f"launch argument {name}:={text!r}: {accepted}"
 
 
-def test_a_misspelt_argument_is_refused_naming_the_accepted_ones():
+def test_a_misspelt_argument_is_refused_naming_the_accepted_ones_others_are_left_alone():
     assert refused(real_time_factr="2") == (
-        "launch argument real_time_factr: not an argument of these launch files (accepted "
-        "real_time_factor, lockstep, record, composed, duration, node_failure)")
+        "launch argument real_time_factr:='2': not an argument of these launch files (did you "
+        "mean real_time_factor? accepted real_time_factor, lockstep, record, composed, "
+        "duration, node_failure)")
+    assert "did you mean duration?" in refused(durration="5")
+    # an including launch file's own arguments reach the context too
+    assert launch_arguments({"use_rviz": "true", "robot": "a"}, SPEC)["lockstep"] is True
 
 
 def test_a_node_exit_ends_the_launch_on_failure_or_at_the_clock_sources_end():

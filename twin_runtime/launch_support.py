@@ -199,11 +199,11 @@ def twin_launch_description(twin: str, graph_file: str = None):
 
     def nodes(context):
         # every argument given (a misspelt one too) and the declared ones' defaults
-        a = launch_arguments(dict(context.launch_configurations), spec)
-        rtf, lockstep, record = a[RTF_ARGUMENT], a[LOCKSTEP_ARGUMENT], a[RECORD_ARGUMENT]
-        composed = a[COMPOSED_ARGUMENT]
+        args = launch_arguments(dict(context.launch_configurations), spec)
+        rtf, lockstep, record = args[RTF_ARGUMENT], args[LOCKSTEP_ARGUMENT], args[RECORD_ARGUMENT]
+        composed = args[COMPOSED_ARGUMENT]
         topics, info = graph_run_info(spec) if record else (None, None)
-        plan = launch_plan(spec, rtf, lockstep, record, topics, info, a[DURATION_ARGUMENT])
+        plan = launch_plan(spec, rtf, lockstep, record, topics, info, args[DURATION_ARGUMENT])
         for e in plan:   # texts as they are (launch_ros would read a string parameter as YAML)
             e["parameters"] = [{k: (ParameterValue(v, value_type=List[str]) if k == "custom_data"
                                     else v) for k, v in p.items()} if isinstance(p, dict) else p
@@ -219,19 +219,20 @@ def twin_launch_description(twin: str, graph_file: str = None):
                              parameters=e["parameters"], remappings=e["remappings"],
                              output="screen"), e["name"])
                        for e in plan]
-            clock = next(a for (a, _), n in zip(actions, spec.nodes) if n.clock_source)
+            clock = next(action for (action, _), n in zip(actions, spec.nodes) if n.clock_source)
 
         def on_exit(name, clock_source):
             def handle(event, ctx):
                 if node_exit_ends_launch(name, event.returncode, ctx.is_shutdown, clock_source,
-                                         a[NODE_FAILURE_ARGUMENT]):
+                                         args[NODE_FAILURE_ARGUMENT]):
                     return [EmitEvent(event=Shutdown(reason="the clock source ended the run"))]
                 return None
             return handle
+
         handlers = [RegisterEventHandler(OnProcessExit(target_action=action,
                                                        on_exit=on_exit(name, action is clock)))
                     for action, name in actions]
-        return [a for a, _ in actions] + handlers
+        return [action for action, _ in actions] + handlers
 
     return LaunchDescription([DeclareLaunchArgument(name, default_value=default, description=text)
                               for name, (default, text) in ARGUMENTS.items()]
@@ -282,18 +283,18 @@ NODE_FAILURE_ARGUMENT = "node_failure"
 NODE_FAILURE_CHOICES = ("end", "continue")
 
 ARGUMENTS = {   # name: (default, description)
-    RTF_ARGUMENT: (RTF_DEFAULT, "simulated seconds per wall second, applied by the clock "
-                                    "source (plant); 0 = as fast as possible (lockstep only)"),
+    RTF_ARGUMENT: (RTF_DEFAULT, "simulated seconds per wall second, applied by the clock source "
+                   "(plant); 0 = as fast as possible (lockstep only)"),
     LOCKSTEP_ARGUMENT: (LOCKSTEP_DEFAULT, "true: the clock source advances a tick only after "
-         "every participant of the graph acknowledged the previous one (same trip as the local "
-         "backend)"),
+                        "every participant of the graph acknowledged the previous one (same "
+                        "trip as the local backend)"),
     RECORD_ARGUMENT: ("", "a bag directory: add the project's recorder node (twin_runtime."
-                              "recorder_node), the same bag format as pneumatic-twins run --record"),
+                      "recorder_node), the same bag format as pneumatic-twins run --record"),
     COMPOSED_ARGUMENT: ("false", "true: every node of the graph in one process on one executor "
-         "(the same nodes, parameters and topics; in lockstep the ticks are scheduled in process, "
-         "without acknowledgement messages)"),
-    DURATION_ARGUMENT: ("", "simulated seconds after which the launch ends (default: the "
-                                "graph's duration_s; 0 = run on until Ctrl-C)"),
+                        "(the same nodes, parameters and topics; in lockstep the ticks are "
+                        "scheduled in process, without acknowledgement messages)"),
+    DURATION_ARGUMENT: ("", "simulated seconds after which the launch ends (default: the graph's "
+                        "duration_s; 0 = run on until Ctrl-C)"),
     NODE_FAILURE_ARGUMENT: (NODE_FAILURE_CHOICES[0], "end: a node that exits with a non-zero "
                             "status while the launch runs ends the launch (exit status 1); "
                             "continue: the other nodes run on without it (fault injection; the "
@@ -343,12 +344,17 @@ def launch_arguments(values: Dict[str, str], spec: GraphSpec) -> Dict[str, Any]:
     its default) checked and converted: ``real_time_factor`` (float), ``lockstep`` and
     ``composed`` (bool), ``record`` ('' or an absolute path), ``duration`` (simulated seconds),
     ``node_failure`` ('end' or 'continue').
-    A bad one: ValueError, one line naming the launch argument, its value and what is accepted,
-    raised before any node is started (launch prints it and exits 1)."""
-    unknown = sorted(set(values) - set(ARGUMENTS))
-    if unknown:
-        raise ValueError(f"launch argument {unknown[0]}: not an argument of these launch files "
-                         f"(accepted {', '.join(ARGUMENTS)})")
+    A bad one, or a name close to one of them (a misspelling; other names are left alone: they
+    may be an including launch file's): ValueError, one line naming the launch argument, its
+    value and what is accepted, raised before any node is started (launch prints it and exits
+    1)."""
+    import difflib
+    for name in sorted(set(values) - set(ARGUMENTS)):   # others: an including launch file's
+        close = difflib.get_close_matches(name, list(ARGUMENTS), n=1, cutoff=0.8)
+        if close:
+            raise ValueError(f"launch argument {name}:={values[name]!r}: not an argument of "
+                             f"these launch files (did you mean {close[0]}? accepted "
+                             f"{', '.join(ARGUMENTS)})")
     v = {name: values.get(name, default) for name, (default, _) in ARGUMENTS.items()}
     lockstep = _truthy(v[LOCKSTEP_ARGUMENT], LOCKSTEP_ARGUMENT)
     failure = str(v[NODE_FAILURE_ARGUMENT]).strip().lower()
