@@ -322,7 +322,7 @@ ANTISTALL_TICK_NS = 10_000_000          # the anti-stall plant's tick_s (antista
                                "and <= 1e+06"),
     (["real_time_factor:=0.0", "lockstep:=false"],
      "launch argument real_time_factor:='0.0' with lockstep:=false: accepted > 0 without "
-     "lockstep")])
+     "lockstep")], ids=["record_into_a_non_empty_dir", "negative_rtf", "rtf_0_without_lockstep"])
 def test_a_bad_launch_argument_is_refused_before_any_node_starts(arguments, line, tmp_path):
     """ros2 launch antistall.launch.py with a bad argument: exits 1 (launch's status for an error
     it caught) at once, with one line naming the argument, its value and what is accepted; no
@@ -394,23 +394,32 @@ def test_a_node_killed_mid_run_ends_the_launch_and_the_bag_is_complete(tmp_path)
 
 def test_lockstep_start_gives_up_when_a_participant_leaves_before_it_is_ready(tmp_path):
     """ros2 run antistall_plant as a lockstep clock source waiting for participant 'ghost'; a
-    node named ghost (demo_nodes_py listener, which never gets ready) joins and is stopped: the
-    plant ends by itself with one error line naming the participant and what it waited for,
-    exit status 1, without a tick."""
-    plant_log, ghost_log = tmp_path / "plant.log", tmp_path / "ghost.log"
+    node named ghost (an rclpy node of this test, which never gets ready) joins, sees the plant
+    and leaves: the plant ends by itself with one error line naming the participant and what it
+    waited for, exit status 1, without a tick (well before the 60 s give-up)."""
+    import rclpy
+    plant_log = tmp_path / "plant.log"
     plant = h.start(["ros2", "run", "pneumatic_twins", "antistall_plant", "--ros-args",
                      "-p", "lockstep_role:=clock", "-p", "lockstep_peers:=ghost"], plant_log)
     try:
-        with h.running(["ros2", "run", "demo_nodes_py", "listener", "--ros-args", "-r",
-                        "__node:=ghost"], ghost_log):
-            wait_for(lambda: "/ghost" in h.ros2("node", "list", "--no-daemon",
-                                                check=False).stdout.split(), 60, "node ghost")
-            time.sleep(1.0)                         # the plant's graph sees it too
+        wait_for(lambda: "lockstep: waiting" in plant_log.read_text(), 60, "the plant's wait")
+        context = rclpy.Context()
+        rclpy.init(context=context)
+        ghost = rclpy.create_node("ghost", context=context)
+        try:
+            wait_for(lambda: "antistall_plant" in ghost.get_node_names(), 30, "discovery")
+            time.sleep(1.0)                     # the plant's graph has the ghost too
+        finally:
+            ghost.destroy_node()
+            rclpy.shutdown(context=context)
+        t_left = time.monotonic()
         rc = plant.wait(60)
+        waited = time.monotonic() - t_left
     finally:
         h.stop(plant, 5.0)
     log = plant_log.read_text()
     assert rc == 1, log
+    assert waited < 30, (waited, log)           # not the 60 s give-up
     errors = [r for r in log.splitlines() if "[ERROR]" in r]
     assert len(errors) == 1, log
     assert re.search(r"lockstep: participant 'ghost' left the graph before it was ready "
