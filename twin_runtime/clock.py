@@ -30,7 +30,10 @@ rclpy backend (docs/architecture.md, "Time"):
   naming the topic and the count), so a message DDS delivers after the hand-off is still of its
   tick. The clock source starts when every participant is ready (its required inputs matched:
   the graph file's ``lockstep_optional`` inputs are not waited for) and its own required inputs
-  have publishers, at most ``lockstep_start_timeout_s`` for those, saying what it waits for. At
+  have publishers, at most ``lockstep_start_timeout_s`` for those, saying what it waits for; a
+  participant whose node was in the graph and left before it was ready ends the wait at once
+  (one error line, the process exits 1), one that never comes after
+  ``PARTICIPANT_START_TIMEOUT_S``. At
   ``duration_s`` (the launch argument ``duration``) it ends the run (:meth:`ClockSource._finish`).
 * ``composed:=true`` (every node in one process): :func:`run_composed` schedules the same order
   without acknowledgements.
