@@ -195,6 +195,12 @@ class TripEvents:
             return None
         return min(self.stations, key=lambda k: abs(self.stations[k] - x))
 
+    def _leg_target(self, leg):
+        """A leg's target station: the one nearest the trajectory reference's target when one
+        was published during it (closed loop), else the one chosen at its departure."""
+        tref = leg.get("_target_ref")
+        return leg["to"] if tref is None else self._nearest_station(tref)
+
     # -- input ------------------------------------------------------------------------------
     def feed(self, topic: str, t_s: float, value) -> None:
         """One message: topic name (see ``TOPICS``), time [s], value (float, or str for phase/mode)."""
@@ -339,11 +345,9 @@ class TripEvents:
                         return k
                 break
         near = self._nearest_station(x0)
-        if near is not None and self.legs and self.legs[-1]["arrival_s"] is not None:
-            prev = self.legs[-1]
-            tref = prev.get("_target_ref")
-            if (prev["to"] if tref is None else self._nearest_station(tref)) == near:
-                return near
+        if (near is not None and self.legs and self.legs[-1]["arrival_s"] is not None
+                and self._leg_target(self.legs[-1]) == near):
+            return near
         if near is not None and x0 is not None and abs(self.stations[near] - x0) <= REACHED_TOL_M:
             return near
         return "line"
@@ -439,7 +443,9 @@ class TripEvents:
         """{"events": [...], "legs": [...], "warnings": [...]} (plain JSON data; "warnings" only
         when a leg stopped farther than REACHED_TOL_M from its target station, its wheels slid,
         the vehicle hit a buffer, or the run ended in a leg without a declared arrival)."""
+        from aeromovel_twin.control.trip_sequencer import stop_verdict
         legs = []
+        names = []              # "leg 2 Fazenda -> Gasometro" per leg, for the warnings
         warnings = []
         # the run's energy: the closed legs' and what came after the last arrival (or the open leg's)
         total_j = self._energy_j
@@ -450,9 +456,9 @@ class TripEvents:
             else:
                 total_j += leg["blower_energy_kwh"] * 3.6e6
             x0 = leg.pop("_x0", None)
+            leg["to"] = self._leg_target(leg)
             tref = leg.pop("_target_ref", None)
             if tref is not None:                     # closed loop: the reference's target
-                leg["to"] = self._nearest_station(tref)
                 leg["target_m"] = tref
             n, se2, emax = leg.pop("_n"), leg.pop("_se2"), leg.pop("_emax")
             if n:
@@ -463,36 +469,34 @@ class TripEvents:
                 leg[k] = round(leg[k], 4)
             if leg["target_m"] is not None:
                 leg["target_m"] = round(float(leg["target_m"]), 4)
+            name = f"leg {i + 1} {leg['from']} -> {leg['to']}"
+            names.append(name)
             if leg["stop_position_m"] is not None and leg["target_m"] is not None:
                 err = leg["stop_position_m"] - leg["target_m"]
                 leg["stop_error_m"] = round(err, 4)
                 leg["reached"] = abs(err) <= REACHED_TOL_M
                 if not leg["reached"]:
-                    from aeromovel_twin.control.trip_sequencer import stop_verdict
                     direction = leg["target_m"] - x0 if x0 is not None else err
                     warnings.append(
-                        f"leg {i + 1} {leg['from']} -> {leg['to']} stopped "
+                        f"{name} stopped "
                         f"{stop_verdict(leg['stop_position_m'], leg['target_m'], direction, leg['to'])}: "
                         f"target {leg['target_m']:.2f} m, reached {leg['stop_position_m']:.2f} m "
                         f"(tolerance {REACHED_TOL_M:g} m)")
             if leg["arrival_s"] is None and self._x is not None:
-                from aeromovel_twin.control.trip_sequencer import stop_verdict
                 state = ("at rest" if self._v is not None and abs(self._v) < V_STOP_MPS
                          else f"at {abs(self._v or 0.0):.2f} m/s")
                 where = ("" if leg["target_m"] is None else ", " + stop_verdict(
                     self._x, leg["target_m"], leg["target_m"] - (self._x if x0 is None else x0),
                     leg["to"]))
-                warnings.append(f"leg {i + 1} {leg['from']} -> {leg['to']} has no declared "
-                                f"arrival: at the run's end the vehicle is at {self._x:.2f} m "
-                                f"({state}){where}")
+                warnings.append(f"{name} has no declared arrival: at the run's end the vehicle "
+                                f"is at {self._x:.2f} m ({state}){where}")
             if leg["max_wheel_slip"] >= SLIDE_SLIP:
                 slip = leg["max_wheel_slip"]
                 how = ": locked" if 0.99 <= slip <= 1.0 else ": turning backwards" if slip > 1.0 else ""
-                warnings.append(f"leg {i + 1} {leg['from']} -> {leg['to']}: the wheels slid "
-                                f"(max slip {slip:.2f}{how})")
+                warnings.append(f"{name}: the wheels slid (max slip {slip:.2f}{how})")
             legs.append(leg)
         for i, end, s, x in self._impacts:
-            where = "" if i is None else f"leg {i + 1} {legs[i]['from']} -> {legs[i]['to']} "
+            where = "" if i is None else names[i] + " "
             warnings.append(f"{where}hit the {end} buffer at {s:.2f} m/s (x = {x:.2f} m)")
         events = list(self.events)
         if self._vp1_shut is not None:              # shut up to the end of the run
@@ -510,12 +514,10 @@ def summary_from_bag(path, geometry: dict | None = None, wheel_radius_m: float |
     order a live summary node receives them), so that a bag that ``ros2 bag record`` made of a
     ``ros2 launch`` run has the summary ``pneumatic-twins run --json`` prints. ``geometry``:
     :func:`line_geometry` of the run's parameters (default: Porto Alegre's)."""
-    from twin_runtime.bag.reader import info, read_messages
+    from twin_runtime.bag.reader import read_messages
     det = TripEvents(geometry or line_geometry(), wheel_radius_m)
-    present = [t["name"] for t in info(path).get("topics", ()) if t["name"] in _TOPIC_KEY]
-    if present:
-        for topic, t_ns, msg in read_messages(path, present):
-            det.feed(topic, t_ns * 1e-9, msg["data"])
+    for topic, t_ns, msg in read_messages(path, list(_TOPIC_KEY)):   # those the bag has
+        det.feed(topic, t_ns * 1e-9, msg["data"])
     return det.result()
 
 
