@@ -918,19 +918,22 @@ def calibrate(graph, field_bag, out_dir, fit_keys: Sequence[str], params_files: 
         # while the best end is far above the noise (a local minimum: e.g. a buffer impact that
         # the twin reproduces at some parameters and not at others), another round from the next
         # best distinct points of the design
+        def local_fits(starts):
+            return eng.map([{"kind": "fit", "problem": prob, "z": z, "ftol": ftol,
+                             "max_nfev": max_iterations, "jacobian": True} for _c, z in starts])
+
         say(f"{len(chosen)} local fit(s)")
-        fits = eng.map([{"kind": "fit", "problem": prob, "z": z, "ftol": ftol,
-                         "max_nfev": max_iterations, "jacobian": True} for _c, z in chosen])
+        fits = local_fits(chosen)
         for _round in range(RESTART_ROUNDS):
-            if 2.0 * min(f["cost"] for f in fits) / max(m - p, 1) <= RESTART_S2:
+            s2_best = 2.0 * min(f["cost"] for f in fits) / max(m - p, 1)
+            if s2_best <= RESTART_S2:
                 break
             more = _distinct(cand, chosen, n_polish)
             if not more:
                 break
             say(f"{len(more)} more local fit(s): the best so far is at "
-                f"{math.sqrt(2.0 * min(f['cost'] for f in fits) / max(m - p, 1)):.3g} x the noise")
-            fits += eng.map([{"kind": "fit", "problem": prob, "z": z, "ftol": ftol,
-                              "max_nfev": max_iterations, "jacobian": True} for _c, z in more])
+                f"{math.sqrt(s2_best):.3g} x the noise")
+            fits += local_fits(more)
             chosen += more
         order = sorted(range(len(fits)), key=lambda i: fits[i]["cost"])
         best = first = fits[order[0]]
@@ -943,8 +946,7 @@ def calibrate(graph, field_bag, out_dir, fit_keys: Sequence[str], params_files: 
         if max(taus.values()) > TAU_REWEIGHT:
             prob.weights = {n: 1.0 / math.sqrt(max(t, 1.0)) for n, t in taus.items()}
             say("the fit polished with the correlation weights")
-            best = eng.map([{"kind": "fit", "problem": prob, "z": z, "ftol": ftol,
-                             "max_nfev": max_iterations, "jacobian": True}])[0]
+            best = local_fits([(None, z)])[0]
             z = np.asarray(best["z"], float)
         wvec = np.concatenate([np.full(seg.stop - seg.start, prob.weights.get(n, 1.0))
                                for n, seg in zip(names, segments)] + [np.ones(prob.n_penalty)])
