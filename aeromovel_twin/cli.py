@@ -13,7 +13,7 @@ import math
 import os
 import sys
 
-from twin_runtime.cli_args import fail_line as _fail, is_bag_dir as _is_bag
+from twin_runtime.cli_args import add_graph_options, fail_line as _fail, is_bag_dir as _is_bag
 
 __all__ = ["register", "cmd_plot", "cmd_summary"]
 
@@ -42,7 +42,7 @@ def register(subparsers) -> None:
                    help="the field log's time [s] at the twin's t = 0 (the field is drawn S s "
                         "earlier: a logger started before the first command; what `replay` "
                         "reports as its offset, or gives --start; default 0)")
-    p.add_argument("--params", metavar="FILE", action="append", default=[], help=_PARAMS_HELP)
+    add_graph_options(p, params=_PARAMS_HELP, sets=None)
     p.set_defaults(func=cmd_plot)
 
     s = subparsers.add_parser(
@@ -54,7 +54,7 @@ def register(subparsers) -> None:
                     "mode, Vp1 command, blower power, ...). Prints one line per leg and the "
                     "warnings; --json prints the summary as one JSON object.")
     s.add_argument("bag", metavar="BAG", help="rosbag2 directory (metadata.yaml + .mcap)")
-    s.add_argument("--params", metavar="FILE", action="append", default=[], help=_PARAMS_HELP)
+    add_graph_options(s, params=_PARAMS_HELP, sets=None)
     s.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     s.set_defaults(func=cmd_summary)
 

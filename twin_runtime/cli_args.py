@@ -59,14 +59,17 @@ nonneg_int = _int_at_least(0, "a seed")
 positive_int = _int_at_least(1, "workers, iterations, runs")
 
 
-def add_graph_options(p, *, params: str, sets: str, duration: Optional[str] = None) -> None:
-    """The options of every command that builds a graph, defined once: ``--params FILE``
-    (repeatable, ``args.params``), ``--set NODE.KEY=VALUE`` (repeatable, ``args.sets``) and, when
-    ``duration`` (its help) is given, ``--duration S`` (> 0, ``args.duration``). The help texts
-    say what each means for the command."""
+def add_graph_options(p, *, params: str, sets: Optional[str],
+                      duration: Optional[str] = None) -> None:
+    """The options of every command that builds a graph or reads a run's parameters, defined
+    once: ``--params FILE`` (repeatable, ``args.params``), when ``sets`` (its help) is given
+    ``--set NODE.KEY=VALUE`` (repeatable, ``args.sets``) and, when ``duration`` is given,
+    ``--duration S`` (> 0, ``args.duration``). The help texts say what each means for the
+    command."""
     p.add_argument("--params", metavar="FILE", action="append", default=[], help=params)
-    p.add_argument("--set", metavar="NODE.KEY=VALUE", action="append", default=[], dest="sets",
-                   help=sets)
+    if sets is not None:
+        p.add_argument("--set", metavar="NODE.KEY=VALUE", action="append", default=[],
+                       dest="sets", help=sets)
     if duration is not None:
         p.add_argument("--duration", metavar="S", type=positive_float, help=duration)
 
