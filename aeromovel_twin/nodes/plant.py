@@ -132,9 +132,6 @@ class AeromovelPlantNode:
     def __init__(self, node):
         self.node = node
         self._log = node.get_logger()
-        # per topic: once, then once per 5 s with a count; on the plant's sim time (its ClockSource)
-        self._warn = WarningThrottle(node, now_ns=lambda: self.clock.t_ns if self.clock else 0)
-        self.clock = None
         wd = WatchdogParams.from_dict(declare_params(node, WatchdogParams()))
         values = declare_params(node, [AeromovelParams(), PlantNodeParams()],
                                 on_change=self._on_parameter)
@@ -172,6 +169,9 @@ class AeromovelPlantNode:
         node.create_subscription(Bool, EMERGENCY_RESET_TOPIC, self._on_emergency_reset, 10)
         # last: /clock, the pacing and (under ros2 launch) the lockstep handshake
         self.clock = ClockSource(node, tick, self._step, own.real_time_factor)
+        # per topic: once, then once per 5 s with a count; on the plant's sim time (under rclpy its
+        # node clock is the system's)
+        self._warn = WarningThrottle(node, now_ns=lambda: self.clock.t_ns)
 
     @property
     def _good(self) -> dict:

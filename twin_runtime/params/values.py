@@ -98,6 +98,10 @@ def _kind_text(kind: str) -> str:
             "str": "a string", "list": "a list", "bytes": "bytes"}.get(kind, kind)
 
 
+#: what a NaN or an infinity typed as plain text (``nan``, ``inf``) for a number is told
+NAN_TEXT_HINT = "YAML writes NaN and infinity as .nan and .inf"
+
+
 def coerce_value(default, value):
     """Apply rclpy's static typing to an override: the default's type decides.
 
@@ -139,7 +143,7 @@ def coerce_value(default, value):
     hint = ""
     if dk in ("float", "int") and vk == "str" and value.strip().lower().lstrip("+-") in (
             "nan", "inf", "infinity"):
-        hint = " (YAML writes NaN and infinity as .nan and .inf)"
+        hint = f" ({NAN_TEXT_HINT})"
     raise TypeError(f"{_kind_text(dk)}, got {_kind_text(vk)}{hint}")
 
 

@@ -19,6 +19,7 @@ from typing import Dict, Optional
 
 from ..cli_args import SignalHandlers, run_duration
 from ..params import ParameterError, node_patterns_match, parse_set
+from ..params.values import NAN_TEXT_HINT
 from . import table as tbl
 from ..backends.local import NULL_STREAM
 from .engine import iter_rows, make_task
@@ -79,7 +80,7 @@ def _check_range(v, node_name: str, key: str, node) -> None:
                    if v.kind == "normal" else "")
             number = isinstance(x, (int, float)) and not isinstance(x, bool)
             why = (f"its value {x:g} is outside the accepted range{tip}" if number else
-                   f"its value {x!r} is not a number (YAML reads NaN as .nan)")
+                   f"its value {x!r} is not a number ({NAN_TEXT_HINT})")
             raise ParameterError(why,
                                  file="--vary", node=node_name, key=key, value=v.text,
                                  accepted=accepted_text(md), has_value=True) from None
