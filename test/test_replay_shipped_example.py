@@ -14,7 +14,9 @@ import numpy as np
 import pytest
 import yaml
 
+from aeromovel_twin import load_params
 from aeromovel_twin.analysis import calibration, compare, fieldgen
+from aeromovel_twin.analysis.summary import line_geometry
 
 ROOT = Path(__file__).resolve().parent.parent
 RUN_CSV = ROOT / "examples" / "run.csv"
@@ -22,9 +24,10 @@ MY_LINE = ROOT / "examples" / "my_line.yaml"
 KEYS = list(fieldgen.EXAMPLE_HIDDEN)
 NOISE_PA = 30.0                       # aeromovel_sensors.pressure_noise_std_pa (porto_alegre.yaml)
 SIGMA_X_M = 0.032 / math.sqrt(12.0)   # the encoder's rounding over one 3.2 cm pulse
-#: the Gasometro and Fazenda buffer faces (config/porto_alegre.yaml: the pipe ends -4.25 m and
-#: 953.75 m, vehicle.buffer_length_m 2 m): a normal trip never goes past them
-BUFFER_FACES_M = (-4.25 + 2.0, 953.75 - 2.0)
+#: the Gasometro and Fazenda buffer faces (the run summary's: pipe end -+ vehicle.buffer_length_m):
+#: a normal trip never goes past them
+BUFFER_FACES_M = tuple(line_geometry(load_params(ROOT / "config" / "porto_alegre.yaml", warn=False))
+                       ["buffer_faces_m"][k] for k in ("Gasometro", "Fazenda"))
 
 
 def _log_column(name):
