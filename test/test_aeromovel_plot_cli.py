@@ -222,19 +222,28 @@ def test_series_from_bag_reads_the_references_v_ref_for_fig_10(tmp_path):
     assert np.allclose(line.get_ydata(), 0.25 * np.arange(50))
 
 
-def test_summary_of_a_recorded_bag_is_the_runs_own_summary(tmp_path):
+@pytest.fixture(scope="module")
+def summary_trip(tmp_path_factory):
+    """The open-loop round trip recorded with the summary's topics and /clock only: (bag, the
+    live run's --json)."""
+    import json
+    from cli_helpers import run_cli
+    from aeromovel_twin.analysis.summary import TOPICS as ST
+    bag = tmp_path_factory.mktemp("summary") / "trip"
+    live = run_cli("run", "aeromovel", "--json", "--quiet", "--record", bag,
+                   "--topics", "/clock", *ST.values())
+    assert live.returncode == 0, live.stderr
+    return bag, json.loads(live.stdout.strip().splitlines()[-1])
+
+
+def test_summary_of_a_recorded_bag_is_the_runs_own_summary(summary_trip, tmp_path):
     """``pneumatic-twins summary BAG --json`` of a bag that recorded only the summary's topics
     gives the events, legs and energy that the live run's ``--json`` printed (the same detector
     fed in the bag's order); the text form has a line per leg; a directory that is not a bag,
     and a bag without position and speed, are one-line errors with exit 2."""
     import json
     from cli_helpers import run_cli
-    from aeromovel_twin.analysis.summary import TOPICS as ST
-    bag = tmp_path / "trip"
-    live = run_cli("run", "aeromovel", "--json", "--quiet", "--record", bag,
-                   "--topics", *ST.values())
-    assert live.returncode == 0, live.stderr
-    live = json.loads(live.stdout.strip().splitlines()[-1])
+    bag, live = summary_trip
     r = run_cli("summary", bag, "--json")
     assert r.returncode == 0, r.stderr
     got = json.loads(r.stdout)
@@ -249,6 +258,25 @@ def test_summary_of_a_recorded_bag_is_the_runs_own_summary(tmp_path):
     assert run_cli("run", "antistall", "--duration", "0.05", "--quiet", "--record", other).returncode == 0
     r = run_cli("summary", other)
     assert r.returncode == 2 and r.stderr.count("\n") == 1 and "/aeromovel/vehicle/position" in r.stderr
+
+
+def test_summary_of_a_ros2_bag_record_bag_is_on_the_sim_clock(summary_trip, tmp_path):
+    """A bag that ``ros2 bag record`` made logs wall-clock receive times (epoch ns, the run paced at
+    a varying real-time factor): its summary is still the live run's, every time, energy and jerk
+    on the sim clock of its /clock (it used to say "departure 1798170090.21 s", |jerk| 212 m/s^3
+    and a third of the energy)."""
+    import json
+    from cli_helpers import run_cli
+    from bag_copy_helpers import wall_stamped_copy
+    bag, live = summary_trip
+    wall = tmp_path / "wall"
+    wall.mkdir()
+    wall_stamped_copy(bag, wall / "wall_0.mcap", seed=3)
+    r = run_cli("summary", wall, "--json")
+    assert r.returncode == 0, r.stderr
+    got = json.loads(r.stdout)
+    assert got["legs"] == live["legs"] and got["events"] == live["events"]
+    assert got["blower_energy_kwh"] == live["blower_energy_kwh"]
 
 
 def test_field_start_draws_the_field_on_the_twins_clock(tmp_path, monkeypatch, capsys):

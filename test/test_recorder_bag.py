@@ -580,3 +580,39 @@ def test_bag_info_prints_the_size_in_binary_units_as_ros2_bag_info():
     for size, text in ((1023, "1023 B"), (1024, "1.0 KiB"), (3 * 2**20 + 2**19, "3.5 MiB"),
                        (10 * 2**30, "10.0 GiB"), (5 * 2**40, "5.0 TiB")):
         assert f"\nBag size:          {text}\n" in bag.format_info({**inf, "bag_size": size})
+
+
+def test_a_wall_stamped_bag_reads_on_the_sim_clock_of_its_clock_topic(tmp_path):
+    """A bag that ``ros2 bag record`` made logs the wall-clock receive time: every reader function
+    gives the sim time of the bag's /clock instead (the /clock logged nearest each message), so
+    read_series, read_messages and read_topics of the wall-stamped copy equal those of the bag the
+    project's recorder wrote; a bag logged on the sim clock is read as it is (no mapping)."""
+    from bag_copy_helpers import wall_stamped_copy
+    from twin_runtime.bag.reader import read_messages, read_series, read_topics, sim_time_ns
+    from twin_runtime.bag.recorder import Recorder
+    from twin_runtime.msg import Clock, Float64, Time
+    src = tmp_path / "sim"
+    rec = Recorder(str(src))
+    rec.add_topic("/clock", "rosgraph_msgs/msg/Clock")
+    rec.add_topic("/x", "std_msgs/msg/Float64")
+    rec.add_topic("/y", "std_msgs/msg/Float64")
+    for k in range(1, 201):
+        ns = k * 50_000_000
+        rec.write("/x", Float64(data=0.5 * k), ns)              # the plant's output, then its clock
+        rec.write("/clock", Clock(clock=Time(sec=ns // 10**9, nanosec=ns % 10**9)), ns)
+        if k % 3 == 0:
+            rec.write("/y", Float64(data=-float(k)), ns)       # another node's answer in the tick
+    rec.close()
+    assert sim_time_ns(src) is None
+    wall = tmp_path / "wall.mcap"
+    stamps = wall_stamped_copy(src, wall)
+    assert min(stamps.values()) > 10**18                       # an epoch clock, not the sim's
+    to_sim = sim_time_ns(wall)
+    assert to_sim is not None and to_sim(stamps[50_000_000]) == 50_000_000
+    for topic in ("/x", "/y"):
+        ts, vs = read_series(src, topic)
+        tw, vw = read_series(wall, topic)
+        assert np.array_equal(tw, ts) and np.array_equal(vw, vs)
+    assert list(read_messages(wall, ["/x", "/y"])) == list(read_messages(src, ["/x", "/y"]))
+    a, b = read_topics(src, ["/y"]), read_topics(wall, ["/y"])
+    assert np.array_equal(a["/y"][0], b["/y"][0])

@@ -1,7 +1,7 @@
 """Read rosbag2 MCAP bags: messages as dicts, numpy series, and what ``ros2 bag info`` prints.
 
-* ``read_messages(path, topics=None)`` -> iterator of ``(topic, t_ns, msg_dict)``, in log-time order
-  (the recorder's sim time). ``path`` is a bag directory or an ``.mcap`` file.
+* ``read_messages(path, topics=None)`` -> iterator of ``(topic, t_ns, msg_dict)``, in log-time order,
+  ``t_ns`` the sim time (``sim_time_ns``). ``path`` is a bag directory or an ``.mcap`` file.
 * ``read_series(path, topic)`` -> ``(t_s, values)`` numpy arrays: 1-D for Float64 (and Bool, UInt8,
   Int32), 2-D (messages x elements) for Float64MultiArray.
 * ``info(path) -> dict`` and ``format_info(info) -> str``.
@@ -12,6 +12,11 @@ record instead, and reading stops quietly at the first incomplete or corrupt rec
 the last complete chunk is returned. ``info`` takes metadata.yaml when it agrees with the MCAP, and
 otherwise (missing, or stale: the zero-count file the recorder writes at open) rebuilds the same
 information from the MCAP summary or from a scan.
+
+**Sim time.** The project's recorder logs each message at the sim time it was published (a /clock
+message is logged at its own value). ``ros2 bag record`` logs the wall-clock time it received it; the
+reader then carries every log time through the bag's /clock (``sim_time_ns``), so that every reading
+function gives the twin's time whichever recorder made the bag.
 
 Messages of the types in ``twin_runtime.bag.cdr.TYPES`` are decoded by our CDR decoder; other types
 (bags from elsewhere) by ``mcap_ros2``'s dynamic decoder, turned into dicts.
@@ -37,7 +42,7 @@ from twin_spec.errors import ParameterError
 from . import cdr
 
 __all__ = ["BagError", "read_messages", "read_series", "read_columns", "read_topics", "info", "format_info",
-           "mcap_path", "custom_data"]
+           "mcap_path", "custom_data", "sim_time_ns"]
 
 _MAGIC = b"\x89MCAP0\r\n"
 _HDR = struct.Struct("<BQ")
@@ -242,12 +247,49 @@ class _Decoders:
         return _to_dict(dec(data))
 
 
+CLOCK_TOPIC = "/clock"
+_CLOCK = struct.Struct("<iI")      # rosgraph_msgs/Clock after the 4-byte CDR header: sec, nanosec
+
+
+def _clock_samples(file: Path):
+    """(log ns, /clock value ns) int64 arrays of the bag's /clock messages."""
+    log, val = [], []
+    for _topic, t_ns, _schema, data in _iter_raw(file, [CLOCK_TOPIC]):
+        sec, nsec = _CLOCK.unpack_from(bytes(data), 4)
+        log.append(t_ns)
+        val.append(sec * 1_000_000_000 + nsec)
+    return np.asarray(log, dtype=np.int64), np.asarray(val, dtype=np.int64)
+
+
+def sim_time_ns(path):
+    """The bag's log time -> sim time [ns]: None when they are the same (no /clock, or every /clock
+    message logged at its own value: the project's recorder), else a function of an int or an int
+    array of log times giving the value of the /clock message logged nearest to each. The plant
+    publishes a tick's outputs, then its /clock; the other nodes answer within the tick: so a
+    message received within half a tick of a /clock belongs to that tick (an interpolation would
+    spread one tick's messages over the receive jitter and turn it into spurious jerk)."""
+    log, val = _clock_samples(mcap_path(path))
+    if not len(log) or np.array_equal(log, val):
+        return None
+
+    def to_sim(t_ns):
+        t = np.asarray(t_ns, dtype=np.int64)
+        k = np.clip(np.searchsorted(log, t), 1, len(log) - 1) if len(log) > 1 else np.zeros_like(t)
+        if len(log) > 1:
+            k = np.where(t - log[k - 1] < log[k] - t, k - 1, k)
+        s = val[k]
+        return int(s) if s.ndim == 0 else s
+    return to_sim
+
+
 def read_messages(path, topics=None):
-    """Iterate ``(topic, t_ns, msg_dict)`` over the bag (optionally only ``topics``)."""
+    """Iterate ``(topic, t_ns, msg_dict)`` over the bag (optionally only ``topics``); ``t_ns`` the
+    sim time (:func:`sim_time_ns`)."""
     file = mcap_path(path)
     decoders = _Decoders(file)
+    to_sim = sim_time_ns(file)
     for topic, t_ns, schema_name, data in _iter_raw(file, topics):
-        yield topic, t_ns, decoders.decode(schema_name, data)
+        yield topic, t_ns if to_sim is None else to_sim(t_ns), decoders.decode(schema_name, data)
 
 
 _SCALAR_DTYPES = {
@@ -278,7 +320,9 @@ def read_series(path, topic: str):
         names = sorted({t["name"] for t in info(path)["topics"]})
         raise BagError(f"no messages on topic {topic!r} in '{path}'; topics: "
                        + (", ".join(names) or "none"))
-    t_s = np.asarray(times, dtype=np.int64) / 1e9
+    to_sim = sim_time_ns(file)
+    t_ns = np.asarray(times, dtype=np.int64)
+    t_s = (t_ns if to_sim is None else to_sim(t_ns)) / 1e9
     if type_seen in _SCALAR_DTYPES:
         dtype, size = _SCALAR_DTYPES[type_seen]
         raw = b"".join(bytes(d[4:4 + size]) for d in chunks)
