@@ -322,3 +322,9 @@ def test_target_past_the_buffer_is_stopped_by_the_atp_read_from_the_bag(tmp_path
     x = np.array([x for t, x in series[T.POSITION] if t >= t_trip])
     print(f"{trips[0][1]}; lowest true x after it {x.min():.3f} m (buffer face {FACE_G} m)")
     assert x.min() > FACE_G and abs(x[-1] - x[-20]) < 1e-3        # at rest, short of the buffer
+    from aeromovel_twin.analysis.summary import summary_from_bag
+    res = summary_from_bag(bag)                  # the run summary names the trip, first
+    (ev,) = [e for e in res["events"] if e["name"] == "atp_trip"]
+    assert ev["t_s"] == pytest.approx(t_trip, abs=1e-6) and ev["reason"] == trips[0][1]
+    assert res["warnings"][0].startswith(f"ATP trip at {t_trip:.2f} s (x = ")
+    assert res["warnings"][0].endswith(": " + trips[0][1])

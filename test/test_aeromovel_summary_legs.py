@@ -303,3 +303,35 @@ def test_wheels_that_slide_past_a_fifth_of_the_speed_are_a_warning(ratio, warned
     slid = [w for w in res.get("warnings", []) if "slid" in w]
     assert slid == ([f"leg 1 Gasometro -> Fazenda: the wheels slid (max slip {1.0 - ratio:.2f}"
                      f"{': locked' if ratio == 0.0 else ''})"] if warned else [])
+
+
+def test_atp_sequencer_and_plant_faults_are_events_with_their_reason_and_warnings_first():
+    """A new fault text on the ATP's, the sequencer's or the plant's topic is an event at that
+    time and place with the text as ``reason``, and a warning line ahead of the legs' (a fault
+    explains what follows); "" / "ok" are no fault, the same text repeated is one fault, a fault
+    again after a clear is a new one, and the plant's status during the ATP's emergency brake is
+    that trip, not a second event."""
+    from aeromovel_twin import topics as T
+    det = TripEvents(GEO)
+    stream = [(1.0, T.POSITION, 10.0), (1.0, T.ATP_FAULT, ""), (1.0, T.PLANT_STATUS, "ok"),
+              (2.0, T.POSITION, 20.0), (2.0, T.ATP_FAULT, "overspeed: |v| = 13.6 m/s"),
+              (2.0, T.PLANT_STATUS, T.EMERGENCY_BRAKE_STATUS),
+              (3.0, T.ATP_FAULT, "overspeed: |v| = 13.6 m/s"), (4.0, T.ATP_FAULT, ""),
+              (4.5, T.POSITION, 30.0), (5.0, T.ATP_FAULT, "overspeed: |v| = 13.7 m/s"),
+              (6.0, T.PLANT_STATUS, "ok"), (7.0, T.POSITION, 41.5),
+              (7.0, T.PLANT_STATUS, "fault: command timeout /aeromovel/valves/vp1/command (0.50 s)"),
+              (8.0, T.TRIP_FAULT, ""), (9.0, T.TRIP_FAULT, "missed_stop: 3.10 m short of Fazenda")]
+    for t, topic, value in stream:
+        det.feed(topic, t, value)
+    res = det.result()
+    got = [(e["name"], e["t_s"], e["x_m"], e["reason"]) for e in res["events"] if "reason" in e]
+    assert got == [("atp_trip", 2.0, 20.0, "overspeed: |v| = 13.6 m/s"),
+                   ("atp_trip", 5.0, 30.0, "overspeed: |v| = 13.7 m/s"),
+                   ("plant_fault", 7.0, 41.5,
+                    "fault: command timeout /aeromovel/valves/vp1/command (0.50 s)"),
+                   ("trip_fault", 9.0, 41.5, "missed_stop: 3.10 m short of Fazenda")]
+    assert res["warnings"] == [
+        "ATP trip at 2.00 s (x = 20.00 m): overspeed: |v| = 13.6 m/s",
+        "ATP trip at 5.00 s (x = 30.00 m): overspeed: |v| = 13.7 m/s",
+        "plant fault at 7.00 s (x = 41.50 m): command timeout /aeromovel/valves/vp1/command (0.50 s)",
+        "trip sequencer fault at 9.00 s (x = 41.50 m): missed_stop: 3.10 m short of Fazenda"]

@@ -180,7 +180,9 @@ def _new_figure(rows):
 
 _EVENT_STYLE = {"ramp": ("tab:brown", "ramp"), "ppu_crossing": ("tab:purple", "PPU"),
                 "ppu_inversion": ("tab:red", "pull->push"), "vp1_closed": ("tab:olive", "Vp1 closed"),
-                "stopped": ("black", "stop"), "buffer_impact": ("tab:red", "buffer hit")}
+                "stopped": ("black", "stop"), "buffer_impact": ("tab:red", "buffer hit"),
+                "atp_trip": ("tab:red", "ATP trip"), "plant_fault": ("tab:red", "plant fault"),
+                "trip_fault": ("tab:red", "trip fault")}
 
 
 #: (words of the phase names, colour, legend text): the trip's end (``done``) is a stop too

@@ -18,6 +18,12 @@ Events (each ``{"name", "t_s", "x_m"}``, x_m the true vehicle position at that t
 * ``buffer_impact``: the vehicle enters an end buffer (its face: the pipe end plus the buffers'
   length, where ``vehicle.buffer_force`` starts); the leg's ``buffer_impact_mps`` and a warning
   give the speed;
+* ``atp_trip``: the ATP (``/aeromovel/atp/fault``) reports a new fault, its text in ``reason``
+  ("overspeed: |v| = 13.60 m/s > v_max 13.5 m/s at x = 150.14 m: emergency brake");
+  ``missed_stop``-type supervision faults of the trip sequencer (``/aeromovel/trip/fault``) are
+  ``trip_fault`` and the plant's own faults (``/aeromovel/plant/status``: a command timeout, its
+  safe state) ``plant_fault``, each with its ``reason`` (the plant's status during the ATP's
+  emergency brake is that trip, not another event); each adds a line to ``result()["warnings"]``;
 * ``stopped``: the vehicle, after moving faster than ``V_MOVING_MPS``, slows below ``V_STOP_MPS``;
 * ``departure``: the vehicle, at rest, first exceeds ``V_DEPART_MPS`` and then goes on to exceed
   ``V_MOVING_MPS`` without falling back below ``V_STOP_MPS`` (opens a leg; a brake or buffer wobble
@@ -94,11 +100,19 @@ TOPICS = {
     "reference": T.TRAJECTORY_REFERENCE,
     "wheels": T.WHEEL_SPEEDS,
     "abs": T.ABS_ACTIVE,
+    "atp_fault": T.ATP_FAULT,
+    "trip_fault": T.TRIP_FAULT,
+    "plant_status": T.PLANT_STATUS,
 }
 #: the key of each topic of TOPICS (TripEvents.handler: its method ``_on_<key>``)
 _TOPIC_KEY = {topic: key for key, topic in TOPICS.items()}
 #: message type per key (the others are Float64)
-_STRING_KEYS = ("phase", "ppu_mode")
+_STRING_KEYS = ("phase", "ppu_mode", "atp_fault", "trip_fault", "plant_status")
+#: the fault topics: key -> (event name, the texts that are no fault)
+_FAULTS = {"atp_fault": ("atp_trip", ("",)), "trip_fault": ("trip_fault", ("",)),
+           "plant_status": ("plant_fault", ("", "ok", T.EMERGENCY_BRAKE_STATUS))}
+_FAULT_LABEL = {"atp_trip": "ATP trip", "trip_fault": "trip sequencer fault",
+                "plant_fault": "plant fault"}
 _ARRAY_KEYS = ("reference", "wheels")
 
 
@@ -170,6 +184,8 @@ class TripEvents:
         self._stop_t = None     # the last stop of the open leg [s]
         self._rest_t = None     # the last time |v| fell below V_STOP_MPS [s]
         self._v_prev_abs = None
+        self._fault_text = {}   # the last text per fault topic key
+        self._faults = []       # (event, warning line) per new fault
 
     # -- helpers ----------------------------------------------------------------------------
     def _event(self, name, t_s, x_m=None, emit=True):
@@ -228,6 +244,28 @@ class TripEvents:
             self.phases.append((float(t_s), value))
             if _declared(value) and self._leg is not None and self._stop_t is not None:
                 self._close_leg(float(t_s))
+
+    def _fault(self, key, t_s, value):
+        """A fault topic's text: a new fault (a text that is no fault's, other than the last)
+        is an event with its ``reason`` and a warning."""
+        text = str(value).strip()
+        name, none = _FAULTS[key]
+        if text != self._fault_text.get(key) and text not in none:
+            e = self._event(name, t_s)
+            e["reason"] = text
+            where = "" if e["x_m"] is None else f" (x = {e['x_m']:.2f} m)"
+            why = text[len("fault: "):] if text.startswith("fault: ") else text
+            self._faults.append(f"{_FAULT_LABEL[name]} at {e['t_s']:.2f} s{where}: {why}")
+        self._fault_text[key] = text
+
+    def _on_atp_fault(self, t_s, value):
+        self._fault("atp_fault", t_s, value)
+
+    def _on_trip_fault(self, t_s, value):
+        self._fault("trip_fault", t_s, value)
+
+    def _on_plant_status(self, t_s, value):
+        self._fault("plant_status", t_s, value)
 
     def _on_ppu_mode(self, t_s, value):
         mode = str(value)
@@ -442,11 +480,12 @@ class TripEvents:
     def result(self) -> dict:
         """{"events": [...], "legs": [...], "warnings": [...]} (plain JSON data; "warnings" only
         when a leg stopped farther than REACHED_TOL_M from its target station, its wheels slid,
-        the vehicle hit a buffer, or the run ended in a leg without a declared arrival)."""
+        the vehicle hit a buffer, the ATP, the sequencer or the plant reported a fault, or the run
+        ended in a leg without a declared arrival)."""
         from aeromovel_twin.control.trip_sequencer import stop_verdict
         legs = []
         names = []              # "leg 2 Fazenda -> Gasometro" per leg, for the warnings
-        warnings = []
+        warnings = list(self._faults)   # the faults first: they explain what follows
         # the run's energy: the closed legs' and what came after the last arrival (or the open leg's)
         total_j = self._energy_j
         for i, leg in enumerate(self.legs):
