@@ -1,6 +1,8 @@
 """The run summary's per-leg fields of issue 7 item 5 (both graphs): stop error and verdict with a
 warning line, comfort figures filtered over 0.5 s, speed tracking, wheel slip, ABS time."""
 
+import re
+
 import numpy as np
 import pytest
 
@@ -335,3 +337,29 @@ def test_atp_sequencer_and_plant_faults_are_events_with_their_reason_and_warning
         "ATP trip at 5.00 s (x = 30.00 m): overspeed: |v| = 13.7 m/s",
         "plant fault at 7.00 s (x = 41.50 m): command timeout /aeromovel/valves/vp1/command (0.50 s)",
         "trip sequencer fault at 9.00 s (x = 41.50 m): missed_stop: 3.10 m short of Fazenda"]
+
+
+def test_a_leg_running_away_past_its_departure_station_goes_to_the_line_not_back_to_it():
+    """Without a sequencer (two controllers fighting): the vehicle overruns Fazenda by 25 m,
+    stops, then moves on away from every station and the run ends 42.5 m past Fazenda still
+    moving. The second leg departs from Fazenda towards ``line`` (no station ahead), and its
+    warning says "42.50 m past Fazenda" (it read "Fazenda -> Fazenda ... 42.50 m short of
+    Fazenda"); a creep of 1.5 m onto a station just ahead still goes to that station."""
+    det = TripEvents(GEO, wheel_radius_m=0.25)
+    g, f = GEO["stations"]["Gasometro"], GEO["stations"]["Fazenda"]
+    t, x = _feed_motion(det, 0.0, g, _bump(f + 25.0 - g, 70.0), 80.0)
+    _feed_motion(det, t + DT, x, lambda tau: 0.5 * min(tau / 5.0, 1.0), 37.5)   # 17.5 m more
+    res = det.result()
+    assert [(leg["from"], leg["to"]) for leg in res["legs"]] == [("Gasometro", "Fazenda"),
+                                                                 ("Fazenda", "line")]
+    assert res["legs"][1]["target_m"] is None
+    m = re.fullmatch(r"leg 2 Fazenda -> line has no declared arrival: at the run's end the vehicle "
+                     r"is at ([0-9.]+) m \(at 0.50 m/s\), moving away from every station, "
+                     r"([0-9.]+) m past Fazenda", res["warnings"][-1])
+    assert m, res["warnings"]
+    assert float(m[1]) == pytest.approx(f + 25.0 + 17.5, abs=0.1)
+    assert float(m[2]) == pytest.approx(float(m[1]) - f, abs=0.006)
+    det = TripEvents(GEO, wheel_radius_m=0.25)
+    _feed_motion(det, 0.0, f - 1.5, _bump(1.5, 10.0), 12.0)
+    (leg,) = det.result()["legs"]
+    assert leg["to"] == "Fazenda" and leg["stop_error_m"] == pytest.approx(0.0, abs=0.05)

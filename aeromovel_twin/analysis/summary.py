@@ -44,7 +44,9 @@ messages a leg ends at its ``stopped`` event.
   reference's ``target_m`` when a reference (``/aeromovel/trajectory/reference``) is published
   during the leg (closed loop), else the next station in the direction of travel other than
   ``from`` (open loop: after an overrun of Fazenda the way back goes to Gasometro, though Fazenda
-  lies ahead); ``target_m`` its position;
+  lies ahead), or ``line`` when every station is behind (a vehicle running away towards a line
+  end: no ``target_m``; its warning says how far past the nearest station it is); ``target_m``
+  its position;
 * ``departure_s``, ``arrival_s`` (the last ``stopped`` event of the leg; None if the run ended
   first), ``trip_time_s`` (arrival - departure), ``stop_position_m`` (true position at the declared
   arrival), ``stop_error_m`` (signed, reached - target), ``reached`` (|stop_error_m| <=
@@ -393,13 +395,17 @@ class TripEvents:
     def _target_station(self, x0, v, departs_from=None):
         """The next station in the direction of travel from x0 (farther than REACHED_TOL_M), not
         the station ``departs_from`` (a vehicle that overran its station and goes back departs
-        from it, towards the other one); the nearest one if none."""
+        from it, towards the other one); if none, the nearest one when it is ahead or within
+        REACHED_TOL_M (a creep onto it), else ``line`` (every station behind)."""
         if x0 is None:
             return self._nearest_station(x0)
         ahead = {k: xs for k, xs in self.stations.items()
                  if (xs - x0) * v > 0.0 and abs(xs - x0) > REACHED_TOL_M and k != departs_from}
         if not ahead:
-            return self._nearest_station(x0)
+            near = self._nearest_station(x0)
+            if near is not None and (self.stations[near] - x0) * math.copysign(1.0, v) < -REACHED_TOL_M:
+                return "line"       # every station behind: running away towards a line end
+            return near
         return min(ahead, key=lambda k: abs(ahead[k] - x0))
 
     def _on_speed(self, t_s, v):
@@ -426,7 +432,7 @@ class TripEvents:
                 self._event("departure", t0, x0)
                 frm = self._departure_station(x0)
                 to = self._target_station(x0, v, frm)
-                self._leg = {"from": frm, "to": to, "_x0": x0,
+                self._leg = {"from": frm, "to": to, "_x0": x0, "_dir": math.copysign(1.0, v),
                              "target_m": self.stations.get(to),
                              "departure_s": round(float(t0), 4), "arrival_s": None,
                              "trip_time_s": None, "stop_position_m": None, "stop_error_m": None,
@@ -495,6 +501,7 @@ class TripEvents:
             else:
                 total_j += leg["blower_energy_kwh"] * 3.6e6
             x0 = leg.pop("_x0", None)
+            travel = leg.pop("_dir", 1.0)
             leg["to"] = self._leg_target(leg)
             tref = leg.pop("_target_ref", None)
             if tref is not None:                     # closed loop: the reference's target
@@ -524,9 +531,14 @@ class TripEvents:
             if leg["arrival_s"] is None and self._x is not None:
                 state = ("at rest" if self._v is not None and abs(self._v) < V_STOP_MPS
                          else f"at {abs(self._v or 0.0):.2f} m/s")
-                where = ("" if leg["target_m"] is None else ", " + stop_verdict(
-                    self._x, leg["target_m"], leg["target_m"] - (self._x if x0 is None else x0),
-                    leg["to"]))
+                if leg["target_m"] is not None:
+                    where = ", " + stop_verdict(self._x, leg["target_m"],
+                                                leg["target_m"] - (self._x if x0 is None else x0),
+                                                leg["to"])
+                else:                                # running away: from the nearest station
+                    near = self._nearest_station(self._x)
+                    where = ("" if near is None else ", moving away from every station, "
+                             + stop_verdict(self._x, self.stations[near], travel, near))
                 warnings.append(f"{name} has no declared arrival: at the run's end the vehicle "
                                 f"is at {self._x:.2f} m ({state}){where}")
             if leg["max_wheel_slip"] >= SLIDE_SLIP:
