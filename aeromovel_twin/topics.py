@@ -58,7 +58,7 @@ COMMANDS = {
 STRING_COMMANDS = ("ppu_mode",)
 PHASE = "/aeromovel/trip/phase"                             # String
 
-#: closed loop (issue 7; contract7.md)
+#: closed loop (docs/control.md)
 TRAJECTORY_REFERENCE = "/aeromovel/trajectory/reference"    # Float64MultiArray [x_ref_m, v_ref_mps, a_ref_mps2, target_m, segment]
 TRIP_SETPOINT = "/aeromovel/trip/setpoint"                  # Float64MultiArray [target_m, stop_now (0|1)]
 STOP_REQUEST = "/aeromovel/trip/stop_request"               # String: next_station | immediate | cancel

@@ -30,7 +30,7 @@ def refused(**given):
 def test_the_defaults_give_the_graphs_run():
     a = launch_arguments({}, SPEC)
     assert a == {"real_time_factor": 1.0, "lockstep": True, "composed": False, "record": "",
-                 "duration": SPEC.duration_s, "node_failure": "end"}
+                 "duration": SPEC.duration_s, "node_failure": "end", "without": []}
     assert set(a) == set(ARGUMENTS)
 
 
@@ -101,7 +101,7 @@ def test_a_misspelt_argument_is_refused_naming_the_accepted_ones_others_are_left
     assert refused(real_time_factr="2") == (
         "launch argument real_time_factr:='2': not an argument of these launch files (did you "
         "mean real_time_factor? accepted real_time_factor, lockstep, record, composed, "
-        "duration, node_failure)")
+        "duration, node_failure, without)")
     assert "did you mean duration?" in refused(durration="5")
     # an including launch file's own arguments reach the context too
     assert launch_arguments({"use_rviz": "true", "robot": "a"}, SPEC)["lockstep"] is True
@@ -129,3 +129,29 @@ def test_node_failure_continue_lets_the_others_run_on_but_not_without_the_clock_
     assert node_exit_ends_launch("plant", 0, False, True, "continue") is True
     with pytest.raises(NodeExitError, match="node 'plant' exited with status 1"):
         node_exit_ends_launch("plant", 1, False, True, "continue")
+
+
+def test_without_leaves_out_named_nodes_and_refuses_the_clock_source_or_an_unknown_name():
+    """``without:=a,b``: those nodes are not started (a controller of one's own takes their
+    topics); in lockstep the clock source no longer waits for them, and the others keep their
+    order; the plant (clock source) and a name not in the graph are one-line refusals."""
+    from twin_runtime.launch_support import launch_plan, without_nodes
+    spec = load_graph("aeromovel_closed_loop")
+    a = launch_arguments({"without": " aeromovel_trajectory_controller,aeromovel_atp "}, spec)
+    assert a["without"] == ["aeromovel_trajectory_controller", "aeromovel_atp"]
+    run = without_nodes(spec, a["without"])
+    kept = [n for n in spec.node_names if n not in a["without"]]
+    plan = launch_plan(run, lockstep=True)
+    assert [e["name"] for e in plan] == kept
+    peers = {e["name"]: e["parameters"][-1].get("lockstep_peers") for e in plan}
+    clock = next(n.name for n in spec.nodes if n.clock_source)
+    assert peers[clock].split(",") == [n.name for n in spec.nodes if n.lockstep
+                                       and not n.clock_source and n.name in kept]
+    with pytest.raises(ValueError) as exc:
+        launch_arguments({"without": f"{clock}"}, spec)
+    assert "is the clock source" in str(exc.value) and "\n" not in str(exc.value)
+    with pytest.raises(ValueError) as exc:
+        launch_arguments({"without": "aeromovel_trajectory_controler"}, spec)
+    assert str(exc.value).startswith("launch argument without:='aeromovel_trajectory_controler': "
+                                     "'aeromovel_trajectory_controler' is not a node of graph")
+    assert "aeromovel_trajectory_controller" in str(exc.value)

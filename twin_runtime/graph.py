@@ -8,8 +8,10 @@ Schema (docs/architecture.md)::
     summary: aeromovel_twin.analysis.summary:TripSummary   # optional
     nodes:
       - name: aeromovel_plant         # ROS node name (no dots)
-        executable: aeromovel_plant   # a setup.py NODES key (entry point group pneumatic_twins.nodes)
-        params: [porto_alegre.yaml]   # ROS 2 params YAML, relative to the graph file
+        executable: aeromovel_plant   # a setup.py NODES key (entry point group pneumatic_twins.nodes),
+                                      # or module:Class (a module beside the graph file too)
+        params: [porto_alegre.yaml]   # ROS 2 params YAML, relative to the graph file (else a
+                                      # shipped config file of that name)
         remaps: {}                    # from-topic: to-topic
         clock_source: true            # optional: the node that publishes /clock (the plant); the
                                       # launch file gives it use_sim_time false + real_time_factor.
@@ -41,6 +43,7 @@ from __future__ import annotations
 
 import functools
 import importlib
+import importlib.util
 import os
 import re
 import sys
@@ -155,6 +158,21 @@ def find_graph(name_or_path: str) -> Path:
                      f"looked in {where})")
 
 
+def _params_path(base: Path, name: str) -> str:
+    """A graph file's ``params`` entry: an absolute path as it is; a relative one next to the graph
+    file, else (a graph of one's own naming a shipped file, ``porto_alegre.yaml``) in the first
+    config directory that has it (:func:`config_dirs`), else next to the graph file (its reading
+    then says it is not found)."""
+    if os.path.isabs(name):
+        return name
+    own = (base / name).resolve()
+    if not own.exists():
+        for d in config_dirs():
+            if (d / name).is_file():
+                return str((d / name).resolve())
+    return str(own)
+
+
 def load_graph(name_or_path: str) -> GraphSpec:
     """Read and validate a graph file; every problem is a one-line GraphError naming the file."""
     path = find_graph(name_or_path)
@@ -225,9 +243,8 @@ def load_graph(name_or_path: str) -> GraphSpec:
                                                      for x in optional):
             raise GraphError(f"node '{nname}': 'lockstep_optional' must be a list of absolute "
                              "topic names (/twin/...)", file=path)
-        nodes.append(NodeSpec(nname, exe, [str((base / x).resolve()) if not os.path.isabs(x)
-                                           else x for x in params], dict(remaps), clock,
-                              lockstep, list(optional)))
+        nodes.append(NodeSpec(nname, exe, [_params_path(base, x) for x in params], dict(remaps),
+                              clock, lockstep, list(optional)))
     if not any(n.clock_source for n in nodes):
         for n in nodes:
             if n.executable.endswith("_plant") or n.executable.split(":")[-1].endswith("PlantNode"):
@@ -255,10 +272,26 @@ def cli_entry_points() -> List[Any]:
     return sorted(_md.entry_points(group=CLI_GROUP), key=lambda e: e.name)
 
 
-def import_target(target: str):
-    """'package.module:Attr' -> the attribute (ImportError/AttributeError propagate)."""
+def import_target(target: str, graph_file=None):
+    """'package.module:Attr' -> the attribute (ImportError/AttributeError propagate). A module
+    that is not importable but is a file beside the graph file (``my_controller.py`` for
+    ``my_controller:MyNode``) is loaded from there: a graph file of one's own can name a node of
+    one's own without a PYTHONPATH."""
     module, _, attr = target.partition(":")
-    obj = importlib.import_module(module)
+    try:
+        obj = importlib.import_module(module)
+    except ModuleNotFoundError as exc:
+        beside = Path(graph_file).resolve().parent / f"{module}.py" if graph_file else None
+        if exc.name != module or beside is None or not beside.is_file():
+            raise
+        spec = importlib.util.spec_from_file_location(module, beside)
+        obj = importlib.util.module_from_spec(spec)
+        sys.modules[module] = obj
+        try:
+            spec.loader.exec_module(obj)
+        except BaseException:
+            del sys.modules[module]
+            raise
     for part in attr.split("."):
         obj = getattr(obj, part)
     return obj
@@ -277,7 +310,7 @@ def resolve_executable(executable: str, *, graph_file=None, node: Optional[str] 
                              file=graph_file)
         target = eps[executable].value
     try:
-        return import_target(target)
+        return import_target(target, graph_file if ":" in executable else None)
     except (ImportError, AttributeError) as exc:
         raise GraphError(f"{label}executable '{executable}' ({target}) cannot be loaded: "
                          f"{type(exc).__name__}: {exc}", file=graph_file) from exc

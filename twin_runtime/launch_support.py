@@ -179,8 +179,8 @@ def twin_launch_description(twin: str, graph_file: str = None):
     Launch arguments: ``real_time_factor`` (the clock source's pacing; 0 = as fast as possible,
     with lockstep), ``lockstep`` (default true: every tick waits for the graph's participants),
     ``record`` (a bag directory: the recorder node), ``duration`` (simulated seconds; default
-    the graph's ``duration_s``; 0 runs on) and ``node_failure`` (end / continue), each checked
-    before any node starts (:func:`launch_arguments`). The launch ends when the clock source
+    the graph's ``duration_s``; 0 runs on), ``node_failure`` (end / continue) and ``without``
+    (nodes not to start), each checked before any node starts (:func:`launch_arguments`). The launch ends when the clock source
     exits (at the duration; in lockstep after every participant, the recorder too, has the last
     tick), or when any node exits with a non-zero status before that
     (:func:`node_exit_ends_launch`: one line, launch's exit status 1; with
@@ -202,8 +202,11 @@ def twin_launch_description(twin: str, graph_file: str = None):
         args = launch_arguments(dict(context.launch_configurations), spec)
         rtf, lockstep, record = args[RTF_ARGUMENT], args[LOCKSTEP_ARGUMENT], args[RECORD_ARGUMENT]
         composed = args[COMPOSED_ARGUMENT]
+        # the bag's topics and parameters of the whole graph: a node of one's own in place of a
+        # left-out one publishes its topics
         topics, info = graph_run_info(spec) if record else (None, None)
-        plan = launch_plan(spec, rtf, lockstep, record, topics, info, args[DURATION_ARGUMENT])
+        run = without_nodes(spec, args[WITHOUT_ARGUMENT])
+        plan = launch_plan(run, rtf, lockstep, record, topics, info, args[DURATION_ARGUMENT])
         for e in plan:   # texts as they are (launch_ros would read a string parameter as YAML)
             e["parameters"] = [{k: (ParameterValue(v, value_type=List[str]) if k == "custom_data"
                                     else v) for k, v in p.items()} if isinstance(p, dict) else p
@@ -219,7 +222,7 @@ def twin_launch_description(twin: str, graph_file: str = None):
                              parameters=e["parameters"], remappings=e["remappings"],
                              output="screen"), e["name"])
                        for e in plan]
-            clock = next(action for (action, _), n in zip(actions, spec.nodes) if n.clock_source)
+            clock = next(action for (action, _), n in zip(actions, run.nodes) if n.clock_source)
 
         def on_exit(name, clock_source):
             def handle(event, ctx):
@@ -281,6 +284,28 @@ def _duration(text: str, spec: GraphSpec) -> float:
 
 NODE_FAILURE_ARGUMENT = "node_failure"
 NODE_FAILURE_CHOICES = ("end", "continue")
+WITHOUT_ARGUMENT = "without"
+
+
+def _without(text: str, spec: GraphSpec) -> List[str]:
+    """The ``without`` launch argument: '' or comma-separated names of the graph's nodes to leave
+    out (a controller of one's own takes over their topics), not the clock source."""
+    names = [t.strip() for t in str(text).split(",") if t.strip()]
+    for name in names:
+        if name not in spec.node_names:
+            raise ValueError(f"launch argument {WITHOUT_ARGUMENT}:={text!r}: '{name}' is not a "
+                             f"node of graph '{spec.name}' (accepted, comma-separated: "
+                             f"{', '.join(n.name for n in spec.nodes if not n.clock_source)})")
+        if spec.node(name).clock_source:
+            raise ValueError(f"launch argument {WITHOUT_ARGUMENT}:={text!r}: '{name}' is the "
+                             "clock source (the plant): the graph cannot run without it")
+    return names
+
+
+def without_nodes(spec: GraphSpec, names: List[str]) -> GraphSpec:
+    """``spec`` without the nodes ``names`` (:func:`_without` checked them)."""
+    import dataclasses
+    return dataclasses.replace(spec, nodes=[n for n in spec.nodes if n.name not in names])
 
 ARGUMENTS = {   # name: (default, description)
     RTF_ARGUMENT: (RTF_DEFAULT, "simulated seconds per wall second, applied by the clock source "
@@ -298,7 +323,10 @@ ARGUMENTS = {   # name: (default, description)
     NODE_FAILURE_ARGUMENT: (NODE_FAILURE_CHOICES[0], "end: a node that exits with a non-zero "
                             "status while the launch runs ends the launch (exit status 1); "
                             "continue: the other nodes run on without it (fault injection; the "
-                            "clock source's failure still ends it)")}
+                            "clock source's failure still ends it)"),
+    WITHOUT_ARGUMENT: ("", "comma-separated nodes of the graph not to start (e.g. "
+                       "aeromovel_trajectory_controller: your own node publishes its topics; "
+                       "docs/control.md, \"Your own controller\")")}
 
 #: the name the launch gives the one process of ``composed:=true`` (its nodes are the graph's)
 COMPOSED_PROCESS_NAME = "composed_graph"
@@ -343,7 +371,7 @@ def launch_arguments(values: Dict[str, str], spec: GraphSpec) -> Dict[str, Any]:
     """Every launch argument (``{name: text}``, as ``ros2 launch`` gives them; a missing one is
     its default) checked and converted: ``real_time_factor`` (float), ``lockstep`` and
     ``composed`` (bool), ``record`` ('' or an absolute path), ``duration`` (simulated seconds),
-    ``node_failure`` ('end' or 'continue').
+    ``node_failure`` ('end' or 'continue'), ``without`` (a list of the graph's node names).
     A bad one, or a name close to one of them (a misspelling; other names are left alone: they
     may be an including launch file's): ValueError, one line naming the launch argument, its
     value and what is accepted, raised before any node is started (launch prints it and exits
@@ -367,7 +395,8 @@ def launch_arguments(values: Dict[str, str], spec: GraphSpec) -> Dict[str, Any]:
             RTF_ARGUMENT: _real_time_factor(v[RTF_ARGUMENT], lockstep),
             DURATION_ARGUMENT: _duration(v[DURATION_ARGUMENT], spec),
             RECORD_ARGUMENT: _record(v[RECORD_ARGUMENT]),
-            NODE_FAILURE_ARGUMENT: failure}
+            NODE_FAILURE_ARGUMENT: failure,
+            WITHOUT_ARGUMENT: _without(v[WITHOUT_ARGUMENT], spec)}
 
 
 class NodeExitError(RuntimeError):
