@@ -433,3 +433,30 @@ def test_the_random_encoder_phase_is_the_first_uniform_of_the_stream_seeded_seed
         phase = AeromovelSensors(SensorParams(encoder_random_phase=1, seed=k)).phase
         assert phase == np.random.default_rng([k, 2]).random()
         assert phase not in (np.random.default_rng(k).random(), np.random.default_rng([k, 1]).random())
+
+
+def test_a_sampler_that_misses_samples_reads_the_speed_over_the_real_span():
+    """A late sim-time timer (ROS without lockstep) skips sample periods: the window of
+    window_samples samples then spans more time. The speed is the pulses over that real span,
+    within a pulse of the true displacement over it (it read 2-3x the speed: the pulses of 2-3
+    windows over one window's time); the acceleration is the difference over its span too, so a
+    constant speed reads no more than the quantum's. At the regular period the figures are those
+    of the window itself (the tests above)."""
+    T, v_true = 0.05, 8.0
+    p = SensorParams(sample_period_s=T, speed_window_s=0.2, pressure_noise_std_pa=0.0)
+    s = AeromovelSensors(p, x0_m=0.0)
+    rng = np.random.default_rng(7)
+    k, got = 0, []
+    while k < 600:
+        s.observe_position(0.0, v_true * k * T)
+        m = s.sample(k * T)
+        got.append((k * T, m.speed_mps, m.acceleration_mps2))
+        k += int(rng.integers(1, 4))                  # 1-3 periods: up to two samples missed
+    spans = []
+    for i in range(8, len(got)):
+        t, v, a = got[i]
+        t0 = got[i - p.window_samples][0]
+        spans.append(t - t0)
+        assert abs(v - v_true) <= RES / (t - t0) + 1e-9, (t, v)
+        assert abs(a) <= 2 * RES / p.speed_window_s ** 2 + 1e-9     # two pulses' quantum, spans >= W
+    assert max(spans) > 2 * p.speed_window_s          # samples really were missed

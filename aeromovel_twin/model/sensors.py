@@ -163,6 +163,14 @@ class Measurement(NamedTuple):
     ppu_pa: float = math.nan
 
 
+def _window(span_s: float, window_s: float) -> float:
+    """The time the last window of samples spans [s]: ``window_s`` when they came every
+    sample period (to the rounding of the sums), else their real span: a sampler that missed
+    samples (under ROS without lockstep a late sim-time timer skips periods) must not read the
+    pulses of a longer time as if they came in one window."""
+    return span_s if span_s > 0.0 and abs(span_s - window_s) > 1e-9 * window_s else window_s
+
+
 class AeromovelSensors:
     """Encoder, speed/position/acceleration estimates and membrane pressure sensors (paper section 5)."""
 
@@ -172,8 +180,8 @@ class AeromovelSensors:
         self._x0 = None if x0_m is None else float(x0_m)   # encoder reference = start position [m]
         self._count = 0            # pulses since the reference (signed)
         m = self.p.window_samples
-        self._counts = deque(maxlen=m + 1)    # counts at the last m + 1 samples
-        self._speeds = deque(maxlen=m + 1)    # speeds at the last m + 1 samples [m/s]
+        self._counts = deque(maxlen=m + 1)    # (t [s], count) at the last m + 1 samples
+        self._speeds = deque(maxlen=m + 1)    # (t [s], speed [m/s]) at the last m + 1 samples
         self._pf = [math.nan, math.nan, math.nan]   # lagged pressures (p1al, p2al, p_0-1) [Pa]
         self._tp = [0.0, 0.0, 0.0]        # time of each channel's last observation [s]
         self._tau = (self.p.pressure_lag_s, self.p.pressure_lag_s, self.p.ppu_pressure_lag_s)
@@ -234,14 +242,17 @@ class AeromovelSensors:
         res = self.p.pulse_resolution_m
         n = self._count
         counts, speeds = self._counts, self._speeds
-        counts.append(n)
+        t = float(t_s)
+        counts.append((t, n))
         if len(counts) == counts.maxlen:
-            v = (n - counts[0]) * res / W            # pulses over the last window
-            speeds.append(v)
+            t0, n0 = counts[0]
+            v = (n - n0) * res / _window(t - t0, W)   # pulses over the last window
+            speeds.append((t, v))
         else:
             v = 0.0                                  # the first window is not complete yet
         if len(speeds) == speeds.maxlen:
-            a = (v - speeds[0]) / W                  # forward difference a_{k-m}, published at k
+            t0, v0 = speeds[0]
+            a = (v - v0) / _window(t - t0, W)        # forward difference a_{k-m}, published at k
         else:
             a = 0.0
         x = (self._x0 if self._x0 is not None else 0.0) + n * res   # Euler integral from x0
