@@ -25,7 +25,7 @@ def test_the_graph_finds_the_module_beside_it_and_the_shipped_params_by_name():
 
 @pytest.fixture(scope="module")
 def example_run():
-    r = run_cli("run", EXAMPLE, "--json", "--quiet", "--duration", "85")
+    r = run_cli("run", EXAMPLE, "--json", "--quiet")
     assert r.returncode == 0, r.stderr
     return json.loads(r.stdout.strip().splitlines()[-1])
 
