@@ -310,3 +310,32 @@ def test_the_trips_end_is_shaded_as_a_stop():
     texts = [plots._PHASE_SHADES[j][2] for _, _, j in spans]
     assert texts == ["PPU pull", "braking", "stopped", "PPU pull", "stopped"]
     assert spans[-1][:2] == (170.0, 200.0)
+
+
+def test_summary_of_a_wall_stamped_bag_without_clock_says_to_record_clock(summary_trip, tmp_path):
+    """The same ros2 bag record bag without /clock: nothing to carry its wall-clock times to the
+    sim time; the summary says so in its first warning (and names the topic to record)."""
+    from mcap.reader import make_reader
+    from mcap.writer import Writer
+    from aeromovel_twin.analysis.summary import summary_from_bag
+    from bag_copy_helpers import wall_stamped_copy
+    bag, _ = summary_trip
+    wall = tmp_path / "wall.mcap"
+    wall_stamped_copy(bag, wall, seed=4)
+    noclock = tmp_path / "noclock.mcap"
+    with open(wall, "rb") as f, open(noclock, "wb") as out:
+        rd = make_reader(f)
+        summ = rd.get_summary()
+        wr = Writer(out)
+        wr.start("ros2", "test")
+        sids = {i: wr.register_schema(sc.name, sc.encoding, sc.data) for i, sc in summ.schemas.items()}
+        cids = {i: wr.register_channel(c.topic, c.message_encoding, sids[c.schema_id], c.metadata)
+                for i, c in summ.channels.items() if c.topic != "/clock"}
+        for _sc, ch, m in rd.iter_messages(log_time_order=True):
+            if ch.id in cids:
+                wr.add_message(cids[ch.id], log_time=m.log_time, data=m.data, publish_time=m.log_time)
+        wr.finish()
+    res = summary_from_bag(noclock)
+    assert res["warnings"][0].startswith("the bag's times start at 1798")
+    assert "record /clock too" in res["warnings"][0]
+    assert not any("times start" in w for w in summary_from_bag(wall).get("warnings", []))

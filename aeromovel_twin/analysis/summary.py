@@ -90,6 +90,7 @@ SLIP_MIN_SPEED_MPS = 0.3  # slip is reported while |v| >= this [m/s]
 SLIDE_SLIP = 0.2      # a leg whose max_wheel_slip reaches this slid: a warning [-]
 REF_FRESH_S = 0.25    # a reference older than this is not used for the tracking figures [s]
 VP1_CLOSED_HOLD_S = 2.0   # Vp1 shut at least this long is a ``vp1_closed`` event [s]
+WALL_CLOCK_NS = 10 ** 17  # a bag time past this (3.2 years) is a wall clock, not a run's sim time [ns]
 
 TOPICS = {
     "position": T.POSITION,
@@ -567,9 +568,17 @@ def summary_from_bag(path, geometry: dict | None = None, wheel_radius_m: float |
     :func:`line_geometry` of the run's parameters (default: Porto Alegre's)."""
     from twin_runtime.bag.reader import read_messages
     det = TripEvents(geometry or line_geometry(), wheel_radius_m)
+    first_ns = None
     for topic, t_ns, msg in read_messages(path, list(_TOPIC_KEY)):   # those the bag has
+        first_ns = t_ns if first_ns is None else first_ns
         det.feed(topic, t_ns * 1e-9, msg["data"])
-    return det.result()
+    res = det.result()
+    if first_ns is not None and first_ns > WALL_CLOCK_NS:
+        res.setdefault("warnings", []).insert(0, (
+            f"the bag's times start at {first_ns * 1e-9:.0f} s: wall-clock receive times, and "
+            "no /clock in the bag to carry them to the sim time; record /clock too (ros2 bag "
+            "record /clock ...)"))
+    return res
 
 
 class TripSummary:
