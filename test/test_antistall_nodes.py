@@ -1,5 +1,6 @@
 """Anti-stall graph on the local runtime: topics and rates, bag contents, input clamping, errors."""
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -112,3 +113,22 @@ def test_valve_node_parameters_carry_their_range_and_unit():
     assert d.floating_point_range == [(0.0, 0.03)] and d.read_only
     assert "3 %" in d.description
     assert "[m]" in node.describe_parameter("valve.y_crack").description
+
+
+def test_plant_starts_at_the_steady_state_of_the_compressors_ambient_pressure(tmp_path, capsys):
+    """One operating point for the graph: with only the compressor's p_H changed (an altitude), the
+    plant starts at the steady state of the inputs it receives, not of its own operating_point
+    (which would be a start-up transient): the rod holds the steady position of
+    (p2*(0), p_H) = (5 bar, 26 500 Pa) of the steady-state solver until the step."""
+    from antistall_twin.cli import load_params_yaml
+    from antistall_twin.model.steady import steady_state
+    bag = tmp_path / "bag"
+    rc, _, err = _run(capsys, "--duration", "0.8", "--record", str(bag),
+                      "--set", "antistall_compressor.mode=step",
+                      "--set", "antistall_compressor.p_H=26500.0")
+    assert rc == 0 and "operating_point.pH_0 = 101325 Pa is not the p_H" in err
+    _, y = read_series(bag, topics.ROD_POSITION)
+    p = load_params_yaml(Path(__file__).resolve().parent.parent / "config" / "antistall.yaml")
+    y_ss = steady_state(p, 5.0e5, 26500.0).y
+    assert np.ptp(y) < 1e-9
+    assert y[0] == pytest.approx(y_ss, abs=1e-9)

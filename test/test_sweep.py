@@ -535,3 +535,18 @@ def test_sweep_plot_marks_a_stop_positions_target_and_labels_the_scatters_diagon
     assert a[0, 0].get_ylabel() == "runs per bin" and a[1, 1].get_ylabel() == "runs per bin"
     assert a[0, 1].get_ylabel() == "m" and a[1, 0].get_ylabel() == "legs.0.stop_position_m"
     assert a[1, 0].get_xlabel() == "m" and a[1, 1].get_xlabel() == "legs.0.stop_position_m"
+
+
+def test_varying_only_the_plants_operating_point_changes_nothing_and_is_warned_in_the_row(tmp_path):
+    """The trial's sweep of the plant's operating_point.pH_0 (the compressor still publishing
+    101 325 Pa): the plant starts at the steady state of what it receives, so every row answers
+    the same (no false altitude trend), and the rows whose pH_0 is off say so in log.warnings."""
+    spec = antistall_spec(["antistall_plant.operating_point.pH_0=list:101325.0,26500.0"],
+                          duration=1.5)
+    spec.sets.append("antistall_compressor.t_start=0.5")
+    run_sweep(spec, str(tmp_path / "s"), engine="serial")
+    t = tbl.read_table(str(tmp_path / "s"))
+    assert t["status"] == ["ok"] * 2
+    assert t["log.warnings"] == [0, 1]
+    for k in ("run.y_final_m", "run.step_m", "run.settling_time_s"):
+        assert t[k][1] == pytest.approx(t[k][0], rel=1e-9), k

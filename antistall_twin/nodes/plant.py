@@ -35,6 +35,8 @@ class PlantNodeParams(ClockParams):
 NODE_DEFAULTS = PlantNodeParams().to_dict()
 #: accepted input ranges [Pa abs]: values outside are clamped (warning), non-finite ones rejected
 INPUT_LIMITS = {"p2": (2.0e4, 5.0e6), "p_H": (1.0e4, 2.0e5)}
+#: relative difference of the plant's operating_point from the input it receives that is told [-]
+START_MISMATCH = 0.005
 ATOL = [1.0, 1.0, 1.0, 1e-7, 1e-6]       # Pa, Pa, Pa, m, m/s
 
 
@@ -43,7 +45,9 @@ class AntistallPlantNode:
 
     Parameters (``antistall_plant`` in config/antistall.yaml): every key of ``AntistallParams``
     (dotted, e.g. ``actuator.S_C``), ``tick_s`` [s], ``real_time_factor`` [-], ``rtol`` [-].
-    Starts at the steady state of (operating_point.p2_0, operating_point.pH_0). Each tick
+    Starts at the steady state of the inputs received before its first tick (the compressor's
+    p2*(0) and p_H), else of (operating_point.p2_0, operating_point.pH_0); an operating point
+    more than 0.5 % off the inputs is told once (warning). Each tick
     integrates the model with twin_numerics' ZohStepper to t + tick_s with the inputs held, then
     publishes /clock, p_C, p_A, p_B [Pa abs], x, y [m] and dy/dt [m/s]. Inputs out of range are
     clamped and non-finite ones rejected (previous value kept), with a warning.
@@ -64,6 +68,11 @@ class AntistallPlantNode:
             raise ParameterError("operating_point.p2_0", self.p.p2_0,
                                  f"a value with a steady state p_H < p_B < p_C < p2* ({e})") from None
         self.u = [ss.u0[0], ss.u0[1]]
+        #: the inputs the plant's start is the steady state of (its operating point until the
+        #: first tick, then the inputs held there: see _start_at_inputs)
+        self.u_start = (ss.u0[0], ss.u0[1])
+        self._received = [False, False]
+        self._mismatch_told = [False, False]
         self.tick_ns = int(round(tick * 1e9))
         self.t_ns = 0
         self._new_stepper(list(ss.x0), 0.0)
@@ -99,9 +108,61 @@ class AntistallPlantNode:
                                       f"{c:g} Pa")
             v = c
         self.u[i] = float(v)
+        if not self._received[i]:
+            self._received[i] = True
+            if self.t_ns > 0:        # first received after the start (ros2 launch, late publisher)
+                self._check_start(i)
+
+    def _start_at_inputs(self):
+        """Before the first integration step: start at the steady state of the inputs received
+        by then (the compressor's t = 0 publication), so that the graph has ONE operating point
+        (the compressor's p2*(0) and p_H); operating_point.{p2_0, pH_0} is the start only when no
+        input is there yet. A differing operating point draws one warning per input
+        (docs/model-notes.md (anti-stall), "One operating point for the graph")."""
+        u = (self.u[0], self.u[1])
+        if any(self._received) and u != self.u_start:
+            try:
+                ss = steady_state(self.p, u[0], u[1])
+            except Exception:  # noqa: BLE001 - no steady state there: keep the operating point
+                ss = None
+            if ss is not None:
+                self.u_start = u
+                self._new_stepper(list(ss.x0), 0.0)
+                self._good = list(ss.x0)
+        for i in (0, 1):
+            if self._received[i]:
+                self._check_start(i)
+
+    def _check_start(self, i):
+        """One warning when the plant's operating_point differs from the input it receives by more
+        than START_MISMATCH: either the plant started at the input (the parameter has no effect) or
+        (input first received after the first tick) the run starts off its steady state."""
+        if self._mismatch_told[i]:
+            return
+        key, name, node, topic = (("p2_0", "p2*", "p2_0 (or the programme's value at t = 0)",
+                                   topics.P2_TOTAL) if i == 0 else
+                                  ("pH_0", "p_H", "p_H", topics.AMBIENT_PRESSURE))
+        own = self.p.p2_0 if i == 0 else self.p.pH_0
+        got = self.u[i]
+        if abs(got - own) <= START_MISMATCH * abs(got):
+            return
+        self._mismatch_told[i] = True
+        if abs(self.u_start[i] - got) <= START_MISMATCH * abs(got):
+            what = (f"the plant starts at the steady state of the inputs it receives (p2* = "
+                    f"{self.u_start[0]:g} Pa, p_H = {self.u_start[1]:g} Pa); operating_point.{key} "
+                    f"has no effect on this run: set antistall_compressor.{node} to move it")
+        else:
+            what = (f"the run starts off its steady state (at the one of {self.u_start[i]:g} Pa); "
+                    f"set both (antistall_compressor.{node} and antistall_plant."
+                    f"operating_point.{key}) to the same value")
+        self.node.get_logger().warning(
+            f"the plant's operating_point.{key} = {own:g} Pa is not the {name} the compressor "
+            f"publishes on {topic} ({got:g} Pa): {what}")
 
     def _step(self, t_next):
         """One tick (ClockSource): integrate to t_next [ns], publish the outputs."""
+        if self.t_ns == 0:
+            self._start_at_inputs()
         u = (self.u[0], self.u[1])
         try:
             x = self.stepper.advance(t_next * 1e-9, u)
