@@ -120,3 +120,14 @@ def test_antistall_text_report_step_table_has_its_columns_and_the_fig5_figures()
     assert rows[("2.632e+04", "H_p", "printed", "sign")][0] == "10.00"     # overshoot %
     assert rows[("2.632e+04", "H_p", "printed", "sign")][2] == "1.200"     # 2 % settling [s]
     assert rows[("9.823e+04", "H_p", "printed", "sign")][2:] == ["2.501", "True"]
+
+
+def test_cross_field_error_on_a_pressure_typed_in_bar_carries_the_unit_hint(tmp_path, capsys):
+    """The trial's bad.yaml: operating_point.p2_0 = 5.0 (bar typed for Pa) fails the cross-field
+    check p2_0 > pH_0; the one error line carries the same hint as a load-time implausible value."""
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("antistall_plant:\n  ros__parameters:\n    operating_point:\n      p2_0: 5.0\n")
+    rc, _, err = _analyze(capsys, "--params", str(bad))
+    assert rc == 2 and len(err.strip().splitlines()) == 1
+    assert "accepted > operating_point.pH_0 = 101325 Pa abs" in err
+    assert "x 1e5 gives 500000 Pa abs: bar typed?" in err

@@ -25,7 +25,7 @@ from dataclasses import field, fields
 from .errors import ParameterError
 
 __all__ = ["ParameterError", "IgnoredParametersWarning", "param", "accepted_text", "plausibility_hint",
-           "Section"]
+           "cross_field_check", "Section"]
 
 
 class IgnoredParametersWarning(UserWarning):
@@ -82,6 +82,21 @@ def plausibility_hint(key, v, md):
         if (units is None or unit in units) and lo <= v * factor <= hi:
             return f"{text}; {how} gives {v * factor:g}{u}: {why}"
     return text
+
+
+def cross_field_check(check, specs) -> None:
+    """Run a section's cross-field check ``check()``; the ParameterError it raises for a value
+    outside its field's ``typical`` range (``specs``: dotted key -> ``param`` metadata) carries
+    that field's :func:`plausibility_hint` (``x 1e5 gives 500000 Pa abs: bar typed?``), as the
+    load-time warning of a valid value would."""
+    try:
+        check()
+    except ParameterError as e:
+        md = specs.get(e.key)
+        hint = plausibility_hint(e.key, e.value, md) if md else None
+        if hint is None:
+            raise
+        raise ParameterError(e.key, e.value, f"{e.accepted} ({hint})") from None
 
 
 def accepted_text(md) -> str:
@@ -141,7 +156,7 @@ class Section:
         for f in fields(self):
             v = check_value(self._key(f.name), getattr(self, f.name), f.metadata)
             object.__setattr__(self, f.name, v)
-        self._check()
+        cross_field_check(self._check, {self._key(f.name): f.metadata for f in fields(self)})
 
     def _check(self):
         """Cross-field checks (override)."""

@@ -10,7 +10,7 @@ The paper gives no numbers; the defaults are the calibrated set of docs/model-no
 """
 from dataclasses import dataclass, field, fields, asdict, replace
 
-from twin_spec import ParameterError, check_value, param
+from twin_spec import ParameterError, check_value, cross_field_check, param
 
 __all__ = ["AntistallParams", "ParameterError", "GROUPS", "DEFAULTS"]
 
@@ -31,7 +31,8 @@ class GroupedParams:
         for f in fields(self):
             v = check_value(f"{f.metadata['group']}.{f.name}", getattr(self, f.name), f.metadata)
             object.__setattr__(self, f.name, v)
-        self._check()
+        cross_field_check(self._check, {f"{f.metadata['group']}.{f.name}": f.metadata
+                                        for f in fields(self)})
 
     def _check(self):
         """Cross-field checks (override)."""
