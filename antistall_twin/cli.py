@@ -10,7 +10,7 @@ import json
 import os
 import sys
 
-from twin_runtime.cli_args import fail_line, nonneg_float
+from twin_runtime.cli_args import add_graph_options, fail_line, nonneg_float
 
 __all__ = ["register", "cmd_analyze", "load_params_yaml", "main"]
 
@@ -24,14 +24,19 @@ def _xi_value(text):
     return nonneg_float(text, unit=" N s/m")
 
 
-def load_params_yaml(*paths):
+def load_params_yaml(*paths, sets=()):
     """AntistallParams from the antistall_plant section (and ``/**``) of ROS 2 params YAML files
-    (later files winning), read by the runtime's own loader (twin_runtime.params), as
-    ``pneumatic-twins run`` reads them."""
-    from twin_runtime.params import ParameterError, node_section
+    (later files winning) and ``--set antistall_plant.KEY=VALUE`` overrides (on top of the
+    built-in set when no file is given), read by the runtime's own loader (twin_runtime.params),
+    as ``pneumatic-twins run`` reads them."""
+    from twin_runtime.params import ParameterError, node_section, parse_set
     from antistall_twin.model.params import AntistallParams
-    where = ", ".join(map(str, paths))
-    model = node_section(list(paths), NODE_SECTION, exclude=NODE_ONLY_KEYS)
+    for text in sets:
+        if parse_set(text)[0] != NODE_SECTION:
+            raise ParameterError(f"--set {text!r}: accepted {NODE_SECTION}.KEY=VALUE (analyze "
+                                 f"reads the plant's parameters only)")
+    where = ", ".join([str(x) for x in paths] + (["--set"] if sets else []))
+    model = node_section(list(paths), NODE_SECTION, exclude=NODE_ONLY_KEYS, sets=sets)
     if not model:
         raise ParameterError(f"{where}: no '{NODE_SECTION}: ros__parameters:' section")
     try:
@@ -47,7 +52,8 @@ def cmd_analyze(args):
     from antistall_twin.model.steady import SteadyStateError
     from antistall_twin.model.simplified import NondimError
     try:
-        p = load_params_yaml(args.params) if args.params else AntistallParams()
+        p = (load_params_yaml(*args.params, sets=args.sets) if args.params or args.sets
+             else AntistallParams())
         from antistall_twin.analysis.report import analyze, format_text
         result = analyze(p, args.xi or None)
         if args.plots:
@@ -79,8 +85,11 @@ def register(subparsers):
     an = sub.add_parser("analyze", help="stability conditions, transfer functions, step quality",
                         description="Transfer functions H_p (40), H_H (41), poles, stability "
                                     "conditions (44), (47) and step-response quality (fig. 5).")
-    an.add_argument("--params", metavar="FILE",
-                    help="ROS 2 params YAML with an antistall_plant section (default: built-in set)")
+    add_graph_options(an, params="ROS 2 params YAML with an antistall_plant section (repeatable, "
+                                  "later files winning; default: the built-in set)",
+                      sets="override one plant parameter (repeatable), e.g. antistall_plant."
+                           "operating_point.pH_0=26500.0 for another flight regime; the analysis "
+                           "is at operating_point (p2_0, pH_0)")
     an.add_argument("--xi", metavar="VALUE", type=_xi_value, action="append",
                     help="friction coefficient xi [N s/m] of one case (repeatable); default: the "
                          "paper's two cases xi_low and xi_high from the params")

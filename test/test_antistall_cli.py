@@ -115,11 +115,12 @@ def test_antistall_text_report_step_table_has_its_columns_and_the_fig5_figures()
     lines = text.splitlines()
     (i,) = [k for k, ln in enumerate(lines) if ln.strip().startswith("xi [N s/m]")]
     assert lines[i].split() == ["xi", "[N", "s/m]", "model", "overshoot", "%", "rise", "s",
-                                "settle", "s", "aperiodic"]
-    rows = {tuple(ln.split()[:-4]): ln.split()[-4:] for ln in lines[i + 1:i + 7]}
+                                "settle", "s", "t_90", "s", "aperiodic"]
+    rows = {tuple(ln.split()[:-5]): ln.split()[-5:] for ln in lines[i + 1:i + 7]}
     assert rows[("2.632e+04", "H_p", "printed", "sign")][0] == "10.00"     # overshoot %
     assert rows[("2.632e+04", "H_p", "printed", "sign")][2] == "1.200"     # 2 % settling [s]
-    assert rows[("9.823e+04", "H_p", "printed", "sign")][2:] == ["2.501", "True"]
+    assert rows[("9.823e+04", "H_p", "printed", "sign")][2] == "2.501"
+    assert rows[("9.823e+04", "H_p", "printed", "sign")][-1] == "True"
 
 
 def test_cross_field_error_on_a_pressure_typed_in_bar_carries_the_unit_hint(tmp_path, capsys):
@@ -131,3 +132,43 @@ def test_cross_field_error_on_a_pressure_typed_in_bar_carries_the_unit_hint(tmp_
     assert rc == 2 and len(err.strip().splitlines()) == 1
     assert "accepted > operating_point.pH_0 = 101325 Pa abs" in err
     assert "x 1e5 gives 500000 Pa abs: bar typed?" in err
+
+
+def test_analyze_set_moves_the_operating_point_like_a_params_file(tmp_path, capsys):
+    """`analyze --set antistall_plant.operating_point.pH_0=...` (cli_args.add_graph_options) is
+    the same analysis as a params file with that value; a --set for another node is refused."""
+    alt = tmp_path / "alt.yaml"
+    alt.write_text("antistall_plant:\n  ros__parameters:\n    operating_point:\n"
+                   "      pH_0: 26500.0\n")
+    rc, out_set, _ = _analyze(capsys, "--json", "--set",
+                              "antistall_plant.operating_point.pH_0=26500.0")
+    assert rc == 0
+    rc, out_file, _ = _analyze(capsys, "--json", "--params", CONFIG, "--params", str(alt))
+    assert rc == 0
+    a, b = json.loads(out_set), json.loads(out_file)
+    assert a["operating_point"]["p_H_Pa"] == b["operating_point"]["p_H_Pa"] == 26500.0
+    assert a["operating_point"]["y_m"] == pytest.approx(b["operating_point"]["y_m"], rel=1e-9)
+    rc, _, err = _analyze(capsys, "--set", "antistall_compressor.p_H=26500.0")
+    assert rc == 2 and "accepted antistall_plant.KEY=VALUE" in err
+
+
+def test_valve_opening_time_is_the_time_to_90_percent_of_the_final_travel(capsys):
+    """t_90 (opening_time_s) of the derived H_p against scipy's step response of the same
+    transfer function, root-found; the 5-state and non-linear models agree within 1 %."""
+    import numpy as np
+    from scipy import signal
+    from scipy.optimize import brentq
+    rc, out, _ = _analyze(capsys, "--json")
+    assert rc == 0
+    for case in json.loads(out)["cases"]:
+        tf = case["transfer_function"]
+        sys_ = signal.lti(tf["num"], tf["den"])
+        k = np.polyval(tf["num"], 0.0) / np.polyval(tf["den"], 0.0)
+        T = np.linspace(1e-6, 20.0, 2001)
+        _, y = signal.step(sys_, T=T)
+        i = int(np.argmax(y >= 0.9 * k))
+        t90 = brentq(lambda t: np.interp(t, T, y) - 0.9 * k, T[i - 1], T[i])
+        assert case["opening_time_s"] == pytest.approx(t90, rel=2e-3)
+        assert case["rise_time_s"] < case["opening_time_s"] < case["settling_time_s"]
+        assert case["nonlinear"]["opening_time_s"] == pytest.approx(
+            case["full_linear"]["opening_time_s"], rel=0.01)

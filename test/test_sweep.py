@@ -550,3 +550,16 @@ def test_varying_only_the_plants_operating_point_changes_nothing_and_is_warned_i
     assert t["log.warnings"] == [0, 1]
     for k in ("run.y_final_m", "run.step_m", "run.settling_time_s"):
         assert t[k][1] == pytest.approx(t[k][0], rel=1e-9), k
+
+
+def test_response_verdicts_valve_opening_time_of_a_first_order_response():
+    """run.opening_time_s of y = y_s + dy (1 - exp(-(t - 1)/tau)): t_90 = tau ln 10 after the
+    change (for a falling response too)."""
+    from antistall_twin.analysis.sweep_summary import response_verdicts
+    t = np.linspace(0, 6, 1201)
+    tau = 0.4
+    tt = np.clip(t - 1.0, 0.0, None)
+    for dy in (5e-4, -5e-4):
+        v = response_verdicts(t, 1e-3 + dy * (1 - np.exp(-tt / tau)), 1.0)
+        assert v["opening_time_s"] == pytest.approx(tau * math.log(10.0), abs=2e-3)
+    assert response_verdicts(t, np.full_like(t, 1e-3), 1.0)["opening_time_s"] is None

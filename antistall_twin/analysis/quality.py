@@ -4,6 +4,10 @@ function H_p (40), on the full 5-state linear model and on a small-step non-line
 "Response time" in this project = the 2 % settling time (control.step_info SettlingTime with
 SettlingTimeThreshold = 0.02): the time after which the response stays within 2 % of its final value.
 Rise time: 10 % -> 90 % (step_info default). Overshoot in % of the final value.
+"Valve opening time" t_90 (``opening_time_s``, :func:`opening_time`): the time from the p2* step
+until the rod first reaches 90 % of its final travel (y_s + 0.9 (y_f - y_s)), the designer's
+"how long until the valve is open" (unlike the 2 % settling time, it ignores the slow creep at
+the end of an aperiodic response).
 """
 import math
 
@@ -14,9 +18,33 @@ from antistall_twin.model.steady import steady_state
 from antistall_twin.model.nonlinear import rhs
 
 __all__ = ["step_metrics", "metrics_from_data", "nonlinear_step",
-           "full_linear_step", "tf_step", "horizon"]
+           "full_linear_step", "tf_step", "horizon", "opening_time", "SETTLING", "OPENING"]
 
 SETTLING = 0.02
+#: fraction of the final travel at which the valve counts as open (t_90)
+OPENING = 0.9
+
+
+def opening_time(T, y, y_start=None, y_final=None, fraction=OPENING):
+    """Valve opening time t_90 [s]: from T[0] (the step) to the first sample where the response
+    has covered ``fraction`` of its travel y_start -> y_final (default: first and last sample),
+    linearly interpolated between samples; None when there is no travel or it is never reached."""
+    T = np.asarray(T, float)
+    y = np.asarray(y, float)
+    y0 = float(y[0]) if y_start is None else float(y_start)
+    yf = float(y[-1]) if y_final is None else float(y_final)
+    travel = yf - y0
+    if y.size < 2 or not abs(travel) > 1e-12 * max(abs(yf), abs(y0), 1e-300):
+        return None
+    frac = (y - y0) / travel
+    hit = np.nonzero(frac >= fraction)[0]
+    if hit.size == 0:
+        return None
+    i = int(hit[0])
+    if i == 0:
+        return 0.0
+    f0, f1 = frac[i - 1], frac[i]
+    return float(T[i - 1] + (T[i] - T[i - 1]) * (fraction - f0) / (f1 - f0) - T[0])
 
 
 def _clean(info, y_final):
@@ -57,13 +85,14 @@ def metrics_from_data(T, y, aperiodic=None):
     y = np.asarray(y, float)
     info = control.step_info(y, T=T, SettlingTimeThreshold=SETTLING)
     out = _clean(info, y[-1])
+    out["opening_time_s"] = opening_time(T, y)
     out["aperiodic"] = bool(out["overshoot_pct"] < 0.1) if aperiodic is None else bool(aperiodic)
     return out
 
 
 def step_metrics(H, T=None):
     """Metrics of a system's unit step: overshoot_pct, rise_time_s, settling_time_s (2 %),
-    peak_time_s, aperiodic (all poles real), poles, stable."""
+    peak_time_s, opening_time_s (t_90 of its final value), aperiodic (all poles real), poles, stable."""
     import control
     poles = np.asarray(control.poles(H))
     stable = bool(np.all(np.real(poles) < 0))
@@ -71,11 +100,13 @@ def step_metrics(H, T=None):
     if not stable:
         return {"overshoot_pct": math.nan, "rise_time_s": math.nan, "settling_time_s": math.nan,
                 "peak_time_s": math.nan, "peak": math.nan, "steady_state_value": math.nan,
-                "aperiodic": aperiodic, "stable": False, "poles": poles}
+                "opening_time_s": math.nan, "aperiodic": aperiodic, "stable": False, "poles": poles}
     if T is None:
         T = np.linspace(0.0, horizon(poles), 6000)
     info = control.step_info(H, T=T, SettlingTimeThreshold=SETTLING)
     out = _clean(info, info["SteadyStateValue"])
+    Ts, ys = tf_step(H, T)
+    out["opening_time_s"] = opening_time(Ts, ys, 0.0, info["SteadyStateValue"])
     out.update(aperiodic=aperiodic, stable=True, poles=poles)
     return out
 

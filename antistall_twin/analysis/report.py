@@ -17,7 +17,8 @@ from .quality import step_metrics, full_linear_step, nonlinear_step, metrics_fro
 
 __all__ = ["analyze", "jsonable", "format_text"]
 
-_METRIC_KEYS = ("overshoot_pct", "rise_time_s", "settling_time_s", "peak_time_s", "aperiodic")
+_METRIC_KEYS = ("overshoot_pct", "rise_time_s", "settling_time_s", "peak_time_s", "opening_time_s",
+                "aperiodic")
 
 
 def jsonable(v):
@@ -126,9 +127,10 @@ def format_text(r):
         c1, c2 = blk["conditions"]["condition_44"], blk["conditions"]["condition_47"]
         L.append(f"  (43)/(44) 1 - K_D = {_f(c1['lhs'])} > {_f(c1['rhs'])}: {c1['holds']}")
         L.append(f"  (46)/(47) xi = {_f(c2['lhs'])} > {_f(c2['rhs'])} N s/m: {c2['holds']}")
-    L.append("\nstep response of ybar to a p2bar step (response time = 2 % settling):")
+    L.append("\nstep response of ybar to a p2bar step (response time = 2 % settling; valve "
+             "opening time t_90 = to 90 % of the final rod travel):")
     L.append(f"  {'xi [N s/m]':>11s} {'model':>22s} {'overshoot %':>11s} {'rise s':>8s} "
-             f"{'settle s':>9s} aperiodic")
+             f"{'settle s':>9s} {'t_90 s':>8s} aperiodic")
     for c in r["cases"]:
         rows = [("H_p derived", c), ("H_p printed sign", c["paper_sign"]),
                 ("full linear 5-state", c["full_linear"])]
@@ -137,5 +139,5 @@ def format_text(r):
         for name, m in rows:
             L.append(f"  {c['xi']:11.4g} {name:>22s} {_f(m['overshoot_pct'], '{:11.2f}')} "
                      f"{_f(m['rise_time_s'], '{:8.3f}')} {_f(m['settling_time_s'], '{:9.3f}')} "
-                     f"{m['aperiodic']}")
+                     f"{_f(m['opening_time_s'], '{:8.3f}')} {m['aperiodic']}")
     return "\n".join(L)

@@ -19,6 +19,8 @@ Two independent verdicts per run, both in the row:
     aperiodic second-order response never passes its final value);
   - ``run.settling_time_s``: 2 % settling time after the change (``quality.SETTLING``), None if
     not settled;
+  - ``run.opening_time_s``: the valve opening time t_90 [s], from the change until the rod first
+    covers 90 % of its travel y_s -> y_f (``quality.opening_time``), None without travel;
   - ``run.tail_ptp_m``: peak-to-peak of y over the last 20 % of the window;
   - ``run.stable``: y finite, no integration failure logged by the plant, and the tail settled:
     ``tail_ptp <= 2 % |step|`` (at least 1e-9 m), or the response decays: ``tail_ptp <= 0.5 x`` the
@@ -45,6 +47,7 @@ import contextlib
 import numpy as np
 
 from antistall_twin.nodes import topics as T
+from .quality import opening_time
 
 __all__ = ["AntistallSweepSummary", "response_verdicts", "analytic_map", "SETTLING",
            "PERIODIC_OVERSHOOT_PCT", "TAIL_FRACTION", "TAIL_SETTLED"]
@@ -61,7 +64,7 @@ def response_verdicts(t, y, t_change: float, y_max: float | None = None) -> dict
     t = np.asarray(t, float)
     y = np.asarray(y, float)
     out = {"t_change_s": float(t_change), "overshoot_pct": None, "settling_time_s": None,
-           "tail_ptp_m": None, "step_m": None, "periodic": None, "stable": False, "at_stop": False}
+           "opening_time_s": None, "tail_ptp_m": None, "step_m": None, "periodic": None, "stable": False, "at_stop": False}
     if y.size == 0 or not np.all(np.isfinite(y)):
         return out
     i0 = int(np.searchsorted(t, t_change, side="left"))
@@ -85,7 +88,9 @@ def response_verdicts(t, y, t_change: float, y_max: float | None = None) -> dict
         settled_at = float(w_t[outside[-1] + 1] - w_t[0])
     dev_max = float(np.max(np.abs(w_y[:-n_tail] - y_f))) if w_y.size > n_tail else 0.0
     at_stop = bool(y_max is not None and (abs(y_f) <= 1e-6 or abs(y_f - y_max) <= 1e-6))
+    t90 = opening_time(w_t, w_y, y_s, y_f)      # from w_t[0]; reported from the change
     out.update(overshoot_pct=round(over, 6), settling_time_s=settled_at,
+               opening_time_s=None if t90 is None else max(t90 + float(w_t[0]) - t_change, 0.0),
                tail_ptp_m=ptp, step_m=step, periodic=bool(over > PERIODIC_OVERSHOOT_PCT),
                stable=bool(ptp <= TAIL_SETTLED * scale or ptp <= DECAY * dev_max),
                at_stop=at_stop)
