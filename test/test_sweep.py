@@ -563,3 +563,34 @@ def test_response_verdicts_valve_opening_time_of_a_first_order_response():
         v = response_verdicts(t, 1e-3 + dy * (1 - np.exp(-tt / tau)), 1.0)
         assert v["opening_time_s"] == pytest.approx(tau * math.log(10.0), abs=2e-3)
     assert response_verdicts(t, np.full_like(t, 1e-3), 1.0)["opening_time_s"] is None
+
+
+def test_sweep_plot_map_axes_carry_the_units_and_a_non_uniform_grid_its_real_values(tmp_path,
+                                                                                    monkeypatch):
+    """The trial's altitude map: the axes name the varied keys with the units of their parameter
+    specs, and the non-uniform p_H grid (26 500, 54 000, 101 325 Pa) is drawn at its values: ticks
+    there, cell edges at the midpoints (unequal widths), a dot at each run."""
+    out = str(tmp_path / "s")
+    run_sweep(antistall_spec(["antistall_compressor.p_H=list:101325.0,54000.0,26500.0",
+                              "antistall_plant.drossel1.d1=list:0.0008,0.0012"], duration=0.1),
+              out, engine="serial")
+    from matplotlib.figure import Figure
+    saved = []
+    real_savefig = Figure.savefig
+
+    def keep(fig, *a, **kw):
+        saved.append(fig)
+        return real_savefig(fig, *a, **kw)
+    monkeypatch.setattr(Figure, "savefig", keep)
+    rc = cli_mod.main(["sweep-plot", out, "--map", "antistall_compressor.p_H",
+                       "antistall_plant.drossel1.d1", "run.y_final_m"])
+    assert rc == 0
+    ax = saved[-1].axes[0]
+    assert ax.get_xlabel() == "antistall_compressor.p_H [Pa abs]"
+    assert ax.get_ylabel() == "antistall_plant.drossel1.d1 [m]"
+    assert list(ax.get_xticks()) == [26500.0, 54000.0, 101325.0]
+    mesh = ax.collections[0]
+    xe = np.unique(mesh.get_coordinates()[..., 0])
+    np.testing.assert_allclose(xe[1:-1], [40250.0, 77662.5])
+    runs = ax.collections[1].get_offsets()
+    assert len(runs) == 6 and set(np.asarray(runs)[:, 0]) == {26500.0, 54000.0, 101325.0}

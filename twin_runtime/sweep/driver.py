@@ -31,9 +31,10 @@ MANIFEST = "sweep.json"
 SEED_PARAM = "seed"
 
 
-def validate(spec: SweepSpec):
+def validate(spec: SweepSpec, units: Optional[dict] = None):
     """Build the graph once (fixed overrides only); check the varied keys; return
-    (GraphSpec, duration_s, seed_keys): the ``node.key`` of every parameter named ``seed``."""
+    (GraphSpec, duration_s, seed_keys): the ``node.key`` of every parameter named ``seed``.
+    ``units`` (a dict), when given, gets {varied key: the unit of its parameter spec}."""
     from ..graph import build_local, load_graph
     gspec = load_graph(spec.graph)
     duration = run_duration(gspec, spec.duration_s)
@@ -54,7 +55,9 @@ def validate(spec: SweepSpec):
             raise ParameterError(f"unknown key, not declared by this node{hint}", file="--vary",
                                  node=node, key=key, value=v.text, has_value=True)
         for n in targets:
-            _check_range(v, n, key, built.graph.nodes[n])
+            unit = _check_range(v, n, key, built.graph.nodes[n])
+            if units is not None and unit:
+                units.setdefault(v.key, unit)
     fixed = {parse_set(s)[0] + "." + parse_set(s)[1] for s in spec.sets}
     varied = {v.key for v in spec.vary}
     seed_keys = [f"{name}.{k}" for name in gspec.node_names for k in sorted(declared.get(name, ()))
@@ -66,12 +69,13 @@ def _check_range(v, node_name: str, key: str, node) -> None:
     """Refuse, before the first run, a varied range that reaches outside the key's accepted range
     (the spec of ``twin_spec.param``): every run it puts there would fail. A range inside it but
     outside what such a system has (a unit mix-up: tonnes typed as kg) gets the one hint line of
-    ``twin_spec.plausibility_hint`` on stderr, as a run's ``--set`` does, and runs."""
+    ``twin_spec.plausibility_hint`` on stderr, as a run's ``--set`` does, and runs. Returns the
+    key's unit ('' when its spec has none)."""
     from twin_spec import accepted_text, check_value, plausibility_hint
     entry = getattr(node, "_twin_params", None)
     md = entry.specs.get(key, (None, None))[1] if entry is not None else None
     if not md:
-        return
+        return ""
     for x in v.extremes():
         try:
             check_value(key, x, md)
@@ -87,6 +91,7 @@ def _check_range(v, node_name: str, key: str, node) -> None:
     hints = [h for h in (plausibility_hint(key, x, md) for x in v.extremes()) if h]
     if hints:
         print(f"--vary: node '{node_name}': {hints[0]}", file=sys.stderr)
+    return md.get("unit", "") or ""
 
 
 def _check_resume(out_dir: str, manifest: dict, resume: bool) -> Dict[int, dict]:
@@ -130,13 +135,14 @@ def run_sweep(spec: SweepSpec, out_dir: str, *, engine: str = "local",
     "interrupted", "table": {"csv", "parquet"}, "out", "engine"}. ``limit``: stop after that many
     new runs (for tests of --resume). ``progress(done, total, failed)`` is called after each row."""
     spec.check()
-    gspec, duration, seed_keys = validate(spec)
+    units: dict = {}
+    gspec, duration, seed_keys = validate(spec, units)
     plan = plan_runs(spec)
     keys = [v.key for v in spec.vary]
     os.makedirs(out_dir, exist_ok=True)
     manifest = {"spec": {**spec.to_json(), "graph": spec.graph, "duration_s": duration},
                 "graph_name": gspec.name, "graph_path": gspec.path, "keys": keys,
-                "seed_keys": seed_keys, "n_runs": len(plan)}
+                "seed_keys": seed_keys, "n_runs": len(plan), "units": units}
     done = _check_resume(out_dir, manifest, resume)
     with open(os.path.join(out_dir, MANIFEST), "w", encoding="utf-8") as f:
         json.dump(manifest, f, indent=1)

@@ -4,7 +4,10 @@ The map (``--map X Y FIELD``) shows FIELD of every ok run at its (X, Y) point; a
 and Y draws it as cells (pcolormesh), a random one as coloured points. A bool FIELD (``run.stable``)
 gives two regions; two bool fields joined by ``+`` (``run.stable+run.periodic``) give the three
 regions of the paper's fig. 4 (unstable / stable periodic / stable aperiodic). Failed runs are drawn
-as crosses. ``--analytic`` adds, beside it, the twin's analytic map of the same plane, asked from the
+as crosses. The axes are labelled with the varied keys and their units (``units`` of sweep.json:
+the parameter specs'); a grid cell spans the midpoints between neighbouring swept values, and a
+non-uniform grid (26 500, 54 000, 101 325 Pa) has its ticks at the swept values and a dot at each
+run's point, so the cells are not read as equal steps. ``--analytic`` adds, beside it, the twin's analytic map of the same plane, asked from the
 graph's sweep hook module (``analytic_map(x_key, y_key, xs, ys, params_files, sets)`` -> a map or a
 list of maps, one panel each; the anti-stall hook draws fig. 4b over (S_C, xi), with the derived and
 the printed sign, and fig. 4a over (d6, d8)).
@@ -67,6 +70,18 @@ def _edges(u):
     return np.concatenate([[u[0] - (mid[0] - u[0])], mid, [u[-1] + (u[-1] - mid[-1])]])
 
 
+def _uniform(u) -> bool:
+    """Whether the sorted values ``u`` are equally spaced (within 1 %)."""
+    d = np.diff(np.asarray(u, float))
+    return d.size < 2 or float(np.ptp(d)) <= 0.01 * float(np.max(np.abs(d)))
+
+
+def _axis_label(key: str, units: dict) -> str:
+    """A varied key with its unit (``antistall_plant.operating_point.pH_0 [Pa abs]``)."""
+    unit = (units or {}).get(key)
+    return f"{key} [{unit}]" if unit else key
+
+
 def _draw_map(ax, xs, ys, z, regions: bool, label: str, fail_xy=None):
     from matplotlib.colors import BoundaryNorm, ListedColormap
     cmap = norm = None
@@ -78,6 +93,12 @@ def _draw_map(ax, xs, ys, z, regions: bool, label: str, fail_xy=None):
         ux, uy, Z = g
         m = ax.pcolormesh(_edges(ux), _edges(uy), np.ma.masked_invalid(Z), cmap=cmap, norm=norm,
                           shading="flat")
+        if not (_uniform(ux) and _uniform(uy)):     # a non-uniform grid: where the runs are
+            ax.scatter(xs, ys, marker=".", c="k", s=12, label="run")
+            if ux.size <= 12:
+                ax.set_xticks(ux)
+            if uy.size <= 12:
+                ax.set_yticks(uy)
     else:
         m = ax.scatter(xs, ys, c=z, cmap=cmap, norm=norm, s=18)
     if fail_xy is not None and len(fail_xy[0]):
@@ -159,8 +180,9 @@ def plot_table(table: str, *, hist: Optional[Sequence[str]] = None,
                       ([X[i] for i in fails], [Y[i] for i in fails]))
         if m is not None:
             fig.colorbar(m, ax=ax, label=fk)
-        ax.set_xlabel(xk)
-        ax.set_ylabel(yk)
+        units = (man or {}).get("units") or {}
+        ax.set_xlabel(_axis_label(xk, units))
+        ax.set_ylabel(_axis_label(yk, units))
         ax.set_title(f"sweep runs ({len(sel)} ok, {len(fails)} failed): {fk}", fontsize=9)
         for j, ref in enumerate(refs):
             ax2 = axes[0, 1 + j]
@@ -173,8 +195,8 @@ def plot_table(table: str, *, hist: Optional[Sequence[str]] = None,
                 rz = ref["stable"].ravel().astype(float)
                 mm = _draw_map(ax2, RX.ravel(), RY.ravel(), rz, False, "stable")
                 fig.colorbar(mm, ax=ax2, label="stable (1) / unstable (0)")
-            ax2.set_xlabel(xk)
-            ax2.set_ylabel(yk)
+            ax2.set_xlabel(_axis_label(xk, units))
+            ax2.set_ylabel(_axis_label(yk, units))
             ax2.set_title(ref.get("title", "analytic"), fontsize=9)
             ax2.set_xlim(ax.get_xlim())
             ax2.set_ylim(ax.get_ylim())
