@@ -240,3 +240,25 @@ def test_routh_calls_a_root_on_the_imaginary_axis_not_stable(roots):
         c = np.real(np.poly([r + shift for r in roots]))
         assert routh(c)["stable"] is want
         assert bool(routh_stable_np(np.array([c]))[0]) is want
+
+
+def test_fig4b_legend_names_the_shaded_band_of_the_papers_piston_areas(tmp_path, monkeypatch):
+    """fig. 4b's grey band is the paper's S_C range (30-50 cm^2): each panel's legend says so."""
+    from matplotlib.figure import Figure
+    from antistall_twin.analysis.plots import plot_fig4b
+    from antistall_twin.model import AntistallParams
+    saved = []
+    real_savefig = Figure.savefig
+
+    def keep(fig, *a, **kw):
+        saved.append(fig)
+        return real_savefig(fig, *a, **kw)
+    monkeypatch.setattr(Figure, "savefig", keep)
+    plot_fig4b(AntistallParams(), str(tmp_path / "fig4b.png"), n=40)
+    for ax in saved[-1].axes:
+        labels = [t.get_text() for t in ax.get_legend().get_texts()]
+        assert "paper's S_C range, 30-50 cm^2" in labels
+        (band,) = [h for h, lab in zip(*ax.get_legend_handles_labels()) if "30-50" in lab]
+        x0, x1 = band.get_window_extent(), None
+        x0, x1 = ax.transData.inverted().transform(x0.get_points())[:, 0]
+        assert (x0, x1) == pytest.approx((30.0, 50.0), abs=1e-6)

@@ -69,7 +69,7 @@ def plot_fig4b(p, path, n=300):
         ax.plot(S * 1e4, m["xi_min"], "r-", label="xi_min (47)")
         ax.plot(S * 1e4, m["xi_aperiodic"], "b--", label="discriminant = 0")
         ax.plot([p.S_C * 1e4] * 2, [p.xi_low, p.xi_high], "ko", label="fig. 5 cases")
-        ax.axvspan(30, 50, color="k", alpha=0.06)
+        ax.axvspan(30, 50, color="k", alpha=0.06, label="paper's S_C range, 30-50 cm^2")
         ax.set_ylim(0, X[-1])
         ax.set_xlabel("S_C [cm^2]")
         ax.set_ylabel("xi [N s/m]")
