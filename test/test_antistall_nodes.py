@@ -126,9 +126,26 @@ def test_plant_starts_at_the_steady_state_of_the_compressors_ambient_pressure(tm
     rc, _, err = _run(capsys, "--duration", "0.8", "--record", str(bag),
                       "--set", "antistall_compressor.mode=step",
                       "--set", "antistall_compressor.p_H=26500.0")
-    assert rc == 0 and "operating_point.pH_0 = 101325 Pa is not the p_H" in err
+    assert rc == 0 and "operating_point" not in err      # the plant's default: replaced, silently
     _, y = read_series(bag, topics.ROD_POSITION)
     p = load_params_yaml(Path(__file__).resolve().parent.parent / "config" / "antistall.yaml")
     y_ss = steady_state(p, 5.0e5, 26500.0).y
     assert np.ptp(y) < 1e-9
     assert y[0] == pytest.approx(y_ss, abs=1e-9)
+
+
+def test_a_plant_operating_point_set_off_the_compressors_inputs_is_warned_once(capsys):
+    """The trial's mismatch (only the plant's pH_0 set to an altitude): one warning naming both
+    values and what to set; setting both to the same value is silent."""
+    rc, _, err = _run(capsys, "--duration", "0.3",
+                      "--set", "antistall_plant.operating_point.pH_0=26500.0")
+    assert rc == 0
+    lines = [ln for ln in err.splitlines() if "operating_point.pH_0" in ln]
+    assert len(lines) == 1
+    assert ("operating_point.pH_0 = 26500 Pa is not the p_H the compressor publishes on "
+            "/antistall/ambient/pressure (101325 Pa)") in lines[0]
+    assert "set antistall_compressor.p_H" in lines[0]
+    rc, _, err = _run(capsys, "--duration", "0.3",
+                      "--set", "antistall_plant.operating_point.pH_0=26500.0",
+                      "--set", "antistall_compressor.p_H=26500.0")
+    assert rc == 0 and "operating_point" not in err

@@ -11,7 +11,7 @@ from twin_runtime.params import declare_params
 from twin_spec import param
 
 from antistall_twin.model.nonlinear import rhs, outputs
-from antistall_twin.model.params import AntistallParams, ParameterError
+from antistall_twin.model.params import DEFAULTS, AntistallParams, ParameterError
 from antistall_twin.model.steady import steady_state
 from twin_numerics.stepper import ZohStepper
 from . import topics
@@ -47,7 +47,7 @@ class AntistallPlantNode:
     (dotted, e.g. ``actuator.S_C``), ``tick_s`` [s], ``real_time_factor`` [-], ``rtol`` [-].
     Starts at the steady state of the inputs received before its first tick (the compressor's
     p2*(0) and p_H), else of (operating_point.p2_0, operating_point.pH_0); an operating point
-    more than 0.5 % off the inputs is told once (warning). Each tick
+    set more than 0.5 % off the inputs is told once (warning). Each tick
     integrates the model with twin_numerics' ZohStepper to t + tick_s with the inputs held, then
     publishes /clock, p_C, p_A, p_B [Pa abs], x, y [m] and dy/dt [m/s]. Inputs out of range are
     clamped and non-finite ones rejected (previous value kept), with a warning.
@@ -117,7 +117,7 @@ class AntistallPlantNode:
         """Before the first integration step: start at the steady state of the inputs received
         by then (the compressor's t = 0 publication), so that the graph has ONE operating point
         (the compressor's p2*(0) and p_H); operating_point.{p2_0, pH_0} is the start only when no
-        input is there yet. A differing operating point draws one warning per input
+        input is there yet. An operating point set to another value draws one warning per input
         (docs/model-notes.md (anti-stall), "One operating point for the graph")."""
         u = (self.u[0], self.u[1])
         if any(self._received) and u != self.u_start:
@@ -135,19 +135,25 @@ class AntistallPlantNode:
 
     def _check_start(self, i):
         """One warning when the plant's operating_point differs from the input it receives by more
-        than START_MISMATCH: either the plant started at the input (the parameter has no effect) or
-        (input first received after the first tick) the run starts off its steady state."""
+        than START_MISMATCH and either (input first received after the first tick) the run starts
+        off its steady state, or the plant started at the input while its operating_point was set
+        to another value than its default (a parameter that then has no effect on the run; the
+        default one is simply replaced by what the compressor publishes, silently)."""
         if self._mismatch_told[i]:
             return
         key, name, node, topic = (("p2_0", "p2*", "p2_0 (or the programme's value at t = 0)",
                                    topics.P2_TOTAL) if i == 0 else
                                   ("pH_0", "p_H", "p_H", topics.AMBIENT_PRESSURE))
         own = self.p.p2_0 if i == 0 else self.p.pH_0
+        default = DEFAULTS.p2_0 if i == 0 else DEFAULTS.pH_0
         got = self.u[i]
         if abs(got - own) <= START_MISMATCH * abs(got):
             return
+        started_there = abs(self.u_start[i] - got) <= START_MISMATCH * abs(got)
+        if started_there and own == default:
+            return
         self._mismatch_told[i] = True
-        if abs(self.u_start[i] - got) <= START_MISMATCH * abs(got):
+        if started_there:
             what = (f"the plant starts at the steady state of the inputs it receives (p2* = "
                     f"{self.u_start[0]:g} Pa, p_H = {self.u_start[1]:g} Pa); operating_point.{key} "
                     f"has no effect on this run: set antistall_compressor.{node} to move it")
