@@ -535,3 +535,62 @@ def test_sweep_plot_marks_a_stop_positions_target_and_labels_the_scatters_diagon
     assert a[0, 0].get_ylabel() == "runs per bin" and a[1, 1].get_ylabel() == "runs per bin"
     assert a[0, 1].get_ylabel() == "m" and a[1, 0].get_ylabel() == "legs.0.stop_position_m"
     assert a[1, 0].get_xlabel() == "m" and a[1, 1].get_xlabel() == "legs.0.stop_position_m"
+
+
+def test_varying_only_the_plants_operating_point_changes_nothing_and_is_warned_in_the_row(tmp_path):
+    """The trial's sweep of the plant's operating_point.pH_0 (the compressor still publishing
+    101 325 Pa): the plant starts at the steady state of what it receives, so every row answers
+    the same (no false altitude trend), and the rows whose pH_0 is off say so in log.warnings."""
+    spec = antistall_spec(["antistall_plant.operating_point.pH_0=list:101325.0,26500.0"],
+                          duration=1.5)
+    spec.sets.append("antistall_compressor.t_start=0.5")
+    run_sweep(spec, str(tmp_path / "s"), engine="serial")
+    t = tbl.read_table(str(tmp_path / "s"))
+    assert t["status"] == ["ok"] * 2
+    assert t["log.warnings"] == [0, 1]
+    for k in ("run.y_final_m", "run.step_m", "run.settling_time_s"):
+        assert t[k][1] == pytest.approx(t[k][0], rel=1e-9), k
+
+
+def test_response_verdicts_valve_opening_time_of_a_first_order_response():
+    """run.opening_time_s of y = y_s + dy (1 - exp(-(t - 1)/tau)): t_90 = tau ln 10 after the
+    change (for a falling response too)."""
+    from antistall_twin.analysis.sweep_summary import response_verdicts
+    t = np.linspace(0, 6, 1201)
+    tau = 0.4
+    tt = np.clip(t - 1.0, 0.0, None)
+    for dy in (5e-4, -5e-4):
+        v = response_verdicts(t, 1e-3 + dy * (1 - np.exp(-tt / tau)), 1.0)
+        assert v["opening_time_s"] == pytest.approx(tau * math.log(10.0), abs=2e-3)
+    assert response_verdicts(t, np.full_like(t, 1e-3), 1.0)["opening_time_s"] is None
+
+
+def test_sweep_plot_map_axes_carry_the_units_and_a_non_uniform_grid_its_real_values(tmp_path,
+                                                                                    monkeypatch):
+    """The trial's altitude map: the axes name the varied keys with the units of their parameter
+    specs, and the non-uniform p_H grid (26 500, 54 000, 101 325 Pa) is drawn at its values: ticks
+    there, cell edges at the midpoints (unequal widths), a dot at each run."""
+    out = str(tmp_path / "s")
+    run_sweep(antistall_spec(["antistall_compressor.p_H=list:101325.0,54000.0,26500.0",
+                              "antistall_plant.drossel1.d1=list:0.0008,0.0012"], duration=0.1),
+              out, engine="serial")
+    from matplotlib.figure import Figure
+    saved = []
+    real_savefig = Figure.savefig
+
+    def keep(fig, *a, **kw):
+        saved.append(fig)
+        return real_savefig(fig, *a, **kw)
+    monkeypatch.setattr(Figure, "savefig", keep)
+    rc = cli_mod.main(["sweep-plot", out, "--map", "antistall_compressor.p_H",
+                       "antistall_plant.drossel1.d1", "run.y_final_m"])
+    assert rc == 0
+    ax = saved[-1].axes[0]
+    assert ax.get_xlabel() == "antistall_compressor.p_H [Pa abs]"
+    assert ax.get_ylabel() == "antistall_plant.drossel1.d1 [m]"
+    assert list(ax.get_xticks()) == [26500.0, 54000.0, 101325.0]
+    mesh = ax.collections[0]
+    xe = np.unique(mesh.get_coordinates()[..., 0])
+    np.testing.assert_allclose(xe[1:-1], [40250.0, 77662.5])
+    runs = ax.collections[1].get_offsets()
+    assert len(runs) == 6 and set(np.asarray(runs)[:, 0]) == {26500.0, 54000.0, 101325.0}
