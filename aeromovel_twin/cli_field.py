@@ -101,10 +101,30 @@ def import_options(p) -> None:
     p.add_argument("--units", metavar="FILE",
                    help="YAML map column: unit (t_s: ms, x: mm, p1al: kPa_gauge, vp1: percent, "
                         "v: km/h ...); default: CSV_NAME.units.yaml next to the CSV, if any")
+    p.add_argument("--columns", metavar="NEW=OLD[,NEW=OLD...]", type=column_map,
+                   dest="columns", default=None,
+                   help="the logger's column names mapped onto the twin's, e.g. "
+                        "t_s=timestamp,x=pos_mm,v=speed_kmh,p1al=p_ch1_bar (NEW the twin's name, "
+                        "OLD the CSV header's; the units file may use either)")
     p.add_argument("--force", action="store_true",
                    help="import a run that fails the plausibility checks (duration, sample rate, "
                         "travel against the line, v against dx/dt, pressures against the "
                         "blower's range...) as it is, with a warning per problem")
+
+
+def column_map(text: str) -> dict:
+    """``--columns t_s=timestamp,x=pos_mm`` -> {"t_s": "timestamp", "x": "pos_mm"} (argparse
+    type: a malformed entry is one usage error, exit 2)."""
+    out = {}
+    for item in (s.strip() for s in str(text).split(",")):
+        new, sep, old = item.partition("=")
+        if not sep or not new.strip() or not old.strip():
+            raise argparse.ArgumentTypeError(
+                f"{item!r}: expected NEW=OLD (the twin's column = the CSV's), e.g. t_s=timestamp")
+        if new.strip() in out:
+            raise argparse.ArgumentTypeError(f"column '{new.strip()}' given twice")
+        out[new.strip()] = old.strip()
+    return out
 
 
 def twin_module(twin: str):
@@ -142,7 +162,8 @@ def import_field_csv(mod, csv_path, bag, args):
     return mod.import_csv(csv_path, bag, units=getattr(args, "units", None),
                           time_base=getattr(args, "time_base", "auto"),
                           pressure=getattr(args, "pressure", None),
-                          force=getattr(args, "force", False))
+                          force=getattr(args, "force", False),
+                          rename=getattr(args, "columns", None))
 
 
 def import_messages(res, csv_path, twin, err=None) -> None:

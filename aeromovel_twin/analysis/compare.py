@@ -116,6 +116,20 @@ def _unit_hint(col, k, known):
     return f"check the units of {col}"
 
 
+def _sign_hint(col, of, y, moves):
+    """The hint for a column whose sign is against the derivative of ``of`` (v against dx/dt):
+    which of the two runs against the twin, whose first trip goes from Gasometro to Fazenda
+    (x increasing, v > 0)."""
+    import numpy as np
+    moved = np.flatnonzero(np.abs(y - y[0]) > moves)
+    if moved.size and y[moved[0]] < y[0]:
+        return (f"'{of}' decreases on the first move while the twin's x increases (Gasometro -> "
+                f"Fazenda) and '{col}' agrees with the twin: is x measured from the other end "
+                "(Fazenda), or its sign reversed?")
+    return (f"'{col}' has its sign reversed ('{of}' increases on the first move, as the twin's "
+            "x does from Gasometro to Fazenda)")
+
+
 def plausibility(p=None):
     """The :class:`twin_runtime.field.importer.Plausibility` of an Aeromovel run for the
     parameter set ``p`` (default AeromovelParams()): the checks, their thresholds
@@ -136,7 +150,8 @@ def plausibility(p=None):
              + p.gas.gravity_mps2 * (p.adhesion.friction_coefficient
                                      + math.sin(math.radians(p.line.ramp_slope_deg))))
 
-    def check(series):
+    def check(series, where=None):
+        at = where or (lambda c, k: f"t = {series[c][0][k]:.6g} s")
         out = []
         if "x" in series:
             t, x = series["x"]
@@ -159,7 +174,9 @@ def plausibility(p=None):
                 else None
             if k is not None and not SCALE_BAND[0] <= 1.0 / k <= SCALE_BAND[1] and \
                     float(np.ptp(series[of][1])) > moves:
-                out.append(f"column '{c}' is {1.0 / k:.4g} x the {what}: " + _unit_hint(c, k, units))
+                hint = (_sign_hint(c, of, series[of][1], moves) if c == "v" else
+                        f"'{c}' has its sign reversed") if k < 0 else _unit_hint(c, k, units)
+                out.append(f"column '{c}' is {1.0 / k:.4g} x the {what}: " + hint)
         if "a" in series and not out and series["a"][1].size:
             a99 = float(np.percentile(np.abs(series["a"][1]), 99))
             if a99 > 3.0 * a_max:
@@ -171,12 +188,18 @@ def plausibility(p=None):
             if c not in series:
                 continue
             y = series[c][1]
-            dev = float(np.max(np.abs(y - p_atm)))
-            if dev > 3.0 * dp_max:
-                k = int(np.argmax(np.abs(y - p_atm)))
-                out.append(f"column '{c}' reaches {y[k]:.6g} Pa absolute, {dev:.4g} Pa from the "
-                           f"atmosphere ({p_atm:g} Pa); the blower makes at most {dp_max:g} Pa: "
-                           "check its unit and reference (gauge/absolute)")
+            far = np.abs(y - p_atm) > 3.0 * dp_max
+            if far.any():
+                k = int(np.argmax(far))          # the first sample that far
+                n = int(far.sum())
+                dropout = y[k] == 0.0 or abs(y[k] + p_atm) < 1.0    # 0 written absolute / gauge
+                out.append(f"column '{c}' reaches {y[k]:.6g} Pa absolute at {at(c, k)}"
+                           + (f" (and {n - 1} more samples)" if n > 1 else "")
+                           + f", {abs(y[k] - p_atm):.4g} Pa from the atmosphere ({p_atm:g} Pa); "
+                           f"the blower makes at most {dp_max:g} Pa: "
+                           + ("a sensor dropout written as 0? leave those cells empty (no "
+                              "sample)" if dropout else
+                              "check its unit and reference (gauge/absolute)"))
         return out
 
     return Plausibility(MAX_RUN_S, RATE_HZ[0], RATE_HZ[1], check)
@@ -218,7 +241,7 @@ def columns_for(header):
 
 
 def import_csv(csv_path, bag_dir, prefix: str = "/field", *, units=None, time_base: str = "auto",
-               pressure=None, params=None, force: bool = False) -> dict:
+               pressure=None, params=None, force: bool = False, rename=None) -> dict:
     """Import an Aeromovel data-logger CSV (the columns above) to a bag under ``prefix``.
 
     Columns that are not Aeromovel signals are skipped and listed in the result's ``ignored``.
@@ -227,29 +250,31 @@ def import_csv(csv_path, bag_dir, prefix: str = "/field", *, units=None, time_ba
     'absolute'): ``twin_runtime.field.importer.import_csv``; ``params``: the AeromovelParams whose
     p_atm converts gauge pressures and whose limits check the commands and the run's plausibility
     (:func:`plausibility`; default: the shipped set); ``force``: import an implausible run as it
-    is (its problems in the result's ``warnings``).
+    is (its problems in the result's ``warnings``); ``rename`` {twin's column: the logger's}
+    (``--columns x=pos_mm``): the logger's header renamed first.
     Raises ``twin_runtime.field.importer.FieldError`` (one line) for a bad file.
     """
     from twin_runtime.field.importer import FieldError, import_csv as _import
     from aeromovel_twin.model.params import AeromovelParams
     p = params if params is not None else AeromovelParams()
-    header = _header(csv_path)
+    header = _header(csv_path, rename)
     mapping, unknown = columns_for(header)
     if not mapping:
         raise FieldError(f"{csv_path}: no Aeromovel column (expected t_s and any of "
-                         f"{', '.join(COLUMNS)}; got {', '.join(header)})")
+                         f"{', '.join(COLUMNS)}; got {', '.join(header)}): name the logger's "
+                         "columns with --columns x=NAME,v=NAME,...")
     types = {c: "string" if t == T.COMMANDS["ppu_mode"] else "float" for c, t in mapping.items()}
     res = _import(csv_path, bag_dir, mapping, prefix, types=types, quantities=QUANTITIES,
                   units=units, time_base=time_base, pressure=pressure,
                   atmospheric_pa=p.gas.atmospheric_pressure_pa, command_rules=command_rules(p),
-                  plausibility=plausibility(p), force=force)
+                  plausibility=plausibility(p), force=force, rename=rename)
     res["ignored"] = unknown
     return res
 
 
-def _header(csv_path):
+def _header(csv_path, rename=None):
     from twin_runtime.field.importer import _read_lines
-    return _read_lines(str(csv_path), "t_s")[1]
+    return _read_lines(str(csv_path), "t_s", rename=rename)[1]
 
 
 def replay(graph="aeromovel", field_bag=None, out_dir=None, params_files=(), sets=(), **kw) -> dict:

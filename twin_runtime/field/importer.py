@@ -46,7 +46,8 @@ from twin_spec.errors import ParameterError
 
 __all__ = ["FieldError", "read_csv_table", "import_csv", "export_csv",
            "field_topic", "TIME_COLUMN", "TIME_BASES", "UNITS", "CommandRule", "check_commands",
-           "rejected_line", "units_sidecar", "read_units_file", "Plausibility", "DELIMITERS"]
+           "rejected_line", "gap_notes", "units_sidecar", "read_units_file", "Plausibility",
+           "DELIMITERS"]
 
 TIME_COLUMN = "t_s"
 FLOAT = "std_msgs/msg/Float64"
@@ -85,7 +86,7 @@ _PRESSURE_UNITS = {"pa": 1.0, "kpa": 1e3, "hpa": 1e2, "mbar": 1e2, "bar": 1e5, "
 UNITS = {
     "time": {"": 1.0, "s": 1.0, "ms": 1e-3},
     "position": {"": 1.0, "m": 1.0, "mm": 1e-3, "cm": 1e-2, "km": 1e3},
-    "speed": {"": 1.0, "m/s": 1.0, "km/h": 1 / 3.6, "mm/s": 1e-3},
+    "speed": {"": 1.0, "m/s": 1.0, "km/h": 1 / 3.6, "kmh": 1 / 3.6, "kph": 1 / 3.6, "mm/s": 1e-3},
     "acceleration": {"": 1.0, "m/s^2": 1.0, "m/s2": 1.0, "g": 9.80665},
     "opening": {"": 1.0, "1": 1.0, "fraction": 1.0, "ratio": 1.0, "percent": 0.01, "%": 0.01},
     "angular_speed": {"": 1.0, "rad/s": 1.0, "rpm": 2 * math.pi / 60.0},
@@ -188,11 +189,35 @@ def _sniff(text: str) -> str:
     return ","
 
 
-def _read_lines(path: str, time_column: str, notes: Optional[List[str]] = None):
+#: header names a logger may give its time column (the missing-time-column error suggests it)
+_TIME_NAMES = ("timestamp", "time", "t", "datetime", "date_time", "time_s", "t[s]", "zeit",
+               "tempo", "temps")
+
+
+def _renamed(path, head_line, header, rename):
+    """The header with ``rename`` ({twin's name: the logger's name}, ``--columns NEW=OLD``)
+    applied; FieldError (one line) for a logger name that is not in the header."""
+    if not rename:
+        return header
+    inverse = {}
+    for new, old in rename.items():
+        if old not in header:
+            raise FieldError(f"{path}: line {head_line}: --columns {new}={old}: no column "
+                             f"'{old}' in the header (columns: {', '.join(header) or 'none'})")
+        if old in inverse:
+            raise FieldError(f"{path}: --columns: column '{old}' mapped twice ({inverse[old]}, "
+                             f"{new})")
+        inverse[old] = new
+    return [inverse.get(h, h) for h in header]
+
+
+def _read_lines(path: str, time_column: str, notes: Optional[List[str]] = None,
+                rename: Optional[Mapping[str, str]] = None):
     """(header line number, header cells, [(line number, cells)]) of a CSV whose delimiter is
     sniffed (``,`` ``;`` tab: :func:`_sniff`); a ``;`` or tab file whose numbers use a decimal
     comma (``0,05``) is read with a decimal point. ``notes`` gets one line for a delimiter other
-    than ``,`` (and for the decimal comma)."""
+    than ``,`` (and for the decimal comma). ``rename`` {twin's name: the logger's name}
+    (``--columns``) renames header cells."""
     try:
         with open(path, newline="", encoding="utf-8-sig") as f:
             text = f.read()
@@ -217,10 +242,13 @@ def _read_lines(path: str, time_column: str, notes: Optional[List[str]] = None):
             notes.append(f"delimiter {_DELIM_NAME[delim]} (sniffed from the header row)"
                          + ("; decimal comma read as a decimal point" if comma else ""))
     head_line, header = lines[0]
+    header = _renamed(path, head_line, header, rename)
     if time_column not in header:
+        guess = next((h for h in header if h.lower() in _TIME_NAMES), "NAME")
         raise FieldError(f"{path}: line {head_line}: no '{time_column}' column in the header "
                          f"(columns: {', '.join(header) or 'none'}; delimiter "
-                         f"{_DELIM_NAME[delim]})")
+                         f"{_DELIM_NAME[delim]}): name the logger's columns with --columns "
+                         f"{time_column}={guess}[,x=...] (the twin's name = the logger's)")
     dup = sorted({h for h in header if header.count(h) > 1})
     if dup:
         raise FieldError(f"{path}: line {head_line}: column '{dup[0]}' appears twice in the header")
@@ -268,7 +296,7 @@ def _decide_time_base(path, time_column, first_text, first, line_no, time_base):
 
 
 def read_csv_table(csv_path, time_column: str = TIME_COLUMN, *, time_base: str = "relative",
-                   time_unit: str = "s"):
+                   time_unit: str = "s", rename: Optional[Mapping[str, str]] = None):
     """Read a field CSV: ``(header, rows, t_ns, line_numbers)``.
 
     ``rows`` are lists of stripped cells; ``t_ns`` the time column in integer ns (checked: numbers,
@@ -279,13 +307,36 @@ def read_csv_table(csv_path, time_column: str = TIME_COLUMN, *, time_base: str =
     for an unreadable or empty file, a missing time column, a row with the wrong number of cells
     or a bad time.
     """
-    info = _read_table(os.fspath(csv_path), time_column, time_base, time_unit)
+    info = _read_table(os.fspath(csv_path), time_column, time_base, time_unit, rename)
     return info["header"], info["rows"], info["t_ns"], info["lines"]
 
 
-def _read_table(path, time_column, time_base, time_unit="s"):
+_ISO = __import__("re").compile(
+    r"^(\d{4}-\d{2}-\d{2}[T ]\d{2}:\d{2}(?::\d{2})?)(\.\d+)?(Z|[+-]\d{2}(?::?\d{2})?)?$")
+
+
+def _iso_seconds(text: str) -> Optional[Decimal]:
+    """Seconds since 1970-01-01T00:00Z of an ISO 8601 date-time (``2026-06-10 08:13:20.000``,
+    ``T`` or a space, optional fraction of any length (kept exactly), optional ``Z`` or
+    ``+hh:mm``; no zone: UTC), or None when ``text`` is not one."""
+    import datetime as _dt
+    m = _ISO.match(text)
+    if m is None:
+        return None
+    zone = (m.group(3) or "Z").replace(":", "")
+    zone = "+00:00" if zone == "Z" else zone[:3] + ":" + (zone[3:] or "00")
+    try:
+        when = _dt.datetime.fromisoformat(m.group(1).replace(" ", "T") + zone)
+    except ValueError:
+        return None
+    delta = when - _dt.datetime(1970, 1, 1, tzinfo=_dt.timezone.utc)
+    whole = Decimal(delta.days * 86400 + delta.seconds) + Decimal(delta.microseconds) / 10 ** 6
+    return whole + (Decimal("0" + m.group(2)) if m.group(2) else _D0)
+
+
+def _read_table(path, time_column, time_base, time_unit="s", rename=None):
     read_notes: List[str] = []
-    head_line, header, body = _read_lines(path, time_column, read_notes)
+    head_line, header, body = _read_lines(path, time_column, read_notes, rename)
     row_units, units_line, body = _split_units_row(path, header, body, time_column)
     ti = header.index(time_column)
     tu = row_units.get(time_column) or time_unit
@@ -298,24 +349,47 @@ def _read_table(path, time_column, time_base, time_unit="s"):
         raise FieldError(f"{path}: column '{time_column}': unit {tu!r} unknown for the time "
                          "column (accepted: s, ms)")
     rows, times, numbers, texts = [], [], [], []
+    iso = None          # the first row decides: ISO 8601 date-times or numbers
     for line_no, r in body:
         if len(r) != len(header):
             raise FieldError(f"{path}: line {line_no}: {len(r)} cells, the header has {len(header)}")
-        try:
-            t = Decimal(r[ti]) * scale
-        except (InvalidOperation, ValueError):
-            t = None
+        t = None
+        if iso is None:
+            iso = _iso_seconds(r[ti]) is not None
+        if iso:
+            t = _iso_seconds(r[ti])
+            if t is None:
+                raise FieldError(f"{path}: line {line_no}: {time_column} = {r[ti]!r} is not an "
+                                 "ISO 8601 date-time like the first row's (YYYY-MM-DD hh:mm:ss"
+                                 "[.fff][Z|+hh:mm])")
+        else:
+            try:
+                t = Decimal(r[ti]) * scale
+            except (InvalidOperation, ValueError):
+                t = None
         if t is None or not t.is_finite():
             raise FieldError(f"{path}: line {line_no}: {time_column} = {r[ti]!r} is not a finite "
-                             "number (seconds)")
+                             "number (seconds) or an ISO 8601 date-time")
         rows.append(r)
         times.append(t)
         numbers.append(line_no)
         texts.append(r[ti])
     if not rows:
         raise FieldError(f"{path}: no data rows after the header")
-    kind, shift, note = _decide_time_base(path, time_column, texts[0], times[0], numbers[0],
-                                          time_base)
+    if iso:
+        if time_base == "relative":
+            raise FieldError(f"{path}: line {numbers[0]}: {time_column} = {texts[0]!r}: ISO "
+                             "8601 date-times are clock times, rebased to the first sample: "
+                             "--time-base auto (or epoch, offset), not relative")
+        kind, shift = "iso8601", times[0]
+        zoned = bool(_ISO.match(texts[0]).group(3))
+        note = (f"{time_column}: ISO 8601 date-times (first sample {texts[0]}"
+                + ("" if zoned else ", no time zone: UTC assumed")
+                + "): rebased to the first sample (t = 0)")
+        tu = "s"
+    else:
+        kind, shift, note = _decide_time_base(path, time_column, texts[0], times[0], numbers[0],
+                                              time_base)
     t_ns, prev = [], None
     for t, text, line_no in zip(times, texts, numbers):
         if kind == "relative" and t < 0:
@@ -451,8 +525,10 @@ class Plausibility:
     max_duration_s: the longest run [s] (the time column's span); min_rate_hz, max_rate_hz: the
     logger's sample rate (the median step of the time column) [1/s]. A span or a step that is
     out of range but fits once read in milliseconds says "milliseconds? declare `t_s: ms`".
-    check: ``check({column: (t_s array, SI values array)})`` -> [one-line problems] (the twin's
-    physics: travel against the line, speeds against dx/dt, pressures against the blower...)."""
+    check: ``check({column: (t_s array, SI values array)}, where)`` -> [one-line problems] (the
+    twin's physics: travel against the line, speeds against dx/dt, pressures against the
+    blower...); ``where(column, k)`` is ``"line 602 (t_s = 60100)"``, the CSV row of the k-th
+    value of the column (its own time text), for a problem at one sample."""
 
     max_duration_s: float
     min_rate_hz: float = 1.0
@@ -485,6 +561,45 @@ class Plausibility:
                 f"{self.max_rate_hz:g} samples/s (check the time unit)"]
 
 
+#: a gap in a measured column longer than this many median sample periods is a note at import
+GAP_PERIODS = 5.0
+#: at most this many gap notes (then one line with the count of the others)
+GAP_NOTES_MAX = 3
+
+
+def gap_notes(columns: Mapping[str, Tuple[Sequence[int], Sequence[int]]],
+              t_ns: Sequence[int] = (), time_column: str = TIME_COLUMN,
+              time_text: Optional[Mapping[int, str]] = None) -> List[str]:
+    """One note line per gap in time longer than :data:`GAP_PERIODS` x the median sample period
+    of the file (``t_ns``, the time column): a logger dropout, blank cells or missing rows.
+    ``columns`` {column: (t_ns of its values, CSV line of each)} (measured columns; commands
+    logged on change have gaps by design); the same gap in several columns is one line naming
+    them. At most :data:`GAP_NOTES_MAX` lines, then one with the count of the others."""
+    if len(t_ns) < 3:
+        return []
+    period = float(np.median(np.diff(np.asarray(t_ns, dtype=np.float64)))) / 1e9
+    limit = GAP_PERIODS * period
+    text = time_text or {}
+    gaps: Dict[Tuple[int, int], List] = {}
+    for c, (times, lines) in columns.items():
+        if len(times) < 2:
+            continue
+        d = np.diff(np.asarray(times, dtype=np.float64)) / 1e9
+        for k in np.flatnonzero(d > limit):
+            key = (lines[k], lines[k + 1])
+            gaps.setdefault(key, [float(d[k]), []])[1].append(c)
+    out = []
+    for (l0, l1), (dt, cols) in sorted(gaps.items())[:GAP_NOTES_MAX]:
+        out.append(f"gap of {dt:.6g} s ({dt / period:.3g} x the median sample period "
+                   f"{period:.6g} s) in {', '.join(cols)}: no value after line {l0} "
+                   f"({time_column} = {text.get(l0, '?')}) until line {l1} ({time_column} = "
+                   f"{text.get(l1, '?')}): not compared there")
+    if len(gaps) > GAP_NOTES_MAX:
+        out.append(f"and {len(gaps) - GAP_NOTES_MAX} more gap(s) longer than {GAP_PERIODS:g} x "
+                   "the median sample period")
+    return out
+
+
 # ---------------------------------------------------------------------------------- import
 
 def import_csv(csv_path, bag_dir, columns: Mapping[str, str], prefix: str = "/field", *,
@@ -495,7 +610,8 @@ def import_csv(csv_path, bag_dir, columns: Mapping[str, str], prefix: str = "/fi
                command_rules: Optional[Mapping[str, CommandRule]] = None,
                custom_data: Optional[Mapping[str, str]] = None,
                plausibility: Optional["Plausibility"] = None,
-               force: bool = False) -> Dict[str, object]:
+               force: bool = False,
+               rename: Optional[Mapping[str, str]] = None) -> Dict[str, object]:
     """Write the CSV's mapped columns to a new rosbag2 bag ``bag_dir``, one topic per column.
 
     columns: {CSV column: topic}; each column named here must be in the CSV (else FieldError),
@@ -531,6 +647,9 @@ def import_csv(csv_path, bag_dir, columns: Mapping[str, str], prefix: str = "/fi
         first problem is a FieldError (one line: the column, what it looks like, the fix, "(and
         N more)"), unless ``force``: then every problem is in the result's ``warnings`` and the
         data are imported as they are.
+    rename: {twin's name: the logger's name} (``--columns t_s=timestamp,x=pos_mm``): the
+        logger's header cells renamed before anything else (``columns``, ``units``, the messages
+        use the twin's names; a units entry may name a column either way).
     Returns ``{"bag": path, "topics": {topic: {"column", "type", "count"}}, "ignored": [columns],
     "rows": n, "start_s", "end_s", "notes": [one-line strings], "rejected": [check_commands
     entries], "time_base": {...}, "units": {column: unit}, "lines": {topic: [CSV line of each
@@ -551,11 +670,14 @@ def import_csv(csv_path, bag_dir, columns: Mapping[str, str], prefix: str = "/fi
         units_src = os.fspath(units)
         units = read_units_file(units_src)
     units = dict(units or {})
+    if rename:
+        back = {old: new for new, old in rename.items()}
+        units = {back.get(c, c): u for c, u in units.items()}
     t_unit = str(units.pop(time_column, "") or "").strip().strip("[]() ") or "s"
     if t_unit not in ("s", "ms"):
         raise FieldError(f"{units_src or 'units'}: column '{time_column}': unit {t_unit!r} "
                          "unknown for the time column (accepted: s, ms)")
-    table = _read_table(path, time_column, time_base, t_unit)
+    table = _read_table(path, time_column, time_base, t_unit, rename)
     header, rows, t_ns, line_nos = table["header"], table["rows"], table["t_ns"], table["lines"]
     notes: List[str] = list(table["read_notes"])
     if table["time_note"]:
@@ -719,11 +841,21 @@ def import_csv(csv_path, bag_dir, columns: Mapping[str, str], prefix: str = "/fi
         if not plan[k][3] and not series[k]:
             problems.append(f"column '{c}' has no finite value (every cell empty or nan): "
                             "remove the column or fill it")
+    time_text = dict(zip(line_nos, (r[header.index(time_column)] for r in rows)))
+
+    def where(c: str, k: int) -> str:
+        """'line 602 (t_s = 60100)': the CSV row of the k-th value of column c."""
+        ln = lines_of[by_col[c]][k]
+        return f"line {ln} ({time_column} = {time_text[ln]})"
+
+    notes += gap_notes({c: ([tn for tn, _ in series[k]], lines_of[k]) for c, k in by_col.items()
+                        if not plan[k][3] and c not in rules},
+                       t_ns, time_column, time_text)
     if plausibility is not None and plausibility.check is not None:
         problems += plausibility.check(
             {c: (np.array([tn for tn, _ in series[k]], float) / 1e9,
                  np.array([v for _, v in series[k]], float))
-             for c, k in by_col.items() if not plan[k][3] and series[k]})
+             for c, k in by_col.items() if not plan[k][3] and series[k]}, where)
     warnings: List[str] = []
     if problems and not force:
         more = len(problems) - 1
@@ -735,6 +867,7 @@ def import_csv(csv_path, bag_dir, columns: Mapping[str, str], prefix: str = "/fi
     rejected = check_commands({c: series[k] for c, k in by_col.items()}, rules,
                               {c: lines_of[k] for c, k in by_col.items()})
     decisions = {"csv": os.path.abspath(path), "time_base": table["time_base"],
+                 "columns": dict(rename or {}),
                  "units": {c: conv[c][2] for c in conv}, "pressure_reference": refs,
                  "atmospheric_pa": atmospheric_pa if gauge_cols else None}
     data = {"pneumatic_twins.import": json.dumps(decisions, sort_keys=True)}
