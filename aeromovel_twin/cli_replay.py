@@ -107,6 +107,8 @@ def cmd_replay(args) -> int:
         import_messages(res, args.field, "aeromovel")
     for w in report["warnings"]:
         print(warning_line(w), file=sys.stderr)
+    for c in report.get("checks", []):
+        print(f"warning: {report['field_bag']}: {c}", file=sys.stderr)
     if not res:        # the import said these already
         for r in report["rejected_commands"]:
             print("warning: " + rejected_line(r, report["field_bag"]), file=sys.stderr)

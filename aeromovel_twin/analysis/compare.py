@@ -205,6 +205,42 @@ def plausibility(p=None):
     return Plausibility(MAX_RUN_S, RATE_HZ[0], RATE_HZ[1], check)
 
 
+#: the field log's first sample counts as the twin's start (at rest at Gasometro) within these
+#: (the encoder resolves 3.2 cm; a vehicle stopped at the station is within a metre of its mark)
+START_X_TOL_M = 5.0
+START_V_TOL_MPS = 0.3
+
+
+def start_check(first, p=None):
+    """The replay's start check (``ReplaySpec.start_check``): ``first`` {signal: (field t [s],
+    field value, twin value)} of the log's first samples. A field log must start where the twin
+    starts, at rest at x = the twin's x(0) (docs/replay.md); else one line naming the first
+    sample's x and v and what to do (log from the start, ``--start``, the origin/sign of x)."""
+    from aeromovel_twin.model.params import AeromovelParams
+    p = p if p is not None else AeromovelParams()
+    x, v = first.get("x"), first.get("v")
+    bad_x = x is not None and abs(x[1] - x[2]) > START_X_TOL_M
+    bad_v = v is not None and abs(v[1] - v[2]) > START_V_TOL_MPS
+    if not (bad_x or bad_v):
+        return None
+    t0 = (x or v)[0]
+    got = ", ".join(([f"x = {x[1]:.5g} m"] if x else []) + ([f"v = {v[1]:.4g} m/s"] if v else
+                                                              ["v not logged"]))
+    twin = ", ".join(([f"x = {x[2]:.5g} m"] if x else []) + ([f"v = {v[2]:.3g} m/s"] if v else []))
+    if bad_v:
+        todo = ("the log starts mid-run (the vehicle moving): log from before the run's start, "
+                "the vehicle at rest at the station (the twin cannot start moving; --start S "
+                "only moves the twin's t = 0 later into the log)")
+    elif abs(x[1] - (p.line.fazenda_m - p.line.gasometro_m + x[2])) <= START_X_TOL_M:
+        todo = (f"x is at the other station ({p.line.fazenda_m - p.line.gasometro_m:g} m away): is "
+                "x measured from Fazenda? The twin's x is m from Gasometro towards Fazenda")
+    else:
+        todo = ("check the origin and sign of x (m from Gasometro towards Fazenda), or give "
+                "--start S (the field time at which the vehicle is at rest at the twin's start)")
+    return (f"the field log does not start where the twin starts: its first sample (field t = "
+            f"{t0:g} s) has {got}, the twin starts at rest at {twin}: {todo}")
+
+
 def replay_spec():
     """The Aeromovel ``twin_runtime.field.replay.ReplaySpec``: signals, command topics, trip sequencer."""
     from twin_runtime.field.replay import ReplaySpec
@@ -218,6 +254,8 @@ def replay_spec():
         command_replay_sets=("aeromovel_plant.command_timeout_s=0.0",),
         align_signal="v",     # speed cross-correlation when no command was logged
         max_duration_s=MAX_RUN_S,
+        start_check=start_check,
+        reversed_hint="x runs the other way: is x measured from the other end (Fazenda)?",
         field_only_note="the field data have no command columns (vp1 ... brake_pressure_pa): the "
                         "twin ran its own trip sequencer (the paper's procedure, section 4.2) on "
                         "its own measured position, not the field run's commands")

@@ -46,11 +46,43 @@ from ..params import ParameterError, read_yaml
 
 __all__ = ["Signal", "ReplaySpec", "ReplayError", "ReplayInterrupted", "OutputGuard", "SignalStop",
            "check_run_length",
-           "collect_warnings", "warning_line", "replay", "compare_series", "error_stats",
+           "collect_warnings", "warning_line", "field_checks", "QUALITY_MIN", "replay", "compare_series", "error_stats",
            "plot_signal", "replay_graph", "PLAYER_NODE", "PLAYER_EXECUTABLE"]
 
 PLAYER_NODE = "field_player"
 PLAYER_EXECUTABLE = "twin_runtime.field.player:BagPlayerNode"
+
+
+#: an alignment quality (Pearson r of field and twin) below this is a warning in the report
+QUALITY_MIN = 0.9
+
+
+def field_checks(field_bag, twin_bag, spec: "ReplaySpec", alignment: dict) -> List[str]:
+    """One-line problems of the field log against the twin (the report's ``checks``, printed as
+    warnings): the spec's ``start_check`` on the log's first sample of each signal, and an
+    alignment quality below :data:`QUALITY_MIN`."""
+    from ..bag import reader as _bag
+    from .importer import field_topic
+    out = []
+    present = {t["name"] for t in _bag.info(field_bag)["topics"] if t["count"] > 0}
+    if spec.start_check is not None:
+        ftopics = {s.name: field_topic(s.topic, spec.prefix) for s in spec.signals}
+        fdata = _bag.read_topics(field_bag, [t for t in ftopics.values() if t in present])
+        tdata = _bag.read_topics(twin_bag, [s.topic for s in spec.signals])
+        first = {s.name: (float(fdata[ftopics[s.name]][0][0]), float(fdata[ftopics[s.name]][1][0]),
+                          float(tdata[s.topic][1][0]))
+                 for s in spec.signals if ftopics[s.name] in fdata and s.topic in tdata
+                 and fdata[ftopics[s.name]][0].size and tdata[s.topic][0].size}
+        problem = spec.start_check(first) if first else None
+        if problem:
+            out.append(problem)
+    q = alignment.get("quality")
+    if q is not None and q < QUALITY_MIN:
+        out.append(f"alignment quality r = {q:.4f} < {QUALITY_MIN:g}: the field and twin "
+                   f"signals do not have the same shape at field t = {alignment['offset_s']:g} s"
+                   + (f"; {spec.reversed_hint}" if q < 0 else
+                      ": check the start of the log and the alignment (--start S)"))
+    return out
 
 
 class ReplayError(ParameterError):
@@ -96,6 +128,13 @@ class ReplaySpec:
     #: the longest field run [s] replayed (or calibrated) without ``duration_s``: a longer one is
     #: refused (a log in ms read as s, a logger left running); None: no limit
     max_duration_s: Optional[float] = None
+    #: ``start_check({name: (field t [s], field value, twin value)})`` -> a one-line problem or
+    #: None: the field log's first sample of each signal against the twin's first measured value
+    #: (a field log starts where the twin starts: e.g. at rest at the station); None: no check
+    start_check: Optional[Callable] = None
+    #: said after "alignment quality r = ... < QUALITY_MIN" when r < 0 (the field signal runs
+    #: against the twin's: e.g. "is x measured from the other end?")
+    reversed_hint: str = "the field signal runs against the twin's: is its sign or origin reversed?"
 
 
 # ---------------------------------------------------------------------------------------- stats
@@ -550,6 +589,7 @@ def replay(graph, field_bag, out_dir, params_files: Sequence[str] = (), sets: Se
         if alignment.get("quality") is None:
             alignment["quality"] = quality_of(series.get(spec.align_signal or "")
                                               or series.get(spec.signals[0].name))
+        checks = field_checks(field_bag, twin_bag, spec, alignment)
         report = {
             "graph": gspec.name,
             "field_bag": field_bag,
@@ -562,6 +602,7 @@ def replay(graph, field_bag, out_dir, params_files: Sequence[str] = (), sets: Se
             "alignment": alignment,
             "notes": notes,
             "warnings": warnings,
+            "checks": checks,
             "rejected_commands": list(import_rejected) if not rejected else rejected,
             "error_definition": "e = twin - field at the field sample times (twin interpolated "
                                 "linearly); rms = sqrt(mean e^2), max_abs = max |e| at "
