@@ -58,16 +58,17 @@ def print_report(report: dict, out=None) -> None:
         out.write(f"note: {n}\n")
     if report.get("alignment"):
         out.write(alignment_line(report["alignment"]) + "\n")
-    out.write(f"{'signal':<6} {'vs':<9} {'n':>6} {'RMS':>14} {'max |e|':>14} {'at [s]':>8} "
-              f"{'mean (bias)':>14}\n")
+    out.write(f"{'signal':<6} {'vs':<9} {'n':>6} {'RMS':>14} {'max |e|':>14} {'at t [s]':>8} "
+              f"{'field t':>8} {'mean (bias)':>14}\n")
     for name, e in report["signals"].items():
         for kind in ("measured", "true"):
             st = e.get(kind)
             if st is None:
                 continue
             t = "-" if st.get("t_max_abs_s") is None else f"{st['t_max_abs_s']:.2f}"
+            ft = "-" if st.get("field_t_max_abs_s") is None else f"{st['field_t_max_abs_s']:.2f}"
             out.write(f"{name:<6} {kind:<9} {st.get('n', 0):>6} {_fmt(st.get('rms'), e['unit']):>14} "
-                      f"{_fmt(st.get('max_abs'), e['unit']):>14} {t:>8} "
+                      f"{_fmt(st.get('max_abs'), e['unit']):>14} {t:>8} {ft:>8} "
                       f"{_fmt(st.get('mean'), e['unit']):>14}\n")
     out.write(f"twin bag: {report['twin_bag']}\n")
     for p in report["plots"].values():

@@ -76,7 +76,8 @@ from .replay import ReplayError, ReplaySpec, replay_graph
 
 __all__ = ["FitParam", "CalibrationError", "resolve_fit", "run_twin", "calibrate",
            "DEFAULT_DIFF_STEP", "autocorrelation", "ljung_box", "hac_covariance", "hac_bandwidth",
-           "search_box", "RMS_MAX", "WHITE_P_MIN", "CORR_MAX", "known_scores_cov"]
+           "search_box", "RMS_MAX", "WHITE_P_MIN", "CORR_MAX", "known_scores_cov",
+           "speed_offset_hint", "SPEED_ALIGN_S_PER_PERCENT"]
 
 DEFAULT_DIFF_STEP = 5e-3
 Z95 = 1.959963984540054
@@ -455,6 +456,21 @@ def gauss_newton_step(J: np.ndarray, r: np.ndarray) -> float:
     except np.linalg.LinAlgError:
         return float("inf")
     return float(np.max(np.abs(step) / sd))
+
+
+#: the speed alignment's bias on a 240 s round trip per 1 % of vehicle mass the twin lacks
+#: [s/%] (docs/replay.md "Time alignment": 1.70 .. 1.85 s at -/+8 %, 3.5 s at +15 %)
+SPEED_ALIGN_S_PER_PERCENT = 0.22
+
+
+def speed_offset_hint(offset_s: float) -> str:
+    """The calibration problem said when the fit fails and the clock offset came from the speed
+    (``speed_xcorr``: no commands in the log): the offset is biased by the very mismatch the fit
+    is to find, so the fit cannot be trusted until the offset is known."""
+    return (f"the clock offset {offset_s:g} s was estimated from the speed (speed_xcorr: the log "
+            "has no commands), which a twin unlike the line biases (about "
+            f"{SPEED_ALIGN_S_PER_PERCENT:g} s per 1 % of vehicle mass on a round trip): give "
+            "--start S (the field time of the run's first command) or log the commands")
 
 
 def _task(task: dict) -> dict:
@@ -1001,6 +1017,7 @@ def calibrate(graph, field_bag, out_dir, fit_keys: Sequence[str], params_files: 
         elif not is_white:
             problems.append(f"{n} residuals not white (Ljung-Box p = {pval:.2g}, lag-1 "
                             f"autocorrelation {rho1:.2f})")
+    misfit = bool(problems)      # residuals too large or not white (an offset error shows so)
     # identifiability
     unident = set()
     rel_half = np.where(values != 0, Z95 * sd / np.maximum(np.abs(values), 1e-300), np.inf)
@@ -1024,7 +1041,9 @@ def calibrate(graph, field_bag, out_dir, fit_keys: Sequence[str], params_files: 
     if not conv:
         problems.append(f"the search did not converge ({best['message']}; {best['nfev']} "
                         f"evaluations; the Gauss-Newton step left is {step_left:.2g} standard "
-                        "deviations): raise --max-iterations")
+                        "deviations): raise --max-iterations"
+                        + (", or give the clock offset (below)"
+                           if alignment.get("method") == "speed_xcorr" else ""))
     at_edge = [f.key for i, f in enumerate(fit)
                if z[i] <= lo[i] + 1e-6 * (hi[i] - lo[i]) or z[i] >= hi[i] - 1e-6 * (hi[i] - lo[i])]
     if at_edge:
@@ -1038,6 +1057,8 @@ def calibrate(graph, field_bag, out_dir, fit_keys: Sequence[str], params_files: 
             problems.append("another start ends as well elsewhere (cost "
                             f"{o['cost']:.6g} vs {best['cost']:.6g}): the minimum is not unique")
             break
+    if (misfit or not conv) and alignment.get("method") == "speed_xcorr":
+        problems.append(speed_offset_hint(start))
     fit_ok = not problems
     estimates = {}
     for i, f in enumerate(fit):
@@ -1064,7 +1085,7 @@ def calibrate(graph, field_bag, out_dir, fit_keys: Sequence[str], params_files: 
         for label, ser in (("before", series_before), ("after", series_after)):
             if topic in ser:
                 tt, yt = ser[topic]
-                entry[label] = error_stats(tf, yf, tt, yt)
+                entry[label] = error_stats(tf, yf, tt, yt, start)
         if n in gof:
             entry["fit"] = gof[n]
         stats[n] = entry
@@ -1134,7 +1155,7 @@ def calibrate(graph, field_bag, out_dir, fit_keys: Sequence[str], params_files: 
             if topic in series_before and topic in series_after:
                 report["plots"][n] = _plot(n, sig[n], entry, field[n], series_before[topic],
                                            series_after[topic],
-                                           os.path.join(out_dir, f"calib_{n}.png"))
+                                           os.path.join(out_dir, f"calib_{n}.png"), start)
     report["wall_time_s"] = time.perf_counter() - t_wall
     with open(os.path.join(out_dir, "calibration.json"), "w", encoding="utf-8") as fh:
         json.dump(report, fh, indent=2, default=str)
@@ -1210,9 +1231,9 @@ def _profile(eng, prob, fit, z, J, r, segments, key, ftol, max_nfev, known=None)
                       "correlated residuals"}
 
 
-def _plot(name, signal, entry, field, before, after, path) -> str:
+def _plot(name, signal, entry, field, before, after, path, start_s=0.0) -> str:
     """Before/after overlay: field, twin before and after the fit (top); errors (bottom)."""
-    from .replay import error_curve, finish_overlay, overlay_figure
+    from .replay import error_curve, finish_overlay, overlay_figure, time_label
     fig, a1, a2 = overlay_figure()
     tf, yf = field
     unit = signal.unit
@@ -1224,6 +1245,6 @@ def _plot(name, signal, entry, field, before, after, path) -> str:
         error_curve(a2, field, twin, style,
                     f"{label}: RMS {st.get('rms', float('nan')):.4g} {unit}")
     return finish_overlay(fig, a1, a2, f"{signal.label or name} [{unit}]", f"twin - field [{unit}]",
-                          "time t [s] (twin clock)",
+                          time_label(start_s),
                           f"{signal.label or name}: field vs twin, before and after calibration",
                           path)

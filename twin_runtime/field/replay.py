@@ -46,7 +46,8 @@ from ..params import ParameterError, read_yaml
 
 __all__ = ["Signal", "ReplaySpec", "ReplayError", "ReplayInterrupted", "OutputGuard", "SignalStop",
            "check_run_length",
-           "collect_warnings", "warning_line", "field_checks", "QUALITY_MIN", "replay", "compare_series", "error_stats",
+           "collect_warnings", "warning_line", "field_checks", "QUALITY_MIN",
+           "CLOCKS", "time_label", "replay", "compare_series", "error_stats",
            "plot_signal", "replay_graph", "PLAYER_NODE", "PLAYER_EXECUTABLE"]
 
 PLAYER_NODE = "field_player"
@@ -139,10 +140,19 @@ class ReplaySpec:
 
 # ---------------------------------------------------------------------------------------- stats
 
-def error_stats(t_field, y_field, t_twin, y_twin) -> dict:
+#: the clocks of the report's times (``error_definition``'s companion in report.json)
+CLOCKS = ("t_max_abs_s, t_start_s, t_end_s: the twin's clock (s from the twin's t = 0); "
+          "field_t_max_abs_s, field_t_start_s, field_t_end_s: the same moments on the field "
+          "log's clock (twin t + start_s: the CSV's t_s, after the import's rebase of an epoch, "
+          "offset or ISO 8601 clock to its first sample)")
+
+
+def error_stats(t_field, y_field, t_twin, y_twin, start_s: float = 0.0) -> dict:
     """Error e = twin - field at the field times (twin linearly interpolated; no extrapolation).
 
-    Returns {n, rms, max_abs, t_max_abs_s, mean, t_start_s, t_end_s}; n = 0 (others None) when no
+    Returns {n, rms, max_abs, t_max_abs_s, mean, t_start_s, t_end_s} (times on the twin's clock)
+    and field_t_max_abs_s, field_t_start_s, field_t_end_s (the same + ``start_s``, the field time
+    of the twin's t = 0: where to find the moment in the field log); n = 0 (others None) when no
     field sample falls inside the twin's time span.
     """
     tf = np.asarray(t_field, float)
@@ -153,12 +163,15 @@ def error_stats(t_field, y_field, t_twin, y_twin) -> dict:
     tf, yf = tf[ok], yf[ok]
     if tf.size == 0:
         return {"n": 0, "rms": None, "max_abs": None, "t_max_abs_s": None, "mean": None,
-                "t_start_s": None, "t_end_s": None}
+                "t_start_s": None, "t_end_s": None, "field_t_max_abs_s": None,
+                "field_t_start_s": None, "field_t_end_s": None}
     e = np.interp(tf, tt, yt) - yf
     k = int(np.argmax(np.abs(e)))
     return {"n": int(e.size), "rms": float(math.sqrt(float(np.mean(e * e)))),
             "max_abs": float(abs(e[k])), "t_max_abs_s": float(tf[k]), "mean": float(np.mean(e)),
-            "t_start_s": float(tf[0]), "t_end_s": float(tf[-1])}
+            "t_start_s": float(tf[0]), "t_end_s": float(tf[-1]),
+            "field_t_max_abs_s": float(tf[k]) + start_s, "field_t_start_s": float(tf[0]) + start_s,
+            "field_t_end_s": float(tf[-1]) + start_s}
 
 
 def compare_series(field_bag, twin_bag, signals: Sequence[Signal], prefix: str = "/field",
@@ -193,7 +206,7 @@ def compare_series(field_bag, twin_bag, signals: Sequence[Signal], prefix: str =
                 entry[kind] = {"twin_topic": topic, "n": 0, "missing": True}
                 continue
             tt, yt = tdata[topic]
-            entry[kind] = {"twin_topic": topic, **error_stats(tf, yf, tt, yt)}
+            entry[kind] = {"twin_topic": topic, **error_stats(tf, yf, tt, yt, start_s)}
             ser[kind] = (tt, yt)
         out[s.name] = entry
         series[s.name] = ser
@@ -238,8 +251,14 @@ def finish_overlay(fig, a1, a2, ylabel, error_ylabel, xlabel, title, path) -> st
     return path
 
 
-def plot_signal(name: str, entry: dict, ser: dict, path: str) -> str:
-    """Overlay PNG: field, twin measured, twin true (top); errors twin - field (bottom)."""
+def time_label(start_s: float) -> str:
+    """The x label of the replay and calibration plots: the twin's clock, and the field's."""
+    return f"time t [s] (twin clock; field log time = t + {start_s:g} s)"
+
+
+def plot_signal(name: str, entry: dict, ser: dict, path: str, start_s: float = 0.0) -> str:
+    """Overlay PNG: field, twin measured, twin true (top); errors twin - field (bottom); times on
+    the twin's clock (``start_s``: the field time of its t = 0, in the x label)."""
     fig, a1, a2 = overlay_figure()
     unit = entry["unit"]
     tf, yf = ser["field"]
@@ -255,8 +274,10 @@ def plot_signal(name: str, entry: dict, ser: dict, path: str) -> str:
         if st.get("n"):
             error_curve(a2, (tf, yf), (tt, yt), styles[kind],
                         f"twin ({kind}) - field: RMS {st['rms']:.4g} {unit}, "
-                        f"max |e| {st['max_abs']:.4g} {unit} at {st['t_max_abs_s']:.2f} s")
-    finish_overlay(fig, a1, a2, f"{entry['label']} [{unit}]", f"error [{unit}]", "time t [s]",
+                        f"max |e| {st['max_abs']:.4g} {unit} at t = {st['t_max_abs_s']:.2f} s "
+                        f"(field {st['t_max_abs_s'] + start_s:.2f} s)")
+    finish_overlay(fig, a1, a2, f"{entry['label']} [{unit}]", f"error [{unit}]",
+                   time_label(start_s),
                    f"{entry['label']}: field {entry['field_topic']} vs twin", path)
     return path
 
@@ -607,6 +628,7 @@ def replay(graph, field_bag, out_dir, params_files: Sequence[str] = (), sets: Se
             "error_definition": "e = twin - field at the field sample times (twin interpolated "
                                 "linearly); rms = sqrt(mean e^2), max_abs = max |e| at "
                                 "t_max_abs_s, mean = bias; SI units",
+            "clocks": CLOCKS,
             "signals": signals,
             "plots": {},
         }
@@ -622,7 +644,8 @@ def replay(graph, field_bag, out_dir, params_files: Sequence[str] = (), sets: Se
         if plots:
             for name, entry in signals.items():
                 report["plots"][name] = plot_signal(name, entry, series[name],
-                                                    os.path.join(out_dir, f"replay_{name}.png"))
+                                                    os.path.join(out_dir, f"replay_{name}.png"),
+                                                    float(start_s))
         with open(os.path.join(out_dir, "report.json"), "w", encoding="utf-8") as fh:
             json.dump(report, fh, indent=2, default=json_default)
             fh.write("\n")
