@@ -183,3 +183,158 @@ def test_a_gauge_pressure_log_that_rests_near_one_pascal_is_not_taken_for_bar(ex
     rc, _, err = _cli("field", "import", path, "--out", str(tmp_path / "bag"))
     assert rc == 0, err
     assert "bar" not in err
+
+
+# ------------------------------------------------------------ a real logger's CSV (user trial)
+
+def _logger_csv(path, example, zone="", drop=None):
+    """The example run as a logger writes it: ISO 8601 times (from 2026-06-10 08:13:20 UTC, in
+    ``zone``), x in mm as pos_mm, v in kph as speed_kph, pressures in bar; ``drop(k, row)`` may
+    edit the k-th row's cells {column: text}. Returns the path and the example's t_s values."""
+    import datetime as dt
+    header, body = example
+    ix = {c: i for i, c in enumerate(header)}
+    t0 = dt.datetime(2026, 6, 10, 8, 13, 20, tzinfo=dt.timezone.utc)
+    tz = {"": dt.timezone.utc, "Z": dt.timezone.utc,
+          "+02:00": dt.timezone(dt.timedelta(hours=2))}[zone]
+    times = []
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["timestamp", "pos_mm", "speed_kph", "p_ch1_bar", "p_ch2_bar"])
+        k = 0
+        for r in body:
+            if r[ix["x"]] in ("", "nan"):
+                continue
+            t = float(r[ix["t_s"]])
+            when = (t0 + dt.timedelta(seconds=t)).astimezone(tz)
+            stamp = when.strftime("%Y-%m-%d %H:%M:%S.%f")[:-3] + ("" if zone == "" else zone)
+            cells = {"timestamp": stamp, "pos_mm": repr(float(r[ix["x"]]) * 1e3),
+                     "speed_kph": repr(float(r[ix["v"]]) * 3.6),
+                     "p_ch1_bar": repr(float(r[ix["p1al"]]) / 1e5),
+                     "p_ch2_bar": repr(float(r[ix["p2al"]]) / 1e5)}
+            if drop:
+                drop(k, cells)
+            w.writerow([cells[c] for c in ("timestamp", "pos_mm", "speed_kph", "p_ch1_bar",
+                                           "p_ch2_bar")])
+            times.append(t)
+            k += 1
+    return str(path), times
+
+
+LOGGER_COLUMNS = "t_s=timestamp,x=pos_mm,v=speed_kph,p1al=p_ch1_bar,p2al=p_ch2_bar"
+
+
+def _logger_import(path, bag, tmp_path):
+    """``field import`` of a :func:`_logger_csv` file with its columns and units."""
+    units = tmp_path / "logger.units.yaml"
+    units.write_text("x: mm\nv: kph\np1al: bar\np2al: bar\n")
+    return _cli("field", "import", path, "--out", str(bag), "--columns", LOGGER_COLUMNS,
+                "--units", str(units))
+
+
+@pytest.mark.parametrize("zone", ["", "Z", "+02:00"])
+def test_columns_map_a_loggers_header_with_iso_times_and_kph_onto_the_twin(example, tmp_path,
+                                                                           zone):
+    """--columns NEW=OLD renames the logger's header; its ISO 8601 times (a space, no zone = UTC,
+    Z, +02:00) are rebased to the first sample like epoch seconds; kph is km/h. Read back with
+    rosbags: every time is the example's t_s minus its first (to the ms the stamps keep), v the
+    km/h value / 3.6."""
+    path, times = _logger_csv(tmp_path / "line_log.csv", example, zone)
+    units = tmp_path / "u.yaml"
+    units.write_text("pos_mm: mm\nv: kph\np1al: bar\np_ch2_bar: bar\n")   # either name
+    rc, out, err = _cli("field", "import", path, "--out", str(tmp_path / "bag"), "--columns",
+                        LOGGER_COLUMNS, "--units", str(units))
+    assert rc == 0, err
+    assert "ISO 8601 date-times" in err and "rebased to the first sample" in err
+    assert ("UTC assumed" in err) == (zone == "")
+    from test_replay_field import _rosbags_read
+    got = _rosbags_read(str(tmp_path / "bag"))
+    header, body = example
+    ix = {c: i for i, c in enumerate(header)}
+    rows = [r for r in body if r[ix["x"]] not in ("", "nan")]
+    tv = got["/field/aeromovel/measured/speed"][1]
+    assert len(tv) == len(rows)
+    for (t_ns, v), r, t in zip(tv, rows, times):
+        assert abs(t_ns / 1e9 - (t - times[0])) <= 1e-3 + 1e-9      # ms stamps
+        assert v == pytest.approx(float(r[ix["v"]]), rel=1e-12, abs=1e-12)
+    x = got["/field/aeromovel/measured/position"][1]
+    assert x[-1][1] == pytest.approx(float(rows[-1][ix["x"]]), abs=1e-9)
+
+
+def test_a_missing_time_column_lists_the_columns_and_names_the_columns_option(example, tmp_path):
+    path, _ = _logger_csv(tmp_path / "line_log.csv", example)
+    rc, _, err = _cli("field", "import", path, "--out", str(tmp_path / "bag"))
+    assert rc == 2
+    line = err.strip().splitlines()
+    assert len(line) == 1 and "no 't_s' column" in line[0]
+    assert "timestamp, pos_mm, speed_kph" in line[0] and "--columns t_s=timestamp" in line[0]
+    rc, _, err = _cli("field", "import", path, "--out", str(tmp_path / "bag"), "--columns",
+                      "t_s=timestamp,x=posmm")
+    assert rc == 2 and err.count("\n") == 1
+    assert "--columns x=posmm: no column 'posmm'" in err and "pos_mm" in err
+    rc, _, err = _cli("field", "import", path, "--out", str(tmp_path / "bag"), "--columns", "x")
+    assert rc == 2 and "expected NEW=OLD" in err and "Traceback" not in err
+    assert not (tmp_path / "bag").exists()
+
+
+def test_an_iso_time_column_with_a_number_later_is_one_line_naming_the_row(example, tmp_path):
+    def numeric(k, cells):
+        if k == 5:
+            cells["timestamp"] = "1781079200.5"
+    path, _ = _logger_csv(tmp_path / "mixed.csv", example, drop=numeric)
+    rc, _, err = _cli("field", "import", path, "--out", str(tmp_path / "bag"), "--columns",
+                      LOGGER_COLUMNS)
+    assert rc == 2 and "line 7: t_s = '1781079200.5' is not an ISO 8601 date-time" in err
+
+
+def test_a_pressure_dropout_written_as_zero_names_its_first_row_and_time(example, tmp_path):
+    """p1al = 0.0 (bar, absolute) for rows 600 .. 609 of the data: the refusal names the file's
+    row of the first (1-based with the header: data row 600 is line 602) and its time cell."""
+    def dropout(k, cells):
+        if 600 <= k < 610:
+            cells["p_ch1_bar"] = "0.0"
+    path, _ = _logger_csv(tmp_path / "l4.csv", example, drop=dropout)
+    stamp = list(csv.reader(open(path)))[601][0]
+    rc, _, err = _logger_import(path, tmp_path / "bag", tmp_path)
+    assert rc == 2, err
+    assert "column 'p1al' reaches 0 Pa absolute at line 602 (t_s = " + stamp + ")" in err
+    assert "(and 9 more samples)" in err and "dropout written as 0" in err
+
+
+def test_a_gap_longer_than_five_sample_periods_is_one_note_naming_where_and_how_long(example,
+                                                                                    tmp_path):
+    """Blank p1al cells for 40 rows (a dropout left empty, 4.1 s at 10 Hz): one note with the
+    rows around it and its length; the rest of the file (10 Hz) gives no note."""
+    def blank(k, cells):
+        if 600 <= k < 640:
+            cells["p_ch1_bar"] = ""
+    path, times = _logger_csv(tmp_path / "l5.csv", example, drop=blank)
+    rc, _, err = _logger_import(path, tmp_path / "bag", tmp_path)
+    assert rc == 0, err
+    gaps = [ln for ln in err.splitlines() if "gap of" in ln]
+    assert len(gaps) == 1, err
+    rows = list(csv.reader(open(path)))
+    expect = times[640] - times[599]
+    assert f"gap of {expect:.6g} s" in gaps[0] and "in p1al" in gaps[0]
+    assert f"after line 601 (t_s = {rows[600][0]}) until line 642 (t_s = {rows[641][0]})" \
+        in gaps[0]
+
+
+def test_v_against_an_x_measured_from_the_other_end_says_x_may_be_reversed(example, tmp_path):
+    """x written from Fazenda (655 m - x) with v as it is: v is -1 x dx/dt, and the hint says
+    that x (not v) runs against the twin's first trip."""
+    def from_fazenda(ix, r):
+        if r[ix["x"]] not in ("", "nan"):
+            r[ix["x"]] = repr(655.0 - float(r[ix["x"]]))
+    path = _write(tmp_path / "l13.csv", example, from_fazenda)
+    rc, _, err = _cli("field", "import", path, "--out", str(tmp_path / "bag"))
+    assert rc == 2
+    assert "column 'v' is -1 x the speed from dx/dt of x" in err
+    assert "is x measured from the other end (Fazenda)" in err
+
+    def v_reversed(ix, r):
+        if r[ix["v"]] not in ("", "nan"):
+            r[ix["v"]] = repr(-float(r[ix["v"]]))
+    path = _write(tmp_path / "vneg.csv", example, v_reversed)
+    rc, _, err = _cli("field", "import", path, "--out", str(tmp_path / "bag2"))
+    assert rc == 2 and "'v' has its sign reversed" in err
