@@ -213,3 +213,89 @@ def test_params_and_sets_for_the_replaced_sequencer_do_not_stop_a_command_replay
     assert rep["mode"] == "field_commands"
     assert any("dwell_s" in n and "ignored" in n for n in rep["notes"])
     assert rep["signals"]["x"]["true"]["max_abs"] <= 0.016 + 1e-6
+
+
+# ------------------------------------------------- a field log against the twin's start (user trial)
+
+def _edit_csv(src, dst, keep=lambda t: True, edit=None, drop_columns=()):
+    """A copy of the CSV ``src`` with the rows whose time ``keep`` refuses left out, ``edit(ix, r)``
+    applied to each row and ``drop_columns`` removed; returns the path and its data rows."""
+    with open(src, newline="") as f:
+        rows = [r for r in csv.reader(f) if r and not r[0].startswith("#")]
+    head, body = rows[0], [r for r in rows[1:] if keep(float(r[0]))]
+    ix = {c: i for i, c in enumerate(head)}
+    for r in body:
+        if edit:
+            edit(ix, r)
+    cols = [i for i, c in enumerate(head) if c not in drop_columns]
+    with open(dst, "w", newline="") as f:
+        w = csv.writer(f)
+        for r in [head] + body:
+            w.writerow([r[i] for i in cols])
+    return str(dst), [dict(zip(head, r)) for r in body]
+
+
+def test_the_twins_own_run_has_no_field_checks_and_field_times_are_twin_times_plus_start(
+        runs, tmp_path):
+    """A log that starts at rest where the twin starts gives no start or quality warning; every
+    twin-clock time of the report has its field-clock twin = it + the alignment's start_s."""
+    def later(ix, r):             # the logger started 2 s before the run
+        r[ix["t_s"]] = repr(float(r[ix["t_s"]]) + 2.0)
+    path, _ = _edit_csv(runs["commands_csv"], tmp_path / "later.csv", edit=later)
+    rep = _replay(runs, path, "r_clock", time_base="relative")
+    assert rep["checks"] == [] and "field log's clock" in rep["clocks"]
+    start = rep["start_s"]
+    assert start == pytest.approx(2.0) and rep["alignment"]["method"] == "command_edge"
+    for name, entry in rep["signals"].items():
+        for kind in ("measured", "true"):
+            st = entry[kind]
+            for key in ("t_max_abs_s", "t_start_s", "t_end_s"):
+                assert st["field_" + key] == pytest.approx(st[key] + start, abs=1e-12), (name, key)
+    assert rep["signals"]["x"]["measured"]["field_t_end_s"] == pytest.approx(DURATION_S + 2.0,
+                                                                             abs=0.06)
+
+
+def test_a_log_that_starts_mid_run_is_one_warning_naming_its_first_x_and_v(runs, tmp_path,
+                                                                         capsys):
+    """The log's first 12 s cut (the vehicle moving by then): one warning line naming the first
+    sample's x and v (the CSV's first row) and that the log starts mid-run."""
+    path, rows = _edit_csv(runs["commands_csv"], tmp_path / "mid.csv", keep=lambda t: t >= 12.0)
+    first = next(r for r in rows if r["x"] not in ("", "nan"))
+    assert float(first["v"]) > 1.0                        # moving: the case under test
+    assert cli_main(["replay", path, "--out", str(tmp_path / "r"), "--force", "--duration", "4",
+                     "--no-plots", "--time-base", "offset"]) == 0
+    err = capsys.readouterr().err
+    lines = [ln for ln in err.splitlines() if "does not start where the twin starts" in ln]
+    assert len(lines) == 1, err
+    assert f"x = {float(first['x']):.5g} m, v = {float(first['v']):.4g} m/s" in lines[0]
+    assert "starts mid-run" in lines[0] and "--start" in lines[0]
+
+
+def test_an_x_measured_from_fazenda_warns_at_the_start_and_in_the_alignment_quality(runs,
+                                                                                  tmp_path):
+    """x written from the other end (655 m - x), no v column: the start check names x at the
+    other station, and the alignment quality (x against the twin's) is negative: 'x runs the
+    other way'."""
+    def from_fazenda(ix, r):
+        if r[ix["x"]] not in ("", "nan"):
+            r[ix["x"]] = repr(655.0 - float(r[ix["x"]]))
+    path, _ = _edit_csv(runs["commands_csv"], tmp_path / "l14.csv", edit=from_fazenda,
+                        drop_columns=("v", "a"))
+    rep = _replay(runs, path, "r_fazenda")
+    assert rep["alignment"]["quality"] < -0.9
+    assert len(rep["checks"]) == 2, rep["checks"]
+    assert "x = 655 m, v not logged" in rep["checks"][0]
+    assert "is x measured from Fazenda?" in rep["checks"][0]
+    assert "x runs the other way" in rep["checks"][1] and "< 0.9" in rep["checks"][1]
+
+
+def test_the_start_check_tolerates_the_encoder_and_a_vehicle_at_rest():
+    """compare.start_check against its thresholds: within START_X_TOL_M and START_V_TOL_MPS of the
+    twin's start nothing; beyond either, one line."""
+    tol_x, tol_v = compare.START_X_TOL_M, compare.START_V_TOL_MPS
+    assert compare.start_check({"x": (0.0, 0.032, 0.0), "v": (0.0, 0.0, 0.0)}) is None
+    assert compare.start_check({"x": (0.0, 0.99 * tol_x, 0.0), "v": (0.0, 0.99 * tol_v, 0.0)}) \
+        is None
+    assert "check the origin and sign of x" in compare.start_check({"x": (0.0, 1.01 * tol_x, 0.0)})
+    assert "starts mid-run" in compare.start_check({"x": (0.0, 0.0, 0.0),
+                                                    "v": (0.0, 1.01 * tol_v, 0.0)})
