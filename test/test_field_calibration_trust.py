@@ -269,3 +269,39 @@ def test_intervals_cover_the_truth_on_a_seeded_sample_of_noise_seeds(tmp_path, s
     assert all(h >= 8 for h in hits.values()), hits
     for k in TRUE:
         assert np.std(errs[k]) > np.median(sds[k]) / 3, (k, np.std(errs[k]), np.median(sds[k]))
+
+
+# ------------------------------------------ a failed fit whose clock offset came from the speed
+
+def test_a_failed_fit_on_a_speed_aligned_offset_says_so_and_suggests_start(tmp_path, capsys,
+                                                                          monkeypatch):
+    """A log without commands whose clock offset the speed alignment got 1 s wrong (as it does
+    for a twin ~4 % off the line's mass on a round trip, docs/replay.md): the fit is not trusted
+    and its warning ends with the offset's origin and the remedy (--start S, or log the
+    commands), not with "raise --max-iterations". The same wrong offset given by hand (--start)
+    is no speed alignment: the warning does not say so."""
+    from twin_runtime.field import align
+    d = tmp_path
+    fieldgen.generate(str(d / "nc.csv"), sets=[f"{MASS}={TRUE[MASS]!r}"], seed=23,
+                      clock_offset_s=1.0, duration_s=DURATION_S, commands=False)
+    compare.import_csv(str(d / "nc.csv"), str(d / "nc_bag"))
+    real = align.align_for_replay
+
+    def biased(graph, field_bag, spec, field_commands, start_s, *a, **kw):
+        if start_s is not None:
+            return real(graph, field_bag, spec, field_commands, start_s, *a, **kw)
+        return {"offset_s": 2.0, "method": "speed_xcorr", "quality": 0.99}
+    monkeypatch.setattr(align, "align_for_replay", biased)
+    rc, out, err = _main(capsys, "calibrate", d / "nc_bag", "--fit", MASS, "--out", d / "c",
+                         "--no-plots", "--json", "--serial")
+    assert rc == 0 and err.startswith("warning: fit not trusted: "), err
+    rep = json.loads(out.strip().splitlines()[-1])
+    assert rep["fit_ok"] is False and rep["alignment"]["method"] == "speed_xcorr"
+    assert rep["problems"][-1] == cal.speed_offset_hint(2.0)
+    assert err.strip().endswith("give --start S (the field time of the run's first command) or "
+                                "log the commands")
+    rc, out, err = _main(capsys, "calibrate", d / "nc_bag", "--fit", MASS, "--out", d / "c2",
+                         "--no-plots", "--json", "--serial", "--start", "2.0")
+    rep = json.loads(out.strip().splitlines()[-1])
+    assert rep["fit_ok"] is False and rep["alignment"]["method"] == "manual"
+    assert "speed_xcorr" not in err and "estimated from the speed" not in err
