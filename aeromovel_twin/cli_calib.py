@@ -111,7 +111,7 @@ def register(subparsers) -> None:
 
 JSON_KEYS = ("estimates", "fit_ok", "warning", "problems", "converged", "message", "nfev",
              "cost_before", "cost_after", "runs", "wall_time_s", "offset_s",
-             "correlation", "alignment", "iterations", "signals_fitted", "calibrated_params",
+             "correlation", "alignment", "checks", "iterations", "signals_fitted", "calibrated_params",
              "mode", "s2", "signals", "optimizer", "profile", "step_left_sd")
 
 
@@ -153,6 +153,8 @@ def cmd_calibrate(args) -> int:
     rc = 3 if args.strict and not rep["fit_ok"] else 0
     if rep.get("warning"):
         print(f"warning: {rep['warning']}", file=sys.stderr)
+    for c in rep.get("checks", []):
+        print(f"warning: {rep['field_bag']}: {c}", file=sys.stderr)
     if args.json:
         sys.stdout.write(json.dumps({k: rep[k] for k in JSON_KEYS if k in rep}, default=str)
                          + "\n")

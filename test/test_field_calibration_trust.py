@@ -297,6 +297,7 @@ def test_a_failed_fit_on_a_speed_aligned_offset_says_so_and_suggests_start(tmp_p
     assert rc == 0 and err.startswith("warning: fit not trusted: "), err
     rep = json.loads(out.strip().splitlines()[-1])
     assert rep["fit_ok"] is False and rep["alignment"]["method"] == "speed_xcorr"
+    assert rep["checks"] == []          # the log starts at rest at the twin's start
     assert rep["problems"][-1] == cal.speed_offset_hint(2.0)
     assert err.strip().endswith("give --start S (the field time of the run's first command) or "
                                 "log the commands")

@@ -1094,6 +1094,8 @@ def calibrate(graph, field_bag, out_dir, fit_keys: Sequence[str], params_files: 
         if a in field and topic_of.get(a) in series_before:
             alignment["quality"] = quality_of({"field": field[a],
                                                "measured": series_before[topic_of[a]]})
+    from .replay import field_checks
+    checks = field_checks(field_bag, series_before, spec, alignment)
     warning = None
     if not fit_ok:
         warning = "fit not trusted: " + "; ".join(problems)
@@ -1122,7 +1124,7 @@ def calibrate(graph, field_bag, out_dir, fit_keys: Sequence[str], params_files: 
                       "seed": seed, "local_fits": len(fits), "batches": eng.batches,
                       "max_nfev_per_fit": max_iterations, "starts": starts_rep},
         "offset_s": start, "alignment": alignment, "duration_s": dur,
-        "signals": stats, "notes": rg["notes"],
+        "signals": stats, "notes": rg["notes"], "checks": checks,
         "interval_method": "sandwich covariance with a Newey-West (Bartlett) long-run variance "
                            "of the scores per signal (correlated residuals), or the signal's "
                            "known error covariance where the observation gives one (the "

@@ -58,10 +58,12 @@ PLAYER_EXECUTABLE = "twin_runtime.field.player:BagPlayerNode"
 QUALITY_MIN = 0.9
 
 
-def field_checks(field_bag, twin_bag, spec: "ReplaySpec", alignment: dict) -> List[str]:
-    """One-line problems of the field log against the twin (the report's ``checks``, printed as
-    warnings): the spec's ``start_check`` on the log's first sample of each signal, and an
-    alignment quality below :data:`QUALITY_MIN`."""
+def field_checks(field_bag, twin: Mapping[str, tuple], spec: "ReplaySpec",
+                 alignment: dict) -> List[str]:
+    """One-line problems of the field log against the twin (the ``checks`` of the replay and
+    calibration reports, printed as warnings): the spec's ``start_check`` on the log's first
+    sample of each signal against the twin's first measured value (``twin`` {measured topic:
+    (t, y)} of a twin run), and an alignment quality below :data:`QUALITY_MIN`."""
     from ..bag import reader as _bag
     from .importer import field_topic
     out = []
@@ -69,11 +71,10 @@ def field_checks(field_bag, twin_bag, spec: "ReplaySpec", alignment: dict) -> Li
     if spec.start_check is not None:
         ftopics = {s.name: field_topic(s.topic, spec.prefix) for s in spec.signals}
         fdata = _bag.read_topics(field_bag, [t for t in ftopics.values() if t in present])
-        tdata = _bag.read_topics(twin_bag, [s.topic for s in spec.signals])
         first = {s.name: (float(fdata[ftopics[s.name]][0][0]), float(fdata[ftopics[s.name]][1][0]),
-                          float(tdata[s.topic][1][0]))
-                 for s in spec.signals if ftopics[s.name] in fdata and s.topic in tdata
-                 and fdata[ftopics[s.name]][0].size and tdata[s.topic][0].size}
+                          float(np.asarray(twin[s.topic][1])[0]))
+                 for s in spec.signals if ftopics[s.name] in fdata and s.topic in twin
+                 and fdata[ftopics[s.name]][0].size and len(twin[s.topic][1])}
         problem = spec.start_check(first) if first else None
         if problem:
             out.append(problem)
@@ -610,7 +611,8 @@ def replay(graph, field_bag, out_dir, params_files: Sequence[str] = (), sets: Se
         if alignment.get("quality") is None:
             alignment["quality"] = quality_of(series.get(spec.align_signal or "")
                                               or series.get(spec.signals[0].name))
-        checks = field_checks(field_bag, twin_bag, spec, alignment)
+        checks = field_checks(field_bag, _bag.read_topics(twin_bag, [s.topic for s in spec.signals]),
+                              spec, alignment)
         report = {
             "graph": gspec.name,
             "field_bag": field_bag,
