@@ -32,10 +32,12 @@ def register(subparsers) -> None:
     fsub.required = True
     i = fsub.add_parser(
         "import", help="CSV -> bag with one /field/... topic per column",
-        description="Write a CSV (a t_s column in s, strictly increasing, and the twin's signal "
+        description="Write a CSV (a t_s column in s or ISO 8601 date-times, strictly increasing, "
+                    "and the twin's signal "
                     "columns: for the Aeromovel x, v, a, p1al, p2al and optionally the commands "
                     "vp1, vp2, va1, va2, ppu_mode, blower_speed_radps, brake_pressure_pa; SI units, "
-                    "Pa absolute; empty cells = no sample) to a rosbag2 bag (metadata.yaml + MCAP) "
+                    "Pa absolute; empty cells = no sample; a logger's own names mapped with "
+                    "--columns) to a rosbag2 bag (metadata.yaml + MCAP) "
                     "with one topic per column under /field. See docs/replay.md.")
     i.add_argument("csv", metavar="CSV", help="the data logger's CSV file")
     i.add_argument("--out", metavar="BAG", required=True, help="new rosbag2 directory to write")

@@ -19,7 +19,8 @@ hold:
     clearest shape at the start of a run (pressures move before the vehicle does, positions are a
     ramp that correlates with everything); its accuracy depends on how close the twin is to the
     line: a mismatched mass stretches the profile and biases the estimate (0.36 s for a vehicle
-    15 % heavier than the twin, docs/replay.md); shorter windows or the pressures (which react to
+    15 % heavier than the twin on 25 s of data; on a 240 s round trip about 0.22 s per 1 % of
+    mass, 1.8 s at +/-8 %: docs/replay.md "Time alignment"); shorter windows or the pressures (which react to
     the first command before the vehicle moves) were tried and are worse (ramps that any lag fits).
 
 ``quality`` (both): Pearson r of field and twin speed (or position when the field has no speed) at

@@ -9,7 +9,9 @@ CSV format
 ----------
 * A header row naming the columns; one of them is the time column (``t_s``, seconds, finite,
   strictly increasing from row to row; an epoch or offset clock is rebased to the first sample,
-  ``time_base``). An optional second header row of units (its ``t_s`` cell ``s``).
+  ``time_base``; ISO 8601 date-times too, UTC when they name no zone). An optional second header
+  row of units (its ``t_s`` cell ``s``). A logger's own names are mapped onto these with
+  ``rename`` ({twin's name: the logger's}, ``--columns t_s=timestamp,x=pos_mm``).
 * Units per column (``units`` / the ``<csv>.units.yaml`` sidecar / the units row), converted to SI
   (:data:`UNITS`); measured pressures gauge or absolute (declared, forced, or detected from the
   first seconds at rest); commands the twin cannot apply listed per column with the first row
