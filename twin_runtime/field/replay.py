@@ -171,8 +171,10 @@ def error_stats(t_field, y_field, t_twin, y_twin, start_s: float = 0.0) -> dict:
     return {"n": int(e.size), "rms": float(math.sqrt(float(np.mean(e * e)))),
             "max_abs": float(abs(e[k])), "t_max_abs_s": float(tf[k]), "mean": float(np.mean(e)),
             "t_start_s": float(tf[0]), "t_end_s": float(tf[-1]),
-            "field_t_max_abs_s": float(tf[k]) + start_s, "field_t_start_s": float(tf[0]) + start_s,
-            "field_t_end_s": float(tf[-1]) + start_s}
+            # on the field clock, to the bag's ns (3.8, not 3.8000000000000003)
+            "field_t_max_abs_s": round(float(tf[k]) + start_s, 9),
+            "field_t_start_s": round(float(tf[0]) + start_s, 9),
+            "field_t_end_s": round(float(tf[-1]) + start_s, 9)}
 
 
 def compare_series(field_bag, twin_bag, signals: Sequence[Signal], prefix: str = "/field",
