@@ -409,20 +409,3 @@ def test_the_plant_publishes_its_actuators_and_the_sensors_the_ppu_pressure():
     assert len(meas) > 150                                   # every 0.05 s sample
     err = [m - true[t] for t, m in meas if t in true and t > 2.0]
     assert 5.0 < np.std(err) < 500.0 and abs(np.mean(err)) < 300.0
-
-
-def test_two_kinds_of_bad_command_on_one_topic_are_both_said_repeats_of_one_kind_counted():
-    """A NaN and, 0.2 s later, a clamp of 5e7 Pa on the brake topic: two warning lines (it was
-    the NaN's line and "1 more like this"); the same kind again with other values within the
-    throttle's 5 s adds no line but is counted in the final count."""
-    brake = "/aeromovel/brake/pressure_command"
-    script = [(0.05, "/aeromovel/valves/vp1/command", Float64, 0.0),
-              (0.3, brake, Float64, float("nan")), (0.5, brake, Float64, 5e7),
-              (0.7, brake, Float64, 6e7), (0.9, brake, Float64, 7e7)]
-    g, plant, _ = _plant_only(script, command_timeout_s=0.0)
-    g.run(int(1.5e9))
-    lines = [r[3] for r in g.logs if r[1] == "WARN" and r[2] == "aeromovel_plant" and brake in r[3]]
-    assert len(lines) == 2 and "nan" in lines[0] and "5e+07" in lines[1] and "clamped" in lines[1]
-    plant._warn.flush()
-    final = [r[3] for r in g.logs if r[1] == "WARN" and "clamped" in r[3]][-1]
-    assert "2 more like this" in final, final

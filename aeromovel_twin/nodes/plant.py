@@ -67,10 +67,6 @@ EMERGENCY_RESET_TOPIC = T.ATP_RESET       # std_msgs/Bool: True at standstill cl
 COMMAND_TOPICS = {key: (topic, String if key in T.STRING_COMMANDS else Float64)
                   for key, topic in T.COMMANDS.items()}
 
-#: str.translate table that drops the digits (a warning's kind without its values)
-_NO_DIGITS = str.maketrans("", "", "0123456789")
-
-
 @dataclass(frozen=True)
 class PlantNodeParams(ClockParams):
     """The node's own parameters: the clock source's (tick_s, real_time_factor) and
@@ -205,11 +201,8 @@ class AeromovelPlantNode:
 
     def _set_input(self, key, value):
         new, warnings = plant_model.sanitize_inputs({key: value}, self.params, previous=self.u_cmd)
-        topic = COMMAND_TOPICS[key][0]
         for w in warnings:
-            # one throttle per topic and kind of problem (its text without the numbers): a NaN
-            # and then a clamp on one topic are both said
-            self._warn.warning(f"{topic}: {w.translate(_NO_DIGITS)}", f"{topic}: {w}")
+            self._warn.warning(COMMAND_TOPICS[key][0], f"{COMMAND_TOPICS[key][0]}: {w}")
         if new != self.u_cmd:              # an unchanged command keeps the object (stepper cache)
             self.u_cmd = new
         if self.safe is None:
