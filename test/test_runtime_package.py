@@ -221,8 +221,10 @@ def test_launch_description_uses_launch_ros_api(monkeypatch, tmp_path):
                  "  - {name: plant, executable: t_plant, params: [p.yaml]}\n"
                  "  - {name: ctl, executable: t_ctl, remaps: {/a: /b}}\n")
     ld = twin_launch_description("t", graph_file=str(g))
-    arg, lockstep_arg, record_arg, composed_arg, duration_arg, failure_arg, opaque = ld.args[0]
+    (arg, lockstep_arg, record_arg, composed_arg, duration_arg, failure_arg, without_arg,
+     opaque) = ld.args[0]
     assert failure_arg.args == ("node_failure",) and failure_arg.kwargs["default_value"] == "end"
+    assert without_arg.args == ("without",) and without_arg.kwargs["default_value"] == ""
     assert composed_arg.args == ("composed",) and composed_arg.kwargs["default_value"] == "false"
     assert record_arg.args == ("record",) and record_arg.kwargs["default_value"] == ""
     assert duration_arg.args == ("duration",) and duration_arg.kwargs["default_value"] == ""
@@ -251,6 +253,9 @@ def test_launch_description_uses_launch_ros_api(monkeypatch, tmp_path):
                       "duration_s": 12.5}
     assert ctl.kwargs["parameters"] == [{"use_sim_time": True}]
     assert ctl.kwargs["remappings"] == [("/a", "/b")]
+    # without:=ctl: the plant alone (and its exit handler)
+    only = opaque.kwargs["function"](_context({"without": "ctl"}))
+    assert [a.kwargs["name"] for a in only if "name" in a.kwargs] == ["plant"] and len(only) == 2
     g.write_text("graph: t\nnodes:\n"
                  "  - {name: plant, executable: t_plant, params: [p.yaml]}\n"
                  "  - {name: a, executable: t_a, lockstep: true}\n"
