@@ -177,3 +177,25 @@ def test_without_the_estimates_the_same_drifts_miss_the_stop():
                                  "aeromovel_plant.vehicle.wheel_radius_m=0.245",
                                  "aeromovel_brake_controller.wheel_radius.enabled=0"])
     assert max(abs(l["stop_error_m"]) for l in summary["legs"]) > 0.05
+
+
+def test_ambient_start_up_reading_is_taken_once_then_held_until_a_vented_rest():
+    """The start-up shortcut (chambers at rest within startup_band_pa of each other) gives the
+    FIRST estimate only: later rests with equal but unvented chambers (a line equalised at some
+    other pressure, e.g. through its leaks) leave the estimate as it is; only a vented rest moves it."""
+    p = AmbientParams(settle_s=2.0, filter_s=1.0)
+    est = AmbientEstimator(p, 101325.0)
+    est.update(0.0, (False, False), 0.0, (100000.0, 100000.0))
+    assert est.estimated and est.p_atm == 100000.0
+    t = 0.0
+    for _ in range(40):                 # the same rest goes on, the chambers drift (still in band)
+        t += DT
+        est.update(t, (False, False), 0.0, (100200.0, 100100.0))
+    assert est.p_atm == 100000.0
+    for _ in range(40):                 # a leg
+        t += DT
+        est.update(t, (False, False), 4.0, (95000.0, 105000.0))
+    for _ in range(100):                # the next rest, equalised at 101 000 Pa, no valve open
+        t += DT
+        est.update(t, (False, False), 0.0, (101000.0, 101100.0))
+    assert est.p_atm == 100000.0
