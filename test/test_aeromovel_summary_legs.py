@@ -303,3 +303,30 @@ def test_wheels_that_slide_past_a_fifth_of_the_speed_are_a_warning(ratio, warned
     slid = [w for w in res.get("warnings", []) if "slid" in w]
     assert slid == ([f"leg 1 Gasometro -> Fazenda: the wheels slid (max slip {1.0 - ratio:.2f}"
                      f"{': locked' if ratio == 0.0 else ''})"] if warned else [])
+
+
+def test_a_legs_target_is_the_station_nearest_the_references_target_not_the_departure_guess():
+    """A leg that leaves Gasometro towards +x (the departure's guess: Fazenda, the next station
+    ahead) while the trajectory reference's target is 0 m (the controller turns the vehicle
+    back): the vehicle stops 200 m out, comes back and stops at Gasometro: the leg is
+    "Gasometro -> Gasometro", target 0 m, reached (the reference decides, not the guess)."""
+    det = TripEvents(GEO, wheel_radius_m=0.25)
+    g = GEO["stations"]["Gasometro"]
+    x, t = g, 0.0
+    det.feed(TOPICS["phase"], 0.0, "gf_pull")
+    for dist, T in ((200.0, 40.0), (-199.5, 40.0)):
+        bump = _bump(dist, T)
+        for k in range(int(round((T + 2.0) / DT)) + 1):
+            v = float(bump(k * DT)) if k * DT <= T else 0.0
+            det.feed(TOPICS["position"], t, x)
+            det.feed(TOPICS["reference"], t, [x, v, 0.0, g, 1.0])
+            det.feed(TOPICS["speed"], t, v)
+            x += v * DT
+            t += DT
+    det.feed(TOPICS["phase"], t, "stopped_gasometro")
+    res = det.result()
+    (leg,) = res["legs"]
+    assert (leg["from"], leg["to"]) == ("Gasometro", "Gasometro")
+    assert leg["target_m"] == g
+    assert leg["stop_error_m"] == pytest.approx(x - g, abs=1e-3) and leg["reached"] is True
+    assert "warnings" not in res
