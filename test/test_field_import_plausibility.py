@@ -183,3 +183,21 @@ def test_a_gauge_pressure_log_that_rests_near_one_pascal_is_not_taken_for_bar(ex
     rc, _, err = _cli("field", "import", path, "--out", str(tmp_path / "bag"))
     assert rc == 0, err
     assert "bar" not in err
+
+
+def test_a_position_column_out_of_the_line_at_one_end_only_is_a_problem():
+    """x logged in mm from the Gasometro station (0 m: never below the line's start) leaves
+    the line only at its Fazenda end: that is enough for the problem line, with the unit that
+    brings it back inside (the check of aeromovel_twin.analysis.compare.plausibility directly)."""
+    import numpy as np
+    from aeromovel_twin.analysis.compare import LINE_MARGIN_M, plausibility
+    from aeromovel_twin.model.params import AeromovelParams
+    p = AeromovelParams()
+    unit, factor = "mm", 1e3
+    t = np.linspace(0.0, 120.0, 2401)
+    x_m = 655.0 * 0.5 * (1.0 - np.cos(np.pi * t / 120.0))           # 0 .. 655 m, smooth
+    lo = p.line.pipe_end_gasometro_m - LINE_MARGIN_M
+    assert x_m.min() * factor >= lo                                 # inside at the low end
+    (line,) = plausibility(p).check({"x": (t, x_m * factor)})
+    assert line.startswith("column 'x' spans 0 .. 655 000 m") and f"`x: {unit}`" in line, line
+    assert plausibility(p).check({"x": (t, x_m)}) == []            # the same run in m passes
