@@ -216,3 +216,33 @@ def test_replay_timeline_holds_the_defaults_before_the_first_command():
     i1 = int(round(1.0 / 0.05))
     assert np.all(x[: i1 + 1, 4:10] == p.gas.atmospheric_pressure_pa)   # nothing before t = 1 s
     assert x[-1, 9] != p.gas.atmospheric_pressure_pa                   # the PPU works after
+
+
+def test_replay_timeline_switches_a_command_at_its_own_time_between_grid_points():
+    """Commands at 0.07 s and 0.33 s on a 0.1 s output grid: the ZOH replay steps to each change
+    and switches there, as scipy's Radau restarted at each change does (rtol 1e-10, atol / 1000:
+    the reference). The chamber and PPU pressures agree within 5 Pa (the replay's own error
+    control: rtol 1e-9 and the pressures' atol of 1 Pa over a few dozen steps); a switch at the
+    grid point before a change moves them by more than 100 Pa."""
+    from aeromovel_twin.model.params import AeromovelParams
+    p = AeromovelParams()
+    cmds = [(0.07, {"vp1": 1.0, "ppu_mode": "push", "blower_speed_radps": 126.0}),
+            (0.33, {"vp1": 0.3, "ppu_mode": "push", "blower_speed_radps": 80.0})]
+    t, x = replay_timeline(p, cmds, 0.6, sample_s=0.1, rtol=1e-9)
+    tr, xr = replay_timeline(p, cmds, 0.6, sample_s=0.1, method="Radau", rtol=1e-10,
+                             atol=[a / 1000.0 for a in DEFAULT_ATOL])
+    assert np.allclose(t, np.arange(7) * 0.1) and np.array_equal(t, tr)
+    assert np.all(x[0, 4:10] == p.gas.atmospheric_pressure_pa)
+    assert np.max(np.abs(x[1:, 4:10] - p.gas.atmospheric_pressure_pa)) > 400.0   # it responds
+    assert np.max(np.abs(x[:, 4:10] - xr[:, 4:10])) < 5.0
+
+
+def test_simulate_trip_takes_the_tick_of_its_params_and_an_explicit_tick_wins():
+    """A TripParams (what load_params gives) carries the sequencer's tick of its file: the trip
+    acts and samples at it; an explicit tick_s argument overrides it."""
+    from aeromovel_twin.analysis.trip import TripParams
+    p = TripParams(tick_s=0.1)
+    res = simulate_trip(p, duration_s=1.0, events=False)
+    assert res["tick_s"] == 0.1 and np.allclose(np.diff(res["t"]), 0.1) and res["t"][-1] == pytest.approx(1.0)
+    res = simulate_trip(p, tick_s=0.25, duration_s=1.0, events=False)
+    assert res["tick_s"] == 0.25 and np.allclose(res["t"], [0.0, 0.25, 0.5, 0.75, 1.0])
