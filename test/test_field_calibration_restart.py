@@ -34,6 +34,9 @@ def test_fits_stopped_above_the_noise_get_restart_rounds_from_the_next_design_po
                                 max_iterations=1, starts=4, polish=1)
     opt = rep["optimizer"]
     assert opt["local_fits"] == 1 + cal.RESTART_ROUNDS
+    # each round starts from points no earlier round used: one reported start per local fit,
+    # all distinct (a round that forgot its predecessors' starts would fit the same point twice)
+    assert len(opt["starts"]) == opt["local_fits"]
     starts = [np.log([s["start"][MASS], s["start"][KQM]]) for s in opt["starts"]]
     for i in range(len(starts)):
         for j in range(i):
