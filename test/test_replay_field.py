@@ -130,3 +130,27 @@ def test_field_import_cli(tmp_path, capsys):
     none.write_text("t_s,foo\n0,1\n")
     assert cli_main(["field", "import", str(none), "--out", str(tmp_path / "b3")]) == 2
     assert "no Aeromovel column" in capsys.readouterr().err
+
+
+def test_declared_units_are_converted_to_si_by_their_definitions(tmp_path):
+    """Each declared unit (the units file's map) by its definition, read back with rosbags: rpm
+    x 2 pi / 60 rad/s, km/h / 3.6, percent / 100, kPa x 1000 Pa, mm x 1e-3 m (the values chosen
+    so that a wrong factor cannot round to the right one)."""
+    import math
+    csv = tmp_path / "units.csv"
+    rows = [(0.0, 0.0, 0.0, 0.0, 0.0, 101.325), (0.05, 10.0, 3.6, 25.0, 600.0, 101.0),
+            (0.1, 25.0, 7.2, 50.0, 1200.0, 100.5), (0.15, 45.0, 10.8, 100.0, 1203.0, 100.25)]
+    csv.write_text("t_s,x,v,vp1,blower_speed_radps,p1al\n"
+                   + "".join(",".join(repr(v) for v in r) + "\n" for r in rows))
+    units = {"x": "mm", "v": "km/h", "vp1": "percent", "blower_speed_radps": "rpm",
+             "p1al": "kPa_abs"}
+    bag = str(tmp_path / "bag")
+    compare.import_csv(str(csv), bag, units=units)
+    got = {t: [v for _t, v in d] for t, (_typ, d) in _rosbags_read(bag).items()}
+    expect = {"/aeromovel/measured/position": [r[1] * 1e-3 for r in rows],
+              "/aeromovel/measured/speed": [r[2] / 3.6 for r in rows],
+              "/aeromovel/valves/vp1/command": [r[3] / 100.0 for r in rows],
+              "/aeromovel/blower/speed_command": [r[4] * 2.0 * math.pi / 60.0 for r in rows],
+              "/aeromovel/measured/chamber1/pressure": [r[5] * 1e3 for r in rows]}
+    for topic, values in expect.items():
+        assert got[F + topic] == pytest.approx(values, rel=1e-12, abs=1e-12), topic
