@@ -154,3 +154,18 @@ def test_declared_units_are_converted_to_si_by_their_definitions(tmp_path):
               "/aeromovel/measured/chamber1/pressure": [r[5] * 1e3 for r in rows]}
     for topic, values in expect.items():
         assert got[F + topic] == pytest.approx(values, rel=1e-12, abs=1e-12), topic
+
+
+def test_the_absolute_and_gauge_flags_decide_the_reference_of_an_undeclared_pressure(tmp_path):
+    """--absolute / --gauge (``pressure=``) are the reference of every pressure column whose unit
+    does not say: a column near 0 Pa at rest stays as it is with 'absolute' (no detection: the
+    user said so; --force for the implausible level) and gets p_atm added with 'gauge'."""
+    csv = tmp_path / "p.csv"
+    values = [12.0, 15.5, 20.25, 18.0, 14.0]
+    csv.write_text("t_s,p1al\n" + "".join(f"{0.05 * i!r},{v!r}\n" for i, v in enumerate(values)))
+    p_atm = 101325.0
+    for flag, offset in (("absolute", 0.0), ("gauge", p_atm)):
+        bag = str(tmp_path / f"bag_{flag}")
+        compare.import_csv(str(csv), bag, pressure=flag, force=True)
+        (_typ, data), = _rosbags_read(bag).values()
+        assert [v for _t, v in data] == pytest.approx([v + offset for v in values], abs=1e-9), flag
