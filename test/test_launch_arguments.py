@@ -129,3 +129,13 @@ def test_node_failure_continue_lets_the_others_run_on_but_not_without_the_clock_
     assert node_exit_ends_launch("plant", 0, False, True, "continue") is True
     with pytest.raises(NodeExitError, match="node 'plant' exited with status 1"):
         node_exit_ends_launch("plant", 1, False, True, "continue")
+
+
+@pytest.mark.parametrize("text", ["nan", "NaN", "inf", "abc", "-0.5"])
+def test_a_duration_that_is_no_finite_number_of_seconds_is_refused(text):
+    """duration:=nan (or inf, or text) is no simulated time: refused before any node starts, with
+    the same line as a negative one; the boundary 0 (run on) and a finite number are taken."""
+    assert refused(duration=text) == (f"launch argument duration:={text!r}: accepted a number "
+                                      "of simulated seconds >= 0 (0 = run on)")
+    assert launch_arguments({"duration": "0"}, SPEC)["duration"] == 0.0
+    assert launch_arguments({"duration": "12.5"}, SPEC)["duration"] == 12.5
