@@ -77,8 +77,10 @@ class _TunableRegistry:
             except ValueError as exc:     # a cross-field check: a ParameterError (short form)
                 key = getattr(exc, "key", name)
                 acc = getattr(exc, "accepted", str(exc))
+                # the value of the key the check names (another key's: the one it holds now)
+                shown = exc.value if key != name and getattr(exc, "has_value", False) else value
                 err = ParameterError(file=SET_PARAMETER, node=self.node.get_name(), key=key,
-                                     value=value, accepted=acc, has_value=True)
+                                     value=shown, accepted=acc, has_value=True)
                 return _set_result(self.node, False, str(err))
         return _set_result(self.node, True, "")
 
