@@ -580,3 +580,33 @@ def test_bag_info_prints_the_size_in_binary_units_as_ros2_bag_info():
     for size, text in ((1023, "1023 B"), (1024, "1.0 KiB"), (3 * 2**20 + 2**19, "3.5 MiB"),
                        (10 * 2**30, "10.0 GiB"), (5 * 2**40, "5.0 TiB")):
         assert f"\nBag size:          {text}\n" in bag.format_info({**inf, "bag_size": size})
+
+
+def test_an_interrupted_bag_keeps_in_metadata_yaml_the_topics_that_had_no_message_yet(
+        tmp_path, monkeypatch):
+    """A write() interrupted half way (the torn-file path of close()): metadata.yaml, written from
+    a scan of the file, still lists every added topic, also one added late whose channel record
+    was in the dropped chunk, with count 0, as the metadata written at its add_topic did (read with a plain YAML parser, and by rosbags)."""
+    import yaml
+    rec = Recorder(tmp_path / "k", chunk_size=1024)
+    rec.add_topic("/x", "std_msgs/msg/Float64")
+    for i in range(400):
+        rec.write("/x", msg.Float64(data=float(i)), i)
+    rec.add_topic("/quiet", "std_msgs/msg/String")      # its channel in the chunk the tear drops
+
+    def boom(*a, **k):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(rec, "_add", boom)
+    with pytest.raises(KeyboardInterrupt):
+        rec.write("/x", msg.Float64(data=400.0), 400)
+    rec.close()
+    meta = yaml.safe_load((tmp_path / "k" / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    counts = {t["topic_metadata"]["name"]: (t["topic_metadata"]["type"], t["message_count"])
+              for t in meta["topics_with_message_count"]}
+    assert counts["/quiet"] == ("std_msgs/msg/String", 0)
+    assert counts["/x"][0] == "std_msgs/msg/Float64" and 300 < counts["/x"][1] < 400
+    assert meta["message_count"] == counts["/x"][1]
+    with rosbags_rosbag2.Reader(tmp_path / "k") as reader:
+        assert {c.topic for c in reader.connections} >= {"/x"}
+        assert reader.message_count == counts["/x"][1]
