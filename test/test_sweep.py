@@ -535,3 +535,19 @@ def test_sweep_plot_marks_a_stop_positions_target_and_labels_the_scatters_diagon
     assert a[0, 0].get_ylabel() == "runs per bin" and a[1, 1].get_ylabel() == "runs per bin"
     assert a[0, 1].get_ylabel() == "m" and a[1, 0].get_ylabel() == "legs.0.stop_position_m"
     assert a[1, 0].get_xlabel() == "m" and a[1, 1].get_xlabel() == "legs.0.stop_position_m"
+
+
+def test_response_settling_time_is_the_first_sample_inside_the_band_for_good():
+    """An aperiodic step y0 + dy (1 - exp(-3 tau)) on a coarse 0.1 s grid (the change at 1 s):
+    |y - y_f| = dy exp(-3 tau) leaves the 2 % band at tau = ln(50) / 3 = 1.304 s; the settling time
+    counts from the last sample before the change (0.9 s) to the first sample inside the band
+    after it (2.4 s): 1.5 s exactly, not one sample earlier."""
+    from antistall_twin.analysis.sweep_summary import SETTLING, response_verdicts
+    t = np.round(np.arange(0.0, 20.05, 0.1), 10)
+    tau = np.where(t >= 1.0, t - 1.0, 0.0)
+    y = 1e-3 + 5e-4 * (1.0 - np.exp(-3.0 * tau))
+    t_in = t[t >= 1.0 + math.log(1.0 / SETTLING) / 3.0][0]
+    assert t_in == pytest.approx(2.4)
+    v = response_verdicts(t, y, 1.0)
+    assert v["settling_time_s"] == pytest.approx(t_in - 0.9, abs=1e-9)
+    assert v["step_m"] == pytest.approx(5e-4, rel=1e-12) and v["overshoot_pct"] == 0.0
