@@ -236,3 +236,41 @@ def test_antistall_page_keeps_20_fps_with_100_hz_topics_and_shows_the_rod(new_pa
     assert rod[0] == rod[1]
     counts = _series(bag, ["/antistall/actuator/rod_position"])["/antistall/actuator/rod_position"]
     assert len(counts[0]) / 4.0 == pytest.approx(100.0, rel=0.05)   # a 100 Hz topic stream
+
+
+# --- the page's data (twin_runtime.views.synoptic_data), no browser ------------------------------
+
+def test_a_non_finite_sample_reaches_the_page_as_null_and_the_json_stays_strict():
+    """value_of: NaN and +-inf of a Float64 are None (JSON null: the page shows no value), a Bool
+    is 1.0 / 0.0, a String its text; the samples message of LiveData then encodes as strict JSON
+    (no NaN token, which a browser's JSON.parse refuses)."""
+    import json
+    import math
+    from twin_runtime.msg import Bool, Float64, String
+    from twin_runtime.views.synoptic_data import LiveData, value_of
+    assert [value_of(Float64(data=v)) for v in (math.nan, math.inf, -math.inf, 2.5)] == \
+        [None, None, None, 2.5]
+    assert (value_of(Bool(data=True)), value_of(Bool(data=False))) == (1.0, 0.0)
+    assert value_of(String(data="gf_pull")) == "gf_pull"
+    live = LiveData({"twin": "t", "charts": []}, {"p": "/p"}, {})
+    for k, v in enumerate((101325.0, math.nan, 101300.0)):
+        live.add("/p", k * 50_000_000, Float64(data=v))
+    snap = live.snapshot()
+    assert snap["samples"]["p"] == [[0.0, 0.05, 0.1], [101325.0, None, 101300.0]]
+    json.dumps(snap, allow_nan=False)
+
+
+def test_a_page_gets_each_sample_once_from_the_snapshot_then_only_the_new_ones():
+    """LiveData hands a page that connects the last window (snapshot), then with each take() only
+    what came since: the samples in the snapshot are not sent again."""
+    from twin_runtime.msg import Float64
+    from twin_runtime.views.synoptic_data import LiveData
+    live = LiveData({"twin": "t", "charts": []}, {"x": "/x", "v": "/v"}, {})
+    for k in range(3):
+        live.add("/x", k * 100_000_000, Float64(data=float(k)))
+    assert live.snapshot()["samples"] == {"x": [[0.0, 0.1, 0.2], [0.0, 1.0, 2.0]]}
+    assert live.take() is None
+    live.add("/v", 300_000_000, Float64(data=7.0))
+    live.add("/other", 300_000_000, Float64(data=1.0))           # not a role: not sent
+    assert live.take() == {"type": "samples", "samples": {"v": [[0.3], [7.0]]}}
+    assert live.take() is None
