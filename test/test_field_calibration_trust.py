@@ -269,3 +269,26 @@ def test_intervals_cover_the_truth_on_a_seeded_sample_of_noise_seeds(tmp_path, s
     assert all(h >= 8 for h in hits.values()), hits
     for k in TRUE:
         assert np.std(errs[k]) > np.median(sds[k]) / 3, (k, np.std(errs[k]), np.median(sds[k]))
+
+
+def test_a_correlated_pair_is_not_identifiable_when_either_one_is_loose(tmp_path):
+    """The ambient pressure and chamber 1's transmitter offset fitted on p1al alone (and x): both
+    shift p1al alike (correlation -1.000). The ambient's interval is narrow beside its 1e5 Pa
+    (a fraction of a percent) but the offset's is wider than the offset itself: the pair is not
+    identifiable, both keys named, no interval given; one tight partner does not make the loose
+    one identifiable (the rule: |correlation| > CORR_MAX and either half-width > IDENT_REL_MAX)."""
+    from fixtures_runs import generated_field_run
+    patm, off = "aeromovel_plant.gas.atmospheric_pressure_pa", "aeromovel_sensors.p1al_offset_pa"
+    _res, bag = generated_field_run(tmp_path, {off: 40.0}, seed=4, duration_s=6.0)
+    rep = calibration.calibrate(bag, str(tmp_path / "cal"), [patm, off], workers=1, plots=False,
+                                fit_signals=("x", "p1al"), starts=2, polish=1,
+                                bounds=[f"{patm}=99000:104000", f"{off}=-500:500"])
+    assert abs(rep["correlation"][patm][off]) > cal.CORR_MAX
+    est = rep["estimates"]
+    rel = {k: cal.Z95 * est[k]["std_independent_residuals"] / abs(est[k]["value"]) for k in est}
+    assert rel[patm] < cal.IDENT_REL_MAX < rel[off]                  # one tight, one loose
+    for k in (patm, off):
+        assert est[k]["identifiable"] is False and est[k]["ci95"] is None
+    assert not rep["fit_ok"]
+    (line,) = [q for q in rep["problems"] if q.startswith("not identifiable from this run: ")]
+    assert patm in line and off in line
