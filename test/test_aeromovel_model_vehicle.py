@@ -145,3 +145,20 @@ def test_outputs_have_the_contract_keys_and_are_finite():
               "blower_power_w", "wheel_speed_radps", "brake_pressure_pa"):
         assert k in o
     assert all(math.isfinite(v) for v in o.values() if isinstance(v, float))
+
+
+@pytest.mark.parametrize("v", [0.5, -0.5, 3.0, -3.0])
+def test_the_seal_friction_of_each_direction_is_its_own_coulomb_force(v):
+    """F_seal11 (GF, x' > 0) and F_seal12 (FG, x' < 0) set apart (600 N, 300 N): the plant's
+    seal force is F_c tanh(x' / v_s) + B_seal x' with the F_c of the direction of travel
+    (eq. (1), vehicle.py), times the seal table's friction factor (1 on a flat table)."""
+    p = AeromovelParams().replace(**{"vehicle.seal_coulomb_gf_n": 600.0,
+                                     "vehicle.seal_coulomb_fg_n": 300.0})
+    x = initial_state(p, 300.0)
+    x[S.V] = v
+    x[S.W1] = x[S.W2] = v / p.vehicle.wheel_radius_m
+    o = outputs(x, Inputs(), p)
+    f_c = 600.0 if v > 0 else 300.0
+    expect = f_c * math.tanh(v / p.vehicle.stiction_speed_mps) + p.vehicle.seal_viscous_nspm * v
+    assert o["seal_friction_factor"] == 1.0
+    assert o["seal_force_n"] == pytest.approx(expect, rel=1e-12)
