@@ -221,3 +221,22 @@ def test_abs_stop_record_is_sampled_every_tick_and_consistent():
     assert np.abs(x_int - x).max() < 0.05
     assert r["stopping_distance_m"] == pytest.approx(x[-1] - x[0], abs=0.05)
     assert r["stop_time_s"] <= t[-1] + 1e-9
+
+
+def test_falling_friction_keeps_kalkers_creep_stiffness_and_is_eqs_2_3_at_the_fallen_mu():
+    """(3)'s gain G pi a b c11 / (4 W mu) grows as (P) lowers mu: at small creep (2)-(3) is linear,
+    F = 4 W mu k_eps slip / pi = G a b c11 slip, independent of W and mu (Kalker's creep stiffness
+    is the contact's, not the friction's): the falling law's force at a slip speed of 2 m/s is that;
+    at any creep it is (2)-(3) evaluated with eps_gain at the fallen mu."""
+    W, mu0, A, B = 7000.0, 0.025, 0.4, 0.6
+    G, a, b, c11 = 8.0e10, 4.0e-3, 3.0e-3, 4.2
+    k0 = eps_gain(G, a, b, c11, W, mu0)
+    w = 2.0
+    mu = mu0 * ((1.0 - A) * math.exp(-B * w) + A)                 # (P) by hand
+    slip = 1e-9                                                   # eps ~ 2e-5: linear to 1e-9
+    f = falling_adhesion_force(slip, w, W, mu0, k0, A, B)
+    assert f == pytest.approx(G * a * b * c11 * slip, rel=1e-8)
+    for slip in (1e-4, 1e-3, 0.02, 0.3):
+        e = eps_gain(G, a, b, c11, W, mu) * slip
+        expect = 2.0 * W * mu / math.pi * (math.atan(e) + e / (1.0 + e * e))
+        assert falling_adhesion_force(slip, w, W, mu0, k0, A, B) == pytest.approx(expect, rel=1e-12)
