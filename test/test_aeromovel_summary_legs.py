@@ -363,3 +363,30 @@ def test_a_leg_running_away_past_its_departure_station_goes_to_the_line_not_back
     _feed_motion(det, 0.0, f - 1.5, _bump(1.5, 10.0), 12.0)
     (leg,) = det.result()["legs"]
     assert leg["to"] == "Fazenda" and leg["stop_error_m"] == pytest.approx(0.0, abs=0.05)
+
+
+def test_a_legs_target_is_the_station_nearest_the_references_target_not_the_departure_guess():
+    """A leg that leaves Gasometro towards +x (the departure's guess: Fazenda, the next station
+    ahead) while the trajectory reference's target is 0 m (the controller turns the vehicle
+    back): the vehicle stops 200 m out, comes back and stops at Gasometro: the leg is
+    "Gasometro -> Gasometro", target 0 m, reached (the reference decides, not the guess)."""
+    det = TripEvents(GEO, wheel_radius_m=0.25)
+    g = GEO["stations"]["Gasometro"]
+    x, t = g, 0.0
+    det.feed(TOPICS["phase"], 0.0, "gf_pull")
+    for dist, T in ((200.0, 40.0), (-199.5, 40.0)):
+        bump = _bump(dist, T)
+        for k in range(int(round((T + 2.0) / DT)) + 1):
+            v = float(bump(k * DT)) if k * DT <= T else 0.0
+            det.feed(TOPICS["position"], t, x)
+            det.feed(TOPICS["reference"], t, [x, v, 0.0, g, 1.0])
+            det.feed(TOPICS["speed"], t, v)
+            x += v * DT
+            t += DT
+    det.feed(TOPICS["phase"], t, "stopped_gasometro")
+    res = det.result()
+    (leg,) = res["legs"]
+    assert (leg["from"], leg["to"]) == ("Gasometro", "Gasometro")
+    assert leg["target_m"] == g
+    assert leg["stop_error_m"] == pytest.approx(x - g, abs=1e-3) and leg["reached"] is True
+    assert "warnings" not in res

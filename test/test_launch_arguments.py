@@ -155,3 +155,13 @@ def test_without_leaves_out_named_nodes_and_refuses_the_clock_source_or_an_unkno
     assert str(exc.value).startswith("launch argument without:='aeromovel_trajectory_controler': "
                                      "'aeromovel_trajectory_controler' is not a node of graph")
     assert "aeromovel_trajectory_controller" in str(exc.value)
+
+
+@pytest.mark.parametrize("text", ["nan", "NaN", "inf", "abc", "-0.5"])
+def test_a_duration_that_is_no_finite_number_of_seconds_is_refused(text):
+    """duration:=nan (or inf, or text) is no simulated time: refused before any node starts, with
+    the same line as a negative one; the boundary 0 (run on) and a finite number are taken."""
+    assert refused(duration=text) == (f"launch argument duration:={text!r}: accepted a number "
+                                      "of simulated seconds >= 0 (0 = run on)")
+    assert launch_arguments({"duration": "0"}, SPEC)["duration"] == 0.0
+    assert launch_arguments({"duration": "12.5"}, SPEC)["duration"] == 12.5

@@ -616,3 +616,33 @@ def test_a_wall_stamped_bag_reads_on_the_sim_clock_of_its_clock_topic(tmp_path):
     assert list(read_messages(wall, ["/x", "/y"])) == list(read_messages(src, ["/x", "/y"]))
     a, b = read_topics(src, ["/y"]), read_topics(wall, ["/y"])
     assert np.array_equal(a["/y"][0], b["/y"][0])
+
+
+def test_an_interrupted_bag_keeps_in_metadata_yaml_the_topics_that_had_no_message_yet(
+        tmp_path, monkeypatch):
+    """A write() interrupted half way (the torn-file path of close()): metadata.yaml, written from
+    a scan of the file, still lists every added topic, also one added late whose channel record
+    was in the dropped chunk, with count 0, as the metadata written at its add_topic did (read with a plain YAML parser, and by rosbags)."""
+    import yaml
+    rec = Recorder(tmp_path / "k", chunk_size=1024)
+    rec.add_topic("/x", "std_msgs/msg/Float64")
+    for i in range(400):
+        rec.write("/x", msg.Float64(data=float(i)), i)
+    rec.add_topic("/quiet", "std_msgs/msg/String")      # its channel in the chunk the tear drops
+
+    def boom(*a, **k):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(rec, "_add", boom)
+    with pytest.raises(KeyboardInterrupt):
+        rec.write("/x", msg.Float64(data=400.0), 400)
+    rec.close()
+    meta = yaml.safe_load((tmp_path / "k" / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    counts = {t["topic_metadata"]["name"]: (t["topic_metadata"]["type"], t["message_count"])
+              for t in meta["topics_with_message_count"]}
+    assert counts["/quiet"] == ("std_msgs/msg/String", 0)
+    assert counts["/x"][0] == "std_msgs/msg/Float64" and 300 < counts["/x"][1] < 400
+    assert meta["message_count"] == counts["/x"][1]
+    with rosbags_rosbag2.Reader(tmp_path / "k") as reader:
+        assert {c.topic for c in reader.connections} >= {"/x"}
+        assert reader.message_count == counts["/x"][1]

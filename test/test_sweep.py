@@ -594,3 +594,19 @@ def test_sweep_plot_map_axes_carry_the_units_and_a_non_uniform_grid_its_real_val
     np.testing.assert_allclose(xe[1:-1], [40250.0, 77662.5])
     runs = ax.collections[1].get_offsets()
     assert len(runs) == 6 and set(np.asarray(runs)[:, 0]) == {26500.0, 54000.0, 101325.0}
+
+
+def test_response_settling_time_is_the_first_sample_inside_the_band_for_good():
+    """An aperiodic step y0 + dy (1 - exp(-3 tau)) on a coarse 0.1 s grid (the change at 1 s):
+    |y - y_f| = dy exp(-3 tau) leaves the 2 % band at tau = ln(50) / 3 = 1.304 s; the settling time
+    counts from the last sample before the change (0.9 s) to the first sample inside the band
+    after it (2.4 s): 1.5 s exactly, not one sample earlier."""
+    from antistall_twin.analysis.sweep_summary import SETTLING, response_verdicts
+    t = np.round(np.arange(0.0, 20.05, 0.1), 10)
+    tau = np.where(t >= 1.0, t - 1.0, 0.0)
+    y = 1e-3 + 5e-4 * (1.0 - np.exp(-3.0 * tau))
+    t_in = t[t >= 1.0 + math.log(1.0 / SETTLING) / 3.0][0]
+    assert t_in == pytest.approx(2.4)
+    v = response_verdicts(t, y, 1.0)
+    assert v["settling_time_s"] == pytest.approx(t_in - 0.9, abs=1e-9)
+    assert v["step_m"] == pytest.approx(5e-4, rel=1e-12) and v["overshoot_pct"] == 0.0
