@@ -416,81 +416,9 @@ def model(x, U, C):
     ``PlantConstants``). One module per subsystem, equations by number; compiled with numba
     (twin_numerics.jit) where it is there."""
     c = C[0]
-    A = c.A
-    A_al = c.A_al
-    A_eq = c.A_eq
-    m = c.m
-    c_drag = c.c_drag
-    v_air = c.v_air
-    rho_air = c.rho_air
-    f_seal_gf = c.f_seal_gf
-    f_seal_fg = c.f_seal_fg
-    b_seal = c.b_seal
-    v_stiction = c.v_stiction
-    buf_len = c.buf_len
-    buf_k = c.buf_k
-    buf_c = c.buf_c
-    r_w = c.r_w
-    J_w = c.J_w
-    c_wh = c.c_wh
-    n_half = c.n_half
-    W = c.W
-    mu = c.mu
-    k_eps = c.k_eps
-    v_reg = c.v_reg
     falling = c.fric_A < 1.0 and c.fric_B > 0.0    # (P) on; otherwise (2) exactly as printed
-    fric_A = c.fric_A
-    fric_B = c.fric_B
-    br_mu_e = c.br_mu_e
-    br_mu_v = c.br_mu_v
-    br_Ar = c.br_Ar
-    w_stiction = c.w_stiction
-    hl_k = c.hl_k
-    L_min = c.L_min
-    RT = c.RT
-    RkT = c.RkT
-    k = c.k
-    patm = c.p_atm
-    g = c.g
-    x_end_g = c.x_end_g
-    x_end_f = c.x_end_f
-    x_ppu = c.x_ppu
-    x_mt = c.x_mt
-    band = c.band
-    V_mt = c.V_mt
-    x_va1 = c.x_va1
-    x_va2 = c.x_va2
-    ramp0 = c.ramp0
-    ramp1 = c.ramp1
-    tr = c.tr
-    sin_max = c.sin_max
-    curve0 = c.curve0
-    curve1 = c.curve1
-    kappa_max = c.kappa_max
-    V0 = c.V0
-    Vm1 = c.Vm1
-    V01 = c.V01
-    m_max = c.m_max
-    p_max = c.p_max
-    w_max = c.w_max
-    rho_blow = c.rho_blow
-    eta = c.eta
-    k_vp = c.k_vp
-    k_va = c.k_va
-    k_ppu = c.k_ppu
-    k_j = c.k_j
-    dlt = c.dlt
-    a_leak = c.a_leak
-    gap = c.gap
-    c_sub = c.c_sub
-    c_ch = c.c_ch
-    r_crit = c.r_crit
-    inv_k = c.inv_k
-    dlt_lk = c.dlt_lk
     seal_n = int(c.seal_n)
-    seal_x = c.seal_x
     act_on = c.act_on > 0.5
-    w_v = c.w_v
 
     xp = x[iX]
     v = x[iV]
@@ -505,117 +433,117 @@ def model(x, U, C):
     vp1_sp, vp2_sp, va1_sp, va2_sp, u1_sp, u2_sp, u3_sp, u4_sp, omega_sp, pbr_sp = U
     # --- actuators (actuators.py): the physical openings (A7), blower speed, brake pressure
     if act_on:
-        vp1 = clip01(x[iZVP1], w_v)
-        vp2 = clip01(x[iZVP2], w_v)
-        va1 = clip01(x[iZVA1], w_v)
-        va2 = clip01(x[iZVA2], w_v)
-        u1 = clip01(x[iZU1], w_v)
-        u2 = clip01(x[iZU2], w_v)
-        u3 = clip01(x[iZU3], w_v)
-        u4 = clip01(x[iZU4], w_v)
+        vp1 = clip01(x[iZVP1], c.w_v)
+        vp2 = clip01(x[iZVP2], c.w_v)
+        va1 = clip01(x[iZVA1], c.w_v)
+        va2 = clip01(x[iZVA2], c.w_v)
+        u1 = clip01(x[iZU1], c.w_v)
+        u2 = clip01(x[iZU2], c.w_v)
+        u3 = clip01(x[iZU3], c.w_v)
+        u4 = clip01(x[iZU4], c.w_v)
         omega = x[iWBL]
         pbr = x[iPBR]
     else:       # the paper: each set-point is the physical value
         vp1, vp2, va1, va2, u1, u2, u3, u4, omega, pbr = U
     # --- seals at the vehicle (seals.py (S1)): friction and leak-area factors
-    f_seal = seal_factor(xp, seal_n, seal_x, c.seal_f)
-    f_leak = seal_factor(xp, seal_n, seal_x, c.seal_l)
+    f_seal = seal_factor(xp, seal_n, c.seal_x, c.seal_f)
+    f_leak = seal_factor(xp, seal_n, c.seal_x, c.seal_l)
 
     # --- chambers: lengths (floored, V > 0), end buffers (vehicle.py), (11), (13) entrance
-    F_buf = buffer_force(xp, v, x_end_g, x_end_f, buf_len, buf_k, buf_c)
-    L1 = xp - x_end_g
-    if L1 < L_min:
-        L1 = L_min
-    L2 = x_end_f - xp
-    if L2 < L_min:
-        L2 = L_min
-    V1 = A * L1
-    V2 = A * L2
+    F_buf = buffer_force(xp, v, c.x_end_g, c.x_end_f, c.buf_len, c.buf_k, c.buf_c)
+    L1 = xp - c.x_end_g
+    if L1 < c.L_min:
+        L1 = c.L_min
+    L2 = c.x_end_f - xp
+    if L2 < c.L_min:
+        L2 = c.L_min
+    V1 = c.A * L1
+    V2 = c.A * L2
     vv = v * abs(v)
     # (11), (13) over the length of moving air between a port and the piston
     # (docs/model-notes.md, Aeromovel §2): the PPU junction's distance to the piston on its own
     # side (0 on the other side: there the point of the chamber closest to the PPU is the
     # piston face), and each atmospheric valve's distance to the piston (Va1 chamber 1, Va2 2).
-    d_ppu = xp - x_ppu
+    d_ppu = xp - c.x_ppu
     if d_ppu > 0.0:
-        p1 = entrance_pressure(p1al, d_ppu, vv, hl_k)    # (11) junction behind, chamber 1
+        p1 = entrance_pressure(p1al, d_ppu, vv, c.hl_k)    # (11) junction behind, chamber 1
         p2 = p2al
     else:
         p1 = p1al
-        p2 = entrance_pressure(p2al, d_ppu, vv, hl_k)    # (13) junction ahead (d_ppu <= 0)
-    d_va = xp - x_va1
-    pa1 = entrance_pressure(p1al, d_va, vv, hl_k) if d_va > 0.0 else p1al   # (11) at Va1
-    d_va = xp - x_va2
-    pa2 = entrance_pressure(p2al, d_va, vv, hl_k) if d_va < 0.0 else p2al   # (13) at Va2
+        p2 = entrance_pressure(p2al, d_ppu, vv, c.hl_k)    # (13) junction ahead (d_ppu <= 0)
+    d_va = xp - c.x_va1
+    pa1 = entrance_pressure(p1al, d_va, vv, c.hl_k) if d_va > 0.0 else p1al   # (11) at Va1
+    d_va = xp - c.x_va2
+    pa2 = entrance_pressure(p2al, d_va, vv, c.hl_k) if d_va < 0.0 else p2al   # (13) at Va2
 
     # --- valves (19): Vp1 into whichever chamber holds the PPU junction (shared over the
     # band, line.junction_share), Va1 (chamber 1), Va2 (chamber 2)
-    s_ppu = junction_share(d_ppu, band)
-    m_vp1_1 = shared_valve_flow(k_vp, vp1, s_ppu, pdist, p1, dlt)
-    m_vp1_2 = shared_valve_flow(k_vp, vp1, 1.0 - s_ppu, pdist, p2, dlt)
-    m_va1 = valve_flow(k_va, va1, pa1, patm, dlt)
-    m_va2 = valve_flow(k_va, va2, pa2, patm, dlt)
+    s_ppu = junction_share(d_ppu, c.band)
+    m_vp1_1 = shared_valve_flow(c.k_vp, vp1, s_ppu, pdist, p1, c.dlt)
+    m_vp1_2 = shared_valve_flow(c.k_vp, vp1, 1.0 - s_ppu, pdist, p2, c.dlt)
+    m_va1 = valve_flow(c.k_va, va1, pa1, c.p_atm, c.dlt)
+    m_va2 = valve_flow(c.k_va, va2, pa2, c.p_atm, c.dlt)
 
     # --- PPU directional valves (19) and blower (18)
-    m_v1 = valve_flow(k_ppu, u1, patm, pin, dlt)
-    m_v2 = valve_flow(k_ppu, u2, pdist, pin, dlt)
-    m_v3 = valve_flow(k_ppu, u3, p0, patm, dlt)
-    m_v4 = valve_flow(k_ppu, u4, p0, pdist, dlt)
-    rho_d = (p0 if p0 > 1.0 else 1.0) / RT
-    m_bl = blower_flow(p0 - pin, rho_d, omega, m_max, p_max, w_max, rho_blow)
+    m_v1 = valve_flow(c.k_ppu, u1, c.p_atm, pin, c.dlt)
+    m_v2 = valve_flow(c.k_ppu, u2, pdist, pin, c.dlt)
+    m_v3 = valve_flow(c.k_ppu, u3, p0, c.p_atm, c.dlt)
+    m_v4 = valve_flow(c.k_ppu, u4, p0, pdist, c.dlt)
+    rho_d = (p0 if p0 > 1.0 else 1.0) / c.RT
+    m_bl = blower_flow(p0 - pin, rho_d, omega, c.m_max, c.p_max, c.w_max, c.rho_blow)
 
     # --- leakages (section 3.4)
     # (S3) the piston leak at the vehicle; (S4) each chamber's slot leak over its length
-    m_12 = orifice_flow(a_leak * f_leak, p1al, p2al, c_sub, c_ch, r_crit, inv_k, dlt_lk)
+    m_12 = orifice_flow(c.a_leak * f_leak, p1al, p2al, c.c_sub, c.c_ch, c.r_crit, c.inv_k, c.dlt_lk)
     if seal_n == 1:
         Ls1 = f_leak * L1
         Ls2 = f_leak * L2
     else:
-        I_x = leak_integral(xp, seal_n, seal_x, c.seal_l, c.seal_c)
-        Ls1 = I_x - leak_integral(x_end_g, seal_n, seal_x, c.seal_l, c.seal_c)
-        Ls2 = leak_integral(x_end_f, seal_n, seal_x, c.seal_l, c.seal_c) - I_x
-    m_atm1 = orifice_flow(gap * Ls1, p1al, patm, c_sub, c_ch, r_crit, inv_k, dlt_lk)
-    m_atm2 = orifice_flow(gap * Ls2, p2al, patm, c_sub, c_ch, r_crit, inv_k, dlt_lk)
+        I_x = leak_integral(xp, seal_n, c.seal_x, c.seal_l, c.seal_c)
+        Ls1 = I_x - leak_integral(c.x_end_g, seal_n, c.seal_x, c.seal_l, c.seal_c)
+        Ls2 = leak_integral(c.x_end_f, seal_n, c.seal_x, c.seal_l, c.seal_c) - I_x
+    m_atm1 = orifice_flow(c.gap * Ls1, p1al, c.p_atm, c.c_sub, c.c_ch, c.r_crit, c.inv_k, c.dlt_lk)
+    m_atm2 = orifice_flow(c.gap * Ls2, p2al, c.p_atm, c.c_sub, c.c_ch, c.r_crit, c.inv_k, c.dlt_lk)
 
     # --- maintenance branch V_odesv (section 4.3), attached to the chamber on its side
-    s_mt = junction_share(xp - x_mt, band)
-    m_b1 = valve_flow(k_j, s_mt, pmt, p1al, dlt)     # the junction as a valve opened by s_mt
-    m_b2 = valve_flow(k_j, 1.0 - s_mt, pmt, p2al, dlt)
+    s_mt = junction_share(xp - c.x_mt, c.band)
+    m_b1 = valve_flow(c.k_j, s_mt, pmt, p1al, c.dlt)     # the junction as a valve opened by s_mt
+    m_b2 = valve_flow(c.k_j, 1.0 - s_mt, pmt, p2al, c.dlt)
 
     # --- (21), (22) net chamber flows; (12), (14) chamber pressures (chambers.py)
     m1 = m_vp1_1 - m_va1 - m_12 - m_atm1 + m_b1
     m2 = m_vp1_2 - m_va2 + m_12 - m_atm2 + m_b2
-    dp1 = (-p1al * k * A * v + RkT * m1) / V1            # (12)
-    dp2 = (p2al * k * A * v + RkT * m2) / V2             # (14)
-    dpmt = -RkT * (m_b1 + m_b2) / V_mt                   # V_odesv, a fixed volume as (15)
+    dp1 = (-p1al * c.k * c.A * v + c.RkT * m1) / V1            # (12)
+    dp2 = (p2al * c.k * c.A * v + c.RkT * m2) / V2             # (14)
+    dpmt = -c.RkT * (m_b1 + m_b2) / c.V_mt                   # V_odesv, a fixed volume as (15)
     # (15)-(17) PPU volumes (ppu.py)
-    dp0 = RkT * (m_bl - m_v3 - m_v4) / V0
-    dpin = RkT * (m_v1 + m_v2 - m_bl) / Vm1
-    dpdist = RkT * (m_v4 - m_v2 - m_vp1_1 - m_vp1_2) / V01
+    dp0 = c.RkT * (m_bl - m_v3 - m_v4) / c.V0
+    dpin = c.RkT * (m_v1 + m_v2 - m_bl) / c.Vm1
+    dpdist = c.RkT * (m_v4 - m_v2 - m_vp1_1 - m_vp1_2) / c.V01
 
     # --- wheels: (4) creep, (2)-(3) adhesion, (6) brake torque, (5) wheel dynamics
-    slip1 = creep(v, w1, r_w, v_reg)
-    slip2 = creep(v, w2, r_w, v_reg)
+    slip1 = creep(v, w1, c.r_w, c.v_reg)
+    slip2 = creep(v, w2, c.r_w, c.v_reg)
     if falling:     # Polach's falling friction (P), adhesion.py; not in the paper, off by default
-        F1 = falling_adhesion_force(slip1, v - w1 * r_w, W, mu, k_eps, fric_A, fric_B)
-        F2 = falling_adhesion_force(slip2, v - w2 * r_w, W, mu, k_eps, fric_A, fric_B)
+        F1 = falling_adhesion_force(slip1, v - w1 * c.r_w, c.W, c.mu, c.k_eps, c.fric_A, c.fric_B)
+        F2 = falling_adhesion_force(slip2, v - w2 * c.r_w, c.W, c.mu, c.k_eps, c.fric_A, c.fric_B)
     else:
-        F1 = adhesion_force(slip1, W, mu, k_eps)
-        F2 = adhesion_force(slip2, W, mu, k_eps)
-    G1 = brake_torque(w1, pbr, br_mu_e, br_mu_v, br_Ar, w_stiction)
-    G2 = brake_torque(w2, pbr, br_mu_e, br_mu_v, br_Ar, w_stiction)
-    dw1 = wheel_accel(w1, G1, c_wh, 0.0, F1, r_w, J_w)
-    dw2 = wheel_accel(w2, G2, c_wh, 0.0, F2, r_w, J_w)
-    F_adh = n_half * (F1 + F2)
+        F1 = adhesion_force(slip1, c.W, c.mu, c.k_eps)
+        F2 = adhesion_force(slip2, c.W, c.mu, c.k_eps)
+    G1 = brake_torque(w1, pbr, c.br_mu_e, c.br_mu_v, c.br_Ar, c.w_stiction)
+    G2 = brake_torque(w2, pbr, c.br_mu_e, c.br_mu_v, c.br_Ar, c.w_stiction)
+    dw1 = wheel_accel(w1, G1, c.c_wh, 0.0, F1, c.r_w, c.J_w)
+    dw2 = wheel_accel(w2, G2, c.c_wh, 0.0, F2, c.r_w, c.J_w)
+    F_adh = c.n_half * (F1 + F2)
 
     # --- vehicle (1) with (7) (vehicle.py); the line's slope and curvature (line.py)
-    F_seal = f_seal * seal_friction(v, f_seal_gf, f_seal_fg, b_seal, v_stiction)   # (S2)
-    F_drag = drag_force(v, v_air, c_drag, A_eq, rho_air)
-    kap = kappa_max * smooth_box(xp, curve0, curve1, tr) if curve0 < xp < curve1 else 0.0
-    F_ext = curve_force(v, m, mu, kap)
-    sphi = sin_max * smooth_box(xp, ramp0, ramp1, tr) if ramp0 < xp < ramp1 else 0.0
-    F_p = A_al * (p1al - p2al)
-    acc = (F_p - F_seal - F_drag - F_adh - F_ext + F_buf) / m - g * sphi     # (1)
+    F_seal = f_seal * seal_friction(v, c.f_seal_gf, c.f_seal_fg, c.b_seal, c.v_stiction)   # (S2)
+    F_drag = drag_force(v, c.v_air, c.c_drag, c.A_eq, c.rho_air)
+    kap = c.kappa_max * smooth_box(xp, c.curve0, c.curve1, c.tr) if c.curve0 < xp < c.curve1 else 0.0
+    F_ext = curve_force(v, c.m, c.mu, kap)
+    sphi = c.sin_max * smooth_box(xp, c.ramp0, c.ramp1, c.tr) if c.ramp0 < xp < c.ramp1 else 0.0
+    F_p = c.A_al * (p1al - p2al)
+    acc = (F_p - F_seal - F_drag - F_adh - F_ext + F_buf) / c.m - c.g * sphi     # (1)
 
     d = np.empty(N_STATE)
     d[iX] = v
@@ -629,25 +557,19 @@ def model(x, U, C):
     d[iPM1] = dpin
     d[iP01] = dpdist
     # --- actuators: (A6) the valves, (A8)-(A11) the blower's drive, (A12) the brake cylinders
-    p_shaft = (p0 - pin) * m_bl / (rho_d * eta)              # (A9), signed
+    p_shaft = (p0 - pin) * m_bl / (rho_d * c.eta)              # (A9), signed
     T_load = load_torque(p_shaft, omega)
     if act_on:
-        tau_v = c.tau_v
-        db_v = c.db_v
-        r_vp = c.r_vp
-        r_va = c.r_va
-        r_ppu = c.r_ppu
-        d[iZVP1] = valve_rate(x[iZVP1], vp1_sp, r_vp, tau_v, db_v, w_v)
-        d[iZVP2] = valve_rate(x[iZVP2], vp2_sp, r_vp, tau_v, db_v, w_v)
-        d[iZVA1] = valve_rate(x[iZVA1], va1_sp, r_va, tau_v, db_v, w_v)
-        d[iZVA2] = valve_rate(x[iZVA2], va2_sp, r_va, tau_v, db_v, w_v)
-        d[iZU1] = valve_rate(x[iZU1], u1_sp, r_ppu, tau_v, db_v, w_v)
-        d[iZU2] = valve_rate(x[iZU2], u2_sp, r_ppu, tau_v, db_v, w_v)
-        d[iZU3] = valve_rate(x[iZU3], u3_sp, r_ppu, tau_v, db_v, w_v)
-        d[iZU4] = valve_rate(x[iZU4], u4_sp, r_ppu, tau_v, db_v, w_v)
-        J_bl = c.J_bl
-        T_m = drive_torque(omega, omega_sp, T_load, J_bl, c.alpha_bl, c.tau_bl, c.T_bl, c.P_bl)
-        d[iWBL] = (T_m - T_load) / J_bl                       # (A8)
+        d[iZVP1] = valve_rate(x[iZVP1], vp1_sp, c.r_vp, c.tau_v, c.db_v, c.w_v)
+        d[iZVP2] = valve_rate(x[iZVP2], vp2_sp, c.r_vp, c.tau_v, c.db_v, c.w_v)
+        d[iZVA1] = valve_rate(x[iZVA1], va1_sp, c.r_va, c.tau_v, c.db_v, c.w_v)
+        d[iZVA2] = valve_rate(x[iZVA2], va2_sp, c.r_va, c.tau_v, c.db_v, c.w_v)
+        d[iZU1] = valve_rate(x[iZU1], u1_sp, c.r_ppu, c.tau_v, c.db_v, c.w_v)
+        d[iZU2] = valve_rate(x[iZU2], u2_sp, c.r_ppu, c.tau_v, c.db_v, c.w_v)
+        d[iZU3] = valve_rate(x[iZU3], u3_sp, c.r_ppu, c.tau_v, c.db_v, c.w_v)
+        d[iZU4] = valve_rate(x[iZU4], u4_sp, c.r_ppu, c.tau_v, c.db_v, c.w_v)
+        T_m = drive_torque(omega, omega_sp, T_load, c.J_bl, c.alpha_bl, c.tau_bl, c.T_bl, c.P_bl)
+        d[iWBL] = (T_m - T_load) / c.J_bl                       # (A8)
         d[iPBR] = brake_rate(pbr, pbr_sp, c.r_br, c.tau_br)   # (A12)
     else:
         T_m = T_load
@@ -656,11 +578,11 @@ def model(x, U, C):
     # the outputs, in the order of _OUT_LAYOUT (SI units; flows [kg/s] with the signs of
     # (15)-(17), (21)-(22); forces [N])
     return d, (xp, v, acc, p1al, p2al, p1, p2, pa1, pa2, pmt, p0, pin, pdist,
-               m_bl, blower_power(p0 - pin, m_bl, rho_d, eta),
+               m_bl, blower_power(p0 - pin, m_bl, rho_d, c.eta),
                w1, w2, slip1, slip2, pbr, V1, V2,
                m_vp1_1 + m_vp1_2, m_vp1_1, m_vp1_2, m_va1, m_va2,
                m_v1, m_v2, m_v3, m_v4, m_12, m_atm1, m_atm2, m_b1, m_b2, m1, m2,
-               F_p, F_seal, F_drag, F_adh, F_ext, F_buf, m * g * sphi, G1, G2, sphi, kap,
+               F_p, F_seal, F_drag, F_adh, F_ext, F_buf, c.m * c.g * sphi, G1, G2, sphi, kap,
                vp1, vp2, va1, va2, u1, u2, u3, u4, omega, T_m, T_load, T_m * omega,
                f_seal, f_leak)
 
