@@ -89,6 +89,39 @@ def wheel_speeds(d):
     return (float(d[0]), float(d[1])) if ok else None
 
 
+def finite_callback(warnings, topic, store):
+    """A subscription callback that hands a message's finite value to ``store``; else a warning on
+    ``warnings`` (a twin_runtime.throttle.WarningThrottle: one per topic and 5 s of sim time)."""
+    def cb(msg):
+        v = msg.data
+        if finite_number(v):
+            store(float(v))
+        else:
+            warnings.warning(topic, f"{topic}: value {v!r} is not a finite number: ignored")
+    return cb
+
+
+def through_fix(fix, key, store):
+    """``store`` for the measurement ``key``; the position and the speed through the balise fix."""
+    f = {"position_m": fix.position, "speed_mps": fix.speed}.get(key)
+    return store if f is None else (lambda v: store(f(v)))
+
+
+def wheels_callback(warnings, store):
+    """A callback of the measured wheel speeds: the two finite speeds [rad/s] to ``store``; else a
+    throttled warning (``finite_callback``)."""
+    topic = T.MEASURED_WHEEL_SPEEDS
+
+    def cb(msg):
+        w = wheel_speeds(msg.data)
+        if w is None:
+            warnings.warning(topic, f"{topic}: {list(msg.data)!r}: accepted 2 finite wheel speeds "
+                                    "[rad/s]: ignored")
+        else:
+            store(w)
+    return cb
+
+
 class BrakeControllerNode:
     """Aeromovel brake controller: closed-loop station stop (air brake by Va1/Va2 with Vp1 closed, disc brakes), ABS per truck, online mass estimate."""
 
@@ -121,15 +154,18 @@ class BrakeControllerNode:
                            ("acceleration_mps2", T.MEASURED_ACCELERATION), ("p1al_pa", T.MEASURED_P1AL),
                            ("p2al_pa", T.MEASURED_P2AL), ("brake_command_pa", T.COMMANDS["brake_pressure_pa"]),
                            ("vp1_command", T.COMMANDS["vp1"])):
-            sub(Float64, topic, self._scalar(key, topic), 10)
+            store = through_fix(self._fix, key, partial(setattr, self.m, key))
+            sub(Float64, topic, finite_callback(self._warned, topic, store), 10)
         # Va1's and Va2's commands (whoever sends them) and their positioners' feedback: the
         # valves' stroke estimate (control.valve_stroke)
         self.m.va_commands, self.m.va_positions = [math.nan, math.nan], [math.nan, math.nan]
         for i, name in enumerate(("va1", "va2")):
-            sub(Float64, T.COMMANDS[name], self._slot(self.m.va_commands, i, T.COMMANDS[name]), 10)
-            topic = T.VALVE_POSITIONS[name + "_position"]
-            sub(Float64, topic, self._slot(self.m.va_positions, i, topic), 10)
-        sub(Float64MultiArray, T.MEASURED_WHEEL_SPEEDS, self._on_wheels, 10)
+            for values, topic in ((self.m.va_commands, T.COMMANDS[name]),
+                                  (self.m.va_positions, T.VALVE_POSITIONS[name + "_position"])):
+                sub(Float64, topic, finite_callback(self._warned, topic,
+                                                    partial(values.__setitem__, i)), 10)
+        sub(Float64MultiArray, T.MEASURED_WHEEL_SPEEDS, wheels_callback(
+            self._warned, lambda w: setattr(self.m, "wheel_speeds_radps", list(w))), 10)
         sub(Float64MultiArray, T.TRAJECTORY_REFERENCE, self._on_reference, 10)
         sub(String, T.PHASE, self._on_phase, 10)
         self._pubs = {k: node.create_publisher(Float64, T.COMMANDS[k], 10) for k in OWNED_COMMANDS}
@@ -139,37 +175,6 @@ class BrakeControllerNode:
         node.create_timer(self.tick_s, self._tick)
 
     # -- inputs -----------------------------------------------------------------------------
-    def _warn(self, topic, text):
-        """One warning per topic and 5 s of sim time (twin_runtime.throttle: then a count)."""
-        self._warned.warning(topic, f"{topic}: {text}")
-
-    def _finite(self, topic, store):
-        """A callback that hands a message's finite value to ``store``; else a throttled warning."""
-        def cb(msg):
-            v = msg.data
-            if finite_number(v):
-                store(float(v))
-            else:
-                self._warn(topic, f"value {v!r} is not a finite number: ignored")
-        return cb
-
-    def _scalar(self, key, topic):
-        m = self.m
-        fix = {"position_m": self._fix.position, "speed_mps": self._fix.speed}.get(key)
-        if fix is None:
-            return self._finite(topic, partial(setattr, m, key))
-        return self._finite(topic, lambda v: setattr(m, key, fix(v)))
-
-    def _slot(self, values, i, topic):
-        return self._finite(topic, partial(values.__setitem__, i))
-
-    def _on_wheels(self, msg):
-        w = wheel_speeds(msg.data)
-        if w is None:
-            self._warn(T.MEASURED_WHEEL_SPEEDS, f"{list(msg.data)!r}: accepted 2 finite wheel speeds [rad/s]: ignored")
-            return
-        self.m.wheel_speeds_radps = list(w)
-
     def _on_reference(self, msg):
         d = msg.data
         try:
@@ -178,8 +183,9 @@ class BrakeControllerNode:
         except TypeError:
             ok = False
         if not ok:
-            self._warn(T.TRAJECTORY_REFERENCE, f"{list(d)!r}: accepted [x_ref_m, v_ref_mps, a_ref_mps2, "
-                                               "target_m, segment 0..3], all finite: ignored")
+            self._warned.warning(T.TRAJECTORY_REFERENCE, f"{T.TRAJECTORY_REFERENCE}: {list(d)!r}: accepted "
+                                 "[x_ref_m, v_ref_mps, a_ref_mps2, target_m, segment 0..3], all "
+                                 "finite: ignored")
             return
         self._ref_t = self._clock.now().nanoseconds * 1e-9
         self.m.reference = [float(q) for q in d]

@@ -18,7 +18,7 @@ __all__ = ["AeromovelSensorsNode", "main", "TRUE_TOPICS", "MEASURED_TOPICS", "TR
 
 #: the plant's true wheel speeds (Float64MultiArray, rad/s per truck) and the phonic-wheel reading
 TRUE_WHEEL_SPEEDS = T.WHEEL_SPEEDS
-MEASURED_WHEEL_SPEEDS = getattr(T, "MEASURED_WHEEL_SPEEDS", "/aeromovel/measured/wheel_speeds")
+MEASURED_WHEEL_SPEEDS = T.MEASURED_WHEEL_SPEEDS
 
 TRUE_TOPICS = {
     "position": T.POSITION,
@@ -34,6 +34,7 @@ MEASURED_TOPICS = {
     "p2al_pa": T.MEASURED_P2AL,
     "ppu_pa": T.MEASURED_PPU_PRESSURE,
 }
+_PRESSURES = ("p1al_pa", "p2al_pa", "ppu_pa")
 
 
 class AeromovelSensorsNode:
@@ -77,9 +78,9 @@ class AeromovelSensorsNode:
         self._have_x = False
         self._p1 = self._p2 = None
         node.create_subscription(Float64, TRUE_TOPICS["position"], self._on_position, 10)
-        node.create_subscription(Float64, TRUE_TOPICS["p1al"], self._on_p1, 10)
-        node.create_subscription(Float64, TRUE_TOPICS["p2al"], self._on_p2, 10)
-        node.create_subscription(Float64, TRUE_TOPICS["ppu"], self._on_ppu, 10)
+        for channel, (key, lag) in enumerate((("p1al", self._lag), ("p2al", self._lag),
+                                              ("ppu", self._lag_ppu))):
+            node.create_subscription(Float64, TRUE_TOPICS[key], self._on_pressure(channel, lag), 10)
         self._pubs = {k: node.create_publisher(Float64, topic, 10) for k, topic in MEASURED_TOPICS.items()}
         if self.wheels is not None:
             node.create_subscription(Float64MultiArray, TRUE_WHEEL_SPEEDS, self._on_wheels, 10)
@@ -98,14 +99,11 @@ class AeromovelSensorsNode:
             self._x_true = x
             self._have_x = True
 
-    def _on_p1(self, msg):
-        self.model.observe_pressure(0, self._now() if self._lag else 0.0, msg.data)
-
-    def _on_p2(self, msg):
-        self.model.observe_pressure(1, self._now() if self._lag else 0.0, msg.data)
-
-    def _on_ppu(self, msg):
-        self.model.observe_pressure(2, self._now() if self._lag_ppu else 0.0, msg.data)
+    def _on_pressure(self, channel, lag):
+        """The callback of a true pressure (AeromovelSensors.observe_pressure's channel)."""
+        def cb(msg):
+            self.model.observe_pressure(channel, self._now() if lag else 0.0, msg.data)
+        return cb
 
     def _on_wheels(self, msg):
         # the edges are time-stamped on the sim clock (the true speeds arrive every plant tick)
@@ -116,16 +114,10 @@ class AeromovelSensorsNode:
         if not self._have_x:
             return
         m = self.model.sample(self._now())
-        pubs = self._pubs
-        pubs["position_m"].publish(Float64(data=m.position_m))
-        pubs["speed_mps"].publish(Float64(data=m.speed_mps))
-        pubs["acceleration_mps2"].publish(Float64(data=m.acceleration_mps2))
-        if math.isfinite(m.p1al_pa):
-            pubs["p1al_pa"].publish(Float64(data=m.p1al_pa))
-        if math.isfinite(m.p2al_pa):
-            pubs["p2al_pa"].publish(Float64(data=m.p2al_pa))
-        if math.isfinite(m.ppu_pa):
-            pubs["ppu_pa"].publish(Float64(data=m.ppu_pa))
+        for key, pub in self._pubs.items():      # a pressure only once it was observed
+            v = getattr(m, key)
+            if key not in _PRESSURES or math.isfinite(v):
+                pub.publish(Float64(data=v))
         if self._have_w:
             self._wheel_pub.publish(Float64MultiArray(data=array("d", self.wheels.sample(m.t_s))))
         if self.balise is not None:

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from array import array   # Float64MultiArray data: rosidl takes an array('d') as it is
 from dataclasses import dataclass
+from functools import partial
 
 from twin_runtime.msg import Float64, Float64MultiArray, String
 from twin_runtime.node import run_node
@@ -22,7 +23,7 @@ from aeromovel_twin.control.propulsion import AirBrakeStandIn, CascadeParams
 from aeromovel_twin.control.trajectory import TrajectoryController, setpoint_problem
 from aeromovel_twin.control.brake import HOLD_PHASES
 from aeromovel_twin.control.trip_sequencer import BRAKE_PHASES
-from aeromovel_twin.nodes.brake_controller import finite_number, wheel_speeds
+from aeromovel_twin.nodes.brake_controller import finite_callback, through_fix, wheels_callback
 from aeromovel_twin.model.params import AeromovelParams, LineParams
 from aeromovel_twin.nodes.position_fix import PositionFixParams, attach_position_fix
 from aeromovel_twin import topics as T
@@ -114,9 +115,12 @@ class TrajectoryControllerNode:
         node.create_subscription(String, T.PHASE, self._on_phase, 10)
         node.create_subscription(Float64MultiArray, T.TRIP_SETPOINT, self._on_setpoint, 10)
         for key, topic in _MEASURED:
-            node.create_subscription(Float64, topic, self._on_meas(key, topic), 10)
-        node.create_subscription(Float64, T.MASS_ESTIMATE, self._on_mass, 10)
-        node.create_subscription(Float64MultiArray, T.MEASURED_WHEEL_SPEEDS, self._on_wheels, 10)
+            store = through_fix(self._fix, key, partial(self._meas.__setitem__, key))
+            node.create_subscription(Float64, topic, finite_callback(self._warned, topic, store), 10)
+        node.create_subscription(Float64, T.MASS_ESTIMATE,
+                                 finite_callback(self._warned, T.MASS_ESTIMATE, self.ctl.set_mass), 10)
+        node.create_subscription(Float64MultiArray, T.MEASURED_WHEEL_SPEEDS, wheels_callback(
+            self._warned, partial(self._meas.__setitem__, "wheel_speeds_radps")), 10)
         self._sliding = False
         self._coast_warned = 0         # the leg (ctl.legs_planned) last warned of
         node.create_timer(float(tick), self._tick)
@@ -149,35 +153,6 @@ class TrajectoryControllerNode:
         else:
             self._warned.warning(T.TRIP_SETPOINT, f"{T.TRIP_SETPOINT}: malformed set-point "
                                  f"rejected: {problem}")
-
-    def _on_meas(self, key, topic):
-        meas = self._meas
-        fix = {"position_m": self._fix.position, "speed_mps": self._fix.speed}.get(key)
-
-        def cb(msg):
-            v = msg.data
-            if finite_number(v):
-                meas[key] = fix(float(v)) if fix is not None else float(v)
-            else:
-                self._warned.warning(topic, f"{topic}: value {v!r} is not a finite number: ignored")
-        return cb
-
-    def _on_wheels(self, msg):
-        w = wheel_speeds(msg.data)
-        if w is not None:
-            self._meas["wheel_speeds_radps"] = w
-        else:
-            self._warned.warning(T.MEASURED_WHEEL_SPEEDS, f"{T.MEASURED_WHEEL_SPEEDS}: "
-                                 f"{list(msg.data)!r}: accepted 2 finite wheel speeds [rad/s]: "
-                                 "ignored")
-
-    def _on_mass(self, msg):
-        v = msg.data
-        if finite_number(v):
-            self.ctl.set_mass(float(v))
-        else:
-            self._warned.warning(T.MASS_ESTIMATE, f"{T.MASS_ESTIMATE}: value {v!r} is not a finite "
-                                 "number: ignored")
 
     # -- the tick ---------------------------------------------------------------------------
     def _ready(self):
