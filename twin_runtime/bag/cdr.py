@@ -55,32 +55,15 @@ def _fail(type_name, msg, exc):
     return CdrError(f"cannot serialize {type_name}: {exc} (message {msg!r})")
 
 
-def _ser_float64(msg, _pack=_S_F64.pack, _h=HEADER):
-    try:
-        return _pack(_h, msg.data)
-    except (struct.error, AttributeError, TypeError) as exc:
-        raise _fail("std_msgs/msg/Float64", msg, exc) from None
-
-
-def _ser_bool(msg, _pack=_S_BOOL.pack, _h=HEADER):
-    try:
-        return _pack(_h, msg.data)
-    except (struct.error, AttributeError, TypeError) as exc:
-        raise _fail("std_msgs/msg/Bool", msg, exc) from None
-
-
-def _ser_uint8(msg, _pack=_S_U8.pack, _h=HEADER):
-    try:
-        return _pack(_h, msg.data)
-    except (struct.error, AttributeError, TypeError) as exc:
-        raise _fail("std_msgs/msg/UInt8", msg, exc) from None
-
-
-def _ser_int32(msg, _pack=_S_I32.pack, _h=HEADER):
-    try:
-        return _pack(_h, msg.data)
-    except (struct.error, AttributeError, TypeError) as exc:
-        raise _fail("std_msgs/msg/Int32", msg, exc) from None
+def _scalar_encoder(type_name, fmt):
+    """``f(msg) -> bytes`` of a message of one scalar ``data``: the header and the value in one
+    precompiled struct call (the recorder's hot path)."""
+    def encode(msg, _pack=fmt.pack, _h=HEADER):
+        try:
+            return _pack(_h, msg.data)
+        except (struct.error, AttributeError, TypeError) as exc:
+            raise _fail(type_name, msg, exc) from None
+    return encode
 
 
 def _ser_clock(msg, _pack=_S_TIME.pack, _h=HEADER):
@@ -146,14 +129,36 @@ def float64_array(values) -> bytes:
     return arr.tobytes()
 
 
+def _put_dimension(buf, d):
+    buf.string(d.label)
+    buf.align(4)
+    buf.b += _U32_2.pack(d.size, d.stride)
+
+
 def _put_layout(buf, layout):
     dims = layout.dim
     buf.u32(len(dims))
     for d in dims:
-        buf.string(d.label)
-        buf.align(4)
-        buf.b += _U32_2.pack(d.size, d.stride)
+        _put_dimension(buf, d)
     buf.u32(layout.data_offset)
+
+
+def _put_header(buf, msg):
+    st = msg.stamp
+    buf.b += struct.pack("<iI", st.sec, st.nanosec)
+    buf.string(msg.frame_id)
+
+
+def _buffered_encoder(type_name, put):
+    """``f(msg) -> bytes`` of a message that ``put(buf, msg)`` writes into a ``_Buf``."""
+    def encode(msg):
+        try:
+            buf = _Buf()
+            put(buf, msg)
+            return bytes(buf.b)
+        except (struct.error, AttributeError, TypeError, UnicodeError) as exc:
+            raise _fail(type_name, msg, exc) from None
+    return encode
 
 
 def _put_f64_seq(buf, data):
@@ -194,46 +199,6 @@ def _ser_f64_multiarray(msg):
         if isinstance(exc, CdrError):
             raise
         raise _fail("std_msgs/msg/Float64MultiArray", msg, exc) from None
-
-
-def _ser_layout(msg):
-    try:
-        buf = _Buf()
-        _put_layout(buf, msg)
-        return bytes(buf.b)
-    except (struct.error, AttributeError, TypeError, UnicodeError) as exc:
-        raise _fail("std_msgs/msg/MultiArrayLayout", msg, exc) from None
-
-
-def _ser_dimension(msg):
-    try:
-        buf = _Buf()
-        buf.string(msg.label)
-        buf.align(4)
-        buf.b += _U32_2.pack(msg.size, msg.stride)
-        return bytes(buf.b)
-    except (struct.error, AttributeError, TypeError, UnicodeError) as exc:
-        raise _fail("std_msgs/msg/MultiArrayDimension", msg, exc) from None
-
-
-def _ser_string(msg):
-    try:
-        buf = _Buf()
-        buf.string(msg.data)
-        return bytes(buf.b)
-    except (struct.error, AttributeError, TypeError, UnicodeError) as exc:
-        raise _fail("std_msgs/msg/String", msg, exc) from None
-
-
-def _ser_header(msg):
-    try:
-        buf = _Buf()
-        st = msg.stamp
-        buf.b += struct.pack("<iI", st.sec, st.nanosec)
-        buf.string(msg.frame_id)
-        return bytes(buf.b)
-    except (struct.error, AttributeError, TypeError, UnicodeError) as exc:
-        raise _fail("std_msgs/msg/Header", msg, exc) from None
 
 
 # ----------------------------------------------------------------------------------------------
@@ -319,12 +284,14 @@ def _f64_list(raw: bytes):
     return arr.tolist()
 
 
+def _get_dimension(rd):
+    label = rd.string()
+    size, stride = rd.take(_U32_2, 4)
+    return {"label": label, "size": size, "stride": stride}
+
+
 def _get_layout(rd):
-    dims = []
-    for _ in range(rd.u32()):
-        label = rd.string()
-        size, stride = rd.take(_U32_2, 4)
-        dims.append({"label": label, "size": size, "stride": stride})
+    dims = [_get_dimension(rd) for _ in range(rd.u32())]
     return {"dim": dims, "data_offset": rd.u32()}
 
 
@@ -344,42 +311,43 @@ def _de_layout(buf):
 
 
 def _de_dimension(buf):
-    rd = _Rd(buf, "std_msgs/msg/MultiArrayDimension")
-    label = rd.string()
-    size, stride = rd.take(_U32_2, 4)
-    return {"label": label, "size": size, "stride": stride}
+    return _get_dimension(_Rd(buf, "std_msgs/msg/MultiArrayDimension"))
 
 
 def _de_string(buf):
     return {"data": _Rd(buf, "std_msgs/msg/String").string()}
 
 
-def _de_time(buf):
-    sec, nanosec = _Rd(buf, "builtin_interfaces/msg/Time").take(_D_TIME, 4)
+def _get_time(rd):
+    sec, nanosec = rd.take(_D_TIME, 4)
     return {"sec": sec, "nanosec": nanosec}
 
 
+def _de_time(buf):
+    return _get_time(_Rd(buf, "builtin_interfaces/msg/Time"))
+
+
 def _de_clock(buf):
-    sec, nanosec = _Rd(buf, "rosgraph_msgs/msg/Clock").take(_D_TIME, 4)
-    return {"clock": {"sec": sec, "nanosec": nanosec}}
+    return {"clock": _get_time(_Rd(buf, "rosgraph_msgs/msg/Clock"))}
 
 
 def _de_header(buf):
     rd = _Rd(buf, "std_msgs/msg/Header")
-    sec, nanosec = rd.take(_D_TIME, 4)
-    return {"stamp": {"sec": sec, "nanosec": nanosec}, "frame_id": rd.string()}
+    return {"stamp": _get_time(rd), "frame_id": rd.string()}
 
 
 _SERIALIZERS = {
-    "std_msgs/msg/Float64": _ser_float64,
+    "std_msgs/msg/Float64": _scalar_encoder("std_msgs/msg/Float64", _S_F64),
     "std_msgs/msg/Float64MultiArray": _ser_f64_multiarray,
-    "std_msgs/msg/MultiArrayLayout": _ser_layout,
-    "std_msgs/msg/MultiArrayDimension": _ser_dimension,
-    "std_msgs/msg/Bool": _ser_bool,
-    "std_msgs/msg/String": _ser_string,
-    "std_msgs/msg/UInt8": _ser_uint8,
-    "std_msgs/msg/Int32": _ser_int32,
-    "std_msgs/msg/Header": _ser_header,
+    "std_msgs/msg/MultiArrayLayout": _buffered_encoder("std_msgs/msg/MultiArrayLayout", _put_layout),
+    "std_msgs/msg/MultiArrayDimension": _buffered_encoder("std_msgs/msg/MultiArrayDimension",
+                                                          _put_dimension),
+    "std_msgs/msg/Bool": _scalar_encoder("std_msgs/msg/Bool", _S_BOOL),
+    "std_msgs/msg/String": _buffered_encoder("std_msgs/msg/String",
+                                             lambda buf, msg: buf.string(msg.data)),
+    "std_msgs/msg/UInt8": _scalar_encoder("std_msgs/msg/UInt8", _S_U8),
+    "std_msgs/msg/Int32": _scalar_encoder("std_msgs/msg/Int32", _S_I32),
+    "std_msgs/msg/Header": _buffered_encoder("std_msgs/msg/Header", _put_header),
     "builtin_interfaces/msg/Time": _ser_time,
     "rosgraph_msgs/msg/Clock": _ser_clock,
 }
