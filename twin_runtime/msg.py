@@ -17,6 +17,7 @@ so a node that runs here also runs under ROS 2.
 from __future__ import annotations
 
 import array
+import math
 from collections.abc import Sequence, Set
 from collections import UserList
 
@@ -97,56 +98,28 @@ class Float64(_PureMsg):
         self.data = data
 
 
-class Bool(_PureMsg):
-    """std_msgs/msg/Bool: ``data`` (bool)."""
+def _int_in(v, lo, hi) -> bool:
+    """v is an int (not a bool) in lo..hi."""
+    return isinstance(v, int) and not isinstance(v, bool) and lo <= v <= hi
 
-    __slots__ = ("data",)
-    _type = "std_msgs/msg/Bool"
-    _fields_and_field_types = {"data": "boolean"}
 
-    def __init__(self, *, data=False):
-        if not isinstance(data, bool):
-            raise _type_error("Bool", "data", "bool", data)
+def _data_msg(name, ros_type, field_type, default, cls, expected, lo=None, hi=None):
+    """A std_msgs message class of one field ``data`` (ROS type ``field_type``): an instance of
+    ``cls``, in lo..hi when given (an int, not a bool); else the TypeError naming ``expected``."""
+    def __init__(self, *, data=default):
+        if not isinstance(data, cls) or (lo is not None and not _int_in(data, lo, hi)):
+            raise _type_error(name, "data", expected, data)
         self.data = data
+    return type(name, (_PureMsg,), {
+        "__slots__": ("data",), "_type": ros_type, "_fields_and_field_types": {"data": field_type},
+        "__init__": __init__, "__module__": __name__, "__qualname__": name,
+        "__doc__": f"{ros_type}: ``data`` ({field_type}{', 0..255' if hi == 255 else ''})."})
 
 
-class String(_PureMsg):
-    """std_msgs/msg/String: ``data`` (string)."""
-
-    __slots__ = ("data",)
-    _type = "std_msgs/msg/String"
-    _fields_and_field_types = {"data": "string"}
-
-    def __init__(self, *, data=""):
-        if not isinstance(data, str):
-            raise _type_error("String", "data", "str", data)
-        self.data = data
-
-
-class UInt8(_PureMsg):
-    """std_msgs/msg/UInt8: ``data`` (uint8, 0..255)."""
-
-    __slots__ = ("data",)
-    _type = "std_msgs/msg/UInt8"
-    _fields_and_field_types = {"data": "uint8"}
-
-    def __init__(self, *, data=0):
-        if not isinstance(data, int) or isinstance(data, bool) or not 0 <= data <= 255:
-            raise _type_error("UInt8", "data", "an int in 0..255", data)
-        self.data = data
-
-
-class Int32(_PureMsg):
-    """std_msgs/msg/Int32: ``data`` (int32)."""
-
-    __slots__ = ("data",)
-    _type = "std_msgs/msg/Int32"
-    _fields_and_field_types = {"data": "int32"}
-
-    def __init__(self, *, data=0):
-        if not isinstance(data, int) or isinstance(data, bool) or not _INT32_MIN <= data <= _INT32_MAX:
-            raise _type_error("Int32", "data", "an int32", data)
-        self.data = data
+Bool = _data_msg("Bool", "std_msgs/msg/Bool", "boolean", False, bool, "bool")
+String = _data_msg("String", "std_msgs/msg/String", "string", "", str, "str")
+UInt8 = _data_msg("UInt8", "std_msgs/msg/UInt8", "uint8", 0, int, "an int in 0..255", 0, 255)
+Int32 = _data_msg("Int32", "std_msgs/msg/Int32", "int32", 0, int, "an int32", _INT32_MIN, _INT32_MAX)
 
 
 class MultiArrayDimension(_PureMsg):
@@ -160,7 +133,7 @@ class MultiArrayDimension(_PureMsg):
         if not isinstance(label, str):
             raise _type_error("MultiArrayDimension", "label", "str", label)
         for f, v in (("size", size), ("stride", stride)):
-            if not isinstance(v, int) or isinstance(v, bool) or not 0 <= v <= _UINT32_MAX:
+            if not _int_in(v, 0, _UINT32_MAX):
                 raise _type_error("MultiArrayDimension", f, "a uint32 int", v)
         self.label = label
         self.size = size
@@ -179,7 +152,7 @@ class MultiArrayLayout(_PureMsg):
         dim = [] if dim is None else list(dim)
         if not all(isinstance(d, MultiArrayDimension) for d in dim):
             raise _type_error("MultiArrayLayout", "dim", "a list of MultiArrayDimension", dim)
-        if not isinstance(data_offset, int) or isinstance(data_offset, bool) or data_offset < 0:
+        if not _int_in(data_offset, 0, math.inf):
             raise _type_error("MultiArrayLayout", "data_offset", "a uint32 int", data_offset)
         self.dim = dim
         self.data_offset = data_offset
@@ -215,9 +188,9 @@ class Time(_PureMsg):
     _fields_and_field_types = {"sec": "int32", "nanosec": "uint32"}
 
     def __init__(self, *, sec=0, nanosec=0):
-        if not isinstance(sec, int) or isinstance(sec, bool) or not _INT32_MIN <= sec <= _INT32_MAX:
+        if not _int_in(sec, _INT32_MIN, _INT32_MAX):
             raise _type_error("Time", "sec", "an int32", sec)
-        if not isinstance(nanosec, int) or isinstance(nanosec, bool) or not 0 <= nanosec <= _UINT32_MAX:
+        if not _int_in(nanosec, 0, _UINT32_MAX):
             raise _type_error("Time", "nanosec", "a uint32 int", nanosec)
         self.sec = sec
         self.nanosec = nanosec
