@@ -89,10 +89,6 @@ class Time(_Nanoseconds):
     def __init__(self, *, seconds=0, nanoseconds=0, clock_type=None):
         self.nanoseconds = int(seconds * S_TO_NS) + int(nanoseconds)
 
-    @property
-    def clock_type(self):
-        return "ROS_TIME"
-
     def seconds_nanoseconds(self) -> Tuple[int, int]:
         return divmod(self.nanoseconds, S_TO_NS)
 
@@ -141,14 +137,6 @@ class LocalClock:
         if t.nanoseconds != g.now_ns:
             t = g._now_time = _time_at(g.now_ns)
         return t
-
-    @property
-    def clock_type(self):
-        return "ROS_TIME"
-
-    @property
-    def ros_time_is_active(self) -> bool:
-        return True
 
 
 # --------------------------------------------------------------------------- errors / logging
@@ -256,12 +244,6 @@ class LocalLogger:
     def fatal(self, message, **kw):
         return self._log("FATAL", message, **kw)
 
-    def get_child(self, name: str) -> "LocalLogger":
-        return LocalLogger(self._graph, f"{self.name}.{name}")
-
-    def get_effective_level(self):
-        return self._graph.log_level
-
 
 # --------------------------------------------------------------------------- parameters
 
@@ -330,9 +312,6 @@ class LocalPublisher:
                             f"{_msg.type_name(self._type)}, got {type(msg).__name__}")
         self._append((self._topic, msg))
 
-    def get_subscription_count(self) -> int:
-        return self._topic.n_subscribers
-
     def destroy(self) -> None:
         pass
 
@@ -357,10 +336,10 @@ class LocalSubscription:
 
 
 class LocalTimer:
-    """Returned by ``create_timer``: ``cancel()``, ``reset()``, ``is_canceled()``, ``timer_period_ns``."""
+    """Returned by ``create_timer``: ``cancel()``, ``reset()``, ``timer_period_ns``."""
 
     __slots__ = ("_graph", "callback", "_period", "_next", "_seq", "_serial", "_canceled",
-                 "node_name", "_last")
+                 "node_name")
 
     def __init__(self, graph, period_ns: int, callback, seq: int, node_name: str):
         self._graph = graph
@@ -369,7 +348,6 @@ class LocalTimer:
         self._seq = seq
         self._canceled = False
         self.node_name = node_name
-        self._last = graph.now_ns
         self._serial = -1
         self._next = 0
         graph._schedule(self, graph.now_ns + period_ns)
@@ -388,22 +366,9 @@ class LocalTimer:
     def cancel(self) -> None:
         self._canceled = True
 
-    def is_canceled(self) -> bool:
-        return self._canceled
-
     def reset(self) -> None:
         self._canceled = False
-        self._last = self._graph.now_ns
         self._graph._schedule(self, self._graph.now_ns + self._period)
-
-    def is_ready(self) -> bool:
-        return not self._canceled and self._next <= self._graph.now_ns
-
-    def time_since_last_call(self) -> int:
-        return self._graph.now_ns - self._last
-
-    def time_until_next_call(self) -> Optional[int]:
-        return None if self._canceled else self._next - self._graph.now_ns
 
     def destroy(self) -> None:
         self._canceled = True
@@ -487,19 +452,6 @@ class LocalNode:
         self.get_parameter(name)
         return self._descriptors.get(name)
 
-    def describe_parameters(self, names: Iterable[str]) -> list:
-        return [self.describe_parameter(n) for n in names]
-
-    def declare_parameters(self, namespace: str, parameters, ignore_override: bool = False):
-        out = []
-        for item in parameters:
-            if isinstance(item, str):
-                item = (item,)
-            pname = f"{namespace}.{item[0]}" if namespace else item[0]
-            value = item[1] if len(item) > 1 else None
-            out.append(self.declare_parameter(pname, value, None, ignore_override))
-        return out
-
     def has_parameter(self, name: str) -> bool:
         return name in self._parameters
 
@@ -509,18 +461,6 @@ class LocalNode:
         except KeyError:
             raise ParameterError(f"parameter '{name}' read before it was declared",
                                  node=self._name) from None
-
-    def get_parameters(self, names: Iterable[str]) -> List[Parameter]:
-        return [self.get_parameter(n) for n in names]
-
-    def get_parameter_or(self, name: str, alternative_value=None) -> Parameter:
-        if name in self._parameters:
-            return self._parameters[name]
-        return alternative_value if alternative_value is not None else Parameter(name)
-
-    def get_parameters_by_prefix(self, prefix: str) -> Dict[str, Parameter]:
-        p = prefix + "." if prefix else ""
-        return {k[len(p):]: v for k, v in self._parameters.items() if k.startswith(p)}
 
     def set_parameters(self, parameter_list) -> List[SetParametersResult]:
         """rclpy's checks, in rclpy's order and with its messages: declared, read-only, type
@@ -632,20 +572,6 @@ class LocalNode:
         self._timers.append(timer)
         return timer
 
-    def count_publishers(self, topic: str) -> int:
-        t = self._graph.topics.get(self.resolve_topic_name(topic))
-        return t.n_publishers if t else 0
-
-    def count_subscribers(self, topic: str) -> int:
-        t = self._graph.topics.get(self.resolve_topic_name(topic))
-        return t.n_subscribers if t else 0
-
-    def get_topic_names_and_types(self, no_demangle: bool = False):
-        return sorted((n, [_msg.type_name(t.msg_type)]) for n, t in self._graph.topics.items())
-
-    def destroy_publisher(self, publisher) -> bool:
-        return True
-
     def destroy_subscription(self, subscription) -> bool:
         t = self._graph.topics.get(subscription.topic_name)
         if t is not None and subscription.callback in t.callbacks:
@@ -682,7 +608,7 @@ class _NodeRemoval:
     """A one-shot executor event: removes a node at a given sim time, before the timers due then."""
 
     __slots__ = ("_graph", "callback", "_period", "_next", "_seq", "_serial", "_canceled",
-                 "node_name", "_last")
+                 "node_name")
 
     def __init__(self, graph, name: str):
         self._graph = graph
@@ -693,7 +619,6 @@ class _NodeRemoval:
         self._canceled = False
         self._serial = -1
         self._next = 0
-        self._last = 0
 
     def _fire(self) -> None:
         self._canceled = True
@@ -925,7 +850,6 @@ class LocalGraph:
                         self.stopped_early = True
                         break
                 self.now_ns = t
-                timer._last = t
                 self._schedule(timer, t + timer._period)
                 timer.callback()
                 if q:
