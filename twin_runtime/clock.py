@@ -106,12 +106,6 @@ class LockstepConfig:
         return self.role in ("clock", "participant")
 
 
-#: the lockstep and run parameters a launch file passes (never reported as unknown keys)
-LOCKSTEP_PARAMETERS = ("lockstep_role", "lockstep_peers", "lockstep_optional",
-                       "lockstep_timeout_s", "lockstep_start_timeout_s", "duration_s",
-                       "lockstep_composed")
-
-
 def _names(value) -> List[str]:
     return [p for p in (value.split(",") if isinstance(value, str) else list(value or ())) if p]
 
@@ -184,6 +178,22 @@ def _is_rclpy(node) -> bool:
 def _clock_msg(t_ns: int) -> Clock:
     sec, nsec = divmod(int(t_ns), 1_000_000_000)
     return Clock(clock=Time(sec=sec, nanosec=nsec))
+
+
+def _take_time_source(node):
+    """The node's rclpy TimeSource (or None) without its /clock subscription: the backend sets
+    the node's time itself (``_set_time``)."""
+    ts = getattr(node, "_time_source", None)
+    if ts is not None and ts._clock_sub is not None:
+        node.destroy_subscription(ts._clock_sub)
+        ts._clock_sub = None
+    return ts
+
+
+def _set_time(ts, t_ns: int) -> None:
+    """The node's ROS time to ``t_ns`` (what TimeSource.clock_callback does on a /clock)."""
+    if ts is not None:
+        ts.clock_callback(_clock_msg(t_ns))
 
 
 class ClockSource:
@@ -527,11 +537,7 @@ class LockstepGate:
         self.node = node
         self.cfg = cfg
         self._log = node.get_logger()
-        ts = getattr(node, "_time_source", None)
-        self._time_source = ts
-        if ts is not None and ts._clock_sub is not None:
-            node.destroy_subscription(ts._clock_sub)
-            ts._clock_sub = None
+        self._time_source = _take_time_source(node)
         self.inbox = Inbox(node)
         self.traffic = Traffic(node)
         # the handshake on a hidden node of its own, so that waiting for a tick runs only the
@@ -641,20 +647,13 @@ class LockstepGate:
         if not inbox.missing(h.totals):
             return
         self.late_ticks += 1
-        from rclpy.executors import TimeoutException
         nodes = [self.gate_node, self.node]
         deadline = _time.monotonic() + self.cfg.timeout_s
         while is_ok():
             left = deadline - _time.monotonic()
             if left <= 0:
                 break
-            try:
-                handler, _, _ = executor.wait_for_ready_callbacks(timeout_sec=left, nodes=nodes)
-                handler()
-                if handler.exception() is not None:
-                    raise handler.exception()
-            except TimeoutException:
-                pass
+            _run_one(executor, nodes, left)
             inbox.take()                # what came with it, at once
             if not inbox.missing(h.totals):
                 return
@@ -662,8 +661,7 @@ class LockstepGate:
 
     def apply(self, h: Handoff) -> None:
         """Set the node's ROS time to the tick (what TimeSource.clock_callback does)."""
-        if self._time_source is not None:
-            self._time_source.clock_callback(_clock_msg(h.t_ns))
+        _set_time(self._time_source, h.t_ns)
 
     def acknowledge(self, h: Handoff) -> None:
         """The tick is done: the hand-off to the next participant (or the clock source), with
@@ -690,21 +688,13 @@ def spin_lockstep(executor, gate: LockstepGate, is_ok: Callable[[], bool],
     clock source's outputs, the earlier participants'), in publish order, then the node's timers
     and what they cause; ``on_tick(t_ns)`` (the node's ``lockstep_tick``: the recorder writes
     the tick's messages); the acknowledgement. The order of the local backend, exactly."""
-    from rclpy.executors import TimeoutException
     executor.add_node(gate.gate_node)
     gate_nodes, nodes = [gate.gate_node], [gate.node]
     inbox, traffic = gate.inbox, gate.traffic
     idle = served = _time.monotonic()
     try:
         while is_ok():
-            try:
-                handler, _, _ = executor.wait_for_ready_callbacks(timeout_sec=0.05,
-                                                                  nodes=gate_nodes)
-                handler()
-                if handler.exception() is not None:
-                    raise handler.exception()
-            except TimeoutException:
-                pass
+            _run_one(executor, gate_nodes, 0.05)
             h = gate.ready_tick()
             if h is not None:
                 gate.await_inputs(executor, h, is_ok)
@@ -727,20 +717,27 @@ def spin_lockstep(executor, gate: LockstepGate, is_ok: Callable[[], bool],
         gate.destroy()
 
 
+def _run_one(executor, nodes, timeout_sec: float) -> bool:
+    """The executor's next callback of ``nodes`` ready within ``timeout_sec``, run (what it
+    raised, raised); False when none was ready."""
+    from rclpy.executors import TimeoutException
+    try:
+        handler, _, _ = executor.wait_for_ready_callbacks(timeout_sec=timeout_sec, nodes=nodes)
+    except TimeoutException:
+        return False
+    handler()
+    if handler.exception() is not None:
+        raise handler.exception()
+    return True
+
+
 def _serve(executor, nodes, inbox: Inbox) -> None:
     """Every executor callback of ``nodes`` ready now (parameter services, guard conditions),
     until none is; the messages waiting go to the inbox first (taken directly, for the next
     tick), so that the executor's wait set has only the rest to run."""
-    from rclpy.executors import TimeoutException
     inbox.take()
-    while True:
-        try:
-            handler, _, _ = executor.wait_for_ready_callbacks(timeout_sec=0.0, nodes=nodes)
-        except TimeoutException:
-            return
-        handler()
-        if handler.exception() is not None:
-            raise handler.exception()
+    while _run_one(executor, nodes, 0.0):
+        pass
 
 
 def _take_in_order(nodes) -> List[tuple]:
@@ -806,20 +803,10 @@ def _drain(executor, nodes=None) -> None:
     """Run every callback ready now (of ``nodes``, None: all of the executor's), until none is:
     messages in publish order and due timers (:func:`_run_ready`), then the rest (parameter
     services, guard conditions) through the executor, then what those caused."""
-    from rclpy.executors import TimeoutException
     if nodes is None:
         nodes = executor.get_nodes()
-    while True:
-        ran = _run_ready(nodes)
-        try:
-            handler, _, _ = executor.wait_for_ready_callbacks(timeout_sec=0.0, nodes=nodes)
-        except TimeoutException:
-            if ran:
-                continue
-            return
-        handler()
-        if handler.exception() is not None:
-            raise handler.exception()
+    while _run_ready(nodes) | _run_one(executor, nodes, 0.0):     # both, each pass
+        pass
 
 
 #: on the tick's hot path, the executor (parameter services, guard conditions) is run at least
@@ -837,15 +824,10 @@ class ComposedParticipant:
         #: listed before the clock source in the graph file: acts before its step, as its timer
         #: fires first on the local backend (antistall's compressor programme)
         self.before_clock = before_clock
-        ts = getattr(node, "_time_source", None)
-        self._time_source = ts
-        if ts is not None and ts._clock_sub is not None:
-            node.destroy_subscription(ts._clock_sub)
-            ts._clock_sub = None
+        self._time_source = _take_time_source(node)
 
     def apply(self, t_ns: int) -> None:
-        if self._time_source is not None:
-            self._time_source.clock_callback(_clock_msg(t_ns))
+        _set_time(self._time_source, t_ns)
 
 
 def _act(p: ComposedParticipant, t: int) -> None:
