@@ -489,23 +489,26 @@ def _seq(v):
     return v.tolist() if isinstance(v, np.ndarray) else v
 
 
-def _python_rhs(f, as_list):
-    """f for the loop as Python (state and results lists of Python floats): x handed over as the
-    list itself (``as_list``) or as a float64 array, the result as a list."""
+def _python_fn(f, as_list, result=_seq):
+    """f (the rhs, or the jac with ``result`` _rows) for the loop as Python (state and results
+    lists of Python floats): x handed over as the list itself (``as_list``) or as a float64
+    array, the result as a (nested) list."""
     if f is None:
         return None
     if as_list:
-        return lambda t, x, u, p: _seq(f(t, x, u, p))
-    return lambda t, x, u, p: _seq(f(t, np.array(x), u, p))
+        return lambda t, x, u, p: result(f(t, x, u, p))
+    return lambda t, x, u, p: result(f(t, np.array(x), u, p))
 
 
-def _python_jac(f, as_list):
-    """jac for the loop as Python: the n x n result as a list of row lists."""
-    if f is None:
-        return None
-    if as_list:
-        return lambda t, x, u, p: np.array(f(t, x, u, p), dtype=np.float64).tolist()
-    return lambda t, x, u, p: np.array(f(t, np.array(x), u, p), dtype=np.float64).tolist()
+def _rows(J):
+    """A Jacobian (any n x n sequence) as a list of row lists of Python floats."""
+    return np.array(J, dtype=np.float64).tolist()
+
+
+def _require(ok, what, accepted):
+    """ZohStepper's argument check: ValueError ``ZohStepper: <what>: accepted <accepted>``."""
+    if not ok:
+        raise ValueError(f"ZohStepper: {what}: accepted {accepted}")
 
 
 def column_groups(pattern):
@@ -590,44 +593,34 @@ class ZohStepper:
         if jac is not None and not callable(jac):
             raise TypeError("ZohStepper: jac must be callable jac(t, x, u, p) or None")
         t0 = float(t0)
-        if not math.isfinite(t0):
-            raise ValueError(f"ZohStepper: t0 = {t0!r}: accepted a finite time in s")
+        _require(math.isfinite(t0), f"t0 = {t0!r}", "a finite time in s")
         x = np.array(x0, dtype=np.float64).ravel()
-        if x.size == 0:
-            raise ValueError("ZohStepper: x0 is empty: accepted n >= 1 states")
-        if not np.all(np.isfinite(x)):
-            raise ValueError(f"ZohStepper: x0 = {list(x)}: accepted finite values")
+        _require(x.size > 0, "x0 is empty", "n >= 1 states")
+        _require(np.all(np.isfinite(x)), f"x0 = {list(x)}", "finite values")
         n = x.size
         rtol = float(rtol)
-        if not (rtol > 0.0 and math.isfinite(rtol)):
-            raise ValueError(f"ZohStepper: rtol = {rtol!r}: accepted > 0")
-        if rtol < 100 * _EPS:
-            raise ValueError(f"ZohStepper: rtol = {rtol!r}: accepted >= {100 * _EPS:.1e}")
+        _require(rtol > 0.0 and math.isfinite(rtol), f"rtol = {rtol!r}", "> 0")
+        _require(rtol >= 100 * _EPS, f"rtol = {rtol!r}", f">= {100 * _EPS:.1e}")
         a = np.array(atol, dtype=np.float64).ravel()
         if a.size == 1:
             a = np.full(n, float(a[0]))
-        if a.size != n:
-            raise ValueError(f"ZohStepper: atol has {a.size} entries: accepted 1 or n = {n}")
-        if not (np.all(a > 0.0) and np.any(np.isfinite(a))):
-            raise ValueError(f"ZohStepper: atol = {list(a)}: accepted > 0 per state (inf: a state "
-                             "at rest, left out of the error norm; at least one finite)")
+        _require(a.size == n, f"atol has {a.size} entries", f"1 or n = {n}")
+        _require(np.all(a > 0.0) and np.any(np.isfinite(a)), f"atol = {list(a)}",
+                 "> 0 per state (inf: a state at rest, left out of the error norm; at least one "
+                 "finite)")
         h_max = math.inf if h_max is None else float(h_max)
-        if not h_max > 0.0:
-            raise ValueError(f"ZohStepper: h_max = {h_max!r}: accepted > 0 s")
+        _require(h_max > 0.0, f"h_max = {h_max!r}", "> 0 s")
         if h0 is not None:
             h0 = float(h0)
-            if not h0 > 0.0:
-                raise ValueError(f"ZohStepper: h0 = {h0!r}: accepted > 0 s")
-        if state_as not in ("array", "list"):
-            raise ValueError(f"ZohStepper: state_as = {state_as!r}: accepted 'array' or 'list'")
+            _require(h0 > 0.0, f"h0 = {h0!r}", "> 0 s")
+        _require(state_as in ("array", "list"), f"state_as = {state_as!r}", "'array' or 'list'")
         if compiled and state_as != "array":
             raise ValueError("ZohStepper: compiled=True takes state_as='array' (numba's arrays)")
         jac_input_tol = float(jac_input_tol)
-        if not (jac_input_tol >= 0.0 and math.isfinite(jac_input_tol)):
-            raise ValueError(f"ZohStepper: jac_input_tol = {jac_input_tol!r}: accepted >= 0")
+        _require(jac_input_tol >= 0.0 and math.isfinite(jac_input_tol),
+                 f"jac_input_tol = {jac_input_tol!r}", ">= 0")
         jac_max_age = 20 if jac_max_age is None else int(jac_max_age)
-        if jac_max_age < 1:
-            raise ValueError(f"ZohStepper: jac_max_age = {jac_max_age!r}: accepted an int >= 1")
+        _require(jac_max_age >= 1, f"jac_max_age = {jac_max_age!r}", "an int >= 1")
         if jac_sparsity is None:
             SP = np.ones((n, n))
         else:
@@ -644,8 +637,8 @@ class ZohStepper:
         #: the loop runs compiled (numba): float64 arrays; else as Python: lists of Python floats
         self._arrays = bool(compiled) and jit.ENABLED
         if not self._arrays:
-            rhs = _python_rhs(rhs, state_as == "list" or compiled)
-            jac = _python_jac(jac, state_as == "list" or compiled)
+            rhs = _python_fn(rhs, state_as == "list" or compiled)
+            jac = _python_fn(jac, state_as == "list" or compiled, _rows)
         self._rhs = rhs
         self._use_jac = jac is not None
         jac = jac if jac is not None else _no_jac

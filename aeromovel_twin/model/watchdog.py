@@ -98,15 +98,10 @@ class CommandWatchdog:
             dl = self._deadline = min(self.last_ns.values()) + self.timeout_ns
         if t_ns <= dl:
             return None
-        for name in self.topics:                       # the first silent topic names the fault
+        # the first silent topic names the fault: in the order of ``topics``, then any other
+        for name in (*self.topics, *self.last_ns):
             last = self.last_ns.get(name)
             if last is not None and t_ns - last > self.timeout_ns:
-                self.latched = True
-                self.reason = (f"command timeout {name} "
-                               f"({self.timeout_ns * 1e-9:.2f} s)")
-                return self.reason
-        for name, last in self.last_ns.items():       # a name outside ``topics``
-            if t_ns - last > self.timeout_ns:
                 self.latched = True
                 self.reason = f"command timeout {name} ({self.timeout_ns * 1e-9:.2f} s)"
                 return self.reason
