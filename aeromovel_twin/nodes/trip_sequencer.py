@@ -92,13 +92,13 @@ class TripSequencerNode:
         self._v = 0.0
         self._last = {}          # key -> last published value
         self._last_pub_ns = None
-        self._phase_pub = node.create_publisher(String, PHASE_TOPIC, 10)
+        self._phase_out = _sender(node.create_publisher(String, PHASE_TOPIC, 10), String)
         self._fix = attach_position_fix(node, fix, self.line, WarningThrottle(node))   # balise fix
         node.create_subscription(Float64, MEASURED_TOPICS["position"], self._on_position, 10)
         node.create_subscription(Float64, MEASURED_TOPICS["speed"], self._on_speed, 10)
         if mode == "open_loop":
             self.sequencer = TripSequencer(params)
-            self._pubs = {k: (node.create_publisher(cls, topic, 10), cls)
+            self._pubs = {k: _sender(node.create_publisher(cls, topic, 10), cls)
                           for k, (topic, cls) in COMMAND_TOPICS.items()}
             node.create_timer(self.tick_s, self._tick)
         else:
@@ -108,8 +108,9 @@ class TripSequencerNode:
             self._ref_ns = None
             self._brake_ns = None
             self._rejected = WarningThrottle(node)
-            self._setpoint_pub = node.create_publisher(Float64MultiArray, T.TRIP_SETPOINT, 10)
-            self._fault_pub = node.create_publisher(String, T.TRIP_FAULT, 10)
+            pub = node.create_publisher(Float64MultiArray, T.TRIP_SETPOINT, 10)
+            self._setpoint_out = lambda v: pub.publish(Float64MultiArray(data=array('d', v)))
+            self._fault_out = _sender(node.create_publisher(String, T.TRIP_FAULT, 10), String)
             self._rearm_pub = node.create_publisher(Bool, T.PLANT_REARM, 10)
             node.create_subscription(Float64MultiArray, T.TRAJECTORY_REFERENCE, self._on_ref, 10)
             # the brake controller's heartbeat: its mass estimate, published every tick
@@ -187,27 +188,27 @@ class TripSequencerNode:
             self._rearm_pub.publish(Bool(data=True))
         # on change, and every republish_period_s for late joiners (the controllers keep the last
         # value; only the command topics must be live every tick, for the plant's watchdog)
-        last = self._last
         everything = self._refresh_due(now_ns)
-        if everything or last.get("phase") != phase:
-            self._phase_pub.publish(String(data=str(phase)))
-            last["phase"] = phase
+        self._send(everything, "phase", phase, self._phase_out)
         # setpoint: (target_m, stop_now, speed_limit_mps), floats (ClosedLoopSequencer.step)
-        if everything or last.get("setpoint") != setpoint:
-            self._setpoint_pub.publish(Float64MultiArray(data=array('d', setpoint)))
-            last["setpoint"] = setpoint
+        self._send(everything, "setpoint", setpoint, self._setpoint_out)
         fault = self.sequencer.fault_text
-        if fault != last.get("fault", ""):
+        if fault != self._last.get("fault", ""):
             if fault:
                 self._log.warning(f"{fault}: recovery creep after "
                                   f"{self.sequencer.c.missed_stop_wait_s:g} s at rest")
             else:
                 self._log.info("supervision fault cleared")
-        if everything or fault != last.get("fault", ""):
-            self._fault_pub.publish(String(data=fault))
-            last["fault"] = fault
+        self._send(everything, "fault", fault, self._fault_out)
         if everything:
             self._last_pub_ns = now_ns
+
+    def _send(self, everything, key, value, publish):
+        """``publish(value)`` when it differs from the last one sent under ``key`` ("" before the
+        first), or when ``everything`` is due."""
+        if everything or self._last.get(key, "") != value:
+            publish(value)
+            self._last[key] = value
 
     def _refresh_due(self, now_ns):
         """True when this tick publishes everything: the first one, then every
@@ -222,20 +223,20 @@ class TripSequencerNode:
         now_ns = self._clock.now().nanoseconds
         phase, commands = self.sequencer.step(now_ns * 1e-9, self._x, self._v)
         everything = self._refresh_due(now_ns)
-        last = self._last
-        if everything or last.get("phase") != phase:
-            self._phase_pub.publish(String(data=str(phase)))
-            last["phase"] = phase
+        self._send(everything, "phase", phase, self._phase_out)
         for key, value in commands.items():
-            entry = self._pubs.get(key)
-            if entry is None:
-                continue
-            if everything or last.get(key) != value:
-                pub, cls = entry
-                pub.publish(cls(data=str(value)) if cls is String else cls(data=float(value)))
-                last[key] = value
+            out = self._pubs.get(key)
+            if out is not None:
+                self._send(everything, key, value, out)
         if everything:
             self._last_pub_ns = now_ns
+
+
+def _sender(pub, cls):
+    """``publish(value)`` on ``pub``: a String of its text, else a ``cls`` of its float."""
+    if cls is String:
+        return lambda v: pub.publish(String(data=str(v)))
+    return lambda v: pub.publish(cls(data=float(v)))
 
 
 def main(args=None):
