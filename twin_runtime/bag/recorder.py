@@ -184,10 +184,7 @@ def _emit(value, indent: int, out: list):
     pad = " " * indent
     if isinstance(value, dict):
         for k, v in value.items():
-            if isinstance(v, dict) and v:
-                out.append(f"{pad}{k}:")
-                _emit(v, indent + 2, out)
-            elif isinstance(v, list) and v:
+            if isinstance(v, (dict, list)) and v:
                 out.append(f"{pad}{k}:")
                 _emit(v, indent + 2, out)
             elif isinstance(v, (list, dict)):
@@ -210,12 +207,8 @@ def _emit(value, indent: int, out: list):
 
 def metadata_yaml(info: dict, *, top_key: bool = True) -> str:
     """metadata.yaml text for a bag-information dict (the rosbag2 ``BagMetadata`` fields)."""
-    out: list = []
-    if top_key:
-        out.append("rosbag2_bagfile_information:")
-        _emit(info, 2, out)
-    else:
-        _emit(info, 0, out)
+    out: list = ["rosbag2_bagfile_information:"] if top_key else []
+    _emit(info, 2 if top_key else 0, out)
     return "\n".join(out) + "\n"
 
 
