@@ -37,7 +37,7 @@ target: d ramps at ``jerk_mps3`` to ``decel_mps2``, holds, ramps back to 0 as v 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Protocol, Sequence
 
 from twin_spec import ParameterError, Section, param
@@ -274,7 +274,7 @@ class BrakeCommands:
     """Commands (keys of plant.Inputs) and what the controller reports.
 
     owned: the controller commands vp1/va1/va2/brake_pressure_pa in this phase (publish them);
-    mass_estimate_kg; abs_active; slips (per truck, measured); air_dp_demand_pa; force_demand_n."""
+    mass_estimate_kg; abs_active; slips (per truck, measured)."""
 
     vp1: float = 0.0
     va1: float = 1.0
@@ -284,9 +284,6 @@ class BrakeCommands:
     mass_estimate_kg: float = math.nan
     abs_active: bool = False
     slips: tuple = (0.0, 0.0)
-    air_dp_demand_pa: float = 0.0
-    force_demand_n: float = 0.0
-    diagnostics: dict = field(default_factory=dict)
 
     def as_inputs(self) -> dict:
         """The plant-input keys this controller commands."""
@@ -691,10 +688,7 @@ class StationStopController:
         self.vp1 = max(0.0, self.vp1 - p.vp1_close_rate_1ps * dt) if p.vp1_close_rate_1ps > 0.0 else 0.0
         return BrakeCommands(
             vp1=self.vp1, va1=va1, va2=va2, brake_pressure_pa=p_cmd, owned=True,
-            abs_active=self.abs.active and not self.held, slips=tuple(self.abs.slips),
-            air_dp_demand_pa=dp_star, force_demand_n=B,
-            diagnostics={"x_ref_m": x_ref, "v_ref_mps": v_ref, "a_ref_mps2": a_ref, "x_est_m": x,
-                         "v_est_mps": v, "integral_mps2": self.integral, "air_force_n": f_air})
+            abs_active=self.abs.active and not self.held, slips=tuple(self.abs.slips))
 
     def _valve(self, m_in_kgps, dp_in_pa):
         """Opening of an atmospheric valve for an inflow m_in (< 0: outflow) under p_atm - p [0..1]."""

@@ -110,7 +110,6 @@ class Profile:
         self.duration_s = t
         # end exactly at rest on the target (removes the rounding of the closed forms)
         self.end_m = x
-        self._end = (x, v, a)
 
     @staticmethod
     def _advance(x, v, a, j, d):

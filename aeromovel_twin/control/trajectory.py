@@ -84,7 +84,6 @@ class TrajectoryController:
         self._stop_now = False
         self._last_ppu = "pull"
         self._last_blower = None
-        self._hold_x = None
         self._leg_t0 = None             # the leg's departure: its first measured motion [s]
         self._coast_next_s = -math.inf  # the next evaluation of the coast point [s]
         #: the planned time [s] of the last leg planned when ``profile.coast_trip_time_s`` is

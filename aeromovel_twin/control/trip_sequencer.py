@@ -363,7 +363,6 @@ class ClosedLoopSequencer:
         self.hold_at_station = False    # next_station request pending/served
         self.stop_now = False           # immediate request latched
         self.faulted = False
-        self.fault_reason = ""
         self.fault_held = False         # the plant's fault is one a re-arm cannot clear
         #: the supervision fault in force ("missed_stop: ..."; "" when none)
         self.fault_text = ""
@@ -395,9 +394,7 @@ class ClosedLoopSequencer:
         """The plant reported ``fault: ...``: it applies its safe state; the sequencer stops.
         ``rearm_clears`` False (the ATP's emergency brake): the sequencer's re-arm cannot clear
         it, so none is tried until the plant reports ``ok`` (:meth:`plant_ok`)."""
-        if not self.faulted:
-            self.faulted = True
-            self.fault_reason = str(reason)
+        self.faulted = True
         self.fault_held = not rearm_clears
 
     def plant_ok(self) -> None:
