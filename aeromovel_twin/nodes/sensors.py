@@ -76,7 +76,6 @@ class AeromovelSensorsNode:
         self._lag = self.params.pressure_lag_s > 0.0
         self._lag_ppu = self.params.ppu_pressure_lag_s > 0.0
         self._have_x = False
-        self._p1 = self._p2 = None
         node.create_subscription(Float64, TRUE_TOPICS["position"], self._on_position, 10)
         for channel, (key, lag) in enumerate((("p1al", self._lag), ("p2al", self._lag),
                                               ("ppu", self._lag_ppu))):

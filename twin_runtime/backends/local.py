@@ -338,8 +338,7 @@ class LocalSubscription:
 class LocalTimer:
     """Returned by ``create_timer``: ``cancel()``, ``reset()``, ``timer_period_ns``."""
 
-    __slots__ = ("_graph", "callback", "_period", "_next", "_seq", "_serial", "_canceled",
-                 "node_name")
+    __slots__ = ("_graph", "callback", "_period", "_seq", "_serial", "_canceled", "node_name")
 
     def __init__(self, graph, period_ns: int, callback, seq: int, node_name: str):
         self._graph = graph
@@ -349,7 +348,6 @@ class LocalTimer:
         self._canceled = False
         self.node_name = node_name
         self._serial = -1
-        self._next = 0
         graph._schedule(self, graph.now_ns + period_ns)
 
     @property
@@ -607,8 +605,7 @@ def _discard(_item) -> None:
 class _NodeRemoval:
     """A one-shot executor event: removes a node at a given sim time, before the timers due then."""
 
-    __slots__ = ("_graph", "callback", "_period", "_next", "_seq", "_serial", "_canceled",
-                 "node_name")
+    __slots__ = ("_graph", "callback", "_period", "_seq", "_serial", "_canceled", "node_name")
 
     def __init__(self, graph, name: str):
         self._graph = graph
@@ -618,7 +615,6 @@ class _NodeRemoval:
         self._seq = -1                  # before every timer due at the same instant
         self._canceled = False
         self._serial = -1
-        self._next = 0
 
     def _fire(self) -> None:
         self._canceled = True
@@ -651,7 +647,6 @@ class LocalGraph:
         self.log_level = log_level
         self.logs: List[LogRecord] = []
         self._keep_logs = keep_logs
-        self.timer_callbacks = 0
         self.stopped_early = False
         #: {node name: sim time [ns] it was removed at} (remove_node, remove_node_at)
         self.removed_nodes: Dict[str, int] = {}
@@ -729,7 +724,6 @@ class LocalGraph:
     def _schedule(self, timer: LocalTimer, t_ns: int) -> None:
         self._serial += 1
         timer._serial = self._serial
-        timer._next = t_ns
         heapq.heappush(self._heap, (t_ns, timer._seq, self._serial, timer))
 
     # -- listeners (recorder, message counters, summary observers)
@@ -866,8 +860,6 @@ class LocalGraph:
             period = timer._period / S_TO_NS
             raise CallbackError(timer.node_name, f"timer callback (period {period:g} s)",
                                 self.now_ns, exc) from exc
-        finally:
-            self.timer_callbacks += n
         if not self.stopped_early and until_ns is not None and until_ns > self.now_ns:
             self.now_ns = until_ns
         if progress is not None:
