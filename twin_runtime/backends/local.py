@@ -32,7 +32,7 @@ import re
 import sys
 import time as _time
 from collections import deque
-from typing import Any, Callable, Dict, Iterable, List, Optional, Tuple
+from typing import Any, Callable, Dict, Iterable, List, NamedTuple, Optional, Tuple
 
 from .. import msg as _msg
 from ..params import (ParameterError, GraphError, SetParametersResult, coerce_value,
@@ -174,21 +174,13 @@ class NullStream:
 NULL_STREAM = NullStream()
 
 
-class LogRecord(tuple):
-    """(t_ns, level, node, message)."""
+class LogRecord(NamedTuple):
+    """(t_ns, level, node, message): a node's log line at sim time t_ns [ns]."""
 
-    __slots__ = ()
-
-    def __new__(cls, t_ns, level, node, message):
-        return tuple.__new__(cls, (t_ns, level, node, message))
-
-    def __getnewargs__(self):            # pickle / copy: the four fields, not tuple's one
-        return tuple(self)
-
-    t_ns = property(lambda self: self[0])
-    level = property(lambda self: self[1])
-    node = property(lambda self: self[2])
-    message = property(lambda self: self[3])
+    t_ns: int
+    level: str
+    node: str
+    message: str
 
 
 LEVELS = {"DEBUG": 10, "INFO": 20, "WARN": 30, "ERROR": 40, "FATAL": 50}
