@@ -12,7 +12,7 @@ L is the length of moving air between the port (the PPU junction, an atmospheric
 piston, not the chamber length (issue 7; docs/model-notes.md Aeromovel §2). (10)'s heat term is
 dropped as the paper does (adiabatic chambers). x'|x'| replaces x'^2 so that the head loss always
 follows the air's direction (it moves with the vehicle). (12), (14) are one line each in the
-plant's assembly (``plant._make_core``), with the chamber lengths floored at
+plant's assembly (``plant.model``), with the chamber lengths floored at
 ``chambers.min_length_m``.
 """
 

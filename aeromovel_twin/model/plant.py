@@ -28,7 +28,7 @@ same source runs as Python without it); the parameters are compiled once into a 
 values as the numpy record the model reads by name) and the inputs into a tuple (``input_tuple``).
 ``rhs`` accepts the dataclasses too (compiling them on the fly, slower: no cache). The state order
 is ``state.STATE``'s; the equations read and write x by ``state.S``. PlantSimulator integrates
-``model`` with the compiled loop of ``integrator.py``.
+``model`` with the one compiled loop of ``twin_numerics.stepper``.
 """
 from __future__ import annotations
 

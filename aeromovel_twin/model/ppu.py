@@ -9,7 +9,7 @@ inlet, 3: outlet -> atmosphere, 4: outlet -> distribution. Push: 1 and 4 open, 2
 (atmosphere -> blower -> Vp1 -> pipe); pull: 2 and 3 open (pipe -> Vp1 -> blower -> atmosphere);
 off: all four closed. push_pull needs two PPUs: the Porto Alegre line has one, so the plant rejects
 it (sanitize_inputs keeps the previous mode with a warning). (15)-(17) are one line each in the
-plant's assembly (``plant._make_core``).
+plant's assembly (``plant.model``).
 """
 
 __all__ = ["MODES", "ppu_valve_openings"]

@@ -1,7 +1,7 @@
 """The plant's state vector: ONE table (``STATE``) gives the order, names, units, integrator
 tolerances and initial values; ``S`` (an IntEnum), ``STATE_NAMES``, ``DEFAULT_ATOL``,
-``initial_state`` and the plant's ``_core`` (which reads ``x[S.X]`` ... through the ``IX_*`` ints)
-are all derived from it. Adding a state is one row here plus its equation in ``plant._core``.
+``initial_state`` and ``plant.model`` (which reads ``x[S.X]`` ... through the ``iX`` ... ints)
+are all derived from it. Adding a state is one row here plus its equation in ``plant.model``.
 """
 from __future__ import annotations
 

@@ -8,7 +8,7 @@ F_seal is Coulomb: F_seal11 (GF, x' > 0) or F_seal12 (FG, x' < 0), regularised a
 F_c * tanh(x'/v_s) (documented velocity band v_s; a net force below F_c creeps at
 v = v_s atanh(F/F_c), e.g. 0.55 v_s at half of F_c). The drag keeps the sign of the relative air
 speed (the paper writes a square). The sum (1) itself is one line of the plant's assembly
-(``plant._make_core``).
+(``plant.model``).
 """
 import math
 
