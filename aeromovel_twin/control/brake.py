@@ -416,9 +416,6 @@ class StationStopController:
         self._x0 = x
         self.x_est = x
         self.vp1 = min(max(_finite(m.vp1_command, 0.0), 0.0), 1.0)
-        self._a_ref_prev = None
-        self._u_hat = None
-        self._f_disc_last = 0.0
         self._B = None            # rate-limited braking force [N] and air target [Pa]: set from the
         self._dp = None           # measured air force at the first braking tick
 
@@ -632,9 +629,7 @@ class StationStopController:
         if stopped or self.held:
             self.held = True
             va_f = va_r = 1.0
-            dp_star = 0.0
             pbr = p.hold_pressure_pa
-            B = 0.0
         else:
             # the air brake is slow (chamber time constants): it follows the demand of preview_s
             # ahead, so that its force has gone when the reference's deceleration ends at the stop
