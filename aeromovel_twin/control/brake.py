@@ -335,7 +335,6 @@ class StationStopController:
         self.stroke = ValveStrokeEstimator(self.p.va_stroke_time_s)
         self._phase = None
         self._last = BrakeCommands()
-        self._w_prev = None
         self.reset()
 
     # -- tuning -----------------------------------------------------------------------------
