@@ -276,3 +276,26 @@ def test_logger_levels_once_and_throttle_in_sim_time():
     assert [m for m in msgs if m[1] == "first only"] == [("INFO", "first only", 100_000_000)]
     assert [m[2] for m in msgs if m[1] == "every 0.3 s"] == [100_000_000, 400_000_000,
                                                             700_000_000, 1_000_000_000]
+
+
+def test_the_rclpy_idioms_a_users_own_node_may_use_work_on_the_local_backend():
+    """A controller written for rclpy (docs/control.md, "Your own controller") declares its
+    parameters in one call and counts the publishers of a command topic (two owners fight): the
+    local node answers as rclpy's does."""
+    from twin_runtime.backends.local import Parameter
+    g = LocalGraph(log_stream=None)
+    node = g.create_node("mine", parameters={"gains.kp": 0.3})
+    kp, ki = node.declare_parameters("gains", [("kp", 0.1), ("ki", 0.05)])
+    assert (kp.value, ki.value) == (0.3, 0.05)               # the override wins, as in rclpy
+    assert [p.value for p in node.get_parameters(["gains.kp", "gains.ki"])] == [0.3, 0.05]
+    assert {k: p.value for k, p in node.get_parameters_by_prefix("gains").items()} == \
+        {"kp": 0.3, "ki": 0.05}
+    assert node.get_parameter_or("gains.kd", Parameter("gains.kd", value=0.0)).value == 0.0
+    other = g.create_node("shipped")
+    for n in (node, other):
+        n.create_publisher(Float64, "/aeromovel/valves/vp1/command", 10)
+    other.create_subscription(Float64, "/x", lambda m: None, 10)
+    assert node.count_publishers("/aeromovel/valves/vp1/command") == 2
+    assert node.count_subscribers("/x") == 1 and node.count_publishers("/nobody") == 0
+    assert ("/aeromovel/valves/vp1/command", ["std_msgs/msg/Float64"]) in \
+        node.get_topic_names_and_types()

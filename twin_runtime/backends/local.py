@@ -437,6 +437,19 @@ class LocalNode:
         self._descriptors[name] = descriptor
         return param
 
+    def declare_parameters(self, namespace: str, parameters, ignore_override: bool = False):
+        out = []
+        for item in parameters:
+            if isinstance(item, str):
+                item = (item,)
+            pname = f"{namespace}.{item[0]}" if namespace else item[0]
+            value = item[1] if len(item) > 1 else None
+            out.append(self.declare_parameter(pname, value, None, ignore_override))
+        return out
+
+    def describe_parameters(self, names: Iterable[str]) -> list:
+        return [self.describe_parameter(n) for n in names]
+
     def describe_parameter(self, name: str):
         """The descriptor given at declaration (a ``twin_runtime.params.Descriptor``) or None."""
         self.get_parameter(name)
@@ -451,6 +464,18 @@ class LocalNode:
         except KeyError:
             raise ParameterError(f"parameter '{name}' read before it was declared",
                                  node=self._name) from None
+
+    def get_parameters(self, names: Iterable[str]) -> List[Parameter]:
+        return [self.get_parameter(n) for n in names]
+
+    def get_parameter_or(self, name: str, alternative_value=None) -> Parameter:
+        if name in self._parameters:
+            return self._parameters[name]
+        return alternative_value if alternative_value is not None else Parameter(name)
+
+    def get_parameters_by_prefix(self, prefix: str) -> Dict[str, Parameter]:
+        p = prefix + "." if prefix else ""
+        return {k[len(p):]: v for k, v in self._parameters.items() if k.startswith(p)}
 
     def set_parameters(self, parameter_list) -> List[SetParametersResult]:
         """rclpy's checks, in rclpy's order and with its messages: declared, read-only, type
@@ -561,6 +586,20 @@ class LocalNode:
             timer.cancel()
         self._timers.append(timer)
         return timer
+
+    def count_publishers(self, topic: str) -> int:
+        t = self._graph.topics.get(self.resolve_topic_name(topic))
+        return t.n_publishers if t else 0
+
+    def count_subscribers(self, topic: str) -> int:
+        t = self._graph.topics.get(self.resolve_topic_name(topic))
+        return t.n_subscribers if t else 0
+
+    def get_topic_names_and_types(self, no_demangle: bool = False):
+        return sorted((n, [_msg.type_name(t.msg_type)]) for n, t in self._graph.topics.items())
+
+    def destroy_publisher(self, publisher) -> bool:
+        return True
 
     def destroy_subscription(self, subscription) -> bool:
         t = self._graph.topics.get(subscription.topic_name)
