@@ -36,8 +36,10 @@ from __future__ import annotations
 
 import contextlib
 import csv
+import datetime as _dt
 import math
 import os
+import re
 from dataclasses import dataclass
 from decimal import ROUND_HALF_EVEN, Decimal, InvalidOperation
 from typing import Callable, Dict, List, Mapping, Optional, Sequence, Tuple
@@ -287,7 +289,6 @@ def _decide_time_base(path, time_column, first_text, first, line_no, time_base):
     if kind == "relative":
         return kind, _D0, None
     if kind == "epoch":
-        import datetime as _dt
         when = _dt.datetime.fromtimestamp(float(first), tz=_dt.timezone.utc)
         note = (f"{time_column}: epoch time base (first sample {first_text} s = "
                 f"{when:%Y-%m-%dT%H:%M:%SZ}): rebased to the first sample (t = 0)")
@@ -313,7 +314,7 @@ def read_csv_table(csv_path, time_column: str = TIME_COLUMN, *, time_base: str =
     return info["header"], info["rows"], info["t_ns"], info["lines"]
 
 
-_ISO = __import__("re").compile(
+_ISO = re.compile(
     r"^(\d{4}-\d{2}-\d{2}[T ]\d{2}:\d{2}(?::\d{2})?)(\.\d+)?(Z|[+-]\d{2}(?::?\d{2})?)?$")
 
 
@@ -321,7 +322,6 @@ def _iso_seconds(text: str) -> Optional[Decimal]:
     """Seconds since 1970-01-01T00:00Z of an ISO 8601 date-time (``2026-06-10 08:13:20.000``,
     ``T`` or a space, optional fraction of any length (kept exactly), optional ``Z`` or
     ``+hh:mm``; no zone: UTC), or None when ``text`` is not one."""
-    import datetime as _dt
     m = _ISO.match(text)
     if m is None:
         return None
