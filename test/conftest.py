@@ -12,6 +12,8 @@ plugin ``fixtures_runs.py``: each runs once per session, for every file that nee
 """
 import os
 
+import pytest
+
 pytest_plugins = ["fixtures_runs"]
 
 try:
@@ -51,3 +53,18 @@ def pytest_collection_modifyitems(config, items):
     for item in items:
         if "slow" in item.keywords:
             item.add_marker(skip)
+
+
+@pytest.fixture
+def saved_figures(monkeypatch):
+    """The matplotlib Figures saved during the test, in order (``Figure.savefig`` still writes):
+    for tests that read a plot's axes, labels and legends instead of its pixels."""
+    from matplotlib.figure import Figure
+    saved = []
+    real_savefig = Figure.savefig
+
+    def keep(fig, *a, **kw):
+        saved.append(fig)
+        return real_savefig(fig, *a, **kw)
+    monkeypatch.setattr(Figure, "savefig", keep)
+    return saved

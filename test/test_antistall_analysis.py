@@ -199,14 +199,9 @@ def test_pressure_programme_profile_interpolates_between_its_first_two_points():
     assert pp(2.0) == pytest.approx(2.5e5) and pp(4.0) == pytest.approx(2.75e5) and pp(9.0) == 2.5e5
 
 
-def test_fig4a_says_what_its_star_marks(tmp_path, monkeypatch):
-    from matplotlib.figure import Figure
-
+def test_fig4a_says_what_its_star_marks(tmp_path, saved_figures):
     from antistall_twin.analysis.plots import plot_fig4a
-    saved = []
-    real = Figure.savefig
-    monkeypatch.setattr(Figure, "savefig", lambda fig, *a, **kw: (saved.append(fig),
-                                                                  real(fig, *a, **kw))[1])
+    saved = saved_figures
     p = AntistallParams()
     plot_fig4a(p, str(tmp_path / "fig4a.png"), n=20)
     for ax in saved[0].axes[:2]:
@@ -242,18 +237,11 @@ def test_routh_calls_a_root_on_the_imaginary_axis_not_stable(roots):
         assert bool(routh_stable_np(np.array([c]))[0]) is want
 
 
-def test_fig4b_legend_names_the_shaded_band_of_the_papers_piston_areas(tmp_path, monkeypatch):
+def test_fig4b_legend_names_the_shaded_band_of_the_papers_piston_areas(tmp_path, saved_figures):
     """fig. 4b's grey band is the paper's S_C range (30-50 cm^2): each panel's legend says so."""
-    from matplotlib.figure import Figure
     from antistall_twin.analysis.plots import plot_fig4b
     from antistall_twin.model import AntistallParams
-    saved = []
-    real_savefig = Figure.savefig
-
-    def keep(fig, *a, **kw):
-        saved.append(fig)
-        return real_savefig(fig, *a, **kw)
-    monkeypatch.setattr(Figure, "savefig", keep)
+    saved = saved_figures
     plot_fig4b(AntistallParams(), str(tmp_path / "fig4b.png"), n=40)
     for ax in saved[-1].axes:
         labels = [t.get_text() for t in ax.get_legend().get_texts()]

@@ -373,7 +373,7 @@ def test_antistall_runs_agree_with_the_linear_model(tmp_path):
     assert all(s > 0 for s in t["run.step_m"])
 
 
-def test_sweep_plot_map_with_analytic_and_hist(tmp_path, capsys, monkeypatch):
+def test_sweep_plot_map_with_analytic_and_hist(tmp_path, capsys, saved_figures):
     out = str(tmp_path / "s")
     run_sweep(antistall_spec(["antistall_plant.actuator.S_C=list:0.003,0.005",
                               "antistall_plant.actuator.xi=list:30000.0,90000.0"], duration=0.2),
@@ -383,14 +383,7 @@ def test_sweep_plot_map_with_analytic_and_hist(tmp_path, capsys, monkeypatch):
                        "antistall_plant.actuator.xi", "run.stable+run.periodic", "--analytic",
                        "--out", png])
     assert rc == 0 and os.path.getsize(png) > 10000
-    from matplotlib.figure import Figure
-    saved = []
-    real_savefig = Figure.savefig
-
-    def keep(fig, *a, **kw):
-        saved.append(fig)
-        return real_savefig(fig, *a, **kw)
-    monkeypatch.setattr(Figure, "savefig", keep)
+    saved = saved_figures
     rc = cli_mod.main(["sweep-plot", os.path.join(out, "results.csv"), "--hist", "run.y_final_m"])
     assert rc == 0 and os.path.exists(os.path.join(out, "hist.png"))
     ax = saved[-1].axes[0]
@@ -513,19 +506,17 @@ def test_the_map_grid_puts_each_value_in_the_row_of_its_y_and_the_column_of_its_
     np.testing.assert_array_equal(Z, 100.0 * ux[None, :] + uy[:, None])
 
 
-def test_sweep_plot_marks_a_stop_positions_target_and_labels_the_scatters_diagonal(tmp_path,
-                                                                                   monkeypatch):
+def test_sweep_plot_marks_a_stop_positions_target_and_labels_the_scatters_diagonal(
+        tmp_path, saved_figures):
     """A stop-position histogram draws its leg's target (the one value of legs.0.target_m) as a
     dashed line; a scatter matrix's diagonal histograms count runs ('runs per bin'), and each
     row's variable names the y axis of an off-diagonal cell."""
-    from matplotlib.figure import Figure
     from twin_runtime.sweep.plot import plot_table
     csv = tmp_path / "results.csv"
     rows = ["run,status,m,legs.0.stop_position_m,legs.0.target_m"]
     rows += [f"{k},ok,{5620 + 100 * k},{655.0 + 0.01 * (k - 5)},655.0" for k in range(10)]
     csv.write_text("\n".join(rows) + "\n")
-    saved = []
-    monkeypatch.setattr(Figure, "savefig", lambda fig, *a, **kw: saved.append(fig))
+    saved = saved_figures
     plot_table(str(csv), hist=["legs.0.stop_position_m"], out=str(tmp_path / "h.png"))
     ax = saved[-1].axes[0]
     (line,) = [ln for ln in ax.get_lines() if ln.get_label() == "target 655"]
@@ -565,8 +556,8 @@ def test_response_verdicts_valve_opening_time_of_a_first_order_response():
     assert response_verdicts(t, np.full_like(t, 1e-3), 1.0)["opening_time_s"] is None
 
 
-def test_sweep_plot_map_axes_carry_the_units_and_a_non_uniform_grid_its_real_values(tmp_path,
-                                                                                    monkeypatch):
+def test_sweep_plot_map_axes_carry_the_units_and_a_non_uniform_grid_its_real_values(
+        tmp_path, saved_figures):
     """The trial's altitude map: the axes name the varied keys with the units of their parameter
     specs, and the non-uniform p_H grid (26 500, 54 000, 101 325 Pa) is drawn at its values: ticks
     there, cell edges at the midpoints (unequal widths), a dot at each run."""
@@ -574,14 +565,7 @@ def test_sweep_plot_map_axes_carry_the_units_and_a_non_uniform_grid_its_real_val
     run_sweep(antistall_spec(["antistall_compressor.p_H=list:101325.0,54000.0,26500.0",
                               "antistall_plant.drossel1.d1=list:0.0008,0.0012"], duration=0.1),
               out, engine="serial")
-    from matplotlib.figure import Figure
-    saved = []
-    real_savefig = Figure.savefig
-
-    def keep(fig, *a, **kw):
-        saved.append(fig)
-        return real_savefig(fig, *a, **kw)
-    monkeypatch.setattr(Figure, "savefig", keep)
+    saved = saved_figures
     rc = cli_mod.main(["sweep-plot", out, "--map", "antistall_compressor.p_H",
                        "antistall_plant.drossel1.d1", "run.y_final_m"])
     assert rc == 0
