@@ -374,6 +374,17 @@ def test_sigkill_leaves_a_bag_readable_up_to_the_last_chunk(tmp_path):
     assert "Count: %d" % len(x) in bag.format_info(inf)
 
 
+def _interrupt_a_write(rec, monkeypatch):
+    """A KeyboardInterrupt escaping ``rec.write`` half way (inside the record's append): the
+    recorder is left with its open chunk torn."""
+    def boom(*a, **k):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(rec, "_add", boom)
+    with pytest.raises(KeyboardInterrupt):
+        rec.write("/x", msg.Float64(data=400.0), 400)
+
+
 def test_keyboardinterrupt_inside_write_still_closes_to_a_valid_bag(tmp_path, monkeypatch):
     """An exception escaping write() half way: close() drops the open chunk and seals the file
     with a footer, so rosbags (which needs a footer) reads it, and metadata.yaml matches."""
@@ -381,13 +392,7 @@ def test_keyboardinterrupt_inside_write_still_closes_to_a_valid_bag(tmp_path, mo
     rec.add_topic("/x", "std_msgs/msg/Float64")
     for i in range(400):
         rec.write("/x", msg.Float64(data=float(i)), i)
-
-    def boom(*a, **k):
-        raise KeyboardInterrupt
-
-    monkeypatch.setattr(rec, "_add", boom)
-    with pytest.raises(KeyboardInterrupt):
-        rec.write("/x", msg.Float64(data=400.0), 400)
+    _interrupt_a_write(rec, monkeypatch)
     rec.close()
     rec.close()
     with rosbags_rosbag2.Reader(tmp_path / "k") as reader:
@@ -622,20 +627,15 @@ def test_an_interrupted_bag_keeps_in_metadata_yaml_the_topics_that_had_no_messag
         tmp_path, monkeypatch):
     """A write() interrupted half way (the torn-file path of close()): metadata.yaml, written from
     a scan of the file, still lists every added topic, also one added late whose channel record
-    was in the dropped chunk, with count 0, as the metadata written at its add_topic did (read with a plain YAML parser, and by rosbags)."""
+    was in the dropped chunk, with count 0, as the metadata written at its add_topic did (read
+    with a plain YAML parser, and by rosbags)."""
     import yaml
     rec = Recorder(tmp_path / "k", chunk_size=1024)
     rec.add_topic("/x", "std_msgs/msg/Float64")
     for i in range(400):
         rec.write("/x", msg.Float64(data=float(i)), i)
     rec.add_topic("/quiet", "std_msgs/msg/String")      # its channel in the chunk the tear drops
-
-    def boom(*a, **k):
-        raise KeyboardInterrupt
-
-    monkeypatch.setattr(rec, "_add", boom)
-    with pytest.raises(KeyboardInterrupt):
-        rec.write("/x", msg.Float64(data=400.0), 400)
+    _interrupt_a_write(rec, monkeypatch)
     rec.close()
     meta = yaml.safe_load((tmp_path / "k" / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     counts = {t["topic_metadata"]["name"]: (t["topic_metadata"]["type"], t["message_count"])
