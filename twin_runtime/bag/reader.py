@@ -24,6 +24,7 @@ Messages of the types in ``twin_runtime.bag.cdr.TYPES`` are decoded by our CDR d
 from __future__ import annotations
 
 import datetime as _dt
+import functools
 import io
 import struct
 from pathlib import Path
@@ -252,7 +253,16 @@ _CLOCK = struct.Struct("<iI")      # rosgraph_msgs/Clock after the 4-byte CDR he
 
 
 def _clock_samples(file: Path):
-    """(log ns, /clock value ns) int64 arrays of the bag's /clock messages."""
+    """(log ns, /clock value ns) int64 arrays of the bag's /clock messages: read once per file
+    version (every reading function of one bag asks for them)."""
+    st = file.stat()
+    return _clock_samples_of(str(file), st.st_size, st.st_mtime_ns)
+
+
+@functools.lru_cache(maxsize=16)
+def _clock_samples_of(path: str, _size: int, _mtime_ns: int):
+    """:func:`_clock_samples` of ``path`` as it is at (size, mtime): the cache key."""
+    file = Path(path)
     log, val = [], []
     for _topic, t_ns, _schema, data in _iter_raw(file, [CLOCK_TOPIC]):
         sec, nsec = _CLOCK.unpack_from(bytes(data), 4)
