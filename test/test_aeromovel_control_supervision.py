@@ -132,6 +132,56 @@ def test_a_missed_stop_creeps_at_most_max_creeps_times():
     assert "missed_stop" in d.seq.fault_text
 
 
+def test_exhausted_recovery_creeps_are_said_in_the_fault_and_a_cancel_allows_as_many_again():
+    """After the last creep ends outside the window too, the fault says the vehicle stays (not
+    silence, as when the creeps ran out unnoticed); a cancel request clears that part and the
+    creeps start again."""
+    d = _Drive(missed_stop_wait_s=1.0, max_creeps=1)
+    d.to_braking()
+    x = LINE.fazenda_m - 0.71
+    assert d.rest(x, 1.5) == "missed_stop"
+    assert d.seq.creeps_left == 1 and "exhausted" not in d.seq.fault_text
+    assert d.rest(x, 1.0) == "gf_push"                                  # the one creep
+    assert d.tick(x, 0.0, segment=2.0) == "gf_braking"
+    assert d.rest(x, 1.5) == "missed_stop"
+    assert d.seq.creeps_left == 0
+    assert d.seq.fault_text == ("missed_stop: stopped 0.71 m short of Fazenda at 654.29 m (arrival "
+                                "window +-0.3 m); recovery creeps exhausted (1 of max_creeps 1): "
+                                "the vehicle stays here until a cancel request")
+    assert d.rest(x, 10.0) == "missed_stop"
+    d.seq.request("cancel")
+    assert d.seq.creeps_left == 1 and "exhausted" not in d.seq.fault_text
+    assert d.tick(x, 0.0, segment=3.0) == "gf_push"
+
+
+def test_a_creeps_reference_waits_for_a_vehicle_that_has_not_moved_yet():
+    """A 0.71 m creep at 0.3 m/s (the set-point's speed limit): while the vehicle stands (a Vp1
+    of 5 s stroke still opening) the reference does not enter its approach (segment 2), which
+    would hand the vehicle to the brakes 0.71 m short, as it did; with the vehicle 0.1 m
+    (CREEP_APPROACH_LAG_M) from the approach's start it goes on into it. The same short leg
+    without a speed limit is a leg like any other: its reference is not held."""
+    x0, target = LINE.fazenda_m - 0.71, LINE.fazenda_m
+    at_rest = {"position_m": x0, "speed_mps": 0.0, "p1al_pa": 0.0, "p2al_pa": 0.0}
+
+    def segments(tc, limit, n, meas=at_rest):
+        out = []
+        for _ in range(n):
+            out.append(tc.update(tc_t[0], "gf_push", (target, 0.0, limit), meas)[0][4])
+            tc_t[0] += DT
+        return out
+    tc_t = [0.0]
+    tc = TrajectoryController(ProfileLimits())
+    assert max(segments(tc, 0.3, 200)) < 2.0                            # 10 s at rest
+    x_approach = tc.profile.sample(tc.profile.segment_start_s(2))[0]
+    assert x0 < x_approach < target
+    assert max(segments(tc, 0.3, 20, dict(at_rest, position_m=x_approach - 0.15,
+                                          speed_mps=0.16))) < 2.0
+    assert 2.0 in segments(tc, 0.3, 20, dict(at_rest, position_m=x_approach - 0.05,
+                                             speed_mps=0.16))
+    tc_t = [0.0]
+    assert max(segments(TrajectoryController(ProfileLimits()), 0.0, 200)) >= 2.0
+
+
 def test_the_ppu_inverts_past_the_junction_by_the_same_distance_on_both_legs():
     """closed_loop.inversion_after_ppu_m (1.5 m) past the PPU junction in the direction of
     travel: towards Gasometro that is below ppu_m, not above."""

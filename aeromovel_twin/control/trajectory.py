@@ -61,6 +61,11 @@ def setpoint_problem(setpoint, line):
     return None
 
 
+#: a recovery creep's reference enters its approach only with the vehicle this close to the
+#: approach's start [m] (``TrajectoryController._advance_clock``)
+CREEP_APPROACH_LAG_M = 0.1
+
+
 class TrajectoryController:
     """Profile + cascade. limits: ProfileLimits; cascade: CascadeParams; plant: AeromovelParams
     (what the controller's model knows of the line and the pneumatics)."""
@@ -147,7 +152,12 @@ class TrajectoryController:
         """Profile time: advances with t, slowed while the vehicle lags the reference by more
         than governor_m[0] and frozen at governor_m[0] + governor_m[1] (a reference governor: the
         pneumatic chambers need seconds to build the pressure, so a reference that ran away at
-        departure would make the position loop overshoot)."""
+        departure would make the position loop overshoot). On a speed-limited leg (the recovery
+        creep, often shorter than the 2 m the governor allows) the reference does not enter its
+        approach (segment 2: the hand-over to the brake controller) before the vehicle is within
+        CREEP_APPROACH_LAG_M of the approach's start: a slow Vp1 (5 s stroke, after the PPU's own
+        inversion) may take seconds to move it at all, and a hand-over at rest short of the
+        station stops it there."""
         dt = 0.0 if self._t_prev is None else max(0.0, t - self._t_prev)
         self._t_prev = t
         if self.profile is None:
@@ -156,6 +166,10 @@ class TrajectoryController:
         e0, e1 = self.governor_m
         rate = 1.0 if lag <= e0 else max(0.0, 1.0 - (lag - e0) / e1)
         self._tau += rate * dt
+        t_approach = self.profile.segment_start_s(DECELERATE) if self._speed_limited else None
+        if t_approach is not None and self._tau >= t_approach \
+                and self._dir * (self.profile.sample(t_approach)[0] - x) > CREEP_APPROACH_LAG_M:
+            self._tau = t_approach - 1e-6
 
     def _coast_point(self, t, x, v):
         """During the cruise of a leg (``profile.coast_trip_time_s`` > 0, no speed limit): True

@@ -372,6 +372,7 @@ class ClosedLoopSequencer:
         self._line_stop = False         # the braking in progress is an immediate stop
         self._creeping = False          # the leg in progress is a recovery creep
         self._creeps = 0                # recovery creeps to this station so far
+        self._missed_text = ""          # the verdict of the last missed stop
 
     # -- events -----------------------------------------------------------------------------
     def request(self, kind: str) -> bool:
@@ -388,6 +389,8 @@ class ClosedLoopSequencer:
             self.hold_at_station = False
             self.stop_now = False
             self._creeps = 0
+            if self.phase == "missed_stop":
+                self._set_missed_text()
         return True
 
     def fault(self, reason: str, rearm_clears: bool = True) -> None:
@@ -482,9 +485,22 @@ class ClosedLoopSequencer:
             self._enter("stopped_line", t)
         else:
             self._creeping = False
-            self.fault_text = (f"missed_stop: stopped {stop_verdict(x, target, self._direction(), station)}"
-                               f" at {x:.2f} m (arrival window +-{self.c.arrival_window_m:g} m)")
+            self._missed_text = (f"missed_stop: stopped {stop_verdict(x, target, self._direction(), station)}"
+                                 f" at {x:.2f} m (arrival window +-{self.c.arrival_window_m:g} m)")
+            self._set_missed_text()
             self._enter("missed_stop", t)
+
+    @property
+    def creeps_left(self) -> int:
+        """Recovery creeps still allowed to this station (``max_creeps`` less those made)."""
+        return max(0, self.c.max_creeps - self._creeps)
+
+    def _set_missed_text(self):
+        """fault_text of the missed stop in force: its verdict, and once no creep is left, that
+        the vehicle stays (until a cancel request)."""
+        self.fault_text = self._missed_text if self.creeps_left else (
+            f"{self._missed_text}; recovery creeps exhausted ({self._creeps} of max_creeps "
+            f"{self.c.max_creeps}): the vehicle stays here until a cancel request")
 
     def step(self, t_s, x_m, v_mps, segment=None, ref_age_s=math.inf, ref_target_m=None):
         p, c = self.p, self.c

@@ -194,9 +194,11 @@ class TripSequencerNode:
         self._send(everything, "setpoint", setpoint, self._setpoint_out)
         fault = self.sequencer.fault_text
         if fault != self._last.get("fault", ""):
-            if fault:
+            if fault and self.sequencer.creeps_left:
                 self._log.warning(f"{fault}: recovery creep after "
                                   f"{self.sequencer.c.missed_stop_wait_s:g} s at rest")
+            elif fault:
+                self._log.warning(fault)
             else:
                 self._log.info("supervision fault cleared")
         self._send(everything, "fault", fault, self._fault_out)
