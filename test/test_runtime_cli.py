@@ -74,6 +74,18 @@ def test_text_summary_without_json(demo_on_path, capsys):
     assert "runtime_demo: ran 0.200 s sim time" in out and "/demo/scaled" in out
 
 
+def test_text_summary_counts_every_message_of_every_topic(demo_on_path, capsys):
+    """The text summary's ``messages (N):`` is the number of messages, the sum of its per-topic
+    lines: 100 + 20 + 100 + 21 + 100 + 100 = 441 over the demo's 1 s (the JSON counts above)."""
+    assert cli_mod.main(["run", str(DEMO), "--quiet"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    head = [ln for ln in lines if ln.startswith("messages (")]
+    assert head == ["messages (441):"]
+    k = lines.index(head[0])
+    per_topic = [int(ln.split()[1]) for ln in lines[k + 1:k + 7]]
+    assert per_topic == [100, 20, 100, 21, 100, 100] and sum(per_topic) == 441
+
+
 def test_nodes_lists_every_executable():
     proc = cli("nodes")
     assert proc.returncode == 0, proc.stderr

@@ -93,3 +93,13 @@ def test_cli_stop_node_after_the_runs_end_is_said_in_one_warning():
     assert json.loads(proc.stdout.strip().splitlines()[-1])["messages"]["/demo/value"] == 100
     proc = run_cli("run", DEMO, "--json", "--stop-node", "demo_source@1")
     assert proc.returncode == 0 and "--stop-node" not in proc.stderr
+
+
+def test_cli_stop_node_at_zero_removes_the_node_before_its_first_tick():
+    """``NAME@0`` is a time >= 0 as the accepted range says: the node is removed at the start,
+    before its first 10 ms tick (none of its messages; 49 at @0.5 above), not refused."""
+    proc = run_cli("run", DEMO, "--json", "--stop-node", "demo_source@0")
+    assert proc.returncode == 0, proc.stderr
+    s = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert s["removed_nodes"] == {"demo_source": 0.0}
+    assert s["messages"]["/demo/value"] == 0
