@@ -152,3 +152,41 @@ def test_fields_of_declares_a_dataclass_minus_the_excluded_keys_with_their_range
     d = node.describe_parameter("brake_distance_m")
     assert d.floating_point_range == [(0.0, 1000.0)] and d.read_only
     assert "[m]" in d.description
+
+
+def test_a_unit_the_description_already_gives_is_not_added_again():
+    """kp's docstring text ends in its unit ``[1/s].``: the description is that text once, then
+    the tunable note; set_point_mps's text has no unit: ``[m/s]`` is added, once."""
+    node = _node()
+    declare_params(node, Gains())
+    assert node.describe_parameter("kp").description == (
+        "proportional gain on the speed error [1/s]. (tunable on a running node)")
+    assert node.describe_parameter("set_point_mps").description == (
+        "speed set-point [m/s] (tunable on a running node)")
+
+
+@dataclass(frozen=True)
+class Window(Section):
+    """A tunable integer.
+
+    n: samples in the window [-].
+    """
+
+    _name = "window"
+    n: int = param(3, 1, 10, lo_open=False, integer=True, tunable=True)
+
+
+def test_a_tunable_integer_is_set_at_both_ends_of_its_closed_range_and_refused_past_them():
+    """integer_range [1, 10] is closed, as rclpy's: 1 and 10 are accepted, 0 and 11 refused with
+    rclpy's message."""
+    node = _node()
+    declare_params(node, Window())
+    assert node.describe_parameter("n").integer_range == [(1, 10)]
+    for v in (1, 10):
+        (res,) = node.set_parameters([Parameter("n", value=v)])
+        assert res.successful, res.reason
+        assert node.get_parameter("n").value == v
+    for v in (0, 11):
+        (res,) = node.set_parameters([Parameter("n", value=v)])
+        assert res.reason == f"Parameter n out of range. Min: 1, Max: 10, value: {v}"
+    assert node.get_parameter("n").value == 10

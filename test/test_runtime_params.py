@@ -188,6 +188,33 @@ def test_bad_graph_name_and_bad_graph_file(tmp_path):
     assert_one_line_error(proc, "unknown executable 'no_such_executable'")
 
 
+@pytest.mark.parametrize("value", ["0", "-1.0", ".nan", ".inf"])
+def test_a_graph_duration_that_is_no_positive_number_of_seconds_is_refused(tmp_path, value):
+    """``duration_s`` is a number > 0 s: 0 (a run of no time) is refused like a negative one."""
+    g = write(tmp_path, "dur.graph.yaml", f"graph: x\nduration_s: {value}\n"
+              "nodes:\n  - {name: a, executable: no_such_executable}\n")
+    proc = cli("run", g)
+    assert_one_line_error(proc, "dur.graph.yaml", "'duration_s' = ", "accepted a number > 0 s")
+
+
+def test_a_params_file_beside_the_graph_file_wins_over_a_shipped_one_of_that_name(tmp_path):
+    """A graph's relative ``params`` entry is the file beside the graph file when there is one
+    (a graph of one's own with its own porto_alegre.yaml); only a name with no such file beside
+    it is the shipped config file of that name."""
+    from twin_runtime.graph import config_dirs, load_graph
+    own = write(tmp_path, "porto_alegre.yaml", "a:\n  ros__parameters: {x: 1.0}\n")
+    g = write(tmp_path, "own.graph.yaml", "graph: x\nnodes:\n"
+              "  - {name: a, executable: e, params: [porto_alegre.yaml]}\n")
+    assert load_graph(g).nodes[0].params == [str(Path(own).resolve())]
+    other = tmp_path / "sub"
+    other.mkdir()
+    g2 = write(other, "own.graph.yaml", "graph: x\nnodes:\n"
+               "  - {name: a, executable: e, params: [porto_alegre.yaml]}\n")
+    shipped = next(d / "porto_alegre.yaml" for d in config_dirs()
+                   if (d / "porto_alegre.yaml").is_file())
+    assert load_graph(g2).nodes[0].params == [str(shipped.resolve())]
+
+
 # ------------------------------------------------------------------ wildcard (/**) sections
 
 WILD = """
