@@ -349,6 +349,22 @@ def test_launch_plan_recorder_is_the_last_lockstep_participant():
     assert "recorder" not in [p["name"] for p in launch_plan(spec, 1.0, lockstep=True)]
 
 
+def test_each_lockstep_participant_waits_for_the_participants_before_it_and_not_itself():
+    """In lockstep a participant's ``lockstep_peers`` are the participants ahead of it in the
+    graph file (it acts after them within a tick): the first none, the next the first, the
+    recorder every one of the graph's; never the node itself."""
+    from twin_runtime.graph import load_graph
+    from twin_runtime.launch_support import launch_plan
+    spec = load_graph("aeromovel")
+    plan = launch_plan(spec, 0.0, lockstep=True, record="/tmp/x", record_topics=[])
+    peers = {e["name"]: e["parameters"][-1].get("lockstep_peers") for e in plan}
+    assert peers["aeromovel_sensors"] == ""
+    assert peers["aeromovel_trip_sequencer"] == "aeromovel_sensors"
+    assert peers["recorder"] == "aeromovel_sensors,aeromovel_trip_sequencer"
+    for name, text in peers.items():
+        assert name not in text.split(","), name
+
+
 def test_every_input_nothing_in_the_graph_publishes_is_marked_lockstep_optional():
     """The lockstep start waits for the publishers of a node's inputs; an input no node of the
     graph publishes (re-arm, stop requests: an operator's) would hold it until the timeout, so the
