@@ -80,6 +80,32 @@ def test_bad_vary_spec_is_one_line_parameter_error(text):
     assert "\n" not in e.value.line() and e.value.line().startswith("error: ")
 
 
+@pytest.mark.parametrize("text", ["a.x=uniform:2:2", "a.x=truncnormal:5:1:3:3"])
+def test_a_random_range_of_no_width_is_refused_as_lo_not_below_hi(text):
+    """uniform:LO:HI and truncnormal's bounds need LO < HI: equal bounds (no range to draw from)
+    are the same one-line refusal as reversed ones; a width of 1e-9 is a range."""
+    with pytest.raises(ParameterError) as e:
+        parse_vary(text)
+    assert e.value.line().endswith("accepted LO < HI"), e.value.line()
+    assert parse_vary("a.x=uniform:2:2.000000001").args == (2.0, 2.000000001)
+
+
+def test_the_linear_verdicts_slowest_pole_is_the_rightmost_eigenvalue_of_the_nonlinear_jacobian():
+    """``linear.slowest_pole_re`` is the real part of the pole nearest the imaginary axis (the
+    largest real part: the mode that decays last), checked against the eigenvalues of the
+    non-linear model's central-difference Jacobian at the same steady state (independent of the
+    analytic linearisation; the poles span -2.5e5 .. -1 1/s)."""
+    from antistall_twin.analysis.sweep_summary import _linear_verdicts
+    from antistall_twin.model.linear import numeric_jacobian
+    from antistall_twin.model.params import AntistallParams
+    from antistall_twin.model.steady import steady_state
+    p = AntistallParams()
+    ev = np.linalg.eigvals(numeric_jacobian(p, steady_state(p, p.p2_0, p.pH_0))[0])
+    lin = _linear_verdicts(p, p.p2_0, p.pH_0)["linear"]
+    assert lin["slowest_pole_re"] == pytest.approx(float(np.max(ev.real)), rel=1e-5)
+    assert lin["stable"] is bool(np.max(ev.real) < 0.0) is True
+
+
 def test_format_set_reads_back_exactly():
     for v in (0.1, 1e-05, 12345.678901234567, -3.0, 7, "step", True, 2.5e-300):
         assert parse_set(format_set("n.k", v))[2] == v
