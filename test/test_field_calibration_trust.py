@@ -49,6 +49,51 @@ def test_ljung_box_p_values_of_white_noise_are_uniform_and_an_ar1_is_rejected():
     assert cal.ljung_box(e)[1] < 1e-10
 
 
+def test_ljung_box_q_is_its_formula_over_the_direct_autocorrelations():
+    """Q = n (n + 2) sum_{k=1}^{h} rho_k^2 / (n - k) (Ljung & Box 1978) with rho_k the direct lag
+    sums, on a short AR(1) (n = 60, h = 20: the 1 / (n - k) weights differ by up to 5 % from one
+    lag to the next, so an index shifted by one is far outside the tolerance)."""
+    from scipy.stats import chi2
+    rng = np.random.default_rng(5)
+    n, h = 60, 20
+    e = np.zeros(n)
+    w = rng.standard_normal(n)
+    for k in range(1, n):
+        e[k] = 0.5 * e[k - 1] + w[k]
+    d = e - e.mean()
+    rho = [float(d[k:] @ d[:n - k]) / float(d @ d) for k in range(1, h + 1)]
+    q = n * (n + 2) * sum(r * r / (n - k) for k, r in enumerate(rho, start=1))
+    got_q, got_p = cal.ljung_box(e, h)
+    assert got_q == pytest.approx(q, rel=1e-9)
+    assert got_p == pytest.approx(float(chi2.sf(q, h)), rel=1e-8)
+
+
+def test_hac_covariance_is_the_bartlett_kernels_sum_written_out():
+    """The Newey-West sandwich with the Bartlett weights 1 - l / (L + 1), l = 1 .. L, summed by
+    hand over every pair of scores (g_t = J_t r_t) of one AR(1)-like signal, against
+    hac_covariance with the bandwidth L it chose (L >= 2 here: the weights matter)."""
+    rng = np.random.default_rng(6)
+    n = 200
+    t = np.linspace(-1.0, 1.0, n)
+    J = np.column_stack([np.ones(n), t])
+    r = np.zeros(n)
+    w = rng.standard_normal(n)
+    for k in range(1, n):
+        r[k] = 0.8 * r[k - 1] + w[k]
+    cov, bands = cal.hac_covariance(J, r, [slice(0, n)])
+    L = bands[0]
+    assert L >= 2
+    g = J * r[:, None]
+    B = np.zeros((2, 2))
+    for a in range(n):
+        for b in range(n):
+            lag = abs(a - b)
+            if lag <= L:
+                B += (1.0 - lag / (L + 1.0)) * np.outer(g[a], g[b])
+    Ai = np.linalg.inv(J.T @ J)
+    assert cov == pytest.approx(Ai @ B @ Ai, rel=1e-9, abs=1e-15)
+
+
 def test_integrated_time_of_an_ar1_is_its_closed_form():
     """tau = (1 + phi) / (1 - phi) for an AR(1) with coefficient phi (phi = 0.8: 9)."""
     rng = np.random.default_rng(3)

@@ -156,6 +156,30 @@ def test_declared_units_are_converted_to_si_by_their_definitions(tmp_path):
         assert got[F + topic] == pytest.approx(values, rel=1e-12, abs=1e-12), topic
 
 
+def test_the_other_declared_units_are_converted_by_their_definitions_too(tmp_path):
+    """The rest of the units map by definition, read back with rosbags: cm x 1e-2 m, mm/s x 1e-3
+    m/s, g x 9.80665 m/s^2 (standard gravity), % / 100, bar x 1e5 Pa, psi x 6894.757293168361 Pa
+    (0.45359237 kg x 9.80665 m/s^2 / 0.0254^2 m^2)."""
+    psi = 0.45359237 * 9.80665 / 0.0254 ** 2
+    csv = tmp_path / "units2.csv"
+    rows = [(0.0, 0.0, 0.0, 0.0, 0.0, 1.01325, 14.696), (0.05, 1000.0, 3600.0, 0.05, 25.0, 1.01, 14.65),
+            (0.1, 2500.0, 7200.0, 0.1, 50.0, 1.005, 14.6), (0.15, 4500.0, 10800.0, 0.02, 100.0, 1.0025, 14.7)]
+    csv.write_text("t_s,x,v,a,vp1,p1al,p2al\n"
+                   + "".join(",".join(repr(v) for v in r) + "\n" for r in rows))
+    units = {"x": "cm", "v": "mm/s", "a": "g", "vp1": "%", "p1al": "bar_abs", "p2al": "psi_abs"}
+    bag = str(tmp_path / "bag")
+    compare.import_csv(str(csv), bag, units=units)
+    got = {t: [v for _t, v in d] for t, (_typ, d) in _rosbags_read(bag).items()}
+    expect = {"/aeromovel/measured/position": [r[1] * 1e-2 for r in rows],
+              "/aeromovel/measured/speed": [r[2] * 1e-3 for r in rows],
+              "/aeromovel/measured/acceleration": [r[3] * 9.80665 for r in rows],
+              "/aeromovel/valves/vp1/command": [r[4] / 100.0 for r in rows],
+              "/aeromovel/measured/chamber1/pressure": [r[5] * 1e5 for r in rows],
+              "/aeromovel/measured/chamber2/pressure": [r[6] * psi for r in rows]}
+    for topic, values in expect.items():
+        assert got[F + topic] == pytest.approx(values, rel=1e-12, abs=1e-12), topic
+
+
 def test_the_absolute_and_gauge_flags_decide_the_reference_of_an_undeclared_pressure(tmp_path):
     """--absolute / --gauge (``pressure=``) are the reference of every pressure column whose unit
     does not say: a column near 0 Pa at rest stays as it is with 'absolute' (no detection: the
@@ -169,3 +193,29 @@ def test_the_absolute_and_gauge_flags_decide_the_reference_of_an_undeclared_pres
         compare.import_csv(str(csv), bag, pressure=flag, force=True)
         (_typ, data), = _rosbags_read(bag).values()
         assert [v for _t, v in data] == pytest.approx([v + offset for v in values], abs=1e-9), flag
+
+
+def test_the_start_check_gets_each_signals_first_field_sample_and_the_twins_first_value(tmp_path):
+    """field_checks hands the spec's start_check {name: (field t, field value, twin value)}: the
+    log's first sample of each signal against the twin's first measured VALUE (a twin whose line
+    starts at x = 100 m, its first sample at t = 0.05 s: 100, not 0.05), and its problem line is
+    the first check."""
+    from twin_runtime.bag.recorder import Recorder
+    from twin_runtime.field.replay import ReplaySpec, Signal, field_checks
+    from twin_runtime.msg import Float64
+    topic = "/aeromovel/measured/position"
+    bag = str(tmp_path / "field")
+    rec = Recorder(bag)
+    rec.add_topic(F + topic, "std_msgs/msg/Float64")
+    for k, x in enumerate((100.5, 100.5, 101.0)):
+        rec.write(F + topic, Float64(data=x), 200_000_000 + 50_000_000 * k)
+    rec.close()
+    seen = []
+
+    def check(first):
+        seen.append(first)
+        return "the first x is 0.5 m off"
+    spec = ReplaySpec(signals=[Signal("x", topic, None, "m")], start_check=check)
+    twin = {topic: ([0.05, 0.1, 0.15], [100.0, 100.0, 100.2])}
+    assert field_checks(bag, twin, spec, {"quality": None}) == ["the first x is 0.5 m off"]
+    assert seen == [{"x": (pytest.approx(0.2), 100.5, 100.0)}]
