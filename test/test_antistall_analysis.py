@@ -199,6 +199,30 @@ def test_pressure_programme_profile_interpolates_between_its_first_two_points():
     assert pp(2.0) == pytest.approx(2.5e5) and pp(4.0) == pytest.approx(2.75e5) and pp(9.0) == 2.5e5
 
 
+def test_pressure_programme_step_takes_its_final_value_at_t_start_itself():
+    """mode step: p2_0 before t_start, p2_final from t_start on (a tick landing exactly on the
+    step's time sees the new pressure)."""
+    from antistall_twin.model.inputs import PressureProgramme
+    pp = PressureProgramme("step", 5.0e5, p2_final=5.5e5, t_start=1.0)
+    assert pp(0.0) == 5.0e5 and pp(1.0 - 1e-9) == 5.0e5
+    assert pp(1.0) == 5.5e5 and pp(3.0) == 5.5e5
+
+
+def test_text_report_gives_the_operating_points_spool_position_in_micrometres():
+    """The operating point line prints x [m] in um (x 1e6, one decimal) and y [m] in mm (x 1e3),
+    read back from the line and compared with the analysis's own values in m."""
+    import re
+    from antistall_twin.analysis.report import analyze, format_text
+    r = analyze(AntistallParams(), nonlinear=False)
+    op = r["operating_point"]
+    (line,) = [ln for ln in format_text(r).splitlines() if ln.startswith("operating point:")]
+    x_um = float(re.search(r"x = (-?[0-9.]+) um", line).group(1))
+    y_mm = float(re.search(r"y = (-?[0-9.]+) mm", line).group(1))
+    assert x_um == pytest.approx(op["x_m"] * 1e6, abs=0.05 + 1e-9)
+    assert y_mm == pytest.approx(op["y_m"] * 1e3, abs=0.0005 + 1e-9)
+    assert abs(op["x_m"]) * 1e6 > 1.0          # a value that a wrong factor cannot round to
+
+
 def test_fig4a_says_what_its_star_marks(tmp_path, saved_figures):
     from antistall_twin.analysis.plots import plot_fig4a
     saved = saved_figures
