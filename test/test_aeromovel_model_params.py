@@ -199,3 +199,18 @@ def test_odd_wheel_count_error_carries_the_value():
         AeromovelParams().replace(**{"vehicle.n_wheels": 7})
     assert (e.value.key, e.value.value) == ("vehicle.n_wheels", 7)
     assert "even integer" in e.value.accepted
+
+
+def test_seal_factors_are_accepted_from_zero_to_one_hundred_inclusive():
+    """seal_friction_factor / seal_leak_factor: factors >= 0 and <= 100 per knot, so 0 (a seal
+    with no friction or no leak there) and 100 are accepted at a knot, -0.1 and 100.5 refused
+    naming the key and the bound they cross."""
+    knots = {"seal_positions_m": [0.0, 300.0, 600.0], "seal_friction_factor": [1.0] * 3,
+             "seal_leak_factor": [1.0] * 3}
+    for key in ("seal_friction_factor", "seal_leak_factor"):
+        p = AeromovelParams.from_dict({"line": {**knots, key: [0.0, 1.0, 100.0]}})
+        assert getattr(p.line, key) == (0.0, 1.0, 100.0)
+        for bad, said in ((-0.1, ">= 0"), (100.5, "<= 100")):
+            with pytest.raises(ParameterError) as e:
+                AeromovelParams.from_dict({"line": {**knots, key: [1.0, bad, 1.0]}})
+            assert e.value.key == f"line.{key}" and said in e.value.accepted

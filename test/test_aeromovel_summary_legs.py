@@ -307,6 +307,33 @@ def test_wheels_that_slide_past_a_fifth_of_the_speed_are_a_warning(ratio, warned
                      f"{': locked' if ratio == 0.0 else ''})"] if warned else [])
 
 
+def test_wheels_turning_faster_than_the_vehicle_slip_by_the_difference_over_the_rim_speed():
+    """A wheel spinning at 1.1 x the rolling speed: slip |v - w r| / max(|v|, |w r|) = 0.1 / 1.1
+    (the larger speed in the denominator: a slip stays within 0 .. 1 either way), no warning."""
+    res = _leg(654.0, wheel_ratio=1.1)
+    (leg,) = res["legs"]
+    assert leg["max_wheel_slip"] == pytest.approx(0.1 / 1.1, abs=5e-5 + 1e-12)  # to 4 decimals
+    assert not [w for w in res.get("warnings", []) if "slid" in w]
+
+
+def test_the_same_fault_text_again_after_a_clear_is_a_new_fault():
+    """An ATP fault, its clear ("") and the very same text again: two trips, each an event and a
+    warning line (the clear is remembered as the topic's last text too)."""
+    from aeromovel_twin import topics as T
+    det = TripEvents(GEO)
+    text = "overspeed: |v| = 13.6 m/s"
+    for t, topic, value in [(1.0, T.POSITION, 10.0), (2.0, T.ATP_FAULT, text),
+                            (3.0, T.ATP_FAULT, text), (4.0, T.ATP_FAULT, ""),
+                            (4.5, T.POSITION, 30.0), (5.0, T.ATP_FAULT, text),
+                            (6.0, T.ATP_FAULT, text)]:
+        det.feed(topic, t, value)
+    res = det.result()
+    got = [(e["name"], e["t_s"], e["x_m"]) for e in res["events"] if "reason" in e]
+    assert got == [("atp_trip", 2.0, 10.0), ("atp_trip", 5.0, 30.0)]
+    assert res["warnings"] == [f"ATP trip at 2.00 s (x = 10.00 m): {text}",
+                               f"ATP trip at 5.00 s (x = 30.00 m): {text}"]
+
+
 def test_atp_sequencer_and_plant_faults_are_events_with_their_reason_and_warnings_first():
     """A new fault text on the ATP's, the sequencer's or the plant's topic is an event at that
     time and place with the text as ``reason``, and a warning line ahead of the legs' (a fault
