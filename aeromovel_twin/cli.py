@@ -107,6 +107,7 @@ def cmd_summary(args) -> int:
 
     from aeromovel_twin.analysis.summary import TOPICS, line_geometry, summary_from_bag
     from twin_runtime.bag import reader
+    from twin_runtime.views.profile import profile_for_topics
 
     if not _is_bag(args.bag):
         return _fail(f"{args.bag}: not a rosbag2 directory (expected metadata.yaml and a .mcap file)")
@@ -117,6 +118,12 @@ def cmd_summary(args) -> int:
     try:
         present = {t["name"] for t in reader.info(args.bag).get("topics", ())}
         if TOPICS["position"] not in present or TOPICS["speed"] not in present:
+            prof = profile_for_topics(present) or {}
+            if prof.get("twin") not in (None, "aeromovel"):   # another twin's bag: what reads it
+                return _fail(f"{args.bag}: a bag of the {prof['twin']} twin ({prof['prefix']}... "
+                             "topics): `pneumatic-twins summary` reads "
+                             f"Aeromovel bags; for this one use `pneumatic-twins bag info {args.bag}` "
+                             f"(its topics) or `pneumatic-twins view {args.bag}` (its synoptic page)")
             return _fail(f"{args.bag}: no {TOPICS['position']} and {TOPICS['speed']} in this bag "
                          "(record them, e.g. `ros2 bag record -a`)")
         res = summary_from_bag(args.bag, line_geometry(p), p.vehicle.wheel_radius_m)

@@ -256,7 +256,16 @@ def test_summary_of_a_recorded_bag_is_the_runs_own_summary(summary_trip, tmp_pat
     assert r.returncode == 2 and r.stderr.count("\n") == 1 and "not a rosbag2 directory" in r.stderr
     other = tmp_path / "other"
     assert run_cli("run", "antistall", "--duration", "0.05", "--quiet", "--record", other).returncode == 0
-    r = run_cli("summary", other)
+    r = run_cli("summary", other)       # an anti-stall bag: what reads it instead
+    assert r.returncode == 2 and r.stderr.count("\n") == 1
+    assert r.stderr.startswith(f"error: {other}: a bag of the antistall twin (/antistall/... topics): "
+                               "`pneumatic-twins summary` reads Aeromovel bags; for this one use "
+                               f"`pneumatic-twins bag info {other}`")
+    assert run_cli("bag", "info", other).returncode == 0        # the command it names reads it
+    part = tmp_path / "part"             # an Aeromovel bag without position and speed
+    assert run_cli("run", "aeromovel", "--duration", "0.05", "--quiet", "--record", part,
+                   "--topics", "/clock", "/aeromovel/blower/shaft_power").returncode == 0
+    r = run_cli("summary", part)
     assert r.returncode == 2 and r.stderr.count("\n") == 1 and "/aeromovel/vehicle/position" in r.stderr
 
 
