@@ -393,6 +393,31 @@ def test_sweep_plot_map_with_analytic_and_hist(tmp_path, capsys, saved_figures):
     assert rc == 2 and "'nope' is not in the table" in capsys.readouterr().err
 
 
+def test_sweep_plot_unknown_field_names_the_closest_and_where_all_are_listed(tmp_path):
+    """A field not in the table: one line with the closest names ("did you mean") and the file
+    whose first line lists every column, not the 70 names themselves."""
+    from twin_runtime.params import display_path
+    from twin_runtime.sweep.plot import plot_table
+    names = ["run", "seed", "status"] + [f"run.metric_{i:02d}" for i in range(60)] + [
+        "run.y_final_m", "run.y_max_m", "aeromovel_plant.vehicle.mass_kg"]
+    d = tmp_path / "sw"
+    d.mkdir()
+    (d / "results.csv").write_text(",".join(names) + "\n" + ",".join(["0", "1", "ok"] + ["1.0"] * (
+        len(names) - 3)) + "\n")
+    for table in (str(d), str(d / "results.csv")):
+        with pytest.raises(ParameterError) as e:
+            plot_table(table, hist=["run.y_finl_m"], out=str(tmp_path / "h.png"))
+        line = e.value.line()
+        assert "\n" not in line and line.startswith("error: field 'run.y_finl_m' is not in the table; "
+                                                    "did you mean 'run.y_final_m'")
+        assert line.endswith(f"(all {len(names)} columns: the first line of "
+                             f"{display_path(d / 'results.csv')})")
+        assert "run.metric_07" not in line          # not the whole list
+    with pytest.raises(ParameterError) as e:     # the last part of a dotted name is matched too
+        plot_table(str(d), hist=["mass_kg"], out=str(tmp_path / "h.png"))
+    assert "did you mean 'aeromovel_plant.vehicle.mass_kg'?" in e.value.line()
+
+
 def test_summary_says_when_the_parquet_table_was_not_written():
     import io
     from twin_runtime.sweep.driver import print_summary

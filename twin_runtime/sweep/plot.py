@@ -14,14 +14,15 @@ the printed sign, and fig. 4a over (d6, d8)).
 """
 from __future__ import annotations
 
+import difflib
 import json
 import os
 from typing import List, Optional, Sequence
 
 import numpy as np
 
-from ..params import ParameterError
-from .table import is_number, read_table
+from ..params import ParameterError, display_path
+from .table import CSV, is_number, read_table
 
 __all__ = ["plot_table", "region_codes", "REGIONS"]
 
@@ -37,11 +38,36 @@ def region_codes(stable, periodic) -> np.ndarray:
     return np.where(np.isnan(s) | ((s == 1) & np.isnan(p)), np.nan, out)
 
 
+class _Table(dict):
+    """{column: [values]} of a results table, with ``listing``: where the user reads every column
+    name (the CSV's first line)."""
+
+    def __init__(self, cols, listing: str):
+        super().__init__(cols)
+        self.listing = listing
+
+
 def _column(cols, name, what="column"):
+    """``cols[name]``; else one line with the closest column names and where to read them all."""
     if name not in cols:
-        known = ", ".join(c for c in cols if c not in ("error",))
-        raise ParameterError(f"{what} '{name}' is not in the table (columns: {known})")
+        known = [c for c in cols if c not in ("error",)]
+        close = difflib.get_close_matches(name, known, n=3, cutoff=0.5)
+        if not close:          # a field named without its prefix (``y_final_m`` for run.y_final_m)
+            close = [c for c in known if c.rsplit(".", 1)[-1] == name.rsplit(".", 1)[-1]][:3]
+        hint = f"; did you mean {', '.join(repr(c) for c in close)}?" if close else ""
+        where = getattr(cols, "listing", None)
+        every = f" (all {len(known)} columns: {where})" if where else ""
+        raise ParameterError(f"{what} '{name}' is not in the table{hint}{every}")
     return cols[name]
+
+
+def _listing(table: str) -> Optional[str]:
+    """Where the column names of ``table`` are listed: the first line of its CSV."""
+    d = table if os.path.isdir(table) else os.path.dirname(os.path.abspath(table))
+    csv_path = table if table.endswith(".csv") else os.path.join(d, CSV)
+    if not os.path.exists(csv_path):
+        return None
+    return f"the first line of {display_path(csv_path)}"
 
 
 def _manifest(table_path: str) -> Optional[dict]:
@@ -123,7 +149,7 @@ def plot_table(table: str, *, hist: Optional[Sequence[str]] = None,
     table = os.fspath(table)
     if not os.path.exists(table):
         raise ParameterError("no such sweep table or directory", file=table)
-    cols = read_table(table)
+    cols = _Table(read_table(table), _listing(table))
     n = len(cols.get("run", []))
     ok = [s == "ok" for s in cols.get("status", ["ok"] * n)]
     man = _manifest(table)
