@@ -44,32 +44,31 @@ def load_params(*paths, warn: bool = True):
     ``antistall analyze --params`` read them (the ``antistall_plant`` section and ``/**``, later
     files winning; the same parameters as the CLI's for the same file).
 
-    The whole file is read: the keys the model does not take (the plant node's own, such as
-    ``tick_s``, and the other nodes' sections: ``antistall_compressor``, ``antistall_valve``) are
-    said, with ``warn``, in one UserWarning listing them (``node.key``). Raises ValueError with a
-    one-line message for a missing file, a file without an ``antistall_plant`` section or a bad
-    value.
+    Only the ``antistall_plant`` node's parameters are read: the other nodes' sections
+    (``antistall_compressor``, ``antistall_valve``) are theirs, and the plant node's own keys
+    (``tick_s``, ``real_time_factor``, ``rtol``, ``initial``) are the node's, not the model's:
+    neither is said. A key that only a ``/**`` section gives and the model does not take is left
+    out and, with ``warn``, named in one ``IgnoredParametersWarning``. Raises ValueError with a
+    one-line message for a missing file, a file without an ``antistall_plant`` section, a key of
+    that section the model does not know, or a bad value.
     """
     import warnings
 
     from twin_spec import IgnoredParametersWarning
 
-    from antistall_twin.cli import NODE_ONLY_KEYS, NODE_SECTION, load_params_yaml
-    from twin_runtime.params import ParameterError, flatten, node_section, other_node_keys
+    from antistall_twin.cli import NODE_SECTION, load_params_yaml, plant_section
+    from twin_runtime.params import ParameterError
     if not paths:
         raise ValueError("load_params() needs at least one params file")
     try:
         p = load_params_yaml(*paths)
-        plant_all = node_section(paths, NODE_SECTION)
-        ignored = [f"{NODE_SECTION}.{k}" for k in sorted(flatten(
-            {k: v for k, v in plant_all.items() if k in NODE_ONLY_KEYS}))]
-        ignored += other_node_keys(paths, (NODE_SECTION,))
+        ignored = plant_section(paths)[1]
     except ParameterError as e:
         raise ValueError(e.line()) from None
     if warn and ignored:
         warnings.warn(f"load_params({', '.join(map(str, paths))}): ignored {len(ignored)} key(s) "
-                      f"the anti-stall model does not take: {', '.join(ignored)}", IgnoredParametersWarning,
-                      stacklevel=2)
+                      f"of the /** section(s) that the {NODE_SECTION} model does not take: "
+                      f"{', '.join(ignored)}", IgnoredParametersWarning, stacklevel=2)
     return p
 
 

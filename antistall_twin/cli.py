@@ -24,19 +24,43 @@ def _xi_value(text):
     return nonneg_float(text, unit=" N s/m")
 
 
+def plant_section(paths, sets=()):
+    """``(model keys, ignored)`` of the ``antistall_plant`` node in ROS 2 params files (its own
+    section and ``/**``, later files winning) and ``--set``s: the nested keys of the model (the
+    node's own keys, ``NODE_ONLY_KEYS``, left out), and the dotted keys left out because only a
+    ``/**`` section gives them and the model does not take them (a wildcard section is for every
+    node, each using its part: no error, as in ``pneumatic-twins run``). A key of the node's own
+    section that the model does not take stays in: ``AntistallParams.from_dict`` refuses it."""
+    from twin_runtime.params import ParamSet, ParamSource, unflatten
+    from antistall_twin.model.params import AntistallParams
+    ps = ParamSet().add_files([os.fspath(x) for x in paths])
+    for text in sets:
+        ps.add_set(text)
+    model_keys = {AntistallParams.key(f) for f in AntistallParams.__dataclass_fields__}
+    keep, ignored = {}, []
+    for k, (v, src) in ps.for_node(NODE_SECTION).items():
+        if k.split(".")[0] in NODE_ONLY_KEYS:
+            continue
+        if k not in model_keys and isinstance(src, ParamSource) and src.wildcard_only:
+            ignored.append(k)
+            continue
+        keep[k] = v
+    return unflatten(keep), ignored
+
+
 def load_params_yaml(*paths, sets=()):
     """AntistallParams from the antistall_plant section (and ``/**``) of ROS 2 params YAML files
     (later files winning) and ``--set antistall_plant.KEY=VALUE`` overrides (on top of the
     built-in set when no file is given), read by the runtime's own loader (twin_runtime.params),
     as ``pneumatic-twins run`` reads them."""
-    from twin_runtime.params import ParameterError, node_section, parse_set
+    from twin_runtime.params import ParameterError, parse_set
     from antistall_twin.model.params import AntistallParams
     for text in sets:
         if parse_set(text)[0] != NODE_SECTION:
             raise ParameterError(f"--set {text!r}: accepted {NODE_SECTION}.KEY=VALUE (analyze "
                                  f"reads the plant's parameters only)")
     where = ", ".join([str(x) for x in paths] + (["--set"] if sets else []))
-    model = node_section(list(paths), NODE_SECTION, exclude=NODE_ONLY_KEYS, sets=sets)
+    model = plant_section(paths, sets)[0]
     if not model:
         raise ParameterError(f"{where}: no '{NODE_SECTION}: ros__parameters:' section")
     try:

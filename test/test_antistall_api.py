@@ -36,18 +36,35 @@ def test_unknown_api_name_raises_attribute_error():
         at.no_such_function
 
 
-def test_load_params_reads_the_whole_file_and_says_what_it_ignored(tmp_path):
-    """Issue 9 item 7: the other nodes' sections and the plant node's own keys are listed in one
-    warning; several files, later winning, as the CLI reads them."""
-    with pytest.warns(UserWarning) as rec:
-        p = at.load_params(CONFIG)
-    # the loader's one UserWarning (a ResourceWarning of another test's garbage may come too)
-    text = str([r for r in rec if issubclass(r.category, UserWarning)][0].message)
-    assert "\n" not in text
-    for key in ("antistall_plant.tick_s", "antistall_compressor.mode", "antistall_valve.valve.y_crack"):
-        assert key in text
-    assert "actuator" not in text                       # model keys are read
+def test_load_params_of_the_shipped_file_says_nothing(recwarn):
+    """Trial 3, 12: README's notebook example. The other nodes' sections of the same file
+    (antistall_compressor, antistall_valve) and the plant node's own keys (tick_s, rtol) are no
+    "ignored parameters": no warning."""
+    assert at.load_params(CONFIG) == at.AntistallParams()
+    assert not [w for w in recwarn if issubclass(w.category, UserWarning)]
+
+
+def test_load_params_names_a_wildcard_key_the_model_does_not_take(tmp_path):
+    """A key only ``/**`` gives (meant for every node) that the model does not take is left out
+    and named in the one warning; a key of the plant's own section the model does not know is a
+    one-line error naming it; several files, later winning, as the CLI reads them."""
+    from twin_spec import IgnoredParametersWarning
+    shared = tmp_path / "shared.yaml"
+    shared.write_text("/**:\n  ros__parameters:\n    use_sim_time: true\n    lockstep_peer: x\n"
+                      "    actuator:\n      xi_low: 30000.0\n")
+    with pytest.warns(IgnoredParametersWarning) as rec:
+        p = at.load_params(CONFIG, shared)
+    assert p.xi_low == 30000.0 and p.k_el == at.AntistallParams().k_el   # /** model keys are read
+    (w,) = [r for r in rec if issubclass(r.category, UserWarning)]
+    text = str(w.message)
+    assert "\n" not in text and text.endswith(
+        "ignored 1 key(s) of the /** section(s) that the antistall_plant model does not take: "
+        "lockstep_peer")
+    typo = tmp_path / "typo.yaml"
+    typo.write_text("antistall_plant:\n  ros__parameters:\n    actuator:\n      xi_lo: 3.0\n")
+    with pytest.raises(ValueError) as e:
+        at.load_params(CONFIG, typo)
+    assert "\n" not in str(e.value) and "key 'actuator.xi_lo' = 3.0" in str(e.value)
     later = tmp_path / "later.yaml"
-    later.write_text("antistall_plant:\n  ros__parameters:\n    actuator:\n      xi_low: 30000.0\n")
-    q = at.load_params(CONFIG, later, warn=False)
-    assert q.xi_low == 30000.0 and q.k_el == p.k_el
+    later.write_text("antistall_plant:\n  ros__parameters:\n    actuator:\n      xi_low: 20000.0\n")
+    assert at.load_params(CONFIG, shared, later, warn=False).xi_low == 20000.0
