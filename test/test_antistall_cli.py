@@ -115,12 +115,51 @@ def test_antistall_text_report_step_table_has_its_columns_and_the_fig5_figures()
     lines = text.splitlines()
     (i,) = [k for k, ln in enumerate(lines) if ln.strip().startswith("xi [N s/m]")]
     assert lines[i].split() == ["xi", "[N", "s/m]", "model", "overshoot", "%", "rise", "s",
-                                "settle", "s", "t_90", "s", "aperiodic"]
-    rows = {tuple(ln.split()[:-5]): ln.split()[-5:] for ln in lines[i + 1:i + 7]}
-    assert rows[("2.632e+04", "H_p", "printed", "sign")][0] == "10.00"     # overshoot %
-    assert rows[("2.632e+04", "H_p", "printed", "sign")][2] == "1.200"     # 2 % settling [s]
-    assert rows[("9.823e+04", "H_p", "printed", "sign")][2] == "2.501"
-    assert rows[("9.823e+04", "H_p", "printed", "sign")][-1] == "True"
+                                "settle", "s", "t_90", "s", "aperiodic,", "judged", "by"]
+    rows = _step_rows(lines[i + 1:i + 7])
+    assert rows[("2.632e+04", "H_p printed sign")][0] == "10.00"     # overshoot %
+    assert rows[("2.632e+04", "H_p printed sign")][2] == "1.200"     # 2 % settling [s]
+    assert rows[("9.823e+04", "H_p printed sign")][2] == "2.501"
+    assert rows[("9.823e+04", "H_p printed sign")][-1] == "yes: real poles"
+    assert rows[("2.632e+04", "H_p printed sign")][-1] == "no: complex poles"
+    assert not any(ln.strip().startswith("note:") for ln in lines)
+
+
+def _step_rows(lines):
+    """{(xi, model): [overshoot, rise, settle, t_90, verdict]} of the text report's step table."""
+    import re
+    row = re.compile(r"^\s*(\S+)\s+(.+?)\s+(\S+)\s+(\S+)\s+(\S+)\s+(\S+) (yes|no)(: .*)$")
+    out = {}
+    for ln in lines:
+        m = row.match(ln)
+        if m:
+            out[(m.group(1), m.group(2))] = [*m.group(3, 4, 5, 6), m.group(7) + m.group(8)]
+    return out
+
+
+def test_antistall_text_report_says_how_each_row_judges_aperiodic(capsys):
+    """Trial 3, 13: at p_H = 26500 Pa the printed-sign H_p at xi_high has a complex pole pair
+    whose overshoot rounds to 0.00: its row says the poles decided ("no: complex poles") and a note
+    says why the overshoot column shows 0.00, while the sampled non-linear run, judged by its
+    overshoot, says so ("yes: overshoot < 0.1 %"); the JSON keys stay."""
+    import math
+    rc, out, _ = _analyze(capsys, "--set", "antistall_plant.operating_point.pH_0=26500.0")
+    assert rc == 0
+    lines = out.splitlines()
+    rows = _step_rows(lines)
+    printed, nonlin = rows[("9.823e+04", "H_p printed sign")], rows[("9.823e+04", "non-linear 1 % step")]
+    assert printed[0] == "0.00" and printed[-1] == "no: complex poles"
+    assert nonlin[-1] == "yes: overshoot < 0.1 %"
+    rc, js, _ = _analyze(capsys, "--json", "--set", "antistall_plant.operating_point.pH_0=26500.0")
+    case = [c for c in json.loads(js)["cases"] if c["xi"] > 5e4][0]["paper_sign"]
+    assert case["aperiodic"] is False and "overshoot_pct" in case
+    (a, b), (c, d) = case["poles"]                    # a complex pair: overshoot in closed form
+    assert b != 0.0 and a == c
+    zeta = -a / math.hypot(a, b)
+    assert 100.0 * math.exp(-math.pi * zeta / math.sqrt(1.0 - zeta * zeta)) < 0.005
+    assert [ln.strip() for ln in lines if ln.strip().startswith("note:")] == [
+        "note: 'no: complex poles' with overshoot 0.00: a pole pair so well damped that its "
+        "overshoot is below 0.005 % (docs/model-notes.md, step quality)"]
 
 
 def test_cross_field_error_on_a_pressure_typed_in_bar_carries_the_unit_hint(tmp_path, capsys):

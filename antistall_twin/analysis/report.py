@@ -130,14 +130,24 @@ def format_text(r):
     L.append("\nstep response of ybar to a p2bar step (response time = 2 % settling; valve "
              "opening time t_90 = to 90 % of the final rod travel):")
     L.append(f"  {'xi [N s/m]':>11s} {'model':>22s} {'overshoot %':>11s} {'rise s':>8s} "
-             f"{'settle s':>9s} {'t_90 s':>8s} aperiodic")
+             f"{'settle s':>9s} {'t_90 s':>8s} aperiodic, judged by")
+    hidden = False            # a complex pair whose overshoot the table shows as 0.00
     for c in r["cases"]:
-        rows = [("H_p derived", c), ("H_p printed sign", c["paper_sign"]),
-                ("full linear 5-state", c["full_linear"])]
+        # (name, metrics, judged by the poles): the transfer functions and the 5-state model by
+        # their poles (all real), the sampled non-linear run by its overshoot (quality.py)
+        rows = [("H_p derived", c, True), ("H_p printed sign", c["paper_sign"], True),
+                ("full linear 5-state", c["full_linear"], True)]
         if "nonlinear" in c:
-            rows.append(("non-linear 1 % step", c["nonlinear"]))
-        for name, m in rows:
+            rows.append(("non-linear 1 % step", c["nonlinear"], False))
+        for name, m, by_poles in rows:
+            verdict = ("yes" if m["aperiodic"] else "no") + (
+                (": real poles" if m["aperiodic"] else ": complex poles") if by_poles else
+                (": overshoot < 0.1 %" if m["aperiodic"] else ": overshoot >= 0.1 %"))
+            hidden |= by_poles and not m["aperiodic"] and (m["overshoot_pct"] or 0.0) < 0.005
             L.append(f"  {c['xi']:11.4g} {name:>22s} {_f(m['overshoot_pct'], '{:11.2f}')} "
                      f"{_f(m['rise_time_s'], '{:8.3f}')} {_f(m['settling_time_s'], '{:9.3f}')} "
-                     f"{_f(m['opening_time_s'], '{:8.3f}')} {m['aperiodic']}")
+                     f"{_f(m['opening_time_s'], '{:8.3f}')} {verdict}")
+    if hidden:
+        L.append("  note: 'no: complex poles' with overshoot 0.00: a pole pair so well damped that "
+                 "its overshoot is below 0.005 % (docs/model-notes.md, step quality)")
     return "\n".join(L)
