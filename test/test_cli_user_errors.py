@@ -123,3 +123,31 @@ def test_a_node_executable_maps_a_models_error_to_exit_2_one_line(capsys):
     assert spin_node(Refuses, "refuses", ["refuses"]) == 2
     line = capsys.readouterr().err.strip().splitlines()[-1]
     assert line == "error: (built-in default): node 'refuses': key 'gains.kp' = -1.0: accepted > 0 1/s"
+
+
+def test_a_cross_field_refusal_names_the_key_set_on_the_command_line():
+    """Trial 3, 9: ``--set antistall_valve.valve.y_crack=2.0`` (the shipped file sets y_full):
+    the one line names y_crack, its value and its source, bounded by y_full's value."""
+    from cli_helpers import run_cli
+    r = run_cli("run", "antistall", "--duration", "0.1", "--set", "antistall_valve.valve.y_crack=2.0")
+    assert r.returncode == 2
+    assert _one_line(r.stderr) == ("error: --set: node 'antistall_valve': key 'valve.y_crack' = 2.0: "
+                                   "accepted < valve.y_full = 0.009 m")
+
+
+def test_a_refused_implausible_value_gives_its_hint_once_in_the_error_line():
+    """Trial 3, 9: p2_0 = 5.0 (bar typed for Pa) fails p2_0 > pH_0: the hint is said once, inside
+    the one error line, not also as a warning before it."""
+    from cli_helpers import run_cli
+    r = run_cli("run", "antistall", "--duration", "0.1", "--set",
+                "antistall_plant.operating_point.p2_0=5.0")
+    assert r.returncode == 2
+    line = _one_line(r.stderr)
+    assert line.startswith("error: --set: node 'antistall_plant': key 'operating_point.p2_0' = 5.0: "
+                           "accepted > operating_point.pH_0 = 101325 Pa abs (hint: ")
+    assert r.stderr.count("hint:") == 1 and "x 1e5 gives 500000 Pa abs: bar typed?" in line
+    # a valid implausible value is still said (once), the run goes on
+    r = run_cli("run", "antistall", "--duration", "0.1", "--quiet", "--set",
+                "antistall_plant.actuator.S_C=40.0")
+    assert r.returncode == 0 and r.stderr.count("hint:") == 1
+    assert "[antistall_plant]: --set: hint: key 'actuator.S_C' = 40 m^2" in r.stderr

@@ -427,3 +427,153 @@ def test_an_empty_params_file_runs_with_one_warning(tmp_path):
         assert r.returncode == 0, r.stderr
         assert [ln for ln in r.stderr.splitlines() if "warning" in ln] == [
             f"warning: --params {f}: the file has no parameters (empty, or comments only)"]
+
+
+# ------------------------------------------------------------------ source labels (trial 3, 8)
+
+class _RclpyLikeNode:
+    """What declare_params reads of an rclpy.node.Node: ``_parameter_overrides`` (rcl's, without
+    their source) and, when the backend gives it, its attribution of the ROS arguments."""
+
+    def __init__(self, overrides, sources=None):
+        import types
+        self._parameter_overrides = {k: types.SimpleNamespace(value=v) for k, v in overrides.items()}
+        if sources is not None:
+            from twin_runtime.params.declare import RCLPY_SOURCES
+            setattr(self, RCLPY_SOURCES, sources)
+        self.lines = []
+        self._params = {}
+
+    def get_name(self):
+        return "antistall_plant"
+
+    def get_logger(self):
+        import types
+        return types.SimpleNamespace(warning=self.lines.append)
+
+    def add_on_set_parameters_callback(self, callback):
+        pass
+
+    def declare_parameter(self, name, value, descriptor=None, ignore_override=False):
+        import types
+        self._params[name] = types.SimpleNamespace(value=value)
+        return self._params[name]
+
+
+def _hint_lines(node):
+    from antistall_twin.model.params import AntistallParams
+    declare_params(node, AntistallParams())
+    return node.lines
+
+
+def test_a_hint_names_its_values_source_with_the_one_label_of_that_source(tmp_path):
+    """The hint line of an implausible value (S_C = 40 m^2, cm^2 typed) starts with the label of
+    where the value came from, the label the error lines use: ``--set``, the file's path,
+    ``--ros-args -p`` (the rclpy backend's attribution of a -p override), never ``None``; an rclpy
+    node whose sources are not known says ``--ros-args``."""
+    from twin_runtime.backends import rclpy_backend as rb
+    from twin_runtime.params import ROS_ARGS, ROS_ARGS_P, SET_SOURCE
+    hint = ("hint: key 'actuator.S_C' = 40 m^2 is outside what such a system has (0.0001..0.01 "
+            "m^2); / 1e4 gives 0.004 m^2: cm^2 typed for m^2?")
+    from antistall_twin.model.params import AntistallParams
+    log = tmp_path / "log.txt"
+    for source in (SET_SOURCE, str(tmp_path / "p.yaml")):
+        with open(log, "w") as stream:
+            g = LocalGraph(log_stream=stream)
+            n = g.create_node("antistall_plant", parameters={"actuator.S_C": (40.0, source)})
+            declare_params(n, AntistallParams())
+        (line,) = [ln for ln in log.read_text().splitlines() if "hint:" in ln]
+        assert line.endswith(f"[antistall_plant]: {source}: {hint}")
+    argv = ["prog", "--ros-args", "-p", "actuator.S_C:=40.0"]
+    sources = rb.attribution(argv, "antistall_plant")
+    assert sources["actuator.S_C"] == (40.0, ROS_ARGS_P) and rb.ROS_ARGS_P == ROS_ARGS_P
+    assert _hint_lines(_RclpyLikeNode({"actuator.S_C": 40.0}, sources)) == [f"{ROS_ARGS_P}: {hint}"]
+    f = write(tmp_path, "p.yaml", "antistall_plant:\n  ros__parameters: {actuator: {S_C: 40.0}}\n")
+    sources = rb.attribution(["prog", "--ros-args", "--params-file", str(f)], "antistall_plant")
+    assert _hint_lines(_RclpyLikeNode({"actuator.S_C": 40.0}, sources)) == [f"{f}: {hint}"]
+    assert _hint_lines(_RclpyLikeNode({"actuator.S_C": 40.0})) == [f"{ROS_ARGS}: {hint}"]
+    # the error of a -p value names it with the same label
+    err = rb.translate_parameter_exception(
+        Exception("Invalid parameter value (40.0) for parameter. Reason: too big: actuator.S_C"),
+        "antistall_plant", {"actuator.S_C": (40.0, ROS_ARGS_P)})
+    assert err.line().startswith(f"error: {ROS_ARGS_P}: node 'antistall_plant': ")
+
+
+def test_the_source_labels_are_one_table_and_shown_as_they_are():
+    from twin_runtime.params import (BUILTIN_DEFAULT, ROS_ARGS, ROS_ARGS_P, SET_PARAMETER,
+                                     SET_SOURCE, SOURCE_LABELS, display_path)
+    assert SOURCE_LABELS == (SET_SOURCE, ROS_ARGS_P, ROS_ARGS, BUILTIN_DEFAULT, SET_PARAMETER)
+    assert len(set(SOURCE_LABELS)) == len(SOURCE_LABELS)
+    assert [display_path(s) for s in SOURCE_LABELS] == list(SOURCE_LABELS)   # no path made of one
+
+
+# ------------------------------------------------------------------ cross-field refusals (trial 3, 9)
+
+def _valve_error(**values):
+    from antistall_twin.model.valve import ValveParams
+    with pytest.raises(ParameterError) as e:
+        ValveParams.from_dict(values)
+    return e.value
+
+
+def test_a_cross_field_refusal_names_the_key_the_user_set_with_its_source():
+    """y_full > y_crack: with only valve.y_crack set, the line names valve.y_crack, its value and
+    its source, bounded by y_full's value; with both set, the command line's key (a file's when
+    both come from files) with its own source; with none, the check's own key, a built-in
+    default."""
+    from twin_runtime.params import BUILTIN_DEFAULT, ROS_ARGS_P, model_error_to_parameter_error
+    exc = _valve_error(y_crack=2.0)
+    place = lambda ov: model_error_to_parameter_error(exc, "antistall_valve", ov).line()  # noqa: E731
+    assert place({"valve.y_crack": (2.0, ROS_ARGS_P)}) == (
+        "error: --ros-args -p: node 'antistall_valve': key 'valve.y_crack' = 2.0: accepted < "
+        "valve.y_full = 0.009 m")
+    assert place({"valve.y_crack": (2.0, "--set"), "valve.y_full": (0.009, "cfg.yaml")}) == (
+        "error: --set: node 'antistall_valve': key 'valve.y_crack' = 2.0: accepted < "
+        "valve.y_full = 0.009 m")
+    assert place({"valve.y_crack": (2.0, "a.yaml"), "valve.y_full": (0.009, "b.yaml")}) == (
+        "error: b.yaml: node 'antistall_valve': key 'valve.y_full' = 0.009: accepted > "
+        "valve.y_crack = 2 m")
+    assert place({}).startswith(f"error: {BUILTIN_DEFAULT}: node 'antistall_valve': key 'valve.y_full'")
+
+
+def test_the_key_set_in_a_cross_field_refusal_carries_its_own_plausibility_hint():
+    """p2_0 > pH_0 with only pH_0 set to 6e6 Pa (x 100 too big): the line names pH_0 with pH_0's
+    typical-range hint, not p2_0's."""
+    from antistall_twin.model.params import AntistallParams
+    from twin_runtime.params import SET_SOURCE, model_error_to_parameter_error
+    with pytest.raises(ParameterError) as e:
+        AntistallParams(pH_0=6.0e6)
+    line = model_error_to_parameter_error(e.value, "antistall_plant",
+                                          {"operating_point.pH_0": (6.0e6, SET_SOURCE)}).line()
+    assert line == ("error: --set: node 'antistall_plant': key 'operating_point.pH_0' = 6000000.0: "
+                    "accepted < operating_point.p2_0 = 500000 Pa abs (hint: key "
+                    "'operating_point.pH_0' = 6e+06 Pa abs is outside what such a system has "
+                    "(20000..110000 Pa abs); / 100 gives 60000 Pa abs: a percentage typed for a "
+                    "fraction, or cm for m?)")
+
+
+@pytest.mark.parametrize("build,key,other,bound", [
+    ("valve", "valve.y_full", "valve.y_crack", "< valve.y_full = 0.009 m"),
+    ("antistall", "operating_point.p2_0", "operating_point.pH_0",
+     "< operating_point.p2_0 = 500000 Pa abs"),
+    ("actuators", "actuators.valve_transition", "actuators.valve_deadband",
+     "> actuators.valve_transition = 0.001 (a deadband narrower than its edges is no deadband)"),
+    ("sensors", "speed_window_s", "sample_period_s", "a whole fraction of speed_window_s = 0.2 s"),
+    ("plant_node", "aux_publish_period_s", "tick_s", "a whole fraction of aux_publish_period_s = 0.2 s"),
+])
+def test_every_cross_field_check_of_two_keys_can_name_either(build, key, other, bound):
+    """Each two-key check of the models and nodes in twin_spec form (control/'s are the lead's):
+    its error names ``key``, and ``.other`` the same refusal from the other key."""
+    from aeromovel_twin.model.params import ActuatorParams
+    from aeromovel_twin.model.sensors import SensorParams
+    from aeromovel_twin.nodes.plant import PlantNodeParams
+    from antistall_twin.model.params import AntistallParams
+    from antistall_twin.model.valve import ValveParams
+    bad = {"valve": lambda: ValveParams(y_crack=2.0), "antistall": lambda: AntistallParams(pH_0=6e5),
+           "actuators": lambda: ActuatorParams(valve_deadband=0.0005),
+           "sensors": lambda: SensorParams(sample_period_s=0.03),
+           "plant_node": lambda: PlantNodeParams(tick_s=0.03)}[build]
+    with pytest.raises(ParameterError) as e:
+        bad()
+    assert e.value.key == key and e.value.other.key == other
+    assert e.value.other.accepted.startswith(bound)

@@ -25,7 +25,7 @@ from dataclasses import field, fields
 from .errors import ParameterError
 
 __all__ = ["ParameterError", "IgnoredParametersWarning", "param", "accepted_text", "plausibility_hint",
-           "cross_field_check", "Section"]
+           "cross_field_check", "cross_field_error", "require_order", "Section"]
 
 
 class IgnoredParametersWarning(UserWarning):
@@ -84,19 +84,55 @@ def plausibility_hint(key, v, md):
     return text
 
 
+def cross_field_error(key, value, accepted, other_key, other_value, other_accepted):
+    """The ParameterError of a cross-field check between two fields (short form, naming ``key``),
+    with the same refusal seen from the other field in ``.other`` (``other_key = other_value:
+    accepted other_accepted``): the runtime names the key the user set, with its source
+    (``twin_runtime.params.model_error_to_parameter_error``)."""
+    err = ParameterError(key, value, accepted)
+    err.other = ParameterError(other_key, other_value, other_accepted)
+    return err
+
+
+#: a relation between two values and the same relation read from the other side
+_FLIPPED = {">": "<", ">=": "<=", "<": ">", "<=": ">="}
+_HOLDS = {">": lambda a, b: a > b, ">=": lambda a, b: a >= b, "<": lambda a, b: a < b,
+          "<=": lambda a, b: a <= b}
+
+
+def require_order(key, value, op, other_key, other_value, unit="", why="") -> None:
+    """A cross-field check ``value op other_value`` (op ``>``, ``>=``, ``<``, ``<=``) of two fields
+    with the same ``unit``: else :func:`cross_field_error`, e.g. ``key 'valve.y_full' = 0.009:
+    accepted > valve.y_crack = 2 m``, its ``.other`` ``key 'valve.y_crack' = 2.0: accepted <
+    valve.y_full = 0.009 m``; ``why`` (`` (a deadband ...)``) ends both."""
+    if _HOLDS[op](value, other_value):
+        return
+    u = f" {unit}" if unit else ""
+    raise cross_field_error(key, value, f"{op} {other_key} = {other_value:g}{u}{why}",
+                            other_key, other_value, f"{_FLIPPED[op]} {key} = {value:g}{u}{why}")
+
+
 def cross_field_check(check, specs) -> None:
     """Run a section's cross-field check ``check()``; the ParameterError it raises for a value
     outside its field's ``typical`` range (``specs``: dotted key -> ``param`` metadata) carries
     that field's :func:`plausibility_hint` (``x 1e5 gives 500000 Pa abs: bar typed?``), as the
-    load-time warning of a valid value would."""
+    load-time warning of a valid value would; so does its ``.other`` side (the other field's hint)."""
     try:
         check()
     except ParameterError as e:
-        md = specs.get(e.key)
-        hint = plausibility_hint(e.key, e.value, md) if md else None
-        if hint is None:
+        other = getattr(e, "other", None)
+        named = _with_hint(e, specs)
+        if other is not None:
+            named.other = _with_hint(other, specs)
+        if named is e:
             raise
-        raise ParameterError(e.key, e.value, f"{e.accepted} ({hint})") from None
+        raise named from None
+
+
+def _with_hint(e, specs):
+    md = specs.get(e.key)
+    hint = plausibility_hint(e.key, e.value, md) if md else None
+    return e if hint is None else ParameterError(e.key, e.value, f"{e.accepted} ({hint})")
 
 
 def accepted_text(md) -> str:

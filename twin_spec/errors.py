@@ -18,10 +18,26 @@ import array
 import os
 from typing import Any, Optional
 
-__all__ = ["ParameterError", "SET_SOURCE", "display_path", "format_value"]
+__all__ = ["ParameterError", "SET_SOURCE", "ROS_ARGS_P", "ROS_ARGS", "BUILTIN_DEFAULT",
+           "SET_PARAMETER", "SOURCE_LABELS", "display_path", "format_value"]
 
-#: the source label of ``--set`` overrides
+# The source labels: where a parameter value came from, the first part of every message about it
+# (an error line, a hint). One label per source, these and nowhere else; a params file is named by
+# its path. What a user typed is named as typed; the others are in parentheses.
+
+#: ``pneumatic-twins run|sweep|view ... --set node.key=value``
 SET_SOURCE = "--set"
+#: ``ros2 run ... --ros-args -p key:=value``
+ROS_ARGS_P = "--ros-args -p"
+#: the ROS command line of a node when it is not known whether ``-p`` or a ``--params-file`` (of
+#: the command line or of a launch file) gave the value
+ROS_ARGS = "--ros-args"
+#: a node's built-in default (in no file, no option)
+BUILTIN_DEFAULT = "(built-in default)"
+#: a value set on the running node (``ros2 param set``, ``set_parameters``)
+SET_PARAMETER = "(set on the running node)"
+
+SOURCE_LABELS = (SET_SOURCE, ROS_ARGS_P, ROS_ARGS, BUILTIN_DEFAULT, SET_PARAMETER)
 
 _NO_VALUE = object()
 
@@ -29,7 +45,7 @@ _NO_VALUE = object()
 def display_path(path) -> str:
     """A path as the user should read it: relative to the working directory when inside it."""
     path = os.fspath(path)
-    if path.startswith("(") or path == SET_SOURCE:
+    if path.startswith("(") or path in SOURCE_LABELS:
         return path
     try:
         rel = os.path.relpath(path)

@@ -19,6 +19,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from twin_spec import ParameterError, Section as _Section, param as _p  # noqa: F401 (re-exported)
+from twin_spec import require_order
 
 __all__ = [
     "ParameterError", "AeromovelParams", "VehicleParams", "AdhesionParams", "BrakeParams",
@@ -387,10 +388,10 @@ class ActuatorParams(_Section):
         if len(self.initial_openings) != N_VALVES or not all(0.0 <= u <= 1.0 for u in self.initial_openings):
             raise ParameterError("actuators.initial_openings", list(self.initial_openings),
                                  f"{N_VALVES} openings 0..1 (Vp1, Vp2, Va1, Va2, PPU valves 1-4)")
-        if self.valve_transition >= self.valve_deadband > 0.0:
-            raise ParameterError("actuators.valve_transition", self.valve_transition,
-                                 f"< valve_deadband = {self.valve_deadband:g} (a deadband narrower "
-                                 "than its edges is no deadband)")
+        if self.valve_deadband > 0.0:
+            require_order("actuators.valve_transition", self.valve_transition, "<",
+                          "actuators.valve_deadband", self.valve_deadband,
+                          why=" (a deadband narrower than its edges is no deadband)")
 
 
 SUBSYSTEMS = {

@@ -76,7 +76,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from twin_spec import Section, param
+from twin_spec import Section, cross_field_error, param
 
 from .params import ParameterError
 
@@ -136,8 +136,11 @@ class SensorParams(Section):
     def _check(self):
         m = self.speed_window_s / self.sample_period_s
         if not math.isfinite(m) or m < 1.0 - 1e-9 or abs(m - round(m)) > 1e-6:   # inf: T ~ 1e-310 s
-            raise ParameterError("speed_window_s", self.speed_window_s,
-                                 f"a whole multiple of sample_period_s = {self.sample_period_s:g} s")
+            raise cross_field_error(
+                "speed_window_s", self.speed_window_s,
+                f"a whole multiple of sample_period_s = {self.sample_period_s:g} s",
+                "sample_period_s", self.sample_period_s,
+                f"a whole fraction of speed_window_s = {self.speed_window_s:g} s")
 
     @property
     def window_samples(self) -> int:

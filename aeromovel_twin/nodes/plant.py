@@ -12,7 +12,7 @@ from twin_runtime.msg import Bool, Float64, Float64MultiArray, String
 from twin_runtime.node import run_node
 from twin_runtime.params import declare_params
 from twin_runtime.throttle import WarningThrottle
-from twin_spec import ParameterError, param
+from twin_spec import cross_field_error, param
 
 from aeromovel_twin.model import plant as plant_model
 from aeromovel_twin.model.plant import OUTPUT_INDEX
@@ -82,8 +82,11 @@ class PlantNodeParams(ClockParams):
     def _check(self):
         n = self.aux_publish_period_s / self.tick_s
         if not math.isfinite(n) or n < 1 - 1e-9 or abs(n - round(n)) >= 1e-6:   # inf: tick ~ 1e-310 s
-            raise ParameterError("aux_publish_period_s", self.aux_publish_period_s,
-                                 f"a whole multiple of tick_s = {self.tick_s:g} s")
+            raise cross_field_error("aux_publish_period_s", self.aux_publish_period_s,
+                                    f"a whole multiple of tick_s = {self.tick_s:g} s",
+                                    "tick_s", self.tick_s,
+                                    f"a whole fraction of aux_publish_period_s = "
+                                    f"{self.aux_publish_period_s:g} s")
 
 
 NODE_DEFAULTS = PlantNodeParams().to_dict()

@@ -10,7 +10,7 @@ The paper gives no numbers; the defaults are the calibrated set of docs/model-no
 """
 from dataclasses import dataclass, field, fields, asdict, replace
 
-from twin_spec import ParameterError, check_value, cross_field_check, param
+from twin_spec import ParameterError, check_value, cross_field_check, param, require_order
 
 __all__ = ["AntistallParams", "ParameterError", "GROUPS", "DEFAULTS"]
 
@@ -144,9 +144,8 @@ class AntistallParams(GroupedParams):
                     description="end-stop contact stiffness")
 
     def _check(self):
-        if not self.p2_0 > self.pH_0:
-            raise ParameterError("operating_point.p2_0", self.p2_0,
-                                 f"> operating_point.pH_0 = {self.pH_0:g} Pa abs")
+        require_order("operating_point.p2_0", self.p2_0, ">", "operating_point.pH_0", self.pH_0,
+                      "Pa abs")
 
     def replace(self, **kw):
         """A copy with some fields changed (validated again)."""

@@ -18,7 +18,9 @@ line: dSM > 0.
 """
 from dataclasses import dataclass
 
-from .params import GroupedParams, ParameterError, _f
+from twin_spec import require_order
+
+from .params import GroupedParams, _f
 
 __all__ = ["ValveParams", "valve_state"]
 
@@ -46,8 +48,7 @@ class ValveParams(GroupedParams):
                     description="exponent of the stall line pi_s(M)")
 
     def _check(self):
-        if not self.y_full > self.y_crack:
-            raise ParameterError("valve.y_full", self.y_full, f"> valve.y_crack = {self.y_crack:g} m")
+        require_order("valve.y_full", self.y_full, ">", "valve.y_crack", self.y_crack, "m")
 
 
 def valve_state(y, p2, pH, vp):

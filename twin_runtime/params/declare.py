@@ -7,24 +7,53 @@ from __future__ import annotations
 import array
 from typing import Any, Callable, Dict, Optional, Tuple
 
-from .errors import BUILTIN_DEFAULT, ParameterError
-from .values import coerce_value, make_descriptor, flatten_specs, _docstring_tree, unflatten
+from .errors import (BUILTIN_DEFAULT, ROS_ARGS, SET_PARAMETER, ParameterError, display_path,
+                     user_side)
+from .values import (coerce_value, make_descriptor, flatten_specs, _docstring_tree, section_leaves,
+                     unflatten)
 
 
 def _is_rclpy_node(node) -> bool:
     return any(c.__module__.startswith("rclpy") for c in type(node).__mro__)
 
 
+#: on an rclpy node, {name: (value, source label)} of the command line's overrides when the backend
+#: gives it (its attribution of ``-p`` and the ``--params-file``s: rcl does not say which set what)
+RCLPY_SOURCES = "_twin_override_sources"
+
+
 def _override_of(node, name):
-    """(True, raw value, source or None) if a params file / -p / --set gives ``name``."""
+    """(True, raw value, source or None) if a params file / -p / --set gives ``name``; None: an
+    rclpy node whose backend did not say which of its ROS arguments gave it."""
     ov = getattr(node, "_overrides", None)          # LocalNode: {name: (value, source)}
     if isinstance(ov, dict) and name in ov:
         raw, source = ov[name]
         return True, raw, source
     ov = getattr(node, "_parameter_overrides", None)  # rclpy.node.Node: {name: Parameter}
     if isinstance(ov, dict) and name in ov:
-        return True, ov[name].value, None
+        known = getattr(node, RCLPY_SOURCES, None) or {}
+        return True, ov[name].value, known.get(name, (None, None))[1]
     return False, None, None
+
+
+def _refused_sections(trees, prefix: str, values: Dict[str, Any]) -> set:
+    """The dotted names of every section (a dataclass instance of the defaults) whose cross-field
+    check refuses ``values`` ({dotted name: value}): the model will refuse them with its one error
+    line, which carries the plausibility hint; a hint logged before it would be said twice."""
+    import dataclasses
+    refused = set()
+    for tree in trees:
+        for inst, names in section_leaves(tree, prefix):
+            kw = {f: values[n] for f, n in names.items() if n in values}
+            if not kw:
+                continue
+            try:
+                dataclasses.replace(inst, **kw)
+            except ValueError:
+                refused.update(names.values())
+            except Exception:  # noqa: BLE001 - not our check to judge: the hints are said
+                pass
+    return refused
 
 
 def _checked(node_name, name, default, md, value, source, override=True):
@@ -75,6 +104,7 @@ class _TunableRegistry:
             try:
                 hook(name, value)
             except ValueError as exc:     # a cross-field check: a ParameterError (short form)
+                exc = user_side(exc, lambda k: int(k == name or name.endswith("." + k)))
                 key = getattr(exc, "key", name)
                 acc = getattr(exc, "accepted", str(exc))
                 # the value of the key the check names (another key's: the one it holds now)
@@ -84,9 +114,6 @@ class _TunableRegistry:
                 return _set_result(self.node, False, str(err))
         return _set_result(self.node, True, "")
 
-
-#: the source label of a value set on a running node (``ros2 param set``)
-SET_PARAMETER = "(set on the running node)"
 
 
 class SetParametersResult:
@@ -145,7 +172,7 @@ def declare_params(node, defaults, prefix: str = "", on_change: Optional[Callabl
         node._twin_params = reg
     rclpy_node = _is_rclpy_node(node)
     node_name = node.get_name()
-    values = {}
+    checked, hints = {}, {}
     for name, default in flat.items():
         if isinstance(default, tuple):
             default = list(default)
@@ -153,11 +180,19 @@ def declare_params(node, defaults, prefix: str = "", on_change: Optional[Callabl
             raise ValueError(f"declare_params: default of {name!r} is None; give a typed default")
         md = specs.get(name)
         has, raw, source = _override_of(node, name)
-        value = _checked(node_name, name, default, md, raw if has else default,
-                         source if has else BUILTIN_DEFAULT, override=has)
-        hint = plausibility_hint(name, value, md) if has and md else None
+        checked[name] = (default, md, _checked(node_name, name, default, md,
+                                              raw if has else default,
+                                              source if has else BUILTIN_DEFAULT, override=has))
+        hint = plausibility_hint(name, checked[name][2], md) if has and md else None
         if hint is not None:
-            node.get_logger().warning(f"{source}: {hint}")
+            hints[name] = f"{display_path(ROS_ARGS if source is None else source)}: {hint}"
+    if hints:
+        refused = _refused_sections(trees, prefix, {n: v for n, (_d, _m, v) in checked.items()})
+        for name, line in hints.items():
+            if name not in refused:
+                node.get_logger().warning(line)
+    values = {}
+    for name, (default, md, value) in checked.items():
         desc = make_descriptor(name, value, md, docs.get(name, ""))
         reg.specs[name] = (default, md)
         if on_change is not None and md and md.get("tunable"):

@@ -64,6 +64,25 @@ def flatten_specs(tree, prefix: str = "") -> Tuple[Dict[str, Any], Dict[str, dic
     return out, specs
 
 
+def section_leaves(tree, prefix: str = "") -> List[Tuple[Any, Dict[str, str]]]:
+    """(dataclass instance, {field: dotted name}) of every dataclass in ``tree`` with leaf fields
+    (named as :func:`flatten_specs` names them): the sections whose checks a set of values passes
+    through."""
+    out: List[Tuple[Any, Dict[str, str]]] = []
+    inst = tree.instance if isinstance(tree, FieldsOf) else tree
+    leaves: Dict[str, str] = {}
+    for k, v, md in _items(tree):
+        group = md.get("group") if md else None
+        name = f"{prefix}{group}.{k}" if group else f"{prefix}{k}"
+        if _is_tree(v):
+            out += section_leaves(v, name + ".")
+        else:
+            leaves[k] = name
+    if leaves and dataclasses.is_dataclass(inst) and not isinstance(inst, type):
+        out.append((inst, leaves))
+    return out
+
+
 def flatten(tree, prefix: str = "") -> Dict[str, Any]:
     """Nested mapping (or dataclass instance) -> {dotted.name: value} (the names rclpy gives nested
     YAML parameters)."""
