@@ -500,9 +500,14 @@ def test_a_hint_names_its_values_source_with_the_one_label_of_that_source(tmp_pa
 
 
 def test_the_source_labels_are_one_table_and_shown_as_they_are():
-    from twin_runtime.params import (BUILTIN_DEFAULT, ROS_ARGS, ROS_ARGS_P, SET_PARAMETER,
-                                     SET_SOURCE, SOURCE_LABELS, display_path)
-    assert SOURCE_LABELS == (SET_SOURCE, ROS_ARGS_P, ROS_ARGS, BUILTIN_DEFAULT, SET_PARAMETER)
+    from twin_runtime.backends import local
+    from twin_runtime.params import (API_SOURCE, BUILTIN_DEFAULT, ROS_ARGS, ROS_ARGS_P,
+                                     SET_PARAMETER, SET_SOURCE, SOURCE_LABELS, VARY_SOURCE,
+                                     display_path)
+    assert SOURCE_LABELS == (SET_SOURCE, ROS_ARGS_P, ROS_ARGS, BUILTIN_DEFAULT, SET_PARAMETER,
+                             VARY_SOURCE, API_SOURCE)
+    g = local.LocalGraph(log_stream=None)     # the local backend's label of a value without one
+    assert g.create_node("n", parameters={"k": 1.0})._overrides["k"] == (1.0, API_SOURCE)
     assert len(set(SOURCE_LABELS)) == len(SOURCE_LABELS)
     assert [display_path(s) for s in SOURCE_LABELS] == list(SOURCE_LABELS)   # no path made of one
 

@@ -19,7 +19,8 @@ import os
 from typing import Any, Optional
 
 __all__ = ["ParameterError", "SET_SOURCE", "ROS_ARGS_P", "ROS_ARGS", "BUILTIN_DEFAULT",
-           "SET_PARAMETER", "SOURCE_LABELS", "display_path", "format_value"]
+           "SET_PARAMETER", "VARY_SOURCE", "API_SOURCE", "SOURCE_LABELS", "display_path",
+           "format_value"]
 
 # The source labels: where a parameter value came from, the first part of every message about it
 # (an error line, a hint). One label per source, these and nowhere else; a params file is named by
@@ -36,8 +37,13 @@ ROS_ARGS = "--ros-args"
 BUILTIN_DEFAULT = "(built-in default)"
 #: a value set on the running node (``ros2 param set``, ``set_parameters``)
 SET_PARAMETER = "(set on the running node)"
+#: ``pneumatic-twins sweep ... --vary node.key=...`` (one run's value)
+VARY_SOURCE = "--vary"
+#: a value given to a node in Python (``LocalGraph.create_node(parameters=...)`` without a source)
+API_SOURCE = "(api)"
 
-SOURCE_LABELS = (SET_SOURCE, ROS_ARGS_P, ROS_ARGS, BUILTIN_DEFAULT, SET_PARAMETER)
+SOURCE_LABELS = (SET_SOURCE, ROS_ARGS_P, ROS_ARGS, BUILTIN_DEFAULT, SET_PARAMETER, VARY_SOURCE,
+                 API_SOURCE)
 
 _NO_VALUE = object()
 

@@ -14,8 +14,8 @@ Four rooms, each with one job (imports point down the list):
 Everything public is importable from ``twin_runtime.params``.
 """
 from .errors import (
-    BUILTIN_DEFAULT, GraphError, ParameterError, ROS_ARGS, ROS_ARGS_P, SET_PARAMETER, SET_SOURCE,
-    SOURCE_LABELS, display_path, format_value, model_error_to_parameter_error)
+    API_SOURCE, BUILTIN_DEFAULT, GraphError, ParameterError, ROS_ARGS, ROS_ARGS_P, SET_PARAMETER,
+    SET_SOURCE, SOURCE_LABELS, VARY_SOURCE, display_path, format_value, model_error_to_parameter_error)
 from .files import (
     IMPLICIT_PARAMETERS, ParamSet, ParamSource, WILDCARD_PATTERNS, check_unknown_keys,
     check_wildcard_keys_declared, is_wildcard_pattern, load_params_file, node_patterns_match,
@@ -34,5 +34,5 @@ __all__ = [
     "Descriptor", "make_descriptor", "describe", "docstring_descriptions", "flatten_specs",
     "SET_PARAMETER", "SetParametersResult", "FieldsOf", "IMPLICIT_PARAMETERS", "SET_SOURCE",
     "safe_load", "read_yaml", "type_word", "check_parameter_name", "ROS_ARGS", "ROS_ARGS_P",
-    "SOURCE_LABELS",
+    "SOURCE_LABELS", "VARY_SOURCE", "API_SOURCE",
 ]

@@ -8,11 +8,12 @@ from __future__ import annotations
 
 from typing import Any, Dict, Optional, Tuple
 
-from twin_spec.errors import (BUILTIN_DEFAULT, ROS_ARGS, ROS_ARGS_P, SET_PARAMETER, SET_SOURCE,
-                              SOURCE_LABELS, ParameterError, display_path, format_value)
+from twin_spec.errors import (API_SOURCE, BUILTIN_DEFAULT, ROS_ARGS, ROS_ARGS_P, SET_PARAMETER,
+                              SET_SOURCE, SOURCE_LABELS, VARY_SOURCE, ParameterError,
+                              display_path, format_value)
 
 __all__ = ["SET_SOURCE", "BUILTIN_DEFAULT", "ROS_ARGS", "ROS_ARGS_P", "SET_PARAMETER",
-           "SOURCE_LABELS", "ParameterError", "GraphError", "display_path", "format_value",
+           "VARY_SOURCE", "API_SOURCE", "SOURCE_LABELS", "ParameterError", "GraphError", "display_path", "format_value",
            "model_error_to_parameter_error"]
 
 
@@ -49,7 +50,7 @@ def _rank(key: str, overrides: Dict[str, Tuple[Any, str]]) -> int:
     found = _set_key(key, overrides)
     if found is None:
         return 0
-    return 2 if str(overrides[found][1]).startswith("--") else 1
+    return 2 if str(overrides[found][1]) in (SET_SOURCE, ROS_ARGS_P, VARY_SOURCE) else 1
 
 
 def model_error_to_parameter_error(exc: BaseException, node_name: str,
