@@ -594,3 +594,59 @@ def test_response_settling_time_is_the_first_sample_inside_the_band_for_good():
     v = response_verdicts(t, y, 1.0)
     assert v["settling_time_s"] == pytest.approx(t_in - 0.9, abs=1e-9)
     assert v["step_m"] == pytest.approx(5e-4, rel=1e-12) and v["overshoot_pct"] == 0.0
+
+
+# --------------------------------------------------------------------------- paired comparisons
+
+def test_cross_gives_every_level_of_the_key_the_draws_and_seeds_of_its_first_level():
+    """--cross KEY (common random numbers): a crossed key's levels share the random draws and the
+    run seeds, the other grid keys keep their own, and the crossed key's first level has exactly
+    the runs of the sweep without --cross (the first key varying slowest there too)."""
+    vary = [parse_vary("a.y=list:1,2"), parse_vary("a.mode=list:0,2,5"),
+            parse_vary("a.m=uniform:5620:11500"), parse_vary("a.n=normal:0:1")]
+    crossed = plan_runs(SweepSpec(vary=vary, runs=3, seed=2, cross=["a.mode"]).check())
+    plain = plan_runs(SweepSpec(vary=vary, runs=3, seed=2).check())
+    assert len(crossed) == len(plain) == 2 * 3 * 3
+    assert [p["overrides"]["a.mode"] for p in crossed] == [p["overrides"]["a.mode"] for p in plain]
+    by_seed = {}
+    for p in crossed:
+        by_seed.setdefault(p["seed"], []).append(p["overrides"])
+    assert len(by_seed) == 2 * 3                      # one seed per (y, draw), not per run
+    for runs in by_seed.values():
+        assert sorted(o["a.mode"] for o in runs) == [0, 2, 5]
+        assert len({(o["a.y"], o["a.m"], o["a.n"]) for o in runs}) == 1
+    first = [(p["seed"], p["overrides"]) for p in crossed if p["overrides"]["a.mode"] == 0]
+    assert first == [(p["seed"], p["overrides"]) for p in plain if p["overrides"]["a.mode"] == 0]
+    masses_y = [{o["a.m"] for o in (p["overrides"] for p in crossed) if o["a.y"] == y}
+                for y in (1, 2)]
+    assert not masses_y[0] & masses_y[1]              # the uncrossed grid key: its own draws
+    for cross, match in ((["a.m"], "random key"), (["a.q"], "not a varied key")):
+        with pytest.raises(ParameterError, match=match) as e:
+            SweepSpec(vary=vary, cross=cross).check()
+        assert e.value.line().startswith(f"error: --cross {cross[0]}: ")
+
+
+def test_a_crossed_closed_loop_sweep_pairs_the_modes_by_seed_with_the_same_masses(tmp_path, capsys):
+    """The trial's comparison of cascade modes 0 and 2 over random masses, with --cross: each seed
+    runs once in each mode with the same mass (what the run got: the row's overrides), the
+    masses differ from seed to seed; sweep.json keeps the crossing and --resume checks it."""
+    out = str(tmp_path / "cmp")
+    mode, mass = "aeromovel_trajectory_controller.cascade.mode", "aeromovel_plant.vehicle.mass_kg"
+    args = ["sweep", "aeromovel_closed_loop", "--out", out, "--vary", f"{mode}=list:0,2",
+            "--vary", f"{mass}=uniform:5620:11500", "--runs", "3", "--seed", "2",
+            "--duration", "0.2", "--engine", "serial", "--quiet"]
+    assert cli_mod.main(args + ["--cross", mode]) == 0
+    t = tbl.read_table(out)
+    assert t["status"] == ["ok"] * 6
+    pairs = {}
+    for s, md, m in zip(t["seed"], t[mode], t[mass]):
+        pairs.setdefault(s, {})[md] = m
+    assert len(pairs) == 3 and all(sorted(p) == [0, 2] for p in pairs.values())
+    assert all(p[0] == p[2] for p in pairs.values())
+    assert len({p[0] for p in pairs.values()}) == 3
+    with open(os.path.join(out, "sweep.json")) as f:
+        assert json.load(f)["spec"]["cross"] == [mode]
+    capsys.readouterr()
+    assert cli_mod.main(args + ["--resume"]) == 2              # the same sweep but not crossed
+    assert "different 'cross'" in capsys.readouterr().err
+

@@ -49,6 +49,9 @@ def _add_sweep(sub) -> None:
     p.add_argument("--seed", metavar="S", type=nonneg_int,
                    help="sweep seed: run i gets a seed from (S, i), also for the sensor noise")
     p.add_argument("--lhs", action="store_true", help="draw the random keys as a Latin hypercube")
+    p.add_argument("--cross", metavar="KEY", nargs="+", action="extend", default=[],
+                   help="grid keys (list: / linspace:) whose values all get the same random draws "
+                        "and seeds of the other keys (paired runs, common random numbers)")
     add_graph_options(p, params="extra ROS 2 params YAML for every run (as in `run`)",
                       sets="fixed override for every run (as in `run`)",
                       duration="simulated seconds per run (default: the graph's duration_s)")
@@ -84,6 +87,7 @@ def build_spec(args):
         if value is not None:          # an option given overrides the spec file
             setattr(spec, name, value)
     spec.lhs = spec.lhs or args.lhs
+    spec.cross = list(dict.fromkeys(list(spec.cross) + list(args.cross)))
     spec.sets = list(spec.sets) + list(args.sets)
     spec.params = [os.path.abspath(p) for p in list(spec.params) + list(args.params)]
     if args.collect:

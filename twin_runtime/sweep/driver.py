@@ -105,11 +105,13 @@ def _check_resume(out_dir: str, manifest: dict, resume: bool) -> Dict[int, dict]
                              file=out_dir)
     with open(path, encoding="utf-8") as f:
         old = json.load(f)
-    for k in ("graph", "vary", "runs", "seed", "lhs", "duration_s", "sets", "params", "collect"):
-        if old.get("spec", {}).get(k) != manifest["spec"].get(k):
+    before = {"cross": [], **old.get("spec", {})}     # a sweep.json from before --cross: none
+    for k in ("graph", "vary", "runs", "seed", "lhs", "duration_s", "sets", "params", "collect",
+              "cross"):
+        if before.get(k) != manifest["spec"].get(k):
             raise ParameterError(f"--resume: the sweep there has a different '{k}' "
-                                 f"({old.get('spec', {}).get(k)!r}, now "
-                                 f"{manifest['spec'].get(k)!r})", file=out_dir)
+                                 f"({before.get(k)!r}, now {manifest['spec'].get(k)!r})",
+                                 file=out_dir)
     return tbl.read_rows(out_dir)
 
 

@@ -9,6 +9,13 @@ each of N equal-probability strata, the strata paired at random). All random dra
 inverse CDF from uniforms of one ``numpy.random.Generator`` seeded with (S, grid point), so the
 plan is a pure function of the spec.
 
+``cross`` (``--cross KEY``): grid keys whose levels share the random draws (common random numbers,
+for comparing settings): every level of a crossed key gets the draws AND the run seeds of its first
+level, so the runs of one draw differ in the crossed keys only (same masses, same sensor noise);
+the other grid keys keep their own draws. Without ``cross`` nothing changes (run ``i`` at grid point
+``g``: draws from (S, g), seed (S, i)); with it the runs at a crossed key's first value are exactly
+the runs the same sweep without ``cross`` makes there.
+
 Run ``i`` gets the seed :func:`run_seed` (S, i): numpy ``SeedSequence([S, i])``, 31 bits, which the
 engine passes to every parameter named ``seed`` of the graph's nodes (the sensor noise) unless the
 sweep sets that key itself. docs/sweeps.md has the SPEC table and a spec file (YAML: the keys of
@@ -146,6 +153,7 @@ class SweepSpec:
     sets: List[str] = field(default_factory=list)
     params: List[str] = field(default_factory=list)
     collect: Optional[List[str]] = None
+    cross: List[str] = field(default_factory=list)
 
     def check(self) -> "SweepSpec":
         keys = [v.key for v in self.vary]
@@ -162,13 +170,23 @@ class SweepSpec:
         both = sorted(fixed & set(keys))
         if both:
             raise ParameterError(f"--set {both[0]}: the key is varied too (--vary)")
+        grid = [v.key for v in self.vary if v.is_grid]
+        for k in self.cross:
+            if k not in keys:
+                raise ParameterError(f"--cross {k}: not a varied key (accepted a grid key of "
+                                     f"--vary, list or linspace: {', '.join(grid) or 'none'})")
+            if k not in grid:
+                raise ParameterError(f"--cross {k}: a random key; accepted a grid key (list: or "
+                                     f"linspace:) whose levels share the other keys' draws")
+        if len(set(self.cross)) != len(self.cross):
+            raise ParameterError(f"--cross {self.cross}: a key given twice")
         return self
 
     def to_json(self) -> dict:
         return {"graph": self.graph, "vary": {v.key: v.text for v in self.vary},
                 "runs": self.runs, "seed": self.seed, "lhs": self.lhs,
                 "duration_s": self.duration_s, "sets": list(self.sets),
-                "params": list(self.params), "collect": self.collect}
+                "params": list(self.params), "collect": self.collect, "cross": list(self.cross)}
 
 
 def load_spec_file(path) -> SweepSpec:
@@ -179,7 +197,8 @@ def load_spec_file(path) -> SweepSpec:
         data = {}
     if not isinstance(data, dict):
         raise ParameterError("expected a mapping (graph, vary, runs, seed, ...)", file=path)
-    allowed = {"graph", "vary", "runs", "seed", "lhs", "duration_s", "set", "params", "collect"}
+    allowed = {"graph", "vary", "runs", "seed", "lhs", "duration_s", "set", "params", "collect",
+               "cross"}
     bad = sorted(set(data) - allowed)
     if bad:
         raise ParameterError(f"unknown key '{bad[0]}' (allowed: {', '.join(sorted(allowed))})",
@@ -214,7 +233,7 @@ def load_spec_file(path) -> SweepSpec:
                      duration_s=None if dur is None else float(dur), sets=_list("set"),
                      params=[p if os.path.isabs(p) else os.path.join(base, p)
                              for p in _list("params")],
-                     collect=_list("collect") or None)
+                     collect=_list("collect") or None, cross=_list("cross"))
     try:
         return spec.check()
     except ParameterError as exc:
@@ -234,25 +253,41 @@ def _lhs(rng: np.random.Generator, n: int, k: int) -> np.ndarray:
     return u
 
 
+def _draws(spec: SweepSpec, rand: List[Vary], g: int) -> List[np.ndarray]:
+    """The random keys' ``spec.runs`` values at grid point ``g`` (columns in ``rand``'s order)."""
+    n = spec.runs
+    rng = np.random.default_rng([int(spec.seed), g, 0x5EED])
+    u = _lhs(rng, n, len(rand)) if spec.lhs else rng.random((n, len(rand)))
+    u = np.clip(u, 1e-12, 1.0 - 1e-12)
+    return [v.from_uniform(u[:, j]) for j, v in enumerate(rand)]
+
+
 def plan_runs(spec: SweepSpec) -> List[Dict[str, Any]]:
-    """[{"run": i, "overrides": {key: value}, "seed": s}, ...] for every run of the sweep."""
+    """[{"run": i, "overrides": {key: value}, "seed": s}, ...] for every run of the sweep.
+
+    A grid point's draws and seeds are those of its *base point*, the point with every crossed key
+    (``spec.cross``) at its first value: itself when nothing is crossed."""
     grid = [v for v in spec.vary if v.is_grid]
     rand = [v for v in spec.vary if not v.is_grid]
-    points = list(itertools.product(*[v.grid_values() for v in grid])) if grid else [()]
+    levels = [v.grid_values() for v in grid]
+    points = list(itertools.product(*levels)) if grid else [()]
+    index = {p: g for g, p in enumerate(itertools.product(*[range(len(lv)) for lv in levels]))}
+    crossed = [v.key in spec.cross for v in grid]
     n = spec.runs
     plan = []
+    cache: Dict[int, List[np.ndarray]] = {}
     i = 0
-    for g, point in enumerate(points):
-        rng = np.random.default_rng([int(spec.seed), g, 0x5EED])
-        if rand:
-            u = _lhs(rng, n, len(rand)) if spec.lhs else rng.random((n, len(rand)))
-            u = np.clip(u, 1e-12, 1.0 - 1e-12)
-            cols = [v.from_uniform(u[:, j]) for j, v in enumerate(rand)]
+    for at in itertools.product(*[range(len(lv)) for lv in levels]):
+        point = points[index[at]]
+        base = index[tuple(0 if c else a for a, c in zip(at, crossed))]
+        if rand and base not in cache:
+            cache[base] = _draws(spec, rand, base)
+        cols = cache.get(base)
         for r in range(n):
             ov = {v.key: val for v, val in zip(grid, point)}
             ov.update({v.key: float(cols[j][r]) for j, v in enumerate(rand)})
             plan.append({"run": i, "overrides": {k: ov[k] for k in [v.key for v in spec.vary]},
-                         "seed": run_seed(spec.seed, i)})
+                         "seed": run_seed(spec.seed, base * n + r)})
             i += 1
     return plan
 
