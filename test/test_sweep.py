@@ -387,7 +387,7 @@ def test_sweep_plot_map_with_analytic_and_hist(tmp_path, capsys, saved_figures):
     rc = cli_mod.main(["sweep-plot", os.path.join(out, "results.csv"), "--hist", "run.y_final_m"])
     assert rc == 0 and os.path.exists(os.path.join(out, "hist.png"))
     ax = saved[-1].axes[0]
-    assert ax.get_xlabel() == "run.y_final_m" and ax.get_ylabel() == "runs per bin"
+    assert ax.get_xlabel() == "run.y_final_m [m]" and ax.get_ylabel() == "runs per bin"
     assert sum(p.get_height() for p in ax.patches) == 4            # every run in one bin
     rc = cli_mod.main(["sweep-plot", out, "--hist", "nope"])
     assert rc == 2 and "'nope' is not in the table" in capsys.readouterr().err
@@ -510,7 +510,7 @@ def test_sweep_plot_marks_a_stop_positions_target_and_labels_the_scatters_diagon
         tmp_path, saved_figures):
     """A stop-position histogram draws its leg's target (the one value of legs.0.target_m) as a
     dashed line; a scatter matrix's diagonal histograms count runs ('runs per bin'), and each
-    row's variable names the y axis of an off-diagonal cell."""
+    row's variable names the y axis of an off-diagonal cell, with its unit as the histograms'."""
     from twin_runtime.sweep.plot import plot_table
     csv = tmp_path / "results.csv"
     rows = ["run,status,m,legs.0.stop_position_m,legs.0.target_m"]
@@ -524,8 +524,8 @@ def test_sweep_plot_marks_a_stop_positions_target_and_labels_the_scatters_diagon
     plot_table(str(csv), scatter=["m", "legs.0.stop_position_m"], out=str(tmp_path / "s.png"))
     a = np.array(saved[-1].axes).reshape(2, 2)
     assert a[0, 0].get_ylabel() == "runs per bin" and a[1, 1].get_ylabel() == "runs per bin"
-    assert a[0, 1].get_ylabel() == "m" and a[1, 0].get_ylabel() == "legs.0.stop_position_m"
-    assert a[1, 0].get_xlabel() == "m" and a[1, 1].get_xlabel() == "legs.0.stop_position_m"
+    assert a[0, 1].get_ylabel() == "m" and a[1, 0].get_ylabel() == "legs.0.stop_position_m [m]"
+    assert a[1, 0].get_xlabel() == "m" and a[1, 1].get_xlabel() == "legs.0.stop_position_m [m]"
 
 
 def test_varying_only_the_plants_operating_point_changes_nothing_and_is_warned_in_the_row(tmp_path):
@@ -650,3 +650,127 @@ def test_a_crossed_closed_loop_sweep_pairs_the_modes_by_seed_with_the_same_masse
     assert cli_mod.main(args + ["--resume"]) == 2              # the same sweep but not crossed
     assert "different 'cross'" in capsys.readouterr().err
 
+
+def _paired_table(tmp_path):
+    """A hand-made table of a crossed sweep: modes 0 and 2, seeds 11..15 in each, a field in kWh,
+    one failed run (left out of every statistic)."""
+    rng = np.random.default_rng(4)
+    e0 = 8.0 + rng.normal(0, 0.05, 5)
+    e2 = e0 - 5.5 + rng.normal(0, 0.2, 5)
+    rows = ["run,mode,mass_kg,seed,status,energy_kwh,x_pct"]
+    for k, (mode, e) in enumerate([(0, v) for v in e0] + [(2, v) for v in e2]):
+        rows.append(f"{k},{mode},{6000 + 500 * (k % 5)},{11 + k % 5},ok,{float(e)!r},"
+                    f"{-0.0076875 * (k % 3)!r}")
+    rows.append("10,2,6000,99,failed,,")
+    csv = tmp_path / "results.csv"
+    csv.write_text("\n".join(rows) + "\n")
+    return csv
+
+
+def test_sweep_plot_hist_by_key_gives_each_groups_mean_sd_and_the_paired_difference(
+        tmp_path, saved_figures):
+    """--hist FIELD --by KEY: one histogram per value of KEY; each group's legend line has its
+    mean (4 significant digits at least) and sd (3) of the ok runs, against numpy on the table;
+    two levels paired by seed get the per-seed difference in the title; the x axis has the unit."""
+    import re
+    csv = _paired_table(tmp_path)
+    t = tbl.read_table(str(csv))
+    rc = cli_mod.main(["sweep-plot", str(csv), "--hist", "energy_kwh", "--by", "mode",
+                       "--out", str(tmp_path / "h.png")])
+    assert rc == 0
+    ax = saved_figures[-1].axes[0]
+    assert ax.get_xlabel() == "energy_kwh [kWh]"
+    leg = ax.get_legend()
+    assert leg.get_title().get_text() == "mode"
+    num = r"(-?[0-9.]+(?:e[-+]?\d+)?)"
+    for text, level in zip([x.get_text() for x in leg.get_texts()], (0, 2)):
+        v = np.array([e for e, m, s in zip(t["energy_kwh"], t["mode"], t["status"])
+                      if m == level and s == "ok"])
+        got = re.fullmatch(rf"{level}: mean {num}, sd {num}, n (\d+)", text)
+        assert got, text
+        assert float(got[1]) == pytest.approx(v.mean(), rel=5e-4)
+        assert float(got[2]) == pytest.approx(v.std(ddof=1), rel=5e-3)
+        assert int(got[3]) == 5
+    e = {(m, s): x for m, s, x, st in zip(t["mode"], t["seed"], t["energy_kwh"], t["status"])
+         if st == "ok"}
+    d = np.array([e[(2, s)] - e[(0, s)] for s in range(11, 16)])
+    got = re.search(rf"paired by seed, 2 - 0: mean {num}, sd {num}, n 5", ax.get_title())
+    assert got, ax.get_title()
+    assert float(got[1]) == pytest.approx(d.mean(), rel=5e-4)
+    assert float(got[2]) == pytest.approx(d.std(ddof=1), rel=5e-3)
+    # without --by: the title rounded (the trial's "mean -0.0076875" had all its digits)
+    plot_table = __import__("twin_runtime.sweep.plot", fromlist=["plot_table"]).plot_table
+    plot_table(str(csv), hist=["x_pct"], out=str(tmp_path / "h2.png"))
+    ax = saved_figures[-1].axes[0]
+    v = np.array([x for x, s in zip(t["x_pct"], t["status"]) if s == "ok"])
+    assert ax.get_title() == f"x_pct\nmean {v.mean():.4g}, sd {v.std(ddof=1):.3g}, n 10"
+    assert ax.get_xlabel() == "x_pct [%]"
+    assert cli_mod.main(["sweep-plot", str(csv), "--scatter", "mode", "--by", "mode"]) == 2
+
+
+def test_sweep_plot_map_on_a_few_levels_ticks_them_and_the_colorbar_has_the_unit(
+        tmp_path, saved_figures):
+    """The trial's --map of the 0/2 mode key against random masses: ticks at 0 and 2 (not 0.5,
+    1.5), no minor ticks; the mass axis and the colorbar carry their units."""
+    csv = _paired_table(tmp_path)
+    assert cli_mod.main(["sweep-plot", str(csv), "--map", "mode", "mass_kg", "energy_kwh",
+                         "--out", str(tmp_path / "m.png")]) == 0
+    fig = saved_figures[-1]
+    ax = fig.axes[0]
+    assert list(ax.get_xticks()) == [0.0, 2.0]
+    assert [x.get_text() for x in ax.get_xticklabels()] == ["0", "2"]
+    assert len(ax.xaxis.get_minorticklocs()) == 0
+    assert ax.get_ylabel() == "mass_kg [kg]"
+    assert fig.axes[1].get_ylabel() == "energy_kwh [kWh]"          # the colorbar
+
+
+def _drawn(fig):
+    """The saved (closed) figure drawn again on an Agg canvas: its renderer, to measure texts."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    canvas = FigureCanvasAgg(fig)
+    canvas.draw()
+    return canvas.get_renderer()
+
+
+def _boxes(r, texts):
+    return [t.get_window_extent(r) for t in texts if t.get_visible() and t.get_text()]
+
+
+def test_the_anti_stall_map_is_in_cm2_as_fig4b_on_a_log_xi_axis_without_overprinted_labels(
+        tmp_path, saved_figures):
+    """sweeps.md's worked example on a coarser grid: S_C in cm^2, the unit of antistall analyze's
+    fig. 4b (and the paper), ticks at the swept areas; xi's 10 values over 2.8 decades on a log axis
+    with a tick at each, no two visible tick labels overlapping, the two ends labelled; the
+    legend outside every panel."""
+    from antistall_twin.analysis.plots import plot_fig4b
+    from antistall_twin.model.params import AntistallParams
+    out = str(tmp_path / "s")
+    # the worked example's 8 values and two more near its top, where labels would touch
+    xis = [200.0, 1000.0, 3000.0, 10000.0, 30000.0, 60000.0, 90000.0, 100000.0, 110000.0, 120000.0]
+    run_sweep(antistall_spec(["antistall_plant.actuator.S_C=list:0.003,0.005",
+                              "antistall_plant.actuator.xi=list:" + ",".join(map(str, xis))],
+                             duration=0.1), out, engine="serial")
+    assert cli_mod.main(["sweep-plot", out, "--map", "antistall_plant.actuator.S_C",
+                         "antistall_plant.actuator.xi", "run.stable+run.periodic", "--analytic",
+                         "--out", str(tmp_path / "map.png")]) == 0
+    fig = saved_figures[-1]
+    panels = [a for a in fig.axes if a.get_title()]
+    assert len(panels) == 3
+    plot_fig4b(AntistallParams(), str(tmp_path / "fig4b.png"), n=20)
+    fig4b_unit = saved_figures[-1].axes[0].get_xlabel().split("[")[1]
+    r = _drawn(fig)
+    for ax in panels:
+        assert ax.get_xlabel() == f"antistall_plant.actuator.S_C [{fig4b_unit}"
+        np.testing.assert_allclose(ax.get_xticks(), [30.0, 50.0])
+        assert ax.get_yscale() == "log"
+        np.testing.assert_allclose(ax.get_yticks(), xis)
+        assert len(ax.yaxis.get_minorticklocs()) == 0
+        shown = [t.get_text() for t in ax.get_yticklabels() if t.get_text()]
+        assert shown[0] == "200" and shown[-1] == "120000"
+        assert set(shown) <= {f"{x:g}" for x in xis}
+        boxes = _boxes(r, ax.get_yticklabels())
+        assert all(not a.overlaps(b) for i, a in enumerate(boxes) for b in boxes[i + 1:])
+    legend = fig.legends[0].get_window_extent(r)
+    assert [t.get_text() for t in fig.legends[0].get_texts()][:3] == \
+        ["unstable", "stable, periodic", "stable, aperiodic"]
+    assert not any(legend.overlaps(ax.get_window_extent(r)) for ax in panels)

@@ -6,7 +6,12 @@ import os
 
 import numpy as np
 
-__all__ = ["plot_fig4a", "plot_fig4b", "plot_fig5", "plot_bode", "write_all"]
+__all__ = ["plot_fig4a", "plot_fig4b", "plot_fig5", "plot_bode", "write_all", "S_C_DISPLAY"]
+
+#: the piston area S_C as the figures show it: cm^2, the paper's unit ("(30 ÷ 50) cm^2", its fig. 4b),
+#: the parameter itself in m^2 (actuator.S_C); fig. 4b here and sweep-plot's maps (DISPLAY_UNITS of
+#: the sweep hook) use this one pair (unit, factor from m^2)
+S_C_DISPLAY = ("cm^2", 1e4)
 
 
 def _plt():
@@ -59,19 +64,21 @@ def plot_fig4b(p, path, n=300):
     plt = _plt()
     S = np.linspace(10e-4, 80e-4, n)
     X = np.linspace(0.0, 2.5 * p.xi_high, n)
+    unit, k = S_C_DISPLAY
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.5))
     for ax, conv in zip(axes, ("paper", "derived")):
         m = stability_map_sc_xi(p, S, X, conv)
         code = np.where(m["stable"], np.where(m["periodic"], 1.0, 2.0), 0.0)
-        SS, XX = np.meshgrid(S * 1e4, X)
+        SS, XX = np.meshgrid(S * k, X)
         ax.contourf(SS, XX, code, levels=[-0.5, 0.5, 1.5, 2.5],
                     colors=["#f4a6a6", "#ffe08a", "#bfe3bf"])
-        ax.plot(S * 1e4, m["xi_min"], "r-", label="xi_min (47)")
-        ax.plot(S * 1e4, m["xi_aperiodic"], "b--", label="discriminant = 0")
-        ax.plot([p.S_C * 1e4] * 2, [p.xi_low, p.xi_high], "ko", label="fig. 5 cases")
-        ax.axvspan(30, 50, color="k", alpha=0.06, label="paper's S_C range, 30-50 cm^2")
+        ax.plot(S * k, m["xi_min"], "r-", label="xi_min (47)")
+        ax.plot(S * k, m["xi_aperiodic"], "b--", label="discriminant = 0")
+        ax.plot([p.S_C * k] * 2, [p.xi_low, p.xi_high], "ko", label="fig. 5 cases")
+        ax.axvspan(30e-4 * k, 50e-4 * k, color="k", alpha=0.06,
+                   label="paper's S_C range, 30-50 cm^2")
         ax.set_ylim(0, X[-1])
-        ax.set_xlabel("S_C [cm^2]")
+        ax.set_xlabel(f"S_C [{unit}]")
         ax.set_ylabel("xi [N s/m]")
         ax.set_title(f"{conv} sign: red unstable, yellow periodic, green aperiodic", fontsize=9)
         ax.legend(fontsize=7, loc="upper left")

@@ -47,6 +47,7 @@ import contextlib
 import numpy as np
 
 from antistall_twin.nodes import topics as T
+from .plots import S_C_DISPLAY
 from .quality import opening_time
 
 __all__ = ["AntistallSweepSummary", "response_verdicts", "analytic_map", "SETTLING",
@@ -164,6 +165,9 @@ class AntistallSweepSummary:
 
 
 # map planes: (x key, y key) of the plant -> (map function plane, field names)
+#: sweep-plot draws these keys in another unit than their parameter's: {key: (unit, factor)}
+DISPLAY_UNITS = {"antistall_plant.actuator.S_C": S_C_DISPLAY}
+
 _PLANES = {
     ("actuator.S_C", "actuator.xi"): "sc_xi",
     ("drossel6.d6", "drossel8.d8"): "d6_d8",

@@ -128,11 +128,15 @@ def _add_plot(sub) -> None:
     p = sub.add_parser(
         "sweep-plot", help="histograms, scatter matrix or a 2-D map of a sweep's table",
         description="Plot a sweep table (DIR, DIR/results.parquet or DIR/results.csv): "
-                    "histograms of fields, a scatter matrix, or the map of one field over two "
+                    "histograms of fields (--by KEY: one per value of KEY), a scatter matrix, or "
+                    "the map of one field over two "
                     "swept keys (with --analytic, next to the twin's analytic map when it has one, "
                     "e.g. the anti-stall fig. 4 maps).")
     p.add_argument("table", metavar="TABLE", help="sweep directory or results table")
     p.add_argument("--hist", metavar="FIELD", nargs="+", help="histogram of each field")
+    p.add_argument("--by", metavar="KEY",
+                   help="with --hist: one histogram per value of KEY (a varied key), overlaid, "
+                        "each group's mean, sd and n in the legend")
     p.add_argument("--scatter", metavar="FIELD", nargs="+",
                    help="scatter matrix of these columns (keys and fields)")
     p.add_argument("--map", metavar=("X", "Y", "FIELD"), nargs=3,
@@ -146,7 +150,7 @@ def _add_plot(sub) -> None:
 def cmd_plot(args) -> int:
     from .plot import plot_table
     path = plot_table(args.table, hist=args.hist, scatter=args.scatter, map_=args.map,
-                      analytic=args.analytic, out=args.out)
+                      analytic=args.analytic, out=args.out, by=args.by)
     print(path)
     return 0
 
