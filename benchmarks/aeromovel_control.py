@@ -217,29 +217,97 @@ def energy_tradeoff(mass=11500.0, v_maxes=V_MAX_SWEEP, modes=ENERGY_MODES):
     return out
 
 
+#: the trade-off's targets (issue 22): energy per round trip [kWh], time per leg [s]
+ENERGY_TARGET_KWH = 1.9
+LEG_TIME_TARGET_S = 72.0
+#: a style per controller variant, in ENERGY_MODES' order: (marker, size, filled, line style);
+#: the later variants smaller and filled, so a point two variants share shows both markers
+_STYLES = (("o", 7, True, "-"), ("s", 10, False, "-"), ("^", 7, True, "--"), ("D", 4, True, ":"))
+
+
+def _place_labels(fig, ax, points, taken):
+    """Label each (x, y, text) point next to it, at the first of four offsets whose box overlaps no
+    label placed before (``taken``: their window boxes), else not at all (a point two curves share
+    is labelled once by the caller)."""
+    r = fig.canvas.get_renderer()
+    for x, y, text in points:
+        for dx, dy, ha, va in ((4, 3, "left", "bottom"), (4, -3, "left", "top"),
+                               (-4, 3, "right", "bottom"), (-4, -3, "right", "top")):
+            t = ax.annotate(text, (x, y), textcoords="offset points", xytext=(dx, dy), fontsize=7,
+                            ha=ha, va=va)
+            box = t.get_window_extent(r)
+            if not any(box.overlaps(b) for b in taken):
+                taken.append(box)
+                break
+            t.remove()
+
+
 def plot_energy_tradeoff(rows, path):
-    """docs/img/control_energy_tradeoff.png from ``energy_tradeoff``'s rows."""
+    """docs/img/control_energy_tradeoff.png from ``energy_tradeoff``'s rows: energy per round trip
+    against the longer leg's time, one curve per controller variant (the labels: v_max [m/s]), on
+    a y axis broken between the throttling mode 0 (~8 kWh) and the coordinated mode 2 (~2-3 kWh),
+    with the profile's energy floor and the targets."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    fig, ax = plt.subplots(figsize=(6.4, 4.0))
-    for mode in dict.fromkeys(r["mode"] for r in rows):
-        rr = [r for r in rows if r["mode"] == mode and r["trip_time_s"] is not None]
-        ax.plot([r["trip_time_s"] for r in rr], [r["round_trip_kwh"] for r in rr], "o-", label=mode)
-        for r in rr:
-            ax.annotate(f"{r['v_max_mps']:g}", (r["trip_time_s"], r["round_trip_kwh"]),
-                        textcoords="offset points", xytext=(4, 4), fontsize=7)
+    modes = list(dict.fromkeys(r["mode"] for r in rows))
+    curves = {m: [r for r in rows if r["mode"] == m and r["trip_time_s"] is not None] for m in modes}
+    hi = [m for m in modes if curves[m] and min(r["round_trip_kwh"] for r in curves[m]) > 5.0]
+    fig, (top, bot) = plt.subplots(2, 1, sharex=True, figsize=(7.6, 6.4),
+                                   gridspec_kw={"height_ratios": (1, 2.6), "hspace": 0.06})
+    handles = []
+    for k, mode in enumerate(modes):
+        marker, size, filled, ls = _STYLES[k % len(_STYLES)]
+        colour = f"C{k}"
+        rr = curves[mode]
+        ax = top if mode in hi else bot
+        (line,) = ax.plot([r["trip_time_s"] for r in rr], [r["round_trip_kwh"] for r in rr],
+                          ls=ls, color=colour, marker=marker, ms=size, lw=1.8 if filled else 2.4,
+                          mfc=colour if filled else "none", mec=colour, mew=1.5, label=mode,
+                          zorder=2 + k)
+        handles.append(line)
     fl = sorted({(r["floor_leg_s"], r["floor_kwh"]) for r in rows})
-    ax.plot([q[0] for q in fl], [q[1] for q in fl], "k--", lw=1.0,
-            label="floor of the planned profile (energy_floor; its own leg time)")
-    ax.axhline(1.9, color="r", lw=0.8, ls="--")
-    ax.axvline(72.0, color="k", lw=0.8, ls=":")
-    ax.set_xlabel("trip time of the longer leg [s] (labels: v_max [m/s])")
-    ax.set_ylabel("blower shaft energy per round trip [kWh]")
-    ax.set_title("Closed loop, 11 500 kg, actuators on: energy vs trip time")
-    ax.legend(fontsize=8)
-    ax.grid(True, lw=0.3)
-    fig.tight_layout()
+    (floor,) = bot.plot([q[0] for q in fl], [q[1] for q in fl], "k--", lw=1.0,
+                        label="floor of the planned profile (energy_floor; its own leg time)")
+    target = bot.axhline(ENERGY_TARGET_KWH, color="r", lw=0.9, ls="--",
+                         label=f"target {ENERGY_TARGET_KWH:g} kWh per round trip")
+    for ax in (top, bot):
+        leg_line = ax.axvline(LEG_TIME_TARGET_S, color="k", lw=0.9, ls=":",
+                              label=f"target {LEG_TIME_TARGET_S:g} s per leg")
+        ax.grid(True, lw=0.3)
+    handles += [floor, target, leg_line]
+    # the broken y axis: the two panels' facing spines hidden, diagonal marks on the left and right
+    top.spines["bottom"].set_visible(False)
+    bot.spines["top"].set_visible(False)
+    top.tick_params(bottom=False)
+    kw = dict(marker=[(-1, -0.5), (1, 0.5)], markersize=10, linestyle="none", color="k", mec="k",
+              mew=1, clip_on=False)
+    top.plot([0, 1], [0, 0], transform=top.transAxes, **kw)
+    bot.plot([0, 1], [1, 1], transform=bot.transAxes, **kw)
+    lo = min([ENERGY_TARGET_KWH] + [q[1] for q in fl]
+             + [r["round_trip_kwh"] for m in modes if m not in hi for r in curves[m]])
+    top_hi = [r["round_trip_kwh"] for m in hi for r in curves[m]]
+    bot.set_ylim(lo - 0.15, max([r["round_trip_kwh"] for m in modes if m not in hi
+                                 for r in curves[m]] or [lo]) + 0.25)
+    if top_hi:
+        top.set_ylim(min(top_hi) - 0.4, max(top_hi) + 0.4)
+    bot.set_xlabel("trip time of the longer leg [s] (labels: v_max [m/s], once where curves share "
+                   "a point)")
+    fig.supylabel("blower shaft energy per round trip [kWh]", fontsize=10)
+    top.set_title("Closed loop, 11 500 kg, actuators on: energy vs trip time", fontsize=11)
+    fig.legend(handles=handles, loc="lower center", ncol=2, fontsize=7.5, frameon=False)
+    fig.subplots_adjust(left=0.1, right=0.98, top=0.94, bottom=0.24)
+    fig.canvas.draw()
+    taken = [t.get_window_extent() for ax in (top, bot)
+             for t in ax.get_xticklabels() + ax.get_yticklabels()]
+    for k, mode in enumerate(modes):
+        ax = top if mode in hi else bot
+        seen = set()
+        for other in modes[:k]:          # a point an earlier curve has: labelled there
+            seen |= {(r["trip_time_s"], r["round_trip_kwh"]) for r in curves[other]}
+        pts = [(r["trip_time_s"], r["round_trip_kwh"], f"{r['v_max_mps']:g}") for r in curves[mode]
+               if (r["trip_time_s"], r["round_trip_kwh"]) not in seen]
+        _place_labels(fig, ax, pts, taken)
     fig.savefig(path, dpi=110)
     plt.close(fig)
 

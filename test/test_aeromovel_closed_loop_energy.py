@@ -112,3 +112,57 @@ def test_the_monte_carlo_run_a_2_s_no_catch_up_stopped_short_stops_within_5_cm()
                            f"aeromovel_sensors.seed={seed}", f"aeromovel_sensors.wheel_sensor.seed={seed}"])
     _targets_met(s)
     assert abs(s["legs"][0]["stop_error_m"]) <= 0.02
+
+
+def _benchmark_module(monkeypatch):
+    """benchmarks/aeromovel_control.py as a module (its import sets PNEUMATIC_TWINS_PURE_MSGS by
+    setdefault: restored after the test)."""
+    import importlib.util
+    import os
+    from pathlib import Path
+    monkeypatch.setenv("PNEUMATIC_TWINS_PURE_MSGS", os.environ.get("PNEUMATIC_TWINS_PURE_MSGS", "1"))
+    path = Path(__file__).resolve().parent.parent / "benchmarks" / "aeromovel_control.py"
+    spec = importlib.util.spec_from_file_location("_bench_aeromovel_control", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_the_energy_tradeoff_figure_shows_coinciding_curves_labels_once_and_the_targets(
+        tmp_path, monkeypatch, saved_figures):
+    """docs/img/control_energy_tradeoff.png's plot on rows like the measured ones: two variants
+    with the same points for v_max <= 12 (coasting where there is no time to) are both visible
+    (another marker, size and line style), each point's v_max label is drawn once and no two
+    labels overlap, and the 1.9 kWh and 72 s targets are in the legend."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    bench = _benchmark_module(monkeypatch)
+    modes = [m for m, _ in bench.ENERGY_MODES]
+    vs = (11.0, 11.5, 12.0, 12.5, 13.0)
+    table = {modes[0]: [(76.2, 8.80), (74.35, 8.32), (72.7, 8.26), (71.15, 8.02), (69.75, 7.69)],
+             modes[1]: [(76.95, 2.54), (75.15, 2.68), (73.3, 2.74), (71.85, 2.78), (70.5, 2.85)],
+             modes[2]: [(78.0, 2.19), (76.3, 2.32), (74.6, 2.35), (72.7, 2.41), (71.65, 2.50)],
+             modes[3]: [(76.95, 2.54), (75.15, 2.68), (73.3, 2.74), (71.85, 2.61), (72.2, 2.40)]}
+    floor = [(73.9, 1.85), (71.9, 1.94), (70.2, 2.04), (68.6, 2.13), (67.2, 2.23)]
+    rows = [{"mode": m, "v_max_mps": v, "trip_time_s": t, "round_trip_kwh": e,
+             "floor_leg_s": fl[0], "floor_kwh": fl[1]}
+            for m, pts in table.items() for v, (t, e), fl in zip(vs, pts, floor)]
+    bench.plot_energy_tradeoff(rows, str(tmp_path / "e.png"))
+    fig = saved_figures[-1]
+    canvas = FigureCanvasAgg(fig)
+    canvas.draw()
+    r = canvas.get_renderer()
+    curves = {ln.get_label(): ln for ax in fig.axes for ln in ax.get_lines()
+              if ln.get_label() in modes}
+    a, b = curves[modes[1]], curves[modes[3]]
+    shared = set(zip(a.get_xdata(), a.get_ydata())) & set(zip(b.get_xdata(), b.get_ydata()))
+    assert len(shared) == 3
+    assert (a.get_marker(), a.get_markersize(), a.get_linestyle()) != \
+        (b.get_marker(), b.get_markersize(), b.get_linestyle())
+    texts = [t for ax in fig.axes for t in ax.texts if t.get_visible()]
+    labelled = [(t.xy, t.get_text()) for t in texts]
+    points = {((t, e), f"{v:g}") for m, pts in table.items() for v, (t, e) in zip(vs, pts)}
+    assert sorted(labelled) == sorted(points)          # every distinct point once
+    boxes = [t.get_window_extent(r) for t in texts]
+    assert not any(p.overlaps(q) for i, p in enumerate(boxes) for q in boxes[i + 1:])
+    legend = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert "target 1.9 kWh per round trip" in legend and "target 72 s per leg" in legend
