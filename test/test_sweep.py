@@ -711,7 +711,8 @@ def test_sweep_plot_hist_by_key_gives_each_groups_mean_sd_and_the_paired_differe
 def test_sweep_plot_map_on_a_few_levels_ticks_them_and_the_colorbar_has_the_unit(
         tmp_path, saved_figures):
     """The trial's --map of the 0/2 mode key against random masses: ticks at 0 and 2 (not 0.5,
-    1.5), no minor ticks; the mass axis and the colorbar carry their units."""
+    1.5), no minor ticks; the mass axis and the colorbar carry their units; the same ticks in a
+    scatter matrix's cells."""
     csv = _paired_table(tmp_path)
     assert cli_mod.main(["sweep-plot", str(csv), "--map", "mode", "mass_kg", "energy_kwh",
                          "--out", str(tmp_path / "m.png")]) == 0
@@ -722,6 +723,10 @@ def test_sweep_plot_map_on_a_few_levels_ticks_them_and_the_colorbar_has_the_unit
     assert len(ax.xaxis.get_minorticklocs()) == 0
     assert ax.get_ylabel() == "mass_kg [kg]"
     assert fig.axes[1].get_ylabel() == "energy_kwh [kWh]"          # the colorbar
+    assert cli_mod.main(["sweep-plot", str(csv), "--scatter", "mode", "energy_kwh",
+                         "--out", str(tmp_path / "s.png")]) == 0
+    a = np.array(saved_figures[-1].axes).reshape(2, 2)
+    assert list(a[1, 0].get_xticks()) == [0.0, 2.0] and list(a[0, 1].get_yticks()) == [0.0, 2.0]
 
 
 def _drawn(fig):

@@ -382,6 +382,10 @@ def plot_table(table: str, *, hist: Optional[Sequence[str]] = None,
                     ax.set_ylabel("runs per bin", fontsize=7)   # the diagonal counts runs
                 else:
                     ax.scatter(data[j], data[i], s=6, alpha=0.7)
+                    for axis, col in ((ax.xaxis, data[j]), (ax.yaxis, data[i])):
+                        lv = _levels(col[np.isfinite(col)])
+                        if lv is not None:          # a list: key, an enum: ticks at its values
+                            axis.set_ticks(lv, labels=[f"{v:g}" for v in lv])
                 if i == k - 1:
                     ax.set_xlabel(qty[j][0], fontsize=7)
                 if i != j and j == (1 if i == 0 else 0):      # the row's variable, off the diagonal
