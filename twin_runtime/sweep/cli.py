@@ -49,6 +49,9 @@ def _add_sweep(sub) -> None:
     p.add_argument("--seed", metavar="S", type=nonneg_int,
                    help="sweep seed: run i gets a seed from (S, i), also for the sensor noise")
     p.add_argument("--lhs", action="store_true", help="draw the random keys as a Latin hypercube")
+    p.add_argument("--cross", metavar="KEY", nargs="+", action="extend", default=[],
+                   help="grid keys (list: / linspace:) whose values all get the same random draws "
+                        "and seeds of the other keys (paired runs, common random numbers)")
     add_graph_options(p, params="extra ROS 2 params YAML for every run (as in `run`)",
                       sets="fixed override for every run (as in `run`)",
                       duration="simulated seconds per run (default: the graph's duration_s)")
@@ -84,6 +87,7 @@ def build_spec(args):
         if value is not None:          # an option given overrides the spec file
             setattr(spec, name, value)
     spec.lhs = spec.lhs or args.lhs
+    spec.cross = list(dict.fromkeys(list(spec.cross) + list(args.cross)))
     spec.sets = list(spec.sets) + list(args.sets)
     spec.params = [os.path.abspath(p) for p in list(spec.params) + list(args.params)]
     if args.collect:
@@ -124,11 +128,15 @@ def _add_plot(sub) -> None:
     p = sub.add_parser(
         "sweep-plot", help="histograms, scatter matrix or a 2-D map of a sweep's table",
         description="Plot a sweep table (DIR, DIR/results.parquet or DIR/results.csv): "
-                    "histograms of fields, a scatter matrix, or the map of one field over two "
+                    "histograms of fields (--by KEY: one per value of KEY), a scatter matrix, or "
+                    "the map of one field over two "
                     "swept keys (with --analytic, next to the twin's analytic map when it has one, "
                     "e.g. the anti-stall fig. 4 maps).")
     p.add_argument("table", metavar="TABLE", help="sweep directory or results table")
     p.add_argument("--hist", metavar="FIELD", nargs="+", help="histogram of each field")
+    p.add_argument("--by", metavar="KEY",
+                   help="with --hist: one histogram per value of KEY (a varied key), overlaid, "
+                        "each group's mean, sd and n in the legend")
     p.add_argument("--scatter", metavar="FIELD", nargs="+",
                    help="scatter matrix of these columns (keys and fields)")
     p.add_argument("--map", metavar=("X", "Y", "FIELD"), nargs=3,
@@ -142,7 +150,7 @@ def _add_plot(sub) -> None:
 def cmd_plot(args) -> int:
     from .plot import plot_table
     path = plot_table(args.table, hist=args.hist, scatter=args.scatter, map_=args.map,
-                      analytic=args.analytic, out=args.out)
+                      analytic=args.analytic, out=args.out, by=args.by)
     print(path)
     return 0
 
