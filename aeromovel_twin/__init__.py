@@ -44,6 +44,12 @@ SEQUENCER_NODE = "aeromovel_trip_sequencer"
 _SEQUENCER_NODE_KEYS = ("tick_s", "republish_period_s", "mode", "closed_loop", "line", "use_sim_time")
 
 
+def _graph_nodes():
+    """The node names of the shipped Aeromovel graphs (open and closed loop)."""
+    from twin_runtime.graph import load_graph
+    return {n.name for g in ("aeromovel", "aeromovel_closed_loop") for n in load_graph(g).nodes}
+
+
 def load_params(*paths, warn: bool = True):
     """The parameters of a trip from ROS 2 params YAML files, read as ``pneumatic-twins run`` reads
     them (every node section and ``/**``, later files winning): a ``TripParams``
@@ -53,7 +59,9 @@ def load_params(*paths, warn: bool = True):
 
     Keys that neither the plant model nor the sequencer takes (the plant node's own keys such as
     ``command_timeout_s``, the sensors' section, other nodes) are listed in ``.ignored``
-    (``node.key``) and, with ``warn``, said in one UserWarning. Raises ValueError with a one-line
+    (``node.key``); they are the other nodes' (a shipped file loads silently). With ``warn``, the
+    keys of a section that no node of the Aeromovel graphs reads (``aeromovel_plnat``: a node
+    name mistyped) are said in one ``IgnoredParametersWarning``. Raises ValueError with a one-line
     message for a missing file or a bad value.
     """
     import warnings
@@ -89,10 +97,11 @@ def load_params(*paths, warn: bool = True):
         {k: v for k, v in seq_all.items() if k in _SEQUENCER_NODE_KEYS and k not in
          ("tick_s", "line")}))]
     ignored += others
-    if warn and ignored:
-        warnings.warn(f"load_params({where}): ignored {len(ignored)} key(s) that neither the "
-                      f"plant model nor the trip sequencer takes: {', '.join(ignored)}",
-                      IgnoredParametersWarning, stacklevel=2)
+    strays = [k for k in others if k.split(".", 1)[0] not in _graph_nodes()]
+    if warn and strays:
+        warnings.warn(f"load_params({where}): ignored {len(strays)} key(s) of node sections that no "
+                      f"node of the Aeromovel graphs reads (a node name mistyped?): "
+                      f"{', '.join(strays)}", IgnoredParametersWarning, stacklevel=2)
     return TripParams(**{n: getattr(plant, n) for n in plant.to_dict()}, trip_sequencer=seq,
                       tick_s=float(tick) if tick is not None else None, ignored=tuple(ignored),
                       files=tuple(map(str, paths)))

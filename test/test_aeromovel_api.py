@@ -65,17 +65,30 @@ def test_load_params_carries_the_sequencer_section_and_gives_the_clis_trip(tmp_p
     assert abs(api[0] - default[0]) > 10.0
 
 
-def test_load_params_says_what_it_ignored(tmp_path):
-    with pytest.warns(UserWarning) as rec:
-        p = am.load_params(CONFIG)
-    # the loader's one UserWarning (a ResourceWarning of another test's garbage may come too)
-    text = str([r for r in rec if issubclass(r.category, UserWarning)][0].message)
-    assert "\n" not in text
+def test_the_shipped_file_loads_silently_and_lists_the_other_nodes_keys_it_left(recwarn):
+    """config/porto_alegre.yaml (the README's notebook line): no warning, its other nodes' keys
+    and the plant node's own are in ``.ignored``, what the model reads is not."""
+    p = am.load_params(CONFIG)
+    assert not [r for r in recwarn if issubclass(r.category, UserWarning)]
     for key in ("aeromovel_plant.command_timeout_s", "aeromovel_sensors.seed",
                 "aeromovel_trip_sequencer.republish_period_s"):
-        assert key in text and key in p.ignored
-    assert "aeromovel_plant.vehicle.mass_kg" not in text      # read, not ignored
+        assert key in p.ignored
+    assert "aeromovel_plant.vehicle.mass_kg" not in p.ignored
     assert not any(k.startswith("aeromovel_trip_sequencer.dwell_s") for k in p.ignored)
+
+
+def test_a_section_of_no_node_of_the_graphs_is_said_in_one_warning(tmp_path):
+    """A mistyped node name's keys are read by nobody: one warning line naming them; the
+    sensors' section in the same file (a node of the graph) is not."""
+    f = tmp_path / "typo.yaml"
+    f.write_text("aeromovel_plnat:\n  ros__parameters:\n    vehicle:\n      mass_kg: 5620.0\n"
+                 "aeromovel_sensors:\n  ros__parameters:\n    seed: 3\n")
+    with pytest.warns(UserWarning) as rec:
+        p = am.load_params(f)
+    (text,) = [str(r.message) for r in rec if issubclass(r.category, UserWarning)]
+    assert "\n" not in text and "aeromovel_plnat.vehicle.mass_kg" in text
+    assert "aeromovel_sensors" not in text and "aeromovel_sensors.seed" in p.ignored
+    assert p.vehicle.mass_kg == am.AeromovelParams().vehicle.mass_kg
 
 
 def test_load_params_replace_keeps_the_sequencer_part():
