@@ -14,7 +14,10 @@ from twin_runtime.msg import Float64, Float64MultiArray
     ("aeromovel_trajectory_controller.profile.v_max_mps=-1.0",
      "key 'profile.v_max_mps' = -1.0: accepted > 0 m/s and <= 30 m/s"),
     ("aeromovel_trajectory_controller.profile.d_max_mps2=1.5",
-     "key 'profile.d_max_mps2' = 1.5: accepted <= a_max_mps2 = 1 m/s^2"),
+     "key 'profile.d_max_mps2' = 1.5: accepted <= profile.a_max_mps2 = 1 m/s^2"),
+    # a cross-field refusal names the key the user set, the other as its bound
+    ("aeromovel_trajectory_controller.profile.a_max_mps2=0.5",
+     "key 'profile.a_max_mps2' = 0.5: accepted >= profile.d_max_mps2 = 0.7 m/s^2"),
     ("aeromovel_trajectory_controller.cascade.mode=3", "key 'cascade.mode' = 3"),
     ("aeromovel_trip_sequencer.mode=fast", "key 'mode' = 'fast': accepted open_loop or closed_loop"),
     ("aeromovel_trip_sequencer.closed_loop.rearm_after_s=-1.0", "key 'closed_loop.rearm_after_s'"),

@@ -133,17 +133,18 @@ def test_a_malformed_reference_or_wheel_speed_message_is_ignored_with_one_warnin
     assert m.wheel_speeds_radps is not None and all(math.isfinite(w) for w in m.wheel_speeds_radps)
 
 
-def test_a_live_set_refused_by_a_cross_field_check_names_the_key_it_names_with_its_value():
+def test_a_live_set_refused_by_a_cross_field_check_names_the_key_being_set_and_the_bound():
     """brake_control.decel_mps2 set to 1.5 on the running node, above decel_max_mps2 = 1.0: the
     model's cross-field check (BrakeControlParams._check) refuses it; the one line names the key
-    the check names, with that key's value (1.0, not the 1.5 being set), and what it accepts; the
-    controller keeps its deceleration."""
+    being set with its value and the other key's value as the bound (not the key the user did
+    not touch); the controller keeps its deceleration."""
     g = LocalGraph(log_stream=open(os.devnull, "w"))
     node = g.create_node("aeromovel_brake_controller")
     brake = bn.BrakeControllerNode(node)
     r = node.set_parameters([Parameter("brake_control.decel_mps2", value=1.5)])[0]
     assert not r.successful
     assert r.reason == ("(set on the running node): node 'aeromovel_brake_controller': key "
-                        "'brake_control.decel_max_mps2' = 1.0: accepted >= decel_mps2 = 1.5 m/s^2")
+                        "'brake_control.decel_mps2' = 1.5: accepted <= "
+                        "brake_control.decel_max_mps2 = 1 m/s^2")
     assert node.get_parameter("brake_control.decel_mps2").value == 0.7
     assert brake.ctrl.p.decel_mps2 == 0.7

@@ -35,7 +35,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from twin_spec import ParameterError, Section, param
+from twin_spec import Section, param, require_order
 
 __all__ = ["AbsParams", "TruckAbs", "AbsController", "measured_slip"]
 
@@ -68,9 +68,8 @@ class AbsParams(Section):
                                  description="below this measured speed the loops stand aside [m/s]")
 
     def _check(self):
-        if not self.release_slip > self.target_slip:
-            raise ParameterError("abs.release_slip", self.release_slip,
-                                 f"> target_slip = {self.target_slip:g}")
+        require_order("abs.release_slip", self.release_slip, ">", "abs.target_slip",
+                      self.target_slip)
 
 
 def measured_slip(v_mps: float, w_radps: float, r_m: float, floor_mps: float) -> float:

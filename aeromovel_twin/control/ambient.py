@@ -16,7 +16,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from twin_spec import Section, param
+from twin_spec import Section, param, require_order
 
 __all__ = ["AmbientParams", "AmbientEstimator"]
 
@@ -42,9 +42,7 @@ class AmbientParams(Section):
                          description="readings above this are a fault, not the ambient [Pa]")
 
     def _check(self):
-        from twin_spec import ParameterError
-        if self.hi_pa <= self.lo_pa:
-            raise ParameterError("ambient.hi_pa", self.hi_pa, f"> ambient.lo_pa = {self.lo_pa:g} Pa")
+        require_order("ambient.hi_pa", self.hi_pa, ">", "ambient.lo_pa", self.lo_pa, "Pa")
 
 
 class AmbientEstimator:

@@ -40,7 +40,7 @@ import math
 from dataclasses import dataclass
 from typing import Protocol, Sequence
 
-from twin_spec import ParameterError, Section, param
+from twin_spec import Section, param, require_order
 
 from aeromovel_twin.control.line_model import LineShape
 from aeromovel_twin.model.params import LeakageParams, LineParams
@@ -212,9 +212,8 @@ class BrakeControlParams(Section):
                                  description="1: the stop is planned from the MEASURED position and speed at the braking entry to the leg's target (the stand-in reference, StopReference), not flown on the trajectory's reference (a vehicle that enters the braking off that reference does not chase it) [-]")
 
     def _check(self):
-        if self.decel_max_mps2 < self.decel_mps2:
-            raise ParameterError("brake_control.decel_max_mps2", self.decel_max_mps2,
-                                 f">= decel_mps2 = {self.decel_mps2:g} m/s^2")
+        require_order("brake_control.decel_max_mps2", self.decel_max_mps2, ">=",
+                      "brake_control.decel_mps2", self.decel_mps2, "m/s^2")
 
 
 class StopReference:

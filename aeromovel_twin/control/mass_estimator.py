@@ -36,7 +36,7 @@ import math
 from collections import deque
 from dataclasses import dataclass
 
-from twin_spec import ParameterError, Section, param
+from twin_spec import ParameterError, Section, param, require_order
 
 from aeromovel_twin.control.line_model import LineShape
 from aeromovel_twin.model.params import AeromovelParams, LineParams
@@ -69,9 +69,8 @@ class MassEstimatorParams(Section):
     mass_max_kg: float = param(20000.0, 0.0, 1e6, unit="kg", description="upper clamp of the estimate [kg]")
 
     def _check(self):
-        if not self.mass_min_kg < self.mass_max_kg:
-            raise ParameterError("mass_estimator.mass_max_kg", self.mass_max_kg,
-                                 f"> mass_min_kg = {self.mass_min_kg:g} kg")
+        require_order("mass_estimator.mass_max_kg", self.mass_max_kg, ">",
+                      "mass_estimator.mass_min_kg", self.mass_min_kg, "kg")
         if not self.mass_min_kg <= self.initial_mass_kg <= self.mass_max_kg:
             raise ParameterError("mass_estimator.initial_mass_kg", self.initial_mass_kg,
                                  f"within [{self.mass_min_kg:g}, {self.mass_max_kg:g}] kg")

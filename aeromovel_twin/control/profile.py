@@ -37,7 +37,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from twin_spec import ParameterError, Section, param
+from twin_spec import ParameterError, Section, param, require_order
 
 __all__ = ["ProfileLimits", "Profile", "plan_rest_to_rest", "plan_from_state", "plan_stop", "plan_approach",
            "coast_time_s", "ACCELERATE", "CRUISE", "DECELERATE", "HOLD"]
@@ -71,12 +71,10 @@ class ProfileLimits(Section):
                            description="the last this much of the cruise is a coast, labelled segment 2 (the station approach: the sequencer hands over to the brake controller there, which coasts, propulsion off, until its braking curve from the measured state is met); the reference holds the cruise speed through it (0 = no coast; a change applies from the next leg planned) [m]")
 
     def _check(self):
-        if self.d_max_mps2 > self.a_max_mps2:
-            raise ParameterError("profile.d_max_mps2", self.d_max_mps2,
-                                 f"<= a_max_mps2 = {self.a_max_mps2:g} m/s^2")
-        if self.jd_max_mps3 > self.j_max_mps3:
-            raise ParameterError("profile.jd_max_mps3", self.jd_max_mps3,
-                                 f"<= j_max_mps3 = {self.j_max_mps3:g} m/s^3")
+        require_order("profile.d_max_mps2", self.d_max_mps2, "<=", "profile.a_max_mps2",
+                      self.a_max_mps2, "m/s^2")
+        require_order("profile.jd_max_mps3", self.jd_max_mps3, "<=", "profile.j_max_mps3",
+                      self.j_max_mps3, "m/s^3")
 
 
 def _t_change(dv, A, J):
