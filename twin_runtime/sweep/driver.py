@@ -18,7 +18,7 @@ import time
 from typing import Dict, Optional
 
 from ..cli_args import SignalHandlers, run_duration
-from ..params import ParameterError, node_patterns_match, parse_set
+from ..params import VARY_SOURCE, ParameterError, node_patterns_match, parse_set
 from ..params.values import NAN_TEXT_HINT
 from . import table as tbl
 from ..backends.local import NULL_STREAM
@@ -52,7 +52,7 @@ def validate(spec: SweepSpec, units: Optional[dict] = None):
             names = sorted(set().union(*[declared[n] for n in targets]))
             close = difflib.get_close_matches(key, names, n=1)
             hint = f"; did you mean '{close[0]}'?" if close else ""
-            raise ParameterError(f"unknown key, not declared by this node{hint}", file="--vary",
+            raise ParameterError(f"unknown key, not declared by this node{hint}", file=VARY_SOURCE,
                                  node=node, key=key, value=v.text, has_value=True)
         for n in targets:
             unit = _check_range(v, n, key, built.graph.nodes[n])
@@ -86,7 +86,7 @@ def _check_range(v, node_name: str, key: str, node) -> None:
             why = (f"its value {x:g} is outside the accepted range{tip}" if number else
                    f"its value {x!r} is not a number ({NAN_TEXT_HINT})")
             raise ParameterError(why,
-                                 file="--vary", node=node_name, key=key, value=v.text,
+                                 file=VARY_SOURCE, node=node_name, key=key, value=v.text,
                                  accepted=accepted_text(md), has_value=True) from None
     hints = [h for h in (plausibility_hint(key, x, md) for x in v.extremes()) if h]
     if hints:
