@@ -205,3 +205,37 @@ def test_sigkill_of_the_recorder_node_loses_at_most_the_open_chunk(tmp_path):
     assert {r for r in ros if r[1] == last} <= {r for r in ref if r[1] == last}
     size_per_msg = 40                                           # a Float64 record: 31 + 8 bytes
     assert len(ros) >= had - CHUNK_SIZE // size_per_msg - 1, (len(ros), had)
+
+
+def test_after_a_kill_9_of_the_recorder_every_other_node_ends_within_the_sigint_grace(tmp_path):
+    """ros2 launch antistall.launch.py record:=BAG real_time_factor:=2.0 duration:=0 and, once
+    /clock has passed 2 s, kill -9 of the recorder: the launch ends by itself (the recorder's
+    status named) and SIGINTs the others; each of them finishes cleanly, none needs launch's
+    SIGTERM escalation ("failed to terminate '5' seconds after receiving 'SIGINT'"). Before the
+    fix each reliable publisher to the dead reader waited Cyclone DDS's 1 s writer linger in
+    destroy_node, one after the other (rclpy_backend.bound_writer_linger)."""
+    bag = tmp_path / "bag"
+    log_path = tmp_path / "launch.log"
+    watcher = ClockWatcher()
+    try:
+        proc = h.start(["ros2", "launch", "pneumatic_twins", "antistall.launch.py",
+                        f"record:={bag}", "duration:=0", "real_time_factor:=2.0"], log_path)
+        try:
+            assert watcher.spin_until(lambda: watcher.clock_ns >= 2_000_000_000, 120), \
+                log_path.read_text()[-3000:]
+            pid = int(re.search(r"\[recorder-\d+\]: process started with pid \[(\d+)\]",
+                                log_path.read_text()).group(1))
+            os.kill(pid, signal.SIGKILL)
+            rc = proc.wait(120)
+        finally:
+            h.stop(proc, 5.0)
+    finally:
+        watcher.close()
+    log = log_path.read_text()
+    assert rc == 1, log[-3000:]
+    assert "node 'recorder' exited with status -9 (killed by SIGKILL)" in log, log[-3000:]
+    assert "failed to terminate" not in log and "escalating" not in log, log[-3000:]
+    for name in ("antistall_plant", "antistall_compressor", "antistall_valve"):
+        assert re.search(rf"\[{name}-\d+\]: process has finished cleanly", log), (name,
+                                                                                  log[-3000:])
+    assert "Traceback" not in log, log[-3000:]
