@@ -2,11 +2,13 @@
 import numpy as np
 
 
-def wall_stamped_copy(src, dst, seed=0, spread=0.45):
+def wall_stamped_copy(src, dst, seed=0, spread=0.45, drop=(), late=()):
     """``src`` as ``ros2 bag record`` writes it: each message logged at the wall-clock time it was
     received. The run is paced at a real-time factor drawn per tick in 0.5-8 from an epoch start;
     a tick's messages keep their order, spread over ``spread`` of the wall time to the tick before
     and after its /clock (the plant's outputs just before it, the other nodes' answers after).
+    A recorder that does not keep up: the messages ``(topic, sim time ns)`` in ``drop`` are left
+    out, those in ``late`` logged just after the next tick's /clock (received in a burst with it).
     Written by the ``mcap`` library's own writer: an independent copy of every record."""
     from mcap.reader import make_reader
     from mcap.writer import Writer
@@ -36,8 +38,12 @@ def wall_stamped_copy(src, dst, seed=0, spread=0.45):
             after = (wall[ticks[min(k + 1, len(ticks) - 1)]] - wall[t]) or 10**6
             before = (wall[t] - wall[ticks[max(k - 1, 0)]]) or 10**6
             ic = next((i for i, (topic, _m) in enumerate(g) if topic == "/clock"), len(g))
-            for i, (_topic, m) in enumerate(g):
+            for i, (topic, m) in enumerate(g):
+                if (topic, t) in drop:
+                    continue
                 lt = wall[t] + int(spread * (after if i > ic else before) * (i - ic) / len(g))
+                if (topic, t) in late:
+                    lt = wall[ticks[k + 1]] + 1000
                 wr.add_message(cids[m.channel_id], log_time=lt, data=m.data, publish_time=lt)
         wr.finish()
     return {t: wall[t] for t in ticks}

@@ -623,6 +623,67 @@ def test_a_wall_stamped_bag_reads_on_the_sim_clock_of_its_clock_topic(tmp_path):
     assert np.array_equal(a["/y"][0], b["/y"][0])
 
 
+def _tick_bag(path, n=200):
+    """The project's recorder: /x every 50 ms tick (the plant's output, then its /clock), /y
+    every third tick (another node's answer)."""
+    from twin_runtime.bag.recorder import Recorder
+    from twin_runtime.msg import Clock, Float64, Time
+    rec = Recorder(str(path))
+    rec.add_topic("/clock", "rosgraph_msgs/msg/Clock")
+    rec.add_topic("/x", "std_msgs/msg/Float64")
+    rec.add_topic("/y", "std_msgs/msg/Float64")
+    for k in range(1, n + 1):
+        ns = k * 50_000_000
+        rec.write("/x", Float64(data=0.5 * k), ns)
+        rec.write("/clock", Clock(clock=Time(sec=ns // 10**9, nanosec=ns % 10**9)), ns)
+        if k % 3 == 0:
+            rec.write("/y", Float64(data=-float(k)), ns)
+    rec.close()
+    return path
+
+
+def test_a_wall_stamped_bag_whose_recorder_fell_behind_is_warned_of_once_with_the_counts(
+        tmp_path):
+    """A ros2 bag record that did not keep up: of /x (one message per tick) 3 messages dropped
+    and 2 received late, with the next tick's /clock. By hand: the 2 late ones share the sim time
+    of the next /x, and leave a tick without /x behind, as each drop does: 2 shared, 5 missing,
+    all on /x. read_series warns once (BagTimingWarning, one line naming the bag, the counts,
+    the topic and the remedies), not again on a second read; a wall-stamped copy without losses
+    is not warned of."""
+    import warnings
+    from bag_copy_helpers import wall_stamped_copy
+    from twin_runtime.bag.reader import BagTimingWarning, read_series
+    src = _tick_bag(tmp_path / "sim")
+    tick = 50_000_000
+    clean = tmp_path / "clean.mcap"
+    wall_stamped_copy(src, clean, seed=5)
+    lossy = tmp_path / "lossy.mcap"
+    wall_stamped_copy(src, lossy, seed=5, drop={("/x", k * tick) for k in (20, 60, 100)},
+                      late={("/x", k * tick) for k in (140, 170)})
+    with warnings.catch_warnings(record=True) as seen:
+        warnings.simplefilter("always")
+        read_series(clean, "/x")
+        read_series(lossy, "/x")
+        read_series(lossy, "/y")
+    timing = [str(w.message) for w in seen if issubclass(w.category, BagTimingWarning)]
+    assert timing == [
+        "lossy.mcap: the recorder (ros2 bag record) did not keep up with the run: 2 messages at "
+        "the sim time of the one before on their topic and 5 missing against its rate (most on "
+        "/x: 2 and 5); the sim times read from it are approximate; record with the launch's "
+        "record:=DIR (the project's recorder: in lockstep it loses nothing) or at a "
+        "real_time_factor ros2 bag record follows (1 on one machine)"]
+    assert "\n" not in timing[0]
+
+
+def test_timing_problems_count_clock_ticks_missing_and_leave_bursty_topics_alone():
+    """/clock every 10 ms with the samples of 30 and 60-70 ms gone: 3 ticks missing (hand count);
+    /rosout, three messages at one instant (median interval 0), is no sign of loss."""
+    from twin_runtime.bag.reader import timing_problems
+    val = np.array([10, 20, 40, 50, 80, 90]) * 1_000_000
+    out = timing_problems(val + 10**18, val, {"/rosout": np.array([5, 5, 5, 9]) * 10**6})
+    assert out == {"clock_missing": 3, "shared": 0, "missing": 0, "worst": None}
+
+
 def test_an_interrupted_bag_keeps_in_metadata_yaml_the_topics_that_had_no_message_yet(
         tmp_path, monkeypatch):
     """A write() interrupted half way (the torn-file path of close()): metadata.yaml, written from

@@ -379,7 +379,33 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _one_line_warnings():
+    """A warnings context in which a bag's BagTimingWarning prints as its one line
+    (``warning: ...`` on stderr), without Python's file:line prefix and source line."""
+    import warnings
+    from .bag.reader import BagTimingWarning
+    ctx = warnings.catch_warnings()
+    ctx.__enter__()
+    shown = warnings.showwarning
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        if issubclass(category, BagTimingWarning):
+            print(f"warning: {message}", file=sys.stderr)
+        else:
+            shown(message, category, filename, lineno, file, line)
+    warnings.showwarning = show
+    return ctx
+
+
 def main(argv: Optional[List[str]] = None) -> int:
+    ctx = _one_line_warnings()
+    try:
+        return _main(argv)
+    finally:
+        ctx.__exit__(None, None, None)
+
+
+def _main(argv: Optional[List[str]] = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     func = getattr(args, "func", None)

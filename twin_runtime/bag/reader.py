@@ -41,6 +41,7 @@ from mcap.stream_reader import breakup_chunk
 from twin_spec.errors import ParameterError
 
 from . import cdr
+from ..lockstep_traffic import ACK_PREFIX     # the lockstep handshake's topics: not the run's data
 
 __all__ = ["BagError", "read_messages", "read_series", "read_columns", "read_topics", "info", "format_info",
            "mcap_path", "custom_data", "sim_time_ns"]
@@ -271,25 +272,113 @@ def _clock_samples_of(path: str, _size: int, _mtime_ns: int):
     return np.asarray(log, dtype=np.int64), np.asarray(val, dtype=np.int64)
 
 
+class BagTimingWarning(UserWarning):
+    """A wall-stamped bag (``ros2 bag record``) whose recorder did not keep up with the run:
+    messages mapped to the tick of another of their topic, or missing against /clock's rate."""
+
+
+#: a topic's interval between two messages longer than this many times its usual one (the median)
+#: counts as messages missing; /clock's too
+GAP_FACTOR = 1.5
+
+
+def timing_problems(log, val, topics) -> dict:
+    """What a wall-stamped bag's times say about its recorder keeping up: ``{"clock_missing": n,
+    "shared": n, "missing": n, "worst": (topic, shared, missing) or None}``. ``log``, ``val``: the
+    /clock samples (log time, value); ``topics``: {topic: sim times [ns] of its messages, as the
+    reader maps them}. A periodic topic (its median interval > 0) has one message per period: a
+    message at the same sim time as the one before it on its topic (``shared``) was received late,
+    in a burst, and mapped to a later /clock sample; an interval of k > GAP_FACTOR periods is k-1
+    messages missing (dropped, or moved to a later tick). Topics published in bursts (median
+    interval 0: /rosout, /parameter_events) are not looked at."""
+    out = {"clock_missing": 0, "shared": 0, "missing": 0, "worst": None}
+    dv = np.diff(np.unique(np.asarray(val, dtype=np.int64)))
+    if len(dv):
+        step = np.median(dv)
+        out["clock_missing"] = int(np.sum(np.round(dv[dv > GAP_FACTOR * step] / step) - 1))
+    worst = 0
+    for topic, t in topics.items():
+        d = np.diff(np.asarray(t, dtype=np.int64))
+        if not len(d):
+            continue
+        period = np.median(d)
+        if period <= 0:
+            continue
+        shared = int(np.sum(d == 0))
+        missing = int(np.sum(np.round(d[d > GAP_FACTOR * period] / period) - 1))
+        out["shared"] += shared
+        out["missing"] += missing
+        if shared + missing > worst:
+            worst, out["worst"] = shared + missing, (topic, shared, missing)
+    return out
+
+
+def timing_warning_text(name: str, problems: dict) -> str:
+    """The one line of :class:`BagTimingWarning` (empty when nothing is wrong)."""
+    if not (problems["shared"] or problems["missing"] or problems["clock_missing"]):
+        return ""
+    parts = []
+    if problems["shared"] or problems["missing"]:
+        topic, shared, missing = problems["worst"]
+        parts.append(f"{problems['shared']} messages at the sim time of the one before on their "
+                     f"topic and {problems['missing']} missing against its rate (most on {topic}: "
+                     f"{shared} and {missing})")
+    if problems["clock_missing"]:
+        parts.append(f"{problems['clock_missing']} /clock ticks missing")
+    return (f"{name}: the recorder (ros2 bag record) did not keep up with the run: "
+            + "; ".join(parts) + "; the sim times read from it are approximate; record with the "
+            "launch's record:=DIR (the project's recorder: in lockstep it loses nothing) or at a "
+            "real_time_factor ros2 bag record follows (1 on one machine)")
+
+
+def _check_timing(file: Path) -> None:
+    """Warn once per file version (:class:`BagTimingWarning`) when a wall-stamped bag shows its
+    recorder did not keep up (:func:`timing_problems`)."""
+    st = file.stat()
+    _check_timing_of(str(file), st.st_size, st.st_mtime_ns)
+
+
+@functools.lru_cache(maxsize=16)
+def _check_timing_of(path: str, _size: int, _mtime_ns: int) -> None:
+    log, val = _clock_samples(Path(path))
+    by_topic: dict = {}
+    for topic, t_ns, _schema, _data in _iter_raw(Path(path)):
+        if topic != CLOCK_TOPIC and not topic.startswith(ACK_PREFIX):
+            by_topic.setdefault(topic, []).append(t_ns)
+    text = timing_warning_text(Path(path).parent.name if Path(path).parent.joinpath(
+        "metadata.yaml").exists() else Path(path).name,
+        timing_problems(log, val, {k: _nearest_clock(log, val, v)
+                                   for k, v in by_topic.items()}))
+    if text:
+        import warnings
+        warnings.warn(BagTimingWarning(text), stacklevel=4)
+
+
+def _nearest_clock(log, val, t_ns):
+    """The value of the /clock sample (``log``, ``val``) logged nearest to each log time."""
+    t = np.asarray(t_ns, dtype=np.int64)
+    k = np.clip(np.searchsorted(log, t), 1, len(log) - 1) if len(log) > 1 else np.zeros_like(t)
+    if len(log) > 1:
+        k = np.where(t - log[k - 1] < log[k] - t, k - 1, k)
+    s = val[k]
+    return int(s) if s.ndim == 0 else s
+
+
 def sim_time_ns(path):
     """The bag's log time -> sim time [ns]: None when they are the same (no /clock, or every /clock
     message logged at its own value: the project's recorder), else a function of an int or an int
     array of log times giving the value of the /clock message logged nearest to each. The plant
     publishes a tick's outputs, then its /clock; the other nodes answer within the tick: so a
     message received within half a tick of a /clock belongs to that tick (an interpolation would
-    spread one tick's messages over the receive jitter and turn it into spurious jerk)."""
-    log, val = _clock_samples(mcap_path(path))
+    spread one tick's messages over the receive jitter and turn it into spurious jerk). A bag
+    whose recorder did not keep up (messages bunched or lost) is warned of, once
+    (:class:`BagTimingWarning`)."""
+    file = mcap_path(path)
+    log, val = _clock_samples(file)
     if not len(log) or np.array_equal(log, val):
         return None
-
-    def to_sim(t_ns):
-        t = np.asarray(t_ns, dtype=np.int64)
-        k = np.clip(np.searchsorted(log, t), 1, len(log) - 1) if len(log) > 1 else np.zeros_like(t)
-        if len(log) > 1:
-            k = np.where(t - log[k - 1] < log[k] - t, k - 1, k)
-        s = val[k]
-        return int(s) if s.ndim == 0 else s
-    return to_sim
+    _check_timing(file)
+    return functools.partial(_nearest_clock, log, val)
 
 
 def read_messages(path, topics=None):
