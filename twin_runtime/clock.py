@@ -222,7 +222,10 @@ class ClockSource:
             node.create_timer(tick_s, self._tick)
             return
         from rclpy.clock import Clock as RosClock, ClockType
+        from .pacing import PaceMonitor
         self._steady = RosClock(clock_type=ClockType.STEADY_TIME)
+        #: the requested real_time_factor kept or not (twin_runtime.pacing), every path's ticks
+        self.pace_monitor = PaceMonitor(self.tick_ns, self._log.warning)
         self._pub = node.create_publisher(Clock, CLOCK_TOPIC, clock_qos())
         self.lockstep = lockstep_config_of(node)
         self._end_ns = (int(round(self.lockstep.duration_s * 1e9))
@@ -279,6 +282,8 @@ class ClockSource:
         self.step(t_next)
         self.t_ns = t_next
         self.ticks += 1
+        if self._rclpy:
+            self.pace_monitor.tick(t_next, self.real_time_factor)
         self._pub.publish(_clock_msg(t_next))
         if self._handoff_pub is not None:       # multi-process lockstep: the tick's hand-off
             self._totals = self._traffic.end(self._totals)

@@ -855,6 +855,10 @@ class LocalGraph:
             wall0 = _time.perf_counter()
             sim0 = self.now_ns
             ns_per_wall_s = rate_factor * S_TO_NS
+            from ..pacing import LOCAL_REMEDY, PaceMonitor
+            monitor = PaceMonitor(min((tm._period for _, _, _, tm in heap), default=S_TO_NS),
+                                  lambda text: self._log("WARN", "pacing", text),
+                                  setting="--rate-factor", remedy=LOCAL_REMEDY)
         n = 0
         timer = None
         try:
@@ -879,6 +883,8 @@ class LocalGraph:
                 timer.callback()
                 if q:
                     drain()
+                if paced:
+                    monitor.tick(t, rate_factor)
                 n += 1
                 if progress is not None and n % progress_every == 0:
                     progress(t)
