@@ -426,3 +426,39 @@ def test_lockstep_start_gives_up_when_a_participant_leaves_before_it_is_ready(tm
                      r"\(waited [0-9.]+ s for its ready message on /twin_lockstep/ghost\); "
                      r"ending without a tick", errors[0]), log
     assert "Traceback" not in log
+
+
+def test_a_participant_that_ends_mid_run_is_named_by_the_clock_source_with_the_sim_time(tmp_path):
+    """ros2 launch antistall.launch.py record:=BAG duration:=0 (lockstep) and, once /clock has
+    passed 2 s, a clean SIGINT to the valve node alone: the run goes on without it, and the plant
+    (the clock source), not only the recorder, logs one warning naming the node and the sim time
+    it left at (at or after the /clock seen at the signal); a Ctrl-C then ends the launch."""
+    bag = tmp_path / "bag"
+    log_path = tmp_path / "launch.log"
+    watcher = ClockWatcher()
+    try:
+        proc = h.start(["ros2", "launch", "pneumatic_twins", "antistall.launch.py",
+                        f"record:={bag}", "duration:=0", "real_time_factor:=2.0"], log_path)
+        try:
+            assert watcher.spin_until(lambda: watcher.clock_ns >= 2_000_000_000, 120), \
+                log_path.read_text()[-3000:]
+            t_seen = watcher.clock_ns
+            pid = int(re.search(r"\[antistall_valve-\d+\]: process started with pid \[(\d+)\]",
+                                log_path.read_text()).group(1))
+            os.kill(pid, signal.SIGINT)
+            wait_for(lambda: "[antistall_plant]: lockstep: participant 'antistall_valve' has left"
+                     in log_path.read_text(), 60, "the plant's warning")
+            os.kill(proc.pid, signal.SIGINT)
+            proc.wait(60)
+        finally:
+            h.stop(proc, 5.0)
+    finally:
+        watcher.close()
+    log = log_path.read_text()
+    plant = [r for r in log.splitlines() if "[antistall_plant]" in r and "has left" in r]
+    assert len(plant) == 1, log[-3000:]
+    m = re.search(r"\[WARN\] .*lockstep: participant 'antistall_valve' has left the graph at "
+                  r"t = ([0-9.]+) s \(tick \d+\); the run goes on without it", plant[0])
+    assert m, plant[0]
+    assert float(m.group(1)) >= t_seen * 1e-9 - 0.01, (m.group(1), t_seen)
+    assert "Traceback" not in log

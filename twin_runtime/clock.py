@@ -145,14 +145,19 @@ COMPOSED_CLOCKS: List["ClockSource"] = []
 DEPARTED_CHECK_S = 0.5
 
 
-def _departed(log, name: str, sub) -> bool:
-    """True (and a warning) when participant ``name``'s acknowledgement topic has no publisher any
-    more: its process ended or was killed, and DDS noticed."""
+def _departed(log, name: str, sub, say: bool = True) -> bool:
+    """True (and a warning, unless ``say`` is false) when participant ``name``'s acknowledgement
+    topic has no publisher any more: its process ended or was killed, and DDS noticed."""
     if sub.get_publisher_count() > 0:
         return False
-    log.warning(f"lockstep: participant '{name}' has left the graph (no publisher on "
-                f"{ACK_PREFIX}{name}); going on without it")
+    if say:
+        log.warning(f"lockstep: participant '{name}' has left the graph (no publisher on "
+                    f"{ACK_PREFIX}{name}); going on without it")
     return True
+
+
+#: during the run the clock source looks this often whether a participant's node has left [s]
+LEFT_CHECK_S = 0.5
 
 
 def ack_qos():
@@ -258,6 +263,7 @@ class ClockSource:
             self._all_ready_wall = None
             self._start_logged = self._start_wall
             self._seen = set()              # participants whose node was seen in the graph
+            self._left = set()              # participants said to have left during the run
             self._gone_checked = self._start_wall
             self._guard = node.create_guard_condition(self._advance)
             self._poll = node.create_timer(0.01, self._lockstep_poll, clock=self._steady)
@@ -399,6 +405,9 @@ class ClockSource:
                 self._log.info(f"lockstep: waiting {now - self._start_wall:.0f} s for: "
                                + "; ".join(missing))
             return
+        if now - self._gone_checked >= LEFT_CHECK_S:
+            self._gone_checked = now
+            self._say_left()
         if not self._waiting:
             if self._inputs_since is not None and \
                     now - self._inputs_since > self.lockstep.timeout_s:
@@ -415,6 +424,21 @@ class ClockSource:
                               f"going on ({self.timeouts} timeouts so far)",
                               throttle_duration_sec=1.0)
             self._tick_done()
+
+    def _say_left(self) -> None:
+        """A participant whose node has left the graph during the run (ended by a signal, a
+        crash): one warning naming it and the sim time, once; the chain passes over it (the
+        participant after it, or this clock source for the last one)."""
+        from .stop import STOP
+        if STOP.reason is not None:     # the whole graph is stopping: they leave with it
+            return
+        names = set(self.node.get_node_names())
+        for p in self.lockstep.peers:
+            if p not in names and p not in self._left:
+                self._left.add(p)
+                self._log.warning(f"lockstep: participant '{p}' has left the graph at t = "
+                                  f"{self.t_ns * 1e-9:.2f} s (tick {self.ticks}); the run goes on "
+                                  "without it: its topics end there")
 
     def _gone_before_ready(self, now: float) -> Optional[str]:
         """A participant not ready yet whose node was in the graph and is no longer (its process
@@ -461,8 +485,10 @@ class ClockSource:
         """The chain's last participant has left the graph: wait for the one before it (its last
         acknowledgement comes at once, transient local), or for none. True if it moved."""
         last = self._chain[-1] if self._chain else None
-        if last is None or not _departed(self._log, last, self._ack_subs[last]):
+        if last is None or not _departed(self._log, last, self._ack_subs[last],
+                                         say=last not in self._left):
             return False
+        self._left.add(last)
         self.node.destroy_subscription(self._ack_subs.pop(last))
         del self._acked[last]
         self._chain.pop()
