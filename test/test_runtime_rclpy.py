@@ -347,3 +347,42 @@ def test_cyclone_writer_linger_is_bounded_and_a_users_configuration_still_wins()
     fast = {"RMW_IMPLEMENTATION": "rmw_fastrtps_cpp"}
     rb.bound_writer_linger(fast)
     assert "CYCLONEDDS_URI" not in fast
+
+
+def test_non_ros_args_are_what_rclpy_leaves_outside_the_ros_args_sections():
+    """rclpy's remove_ros_args: a --ros-args section ends at '--' or at the end; argv[0] is the
+    program."""
+    argv = ["prog", "a", "--ros-args", "-p", "x:=1", "--", "b", "--ros-args", "-r", "__node:=n"]
+    assert rb.non_ros_args(argv) == ["a", "b"]
+    assert rb.non_ros_args(["prog", "--ros-args", "--params-file", "f.yaml"]) == []
+
+
+@pytest.mark.parametrize("argv,bad", [
+    (["--bogus"], "--bogus"),
+    (["--ros-args", "-p", "vehicle.mass_kg:=10.9", "--", "extra"], "extra"),
+])
+def test_a_node_executable_refuses_an_unknown_argument_with_one_line_and_exit_2(argv, bad):
+    """The installed aeromovel_plant executable (as ros2 run starts it; no ROS needed: the
+    arguments are checked before rclpy is looked for): an argument outside --ros-args is named
+    in one line with what is accepted, exit 2, no traceback; -h prints that usage, exit 0."""
+    exe = Path(sys.executable).parent / "aeromovel_plant"
+    if not exe.exists():
+        pytest.skip(f"{exe} not installed (pip install -e .)")
+    proc = subprocess.run([str(exe), *argv], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2 and proc.stdout == "", proc
+    assert proc.stderr.strip().splitlines() == [
+        f"error: node 'aeromovel_plant': unknown argument '{bad}'; accepted: ROS arguments only "
+        "(--ros-args -p key:=value, --params-file FILE, -r from:=to, ...; -h for this line)"]
+    proc = subprocess.run([str(exe), "-h"], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0 and proc.stdout.startswith("usage: aeromovel_plant ")
+
+
+def test_the_composed_executable_accepts_its_nodes_option_and_refuses_another():
+    """composed_graph --nodes ... --bogus: the unknown one named, exit 2; --nodes itself is its
+    own option, not refused."""
+    code = "from twin_runtime.backends.rclpy_backend import composed_main; composed_main()"
+    proc = subprocess.run([sys.executable, "-c", code, "--nodes", "a=aeromovel_plant", "--bogus"],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2
+    assert proc.stderr.strip().splitlines()[-1].startswith(
+        "error: node 'composed_graph': unknown argument '--bogus'; accepted: ")

@@ -13,13 +13,17 @@ from __future__ import annotations
 
 import sys
 
-from .backends.rclpy_backend import RCLPY_MISSING
+from .backends.rclpy_backend import RCLPY_MISSING, check_node_arguments
 
 __all__ = ["run_node", "RCLPY_MISSING"]
 
 
 def run_node(cls, name: str, args=None) -> None:
-    """Build ``cls(node)`` on an ``rclpy.node.Node`` called ``name``, spin, exit with its status."""
+    """Build ``cls(node)`` on an ``rclpy.node.Node`` called ``name``, spin, exit with its status.
+    An argument that is not a ROS argument: one line naming it, exit 2 (rclpy would ignore it)."""
+    status = check_node_arguments(name, sys.argv if args is None else list(args))
+    if status is not None:
+        sys.exit(status)
     try:
         import rclpy  # noqa: F401
     except ImportError:

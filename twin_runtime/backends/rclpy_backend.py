@@ -63,6 +63,47 @@ def ros_params_from_args(argv: Optional[List[str]]) -> Tuple[List[str], List[Tup
     return files, pairs
 
 
+#: what a node executable accepts besides ROS arguments
+NODE_USAGE = ("accepted: ROS arguments only (--ros-args -p key:=value, --params-file FILE, "
+              "-r from:=to, ...; -h for this line)")
+
+
+def non_ros_args(argv: Optional[List[str]]) -> List[str]:
+    """The arguments of a command line (``argv[0]``, the program, left out) outside its
+    ``--ros-args`` sections (each ends at ``--`` or the end), as ``rclpy.utilities.
+    remove_ros_args`` leaves them, without rclpy."""
+    out: List[str] = []
+    in_ros = False
+    for a in list(argv or [])[1:]:
+        if a == "--ros-args":
+            in_ros = True
+        elif a == "--" and in_ros:
+            in_ros = False
+        elif not in_ros:
+            out.append(a)
+    return out
+
+
+def check_node_arguments(name: str, argv: Optional[List[str]],
+                         allowed: Tuple[str, ...] = ()) -> Optional[int]:
+    """A node executable's own arguments: None when there are none (``allowed``: options that take
+    one value, such as composed_graph's ``--nodes``); else the exit status after one line on
+    stderr: 0 for ``-h`` / ``--help`` (the usage line), 2 for an unknown argument (named)."""
+    rest = non_ros_args(argv)
+    i = 0
+    while i < len(rest):
+        a = rest[i]
+        if a in allowed:
+            i += 2
+            continue
+        if a in ("-h", "--help"):
+            print(f"usage: {name} [--ros-args ...]: a node of pneumatic_twins; {NODE_USAGE}")
+            return 0
+        print(f"error: node '{name}': unknown argument '{a}'; {NODE_USAGE}", file=sys.stderr)
+        return 2
+    return None
+
+
 def attribution(argv, node_name: str, namespace: str = "/") -> Dict[str, Tuple[Any, str]]:
     """{key: (value, source file)} as our loader reads the command line's params files."""
     files, pairs = ros_params_from_args(argv)
@@ -442,6 +483,9 @@ def composed_main(args=None) -> None:
     """``composed_graph --nodes name=exe,... --ros-args ...`` (the launch file's
     ``composed:=true``)."""
     argv = list(sys.argv if args is None else args)
+    status = check_node_arguments(COMPOSED_EXECUTABLE, argv, allowed=("--nodes",))
+    if status is not None:
+        sys.exit(status)
     try:
         i = argv.index("--nodes")
         nodes = parse_composed_nodes(argv[i + 1])
