@@ -402,8 +402,14 @@ class ClockSource:
                 self._give_up("lockstep participants missing")
             elif now - self._start_logged >= START_LOG_S:
                 self._start_logged = now
-                self._log.info(f"lockstep: waiting {now - self._start_wall:.0f} s for: "
-                               + "; ".join(missing))
+                # the same clock and format as the start's line (waited since the start-up)
+                if ready:
+                    at = self._all_ready_wall - self._start_wall + self.lockstep.start_timeout_s
+                    limit = f"starting without them after {at:.1f} s"
+                else:
+                    limit = f"giving up after {PARTICIPANT_START_TIMEOUT_S:.1f} s"
+                self._log.info("lockstep: waiting for: " + "; ".join(missing)
+                               + f" ({now - self._start_wall:.1f} s so far; {limit})")
             return
         if now - self._gone_checked >= LEFT_CHECK_S:
             self._gone_checked = now
