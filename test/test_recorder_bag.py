@@ -644,12 +644,16 @@ def _tick_bag(path, n=200):
 
 def test_a_wall_stamped_bag_whose_recorder_fell_behind_is_warned_of_once_with_the_counts(
         tmp_path):
-    """A ros2 bag record that did not keep up: of /x (one message per tick) 3 messages dropped
-    and 2 received late, with the next tick's /clock. By hand: the 2 late ones share the sim time
-    of the next /x, and leave a tick without /x behind, as each drop does: 2 shared, 5 missing,
-    all on /x. read_series warns once (BagTimingWarning, one line naming the bag, the counts,
-    the topic and the remedies), not again on a second read; a wall-stamped copy without losses
-    is not warned of."""
+    """A ros2 bag record that did not keep up: of /x (one message per tick) 2 messages received
+    late, with the next tick's /clock, and the /clock samples of ticks 40 and 100 not received
+    (neither a multiple of 3: no /y there), and 3 /x messages dropped. By hand: each late /x
+    shares the sim time of the next /x (2); the /x of a tick without its /clock goes to the
+    nearest other /clock sample, the tick before or after, and shares its sim time with that
+    tick's /x (2 more); /clock has 2 ticks missing; a dropped /x only leaves a gap, not counted
+    (topics with changing rates have those too). read_series warns once (BagTimingWarning, one
+    line naming the bag, the counts, the topic and the remedies), not again on the next reads;
+    a wall-stamped copy without losses, and a good closed-loop bag with its irregular topics, are
+    not warned of."""
     import warnings
     from bag_copy_helpers import wall_stamped_copy
     from twin_runtime.bag.reader import BagTimingWarning, read_series
@@ -658,7 +662,9 @@ def test_a_wall_stamped_bag_whose_recorder_fell_behind_is_warned_of_once_with_th
     clean = tmp_path / "clean.mcap"
     wall_stamped_copy(src, clean, seed=5)
     lossy = tmp_path / "lossy.mcap"
-    wall_stamped_copy(src, lossy, seed=5, drop={("/x", k * tick) for k in (20, 60, 100)},
+    wall_stamped_copy(src, lossy, seed=5,
+                      drop={("/x", k * tick) for k in (20, 60, 150)}
+                      | {("/clock", k * tick) for k in (40, 100)},
                       late={("/x", k * tick) for k in (140, 170)})
     with warnings.catch_warnings(record=True) as seen:
         warnings.simplefilter("always")
@@ -667,12 +673,38 @@ def test_a_wall_stamped_bag_whose_recorder_fell_behind_is_warned_of_once_with_th
         read_series(lossy, "/y")
     timing = [str(w.message) for w in seen if issubclass(w.category, BagTimingWarning)]
     assert timing == [
-        "lossy.mcap: the recorder (ros2 bag record) did not keep up with the run: 2 messages at "
-        "the sim time of the one before on their topic and 5 missing against its rate (most on "
-        "/x: 2 and 5); the sim times read from it are approximate; record with the launch's "
-        "record:=DIR (the project's recorder: in lockstep it loses nothing) or at a "
-        "real_time_factor ros2 bag record follows (1 on one machine)"]
-    assert "\n" not in timing[0]
+        "lossy.mcap: the recorder (ros2 bag record) did not keep up with the run: 4 messages at "
+        "the sim time of the one before on their topic (most on /x: 4); 2 /clock ticks missing; "
+        "the sim times read from it are approximate; record with the launch's record:=DIR (the "
+        "project's recorder: in lockstep it loses nothing) or at a real_time_factor ros2 bag "
+        "record follows (1 on one machine)"]
+
+
+def test_a_good_wall_stamped_bag_with_topics_at_changing_rates_is_not_warned_of(tmp_path):
+    """A topic published every tick for a while, then every fifth tick (a controller's rate
+    change), recorded without losses: its gaps are no warning."""
+    import warnings
+    from bag_copy_helpers import wall_stamped_copy
+    from twin_runtime.bag.reader import BagTimingWarning, read_series
+    from twin_runtime.bag.recorder import Recorder
+    from twin_runtime.msg import Clock, Float64, Time
+    src = tmp_path / "sim"
+    rec = Recorder(str(src))
+    rec.add_topic("/clock", "rosgraph_msgs/msg/Clock")
+    rec.add_topic("/u", "std_msgs/msg/Float64")
+    for k in range(1, 301):
+        ns = k * 50_000_000
+        if k < 100 or k % 5 == 0:
+            rec.write("/u", Float64(data=float(k)), ns)
+        rec.write("/clock", Clock(clock=Time(sec=ns // 10**9, nanosec=ns % 10**9)), ns)
+    rec.close()
+    wall = tmp_path / "wall.mcap"
+    wall_stamped_copy(src, wall, seed=2)
+    with warnings.catch_warnings(record=True) as seen:
+        warnings.simplefilter("always")
+        t, _ = read_series(wall, "/u")
+    assert not [w for w in seen if issubclass(w.category, BagTimingWarning)]
+    assert len(t) == 99 + 41                    # 1..99, then 100, 105 .. 300: none lost
 
 
 def test_timing_problems_count_clock_ticks_missing_and_leave_bursty_topics_alone():
@@ -681,7 +713,7 @@ def test_timing_problems_count_clock_ticks_missing_and_leave_bursty_topics_alone
     from twin_runtime.bag.reader import timing_problems
     val = np.array([10, 20, 40, 50, 80, 90]) * 1_000_000
     out = timing_problems(val + 10**18, val, {"/rosout": np.array([5, 5, 5, 9]) * 10**6})
-    assert out == {"clock_missing": 3, "shared": 0, "missing": 0, "worst": None}
+    assert out == {"clock_missing": 3, "shared": 0, "worst": None}
 
 
 def test_an_interrupted_bag_keeps_in_metadata_yaml_the_topics_that_had_no_message_yet(

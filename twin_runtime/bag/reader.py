@@ -274,24 +274,30 @@ def _clock_samples_of(path: str, _size: int, _mtime_ns: int):
 
 class BagTimingWarning(UserWarning):
     """A wall-stamped bag (``ros2 bag record``) whose recorder did not keep up with the run:
-    messages mapped to the tick of another of their topic, or missing against /clock's rate."""
+    messages mapped to the tick of another of their topic, /clock samples missing."""
 
 
-#: a topic's interval between two messages longer than this many times its usual one (the median)
-#: counts as messages missing; /clock's too
+#: an interval between two /clock samples longer than this many ticks (the median interval) counts
+#: as /clock samples missing
 GAP_FACTOR = 1.5
 
 
 def timing_problems(log, val, topics) -> dict:
     """What a wall-stamped bag's times say about its recorder keeping up: ``{"clock_missing": n,
-    "shared": n, "missing": n, "worst": (topic, shared, missing) or None}``. ``log``, ``val``: the
-    /clock samples (log time, value); ``topics``: {topic: sim times [ns] of its messages, as the
-    reader maps them}. A periodic topic (its median interval > 0) has one message per period: a
-    message at the same sim time as the one before it on its topic (``shared``) was received late,
-    in a burst, and mapped to a later /clock sample; an interval of k > GAP_FACTOR periods is k-1
-    messages missing (dropped, or moved to a later tick). Topics published in bursts (median
-    interval 0: /rosout, /parameter_events) are not looked at."""
-    out = {"clock_missing": 0, "shared": 0, "missing": 0, "worst": None}
+    "shared": n, "worst": (topic, shared) or None}``. ``log``, ``val``: the /clock samples (log
+    time, value); ``topics``: {topic: sim times [ns] of its messages, as the reader maps them}.
+
+    * ``clock_missing``: /clock is strictly periodic (one sample per tick): an interval of k >
+      GAP_FACTOR ticks between two of its values is k-1 samples the recorder did not get;
+    * ``shared``: a message at the same sim time as the one before it on its topic. No node of
+      the graph publishes a topic twice in one tick (the project's recorder never writes such a
+      pair): the recorder received it late, in a burst, and it was mapped to a later /clock
+      sample. A topic published in bursts (its median interval 0: /rosout, /parameter_events)
+      is not looked at.
+
+    Gaps in a topic are not counted: the controllers publish some topics at changing rates (every
+    tick while braking, every fifth tick else), so a gap is no sign of loss."""
+    out = {"clock_missing": 0, "shared": 0, "worst": None}
     dv = np.diff(np.unique(np.asarray(val, dtype=np.int64)))
     if len(dv):
         step = np.median(dv)
@@ -299,30 +305,24 @@ def timing_problems(log, val, topics) -> dict:
     worst = 0
     for topic, t in topics.items():
         d = np.diff(np.asarray(t, dtype=np.int64))
-        if not len(d):
-            continue
-        period = np.median(d)
-        if period <= 0:
+        if not len(d) or np.median(d) <= 0:
             continue
         shared = int(np.sum(d == 0))
-        missing = int(np.sum(np.round(d[d > GAP_FACTOR * period] / period) - 1))
         out["shared"] += shared
-        out["missing"] += missing
-        if shared + missing > worst:
-            worst, out["worst"] = shared + missing, (topic, shared, missing)
+        if shared > worst:
+            worst, out["worst"] = shared, (topic, shared)
     return out
 
 
 def timing_warning_text(name: str, problems: dict) -> str:
     """The one line of :class:`BagTimingWarning` (empty when nothing is wrong)."""
-    if not (problems["shared"] or problems["missing"] or problems["clock_missing"]):
+    if not (problems["shared"] or problems["clock_missing"]):
         return ""
     parts = []
-    if problems["shared"] or problems["missing"]:
-        topic, shared, missing = problems["worst"]
+    if problems["shared"]:
+        topic, shared = problems["worst"]
         parts.append(f"{problems['shared']} messages at the sim time of the one before on their "
-                     f"topic and {problems['missing']} missing against its rate (most on {topic}: "
-                     f"{shared} and {missing})")
+                     f"topic (most on {topic}: {shared})")
     if problems["clock_missing"]:
         parts.append(f"{problems['clock_missing']} /clock ticks missing")
     return (f"{name}: the recorder (ros2 bag record) did not keep up with the run: "
