@@ -739,3 +739,25 @@ def test_an_interrupted_bag_keeps_in_metadata_yaml_the_topics_that_had_no_messag
     with rosbags_rosbag2.Reader(tmp_path / "k") as reader:
         assert {c.topic for c in reader.connections} >= {"/x"}
         assert reader.message_count == counts["/x"][1]
+
+
+def test_the_log_times_of_a_wall_stamped_bag_from_its_message_indexes_are_rosbags_times(tmp_path):
+    """_log_times_by_topic (the chunks' message indexes, nothing decompressed) gives per topic
+    the log times rosbags (an independent reader) reads from the messages."""
+    from pathlib import Path
+    from bag_copy_helpers import wall_stamped_copy
+    from rosbags.highlevel import AnyReader
+    from twin_runtime.bag.reader import _log_times_by_topic
+    src = _tick_bag(tmp_path / "sim")
+    wall = tmp_path / "w"
+    wall.mkdir()
+    wall_stamped_copy(src, wall / "w_0.mcap", seed=1,
+                      late={("/x", k * 50_000_000) for k in (30, 31)})
+    ours = _log_times_by_topic(wall / "w_0.mcap")
+    with AnyReader([wall / "w_0.mcap"]) as r:
+        theirs = {}
+        for c, t, _ in r.messages():
+            theirs.setdefault(c.topic, []).append(t)
+    assert sorted(ours) == sorted(theirs)
+    for topic, ts in theirs.items():
+        assert ours[topic].tolist() == sorted(ts)

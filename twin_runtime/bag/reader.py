@@ -338,13 +338,37 @@ def _check_timing(file: Path) -> None:
     _check_timing_of(str(file), st.st_size, st.st_mtime_ns)
 
 
+def _log_times_by_topic(file: Path) -> dict:
+    """{topic: sorted log times [ns]} of every message: from the chunks' message indexes when the
+    MCAP has them (rosbag2's MCAP plugin writes them; nothing decompressed), else from the
+    messages themselves."""
+    summary = _summary(file)
+    parts: dict = {}
+    if summary is not None and summary.chunk_indexes and \
+            all(ci.message_index_offsets for ci in summary.chunk_indexes):
+        with open(file, "rb") as f:
+            for ci in summary.chunk_indexes:
+                for channel_id, offset in ci.message_index_offsets.items():
+                    f.seek(offset)
+                    opcode, length = _HDR.unpack(f.read(9))
+                    body = f.read(length)
+                    if opcode != Opcode.MESSAGE_INDEX or len(body) < length:
+                        raise BagError(f"'{file}': a message index is not where the summary says")
+                    # channel id (u16), the records' byte length (u32), (log time, offset) u64 pairs
+                    n = struct.unpack_from("<I", body, 2)[0] // 16
+                    times = np.frombuffer(body, dtype="<u8", count=2 * n, offset=6)[0::2]
+                    parts.setdefault(summary.channels[channel_id].topic, []).append(times)
+        return {t: np.sort(np.concatenate(v).astype(np.int64)) for t, v in parts.items()}
+    for topic, t_ns, _schema, _data in _iter_raw(file):
+        parts.setdefault(topic, []).append(t_ns)
+    return {t: np.sort(np.asarray(v, dtype=np.int64)) for t, v in parts.items()}
+
+
 @functools.lru_cache(maxsize=16)
 def _check_timing_of(path: str, _size: int, _mtime_ns: int) -> None:
     log, val = _clock_samples(Path(path))
-    by_topic: dict = {}
-    for topic, t_ns, _schema, _data in _iter_raw(Path(path)):
-        if topic != CLOCK_TOPIC and not topic.startswith(ACK_PREFIX):
-            by_topic.setdefault(topic, []).append(t_ns)
+    by_topic = {t: v for t, v in _log_times_by_topic(Path(path)).items()
+                if t != CLOCK_TOPIC and not t.startswith(ACK_PREFIX)}
     text = timing_warning_text(Path(path).parent.name if Path(path).parent.joinpath(
         "metadata.yaml").exists() else Path(path).name,
         timing_problems(log, val, {k: _nearest_clock(log, val, v)
