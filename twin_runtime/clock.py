@@ -37,6 +37,9 @@ rclpy backend (docs/architecture.md, "Time"):
   ``duration_s`` (the launch argument ``duration``) it ends the run (:meth:`ClockSource._finish`).
 * ``composed:=true`` (every node in one process): :func:`run_composed` schedules the same order
   without acknowledgements.
+* on every rclpy path a run slower than the requested ``real_time_factor`` is said, with the
+  ticks behind (:class:`twin_runtime.pacing.PaceMonitor`, fed by :meth:`ClockSource._tick`); a
+  participant that leaves the graph mid-run is named by the clock source with the sim time.
 """
 from __future__ import annotations
 
