@@ -213,7 +213,8 @@ def test_after_a_kill_9_of_the_recorder_every_other_node_ends_within_the_sigint_
     status named) and SIGINTs the others; each of them finishes cleanly, none needs launch's
     SIGTERM escalation ("failed to terminate '5' seconds after receiving 'SIGINT'"). Before the
     fix each reliable publisher to the dead reader waited Cyclone DDS's 1 s writer linger in
-    destroy_node, one after the other (rclpy_backend.bound_writer_linger)."""
+    destroy_node, one after the other (launch_support.WRITER_LINGER_S: with CYCLONEDDS_URI set to
+    a 1 s linger, the user's configuration winning, this test fails)."""
     bag = tmp_path / "bag"
     log_path = tmp_path / "launch.log"
     watcher = ClockWatcher()

@@ -328,27 +328,6 @@ def test_lockstep_configuration_is_read_from_the_nodes_parameter_overrides():
     assert off.role == "" and not off.peers and not off.enabled
 
 
-def test_cyclone_writer_linger_is_bounded_and_a_users_configuration_still_wins():
-    """bound_writer_linger puts its WriterLingerDuration first in CYCLONEDDS_URI (Cyclone DDS
-    reads the list in order, a later element overriding an earlier one), keeps the user's
-    configuration after it, adds itself once, and leaves other middlewares alone."""
-    env = {"RMW_IMPLEMENTATION": "rmw_cyclonedds_cpp"}
-    rb.bound_writer_linger(env)
-    ms = round(rb.WRITER_LINGER_S * 1000)
-    assert env["CYCLONEDDS_URI"] == (f'<CycloneDDS><Domain id="any"><Internal><WriterLingerDuration>'
-                                     f'{ms} ms</WriterLingerDuration></Internal></Domain>'
-                                     '</CycloneDDS>')
-    user = {"CYCLONEDDS_URI": "file:///etc/cyclone.xml"}          # RMW unset: Cyclone here
-    rb.bound_writer_linger(user)
-    first, rest = user["CYCLONEDDS_URI"].split(",", 1)
-    assert "WriterLingerDuration" in first and rest == "file:///etc/cyclone.xml"
-    rb.bound_writer_linger(user)
-    assert user["CYCLONEDDS_URI"].count("WriterLingerDuration>") == 2      # open + close tag
-    fast = {"RMW_IMPLEMENTATION": "rmw_fastrtps_cpp"}
-    rb.bound_writer_linger(fast)
-    assert "CYCLONEDDS_URI" not in fast
-
-
 def test_non_ros_args_are_what_rclpy_leaves_outside_the_ros_args_sections():
     """rclpy's remove_ros_args: a --ros-args section ends at '--' or at the end; argv[0] is the
     program."""

@@ -173,6 +173,17 @@ def composed_plan(plan: List[Dict[str, Any]], lockstep: bool) -> Dict[str, Any]:
             "parameters": files + [path], "ros_arguments": ros_arguments, "file": path}
 
 
+#: how long a reliable writer being deleted waits for its readers' acknowledgements (Cyclone DDS
+#: ``Internal/WriterLingerDuration``, default 1 s) [s]. A reader killed with SIGKILL (the
+#: recorder) never acknowledges: each of a node's publishers to it waited the full linger in
+#: destroy_node, one after the other (the Aeromovel plant's ~30: far longer than launch's 5 s
+#: SIGINT grace). A live reader on this machine acknowledges within milliseconds.
+WRITER_LINGER_S = 0.1
+CYCLONE_LINGER_XML = ("<CycloneDDS><Domain id=\"any\"><Internal><WriterLingerDuration>"
+                      f"{int(round(WRITER_LINGER_S * 1000))} ms</WriterLingerDuration></Internal>"
+                      "</Domain></CycloneDDS>")
+
+
 def twin_launch_description(twin: str, graph_file: str = None):
     """The LaunchDescription of a twin (imports launch, launch_ros: a sourced ROS 2 only).
 
@@ -185,11 +196,14 @@ def twin_launch_description(twin: str, graph_file: str = None):
     tick), or when any node exits with a non-zero status before that
     (:func:`node_exit_ends_launch`: one line, launch's exit status 1; with
     ``node_failure:=continue`` only the clock source's): launch then stops the other nodes with
-    SIGINT, each ends cleanly (the recorder closes its bag).
+    SIGINT, each ends cleanly (the recorder closes its bag), a kill -9 of the recorder too: the
+    nodes get Cyclone DDS's writer linger bounded to WRITER_LINGER_S, put first in
+    ``CYCLONEDDS_URI`` (a configuration of the user's there comes after it and wins; other
+    middlewares ignore the variable).
     """
     from launch import LaunchDescription
-    from launch.actions import (DeclareLaunchArgument, EmitEvent, OpaqueFunction,
-                                RegisterEventHandler)
+    from launch.actions import (AppendEnvironmentVariable, DeclareLaunchArgument, EmitEvent,
+                                OpaqueFunction, RegisterEventHandler)
     from launch.event_handlers import OnProcessExit
     from launch.events import Shutdown
     from launch_ros.actions import Node
@@ -239,7 +253,9 @@ def twin_launch_description(twin: str, graph_file: str = None):
 
     return LaunchDescription([DeclareLaunchArgument(name, default_value=default, description=text)
                               for name, (default, text) in ARGUMENTS.items()]
-                             + [OpaqueFunction(function=nodes)])
+                             + [AppendEnvironmentVariable("CYCLONEDDS_URI", CYCLONE_LINGER_XML,
+                                                          prepend=True, separator=","),
+                                OpaqueFunction(function=nodes)])
 
 
 def composed_graph_launch_text(processes: List[tuple], end_with: int = 0) -> str:

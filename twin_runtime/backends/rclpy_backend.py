@@ -224,33 +224,6 @@ def _end_with_the_launch() -> None:
         STOP.request("SIGTERM")
 
 
-#: how long a reliable writer being deleted waits for its readers' acknowledgements (Cyclone DDS
-#: ``Internal/WriterLingerDuration``, default 1 s) [s]. A reader killed with SIGKILL never
-#: acknowledges: each of a node's publishers to it would wait the full linger in destroy_node, one
-#: after the other (~10 publishers: longer than ros2 launch's 5 s SIGINT grace). A live reader on
-#: this machine acknowledges within milliseconds, so this bound costs nothing otherwise.
-WRITER_LINGER_S = 0.1
-_LINGER_XML = ("<CycloneDDS><Domain id=\"any\"><Internal><WriterLingerDuration>{ms} ms"
-               "</WriterLingerDuration></Internal></Domain></CycloneDDS>")
-
-
-def bound_writer_linger(environ=None) -> None:
-    """Before ``rclpy.init``: Cyclone DDS's writer linger bounded to WRITER_LINGER_S, so that a
-    node whose subscriber was killed (kill -9 of the recorder) ends within its SIGINT grace
-    instead of hanging in ``destroy_node``. Ours goes first in ``CYCLONEDDS_URI``: a configuration
-    the user gives there (later in the list) overrides it. Other middlewares: nothing."""
-    import os
-    env = os.environ if environ is None else environ
-    rmw = env.get("RMW_IMPLEMENTATION", "rmw_cyclonedds_cpp")
-    if rmw != "rmw_cyclonedds_cpp":
-        return
-    ours = _LINGER_XML.format(ms=int(round(WRITER_LINGER_S * 1000)))
-    user = env.get("CYCLONEDDS_URI", "").strip()
-    if ours in user:
-        return
-    env["CYCLONEDDS_URI"] = ours + ("," + user if user else "")
-
-
 def _guard_publishers(node) -> None:
     """Every publisher the node creates from now on drops what it is given once the node's
     context is shut down (an external ``rclpy.shutdown``), instead of raising ``RCLError:
@@ -360,7 +333,6 @@ def spin_node(cls, name: str, args=None) -> int:
     STOP.reset()
     _install_signal_handlers()
     _end_with_the_launch()
-    bound_writer_linger()
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     node = instance = None
     status = 0
@@ -440,7 +412,6 @@ def spin_composed(nodes: List[Tuple[str, str]], args=None) -> int:
     STOP.reset()
     _install_signal_handlers()
     _end_with_the_launch()
-    bound_writer_linger()
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     built = []
     status = 0
