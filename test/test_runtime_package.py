@@ -190,12 +190,17 @@ def _fake_launch_modules(monkeypatch):
         def __init__(self, *, reason="reason not given", **kwargs):
             super().__init__(reason=reason)
 
+    class AppendEnvironmentVariable(Rec):
+        def __init__(self, name, value, prepend=False, separator=":", **kwargs):
+            super().__init__(name, value, prepend=prepend, separator=separator)
+
     mods = {
         "launch": types.SimpleNamespace(LaunchDescription=Rec),
         "launch.actions": types.SimpleNamespace(DeclareLaunchArgument=DeclareLaunchArgument,
                                                 OpaqueFunction=OpaqueFunction,
                                                 RegisterEventHandler=RegisterEventHandler,
-                                                EmitEvent=EmitEvent),
+                                                EmitEvent=EmitEvent,
+                                                AppendEnvironmentVariable=AppendEnvironmentVariable),
         "launch.event_handlers": types.SimpleNamespace(OnProcessExit=OnProcessExit),
         "launch.events": types.SimpleNamespace(Shutdown=Shutdown),
         "launch_ros": types.SimpleNamespace(),
@@ -222,7 +227,10 @@ def test_launch_description_uses_launch_ros_api(monkeypatch, tmp_path):
                  "  - {name: ctl, executable: t_ctl, remaps: {/a: /b}}\n")
     ld = twin_launch_description("t", graph_file=str(g))
     (arg, lockstep_arg, record_arg, composed_arg, duration_arg, failure_arg, without_arg,
-     opaque) = ld.args[0]
+     linger, opaque) = ld.args[0]
+    # Cyclone DDS's writer linger bounded, first in CYCLONEDDS_URI: the user's own comes after
+    assert linger.args[0] == "CYCLONEDDS_URI" and "<WriterLingerDuration>100 ms<" in linger.args[1]
+    assert linger.kwargs == {"prepend": True, "separator": ","}
     assert failure_arg.args == ("node_failure",) and failure_arg.kwargs["default_value"] == "end"
     assert without_arg.args == ("without",) and without_arg.kwargs["default_value"] == ""
     assert composed_arg.args == ("composed",) and composed_arg.kwargs["default_value"] == "false"
