@@ -623,6 +623,99 @@ def test_a_wall_stamped_bag_reads_on_the_sim_clock_of_its_clock_topic(tmp_path):
     assert np.array_equal(a["/y"][0], b["/y"][0])
 
 
+def _tick_bag(path, n=200):
+    """The project's recorder: /x every 50 ms tick (the plant's output, then its /clock), /y
+    every third tick (another node's answer)."""
+    from twin_runtime.bag.recorder import Recorder
+    from twin_runtime.msg import Clock, Float64, Time
+    rec = Recorder(str(path))
+    rec.add_topic("/clock", "rosgraph_msgs/msg/Clock")
+    rec.add_topic("/x", "std_msgs/msg/Float64")
+    rec.add_topic("/y", "std_msgs/msg/Float64")
+    for k in range(1, n + 1):
+        ns = k * 50_000_000
+        rec.write("/x", Float64(data=0.5 * k), ns)
+        rec.write("/clock", Clock(clock=Time(sec=ns // 10**9, nanosec=ns % 10**9)), ns)
+        if k % 3 == 0:
+            rec.write("/y", Float64(data=-float(k)), ns)
+    rec.close()
+    return path
+
+
+def test_a_wall_stamped_bag_whose_recorder_fell_behind_is_warned_of_once_with_the_counts(
+        tmp_path):
+    """A ros2 bag record that did not keep up: of /x (one message per tick) 2 messages received
+    late, with the next tick's /clock, and the /clock samples of ticks 40 and 100 not received
+    (neither a multiple of 3: no /y there), and 3 /x messages dropped. By hand: each late /x
+    shares the sim time of the next /x (2); the /x of a tick without its /clock goes to the
+    nearest other /clock sample, the tick before or after, and shares its sim time with that
+    tick's /x (2 more); /clock has 2 ticks missing; a dropped /x only leaves a gap, not counted
+    (topics with changing rates have those too). read_series warns once (BagTimingWarning, one
+    line naming the bag, the counts, the topic and the remedies), not again on the next reads;
+    a wall-stamped copy without losses, and a good closed-loop bag with its irregular topics, are
+    not warned of."""
+    import warnings
+    from bag_copy_helpers import wall_stamped_copy
+    from twin_runtime.bag.reader import BagTimingWarning, read_series
+    src = _tick_bag(tmp_path / "sim")
+    tick = 50_000_000
+    clean = tmp_path / "clean.mcap"
+    wall_stamped_copy(src, clean, seed=5)
+    lossy = tmp_path / "lossy.mcap"
+    wall_stamped_copy(src, lossy, seed=5,
+                      drop={("/x", k * tick) for k in (20, 60, 150)}
+                      | {("/clock", k * tick) for k in (40, 100)},
+                      late={("/x", k * tick) for k in (140, 170)})
+    with warnings.catch_warnings(record=True) as seen:
+        warnings.simplefilter("always")
+        read_series(clean, "/x")
+        read_series(lossy, "/x")
+        read_series(lossy, "/y")
+    timing = [str(w.message) for w in seen if issubclass(w.category, BagTimingWarning)]
+    assert timing == [
+        "lossy.mcap: the recorder (ros2 bag record) did not keep up with the run: 4 messages at "
+        "the sim time of the one before on their topic (most on /x: 4); 2 /clock ticks missing; "
+        "the sim times read from it are approximate; record with the launch's record:=DIR (the "
+        "project's recorder: in lockstep it loses nothing) or at a real_time_factor ros2 bag "
+        "record follows (1 on one machine)"]
+
+
+def test_a_good_wall_stamped_bag_with_topics_at_changing_rates_is_not_warned_of(tmp_path):
+    """A topic published every tick for a while, then every fifth tick (a controller's rate
+    change), recorded without losses: its gaps are no warning."""
+    import warnings
+    from bag_copy_helpers import wall_stamped_copy
+    from twin_runtime.bag.reader import BagTimingWarning, read_series
+    from twin_runtime.bag.recorder import Recorder
+    from twin_runtime.msg import Clock, Float64, Time
+    src = tmp_path / "sim"
+    rec = Recorder(str(src))
+    rec.add_topic("/clock", "rosgraph_msgs/msg/Clock")
+    rec.add_topic("/u", "std_msgs/msg/Float64")
+    for k in range(1, 301):
+        ns = k * 50_000_000
+        if k < 100 or k % 5 == 0:
+            rec.write("/u", Float64(data=float(k)), ns)
+        rec.write("/clock", Clock(clock=Time(sec=ns // 10**9, nanosec=ns % 10**9)), ns)
+    rec.close()
+    wall = tmp_path / "wall.mcap"
+    wall_stamped_copy(src, wall, seed=2)
+    with warnings.catch_warnings(record=True) as seen:
+        warnings.simplefilter("always")
+        t, _ = read_series(wall, "/u")
+    assert not [w for w in seen if issubclass(w.category, BagTimingWarning)]
+    assert len(t) == 99 + 41                    # 1..99, then 100, 105 .. 300: none lost
+
+
+def test_timing_problems_count_clock_ticks_missing_and_leave_bursty_topics_alone():
+    """/clock every 10 ms with the samples of 30 and 60-70 ms gone: 3 ticks missing (hand count);
+    /rosout, three messages at one instant (median interval 0), is no sign of loss."""
+    from twin_runtime.bag.reader import timing_problems
+    val = np.array([10, 20, 40, 50, 80, 90]) * 1_000_000
+    out = timing_problems(val + 10**18, val, {"/rosout": np.array([5, 5, 5, 9]) * 10**6})
+    assert out == {"clock_missing": 3, "shared": 0, "worst": None}
+
+
 def test_an_interrupted_bag_keeps_in_metadata_yaml_the_topics_that_had_no_message_yet(
         tmp_path, monkeypatch):
     """A write() interrupted half way (the torn-file path of close()): metadata.yaml, written from
@@ -646,3 +739,25 @@ def test_an_interrupted_bag_keeps_in_metadata_yaml_the_topics_that_had_no_messag
     with rosbags_rosbag2.Reader(tmp_path / "k") as reader:
         assert {c.topic for c in reader.connections} >= {"/x"}
         assert reader.message_count == counts["/x"][1]
+
+
+def test_the_log_times_of_a_wall_stamped_bag_from_its_message_indexes_are_rosbags_times(tmp_path):
+    """_log_times_by_topic (the chunks' message indexes, nothing decompressed) gives per topic
+    the log times rosbags (an independent reader) reads from the messages."""
+    from pathlib import Path
+    from bag_copy_helpers import wall_stamped_copy
+    from rosbags.highlevel import AnyReader
+    from twin_runtime.bag.reader import _log_times_by_topic
+    src = _tick_bag(tmp_path / "sim")
+    wall = tmp_path / "w"
+    wall.mkdir()
+    wall_stamped_copy(src, wall / "w_0.mcap", seed=1,
+                      late={("/x", k * 50_000_000) for k in (30, 31)})
+    ours = _log_times_by_topic(wall / "w_0.mcap")
+    with AnyReader([wall / "w_0.mcap"]) as r:
+        theirs = {}
+        for c, t, _ in r.messages():
+            theirs.setdefault(c.topic, []).append(t)
+    assert sorted(ours) == sorted(theirs)
+    for topic, ts in theirs.items():
+        assert ours[topic].tolist() == sorted(ts)

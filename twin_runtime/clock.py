@@ -37,6 +37,9 @@ rclpy backend (docs/architecture.md, "Time"):
   ``duration_s`` (the launch argument ``duration``) it ends the run (:meth:`ClockSource._finish`).
 * ``composed:=true`` (every node in one process): :func:`run_composed` schedules the same order
   without acknowledgements.
+* on every rclpy path a run slower than the requested ``real_time_factor`` is said, with the
+  ticks behind (:class:`twin_runtime.pacing.PaceMonitor`, fed by :meth:`ClockSource._tick`); a
+  participant that leaves the graph mid-run is named by the clock source with the sim time.
 """
 from __future__ import annotations
 
@@ -145,14 +148,19 @@ COMPOSED_CLOCKS: List["ClockSource"] = []
 DEPARTED_CHECK_S = 0.5
 
 
-def _departed(log, name: str, sub) -> bool:
-    """True (and a warning) when participant ``name``'s acknowledgement topic has no publisher any
-    more: its process ended or was killed, and DDS noticed."""
+def _departed(log, name: str, sub, say: bool = True) -> bool:
+    """True (and a warning, unless ``say`` is false) when participant ``name``'s acknowledgement
+    topic has no publisher any more: its process ended or was killed, and DDS noticed."""
     if sub.get_publisher_count() > 0:
         return False
-    log.warning(f"lockstep: participant '{name}' has left the graph (no publisher on "
-                f"{ACK_PREFIX}{name}); going on without it")
+    if say:
+        log.warning(f"lockstep: participant '{name}' has left the graph (no publisher on "
+                    f"{ACK_PREFIX}{name}); going on without it")
     return True
+
+
+#: during the run the clock source looks this often whether a participant's node has left [s]
+LEFT_CHECK_S = 0.5
 
 
 def ack_qos():
@@ -222,7 +230,10 @@ class ClockSource:
             node.create_timer(tick_s, self._tick)
             return
         from rclpy.clock import Clock as RosClock, ClockType
+        from .pacing import PaceMonitor
         self._steady = RosClock(clock_type=ClockType.STEADY_TIME)
+        #: the requested real_time_factor kept or not (twin_runtime.pacing), every path's ticks
+        self.pace_monitor = PaceMonitor(self.tick_ns, self._log.warning)
         self._pub = node.create_publisher(Clock, CLOCK_TOPIC, clock_qos())
         self.lockstep = lockstep_config_of(node)
         self._end_ns = (int(round(self.lockstep.duration_s * 1e9))
@@ -255,6 +266,7 @@ class ClockSource:
             self._all_ready_wall = None
             self._start_logged = self._start_wall
             self._seen = set()              # participants whose node was seen in the graph
+            self._left = set()              # participants said to have left during the run
             self._gone_checked = self._start_wall
             self._guard = node.create_guard_condition(self._advance)
             self._poll = node.create_timer(0.01, self._lockstep_poll, clock=self._steady)
@@ -279,6 +291,8 @@ class ClockSource:
         self.step(t_next)
         self.t_ns = t_next
         self.ticks += 1
+        if self._rclpy:
+            self.pace_monitor.tick(t_next, self.real_time_factor)
         self._pub.publish(_clock_msg(t_next))
         if self._handoff_pub is not None:       # multi-process lockstep: the tick's hand-off
             self._totals = self._traffic.end(self._totals)
@@ -391,9 +405,18 @@ class ClockSource:
                 self._give_up("lockstep participants missing")
             elif now - self._start_logged >= START_LOG_S:
                 self._start_logged = now
-                self._log.info(f"lockstep: waiting {now - self._start_wall:.0f} s for: "
-                               + "; ".join(missing))
+                # the same clock and format as the start's line (waited since the start-up)
+                if ready:
+                    at = self._all_ready_wall - self._start_wall + self.lockstep.start_timeout_s
+                    limit = f"starting without them after {at:.1f} s"
+                else:
+                    limit = f"giving up after {PARTICIPANT_START_TIMEOUT_S:.1f} s"
+                self._log.info("lockstep: waiting for: " + "; ".join(missing)
+                               + f" ({now - self._start_wall:.1f} s so far; {limit})")
             return
+        if now - self._gone_checked >= LEFT_CHECK_S:
+            self._gone_checked = now
+            self._say_left()
         if not self._waiting:
             if self._inputs_since is not None and \
                     now - self._inputs_since > self.lockstep.timeout_s:
@@ -410,6 +433,21 @@ class ClockSource:
                               f"going on ({self.timeouts} timeouts so far)",
                               throttle_duration_sec=1.0)
             self._tick_done()
+
+    def _say_left(self) -> None:
+        """A participant whose node has left the graph during the run (ended by a signal, a
+        crash): one warning naming it and the sim time, once; the chain passes over it (the
+        participant after it, or this clock source for the last one)."""
+        from .stop import STOP
+        if STOP.reason is not None:     # the whole graph is stopping: they leave with it
+            return
+        names = set(self.node.get_node_names())
+        for p in self.lockstep.peers:
+            if p not in names and p not in self._left:
+                self._left.add(p)
+                self._log.warning(f"lockstep: participant '{p}' has left the graph at t = "
+                                  f"{self.t_ns * 1e-9:.2f} s (tick {self.ticks}); the run goes on "
+                                  "without it: its topics end there")
 
     def _gone_before_ready(self, now: float) -> Optional[str]:
         """A participant not ready yet whose node was in the graph and is no longer (its process
@@ -456,8 +494,10 @@ class ClockSource:
         """The chain's last participant has left the graph: wait for the one before it (its last
         acknowledgement comes at once, transient local), or for none. True if it moved."""
         last = self._chain[-1] if self._chain else None
-        if last is None or not _departed(self._log, last, self._ack_subs[last]):
+        if last is None or not _departed(self._log, last, self._ack_subs[last],
+                                         say=last not in self._left):
             return False
+        self._left.add(last)
         self.node.destroy_subscription(self._ack_subs.pop(last))
         del self._acked[last]
         self._chain.pop()

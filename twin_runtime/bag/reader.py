@@ -41,6 +41,7 @@ from mcap.stream_reader import breakup_chunk
 from twin_spec.errors import ParameterError
 
 from . import cdr
+from ..lockstep_traffic import ACK_PREFIX     # the lockstep handshake's topics: not the run's data
 
 __all__ = ["BagError", "read_messages", "read_series", "read_columns", "read_topics", "info", "format_info",
            "mcap_path", "custom_data", "sim_time_ns"]
@@ -271,25 +272,137 @@ def _clock_samples_of(path: str, _size: int, _mtime_ns: int):
     return np.asarray(log, dtype=np.int64), np.asarray(val, dtype=np.int64)
 
 
+class BagTimingWarning(UserWarning):
+    """A wall-stamped bag (``ros2 bag record``) whose recorder did not keep up with the run:
+    messages mapped to the tick of another of their topic, /clock samples missing."""
+
+
+#: an interval between two /clock samples longer than this many ticks (the median interval) counts
+#: as /clock samples missing
+GAP_FACTOR = 1.5
+
+
+def timing_problems(log, val, topics) -> dict:
+    """What a wall-stamped bag's times say about its recorder keeping up: ``{"clock_missing": n,
+    "shared": n, "worst": (topic, shared) or None}``. ``log``, ``val``: the /clock samples (log
+    time, value); ``topics``: {topic: sim times [ns] of its messages, as the reader maps them}.
+
+    * ``clock_missing``: /clock is strictly periodic (one sample per tick): an interval of k >
+      GAP_FACTOR ticks between two of its values is k-1 samples the recorder did not get;
+    * ``shared``: a message at the same sim time as the one before it on its topic. No node of
+      the graph publishes a topic twice in one tick (the project's recorder never writes such a
+      pair): the recorder received it late, in a burst, and it was mapped to a later /clock
+      sample. A topic published in bursts (its median interval 0: /rosout, /parameter_events)
+      is not looked at.
+
+    Gaps in a topic are not counted: the controllers publish some topics at changing rates (every
+    tick while braking, every fifth tick else), so a gap is no sign of loss."""
+    out = {"clock_missing": 0, "shared": 0, "worst": None}
+    dv = np.diff(np.unique(np.asarray(val, dtype=np.int64)))
+    if len(dv):
+        step = np.median(dv)
+        out["clock_missing"] = int(np.sum(np.round(dv[dv > GAP_FACTOR * step] / step) - 1))
+    worst = 0
+    for topic, t in topics.items():
+        d = np.diff(np.asarray(t, dtype=np.int64))
+        if not len(d) or np.median(d) <= 0:
+            continue
+        shared = int(np.sum(d == 0))
+        out["shared"] += shared
+        if shared > worst:
+            worst, out["worst"] = shared, (topic, shared)
+    return out
+
+
+def timing_warning_text(name: str, problems: dict) -> str:
+    """The one line of :class:`BagTimingWarning` (empty when nothing is wrong)."""
+    if not (problems["shared"] or problems["clock_missing"]):
+        return ""
+    parts = []
+    if problems["shared"]:
+        topic, shared = problems["worst"]
+        parts.append(f"{problems['shared']} messages at the sim time of the one before on their "
+                     f"topic (most on {topic}: {shared})")
+    if problems["clock_missing"]:
+        parts.append(f"{problems['clock_missing']} /clock ticks missing")
+    return (f"{name}: the recorder (ros2 bag record) did not keep up with the run: "
+            + "; ".join(parts) + "; the sim times read from it are approximate; record with the "
+            "launch's record:=DIR (the project's recorder: in lockstep it loses nothing) or at a "
+            "real_time_factor ros2 bag record follows (1 on one machine)")
+
+
+def _check_timing(file: Path) -> None:
+    """Warn once per file version (:class:`BagTimingWarning`) when a wall-stamped bag shows its
+    recorder did not keep up (:func:`timing_problems`)."""
+    st = file.stat()
+    _check_timing_of(str(file), st.st_size, st.st_mtime_ns)
+
+
+def _log_times_by_topic(file: Path) -> dict:
+    """{topic: sorted log times [ns]} of every message: from the chunks' message indexes when the
+    MCAP has them (rosbag2's MCAP plugin writes them; nothing decompressed), else from the
+    messages themselves."""
+    summary = _summary(file)
+    parts: dict = {}
+    if summary is not None and summary.chunk_indexes and \
+            all(ci.message_index_offsets for ci in summary.chunk_indexes):
+        with open(file, "rb") as f:
+            for ci in summary.chunk_indexes:
+                for channel_id, offset in ci.message_index_offsets.items():
+                    f.seek(offset)
+                    opcode, length = _HDR.unpack(f.read(9))
+                    body = f.read(length)
+                    if opcode != Opcode.MESSAGE_INDEX or len(body) < length:
+                        raise BagError(f"'{file}': a message index is not where the summary says")
+                    # channel id (u16), the records' byte length (u32), (log time, offset) u64 pairs
+                    n = struct.unpack_from("<I", body, 2)[0] // 16
+                    times = np.frombuffer(body, dtype="<u8", count=2 * n, offset=6)[0::2]
+                    parts.setdefault(summary.channels[channel_id].topic, []).append(times)
+        return {t: np.sort(np.concatenate(v).astype(np.int64)) for t, v in parts.items()}
+    for topic, t_ns, _schema, _data in _iter_raw(file):
+        parts.setdefault(topic, []).append(t_ns)
+    return {t: np.sort(np.asarray(v, dtype=np.int64)) for t, v in parts.items()}
+
+
+@functools.lru_cache(maxsize=16)
+def _check_timing_of(path: str, _size: int, _mtime_ns: int) -> None:
+    log, val = _clock_samples(Path(path))
+    by_topic = {t: v for t, v in _log_times_by_topic(Path(path)).items()
+                if t != CLOCK_TOPIC and not t.startswith(ACK_PREFIX)}
+    text = timing_warning_text(Path(path).parent.name if Path(path).parent.joinpath(
+        "metadata.yaml").exists() else Path(path).name,
+        timing_problems(log, val, {k: _nearest_clock(log, val, v)
+                                   for k, v in by_topic.items()}))
+    if text:
+        import warnings
+        warnings.warn(BagTimingWarning(text), stacklevel=4)
+
+
+def _nearest_clock(log, val, t_ns):
+    """The value of the /clock sample (``log``, ``val``) logged nearest to each log time."""
+    t = np.asarray(t_ns, dtype=np.int64)
+    k = np.clip(np.searchsorted(log, t), 1, len(log) - 1) if len(log) > 1 else np.zeros_like(t)
+    if len(log) > 1:
+        k = np.where(t - log[k - 1] < log[k] - t, k - 1, k)
+    s = val[k]
+    return int(s) if s.ndim == 0 else s
+
+
 def sim_time_ns(path):
     """The bag's log time -> sim time [ns]: None when they are the same (no /clock, or every /clock
     message logged at its own value: the project's recorder), else a function of an int or an int
     array of log times giving the value of the /clock message logged nearest to each. The plant
     publishes a tick's outputs, then its /clock; the other nodes answer within the tick: so a
     message received within half a tick of a /clock belongs to that tick (an interpolation would
-    spread one tick's messages over the receive jitter and turn it into spurious jerk)."""
-    log, val = _clock_samples(mcap_path(path))
+    spread one tick's messages over the receive jitter and turn it into spurious jerk). A bag
+    whose recorder did not keep up (messages bunched or lost) is warned of, once
+    (:class:`BagTimingWarning`)."""
+    file = mcap_path(path)
+    log, val = _clock_samples(file)
     if not len(log) or np.array_equal(log, val):
         return None
-
-    def to_sim(t_ns):
-        t = np.asarray(t_ns, dtype=np.int64)
-        k = np.clip(np.searchsorted(log, t), 1, len(log) - 1) if len(log) > 1 else np.zeros_like(t)
-        if len(log) > 1:
-            k = np.where(t - log[k - 1] < log[k] - t, k - 1, k)
-        s = val[k]
-        return int(s) if s.ndim == 0 else s
-    return to_sim
+    _check_timing(file)
+    return functools.partial(_nearest_clock, log, val)
 
 
 def read_messages(path, topics=None):
