@@ -125,6 +125,37 @@ def test_a_node_executable_maps_a_models_error_to_exit_2_one_line(capsys):
     assert line == "error: (built-in default): node 'refuses': key 'gains.kp' = -1.0: accepted > 0 1/s"
 
 
+def test_a_ros_args_p_override_of_an_implausible_value_names_its_source_in_the_hint(capfd):
+    """On rclpy (the ROS 2 stage): ``--ros-args -p vehicle.mass_kg:=10.9`` (tonnes typed as kg)
+    gives the hint line with the one label of that source, ``--ros-args -p:`` (it read
+    ``None:`` before the backend handed its attribution to the declaration)."""
+    pytest.importorskip("rclpy", reason="rclpy not importable (source ROS 2 Jazzy to run)")
+    from dataclasses import dataclass
+    from twin_spec import Section, param
+    from twin_runtime.backends.rclpy_backend import spin_node
+    from twin_runtime.params import declare_params
+
+    @dataclass(frozen=True)
+    class Vehicle(Section):
+        """A vehicle.
+
+        mass_kg: the mass [kg].
+        """
+        _name = "vehicle"
+        mass_kg: float = param(10922.0, 0.0, 1e6, unit="kg", typical=(1000.0, 20000.0))
+
+    class Hinted:
+        def __init__(self, node):
+            declare_params(node, Vehicle())
+            raise ParameterError("vehicle.stop", 1.0, "the test's end")     # ends the spin: 2
+    assert spin_node(Hinted, "hinted", ["hinted", "--ros-args", "-p", "vehicle.mass_kg:=10.9"]) == 2
+    err = capfd.readouterr().err
+    (hint,) = [ln for ln in err.splitlines() if "hint:" in ln]
+    assert "None:" not in hint
+    assert "--ros-args -p: hint: key 'vehicle.mass_kg' = 10.9 kg is outside what such a system has" \
+        in hint and "x 1000 gives 10900 kg: tonnes" in hint
+
+
 def test_a_cross_field_refusal_names_the_key_set_on_the_command_line():
     """Trial 3, 9: ``--set antistall_valve.valve.y_crack=2.0`` (the shipped file sets y_full):
     the one line names y_crack, its value and its source, bounded by y_full's value."""

@@ -66,7 +66,7 @@ def test_translate_rclpy_type_exception():
                           "DOUBLE, got INTEGER (write 2.0, not 2, for a float)")
     exc = Exception("Invalid parameter value (-1.0) for parameter. Reason: must be > 0: gain")
     err = rb.translate_parameter_exception(exc, "g", {})
-    assert err.line() == "error: (ros-args): node 'g': key 'gain' = '-1.0': accepted must be > 0"
+    assert err.line() == "error: --ros-args: node 'g': key 'gain' = '-1.0': accepted must be > 0"
 
 
 class _FakeRclpy:

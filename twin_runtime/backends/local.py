@@ -36,7 +36,8 @@ from typing import Any, Callable, Dict, Iterable, List, NamedTuple, Optional, Tu
 
 from .. import msg as _msg
 from ..params import (ParameterError, GraphError, SetParametersResult, coerce_value,
-                      check_parameter_name, check_unknown_keys, type_word, IMPLICIT_PARAMETERS)
+                      check_parameter_name, check_unknown_keys, type_word, IMPLICIT_PARAMETERS,
+                      API_SOURCE)
 
 __all__ = ["LocalGraph", "LocalNode", "LocalTimer", "LocalPublisher", "LocalSubscription",
            "Parameter", "Time", "Duration", "CallbackError", "LogRecord"]
@@ -381,7 +382,7 @@ class LocalNode:
         # overrides: {key: (value, source)}; plain values are accepted too (source '(api)')
         self._overrides: Dict[str, Tuple[Any, str]] = {}
         for k, v in (parameters or {}).items():
-            self._overrides[k] = v if (isinstance(v, tuple) and len(v) == 2) else (v, "(api)")
+            self._overrides[k] = v if (isinstance(v, tuple) and len(v) == 2) else (v, API_SOURCE)
         self._remaps: Dict[str, str] = {}
         for src, dst in (remaps or {}).items():
             self._remaps[self._expand(src)] = self._expand(dst)

@@ -19,12 +19,12 @@ import sys
 from typing import Any, Dict, List, Optional, Tuple
 
 from ..params import (ParameterError, ParamSet, check_unknown_keys, model_error_to_parameter_error,
-                     BUILTIN_DEFAULT)
+                     BUILTIN_DEFAULT, ROS_ARGS, ROS_ARGS_P)
+from ..params.declare import RCLPY_SOURCES
 from ..stop import STOP, STOP_POLL_S
 
 RCLPY_MISSING = ("rclpy not found: source ROS 2 Jazzy (source /opt/ros/jazzy/setup.bash) "
                  "or use `pneumatic-twins run`")
-ROS_ARGS_P = "--ros-args -p"
 #: parameters the launch files pass (launch_support): never reported as unknown on rclpy
 LAUNCH_PARAMETERS = ("use_sim_time", "real_time_factor", "lockstep_role", "lockstep_peers",
                      "lockstep_optional", "lockstep_timeout_s", "lockstep_start_timeout_s",
@@ -138,13 +138,13 @@ def translate_parameter_exception(exc: BaseException, node_name: str,
         value, source = sources.get(key, (m.group("value"), None))
         want, got = m.group("want"), m.group("got")
         hint = " (write 2.0, not 2, for a float)" if (want, got) == ("DOUBLE", "INTEGER") else ""
-        return ParameterError(file=source or "(ros-args)", node=node_name, key=key, value=value,
+        return ParameterError(file=source or ROS_ARGS, node=node_name, key=key, value=value,
                               accepted=f"type {want}, got {got}{hint}", has_value=True)
     m = _VALUE_EXC.search(text)
     if m:
         key = m.group("key").strip()
         value, source = sources.get(key, (m.group("value"), None))
-        return ParameterError(file=source or "(ros-args)", node=node_name, key=key, value=value,
+        return ParameterError(file=source or ROS_ARGS, node=node_name, key=key, value=value,
                               accepted=m.group("reason"), has_value=True)
     if type(exc).__name__.endswith("ParameterException") or "parameter" in text.lower():
         return ParameterError(f"{type(exc).__name__}: {text}", node=node_name)
@@ -159,7 +159,7 @@ def _with_source(exc: ParameterError, node_name: str,
         return exc
     file = exc.file
     if file is None and exc.key is not None:
-        file = sources.get(exc.key, (None, "(ros-args)"))[1]
+        file = sources.get(exc.key, (None, ROS_ARGS))[1]
     return ParameterError(exc.detail, file=file, node=exc.node or node_name, key=exc.key,
                           value=exc.value, accepted=exc.accepted, has_value=exc.has_value)
 
@@ -263,6 +263,7 @@ def _build_node(cls, name: str, argv, node_kwargs=None):
     except ParameterError as exc:
         print(exc.line(), file=sys.stderr)
         return node, None, 2
+    setattr(node, RCLPY_SOURCES, sources)     # the hints name the -p / file that set a value
     try:
         instance = cls(node)
     except ParameterException as exc:
