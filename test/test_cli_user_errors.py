@@ -126,7 +126,7 @@ def test_a_node_executable_maps_a_models_error_to_exit_2_one_line(capsys):
 
 
 def test_a_ros_args_p_override_of_an_implausible_value_names_its_source_in_the_hint(capfd):
-    """On rclpy (the ROS 2 stage): ``--ros-args -p vehicle.mass_kg:=10.9`` (tonnes typed as kg)
+    """On rclpy (the ROS 2 stage): ``--ros-args -p mass_kg:=10.9`` (tonnes typed as kg)
     gives the hint line with the one label of that source, ``--ros-args -p:`` (it read
     ``None:`` before the backend handed its attribution to the declaration)."""
     pytest.importorskip("rclpy", reason="rclpy not importable (source ROS 2 Jazzy to run)")
@@ -148,11 +148,11 @@ def test_a_ros_args_p_override_of_an_implausible_value_names_its_source_in_the_h
         def __init__(self, node):
             declare_params(node, Vehicle())
             raise ParameterError("vehicle.stop", 1.0, "the test's end")     # ends the spin: 2
-    assert spin_node(Hinted, "hinted", ["hinted", "--ros-args", "-p", "vehicle.mass_kg:=10.9"]) == 2
+    assert spin_node(Hinted, "hinted", ["hinted", "--ros-args", "-p", "mass_kg:=10.9"]) == 2
     err = capfd.readouterr().err
     (hint,) = [ln for ln in err.splitlines() if "hint:" in ln]
     assert "None:" not in hint
-    assert "--ros-args -p: hint: key 'vehicle.mass_kg' = 10.9 kg is outside what such a system has" \
+    assert "--ros-args -p: hint: key 'mass_kg' = 10.9 kg is outside what such a system has" \
         in hint and "x 1000 gives 10900 kg: tonnes" in hint
 
 
