@@ -9,6 +9,7 @@ import os
 import re
 import signal
 import time
+from contextlib import contextmanager
 
 import pytest
 
@@ -347,6 +348,32 @@ def test_a_bad_launch_argument_is_refused_before_any_node_starts(arguments, line
     assert sorted(p.name for p in full.iterdir()) == ["notes.txt"]
 
 
+@contextmanager
+def antistall_launch_past_2_s(tmp_path):
+    """``ros2 launch antistall.launch.py record:=TMP/bag duration:=0 real_time_factor:=2.0``
+    (lockstep, runs on), yielded once /clock has passed 2 s as ``(proc, log_path, t_seen_ns,
+    pid_of)``: ``t_seen_ns`` the /clock seen then, ``pid_of(node)`` the pid launch printed for
+    that node; the launch is stopped (SIGINT to its group, 5 s) on the way out."""
+    log_path = tmp_path / "launch.log"
+    watcher = ClockWatcher()
+    try:
+        proc = h.start(["ros2", "launch", "pneumatic_twins", "antistall.launch.py",
+                        f"record:={tmp_path / 'bag'}", "duration:=0", "real_time_factor:=2.0"],
+                       log_path)
+        try:
+            assert watcher.spin_until(lambda: watcher.clock_ns >= 2_000_000_000, 120), \
+                log_path.read_text()[-3000:]
+
+            def pid_of(node):
+                return int(re.search(rf"\[{node}-\d+\]: process started with pid \[(\d+)\]",
+                                     log_path.read_text()).group(1))
+            yield proc, log_path, watcher.clock_ns, pid_of
+        finally:
+            h.stop(proc, 5.0)
+    finally:
+        watcher.close()
+
+
 def test_a_node_killed_mid_run_ends_the_launch_and_the_bag_is_complete(tmp_path):
     """ros2 launch antistall.launch.py record:=BAG duration:=0 (runs on, lockstep) and, once
     /clock has passed 2 s, kill -9 of the valve node: the launch ends by itself with one line
@@ -357,23 +384,9 @@ def test_a_node_killed_mid_run_ends_the_launch_and_the_bag_is_complete(tmp_path)
     from pathlib import Path
     from rosbags.highlevel import AnyReader
     bag = tmp_path / "bag"
-    log_path = tmp_path / "launch.log"
-    watcher = ClockWatcher()
-    try:
-        proc = h.start(["ros2", "launch", "pneumatic_twins", "antistall.launch.py",
-                        f"record:={bag}", "duration:=0", "real_time_factor:=2.0"], log_path)
-        try:
-            assert watcher.spin_until(lambda: watcher.clock_ns >= 2_000_000_000, 120), \
-                log_path.read_text()[-3000:]
-            t_seen = watcher.clock_ns
-            pid = int(re.search(r"\[antistall_valve-\d+\]: process started with pid \[(\d+)\]",
-                                log_path.read_text()).group(1))
-            os.kill(pid, signal.SIGKILL)
-            rc = proc.wait(120)
-        finally:
-            h.stop(proc, 5.0)
-    finally:
-        watcher.close()
+    with antistall_launch_past_2_s(tmp_path) as (proc, log_path, t_seen, pid_of):
+        os.kill(pid_of("antistall_valve"), signal.SIGKILL)
+        rc = proc.wait(120)
     log = log_path.read_text()
     assert rc == 1, log[-3000:]
     assert ("Caught exception in launch (see debug for traceback): node 'antistall_valve' "
@@ -433,27 +446,12 @@ def test_a_participant_that_ends_mid_run_is_named_by_the_clock_source_with_the_s
     passed 2 s, a clean SIGINT to the valve node alone: the run goes on without it, and the plant
     (the clock source), not only the recorder, logs one warning naming the node and the sim time
     it left at (at or after the /clock seen at the signal); a Ctrl-C then ends the launch."""
-    bag = tmp_path / "bag"
-    log_path = tmp_path / "launch.log"
-    watcher = ClockWatcher()
-    try:
-        proc = h.start(["ros2", "launch", "pneumatic_twins", "antistall.launch.py",
-                        f"record:={bag}", "duration:=0", "real_time_factor:=2.0"], log_path)
-        try:
-            assert watcher.spin_until(lambda: watcher.clock_ns >= 2_000_000_000, 120), \
-                log_path.read_text()[-3000:]
-            t_seen = watcher.clock_ns
-            pid = int(re.search(r"\[antistall_valve-\d+\]: process started with pid \[(\d+)\]",
-                                log_path.read_text()).group(1))
-            os.kill(pid, signal.SIGINT)
-            wait_for(lambda: "[antistall_plant]: lockstep: participant 'antistall_valve' has left"
-                     in log_path.read_text(), 60, "the plant's warning")
-            os.kill(proc.pid, signal.SIGINT)
-            proc.wait(60)
-        finally:
-            h.stop(proc, 5.0)
-    finally:
-        watcher.close()
+    with antistall_launch_past_2_s(tmp_path) as (proc, log_path, t_seen, pid_of):
+        os.kill(pid_of("antistall_valve"), signal.SIGINT)
+        wait_for(lambda: "[antistall_plant]: lockstep: participant 'antistall_valve' has left"
+                 in log_path.read_text(), 60, "the plant's warning")
+        os.kill(proc.pid, signal.SIGINT)
+        proc.wait(60)
     log = log_path.read_text()
     plant = [r for r in log.splitlines() if "[antistall_plant]" in r and "has left" in r]
     assert len(plant) == 1, log[-3000:]

@@ -19,7 +19,7 @@ from ros_helpers import daemon_stopped  # noqa: F401 - the module fixture
 
 h.require_ros()
 
-from test_ros2_launch import ClockWatcher  # noqa: E402
+from test_ros2_launch import ClockWatcher, antistall_launch_past_2_s  # noqa: E402
 
 TICK_NS = 50_000_000            # the Aeromovel plant's tick_s (porto_alegre.yaml)
 NODES = ("aeromovel_plant", "aeromovel_sensors", "aeromovel_trip_sequencer", "recorder")
@@ -215,23 +215,9 @@ def test_after_a_kill_9_of_the_recorder_every_other_node_ends_within_the_sigint_
     fix each reliable publisher to the dead reader waited Cyclone DDS's 1 s writer linger in
     destroy_node, one after the other (launch_support.WRITER_LINGER_S: with CYCLONEDDS_URI set to
     a 1 s linger, the user's configuration winning, this test fails)."""
-    bag = tmp_path / "bag"
-    log_path = tmp_path / "launch.log"
-    watcher = ClockWatcher()
-    try:
-        proc = h.start(["ros2", "launch", "pneumatic_twins", "antistall.launch.py",
-                        f"record:={bag}", "duration:=0", "real_time_factor:=2.0"], log_path)
-        try:
-            assert watcher.spin_until(lambda: watcher.clock_ns >= 2_000_000_000, 120), \
-                log_path.read_text()[-3000:]
-            pid = int(re.search(r"\[recorder-\d+\]: process started with pid \[(\d+)\]",
-                                log_path.read_text()).group(1))
-            os.kill(pid, signal.SIGKILL)
-            rc = proc.wait(120)
-        finally:
-            h.stop(proc, 5.0)
-    finally:
-        watcher.close()
+    with antistall_launch_past_2_s(tmp_path) as (proc, log_path, _t_seen, pid_of):
+        os.kill(pid_of("recorder"), signal.SIGKILL)
+        rc = proc.wait(120)
     log = log_path.read_text()
     assert rc == 1, log[-3000:]
     assert "node 'recorder' exited with status -9 (killed by SIGKILL)" in log, log[-3000:]
