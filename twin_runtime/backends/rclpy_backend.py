@@ -36,27 +36,38 @@ _VALUE_EXC = re.compile(r"Invalid parameter value \((?P<value>.*)\) for paramete
                         r"Reason: (?P<reason>.*): (?P<key>[^:]+)$")
 
 
+def _ros_sections(argv: Optional[List[str]]) -> Tuple[List[str], List[str]]:
+    """(the arguments inside the ``--ros-args`` sections of a command line, the others), argv[0]
+    (the program) left out; a section ends at ``--`` or the end, as ``rclpy.utilities.
+    remove_ros_args`` splits them, without rclpy."""
+    inside: List[str] = []
+    outside: List[str] = []
+    in_ros = False
+    for a in list(argv or [])[1:]:
+        if a == "--ros-args":
+            in_ros = True
+        elif a == "--" and in_ros:
+            in_ros = False
+        else:
+            (inside if in_ros else outside).append(a)
+    return inside, outside
+
+
 def ros_params_from_args(argv: Optional[List[str]]) -> Tuple[List[str], List[Tuple[str, str]]]:
     """From a command line, the ``--params-file`` paths and ``-p name:=value`` pairs of its
     ``--ros-args`` sections, in order."""
     files: List[str] = []
     pairs: List[Tuple[str, str]] = []
-    if not argv:
-        return files, pairs
-    in_ros = False
+    ros = _ros_sections(argv)[0]
     i = 0
-    while i < len(argv):
-        a = argv[i]
-        if a == "--ros-args":
-            in_ros = True
-        elif a == "--":
-            in_ros = False
-        elif in_ros and a == "--params-file" and i + 1 < len(argv):
-            files.append(argv[i + 1])
+    while i < len(ros):
+        a = ros[i]
+        if a == "--params-file" and i + 1 < len(ros):
+            files.append(ros[i + 1])
             i += 1
-        elif in_ros and a in ("-p", "--param") and i + 1 < len(argv):
-            if ":=" in argv[i + 1]:
-                k, v = argv[i + 1].split(":=", 1)
+        elif a in ("-p", "--param") and i + 1 < len(ros):
+            if ":=" in ros[i + 1]:
+                k, v = ros[i + 1].split(":=", 1)
                 pairs.append((k, v))
             i += 1
         i += 1
@@ -70,18 +81,8 @@ NODE_USAGE = ("accepted: ROS arguments only (--ros-args -p key:=value, --params-
 
 def non_ros_args(argv: Optional[List[str]]) -> List[str]:
     """The arguments of a command line (``argv[0]``, the program, left out) outside its
-    ``--ros-args`` sections (each ends at ``--`` or the end), as ``rclpy.utilities.
-    remove_ros_args`` leaves them, without rclpy."""
-    out: List[str] = []
-    in_ros = False
-    for a in list(argv or [])[1:]:
-        if a == "--ros-args":
-            in_ros = True
-        elif a == "--" and in_ros:
-            in_ros = False
-        elif not in_ros:
-            out.append(a)
-    return out
+    ``--ros-args`` sections, as ``rclpy.utilities.remove_ros_args`` leaves them."""
+    return _ros_sections(argv)[1]
 
 
 def check_node_arguments(name: str, argv: Optional[List[str]],
